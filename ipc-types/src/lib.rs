@@ -1,0 +1,473 @@
+//! Wire types, topic names and quality of service of the flight stack.
+//!
+//! This crate is the contract between the processes: every payload is a fixed-size
+//! `#[repr(C)]` struct with an explicit, versioned iceoryx2 type name, pinned in size
+//! by a compile-time assertion. It holds no logic.
+//!
+//! # Conventions (fixed once, for every process)
+//!
+//! - Ground frame `g`: z up, gravity `-g e3` (seed 000 eq. 16). Body frame `b`: at the
+//!   centre of mass, x forward, y left, z up.
+//! - Attitude: Euler angles 1-2-3 `(phi, theta, psi)` of seed 000, with the
+//!   ground-to-body attitude matrix `D^{b/g} = R3(psi) R2(theta) R1(phi)` (elementary
+//!   *attitude* rotations, `v_b = D^{b/g} v_g`). Quaternions are Hamilton, `[w, x, y, z]`,
+//!   and rotate body vectors into the ground frame: `v_g = q (x) v_b (x) q*`, so their
+//!   rotation matrix is `(D^{b/g})^T`.
+//! - Rotors of the x-shaped vehicle are numbered counter-clockwise seen from above,
+//!   rotor 1 at +45 deg (front left), rotor 2 at +135 deg, 3 at -135 deg, 4 at -45 deg;
+//!   rotor `i` spins with sign `(-1)^(i+1)` (seed 000 eq. 2). Arrays over rotors are
+//!   indexed `i - 1`.
+//! - Units are SI and appear in field names: `_m`, `_mps`, `_rad`, `_radps`, `_n`, `_nm`.
+//! - Times: simulated time in integer nanoseconds (`_ns`), so 1 kHz ticks never drift.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Nanoseconds of simulated time per plant tick (1 kHz).
+pub const TICK_NS: u64 = 1_000_000;
+
+/// The common header of every message.
+///
+/// End-to-end latency is `wall_publish_ns` of a consumer's output minus that of the
+/// sensor sample named by `source_sim_time_ns`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.Header.v1")]
+pub struct Header {
+    /// Per-publisher sequence number, starting at 0, increasing by one per message.
+    pub seq: u64,
+    /// Simulated time of the sample this message describes.
+    pub sim_time_ns: u64,
+    /// Simulated time of the sensor sample (the plant tick) this message was computed from.
+    pub source_sim_time_ns: u64,
+    /// `CLOCK_MONOTONIC` at publish, in nanoseconds.
+    pub wall_publish_ns: u64,
+}
+const _: () = assert!(size_of::<Header>() == 32);
+
+/// Access to the common header of a message, for the transport layer.
+pub trait Stamped {
+    /// The header.
+    fn header(&self) -> &Header;
+    /// The header, to stamp.
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! stamped {
+    ($($t:ty),*) => {$(
+        impl Stamped for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )*};
+}
+stamped!(Truth, EstimatedState, Setpoint, Wrench, Actuators, Health);
+
+/// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.plant.Truth.v1")]
+pub struct Truth {
+    /// Common header; `sim_time_ns` is the time of this state.
+    pub header: Header,
+    /// Position of the centre of mass in the ground frame.
+    pub pos_g_m: [f64; 3],
+    /// Euler angles 1-2-3 `(phi, theta, psi)` of seed 000.
+    pub euler_rad: [f64; 3],
+    /// Velocity in the ground frame.
+    pub vel_g_mps: [f64; 3],
+    /// Angular velocity of the body w.r.t. ground, in the body frame.
+    pub omega_b_radps: [f64; 3],
+    /// Unit quaternion `[w, x, y, z]`, body to ground.
+    pub quat_gb: [f64; 4],
+    /// Rotor spin rates applied over the step that ended at this state (at tick 0: the
+    /// initial actuator state, hover).
+    pub spin_radps: [f64; 4],
+    /// Rotor tilt angles epsilon (axis 1) applied.
+    pub tilt_eps_rad: [f64; 4],
+    /// Rotor tilt angles eta (axis 2) applied.
+    pub tilt_eta_rad: [f64; 4],
+    /// Force of the rotors in the body frame over that step, from the applied actuator
+    /// state (seed 000 eq. 4).
+    pub force_b_n: [f64; 3],
+    /// Torque of the rotors in the body frame over that step (seed 000 eq. 5).
+    pub torque_b_nm: [f64; 3],
+    /// Cumulative count of actuator values the plant had to clamp to physical limits.
+    pub clamp_count: u64,
+    /// Cumulative count of ticks whose actuator command had not arrived in time
+    /// (realtime mode only; lockstep waits).
+    pub late_commands: u64,
+    /// Bit `3 (i-1) + k` set when, on that step, value `k` (0 spin, 1 eps, 2 eta) of rotor `i`
+    /// was clamped.
+    pub clamped_mask: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+const _: () = assert!(size_of::<Truth>() == 328);
+
+/// Health of an estimate, bit flags of [`EstimatedState::health`].
+pub mod estimate_health {
+    /// Every input fresh and valid.
+    pub const OK: u32 = 0;
+    /// An input was rejected on this step; the last valid one is held.
+    pub const INPUT_REJECTED: u32 = 1;
+}
+
+/// `estimator/state`, 1 kHz: the state estimate x of seed 000 eq. (14).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.estimator.State.v1")]
+pub struct EstimatedState {
+    /// Common header.
+    pub header: Header,
+    /// `x = (r_g, alpha, v_g, omega_b)`, seed 000 eq. (14): position (m), Euler 1-2-3 (rad),
+    /// velocity (m/s), body rates (rad/s).
+    pub x: [f64; 12],
+    /// Unit quaternion `[w, x, y, z]`, body to ground.
+    pub quat_gb: [f64; 4],
+    /// Bit flags of [`estimate_health`].
+    pub health: u32,
+    /// 0: passed through from `plant/truth`.
+    pub mode: u32,
+}
+const _: () = assert!(size_of::<EstimatedState>() == 168);
+
+/// `commander/setpoint`, on change: the output command y_bar = (r_bar, alpha_bar) of seed 000
+/// eq. (18), effective from a simulated time.
+///
+/// The launcher publishes the whole mission before the plant starts; the controller applies
+/// each item from `valid_from_ns` on, so a lockstep run is deterministic.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.commander.Setpoint.v1")]
+pub struct Setpoint {
+    /// Common header.
+    pub header: Header,
+    /// Simulated time from which this setpoint holds.
+    pub valid_from_ns: u64,
+    /// Commanded position r_bar, ground frame.
+    pub pos_g_m: [f64; 3],
+    /// Commanded attitude alpha_bar, Euler 1-2-3.
+    pub euler_rad: [f64; 3],
+    /// Index of this item in the mission.
+    pub index: u32,
+    /// Number of items in the mission.
+    pub count: u32,
+}
+const _: () = assert!(size_of::<Setpoint>() == 96);
+
+/// Controller modes, [`Wrench::mode`].
+pub mod control_mode {
+    /// Following the commanded setpoint.
+    pub const NOMINAL: u32 = 0;
+    /// No setpoint yet: holding the first state estimate.
+    pub const HOLD: u32 = 1;
+}
+
+/// `controller/wrench`, 1 kHz: u = (f_b, tau_b) of seed 000 eq. (6).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.controller.Wrench.v1")]
+pub struct Wrench {
+    /// Common header.
+    pub header: Header,
+    /// Control force in the body frame.
+    pub force_b_n: [f64; 3],
+    /// Control torque in the body frame.
+    pub torque_b_nm: [f64; 3],
+    /// Index of the mission item in force, or `u32::MAX` when none.
+    pub setpoint_index: u32,
+    /// One of [`control_mode`].
+    pub mode: u32,
+}
+const _: () = assert!(size_of::<Wrench>() == 88);
+
+/// Saturation flags, [`Actuators::saturation`].
+pub mod saturation {
+    /// Bit of rotor `i` (1-based) and value `k` (0 spin, 1 eps, 2 eta): `1 << (3 (i-1) + k)`,
+    /// set when the unsaturated demand of that value lies outside its bound.
+    pub const fn rotor_bit(rotor: usize, value: usize) -> u32 {
+        1 << (3 * (rotor - 1) + value)
+    }
+    /// The commanded wrench was not achievable: the published one is the prioritised nearest.
+    pub const WRENCH_NOT_ACHIEVED: u32 = 1 << 12;
+    /// Limits are off for this run: the demand is applied as it is.
+    pub const LIMITS_OFF: u32 = 1 << 13;
+    /// The allocation solver failed; the previous command is held.
+    pub const SOLVER_FAILED: u32 = 1 << 14;
+}
+
+/// How the mixer allocated, [`Actuators::alloc_method`].
+pub mod alloc_method {
+    /// Closed form: the minimum-norm solution lies inside the admissible set.
+    pub const CLOSED_FORM: u32 = 0;
+    /// One QP: achievable, but some limit is active.
+    pub const QP: u32 = 1;
+    /// Not achievable: the prioritised cascade of QPs.
+    pub const PRIORITISED: u32 = 2;
+    /// Limits off: the unconstrained solution.
+    pub const UNCONSTRAINED: u32 = 3;
+    /// Solver failure: previous command held.
+    pub const HELD: u32 = 4;
+}
+
+/// `mixer/actuators`, 1 kHz: per rotor spin rate and tilt angles, beside the unsaturated
+/// demand, with saturation flags.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.mixer.Actuators.v1")]
+pub struct Actuators {
+    /// Common header.
+    pub header: Header,
+    /// Commanded spin rates omega_i.
+    pub spin_radps: [f64; 4],
+    /// Commanded tilt angles epsilon_i (axis 1).
+    pub tilt_eps_rad: [f64; 4],
+    /// Commanded tilt angles eta_i (axis 2).
+    pub tilt_eta_rad: [f64; 4],
+    /// Spin rates of the unconstrained allocation (what the wrench demands).
+    pub demand_spin_radps: [f64; 4],
+    /// Tilt epsilon of the unconstrained allocation.
+    pub demand_eps_rad: [f64; 4],
+    /// Tilt eta of the unconstrained allocation.
+    pub demand_eta_rad: [f64; 4],
+    /// Force the command achieves, body frame (Gamma z).
+    pub force_b_n: [f64; 3],
+    /// Torque the command achieves, body frame (Gamma z).
+    pub torque_b_nm: [f64; 3],
+    /// Force demanded by the controller.
+    pub demand_force_b_n: [f64; 3],
+    /// Torque demanded by the controller.
+    pub demand_torque_b_nm: [f64; 3],
+    /// Flags of [`saturation`].
+    pub saturation: u32,
+    /// One of [`alloc_method`].
+    pub alloc_method: u32,
+    /// QPs solved for this command.
+    pub qp_solves: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+const _: () = assert!(size_of::<Actuators>() == 336);
+
+/// Service states, [`Health::state`].
+pub mod service_state {
+    /// Setting up ports.
+    pub const STARTING: u32 = 0;
+    /// Every port created: ready for the first input.
+    pub const READY: u32 = 1;
+    /// Processing inputs.
+    pub const RUNNING: u32 = 2;
+    /// Running on a fallback.
+    pub const DEGRADED: u32 = 3;
+    /// Stopping on request; the counters are final.
+    pub const STOPPING: u32 = 4;
+}
+
+/// `health/<service>`, 10 Hz of simulated time and on change.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.health.Health.v1")]
+pub struct Health {
+    /// Common header; `sim_time_ns` is the time of the last input processed.
+    pub header: Header,
+    /// One of [`service_state`].
+    pub state: u32,
+    /// Process id of the service.
+    pub pid: u32,
+    /// Steps (outputs) computed.
+    pub steps: u64,
+    /// Inputs rejected (non-finite, out of bounds, stale, out of order).
+    pub rejected_inputs: u64,
+    /// Deadlines missed (late inputs in realtime mode).
+    pub deadline_misses: u64,
+    /// Steps on which a limit was active (mixer: saturation; plant: clamping).
+    pub limit_events: u64,
+    /// Sum over steps of the wall time from input to published output.
+    pub step_wall_ns_total: u64,
+    /// Largest wall time of one step.
+    pub step_wall_ns_max: u64,
+    /// Service-specific counter (mixer: QPs solved).
+    pub extra: u64,
+    /// Service name, NUL-padded ASCII.
+    pub service: [u8; 16],
+}
+const _: () = assert!(size_of::<Health>() == 112);
+
+/// Every topic of the system. Names live here only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Topic {
+    /// [`Truth`] from the plant.
+    PlantTruth,
+    /// [`EstimatedState`] from the estimator.
+    EstimatorState,
+    /// [`Setpoint`] from the launcher (commander).
+    CommanderSetpoint,
+    /// [`Wrench`] from the controller.
+    ControllerWrench,
+    /// [`Actuators`] from the mixer.
+    MixerActuators,
+    /// [`Health`] of one service.
+    Health(ServiceId),
+}
+
+/// The processes of the stack, as named on `health/<service>`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ServiceId {
+    /// The rigid-body simulation.
+    Plant,
+    /// The state estimator.
+    Estimator,
+    /// The flight controller.
+    Controller,
+    /// The control allocation.
+    Mixer,
+}
+
+impl ServiceId {
+    /// Every service, in the order the launcher stops them (upstream first).
+    pub const ALL: [ServiceId; 4] = [Self::Plant, Self::Estimator, Self::Controller, Self::Mixer];
+
+    /// The name of the service: its binary and its health topic.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Estimator => "estimator",
+            Self::Controller => "controller",
+            Self::Mixer => "mixer",
+        }
+    }
+
+    /// The service of a name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|s| s.name() == name)
+    }
+
+    /// The name as the NUL-padded field of [`Health::service`].
+    pub fn name_bytes(self) -> [u8; 16] {
+        let mut out = [0u8; 16];
+        let n = self.name().as_bytes();
+        out[..n.len()].copy_from_slice(n);
+        out
+    }
+}
+
+impl Topic {
+    /// The topic's path under the run's namespace, e.g. `plant/truth`.
+    pub fn path(self) -> String {
+        match self {
+            Self::PlantTruth => "plant/truth".into(),
+            Self::EstimatorState => "estimator/state".into(),
+            Self::CommanderSetpoint => "commander/setpoint".into(),
+            Self::ControllerWrench => "controller/wrench".into(),
+            Self::MixerActuators => "mixer/actuators".into(),
+            Self::Health(s) => format!("health/{}", s.name()),
+        }
+    }
+
+    /// The iceoryx2 service name of this topic in run `run_id`. The publish-subscribe
+    /// service and its event service share the name (iceoryx2 tells them apart by
+    /// messaging pattern).
+    pub fn service_name(self, run_id: &str) -> String {
+        format!("flightstack/{run_id}/{}", self.path())
+    }
+
+    /// Queue depth a subscriber of this topic keeps: deep enough that a consumer of a 1 kHz
+    /// topic may fall a second behind without loss.
+    pub const fn subscriber_buffer(self) -> usize {
+        match self {
+            Self::CommanderSetpoint => 64,
+            Self::Health(_) => 64,
+            _ => 1024,
+        }
+    }
+}
+
+/// Largest number of subscribers of one topic (consumers, launcher, recorders, tests).
+pub const MAX_SUBSCRIBERS: usize = 8;
+/// Largest number of listeners of one topic's event service.
+pub const MAX_LISTENERS: usize = 8;
+
+/// Checks that a run id is a valid namespace: 1 to 40 characters of `[a-z0-9-]`.
+pub fn validate_run_id(run_id: &str) -> Result<(), String> {
+    if run_id.is_empty() || run_id.len() > 40 {
+        return Err(format!("run id '{run_id}' must have 1 to 40 characters"));
+    }
+    if !run_id.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
+        return Err(format!("run id '{run_id}' may hold only a-z, 0-9 and '-'"));
+    }
+    Ok(())
+}
+
+/// The iceoryx2 file prefix of a run: every shared-memory file of the run starts with it,
+/// so a run's resources are found and removed by prefix.
+pub fn config_prefix(run_id: &str) -> String {
+    format!("fs_{}_", run_id.replace('-', "_"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn service_names_are_namespaced() {
+        assert_eq!(Topic::PlantTruth.service_name("r1"), "flightstack/r1/plant/truth");
+        assert_eq!(
+            Topic::Health(ServiceId::Mixer).service_name("a-b"),
+            "flightstack/a-b/health/mixer"
+        );
+        assert_ne!(
+            Topic::PlantTruth.service_name("r1"),
+            Topic::PlantTruth.service_name("r2")
+        );
+    }
+
+    #[test]
+    fn run_ids_are_checked() {
+        assert!(validate_run_id("paper-b-0001").is_ok());
+        assert!(validate_run_id("").is_err());
+        assert!(validate_run_id("A").is_err());
+        assert!(validate_run_id("a/b").is_err());
+        assert_eq!(config_prefix("a-b"), "fs_a_b_");
+    }
+
+    #[test]
+    fn type_names_are_explicit_and_versioned() {
+        // SAFETY: type_name only returns a static string.
+        let names = unsafe {
+            [
+                <Truth as ZeroCopySend>::type_name(),
+                <EstimatedState as ZeroCopySend>::type_name(),
+                <Setpoint as ZeroCopySend>::type_name(),
+                <Wrench as ZeroCopySend>::type_name(),
+                <Actuators as ZeroCopySend>::type_name(),
+                <Health as ZeroCopySend>::type_name(),
+            ]
+        };
+        for n in names {
+            assert!(n.starts_with("fs.") && n.ends_with(".v1"), "{n}");
+        }
+    }
+
+    #[test]
+    fn service_names_round_trip() {
+        for s in ServiceId::ALL {
+            assert_eq!(ServiceId::from_name(s.name()), Some(s));
+            let b = s.name_bytes();
+            let end = b.iter().position(|&c| c == 0).unwrap_or(16);
+            assert_eq!(&b[..end], s.name().as_bytes());
+        }
+    }
+
+    #[test]
+    fn saturation_bits_are_distinct() {
+        let mut all = 0u32;
+        for r in 1..=4 {
+            for k in 0..3 {
+                let b = saturation::rotor_bit(r, k);
+                assert_eq!(all & b, 0);
+                all |= b;
+            }
+        }
+        assert_eq!(all & saturation::WRENCH_NOT_ACHIEVED, 0);
+    }
+}

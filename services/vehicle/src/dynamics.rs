@@ -1,0 +1,236 @@
+//! Rigid-body dynamics of seed 000 eq. (16).
+//!
+//! The plant integrates the body-to-ground unit quaternion instead of the Euler angles (the
+//! kinematics of seed 002 eq. (190)-(193), q_dot = q (x) [0, omega_b] / 2), with classic RK4
+//! and the wrench held over the step (zero-order hold of the actuators), and projects the
+//! quaternion back to unit norm after each step. The Euler form of (16) is kept for the
+//! guidance model and to check the quaternion form against it.
+
+use crate::params::VehicleParams;
+use crate::rotation::{attitude_matrix, euler_rates_matrix, quat_from_euler};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// The rigid-body state the plant integrates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidBody {
+    /// Position r_g (m).
+    pub pos_g: Vector3<f64>,
+    /// Velocity v_g (m/s).
+    pub vel_g: Vector3<f64>,
+    /// Attitude, body to ground.
+    pub quat_gb: UnitQuaternion<f64>,
+    /// Body rates omega_b (rad/s).
+    pub omega_b: Vector3<f64>,
+}
+
+/// Time derivative of a [`RigidBody`], with the raw (non-unit) quaternion rate.
+#[derive(Debug, Clone, Copy)]
+struct Derivative {
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    quat: Quaternion<f64>,
+    omega: Vector3<f64>,
+}
+
+/// The state while integrating: the quaternion is not kept unit between RK4 stages.
+#[derive(Debug, Clone, Copy)]
+struct Raw {
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    quat: Quaternion<f64>,
+    omega: Vector3<f64>,
+}
+
+impl Raw {
+    fn add(&self, d: &Derivative, h: f64) -> Raw {
+        Raw {
+            pos: self.pos + d.pos * h,
+            vel: self.vel + d.vel * h,
+            quat: self.quat + d.quat * h,
+            omega: self.omega + d.omega * h,
+        }
+    }
+}
+
+/// Inertia matrix J_b as its diagonal.
+fn inertia(p: &VehicleParams) -> Vector3<f64> {
+    Vector3::from(p.inertia_kgm2)
+}
+
+fn derivative(p: &VehicleParams, s: &Raw, force_b: &Vector3<f64>, torque_b: &Vector3<f64>) -> Derivative {
+    let j = inertia(p);
+    // The rotation of the (possibly non-unit) stage quaternion, normalised for the force only.
+    let rot = UnitQuaternion::from_quaternion(s.quat);
+    let jw = j.component_mul(&s.omega);
+    Derivative {
+        pos: s.vel,
+        // v_dot = (1/m) (D^{b/g})^T f_b - g e3
+        vel: rot * force_b / p.mass_kg - Vector3::new(0.0, 0.0, p.gravity_mps2),
+        // q_dot = q (x) [0, omega_b] / 2
+        quat: s.quat * Quaternion::from_parts(0.0, s.omega) * 0.5,
+        // omega_dot = J^-1 (tau - omega x J omega)
+        omega: (torque_b - s.omega.cross(&jw)).component_div(&j),
+    }
+}
+
+impl RigidBody {
+    /// A state from the x of seed 000 eq. (14) (position, Euler 1-2-3, velocity, body rates).
+    pub fn from_x(x: &[f64; 12]) -> Self {
+        Self {
+            pos_g: Vector3::new(x[0], x[1], x[2]),
+            quat_gb: quat_from_euler(&Vector3::new(x[3], x[4], x[5])),
+            vel_g: Vector3::new(x[6], x[7], x[8]),
+            omega_b: Vector3::new(x[9], x[10], x[11]),
+        }
+    }
+
+    /// The x of eq. (14).
+    pub fn to_x(&self) -> [f64; 12] {
+        let e = crate::rotation::euler_from_quat(&self.quat_gb);
+        [
+            self.pos_g[0], self.pos_g[1], self.pos_g[2], e[0], e[1], e[2], self.vel_g[0], self.vel_g[1],
+            self.vel_g[2], self.omega_b[0], self.omega_b[1], self.omega_b[2],
+        ]
+    }
+
+    /// One RK4 step of length `h` with the body wrench held constant.
+    pub fn rk4_step(&self, p: &VehicleParams, force_b: &Vector3<f64>, torque_b: &Vector3<f64>, h: f64) -> Self {
+        let s0 = Raw { pos: self.pos_g, vel: self.vel_g, quat: *self.quat_gb.quaternion(), omega: self.omega_b };
+        let k1 = derivative(p, &s0, force_b, torque_b);
+        let k2 = derivative(p, &s0.add(&k1, h / 2.0), force_b, torque_b);
+        let k3 = derivative(p, &s0.add(&k2, h / 2.0), force_b, torque_b);
+        let k4 = derivative(p, &s0.add(&k3, h), force_b, torque_b);
+        let sum = Derivative {
+            pos: k1.pos + (k2.pos + k3.pos) * 2.0 + k4.pos,
+            vel: k1.vel + (k2.vel + k3.vel) * 2.0 + k4.vel,
+            quat: k1.quat + (k2.quat + k3.quat) * 2.0 + k4.quat,
+            omega: k1.omega + (k2.omega + k3.omega) * 2.0 + k4.omega,
+        };
+        let s1 = s0.add(&sum, h / 6.0);
+        Self {
+            pos_g: s1.pos,
+            vel_g: s1.vel,
+            quat_gb: UnitQuaternion::from_quaternion(s1.quat),
+            omega_b: s1.omega,
+        }
+    }
+
+    /// Rotational kinetic energy omega^T J omega / 2 (J).
+    pub fn rotational_energy(&self, p: &VehicleParams) -> f64 {
+        0.5 * self.omega_b.dot(&inertia(p).component_mul(&self.omega_b))
+    }
+
+    /// Angular momentum in the ground frame, (D^{b/g})^T J omega_b (kg m^2/s).
+    pub fn angular_momentum_g(&self, p: &VehicleParams) -> Vector3<f64> {
+        self.quat_gb * inertia(p).component_mul(&self.omega_b)
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.pos_g.iter().chain(self.vel_g.iter()).chain(self.omega_b.iter()).all(|v| v.is_finite())
+            && self.quat_gb.coords.iter().all(|v| v.is_finite())
+    }
+}
+
+/// x_dot = g(x) + B(x) u of seed 000 eq. (16), in Euler form, with u = (f_b, tau_b).
+pub fn euler_state_derivative(p: &VehicleParams, x: &[f64; 12], force_b: &Vector3<f64>, torque_b: &Vector3<f64>) -> [f64; 12] {
+    let e = Vector3::new(x[3], x[4], x[5]);
+    let v = Vector3::new(x[6], x[7], x[8]);
+    let w = Vector3::new(x[9], x[10], x[11]);
+    let j = inertia(p);
+    let alpha_dot = euler_rates_matrix(&e) * w;
+    let vel_dot = attitude_matrix(&e).transpose() * force_b / p.mass_kg - Vector3::new(0.0, 0.0, p.gravity_mps2);
+    let w_dot = (torque_b - w.cross(&j.component_mul(&w))).component_div(&j);
+    [
+        v[0], v[1], v[2], alpha_dot[0], alpha_dot[1], alpha_dot[2], vel_dot[0], vel_dot[1], vel_dot[2], w_dot[0],
+        w_dot[1], w_dot[2],
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rotor::{gamma, hover_thrusts};
+
+    const H: f64 = 1e-3;
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let p = VehicleParams::paper();
+        let u = gamma(&p) * hover_thrusts(&p);
+        let f = Vector3::new(u[0], u[1], u[2]);
+        let t = Vector3::new(u[3], u[4], u[5]);
+        let x0 = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let mut s = RigidBody::from_x(&x0);
+        for _ in 0..10_000 {
+            s = s.rk4_step(&p, &f, &t, H);
+        }
+        let x = s.to_x();
+        for k in 0..12 {
+            assert!((x[k] - x0[k]).abs() < 1e-9, "x[{k}] drifted to {}", x[k]);
+        }
+        let d = euler_state_derivative(&p, &x0, &f, &t);
+        assert!(d.iter().all(|v| v.abs() < 1e-12));
+    }
+
+    /// A torque-free tumbling body: |q| = 1 is kept, and the rotational energy and the
+    /// angular momentum in the ground frame are conserved. Over 10 s (10,000 RK4 steps at
+    /// 1 kHz, |omega| ~ 3 rad/s about all three axes) both drift less than 1e-9 relative.
+    #[test]
+    fn torque_free_body_conserves_energy_and_momentum() {
+        let p = VehicleParams::paper();
+        let mut s = RigidBody::from_x(&[0.0, 0.0, 1.0, 0.3, -0.2, 0.5, 0.0, 0.0, 0.0, 2.0, -1.5, 1.0]);
+        let e0 = s.rotational_energy(&p);
+        let l0 = s.angular_momentum_g(&p);
+        let zero = Vector3::zeros();
+        let mut worst_norm: f64 = 0.0;
+        for _ in 0..10_000 {
+            // Gravity is balanced by an upward force so that only the rotation matters; the
+            // energy and momentum of the rotation are independent of translation anyway.
+            s = s.rk4_step(&p, &zero, &zero, H);
+            worst_norm = worst_norm.max((s.quat_gb.quaternion().norm() - 1.0).abs());
+        }
+        let e1 = s.rotational_energy(&p);
+        let l1 = s.angular_momentum_g(&p);
+        assert!(worst_norm < 1e-15, "quaternion norm error {worst_norm}");
+        assert!(((e1 - e0) / e0).abs() < 1e-9, "energy {e0} -> {e1}");
+        assert!((l1 - l0).norm() / l0.norm() < 1e-9, "momentum {l0} -> {l1}");
+    }
+
+    /// Free fall: the closed-form z(t) = z0 - g t^2 / 2, which RK4 integrates exactly.
+    #[test]
+    fn free_fall_matches_the_closed_form() {
+        let p = VehicleParams::paper();
+        let mut s = RigidBody::from_x(&[0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        for _ in 0..1000 {
+            s = s.rk4_step(&p, &Vector3::zeros(), &Vector3::zeros(), H);
+        }
+        assert!((s.pos_g[2] - (10.0 - 0.5 * p.gravity_mps2)).abs() < 1e-9);
+        assert!((s.pos_g[0] - 1.0).abs() < 1e-12);
+    }
+
+    /// The quaternion integration against an RK4 integration of the Euler form of (16),
+    /// with a constant wrench: both integrate the same ODE.
+    #[test]
+    fn quaternion_form_matches_the_euler_form() {
+        let p = VehicleParams::paper();
+        let f = Vector3::new(1.0, -0.5, 22.0);
+        let t = Vector3::new(0.02, -0.03, 0.01);
+        let x0 = [0.0, 0.0, 1.0, 0.1, -0.1, 0.2, 0.5, 0.0, 0.0, 0.3, 0.2, -0.1];
+        let mut s = RigidBody::from_x(&x0);
+        let mut x = x0;
+        let add = |a: &[f64; 12], b: &[f64; 12], h: f64| -> [f64; 12] { std::array::from_fn(|k| a[k] + b[k] * h) };
+        for _ in 0..500 {
+            s = s.rk4_step(&p, &f, &t, H);
+            let k1 = euler_state_derivative(&p, &x, &f, &t);
+            let k2 = euler_state_derivative(&p, &add(&x, &k1, H / 2.0), &f, &t);
+            let k3 = euler_state_derivative(&p, &add(&x, &k2, H / 2.0), &f, &t);
+            let k4 = euler_state_derivative(&p, &add(&x, &k3, H), &f, &t);
+            x = std::array::from_fn(|k| x[k] + H / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]));
+        }
+        let xq = s.to_x();
+        for k in 0..12 {
+            assert!((xq[k] - x[k]).abs() < 1e-9, "x[{k}]: quaternion {} vs euler {}", xq[k], x[k]);
+        }
+    }
+}

@@ -1,0 +1,290 @@
+//! The rotor set of seed 000 section 2.1: thrust and reaction torque (1)-(2), the rotor
+//! thrust vector z_i of (7), the control mapping u = Gamma z of Lemma 1 (8)-(11), and the
+//! admissible set of z_i under the bounds (3), (12), (13).
+//!
+//! Geometry (fixed once, see `ipc-types`): rotor `i` sits at `l (cos g_i, sin g_i, 0)` with
+//! `g_i = pi/4 + (i-1) pi/2`. Its frame S_bi is the body frame turned by `g_i` about z_b,
+//! so x_bi points out along the arm: epsilon (about x_bi) tilts the thrust across the arm,
+//! eta (about the tilted y axis) along it. With the paper's bounds the choice only rotates
+//! each rotor's admissible set about z, which is symmetric, so nothing depends on it.
+
+use crate::params::VehicleParams;
+use crate::rotation::skew;
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+/// The control vector u = (f_b, tau_b) of eq. (6).
+pub type Wrench6 = SVector<f64, 6>;
+/// The stacked rotor thrusts z = (z_1, .., z_4) of eq. (9), each in its S_bi.
+pub type Thrusts12 = SVector<f64, 12>;
+/// The control mapping Gamma of eq. (10).
+pub type Gamma = SMatrix<f64, 6, 12>;
+
+/// The spin sign (-1)^(i+1) of rotor `i` (1-based), eq. (2).
+pub const fn spin_sign(rotor: usize) -> f64 {
+    if rotor % 2 == 1 { 1.0 } else { -1.0 }
+}
+
+/// Arm angle g_i of rotor `i` (1-based).
+pub fn arm_angle(rotor: usize) -> f64 {
+    std::f64::consts::FRAC_PI_4 + (rotor as f64 - 1.0) * std::f64::consts::FRAC_PI_2
+}
+
+/// Arm vector l_ib from B to R_i in the body frame.
+pub fn arm_vector(p: &VehicleParams, rotor: usize) -> Vector3<f64> {
+    let g = arm_angle(rotor);
+    Vector3::new(p.arm_m * g.cos(), p.arm_m * g.sin(), 0.0)
+}
+
+/// D^{b/b_i}: takes S_bi components to S_b components.
+pub fn rotor_frame(rotor: usize) -> Matrix3<f64> {
+    let (s, c) = arm_angle(rotor).sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// The actuator state of one rotor.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RotorState {
+    /// Spin rate omega_i (rad/s).
+    pub spin_radps: f64,
+    /// Tilt epsilon_i about axis 1 (rad).
+    pub eps_rad: f64,
+    /// Tilt eta_i about axis 2 (rad).
+    pub eta_rad: f64,
+}
+
+/// z_i of eq. (7): the thrust of a rotor in its S_bi.
+pub fn thrust_vector(p: &VehicleParams, r: &RotorState) -> Vector3<f64> {
+    let f = p.kf * r.spin_radps * r.spin_radps;
+    let (se, ce) = r.eps_rad.sin_cos();
+    let (sn, cn) = r.eta_rad.sin_cos();
+    Vector3::new(f * sn, -f * se * cn, f * ce * cn)
+}
+
+/// Inverse of eq. (7): the actuator state producing `z`. The spin rate is
+/// `sqrt(|z| / k^f)`, `eta = asin(z_1 / |z|)` (cos eta >= 0), `eps = atan2(-z_2, z_3)`.
+/// For `z = 0` the tilt angles are not defined: the rotor keeps the angles of `previous`
+/// (no servo motion for a rotor that produces no thrust).
+pub fn rotor_state_from_thrust(p: &VehicleParams, z: &Vector3<f64>, previous: &RotorState) -> RotorState {
+    let f = z.norm();
+    // Below a micro-newton the direction is numerical noise.
+    if f < 1e-9 {
+        return RotorState { spin_radps: 0.0, ..*previous };
+    }
+    RotorState {
+        spin_radps: (f / p.kf).sqrt(),
+        eps_rad: (-z[1]).atan2(z[2]),
+        eta_rad: (z[0] / f).clamp(-1.0, 1.0).asin(),
+    }
+}
+
+/// Gamma of eq. (10)-(11): u = Gamma z.
+pub fn gamma(p: &VehicleParams) -> Gamma {
+    let mut g = Gamma::zeros();
+    for i in 1..=4 {
+        let d = rotor_frame(i);
+        let m = Matrix3::identity() * (spin_sign(i) * p.ktau / p.kf) + skew(&arm_vector(p, i));
+        let c = 3 * (i - 1);
+        g.fixed_view_mut::<3, 3>(0, c).copy_from(&d);
+        g.fixed_view_mut::<3, 3>(3, c).copy_from(&(m * d));
+    }
+    g
+}
+
+/// Force and torque of the rotors by the direct sums (4)-(5) of (1)-(2), computed from the
+/// rotor axes z_ri = D^{b/b_i} R_1(eps) R_2(eta) e_3 (elementary rotations of S_ri w.r.t.
+/// S_bi, axis 1 then axis 2): independent of eq. (7) and Gamma.
+pub fn wrench_direct(p: &VehicleParams, rotors: &[RotorState; 4]) -> (Vector3<f64>, Vector3<f64>) {
+    let mut force = Vector3::zeros();
+    let mut torque = Vector3::zeros();
+    for (k, r) in rotors.iter().enumerate() {
+        let i = k + 1;
+        let rx = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), r.eps_rad);
+        let ry = nalgebra::Rotation3::from_axis_angle(&Vector3::y_axis(), r.eta_rad);
+        let axis_b = rotor_frame(i) * (rx * ry * Vector3::z());
+        let w2 = r.spin_radps * r.spin_radps;
+        let f = axis_b * (p.kf * w2); // eq. (1)
+        let tau = axis_b * (spin_sign(i) * p.ktau * w2); // eq. (2)
+        force += f; // eq. (4)
+        torque += tau + arm_vector(p, i).cross(&f); // eq. (5)
+    }
+    (force, torque)
+}
+
+/// Stacks four rotor thrusts into z.
+pub fn stack(zs: &[Vector3<f64>; 4]) -> Thrusts12 {
+    let mut z = Thrusts12::zeros();
+    for (k, zi) in zs.iter().enumerate() {
+        z.fixed_rows_mut::<3>(3 * k).copy_from(zi);
+    }
+    z
+}
+
+/// Rotor `k` (0-based) of z.
+pub fn rotor_of(z: &Thrusts12, k: usize) -> Vector3<f64> {
+    z.fixed_rows::<3>(3 * k).into_owned()
+}
+
+/// z_ref of seed 000 (23): hover with non-vectored rotors, each carrying m g / 4.
+pub fn hover_thrusts(p: &VehicleParams) -> Thrusts12 {
+    let up = Vector3::new(0.0, 0.0, p.weight_n() / 4.0);
+    stack(&[up; 4])
+}
+
+/// A half-space `a . z_i <= b` of a rotor's convex admissible set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfSpace {
+    /// Normal a.
+    pub a: Vector3<f64>,
+    /// Offset b.
+    pub b: f64,
+}
+
+/// The convex admissible set C of one rotor thrust z_i used for allocation:
+/// `|z_i| <= k^f (omega^max)^2` and the half-spaces of [`RotorSet::half_spaces`].
+///
+/// With the bounds of seed 000 (omega^min = 0, tilts within +-pi/2) C is exactly the set
+/// that (3), (12), (13) give through (7): the closed upper half ball. For narrower bounds
+/// C is an inner (conservative) convex approximation of that set, which is not convex:
+/// - epsilon in [eps_min, eps_max]: a wedge in the (z_2, z_3) plane, two half-planes: exact.
+/// - eta in [eta_min, eta_max]: exactly `tan(eta_min) r <= z_1 <= tan(eta_max) r` with
+///   `r = |(z_2, z_3)|`; since `z_3 <= r` this is replaced by the same bounds on `z_3`.
+/// - omega >= omega^min: `|z_i| >= k^f (omega^min)^2` is replaced by `z_3 >= k^f (omega^min)^2`.
+///
+/// The bounds must contain the non-vectored rotor: eps_min <= 0 <= eps_max, and so for eta.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RotorSet {
+    /// Largest thrust magnitude (N).
+    pub thrust_max_n: f64,
+    /// The linear part of C.
+    pub half_spaces: Vec<HalfSpace>,
+}
+
+impl RotorSet {
+    /// The admissible set of the vehicle's bounds.
+    pub fn new(p: &VehicleParams) -> Self {
+        let mut h = Vec::new();
+        // eps <= eps_max: with (-z_2, z_3) = r (sin eps, cos eps), sin(eps - eps_max) <= 0.
+        let (s, c) = p.eps_max_rad.sin_cos();
+        h.push(HalfSpace { a: Vector3::new(0.0, -c, -s), b: 0.0 });
+        // eps >= eps_min: sin(eps - eps_min) >= 0.
+        let (s, c) = p.eps_min_rad.sin_cos();
+        h.push(HalfSpace { a: Vector3::new(0.0, c, s), b: 0.0 });
+        let half_pi = std::f64::consts::FRAC_PI_2 - 1e-12;
+        if p.eta_max_rad < half_pi {
+            h.push(HalfSpace { a: Vector3::new(1.0, 0.0, -p.eta_max_rad.tan()), b: 0.0 });
+        }
+        if p.eta_min_rad > -half_pi {
+            h.push(HalfSpace { a: Vector3::new(-1.0, 0.0, p.eta_min_rad.tan()), b: 0.0 });
+        }
+        let f_min = p.thrust_min_n();
+        if f_min > 0.0 {
+            h.push(HalfSpace { a: Vector3::new(0.0, 0.0, -1.0), b: -f_min });
+        }
+        Self { thrust_max_n: p.thrust_max_n(), half_spaces: h }
+    }
+
+    /// Largest violation of C by z_i (0 inside).
+    pub fn violation(&self, z: &Vector3<f64>) -> f64 {
+        let mut v = (z.norm() - self.thrust_max_n).max(0.0);
+        for h in &self.half_spaces {
+            v = v.max(h.a.dot(z) - h.b);
+        }
+        v
+    }
+}
+
+/// Whether an actuator state lies within the bounds (3), (12), (13), up to `tol`.
+pub fn within_bounds(p: &VehicleParams, r: &RotorState, tol: f64) -> bool {
+    r.spin_radps >= p.spin_min_radps - tol
+        && r.spin_radps <= p.spin_max_radps + tol
+        && r.eps_rad >= p.eps_min_rad - tol
+        && r.eps_rad <= p.eps_max_rad + tol
+        && r.eta_rad >= p.eta_min_rad - tol
+        && r.eta_rad <= p.eta_max_rad + tol
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn rotor() -> impl Strategy<Value = RotorState> {
+        (0.0f64..900.0, -1.6f64..1.6, -1.6f64..1.6)
+            .prop_map(|(w, e, n)| RotorState { spin_radps: w, eps_rad: e, eta_rad: n })
+    }
+
+    proptest! {
+        /// Gamma z of Lemma 1 against the direct sums (4)-(5) of the rotor forces and torques.
+        #[test]
+        fn gamma_matches_the_direct_sum(rs in prop::array::uniform4(rotor())) {
+            let p = VehicleParams::paper();
+            let z = stack(&[0, 1, 2, 3].map(|k| thrust_vector(&p, &rs[k])));
+            let u = gamma(&p) * z;
+            let (f, t) = wrench_direct(&p, &rs);
+            let scale = 1.0 + f.norm() + t.norm();
+            prop_assert!((u.fixed_rows::<3>(0) - f).norm() < 1e-12 * scale);
+            prop_assert!((u.fixed_rows::<3>(3) - t).norm() < 1e-12 * scale);
+        }
+
+        /// Eq. (7) inverted: the state recovered from z_i gives z_i back, and inside the
+        /// bounds it is the state itself.
+        #[test]
+        fn thrust_inversion_round_trips(r in rotor()) {
+            let p = VehicleParams::paper();
+            prop_assume!(r.spin_radps > 1.0);
+            let z = thrust_vector(&p, &r);
+            let back = rotor_state_from_thrust(&p, &z, &RotorState::default());
+            prop_assert!((thrust_vector(&p, &back) - z).norm() < 1e-9 * (1.0 + z.norm()));
+            if r.eps_rad.abs() < 1.5 && r.eta_rad.abs() < 1.5 {
+                prop_assert!((back.spin_radps - r.spin_radps).abs() < 1e-7);
+                prop_assert!((back.eps_rad - r.eps_rad).abs() < 1e-7);
+                prop_assert!((back.eta_rad - r.eta_rad).abs() < 1e-7);
+            }
+        }
+
+        /// The convex set C contains exactly what the bounds give (paper bounds), and is an
+        /// inner approximation for narrower ones.
+        #[test]
+        fn rotor_set_matches_the_bounds(r in rotor(), narrow in any::<bool>()) {
+            let mut p = VehicleParams::paper();
+            if narrow {
+                p.eps_min_rad = -0.5; p.eps_max_rad = 0.7; p.eta_min_rad = -0.6; p.eta_max_rad = 0.4;
+                p.spin_min_radps = 100.0;
+            }
+            let set = RotorSet::new(&p);
+            let z = thrust_vector(&p, &r);
+            if set.violation(&z) <= 0.0 && r.spin_radps > 1.0 {
+                let back = rotor_state_from_thrust(&p, &z, &RotorState::default());
+                prop_assert!(within_bounds(&p, &back, 1e-9), "{back:?} from {z}");
+            }
+            if !narrow && within_bounds(&p, &r, 0.0) {
+                prop_assert!(set.violation(&z) < 1e-9, "{r:?} -> {z}");
+            }
+        }
+    }
+
+    #[test]
+    fn hover_thrusts_balance_the_weight_with_no_torque() {
+        let p = VehicleParams::paper();
+        let u = gamma(&p) * hover_thrusts(&p);
+        assert!((u[2] - p.weight_n()).abs() < 1e-12);
+        for k in [0, 1, 3, 4, 5] {
+            assert!(u[k].abs() < 1e-12, "u[{k}] = {}", u[k]);
+        }
+    }
+
+    #[test]
+    fn zero_thrust_keeps_the_previous_tilts() {
+        let p = VehicleParams::paper();
+        let prev = RotorState { spin_radps: 300.0, eps_rad: 0.2, eta_rad: -0.1 };
+        let r = rotor_state_from_thrust(&p, &Vector3::zeros(), &prev);
+        assert_eq!(r, RotorState { spin_radps: 0.0, eps_rad: 0.2, eta_rad: -0.1 });
+    }
+
+    #[test]
+    fn gamma_has_full_row_rank() {
+        let g = gamma(&VehicleParams::paper());
+        let svd = (g * g.transpose()).symmetric_eigenvalues();
+        assert!(svd.min() > 1e-3, "{svd}");
+    }
+}
