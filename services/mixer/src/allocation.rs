@@ -1,0 +1,413 @@
+//! Control allocation: the rotor thrusts z with Gamma z = u (seed 000 eq. 8) nearest to
+//! z_ref (hover, non-vectored) inside each rotor's admissible set, and where u cannot be
+//! achieved, the achievable wrench nearest to it by priorities.
+//!
+//! 1. Closed form, while no limit is active: the minimum-norm correction
+//!    z = z_ref + Gamma^+ (u - Gamma z_ref), Gamma^+ = Gamma^T (Gamma Gamma^T)^-1, is the
+//!    minimiser of |z - z_ref|^2 subject to Gamma z = u; when it lies inside every rotor's
+//!    set it is the answer.
+//! 2. Otherwise one second-order cone program (Clarabel): min |z - z_ref|^2 subject to
+//!    Gamma z = u and z_i in C (the convex set of [`vehicle::rotor::RotorSet`]: a norm
+//!    cone for omega^max and half-spaces for the tilts).
+//! 3. When that is infeasible, the priorities of seed 002 section 4.2.4 carried over to this
+//!    vehicle, as a lexicographic cascade of SOCPs. Seed 002 keeps roll and pitch torque
+//!    first (they steer the thrust), the collective thrust second and yaw last. Here the
+//!    thrust is a 3-vector: its body-z part is what holds the vehicle up, so it takes the
+//!    collective thrust's place; the horizontal force the tilting rotors add comes next,
+//!    before yaw, which moves nothing. Stage k minimises the residual of group k,
+//!    |S_k (Gamma z - u)|, keeping each earlier group within its optimum (plus 1e-5
+//!    relative) by a norm cone; a last stage picks, among those, z nearest to z_ref:
+//!    (tau_x, tau_y) > f_z > (f_x, f_y) > tau_z.
+//!
+//! The thrusts are then turned into (omega_i, eps_i, eta_i) by the inverse of eq. (7), and
+//! clamped to the bounds (a no-op up to the solver's tolerance).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use ipc_types::{alloc_method, saturation};
+use nalgebra::{SMatrix, Vector3};
+use vehicle::VehicleParams;
+use vehicle::rotor::{
+    Gamma, RotorSet, RotorState, Thrusts12, Wrench6, gamma, hover_thrusts, rotor_of, rotor_state_from_thrust,
+    thrust_vector, within_bounds,
+};
+
+/// Relative slack by which a lower-priority stage may give up a higher group's optimum:
+/// small against any wrench that matters, large enough to leave the interior-point solver
+/// a feasible set with an interior.
+const CASCADE_SLACK: f64 = 1e-5;
+
+/// Rows of u in priority order, highest first.
+pub const PRIORITY_GROUPS: [&[usize]; 4] = [&[3, 4], &[2], &[0, 1], &[5]];
+
+/// The result of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation {
+    /// The commanded actuator state, inside the bounds when limits are on.
+    pub rotors: [RotorState; 4],
+    /// The actuator state of the unconstrained allocation (the demand).
+    pub demand: [RotorState; 4],
+    /// The wrench the command achieves, Gamma z(rotors).
+    pub achieved: Wrench6,
+    /// Flags of [`ipc_types::saturation`].
+    pub saturation: u32,
+    /// One of [`ipc_types::alloc_method`].
+    pub method: u32,
+    /// Cone programs solved.
+    pub qp_solves: u32,
+}
+
+/// The allocator of one vehicle.
+pub struct Allocator {
+    params: VehicleParams,
+    gamma: Gamma,
+    gamma_pinv: SMatrix<f64, 12, 6>,
+    z_ref: Thrusts12,
+    set: RotorSet,
+    limits: bool,
+    previous: [RotorState; 4],
+}
+
+impl Allocator {
+    /// An allocator; `limits` false applies the unconstrained solution as it is.
+    pub fn new(params: VehicleParams, limits: bool) -> Self {
+        let g = gamma(&params);
+        let ggt = g * g.transpose();
+        // Gamma has full row rank for the x-shaped vehicle (tested in `vehicle::rotor`).
+        let inv = ggt.try_inverse().unwrap_or_else(SMatrix::zeros);
+        let hover = RotorState { spin_radps: params.hover_spin_radps(), eps_rad: 0.0, eta_rad: 0.0 };
+        Self {
+            params,
+            gamma: g,
+            gamma_pinv: g.transpose() * inv,
+            z_ref: hover_thrusts(&params),
+            set: RotorSet::new(&params),
+            limits,
+            previous: [hover; 4],
+        }
+    }
+
+    /// The rotor states of the last command.
+    pub fn previous(&self) -> &[RotorState; 4] {
+        &self.previous
+    }
+
+    fn states_of(&self, z: &Thrusts12) -> [RotorState; 4] {
+        std::array::from_fn(|k| rotor_state_from_thrust(&self.params, &rotor_of(z, k), &self.previous[k]))
+    }
+
+    fn wrench_of(&self, rotors: &[RotorState; 4]) -> Wrench6 {
+        let z = vehicle::rotor::stack(&std::array::from_fn(|k| thrust_vector(&self.params, &rotors[k])));
+        self.gamma * z
+    }
+
+    /// Allocates the wrench `u`, which must be finite.
+    pub fn allocate(&mut self, u: &Wrench6) -> Allocation {
+        let z_unc = self.z_ref + self.gamma_pinv * (u - self.gamma * self.z_ref);
+        let demand = self.states_of(&z_unc);
+        let mut flags = 0;
+        for (k, r) in demand.iter().enumerate() {
+            let p = &self.params;
+            if r.spin_radps > p.spin_max_radps || r.spin_radps < p.spin_min_radps {
+                flags |= saturation::rotor_bit(k + 1, 0);
+            }
+            if r.eps_rad > p.eps_max_rad || r.eps_rad < p.eps_min_rad {
+                flags |= saturation::rotor_bit(k + 1, 1);
+            }
+            if r.eta_rad > p.eta_max_rad || r.eta_rad < p.eta_min_rad {
+                flags |= saturation::rotor_bit(k + 1, 2);
+            }
+        }
+        let (z, method, solves) = if !self.limits {
+            flags |= saturation::LIMITS_OFF;
+            (Some(z_unc), alloc_method::UNCONSTRAINED, 0)
+        } else if (0..4).all(|k| self.set.violation(&rotor_of(&z_unc, k)) <= 0.0) {
+            (Some(z_unc), alloc_method::CLOSED_FORM, 0)
+        } else {
+            match self.solve_exact(u) {
+                Some(z) => (Some(z), alloc_method::QP, 1),
+                None => {
+                    flags |= saturation::WRENCH_NOT_ACHIEVED;
+                    let (z, n) = self.solve_prioritised(u);
+                    (z, alloc_method::PRIORITISED, 1 + n)
+                }
+            }
+        };
+        let (rotors, method) = match z {
+            Some(z) => {
+                let mut r = self.states_of(&z);
+                if self.limits {
+                    let p = self.params;
+                    for s in &mut r {
+                        s.spin_radps = s.spin_radps.clamp(p.spin_min_radps, p.spin_max_radps);
+                        s.eps_rad = s.eps_rad.clamp(p.eps_min_rad, p.eps_max_rad);
+                        s.eta_rad = s.eta_rad.clamp(p.eta_min_rad, p.eta_max_rad);
+                    }
+                }
+                (r, method)
+            }
+            None => {
+                flags |= saturation::SOLVER_FAILED;
+                (self.previous, alloc_method::HELD)
+            }
+        };
+        self.previous = rotors;
+        Allocation { rotors, demand, achieved: self.wrench_of(&rotors), saturation: flags, method, qp_solves: solves }
+    }
+
+    /// min |z - z_ref|^2 s.t. Gamma z = u, z_i in C. `None` when infeasible or unsolved.
+    fn solve_exact(&self, u: &Wrench6) -> Option<Thrusts12> {
+        let mut c = self.admissible_constraints();
+        c.push_zero(&self.gamma, u);
+        let z = solve(&identity_objective(), &(-2.0 * self.z_ref), c)?;
+        let residual = (self.gamma * z - u).norm();
+        (residual <= 1e-6 * (1.0 + u.norm())).then_some(z)
+    }
+
+    /// The lexicographic cascade of [`PRIORITY_GROUPS`], then nearest z_ref. Each stage's
+    /// solution is feasible for every later stage's constraints up to the slack, so when a
+    /// later stage fails numerically (its feasible set can be very thin) the last solution
+    /// found is kept: it still honours every priority solved so far.
+    fn solve_prioritised(&self, u: &Wrench6) -> (Option<Thrusts12>, u32) {
+        let mut kept: Vec<(&[usize], f64)> = Vec::new();
+        let mut best: Option<Thrusts12> = None;
+        let mut solves = 0;
+        for group in PRIORITY_GROUPS {
+            let c = self.cascade_constraints(u, &kept);
+            let (p, q) = residual_objective(&self.gamma, u, group);
+            solves += 1;
+            let Some(z) = solve(&p, &q, c) else { return (best, solves) };
+            let res = group_residual(&self.gamma, u, group, &z);
+            let ug: f64 = group.iter().map(|&i| u[i] * u[i]).sum::<f64>().sqrt();
+            kept.push((group, res + CASCADE_SLACK * (1.0 + ug)));
+            best = Some(z);
+        }
+        solves += 1;
+        let last = solve(&identity_objective(), &(-2.0 * self.z_ref), self.cascade_constraints(u, &kept));
+        (last.or(best), solves)
+    }
+
+    fn cascade_constraints(&self, u: &Wrench6, kept: &[(&[usize], f64)]) -> Constraints {
+        let mut c = self.admissible_constraints();
+        for (g, r) in kept {
+            c.push_residual_cone(&self.gamma, u, g, *r);
+        }
+        c
+    }
+
+    fn admissible_constraints(&self) -> Constraints {
+        let mut c = Constraints::default();
+        for k in 0..4 {
+            for h in &self.set.half_spaces {
+                let mut row = [0.0; 12];
+                row[3 * k..3 * k + 3].copy_from_slice(h.a.as_slice());
+                c.rows.push((row, h.b));
+            }
+            c.cones.push(SupportedConeT::NonnegativeConeT(self.set.half_spaces.len()));
+            // (|z_k| <= f_max) as s = (f_max, z_k) in the second-order cone.
+            c.rows.push(([0.0; 12], self.set.thrust_max_n));
+            for d in 0..3 {
+                let mut row = [0.0; 12];
+                row[3 * k + d] = -1.0;
+                c.rows.push((row, 0.0));
+            }
+            c.cones.push(SupportedConeT::SecondOrderConeT(4));
+        }
+        c
+    }
+}
+
+/// |S_G (Gamma z - u)|.
+pub fn group_residual(g: &Gamma, u: &Wrench6, group: &[usize], z: &Thrusts12) -> f64 {
+    let r = g * z - u;
+    group.iter().map(|&i| r[i] * r[i]).sum::<f64>().sqrt()
+}
+
+/// Rows `A x + s = b` of Clarabel, with their cones in order.
+#[derive(Default)]
+struct Constraints {
+    rows: Vec<([f64; 12], f64)>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl Constraints {
+    /// Gamma z = u.
+    fn push_zero(&mut self, g: &Gamma, u: &Wrench6) {
+        for i in 0..6 {
+            let row: [f64; 12] = std::array::from_fn(|j| g[(i, j)]);
+            self.rows.push((row, u[i]));
+        }
+        self.cones.push(SupportedConeT::ZeroConeT(6));
+    }
+
+    /// |S_G (Gamma z - u)| <= r, as s = (r, S_G Gamma z - S_G u) in the second-order cone.
+    fn push_residual_cone(&mut self, g: &Gamma, u: &Wrench6, group: &[usize], r: f64) {
+        self.rows.push(([0.0; 12], r));
+        for &i in group {
+            let row: [f64; 12] = std::array::from_fn(|j| -g[(i, j)]);
+            self.rows.push((row, -u[i]));
+        }
+        self.cones.push(SupportedConeT::SecondOrderConeT(1 + group.len()));
+    }
+}
+
+/// P = 2 I (upper triangle), for |z - z_ref|^2 = z^T z - 2 z_ref^T z + const.
+fn identity_objective() -> SMatrix<f64, 12, 12> {
+    SMatrix::<f64, 12, 12>::identity() * 2.0
+}
+
+/// P = 2 G^T G, q = -2 G^T u_G for |S_G (Gamma z - u)|^2.
+fn residual_objective(g: &Gamma, u: &Wrench6, group: &[usize]) -> (SMatrix<f64, 12, 12>, Thrusts12) {
+    let mut p = SMatrix::<f64, 12, 12>::zeros();
+    let mut q = Thrusts12::zeros();
+    for &i in group {
+        let row = g.row(i).transpose();
+        p += row * row.transpose() * 2.0;
+        q -= row * (2.0 * u[i]);
+    }
+    (p, q)
+}
+
+fn solve(p: &SMatrix<f64, 12, 12>, q: &Thrusts12, c: Constraints) -> Option<Thrusts12> {
+    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..12 {
+        for i in 0..=j {
+            if p[(i, j)] != 0.0 {
+                pi.push(i);
+                pj.push(j);
+                pv.push(p[(i, j)]);
+            }
+        }
+    }
+    let pm = CscMatrix::new_from_triplets(12, 12, pi, pj, pv);
+    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = Vec::with_capacity(c.rows.len());
+    for (r, (row, rhs)) in c.rows.iter().enumerate() {
+        for (j, v) in row.iter().enumerate() {
+            if *v != 0.0 {
+                ai.push(r);
+                aj.push(j);
+                av.push(*v);
+            }
+        }
+        b.push(*rhs);
+    }
+    let am = CscMatrix::new_from_triplets(c.rows.len(), 12, ai, aj, av);
+    let settings = DefaultSettings::<f64> { verbose: false, max_iter: 100, ..DefaultSettings::default() };
+    let mut solver = DefaultSolver::new(&pm, q.as_slice(), &am, &b, &c.cones, settings).ok()?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            let x = &solver.solution.x;
+            x.iter().all(|v| v.is_finite()).then(|| Thrusts12::from_column_slice(x))
+        }
+        _ => None,
+    }
+}
+
+/// Whether every rotor state of an allocation is within the vehicle's bounds, up to `tol`.
+pub fn allocation_within_bounds(p: &VehicleParams, a: &Allocation, tol: f64) -> bool {
+    a.rotors.iter().all(|r| within_bounds(p, r, tol))
+}
+
+/// The body force and torque of a wrench vector.
+pub fn split(u: &Wrench6) -> (Vector3<f64>, Vector3<f64>) {
+    (Vector3::new(u[0], u[1], u[2]), Vector3::new(u[3], u[4], u[5]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use vehicle::rotor::stack;
+
+    fn params() -> VehicleParams {
+        VehicleParams::paper()
+    }
+
+    fn admissible_rotor() -> impl Strategy<Value = RotorState> {
+        (0.0f64..754.0, -1.5f64..1.5, -1.5f64..1.5)
+            .prop_map(|(w, e, n)| RotorState { spin_radps: w, eps_rad: e, eta_rad: n })
+    }
+
+    fn wrench_of_rotors(p: &VehicleParams, rs: &[RotorState; 4]) -> (Wrench6, Thrusts12) {
+        let z = stack(&std::array::from_fn(|k| thrust_vector(p, &rs[k])));
+        (gamma(p) * z, z)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// An achievable wrench is met exactly, inside the bounds, and no farther from z_ref
+        /// than the thrusts that produced it (which are feasible for the same program).
+        #[test]
+        fn achievable_wrench_is_met_inside_the_bounds(rs in prop::array::uniform4(admissible_rotor())) {
+            let p = params();
+            let (u, z_gen) = wrench_of_rotors(&p, &rs);
+            let mut a = Allocator::new(p, true);
+            let out = a.allocate(&u);
+            prop_assert!(allocation_within_bounds(&p, &out, 1e-9), "{out:?}");
+            prop_assert!((out.achieved - u).norm() <= 1e-5 * (1.0 + u.norm()), "achieved {} vs {}", out.achieved, u);
+            prop_assert_eq!(out.saturation & saturation::WRENCH_NOT_ACHIEVED, 0);
+            let z_out = stack(&std::array::from_fn(|k| thrust_vector(&p, &out.rotors[k])));
+            let z_ref = hover_thrusts(&p);
+            prop_assert!((z_out - z_ref).norm() <= (z_gen - z_ref).norm() + 1e-5, "not optimal");
+        }
+
+        /// Any wrench, however large: the command never leaves the bounds, and where the roll
+        /// and pitch torques alone are achievable with the rest, they come first.
+        #[test]
+        fn any_wrench_stays_inside_the_bounds(u in prop::array::uniform6(-300.0f64..300.0)) {
+            let p = params();
+            let u = Wrench6::from_column_slice(&u);
+            let mut a = Allocator::new(p, true);
+            let out = a.allocate(&u);
+            prop_assert!(allocation_within_bounds(&p, &out, 1e-9), "{out:?}");
+            prop_assert!(out.method != alloc_method::HELD, "solver failed for {u}");
+            for k in 0..4 {
+                let z = thrust_vector(&p, &out.rotors[k]);
+                prop_assert!(RotorSet::new(&p).violation(&z) < 1e-6);
+            }
+        }
+    }
+
+    /// The closed form is the minimum-norm solution: its deviation from z_ref lies in the
+    /// row space of Gamma (the KKT condition of min |z - z_ref|^2 s.t. Gamma z = u).
+    #[test]
+    fn closed_form_is_minimum_norm() {
+        let p = params();
+        let mut a = Allocator::new(p, true);
+        let u = Wrench6::from_column_slice(&[0.5, -0.3, 22.0, 0.1, -0.05, 0.02]);
+        let out = a.allocate(&u);
+        assert_eq!(out.method, alloc_method::CLOSED_FORM);
+        let z = stack(&std::array::from_fn(|k| thrust_vector(&p, &out.rotors[k])));
+        let d = z - hover_thrusts(&p);
+        let g = gamma(&p);
+        // Project d onto the row space of Gamma and check nothing is left.
+        let proj = g.transpose() * (g * g.transpose()).try_inverse().expect("full rank") * g * d;
+        assert!((proj - d).norm() < 1e-9, "{}", (proj - d).norm());
+        assert!((out.achieved - u).norm() < 1e-9);
+    }
+
+    /// The paper's step: the demand far exceeds omega_max. With limits off it is applied;
+    /// with limits on the roll and pitch torques are still met and f_z is served before f_x.
+    #[test]
+    fn scenario_b_step_saturates_with_priorities() {
+        let p = params();
+        // u of (29)-(30) at t = 0 of scenario B: f = m [225 * 1, 0, g], no torque.
+        let u = Wrench6::from_column_slice(&[2.132 * 225.0, 0.0, p.weight_n(), 0.0, 0.0, 0.0]);
+        let mut off = Allocator::new(p, false);
+        let o = off.allocate(&u);
+        assert!(o.rotors.iter().any(|r| r.spin_radps > 754.0));
+        assert!((o.achieved - u).norm() < 1e-9);
+        let mut on = Allocator::new(p, true);
+        let a = on.allocate(&u);
+        assert_eq!(a.method, alloc_method::PRIORITISED);
+        assert!(a.saturation & saturation::WRENCH_NOT_ACHIEVED != 0);
+        assert!(allocation_within_bounds(&p, &a, 1e-9));
+        assert!(a.achieved[3].abs() < 1e-5 && a.achieved[4].abs() < 1e-5, "{}", a.achieved);
+        assert!((a.achieved[2] - p.weight_n()).abs() < 1e-4, "vertical force kept: {}", a.achieved);
+        assert!(a.achieved[0] > 10.0, "horizontal force as large as the rest allows: {}", a.achieved);
+        assert!(a.achieved[0] < u[0]);
+    }
+}

@@ -1,0 +1,392 @@
+//! The service runtime shared by every process of the stack.
+//!
+//! - [`Bus`]: one iceoryx2 node in the run's namespace (its own config prefix, so the run's
+//!   shared memory is found and removed by prefix), creating each topic as a
+//!   publish-subscribe service paired with an event service of the same name, with one
+//!   QoS for every process.
+//! - [`Pub`] stamps the header (sequence number, wall clock) and notifies after sending;
+//!   [`Sub`] waits on the event and drains it, so a consumer never busy-polls.
+//! - [`clock`]: `CLOCK_MONOTONIC` and absolute-deadline sleeps for the 1 kHz realtime loop.
+//! - [`StopFlag`]: SIGINT and SIGTERM set a flag that every loop checks.
+//! - [`HealthReporter`]: the service's `health/<service>` topic.
+
+pub mod clock;
+
+/// The command line every service takes from the launcher.
+#[derive(Debug, Clone, clap::Parser)]
+pub struct ServiceArgs {
+    /// The run's id: its namespace on the bus.
+    #[arg(long)]
+    pub run_id: String,
+    /// The scenario file; the service reads its own table of it.
+    #[arg(long)]
+    pub scenario: std::path::PathBuf,
+}
+
+impl ServiceArgs {
+    /// Parses the process's command line (exits with usage on error).
+    pub fn from_env() -> Self {
+        <Self as clap::Parser>::parse()
+    }
+
+    /// Loads and validates the scenario.
+    pub fn load_scenario(&self) -> Result<scenario::Scenario> {
+        Ok(scenario::Scenario::load(&self.scenario)?)
+    }
+}
+
+/// The delivery of 1 kHz topics in a time mode: reliable in lockstep (nothing is lost,
+/// a slow consumer paces the run), best effort in realtime (nobody waits).
+pub fn delivery_for(mode: scenario::TimeMode) -> Delivery {
+    match mode {
+        scenario::TimeMode::Lockstep => Delivery::Reliable,
+        scenario::TimeMode::Realtime => Delivery::BestEffort,
+    }
+}
+
+/// Logs to stderr through `tracing`, filtered by `RUST_LOG` (default `info`), and keeps
+/// iceoryx2's own log at warnings.
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
+}
+
+/// Runs a service's `run`, printing the error chain and exiting non-zero on failure.
+pub fn main_with(name: &str, run: impl FnOnce() -> Result<()>) -> std::process::ExitCode {
+    init_logging();
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+use anyhow::{Context, Result};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use ipc_types::{Header, Health, ServiceId, Stamped, Topic};
+use std::fmt::Debug;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// A payload that can travel on the bus.
+pub trait Message: Debug + Copy + Default + ZeroCopySend + Stamped + 'static {}
+impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + 'static> Message for T {}
+
+/// What a publisher does when a subscriber's queue is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Wait until there is room: nothing is lost (lockstep).
+    Reliable,
+    /// Drop the message for that subscriber: a slow consumer never delays the publisher
+    /// (realtime).
+    BestEffort,
+}
+
+/// One iceoryx2 node in a run's namespace.
+pub struct Bus {
+    run_id: String,
+    node: Node<ipc::Service>,
+}
+
+impl Bus {
+    /// Creates the node `name` of run `run_id`.
+    pub fn new(run_id: &str, name: &str) -> Result<Self> {
+        ipc_types::validate_run_id(run_id).map_err(anyhow::Error::msg)?;
+        let config = run_config(run_id)?;
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(name).with_context(|| format!("node name '{name}'"))?)
+            .config(&config)
+            // Signals are ours: a StopFlag that every loop polls between timed waits.
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .with_context(|| format!("creating iceoryx2 node '{name}' of run '{run_id}'"))?;
+        Ok(Self { run_id: run_id.into(), node })
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    fn service_name(&self, topic: Topic) -> Result<ServiceName> {
+        let name = topic.service_name(&self.run_id);
+        ServiceName::new(&name).with_context(|| format!("service name '{name}'"))
+    }
+
+    fn pubsub<T: Message>(&self, topic: Topic) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>> {
+        let name = self.service_name(topic)?;
+        self.node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .max_publishers(2)
+            .max_subscribers(ipc_types::MAX_SUBSCRIBERS)
+            .max_nodes(16)
+            .subscriber_max_buffer_size(1024)
+            .history_size(0)
+            // A full queue is never overwritten: the publisher's Delivery decides.
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .with_context(|| format!("opening publish-subscribe service '{name}'"))
+    }
+
+    fn event(&self, topic: Topic) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+        let name = self.service_name(topic)?;
+        self.node
+            .service_builder(&name)
+            .event()
+            .max_listeners(ipc_types::MAX_LISTENERS)
+            .max_notifiers(4)
+            .max_nodes(16)
+            .open_or_create()
+            .with_context(|| format!("opening event service '{name}'"))
+    }
+
+    /// Creates (or opens) both services of a topic without ports: the launcher does this for
+    /// every topic before it starts the processes.
+    pub fn ensure_topic<T: Message>(&self, topic: Topic) -> Result<()> {
+        self.pubsub::<T>(topic)?;
+        self.event(topic)?;
+        Ok(())
+    }
+
+    /// A publisher of `topic`.
+    pub fn publisher<T: Message>(&self, topic: Topic, delivery: Delivery) -> Result<Pub<T>> {
+        let strategy = match delivery {
+            Delivery::Reliable => BackpressureStrategy::RetryUntilDelivered,
+            Delivery::BestEffort => BackpressureStrategy::DiscardData,
+        };
+        let publisher = self
+            .pubsub::<T>(topic)?
+            .publisher_builder()
+            .backpressure_strategy(strategy)
+            .max_loaned_samples(2)
+            .create()
+            .with_context(|| format!("creating publisher of {}", topic.path()))?;
+        let notifier = self.event(topic)?.notifier_builder().create().with_context(|| format!("creating notifier of {}", topic.path()))?;
+        Ok(Pub { publisher, notifier, seq: 0, topic })
+    }
+
+    /// A subscriber of `topic`, with the topic's queue depth.
+    pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Sub<T>> {
+        let subscriber = self
+            .pubsub::<T>(topic)?
+            .subscriber_builder()
+            .buffer_size(topic.subscriber_buffer())
+            .create()
+            .with_context(|| format!("creating subscriber of {}", topic.path()))?;
+        let listener = self.event(topic)?.listener_builder().create().with_context(|| format!("creating listener of {}", topic.path()))?;
+        Ok(Sub { subscriber, listener, topic })
+    }
+
+    /// A health reporter for `service`.
+    pub fn health(&self, service: ServiceId) -> Result<HealthReporter> {
+        let publisher = self.publisher::<Health>(Topic::Health(service), Delivery::BestEffort)?;
+        let health = Health { service: service.name_bytes(), pid: std::process::id(), ..Health::default() };
+        Ok(HealthReporter { publisher, health, last_publish_sim_ns: None })
+    }
+}
+
+/// The iceoryx2 config of a run: the default one with the run's file prefix.
+pub fn run_config(run_id: &str) -> Result<Config> {
+    let mut config = Config::default();
+    let prefix = ipc_types::config_prefix(run_id);
+    config.global.prefix = FileName::new(prefix.as_bytes()).with_context(|| format!("config prefix '{prefix}'"))?;
+    Ok(config)
+}
+
+/// Removes every shared-memory and iceoryx2 file of a run (`/dev/shm/<prefix>*` and the
+/// run's files under iceoryx2's root path). Returns how many were removed. Call it only when
+/// no process of the run is alive.
+pub fn remove_run_resources(run_id: &str) -> usize {
+    let prefix = ipc_types::config_prefix(run_id);
+    let mut removed = 0;
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        removed += remove_prefixed(std::path::Path::new(dir), &prefix);
+    }
+    removed
+}
+
+fn remove_prefixed(dir: &std::path::Path, prefix: &str) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let mut n = 0;
+    for e in entries.flatten() {
+        let path = e.path();
+        let name = e.file_name();
+        let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if name.to_string_lossy().starts_with(prefix) {
+            let ok = if is_dir { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+            if ok.is_ok() {
+                n += 1;
+            }
+        } else if is_dir {
+            n += remove_prefixed(&path, prefix);
+        }
+    }
+    n
+}
+
+/// Lists the run's leftover files (for tests and stale-run checks).
+pub fn run_resources(run_id: &str) -> Vec<std::path::PathBuf> {
+    let prefix = ipc_types::config_prefix(run_id);
+    let mut out = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
+        list_prefixed(std::path::Path::new(dir), &prefix, &mut out);
+    }
+    out
+}
+
+fn list_prefixed(dir: &std::path::Path, prefix: &str, out: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.flatten() {
+        if e.file_name().to_string_lossy().starts_with(prefix) {
+            out.push(e.path());
+        } else if e.file_type().map(|t| t.is_dir()).unwrap_or(false) {
+            list_prefixed(&e.path(), prefix, out);
+        }
+    }
+}
+
+/// A publisher of one topic with its notifier.
+pub struct Pub<T: Message> {
+    publisher: Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    seq: u64,
+    topic: Topic,
+}
+
+impl<T: Message> Pub<T> {
+    /// Loans a sample, lets `fill` write the payload in place, stamps the header and sends it,
+    /// then wakes the listeners. Returns the header sent.
+    pub fn publish(&mut self, sim_time_ns: u64, source_sim_time_ns: u64, fill: impl FnOnce(&mut T)) -> Result<Header> {
+        let mut sample = self.publisher.loan().with_context(|| format!("loaning a sample of {}", self.topic.path()))?;
+        let payload = sample.payload_mut();
+        fill(payload);
+        let header = Header { seq: self.seq, sim_time_ns, source_sim_time_ns, wall_publish_ns: clock::monotonic_ns() };
+        *payload.header_mut() = header;
+        sample.send().with_context(|| format!("sending on {}", self.topic.path()))?;
+        self.seq += 1;
+        self.notifier.notify().with_context(|| format!("notifying {}", self.topic.path()))?;
+        Ok(header)
+    }
+
+    /// Messages sent so far.
+    pub fn sent(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// A subscriber of one topic with its listener.
+pub struct Sub<T: Message> {
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    topic: Topic,
+}
+
+impl<T: Message> Sub<T> {
+    /// Blocks until the topic's event fires or `timeout` passes, then drains the listener.
+    /// Returns whether an event came. Interrupted waits (a signal) return `false`.
+    pub fn wait(&self, timeout: Duration) -> Result<bool> {
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(e).with_context(|| format!("waiting on {}", self.topic.path())),
+        }
+    }
+
+    /// The next message in the queue, copied out.
+    pub fn try_recv(&self) -> Result<Option<T>> {
+        match self.subscriber.receive().with_context(|| format!("receiving on {}", self.topic.path()))? {
+            Some(sample) => Ok(Some(*sample)),
+            None => Ok(None),
+        }
+    }
+
+    /// The topic.
+    pub fn topic(&self) -> Topic {
+        self.topic
+    }
+}
+
+/// Set by SIGINT or SIGTERM.
+#[derive(Clone)]
+pub struct StopFlag(Arc<AtomicBool>);
+
+impl StopFlag {
+    /// Registers the handlers.
+    pub fn install() -> Result<Self> {
+        let flag = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&flag)).context("installing a signal handler")?;
+        }
+        Ok(Self(flag))
+    }
+
+    /// Whether a stop was requested.
+    pub fn is_set(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// Requests a stop from inside the process.
+    pub fn set(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+/// Publishes `health/<service>`: on every change of state and every 100 ms of simulated time.
+pub struct HealthReporter {
+    publisher: Pub<Health>,
+    health: Health,
+    last_publish_sim_ns: Option<u64>,
+}
+
+/// Simulated time between two periodic health messages (10 Hz).
+const HEALTH_PERIOD_NS: u64 = 100_000_000;
+
+impl HealthReporter {
+    /// The counters, to update in place.
+    pub fn counters(&mut self) -> &mut Health {
+        &mut self.health
+    }
+
+    /// Sets the state, publishing at once when it changed.
+    pub fn set_state(&mut self, state: u32) -> Result<()> {
+        if state != self.health.state || self.last_publish_sim_ns.is_none() {
+            self.health.state = state;
+            self.send()?;
+        }
+        Ok(())
+    }
+
+    /// Records one step computed at simulated time `sim_ns`, that took `wall_ns` from input
+    /// to output; publishes when the period has passed.
+    pub fn step(&mut self, sim_ns: u64, wall_ns: u64) -> Result<()> {
+        let h = &mut self.health;
+        h.steps += 1;
+        h.step_wall_ns_total += wall_ns;
+        h.step_wall_ns_max = h.step_wall_ns_max.max(wall_ns);
+        h.header.sim_time_ns = sim_ns;
+        let due = self.last_publish_sim_ns.is_none_or(|t| sim_ns >= t + HEALTH_PERIOD_NS);
+        if due { self.send() } else { Ok(()) }
+    }
+
+    fn send(&mut self) -> Result<()> {
+        let h = self.health;
+        self.last_publish_sim_ns = Some(h.header.sim_time_ns);
+        self.publisher.publish(h.header.sim_time_ns, h.header.sim_time_ns, |m| *m = h)?;
+        Ok(())
+    }
+
+    /// Publishes the final counters with state STOPPING.
+    pub fn finish(&mut self) -> Result<()> {
+        self.health.state = ipc_types::service_state::STOPPING;
+        self.send()
+    }
+}

@@ -1,0 +1,266 @@
+//! Scenario files (`scenarios/*.toml`), read in two stages: [`raw`] is what serde reads
+//! (unknown keys refused, kebab-case, defaults documented with units), [`Scenario`] is the
+//! validated, typed scenario. Every error names the file, the key and the reason.
+//!
+//! The launcher validates a scenario before anything starts; each service loads the same
+//! file and uses only its own table (and the shared `[vehicle]`).
+
+pub mod raw;
+
+use std::path::{Path, PathBuf};
+use vehicle::{Gains, VehicleParams};
+
+/// A scenario file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML, or does not have the scenario's shape (unknown key,
+    /// missing key, wrong type).
+    #[error("{file}: key `{key}`: {reason}")]
+    Parse {
+        /// The file.
+        file: PathBuf,
+        /// Dotted path of the key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A value that parses but is impossible (negative mass, empty wayset, ...).
+    #[error("{file}: key `{key}`: {reason}")]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Dotted path of the key.
+        key: String,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+impl ScenarioError {
+    /// The dotted key the error is about.
+    pub fn key(&self) -> Option<&str> {
+        match self {
+            Self::Io { .. } => None,
+            Self::Parse { key, .. } | Self::Invalid { key, .. } => Some(key),
+        }
+    }
+}
+
+/// How simulated time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeMode {
+    /// The plant advances a tick only once the mixer's command for it has arrived:
+    /// deterministic, as fast as the processes allow.
+    Lockstep,
+    /// The plant ticks on the wall clock with absolute deadlines; late commands are counted.
+    Realtime,
+}
+
+impl TimeMode {
+    /// The name used in scenario files and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Realtime => "realtime",
+        }
+    }
+}
+
+/// One mission item: the output command y_bar from a simulated time on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionItem {
+    /// Simulated time from which it holds (s).
+    pub t_s: f64,
+    /// Commanded position (m).
+    pub position_m: [f64; 3],
+    /// Commanded Euler angles 1-2-3 (rad).
+    pub euler_rad: [f64; 3],
+}
+
+/// The wayset W of seed 000 section 2.3: a box centred on the waypoint w.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wayset {
+    /// The waypoint w as x of eq. (14).
+    pub center: [f64; 12],
+    /// Half-widths per component of x (all positive).
+    pub half_width: [f64; 12],
+}
+
+impl Wayset {
+    /// Whether a state x lies inside the wayset (the attitude difference is wrapped).
+    pub fn contains(&self, x: &[f64; 12]) -> bool {
+        (0..12).all(|k| {
+            let mut d = x[k] - self.center[k];
+            if (3..6).contains(&k) {
+                d = vehicle::rotation::wrap_angle(d);
+            }
+            d.abs() <= self.half_width[k]
+        })
+    }
+}
+
+/// Plant options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantConfig {
+    /// First-order spin time constant (s); `None`: the commanded spin applies at once.
+    pub spin_time_constant_s: Option<f64>,
+    /// Largest tilt rate (rad/s); `None`: tilts follow the command at once.
+    pub tilt_rate_max_radps: Option<f64>,
+}
+
+/// Estimator options.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EstimatorMode {
+    /// The state taken from `plant/truth`.
+    Truth,
+}
+
+/// What the run must show for `launcher start` to exit 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Expectations {
+    /// Whether the wayset must be reached (and held).
+    pub reached_wayset: Option<bool>,
+    /// The largest demanded spin must exceed this (rad/s).
+    pub max_spin_demand_above_radps: Option<f64>,
+    /// The largest applied spin must not exceed this (rad/s).
+    pub max_spin_applied_at_most_radps: Option<f64>,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// The file it came from.
+    pub file: PathBuf,
+    /// Short name of the scenario, used in run ids.
+    pub name: String,
+    /// Time mode.
+    pub mode: TimeMode,
+    /// Seed of every random generator of the run.
+    pub seed: u64,
+    /// The vehicle.
+    pub vehicle: VehicleParams,
+    /// Whether the actuator bounds are enforced (mixer allocates inside them, plant clamps).
+    pub actuator_limits: bool,
+    /// Initial state x(t_0), eq. (14).
+    pub initial: [f64; 12],
+    /// The wayset.
+    pub wayset: Wayset,
+    /// Time the true state must stay inside the wayset to end the run (s).
+    pub hold_s: f64,
+    /// Largest simulated time of the run (s).
+    pub time_limit_s: f64,
+    /// The mission, sorted by time.
+    pub mission: Vec<MissionItem>,
+    /// Plant options.
+    pub plant: PlantConfig,
+    /// Estimator mode.
+    pub estimator: EstimatorMode,
+    /// PD gains of (29)-(30).
+    pub gains: Gains,
+    /// Expectations.
+    pub expect: Expectations,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { file: path.into(), source })?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses and validates scenario text; `path` names it in errors.
+    pub fn parse(path: &Path, text: &str) -> Result<Self, ScenarioError> {
+        let raw = raw::parse(path, text)?;
+        raw::validate(path, raw)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenarios_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+    }
+
+    #[test]
+    fn every_shipped_scenario_is_valid() {
+        let mut n = 0;
+        for entry in std::fs::read_dir(scenarios_dir()).expect("scenarios/ exists") {
+            let path = entry.expect("entry").path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 2, "expected the shipped scenarios, found {n}");
+    }
+
+    fn base() -> String {
+        std::fs::read_to_string(scenarios_dir().join("paper-b.toml")).expect("paper-b.toml")
+    }
+
+    fn err(text: &str) -> ScenarioError {
+        Scenario::parse(Path::new("test.toml"), text).expect_err("must be refused")
+    }
+
+    #[test]
+    fn unknown_key_is_refused_with_its_path() {
+        let e = err(&base().replace("[vehicle]", "[vehicle]\nwingspan-m = 3.0"));
+        assert_eq!(e.key(), Some("vehicle.wingspan-m"), "{e}");
+        assert!(e.to_string().contains("test.toml") && e.to_string().contains("unknown field"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_refused_with_its_path() {
+        let e = err(&base().replace("mass-kg = 2.132", "mass-kg = \"heavy\""));
+        assert_eq!(e.key(), Some("vehicle.mass-kg"), "{e}");
+        assert!(e.to_string().contains("invalid type"), "{e}");
+    }
+
+    #[test]
+    fn negative_mass_is_refused() {
+        let e = err(&base().replace("mass-kg = 2.132", "mass-kg = -2.132"));
+        assert_eq!(e.key(), Some("vehicle.mass-kg"), "{e}");
+        assert!(e.to_string().contains("positive"), "{e}");
+    }
+
+    #[test]
+    fn negative_wayset_width_is_refused() {
+        let e = err(&base().replace("half-width-velocity-mps = [0.1, 0.1, 0.1]", "half-width-velocity-mps = [0.1, -0.1, 0.1]"));
+        assert_eq!(e.key(), Some("wayset.half-width-velocity-mps"), "{e}");
+    }
+
+    #[test]
+    fn hover_above_the_spin_bound_is_refused() {
+        let e = err(&base().replace("spin-max-radps = 754.0", "spin-max-radps = 400.0"));
+        assert_eq!(e.key(), Some("vehicle.spin-max-radps"), "{e}");
+        assert!(e.to_string().contains("hover"), "{e}");
+    }
+
+    #[test]
+    fn missing_key_is_refused() {
+        let e = err(&base().replace("mass-kg = 2.132\n", ""));
+        assert!(e.to_string().contains("mass-kg"), "{e}");
+    }
+
+    #[test]
+    fn wayset_contains_its_centre_and_not_beyond() {
+        let s = Scenario::parse(Path::new("paper-b.toml"), &base()).expect("valid");
+        let mut x = s.wayset.center;
+        assert!(s.wayset.contains(&x));
+        x[0] += 0.049;
+        assert!(s.wayset.contains(&x));
+        x[0] += 0.002;
+        assert!(!s.wayset.contains(&x));
+    }
+}

@@ -1,0 +1,416 @@
+//! What serde reads from a scenario file, and its validation into a [`Scenario`].
+//!
+//! Every table refuses unknown keys. Defaults, where a key may be left out, are stated on
+//! the field.
+
+use crate::{
+    EstimatorMode, Expectations, MissionItem, PlantConfig, Scenario, ScenarioError, TimeMode, Wayset,
+};
+use serde::Deserialize;
+use std::path::Path;
+use vehicle::{Gains, VehicleParams};
+
+/// The whole file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawScenario {
+    /// `[run]`.
+    pub run: RawRun,
+    /// `[vehicle]`.
+    pub vehicle: RawVehicle,
+    /// `[initial]`.
+    pub initial: RawInitial,
+    /// `[wayset]`.
+    pub wayset: RawWayset,
+    /// `[[mission]]`, at least one item.
+    pub mission: Vec<RawMissionItem>,
+    /// `[end]`.
+    pub end: RawEnd,
+    /// `[plant]`; all defaults when left out.
+    #[serde(default)]
+    pub plant: RawPlant,
+    /// `[estimator]`; all defaults when left out.
+    #[serde(default)]
+    pub estimator: RawEstimator,
+    /// `[controller]`; the paper's gains when left out.
+    #[serde(default)]
+    pub controller: RawController,
+    /// `[expect]`; nothing expected when left out.
+    #[serde(default)]
+    pub expect: RawExpect,
+}
+
+/// `[run]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawRun {
+    /// Short name, `[a-z0-9-]`.
+    pub name: String,
+    /// `"lockstep"` or `"realtime"`. Default `"lockstep"`.
+    #[serde(default = "default_mode")]
+    pub mode: String,
+    /// Seed of the run's random generators. Default 0.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn default_mode() -> String {
+    "lockstep".into()
+}
+
+/// `[vehicle]`: the parameters of seed 000 section 4.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawVehicle {
+    /// m (kg).
+    pub mass_kg: f64,
+    /// diag(J_b) (kg m^2).
+    pub inertia_kgm2: [f64; 3],
+    /// l (m).
+    pub arm_length_m: f64,
+    /// k^f (kg m).
+    pub kf: f64,
+    /// k^tau (kg m^2).
+    pub ktau: f64,
+    /// g (m/s^2). Default 9.81.
+    #[serde(default = "default_gravity")]
+    pub gravity_mps2: f64,
+    /// omega^min (rad/s).
+    pub spin_min_radps: f64,
+    /// omega^max (rad/s).
+    pub spin_max_radps: f64,
+    /// epsilon^min (rad).
+    pub eps_min_rad: f64,
+    /// epsilon^max (rad).
+    pub eps_max_rad: f64,
+    /// eta^min (rad).
+    pub eta_min_rad: f64,
+    /// eta^max (rad).
+    pub eta_max_rad: f64,
+    /// Whether the bounds are enforced: the mixer allocates inside them and the plant clamps
+    /// to them. `false` reproduces the paper's scenario B, which applies the demand.
+    pub actuator_limits: bool,
+}
+
+fn default_gravity() -> f64 {
+    9.81
+}
+
+/// `[initial]`: x(t_0).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawInitial {
+    /// r_g (m).
+    pub position_m: [f64; 3],
+    /// Euler 1-2-3 (rad). Default level.
+    #[serde(default)]
+    pub euler_rad: [f64; 3],
+    /// v_g (m/s). Default at rest.
+    #[serde(default)]
+    pub velocity_mps: [f64; 3],
+    /// omega_b (rad/s). Default at rest.
+    #[serde(default)]
+    pub body_rates_radps: [f64; 3],
+}
+
+/// `[wayset]`: the box W centred on w. The centre's velocity and body rates are zero.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawWayset {
+    /// Centre position (m).
+    pub center_position_m: [f64; 3],
+    /// Centre attitude (rad). Default level.
+    #[serde(default)]
+    pub center_euler_rad: [f64; 3],
+    /// Half-widths of the position (m).
+    pub half_width_position_m: [f64; 3],
+    /// Half-widths of the attitude (rad).
+    pub half_width_euler_rad: [f64; 3],
+    /// Half-widths of the velocity (m/s).
+    pub half_width_velocity_mps: [f64; 3],
+    /// Half-widths of the body rates (rad/s).
+    pub half_width_body_rates_radps: [f64; 3],
+}
+
+/// `[[mission]]`: one output command.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawMissionItem {
+    /// From this simulated time on (s).
+    pub t_s: f64,
+    /// r_bar (m).
+    pub position_m: [f64; 3],
+    /// alpha_bar (rad). Default level.
+    #[serde(default)]
+    pub euler_rad: [f64; 3],
+}
+
+/// `[end]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawEnd {
+    /// Time the true state must stay in the wayset (s).
+    pub hold_s: f64,
+    /// Largest simulated time (s).
+    pub time_limit_s: f64,
+}
+
+/// `[plant]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawPlant {
+    /// First-order spin time constant (s). Default: none (the paper's instant spin).
+    pub spin_time_constant_s: Option<f64>,
+    /// Largest tilt rate (rad/s). Default: none (the paper's instant tilt).
+    pub tilt_rate_max_radps: Option<f64>,
+}
+
+/// `[estimator]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawEstimator {
+    /// `"truth"` (default): the state from `plant/truth`.
+    pub mode: Option<String>,
+}
+
+/// `[controller]`: gains of (29)-(30).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawController {
+    /// k1 (s^-2). Default 225.
+    pub k1: Option<f64>,
+    /// k2 (s^-1). Default 30.
+    pub k2: Option<f64>,
+    /// k3 (s^-2). Default 225.
+    pub k3: Option<f64>,
+    /// k4 (s^-1). Default 30.
+    pub k4: Option<f64>,
+}
+
+/// `[expect]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawExpect {
+    /// The wayset is reached and held.
+    pub reached_wayset: Option<bool>,
+    /// The largest demanded spin exceeds this (rad/s).
+    pub max_spin_demand_above_radps: Option<f64>,
+    /// The largest applied spin is at most this (rad/s).
+    pub max_spin_applied_at_most_radps: Option<f64>,
+}
+
+/// Parses the text, naming the dotted key of any error.
+pub fn parse(path: &Path, text: &str) -> Result<RawScenario, ScenarioError> {
+    let de = toml::Deserializer::parse(text).map_err(|e| ScenarioError::Parse {
+        file: path.into(),
+        key: "(file)".into(),
+        reason: e.message().trim().to_string(),
+    })?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        ScenarioError::Parse { file: path.into(), key, reason: inner.message().trim().to_string() }
+    })
+}
+
+struct Checker<'a> {
+    file: &'a Path,
+}
+
+impl Checker<'_> {
+    fn fail(&self, key: &str, reason: String) -> ScenarioError {
+        ScenarioError::Invalid { file: self.file.into(), key: key.into(), reason }
+    }
+
+    fn finite(&self, key: &str, v: &[f64]) -> Result<(), ScenarioError> {
+        match v.iter().find(|x| !x.is_finite()) {
+            Some(x) => Err(self.fail(key, format!("must be finite, got {x}"))),
+            None => Ok(()),
+        }
+    }
+
+    fn positive(&self, key: &str, v: &[f64]) -> Result<(), ScenarioError> {
+        self.finite(key, v)?;
+        match v.iter().find(|x| **x <= 0.0) {
+            Some(x) => Err(self.fail(key, format!("must be positive, got {x}"))),
+            None => Ok(()),
+        }
+    }
+
+    fn non_negative(&self, key: &str, v: f64) -> Result<(), ScenarioError> {
+        self.finite(key, &[v])?;
+        if v < 0.0 {
+            return Err(self.fail(key, format!("must not be negative, got {v}")));
+        }
+        Ok(())
+    }
+
+    fn tilt_bounds(&self, table: &str, name: &str, lo: f64, hi: f64) -> Result<(), ScenarioError> {
+        let half_pi = std::f64::consts::FRAC_PI_2 + 1e-12;
+        let lo_key = format!("{table}.{name}-min-rad");
+        let hi_key = format!("{table}.{name}-max-rad");
+        self.finite(&lo_key, &[lo])?;
+        self.finite(&hi_key, &[hi])?;
+        if !(-half_pi..=0.0).contains(&lo) {
+            return Err(self.fail(&lo_key, format!("must lie in [-pi/2, 0] (the non-vectored rotor must be admissible), got {lo}")));
+        }
+        if !(0.0..=half_pi).contains(&hi) {
+            return Err(self.fail(&hi_key, format!("must lie in [0, pi/2] (the non-vectored rotor must be admissible), got {hi}")));
+        }
+        Ok(())
+    }
+}
+
+/// Checks every value and builds the typed scenario.
+pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> {
+    let c = Checker { file: path };
+
+    if r.run.name.is_empty() || !r.run.name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') || r.run.name.len() > 24 {
+        return Err(c.fail("run.name", format!("must be 1 to 24 characters of a-z, 0-9 and '-', got '{}'", r.run.name)));
+    }
+    let mode = match r.run.mode.as_str() {
+        "lockstep" => TimeMode::Lockstep,
+        "realtime" => TimeMode::Realtime,
+        m => return Err(c.fail("run.mode", format!("must be \"lockstep\" or \"realtime\", got \"{m}\""))),
+    };
+
+    let v = &r.vehicle;
+    c.positive("vehicle.mass-kg", &[v.mass_kg])?;
+    c.positive("vehicle.inertia-kgm2", &v.inertia_kgm2)?;
+    c.positive("vehicle.arm-length-m", &[v.arm_length_m])?;
+    c.positive("vehicle.kf", &[v.kf])?;
+    c.non_negative("vehicle.ktau", v.ktau)?;
+    c.positive("vehicle.gravity-mps2", &[v.gravity_mps2])?;
+    c.non_negative("vehicle.spin-min-radps", v.spin_min_radps)?;
+    c.positive("vehicle.spin-max-radps", &[v.spin_max_radps])?;
+    if v.spin_min_radps >= v.spin_max_radps {
+        return Err(c.fail("vehicle.spin-min-radps", format!("must be below spin-max-radps ({}), got {}", v.spin_max_radps, v.spin_min_radps)));
+    }
+    c.tilt_bounds("vehicle", "eps", v.eps_min_rad, v.eps_max_rad)?;
+    c.tilt_bounds("vehicle", "eta", v.eta_min_rad, v.eta_max_rad)?;
+    let vehicle = VehicleParams {
+        mass_kg: v.mass_kg,
+        inertia_kgm2: v.inertia_kgm2,
+        arm_m: v.arm_length_m,
+        kf: v.kf,
+        ktau: v.ktau,
+        gravity_mps2: v.gravity_mps2,
+        spin_min_radps: v.spin_min_radps,
+        spin_max_radps: v.spin_max_radps,
+        eps_min_rad: v.eps_min_rad,
+        eps_max_rad: v.eps_max_rad,
+        eta_min_rad: v.eta_min_rad,
+        eta_max_rad: v.eta_max_rad,
+    };
+    let hover = vehicle.hover_spin_radps();
+    if hover > vehicle.spin_max_radps {
+        return Err(c.fail(
+            "vehicle.spin-max-radps",
+            format!("the hover spin rate sqrt(m g / (4 kf)) = {hover:.1} rad/s is above spin-max-radps = {}: the vehicle cannot hover", vehicle.spin_max_radps),
+        ));
+    }
+    if hover < vehicle.spin_min_radps {
+        return Err(c.fail("vehicle.spin-min-radps", format!("the hover spin rate {hover:.1} rad/s is below spin-min-radps = {}", vehicle.spin_min_radps)));
+    }
+
+    let i = &r.initial;
+    c.finite("initial.position-m", &i.position_m)?;
+    c.finite("initial.euler-rad", &i.euler_rad)?;
+    c.finite("initial.velocity-mps", &i.velocity_mps)?;
+    c.finite("initial.body-rates-radps", &i.body_rates_radps)?;
+    if i.euler_rad[1].abs() >= 1.5 {
+        return Err(c.fail("initial.euler-rad", format!("theta must be within +-1.5 rad (Euler 1-2-3 is singular at +-pi/2), got {}", i.euler_rad[1])));
+    }
+    let initial = cat4(i.position_m, i.euler_rad, i.velocity_mps, i.body_rates_radps);
+
+    let w = &r.wayset;
+    c.finite("wayset.center-position-m", &w.center_position_m)?;
+    c.finite("wayset.center-euler-rad", &w.center_euler_rad)?;
+    c.positive("wayset.half-width-position-m", &w.half_width_position_m)?;
+    c.positive("wayset.half-width-euler-rad", &w.half_width_euler_rad)?;
+    c.positive("wayset.half-width-velocity-mps", &w.half_width_velocity_mps)?;
+    c.positive("wayset.half-width-body-rates-radps", &w.half_width_body_rates_radps)?;
+    let wayset = Wayset {
+        center: cat4(w.center_position_m, w.center_euler_rad, [0.0; 3], [0.0; 3]),
+        half_width: cat4(w.half_width_position_m, w.half_width_euler_rad, w.half_width_velocity_mps, w.half_width_body_rates_radps),
+    };
+
+    if r.mission.is_empty() {
+        return Err(c.fail("mission", "needs at least one [[mission]] item".into()));
+    }
+    let mut last = f64::NEG_INFINITY;
+    let mut mission = Vec::with_capacity(r.mission.len());
+    for (k, m) in r.mission.iter().enumerate() {
+        let key = |f: &str| format!("mission[{k}].{f}");
+        c.non_negative(&key("t-s"), m.t_s)?;
+        if m.t_s <= last {
+            return Err(c.fail(&key("t-s"), format!("mission items must be in increasing time, got {} after {last}", m.t_s)));
+        }
+        last = m.t_s;
+        c.finite(&key("position-m"), &m.position_m)?;
+        c.finite(&key("euler-rad"), &m.euler_rad)?;
+        mission.push(MissionItem { t_s: m.t_s, position_m: m.position_m, euler_rad: m.euler_rad });
+    }
+    if mission.len() > 64 {
+        return Err(c.fail("mission", format!("at most 64 items, got {}", mission.len())));
+    }
+
+    c.non_negative("end.hold-s", r.end.hold_s)?;
+    c.positive("end.time-limit-s", &[r.end.time_limit_s])?;
+    if r.end.time_limit_s > 3600.0 {
+        return Err(c.fail("end.time-limit-s", format!("at most 3600 s, got {}", r.end.time_limit_s)));
+    }
+
+    if let Some(t) = r.plant.spin_time_constant_s {
+        c.positive("plant.spin-time-constant-s", &[t])?;
+    }
+    if let Some(t) = r.plant.tilt_rate_max_radps {
+        c.positive("plant.tilt-rate-max-radps", &[t])?;
+    }
+    let estimator = match r.estimator.mode.as_deref() {
+        None | Some("truth") => EstimatorMode::Truth,
+        Some(m) => return Err(c.fail("estimator.mode", format!("must be \"truth\" (the only mode so far), got \"{m}\""))),
+    };
+    let p = Gains::paper();
+    let gains = Gains {
+        k1: r.controller.k1.unwrap_or(p.k1),
+        k2: r.controller.k2.unwrap_or(p.k2),
+        k3: r.controller.k3.unwrap_or(p.k3),
+        k4: r.controller.k4.unwrap_or(p.k4),
+    };
+    for (key, g) in [("controller.k1", gains.k1), ("controller.k2", gains.k2), ("controller.k3", gains.k3), ("controller.k4", gains.k4)] {
+        c.positive(key, &[g])?;
+    }
+    if let Some(s) = r.expect.max_spin_demand_above_radps {
+        c.non_negative("expect.max-spin-demand-above-radps", s)?;
+    }
+    if let Some(s) = r.expect.max_spin_applied_at_most_radps {
+        c.positive("expect.max-spin-applied-at-most-radps", &[s])?;
+    }
+
+    Ok(Scenario {
+        file: path.into(),
+        name: r.run.name,
+        mode,
+        seed: r.run.seed,
+        vehicle,
+        actuator_limits: v.actuator_limits,
+        initial,
+        wayset,
+        hold_s: r.end.hold_s,
+        time_limit_s: r.end.time_limit_s,
+        mission,
+        plant: PlantConfig { spin_time_constant_s: r.plant.spin_time_constant_s, tilt_rate_max_radps: r.plant.tilt_rate_max_radps },
+        estimator,
+        gains,
+        expect: Expectations {
+            reached_wayset: r.expect.reached_wayset,
+            max_spin_demand_above_radps: r.expect.max_spin_demand_above_radps,
+            max_spin_applied_at_most_radps: r.expect.max_spin_applied_at_most_radps,
+        },
+    })
+}
+
+fn cat4(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> [f64; 12] {
+    [a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2]]
+}
