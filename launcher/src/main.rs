@@ -1,0 +1,53 @@
+//! `launcher`: runs scenarios of the flight stack.
+//!
+//! - `launcher start <scenario.toml> [--json]`: starts the run's processes, plays the
+//!   mission, ends on the scenario's end condition, prints a summary; exit 0 when the
+//!   scenario's expectations hold.
+//! - `launcher check <scenario.toml>`: validates a scenario without running it.
+
+mod check;
+mod procs;
+mod start;
+mod summary;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Runs scenarios of the thrust-vectoring quadrotor flight stack.
+#[derive(Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Start a scenario: create the run's services, start every process, play the mission,
+    /// end on the end condition and print the summary.
+    Start(start::StartArgs),
+    /// Validate a scenario file without running it.
+    Check(check::CheckArgs),
+}
+
+/// Exit codes of `launcher`.
+pub mod exit {
+    /// The run ended and every expectation held (or the file is valid).
+    pub const OK: u8 = 0;
+    /// The run ended but an expectation did not hold.
+    pub const EXPECTATION_FAILED: u8 = 1;
+    /// Bad input: the scenario file or the arguments.
+    pub const BAD_INPUT: u8 = 2;
+    /// The run failed: a process died, stalled or could not start.
+    pub const RUN_FAILED: u8 = 3;
+}
+
+fn main() -> ExitCode {
+    runtime::init_logging();
+    let cli = Cli::parse();
+    let code = match cli.command {
+        Command::Start(a) => start::start(&a),
+        Command::Check(a) => check::check(&a),
+    };
+    ExitCode::from(code)
+}

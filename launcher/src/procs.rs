@@ -1,0 +1,97 @@
+//! The run's child processes: spawned, reaped (so iceoryx2 sees a dead node as dead),
+//! stopped in order with SIGTERM and, past a grace period, SIGKILL.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// One service process.
+pub struct Proc {
+    /// Service name.
+    pub name: &'static str,
+    child: Child,
+    /// Its exit status once reaped.
+    pub status: Option<ExitStatus>,
+}
+
+/// Where the service binaries are: `--bin-dir`, or beside the launcher's own executable.
+pub fn bin_dir(explicit: Option<&Path>) -> Result<PathBuf> {
+    if let Some(d) = explicit {
+        return Ok(d.into());
+    }
+    let exe = std::env::current_exe().context("locating the launcher's executable")?;
+    Ok(exe.parent().context("the launcher's executable has no directory")?.into())
+}
+
+impl Proc {
+    /// Starts `bin_dir/name --run-id .. --scenario ..`.
+    pub fn spawn(bin_dir: &Path, name: &'static str, run_id: &str, scenario: &Path) -> Result<Self> {
+        let bin = bin_dir.join(name);
+        let child = Command::new(&bin)
+            .arg("--run-id")
+            .arg(run_id)
+            .arg("--scenario")
+            .arg(scenario)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("starting {} (build the workspace first: cargo build --release)", bin.display()))?;
+        Ok(Self { name, child, status: None })
+    }
+
+    /// Process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Reaps the process if it has exited; returns its status then.
+    pub fn poll(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                self.status = Some(s);
+            }
+        }
+        self.status
+    }
+
+    /// Sends a signal (no-op once reaped).
+    pub fn signal(&self, sig: libc::c_int) {
+        if self.status.is_none() {
+            // SAFETY: kill(2) on our own child's pid, which is not reaped yet, so the pid is
+            // still ours.
+            unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        }
+    }
+
+    /// SIGTERM, then waits up to `grace` (calling `between` meanwhile, to keep draining the
+    /// bus so the process is never blocked on a full queue), then SIGKILL. Returns whether
+    /// it exited by itself.
+    pub fn stop(&mut self, grace: Duration, mut between: impl FnMut()) -> bool {
+        if self.poll().is_some() {
+            return true;
+        }
+        self.signal(libc::SIGTERM);
+        let t0 = Instant::now();
+        while t0.elapsed() < grace {
+            if self.poll().is_some() {
+                return true;
+            }
+            between();
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        self.signal(libc::SIGKILL);
+        let _ = self.child.wait().map(|s| self.status = Some(s));
+        false
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if self.poll().is_none() {
+            self.signal(libc::SIGKILL);
+            let _ = self.child.wait();
+        }
+    }
+}

@@ -1,0 +1,360 @@
+//! `launcher start`: one run of a scenario, end to end.
+//!
+//! 1. Validate the scenario: a bad file is refused before anything starts.
+//! 2. Create every topic of the run in its own namespace and the launcher's own ports.
+//! 3. Start the estimator, the controller and the mixer; wait until each is READY.
+//! 4. Publish the whole mission on `commander/setpoint` (timed items), then start the plant.
+//! 5. Watch `plant/truth` (the end condition: inside the wayset for the hold time, or the
+//!    time limit), `mixer/actuators` (the demand) and the children (a dead one ends the run).
+//! 6. Stop the processes upstream first, collect their final health, remove the run's shared
+//!    memory, print the summary; exit 0 only when the expectations hold.
+
+use crate::exit;
+use crate::procs::{Proc, bin_dir};
+use crate::summary::{Fnv, ServiceFigures, Summary};
+use anyhow::{Context, Result, bail};
+use ipc_types::{Actuators, EstimatedState, Health, ServiceId, Setpoint, Topic, Truth, Wrench, saturation, service_state};
+use runtime::{Bus, Delivery, StopFlag, Sub, clock};
+use scenario::Scenario;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Arguments of `launcher start`.
+#[derive(clap::Args)]
+pub struct StartArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Print the summary as one JSON object on the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Run id (the run's namespace); default: `<scenario>-<pid>-<time>`.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Directory of the service binaries; default: the launcher's own.
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// Wall seconds without any progress of the plant after which the run is declared stalled.
+    #[arg(long, default_value_t = 10.0)]
+    pub stall_timeout_s: f64,
+}
+
+/// Runs the scenario; returns the exit code.
+pub fn start(args: &StartArgs) -> u8 {
+    let scenario = match Scenario::load(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("launcher: invalid scenario: {e}");
+            return exit::BAD_INPUT;
+        }
+    };
+    let run_id = match &args.run_id {
+        Some(id) => id.clone(),
+        None => {
+            let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() % 100_000_000).unwrap_or(0);
+            format!("{}-{}-{t}", scenario.name, std::process::id())
+        }
+    };
+    if let Err(e) = ipc_types::validate_run_id(&run_id) {
+        eprintln!("launcher: --run-id: {e}");
+        return exit::BAD_INPUT;
+    }
+    let result = run(args, &scenario, &run_id);
+    // Every port and process is gone by now: remove what the run left in shared memory.
+    runtime::remove_run_resources(&run_id);
+    match result {
+        Ok(summary) => {
+            // A person reads the summary; with --json a script reads the last line.
+            summary.print_human();
+            if args.json {
+                match serde_json::to_string(&summary) {
+                    Ok(j) => println!("{j}"),
+                    Err(e) => eprintln!("launcher: cannot write the JSON summary: {e}"),
+                }
+            }
+            if summary.failures.iter().any(|f| f.starts_with("process")) {
+                exit::RUN_FAILED
+            } else if summary.expectations_met {
+                exit::OK
+            } else {
+                exit::EXPECTATION_FAILED
+            }
+        }
+        Err(e) => {
+            eprintln!("launcher: run {run_id} failed: {e:#}");
+            exit::RUN_FAILED
+        }
+    }
+}
+
+/// What the launcher tracks of the flight.
+struct Watch {
+    wayset: scenario::Wayset,
+    hold_ns: u64,
+    end_ns: u64,
+    entered_ns: Option<u64>,
+    reached: bool,
+    last_t_ns: u64,
+    next_seq: u64,
+    digest: Fnv,
+    s: Summary,
+}
+
+impl Watch {
+    fn truth(&mut self, t: &Truth) -> bool {
+        let h = t.header;
+        if h.seq != self.next_seq {
+            self.s.truth_gaps += 1;
+        }
+        self.next_seq = h.seq + 1;
+        self.s.truth_messages += 1;
+        self.digest.bytes(&h.seq.to_le_bytes());
+        self.digest.bytes(&h.sim_time_ns.to_le_bytes());
+        self.digest.floats(&t.pos_g_m);
+        self.digest.floats(&t.euler_rad);
+        self.digest.floats(&t.vel_g_mps);
+        self.digest.floats(&t.omega_b_radps);
+        self.digest.floats(&t.quat_gb);
+        self.digest.floats(&t.spin_radps);
+        self.digest.floats(&t.tilt_eps_rad);
+        self.digest.floats(&t.tilt_eta_rad);
+        self.last_t_ns = h.sim_time_ns;
+        for k in 0..4 {
+            self.s.max_spin_applied_radps = self.s.max_spin_applied_radps.max(t.spin_radps[k]);
+            self.s.max_tilt_rad = self.s.max_tilt_rad.max(t.tilt_eps_rad[k].abs()).max(t.tilt_eta_rad[k].abs());
+        }
+        self.s.plant_clamps = t.clamp_count;
+        self.s.late_commands = t.late_commands;
+        let mut x = [0.0; 12];
+        x[0..3].copy_from_slice(&t.pos_g_m);
+        x[3..6].copy_from_slice(&t.euler_rad);
+        x[6..9].copy_from_slice(&t.vel_g_mps);
+        x[9..12].copy_from_slice(&t.omega_b_radps);
+        if self.wayset.contains(&x) {
+            let entered = *self.entered_ns.get_or_insert(h.sim_time_ns);
+            let c = &self.wayset.center;
+            let err = ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2) + (x[2] - c[2]).powi(2)).sqrt();
+            self.s.max_position_error_after_entry_m = Some(self.s.max_position_error_after_entry_m.unwrap_or(0.0).max(err));
+            if h.sim_time_ns - entered >= self.hold_ns {
+                self.reached = true;
+                return true;
+            }
+        } else {
+            self.entered_ns = None;
+            self.s.max_position_error_after_entry_m = None;
+        }
+        h.sim_time_ns >= self.end_ns
+    }
+
+    fn actuators(&mut self, a: &Actuators) {
+        for k in 0..4 {
+            self.s.max_spin_demand_radps = self.s.max_spin_demand_radps.max(a.demand_spin_radps[k]);
+            self.s.max_tilt_demand_rad = self.s.max_tilt_demand_rad.max(a.demand_eps_rad[k].abs()).max(a.demand_eta_rad[k].abs());
+        }
+        if a.saturation & !saturation::LIMITS_OFF != 0 {
+            self.s.saturated_commands += 1;
+        }
+    }
+}
+
+struct Ports {
+    truth: Sub<Truth>,
+    actuators: Sub<Actuators>,
+    health: Vec<(ServiceId, Sub<Health>)>,
+}
+
+fn drain(ports: &Ports, watch: &mut Watch, done: &mut bool, last_health: &mut BTreeMap<&'static str, Health>) -> Result<()> {
+    while let Some(t) = ports.truth.try_recv()? {
+        if !*done {
+            *done = watch.truth(&t);
+        }
+    }
+    while let Some(a) = ports.actuators.try_recv()? {
+        if a.header.source_sim_time_ns <= watch.last_t_ns {
+            watch.actuators(&a);
+        }
+    }
+    for (id, sub) in &ports.health {
+        while let Some(h) = sub.try_recv()? {
+            last_health.insert(id.name(), h);
+        }
+    }
+    Ok(())
+}
+
+fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
+    let stop = StopFlag::install()?;
+    let bins = bin_dir(args.bin_dir.as_deref())?;
+    let bus = Bus::new(run_id, "launcher")?;
+    // Every topic exists before any process starts, with the one QoS of the runtime.
+    bus.ensure_topic::<Truth>(Topic::PlantTruth)?;
+    bus.ensure_topic::<EstimatedState>(Topic::EstimatorState)?;
+    bus.ensure_topic::<Setpoint>(Topic::CommanderSetpoint)?;
+    bus.ensure_topic::<Wrench>(Topic::ControllerWrench)?;
+    bus.ensure_topic::<Actuators>(Topic::MixerActuators)?;
+    let ports = Ports {
+        truth: bus.subscriber(Topic::PlantTruth)?,
+        actuators: bus.subscriber(Topic::MixerActuators)?,
+        health: ServiceId::ALL.iter().map(|&s| Ok((s, bus.subscriber::<Health>(Topic::Health(s))?))).collect::<Result<_>>()?,
+    };
+    let mut setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
+    let mut last_health: BTreeMap<&'static str, Health> = BTreeMap::new();
+    let scenario_path = std::fs::canonicalize(&sc.file).with_context(|| format!("resolving {}", sc.file.display()))?;
+
+    let mut watch = Watch {
+        wayset: sc.wayset,
+        hold_ns: (sc.hold_s * 1e9).round() as u64,
+        end_ns: (sc.time_limit_s * 1e9).round() as u64,
+        entered_ns: None,
+        reached: false,
+        last_t_ns: 0,
+        next_seq: 0,
+        digest: Fnv::default(),
+        s: Summary {
+            run_id: run_id.into(),
+            scenario: sc.name.clone(),
+            scenario_file: sc.file.display().to_string(),
+            mode: sc.mode.name().into(),
+            ..Summary::default()
+        },
+    };
+    let mut done = false;
+
+    // Downstream first, so each is listening before anything flows.
+    let mut procs: Vec<Proc> = Vec::new();
+    for id in [ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer] {
+        procs.push(Proc::spawn(&bins, id.name(), run_id, &scenario_path)?);
+    }
+    let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| lh.get(id.name()).is_some_and(|h| h.state >= service_state::READY);
+    let t0 = Instant::now();
+    let downstream = [ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer];
+    while !downstream.iter().all(|&id| ready(&last_health, id)) {
+        drain(&ports, &mut watch, &mut done, &mut last_health)?;
+        check_alive(&mut procs)?;
+        if t0.elapsed() > Duration::from_secs(20) {
+            bail!("services not ready after 20 s: {:?}", downstream.iter().filter(|&&id| !ready(&last_health, id)).map(|id| id.name()).collect::<Vec<_>>());
+        }
+        if stop.is_set() {
+            bail!("interrupted while starting");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+
+    let count = sc.mission.len() as u32;
+    for (i, m) in sc.mission.iter().enumerate() {
+        let from_ns = (m.t_s * 1e9).round() as u64;
+        setpoint.publish(0, 0, |s| {
+            s.valid_from_ns = from_ns;
+            s.pos_g_m = m.position_m;
+            s.euler_rad = m.euler_rad;
+            s.index = i as u32;
+            s.count = count;
+        })?;
+    }
+
+    let wall0 = clock::monotonic_ns();
+    procs.push(Proc::spawn(&bins, ServiceId::Plant.name(), run_id, &scenario_path)?);
+    let mut last_progress = (Instant::now(), 0u64);
+    let mut failures = Vec::new();
+    while !done {
+        ports.truth.wait(Duration::from_millis(50))?;
+        drain(&ports, &mut watch, &mut done, &mut last_health)?;
+        if let Err(e) = check_alive(&mut procs) {
+            failures.push(format!("{e:#}"));
+            break;
+        }
+        if watch.s.truth_messages != last_progress.1 {
+            last_progress = (Instant::now(), watch.s.truth_messages);
+        } else if last_progress.0.elapsed().as_secs_f64() > args.stall_timeout_s {
+            failures.push(format!("process stall: no plant/truth for {} s at t = {:.3} s", args.stall_timeout_s, watch.last_t_ns as f64 * 1e-9));
+            break;
+        }
+        if stop.is_set() {
+            failures.push("process interrupted: the launcher got SIGINT or SIGTERM".into());
+            break;
+        }
+    }
+    let wall1 = clock::monotonic_ns();
+
+    // Stop upstream first; keep draining so no publisher is held on a full queue.
+    let order = [ServiceId::Plant, ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer];
+    for id in order {
+        if let Some(p) = procs.iter_mut().find(|p| p.name == id.name()) {
+            let mut ignore = false;
+            let clean = p.stop(Duration::from_secs(3), || {
+                let _ = drain(&ports, &mut watch, &mut ignore, &mut last_health);
+            });
+            if !clean {
+                failures.push(format!("process {} did not stop on SIGTERM within 3 s and was killed", id.name()));
+            }
+        }
+    }
+    let mut ignore = true;
+    drain(&ports, &mut watch, &mut ignore, &mut last_health)?;
+
+    let mut s = std::mem::take(&mut watch.s);
+    s.reached_wayset = watch.reached;
+    s.time_to_wayset_s = watch.entered_ns.filter(|_| watch.reached).map(|t| t as f64 * 1e-9);
+    s.sim_time_s = watch.last_t_ns as f64 * 1e-9;
+    s.wall_time_s = (wall1 - wall0) as f64 * 1e-9;
+    s.realtime_factor = if s.wall_time_s > 0.0 { s.sim_time_s / s.wall_time_s } else { 0.0 };
+    s.truth_digest = format!("{:016x}", watch.digest.finish());
+    for p in &mut procs {
+        let h = last_health.get(p.name).copied().unwrap_or_default();
+        let exit = match p.poll() {
+            Some(st) if st.success() => "ok".to_string(),
+            Some(st) => {
+                failures.push(format!("process {} exited with {st}", p.name));
+                st.to_string()
+            }
+            None => "running".into(),
+        };
+        s.services.insert(
+            p.name.into(),
+            ServiceFigures {
+                steps: h.steps,
+                mean_step_us: if h.steps > 0 { h.step_wall_ns_total as f64 / h.steps as f64 * 1e-3 } else { 0.0 },
+                max_step_us: h.step_wall_ns_max as f64 * 1e-3,
+                rejected_inputs: h.rejected_inputs,
+                deadline_misses: h.deadline_misses,
+                limit_events: h.limit_events,
+                exit,
+            },
+        );
+    }
+    drop(procs);
+    failures.sort();
+    failures.dedup();
+    let mut expect_failures = Vec::new();
+    let e = &sc.expect;
+    if let Some(want) = e.reached_wayset {
+        if want != s.reached_wayset {
+            expect_failures.push(format!("expected reached_wayset = {want}, got {}", s.reached_wayset));
+        }
+    }
+    if let Some(above) = e.max_spin_demand_above_radps {
+        if s.max_spin_demand_radps <= above {
+            expect_failures.push(format!("expected a demanded spin above {above} rad/s, got at most {:.3}", s.max_spin_demand_radps));
+        }
+    }
+    if let Some(most) = e.max_spin_applied_at_most_radps {
+        if s.max_spin_applied_radps > most {
+            expect_failures.push(format!("expected no applied spin above {most} rad/s, got {:.6}", s.max_spin_applied_radps));
+        }
+    }
+    if s.truth_gaps > 0 {
+        expect_failures.push(format!("plant/truth had {} gaps at the launcher", s.truth_gaps));
+    }
+    s.expectations_met = expect_failures.is_empty() && failures.is_empty();
+    s.failures = failures.into_iter().chain(expect_failures).collect();
+    Ok(s)
+}
+
+fn check_alive(procs: &mut [Proc]) -> Result<()> {
+    for p in procs.iter_mut() {
+        if let Some(st) = p.poll() {
+            bail!("process {} (pid {}) exited during the run with {st}", p.name, p.pid());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,150 @@
+//! The summary of a run: what a person reads, and the JSON a script reads.
+
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Per-service figures from its final `health/<service>`.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct ServiceFigures {
+    /// Steps (outputs) computed.
+    pub steps: u64,
+    /// Mean wall time of one step, input to published output (us).
+    pub mean_step_us: f64,
+    /// Largest wall time of one step (us).
+    pub max_step_us: f64,
+    /// Inputs rejected.
+    pub rejected_inputs: u64,
+    /// Deadlines missed.
+    pub deadline_misses: u64,
+    /// Steps on which a limit was active.
+    pub limit_events: u64,
+    /// Exit status of the process.
+    pub exit: String,
+}
+
+/// The summary of one run.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Summary {
+    /// The run's id (its namespace).
+    pub run_id: String,
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario file.
+    pub scenario_file: String,
+    /// `lockstep` or `realtime`.
+    pub mode: String,
+    /// Whether the true state entered the wayset and stayed for the hold time.
+    pub reached_wayset: bool,
+    /// Simulated time at which the final stay inside the wayset began (s).
+    pub time_to_wayset_s: Option<f64>,
+    /// Simulated time at the end of the run (s).
+    pub sim_time_s: f64,
+    /// Wall time from the plant's start to the end (s).
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall second.
+    pub realtime_factor: f64,
+    /// Largest spin rate the allocation demanded, unconstrained (rad/s).
+    pub max_spin_demand_radps: f64,
+    /// Largest spin rate the plant applied (rad/s).
+    pub max_spin_applied_radps: f64,
+    /// Largest rotor tilt |eps| or |eta| the plant applied (rad).
+    pub max_tilt_rad: f64,
+    /// Largest rotor tilt the allocation demanded (rad).
+    pub max_tilt_demand_rad: f64,
+    /// Largest distance of the true position from the waypoint after entering the wayset (m).
+    pub max_position_error_after_entry_m: Option<f64>,
+    /// Mixer commands with some saturation (demand outside the bounds).
+    pub saturated_commands: u64,
+    /// Actuator values the plant clamped.
+    pub plant_clamps: u64,
+    /// Actuator commands late for their tick (realtime).
+    pub late_commands: u64,
+    /// `plant/truth` messages received by the launcher.
+    pub truth_messages: u64,
+    /// Gaps in the `plant/truth` sequence numbers seen by the launcher.
+    pub truth_gaps: u64,
+    /// FNV-1a digest of every `plant/truth` payload up to the end (the wall-clock stamp
+    /// excluded): equal digests mean identical truth sequences.
+    pub truth_digest: String,
+    /// Per service.
+    pub services: BTreeMap<String, ServiceFigures>,
+    /// Whether every expectation of the scenario held.
+    pub expectations_met: bool,
+    /// What failed: expectations, processes.
+    pub failures: Vec<String>,
+}
+
+impl Summary {
+    /// The report a person reads.
+    pub fn print_human(&self) {
+        let yes_no = |b: bool| if b { "yes" } else { "no" };
+        println!("run {} — scenario '{}' ({}), {}", self.run_id, self.scenario, self.scenario_file, self.mode);
+        match self.time_to_wayset_s {
+            Some(t) if self.reached_wayset => println!("  wayset reached       yes, at t = {t:.3} s (held)"),
+            _ => println!("  wayset reached       no"),
+        }
+        println!("  simulated time       {:.3} s in {:.3} s wall: {:.1}x real time", self.sim_time_s, self.wall_time_s, self.realtime_factor);
+        println!("  spin rate            max demanded {:.1} rad/s, max applied {:.1} rad/s", self.max_spin_demand_radps, self.max_spin_applied_radps);
+        println!("  rotor tilt           max demanded {:.3} rad, max applied {:.3} rad", self.max_tilt_demand_rad, self.max_tilt_rad);
+        println!("  limits               {} saturated commands, {} plant clamps, {} late commands", self.saturated_commands, self.plant_clamps, self.late_commands);
+        println!("  plant/truth          {} messages, {} gaps, digest {}", self.truth_messages, self.truth_gaps, self.truth_digest);
+        println!("  service       steps   mean us    max us  rejected  exit");
+        for (name, s) in &self.services {
+            println!("  {name:<10} {:>8} {:>9.2} {:>9.1} {:>9}  {}", s.steps, s.mean_step_us, s.max_step_us, s.rejected_inputs, s.exit);
+        }
+        println!("  expectations met     {}", yes_no(self.expectations_met));
+        for f in &self.failures {
+            println!("  FAILED: {f}");
+        }
+    }
+}
+
+/// FNV-1a, 64 bit: a stable digest with no dependency (not for security).
+#[derive(Debug, Clone, Copy)]
+pub struct Fnv(u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    /// Feeds bytes.
+    pub fn bytes(&mut self, b: &[u8]) {
+        for &x in b {
+            self.0 ^= u64::from(x);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    /// Feeds floats by their bits.
+    pub fn floats(&mut self, v: &[f64]) {
+        for x in v {
+            self.bytes(&x.to_bits().to_le_bytes());
+        }
+    }
+
+    /// The digest.
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv_matches_the_reference_vectors() {
+        let mut h = Fnv::default();
+        h.bytes(b"");
+        assert_eq!(h.finish(), 0xcbf29ce484222325);
+        let mut h = Fnv::default();
+        h.bytes(b"a");
+        assert_eq!(h.finish(), 0xaf63dc4c8601ec8c);
+        let mut h = Fnv::default();
+        h.bytes(b"foobar");
+        assert_eq!(h.finish(), 0x85944171f73967e8);
+    }
+}

@@ -1,0 +1,16 @@
+//! The controller: the PD flight control (29)-(30) of seed 000.
+//!
+//! Subscribes to `estimator/state` (1 kHz) and `commander/setpoint` (on change), publishes
+//! `controller/wrench` (1 kHz, one per state, same simulated time): u = h(x, y_bar), the
+//! force of (30) turned into the body frame and the torque of (29).
+//!
+//! The mission arrives as timed setpoints ([`mission::Mission`]); the one in force at the
+//! state's simulated time is used. Before any setpoint holds, the controller holds the
+//! first estimated position, level (mode HOLD). A state that is not finite, or whose pitch
+//! is too near the Euler 1-2-3 singularity, is rejected and counted, and the last valid
+//! wrench is published again for that tick.
+
+pub mod mission;
+pub mod node;
+
+pub use node::run;

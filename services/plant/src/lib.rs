@@ -1,0 +1,19 @@
+//! The plant: the 1 kHz rigid-body simulation of the thrust-vectoring quadrotor.
+//!
+//! Publishes `plant/truth` at every tick (the true state and the actuator state applied),
+//! and integrates one tick with RK4 from the latest `mixer/actuators`. Simulated time is
+//! owned here.
+//!
+//! - lockstep: tick k advances only once the command computed from truth k has arrived.
+//! - realtime: ticks fall on absolute wall-clock deadlines; a command not in by the next
+//!   tick is counted late and the previous one is held.
+//!
+//! Where the scenario enforces the actuator limits, values outside them are clamped and
+//! counted (`clamp_count` on the truth, `limit_events` on `health/plant`). Optional
+//! first-order spin dynamics and a tilt-rate limit ([`actuator`]) are off by default, as in
+//! the paper.
+
+pub mod actuator;
+pub mod node;
+
+pub use node::run;

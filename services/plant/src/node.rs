@@ -1,0 +1,130 @@
+//! The plant's iceoryx2 wiring and loop.
+
+use crate::actuator::Actuators as ActuatorModel;
+use anyhow::Result;
+use ipc_types::{Actuators, ServiceId, TICK_NS, Topic, Truth, service_state};
+use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
+use scenario::TimeMode;
+use std::time::Duration;
+use vehicle::dynamics::RigidBody;
+use vehicle::rotation::{euler_from_quat, quat_to_array};
+use vehicle::rotor::{RotorState, wrench_direct};
+
+fn command_of(a: &Actuators) -> Option<[RotorState; 4]> {
+    let all = a.spin_radps.iter().chain(a.tilt_eps_rad.iter()).chain(a.tilt_eta_rad.iter());
+    if !all.clone().all(|v| v.is_finite()) || a.spin_radps.iter().any(|w| *w < 0.0 || *w > 1e5) {
+        return None;
+    }
+    Some(std::array::from_fn(|k| RotorState { spin_radps: a.spin_radps[k], eps_rad: a.tilt_eps_rad[k], eta_rad: a.tilt_eta_rad[k] }))
+}
+
+/// Waits (lockstep) for the command computed from the truth of `t_ns`. `None` on stop.
+fn await_command(sub: &Sub<Actuators>, t_ns: u64, stop: &StopFlag) -> Result<Option<Actuators>> {
+    loop {
+        while let Some(a) = sub.try_recv()? {
+            if a.header.source_sim_time_ns == t_ns {
+                return Ok(Some(a));
+            }
+        }
+        if stop.is_set() {
+            return Ok(None);
+        }
+        sub.wait(Duration::from_millis(100))?;
+    }
+}
+
+/// Runs the plant until SIGINT or SIGTERM.
+pub fn run(args: &ServiceArgs) -> Result<()> {
+    let sc = args.load_scenario()?;
+    let stop = StopFlag::install()?;
+    let bus = Bus::new(&args.run_id, ServiceId::Plant.name())?;
+    let mut health = bus.health(ServiceId::Plant)?;
+    let mut truth = bus.publisher::<Truth>(Topic::PlantTruth, runtime::delivery_for(sc.mode))?;
+    let actuators = bus.subscriber::<Actuators>(Topic::MixerActuators)?;
+    health.set_state(service_state::READY)?;
+
+    let p = sc.vehicle;
+    let dt = TICK_NS as f64 * 1e-9;
+    let end_ns = (sc.time_limit_s * 1e9).round() as u64;
+    let mut body = RigidBody::from_x(&sc.initial);
+    let mut model = ActuatorModel::new(p, sc.plant, sc.actuator_limits);
+    let mut command = model.state;
+    let (mut force, mut torque) = wrench_direct(&p, &model.state);
+    let mut clamp_count = 0u64;
+    let mut late = 0u64;
+    let mut mask = 0u32;
+    let mut t_ns = 0u64;
+    let wall_start = clock::monotonic_ns() + TICK_NS;
+    health.set_state(service_state::RUNNING)?;
+
+    while !stop.is_set() {
+        let t_out = clock::monotonic_ns();
+        truth.publish(t_ns, t_ns, |m| {
+            m.pos_g_m = body.pos_g.into();
+            m.euler_rad = euler_from_quat(&body.quat_gb).into();
+            m.vel_g_mps = body.vel_g.into();
+            m.omega_b_radps = body.omega_b.into();
+            m.quat_gb = quat_to_array(&body.quat_gb);
+            for k in 0..4 {
+                m.spin_radps[k] = model.state[k].spin_radps;
+                m.tilt_eps_rad[k] = model.state[k].eps_rad;
+                m.tilt_eta_rad[k] = model.state[k].eta_rad;
+            }
+            m.force_b_n = force.into();
+            m.torque_b_nm = torque.into();
+            m.clamp_count = clamp_count;
+            m.late_commands = late;
+            m.clamped_mask = mask;
+        })?;
+        if t_ns >= end_ns {
+            // The time limit: hold the last state until the launcher stops the run.
+            while !stop.is_set() {
+                actuators.wait(Duration::from_millis(100))?;
+                while actuators.try_recv()?.is_some() {}
+            }
+            break;
+        }
+        let received = match sc.mode {
+            TimeMode::Lockstep => match await_command(&actuators, t_ns, &stop)? {
+                Some(a) => Some(a),
+                None => break,
+            },
+            TimeMode::Realtime => {
+                clock::sleep_until_ns(wall_start + t_ns + TICK_NS);
+                let mut newest = None;
+                while let Some(a) = actuators.try_recv()? {
+                    newest = Some(a);
+                }
+                if newest.is_none_or(|a| a.header.source_sim_time_ns != t_ns) {
+                    late += 1;
+                    health.counters().deadline_misses += 1;
+                }
+                newest
+            }
+        };
+        let t_in = clock::monotonic_ns();
+        if let Some(a) = received {
+            match command_of(&a) {
+                Some(c) => command = c,
+                None => health.counters().rejected_inputs += 1,
+            }
+        }
+        mask = model.apply(&command, dt);
+        if mask != 0 {
+            clamp_count += u64::from(mask.count_ones());
+            health.counters().limit_events += 1;
+        }
+        (force, torque) = wrench_direct(&p, &model.state);
+        body = body.rk4_step(&p, &force, &torque, dt);
+        t_ns += TICK_NS;
+        // Cost of a tick: the integration and the publish of the next truth; in realtime
+        // mode the sleep is not counted.
+        let cost = match sc.mode {
+            TimeMode::Lockstep => clock::monotonic_ns() - t_in,
+            TimeMode::Realtime => clock::monotonic_ns() - t_in.max(t_out),
+        };
+        health.step(t_ns, cost)?;
+    }
+    health.finish()?;
+    Ok(())
+}
