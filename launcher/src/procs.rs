@@ -25,14 +25,16 @@ pub fn bin_dir(explicit: Option<&Path>) -> Result<PathBuf> {
 }
 
 impl Proc {
-    /// Starts `bin_dir/name --run-id .. --scenario ..`.
-    pub fn spawn(bin_dir: &Path, name: &'static str, run_id: &str, scenario: &Path) -> Result<Self> {
+    /// Starts `bin_dir/name --run-id .. --scenario .. --mode ..`.
+    pub fn spawn(bin_dir: &Path, name: &'static str, run_id: &str, scenario: &Path, mode: &str) -> Result<Self> {
         let bin = bin_dir.join(name);
         let child = Command::new(&bin)
             .arg("--run-id")
             .arg(run_id)
             .arg("--scenario")
             .arg(scenario)
+            .arg("--mode")
+            .arg(mode)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())

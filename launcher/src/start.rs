@@ -34,6 +34,9 @@ pub struct StartArgs {
     /// Directory of the service binaries; default: the launcher's own.
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    /// Override the scenario's time mode: `lockstep` or `realtime`.
+    #[arg(long, value_parser = ["lockstep", "realtime"])]
+    pub mode: Option<String>,
     /// Wall seconds without any progress of the plant after which the run is declared stalled.
     #[arg(long, default_value_t = 10.0)]
     pub stall_timeout_s: f64,
@@ -42,7 +45,14 @@ pub struct StartArgs {
 /// Runs the scenario; returns the exit code.
 pub fn start(args: &StartArgs) -> u8 {
     let scenario = match Scenario::load(&args.scenario) {
-        Ok(s) => s,
+        Ok(mut s) => {
+            match args.mode.as_deref() {
+                Some("realtime") => s.mode = scenario::TimeMode::Realtime,
+                Some("lockstep") => s.mode = scenario::TimeMode::Lockstep,
+                _ => {}
+            }
+            s
+        }
         Err(e) => {
             eprintln!("launcher: invalid scenario: {e}");
             return exit::BAD_INPUT;
@@ -223,7 +233,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     // Downstream first, so each is listening before anything flows.
     let mut procs: Vec<Proc> = Vec::new();
     for id in [ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer] {
-        procs.push(Proc::spawn(&bins, id.name(), run_id, &scenario_path)?);
+        procs.push(Proc::spawn(&bins, id.name(), run_id, &scenario_path, sc.mode.name())?);
     }
     let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| lh.get(id.name()).is_some_and(|h| h.state >= service_state::READY);
     let t0 = Instant::now();
@@ -253,7 +263,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     }
 
     let wall0 = clock::monotonic_ns();
-    procs.push(Proc::spawn(&bins, ServiceId::Plant.name(), run_id, &scenario_path)?);
+    procs.push(Proc::spawn(&bins, ServiceId::Plant.name(), run_id, &scenario_path, sc.mode.name())?);
     let mut last_progress = (Instant::now(), 0u64);
     let mut failures = Vec::new();
     while !done {

@@ -21,6 +21,10 @@ pub struct ServiceArgs {
     /// The scenario file; the service reads its own table of it.
     #[arg(long)]
     pub scenario: std::path::PathBuf,
+    /// The run's time mode, overriding the scenario's (`lockstep` or `realtime`): the
+    /// launcher always passes the mode it runs in.
+    #[arg(long, value_parser = ["lockstep", "realtime"])]
+    pub mode: Option<String>,
 }
 
 impl ServiceArgs {
@@ -29,9 +33,15 @@ impl ServiceArgs {
         <Self as clap::Parser>::parse()
     }
 
-    /// Loads and validates the scenario.
+    /// Loads and validates the scenario, with the mode of the command line.
     pub fn load_scenario(&self) -> Result<scenario::Scenario> {
-        Ok(scenario::Scenario::load(&self.scenario)?)
+        let mut s = scenario::Scenario::load(&self.scenario)?;
+        match self.mode.as_deref() {
+            Some("realtime") => s.mode = scenario::TimeMode::Realtime,
+            Some("lockstep") => s.mode = scenario::TimeMode::Lockstep,
+            _ => {}
+        }
+        Ok(s)
     }
 }
 

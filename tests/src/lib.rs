@@ -1,0 +1,121 @@
+//! Fixtures of the end-to-end tests: the built binaries, a child guard that kills on drop,
+//! a watchdog against hangs, per-test run ids, and the check that a run left no shared
+//! memory behind.
+//!
+//! The tests run the release binaries of the workspace (`cargo build --release` first; the
+//! README's test command does both).
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The workspace root.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// A shipped scenario file.
+pub fn scenario(name: &str) -> PathBuf {
+    workspace().join("scenarios").join(name)
+}
+
+/// A binary of the workspace, from the profile directory the test itself was built into.
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/<test> -> target/<profile>/<name>
+    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let path = dir.join(name);
+    assert!(path.exists(), "{} is missing: build the binaries first (cargo build --release --workspace)", path.display());
+    path
+}
+
+/// A run id unique to this test and process.
+pub fn run_id(test: &str) -> String {
+    format!("t-{test}-{}", std::process::id())
+}
+
+/// Kills the child on drop, so a failing test leaves no process behind.
+pub struct ChildGuard(pub Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
+/// What a finished command gave.
+#[derive(Debug)]
+pub struct Output {
+    /// Exit code (-1 when killed by a signal).
+    pub code: i32,
+    /// Standard output.
+    pub stdout: String,
+    /// Standard error.
+    pub stderr: String,
+}
+
+impl Output {
+    /// The JSON object on the last line of stdout.
+    pub fn json(&self) -> serde_json::Value {
+        let line = self.stdout.lines().last().unwrap_or_else(|| panic!("no stdout; stderr:\n{}", self.stderr));
+        serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}\nstderr:\n{}", self.stderr))
+    }
+}
+
+/// Runs `launcher <args>` to its end; a watchdog kills it (and fails the test) after
+/// `watchdog`. This bounds a hang, it does not measure speed.
+pub fn launcher(args: &[&str], watchdog: Duration) -> Output {
+    let child = Command::new(bin("launcher"))
+        .args(args)
+        .current_dir(workspace())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("starting the launcher");
+    let mut guard = ChildGuard(child);
+    let mut out = guard.0.stdout.take().expect("stdout");
+    let mut err = guard.0.stderr.take().expect("stderr");
+    let t_out = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = out.read_to_string(&mut s);
+        s
+    });
+    let t_err = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = err.read_to_string(&mut s);
+        s
+    });
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = guard.0.try_wait().expect("waiting for the launcher") {
+            break s;
+        }
+        if t0.elapsed() > watchdog {
+            // SIGTERM first so the launcher stops its children, then the guard kills.
+            // SAFETY: kill(2) on our own unreaped child.
+            unsafe { libc::kill(guard.0.id() as libc::pid_t, libc::SIGTERM) };
+            std::thread::sleep(Duration::from_secs(5));
+            drop(guard);
+            panic!("launcher {args:?} hung: watchdog of {watchdog:?} fired");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    Output {
+        code: status.code().unwrap_or(-1),
+        stdout: t_out.join().unwrap_or_default(),
+        stderr: t_err.join().unwrap_or_default(),
+    }
+}
+
+/// Asserts that nothing of run `run_id` is left in shared memory, then removes anything that
+/// is (so one failure does not leak into the next run).
+pub fn assert_no_resources(run_id: &str) {
+    let left = runtime::run_resources(run_id);
+    runtime::remove_run_resources(run_id);
+    assert!(left.is_empty(), "run {run_id} left shared-memory resources: {left:?}");
+}
