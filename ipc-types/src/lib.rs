@@ -60,7 +60,15 @@ macro_rules! stamped {
         }
     )*};
 }
-stamped!(Truth, EstimatedState, Setpoint, Wrench, Actuators, Health);
+stamped!(
+    Truth,
+    EstimatedState,
+    Setpoint,
+    Wrench,
+    Actuators,
+    Health,
+    RunControl
+);
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -293,6 +301,31 @@ pub struct Health {
 }
 const _: () = assert!(size_of::<Health>() == 112);
 
+/// Commands of [`RunControl::command`].
+pub mod run_command {
+    /// Start simulated time: every consumer is connected.
+    pub const START: u32 = 1;
+}
+
+/// `launcher/control`, on change: the launcher's commands to the plant.
+///
+/// The plant creates its ports, reports READY, and ticks only after START: by then the
+/// launcher has connected every subscriber of the run to the plant's publisher, so no
+/// message is sent into a connection nobody has attached yet (iceoryx2 drops what does not
+/// fit there).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.launcher.RunControl.v1")]
+pub struct RunControl {
+    /// Common header.
+    pub header: Header,
+    /// One of [`run_command`].
+    pub command: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+const _: () = assert!(size_of::<RunControl>() == 40);
+
 /// Every topic of the system. Names live here only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Topic {
@@ -308,6 +341,8 @@ pub enum Topic {
     MixerActuators,
     /// [`Health`] of one service.
     Health(ServiceId),
+    /// [`RunControl`] from the launcher.
+    LauncherControl,
 }
 
 /// The processes of the stack, as named on `health/<service>`.
@@ -361,6 +396,7 @@ impl Topic {
             Self::ControllerWrench => "controller/wrench".into(),
             Self::MixerActuators => "mixer/actuators".into(),
             Self::Health(s) => format!("health/{}", s.name()),
+            Self::LauncherControl => "launcher/control".into(),
         }
     }
 
@@ -375,7 +411,7 @@ impl Topic {
     /// topic may fall a second behind without loss.
     pub const fn subscriber_buffer(self) -> usize {
         match self {
-            Self::CommanderSetpoint => 64,
+            Self::CommanderSetpoint | Self::LauncherControl => 64,
             Self::Health(_) => 64,
             _ => 1024,
         }
@@ -392,7 +428,10 @@ pub fn validate_run_id(run_id: &str) -> Result<(), String> {
     if run_id.is_empty() || run_id.len() > 40 {
         return Err(format!("run id '{run_id}' must have 1 to 40 characters"));
     }
-    if !run_id.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
+    if !run_id
+        .bytes()
+        .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+    {
         return Err(format!("run id '{run_id}' may hold only a-z, 0-9 and '-'"));
     }
     Ok(())
@@ -410,7 +449,10 @@ mod tests {
 
     #[test]
     fn service_names_are_namespaced() {
-        assert_eq!(Topic::PlantTruth.service_name("r1"), "flightstack/r1/plant/truth");
+        assert_eq!(
+            Topic::PlantTruth.service_name("r1"),
+            "flightstack/r1/plant/truth"
+        );
         assert_eq!(
             Topic::Health(ServiceId::Mixer).service_name("a-b"),
             "flightstack/a-b/health/mixer"
@@ -441,6 +483,7 @@ mod tests {
                 <Wrench as ZeroCopySend>::type_name(),
                 <Actuators as ZeroCopySend>::type_name(),
                 <Health as ZeroCopySend>::type_name(),
+                <RunControl as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {

@@ -21,12 +21,21 @@ pub fn bin_dir(explicit: Option<&Path>) -> Result<PathBuf> {
         return Ok(d.into());
     }
     let exe = std::env::current_exe().context("locating the launcher's executable")?;
-    Ok(exe.parent().context("the launcher's executable has no directory")?.into())
+    Ok(exe
+        .parent()
+        .context("the launcher's executable has no directory")?
+        .into())
 }
 
 impl Proc {
     /// Starts `bin_dir/name --run-id .. --scenario .. --mode ..`.
-    pub fn spawn(bin_dir: &Path, name: &'static str, run_id: &str, scenario: &Path, mode: &str) -> Result<Self> {
+    pub fn spawn(
+        bin_dir: &Path,
+        name: &'static str,
+        run_id: &str,
+        scenario: &Path,
+        mode: &str,
+    ) -> Result<Self> {
         let bin = bin_dir.join(name);
         let child = Command::new(&bin)
             .arg("--run-id")
@@ -39,8 +48,17 @@ impl Proc {
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
             .spawn()
-            .with_context(|| format!("starting {} (build the workspace first: cargo build --release)", bin.display()))?;
-        Ok(Self { name, child, status: None })
+            .with_context(|| {
+                format!(
+                    "starting {} (build the workspace first: cargo build --release)",
+                    bin.display()
+                )
+            })?;
+        Ok(Self {
+            name,
+            child,
+            status: None,
+        })
     }
 
     /// Process id.

@@ -13,12 +13,18 @@ use crate::exit;
 use crate::procs::{Proc, bin_dir};
 use crate::summary::{Fnv, ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
-use ipc_types::{Actuators, EstimatedState, Health, ServiceId, Setpoint, Topic, Truth, Wrench, saturation, service_state};
+use ipc_types::{
+    Actuators, EstimatedState, Health, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
+    run_command, saturation, service_state,
+};
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
 use scenario::Scenario;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+
+/// How often the launcher drains its queues and checks its children while a run flies.
+const SUPERVISOR_PERIOD: Duration = Duration::from_millis(2);
 
 /// Arguments of `launcher start`.
 #[derive(clap::Args)]
@@ -61,7 +67,10 @@ pub fn start(args: &StartArgs) -> u8 {
     let run_id = match &args.run_id {
         Some(id) => id.clone(),
         None => {
-            let t = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() % 100_000_000).unwrap_or(0);
+            let t = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_millis() % 100_000_000)
+                .unwrap_or(0);
             format!("{}-{}-{t}", scenario.name, std::process::id())
         }
     };
@@ -131,7 +140,11 @@ impl Watch {
         self.last_t_ns = h.sim_time_ns;
         for k in 0..4 {
             self.s.max_spin_applied_radps = self.s.max_spin_applied_radps.max(t.spin_radps[k]);
-            self.s.max_tilt_rad = self.s.max_tilt_rad.max(t.tilt_eps_rad[k].abs()).max(t.tilt_eta_rad[k].abs());
+            self.s.max_tilt_rad = self
+                .s
+                .max_tilt_rad
+                .max(t.tilt_eps_rad[k].abs())
+                .max(t.tilt_eta_rad[k].abs());
         }
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
@@ -143,8 +156,14 @@ impl Watch {
         if self.wayset.contains(&x) {
             let entered = *self.entered_ns.get_or_insert(h.sim_time_ns);
             let c = &self.wayset.center;
-            let err = ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2) + (x[2] - c[2]).powi(2)).sqrt();
-            self.s.max_position_error_after_entry_m = Some(self.s.max_position_error_after_entry_m.unwrap_or(0.0).max(err));
+            let err =
+                ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2) + (x[2] - c[2]).powi(2)).sqrt();
+            self.s.max_position_error_after_entry_m = Some(
+                self.s
+                    .max_position_error_after_entry_m
+                    .unwrap_or(0.0)
+                    .max(err),
+            );
             if h.sim_time_ns - entered >= self.hold_ns {
                 self.reached = true;
                 return true;
@@ -159,7 +178,11 @@ impl Watch {
     fn actuators(&mut self, a: &Actuators) {
         for k in 0..4 {
             self.s.max_spin_demand_radps = self.s.max_spin_demand_radps.max(a.demand_spin_radps[k]);
-            self.s.max_tilt_demand_rad = self.s.max_tilt_demand_rad.max(a.demand_eps_rad[k].abs()).max(a.demand_eta_rad[k].abs());
+            self.s.max_tilt_demand_rad = self
+                .s
+                .max_tilt_demand_rad
+                .max(a.demand_eps_rad[k].abs())
+                .max(a.demand_eta_rad[k].abs());
         }
         if a.saturation & !saturation::LIMITS_OFF != 0 {
             self.s.saturated_commands += 1;
@@ -173,7 +196,12 @@ struct Ports {
     health: Vec<(ServiceId, Sub<Health>)>,
 }
 
-fn drain(ports: &Ports, watch: &mut Watch, done: &mut bool, last_health: &mut BTreeMap<&'static str, Health>) -> Result<()> {
+fn drain(
+    ports: &Ports,
+    watch: &mut Watch,
+    done: &mut bool,
+    last_health: &mut BTreeMap<&'static str, Health>,
+) -> Result<()> {
     while let Some(t) = ports.truth.try_recv()? {
         if !*done {
             *done = watch.truth(&t);
@@ -202,14 +230,22 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     bus.ensure_topic::<Setpoint>(Topic::CommanderSetpoint)?;
     bus.ensure_topic::<Wrench>(Topic::ControllerWrench)?;
     bus.ensure_topic::<Actuators>(Topic::MixerActuators)?;
+    bus.ensure_topic::<RunControl>(Topic::LauncherControl)?;
     let ports = Ports {
-        truth: bus.subscriber(Topic::PlantTruth)?,
-        actuators: bus.subscriber(Topic::MixerActuators)?,
-        health: ServiceId::ALL.iter().map(|&s| Ok((s, bus.subscriber::<Health>(Topic::Health(s))?))).collect::<Result<_>>()?,
+        // The launcher drains on its own cadence (SUPERVISOR_PERIOD): it is not one more
+        // process to wake on every tick. The queues hold a second of 1 kHz messages.
+        truth: bus.subscriber_unwoken(Topic::PlantTruth)?,
+        actuators: bus.subscriber_unwoken(Topic::MixerActuators)?,
+        health: ServiceId::ALL
+            .iter()
+            .map(|&s| Ok((s, bus.subscriber_unwoken::<Health>(Topic::Health(s))?)))
+            .collect::<Result<_>>()?,
     };
     let mut setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
+    let mut control = bus.publisher::<RunControl>(Topic::LauncherControl, Delivery::Reliable)?;
     let mut last_health: BTreeMap<&'static str, Health> = BTreeMap::new();
-    let scenario_path = std::fs::canonicalize(&sc.file).with_context(|| format!("resolving {}", sc.file.display()))?;
+    let scenario_path = std::fs::canonicalize(&sc.file)
+        .with_context(|| format!("resolving {}", sc.file.display()))?;
 
     let mut watch = Watch {
         wayset: sc.wayset,
@@ -232,24 +268,37 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
 
     // Downstream first, so each is listening before anything flows.
     let mut procs: Vec<Proc> = Vec::new();
-    for id in [ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer] {
-        procs.push(Proc::spawn(&bins, id.name(), run_id, &scenario_path, sc.mode.name())?);
+    for id in [
+        ServiceId::Estimator,
+        ServiceId::Controller,
+        ServiceId::Mixer,
+    ] {
+        procs.push(Proc::spawn(
+            &bins,
+            id.name(),
+            run_id,
+            &scenario_path,
+            sc.mode.name(),
+        )?);
     }
-    let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| lh.get(id.name()).is_some_and(|h| h.state >= service_state::READY);
-    let t0 = Instant::now();
-    let downstream = [ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer];
-    while !downstream.iter().all(|&id| ready(&last_health, id)) {
-        drain(&ports, &mut watch, &mut done, &mut last_health)?;
-        check_alive(&mut procs)?;
-        if t0.elapsed() > Duration::from_secs(20) {
-            bail!("services not ready after 20 s: {:?}", downstream.iter().filter(|&&id| !ready(&last_health, id)).map(|id| id.name()).collect::<Vec<_>>());
-        }
-        if stop.is_set() {
-            bail!("interrupted while starting");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-
+    let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| {
+        lh.get(id.name())
+            .is_some_and(|h| h.state >= service_state::READY)
+    };
+    let downstream = [
+        ServiceId::Estimator,
+        ServiceId::Controller,
+        ServiceId::Mixer,
+    ];
+    await_ready(
+        &downstream,
+        &ports,
+        &mut watch,
+        &mut last_health,
+        &mut procs,
+        &stop,
+        ready,
+    )?;
     let count = sc.mission.len() as u32;
     for (i, m) in sc.mission.iter().enumerate() {
         let from_ns = (m.t_s * 1e9).round() as u64;
@@ -262,12 +311,30 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         })?;
     }
 
+    procs.push(Proc::spawn(
+        &bins,
+        ServiceId::Plant.name(),
+        run_id,
+        &scenario_path,
+        sc.mode.name(),
+    )?);
+    await_ready(
+        &[ServiceId::Plant],
+        &ports,
+        &mut watch,
+        &mut last_health,
+        &mut procs,
+        &stop,
+        ready,
+    )?;
+    // Every publisher of the run exists now; the drains of await_ready have connected the
+    // launcher's subscribers to them. Start simulated time.
     let wall0 = clock::monotonic_ns();
-    procs.push(Proc::spawn(&bins, ServiceId::Plant.name(), run_id, &scenario_path, sc.mode.name())?);
+    control.publish(0, 0, |c| c.command = run_command::START)?;
     let mut last_progress = (Instant::now(), 0u64);
     let mut failures = Vec::new();
     while !done {
-        ports.truth.wait(Duration::from_millis(50))?;
+        ports.truth.wait(SUPERVISOR_PERIOD)?;
         drain(&ports, &mut watch, &mut done, &mut last_health)?;
         if let Err(e) = check_alive(&mut procs) {
             failures.push(format!("{e:#}"));
@@ -276,7 +343,11 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         if watch.s.truth_messages != last_progress.1 {
             last_progress = (Instant::now(), watch.s.truth_messages);
         } else if last_progress.0.elapsed().as_secs_f64() > args.stall_timeout_s {
-            failures.push(format!("process stall: no plant/truth for {} s at t = {:.3} s", args.stall_timeout_s, watch.last_t_ns as f64 * 1e-9));
+            failures.push(format!(
+                "process stall: no plant/truth for {} s at t = {:.3} s",
+                args.stall_timeout_s,
+                watch.last_t_ns as f64 * 1e-9
+            ));
             break;
         }
         if stop.is_set() {
@@ -287,15 +358,24 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     let wall1 = clock::monotonic_ns();
 
     // Stop upstream first; keep draining so no publisher is held on a full queue.
-    let order = [ServiceId::Plant, ServiceId::Estimator, ServiceId::Controller, ServiceId::Mixer];
+    let order = [
+        ServiceId::Plant,
+        ServiceId::Estimator,
+        ServiceId::Controller,
+        ServiceId::Mixer,
+    ];
     for id in order {
         if let Some(p) = procs.iter_mut().find(|p| p.name == id.name()) {
-            let mut ignore = false;
+            // The run has ended: what still arrives is drained, not evaluated.
+            let mut ignore = true;
             let clean = p.stop(Duration::from_secs(3), || {
                 let _ = drain(&ports, &mut watch, &mut ignore, &mut last_health);
             });
             if !clean {
-                failures.push(format!("process {} did not stop on SIGTERM within 3 s and was killed", id.name()));
+                failures.push(format!(
+                    "process {} did not stop on SIGTERM within 3 s and was killed",
+                    id.name()
+                ));
             }
         }
     }
@@ -304,10 +384,17 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
 
     let mut s = std::mem::take(&mut watch.s);
     s.reached_wayset = watch.reached;
-    s.time_to_wayset_s = watch.entered_ns.filter(|_| watch.reached).map(|t| t as f64 * 1e-9);
+    s.time_to_wayset_s = watch
+        .entered_ns
+        .filter(|_| watch.reached)
+        .map(|t| t as f64 * 1e-9);
     s.sim_time_s = watch.last_t_ns as f64 * 1e-9;
     s.wall_time_s = (wall1 - wall0) as f64 * 1e-9;
-    s.realtime_factor = if s.wall_time_s > 0.0 { s.sim_time_s / s.wall_time_s } else { 0.0 };
+    s.realtime_factor = if s.wall_time_s > 0.0 {
+        s.sim_time_s / s.wall_time_s
+    } else {
+        0.0
+    };
     s.truth_digest = format!("{:016x}", watch.digest.finish());
     for p in &mut procs {
         let h = last_health.get(p.name).copied().unwrap_or_default();
@@ -323,7 +410,11 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             p.name.into(),
             ServiceFigures {
                 steps: h.steps,
-                mean_step_us: if h.steps > 0 { h.step_wall_ns_total as f64 / h.steps as f64 * 1e-3 } else { 0.0 },
+                mean_step_us: if h.steps > 0 {
+                    h.step_wall_ns_total as f64 / h.steps as f64 * 1e-3
+                } else {
+                    0.0
+                },
                 max_step_us: h.step_wall_ns_max as f64 * 1e-3,
                 rejected_inputs: h.rejected_inputs,
                 deadline_misses: h.deadline_misses,
@@ -339,31 +430,85 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     let e = &sc.expect;
     if let Some(want) = e.reached_wayset {
         if want != s.reached_wayset {
-            expect_failures.push(format!("expected reached_wayset = {want}, got {}", s.reached_wayset));
+            expect_failures.push(format!(
+                "expected reached_wayset = {want}, got {}",
+                s.reached_wayset
+            ));
         }
     }
     if let Some(above) = e.max_spin_demand_above_radps {
         if s.max_spin_demand_radps <= above {
-            expect_failures.push(format!("expected a demanded spin above {above} rad/s, got at most {:.3}", s.max_spin_demand_radps));
+            expect_failures.push(format!(
+                "expected a demanded spin above {above} rad/s, got at most {:.3}",
+                s.max_spin_demand_radps
+            ));
         }
     }
     if let Some(most) = e.max_spin_applied_at_most_radps {
         if s.max_spin_applied_radps > most {
-            expect_failures.push(format!("expected no applied spin above {most} rad/s, got {:.6}", s.max_spin_applied_radps));
+            expect_failures.push(format!(
+                "expected no applied spin above {most} rad/s, got {:.6}",
+                s.max_spin_applied_radps
+            ));
         }
     }
     if s.truth_gaps > 0 {
-        expect_failures.push(format!("plant/truth had {} gaps at the launcher", s.truth_gaps));
+        expect_failures.push(format!(
+            "plant/truth had {} gaps at the launcher",
+            s.truth_gaps
+        ));
     }
     s.expectations_met = expect_failures.is_empty() && failures.is_empty();
     s.failures = failures.into_iter().chain(expect_failures).collect();
     Ok(s)
 }
 
+/// Waits until every service of `ids` has reported READY, draining the launcher's queues
+/// (which connects its subscribers to the new publishers) and watching the children. Drains
+/// once more after the last READY, so the connections to the publishers created just before
+/// it exist too.
+fn await_ready(
+    ids: &[ServiceId],
+    ports: &Ports,
+    watch: &mut Watch,
+    last_health: &mut BTreeMap<&'static str, Health>,
+    procs: &mut [Proc],
+    stop: &StopFlag,
+    ready: impl Fn(&BTreeMap<&'static str, Health>, ServiceId) -> bool,
+) -> Result<()> {
+    let t0 = Instant::now();
+    let mut done = false;
+    loop {
+        drain(ports, watch, &mut done, last_health)?;
+        if ids.iter().all(|&id| ready(last_health, id)) {
+            drain(ports, watch, &mut done, last_health)?;
+            return Ok(());
+        }
+        check_alive(procs)?;
+        if t0.elapsed() > Duration::from_secs(20) {
+            bail!(
+                "services not ready after 20 s: {:?}",
+                ids.iter()
+                    .filter(|&&id| !ready(last_health, id))
+                    .map(|id| id.name())
+                    .collect::<Vec<_>>()
+            );
+        }
+        if stop.is_set() {
+            bail!("interrupted while starting");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
 fn check_alive(procs: &mut [Proc]) -> Result<()> {
     for p in procs.iter_mut() {
         if let Some(st) = p.poll() {
-            bail!("process {} (pid {}) exited during the run with {st}", p.name, p.pid());
+            bail!(
+                "process {} (pid {}) exited during the run with {st}",
+                p.name,
+                p.pid()
+            );
         }
     }
     Ok(())

@@ -78,19 +78,42 @@ impl Summary {
     /// The report a person reads.
     pub fn print_human(&self) {
         let yes_no = |b: bool| if b { "yes" } else { "no" };
-        println!("run {} — scenario '{}' ({}), {}", self.run_id, self.scenario, self.scenario_file, self.mode);
+        println!(
+            "run {} — scenario '{}' ({}), {}",
+            self.run_id, self.scenario, self.scenario_file, self.mode
+        );
         match self.time_to_wayset_s {
-            Some(t) if self.reached_wayset => println!("  wayset reached       yes, at t = {t:.3} s (held)"),
+            Some(t) if self.reached_wayset => {
+                println!("  wayset reached       yes, at t = {t:.3} s (held)")
+            }
             _ => println!("  wayset reached       no"),
         }
-        println!("  simulated time       {:.3} s in {:.3} s wall: {:.1}x real time", self.sim_time_s, self.wall_time_s, self.realtime_factor);
-        println!("  spin rate            max demanded {:.1} rad/s, max applied {:.1} rad/s", self.max_spin_demand_radps, self.max_spin_applied_radps);
-        println!("  rotor tilt           max demanded {:.3} rad, max applied {:.3} rad", self.max_tilt_demand_rad, self.max_tilt_rad);
-        println!("  limits               {} saturated commands, {} plant clamps, {} late commands", self.saturated_commands, self.plant_clamps, self.late_commands);
-        println!("  plant/truth          {} messages, {} gaps, digest {}", self.truth_messages, self.truth_gaps, self.truth_digest);
+        println!(
+            "  simulated time       {:.3} s in {:.3} s wall: {:.1}x real time",
+            self.sim_time_s, self.wall_time_s, self.realtime_factor
+        );
+        println!(
+            "  spin rate            max demanded {:.1} rad/s, max applied {:.1} rad/s",
+            self.max_spin_demand_radps, self.max_spin_applied_radps
+        );
+        println!(
+            "  rotor tilt           max demanded {:.3} rad, max applied {:.3} rad",
+            self.max_tilt_demand_rad, self.max_tilt_rad
+        );
+        println!(
+            "  limits               {} saturated commands, {} plant clamps, {} late commands",
+            self.saturated_commands, self.plant_clamps, self.late_commands
+        );
+        println!(
+            "  plant/truth          {} messages, {} gaps, digest {}",
+            self.truth_messages, self.truth_gaps, self.truth_digest
+        );
         println!("  service       steps   mean us    max us  rejected  exit");
         for (name, s) in &self.services {
-            println!("  {name:<10} {:>8} {:>9.2} {:>9.1} {:>9}  {}", s.steps, s.mean_step_us, s.max_step_us, s.rejected_inputs, s.exit);
+            println!(
+                "  {name:<10} {:>8} {:>9.2} {:>9.1} {:>9}  {}",
+                s.steps, s.mean_step_us, s.max_step_us, s.rejected_inputs, s.exit
+            );
         }
         println!("  expectations met     {}", yes_no(self.expectations_met));
         for f in &self.failures {

@@ -24,9 +24,16 @@ pub fn scenario(name: &str) -> PathBuf {
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     // target/<profile>/deps/<test> -> target/<profile>/<name>
-    let dir = exe.parent().and_then(Path::parent).expect("target/<profile>");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>");
     let path = dir.join(name);
-    assert!(path.exists(), "{} is missing: build the binaries first (cargo build --release --workspace)", path.display());
+    assert!(
+        path.exists(),
+        "{} is missing: build the binaries first (cargo build --release --workspace)",
+        path.display()
+    );
     path
 }
 
@@ -61,8 +68,17 @@ pub struct Output {
 impl Output {
     /// The JSON object on the last line of stdout.
     pub fn json(&self) -> serde_json::Value {
-        let line = self.stdout.lines().last().unwrap_or_else(|| panic!("no stdout; stderr:\n{}", self.stderr));
-        serde_json::from_str(line).unwrap_or_else(|e| panic!("last line is not JSON ({e}): {line}\nstderr:\n{}", self.stderr))
+        let line = self
+            .stdout
+            .lines()
+            .last()
+            .unwrap_or_else(|| panic!("no stdout; stderr:\n{}", self.stderr));
+        serde_json::from_str(line).unwrap_or_else(|e| {
+            panic!(
+                "last line is not JSON ({e}): {line}\nstderr:\n{}",
+                self.stderr
+            )
+        })
     }
 }
 
@@ -117,5 +133,8 @@ pub fn launcher(args: &[&str], watchdog: Duration) -> Output {
 pub fn assert_no_resources(run_id: &str) {
     let left = runtime::run_resources(run_id);
     runtime::remove_run_resources(run_id);
-    assert!(left.is_empty(), "run {run_id} left shared-memory resources: {left:?}");
+    assert!(
+        left.is_empty(),
+        "run {run_id} left shared-memory resources: {left:?}"
+    );
 }

@@ -17,9 +17,27 @@ fn variant(name: &str, from: &str, to: &str) -> std::path::PathBuf {
 #[test]
 fn bad_scenarios_are_refused_before_anything_starts() {
     let cases = [
-        ("unknown-key", "mass-kg = 2.132", "wingspan-m = 2.0\nmass-kg = 2.132", "vehicle.wingspan-m", "unknown field"),
-        ("wrong-type", "mass-kg = 2.132", "mass-kg = \"heavy\"", "vehicle.mass-kg", "invalid type"),
-        ("negative-mass", "mass-kg = 2.132", "mass-kg = -2.132", "vehicle.mass-kg", "must be positive"),
+        (
+            "unknown-key",
+            "mass-kg = 2.132",
+            "wingspan-m = 2.0\nmass-kg = 2.132",
+            "vehicle.wingspan-m",
+            "unknown field",
+        ),
+        (
+            "wrong-type",
+            "mass-kg = 2.132",
+            "mass-kg = \"heavy\"",
+            "vehicle.mass-kg",
+            "invalid type",
+        ),
+        (
+            "negative-mass",
+            "mass-kg = 2.132",
+            "mass-kg = -2.132",
+            "vehicle.mass-kg",
+            "must be positive",
+        ),
         (
             "negative-wayset",
             "half-width-position-m = [0.05, 0.05, 0.05]",
@@ -27,21 +45,45 @@ fn bad_scenarios_are_refused_before_anything_starts() {
             "wayset.half-width-position-m",
             "must be positive",
         ),
-        ("hover-above-max", "spin-max-radps = 754.0", "spin-max-radps = 300.0", "vehicle.spin-max-radps", "cannot hover"),
+        (
+            "hover-above-max",
+            "spin-max-radps = 754.0",
+            "spin-max-radps = 300.0",
+            "vehicle.spin-max-radps",
+            "cannot hover",
+        ),
     ];
     for (name, from, to, key, reason) in cases {
         let path = variant(name, from, to);
         let p = path.to_str().expect("utf-8");
         let id = run_id(&format!("bad-{name}"));
-        for args in [vec!["check", p], vec!["start", p, "--json", "--run-id", &id]] {
+        for args in [
+            vec!["check", p],
+            vec!["start", p, "--json", "--run-id", &id],
+        ] {
             let out = launcher(&args, Duration::from_secs(60));
-            assert_eq!(out.code, 2, "{name} {args:?}: exit {}\n{}", out.code, out.stderr);
+            assert_eq!(
+                out.code, 2,
+                "{name} {args:?}: exit {}\n{}",
+                out.code, out.stderr
+            );
             for want in [p, key, reason] {
-                assert!(out.stderr.contains(want), "{name}: stderr lacks {want:?}:\n{}", out.stderr);
+                assert!(
+                    out.stderr.contains(want),
+                    "{name}: stderr lacks {want:?}:\n{}",
+                    out.stderr
+                );
             }
-            assert!(out.stdout.is_empty(), "{name}: nothing may run: {}", out.stdout);
+            assert!(
+                out.stdout.is_empty(),
+                "{name}: nothing may run: {}",
+                out.stdout
+            );
             // Nothing was created in shared memory: no process or service started.
-            assert!(runtime::run_resources(&id).is_empty(), "{name}: resources were created");
+            assert!(
+                runtime::run_resources(&id).is_empty(),
+                "{name}: resources were created"
+            );
         }
         assert_no_resources(&id);
     }
@@ -51,7 +93,10 @@ fn bad_scenarios_are_refused_before_anything_starts() {
 fn shipped_scenarios_pass_check() {
     for name in ["paper-b.toml", "paper-b-limited.toml"] {
         let path = scenario(name);
-        let out = launcher(&["check", path.to_str().expect("utf-8")], Duration::from_secs(60));
+        let out = launcher(
+            &["check", path.to_str().expect("utf-8")],
+            Duration::from_secs(60),
+        );
         assert_eq!(out.code, 0, "{name}: {}", out.stderr);
         assert!(out.stdout.starts_with("ok:"), "{}", out.stdout);
     }
@@ -59,7 +104,14 @@ fn shipped_scenarios_pass_check() {
 
 #[test]
 fn a_missing_file_is_a_clear_error() {
-    let out = launcher(&["start", "/nonexistent/scenario.toml"], Duration::from_secs(60));
+    let out = launcher(
+        &["start", "/nonexistent/scenario.toml"],
+        Duration::from_secs(60),
+    );
     assert_eq!(out.code, 2);
-    assert!(out.stderr.contains("/nonexistent/scenario.toml") && out.stderr.contains("cannot read"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("/nonexistent/scenario.toml") && out.stderr.contains("cannot read"),
+        "{}",
+        out.stderr
+    );
 }

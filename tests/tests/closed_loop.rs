@@ -12,12 +12,18 @@ fn start(file: &str, id: &str, extra: &[&str]) -> serde_json::Value {
     args.extend_from_slice(extra);
     let out = launcher(&args, WATCHDOG);
     assert_no_resources(id);
-    assert_eq!(out.code, 0, "launcher failed:\nstdout:\n{}\nstderr:\n{}", out.stdout, out.stderr);
+    assert_eq!(
+        out.code, 0,
+        "launcher failed:\nstdout:\n{}\nstderr:\n{}",
+        out.stdout, out.stderr
+    );
     out.json()
 }
 
 fn f(j: &serde_json::Value, key: &str) -> f64 {
-    j[key].as_f64().unwrap_or_else(|| panic!("{key} missing in {j}"))
+    j[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing in {j}"))
 }
 
 #[test]
@@ -32,7 +38,10 @@ fn paper_b_reaches_the_wayset_demanding_more_than_omega_max() {
     assert_eq!(j["truth_gaps"], 0);
     for s in ["plant", "estimator", "controller", "mixer"] {
         assert_eq!(j["services"][s]["exit"], "ok", "{s}: {j}");
-        assert!(j["services"][s]["steps"].as_u64().unwrap_or(0) > 400, "{s}: {j}");
+        assert!(
+            j["services"][s]["steps"].as_u64().unwrap_or(0) > 400,
+            "{s}: {j}"
+        );
     }
     for key in ["realtime_factor", "max_tilt_rad", "sim_time_s"] {
         assert!(f(&j, key) > 0.0, "{key}: {j}");
@@ -43,8 +52,14 @@ fn paper_b_reaches_the_wayset_demanding_more_than_omega_max() {
 fn paper_b_limited_never_applies_more_than_omega_max() {
     let j = start("paper-b-limited.toml", &run_id("paper-b-limited"), &[]);
     assert!(f(&j, "max_spin_applied_radps") <= 754.0, "{j}");
-    assert!(f(&j, "max_spin_demand_radps") > 754.0, "the step saturates: {j}");
-    assert!(f(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2 + 1e-9, "{j}");
+    assert!(
+        f(&j, "max_spin_demand_radps") > 754.0,
+        "the step saturates: {j}"
+    );
+    assert!(
+        f(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2 + 1e-9,
+        "{j}"
+    );
     assert!(j["saturated_commands"].as_u64().unwrap_or(0) > 0, "{j}");
     assert_eq!(j["reached_wayset"], true, "{j}");
 }
@@ -55,7 +70,10 @@ fn two_lockstep_runs_give_identical_truth() {
     let b = start("paper-b-limited.toml", &run_id("det-b"), &[]);
     assert_eq!(a["truth_messages"], b["truth_messages"]);
     assert!(a["truth_messages"].as_u64().unwrap_or(0) > 500);
-    assert_eq!(a["truth_digest"], b["truth_digest"], "plant/truth sequences differ");
+    assert_eq!(
+        a["truth_digest"], b["truth_digest"],
+        "plant/truth sequences differ"
+    );
     assert_eq!(a["sim_time_s"], b["sim_time_s"]);
 }
 

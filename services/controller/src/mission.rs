@@ -2,8 +2,8 @@
 //! from which each holds.
 
 use ipc_types::Setpoint;
-use vehicle::control::OutputCommand;
 use vehicle::Vector3;
+use vehicle::control::OutputCommand;
 
 /// Setpoints received, by mission index.
 #[derive(Debug, Default)]
@@ -13,7 +13,10 @@ pub struct Mission {
 
 /// Whether a setpoint can be used.
 pub fn valid(s: &Setpoint) -> bool {
-    s.pos_g_m.iter().chain(&s.euler_rad).all(|v| v.is_finite() && v.abs() < 1e6)
+    s.pos_g_m
+        .iter()
+        .chain(&s.euler_rad)
+        .all(|v| v.is_finite() && v.abs() < 1e6)
 }
 
 impl Mission {
@@ -28,9 +31,19 @@ impl Mission {
 
     /// The setpoint in force at `t_ns`: the latest one whose time has come.
     pub fn active(&self, t_ns: u64) -> Option<(u32, OutputCommand)> {
-        self.items.iter().rev().find(|i| i.valid_from_ns <= t_ns).map(|i| {
-            (i.index, OutputCommand { pos_g: Vector3::from(i.pos_g_m), euler: Vector3::from(i.euler_rad) })
-        })
+        self.items
+            .iter()
+            .rev()
+            .find(|i| i.valid_from_ns <= t_ns)
+            .map(|i| {
+                (
+                    i.index,
+                    OutputCommand {
+                        pos_g: Vector3::from(i.pos_g_m),
+                        euler: Vector3::from(i.euler_rad),
+                    },
+                )
+            })
     }
 }
 
@@ -39,7 +52,13 @@ mod tests {
     use super::*;
 
     fn sp(index: u32, t_ns: u64, x: f64) -> Setpoint {
-        Setpoint { valid_from_ns: t_ns, pos_g_m: [x, 0.0, 1.0], index, count: 2, ..Setpoint::default() }
+        Setpoint {
+            valid_from_ns: t_ns,
+            pos_g_m: [x, 0.0, 1.0],
+            index,
+            count: 2,
+            ..Setpoint::default()
+        }
     }
 
     #[test]

@@ -23,7 +23,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut health = bus.health(ServiceId::Controller)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
     let setpoints = bus.subscriber::<Setpoint>(Topic::CommanderSetpoint)?;
-    let mut wrench = bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
+    let mut wrench =
+        bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
     let mut mission = Mission::default();
     let mut hold: Option<OutputCommand> = None;
     let mut last: Option<Wrench> = None;
@@ -55,7 +56,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                     }
                 };
                 let (f, t) = pd_control(&sc.vehicle, &sc.gains, &s.x, &y);
-                let w = Wrench { force_b_n: f.into(), torque_b_nm: t.into(), setpoint_index: index, mode, ..Wrench::default() };
+                let w = Wrench {
+                    force_b_n: f.into(),
+                    torque_b_nm: t.into(),
+                    setpoint_index: index,
+                    mode,
+                    ..Wrench::default()
+                };
                 last = Some(w);
                 w
             } else {

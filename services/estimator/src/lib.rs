@@ -13,7 +13,14 @@ use std::time::Duration;
 
 /// Whether a truth message can be used.
 pub fn valid(t: &Truth) -> bool {
-    let finite = t.pos_g_m.iter().chain(&t.euler_rad).chain(&t.vel_g_mps).chain(&t.omega_b_radps).chain(&t.quat_gb).all(|v| v.is_finite());
+    let finite = t
+        .pos_g_m
+        .iter()
+        .chain(&t.euler_rad)
+        .chain(&t.vel_g_mps)
+        .chain(&t.omega_b_radps)
+        .chain(&t.quat_gb)
+        .all(|v| v.is_finite());
     let norm: f64 = t.quat_gb.iter().map(|v| v * v).sum::<f64>().sqrt();
     finite && (norm - 1.0).abs() < 1e-6
 }
@@ -36,7 +43,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
     let mut health = bus.health(ServiceId::Estimator)?;
     let truth = bus.subscriber::<Truth>(Topic::PlantTruth)?;
-    let mut state = bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
+    let mut state =
+        bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
     let mut last: Option<EstimatedState> = None;
     health.set_state(service_state::READY)?;
 
@@ -53,7 +61,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             } else {
                 health.counters().rejected_inputs += 1;
                 match last {
-                    Some(l) => est = EstimatedState { health: estimate_health::INPUT_REJECTED, ..l },
+                    Some(l) => {
+                        est = EstimatedState {
+                            health: estimate_health::INPUT_REJECTED,
+                            ..l
+                        }
+                    }
                     // Nothing valid has ever come: there is nothing to estimate from.
                     None => continue,
                 }
@@ -74,7 +87,10 @@ mod tests {
 
     #[test]
     fn rejects_non_finite_and_non_unit_truth() {
-        let mut t = Truth { quat_gb: [1.0, 0.0, 0.0, 0.0], ..Truth::default() };
+        let mut t = Truth {
+            quat_gb: [1.0, 0.0, 0.0, 0.0],
+            ..Truth::default()
+        };
         assert!(valid(&t));
         t.vel_g_mps[1] = f64::NAN;
         assert!(!valid(&t));
@@ -95,6 +111,9 @@ mod tests {
         };
         let mut e = EstimatedState::default();
         estimate_from_truth(&t, &mut e);
-        assert_eq!(e.x, [1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 4.0, 5.0, 6.0, 0.4, 0.5, 0.6]);
+        assert_eq!(
+            e.x,
+            [1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 4.0, 5.0, 6.0, 0.4, 0.5, 0.6]
+        );
     }
 }

@@ -28,8 +28,8 @@ use ipc_types::{alloc_method, saturation};
 use nalgebra::{SMatrix, Vector3};
 use vehicle::VehicleParams;
 use vehicle::rotor::{
-    Gamma, RotorSet, RotorState, Thrusts12, Wrench6, gamma, hover_thrusts, rotor_of, rotor_state_from_thrust,
-    thrust_vector, within_bounds,
+    Gamma, RotorSet, RotorState, Thrusts12, Wrench6, gamma, hover_thrusts, rotor_of,
+    rotor_state_from_thrust, thrust_vector, within_bounds,
 };
 
 /// Relative slack by which a lower-priority stage may give up a higher group's optimum:
@@ -66,6 +66,18 @@ pub struct Allocator {
     set: RotorSet,
     limits: bool,
     previous: [RotorState; 4],
+    /// The SOCPs, built once with a fixed sparsity pattern and updated in place (`None` when
+    /// limits are off or Clarabel refused the setup).
+    exact: Option<Socp>,
+    cascade: Option<Socp>,
+}
+
+/// One Clarabel problem whose structure (P pattern, A, cones) never changes: each solve
+/// updates P's values, q and b in place, so the KKT pattern and its symbolic factorisation
+/// are reused.
+struct Socp {
+    solver: DefaultSolver<f64>,
+    b: Vec<f64>,
 }
 
 impl Allocator {
@@ -75,8 +87,12 @@ impl Allocator {
         let ggt = g * g.transpose();
         // Gamma has full row rank for the x-shaped vehicle (tested in `vehicle::rotor`).
         let inv = ggt.try_inverse().unwrap_or_else(SMatrix::zeros);
-        let hover = RotorState { spin_radps: params.hover_spin_radps(), eps_rad: 0.0, eta_rad: 0.0 };
-        Self {
+        let hover = RotorState {
+            spin_radps: params.hover_spin_radps(),
+            eps_rad: 0.0,
+            eta_rad: 0.0,
+        };
+        let mut a = Self {
             params,
             gamma: g,
             gamma_pinv: g.transpose() * inv,
@@ -84,7 +100,38 @@ impl Allocator {
             set: RotorSet::new(&params),
             limits,
             previous: [hover; 4],
+            exact: None,
+            cascade: None,
+        };
+        if limits {
+            let z_ref = a.z_ref;
+            let mut exact = a.admissible_constraints();
+            exact.push_zero(&a.gamma, &Wrench6::zeros());
+            a.exact = Socp::new(&identity_objective(), &(-2.0 * z_ref), exact);
+            let mut cascade = a.admissible_constraints();
+            for group in PRIORITY_GROUPS {
+                cascade.push_residual_cone(&a.gamma, &Wrench6::zeros(), group, 1.0);
+            }
+            a.cascade = Socp::new(&identity_objective(), &(-2.0 * z_ref), cascade);
         }
+        a
+    }
+
+    /// Rows of A before the residual cones of the cascade.
+    fn admissible_rows(&self) -> usize {
+        4 * (self.set.half_spaces.len() + 4)
+    }
+
+    /// A bound on |S_G (Gamma z - u)| over the whole admissible set: the residual cone of a
+    /// group not yet optimised gets it, so it never binds (and b stays well scaled).
+    fn inactive_bound(&self, u: &Wrench6, group: &[usize]) -> f64 {
+        let ug: f64 = group.iter().map(|&i| u[i] * u[i]).sum::<f64>().sqrt();
+        let gamma_g: f64 = group
+            .iter()
+            .map(|&i| self.gamma.row(i).norm_squared())
+            .sum::<f64>()
+            .sqrt();
+        2.0 * (ug + gamma_g * 2.0 * self.set.thrust_max_n) + 1.0
     }
 
     /// The rotor states of the last command.
@@ -93,11 +140,15 @@ impl Allocator {
     }
 
     fn states_of(&self, z: &Thrusts12) -> [RotorState; 4] {
-        std::array::from_fn(|k| rotor_state_from_thrust(&self.params, &rotor_of(z, k), &self.previous[k]))
+        std::array::from_fn(|k| {
+            rotor_state_from_thrust(&self.params, &rotor_of(z, k), &self.previous[k])
+        })
     }
 
     fn wrench_of(&self, rotors: &[RotorState; 4]) -> Wrench6 {
-        let z = vehicle::rotor::stack(&std::array::from_fn(|k| thrust_vector(&self.params, &rotors[k])));
+        let z = vehicle::rotor::stack(&std::array::from_fn(|k| {
+            thrust_vector(&self.params, &rotors[k])
+        }));
         self.gamma * z
     }
 
@@ -152,14 +203,27 @@ impl Allocator {
             }
         };
         self.previous = rotors;
-        Allocation { rotors, demand, achieved: self.wrench_of(&rotors), saturation: flags, method, qp_solves: solves }
+        Allocation {
+            rotors,
+            demand,
+            achieved: self.wrench_of(&rotors),
+            saturation: flags,
+            method,
+            qp_solves: solves,
+        }
     }
 
     /// min |z - z_ref|^2 s.t. Gamma z = u, z_i in C. `None` when infeasible or unsolved.
-    fn solve_exact(&self, u: &Wrench6) -> Option<Thrusts12> {
-        let mut c = self.admissible_constraints();
-        c.push_zero(&self.gamma, u);
-        let z = solve(&identity_objective(), &(-2.0 * self.z_ref), c)?;
+    fn solve_exact(&mut self, u: &Wrench6) -> Option<Thrusts12> {
+        // A cheap certificate of infeasibility: the rotors cannot make more than 4 f_max.
+        let f = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
+        if f > 4.0 * self.set.thrust_max_n {
+            return None;
+        }
+        let rows = self.admissible_rows();
+        let socp = self.exact.as_mut()?;
+        socp.b[rows..rows + 6].copy_from_slice(u.as_slice());
+        let z = socp.solve(None)?;
         let residual = (self.gamma * z - u).norm();
         (residual <= 1e-6 * (1.0 + u.norm())).then_some(z)
     }
@@ -168,31 +232,38 @@ impl Allocator {
     /// solution is feasible for every later stage's constraints up to the slack, so when a
     /// later stage fails numerically (its feasible set can be very thin) the last solution
     /// found is kept: it still honours every priority solved so far.
-    fn solve_prioritised(&self, u: &Wrench6) -> (Option<Thrusts12>, u32) {
-        let mut kept: Vec<(&[usize], f64)> = Vec::new();
+    fn solve_prioritised(&mut self, u: &Wrench6) -> (Option<Thrusts12>, u32) {
+        let mut offsets = [0usize; 4];
+        let mut row = self.admissible_rows();
+        let bounds: [f64; 4] = std::array::from_fn(|k| self.inactive_bound(u, PRIORITY_GROUPS[k]));
+        let (gamma, z_ref) = (self.gamma, self.z_ref);
+        let Some(socp) = self.cascade.as_mut() else {
+            return (None, 0);
+        };
+        for (k, group) in PRIORITY_GROUPS.iter().enumerate() {
+            offsets[k] = row;
+            socp.b[row] = bounds[k];
+            for (j, &i) in group.iter().enumerate() {
+                socp.b[row + 1 + j] = -u[i];
+            }
+            row += 1 + group.len();
+        }
         let mut best: Option<Thrusts12> = None;
         let mut solves = 0;
-        for group in PRIORITY_GROUPS {
-            let c = self.cascade_constraints(u, &kept);
-            let (p, q) = residual_objective(&self.gamma, u, group);
+        for (k, group) in PRIORITY_GROUPS.iter().enumerate() {
+            let (p, q) = residual_objective(&gamma, u, group);
             solves += 1;
-            let Some(z) = solve(&p, &q, c) else { return (best, solves) };
-            let res = group_residual(&self.gamma, u, group, &z);
+            let Some(z) = socp.solve(Some((&p, &q))) else {
+                return (best, solves);
+            };
+            let res = group_residual(&gamma, u, group, &z);
             let ug: f64 = group.iter().map(|&i| u[i] * u[i]).sum::<f64>().sqrt();
-            kept.push((group, res + CASCADE_SLACK * (1.0 + ug)));
+            socp.b[offsets[k]] = res + CASCADE_SLACK * (1.0 + ug);
             best = Some(z);
         }
         solves += 1;
-        let last = solve(&identity_objective(), &(-2.0 * self.z_ref), self.cascade_constraints(u, &kept));
+        let last = socp.solve(Some((&identity_objective(), &(-2.0 * z_ref))));
         (last.or(best), solves)
-    }
-
-    fn cascade_constraints(&self, u: &Wrench6, kept: &[(&[usize], f64)]) -> Constraints {
-        let mut c = self.admissible_constraints();
-        for (g, r) in kept {
-            c.push_residual_cone(&self.gamma, u, g, *r);
-        }
-        c
     }
 
     fn admissible_constraints(&self) -> Constraints {
@@ -203,7 +274,8 @@ impl Allocator {
                 row[3 * k..3 * k + 3].copy_from_slice(h.a.as_slice());
                 c.rows.push((row, h.b));
             }
-            c.cones.push(SupportedConeT::NonnegativeConeT(self.set.half_spaces.len()));
+            c.cones
+                .push(SupportedConeT::NonnegativeConeT(self.set.half_spaces.len()));
             // (|z_k| <= f_max) as s = (f_max, z_k) in the second-order cone.
             c.rows.push(([0.0; 12], self.set.thrust_max_n));
             for d in 0..3 {
@@ -247,7 +319,8 @@ impl Constraints {
             let row: [f64; 12] = std::array::from_fn(|j| -g[(i, j)]);
             self.rows.push((row, -u[i]));
         }
-        self.cones.push(SupportedConeT::SecondOrderConeT(1 + group.len()));
+        self.cones
+            .push(SupportedConeT::SecondOrderConeT(1 + group.len()));
     }
 }
 
@@ -257,7 +330,11 @@ fn identity_objective() -> SMatrix<f64, 12, 12> {
 }
 
 /// P = 2 G^T G, q = -2 G^T u_G for |S_G (Gamma z - u)|^2.
-fn residual_objective(g: &Gamma, u: &Wrench6, group: &[usize]) -> (SMatrix<f64, 12, 12>, Thrusts12) {
+fn residual_objective(
+    g: &Gamma,
+    u: &Wrench6,
+    group: &[usize],
+) -> (SMatrix<f64, 12, 12>, Thrusts12) {
     let mut p = SMatrix::<f64, 12, 12>::zeros();
     let mut q = Thrusts12::zeros();
     for &i in group {
@@ -268,40 +345,71 @@ fn residual_objective(g: &Gamma, u: &Wrench6, group: &[usize]) -> (SMatrix<f64, 
     (p, q)
 }
 
-fn solve(p: &SMatrix<f64, 12, 12>, q: &Thrusts12, c: Constraints) -> Option<Thrusts12> {
-    let (mut pi, mut pj, mut pv) = (Vec::new(), Vec::new(), Vec::new());
+/// The upper triangle of P with every entry kept (explicit zeros too): the pattern is then
+/// the same for every objective, so P can be updated in place.
+fn dense_upper(p: &SMatrix<f64, 12, 12>) -> CscMatrix<f64> {
+    let mut colptr = vec![0];
+    let (mut rowval, mut nzval) = (Vec::new(), Vec::new());
     for j in 0..12 {
         for i in 0..=j {
-            if p[(i, j)] != 0.0 {
-                pi.push(i);
-                pj.push(j);
-                pv.push(p[(i, j)]);
-            }
+            rowval.push(i);
+            nzval.push(p[(i, j)]);
         }
+        colptr.push(rowval.len());
     }
-    let pm = CscMatrix::new_from_triplets(12, 12, pi, pj, pv);
-    let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
-    let mut b = Vec::with_capacity(c.rows.len());
-    for (r, (row, rhs)) in c.rows.iter().enumerate() {
-        for (j, v) in row.iter().enumerate() {
-            if *v != 0.0 {
-                ai.push(r);
-                aj.push(j);
-                av.push(*v);
+    CscMatrix::new(12, 12, colptr, rowval, nzval)
+}
+
+impl Socp {
+    fn new(p: &SMatrix<f64, 12, 12>, q: &Thrusts12, c: Constraints) -> Option<Self> {
+        let (mut ai, mut aj, mut av) = (Vec::new(), Vec::new(), Vec::new());
+        let mut b = Vec::with_capacity(c.rows.len());
+        for (r, (row, rhs)) in c.rows.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                if *v != 0.0 {
+                    ai.push(r);
+                    aj.push(j);
+                    av.push(*v);
+                }
             }
+            b.push(*rhs);
         }
-        b.push(*rhs);
+        let am = CscMatrix::new_from_triplets(c.rows.len(), 12, ai, aj, av);
+        let settings = DefaultSettings::<f64> {
+            verbose: false,
+            max_iter: 100,
+            // In-place data updates need the structure as given.
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            iterative_refinement_max_iter: 3,
+            ..DefaultSettings::default()
+        };
+        let solver =
+            DefaultSolver::new(&dense_upper(p), q.as_slice(), &am, &b, &c.cones, settings).ok()?;
+        Some(Self { solver, b })
     }
-    let am = CscMatrix::new_from_triplets(c.rows.len(), 12, ai, aj, av);
-    let settings = DefaultSettings::<f64> { verbose: false, max_iter: 100, ..DefaultSettings::default() };
-    let mut solver = DefaultSolver::new(&pm, q.as_slice(), &am, &b, &c.cones, settings).ok()?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            let x = &solver.solution.x;
-            x.iter().all(|v| v.is_finite()).then(|| Thrusts12::from_column_slice(x))
+
+    /// Solves with the current `b` and, when given, a new objective.
+    fn solve(
+        &mut self,
+        objective: Option<(&SMatrix<f64, 12, 12>, &Thrusts12)>,
+    ) -> Option<Thrusts12> {
+        if let Some((p, q)) = objective {
+            let pv = dense_upper(p).nzval;
+            self.solver.update_P(&pv).ok()?;
+            self.solver.update_q(&q.as_slice().to_vec()).ok()?;
         }
-        _ => None,
+        self.solver.update_b(&self.b).ok()?;
+        self.solver.solve();
+        match self.solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let x = &self.solver.solution.x;
+                x.iter()
+                    .all(|v| v.is_finite())
+                    .then(|| Thrusts12::from_column_slice(x))
+            }
+            _ => None,
+        }
     }
 }
 
@@ -312,7 +420,10 @@ pub fn allocation_within_bounds(p: &VehicleParams, a: &Allocation, tol: f64) -> 
 
 /// The body force and torque of a wrench vector.
 pub fn split(u: &Wrench6) -> (Vector3<f64>, Vector3<f64>) {
-    (Vector3::new(u[0], u[1], u[2]), Vector3::new(u[3], u[4], u[5]))
+    (
+        Vector3::new(u[0], u[1], u[2]),
+        Vector3::new(u[3], u[4], u[5]),
+    )
 }
 
 #[cfg(test)]
@@ -326,8 +437,11 @@ mod tests {
     }
 
     fn admissible_rotor() -> impl Strategy<Value = RotorState> {
-        (0.0f64..754.0, -1.5f64..1.5, -1.5f64..1.5)
-            .prop_map(|(w, e, n)| RotorState { spin_radps: w, eps_rad: e, eta_rad: n })
+        (0.0f64..754.0, -1.5f64..1.5, -1.5f64..1.5).prop_map(|(w, e, n)| RotorState {
+            spin_radps: w,
+            eps_rad: e,
+            eta_rad: n,
+        })
     }
 
     fn wrench_of_rotors(p: &VehicleParams, rs: &[RotorState; 4]) -> (Wrench6, Thrusts12) {
@@ -405,9 +519,21 @@ mod tests {
         assert_eq!(a.method, alloc_method::PRIORITISED);
         assert!(a.saturation & saturation::WRENCH_NOT_ACHIEVED != 0);
         assert!(allocation_within_bounds(&p, &a, 1e-9));
-        assert!(a.achieved[3].abs() < 1e-5 && a.achieved[4].abs() < 1e-5, "{}", a.achieved);
-        assert!((a.achieved[2] - p.weight_n()).abs() < 1e-4, "vertical force kept: {}", a.achieved);
-        assert!(a.achieved[0] > 10.0, "horizontal force as large as the rest allows: {}", a.achieved);
+        assert!(
+            a.achieved[3].abs() < 1e-5 && a.achieved[4].abs() < 1e-5,
+            "{}",
+            a.achieved
+        );
+        assert!(
+            (a.achieved[2] - p.weight_n()).abs() < 1e-4,
+            "vertical force kept: {}",
+            a.achieved
+        );
+        assert!(
+            a.achieved[0] > 10.0,
+            "horizontal force as large as the rest allows: {}",
+            a.achieved
+        );
         assert!(a.achieved[0] < u[0]);
     }
 }

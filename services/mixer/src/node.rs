@@ -12,7 +12,10 @@ use vehicle::rotor::Wrench6;
 const WRENCH_LIMIT: f64 = 1e5;
 
 fn valid(w: &Wrench) -> bool {
-    w.force_b_n.iter().chain(w.torque_b_nm.iter()).all(|v| v.is_finite() && v.abs() < WRENCH_LIMIT)
+    w.force_b_n
+        .iter()
+        .chain(w.torque_b_nm.iter())
+        .all(|v| v.is_finite() && v.abs() < WRENCH_LIMIT)
 }
 
 fn write(out: &mut Actuators, a: &Allocation, w: &Wrench) {
@@ -25,7 +28,8 @@ fn write(out: &mut Actuators, a: &Allocation, w: &Wrench) {
         out.demand_eta_rad[k] = a.demand[k].eta_rad;
     }
     out.force_b_n.copy_from_slice(&a.achieved.as_slice()[0..3]);
-    out.torque_b_nm.copy_from_slice(&a.achieved.as_slice()[3..6]);
+    out.torque_b_nm
+        .copy_from_slice(&a.achieved.as_slice()[3..6]);
     out.demand_force_b_n = w.force_b_n;
     out.demand_torque_b_nm = w.torque_b_nm;
     out.saturation = a.saturation;
@@ -40,7 +44,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let bus = Bus::new(&args.run_id, ServiceId::Mixer.name())?;
     let mut health = bus.health(ServiceId::Mixer)?;
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;
-    let mut actuators = bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
+    let mut actuators =
+        bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
     let mut allocator = Allocator::new(scenario.vehicle, scenario.actuator_limits);
     let mut last: Option<Allocation> = None;
     health.set_state(service_state::READY)?;
@@ -54,7 +59,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             let h = w.header;
             let alloc = if valid(&w) {
                 let u = Wrench6::from_column_slice(&[
-                    w.force_b_n[0], w.force_b_n[1], w.force_b_n[2], w.torque_b_nm[0], w.torque_b_nm[1], w.torque_b_nm[2],
+                    w.force_b_n[0],
+                    w.force_b_n[1],
+                    w.force_b_n[2],
+                    w.torque_b_nm[0],
+                    w.torque_b_nm[1],
+                    w.torque_b_nm[2],
                 ]);
                 let a = allocator.allocate(&u);
                 if a.saturation & !ipc_types::saturation::LIMITS_OFF != 0 {
@@ -71,7 +81,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                     None => allocator.allocate(&Wrench6::zeros()),
                 }
             };
-            actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| write(out, &alloc, &w))?;
+            actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
+                write(out, &alloc, &w)
+            })?;
             health.set_state(service_state::RUNNING)?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
         }

@@ -21,8 +21,17 @@ const CLAMP_TOL: f64 = 1e-9;
 impl Actuators {
     /// Starts at hover with non-vectored rotors.
     pub fn new(params: VehicleParams, config: PlantConfig, limits: bool) -> Self {
-        let hover = RotorState { spin_radps: params.hover_spin_radps(), eps_rad: 0.0, eta_rad: 0.0 };
-        Self { params, config, limits, state: [hover; 4] }
+        let hover = RotorState {
+            spin_radps: params.hover_spin_radps(),
+            eps_rad: 0.0,
+            eta_rad: 0.0,
+        };
+        Self {
+            params,
+            config,
+            limits,
+            state: [hover; 4],
+        }
     }
 
     /// Moves the applied state toward `cmd` over one step of `dt` seconds. Returns the clamp
@@ -38,7 +47,11 @@ impl Actuators {
                     (p.eps_min_rad, p.eps_max_rad),
                     (p.eta_min_rad, p.eta_max_rad),
                 ];
-                let values = [&mut target.spin_radps, &mut target.eps_rad, &mut target.eta_rad];
+                let values = [
+                    &mut target.spin_radps,
+                    &mut target.eps_rad,
+                    &mut target.eta_rad,
+                ];
                 for (j, (v, (lo, hi))) in values.into_iter().zip(bounds).enumerate() {
                     if *v > hi + CLAMP_TOL || *v < lo - CLAMP_TOL {
                         mask |= 1 << (3 * k + j);
@@ -48,7 +61,9 @@ impl Actuators {
             }
             s.spin_radps = match self.config.spin_time_constant_s {
                 // Exact discretisation of omega_dot = (omega_cmd - omega) / T over dt.
-                Some(t) => s.spin_radps + (1.0 - (-dt / t).exp()) * (target.spin_radps - s.spin_radps),
+                Some(t) => {
+                    s.spin_radps + (1.0 - (-dt / t).exp()) * (target.spin_radps - s.spin_radps)
+                }
                 None => target.spin_radps,
             };
             match self.config.tilt_rate_max_radps {
@@ -72,13 +87,20 @@ mod tests {
     use super::*;
 
     fn cmd(w: f64, e: f64) -> [RotorState; 4] {
-        [RotorState { spin_radps: w, eps_rad: e, eta_rad: 0.0 }; 4]
+        [RotorState {
+            spin_radps: w,
+            eps_rad: e,
+            eta_rad: 0.0,
+        }; 4]
     }
 
     #[test]
     fn limits_clamp_and_report() {
         let p = VehicleParams::paper();
-        let cfg = PlantConfig { spin_time_constant_s: None, tilt_rate_max_radps: None };
+        let cfg = PlantConfig {
+            spin_time_constant_s: None,
+            tilt_rate_max_radps: None,
+        };
         let mut a = Actuators::new(p, cfg, true);
         let mask = a.apply(&cmd(900.0, 0.1), 1e-3);
         assert_eq!(a.state[0].spin_radps, 754.0);
@@ -91,7 +113,10 @@ mod tests {
     #[test]
     fn spin_dynamics_are_first_order_and_tilt_rate_is_limited() {
         let p = VehicleParams::paper();
-        let cfg = PlantConfig { spin_time_constant_s: Some(0.02), tilt_rate_max_radps: Some(2.0) };
+        let cfg = PlantConfig {
+            spin_time_constant_s: Some(0.02),
+            tilt_rate_max_radps: Some(2.0),
+        };
         let mut a = Actuators::new(p, cfg, true);
         let w0 = a.state[0].spin_radps;
         // After one time constant, 1 - 1/e of the step is done.
@@ -100,6 +125,10 @@ mod tests {
         }
         let done = (a.state[0].spin_radps - w0) / (600.0 - w0);
         assert!((done - (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{done}");
-        assert!((a.state[0].eps_rad - 0.04).abs() < 1e-12, "{}", a.state[0].eps_rad);
+        assert!(
+            (a.state[0].eps_rad - 0.04).abs() < 1e-12,
+            "{}",
+            a.state[0].eps_rad
+        );
     }
 }

@@ -2,7 +2,9 @@
 
 use crate::actuator::Actuators as ActuatorModel;
 use anyhow::Result;
-use ipc_types::{Actuators, ServiceId, TICK_NS, Topic, Truth, service_state};
+use ipc_types::{
+    Actuators, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command, service_state,
+};
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
 use std::time::Duration;
@@ -11,11 +13,19 @@ use vehicle::rotation::{euler_from_quat, quat_to_array};
 use vehicle::rotor::{RotorState, wrench_direct};
 
 fn command_of(a: &Actuators) -> Option<[RotorState; 4]> {
-    let all = a.spin_radps.iter().chain(a.tilt_eps_rad.iter()).chain(a.tilt_eta_rad.iter());
+    let all = a
+        .spin_radps
+        .iter()
+        .chain(a.tilt_eps_rad.iter())
+        .chain(a.tilt_eta_rad.iter());
     if !all.clone().all(|v| v.is_finite()) || a.spin_radps.iter().any(|w| *w < 0.0 || *w > 1e5) {
         return None;
     }
-    Some(std::array::from_fn(|k| RotorState { spin_radps: a.spin_radps[k], eps_rad: a.tilt_eps_rad[k], eta_rad: a.tilt_eta_rad[k] }))
+    Some(std::array::from_fn(|k| RotorState {
+        spin_radps: a.spin_radps[k],
+        eps_rad: a.tilt_eps_rad[k],
+        eta_rad: a.tilt_eta_rad[k],
+    }))
 }
 
 /// Waits (lockstep) for the command computed from the truth of `t_ns`. `None` on stop.
@@ -41,7 +51,21 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut health = bus.health(ServiceId::Plant)?;
     let mut truth = bus.publisher::<Truth>(Topic::PlantTruth, runtime::delivery_for(sc.mode))?;
     let actuators = bus.subscriber::<Actuators>(Topic::MixerActuators)?;
+    let control = bus.subscriber::<RunControl>(Topic::LauncherControl)?;
     health.set_state(service_state::READY)?;
+    // Simulated time starts when the launcher says every consumer is connected.
+    'gate: loop {
+        while let Some(c) = control.try_recv()? {
+            if c.command == run_command::START {
+                break 'gate;
+            }
+        }
+        if stop.is_set() {
+            health.finish()?;
+            return Ok(());
+        }
+        control.wait(Duration::from_millis(100))?;
+    }
 
     let p = sc.vehicle;
     let dt = TICK_NS as f64 * 1e-9;

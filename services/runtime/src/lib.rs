@@ -11,6 +11,10 @@
 //! - [`HealthReporter`]: the service's `health/<service>` topic.
 
 pub mod clock;
+pub mod transport;
+
+/// The iceoryx2 service type every process of the stack uses.
+pub type Ipc = transport::Ipc;
 
 /// The command line every service takes from the launcher.
 #[derive(Debug, Clone, clap::Parser)]
@@ -57,8 +61,13 @@ pub fn delivery_for(mode: scenario::TimeMode) -> Delivery {
 /// Logs to stderr through `tracing`, filtered by `RUST_LOG` (default `info`), and keeps
 /// iceoryx2's own log at warnings.
 pub fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
 }
 
@@ -103,7 +112,7 @@ pub enum Delivery {
 /// One iceoryx2 node in a run's namespace.
 pub struct Bus {
     run_id: String,
-    node: Node<ipc::Service>,
+    node: Node<Ipc>,
 }
 
 impl Bus {
@@ -116,9 +125,12 @@ impl Bus {
             .config(&config)
             // Signals are ours: a StopFlag that every loop polls between timed waits.
             .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
+            .create::<Ipc>()
             .with_context(|| format!("creating iceoryx2 node '{name}' of run '{run_id}'"))?;
-        Ok(Self { run_id: run_id.into(), node })
+        Ok(Self {
+            run_id: run_id.into(),
+            node,
+        })
     }
 
     /// The run id.
@@ -131,7 +143,10 @@ impl Bus {
         ServiceName::new(&name).with_context(|| format!("service name '{name}'"))
     }
 
-    fn pubsub<T: Message>(&self, topic: Topic) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>> {
+    fn pubsub<T: Message>(
+        &self,
+        topic: Topic,
+    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
         let name = self.service_name(topic)?;
         self.node
             .service_builder(&name)
@@ -147,7 +162,10 @@ impl Bus {
             .with_context(|| format!("opening publish-subscribe service '{name}'"))
     }
 
-    fn event(&self, topic: Topic) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>> {
+    fn event(
+        &self,
+        topic: Topic,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
         let name = self.service_name(topic)?;
         self.node
             .service_builder(&name)
@@ -180,27 +198,67 @@ impl Bus {
             .max_loaned_samples(2)
             .create()
             .with_context(|| format!("creating publisher of {}", topic.path()))?;
-        let notifier = self.event(topic)?.notifier_builder().create().with_context(|| format!("creating notifier of {}", topic.path()))?;
-        Ok(Pub { publisher, notifier, seq: 0, topic })
+        let notifier = self
+            .event(topic)?
+            .notifier_builder()
+            .create()
+            .with_context(|| format!("creating notifier of {}", topic.path()))?;
+        Ok(Pub {
+            publisher,
+            notifier,
+            seq: 0,
+            topic,
+        })
     }
 
-    /// A subscriber of `topic`, with the topic's queue depth.
+    /// A subscriber of `topic`, with the topic's queue depth, woken by the topic's event.
     pub fn subscriber<T: Message>(&self, topic: Topic) -> Result<Sub<T>> {
+        self.subscriber_with(topic, true)
+    }
+
+    /// A subscriber of `topic` that is never woken: a supervisor that drains it on its own
+    /// cadence costs the publisher no wakeup per message.
+    pub fn subscriber_unwoken<T: Message>(&self, topic: Topic) -> Result<Sub<T>> {
+        self.subscriber_with(topic, false)
+    }
+
+    fn subscriber_with<T: Message>(&self, topic: Topic, woken: bool) -> Result<Sub<T>> {
         let subscriber = self
             .pubsub::<T>(topic)?
             .subscriber_builder()
             .buffer_size(topic.subscriber_buffer())
             .create()
             .with_context(|| format!("creating subscriber of {}", topic.path()))?;
-        let listener = self.event(topic)?.listener_builder().create().with_context(|| format!("creating listener of {}", topic.path()))?;
-        Ok(Sub { subscriber, listener, topic })
+        let listener = if woken {
+            Some(
+                self.event(topic)?
+                    .listener_builder()
+                    .create()
+                    .with_context(|| format!("creating listener of {}", topic.path()))?,
+            )
+        } else {
+            None
+        };
+        Ok(Sub {
+            subscriber,
+            listener,
+            topic,
+        })
     }
 
     /// A health reporter for `service`.
     pub fn health(&self, service: ServiceId) -> Result<HealthReporter> {
         let publisher = self.publisher::<Health>(Topic::Health(service), Delivery::BestEffort)?;
-        let health = Health { service: service.name_bytes(), pid: std::process::id(), ..Health::default() };
-        Ok(HealthReporter { publisher, health, last_publish_sim_ns: None })
+        let health = Health {
+            service: service.name_bytes(),
+            pid: std::process::id(),
+            ..Health::default()
+        };
+        Ok(HealthReporter {
+            publisher,
+            health,
+            last_publish_sim_ns: None,
+        })
     }
 }
 
@@ -208,7 +266,8 @@ impl Bus {
 pub fn run_config(run_id: &str) -> Result<Config> {
     let mut config = Config::default();
     let prefix = ipc_types::config_prefix(run_id);
-    config.global.prefix = FileName::new(prefix.as_bytes()).with_context(|| format!("config prefix '{prefix}'"))?;
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).with_context(|| format!("config prefix '{prefix}'"))?;
     Ok(config)
 }
 
@@ -225,14 +284,20 @@ pub fn remove_run_resources(run_id: &str) -> usize {
 }
 
 fn remove_prefixed(dir: &std::path::Path, prefix: &str) -> usize {
-    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
     let mut n = 0;
     for e in entries.flatten() {
         let path = e.path();
         let name = e.file_name();
         let is_dir = e.file_type().map(|t| t.is_dir()).unwrap_or(false);
         if name.to_string_lossy().starts_with(prefix) {
-            let ok = if is_dir { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+            let ok = if is_dir {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
             if ok.is_ok() {
                 n += 1;
             }
@@ -254,7 +319,9 @@ pub fn run_resources(run_id: &str) -> Vec<std::path::PathBuf> {
 }
 
 fn list_prefixed(dir: &std::path::Path, prefix: &str, out: &mut Vec<std::path::PathBuf>) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
     for e in entries.flatten() {
         if e.file_name().to_string_lossy().starts_with(prefix) {
             out.push(e.path());
@@ -266,8 +333,8 @@ fn list_prefixed(dir: &std::path::Path, prefix: &str, out: &mut Vec<std::path::P
 
 /// A publisher of one topic with its notifier.
 pub struct Pub<T: Message> {
-    publisher: Publisher<ipc::Service, T, ()>,
-    notifier: Notifier<ipc::Service>,
+    publisher: Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
     seq: u64,
     topic: Topic,
 }
@@ -275,15 +342,32 @@ pub struct Pub<T: Message> {
 impl<T: Message> Pub<T> {
     /// Loans a sample, lets `fill` write the payload in place, stamps the header and sends it,
     /// then wakes the listeners. Returns the header sent.
-    pub fn publish(&mut self, sim_time_ns: u64, source_sim_time_ns: u64, fill: impl FnOnce(&mut T)) -> Result<Header> {
-        let mut sample = self.publisher.loan().with_context(|| format!("loaning a sample of {}", self.topic.path()))?;
+    pub fn publish(
+        &mut self,
+        sim_time_ns: u64,
+        source_sim_time_ns: u64,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<Header> {
+        let mut sample = self
+            .publisher
+            .loan()
+            .with_context(|| format!("loaning a sample of {}", self.topic.path()))?;
         let payload = sample.payload_mut();
         fill(payload);
-        let header = Header { seq: self.seq, sim_time_ns, source_sim_time_ns, wall_publish_ns: clock::monotonic_ns() };
+        let header = Header {
+            seq: self.seq,
+            sim_time_ns,
+            source_sim_time_ns,
+            wall_publish_ns: clock::monotonic_ns(),
+        };
         *payload.header_mut() = header;
-        sample.send().with_context(|| format!("sending on {}", self.topic.path()))?;
+        sample
+            .send()
+            .with_context(|| format!("sending on {}", self.topic.path()))?;
         self.seq += 1;
-        self.notifier.notify().with_context(|| format!("notifying {}", self.topic.path()))?;
+        self.notifier
+            .notify()
+            .with_context(|| format!("notifying {}", self.topic.path()))?;
         Ok(header)
     }
 
@@ -295,16 +379,21 @@ impl<T: Message> Pub<T> {
 
 /// A subscriber of one topic with its listener.
 pub struct Sub<T: Message> {
-    subscriber: Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
+    subscriber: Subscriber<Ipc, T, ()>,
+    listener: Option<Listener<Ipc>>,
     topic: Topic,
 }
 
 impl<T: Message> Sub<T> {
     /// Blocks until the topic's event fires or `timeout` passes, then drains the listener.
-    /// Returns whether an event came. Interrupted waits (a signal) return `false`.
+    /// Returns whether an event came. Interrupted waits (a signal) return `false`. An unwoken
+    /// subscriber sleeps for `timeout` and returns `true`.
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
-        match self.listener.timed_wait(|_| {}, timeout) {
+        let Some(listener) = &self.listener else {
+            std::thread::sleep(timeout);
+            return Ok(true);
+        };
+        match listener.timed_wait(|_| {}, timeout) {
             Ok(n) => Ok(n > 0),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(e).with_context(|| format!("waiting on {}", self.topic.path())),
@@ -313,7 +402,11 @@ impl<T: Message> Sub<T> {
 
     /// The next message in the queue, copied out.
     pub fn try_recv(&self) -> Result<Option<T>> {
-        match self.subscriber.receive().with_context(|| format!("receiving on {}", self.topic.path()))? {
+        match self
+            .subscriber
+            .receive()
+            .with_context(|| format!("receiving on {}", self.topic.path()))?
+        {
             Some(sample) => Ok(Some(*sample)),
             None => Ok(None),
         }
@@ -334,7 +427,8 @@ impl StopFlag {
     pub fn install() -> Result<Self> {
         let flag = Arc::new(AtomicBool::new(false));
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&flag)).context("installing a signal handler")?;
+            signal_hook::flag::register(sig, Arc::clone(&flag))
+                .context("installing a signal handler")?;
         }
         Ok(Self(flag))
     }
@@ -383,14 +477,17 @@ impl HealthReporter {
         h.step_wall_ns_total += wall_ns;
         h.step_wall_ns_max = h.step_wall_ns_max.max(wall_ns);
         h.header.sim_time_ns = sim_ns;
-        let due = self.last_publish_sim_ns.is_none_or(|t| sim_ns >= t + HEALTH_PERIOD_NS);
+        let due = self
+            .last_publish_sim_ns
+            .is_none_or(|t| sim_ns >= t + HEALTH_PERIOD_NS);
         if due { self.send() } else { Ok(()) }
     }
 
     fn send(&mut self) -> Result<()> {
         let h = self.health;
         self.last_publish_sim_ns = Some(h.header.sim_time_ns);
-        self.publisher.publish(h.header.sim_time_ns, h.header.sim_time_ns, |m| *m = h)?;
+        self.publisher
+            .publish(h.header.sim_time_ns, h.header.sim_time_ns, |m| *m = h)?;
         Ok(())
     }
 

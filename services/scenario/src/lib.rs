@@ -173,7 +173,10 @@ pub struct Scenario {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io { file: path.into(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            file: path.into(),
+            source,
+        })?;
         Self::parse(path, &text)
     }
 
@@ -217,7 +220,10 @@ mod tests {
     fn unknown_key_is_refused_with_its_path() {
         let e = err(&base().replace("[vehicle]", "[vehicle]\nwingspan-m = 3.0"));
         assert_eq!(e.key(), Some("vehicle.wingspan-m"), "{e}");
-        assert!(e.to_string().contains("test.toml") && e.to_string().contains("unknown field"), "{e}");
+        assert!(
+            e.to_string().contains("test.toml") && e.to_string().contains("unknown field"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -236,7 +242,10 @@ mod tests {
 
     #[test]
     fn negative_wayset_width_is_refused() {
-        let e = err(&base().replace("half-width-velocity-mps = [0.1, 0.1, 0.1]", "half-width-velocity-mps = [0.1, -0.1, 0.1]"));
+        let e = err(&base().replace(
+            "half-width-velocity-mps = [0.1, 0.1, 0.1]",
+            "half-width-velocity-mps = [0.1, -0.1, 0.1]",
+        ));
         assert_eq!(e.key(), Some("wayset.half-width-velocity-mps"), "{e}");
     }
 

@@ -4,7 +4,8 @@
 //! the field.
 
 use crate::{
-    EstimatorMode, Expectations, MissionItem, PlantConfig, Scenario, ScenarioError, TimeMode, Wayset,
+    EstimatorMode, Expectations, MissionItem, PlantConfig, Scenario, ScenarioError, TimeMode,
+    Wayset,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -209,7 +210,11 @@ pub fn parse(path: &Path, text: &str) -> Result<RawScenario, ScenarioError> {
     serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
         let inner = e.into_inner();
-        ScenarioError::Parse { file: path.into(), key, reason: inner.message().trim().to_string() }
+        ScenarioError::Parse {
+            file: path.into(),
+            key,
+            reason: inner.message().trim().to_string(),
+        }
     })
 }
 
@@ -219,7 +224,11 @@ struct Checker<'a> {
 
 impl Checker<'_> {
     fn fail(&self, key: &str, reason: String) -> ScenarioError {
-        ScenarioError::Invalid { file: self.file.into(), key: key.into(), reason }
+        ScenarioError::Invalid {
+            file: self.file.into(),
+            key: key.into(),
+            reason,
+        }
     }
 
     fn finite(&self, key: &str, v: &[f64]) -> Result<(), ScenarioError> {
@@ -252,10 +261,20 @@ impl Checker<'_> {
         self.finite(&lo_key, &[lo])?;
         self.finite(&hi_key, &[hi])?;
         if !(-half_pi..=0.0).contains(&lo) {
-            return Err(self.fail(&lo_key, format!("must lie in [-pi/2, 0] (the non-vectored rotor must be admissible), got {lo}")));
+            return Err(self.fail(
+                &lo_key,
+                format!(
+                    "must lie in [-pi/2, 0] (the non-vectored rotor must be admissible), got {lo}"
+                ),
+            ));
         }
         if !(0.0..=half_pi).contains(&hi) {
-            return Err(self.fail(&hi_key, format!("must lie in [0, pi/2] (the non-vectored rotor must be admissible), got {hi}")));
+            return Err(self.fail(
+                &hi_key,
+                format!(
+                    "must lie in [0, pi/2] (the non-vectored rotor must be admissible), got {hi}"
+                ),
+            ));
         }
         Ok(())
     }
@@ -265,13 +284,31 @@ impl Checker<'_> {
 pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> {
     let c = Checker { file: path };
 
-    if r.run.name.is_empty() || !r.run.name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') || r.run.name.len() > 24 {
-        return Err(c.fail("run.name", format!("must be 1 to 24 characters of a-z, 0-9 and '-', got '{}'", r.run.name)));
+    if r.run.name.is_empty()
+        || !r
+            .run
+            .name
+            .bytes()
+            .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-')
+        || r.run.name.len() > 24
+    {
+        return Err(c.fail(
+            "run.name",
+            format!(
+                "must be 1 to 24 characters of a-z, 0-9 and '-', got '{}'",
+                r.run.name
+            ),
+        ));
     }
     let mode = match r.run.mode.as_str() {
         "lockstep" => TimeMode::Lockstep,
         "realtime" => TimeMode::Realtime,
-        m => return Err(c.fail("run.mode", format!("must be \"lockstep\" or \"realtime\", got \"{m}\""))),
+        m => {
+            return Err(c.fail(
+                "run.mode",
+                format!("must be \"lockstep\" or \"realtime\", got \"{m}\""),
+            ));
+        }
     };
 
     let v = &r.vehicle;
@@ -284,7 +321,13 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     c.non_negative("vehicle.spin-min-radps", v.spin_min_radps)?;
     c.positive("vehicle.spin-max-radps", &[v.spin_max_radps])?;
     if v.spin_min_radps >= v.spin_max_radps {
-        return Err(c.fail("vehicle.spin-min-radps", format!("must be below spin-max-radps ({}), got {}", v.spin_max_radps, v.spin_min_radps)));
+        return Err(c.fail(
+            "vehicle.spin-min-radps",
+            format!(
+                "must be below spin-max-radps ({}), got {}",
+                v.spin_max_radps, v.spin_min_radps
+            ),
+        ));
     }
     c.tilt_bounds("vehicle", "eps", v.eps_min_rad, v.eps_max_rad)?;
     c.tilt_bounds("vehicle", "eta", v.eta_min_rad, v.eta_max_rad)?;
@@ -310,7 +353,13 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         ));
     }
     if hover < vehicle.spin_min_radps {
-        return Err(c.fail("vehicle.spin-min-radps", format!("the hover spin rate {hover:.1} rad/s is below spin-min-radps = {}", vehicle.spin_min_radps)));
+        return Err(c.fail(
+            "vehicle.spin-min-radps",
+            format!(
+                "the hover spin rate {hover:.1} rad/s is below spin-min-radps = {}",
+                vehicle.spin_min_radps
+            ),
+        ));
     }
 
     let i = &r.initial;
@@ -319,9 +368,20 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     c.finite("initial.velocity-mps", &i.velocity_mps)?;
     c.finite("initial.body-rates-radps", &i.body_rates_radps)?;
     if i.euler_rad[1].abs() >= 1.5 {
-        return Err(c.fail("initial.euler-rad", format!("theta must be within +-1.5 rad (Euler 1-2-3 is singular at +-pi/2), got {}", i.euler_rad[1])));
+        return Err(c.fail(
+            "initial.euler-rad",
+            format!(
+                "theta must be within +-1.5 rad (Euler 1-2-3 is singular at +-pi/2), got {}",
+                i.euler_rad[1]
+            ),
+        ));
     }
-    let initial = cat4(i.position_m, i.euler_rad, i.velocity_mps, i.body_rates_radps);
+    let initial = cat4(
+        i.position_m,
+        i.euler_rad,
+        i.velocity_mps,
+        i.body_rates_radps,
+    );
 
     let w = &r.wayset;
     c.finite("wayset.center-position-m", &w.center_position_m)?;
@@ -329,10 +389,18 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     c.positive("wayset.half-width-position-m", &w.half_width_position_m)?;
     c.positive("wayset.half-width-euler-rad", &w.half_width_euler_rad)?;
     c.positive("wayset.half-width-velocity-mps", &w.half_width_velocity_mps)?;
-    c.positive("wayset.half-width-body-rates-radps", &w.half_width_body_rates_radps)?;
+    c.positive(
+        "wayset.half-width-body-rates-radps",
+        &w.half_width_body_rates_radps,
+    )?;
     let wayset = Wayset {
         center: cat4(w.center_position_m, w.center_euler_rad, [0.0; 3], [0.0; 3]),
-        half_width: cat4(w.half_width_position_m, w.half_width_euler_rad, w.half_width_velocity_mps, w.half_width_body_rates_radps),
+        half_width: cat4(
+            w.half_width_position_m,
+            w.half_width_euler_rad,
+            w.half_width_velocity_mps,
+            w.half_width_body_rates_radps,
+        ),
     };
 
     if r.mission.is_empty() {
@@ -344,21 +412,37 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         let key = |f: &str| format!("mission[{k}].{f}");
         c.non_negative(&key("t-s"), m.t_s)?;
         if m.t_s <= last {
-            return Err(c.fail(&key("t-s"), format!("mission items must be in increasing time, got {} after {last}", m.t_s)));
+            return Err(c.fail(
+                &key("t-s"),
+                format!(
+                    "mission items must be in increasing time, got {} after {last}",
+                    m.t_s
+                ),
+            ));
         }
         last = m.t_s;
         c.finite(&key("position-m"), &m.position_m)?;
         c.finite(&key("euler-rad"), &m.euler_rad)?;
-        mission.push(MissionItem { t_s: m.t_s, position_m: m.position_m, euler_rad: m.euler_rad });
+        mission.push(MissionItem {
+            t_s: m.t_s,
+            position_m: m.position_m,
+            euler_rad: m.euler_rad,
+        });
     }
     if mission.len() > 64 {
-        return Err(c.fail("mission", format!("at most 64 items, got {}", mission.len())));
+        return Err(c.fail(
+            "mission",
+            format!("at most 64 items, got {}", mission.len()),
+        ));
     }
 
     c.non_negative("end.hold-s", r.end.hold_s)?;
     c.positive("end.time-limit-s", &[r.end.time_limit_s])?;
     if r.end.time_limit_s > 3600.0 {
-        return Err(c.fail("end.time-limit-s", format!("at most 3600 s, got {}", r.end.time_limit_s)));
+        return Err(c.fail(
+            "end.time-limit-s",
+            format!("at most 3600 s, got {}", r.end.time_limit_s),
+        ));
     }
 
     if let Some(t) = r.plant.spin_time_constant_s {
@@ -369,7 +453,12 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     }
     let estimator = match r.estimator.mode.as_deref() {
         None | Some("truth") => EstimatorMode::Truth,
-        Some(m) => return Err(c.fail("estimator.mode", format!("must be \"truth\" (the only mode so far), got \"{m}\""))),
+        Some(m) => {
+            return Err(c.fail(
+                "estimator.mode",
+                format!("must be \"truth\" (the only mode so far), got \"{m}\""),
+            ));
+        }
     };
     let p = Gains::paper();
     let gains = Gains {
@@ -378,7 +467,12 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         k3: r.controller.k3.unwrap_or(p.k3),
         k4: r.controller.k4.unwrap_or(p.k4),
     };
-    for (key, g) in [("controller.k1", gains.k1), ("controller.k2", gains.k2), ("controller.k3", gains.k3), ("controller.k4", gains.k4)] {
+    for (key, g) in [
+        ("controller.k1", gains.k1),
+        ("controller.k2", gains.k2),
+        ("controller.k3", gains.k3),
+        ("controller.k4", gains.k4),
+    ] {
         c.positive(key, &[g])?;
     }
     if let Some(s) = r.expect.max_spin_demand_above_radps {
@@ -400,7 +494,10 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         hold_s: r.end.hold_s,
         time_limit_s: r.end.time_limit_s,
         mission,
-        plant: PlantConfig { spin_time_constant_s: r.plant.spin_time_constant_s, tilt_rate_max_radps: r.plant.tilt_rate_max_radps },
+        plant: PlantConfig {
+            spin_time_constant_s: r.plant.spin_time_constant_s,
+            tilt_rate_max_radps: r.plant.tilt_rate_max_radps,
+        },
         estimator,
         gains,
         expect: Expectations {
@@ -412,5 +509,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
 }
 
 fn cat4(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> [f64; 12] {
-    [a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2]]
+    [
+        a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2],
+    ]
 }

@@ -57,7 +57,12 @@ fn inertia(p: &VehicleParams) -> Vector3<f64> {
     Vector3::from(p.inertia_kgm2)
 }
 
-fn derivative(p: &VehicleParams, s: &Raw, force_b: &Vector3<f64>, torque_b: &Vector3<f64>) -> Derivative {
+fn derivative(
+    p: &VehicleParams,
+    s: &Raw,
+    force_b: &Vector3<f64>,
+    torque_b: &Vector3<f64>,
+) -> Derivative {
     let j = inertia(p);
     // The rotation of the (possibly non-unit) stage quaternion, normalised for the force only.
     let rot = UnitQuaternion::from_quaternion(s.quat);
@@ -88,14 +93,35 @@ impl RigidBody {
     pub fn to_x(&self) -> [f64; 12] {
         let e = crate::rotation::euler_from_quat(&self.quat_gb);
         [
-            self.pos_g[0], self.pos_g[1], self.pos_g[2], e[0], e[1], e[2], self.vel_g[0], self.vel_g[1],
-            self.vel_g[2], self.omega_b[0], self.omega_b[1], self.omega_b[2],
+            self.pos_g[0],
+            self.pos_g[1],
+            self.pos_g[2],
+            e[0],
+            e[1],
+            e[2],
+            self.vel_g[0],
+            self.vel_g[1],
+            self.vel_g[2],
+            self.omega_b[0],
+            self.omega_b[1],
+            self.omega_b[2],
         ]
     }
 
     /// One RK4 step of length `h` with the body wrench held constant.
-    pub fn rk4_step(&self, p: &VehicleParams, force_b: &Vector3<f64>, torque_b: &Vector3<f64>, h: f64) -> Self {
-        let s0 = Raw { pos: self.pos_g, vel: self.vel_g, quat: *self.quat_gb.quaternion(), omega: self.omega_b };
+    pub fn rk4_step(
+        &self,
+        p: &VehicleParams,
+        force_b: &Vector3<f64>,
+        torque_b: &Vector3<f64>,
+        h: f64,
+    ) -> Self {
+        let s0 = Raw {
+            pos: self.pos_g,
+            vel: self.vel_g,
+            quat: *self.quat_gb.quaternion(),
+            omega: self.omega_b,
+        };
         let k1 = derivative(p, &s0, force_b, torque_b);
         let k2 = derivative(p, &s0.add(&k1, h / 2.0), force_b, torque_b);
         let k3 = derivative(p, &s0.add(&k2, h / 2.0), force_b, torque_b);
@@ -127,23 +153,43 @@ impl RigidBody {
 
     /// Whether every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.pos_g.iter().chain(self.vel_g.iter()).chain(self.omega_b.iter()).all(|v| v.is_finite())
+        self.pos_g
+            .iter()
+            .chain(self.vel_g.iter())
+            .chain(self.omega_b.iter())
+            .all(|v| v.is_finite())
             && self.quat_gb.coords.iter().all(|v| v.is_finite())
     }
 }
 
 /// x_dot = g(x) + B(x) u of seed 000 eq. (16), in Euler form, with u = (f_b, tau_b).
-pub fn euler_state_derivative(p: &VehicleParams, x: &[f64; 12], force_b: &Vector3<f64>, torque_b: &Vector3<f64>) -> [f64; 12] {
+pub fn euler_state_derivative(
+    p: &VehicleParams,
+    x: &[f64; 12],
+    force_b: &Vector3<f64>,
+    torque_b: &Vector3<f64>,
+) -> [f64; 12] {
     let e = Vector3::new(x[3], x[4], x[5]);
     let v = Vector3::new(x[6], x[7], x[8]);
     let w = Vector3::new(x[9], x[10], x[11]);
     let j = inertia(p);
     let alpha_dot = euler_rates_matrix(&e) * w;
-    let vel_dot = attitude_matrix(&e).transpose() * force_b / p.mass_kg - Vector3::new(0.0, 0.0, p.gravity_mps2);
+    let vel_dot = attitude_matrix(&e).transpose() * force_b / p.mass_kg
+        - Vector3::new(0.0, 0.0, p.gravity_mps2);
     let w_dot = (torque_b - w.cross(&j.component_mul(&w))).component_div(&j);
     [
-        v[0], v[1], v[2], alpha_dot[0], alpha_dot[1], alpha_dot[2], vel_dot[0], vel_dot[1], vel_dot[2], w_dot[0],
-        w_dot[1], w_dot[2],
+        v[0],
+        v[1],
+        v[2],
+        alpha_dot[0],
+        alpha_dot[1],
+        alpha_dot[2],
+        vel_dot[0],
+        vel_dot[1],
+        vel_dot[2],
+        w_dot[0],
+        w_dot[1],
+        w_dot[2],
     ]
 }
 
@@ -179,7 +225,8 @@ mod tests {
     #[test]
     fn torque_free_body_conserves_energy_and_momentum() {
         let p = VehicleParams::paper();
-        let mut s = RigidBody::from_x(&[0.0, 0.0, 1.0, 0.3, -0.2, 0.5, 0.0, 0.0, 0.0, 2.0, -1.5, 1.0]);
+        let mut s =
+            RigidBody::from_x(&[0.0, 0.0, 1.0, 0.3, -0.2, 0.5, 0.0, 0.0, 0.0, 2.0, -1.5, 1.0]);
         let e0 = s.rotational_energy(&p);
         let l0 = s.angular_momentum_g(&p);
         let zero = Vector3::zeros();
@@ -201,7 +248,8 @@ mod tests {
     #[test]
     fn free_fall_matches_the_closed_form() {
         let p = VehicleParams::paper();
-        let mut s = RigidBody::from_x(&[0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let mut s =
+            RigidBody::from_x(&[0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         for _ in 0..1000 {
             s = s.rk4_step(&p, &Vector3::zeros(), &Vector3::zeros(), H);
         }
@@ -219,18 +267,27 @@ mod tests {
         let x0 = [0.0, 0.0, 1.0, 0.1, -0.1, 0.2, 0.5, 0.0, 0.0, 0.3, 0.2, -0.1];
         let mut s = RigidBody::from_x(&x0);
         let mut x = x0;
-        let add = |a: &[f64; 12], b: &[f64; 12], h: f64| -> [f64; 12] { std::array::from_fn(|k| a[k] + b[k] * h) };
+        let add = |a: &[f64; 12], b: &[f64; 12], h: f64| -> [f64; 12] {
+            std::array::from_fn(|k| a[k] + b[k] * h)
+        };
         for _ in 0..500 {
             s = s.rk4_step(&p, &f, &t, H);
             let k1 = euler_state_derivative(&p, &x, &f, &t);
             let k2 = euler_state_derivative(&p, &add(&x, &k1, H / 2.0), &f, &t);
             let k3 = euler_state_derivative(&p, &add(&x, &k2, H / 2.0), &f, &t);
             let k4 = euler_state_derivative(&p, &add(&x, &k3, H), &f, &t);
-            x = std::array::from_fn(|k| x[k] + H / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]));
+            x = std::array::from_fn(|k| {
+                x[k] + H / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
+            });
         }
         let xq = s.to_x();
         for k in 0..12 {
-            assert!((xq[k] - x[k]).abs() < 1e-9, "x[{k}]: quaternion {} vs euler {}", xq[k], x[k]);
+            assert!(
+                (xq[k] - x[k]).abs() < 1e-9,
+                "x[{k}]: quaternion {} vs euler {}",
+                xq[k],
+                x[k]
+            );
         }
     }
 }

@@ -87,7 +87,12 @@ pub struct Gains {
 impl Gains {
     /// The gains of seed 000 section 4: k1 = k3 = 225 s^-2, k2 = k4 = 30 s^-1.
     pub const fn paper() -> Self {
-        Self { k1: 225.0, k2: 30.0, k3: 225.0, k4: 30.0 }
+        Self {
+            k1: 225.0,
+            k2: 30.0,
+            k3: 225.0,
+            k4: 30.0,
+        }
     }
 }
 
@@ -99,7 +104,11 @@ mod tests {
     fn paper_hover_spin_is_below_the_bound() {
         let p = VehicleParams::paper();
         // Hand-worked: sqrt(2.132 * 9.81 / (4 * 2.532e-5)) = 454.43 rad/s.
-        assert!((p.hover_spin_radps() - 454.43).abs() < 0.01, "{}", p.hover_spin_radps());
+        assert!(
+            (p.hover_spin_radps() - 454.43).abs() < 0.01,
+            "{}",
+            p.hover_spin_radps()
+        );
         assert!(p.hover_spin_radps() < p.spin_max_radps);
         // k^f (754)^2 = 14.395 N per rotor.
         assert!((p.thrust_max_n() - 14.3947).abs() < 1e-3);

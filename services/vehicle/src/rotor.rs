@@ -64,11 +64,18 @@ pub fn thrust_vector(p: &VehicleParams, r: &RotorState) -> Vector3<f64> {
 /// `sqrt(|z| / k^f)`, `eta = asin(z_1 / |z|)` (cos eta >= 0), `eps = atan2(-z_2, z_3)`.
 /// For `z = 0` the tilt angles are not defined: the rotor keeps the angles of `previous`
 /// (no servo motion for a rotor that produces no thrust).
-pub fn rotor_state_from_thrust(p: &VehicleParams, z: &Vector3<f64>, previous: &RotorState) -> RotorState {
+pub fn rotor_state_from_thrust(
+    p: &VehicleParams,
+    z: &Vector3<f64>,
+    previous: &RotorState,
+) -> RotorState {
     let f = z.norm();
     // Below a micro-newton the direction is numerical noise.
     if f < 1e-9 {
-        return RotorState { spin_radps: 0.0, ..*previous };
+        return RotorState {
+            spin_radps: 0.0,
+            ..*previous
+        };
     }
     RotorState {
         spin_radps: (f / p.kf).sqrt(),
@@ -165,22 +172,40 @@ impl RotorSet {
         let mut h = Vec::new();
         // eps <= eps_max: with (-z_2, z_3) = r (sin eps, cos eps), sin(eps - eps_max) <= 0.
         let (s, c) = p.eps_max_rad.sin_cos();
-        h.push(HalfSpace { a: Vector3::new(0.0, -c, -s), b: 0.0 });
+        h.push(HalfSpace {
+            a: Vector3::new(0.0, -c, -s),
+            b: 0.0,
+        });
         // eps >= eps_min: sin(eps - eps_min) >= 0.
         let (s, c) = p.eps_min_rad.sin_cos();
-        h.push(HalfSpace { a: Vector3::new(0.0, c, s), b: 0.0 });
+        h.push(HalfSpace {
+            a: Vector3::new(0.0, c, s),
+            b: 0.0,
+        });
         let half_pi = std::f64::consts::FRAC_PI_2 - 1e-12;
         if p.eta_max_rad < half_pi {
-            h.push(HalfSpace { a: Vector3::new(1.0, 0.0, -p.eta_max_rad.tan()), b: 0.0 });
+            h.push(HalfSpace {
+                a: Vector3::new(1.0, 0.0, -p.eta_max_rad.tan()),
+                b: 0.0,
+            });
         }
         if p.eta_min_rad > -half_pi {
-            h.push(HalfSpace { a: Vector3::new(-1.0, 0.0, p.eta_min_rad.tan()), b: 0.0 });
+            h.push(HalfSpace {
+                a: Vector3::new(-1.0, 0.0, p.eta_min_rad.tan()),
+                b: 0.0,
+            });
         }
         let f_min = p.thrust_min_n();
         if f_min > 0.0 {
-            h.push(HalfSpace { a: Vector3::new(0.0, 0.0, -1.0), b: -f_min });
+            h.push(HalfSpace {
+                a: Vector3::new(0.0, 0.0, -1.0),
+                b: -f_min,
+            });
         }
-        Self { thrust_max_n: p.thrust_max_n(), half_spaces: h }
+        Self {
+            thrust_max_n: p.thrust_max_n(),
+            half_spaces: h,
+        }
     }
 
     /// Largest violation of C by z_i (0 inside).
@@ -209,8 +234,11 @@ mod tests {
     use proptest::prelude::*;
 
     fn rotor() -> impl Strategy<Value = RotorState> {
-        (0.0f64..900.0, -1.6f64..1.6, -1.6f64..1.6)
-            .prop_map(|(w, e, n)| RotorState { spin_radps: w, eps_rad: e, eta_rad: n })
+        (0.0f64..900.0, -1.6f64..1.6, -1.6f64..1.6).prop_map(|(w, e, n)| RotorState {
+            spin_radps: w,
+            eps_rad: e,
+            eta_rad: n,
+        })
     }
 
     proptest! {
@@ -276,9 +304,20 @@ mod tests {
     #[test]
     fn zero_thrust_keeps_the_previous_tilts() {
         let p = VehicleParams::paper();
-        let prev = RotorState { spin_radps: 300.0, eps_rad: 0.2, eta_rad: -0.1 };
+        let prev = RotorState {
+            spin_radps: 300.0,
+            eps_rad: 0.2,
+            eta_rad: -0.1,
+        };
         let r = rotor_state_from_thrust(&p, &Vector3::zeros(), &prev);
-        assert_eq!(r, RotorState { spin_radps: 0.0, eps_rad: 0.2, eta_rad: -0.1 });
+        assert_eq!(
+            r,
+            RotorState {
+                spin_radps: 0.0,
+                eps_rad: 0.2,
+                eta_rad: -0.1
+            }
+        );
     }
 
     #[test]
