@@ -1,0 +1,280 @@
+//! The prediction model of the guidance: the closed loop g^c(x, y_bar) = g(x) + B(x) h(x, y_bar)
+//! of seed 000 eq. (19), discretised with a zero-order hold on y_bar over t_s (eq. 22) by RK4
+//! substeps, with its exact Jacobians (the derivative of the discrete map itself, propagated
+//! through every RK4 stage), and the flight-control law h(x, y_bar) of (29)-(30) with its
+//! Jacobians, for the equality (26).
+//!
+//! Closing (29)-(30) on (16) gives, since (D^{b/g})^T D^{b/g} = I and the gyroscopic terms
+//! cancel: r_ddot = k3 (r_bar - r) - k4 v, omega_dot = k1 (alpha_bar - alpha) - k2 omega,
+//! alpha_dot = M(alpha) omega. The translation is linear; the attitude is nonlinear through
+//! M(alpha) only. (`vehicle::control` tests this identity against (16).)
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use vehicle::rotation::{attitude_matrix, euler_rates_matrix, skew, wrap_angle};
+use vehicle::rotor::{Wrench6, gamma};
+use vehicle::{Gains, VehicleParams};
+
+/// State x of eq. (14).
+pub type State = SVector<f64, 12>;
+/// Output command y_bar of eq. (18).
+pub type Command = SVector<f64, 6>;
+/// d x_next / d x.
+pub type StateJacobian = SMatrix<f64, 12, 12>;
+/// d x_next / d y_bar.
+pub type CommandJacobian = SMatrix<f64, 12, 6>;
+
+/// The closed-loop prediction model.
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    /// Vehicle parameters.
+    pub params: VehicleParams,
+    /// PD gains of (29)-(30).
+    pub gains: Gains,
+    /// Sampling time t_s (s).
+    pub ts: f64,
+    /// RK4 substeps per sample.
+    pub substeps: usize,
+    /// Gamma of eq. (10).
+    pub gamma: vehicle::rotor::Gamma,
+}
+
+/// d(M(alpha) omega) / d alpha.
+fn d_rates_d_euler(e: &Vector3<f64>, w: &Vector3<f64>) -> Matrix3<f64> {
+    let (st, ct) = e[1].sin_cos();
+    let (sp, cp) = e[2].sin_cos();
+    let p = cp * w[0] - sp * w[1];
+    let q = sp * w[0] + cp * w[1];
+    Matrix3::new(0.0, p * st / (ct * ct), -q / ct, 0.0, 0.0, p, 0.0, -p / (ct * ct), st / ct * q)
+}
+
+/// The partial derivatives of D^{b/g} = R3(psi) R2(theta) R1(phi) by phi, theta, psi.
+fn d_attitude_matrix(e: &Vector3<f64>) -> [Matrix3<f64>; 3] {
+    let (sf, cf) = e[0].sin_cos();
+    let (st, ct) = e[1].sin_cos();
+    let (sp, cp) = e[2].sin_cos();
+    let r1 = Matrix3::new(1.0, 0.0, 0.0, 0.0, cf, sf, 0.0, -sf, cf);
+    let r2 = Matrix3::new(ct, 0.0, -st, 0.0, 1.0, 0.0, st, 0.0, ct);
+    let r3 = Matrix3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0);
+    let dr1 = Matrix3::new(0.0, 0.0, 0.0, 0.0, -sf, cf, 0.0, -cf, -sf);
+    let dr2 = Matrix3::new(-st, 0.0, -ct, 0.0, 0.0, 0.0, ct, 0.0, -st);
+    let dr3 = Matrix3::new(-sp, cp, 0.0, -cp, -sp, 0.0, 0.0, 0.0, 0.0);
+    [r3 * r2 * dr1, r3 * dr2 * r1, dr3 * r2 * r1]
+}
+
+impl ClosedLoop {
+    /// The model of a vehicle, gains, sampling time and substep count.
+    pub fn new(params: VehicleParams, gains: Gains, ts: f64, substeps: usize) -> Self {
+        Self { params, gains, ts, substeps: substeps.max(1), gamma: gamma(&params) }
+    }
+
+    /// g^c(x, y_bar) of eq. (19) and, when asked, its Jacobians.
+    fn derivative(&self, x: &State, y: &Command) -> State {
+        let k = &self.gains;
+        let e = Vector3::new(x[3], x[4], x[5]);
+        let w = Vector3::new(x[9], x[10], x[11]);
+        let rates = euler_rates_matrix(&e) * w;
+        let mut d = State::zeros();
+        for a in 0..3 {
+            d[a] = x[6 + a];
+            d[3 + a] = rates[a];
+            d[6 + a] = k.k3 * (y[a] - x[a]) - k.k4 * x[6 + a];
+            d[9 + a] = k.k1 * wrap_angle(y[3 + a] - x[3 + a]) - k.k2 * x[9 + a];
+        }
+        d
+    }
+
+    fn derivative_jacobian(&self, x: &State) -> StateJacobian {
+        let k = &self.gains;
+        let e = Vector3::new(x[3], x[4], x[5]);
+        let w = Vector3::new(x[9], x[10], x[11]);
+        let mut j = StateJacobian::zeros();
+        j.fixed_view_mut::<3, 3>(0, 6).copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(3, 3).copy_from(&d_rates_d_euler(&e, &w));
+        j.fixed_view_mut::<3, 3>(3, 9).copy_from(&euler_rates_matrix(&e));
+        j.fixed_view_mut::<3, 3>(6, 0).copy_from(&(Matrix3::identity() * -k.k3));
+        j.fixed_view_mut::<3, 3>(6, 6).copy_from(&(Matrix3::identity() * -k.k4));
+        j.fixed_view_mut::<3, 3>(9, 3).copy_from(&(Matrix3::identity() * -k.k1));
+        j.fixed_view_mut::<3, 3>(9, 9).copy_from(&(Matrix3::identity() * -k.k2));
+        j
+    }
+
+    fn command_jacobian(&self) -> CommandJacobian {
+        let mut j = CommandJacobian::zeros();
+        j.fixed_view_mut::<3, 3>(6, 0).copy_from(&(Matrix3::identity() * self.gains.k3));
+        j.fixed_view_mut::<3, 3>(9, 3).copy_from(&(Matrix3::identity() * self.gains.k1));
+        j
+    }
+
+    /// x_{k+1} = g^d(x_k, y_bar_k) of eq. (22).
+    pub fn step(&self, x: &State, y: &Command) -> State {
+        let h = self.ts / self.substeps as f64;
+        let mut s = *x;
+        for _ in 0..self.substeps {
+            let k1 = self.derivative(&s, y);
+            let k2 = self.derivative(&(s + k1 * (h / 2.0)), y);
+            let k3 = self.derivative(&(s + k2 * (h / 2.0)), y);
+            let k4 = self.derivative(&(s + k3 * h), y);
+            s += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+        }
+        s
+    }
+
+    /// g^d with its exact Jacobians d x_{k+1}/d x_k and d x_{k+1}/d y_bar_k.
+    pub fn step_with_jacobians(&self, x: &State, y: &Command) -> (State, StateJacobian, CommandJacobian) {
+        let h = self.ts / self.substeps as f64;
+        let fy = self.command_jacobian();
+        let id = StateJacobian::identity();
+        let mut s = *x;
+        let mut a = id;
+        let mut b = CommandJacobian::zeros();
+        for _ in 0..self.substeps {
+            // Stage k_i = f(s_i); its sensitivities to the substep's start state and to y.
+            let k1 = self.derivative(&s, y);
+            let j1 = self.derivative_jacobian(&s);
+            let (k1s, k1y) = (j1, fy);
+            let s2 = s + k1 * (h / 2.0);
+            let j2 = self.derivative_jacobian(&s2);
+            let k2 = self.derivative(&s2, y);
+            let k2s = j2 * (id + k1s * (h / 2.0));
+            let k2y = j2 * (k1y * (h / 2.0)) + fy;
+            let s3 = s + k2 * (h / 2.0);
+            let j3 = self.derivative_jacobian(&s3);
+            let k3 = self.derivative(&s3, y);
+            let k3s = j3 * (id + k2s * (h / 2.0));
+            let k3y = j3 * (k2y * (h / 2.0)) + fy;
+            let s4 = s + k3 * h;
+            let j4 = self.derivative_jacobian(&s4);
+            let k4 = self.derivative(&s4, y);
+            let k4s = j4 * (id + k3s * h);
+            let k4y = j4 * (k3y * h) + fy;
+            s += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            let step_s = id + (k1s + (k2s + k3s) * 2.0 + k4s) * (h / 6.0);
+            let step_y = (k1y + (k2y + k3y) * 2.0 + k4y) * (h / 6.0);
+            a = step_s * a;
+            b = step_s * b + step_y;
+        }
+        (s, a, b)
+    }
+
+    /// u = h(x, y_bar) of (29)-(30), as `vehicle::control::pd_control` computes it.
+    pub fn control(&self, x: &State, y: &Command) -> Wrench6 {
+        let xa: [f64; 12] = std::array::from_fn(|i| x[i]);
+        let cmd = vehicle::control::OutputCommand { pos_g: Vector3::new(y[0], y[1], y[2]), euler: Vector3::new(y[3], y[4], y[5]) };
+        let (f, t) = vehicle::control::pd_control(&self.params, &self.gains, &xa, &cmd);
+        Wrench6::from_column_slice(&[f[0], f[1], f[2], t[0], t[1], t[2]])
+    }
+
+    /// h(x, y_bar) with its Jacobians dh/dx (6x12) and dh/dy_bar (6x6).
+    pub fn control_with_jacobians(&self, x: &State, y: &Command) -> (Wrench6, SMatrix<f64, 6, 12>, SMatrix<f64, 6, 6>) {
+        let p = &self.params;
+        let k = &self.gains;
+        let e = Vector3::new(x[3], x[4], x[5]);
+        let w = Vector3::new(x[9], x[10], x[11]);
+        let j = Matrix3::from_diagonal(&Vector3::from(p.inertia_kgm2));
+        let d = attitude_matrix(&e);
+        let dd = d_attitude_matrix(&e);
+        // f_b = m D(alpha) (k3 (r_bar - r) - k4 v + g e3)
+        let err = Vector3::new(
+            k.k3 * (y[0] - x[0]) - k.k4 * x[6],
+            k.k3 * (y[1] - x[1]) - k.k4 * x[7],
+            k.k3 * (y[2] - x[2]) - k.k4 * x[8] + p.gravity_mps2,
+        );
+        let mut hx = SMatrix::<f64, 6, 12>::zeros();
+        let mut hy = SMatrix::<f64, 6, 6>::zeros();
+        hx.fixed_view_mut::<3, 3>(0, 0).copy_from(&(d * (-p.mass_kg * k.k3)));
+        for (c, dm) in dd.iter().enumerate() {
+            hx.fixed_view_mut::<3, 1>(0, 3 + c).copy_from(&(dm * err * p.mass_kg));
+        }
+        hx.fixed_view_mut::<3, 3>(0, 6).copy_from(&(d * (-p.mass_kg * k.k4)));
+        hy.fixed_view_mut::<3, 3>(0, 0).copy_from(&(d * (p.mass_kg * k.k3)));
+        // tau = J (k1 (alpha_bar - alpha) - k2 omega) + omega x (J omega)
+        hx.fixed_view_mut::<3, 3>(3, 3).copy_from(&(j * -k.k1));
+        let gyro = skew(&w) * j - skew(&(j * w));
+        hx.fixed_view_mut::<3, 3>(3, 9).copy_from(&(j * -k.k2 + gyro));
+        hy.fixed_view_mut::<3, 3>(3, 3).copy_from(&(j * k.k1));
+        (self.control(x, y), hx, hy)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn model() -> ClosedLoop {
+        ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10)
+    }
+
+    fn state() -> impl Strategy<Value = State> {
+        prop::array::uniform12(-0.6f64..0.6).prop_map(|a| State::from_column_slice(&a))
+    }
+
+    fn command() -> impl Strategy<Value = Command> {
+        prop::array::uniform6(-0.5f64..0.5).prop_map(|a| Command::from_column_slice(&a))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// The Jacobians of g^d against central finite differences of `step`.
+        #[test]
+        fn discrete_jacobians_match_finite_differences(x in state(), y in command()) {
+            let m = model();
+            let (x1, a, b) = m.step_with_jacobians(&x, &y);
+            prop_assert!((x1 - m.step(&x, &y)).norm() < 1e-12);
+            let h = 1e-6;
+            for c in 0..12 {
+                let mut dx = State::zeros();
+                dx[c] = h;
+                let fd = (m.step(&(x + dx), &y) - m.step(&(x - dx), &y)) / (2.0 * h);
+                prop_assert!((fd - a.column(c)).norm() < 1e-6 * (1.0 + fd.norm()), "A col {c}: {fd} vs {}", a.column(c));
+            }
+            for c in 0..6 {
+                let mut dy = Command::zeros();
+                dy[c] = h;
+                let fd = (m.step(&x, &(y + dy)) - m.step(&x, &(y - dy))) / (2.0 * h);
+                prop_assert!((fd - b.column(c)).norm() < 1e-6 * (1.0 + fd.norm()), "B col {c}");
+            }
+        }
+
+        /// The Jacobians of h of (29)-(30) against central finite differences.
+        #[test]
+        fn control_jacobians_match_finite_differences(x in state(), y in command()) {
+            let m = model();
+            let (u, hx, hy) = m.control_with_jacobians(&x, &y);
+            prop_assert!((u - m.control(&x, &y)).norm() < 1e-12);
+            let h = 1e-6;
+            for c in 0..12 {
+                let mut dx = State::zeros();
+                dx[c] = h;
+                let fd = (m.control(&(x + dx), &y) - m.control(&(x - dx), &y)) / (2.0 * h);
+                prop_assert!((fd - hx.column(c)).norm() < 1e-6 * (1.0 + fd.norm()), "Hx col {c}: {fd} vs {}", hx.column(c));
+            }
+            for c in 0..6 {
+                let mut dy = Command::zeros();
+                dy[c] = h;
+                let fd = (m.control(&x, &(y + dy)) - m.control(&x, &(y - dy))) / (2.0 * h);
+                prop_assert!((fd - hy.column(c)).norm() < 1e-6 * (1.0 + fd.norm()), "Hy col {c}");
+            }
+        }
+    }
+
+    /// The discrete model against the plant's own integrator: the rigid body of
+    /// `vehicle::dynamics` under (29)-(30) recomputed every 1 ms, over one sample.
+    #[test]
+    fn model_matches_the_plant_over_one_sample() {
+        let m = model();
+        let x0 = State::from_column_slice(&[0.0, 0.0, 1.0, 0.05, -0.03, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0, -0.2]);
+        let y = Command::from_column_slice(&[1.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        let mut body = vehicle::dynamics::RigidBody::from_x(&std::array::from_fn(|i| x0[i]));
+        for _ in 0..100 {
+            let xs = State::from_column_slice(&body.to_x());
+            let u = m.control(&xs, &y);
+            body = body.rk4_step(&m.params, &Vector3::new(u[0], u[1], u[2]), &Vector3::new(u[3], u[4], u[5]), 1e-3);
+        }
+        let plant = State::from_column_slice(&body.to_x());
+        let pred = m.step(&x0, &y);
+        // The plant holds u for 1 ms (zero-order hold at 1 kHz); the model is continuous.
+        assert!((plant - pred).norm() < 2e-2, "plant {plant} vs model {pred}");
+    }
+}

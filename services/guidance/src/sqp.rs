@@ -1,0 +1,681 @@
+//! The receding-horizon problem (23)-(28) of seed 000 and its SQP solution.
+//!
+//! Multiple shooting: the decision variables of stage j are y_bar_j, z_j, x_{j+1} and one
+//! slack per rotor; a slack per state component softens the terminal wayset (28). The cost
+//! (23) is quadratic in these variables, so each SQP subproblem keeps it exactly (its
+//! Hessian is the Gauss-Newton one: the curvature of the constraints is left out); the
+//! dynamics (25) and the equality (26) are linearised with the exact Jacobians of
+//! [`crate::model`]; the rotor sets (27) are convex and enter exactly, each as a norm cone
+//! (omega^max) and half-spaces (tilts; `vehicle::rotor::RotorSet`) rather than a polytope:
+//! Clarabel solves second-order cones natively, so there is no approximation error to
+//! report (the paper's polytope (20) would cut the half ball by 1 - cos of its facet
+//! spacing). The slacks are penalised linearly (an exact L1 penalty), so an infeasible
+//! subproblem yields a degraded but finite plan.
+//!
+//! Each iteration solves one sparse SOCP with Clarabel. Its structure is fixed (the pattern
+//! of A, the cones, P and q never change), so the solver is built once and every iteration
+//! and every sample only updates A's values and b in place. Steps are globalised by a
+//! backtracking line search on the L1 merit function; convergence is declared on the KKT
+//! residual of the NLP, evaluated with the subproblem's multipliers.
+
+use crate::model::{ClosedLoop, Command, State};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+use nalgebra::SMatrix;
+use std::time::{Duration, Instant};
+use vehicle::rotor::{RotorSet, RotorState, Thrusts12, hover_thrusts, rotor_of, rotor_state_from_thrust};
+
+/// Parameters of the guidance problem.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Config {
+    /// Horizon N.
+    pub horizon: usize,
+    /// Weight rho of the actuation effort in (23).
+    pub rho: f64,
+    /// KKT tolerance (max-norm).
+    pub kkt_tol: f64,
+    /// Largest number of SQP iterations.
+    pub max_iterations: usize,
+    /// L1 penalty of a rotor-set slack (per N of violation).
+    pub rotor_slack_weight: f64,
+    /// L1 penalty of a terminal-set slack (per unit of violation).
+    pub terminal_slack_weight: f64,
+}
+
+impl Config {
+    /// The paper's N = 20, rho = 0.01, with a 1e-6 KKT tolerance.
+    pub const fn paper() -> Self {
+        Self { horizon: 20, rho: 0.01, kkt_tol: 1e-6, max_iterations: 30, rotor_slack_weight: 1e3, terminal_slack_weight: 1e3 }
+    }
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// KKT residual below tolerance.
+    Converged,
+    /// Out of iterations; the iterate is the best found.
+    MaxIterations,
+    /// Out of wall-clock budget; the iterate is the best found.
+    Deadline,
+    /// The line search could not decrease the merit function.
+    Stalled,
+    /// A subproblem could not be solved.
+    SubproblemFailed,
+}
+
+impl Status {
+    /// Name for reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Converged => "converged",
+            Self::MaxIterations => "max-iterations",
+            Self::Deadline => "deadline",
+            Self::Stalled => "stalled",
+            Self::SubproblemFailed => "subproblem-failed",
+        }
+    }
+}
+
+/// A point of the NLP: the flat decision vector and the fixed initial state.
+#[derive(Debug, Clone)]
+pub struct Iterate {
+    /// x_0 (fixed, eq. 24).
+    pub x0: State,
+    /// The decision vector, laid out as in [`Layout`].
+    pub w: Vec<f64>,
+}
+
+/// Where each variable sits in the decision vector.
+#[derive(Debug, Clone, Copy)]
+pub struct Layout {
+    /// Horizon.
+    pub n: usize,
+}
+
+const STAGE: usize = 6 + 12 + 12 + 4;
+
+impl Layout {
+    /// Variables in all.
+    pub fn len(&self) -> usize {
+        STAGE * self.n + 12
+    }
+    /// Whether the layout is empty (never, for N >= 1).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+    /// First index of y_bar_j.
+    pub fn y(&self, j: usize) -> usize {
+        STAGE * j
+    }
+    /// First index of z_j.
+    pub fn z(&self, j: usize) -> usize {
+        STAGE * j + 6
+    }
+    /// First index of x_j, j >= 1.
+    pub fn x(&self, j: usize) -> usize {
+        STAGE * (j - 1) + 18
+    }
+    /// Index of the slack of rotor r at stage j.
+    pub fn s(&self, j: usize, r: usize) -> usize {
+        STAGE * j + 30 + r
+    }
+    /// First index of the terminal slacks.
+    pub fn st(&self) -> usize {
+        STAGE * self.n
+    }
+}
+
+/// The result of one solve.
+#[derive(Debug, Clone)]
+pub struct Solution {
+    /// How it ended.
+    pub status: Status,
+    /// SQP iterations (subproblems solved).
+    pub iterations: usize,
+    /// KKT residual at the returned iterate (max-norm); infinite when never evaluated.
+    pub kkt: f64,
+    /// Largest violation of (25), (26) and of the slackened sets (27), (28).
+    pub violation: f64,
+    /// The objective (23) as written, without the slack penalties.
+    pub cost: f64,
+    /// Wall time of the solve.
+    pub solve_time: Duration,
+    /// The iterate returned.
+    pub iterate: Iterate,
+}
+
+/// The guidance NLP of one vehicle and wayset, with its persistent subproblem solver.
+pub struct Nlp {
+    /// The prediction model.
+    pub model: ClosedLoop,
+    /// Problem parameters.
+    pub cfg: Config,
+    /// Variable layout.
+    pub layout: Layout,
+    set: RotorSet,
+    z_ref: Thrusts12,
+    center: State,
+    half_width: State,
+    qp: Option<Subproblem>,
+}
+
+struct Subproblem {
+    solver: DefaultSolver<f64>,
+    /// Position of each emitted A entry in the CSC value array.
+    perm: Vec<usize>,
+    nzval: Vec<f64>,
+    rows: usize,
+    eq_rows: usize,
+}
+
+/// Emits A's entries in one fixed order: first to record the pattern, then every iteration
+/// to fill the values, so the two can never disagree.
+struct Emitter<'a> {
+    entries: Option<&'a mut Vec<(usize, usize)>>,
+    values: &'a mut Vec<f64>,
+}
+
+impl Emitter<'_> {
+    fn put(&mut self, row: usize, col: usize, v: f64) {
+        if let Some(e) = self.entries.as_deref_mut() {
+            e.push((row, col));
+        }
+        self.values.push(v);
+    }
+}
+
+/// Linearisation of the constraints at one iterate.
+struct Linearisation {
+    /// Per stage: g^d(x_j, y_j), A_j, B_j.
+    dyn_: Vec<(State, SMatrix<f64, 12, 12>, SMatrix<f64, 12, 6>)>,
+    /// Per stage: h(x_j, y_j), H_x, H_y.
+    ctl: Vec<(vehicle::rotor::Wrench6, SMatrix<f64, 6, 12>, SMatrix<f64, 6, 6>)>,
+}
+
+impl Nlp {
+    /// The problem of a model, parameters and wayset (centre and half-widths of x).
+    pub fn new(model: ClosedLoop, cfg: Config, center: [f64; 12], half_width: [f64; 12]) -> Self {
+        let set = RotorSet::new(&model.params);
+        let z_ref = hover_thrusts(&model.params);
+        Self {
+            layout: Layout { n: cfg.horizon },
+            model,
+            cfg,
+            set,
+            z_ref,
+            center: State::from_column_slice(&center),
+            half_width: State::from_column_slice(&half_width),
+            qp: None,
+        }
+    }
+
+    fn state(&self, it: &Iterate, j: usize) -> State {
+        if j == 0 { it.x0 } else { State::from_column_slice(&it.w[self.layout.x(j)..self.layout.x(j) + 12]) }
+    }
+
+    fn command(&self, w: &[f64], j: usize) -> Command {
+        Command::from_column_slice(&w[self.layout.y(j)..self.layout.y(j) + 6])
+    }
+
+    fn thrusts(&self, w: &[f64], j: usize) -> Thrusts12 {
+        Thrusts12::from_column_slice(&w[self.layout.z(j)..self.layout.z(j) + 12])
+    }
+
+    /// y_bar_j of an iterate.
+    pub fn plan_command(&self, it: &Iterate, j: usize) -> Command {
+        self.command(&it.w, j)
+    }
+
+    /// x_j of an iterate.
+    pub fn plan_state(&self, it: &Iterate, j: usize) -> State {
+        self.state(it, j)
+    }
+
+    /// The rotor states of z_j of an iterate.
+    pub fn plan_rotors(&self, it: &Iterate, j: usize) -> [RotorState; 4] {
+        let z = self.thrusts(&it.w, j);
+        std::array::from_fn(|r| rotor_state_from_thrust(&self.model.params, &rotor_of(&z, r), &RotorState::default()))
+    }
+
+    /// A cold start from x_0: hold the current position and heading, level, hover thrusts,
+    /// states simulated forward; the terminal slacks take what the wayset misses.
+    pub fn cold_start(&self, x0: &State) -> Iterate {
+        let l = self.layout;
+        let mut w = vec![0.0; l.len()];
+        let y = Command::from_column_slice(&[x0[0], x0[1], x0[2], 0.0, 0.0, x0[5]]);
+        let mut x = *x0;
+        for j in 0..l.n {
+            w[l.y(j)..l.y(j) + 6].copy_from_slice(y.as_slice());
+            w[l.z(j)..l.z(j) + 12].copy_from_slice(self.z_ref.as_slice());
+            x = self.model.step(&x, &y);
+            w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(x.as_slice());
+        }
+        let mut it = Iterate { x0: *x0, w };
+        self.fit_slacks(&mut it);
+        it
+    }
+
+    /// The previous solution shifted by one sample, from the new x_0: stage j takes stage
+    /// j + 1; the last stage repeats its command, its state simulated forward.
+    pub fn shifted(&self, prev: &Iterate, x0: &State) -> Iterate {
+        let l = self.layout;
+        let mut w = prev.w.clone();
+        w.copy_within(STAGE..STAGE * l.n, 0);
+        let last = l.n - 1;
+        let x_prev = self.state(&Iterate { x0: *x0, w: w.clone() }, last);
+        let y = self.command(&w, last);
+        let x_next = self.model.step(&x_prev, &y);
+        w[l.x(l.n)..l.x(l.n) + 12].copy_from_slice(x_next.as_slice());
+        let mut it = Iterate { x0: *x0, w };
+        self.fit_slacks(&mut it);
+        it
+    }
+
+    /// Sets every slack to the smallest value that makes the iterate feasible for the
+    /// slackened sets.
+    fn fit_slacks(&self, it: &mut Iterate) {
+        let l = self.layout;
+        for j in 0..l.n {
+            let z = self.thrusts(&it.w, j);
+            for r in 0..4 {
+                it.w[l.s(j, r)] = self.set.violation(&rotor_of(&z, r));
+            }
+        }
+        let xn = self.state(it, l.n);
+        for i in 0..12 {
+            it.w[l.st() + i] = ((xn[i] - self.center[i]).abs() - self.half_width[i]).max(0.0);
+        }
+    }
+
+    /// The objective (23) as written.
+    pub fn objective(&self, it: &Iterate) -> f64 {
+        let l = self.layout;
+        (0..l.n)
+            .map(|j| (self.state(it, j + 1) - self.center).norm_squared() + self.cfg.rho * (self.thrusts(&it.w, j) - self.z_ref).norm_squared())
+            .sum()
+    }
+
+    /// (23) plus the slack penalties: the subproblem's objective.
+    fn penalised(&self, it: &Iterate) -> f64 {
+        let l = self.layout;
+        let rotor: f64 = (0..l.n).flat_map(|j| (0..4).map(move |r| l.s(j, r))).map(|i| it.w[i]).sum();
+        let terminal: f64 = it.w[l.st()..l.st() + 12].iter().sum();
+        self.objective(it) + self.cfg.rotor_slack_weight * rotor + self.cfg.terminal_slack_weight * terminal
+    }
+
+    /// |c|_1 and |c|_inf of the nonlinear equalities (25), (26).
+    fn equality_violation(&self, it: &Iterate) -> (f64, f64) {
+        let (mut l1, mut linf) = (0.0f64, 0.0f64);
+        for j in 0..self.layout.n {
+            let x = self.state(it, j);
+            let y = self.command(&it.w, j);
+            let d = self.state(it, j + 1) - self.model.step(&x, &y);
+            let c = self.model.control(&x, &y) - self.model.gamma * self.thrusts(&it.w, j);
+            for v in d.iter().chain(c.iter()) {
+                l1 += v.abs();
+                linf = linf.max(v.abs());
+            }
+        }
+        (l1, linf)
+    }
+
+    /// Largest violation of every constraint of (24)-(28), the slacks not counted: what the
+    /// plan misses of the paper's problem.
+    pub fn violation(&self, it: &Iterate) -> f64 {
+        let l = self.layout;
+        let mut v = self.equality_violation(it).1;
+        for j in 0..l.n {
+            let z = self.thrusts(&it.w, j);
+            for r in 0..4 {
+                v = v.max(self.set.violation(&rotor_of(&z, r)));
+            }
+        }
+        let xn = self.state(it, l.n);
+        for i in 0..12 {
+            v = v.max((xn[i] - self.center[i]).abs() - self.half_width[i]);
+        }
+        v
+    }
+
+    fn linearise(&self, it: &Iterate) -> Linearisation {
+        let mut dyn_ = Vec::with_capacity(self.layout.n);
+        let mut ctl = Vec::with_capacity(self.layout.n);
+        for j in 0..self.layout.n {
+            let x = self.state(it, j);
+            let y = self.command(&it.w, j);
+            dyn_.push(self.model.step_with_jacobians(&x, &y));
+            ctl.push(self.model.control_with_jacobians(&x, &y));
+        }
+        Linearisation { dyn_, ctl }
+    }
+
+    /// Emits A (in `Ax + s = b`) and fills b, for the linearisation at `it`.
+    fn emit(&self, it: &Iterate, lin: &Linearisation, e: &mut Emitter, b: &mut Vec<f64>) -> (usize, Vec<SupportedConeT<f64>>) {
+        let l = self.layout;
+        let g = &self.model.gamma;
+        b.clear();
+        let mut row = 0;
+        // (25) and (26), linearised: ZeroCone.
+        for j in 0..l.n {
+            let (xd, a, bm) = &lin.dyn_[j];
+            let x = self.state(it, j);
+            let y = self.command(&it.w, j);
+            let rhs = xd - a * x - bm * y;
+            for i in 0..12 {
+                e.put(row + i, l.x(j + 1) + i, 1.0);
+                if j > 0 {
+                    for c in 0..12 {
+                        e.put(row + i, l.x(j) + c, -a[(i, c)]);
+                    }
+                }
+                for c in 0..6 {
+                    e.put(row + i, l.y(j) + c, -bm[(i, c)]);
+                }
+                b.push(rhs[i] + if j == 0 { (a * x)[i] } else { 0.0 });
+            }
+            row += 12;
+            let (u, hx, hy) = &lin.ctl[j];
+            let rhs = -u + hx * x + hy * y;
+            for i in 0..6 {
+                if j > 0 {
+                    for c in 0..12 {
+                        e.put(row + i, l.x(j) + c, hx[(i, c)]);
+                    }
+                }
+                for c in 0..6 {
+                    e.put(row + i, l.y(j) + c, hy[(i, c)]);
+                }
+                for c in 0..12 {
+                    e.put(row + i, l.z(j) + c, -g[(i, c)]);
+                }
+                b.push(rhs[i] - if j == 0 { (hx * x)[i] } else { 0.0 });
+            }
+            row += 6;
+        }
+        let eq_rows = row;
+        // Rotor half-spaces with their slack, slack >= 0, terminal box with its slacks.
+        for j in 0..l.n {
+            for r in 0..4 {
+                for h in &self.set.half_spaces {
+                    for d in 0..3 {
+                        e.put(row, l.z(j) + 3 * r + d, h.a[d]);
+                    }
+                    e.put(row, l.s(j, r), -1.0);
+                    b.push(h.b);
+                    row += 1;
+                }
+                e.put(row, l.s(j, r), -1.0);
+                b.push(0.0);
+                row += 1;
+            }
+        }
+        for i in 0..12 {
+            e.put(row, l.x(l.n) + i, 1.0);
+            e.put(row, l.st() + i, -1.0);
+            b.push(self.center[i] + self.half_width[i]);
+            row += 1;
+            e.put(row, l.x(l.n) + i, -1.0);
+            e.put(row, l.st() + i, -1.0);
+            b.push(-self.center[i] + self.half_width[i]);
+            row += 1;
+            e.put(row, l.st() + i, -1.0);
+            b.push(0.0);
+            row += 1;
+        }
+        let nonneg = row - eq_rows;
+        // |z_jr| <= f_max + s_jr: (f_max + s, z) in the second-order cone.
+        for j in 0..l.n {
+            for r in 0..4 {
+                e.put(row, l.s(j, r), -1.0);
+                b.push(self.set.thrust_max_n);
+                for d in 0..3 {
+                    e.put(row + 1 + d, l.z(j) + 3 * r + d, -1.0);
+                    b.push(0.0);
+                }
+                row += 4;
+            }
+        }
+        let mut cones = vec![SupportedConeT::ZeroConeT(eq_rows), SupportedConeT::NonnegativeConeT(nonneg)];
+        cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(4), 4 * l.n));
+        (row, cones)
+    }
+
+    /// P (diagonal) and q of the subproblem: (23) and the slack penalties, exactly.
+    fn objective_data(&self) -> (CscMatrix<f64>, Vec<f64>) {
+        let l = self.layout;
+        let n = l.len();
+        let mut diag = vec![0.0; n];
+        let mut q = vec![0.0; n];
+        for j in 0..l.n {
+            for i in 0..12 {
+                diag[l.x(j + 1) + i] = 2.0;
+                q[l.x(j + 1) + i] = -2.0 * self.center[i];
+                diag[l.z(j) + i] = 2.0 * self.cfg.rho;
+                q[l.z(j) + i] = -2.0 * self.cfg.rho * self.z_ref[i];
+            }
+            for r in 0..4 {
+                q[l.s(j, r)] = self.cfg.rotor_slack_weight;
+            }
+        }
+        for i in 0..12 {
+            q[l.st() + i] = self.cfg.terminal_slack_weight;
+        }
+        let colptr: Vec<usize> = (0..=n).collect();
+        (CscMatrix::new(n, n, colptr, (0..n).collect(), diag), q)
+    }
+
+    /// Builds (first call) or updates the subproblem at `it` and solves it: the new point
+    /// and the multipliers.
+    fn solve_subproblem(&mut self, it: &Iterate, lin: &Linearisation) -> Option<(Vec<f64>, Vec<f64>)> {
+        let mut values = Vec::new();
+        let mut b = Vec::new();
+        if self.qp.is_none() {
+            let mut entries = Vec::new();
+            let (rows, cones) = {
+                let mut e = Emitter { entries: Some(&mut entries), values: &mut values };
+                self.emit(it, lin, &mut e, &mut b)
+            };
+            let n = self.layout.len();
+            let (perm, colptr, rowval) = csc_pattern(&entries, n);
+            let mut nzval = vec![0.0; values.len()];
+            for (k, v) in values.iter().enumerate() {
+                nzval[perm[k]] = *v;
+            }
+            let a = CscMatrix::new(rows, n, colptr, rowval, nzval.clone());
+            let (p, q) = self.objective_data();
+            let settings = DefaultSettings::<f64> {
+                verbose: false,
+                max_iter: 100,
+                presolve_enable: false,
+                input_sparse_dropzeros: false,
+                ..DefaultSettings::default()
+            };
+            let eq_rows = match cones[0] {
+                SupportedConeT::ZeroConeT(m) => m,
+                _ => 0,
+            };
+            let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+            self.qp = Some(Subproblem { solver, perm, nzval, rows, eq_rows });
+        } else {
+            let mut e = Emitter { entries: None, values: &mut values };
+            self.emit(it, lin, &mut e, &mut b);
+            let qp = self.qp.as_mut()?;
+            for (k, v) in values.iter().enumerate() {
+                qp.nzval[qp.perm[k]] = *v;
+            }
+            qp.solver.update_A(&qp.nzval).ok()?;
+            qp.solver.update_b(&b).ok()?;
+        }
+        let qp = self.qp.as_mut()?;
+        debug_assert_eq!(b.len(), qp.rows);
+        qp.solver.solve();
+        match qp.solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let x = qp.solver.solution.x.clone();
+                let z = qp.solver.solution.z.clone();
+                (x.iter().chain(z.iter()).all(|v| v.is_finite())).then_some((x, z))
+            }
+            _ => None,
+        }
+    }
+
+    /// The KKT residual (max-norm) of the NLP at `it` with multipliers `duals`: stationarity
+    /// of the Lagrangian, with the constraints linearised at `it` itself, and the violation
+    /// of (25)-(26). (The sets (27)-(28) hold by construction: each iterate is a convex
+    /// combination of points inside them, and the subproblem's complementarity is Clarabel's.)
+    fn kkt_residual(&self, it: &Iterate, lin: &Linearisation, duals: &[f64]) -> f64 {
+        let l = self.layout;
+        let n = l.len();
+        let mut entries = Vec::new();
+        let mut values = Vec::new();
+        let mut b = Vec::new();
+        {
+            let mut e = Emitter { entries: Some(&mut entries), values: &mut values };
+            self.emit(it, lin, &mut e, &mut b);
+        }
+        let (p, q) = self.objective_data();
+        let mut grad: Vec<f64> = (0..n).map(|i| p.nzval[i] * it.w[i] + q[i]).collect();
+        for (k, &(r, c)) in entries.iter().enumerate() {
+            grad[c] += values[k] * duals[r];
+        }
+        let stat = grad.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        stat.max(self.equality_violation(it).1)
+    }
+
+    /// Solves from `start`, within `budget` of wall time when given.
+    pub fn solve(&mut self, start: Iterate, budget: Option<Duration>) -> Solution {
+        let t0 = Instant::now();
+        let mut it = start;
+        let mut duals: Option<Vec<f64>> = None;
+        let mut mu = 10.0f64;
+        let mut status = Status::MaxIterations;
+        let mut iterations = 0;
+        let mut kkt = f64::INFINITY;
+        for _ in 0..=self.cfg.max_iterations {
+            let lin = self.linearise(&it);
+            if let Some(d) = &duals {
+                kkt = self.kkt_residual(&it, &lin, d);
+                if kkt <= self.cfg.kkt_tol {
+                    status = Status::Converged;
+                    break;
+                }
+            }
+            if iterations == self.cfg.max_iterations {
+                break;
+            }
+            if budget.is_some_and(|b| t0.elapsed() >= b) {
+                status = Status::Deadline;
+                break;
+            }
+            let Some((w_qp, z)) = self.solve_subproblem(&it, &lin) else {
+                status = Status::SubproblemFailed;
+                break;
+            };
+            iterations += 1;
+            let eq_rows = self.qp.as_ref().map_or(0, |q| q.eq_rows);
+            let lam = z[..eq_rows].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            mu = mu.max(1.1 * lam + 1.0);
+            // Backtracking on the L1 merit phi = f + mu |c|_1. The subproblem's step satisfies
+            // the linearised equalities, so the directional derivative is at most
+            // grad f . d - mu |c|_1.
+            let merit = |nlp: &Nlp, p: &Iterate| nlp.penalised(p) + mu * nlp.equality_violation(p).0;
+            let phi0 = merit(self, &it);
+            let (p, q) = self.objective_data();
+            let slope: f64 = (0..it.w.len()).map(|i| (p.nzval[i] * it.w[i] + q[i]) * (w_qp[i] - it.w[i])).sum::<f64>()
+                - mu * self.equality_violation(&it).0;
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            while alpha >= 1.0 / 256.0 {
+                let w: Vec<f64> = it.w.iter().zip(&w_qp).map(|(a, b)| a + alpha * (b - a)).collect();
+                let trial = Iterate { x0: it.x0, w };
+                if merit(self, &trial) <= phi0 + 1e-4 * alpha * slope.min(0.0) {
+                    accepted = Some(trial);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            duals = Some(z);
+            match accepted {
+                Some(trial) => it = trial,
+                None => {
+                    status = Status::Stalled;
+                    break;
+                }
+            }
+        }
+        if kkt.is_infinite() {
+            if let Some(d) = &duals {
+                let lin = self.linearise(&it);
+                kkt = self.kkt_residual(&it, &lin, d);
+            }
+        }
+        Solution {
+            status,
+            iterations,
+            kkt,
+            violation: self.violation(&it),
+            cost: self.objective(&it),
+            solve_time: t0.elapsed(),
+            iterate: it,
+        }
+    }
+}
+
+/// The CSC pattern of entries given in emission order: for each entry its position in the
+/// value array, and the column pointers and row indices.
+fn csc_pattern(entries: &[(usize, usize)], ncols: usize) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let mut order: Vec<usize> = (0..entries.len()).collect();
+    order.sort_by_key(|&k| (entries[k].1, entries[k].0));
+    let mut perm = vec![0; entries.len()];
+    let mut rowval = Vec::with_capacity(entries.len());
+    let mut colptr = vec![0; ncols + 1];
+    for (pos, &k) in order.iter().enumerate() {
+        perm[k] = pos;
+        rowval.push(entries[k].0);
+        colptr[entries[k].1 + 1] += 1;
+    }
+    for c in 0..ncols {
+        colptr[c + 1] += colptr[c];
+    }
+    (perm, colptr, rowval)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vehicle::{Gains, VehicleParams};
+
+    pub(crate) fn paper_nlp() -> Nlp {
+        let model = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
+        let mut center = [0.0; 12];
+        center[0] = 1.0;
+        center[2] = 1.0;
+        let hw = [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1];
+        Nlp::new(model, Config::paper(), center, hw)
+    }
+
+    fn x0() -> State {
+        State::from_column_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    }
+
+    #[test]
+    fn cold_solve_of_scenario_a_converges_and_meets_the_constraints() {
+        let mut nlp = paper_nlp();
+        let start = nlp.cold_start(&x0());
+        let sol = nlp.solve(start, None);
+        eprintln!(
+            "status {:?} iterations {} kkt {:.2e} violation {:.2e} cost {:.4} time {:?}",
+            sol.status, sol.iterations, sol.kkt, sol.violation, sol.cost, sol.solve_time
+        );
+        assert_eq!(sol.status, Status::Converged);
+        assert!(sol.kkt <= 1e-6);
+        assert!(sol.violation <= 1e-6, "{}", sol.violation);
+        let it = &sol.iterate;
+        for j in 0..nlp.layout.n {
+            for r in nlp.plan_rotors(it, j) {
+                assert!(r.spin_radps <= 754.0 + 1e-6);
+            }
+        }
+    }
+}
