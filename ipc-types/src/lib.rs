@@ -67,7 +67,8 @@ stamped!(
     Wrench,
     Actuators,
     Health,
-    RunControl
+    RunControl,
+    Plan
 );
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
@@ -165,10 +166,12 @@ const _: () = assert!(size_of::<Setpoint>() == 96);
 
 /// Controller modes, [`Wrench::mode`].
 pub mod control_mode {
-    /// Following the commanded setpoint.
+    /// Following the commanded setpoint, or a fresh plan.
     pub const NOMINAL: u32 = 0;
-    /// No setpoint yet: holding the first state estimate.
+    /// No setpoint or plan yet, or the plan's horizon ran out: holding a position.
     pub const HOLD: u32 = 1;
+    /// Plans stopped coming: following the last one, shifted by time.
+    pub const STALE_PLAN: u32 = 2;
 }
 
 /// `controller/wrench`, 1 kHz: u = (f_b, tau_b) of seed 000 eq. (6).
@@ -301,6 +304,61 @@ pub struct Health {
 }
 const _: () = assert!(size_of::<Health>() == 112);
 
+/// Largest horizon a [`Plan`] carries.
+pub const MAX_HORIZON: usize = 32;
+
+/// Solve outcomes, [`Plan::status`].
+pub mod plan_status {
+    /// The SQP converged to its KKT tolerance.
+    pub const CONVERGED: u32 = 0;
+    /// Stopped early (budget or iterations) at an iterate that passed its checks.
+    pub const DEGRADED: u32 = 1;
+    /// No acceptable iterate in time: the previous plan, shifted by one sample.
+    pub const PREVIOUS_SHIFTED: u32 = 2;
+}
+
+/// `guidance/plan`, once per sampling instant t_k: the output commands y_bar_0..N-1 of
+/// seed 000 (23), y_bar_j holding over [start + j t_s, start + (j+1) t_s), with the
+/// predicted states and rotor states and the solve report.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("fs.guidance.Plan.v1")]
+pub struct Plan {
+    /// Common header: `sim_time_ns` = `source_sim_time_ns` = t_k, the state it was solved from.
+    pub header: Header,
+    /// Simulated time from which y_bar_0 holds: t_k + d.
+    pub start_ns: u64,
+    /// Sampling time t_s.
+    pub sample_ns: u64,
+    /// Wall time of the solve.
+    pub solve_ns: u64,
+    /// The objective (23) as written, SI units, radians.
+    pub cost: f64,
+    /// KKT residual (max-norm) at the returned iterate.
+    pub kkt: f64,
+    /// Largest violation of (25)-(28) by the plan.
+    pub violation: f64,
+    /// Horizon N (entries used of the arrays below).
+    pub horizon: u32,
+    /// One of [`plan_status`].
+    pub status: u32,
+    /// SQP iterations.
+    pub iterations: u32,
+    /// 1 when the solve hit its wall-clock budget.
+    pub deadline_missed: u32,
+    /// y_bar_j = (r_bar, alpha_bar).
+    pub y_bar: [[f64; 6]; MAX_HORIZON],
+    /// Predicted x_{j+1}.
+    pub x_pred: [[f64; 12]; MAX_HORIZON],
+    /// Predicted spin rates of z_j.
+    pub spin_radps: [[f64; 4]; MAX_HORIZON],
+    /// Predicted tilts epsilon of z_j.
+    pub eps_rad: [[f64; 4]; MAX_HORIZON],
+    /// Predicted tilts eta of z_j.
+    pub eta_rad: [[f64; 4]; MAX_HORIZON],
+}
+const _: () = assert!(size_of::<Plan>() == 7776);
+
 /// Commands of [`RunControl::command`].
 pub mod run_command {
     /// Start simulated time: every consumer is connected.
@@ -343,6 +401,8 @@ pub enum Topic {
     Health(ServiceId),
     /// [`RunControl`] from the launcher.
     LauncherControl,
+    /// [`Plan`] from the guidance.
+    GuidancePlan,
 }
 
 /// The processes of the stack, as named on `health/<service>`.
@@ -356,11 +416,13 @@ pub enum ServiceId {
     Controller,
     /// The control allocation.
     Mixer,
+    /// The NMPC guidance.
+    Guidance,
 }
 
 impl ServiceId {
     /// Every service, in the order the launcher stops them (upstream first).
-    pub const ALL: [ServiceId; 4] = [Self::Plant, Self::Estimator, Self::Controller, Self::Mixer];
+    pub const ALL: [ServiceId; 5] = [Self::Plant, Self::Estimator, Self::Guidance, Self::Controller, Self::Mixer];
 
     /// The name of the service: its binary and its health topic.
     pub const fn name(self) -> &'static str {
@@ -369,6 +431,7 @@ impl ServiceId {
             Self::Estimator => "estimator",
             Self::Controller => "controller",
             Self::Mixer => "mixer",
+            Self::Guidance => "guidance",
         }
     }
 
@@ -397,6 +460,7 @@ impl Topic {
             Self::MixerActuators => "mixer/actuators".into(),
             Self::Health(s) => format!("health/{}", s.name()),
             Self::LauncherControl => "launcher/control".into(),
+            Self::GuidancePlan => "guidance/plan".into(),
         }
     }
 
@@ -411,7 +475,7 @@ impl Topic {
     /// topic may fall a second behind without loss.
     pub const fn subscriber_buffer(self) -> usize {
         match self {
-            Self::CommanderSetpoint | Self::LauncherControl => 64,
+            Self::CommanderSetpoint | Self::LauncherControl | Self::GuidancePlan => 64,
             Self::Health(_) => 64,
             _ => 1024,
         }
@@ -484,6 +548,7 @@ mod tests {
                 <Actuators as ZeroCopySend>::type_name(),
                 <Health as ZeroCopySend>::type_name(),
                 <RunControl as ZeroCopySend>::type_name(),
+                <Plan as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {

@@ -14,6 +14,7 @@ use crate::procs::{Proc, bin_dir};
 use crate::summary::{Fnv, ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
+    Plan,
     Actuators, EstimatedState, Health, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
     run_command, saturation, service_state,
 };
@@ -116,6 +117,7 @@ struct Watch {
     last_t_ns: u64,
     next_seq: u64,
     digest: Fnv,
+    guidance: GuidanceWatch,
     s: Summary,
 }
 
@@ -175,6 +177,24 @@ impl Watch {
         h.sim_time_ns >= self.end_ns
     }
 
+    fn plan(&mut self, p: &Plan) {
+        if p.header.sim_time_ns > self.last_t_ns {
+            return;
+        }
+        let g = &mut self.guidance;
+        g.plans += 1;
+        g.solve_ms.push(p.solve_ns as f64 * 1e-6);
+        g.iterations.push(u64::from(p.iterations));
+        g.deadline_misses += u64::from(p.deadline_missed);
+        match p.status {
+            ipc_types::plan_status::CONVERGED => g.converged += 1,
+            ipc_types::plan_status::DEGRADED => g.degraded += 1,
+            _ => g.previous_shifted += 1,
+        }
+        let n = p.horizon as usize;
+        g.max_predicted_spin = p.spin_radps[..n].iter().flatten().fold(g.max_predicted_spin, |m, v| m.max(*v));
+    }
+
     fn actuators(&mut self, a: &Actuators) {
         for k in 0..4 {
             self.s.max_spin_demand_radps = self.s.max_spin_demand_radps.max(a.demand_spin_radps[k]);
@@ -190,7 +210,21 @@ impl Watch {
     }
 }
 
+/// What the launcher gathers of `guidance/plan`.
+#[derive(Default)]
+struct GuidanceWatch {
+    plans: u64,
+    converged: u64,
+    degraded: u64,
+    previous_shifted: u64,
+    deadline_misses: u64,
+    solve_ms: Vec<f64>,
+    iterations: Vec<u64>,
+    max_predicted_spin: f64,
+}
+
 struct Ports {
+    plans: Option<Sub<Plan>>,
     truth: Sub<Truth>,
     actuators: Sub<Actuators>,
     health: Vec<(ServiceId, Sub<Health>)>,
@@ -212,6 +246,11 @@ fn drain(
             watch.actuators(&a);
         }
     }
+    if let Some(sub) = &ports.plans {
+        while let Some(p) = sub.try_recv()? {
+            watch.plan(&p);
+        }
+    }
     for (id, sub) in &ports.health {
         while let Some(h) = sub.try_recv()? {
             last_health.insert(id.name(), h);
@@ -231,7 +270,12 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     bus.ensure_topic::<Wrench>(Topic::ControllerWrench)?;
     bus.ensure_topic::<Actuators>(Topic::MixerActuators)?;
     bus.ensure_topic::<RunControl>(Topic::LauncherControl)?;
+    bus.ensure_topic::<Plan>(Topic::GuidancePlan)?;
     let ports = Ports {
+        plans: match sc.guidance {
+            Some(_) => Some(bus.subscriber_unwoken(Topic::GuidancePlan)?),
+            None => None,
+        },
         // The launcher drains on its own cadence (SUPERVISOR_PERIOD): it is not one more
         // process to wake on every tick. The queues hold a second of 1 kHz messages.
         truth: bus.subscriber_unwoken(Topic::PlantTruth)?,
@@ -256,6 +300,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         last_t_ns: 0,
         next_seq: 0,
         digest: Fnv::default(),
+        guidance: GuidanceWatch::default(),
         s: Summary {
             run_id: run_id.into(),
             scenario: sc.name.clone(),
@@ -268,11 +313,11 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
 
     // Downstream first, so each is listening before anything flows.
     let mut procs: Vec<Proc> = Vec::new();
-    for id in [
-        ServiceId::Estimator,
-        ServiceId::Controller,
-        ServiceId::Mixer,
-    ] {
+    let downstream: Vec<ServiceId> = ServiceId::ALL
+        .into_iter()
+        .filter(|&id| id != ServiceId::Plant && (id != ServiceId::Guidance || sc.guidance.is_some()))
+        .collect();
+    for &id in &downstream {
         procs.push(Proc::spawn(
             &bins,
             id.name(),
@@ -285,11 +330,6 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         lh.get(id.name())
             .is_some_and(|h| h.state >= service_state::READY)
     };
-    let downstream = [
-        ServiceId::Estimator,
-        ServiceId::Controller,
-        ServiceId::Mixer,
-    ];
     await_ready(
         &downstream,
         &ports,
@@ -358,12 +398,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     let wall1 = clock::monotonic_ns();
 
     // Stop upstream first; keep draining so no publisher is held on a full queue.
-    let order = [
-        ServiceId::Plant,
-        ServiceId::Estimator,
-        ServiceId::Controller,
-        ServiceId::Mixer,
-    ];
+    let order = ServiceId::ALL;
     for id in order {
         if let Some(p) = procs.iter_mut().find(|p| p.name == id.name()) {
             // The run has ended: what still arrives is drained, not evaluated.
@@ -396,6 +431,22 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         0.0
     };
     s.truth_digest = format!("{:016x}", watch.digest.finish());
+    if sc.guidance.is_some() {
+        let g = &mut watch.guidance;
+        g.solve_ms.sort_by(f64::total_cmp);
+        g.iterations.sort_unstable();
+        s.guidance_deadline_misses = Some(g.deadline_misses);
+        s.guidance = Some(crate::summary::GuidanceFigures {
+            plans: g.plans,
+            converged: g.converged,
+            degraded: g.degraded,
+            previous_shifted: g.previous_shifted,
+            solve_ms: crate::summary::Percentiles::of(&g.solve_ms),
+            iterations_p50: g.iterations.get(g.iterations.len() / 2).copied().unwrap_or(0),
+            iterations_max: g.iterations.last().copied().unwrap_or(0),
+            max_predicted_spin_radps: g.max_predicted_spin,
+        });
+    }
     for p in &mut procs {
         let h = last_health.get(p.name).copied().unwrap_or_default();
         let exit = match p.poll() {
@@ -442,6 +493,17 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
                 "expected a demanded spin above {above} rad/s, got at most {:.3}",
                 s.max_spin_demand_radps
             ));
+        }
+    }
+    if let Some(most) = e.max_tilt_at_most_rad {
+        if s.max_tilt_rad > most {
+            expect_failures.push(format!("expected no applied rotor tilt above {most} rad, got {:.6}", s.max_tilt_rad));
+        }
+    }
+    if let Some(most) = e.guidance_deadline_misses_at_most {
+        let misses = s.guidance_deadline_misses.unwrap_or(0);
+        if misses > most {
+            expect_failures.push(format!("expected at most {most} guidance deadline misses, got {misses}"));
         }
     }
     if let Some(most) = e.max_spin_applied_at_most_radps {

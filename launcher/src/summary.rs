@@ -22,6 +22,54 @@ pub struct ServiceFigures {
     pub exit: String,
 }
 
+/// p50, p90, p99 and max of a sample.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Percentiles {
+    /// Of a sorted sample (nearest rank); zeros when empty.
+    pub fn of(sorted: &[f64]) -> Self {
+        let at = |q: f64| -> f64 {
+            if sorted.is_empty() {
+                return 0.0;
+            }
+            let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+            sorted[k - 1]
+        };
+        Self { p50: at(0.5), p90: at(0.9), p99: at(0.99), max: at(1.0) }
+    }
+}
+
+/// What the guidance did over a run, from its `guidance/plan` messages.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct GuidanceFigures {
+    /// Plans received.
+    pub plans: u64,
+    /// Plans whose SQP converged.
+    pub converged: u64,
+    /// Plans stopped early at an acceptable iterate.
+    pub degraded: u64,
+    /// Samples that fell back to the previous plan shifted.
+    pub previous_shifted: u64,
+    /// Wall time of a solve (ms).
+    pub solve_ms: Percentiles,
+    /// Median SQP iterations.
+    pub iterations_p50: u64,
+    /// Most SQP iterations.
+    pub iterations_max: u64,
+    /// Largest rotor spin any plan predicted (rad/s).
+    pub max_predicted_spin_radps: f64,
+}
+
 /// The summary of one run.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Summary {
@@ -66,6 +114,10 @@ pub struct Summary {
     /// FNV-1a digest of every `plant/truth` payload up to the end (the wall-clock stamp
     /// excluded): equal digests mean identical truth sequences.
     pub truth_digest: String,
+    /// Guidance solves that hit their wall-clock budget (`null` without guidance).
+    pub guidance_deadline_misses: Option<u64>,
+    /// The guidance's figures (`null` without guidance).
+    pub guidance: Option<GuidanceFigures>,
     /// Per service.
     pub services: BTreeMap<String, ServiceFigures>,
     /// Whether every expectation of the scenario held.
@@ -108,6 +160,16 @@ impl Summary {
             "  plant/truth          {} messages, {} gaps, digest {}",
             self.truth_messages, self.truth_gaps, self.truth_digest
         );
+        if let Some(g) = &self.guidance {
+            println!(
+                "  guidance             {} plans ({} converged, {} degraded, {} previous shifted), {} deadline misses",
+                g.plans, g.converged, g.degraded, g.previous_shifted, self.guidance_deadline_misses.unwrap_or(0)
+            );
+            println!(
+                "  guidance solve       p50 {:.1} ms, p90 {:.1} ms, p99 {:.1} ms, max {:.1} ms; {} SQP iterations median, {} max",
+                g.solve_ms.p50, g.solve_ms.p90, g.solve_ms.p99, g.solve_ms.max, g.iterations_p50, g.iterations_max
+            );
+        }
         println!("  service       steps   mean us    max us  rejected  exit");
         for (name, s) in &self.services {
             println!(
@@ -157,6 +219,14 @@ impl Fnv {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn percentiles_by_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        let p = Percentiles::of(&v);
+        assert_eq!((p.p50, p.p90, p.p99, p.max), (50.0, 90.0, 99.0, 100.0));
+        assert_eq!(Percentiles::of(&[]).max, 0.0);
+    }
 
     #[test]
     fn fnv_matches_the_reference_vectors() {

@@ -1,8 +1,10 @@
 //! The controller's iceoryx2 wiring and loop.
 
 use crate::mission::{self, Mission};
+use crate::plan::{self, PlanFollower};
 use anyhow::Result;
-use ipc_types::{EstimatedState, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state};
+use ipc_types::{EstimatedState, Plan, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state};
+use scenario::TimeMode;
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
 use std::time::Duration;
 use vehicle::Vector3;
@@ -25,6 +27,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let setpoints = bus.subscriber::<Setpoint>(Topic::CommanderSetpoint)?;
     let mut wrench =
         bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
+    let plans = match sc.guidance {
+        Some(_) => Some(bus.subscriber::<Plan>(Topic::GuidancePlan)?),
+        None => None,
+    };
+    let (sample_ns, delay_ns) = sc.guidance.map_or((1, 0), |g| ((g.sample_time_s * 1e9).round() as u64, (g.delay_s * 1e9).round() as u64));
+    let mut follower = PlanFollower::default();
     let mut mission = Mission::default();
     let mut hold: Option<OutputCommand> = None;
     let mut last: Option<Wrench> = None;
@@ -42,11 +50,36 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             }
         }
         while let Some(s) = state.try_recv()? {
-            let t_in = clock::monotonic_ns();
             let h = s.header;
+            if let Some(sub) = &plans {
+                // Lockstep: the plan of the latest sample due must be in before this tick.
+                let due = (sc.mode == TimeMode::Lockstep && h.sim_time_ns >= delay_ns)
+                    .then(|| (h.sim_time_ns - delay_ns) / sample_ns * sample_ns);
+                loop {
+                    while let Some(p) = sub.try_recv()? {
+                        if plan::valid(&p) {
+                            follower.insert(p);
+                        } else {
+                            health.counters().rejected_inputs += 1;
+                        }
+                    }
+                    if due.is_none_or(|t| follower.has_sample(t)) || stop.is_set() {
+                        break;
+                    }
+                    sub.wait(Duration::from_millis(100))?;
+                }
+            }
+            let t_in = clock::monotonic_ns();
             let out = if valid(&s) {
-                let (index, mode, y) = match mission.active(h.sim_time_ns) {
-                    Some((i, y)) => (i, control_mode::NOMINAL, y),
+                let guided = if plans.is_some() { follower.command(h.sim_time_ns) } else { None };
+                let active = guided.map(|(mode, y)| (u32::MAX, mode, y)).or_else(|| mission.active(h.sim_time_ns).map(|(i, y)| (i, control_mode::NOMINAL, y)));
+                if let Some((_, mode, _)) = active {
+                    if mode != control_mode::NOMINAL {
+                        health.counters().limit_events += 1;
+                    }
+                }
+                let (index, mode, y) = match active {
+                    Some(a) => a,
                     None => {
                         let y = *hold.get_or_insert(OutputCommand {
                             pos_g: Vector3::new(s.x[0], s.x[1], s.x[2]),

@@ -185,6 +185,37 @@ impl Emitter<'_> {
     }
 }
 
+/// Structural non-zeros of the Jacobians: the closed loop's translation is linear and
+/// decoupled per axis (x_i depends on r_i, v_i, r_bar_i only), the attitude (alpha, omega)
+/// on itself and alpha_bar only. Entries outside are exactly zero, so they are left out of
+/// A, which keeps the subproblem's KKT system sparse.
+fn group_of(state_index: usize) -> usize {
+    // 0, 1, 2: the translation axes; 3: the attitude.
+    match state_index {
+        0..=2 => state_index,
+        6..=8 => state_index - 6,
+        _ => 3,
+    }
+}
+
+fn dyn_state_nz(i: usize, c: usize) -> bool {
+    group_of(i) == group_of(c)
+}
+
+fn dyn_command_nz(i: usize, c: usize) -> bool {
+    // y_bar = (r_bar, alpha_bar): r_bar_c drives axis c, alpha_bar the attitude.
+    if c < 3 { group_of(i) == c } else { group_of(i) == 3 }
+}
+
+fn ctl_state_nz(i: usize, c: usize) -> bool {
+    // f_b = m D(alpha) (k3 (r_bar - r) - k4 v + g e3): r, alpha, v; tau: alpha, omega.
+    if i < 3 { c < 9 } else { (3..6).contains(&c) || c >= 9 }
+}
+
+fn ctl_command_nz(i: usize, c: usize) -> bool {
+    if i < 3 { c < 3 } else { c >= 3 }
+}
+
 /// Linearisation of the constraints at one iterate.
 struct Linearisation {
     /// Per stage: g^d(x_j, y_j), A_j, B_j.
@@ -320,6 +351,21 @@ impl Nlp {
         (l1, linf)
     }
 
+    /// Whether an iterate may be flown: finite, (25)-(26) met to 1e-3 and every rotor set
+    /// (27) to 1e-3 N. The terminal set (28) is not required: a plan that cannot reach the
+    /// wayset within the horizon still steers toward it.
+    pub fn acceptable(&self, it: &Iterate) -> bool {
+        let l = self.layout;
+        if !it.w.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        let rotors_ok = (0..l.n).all(|j| {
+            let z = self.thrusts(&it.w, j);
+            (0..4).all(|r| self.set.violation(&rotor_of(&z, r)) <= 1e-3)
+        });
+        rotors_ok && self.equality_violation(it).1 <= 1e-3
+    }
+
     /// Largest violation of every constraint of (24)-(28), the slacks not counted: what the
     /// plan misses of the paper's problem.
     pub fn violation(&self, it: &Iterate) -> f64 {
@@ -365,11 +411,11 @@ impl Nlp {
             for i in 0..12 {
                 e.put(row + i, l.x(j + 1) + i, 1.0);
                 if j > 0 {
-                    for c in 0..12 {
+                    for c in (0..12).filter(|&c| dyn_state_nz(i, c)) {
                         e.put(row + i, l.x(j) + c, -a[(i, c)]);
                     }
                 }
-                for c in 0..6 {
+                for c in (0..6).filter(|&c| dyn_command_nz(i, c)) {
                     e.put(row + i, l.y(j) + c, -bm[(i, c)]);
                 }
                 b.push(rhs[i] + if j == 0 { (a * x)[i] } else { 0.0 });
@@ -379,14 +425,14 @@ impl Nlp {
             let rhs = -u + hx * x + hy * y;
             for i in 0..6 {
                 if j > 0 {
-                    for c in 0..12 {
+                    for c in (0..12).filter(|&c| ctl_state_nz(i, c)) {
                         e.put(row + i, l.x(j) + c, hx[(i, c)]);
                     }
                 }
-                for c in 0..6 {
+                for c in (0..6).filter(|&c| ctl_command_nz(i, c)) {
                     e.put(row + i, l.y(j) + c, hy[(i, c)]);
                 }
-                for c in 0..12 {
+                for c in (0..12).filter(|&c| g[(i, c)] != 0.0) {
                     e.put(row + i, l.z(j) + c, -g[(i, c)]);
                 }
                 b.push(rhs[i] - if j == 0 { (hx * x)[i] } else { 0.0 });
@@ -657,6 +703,32 @@ mod tests {
 
     fn x0() -> State {
         State::from_column_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    }
+
+    /// The entries left out of A as structural zeros are zero, at any state.
+    #[test]
+    fn structural_zeros_are_zero() {
+        let nlp = paper_nlp();
+        let x = State::from_column_slice(&[0.3, -0.2, 1.1, 0.2, -0.3, 0.4, 0.5, -0.1, 0.2, 0.3, -0.4, 0.2]);
+        let y = Command::from_column_slice(&[1.0, 0.2, 0.9, 0.1, -0.1, 0.2]);
+        let (_, a, b) = nlp.model.step_with_jacobians(&x, &y);
+        let (_, hx, hy) = nlp.model.control_with_jacobians(&x, &y);
+        for i in 0..12 {
+            for c in 0..12 {
+                assert!(dyn_state_nz(i, c) || a[(i, c)].abs() < 1e-14, "A[{i},{c}] = {}", a[(i, c)]);
+            }
+            for c in 0..6 {
+                assert!(dyn_command_nz(i, c) || b[(i, c)].abs() < 1e-14, "B[{i},{c}]");
+            }
+        }
+        for i in 0..6 {
+            for c in 0..12 {
+                assert!(ctl_state_nz(i, c) || hx[(i, c)].abs() < 1e-14, "Hx[{i},{c}]");
+            }
+            for c in 0..6 {
+                assert!(ctl_command_nz(i, c) || hy[(i, c)].abs() < 1e-14, "Hy[{i},{c}]");
+            }
+        }
     }
 
     #[test]

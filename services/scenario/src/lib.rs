@@ -133,6 +133,38 @@ pub struct Expectations {
     pub max_spin_demand_above_radps: Option<f64>,
     /// The largest applied spin must not exceed this (rad/s).
     pub max_spin_applied_at_most_radps: Option<f64>,
+    /// The largest applied rotor tilt must not exceed this (rad).
+    pub max_tilt_at_most_rad: Option<f64>,
+    /// At most this many guidance solves may miss their budget.
+    pub guidance_deadline_misses_at_most: Option<u64>,
+}
+
+/// The NMPC guidance of seed 000 section 3.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuidanceConfig {
+    /// Sampling time t_s (s), a whole number of ticks.
+    pub sample_time_s: f64,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Effort weight rho of (23).
+    pub rho: f64,
+    /// Wall-clock budget of one solve (ms).
+    pub budget_ms: f64,
+    /// Lockstep delay d (s).
+    pub delay_s: f64,
+    /// RK4 substeps of the model per sample.
+    pub substeps: usize,
+    /// KKT tolerance.
+    pub kkt_tol: f64,
+    /// Largest SQP iterations per solve.
+    pub max_iterations: usize,
+}
+
+impl GuidanceConfig {
+    /// Seed 000 section 4: t_s = 0.1 s, N = 20, rho = 0.01; budget 80 ms, d = 0.
+    pub const fn paper() -> Self {
+        Self { sample_time_s: 0.1, horizon: 20, rho: 0.01, budget_ms: 80.0, delay_s: 0.0, substeps: 10, kkt_tol: 1e-6, max_iterations: 30 }
+    }
 }
 
 /// A validated scenario.
@@ -168,6 +200,8 @@ pub struct Scenario {
     pub gains: Gains,
     /// Expectations.
     pub expect: Expectations,
+    /// The guidance, when the scenario flies with it.
+    pub guidance: Option<GuidanceConfig>,
 }
 
 impl Scenario {

@@ -4,7 +4,7 @@
 //! the field.
 
 use crate::{
-    EstimatorMode, Expectations, MissionItem, PlantConfig, Scenario, ScenarioError, TimeMode,
+    EstimatorMode, Expectations, GuidanceConfig, MissionItem, PlantConfig, Scenario, ScenarioError, TimeMode,
     Wayset,
 };
 use serde::Deserialize;
@@ -23,7 +23,8 @@ pub struct RawScenario {
     pub initial: RawInitial,
     /// `[wayset]`.
     pub wayset: RawWayset,
-    /// `[[mission]]`, at least one item.
+    /// `[[mission]]`: at least one item, unless `[guidance]` flies the vehicle.
+    #[serde(default)]
     pub mission: Vec<RawMissionItem>,
     /// `[end]`.
     pub end: RawEnd,
@@ -39,6 +40,31 @@ pub struct RawScenario {
     /// `[expect]`; nothing expected when left out.
     #[serde(default)]
     pub expect: RawExpect,
+    /// `[guidance]`; no guidance when left out (the mission goes to the controller).
+    pub guidance: Option<RawGuidance>,
+}
+
+/// `[guidance]`: the NMPC of seed 000 section 3, defaults from its section 4.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawGuidance {
+    /// Sampling time t_s (s). Default 0.1.
+    pub sample_time_s: Option<f64>,
+    /// Horizon N. Default 20.
+    pub horizon: Option<usize>,
+    /// Effort weight rho. Default 0.01.
+    pub rho: Option<f64>,
+    /// Wall-clock budget of one solve (ms). Default 80 (80% of t_s).
+    pub budget_ms: Option<f64>,
+    /// Lockstep delay d from the sample to the plan taking effect (s), a multiple of the
+    /// 1 ms tick. Default 0 (the paper).
+    pub delay_s: Option<f64>,
+    /// RK4 substeps of the prediction model per sample. Default 10.
+    pub substeps: Option<usize>,
+    /// KKT tolerance. Default 1e-6.
+    pub kkt_tol: Option<f64>,
+    /// Largest SQP iterations per solve. Default 30.
+    pub max_iterations: Option<usize>,
 }
 
 /// `[run]`.
@@ -198,6 +224,10 @@ pub struct RawExpect {
     pub max_spin_demand_above_radps: Option<f64>,
     /// The largest applied spin is at most this (rad/s).
     pub max_spin_applied_at_most_radps: Option<f64>,
+    /// The largest applied rotor tilt is at most this (rad).
+    pub max_tilt_at_most_rad: Option<f64>,
+    /// At most this many guidance solves miss their budget.
+    pub guidance_deadline_misses_at_most: Option<u64>,
 }
 
 /// Parses the text, naming the dotted key of any error.
@@ -208,7 +238,10 @@ pub fn parse(path: &Path, text: &str) -> Result<RawScenario, ScenarioError> {
         reason: e.message().trim().to_string(),
     })?;
     serde_path_to_error::deserialize(de).map_err(|e| {
-        let key = e.path().to_string();
+        let key = match e.path().to_string() {
+            k if k == "." => "(top level)".to_string(),
+            k => k,
+        };
         let inner = e.into_inner();
         ScenarioError::Parse {
             file: path.into(),
@@ -403,8 +436,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         ),
     };
 
-    if r.mission.is_empty() {
-        return Err(c.fail("mission", "needs at least one [[mission]] item".into()));
+    if r.mission.is_empty() && r.guidance.is_none() {
+        return Err(c.fail("mission", "needs at least one [[mission]] item (or a [guidance] table)".into()));
     }
     let mut last = f64::NEG_INFINITY;
     let mut mission = Vec::with_capacity(r.mission.len());
@@ -482,7 +515,51 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         c.positive("expect.max-spin-applied-at-most-radps", &[s])?;
     }
 
+    let guidance = match &r.guidance {
+        None => None,
+        Some(g) => {
+            let d = GuidanceConfig::paper();
+            let cfg = GuidanceConfig {
+                sample_time_s: g.sample_time_s.unwrap_or(d.sample_time_s),
+                horizon: g.horizon.unwrap_or(d.horizon),
+                rho: g.rho.unwrap_or(d.rho),
+                budget_ms: g.budget_ms.unwrap_or(d.budget_ms),
+                delay_s: g.delay_s.unwrap_or(d.delay_s),
+                substeps: g.substeps.unwrap_or(d.substeps),
+                kkt_tol: g.kkt_tol.unwrap_or(d.kkt_tol),
+                max_iterations: g.max_iterations.unwrap_or(d.max_iterations),
+            };
+            c.positive("guidance.sample-time-s", &[cfg.sample_time_s])?;
+            let ticks = cfg.sample_time_s * 1e3;
+            if (ticks - ticks.round()).abs() > 1e-9 {
+                return Err(c.fail("guidance.sample-time-s", format!("must be a whole number of 1 ms ticks, got {}", cfg.sample_time_s)));
+            }
+            if !(1..=32).contains(&cfg.horizon) {
+                return Err(c.fail("guidance.horizon", format!("must be 1 to 32, got {}", cfg.horizon)));
+            }
+            c.non_negative("guidance.rho", cfg.rho)?;
+            c.positive("guidance.budget-ms", &[cfg.budget_ms])?;
+            c.non_negative("guidance.delay-s", cfg.delay_s)?;
+            let dt = cfg.delay_s * 1e3;
+            if (dt - dt.round()).abs() > 1e-9 || cfg.delay_s >= cfg.sample_time_s {
+                return Err(c.fail("guidance.delay-s", format!("must be a whole number of 1 ms ticks below the sample time, got {}", cfg.delay_s)));
+            }
+            if !(1..=1000).contains(&cfg.substeps) {
+                return Err(c.fail("guidance.substeps", format!("must be 1 to 1000, got {}", cfg.substeps)));
+            }
+            c.positive("guidance.kkt-tol", &[cfg.kkt_tol])?;
+            if cfg.max_iterations == 0 {
+                return Err(c.fail("guidance.max-iterations", "must be at least 1".into()));
+            }
+            Some(cfg)
+        }
+    };
+    if let Some(t) = r.expect.max_tilt_at_most_rad {
+        c.positive("expect.max-tilt-at-most-rad", &[t])?;
+    }
+
     Ok(Scenario {
+        guidance,
         file: path.into(),
         name: r.run.name,
         mode,
@@ -504,6 +581,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             reached_wayset: r.expect.reached_wayset,
             max_spin_demand_above_radps: r.expect.max_spin_demand_above_radps,
             max_spin_applied_at_most_radps: r.expect.max_spin_applied_at_most_radps,
+            max_tilt_at_most_rad: r.expect.max_tilt_at_most_rad,
+            guidance_deadline_misses_at_most: r.expect.guidance_deadline_misses_at_most,
         },
     })
 }

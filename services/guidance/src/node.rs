@@ -1,0 +1,142 @@
+//! The guidance's iceoryx2 wiring and loop.
+//!
+//! At each sampling instant t_k = k t_s it takes the state estimate of t_k, solves from the
+//! previous plan shifted by one sample (a cold start the first time) within the wall-clock
+//! budget, and publishes `guidance/plan` with its solve report. A solve that runs out of
+//! budget publishes its iterate marked degraded when that passes its checks, otherwise the
+//! previous plan shifted. Every sample gets exactly one plan, so a lockstep controller that
+//! waits for it never waits in vain.
+
+use crate::model::{ClosedLoop, State};
+use crate::sqp::{Config, Iterate, Nlp, Solution, Status};
+use anyhow::{Context, Result};
+use ipc_types::{EstimatedState, Plan, ServiceId, TICK_NS, Topic, plan_status, service_state};
+use runtime::{Bus, ServiceArgs, StopFlag, clock};
+use scenario::{GuidanceConfig, Scenario, TimeMode};
+use std::time::Duration;
+
+/// The NLP of a scenario.
+pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
+    let model = ClosedLoop::new(sc.vehicle, sc.gains, g.sample_time_s, g.substeps);
+    let cfg = Config { horizon: g.horizon, rho: g.rho, kkt_tol: g.kkt_tol, max_iterations: g.max_iterations, ..Config::paper() };
+    Nlp::new(model, cfg, sc.wayset.center, sc.wayset.half_width)
+}
+
+/// What one sample publishes.
+pub struct Outcome {
+    /// The plan's iterate.
+    pub iterate: Iterate,
+    /// One of [`plan_status`].
+    pub status: u32,
+    /// The solve.
+    pub solution: Solution,
+    /// Whether the budget was hit.
+    pub deadline_missed: bool,
+}
+
+/// Solves one sample: warm from `prev` shifted, or cold.
+pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: Duration) -> Outcome {
+    let start = match prev {
+        Some(p) => nlp.shifted(p, x0),
+        None => nlp.cold_start(x0),
+    };
+    let solution = nlp.solve(start.clone(), Some(budget));
+    let deadline_missed = solution.status == Status::Deadline;
+    let (iterate, status) = if solution.status == Status::Converged {
+        (solution.iterate.clone(), plan_status::CONVERGED)
+    } else if solution.iterations > 0 && nlp.acceptable(&solution.iterate) {
+        (solution.iterate.clone(), plan_status::DEGRADED)
+    } else if prev.is_some() {
+        (start, plan_status::PREVIOUS_SHIFTED)
+    } else {
+        // The first sample, with nothing acceptable: the cold start holds position.
+        (start, plan_status::DEGRADED)
+    };
+    Outcome { iterate, status, solution, deadline_missed }
+}
+
+/// Writes a plan message.
+pub fn write_plan(nlp: &Nlp, o: &Outcome, start_ns: u64, sample_ns: u64, m: &mut Plan) {
+    let n = nlp.layout.n;
+    m.start_ns = start_ns;
+    m.sample_ns = sample_ns;
+    m.solve_ns = o.solution.solve_time.as_nanos() as u64;
+    m.cost = nlp.objective(&o.iterate);
+    m.kkt = o.solution.kkt;
+    m.violation = nlp.violation(&o.iterate);
+    m.horizon = n as u32;
+    m.status = o.status;
+    m.iterations = o.solution.iterations as u32;
+    m.deadline_missed = u32::from(o.deadline_missed);
+    for j in 0..n {
+        m.y_bar[j].copy_from_slice(nlp.plan_command(&o.iterate, j).as_slice());
+        m.x_pred[j].copy_from_slice(nlp.plan_state(&o.iterate, j + 1).as_slice());
+        for (r, rs) in nlp.plan_rotors(&o.iterate, j).iter().enumerate() {
+            m.spin_radps[j][r] = rs.spin_radps;
+            m.eps_rad[j][r] = rs.eps_rad;
+            m.eta_rad[j][r] = rs.eta_rad;
+        }
+    }
+}
+
+/// Runs the guidance until SIGINT or SIGTERM.
+pub fn run(args: &ServiceArgs) -> Result<()> {
+    let sc = args.load_scenario()?;
+    let g = sc.guidance.context("the scenario has no [guidance] table")?;
+    let stop = StopFlag::install()?;
+    let bus = Bus::new(&args.run_id, ServiceId::Guidance.name())?;
+    let mut health = bus.health(ServiceId::Guidance)?;
+    let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
+    let mut plan = bus.publisher::<Plan>(Topic::GuidancePlan, runtime::delivery_for(sc.mode))?;
+    let mut nlp = nlp_of(&sc, &g);
+    let sample_ns = (g.sample_time_s * 1e9).round() as u64;
+    let delay_ns = (g.delay_s * 1e9).round() as u64;
+    let budget = Duration::from_secs_f64(g.budget_ms * 1e-3);
+    let mut next_ns = 0u64;
+    let mut prev: Option<Iterate> = None;
+    health.set_state(service_state::READY)?;
+
+    while !stop.is_set() {
+        if !state.wait(Duration::from_millis(100))? {
+            continue;
+        }
+        // The newest state at or after the next sampling instant.
+        let mut sample: Option<EstimatedState> = None;
+        while let Some(s) = state.try_recv()? {
+            if s.header.sim_time_ns >= next_ns && s.x.iter().all(|v| v.is_finite()) {
+                sample = Some(s);
+                if sc.mode == TimeMode::Lockstep {
+                    break;
+                }
+            }
+        }
+        let Some(s) = sample else { continue };
+        let t_k = s.header.sim_time_ns;
+        if t_k >= next_ns + sample_ns {
+            // Realtime and behind: the instants in between had no plan.
+            health.counters().deadline_misses += (t_k - next_ns) / sample_ns;
+        }
+        let t_in = clock::monotonic_ns();
+        let x0 = State::from_column_slice(&s.x);
+        let outcome = solve_sample(&mut nlp, prev.as_ref(), &x0, budget);
+        let start_ns = match sc.mode {
+            TimeMode::Lockstep => t_k + delay_ns,
+            // In realtime the plan takes effect when it arrives: its solve time, in ticks.
+            TimeMode::Realtime => t_k + (outcome.solution.solve_time.as_nanos() as u64).div_ceil(TICK_NS) * TICK_NS,
+        };
+        plan.publish(t_k, s.header.source_sim_time_ns, |m| write_plan(&nlp, &outcome, start_ns, sample_ns, m))?;
+        if outcome.deadline_missed {
+            health.counters().deadline_misses += 1;
+        }
+        if outcome.status != plan_status::CONVERGED {
+            health.counters().limit_events += 1;
+        }
+        health.counters().extra += outcome.solution.iterations as u64;
+        prev = Some(outcome.iterate);
+        next_ns = (t_k / sample_ns + 1) * sample_ns;
+        health.set_state(if outcome.status == plan_status::CONVERGED { service_state::RUNNING } else { service_state::DEGRADED })?;
+        health.step(t_k, clock::monotonic_ns() - t_in)?;
+    }
+    health.finish()?;
+    Ok(())
+}
