@@ -422,7 +422,13 @@ pub enum ServiceId {
 
 impl ServiceId {
     /// Every service, in the order the launcher stops them (upstream first).
-    pub const ALL: [ServiceId; 5] = [Self::Plant, Self::Estimator, Self::Guidance, Self::Controller, Self::Mixer];
+    pub const ALL: [ServiceId; 5] = [
+        Self::Plant,
+        Self::Estimator,
+        Self::Guidance,
+        Self::Controller,
+        Self::Mixer,
+    ];
 
     /// The name of the service: its binary and its health topic.
     pub const fn name(self) -> &'static str {

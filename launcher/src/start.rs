@@ -14,8 +14,7 @@ use crate::procs::{Proc, bin_dir};
 use crate::summary::{Fnv, ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Plan,
-    Actuators, EstimatedState, Health, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
+    Actuators, EstimatedState, Health, Plan, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
     run_command, saturation, service_state,
 };
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
@@ -187,12 +186,24 @@ impl Watch {
         g.iterations.push(u64::from(p.iterations));
         g.deadline_misses += u64::from(p.deadline_missed);
         match p.status {
-            ipc_types::plan_status::CONVERGED => g.converged += 1,
-            ipc_types::plan_status::DEGRADED => g.degraded += 1,
-            _ => g.previous_shifted += 1,
+            ipc_types::plan_status::CONVERGED => {
+                g.converged += 1;
+                g.statuses.push('C');
+            }
+            ipc_types::plan_status::DEGRADED => {
+                g.degraded += 1;
+                g.statuses.push('D');
+            }
+            _ => {
+                g.previous_shifted += 1;
+                g.statuses.push('P');
+            }
         }
         let n = p.horizon as usize;
-        g.max_predicted_spin = p.spin_radps[..n].iter().flatten().fold(g.max_predicted_spin, |m, v| m.max(*v));
+        g.max_predicted_spin = p.spin_radps[..n]
+            .iter()
+            .flatten()
+            .fold(g.max_predicted_spin, |m, v| m.max(*v));
     }
 
     fn actuators(&mut self, a: &Actuators) {
@@ -221,6 +232,7 @@ struct GuidanceWatch {
     solve_ms: Vec<f64>,
     iterations: Vec<u64>,
     max_predicted_spin: f64,
+    statuses: String,
 }
 
 struct Ports {
@@ -315,7 +327,9 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     let mut procs: Vec<Proc> = Vec::new();
     let downstream: Vec<ServiceId> = ServiceId::ALL
         .into_iter()
-        .filter(|&id| id != ServiceId::Plant && (id != ServiceId::Guidance || sc.guidance.is_some()))
+        .filter(|&id| {
+            id != ServiceId::Plant && (id != ServiceId::Guidance || sc.guidance.is_some())
+        })
         .collect();
     for &id in &downstream {
         procs.push(Proc::spawn(
@@ -442,9 +456,14 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             degraded: g.degraded,
             previous_shifted: g.previous_shifted,
             solve_ms: crate::summary::Percentiles::of(&g.solve_ms),
-            iterations_p50: g.iterations.get(g.iterations.len() / 2).copied().unwrap_or(0),
+            iterations_p50: g
+                .iterations
+                .get(g.iterations.len() / 2)
+                .copied()
+                .unwrap_or(0),
             iterations_max: g.iterations.last().copied().unwrap_or(0),
             max_predicted_spin_radps: g.max_predicted_spin,
+            statuses: std::mem::take(&mut g.statuses),
         });
     }
     for p in &mut procs {
@@ -497,13 +516,18 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     }
     if let Some(most) = e.max_tilt_at_most_rad {
         if s.max_tilt_rad > most {
-            expect_failures.push(format!("expected no applied rotor tilt above {most} rad, got {:.6}", s.max_tilt_rad));
+            expect_failures.push(format!(
+                "expected no applied rotor tilt above {most} rad, got {:.6}",
+                s.max_tilt_rad
+            ));
         }
     }
     if let Some(most) = e.guidance_deadline_misses_at_most {
         let misses = s.guidance_deadline_misses.unwrap_or(0);
         if misses > most {
-            expect_failures.push(format!("expected at most {most} guidance deadline misses, got {misses}"));
+            expect_failures.push(format!(
+                "expected at most {most} guidance deadline misses, got {misses}"
+            ));
         }
     }
     if let Some(most) = e.max_spin_applied_at_most_radps {

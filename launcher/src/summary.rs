@@ -45,7 +45,12 @@ impl Percentiles {
             let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
             sorted[k - 1]
         };
-        Self { p50: at(0.5), p90: at(0.9), p99: at(0.99), max: at(1.0) }
+        Self {
+            p50: at(0.5),
+            p90: at(0.9),
+            p99: at(0.99),
+            max: at(1.0),
+        }
     }
 }
 
@@ -68,6 +73,9 @@ pub struct GuidanceFigures {
     pub iterations_max: u64,
     /// Largest rotor spin any plan predicted (rad/s).
     pub max_predicted_spin_radps: f64,
+    /// One letter per sample in time order: C converged, D degraded (stopped early at an
+    /// acceptable iterate), P the previous plan shifted.
+    pub statuses: String,
 }
 
 /// The summary of one run.
@@ -163,11 +171,20 @@ impl Summary {
         if let Some(g) = &self.guidance {
             println!(
                 "  guidance             {} plans ({} converged, {} degraded, {} previous shifted), {} deadline misses",
-                g.plans, g.converged, g.degraded, g.previous_shifted, self.guidance_deadline_misses.unwrap_or(0)
+                g.plans,
+                g.converged,
+                g.degraded,
+                g.previous_shifted,
+                self.guidance_deadline_misses.unwrap_or(0)
             );
             println!(
                 "  guidance solve       p50 {:.1} ms, p90 {:.1} ms, p99 {:.1} ms, max {:.1} ms; {} SQP iterations median, {} max",
-                g.solve_ms.p50, g.solve_ms.p90, g.solve_ms.p99, g.solve_ms.max, g.iterations_p50, g.iterations_max
+                g.solve_ms.p50,
+                g.solve_ms.p90,
+                g.solve_ms.p99,
+                g.solve_ms.max,
+                g.iterations_p50,
+                g.iterations_max
             );
         }
         println!("  service       steps   mean us    max us  rejected  exit");

@@ -3,9 +3,11 @@
 use crate::mission::{self, Mission};
 use crate::plan::{self, PlanFollower};
 use anyhow::Result;
-use ipc_types::{EstimatedState, Plan, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state};
-use scenario::TimeMode;
+use ipc_types::{
+    EstimatedState, Plan, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state,
+};
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
+use scenario::TimeMode;
 use std::time::Duration;
 use vehicle::Vector3;
 use vehicle::control::{OutputCommand, pd_control};
@@ -31,7 +33,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         Some(_) => Some(bus.subscriber::<Plan>(Topic::GuidancePlan)?),
         None => None,
     };
-    let (sample_ns, delay_ns) = sc.guidance.map_or((1, 0), |g| ((g.sample_time_s * 1e9).round() as u64, (g.delay_s * 1e9).round() as u64));
+    let (sample_ns, delay_ns) = sc.guidance.as_ref().map_or((1, 0), |g| {
+        (
+            (g.sample_time_s * 1e9).round() as u64,
+            (g.delay_s * 1e9).round() as u64,
+        )
+    });
     let mut follower = PlanFollower::default();
     let mut mission = Mission::default();
     let mut hold: Option<OutputCommand> = None;
@@ -71,8 +78,16 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             }
             let t_in = clock::monotonic_ns();
             let out = if valid(&s) {
-                let guided = if plans.is_some() { follower.command(h.sim_time_ns) } else { None };
-                let active = guided.map(|(mode, y)| (u32::MAX, mode, y)).or_else(|| mission.active(h.sim_time_ns).map(|(i, y)| (i, control_mode::NOMINAL, y)));
+                let guided = if plans.is_some() {
+                    follower.command(h.sim_time_ns)
+                } else {
+                    None
+                };
+                let active = guided.map(|(mode, y)| (u32::MAX, mode, y)).or_else(|| {
+                    mission
+                        .active(h.sim_time_ns)
+                        .map(|(i, y)| (i, control_mode::NOMINAL, y))
+                });
                 if let Some((_, mode, _)) = active {
                     if mode != control_mode::NOMINAL {
                         health.counters().limit_events += 1;

@@ -22,7 +22,10 @@ pub fn valid(p: &Plan) -> bool {
     let n = p.horizon as usize;
     (1..=ipc_types::MAX_HORIZON).contains(&n)
         && p.sample_ns > 0
-        && p.y_bar[..n].iter().flatten().all(|v| v.is_finite() && v.abs() < 1e6)
+        && p.y_bar[..n]
+            .iter()
+            .flatten()
+            .all(|v| v.is_finite() && v.abs() < 1e6)
 }
 
 impl PlanFollower {
@@ -38,7 +41,9 @@ impl PlanFollower {
 
     /// Whether the plan of sample `t_k_ns` (or a later one) has arrived.
     pub fn has_sample(&self, t_k_ns: u64) -> bool {
-        self.plans.last().is_some_and(|p| p.header.sim_time_ns >= t_k_ns)
+        self.plans
+            .last()
+            .is_some_and(|p| p.header.sim_time_ns >= t_k_ns)
     }
 
     /// The output command at `t_ns` and the mode it comes from; `None` before any plan is in
@@ -49,14 +54,27 @@ impl PlanFollower {
         let n = p.horizon as usize;
         if j < n {
             let y = p.y_bar[j];
-            let cmd = OutputCommand { pos_g: Vector3::new(y[0], y[1], y[2]), euler: Vector3::new(y[3], y[4], y[5]) };
-            self.hold = Some(OutputCommand { pos_g: cmd.pos_g, euler: Vector3::new(0.0, 0.0, y[5]) });
+            let cmd = OutputCommand {
+                pos_g: Vector3::new(y[0], y[1], y[2]),
+                euler: Vector3::new(y[3], y[4], y[5]),
+            };
+            self.hold = Some(OutputCommand {
+                pos_g: cmd.pos_g,
+                euler: Vector3::new(0.0, 0.0, y[5]),
+            });
             // Fresh while its sample is the latest one due: at most two samples old.
-            let mode = if j <= 1 { control_mode::NOMINAL } else { control_mode::STALE_PLAN };
+            let mode = if j <= 1 {
+                control_mode::NOMINAL
+            } else {
+                control_mode::STALE_PLAN
+            };
             return Some((mode, cmd));
         }
         let y = p.y_bar[n - 1];
-        let hold = *self.hold.get_or_insert(OutputCommand { pos_g: Vector3::new(y[0], y[1], y[2]), euler: Vector3::new(0.0, 0.0, y[5]) });
+        let hold = *self.hold.get_or_insert(OutputCommand {
+            pos_g: Vector3::new(y[0], y[1], y[2]),
+            euler: Vector3::new(0.0, 0.0, y[5]),
+        });
         Some((control_mode::HOLD, hold))
     }
 }
@@ -66,7 +84,12 @@ mod tests {
     use super::*;
 
     fn plan(t_k: u64, start: u64, x0: f64) -> Plan {
-        let mut p = Plan { start_ns: start, sample_ns: 100_000_000, horizon: 3, ..Plan::default() };
+        let mut p = Plan {
+            start_ns: start,
+            sample_ns: 100_000_000,
+            horizon: 3,
+            ..Plan::default()
+        };
         p.header.sim_time_ns = t_k;
         for j in 0..3 {
             p.y_bar[j] = [x0 + j as f64, 0.0, 1.0, 0.0, 0.1, 0.0];
@@ -80,9 +103,18 @@ mod tests {
         assert!(f.command(0).is_none());
         f.insert(plan(0, 0, 10.0));
         assert!(f.has_sample(0) && !f.has_sample(100_000_000));
-        assert_eq!(f.command(50_000_000).map(|c| (c.0, c.1.pos_g[0])), Some((control_mode::NOMINAL, 10.0)));
-        assert_eq!(f.command(150_000_000).map(|c| (c.0, c.1.pos_g[0])), Some((control_mode::NOMINAL, 11.0)));
-        assert_eq!(f.command(250_000_000).map(|c| (c.0, c.1.pos_g[0])), Some((control_mode::STALE_PLAN, 12.0)));
+        assert_eq!(
+            f.command(50_000_000).map(|c| (c.0, c.1.pos_g[0])),
+            Some((control_mode::NOMINAL, 10.0))
+        );
+        assert_eq!(
+            f.command(150_000_000).map(|c| (c.0, c.1.pos_g[0])),
+            Some((control_mode::NOMINAL, 11.0))
+        );
+        assert_eq!(
+            f.command(250_000_000).map(|c| (c.0, c.1.pos_g[0])),
+            Some((control_mode::STALE_PLAN, 12.0))
+        );
         // Past the horizon: hold the last commanded position, level.
         let (mode, hold) = f.command(350_000_000).expect("held");
         assert_eq!(mode, control_mode::HOLD);

@@ -44,7 +44,17 @@ fn d_rates_d_euler(e: &Vector3<f64>, w: &Vector3<f64>) -> Matrix3<f64> {
     let (sp, cp) = e[2].sin_cos();
     let p = cp * w[0] - sp * w[1];
     let q = sp * w[0] + cp * w[1];
-    Matrix3::new(0.0, p * st / (ct * ct), -q / ct, 0.0, 0.0, p, 0.0, -p / (ct * ct), st / ct * q)
+    Matrix3::new(
+        0.0,
+        p * st / (ct * ct),
+        -q / ct,
+        0.0,
+        0.0,
+        p,
+        0.0,
+        -p / (ct * ct),
+        st / ct * q,
+    )
 }
 
 /// The partial derivatives of D^{b/g} = R3(psi) R2(theta) R1(phi) by phi, theta, psi.
@@ -64,7 +74,13 @@ fn d_attitude_matrix(e: &Vector3<f64>) -> [Matrix3<f64>; 3] {
 impl ClosedLoop {
     /// The model of a vehicle, gains, sampling time and substep count.
     pub fn new(params: VehicleParams, gains: Gains, ts: f64, substeps: usize) -> Self {
-        Self { params, gains, ts, substeps: substeps.max(1), gamma: gamma(&params) }
+        Self {
+            params,
+            gains,
+            ts,
+            substeps: substeps.max(1),
+            gamma: gamma(&params),
+        }
     }
 
     /// g^c(x, y_bar) of eq. (19) and, when asked, its Jacobians.
@@ -88,20 +104,29 @@ impl ClosedLoop {
         let e = Vector3::new(x[3], x[4], x[5]);
         let w = Vector3::new(x[9], x[10], x[11]);
         let mut j = StateJacobian::zeros();
-        j.fixed_view_mut::<3, 3>(0, 6).copy_from(&Matrix3::identity());
-        j.fixed_view_mut::<3, 3>(3, 3).copy_from(&d_rates_d_euler(&e, &w));
-        j.fixed_view_mut::<3, 3>(3, 9).copy_from(&euler_rates_matrix(&e));
-        j.fixed_view_mut::<3, 3>(6, 0).copy_from(&(Matrix3::identity() * -k.k3));
-        j.fixed_view_mut::<3, 3>(6, 6).copy_from(&(Matrix3::identity() * -k.k4));
-        j.fixed_view_mut::<3, 3>(9, 3).copy_from(&(Matrix3::identity() * -k.k1));
-        j.fixed_view_mut::<3, 3>(9, 9).copy_from(&(Matrix3::identity() * -k.k2));
+        j.fixed_view_mut::<3, 3>(0, 6)
+            .copy_from(&Matrix3::identity());
+        j.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&d_rates_d_euler(&e, &w));
+        j.fixed_view_mut::<3, 3>(3, 9)
+            .copy_from(&euler_rates_matrix(&e));
+        j.fixed_view_mut::<3, 3>(6, 0)
+            .copy_from(&(Matrix3::identity() * -k.k3));
+        j.fixed_view_mut::<3, 3>(6, 6)
+            .copy_from(&(Matrix3::identity() * -k.k4));
+        j.fixed_view_mut::<3, 3>(9, 3)
+            .copy_from(&(Matrix3::identity() * -k.k1));
+        j.fixed_view_mut::<3, 3>(9, 9)
+            .copy_from(&(Matrix3::identity() * -k.k2));
         j
     }
 
     fn command_jacobian(&self) -> CommandJacobian {
         let mut j = CommandJacobian::zeros();
-        j.fixed_view_mut::<3, 3>(6, 0).copy_from(&(Matrix3::identity() * self.gains.k3));
-        j.fixed_view_mut::<3, 3>(9, 3).copy_from(&(Matrix3::identity() * self.gains.k1));
+        j.fixed_view_mut::<3, 3>(6, 0)
+            .copy_from(&(Matrix3::identity() * self.gains.k3));
+        j.fixed_view_mut::<3, 3>(9, 3)
+            .copy_from(&(Matrix3::identity() * self.gains.k1));
         j
     }
 
@@ -120,7 +145,11 @@ impl ClosedLoop {
     }
 
     /// g^d with its exact Jacobians d x_{k+1}/d x_k and d x_{k+1}/d y_bar_k.
-    pub fn step_with_jacobians(&self, x: &State, y: &Command) -> (State, StateJacobian, CommandJacobian) {
+    pub fn step_with_jacobians(
+        &self,
+        x: &State,
+        y: &Command,
+    ) -> (State, StateJacobian, CommandJacobian) {
         let h = self.ts / self.substeps as f64;
         let fy = self.command_jacobian();
         let id = StateJacobian::identity();
@@ -159,13 +188,20 @@ impl ClosedLoop {
     /// u = h(x, y_bar) of (29)-(30), as `vehicle::control::pd_control` computes it.
     pub fn control(&self, x: &State, y: &Command) -> Wrench6 {
         let xa: [f64; 12] = std::array::from_fn(|i| x[i]);
-        let cmd = vehicle::control::OutputCommand { pos_g: Vector3::new(y[0], y[1], y[2]), euler: Vector3::new(y[3], y[4], y[5]) };
+        let cmd = vehicle::control::OutputCommand {
+            pos_g: Vector3::new(y[0], y[1], y[2]),
+            euler: Vector3::new(y[3], y[4], y[5]),
+        };
         let (f, t) = vehicle::control::pd_control(&self.params, &self.gains, &xa, &cmd);
         Wrench6::from_column_slice(&[f[0], f[1], f[2], t[0], t[1], t[2]])
     }
 
     /// h(x, y_bar) with its Jacobians dh/dx (6x12) and dh/dy_bar (6x6).
-    pub fn control_with_jacobians(&self, x: &State, y: &Command) -> (Wrench6, SMatrix<f64, 6, 12>, SMatrix<f64, 6, 6>) {
+    pub fn control_with_jacobians(
+        &self,
+        x: &State,
+        y: &Command,
+    ) -> (Wrench6, SMatrix<f64, 6, 12>, SMatrix<f64, 6, 6>) {
         let p = &self.params;
         let k = &self.gains;
         let e = Vector3::new(x[3], x[4], x[5]);
@@ -181,16 +217,21 @@ impl ClosedLoop {
         );
         let mut hx = SMatrix::<f64, 6, 12>::zeros();
         let mut hy = SMatrix::<f64, 6, 6>::zeros();
-        hx.fixed_view_mut::<3, 3>(0, 0).copy_from(&(d * (-p.mass_kg * k.k3)));
+        hx.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(d * (-p.mass_kg * k.k3)));
         for (c, dm) in dd.iter().enumerate() {
-            hx.fixed_view_mut::<3, 1>(0, 3 + c).copy_from(&(dm * err * p.mass_kg));
+            hx.fixed_view_mut::<3, 1>(0, 3 + c)
+                .copy_from(&(dm * err * p.mass_kg));
         }
-        hx.fixed_view_mut::<3, 3>(0, 6).copy_from(&(d * (-p.mass_kg * k.k4)));
-        hy.fixed_view_mut::<3, 3>(0, 0).copy_from(&(d * (p.mass_kg * k.k3)));
+        hx.fixed_view_mut::<3, 3>(0, 6)
+            .copy_from(&(d * (-p.mass_kg * k.k4)));
+        hy.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(d * (p.mass_kg * k.k3)));
         // tau = J (k1 (alpha_bar - alpha) - k2 omega) + omega x (J omega)
         hx.fixed_view_mut::<3, 3>(3, 3).copy_from(&(j * -k.k1));
         let gyro = skew(&w) * j - skew(&(j * w));
-        hx.fixed_view_mut::<3, 3>(3, 9).copy_from(&(j * -k.k2 + gyro));
+        hx.fixed_view_mut::<3, 3>(3, 9)
+            .copy_from(&(j * -k.k2 + gyro));
         hy.fixed_view_mut::<3, 3>(3, 3).copy_from(&(j * k.k1));
         (self.control(x, y), hx, hy)
     }
@@ -264,17 +305,27 @@ mod tests {
     #[test]
     fn model_matches_the_plant_over_one_sample() {
         let m = model();
-        let x0 = State::from_column_slice(&[0.0, 0.0, 1.0, 0.05, -0.03, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0, -0.2]);
+        let x0 = State::from_column_slice(&[
+            0.0, 0.0, 1.0, 0.05, -0.03, 0.1, 0.2, 0.0, -0.1, 0.1, 0.0, -0.2,
+        ]);
         let y = Command::from_column_slice(&[1.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
         let mut body = vehicle::dynamics::RigidBody::from_x(&std::array::from_fn(|i| x0[i]));
         for _ in 0..100 {
             let xs = State::from_column_slice(&body.to_x());
             let u = m.control(&xs, &y);
-            body = body.rk4_step(&m.params, &Vector3::new(u[0], u[1], u[2]), &Vector3::new(u[3], u[4], u[5]), 1e-3);
+            body = body.rk4_step(
+                &m.params,
+                &Vector3::new(u[0], u[1], u[2]),
+                &Vector3::new(u[3], u[4], u[5]),
+                1e-3,
+            );
         }
         let plant = State::from_column_slice(&body.to_x());
         let pred = m.step(&x0, &y);
         // The plant holds u for 1 ms (zero-order hold at 1 kHz); the model is continuous.
-        assert!((plant - pred).norm() < 2e-2, "plant {plant} vs model {pred}");
+        assert!(
+            (plant - pred).norm() < 2e-2,
+            "plant {plant} vs model {pred}"
+        );
     }
 }

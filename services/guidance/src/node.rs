@@ -1,5 +1,9 @@
 //! The guidance's iceoryx2 wiring and loop.
 //!
+//! The budget is wall-clock time in realtime mode. In lockstep, where simulated time does not
+//! pass while the guidance solves, it is charged in SQP iterations of a nominal cost
+//! (`lockstep-iteration-ms`), so the same scenario gives the same plans at any machine load.
+//!
 //! At each sampling instant t_k = k t_s it takes the state estimate of t_k, solves from the
 //! previous plan shifted by one sample (a cold start the first time) within the wall-clock
 //! budget, and publishes `guidance/plan` with its solve report. A solve that runs out of
@@ -8,7 +12,7 @@
 //! waits for it never waits in vain.
 
 use crate::model::{ClosedLoop, State};
-use crate::sqp::{Config, Iterate, Nlp, Solution, Status};
+use crate::sqp::{Budget, Config, Iterate, Nlp, Solution, Status};
 use anyhow::{Context, Result};
 use ipc_types::{EstimatedState, Plan, ServiceId, TICK_NS, Topic, plan_status, service_state};
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
@@ -18,7 +22,13 @@ use std::time::Duration;
 /// The NLP of a scenario.
 pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
     let model = ClosedLoop::new(sc.vehicle, sc.gains, g.sample_time_s, g.substeps);
-    let cfg = Config { horizon: g.horizon, rho: g.rho, kkt_tol: g.kkt_tol, max_iterations: g.max_iterations, ..Config::paper() };
+    let cfg = Config {
+        horizon: g.horizon,
+        rho: g.rho,
+        kkt_tol: g.kkt_tol,
+        max_iterations: g.max_iterations,
+        ..Config::paper()
+    };
     Nlp::new(model, cfg, sc.wayset.center, sc.wayset.half_width)
 }
 
@@ -35,12 +45,12 @@ pub struct Outcome {
 }
 
 /// Solves one sample: warm from `prev` shifted, or cold.
-pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: Duration) -> Outcome {
+pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: Budget) -> Outcome {
     let start = match prev {
         Some(p) => nlp.shifted(p, x0),
         None => nlp.cold_start(x0),
     };
-    let solution = nlp.solve(start.clone(), Some(budget));
+    let solution = nlp.solve(start.clone(), budget);
     let deadline_missed = solution.status == Status::Deadline;
     let (iterate, status) = if solution.status == Status::Converged {
         (solution.iterate.clone(), plan_status::CONVERGED)
@@ -52,7 +62,12 @@ pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: D
         // The first sample, with nothing acceptable: the cold start holds position.
         (start, plan_status::DEGRADED)
     };
-    Outcome { iterate, status, solution, deadline_missed }
+    Outcome {
+        iterate,
+        status,
+        solution,
+        deadline_missed,
+    }
 }
 
 /// Writes a plan message.
@@ -82,7 +97,10 @@ pub fn write_plan(nlp: &Nlp, o: &Outcome, start_ns: u64, sample_ns: u64, m: &mut
 /// Runs the guidance until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
-    let g = sc.guidance.context("the scenario has no [guidance] table")?;
+    let g = sc
+        .guidance
+        .clone()
+        .context("the scenario has no [guidance] table")?;
     let stop = StopFlag::install()?;
     let bus = Bus::new(&args.run_id, ServiceId::Guidance.name())?;
     let mut health = bus.health(ServiceId::Guidance)?;
@@ -91,7 +109,6 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut nlp = nlp_of(&sc, &g);
     let sample_ns = (g.sample_time_s * 1e9).round() as u64;
     let delay_ns = (g.delay_s * 1e9).round() as u64;
-    let budget = Duration::from_secs_f64(g.budget_ms * 1e-3);
     let mut next_ns = 0u64;
     let mut prev: Option<Iterate> = None;
     health.set_state(service_state::READY)?;
@@ -118,13 +135,25 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         }
         let t_in = clock::monotonic_ns();
         let x0 = State::from_column_slice(&s.x);
+        let budget_ms = g.budget_at(t_k as f64 * 1e-9);
+        let budget = match sc.mode {
+            TimeMode::Realtime => Budget::Wall(Duration::from_secs_f64(budget_ms * 1e-3)),
+            // Charged in iterations of the nominal cost, so the run stays deterministic.
+            TimeMode::Lockstep => {
+                Budget::Iterations((budget_ms / g.lockstep_iteration_ms).floor() as usize)
+            }
+        };
         let outcome = solve_sample(&mut nlp, prev.as_ref(), &x0, budget);
         let start_ns = match sc.mode {
             TimeMode::Lockstep => t_k + delay_ns,
             // In realtime the plan takes effect when it arrives: its solve time, in ticks.
-            TimeMode::Realtime => t_k + (outcome.solution.solve_time.as_nanos() as u64).div_ceil(TICK_NS) * TICK_NS,
+            TimeMode::Realtime => {
+                t_k + (outcome.solution.solve_time.as_nanos() as u64).div_ceil(TICK_NS) * TICK_NS
+            }
         };
-        plan.publish(t_k, s.header.source_sim_time_ns, |m| write_plan(&nlp, &outcome, start_ns, sample_ns, m))?;
+        plan.publish(t_k, s.header.source_sim_time_ns, |m| {
+            write_plan(&nlp, &outcome, start_ns, sample_ns, m)
+        })?;
         if outcome.deadline_missed {
             health.counters().deadline_misses += 1;
         }
@@ -134,7 +163,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         health.counters().extra += outcome.solution.iterations as u64;
         prev = Some(outcome.iterate);
         next_ns = (t_k / sample_ns + 1) * sample_ns;
-        health.set_state(if outcome.status == plan_status::CONVERGED { service_state::RUNNING } else { service_state::DEGRADED })?;
+        health.set_state(if outcome.status == plan_status::CONVERGED {
+            service_state::RUNNING
+        } else {
+            service_state::DEGRADED
+        })?;
         health.step(t_k, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;

@@ -21,28 +21,53 @@ pub struct SolveArgs {
 /// Runs one cold solve and prints its report.
 pub fn solve(args: &SolveArgs) -> Result<bool> {
     let sc = scenario::Scenario::load(&args.scenario)?;
-    let g = sc.guidance.unwrap_or(scenario::GuidanceConfig::paper());
+    let g = sc
+        .guidance
+        .clone()
+        .unwrap_or(scenario::GuidanceConfig::paper());
     let x: Vec<f64> = match &args.state {
-        Some(s) => serde_json::from_str(s).with_context(|| format!("--state: expected a JSON array of 12 numbers, got {s}"))?,
+        Some(s) => serde_json::from_str(s)
+            .with_context(|| format!("--state: expected a JSON array of 12 numbers, got {s}"))?,
         None => sc.initial.to_vec(),
     };
     if x.len() != 12 || !x.iter().all(|v| v.is_finite()) {
-        bail!("--state: expected 12 finite numbers (r, alpha, v, omega), got {}", x.len());
+        bail!(
+            "--state: expected 12 finite numbers (r, alpha, v, omega), got {}",
+            x.len()
+        );
     }
     let mut nlp = nlp_of(&sc, &g);
     let x0 = State::from_column_slice(&x);
-    let sol = nlp.solve(nlp.cold_start(&x0), None);
+    let sol = nlp.solve(nlp.cold_start(&x0), crate::sqp::Budget::Unlimited);
     let it = &sol.iterate;
     let n = nlp.layout.n;
-    let max_spin = (0..n).flat_map(|j| nlp.plan_rotors(it, j)).map(|r| r.spin_radps).fold(0.0, f64::max);
-    let max_tilt = (0..n).flat_map(|j| nlp.plan_rotors(it, j)).map(|r| r.eps_rad.abs().max(r.eta_rad.abs())).fold(0.0, f64::max);
+    let max_spin = (0..n)
+        .flat_map(|j| nlp.plan_rotors(it, j))
+        .map(|r| r.spin_radps)
+        .fold(0.0, f64::max);
+    let max_tilt = (0..n)
+        .flat_map(|j| nlp.plan_rotors(it, j))
+        .map(|r| r.eps_rad.abs().max(r.eta_rad.abs()))
+        .fold(0.0, f64::max);
     let y0 = nlp.plan_command(it, 0);
     let xf = nlp.plan_state(it, n);
-    println!("guidance solve {}: {} after {} SQP iterations in {:.1} ms", args.scenario.display(), sol.status.name(), sol.iterations, sol.solve_time.as_secs_f64() * 1e3);
+    println!(
+        "guidance solve {}: {} after {} SQP iterations in {:.1} ms",
+        args.scenario.display(),
+        sol.status.name(),
+        sol.iterations,
+        sol.solve_time.as_secs_f64() * 1e3
+    );
     println!("  cost (23)        {:.6}", sol.cost);
-    println!("  KKT residual     {:.3e} (tolerance {:.0e})", sol.kkt, g.kkt_tol);
+    println!(
+        "  KKT residual     {:.3e} (tolerance {:.0e})",
+        sol.kkt, g.kkt_tol
+    );
     println!("  violation        {:.3e}", sol.violation);
-    println!("  max spin         {max_spin:.1} rad/s (bound {})", sc.vehicle.spin_max_radps);
+    println!(
+        "  max spin         {max_spin:.1} rad/s (bound {})",
+        sc.vehicle.spin_max_radps
+    );
     println!("  max tilt         {max_tilt:.3} rad");
     println!("  y_bar_0          {:?}", y0.as_slice());
     println!("  x_N              {:?}", xf.as_slice());

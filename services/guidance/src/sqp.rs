@@ -23,7 +23,9 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::SMatrix;
 use std::time::{Duration, Instant};
-use vehicle::rotor::{RotorSet, RotorState, Thrusts12, hover_thrusts, rotor_of, rotor_state_from_thrust};
+use vehicle::rotor::{
+    RotorSet, RotorState, Thrusts12, hover_thrusts, rotor_of, rotor_state_from_thrust,
+};
 
 /// Parameters of the guidance problem.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,7 +47,14 @@ pub struct Config {
 impl Config {
     /// The paper's N = 20, rho = 0.01, with a 1e-6 KKT tolerance.
     pub const fn paper() -> Self {
-        Self { horizon: 20, rho: 0.01, kkt_tol: 1e-6, max_iterations: 30, rotor_slack_weight: 1e3, terminal_slack_weight: 1e3 }
+        Self {
+            horizon: 20,
+            rho: 0.01,
+            kkt_tol: 1e-6,
+            max_iterations: 30,
+            rotor_slack_weight: 1e3,
+            terminal_slack_weight: 1e3,
+        }
     }
 }
 
@@ -75,6 +84,18 @@ impl Status {
             Self::SubproblemFailed => "subproblem-failed",
         }
     }
+}
+
+/// What a solve may spend.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Budget {
+    /// Until convergence or the iteration limit.
+    Unlimited,
+    /// Wall-clock time (realtime mode): no iteration starts that would end past it.
+    Wall(Duration),
+    /// SQP iterations (lockstep mode, where a wall-clock budget would make the run depend on
+    /// the machine's speed and load).
+    Iterations(usize),
 }
 
 /// A point of the NLP: the flat decision vector and the fixed initial state.
@@ -204,12 +225,20 @@ fn dyn_state_nz(i: usize, c: usize) -> bool {
 
 fn dyn_command_nz(i: usize, c: usize) -> bool {
     // y_bar = (r_bar, alpha_bar): r_bar_c drives axis c, alpha_bar the attitude.
-    if c < 3 { group_of(i) == c } else { group_of(i) == 3 }
+    if c < 3 {
+        group_of(i) == c
+    } else {
+        group_of(i) == 3
+    }
 }
 
 fn ctl_state_nz(i: usize, c: usize) -> bool {
     // f_b = m D(alpha) (k3 (r_bar - r) - k4 v + g e3): r, alpha, v; tau: alpha, omega.
-    if i < 3 { c < 9 } else { (3..6).contains(&c) || c >= 9 }
+    if i < 3 {
+        c < 9
+    } else {
+        (3..6).contains(&c) || c >= 9
+    }
 }
 
 fn ctl_command_nz(i: usize, c: usize) -> bool {
@@ -221,7 +250,11 @@ struct Linearisation {
     /// Per stage: g^d(x_j, y_j), A_j, B_j.
     dyn_: Vec<(State, SMatrix<f64, 12, 12>, SMatrix<f64, 12, 6>)>,
     /// Per stage: h(x_j, y_j), H_x, H_y.
-    ctl: Vec<(vehicle::rotor::Wrench6, SMatrix<f64, 6, 12>, SMatrix<f64, 6, 6>)>,
+    ctl: Vec<(
+        vehicle::rotor::Wrench6,
+        SMatrix<f64, 6, 12>,
+        SMatrix<f64, 6, 6>,
+    )>,
 }
 
 impl Nlp {
@@ -242,7 +275,11 @@ impl Nlp {
     }
 
     fn state(&self, it: &Iterate, j: usize) -> State {
-        if j == 0 { it.x0 } else { State::from_column_slice(&it.w[self.layout.x(j)..self.layout.x(j) + 12]) }
+        if j == 0 {
+            it.x0
+        } else {
+            State::from_column_slice(&it.w[self.layout.x(j)..self.layout.x(j) + 12])
+        }
     }
 
     fn command(&self, w: &[f64], j: usize) -> Command {
@@ -266,7 +303,9 @@ impl Nlp {
     /// The rotor states of z_j of an iterate.
     pub fn plan_rotors(&self, it: &Iterate, j: usize) -> [RotorState; 4] {
         let z = self.thrusts(&it.w, j);
-        std::array::from_fn(|r| rotor_state_from_thrust(&self.model.params, &rotor_of(&z, r), &RotorState::default()))
+        std::array::from_fn(|r| {
+            rotor_state_from_thrust(&self.model.params, &rotor_of(&z, r), &RotorState::default())
+        })
     }
 
     /// A cold start from x_0: hold the current position and heading, level, hover thrusts,
@@ -294,7 +333,13 @@ impl Nlp {
         let mut w = prev.w.clone();
         w.copy_within(STAGE..STAGE * l.n, 0);
         let last = l.n - 1;
-        let x_prev = self.state(&Iterate { x0: *x0, w: w.clone() }, last);
+        let x_prev = self.state(
+            &Iterate {
+                x0: *x0,
+                w: w.clone(),
+            },
+            last,
+        );
         let y = self.command(&w, last);
         let x_next = self.model.step(&x_prev, &y);
         w[l.x(l.n)..l.x(l.n) + 12].copy_from_slice(x_next.as_slice());
@@ -323,16 +368,24 @@ impl Nlp {
     pub fn objective(&self, it: &Iterate) -> f64 {
         let l = self.layout;
         (0..l.n)
-            .map(|j| (self.state(it, j + 1) - self.center).norm_squared() + self.cfg.rho * (self.thrusts(&it.w, j) - self.z_ref).norm_squared())
+            .map(|j| {
+                (self.state(it, j + 1) - self.center).norm_squared()
+                    + self.cfg.rho * (self.thrusts(&it.w, j) - self.z_ref).norm_squared()
+            })
             .sum()
     }
 
     /// (23) plus the slack penalties: the subproblem's objective.
     fn penalised(&self, it: &Iterate) -> f64 {
         let l = self.layout;
-        let rotor: f64 = (0..l.n).flat_map(|j| (0..4).map(move |r| l.s(j, r))).map(|i| it.w[i]).sum();
+        let rotor: f64 = (0..l.n)
+            .flat_map(|j| (0..4).map(move |r| l.s(j, r)))
+            .map(|i| it.w[i])
+            .sum();
         let terminal: f64 = it.w[l.st()..l.st() + 12].iter().sum();
-        self.objective(it) + self.cfg.rotor_slack_weight * rotor + self.cfg.terminal_slack_weight * terminal
+        self.objective(it)
+            + self.cfg.rotor_slack_weight * rotor
+            + self.cfg.terminal_slack_weight * terminal
     }
 
     /// |c|_1 and |c|_inf of the nonlinear equalities (25), (26).
@@ -397,7 +450,13 @@ impl Nlp {
     }
 
     /// Emits A (in `Ax + s = b`) and fills b, for the linearisation at `it`.
-    fn emit(&self, it: &Iterate, lin: &Linearisation, e: &mut Emitter, b: &mut Vec<f64>) -> (usize, Vec<SupportedConeT<f64>>) {
+    fn emit(
+        &self,
+        it: &Iterate,
+        lin: &Linearisation,
+        e: &mut Emitter,
+        b: &mut Vec<f64>,
+    ) -> (usize, Vec<SupportedConeT<f64>>) {
         let l = self.layout;
         let g = &self.model.gamma;
         b.clear();
@@ -482,8 +541,14 @@ impl Nlp {
                 row += 4;
             }
         }
-        let mut cones = vec![SupportedConeT::ZeroConeT(eq_rows), SupportedConeT::NonnegativeConeT(nonneg)];
-        cones.extend(std::iter::repeat_n(SupportedConeT::SecondOrderConeT(4), 4 * l.n));
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(eq_rows),
+            SupportedConeT::NonnegativeConeT(nonneg),
+        ];
+        cones.extend(std::iter::repeat_n(
+            SupportedConeT::SecondOrderConeT(4),
+            4 * l.n,
+        ));
         (row, cones)
     }
 
@@ -513,13 +578,20 @@ impl Nlp {
 
     /// Builds (first call) or updates the subproblem at `it` and solves it: the new point
     /// and the multipliers.
-    fn solve_subproblem(&mut self, it: &Iterate, lin: &Linearisation) -> Option<(Vec<f64>, Vec<f64>)> {
+    fn solve_subproblem(
+        &mut self,
+        it: &Iterate,
+        lin: &Linearisation,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
         let mut values = Vec::new();
         let mut b = Vec::new();
         if self.qp.is_none() {
             let mut entries = Vec::new();
             let (rows, cones) = {
-                let mut e = Emitter { entries: Some(&mut entries), values: &mut values };
+                let mut e = Emitter {
+                    entries: Some(&mut entries),
+                    values: &mut values,
+                };
                 self.emit(it, lin, &mut e, &mut b)
             };
             let n = self.layout.len();
@@ -542,9 +614,18 @@ impl Nlp {
                 _ => 0,
             };
             let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
-            self.qp = Some(Subproblem { solver, perm, nzval, rows, eq_rows });
+            self.qp = Some(Subproblem {
+                solver,
+                perm,
+                nzval,
+                rows,
+                eq_rows,
+            });
         } else {
-            let mut e = Emitter { entries: None, values: &mut values };
+            let mut e = Emitter {
+                entries: None,
+                values: &mut values,
+            };
             self.emit(it, lin, &mut e, &mut b);
             let qp = self.qp.as_mut()?;
             for (k, v) in values.iter().enumerate() {
@@ -577,7 +658,10 @@ impl Nlp {
         let mut values = Vec::new();
         let mut b = Vec::new();
         {
-            let mut e = Emitter { entries: Some(&mut entries), values: &mut values };
+            let mut e = Emitter {
+                entries: Some(&mut entries),
+                values: &mut values,
+            };
             self.emit(it, lin, &mut e, &mut b);
         }
         let (p, q) = self.objective_data();
@@ -589,8 +673,8 @@ impl Nlp {
         stat.max(self.equality_violation(it).1)
     }
 
-    /// Solves from `start`, within `budget` of wall time when given.
-    pub fn solve(&mut self, start: Iterate, budget: Option<Duration>) -> Solution {
+    /// Solves from `start` within `budget`.
+    pub fn solve(&mut self, start: Iterate, budget: Budget) -> Solution {
         let t0 = Instant::now();
         let mut it = start;
         let mut duals: Option<Vec<f64>> = None;
@@ -598,6 +682,7 @@ impl Nlp {
         let mut status = Status::MaxIterations;
         let mut iterations = 0;
         let mut kkt = f64::INFINITY;
+        let mut slowest = Duration::ZERO;
         for _ in 0..=self.cfg.max_iterations {
             let lin = self.linearise(&it);
             if let Some(d) = &duals {
@@ -610,10 +695,18 @@ impl Nlp {
             if iterations == self.cfg.max_iterations {
                 break;
             }
-            if budget.is_some_and(|b| t0.elapsed() >= b) {
+            // Stop before an iteration that would not end within the budget, judging by the
+            // slowest iteration so far, so the plan is published in time.
+            let out_of_budget = match budget {
+                Budget::Unlimited => false,
+                Budget::Wall(b) => t0.elapsed() + slowest >= b,
+                Budget::Iterations(n) => iterations >= n,
+            };
+            if out_of_budget {
                 status = Status::Deadline;
                 break;
             }
+            let t_iter = Instant::now();
             let Some((w_qp, z)) = self.solve_subproblem(&it, &lin) else {
                 status = Status::SubproblemFailed;
                 break;
@@ -625,15 +718,22 @@ impl Nlp {
             // Backtracking on the L1 merit phi = f + mu |c|_1. The subproblem's step satisfies
             // the linearised equalities, so the directional derivative is at most
             // grad f . d - mu |c|_1.
-            let merit = |nlp: &Nlp, p: &Iterate| nlp.penalised(p) + mu * nlp.equality_violation(p).0;
+            let merit =
+                |nlp: &Nlp, p: &Iterate| nlp.penalised(p) + mu * nlp.equality_violation(p).0;
             let phi0 = merit(self, &it);
             let (p, q) = self.objective_data();
-            let slope: f64 = (0..it.w.len()).map(|i| (p.nzval[i] * it.w[i] + q[i]) * (w_qp[i] - it.w[i])).sum::<f64>()
+            let slope: f64 = (0..it.w.len())
+                .map(|i| (p.nzval[i] * it.w[i] + q[i]) * (w_qp[i] - it.w[i]))
+                .sum::<f64>()
                 - mu * self.equality_violation(&it).0;
             let mut alpha = 1.0;
             let mut accepted = None;
             while alpha >= 1.0 / 256.0 {
-                let w: Vec<f64> = it.w.iter().zip(&w_qp).map(|(a, b)| a + alpha * (b - a)).collect();
+                let w: Vec<f64> =
+                    it.w.iter()
+                        .zip(&w_qp)
+                        .map(|(a, b)| a + alpha * (b - a))
+                        .collect();
                 let trial = Iterate { x0: it.x0, w };
                 if merit(self, &trial) <= phi0 + 1e-4 * alpha * slope.min(0.0) {
                     accepted = Some(trial);
@@ -642,6 +742,7 @@ impl Nlp {
                 alpha *= 0.5;
             }
             duals = Some(z);
+            slowest = slowest.max(t_iter.elapsed());
             match accepted {
                 Some(trial) => it = trial,
                 None => {
@@ -697,7 +798,9 @@ mod tests {
         let mut center = [0.0; 12];
         center[0] = 1.0;
         center[2] = 1.0;
-        let hw = [0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1];
+        let hw = [
+            0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+        ];
         Nlp::new(model, Config::paper(), center, hw)
     }
 
@@ -709,24 +812,39 @@ mod tests {
     #[test]
     fn structural_zeros_are_zero() {
         let nlp = paper_nlp();
-        let x = State::from_column_slice(&[0.3, -0.2, 1.1, 0.2, -0.3, 0.4, 0.5, -0.1, 0.2, 0.3, -0.4, 0.2]);
+        let x = State::from_column_slice(&[
+            0.3, -0.2, 1.1, 0.2, -0.3, 0.4, 0.5, -0.1, 0.2, 0.3, -0.4, 0.2,
+        ]);
         let y = Command::from_column_slice(&[1.0, 0.2, 0.9, 0.1, -0.1, 0.2]);
         let (_, a, b) = nlp.model.step_with_jacobians(&x, &y);
         let (_, hx, hy) = nlp.model.control_with_jacobians(&x, &y);
         for i in 0..12 {
             for c in 0..12 {
-                assert!(dyn_state_nz(i, c) || a[(i, c)].abs() < 1e-14, "A[{i},{c}] = {}", a[(i, c)]);
+                assert!(
+                    dyn_state_nz(i, c) || a[(i, c)].abs() < 1e-14,
+                    "A[{i},{c}] = {}",
+                    a[(i, c)]
+                );
             }
             for c in 0..6 {
-                assert!(dyn_command_nz(i, c) || b[(i, c)].abs() < 1e-14, "B[{i},{c}]");
+                assert!(
+                    dyn_command_nz(i, c) || b[(i, c)].abs() < 1e-14,
+                    "B[{i},{c}]"
+                );
             }
         }
         for i in 0..6 {
             for c in 0..12 {
-                assert!(ctl_state_nz(i, c) || hx[(i, c)].abs() < 1e-14, "Hx[{i},{c}]");
+                assert!(
+                    ctl_state_nz(i, c) || hx[(i, c)].abs() < 1e-14,
+                    "Hx[{i},{c}]"
+                );
             }
             for c in 0..6 {
-                assert!(ctl_command_nz(i, c) || hy[(i, c)].abs() < 1e-14, "Hy[{i},{c}]");
+                assert!(
+                    ctl_command_nz(i, c) || hy[(i, c)].abs() < 1e-14,
+                    "Hy[{i},{c}]"
+                );
             }
         }
     }
@@ -735,7 +853,7 @@ mod tests {
     fn cold_solve_of_scenario_a_converges_and_meets_the_constraints() {
         let mut nlp = paper_nlp();
         let start = nlp.cold_start(&x0());
-        let sol = nlp.solve(start, None);
+        let sol = nlp.solve(start, Budget::Unlimited);
         eprintln!(
             "status {:?} iterations {} kkt {:.2e} violation {:.2e} cost {:.4} time {:?}",
             sol.status, sol.iterations, sol.kkt, sol.violation, sol.cost, sol.solve_time
@@ -743,11 +861,68 @@ mod tests {
         assert_eq!(sol.status, Status::Converged);
         assert!(sol.kkt <= 1e-6);
         assert!(sol.violation <= 1e-6, "{}", sol.violation);
+        // (25)-(28) checked independently of the NLP's own residuals: the plan re-simulated
+        // with the model, h of (29)-(30) against Gamma z, the rotor bounds from the recovered
+        // actuator states, the final state against the wayset.
         let it = &sol.iterate;
+        let mut x = x0();
         for j in 0..nlp.layout.n {
+            let y = nlp.plan_command(it, j);
+            let u = nlp.model.control(&x, &y);
+            let z = Thrusts12::from_column_slice(&it.w[nlp.layout.z(j)..nlp.layout.z(j) + 12]);
+            assert!((u - nlp.model.gamma * z).norm() < 1e-6, "(26) at stage {j}");
+            x = nlp.model.step(&x, &y);
+            assert!(
+                (x - nlp.plan_state(it, j + 1)).norm() < 1e-6,
+                "(25) at stage {j}"
+            );
             for r in nlp.plan_rotors(it, j) {
-                assert!(r.spin_radps <= 754.0 + 1e-6);
+                assert!(
+                    vehicle::rotor::within_bounds(&nlp.model.params, &r, 1e-6),
+                    "(27) at stage {j}: {r:?}"
+                );
             }
         }
+        let hw = [
+            0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+        ];
+        let w = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        for i in 0..12 {
+            assert!(
+                (x[i] - w[i]).abs() <= hw[i] + 1e-6,
+                "(28): x_N[{i}] = {}",
+                x[i]
+            );
+        }
+    }
+
+    /// A converged plan is a fixed point of the SQP: restarted from it, the solver stops at
+    /// once, with the same cost.
+    #[test]
+    fn warm_start_from_the_solution_converges_at_once() {
+        let mut nlp = paper_nlp();
+        let sol = nlp.solve(nlp.cold_start(&x0()), Budget::Unlimited);
+        assert_eq!(sol.status, Status::Converged);
+        // Solving again from the solution itself: already a KKT point.
+        let again = nlp.solve(sol.iterate.clone(), Budget::Unlimited);
+        assert_eq!(again.status, Status::Converged);
+        assert!(
+            again.iterations <= 1,
+            "{} iterations from a KKT point",
+            again.iterations
+        );
+        assert!((again.cost - sol.cost).abs() < 1e-6);
+    }
+
+    #[test]
+    fn an_iteration_budget_of_zero_returns_the_start() {
+        let mut nlp = paper_nlp();
+        let start = nlp.cold_start(&x0());
+        let sol = nlp.solve(start.clone(), Budget::Iterations(0));
+        assert_eq!(sol.status, Status::Deadline);
+        assert_eq!(sol.iterations, 0);
+        assert_eq!(sol.iterate.w, start.w);
+        let sol = nlp.solve(start, Budget::Wall(Duration::ZERO));
+        assert_eq!(sol.status, Status::Deadline);
     }
 }

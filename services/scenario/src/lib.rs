@@ -140,7 +140,7 @@ pub struct Expectations {
 }
 
 /// The NMPC guidance of seed 000 section 3.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct GuidanceConfig {
     /// Sampling time t_s (s), a whole number of ticks.
     pub sample_time_s: f64,
@@ -158,12 +158,36 @@ pub struct GuidanceConfig {
     pub kkt_tol: f64,
     /// Largest SQP iterations per solve.
     pub max_iterations: usize,
+    /// Nominal wall cost of one SQP iteration, for lockstep budgets (ms).
+    pub lockstep_iteration_ms: f64,
+    /// `(t_s, budget_ms)`: from simulated time t_s on, the budget is budget_ms.
+    pub budget_changes: Vec<(f64, f64)>,
 }
 
 impl GuidanceConfig {
     /// Seed 000 section 4: t_s = 0.1 s, N = 20, rho = 0.01; budget 80 ms, d = 0.
     pub const fn paper() -> Self {
-        Self { sample_time_s: 0.1, horizon: 20, rho: 0.01, budget_ms: 80.0, delay_s: 0.0, substeps: 10, kkt_tol: 1e-6, max_iterations: 30 }
+        Self {
+            sample_time_s: 0.1,
+            horizon: 20,
+            rho: 0.01,
+            budget_ms: 80.0,
+            delay_s: 0.0,
+            substeps: 10,
+            kkt_tol: 1e-6,
+            max_iterations: 30,
+            lockstep_iteration_ms: 8.0,
+            budget_changes: Vec::new(),
+        }
+    }
+
+    /// The solve budget in force at simulated time `t_s` (ms).
+    pub fn budget_at(&self, t_s: f64) -> f64 {
+        self.budget_changes
+            .iter()
+            .rev()
+            .find(|(t, _)| *t <= t_s)
+            .map_or(self.budget_ms, |(_, ms)| *ms)
     }
 }
 

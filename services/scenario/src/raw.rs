@@ -4,8 +4,8 @@
 //! the field.
 
 use crate::{
-    EstimatorMode, Expectations, GuidanceConfig, MissionItem, PlantConfig, Scenario, ScenarioError, TimeMode,
-    Wayset,
+    EstimatorMode, Expectations, GuidanceConfig, MissionItem, PlantConfig, Scenario, ScenarioError,
+    TimeMode, Wayset,
 };
 use serde::Deserialize;
 use std::path::Path;
@@ -65,6 +65,22 @@ pub struct RawGuidance {
     pub kkt_tol: Option<f64>,
     /// Largest SQP iterations per solve. Default 30.
     pub max_iterations: Option<usize>,
+    /// Lockstep only: the nominal wall cost of one SQP iteration (ms); a lockstep solve may
+    /// take budget-ms / lockstep-iteration-ms iterations. Default 8 (measured on 2 cores).
+    pub lockstep_iteration_ms: Option<f64>,
+    /// Changes of the budget during the run, in time order (for deadline tests).
+    #[serde(default)]
+    pub budget_changes: Vec<RawBudgetChange>,
+}
+
+/// `[[guidance.budget-changes]]`: from `t-s` on, the solve budget is `budget-ms`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawBudgetChange {
+    /// Simulated time of the change (s).
+    pub t_s: f64,
+    /// The new budget (ms).
+    pub budget_ms: f64,
 }
 
 /// `[run]`.
@@ -437,7 +453,10 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     };
 
     if r.mission.is_empty() && r.guidance.is_none() {
-        return Err(c.fail("mission", "needs at least one [[mission]] item (or a [guidance] table)".into()));
+        return Err(c.fail(
+            "mission",
+            "needs at least one [[mission]] item (or a [guidance] table)".into(),
+        ));
     }
     let mut last = f64::NEG_INFINITY;
     let mut mission = Vec::with_capacity(r.mission.len());
@@ -528,26 +547,66 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
                 substeps: g.substeps.unwrap_or(d.substeps),
                 kkt_tol: g.kkt_tol.unwrap_or(d.kkt_tol),
                 max_iterations: g.max_iterations.unwrap_or(d.max_iterations),
+                lockstep_iteration_ms: g.lockstep_iteration_ms.unwrap_or(d.lockstep_iteration_ms),
+                budget_changes: g
+                    .budget_changes
+                    .iter()
+                    .map(|b| (b.t_s, b.budget_ms))
+                    .collect(),
             };
+            let mut last = f64::NEG_INFINITY;
+            for (k, (t, ms)) in cfg.budget_changes.iter().enumerate() {
+                c.non_negative(&format!("guidance.budget-changes[{k}].t-s"), *t)?;
+                if *t <= last {
+                    return Err(c.fail(
+                        &format!("guidance.budget-changes[{k}].t-s"),
+                        format!("must increase, got {t} after {last}"),
+                    ));
+                }
+                last = *t;
+                c.positive(&format!("guidance.budget-changes[{k}].budget-ms"), &[*ms])?;
+            }
             c.positive("guidance.sample-time-s", &[cfg.sample_time_s])?;
             let ticks = cfg.sample_time_s * 1e3;
             if (ticks - ticks.round()).abs() > 1e-9 {
-                return Err(c.fail("guidance.sample-time-s", format!("must be a whole number of 1 ms ticks, got {}", cfg.sample_time_s)));
+                return Err(c.fail(
+                    "guidance.sample-time-s",
+                    format!(
+                        "must be a whole number of 1 ms ticks, got {}",
+                        cfg.sample_time_s
+                    ),
+                ));
             }
             if !(1..=32).contains(&cfg.horizon) {
-                return Err(c.fail("guidance.horizon", format!("must be 1 to 32, got {}", cfg.horizon)));
+                return Err(c.fail(
+                    "guidance.horizon",
+                    format!("must be 1 to 32, got {}", cfg.horizon),
+                ));
             }
             c.non_negative("guidance.rho", cfg.rho)?;
             c.positive("guidance.budget-ms", &[cfg.budget_ms])?;
             c.non_negative("guidance.delay-s", cfg.delay_s)?;
             let dt = cfg.delay_s * 1e3;
             if (dt - dt.round()).abs() > 1e-9 || cfg.delay_s >= cfg.sample_time_s {
-                return Err(c.fail("guidance.delay-s", format!("must be a whole number of 1 ms ticks below the sample time, got {}", cfg.delay_s)));
+                return Err(c.fail(
+                    "guidance.delay-s",
+                    format!(
+                        "must be a whole number of 1 ms ticks below the sample time, got {}",
+                        cfg.delay_s
+                    ),
+                ));
             }
             if !(1..=1000).contains(&cfg.substeps) {
-                return Err(c.fail("guidance.substeps", format!("must be 1 to 1000, got {}", cfg.substeps)));
+                return Err(c.fail(
+                    "guidance.substeps",
+                    format!("must be 1 to 1000, got {}", cfg.substeps),
+                ));
             }
             c.positive("guidance.kkt-tol", &[cfg.kkt_tol])?;
+            c.positive(
+                "guidance.lockstep-iteration-ms",
+                &[cfg.lockstep_iteration_ms],
+            )?;
             if cfg.max_iterations == 0 {
                 return Err(c.fail("guidance.max-iterations", "must be at least 1".into()));
             }

@@ -1,0 +1,137 @@
+//! Scenario A of seed 000 end to end: the NMPC guidance as its own process, over real
+//! shared memory, in lockstep; its deadline handling; `guidance solve`.
+
+use e2e::{assert_no_resources, bin, launcher, run_id, scenario, workspace};
+use std::process::Command;
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(300);
+
+fn start(file: &str, id: &str) -> serde_json::Value {
+    let path = scenario(file);
+    let out = launcher(
+        &[
+            "start",
+            path.to_str().expect("utf-8"),
+            "--json",
+            "--run-id",
+            id,
+        ],
+        WATCHDOG,
+    );
+    assert_no_resources(id);
+    assert_eq!(
+        out.code, 0,
+        "launcher failed:\nstdout:\n{}\nstderr:\n{}",
+        out.stdout, out.stderr
+    );
+    out.json()
+}
+
+fn f(j: &serde_json::Value, key: &str) -> f64 {
+    j[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing in {j}"))
+}
+
+#[test]
+fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
+    let j = start("paper-a.toml", &run_id("paper-a"));
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    // The paper's Fig. 3: the spin stays below omega_max = 754 rad/s with margin.
+    assert!(f(&j, "max_spin_applied_radps") < 700.0, "{j}");
+    assert!(f(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2, "{j}");
+    // The point of the guidance: the allocation never saturates, the plant never clamps.
+    assert_eq!(j["saturated_commands"], 0, "{j}");
+    assert_eq!(j["plant_clamps"], 0, "{j}");
+    let g = &j["guidance"];
+    let plans = g["plans"].as_u64().unwrap_or(0);
+    assert!(plans >= 40, "one plan per 0.1 s: {j}");
+    assert!(
+        g["converged"].as_u64().unwrap_or(0) >= plans - 2,
+        "warm-started solves converge: {j}"
+    );
+    assert!(j["guidance_deadline_misses"].is_u64(), "{j}");
+    assert!(g["solve_ms"]["p50"].as_f64().unwrap_or(0.0) > 0.0, "{j}");
+    assert_eq!(j["services"]["guidance"]["exit"], "ok", "{j}");
+}
+
+#[test]
+fn a_starved_guidance_falls_back_without_stalling_and_recovers() {
+    let j = start("paper-a-deadline.toml", &run_id("deadline"));
+    let statuses = j["guidance"]["statuses"]
+        .as_str()
+        .expect("statuses")
+        .to_string();
+    // Samples 10..20 (t = 1.0 .. 1.9 s) had a budget of 1 us: each still got a plan, the
+    // previous one shifted.
+    assert!(statuses.len() >= 30, "{statuses}");
+    assert_eq!(&statuses[10..20], "PPPPPPPPPP", "{statuses}");
+    assert!(
+        j["guidance_deadline_misses"].as_u64().unwrap_or(0) >= 10,
+        "{j}"
+    );
+    // With the budget restored the solves converge again, and the flight ends in the wayset.
+    assert!(
+        statuses[20..].chars().filter(|&c| c == 'C').count() >= statuses[20..].len() - 1,
+        "{statuses}"
+    );
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    assert!(f(&j, "max_spin_applied_radps") <= 754.0, "{j}");
+}
+
+#[test]
+fn guidance_solve_reports_a_converged_cold_solve() {
+    let out = Command::new(bin("guidance"))
+        .args([
+            "solve",
+            scenario("paper-a.toml").to_str().expect("utf-8"),
+            "--json",
+        ])
+        .current_dir(workspace())
+        .output()
+        .expect("running guidance solve");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(stdout.lines().last().expect("a line")).expect("JSON");
+    assert_eq!(j["status"], "converged");
+    assert!(j["kkt"].as_f64().unwrap_or(1.0) <= 1e-6, "{j}");
+    assert!(j["violation"].as_f64().unwrap_or(1.0) <= 1e-6, "{j}");
+    assert!(j["max_spin_radps"].as_f64().unwrap_or(1e9) <= 754.0, "{j}");
+    assert!(
+        j["cost"].as_f64().unwrap_or(0.0) > 0.0 && j["iterations"].as_u64().unwrap_or(0) > 0,
+        "{j}"
+    );
+    let y0 = j["y0"].as_array().expect("y0");
+    let xf = j["x_final"].as_array().expect("x_final");
+    assert_eq!((y0.len(), xf.len()), (6, 12));
+    // x_N inside the wayset (28): |x - w| <= half-width.
+    let w = [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let hw = [
+        0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+    ];
+    for i in 0..12 {
+        let x = xf[i].as_f64().expect("number");
+        assert!((x - w[i]).abs() <= hw[i] + 1e-6, "x_N[{i}] = {x}");
+    }
+}
+
+#[test]
+fn guidance_solve_refuses_a_bad_state() {
+    let out = Command::new(bin("guidance"))
+        .args([
+            "solve",
+            scenario("paper-a.toml").to_str().expect("utf-8"),
+            "--state",
+            "[1, 2]",
+        ])
+        .output()
+        .expect("running guidance solve");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--state"));
+}
