@@ -68,10 +68,10 @@ impl Proc {
 
     /// Reaps the process if it has exited; returns its status then.
     pub fn poll(&mut self) -> Option<ExitStatus> {
-        if self.status.is_none() {
-            if let Ok(Some(s)) = self.child.try_wait() {
-                self.status = Some(s);
-            }
+        if self.status.is_none()
+            && let Ok(Some(s)) = self.child.try_wait()
+        {
+            self.status = Some(s);
         }
         self.status
     }

@@ -498,29 +498,29 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     failures.dedup();
     let mut expect_failures = Vec::new();
     let e = &sc.expect;
-    if let Some(want) = e.reached_wayset {
-        if want != s.reached_wayset {
-            expect_failures.push(format!(
-                "expected reached_wayset = {want}, got {}",
-                s.reached_wayset
-            ));
-        }
+    if let Some(want) = e.reached_wayset
+        && want != s.reached_wayset
+    {
+        expect_failures.push(format!(
+            "expected reached_wayset = {want}, got {}",
+            s.reached_wayset
+        ));
     }
-    if let Some(above) = e.max_spin_demand_above_radps {
-        if s.max_spin_demand_radps <= above {
-            expect_failures.push(format!(
-                "expected a demanded spin above {above} rad/s, got at most {:.3}",
-                s.max_spin_demand_radps
-            ));
-        }
+    if let Some(above) = e.max_spin_demand_above_radps
+        && s.max_spin_demand_radps <= above
+    {
+        expect_failures.push(format!(
+            "expected a demanded spin above {above} rad/s, got at most {:.3}",
+            s.max_spin_demand_radps
+        ));
     }
-    if let Some(most) = e.max_tilt_at_most_rad {
-        if s.max_tilt_rad > most {
-            expect_failures.push(format!(
-                "expected no applied rotor tilt above {most} rad, got {:.6}",
-                s.max_tilt_rad
-            ));
-        }
+    if let Some(most) = e.max_tilt_at_most_rad
+        && s.max_tilt_rad > most
+    {
+        expect_failures.push(format!(
+            "expected no applied rotor tilt above {most} rad, got {:.6}",
+            s.max_tilt_rad
+        ));
     }
     if let Some(most) = e.guidance_deadline_misses_at_most {
         let misses = s.guidance_deadline_misses.unwrap_or(0);
@@ -530,13 +530,13 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             ));
         }
     }
-    if let Some(most) = e.max_spin_applied_at_most_radps {
-        if s.max_spin_applied_radps > most {
-            expect_failures.push(format!(
-                "expected no applied spin above {most} rad/s, got {:.6}",
-                s.max_spin_applied_radps
-            ));
-        }
+    if let Some(most) = e.max_spin_applied_at_most_radps
+        && s.max_spin_applied_radps > most
+    {
+        expect_failures.push(format!(
+            "expected no applied spin above {most} rad/s, got {:.6}",
+            s.max_spin_applied_radps
+        ));
     }
     if s.truth_gaps > 0 {
         expect_failures.push(format!(

@@ -88,10 +88,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                         .active(h.sim_time_ns)
                         .map(|(i, y)| (i, control_mode::NOMINAL, y))
                 });
-                if let Some((_, mode, _)) = active {
-                    if mode != control_mode::NOMINAL {
-                        health.counters().limit_events += 1;
-                    }
+                if let Some((_, mode, _)) = active
+                    && mode != control_mode::NOMINAL
+                {
+                    health.counters().limit_events += 1;
                 }
                 let (index, mode, y) = match active {
                     Some(a) => a,

@@ -751,11 +751,11 @@ impl Nlp {
                 }
             }
         }
-        if kkt.is_infinite() {
-            if let Some(d) = &duals {
-                let lin = self.linearise(&it);
-                kkt = self.kkt_residual(&it, &lin, d);
-            }
+        if kkt.is_infinite()
+            && let Some(d) = &duals
+        {
+            let lin = self.linearise(&it);
+            kkt = self.kkt_residual(&it, &lin, d);
         }
         Solution {
             status,
