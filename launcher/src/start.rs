@@ -139,14 +139,11 @@ impl Watch {
         self.digest.floats(&t.tilt_eps_rad);
         self.digest.floats(&t.tilt_eta_rad);
         self.last_t_ns = h.sim_time_ns;
-        for k in 0..4 {
-            self.s.max_spin_applied_radps = self.s.max_spin_applied_radps.max(t.spin_radps[k]);
-            self.s.max_tilt_rad = self
-                .s
-                .max_tilt_rad
-                .max(t.tilt_eps_rad[k].abs())
-                .max(t.tilt_eta_rad[k].abs());
-        }
+        fold_rotor_maxima(
+            (&t.spin_radps, &t.tilt_eps_rad, &t.tilt_eta_rad),
+            &mut self.s.max_spin_applied_radps,
+            &mut self.s.max_tilt_rad,
+        );
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
         let mut x = [0.0; 12];
@@ -207,17 +204,27 @@ impl Watch {
     }
 
     fn actuators(&mut self, a: &Actuators) {
-        for k in 0..4 {
-            self.s.max_spin_demand_radps = self.s.max_spin_demand_radps.max(a.demand_spin_radps[k]);
-            self.s.max_tilt_demand_rad = self
-                .s
-                .max_tilt_demand_rad
-                .max(a.demand_eps_rad[k].abs())
-                .max(a.demand_eta_rad[k].abs());
-        }
+        fold_rotor_maxima(
+            (&a.demand_spin_radps, &a.demand_eps_rad, &a.demand_eta_rad),
+            &mut self.s.max_spin_demand_radps,
+            &mut self.s.max_tilt_demand_rad,
+        );
         if a.saturation & !saturation::LIMITS_OFF != 0 {
             self.s.saturated_commands += 1;
         }
+    }
+}
+
+/// Folds four rotors' (spin, eps, eta) into the largest spin and the largest |tilt|.
+fn fold_rotor_maxima(
+    rotors: (&[f64; 4], &[f64; 4], &[f64; 4]),
+    max_spin: &mut f64,
+    max_tilt: &mut f64,
+) {
+    let (spin, eps, eta) = rotors;
+    for k in 0..4 {
+        *max_spin = max_spin.max(spin[k]);
+        *max_tilt = max_tilt.max(eps[k].abs()).max(eta[k].abs());
     }
 }
 

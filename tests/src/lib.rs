@@ -138,3 +138,27 @@ pub fn assert_no_resources(run_id: &str) {
         "run {run_id} left shared-memory resources: {left:?}"
     );
 }
+
+/// Runs `launcher start <scenario> --json --run-id <id> <extra>` to its end, checks that it
+/// exited 0 and left no shared memory, and returns the JSON summary.
+pub fn start_json(file: &str, id: &str, extra: &[&str], watchdog: Duration) -> serde_json::Value {
+    let path = scenario(file);
+    let path = path.to_str().expect("utf-8 path");
+    let mut args = vec!["start", path, "--json", "--run-id", id];
+    args.extend_from_slice(extra);
+    let out = launcher(&args, watchdog);
+    assert_no_resources(id);
+    assert_eq!(
+        out.code, 0,
+        "launcher failed:\nstdout:\n{}\nstderr:\n{}",
+        out.stdout, out.stderr
+    );
+    out.json()
+}
+
+/// A number of a JSON summary.
+pub fn num(j: &serde_json::Value, key: &str) -> f64 {
+    j[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} missing in {j}"))
+}

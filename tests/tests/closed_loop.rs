@@ -1,40 +1,23 @@
 //! Scenario B of seed 000 end to end, through the real binaries over real shared memory.
 
-use e2e::{assert_no_resources, launcher, run_id, scenario};
+use e2e::{num, run_id};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
 
 fn start(file: &str, id: &str, extra: &[&str]) -> serde_json::Value {
-    let path = scenario(file);
-    let path = path.to_str().expect("utf-8 path");
-    let mut args = vec!["start", path, "--json", "--run-id", id];
-    args.extend_from_slice(extra);
-    let out = launcher(&args, WATCHDOG);
-    assert_no_resources(id);
-    assert_eq!(
-        out.code, 0,
-        "launcher failed:\nstdout:\n{}\nstderr:\n{}",
-        out.stdout, out.stderr
-    );
-    out.json()
-}
-
-fn f(j: &serde_json::Value, key: &str) -> f64 {
-    j[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} missing in {j}"))
+    e2e::start_json(file, id, extra, WATCHDOG)
 }
 
 #[test]
 fn paper_b_reaches_the_wayset_demanding_more_than_omega_max() {
     let j = start("paper-b.toml", &run_id("paper-b"), &[]);
     assert_eq!(j["reached_wayset"], true, "{j}");
-    assert!(f(&j, "max_spin_demand_radps") > 754.0, "{j}");
+    assert!(num(&j, "max_spin_demand_radps") > 754.0, "{j}");
     // Limits off: the demand is applied, as in the paper's Fig. 3.
-    assert!(f(&j, "max_spin_applied_radps") > 754.0, "{j}");
-    let t = f(&j, "time_to_wayset_s");
-    assert!(t > 0.0 && t < f(&j, "sim_time_s"), "{j}");
+    assert!(num(&j, "max_spin_applied_radps") > 754.0, "{j}");
+    let t = num(&j, "time_to_wayset_s");
+    assert!(t > 0.0 && t < num(&j, "sim_time_s"), "{j}");
     assert_eq!(j["truth_gaps"], 0);
     for s in ["plant", "estimator", "controller", "mixer"] {
         assert_eq!(j["services"][s]["exit"], "ok", "{s}: {j}");
@@ -44,20 +27,20 @@ fn paper_b_reaches_the_wayset_demanding_more_than_omega_max() {
         );
     }
     for key in ["realtime_factor", "max_tilt_rad", "sim_time_s"] {
-        assert!(f(&j, key) > 0.0, "{key}: {j}");
+        assert!(num(&j, key) > 0.0, "{key}: {j}");
     }
 }
 
 #[test]
 fn paper_b_limited_never_applies_more_than_omega_max() {
     let j = start("paper-b-limited.toml", &run_id("paper-b-limited"), &[]);
-    assert!(f(&j, "max_spin_applied_radps") <= 754.0, "{j}");
+    assert!(num(&j, "max_spin_applied_radps") <= 754.0, "{j}");
     assert!(
-        f(&j, "max_spin_demand_radps") > 754.0,
+        num(&j, "max_spin_demand_radps") > 754.0,
         "the step saturates: {j}"
     );
     assert!(
-        f(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2 + 1e-9,
+        num(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2 + 1e-9,
         "{j}"
     );
     assert!(j["saturated_commands"].as_u64().unwrap_or(0) > 0, "{j}");

@@ -1,37 +1,14 @@
 //! Scenario A of seed 000 end to end: the NMPC guidance as its own process, over real
 //! shared memory, in lockstep; its deadline handling; `guidance solve`.
 
-use e2e::{assert_no_resources, bin, launcher, run_id, scenario, workspace};
+use e2e::{bin, num, run_id, scenario, workspace};
 use std::process::Command;
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(300);
 
 fn start(file: &str, id: &str) -> serde_json::Value {
-    let path = scenario(file);
-    let out = launcher(
-        &[
-            "start",
-            path.to_str().expect("utf-8"),
-            "--json",
-            "--run-id",
-            id,
-        ],
-        WATCHDOG,
-    );
-    assert_no_resources(id);
-    assert_eq!(
-        out.code, 0,
-        "launcher failed:\nstdout:\n{}\nstderr:\n{}",
-        out.stdout, out.stderr
-    );
-    out.json()
-}
-
-fn f(j: &serde_json::Value, key: &str) -> f64 {
-    j[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("{key} missing in {j}"))
+    e2e::start_json(file, id, &[], WATCHDOG)
 }
 
 #[test]
@@ -39,8 +16,11 @@ fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
     let j = start("paper-a.toml", &run_id("paper-a"));
     assert_eq!(j["reached_wayset"], true, "{j}");
     // The paper's Fig. 3: the spin stays below omega_max = 754 rad/s with margin.
-    assert!(f(&j, "max_spin_applied_radps") < 700.0, "{j}");
-    assert!(f(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2, "{j}");
+    assert!(num(&j, "max_spin_applied_radps") < 700.0, "{j}");
+    assert!(
+        num(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2,
+        "{j}"
+    );
     // The point of the guidance: the allocation never saturates, the plant never clamps.
     assert_eq!(j["saturated_commands"], 0, "{j}");
     assert_eq!(j["plant_clamps"], 0, "{j}");
@@ -77,7 +57,7 @@ fn a_starved_guidance_falls_back_without_stalling_and_recovers() {
         "{statuses}"
     );
     assert_eq!(j["reached_wayset"], true, "{j}");
-    assert!(f(&j, "max_spin_applied_radps") <= 754.0, "{j}");
+    assert!(num(&j, "max_spin_applied_radps") <= 754.0, "{j}");
 }
 
 #[test]

@@ -178,6 +178,8 @@ pub struct Nlp {
     z_ref: Thrusts12,
     center: State,
     half_width: State,
+    /// The subproblem's P (diagonal) and q: (23) and the slack penalties, fixed.
+    objective: (CscMatrix<f64>, Vec<f64>),
     qp: Option<Subproblem>,
 }
 
@@ -262,7 +264,7 @@ impl Nlp {
     pub fn new(model: ClosedLoop, cfg: Config, center: [f64; 12], half_width: [f64; 12]) -> Self {
         let set = RotorSet::new(&model.params);
         let z_ref = hover_thrusts(&model.params);
-        Self {
+        let mut nlp = Self {
             layout: Layout { n: cfg.horizon },
             model,
             cfg,
@@ -270,8 +272,21 @@ impl Nlp {
             z_ref,
             center: State::from_column_slice(&center),
             half_width: State::from_column_slice(&half_width),
+            objective: (CscMatrix::zeros((0, 0)), Vec::new()),
             qp: None,
-        }
+        };
+        nlp.objective = nlp.objective_data();
+        nlp
+    }
+
+    /// The gradient of the subproblem's objective, P w + q, at `w`.
+    fn objective_gradient(&self, w: &[f64]) -> Vec<f64> {
+        let (p, q) = &self.objective;
+        w.iter()
+            .zip(&p.nzval)
+            .zip(q)
+            .map(|((w, p), q)| p * w + q)
+            .collect()
     }
 
     fn state(&self, it: &Iterate, j: usize) -> State {
@@ -601,7 +616,7 @@ impl Nlp {
                 nzval[perm[k]] = *v;
             }
             let a = CscMatrix::new(rows, n, colptr, rowval, nzval.clone());
-            let (p, q) = self.objective_data();
+            let (p, q) = &self.objective;
             let settings = DefaultSettings::<f64> {
                 verbose: false,
                 max_iter: 100,
@@ -613,7 +628,7 @@ impl Nlp {
                 SupportedConeT::ZeroConeT(m) => m,
                 _ => 0,
             };
-            let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
+            let solver = DefaultSolver::new(p, q, &a, &b, &cones, settings).ok()?;
             self.qp = Some(Subproblem {
                 solver,
                 perm,
@@ -664,8 +679,8 @@ impl Nlp {
             };
             self.emit(it, lin, &mut e, &mut b);
         }
-        let (p, q) = self.objective_data();
-        let mut grad: Vec<f64> = (0..n).map(|i| p.nzval[i] * it.w[i] + q[i]).collect();
+        let mut grad = self.objective_gradient(&it.w);
+        debug_assert_eq!(grad.len(), n);
         for (k, &(r, c)) in entries.iter().enumerate() {
             grad[c] += values[k] * duals[r];
         }
@@ -721,9 +736,9 @@ impl Nlp {
             let merit =
                 |nlp: &Nlp, p: &Iterate| nlp.penalised(p) + mu * nlp.equality_violation(p).0;
             let phi0 = merit(self, &it);
-            let (p, q) = self.objective_data();
+            let grad = self.objective_gradient(&it.w);
             let slope: f64 = (0..it.w.len())
-                .map(|i| (p.nzval[i] * it.w[i] + q[i]) * (w_qp[i] - it.w[i]))
+                .map(|i| grad[i] * (w_qp[i] - it.w[i]))
                 .sum::<f64>()
                 - mu * self.equality_violation(&it).0;
             let mut alpha = 1.0;
