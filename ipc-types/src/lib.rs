@@ -21,6 +21,7 @@
 //! - Times: simulated time in integer nanoseconds (`_ns`), so 1 kHz ticks never drift.
 
 use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
 
 /// Nanoseconds of simulated time per plant tick (1 kHz).
 pub const TICK_NS: u64 = 1_000_000;
@@ -29,7 +30,7 @@ pub const TICK_NS: u64 = 1_000_000;
 ///
 /// End-to-end latency is `wall_publish_ns` of a consumer's output minus that of the
 /// sensor sample named by `source_sim_time_ns`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.Header.v1")]
 pub struct Header {
@@ -72,7 +73,7 @@ stamped!(
 );
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.plant.Truth.v1")]
 pub struct Truth {
@@ -122,7 +123,7 @@ pub mod estimate_health {
 }
 
 /// `estimator/state`, 1 kHz: the state estimate x of seed 000 eq. (14).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.estimator.State.v1")]
 pub struct EstimatedState {
@@ -145,7 +146,7 @@ const _: () = assert!(size_of::<EstimatedState>() == 168);
 ///
 /// The launcher publishes the whole mission before the plant starts; the controller applies
 /// each item from `valid_from_ns` on, so a lockstep run is deterministic.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.commander.Setpoint.v1")]
 pub struct Setpoint {
@@ -175,7 +176,7 @@ pub mod control_mode {
 }
 
 /// `controller/wrench`, 1 kHz: u = (f_b, tau_b) of seed 000 eq. (6).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.controller.Wrench.v1")]
 pub struct Wrench {
@@ -223,7 +224,7 @@ pub mod alloc_method {
 
 /// `mixer/actuators`, 1 kHz: per rotor spin rate and tilt angles, beside the unsaturated
 /// demand, with saturation flags.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.mixer.Actuators.v1")]
 pub struct Actuators {
@@ -275,7 +276,7 @@ pub mod service_state {
 }
 
 /// `health/<service>`, 10 Hz of simulated time and on change.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.health.Health.v1")]
 pub struct Health {
@@ -297,12 +298,17 @@ pub struct Health {
     pub step_wall_ns_total: u64,
     /// Largest wall time of one step.
     pub step_wall_ns_max: u64,
-    /// Service-specific counter (mixer: QPs solved).
+    /// Service-specific counter (mixer: QPs solved; guidance: SQP iterations; recorder:
+    /// sequence gaps).
     pub extra: u64,
+    /// Inputs connected to at least one publisher (the recorder: topics it records).
+    pub inputs_connected: u32,
+    /// Inputs the service expects.
+    pub inputs_expected: u32,
     /// Service name, NUL-padded ASCII.
     pub service: [u8; 16],
 }
-const _: () = assert!(size_of::<Health>() == 112);
+const _: () = assert!(size_of::<Health>() == 120);
 
 /// Largest horizon a [`Plan`] carries.
 pub const MAX_HORIZON: usize = 32;
@@ -320,7 +326,7 @@ pub mod plan_status {
 /// `guidance/plan`, once per sampling instant t_k: the output commands y_bar_0..N-1 of
 /// seed 000 (23), y_bar_j holding over [start + j t_s, start + (j+1) t_s), with the
 /// predicted states and rotor states and the solve report.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.guidance.Plan.v1")]
 pub struct Plan {
@@ -371,7 +377,7 @@ pub mod run_command {
 /// launcher has connected every subscriber of the run to the plant's publisher, so no
 /// message is sent into a connection nobody has attached yet (iceoryx2 drops what does not
 /// fit there).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
 #[type_name("fs.launcher.RunControl.v1")]
 pub struct RunControl {
@@ -418,16 +424,19 @@ pub enum ServiceId {
     Mixer,
     /// The NMPC guidance.
     Guidance,
+    /// The MCAP recorder.
+    Recorder,
 }
 
 impl ServiceId {
     /// Every service, in the order the launcher stops them (upstream first).
-    pub const ALL: [ServiceId; 5] = [
+    pub const ALL: [ServiceId; 6] = [
         Self::Plant,
         Self::Estimator,
         Self::Guidance,
         Self::Controller,
         Self::Mixer,
+        Self::Recorder,
     ];
 
     /// The name of the service: its binary and its health topic.
@@ -438,6 +447,7 @@ impl ServiceId {
             Self::Controller => "controller",
             Self::Mixer => "mixer",
             Self::Guidance => "guidance",
+            Self::Recorder => "recorder",
         }
     }
 
@@ -475,6 +485,16 @@ impl Topic {
     /// messaging pattern).
     pub fn service_name(self, run_id: &str) -> String {
         format!("flightstack/{run_id}/{}", self.path())
+    }
+
+    /// Messages the publisher keeps for a subscriber that connects late. Health keeps its
+    /// last message, so a recorder that connects after a service's first report (READY is
+    /// sent the moment the publisher exists) still gets it, on the service's next report.
+    pub const fn history(self) -> usize {
+        match self {
+            Self::Health(_) => 1,
+            _ => 0,
+        }
     }
 
     /// Queue depth a subscriber of this topic keeps: deep enough that a consumer of a 1 kHz

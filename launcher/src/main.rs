@@ -4,8 +4,10 @@
 //!   mission, ends on the scenario's end condition, prints a summary; exit 0 when the
 //!   scenario's expectations hold.
 //! - `launcher check <scenario.toml>`: validates a scenario without running it.
+//! - `launcher inspect <file.mcap> [--json]`: what a recording holds.
 
 mod check;
+mod inspect;
 mod procs;
 mod start;
 mod summary;
@@ -28,6 +30,8 @@ enum Command {
     Start(start::StartArgs),
     /// Validate a scenario file without running it.
     Check(check::CheckArgs),
+    /// Show what a recording holds: duration, topics, counts, rates, gaps, the scenario.
+    Inspect(inspect::InspectArgs),
 }
 
 /// Exit codes of `launcher`.
@@ -48,6 +52,7 @@ fn main() -> ExitCode {
     let code = match cli.command {
         Command::Start(a) => start::start(&a),
         Command::Check(a) => check::check(&a),
+        Command::Inspect(a) => inspect::inspect(&a),
     };
     ExitCode::from(code)
 }

@@ -35,9 +35,11 @@ impl Proc {
         run_id: &str,
         scenario: &Path,
         mode: &str,
+        extra: &[&std::ffi::OsStr],
     ) -> Result<Self> {
         let bin = bin_dir.join(name);
         let child = Command::new(&bin)
+            .args(extra)
             .arg("--run-id")
             .arg(run_id)
             .arg("--scenario")

@@ -11,12 +11,13 @@
 
 use crate::exit;
 use crate::procs::{Proc, bin_dir};
-use crate::summary::{Fnv, ServiceFigures, Summary};
+use crate::summary::{ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
     Actuators, EstimatedState, Health, Plan, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
     run_command, saturation, service_state,
 };
+use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
 use scenario::Scenario;
 use std::collections::BTreeMap;
@@ -40,6 +41,12 @@ pub struct StartArgs {
     /// Directory of the service binaries; default: the launcher's own.
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    /// Do not record the run.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Directory of the recording, `<dir>/<run-id>.mcap`.
+    #[arg(long, default_value = "logs")]
+    pub output_dir: PathBuf,
     /// Override the scenario's time mode: `lockstep` or `realtime`.
     #[arg(long, value_parser = ["lockstep", "realtime"])]
     pub mode: Option<String>,
@@ -128,16 +135,7 @@ impl Watch {
         }
         self.next_seq = h.seq + 1;
         self.s.truth_messages += 1;
-        self.digest.bytes(&h.seq.to_le_bytes());
-        self.digest.bytes(&h.sim_time_ns.to_le_bytes());
-        self.digest.floats(&t.pos_g_m);
-        self.digest.floats(&t.euler_rad);
-        self.digest.floats(&t.vel_g_mps);
-        self.digest.floats(&t.omega_b_radps);
-        self.digest.floats(&t.quat_gb);
-        self.digest.floats(&t.spin_radps);
-        self.digest.floats(&t.tilt_eps_rad);
-        self.digest.floats(&t.tilt_eta_rad);
+        runtime::digest::feed_truth(&mut self.digest, t);
         self.last_t_ns = h.sim_time_ns;
         fold_rotor_maxima(
             (&t.spin_radps, &t.tilt_eps_rad, &t.tilt_eta_rad),
@@ -332,10 +330,23 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
 
     // Downstream first, so each is listening before anything flows.
     let mut procs: Vec<Proc> = Vec::new();
+    let recording = (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap")));
+    if let Some(path) = &recording {
+        procs.push(Proc::spawn(
+            &bins,
+            ServiceId::Recorder.name(),
+            run_id,
+            &scenario_path,
+            sc.mode.name(),
+            &["--output".as_ref(), path.as_os_str()],
+        )?);
+    }
     let downstream: Vec<ServiceId> = ServiceId::ALL
         .into_iter()
         .filter(|&id| {
-            id != ServiceId::Plant && (id != ServiceId::Guidance || sc.guidance.is_some())
+            id != ServiceId::Plant
+                && id != ServiceId::Recorder
+                && (id != ServiceId::Guidance || sc.guidance.is_some())
         })
         .collect();
     for &id in &downstream {
@@ -345,6 +356,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             run_id,
             &scenario_path,
             sc.mode.name(),
+            &[],
         )?);
     }
     let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| {
@@ -378,6 +390,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         run_id,
         &scenario_path,
         sc.mode.name(),
+        &[],
     )?);
     await_ready(
         &[ServiceId::Plant],
@@ -389,10 +402,27 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         ready,
     )?;
     // Every publisher of the run exists now; the drains of await_ready have connected the
-    // launcher's subscribers to them. Start simulated time.
+    // launcher's subscribers to them. The recorder connects on its own: wait until it says
+    // every topic is, so it misses nothing. Then start simulated time.
+    if recording.is_some() {
+        let connected = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| {
+            lh.get(id.name())
+                .is_some_and(|h| h.inputs_expected > 0 && h.inputs_connected >= h.inputs_expected)
+        };
+        await_ready(
+            &[ServiceId::Recorder],
+            &ports,
+            &mut watch,
+            &mut last_health,
+            &mut procs,
+            &stop,
+            connected,
+        )?;
+    }
     let wall0 = clock::monotonic_ns();
     control.publish(0, 0, |c| c.command = run_command::START)?;
     let mut last_progress = (Instant::now(), 0u64);
+    let mut recorder_gone = false;
     let mut failures = Vec::new();
     while !done {
         ports.truth.wait(SUPERVISOR_PERIOD)?;
@@ -400,6 +430,21 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         if let Err(e) = check_alive(&mut procs) {
             failures.push(format!("{e:#}"));
             break;
+        }
+        // A dead recorder must not hold up the flight: once it is reaped, remove its ports so
+        // no reliable publisher waits on its queue.
+        if !recorder_gone
+            && let Some(r) = procs
+                .iter_mut()
+                .find(|p| p.name == ServiceId::Recorder.name())
+            && let Some(st) = r.poll()
+        {
+            recorder_gone = true;
+            let n = bus.cleanup_dead_nodes();
+            eprintln!(
+                "launcher: the recorder exited ({st}) at t = {:.3} s; the flight goes on, the recording is incomplete ({n} dead node(s) cleaned)",
+                watch.last_t_ns as f64 * 1e-9
+            );
         }
         if watch.s.truth_messages != last_progress.1 {
             last_progress = (Instant::now(), watch.s.truth_messages);
@@ -500,7 +545,22 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             },
         );
     }
+    if let Some(path) = &recording {
+        let h = last_health
+            .get(ServiceId::Recorder.name())
+            .copied()
+            .unwrap_or_default();
+        let exited_ok = s
+            .services
+            .get(ServiceId::Recorder.name())
+            .is_some_and(|f| f.exit == "ok");
+        s.recording = Some(path.display().to_string());
+        s.recording_complete = Some(exited_ok && h.state == service_state::STOPPING);
+        s.recording_gaps = Some(h.extra);
+        s.recording_messages = Some(h.steps);
+    }
     drop(procs);
+    failures.retain(|f| !f.starts_with("process recorder"));
     failures.sort();
     failures.dedup();
     let mut expect_failures = Vec::new();
@@ -594,8 +654,13 @@ fn await_ready(
     }
 }
 
+/// Fails when a flight process has exited. The recorder is not one: if it dies the flight
+/// goes on, and the summary says the recording is incomplete.
 fn check_alive(procs: &mut [Proc]) -> Result<()> {
-    for p in procs.iter_mut() {
+    for p in procs
+        .iter_mut()
+        .filter(|p| p.name != ServiceId::Recorder.name())
+    {
         if let Some(st) = p.poll() {
             bail!(
                 "process {} (pid {}) exited during the run with {st}",

@@ -126,6 +126,14 @@ pub struct Summary {
     pub guidance_deadline_misses: Option<u64>,
     /// The guidance's figures (`null` without guidance).
     pub guidance: Option<GuidanceFigures>,
+    /// The MCAP file of the run (`null` with `--no-record`).
+    pub recording: Option<String>,
+    /// Whether the recorder finished the file (summary and index written).
+    pub recording_complete: Option<bool>,
+    /// Sequence gaps the recorder saw over every topic.
+    pub recording_gaps: Option<u64>,
+    /// Messages recorded.
+    pub recording_messages: Option<u64>,
     /// Per service.
     pub services: BTreeMap<String, ServiceFigures>,
     /// Whether every expectation of the scenario held.
@@ -187,6 +195,18 @@ impl Summary {
                 g.iterations_max
             );
         }
+        if let Some(r) = &self.recording {
+            println!(
+                "  recording            {r}: {} messages, {} gaps{}",
+                self.recording_messages.unwrap_or(0),
+                self.recording_gaps.unwrap_or(0),
+                if self.recording_complete == Some(true) {
+                    ""
+                } else {
+                    ", INCOMPLETE (the recorder did not finish)"
+                }
+            );
+        }
         println!("  service       steps   mean us    max us  rejected  exit");
         for (name, s) in &self.services {
             println!(
@@ -201,38 +221,6 @@ impl Summary {
     }
 }
 
-/// FNV-1a, 64 bit: a stable digest with no dependency (not for security).
-#[derive(Debug, Clone, Copy)]
-pub struct Fnv(u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv {
-    /// Feeds bytes.
-    pub fn bytes(&mut self, b: &[u8]) {
-        for &x in b {
-            self.0 ^= u64::from(x);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-
-    /// Feeds floats by their bits.
-    pub fn floats(&mut self, v: &[f64]) {
-        for x in v {
-            self.bytes(&x.to_bits().to_le_bytes());
-        }
-    }
-
-    /// The digest.
-    pub fn finish(&self) -> u64 {
-        self.0
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,18 +231,5 @@ mod tests {
         let p = Percentiles::of(&v);
         assert_eq!((p.p50, p.p90, p.p99, p.max), (50.0, 90.0, 99.0, 100.0));
         assert_eq!(Percentiles::of(&[]).max, 0.0);
-    }
-
-    #[test]
-    fn fnv_matches_the_reference_vectors() {
-        let mut h = Fnv::default();
-        h.bytes(b"");
-        assert_eq!(h.finish(), 0xcbf29ce484222325);
-        let mut h = Fnv::default();
-        h.bytes(b"a");
-        assert_eq!(h.finish(), 0xaf63dc4c8601ec8c);
-        let mut h = Fnv::default();
-        h.bytes(b"foobar");
-        assert_eq!(h.finish(), 0x85944171f73967e8);
     }
 }

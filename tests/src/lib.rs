@@ -37,6 +37,11 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// Where the tests' recordings go (not the workspace's `logs/`).
+pub fn test_logs() -> PathBuf {
+    std::env::temp_dir().join(format!("fs-test-logs-{}", std::process::id()))
+}
+
 /// A run id unique to this test and process.
 pub fn run_id(test: &str) -> String {
     format!("t-{test}-{}", std::process::id())
@@ -144,7 +149,17 @@ pub fn assert_no_resources(run_id: &str) {
 pub fn start_json(file: &str, id: &str, extra: &[&str], watchdog: Duration) -> serde_json::Value {
     let path = scenario(file);
     let path = path.to_str().expect("utf-8 path");
-    let mut args = vec!["start", path, "--json", "--run-id", id];
+    let logs = test_logs();
+    let logs = logs.to_str().expect("utf-8 path");
+    let mut args = vec![
+        "start",
+        path,
+        "--json",
+        "--run-id",
+        id,
+        "--output-dir",
+        logs,
+    ];
     args.extend_from_slice(extra);
     let out = launcher(&args, watchdog);
     assert_no_resources(id);

@@ -11,6 +11,7 @@
 //! - [`HealthReporter`]: the service's `health/<service>` topic.
 
 pub mod clock;
+pub mod digest;
 pub mod transport;
 
 /// The iceoryx2 service type every process of the stack uses.
@@ -133,6 +134,14 @@ impl Bus {
         })
     }
 
+    /// Removes the resources of dead nodes of the run (a process that crashed and was
+    /// reaped): their ports go, so no publisher keeps waiting on a dead subscriber's full
+    /// queue. Returns how many nodes were cleaned.
+    pub fn cleanup_dead_nodes(&self) -> usize {
+        let state = self.node.try_cleanup_dead_nodes();
+        state.cleanups as usize
+    }
+
     /// The run id.
     pub fn run_id(&self) -> &str {
         &self.run_id
@@ -155,7 +164,7 @@ impl Bus {
             .max_subscribers(ipc_types::MAX_SUBSCRIBERS)
             .max_nodes(16)
             .subscriber_max_buffer_size(1024)
-            .history_size(0)
+            .history_size(topic.history())
             // A full queue is never overwritten: the publisher's Delivery decides.
             .enable_safe_overflow(false)
             .open_or_create()
@@ -223,10 +232,11 @@ impl Bus {
     }
 
     fn subscriber_with<T: Message>(&self, topic: Topic, woken: bool) -> Result<Sub<T>> {
-        let subscriber = self
-            .pubsub::<T>(topic)?
+        let service = self.pubsub::<T>(topic)?;
+        let subscriber = service
             .subscriber_builder()
             .buffer_size(topic.subscriber_buffer())
+            .history_request(topic.history())
             .create()
             .with_context(|| format!("creating subscriber of {}", topic.path()))?;
         let listener = if woken {
@@ -243,6 +253,7 @@ impl Bus {
             subscriber,
             listener,
             topic,
+            service,
         })
     }
 
@@ -382,6 +393,7 @@ pub struct Sub<T: Message> {
     subscriber: Subscriber<Ipc, T, ()>,
     listener: Option<Listener<Ipc>>,
     topic: Topic,
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
 }
 
 impl<T: Message> Sub<T> {
@@ -415,6 +427,12 @@ impl<T: Message> Sub<T> {
     /// The topic.
     pub fn topic(&self) -> Topic {
         self.topic
+    }
+
+    /// Publishers the topic has now. A subscriber is connected to a publisher from its first
+    /// `try_recv` after the publisher appeared.
+    pub fn publishers(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
     }
 }
 
@@ -483,7 +501,8 @@ impl HealthReporter {
         if due { self.send() } else { Ok(()) }
     }
 
-    fn send(&mut self) -> Result<()> {
+    /// Publishes the counters now.
+    pub fn send(&mut self) -> Result<()> {
         let h = self.health;
         self.last_publish_sim_ns = Some(h.header.sim_time_ns);
         self.publisher

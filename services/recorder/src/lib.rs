@@ -1,0 +1,11 @@
+//! The MCAP recorder: every topic of a run into one file that Foxglove opens without plugins
+//! and any MCAP library reads.
+//!
+//! - [`schema`]: JSON Schemas generated from the wire types.
+//! - [`sink`]: the MCAP file: channels, gaps against the publishers' sequence numbers,
+//!   attachment and metadata, zstd chunks written as they complete.
+//! - [`node`]: the subscriptions and the drain loop.
+
+pub mod node;
+pub mod schema;
+pub mod sink;

@@ -1,0 +1,212 @@
+//! The MCAP recorder end to end: what it records reads back exactly; a SIGKILL of the
+//! recorder leaves a readable file and the flight goes on; a truncated file is a clear error.
+
+use e2e::{launcher, run_id, start_json, test_logs};
+use std::time::{Duration, Instant};
+
+const WATCHDOG: Duration = Duration::from_secs(300);
+
+fn messages(bytes: &[u8]) -> Vec<mcap::Message<'_>> {
+    mcap::MessageStream::new(bytes)
+        .expect("an MCAP file")
+        .map(|m| m.expect("a message"))
+        .collect()
+}
+
+#[test]
+fn a_recorded_run_reads_back_exactly() {
+    let j = start_json("paper-b.toml", &run_id("rec"), &[], WATCHDOG);
+    let file = j["recording"].as_str().expect("recording path").to_string();
+    assert_eq!(j["recording_complete"], true, "{j}");
+    assert_eq!(j["recording_gaps"], 0, "{j}");
+    let bytes = std::fs::read(&file).expect("the recording");
+    let summary = mcap::Summary::read(&bytes)
+        .expect("valid")
+        .expect("a summary");
+    let topics: std::collections::BTreeSet<String> =
+        summary.channels.values().map(|c| c.topic.clone()).collect();
+    for t in [
+        "/plant/truth",
+        "/estimator/state",
+        "/controller/wrench",
+        "/mixer/actuators",
+        "/commander/setpoint",
+        "/launcher/control",
+        "/health/plant",
+        "/health/mixer",
+        "/tf",
+    ] {
+        assert!(topics.contains(t), "{t} missing from {topics:?}");
+    }
+    // Every message the 1 kHz publishers sent is there: sequence numbers 0..n without a hole,
+    // so the count equals the publisher's last sequence number + 1.
+    let msgs = messages(&bytes);
+    for topic in [
+        "/plant/truth",
+        "/estimator/state",
+        "/controller/wrench",
+        "/mixer/actuators",
+    ] {
+        let seqs: Vec<u32> = msgs
+            .iter()
+            .filter(|m| m.channel.topic == topic)
+            .map(|m| m.sequence)
+            .collect();
+        assert!(seqs.len() > 900, "{topic}: {}", seqs.len());
+        assert!(
+            seqs.iter().enumerate().all(|(k, &s)| s as usize == k),
+            "{topic}: a hole in the sequence"
+        );
+        assert_eq!(
+            msgs.iter().filter(|m| m.channel.topic == topic).count(),
+            *seqs.last().expect("some") as usize + 1
+        );
+        let ch = summary
+            .channels
+            .values()
+            .find(|c| c.topic == topic)
+            .expect("channel");
+        assert!(
+            ch.metadata.contains_key("iceoryx2.type_name") && ch.schema.is_some(),
+            "{topic}"
+        );
+    }
+    // The payloads decode to the values sent: the truth sequence read back has the digest the
+    // launcher computed from the messages it received over shared memory.
+    let n = j["truth_messages"].as_u64().expect("count") as usize;
+    let mut d = runtime::digest::Fnv::default();
+    for m in msgs
+        .iter()
+        .filter(|m| m.channel.topic == "/plant/truth")
+        .take(n)
+    {
+        let t: ipc_types::Truth = serde_json::from_slice(&m.data).expect("a Truth");
+        runtime::digest::feed_truth(&mut d, &t);
+    }
+    assert_eq!(
+        format!("{:016x}", d.finish()),
+        j["truth_digest"].as_str().expect("digest")
+    );
+    // The scenario is attached, and inspect reads it all.
+    let out = launcher(&["inspect", &file, "--json"], Duration::from_secs(60));
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let r = out.json();
+    assert_eq!(r["complete"], true);
+    assert_eq!(r["gaps"], 0);
+    assert!(
+        r["scenario"]
+            .as_str()
+            .expect("scenario")
+            .contains("paper-b")
+    );
+    let _ = std::fs::remove_file(&file);
+}
+
+/// The pid of the recorder of run `id`, from /proc.
+fn recorder_pid(id: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+        if cmd.contains("recorder") && cmd.contains(id) && cmd.contains("--output") {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+#[test]
+fn a_killed_recorder_leaves_a_readable_file_and_the_flight_goes_on() {
+    let id = run_id("rec-kill");
+    let file = test_logs().join(format!("{id}.mcap"));
+    let killer = {
+        let id = id.clone();
+        let file = file.clone();
+        std::thread::spawn(move || {
+            // Kill once a few chunks are on disk.
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(120) {
+                if std::fs::metadata(&file)
+                    .map(|m| m.len() > 200_000)
+                    .unwrap_or(false)
+                    && let Some(pid) = recorder_pid(&id)
+                {
+                    // SAFETY: kill(2) of the recorder process found by its command line.
+                    unsafe { libc::kill(pid, libc::SIGKILL) };
+                    return true;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            false
+        })
+    };
+    let j = start_json("paper-a.toml", &id, &[], WATCHDOG);
+    assert!(
+        killer.join().expect("killer"),
+        "the recorder was never killed"
+    );
+    // The flight did not notice: it reached the wayset and the launcher exited 0.
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    assert_eq!(j["recording_complete"], false, "{j}");
+    for s in ["plant", "estimator", "controller", "mixer", "guidance"] {
+        assert_eq!(j["services"][s]["exit"], "ok", "{s}: {j}");
+    }
+    // Everything up to the last completed chunk reads back.
+    let bytes = std::fs::read(&file).expect("the recording");
+    let mut n = 0;
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        match m {
+            Ok(_) => n += 1,
+            Err(_) => break,
+        }
+    }
+    assert!(n > 1000, "only {n} messages readable");
+    let out = launcher(
+        &["inspect", file.to_str().expect("utf-8")],
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.code, 2, "{}", out.stdout);
+    assert!(
+        out.stderr.contains("not a finished MCAP recording")
+            && out.stderr.contains("messages readable"),
+        "{}",
+        out.stderr
+    );
+    let _ = std::fs::remove_file(&file);
+}
+
+#[test]
+fn a_truncated_recording_is_a_clear_error() {
+    let j = start_json("paper-b.toml", &run_id("rec-trunc"), &[], WATCHDOG);
+    let file = j["recording"].as_str().expect("recording").to_string();
+    let bytes = std::fs::read(&file).expect("the recording");
+    let cut = test_logs().join(format!("{}-cut.mcap", run_id("rec-trunc")));
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let out = launcher(
+        &["inspect", cut.to_str().expect("utf-8")],
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.code, 2);
+    assert!(
+        out.stderr.contains("not a finished MCAP recording"),
+        "{}",
+        out.stderr
+    );
+    std::fs::write(&cut, b"not an mcap file at all").expect("write");
+    let out = launcher(
+        &["inspect", cut.to_str().expect("utf-8")],
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.code, 2);
+    assert!(
+        out.stderr.contains(cut.to_str().expect("utf-8")),
+        "{}",
+        out.stderr
+    );
+    let _ = std::fs::remove_file(&cut);
+    let _ = std::fs::remove_file(&file);
+}
