@@ -528,9 +528,18 @@ pub fn validate_run_id(run_id: &str) -> Result<(), String> {
 }
 
 /// The iceoryx2 file prefix of a run: every shared-memory file of the run starts with it,
-/// so a run's resources are found and removed by prefix.
+/// so a run's resources are found and removed by prefix. Run ids hold no `_`, so no run's
+/// prefix is a prefix of another's.
 pub fn config_prefix(run_id: &str) -> String {
-    format!("fs_{}_", run_id.replace('-', "_"))
+    format!("fs_{run_id}_")
+}
+
+/// The run id of an iceoryx2 file of the stack, from its name (the inverse of
+/// [`config_prefix`]).
+pub fn run_id_of_file(name: &str) -> Option<&str> {
+    let rest = name.strip_prefix("fs_")?;
+    let id = &rest[..rest.find('_')?];
+    validate_run_id(id).is_ok().then_some(id)
 }
 
 #[cfg(test)]
@@ -559,7 +568,16 @@ mod tests {
         assert!(validate_run_id("").is_err());
         assert!(validate_run_id("A").is_err());
         assert!(validate_run_id("a/b").is_err());
-        assert_eq!(config_prefix("a-b"), "fs_a_b_");
+        assert_eq!(config_prefix("a-b"), "fs_a-b_");
+        assert!(
+            !config_prefix("a-b").starts_with(&config_prefix("a"))
+                && !config_prefix("a").starts_with(&config_prefix("a-b"))
+        );
+        assert_eq!(
+            run_id_of_file("fs_paper-b-12_3fa9.service"),
+            Some("paper-b-12")
+        );
+        assert_eq!(run_id_of_file("iox2_3fa9.service"), None);
     }
 
     #[test]

@@ -86,7 +86,13 @@ pub fn start(args: &StartArgs) -> u8 {
         return exit::BAD_INPUT;
     }
     let result = run(args, &scenario, &run_id);
-    // Every port and process is gone by now: remove what the run left in shared memory.
+    // Every port and process of the run is gone by now, except observers that joined it (an
+    // attached recorder closes its file once the plant is gone): let them leave first, then
+    // remove what the run left in shared memory.
+    let t0 = std::time::Instant::now();
+    while runtime::nodes_alive(&run_id) > 0 && t0.elapsed() < std::time::Duration::from_secs(3) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
     runtime::remove_run_resources(&run_id);
     match result {
         Ok(summary) => {

@@ -210,3 +210,101 @@ fn a_truncated_recording_is_a_clear_error() {
     let _ = std::fs::remove_file(&cut);
     let _ = std::fs::remove_file(&file);
 }
+
+#[test]
+fn attached_recorders_record_from_then_on_and_agree() {
+    let id = run_id("attach");
+    let flight = {
+        let id = id.clone();
+        std::thread::spawn(move || start_json("paper-a.toml", &id, &[], WATCHDOG))
+    };
+    // Join once the run exists and has flown a little.
+    let t0 = Instant::now();
+    while !runtime::runs_present().contains(&id) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the run never appeared"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let files: Vec<std::path::PathBuf> = ["a", "b"]
+        .iter()
+        .map(|k| test_logs().join(format!("{id}-attach-{k}.mcap")))
+        .collect();
+    let children: Vec<e2e::ChildGuard> = files
+        .iter()
+        .map(|f| {
+            e2e::ChildGuard(
+                std::process::Command::new(e2e::bin("recorder"))
+                    .args([
+                        "attach",
+                        "--run",
+                        &id,
+                        "--output",
+                        f.to_str().expect("utf-8"),
+                    ])
+                    .spawn()
+                    .expect("recorder attach"),
+            )
+        })
+        .collect();
+    let j = flight.join().expect("flight");
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    for mut c in children {
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = c.0.try_wait().expect("wait") {
+                assert!(st.success(), "recorder attach failed: {st}");
+                break;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "recorder attach did not end with the run"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    let mut truth: Vec<std::collections::BTreeMap<u32, Vec<u8>>> = Vec::new();
+    for f in &files {
+        let bytes = std::fs::read(f).expect("attached recording");
+        assert!(
+            mcap::Summary::read(&bytes).expect("valid").is_some(),
+            "{}: not finished",
+            f.display()
+        );
+        let t: std::collections::BTreeMap<u32, Vec<u8>> = messages(&bytes)
+            .into_iter()
+            .filter(|m| m.channel.topic == "/plant/truth")
+            .map(|m| (m.sequence, m.data.into_owned()))
+            .collect();
+        let first = *t.keys().next().expect("truth recorded");
+        let last = *t.keys().last().expect("truth recorded");
+        // From then on: it joined mid-run, and missed nothing after it joined.
+        assert!(
+            first > 0,
+            "{}: recorded from the start, not from when it attached",
+            f.display()
+        );
+        assert_eq!(
+            t.len() as u32,
+            last - first + 1,
+            "{}: a hole after joining",
+            f.display()
+        );
+        truth.push(t);
+        let _ = std::fs::remove_file(f);
+    }
+    // Two recorders in parallel got the same messages where both were attached.
+    let common: Vec<&u32> = truth[0]
+        .keys()
+        .filter(|k| truth[1].contains_key(k))
+        .collect();
+    assert!(common.len() > 1000, "{} messages in common", common.len());
+    for k in common {
+        assert_eq!(
+            truth[0][k], truth[1][k],
+            "truth {k} differs between the two recordings"
+        );
+    }
+}

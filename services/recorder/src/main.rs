@@ -1,5 +1,6 @@
 //! `recorder --run-id ID --output FILE [--scenario FILE]`: records a run (the launcher starts
-//! it this way).
+//! it this way). `recorder attach [--run ID] [--output FILE]`: joins a running system, records
+//! from then on, and closes the file on Ctrl-C or when the run ends.
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -48,10 +49,76 @@ fn run(a: &Args) -> Result<()> {
     if let Some(bytes) = attachment {
         sink.attach("scenario.toml", "application/toml", &bytes)?;
     }
-    recorder::node::record(&a.run_id, sink, guidance)
+    recorder::node::record(&a.run_id, sink, guidance, recorder::node::Until::Stopped)
+}
+
+/// `recorder attach`: join a running system and record it from now on.
+#[derive(Parser)]
+#[command(name = "recorder attach", about)]
+struct AttachArgs {
+    /// The run to record; needed when several are running.
+    #[arg(long)]
+    run: Option<String>,
+    /// The MCAP file; default `logs/<run>-attach-<pid>.mcap`.
+    #[arg(long)]
+    output: Option<PathBuf>,
+}
+
+fn attach(a: &AttachArgs) -> Result<()> {
+    let runs = runtime::runs_present();
+    let run = match &a.run {
+        Some(r) => {
+            anyhow::ensure!(
+                runs.contains(r),
+                "no running system '{r}' (running: {})",
+                list(&runs)
+            );
+            r.clone()
+        }
+        None => match runs.as_slice() {
+            [] => anyhow::bail!("no running system found"),
+            [one] => one.clone(),
+            _ => anyhow::bail!(
+                "several systems are running, choose one with --run: {}",
+                list(&runs)
+            ),
+        },
+    };
+    let output = a
+        .output
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("logs/{run}-attach-{}.mcap", std::process::id())));
+    let mut meta = BTreeMap::new();
+    meta.insert("run_id".to_string(), run.clone());
+    meta.insert(
+        "software".to_string(),
+        format!("flightstack {}", env!("CARGO_PKG_VERSION")),
+    );
+    meta.insert("attached".to_string(), "true".to_string());
+    eprintln!(
+        "recorder: attached to run {run}, recording into {}",
+        output.display()
+    );
+    // An attached recorder starts mid-stream: the first sequence number of a topic is no gap.
+    let sink = recorder::sink::Sink::create(&output, false, &meta)?;
+    recorder::node::record(&run, sink, true, recorder::node::Until::RunEnds)?;
+    eprintln!("recorder: {} closed", output.display());
+    Ok(())
+}
+
+fn list(runs: &[String]) -> String {
+    if runs.is_empty() {
+        "none".into()
+    } else {
+        runs.join(", ")
+    }
 }
 
 fn main() -> std::process::ExitCode {
+    if std::env::args().nth(1).as_deref() == Some("attach") {
+        let a = AttachArgs::parse_from(std::env::args().skip(1));
+        return runtime::main_with("recorder", || attach(&a));
+    }
     let args = Args::parse();
     runtime::main_with("recorder", || run(&args))
 }

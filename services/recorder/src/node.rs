@@ -23,6 +23,8 @@ trait Source {
     fn drain(&mut self, sink: &mut Sink) -> Result<u64>;
     /// Whether the subscriber is connected to a publisher.
     fn connected(&self) -> bool;
+    /// Publishers the topic has now.
+    fn publishers(&self) -> usize;
 }
 
 /// A derived channel: another message computed from each recorded one (or `None`).
@@ -58,6 +60,10 @@ impl<T: Message + Serialize> Source for Typed<T> {
 
     fn connected(&self) -> bool {
         self.connected
+    }
+
+    fn publishers(&self) -> usize {
+        self.sub.publishers()
     }
 }
 
@@ -115,8 +121,17 @@ fn add<T: Message + Serialize + ZeroCopySend>(
     }))
 }
 
-/// Records run `run_id` into `sink` until SIGINT or SIGTERM.
-pub fn record(run_id: &str, mut sink: Sink, guidance: bool) -> Result<()> {
+/// How a recording ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Until {
+    /// SIGINT or SIGTERM (the launcher stops it after every other process).
+    Stopped,
+    /// SIGINT or SIGTERM, or the run's plant gone for half a second (an attached recorder).
+    RunEnds,
+}
+
+/// Records run `run_id` into `sink`.
+pub fn record(run_id: &str, mut sink: Sink, guidance: bool, until: Until) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(run_id, ServiceId::Recorder.name())?;
     let mut sources: Vec<Box<dyn Source>> = vec![
@@ -140,12 +155,34 @@ pub fn record(run_id: &str, mut sink: Sink, guidance: bool) -> Result<()> {
             sources.push(add::<Health>(&bus, &mut sink, Topic::Health(s), None)?);
         }
     }
-    let mut health = bus.health(ServiceId::Recorder)?;
-    health.counters().inputs_expected = sources.len() as u32;
-    health.set_state(service_state::READY)?;
+    // An attached recorder is an observer: it reports no health (the run's recorder does).
+    let mut health = match until {
+        Until::Stopped => Some(bus.health(ServiceId::Recorder)?),
+        Until::RunEnds => None,
+    };
+    if let Some(h) = &mut health {
+        h.counters().inputs_expected = sources.len() as u32;
+        h.set_state(service_state::READY)?;
+    }
     let mut last_report = Instant::now();
     let mut last_connected = 0;
+    let mut plant_seen = false;
+    let mut plant_gone_since: Option<Instant> = None;
     while !stop.is_set() {
+        if until == Until::RunEnds {
+            // sources[0] is plant/truth.
+            let alive = sources[0].publishers() > 0;
+            plant_seen |= alive;
+            if plant_seen && !alive {
+                if plant_gone_since.get_or_insert_with(Instant::now).elapsed()
+                    > Duration::from_millis(500)
+                {
+                    break;
+                }
+            } else {
+                plant_gone_since = None;
+            }
+        }
         std::thread::sleep(Duration::from_millis(1));
         let t0 = runtime::clock::monotonic_ns();
         let mut n = 0;
@@ -153,7 +190,8 @@ pub fn record(run_id: &str, mut sink: Sink, guidance: bool) -> Result<()> {
             n += s.drain(&mut sink)?;
         }
         let connected = sources.iter().filter(|s| s.connected()).count() as u32;
-        let c = health.counters();
+        let Some(h) = &mut health else { continue };
+        let c = h.counters();
         c.inputs_connected = connected;
         c.extra = sink.gaps();
         if n > 0 {
@@ -163,8 +201,8 @@ pub fn record(run_id: &str, mut sink: Sink, guidance: bool) -> Result<()> {
             c.step_wall_ns_max = c.step_wall_ns_max.max(dt);
         }
         if connected != last_connected || last_report.elapsed() >= Duration::from_millis(100) {
-            health.set_state(service_state::RUNNING)?;
-            health.send()?;
+            h.set_state(service_state::RUNNING)?;
+            h.send()?;
             last_connected = connected;
             last_report = Instant::now();
         }
@@ -172,8 +210,11 @@ pub fn record(run_id: &str, mut sink: Sink, guidance: bool) -> Result<()> {
     for s in &mut sources {
         s.drain(&mut sink)?;
     }
-    health.counters().extra = sink.gaps();
+    let gaps = sink.gaps();
     sink.finish()?;
-    health.finish()?;
+    if let Some(h) = &mut health {
+        h.counters().extra = gaps;
+        h.finish()?;
+    }
     Ok(())
 }

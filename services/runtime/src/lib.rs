@@ -319,6 +319,37 @@ fn remove_prefixed(dir: &std::path::Path, prefix: &str) -> usize {
     n
 }
 
+/// Nodes of run `run_id` whose process is alive (another launcher's or an attached
+/// recorder's, once this process's own are dropped).
+pub fn nodes_alive(run_id: &str) -> usize {
+    let Ok(config) = run_config(run_id) else {
+        return 0;
+    };
+    let mut n = 0;
+    let _ = Node::<Ipc>::list(&config, |state| {
+        if matches!(state, NodeState::Alive(_)) {
+            n += 1;
+        }
+        CallbackProgression::Continue
+    });
+    n
+}
+
+/// The runs that have iceoryx2 resources on this machine, by id, sorted.
+pub fn runs_present() -> Vec<String> {
+    let mut ids = std::collections::BTreeSet::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2/services"] {
+        if let Ok(entries) = std::fs::read_dir(dir) {
+            for e in entries.flatten() {
+                if let Some(id) = ipc_types::run_id_of_file(&e.file_name().to_string_lossy()) {
+                    ids.insert(id.to_string());
+                }
+            }
+        }
+    }
+    ids.into_iter().collect()
+}
+
 /// Lists the run's leftover files (for tests and stale-run checks).
 pub fn run_resources(run_id: &str) -> Vec<std::path::PathBuf> {
     let prefix = ipc_types::config_prefix(run_id);
