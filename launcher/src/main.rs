@@ -5,12 +5,15 @@
 //!   scenario's expectations hold.
 //! - `launcher check <scenario.toml>`: validates a scenario without running it.
 //! - `launcher inspect <file.mcap> [--json]`: what a recording holds.
+//! - `launcher report <file.mcap>... [--output DIR]`: seed 000's Figs. 2-3 and a table.
 
 mod check;
 mod inspect;
 mod procs;
+mod report;
 mod start;
 mod summary;
+mod svg;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -32,6 +35,8 @@ enum Command {
     Check(check::CheckArgs),
     /// Show what a recording holds: duration, topics, counts, rates, gaps, the scenario.
     Inspect(inspect::InspectArgs),
+    /// Plot seed 000's Figs. 2 and 3 from recordings, runs overlaid, and a table of figures.
+    Report(report::ReportArgs),
 }
 
 /// Exit codes of `launcher`.
@@ -53,6 +58,7 @@ fn main() -> ExitCode {
         Command::Start(a) => start::start(&a),
         Command::Check(a) => check::check(&a),
         Command::Inspect(a) => inspect::inspect(&a),
+        Command::Report(a) => report::report(&a),
     };
     ExitCode::from(code)
 }

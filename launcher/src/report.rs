@@ -1,0 +1,368 @@
+//! `launcher report <file.mcap>... [--output DIR]`: the figures of seed 000 from recordings,
+//! several runs overlaid (scenarios A and B side by side):
+//! - Fig. 2: states over time (x, z, theta, v_x) with the wayset bounds and the commands
+//!   (the guidance's y_bar_0 per sample, or the mission's setpoints);
+//! - Fig. 3: rotor 2's spin rate and tilt angles with their bounds;
+//! - a text table: time to wayset, max spin, max tilt, limit violations.
+
+use crate::svg::{Line, Panel, render};
+use ipc_types::{Plan, Setpoint, Truth};
+use scenario::Scenario;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `launcher report`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// Recordings to overlay.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Directory of the figures and the table.
+    #[arg(long, default_value = "logs/report")]
+    pub output: PathBuf,
+}
+
+/// What one recording gives the report.
+pub struct Run {
+    /// Label: the scenario name, or the file name.
+    pub label: String,
+    /// The scenario as recorded.
+    pub scenario: Option<Scenario>,
+    /// Truth messages.
+    pub truth: Vec<Truth>,
+    /// Commands (t, y_bar) from plans or setpoints.
+    pub commands: Vec<(f64, [f64; 6])>,
+}
+
+/// Reads a recording (up to its last readable message).
+pub fn load(path: &Path) -> Result<Run, String> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
+    let stream =
+        mcap::MessageStream::new(&bytes).map_err(|e| format!("{name}: not an MCAP file: {e}"))?;
+    let mut run = Run {
+        label: name.clone(),
+        scenario: None,
+        truth: Vec::new(),
+        commands: Vec::new(),
+    };
+    for m in stream {
+        let Ok(m) = m else { break };
+        match m.channel.topic.as_str() {
+            "/plant/truth" => run
+                .truth
+                .extend(serde_json::from_slice::<Truth>(&m.data).ok()),
+            "/guidance/plan" => {
+                if let Ok(p) = serde_json::from_slice::<Plan>(&m.data) {
+                    run.commands
+                        .push((p.header.sim_time_ns as f64 * 1e-9, p.y_bar[0]));
+                }
+            }
+            "/commander/setpoint" => {
+                if let Ok(s) = serde_json::from_slice::<Setpoint>(&m.data) {
+                    let y = [
+                        s.pos_g_m[0],
+                        s.pos_g_m[1],
+                        s.pos_g_m[2],
+                        s.euler_rad[0],
+                        s.euler_rad[1],
+                        s.euler_rad[2],
+                    ];
+                    run.commands.push((s.valid_from_ns as f64 * 1e-9, y));
+                }
+            }
+            _ => {}
+        }
+    }
+    if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
+        for idx in &summary.attachment_indexes {
+            if idx.name == "scenario.toml"
+                && let Ok(a) = mcap::read::attachment(&bytes, idx)
+            {
+                let text = String::from_utf8_lossy(&a.data);
+                run.scenario = Scenario::parse(Path::new("scenario.toml"), &text).ok();
+            }
+        }
+    }
+    if let Some(sc) = &run.scenario {
+        run.label = sc.name.clone();
+    }
+    if run.truth.is_empty() {
+        return Err(format!("{name}: no plant/truth messages"));
+    }
+    run.commands.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(run)
+}
+
+/// The figures of one run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunFigures {
+    /// Start of the final stay inside the wayset, if the run ended inside (s).
+    pub time_to_wayset_s: Option<f64>,
+    /// Largest applied spin (rad/s).
+    pub max_spin_radps: f64,
+    /// Largest applied |tilt| (rad).
+    pub max_tilt_rad: f64,
+    /// Rotor-ticks with spin above omega_max.
+    pub spin_violations: u64,
+    /// Rotor-ticks with a tilt outside its bounds.
+    pub tilt_violations: u64,
+}
+
+fn x_of(t: &Truth) -> [f64; 12] {
+    let mut x = [0.0; 12];
+    x[0..3].copy_from_slice(&t.pos_g_m);
+    x[3..6].copy_from_slice(&t.euler_rad);
+    x[6..9].copy_from_slice(&t.vel_g_mps);
+    x[9..12].copy_from_slice(&t.omega_b_radps);
+    x
+}
+
+/// Computes a run's figures.
+pub fn figures(run: &Run) -> RunFigures {
+    let mut f = RunFigures {
+        time_to_wayset_s: None,
+        max_spin_radps: 0.0,
+        max_tilt_rad: 0.0,
+        spin_violations: 0,
+        tilt_violations: 0,
+    };
+    let mut entered: Option<f64> = None;
+    for t in &run.truth {
+        for k in 0..4 {
+            f.max_spin_radps = f.max_spin_radps.max(t.spin_radps[k]);
+            f.max_tilt_rad = f
+                .max_tilt_rad
+                .max(t.tilt_eps_rad[k].abs())
+                .max(t.tilt_eta_rad[k].abs());
+            if let Some(sc) = &run.scenario {
+                let v = &sc.vehicle;
+                f.spin_violations += u64::from(t.spin_radps[k] > v.spin_max_radps + 1e-9);
+                let eps_out = t.tilt_eps_rad[k] > v.eps_max_rad + 1e-9
+                    || t.tilt_eps_rad[k] < v.eps_min_rad - 1e-9;
+                let eta_out = t.tilt_eta_rad[k] > v.eta_max_rad + 1e-9
+                    || t.tilt_eta_rad[k] < v.eta_min_rad - 1e-9;
+                f.tilt_violations += u64::from(eps_out || eta_out);
+            }
+        }
+        if let Some(sc) = &run.scenario {
+            if sc.wayset.contains(&x_of(t)) {
+                entered.get_or_insert(t.header.sim_time_ns as f64 * 1e-9);
+            } else {
+                entered = None;
+            }
+        }
+    }
+    f.time_to_wayset_s = entered;
+    f
+}
+
+const COLORS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
+
+fn states_figure(runs: &[Run]) -> String {
+    // (label, x index, command index)
+    let specs = [
+        ("x (m)", 0usize, Some(0usize)),
+        ("z (m)", 2, Some(2)),
+        ("theta (rad)", 4, Some(4)),
+        ("v_x (m/s)", 6, None),
+    ];
+    let panels: Vec<Panel> = specs
+        .iter()
+        .map(|&(label, i, cmd)| {
+            let mut lines = Vec::new();
+            for (r, run) in runs.iter().enumerate() {
+                let color = COLORS[r % COLORS.len()];
+                lines.push(Line {
+                    label: run.label.clone(),
+                    color,
+                    dashed: false,
+                    points: run
+                        .truth
+                        .iter()
+                        .map(|t| (t.header.sim_time_ns as f64 * 1e-9, x_of(t)[i]))
+                        .collect(),
+                });
+                if let Some(c) = cmd {
+                    let end = run
+                        .truth
+                        .last()
+                        .map_or(0.0, |t| t.header.sim_time_ns as f64 * 1e-9);
+                    let mut pts = Vec::new();
+                    for (k, (t, y)) in run.commands.iter().enumerate() {
+                        let next = run.commands.get(k + 1).map_or(end, |n| n.0);
+                        pts.push((*t, y[c]));
+                        pts.push((next, y[c]));
+                    }
+                    lines.push(Line {
+                        label: format!("{} command", run.label),
+                        color,
+                        dashed: true,
+                        points: pts,
+                    });
+                }
+            }
+            if let Some(sc) = runs.iter().find_map(|r| r.scenario.as_ref()) {
+                let end = runs
+                    .iter()
+                    .filter_map(|r| r.truth.last())
+                    .map(|t| t.header.sim_time_ns as f64 * 1e-9)
+                    .fold(0.0, f64::max);
+                let (c, h) = (sc.wayset.center[i], sc.wayset.half_width[i]);
+                for (k, b) in [c - h, c + h].into_iter().enumerate() {
+                    lines.push(Line {
+                        label: if k == 0 {
+                            "wayset".into()
+                        } else {
+                            String::new()
+                        },
+                        color: "black",
+                        dashed: true,
+                        points: vec![(0.0, b), (end, b)],
+                    });
+                }
+            }
+            Panel {
+                ylabel: label.into(),
+                lines,
+            }
+        })
+        .collect();
+    render(
+        "Fig. 2: states over time, the wayset bounds (dashed black) and the commands (dashed)",
+        &panels,
+    )
+}
+
+/// One value of rotor 2 from a truth message.
+type RotorValue = fn(&Truth) -> f64;
+/// Its bounds from the vehicle.
+type RotorBounds = fn(&vehicle::VehicleParams) -> (f64, f64);
+
+fn rotor_figure(runs: &[Run]) -> String {
+    let specs: [(&str, RotorValue, RotorBounds); 3] = [
+        (
+            "omega_2 (rad/s)",
+            |t| t.spin_radps[1],
+            |v| (v.spin_min_radps, v.spin_max_radps),
+        ),
+        (
+            "epsilon_2 (rad)",
+            |t| t.tilt_eps_rad[1],
+            |v| (v.eps_min_rad, v.eps_max_rad),
+        ),
+        (
+            "eta_2 (rad)",
+            |t| t.tilt_eta_rad[1],
+            |v| (v.eta_min_rad, v.eta_max_rad),
+        ),
+    ];
+    let panels: Vec<Panel> = specs
+        .iter()
+        .map(|(label, get, bounds)| {
+            let mut lines: Vec<Line> = runs
+                .iter()
+                .enumerate()
+                .map(|(r, run)| Line {
+                    label: run.label.clone(),
+                    color: COLORS[r % COLORS.len()],
+                    dashed: false,
+                    points: run
+                        .truth
+                        .iter()
+                        .map(|t| (t.header.sim_time_ns as f64 * 1e-9, get(t)))
+                        .collect(),
+                })
+                .collect();
+            if let Some(sc) = runs.iter().find_map(|r| r.scenario.as_ref()) {
+                let end = runs
+                    .iter()
+                    .filter_map(|r| r.truth.last())
+                    .map(|t| t.header.sim_time_ns as f64 * 1e-9)
+                    .fold(0.0, f64::max);
+                let (lo, hi) = bounds(&sc.vehicle);
+                lines.push(Line {
+                    label: "bounds".into(),
+                    color: "black",
+                    dashed: true,
+                    points: vec![(0.0, hi), (end, hi)],
+                });
+                lines.push(Line {
+                    label: String::new(),
+                    color: "black",
+                    dashed: true,
+                    points: vec![(0.0, lo), (end, lo)],
+                });
+            }
+            Panel {
+                ylabel: (*label).into(),
+                lines,
+            }
+        })
+        .collect();
+    render(
+        "Fig. 3: rotor 2, spin rate and tilt angles with their bounds (dashed)",
+        &panels,
+    )
+}
+
+/// The table of figures.
+pub fn table(runs: &[Run]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<20} {:>16} {:>14} {:>13} {:>16} {:>16}",
+        "run",
+        "time to wayset s",
+        "max spin rad/s",
+        "max tilt rad",
+        "spin violations",
+        "tilt violations"
+    );
+    for r in runs {
+        let f = figures(r);
+        let t = f
+            .time_to_wayset_s
+            .map_or("not reached".to_string(), |t| format!("{t:.3}"));
+        let _ = writeln!(
+            s,
+            "{:<20} {:>16} {:>14.1} {:>13.3} {:>16} {:>16}",
+            r.label, t, f.max_spin_radps, f.max_tilt_rad, f.spin_violations, f.tilt_violations
+        );
+    }
+    s
+}
+
+/// Writes the figures and the table; exit 2 on unreadable input.
+pub fn report(args: &ReportArgs) -> u8 {
+    let mut runs = Vec::new();
+    for f in &args.files {
+        match load(f) {
+            Ok(r) => runs.push(r),
+            Err(e) => {
+                eprintln!("launcher: {e}");
+                return crate::exit::BAD_INPUT;
+            }
+        }
+    }
+    if let Err(e) = std::fs::create_dir_all(&args.output) {
+        eprintln!("launcher: cannot create {}: {e}", args.output.display());
+        return crate::exit::RUN_FAILED;
+    }
+    let t = table(&runs);
+    let outputs = [
+        ("fig2-states.svg", states_figure(&runs)),
+        ("fig3-rotor2.svg", rotor_figure(&runs)),
+        ("figures.txt", t.clone()),
+    ];
+    for (name, content) in outputs {
+        let p = args.output.join(name);
+        if let Err(e) = std::fs::write(&p, content) {
+            eprintln!("launcher: cannot write {}: {e}", p.display());
+            return crate::exit::RUN_FAILED;
+        }
+        println!("wrote {}", p.display());
+    }
+    print!("{t}");
+    crate::exit::OK
+}
