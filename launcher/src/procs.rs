@@ -68,6 +68,22 @@ impl Proc {
         self.child.id()
     }
 
+    /// CPU time the process has used so far (user + system), from `/proc/<pid>/stat`; `None`
+    /// once it is reaped or where /proc cannot be read.
+    pub fn cpu_seconds(&self) -> Option<f64> {
+        if self.status.is_some() {
+            return None;
+        }
+        let stat = std::fs::read_to_string(format!("/proc/{}/stat", self.child.id())).ok()?;
+        // Fields after the command name, which is in parentheses and may hold spaces.
+        let rest = &stat[stat.rfind(')')? + 2..];
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let (utime, stime): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+        // SAFETY: sysconf has no preconditions.
+        let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+        (hz > 0.0).then(|| (utime + stime) / hz)
+    }
+
     /// Reaps the process if it has exited; returns its status then.
     pub fn poll(&mut self) -> Option<ExitStatus> {
         if self.status.is_none()

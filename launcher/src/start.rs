@@ -468,6 +468,11 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         }
     }
     let wall1 = clock::monotonic_ns();
+    // CPU time of each process over the flight, read before it is stopped and reaped.
+    let cpu: BTreeMap<&'static str, f64> = procs
+        .iter()
+        .filter_map(|p| Some((p.name, p.cpu_seconds()?)))
+        .collect();
 
     // Stop upstream first; keep draining so no publisher is held on a full queue.
     let order = ServiceId::ALL;
@@ -547,6 +552,9 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
                 rejected_inputs: h.rejected_inputs,
                 deadline_misses: h.deadline_misses,
                 limit_events: h.limit_events,
+                cpu_s: cpu.get(p.name).copied().unwrap_or(0.0),
+                cpu_share: cpu.get(p.name).copied().unwrap_or(0.0)
+                    / ((wall1 - wall0) as f64 * 1e-9).max(1e-9),
                 exit,
             },
         );

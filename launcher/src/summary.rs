@@ -18,6 +18,10 @@ pub struct ServiceFigures {
     pub deadline_misses: u64,
     /// Steps on which a limit was active.
     pub limit_events: u64,
+    /// CPU time the process used until the end of the flight (s).
+    pub cpu_s: f64,
+    /// That CPU time over the flight's wall time: the share of one core it took.
+    pub cpu_share: f64,
     /// Exit status of the process.
     pub exit: String,
 }
@@ -207,11 +211,16 @@ impl Summary {
                 }
             );
         }
-        println!("  service       steps   mean us    max us  rejected  exit");
+        println!("  service       steps   mean us    max us  rejected   cpu %  exit");
         for (name, s) in &self.services {
             println!(
-                "  {name:<10} {:>8} {:>9.2} {:>9.1} {:>9}  {}",
-                s.steps, s.mean_step_us, s.max_step_us, s.rejected_inputs, s.exit
+                "  {name:<10} {:>8} {:>9.2} {:>9.1} {:>9} {:>7.1}  {}",
+                s.steps,
+                s.mean_step_us,
+                s.max_step_us,
+                s.rejected_inputs,
+                100.0 * s.cpu_share,
+                s.exit
             );
         }
         println!("  expectations met     {}", yes_no(self.expectations_met));
