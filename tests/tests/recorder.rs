@@ -35,6 +35,7 @@ fn a_recorded_run_reads_back_exactly() {
         "/health/plant",
         "/health/mixer",
         "/tf",
+        "/rotors",
     ] {
         assert!(topics.contains(t), "{t} missing from {topics:?}");
     }

@@ -33,10 +33,12 @@ fn run(a: &Args) -> Result<()> {
         format!("flightstack {}", env!("CARGO_PKG_VERSION")),
     );
     let mut guidance = false;
+    let mut vehicle = None;
     let mut attachment = None;
     if let Some(path) = &a.scenario {
         let sc = scenario::Scenario::load(path)?;
         guidance = sc.guidance.is_some();
+        vehicle = Some(sc.vehicle);
         meta.insert("scenario".to_string(), sc.name.clone());
         meta.insert(
             "mode".to_string(),
@@ -49,7 +51,13 @@ fn run(a: &Args) -> Result<()> {
     if let Some(bytes) = attachment {
         sink.attach("scenario.toml", "application/toml", &bytes)?;
     }
-    recorder::node::record(&a.run_id, sink, guidance, recorder::node::Until::Stopped)
+    recorder::node::record(
+        &a.run_id,
+        sink,
+        guidance,
+        vehicle,
+        recorder::node::Until::Stopped,
+    )
 }
 
 /// `recorder attach`: join a running system and record it from now on.
@@ -101,7 +109,7 @@ fn attach(a: &AttachArgs) -> Result<()> {
     );
     // An attached recorder starts mid-stream: the first sequence number of a topic is no gap.
     let sink = recorder::sink::Sink::create(&output, false, &meta)?;
-    recorder::node::record(&run, sink, true, recorder::node::Until::RunEnds)?;
+    recorder::node::record(&run, sink, true, None, recorder::node::Until::RunEnds)?;
     eprintln!("recorder: {} closed", output.display());
     Ok(())
 }

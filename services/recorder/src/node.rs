@@ -34,8 +34,8 @@ struct Typed<T: Message> {
     sub: Sub<T>,
     channel: usize,
     connected: bool,
-    /// For `plant/truth`: the `/tf` channel and its transform.
-    derived: Option<(usize, Derive<T>)>,
+    /// For `plant/truth`: `/tf` and `/rotors`, with the functions that derive them.
+    derived: Vec<(usize, Derive<T>)>,
 }
 
 impl<T: Message + Serialize> Source for Typed<T> {
@@ -46,11 +46,11 @@ impl<T: Message + Serialize> Source for Typed<T> {
             let h = *m.header();
             sink.write(self.channel, h.seq, h.sim_time_ns, &m)?;
             n += 1;
-            if let Some((ch, derive)) = &self.derived
-                && let Some(v) = derive(&m)
-            {
-                let seq = sink.channels[*ch].next_seq.unwrap_or(0);
-                sink.write(*ch, seq, h.sim_time_ns, &v)?;
+            for (ch, derive) in &self.derived {
+                if let Some(v) = derive(&m) {
+                    let seq = sink.channels[*ch].next_seq.unwrap_or(0);
+                    sink.write(*ch, seq, h.sim_time_ns, &v)?;
+                }
             }
         }
         // Connected from the first receive after a publisher existed.
@@ -83,11 +83,75 @@ fn frame_transform(t: &Truth) -> Option<serde_json::Value> {
     }))
 }
 
+/// A derived channel: topic, schema name, schema, function.
+type Derived<T> = (&'static str, &'static str, serde_json::Value, Derive<T>);
+
+/// The 3D views derived from `plant/truth`: the body pose (`/tf`), and when the vehicle is
+/// known, the rotor thrust vectors (`/rotors`).
+fn truth_views(vehicle: Option<vehicle::VehicleParams>) -> Vec<Derived<Truth>> {
+    let mut v: Vec<Derived<Truth>> = vec![(
+        "/tf",
+        "foxglove.FrameTransform",
+        crate::schema::frame_transform_schema(),
+        Box::new(frame_transform),
+    )];
+    if let Some(p) = vehicle {
+        v.push((
+            "/rotors",
+            "foxglove.SceneUpdate",
+            crate::schema::scene_update_schema(),
+            Box::new(move |t: &Truth| rotor_arrows(&p, t)),
+        ));
+    }
+    v
+}
+
+/// `foxglove.SceneUpdate` with one arrow per rotor in the body frame, at 100 Hz: from the arm
+/// tip along the thrust, 0.3 m long at hover thrust.
+fn rotor_arrows(p: &vehicle::VehicleParams, t: &Truth) -> Option<serde_json::Value> {
+    use vehicle::rotor::{RotorState, arm_vector, rotor_frame, thrust_vector};
+    let ns = t.header.sim_time_ns;
+    if !ns.is_multiple_of(10_000_000) {
+        return None;
+    }
+    let hover = p.weight_n() / 4.0;
+    let arrows: Vec<serde_json::Value> = (0..4)
+        .map(|k| {
+            let r = RotorState { spin_radps: t.spin_radps[k], eps_rad: t.tilt_eps_rad[k], eta_rad: t.tilt_eta_rad[k] };
+            let f = rotor_frame(k + 1) * thrust_vector(p, &r);
+            let at = arm_vector(p, k + 1);
+            let q = nalgebra::UnitQuaternion::rotation_between(&vehicle::Vector3::x(), &f)
+                .unwrap_or_else(|| nalgebra::UnitQuaternion::from_axis_angle(&vehicle::Vector3::z_axis(), std::f64::consts::PI));
+            serde_json::json!({
+                "pose": {"position": {"x": at[0], "y": at[1], "z": at[2]}, "orientation": {"x": q.i, "y": q.j, "z": q.k, "w": q.w}},
+                "shaft_length": 0.3 * f.norm() / hover,
+                "shaft_diameter": 0.015,
+                "head_length": 0.04,
+                "head_diameter": 0.035,
+                "color": {"r": 1.0, "g": 0.4, "b": 0.0, "a": 1.0}
+            })
+        })
+        .collect();
+    Some(serde_json::json!({
+        "deletions": [],
+        "entities": [{
+            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
+            "frame_id": "base_link",
+            "id": "rotor-thrust",
+            "lifetime": {"sec": 0, "nsec": 0},
+            "frame_locked": true,
+            "metadata": [],
+            "arrows": arrows,
+            "cubes": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []
+        }]
+    }))
+}
+
 fn add<T: Message + Serialize + ZeroCopySend>(
     bus: &Bus,
     sink: &mut Sink,
     topic: Topic,
-    frame: Option<Derive<T>>,
+    derived: Vec<Derived<T>>,
 ) -> Result<Box<dyn Source>> {
     // SAFETY: type_name only returns the static name of the derive.
     let type_name = unsafe { <T as ZeroCopySend>::type_name() };
@@ -101,18 +165,16 @@ fn add<T: Message + Serialize + ZeroCopySend>(
         &crate::schema::schema_of::<T>(type_name),
         meta,
     )?;
-    let derived = match frame {
-        Some(f) => Some((
-            sink.add_channel(
-                "/tf",
-                "foxglove.FrameTransform",
-                &crate::schema::frame_transform_schema(),
-                BTreeMap::new(),
-            )?,
-            f,
-        )),
-        None => None,
-    };
+    let derived = derived
+        .into_iter()
+        .map(|(topic, schema_name, schema, f)| {
+            Ok((
+                sink.add_channel(topic, schema_name, &schema, BTreeMap::new())?,
+                f,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+
     Ok(Box::new(Typed {
         sub: bus.subscriber_unwoken::<T>(topic)?,
         channel,
@@ -131,28 +193,39 @@ pub enum Until {
 }
 
 /// Records run `run_id` into `sink`.
-pub fn record(run_id: &str, mut sink: Sink, guidance: bool, until: Until) -> Result<()> {
+pub fn record(
+    run_id: &str,
+    mut sink: Sink,
+    guidance: bool,
+    vehicle: Option<vehicle::VehicleParams>,
+    until: Until,
+) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(run_id, ServiceId::Recorder.name())?;
     let mut sources: Vec<Box<dyn Source>> = vec![
-        add::<Truth>(
-            &bus,
-            &mut sink,
-            Topic::PlantTruth,
-            Some(Box::new(frame_transform)),
-        )?,
-        add::<EstimatedState>(&bus, &mut sink, Topic::EstimatorState, None)?,
-        add::<Setpoint>(&bus, &mut sink, Topic::CommanderSetpoint, None)?,
-        add::<Wrench>(&bus, &mut sink, Topic::ControllerWrench, None)?,
-        add::<Actuators>(&bus, &mut sink, Topic::MixerActuators, None)?,
-        add::<RunControl>(&bus, &mut sink, Topic::LauncherControl, None)?,
+        add::<Truth>(&bus, &mut sink, Topic::PlantTruth, truth_views(vehicle))?,
+        add::<EstimatedState>(&bus, &mut sink, Topic::EstimatorState, Vec::new())?,
+        add::<Setpoint>(&bus, &mut sink, Topic::CommanderSetpoint, Vec::new())?,
+        add::<Wrench>(&bus, &mut sink, Topic::ControllerWrench, Vec::new())?,
+        add::<Actuators>(&bus, &mut sink, Topic::MixerActuators, Vec::new())?,
+        add::<RunControl>(&bus, &mut sink, Topic::LauncherControl, Vec::new())?,
     ];
     if guidance {
-        sources.push(add::<Plan>(&bus, &mut sink, Topic::GuidancePlan, None)?);
+        sources.push(add::<Plan>(
+            &bus,
+            &mut sink,
+            Topic::GuidancePlan,
+            Vec::new(),
+        )?);
     }
     for s in ServiceId::ALL {
         if s != ServiceId::Recorder && (s != ServiceId::Guidance || guidance) {
-            sources.push(add::<Health>(&bus, &mut sink, Topic::Health(s), None)?);
+            sources.push(add::<Health>(
+                &bus,
+                &mut sink,
+                Topic::Health(s),
+                Vec::new(),
+            )?);
         }
     }
     // An attached recorder is an observer: it reports no health (the run's recorder does).
@@ -217,4 +290,47 @@ pub fn record(run_id: &str, mut sink: Sink, guidance: bool, until: Until) -> Res
         h.finish()?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// At hover every arrow starts at its arm tip, points straight up, 0.3 m long.
+    #[test]
+    fn rotor_arrows_at_hover_point_up() {
+        let p = vehicle::VehicleParams::paper();
+        let w = p.hover_spin_radps();
+        let t = Truth {
+            spin_radps: [w; 4],
+            ..Truth::default()
+        };
+        let v = rotor_arrows(&p, &t).expect("at a 10 ms instant");
+        let arrows = v["entities"][0]["arrows"].as_array().expect("arrows");
+        assert_eq!(arrows.len(), 4);
+        for (k, a) in arrows.iter().enumerate() {
+            let o = &a["pose"]["orientation"];
+            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                o["w"].as_f64().unwrap_or(0.0),
+                o["x"].as_f64().unwrap_or(0.0),
+                o["y"].as_f64().unwrap_or(0.0),
+                o["z"].as_f64().unwrap_or(0.0),
+            ));
+            assert!(
+                (q * vehicle::Vector3::x() - vehicle::Vector3::z()).norm() < 1e-9,
+                "arrow {k}"
+            );
+            assert!((a["shaft_length"].as_f64().unwrap_or(0.0) - 0.3).abs() < 1e-9);
+            let tip = vehicle::rotor::arm_vector(&p, k + 1);
+            assert!((a["pose"]["position"]["x"].as_f64().unwrap_or(9.0) - tip[0]).abs() < 1e-12);
+        }
+        let off = Truth {
+            header: ipc_types::Header {
+                sim_time_ns: 1_000_000,
+                ..Default::default()
+            },
+            ..t
+        };
+        assert!(rotor_arrows(&p, &off).is_none(), "100 Hz only");
+    }
 }

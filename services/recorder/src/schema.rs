@@ -56,6 +56,32 @@ pub fn frame_transform_schema() -> Value {
     })
 }
 
+/// A JSON Schema of Foxglove's `foxglove.SceneUpdate`, for the parts the recorder writes
+/// (entities with arrows).
+pub fn scene_update_schema() -> Value {
+    let num = json!({"type": "number"});
+    let vec3 = json!({"type": "object", "properties": {"x": num, "y": num, "z": num}});
+    let quat = json!({"type": "object", "properties": {"x": num, "y": num, "z": num, "w": num}});
+    let time = json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}});
+    let arrow = json!({"type": "object", "properties": {
+        "pose": {"type": "object", "properties": {"position": vec3, "orientation": quat}},
+        "shaft_length": num, "shaft_diameter": num, "head_length": num, "head_diameter": num,
+        "color": {"type": "object", "properties": {"r": num, "g": num, "b": num, "a": num}}
+    }});
+    json!({
+        "title": "foxglove.SceneUpdate",
+        "type": "object",
+        "properties": {
+            "deletions": {"type": "array"},
+            "entities": {"type": "array", "items": {"type": "object", "properties": {
+                "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                "lifetime": time, "frame_locked": {"type": "boolean"}, "metadata": {"type": "array"},
+                "arrows": {"type": "array", "items": arrow}
+            }}}
+        }
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
