@@ -157,6 +157,14 @@ pub fn figures(run: &Run) -> RunFigures {
     f
 }
 
+/// The last simulated time of any run (s).
+fn end_s(runs: &[Run]) -> f64 {
+    runs.iter()
+        .filter_map(|r| r.truth.last())
+        .map(|t| t.header.sim_time_ns as f64 * 1e-9)
+        .fold(0.0, f64::max)
+}
+
 const COLORS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
 
 fn states_figure(runs: &[Run]) -> String {
@@ -203,11 +211,7 @@ fn states_figure(runs: &[Run]) -> String {
                 }
             }
             if let Some(sc) = runs.iter().find_map(|r| r.scenario.as_ref()) {
-                let end = runs
-                    .iter()
-                    .filter_map(|r| r.truth.last())
-                    .map(|t| t.header.sim_time_ns as f64 * 1e-9)
-                    .fold(0.0, f64::max);
+                let end = end_s(runs);
                 let (c, h) = (sc.wayset.center[i], sc.wayset.half_width[i]);
                 for (k, b) in [c - h, c + h].into_iter().enumerate() {
                     lines.push(Line {
@@ -275,11 +279,7 @@ fn rotor_figure(runs: &[Run]) -> String {
                 })
                 .collect();
             if let Some(sc) = runs.iter().find_map(|r| r.scenario.as_ref()) {
-                let end = runs
-                    .iter()
-                    .filter_map(|r| r.truth.last())
-                    .map(|t| t.header.sim_time_ns as f64 * 1e-9)
-                    .fold(0.0, f64::max);
+                let end = end_s(runs);
                 let (lo, hi) = bounds(&sc.vehicle);
                 lines.push(Line {
                     label: "bounds".into(),
