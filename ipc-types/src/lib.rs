@@ -114,6 +114,22 @@ pub struct Truth {
 }
 const _: () = assert!(size_of::<Truth>() == 328);
 
+impl Truth {
+    /// The state as x of seed 000 eq. (14): `(r_g, alpha, v_g, omega_b)`, the layout of
+    /// [`EstimatedState::x`].
+    pub fn x(&self) -> [f64; 12] {
+        let (r, a, v, w) = (
+            self.pos_g_m,
+            self.euler_rad,
+            self.vel_g_mps,
+            self.omega_b_radps,
+        );
+        [
+            r[0], r[1], r[2], a[0], a[1], a[2], v[0], v[1], v[2], w[0], w[1], w[2],
+        ]
+    }
+}
+
 /// Health of an estimate, bit flags of [`EstimatedState::health`].
 pub mod estimate_health {
     /// Every input fresh and valid.
@@ -608,6 +624,18 @@ mod tests {
             let end = b.iter().position(|&c| c == 0).unwrap_or(16);
             assert_eq!(&b[..end], s.name().as_bytes());
         }
+    }
+
+    #[test]
+    fn truth_x_is_the_layout_of_eq_14() {
+        let t = Truth {
+            pos_g_m: [1.0, 2.0, 3.0],
+            euler_rad: [4.0, 5.0, 6.0],
+            vel_g_mps: [7.0, 8.0, 9.0],
+            omega_b_radps: [10.0, 11.0, 12.0],
+            ..Truth::default()
+        };
+        assert_eq!(t.x(), std::array::from_fn(|k| (k + 1) as f64));
     }
 
     #[test]

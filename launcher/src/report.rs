@@ -109,15 +109,6 @@ pub struct RunFigures {
     pub tilt_violations: u64,
 }
 
-fn x_of(t: &Truth) -> [f64; 12] {
-    let mut x = [0.0; 12];
-    x[0..3].copy_from_slice(&t.pos_g_m);
-    x[3..6].copy_from_slice(&t.euler_rad);
-    x[6..9].copy_from_slice(&t.vel_g_mps);
-    x[9..12].copy_from_slice(&t.omega_b_radps);
-    x
-}
-
 /// Computes a run's figures.
 pub fn figures(run: &Run) -> RunFigures {
     let mut f = RunFigures {
@@ -146,7 +137,7 @@ pub fn figures(run: &Run) -> RunFigures {
             }
         }
         if let Some(sc) = &run.scenario {
-            if sc.wayset.contains(&x_of(t)) {
+            if sc.wayset.contains(&t.x()) {
                 entered.get_or_insert(t.header.sim_time_ns as f64 * 1e-9);
             } else {
                 entered = None;
@@ -188,7 +179,7 @@ fn states_figure(runs: &[Run]) -> String {
                     points: run
                         .truth
                         .iter()
-                        .map(|t| (t.header.sim_time_ns as f64 * 1e-9, x_of(t)[i]))
+                        .map(|t| (t.header.sim_time_ns as f64 * 1e-9, t.x()[i]))
                         .collect(),
                 });
                 if let Some(c) = cmd {

@@ -150,11 +150,7 @@ impl Watch {
         );
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
-        let mut x = [0.0; 12];
-        x[0..3].copy_from_slice(&t.pos_g_m);
-        x[3..6].copy_from_slice(&t.euler_rad);
-        x[6..9].copy_from_slice(&t.vel_g_mps);
-        x[9..12].copy_from_slice(&t.omega_b_radps);
+        let x = t.x();
         if self.wayset.contains(&x) {
             let entered = *self.entered_ns.get_or_insert(h.sim_time_ns);
             let c = &self.wayset.center;

@@ -78,16 +78,15 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             }
             let t_in = clock::monotonic_ns();
             let out = if valid(&s) {
-                let guided = if plans.is_some() {
-                    follower.command(h.sim_time_ns)
-                } else {
-                    None
-                };
-                let active = guided.map(|(mode, y)| (u32::MAX, mode, y)).or_else(|| {
-                    mission
-                        .active(h.sim_time_ns)
-                        .map(|(i, y)| (i, control_mode::NOMINAL, y))
-                });
+                // Without guidance the follower holds no plan and yields nothing.
+                let active = follower
+                    .command(h.sim_time_ns)
+                    .map(|(mode, y)| (u32::MAX, mode, y))
+                    .or_else(|| {
+                        mission
+                            .active(h.sim_time_ns)
+                            .map(|(i, y)| (i, control_mode::NOMINAL, y))
+                    });
                 if let Some((_, mode, _)) = active
                     && mode != control_mode::NOMINAL
                 {

@@ -27,10 +27,7 @@ pub fn valid(t: &Truth) -> bool {
 
 /// The estimate of a valid truth message.
 pub fn estimate_from_truth(t: &Truth, out: &mut EstimatedState) {
-    out.x[0..3].copy_from_slice(&t.pos_g_m);
-    out.x[3..6].copy_from_slice(&t.euler_rad);
-    out.x[6..9].copy_from_slice(&t.vel_g_mps);
-    out.x[9..12].copy_from_slice(&t.omega_b_radps);
+    out.x = t.x();
     out.quat_gb = t.quat_gb;
     out.health = estimate_health::OK;
     out.mode = 0;
