@@ -196,6 +196,30 @@ impl ClosedLoop {
         Wrench6::from_column_slice(&[f[0], f[1], f[2], t[0], t[1], t[2]])
     }
 
+    /// The command y_bar that makes h(x, y_bar) = u: (29)-(30) solved for y_bar, which they
+    /// give explicitly (f_g = D^T f_b, m k3 and J k1 invertible). The attitude command is
+    /// taken within pi of alpha, where `wrap_angle` in (29) is the identity.
+    pub fn command_for(&self, x: &State, u: &Wrench6) -> Command {
+        let p = &self.params;
+        let k = &self.gains;
+        let e = Vector3::new(x[3], x[4], x[5]);
+        let w = Vector3::new(x[9], x[10], x[11]);
+        let j = Vector3::from(p.inertia_kgm2);
+        let f_g = attitude_matrix(&e).transpose() * Vector3::new(u[0], u[1], u[2]);
+        let tau = Vector3::new(u[3], u[4], u[5]);
+        let mut y = Command::zeros();
+        for a in 0..3 {
+            let acc = f_g[a] / p.mass_kg - if a == 2 { p.gravity_mps2 } else { 0.0 };
+            y[a] = x[a] + (acc + k.k4 * x[6 + a]) / k.k3;
+        }
+        let gyro = w.cross(&j.component_mul(&w));
+        for a in 0..3 {
+            let dw = (tau[a] - gyro[a]) / j[a];
+            y[3 + a] = x[3 + a] + (dw + k.k2 * w[a]) / k.k1;
+        }
+        y
+    }
+
     /// h(x, y_bar) with its Jacobians dh/dx (6x12) and dh/dy_bar (6x6).
     pub fn control_with_jacobians(
         &self,
@@ -302,6 +326,18 @@ mod tests {
 
     /// The discrete model against the plant's own integrator: the rigid body of
     /// `vehicle::dynamics` under (29)-(30) recomputed every 1 ms, over one sample.
+    proptest! {
+        /// `command_for` inverts h: h(x, command_for(x, u)) = u.
+        #[test]
+        fn command_for_inverts_the_control_law(x in state(), u in proptest::collection::vec(-20.0f64..20.0, 6)) {
+            let m = model();
+            let u = Wrench6::from_column_slice(&u);
+            let y = m.command_for(&x, &u);
+            let back = m.control(&x, &y);
+            prop_assert!((back - u).norm() < 1e-9 * (1.0 + u.norm()), "{back} vs {u}");
+        }
+    }
+
     #[test]
     fn model_matches_the_plant_over_one_sample() {
         let m = model();

@@ -1,7 +1,7 @@
 //! The receding-horizon problem (23)-(28) of seed 000 and its SQP solution.
 //!
-//! Multiple shooting: the decision variables of stage j are y_bar_j, z_j, x_{j+1} and one
-//! slack per rotor; a slack per state component softens the terminal wayset (28). The cost
+//! Multiple shooting: the decision variables of stage j are y_bar_j, z_j and x_{j+1}; a slack
+//! per state component softens the terminal wayset (28). The cost
 //! (23) is quadratic in these variables, so each SQP subproblem keeps it exactly (its
 //! Hessian is the Gauss-Newton one: the curvature of the constraints is left out); the
 //! dynamics (25) and the equality (26) are linearised with the exact Jacobians of
@@ -9,8 +9,12 @@
 //! (omega^max) and half-spaces (tilts; `vehicle::rotor::RotorSet`) rather than a polytope:
 //! Clarabel solves second-order cones natively, so there is no approximation error to
 //! report (the paper's polytope (20) would cut the half ball by 1 - cos of its facet
-//! spacing). The slacks are penalised linearly (an exact L1 penalty), so an infeasible
-//! subproblem yields a degraded but finite plan.
+//! spacing). The terminal slacks are penalised linearly (an exact L1 penalty), so a wayset
+//! out of reach yields a degraded but finite plan. The rotor sets need no slack: they
+//! constrain the decision variables z_j themselves, and for any z_j in them the linearised
+//! (26) is solvable for y_bar_j (its Jacobian in y_bar, m k3 D(alpha) and k1 J, is
+//! invertible) and (25) then fixes x_{j+1}; so they can never make a subproblem infeasible,
+//! and every iterate, a convex combination of points inside them, stays inside.
 //!
 //! Each iteration solves one sparse SOCP with Clarabel. Its structure is fixed (the pattern
 //! of A, the cones, P and q never change), so the solver is built once and every iteration
@@ -38,8 +42,6 @@ pub struct Config {
     pub kkt_tol: f64,
     /// Largest number of SQP iterations.
     pub max_iterations: usize,
-    /// L1 penalty of a rotor-set slack (per N of violation).
-    pub rotor_slack_weight: f64,
     /// L1 penalty of a terminal-set slack (per unit of violation).
     pub terminal_slack_weight: f64,
 }
@@ -52,7 +54,6 @@ impl Config {
             rho: 0.01,
             kkt_tol: 1e-6,
             max_iterations: 30,
-            rotor_slack_weight: 1e3,
             terminal_slack_weight: 1e3,
         }
     }
@@ -114,7 +115,7 @@ pub struct Layout {
     pub n: usize,
 }
 
-const STAGE: usize = 6 + 12 + 12 + 4;
+const STAGE: usize = 6 + 12 + 12;
 
 impl Layout {
     /// Variables in all.
@@ -136,10 +137,6 @@ impl Layout {
     /// First index of x_j, j >= 1.
     pub fn x(&self, j: usize) -> usize {
         STAGE * (j - 1) + 18
-    }
-    /// Index of the slack of rotor r at stage j.
-    pub fn s(&self, j: usize, r: usize) -> usize {
-        STAGE * j + 30 + r
     }
     /// First index of the terminal slacks.
     pub fn st(&self) -> usize {
@@ -176,6 +173,8 @@ pub struct Nlp {
     pub layout: Layout,
     set: RotorSet,
     z_ref: Thrusts12,
+    /// Gamma^T (Gamma Gamma^T)^-1: Gamma has full row rank.
+    gamma_pinv: SMatrix<f64, 12, 6>,
     center: State,
     half_width: State,
     /// The subproblem's P (diagonal) and q: (23) and the slack penalties, fixed.
@@ -185,6 +184,7 @@ pub struct Nlp {
 
 struct Subproblem {
     solver: DefaultSolver<f64>,
+
     /// Position of each emitted A entry in the CSC value array.
     perm: Vec<usize>,
     nzval: Vec<f64>,
@@ -264,7 +264,13 @@ impl Nlp {
     pub fn new(model: ClosedLoop, cfg: Config, center: [f64; 12], half_width: [f64; 12]) -> Self {
         let set = RotorSet::new(&model.params);
         let z_ref = hover_thrusts(&model.params);
+        let g = model.gamma;
+        let gamma_pinv = g.transpose()
+            * (g * g.transpose())
+                .try_inverse()
+                .expect("Gamma of a quadrotor has full row rank");
         let mut nlp = Self {
+            gamma_pinv,
             layout: Layout { n: cfg.horizon },
             model,
             cfg,
@@ -358,21 +364,45 @@ impl Nlp {
         let y = self.command(&w, last);
         let x_next = self.model.step(&x_prev, &y);
         w[l.x(l.n)..l.x(l.n) + 12].copy_from_slice(x_next.as_slice());
+        // The last stage's thrusts meet (26) at its new state: the allocation nearest z_ref,
+        // z = z_ref + Gamma^+ (h - Gamma z_ref) (the minimiser of its cost term). Without this
+        // the shifted start carried the old stage's wrench, off by newtons.
+        // Kept only inside the rotor sets, which every iterate must be in (z_j carries no
+        // slack); else the stage keeps its thrusts, and the subproblem fixes (26).
+        let u = self.model.control(&x_prev, &y);
+        let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
+        if (0..4).all(|r| self.set.violation(&rotor_of(&z, r)) == 0.0) {
+            w[l.z(last)..l.z(last) + 12].copy_from_slice(z.as_slice());
+        }
         let mut it = Iterate { x0: *x0, w };
         self.fit_slacks(&mut it);
         it
     }
 
-    /// Sets every slack to the smallest value that makes the iterate feasible for the
-    /// slackened sets.
+    /// A second-order correction of a trial point: the equalities (25)-(26) restored exactly
+    /// by keeping its thrusts z_j and rolling the states out from x_0, each command y_bar_j
+    /// the one that makes h(x_j, y_bar_j) = Gamma z_j at the rolled-out state. The rotor sets
+    /// (27) are untouched (z is); the move is of the order of the linearisation error, so a
+    /// step near a solution keeps its fast convergence.
+    fn corrected(&self, trial: &Iterate) -> Iterate {
+        let l = self.layout;
+        let mut it = trial.clone();
+        let mut x = it.x0;
+        for j in 0..l.n {
+            let u = self.model.gamma * self.thrusts(&it.w, j);
+            let y = self.model.command_for(&x, &u);
+            it.w[l.y(j)..l.y(j) + 6].copy_from_slice(y.as_slice());
+            x = self.model.step(&x, &y);
+            it.w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(x.as_slice());
+        }
+        self.fit_slacks(&mut it);
+        it
+    }
+
+    /// Sets the terminal slacks to the smallest values that make the iterate feasible for the
+    /// slackened wayset.
     fn fit_slacks(&self, it: &mut Iterate) {
         let l = self.layout;
-        for j in 0..l.n {
-            let z = self.thrusts(&it.w, j);
-            for r in 0..4 {
-                it.w[l.s(j, r)] = self.set.violation(&rotor_of(&z, r));
-            }
-        }
         let xn = self.state(it, l.n);
         for i in 0..12 {
             it.w[l.st() + i] = ((xn[i] - self.center[i]).abs() - self.half_width[i]).max(0.0);
@@ -393,14 +423,8 @@ impl Nlp {
     /// (23) plus the slack penalties: the subproblem's objective.
     fn penalised(&self, it: &Iterate) -> f64 {
         let l = self.layout;
-        let rotor: f64 = (0..l.n)
-            .flat_map(|j| (0..4).map(move |r| l.s(j, r)))
-            .map(|i| it.w[i])
-            .sum();
         let terminal: f64 = it.w[l.st()..l.st() + 12].iter().sum();
-        self.objective(it)
-            + self.cfg.rotor_slack_weight * rotor
-            + self.cfg.terminal_slack_weight * terminal
+        self.objective(it) + self.cfg.terminal_slack_weight * terminal
     }
 
     /// |c|_1 and |c|_inf of the nonlinear equalities (25), (26).
@@ -514,20 +538,16 @@ impl Nlp {
             row += 6;
         }
         let eq_rows = row;
-        // Rotor half-spaces with their slack, slack >= 0, terminal box with its slacks.
+        // Rotor half-spaces, terminal box with its slacks.
         for j in 0..l.n {
             for r in 0..4 {
                 for h in &self.set.half_spaces {
                     for d in 0..3 {
                         e.put(row, l.z(j) + 3 * r + d, h.a[d]);
                     }
-                    e.put(row, l.s(j, r), -1.0);
                     b.push(h.b);
                     row += 1;
                 }
-                e.put(row, l.s(j, r), -1.0);
-                b.push(0.0);
-                row += 1;
             }
         }
         for i in 0..12 {
@@ -544,10 +564,9 @@ impl Nlp {
             row += 1;
         }
         let nonneg = row - eq_rows;
-        // |z_jr| <= f_max + s_jr: (f_max + s, z) in the second-order cone.
+        // |z_jr| <= f_max: (f_max, z) in the second-order cone.
         for j in 0..l.n {
             for r in 0..4 {
-                e.put(row, l.s(j, r), -1.0);
                 b.push(self.set.thrust_max_n);
                 for d in 0..3 {
                     e.put(row + 1 + d, l.z(j) + 3 * r + d, -1.0);
@@ -579,9 +598,6 @@ impl Nlp {
                 q[l.x(j + 1) + i] = -2.0 * self.center[i];
                 diag[l.z(j) + i] = 2.0 * self.cfg.rho;
                 q[l.z(j) + i] = -2.0 * self.cfg.rho * self.z_ref[i];
-            }
-            for r in 0..4 {
-                q[l.s(j, r)] = self.cfg.rotor_slack_weight;
             }
         }
         for i in 0..12 {
@@ -617,11 +633,16 @@ impl Nlp {
             }
             let a = CscMatrix::new(rows, n, colptr, rowval, nzval.clone());
             let (p, q) = &self.objective;
+            // Iterative refinement off: it doubled the cost of each interior-point iteration
+            // (a residual product and a second triangular solve per right-hand side) and
+            // changed neither the subproblem iterations nor the SQP's convergence, which is
+            // judged on the NLP's own KKT residual, computed apart from the subproblem.
             let settings = DefaultSettings::<f64> {
                 verbose: false,
                 max_iter: 100,
                 presolve_enable: false,
                 input_sparse_dropzeros: false,
+                iterative_refinement_enable: false,
                 ..DefaultSettings::default()
             };
             let eq_rows = match cones[0] {
@@ -631,6 +652,7 @@ impl Nlp {
             let solver = DefaultSolver::new(p, q, &a, &b, &cones, settings).ok()?;
             self.qp = Some(Subproblem {
                 solver,
+
                 perm,
                 nzval,
                 rows,
@@ -750,9 +772,20 @@ impl Nlp {
                         .map(|(a, b)| a + alpha * (b - a))
                         .collect();
                 let trial = Iterate { x0: it.x0, w };
-                if merit(self, &trial) <= phi0 + 1e-4 * alpha * slope.min(0.0) {
+                let sufficient = phi0 + 1e-4 * alpha * slope.min(0.0);
+                if merit(self, &trial) <= sufficient {
                     accepted = Some(trial);
                     break;
+                }
+                // A full step the merit refuses only for its second-order constraint error
+                // (the Maratos effect, which would stall the SQP near a solution): correct it
+                // onto the equalities and try again before backtracking.
+                if alpha == 1.0 {
+                    let corrected = self.corrected(&trial);
+                    if merit(self, &corrected) <= sufficient {
+                        accepted = Some(corrected);
+                        break;
+                    }
                 }
                 alpha *= 0.5;
             }

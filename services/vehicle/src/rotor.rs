@@ -202,6 +202,8 @@ impl RotorSet {
                 b: -f_min,
             });
         }
+        // eps within +-pi/2 gives z_3 >= 0 twice: keep one of each.
+        h.dedup_by(|a, b| (a.a - b.a).norm() < 1e-12 && (a.b - b.b).abs() < 1e-12);
         Self {
             thrust_max_n: p.thrust_max_n(),
             half_spaces: h,
