@@ -36,6 +36,52 @@ pub struct ClosedLoop {
     pub substeps: usize,
     /// Gamma of eq. (10).
     pub gamma: vehicle::rotor::Gamma,
+    /// The translation rows (r, v) of d x_{k+1}/d x_k and d x_{k+1}/d y_bar_k: constant, as
+    /// the closed loop's translation is linear.
+    translation: (StateJacobian, CommandJacobian),
+}
+
+/// The rows of the translation states r, v in x.
+const TRANSLATION: [usize; 6] = [0, 1, 2, 6, 7, 8];
+
+/// The attitude part of the closed loop, s = (alpha, omega) driven by alpha_bar:
+/// s_dot = (M(alpha) omega, k1 wrap(alpha_bar - alpha) - k2 omega), with its Jacobian in s.
+fn attitude_derivative(
+    k: &Gains,
+    s: &SVector<f64, 6>,
+    cmd: &Vector3<f64>,
+) -> (SVector<f64, 6>, SMatrix<f64, 6, 6>) {
+    let (st, ct) = s[1].sin_cos();
+    let (sp, cp) = s[2].sin_cos();
+    let w = Vector3::new(s[3], s[4], s[5]);
+    let tt = st / ct;
+    let m = Matrix3::new(cp / ct, -sp / ct, 0.0, sp, cp, 0.0, -cp * tt, sp * tt, 1.0);
+    let rates = m * w;
+    let p = cp * w[0] - sp * w[1];
+    let q = sp * w[0] + cp * w[1];
+    // d(M(alpha) omega)/d alpha, as `d_rates_d_euler`.
+    let dm = Matrix3::new(
+        0.0,
+        p * st / (ct * ct),
+        -q / ct,
+        0.0,
+        0.0,
+        p,
+        0.0,
+        -p / (ct * ct),
+        tt * q,
+    );
+    let mut d = SVector::<f64, 6>::zeros();
+    let mut j = SMatrix::<f64, 6, 6>::zeros();
+    for a in 0..3 {
+        d[a] = rates[a];
+        d[3 + a] = k.k1 * wrap_angle(cmd[a] - s[a]) - k.k2 * s[3 + a];
+        j[(3 + a, a)] = -k.k1;
+        j[(3 + a, 3 + a)] = -k.k2;
+    }
+    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&dm);
+    j.fixed_view_mut::<3, 3>(0, 3).copy_from(&m);
+    (d, j)
 }
 
 /// d(M(alpha) omega) / d alpha.
@@ -74,13 +120,17 @@ fn d_attitude_matrix(e: &Vector3<f64>) -> [Matrix3<f64>; 3] {
 impl ClosedLoop {
     /// The model of a vehicle, gains, sampling time and substep count.
     pub fn new(params: VehicleParams, gains: Gains, ts: f64, substeps: usize) -> Self {
-        Self {
+        let mut model = Self {
             params,
             gains,
             ts,
             substeps: substeps.max(1),
             gamma: gamma(&params),
-        }
+            translation: (StateJacobian::zeros(), CommandJacobian::zeros()),
+        };
+        let (_, a, b) = model.step_with_jacobians_full(&State::zeros(), &Command::zeros());
+        model.translation = (a, b);
+        model
     }
 
     /// g^c(x, y_bar) of eq. (19) and, when asked, its Jacobians.
@@ -145,7 +195,66 @@ impl ClosedLoop {
     }
 
     /// g^d with its exact Jacobians d x_{k+1}/d x_k and d x_{k+1}/d y_bar_k.
+    ///
+    /// The translation rows are constant (precomputed); the attitude's sensitivities are
+    /// propagated through every RK4 stage of its own 6-state system, an eighth of the work
+    /// of the full 12-state propagation ([`Self::step_with_jacobians_full`], which the tests
+    /// hold this to).
     pub fn step_with_jacobians(
+        &self,
+        x: &State,
+        y: &Command,
+    ) -> (State, StateJacobian, CommandJacobian) {
+        let h = self.ts / self.substeps as f64;
+        let k = &self.gains;
+        let cmd = Vector3::new(y[3], y[4], y[5]);
+        let mut fy = SMatrix::<f64, 6, 3>::zeros();
+        for a in 0..3 {
+            fy[(3 + a, a)] = k.k1;
+        }
+        let id = SMatrix::<f64, 6, 6>::identity();
+        let mut s = SVector::<f64, 6>::from_column_slice(&[x[3], x[4], x[5], x[9], x[10], x[11]]);
+        let mut sa = id;
+        let mut sb = SMatrix::<f64, 6, 3>::zeros();
+        for _ in 0..self.substeps {
+            let (k1, j1) = attitude_derivative(k, &s, &cmd);
+            let (k1s, k1y) = (j1, fy);
+            let (k2, j2) = attitude_derivative(k, &(s + k1 * (h / 2.0)), &cmd);
+            let k2s = j2 * (id + k1s * (h / 2.0));
+            let k2y = j2 * (k1y * (h / 2.0)) + fy;
+            let (k3, j3) = attitude_derivative(k, &(s + k2 * (h / 2.0)), &cmd);
+            let k3s = j3 * (id + k2s * (h / 2.0));
+            let k3y = j3 * (k2y * (h / 2.0)) + fy;
+            let (k4, j4) = attitude_derivative(k, &(s + k3 * h), &cmd);
+            let k4s = j4 * (id + k3s * h);
+            let k4y = j4 * (k3y * h) + fy;
+            s += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            let step_s = id + (k1s + (k2s + k3s) * 2.0 + k4s) * (h / 6.0);
+            let step_y = (k1y + (k2y + k3y) * 2.0 + k4y) * (h / 6.0);
+            sa = step_s * sa;
+            sb = step_s * sb + step_y;
+        }
+        let (mut a, mut b) = self.translation;
+        let mut xn = State::zeros();
+        for &i in &TRANSLATION {
+            xn[i] = (a.row(i) * x)[0] + (b.row(i) * y)[0];
+        }
+        const ATT: [usize; 6] = [3, 4, 5, 9, 10, 11];
+        for (r, &i) in ATT.iter().enumerate() {
+            xn[i] = s[r];
+            for (c, &ic) in ATT.iter().enumerate() {
+                a[(i, ic)] = sa[(r, c)];
+            }
+            for c in 0..3 {
+                b[(i, 3 + c)] = sb[(r, c)];
+            }
+        }
+        (xn, a, b)
+    }
+
+    /// g^d with its exact Jacobians, propagated through every RK4 stage of the full 12-state
+    /// closed loop: the reference for [`Self::step_with_jacobians`].
+    pub fn step_with_jacobians_full(
         &self,
         x: &State,
         y: &Command,
@@ -218,6 +327,65 @@ impl ClosedLoop {
             y[3 + a] = x[3 + a] + (dw + k.k2 * w[a]) / k.k1;
         }
         y
+    }
+
+    /// [`Self::command_for`] with its Jacobians d y_bar / d x (6x12) and d y_bar / d u (6x6).
+    pub fn command_for_with_jacobians(
+        &self,
+        x: &State,
+        u: &Wrench6,
+    ) -> (Command, SMatrix<f64, 6, 12>, SMatrix<f64, 6, 6>) {
+        let p = &self.params;
+        let k = &self.gains;
+        let e = Vector3::new(x[3], x[4], x[5]);
+        let w = Vector3::new(x[9], x[10], x[11]);
+        let j = Matrix3::from_diagonal(&Vector3::from(p.inertia_kgm2));
+        let j_inv = Matrix3::from_diagonal(&Vector3::from(p.inertia_kgm2).map(|v| 1.0 / v));
+        let f_b = Vector3::new(u[0], u[1], u[2]);
+        let dt = attitude_matrix(&e).transpose();
+        let dd = d_attitude_matrix(&e);
+        let mut yx = SMatrix::<f64, 6, 12>::zeros();
+        let mut yu = SMatrix::<f64, 6, 6>::zeros();
+        // r_bar = r + (D^T f_b / m - g e3 + k4 v) / k3
+        let c = 1.0 / (p.mass_kg * k.k3);
+        for a in 0..3 {
+            yx[(a, a)] = 1.0;
+            yx[(a, 6 + a)] = k.k4 / k.k3;
+        }
+        for (col, dm) in dd.iter().enumerate() {
+            yx.fixed_view_mut::<3, 1>(0, 3 + col)
+                .copy_from(&(dm.transpose() * f_b * c));
+        }
+        yu.fixed_view_mut::<3, 3>(0, 0).copy_from(&(dt * c));
+        // alpha_bar = alpha + (J^-1 (tau - omega x J omega) + k2 omega) / k1
+        let gyro = skew(&w) * j - skew(&(j * w));
+        for a in 0..3 {
+            yx[(3 + a, 3 + a)] = 1.0;
+        }
+        yx.fixed_view_mut::<3, 3>(3, 9)
+            .copy_from(&((Matrix3::identity() * k.k2 - j_inv * gyro) / k.k1));
+        yu.fixed_view_mut::<3, 3>(3, 3).copy_from(&(j_inv / k.k1));
+        (self.command_for(x, u), yx, yu)
+    }
+
+    /// The prediction map of the guidance with the commands eliminated:
+    /// x_{k+1} = g^d(x_k, y_bar(x_k, Gamma z_k)), y_bar the command that (26) assigns to the
+    /// thrusts z_k at x_k ([`Self::command_for`]).
+    pub fn thrust_step(&self, x: &State, z: &vehicle::rotor::Thrusts12) -> State {
+        let y = self.command_for(x, &(self.gamma * z));
+        self.step(x, &y)
+    }
+
+    /// [`Self::thrust_step`] with its Jacobians d x_{k+1} / d x_k and d x_{k+1} / d z_k, by
+    /// the chain rule through the exact Jacobians of g^d and of `command_for`.
+    pub fn thrust_step_with_jacobians(
+        &self,
+        x: &State,
+        z: &vehicle::rotor::Thrusts12,
+    ) -> (State, StateJacobian, SMatrix<f64, 12, 12>) {
+        let (y, yx, yu) = self.command_for_with_jacobians(x, &(self.gamma * z));
+        let (xn, a, b) = self.step_with_jacobians(x, &y);
+        (xn, a + b * yx, b * yu * self.gamma)
     }
 
     /// h(x, y_bar) with its Jacobians dh/dx (6x12) and dh/dy_bar (6x6).
@@ -324,8 +492,6 @@ mod tests {
         }
     }
 
-    /// The discrete model against the plant's own integrator: the rigid body of
-    /// `vehicle::dynamics` under (29)-(30) recomputed every 1 ms, over one sample.
     proptest! {
         /// `command_for` inverts h: h(x, command_for(x, u)) = u.
         #[test]
@@ -338,6 +504,63 @@ mod tests {
         }
     }
 
+    proptest! {
+        /// The structured propagation equals the full 12-state one, value and Jacobians.
+        #[test]
+        fn structured_jacobians_equal_the_full_propagation(x in state(), y in command()) {
+            let m = model();
+            let (x1, a1, b1) = m.step_with_jacobians(&x, &y);
+            let (x2, a2, b2) = m.step_with_jacobians_full(&x, &y);
+            prop_assert!((x1 - x2).amax() < 1e-12, "{x1} vs {x2}");
+            prop_assert!((x1 - m.step(&x, &y)).amax() < 1e-12);
+            prop_assert!((a1 - a2).amax() < 1e-10, "{a1} vs {a2}");
+            prop_assert!((b1 - b2).amax() < 1e-10, "{b1} vs {b2}");
+        }
+
+        /// Jacobians of the thrust-driven map against central differences.
+        #[test]
+        fn thrust_step_jacobians_match_finite_differences(x in state(), dz in proptest::collection::vec(-3.0f64..3.0, 12)) {
+            let m = model();
+            let z = vehicle::rotor::hover_thrusts(&m.params) + vehicle::rotor::Thrusts12::from_column_slice(&dz);
+            let (xn, a, b) = m.thrust_step_with_jacobians(&x, &z);
+            prop_assert!((xn - m.thrust_step(&x, &z)).norm() < 1e-12);
+            let h = 1e-6;
+            for c in 0..12 {
+                let mut d = State::zeros();
+                d[c] = h;
+                let fd = (m.thrust_step(&(x + d), &z) - m.thrust_step(&(x - d), &z)) / (2.0 * h);
+                prop_assert!((fd - a.column(c)).norm() < 1e-5 * (1.0 + fd.norm()), "A col {c}: {fd} vs {}", a.column(c));
+                let mut dz = vehicle::rotor::Thrusts12::zeros();
+                dz[c] = h;
+                let fd = (m.thrust_step(&x, &(z + dz)) - m.thrust_step(&x, &(z - dz))) / (2.0 * h);
+                prop_assert!((fd - b.column(c)).norm() < 1e-5 * (1.0 + fd.norm()), "B col {c}");
+            }
+        }
+
+        /// Jacobians of `command_for` against central differences.
+        #[test]
+        fn command_for_jacobians_match_finite_differences(x in state(), u in proptest::collection::vec(-20.0f64..20.0, 6)) {
+            let m = model();
+            let u = Wrench6::from_column_slice(&u);
+            let (_, yx, yu) = m.command_for_with_jacobians(&x, &u);
+            let h = 1e-6;
+            for c in 0..12 {
+                let mut d = State::zeros();
+                d[c] = h;
+                let fd = (m.command_for(&(x + d), &u) - m.command_for(&(x - d), &u)) / (2.0 * h);
+                prop_assert!((fd - yx.column(c)).norm() < 1e-6 * (1.0 + fd.norm()), "Yx col {c}");
+            }
+            for c in 0..6 {
+                let mut d = Wrench6::zeros();
+                d[c] = h;
+                let fd = (m.command_for(&x, &(u + d)) - m.command_for(&x, &(u - d))) / (2.0 * h);
+                prop_assert!((fd - yu.column(c)).norm() < 1e-6 * (1.0 + fd.norm()), "Yu col {c}");
+            }
+        }
+    }
+
+    /// The discrete model against the plant's own integrator: the rigid body of
+    /// `vehicle::dynamics` under (29)-(30) recomputed every 1 ms, over one sample.
     #[test]
     fn model_matches_the_plant_over_one_sample() {
         let m = model();

@@ -1,20 +1,26 @@
 //! The receding-horizon problem (23)-(28) of seed 000 and its SQP solution.
 //!
-//! Multiple shooting: the decision variables of stage j are y_bar_j, z_j and x_{j+1}; a slack
-//! per state component softens the terminal wayset (28). The cost
-//! (23) is quadratic in these variables, so each SQP subproblem keeps it exactly (its
-//! Hessian is the Gauss-Newton one: the curvature of the constraints is left out); the
-//! dynamics (25) and the equality (26) are linearised with the exact Jacobians of
-//! [`crate::model`]; the rotor sets (27) are convex and enter exactly, each as a norm cone
+//! Multiple shooting: the decision variables of stage j are z_j and x_{j+1}; a slack per state
+//! component softens the terminal wayset (28). The commands y_bar_j are eliminated with the
+//! equality (26): the control law (29)-(30) is invertible in y_bar (its Jacobian there,
+//! m k3 D(alpha) and k1 J, is), so (26) gives y_bar_j = y_bar(x_j, Gamma z_j) explicitly
+//! (`ClosedLoop::command_for`), and (25) becomes x_{j+1} = g^d(x_j, y_bar(x_j, Gamma z_j)).
+//! The problem is the same; (26) holds by construction, and each subproblem is smaller by
+//! 6 variables and 6 equality rows per stage (its KKT factorisation, the bulk of a solve,
+//! about a third cheaper). The cost (23) is quadratic in the variables, so each SQP
+//! subproblem keeps it exactly (its Hessian is the Gauss-Newton one: the curvature of the
+//! constraints is left out, as it is indefinite, with eigenvalues of +-70 per stage at
+//! scenario A's solution, and the subproblem must stay convex); the dynamics are linearised
+//! with the exact Jacobians of [`crate::model`]; the rotor sets (27) are convex and enter
+//! exactly, each as a norm cone
 //! (omega^max) and half-spaces (tilts; `vehicle::rotor::RotorSet`) rather than a polytope:
 //! Clarabel solves second-order cones natively, so there is no approximation error to
 //! report (the paper's polytope (20) would cut the half ball by 1 - cos of its facet
 //! spacing). The terminal slacks are penalised linearly (an exact L1 penalty), so a wayset
 //! out of reach yields a degraded but finite plan. The rotor sets need no slack: they
 //! constrain the decision variables z_j themselves, and for any z_j in them the linearised
-//! (26) is solvable for y_bar_j (its Jacobian in y_bar, m k3 D(alpha) and k1 J, is
-//! invertible) and (25) then fixes x_{j+1}; so they can never make a subproblem infeasible,
-//! and every iterate, a convex combination of points inside them, stays inside.
+//! (25) fixes x_{j+1}; so they can never make a subproblem infeasible, and every iterate, a
+//! convex combination of points inside them, stays inside.
 //!
 //! Each iteration solves one sparse SOCP with Clarabel. Its structure is fixed (the pattern
 //! of A, the cones, P and q never change), so the solver is built once and every iteration
@@ -27,6 +33,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::SMatrix;
 use std::time::{Duration, Instant};
+use vehicle::rotor::Wrench6;
 use vehicle::rotor::{
     RotorSet, RotorState, Thrusts12, hover_thrusts, rotor_of, rotor_state_from_thrust,
 };
@@ -115,7 +122,7 @@ pub struct Layout {
     pub n: usize,
 }
 
-const STAGE: usize = 6 + 12 + 12;
+const STAGE: usize = 12 + 12;
 
 impl Layout {
     /// Variables in all.
@@ -126,17 +133,13 @@ impl Layout {
     pub fn is_empty(&self) -> bool {
         self.n == 0
     }
-    /// First index of y_bar_j.
-    pub fn y(&self, j: usize) -> usize {
-        STAGE * j
-    }
     /// First index of z_j.
     pub fn z(&self, j: usize) -> usize {
-        STAGE * j + 6
+        STAGE * j
     }
     /// First index of x_j, j >= 1.
     pub fn x(&self, j: usize) -> usize {
-        STAGE * (j - 1) + 18
+        STAGE * (j - 1) + 12
     }
     /// First index of the terminal slacks.
     pub fn st(&self) -> usize {
@@ -184,6 +187,8 @@ pub struct Nlp {
 
 struct Subproblem {
     solver: DefaultSolver<f64>,
+    /// (row, column) of each emitted A entry, in emission order.
+    entries: Vec<(usize, usize)>,
 
     /// Position of each emitted A entry in the CSC value array.
     perm: Vec<usize>,
@@ -208,10 +213,12 @@ impl Emitter<'_> {
     }
 }
 
-/// Structural non-zeros of the Jacobians: the closed loop's translation is linear and
-/// decoupled per axis (x_i depends on r_i, v_i, r_bar_i only), the attitude (alpha, omega)
-/// on itself and alpha_bar only. Entries outside are exactly zero, so they are left out of
-/// A, which keeps the subproblem's KKT system sparse.
+/// Structural non-zeros of the Jacobians of x_{j+1} = g^d(x_j, y_bar(x_j, Gamma z_j)): the
+/// closed loop's translation is linear and decoupled per axis, and y_bar's position part
+/// depends on r, v of its axis and on alpha (through D^T), so a translation row of axis a
+/// depends on r_a, v_a and alpha; the attitude (alpha, omega) on itself only. Entries outside
+/// are exactly zero, so they are left out of A, which keeps the subproblem's KKT system
+/// sparse.
 fn group_of(state_index: usize) -> usize {
     // 0, 1, 2: the translation axes; 3: the attitude.
     match state_index {
@@ -222,41 +229,21 @@ fn group_of(state_index: usize) -> usize {
 }
 
 fn dyn_state_nz(i: usize, c: usize) -> bool {
-    group_of(i) == group_of(c)
+    group_of(i) == group_of(c) || (group_of(i) < 3 && (3..6).contains(&c))
 }
 
-fn dyn_command_nz(i: usize, c: usize) -> bool {
-    // y_bar = (r_bar, alpha_bar): r_bar_c drives axis c, alpha_bar the attitude.
-    if c < 3 {
-        group_of(i) == c
-    } else {
-        group_of(i) == 3
-    }
+/// Whether thrust column c reaches state row i: translation rows through the force rows of
+/// Gamma, attitude rows through its torque rows.
+fn dyn_thrust_nz(gamma: &vehicle::rotor::Gamma, i: usize, c: usize) -> bool {
+    let rows = if group_of(i) < 3 { 0..3 } else { 3..6 };
+    rows.into_iter().any(|k| gamma[(k, c)] != 0.0)
 }
 
-fn ctl_state_nz(i: usize, c: usize) -> bool {
-    // f_b = m D(alpha) (k3 (r_bar - r) - k4 v + g e3): r, alpha, v; tau: alpha, omega.
-    if i < 3 {
-        c < 9
-    } else {
-        (3..6).contains(&c) || c >= 9
-    }
-}
-
-fn ctl_command_nz(i: usize, c: usize) -> bool {
-    if i < 3 { c < 3 } else { c >= 3 }
-}
-
-/// Linearisation of the constraints at one iterate.
+/// Linearisation of the constraints at one iterate: per stage x_{j+1} predicted from
+/// (x_j, z_j), d/dx_j and d/dz_j; and |c|_1, |c|_inf of (25) there.
 struct Linearisation {
-    /// Per stage: g^d(x_j, y_j), A_j, B_j.
-    dyn_: Vec<(State, SMatrix<f64, 12, 12>, SMatrix<f64, 12, 6>)>,
-    /// Per stage: h(x_j, y_j), H_x, H_y.
-    ctl: Vec<(
-        vehicle::rotor::Wrench6,
-        SMatrix<f64, 6, 12>,
-        SMatrix<f64, 6, 6>,
-    )>,
+    dyn_: Vec<(State, SMatrix<f64, 12, 12>, SMatrix<f64, 12, 12>)>,
+    violation: (f64, f64),
 }
 
 impl Nlp {
@@ -303,8 +290,12 @@ impl Nlp {
         }
     }
 
-    fn command(&self, w: &[f64], j: usize) -> Command {
-        Command::from_column_slice(&w[self.layout.y(j)..self.layout.y(j) + 6])
+    /// y_bar_j: the command (26) assigns to z_j at x_j.
+    fn command(&self, it: &Iterate, j: usize) -> Command {
+        self.model.command_for(
+            &self.state(it, j),
+            &(self.model.gamma * self.thrusts(&it.w, j)),
+        )
     }
 
     fn thrusts(&self, w: &[f64], j: usize) -> Thrusts12 {
@@ -313,7 +304,7 @@ impl Nlp {
 
     /// y_bar_j of an iterate.
     pub fn plan_command(&self, it: &Iterate, j: usize) -> Command {
-        self.command(&it.w, j)
+        self.command(it, j)
     }
 
     /// x_j of an iterate.
@@ -329,70 +320,52 @@ impl Nlp {
         })
     }
 
-    /// A cold start from x_0: hold the current position and heading, level, hover thrusts,
-    /// states simulated forward; the terminal slacks take what the wayset misses.
+    /// A cold start from x_0: hover thrusts at every stage (from rest and level: hold the
+    /// current position and heading), states simulated forward; the terminal slacks take
+    /// what the wayset misses.
     pub fn cold_start(&self, x0: &State) -> Iterate {
         let l = self.layout;
         let mut w = vec![0.0; l.len()];
-        let y = Command::from_column_slice(&[x0[0], x0[1], x0[2], 0.0, 0.0, x0[5]]);
-        let mut x = *x0;
         for j in 0..l.n {
-            w[l.y(j)..l.y(j) + 6].copy_from_slice(y.as_slice());
             w[l.z(j)..l.z(j) + 12].copy_from_slice(self.z_ref.as_slice());
-            x = self.model.step(&x, &y);
-            w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(x.as_slice());
         }
-        let mut it = Iterate { x0: *x0, w };
-        self.fit_slacks(&mut it);
-        it
+        self.rolled_out(&Iterate { x0: *x0, w })
     }
 
     /// The previous solution shifted by one sample, from the new x_0: stage j takes stage
-    /// j + 1; the last stage repeats its command, its state simulated forward.
+    /// j + 1; the last stage repeats its command y_bar, its state simulated forward.
     pub fn shifted(&self, prev: &Iterate, x0: &State) -> Iterate {
         let l = self.layout;
+        let last = l.n - 1;
+        let y = self.command(prev, last);
         let mut w = prev.w.clone();
         w.copy_within(STAGE..STAGE * l.n, 0);
-        let last = l.n - 1;
-        let x_prev = self.state(
-            &Iterate {
-                x0: *x0,
-                w: w.clone(),
-            },
-            last,
-        );
-        let y = self.command(&w, last);
-        let x_next = self.model.step(&x_prev, &y);
-        w[l.x(l.n)..l.x(l.n) + 12].copy_from_slice(x_next.as_slice());
-        // The last stage's thrusts meet (26) at its new state: the allocation nearest z_ref,
-        // z = z_ref + Gamma^+ (h - Gamma z_ref) (the minimiser of its cost term). Without this
-        // the shifted start carried the old stage's wrench, off by newtons.
-        // Kept only inside the rotor sets, which every iterate must be in (z_j carries no
-        // slack); else the stage keeps its thrusts, and the subproblem fixes (26).
-        let u = self.model.control(&x_prev, &y);
+        let mut it = Iterate { x0: *x0, w };
+        let x_last = self.state(&it, last);
+        // The last stage's thrusts give that command at its new state by (26): the allocation
+        // nearest z_ref, z = z_ref + Gamma^+ (h - Gamma z_ref) (the minimiser of its cost
+        // term), if inside the rotor sets (z_j carries no slack); else it keeps its thrusts.
+        let u = self.model.control(&x_last, &y);
         let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
         if (0..4).all(|r| self.set.violation(&rotor_of(&z, r)) == 0.0) {
-            w[l.z(last)..l.z(last) + 12].copy_from_slice(z.as_slice());
+            it.w[l.z(last)..l.z(last) + 12].copy_from_slice(z.as_slice());
         }
-        let mut it = Iterate { x0: *x0, w };
+        let x_next = self.model.thrust_step(&x_last, &self.thrusts(&it.w, last));
+        it.w[l.x(l.n)..l.x(l.n) + 12].copy_from_slice(x_next.as_slice());
         self.fit_slacks(&mut it);
         it
     }
 
-    /// A second-order correction of a trial point: the equalities (25)-(26) restored exactly
-    /// by keeping its thrusts z_j and rolling the states out from x_0, each command y_bar_j
-    /// the one that makes h(x_j, y_bar_j) = Gamma z_j at the rolled-out state. The rotor sets
-    /// (27) are untouched (z is); the move is of the order of the linearisation error, so a
-    /// step near a solution keeps its fast convergence.
-    fn corrected(&self, trial: &Iterate) -> Iterate {
+    /// The states rolled out from x_0 under the thrusts of `it`: (25) met exactly, the
+    /// rotor sets untouched. Used as the second-order correction of a full step, whose move
+    /// is of the order of the linearisation error, so a step near a solution keeps its fast
+    /// convergence.
+    fn rolled_out(&self, it: &Iterate) -> Iterate {
         let l = self.layout;
-        let mut it = trial.clone();
+        let mut it = it.clone();
         let mut x = it.x0;
         for j in 0..l.n {
-            let u = self.model.gamma * self.thrusts(&it.w, j);
-            let y = self.model.command_for(&x, &u);
-            it.w[l.y(j)..l.y(j) + 6].copy_from_slice(y.as_slice());
-            x = self.model.step(&x, &y);
+            x = self.model.thrust_step(&x, &self.thrusts(&it.w, j));
             it.w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(x.as_slice());
         }
         self.fit_slacks(&mut it);
@@ -427,20 +400,31 @@ impl Nlp {
         self.objective(it) + self.cfg.terminal_slack_weight * terminal
     }
 
-    /// |c|_1 and |c|_inf of the nonlinear equalities (25), (26).
+    /// |c|_1 and |c|_inf of the nonlinear equalities (25).
     fn equality_violation(&self, it: &Iterate) -> (f64, f64) {
         let (mut l1, mut linf) = (0.0f64, 0.0f64);
         for j in 0..self.layout.n {
             let x = self.state(it, j);
-            let y = self.command(&it.w, j);
-            let d = self.state(it, j + 1) - self.model.step(&x, &y);
-            let c = self.model.control(&x, &y) - self.model.gamma * self.thrusts(&it.w, j);
-            for v in d.iter().chain(c.iter()) {
+            let d = self.state(it, j + 1) - self.model.thrust_step(&x, &self.thrusts(&it.w, j));
+            for v in d.iter() {
                 l1 += v.abs();
                 linf = linf.max(v.abs());
             }
         }
         (l1, linf)
+    }
+
+    /// |h(x_j, y_bar_j) - Gamma z_j|_inf over the stages: (26), which holds by construction
+    /// (y_bar_j is solved from it) unless an attitude command lies more than pi from the
+    /// attitude, where `wrap_angle` in (29) folds it. Reported, never assumed.
+    fn allocation_violation(&self, it: &Iterate) -> f64 {
+        (0..self.layout.n)
+            .map(|j| {
+                let u: Wrench6 = self.model.gamma * self.thrusts(&it.w, j);
+                let y = self.model.command_for(&self.state(it, j), &u);
+                (self.model.control(&self.state(it, j), &y) - u).amax()
+            })
+            .fold(0.0, f64::max)
     }
 
     /// Whether an iterate may be flown: finite, (25)-(26) met to 1e-3 and every rotor set
@@ -455,14 +439,17 @@ impl Nlp {
             let z = self.thrusts(&it.w, j);
             (0..4).all(|r| self.set.violation(&rotor_of(&z, r)) <= 1e-3)
         });
-        rotors_ok && self.equality_violation(it).1 <= 1e-3
+        rotors_ok && self.equality_violation(it).1 <= 1e-3 && self.allocation_violation(it) <= 1e-3
     }
 
     /// Largest violation of every constraint of (24)-(28), the slacks not counted: what the
     /// plan misses of the paper's problem.
     pub fn violation(&self, it: &Iterate) -> f64 {
         let l = self.layout;
-        let mut v = self.equality_violation(it).1;
+        let mut v = self
+            .equality_violation(it)
+            .1
+            .max(self.allocation_violation(it));
         for j in 0..l.n {
             let z = self.thrusts(&it.w, j);
             for r in 0..4 {
@@ -477,15 +464,23 @@ impl Nlp {
     }
 
     fn linearise(&self, it: &Iterate) -> Linearisation {
-        let mut dyn_ = Vec::with_capacity(self.layout.n);
-        let mut ctl = Vec::with_capacity(self.layout.n);
-        for j in 0..self.layout.n {
-            let x = self.state(it, j);
-            let y = self.command(&it.w, j);
-            dyn_.push(self.model.step_with_jacobians(&x, &y));
-            ctl.push(self.model.control_with_jacobians(&x, &y));
+        let dyn_: Vec<_> = (0..self.layout.n)
+            .map(|j| {
+                self.model
+                    .thrust_step_with_jacobians(&self.state(it, j), &self.thrusts(&it.w, j))
+            })
+            .collect();
+        let (mut l1, mut linf) = (0.0f64, 0.0f64);
+        for (j, d) in dyn_.iter().enumerate() {
+            for v in (self.state(it, j + 1) - d.0).iter() {
+                l1 += v.abs();
+                linf = linf.max(v.abs());
+            }
         }
-        Linearisation { dyn_, ctl }
+        Linearisation {
+            dyn_,
+            violation: (l1, linf),
+        }
     }
 
     /// Emits A (in `Ax + s = b`) and fills b, for the linearisation at `it`.
@@ -500,12 +495,12 @@ impl Nlp {
         let g = &self.model.gamma;
         b.clear();
         let mut row = 0;
-        // (25) and (26), linearised: ZeroCone.
+        // (25) with (26) eliminated, linearised: ZeroCone.
         for j in 0..l.n {
             let (xd, a, bm) = &lin.dyn_[j];
             let x = self.state(it, j);
-            let y = self.command(&it.w, j);
-            let rhs = xd - a * x - bm * y;
+            let z = self.thrusts(&it.w, j);
+            let rhs = xd - a * x - bm * z;
             for i in 0..12 {
                 e.put(row + i, l.x(j + 1) + i, 1.0);
                 if j > 0 {
@@ -513,29 +508,12 @@ impl Nlp {
                         e.put(row + i, l.x(j) + c, -a[(i, c)]);
                     }
                 }
-                for c in (0..6).filter(|&c| dyn_command_nz(i, c)) {
-                    e.put(row + i, l.y(j) + c, -bm[(i, c)]);
+                for c in (0..12).filter(|&c| dyn_thrust_nz(g, i, c)) {
+                    e.put(row + i, l.z(j) + c, -bm[(i, c)]);
                 }
                 b.push(rhs[i] + if j == 0 { (a * x)[i] } else { 0.0 });
             }
             row += 12;
-            let (u, hx, hy) = &lin.ctl[j];
-            let rhs = -u + hx * x + hy * y;
-            for i in 0..6 {
-                if j > 0 {
-                    for c in (0..12).filter(|&c| ctl_state_nz(i, c)) {
-                        e.put(row + i, l.x(j) + c, hx[(i, c)]);
-                    }
-                }
-                for c in (0..6).filter(|&c| ctl_command_nz(i, c)) {
-                    e.put(row + i, l.y(j) + c, hy[(i, c)]);
-                }
-                for c in (0..12).filter(|&c| g[(i, c)] != 0.0) {
-                    e.put(row + i, l.z(j) + c, -g[(i, c)]);
-                }
-                b.push(rhs[i] - if j == 0 { (hx * x)[i] } else { 0.0 });
-            }
-            row += 6;
         }
         let eq_rows = row;
         // Rotor half-spaces, terminal box with its slacks.
@@ -607,17 +585,31 @@ impl Nlp {
         (CscMatrix::new(n, n, colptr, (0..n).collect(), diag), q)
     }
 
+    /// A's values (in emission order) and b at the linearisation of `it`.
+    fn subproblem_data(&self, it: &Iterate, lin: &Linearisation) -> (Vec<f64>, Vec<f64>) {
+        let mut values = Vec::new();
+        let mut b = Vec::new();
+        let mut e = Emitter {
+            entries: None,
+            values: &mut values,
+        };
+        self.emit(it, lin, &mut e, &mut b);
+        (values, b)
+    }
+
     /// Builds (first call) or updates the subproblem at `it` and solves it: the new point
-    /// and the multipliers.
+    /// and the multipliers. `data` is [`Self::subproblem_data`] at `it`.
     fn solve_subproblem(
         &mut self,
         it: &Iterate,
         lin: &Linearisation,
+        data: (Vec<f64>, Vec<f64>),
     ) -> Option<(Vec<f64>, Vec<f64>)> {
-        let mut values = Vec::new();
-        let mut b = Vec::new();
+        let (values, b) = data;
         if self.qp.is_none() {
             let mut entries = Vec::new();
+            let mut values = Vec::new();
+            let mut b = Vec::new();
             let (rows, cones) = {
                 let mut e = Emitter {
                     entries: Some(&mut entries),
@@ -652,18 +644,13 @@ impl Nlp {
             let solver = DefaultSolver::new(p, q, &a, &b, &cones, settings).ok()?;
             self.qp = Some(Subproblem {
                 solver,
-
+                entries,
                 perm,
                 nzval,
                 rows,
                 eq_rows,
             });
         } else {
-            let mut e = Emitter {
-                entries: None,
-                values: &mut values,
-            };
-            self.emit(it, lin, &mut e, &mut b);
             let qp = self.qp.as_mut()?;
             for (k, v) in values.iter().enumerate() {
                 qp.nzval[qp.perm[k]] = *v;
@@ -688,26 +675,22 @@ impl Nlp {
     /// of the Lagrangian, with the constraints linearised at `it` itself, and the violation
     /// of (25)-(26). (The sets (27)-(28) hold by construction: each iterate is a convex
     /// combination of points inside them, and the subproblem's complementarity is Clarabel's.)
-    fn kkt_residual(&self, it: &Iterate, lin: &Linearisation, duals: &[f64]) -> f64 {
-        let l = self.layout;
-        let n = l.len();
-        let mut entries = Vec::new();
-        let mut values = Vec::new();
-        let mut b = Vec::new();
-        {
-            let mut e = Emitter {
-                entries: Some(&mut entries),
-                values: &mut values,
-            };
-            self.emit(it, lin, &mut e, &mut b);
-        }
+    fn kkt_residual(
+        &self,
+        it: &Iterate,
+        lin: &Linearisation,
+        values: &[f64],
+        duals: &[f64],
+    ) -> f64 {
+        let Some(qp) = self.qp.as_ref() else {
+            return f64::INFINITY;
+        };
         let mut grad = self.objective_gradient(&it.w);
-        debug_assert_eq!(grad.len(), n);
-        for (k, &(r, c)) in entries.iter().enumerate() {
+        for (k, &(r, c)) in qp.entries.iter().enumerate() {
             grad[c] += values[k] * duals[r];
         }
         let stat = grad.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        stat.max(self.equality_violation(it).1)
+        stat.max(lin.violation.1)
     }
 
     /// Solves from `start` within `budget`.
@@ -722,8 +705,9 @@ impl Nlp {
         let mut slowest = Duration::ZERO;
         for _ in 0..=self.cfg.max_iterations {
             let lin = self.linearise(&it);
+            let data = self.subproblem_data(&it, &lin);
             if let Some(d) = &duals {
-                kkt = self.kkt_residual(&it, &lin, d);
+                kkt = self.kkt_residual(&it, &lin, &data.0, d);
                 if kkt <= self.cfg.kkt_tol {
                     status = Status::Converged;
                     break;
@@ -744,7 +728,7 @@ impl Nlp {
                 break;
             }
             let t_iter = Instant::now();
-            let Some((w_qp, z)) = self.solve_subproblem(&it, &lin) else {
+            let Some((w_qp, z)) = self.solve_subproblem(&it, &lin, data) else {
                 status = Status::SubproblemFailed;
                 break;
             };
@@ -757,12 +741,12 @@ impl Nlp {
             // grad f . d - mu |c|_1.
             let merit =
                 |nlp: &Nlp, p: &Iterate| nlp.penalised(p) + mu * nlp.equality_violation(p).0;
-            let phi0 = merit(self, &it);
+            let phi0 = self.penalised(&it) + mu * lin.violation.0;
             let grad = self.objective_gradient(&it.w);
             let slope: f64 = (0..it.w.len())
                 .map(|i| grad[i] * (w_qp[i] - it.w[i]))
                 .sum::<f64>()
-                - mu * self.equality_violation(&it).0;
+                - mu * lin.violation.0;
             let mut alpha = 1.0;
             let mut accepted = None;
             while alpha >= 1.0 / 256.0 {
@@ -781,7 +765,7 @@ impl Nlp {
                 // (the Maratos effect, which would stall the SQP near a solution): correct it
                 // onto the equalities and try again before backtracking.
                 if alpha == 1.0 {
-                    let corrected = self.corrected(&trial);
+                    let corrected = self.rolled_out(&trial);
                     if merit(self, &corrected) <= sufficient {
                         accepted = Some(corrected);
                         break;
@@ -803,7 +787,8 @@ impl Nlp {
             && let Some(d) = &duals
         {
             let lin = self.linearise(&it);
-            kkt = self.kkt_residual(&it, &lin, d);
+            let data = self.subproblem_data(&it, &lin);
+            kkt = self.kkt_residual(&it, &lin, &data.0, d);
         }
         Solution {
             status,
@@ -856,16 +841,19 @@ mod tests {
         State::from_column_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     }
 
-    /// The entries left out of A as structural zeros are zero, at any state.
+    /// The entries left out of A as structural zeros are zero, at any state and thrusts.
     #[test]
     fn structural_zeros_are_zero() {
         let nlp = paper_nlp();
         let x = State::from_column_slice(&[
             0.3, -0.2, 1.1, 0.2, -0.3, 0.4, 0.5, -0.1, 0.2, 0.3, -0.4, 0.2,
         ]);
-        let y = Command::from_column_slice(&[1.0, 0.2, 0.9, 0.1, -0.1, 0.2]);
-        let (_, a, b) = nlp.model.step_with_jacobians(&x, &y);
-        let (_, hx, hy) = nlp.model.control_with_jacobians(&x, &y);
+        let z = nlp.z_ref
+            + Thrusts12::from_column_slice(&[
+                0.3, -0.2, 0.5, 0.1, 0.4, -0.3, -0.2, 0.1, 0.2, 0.6, -0.5, 0.1,
+            ]);
+        let (_, a, b) = nlp.model.thrust_step_with_jacobians(&x, &z);
+        let mut kept = 0;
         for i in 0..12 {
             for c in 0..12 {
                 assert!(
@@ -873,28 +861,16 @@ mod tests {
                     "A[{i},{c}] = {}",
                     a[(i, c)]
                 );
-            }
-            for c in 0..6 {
                 assert!(
-                    dyn_command_nz(i, c) || b[(i, c)].abs() < 1e-14,
-                    "B[{i},{c}]"
+                    dyn_thrust_nz(&nlp.model.gamma, i, c) || b[(i, c)].abs() < 1e-14,
+                    "B[{i},{c}] = {}",
+                    b[(i, c)]
                 );
+                kept += usize::from(dyn_state_nz(i, c));
             }
         }
-        for i in 0..6 {
-            for c in 0..12 {
-                assert!(
-                    ctl_state_nz(i, c) || hx[(i, c)].abs() < 1e-14,
-                    "Hx[{i},{c}]"
-                );
-            }
-            for c in 0..6 {
-                assert!(
-                    ctl_command_nz(i, c) || hy[(i, c)].abs() < 1e-14,
-                    "Hy[{i},{c}]"
-                );
-            }
-        }
+        // The pattern does leave entries out.
+        assert!(kept < 144);
     }
 
     #[test]

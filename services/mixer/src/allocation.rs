@@ -524,8 +524,9 @@ mod tests {
             "{}",
             a.achieved
         );
+        // Within what the cascade may give up of a higher group's optimum (zero here).
         assert!(
-            (a.achieved[2] - p.weight_n()).abs() < 1e-4,
+            (a.achieved[2] - p.weight_n()).abs() <= CASCADE_SLACK * (1.0 + p.weight_n()) + 1e-6,
             "vertical force kept: {}",
             a.achieved
         );

@@ -176,7 +176,7 @@ impl GuidanceConfig {
             substeps: 10,
             kkt_tol: 1e-6,
             max_iterations: 30,
-            lockstep_iteration_ms: 8.0,
+            lockstep_iteration_ms: 4.0,
             budget_changes: Vec::new(),
         }
     }

@@ -66,7 +66,7 @@ pub struct RawGuidance {
     /// Largest SQP iterations per solve. Default 30.
     pub max_iterations: Option<usize>,
     /// Lockstep only: the nominal wall cost of one SQP iteration (ms); a lockstep solve may
-    /// take budget-ms / lockstep-iteration-ms iterations. Default 8 (measured on 2 cores).
+    /// take budget-ms / lockstep-iteration-ms iterations. Default 4 (an SQP iteration of scenario A costs ~3 ms on 2 cores: `cargo bench -p guidance --bench closed_loop`).
     pub lockstep_iteration_ms: Option<f64>,
     /// Changes of the budget during the run, in time order (for deadline tests).
     #[serde(default)]
