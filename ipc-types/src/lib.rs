@@ -63,6 +63,9 @@ macro_rules! stamped {
 }
 stamped!(
     Truth,
+    Imu,
+    Mocap,
+    Range,
     EstimatedState,
     Setpoint,
     Wrench,
@@ -130,18 +133,82 @@ impl Truth {
     }
 }
 
+/// `plant/imu`, 1 kHz: gyro and accelerometer at the tick's state.
+///
+/// The accelerometer measures the specific force, the non-gravitational force per unit
+/// mass in the body frame (seed 002 App. C): at hover it reads +g along body z, in free fall
+/// zero; it never measures gravity.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.plant.Imu.v1")]
+pub struct Imu {
+    /// Common header; `sim_time_ns` is the sample time.
+    pub header: Header,
+    /// Angular rate, body frame (rad/s): truth plus bias plus noise.
+    pub gyro_radps: [f64; 3],
+    /// Specific force, body frame (m/s^2): truth plus bias plus noise.
+    pub accel_mps2: [f64; 3],
+}
+const _: () = assert!(size_of::<Imu>() == 80);
+
+/// `plant/mocap`, 100 Hz: motion-capture position and attitude, delayed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.plant.Mocap.v1")]
+pub struct Mocap {
+    /// Common header; `sim_time_ns` is the arrival time, `source_sim_time_ns` the sample
+    /// time (their difference is the latency).
+    pub header: Header,
+    /// Position, ground frame (m).
+    pub pos_g_m: [f64; 3],
+    /// Attitude, unit quaternion `[w, x, y, z]`, body to ground.
+    pub quat_gb: [f64; 4],
+}
+const _: () = assert!(size_of::<Mocap>() == 88);
+
+/// `plant/range`, 50 Hz: distance to the ground along the body's -z axis.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.plant.Range.v1")]
+pub struct Range {
+    /// Common header; `sim_time_ns` is the sample time.
+    pub header: Header,
+    /// Distance (m); meaningful only when `valid` is 1.
+    pub distance_m: f64,
+    /// 1: an echo; 0: none (out of range or lost).
+    pub valid: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+const _: () = assert!(size_of::<Range>() == 48);
+
 /// Health of an estimate, bit flags of [`EstimatedState::health`].
 pub mod estimate_health {
     /// Every input fresh and valid.
     pub const OK: u32 = 0;
     /// An input was rejected on this step; the last valid one is held.
     pub const INPUT_REJECTED: u32 = 1;
+    /// No motion-capture sample accepted for more than 50 ms: position and attitude run on
+    /// the IMU alone (and the range sensor for altitude).
+    pub const MOCAP_STALE: u32 = 2;
+    /// No range sample accepted for more than 100 ms.
+    pub const RANGE_STALE: u32 = 4;
+    /// An IMU sample was missing: the estimate was propagated without it.
+    pub const IMU_GAP: u32 = 8;
+}
+
+/// Estimator modes, [`EstimatedState::mode`].
+pub mod estimator_mode {
+    /// Passed through from `plant/truth`.
+    pub const TRUTH: u32 = 0;
+    /// Filtered from the simulated sensors.
+    pub const FILTER: u32 = 1;
 }
 
 /// `estimator/state`, 1 kHz: the state estimate x of seed 000 eq. (14).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.estimator.State.v1")]
+#[type_name("fs.estimator.State.v2")]
 pub struct EstimatedState {
     /// Common header.
     pub header: Header,
@@ -150,12 +217,16 @@ pub struct EstimatedState {
     pub x: [f64; 12],
     /// Unit quaternion `[w, x, y, z]`, body to ground.
     pub quat_gb: [f64; 4],
+    /// Variance of each component of `x` (the covariance's diagonal; its units squared).
+    /// The attitude's three entries are the variances of the attitude error as a small
+    /// rotation about the body axes. Zero in mode `truth`.
+    pub variance: [f64; 12],
     /// Bit flags of [`estimate_health`].
     pub health: u32,
-    /// 0: passed through from `plant/truth`.
+    /// One of [`estimator_mode`].
     pub mode: u32,
 }
-const _: () = assert!(size_of::<EstimatedState>() == 168);
+const _: () = assert!(size_of::<EstimatedState>() == 264);
 
 /// `commander/setpoint`, on change: the output command y_bar = (r_bar, alpha_bar) of seed 000
 /// eq. (18), effective from a simulated time.
@@ -411,6 +482,12 @@ const _: () = assert!(size_of::<RunControl>() == 40);
 pub enum Topic {
     /// [`Truth`] from the plant.
     PlantTruth,
+    /// [`Imu`] from the plant.
+    PlantImu,
+    /// [`Mocap`] from the plant.
+    PlantMocap,
+    /// [`Range`] from the plant.
+    PlantRange,
     /// [`EstimatedState`] from the estimator.
     EstimatorState,
     /// [`Setpoint`] from the launcher (commander).
@@ -486,6 +563,9 @@ impl Topic {
     pub fn path(self) -> String {
         match self {
             Self::PlantTruth => "plant/truth".into(),
+            Self::PlantImu => "plant/imu".into(),
+            Self::PlantMocap => "plant/mocap".into(),
+            Self::PlantRange => "plant/range".into(),
             Self::EstimatorState => "estimator/state".into(),
             Self::CommanderSetpoint => "commander/setpoint".into(),
             Self::ControllerWrench => "controller/wrench".into(),
@@ -602,6 +682,9 @@ mod tests {
         let names = unsafe {
             [
                 <Truth as ZeroCopySend>::type_name(),
+                <Imu as ZeroCopySend>::type_name(),
+                <Mocap as ZeroCopySend>::type_name(),
+                <Range as ZeroCopySend>::type_name(),
                 <EstimatedState as ZeroCopySend>::type_name(),
                 <Setpoint as ZeroCopySend>::type_name(),
                 <Wrench as ZeroCopySend>::type_name(),
@@ -612,7 +695,10 @@ mod tests {
             ]
         };
         for n in names {
-            assert!(n.starts_with("fs.") && n.ends_with(".v1"), "{n}");
+            assert!(
+                n.starts_with("fs.") && (n.ends_with(".v1") || n.ends_with(".v2")),
+                "{n}"
+            );
         }
     }
 

@@ -1,14 +1,26 @@
-//! The estimator, in its first honest mode: `truth`.
+//! The estimator: publishes `estimator/state` (1 kHz), the x of seed 000 eq. (14) with its
+//! variance, the quaternion and a health word, in one of two modes (`[estimator] mode`):
 //!
-//! Subscribes to `plant/truth` (1 kHz) and publishes `estimator/state` (1 kHz): the x of
-//! seed 000 eq. (14), the quaternion and a health word. A truth message that is not finite
-//! or not a unit quaternion is rejected and counted; the last valid estimate is published
-//! again for that tick, flagged `INPUT_REJECTED`, so the loop downstream keeps its pace.
-//! (A later mode adds simulated sensors and filtering.)
+//! - `filter`: from the simulated sensors `plant/imu` (1 kHz, its clock), `plant/mocap`
+//!   (100 Hz, delayed) and `plant/range` (50 Hz), by the filters of [`filter`]. A silent
+//!   motion capture or range sensor degrades the service's health (`DEGRADED` and the
+//!   estimate's `MOCAP_STALE` / `RANGE_STALE` bits); rejected samples are counted.
+//! - `truth`: from `plant/truth`, for the exact reproduction of the paper. A truth message
+//!   that is not finite or not a unit quaternion is rejected and counted; the last valid
+//!   estimate is published again for that tick, flagged `INPUT_REJECTED`, so the loop
+//!   downstream keeps its pace.
+
+pub mod filter;
+pub mod testbed;
 
 use anyhow::Result;
-use ipc_types::{EstimatedState, ServiceId, Topic, Truth, estimate_health, service_state};
+use ipc_types::{
+    EstimatedState, Imu, Mocap, Range, ServiceId, Topic, Truth, estimate_health, estimator_mode,
+    service_state,
+};
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
+use scenario::EstimatorMode;
+use std::collections::VecDeque;
 use std::time::Duration;
 
 /// Whether a truth message can be used.
@@ -30,12 +42,93 @@ pub fn estimate_from_truth(t: &Truth, out: &mut EstimatedState) {
     out.x = t.x();
     out.quat_gb = t.quat_gb;
     out.health = estimate_health::OK;
-    out.mode = 0;
+    out.mode = estimator_mode::TRUTH;
+    out.variance = [0.0; 12];
 }
 
 /// Runs the estimator until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
+    match sc.estimator {
+        EstimatorMode::Truth => run_truth(args, &sc),
+        EstimatorMode::Filter => run_filter(args, &sc),
+    }
+}
+
+/// Mode `filter`: one estimate per IMU sample.
+fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
+    let stop = StopFlag::install()?;
+    let bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
+    let mut health = bus.health(ServiceId::Estimator)?;
+    let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
+    let mocap = bus.subscriber_unwoken::<Mocap>(Topic::PlantMocap)?;
+    let range = bus.subscriber_unwoken::<Range>(Topic::PlantRange)?;
+    let mut state =
+        bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
+    let mut f = filter::Filter::new(
+        sc.filter,
+        sc.sensors,
+        sc.vehicle.gravity_mps2,
+        &sc.initial,
+        0,
+    );
+    // Samples that arrived ahead of the IMU sample being processed (realtime, behind).
+    let mut mocap_due: VecDeque<Mocap> = VecDeque::new();
+    let mut range_due: VecDeque<Range> = VecDeque::new();
+    health.set_state(service_state::READY)?;
+    while !stop.is_set() {
+        if !imu.wait(Duration::from_millis(100))? {
+            continue;
+        }
+        while let Some(m) = imu.try_recv()? {
+            let t_in = clock::monotonic_ns();
+            let t = m.header.sim_time_ns;
+            f.imu(t, m.gyro_radps, m.accel_mps2);
+            while let Some(s) = mocap.try_recv()? {
+                mocap_due.push_back(s);
+            }
+            while let Some(s) = range.try_recv()? {
+                range_due.push_back(s);
+            }
+            while mocap_due.front().is_some_and(|s| s.header.sim_time_ns <= t) {
+                if let Some(s) = mocap_due.pop_front() {
+                    f.mocap(s.header.source_sim_time_ns, s.pos_g_m, s.quat_gb);
+                }
+            }
+            while range_due.front().is_some_and(|s| s.header.sim_time_ns <= t) {
+                if let Some(s) = range_due.pop_front() {
+                    if s.header.sim_time_ns == t {
+                        f.range(t, (s.valid == 1).then_some(s.distance_m));
+                    }
+                }
+            }
+            let e = f.estimate();
+            state.publish(t, t, |out| {
+                out.x = e.x;
+                out.quat_gb = e.quat_gb;
+                out.variance = e.variance;
+                out.health = e.health;
+                out.mode = estimator_mode::FILTER;
+            })?;
+            let c = f.counters;
+            health.counters().rejected_inputs =
+                c.imu_rejected + c.mocap_rejected + c.range_rejected;
+            health.counters().extra = c.mocap_fused;
+            let stale = estimate_health::MOCAP_STALE | estimate_health::RANGE_STALE;
+            health.set_state(if e.health & stale != 0 {
+                service_state::DEGRADED
+            } else {
+                service_state::RUNNING
+            })?;
+            health.step(t, clock::monotonic_ns() - t_in)?;
+        }
+    }
+    health.finish()?;
+    Ok(())
+}
+
+/// Mode `truth`: the estimate is the truth.
+fn run_truth(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
     let mut health = bus.health(ServiceId::Estimator)?;

@@ -15,5 +15,6 @@
 
 pub mod actuator;
 pub mod node;
+pub mod sensors;
 
 pub use node::run;

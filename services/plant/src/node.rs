@@ -1,9 +1,11 @@
 //! The plant's iceoryx2 wiring and loop.
 
 use crate::actuator::Actuators as ActuatorModel;
+use crate::sensors::Sensors;
 use anyhow::Result;
 use ipc_types::{
-    Actuators, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command, service_state,
+    Actuators, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command,
+    service_state,
 };
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
@@ -49,7 +51,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(&args.run_id, ServiceId::Plant.name())?;
     let mut health = bus.health(ServiceId::Plant)?;
-    let mut truth = bus.publisher::<Truth>(Topic::PlantTruth, runtime::delivery_for(sc.mode))?;
+    let delivery = runtime::delivery_for(sc.mode);
+    let mut truth = bus.publisher::<Truth>(Topic::PlantTruth, delivery)?;
+    let mut imu = bus.publisher::<Imu>(Topic::PlantImu, delivery)?;
+    let mut mocap = bus.publisher::<Mocap>(Topic::PlantMocap, delivery)?;
+    let mut range = bus.publisher::<Range>(Topic::PlantRange, delivery)?;
     let actuators = bus.subscriber::<Actuators>(Topic::MixerActuators)?;
     let control = bus.subscriber::<RunControl>(Topic::LauncherControl)?;
     health.set_state(service_state::READY)?;
@@ -78,11 +84,33 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut late = 0u64;
     let mut mask = 0u32;
     let mut t_ns = 0u64;
+    let mut sensors = Sensors::new(sc.sensors, sc.faults.clone(), sc.seed, p.mass_kg);
     let wall_start = clock::monotonic_ns() + TICK_NS;
     health.set_state(service_state::RUNNING)?;
 
     while !stop.is_set() {
         let t_out = clock::monotonic_ns();
+        // The sensors first, the IMU last of them: an estimator woken by the IMU of this
+        // tick finds the tick's motion capture and range already queued.
+        let readings = sensors.tick(t_ns, &body, &force);
+        for s in &readings.mocap {
+            mocap.publish(t_ns, s.sample_ns, |m| {
+                m.pos_g_m = s.pos;
+                m.quat_gb = s.quat;
+            })?;
+        }
+        if let Some(s) = readings.range {
+            range.publish(t_ns, t_ns, |m| {
+                m.distance_m = s.distance.unwrap_or(0.0);
+                m.valid = u32::from(s.distance.is_some());
+            })?;
+        }
+        if let Some(s) = readings.imu {
+            imu.publish(t_ns, t_ns, |m| {
+                m.gyro_radps = s.gyro;
+                m.accel_mps2 = s.accel;
+            })?;
+        }
         truth.publish(t_ns, t_ns, |m| {
             m.pos_g_m = body.pos_g.into();
             m.euler_rad = euler_from_quat(&body.quat_gb).into();

@@ -6,6 +6,7 @@
 //! file and uses only its own table (and the shared `[vehicle]`).
 
 pub mod raw;
+pub mod sensors;
 
 use std::path::{Path, PathBuf};
 use vehicle::{Gains, VehicleParams};
@@ -122,6 +123,8 @@ pub struct PlantConfig {
 pub enum EstimatorMode {
     /// The state taken from `plant/truth`.
     Truth,
+    /// The complementary and Kalman filters on the simulated sensors.
+    Filter,
 }
 
 /// What the run must show for `launcher start` to exit 0.
@@ -220,6 +223,12 @@ pub struct Scenario {
     pub plant: PlantConfig,
     /// Estimator mode.
     pub estimator: EstimatorMode,
+    /// The estimator's filter gains (mode `filter`).
+    pub filter: sensors::FilterConfig,
+    /// The simulated sensors.
+    pub sensors: sensors::SensorConfig,
+    /// Injected sensor faults.
+    pub faults: Vec<sensors::SensorFault>,
     /// PD gains of (29)-(30).
     pub gains: Gains,
     /// Expectations.

@@ -3,6 +3,10 @@
 //! Every table refuses unknown keys. Defaults, where a key may be left out, are stated on
 //! the field.
 
+use crate::sensors::{
+    FilterConfig, ImuConfig, MocapConfig, RangeConfig, SensorConfig, SensorFault, SensorFaultKind,
+    SensorKind,
+};
 use crate::{
     EstimatorMode, Expectations, GuidanceConfig, MissionItem, PlantConfig, Scenario, ScenarioError,
     TimeMode, Wayset,
@@ -42,6 +46,90 @@ pub struct RawScenario {
     pub expect: RawExpect,
     /// `[guidance]`; no guidance when left out (the mission goes to the controller).
     pub guidance: Option<RawGuidance>,
+    /// `[sensors]`; the defaults of [`crate::sensors::SensorConfig`] when left out.
+    #[serde(default)]
+    pub sensors: RawSensors,
+    /// `[[faults]]`: injected faults, each at a simulated time.
+    #[serde(default)]
+    pub faults: Vec<RawFault>,
+}
+
+/// `[sensors]`: the simulated sensors. Every key defaults to
+/// [`crate::sensors::SensorConfig::default`].
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawSensors {
+    /// `[sensors.imu]`.
+    #[serde(default)]
+    pub imu: RawImu,
+    /// `[sensors.mocap]`.
+    #[serde(default)]
+    pub mocap: RawMocap,
+    /// `[sensors.range]`.
+    #[serde(default)]
+    pub range: RawRange,
+}
+
+/// `[sensors.imu]`, 1 kHz.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawImu {
+    /// Gyro white noise per sample (rad/s). Default 0.005.
+    pub gyro_noise_radps: Option<f64>,
+    /// Gyro bias at t = 0, body axes (rad/s). Default [0.01, -0.015, 0.005].
+    pub gyro_bias_radps: Option<[f64; 3]>,
+    /// Gyro bias random walk (rad/s per sqrt s). Default 1e-4.
+    pub gyro_bias_walk: Option<f64>,
+    /// Accelerometer white noise per sample (m/s^2). Default 0.05.
+    pub accel_noise_mps2: Option<f64>,
+    /// Accelerometer bias at t = 0, body axes (m/s^2). Default [0.05, -0.03, 0.08].
+    pub accel_bias_mps2: Option<[f64; 3]>,
+    /// Accelerometer bias random walk (m/s^2 per sqrt s). Default 1e-3.
+    pub accel_bias_walk: Option<f64>,
+}
+
+/// `[sensors.mocap]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawMocap {
+    /// Samples per second, a divisor of 1000. Default 100.
+    pub rate_hz: Option<u32>,
+    /// Latency from sample to arrival (s), a multiple of 1 ms, below 0.05. Default 0.01.
+    pub latency_s: Option<f64>,
+    /// Position noise per axis (m). Default 0.001.
+    pub position_noise_m: Option<f64>,
+    /// Attitude noise per axis (rad). Default 0.0035.
+    pub attitude_noise_rad: Option<f64>,
+}
+
+/// `[sensors.range]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawRange {
+    /// Samples per second, a divisor of 1000. Default 50.
+    pub rate_hz: Option<u32>,
+    /// Noise (m). Default 0.01.
+    pub noise_m: Option<f64>,
+    /// Shortest distance measured (m). Default 0.05.
+    pub min_m: Option<f64>,
+    /// Longest distance measured (m). Default 4.
+    pub max_m: Option<f64>,
+    /// Probability that a sample is lost. Default 0.02.
+    pub dropout_probability: Option<f64>,
+}
+
+/// `[[faults]]`: one injected fault.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawFault {
+    /// `"sensor-dropout"` (the sensor goes silent) or `"sensor-corrupt"` (it sends NaN).
+    pub kind: String,
+    /// `"imu"`, `"mocap"` or `"range"`.
+    pub sensor: String,
+    /// Start (s of simulated time).
+    pub at_s: f64,
+    /// Length (s).
+    pub duration_s: f64,
 }
 
 /// `[guidance]`: the NMPC of seed 000 section 3, defaults from its section 4.
@@ -212,8 +300,15 @@ pub struct RawPlant {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RawEstimator {
-    /// `"truth"` (default): the state from `plant/truth`.
+    /// `"filter"`: the complementary and Kalman filters on the simulated sensors; `"truth"`
+    /// (default): the state from `plant/truth`, for the exact reproduction of the paper.
     pub mode: Option<String>,
+    /// Attitude correction gain k_P (1/s). Default 10.
+    pub attitude_gain_per_s: Option<f64>,
+    /// Gyro-bias gain k_I (1/s^2). Default 25 (with k_P = 10, critically damped: 0.2 s).
+    pub bias_gain_per_s2: Option<f64>,
+    /// Innovation gate (chi-square). Default 16.3.
+    pub gate_chi2: Option<f64>,
 }
 
 /// `[controller]`: gains of (29)-(30).
@@ -505,13 +600,45 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     }
     let estimator = match r.estimator.mode.as_deref() {
         None | Some("truth") => EstimatorMode::Truth,
+        Some("filter") => EstimatorMode::Filter,
         Some(m) => {
             return Err(c.fail(
                 "estimator.mode",
-                format!("must be \"truth\" (the only mode so far), got \"{m}\""),
+                format!("must be \"filter\" or \"truth\", got \"{m}\""),
             ));
         }
     };
+    let fd = FilterConfig::default();
+    let filter = FilterConfig {
+        attitude_gain_per_s: r
+            .estimator
+            .attitude_gain_per_s
+            .unwrap_or(fd.attitude_gain_per_s),
+        bias_gain_per_s2: r.estimator.bias_gain_per_s2.unwrap_or(fd.bias_gain_per_s2),
+        gate_chi2: r.estimator.gate_chi2.unwrap_or(fd.gate_chi2),
+    };
+    c.positive(
+        "estimator.attitude-gain-per-s",
+        &[filter.attitude_gain_per_s],
+    )?;
+    c.non_negative("estimator.bias-gain-per-s2", filter.bias_gain_per_s2)?;
+    c.positive("estimator.gate-chi2", &[filter.gate_chi2])?;
+    let sensors = validate_sensors(&c, &r.sensors)?;
+    if filter.attitude_gain_per_s / f64::from(sensors.mocap.rate_hz) >= 1.0 {
+        return Err(c.fail(
+            "estimator.attitude-gain-per-s",
+            format!(
+                "times the motion-capture period must stay below 1 (a stable correction), got {} at {} Hz",
+                filter.attitude_gain_per_s, sensors.mocap.rate_hz
+            ),
+        ));
+    }
+    let faults = r
+        .faults
+        .iter()
+        .enumerate()
+        .map(|(i, f)| validate_fault(&c, i, f))
+        .collect::<Result<Vec<_>, _>>()?;
     let p = Gains::paper();
     let gains = Gains {
         k1: r.controller.k1.unwrap_or(p.k1),
@@ -635,6 +762,9 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             tilt_rate_max_radps: r.plant.tilt_rate_max_radps,
         },
         estimator,
+        filter,
+        sensors,
+        faults,
         gains,
         expect: Expectations {
             reached_wayset: r.expect.reached_wayset,
@@ -643,6 +773,118 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             max_tilt_at_most_rad: r.expect.max_tilt_at_most_rad,
             guidance_deadline_misses_at_most: r.expect.guidance_deadline_misses_at_most,
         },
+    })
+}
+
+/// A rate that divides the 1 kHz tick.
+fn check_rate(c: &Checker, key: &str, hz: u32) -> Result<(), ScenarioError> {
+    if hz == 0 || 1000 % hz != 0 {
+        return Err(c.fail(
+            key,
+            format!("must divide 1000 (a whole number of ticks), got {hz}"),
+        ));
+    }
+    Ok(())
+}
+
+fn validate_sensors(c: &Checker, r: &RawSensors) -> Result<SensorConfig, ScenarioError> {
+    let d = SensorConfig::default();
+    let imu = ImuConfig {
+        gyro_noise_radps: r.imu.gyro_noise_radps.unwrap_or(d.imu.gyro_noise_radps),
+        gyro_bias_radps: r.imu.gyro_bias_radps.unwrap_or(d.imu.gyro_bias_radps),
+        gyro_bias_walk: r.imu.gyro_bias_walk.unwrap_or(d.imu.gyro_bias_walk),
+        accel_noise_mps2: r.imu.accel_noise_mps2.unwrap_or(d.imu.accel_noise_mps2),
+        accel_bias_mps2: r.imu.accel_bias_mps2.unwrap_or(d.imu.accel_bias_mps2),
+        accel_bias_walk: r.imu.accel_bias_walk.unwrap_or(d.imu.accel_bias_walk),
+    };
+    c.non_negative("sensors.imu.gyro-noise-radps", imu.gyro_noise_radps)?;
+    c.finite("sensors.imu.gyro-bias-radps", &imu.gyro_bias_radps)?;
+    c.non_negative("sensors.imu.gyro-bias-walk", imu.gyro_bias_walk)?;
+    c.non_negative("sensors.imu.accel-noise-mps2", imu.accel_noise_mps2)?;
+    c.finite("sensors.imu.accel-bias-mps2", &imu.accel_bias_mps2)?;
+    c.non_negative("sensors.imu.accel-bias-walk", imu.accel_bias_walk)?;
+    let mocap = MocapConfig {
+        rate_hz: r.mocap.rate_hz.unwrap_or(d.mocap.rate_hz),
+        latency_s: r.mocap.latency_s.unwrap_or(d.mocap.latency_s),
+        position_noise_m: r.mocap.position_noise_m.unwrap_or(d.mocap.position_noise_m),
+        attitude_noise_rad: r
+            .mocap
+            .attitude_noise_rad
+            .unwrap_or(d.mocap.attitude_noise_rad),
+    };
+    check_rate(c, "sensors.mocap.rate-hz", mocap.rate_hz)?;
+    c.non_negative("sensors.mocap.latency-s", mocap.latency_s)?;
+    let ticks = mocap.latency_s * 1e3;
+    if (ticks - ticks.round()).abs() > 1e-9 || mocap.latency_s >= 0.05 {
+        return Err(c.fail(
+            "sensors.mocap.latency-s",
+            format!(
+                "must be a multiple of the 1 ms tick below 0.05 s (the filter keeps 50 ms of history), got {}",
+                mocap.latency_s
+            ),
+        ));
+    }
+    c.non_negative("sensors.mocap.position-noise-m", mocap.position_noise_m)?;
+    c.non_negative("sensors.mocap.attitude-noise-rad", mocap.attitude_noise_rad)?;
+    let range = RangeConfig {
+        rate_hz: r.range.rate_hz.unwrap_or(d.range.rate_hz),
+        noise_m: r.range.noise_m.unwrap_or(d.range.noise_m),
+        min_m: r.range.min_m.unwrap_or(d.range.min_m),
+        max_m: r.range.max_m.unwrap_or(d.range.max_m),
+        dropout_probability: r
+            .range
+            .dropout_probability
+            .unwrap_or(d.range.dropout_probability),
+    };
+    check_rate(c, "sensors.range.rate-hz", range.rate_hz)?;
+    c.non_negative("sensors.range.noise-m", range.noise_m)?;
+    c.non_negative("sensors.range.min-m", range.min_m)?;
+    c.positive("sensors.range.max-m", &[range.max_m])?;
+    if range.max_m <= range.min_m {
+        return Err(c.fail(
+            "sensors.range.max-m",
+            format!("must exceed min-m ({}), got {}", range.min_m, range.max_m),
+        ));
+    }
+    if !(0.0..1.0).contains(&range.dropout_probability) {
+        return Err(c.fail(
+            "sensors.range.dropout-probability",
+            format!("must lie in [0, 1), got {}", range.dropout_probability),
+        ));
+    }
+    Ok(SensorConfig { imu, mocap, range })
+}
+
+fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<SensorFault, ScenarioError> {
+    let key = |k: &str| format!("faults[{i}].{k}");
+    let kind = match f.kind.as_str() {
+        "sensor-dropout" => SensorFaultKind::Dropout,
+        "sensor-corrupt" => SensorFaultKind::Corrupt,
+        k => {
+            return Err(c.fail(
+                &key("kind"),
+                format!("must be \"sensor-dropout\" or \"sensor-corrupt\", got \"{k}\""),
+            ));
+        }
+    };
+    let sensor = match f.sensor.as_str() {
+        "imu" => SensorKind::Imu,
+        "mocap" => SensorKind::Mocap,
+        "range" => SensorKind::Range,
+        s => {
+            return Err(c.fail(
+                &key("sensor"),
+                format!("must be \"imu\", \"mocap\" or \"range\", got \"{s}\""),
+            ));
+        }
+    };
+    c.non_negative(&key("at-s"), f.at_s)?;
+    c.positive(&key("duration-s"), &[f.duration_s])?;
+    Ok(SensorFault {
+        sensor,
+        kind,
+        at_s: f.at_s,
+        duration_s: f.duration_s,
     })
 }
 
