@@ -14,8 +14,8 @@ use crate::procs::{Proc, bin_dir};
 use crate::summary::{ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Actuators, EstimatedState, Health, Plan, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
-    run_command, saturation, service_state,
+    Actuators, EstimatedState, Health, Imu, Mocap, Plan, Range, RunControl, ServiceId, Setpoint,
+    Topic, Truth, Wrench, run_command, saturation, service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
@@ -120,7 +120,92 @@ pub fn start(args: &StartArgs) -> u8 {
 }
 
 /// What the launcher tracks of the flight.
+/// Sums of squared estimation errors, matched tick by tick against the truth.
+#[derive(Default)]
+struct EstimationWatch {
+    truths: std::collections::VecDeque<(u64, [f64; 12], [f64; 4])>,
+    pending: std::collections::VecDeque<EstimatedState>,
+    n: u64,
+    pos2: f64,
+    vel2: f64,
+    att2: f64,
+    rate2: f64,
+    max_pos: f64,
+    degraded: u64,
+}
+
+impl EstimationWatch {
+    fn truth(&mut self, t: &Truth) {
+        if self.truths.len() >= 4096 {
+            self.truths.pop_front();
+        }
+        self.truths
+            .push_back((t.header.sim_time_ns, t.x(), t.quat_gb));
+        self.settle();
+    }
+
+    fn estimate(&mut self, e: &EstimatedState) {
+        self.pending.push_back(*e);
+        self.settle();
+    }
+
+    /// Compares every pending estimate whose tick's truth has arrived.
+    fn settle(&mut self) {
+        let Some(&(newest, _, _)) = self.truths.back() else {
+            return;
+        };
+        while let Some(e) = self.pending.front().copied() {
+            let t = e.header.sim_time_ns;
+            if t > newest {
+                break;
+            }
+            self.pending.pop_front();
+            while self.truths.front().is_some_and(|(tt, _, _)| *tt < t) {
+                self.truths.pop_front();
+            }
+            let Some(&(tt, x, q)) = self.truths.front() else {
+                continue;
+            };
+            if tt != t {
+                continue;
+            }
+            let d = |a: usize| (0..3).map(|i| (e.x[a + i] - x[a + i]).powi(2)).sum::<f64>();
+            self.n += 1;
+            self.pos2 += d(0);
+            self.vel2 += d(6);
+            self.rate2 += d(9);
+            self.max_pos = self.max_pos.max(d(0).sqrt());
+            // The angle between the two attitudes: 2 acos |<q, q_est>|.
+            let dot: f64 = (0..4).map(|i| q[i] * e.quat_gb[i]).sum::<f64>().abs();
+            let angle = 2.0 * dot.min(1.0).acos();
+            self.att2 += angle * angle;
+            if e.health != ipc_types::estimate_health::OK {
+                self.degraded += 1;
+            }
+        }
+    }
+
+    fn figures(&self, mode: scenario::EstimatorMode) -> crate::summary::EstimationRms {
+        let n = self.n.max(1) as f64;
+        crate::summary::EstimationRms {
+            mode: match mode {
+                scenario::EstimatorMode::Truth => "truth",
+                scenario::EstimatorMode::Filter => "filter",
+            }
+            .into(),
+            samples: self.n,
+            position_m: (self.pos2 / n).sqrt(),
+            velocity_mps: (self.vel2 / n).sqrt(),
+            attitude_rad: (self.att2 / n).sqrt(),
+            body_rates_radps: (self.rate2 / n).sqrt(),
+            max_position_m: self.max_pos,
+            degraded_ticks: self.degraded,
+        }
+    }
+}
+
 struct Watch {
+    estimation: EstimationWatch,
     wayset: scenario::Wayset,
     hold_ns: u64,
     end_ns: u64,
@@ -141,6 +226,7 @@ impl Watch {
         }
         self.next_seq = h.seq + 1;
         self.s.truth_messages += 1;
+        self.estimation.truth(t);
         runtime::digest::feed_truth(&mut self.digest, t);
         self.last_t_ns = h.sim_time_ns;
         fold_rotor_maxima(
@@ -245,6 +331,7 @@ struct GuidanceWatch {
 struct Ports {
     plans: Option<Sub<Plan>>,
     truth: Sub<Truth>,
+    estimates: Sub<EstimatedState>,
     actuators: Sub<Actuators>,
     health: Vec<(ServiceId, Sub<Health>)>,
 }
@@ -258,6 +345,11 @@ fn drain(
     while let Some(t) = ports.truth.try_recv()? {
         if !*done {
             *done = watch.truth(&t);
+        }
+    }
+    while let Some(e) = ports.estimates.try_recv()? {
+        if !*done {
+            watch.estimation.estimate(&e);
         }
     }
     while let Some(a) = ports.actuators.try_recv()? {
@@ -284,6 +376,9 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     let bus = Bus::new(run_id, "launcher")?;
     // Every topic exists before any process starts, with the one QoS of the runtime.
     bus.ensure_topic::<Truth>(Topic::PlantTruth)?;
+    bus.ensure_topic::<Imu>(Topic::PlantImu)?;
+    bus.ensure_topic::<Mocap>(Topic::PlantMocap)?;
+    bus.ensure_topic::<Range>(Topic::PlantRange)?;
     bus.ensure_topic::<EstimatedState>(Topic::EstimatorState)?;
     bus.ensure_topic::<Setpoint>(Topic::CommanderSetpoint)?;
     bus.ensure_topic::<Wrench>(Topic::ControllerWrench)?;
@@ -298,6 +393,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         // The launcher drains on its own cadence (SUPERVISOR_PERIOD): it is not one more
         // process to wake on every tick. The queues hold a second of 1 kHz messages.
         truth: bus.subscriber_unwoken(Topic::PlantTruth)?,
+        estimates: bus.subscriber_unwoken(Topic::EstimatorState)?,
         actuators: bus.subscriber_unwoken(Topic::MixerActuators)?,
         health: ServiceId::ALL
             .iter()
@@ -311,6 +407,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         .with_context(|| format!("resolving {}", sc.file.display()))?;
 
     let mut watch = Watch {
+        estimation: EstimationWatch::default(),
         wayset: sc.wayset,
         hold_ns: (sc.hold_s * 1e9).round() as u64,
         end_ns: (sc.time_limit_s * 1e9).round() as u64,
@@ -504,6 +601,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         0.0
     };
     s.truth_digest = format!("{:016x}", watch.digest.finish());
+    s.estimation_rms = watch.estimation.figures(sc.estimator);
     if sc.guidance.is_some() {
         let g = &mut watch.guidance;
         g.solve_ms.sort_by(f64::total_cmp);
@@ -614,6 +712,32 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             "expected no applied spin above {most} rad/s, got {:.6}",
             s.max_spin_applied_radps
         ));
+    }
+    let est = &s.estimation_rms;
+    for (name, bound, got) in [
+        (
+            "RMS position error",
+            e.estimation_position_rms_at_most_m,
+            est.position_m,
+        ),
+        (
+            "RMS attitude error",
+            e.estimation_attitude_rms_at_most_rad,
+            est.attitude_rad,
+        ),
+        (
+            "largest position error",
+            e.estimation_position_max_at_most_m,
+            est.max_position_m,
+        ),
+    ] {
+        if let Some(most) = bound
+            && got > most
+        {
+            expect_failures.push(format!(
+                "expected an estimation {name} of at most {most}, got {got:.6}"
+            ));
+        }
     }
     if s.truth_gaps > 0 {
         expect_failures.push(format!(

@@ -82,6 +82,27 @@ pub struct GuidanceFigures {
     pub statuses: String,
 }
 
+/// RMS of the estimate's errors against `plant/truth`, over every tick both exist for.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct EstimationRms {
+    /// `filter` or `truth` (where every error is zero by construction).
+    pub mode: String,
+    /// Ticks compared.
+    pub samples: u64,
+    /// |r_est - r| (m).
+    pub position_m: f64,
+    /// |v_est - v| (m/s).
+    pub velocity_mps: f64,
+    /// Angle of the error rotation q^-1 q_est (rad).
+    pub attitude_rad: f64,
+    /// |omega_est - omega| (rad/s).
+    pub body_rates_radps: f64,
+    /// Largest |r_est - r| (m).
+    pub max_position_m: f64,
+    /// Ticks whose estimate was flagged stale (motion capture or range) or rejected input.
+    pub degraded_ticks: u64,
+}
+
 /// The summary of one run.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Summary {
@@ -126,6 +147,8 @@ pub struct Summary {
     /// FNV-1a digest of every `plant/truth` payload up to the end (the wall-clock stamp
     /// excluded): equal digests mean identical truth sequences.
     pub truth_digest: String,
+    /// The estimate's errors against the truth.
+    pub estimation_rms: EstimationRms,
     /// Guidance solves that hit their wall-clock budget (`null` without guidance).
     pub guidance_deadline_misses: Option<u64>,
     /// The guidance's figures (`null` without guidance).
@@ -179,6 +202,16 @@ impl Summary {
         println!(
             "  plant/truth          {} messages, {} gaps, digest {}",
             self.truth_messages, self.truth_gaps, self.truth_digest
+        );
+        let e = &self.estimation_rms;
+        println!(
+            "  estimation ({})   RMS position {:.2} mm, velocity {:.2} mm/s, attitude {:.3} deg, rates {:.4} rad/s; {} degraded ticks",
+            e.mode,
+            e.position_m * 1e3,
+            e.velocity_mps * 1e3,
+            e.attitude_rad.to_degrees(),
+            e.body_rates_radps,
+            e.degraded_ticks
         );
         if let Some(g) = &self.guidance {
             println!(

@@ -177,3 +177,28 @@ pub fn num(j: &serde_json::Value, key: &str) -> f64 {
         .as_f64()
         .unwrap_or_else(|| panic!("{key} missing in {j}"))
 }
+
+/// The messages of one topic of a recording, decoded from their JSON, in log-time order.
+pub fn recorded(bytes: &[u8], topic: &str) -> Vec<serde_json::Value> {
+    let mut out: Vec<(u64, serde_json::Value)> = mcap::MessageStream::new(bytes)
+        .expect("an MCAP file")
+        .map(|m| m.expect("a message"))
+        .filter(|m| m.channel.topic == topic)
+        .map(|m| {
+            let v = serde_json::from_slice(&m.data).expect("a JSON message");
+            (m.log_time, v)
+        })
+        .collect();
+    out.sort_by_key(|(t, _)| *t);
+    out.into_iter().map(|(_, v)| v).collect()
+}
+
+/// A numeric array field of a decoded message.
+pub fn floats(v: &serde_json::Value, key: &str) -> Vec<f64> {
+    v[key]
+        .as_array()
+        .unwrap_or_else(|| panic!("{key} is not an array in {v}"))
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}

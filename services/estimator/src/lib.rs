@@ -96,10 +96,10 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
                 }
             }
             while range_due.front().is_some_and(|s| s.header.sim_time_ns <= t) {
-                if let Some(s) = range_due.pop_front() {
-                    if s.header.sim_time_ns == t {
-                        f.range(t, (s.valid == 1).then_some(s.distance_m));
-                    }
+                if let Some(s) = range_due.pop_front()
+                    && s.header.sim_time_ns == t
+                {
+                    f.range(t, (s.valid == 1).then_some(s.distance_m));
                 }
             }
             let e = f.estimate();

@@ -134,7 +134,7 @@ impl Sensors {
         // Motion capture, on its period, delivered after its latency.
         let m = &self.cfg.mocap;
         let period_ns = 1_000_000_000 / u64::from(m.rate_hz);
-        if t_ns % period_ns == 0 {
+        if t_ns.is_multiple_of(period_ns) {
             let pos = body.pos_g + normal3(&mut self.mocap_rng, m.position_noise_m);
             let rot = UnitQuaternion::from_scaled_axis(normal3(
                 &mut self.mocap_rng,
@@ -168,17 +168,19 @@ impl Sensors {
 
         // Range, on its period.
         let r = &self.cfg.range;
-        let range = (t_ns % (1_000_000_000 / u64::from(r.rate_hz)) == 0).then(|| {
-            let noise: f64 = StandardNormal.sample(&mut self.range_rng);
-            let lost = self.range_rng.random::<f64>() < r.dropout_probability;
-            // The body z axis in the ground frame: its z component is cos(phi) cos(theta).
-            let up = (body.quat_gb * Vector3::z()).z;
-            let d = body.pos_g.z / up.max(1e-9) + r.noise_m * noise;
-            let echo = up > 0.1 && (r.min_m..=r.max_m).contains(&d) && !lost;
-            RangeSample {
-                distance: echo.then_some(d),
-            }
-        });
+        let range = t_ns
+            .is_multiple_of(1_000_000_000 / u64::from(r.rate_hz))
+            .then(|| {
+                let noise: f64 = StandardNormal.sample(&mut self.range_rng);
+                let lost = self.range_rng.random::<f64>() < r.dropout_probability;
+                // The body z axis in the ground frame: its z component is cos(phi) cos(theta).
+                let up = (body.quat_gb * Vector3::z()).z;
+                let d = body.pos_g.z / up.max(1e-9) + r.noise_m * noise;
+                let echo = up > 0.1 && (r.min_m..=r.max_m).contains(&d) && !lost;
+                RangeSample {
+                    distance: echo.then_some(d),
+                }
+            });
         let range = match self.fault(SensorKind::Range, t_ns) {
             None => range,
             Some(SensorFaultKind::Corrupt) => range.map(|_| RangeSample {

@@ -9,8 +9,8 @@ use crate::sink::Sink;
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::{
-    Actuators, EstimatedState, Health, Plan, RunControl, ServiceId, Setpoint, Topic, Truth, Wrench,
-    service_state,
+    Actuators, EstimatedState, Health, Imu, Mocap, Plan, Range, RunControl, ServiceId, Setpoint,
+    Topic, Truth, Wrench, service_state,
 };
 use runtime::{Bus, Message, StopFlag, Sub};
 use serde::Serialize;
@@ -204,6 +204,9 @@ pub fn record(
     let bus = Bus::new(run_id, ServiceId::Recorder.name())?;
     let mut sources: Vec<Box<dyn Source>> = vec![
         add::<Truth>(&bus, &mut sink, Topic::PlantTruth, truth_views(vehicle))?,
+        add::<Imu>(&bus, &mut sink, Topic::PlantImu, Vec::new())?,
+        add::<Mocap>(&bus, &mut sink, Topic::PlantMocap, Vec::new())?,
+        add::<Range>(&bus, &mut sink, Topic::PlantRange, Vec::new())?,
         add::<EstimatedState>(&bus, &mut sink, Topic::EstimatorState, Vec::new())?,
         add::<Setpoint>(&bus, &mut sink, Topic::CommanderSetpoint, Vec::new())?,
         add::<Wrench>(&bus, &mut sink, Topic::ControllerWrench, Vec::new())?,

@@ -140,6 +140,12 @@ pub struct Expectations {
     pub max_tilt_at_most_rad: Option<f64>,
     /// At most this many guidance solves may miss their budget.
     pub guidance_deadline_misses_at_most: Option<u64>,
+    /// Largest RMS position error of the estimate (m).
+    pub estimation_position_rms_at_most_m: Option<f64>,
+    /// Largest RMS attitude error of the estimate (rad).
+    pub estimation_attitude_rms_at_most_rad: Option<f64>,
+    /// Largest position error of the estimate at any tick (m).
+    pub estimation_position_max_at_most_m: Option<f64>,
 }
 
 /// The NMPC guidance of seed 000 section 3.

@@ -305,7 +305,9 @@ pub struct RawEstimator {
     pub mode: Option<String>,
     /// Attitude correction gain k_P (1/s). Default 10.
     pub attitude_gain_per_s: Option<f64>,
-    /// Gyro-bias gain k_I (1/s^2). Default 25 (with k_P = 10, critically damped: 0.2 s).
+    /// Gyro-bias gain k_I (1/s^2). Default 9: with k_P = 10 the error poles are at 1 and 9
+    /// 1/s (the bias settles in ~1 s; a larger k_I passes more motion-capture noise into
+    /// the bias, and the attitude drifts faster when motion capture is lost).
     pub bias_gain_per_s2: Option<f64>,
     /// Innovation gate (chi-square). Default 16.3.
     pub gate_chi2: Option<f64>,
@@ -339,6 +341,12 @@ pub struct RawExpect {
     pub max_tilt_at_most_rad: Option<f64>,
     /// At most this many guidance solves miss their budget.
     pub guidance_deadline_misses_at_most: Option<u64>,
+    /// The estimate's RMS position error is at most this (m).
+    pub estimation_position_rms_at_most_m: Option<f64>,
+    /// The estimate's RMS attitude error is at most this (rad).
+    pub estimation_attitude_rms_at_most_rad: Option<f64>,
+    /// The estimate's largest position error is at most this (m).
+    pub estimation_position_max_at_most_m: Option<f64>,
 }
 
 /// Parses the text, naming the dotted key of any error.
@@ -743,6 +751,24 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     if let Some(t) = r.expect.max_tilt_at_most_rad {
         c.positive("expect.max-tilt-at-most-rad", &[t])?;
     }
+    for (key, v) in [
+        (
+            "expect.estimation-position-rms-at-most-m",
+            r.expect.estimation_position_rms_at_most_m,
+        ),
+        (
+            "expect.estimation-attitude-rms-at-most-rad",
+            r.expect.estimation_attitude_rms_at_most_rad,
+        ),
+        (
+            "expect.estimation-position-max-at-most-m",
+            r.expect.estimation_position_max_at_most_m,
+        ),
+    ] {
+        if let Some(v) = v {
+            c.positive(key, &[v])?;
+        }
+    }
 
     Ok(Scenario {
         guidance,
@@ -772,6 +798,9 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             max_spin_applied_at_most_radps: r.expect.max_spin_applied_at_most_radps,
             max_tilt_at_most_rad: r.expect.max_tilt_at_most_rad,
             guidance_deadline_misses_at_most: r.expect.guidance_deadline_misses_at_most,
+            estimation_position_rms_at_most_m: r.expect.estimation_position_rms_at_most_m,
+            estimation_attitude_rms_at_most_rad: r.expect.estimation_attitude_rms_at_most_rad,
+            estimation_position_max_at_most_m: r.expect.estimation_position_max_at_most_m,
         },
     })
 }

@@ -105,7 +105,7 @@ impl Default for FilterConfig {
     fn default() -> Self {
         Self {
             attitude_gain_per_s: 10.0,
-            bias_gain_per_s2: 25.0,
+            bias_gain_per_s2: 9.0,
             gate_chi2: 16.3,
         }
     }
