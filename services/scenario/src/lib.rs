@@ -336,6 +336,45 @@ mod tests {
     }
 
     #[test]
+    fn sensor_and_estimator_errors_name_their_key() {
+        let cases = [
+            ("[estimator]\nmode = \"kalman\"\n", "estimator.mode", "filter"),
+            ("[sensors.mocap]\nrate-hz = 300\n", "sensors.mocap.rate-hz", "divide 1000"),
+            ("[sensors.mocap]\nlatency-s = 0.0105\n", "sensors.mocap.latency-s", "multiple"),
+            ("[sensors.range]\nmin-m = 5.0\n", "sensors.range.max-m", "exceed"),
+            ("[sensors.range]\ndropout-probability = 1.5\n", "sensors.range.dropout-probability", "[0, 1)"),
+            ("[sensors.imu]\ngyro-noise-radps = -1.0\n", "sensors.imu.gyro-noise-radps", "negative"),
+            ("[estimator]\nattitude-gain-per-s = 150.0\n", "estimator.attitude-gain-per-s", "stable"),
+            (
+                "[[faults]]\nkind = \"sensor-melt\"\nsensor = \"mocap\"\nat-s = 1.0\nduration-s = 1.0\n",
+                "faults[0].kind",
+                "sensor-dropout",
+            ),
+            (
+                "[[faults]]\nkind = \"sensor-dropout\"\nsensor = \"imu\"\nat-s = 1.0\nduration-s = 1.0\n",
+                "faults[0].kind",
+                "clock",
+            ),
+            (
+                "[[faults]]\nkind = \"sensor-dropout\"\nsensor = \"lidar\"\nat-s = 1.0\nduration-s = 1.0\n",
+                "faults[0].sensor",
+                "mocap",
+            ),
+        ];
+        for (table, key, reason) in cases {
+            let e = err(&format!("{}\n{table}", base()));
+            assert_eq!(e.key(), Some(key), "{e}");
+            assert!(e.to_string().contains(reason), "{e}");
+        }
+        let ok = Scenario::parse(
+            Path::new("t.toml"),
+            &format!("{}\n[estimator]\nmode = \"filter\"\n", base()),
+        )
+        .expect("valid");
+        assert_eq!(ok.estimator, EstimatorMode::Filter);
+    }
+
+    #[test]
     fn wayset_contains_its_centre_and_not_beyond() {
         let s = Scenario::parse(Path::new("paper-b.toml"), &base()).expect("valid");
         let mut x = s.wayset.center;

@@ -907,6 +907,12 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<SensorFault, Sc
             ));
         }
     };
+    if sensor == SensorKind::Imu && kind == SensorFaultKind::Dropout {
+        return Err(c.fail(
+            &key("kind"),
+            "an IMU dropout is not supported: the IMU is the estimator's clock (use \"sensor-corrupt\", which the estimator rejects and propagates through)".into(),
+        ));
+    }
     c.non_negative(&key("at-s"), f.at_s)?;
     c.positive(&key("duration-s"), &[f.duration_s])?;
     Ok(SensorFault {
