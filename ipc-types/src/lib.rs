@@ -66,6 +66,7 @@ stamped!(
     Imu,
     Mocap,
     Range,
+    Hops,
     EstimatedState,
     Setpoint,
     Wrench,
@@ -181,6 +182,30 @@ pub struct Range {
     pub reserved: u32,
 }
 const _: () = assert!(size_of::<Range>() == 48);
+
+/// Latency samples per [`Hops`] message.
+pub const HOPS_PER_MESSAGE: usize = 32;
+
+/// `estimator/hops`, in timing runs only (`launcher timing`): the plant-to-estimator hop
+/// measured over iceoryx2 and, side by side in the same two processes, over a Unix domain
+/// datagram socket (the baseline). Each latency is from the sender's `CLOCK_MONOTONIC`
+/// stamp before sending to the receiver's after waking with the message.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.estimator.Hops.v1")]
+pub struct Hops {
+    /// Common header.
+    pub header: Header,
+    /// Valid entries of `iceoryx2_ns`.
+    pub iceoryx2_count: u32,
+    /// Valid entries of `uds_ns`.
+    pub uds_count: u32,
+    /// iceoryx2 hop latencies (ns).
+    pub iceoryx2_ns: [u32; HOPS_PER_MESSAGE],
+    /// Unix-socket hop latencies (ns).
+    pub uds_ns: [u32; HOPS_PER_MESSAGE],
+}
+const _: () = assert!(size_of::<Hops>() == 296);
 
 /// Health of an estimate, bit flags of [`EstimatedState::health`].
 pub mod estimate_health {
@@ -488,6 +513,8 @@ pub enum Topic {
     PlantMocap,
     /// [`Range`] from the plant.
     PlantRange,
+    /// [`Hops`] from the estimator (timing runs).
+    EstimatorHops,
     /// [`EstimatedState`] from the estimator.
     EstimatorState,
     /// [`Setpoint`] from the launcher (commander).
@@ -566,6 +593,7 @@ impl Topic {
             Self::PlantImu => "plant/imu".into(),
             Self::PlantMocap => "plant/mocap".into(),
             Self::PlantRange => "plant/range".into(),
+            Self::EstimatorHops => "estimator/hops".into(),
             Self::EstimatorState => "estimator/state".into(),
             Self::CommanderSetpoint => "commander/setpoint".into(),
             Self::ControllerWrench => "controller/wrench".into(),
@@ -685,6 +713,7 @@ mod tests {
                 <Imu as ZeroCopySend>::type_name(),
                 <Mocap as ZeroCopySend>::type_name(),
                 <Range as ZeroCopySend>::type_name(),
+                <Hops as ZeroCopySend>::type_name(),
                 <EstimatedState as ZeroCopySend>::type_name(),
                 <Setpoint as ZeroCopySend>::type_name(),
                 <Wrench as ZeroCopySend>::type_name(),

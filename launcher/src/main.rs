@@ -6,6 +6,8 @@
 //! - `launcher check <scenario.toml>`: validates a scenario without running it.
 //! - `launcher inspect <file.mcap> [--json]`: what a recording holds.
 //! - `launcher report <file.mcap>... [--output DIR]`: seed 000's Figs. 2-3 and a table.
+//! - `launcher timing <scenario.toml> [--duration S] [--load N] [--json]`: latency, jitter
+//!   and deadline figures of a realtime run.
 
 mod check;
 mod inspect;
@@ -14,6 +16,7 @@ mod report;
 mod start;
 mod summary;
 mod svg;
+mod timing;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -37,6 +40,12 @@ enum Command {
     Inspect(inspect::InspectArgs),
     /// Plot seed 000's Figs. 2 and 3 from recordings, runs overlaid, and a table of figures.
     Report(report::ReportArgs),
+    /// Time the stack in realtime: latency per hop and end to end, tick error, late commands,
+    /// guidance deadlines, iceoryx2 against a Unix socket; optionally under competing load.
+    Timing(timing::TimingArgs),
+    /// Spin until killed (the competing load of `timing`).
+    #[command(hide = true)]
+    Busy,
 }
 
 /// Exit codes of `launcher`.
@@ -59,6 +68,8 @@ fn main() -> ExitCode {
         Command::Check(a) => check::check(&a),
         Command::Inspect(a) => inspect::inspect(&a),
         Command::Report(a) => report::report(&a),
+        Command::Timing(a) => timing::timing(&a),
+        Command::Busy => timing::busy(),
     };
     ExitCode::from(code)
 }

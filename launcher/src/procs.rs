@@ -36,9 +36,11 @@ impl Proc {
         scenario: &Path,
         mode: &str,
         extra: &[&std::ffi::OsStr],
+        env: &[(&str, &std::ffi::OsStr)],
     ) -> Result<Self> {
         let bin = bin_dir.join(name);
         let child = Command::new(&bin)
+            .envs(env.iter().copied())
             .args(extra)
             .arg("--run-id")
             .arg(run_id)
@@ -66,6 +68,58 @@ impl Proc {
     /// Process id.
     pub fn pid(&self) -> u32 {
         self.child.id()
+    }
+
+    /// Pins every thread of the process to `cpu` and gives it SCHED_FIFO `priority`, as far
+    /// as the system allows: what was applied, or why not, in one line.
+    pub fn apply_realtime(&self, cpu: Option<usize>, priority: Option<i32>) -> String {
+        let tasks: Vec<libc::pid_t> = std::fs::read_dir(format!("/proc/{}/task", self.pid()))
+            .map(|d| {
+                d.filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
+                    .collect()
+            })
+            .unwrap_or_else(|_| vec![self.pid() as libc::pid_t]);
+        let mut done = Vec::new();
+        let mut refused = Vec::new();
+        if let Some(cpu) = cpu {
+            // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
+            let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+            unsafe { libc::CPU_SET(cpu, &mut set) };
+            let failed = tasks.iter().find_map(|&t| {
+                // SAFETY: sched_setaffinity reads `set`, which outlives the call.
+                let rc = unsafe {
+                    libc::sched_setaffinity(t, std::mem::size_of::<libc::cpu_set_t>(), &set)
+                };
+                (rc != 0).then(std::io::Error::last_os_error)
+            });
+            match failed {
+                None => done.push(format!("cpu {cpu}")),
+                Some(e) => refused.push(format!("pinning to cpu {cpu} refused: {e}")),
+            }
+        }
+        if let Some(p) = priority {
+            let param = libc::sched_param { sched_priority: p };
+            let failed = tasks.iter().find_map(|&t| {
+                // SAFETY: sched_setscheduler reads `param`, which outlives the call.
+                let rc = unsafe { libc::sched_setscheduler(t, libc::SCHED_FIFO, &param) };
+                (rc != 0).then(std::io::Error::last_os_error)
+            });
+            match failed {
+                None => done.push(format!("SCHED_FIFO {p}")),
+                Some(e) => refused.push(format!(
+                    "SCHED_FIFO {p} refused: {e} (needs CAP_SYS_NICE, or an rtprio limit in /etc/security/limits.conf)"
+                )),
+            }
+        }
+        let mut out = format!("{}: ", self.name);
+        out.push_str(&done.join(", "));
+        if !refused.is_empty() {
+            if !done.is_empty() {
+                out.push_str("; ");
+            }
+            out.push_str(&refused.join("; "));
+        }
+        out
     }
 
     /// CPU time the process has used so far (user + system), from `/proc/<pid>/stat`; `None`
@@ -112,9 +166,16 @@ impl Proc {
         }
         self.signal(libc::SIGTERM);
         let t0 = Instant::now();
+        let mut last_term = t0;
         while t0.elapsed() < grace {
             if self.poll().is_some() {
                 return true;
+            }
+            // Again every 100 ms: a SIGTERM that came just before a blocking wait began is
+            // not seen by it; the next one interrupts it.
+            if last_term.elapsed() >= Duration::from_millis(100) {
+                self.signal(libc::SIGTERM);
+                last_term = Instant::now();
             }
             between();
             std::thread::sleep(Duration::from_millis(1));

@@ -14,8 +14,8 @@ use crate::procs::{Proc, bin_dir};
 use crate::summary::{ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Actuators, EstimatedState, Health, Imu, Mocap, Plan, Range, RunControl, ServiceId, Setpoint,
-    Topic, Truth, Wrench, run_command, saturation, service_state,
+    Actuators, EstimatedState, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
+    Setpoint, Topic, Truth, Wrench, run_command, saturation, service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
@@ -55,8 +55,48 @@ pub struct StartArgs {
     pub stall_timeout_s: f64,
 }
 
+/// What `launcher timing` adds to a run: the baseline socket and the measurement.
+pub struct TimingOptions {
+    /// The Unix socket of the baseline hop.
+    pub baseline_socket: PathBuf,
+    /// Competing busy processes running meanwhile.
+    pub load: usize,
+    /// Where the latency histograms go (SVG).
+    pub histogram: PathBuf,
+}
+
 /// Runs the scenario; returns the exit code.
 pub fn start(args: &StartArgs) -> u8 {
+    match execute(args, None) {
+        Ok(summary) => {
+            // A person reads the summary; with --json a script reads the last line.
+            summary.print_human();
+            if args.json {
+                match serde_json::to_string(&summary) {
+                    Ok(j) => println!("{j}"),
+                    Err(e) => eprintln!("launcher: cannot write the JSON summary: {e}"),
+                }
+            }
+            exit_code(&summary)
+        }
+        Err(code) => code,
+    }
+}
+
+/// The exit code of a finished run.
+pub fn exit_code(summary: &Summary) -> u8 {
+    if summary.failures.iter().any(|f| f.starts_with("process")) {
+        exit::RUN_FAILED
+    } else if summary.expectations_met {
+        exit::OK
+    } else {
+        exit::EXPECTATION_FAILED
+    }
+}
+
+/// Loads the scenario, runs it and cleans up: the summary, or the exit code of a run that
+/// could not be made (the reason already printed).
+pub fn execute(args: &StartArgs, timing: Option<&TimingOptions>) -> Result<Summary, u8> {
     let scenario = match Scenario::load(&args.scenario) {
         Ok(mut s) => {
             match args.mode.as_deref() {
@@ -68,7 +108,7 @@ pub fn start(args: &StartArgs) -> u8 {
         }
         Err(e) => {
             eprintln!("launcher: invalid scenario: {e}");
-            return exit::BAD_INPUT;
+            return Err(exit::BAD_INPUT);
         }
     };
     let run_id = match &args.run_id {
@@ -83,9 +123,9 @@ pub fn start(args: &StartArgs) -> u8 {
     };
     if let Err(e) = ipc_types::validate_run_id(&run_id) {
         eprintln!("launcher: --run-id: {e}");
-        return exit::BAD_INPUT;
+        return Err(exit::BAD_INPUT);
     }
-    let result = run(args, &scenario, &run_id);
+    let result = run(args, &scenario, &run_id, timing);
     // Every port and process of the run is gone by now, except observers that joined it (an
     // attached recorder closes its file once the plant is gone): let them leave first, then
     // remove what the run left in shared memory.
@@ -94,29 +134,13 @@ pub fn start(args: &StartArgs) -> u8 {
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     runtime::remove_run_resources(&run_id);
-    match result {
-        Ok(summary) => {
-            // A person reads the summary; with --json a script reads the last line.
-            summary.print_human();
-            if args.json {
-                match serde_json::to_string(&summary) {
-                    Ok(j) => println!("{j}"),
-                    Err(e) => eprintln!("launcher: cannot write the JSON summary: {e}"),
-                }
-            }
-            if summary.failures.iter().any(|f| f.starts_with("process")) {
-                exit::RUN_FAILED
-            } else if summary.expectations_met {
-                exit::OK
-            } else {
-                exit::EXPECTATION_FAILED
-            }
-        }
-        Err(e) => {
-            eprintln!("launcher: run {run_id} failed: {e:#}");
-            exit::RUN_FAILED
-        }
+    if let Some(t) = timing {
+        let _ = std::fs::remove_file(&t.baseline_socket);
     }
+    result.map_err(|e| {
+        eprintln!("launcher: run {run_id} failed: {e:#}");
+        exit::RUN_FAILED
+    })
 }
 
 /// What the launcher tracks of the flight.
@@ -205,6 +229,7 @@ impl EstimationWatch {
 }
 
 struct Watch {
+    timing: Option<crate::timing::TimingWatch>,
     estimation: EstimationWatch,
     wayset: scenario::Wayset,
     hold_ns: u64,
@@ -227,6 +252,9 @@ impl Watch {
         self.next_seq = h.seq + 1;
         self.s.truth_messages += 1;
         self.estimation.truth(t);
+        if let Some(tw) = &mut self.timing {
+            tw.truth(t);
+        }
         runtime::digest::feed_truth(&mut self.digest, t);
         self.last_t_ns = h.sim_time_ns;
         fold_rotor_maxima(
@@ -329,6 +357,7 @@ struct GuidanceWatch {
 }
 
 struct Ports {
+    timing: Option<crate::timing::TimingPorts>,
     plans: Option<Sub<Plan>>,
     truth: Sub<Truth>,
     estimates: Sub<EstimatedState>,
@@ -347,12 +376,24 @@ fn drain(
             *done = watch.truth(&t);
         }
     }
+    if let (Some(tp), Some(tw)) = (&ports.timing, &mut watch.timing) {
+        tp.drain(tw)?;
+    }
     while let Some(e) = ports.estimates.try_recv()? {
+        if let Some(tw) = &mut watch.timing {
+            tw.stage(1, &e.header);
+        }
         if !*done {
             watch.estimation.estimate(&e);
         }
     }
+    if let (Some(tp), Some(tw)) = (&ports.timing, &mut watch.timing) {
+        tp.drain_wrench(tw)?;
+    }
     while let Some(a) = ports.actuators.try_recv()? {
+        if let Some(tw) = &mut watch.timing {
+            tw.stage(3, &a.header);
+        }
         if a.header.source_sim_time_ns <= watch.last_t_ns {
             watch.actuators(&a);
         }
@@ -370,7 +411,12 @@ fn drain(
     Ok(())
 }
 
-fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
+fn run(
+    args: &StartArgs,
+    sc: &Scenario,
+    run_id: &str,
+    timing: Option<&TimingOptions>,
+) -> Result<Summary> {
     let stop = StopFlag::install()?;
     let bins = bin_dir(args.bin_dir.as_deref())?;
     let bus = Bus::new(run_id, "launcher")?;
@@ -385,7 +431,12 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     bus.ensure_topic::<Actuators>(Topic::MixerActuators)?;
     bus.ensure_topic::<RunControl>(Topic::LauncherControl)?;
     bus.ensure_topic::<Plan>(Topic::GuidancePlan)?;
+    bus.ensure_topic::<Hops>(Topic::EstimatorHops)?;
     let ports = Ports {
+        timing: match timing {
+            Some(_) => Some(crate::timing::TimingPorts::new(&bus)?),
+            None => None,
+        },
         plans: match sc.guidance {
             Some(_) => Some(bus.subscriber_unwoken(Topic::GuidancePlan)?),
             None => None,
@@ -407,6 +458,9 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         .with_context(|| format!("resolving {}", sc.file.display()))?;
 
     let mut watch = Watch {
+        timing: timing.map(|_| {
+            crate::timing::TimingWatch::new(sc.estimator == scenario::EstimatorMode::Filter)
+        }),
         estimation: EstimationWatch::default(),
         wayset: sc.wayset,
         hold_ns: (sc.hold_s * 1e9).round() as u64,
@@ -438,6 +492,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             &scenario_path,
             sc.mode.name(),
             &["--output".as_ref(), path.as_os_str()],
+            &[],
         )?);
     }
     let downstream: Vec<ServiceId> = ServiceId::ALL
@@ -448,6 +503,14 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
                 && (id != ServiceId::Guidance || sc.guidance.is_some())
         })
         .collect();
+    let baseline_env: Vec<(&str, &std::ffi::OsStr)> = timing
+        .map(|t| {
+            vec![(
+                runtime::baseline::BASELINE_ENV,
+                t.baseline_socket.as_os_str(),
+            )]
+        })
+        .unwrap_or_default();
     for &id in &downstream {
         procs.push(Proc::spawn(
             &bins,
@@ -456,6 +519,11 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
             &scenario_path,
             sc.mode.name(),
             &[],
+            if id == ServiceId::Estimator {
+                &baseline_env
+            } else {
+                &[]
+            },
         )?);
     }
     let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| {
@@ -490,6 +558,7 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         &scenario_path,
         sc.mode.name(),
         &[],
+        &baseline_env,
     )?);
     await_ready(
         &[ServiceId::Plant],
@@ -500,6 +569,17 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
         &stop,
         ready,
     )?;
+    // Cores and priorities, applied to every thread of each process now that all are READY.
+    let mut realtime_settings = Vec::new();
+    for rt in &sc.realtime {
+        if let Some(p) = procs.iter().find(|p| p.name == rt.service) {
+            let outcome = p.apply_realtime(rt.cpu, rt.priority);
+            if outcome.contains("refused") {
+                eprintln!("launcher: {outcome}");
+            }
+            realtime_settings.push(outcome);
+        }
+    }
     // Every publisher of the run exists now; the drains of await_ready have connected the
     // launcher's subscribers to them. The recorder connects on its own: wait until it says
     // every topic is, so it misses nothing. Then start simulated time.
@@ -602,6 +682,14 @@ fn run(args: &StartArgs, sc: &Scenario, run_id: &str) -> Result<Summary> {
     };
     s.truth_digest = format!("{:016x}", watch.digest.finish());
     s.estimation_rms = watch.estimation.figures(sc.estimator);
+    s.realtime_settings = realtime_settings;
+    if let (Some(tw), Some(t)) = (watch.timing.take(), timing) {
+        let title = format!("latency of run {run_id} ({}, load {})", sc.name, t.load);
+        if let Err(e) = crate::timing::write_histograms(&tw, &t.histogram, &title) {
+            eprintln!("launcher: {e:#}");
+        }
+        s.timing = Some(tw.figures(t.load, &s, &watch.guidance.solve_ms));
+    }
     if sc.guidance.is_some() {
         let g = &mut watch.guidance;
         g.solve_ms.sort_by(f64::total_cmp);

@@ -58,6 +58,85 @@ impl Percentiles {
     }
 }
 
+/// p50, p90, p99, p99.9 and max of a sample, for timing figures.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Percentiles5 {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    #[serde(rename = "p99.9")]
+    pub p99_9: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+impl Percentiles5 {
+    /// Of an unsorted sample (nearest rank); zeros when empty.
+    pub fn of(sample: &[f64]) -> Self {
+        let mut v = sample.to_vec();
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| -> f64 {
+            if v.is_empty() {
+                return 0.0;
+            }
+            let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+            v[k - 1]
+        };
+        Self {
+            p50: at(0.5),
+            p90: at(0.9),
+            p99: at(0.99),
+            p99_9: at(0.999),
+            max: at(1.0),
+        }
+    }
+}
+
+/// The timing of a realtime run (`launcher timing`), from the message headers.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct TimingFigures {
+    /// Competing busy processes.
+    pub load: usize,
+    /// The sensor message that starts the chain: `plant/imu` (filter) or `plant/truth`.
+    pub trigger: String,
+    /// Ticks whose chain (sensor, estimate, wrench, actuators) completed.
+    pub samples: u64,
+    /// Ticks whose chain did not complete (a stage skipped or coalesced).
+    pub incomplete_chains: u64,
+    /// From the sensor sample's publish to the actuator command's publish into the plant's
+    /// queue (us).
+    pub e2e_latency_us: Percentiles5,
+    /// Sensor sample to estimate (transport, wakeup, estimator step) (us).
+    pub hop_plant_estimator_us: Percentiles5,
+    /// Estimate to wrench (us).
+    pub hop_estimator_controller_us: Percentiles5,
+    /// Wrench to actuator command (us).
+    pub hop_controller_mixer_us: Percentiles5,
+    /// Lateness of each tick's truth publish against the plant's absolute 1 kHz schedule (us).
+    pub tick_error_us: Percentiles5,
+    /// Actuator commands not in by the next tick (the plant's count).
+    pub late_commands: u64,
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Guidance solves over their wall-clock budget.
+    pub guidance_deadline_misses: u64,
+    /// Guidance solve times (ms).
+    pub guidance_solve_ms: Percentiles5,
+    /// The plant-to-estimator hop alone over iceoryx2: publish stamp to the receiver's
+    /// wakeup with the message (us).
+    pub iceoryx2_hop_us: Percentiles5,
+    /// The same hop over a Unix datagram socket, in the same run (us).
+    pub uds_hop_us: Percentiles5,
+    /// Unix socket over iceoryx2, at the median and at p99 (above 1: iceoryx2 is faster).
+    pub uds_over_iceoryx2_p50: f64,
+    /// The same ratio at p99.
+    pub uds_over_iceoryx2_p99: f64,
+}
+
 /// What the guidance did over a run, from its `guidance/plan` messages.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct GuidanceFigures {
@@ -149,6 +228,10 @@ pub struct Summary {
     pub truth_digest: String,
     /// The estimate's errors against the truth.
     pub estimation_rms: EstimationRms,
+    /// Cores and priorities applied (or refused), per service of `[realtime]`.
+    pub realtime_settings: Vec<String>,
+    /// The timing figures (`launcher timing` only).
+    pub timing: Option<TimingFigures>,
     /// Guidance solves that hit their wall-clock budget (`null` without guidance).
     pub guidance_deadline_misses: Option<u64>,
     /// The guidance's figures (`null` without guidance).

@@ -15,10 +15,11 @@ pub mod testbed;
 
 use anyhow::Result;
 use ipc_types::{
-    EstimatedState, Imu, Mocap, Range, ServiceId, Topic, Truth, estimate_health, estimator_mode,
-    service_state,
+    EstimatedState, HOPS_PER_MESSAGE, Hops, Imu, Mocap, Range, ServiceId, Topic, Truth,
+    estimate_health, estimator_mode, service_state,
 };
-use runtime::{Bus, ServiceArgs, StopFlag, clock};
+use runtime::baseline::{BaselineReceiver, baseline_path};
+use runtime::{Bus, Pub, ServiceArgs, StopFlag, clock};
 use scenario::EstimatorMode;
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -46,6 +47,48 @@ pub fn estimate_from_truth(t: &Truth, out: &mut EstimatedState) {
     out.variance = [0.0; 12];
 }
 
+/// The plant-to-estimator hop over iceoryx2 and over the baseline socket, in timing runs
+/// (`launcher timing`); a no-op otherwise. Published on `estimator/hops`.
+struct HopProbe {
+    out: Pub<Hops>,
+    baseline: Option<BaselineReceiver>,
+    iceoryx2: Vec<u32>,
+}
+
+impl HopProbe {
+    fn new(bus: &Bus) -> Result<Self> {
+        let baseline = match baseline_path() {
+            Some(p) => Some(BaselineReceiver::bind(&p)?),
+            None => None,
+        };
+        Ok(Self {
+            out: bus.publisher::<Hops>(Topic::EstimatorHops, runtime::Delivery::BestEffort)?,
+            baseline,
+            iceoryx2: Vec::with_capacity(HOPS_PER_MESSAGE),
+        })
+    }
+
+    /// A message of the tick `t_ns` stamped `wall_publish_ns` by the plant, just received.
+    fn received(&mut self, t_ns: u64, wall_publish_ns: u64) -> Result<()> {
+        let Some(b) = &self.baseline else {
+            return Ok(());
+        };
+        let lat = clock::monotonic_ns().saturating_sub(wall_publish_ns);
+        self.iceoryx2.push(u32::try_from(lat).unwrap_or(u32::MAX));
+        if self.iceoryx2.len() == HOPS_PER_MESSAGE {
+            let uds = b.take(HOPS_PER_MESSAGE);
+            let iox = std::mem::take(&mut self.iceoryx2);
+            self.out.publish(t_ns, t_ns, |m| {
+                m.iceoryx2_count = iox.len() as u32;
+                m.iceoryx2_ns[..iox.len()].copy_from_slice(&iox);
+                m.uds_count = uds.len() as u32;
+                m.uds_ns[..uds.len()].copy_from_slice(&uds);
+            })?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs the estimator until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
@@ -65,6 +108,7 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let range = bus.subscriber_unwoken::<Range>(Topic::PlantRange)?;
     let mut state =
         bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
+    let mut hops = HopProbe::new(&bus)?;
     let mut f = filter::Filter::new(
         sc.filter,
         sc.sensors,
@@ -83,6 +127,7 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
         while let Some(m) = imu.try_recv()? {
             let t_in = clock::monotonic_ns();
             let t = m.header.sim_time_ns;
+            hops.received(t, m.header.wall_publish_ns)?;
             f.imu(t, m.gyro_radps, m.accel_mps2);
             while let Some(s) = mocap.try_recv()? {
                 mocap_due.push_back(s);
@@ -135,6 +180,7 @@ fn run_truth(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let truth = bus.subscriber::<Truth>(Topic::PlantTruth)?;
     let mut state =
         bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
+    let mut hops = HopProbe::new(&bus)?;
     let mut last: Option<EstimatedState> = None;
     health.set_state(service_state::READY)?;
 
@@ -144,6 +190,7 @@ fn run_truth(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
         }
         while let Some(t) = truth.try_recv()? {
             let t_in = clock::monotonic_ns();
+            hops.received(t.header.sim_time_ns, t.header.wall_publish_ns)?;
             let mut est = EstimatedState::default();
             if valid(&t) {
                 estimate_from_truth(&t, &mut est);

@@ -85,6 +85,15 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut mask = 0u32;
     let mut t_ns = 0u64;
     let mut sensors = Sensors::new(sc.sensors, sc.faults.clone(), sc.seed, p.mass_kg);
+    // Timing runs: the same hop to the estimator over a Unix socket, for comparison. The
+    // datagram goes before the estimator's trigger message on even ticks and after it on odd
+    // ones, so neither transport is favoured by the order.
+    let baseline = match runtime::baseline::baseline_path() {
+        Some(path) => Some(runtime::baseline::BaselineSender::connect(&path)?),
+        None => None,
+    };
+    let trigger_is_imu = sc.estimator == scenario::EstimatorMode::Filter;
+    let uds_first = |t_ns: u64| (t_ns / TICK_NS).is_multiple_of(2);
     let wall_start = clock::monotonic_ns() + TICK_NS;
     health.set_state(service_state::RUNNING)?;
 
@@ -105,11 +114,22 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 m.valid = u32::from(s.distance.is_some());
             })?;
         }
+        if let Some(b) = &baseline
+            && trigger_is_imu
+            && uds_first(t_ns)
+        {
+            b.send(t_ns);
+        }
         if let Some(s) = readings.imu {
             imu.publish(t_ns, t_ns, |m| {
                 m.gyro_radps = s.gyro;
                 m.accel_mps2 = s.accel;
             })?;
+        }
+        if let Some(b) = &baseline
+            && (trigger_is_imu != uds_first(t_ns))
+        {
+            b.send(t_ns);
         }
         truth.publish(t_ns, t_ns, |m| {
             m.pos_g_m = body.pos_g.into();
@@ -128,6 +148,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             m.late_commands = late;
             m.clamped_mask = mask;
         })?;
+        if let Some(b) = &baseline
+            && !trigger_is_imu
+            && !uds_first(t_ns)
+        {
+            b.send(t_ns);
+        }
         if t_ns >= end_ns {
             // The time limit: hold the last state until the launcher stops the run.
             while !stop.is_set() {

@@ -9,7 +9,7 @@ use crate::sink::Sink;
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::{
-    Actuators, EstimatedState, Health, Imu, Mocap, Plan, Range, RunControl, ServiceId, Setpoint,
+    Actuators, EstimatedState, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId, Setpoint,
     Topic, Truth, Wrench, service_state,
 };
 use runtime::{Bus, Message, StopFlag, Sub};
@@ -207,6 +207,7 @@ pub fn record(
         add::<Imu>(&bus, &mut sink, Topic::PlantImu, Vec::new())?,
         add::<Mocap>(&bus, &mut sink, Topic::PlantMocap, Vec::new())?,
         add::<Range>(&bus, &mut sink, Topic::PlantRange, Vec::new())?,
+        add::<Hops>(&bus, &mut sink, Topic::EstimatorHops, Vec::new())?,
         add::<EstimatedState>(&bus, &mut sink, Topic::EstimatorState, Vec::new())?,
         add::<Setpoint>(&bus, &mut sink, Topic::CommanderSetpoint, Vec::new())?,
         add::<Wrench>(&bus, &mut sink, Topic::ControllerWrench, Vec::new())?,

@@ -10,6 +10,7 @@
 //! - [`StopFlag`]: SIGINT and SIGTERM set a flag that every loop checks.
 //! - [`HealthReporter`]: the service's `health/<service>` topic.
 
+pub mod baseline;
 pub mod clock;
 pub mod digest;
 pub mod transport;
@@ -39,6 +40,7 @@ impl ServiceArgs {
     }
 
     /// Loads and validates the scenario, with the mode of the command line.
+    /// Also chooses how this process waits ([`Sub::wait`]): blocking in realtime mode.
     pub fn load_scenario(&self) -> Result<scenario::Scenario> {
         let mut s = scenario::Scenario::load(&self.scenario)?;
         match self.mode.as_deref() {
@@ -46,9 +48,16 @@ impl ServiceArgs {
             Some("lockstep") => s.mode = scenario::TimeMode::Lockstep,
             _ => {}
         }
+        BLOCKING_WAITS.store(
+            s.mode == scenario::TimeMode::Realtime,
+            std::sync::atomic::Ordering::Relaxed,
+        );
         Ok(s)
     }
 }
+
+/// Whether [`Sub::wait`] blocks in the kernel (realtime mode) rather than polling.
+static BLOCKING_WAITS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// The delivery of 1 kHz topics in a time mode: reliable in lockstep (nothing is lost,
 /// a slow consumer paces the run), best effort in realtime (nobody waits).
@@ -436,7 +445,19 @@ impl<T: Message> Sub<T> {
             std::thread::sleep(timeout);
             return Ok(true);
         };
-        match listener.timed_wait(|_| {}, timeout) {
+        // iceoryx2's timed wait on a semaphore event polls (an adaptive spin, yield and sleep
+        // loop on sem_trywait): the fastest wakeup, which lockstep wants, but it burns a
+        // third of a core per waiting process, and under SCHED_FIFO that spinning starves
+        // the core until the kernel throttles it (50 ms stalls every second). In realtime
+        // mode the wait blocks in sem_wait instead: woken by the notification or by a signal
+        // (SIGTERM interrupts it; the launcher repeats SIGTERM until the process exits, so
+        // one that arrives just before the wait is not lost); `timeout` is not used.
+        let result = if BLOCKING_WAITS.load(std::sync::atomic::Ordering::Relaxed) {
+            listener.blocking_wait(|_| {})
+        } else {
+            listener.timed_wait(|_| {}, timeout)
+        };
+        match result {
             Ok(n) => Ok(n > 0),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
             Err(e) => Err(e).with_context(|| format!("waiting on {}", self.topic.path())),
@@ -478,6 +499,17 @@ impl StopFlag {
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&flag))
                 .context("installing a signal handler")?;
+            // Without SA_RESTART, so the signal interrupts a blocking wait (a futex the kernel
+            // would otherwise restart) and the loop sees the flag.
+            // SAFETY: sigaction reads and writes the action of `sig` through valid pointers;
+            // the handler stays signal-hook's.
+            unsafe {
+                let mut act: libc::sigaction = std::mem::zeroed();
+                if libc::sigaction(sig, std::ptr::null(), &mut act) == 0 {
+                    act.sa_flags &= !libc::SA_RESTART;
+                    libc::sigaction(sig, &act, std::ptr::null_mut());
+                }
+            }
         }
         Ok(Self(flag))
     }

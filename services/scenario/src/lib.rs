@@ -118,6 +118,17 @@ pub struct PlantConfig {
     pub tilt_rate_max_radps: Option<f64>,
 }
 
+/// `[realtime.<service>]`: where and how a service runs in realtime mode.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RealtimeSetting {
+    /// The service's name.
+    pub service: String,
+    /// The core it is pinned to.
+    pub cpu: Option<usize>,
+    /// Its SCHED_FIFO priority.
+    pub priority: Option<i32>,
+}
+
 /// Estimator options.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EstimatorMode {
@@ -235,6 +246,8 @@ pub struct Scenario {
     pub sensors: sensors::SensorConfig,
     /// Injected sensor faults.
     pub faults: Vec<sensors::SensorFault>,
+    /// Cores and priorities of services.
+    pub realtime: Vec<RealtimeSetting>,
     /// PD gains of (29)-(30).
     pub gains: Gains,
     /// Expectations.

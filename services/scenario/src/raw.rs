@@ -52,6 +52,20 @@ pub struct RawScenario {
     /// `[[faults]]`: injected faults, each at a simulated time.
     #[serde(default)]
     pub faults: Vec<RawFault>,
+    /// `[realtime.<service>]`: core and SCHED_FIFO priority of a service.
+    #[serde(default)]
+    pub realtime: std::collections::BTreeMap<String, RawRealtime>,
+}
+
+/// `[realtime.<service>]`, `<service>` one of plant, estimator, controller, mixer, guidance,
+/// recorder. The launcher applies it to every thread of the process once it is READY.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawRealtime {
+    /// The core to pin the process to.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority, 1 to 99. Left out: the default policy.
+    pub priority: Option<i32>,
 }
 
 /// `[sensors]`: the simulated sensors. Every key defaults to
@@ -641,6 +655,37 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             ),
         ));
     }
+    let mut realtime = Vec::new();
+    for (name, rt) in &r.realtime {
+        const SERVICES: [&str; 6] = ["plant", "estimator", "controller", "mixer", "guidance", "recorder"];
+        if !SERVICES.contains(&name.as_str()) {
+            return Err(c.fail(
+                &format!("realtime.{name}"),
+                format!("must name a service, one of {SERVICES:?}"),
+            ));
+        }
+        if let Some(p) = rt.priority
+            && !(1..=99).contains(&p)
+        {
+            return Err(c.fail(
+                &format!("realtime.{name}.priority"),
+                format!("a SCHED_FIFO priority lies in 1..=99, got {p}"),
+            ));
+        }
+        if let Some(cpu) = rt.cpu
+            && cpu >= 1024
+        {
+            return Err(c.fail(
+                &format!("realtime.{name}.cpu"),
+                format!("must be below 1024, got {cpu}"),
+            ));
+        }
+        realtime.push(crate::RealtimeSetting {
+            service: name.clone(),
+            cpu: rt.cpu,
+            priority: rt.priority,
+        });
+    }
     let faults = r
         .faults
         .iter()
@@ -791,6 +836,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         filter,
         sensors,
         faults,
+        realtime,
         gains,
         expect: Expectations {
             reached_wayset: r.expect.reached_wayset,

@@ -1,0 +1,512 @@
+//! `launcher timing <scenario> [--duration S] [--load N] [--json]`: the stack's timing on this
+//! machine, in realtime mode.
+//!
+//! The scenario runs in realtime for `--duration` seconds of simulated time (the wayset does
+//! not end it), optionally beside N busy processes. Every figure comes from the message
+//! headers (`CLOCK_MONOTONIC` publish stamps, matched by the simulated time of the sensor
+//! sample they were computed from): the latency of each hop and end to end (sensor sample to
+//! actuator command), the lateness of each tick against the plant's absolute schedule, late
+//! commands, guidance solve times and deadline misses; and the plant-to-estimator hop over
+//! iceoryx2 and, side by side in the same run and the same two processes, over a Unix domain
+//! datagram socket. Writes `logs/timing-<run-id>.json` and `logs/timing-<run-id>.svg` (the
+//! latency histograms).
+
+use crate::start::{StartArgs, TimingOptions, execute, exit_code};
+use crate::summary::{Percentiles5, Summary, TimingFigures};
+use anyhow::{Context, Result};
+use ipc_types::{Header, Hops, Imu, Topic, Truth, Wrench};
+use runtime::{Bus, Sub};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// Arguments of `launcher timing`.
+#[derive(clap::Args)]
+pub struct TimingArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Simulated (= wall) seconds to run.
+    #[arg(long, default_value_t = 10.0)]
+    pub duration: f64,
+    /// Competing busy processes to run meanwhile.
+    #[arg(long, default_value_t = 0)]
+    pub load: usize,
+    /// Print the report as one JSON object on the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Directory of the report, the plot and the derived scenario.
+    #[arg(long, default_value = "logs")]
+    pub output_dir: PathBuf,
+    /// Run id; default: `timing-<pid>-<time>`.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Directory of the service binaries; default: the launcher's own.
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+}
+
+/// The launcher's extra subscriptions of a timing run.
+pub struct TimingPorts {
+    imu: Sub<Imu>,
+    wrench: Sub<Wrench>,
+    hops: Sub<Hops>,
+}
+
+impl TimingPorts {
+    /// Subscribes (unwoken: the launcher drains on its own cadence).
+    pub fn new(bus: &Bus) -> Result<Self> {
+        Ok(Self {
+            imu: bus.subscriber_unwoken(Topic::PlantImu)?,
+            wrench: bus.subscriber_unwoken(Topic::ControllerWrench)?,
+            hops: bus.subscriber_unwoken(Topic::EstimatorHops)?,
+        })
+    }
+
+    /// Drains the sensor and hop messages.
+    pub fn drain(&self, w: &mut TimingWatch) -> Result<()> {
+        while let Some(m) = self.imu.try_recv()? {
+            if w.trigger_is_imu {
+                w.stage(0, &m.header);
+            }
+        }
+        while let Some(h) = self.hops.try_recv()? {
+            let n = (h.iceoryx2_count as usize).min(h.iceoryx2_ns.len());
+            w.iceoryx2.extend(h.iceoryx2_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
+            let n = (h.uds_count as usize).min(h.uds_ns.len());
+            w.uds.extend(h.uds_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
+        }
+        Ok(())
+    }
+
+    /// Drains the wrenches (after the estimates, before the actuators).
+    pub fn drain_wrench(&self, w: &mut TimingWatch) -> Result<()> {
+        while let Some(m) = self.wrench.try_recv()? {
+            w.stage(2, &m.header);
+        }
+        Ok(())
+    }
+}
+
+/// The publish stamps of each tick's chain, and what they give.
+pub struct TimingWatch {
+    trigger_is_imu: bool,
+    /// Per tick: wall publish of sensor, estimate, wrench, actuators (0: not seen yet).
+    chains: BTreeMap<u64, [u64; 4]>,
+    e2e: Vec<f64>,
+    hops: [Vec<f64>; 3],
+    incomplete: u64,
+    /// Per truth: wall publish minus simulated time (ns).
+    offsets: Vec<i128>,
+    iceoryx2: Vec<f64>,
+    uds: Vec<f64>,
+    last_truth: Option<Truth>,
+}
+
+impl TimingWatch {
+    /// A watch whose chains start at `plant/imu` (the filter's clock) or `plant/truth`.
+    pub fn new(trigger_is_imu: bool) -> Self {
+        Self {
+            trigger_is_imu,
+            chains: BTreeMap::new(),
+            e2e: Vec::new(),
+            hops: [Vec::new(), Vec::new(), Vec::new()],
+            incomplete: 0,
+            offsets: Vec::new(),
+            iceoryx2: Vec::new(),
+            uds: Vec::new(),
+            last_truth: None,
+        }
+    }
+
+    /// A truth message: the tick's schedule, and the chain's start in truth mode.
+    pub fn truth(&mut self, t: &Truth) {
+        // Tick 0 is published as the plant starts, before its schedule's first deadline.
+        if t.header.sim_time_ns > 0 {
+            self.offsets
+                .push(i128::from(t.header.wall_publish_ns) - i128::from(t.header.sim_time_ns));
+        }
+        if !self.trigger_is_imu {
+            self.stage(0, &t.header);
+        }
+        self.last_truth = Some(*t);
+    }
+
+    /// Stage `i` of the chain of the tick this message was computed from.
+    pub fn stage(&mut self, i: usize, h: &Header) {
+        let t = h.source_sim_time_ns;
+        let e = self.chains.entry(t).or_insert([0; 4]);
+        if e[i] == 0 {
+            e[i] = h.wall_publish_ns.max(1);
+        }
+        if e.iter().all(|&w| w > 0) {
+            let e = *e;
+            self.chains.remove(&t);
+            let us = |a: u64, b: u64| (b as f64 - a as f64) * 1e-3;
+            self.e2e.push(us(e[0], e[3]));
+            for k in 0..3 {
+                self.hops[k].push(us(e[k], e[k + 1]));
+            }
+        }
+        // A chain 200 ms older than the newest will not complete.
+        while let Some((&old, _)) = self.chains.first_key_value() {
+            if old + 200_000_000 >= t {
+                break;
+            }
+            self.chains.remove(&old);
+            self.incomplete += 1;
+        }
+    }
+
+    /// The figures, once the run is over.
+    pub fn figures(self, load: usize, s: &Summary, guidance_solve_ms: &[f64]) -> TimingFigures {
+        let min = self.offsets.iter().copied().min().unwrap_or(0);
+        let tick_error: Vec<f64> = self
+            .offsets
+            .iter()
+            .map(|&o| (o - min) as f64 * 1e-3)
+            .collect();
+        let iox = Percentiles5::of(&self.iceoryx2);
+        let uds = Percentiles5::of(&self.uds);
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
+        TimingFigures {
+            load,
+            trigger: if self.trigger_is_imu {
+                "plant/imu"
+            } else {
+                "plant/truth"
+            }
+            .into(),
+            samples: self.e2e.len() as u64,
+            incomplete_chains: self.incomplete + self.chains.len() as u64,
+            e2e_latency_us: Percentiles5::of(&self.e2e),
+            hop_plant_estimator_us: Percentiles5::of(&self.hops[0]),
+            hop_estimator_controller_us: Percentiles5::of(&self.hops[1]),
+            hop_controller_mixer_us: Percentiles5::of(&self.hops[2]),
+            tick_error_us: Percentiles5::of(&tick_error),
+            late_commands: self.last_truth.map_or(0, |t| t.late_commands),
+            ticks: s.truth_messages,
+            guidance_deadline_misses: s.guidance_deadline_misses.unwrap_or(0),
+            guidance_solve_ms: Percentiles5::of(guidance_solve_ms),
+            uds_over_iceoryx2_p50: ratio(uds.p50, iox.p50),
+            uds_over_iceoryx2_p99: ratio(uds.p99, iox.p99),
+            iceoryx2_hop_us: iox,
+            uds_hop_us: uds,
+        }
+    }
+
+    /// The samples of the histograms: (name, values in us).
+    fn histograms(&self) -> Vec<(&'static str, &[f64])> {
+        vec![
+            ("end to end (sensor to actuator command)", &self.e2e),
+            ("plant -> estimator over iceoryx2", &self.iceoryx2),
+            ("plant -> estimator over a Unix socket", &self.uds),
+        ]
+    }
+}
+
+/// The scenario as a timing run: realtime, `duration` long, never ended by the wayset, no
+/// expectations (a timing run measures, it does not judge the flight).
+fn derived_scenario(text: &str, duration: f64) -> Result<String> {
+    let mut t: toml::Table = text.parse().context("re-reading the scenario")?;
+    let table = |t: &mut toml::Table, k: &str| -> Result<toml::Table> {
+        Ok(match t.remove(k) {
+            Some(toml::Value::Table(x)) => x,
+            _ => toml::Table::new(),
+        })
+    };
+    let mut run = table(&mut t, "run")?;
+    run.insert("mode".into(), "realtime".into());
+    t.insert("run".into(), toml::Value::Table(run));
+    let mut end = table(&mut t, "end")?;
+    end.insert("time-limit-s".into(), duration.into());
+    end.insert("hold-s".into(), (duration + 1.0).into());
+    t.insert("end".into(), toml::Value::Table(end));
+    t.remove("expect");
+    Ok(toml::to_string(&t)?)
+}
+
+/// A histogram plot of the latencies, one panel per sample, log-scale counts.
+fn histogram_svg(title: &str, hists: &[(&str, &[f64])]) -> String {
+    let (w, ph, left, top) = (900.0, 200.0, 70.0, 40.0);
+    let h = top + ph * hists.len() as f64 + 30.0;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(
+        s,
+        r#"<rect width="100%" height="100%" fill="white"/><text x="{left}" y="24" font-size="15">{title}</text>"#
+    );
+    for (k, (name, v)) in hists.iter().enumerate() {
+        let y0 = top + ph * k as f64;
+        let (pw, inner) = (w - left - 30.0, ph - 60.0);
+        let _ = writeln!(
+            s,
+            r#"<text x="{left}" y="{}">{name} ({} samples)</text>"#,
+            y0 + 14.0,
+            v.len()
+        );
+        if v.is_empty() {
+            continue;
+        }
+        let p = Percentiles5::of(v);
+        // Up to the p99.9, so one outlier does not flatten the plot; beyond it in the last bin.
+        let hi = p.p99_9.max(1.0) * 1.05;
+        let bins = 60usize;
+        let mut count = vec![0u64; bins];
+        for &x in v.iter() {
+            let b = ((x.max(0.0) / hi) * bins as f64) as usize;
+            count[b.min(bins - 1)] += 1;
+        }
+        let cmax = (*count.iter().max().unwrap_or(&1) as f64).max(1.0);
+        let base = y0 + 24.0 + inner;
+        for (b, &c) in count.iter().enumerate() {
+            if c == 0 {
+                continue;
+            }
+            let hbar = inner * ((c as f64).ln_1p() / cmax.ln_1p());
+            let x = left + pw * b as f64 / bins as f64;
+            let _ = writeln!(
+                s,
+                r##"<rect x="{x:.1}" y="{:.1}" width="{:.1}" height="{hbar:.1}" fill="#4477aa"/>"##,
+                base - hbar,
+                pw / bins as f64 - 1.0
+            );
+        }
+        let _ = writeln!(
+            s,
+            r#"<line x1="{left}" y1="{base}" x2="{}" y2="{base}" stroke="black"/>"#,
+            left + pw
+        );
+        for i in 0..=5 {
+            let x = left + pw * i as f64 / 5.0;
+            let _ = writeln!(
+                s,
+                r#"<text x="{x:.1}" y="{}" text-anchor="middle">{:.0} us</text>"#,
+                base + 16.0,
+                hi * i as f64 / 5.0
+            );
+        }
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="end">p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1} us (counts on a log scale)</text>"#,
+            left + pw,
+            y0 + 14.0,
+            p.p50,
+            p.p99,
+            p.p99_9,
+            p.max
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// Busy processes competing for the cores.
+struct Load(Vec<std::process::Child>);
+
+impl Load {
+    fn start(n: usize) -> Result<Self> {
+        let exe = std::env::current_exe().context("locating the launcher")?;
+        let kids = (0..n)
+            .map(|_| {
+                std::process::Command::new(&exe)
+                    .arg("busy")
+                    .stdin(std::process::Stdio::null())
+                    .stdout(std::process::Stdio::null())
+                    .spawn()
+                    .context("starting a busy process")
+            })
+            .collect::<Result<_>>()?;
+        Ok(Self(kids))
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        for k in &mut self.0 {
+            let _ = k.kill();
+            let _ = k.wait();
+        }
+    }
+}
+
+/// `launcher busy`: spins until killed (the competing load of `launcher timing`).
+pub fn busy() -> u8 {
+    let mut x = 0u64;
+    loop {
+        x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+    }
+}
+
+fn line(name: &str, p: &Percentiles5, unit: &str) {
+    println!(
+        "  {name:<34} p50 {:>8.1}  p90 {:>8.1}  p99 {:>8.1}  p99.9 {:>8.1}  max {:>9.1} {unit}",
+        p.p50, p.p90, p.p99, p.p99_9, p.max
+    );
+}
+
+/// Runs `launcher timing`; returns the exit code.
+pub fn timing(args: &TimingArgs) -> u8 {
+    match timing_inner(args) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("launcher timing: {e:#}");
+            crate::exit::BAD_INPUT
+        }
+    }
+}
+
+fn timing_inner(args: &TimingArgs) -> Result<u8> {
+    if !(args.duration > 0.0 && args.duration <= 3600.0) {
+        anyhow::bail!("--duration: must lie in (0, 3600] s, got {}", args.duration);
+    }
+    if args.load > 64 {
+        anyhow::bail!("--load: at most 64 busy processes, got {}", args.load);
+    }
+    // A bad scenario is refused with its own message before anything is derived from it.
+    if let Err(e) = scenario::Scenario::load(&args.scenario) {
+        eprintln!("launcher: invalid scenario: {e}");
+        return Ok(crate::exit::BAD_INPUT);
+    }
+    let text = std::fs::read_to_string(&args.scenario)
+        .with_context(|| format!("reading {}", args.scenario.display()))?;
+    let run_id = args.run_id.clone().unwrap_or_else(|| {
+        let t = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_millis() % 100_000_000)
+            .unwrap_or(0);
+        format!("timing-{}-{t}", std::process::id())
+    });
+    std::fs::create_dir_all(&args.output_dir)
+        .with_context(|| format!("creating {}", args.output_dir.display()))?;
+    let derived = args.output_dir.join(format!("{run_id}.toml"));
+    std::fs::write(&derived, derived_scenario(&text, args.duration)?)
+        .with_context(|| format!("writing {}", derived.display()))?;
+    let start = StartArgs {
+        scenario: derived.clone(),
+        json: false,
+        run_id: Some(run_id.clone()),
+        bin_dir: args.bin_dir.clone(),
+        no_record: true,
+        output_dir: args.output_dir.clone(),
+        mode: Some("realtime".into()),
+        stall_timeout_s: 10.0,
+    };
+    let svg = args.output_dir.join(format!("{run_id}.svg"));
+    let options = TimingOptions {
+        baseline_socket: std::env::temp_dir().join(format!("fs_{run_id}_baseline.sock")),
+        load: args.load,
+        histogram: svg.clone(),
+    };
+    let load = Load::start(args.load)?;
+    let result = execute(&start, Some(&options));
+    drop(load);
+    let summary = match result {
+        Ok(s) => s,
+        Err(code) => return Ok(code),
+    };
+    let t = summary.timing.clone().unwrap_or_default();
+    println!(
+        "timing of {} ({} s realtime, {} competing busy processes, chain from {}), run {}",
+        args.scenario.display(),
+        args.duration,
+        args.load,
+        t.trigger,
+        summary.run_id
+    );
+    line("end to end (sensor -> command)", &t.e2e_latency_us, "us");
+    line("  plant -> estimator", &t.hop_plant_estimator_us, "us");
+    line("  estimator -> controller", &t.hop_estimator_controller_us, "us");
+    line("  controller -> mixer", &t.hop_controller_mixer_us, "us");
+    line("tick error (vs 1 kHz schedule)", &t.tick_error_us, "us");
+    line("hop over iceoryx2", &t.iceoryx2_hop_us, "us");
+    line("same hop over a Unix socket", &t.uds_hop_us, "us");
+    if summary.guidance.is_some() {
+        line("guidance solve", &t.guidance_solve_ms, "ms");
+    }
+    println!(
+        "  late actuator commands {} of {} ticks ({:.3}%), guidance deadline misses {}, chains {} complete / {} incomplete",
+        t.late_commands,
+        t.ticks,
+        100.0 * t.late_commands as f64 / (t.ticks.max(1) as f64),
+        t.guidance_deadline_misses,
+        t.samples,
+        t.incomplete_chains
+    );
+    println!(
+        "  Unix socket / iceoryx2: {:.2}x at p50, {:.2}x at p99",
+        t.uds_over_iceoryx2_p50, t.uds_over_iceoryx2_p99
+    );
+    for r in &summary.realtime_settings {
+        println!("  realtime: {r}");
+    }
+    for f in &summary.failures {
+        println!("  FAILED: {f}");
+    }
+    let report = serde_json::json!({
+        "run_id": summary.run_id,
+        "scenario": args.scenario.display().to_string(),
+        "duration_s": args.duration,
+        "e2e_latency_us": t.e2e_latency_us,
+        "late_commands": t.late_commands,
+        "tick_error_us": t.tick_error_us,
+        "guidance_deadline_misses": t.guidance_deadline_misses,
+        "timing": t,
+        "summary": summary,
+    });
+    let json_path = args.output_dir.join(format!("{run_id}.json"));
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    println!("  report {}, histograms {}", json_path.display(), svg.display());
+    if args.json {
+        println!("{report}");
+    }
+    Ok(exit_code(&summary))
+}
+
+/// Writes the histogram plot of a finished watch (called by the run, which holds the raw
+/// samples).
+pub fn write_histograms(w: &TimingWatch, path: &std::path::Path, title: &str) -> Result<()> {
+    std::fs::write(path, histogram_svg(title, &w.histograms()))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_derived_scenario_is_realtime_and_runs_its_duration() {
+        let text = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-b.toml"),
+        )
+        .expect("paper-b");
+        let d = derived_scenario(&text, 7.5).expect("derived");
+        let sc = scenario::Scenario::parse(std::path::Path::new("d.toml"), &d).expect("valid");
+        assert_eq!(sc.mode, scenario::TimeMode::Realtime);
+        assert_eq!(sc.time_limit_s, 7.5);
+        assert!(sc.hold_s > 7.5);
+        assert_eq!(sc.expect.reached_wayset, None);
+    }
+
+    #[test]
+    fn chains_give_hops_and_stale_ones_are_dropped() {
+        let mut w = TimingWatch::new(true);
+        let h = |t: u64, wall: u64| Header {
+            seq: 0,
+            sim_time_ns: t,
+            source_sim_time_ns: t,
+            wall_publish_ns: wall,
+        };
+        for (i, wall) in [1_000_000u64, 1_010_000, 1_020_000, 1_050_000].iter().enumerate() {
+            w.stage(i, &h(0, *wall));
+        }
+        assert_eq!(w.e2e, vec![50.0]);
+        assert_eq!(w.hops[2], vec![30.0]);
+        w.stage(0, &h(1_000_000, 5));
+        w.stage(3, &h(400_000_000, 9));
+        assert_eq!(w.incomplete, 1);
+    }
+}
