@@ -71,9 +71,11 @@ impl TimingPorts {
         }
         while let Some(h) = self.hops.try_recv()? {
             let n = (h.iceoryx2_count as usize).min(h.iceoryx2_ns.len());
-            w.iceoryx2.extend(h.iceoryx2_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
+            w.iceoryx2
+                .extend(h.iceoryx2_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
             let n = (h.uds_count as usize).min(h.uds_ns.len());
-            w.uds.extend(h.uds_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
+            w.uds
+                .extend(h.uds_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
         }
         Ok(())
     }
@@ -418,7 +420,11 @@ fn timing_inner(args: &TimingArgs) -> Result<u8> {
     );
     line("end to end (sensor -> command)", &t.e2e_latency_us, "us");
     line("  plant -> estimator", &t.hop_plant_estimator_us, "us");
-    line("  estimator -> controller", &t.hop_estimator_controller_us, "us");
+    line(
+        "  estimator -> controller",
+        &t.hop_estimator_controller_us,
+        "us",
+    );
     line("  controller -> mixer", &t.hop_controller_mixer_us, "us");
     line("tick error (vs 1 kHz schedule)", &t.tick_error_us, "us");
     line("hop over iceoryx2", &t.iceoryx2_hop_us, "us");
@@ -459,7 +465,11 @@ fn timing_inner(args: &TimingArgs) -> Result<u8> {
     let json_path = args.output_dir.join(format!("{run_id}.json"));
     std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
-    println!("  report {}, histograms {}", json_path.display(), svg.display());
+    println!(
+        "  report {}, histograms {}",
+        json_path.display(),
+        svg.display()
+    );
     if args.json {
         println!("{report}");
     }
@@ -500,7 +510,10 @@ mod tests {
             source_sim_time_ns: t,
             wall_publish_ns: wall,
         };
-        for (i, wall) in [1_000_000u64, 1_010_000, 1_020_000, 1_050_000].iter().enumerate() {
+        for (i, wall) in [1_000_000u64, 1_010_000, 1_020_000, 1_050_000]
+            .iter()
+            .enumerate()
+        {
             w.stage(i, &h(0, *wall));
         }
         assert_eq!(w.e2e, vec![50.0]);

@@ -110,7 +110,8 @@ mod tests {
 
     #[test]
     fn a_datagram_arrives_with_its_latency() {
-        let path = std::env::temp_dir().join(format!("fs-baseline-test-{}.sock", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("fs-baseline-test-{}.sock", std::process::id()));
         let rx = BaselineReceiver::bind(&path).expect("bind");
         let tx = BaselineSender::connect(&path).expect("connect");
         for k in 0..10 {

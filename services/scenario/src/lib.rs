@@ -351,13 +351,41 @@ mod tests {
     #[test]
     fn sensor_and_estimator_errors_name_their_key() {
         let cases = [
-            ("[estimator]\nmode = \"kalman\"\n", "estimator.mode", "filter"),
-            ("[sensors.mocap]\nrate-hz = 300\n", "sensors.mocap.rate-hz", "divide 1000"),
-            ("[sensors.mocap]\nlatency-s = 0.0105\n", "sensors.mocap.latency-s", "multiple"),
-            ("[sensors.range]\nmin-m = 5.0\n", "sensors.range.max-m", "exceed"),
-            ("[sensors.range]\ndropout-probability = 1.5\n", "sensors.range.dropout-probability", "[0, 1)"),
-            ("[sensors.imu]\ngyro-noise-radps = -1.0\n", "sensors.imu.gyro-noise-radps", "negative"),
-            ("[estimator]\nattitude-gain-per-s = 150.0\n", "estimator.attitude-gain-per-s", "stable"),
+            (
+                "[estimator]\nmode = \"kalman\"\n",
+                "estimator.mode",
+                "filter",
+            ),
+            (
+                "[sensors.mocap]\nrate-hz = 300\n",
+                "sensors.mocap.rate-hz",
+                "divide 1000",
+            ),
+            (
+                "[sensors.mocap]\nlatency-s = 0.0105\n",
+                "sensors.mocap.latency-s",
+                "multiple",
+            ),
+            (
+                "[sensors.range]\nmin-m = 5.0\n",
+                "sensors.range.max-m",
+                "exceed",
+            ),
+            (
+                "[sensors.range]\ndropout-probability = 1.5\n",
+                "sensors.range.dropout-probability",
+                "[0, 1)",
+            ),
+            (
+                "[sensors.imu]\ngyro-noise-radps = -1.0\n",
+                "sensors.imu.gyro-noise-radps",
+                "negative",
+            ),
+            (
+                "[estimator]\nattitude-gain-per-s = 150.0\n",
+                "estimator.attitude-gain-per-s",
+                "stable",
+            ),
             (
                 "[[faults]]\nkind = \"sensor-melt\"\nsensor = \"mocap\"\nat-s = 1.0\nduration-s = 1.0\n",
                 "faults[0].kind",
@@ -374,17 +402,24 @@ mod tests {
                 "mocap",
             ),
         ];
+        // paper-b states its estimator mode; these cases bring their own table.
+        let base = base().replace("[estimator]\nmode = \"truth\"", "");
         for (table, key, reason) in cases {
-            let e = err(&format!("{}\n{table}", base()));
+            let e = err(&format!("{base}\n{table}"));
             assert_eq!(e.key(), Some(key), "{e}");
             assert!(e.to_string().contains(reason), "{e}");
         }
         let ok = Scenario::parse(
             Path::new("t.toml"),
-            &format!("{}\n[estimator]\nmode = \"filter\"\n", base()),
+            &format!("{base}\n[estimator]\nmode = \"filter\"\n"),
         )
         .expect("valid");
         assert_eq!(ok.estimator, EstimatorMode::Filter);
+        // Filter is the default; paper-b asks for the truth.
+        let default = Scenario::parse(Path::new("t.toml"), &base).expect("valid");
+        assert_eq!(default.estimator, EstimatorMode::Filter);
+        let paper = Scenario::parse(Path::new("t.toml"), &super::tests::base()).expect("valid");
+        assert_eq!(paper.estimator, EstimatorMode::Truth);
     }
 
     #[test]

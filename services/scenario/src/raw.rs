@@ -314,8 +314,8 @@ pub struct RawPlant {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RawEstimator {
-    /// `"filter"`: the complementary and Kalman filters on the simulated sensors; `"truth"`
-    /// (default): the state from `plant/truth`, for the exact reproduction of the paper.
+    /// `"filter"` (default): the complementary and Kalman filters on the simulated sensors;
+    /// `"truth"`: the state from `plant/truth`, for the exact reproduction of the paper.
     pub mode: Option<String>,
     /// Attitude correction gain k_P (1/s). Default 10.
     pub attitude_gain_per_s: Option<f64>,
@@ -621,8 +621,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         c.positive("plant.tilt-rate-max-radps", &[t])?;
     }
     let estimator = match r.estimator.mode.as_deref() {
-        None | Some("truth") => EstimatorMode::Truth,
-        Some("filter") => EstimatorMode::Filter,
+        Some("truth") => EstimatorMode::Truth,
+        None | Some("filter") => EstimatorMode::Filter,
         Some(m) => {
             return Err(c.fail(
                 "estimator.mode",
@@ -657,7 +657,14 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     }
     let mut realtime = Vec::new();
     for (name, rt) in &r.realtime {
-        const SERVICES: [&str; 6] = ["plant", "estimator", "controller", "mixer", "guidance", "recorder"];
+        const SERVICES: [&str; 6] = [
+            "plant",
+            "estimator",
+            "controller",
+            "mixer",
+            "guidance",
+            "recorder",
+        ];
         if !SERVICES.contains(&name.as_str()) {
             return Err(c.fail(
                 &format!("realtime.{name}"),
