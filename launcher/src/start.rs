@@ -571,6 +571,26 @@ fn run(
     )?;
     // Cores and priorities, applied to every thread of each process now that all are READY.
     let mut realtime_settings = Vec::new();
+    // A realtime run that asks for realtime settings also keeps the cores out of deep idle
+    // states for its duration (PM QoS: 0 us wakeup latency while the file stays open): on a
+    // virtual machine's halt-polling idle driver, an idle core otherwise exits to the host
+    // and wakes tens of microseconds late.
+    let _dma_latency = if sc.mode == scenario::TimeMode::Realtime && !sc.realtime.is_empty() {
+        match hold_cpu_dma_latency() {
+            Ok(f) => {
+                realtime_settings.push("cpu_dma_latency: held at 0 us (no deep idle)".into());
+                Some(f)
+            }
+            Err(e) => {
+                let msg = format!("cpu_dma_latency: refused: {e}");
+                eprintln!("launcher: {msg}");
+                realtime_settings.push(msg);
+                None
+            }
+        }
+    } else {
+        None
+    };
     for rt in &sc.realtime {
         if let Some(p) = procs.iter().find(|p| p.name == rt.service) {
             let outcome = p.apply_realtime(rt.cpu, rt.priority);
@@ -874,6 +894,16 @@ fn await_ready(
         }
         std::thread::sleep(Duration::from_millis(2));
     }
+}
+
+/// Opens `/dev/cpu_dma_latency` and asks for 0 us; the request holds while the file is open.
+fn hold_cpu_dma_latency() -> std::io::Result<std::fs::File> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")?;
+    f.write_all(&0i32.to_ne_bytes())?;
+    Ok(f)
 }
 
 /// Fails when a flight process has exited. The recorder is not one: if it dies the flight
