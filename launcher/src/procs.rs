@@ -39,7 +39,22 @@ impl Proc {
         env: &[(&str, &std::ffi::OsStr)],
     ) -> Result<Self> {
         let bin = bin_dir.join(name);
-        let child = Command::new(&bin)
+        let parent = std::process::id() as libc::pid_t;
+        let mut cmd = Command::new(&bin);
+        // SAFETY: between fork and exec only async-signal-safe calls: prctl, getppid, _exit.
+        // The child gets SIGTERM when the launcher dies (even by SIGKILL), so it stops and
+        // cleans up its own ports; if the launcher died before prctl, the child exits.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(move || {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if libc::getppid() != parent {
+                    libc::_exit(1);
+                }
+                Ok(())
+            });
+        }
+        let child = cmd
             .envs(env.iter().copied())
             .args(extra)
             .arg("--run-id")

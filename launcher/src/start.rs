@@ -125,6 +125,10 @@ pub fn execute(args: &StartArgs, timing: Option<&TimingOptions>) -> Result<Summa
         eprintln!("launcher: --run-id: {e}");
         return Err(exit::BAD_INPUT);
     }
+    // A run whose launcher was killed leaves its shared memory behind: remove it now.
+    for (id, n) in runtime::clean_dead_runs(&run_id) {
+        eprintln!("launcher: removed {n} stale files of dead run {id}");
+    }
     let result = run(args, &scenario, &run_id, timing);
     // Every port and process of the run is gone by now, except observers that joined it (an
     // attached recorder closes its file once the plant is gone): let them leave first, then

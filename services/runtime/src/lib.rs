@@ -328,6 +328,52 @@ fn remove_prefixed(dir: &std::path::Path, prefix: &str) -> usize {
     n
 }
 
+/// Whether run `run_id` is dead: every node it has is dead (its process is gone without
+/// cleaning up), or it has no node left and its files are all older than 5 s (what a killed
+/// launcher leaves once its children have stopped). A run with a live, inaccessible or
+/// half-made node is not, nor a fresh one without nodes (it may be starting).
+pub fn run_is_dead(run_id: &str) -> bool {
+    let Ok(config) = run_config(run_id) else {
+        return false;
+    };
+    let (mut dead, mut other) = (0, 0);
+    let _ = Node::<Ipc>::list(&config, |state| {
+        match state {
+            NodeState::Dead(_) => dead += 1,
+            _ => other += 1,
+        }
+        CallbackProgression::Continue
+    });
+    if other > 0 {
+        return false;
+    }
+    if dead > 0 {
+        return true;
+    }
+    let files = run_resources(run_id);
+    !files.is_empty()
+        && files.iter().all(|f| {
+            std::fs::metadata(f)
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age > Duration::from_secs(5))
+        })
+}
+
+/// Removes what dead runs left behind (their launcher was killed): every run found in shared
+/// memory other than `except` whose nodes are all dead. Returns (run id, files removed).
+pub fn clean_dead_runs(except: &str) -> Vec<(String, usize)> {
+    runs_present()
+        .into_iter()
+        .filter(|id| id != except && run_is_dead(id))
+        .map(|id| {
+            let n = remove_run_resources(&id);
+            (id, n)
+        })
+        .collect()
+}
+
 /// Nodes of run `run_id` whose process is alive (another launcher's or an attached
 /// recorder's, once this process's own are dropped).
 pub fn nodes_alive(run_id: &str) -> usize {
