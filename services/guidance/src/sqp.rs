@@ -320,16 +320,35 @@ impl Nlp {
         })
     }
 
-    /// A cold start from x_0: hover thrusts at every stage (from rest and level: hold the
-    /// current position and heading), states simulated forward; the terminal slacks take
+    /// A cold start from x_0: hold the current position and heading, level: at each stage
+    /// the thrusts that command gives by (26) (the allocation nearest z_ref; hover thrusts
+    /// where that leaves the rotor sets), states simulated forward; the terminal slacks take
     /// what the wayset misses.
     pub fn cold_start(&self, x0: &State) -> Iterate {
         let l = self.layout;
         let mut w = vec![0.0; l.len()];
+        let hold = Command::from_column_slice(&[x0[0], x0[1], x0[2], 0.0, 0.0, x0[5]]);
+        let mut x = *x0;
         for j in 0..l.n {
-            w[l.z(j)..l.z(j) + 12].copy_from_slice(self.z_ref.as_slice());
+            let z = self.allocation_nearest_ref(&x, &hold).unwrap_or(self.z_ref);
+            w[l.z(j)..l.z(j) + 12].copy_from_slice(z.as_slice());
+            x = self.model.thrust_step(&x, &z);
+            w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(x.as_slice());
         }
-        self.rolled_out(&Iterate { x0: *x0, w })
+        let mut it = Iterate { x0: *x0, w };
+        self.fit_slacks(&mut it);
+        it
+    }
+
+    /// The thrusts nearest z_ref that meet (26) for command `y` at state `x`,
+    /// z = z_ref + Gamma^+ (h(x, y) - Gamma z_ref) (the minimiser of their cost term), when
+    /// they lie inside the rotor sets (z carries no slack).
+    fn allocation_nearest_ref(&self, x: &State, y: &Command) -> Option<Thrusts12> {
+        let u = self.model.control(x, y);
+        let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
+        (0..4)
+            .all(|r| self.set.violation(&rotor_of(&z, r)) == 0.0)
+            .then_some(z)
     }
 
     /// The previous solution shifted by one sample, from the new x_0: stage j takes stage
@@ -342,12 +361,9 @@ impl Nlp {
         w.copy_within(STAGE..STAGE * l.n, 0);
         let mut it = Iterate { x0: *x0, w };
         let x_last = self.state(&it, last);
-        // The last stage's thrusts give that command at its new state by (26): the allocation
-        // nearest z_ref, z = z_ref + Gamma^+ (h - Gamma z_ref) (the minimiser of its cost
-        // term), if inside the rotor sets (z_j carries no slack); else it keeps its thrusts.
-        let u = self.model.control(&x_last, &y);
-        let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
-        if (0..4).all(|r| self.set.violation(&rotor_of(&z, r)) == 0.0) {
+        // The last stage's thrusts give that command at its new state by (26), or else it
+        // keeps its thrusts.
+        if let Some(z) = self.allocation_nearest_ref(&x_last, &y) {
             it.w[l.z(last)..l.z(last) + 12].copy_from_slice(z.as_slice());
         }
         let x_next = self.model.thrust_step(&x_last, &self.thrusts(&it.w, last));
