@@ -147,7 +147,6 @@ pub fn execute(args: &StartArgs, timing: Option<&TimingOptions>) -> Result<Summa
     })
 }
 
-/// What the launcher tracks of the flight.
 /// Sums of squared estimation errors, matched tick by tick against the truth.
 #[derive(Default)]
 struct EstimationWatch {
@@ -232,6 +231,7 @@ impl EstimationWatch {
     }
 }
 
+/// What the launcher tracks of the flight.
 struct Watch {
     timing: Option<crate::timing::TimingWatch>,
     estimation: EstimationWatch,
