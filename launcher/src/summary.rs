@@ -26,6 +26,15 @@ pub struct ServiceFigures {
     pub exit: String,
 }
 
+/// The `q` quantile of a sorted sample by nearest rank; zero when empty.
+fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
+}
+
 /// p50, p90, p99 and max of a sample.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Percentiles {
@@ -42,13 +51,7 @@ pub struct Percentiles {
 impl Percentiles {
     /// Of a sorted sample (nearest rank); zeros when empty.
     pub fn of(sorted: &[f64]) -> Self {
-        let at = |q: f64| -> f64 {
-            if sorted.is_empty() {
-                return 0.0;
-            }
-            let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-            sorted[k - 1]
-        };
+        let at = |q| nearest_rank(sorted, q);
         Self {
             p50: at(0.5),
             p90: at(0.9),
@@ -79,13 +82,7 @@ impl Percentiles5 {
     pub fn of(sample: &[f64]) -> Self {
         let mut v = sample.to_vec();
         v.sort_by(f64::total_cmp);
-        let at = |q: f64| -> f64 {
-            if v.is_empty() {
-                return 0.0;
-            }
-            let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
-            v[k - 1]
-        };
+        let at = |q| nearest_rank(&v, q);
         Self {
             p50: at(0.5),
             p90: at(0.9),
