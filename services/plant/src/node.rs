@@ -168,7 +168,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 None => break,
             },
             TimeMode::Realtime => {
-                clock::sleep_until_ns(wall_start + t_ns + TICK_NS);
+                let deadline = wall_start + t_ns + TICK_NS;
+                let spin_ns = sc.plant.deadline_spin_us * 1000;
+                clock::sleep_until_ns(deadline.saturating_sub(spin_ns));
+                while spin_ns > 0 && clock::monotonic_ns() < deadline {
+                    std::hint::spin_loop();
+                }
                 let mut newest = None;
                 while let Some(a) = actuators.try_recv()? {
                     newest = Some(a);

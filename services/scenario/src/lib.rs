@@ -116,6 +116,9 @@ pub struct PlantConfig {
     pub spin_time_constant_s: Option<f64>,
     /// Largest tilt rate (rad/s); `None`: tilts follow the command at once.
     pub tilt_rate_max_radps: Option<f64>,
+    /// Realtime: the plant sleeps until this long before each tick's deadline and spins the
+    /// rest (us); 0: it sleeps to the deadline.
+    pub deadline_spin_us: u64,
 }
 
 /// `[realtime.<service>]`: where and how a service runs in realtime mode.
@@ -385,6 +388,11 @@ mod tests {
                 "[estimator]\nattitude-gain-per-s = 150.0\n",
                 "estimator.attitude-gain-per-s",
                 "stable",
+            ),
+            (
+                "[plant]\ndeadline-spin-us = 1000\n",
+                "plant.deadline-spin-us",
+                "below",
             ),
             (
                 "[[faults]]\nkind = \"sensor-melt\"\nsensor = \"mocap\"\nat-s = 1.0\nduration-s = 1.0\n",

@@ -308,6 +308,10 @@ pub struct RawPlant {
     pub spin_time_constant_s: Option<f64>,
     /// Largest tilt rate (rad/s). Default: none (the paper's instant tilt).
     pub tilt_rate_max_radps: Option<f64>,
+    /// Realtime only: sleep until this long before each tick's deadline, then spin to it
+    /// (us, below 1000): the timer's wakeup latency no longer delays the tick, at the cost
+    /// of that much CPU per tick. Default 0 (sleep to the deadline).
+    pub deadline_spin_us: Option<u64>,
 }
 
 /// `[estimator]`.
@@ -617,6 +621,14 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     if let Some(t) = r.plant.spin_time_constant_s {
         c.positive("plant.spin-time-constant-s", &[t])?;
     }
+    if let Some(us) = r.plant.deadline_spin_us
+        && us >= 1000
+    {
+        return Err(c.fail(
+            "plant.deadline-spin-us",
+            format!("must be below the 1000 us tick, got {us}"),
+        ));
+    }
     if let Some(t) = r.plant.tilt_rate_max_radps {
         c.positive("plant.tilt-rate-max-radps", &[t])?;
     }
@@ -838,6 +850,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         plant: PlantConfig {
             spin_time_constant_s: r.plant.spin_time_constant_s,
             tilt_rate_max_radps: r.plant.tilt_rate_max_radps,
+            deadline_spin_us: r.plant.deadline_spin_us.unwrap_or(0),
         },
         estimator,
         filter,
