@@ -436,9 +436,9 @@ impl Nlp {
     fn allocation_violation(&self, it: &Iterate) -> f64 {
         (0..self.layout.n)
             .map(|j| {
-                let u: Wrench6 = self.model.gamma * self.thrusts(&it.w, j);
-                let y = self.model.command_for(&self.state(it, j), &u);
-                (self.model.control(&self.state(it, j), &y) - u).amax()
+                let (x, u): (State, Wrench6) =
+                    (self.state(it, j), self.model.gamma * self.thrusts(&it.w, j));
+                (self.model.control(&x, &self.model.command_for(&x, &u)) - u).amax()
             })
             .fold(0.0, f64::max)
     }

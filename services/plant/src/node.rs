@@ -92,8 +92,19 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         Some(path) => Some(runtime::baseline::BaselineSender::connect(&path)?),
         None => None,
     };
-    let trigger_is_imu = sc.estimator == scenario::EstimatorMode::Filter;
-    let uds_first = |t_ns: u64| (t_ns / TICK_NS).is_multiple_of(2);
+    // Where in the tick's sends the datagram goes: 0 before the IMU, 1 between the IMU and
+    // the truth, 2 after the truth. The trigger is the IMU in mode filter, the truth in mode
+    // truth; odd ticks put the datagram after it.
+    let trigger_is_truth = sc.estimator == scenario::EstimatorMode::Truth;
+    let baseline_slot =
+        |t_ns: u64| u8::from(trigger_is_truth) + u8::from((t_ns / TICK_NS) % 2 == 1);
+    let send_baseline = |slot: u8, t_ns: u64| {
+        if let Some(b) = &baseline
+            && baseline_slot(t_ns) == slot
+        {
+            b.send(t_ns);
+        }
+    };
     let wall_start = clock::monotonic_ns() + TICK_NS;
     health.set_state(service_state::RUNNING)?;
 
@@ -114,23 +125,14 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 m.valid = u32::from(s.distance.is_some());
             })?;
         }
-        if let Some(b) = &baseline
-            && trigger_is_imu
-            && uds_first(t_ns)
-        {
-            b.send(t_ns);
-        }
+        send_baseline(0, t_ns);
         if let Some(s) = readings.imu {
             imu.publish(t_ns, t_ns, |m| {
                 m.gyro_radps = s.gyro;
                 m.accel_mps2 = s.accel;
             })?;
         }
-        if let Some(b) = &baseline
-            && (trigger_is_imu != uds_first(t_ns))
-        {
-            b.send(t_ns);
-        }
+        send_baseline(1, t_ns);
         truth.publish(t_ns, t_ns, |m| {
             m.pos_g_m = body.pos_g.into();
             m.euler_rad = euler_from_quat(&body.quat_gb).into();
@@ -148,12 +150,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             m.late_commands = late;
             m.clamped_mask = mask;
         })?;
-        if let Some(b) = &baseline
-            && !trigger_is_imu
-            && !uds_first(t_ns)
-        {
-            b.send(t_ns);
-        }
+        send_baseline(2, t_ns);
         if t_ns >= end_ns {
             // The time limit: hold the last state until the launcher stops the run.
             while !stop.is_set() {
