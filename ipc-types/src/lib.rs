@@ -73,7 +73,47 @@ stamped!(
     Actuators,
     Health,
     RunControl,
-    Plan
+    Plan,
+    Event
+);
+
+/// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
+/// NaN, or to a value far outside any physical bound. Messages no fault may target leave
+/// themselves alone.
+pub trait Corruptible {
+    /// Spoils the payload: NaN when `nan`, else out of range.
+    fn corrupt(&mut self, nan: bool);
+}
+
+/// The value a corrupted field gets.
+pub const fn corrupt_value(nan: bool) -> f64 {
+    if nan { f64::NAN } else { 1e12 }
+}
+
+macro_rules! corruptible {
+    ($($t:ty => |$m:ident| $field:expr),* ; $($none:ty),*) => {
+        $(impl Corruptible for $t {
+            fn corrupt(&mut self, nan: bool) {
+                let $m = self;
+                $field = corrupt_value(nan);
+            }
+        })*
+        $(impl Corruptible for $none {
+            fn corrupt(&mut self, _nan: bool) {}
+        })*
+    };
+}
+corruptible!(
+    Truth => |m| m.pos_g_m[2],
+    Imu => |m| m.gyro_radps[0],
+    Mocap => |m| m.pos_g_m[2],
+    Range => |m| m.distance_m,
+    EstimatedState => |m| m.x[2],
+    Setpoint => |m| m.pos_g_m[2],
+    Wrench => |m| m.force_b_n[2],
+    Actuators => |m| m.spin_radps[0],
+    Plan => |m| m.y_bar[0][2];
+    Hops, Health, RunControl, Event
 );
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
@@ -285,6 +325,9 @@ pub mod control_mode {
     pub const HOLD: u32 = 1;
     /// Plans stopped coming: following the last one, shifted by time.
     pub const STALE_PLAN: u32 = 2;
+    /// No fresh state estimate: dead reckoning from the last one on the IMU, level attitude,
+    /// descending at the scenario's rate (ARCHITECTURE.md's estimator fallback).
+    pub const DESCENT: u32 = 3;
 }
 
 /// `controller/wrench`, 1 kHz: u = (f_b, tau_b) of seed 000 eq. (6).
@@ -338,7 +381,7 @@ pub mod alloc_method {
 /// demand, with saturation flags.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.mixer.Actuators.v1")]
+#[type_name("fs.mixer.Actuators.v2")]
 pub struct Actuators {
     /// Common header.
     pub header: Header,
@@ -368,10 +411,22 @@ pub struct Actuators {
     pub alloc_method: u32,
     /// QPs solved for this command.
     pub qp_solves: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// One of [`failsafe`]: why this command is not the allocation of a fresh wrench.
+    pub failsafe: u32,
 }
 const _: () = assert!(size_of::<Actuators>() == 336);
+
+/// The mixer's link states, [`Actuators::failsafe`].
+pub mod failsafe {
+    /// The allocation of a fresh wrench command.
+    pub const NONE: u32 = 0;
+    /// The wrench is late but within its timeout: the last valid allocation, held.
+    pub const HOLD_LAST: u32 = 1;
+    /// Link lost (seed 003): every motor off.
+    pub const MOTORS_OFF: u32 = 2;
+    /// Link lost, the scenario asks for a controlled descent: level, below-hover thrust.
+    pub const DESCEND: u32 = 3;
+}
 
 /// Service states, [`Health::state`].
 pub mod service_state {
@@ -502,6 +557,109 @@ pub struct RunControl {
 }
 const _: () = assert!(size_of::<RunControl>() == 40);
 
+/// Kinds of [`Event`].
+pub mod event_kind {
+    /// A fault of the scenario was injected.
+    pub const FAULT_INJECTED: u32 = 1;
+    /// A fault's window ended (a stalled process resumed, a topic flows again).
+    pub const FAULT_CLEARED: u32 = 2;
+    /// A process exited (reaped by the launcher).
+    pub const PROCESS_EXITED: u32 = 3;
+    /// A process was restarted by the scenario's policy.
+    pub const PROCESS_RESTARTED: u32 = 4;
+    /// A service's heartbeat (`health/<service>`) stopped.
+    pub const HEARTBEAT_LOST: u32 = 5;
+    /// A service's heartbeat came back.
+    pub const HEARTBEAT_BACK: u32 = 6;
+    /// A service changed state (`Event::value` = the new [`crate::service_state`]).
+    pub const STATE_CHANGED: u32 = 7;
+    /// The controller's mode changed (`Event::value` = the new [`crate::control_mode`]).
+    pub const CONTROL_MODE: u32 = 8;
+    /// The mixer's link state changed (`Event::value` = the new [`crate::failsafe`]).
+    pub const MIXER_FAILSAFE: u32 = 9;
+}
+
+/// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the
+/// data (the summary lists the same events).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.launcher.Event.v1")]
+pub struct Event {
+    /// Common header: `sim_time_ns` = the simulated time the event was seen at.
+    pub header: Header,
+    /// One of [`event_kind`].
+    pub kind: u32,
+    /// Kind-specific value (a state, a mode, an exit code).
+    pub value: u32,
+    /// The service concerned, NUL-padded ASCII (empty: the run).
+    #[serde(with = "nul_str")]
+    pub service: [u8; 16],
+    /// A readable description, NUL-padded UTF-8.
+    #[serde(with = "nul_str")]
+    pub detail: [u8; 96],
+}
+const _: () = assert!(size_of::<Event>() == 152);
+
+impl Default for Event {
+    fn default() -> Self {
+        Self {
+            header: Header::default(),
+            kind: 0,
+            value: 0,
+            service: [0; 16],
+            detail: [0; 96],
+        }
+    }
+}
+
+impl Event {
+    /// The detail as text.
+    pub fn detail_str(&self) -> String {
+        nul_padded(&self.detail)
+    }
+
+    /// The service as text.
+    pub fn service_str(&self) -> String {
+        nul_padded(&self.service)
+    }
+
+    /// Writes `text` into `detail`, cut at a character boundary to fit.
+    pub fn set_detail(&mut self, text: &str) {
+        self.detail = [0; 96];
+        let mut n = text.len().min(96);
+        while !text.is_char_boundary(n) {
+            n -= 1;
+        }
+        self.detail[..n].copy_from_slice(&text.as_bytes()[..n]);
+    }
+}
+
+fn nul_padded(b: &[u8]) -> String {
+    let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
+    String::from_utf8_lossy(&b[..end]).into_owned()
+}
+
+/// Serde of a NUL-padded text field as a string (readable in a recording's JSON).
+mod nul_str {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer, const N: usize>(b: &[u8; N], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&super::nul_padded(b))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
+        d: D,
+    ) -> Result<[u8; N], D::Error> {
+        let text = String::deserialize(d)?;
+        if text.len() > N {
+            return Err(serde::de::Error::invalid_length(text.len(), &"a shorter text"));
+        }
+        let mut out = [0u8; N];
+        out[..text.len()].copy_from_slice(text.as_bytes());
+        Ok(out)
+    }
+}
+
 /// Every topic of the system. Names live here only.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Topic {
@@ -529,6 +687,8 @@ pub enum Topic {
     LauncherControl,
     /// [`Plan`] from the guidance.
     GuidancePlan,
+    /// [`Event`] from the launcher.
+    LauncherEvents,
 }
 
 /// The processes of the stack, as named on `health/<service>`.
@@ -601,6 +761,7 @@ impl Topic {
             Self::Health(s) => format!("health/{}", s.name()),
             Self::LauncherControl => "launcher/control".into(),
             Self::GuidancePlan => "guidance/plan".into(),
+            Self::LauncherEvents => "launcher/events".into(),
         }
     }
 
@@ -617,6 +778,9 @@ impl Topic {
     pub const fn history(self) -> usize {
         match self {
             Self::Health(_) => 1,
+            // The IMU is the vehicle's clock: a consumer started while the plant waits in
+            // lockstep (a restarted mixer) learns the tick to serve from it.
+            Self::PlantImu => 1,
             _ => 0,
         }
     }
@@ -625,7 +789,10 @@ impl Topic {
     /// topic may fall a second behind without loss.
     pub const fn subscriber_buffer(self) -> usize {
         match self {
-            Self::CommanderSetpoint | Self::LauncherControl | Self::GuidancePlan => 64,
+            Self::CommanderSetpoint
+            | Self::LauncherControl
+            | Self::GuidancePlan
+            | Self::LauncherEvents => 64,
             Self::Health(_) => 64,
             _ => 1024,
         }

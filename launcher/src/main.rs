@@ -15,6 +15,7 @@ mod procs;
 mod report;
 mod start;
 mod summary;
+mod supervise;
 mod svg;
 mod timing;
 

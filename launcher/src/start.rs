@@ -11,11 +11,12 @@
 
 use crate::exit;
 use crate::procs::{Proc, bin_dir};
+use crate::supervise::{FaultPlayer, Supervision};
 use crate::summary::{ServiceFigures, Summary};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Actuators, EstimatedState, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
-    Setpoint, Topic, Truth, Wrench, run_command, saturation, service_state,
+    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl,
+    ServiceId, Setpoint, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
@@ -244,6 +245,7 @@ struct Watch {
     next_seq: u64,
     digest: Fnv,
     guidance: GuidanceWatch,
+    sup: Supervision,
     s: Summary,
 }
 
@@ -256,6 +258,7 @@ impl Watch {
         self.next_seq = h.seq + 1;
         self.s.truth_messages += 1;
         self.estimation.truth(t);
+        self.sup.truth(t);
         if let Some(tw) = &mut self.timing {
             tw.truth(t);
         }
@@ -365,6 +368,7 @@ struct Ports {
     plans: Option<Sub<Plan>>,
     truth: Sub<Truth>,
     estimates: Sub<EstimatedState>,
+    wrench: Sub<Wrench>,
     actuators: Sub<Actuators>,
     health: Vec<(ServiceId, Sub<Health>)>,
 }
@@ -394,12 +398,20 @@ fn drain(
     if let (Some(tp), Some(tw)) = (&ports.timing, &mut watch.timing) {
         tp.drain_wrench(tw)?;
     }
+    while let Some(w) = ports.wrench.try_recv()? {
+        if !*done {
+            watch.sup.wrench(&w);
+        }
+    }
     while let Some(a) = ports.actuators.try_recv()? {
         if let Some(tw) = &mut watch.timing {
             tw.stage(3, &a.header);
         }
         if a.header.source_sim_time_ns <= watch.last_t_ns {
             watch.actuators(&a);
+        }
+        if !*done {
+            watch.sup.actuators(&a);
         }
     }
     if let Some(sub) = &ports.plans {
@@ -409,6 +421,9 @@ fn drain(
     }
     for (id, sub) in &ports.health {
         while let Some(h) = sub.try_recv()? {
+            if !*done {
+                watch.sup.health(*id, &h);
+            }
             last_health.insert(id.name(), h);
         }
     }
@@ -436,6 +451,7 @@ fn run(
     bus.ensure_topic::<RunControl>(Topic::LauncherControl)?;
     bus.ensure_topic::<Plan>(Topic::GuidancePlan)?;
     bus.ensure_topic::<Hops>(Topic::EstimatorHops)?;
+    bus.ensure_topic::<Event>(Topic::LauncherEvents)?;
     let ports = Ports {
         timing: match timing {
             Some(_) => Some(crate::timing::TimingPorts::new(&bus)?),
@@ -449,6 +465,7 @@ fn run(
         // process to wake on every tick. The queues hold a second of 1 kHz messages.
         truth: bus.subscriber_unwoken(Topic::PlantTruth)?,
         estimates: bus.subscriber_unwoken(Topic::EstimatorState)?,
+        wrench: bus.subscriber_unwoken(Topic::ControllerWrench)?,
         actuators: bus.subscriber_unwoken(Topic::MixerActuators)?,
         health: ServiceId::ALL
             .iter()
@@ -457,6 +474,7 @@ fn run(
     };
     let mut setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
     let mut control = bus.publisher::<RunControl>(Topic::LauncherControl, Delivery::Reliable)?;
+    let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
     let mut last_health: BTreeMap<&'static str, Health> = BTreeMap::new();
     let scenario_path = std::fs::canonicalize(&sc.file)
         .with_context(|| format!("resolving {}", sc.file.display()))?;
@@ -475,6 +493,7 @@ fn run(
         next_seq: 0,
         digest: Fnv::default(),
         guidance: GuidanceWatch::default(),
+        sup: Supervision::new(events, &sc.faults, sc.expect.fallback),
         s: Summary {
             run_id: run_id.into(),
             scenario: sc.name.clone(),
@@ -543,17 +562,7 @@ fn run(
         &stop,
         ready,
     )?;
-    let count = sc.mission.len() as u32;
-    for (i, m) in sc.mission.iter().enumerate() {
-        let from_ns = (m.t_s * 1e9).round() as u64;
-        setpoint.publish(0, 0, |s| {
-            s.valid_from_ns = from_ns;
-            s.pos_g_m = m.position_m;
-            s.euler_rad = m.euler_rad;
-            s.index = i as u32;
-            s.count = count;
-        })?;
-    }
+    crate::supervise::publish_mission(&mut setpoint, &sc.mission)?;
 
     procs.push(Proc::spawn(
         &bins,
@@ -627,13 +636,75 @@ fn run(
     let mut last_progress = (Instant::now(), 0u64);
     let mut recorder_gone = false;
     let mut failures = Vec::new();
-    while !done {
+    let mut player = FaultPlayer::new(&sc.faults);
+    // Flight processes that exited and were not restarted (killed by a fault): the run
+    // goes on without them, on the others' fallbacks.
+    let mut gone: Vec<&'static str> = Vec::new();
+    let mut restarts: BTreeMap<&'static str, u32> = BTreeMap::new();
+    'flight: while !done {
         ports.truth.wait(SUPERVISOR_PERIOD)?;
         drain(&ports, &mut watch, &mut done, &mut last_health)?;
-        if let Err(e) = check_alive(&mut procs) {
-            failures.push(format!("{e:#}"));
-            break;
+        player.tick(watch.last_t_ns, &procs, &mut watch.sup);
+        for i in 0..procs.len() {
+            let name = procs[i].name;
+            if name == ServiceId::Recorder.name() || gone.contains(&name) {
+                continue;
+            }
+            let Some(st) = procs[i].poll() else {
+                continue;
+            };
+            let t_ns = watch.last_t_ns;
+            // Reaped: iceoryx2 sees the node dead; remove its ports so no publisher waits on
+            // its queue, and so a successor starts clean.
+            let cleaned = bus.cleanup_dead_nodes();
+            let detail = format!("{st} (pid {}); {cleaned} dead node(s) cleaned", procs[i].pid());
+            watch.sup.push(t_ns, event_kind::PROCESS_EXITED, 0, name, &detail);
+            watch.sup.forget(name);
+            eprintln!(
+                "launcher: {name} exited at t = {:.3} s: {detail}",
+                t_ns as f64 * 1e-9
+            );
+            let allowed = sc.restart.get(name).copied().unwrap_or(0);
+            let made = restarts.entry(name).or_insert(0);
+            if *made < allowed {
+                *made += 1;
+                let id = ServiceId::from_name(name).context("a service of the run")?;
+                procs[i] = Proc::spawn(
+                    &bins,
+                    id.name(),
+                    run_id,
+                    &scenario_path,
+                    sc.mode.name(),
+                    &[],
+                    if id == ServiceId::Estimator {
+                        &baseline_env
+                    } else {
+                        &[]
+                    },
+                )?;
+                watch.sup.restarts += 1;
+                let detail = format!("restart {} of {allowed}: pid {}", *made, procs[i].pid());
+                watch.sup.push(t_ns, event_kind::PROCESS_RESTARTED, 0, name, &detail);
+                eprintln!("launcher: {name} restarted ({detail})");
+                if id == ServiceId::Controller {
+                    crate::supervise::publish_mission(&mut setpoint, &sc.mission)?;
+                }
+            } else if player.killed(name) {
+                gone.push(name);
+            } else {
+                failures.push(format!(
+                    "process {name} (pid {}) exited during the run with {st}",
+                    procs[i].pid()
+                ));
+                break 'flight;
+            }
         }
+        let alive: Vec<&'static str> = procs
+            .iter()
+            .map(|p| p.name)
+            .filter(|n| !gone.contains(n) && *n != ServiceId::Recorder.name())
+            .collect();
+        watch.sup.check_heartbeats(watch.last_t_ns, &alive);
         // A dead recorder must not hold up the flight: once it is reaped, remove its ports so
         // no reliable publisher waits on its queue.
         if !recorder_gone
@@ -664,6 +735,7 @@ fn run(
             break;
         }
     }
+    player.resume_all(&procs);
     let wall1 = clock::monotonic_ns();
     // CPU time of each process over the flight, read before it is stopped and reaped.
     let cpu: BTreeMap<&'static str, f64> = procs
@@ -707,6 +779,16 @@ fn run(
     s.truth_digest = format!("{:016x}", watch.digest.finish());
     s.estimation_rms = watch.estimation.figures(sc.estimator);
     s.realtime_settings = realtime_settings;
+    s.faults = sc
+        .faults
+        .iter()
+        .map(|f| format!("{} at {} s", f.name(), f.at_s))
+        .collect();
+    s.fault_response = watch.sup.response();
+    s.restarts = watch.sup.restarts;
+    s.envelope = watch.sup.envelope.clone();
+    s.events = std::mem::take(&mut watch.sup.list);
+    s.events_unlisted = watch.sup.unlisted;
     if let (Some(tw), Some(t)) = (watch.timing.take(), timing) {
         let title = format!("latency of run {run_id} ({}, load {})", sc.name, t.load);
         if let Err(e) = crate::timing::write_histograms(&tw, &t.histogram, &title) {
@@ -739,6 +821,7 @@ fn run(
         let h = last_health.get(p.name).copied().unwrap_or_default();
         let exit = match p.poll() {
             Some(st) if st.success() => "ok".to_string(),
+            Some(st) if gone.contains(&p.name) => format!("killed by the scenario's fault ({st})"),
             Some(st) => {
                 failures.push(format!("process {} exited with {st}", p.name));
                 st.to_string()
@@ -850,6 +933,78 @@ fn run(
                 "expected an estimation {name} of at most {most}, got {got:.6}"
             ));
         }
+    }
+    if let Some(want) = e.fallback {
+        match (&s.fault_response, e.fallback_within_s) {
+            (Some(r), within) => match r.fallback_after_s {
+                None => expect_failures.push(format!(
+                    "expected the {} fallback after the first fault (t = {:.3} s): it never engaged",
+                    want.name(),
+                    r.first_fault_s
+                )),
+                Some(after) => {
+                    if let Some(w) = within
+                        && after > w
+                    {
+                        expect_failures.push(format!(
+                            "expected the {} fallback within {w} s of the first fault, it took {after:.3} s",
+                            want.name()
+                        ));
+                    }
+                }
+            },
+            (None, _) => expect_failures.push(format!(
+                "expected the {} fallback, but the scenario has no faults",
+                want.name()
+            )),
+        }
+    }
+    let env = &s.envelope;
+    for k in 0..3 {
+        let axis = ["x", "y", "z"][k];
+        if let Some(lo) = e.envelope_min_position_m
+            && env.min_position_m[k] < lo[k]
+        {
+            expect_failures.push(format!(
+                "expected the true {axis} to stay above {} m, it reached {:.4} m",
+                lo[k], env.min_position_m[k]
+            ));
+        }
+        if let Some(hi) = e.envelope_max_position_m
+            && env.max_position_m[k] > hi[k]
+        {
+            expect_failures.push(format!(
+                "expected the true {axis} to stay below {} m, it reached {:.4} m",
+                hi[k], env.max_position_m[k]
+            ));
+        }
+    }
+    if let Some(most) = e.envelope_max_tilt_rad
+        && env.max_tilt_rad > most
+    {
+        expect_failures.push(format!(
+            "expected a tilt of at most {most} rad, got {:.4}",
+            env.max_tilt_rad
+        ));
+    }
+    if let Some(true) = e.recording_complete {
+        let drops = sc
+            .faults
+            .iter()
+            .any(|f| matches!(f.kind, scenario::faults::FaultKind::TopicDrop { .. }));
+        if s.recording_complete != Some(true) {
+            expect_failures.push("expected a complete recording: the recorder did not finish it".into());
+        } else if s.recording_gaps.unwrap_or(0) > 0 && !drops {
+            expect_failures.push(format!(
+                "expected a complete recording: it has {} sequence gaps and no fault drops messages",
+                s.recording_gaps.unwrap_or(0)
+            ));
+        }
+    }
+    if let Some(n) = e.restarts
+        && s.restarts != n
+    {
+        expect_failures.push(format!("expected {n} process restarts, got {}", s.restarts));
     }
     if s.truth_gaps > 0 {
         expect_failures.push(format!(

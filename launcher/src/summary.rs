@@ -179,6 +179,48 @@ pub struct EstimationRms {
     pub degraded_ticks: u64,
 }
 
+/// One event of the run (`launcher/events`).
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct EventRecord {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// What happened: `fault-injected`, `process-exited`, `heartbeat-lost`, ...
+    pub kind: String,
+    /// The service concerned (empty: the vehicle or the run).
+    pub service: String,
+    /// Details.
+    pub detail: String,
+}
+
+/// The true state's extremes over the run.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Envelope {
+    /// Smallest position per axis (m).
+    pub min_position_m: [f64; 3],
+    /// Largest position per axis (m).
+    pub max_position_m: [f64; 3],
+    /// Largest tilt of the body z axis from the vertical (rad).
+    pub max_tilt_rad: f64,
+}
+
+/// How the stack answered the scenario's faults, from the first fault's start.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct FaultResponse {
+    /// Start of the first fault (s).
+    pub first_fault_s: f64,
+    /// First sign that a service noticed (a mode, failsafe or state change, a rejected
+    /// input, a lost heartbeat, an exit) (s).
+    pub detected_at_s: Option<f64>,
+    /// ... after the fault's start (s).
+    pub detect_after_s: Option<f64>,
+    /// The fallback the scenario expects.
+    pub fallback: Option<String>,
+    /// When it engaged (s).
+    pub fallback_at_s: Option<f64>,
+    /// ... after the fault's start (s).
+    pub fallback_after_s: Option<f64>,
+}
+
 /// The summary of one run.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Summary {
@@ -243,6 +285,18 @@ pub struct Summary {
     pub recording_messages: Option<u64>,
     /// Per service.
     pub services: BTreeMap<String, ServiceFigures>,
+    /// The faults of the scenario, by kind, in file order.
+    pub faults: Vec<String>,
+    /// How the stack answered them (`null` without faults).
+    pub fault_response: Option<FaultResponse>,
+    /// Process restarts made by the scenario's policy.
+    pub restarts: u32,
+    /// The true position's and tilt's extremes.
+    pub envelope: Envelope,
+    /// The run's events, oldest first (at most 400; all are in the recording).
+    pub events: Vec<EventRecord>,
+    /// Events beyond those listed.
+    pub events_unlisted: u64,
     /// Whether every expectation of the scenario held.
     pub expectations_met: bool,
     /// What failed: expectations, processes.
@@ -323,6 +377,41 @@ impl Summary {
                     ", INCOMPLETE (the recorder did not finish)"
                 }
             );
+        }
+        let e = &self.envelope;
+        println!(
+            "  envelope             x [{:.3}, {:.3}] m, y [{:.3}, {:.3}] m, z [{:.3}, {:.3}] m, tilt at most {:.1} deg",
+            e.min_position_m[0],
+            e.max_position_m[0],
+            e.min_position_m[1],
+            e.max_position_m[1],
+            e.min_position_m[2],
+            e.max_position_m[2],
+            e.max_tilt_rad.to_degrees()
+        );
+        if let Some(r) = &self.fault_response {
+            let t = |v: Option<f64>| v.map_or("never".to_string(), |v| format!("{:.3} s", v));
+            println!(
+                "  faults               {} from t = {:.3} s; noticed after {}; fallback {} after {}; {} restarts",
+                self.faults.join(", "),
+                r.first_fault_s,
+                t(r.detect_after_s),
+                r.fallback.as_deref().unwrap_or("(none expected)"),
+                t(r.fallback_after_s),
+                self.restarts
+            );
+        }
+        if !self.events.is_empty() {
+            println!("  events");
+            for ev in &self.events {
+                println!(
+                    "    t = {:>8.3} s  {:<18} {:<10} {}",
+                    ev.t_s, ev.kind, ev.service, ev.detail
+                );
+            }
+            if self.events_unlisted > 0 {
+                println!("    ... and {} more (in the recording)", self.events_unlisted);
+            }
         }
         println!("  service       steps   mean us    max us  rejected   cpu %  exit");
         for (name, s) in &self.services {

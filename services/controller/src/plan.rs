@@ -15,6 +15,9 @@ use vehicle::control::OutputCommand;
 pub struct PlanFollower {
     plans: Vec<Plan>,
     hold: Option<OutputCommand>,
+    /// The newest sample whose plan came but was rejected: it has arrived, and the previous
+    /// plan flies on, shifted.
+    skipped: Option<u64>,
 }
 
 /// Whether a plan can be flown.
@@ -39,11 +42,17 @@ impl PlanFollower {
         }
     }
 
-    /// Whether the plan of sample `t_k_ns` (or a later one) has arrived.
+    /// Whether the plan of sample `t_k_ns` (or a later one) has arrived, valid or rejected.
     pub fn has_sample(&self, t_k_ns: u64) -> bool {
         self.plans
             .last()
             .is_some_and(|p| p.header.sim_time_ns >= t_k_ns)
+            || self.skipped.is_some_and(|t| t >= t_k_ns)
+    }
+
+    /// Records that the plan of sample `t_k_ns` came and was rejected.
+    pub fn skip_sample(&mut self, t_k_ns: u64) {
+        self.skipped = Some(self.skipped.map_or(t_k_ns, |t| t.max(t_k_ns)));
     }
 
     /// The output command at `t_ns` and the mode it comes from; `None` before any plan is in

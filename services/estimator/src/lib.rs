@@ -101,7 +101,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
 /// Mode `filter`: one estimate per IMU sample.
 fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let stop = StopFlag::install()?;
-    let bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
+    bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Estimator)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
     let mocap = bus.subscriber_unwoken::<Mocap>(Topic::PlantMocap)?;
@@ -116,6 +117,11 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
         &sc.initial,
         0,
     );
+    // A process that joins a running system (a restart) cannot start from the scenario's
+    // initial state: it waits for a motion-capture fix and starts there, at rest, with the
+    // filter's wide initial covariance. Until then it publishes nothing (the controller
+    // flies on its own fallback).
+    let mut joined: Option<bool> = None;
     // Samples that arrived ahead of the IMU sample being processed (realtime, behind).
     let mut mocap_due: VecDeque<Mocap> = VecDeque::new();
     let mut range_due: VecDeque<Range> = VecDeque::new();
@@ -128,10 +134,28 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
             let t_in = clock::monotonic_ns();
             let t = m.header.sim_time_ns;
             hops.received(t, m.header.wall_publish_ns)?;
-            f.imu(t, m.gyro_radps, m.accel_mps2);
             while let Some(s) = mocap.try_recv()? {
                 mocap_due.push_back(s);
             }
+            if *joined.get_or_insert(t > 0) {
+                let fix = mocap_due.iter().rev().find(|s| {
+                    s.header.sim_time_ns <= t
+                        && s.pos_g_m.iter().chain(s.quat_gb.iter()).all(|v| v.is_finite())
+                });
+                let Some(fix) = fix else {
+                    continue;
+                };
+                let e = vehicle::rotation::euler_from_quat(&vehicle::rotation::quat_from_array(
+                    fix.quat_gb,
+                ));
+                let p = fix.pos_g_m;
+                let x0 = [p[0], p[1], p[2], e.x, e.y, e.z, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+                f = filter::Filter::new(sc.filter, sc.sensors, sc.vehicle.gravity_mps2, &x0, t);
+                mocap_due.retain(|s| s.header.sim_time_ns > t);
+                joined = Some(false);
+                tracing::info!("joined the running system at t = {:.3} s from a motion-capture fix", t as f64 * 1e-9);
+            }
+            f.imu(t, m.gyro_radps, m.accel_mps2);
             while let Some(s) = range.try_recv()? {
                 range_due.push_back(s);
             }
@@ -175,7 +199,8 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
 /// Mode `truth`: the estimate is the truth.
 fn run_truth(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let stop = StopFlag::install()?;
-    let bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Estimator.name())?;
+    bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Estimator)?;
     let truth = bus.subscriber::<Truth>(Topic::PlantTruth)?;
     let mut state =

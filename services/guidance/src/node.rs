@@ -102,7 +102,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         .clone()
         .context("the scenario has no [guidance] table")?;
     let stop = StopFlag::install()?;
-    let bus = Bus::new(&args.run_id, ServiceId::Guidance.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Guidance.name())?;
+    bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Guidance)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
     let mut plan = bus.publisher::<Plan>(Topic::GuidancePlan, runtime::delivery_for(sc.mode))?;
@@ -120,7 +121,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         // The newest state at or after the next sampling instant.
         let mut sample: Option<EstimatedState> = None;
         while let Some(s) = state.try_recv()? {
-            if s.header.sim_time_ns >= next_ns && s.x.iter().all(|v| v.is_finite()) {
+            if !s.x.iter().all(|v| v.is_finite() && v.abs() < 1e4) {
+                health.counters().rejected_inputs += 1;
+                continue;
+            }
+            if s.header.sim_time_ns >= next_ns {
                 sample = Some(s);
                 if sc.mode == TimeMode::Lockstep {
                     break;

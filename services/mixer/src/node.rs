@@ -2,8 +2,11 @@
 
 use crate::allocation::{Allocation, Allocator};
 use anyhow::Result;
-use ipc_types::{Actuators, ServiceId, Topic, Wrench, service_state};
-use runtime::{Bus, ServiceArgs, StopFlag, clock};
+use ipc_types::{Actuators, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
+use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
+use scenario::TimeMode;
+use scenario::faults::MixerFailsafe;
+use vehicle::rotor::RotorState;
 use std::time::Duration;
 use vehicle::rotor::Wrench6;
 
@@ -18,7 +21,7 @@ fn valid(w: &Wrench) -> bool {
         .all(|v| v.is_finite() && v.abs() < WRENCH_LIMIT)
 }
 
-fn write(out: &mut Actuators, a: &Allocation, w: &Wrench) {
+fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3], state: u32) {
     for k in 0..4 {
         out.spin_radps[k] = a.rotors[k].spin_radps;
         out.tilt_eps_rad[k] = a.rotors[k].eps_rad;
@@ -30,64 +33,214 @@ fn write(out: &mut Actuators, a: &Allocation, w: &Wrench) {
     out.force_b_n.copy_from_slice(&a.achieved.as_slice()[0..3]);
     out.torque_b_nm
         .copy_from_slice(&a.achieved.as_slice()[3..6]);
-    out.demand_force_b_n = w.force_b_n;
-    out.demand_torque_b_nm = w.torque_b_nm;
+    out.demand_force_b_n = *force;
+    out.demand_torque_b_nm = *torque;
+    out.failsafe = state;
     out.saturation = a.saturation;
     out.alloc_method = a.method;
     out.qp_solves = a.qp_solves;
 }
 
+/// What the mixer knows of its link to the controller.
+struct Link {
+    /// Sim time of the newest valid wrench, or of the first tick this process saw (a mixer
+    /// that just started counts its start as the last contact).
+    contact_ns: Option<u64>,
+    /// The allocation of the newest valid wrench.
+    last: Option<Allocation>,
+    /// Newest tick of the vehicle's clock (`plant/imu`).
+    clock_ns: Option<u64>,
+    /// Newest tick an actuator command was published for.
+    served_ns: Option<u64>,
+    /// Lockstep: whether wrenches arrive tick by tick (the mixer waits for each); once one
+    /// is missing past the grace, the mixer serves the ticks on the clock until a wrench of
+    /// the current tick comes again.
+    synced: bool,
+    /// Lockstep: since when the current tick has waited for its wrench.
+    waiting_since: Option<std::time::Instant>,
+    /// A tick whose wrench came but was rejected: served from the fallback at once.
+    rejected_tick: Option<u64>,
+}
+
 /// Runs the mixer until SIGINT or SIGTERM.
+///
+/// The fallback ladder of ARCHITECTURE.md: a fresh wrench is allocated; a late one (older
+/// than the current tick of `plant/imu`, the vehicle's clock) is held while younger than
+/// the link timeout; past it the link is lost and the scenario's failsafe runs (seed 003:
+/// motors off; or a level descent). In lockstep the mixer waits for each tick's wrench up
+/// to the run's grace (times 3), then serves the ticks on the clock; in realtime a watchdog
+/// thread wakes it every 5 ms so silence is noticed.
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let scenario = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let bus = Bus::new(&args.run_id, ServiceId::Mixer.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Mixer.name())?;
+    bus.arm_faults(&scenario.faults);
     let mut health = bus.health(ServiceId::Mixer)?;
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;
+    let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
     let mut actuators =
         bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
-    let mut allocator = Allocator::new(scenario.vehicle, scenario.actuator_limits);
-    let mut last: Option<Allocation> = None;
+    let _watchdog = match scenario.mode {
+        TimeMode::Realtime => Some(runtime::spawn_watchdog(
+            &args.run_id,
+            ServiceId::Mixer.name(),
+            Topic::ControllerWrench,
+            Duration::from_millis(5),
+        )?),
+        TimeMode::Lockstep => None,
+    };
+    let p = scenario.vehicle;
+    let fb = scenario.fallbacks;
+    let timeout_ns = fb.link_timeout_ns();
+    let grace = fb.grace(3.0);
+    let mut allocator = Allocator::new(p, scenario.actuator_limits);
+    let hover = Wrench6::from_column_slice(&[0.0, 0.0, p.weight_n(), 0.0, 0.0, 0.0]);
+    let descend = Wrench6::from_column_slice(&[
+        0.0,
+        0.0,
+        fb.descend_thrust_ratio * p.weight_n(),
+        0.0,
+        0.0,
+        0.0,
+    ]);
+    let mut link = Link {
+        contact_ns: None,
+        last: None,
+        clock_ns: None,
+        served_ns: None,
+        synced: true,
+        waiting_since: None,
+        rejected_tick: None,
+    };
+    let mut newest_wrench: Option<u64> = None;
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
-        if !wrench.wait(Duration::from_millis(100))? {
-            continue;
+        if link.synced {
+            wrench.wait(Duration::from_millis(100))?;
+        } else {
+            imu.wait(Duration::from_millis(100))?;
         }
-        while let Some(w) = wrench.try_recv()? {
+        while let Some(m) = imu.try_recv()? {
+            let t = m.header.sim_time_ns;
+            link.clock_ns = Some(link.clock_ns.map_or(t, |c| c.max(t)));
+            link.contact_ns.get_or_insert(t);
+        }
+        let mut rejected = 0;
+        while let Some(w) = wrench.try_recv_in_order(&mut newest_wrench, &mut rejected)? {
             let t_in = clock::monotonic_ns();
             let h = w.header;
-            let alloc = if valid(&w) {
-                let u = Wrench6::from_column_slice(&[
-                    w.force_b_n[0],
-                    w.force_b_n[1],
-                    w.force_b_n[2],
-                    w.torque_b_nm[0],
-                    w.torque_b_nm[1],
-                    w.torque_b_nm[2],
-                ]);
-                let a = allocator.allocate(&u);
-                if a.saturation & !ipc_types::saturation::LIMITS_OFF != 0 {
-                    health.counters().limit_events += 1;
-                }
-                health.counters().extra += u64::from(a.qp_solves);
-                last = Some(a);
-                a
-            } else {
+            // Stale: older than the link timeout at the vehicle's clock.
+            if !valid(&w) || link.clock_ns.is_some_and(|c| c > h.sim_time_ns + timeout_ns) {
                 health.counters().rejected_inputs += 1;
-                match last {
-                    Some(a) => a,
-                    // Nothing valid yet: hold the allocator's initial state (hover).
-                    None => allocator.allocate(&Wrench6::zeros()),
-                }
-            };
+                link.rejected_tick = Some(h.sim_time_ns);
+                continue;
+            }
+            let u = Wrench6::from_column_slice(&[
+                w.force_b_n[0],
+                w.force_b_n[1],
+                w.force_b_n[2],
+                w.torque_b_nm[0],
+                w.torque_b_nm[1],
+                w.torque_b_nm[2],
+            ]);
+            let a = allocator.allocate(&u);
+            if a.saturation & !ipc_types::saturation::LIMITS_OFF != 0 {
+                health.counters().limit_events += 1;
+            }
+            health.counters().extra += u64::from(a.qp_solves);
+            link.contact_ns = Some(h.sim_time_ns);
+            link.last = Some(a);
+            if link.served_ns.is_some_and(|s| s > h.sim_time_ns) {
+                // Late: its tick was already served; it is held for the coming ones.
+                continue;
+            }
+            if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
+                link.synced = true;
+            }
+            link.waiting_since = None;
             actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
-                write(out, &alloc, &w)
+                write(out, &a, &w.force_b_n, &w.torque_b_nm, failsafe::NONE)
             })?;
-            health.set_state(service_state::RUNNING)?;
+            link.served_ns = Some(h.sim_time_ns);
+            set_link_state(&mut health, failsafe::NONE)?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
         }
+        health.counters().rejected_inputs += rejected;
+
+        // A tick of the clock without its wrench?
+        let Some(clock_ns) = link.clock_ns else {
+            continue;
+        };
+        if link.served_ns.is_some_and(|s| s >= clock_ns) {
+            continue;
+        }
+        let age = clock_ns - link.contact_ns.unwrap_or(clock_ns);
+        let serve = match scenario.mode {
+            // Realtime: the plant holds the last command; only a lost link is acted on.
+            TimeMode::Realtime => age > timeout_ns,
+            TimeMode::Lockstep if !link.synced || link.rejected_tick == Some(clock_ns) => true,
+            TimeMode::Lockstep => {
+                let since = *link.waiting_since.get_or_insert_with(std::time::Instant::now);
+                if since.elapsed() > grace {
+                    link.synced = false;
+                    true
+                } else {
+                    false
+                }
+            }
+        };
+        if !serve {
+            continue;
+        }
+        let t_in = clock::monotonic_ns();
+        let (alloc, state) = if age <= timeout_ns {
+            match link.last {
+                Some(a) => (a, failsafe::HOLD_LAST),
+                None => (allocator.allocate(&hover), failsafe::HOLD_LAST),
+            }
+        } else {
+            match fb.mixer_failsafe {
+                MixerFailsafe::MotorsOff => (motors_off(), failsafe::MOTORS_OFF),
+                MixerFailsafe::Descend => (allocator.allocate(&descend), failsafe::DESCEND),
+            }
+        };
+        health.counters().deadline_misses += 1;
+        actuators.publish(clock_ns, clock_ns, |out| {
+            write(out, &alloc, &[0.0; 3], &[0.0; 3], state)
+        })?;
+        link.served_ns = Some(clock_ns);
+        link.waiting_since = None;
+        set_link_state(&mut health, state)?;
+        health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;
     Ok(())
+}
+
+/// Every rotor stopped, untilted.
+fn motors_off() -> Allocation {
+    let off = RotorState {
+        spin_radps: 0.0,
+        eps_rad: 0.0,
+        eta_rad: 0.0,
+    };
+    Allocation {
+        rotors: [off; 4],
+        demand: [off; 4],
+        achieved: Wrench6::zeros(),
+        saturation: 0,
+        method: 0,
+        qp_solves: 0,
+    }
+}
+
+/// Publishes the health at once when the link state changes (DEGRADED on any fallback; the
+/// launcher reads which one on `mixer/actuators`).
+fn set_link_state(health: &mut HealthReporter, state: u32) -> Result<()> {
+    health.set_state(if state == failsafe::NONE {
+        service_state::RUNNING
+    } else {
+        service_state::DEGRADED
+    })
 }

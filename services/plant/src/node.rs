@@ -9,6 +9,8 @@ use ipc_types::{
 };
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
+use scenario::faults::FaultKind;
+use vehicle::Vector3;
 use std::time::Duration;
 use vehicle::dynamics::RigidBody;
 use vehicle::rotation::{euler_from_quat, quat_to_array};
@@ -31,7 +33,14 @@ fn command_of(a: &Actuators) -> Option<[RotorState; 4]> {
 }
 
 /// Waits (lockstep) for the command computed from the truth of `t_ns`. `None` on stop.
-fn await_command(sub: &Sub<Actuators>, t_ns: u64, stop: &StopFlag) -> Result<Option<Actuators>> {
+/// While it waits, the IMU (the vehicle's clock) hands its last tick to any consumer that
+/// joined meanwhile (a restarted mixer), so the run goes on.
+fn await_command(
+    sub: &Sub<Actuators>,
+    t_ns: u64,
+    stop: &StopFlag,
+    clock_pub: &runtime::Pub<Imu>,
+) -> Result<Option<Actuators>> {
     loop {
         while let Some(a) = sub.try_recv()? {
             if a.header.source_sim_time_ns == t_ns {
@@ -41,7 +50,9 @@ fn await_command(sub: &Sub<Actuators>, t_ns: u64, stop: &StopFlag) -> Result<Opt
         if stop.is_set() {
             return Ok(None);
         }
-        sub.wait(Duration::from_millis(100))?;
+        if !sub.wait(Duration::from_millis(100))? {
+            clock_pub.update_connections()?;
+        }
     }
 }
 
@@ -84,7 +95,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut late = 0u64;
     let mut mask = 0u32;
     let mut t_ns = 0u64;
-    let mut sensors = Sensors::new(sc.sensors, sc.faults.clone(), sc.seed, p.mass_kg);
+    let mut sensors = Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg);
     // Timing runs: the same hop to the estimator over a Unix socket, for comparison. The
     // datagram goes before the estimator's trigger message on even ticks and after it on odd
     // ones, so neither transport is favoured by the order.
@@ -105,6 +116,25 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             b.send(t_ns);
         }
     };
+    // Faults of the plant itself: external perturbations and rotor failures.
+    let perturbations: Vec<_> = sc
+        .faults
+        .iter()
+        .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
+        .cloned()
+        .collect();
+    let rotor_faults: Vec<_> = sc
+        .faults
+        .iter()
+        .filter_map(|f| match f.kind {
+            FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
+            _ => None,
+        })
+        .collect();
+    let mut stuck: [Option<RotorState>; 4] = [None; 4];
+    // The external force over the step that ended at the current tick (body frame): the
+    // accelerometer feels it like the rotors' force.
+    let mut external_b = Vector3::zeros();
     let wall_start = clock::monotonic_ns() + TICK_NS;
     health.set_state(service_state::RUNNING)?;
 
@@ -112,7 +142,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let t_out = clock::monotonic_ns();
         // The sensors first, the IMU last of them: an estimator woken by the IMU of this
         // tick finds the tick's motion capture and range already queued.
-        let readings = sensors.tick(t_ns, &body, &force);
+        let readings = sensors.tick(t_ns, &body, &(force + external_b));
         for s in &readings.mocap {
             mocap.publish(t_ns, s.sample_ns, |m| {
                 m.pos_g_m = s.pos;
@@ -160,7 +190,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             break;
         }
         let received = match sc.mode {
-            TimeMode::Lockstep => match await_command(&actuators, t_ns, &stop)? {
+            TimeMode::Lockstep => match await_command(&actuators, t_ns, &stop, &imu)? {
                 Some(a) => Some(a),
                 None => break,
             },
@@ -190,12 +220,31 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             }
         }
         mask = model.apply(&command, dt);
+        for (k, lost, f) in &rotor_faults {
+            if f.active(t_ns) {
+                if *lost {
+                    model.state[*k].spin_radps = 0.0;
+                } else {
+                    model.state[*k] = *stuck[*k].get_or_insert(model.state[*k]);
+                }
+            }
+        }
         if mask != 0 {
             clamp_count += u64::from(mask.count_ones());
             health.counters().limit_events += 1;
         }
         (force, torque) = wrench_direct(&p, &model.state);
-        body = body.rk4_step(&p, &force, &torque, dt);
+        let (mut f_ext_g, mut tau_ext_b) = (Vector3::zeros(), Vector3::zeros());
+        for f in &perturbations {
+            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
+                f_ext_g += Vector3::from(fg);
+                tau_ext_b += Vector3::from(tb);
+            }
+        }
+        // The ground-frame force in body axes, at the attitude of the step's start (the
+        // wrench is held over the step like the rotors').
+        external_b = body.quat_gb.inverse() * f_ext_g;
+        body = body.rk4_step(&p, &(force + external_b), &(torque + tau_ext_b), dt);
         t_ns += TICK_NS;
         // Cost of a tick: the integration and the publish of the next truth; in realtime
         // mode the sleep is not counted.

@@ -76,6 +76,10 @@ pub struct Sensors {
     gyro_bias: Vector3<f64>,
     accel_bias: Vector3<f64>,
     in_flight: VecDeque<(u64, MocapSample)>,
+    /// The last samples before a freeze, repeated while it lasts.
+    frozen_imu: Option<ImuSample>,
+    frozen_mocap: Option<MocapSample>,
+    frozen_range: Option<RangeSample>,
 }
 
 impl Sensors {
@@ -92,6 +96,9 @@ impl Sensors {
             gyro_bias: Vector3::from(cfg.imu.gyro_bias_radps),
             accel_bias: Vector3::from(cfg.imu.accel_bias_mps2),
             in_flight: VecDeque::new(),
+            frozen_imu: None,
+            frozen_mocap: None,
+            frozen_range: None,
         }
     }
 
@@ -129,7 +136,14 @@ impl Sensors {
                 accel: [f64::NAN; 3],
             }),
             Some(SensorFaultKind::Dropout) => None,
+            Some(SensorFaultKind::Freeze) => self.frozen_imu.or(Some(ImuSample {
+                gyro: gyro.into(),
+                accel: accel.into(),
+            })),
         };
+        if self.fault(SensorKind::Imu, t_ns) != Some(SensorFaultKind::Freeze) {
+            self.frozen_imu = imu_sample;
+        }
 
         // Motion capture, on its period, delivered after its latency.
         let m = &self.cfg.mocap;
@@ -147,9 +161,17 @@ impl Sensors {
                 quat: [q.w, q.i, q.j, q.k],
             };
             match self.fault(SensorKind::Mocap, t_ns) {
-                None => self
-                    .in_flight
-                    .push_back((t_ns + latency_ns(m.latency_s), s)),
+                None => {
+                    self.frozen_mocap = Some(s);
+                    self.in_flight
+                        .push_back((t_ns + latency_ns(m.latency_s), s));
+                }
+                // A stuck driver: the last sample again, its sample time too.
+                Some(SensorFaultKind::Freeze) => {
+                    let f = *self.frozen_mocap.get_or_insert(s);
+                    self.in_flight
+                        .push_back((t_ns + latency_ns(m.latency_s), f));
+                }
                 Some(SensorFaultKind::Corrupt) => {
                     s.pos = [f64::NAN; 3];
                     s.quat = [f64::NAN; 4];
@@ -187,7 +209,11 @@ impl Sensors {
                 distance: Some(f64::NAN),
             }),
             Some(SensorFaultKind::Dropout) => None,
+            Some(SensorFaultKind::Freeze) => range.map(|r| *self.frozen_range.get_or_insert(r)),
         };
+        if range.is_some() && self.fault(SensorKind::Range, t_ns) != Some(SensorFaultKind::Freeze) {
+            self.frozen_range = range;
+        }
         Readings {
             imu: imu_sample,
             mocap,

@@ -9,8 +9,8 @@ use crate::sink::Sink;
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::{
-    Actuators, EstimatedState, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
-    Setpoint, Topic, Truth, Wrench, service_state,
+    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl,
+    ServiceId, Setpoint, Topic, Truth, Wrench, service_state,
 };
 use runtime::{Bus, Message, StopFlag, Sub};
 use serde::Serialize;
@@ -213,6 +213,7 @@ pub fn record(
         add::<Wrench>(&bus, &mut sink, Topic::ControllerWrench, Vec::new())?,
         add::<Actuators>(&bus, &mut sink, Topic::MixerActuators, Vec::new())?,
         add::<RunControl>(&bus, &mut sink, Topic::LauncherControl, Vec::new())?,
+        add::<Event>(&bus, &mut sink, Topic::LauncherEvents, Vec::new())?,
     ];
     if guidance {
         sources.push(add::<Plan>(

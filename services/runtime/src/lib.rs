@@ -99,15 +99,20 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use ipc_types::{Header, Health, ServiceId, Stamped, Topic};
+use iceoryx2::port::update_connections::UpdateConnections;
+use ipc_types::{Corruptible, Header, Health, ServiceId, Stamped, Topic};
+use scenario::faults::{Fault, FaultKind};
 use std::fmt::Debug;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// A payload that can travel on the bus.
-pub trait Message: Debug + Copy + Default + ZeroCopySend + Stamped + 'static {}
-impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + 'static> Message for T {}
+pub trait Message:
+    Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static
+{
+}
+impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static> Message for T {}
 
 /// What a publisher does when a subscriber's queue is full.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -123,6 +128,7 @@ pub enum Delivery {
 pub struct Bus {
     run_id: String,
     node: Node<Ipc>,
+    faults: Vec<Fault>,
 }
 
 impl Bus {
@@ -140,7 +146,15 @@ impl Bus {
         Ok(Self {
             run_id: run_id.into(),
             node,
+            faults: Vec::new(),
         })
+    }
+
+    /// Arms the scenario's topic faults (`topic-drop`, `topic-delay`, `topic-corrupt`) on
+    /// the publishers this bus creates from now on: the fault acts in the publishing
+    /// process, on the real message, as a faulty link would.
+    pub fn arm_faults(&mut self, faults: &[Fault]) {
+        self.faults = faults.iter().filter(|f| f.topic().is_some()).cloned().collect();
     }
 
     /// Removes the resources of dead nodes of the run (a process that crashed and was
@@ -221,11 +235,20 @@ impl Bus {
             .notifier_builder()
             .create()
             .with_context(|| format!("creating notifier of {}", topic.path()))?;
+        let path = topic.path();
         Ok(Pub {
             publisher,
             notifier,
             seq: 0,
             topic,
+            faults: self
+                .faults
+                .iter()
+                .filter(|f| f.topic() == Some(path.as_str()))
+                .cloned()
+                .collect(),
+            delayed: std::collections::VecDeque::new(),
+            dropped: 0,
         })
     }
 
@@ -278,6 +301,7 @@ impl Bus {
             publisher,
             health,
             last_publish_sim_ns: None,
+            last_rejected: 0,
         })
     }
 }
@@ -434,12 +458,77 @@ pub struct Pub<T: Message> {
     notifier: Notifier<Ipc>,
     seq: u64,
     topic: Topic,
+    /// Topic faults of the scenario on this topic.
+    faults: Vec<Fault>,
+    /// Messages a `topic-delay` holds: (due sim time, payload, sim time, source sim time).
+    delayed: std::collections::VecDeque<(u64, T, u64, u64)>,
+    dropped: u64,
 }
 
 impl<T: Message> Pub<T> {
     /// Loans a sample, lets `fill` write the payload in place, stamps the header and sends it,
     /// then wakes the listeners. Returns the header sent.
+    ///
+    /// An armed topic fault acts here: a drop consumes the sequence number and sends nothing
+    /// (the consumers see the gap), a delay holds the message until `delay` of simulated
+    /// time has passed (sent in order before the first later message), a corruption spoils
+    /// the payload.
     pub fn publish(
+        &mut self,
+        sim_time_ns: u64,
+        source_sim_time_ns: u64,
+        fill: impl FnOnce(&mut T),
+    ) -> Result<Header> {
+        if self.faults.is_empty() {
+            return self.send(sim_time_ns, source_sim_time_ns, fill);
+        }
+        let mut drop = false;
+        let mut delay_ns = 0;
+        let mut corrupt = None;
+        for f in self.faults.iter().filter(|f| f.active(sim_time_ns)) {
+            match f.kind {
+                FaultKind::TopicDrop { .. } => drop = true,
+                FaultKind::TopicDelay { delay_s, .. } => {
+                    delay_ns = (delay_s * 1e9).round() as u64;
+                }
+                FaultKind::TopicCorrupt { nan, .. } => corrupt = Some(nan),
+                _ => {}
+            }
+        }
+        let mut payload = T::default();
+        fill(&mut payload);
+        if let Some(nan) = corrupt {
+            payload.corrupt(nan);
+        }
+        if drop {
+            self.dropped += 1;
+            self.seq += 1;
+            return Ok(Header {
+                seq: self.seq - 1,
+                sim_time_ns,
+                source_sim_time_ns,
+                wall_publish_ns: clock::monotonic_ns(),
+            });
+        }
+        self.delayed
+            .push_back((sim_time_ns + delay_ns, payload, sim_time_ns, source_sim_time_ns));
+        let mut last = None;
+        while let Some(&(due, p, t, src)) = self.delayed.front() {
+            if due > sim_time_ns {
+                break;
+            }
+            self.delayed.pop_front();
+            last = Some(self.send(t, src, |m| *m = p)?);
+        }
+        Ok(last.unwrap_or(Header {
+            seq: self.seq,
+            sim_time_ns,
+            source_sim_time_ns,
+            wall_publish_ns: 0,
+        }))
+    }
+
+    fn send(
         &mut self,
         sim_time_ns: u64,
         source_sim_time_ns: u64,
@@ -468,9 +557,23 @@ impl<T: Message> Pub<T> {
         Ok(header)
     }
 
-    /// Messages sent so far.
+    /// Messages sent so far (with those a drop fault swallowed).
     pub fn sent(&self) -> u64 {
         self.seq
+    }
+
+    /// Messages a drop fault swallowed.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Connects subscribers that appeared since the last send and hands them the topic's
+    /// history: a publisher that waits (the plant in lockstep) calls it so that a consumer
+    /// started meanwhile learns the last message.
+    pub fn update_connections(&self) -> Result<()> {
+        self.publisher
+            .update_connections()
+            .with_context(|| format!("updating the connections of {}", self.topic.path()))
     }
 }
 
@@ -522,6 +625,22 @@ impl<T: Message> Sub<T> {
         }
     }
 
+    /// The next message that is not older (in simulated time) than `newest`, the newest
+    /// accepted so far, which it advances; older ones (out of order, replayed) are dropped
+    /// and counted in `rejected`.
+    pub fn try_recv_in_order(&self, newest: &mut Option<u64>, rejected: &mut u64) -> Result<Option<T>> {
+        while let Some(m) = self.try_recv()? {
+            let t = m.header().sim_time_ns;
+            if newest.is_some_and(|n| t < n) {
+                *rejected += 1;
+                continue;
+            }
+            *newest = Some(t);
+            return Ok(Some(m));
+        }
+        Ok(None)
+    }
+
     /// The topic.
     pub fn topic(&self) -> Topic {
         self.topic
@@ -531,6 +650,73 @@ impl<T: Message> Sub<T> {
     /// `try_recv` after the publisher appeared.
     pub fn publishers(&self) -> usize {
         self.service.dynamic_config().number_of_publishers()
+    }
+}
+
+/// A thread that notifies a topic's event every `period` of wall time, so a consumer that
+/// blocks on that topic (realtime mode) wakes even when its publisher has gone silent and
+/// can judge the input's age. It has its own node (iceoryx2 ports stay in their thread);
+/// dropping the returned handle stops the thread and removes its node.
+pub fn spawn_watchdog(
+    run_id: &str,
+    service: &str,
+    topic: Topic,
+    period: Duration,
+) -> Result<Watchdog> {
+    let run_id = run_id.to_string();
+    let name = format!("{service}-watchdog");
+    let (tx, rx) = std::sync::mpsc::channel::<Result<()>>();
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop_thread = Arc::clone(&stop);
+    let handle = std::thread::Builder::new()
+        .name(name.clone())
+        .spawn(move || {
+            let made = (|| -> Result<_> {
+                let bus = Bus::new(&run_id, &name)?;
+                let notifier = bus
+                    .event(topic)?
+                    .notifier_builder()
+                    .create()
+                    .with_context(|| format!("creating the watchdog notifier of {}", topic.path()))?;
+                Ok((bus, notifier))
+            })();
+            let (_bus, notifier) = match made {
+                Ok(m) => {
+                    let _ = tx.send(Ok(()));
+                    m
+                }
+                Err(e) => {
+                    let _ = tx.send(Err(e));
+                    return;
+                }
+            };
+            while !stop_thread.load(Ordering::Relaxed) {
+                std::thread::sleep(period);
+                if notifier.notify().is_err() {
+                    return;
+                }
+            }
+        })
+        .context("spawning the watchdog thread")?;
+    rx.recv().context("the watchdog thread ended before it started")??;
+    Ok(Watchdog {
+        stop,
+        handle: Some(handle),
+    })
+}
+
+/// The handle of [`spawn_watchdog`]'s thread.
+pub struct Watchdog {
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
     }
 }
 
@@ -576,10 +762,13 @@ pub struct HealthReporter {
     publisher: Pub<Health>,
     health: Health,
     last_publish_sim_ns: Option<u64>,
+    last_rejected: u64,
 }
 
 /// Simulated time between two periodic health messages (10 Hz).
 const HEALTH_PERIOD_NS: u64 = 100_000_000;
+/// Simulated time between two health messages that report new rejected inputs.
+const REJECT_REPORT_NS: u64 = 10_000_000;
 
 impl HealthReporter {
     /// The counters, to update in place.
@@ -604,15 +793,19 @@ impl HealthReporter {
         h.step_wall_ns_total += wall_ns;
         h.step_wall_ns_max = h.step_wall_ns_max.max(wall_ns);
         h.header.sim_time_ns = sim_ns;
-        let due = self
-            .last_publish_sim_ns
-            .is_none_or(|t| sim_ns >= t + HEALTH_PERIOD_NS);
+        // Periodically, and soon (10 ms of simulated time at most) after an input was
+        // rejected, so the supervisor sees a rejection when it happens.
+        let due = self.last_publish_sim_ns.is_none_or(|t| {
+            sim_ns >= t + HEALTH_PERIOD_NS
+                || (h.rejected_inputs != self.last_rejected && sim_ns >= t + REJECT_REPORT_NS)
+        });
         if due { self.send() } else { Ok(()) }
     }
 
     /// Publishes the counters now.
     pub fn send(&mut self) -> Result<()> {
         let h = self.health;
+        self.last_rejected = h.rejected_inputs;
         self.last_publish_sim_ns = Some(h.header.sim_time_ns);
         self.publisher
             .publish(h.header.sim_time_ns, h.header.sim_time_ns, |m| *m = h)?;

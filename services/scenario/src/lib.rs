@@ -5,6 +5,7 @@
 //! The launcher validates a scenario before anything starts; each service loads the same
 //! file and uses only its own table (and the shared `[vehicle]`).
 
+pub mod faults;
 pub mod raw;
 pub mod sensors;
 
@@ -160,6 +161,20 @@ pub struct Expectations {
     pub estimation_attitude_rms_at_most_rad: Option<f64>,
     /// Largest position error of the estimate at any tick (m).
     pub estimation_position_max_at_most_m: Option<f64>,
+    /// The fallback the faults must engage.
+    pub fallback: Option<faults::ExpectedFallback>,
+    /// ... within this time of the first fault (s).
+    pub fallback_within_s: Option<f64>,
+    /// Lower corner of the position envelope (m).
+    pub envelope_min_position_m: Option<[f64; 3]>,
+    /// Upper corner of the position envelope (m).
+    pub envelope_max_position_m: Option<[f64; 3]>,
+    /// Largest tilt of the true attitude (rad).
+    pub envelope_max_tilt_rad: Option<f64>,
+    /// Whether the recording must close complete.
+    pub recording_complete: Option<bool>,
+    /// The number of process restarts.
+    pub restarts: Option<u32>,
 }
 
 /// The NMPC guidance of seed 000 section 3.
@@ -247,8 +262,12 @@ pub struct Scenario {
     pub filter: sensors::FilterConfig,
     /// The simulated sensors.
     pub sensors: sensors::SensorConfig,
-    /// Injected sensor faults.
-    pub faults: Vec<sensors::SensorFault>,
+    /// Injected faults, in file order.
+    pub faults: Vec<faults::Fault>,
+    /// Services restarted when their process exits, with their largest number of restarts.
+    pub restart: std::collections::BTreeMap<String, u32>,
+    /// The consumers' fallback parameters.
+    pub fallbacks: faults::FallbackConfig,
     /// Cores and priorities of services.
     pub realtime: Vec<RealtimeSetting>,
     /// PD gains of (29)-(30).
@@ -260,6 +279,20 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The sensor faults, for the plant's sensor models.
+    pub fn sensor_faults(&self) -> Vec<sensors::SensorFault> {
+        self.faults.iter().filter_map(faults::Fault::as_sensor).collect()
+    }
+
+    /// The faults on the topic of path `topic` (`controller/wrench`, ...).
+    pub fn topic_faults(&self, topic: &str) -> Vec<faults::Fault> {
+        self.faults
+            .iter()
+            .filter(|f| f.topic() == Some(topic))
+            .cloned()
+            .collect()
+    }
+
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {

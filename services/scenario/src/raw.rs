@@ -3,9 +3,12 @@
 //! Every table refuses unknown keys. Defaults, where a key may be left out, are stated on
 //! the field.
 
+use crate::faults::{
+    ExpectedFallback, FAULT_TOPICS, FallbackConfig, Fault, FaultKind, MixerFailsafe,
+    PROCESS_SERVICES, RESTARTABLE,
+};
 use crate::sensors::{
-    FilterConfig, ImuConfig, MocapConfig, RangeConfig, SensorConfig, SensorFault, SensorFaultKind,
-    SensorKind,
+    FilterConfig, ImuConfig, MocapConfig, RangeConfig, SensorConfig, SensorFaultKind, SensorKind,
 };
 use crate::{
     EstimatorMode, Expectations, GuidanceConfig, MissionItem, PlantConfig, Scenario, ScenarioError,
@@ -55,6 +58,12 @@ pub struct RawScenario {
     /// `[realtime.<service>]`: core and SCHED_FIFO priority of a service.
     #[serde(default)]
     pub realtime: std::collections::BTreeMap<String, RawRealtime>,
+    /// `[restart.<service>]`: restart policies; never restart when left out.
+    #[serde(default)]
+    pub restart: std::collections::BTreeMap<String, RawRestart>,
+    /// `[mixer]`; all defaults when left out.
+    #[serde(default)]
+    pub mixer: RawMixer,
 }
 
 /// `[realtime.<service>]`, `<service>` one of plant, estimator, controller, mixer, guidance,
@@ -132,18 +141,60 @@ pub struct RawRange {
     pub dropout_probability: Option<f64>,
 }
 
-/// `[[faults]]`: one injected fault.
+/// `[[faults]]`: one injected fault. Which keys a kind takes is stated on the key; a key
+/// the kind does not take is refused.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RawFault {
-    /// `"sensor-dropout"` (the sensor goes silent) or `"sensor-corrupt"` (it sends NaN).
+    /// One of `kill`, `stall`, `sensor-dropout`, `sensor-corrupt`, `sensor-freeze`,
+    /// `topic-drop`, `topic-delay`, `topic-corrupt`, `wind-gust`, `force-torque`,
+    /// `rotor-stuck`, `rotor-lost`.
     pub kind: String,
-    /// `"imu"`, `"mocap"` or `"range"`.
-    pub sensor: String,
     /// Start (s of simulated time).
     pub at_s: f64,
-    /// Length (s).
-    pub duration_s: f64,
+    /// Length (s). Required but for `kill` (refused), `stall`, `rotor-stuck` and
+    /// `rotor-lost` (to the end when left out).
+    pub duration_s: Option<f64>,
+    /// `kill`, `stall`: the service.
+    pub service: Option<String>,
+    /// `sensor-*`: `"imu"`, `"mocap"` or `"range"`.
+    pub sensor: Option<String>,
+    /// `topic-*`: one of `estimator/state`, `controller/wrench`, `mixer/actuators`,
+    /// `guidance/plan`.
+    pub topic: Option<String>,
+    /// `topic-delay`: the delay (s), a whole number of ticks.
+    pub delay_s: Option<f64>,
+    /// `topic-corrupt`: `"nan"` (default) or `"out-of-range"`.
+    pub value: Option<String>,
+    /// `wind-gust`, `force-torque`: peak force, ground frame (N). Default zero.
+    pub force_n: Option<[f64; 3]>,
+    /// `wind-gust`, `force-torque`: peak torque, body frame (N m). Default zero.
+    pub torque_nm: Option<[f64; 3]>,
+    /// `rotor-stuck`, `rotor-lost`: the rotor, 1 to 4.
+    pub rotor: Option<usize>,
+}
+
+/// `[restart.<service>]`: what the launcher does when the service's process exits during
+/// a run.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawRestart {
+    /// `"never"` (the default for every service: the run fails) or `"on-failure"`.
+    pub policy: String,
+    /// `on-failure`: at most this many restarts in the run. Default 3.
+    pub max_restarts: Option<u32>,
+}
+
+/// `[mixer]`: the link-loss failsafe.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawMixer {
+    /// `"motors-off"` (default, seed 003) or `"descend"`.
+    pub failsafe: Option<String>,
+    /// Wrench age beyond which the link is lost (s). Default 0.03.
+    pub link_timeout_s: Option<f64>,
+    /// `descend`: collective thrust as a share of the weight, in (0, 1). Default 0.9.
+    pub descend_thrust_ratio: Option<f64>,
 }
 
 /// `[guidance]`: the NMPC of seed 000 section 3, defaults from its section 4.
@@ -197,6 +248,9 @@ pub struct RawRun {
     /// Seed of the run's random generators. Default 0.
     #[serde(default)]
     pub seed: u64,
+    /// Lockstep: wall seconds a consumer waits for a tick's input before it serves the
+    /// tick from its fallback. Default 1.
+    pub lockstep_grace_s: Option<f64>,
 }
 
 fn default_mode() -> String {
@@ -343,6 +397,11 @@ pub struct RawController {
     pub k3: Option<f64>,
     /// k4 (s^-1). Default 30.
     pub k4: Option<f64>,
+    /// State-estimate age beyond which the controller dead-reckons and descends (s).
+    /// Default 0.02.
+    pub state_timeout_s: Option<f64>,
+    /// Descent rate of that fallback (m/s). Default 0.5.
+    pub descent_rate_mps: Option<f64>,
 }
 
 /// `[expect]`.
@@ -365,6 +424,23 @@ pub struct RawExpect {
     pub estimation_attitude_rms_at_most_rad: Option<f64>,
     /// The estimate's largest position error is at most this (m).
     pub estimation_position_max_at_most_m: Option<f64>,
+    /// The fallback the faults must engage: one of `mixer-failsafe`, `controller-descent`,
+    /// `controller-hold`, `stale-plan`, `estimator-rejects`, `controller-rejects`,
+    /// `mixer-rejects`, `restart`.
+    pub fallback: Option<String>,
+    /// ... within this time of the first fault's start (s of simulated time).
+    pub fallback_within_s: Option<f64>,
+    /// The true position stays above this corner of a box (m).
+    pub envelope_min_position_m: Option<[f64; 3]>,
+    /// ... and below this one (m).
+    pub envelope_max_position_m: Option<[f64; 3]>,
+    /// The true tilt (angle between the body z axis and the vertical) stays below this (rad).
+    pub envelope_max_tilt_rad: Option<f64>,
+    /// The recording closes complete, every topic without a sequence gap but those the
+    /// faults made.
+    pub recording_complete: Option<bool>,
+    /// Exactly this many process restarts happen.
+    pub restarts: Option<u32>,
 }
 
 /// Parses the text, naming the dotted key of any error.
@@ -711,6 +787,43 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .enumerate()
         .map(|(i, f)| validate_fault(&c, i, f))
         .collect::<Result<Vec<_>, _>>()?;
+    let restart = validate_restarts(&c, &r.restart)?;
+    let fallbacks = validate_fallbacks(&c, &r)?;
+    let fallback = match r.expect.fallback.as_deref() {
+        None => None,
+        Some(n) => Some(ExpectedFallback::from_name(n).ok_or_else(|| {
+            c.fail(
+                "expect.fallback",
+                format!("must be one of {:?}, got \"{n}\"", ExpectedFallback::NAMES),
+            )
+        })?),
+    };
+    if let Some(w) = r.expect.fallback_within_s {
+        c.positive("expect.fallback-within-s", &[w])?;
+        if fallback.is_none() || faults.is_empty() {
+            return Err(c.fail(
+                "expect.fallback-within-s",
+                "needs expect.fallback and at least one [[faults]] item (the time runs from the first fault)".into(),
+            ));
+        }
+    }
+    if let Some(p) = r.expect.envelope_min_position_m {
+        c.finite("expect.envelope-min-position-m", &p)?;
+    }
+    if let Some(p) = r.expect.envelope_max_position_m {
+        c.finite("expect.envelope-max-position-m", &p)?;
+        if let Some(lo) = r.expect.envelope_min_position_m
+            && (0..3).any(|k| lo[k] >= p[k])
+        {
+            return Err(c.fail(
+                "expect.envelope-max-position-m",
+                format!("must lie above envelope-min-position-m {lo:?} on every axis, got {p:?}"),
+            ));
+        }
+    }
+    if let Some(t) = r.expect.envelope_max_tilt_rad {
+        c.positive("expect.envelope-max-tilt-rad", &[t])?;
+    }
     let p = Gains::paper();
     let gains = Gains {
         k1: r.controller.k1.unwrap_or(p.k1),
@@ -856,6 +969,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         filter,
         sensors,
         faults,
+        restart,
+        fallbacks,
         realtime,
         gains,
         expect: Expectations {
@@ -867,6 +982,13 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             estimation_position_rms_at_most_m: r.expect.estimation_position_rms_at_most_m,
             estimation_attitude_rms_at_most_rad: r.expect.estimation_attitude_rms_at_most_rad,
             estimation_position_max_at_most_m: r.expect.estimation_position_max_at_most_m,
+            fallback,
+            fallback_within_s: r.expect.fallback_within_s,
+            envelope_min_position_m: r.expect.envelope_min_position_m,
+            envelope_max_position_m: r.expect.envelope_max_position_m,
+            envelope_max_tilt_rad: r.expect.envelope_max_tilt_rad,
+            recording_complete: r.expect.recording_complete,
+            restarts: r.expect.restarts,
         },
     })
 }
@@ -950,43 +1072,284 @@ fn validate_sensors(c: &Checker, r: &RawSensors) -> Result<SensorConfig, Scenari
     Ok(SensorConfig { imu, mocap, range })
 }
 
-fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<SensorFault, ScenarioError> {
+fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, ScenarioError> {
     let key = |k: &str| format!("faults[{i}].{k}");
-    let kind = match f.kind.as_str() {
-        "sensor-dropout" => SensorFaultKind::Dropout,
-        "sensor-corrupt" => SensorFaultKind::Corrupt,
-        k => {
-            return Err(c.fail(
-                &key("kind"),
-                format!("must be \"sensor-dropout\" or \"sensor-corrupt\", got \"{k}\""),
-            ));
-        }
-    };
-    let sensor = match f.sensor.as_str() {
-        "imu" => SensorKind::Imu,
-        "mocap" => SensorKind::Mocap,
-        "range" => SensorKind::Range,
-        s => {
-            return Err(c.fail(
-                &key("sensor"),
-                format!("must be \"imu\", \"mocap\" or \"range\", got \"{s}\""),
-            ));
-        }
-    };
-    if sensor == SensorKind::Imu && kind == SensorFaultKind::Dropout {
+    const KINDS: [&str; 12] = [
+        "kill",
+        "stall",
+        "sensor-dropout",
+        "sensor-corrupt",
+        "sensor-freeze",
+        "topic-drop",
+        "topic-delay",
+        "topic-corrupt",
+        "wind-gust",
+        "force-torque",
+        "rotor-stuck",
+        "rotor-lost",
+    ];
+    let kind = f.kind.as_str();
+    if !KINDS.contains(&kind) {
         return Err(c.fail(
             &key("kind"),
-            "an IMU dropout is not supported: the IMU is the estimator's clock (use \"sensor-corrupt\", which the estimator rejects and propagates through)".into(),
+            format!("must be one of {KINDS:?}, got \"{kind}\""),
         ));
     }
+    // Which optional keys each kind takes; any other one present is refused.
+    let takes: &[&str] = match kind {
+        "kill" => &["service"],
+        "stall" => &["service", "duration-s"],
+        "sensor-dropout" | "sensor-corrupt" | "sensor-freeze" => &["sensor", "duration-s"],
+        "topic-drop" => &["topic", "duration-s"],
+        "topic-delay" => &["topic", "duration-s", "delay-s"],
+        "topic-corrupt" => &["topic", "duration-s", "value"],
+        "wind-gust" | "force-torque" => &["duration-s", "force-n", "torque-nm"],
+        _ => &["rotor", "duration-s"],
+    };
+    for (name, present) in [
+        ("duration-s", f.duration_s.is_some()),
+        ("service", f.service.is_some()),
+        ("sensor", f.sensor.is_some()),
+        ("topic", f.topic.is_some()),
+        ("delay-s", f.delay_s.is_some()),
+        ("value", f.value.is_some()),
+        ("force-n", f.force_n.is_some()),
+        ("torque-nm", f.torque_nm.is_some()),
+        ("rotor", f.rotor.is_some()),
+    ] {
+        if present && !takes.contains(&name) {
+            return Err(c.fail(
+                &key(name),
+                format!("a \"{kind}\" fault takes no {name} (it takes {takes:?})"),
+            ));
+        }
+    }
     c.non_negative(&key("at-s"), f.at_s)?;
-    c.positive(&key("duration-s"), &[f.duration_s])?;
-    Ok(SensorFault {
-        sensor,
-        kind,
+    if let Some(d) = f.duration_s {
+        c.positive(&key("duration-s"), &[d])?;
+    }
+    let required_duration = !matches!(kind, "kill" | "stall" | "rotor-stuck" | "rotor-lost");
+    if required_duration && f.duration_s.is_none() {
+        return Err(c.fail(
+            &key("duration-s"),
+            format!("a \"{kind}\" fault needs its length"),
+        ));
+    }
+    let need = |name: &str, v: Option<&String>| -> Result<String, ScenarioError> {
+        v.cloned()
+            .ok_or_else(|| c.fail(&key(name), format!("a \"{kind}\" fault needs its {name}")))
+    };
+    let service = |v: Option<&String>| -> Result<String, ScenarioError> {
+        let s = need("service", v)?;
+        if !PROCESS_SERVICES.contains(&s.as_str()) {
+            return Err(c.fail(
+                &key("service"),
+                format!("must be one of {PROCESS_SERVICES:?}, got \"{s}\""),
+            ));
+        }
+        Ok(s)
+    };
+    let topic = |v: Option<&String>| -> Result<String, ScenarioError> {
+        let t = need("topic", v)?;
+        if !FAULT_TOPICS.contains(&t.as_str()) {
+            return Err(c.fail(
+                &key("topic"),
+                format!("must be one of {FAULT_TOPICS:?} (sensors have the sensor-* kinds), got \"{t}\""),
+            ));
+        }
+        Ok(t)
+    };
+    let fault_kind = match kind {
+        "kill" => FaultKind::Kill {
+            service: service(f.service.as_ref())?,
+        },
+        "stall" => FaultKind::Stall {
+            service: service(f.service.as_ref())?,
+        },
+        "sensor-dropout" | "sensor-corrupt" | "sensor-freeze" => {
+            let name = need("sensor", f.sensor.as_ref())?;
+            let sensor = match name.as_str() {
+                "imu" => SensorKind::Imu,
+                "mocap" => SensorKind::Mocap,
+                "range" => SensorKind::Range,
+                s => {
+                    return Err(c.fail(
+                        &key("sensor"),
+                        format!("must be \"imu\", \"mocap\" or \"range\", got \"{s}\""),
+                    ));
+                }
+            };
+            let sk = match kind {
+                "sensor-dropout" => SensorFaultKind::Dropout,
+                "sensor-corrupt" => SensorFaultKind::Corrupt,
+                _ => SensorFaultKind::Freeze,
+            };
+            if sensor == SensorKind::Imu && sk == SensorFaultKind::Dropout {
+                return Err(c.fail(
+                    &key("kind"),
+                    "an IMU dropout is not supported: the IMU is the vehicle's clock (use \"sensor-corrupt\" or \"sensor-freeze\", which the estimator rejects or propagates through)".into(),
+                ));
+            }
+            FaultKind::Sensor { sensor, kind: sk }
+        }
+        "topic-drop" => FaultKind::TopicDrop {
+            topic: topic(f.topic.as_ref())?,
+        },
+        "topic-delay" => {
+            let d = f
+                .delay_s
+                .ok_or_else(|| c.fail(&key("delay-s"), "a \"topic-delay\" fault needs its delay".into()))?;
+            c.positive(&key("delay-s"), &[d])?;
+            let ticks = d * 1e3;
+            if (ticks - ticks.round()).abs() > 1e-9 || d > 1.0 {
+                return Err(c.fail(
+                    &key("delay-s"),
+                    format!("must be a whole number of 1 ms ticks, at most 1 s, got {d}"),
+                ));
+            }
+            FaultKind::TopicDelay {
+                topic: topic(f.topic.as_ref())?,
+                delay_s: d,
+            }
+        }
+        "topic-corrupt" => FaultKind::TopicCorrupt {
+            topic: topic(f.topic.as_ref())?,
+            nan: match f.value.as_deref() {
+                None | Some("nan") => true,
+                Some("out-of-range") => false,
+                Some(v) => {
+                    return Err(c.fail(
+                        &key("value"),
+                        format!("must be \"nan\" or \"out-of-range\", got \"{v}\""),
+                    ));
+                }
+            },
+        },
+        "wind-gust" | "force-torque" => {
+            let force_g_n = f.force_n.unwrap_or([0.0; 3]);
+            let torque_b_nm = f.torque_nm.unwrap_or([0.0; 3]);
+            c.finite(&key("force-n"), &force_g_n)?;
+            c.finite(&key("torque-nm"), &torque_b_nm)?;
+            FaultKind::Perturbation {
+                force_g_n,
+                torque_b_nm,
+                gust: kind == "wind-gust",
+            }
+        }
+        _ => {
+            let rotor = f
+                .rotor
+                .ok_or_else(|| c.fail(&key("rotor"), format!("a \"{kind}\" fault needs its rotor")))?;
+            if !(1..=4).contains(&rotor) {
+                return Err(c.fail(&key("rotor"), format!("must be 1 to 4, got {rotor}")));
+            }
+            FaultKind::Rotor {
+                rotor,
+                lost: kind == "rotor-lost",
+            }
+        }
+    };
+    Ok(Fault {
         at_s: f.at_s,
         duration_s: f.duration_s,
+        kind: fault_kind,
     })
+}
+
+fn validate_restarts(
+    c: &Checker,
+    r: &std::collections::BTreeMap<String, RawRestart>,
+) -> Result<std::collections::BTreeMap<String, u32>, ScenarioError> {
+    let mut out = std::collections::BTreeMap::new();
+    for (name, rs) in r {
+        let key = |k: &str| format!("restart.{name}.{k}");
+        if !RESTARTABLE.contains(&name.as_str()) {
+            return Err(c.fail(
+                &format!("restart.{name}"),
+                if PROCESS_SERVICES.contains(&name.as_str()) {
+                    format!("the {name} cannot be restarted (only {RESTARTABLE:?}): it owns the run's simulated time or its recording")
+                } else {
+                    format!("must name a service, one of {RESTARTABLE:?}")
+                },
+            ));
+        }
+        match rs.policy.as_str() {
+            "never" => {
+                if rs.max_restarts.is_some() {
+                    return Err(c.fail(
+                        &key("max-restarts"),
+                        "policy \"never\" takes no max-restarts".into(),
+                    ));
+                }
+            }
+            "on-failure" => {
+                let n = rs.max_restarts.unwrap_or(3);
+                if n == 0 || n > 100 {
+                    return Err(c.fail(&key("max-restarts"), format!("must be 1 to 100, got {n}")));
+                }
+                out.insert(name.clone(), n);
+            }
+            p => {
+                return Err(c.fail(
+                    &key("policy"),
+                    format!("must be \"never\" or \"on-failure\", got \"{p}\""),
+                ));
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn validate_fallbacks(c: &Checker, r: &RawScenario) -> Result<FallbackConfig, ScenarioError> {
+    let d = FallbackConfig::default();
+    let f = FallbackConfig {
+        lockstep_grace_s: r.run.lockstep_grace_s.unwrap_or(d.lockstep_grace_s),
+        link_timeout_s: r.mixer.link_timeout_s.unwrap_or(d.link_timeout_s),
+        mixer_failsafe: match r.mixer.failsafe.as_deref() {
+            None | Some("motors-off") => MixerFailsafe::MotorsOff,
+            Some("descend") => MixerFailsafe::Descend,
+            Some(m) => {
+                return Err(c.fail(
+                    "mixer.failsafe",
+                    format!("must be \"motors-off\" or \"descend\", got \"{m}\""),
+                ));
+            }
+        },
+        descend_thrust_ratio: r
+            .mixer
+            .descend_thrust_ratio
+            .unwrap_or(d.descend_thrust_ratio),
+        state_timeout_s: r.controller.state_timeout_s.unwrap_or(d.state_timeout_s),
+        descent_rate_mps: r.controller.descent_rate_mps.unwrap_or(d.descent_rate_mps),
+    };
+    c.positive("run.lockstep-grace-s", &[f.lockstep_grace_s])?;
+    if f.lockstep_grace_s > 60.0 {
+        return Err(c.fail(
+            "run.lockstep-grace-s",
+            format!("at most 60 s, got {}", f.lockstep_grace_s),
+        ));
+    }
+    for (key, v) in [
+        ("mixer.link-timeout-s", f.link_timeout_s),
+        ("controller.state-timeout-s", f.state_timeout_s),
+    ] {
+        c.positive(key, &[v])?;
+        if !(0.002..=1.0).contains(&v) {
+            return Err(c.fail(
+                key,
+                format!("must lie in [0.002, 1] s (at least two ticks), got {v}"),
+            ));
+        }
+    }
+    c.positive("mixer.descend-thrust-ratio", &[f.descend_thrust_ratio])?;
+    if f.descend_thrust_ratio >= 1.0 {
+        return Err(c.fail(
+            "mixer.descend-thrust-ratio",
+            format!("must be below 1 (a descent), got {}", f.descend_thrust_ratio),
+        ));
+    }
+    c.positive("controller.descent-rate-mps", &[f.descent_rate_mps])?;
+    Ok(f)
 }
 
 fn cat4(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> [f64; 12] {

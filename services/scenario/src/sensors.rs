@@ -140,6 +140,9 @@ pub enum SensorFaultKind {
     Dropout,
     /// The sensor publishes NaN in every value.
     Corrupt,
+    /// The sensor repeats its last sample before the fault (values and sample time),
+    /// stamped with the arrival time of each new one: a stuck driver.
+    Freeze,
 }
 
 /// `[[faults]]` on a sensor: from `at_s` for `duration_s`.

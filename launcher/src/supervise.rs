@@ -1,0 +1,446 @@
+//! Supervision of a run: the events the launcher sees and makes (faults injected, processes
+//! exited and restarted, heartbeats lost, state, mode and failsafe changes), published on
+//! `launcher/events` so the recording holds them and listed in the summary; the process
+//! faults it injects itself (kill, stall); and what the fault expectations are judged on
+//! (when the expected fallback engaged, the true envelope).
+
+use crate::procs::Proc;
+use crate::summary::{Envelope, EventRecord, FaultResponse};
+use anyhow::Result;
+use ipc_types::{
+    Actuators, Event, Health, ServiceId, Truth, Wrench, control_mode, event_kind, failsafe,
+    service_state,
+};
+use runtime::Pub;
+use scenario::faults::{ExpectedFallback, Fault, FaultKind};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// At most this many events are listed in the summary (all are published and recorded).
+const SUMMARY_EVENTS: usize = 400;
+
+/// Simulated time without a `health/<service>` message after which its heartbeat is lost
+/// (services report every 100 ms of simulated time while they step; the guidance steps at
+/// its sampling rate).
+pub const HEARTBEAT_TIMEOUT_NS: u64 = 500_000_000;
+
+fn kind_name(kind: u32) -> &'static str {
+    match kind {
+        event_kind::FAULT_INJECTED => "fault-injected",
+        event_kind::FAULT_CLEARED => "fault-cleared",
+        event_kind::PROCESS_EXITED => "process-exited",
+        event_kind::PROCESS_RESTARTED => "process-restarted",
+        event_kind::HEARTBEAT_LOST => "heartbeat-lost",
+        event_kind::HEARTBEAT_BACK => "heartbeat-back",
+        event_kind::STATE_CHANGED => "state-changed",
+        event_kind::CONTROL_MODE => "control-mode",
+        event_kind::MIXER_FAILSAFE => "mixer-failsafe",
+        _ => "unknown",
+    }
+}
+
+/// Names of [`service_state`] values.
+pub fn state_name(s: u32) -> &'static str {
+    match s {
+        service_state::STARTING => "starting",
+        service_state::READY => "ready",
+        service_state::RUNNING => "running",
+        service_state::DEGRADED => "degraded",
+        service_state::STOPPING => "stopping",
+        _ => "unknown",
+    }
+}
+
+fn mode_name(m: u32) -> &'static str {
+    match m {
+        control_mode::NOMINAL => "nominal",
+        control_mode::HOLD => "hold",
+        control_mode::STALE_PLAN => "stale-plan",
+        control_mode::DESCENT => "descent",
+        _ => "unknown",
+    }
+}
+
+fn failsafe_name(m: u32) -> &'static str {
+    match m {
+        failsafe::NONE => "none",
+        failsafe::HOLD_LAST => "hold-last",
+        failsafe::MOTORS_OFF => "motors-off",
+        failsafe::DESCEND => "descend",
+        _ => "unknown",
+    }
+}
+
+/// The run's events and what the fault expectations are judged on.
+pub struct Supervision {
+    publisher: Pub<Event>,
+    /// Events, oldest first (the first [`SUMMARY_EVENTS`]).
+    pub list: Vec<EventRecord>,
+    /// Events published but not listed.
+    pub unlisted: u64,
+    states: BTreeMap<&'static str, u32>,
+    heartbeat: BTreeMap<&'static str, (u64, bool)>,
+    control_mode: Option<u32>,
+    failsafe: Option<u32>,
+    rejected: BTreeMap<&'static str, u64>,
+    first_fault_ns: Option<u64>,
+    expected: Option<ExpectedFallback>,
+    /// First sign after the first fault that a service noticed something.
+    detected_ns: Option<u64>,
+    /// When the expected fallback engaged (at or after the first fault).
+    engaged_ns: Option<u64>,
+    /// Restarts made.
+    pub restarts: u32,
+    /// The true envelope.
+    pub envelope: Envelope,
+}
+
+impl Supervision {
+    /// Publishing on `launcher/events`.
+    pub fn new(publisher: Pub<Event>, faults: &[Fault], expected: Option<ExpectedFallback>) -> Self {
+        Self {
+            publisher,
+            list: Vec::new(),
+            unlisted: 0,
+            states: BTreeMap::new(),
+            heartbeat: BTreeMap::new(),
+            control_mode: None,
+            failsafe: None,
+            rejected: BTreeMap::new(),
+            first_fault_ns: faults
+                .iter()
+                .map(|f| (f.at_s * 1e9).round() as u64)
+                .min(),
+            expected,
+            detected_ns: None,
+            engaged_ns: None,
+            restarts: 0,
+            envelope: Envelope {
+                min_position_m: [f64::INFINITY; 3],
+                max_position_m: [f64::NEG_INFINITY; 3],
+                max_tilt_rad: 0.0,
+            },
+        }
+    }
+
+    fn after_fault(&self, t_ns: u64) -> bool {
+        self.first_fault_ns.is_some_and(|f| t_ns >= f)
+    }
+
+    fn detected(&mut self, t_ns: u64) {
+        if self.after_fault(t_ns) && self.detected_ns.is_none() {
+            self.detected_ns = Some(t_ns);
+        }
+    }
+
+    fn engaged(&mut self, which: ExpectedFallback, t_ns: u64) {
+        if self.expected == Some(which) && self.after_fault(t_ns) && self.engaged_ns.is_none() {
+            self.engaged_ns = Some(t_ns);
+        }
+    }
+
+    /// Records and publishes one event.
+    pub fn push(&mut self, t_ns: u64, kind: u32, value: u32, service: &str, detail: &str) {
+        let mut e = Event {
+            kind,
+            value,
+            ..Event::default()
+        };
+        let n = service.len().min(16);
+        e.service[..n].copy_from_slice(&service.as_bytes()[..n]);
+        e.set_detail(detail);
+        if let Err(err) = self.publisher.publish(t_ns, t_ns, |m| *m = e) {
+            eprintln!("launcher: cannot publish an event: {err:#}");
+        }
+        if self.list.len() < SUMMARY_EVENTS {
+            self.list.push(EventRecord {
+                t_s: t_ns as f64 * 1e-9,
+                kind: kind_name(kind).into(),
+                service: service.into(),
+                detail: detail.into(),
+            });
+        } else {
+            self.unlisted += 1;
+        }
+        if matches!(
+            kind,
+            event_kind::PROCESS_EXITED | event_kind::HEARTBEAT_LOST
+        ) {
+            self.detected(t_ns);
+        }
+        if kind == event_kind::PROCESS_RESTARTED {
+            self.engaged(ExpectedFallback::Restart, t_ns);
+        }
+    }
+
+    /// A `health/<service>` message: state changes, rejected inputs, heartbeat.
+    pub fn health(&mut self, id: ServiceId, h: &Health) {
+        let name = id.name();
+        let t = h.header.sim_time_ns;
+        if let Some((_, lost)) = self.heartbeat.get(name)
+            && *lost
+        {
+            self.push(t, event_kind::HEARTBEAT_BACK, 0, name, "health/ reports again");
+        }
+        self.heartbeat.insert(name, (t, false));
+        if self.states.get(name) != Some(&h.state) {
+            let was = self.states.insert(name, h.state);
+            // Into or out of a fallback; not the start-up steps nor the final STOPPING.
+            if h.state == service_state::DEGRADED || was == Some(service_state::DEGRADED) {
+                let detail = format!(
+                    "{} -> {}",
+                    was.map_or("-", state_name),
+                    state_name(h.state)
+                );
+                self.push(t, event_kind::STATE_CHANGED, h.state, name, &detail);
+            }
+        }
+        let before = self.rejected.insert(name, h.rejected_inputs).unwrap_or(0);
+        if h.rejected_inputs > before && self.after_fault(t) {
+            self.detected(t);
+            let which = match id {
+                ServiceId::Estimator => Some(ExpectedFallback::EstimatorRejects),
+                ServiceId::Controller => Some(ExpectedFallback::ControllerRejects),
+                ServiceId::Mixer => Some(ExpectedFallback::MixerRejects),
+                _ => None,
+            };
+            if let Some(w) = which {
+                self.engaged(w, t);
+            }
+        }
+    }
+
+    /// Heartbeats of the services in `alive` against the plant's simulated time.
+    pub fn check_heartbeats(&mut self, now_ns: u64, alive: &[&'static str]) {
+        let lost: Vec<(&'static str, u64)> = self
+            .heartbeat
+            .iter()
+            .filter(|(name, (t, lost))| {
+                alive.contains(name) && !lost && now_ns > t + HEARTBEAT_TIMEOUT_NS
+            })
+            .map(|(name, (t, _))| (*name, *t))
+            .collect();
+        for (name, t) in lost {
+            self.heartbeat.insert(name, (t, true));
+            let detail = format!("no health/{name} since t = {:.3} s", t as f64 * 1e-9);
+            self.push(now_ns, event_kind::HEARTBEAT_LOST, 0, name, &detail);
+        }
+    }
+
+    /// Forgets a service's heartbeat (it exited; a successor starts its own).
+    pub fn forget(&mut self, name: &str) {
+        self.heartbeat.remove(name);
+        self.states.remove(name);
+        self.rejected.remove(name);
+    }
+
+    /// A `controller/wrench` message: mode changes.
+    pub fn wrench(&mut self, w: &Wrench) {
+        let t = w.header.sim_time_ns;
+        if self.control_mode != Some(w.mode) {
+            let was = self.control_mode.replace(w.mode);
+            if was.is_some() || w.mode != control_mode::NOMINAL {
+                let detail = format!("{} -> {}", was.map_or("-", mode_name), mode_name(w.mode));
+                self.push(t, event_kind::CONTROL_MODE, w.mode, "controller", &detail);
+            }
+            if w.mode != control_mode::NOMINAL {
+                self.detected(t);
+            }
+            match w.mode {
+                control_mode::DESCENT => self.engaged(ExpectedFallback::ControllerDescent, t),
+                control_mode::HOLD => self.engaged(ExpectedFallback::ControllerHold, t),
+                control_mode::STALE_PLAN => self.engaged(ExpectedFallback::StalePlan, t),
+                _ => {}
+            }
+        }
+    }
+
+    /// A `mixer/actuators` message: failsafe changes.
+    pub fn actuators(&mut self, a: &Actuators) {
+        let t = a.header.sim_time_ns;
+        if self.failsafe != Some(a.failsafe) {
+            let was = self.failsafe.replace(a.failsafe);
+            if was.is_some() || a.failsafe != failsafe::NONE {
+                let detail = format!(
+                    "{} -> {}",
+                    was.map_or("-", failsafe_name),
+                    failsafe_name(a.failsafe)
+                );
+                self.push(t, event_kind::MIXER_FAILSAFE, a.failsafe, "mixer", &detail);
+            }
+            if a.failsafe != failsafe::NONE {
+                self.detected(t);
+            }
+            if matches!(a.failsafe, failsafe::MOTORS_OFF | failsafe::DESCEND) {
+                self.engaged(ExpectedFallback::MixerFailsafe, t);
+            }
+        }
+    }
+
+    /// A `plant/truth` message: the envelope.
+    pub fn truth(&mut self, t: &Truth) {
+        let e = &mut self.envelope;
+        for k in 0..3 {
+            e.min_position_m[k] = e.min_position_m[k].min(t.pos_g_m[k]);
+            e.max_position_m[k] = e.max_position_m[k].max(t.pos_g_m[k]);
+        }
+        // The body z axis's ground z component: 1 - 2 (x^2 + y^2) of q = (w, x, y, z).
+        let q = t.quat_gb;
+        let up = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]);
+        e.max_tilt_rad = e.max_tilt_rad.max(up.clamp(-1.0, 1.0).acos());
+    }
+
+    /// The fault response for the summary, when the scenario has faults.
+    pub fn response(&self) -> Option<FaultResponse> {
+        let f = self.first_fault_ns?;
+        let s = |t: u64| t as f64 * 1e-9;
+        Some(FaultResponse {
+            first_fault_s: s(f),
+            detected_at_s: self.detected_ns.map(s),
+            detect_after_s: self.detected_ns.map(|t| s(t - f)),
+            fallback: self.expected.map(|e| e.name().to_string()),
+            fallback_at_s: self.engaged_ns.map(s),
+            fallback_after_s: self.engaged_ns.map(|t| s(t - f)),
+        })
+    }
+}
+
+/// Where a process fault is.
+enum Phase {
+    Pending,
+    /// A stall in force since this wall instant.
+    Stalled(Instant),
+    Done,
+}
+
+/// The faults of the scenario as the launcher plays them: kills and stalls it makes
+/// itself; the others act in the services and are only logged here when they start and
+/// end.
+pub struct FaultPlayer {
+    items: Vec<(Fault, Phase, bool)>,
+}
+
+impl FaultPlayer {
+    /// The scenario's faults, none started.
+    pub fn new(faults: &[Fault]) -> Self {
+        Self {
+            items: faults
+                .iter()
+                .map(|f| (f.clone(), Phase::Pending, false))
+                .collect(),
+        }
+    }
+
+    /// Whether a kill fault has been played on `service`.
+    pub fn killed(&self, service: &str) -> bool {
+        self.items.iter().any(|(f, p, _)| {
+            matches!(&f.kind, FaultKind::Kill { service: s } if s == service)
+                && matches!(p, Phase::Done)
+        })
+    }
+
+    /// Plays what is due at simulated time `t_ns`.
+    pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) {
+        let t_s = t_ns as f64 * 1e-9;
+        for (f, phase, logged_end) in &mut self.items {
+            match (&f.kind, &*phase) {
+                (_, Phase::Pending) if t_s >= f.at_s => {
+                    let (detail, service) = describe(f);
+                    match &f.kind {
+                        FaultKind::Kill { service } => {
+                            if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                                p.signal(libc::SIGKILL);
+                            }
+                            *phase = Phase::Done;
+                        }
+                        FaultKind::Stall { service } => {
+                            if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                                p.signal(libc::SIGSTOP);
+                            }
+                            *phase = Phase::Stalled(Instant::now());
+                        }
+                        _ => *phase = Phase::Done,
+                    }
+                    sup.push(t_ns, event_kind::FAULT_INJECTED, 0, &service, &detail);
+                }
+                (FaultKind::Stall { service }, Phase::Stalled(since)) => {
+                    let wall = f.duration_s.map(Duration::from_secs_f64);
+                    if t_s >= f.end_s() || wall.is_some_and(|d| since.elapsed() >= d) {
+                        if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                            p.signal(libc::SIGCONT);
+                        }
+                        *phase = Phase::Done;
+                        *logged_end = true;
+                        sup.push(t_ns, event_kind::FAULT_CLEARED, 0, service, "stall: SIGCONT");
+                    }
+                }
+                (_, Phase::Done) if !*logged_end && t_s >= f.end_s() => {
+                    *logged_end = true;
+                    let (detail, service) = describe(f);
+                    sup.push(
+                        t_ns,
+                        event_kind::FAULT_CLEARED,
+                        0,
+                        &service,
+                        &format!("end of {detail}"),
+                    );
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Resumes every stalled process (the run is ending: a stopped process cannot hear
+    /// SIGTERM).
+    pub fn resume_all(&mut self, procs: &[Proc]) {
+        for (f, phase, _) in &mut self.items {
+            if let (FaultKind::Stall { service }, Phase::Stalled(_)) = (&f.kind, &*phase) {
+                if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                    p.signal(libc::SIGCONT);
+                }
+                *phase = Phase::Done;
+            }
+        }
+    }
+}
+
+/// A fault as text, and the service it concerns (empty for the vehicle and its sensors).
+fn describe(f: &Fault) -> (String, String) {
+    let name = f.name();
+    match &f.kind {
+        FaultKind::Kill { service } => (format!("{name}: SIGKILL"), service.clone()),
+        FaultKind::Stall { service } => (format!("{name}: SIGSTOP"), service.clone()),
+        FaultKind::Sensor { sensor, .. } => (format!("{name} on {}", sensor.name()), String::new()),
+        FaultKind::TopicDrop { topic }
+        | FaultKind::TopicDelay { topic, .. }
+        | FaultKind::TopicCorrupt { topic, .. } => (format!("{name} on {topic}"), String::new()),
+        FaultKind::Perturbation {
+            force_g_n,
+            torque_b_nm,
+            ..
+        } => (
+            format!("{name}: force {force_g_n:?} N, torque {torque_b_nm:?} N m"),
+            "plant".into(),
+        ),
+        FaultKind::Rotor { rotor, .. } => (format!("{name}: rotor {rotor}"), "plant".into()),
+    }
+}
+
+/// Republishes the whole mission (a restarted controller has none).
+pub fn publish_mission(
+    setpoint: &mut Pub<ipc_types::Setpoint>,
+    mission: &[scenario::MissionItem],
+) -> Result<()> {
+    let count = mission.len() as u32;
+    for (i, m) in mission.iter().enumerate() {
+        let from_ns = (m.t_s * 1e9).round() as u64;
+        setpoint.publish(0, 0, |s| {
+            s.valid_from_ns = from_ns;
+            s.pos_g_m = m.position_m;
+            s.euler_rad = m.euler_rad;
+            s.index = i as u32;
+            s.count = count;
+        })?;
+    }
+    Ok(())
+}

@@ -1,0 +1,300 @@
+//! Injected faults (`[[faults]]`), restart policies (`[restart.<service>]`) and the
+//! parameters of the consumers' fallback ladders (`[mixer]`, `[controller]`, `[run]`).
+
+use crate::sensors::{SensorFault, SensorFaultKind, SensorKind};
+
+/// The services a process fault (`kill`, `stall`) or a restart policy may name.
+pub const PROCESS_SERVICES: [&str; 6] = [
+    "plant",
+    "estimator",
+    "controller",
+    "mixer",
+    "guidance",
+    "recorder",
+];
+
+/// The services a restart policy may name: the plant owns simulated time and the true
+/// state (a new plant would be a new world), the recorder owns the file (a new one would
+/// truncate it).
+pub const RESTARTABLE: [&str; 4] = ["estimator", "controller", "mixer", "guidance"];
+
+/// The topics a `topic-drop`, `topic-delay` or `topic-corrupt` fault may act on: the links
+/// between the flight services (the sensors have their own fault kinds).
+pub const FAULT_TOPICS: [&str; 4] = [
+    "estimator/state",
+    "controller/wrench",
+    "mixer/actuators",
+    "guidance/plan",
+];
+
+/// What a fault does.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FaultKind {
+    /// SIGKILL to the service's process at `at_s`.
+    Kill {
+        /// The service.
+        service: String,
+    },
+    /// SIGSTOP to the service's process at `at_s`, SIGCONT after `duration_s` of simulated
+    /// time (or of wall time, when simulated time stands still meanwhile: a stalled plant,
+    /// or a stalled mixer in lockstep).
+    Stall {
+        /// The service.
+        service: String,
+    },
+    /// A sensor goes silent, sends NaN, or repeats its last sample.
+    Sensor {
+        /// The sensor.
+        sensor: SensorKind,
+        /// What it does.
+        kind: SensorFaultKind,
+    },
+    /// The topic's publisher sends nothing (the sequence numbers run on: consumers see the
+    /// gap).
+    TopicDrop {
+        /// The topic, one of [`FAULT_TOPICS`].
+        topic: String,
+    },
+    /// The topic's publisher holds each message for `delay_s` of simulated time.
+    TopicDelay {
+        /// The topic, one of [`FAULT_TOPICS`].
+        topic: String,
+        /// Delay (s), a whole number of ticks.
+        delay_s: f64,
+    },
+    /// The topic's publisher spoils each message ([`ipc_types::Corruptible`]).
+    TopicCorrupt {
+        /// The topic, one of [`FAULT_TOPICS`].
+        topic: String,
+        /// NaN, or a value far out of range.
+        nan: bool,
+    },
+    /// An external force (ground frame) and torque (body frame) on the vehicle: a step
+    /// (`force-torque`) or a 1 - cos gust that peaks at the window's middle (`wind-gust`,
+    /// seed 003 Fig. 9's perturbation).
+    Perturbation {
+        /// Peak force, ground frame (N).
+        force_g_n: [f64; 3],
+        /// Peak torque, body frame (N m).
+        torque_b_nm: [f64; 3],
+        /// The 1 - cos profile instead of a step.
+        gust: bool,
+    },
+    /// Rotor `rotor` (1 to 4) is stuck at its spin and tilts of `at_s`, or lost (no thrust,
+    /// no drag torque).
+    Rotor {
+        /// 1 to 4.
+        rotor: usize,
+        /// Lost rather than stuck.
+        lost: bool,
+    },
+}
+
+/// One `[[faults]]` item.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fault {
+    /// Start (s of simulated time).
+    pub at_s: f64,
+    /// Length (s); `None` for a kill, and for rotor faults and stalls that last to the end.
+    pub duration_s: Option<f64>,
+    /// What it does.
+    pub kind: FaultKind,
+}
+
+impl Fault {
+    /// Whether the fault is on at simulated time `t_ns`.
+    pub fn active(&self, t_ns: u64) -> bool {
+        let t = t_ns as f64 * 1e-9;
+        t >= self.at_s && self.duration_s.is_none_or(|d| t < self.at_s + d)
+    }
+
+    /// The end of its window (s), infinite when it lasts.
+    pub fn end_s(&self) -> f64 {
+        self.duration_s.map_or(f64::INFINITY, |d| self.at_s + d)
+    }
+
+    /// The kind's name in scenario files.
+    pub fn name(&self) -> &'static str {
+        match &self.kind {
+            FaultKind::Kill { .. } => "kill",
+            FaultKind::Stall { .. } => "stall",
+            FaultKind::Sensor { kind, .. } => match kind {
+                SensorFaultKind::Dropout => "sensor-dropout",
+                SensorFaultKind::Corrupt => "sensor-corrupt",
+                SensorFaultKind::Freeze => "sensor-freeze",
+            },
+            FaultKind::TopicDrop { .. } => "topic-drop",
+            FaultKind::TopicDelay { .. } => "topic-delay",
+            FaultKind::TopicCorrupt { .. } => "topic-corrupt",
+            FaultKind::Perturbation { gust: true, .. } => "wind-gust",
+            FaultKind::Perturbation { gust: false, .. } => "force-torque",
+            FaultKind::Rotor { lost: false, .. } => "rotor-stuck",
+            FaultKind::Rotor { lost: true, .. } => "rotor-lost",
+        }
+    }
+
+    /// The sensor fault, when it is one.
+    pub fn as_sensor(&self) -> Option<SensorFault> {
+        match self.kind {
+            FaultKind::Sensor { sensor, kind } => Some(SensorFault {
+                sensor,
+                kind,
+                at_s: self.at_s,
+                duration_s: self.duration_s.unwrap_or(f64::INFINITY),
+            }),
+            _ => None,
+        }
+    }
+
+    /// The topic it acts on, for topic faults.
+    pub fn topic(&self) -> Option<&str> {
+        match &self.kind {
+            FaultKind::TopicDrop { topic }
+            | FaultKind::TopicDelay { topic, .. }
+            | FaultKind::TopicCorrupt { topic, .. } => Some(topic),
+            _ => None,
+        }
+    }
+
+    /// The external force (ground) and torque (body) of a perturbation at `t_ns`, zero
+    /// outside its window.
+    pub fn perturbation_at(&self, t_ns: u64) -> Option<([f64; 3], [f64; 3])> {
+        let FaultKind::Perturbation {
+            force_g_n,
+            torque_b_nm,
+            gust,
+        } = self.kind
+        else {
+            return None;
+        };
+        if !self.active(t_ns) {
+            return Some(([0.0; 3], [0.0; 3]));
+        }
+        let s = match (gust, self.duration_s) {
+            (true, Some(d)) => {
+                let phase = (t_ns as f64 * 1e-9 - self.at_s) / d;
+                0.5 * (1.0 - (2.0 * std::f64::consts::PI * phase).cos())
+            }
+            _ => 1.0,
+        };
+        Some((force_g_n.map(|f| f * s), torque_b_nm.map(|t| t * s)))
+    }
+}
+
+/// What the mixer does once its wrench commands have stopped for the link timeout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MixerFailsafe {
+    /// Seed 003: every motor off.
+    MotorsOff,
+    /// Level, a constant below-hover collective thrust, zero torque.
+    Descend,
+}
+
+/// The parameters of the consumers' fallback ladders.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FallbackConfig {
+    /// Lockstep only: how long (wall s) a consumer waits for an input of the tick before it
+    /// treats it as missing and serves the tick from its fallback. `[run] lockstep-grace-s`,
+    /// default 1. The mixer waits three times this (the controller may itself be waiting
+    /// out a grace for a plan, then for a state).
+    pub lockstep_grace_s: f64,
+    /// Wrench age (s of simulated time) beyond which the mixer's link is lost.
+    /// `[mixer] link-timeout-s`, default 0.03.
+    pub link_timeout_s: f64,
+    /// `[mixer] failsafe`, default `"motors-off"`.
+    pub mixer_failsafe: MixerFailsafe,
+    /// Collective thrust of the mixer's descent, a share of the weight.
+    /// `[mixer] descend-thrust-ratio`, default 0.9.
+    pub descend_thrust_ratio: f64,
+    /// State-estimate age (s) beyond which the controller dead-reckons and descends.
+    /// `[controller] state-timeout-s`, default 0.02.
+    pub state_timeout_s: f64,
+    /// Descent rate of the controller's fallback (m/s). `[controller] descent-rate-mps`,
+    /// default 0.5.
+    pub descent_rate_mps: f64,
+}
+
+impl Default for FallbackConfig {
+    fn default() -> Self {
+        Self {
+            lockstep_grace_s: 1.0,
+            link_timeout_s: 0.03,
+            mixer_failsafe: MixerFailsafe::MotorsOff,
+            descend_thrust_ratio: 0.9,
+            state_timeout_s: 0.02,
+            descent_rate_mps: 0.5,
+        }
+    }
+}
+
+impl FallbackConfig {
+    /// The link timeout in ns.
+    pub fn link_timeout_ns(&self) -> u64 {
+        (self.link_timeout_s * 1e9).round() as u64
+    }
+
+    /// The state timeout in ns.
+    pub fn state_timeout_ns(&self) -> u64 {
+        (self.state_timeout_s * 1e9).round() as u64
+    }
+
+    /// The lockstep grace of a consumer, `factor` times the run's.
+    pub fn grace(&self, factor: f64) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(self.lockstep_grace_s * factor)
+    }
+}
+
+/// Which fallback a fault scenario expects to engage, `[expect] fallback`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExpectedFallback {
+    /// The mixer's failsafe (motors off or descend).
+    MixerFailsafe,
+    /// The controller's descent on dead reckoning.
+    ControllerDescent,
+    /// The controller holds a position.
+    ControllerHold,
+    /// The controller follows the last plan, shifted.
+    StalePlan,
+    /// The estimator rejects inputs (its health counts them).
+    EstimatorRejects,
+    /// The controller rejects inputs.
+    ControllerRejects,
+    /// The mixer rejects inputs.
+    MixerRejects,
+    /// A restart of the faulted process.
+    Restart,
+}
+
+impl ExpectedFallback {
+    /// Names in scenario files.
+    pub const NAMES: [&'static str; 8] = [
+        "mixer-failsafe",
+        "controller-descent",
+        "controller-hold",
+        "stale-plan",
+        "estimator-rejects",
+        "controller-rejects",
+        "mixer-rejects",
+        "restart",
+    ];
+
+    /// The fallback of a name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Some(match s {
+            "mixer-failsafe" => Self::MixerFailsafe,
+            "controller-descent" => Self::ControllerDescent,
+            "controller-hold" => Self::ControllerHold,
+            "stale-plan" => Self::StalePlan,
+            "estimator-rejects" => Self::EstimatorRejects,
+            "controller-rejects" => Self::ControllerRejects,
+            "mixer-rejects" => Self::MixerRejects,
+            "restart" => Self::Restart,
+            _ => return None,
+        })
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
