@@ -74,7 +74,8 @@ stamped!(
     Health,
     RunControl,
     Plan,
-    Event
+    Event,
+    Esc
 );
 
 /// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
@@ -112,7 +113,8 @@ corruptible!(
     Setpoint => |m| m.pos_g_m[2],
     Wrench => |m| m.force_b_n[2],
     Actuators => |m| m.spin_radps[0],
-    Plan => |m| m.y_bar[0][2];
+    Plan => |m| m.y_bar[0][2],
+    Esc => |m| m.spin_radps[0];
     Hops, Health, RunControl, Event
 );
 
@@ -361,6 +363,13 @@ pub mod saturation {
     pub const LIMITS_OFF: u32 = 1 << 13;
     /// The allocation solver failed; the previous command is held.
     pub const SOLVER_FAILED: u32 = 1 << 14;
+    /// Rotor `rotor` (1-based) is taken for failed (its telemetry does not follow its
+    /// commands): the allocation runs on the other three, counting its measured thrust.
+    pub const fn rotor_failed(rotor: usize) -> u32 {
+        1 << (16 + rotor - 1)
+    }
+    /// Every bit of [`rotor_failed`].
+    pub const ROTORS_FAILED: u32 = 0xf << 16;
 }
 
 /// How the mixer allocated, [`Actuators::alloc_method`].
@@ -557,6 +566,24 @@ pub struct RunControl {
 }
 const _: () = assert!(size_of::<RunControl>() == 40);
 
+/// `plant/esc`, 1 kHz: what each rotor's speed controller and tilt servos measure, the
+/// applied state over the step that ended at `sim_time_ns` (for the mixer's rotor fault
+/// detection; a real ESC reports its RPM, a servo its angle).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.plant.Esc.v1")]
+pub struct Esc {
+    /// Common header.
+    pub header: Header,
+    /// Spin rate per rotor (rad/s).
+    pub spin_radps: [f64; 4],
+    /// Tilt epsilon per rotor (rad).
+    pub tilt_eps_rad: [f64; 4],
+    /// Tilt eta per rotor (rad).
+    pub tilt_eta_rad: [f64; 4],
+}
+const _: () = assert!(size_of::<Esc>() == 128);
+
 /// Kinds of [`Event`].
 pub mod event_kind {
     /// A fault of the scenario was injected.
@@ -577,6 +604,8 @@ pub mod event_kind {
     pub const CONTROL_MODE: u32 = 8;
     /// The mixer's link state changed (`Event::value` = the new [`crate::failsafe`]).
     pub const MIXER_FAILSAFE: u32 = 9;
+    /// The mixer took a rotor for failed and reallocates (`Event::value` = the rotor).
+    pub const ROTOR_FAILED: u32 = 10;
 }
 
 /// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the
@@ -671,6 +700,8 @@ pub enum Topic {
     PlantMocap,
     /// [`Range`] from the plant.
     PlantRange,
+    /// [`Esc`] from the plant.
+    PlantEsc,
     /// [`Hops`] from the estimator (timing runs).
     EstimatorHops,
     /// [`EstimatedState`] from the estimator.
@@ -753,6 +784,7 @@ impl Topic {
             Self::PlantImu => "plant/imu".into(),
             Self::PlantMocap => "plant/mocap".into(),
             Self::PlantRange => "plant/range".into(),
+            Self::PlantEsc => "plant/esc".into(),
             Self::EstimatorHops => "estimator/hops".into(),
             Self::EstimatorState => "estimator/state".into(),
             Self::CommanderSetpoint => "commander/setpoint".into(),

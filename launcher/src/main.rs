@@ -11,6 +11,7 @@
 
 mod check;
 mod inspect;
+mod probe;
 mod procs;
 mod report;
 mod start;
@@ -47,6 +48,9 @@ enum Command {
     /// Spin until killed (the competing load of `timing`).
     #[command(hide = true)]
     Busy,
+    /// Try to get into a run from outside (the isolation test, as another user).
+    #[command(hide = true)]
+    Probe(probe::ProbeArgs),
 }
 
 /// Exit codes of `launcher`.
@@ -71,6 +75,7 @@ fn main() -> ExitCode {
         Command::Report(a) => report::report(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::Busy => timing::busy(),
+        Command::Probe(a) => probe::probe(&a),
     };
     ExitCode::from(code)
 }

@@ -439,11 +439,15 @@ fn run(
     let stop = StopFlag::install()?;
     let bins = bin_dir(args.bin_dir.as_deref())?;
     let bus = Bus::new(run_id, "launcher")?;
+    // The run's shared memory is its user's alone (iceoryx2 leaves its node counter open to
+    // everyone).
+    runtime::restrict_run_files(run_id);
     // Every topic exists before any process starts, with the one QoS of the runtime.
     bus.ensure_topic::<Truth>(Topic::PlantTruth)?;
     bus.ensure_topic::<Imu>(Topic::PlantImu)?;
     bus.ensure_topic::<Mocap>(Topic::PlantMocap)?;
     bus.ensure_topic::<Range>(Topic::PlantRange)?;
+    bus.ensure_topic::<ipc_types::Esc>(Topic::PlantEsc)?;
     bus.ensure_topic::<EstimatedState>(Topic::EstimatorState)?;
     bus.ensure_topic::<Setpoint>(Topic::CommanderSetpoint)?;
     bus.ensure_topic::<Wrench>(Topic::ControllerWrench)?;
@@ -987,7 +991,10 @@ fn run(
             env.max_tilt_rad
         ));
     }
-    if let Some(true) = e.recording_complete {
+    // Judged on the recording; a run with --no-record has none to judge.
+    if let Some(true) = e.recording_complete
+        && recording.is_some()
+    {
         let drops = sc
             .faults
             .iter()

@@ -9,7 +9,7 @@ use crate::summary::{Envelope, EventRecord, FaultResponse};
 use anyhow::Result;
 use ipc_types::{
     Actuators, Event, Health, ServiceId, Truth, Wrench, control_mode, event_kind, failsafe,
-    service_state,
+    saturation, service_state,
 };
 use runtime::Pub;
 use scenario::faults::{ExpectedFallback, Fault, FaultKind};
@@ -35,6 +35,7 @@ fn kind_name(kind: u32) -> &'static str {
         event_kind::STATE_CHANGED => "state-changed",
         event_kind::CONTROL_MODE => "control-mode",
         event_kind::MIXER_FAILSAFE => "mixer-failsafe",
+        event_kind::ROTOR_FAILED => "rotor-failed",
         _ => "unknown",
     }
 }
@@ -82,6 +83,7 @@ pub struct Supervision {
     heartbeat: BTreeMap<&'static str, (u64, bool)>,
     control_mode: Option<u32>,
     failsafe: Option<u32>,
+    rotors_failed: u32,
     rejected: BTreeMap<&'static str, u64>,
     first_fault_ns: Option<u64>,
     expected: Option<ExpectedFallback>,
@@ -106,6 +108,7 @@ impl Supervision {
             heartbeat: BTreeMap::new(),
             control_mode: None,
             failsafe: None,
+            rotors_failed: 0,
             rejected: BTreeMap::new(),
             first_fault_ns: faults
                 .iter()
@@ -127,15 +130,16 @@ impl Supervision {
         self.first_fault_ns.is_some_and(|f| t_ns >= f)
     }
 
+    /// The streams arrive at the launcher in no fixed order: the earliest sign counts.
     fn detected(&mut self, t_ns: u64) {
-        if self.after_fault(t_ns) && self.detected_ns.is_none() {
-            self.detected_ns = Some(t_ns);
+        if self.after_fault(t_ns) {
+            self.detected_ns = Some(self.detected_ns.map_or(t_ns, |d| d.min(t_ns)));
         }
     }
 
     fn engaged(&mut self, which: ExpectedFallback, t_ns: u64) {
-        if self.expected == Some(which) && self.after_fault(t_ns) && self.engaged_ns.is_none() {
-            self.engaged_ns = Some(t_ns);
+        if self.expected == Some(which) && self.after_fault(t_ns) {
+            self.engaged_ns = Some(self.engaged_ns.map_or(t_ns, |d| d.min(t_ns)));
         }
     }
 
@@ -182,7 +186,11 @@ impl Supervision {
         {
             self.push(t, event_kind::HEARTBEAT_BACK, 0, name, "health/ reports again");
         }
-        self.heartbeat.insert(name, (t, false));
+        // A starting process reports READY at simulated time 0: its heartbeat counts from
+        // its first step.
+        if h.state >= service_state::RUNNING {
+            self.heartbeat.insert(name, (t, false));
+        }
         if self.states.get(name) != Some(&h.state) {
             let was = self.states.insert(name, h.state);
             // Into or out of a fallback; not the start-up steps nor the final STOPPING.
@@ -255,9 +263,24 @@ impl Supervision {
         }
     }
 
-    /// A `mixer/actuators` message: failsafe changes.
+    /// A `mixer/actuators` message: failsafe changes, rotors taken for failed.
     pub fn actuators(&mut self, a: &Actuators) {
         let t = a.header.sim_time_ns;
+        let failed = a.saturation & saturation::ROTORS_FAILED;
+        if failed & !self.rotors_failed != 0 {
+            for rotor in 1..=4 {
+                let bit = saturation::rotor_failed(rotor);
+                if failed & bit != 0 && self.rotors_failed & bit == 0 {
+                    let detail = format!(
+                        "rotor {rotor} does not follow its commands: allocating on the other three"
+                    );
+                    self.push(t, event_kind::ROTOR_FAILED, rotor as u32, "mixer", &detail);
+                }
+            }
+            self.rotors_failed |= failed;
+            self.detected(t);
+            self.engaged(ExpectedFallback::RotorReallocation, t);
+        }
         if self.failsafe != Some(a.failsafe) {
             let was = self.failsafe.replace(a.failsafe);
             if was.is_some() || a.failsafe != failsafe::NONE {
@@ -339,9 +362,12 @@ impl FaultPlayer {
         })
     }
 
-    /// Plays what is due at simulated time `t_ns`.
+    /// Plays what is due at simulated time `t_ns`. A kill or stall is logged when the
+    /// launcher makes it; the faults the services and the plant make themselves act at
+    /// exactly their start and end, and are logged with those times.
     pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) {
         let t_s = t_ns as f64 * 1e-9;
+        let ns = |s: f64| (s * 1e9).round() as u64;
         for (f, phase, logged_end) in &mut self.items {
             match (&f.kind, &*phase) {
                 (_, Phase::Pending) if t_s >= f.at_s => {
@@ -361,7 +387,11 @@ impl FaultPlayer {
                         }
                         _ => *phase = Phase::Done,
                     }
-                    sup.push(t_ns, event_kind::FAULT_INJECTED, 0, &service, &detail);
+                    let at = match &f.kind {
+                        FaultKind::Kill { .. } | FaultKind::Stall { .. } => t_ns,
+                        _ => ns(f.at_s),
+                    };
+                    sup.push(at, event_kind::FAULT_INJECTED, 0, &service, &detail);
                 }
                 (FaultKind::Stall { service }, Phase::Stalled(since)) => {
                     let wall = f.duration_s.map(Duration::from_secs_f64);
@@ -378,7 +408,7 @@ impl FaultPlayer {
                     *logged_end = true;
                     let (detail, service) = describe(f);
                     sup.push(
-                        t_ns,
+                        ns(f.end_s()),
                         event_kind::FAULT_CLEARED,
                         0,
                         &service,

@@ -146,12 +146,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             while link.imu.front().is_some_and(|(t, _, _)| *t <= h.sim_time_ns) {
                 link.imu.pop_front();
             }
+            if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
+                link.synced = true;
+            }
             if link.served_ns.is_some_and(|t| t >= h.sim_time_ns) {
                 // Its tick was served from the fallback already.
                 continue;
-            }
-            if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
-                link.synced = true;
             }
             link.waiting_since = None;
             if let Some(sub) = &plans {

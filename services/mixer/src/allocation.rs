@@ -60,7 +60,12 @@ pub struct Allocation {
 /// The allocator of one vehicle.
 pub struct Allocator {
     params: VehicleParams,
+    /// The allocation's mapping: Gamma, with the failed rotor's columns zeroed.
     gamma: Gamma,
+    /// Gamma of every rotor, for the wrench a command achieves.
+    gamma_full: Gamma,
+    /// A failed rotor (0-based) and its measured state: its thrust is counted, not allocated.
+    failed: Option<(usize, RotorState)>,
     gamma_pinv: SMatrix<f64, 12, 6>,
     z_ref: Thrusts12,
     set: RotorSet,
@@ -83,7 +88,40 @@ struct Socp {
 impl Allocator {
     /// An allocator; `limits` false applies the unconstrained solution as it is.
     pub fn new(params: VehicleParams, limits: bool) -> Self {
-        let g = gamma(&params);
+        Self::build(params, limits, None)
+    }
+
+    /// An allocator for the vehicle with rotor `k` (0-based) failed, now in `state`: the
+    /// other three rotors make u minus what rotor `k` makes. With tilting rotors, three
+    /// still span the six wrench directions (9 thrust components, Gamma restricted to them
+    /// keeps rank 6), so the closed form and the cone programs work unchanged.
+    pub fn with_failed_rotor(
+        params: VehicleParams,
+        limits: bool,
+        k: usize,
+        state: RotorState,
+    ) -> Self {
+        Self::build(params, limits, Some((k, state)))
+    }
+
+    /// Updates the failed rotor's measured state.
+    pub fn set_failed_state(&mut self, state: RotorState) {
+        if let Some((_, s)) = &mut self.failed {
+            *s = state;
+        }
+    }
+
+    /// The failed rotor (0-based), if any.
+    pub fn failed_rotor(&self) -> Option<usize> {
+        self.failed.map(|(k, _)| k)
+    }
+
+    fn build(params: VehicleParams, limits: bool, failed: Option<(usize, RotorState)>) -> Self {
+        let full = gamma(&params);
+        let mut g = full;
+        if let Some((k, _)) = failed {
+            g.fixed_columns_mut::<3>(3 * k).fill(0.0);
+        }
         let ggt = g * g.transpose();
         // Gamma has full row rank for the x-shaped vehicle (tested in `vehicle::rotor`).
         let inv = ggt.try_inverse().unwrap_or_else(SMatrix::zeros);
@@ -95,6 +133,8 @@ impl Allocator {
         let mut a = Self {
             params,
             gamma: g,
+            gamma_full: full,
+            failed,
             gamma_pinv: g.transpose() * inv,
             z_ref: hover_thrusts(&params),
             set: RotorSet::new(&params),
@@ -149,11 +189,18 @@ impl Allocator {
         let z = vehicle::rotor::stack(&std::array::from_fn(|k| {
             thrust_vector(&self.params, &rotors[k])
         }));
-        self.gamma * z
+        self.gamma_full * z
     }
 
     /// Allocates the wrench `u`, which must be finite.
-    pub fn allocate(&mut self, u: &Wrench6) -> Allocation {
+    pub fn allocate(&mut self, u_cmd: &Wrench6) -> Allocation {
+        // A failed rotor makes what it makes: the others make the rest.
+        let u = &match self.failed {
+            Some((k, s)) => {
+                u_cmd - self.gamma_full.fixed_columns::<3>(3 * k) * thrust_vector(&self.params, &s)
+            }
+            None => *u_cmd,
+        };
         let z_unc = self.z_ref + self.gamma_pinv * (u - self.gamma * self.z_ref);
         let demand = self.states_of(&z_unc);
         let mut flags = 0;
@@ -202,6 +249,12 @@ impl Allocator {
                 (self.previous, alloc_method::HELD)
             }
         };
+        let (mut rotors, mut demand) = (rotors, demand);
+        if let Some((k, s)) = self.failed {
+            rotors[k] = s;
+            demand[k] = s;
+            flags |= saturation::rotor_failed(k + 1);
+        }
         self.previous = rotors;
         Allocation {
             rotors,
@@ -487,6 +540,40 @@ mod tests {
 
     /// The closed form is the minimum-norm solution: its deviation from z_ref lies in the
     /// row space of Gamma (the KKT condition of min |z - z_ref|^2 s.t. Gamma z = u).
+    /// With rotor 1 lost (no thrust), hover and a moderate manoeuvre wrench are still met
+    /// exactly by the three tilting rotors left, inside their bounds: the achieved wrench,
+    /// computed with every rotor's Gamma (rotor 1 contributing nothing), equals u. A rotor
+    /// stuck at a spin is counted: its thrust is part of what is achieved.
+    #[test]
+    fn three_rotors_carry_the_wrench_of_a_failed_one() {
+        let p = params();
+        let off = RotorState {
+            spin_radps: 0.0,
+            eps_rad: 0.0,
+            eta_rad: 0.0,
+        };
+        let stuck = RotorState {
+            spin_radps: 500.0,
+            eps_rad: 0.1,
+            eta_rad: 0.0,
+        };
+        for (failed, state) in [(0, off), (2, stuck)] {
+            let mut a = Allocator::with_failed_rotor(p, true, failed, state);
+            for u in [
+                Wrench6::from_column_slice(&[0.0, 0.0, p.weight_n(), 0.0, 0.0, 0.0]),
+                Wrench6::from_column_slice(&[2.0, -1.0, 1.1 * p.weight_n(), 0.3, -0.2, 0.1]),
+            ] {
+                let out = a.allocate(&u);
+                assert!(allocation_within_bounds(&p, &out, 1e-9), "{out:?}");
+                assert_eq!(out.rotors[failed], state);
+                let (achieved, _) = wrench_of_rotors(&p, &out.rotors);
+                assert!((achieved - u).norm() < 1e-6 * (1.0 + u.norm()), "{achieved} vs {u}");
+                assert!((out.achieved - achieved).norm() < 1e-9);
+                assert_ne!(out.saturation & saturation::rotor_failed(failed + 1), 0);
+            }
+        }
+    }
+
     #[test]
     fn closed_form_is_minimum_norm() {
         let p = params();

@@ -2,7 +2,7 @@
 
 use crate::allocation::{Allocation, Allocator};
 use anyhow::Result;
-use ipc_types::{Actuators, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
+use ipc_types::{Actuators, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
 use scenario::TimeMode;
 use scenario::faults::MixerFailsafe;
@@ -78,6 +78,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut health = bus.health(ServiceId::Mixer)?;
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
+    let esc = bus.subscriber_unwoken::<Esc>(Topic::PlantEsc)?;
+    let mut rotors = RotorWatch::default();
     let mut actuators =
         bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
     let _watchdog = match scenario.mode {
@@ -126,6 +128,19 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             link.clock_ns = Some(link.clock_ns.map_or(t, |c| c.max(t)));
             link.contact_ns.get_or_insert(t);
         }
+        while let Some(m) = esc.try_recv()? {
+            if let Some(k) = rotors.telemetry(&m, &mut allocator)
+                && allocator.failed_rotor().is_none()
+            {
+                let measured = rotor_state(&m, k);
+                eprintln!(
+                    "mixer: rotor {} does not follow its commands (telemetry at t = {:.3} s): reallocating on the other three",
+                    k + 1,
+                    m.header.sim_time_ns as f64 * 1e-9
+                );
+                allocator = Allocator::with_failed_rotor(p, scenario.actuator_limits, k, measured);
+            }
+        }
         let mut rejected = 0;
         while let Some(w) = wrench.try_recv_in_order(&mut newest_wrench, &mut rejected)? {
             let t_in = clock::monotonic_ns();
@@ -151,17 +166,19 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             health.counters().extra += u64::from(a.qp_solves);
             link.contact_ns = Some(h.sim_time_ns);
             link.last = Some(a);
-            if link.served_ns.is_some_and(|s| s > h.sim_time_ns) {
-                // Late: its tick was already served; it is held for the coming ones.
-                continue;
-            }
+            // In step with the clock again: wait for each tick's wrench from now on.
             if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
                 link.synced = true;
+            }
+            if link.served_ns.is_some_and(|s| s >= h.sim_time_ns) {
+                // Its tick was already served from the fallback; it is held for the next.
+                continue;
             }
             link.waiting_since = None;
             actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
                 write(out, &a, &w.force_b_n, &w.torque_b_nm, failsafe::NONE)
             })?;
+            rotors.sent(h.sim_time_ns, &a.rotors);
             link.served_ns = Some(h.sim_time_ns);
             set_link_state(&mut health, failsafe::NONE)?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
@@ -209,6 +226,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         actuators.publish(clock_ns, clock_ns, |out| {
             write(out, &alloc, &[0.0; 3], &[0.0; 3], state)
         })?;
+        rotors.sent(clock_ns, &alloc.rotors);
         link.served_ns = Some(clock_ns);
         link.waiting_since = None;
         set_link_state(&mut health, state)?;
@@ -216,6 +234,67 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     }
     health.finish()?;
     Ok(())
+}
+
+/// Ticks in a row a rotor's telemetry must disagree with its command before the mixer takes
+/// it for failed (20 ms).
+const ROTOR_FAULT_TICKS: u32 = 20;
+/// Disagreement that counts: spin (rad/s) and tilt (rad). The plant's optional first-order
+/// spin lag or tilt-rate limit stay below these for the commands of the shipped scenarios.
+const ROTOR_FAULT_SPIN: f64 = 30.0;
+const ROTOR_FAULT_TILT: f64 = 0.05;
+
+/// Rotor fault detection: each rotor's ESC and servo telemetry (`plant/esc`, the state
+/// applied over the step after a command) against the command sent for that step.
+#[derive(Default)]
+struct RotorWatch {
+    sent: std::collections::VecDeque<(u64, [RotorState; 4])>,
+    disagree: [u32; 4],
+}
+
+impl RotorWatch {
+    fn sent(&mut self, t_ns: u64, r: &[RotorState; 4]) {
+        if self.sent.len() >= 256 {
+            self.sent.pop_front();
+        }
+        self.sent.push_back((t_ns, *r));
+    }
+
+    /// Takes one telemetry message; returns a rotor that has disagreed long enough. Keeps
+    /// a failed rotor's measured state current in the allocator.
+    fn telemetry(&mut self, m: &Esc, allocator: &mut Allocator) -> Option<usize> {
+        if let Some(k) = allocator.failed_rotor() {
+            allocator.set_failed_state(rotor_state(m, k));
+        }
+        let t = m.header.sim_time_ns.checked_sub(ipc_types::TICK_NS)?;
+        while self.sent.front().is_some_and(|(ts, _)| *ts < t) {
+            self.sent.pop_front();
+        }
+        let &(ts, cmd) = self.sent.front()?;
+        if ts != t {
+            return None;
+        }
+        let mut out = None;
+        for k in 0..4 {
+            let meas = rotor_state(m, k);
+            let off = (meas.spin_radps - cmd[k].spin_radps).abs() > ROTOR_FAULT_SPIN
+                || (meas.eps_rad - cmd[k].eps_rad).abs() > ROTOR_FAULT_TILT
+                || (meas.eta_rad - cmd[k].eta_rad).abs() > ROTOR_FAULT_TILT;
+            self.disagree[k] = if off { self.disagree[k] + 1 } else { 0 };
+            if self.disagree[k] >= ROTOR_FAULT_TICKS && out.is_none() {
+                out = Some(k);
+            }
+        }
+        out
+    }
+}
+
+fn rotor_state(m: &Esc, k: usize) -> RotorState {
+    RotorState {
+        spin_radps: m.spin_radps[k],
+        eps_rad: m.tilt_eps_rad[k],
+        eta_rad: m.tilt_eta_rad[k],
+    }
 }
 
 /// Every rotor stopped, untilted.

@@ -4,7 +4,7 @@ use crate::actuator::Actuators as ActuatorModel;
 use crate::sensors::Sensors;
 use anyhow::Result;
 use ipc_types::{
-    Actuators, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command,
+    Actuators, Esc, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command,
     service_state,
 };
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
@@ -67,6 +67,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut imu = bus.publisher::<Imu>(Topic::PlantImu, delivery)?;
     let mut mocap = bus.publisher::<Mocap>(Topic::PlantMocap, delivery)?;
     let mut range = bus.publisher::<Range>(Topic::PlantRange, delivery)?;
+    let mut esc = bus.publisher::<Esc>(Topic::PlantEsc, delivery)?;
     let actuators = bus.subscriber::<Actuators>(Topic::MixerActuators)?;
     let control = bus.subscriber::<RunControl>(Topic::LauncherControl)?;
     health.set_state(service_state::READY)?;
@@ -181,6 +182,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             m.clamped_mask = mask;
         })?;
         send_baseline(2, t_ns);
+        esc.publish(t_ns, t_ns, |m| {
+            for k in 0..4 {
+                m.spin_radps[k] = model.state[k].spin_radps;
+                m.tilt_eps_rad[k] = model.state[k].eps_rad;
+                m.tilt_eta_rad[k] = model.state[k].eta_rad;
+            }
+        })?;
         if t_ns >= end_ns {
             // The time limit: hold the last state until the launcher stops the run.
             while !stop.is_set() {

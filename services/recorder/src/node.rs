@@ -207,6 +207,7 @@ pub fn record(
         add::<Imu>(&bus, &mut sink, Topic::PlantImu, Vec::new())?,
         add::<Mocap>(&bus, &mut sink, Topic::PlantMocap, Vec::new())?,
         add::<Range>(&bus, &mut sink, Topic::PlantRange, Vec::new())?,
+        add::<ipc_types::Esc>(&bus, &mut sink, Topic::PlantEsc, Vec::new())?,
         add::<Hops>(&bus, &mut sink, Topic::EstimatorHops, Vec::new())?,
         add::<EstimatedState>(&bus, &mut sink, Topic::EstimatorState, Vec::new())?,
         add::<Setpoint>(&bus, &mut sink, Topic::CommanderSetpoint, Vec::new())?,

@@ -429,6 +429,27 @@ pub fn runs_present() -> Vec<String> {
     ids.into_iter().collect()
 }
 
+/// Takes group and world access away from the run's shared-memory files. iceoryx2 makes
+/// one file of a domain world-writable on purpose (the node counter, so any user may add
+/// nodes to a shared domain); a run's domain is its own and belongs to its user alone.
+/// Returns how many files were changed.
+pub fn restrict_run_files(run_id: &str) -> usize {
+    use std::os::unix::fs::PermissionsExt;
+    let mut n = 0;
+    for f in run_resources(run_id) {
+        if let Ok(m) = std::fs::metadata(&f)
+            && m.is_file()
+            && m.permissions().mode() & 0o077 != 0
+        {
+            let mode = m.permissions().mode() & 0o700;
+            if std::fs::set_permissions(&f, std::fs::Permissions::from_mode(mode)).is_ok() {
+                n += 1;
+            }
+        }
+    }
+    n
+}
+
 /// Lists the run's leftover files (for tests and stale-run checks).
 pub fn run_resources(run_id: &str) -> Vec<std::path::PathBuf> {
     let prefix = ipc_types::config_prefix(run_id);

@@ -263,11 +263,13 @@ pub enum ExpectedFallback {
     MixerRejects,
     /// A restart of the faulted process.
     Restart,
+    /// The mixer takes a rotor for failed and allocates on the other three.
+    RotorReallocation,
 }
 
 impl ExpectedFallback {
     /// Names in scenario files.
-    pub const NAMES: [&'static str; 8] = [
+    pub const NAMES: [&'static str; 9] = [
         "mixer-failsafe",
         "controller-descent",
         "controller-hold",
@@ -276,6 +278,7 @@ impl ExpectedFallback {
         "controller-rejects",
         "mixer-rejects",
         "restart",
+        "rotor-reallocation",
     ];
 
     /// The fallback of a name.
@@ -289,6 +292,7 @@ impl ExpectedFallback {
             "controller-rejects" => Self::ControllerRejects,
             "mixer-rejects" => Self::MixerRejects,
             "restart" => Self::Restart,
+            "rotor-reallocation" => Self::RotorReallocation,
             _ => return None,
         })
     }

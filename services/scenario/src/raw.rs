@@ -426,7 +426,7 @@ pub struct RawExpect {
     pub estimation_position_max_at_most_m: Option<f64>,
     /// The fallback the faults must engage: one of `mixer-failsafe`, `controller-descent`,
     /// `controller-hold`, `stale-plan`, `estimator-rejects`, `controller-rejects`,
-    /// `mixer-rejects`, `restart`.
+    /// `mixer-rejects`, `restart`, `rotor-reallocation`.
     pub fallback: Option<String>,
     /// ... within this time of the first fault's start (s of simulated time).
     pub fallback_within_s: Option<f64>,
@@ -787,6 +787,16 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .enumerate()
         .map(|(i, f)| validate_fault(&c, i, f))
         .collect::<Result<Vec<_>, _>>()?;
+    if mode == TimeMode::Lockstep
+        && let Some(i) = faults
+            .iter()
+            .position(|f| matches!(f.kind, FaultKind::TopicDelay { .. }))
+    {
+        return Err(c.fail(
+            &format!("faults[{i}].kind"),
+            "a \"topic-delay\" needs run.mode = \"realtime\": in lockstep the consumer waits out its wall-clock grace for the held message, then serves the ticks on the clock while the delayed producer falls behind, so the outcome depends on process speed".into(),
+        ));
+    }
     let restart = validate_restarts(&c, &r.restart)?;
     let fallbacks = validate_fallbacks(&c, &r)?;
     let fallback = match r.expect.fallback.as_deref() {

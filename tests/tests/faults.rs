@@ -1,0 +1,263 @@
+//! Every fault scenario of `scenarios/faults/` end to end through the real processes: the
+//! launcher exits 0 only when the scenario's own expectations hold (the fallback engaged
+//! within its bound, the envelope kept, the recording complete), and each test checks the
+//! fallback again from the recording itself, that the other processes ran to the end and
+//! stopped cleanly, and that the recording holds every message up to the end.
+//!
+//! The runs go one at a time: the realtime ones are judged on simulated time that follows
+//! the wall clock, and two runs at once on two cores would starve each other.
+
+use e2e::{floats, num, recorded, run_id, start_json, test_logs};
+use serde_json::Value;
+use std::sync::Mutex;
+use std::time::Duration;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// One fault run: its summary and its recording.
+struct Run {
+    j: Value,
+    mcap: Vec<u8>,
+}
+
+impl Run {
+    fn topic(&self, t: &str) -> Vec<Value> {
+        recorded(&self.mcap, t)
+    }
+
+    fn service(&self, name: &str) -> &Value {
+        &self.j["services"][name]
+    }
+
+    fn response(&self, key: &str) -> f64 {
+        num(&self.j["fault_response"], key)
+    }
+}
+
+fn sim_ns(m: &Value) -> u64 {
+    m["header"]["sim_time_ns"].as_u64().expect("a header")
+}
+
+/// Runs `scenarios/faults/<name>.toml`; `killed` names the process the fault kills (and
+/// that is not restarted), every other one must have run to the end and stopped cleanly.
+fn run(name: &str, killed: Option<&str>) -> Run {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id(&format!("fault-{name}"));
+    let j = start_json(
+        &format!("faults/{name}.toml"),
+        &id,
+        &[],
+        Duration::from_secs(180),
+    );
+    assert_eq!(j["expectations_met"], true, "{name}: {:#}", j["failures"]);
+    for (svc, f) in j["services"].as_object().expect("services") {
+        let exit = f["exit"].as_str().unwrap_or("");
+        if Some(svc.as_str()) == killed {
+            assert!(exit.starts_with("killed by the scenario"), "{svc}: {exit}");
+        } else {
+            assert_eq!(exit, "ok", "{name}: {svc} did not run to the end and stop cleanly");
+        }
+    }
+    let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the recording");
+    let r = Run { j, mcap };
+    // The recording is complete and holds every tick up to the end.
+    assert_eq!(r.j["recording_complete"], true, "{name}");
+    let truth = r.topic("/plant/truth");
+    let ticks = (num(&r.j, "sim_time_s") * 1000.0).round() as usize + 1;
+    assert_eq!(truth.len(), ticks, "{name}: plant/truth ticks recorded");
+    for (k, t) in truth.iter().enumerate() {
+        assert_eq!(sim_ns(t), k as u64 * 1_000_000, "{name}: tick {k}");
+    }
+    // Every event of the summary is in the recording, the fault's injection among them.
+    let events = r.topic("/launcher/events");
+    let listed = r.j["events"].as_array().expect("events").len();
+    assert!(events.len() >= listed && listed > 0, "{name}: {} events recorded, {listed} listed", events.len());
+    assert!(
+        events.iter().any(|e| e["kind"] == ipc_types::event_kind::FAULT_INJECTED),
+        "{name}: no fault-injected event recorded"
+    );
+    r
+}
+
+/// The first recorded message of `topic` at or after `t_ns` whose `key` equals `value`.
+fn first_with(r: &Run, topic: &str, key: &str, value: u32, t_ns: u64) -> Option<u64> {
+    r.topic(topic)
+        .iter()
+        .find(|m| sim_ns(m) >= t_ns && m[key] == value)
+        .map(sim_ns)
+}
+
+#[test]
+fn kill_controller_engages_motors_off_within_50_ms() {
+    let r = run("kill-controller", Some("controller"));
+    assert!(r.response("fallback_after_s") <= 0.05);
+    // From the recording: motors off from the failsafe on, for every tick to the end.
+    let t = first_with(&r, "/mixer/actuators", "failsafe", ipc_types::failsafe::MOTORS_OFF, 2_000_000_000)
+        .expect("motors off recorded");
+    assert!(t <= 2_050_000_000, "link loss noticed at {t} ns");
+    for a in r.topic("/mixer/actuators").iter().filter(|a| sim_ns(a) >= t) {
+        assert_eq!(a["failsafe"], ipc_types::failsafe::MOTORS_OFF);
+        assert_eq!(floats(a, "spin_radps"), vec![0.0; 4]);
+    }
+    // The vehicle falls once the motors are off: the fallback was real.
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    assert!(floats(&last, "vel_g_mps")[2] < -2.0, "{last}");
+}
+
+#[test]
+fn kill_controller_with_descend_failsafe_descends_upright() {
+    let r = run("kill-controller-descend", Some("controller"));
+    assert!(r.response("fallback_after_s") <= 0.05);
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let v = floats(&last, "vel_g_mps");
+    // 90% of the weight: about -0.98 m/s^2, for ~1 s.
+    assert!(v[2] < -0.5 && v[2] > -2.0, "{v:?}");
+    assert!(num(&r.j["envelope"], "max_tilt_rad") < 0.35);
+}
+
+#[test]
+fn restarted_controller_rejoins_and_flies_on() {
+    let r = run("restart-controller", None);
+    assert_eq!(r.j["restarts"], 1);
+    // The successor publishes nominal wrenches again soon after the restart.
+    let back = first_with(&r, "/controller/wrench", "mode", ipc_types::control_mode::NOMINAL, 2_001_000_000)
+        .expect("the successor flies nominal");
+    assert!(back < 2_500_000_000, "nominal again at {back} ns");
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let p = floats(&last, "pos_g_m");
+    assert!((p[0] - 1.0).abs() < 0.1 && (p[2] - 2.0).abs() < 0.05, "{p:?}");
+}
+
+#[test]
+fn kill_estimator_dead_reckons_a_controlled_descent() {
+    let r = run("kill-estimator", Some("estimator"));
+    assert!(r.response("fallback_after_s") <= 0.03);
+    // Descending at about the commanded 0.5 m/s, level, the mixer never in failsafe.
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let v = floats(&last, "vel_g_mps");
+    assert!((v[2] + 0.5).abs() < 0.25, "descent rate {v:?}");
+    assert!(num(&r.j["envelope"], "max_tilt_rad") < 0.35);
+    assert!(
+        r.topic("/mixer/actuators").iter().all(|a| a["failsafe"] == ipc_types::failsafe::NONE),
+        "the mixer kept getting commands"
+    );
+}
+
+#[test]
+fn kill_guidance_follows_the_shifted_plan_then_holds() {
+    let r = run("kill-guidance", Some("guidance"));
+    let stale = first_with(&r, "/controller/wrench", "mode", ipc_types::control_mode::STALE_PLAN, 1_000_000_000)
+        .expect("stale plan");
+    let hold = first_with(&r, "/controller/wrench", "mode", ipc_types::control_mode::HOLD, stale)
+        .expect("hold after the horizon");
+    // The last plan (t = 1.0 s) covers 20 samples of 0.1 s: hold once they run out.
+    assert!(stale <= 1_250_000_000 && (2_850_000_000..=3_050_000_000).contains(&hold), "{stale} {hold}");
+}
+
+#[test]
+fn stalled_controller_is_noticed_and_recovers() {
+    let r = run("stall-controller", None);
+    assert!(r.response("fallback_after_s") <= 0.05);
+    // Back to normal after the stall.
+    let back = first_with(&r, "/mixer/actuators", "failsafe", ipc_types::failsafe::NONE, 2_100_000_000)
+        .expect("the link comes back");
+    assert!(back < 2_600_000_000, "{back}");
+}
+
+#[test]
+fn dropped_wrench_topic_engages_the_failsafe_and_recovers() {
+    let r = run("drop-wrench", None);
+    assert!(r.response("fallback_after_s") <= 0.05);
+    assert!(first_with(&r, "/mixer/actuators", "failsafe", ipc_types::failsafe::NONE, 2_200_000_000).is_some());
+    assert!(r.j["recording_gaps"].as_u64().unwrap_or(0) > 0, "the drop shows as a gap");
+}
+
+#[test]
+fn delayed_wrench_topic_flies_on_late_commands() {
+    let r = run("delay-wrench", None);
+    assert!(num(&r.j, "late_commands") > 500.0, "the delayed commands were late at the plant");
+    assert!(r.topic("/mixer/actuators").iter().all(|a| {
+        a["failsafe"] != ipc_types::failsafe::MOTORS_OFF && a["failsafe"] != ipc_types::failsafe::DESCEND
+    }));
+}
+
+#[test]
+fn corrupt_state_is_rejected_and_counted() {
+    let r = run("corrupt-state", None);
+    assert!(r.response("fallback_after_s") <= 0.02);
+    // 50 ticks of NaN estimates: every one rejected by the controller.
+    assert!(num(r.service("controller"), "rejected_inputs") >= 50.0);
+    assert!(num(r.service("guidance"), "rejected_inputs") >= 1.0);
+}
+
+#[test]
+fn out_of_range_wrench_is_rejected_and_held() {
+    let r = run("corrupt-wrench", None);
+    assert!(num(r.service("mixer"), "rejected_inputs") >= 20.0);
+    assert!(r.topic("/mixer/actuators").iter().all(|a| {
+        floats(a, "spin_radps").iter().all(|w| w.is_finite() && *w < 754.0)
+    }));
+}
+
+#[test]
+fn frozen_motion_capture_is_rejected_and_the_estimate_holds() {
+    let r = run("freeze-mocap", None);
+    // 100 samples repeated over the second: all refused.
+    assert!(num(r.service("estimator"), "rejected_inputs") >= 95.0);
+    assert!(num(&r.j["estimation_rms"], "max_position_m") < 0.1);
+}
+
+#[test]
+fn wind_gust_pushes_and_is_rejected() {
+    let r = run("wind-gust", None);
+    let y_max = floats(&r.j["envelope"], "max_position_m")[1];
+    assert!(y_max > 0.02 && y_max < 0.2, "the gust moved the vehicle {y_max} m");
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    // Back inside the wayset's half-width across the path (the NMPC steers into the box).
+    assert!(floats(&last, "pos_g_m")[1].abs() < 0.05, "back on the path: {last}");
+}
+
+#[test]
+fn force_torque_step_is_held() {
+    let r = run("force-torque", None);
+    let z_min = floats(&r.j["envelope"], "min_position_m")[2];
+    assert!(z_min < 1.995 && z_min > 1.8, "{z_min}");
+}
+
+/// The rotor fault tests: the mixer took rotor 1 for failed from its telemetry, marked
+/// every later command, and the three rotors left flew the vehicle to the waypoint.
+fn reallocated(r: &Run, within_ns: u64) {
+    let bit = ipc_types::saturation::rotor_failed(1);
+    let acts = r.topic("/mixer/actuators");
+    let first = acts
+        .iter()
+        .find(|a| a["saturation"].as_u64().unwrap_or(0) as u32 & bit != 0)
+        .map(sim_ns)
+        .expect("rotor 1 taken for failed");
+    assert!((2_000_000_000..=2_000_000_000 + within_ns).contains(&first), "{first}");
+    assert!(acts
+        .iter()
+        .filter(|a| sim_ns(a) >= first)
+        .all(|a| a["saturation"].as_u64().unwrap_or(0) as u32 & bit != 0));
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let p = floats(&last, "pos_g_m");
+    assert!((p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05, "{p:?}");
+}
+
+#[test]
+fn stuck_rotor_is_flown_around() {
+    let r = run("rotor-stuck", None);
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let stuck = floats(&r.topic("/plant/truth")[2001], "spin_radps")[0];
+    assert_eq!(floats(&last, "spin_radps")[0], stuck, "rotor 1 stayed stuck");
+    reallocated(&r, 500_000_000);
+}
+
+#[test]
+fn lost_rotor_is_flown_around() {
+    let r = run("rotor-lost", None);
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    assert_eq!(floats(&last, "spin_radps")[0], 0.0);
+    reallocated(&r, 30_000_000);
+    assert!(floats(&r.j["envelope"], "min_position_m")[2] > 1.9);
+}
