@@ -681,7 +681,10 @@ mod nul_str {
     ) -> Result<[u8; N], D::Error> {
         let text = String::deserialize(d)?;
         if text.len() > N {
-            return Err(serde::de::Error::invalid_length(text.len(), &"a shorter text"));
+            return Err(serde::de::Error::invalid_length(
+                text.len(),
+                &"a shorter text",
+            ));
         }
         let mut out = [0u8; N];
         out[..text.len()].copy_from_slice(text.as_bytes());

@@ -11,12 +11,12 @@
 
 use crate::exit;
 use crate::procs::{Proc, bin_dir};
-use crate::supervise::{FaultPlayer, Supervision};
 use crate::summary::{ServiceFigures, Summary};
+use crate::supervise::{FaultPlayer, Supervision};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl,
-    ServiceId, Setpoint, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
+    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
+    Setpoint, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
@@ -649,20 +649,22 @@ fn run(
         ports.truth.wait(SUPERVISOR_PERIOD)?;
         drain(&ports, &mut watch, &mut done, &mut last_health)?;
         player.tick(watch.last_t_ns, &procs, &mut watch.sup);
-        for i in 0..procs.len() {
-            let name = procs[i].name;
+        for proc in procs.iter_mut() {
+            let name = proc.name;
             if name == ServiceId::Recorder.name() || gone.contains(&name) {
                 continue;
             }
-            let Some(st) = procs[i].poll() else {
+            let Some(st) = proc.poll() else {
                 continue;
             };
             let t_ns = watch.last_t_ns;
             // Reaped: iceoryx2 sees the node dead; remove its ports so no publisher waits on
             // its queue, and so a successor starts clean.
             let cleaned = bus.cleanup_dead_nodes();
-            let detail = format!("{st} (pid {}); {cleaned} dead node(s) cleaned", procs[i].pid());
-            watch.sup.push(t_ns, event_kind::PROCESS_EXITED, 0, name, &detail);
+            let detail = format!("{st} (pid {}); {cleaned} dead node(s) cleaned", proc.pid());
+            watch
+                .sup
+                .push(t_ns, event_kind::PROCESS_EXITED, 0, name, &detail);
             watch.sup.forget(name);
             eprintln!(
                 "launcher: {name} exited at t = {:.3} s: {detail}",
@@ -673,7 +675,7 @@ fn run(
             if *made < allowed {
                 *made += 1;
                 let id = ServiceId::from_name(name).context("a service of the run")?;
-                procs[i] = Proc::spawn(
+                *proc = Proc::spawn(
                     &bins,
                     id.name(),
                     run_id,
@@ -687,8 +689,10 @@ fn run(
                     },
                 )?;
                 watch.sup.restarts += 1;
-                let detail = format!("restart {} of {allowed}: pid {}", *made, procs[i].pid());
-                watch.sup.push(t_ns, event_kind::PROCESS_RESTARTED, 0, name, &detail);
+                let detail = format!("restart {} of {allowed}: pid {}", *made, proc.pid());
+                watch
+                    .sup
+                    .push(t_ns, event_kind::PROCESS_RESTARTED, 0, name, &detail);
                 eprintln!("launcher: {name} restarted ({detail})");
                 if id == ServiceId::Controller {
                     crate::supervise::publish_mission(&mut setpoint, &sc.mission)?;
@@ -698,7 +702,7 @@ fn run(
             } else {
                 failures.push(format!(
                     "process {name} (pid {}) exited during the run with {st}",
-                    procs[i].pid()
+                    proc.pid()
                 ));
                 break 'flight;
             }
@@ -1000,7 +1004,8 @@ fn run(
             .iter()
             .any(|f| matches!(f.kind, scenario::faults::FaultKind::TopicDrop { .. }));
         if s.recording_complete != Some(true) {
-            expect_failures.push("expected a complete recording: the recorder did not finish it".into());
+            expect_failures
+                .push("expected a complete recording: the recorder did not finish it".into());
         } else if s.recording_gaps.unwrap_or(0) > 0 && !drops {
             expect_failures.push(format!(
                 "expected a complete recording: it has {} sequence gaps and no fault drops messages",

@@ -410,7 +410,10 @@ impl Summary {
                 );
             }
             if self.events_unlisted > 0 {
-                println!("    ... and {} more (in the recording)", self.events_unlisted);
+                println!(
+                    "    ... and {} more (in the recording)",
+                    self.events_unlisted
+                );
             }
         }
         println!("  service       steps   mean us    max us  rejected   cpu %  exit");

@@ -99,7 +99,11 @@ pub struct Supervision {
 
 impl Supervision {
     /// Publishing on `launcher/events`.
-    pub fn new(publisher: Pub<Event>, faults: &[Fault], expected: Option<ExpectedFallback>) -> Self {
+    pub fn new(
+        publisher: Pub<Event>,
+        faults: &[Fault],
+        expected: Option<ExpectedFallback>,
+    ) -> Self {
         Self {
             publisher,
             list: Vec::new(),
@@ -110,10 +114,7 @@ impl Supervision {
             failsafe: None,
             rotors_failed: 0,
             rejected: BTreeMap::new(),
-            first_fault_ns: faults
-                .iter()
-                .map(|f| (f.at_s * 1e9).round() as u64)
-                .min(),
+            first_fault_ns: faults.iter().map(|f| (f.at_s * 1e9).round() as u64).min(),
             expected,
             detected_ns: None,
             engaged_ns: None,
@@ -184,7 +185,13 @@ impl Supervision {
         if let Some((_, lost)) = self.heartbeat.get(name)
             && *lost
         {
-            self.push(t, event_kind::HEARTBEAT_BACK, 0, name, "health/ reports again");
+            self.push(
+                t,
+                event_kind::HEARTBEAT_BACK,
+                0,
+                name,
+                "health/ reports again",
+            );
         }
         // A starting process reports READY at simulated time 0: its heartbeat counts from
         // its first step.
@@ -195,11 +202,7 @@ impl Supervision {
             let was = self.states.insert(name, h.state);
             // Into or out of a fallback; not the start-up steps nor the final STOPPING.
             if h.state == service_state::DEGRADED || was == Some(service_state::DEGRADED) {
-                let detail = format!(
-                    "{} -> {}",
-                    was.map_or("-", state_name),
-                    state_name(h.state)
-                );
+                let detail = format!("{} -> {}", was.map_or("-", state_name), state_name(h.state));
                 self.push(t, event_kind::STATE_CHANGED, h.state, name, &detail);
             }
         }
@@ -401,7 +404,13 @@ impl FaultPlayer {
                         }
                         *phase = Phase::Done;
                         *logged_end = true;
-                        sup.push(t_ns, event_kind::FAULT_CLEARED, 0, service, "stall: SIGCONT");
+                        sup.push(
+                            t_ns,
+                            event_kind::FAULT_CLEARED,
+                            0,
+                            service,
+                            "stall: SIGCONT",
+                        );
                     }
                 }
                 (_, Phase::Done) if !*logged_end && t_s >= f.end_s() => {

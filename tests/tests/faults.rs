@@ -55,7 +55,10 @@ fn run(name: &str, killed: Option<&str>) -> Run {
         if Some(svc.as_str()) == killed {
             assert!(exit.starts_with("killed by the scenario"), "{svc}: {exit}");
         } else {
-            assert_eq!(exit, "ok", "{name}: {svc} did not run to the end and stop cleanly");
+            assert_eq!(
+                exit, "ok",
+                "{name}: {svc} did not run to the end and stop cleanly"
+            );
         }
     }
     let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the recording");
@@ -71,9 +74,15 @@ fn run(name: &str, killed: Option<&str>) -> Run {
     // Every event of the summary is in the recording, the fault's injection among them.
     let events = r.topic("/launcher/events");
     let listed = r.j["events"].as_array().expect("events").len();
-    assert!(events.len() >= listed && listed > 0, "{name}: {} events recorded, {listed} listed", events.len());
     assert!(
-        events.iter().any(|e| e["kind"] == ipc_types::event_kind::FAULT_INJECTED),
+        events.len() >= listed && listed > 0,
+        "{name}: {} events recorded, {listed} listed",
+        events.len()
+    );
+    assert!(
+        events
+            .iter()
+            .any(|e| e["kind"] == ipc_types::event_kind::FAULT_INJECTED),
         "{name}: no fault-injected event recorded"
     );
     r
@@ -92,10 +101,20 @@ fn kill_controller_engages_motors_off_within_50_ms() {
     let r = run("kill-controller", Some("controller"));
     assert!(r.response("fallback_after_s") <= 0.05);
     // From the recording: motors off from the failsafe on, for every tick to the end.
-    let t = first_with(&r, "/mixer/actuators", "failsafe", ipc_types::failsafe::MOTORS_OFF, 2_000_000_000)
-        .expect("motors off recorded");
+    let t = first_with(
+        &r,
+        "/mixer/actuators",
+        "failsafe",
+        ipc_types::failsafe::MOTORS_OFF,
+        2_000_000_000,
+    )
+    .expect("motors off recorded");
     assert!(t <= 2_050_000_000, "link loss noticed at {t} ns");
-    for a in r.topic("/mixer/actuators").iter().filter(|a| sim_ns(a) >= t) {
+    for a in r
+        .topic("/mixer/actuators")
+        .iter()
+        .filter(|a| sim_ns(a) >= t)
+    {
         assert_eq!(a["failsafe"], ipc_types::failsafe::MOTORS_OFF);
         assert_eq!(floats(a, "spin_radps"), vec![0.0; 4]);
     }
@@ -120,12 +139,21 @@ fn restarted_controller_rejoins_and_flies_on() {
     let r = run("restart-controller", None);
     assert_eq!(r.j["restarts"], 1);
     // The successor publishes nominal wrenches again soon after the restart.
-    let back = first_with(&r, "/controller/wrench", "mode", ipc_types::control_mode::NOMINAL, 2_001_000_000)
-        .expect("the successor flies nominal");
+    let back = first_with(
+        &r,
+        "/controller/wrench",
+        "mode",
+        ipc_types::control_mode::NOMINAL,
+        2_001_000_000,
+    )
+    .expect("the successor flies nominal");
     assert!(back < 2_500_000_000, "nominal again at {back} ns");
     let last = r.topic("/plant/truth").pop().expect("truth");
     let p = floats(&last, "pos_g_m");
-    assert!((p[0] - 1.0).abs() < 0.1 && (p[2] - 2.0).abs() < 0.05, "{p:?}");
+    assert!(
+        (p[0] - 1.0).abs() < 0.1 && (p[2] - 2.0).abs() < 0.05,
+        "{p:?}"
+    );
 }
 
 #[test]
@@ -138,7 +166,9 @@ fn kill_estimator_dead_reckons_a_controlled_descent() {
     assert!((v[2] + 0.5).abs() < 0.25, "descent rate {v:?}");
     assert!(num(&r.j["envelope"], "max_tilt_rad") < 0.35);
     assert!(
-        r.topic("/mixer/actuators").iter().all(|a| a["failsafe"] == ipc_types::failsafe::NONE),
+        r.topic("/mixer/actuators")
+            .iter()
+            .all(|a| a["failsafe"] == ipc_types::failsafe::NONE),
         "the mixer kept getting commands"
     );
 }
@@ -146,12 +176,27 @@ fn kill_estimator_dead_reckons_a_controlled_descent() {
 #[test]
 fn kill_guidance_follows_the_shifted_plan_then_holds() {
     let r = run("kill-guidance", Some("guidance"));
-    let stale = first_with(&r, "/controller/wrench", "mode", ipc_types::control_mode::STALE_PLAN, 1_000_000_000)
-        .expect("stale plan");
-    let hold = first_with(&r, "/controller/wrench", "mode", ipc_types::control_mode::HOLD, stale)
-        .expect("hold after the horizon");
+    let stale = first_with(
+        &r,
+        "/controller/wrench",
+        "mode",
+        ipc_types::control_mode::STALE_PLAN,
+        1_000_000_000,
+    )
+    .expect("stale plan");
+    let hold = first_with(
+        &r,
+        "/controller/wrench",
+        "mode",
+        ipc_types::control_mode::HOLD,
+        stale,
+    )
+    .expect("hold after the horizon");
     // The last plan (t = 1.0 s) covers 20 samples of 0.1 s: hold once they run out.
-    assert!(stale <= 1_250_000_000 && (2_850_000_000..=3_050_000_000).contains(&hold), "{stale} {hold}");
+    assert!(
+        stale <= 1_250_000_000 && (2_850_000_000..=3_050_000_000).contains(&hold),
+        "{stale} {hold}"
+    );
 }
 
 #[test]
@@ -159,8 +204,14 @@ fn stalled_controller_is_noticed_and_recovers() {
     let r = run("stall-controller", None);
     assert!(r.response("fallback_after_s") <= 0.05);
     // Back to normal after the stall.
-    let back = first_with(&r, "/mixer/actuators", "failsafe", ipc_types::failsafe::NONE, 2_100_000_000)
-        .expect("the link comes back");
+    let back = first_with(
+        &r,
+        "/mixer/actuators",
+        "failsafe",
+        ipc_types::failsafe::NONE,
+        2_100_000_000,
+    )
+    .expect("the link comes back");
     assert!(back < 2_600_000_000, "{back}");
 }
 
@@ -168,16 +219,32 @@ fn stalled_controller_is_noticed_and_recovers() {
 fn dropped_wrench_topic_engages_the_failsafe_and_recovers() {
     let r = run("drop-wrench", None);
     assert!(r.response("fallback_after_s") <= 0.05);
-    assert!(first_with(&r, "/mixer/actuators", "failsafe", ipc_types::failsafe::NONE, 2_200_000_000).is_some());
-    assert!(r.j["recording_gaps"].as_u64().unwrap_or(0) > 0, "the drop shows as a gap");
+    assert!(
+        first_with(
+            &r,
+            "/mixer/actuators",
+            "failsafe",
+            ipc_types::failsafe::NONE,
+            2_200_000_000
+        )
+        .is_some()
+    );
+    assert!(
+        r.j["recording_gaps"].as_u64().unwrap_or(0) > 0,
+        "the drop shows as a gap"
+    );
 }
 
 #[test]
 fn delayed_wrench_topic_flies_on_late_commands() {
     let r = run("delay-wrench", None);
-    assert!(num(&r.j, "late_commands") > 500.0, "the delayed commands were late at the plant");
+    assert!(
+        num(&r.j, "late_commands") > 500.0,
+        "the delayed commands were late at the plant"
+    );
     assert!(r.topic("/mixer/actuators").iter().all(|a| {
-        a["failsafe"] != ipc_types::failsafe::MOTORS_OFF && a["failsafe"] != ipc_types::failsafe::DESCEND
+        a["failsafe"] != ipc_types::failsafe::MOTORS_OFF
+            && a["failsafe"] != ipc_types::failsafe::DESCEND
     }));
 }
 
@@ -195,7 +262,9 @@ fn out_of_range_wrench_is_rejected_and_held() {
     let r = run("corrupt-wrench", None);
     assert!(num(r.service("mixer"), "rejected_inputs") >= 20.0);
     assert!(r.topic("/mixer/actuators").iter().all(|a| {
-        floats(a, "spin_radps").iter().all(|w| w.is_finite() && *w < 754.0)
+        floats(a, "spin_radps")
+            .iter()
+            .all(|w| w.is_finite() && *w < 754.0)
     }));
 }
 
@@ -211,10 +280,16 @@ fn frozen_motion_capture_is_rejected_and_the_estimate_holds() {
 fn wind_gust_pushes_and_is_rejected() {
     let r = run("wind-gust", None);
     let y_max = floats(&r.j["envelope"], "max_position_m")[1];
-    assert!(y_max > 0.02 && y_max < 0.2, "the gust moved the vehicle {y_max} m");
+    assert!(
+        y_max > 0.02 && y_max < 0.2,
+        "the gust moved the vehicle {y_max} m"
+    );
     let last = r.topic("/plant/truth").pop().expect("truth");
     // Back inside the wayset's half-width across the path (the NMPC steers into the box).
-    assert!(floats(&last, "pos_g_m")[1].abs() < 0.05, "back on the path: {last}");
+    assert!(
+        floats(&last, "pos_g_m")[1].abs() < 0.05,
+        "back on the path: {last}"
+    );
 }
 
 #[test]
@@ -234,14 +309,21 @@ fn reallocated(r: &Run, within_ns: u64) {
         .find(|a| a["saturation"].as_u64().unwrap_or(0) as u32 & bit != 0)
         .map(sim_ns)
         .expect("rotor 1 taken for failed");
-    assert!((2_000_000_000..=2_000_000_000 + within_ns).contains(&first), "{first}");
-    assert!(acts
-        .iter()
-        .filter(|a| sim_ns(a) >= first)
-        .all(|a| a["saturation"].as_u64().unwrap_or(0) as u32 & bit != 0));
+    assert!(
+        (2_000_000_000..=2_000_000_000 + within_ns).contains(&first),
+        "{first}"
+    );
+    assert!(
+        acts.iter()
+            .filter(|a| sim_ns(a) >= first)
+            .all(|a| a["saturation"].as_u64().unwrap_or(0) as u32 & bit != 0)
+    );
     let last = r.topic("/plant/truth").pop().expect("truth");
     let p = floats(&last, "pos_g_m");
-    assert!((p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05, "{p:?}");
+    assert!(
+        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
+        "{p:?}"
+    );
 }
 
 #[test]
@@ -249,7 +331,11 @@ fn stuck_rotor_is_flown_around() {
     let r = run("rotor-stuck", None);
     let last = r.topic("/plant/truth").pop().expect("truth");
     let stuck = floats(&r.topic("/plant/truth")[2001], "spin_radps")[0];
-    assert_eq!(floats(&last, "spin_radps")[0], stuck, "rotor 1 stayed stuck");
+    assert_eq!(
+        floats(&last, "spin_radps")[0],
+        stuck,
+        "rotor 1 stayed stuck"
+    );
     reallocated(&r, 500_000_000);
 }
 

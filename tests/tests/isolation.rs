@@ -23,7 +23,10 @@ fn probe(exe: &std::path::Path, id: &str, as_nobody: bool) -> (i32, serde_json::
     let out = cmd.output().expect("the probe runs");
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().unwrap_or_else(|| {
-        panic!("no output; stderr: {}", String::from_utf8_lossy(&out.stderr))
+        panic!(
+            "no output; stderr: {}",
+            String::from_utf8_lossy(&out.stderr)
+        )
     });
     (
         out.status.code().unwrap_or(-1),
@@ -70,7 +73,10 @@ fn another_user_cannot_open_or_publish_into_a_run() {
         other["files"].as_u64().unwrap_or(0) > 0,
         "the probe must see the run's files: {other}"
     );
-    assert_eq!(other["files_opened"], 0, "another user opened a run file: {other}");
+    assert_eq!(
+        other["files_opened"], 0,
+        "another user opened a run file: {other}"
+    );
     for k in ["node", "subscribe", "publish"] {
         assert!(
             other[k].as_str().is_some_and(|s| s.starts_with("refused")),

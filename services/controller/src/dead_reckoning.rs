@@ -127,8 +127,8 @@ mod tests {
             2.0 - 0.25 * t - 0.5 * 0.1 * t * t,
             3.0 + 0.5 * 0.2 * t * t,
         ];
-        for k in 0..3 {
-            assert!((d.pos_g[k] - want[k]).abs() < 1e-9, "{k}: {}", d.pos_g[k]);
+        for (got, want) in d.pos_g.iter().zip(want) {
+            assert!((got - want).abs() < 1e-9, "{got} vs {want}");
         }
         assert!((d.vel_g.z - 0.2).abs() < 1e-9);
     }

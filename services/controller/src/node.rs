@@ -136,14 +136,22 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let mut rejected = 0;
         while let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? {
             let h = s.header;
-            if !valid(&s) || link.clock_ns.is_some_and(|c| c > h.sim_time_ns + timeout_ns) {
+            if !valid(&s)
+                || link
+                    .clock_ns
+                    .is_some_and(|c| c > h.sim_time_ns + timeout_ns)
+            {
                 health.counters().rejected_inputs += 1;
                 link.rejected_tick = Some(h.sim_time_ns);
                 continue;
             }
             link.last = Some(s);
             link.reckoner = None;
-            while link.imu.front().is_some_and(|(t, _, _)| *t <= h.sim_time_ns) {
+            while link
+                .imu
+                .front()
+                .is_some_and(|(t, _, _)| *t <= h.sim_time_ns)
+            {
                 link.imu.pop_front();
             }
             if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
@@ -176,7 +184,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                         }
                     }
                     health.counters().rejected_inputs += bad;
-                    if !plans_synced || due.is_none_or(|t| follower.has_sample(t)) || stop.is_set() {
+                    if !plans_synced || due.is_none_or(|t| follower.has_sample(t)) || stop.is_set()
+                    {
                         break;
                     }
                     if since.elapsed() > grace {

@@ -140,7 +140,10 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
             if *joined.get_or_insert(t > 0) {
                 let fix = mocap_due.iter().rev().find(|s| {
                     s.header.sim_time_ns <= t
-                        && s.pos_g_m.iter().chain(s.quat_gb.iter()).all(|v| v.is_finite())
+                        && s.pos_g_m
+                            .iter()
+                            .chain(s.quat_gb.iter())
+                            .all(|v| v.is_finite())
                 });
                 let Some(fix) = fix else {
                     continue;
@@ -149,11 +152,16 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
                     fix.quat_gb,
                 ));
                 let p = fix.pos_g_m;
-                let x0 = [p[0], p[1], p[2], e.x, e.y, e.z, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+                let x0 = [
+                    p[0], p[1], p[2], e.x, e.y, e.z, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                ];
                 f = filter::Filter::new(sc.filter, sc.sensors, sc.vehicle.gravity_mps2, &x0, t);
                 mocap_due.retain(|s| s.header.sim_time_ns > t);
                 joined = Some(false);
-                tracing::info!("joined the running system at t = {:.3} s from a motion-capture fix", t as f64 * 1e-9);
+                tracing::info!(
+                    "joined the running system at t = {:.3} s from a motion-capture fix",
+                    t as f64 * 1e-9
+                );
             }
             f.imu(t, m.gyro_radps, m.accel_mps2);
             while let Some(s) = range.try_recv()? {

@@ -567,7 +567,10 @@ mod tests {
                 assert!(allocation_within_bounds(&p, &out, 1e-9), "{out:?}");
                 assert_eq!(out.rotors[failed], state);
                 let (achieved, _) = wrench_of_rotors(&p, &out.rotors);
-                assert!((achieved - u).norm() < 1e-6 * (1.0 + u.norm()), "{achieved} vs {u}");
+                assert!(
+                    (achieved - u).norm() < 1e-6 * (1.0 + u.norm()),
+                    "{achieved} vs {u}"
+                );
                 assert!((out.achieved - achieved).norm() < 1e-9);
                 assert_ne!(out.saturation & saturation::rotor_failed(failed + 1), 0);
             }

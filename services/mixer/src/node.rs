@@ -6,8 +6,8 @@ use ipc_types::{Actuators, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
 use scenario::TimeMode;
 use scenario::faults::MixerFailsafe;
-use vehicle::rotor::RotorState;
 use std::time::Duration;
+use vehicle::rotor::RotorState;
 use vehicle::rotor::Wrench6;
 
 /// Largest force or torque component accepted from the controller (N, N m): far beyond what
@@ -146,7 +146,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             let t_in = clock::monotonic_ns();
             let h = w.header;
             // Stale: older than the link timeout at the vehicle's clock.
-            if !valid(&w) || link.clock_ns.is_some_and(|c| c > h.sim_time_ns + timeout_ns) {
+            if !valid(&w)
+                || link
+                    .clock_ns
+                    .is_some_and(|c| c > h.sim_time_ns + timeout_ns)
+            {
                 health.counters().rejected_inputs += 1;
                 link.rejected_tick = Some(h.sim_time_ns);
                 continue;
@@ -198,7 +202,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             TimeMode::Realtime => age > timeout_ns,
             TimeMode::Lockstep if !link.synced || link.rejected_tick == Some(clock_ns) => true,
             TimeMode::Lockstep => {
-                let since = *link.waiting_since.get_or_insert_with(std::time::Instant::now);
+                let since = *link
+                    .waiting_since
+                    .get_or_insert_with(std::time::Instant::now);
                 if since.elapsed() > grace {
                     link.synced = false;
                     true
@@ -275,11 +281,11 @@ impl RotorWatch {
             return None;
         }
         let mut out = None;
-        for k in 0..4 {
+        for (k, c) in cmd.iter().enumerate() {
             let meas = rotor_state(m, k);
-            let off = (meas.spin_radps - cmd[k].spin_radps).abs() > ROTOR_FAULT_SPIN
-                || (meas.eps_rad - cmd[k].eps_rad).abs() > ROTOR_FAULT_TILT
-                || (meas.eta_rad - cmd[k].eta_rad).abs() > ROTOR_FAULT_TILT;
+            let off = (meas.spin_radps - c.spin_radps).abs() > ROTOR_FAULT_SPIN
+                || (meas.eps_rad - c.eps_rad).abs() > ROTOR_FAULT_TILT
+                || (meas.eta_rad - c.eta_rad).abs() > ROTOR_FAULT_TILT;
             self.disagree[k] = if off { self.disagree[k] + 1 } else { 0 };
             if self.disagree[k] >= ROTOR_FAULT_TICKS && out.is_none() {
                 out = Some(k);

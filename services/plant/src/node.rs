@@ -10,8 +10,8 @@ use ipc_types::{
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
 use scenario::faults::FaultKind;
-use vehicle::Vector3;
 use std::time::Duration;
+use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
 use vehicle::rotation::{euler_from_quat, quat_to_array};
 use vehicle::rotor::{RotorState, wrench_direct};

@@ -9,8 +9,8 @@ use crate::sink::Sink;
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::{
-    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl,
-    ServiceId, Setpoint, Topic, Truth, Wrench, service_state,
+    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
+    Setpoint, Topic, Truth, Wrench, service_state,
 };
 use runtime::{Bus, Message, StopFlag, Sub};
 use serde::Serialize;

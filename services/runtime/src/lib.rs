@@ -98,8 +98,8 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
 use ipc_types::{Corruptible, Header, Health, ServiceId, Stamped, Topic};
 use scenario::faults::{Fault, FaultKind};
 use std::fmt::Debug;
@@ -108,10 +108,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// A payload that can travel on the bus.
-pub trait Message:
-    Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static
-{
-}
+pub trait Message: Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static {}
 impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static> Message for T {}
 
 /// What a publisher does when a subscriber's queue is full.
@@ -154,7 +151,11 @@ impl Bus {
     /// the publishers this bus creates from now on: the fault acts in the publishing
     /// process, on the real message, as a faulty link would.
     pub fn arm_faults(&mut self, faults: &[Fault]) {
-        self.faults = faults.iter().filter(|f| f.topic().is_some()).cloned().collect();
+        self.faults = faults
+            .iter()
+            .filter(|f| f.topic().is_some())
+            .cloned()
+            .collect();
     }
 
     /// Removes the resources of dead nodes of the run (a process that crashed and was
@@ -531,8 +532,12 @@ impl<T: Message> Pub<T> {
                 wall_publish_ns: clock::monotonic_ns(),
             });
         }
-        self.delayed
-            .push_back((sim_time_ns + delay_ns, payload, sim_time_ns, source_sim_time_ns));
+        self.delayed.push_back((
+            sim_time_ns + delay_ns,
+            payload,
+            sim_time_ns,
+            source_sim_time_ns,
+        ));
         let mut last = None;
         while let Some(&(due, p, t, src)) = self.delayed.front() {
             if due > sim_time_ns {
@@ -649,7 +654,11 @@ impl<T: Message> Sub<T> {
     /// The next message that is not older (in simulated time) than `newest`, the newest
     /// accepted so far, which it advances; older ones (out of order, replayed) are dropped
     /// and counted in `rejected`.
-    pub fn try_recv_in_order(&self, newest: &mut Option<u64>, rejected: &mut u64) -> Result<Option<T>> {
+    pub fn try_recv_in_order(
+        &self,
+        newest: &mut Option<u64>,
+        rejected: &mut u64,
+    ) -> Result<Option<T>> {
         while let Some(m) = self.try_recv()? {
             let t = m.header().sim_time_ns;
             if newest.is_some_and(|n| t < n) {
@@ -694,11 +703,13 @@ pub fn spawn_watchdog(
         .spawn(move || {
             let made = (|| -> Result<_> {
                 let bus = Bus::new(&run_id, &name)?;
-                let notifier = bus
-                    .event(topic)?
-                    .notifier_builder()
-                    .create()
-                    .with_context(|| format!("creating the watchdog notifier of {}", topic.path()))?;
+                let notifier =
+                    bus.event(topic)?
+                        .notifier_builder()
+                        .create()
+                        .with_context(|| {
+                            format!("creating the watchdog notifier of {}", topic.path())
+                        })?;
                 Ok((bus, notifier))
             })();
             let (_bus, notifier) = match made {
@@ -719,7 +730,8 @@ pub fn spawn_watchdog(
             }
         })
         .context("spawning the watchdog thread")?;
-    rx.recv().context("the watchdog thread ended before it started")??;
+    rx.recv()
+        .context("the watchdog thread ended before it started")??;
     Ok(Watchdog {
         stop,
         handle: Some(handle),

@@ -281,7 +281,10 @@ pub struct Scenario {
 impl Scenario {
     /// The sensor faults, for the plant's sensor models.
     pub fn sensor_faults(&self) -> Vec<sensors::SensorFault> {
-        self.faults.iter().filter_map(faults::Fault::as_sensor).collect()
+        self.faults
+            .iter()
+            .filter_map(faults::Fault::as_sensor)
+            .collect()
     }
 
     /// The faults on the topic of path `topic` (`controller/wrench`, ...).
@@ -320,14 +323,16 @@ mod tests {
     #[test]
     fn every_shipped_scenario_is_valid() {
         let mut n = 0;
-        for entry in std::fs::read_dir(scenarios_dir()).expect("scenarios/ exists") {
-            let path = entry.expect("entry").path();
-            if path.extension().is_some_and(|e| e == "toml") {
-                Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
-                n += 1;
+        for dir in [scenarios_dir(), scenarios_dir().join("faults")] {
+            for entry in std::fs::read_dir(&dir).expect("scenarios/ exists") {
+                let path = entry.expect("entry").path();
+                if path.extension().is_some_and(|e| e == "toml") {
+                    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                    n += 1;
+                }
             }
         }
-        assert!(n >= 2, "expected the shipped scenarios, found {n}");
+        assert!(n >= 20, "expected the shipped scenarios, found {n}");
     }
 
     fn base() -> String {
@@ -461,6 +466,128 @@ mod tests {
         assert_eq!(default.estimator, EstimatorMode::Filter);
         let paper = Scenario::parse(Path::new("t.toml"), &super::tests::base()).expect("valid");
         assert_eq!(paper.estimator, EstimatorMode::Truth);
+    }
+
+    #[test]
+    fn fault_restart_and_failsafe_errors_name_their_key() {
+        let cases = [
+            (
+                "[[faults]]\nkind = \"kill\"\nservice = \"autopilot\"\nat-s = 1.0\n",
+                "faults[0].service",
+                "controller",
+            ),
+            (
+                "[[faults]]\nkind = \"kill\"\nservice = \"mixer\"\nat-s = 1.0\nduration-s = 1.0\n",
+                "faults[0].duration-s",
+                "takes no",
+            ),
+            (
+                "[[faults]]\nkind = \"topic-drop\"\ntopic = \"plant/imu\"\nat-s = 1.0\nduration-s = 1.0\n",
+                "faults[0].topic",
+                "sensor-*",
+            ),
+            (
+                "[[faults]]\nkind = \"topic-drop\"\ntopic = \"controller/wrench\"\nat-s = 1.0\n",
+                "faults[0].duration-s",
+                "needs",
+            ),
+            (
+                "[[faults]]\nkind = \"topic-delay\"\ntopic = \"controller/wrench\"\nat-s = 1.0\nduration-s = 1.0\ndelay-s = 0.01\n",
+                "faults[0].kind",
+                "realtime",
+            ),
+            (
+                "[[faults]]\nkind = \"topic-corrupt\"\ntopic = \"controller/wrench\"\nat-s = 1.0\nduration-s = 1.0\nvalue = \"huge\"\n",
+                "faults[0].value",
+                "out-of-range",
+            ),
+            (
+                "[[faults]]\nkind = \"rotor-lost\"\nrotor = 5\nat-s = 1.0\n",
+                "faults[0].rotor",
+                "1 to 4",
+            ),
+            (
+                "[[faults]]\nkind = \"wind-gust\"\nat-s = -1.0\nduration-s = 1.0\n",
+                "faults[0].at-s",
+                "negative",
+            ),
+            (
+                "[restart.plant]\npolicy = \"on-failure\"\n",
+                "restart.plant",
+                "cannot be restarted",
+            ),
+            (
+                "[restart.mixer]\npolicy = \"always\"\n",
+                "restart.mixer.policy",
+                "on-failure",
+            ),
+            (
+                "[restart.mixer]\npolicy = \"on-failure\"\nmax-restarts = 0\n",
+                "restart.mixer.max-restarts",
+                "1 to 100",
+            ),
+            (
+                "[mixer]\nfailsafe = \"glide\"\n",
+                "mixer.failsafe",
+                "descend",
+            ),
+            (
+                "[mixer]\ndescend-thrust-ratio = 1.2\n",
+                "mixer.descend-thrust-ratio",
+                "below 1",
+            ),
+            (
+                "[mixer]\nlink-timeout-s = 0.0005\n",
+                "mixer.link-timeout-s",
+                "two ticks",
+            ),
+        ];
+        for (table, key, reason) in cases {
+            let e = err(&format!("{}\n{table}", base()));
+            assert_eq!(e.key(), Some(key), "{e}");
+            assert!(e.to_string().contains(reason), "{e}");
+        }
+        let s = Scenario::parse(
+            Path::new("t.toml"),
+            &format!(
+                "{}\n[restart.controller]\npolicy = \"on-failure\"\n[mixer]\nfailsafe = \"descend\"\n",
+                base()
+            ),
+        )
+        .expect("valid");
+        assert_eq!(s.restart.get("controller"), Some(&3));
+        assert_eq!(s.fallbacks.mixer_failsafe, faults::MixerFailsafe::Descend);
+        assert_eq!(s.fallbacks.link_timeout_s, 0.03);
+    }
+
+    /// The gust's 1 - cos profile: zero at both ends, the peak at the middle, and half the
+    /// peak on average (the integral of (1 - cos 2 pi s) / 2 over [0, 1] is 1/2); a step is
+    /// the peak throughout; nothing outside the window.
+    #[test]
+    fn gust_profile_by_hand() {
+        let f = |gust| faults::Fault {
+            at_s: 1.0,
+            duration_s: Some(2.0),
+            kind: faults::FaultKind::Perturbation {
+                force_g_n: [0.0, 10.0, 0.0],
+                torque_b_nm: [0.0, 0.0, 1.0],
+                gust,
+            },
+        };
+        let g = f(true);
+        let at = |t_ms: u64| g.perturbation_at(t_ms * 1_000_000).expect("a perturbation");
+        assert_eq!(at(999).0, [0.0; 3]);
+        assert!(at(1000).0[1].abs() < 1e-12);
+        assert!((at(2000).0[1] - 10.0).abs() < 1e-12 && (at(2000).1[2] - 1.0).abs() < 1e-12);
+        assert!((at(1500).0[1] - 5.0).abs() < 1e-12);
+        assert_eq!(at(3000).0, [0.0; 3]);
+        let mean: f64 = (1000..3000).map(|t| at(t).0[1]).sum::<f64>() / 2000.0;
+        assert!((mean - 5.0).abs() < 1e-9, "{mean}");
+        let step = f(false);
+        assert_eq!(
+            step.perturbation_at(1_500_000_000).expect("step").0[1],
+            10.0
+        );
     }
 
     #[test]

@@ -1164,7 +1164,9 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, Scenario
         if !FAULT_TOPICS.contains(&t.as_str()) {
             return Err(c.fail(
                 &key("topic"),
-                format!("must be one of {FAULT_TOPICS:?} (sensors have the sensor-* kinds), got \"{t}\""),
+                format!(
+                    "must be one of {FAULT_TOPICS:?} (sensors have the sensor-* kinds), got \"{t}\""
+                ),
             ));
         }
         Ok(t)
@@ -1206,9 +1208,12 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, Scenario
             topic: topic(f.topic.as_ref())?,
         },
         "topic-delay" => {
-            let d = f
-                .delay_s
-                .ok_or_else(|| c.fail(&key("delay-s"), "a \"topic-delay\" fault needs its delay".into()))?;
+            let d = f.delay_s.ok_or_else(|| {
+                c.fail(
+                    &key("delay-s"),
+                    "a \"topic-delay\" fault needs its delay".into(),
+                )
+            })?;
             c.positive(&key("delay-s"), &[d])?;
             let ticks = d * 1e3;
             if (ticks - ticks.round()).abs() > 1e-9 || d > 1.0 {
@@ -1247,9 +1252,9 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, Scenario
             }
         }
         _ => {
-            let rotor = f
-                .rotor
-                .ok_or_else(|| c.fail(&key("rotor"), format!("a \"{kind}\" fault needs its rotor")))?;
+            let rotor = f.rotor.ok_or_else(|| {
+                c.fail(&key("rotor"), format!("a \"{kind}\" fault needs its rotor"))
+            })?;
             if !(1..=4).contains(&rotor) {
                 return Err(c.fail(&key("rotor"), format!("must be 1 to 4, got {rotor}")));
             }
@@ -1355,7 +1360,10 @@ fn validate_fallbacks(c: &Checker, r: &RawScenario) -> Result<FallbackConfig, Sc
     if f.descend_thrust_ratio >= 1.0 {
         return Err(c.fail(
             "mixer.descend-thrust-ratio",
-            format!("must be below 1 (a descent), got {}", f.descend_thrust_ratio),
+            format!(
+                "must be below 1 (a descent), got {}",
+                f.descend_thrust_ratio
+            ),
         ));
     }
     c.positive("controller.descent-rate-mps", &[f.descent_rate_mps])?;
