@@ -84,6 +84,8 @@ pub struct Supervision {
     control_mode: Option<u32>,
     failsafe: Option<u32>,
     rotors_failed: u32,
+    /// The newest simulated time seen on `plant/truth`.
+    now_ns: u64,
     rejected: BTreeMap<&'static str, u64>,
     first_fault_ns: Option<u64>,
     expected: Option<ExpectedFallback>,
@@ -113,6 +115,7 @@ impl Supervision {
             control_mode: None,
             failsafe: None,
             rotors_failed: 0,
+            now_ns: 0,
             rejected: BTreeMap::new(),
             first_fault_ns: faults.iter().map(|f| (f.at_s * 1e9).round() as u64).min(),
             expected,
@@ -181,7 +184,11 @@ impl Supervision {
     /// A `health/<service>` message: state changes, rejected inputs, heartbeat.
     pub fn health(&mut self, id: ServiceId, h: &Health) {
         let name = id.name();
-        let t = h.header.sim_time_ns;
+        // A process that has not stepped yet (a successor) reports simulated time 0.
+        let t = match h.header.sim_time_ns {
+            0 => self.now_ns,
+            t => t,
+        };
         if let Some((_, lost)) = self.heartbeat.get(name)
             && *lost
         {
@@ -305,6 +312,7 @@ impl Supervision {
 
     /// A `plant/truth` message: the envelope.
     pub fn truth(&mut self, t: &Truth) {
+        self.now_ns = self.now_ns.max(t.header.sim_time_ns);
         let e = &mut self.envelope;
         for k in 0..3 {
             e.min_position_m[k] = e.min_position_m[k].min(t.pos_g_m[k]);

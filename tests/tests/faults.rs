@@ -157,6 +157,48 @@ fn restarted_controller_rejoins_and_flies_on() {
 }
 
 #[test]
+fn restarted_mixer_serves_the_waiting_plant_and_rejoins() {
+    let r = run("restart-mixer", None);
+    assert_eq!(r.j["restarts"], 1);
+    // The successor serves the tick the plant waits on, then follows the controller again:
+    // no failsafe, and the flight reaches the waypoint.
+    let acts = r.topic("/mixer/actuators");
+    assert!(
+        acts.iter()
+            .all(|a| a["failsafe"] == ipc_types::failsafe::NONE
+                || a["failsafe"] == ipc_types::failsafe::HOLD_LAST)
+    );
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let p = floats(&last, "pos_g_m");
+    assert!(
+        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
+        "{p:?}"
+    );
+}
+
+#[test]
+fn restarted_estimator_starts_from_a_fix_and_the_flight_goes_on() {
+    let r = run("restart-estimator", None);
+    assert_eq!(r.j["restarts"], 1);
+    // The successor publishes again from a fix (the controller held, or dead-reckoned,
+    // meanwhile), and its estimates are good: the flight goes on to the waypoint.
+    let back = r
+        .topic("/estimator/state")
+        .iter()
+        .map(sim_ns)
+        .find(|t| *t > 2_000_000_000)
+        .expect("estimates again");
+    assert!(back < 2_100_000_000, "{back}");
+    assert!(num(&r.j["estimation_rms"], "max_position_m") < 0.05);
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let p = floats(&last, "pos_g_m");
+    assert!(
+        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
+        "{p:?}"
+    );
+}
+
+#[test]
 fn kill_estimator_dead_reckons_a_controlled_descent() {
     let r = run("kill-estimator", Some("estimator"));
     assert!(r.response("fallback_after_s") <= 0.03);

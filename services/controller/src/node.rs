@@ -49,6 +49,10 @@ struct StateLink {
     reckoner: Option<DeadReckoner>,
 }
 
+/// Lockstep, out of step with the input: how long each tick waits for it while its
+/// publisher exists.
+const RESYNC_WAIT: Duration = Duration::from_millis(20);
+
 /// Runs the controller until SIGINT or SIGTERM.
 ///
 /// Fallback ladder (ARCHITECTURE.md): plans late or gone -> the last plan shifted by time
@@ -252,7 +256,17 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let age = clock_ns.saturating_sub(contact);
         let serve = match sc.mode {
             TimeMode::Realtime => age > timeout_ns,
-            TimeMode::Lockstep if !link.synced || link.rejected_tick == Some(clock_ns) => true,
+            TimeMode::Lockstep if link.rejected_tick == Some(clock_ns) => true,
+            // Out of step: a tick is served on the clock at once when nobody publishes the
+            // input any more; while a publisher exists (restarted, or back from a fault),
+            // it gets a short wait per tick to come back in step, so the run does not race
+            // ahead of it.
+            TimeMode::Lockstep if !link.synced => {
+                state.publishers() == 0 || {
+                    let since = *link.waiting_since.get_or_insert_with(Instant::now);
+                    since.elapsed() > RESYNC_WAIT
+                }
+            }
             TimeMode::Lockstep => {
                 let since = *link.waiting_since.get_or_insert_with(Instant::now);
                 if since.elapsed() > grace {

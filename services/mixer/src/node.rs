@@ -6,7 +6,7 @@ use ipc_types::{Actuators, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
 use scenario::TimeMode;
 use scenario::faults::MixerFailsafe;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use vehicle::rotor::RotorState;
 use vehicle::rotor::Wrench6;
 
@@ -57,10 +57,14 @@ struct Link {
     /// the current tick comes again.
     synced: bool,
     /// Lockstep: since when the current tick has waited for its wrench.
-    waiting_since: Option<std::time::Instant>,
+    waiting_since: Option<Instant>,
     /// A tick whose wrench came but was rejected: served from the fallback at once.
     rejected_tick: Option<u64>,
 }
+
+/// Lockstep, out of step with the input: how long each tick waits for it while its
+/// publisher exists.
+const RESYNC_WAIT: Duration = Duration::from_millis(20);
 
 /// Runs the mixer until SIGINT or SIGTERM.
 ///
@@ -200,11 +204,19 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let serve = match scenario.mode {
             // Realtime: the plant holds the last command; only a lost link is acted on.
             TimeMode::Realtime => age > timeout_ns,
-            TimeMode::Lockstep if !link.synced || link.rejected_tick == Some(clock_ns) => true,
+            TimeMode::Lockstep if link.rejected_tick == Some(clock_ns) => true,
+            // Out of step: a tick is served on the clock at once when nobody publishes the
+            // input any more; while a publisher exists (restarted, or back from a fault),
+            // it gets a short wait per tick to come back in step, so the run does not race
+            // ahead of it.
+            TimeMode::Lockstep if !link.synced => {
+                wrench.publishers() == 0 || {
+                    let since = *link.waiting_since.get_or_insert_with(Instant::now);
+                    since.elapsed() > RESYNC_WAIT
+                }
+            }
             TimeMode::Lockstep => {
-                let since = *link
-                    .waiting_since
-                    .get_or_insert_with(std::time::Instant::now);
+                let since = *link.waiting_since.get_or_insert_with(Instant::now);
                 if since.elapsed() > grace {
                     link.synced = false;
                     true
