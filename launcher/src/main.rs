@@ -5,11 +5,13 @@
 //!   scenario's expectations hold.
 //! - `launcher check <scenario.toml>`: validates a scenario without running it.
 //! - `launcher inspect <file.mcap> [--json]`: what a recording holds.
+//! - `launcher compare <a.mcap> <b.mcap> [--json]`: how far two recorded flights are apart.
 //! - `launcher report <file.mcap>... [--output DIR]`: seed 000's Figs. 2-3 and a table.
 //! - `launcher timing <scenario.toml> [--duration S] [--load N] [--json]`: latency, jitter
 //!   and deadline figures of a realtime run.
 
 mod check;
+mod compare;
 mod inspect;
 mod probe;
 mod procs;
@@ -40,6 +42,9 @@ enum Command {
     Check(check::CheckArgs),
     /// Show what a recording holds: duration, topics, counts, rates, gaps, the scenario.
     Inspect(inspect::InspectArgs),
+    /// How far two recorded flights are apart, tick by tick (a faulted run against the
+    /// clean one: the fault's worst deviation from the path).
+    Compare(compare::CompareArgs),
     /// Plot seed 000's Figs. 2 and 3 from recordings, runs overlaid, and a table of figures.
     Report(report::ReportArgs),
     /// Time the stack in realtime: latency per hop and end to end, tick error, late commands,
@@ -73,6 +78,7 @@ fn main() -> ExitCode {
         Command::Check(a) => check::check(&a),
         Command::Inspect(a) => inspect::inspect(&a),
         Command::Report(a) => report::report(&a),
+        Command::Compare(a) => compare::compare(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::Busy => timing::busy(),
         Command::Probe(a) => probe::probe(&a),
