@@ -606,6 +606,8 @@ pub mod event_kind {
     pub const MIXER_FAILSAFE: u32 = 9;
     /// The mixer took a rotor for failed and reallocates (`Event::value` = the rotor).
     pub const ROTOR_FAILED: u32 = 10;
+    /// A guidance solve hit its budget (`Event::value` = the plan's [`crate::plan_status`]).
+    pub const DEADLINE_MISSED: u32 = 11;
 }
 
 /// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the

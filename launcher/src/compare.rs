@@ -56,7 +56,9 @@ pub fn deviation(a: &[ipc_types::Truth], b: &[ipc_types::Truth]) -> Deviation {
             .map(|k| (a[i].pos_g_m[k] - b[j].pos_g_m[k]).powi(2))
             .sum::<f64>()
             .sqrt();
-        let dot: f64 = (0..4).map(|k| a[i].quat_gb[k] * b[j].quat_gb[k]).sum::<f64>();
+        let dot: f64 = (0..4)
+            .map(|k| a[i].quat_gb[k] * b[j].quat_gb[k])
+            .sum::<f64>();
         let angle = 2.0 * dot.abs().min(1.0).acos();
         d.ticks += 1;
         sum2 += dist * dist;

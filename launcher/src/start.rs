@@ -303,6 +303,26 @@ impl Watch {
         g.solve_ms.push(p.solve_ns as f64 * 1e-6);
         g.iterations.push(u64::from(p.iterations));
         g.deadline_misses += u64::from(p.deadline_missed);
+        if p.deadline_missed != 0 {
+            let detail = format!(
+                "solve of t = {:.3} s hit its budget after {} SQP iterations ({:.1} ms): {}",
+                p.header.sim_time_ns as f64 * 1e-9,
+                p.iterations,
+                p.solve_ns as f64 * 1e-6,
+                match p.status {
+                    ipc_types::plan_status::CONVERGED => "converged",
+                    ipc_types::plan_status::DEGRADED => "best acceptable iterate published",
+                    _ => "previous plan shifted",
+                }
+            );
+            self.sup.push(
+                p.header.sim_time_ns,
+                event_kind::DEADLINE_MISSED,
+                p.status,
+                "guidance",
+                &detail,
+            );
+        }
         match p.status {
             ipc_types::plan_status::CONVERGED => {
                 g.converged += 1;

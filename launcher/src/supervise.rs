@@ -36,6 +36,7 @@ fn kind_name(kind: u32) -> &'static str {
         event_kind::CONTROL_MODE => "control-mode",
         event_kind::MIXER_FAILSAFE => "mixer-failsafe",
         event_kind::ROTOR_FAILED => "rotor-failed",
+        event_kind::DEADLINE_MISSED => "deadline-missed",
         _ => "unknown",
     }
 }

@@ -117,8 +117,15 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
+        // In step: wake on the estimate. Out of step: on the clock, except while a tick
+        // waits for its estimate to come back in step (then on the estimate, briefly).
+        let pending = link
+            .clock_ns
+            .is_some_and(|c| link.served_ns.is_none_or(|t| t < c));
         if link.synced {
             state.wait(Duration::from_millis(100))?;
+        } else if pending {
+            state.wait(Duration::from_millis(2))?;
         } else {
             imu.wait(Duration::from_millis(100))?;
         }
@@ -236,11 +243,14 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             last = Some(w);
             wrench.publish(h.sim_time_ns, h.source_sim_time_ns, |m| *m = w)?;
             link.served_ns = Some(h.sim_time_ns);
-            health.set_state(if mode == control_mode::NOMINAL {
-                service_state::RUNNING
-            } else {
-                service_state::DEGRADED
-            })?;
+            health.set_state_at(
+                if mode == control_mode::NOMINAL {
+                    service_state::RUNNING
+                } else {
+                    service_state::DEGRADED
+                },
+                h.sim_time_ns,
+            )?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
         }
         health.counters().rejected_inputs += rejected;
@@ -317,7 +327,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         wrench.publish(clock_ns, clock_ns, |m| *m = w)?;
         link.served_ns = Some(clock_ns);
         link.waiting_since = None;
-        health.set_state(service_state::DEGRADED)?;
+        health.set_state_at(service_state::DEGRADED, clock_ns)?;
         health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;

@@ -168,11 +168,14 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         health.counters().extra += outcome.solution.iterations as u64;
         prev = Some(outcome.iterate);
         next_ns = (t_k / sample_ns + 1) * sample_ns;
-        health.set_state(if outcome.status == plan_status::CONVERGED {
-            service_state::RUNNING
-        } else {
-            service_state::DEGRADED
-        })?;
+        health.set_state_at(
+            if outcome.status == plan_status::CONVERGED {
+                service_state::RUNNING
+            } else {
+                service_state::DEGRADED
+            },
+            t_k,
+        )?;
         health.step(t_k, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;

@@ -122,8 +122,15 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
+        // In step: wake on the wrench. Out of step: on the clock, except while a tick waits
+        // for its wrench to come back in step (then on the wrench, briefly).
+        let pending = link
+            .clock_ns
+            .is_some_and(|c| link.served_ns.is_none_or(|s| s < c));
         if link.synced {
             wrench.wait(Duration::from_millis(100))?;
+        } else if pending {
+            wrench.wait(Duration::from_millis(2))?;
         } else {
             imu.wait(Duration::from_millis(100))?;
         }
@@ -188,7 +195,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             })?;
             rotors.sent(h.sim_time_ns, &a.rotors);
             link.served_ns = Some(h.sim_time_ns);
-            set_link_state(&mut health, failsafe::NONE)?;
+            set_link_state(&mut health, failsafe::NONE, h.sim_time_ns)?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
         }
         health.counters().rejected_inputs += rejected;
@@ -247,7 +254,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         rotors.sent(clock_ns, &alloc.rotors);
         link.served_ns = Some(clock_ns);
         link.waiting_since = None;
-        set_link_state(&mut health, state)?;
+        set_link_state(&mut health, state, clock_ns)?;
         health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;
@@ -334,10 +341,13 @@ fn motors_off() -> Allocation {
 
 /// Publishes the health at once when the link state changes (DEGRADED on any fallback; the
 /// launcher reads which one on `mixer/actuators`).
-fn set_link_state(health: &mut HealthReporter, state: u32) -> Result<()> {
-    health.set_state(if state == failsafe::NONE {
-        service_state::RUNNING
-    } else {
-        service_state::DEGRADED
-    })
+fn set_link_state(health: &mut HealthReporter, state: u32, sim_ns: u64) -> Result<()> {
+    health.set_state_at(
+        if state == failsafe::NONE {
+            service_state::RUNNING
+        } else {
+            service_state::DEGRADED
+        },
+        sim_ns,
+    )
 }

@@ -818,6 +818,15 @@ impl HealthReporter {
         Ok(())
     }
 
+    /// Sets the state reached at simulated time `sim_ns`, publishing at once when it changed
+    /// (stamped with that time, not the previous step's).
+    pub fn set_state_at(&mut self, state: u32, sim_ns: u64) -> Result<()> {
+        if state != self.health.state || self.last_publish_sim_ns.is_none() {
+            self.health.header.sim_time_ns = self.health.header.sim_time_ns.max(sim_ns);
+        }
+        self.set_state(state)
+    }
+
     /// Records one step computed at simulated time `sim_ns`, that took `wall_ns` from input
     /// to output; publishes when the period has passed.
     pub fn step(&mut self, sim_ns: u64, wall_ns: u64) -> Result<()> {
