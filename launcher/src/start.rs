@@ -727,6 +727,15 @@ fn run(
                 break 'flight;
             }
         }
+        // A killed plant takes simulated time with it: the run ends there (the others have
+        // no clock left to fall back on).
+        if gone.contains(&ServiceId::Plant.name()) {
+            eprintln!(
+                "launcher: the plant is gone at t = {:.3} s: the run ends",
+                watch.last_t_ns as f64 * 1e-9
+            );
+            break 'flight;
+        }
         let alive: Vec<&'static str> = procs
             .iter()
             .map(|p| p.name)
