@@ -104,12 +104,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         Some(path) => Some(runtime::baseline::BaselineSender::connect(&path)?),
         None => None,
     };
-    // Where in the tick's sends the datagram goes: 0 before the IMU, 1 between the IMU and
-    // the truth, 2 after the truth. The trigger is the IMU in mode filter, the truth in mode
-    // truth; odd ticks put the datagram after it.
+    // Where in the tick's sends the datagram goes: 0 just before the chain's trigger (the
+    // IMU in mode filter, the truth in mode truth), 1 just after it; even ticks before, odd
+    // ticks after.
     let trigger_is_truth = sc.estimator == scenario::EstimatorMode::Truth;
-    let baseline_slot =
-        |t_ns: u64| u8::from(trigger_is_truth) + u8::from((t_ns / TICK_NS) % 2 == 1);
+    let baseline_slot = |t_ns: u64| u8::from((t_ns / TICK_NS) % 2 == 1);
     let send_baseline = |slot: u8, t_ns: u64| {
         if let Some(b) = &baseline
             && baseline_slot(t_ns) == slot
@@ -144,6 +143,36 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         // The sensors first, the IMU last of them: an estimator woken by the IMU of this
         // tick finds the tick's motion capture and range already queued.
         let readings = sensors.tick(t_ns, &body, &(force + external_b));
+        let mut tv = Truth {
+            pos_g_m: body.pos_g.into(),
+            euler_rad: euler_from_quat(&body.quat_gb).into(),
+            vel_g_mps: body.vel_g.into(),
+            omega_b_radps: body.omega_b.into(),
+            quat_gb: quat_to_array(&body.quat_gb),
+            force_b_n: force.into(),
+            torque_b_nm: torque.into(),
+            clamp_count,
+            late_commands: late,
+            clamped_mask: mask,
+            ..Truth::default()
+        };
+        let mut ev = Esc::default();
+        for k in 0..4 {
+            tv.spin_radps[k] = model.state[k].spin_radps;
+            tv.tilt_eps_rad[k] = model.state[k].eps_rad;
+            tv.tilt_eta_rad[k] = model.state[k].eta_rad;
+            ev.spin_radps[k] = model.state[k].spin_radps;
+            ev.tilt_eps_rad[k] = model.state[k].eps_rad;
+            ev.tilt_eta_rad[k] = model.state[k].eta_rad;
+        }
+        // The message that starts the chain (the IMU in mode filter, the truth in mode truth)
+        // goes last, so consumers that preempt the plant (a chain above it in priority) find
+        // everything else of the tick already out; the truth, the tick's own output, goes
+        // first when it is not the trigger.
+        if !trigger_is_truth {
+            truth.publish(t_ns, t_ns, |m| *m = tv)?;
+            esc.publish(t_ns, t_ns, |m| *m = ev)?;
+        }
         for s in &readings.mocap {
             mocap.publish(t_ns, s.sample_ns, |m| {
                 m.pos_g_m = s.pos;
@@ -156,39 +185,25 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 m.valid = u32::from(s.distance.is_some());
             })?;
         }
+        if trigger_is_truth {
+            if let Some(s) = readings.imu {
+                imu.publish(t_ns, t_ns, |m| {
+                    m.gyro_radps = s.gyro;
+                    m.accel_mps2 = s.accel;
+                })?;
+            }
+            esc.publish(t_ns, t_ns, |m| *m = ev)?;
+        }
         send_baseline(0, t_ns);
-        if let Some(s) = readings.imu {
+        if trigger_is_truth {
+            truth.publish(t_ns, t_ns, |m| *m = tv)?;
+        } else if let Some(s) = readings.imu {
             imu.publish(t_ns, t_ns, |m| {
                 m.gyro_radps = s.gyro;
                 m.accel_mps2 = s.accel;
             })?;
         }
         send_baseline(1, t_ns);
-        truth.publish(t_ns, t_ns, |m| {
-            m.pos_g_m = body.pos_g.into();
-            m.euler_rad = euler_from_quat(&body.quat_gb).into();
-            m.vel_g_mps = body.vel_g.into();
-            m.omega_b_radps = body.omega_b.into();
-            m.quat_gb = quat_to_array(&body.quat_gb);
-            for k in 0..4 {
-                m.spin_radps[k] = model.state[k].spin_radps;
-                m.tilt_eps_rad[k] = model.state[k].eps_rad;
-                m.tilt_eta_rad[k] = model.state[k].eta_rad;
-            }
-            m.force_b_n = force.into();
-            m.torque_b_nm = torque.into();
-            m.clamp_count = clamp_count;
-            m.late_commands = late;
-            m.clamped_mask = mask;
-        })?;
-        send_baseline(2, t_ns);
-        esc.publish(t_ns, t_ns, |m| {
-            for k in 0..4 {
-                m.spin_radps[k] = model.state[k].spin_radps;
-                m.tilt_eps_rad[k] = model.state[k].eps_rad;
-                m.tilt_eta_rad[k] = model.state[k].eta_rad;
-            }
-        })?;
         if t_ns >= end_ns {
             // The time limit: hold the last state until the launcher stops the run.
             while !stop.is_set() {
