@@ -558,8 +558,9 @@ fn run(
             )]
         })
         .unwrap_or_default();
-    for &id in &downstream {
-        procs.push(Proc::spawn(
+    // A flight service's process (at the start, and again for a restart).
+    let spawn_service = |id: ServiceId| {
+        Proc::spawn(
             &bins,
             id.name(),
             run_id,
@@ -571,7 +572,10 @@ fn run(
             } else {
                 &[]
             },
-        )?);
+        )
+    };
+    for &id in &downstream {
+        procs.push(spawn_service(id)?);
     }
     let ready = |lh: &BTreeMap<&'static str, Health>, id: ServiceId| {
         lh.get(id.name())
@@ -695,19 +699,7 @@ fn run(
             if *made < allowed {
                 *made += 1;
                 let id = ServiceId::from_name(name).context("a service of the run")?;
-                *proc = Proc::spawn(
-                    &bins,
-                    id.name(),
-                    run_id,
-                    &scenario_path,
-                    sc.mode.name(),
-                    &[],
-                    if id == ServiceId::Estimator {
-                        &baseline_env
-                    } else {
-                        &[]
-                    },
-                )?;
+                *proc = spawn_service(id)?;
                 watch.sup.restarts += 1;
                 let detail = format!("restart {} of {allowed}: pid {}", *made, proc.pid());
                 watch

@@ -7,6 +7,7 @@ use anyhow::Result;
 use ipc_types::{
     EstimatedState, Imu, Plan, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state,
 };
+use runtime::link::InputLink;
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
 use scenario::TimeMode;
 use std::collections::VecDeque;
@@ -31,27 +32,15 @@ fn valid(s: &EstimatedState) -> bool {
         && s.quat_gb.iter().all(|v| v.is_finite())
 }
 
-/// What the controller knows of its state input.
+/// What the controller keeps for its estimator fallback.
 struct StateLink {
     /// The newest valid estimate.
     last: Option<EstimatedState>,
-    /// Newest tick of the vehicle's clock (`plant/imu`).
-    clock_ns: Option<u64>,
-    /// Newest tick a wrench was published for.
-    served_ns: Option<u64>,
-    /// Lockstep: estimates arrive tick by tick (see the mixer's link).
-    synced: bool,
-    waiting_since: Option<Instant>,
-    rejected_tick: Option<u64>,
     /// IMU samples since the last estimate, for the dead reckoning.
     imu: VecDeque<(u64, [f64; 3], [f64; 3])>,
     /// The dead reckoning, once estimates have stopped.
     reckoner: Option<DeadReckoner>,
 }
-
-/// Lockstep, out of step with the input: how long each tick waits for it while its
-/// publisher exists.
-const RESYNC_WAIT: Duration = Duration::from_millis(20);
 
 /// Runs the controller until SIGINT or SIGTERM.
 ///
@@ -104,31 +93,16 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut plans_synced = true;
     let mut newest_plan: Option<u64> = None;
     let mut newest_state: Option<u64> = None;
+    let mut input = InputLink::new(sc.mode, grace);
     let mut link = StateLink {
         last: None,
-        clock_ns: None,
-        served_ns: None,
-        synced: true,
-        waiting_since: None,
-        rejected_tick: None,
         imu: VecDeque::new(),
         reckoner: None,
     };
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
-        // In step: wake on the estimate. Out of step: on the clock, except while a tick
-        // waits for its estimate to come back in step (then on the estimate, briefly).
-        let pending = link
-            .clock_ns
-            .is_some_and(|c| link.served_ns.is_none_or(|t| t < c));
-        if link.synced {
-            state.wait(Duration::from_millis(100))?;
-        } else if pending {
-            state.wait(Duration::from_millis(2))?;
-        } else {
-            imu.wait(Duration::from_millis(100))?;
-        }
+        input.wait(&state, &imu)?;
         while let Some(s) = setpoints.try_recv()? {
             if mission::valid(&s) {
                 mission.insert(s);
@@ -138,7 +112,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         }
         while let Some(m) = imu.try_recv()? {
             let t = m.header.sim_time_ns;
-            link.clock_ns = Some(link.clock_ns.map_or(t, |c| c.max(t)));
+            input.clock(t);
             if link.imu.len() >= 4096 {
                 link.imu.pop_front();
             }
@@ -148,12 +122,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         while let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? {
             let h = s.header;
             if !valid(&s)
-                || link
+                || input
                     .clock_ns
                     .is_some_and(|c| c > h.sim_time_ns + timeout_ns)
             {
                 health.counters().rejected_inputs += 1;
-                link.rejected_tick = Some(h.sim_time_ns);
+                input.rejected(h.sim_time_ns);
                 continue;
             }
             link.last = Some(s);
@@ -165,14 +139,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             {
                 link.imu.pop_front();
             }
-            if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
-                link.synced = true;
-            }
-            if link.served_ns.is_some_and(|t| t >= h.sim_time_ns) {
+            if !input.input(h.sim_time_ns) {
                 // Its tick was served from the fallback already.
                 continue;
             }
-            link.waiting_since = None;
             if let Some(sub) = &plans {
                 // Lockstep: the plan of the latest sample due must be in before this tick.
                 let due = (sc.mode == TimeMode::Lockstep && h.sim_time_ns >= delay_ns)
@@ -242,7 +212,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             };
             last = Some(w);
             wrench.publish(h.sim_time_ns, h.source_sim_time_ns, |m| *m = w)?;
-            link.served_ns = Some(h.sim_time_ns);
+            input.served(h.sim_time_ns);
             health.set_state_at(
                 if mode == control_mode::NOMINAL {
                     service_state::RUNNING
@@ -256,40 +226,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         health.counters().rejected_inputs += rejected;
 
         // A tick of the clock without its estimate?
-        let Some(clock_ns) = link.clock_ns else {
+        let contact = link.last.map(|s| s.header.sim_time_ns);
+        let Some((clock_ns, age)) = input.due(contact, timeout_ns, state.publishers()) else {
             continue;
         };
-        if link.served_ns.is_some_and(|t| t >= clock_ns) {
-            continue;
-        }
-        let contact = link.last.map_or(clock_ns, |s| s.header.sim_time_ns);
-        let age = clock_ns.saturating_sub(contact);
-        let serve = match sc.mode {
-            TimeMode::Realtime => age > timeout_ns,
-            TimeMode::Lockstep if link.rejected_tick == Some(clock_ns) => true,
-            // Out of step: a tick is served on the clock at once when nobody publishes the
-            // input any more; while a publisher exists (restarted, or back from a fault),
-            // it gets a short wait per tick to come back in step, so the run does not race
-            // ahead of it.
-            TimeMode::Lockstep if !link.synced => {
-                state.publishers() == 0 || {
-                    let since = *link.waiting_since.get_or_insert_with(Instant::now);
-                    since.elapsed() > RESYNC_WAIT
-                }
-            }
-            TimeMode::Lockstep => {
-                let since = *link.waiting_since.get_or_insert_with(Instant::now);
-                if since.elapsed() > grace {
-                    link.synced = false;
-                    true
-                } else {
-                    false
-                }
-            }
-        };
-        if !serve {
-            continue;
-        }
         let t_in = clock::monotonic_ns();
         let w = match (age <= timeout_ns, last, link.last) {
             // Late but within the timeout: the last wrench again.
@@ -325,8 +265,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         };
         health.counters().deadline_misses += 1;
         wrench.publish(clock_ns, clock_ns, |m| *m = w)?;
-        link.served_ns = Some(clock_ns);
-        link.waiting_since = None;
+        input.served(clock_ns);
         health.set_state_at(service_state::DEGRADED, clock_ns)?;
         health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }

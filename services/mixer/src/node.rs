@@ -3,10 +3,11 @@
 use crate::allocation::{Allocation, Allocator};
 use anyhow::Result;
 use ipc_types::{Actuators, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
+use runtime::link::InputLink;
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
 use scenario::TimeMode;
 use scenario::faults::MixerFailsafe;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use vehicle::rotor::RotorState;
 use vehicle::rotor::Wrench6;
 
@@ -40,31 +41,6 @@ fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3
     out.alloc_method = a.method;
     out.qp_solves = a.qp_solves;
 }
-
-/// What the mixer knows of its link to the controller.
-struct Link {
-    /// Sim time of the newest valid wrench, or of the first tick this process saw (a mixer
-    /// that just started counts its start as the last contact).
-    contact_ns: Option<u64>,
-    /// The allocation of the newest valid wrench.
-    last: Option<Allocation>,
-    /// Newest tick of the vehicle's clock (`plant/imu`).
-    clock_ns: Option<u64>,
-    /// Newest tick an actuator command was published for.
-    served_ns: Option<u64>,
-    /// Lockstep: whether wrenches arrive tick by tick (the mixer waits for each); once one
-    /// is missing past the grace, the mixer serves the ticks on the clock until a wrench of
-    /// the current tick comes again.
-    synced: bool,
-    /// Lockstep: since when the current tick has waited for its wrench.
-    waiting_since: Option<Instant>,
-    /// A tick whose wrench came but was rejected: served from the fallback at once.
-    rejected_tick: Option<u64>,
-}
-
-/// Lockstep, out of step with the input: how long each tick waits for it while its
-/// publisher exists.
-const RESYNC_WAIT: Duration = Duration::from_millis(20);
 
 /// Runs the mixer until SIGINT or SIGTERM.
 ///
@@ -109,35 +85,20 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         0.0,
         0.0,
     ]);
-    let mut link = Link {
-        contact_ns: None,
-        last: None,
-        clock_ns: None,
-        served_ns: None,
-        synced: true,
-        waiting_since: None,
-        rejected_tick: None,
-    };
+    let mut link = InputLink::new(scenario.mode, grace);
+    // The newest valid wrench's tick (or the first tick this process saw: a mixer that just
+    // started counts its start as the last contact), and its allocation.
+    let mut contact_ns: Option<u64> = None;
+    let mut last: Option<Allocation> = None;
     let mut newest_wrench: Option<u64> = None;
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
-        // In step: wake on the wrench. Out of step: on the clock, except while a tick waits
-        // for its wrench to come back in step (then on the wrench, briefly).
-        let pending = link
-            .clock_ns
-            .is_some_and(|c| link.served_ns.is_none_or(|s| s < c));
-        if link.synced {
-            wrench.wait(Duration::from_millis(100))?;
-        } else if pending {
-            wrench.wait(Duration::from_millis(2))?;
-        } else {
-            imu.wait(Duration::from_millis(100))?;
-        }
+        link.wait(&wrench, &imu)?;
         while let Some(m) = imu.try_recv()? {
             let t = m.header.sim_time_ns;
-            link.clock_ns = Some(link.clock_ns.map_or(t, |c| c.max(t)));
-            link.contact_ns.get_or_insert(t);
+            link.clock(t);
+            contact_ns.get_or_insert(t);
         }
         while let Some(m) = esc.try_recv()? {
             if let Some(k) = rotors.telemetry(&m, &mut allocator)
@@ -163,7 +124,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                     .is_some_and(|c| c > h.sim_time_ns + timeout_ns)
             {
                 health.counters().rejected_inputs += 1;
-                link.rejected_tick = Some(h.sim_time_ns);
+                link.rejected(h.sim_time_ns);
                 continue;
             }
             let u = Wrench6::from_column_slice(&[
@@ -179,65 +140,29 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 health.counters().limit_events += 1;
             }
             health.counters().extra += u64::from(a.qp_solves);
-            link.contact_ns = Some(h.sim_time_ns);
-            link.last = Some(a);
-            // In step with the clock again: wait for each tick's wrench from now on.
-            if link.clock_ns.is_none_or(|c| h.sim_time_ns >= c) {
-                link.synced = true;
-            }
-            if link.served_ns.is_some_and(|s| s >= h.sim_time_ns) {
+            contact_ns = Some(h.sim_time_ns);
+            last = Some(a);
+            if !link.input(h.sim_time_ns) {
                 // Its tick was already served from the fallback; it is held for the next.
                 continue;
             }
-            link.waiting_since = None;
             actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
                 write(out, &a, &w.force_b_n, &w.torque_b_nm, failsafe::NONE)
             })?;
             rotors.sent(h.sim_time_ns, &a.rotors);
-            link.served_ns = Some(h.sim_time_ns);
+            link.served(h.sim_time_ns);
             set_link_state(&mut health, failsafe::NONE, h.sim_time_ns)?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
         }
         health.counters().rejected_inputs += rejected;
 
         // A tick of the clock without its wrench?
-        let Some(clock_ns) = link.clock_ns else {
+        let Some((clock_ns, age)) = link.due(contact_ns, timeout_ns, wrench.publishers()) else {
             continue;
         };
-        if link.served_ns.is_some_and(|s| s >= clock_ns) {
-            continue;
-        }
-        let age = clock_ns - link.contact_ns.unwrap_or(clock_ns);
-        let serve = match scenario.mode {
-            // Realtime: the plant holds the last command; only a lost link is acted on.
-            TimeMode::Realtime => age > timeout_ns,
-            TimeMode::Lockstep if link.rejected_tick == Some(clock_ns) => true,
-            // Out of step: a tick is served on the clock at once when nobody publishes the
-            // input any more; while a publisher exists (restarted, or back from a fault),
-            // it gets a short wait per tick to come back in step, so the run does not race
-            // ahead of it.
-            TimeMode::Lockstep if !link.synced => {
-                wrench.publishers() == 0 || {
-                    let since = *link.waiting_since.get_or_insert_with(Instant::now);
-                    since.elapsed() > RESYNC_WAIT
-                }
-            }
-            TimeMode::Lockstep => {
-                let since = *link.waiting_since.get_or_insert_with(Instant::now);
-                if since.elapsed() > grace {
-                    link.synced = false;
-                    true
-                } else {
-                    false
-                }
-            }
-        };
-        if !serve {
-            continue;
-        }
         let t_in = clock::monotonic_ns();
         let (alloc, state) = if age <= timeout_ns {
-            match link.last {
+            match last {
                 Some(a) => (a, failsafe::HOLD_LAST),
                 None => (allocator.allocate(&hover), failsafe::HOLD_LAST),
             }
@@ -252,8 +177,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             write(out, &alloc, &[0.0; 3], &[0.0; 3], state)
         })?;
         rotors.sent(clock_ns, &alloc.rotors);
-        link.served_ns = Some(clock_ns);
-        link.waiting_since = None;
+        link.served(clock_ns);
         set_link_state(&mut health, state, clock_ns)?;
         health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }

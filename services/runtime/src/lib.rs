@@ -13,6 +13,7 @@
 pub mod baseline;
 pub mod clock;
 pub mod digest;
+pub mod link;
 pub mod transport;
 
 /// The iceoryx2 service type every process of the stack uses.

@@ -745,18 +745,10 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     }
     let mut realtime = Vec::new();
     for (name, rt) in &r.realtime {
-        const SERVICES: [&str; 6] = [
-            "plant",
-            "estimator",
-            "controller",
-            "mixer",
-            "guidance",
-            "recorder",
-        ];
-        if !SERVICES.contains(&name.as_str()) {
+        if !PROCESS_SERVICES.contains(&name.as_str()) {
             return Err(c.fail(
                 &format!("realtime.{name}"),
-                format!("must name a service, one of {SERVICES:?}"),
+                format!("must name a service, one of {PROCESS_SERVICES:?}"),
             ));
         }
         if let Some(p) = rt.priority
