@@ -199,6 +199,27 @@ fn restarted_estimator_starts_from_a_fix_and_the_flight_goes_on() {
 }
 
 #[test]
+fn restarted_guidance_plans_again() {
+    let r = run("restart-guidance", None);
+    assert_eq!(r.j["restarts"], 1);
+    // The successor's plans (cold start from the state it first gets) take over within a
+    // few samples, and the flight reaches the waypoint.
+    let plans = r.topic("/guidance/plan");
+    let again = plans
+        .iter()
+        .map(sim_ns)
+        .find(|t| *t > 1_000_000_000)
+        .expect("plans again");
+    assert!(again < 1_400_000_000, "{again}");
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let p = floats(&last, "pos_g_m");
+    assert!(
+        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
+        "{p:?}"
+    );
+}
+
+#[test]
 fn kill_estimator_dead_reckons_a_controlled_descent() {
     let r = run("kill-estimator", Some("estimator"));
     assert!(r.response("fallback_after_s") <= 0.03);
