@@ -669,9 +669,20 @@ fn run(
     // goes on without them, on the others' fallbacks.
     let mut gone: Vec<&'static str> = Vec::new();
     let mut restarts: BTreeMap<&'static str, u32> = BTreeMap::new();
+    // A restarted controller's pid: it gets the mission once it is READY (its subscriber
+    // exists then; the setpoints keep no history).
+    let mut mission_for: Option<u32> = None;
     'flight: while !done {
         ports.truth.wait(SUPERVISOR_PERIOD)?;
         drain(&ports, &mut watch, &mut done, &mut last_health)?;
+        if let Some(pid) = mission_for
+            && last_health
+                .get(ServiceId::Controller.name())
+                .is_some_and(|h| h.pid == pid && h.state >= service_state::READY)
+        {
+            crate::supervise::publish_mission(&mut setpoint, &sc.mission)?;
+            mission_for = None;
+        }
         player.tick(watch.last_t_ns, &procs, &mut watch.sup);
         for proc in procs.iter_mut() {
             let name = proc.name;
@@ -707,7 +718,7 @@ fn run(
                     .push(t_ns, event_kind::PROCESS_RESTARTED, 0, name, &detail);
                 eprintln!("launcher: {name} restarted ({detail})");
                 if id == ServiceId::Controller {
-                    crate::supervise::publish_mission(&mut setpoint, &sc.mission)?;
+                    mission_for = Some(proc.pid());
                 }
             } else if player.killed(name) {
                 gone.push(name);

@@ -246,6 +246,15 @@ impl Supervision {
         }
     }
 
+    /// A kill or stall the launcher made at `actual_ns`, scheduled at `at_ns`: when it is the
+    /// first fault, the response counts from when it really happened (the launcher sees
+    /// simulated time pass a little after the plant makes it).
+    pub fn process_fault_played(&mut self, at_ns: u64, actual_ns: u64) {
+        if self.first_fault_ns == Some(at_ns) {
+            self.first_fault_ns = Some(actual_ns.max(at_ns));
+        }
+    }
+
     /// Forgets a service's heartbeat (it exited; a successor starts its own).
     pub fn forget(&mut self, name: &str) {
         self.heartbeat.remove(name);
@@ -400,7 +409,10 @@ impl FaultPlayer {
                         _ => *phase = Phase::Done,
                     }
                     let at = match &f.kind {
-                        FaultKind::Kill { .. } | FaultKind::Stall { .. } => t_ns,
+                        FaultKind::Kill { .. } | FaultKind::Stall { .. } => {
+                            sup.process_fault_played(ns(f.at_s), t_ns);
+                            t_ns
+                        }
                         _ => ns(f.at_s),
                     };
                     sup.push(at, event_kind::FAULT_INJECTED, 0, &service, &detail);
