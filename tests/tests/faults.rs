@@ -88,6 +88,16 @@ fn run(name: &str, killed: Option<&str>) -> Run {
     r
 }
 
+/// The flight ended at the waypoint (1, 0, 2): within `x_tol` along the path, 5 cm in height.
+fn ends_at_waypoint(r: &Run, x_tol: f64) {
+    let last = r.topic("/plant/truth").pop().expect("truth");
+    let p = floats(&last, "pos_g_m");
+    assert!(
+        (p[0] - 1.0).abs() < x_tol && (p[2] - 2.0).abs() < 0.05,
+        "ended at {p:?}"
+    );
+}
+
 /// The first recorded message of `topic` at or after `t_ns` whose `key` equals `value`.
 fn first_with(r: &Run, topic: &str, key: &str, value: u32, t_ns: u64) -> Option<u64> {
     r.topic(topic)
@@ -148,12 +158,7 @@ fn restarted_controller_rejoins_and_flies_on() {
     )
     .expect("the successor flies nominal");
     assert!(back < 2_500_000_000, "nominal again at {back} ns");
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let p = floats(&last, "pos_g_m");
-    assert!(
-        (p[0] - 1.0).abs() < 0.1 && (p[2] - 2.0).abs() < 0.05,
-        "{p:?}"
-    );
+    ends_at_waypoint(&r, 0.1);
 }
 
 #[test]
@@ -168,12 +173,7 @@ fn restarted_mixer_serves_the_waiting_plant_and_rejoins() {
             .all(|a| a["failsafe"] == ipc_types::failsafe::NONE
                 || a["failsafe"] == ipc_types::failsafe::HOLD_LAST)
     );
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let p = floats(&last, "pos_g_m");
-    assert!(
-        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
-        "{p:?}"
-    );
+    ends_at_waypoint(&r, 0.06);
 }
 
 #[test]
@@ -190,12 +190,7 @@ fn restarted_estimator_starts_from_a_fix_and_the_flight_goes_on() {
         .expect("estimates again");
     assert!(back < 2_100_000_000, "{back}");
     assert!(num(&r.j["estimation_rms"], "max_position_m") < 0.05);
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let p = floats(&last, "pos_g_m");
-    assert!(
-        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
-        "{p:?}"
-    );
+    ends_at_waypoint(&r, 0.06);
 }
 
 #[test]
@@ -211,12 +206,7 @@ fn restarted_guidance_plans_again() {
         .find(|t| *t > 1_000_000_000)
         .expect("plans again");
     assert!(again < 1_400_000_000, "{again}");
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let p = floats(&last, "pos_g_m");
-    assert!(
-        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
-        "{p:?}"
-    );
+    ends_at_waypoint(&r, 0.06);
 }
 
 #[test]
@@ -381,12 +371,7 @@ fn reallocated(r: &Run, within_ns: u64) {
             .filter(|a| sim_ns(a) >= first)
             .all(|a| a["saturation"].as_u64().unwrap_or(0) as u32 & bit != 0)
     );
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let p = floats(&last, "pos_g_m");
-    assert!(
-        (p[0] - 1.0).abs() < 0.06 && (p[2] - 2.0).abs() < 0.05,
-        "{p:?}"
-    );
+    ends_at_waypoint(r, 0.06);
 }
 
 #[test]
