@@ -644,16 +644,6 @@ impl Default for Event {
 }
 
 impl Event {
-    /// The detail as text.
-    pub fn detail_str(&self) -> String {
-        nul_padded(&self.detail)
-    }
-
-    /// The service as text.
-    pub fn service_str(&self) -> String {
-        nul_padded(&self.service)
-    }
-
     /// Writes `text` into `detail`, cut at a character boundary to fit.
     pub fn set_detail(&mut self, text: &str) {
         self.detail = [0; 96];

@@ -66,15 +66,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         Some(_) => Some(bus.subscriber::<Plan>(Topic::GuidancePlan)?),
         None => None,
     };
-    let _watchdog = match sc.mode {
-        TimeMode::Realtime => Some(runtime::spawn_watchdog(
-            &args.run_id,
-            ServiceId::Controller.name(),
-            Topic::EstimatorState,
-            Duration::from_millis(5),
-        )?),
-        TimeMode::Lockstep => None,
-    };
+    let _watchdog = runtime::link::watchdog(
+        &args.run_id,
+        ServiceId::Controller.name(),
+        Topic::EstimatorState,
+        sc.mode,
+    )?;
     let (sample_ns, delay_ns) = sc.guidance.as_ref().map_or((1, 0), |g| {
         (
             (g.sample_time_s * 1e9).round() as u64,

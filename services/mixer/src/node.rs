@@ -5,9 +5,7 @@ use anyhow::Result;
 use ipc_types::{Actuators, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
 use runtime::link::InputLink;
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
-use scenario::TimeMode;
 use scenario::faults::MixerFailsafe;
-use std::time::Duration;
 use vehicle::rotor::RotorState;
 use vehicle::rotor::Wrench6;
 
@@ -62,15 +60,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut rotors = RotorWatch::default();
     let mut actuators =
         bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
-    let _watchdog = match scenario.mode {
-        TimeMode::Realtime => Some(runtime::spawn_watchdog(
-            &args.run_id,
-            ServiceId::Mixer.name(),
-            Topic::ControllerWrench,
-            Duration::from_millis(5),
-        )?),
-        TimeMode::Lockstep => None,
-    };
+    let _watchdog = runtime::link::watchdog(
+        &args.run_id,
+        ServiceId::Mixer.name(),
+        Topic::ControllerWrench,
+        scenario.mode,
+    )?;
     let p = scenario.vehicle;
     let fb = scenario.fallbacks;
     let timeout_ns = fb.link_timeout_ns();

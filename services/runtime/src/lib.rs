@@ -250,7 +250,6 @@ impl Bus {
                 .cloned()
                 .collect(),
             delayed: std::collections::VecDeque::new(),
-            dropped: 0,
         })
     }
 
@@ -485,7 +484,6 @@ pub struct Pub<T: Message> {
     faults: Vec<Fault>,
     /// Messages a `topic-delay` holds: (due sim time, payload, sim time, source sim time).
     delayed: std::collections::VecDeque<(u64, T, u64, u64)>,
-    dropped: u64,
 }
 
 impl<T: Message> Pub<T> {
@@ -524,7 +522,6 @@ impl<T: Message> Pub<T> {
             payload.corrupt(nan);
         }
         if drop {
-            self.dropped += 1;
             self.seq += 1;
             return Ok(Header {
                 seq: self.seq - 1,
@@ -584,14 +581,10 @@ impl<T: Message> Pub<T> {
         Ok(header)
     }
 
-    /// Messages sent so far (with those a drop fault swallowed).
+    /// Messages sent so far (with those a drop fault swallowed: they use up sequence
+    /// numbers).
     pub fn sent(&self) -> u64 {
         self.seq
-    }
-
-    /// Messages a drop fault swallowed.
-    pub fn dropped(&self) -> u64 {
-        self.dropped
     }
 
     /// Connects subscribers that appeared since the last send and hands them the topic's

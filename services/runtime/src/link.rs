@@ -19,6 +19,26 @@ use std::time::{Duration, Instant};
 /// Lockstep, out of step: how long each tick waits for an input whose publisher exists.
 pub const RESYNC_WAIT: Duration = Duration::from_millis(20);
 
+/// Realtime: how often the watchdog wakes a consumer blocked on its input.
+pub const WATCHDOG_PERIOD: Duration = Duration::from_millis(5);
+
+/// Realtime only: the watchdog ([`crate::spawn_watchdog`]) that wakes `service`, blocked
+/// on `topic`, every [`WATCHDOG_PERIOD`], so [`InputLink::due`] is asked even when the input
+/// has gone silent. Lockstep consumers poll and need none.
+pub fn watchdog(
+    run_id: &str,
+    service: &str,
+    topic: ipc_types::Topic,
+    mode: TimeMode,
+) -> Result<Option<crate::Watchdog>> {
+    match mode {
+        TimeMode::Realtime => {
+            crate::spawn_watchdog(run_id, service, topic, WATCHDOG_PERIOD).map(Some)
+        }
+        TimeMode::Lockstep => Ok(None),
+    }
+}
+
 /// The link state.
 #[derive(Debug)]
 pub struct InputLink {
