@@ -581,8 +581,14 @@ fn run(
         lh.get(id.name())
             .is_some_and(|h| h.state >= service_state::READY)
     };
+    // The recorder too: its subscribers must exist before the mission goes out, since
+    // setpoints keep no history (a recorder that came up late missed the first setpoint).
+    let mut listening = downstream.clone();
+    if recording.is_some() {
+        listening.push(ServiceId::Recorder);
+    }
     await_ready(
-        &downstream,
+        &listening,
         &ports,
         &mut watch,
         &mut last_health,
