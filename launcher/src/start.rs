@@ -242,6 +242,10 @@ struct Watch {
     entered_ns: Option<u64>,
     reached: bool,
     last_t_ns: u64,
+    /// The tick whose truth ended the flight: what the others sent up to it still belongs
+    /// to the flight, though it arrives after that truth (in lockstep a flight can run
+    /// hundreds of ticks between two drains, the truth topic drained first).
+    ended_at_ns: Option<u64>,
     next_seq: u64,
     digest: Fnv,
     guidance: GuidanceWatch,
@@ -402,8 +406,14 @@ fn drain(
     while let Some(t) = ports.truth.try_recv()? {
         if !*done {
             *done = watch.truth(&t);
+            if *done {
+                watch.ended_at_ns = Some(t.header.sim_time_ns);
+            }
         }
     }
+    // Whether a message of sim time `t_ns` is of the flight.
+    let of_flight =
+        |w: &Watch, done: bool, t_ns: u64| !done || w.ended_at_ns.is_some_and(|e| t_ns <= e);
     if let (Some(tp), Some(tw)) = (&ports.timing, &mut watch.timing) {
         tp.drain(tw)?;
     }
@@ -411,7 +421,7 @@ fn drain(
         if let Some(tw) = &mut watch.timing {
             tw.stage(1, &e.header);
         }
-        if !*done {
+        if of_flight(watch, *done, e.header.sim_time_ns) {
             watch.estimation.estimate(&e);
         }
     }
@@ -419,7 +429,7 @@ fn drain(
         tp.drain_wrench(tw)?;
     }
     while let Some(w) = ports.wrench.try_recv()? {
-        if !*done {
+        if of_flight(watch, *done, w.header.sim_time_ns) {
             watch.sup.wrench(&w);
         }
     }
@@ -430,7 +440,7 @@ fn drain(
         if a.header.source_sim_time_ns <= watch.last_t_ns {
             watch.actuators(&a);
         }
-        if !*done {
+        if of_flight(watch, *done, a.header.sim_time_ns) {
             watch.sup.actuators(&a);
         }
     }
@@ -441,7 +451,7 @@ fn drain(
     }
     for (id, sub) in &ports.health {
         while let Some(h) = sub.try_recv()? {
-            if !*done {
+            if of_flight(watch, *done, h.header.sim_time_ns) {
                 watch.sup.health(*id, &h);
             }
             last_health.insert(id.name(), h);
@@ -514,6 +524,7 @@ fn run(
         entered_ns: None,
         reached: false,
         last_t_ns: 0,
+        ended_at_ns: None,
         next_seq: 0,
         digest: Fnv::default(),
         guidance: GuidanceWatch::default(),
@@ -782,6 +793,10 @@ fn run(
         }
     }
     player.resume_all(&procs);
+    // What is still queued of the flight, then nothing more: the drains while the processes
+    // stop ignore what comes (its events would miss the recording).
+    drain(&ports, &mut watch, &mut done, &mut last_health)?;
+    watch.ended_at_ns = None;
     let wall1 = clock::monotonic_ns();
     // CPU time of each process over the flight, read before it is stopped and reaped.
     let cpu: BTreeMap<&'static str, f64> = procs
