@@ -449,6 +449,10 @@ pub mod service_state {
     pub const DEGRADED: u32 = 3;
     /// Stopping on request; the counters are final.
     pub const STOPPING: u32 = 4;
+    /// The plant, lockstep: held before the tick `header.sim_time_ns` (every other service
+    /// done with the tick before) until the launcher has played a fault on a process and
+    /// says [`super::run_command::RESUME`].
+    pub const PAUSED: u32 = 5;
 }
 
 /// `health/<service>`, 10 Hz of simulated time and on change.
@@ -545,6 +549,9 @@ const _: () = assert!(size_of::<Plan>() == 7776);
 pub mod run_command {
     /// Start simulated time: every consumer is connected.
     pub const START: u32 = 1;
+    /// Lockstep: go on from the breakpoint at `header.sim_time_ns` (the plant is
+    /// [`super::service_state::PAUSED`] there).
+    pub const RESUME: u32 = 2;
 }
 
 /// `launcher/control`, on change: the launcher's commands to the plant.

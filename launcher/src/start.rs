@@ -16,11 +16,12 @@ use crate::supervise::{FaultPlayer, Supervision};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
     Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
-    Setpoint, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
+    Setpoint, TICK_NS, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
 use scenario::Scenario;
+use scenario::faults::FaultKind;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -299,11 +300,9 @@ impl Watch {
     }
 
     fn plan(&mut self, p: &Plan) {
-        if p.header.sim_time_ns > self.last_t_ns {
-            return;
-        }
         let g = &mut self.guidance;
         g.plans += 1;
+        g.last_sample_ns = Some(p.header.sim_time_ns);
         g.solve_ms.push(p.solve_ns as f64 * 1e-6);
         g.iterations.push(u64::from(p.iterations));
         g.deadline_misses += u64::from(p.deadline_missed);
@@ -385,6 +384,8 @@ struct GuidanceWatch {
     iterations: Vec<u64>,
     max_predicted_spin: f64,
     statuses: String,
+    /// The sampling instant of the newest plan.
+    last_sample_ns: Option<u64>,
 }
 
 struct Ports {
@@ -446,7 +447,9 @@ fn drain(
     }
     if let Some(sub) = &ports.plans {
         while let Some(p) = sub.try_recv()? {
-            watch.plan(&p);
+            if of_flight(watch, *done, p.header.sim_time_ns) {
+                watch.plan(&p);
+            }
         }
     }
     for (id, sub) in &ports.health {
@@ -689,6 +692,16 @@ fn run(
     // A restarted controller's pid: it gets the mission once it is READY (its subscriber
     // exists then; the setpoints keep no history).
     let mut mission_for: Option<u32> = None;
+    // Lockstep breakpoints (the plant PAUSED before the tick a kill or stall is due at): the
+    // one resumed last; the processes killed there and not yet reaped; the successors not
+    // yet READY. The plant goes on once both lists are empty.
+    let mut resumed_ns: Option<u64> = None;
+    let mut unreaped: Vec<&'static str> = Vec::new();
+    let mut unready: Vec<(&'static str, u32)> = Vec::new();
+    let guidance_sample_ns = sc
+        .guidance
+        .as_ref()
+        .map(|g| (g.sample_time_s * 1e9).round() as u64);
     'flight: while !done {
         ports.truth.wait(SUPERVISOR_PERIOD)?;
         drain(&ports, &mut watch, &mut done, &mut last_health)?;
@@ -700,7 +713,39 @@ fn run(
             crate::supervise::publish_mission(&mut setpoint, &sc.mission)?;
             mission_for = None;
         }
-        player.tick(watch.last_t_ns, &procs, &mut watch.sup);
+        let paused_ns = last_health
+            .get(ServiceId::Plant.name())
+            .filter(|h| h.state == service_state::PAUSED)
+            .map(|h| h.header.sim_time_ns)
+            .filter(|&t| resumed_ns != Some(t));
+        let now_ns = paused_ns.map_or(watch.last_t_ns, |t| t.max(watch.last_t_ns));
+        // A fault is played at the breakpoint once the guidance, which solves on its own
+        // between the ticks, has published the plan of the last sample before it: then no
+        // process is in the middle of anything.
+        let guidance_idle = |t: u64| match guidance_sample_ns {
+            Some(s) if !gone.contains(&ServiceId::Guidance.name()) && t > 0 => watch
+                .guidance
+                .last_sample_ns
+                .is_some_and(|l| l >= (t - 1) / s * s),
+            _ => true,
+        };
+        let play_ns = match paused_ns {
+            Some(t) if guidance_idle(t) => {
+                for f in sc.faults.iter().filter(|f| {
+                    f.on_process() && f.first_tick_ns(TICK_NS) == t && !player.played(f)
+                }) {
+                    if let FaultKind::Kill { service } = &f.kind
+                        && let Some(p) = procs.iter().find(|p| p.name == service.as_str())
+                        && !gone.contains(&p.name)
+                    {
+                        unreaped.push(p.name);
+                    }
+                }
+                t
+            }
+            _ => watch.last_t_ns,
+        };
+        player.tick(play_ns, &procs, &mut watch.sup);
         for proc in procs.iter_mut() {
             let name = proc.name;
             if name == ServiceId::Recorder.name() || gone.contains(&name) {
@@ -709,7 +754,8 @@ fn run(
             let Some(st) = proc.poll() else {
                 continue;
             };
-            let t_ns = watch.last_t_ns;
+            let t_ns = now_ns;
+            unreaped.retain(|&n| n != name);
             // Reaped: iceoryx2 sees the node dead; remove its ports so no publisher waits on
             // its queue, and so a successor starts clean.
             let cleaned = bus.cleanup_dead_nodes();
@@ -737,6 +783,7 @@ fn run(
                 if id == ServiceId::Controller {
                     mission_for = Some(proc.pid());
                 }
+                unready.push((name, proc.pid()));
             } else if player.killed(name) {
                 gone.push(name);
             } else {
@@ -746,6 +793,20 @@ fn run(
                 ));
                 break 'flight;
             }
+        }
+        unready.retain(|&(name, pid)| {
+            !last_health
+                .get(name)
+                .is_some_and(|h| h.pid == pid && h.state >= service_state::READY)
+        });
+        if let Some(t) = paused_ns
+            && play_ns == t
+            && unreaped.is_empty()
+            && unready.is_empty()
+            && mission_for.is_none()
+        {
+            control.publish(t, t, |c| c.command = run_command::RESUME)?;
+            resumed_ns = Some(t);
         }
         // A killed plant takes simulated time with it: the run ends there (the others have
         // no clock left to fall back on).

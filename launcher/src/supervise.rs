@@ -49,6 +49,7 @@ pub fn state_name(s: u32) -> &'static str {
         service_state::RUNNING => "running",
         service_state::DEGRADED => "degraded",
         service_state::STOPPING => "stopping",
+        service_state::PAUSED => "paused",
         _ => "unknown",
     }
 }
@@ -118,7 +119,7 @@ impl Supervision {
             rotors_failed: 0,
             now_ns: 0,
             rejected: BTreeMap::new(),
-            first_fault_ns: faults.iter().map(|f| (f.at_s * 1e9).round() as u64).min(),
+            first_fault_ns: faults.iter().map(Fault::start_ns).min(),
             expected,
             detected_ns: None,
             engaged_ns: None,
@@ -375,6 +376,13 @@ impl FaultPlayer {
         }
     }
 
+    /// Whether fault `f` of the scenario has been played.
+    pub fn played(&self, f: &Fault) -> bool {
+        self.items
+            .iter()
+            .any(|(g, p, _)| g == f && !matches!(p, Phase::Pending))
+    }
+
     /// Whether a kill fault has been played on `service`.
     pub fn killed(&self, service: &str) -> bool {
         self.items.iter().any(|(f, p, _)| {
@@ -387,11 +395,10 @@ impl FaultPlayer {
     /// launcher makes it; the faults the services and the plant make themselves act at
     /// exactly their start and end, and are logged with those times.
     pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) {
-        let t_s = t_ns as f64 * 1e-9;
-        let ns = |s: f64| (s * 1e9).round() as u64;
+        let ended = |f: &Fault| f.end_ns().is_some_and(|e| t_ns >= e);
         for (f, phase, logged_end) in &mut self.items {
             match (&f.kind, &*phase) {
-                (_, Phase::Pending) if t_s >= f.at_s => {
+                (_, Phase::Pending) if t_ns >= f.start_ns() => {
                     let (detail, service) = describe(f);
                     match &f.kind {
                         FaultKind::Kill { service } => {
@@ -408,18 +415,17 @@ impl FaultPlayer {
                         }
                         _ => *phase = Phase::Done,
                     }
-                    let at = match &f.kind {
-                        FaultKind::Kill { .. } | FaultKind::Stall { .. } => {
-                            sup.process_fault_played(ns(f.at_s), t_ns);
-                            t_ns
-                        }
-                        _ => ns(f.at_s),
+                    let at = if f.on_process() {
+                        sup.process_fault_played(f.start_ns(), t_ns);
+                        t_ns
+                    } else {
+                        f.start_ns()
                     };
                     sup.push(at, event_kind::FAULT_INJECTED, 0, &service, &detail);
                 }
                 (FaultKind::Stall { service }, Phase::Stalled(since)) => {
                     let wall = f.duration_s.map(Duration::from_secs_f64);
-                    if t_s >= f.end_s() || wall.is_some_and(|d| since.elapsed() >= d) {
+                    if ended(f) || wall.is_some_and(|d| since.elapsed() >= d) {
                         if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
                             p.signal(libc::SIGCONT);
                         }
@@ -434,11 +440,11 @@ impl FaultPlayer {
                         );
                     }
                 }
-                (_, Phase::Done) if !*logged_end && t_s >= f.end_s() => {
+                (_, Phase::Done) if !*logged_end && ended(f) => {
                     *logged_end = true;
                     let (detail, service) = describe(f);
                     sup.push(
-                        ns(f.end_s()),
+                        f.end_ns().unwrap_or(t_ns),
                         event_kind::FAULT_CLEARED,
                         0,
                         &service,

@@ -106,6 +106,29 @@ fn first_with(r: &Run, topic: &str, key: &str, value: u32, t_ns: u64) -> Option<
         .map(sim_ns)
 }
 
+/// A lockstep run with a kill is reproducible to the bit: the plant holds before the
+/// fault's tick until the launcher has played it, reaped the process and seen a restarted
+/// successor READY, so the fault hits the same state in every run, exactly at its time.
+#[test]
+fn lockstep_process_faults_are_reproducible() {
+    for (name, killed, at_s) in [
+        ("kill-controller", Some("controller"), 2.0),
+        ("restart-controller", None, 2.0),
+        ("kill-guidance", Some("guidance"), 1.0),
+    ] {
+        let a = run(name, killed);
+        let b = run(name, killed);
+        assert_eq!(a.j["truth_digest"], b.j["truth_digest"], "{name}");
+        for r in [&a, &b] {
+            assert!(
+                (r.response("first_fault_s") - at_s).abs() < 1e-9,
+                "{name}: played at {}",
+                r.response("first_fault_s")
+            );
+        }
+    }
+}
+
 #[test]
 fn kill_controller_engages_motors_off_within_50_ms() {
     let r = run("kill-controller", Some("controller"));

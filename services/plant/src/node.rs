@@ -56,6 +56,26 @@ fn await_command(
     }
 }
 
+/// Waits for the launcher's command `command` (at `t_ns`). False on stop.
+fn await_control(
+    control: &Sub<RunControl>,
+    command: u32,
+    t_ns: u64,
+    stop: &StopFlag,
+) -> Result<bool> {
+    loop {
+        while let Some(c) = control.try_recv()? {
+            if c.command == command && c.header.sim_time_ns == t_ns {
+                return Ok(true);
+            }
+        }
+        if stop.is_set() {
+            return Ok(false);
+        }
+        control.wait(Duration::from_millis(100))?;
+    }
+}
+
 /// Runs the plant until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
@@ -72,17 +92,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let control = bus.subscriber::<RunControl>(Topic::LauncherControl)?;
     health.set_state(service_state::READY)?;
     // Simulated time starts when the launcher says every consumer is connected.
-    'gate: loop {
-        while let Some(c) = control.try_recv()? {
-            if c.command == run_command::START {
-                break 'gate;
-            }
-        }
-        if stop.is_set() {
-            health.finish()?;
-            return Ok(());
-        }
-        control.wait(Duration::from_millis(100))?;
+    if !await_control(&control, run_command::START, 0, &stop)? {
+        health.finish()?;
+        return Ok(());
     }
 
     let p = sc.vehicle;
@@ -135,10 +147,30 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     // The external force over the step that ended at the current tick (body frame): the
     // accelerometer feels it like the rotors' force.
     let mut external_b = Vector3::zeros();
+    // Lockstep breakpoints: the ticks a kill or a stall is due at. The plant holds before
+    // it publishes such a tick, when every other service is done with the tick before, so
+    // the fault hits the same state in every run (the launcher says when to go on: after the
+    // kill, the reaping, and a restarted successor's READY).
+    let mut breakpoints: std::collections::BTreeSet<u64> = match sc.mode {
+        TimeMode::Lockstep => sc
+            .faults
+            .iter()
+            .filter(|f| f.on_process())
+            .map(|f| f.first_tick_ns(TICK_NS))
+            .collect(),
+        TimeMode::Realtime => Default::default(),
+    };
     let wall_start = clock::monotonic_ns() + TICK_NS;
     health.set_state(service_state::RUNNING)?;
 
     while !stop.is_set() {
+        if breakpoints.remove(&t_ns) {
+            health.set_state_at(service_state::PAUSED, t_ns)?;
+            if !await_control(&control, run_command::RESUME, t_ns, &stop)? {
+                break;
+            }
+            health.set_state_at(service_state::RUNNING, t_ns)?;
+        }
         let t_out = clock::monotonic_ns();
         // The sensors first, the IMU last of them: an estimator woken by the IMU of this
         // tick finds the tick's motion capture and range already queued.

@@ -5,7 +5,8 @@
 //! - Realtime: nobody waits; a tick is served from the fallback once the input is older than
 //!   the timeout (the plant holds the last command meanwhile).
 //! - Lockstep, in step: each tick waits for its input up to the grace (wall time), then the
-//!   link is out of step. A tick whose input came but was rejected is served at once.
+//!   link is out of step. A tick whose input came but was rejected is served at once, and so
+//!   is one whose input nobody publishes any more (its process died and was cleaned up).
 //! - Lockstep, out of step: ticks are served on the clock at once when nobody publishes the
 //!   input any more; while a publisher exists (restarted, or back from a fault) each tick
 //!   waits [`RESYNC_WAIT`] for it, so the run does not race ahead of it. An input of the
@@ -133,7 +134,7 @@ impl InputLink {
             TimeMode::Lockstep if self.rejected_tick == Some(clock) => true,
             TimeMode::Lockstep if !self.synced => publishers == 0 || self.waited() > RESYNC_WAIT,
             TimeMode::Lockstep => {
-                if self.waited() > self.grace {
+                if publishers == 0 || self.waited() > self.grace {
                     self.synced = false;
                     true
                 } else {
@@ -157,7 +158,8 @@ mod tests {
 
     /// Realtime: served only past the timeout. Lockstep: a rejected tick at once; a missing
     /// input after the grace, then out of step (at once without a publisher); an input of
-    /// the current tick brings the link back in step.
+    /// the current tick brings the link back in step; in step, a tick whose input has no
+    /// publisher left at once.
     #[test]
     fn the_ladder_of_serving_decisions() {
         let mut rt = InputLink::new(TimeMode::Realtime, Duration::ZERO);
@@ -188,5 +190,13 @@ mod tests {
         ls.clock(4_000_000);
         assert!(ls.input(4_000_000));
         assert!(!ls.input(3_000_000));
+        ls.served(4_000_000);
+
+        // In step with a grace of an hour: a missing input waits while it has a publisher,
+        // and is served at once when it has none.
+        let mut ls = InputLink::new(TimeMode::Lockstep, Duration::from_secs(3600));
+        ls.clock(1_000_000);
+        assert_eq!(ls.due(Some(0), 30_000_000, 1), None);
+        assert_eq!(ls.due(Some(0), 30_000_000, 0), Some((1_000_000, 1_000_000)));
     }
 }

@@ -102,15 +102,34 @@ pub struct Fault {
 }
 
 impl Fault {
-    /// Whether the fault is on at simulated time `t_ns`.
-    pub fn active(&self, t_ns: u64) -> bool {
-        let t = t_ns as f64 * 1e-9;
-        t >= self.at_s && self.duration_s.is_none_or(|d| t < self.at_s + d)
+    /// Its start (ns of simulated time).
+    pub fn start_ns(&self) -> u64 {
+        (self.at_s * 1e9).round() as u64
     }
 
-    /// The end of its window (s), infinite when it lasts.
-    pub fn end_s(&self) -> f64 {
-        self.duration_s.map_or(f64::INFINITY, |d| self.at_s + d)
+    /// The end of its window (ns), `None` when it lasts.
+    pub fn end_ns(&self) -> Option<u64> {
+        self.duration_s
+            .map(|d| ((self.at_s + d) * 1e9).round() as u64)
+    }
+
+    /// Whether the fault is on at simulated time `t_ns` (compared in whole nanoseconds, so
+    /// a start on a tick is on at that tick).
+    pub fn active(&self, t_ns: u64) -> bool {
+        t_ns >= self.start_ns() && self.end_ns().is_none_or(|e| t_ns < e)
+    }
+
+    /// A fault the launcher plays on a process (a kill, a stall), rather than one the plant
+    /// or a publisher makes.
+    pub fn on_process(&self) -> bool {
+        matches!(self.kind, FaultKind::Kill { .. } | FaultKind::Stall { .. })
+    }
+
+    /// The first tick of period `tick_ns` at or after its start: in lockstep the plant holds
+    /// there, before it publishes the tick, until the launcher has played a fault on a
+    /// process.
+    pub fn first_tick_ns(&self, tick_ns: u64) -> u64 {
+        self.start_ns().div_ceil(tick_ns) * tick_ns
     }
 
     /// The kind's name in scenario files.
