@@ -731,10 +731,12 @@ fn run(
         };
         let play_ns = match paused_ns {
             Some(t) if guidance_idle(t) => {
-                for f in sc.faults.iter().filter(|f| {
-                    f.on_process() && f.first_tick_ns(TICK_NS) == t && !player.played(f)
-                }) {
-                    if let FaultKind::Kill { service } = &f.kind
+                for f in sc
+                    .faults
+                    .iter()
+                    .filter(|f| f.breakpoint_ns(TICK_NS) == Some(t) && !player.played(f))
+                {
+                    if let FaultKind::Kill { service, .. } = &f.kind
                         && let Some(p) = procs.iter().find(|p| p.name == service.as_str())
                         && !gone.contains(&p.name)
                     {

@@ -386,7 +386,7 @@ impl FaultPlayer {
     /// Whether a kill fault has been played on `service`.
     pub fn killed(&self, service: &str) -> bool {
         self.items.iter().any(|(f, p, _)| {
-            matches!(&f.kind, FaultKind::Kill { service: s } if s == service)
+            matches!(&f.kind, FaultKind::Kill { service: s, .. } if s == service)
                 && matches!(p, Phase::Done)
         })
     }
@@ -401,13 +401,13 @@ impl FaultPlayer {
                 (_, Phase::Pending) if t_ns >= f.start_ns() => {
                     let (detail, service) = describe(f);
                     match &f.kind {
-                        FaultKind::Kill { service } => {
+                        FaultKind::Kill { service, .. } => {
                             if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
                                 p.signal(libc::SIGKILL);
                             }
                             *phase = Phase::Done;
                         }
-                        FaultKind::Stall { service } => {
+                        FaultKind::Stall { service, .. } => {
                             if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
                                 p.signal(libc::SIGSTOP);
                             }
@@ -423,7 +423,7 @@ impl FaultPlayer {
                     };
                     sup.push(at, event_kind::FAULT_INJECTED, 0, &service, &detail);
                 }
-                (FaultKind::Stall { service }, Phase::Stalled(since)) => {
+                (FaultKind::Stall { service, .. }, Phase::Stalled(since)) => {
                     let wall = f.duration_s.map(Duration::from_secs_f64);
                     if ended(f) || wall.is_some_and(|d| since.elapsed() >= d) {
                         if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
@@ -460,7 +460,7 @@ impl FaultPlayer {
     /// SIGTERM).
     pub fn resume_all(&mut self, procs: &[Proc]) {
         for (f, phase, _) in &mut self.items {
-            if let (FaultKind::Stall { service }, Phase::Stalled(_)) = (&f.kind, &*phase) {
+            if let (FaultKind::Stall { service, .. }, Phase::Stalled(_)) = (&f.kind, &*phase) {
                 if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
                     p.signal(libc::SIGCONT);
                 }
@@ -474,8 +474,8 @@ impl FaultPlayer {
 fn describe(f: &Fault) -> (String, String) {
     let name = f.name();
     match &f.kind {
-        FaultKind::Kill { service } => (format!("{name}: SIGKILL"), service.clone()),
-        FaultKind::Stall { service } => (format!("{name}: SIGSTOP"), service.clone()),
+        FaultKind::Kill { service, .. } => (format!("{name}: SIGKILL"), service.clone()),
+        FaultKind::Stall { service, .. } => (format!("{name}: SIGSTOP"), service.clone()),
         FaultKind::Sensor { sensor, .. } => (format!("{name} on {}", sensor.name()), String::new()),
         FaultKind::TopicDrop { topic }
         | FaultKind::TopicDelay { topic, .. }

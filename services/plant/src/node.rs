@@ -155,8 +155,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         TimeMode::Lockstep => sc
             .faults
             .iter()
-            .filter(|f| f.on_process())
-            .map(|f| f.first_tick_ns(TICK_NS))
+            .filter_map(|f| f.breakpoint_ns(TICK_NS))
             .collect(),
         TimeMode::Realtime => Default::default(),
     };

@@ -34,6 +34,10 @@ pub enum FaultKind {
     Kill {
         /// The service.
         service: String,
+        /// Lockstep: played when the launcher sees the tick go by, without holding the
+        /// plant, so the process may die in the middle of its work (as a real crash would;
+        /// the run is then not reproducible). Default: at a breakpoint.
+        mid_tick: bool,
     },
     /// SIGSTOP to the service's process at `at_s`, SIGCONT after `duration_s` of simulated
     /// time (or of wall time, when simulated time stands still meanwhile: a stalled plant,
@@ -41,6 +45,8 @@ pub enum FaultKind {
     Stall {
         /// The service.
         service: String,
+        /// As for [`FaultKind::Kill`].
+        mid_tick: bool,
     },
     /// A sensor goes silent, sends NaN, or repeats its last sample.
     Sensor {
@@ -125,11 +131,16 @@ impl Fault {
         matches!(self.kind, FaultKind::Kill { .. } | FaultKind::Stall { .. })
     }
 
-    /// The first tick of period `tick_ns` at or after its start: in lockstep the plant holds
-    /// there, before it publishes the tick, until the launcher has played a fault on a
-    /// process.
-    pub fn first_tick_ns(&self, tick_ns: u64) -> u64 {
-        self.start_ns().div_ceil(tick_ns) * tick_ns
+    /// Lockstep: the tick (of period `tick_ns`) the plant holds before for this fault, until
+    /// the launcher has played it: the first at or after its start, for a kill or a stall
+    /// not asked to land mid-tick.
+    pub fn breakpoint_ns(&self, tick_ns: u64) -> Option<u64> {
+        match self.kind {
+            FaultKind::Kill { mid_tick, .. } | FaultKind::Stall { mid_tick, .. } if !mid_tick => {
+                Some(self.start_ns().div_ceil(tick_ns) * tick_ns)
+            }
+            _ => None,
+        }
     }
 
     /// The kind's name in scenario files.

@@ -512,6 +512,11 @@ mod tests {
                 "negative",
             ),
             (
+                "[[faults]]\nkind = \"wind-gust\"\nat-s = 1.0\nduration-s = 1.0\nmid-tick = true\n",
+                "faults[0].mid-tick",
+                "takes no",
+            ),
+            (
                 "[restart.plant]\npolicy = \"on-failure\"\n",
                 "restart.plant",
                 "cannot be restarted",
@@ -558,6 +563,35 @@ mod tests {
         assert_eq!(s.restart.get("controller"), Some(&3));
         assert_eq!(s.fallbacks.mixer_failsafe, faults::MixerFailsafe::Descend);
         assert_eq!(s.fallbacks.link_timeout_s, 0.03);
+    }
+
+    /// A kill or stall holds the lockstep plant at the first tick at or after its start,
+    /// unless it is to land mid-tick; other faults have no breakpoint.
+    #[test]
+    fn breakpoints_are_the_first_tick_at_or_after_the_start() {
+        let s = Scenario::parse(
+            Path::new("t.toml"),
+            &format!(
+                "{}\n[[faults]]\nkind = \"kill\"\nservice = \"mixer\"\nat-s = 2.0\n\
+                 [[faults]]\nkind = \"stall\"\nservice = \"controller\"\nat-s = 0.0005\n\
+                 [[faults]]\nkind = \"kill\"\nservice = \"estimator\"\nat-s = 1.0\nmid-tick = true\n\
+                 [[faults]]\nkind = \"rotor-lost\"\nrotor = 1\nat-s = 1.0\n",
+                base()
+            ),
+        )
+        .expect("valid");
+        let b: Vec<_> = s.faults.iter().map(|f| f.breakpoint_ns(1_000_000)).collect();
+        assert_eq!(b, [Some(2_000_000_000), Some(1_000_000), None, None]);
+        // On at its start, off at its end, in whole nanoseconds.
+        let f = faults::Fault {
+            at_s: 0.3,
+            duration_s: Some(0.1),
+            kind: faults::FaultKind::TopicDrop {
+                topic: "controller/wrench".into(),
+            },
+        };
+        assert!(!f.active(299_999_999) && f.active(300_000_000));
+        assert!(f.active(399_999_999) && !f.active(400_000_000));
     }
 
     /// The gust's 1 - cos profile: zero at both ends, the peak at the middle, and half the

@@ -172,6 +172,10 @@ pub struct RawFault {
     pub torque_nm: Option<[f64; 3]>,
     /// `rotor-stuck`, `rotor-lost`: the rotor, 1 to 4.
     pub rotor: Option<usize>,
+    /// `kill`, `stall`, lockstep: land in the middle of a tick's work, as a real crash
+    /// would, instead of at a breakpoint where the plant holds (then the run is not
+    /// reproducible). Default false.
+    pub mid_tick: Option<bool>,
 }
 
 /// `[restart.<service>]`: what the launcher does when the service's process exits during
@@ -1099,8 +1103,8 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, Scenario
     }
     // Which optional keys each kind takes; any other one present is refused.
     let takes: &[&str] = match kind {
-        "kill" => &["service"],
-        "stall" => &["service", "duration-s"],
+        "kill" => &["service", "mid-tick"],
+        "stall" => &["service", "duration-s", "mid-tick"],
         "sensor-dropout" | "sensor-corrupt" | "sensor-freeze" => &["sensor", "duration-s"],
         "topic-drop" => &["topic", "duration-s"],
         "topic-delay" => &["topic", "duration-s", "delay-s"],
@@ -1118,6 +1122,7 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, Scenario
         ("force-n", f.force_n.is_some()),
         ("torque-nm", f.torque_nm.is_some()),
         ("rotor", f.rotor.is_some()),
+        ("mid-tick", f.mid_tick.is_some()),
     ] {
         if present && !takes.contains(&name) {
             return Err(c.fail(
@@ -1166,9 +1171,11 @@ fn validate_fault(c: &Checker, i: usize, f: &RawFault) -> Result<Fault, Scenario
     let fault_kind = match kind {
         "kill" => FaultKind::Kill {
             service: service(f.service.as_ref())?,
+            mid_tick: f.mid_tick.unwrap_or(false),
         },
         "stall" => FaultKind::Stall {
             service: service(f.service.as_ref())?,
+            mid_tick: f.mid_tick.unwrap_or(false),
         },
         "sensor-dropout" | "sensor-corrupt" | "sensor-freeze" => {
             let name = need("sensor", f.sensor.as_ref())?;
