@@ -580,7 +580,11 @@ mod tests {
             ),
         )
         .expect("valid");
-        let b: Vec<_> = s.faults.iter().map(|f| f.breakpoint_ns(1_000_000)).collect();
+        let b: Vec<_> = s
+            .faults
+            .iter()
+            .map(|f| f.breakpoint_ns(1_000_000))
+            .collect();
         assert_eq!(b, [Some(2_000_000_000), Some(1_000_000), None, None]);
         // On at its start, off at its end, in whole nanoseconds.
         let f = faults::Fault {
