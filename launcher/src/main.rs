@@ -9,9 +9,12 @@
 //! - `launcher report <file.mcap>... [--output DIR]`: seed 000's Figs. 2-3 and a table.
 //! - `launcher timing <scenario.toml> [--duration S] [--load N] [--json]`: latency, jitter
 //!   and deadline figures of a realtime run.
+//! - `launcher fault-table [scenario.toml...] [--json]`: each fault scenario against its
+//!   clean twin: detection, fallback, worst deviation, messages lost.
 
 mod check;
 mod compare;
+mod fault_table;
 mod inspect;
 mod probe;
 mod procs;
@@ -50,6 +53,10 @@ enum Command {
     /// Time the stack in realtime: latency per hop and end to end, tick error, late commands,
     /// guidance deadlines, iceoryx2 against a Unix socket; optionally under competing load.
     Timing(timing::TimingArgs),
+    /// The fault table: each fault scenario (default: `scenarios/faults/*.toml`) run, then
+    /// run again without its faults; time to detect, time to the fallback, worst deviation
+    /// from the clean flight, messages lost.
+    FaultTable(fault_table::FaultTableArgs),
     /// Spin until killed (the competing load of `timing`).
     #[command(hide = true)]
     Busy,
@@ -80,6 +87,7 @@ fn main() -> ExitCode {
         Command::Report(a) => report::report(&a),
         Command::Compare(a) => compare::compare(&a),
         Command::Timing(a) => timing::timing(&a),
+        Command::FaultTable(a) => fault_table::fault_table(&a),
         Command::Busy => timing::busy(),
         Command::Probe(a) => probe::probe(&a),
     };

@@ -418,3 +418,32 @@ fn lost_rotor_is_flown_around() {
     reallocated(&r, 30_000_000);
     assert!(floats(&r.j["envelope"], "min_position_m")[2] > 1.9);
 }
+
+/// `launcher fault-table` runs a fault scenario and its clean twin and reports the row:
+/// the fallback and its delay from the summary, no message lost, and the deviation of the
+/// two recorded flights (the corrupted wrenches move the vehicle by a little, not nothing).
+#[test]
+fn fault_table_reports_a_row_against_the_clean_twin() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out_dir = test_logs().join("fault-table");
+    let out = e2e::launcher(
+        &[
+            "fault-table",
+            "scenarios/faults/corrupt-wrench.toml",
+            "--json",
+            "--output-dir",
+            out_dir.to_str().expect("utf-8"),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    let row: Value = serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
+    assert_eq!(row["scenario"], "corrupt-wrench");
+    assert_eq!(row["fallback"], "mixer-rejects");
+    assert_eq!(row["recording_gaps"], 0);
+    assert!(num(&row, "fallback_after_s") <= 0.02);
+    let d = &row["deviation"];
+    assert_eq!(d["ticks"], 6001);
+    let worst = num(d, "max_position_m");
+    assert!(worst > 1e-4 && worst < 0.05, "{worst}");
+}
