@@ -7,6 +7,7 @@
 
 use crate::compare::{Deviation, deviation};
 use crate::start::{StartArgs, execute, exit_code};
+use crate::summary::FaultResponse;
 use anyhow::{Context, Result};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -38,14 +39,8 @@ pub struct Row {
     pub exit_faulted: u8,
     /// Exit code of the clean run.
     pub exit_clean: u8,
-    /// When the first fault was played (s of simulated time).
-    pub first_fault_s: Option<f64>,
-    /// From the fault to its detection (s).
-    pub detect_after_s: Option<f64>,
-    /// The fallback the scenario expects.
-    pub fallback: Option<String>,
-    /// From the fault to that fallback (s).
-    pub fallback_after_s: Option<f64>,
+    /// The faulted run's answer to its faults (as in its summary).
+    pub fault_response: Option<FaultResponse>,
     /// Sequence gaps in the faulted recording: messages lost.
     pub recording_gaps: Option<u64>,
     /// The faulted flight against the clean one.
@@ -112,13 +107,14 @@ fn table(args: &FaultTableArgs) -> Result<u8> {
             .unwrap_or_default();
         let row = row(args, f, &stem)?;
         let ms = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{:.1} ms", s * 1e3));
+        let fr = row.fault_response.as_ref();
         println!(
             "{:<26} {:<9} {:>9} {:<20} {:>9} {:>8.4} m {:>5} {:>2}/{:<2}",
             row.scenario,
             row.mode,
-            ms(row.detect_after_s),
-            row.fallback.as_deref().unwrap_or("-"),
-            ms(row.fallback_after_s),
+            ms(fr.and_then(|r| r.detect_after_s)),
+            fr.and_then(|r| r.fallback.as_deref()).unwrap_or("-"),
+            ms(fr.and_then(|r| r.fallback_after_s)),
             row.deviation.max_position_m,
             row.recording_gaps.map_or("-".into(), |g| g.to_string()),
             row.exit_faulted,
@@ -172,16 +168,12 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
             Deviation::default()
         }
     };
-    let fr = summary.as_ref().and_then(|s| s.fault_response.as_ref());
     Ok(Row {
         scenario: stem.into(),
         mode: summary.as_ref().map(|s| s.mode.clone()).unwrap_or_default(),
         exit_faulted,
         exit_clean,
-        first_fault_s: fr.map(|r| r.first_fault_s),
-        detect_after_s: fr.and_then(|r| r.detect_after_s),
-        fallback: fr.and_then(|r| r.fallback.clone()),
-        fallback_after_s: fr.and_then(|r| r.fallback_after_s),
+        fault_response: summary.as_ref().and_then(|s| s.fault_response.clone()),
         recording_gaps: summary.as_ref().and_then(|s| s.recording_gaps),
         deviation: d,
     })

@@ -439,9 +439,9 @@ fn fault_table_reports_a_row_against_the_clean_twin() {
     assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
     let row: Value = serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
     assert_eq!(row["scenario"], "corrupt-wrench");
-    assert_eq!(row["fallback"], "mixer-rejects");
+    assert_eq!(row["fault_response"]["fallback"], "mixer-rejects");
     assert_eq!(row["recording_gaps"], 0);
-    assert!(num(&row, "fallback_after_s") <= 0.02);
+    assert!(num(&row["fault_response"], "fallback_after_s") <= 0.02);
     let d = &row["deviation"];
     assert_eq!(d["ticks"], 6001);
     let worst = num(d, "max_position_m");
