@@ -834,10 +834,20 @@ fn run(
             && let Some(st) = r.poll()
         {
             recorder_gone = true;
+            unreaped.retain(|&n| n != ServiceId::Recorder.name());
             let n = bus.cleanup_dead_nodes();
+            let detail = format!("{st} (pid {}); {n} dead node(s) cleaned", r.pid());
+            // In the summary; the recording it was for cannot hold it any more.
+            watch.sup.push(
+                now_ns,
+                event_kind::PROCESS_EXITED,
+                0,
+                ServiceId::Recorder.name(),
+                &detail,
+            );
             eprintln!(
-                "launcher: the recorder exited ({st}) at t = {:.3} s; the flight goes on, the recording is incomplete ({n} dead node(s) cleaned)",
-                watch.last_t_ns as f64 * 1e-9
+                "launcher: the recorder exited at t = {:.3} s: {detail}; the flight goes on, the recording is incomplete",
+                now_ns as f64 * 1e-9
             );
         }
         if watch.s.truth_messages != last_progress.1 {
@@ -945,7 +955,9 @@ fn run(
         let h = last_health.get(p.name).copied().unwrap_or_default();
         let exit = match p.poll() {
             Some(st) if st.success() => "ok".to_string(),
-            Some(st) if gone.contains(&p.name) => format!("killed by the scenario's fault ({st})"),
+            Some(st) if gone.contains(&p.name) || player.killed(p.name) => {
+                format!("killed by the scenario's fault ({st})")
+            }
             Some(st) => {
                 failures.push(format!("process {} exited with {st}", p.name));
                 st.to_string()

@@ -447,3 +447,51 @@ fn fault_table_reports_a_row_against_the_clean_twin() {
     let worst = num(d, "max_position_m");
     assert!(worst > 1e-4 && worst < 0.05, "{worst}");
 }
+
+/// A kill of the recorder at a lockstep breakpoint: the launcher reaps it (the plant is
+/// held until it has), the flight goes on to its time limit at the waypoint, and the file
+/// the recorder left reads back up to about the kill.
+#[test]
+fn killed_recorder_is_reaped_and_the_flight_goes_on() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let id = run_id("fault-kill-recorder");
+    let j = start_json(
+        "faults/kill-recorder.toml",
+        &id,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert_eq!(j["expectations_met"], true, "{:#}", j["failures"]);
+    assert_eq!(j["recording_complete"], false);
+    assert!((num(&j, "sim_time_s") - 6.0).abs() < 1e-9);
+    for (svc, f) in j["services"].as_object().expect("services") {
+        let exit = f["exit"].as_str().unwrap_or("");
+        if svc == "recorder" {
+            assert!(exit.starts_with("killed by the scenario"), "{exit}");
+        } else {
+            assert_eq!(exit, "ok", "{svc}");
+        }
+    }
+    assert!(
+        j["events"]
+            .as_array()
+            .expect("events")
+            .iter()
+            .any(|e| e["kind"] == "process-exited" && e["service"] == "recorder")
+    );
+    // Readable up to the last chunk the recorder completed, and nothing past the kill.
+    let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the file");
+    let last = mcap::MessageStream::new(&mcap)
+        .expect("an MCAP file")
+        .map_while(Result::ok)
+        .filter(|m| m.channel.topic == "/plant/truth")
+        .map(|m| m.log_time)
+        .max()
+        .expect("some truth readable");
+    assert!(
+        last > 500_000_000 && last <= 2_000_000_000,
+        "readable up to {last} ns"
+    );
+    let p = floats(&j["envelope"], "max_position_m");
+    assert!((p[0] - 1.0).abs() < 0.05, "{p:?}");
+}
