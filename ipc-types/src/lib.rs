@@ -815,6 +815,10 @@ impl Topic {
             // The IMU is the vehicle's clock: a consumer started while the plant waits in
             // lockstep (a restarted mixer) learns the tick to serve from it.
             Self::PlantImu => 1,
+            // A restarted controller flies on at once on the current plan: the newest, and
+            // the one before it (with a delay, the plan in force may not be the newest). The
+            // guidance hands them over when it next wakes.
+            Self::GuidancePlan => 2,
             _ => 0,
         }
     }

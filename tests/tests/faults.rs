@@ -419,6 +419,38 @@ fn lost_rotor_is_flown_around() {
     assert!(floats(&r.j["envelope"], "min_position_m")[2] > 1.9);
 }
 
+/// A controller killed between two guidance samples and restarted: its successor gets the
+/// plans the plan topic keeps for a late subscriber, so it never holds, and the flight is
+/// the clean one to the bit (`fault-table`: no deviation at any tick).
+#[test]
+fn restarted_controller_flies_on_the_current_plan() {
+    let r = run("restart-ctrl-guided", None);
+    assert_eq!(r.j["restarts"], 1);
+    let modes: Vec<&Value> = r.j["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter(|e| e["kind"] == "control-mode")
+        .collect();
+    assert!(modes.is_empty(), "the successor changed mode: {modes:?}");
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out_dir = test_logs().join("fault-table");
+    let out = e2e::launcher(
+        &[
+            "fault-table",
+            "scenarios/faults/restart-ctrl-guided.toml",
+            "--json",
+            "--output-dir",
+            out_dir.to_str().expect("utf-8"),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    let row: Value = serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
+    assert_eq!(row["deviation"]["ticks"], 6001);
+    assert_eq!(num(&row["deviation"], "max_position_m"), 0.0);
+}
+
 /// `launcher fault-table` runs a fault scenario and its clean twin and reports the row:
 /// the fallback and its delay from the summary, no message lost, and the deviation of the
 /// two recorded flights (the corrupted wrenches move the vehicle by a little, not nothing).

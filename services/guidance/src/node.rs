@@ -115,7 +115,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
-        if !state.wait(Duration::from_millis(100))? {
+        let woken = state.wait(Duration::from_millis(100))?;
+        // A controller that joined since (a restarted one) gets the plans kept for it now,
+        // not with the next sample's plan.
+        plan.update_connections()?;
+        if !woken {
             continue;
         }
         // The newest state at or after the next sampling instant.
