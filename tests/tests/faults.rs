@@ -419,6 +419,26 @@ fn lost_rotor_is_flown_around() {
     assert!(floats(&r.j["envelope"], "min_position_m")[2] > 1.9);
 }
 
+/// The row `launcher fault-table --json` gives `scenarios/faults/<name>.toml` (it exits 0:
+/// both runs went and the faulted one met its expectations).
+fn fault_table_row(name: &str) -> Value {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out_dir = test_logs().join("fault-table");
+    let file = format!("scenarios/faults/{name}.toml");
+    let out = e2e::launcher(
+        &[
+            "fault-table",
+            &file,
+            "--json",
+            "--output-dir",
+            out_dir.to_str().expect("utf-8"),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON")
+}
+
 /// A controller killed between two guidance samples and restarted: its successor gets the
 /// plans the plan topic keeps for a late subscriber, so it never holds, and the flight is
 /// the clean one to the bit (`fault-table`: no deviation at any tick).
@@ -433,20 +453,7 @@ fn restarted_controller_flies_on_the_current_plan() {
         .filter(|e| e["kind"] == "control-mode")
         .collect();
     assert!(modes.is_empty(), "the successor changed mode: {modes:?}");
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let out_dir = test_logs().join("fault-table");
-    let out = e2e::launcher(
-        &[
-            "fault-table",
-            "scenarios/faults/restart-ctrl-guided.toml",
-            "--json",
-            "--output-dir",
-            out_dir.to_str().expect("utf-8"),
-        ],
-        Duration::from_secs(120),
-    );
-    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
-    let row: Value = serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
+    let row = fault_table_row("restart-ctrl-guided");
     assert_eq!(row["deviation"]["ticks"], 6001);
     assert_eq!(num(&row["deviation"], "max_position_m"), 0.0);
 }
@@ -456,20 +463,7 @@ fn restarted_controller_flies_on_the_current_plan() {
 /// two recorded flights (the corrupted wrenches move the vehicle by a little, not nothing).
 #[test]
 fn fault_table_reports_a_row_against_the_clean_twin() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let out_dir = test_logs().join("fault-table");
-    let out = e2e::launcher(
-        &[
-            "fault-table",
-            "scenarios/faults/corrupt-wrench.toml",
-            "--json",
-            "--output-dir",
-            out_dir.to_str().expect("utf-8"),
-        ],
-        Duration::from_secs(120),
-    );
-    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
-    let row: Value = serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
+    let row = fault_table_row("corrupt-wrench");
     assert_eq!(row["scenario"], "corrupt-wrench");
     assert_eq!(row["fault_response"]["fallback"], "mixer-rejects");
     assert_eq!(row["recording_gaps"], 0);
