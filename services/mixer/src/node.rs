@@ -57,7 +57,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
     let esc = bus.subscriber_unwoken::<Esc>(Topic::PlantEsc)?;
-    let mut rotors = RotorWatch::default();
+    let mut rotors = RotorWatch::new(&scenario.fallbacks);
     let mut actuators =
         bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
     let _watchdog = runtime::link::watchdog(
@@ -180,23 +180,31 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     Ok(())
 }
 
-/// Ticks in a row a rotor's telemetry must disagree with its command before the mixer takes
-/// it for failed (20 ms).
-const ROTOR_FAULT_TICKS: u32 = 20;
-/// Disagreement that counts: spin (rad/s) and tilt (rad). The plant's optional first-order
-/// spin lag or tilt-rate limit stay below these for the commands of the shipped scenarios.
-const ROTOR_FAULT_SPIN: f64 = 30.0;
-const ROTOR_FAULT_TILT: f64 = 0.05;
-
 /// Rotor fault detection: each rotor's ESC and servo telemetry (`plant/esc`, the state
-/// applied over the step after a command) against the command sent for that step.
-#[derive(Default)]
+/// applied over the step after a command) against the command sent for that step. A rotor
+/// whose spin or tilt disagrees by more than the scenario's bounds (`[mixer]
+/// rotor-fault-*`; by default 30 rad/s and 0.05 rad, above what the plant's optional spin
+/// lag and tilt-rate limit give for the shipped scenarios' commands) for long enough (20
+/// ticks) is taken for failed.
 struct RotorWatch {
     sent: std::collections::VecDeque<(u64, [RotorState; 4])>,
     disagree: [u32; 4],
+    spin_radps: f64,
+    tilt_rad: f64,
+    ticks: u32,
 }
 
 impl RotorWatch {
+    fn new(f: &scenario::faults::FallbackConfig) -> Self {
+        Self {
+            sent: Default::default(),
+            disagree: [0; 4],
+            spin_radps: f.rotor_fault_spin_radps,
+            tilt_rad: f.rotor_fault_tilt_rad,
+            ticks: ((f.rotor_fault_s * 1e9).round() as u64 / ipc_types::TICK_NS).max(1) as u32,
+        }
+    }
+
     fn sent(&mut self, t_ns: u64, r: &[RotorState; 4]) {
         if self.sent.len() >= 256 {
             self.sent.pop_front();
@@ -221,11 +229,11 @@ impl RotorWatch {
         let mut out = None;
         for (k, c) in cmd.iter().enumerate() {
             let meas = rotor_state(m, k);
-            let off = (meas.spin_radps - c.spin_radps).abs() > ROTOR_FAULT_SPIN
-                || (meas.eps_rad - c.eps_rad).abs() > ROTOR_FAULT_TILT
-                || (meas.eta_rad - c.eta_rad).abs() > ROTOR_FAULT_TILT;
+            let off = (meas.spin_radps - c.spin_radps).abs() > self.spin_radps
+                || (meas.eps_rad - c.eps_rad).abs() > self.tilt_rad
+                || (meas.eta_rad - c.eta_rad).abs() > self.tilt_rad;
             self.disagree[k] = if off { self.disagree[k] + 1 } else { 0 };
-            if self.disagree[k] >= ROTOR_FAULT_TICKS && out.is_none() {
+            if self.disagree[k] >= self.ticks && out.is_none() {
                 out = Some(k);
             }
         }
@@ -269,4 +277,57 @@ fn set_link_state(health: &mut HealthReporter, state: u32, sim_ns: u64) -> Resul
         },
         sim_ns,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Telemetry of the step after the command of `t_ms`, rotor 2 spinning `off` rad/s
+    /// away from it.
+    fn esc(t_ms: u64, cmd: &[RotorState; 4], off: f64) -> Esc {
+        let mut m = Esc::default();
+        m.header.sim_time_ns = (t_ms + 1) * 1_000_000;
+        for (k, c) in cmd.iter().enumerate() {
+            m.spin_radps[k] = c.spin_radps + if k == 2 { off } else { 0.0 };
+            m.tilt_eps_rad[k] = c.eps_rad;
+            m.tilt_eta_rad[k] = c.eta_rad;
+        }
+        m
+    }
+
+    /// A rotor is taken for failed after exactly the scenario's number of disagreeing ticks
+    /// in a row, not for a disagreement within its bound, and not when one tick in between
+    /// agrees; the bounds come from the scenario.
+    #[test]
+    fn rotor_watch_counts_disagreeing_ticks_in_a_row() {
+        let cmd = [RotorState {
+            spin_radps: 500.0,
+            eps_rad: 0.1,
+            eta_rad: -0.1,
+        }; 4];
+        let mut alloc = Allocator::new(vehicle::VehicleParams::paper(), true);
+        let cfg = scenario::faults::FallbackConfig {
+            rotor_fault_spin_radps: 50.0,
+            rotor_fault_s: 0.005,
+            ..Default::default()
+        };
+        let mut w = RotorWatch::new(&cfg);
+        let mut found = Vec::new();
+        for t in 0..20u64 {
+            w.sent(t * 1_000_000, &cmd);
+            // Ticks 0-4: 40 rad/s off (within 50). 5-8: 60 off. 9: agrees. 10-19: 60 off.
+            let off = match t {
+                0..=4 => 40.0,
+                9 => 0.0,
+                _ => 60.0,
+            };
+            if let Some(k) = w.telemetry(&esc(t, &cmd, off), &mut alloc) {
+                found.push((t, k));
+            }
+        }
+        // Five in a row first at tick 14 (10..=14), and on every tick after it.
+        assert_eq!(found.first(), Some(&(14, 2)));
+        assert_eq!(found.len(), 6);
+    }
 }

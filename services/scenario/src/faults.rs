@@ -242,6 +242,14 @@ pub struct FallbackConfig {
     /// Descent rate of the controller's fallback (m/s). `[controller] descent-rate-mps`,
     /// default 0.5.
     pub descent_rate_mps: f64,
+    /// Rotor fault detection: the spin disagreement (rad/s) between a rotor's telemetry and
+    /// its command that counts. `[mixer] rotor-fault-spin-radps`, default 30.
+    pub rotor_fault_spin_radps: f64,
+    /// ... the tilt disagreement (rad). `[mixer] rotor-fault-tilt-rad`, default 0.05.
+    pub rotor_fault_tilt_rad: f64,
+    /// ... how long it must last (s) before the rotor is taken for failed.
+    /// `[mixer] rotor-fault-s`, default 0.02.
+    pub rotor_fault_s: f64,
 }
 
 impl Default for FallbackConfig {
@@ -253,6 +261,9 @@ impl Default for FallbackConfig {
             descend_thrust_ratio: 0.9,
             state_timeout_s: 0.02,
             descent_rate_mps: 0.5,
+            rotor_fault_spin_radps: 30.0,
+            rotor_fault_tilt_rad: 0.05,
+            rotor_fault_s: 0.02,
         }
     }
 }

@@ -546,6 +546,16 @@ mod tests {
                 "mixer.link-timeout-s",
                 "two ticks",
             ),
+            (
+                "[mixer]\nrotor-fault-s = 0.0005\n",
+                "mixer.rotor-fault-s",
+                "two ticks",
+            ),
+            (
+                "[mixer]\nrotor-fault-spin-radps = -1.0\n",
+                "mixer.rotor-fault-spin-radps",
+                "positive",
+            ),
         ];
         for (table, key, reason) in cases {
             let e = err(&format!("{}\n{table}", base()));
@@ -563,6 +573,8 @@ mod tests {
         assert_eq!(s.restart.get("controller"), Some(&3));
         assert_eq!(s.fallbacks.mixer_failsafe, faults::MixerFailsafe::Descend);
         assert_eq!(s.fallbacks.link_timeout_s, 0.03);
+        assert_eq!(s.fallbacks.rotor_fault_spin_radps, 30.0);
+        assert_eq!(s.fallbacks.rotor_fault_s, 0.02);
     }
 
     /// A kill or stall holds the lockstep plant at the first tick at or after its start,

@@ -199,6 +199,15 @@ pub struct RawMixer {
     pub link_timeout_s: Option<f64>,
     /// `descend`: collective thrust as a share of the weight, in (0, 1). Default 0.9.
     pub descend_thrust_ratio: Option<f64>,
+    /// Rotor fault detection: a spin (rad/s) and a tilt (rad) disagreement between a
+    /// rotor's telemetry and its command that counts, and how long it must last (s, whole
+    /// ticks). Defaults 30 rad/s, 0.05 rad, 0.02 s. Raise them for a plant with slow rotor
+    /// dynamics (`[plant] spin-time-constant-s`, `tilt-rate-max-radps`).
+    pub rotor_fault_spin_radps: Option<f64>,
+    /// See `rotor-fault-spin-radps`.
+    pub rotor_fault_tilt_rad: Option<f64>,
+    /// See `rotor-fault-spin-radps`.
+    pub rotor_fault_s: Option<f64>,
 }
 
 /// `[guidance]`: the NMPC of seed 000 section 3, defaults from its section 4.
@@ -1335,6 +1344,15 @@ fn validate_fallbacks(c: &Checker, r: &RawScenario) -> Result<FallbackConfig, Sc
             .unwrap_or(d.descend_thrust_ratio),
         state_timeout_s: r.controller.state_timeout_s.unwrap_or(d.state_timeout_s),
         descent_rate_mps: r.controller.descent_rate_mps.unwrap_or(d.descent_rate_mps),
+        rotor_fault_spin_radps: r
+            .mixer
+            .rotor_fault_spin_radps
+            .unwrap_or(d.rotor_fault_spin_radps),
+        rotor_fault_tilt_rad: r
+            .mixer
+            .rotor_fault_tilt_rad
+            .unwrap_or(d.rotor_fault_tilt_rad),
+        rotor_fault_s: r.mixer.rotor_fault_s.unwrap_or(d.rotor_fault_s),
     };
     c.positive("run.lockstep-grace-s", &[f.lockstep_grace_s])?;
     if f.lockstep_grace_s > 60.0 {
@@ -1366,6 +1384,17 @@ fn validate_fallbacks(c: &Checker, r: &RawScenario) -> Result<FallbackConfig, Sc
         ));
     }
     c.positive("controller.descent-rate-mps", &[f.descent_rate_mps])?;
+    c.positive("mixer.rotor-fault-spin-radps", &[f.rotor_fault_spin_radps])?;
+    c.positive("mixer.rotor-fault-tilt-rad", &[f.rotor_fault_tilt_rad])?;
+    if !(0.002..=1.0).contains(&f.rotor_fault_s) {
+        return Err(c.fail(
+            "mixer.rotor-fault-s",
+            format!(
+                "must lie in [0.002, 1] s (at least two ticks), got {}",
+                f.rotor_fault_s
+            ),
+        ));
+    }
     Ok(f)
 }
 
