@@ -16,12 +16,11 @@ use crate::supervise::{FaultPlayer, Supervision};
 use anyhow::{Context, Result, bail};
 use ipc_types::{
     Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
-    Setpoint, TICK_NS, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
+    Setpoint, Topic, Truth, Wrench, event_kind, run_command, saturation, service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, StopFlag, Sub, clock};
 use scenario::Scenario;
-use scenario::faults::FaultKind;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -693,8 +692,8 @@ fn run(
     // exists then; the setpoints keep no history).
     let mut mission_for: Option<u32> = None;
     // Lockstep breakpoints (the plant PAUSED before the tick a kill or stall is due at): the
-    // one resumed last; the processes killed there and not yet reaped; the successors not
-    // yet READY. The plant goes on once both lists are empty.
+    // one resumed last; the processes killed and not yet reaped; the successors not yet
+    // READY. The plant goes on once both lists are empty.
     let mut resumed_ns: Option<u64> = None;
     let mut unreaped: Vec<&'static str> = Vec::new();
     let mut unready: Vec<(&'static str, u32)> = Vec::new();
@@ -730,24 +729,13 @@ fn run(
             _ => true,
         };
         let play_ns = match paused_ns {
-            Some(t) if guidance_idle(t) => {
-                for f in sc
-                    .faults
-                    .iter()
-                    .filter(|f| f.breakpoint_ns(TICK_NS) == Some(t) && !player.played(f))
-                {
-                    if let FaultKind::Kill { service, .. } = &f.kind
-                        && let Some(p) = procs.iter().find(|p| p.name == service.as_str())
-                        && !gone.contains(&p.name)
-                    {
-                        unreaped.push(p.name);
-                    }
-                }
-                t
-            }
+            Some(t) if guidance_idle(t) => t,
             _ => watch.last_t_ns,
         };
-        player.tick(play_ns, &procs, &mut watch.sup);
+        // The plant resumes only once what was killed is reaped (a process already gone is
+        // not reaped again).
+        let killed = player.tick(play_ns, &procs, &mut watch.sup);
+        unreaped.extend(killed.into_iter().filter(|n| !gone.contains(n)));
         for proc in procs.iter_mut() {
             let name = proc.name;
             if name == ServiceId::Recorder.name() || gone.contains(&name) {

@@ -376,13 +376,6 @@ impl FaultPlayer {
         }
     }
 
-    /// Whether fault `f` of the scenario has been played.
-    pub fn played(&self, f: &Fault) -> bool {
-        self.items
-            .iter()
-            .any(|(g, p, _)| g == f && !matches!(p, Phase::Pending))
-    }
-
     /// Whether a kill fault has been played on `service`.
     pub fn killed(&self, service: &str) -> bool {
         self.items.iter().any(|(f, p, _)| {
@@ -394,7 +387,9 @@ impl FaultPlayer {
     /// Plays what is due at simulated time `t_ns`. A kill or stall is logged when the
     /// launcher makes it; the faults the services and the plant make themselves act at
     /// exactly their start and end, and are logged with those times.
-    pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) {
+    /// Returns the processes it sent SIGKILL to now.
+    pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) -> Vec<&'static str> {
+        let mut killed = Vec::new();
         let ended = |f: &Fault| f.end_ns().is_some_and(|e| t_ns >= e);
         for (f, phase, logged_end) in &mut self.items {
             match (&f.kind, &*phase) {
@@ -404,6 +399,7 @@ impl FaultPlayer {
                         FaultKind::Kill { service, .. } => {
                             if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
                                 p.signal(libc::SIGKILL);
+                                killed.push(p.name);
                             }
                             *phase = Phase::Done;
                         }
@@ -454,6 +450,7 @@ impl FaultPlayer {
                 _ => {}
             }
         }
+        killed
     }
 
     /// Resumes every stalled process (the run is ending: a stopped process cannot hear
