@@ -147,22 +147,7 @@ pub fn assert_no_resources(run_id: &str) {
 /// Runs `launcher start <scenario> --json --run-id <id> <extra>` to its end, checks that it
 /// exited 0 and left no shared memory, and returns the JSON summary.
 pub fn start_json(file: &str, id: &str, extra: &[&str], watchdog: Duration) -> serde_json::Value {
-    let path = scenario(file);
-    let path = path.to_str().expect("utf-8 path");
-    let logs = test_logs();
-    let logs = logs.to_str().expect("utf-8 path");
-    let mut args = vec![
-        "start",
-        path,
-        "--json",
-        "--run-id",
-        id,
-        "--output-dir",
-        logs,
-    ];
-    args.extend_from_slice(extra);
-    let out = launcher(&args, watchdog);
-    assert_no_resources(id);
+    let out = start_output(file, id, extra, watchdog);
     assert_eq!(
         out.code, 0,
         "launcher failed:\nstdout:\n{}\nstderr:\n{}",
@@ -201,4 +186,122 @@ pub fn floats(v: &serde_json::Value, key: &str) -> Vec<f64> {
         .iter()
         .map(|x| x.as_f64().expect("a number"))
         .collect()
+}
+
+/// The run's `truth_digest`: present, and 16 hex digits (so two runs compared by it cannot
+/// agree by both lacking it).
+pub fn digest(j: &serde_json::Value) -> String {
+    let d = j["truth_digest"]
+        .as_str()
+        .unwrap_or_else(|| panic!("truth_digest missing in {j}"));
+    assert!(
+        d.len() == 16 && d.chars().all(|c| c.is_ascii_hexdigit()),
+        "truth_digest {d:?} is not 16 hex digits"
+    );
+    d.to_string()
+}
+
+/// A whole number of a JSON summary.
+pub fn count(j: &serde_json::Value, key: &str) -> u64 {
+    j[key]
+        .as_u64()
+        .unwrap_or_else(|| panic!("{key} missing or not a count in {j}"))
+}
+
+/// Holds the machine-wide lock of the realtime end-to-end tests (and of anything that must
+/// not run beside one): realtime runs are judged on a simulated time that follows the wall
+/// clock, and two at once on two cores starve each other. A file lock, so it holds across
+/// the test binaries too (`cargo nextest` runs them in parallel); released on drop.
+pub struct RealtimeLock(#[allow(dead_code)] std::fs::File);
+
+/// Takes [`RealtimeLock`], waiting for it.
+pub fn realtime_lock() -> RealtimeLock {
+    use std::os::fd::AsRawFd;
+    let path = std::env::temp_dir().join("flightstack-e2e-realtime.lock");
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    // SAFETY: flock(2) on a descriptor this function owns.
+    let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
+    assert_eq!(rc, 0, "flock {}", path.display());
+    RealtimeLock(f)
+}
+
+/// A scenario derived from a shipped one: `edit` gets its text and returns the new text,
+/// written to the tests' log directory as `<name>.toml`. Returns its absolute path.
+pub fn variant(base: &str, name: &str, edit: impl FnOnce(String) -> String) -> String {
+    let text = std::fs::read_to_string(scenario(base)).unwrap_or_else(|e| panic!("{base}: {e}"));
+    let dir = test_logs();
+    std::fs::create_dir_all(&dir).expect("the tests' log directory");
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, edit(text)).expect("writing the variant");
+    file.to_str().expect("utf-8 path").to_string()
+}
+
+/// Replaces `from` by `to` in a scenario's text, which must contain it.
+pub fn replace(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "{from:?} not in the scenario");
+    text.replacen(from, to, 1)
+}
+
+/// Runs `launcher start <file> --json --run-id <id> --output-dir <test logs> <extra>` to its
+/// end, checks that it left no shared memory, and returns its output (whatever its exit).
+pub fn start_output(file: &str, id: &str, extra: &[&str], watchdog: Duration) -> Output {
+    let path = scenario(file);
+    let path = path.to_str().expect("utf-8 path");
+    let logs = test_logs();
+    let logs = logs.to_str().expect("utf-8 path");
+    let mut args = vec![
+        "start",
+        path,
+        "--json",
+        "--run-id",
+        id,
+        "--output-dir",
+        logs,
+    ];
+    args.extend_from_slice(extra);
+    let out = launcher(&args, watchdog);
+    assert_no_resources(id);
+    out
+}
+
+/// The pid of `<service>` of run `id`, found by its command line in /proc.
+pub fn service_pid(id: &str, service: &str) -> Option<i32> {
+    for e in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = cmd
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        let exe = args
+            .first()
+            .map(|a| a.rsplit('/').next().unwrap_or("").to_string());
+        if exe.as_deref() == Some(service) && args.iter().any(|a| a == id) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+/// Waits until run `id` exists (its shared-memory files) and its plant has ticked for
+/// `flown` more of wall time; panics after 30 s without the run.
+pub fn wait_flying(id: &str, flown: Duration) {
+    let t0 = Instant::now();
+    while runtime::run_resources(id).is_empty() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "run {id} never appeared"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(flown);
 }

@@ -1,7 +1,8 @@
-//! Scenario B of seed 000 end to end, through the real binaries over real shared memory.
+//! Scenario B of seed 000 end to end, through the real binaries over real shared memory;
+//! determinism in lockstep, on the truth and on the filter; the realtime clock.
 
-use e2e::{num, run_id};
-use std::time::Duration;
+use e2e::{count, digest, floats, num, recorded, run_id, test_logs};
+use std::time::{Duration, Instant};
 
 const WATCHDOG: Duration = Duration::from_secs(180);
 
@@ -9,61 +10,144 @@ fn start(file: &str, id: &str, extra: &[&str]) -> serde_json::Value {
     e2e::start_json(file, id, extra, WATCHDOG)
 }
 
-#[test]
-fn paper_b_reaches_the_wayset_demanding_more_than_omega_max() {
-    let j = start("paper-b.toml", &run_id("paper-b"), &[]);
-    assert_eq!(j["reached_wayset"], true, "{j}");
-    assert!(num(&j, "max_spin_demand_radps") > 754.0, "{j}");
-    // Limits off: the demand is applied, as in the paper's Fig. 3.
-    assert!(num(&j, "max_spin_applied_radps") > 754.0, "{j}");
-    let t = num(&j, "time_to_wayset_s");
-    assert!(t > 0.0 && t < num(&j, "sim_time_s"), "{j}");
-    assert_eq!(j["truth_gaps"], 0);
-    for s in ["plant", "estimator", "controller", "mixer"] {
-        assert_eq!(j["services"][s]["exit"], "ok", "{s}: {j}");
-        assert!(
-            j["services"][s]["steps"].as_u64().unwrap_or(0) > 400,
-            "{s}: {j}"
-        );
-    }
-    for key in ["realtime_factor", "max_tilt_rad", "sim_time_s"] {
-        assert!(num(&j, key) > 0.0, "{key}: {j}");
-    }
-}
+/// Seed 000's Fig. 3: the unconstrained allocation of scenario B's step demands a spin of
+/// about 2177 rad/s (this stack: 2177.35); within 2 %.
+const PAPER_B_MAX_SPIN_RADPS: f64 = 2177.0;
 
 #[test]
-fn paper_b_limited_never_applies_more_than_omega_max() {
-    let j = start("paper-b-limited.toml", &run_id("paper-b-limited"), &[]);
-    assert!(num(&j, "max_spin_applied_radps") <= 754.0, "{j}");
+fn paper_b_reaches_the_wayset_demanding_the_papers_spin() {
+    let j = start("paper-b.toml", &run_id("paper-b"), &["--no-record"]);
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    let demand = num(&j, "max_spin_demand_radps");
+    assert!(
+        (demand / PAPER_B_MAX_SPIN_RADPS - 1.0).abs() < 0.02,
+        "max demanded spin {demand} rad/s, the paper's is {PAPER_B_MAX_SPIN_RADPS}"
+    );
+    // Limits off: the demand is applied as it is, as in the paper's Fig. 3.
+    assert_eq!(num(&j, "max_spin_applied_radps"), demand, "{j}");
+    assert_eq!(count(&j, "plant_clamps"), 0, "{j}");
+    let t = num(&j, "time_to_wayset_s");
+    assert!(t > 0.0 && t < num(&j, "sim_time_s"), "{j}");
+    assert_eq!(count(&j, "truth_gaps"), 0);
+    assert_eq!(
+        count(&j, "late_commands"),
+        0,
+        "lockstep: no command is late"
+    );
+    // One truth per tick from t = 0 to the end.
+    let ticks = (num(&j, "sim_time_s") * 1000.0).round() as u64 + 1;
+    assert_eq!(count(&j, "truth_messages"), ticks, "{j}");
+    for s in ["plant", "estimator", "controller", "mixer"] {
+        assert_eq!(j["services"][s]["exit"], "ok", "{s}: {j}");
+        // Every tick of the flight was stepped (a few more may follow its end).
+        assert!(count(&j["services"][s], "steps") >= ticks - 1, "{s}: {j}");
+    }
+    assert!(num(&j, "realtime_factor") > 0.0);
+    assert!((num(&j, "max_tilt_rad") - num(&j, "max_tilt_demand_rad")).abs() < 1e-12);
+}
+
+/// With the limits on, the mixer itself never commands a spin above omega_max or a tilt
+/// beyond +-pi/2 (read from its own commands in the recording, not from the plant, which
+/// would clamp them), so the plant has nothing to clamp.
+#[test]
+fn paper_b_limited_commands_stay_inside_the_bounds() {
+    let id = run_id("paper-b-limited");
+    let j = start("paper-b-limited.toml", &id, &[]);
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    assert_eq!(count(&j, "plant_clamps"), 0, "{j}");
     assert!(
         num(&j, "max_spin_demand_radps") > 754.0,
         "the step saturates: {j}"
     );
-    assert!(
-        num(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2 + 1e-9,
-        "{j}"
-    );
-    assert!(j["saturated_commands"].as_u64().unwrap_or(0) > 0, "{j}");
-    assert_eq!(j["reached_wayset"], true, "{j}");
+    assert!(count(&j, "saturated_commands") > 0, "{j}");
+    let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the recording");
+    let acts = recorded(&mcap, "/mixer/actuators");
+    assert!(acts.len() as u64 >= count(&j, "truth_messages") - 1);
+    let (mut spin, mut tilt, mut demand) = (0.0f64, 0.0f64, 0.0f64);
+    for a in &acts {
+        spin = floats(a, "spin_radps").into_iter().fold(spin, f64::max);
+        demand = floats(a, "demand_spin_radps")
+            .into_iter()
+            .fold(demand, f64::max);
+        for key in ["tilt_eps_rad", "tilt_eta_rad"] {
+            tilt = floats(a, key)
+                .into_iter()
+                .map(f64::abs)
+                .fold(tilt, f64::max);
+        }
+    }
+    assert!(spin <= 754.0 + 1e-9, "the mixer commanded {spin} rad/s");
+    assert!(tilt <= std::f64::consts::FRAC_PI_2 + 1e-9, "tilt {tilt}");
+    assert!(demand > 754.0, "its demand was above the bound: {demand}");
+    let _ = std::fs::remove_file(test_logs().join(format!("{id}.mcap")));
 }
 
 #[test]
 fn two_lockstep_runs_give_identical_truth() {
-    let a = start("paper-b-limited.toml", &run_id("det-a"), &[]);
-    let b = start("paper-b-limited.toml", &run_id("det-b"), &[]);
+    let a = start("paper-b-limited.toml", &run_id("det-a"), &["--no-record"]);
+    let b = start("paper-b-limited.toml", &run_id("det-b"), &["--no-record"]);
+    assert!(count(&a, "truth_messages") > 500);
     assert_eq!(a["truth_messages"], b["truth_messages"]);
-    assert!(a["truth_messages"].as_u64().unwrap_or(0) > 500);
-    assert_eq!(
-        a["truth_digest"], b["truth_digest"],
-        "plant/truth sequences differ"
-    );
-    assert_eq!(a["sim_time_s"], b["sim_time_s"]);
+    assert_eq!(digest(&a), digest(&b), "plant/truth sequences differ");
+    assert_eq!(num(&a, "sim_time_s"), num(&b, "sim_time_s"));
 }
 
+/// Determinism on the filter (seeded sensor noise, biases, latencies and dropouts, the
+/// estimator's gating): two runs of paper-a-sensors, the second beside a busy process that
+/// takes a core, give the same truth to the bit.
+#[test]
+fn lockstep_on_the_filter_is_deterministic_under_load() {
+    let a = start(
+        "paper-a-sensors.toml",
+        &run_id("det-filter-a"),
+        &["--no-record"],
+    );
+    assert_eq!(a["estimation_rms"]["mode"], "filter");
+    let busy = e2e::ChildGuard(
+        std::process::Command::new(e2e::bin("launcher"))
+            .arg("busy")
+            .spawn()
+            .expect("a busy process"),
+    );
+    let b = start(
+        "paper-a-sensors.toml",
+        &run_id("det-filter-b"),
+        &["--no-record"],
+    );
+    drop(busy);
+    assert!(count(&a, "truth_messages") > 1000);
+    assert_eq!(a["truth_messages"], b["truth_messages"]);
+    assert_eq!(
+        digest(&a),
+        digest(&b),
+        "the filter's flight differs under load"
+    );
+    assert_eq!(
+        num(&a["estimation_rms"], "position_m"),
+        num(&b["estimation_rms"], "position_m")
+    );
+}
+
+/// In realtime the plant ticks on the wall clock: the flight takes at least its simulated
+/// time in wall time, and the launcher's own figure says about one simulated second per
+/// wall second.
 #[test]
 fn realtime_mode_flies_on_the_wall_clock() {
-    let j = start("paper-b.toml", &run_id("realtime"), &["--mode", "realtime"]);
+    let _rt = e2e::realtime_lock();
+    let t0 = Instant::now();
+    let j = start(
+        "paper-b.toml",
+        &run_id("realtime"),
+        &["--mode", "realtime", "--no-record"],
+    );
+    let wall = t0.elapsed().as_secs_f64();
     assert_eq!(j["mode"], "realtime");
     assert_eq!(j["reached_wayset"], true, "{j}");
-    assert!(j["late_commands"].is_u64(), "{j}");
+    let sim = num(&j, "sim_time_s");
+    assert!(wall >= sim, "{sim} s simulated in {wall} s of wall time");
+    assert!(num(&j, "wall_time_s") >= sim - 2e-3, "{j}");
+    let rtf = num(&j, "realtime_factor");
+    assert!(rtf <= 1.002, "realtime factor {rtf}");
+    // Each late command is a tick the plant held the previous command for: at most all.
+    assert!(count(&j, "late_commands") <= count(&j, "truth_messages"));
 }

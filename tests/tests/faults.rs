@@ -4,15 +4,13 @@
 //! fallback again from the recording itself, that the other processes ran to the end and
 //! stopped cleanly, and that the recording holds every message up to the end.
 //!
-//! The runs go one at a time: the realtime ones are judged on simulated time that follows
-//! the wall clock, and two runs at once on two cores would starve each other.
+//! The runs go one at a time, under the lock of every realtime end-to-end test
+//! (`e2e::realtime_lock`): the realtime ones are judged on simulated time that follows the
+//! wall clock, and two runs at once on two cores would starve each other.
 
 use e2e::{floats, num, recorded, run_id, start_json, test_logs};
 use serde_json::Value;
-use std::sync::Mutex;
 use std::time::Duration;
-
-static SERIAL: Mutex<()> = Mutex::new(());
 
 /// One fault run: its summary and its recording.
 struct Run {
@@ -41,7 +39,7 @@ fn sim_ns(m: &Value) -> u64 {
 /// Runs `scenarios/faults/<name>.toml`; `killed` names the process the fault kills (and
 /// that is not restarted), every other one must have run to the end and stopped cleanly.
 fn run(name: &str, killed: Option<&str>) -> Run {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = e2e::realtime_lock();
     let id = run_id(&format!("fault-{name}"));
     let j = start_json(
         &format!("faults/{name}.toml"),
@@ -336,7 +334,26 @@ fn corrupt_state_is_rejected_and_counted() {
 #[test]
 fn out_of_range_wrench_is_rejected_and_held() {
     let r = run("corrupt-wrench", None);
-    assert!(num(r.service("mixer"), "rejected_inputs") >= 20.0);
+    // 20 ticks of spoilt wrenches (2.000 to 2.019 s): each rejected...
+    assert_eq!(num(r.service("mixer"), "rejected_inputs"), 20.0);
+    // ... and its tick served by the last valid allocation, held as it was (the one of
+    // t = 1.999 s), flagged HOLD_LAST; the next valid wrench is allocated again.
+    let acts = r.topic("/mixer/actuators");
+    let at = |t_ms: u64| {
+        acts.iter()
+            .find(|a| sim_ns(a) == t_ms * 1_000_000)
+            .unwrap_or_else(|| panic!("no command of {t_ms} ms"))
+    };
+    let last_valid = at(1999);
+    assert_eq!(last_valid["failsafe"], ipc_types::failsafe::NONE);
+    for t in 2000..2020 {
+        let a = at(t);
+        assert_eq!(a["failsafe"], ipc_types::failsafe::HOLD_LAST, "{t} ms");
+        for key in ["spin_radps", "tilt_eps_rad", "tilt_eta_rad"] {
+            assert_eq!(floats(a, key), floats(last_valid, key), "{t} ms: {key}");
+        }
+    }
+    assert_eq!(at(2020)["failsafe"], ipc_types::failsafe::NONE);
     assert!(r.topic("/mixer/actuators").iter().all(|a| {
         floats(a, "spin_radps")
             .iter()
@@ -422,7 +439,7 @@ fn lost_rotor_is_flown_around() {
 /// The row `launcher fault-table --json` gives `scenarios/faults/<name>.toml` (it exits 0:
 /// both runs went and the faulted one met its expectations).
 fn fault_table_row(name: &str) -> Value {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = e2e::realtime_lock();
     let out_dir = test_logs().join("fault-table");
     let file = format!("scenarios/faults/{name}.toml");
     let out = e2e::launcher(
@@ -446,13 +463,20 @@ fn fault_table_row(name: &str) -> Value {
 fn restarted_controller_flies_on_the_current_plan() {
     let r = run("restart-ctrl-guided", None);
     assert_eq!(r.j["restarts"], 1);
-    let modes: Vec<&Value> = r.j["events"]
-        .as_array()
-        .expect("events")
-        .iter()
-        .filter(|e| e["kind"] == "control-mode")
-        .collect();
-    assert!(modes.is_empty(), "the successor changed mode: {modes:?}");
+    // By the event's type on the recorded topic, not by a name: the restart is there (so
+    // the kinds compare), and no change of the controller's mode.
+    let events = r.topic("/launcher/events");
+    let of = |kind: u32| events.iter().filter(|e| e["kind"] == kind).count();
+    assert_eq!(
+        of(ipc_types::event_kind::PROCESS_RESTARTED),
+        1,
+        "{events:?}"
+    );
+    assert_eq!(
+        of(ipc_types::event_kind::CONTROL_MODE),
+        0,
+        "the successor changed mode: {events:?}"
+    );
     let row = fault_table_row("restart-ctrl-guided");
     assert_eq!(row["deviation"]["ticks"], 6001);
     assert_eq!(num(&row["deviation"], "max_position_m"), 0.0);
@@ -479,7 +503,7 @@ fn fault_table_reports_a_row_against_the_clean_twin() {
 /// the recorder left reads back up to about the kill.
 #[test]
 fn killed_recorder_is_reaped_and_the_flight_goes_on() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _serial = e2e::realtime_lock();
     let id = run_id("fault-kill-recorder");
     let j = start_json(
         "faults/kill-recorder.toml",
@@ -514,8 +538,10 @@ fn killed_recorder_is_reaped_and_the_flight_goes_on() {
         .map(|m| m.log_time)
         .max()
         .expect("some truth readable");
+    // The kill lands at the 2.0 s breakpoint; what is lost is the chunk the recorder was
+    // filling (about 0.25 s of this run's topics) and what was still queued to it.
     assert!(
-        last > 500_000_000 && last <= 2_000_000_000,
+        last >= 1_500_000_000 && last <= 2_000_000_000,
         "readable up to {last} ns"
     );
     let p = floats(&j["envelope"], "max_position_m");

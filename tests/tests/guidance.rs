@@ -1,7 +1,7 @@
 //! Scenario A of seed 000 end to end: the NMPC guidance as its own process, over real
 //! shared memory, in lockstep; its deadline handling; `guidance solve`.
 
-use e2e::{bin, num, run_id, scenario, workspace};
+use e2e::{bin, count, num, run_id, scenario, workspace};
 use std::process::Command;
 use std::time::Duration;
 
@@ -11,12 +11,27 @@ fn start(file: &str, id: &str) -> serde_json::Value {
     e2e::start_json(file, id, &[], WATCHDOG)
 }
 
+/// Seed 000's scenario A as this stack flies it, checked against an independent solver of
+/// the same problem (the figures of the guidance issue): the wayset at 4.48 s, a largest
+/// spin of 581.6 rad/s. Each within 2 %.
+const PAPER_A_TIME_TO_WAYSET_S: f64 = 4.48;
+const PAPER_A_MAX_SPIN_RADPS: f64 = 581.6;
+
 #[test]
 fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
     let j = start("paper-a.toml", &run_id("paper-a"));
     assert_eq!(j["reached_wayset"], true, "{j}");
+    let t = num(&j, "time_to_wayset_s");
+    assert!(
+        (t / PAPER_A_TIME_TO_WAYSET_S - 1.0).abs() < 0.02,
+        "wayset at {t} s, expected {PAPER_A_TIME_TO_WAYSET_S} s"
+    );
     // The paper's Fig. 3: the spin stays below omega_max = 754 rad/s with margin.
-    assert!(num(&j, "max_spin_applied_radps") < 700.0, "{j}");
+    let spin = num(&j, "max_spin_applied_radps");
+    assert!(
+        (spin / PAPER_A_MAX_SPIN_RADPS - 1.0).abs() < 0.02,
+        "max spin {spin} rad/s, expected {PAPER_A_MAX_SPIN_RADPS}"
+    );
     assert!(
         num(&j, "max_tilt_rad") <= std::f64::consts::FRAC_PI_2,
         "{j}"
@@ -25,14 +40,25 @@ fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
     assert_eq!(j["saturated_commands"], 0, "{j}");
     assert_eq!(j["plant_clamps"], 0, "{j}");
     let g = &j["guidance"];
-    let plans = g["plans"].as_u64().unwrap_or(0);
-    assert!(plans >= 40, "one plan per 0.1 s: {j}");
+    let plans = count(g, "plans");
+    // One plan per 0.1 s sample from t = 0 to the end of the flight.
+    let samples = (num(&j, "sim_time_s") / 0.1).floor() as u64 + 1;
     assert!(
-        g["converged"].as_u64().unwrap_or(0) >= plans - 2,
+        plans >= samples - 1 && plans <= samples,
+        "{plans} plans, {samples} samples"
+    );
+    assert!(
+        count(g, "converged") >= plans - 2,
         "warm-started solves converge: {j}"
     );
-    assert!(j["guidance_deadline_misses"].is_u64(), "{j}");
-    assert!(g["solve_ms"]["p50"].as_f64().unwrap_or(0.0) > 0.0, "{j}");
+    assert_eq!(count(g, "previous_shifted"), 0, "{j}");
+    // In lockstep the budget is in SQP iterations: paper-a never runs out of it.
+    assert_eq!(count(&j, "guidance_deadline_misses"), 0, "{j}");
+    let s = &g["solve_ms"];
+    let (p50, p90, p99, max) = (num(s, "p50"), num(s, "p90"), num(s, "p99"), num(s, "max"));
+    assert!(0.0 < p50 && p50 <= p90 && p90 <= p99 && p99 <= max, "{s}");
+    assert!(count(g, "iterations_p50") <= count(g, "iterations_max"));
+    assert!(num(g, "max_predicted_spin_radps") <= 754.0, "{g}");
     assert_eq!(j["services"]["guidance"]["exit"], "ok", "{j}");
 }
 

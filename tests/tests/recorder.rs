@@ -103,38 +103,26 @@ fn a_recorded_run_reads_back_exactly() {
     let _ = std::fs::remove_file(&file);
 }
 
-/// The pid of the recorder of run `id`, from /proc.
-fn recorder_pid(id: &str) -> Option<i32> {
-    for e in std::fs::read_dir("/proc").ok()?.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
-            continue;
-        };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
-            continue;
-        };
-        let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
-        if cmd.contains("recorder") && cmd.contains(id) && cmd.contains("--output") {
-            return Some(pid);
-        }
-    }
-    None
+/// Size of the main recording of run `id` on disk (0 while it does not exist).
+fn recorded_bytes(id: &str) -> u64 {
+    std::fs::metadata(test_logs().join(format!("{id}.mcap"))).map_or(0, |m| m.len())
 }
 
+/// The recorder is killed once its first chunks are on disk, early in a realtime flight
+/// (the flight has seconds left whatever the machine's speed, so the kill always lands
+/// mid-flight).
 #[test]
 fn a_killed_recorder_leaves_a_readable_file_and_the_flight_goes_on() {
+    let _rt = e2e::realtime_lock();
     let id = run_id("rec-kill");
     let file = test_logs().join(format!("{id}.mcap"));
     let killer = {
         let id = id.clone();
-        let file = file.clone();
         std::thread::spawn(move || {
-            // Kill once a few chunks are on disk.
             let t0 = Instant::now();
-            while t0.elapsed() < Duration::from_secs(120) {
-                if std::fs::metadata(&file)
-                    .map(|m| m.len() > 200_000)
-                    .unwrap_or(false)
-                    && let Some(pid) = recorder_pid(&id)
+            while t0.elapsed() < Duration::from_secs(60) {
+                if recorded_bytes(&id) > 200_000
+                    && let Some(pid) = e2e::service_pid(&id, "recorder")
                 {
                     // SAFETY: kill(2) of the recorder process found by its command line.
                     unsafe { libc::kill(pid, libc::SIGKILL) };
@@ -145,7 +133,7 @@ fn a_killed_recorder_leaves_a_readable_file_and_the_flight_goes_on() {
             false
         })
     };
-    let j = start_json("paper-a.toml", &id, &[], WATCHDOG);
+    let j = start_json("paper-a.toml", &id, &["--mode", "realtime"], WATCHDOG);
     assert!(
         killer.join().expect("killer"),
         "the recorder was never killed"
@@ -212,23 +200,28 @@ fn a_truncated_recording_is_a_clear_error() {
     let _ = std::fs::remove_file(&file);
 }
 
+/// Two recorders attach to a realtime flight once its own recorder has a chunk on disk
+/// (the plant has flown a while, and seconds are left), record from then on to the end, and
+/// agree with each other.
 #[test]
 fn attached_recorders_record_from_then_on_and_agree() {
+    let _rt = e2e::realtime_lock();
     let id = run_id("attach");
     let flight = {
         let id = id.clone();
-        std::thread::spawn(move || start_json("paper-a.toml", &id, &[], WATCHDOG))
+        std::thread::spawn(move || {
+            start_json("paper-a.toml", &id, &["--mode", "realtime"], WATCHDOG)
+        })
     };
-    // Join once the run exists and has flown a little.
     let t0 = Instant::now();
-    while !runtime::runs_present().contains(&id) {
+    // The header and schemas take ~3 kB; a chunk is ~100 times that.
+    while !runtime::runs_present().contains(&id) || recorded_bytes(&id) < 20_000 {
         assert!(
             t0.elapsed() < Duration::from_secs(60),
             "the run never appeared"
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    std::thread::sleep(Duration::from_millis(500));
     let files: Vec<std::path::PathBuf> = ["a", "b"]
         .iter()
         .map(|k| test_logs().join(format!("{id}-attach-{k}.mcap")))
@@ -252,6 +245,7 @@ fn attached_recorders_record_from_then_on_and_agree() {
         .collect();
     let j = flight.join().expect("flight");
     assert_eq!(j["reached_wayset"], true, "{j}");
+    let truth_sent = e2e::count(&j, "truth_messages") as u32;
     for mut c in children {
         let t0 = Instant::now();
         loop {
@@ -293,14 +287,32 @@ fn attached_recorders_record_from_then_on_and_agree() {
             "{}: a hole after joining",
             f.display()
         );
+        // ... to the end of the run.
+        assert!(
+            last + 1 >= truth_sent,
+            "{}: recorded up to {last} of {truth_sent}",
+            f.display()
+        );
         truth.push(t);
         let _ = std::fs::remove_file(f);
     }
-    // Two recorders in parallel got the same messages where both were attached.
+    // Two recorders in parallel got the same messages where both were attached: every one
+    // from the later start to the end.
     let common: Vec<&u32> = truth[0]
         .keys()
         .filter(|k| truth[1].contains_key(k))
         .collect();
+    let later = truth
+        .iter()
+        .map(|t| *t.keys().next().expect("some"))
+        .max()
+        .expect("two");
+    let end = truth
+        .iter()
+        .map(|t| *t.keys().last().expect("some"))
+        .min()
+        .expect("two");
+    assert_eq!(common.len() as u32, end - later + 1, "messages in common");
     assert!(common.len() > 1000, "{} messages in common", common.len());
     for k in common {
         assert_eq!(

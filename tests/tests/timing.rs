@@ -1,11 +1,12 @@
-//! `launcher timing` runs and reports (a smoke run: timings belong to the benchmark, so no
-//! figure is asserted, only that each is there and counted).
+//! `launcher timing` runs and reports. Timings belong to the benchmark, so no figure is
+//! asserted against a bound in time, only the relations every honest report satisfies.
 
 use e2e::{bin, run_id, test_logs};
 use std::process::Command;
 
 #[test]
 fn launcher_timing_runs_and_reports() {
+    let _rt = e2e::realtime_lock();
     let id = run_id("timing");
     let out_dir = test_logs();
     let out = Command::new(bin("launcher"))
@@ -25,21 +26,56 @@ fn launcher_timing_runs_and_reports() {
     );
     let last = stdout.lines().last().expect("a JSON line");
     let j: serde_json::Value = serde_json::from_str(last).expect("JSON");
-    for key in ["e2e_latency_us", "tick_error_us"] {
-        for p in ["p50", "p90", "p99", "p99.9", "max"] {
-            assert!(j[key][p].is_number(), "{key}.{p} missing: {j}");
+    let t = &j["timing"];
+    // Every figure is a distribution of real samples: ordered quantiles, nothing negative
+    // but the tick error's (a tick may come early by the spin's resolution).
+    for key in [
+        "e2e_latency_us",
+        "hop_plant_estimator_us",
+        "hop_estimator_controller_us",
+        "hop_controller_mixer_us",
+        "tick_error_us",
+        "iceoryx2_hop_us",
+        "uds_hop_us",
+    ] {
+        let q: Vec<f64> = ["p50", "p90", "p99", "p99.9", "max"]
+            .iter()
+            .map(|p| e2e::num(&t[key], p))
+            .collect();
+        assert!(q.windows(2).all(|w| w[0] <= w[1]), "{key}: {q:?}");
+        if key != "tick_error_us" {
+            assert!(q[0] > 0.0, "{key}: {q:?}");
         }
     }
-    assert!(j["late_commands"].is_u64(), "{j}");
-    assert!(j["guidance_deadline_misses"].is_u64(), "{j}");
-    let t = &j["timing"];
-    assert!(t["samples"].as_u64().expect("samples") > 100, "{t}");
-    assert!(t["iceoryx2_hop_us"]["p50"].is_number() && t["uds_hop_us"]["p50"].is_number());
+    // The end-to-end latency is the sum of its hops, sample by sample, so its median is at
+    // least the largest hop's median.
+    let hop_p50 = [
+        "hop_plant_estimator_us",
+        "hop_estimator_controller_us",
+        "hop_controller_mixer_us",
+    ]
+    .map(|k| e2e::num(&t[k], "p50"));
+    assert!(e2e::num(&t["e2e_latency_us"], "max") >= hop_p50.iter().cloned().fold(0.0, f64::max));
+    let ticks = e2e::count(t, "ticks");
+    let samples = e2e::count(t, "samples");
+    // One second of ticks, each chain complete or counted as incomplete.
+    assert!((1000..=1002).contains(&ticks), "{ticks} ticks in 1 s");
     assert!(
-        t["uds_hop_us"]["max"].as_f64().expect("uds") > 0.0,
-        "no baseline samples: {t}"
+        samples > 100 && samples + e2e::count(t, "incomplete_chains") <= ticks,
+        "{t}"
     );
-    assert_eq!(t["load"], 1);
+    assert!(e2e::count(t, "late_commands") <= ticks, "{t}");
+    assert_eq!(
+        e2e::count(&j, "late_commands"),
+        e2e::count(t, "late_commands")
+    );
+    // paper-b flies no guidance: no solve, so none missed.
+    assert!(j["summary"]["guidance"].is_null(), "{j}");
+    assert_eq!(e2e::count(&j, "guidance_deadline_misses"), 0);
+    assert_eq!(e2e::count(t, "load"), 1);
+    let r = e2e::num(t, "uds_over_iceoryx2_p50");
+    let want = e2e::num(&t["uds_hop_us"], "p50") / e2e::num(&t["iceoryx2_hop_us"], "p50");
+    assert!((r - want).abs() <= 1e-9 * want, "{r} vs {want}");
     for ext in ["json", "svg", "toml"] {
         let f = out_dir.join(format!("{id}.{ext}"));
         assert!(f.exists(), "{} missing", f.display());
@@ -50,6 +86,7 @@ fn launcher_timing_runs_and_reports() {
 /// A core the system refuses is reported with the reason, and the run goes on.
 #[test]
 fn a_refused_realtime_setting_is_reported_and_the_run_goes_on() {
+    let _rt = e2e::realtime_lock();
     let text = std::fs::read_to_string(e2e::scenario("paper-b.toml")).expect("paper-b");
     let dir = test_logs();
     std::fs::create_dir_all(&dir).expect("dir");

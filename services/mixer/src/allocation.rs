@@ -620,11 +620,108 @@ mod tests {
             "vertical force kept: {}",
             a.achieved
         );
+        // The horizontal force is the largest the rest allows. By hand: with f_z = m g shared
+        // by the rotors, rotor i can add at most sqrt(f_max^2 - f_zi^2) along x, and by the
+        // concavity of that root the sum is largest when every rotor carries m g / 4; the
+        // symmetric tilt toward +x makes no roll or pitch torque (the arm torques and the
+        // alternating drag torques cancel), so the bound is reached.
+        let f_max = p.kf * 754.0 * 754.0;
+        let fx_max = 4.0 * (f_max * f_max - (p.weight_n() / 4.0).powi(2)).sqrt();
+        // Up to what the last stage may give up of this group's optimum.
         assert!(
-            a.achieved[0] > 10.0,
-            "horizontal force as large as the rest allows: {}",
+            (a.achieved[0] - fx_max).abs() <= CASCADE_SLACK * (1.0 + u[0]) + 1e-4,
+            "horizontal force {} as large as the rest allows: {fx_max}",
+            a.achieved[0]
+        );
+        assert!(a.achieved[1].abs() < 1e-4, "{}", a.achieved);
+    }
+
+    /// Roll and pitch torque come before the vertical force: asked for more lift than the
+    /// rotors make together with a roll torque, the torque is met exactly and the lift is
+    /// the most that still allows it. A feasible point by hand bounds that most from below:
+    /// rotors 1 and 2 (y > 0) at f_max, rotors 3 and 4 lowered by d with
+    /// 2 d l / sqrt(2) = tau_x.
+    #[test]
+    fn roll_and_pitch_torque_come_before_the_lift() {
+        let p = params();
+        let f_max = p.thrust_max_n();
+        let tau_x = 0.5;
+        let u = Wrench6::from_column_slice(&[0.0, 0.0, 5.0 * f_max, tau_x, 0.0, 0.0]);
+        let a = Allocator::new(p, true).allocate(&u);
+        assert_eq!(a.method, alloc_method::PRIORITISED);
+        assert!(allocation_within_bounds(&p, &a, 1e-9));
+        assert!(
+            (a.achieved[3] - tau_x).abs() <= CASCADE_SLACK * (1.0 + tau_x) + 1e-7,
+            "{}",
             a.achieved
         );
-        assert!(a.achieved[0] < u[0]);
+        assert!(a.achieved[4].abs() < 1e-5, "{}", a.achieved);
+        let d = tau_x * std::f64::consts::SQRT_2 / (2.0 * p.arm_m);
+        let lift_by_hand = 4.0 * f_max - 2.0 * d;
+        assert!(
+            a.achieved[2] >= lift_by_hand - 1e-4 && a.achieved[2] < 4.0 * f_max,
+            "lift {} vs {lift_by_hand}",
+            a.achieved[2]
+        );
+    }
+
+    /// The horizontal force comes before yaw: asked for the largest horizontal force the
+    /// lift allows (every rotor at f_max, tilted the same way: that point is unique, and it
+    /// makes no yaw torque) and a yaw torque the rotors could make on their own (tilted
+    /// tangentially: 4 l sqrt(f_max^2 - (m g / 4)^2), far above 5 N m), the force is served
+    /// and the yaw given up.
+    #[test]
+    fn horizontal_force_comes_before_yaw() {
+        let p = params();
+        let f_max = p.thrust_max_n();
+        let f_h = (f_max * f_max - (p.weight_n() / 4.0).powi(2)).sqrt();
+        assert!(4.0 * p.arm_m * f_h > 10.0);
+        let u = Wrench6::from_column_slice(&[4.0 * f_h, 0.0, p.weight_n(), 0.0, 0.0, 5.0]);
+        let a = Allocator::new(p, true).allocate(&u);
+        assert_eq!(a.method, alloc_method::PRIORITISED);
+        // The force's optimum is a single point (every rotor on its cone): the interior
+        // point method reaches it to a few mN, and yaw gets only what that leaves.
+        assert!((a.achieved[0] - 4.0 * f_h).abs() < 5e-3, "{}", a.achieved);
+        assert!(
+            (a.achieved[2] - p.weight_n()).abs() < 1e-3,
+            "{}",
+            a.achieved
+        );
+        assert!(a.achieved[5].abs() < 0.5, "yaw given up: {}", a.achieved);
+    }
+
+    /// The flags name the bound each rotor's demand leaves, and nothing else.
+    #[test]
+    fn saturation_flags_name_the_bounds_left() {
+        let mut p = params();
+        (p.eps_min_rad, p.eps_max_rad, p.eta_min_rad, p.eta_max_rad) = (-0.3, 0.3, -0.3, 0.3);
+        let mut a = Allocator::new(p, true);
+        // Hover: nothing saturates, the closed form answers.
+        let hover = Wrench6::from_column_slice(&[0.0, 0.0, p.weight_n(), 0.0, 0.0, 0.0]);
+        let h = a.allocate(&hover);
+        assert_eq!((h.saturation, h.method), (0, alloc_method::CLOSED_FORM));
+        // Twice the rotors' lift: every spin above omega_max, no tilt.
+        let lift = Wrench6::from_column_slice(&[0.0, 0.0, 8.0 * p.thrust_max_n(), 0.0, 0.0, 0.0]);
+        let l = a.allocate(&lift);
+        let spins: u32 = (1..=4).map(|k| saturation::rotor_bit(k, 0)).sum();
+        assert_eq!(l.saturation & !saturation::WRENCH_NOT_ACHIEVED, spins);
+        assert!(
+            l.rotors.iter().all(|r| (r.spin_radps - 754.0).abs() < 0.05),
+            "{l:?}"
+        );
+        // A sideways force beyond the tilt bounds, inside the spin bound.
+        let side =
+            Wrench6::from_column_slice(&[0.0, 0.6 * p.weight_n(), p.weight_n(), 0.0, 0.0, 0.0]);
+        let s = a.allocate(&side);
+        assert_eq!(s.saturation & spins, 0, "{s:?}");
+        assert_ne!(
+            s.saturation
+                & (1..=4)
+                    .map(|k| saturation::rotor_bit(k, 1) | saturation::rotor_bit(k, 2))
+                    .sum::<u32>(),
+            0,
+            "{s:?}"
+        );
+        assert!(allocation_within_bounds(&p, &s, 1e-9), "{s:?}");
     }
 }

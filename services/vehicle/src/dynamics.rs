@@ -244,6 +244,38 @@ mod tests {
         assert!((l1 - l0).norm() / l0.norm() < 1e-9, "momentum {l0} -> {l1}");
     }
 
+    /// The energy and momentum of a hand-worked case: rates (1, 2, 3) rad/s, level.
+    #[test]
+    fn energy_and_momentum_by_hand() {
+        let p = VehicleParams::paper();
+        let [jx, jy, jz] = p.inertia_kgm2;
+        let s = RigidBody::from_x(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0]);
+        let e = 0.5 * (jx + 4.0 * jy + 9.0 * jz);
+        assert!(
+            (s.rotational_energy(&p) - e).abs() < 1e-15 * e,
+            "{}",
+            s.rotational_energy(&p)
+        );
+        let l = s.angular_momentum_g(&p);
+        assert!((l - Vector3::new(jx, 2.0 * jy, 3.0 * jz)).norm() < 1e-15);
+    }
+
+    /// One non-finite component of any part of the state makes it non-finite.
+    #[test]
+    fn one_nan_makes_the_state_non_finite() {
+        let x = [0.0, 0.0, 1.0, 0.1, -0.1, 0.2, 0.5, 0.0, 0.0, 0.3, 0.2, -0.1];
+        assert!(RigidBody::from_x(&x).is_finite());
+        for k in [0, 1, 2, 6, 7, 8, 9, 10, 11] {
+            let mut s = RigidBody::from_x(&x);
+            match k {
+                0..=2 => s.pos_g[k] = f64::NAN,
+                6..=8 => s.vel_g[k - 6] = f64::INFINITY,
+                _ => s.omega_b[k - 9] = f64::NAN,
+            }
+            assert!(!s.is_finite(), "component {k}");
+        }
+    }
+
     /// Free fall: the closed-form z(t) = z0 - g t^2 / 2, which RK4 integrates exactly.
     #[test]
     fn free_fall_matches_the_closed_form() {

@@ -244,18 +244,6 @@ mod tests {
     }
 
     proptest! {
-        /// Gamma z of Lemma 1 against the direct sums (4)-(5) of the rotor forces and torques.
-        #[test]
-        fn gamma_matches_the_direct_sum(rs in prop::array::uniform4(rotor())) {
-            let p = VehicleParams::paper();
-            let z = stack(&[0, 1, 2, 3].map(|k| thrust_vector(&p, &rs[k])));
-            let u = gamma(&p) * z;
-            let (f, t) = wrench_direct(&p, &rs);
-            let scale = 1.0 + f.norm() + t.norm();
-            prop_assert!((u.fixed_rows::<3>(0) - f).norm() < 1e-12 * scale);
-            prop_assert!((u.fixed_rows::<3>(3) - t).norm() < 1e-12 * scale);
-        }
-
         /// Eq. (7) inverted: the state recovered from z_i gives z_i back, and inside the
         /// bounds it is the state itself.
         #[test]
@@ -291,6 +279,139 @@ mod tests {
                 prop_assert!(set.violation(&z) < 1e-9, "{r:?} -> {z}");
             }
         }
+    }
+
+    /// Seed 000's sums (4)-(5) of (1)-(2), written from the conventions alone, sharing no
+    /// helper with [`gamma`] or [`wrench_direct`]: rotor i at l (cos g_i, sin g_i, 0) for
+    /// g_i = 45, 135, 225, 315 deg as literal unit vectors, spin signs (-1)^(i+1) as a
+    /// literal table, the rotor axis R_1(eps) R_2(eta) e_3 from hand-written elementary
+    /// rotations, taken into S_b by the frame whose x axis points out along the arm.
+    fn paper_sums(p: &VehicleParams, rs: &[RotorState; 4]) -> ([f64; 3], [f64; 3]) {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let arm_dir = [[h, h], [-h, h], [-h, -h], [h, -h]];
+        let sign = [1.0, -1.0, 1.0, -1.0];
+        let (mut f, mut t) = ([0.0; 3], [0.0; 3]);
+        for k in 0..4 {
+            let (se, ce) = rs[k].eps_rad.sin_cos();
+            let (sn, cn) = rs[k].eta_rad.sin_cos();
+            // R_2(eta) e_3 = (sin eta, 0, cos eta); R_1(eps) of that.
+            let a_bi = [sn, -se * cn, ce * cn];
+            // S_bi -> S_b: x_bi = arm direction, y_bi = z_b x x_bi, z_bi = z_b.
+            let [ax, ay] = arm_dir[k];
+            let a = [
+                ax * a_bi[0] - ay * a_bi[1],
+                ay * a_bi[0] + ax * a_bi[1],
+                a_bi[2],
+            ];
+            let w2 = rs[k].spin_radps * rs[k].spin_radps;
+            let fi = a.map(|c| p.kf * w2 * c);
+            let l = [p.arm_m * ax, p.arm_m * ay, 0.0];
+            let lxf = [
+                l[1] * fi[2] - l[2] * fi[1],
+                l[2] * fi[0] - l[0] * fi[2],
+                l[0] * fi[1] - l[1] * fi[0],
+            ];
+            for d in 0..3 {
+                f[d] += fi[d];
+                t[d] += sign[k] * p.ktau * w2 * a[d] + lxf[d];
+            }
+        }
+        (f, t)
+    }
+
+    proptest! {
+        /// Gamma z of Lemma 1 and the plant's [`wrench_direct`] against [`paper_sums`].
+        #[test]
+        fn gamma_and_the_plant_match_the_papers_sums(rs in prop::array::uniform4(rotor())) {
+            let p = VehicleParams::paper();
+            let z = stack(&[0, 1, 2, 3].map(|k| thrust_vector(&p, &rs[k])));
+            let u = gamma(&p) * z;
+            let (f, t) = paper_sums(&p, &rs);
+            let (fd, td) = wrench_direct(&p, &rs);
+            let scale = 1.0 + Vector3::from(f).norm() + Vector3::from(t).norm();
+            for d in 0..3 {
+                prop_assert!((u[d] - f[d]).abs() < 1e-12 * scale, "f[{d}]: {} vs {}", u[d], f[d]);
+                prop_assert!((u[3 + d] - t[d]).abs() < 1e-12 * scale, "tau[{d}]: {} vs {}", u[3 + d], t[d]);
+                prop_assert!((fd[d] - f[d]).abs() < 1e-12 * scale);
+                prop_assert!((td[d] - t[d]).abs() < 1e-12 * scale);
+            }
+        }
+    }
+
+    /// The conventions of `ipc-types`, by hand: rotors counter-clockwise from +45 deg,
+    /// spin sign (-1)^(i+1), the rotor frame a proper rotation with x along the arm.
+    #[test]
+    fn rotor_conventions_by_hand() {
+        let p = VehicleParams::paper();
+        let h = std::f64::consts::FRAC_1_SQRT_2 * p.arm_m;
+        let arms = [[h, h], [-h, h], [-h, -h], [h, -h]];
+        for i in 1..=4 {
+            assert_eq!(spin_sign(i), [1.0, -1.0, 1.0, -1.0][i - 1], "rotor {i}");
+            let l = arm_vector(&p, i);
+            assert!((l - Vector3::new(arms[i - 1][0], arms[i - 1][1], 0.0)).norm() < 1e-15);
+            let d = rotor_frame(i);
+            assert!(
+                (d * Vector3::x() - l / p.arm_m).norm() < 1e-15,
+                "x_bi along the arm"
+            );
+            assert!((d * Vector3::y() - Vector3::z().cross(&(l / p.arm_m))).norm() < 1e-15);
+            assert!((d.determinant() - 1.0).abs() < 1e-15);
+        }
+    }
+
+    /// The bounds are closed and `tol` widens them on both sides, for every bound.
+    #[test]
+    fn within_bounds_is_closed_and_tol_widens_it() {
+        let mut p = VehicleParams::paper();
+        p.spin_min_radps = 100.0;
+        (p.eps_min_rad, p.eps_max_rad, p.eta_min_rad, p.eta_max_rad) = (-0.5, 0.7, -0.6, 0.4);
+        let inside = RotorState {
+            spin_radps: 300.0,
+            eps_rad: 0.0,
+            eta_rad: 0.0,
+        };
+        assert!(within_bounds(&p, &inside, 0.0));
+        let edges: [fn(&mut RotorState, &VehicleParams, f64); 6] = [
+            |r, p, d| r.spin_radps = p.spin_min_radps + d,
+            |r, p, d| r.spin_radps = p.spin_max_radps - d,
+            |r, p, d| r.eps_rad = p.eps_min_rad + d,
+            |r, p, d| r.eps_rad = p.eps_max_rad - d,
+            |r, p, d| r.eta_rad = p.eta_min_rad + d,
+            |r, p, d| r.eta_rad = p.eta_max_rad - d,
+        ];
+        for (k, edge) in edges.iter().enumerate() {
+            let at = |d| {
+                let mut r = inside;
+                edge(&mut r, &p, d);
+                r
+            };
+            assert!(within_bounds(&p, &at(0.0), 0.0), "bound {k} is closed");
+            assert!(!within_bounds(&p, &at(-1e-3), 0.0), "bound {k} outside");
+            assert!(within_bounds(&p, &at(-1e-3), 2e-3), "bound {k} within tol");
+            assert!(!within_bounds(&p, &at(-3e-3), 2e-3), "bound {k} beyond tol");
+        }
+    }
+
+    /// A thrust of 1 nN or more has a direction: a spin and tilts of its own.
+    #[test]
+    fn the_smallest_thrust_with_a_direction() {
+        let p = VehicleParams::paper();
+        let prev = RotorState {
+            spin_radps: 300.0,
+            eps_rad: 0.2,
+            eta_rad: -0.1,
+        };
+        let r = rotor_state_from_thrust(&p, &Vector3::new(0.0, 0.0, 1e-9), &prev);
+        assert!((r.spin_radps - (1e-9 / p.kf).sqrt()).abs() < 1e-12, "{r:?}");
+        assert_eq!((r.eps_rad, r.eta_rad), (0.0, 0.0));
+    }
+
+    #[test]
+    fn thrust_bounds_by_hand() {
+        let mut p = VehicleParams::paper();
+        p.spin_min_radps = 100.0;
+        assert!((p.thrust_min_n() - p.kf * 1e4).abs() < 1e-15);
+        assert!((p.thrust_max_n() - p.kf * 754.0 * 754.0).abs() < 1e-12);
     }
 
     #[test]
