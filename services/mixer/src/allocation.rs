@@ -223,11 +223,11 @@ impl Allocator {
             (Some(z_unc), alloc_method::CLOSED_FORM, 0)
         } else {
             match self.solve_exact(u) {
-                Some(z) => (Some(z), alloc_method::QP, 1),
-                None => {
+                (Some(z), _) => (Some(z), alloc_method::QP, 1),
+                (None, tried) => {
                     flags |= saturation::WRENCH_NOT_ACHIEVED;
                     let (z, n) = self.solve_prioritised(u);
-                    (z, alloc_method::PRIORITISED, 1 + n)
+                    (z, alloc_method::PRIORITISED, tried + n)
                 }
             }
         };
@@ -266,19 +266,24 @@ impl Allocator {
         }
     }
 
-    /// min |z - z_ref|^2 s.t. Gamma z = u, z_i in C. `None` when infeasible or unsolved.
-    fn solve_exact(&mut self, u: &Wrench6) -> Option<Thrusts12> {
+    /// min |z - z_ref|^2 s.t. Gamma z = u, z_i in C. `None` when infeasible or unsolved;
+    /// with the number of cone programs solved (0 when a cheap certificate settles it).
+    fn solve_exact(&mut self, u: &Wrench6) -> (Option<Thrusts12>, u32) {
         // A cheap certificate of infeasibility: the rotors cannot make more than 4 f_max.
         let f = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt();
         if f > 4.0 * self.set.thrust_max_n {
-            return None;
+            return (None, 0);
         }
         let rows = self.admissible_rows();
-        let socp = self.exact.as_mut()?;
+        let Some(socp) = self.exact.as_mut() else {
+            return (None, 0);
+        };
         socp.b[rows..rows + 6].copy_from_slice(u.as_slice());
-        let z = socp.solve(None)?;
-        let residual = (self.gamma * z - u).norm();
-        (residual <= 1e-6 * (1.0 + u.norm())).then_some(z)
+        let z = socp.solve(None).filter(|z| {
+            let residual = (self.gamma * z - u).norm();
+            residual <= 1e-6 * (1.0 + u.norm())
+        });
+        (z, 1)
     }
 
     /// The lexicographic cascade of [`PRIORITY_GROUPS`], then nearest z_ref. Each stage's
@@ -604,9 +609,15 @@ mod tests {
         let o = off.allocate(&u);
         assert!(o.rotors.iter().any(|r| r.spin_radps > 754.0));
         assert!((o.achieved - u).norm() < 1e-9);
+        assert_ne!(o.saturation & saturation::LIMITS_OFF, 0);
+        assert_eq!((o.method, o.qp_solves), (alloc_method::UNCONSTRAINED, 0));
         let mut on = Allocator::new(p, true);
         let a = on.allocate(&u);
         assert_eq!(a.method, alloc_method::PRIORITISED);
+        // |f| > 4 f_max refuses the exact program without solving it: the four stages of
+        // the cascade and its last one are the cone programs solved.
+        assert_eq!(a.qp_solves, 5);
+        assert_eq!(a.saturation & saturation::LIMITS_OFF, 0);
         assert!(a.saturation & saturation::WRENCH_NOT_ACHIEVED != 0);
         assert!(allocation_within_bounds(&p, &a, 1e-9));
         assert!(
@@ -709,19 +720,78 @@ mod tests {
             l.rotors.iter().all(|r| (r.spin_radps - 754.0).abs() < 0.05),
             "{l:?}"
         );
-        // A sideways force beyond the tilt bounds, inside the spin bound.
+        // A sideways force beyond the tilt bounds, inside the spin bound: the demand of every
+        // rotor tilts both ways by ~0.4 rad (y_b is at 45 deg to each arm).
+        // (The cone program's own count, 1, is the proptest's achievable wrenches'.)
         let side =
             Wrench6::from_column_slice(&[0.0, 0.6 * p.weight_n(), p.weight_n(), 0.0, 0.0, 0.0]);
         let s = a.allocate(&side);
-        assert_eq!(s.saturation & spins, 0, "{s:?}");
-        assert_ne!(
-            s.saturation
-                & (1..=4)
-                    .map(|k| saturation::rotor_bit(k, 1) | saturation::rotor_bit(k, 2))
-                    .sum::<u32>(),
-            0,
+        let tilts: u32 = (1..=4)
+            .map(|k| saturation::rotor_bit(k, 1) | saturation::rotor_bit(k, 2))
+            .sum();
+        assert_eq!(
+            s.saturation & !saturation::WRENCH_NOT_ACHIEVED,
+            tilts,
             "{s:?}"
         );
         assert!(allocation_within_bounds(&p, &s, 1e-9), "{s:?}");
+    }
+
+    /// A demand exactly on a bound is inside it: the bounds are closed. The bounds are set to
+    /// the extremes of one demand over the rotors (the demand does not depend on them), so
+    /// each bound has a rotor on it.
+    #[test]
+    fn a_demand_on_the_bound_is_not_saturated() {
+        let mut p = params();
+        let u = Wrench6::from_column_slice(&[0.0, 0.6 * p.weight_n(), p.weight_n(), 0.1, 0.0, 0.0]);
+        let d = Allocator::new(p, true).allocate(&u).demand;
+        let lo = |f: fn(&RotorState) -> f64| d.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = |f: fn(&RotorState) -> f64| d.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        (p.spin_min_radps, p.spin_max_radps) = (lo(|r| r.spin_radps), hi(|r| r.spin_radps));
+        (p.eps_min_rad, p.eps_max_rad) = (lo(|r| r.eps_rad), hi(|r| r.eps_rad));
+        (p.eta_min_rad, p.eta_max_rad) = (lo(|r| r.eta_rad), hi(|r| r.eta_rad));
+        assert!(p.spin_min_radps < p.spin_max_radps && p.eps_min_rad < 0.0 && p.eta_max_rad > 0.0);
+        let a = Allocator::new(p, true).allocate(&u);
+        assert_eq!(a.demand, d);
+        assert_eq!(a.saturation & !saturation::WRENCH_NOT_ACHIEVED, 0, "{a:?}");
+        // Just past them, each is flagged.
+        p.spin_max_radps -= 1e-9;
+        p.eps_min_rad += 1e-12;
+        let b = Allocator::new(p, true).allocate(&u);
+        let spin_hi = d
+            .iter()
+            .position(|r| r.spin_radps == hi(|r| r.spin_radps))
+            .expect("a rotor");
+        let eps_lo = d
+            .iter()
+            .position(|r| r.eps_rad == lo(|r| r.eps_rad))
+            .expect("a rotor");
+        assert_ne!(
+            b.saturation & saturation::rotor_bit(spin_hi + 1, 0),
+            0,
+            "{b:?}"
+        );
+        assert_ne!(
+            b.saturation & saturation::rotor_bit(eps_lo + 1, 1),
+            0,
+            "{b:?}"
+        );
+    }
+
+    /// When no program can be solved (a wrench that is not a number), the previous command
+    /// is held and the failure flagged.
+    #[test]
+    fn a_solver_failure_holds_the_previous_command() {
+        let p = params();
+        let mut a = Allocator::new(p, true);
+        let u = Wrench6::from_column_slice(&[0.5, -0.3, 22.0, 0.1, -0.05, 0.02]);
+        let before = a.allocate(&u);
+        for bad in [f64::NAN, f64::INFINITY] {
+            let w = Wrench6::from_column_slice(&[bad, 0.0, 22.0, 0.0, 0.0, 0.0]);
+            let held = a.allocate(&w);
+            assert_eq!(held.method, alloc_method::HELD, "{bad}");
+            assert_ne!(held.saturation & saturation::SOLVER_FAILED, 0, "{held:?}");
+            assert_eq!(held.rotors, before.rotors);
+        }
     }
 }

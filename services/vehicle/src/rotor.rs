@@ -210,8 +210,11 @@ impl RotorSet {
         }
     }
 
-    /// Largest violation of C by z_i (0 inside).
+    /// Largest violation of C by z_i (0 inside; infinite for a z_i that is not a number).
     pub fn violation(&self, z: &Vector3<f64>) -> f64 {
+        if !z.iter().all(|c| c.is_finite()) {
+            return f64::INFINITY;
+        }
         let mut v = (z.norm() - self.thrust_max_n).max(0.0);
         for h in &self.half_spaces {
             v = v.max(h.a.dot(z) - h.b);
