@@ -301,7 +301,31 @@ impl Watch {
     fn plan(&mut self, p: &Plan) {
         let g = &mut self.guidance;
         g.plans += 1;
-        g.last_sample_ns = Some(p.header.sim_time_ns);
+        let t_k = p.header.sim_time_ns;
+        // Samples the guidance never took (it was stalled, or slower than its sampling
+        // time) are deadlines missed too, counted as the guidance counts them: after the
+        // plan of t_prev it owes the sample at the next multiple of t_s.
+        if let Some(prev) = g.last_sample_ns
+            && p.sample_ns > 0
+        {
+            let next = (prev / p.sample_ns + 1) * p.sample_ns;
+            if t_k >= next + p.sample_ns {
+                let skipped = (t_k - next) / p.sample_ns;
+                g.deadline_misses += skipped;
+                let detail = format!(
+                    "{skipped} samples from t = {:.3} s skipped: no solve was ready for them",
+                    next as f64 * 1e-9
+                );
+                self.sup.push(
+                    t_k,
+                    ipc_types::event_kind::DEADLINE_MISSED,
+                    ipc_types::plan_status::PREVIOUS_SHIFTED,
+                    "guidance",
+                    &detail,
+                );
+            }
+        }
+        g.last_sample_ns = Some(t_k);
         g.solve_ms.push(p.solve_ns as f64 * 1e-6);
         g.iterations.push(u64::from(p.iterations));
         g.deadline_misses += u64::from(p.deadline_missed);

@@ -497,6 +497,11 @@ mod tests {
                 "realtime",
             ),
             (
+                "[[faults]]\nkind = \"topic-drop\"\ntopic = \"mixer/actuators\"\nat-s = 1.0\nduration-s = 0.1\n",
+                "faults[0].topic",
+                "realtime",
+            ),
+            (
                 "[[faults]]\nkind = \"topic-corrupt\"\ntopic = \"controller/wrench\"\nat-s = 1.0\nduration-s = 1.0\nvalue = \"huge\"\n",
                 "faults[0].value",
                 "out-of-range",

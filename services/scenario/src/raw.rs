@@ -802,6 +802,16 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             "a \"topic-delay\" needs run.mode = \"realtime\": in lockstep the consumer waits out its wall-clock grace for the held message, then serves the ticks on the clock while the delayed producer falls behind, so the outcome depends on process speed".into(),
         ));
     }
+    if mode == TimeMode::Lockstep
+        && let Some(i) = faults.iter().position(
+            |f| matches!(&f.kind, FaultKind::TopicDrop { topic } if topic == "mixer/actuators"),
+        )
+    {
+        return Err(c.fail(
+            &format!("faults[{i}].topic"),
+            "a \"topic-drop\" of mixer/actuators needs run.mode = \"realtime\": the lockstep plant advances a tick only on that tick's command, so a dropped one would stop simulated time (in realtime the plant holds the previous command and counts it late)".into(),
+        ));
+    }
     let restart = validate_restarts(&c, &r.restart)?;
     let fallbacks = validate_fallbacks(&c, &r)?;
     let fallback = match r.expect.fallback.as_deref() {
