@@ -676,6 +676,15 @@ fn run(
         None
     };
     for rt in &sc.realtime {
+        if sc.mode == scenario::TimeMode::Lockstep {
+            // Lockstep waits poll: a SCHED_FIFO poller pinned beside the process it waits
+            // for would starve it (a lockstep run of timing.toml crawled at ~1% of real time).
+            realtime_settings.push(format!(
+                "{}: not applied in lockstep (its waits poll; realtime settings are for realtime runs)",
+                rt.service
+            ));
+            continue;
+        }
         if let Some(p) = procs.iter().find(|p| p.name == rt.service) {
             let outcome = p.apply_realtime(rt.cpu, rt.priority);
             if outcome.contains("refused") {

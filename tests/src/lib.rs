@@ -305,3 +305,45 @@ pub fn wait_flying(id: &str, flown: Duration) {
     }
     std::thread::sleep(flown);
 }
+
+/// The `truth_digest` of every shipped lockstep scenario (`scenarios/<name>.toml`, or
+/// `scenarios/faults/<name>.toml`), pinned from a run of this tree; `tests/tests/digests.rs`
+/// flies each and compares. `timing` flies paper-a-sensors (its `[realtime]` settings are
+/// not applied in lockstep); `kill-recorder` and `restart-controller` fly the clean mission
+/// flight (a recorder changes nothing, a restart at a breakpoint takes no simulated time).
+/// `restart-mixer` is not here: its kill lands mid-tick, as a real crash would, so it is not
+/// reproducible.
+pub const DIGESTS: &[(&str, &str)] = &[
+    ("paper-a-deadline", "70f9e43f107314b4"),
+    ("paper-a-mocap-dropout", "30351bb87ac572b9"),
+    ("paper-a-sensors", "17a3b60bd7088294"),
+    ("paper-a", "468c1b6748102ccb"),
+    ("paper-b-limited", "57f61502478f3d93"),
+    ("paper-b", "f143bfa7d80fbb59"),
+    ("timing", "17a3b60bd7088294"),
+    ("corrupt-state", "6258ba97f10d62d3"),
+    ("corrupt-wrench", "2d6c932937188a8b"),
+    ("force-torque", "e5ade8be8a181498"),
+    ("freeze-mocap", "6983a1e7e1085be9"),
+    ("kill-controller-descend", "163abbe83d1b2d34"),
+    ("kill-controller", "a83857aefebe5545"),
+    ("kill-estimator", "1cadefba7701b30e"),
+    ("kill-guidance", "0da9ac07d874a94d"),
+    ("kill-recorder", "8190c926859bbd3f"),
+    ("restart-controller", "8190c926859bbd3f"),
+    ("restart-ctrl-guided", "fb64f46d53dea913"),
+    ("restart-estimator", "9c4a3a5dcd4780ac"),
+    ("restart-guidance", "789b392df7c40224"),
+    ("rotor-lost", "876c9fbc33d73a19"),
+    ("rotor-stuck", "7fee6dbfeef59682"),
+    ("wind-gust", "e828e8e30ad98fbf"),
+];
+
+/// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).
+pub fn pinned_digest(name: &str) -> &'static str {
+    DIGESTS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, d)| *d)
+        .unwrap_or_else(|| panic!("no pinned digest for {name}"))
+}

@@ -541,7 +541,7 @@ fn killed_recorder_is_reaped_and_the_flight_goes_on() {
     // The kill lands at the 2.0 s breakpoint; what is lost is the chunk the recorder was
     // filling (about 0.25 s of this run's topics) and what was still queued to it.
     assert!(
-        last >= 1_500_000_000 && last <= 2_000_000_000,
+        (1_500_000_000..=2_000_000_000).contains(&last),
         "readable up to {last} ns"
     );
     let p = floats(&j["envelope"], "max_position_m");

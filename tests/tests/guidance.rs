@@ -141,3 +141,30 @@ fn guidance_solve_refuses_a_bad_state() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--state"));
 }
+
+/// A delay d > 0 in lockstep: the plan solved from the state at t_k takes effect at
+/// t_k + d (each plan says so), the controller flies the plan in force (the flight differs
+/// from the paper's d = 0 and still reaches the wayset), and the run is deterministic.
+#[test]
+fn a_lockstep_delay_shifts_every_plan_by_d() {
+    let file = e2e::variant("paper-a.toml", "paper-a-delay-50ms", |t| {
+        e2e::replace(&t, "delay-s = 0.0 ", "delay-s = 0.05")
+    });
+    let id = run_id("delay");
+    let a = e2e::start_json(&file, &id, &[], WATCHDOG);
+    assert_eq!(a["reached_wayset"], true, "{a}");
+    let mcap = std::fs::read(e2e::test_logs().join(format!("{id}.mcap"))).expect("recording");
+    let plans = e2e::recorded(&mcap, "/guidance/plan");
+    assert!(plans.len() >= 40);
+    for p in &plans {
+        let t_k = p["header"]["sim_time_ns"].as_u64().expect("t_k");
+        assert_eq!(p["start_ns"].as_u64(), Some(t_k + 50_000_000), "{t_k}");
+    }
+    let b = e2e::start_json(&file, &run_id("delay-b"), &["--no-record"], WATCHDOG);
+    assert_eq!(e2e::digest(&a), e2e::digest(&b));
+    assert_ne!(
+        e2e::digest(&a),
+        e2e::pinned_digest("paper-a"),
+        "the delay changed nothing"
+    );
+}

@@ -36,6 +36,7 @@ fn probe(exe: &std::path::Path, id: &str, as_nobody: bool) -> (i32, serde_json::
 
 #[test]
 fn another_user_cannot_open_or_publish_into_a_run() {
+    let _rt = e2e::realtime_lock();
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
         eprintln!("skipped: running a process as another user needs root");
@@ -97,5 +98,47 @@ fn another_user_cannot_open_or_publish_into_a_run() {
         std::thread::sleep(Duration::from_millis(20));
     }
     let _ = std::fs::remove_dir_all(&dir);
+    e2e::assert_no_resources(&id);
+}
+
+/// Without switching users (so also when not root): every file of a running system belongs
+/// to its user alone, mode 0600 or stricter, the node counter that iceoryx2 makes
+/// world-writable included.
+#[test]
+fn a_runs_files_are_private_to_its_user() {
+    let _rt = e2e::realtime_lock();
+    let id = run_id("private-files");
+    let mut run = ChildGuard(
+        Command::new(bin("launcher"))
+            .arg("start")
+            .arg(e2e::scenario("paper-a.toml"))
+            .args(["--mode", "realtime", "--no-record", "--run-id", &id])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("launcher starts"),
+    );
+    e2e::wait_flying(&id, Duration::from_millis(1500));
+    use std::os::unix::fs::MetadataExt;
+    // SAFETY: geteuid has no preconditions.
+    let uid = unsafe { libc::geteuid() };
+    let files: Vec<(std::path::PathBuf, u32, u32)> = runtime::run_resources(&id)
+        .into_iter()
+        .filter_map(|f| {
+            let m = std::fs::metadata(&f).ok()?;
+            m.is_file().then(|| (f, m.mode() & 0o7777, m.uid()))
+        })
+        .collect();
+    assert!(files.len() >= 20, "{} files", files.len());
+    for (f, mode, owner) in &files {
+        assert_eq!(mode & 0o077, 0, "{}: mode {mode:o}", f.display());
+        assert_eq!(*owner, uid, "{}", f.display());
+    }
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGTERM) };
+    let t0 = Instant::now();
+    while run.0.try_wait().expect("wait").is_none() && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     e2e::assert_no_resources(&id);
 }

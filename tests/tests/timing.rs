@@ -95,7 +95,7 @@ fn a_refused_realtime_setting_is_reported_and_the_run_goes_on() {
     let j = e2e::start_json(
         file.to_str().expect("utf-8 path"),
         &run_id("rt-refused"),
-        &["--no-record"],
+        &["--no-record", "--mode", "realtime"],
         std::time::Duration::from_secs(120),
     );
     let settings: Vec<String> = j["realtime_settings"]
@@ -111,4 +111,83 @@ fn a_refused_realtime_setting_is_reported_and_the_run_goes_on() {
         "{settings:?}"
     );
     assert_eq!(j["reached_wayset"], true, "{j}");
+    // In lockstep nothing is applied, and the summary says why.
+    let j = e2e::start_json(
+        file.to_str().expect("utf-8 path"),
+        &run_id("rt-lockstep"),
+        &["--no-record"],
+        std::time::Duration::from_secs(120),
+    );
+    let settings = j["realtime_settings"].to_string();
+    assert!(
+        settings.contains("mixer: not applied in lockstep"),
+        "{settings}"
+    );
+}
+
+/// As root, `[realtime.<service>]` is applied to every thread of each process: SCHED_FIFO at
+/// the scenario's priority and the scenario's core (read back from the kernel mid-flight).
+#[test]
+fn realtime_settings_are_applied_to_every_thread() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: SCHED_FIFO needs root");
+        return;
+    }
+    let _rt = e2e::realtime_lock();
+    let id = run_id("sched");
+    let mut run = e2e::ChildGuard(
+        Command::new(bin("launcher"))
+            .arg("start")
+            .arg(e2e::scenario("timing.toml"))
+            .args(["--no-record", "--mode", "realtime", "--run-id", &id])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("launcher starts"),
+    );
+    e2e::wait_flying(&id, std::time::Duration::from_millis(2000));
+    for (svc, cpu, priority) in [
+        ("plant", 1, Some(80)),
+        ("estimator", 1, Some(85)),
+        ("controller", 1, Some(85)),
+        ("mixer", 1, Some(85)),
+        ("guidance", 0, None),
+    ] {
+        let pid = e2e::service_pid(&id, svc).unwrap_or_else(|| panic!("{svc} is not running"));
+        let tasks: Vec<i32> = std::fs::read_dir(format!("/proc/{pid}/task"))
+            .expect("its threads")
+            .flatten()
+            .filter_map(|e| e.file_name().to_string_lossy().parse().ok())
+            .collect();
+        assert!(!tasks.is_empty());
+        for t in tasks {
+            // SAFETY: sched_getscheduler, sched_getparam and sched_getaffinity write only
+            // into the values given, which outlive the calls.
+            let (policy, param, set) = unsafe {
+                let mut param = libc::sched_param { sched_priority: 0 };
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                let policy = libc::sched_getscheduler(t);
+                assert_eq!(libc::sched_getparam(t, &mut param), 0);
+                assert_eq!(
+                    libc::sched_getaffinity(t, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
+                    0
+                );
+                (policy, param.sched_priority, set)
+            };
+            match priority {
+                Some(p) => assert_eq!((policy, param), (libc::SCHED_FIFO, p), "{svc} thread {t}"),
+                None => assert_eq!(policy, libc::SCHED_OTHER, "{svc} thread {t}"),
+            }
+            for c in 0..2 {
+                // SAFETY: CPU_ISSET reads the set.
+                let on = unsafe { libc::CPU_ISSET(c, &set) };
+                assert_eq!(on, c == cpu, "{svc} thread {t}: cpu {c}");
+            }
+        }
+    }
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGTERM) };
+    let _ = run.0.wait();
+    e2e::assert_no_resources(&id);
 }

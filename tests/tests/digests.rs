@@ -1,0 +1,56 @@
+//! Every shipped lockstep scenario flies the same `plant/truth` sequence, to the bit, as
+//! when its digest was pinned (`e2e::DIGESTS`). A change of behaviour anywhere in the chain
+//! (the plant's integration, a sensor's noise, the estimator, the controller, the mixer, the
+//! guidance, a fault's timing) changes a digest; a change meant to alter a flight updates
+//! the table in the same commit, and says why.
+
+use e2e::{DIGESTS, digest, run_id, start_json};
+use std::time::Duration;
+
+#[test]
+fn every_lockstep_scenario_flies_its_pinned_truth() {
+    let _rt = e2e::realtime_lock();
+    let mut wrong = Vec::new();
+    for (name, pinned) in DIGESTS {
+        let file = if e2e::scenario(&format!("{name}.toml")).exists() {
+            format!("{name}.toml")
+        } else {
+            format!("faults/{name}.toml")
+        };
+        let j = start_json(
+            &file,
+            &run_id(&format!("digest-{name}")),
+            &[],
+            Duration::from_secs(180),
+        );
+        assert_eq!(j["mode"], "lockstep", "{name}");
+        let d = digest(&j);
+        if d != *pinned {
+            wrong.push(format!("{name}: {d}, pinned {pinned}"));
+        }
+    }
+    assert!(wrong.is_empty(), "digests changed:\n{}", wrong.join("\n"));
+    // Every lockstep scenario shipped is in the table.
+    for dir in ["scenarios", "scenarios/faults"] {
+        for e in std::fs::read_dir(e2e::workspace().join(dir))
+            .expect(dir)
+            .flatten()
+        {
+            let text = std::fs::read_to_string(e.path()).unwrap_or_default();
+            let name = e
+                .path()
+                .file_stem()
+                .expect("a name")
+                .to_string_lossy()
+                .into_owned();
+            let reproducible =
+                !text.contains("mode = \"realtime\"") && !text.contains("mid-tick = true");
+            if e.path().extension().is_some_and(|x| x == "toml") && reproducible {
+                assert!(
+                    DIGESTS.iter().any(|(n, _)| *n == name),
+                    "{dir}/{name}.toml is not pinned"
+                );
+            }
+        }
+    }
+}
