@@ -116,7 +116,8 @@ fn lockstep_process_faults_are_reproducible() {
     ] {
         let a = run(name, killed);
         let b = run(name, killed);
-        assert_eq!(a.j["truth_digest"], b.j["truth_digest"], "{name}");
+        assert_eq!(e2e::digest(&a.j), e2e::digest(&b.j), "{name}");
+        assert_eq!(e2e::digest(&a.j), e2e::pinned_digest(name), "{name}");
         for r in [&a, &b] {
             assert!(
                 (r.response("first_fault_s") - at_s).abs() < 1e-9,

@@ -84,10 +84,7 @@ fn a_recorded_run_reads_back_exactly() {
         let t: ipc_types::Truth = serde_json::from_slice(&m.data).expect("a Truth");
         runtime::digest::feed_truth(&mut d, &t);
     }
-    assert_eq!(
-        format!("{:016x}", d.finish()),
-        j["truth_digest"].as_str().expect("digest")
-    );
+    assert_eq!(format!("{:016x}", d.finish()), e2e::digest(&j));
     // The scenario is attached, and inspect reads it all.
     let out = launcher(&["inspect", &file, "--json"], Duration::from_secs(60));
     assert_eq!(out.code, 0, "{}", out.stderr);

@@ -778,6 +778,30 @@ mod tests {
         );
     }
 
+    /// A force above what the four rotors make together, 4 f_max, whatever its direction, is
+    /// settled without the exact program (the cascade's five are the programs solved); one
+    /// within it is tried exactly first (and fails here on a yaw torque beyond reach).
+    #[test]
+    fn the_infeasibility_certificate_covers_every_direction() {
+        let p = params();
+        let f = p.thrust_max_n();
+        for (dir, solves) in [
+            ([4.5, 0.0, 0.0], 5),
+            ([0.0, 4.5, 0.0], 5),
+            ([0.0, 0.0, 4.5], 5),
+            ([2.7, 2.7, 2.7], 5),
+            ([-2.7, -2.7, 2.7], 5),
+            ([0.0, 0.0, 3.9], 6),
+        ] {
+            // With a yaw torque no rotor set makes, so that the exact program is infeasible.
+            let u =
+                Wrench6::from_column_slice(&[f * dir[0], f * dir[1], f * dir[2], 0.0, 0.0, 50.0]);
+            let a = Allocator::new(p, true).allocate(&u);
+            assert_eq!(a.method, alloc_method::PRIORITISED, "{dir:?}");
+            assert_eq!(a.qp_solves, solves, "{dir:?}");
+        }
+    }
+
     /// When no program can be solved (a wrench that is not a number), the previous command
     /// is held and the failure flagged.
     #[test]
