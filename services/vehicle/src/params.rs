@@ -100,6 +100,23 @@ impl Gains {
 mod tests {
     use super::*;
 
+    /// Seed 000 section 4, as printed: m = 2.132 kg, J_b = diag(0.043, 0.055, 0.092), l = 0.36
+    /// m, k^f = 2.532e-5, k^tau = 5.997e-7, omega in [0, 754] rad/s, eps and eta in
+    /// [-pi/2, pi/2] rad.
+    #[test]
+    fn paper_parameters_as_printed() {
+        let p = VehicleParams::paper();
+        assert_eq!(
+            (p.mass_kg, p.inertia_kgm2, p.arm_m),
+            (2.132, [0.043, 0.055, 0.092], 0.36)
+        );
+        assert_eq!((p.kf, p.ktau), (2.532e-5, 5.997e-7));
+        assert_eq!((p.spin_min_radps, p.spin_max_radps), (0.0, 754.0));
+        let half_pi = std::f64::consts::PI / 2.0;
+        assert_eq!((p.eps_min_rad, p.eps_max_rad), (-half_pi, half_pi));
+        assert_eq!((p.eta_min_rad, p.eta_max_rad), (-half_pi, half_pi));
+    }
+
     #[test]
     fn paper_hover_spin_is_below_the_bound() {
         let p = VehicleParams::paper();

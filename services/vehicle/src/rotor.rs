@@ -410,6 +410,38 @@ mod tests {
     }
 
     #[test]
+    fn stack_and_rotor_of_are_inverse() {
+        let zs: [Vector3<f64>; 4] =
+            std::array::from_fn(|k| Vector3::new(k as f64, 10.0 + k as f64, 20.0 + k as f64));
+        let z = stack(&zs);
+        for (k, zk) in zs.iter().enumerate() {
+            assert_eq!(rotor_of(&z, k), *zk, "rotor {k}");
+        }
+    }
+
+    /// Inside the narrow set (a spin floor, tilt wedges) a thrust has no violation; outside
+    /// each bound, the violation is its distance in that bound's terms.
+    #[test]
+    fn violation_of_the_narrow_set_by_hand() {
+        let mut p = VehicleParams::paper();
+        p.spin_min_radps = 100.0;
+        (p.eps_min_rad, p.eps_max_rad, p.eta_min_rad, p.eta_max_rad) = (-0.5, 0.7, -0.6, 0.4);
+        let set = RotorSet::new(&p);
+        let hover = Vector3::new(0.0, 0.0, p.weight_n() / 4.0);
+        assert_eq!(set.violation(&hover), 0.0);
+        // Above f_max straight up: |z| - f_max.
+        let up = Vector3::new(0.0, 0.0, p.thrust_max_n() + 2.0);
+        assert!((set.violation(&up) - 2.0).abs() < 1e-12);
+        // Below the floor: f_min - z_3.
+        let low = Vector3::new(0.0, 0.0, 0.5 * p.thrust_min_n());
+        assert!((set.violation(&low) - 0.5 * p.thrust_min_n()).abs() < 1e-15);
+        assert_eq!(
+            set.violation(&Vector3::new(f64::NAN, 0.0, 1.0)),
+            f64::INFINITY
+        );
+    }
+
+    #[test]
     fn thrust_bounds_by_hand() {
         let mut p = VehicleParams::paper();
         p.spin_min_radps = 100.0;
