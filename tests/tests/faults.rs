@@ -530,20 +530,28 @@ fn killed_recorder_is_reaped_and_the_flight_goes_on() {
             .iter()
             .any(|e| e["kind"] == "process-exited" && e["service"] == "recorder")
     );
-    // Readable up to the last chunk the recorder completed, and nothing past the kill.
+    // Readable up to the last chunk the recorder completed, every tick before it there, and
+    // nothing past the kill. What is lost is the chunk it was filling (~0.25 s of this run's
+    // topics) and what was still queued to it: ~0.54 s on a loaded machine.
     let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the file");
-    let last = mcap::MessageStream::new(&mcap)
+    let mut ticks: Vec<u64> = mcap::MessageStream::new(&mcap)
         .expect("an MCAP file")
         .map_while(Result::ok)
         .filter(|m| m.channel.topic == "/plant/truth")
         .map(|m| m.log_time)
-        .max()
-        .expect("some truth readable");
-    // The kill lands at the 2.0 s breakpoint; what is lost is the chunk the recorder was
-    // filling (about 0.25 s of this run's topics) and what was still queued to it.
+        .collect();
+    ticks.sort_unstable();
+    let last = *ticks.last().expect("some truth readable");
     assert!(
-        (1_500_000_000..=2_000_000_000).contains(&last),
+        (1_000_000_000..=2_000_000_000).contains(&last),
         "readable up to {last} ns"
+    );
+    assert_eq!(
+        ticks,
+        (0..=last / 1_000_000)
+            .map(|k| k * 1_000_000)
+            .collect::<Vec<u64>>(),
+        "a tick missing before the last readable one"
     );
     let p = floats(&j["envelope"], "max_position_m");
     assert!((p[0] - 1.0).abs() < 0.05, "{p:?}");
