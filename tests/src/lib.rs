@@ -347,3 +347,33 @@ pub fn pinned_digest(name: &str) -> &'static str {
         .map(|(_, d)| *d)
         .unwrap_or_else(|| panic!("no pinned digest for {name}"))
 }
+
+/// Starts `launcher start <scenario> <args>` in the background, its output discarded (a run
+/// the test watches from outside, then stops with [`terminate`]).
+pub fn spawn_start(file: &str, args: &[&str]) -> ChildGuard {
+    ChildGuard(
+        Command::new(bin("launcher"))
+            .arg("start")
+            .arg(scenario(file))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("launcher starts"),
+    )
+}
+
+/// SIGTERM to a launcher started by the test, and waits (20 s at most) for it to stop.
+pub fn terminate(run: &mut ChildGuard) {
+    // SAFETY: kill(2) on our own child, not reaped yet.
+    unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGTERM) };
+    let t0 = Instant::now();
+    while run.0.try_wait().expect("wait").is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the launcher did not stop on SIGTERM"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

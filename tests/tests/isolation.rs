@@ -3,7 +3,7 @@
 //! on its services, nor open any of its files. The same probe run as the run's own user gets
 //! in, so the probe itself works.
 
-use e2e::{ChildGuard, bin, run_id};
+use e2e::{bin, run_id};
 use std::os::unix::fs::PermissionsExt;
 use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
@@ -43,15 +43,9 @@ fn another_user_cannot_open_or_publish_into_a_run() {
         return;
     }
     let id = run_id("isolation");
-    let mut run = ChildGuard(
-        Command::new(bin("launcher"))
-            .arg("start")
-            .arg(e2e::scenario("paper-a.toml"))
-            .args(["--mode", "realtime", "--no-record", "--run-id", &id])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("launcher starts"),
+    let mut run = e2e::spawn_start(
+        "paper-a.toml",
+        &["--mode", "realtime", "--no-record", "--run-id", &id],
     );
     let t0 = Instant::now();
     while runtime::run_resources(&id).len() < 20 && t0.elapsed() < Duration::from_secs(20) {
@@ -91,12 +85,7 @@ fn another_user_cannot_open_or_publish_into_a_run() {
     assert_eq!(own["subscribe"], "opened", "{own}");
     assert_eq!(code, 1, "{own}");
 
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGTERM) };
-    let t0 = Instant::now();
-    while run.0.try_wait().expect("wait").is_none() && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    e2e::terminate(&mut run);
     let _ = std::fs::remove_dir_all(&dir);
     e2e::assert_no_resources(&id);
 }
@@ -108,15 +97,9 @@ fn another_user_cannot_open_or_publish_into_a_run() {
 fn a_runs_files_are_private_to_its_user() {
     let _rt = e2e::realtime_lock();
     let id = run_id("private-files");
-    let mut run = ChildGuard(
-        Command::new(bin("launcher"))
-            .arg("start")
-            .arg(e2e::scenario("paper-a.toml"))
-            .args(["--mode", "realtime", "--no-record", "--run-id", &id])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("launcher starts"),
+    let mut run = e2e::spawn_start(
+        "paper-a.toml",
+        &["--mode", "realtime", "--no-record", "--run-id", &id],
     );
     e2e::wait_flying(&id, Duration::from_millis(1500));
     use std::os::unix::fs::MetadataExt;
@@ -134,11 +117,6 @@ fn a_runs_files_are_private_to_its_user() {
         assert_eq!(mode & 0o077, 0, "{}: mode {mode:o}", f.display());
         assert_eq!(*owner, uid, "{}", f.display());
     }
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGTERM) };
-    let t0 = Instant::now();
-    while run.0.try_wait().expect("wait").is_none() && t0.elapsed() < Duration::from_secs(20) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    e2e::terminate(&mut run);
     e2e::assert_no_resources(&id);
 }

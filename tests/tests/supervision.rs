@@ -130,12 +130,11 @@ fn an_unplanned_death_exits_3_and_names_the_process() {
 #[test]
 fn a_long_stall_loses_the_heartbeat_and_gets_it_back() {
     let _rt = e2e::realtime_lock();
-    let text = std::fs::read_to_string(e2e::scenario("faults/stall-controller.toml")).expect("");
     let file = e2e::variant(
         "faults/stall-controller.toml",
         "stall-controller-long",
-        |_| {
-            before_faults(&text)
+        |t| {
+            before_faults(&t)
                 + "[[faults]]\nkind = \"stall\"\nservice = \"controller\"\nat-s = 2.0\nduration-s = 1.0\n\n\
                [expect]\nfallback = \"mixer-failsafe\"\nfallback-within-s = 0.05\n"
         },
@@ -166,16 +165,12 @@ fn a_long_stall_loses_the_heartbeat_and_gets_it_back() {
 #[test]
 fn restarts_run_out_at_max_restarts() {
     let _rt = e2e::realtime_lock();
-    let text = std::fs::read_to_string(e2e::scenario("faults/restart-controller.toml")).expect("");
     let file = e2e::variant(
         "faults/restart-controller.toml",
         "restart-controller-twice",
-        |_| {
-            replace(
-                &before_faults(&text),
-                "max-restarts = 2",
-                "max-restarts = 1",
-            ) + "[[faults]]\nkind = \"kill\"\nservice = \"controller\"\nat-s = 1.0\n\n\
+        |t| {
+            replace(&before_faults(&t), "max-restarts = 2", "max-restarts = 1")
+                + "[[faults]]\nkind = \"kill\"\nservice = \"controller\"\nat-s = 1.0\n\n\
                    [[faults]]\nkind = \"kill\"\nservice = \"controller\"\nat-s = 2.0\n\n\
                    [expect]\nrestarts = 1\n"
         },
@@ -219,9 +214,8 @@ fn restarts_run_out_at_max_restarts() {
 #[test]
 fn a_dropped_estimate_is_dead_reckoned_through() {
     let _rt = e2e::realtime_lock();
-    let text = std::fs::read_to_string(e2e::scenario("faults/drop-wrench.toml")).expect("");
-    let file = e2e::variant("faults/drop-wrench.toml", "drop-state", |_| {
-        before_faults(&text)
+    let file = e2e::variant("faults/drop-wrench.toml", "drop-state", |t| {
+        before_faults(&t)
             + "[[faults]]\nkind = \"topic-drop\"\ntopic = \"estimator/state\"\nat-s = 2.0\nduration-s = 0.1\n\n\
                [expect]\nfallback = \"controller-descent\"\nfallback-within-s = 0.03\n\
                envelope-min-position-m = [-0.3, -0.3, 1.8]\n"
@@ -254,9 +248,8 @@ fn a_dropped_estimate_is_dead_reckoned_through() {
 #[test]
 fn a_dropped_plan_is_flown_on_the_shifted_plan() {
     let _rt = e2e::realtime_lock();
-    let text = std::fs::read_to_string(e2e::scenario("faults/kill-guidance.toml")).expect("");
-    let file = e2e::variant("faults/kill-guidance.toml", "drop-plan", |_| {
-        before_faults(&text)
+    let file = e2e::variant("faults/kill-guidance.toml", "drop-plan", |t| {
+        before_faults(&t)
             + "[[faults]]\nkind = \"topic-drop\"\ntopic = \"guidance/plan\"\nat-s = 1.0\nduration-s = 0.5\n\n\
                [expect]\nfallback = \"stale-plan\"\nfallback-within-s = 0.15\n"
     });
@@ -307,19 +300,18 @@ fn a_dropped_plan_is_flown_on_the_shifted_plan() {
 #[test]
 fn dropped_actuator_commands_are_held_by_the_plant() {
     let _rt = e2e::realtime_lock();
-    let text = std::fs::read_to_string(e2e::scenario("faults/drop-wrench.toml")).expect("");
     let faults = "[[faults]]\nkind = \"topic-drop\"\ntopic = \"mixer/actuators\"\nat-s = 2.0\nduration-s = 0.05\n";
-    let file = e2e::variant("faults/drop-wrench.toml", "drop-actuators", |_| {
-        before_faults(&text) + faults + "\n[expect]\nenvelope-min-position-m = [-0.3, -0.3, 1.8]\n"
+    let file = e2e::variant("faults/drop-wrench.toml", "drop-actuators", |t| {
+        before_faults(&t) + faults + "\n[expect]\nenvelope-min-position-m = [-0.3, -0.3, 1.8]\n"
     });
     let id = run_id("drop-actuators");
     let j = start_json(&file, &id, &[], WATCHDOG);
     assert_eq!(j["expectations_met"], true, "{:#}", j["failures"]);
     assert!(count(&j, "late_commands") >= 50, "{j}");
     assert_eq!(count(&j, "truth_gaps"), 0);
-    let lockstep = e2e::variant("faults/drop-wrench.toml", "drop-actuators-lockstep", |_| {
+    let lockstep = e2e::variant("faults/drop-wrench.toml", "drop-actuators-lockstep", |t| {
         replace(
-            &before_faults(&text),
+            &before_faults(&t),
             "mode = \"realtime\"",
             "mode = \"lockstep\"",
         ) + faults
@@ -394,10 +386,9 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
 #[test]
 fn skipped_guidance_samples_are_counted_as_misses() {
     let _rt = e2e::realtime_lock();
-    let text = std::fs::read_to_string(e2e::scenario("faults/kill-guidance.toml")).expect("");
-    let file = e2e::variant("faults/kill-guidance.toml", "stall-guidance", |_| {
+    let file = e2e::variant("faults/kill-guidance.toml", "stall-guidance", |t| {
         replace(
-            &before_faults(&text),
+            &before_faults(&t),
             "mode = \"lockstep\"",
             "mode = \"realtime\"",
         ) + "[[faults]]\nkind = \"stall\"\nservice = \"guidance\"\nat-s = 1.05\nduration-s = 0.35\n"

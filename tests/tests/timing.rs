@@ -136,15 +136,9 @@ fn realtime_settings_are_applied_to_every_thread() {
     }
     let _rt = e2e::realtime_lock();
     let id = run_id("sched");
-    let mut run = e2e::ChildGuard(
-        Command::new(bin("launcher"))
-            .arg("start")
-            .arg(e2e::scenario("timing.toml"))
-            .args(["--no-record", "--mode", "realtime", "--run-id", &id])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .expect("launcher starts"),
+    let mut run = e2e::spawn_start(
+        "timing.toml",
+        &["--no-record", "--mode", "realtime", "--run-id", &id],
     );
     e2e::wait_flying(&id, std::time::Duration::from_millis(2000));
     for (svc, cpu, priority) in [
@@ -186,8 +180,6 @@ fn realtime_settings_are_applied_to_every_thread() {
             }
         }
     }
-    // SAFETY: kill(2) on our own child.
-    unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGTERM) };
-    let _ = run.0.wait();
+    e2e::terminate(&mut run);
     e2e::assert_no_resources(&id);
 }
