@@ -178,6 +178,19 @@ pub fn recorded(bytes: &[u8], topic: &str) -> Vec<serde_json::Value> {
     out.into_iter().map(|(_, v)| v).collect()
 }
 
+/// The main recording of run `id` (in the tests' log directory), read whole.
+pub fn recording(id: &str) -> Vec<u8> {
+    let f = test_logs().join(format!("{id}.mcap"));
+    std::fs::read(&f).unwrap_or_else(|e| panic!("the recording {}: {e}", f.display()))
+}
+
+/// The simulated time of a decoded message's header (ns).
+pub fn sim_ns(m: &serde_json::Value) -> u64 {
+    m["header"]["sim_time_ns"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no header in {m}"))
+}
+
 /// A numeric array field of a decoded message.
 pub fn floats(v: &serde_json::Value, key: &str) -> Vec<f64> {
     v[key]

@@ -60,7 +60,7 @@ fn paper_b_limited_commands_stay_inside_the_bounds() {
         "the step saturates: {j}"
     );
     assert!(count(&j, "saturated_commands") > 0, "{j}");
-    let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the recording");
+    let mcap = e2e::recording(&id);
     let acts = recorded(&mcap, "/mixer/actuators");
     assert!(acts.len() as u64 >= count(&j, "truth_messages") - 1);
     let (mut spin, mut tilt, mut demand) = (0.0f64, 0.0f64, 0.0f64);

@@ -8,7 +8,7 @@
 //! (`e2e::realtime_lock`): the realtime ones are judged on simulated time that follows the
 //! wall clock, and two runs at once on two cores would starve each other.
 
-use e2e::{floats, num, recorded, run_id, start_json, test_logs};
+use e2e::{floats, num, recorded, run_id, sim_ns, start_json, test_logs};
 use serde_json::Value;
 use std::time::Duration;
 
@@ -30,10 +30,6 @@ impl Run {
     fn response(&self, key: &str) -> f64 {
         num(&self.j["fault_response"], key)
     }
-}
-
-fn sim_ns(m: &Value) -> u64 {
-    m["header"]["sim_time_ns"].as_u64().expect("a header")
 }
 
 /// Runs `scenarios/faults/<name>.toml`; `killed` names the process the fault kills (and
@@ -59,7 +55,7 @@ fn run(name: &str, killed: Option<&str>) -> Run {
             );
         }
     }
-    let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the recording");
+    let mcap = e2e::recording(&id);
     let r = Run { j, mcap };
     // The recording is complete and holds every tick up to the end.
     assert_eq!(r.j["recording_complete"], true, "{name}");
@@ -533,7 +529,7 @@ fn killed_recorder_is_reaped_and_the_flight_goes_on() {
     // Readable up to the last chunk the recorder completed, every tick before it there, and
     // nothing past the kill. What is lost is the chunk it was filling (~0.25 s of this run's
     // topics) and what was still queued to it: ~0.54 s on a loaded machine.
-    let mcap = std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the file");
+    let mcap = e2e::recording(&id);
     let mut ticks: Vec<u64> = mcap::MessageStream::new(&mcap)
         .expect("an MCAP file")
         .map_while(Result::ok)

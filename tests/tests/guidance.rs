@@ -153,11 +153,11 @@ fn a_lockstep_delay_shifts_every_plan_by_d() {
     let id = run_id("delay");
     let a = e2e::start_json(&file, &id, &[], WATCHDOG);
     assert_eq!(a["reached_wayset"], true, "{a}");
-    let mcap = std::fs::read(e2e::test_logs().join(format!("{id}.mcap"))).expect("recording");
+    let mcap = e2e::recording(&id);
     let plans = e2e::recorded(&mcap, "/guidance/plan");
     assert!(plans.len() >= 40);
     for p in &plans {
-        let t_k = p["header"]["sim_time_ns"].as_u64().expect("t_k");
+        let t_k = e2e::sim_ns(p);
         assert_eq!(p["start_ns"].as_u64(), Some(t_k + 50_000_000), "{t_k}");
     }
     let b = e2e::start_json(&file, &run_id("delay-b"), &["--no-record"], WATCHDOG);

@@ -6,7 +6,9 @@
 //! Every test holds the realtime lock (`e2e::realtime_lock`): the realtime ones are judged on
 //! a simulated time that follows the wall clock.
 
-use e2e::{count, floats, num, recorded, replace, run_id, start_json, start_output, test_logs};
+use e2e::{
+    count, floats, num, recorded, recording, replace, run_id, sim_ns, start_json, start_output,
+};
 use ipc_types::{event_kind, failsafe};
 use serde_json::Value;
 use std::time::Duration;
@@ -24,14 +26,6 @@ fn events(mcap: &[u8], kind: u32, service: &str) -> Vec<Value> {
         .into_iter()
         .filter(|e| e["kind"] == kind && e["service"] == service)
         .collect()
-}
-
-fn sim_ns(m: &Value) -> u64 {
-    m["header"]["sim_time_ns"].as_u64().expect("a header")
-}
-
-fn recording(id: &str) -> Vec<u8> {
-    std::fs::read(test_logs().join(format!("{id}.mcap"))).expect("the recording")
 }
 
 #[test]
