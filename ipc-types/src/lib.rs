@@ -724,8 +724,9 @@ pub enum Topic {
     LauncherEvents,
 }
 
-/// The processes of the stack, as named on `health/<service>`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// The processes of the stack, as named on `health/<service>` and in scenario files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum ServiceId {
     /// The rigid-body simulation.
     Plant,
@@ -779,6 +780,23 @@ impl ServiceId {
 }
 
 impl Topic {
+    /// Every topic but the per-service `health/<service>` ones.
+    pub const ALL: [Topic; 13] = [
+        Self::PlantTruth,
+        Self::PlantImu,
+        Self::PlantMocap,
+        Self::PlantRange,
+        Self::PlantEsc,
+        Self::EstimatorHops,
+        Self::EstimatorState,
+        Self::CommanderSetpoint,
+        Self::ControllerWrench,
+        Self::MixerActuators,
+        Self::LauncherControl,
+        Self::GuidancePlan,
+        Self::LauncherEvents,
+    ];
+
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
     pub fn path(self) -> String {
         match self {
@@ -797,6 +815,14 @@ impl Topic {
             Self::GuidancePlan => "guidance/plan".into(),
             Self::LauncherEvents => "launcher/events".into(),
         }
+    }
+
+    /// The topic of a path (`plant/truth`, `health/mixer`, ...).
+    pub fn from_path(path: &str) -> Option<Self> {
+        Self::ALL
+            .into_iter()
+            .chain(ServiceId::ALL.map(Self::Health))
+            .find(|t| t.path() == path)
     }
 
     /// The iceoryx2 service name of this topic in run `run_id`. The publish-subscribe
@@ -834,6 +860,96 @@ impl Topic {
             Self::Health(_) => 64,
             _ => 1024,
         }
+    }
+}
+
+impl<'de> Deserialize<'de> for Topic {
+    /// A topic by its path (`controller/wrench`), as scenario files name it.
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let path = String::deserialize(d)?;
+        Self::from_path(&path)
+            .ok_or_else(|| serde::de::Error::custom(format!("no topic \"{path}\"")))
+    }
+}
+
+/// A wire type: what a topic carries (every type of [`visit_topics`]).
+pub trait Payload:
+    std::fmt::Debug
+    + Copy
+    + Default
+    + ZeroCopySend
+    + Stamped
+    + Corruptible
+    + Serialize
+    + serde::de::DeserializeOwned
+    + 'static
+{
+    /// The iceoryx2 type name (`#[type_name]`), the same in every process.
+    fn wire_name() -> &'static str {
+        // SAFETY: `type_name` only returns the `#[type_name]` string of the type.
+        unsafe { <Self as ZeroCopySend>::type_name() }
+    }
+}
+impl<T> Payload for T where
+    T: std::fmt::Debug
+        + Copy
+        + Default
+        + ZeroCopySend
+        + Stamped
+        + Corruptible
+        + Serialize
+        + serde::de::DeserializeOwned
+        + 'static
+{
+}
+
+/// Something done once for each topic with its payload type ([`visit_topics`]).
+pub trait TopicVisitor {
+    /// What stops the visit.
+    type Error;
+    /// Called for `topic`, whose payload is `T`.
+    fn visit<T: Payload>(&mut self, topic: Topic) -> Result<(), Self::Error>;
+}
+
+/// The one table of the topics and their payload types, `plant/truth` first, then in the
+/// order of the data flow, the health topics last. The launcher creates every topic from
+/// it, the recorder records from it, and the runtime checks each port's type against it.
+pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
+    v.visit::<Truth>(Topic::PlantTruth)?;
+    v.visit::<Imu>(Topic::PlantImu)?;
+    v.visit::<Mocap>(Topic::PlantMocap)?;
+    v.visit::<Range>(Topic::PlantRange)?;
+    v.visit::<Esc>(Topic::PlantEsc)?;
+    v.visit::<Hops>(Topic::EstimatorHops)?;
+    v.visit::<EstimatedState>(Topic::EstimatorState)?;
+    v.visit::<Setpoint>(Topic::CommanderSetpoint)?;
+    v.visit::<Wrench>(Topic::ControllerWrench)?;
+    v.visit::<Actuators>(Topic::MixerActuators)?;
+    v.visit::<RunControl>(Topic::LauncherControl)?;
+    v.visit::<Plan>(Topic::GuidancePlan)?;
+    v.visit::<Event>(Topic::LauncherEvents)?;
+    for s in ServiceId::ALL {
+        v.visit::<Health>(Topic::Health(s))?;
+    }
+    Ok(())
+}
+
+impl Topic {
+    /// The wire type name of the topic's payload, from [`visit_topics`].
+    pub fn payload_name(self) -> &'static str {
+        struct Find(Topic, &'static str);
+        impl TopicVisitor for Find {
+            type Error = std::convert::Infallible;
+            fn visit<T: Payload>(&mut self, topic: Topic) -> Result<(), Self::Error> {
+                if topic == self.0 {
+                    self.1 = T::wire_name();
+                }
+                Ok(())
+            }
+        }
+        let mut f = Find(self, "");
+        let Ok(()) = visit_topics(&mut f);
+        f.1
     }
 }
 
@@ -934,6 +1050,39 @@ mod tests {
                 "{n}"
             );
         }
+    }
+
+    /// The table names every topic once (the health topics of every service), each with a
+    /// versioned payload type, and every path reads back as its topic.
+    #[test]
+    fn the_topic_table_covers_every_topic_once() {
+        struct All(Vec<(Topic, &'static str)>);
+        impl TopicVisitor for All {
+            type Error = ();
+            fn visit<T: Payload>(&mut self, topic: Topic) -> Result<(), ()> {
+                self.0.push((topic, T::wire_name()));
+                Ok(())
+            }
+        }
+        let mut all = All(Vec::new());
+        visit_topics(&mut all).expect("visit");
+        let expected: Vec<Topic> = Topic::ALL
+            .into_iter()
+            .chain(ServiceId::ALL.map(Topic::Health))
+            .collect();
+        assert_eq!(all.0.len(), expected.len());
+        for t in expected {
+            assert_eq!(all.0.iter().filter(|(u, _)| *u == t).count(), 1, "{t:?}");
+            assert_eq!(Topic::from_path(&t.path()), Some(t));
+            assert!(t.payload_name().starts_with("fs."), "{t:?}");
+        }
+        assert_eq!(all.0[0].0, Topic::PlantTruth);
+        assert_eq!(Topic::PlantTruth.payload_name(), Truth::wire_name());
+        assert_eq!(
+            Topic::Health(ServiceId::Mixer).payload_name(),
+            Health::wire_name()
+        );
+        assert_eq!(Topic::from_path("plant/lidar"), None);
     }
 
     #[test]

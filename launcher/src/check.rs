@@ -7,20 +7,37 @@ use std::path::PathBuf;
 pub struct CheckArgs {
     /// The scenario file.
     pub scenario: PathBuf,
+    /// Print the resolved scenario (its `extends` chain merged) as TOML.
+    #[arg(long)]
+    pub print: bool,
 }
 
 /// Validates the file; prints what it found.
 pub fn check(args: &CheckArgs) -> u8 {
     match scenario::Scenario::load(&args.scenario) {
         Ok(s) => {
+            if args.print {
+                match scenario::resolved_text(&args.scenario) {
+                    Ok(text) => print!("{text}"),
+                    Err(e) => {
+                        eprintln!("launcher: {e}");
+                        return crate::exit::BAD_INPUT;
+                    }
+                }
+            }
             println!(
-                "ok: {}: scenario '{}', {} mode, {} mission item(s), actuator limits {}, time limit {} s",
+                "ok: {}: scenario '{}', vehicle {}, {} mode, {} mission item(s), actuator limits {}, time limit {} s",
                 args.scenario.display(),
                 s.name,
+                s.vehicle.kind().name(),
                 s.mode.name(),
                 s.mission.len(),
-                if s.actuator_limits { "enforced" } else { "off" },
-                s.time_limit_s
+                if s.vehicle.actuator_limits() {
+                    "enforced"
+                } else {
+                    "off"
+                },
+                s.time_limit_s()
             );
             crate::exit::OK
         }

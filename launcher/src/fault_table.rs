@@ -143,15 +143,14 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
             stall_timeout_s: 10.0,
         };
         let mcap = args.output_dir.join(format!("{id}.mcap"));
-        match execute(&start, None) {
+        match execute(&start, &mut crate::start::NoObserver) {
             Ok(s) => (exit_code(&s), Some(s), mcap),
             Err(code) => (code, None, mcap),
         }
     };
     let pid = std::process::id();
     let (exit_faulted, summary, faulted_mcap) = run(file.into(), format!("table-{stem}-{pid}"));
-    let text =
-        std::fs::read_to_string(file).with_context(|| format!("reading {}", file.display()))?;
+    let text = scenario::resolved_text(file)?;
     let clean = args
         .output_dir
         .join(format!("table-{stem}-clean-{pid}.toml"));
@@ -191,7 +190,7 @@ mod tests {
         let mut n = 0;
         for e in std::fs::read_dir(&dir).expect("scenarios/faults") {
             let path = e.expect("an entry").path();
-            let text = std::fs::read_to_string(&path).expect("readable");
+            let text = scenario::resolved_text(&path).expect("readable");
             let faulted = scenario::Scenario::parse(&path, &text).expect("valid");
             let clean = scenario::Scenario::parse(&path, &clean_scenario(&text).expect("toml"))
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -200,7 +199,7 @@ mod tests {
             assert_eq!(clean.name, faulted.name);
             assert_eq!(clean.mode, faulted.mode);
             assert_eq!(clean.mission, faulted.mission);
-            assert_eq!(clean.time_limit_s, faulted.time_limit_s);
+            assert_eq!(clean.time_limit_ns, faulted.time_limit_ns);
             n += 1;
         }
         assert!(n >= 18, "{n} fault scenarios");

@@ -16,6 +16,7 @@ mod check;
 mod compare;
 mod fault_table;
 mod inspect;
+mod judge;
 mod probe;
 mod procs;
 mod report;

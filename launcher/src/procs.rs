@@ -2,14 +2,15 @@
 //! stopped in order with SIGTERM and, past a grace period, SIGKILL.
 
 use anyhow::{Context, Result};
+use ipc_types::ServiceId;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 /// One service process.
 pub struct Proc {
-    /// Service name.
-    pub name: &'static str,
+    /// The service it runs.
+    pub id: ServiceId,
     child: Child,
     /// Its exit status once reaped.
     pub status: Option<ExitStatus>,
@@ -28,17 +29,17 @@ pub fn bin_dir(explicit: Option<&Path>) -> Result<PathBuf> {
 }
 
 impl Proc {
-    /// Starts `bin_dir/name --run-id .. --scenario .. --mode ..`.
+    /// Starts `bin_dir/<service> --run-id .. --scenario .. --mode ..`.
     pub fn spawn(
         bin_dir: &Path,
-        name: &'static str,
+        id: ServiceId,
         run_id: &str,
         scenario: &Path,
         mode: &str,
         extra: &[&std::ffi::OsStr],
         env: &[(&str, &std::ffi::OsStr)],
     ) -> Result<Self> {
-        let bin = bin_dir.join(name);
+        let bin = bin_dir.join(id.name());
         let parent = std::process::id() as libc::pid_t;
         let mut cmd = Command::new(&bin);
         // SAFETY: between fork and exec only async-signal-safe calls: prctl, getppid, _exit.
@@ -74,7 +75,7 @@ impl Proc {
                 )
             })?;
         Ok(Self {
-            name,
+            id,
             child,
             status: None,
         })
@@ -126,7 +127,7 @@ impl Proc {
                 )),
             }
         }
-        let mut out = format!("{}: ", self.name);
+        let mut out = format!("{}: ", self.id.name());
         out.push_str(&done.join(", "));
         if !refused.is_empty() {
             if !done.is_empty() {

@@ -127,7 +127,8 @@ pub fn figures(run: &Run) -> RunFigures {
                 .max(t.tilt_eps_rad[k].abs())
                 .max(t.tilt_eta_rad[k].abs());
             if let Some(sc) = &run.scenario {
-                let v = &sc.vehicle;
+                let scenario::VehicleConfig::TiltQuad(tq) = &sc.vehicle;
+                let v = &tq.params;
                 f.spin_violations += u64::from(t.spin_radps[k] > v.spin_max_radps + 1e-9);
                 let eps_out = t.tilt_eps_rad[k] > v.eps_max_rad + 1e-9
                     || t.tilt_eps_rad[k] < v.eps_min_rad - 1e-9;
@@ -271,7 +272,8 @@ fn rotor_figure(runs: &[Run]) -> String {
                 .collect();
             if let Some(sc) = runs.iter().find_map(|r| r.scenario.as_ref()) {
                 let end = end_s(runs);
-                let (lo, hi) = bounds(&sc.vehicle);
+                let scenario::VehicleConfig::TiltQuad(tq) = &sc.vehicle;
+                let (lo, hi) = bounds(&tq.params);
                 lines.push(Line {
                     label: "bounds".into(),
                     color: "black",

@@ -299,6 +299,9 @@ pub struct Summary {
     pub events_unlisted: u64,
     /// Whether every expectation of the scenario held.
     pub expectations_met: bool,
+    /// Whether the run itself failed (a process died, stalled or did not stop; an
+    /// interrupt): exit 3.
+    pub run_failed: bool,
     /// What failed: expectations, processes.
     pub failures: Vec<String>,
 }

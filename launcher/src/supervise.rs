@@ -81,14 +81,14 @@ pub struct Supervision {
     pub list: Vec<EventRecord>,
     /// Events published but not listed.
     pub unlisted: u64,
-    states: BTreeMap<&'static str, u32>,
-    heartbeat: BTreeMap<&'static str, (u64, bool)>,
+    states: BTreeMap<ServiceId, u32>,
+    heartbeat: BTreeMap<ServiceId, (u64, bool)>,
     control_mode: Option<u32>,
     failsafe: Option<u32>,
     rotors_failed: u32,
     /// The newest simulated time seen on `plant/truth`.
     now_ns: u64,
-    rejected: BTreeMap<&'static str, u64>,
+    rejected: BTreeMap<ServiceId, u64>,
     first_fault_ns: Option<u64>,
     expected: Option<ExpectedFallback>,
     /// First sign after the first fault that a service noticed something.
@@ -119,7 +119,7 @@ impl Supervision {
             rotors_failed: 0,
             now_ns: 0,
             rejected: BTreeMap::new(),
-            first_fault_ns: faults.iter().map(Fault::start_ns).min(),
+            first_fault_ns: faults.iter().map(|f| f.start_ns).min(),
             expected,
             detected_ns: None,
             engaged_ns: None,
@@ -149,15 +149,22 @@ impl Supervision {
         }
     }
 
-    /// Records and publishes one event.
-    pub fn push(&mut self, t_ns: u64, kind: u32, value: u32, service: &str, detail: &str) {
+    /// Records and publishes one event about `service` (`None`: the vehicle or the run).
+    pub fn push(
+        &mut self,
+        t_ns: u64,
+        kind: u32,
+        value: u32,
+        service: Option<ServiceId>,
+        detail: &str,
+    ) {
         let mut e = Event {
             kind,
             value,
+            service: service.map_or([0; 16], ServiceId::name_bytes),
             ..Event::default()
         };
-        let n = service.len().min(16);
-        e.service[..n].copy_from_slice(&service.as_bytes()[..n]);
+        let service = service.map_or("", ServiceId::name);
         e.set_detail(detail);
         if let Err(err) = self.publisher.publish(t_ns, t_ns, |m| *m = e) {
             eprintln!("launcher: cannot publish an event: {err:#}");
@@ -185,20 +192,20 @@ impl Supervision {
 
     /// A `health/<service>` message: state changes, rejected inputs, heartbeat.
     pub fn health(&mut self, id: ServiceId, h: &Health) {
-        let name = id.name();
+        let name = id;
         // A process that has not stepped yet (a successor) reports simulated time 0.
         let t = match h.header.sim_time_ns {
             0 => self.now_ns,
             t => t,
         };
-        if let Some((_, lost)) = self.heartbeat.get(name)
+        if let Some((_, lost)) = self.heartbeat.get(&name)
             && *lost
         {
             self.push(
                 t,
                 event_kind::HEARTBEAT_BACK,
                 0,
-                name,
+                Some(id),
                 "health/ reports again",
             );
         }
@@ -207,12 +214,12 @@ impl Supervision {
         if h.state >= service_state::RUNNING {
             self.heartbeat.insert(name, (t, false));
         }
-        if self.states.get(name) != Some(&h.state) {
+        if self.states.get(&name) != Some(&h.state) {
             let was = self.states.insert(name, h.state);
             // Into or out of a fallback; not the start-up steps nor the final STOPPING.
             if h.state == service_state::DEGRADED || was == Some(service_state::DEGRADED) {
                 let detail = format!("{} -> {}", was.map_or("-", state_name), state_name(h.state));
-                self.push(t, event_kind::STATE_CHANGED, h.state, name, &detail);
+                self.push(t, event_kind::STATE_CHANGED, h.state, Some(id), &detail);
             }
         }
         let before = self.rejected.insert(name, h.rejected_inputs).unwrap_or(0);
@@ -231,8 +238,8 @@ impl Supervision {
     }
 
     /// Heartbeats of the services in `alive` against the plant's simulated time.
-    pub fn check_heartbeats(&mut self, now_ns: u64, alive: &[&'static str]) {
-        let lost: Vec<(&'static str, u64)> = self
+    pub fn check_heartbeats(&mut self, now_ns: u64, alive: &[ServiceId]) {
+        let lost: Vec<(ServiceId, u64)> = self
             .heartbeat
             .iter()
             .filter(|(name, (t, lost))| {
@@ -242,8 +249,12 @@ impl Supervision {
             .collect();
         for (name, t) in lost {
             self.heartbeat.insert(name, (t, true));
-            let detail = format!("no health/{name} since t = {:.3} s", t as f64 * 1e-9);
-            self.push(now_ns, event_kind::HEARTBEAT_LOST, 0, name, &detail);
+            let detail = format!(
+                "no health/{} since t = {:.3} s",
+                name.name(),
+                t as f64 * 1e-9
+            );
+            self.push(now_ns, event_kind::HEARTBEAT_LOST, 0, Some(name), &detail);
         }
     }
 
@@ -257,10 +268,10 @@ impl Supervision {
     }
 
     /// Forgets a service's heartbeat (it exited; a successor starts its own).
-    pub fn forget(&mut self, name: &str) {
-        self.heartbeat.remove(name);
-        self.states.remove(name);
-        self.rejected.remove(name);
+    pub fn forget(&mut self, id: ServiceId) {
+        self.heartbeat.remove(&id);
+        self.states.remove(&id);
+        self.rejected.remove(&id);
     }
 
     /// A `controller/wrench` message: mode changes.
@@ -270,7 +281,13 @@ impl Supervision {
             let was = self.control_mode.replace(w.mode);
             if was.is_some() || w.mode != control_mode::NOMINAL {
                 let detail = format!("{} -> {}", was.map_or("-", mode_name), mode_name(w.mode));
-                self.push(t, event_kind::CONTROL_MODE, w.mode, "controller", &detail);
+                self.push(
+                    t,
+                    event_kind::CONTROL_MODE,
+                    w.mode,
+                    Some(ServiceId::Controller),
+                    &detail,
+                );
             }
             if w.mode != control_mode::NOMINAL {
                 self.detected(t);
@@ -295,7 +312,13 @@ impl Supervision {
                     let detail = format!(
                         "rotor {rotor} does not follow its commands: allocating on the other three"
                     );
-                    self.push(t, event_kind::ROTOR_FAILED, rotor as u32, "mixer", &detail);
+                    self.push(
+                        t,
+                        event_kind::ROTOR_FAILED,
+                        rotor as u32,
+                        Some(ServiceId::Mixer),
+                        &detail,
+                    );
                 }
             }
             self.rotors_failed |= failed;
@@ -310,7 +333,13 @@ impl Supervision {
                     was.map_or("-", failsafe_name),
                     failsafe_name(a.failsafe)
                 );
-                self.push(t, event_kind::MIXER_FAILSAFE, a.failsafe, "mixer", &detail);
+                self.push(
+                    t,
+                    event_kind::MIXER_FAILSAFE,
+                    a.failsafe,
+                    Some(ServiceId::Mixer),
+                    &detail,
+                );
             }
             if a.failsafe != failsafe::NONE {
                 self.detected(t);
@@ -377,9 +406,9 @@ impl FaultPlayer {
     }
 
     /// Whether a kill fault has been played on `service`.
-    pub fn killed(&self, service: &str) -> bool {
+    pub fn killed(&self, service: ServiceId) -> bool {
         self.items.iter().any(|(f, p, _)| {
-            matches!(&f.kind, FaultKind::Kill { service: s, .. } if s == service)
+            matches!(f.kind, FaultKind::Kill { service: s, .. } if s == service)
                 && matches!(p, Phase::Done)
         })
     }
@@ -388,23 +417,23 @@ impl FaultPlayer {
     /// launcher makes it; the faults the services and the plant make themselves act at
     /// exactly their start and end, and are logged with those times.
     /// Returns the processes it sent SIGKILL to now.
-    pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) -> Vec<&'static str> {
+    pub fn tick(&mut self, t_ns: u64, procs: &[Proc], sup: &mut Supervision) -> Vec<ServiceId> {
         let mut killed = Vec::new();
         let ended = |f: &Fault| f.end_ns().is_some_and(|e| t_ns >= e);
         for (f, phase, logged_end) in &mut self.items {
             match (&f.kind, &*phase) {
-                (_, Phase::Pending) if t_ns >= f.start_ns() => {
+                (_, Phase::Pending) if t_ns >= f.start_ns => {
                     let (detail, service) = describe(f);
                     match &f.kind {
                         FaultKind::Kill { service, .. } => {
-                            if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                            if let Some(p) = procs.iter().find(|p| p.id == *service) {
                                 p.signal(libc::SIGKILL);
-                                killed.push(p.name);
+                                killed.push(p.id);
                             }
                             *phase = Phase::Done;
                         }
                         FaultKind::Stall { service, .. } => {
-                            if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                            if let Some(p) = procs.iter().find(|p| p.id == *service) {
                                 p.signal(libc::SIGSTOP);
                             }
                             *phase = Phase::Stalled(Instant::now());
@@ -412,17 +441,17 @@ impl FaultPlayer {
                         _ => *phase = Phase::Done,
                     }
                     let at = if f.on_process() {
-                        sup.process_fault_played(f.start_ns(), t_ns);
+                        sup.process_fault_played(f.start_ns, t_ns);
                         t_ns
                     } else {
-                        f.start_ns()
+                        f.start_ns
                     };
-                    sup.push(at, event_kind::FAULT_INJECTED, 0, &service, &detail);
+                    sup.push(at, event_kind::FAULT_INJECTED, 0, service, &detail);
                 }
                 (FaultKind::Stall { service, .. }, Phase::Stalled(since)) => {
-                    let wall = f.duration_s.map(Duration::from_secs_f64);
+                    let wall = f.duration_ns.map(Duration::from_nanos);
                     if ended(f) || wall.is_some_and(|d| since.elapsed() >= d) {
-                        if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                        if let Some(p) = procs.iter().find(|p| p.id == *service) {
                             p.signal(libc::SIGCONT);
                         }
                         *phase = Phase::Done;
@@ -431,7 +460,7 @@ impl FaultPlayer {
                             t_ns,
                             event_kind::FAULT_CLEARED,
                             0,
-                            service,
+                            Some(*service),
                             "stall: SIGCONT",
                         );
                     }
@@ -443,7 +472,7 @@ impl FaultPlayer {
                         f.end_ns().unwrap_or(t_ns),
                         event_kind::FAULT_CLEARED,
                         0,
-                        &service,
+                        service,
                         &format!("end of {detail}"),
                     );
                 }
@@ -458,7 +487,7 @@ impl FaultPlayer {
     pub fn resume_all(&mut self, procs: &[Proc]) {
         for (f, phase, _) in &mut self.items {
             if let (FaultKind::Stall { service, .. }, Phase::Stalled(_)) = (&f.kind, &*phase) {
-                if let Some(p) = procs.iter().find(|p| p.name == service.as_str()) {
+                if let Some(p) = procs.iter().find(|p| p.id == *service) {
                     p.signal(libc::SIGCONT);
                 }
                 *phase = Phase::Done;
@@ -467,25 +496,27 @@ impl FaultPlayer {
     }
 }
 
-/// A fault as text, and the service it concerns (empty for the vehicle and its sensors).
-fn describe(f: &Fault) -> (String, String) {
+/// A fault as text, and the service it concerns (`None` for the vehicle and its sensors).
+fn describe(f: &Fault) -> (String, Option<ServiceId>) {
     let name = f.name();
     match &f.kind {
-        FaultKind::Kill { service, .. } => (format!("{name}: SIGKILL"), service.clone()),
-        FaultKind::Stall { service, .. } => (format!("{name}: SIGSTOP"), service.clone()),
-        FaultKind::Sensor { sensor, .. } => (format!("{name} on {}", sensor.name()), String::new()),
+        FaultKind::Kill { service, .. } => (format!("{name}: SIGKILL"), Some(*service)),
+        FaultKind::Stall { service, .. } => (format!("{name}: SIGSTOP"), Some(*service)),
+        FaultKind::Sensor { sensor, .. } => (format!("{name} on {}", sensor.name()), None),
         FaultKind::TopicDrop { topic }
         | FaultKind::TopicDelay { topic, .. }
-        | FaultKind::TopicCorrupt { topic, .. } => (format!("{name} on {topic}"), String::new()),
+        | FaultKind::TopicCorrupt { topic, .. } => (format!("{name} on {}", topic.path()), None),
         FaultKind::Perturbation {
             force_g_n,
             torque_b_nm,
             ..
         } => (
             format!("{name}: force {force_g_n:?} N, torque {torque_b_nm:?} N m"),
-            "plant".into(),
+            Some(ServiceId::Plant),
         ),
-        FaultKind::Rotor { rotor, .. } => (format!("{name}: rotor {rotor}"), "plant".into()),
+        FaultKind::Rotor { rotor, .. } => {
+            (format!("{name}: rotor {rotor}"), Some(ServiceId::Plant))
+        }
     }
 }
 
@@ -496,9 +527,8 @@ pub fn publish_mission(
 ) -> Result<()> {
     let count = mission.len() as u32;
     for (i, m) in mission.iter().enumerate() {
-        let from_ns = (m.t_s * 1e9).round() as u64;
         setpoint.publish(0, 0, |s| {
-            s.valid_from_ns = from_ns;
+            s.valid_from_ns = m.t_ns;
             s.pos_g_m = m.position_m;
             s.euler_rad = m.euler_rad;
             s.index = i as u32;

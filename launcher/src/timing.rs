@@ -11,10 +11,10 @@
 //! datagram socket. Writes `logs/timing-<run-id>.json` and `logs/timing-<run-id>.svg` (the
 //! latency histograms).
 
-use crate::start::{StartArgs, TimingOptions, execute, exit_code};
+use crate::start::{ModeArg, Observer, StartArgs, execute, exit_code};
 use crate::summary::{Percentiles5, Summary, TimingFigures};
 use anyhow::{Context, Result};
-use ipc_types::{Header, Hops, Imu, Topic, Truth, Wrench};
+use ipc_types::{Actuators, EstimatedState, Header, Hops, Imu, Topic, Truth, Wrench};
 use runtime::{Bus, Sub};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -45,25 +45,34 @@ pub struct TimingArgs {
     pub bin_dir: Option<PathBuf>,
 }
 
-/// The launcher's extra subscriptions of a timing run.
-pub struct TimingPorts {
+/// The timing run's subscriptions: the chain's stages and the baseline hops.
+struct TimingPorts {
+    truth: Sub<Truth>,
     imu: Sub<Imu>,
-    wrench: Sub<Wrench>,
     hops: Sub<Hops>,
+    estimates: Sub<EstimatedState>,
+    wrench: Sub<Wrench>,
+    actuators: Sub<Actuators>,
 }
 
 impl TimingPorts {
     /// Subscribes (unwoken: the launcher drains on its own cadence).
-    pub fn new(bus: &Bus) -> Result<Self> {
+    fn new(bus: &Bus) -> Result<Self> {
         Ok(Self {
+            truth: bus.subscriber_unwoken(Topic::PlantTruth)?,
             imu: bus.subscriber_unwoken(Topic::PlantImu)?,
-            wrench: bus.subscriber_unwoken(Topic::ControllerWrench)?,
             hops: bus.subscriber_unwoken(Topic::EstimatorHops)?,
+            estimates: bus.subscriber_unwoken(Topic::EstimatorState)?,
+            wrench: bus.subscriber_unwoken(Topic::ControllerWrench)?,
+            actuators: bus.subscriber_unwoken(Topic::MixerActuators)?,
         })
     }
 
-    /// Drains the sensor and hop messages.
-    pub fn drain(&self, w: &mut TimingWatch) -> Result<()> {
+    /// Drains every stage, in the order of the chain.
+    fn drain(&self, w: &mut TimingWatch) -> Result<()> {
+        while let Some(t) = self.truth.try_recv()? {
+            w.truth(&t);
+        }
         while let Some(m) = self.imu.try_recv()? {
             if w.trigger_is_imu {
                 w.stage(0, &m.header);
@@ -77,15 +86,72 @@ impl TimingPorts {
             w.uds
                 .extend(h.uds_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
         }
-        Ok(())
-    }
-
-    /// Drains the wrenches (after the estimates, before the actuators).
-    pub fn drain_wrench(&self, w: &mut TimingWatch) -> Result<()> {
+        while let Some(m) = self.estimates.try_recv()? {
+            w.stage(1, &m.header);
+        }
         while let Some(m) = self.wrench.try_recv()? {
             w.stage(2, &m.header);
         }
+        while let Some(m) = self.actuators.try_recv()? {
+            w.stage(3, &m.header);
+        }
         Ok(())
+    }
+}
+
+/// The timing measurement as an observer of a run.
+struct TimingObserver {
+    ports: Option<TimingPorts>,
+    watch: Option<TimingWatch>,
+    baseline_socket: PathBuf,
+    load: usize,
+    histogram: PathBuf,
+    title: String,
+}
+
+impl Observer for TimingObserver {
+    fn env(&self) -> Vec<(&'static str, std::ffi::OsString)> {
+        vec![(
+            runtime::baseline::BASELINE_ENV,
+            self.baseline_socket.clone().into_os_string(),
+        )]
+    }
+
+    fn attach(&mut self, bus: &Bus, sc: &scenario::Scenario) -> Result<()> {
+        self.ports = Some(TimingPorts::new(bus)?);
+        self.watch = Some(TimingWatch::new(
+            sc.estimator == scenario::EstimatorMode::Filter,
+        ));
+        self.title = format!(
+            "latency of run {} ({}, load {})",
+            bus.run_id(),
+            sc.name,
+            self.load
+        );
+        Ok(())
+    }
+
+    fn drain(&mut self) -> Result<()> {
+        match (&self.ports, &mut self.watch) {
+            (Some(p), Some(w)) => p.drain(w),
+            _ => Ok(()),
+        }
+    }
+
+    fn finish(&mut self, summary: &mut Summary, guidance_solve_ms: &[f64]) {
+        let Some(w) = self.watch.take() else {
+            return;
+        };
+        if let Err(e) = write_histograms(&w, &self.histogram, &self.title) {
+            eprintln!("launcher: {e:#}");
+        }
+        summary.timing = Some(w.figures(self.load, summary, guidance_solve_ms));
+    }
+}
+
+impl Drop for TimingObserver {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.baseline_socket);
     }
 }
 
@@ -372,8 +438,7 @@ fn timing_inner(args: &TimingArgs) -> Result<u8> {
         eprintln!("launcher: invalid scenario: {e}");
         return Ok(crate::exit::BAD_INPUT);
     }
-    let text = std::fs::read_to_string(&args.scenario)
-        .with_context(|| format!("reading {}", args.scenario.display()))?;
+    let text = scenario::resolved_text(&args.scenario)?;
     let run_id = args.run_id.clone().unwrap_or_else(|| {
         let t = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -393,18 +458,22 @@ fn timing_inner(args: &TimingArgs) -> Result<u8> {
         bin_dir: args.bin_dir.clone(),
         no_record: true,
         output_dir: args.output_dir.clone(),
-        mode: Some("realtime".into()),
+        mode: Some(ModeArg::Realtime),
         stall_timeout_s: 10.0,
     };
     let svg = args.output_dir.join(format!("{run_id}.svg"));
-    let options = TimingOptions {
+    let mut observer = TimingObserver {
+        ports: None,
+        watch: None,
         baseline_socket: std::env::temp_dir().join(format!("fs_{run_id}_baseline.sock")),
         load: args.load,
         histogram: svg.clone(),
+        title: String::new(),
     };
     let load = Load::start(args.load)?;
-    let result = execute(&start, Some(&options));
+    let result = execute(&start, &mut observer);
     drop(load);
+    drop(observer);
     let summary = match result {
         Ok(s) => s,
         Err(code) => return Ok(code),
@@ -496,8 +565,8 @@ mod tests {
         let d = derived_scenario(&text, 7.5).expect("derived");
         let sc = scenario::Scenario::parse(std::path::Path::new("d.toml"), &d).expect("valid");
         assert_eq!(sc.mode, scenario::TimeMode::Realtime);
-        assert_eq!(sc.time_limit_s, 7.5);
-        assert!(sc.hold_s > 7.5);
+        assert_eq!(sc.time_limit_ns, 7_500_000_000);
+        assert!(sc.hold_ns > 7_500_000_000);
         assert_eq!(sc.expect.reached_wayset, None);
     }
 

@@ -244,9 +244,18 @@ pub fn realtime_lock() -> RealtimeLock {
 }
 
 /// A scenario derived from a shipped one: `edit` gets its text and returns the new text,
-/// written to the tests' log directory as `<name>.toml`. Returns its absolute path.
+/// written to the tests' log directory as `<name>.toml` (its `extends`, relative to the
+/// shipped file, made absolute). Returns its absolute path.
 pub fn variant(base: &str, name: &str, edit: impl FnOnce(String) -> String) -> String {
-    let text = std::fs::read_to_string(scenario(base)).unwrap_or_else(|e| panic!("{base}: {e}"));
+    let path = scenario(base);
+    let mut text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{base}: {e}"));
+    if let Some(start) = text.find("extends = \"") {
+        let from = start + "extends = \"".len();
+        let len = text[from..].find('"').expect("a closing quote");
+        let dir = path.parent().expect("a directory");
+        let absolute = dir.join(&text[from..from + len]);
+        text.replace_range(from..from + len, absolute.to_str().expect("utf-8 path"));
+    }
     let dir = test_logs();
     std::fs::create_dir_all(&dir).expect("the tests' log directory");
     let file = dir.join(format!("{name}.toml"));

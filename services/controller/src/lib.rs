@@ -12,6 +12,7 @@
 //! is too near the Euler 1-2-3 singularity, is rejected and counted, and the last valid
 //! wrench is published again for that tick.
 
+pub mod core;
 pub mod dead_reckoning;
 pub mod mission;
 pub mod node;

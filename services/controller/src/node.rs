@@ -1,8 +1,6 @@
 //! The controller's iceoryx2 wiring and loop.
 
-use crate::dead_reckoning::DeadReckoner;
-use crate::mission::{self, Mission};
-use crate::plan::{self, PlanFollower};
+use crate::core::{ControllerCore, PlanIn};
 use anyhow::Result;
 use ipc_types::{
     EstimatedState, Imu, Plan, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state,
@@ -10,37 +8,7 @@ use ipc_types::{
 use runtime::link::InputLink;
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
 use scenario::TimeMode;
-use std::collections::VecDeque;
 use std::time::{Duration, Instant};
-use vehicle::Vector3;
-use vehicle::control::{OutputCommand, pd_control};
-
-/// Largest |theta| accepted (rad): M(alpha) of eq. (16) is singular at pi/2.
-const PITCH_LIMIT: f64 = 1.4;
-
-/// Largest |position| (m), |velocity| (m/s) and |body rate| (rad/s) accepted: far outside
-/// any flight, a corrupted estimate.
-const STATE_LIMITS: [f64; 3] = [1e4, 1e3, 1e3];
-
-fn valid(s: &EstimatedState) -> bool {
-    let x = &s.x;
-    x.iter().all(|v| v.is_finite())
-        && x[4].abs() < PITCH_LIMIT
-        && x[0..3].iter().all(|v| v.abs() < STATE_LIMITS[0])
-        && x[6..9].iter().all(|v| v.abs() < STATE_LIMITS[1])
-        && x[9..12].iter().all(|v| v.abs() < STATE_LIMITS[2])
-        && s.quat_gb.iter().all(|v| v.is_finite())
-}
-
-/// What the controller keeps for its estimator fallback.
-struct StateLink {
-    /// The newest valid estimate.
-    last: Option<EstimatedState>,
-    /// IMU samples since the last estimate, for the dead reckoning.
-    imu: VecDeque<(u64, [f64; 3], [f64; 3])>,
-    /// The dead reckoning, once estimates have stopped.
-    reckoner: Option<DeadReckoner>,
-}
 
 /// Runs the controller until SIGINT or SIGTERM.
 ///
@@ -72,69 +40,40 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         Topic::EstimatorState,
         sc.mode,
     )?;
-    let (sample_ns, delay_ns) = sc.guidance.as_ref().map_or((1, 0), |g| {
-        (
-            (g.sample_time_s * 1e9).round() as u64,
-            (g.delay_s * 1e9).round() as u64,
-        )
-    });
-    let fb = sc.fallbacks;
-    let timeout_ns = fb.state_timeout_ns();
-    let grace = fb.grace(1.0);
-    let mut follower = PlanFollower::default();
-    let mut mission = Mission::default();
-    let mut hold: Option<OutputCommand> = None;
-    let mut last: Option<Wrench> = None;
+    let (sample_ns, delay_ns) = sc
+        .guidance
+        .as_ref()
+        .map_or((1, 0), |g| (g.sample_time_ns, g.delay_ns));
+    let grace = sc.fallbacks.grace(1);
+    let mut core = ControllerCore::new(&sc);
+    let timeout_ns = core.timeout_ns();
     // Lockstep: plans arrive sample by sample; once one is missing past the grace, the
     // controller stops waiting until a plan of a due sample arrives again.
     let mut plans_synced = true;
     let mut newest_plan: Option<u64> = None;
     let mut newest_state: Option<u64> = None;
     let mut input = InputLink::new(sc.mode, grace);
-    let mut link = StateLink {
-        last: None,
-        imu: VecDeque::new(),
-        reckoner: None,
-    };
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
         input.wait(&state, &imu)?;
         while let Some(s) = setpoints.try_recv()? {
-            if mission::valid(&s) {
-                mission.insert(s);
-            } else {
+            if !core.setpoint(s) {
                 health.counters().rejected_inputs += 1;
             }
         }
         while let Some(m) = imu.try_recv()? {
             let t = m.header.sim_time_ns;
             input.clock(t);
-            if link.imu.len() >= 4096 {
-                link.imu.pop_front();
-            }
-            link.imu.push_back((t, m.gyro_radps, m.accel_mps2));
+            core.imu(t, m.gyro_radps, m.accel_mps2);
         }
         let mut rejected = 0;
         while let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? {
             let h = s.header;
-            if !valid(&s)
-                || input
-                    .clock_ns
-                    .is_some_and(|c| c > h.sim_time_ns + timeout_ns)
-            {
+            if !core.estimate(&s, input.clock_ns) {
                 health.counters().rejected_inputs += 1;
                 input.rejected(h.sim_time_ns);
                 continue;
-            }
-            link.last = Some(s);
-            link.reckoner = None;
-            while link
-                .imu
-                .front()
-                .is_some_and(|(t, _, _)| *t <= h.sim_time_ns)
-            {
-                link.imu.pop_front();
             }
             if !input.input(h.sim_time_ns) {
                 // Its tick was served from the fallback already.
@@ -148,22 +87,18 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 loop {
                     let mut bad = 0;
                     while let Some(p) = sub.try_recv_in_order(&mut newest_plan, &mut bad)? {
-                        if plan::valid(&p) {
-                            follower.insert(p);
-                            if due.is_some_and(|t| p.header.sim_time_ns >= t) {
-                                plans_synced = true;
+                        let t_k = p.header.sim_time_ns;
+                        match core.plan(p, due) {
+                            PlanIn::Accepted => {
+                                if due.is_some_and(|t| t_k >= t) {
+                                    plans_synced = true;
+                                }
                             }
-                        } else {
-                            health.counters().rejected_inputs += 1;
-                            // The sample's plan came, spoilt: fly on the previous one.
-                            if due == Some(p.header.sim_time_ns) {
-                                follower.skip_sample(p.header.sim_time_ns);
-                            }
+                            PlanIn::Rejected => health.counters().rejected_inputs += 1,
                         }
                     }
                     health.counters().rejected_inputs += bad;
-                    if !plans_synced || due.is_none_or(|t| follower.has_sample(t)) || stop.is_set()
-                    {
+                    if !plans_synced || due.is_none_or(|t| core.has_sample(t)) || stop.is_set() {
                         break;
                     }
                     if since.elapsed() > grace {
@@ -175,43 +110,14 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 }
             }
             let t_in = clock::monotonic_ns();
-            // Without guidance the follower holds no plan and yields nothing.
-            let active = follower
-                .command(h.sim_time_ns)
-                .map(|(mode, y)| (u32::MAX, mode, y))
-                .or_else(|| {
-                    mission
-                        .active(h.sim_time_ns)
-                        .map(|(i, y)| (i, control_mode::NOMINAL, y))
-                });
-            if let Some((_, mode, _)) = active
-                && mode != control_mode::NOMINAL
-            {
+            let (w, commanded) = core.step(&s);
+            if commanded && w.mode != control_mode::NOMINAL {
                 health.counters().limit_events += 1;
             }
-            let (index, mode, y) = match active {
-                Some(a) => a,
-                None => {
-                    let y = *hold.get_or_insert(OutputCommand {
-                        pos_g: Vector3::new(s.x[0], s.x[1], s.x[2]),
-                        euler: Vector3::new(0.0, 0.0, s.x[5]),
-                    });
-                    (u32::MAX, control_mode::HOLD, y)
-                }
-            };
-            let (f, t) = pd_control(&sc.vehicle, &sc.gains, &s.x, &y);
-            let w = Wrench {
-                force_b_n: f.into(),
-                torque_b_nm: t.into(),
-                setpoint_index: index,
-                mode,
-                ..Wrench::default()
-            };
-            last = Some(w);
             wrench.publish(h.sim_time_ns, h.source_sim_time_ns, |m| *m = w)?;
             input.served(h.sim_time_ns);
             health.set_state_at(
-                if mode == control_mode::NOMINAL {
+                if w.mode == control_mode::NOMINAL {
                     service_state::RUNNING
                 } else {
                     service_state::DEGRADED
@@ -223,43 +129,12 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         health.counters().rejected_inputs += rejected;
 
         // A tick of the clock without its estimate?
-        let contact = link.last.map(|s| s.header.sim_time_ns);
-        let Some((clock_ns, age)) = input.due(contact, timeout_ns, state.publishers()) else {
+        let Some((clock_ns, age)) = input.due(core.contact_ns(), timeout_ns, state.publishers())
+        else {
             continue;
         };
         let t_in = clock::monotonic_ns();
-        let w = match (age <= timeout_ns, last, link.last) {
-            // Late but within the timeout: the last wrench again.
-            (true, Some(w), _) => w,
-            // Lost: dead reckoning from the last estimate, descending.
-            (_, _, Some(s)) => {
-                let r = link
-                    .reckoner
-                    .get_or_insert_with(|| DeadReckoner::new(&s, sc.vehicle.gravity_mps2));
-                for &(t, g, a) in &link.imu {
-                    if t <= clock_ns {
-                        r.imu(t, g, a);
-                    }
-                }
-                link.imu.retain(|(t, _, _)| *t > clock_ns);
-                let y = r.descent(clock_ns, fb.descent_rate_mps);
-                let (f, t) = pd_control(&sc.vehicle, &sc.gains, &r.x(), &y);
-                Wrench {
-                    force_b_n: f.into(),
-                    torque_b_nm: t.into(),
-                    setpoint_index: u32::MAX,
-                    mode: control_mode::DESCENT,
-                    ..Wrench::default()
-                }
-            }
-            // Never had an estimate: hover thrust, level, until one comes.
-            (_, _, None) => Wrench {
-                force_b_n: [0.0, 0.0, sc.vehicle.weight_n()],
-                setpoint_index: u32::MAX,
-                mode: control_mode::HOLD,
-                ..Wrench::default()
-            },
-        };
+        let w = core.fallback(clock_ns, age);
         health.counters().deadline_misses += 1;
         wrench.publish(clock_ns, clock_ns, |m| *m = w)?;
         input.served(clock_ns);

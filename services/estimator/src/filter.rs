@@ -777,8 +777,8 @@ mod bad_data {
         let fault = SensorFault {
             sensor: SensorKind::Mocap,
             kind: SensorFaultKind::Dropout,
-            at_s: 3.0,
-            duration_s: 1.0,
+            start_ns: 3_000_000_000,
+            end_ns: Some(4_000_000_000),
         };
         let (ticks, f, _) = fly(7.0, SensorConfig::default(), vec![fault], X0);
         let stale = |t: &Tick| t.est.health & estimate_health::MOCAP_STALE != 0;

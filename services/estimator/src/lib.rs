@@ -113,7 +113,7 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let mut f = filter::Filter::new(
         sc.filter,
         sc.sensors,
-        sc.vehicle.gravity_mps2,
+        sc.vehicle.gravity_mps2(),
         &sc.initial,
         0,
     );
@@ -155,7 +155,7 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
                 let x0 = [
                     p[0], p[1], p[2], e.x, e.y, e.z, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                 ];
-                f = filter::Filter::new(sc.filter, sc.sensors, sc.vehicle.gravity_mps2, &x0, t);
+                f = filter::Filter::new(sc.filter, sc.sensors, sc.vehicle.gravity_mps2(), &x0, t);
                 mocap_due.retain(|s| s.header.sim_time_ns > t);
                 joined = Some(false);
                 tracing::info!(

@@ -41,7 +41,7 @@ fn main() {
     let g = sc.guidance.clone().expect("paper-a has a [guidance] table");
     let x0 = guidance::model::State::from_column_slice(&sc.initial);
     // Five seconds, the span of the paper's Figs. 2-3.
-    let samples = (5.0f64.min(sc.time_limit_s) / g.sample_time_s).round() as usize;
+    let samples = (5.0f64.min(sc.time_limit_s()) / g.sample_time_s()).round() as usize;
 
     let mut cold = Vec::new();
     let mut cold_iters = Vec::new();
@@ -73,7 +73,7 @@ fn main() {
             let y = nlp.plan_command(&o.iterate, 0);
             x = nlp.model.step(&x, &y);
             if at.is_none() && sc.wayset.contains(&std::array::from_fn(|i| x[i])) {
-                at = Some((k + 1) as f64 * g.sample_time_s);
+                at = Some((k + 1) as f64 * g.sample_time_s());
             }
             prev = Some(o.iterate);
         }

@@ -21,7 +21,8 @@ use std::time::Duration;
 
 /// The NLP of a scenario.
 pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
-    let model = ClosedLoop::new(sc.vehicle, sc.gains, g.sample_time_s, g.substeps);
+    let scenario::VehicleConfig::TiltQuad(tq) = sc.vehicle;
+    let model = ClosedLoop::new(tq.params, sc.gains, g.sample_time_s(), g.substeps);
     let cfg = Config {
         horizon: g.horizon,
         rho: g.rho,
@@ -108,8 +109,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
     let mut plan = bus.publisher::<Plan>(Topic::GuidancePlan, runtime::delivery_for(sc.mode))?;
     let mut nlp = nlp_of(&sc, &g);
-    let sample_ns = (g.sample_time_s * 1e9).round() as u64;
-    let delay_ns = (g.delay_s * 1e9).round() as u64;
+    let sample_ns = g.sample_time_ns;
+    let delay_ns = g.delay_ns;
     let mut next_ns = 0u64;
     let mut prev: Option<Iterate> = None;
     health.set_state(service_state::READY)?;
@@ -138,13 +139,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         }
         let Some(s) = sample else { continue };
         let t_k = s.header.sim_time_ns;
-        if t_k >= next_ns + sample_ns {
-            // Realtime and behind: the instants in between had no plan.
-            health.counters().deadline_misses += (t_k - next_ns) / sample_ns;
-        }
+        // Realtime and behind: the instants in between had no plan.
+        health.counters().deadline_misses += g.samples_skipped(next_ns, t_k);
         let t_in = clock::monotonic_ns();
         let x0 = State::from_column_slice(&s.x);
-        let budget_ms = g.budget_at(t_k as f64 * 1e-9);
+        let budget_ms = g.budget_at(t_k);
         let budget = match sc.mode {
             TimeMode::Realtime => Budget::Wall(Duration::from_secs_f64(budget_ms * 1e-3)),
             // Charged in iterations of the nominal cost, so the run stays deterministic.
@@ -171,7 +170,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         }
         health.counters().extra += outcome.solution.iterations as u64;
         prev = Some(outcome.iterate);
-        next_ns = (t_k / sample_ns + 1) * sample_ns;
+        next_ns = g.next_sample_ns(t_k);
         health.set_state_at(
             if outcome.status == plan_status::CONVERGED {
                 service_state::RUNNING

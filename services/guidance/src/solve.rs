@@ -66,7 +66,9 @@ pub fn solve(args: &SolveArgs) -> Result<bool> {
     println!("  violation        {:.3e}", sol.violation);
     println!(
         "  max spin         {max_spin:.1} rad/s (bound {})",
-        sc.vehicle.spin_max_radps
+        match sc.vehicle {
+            scenario::VehicleConfig::TiltQuad(tq) => tq.params.spin_max_radps,
+        }
     );
     println!("  max tilt         {max_tilt:.3} rad");
     println!("  y_bar_0          {:?}", y0.as_slice());

@@ -9,6 +9,7 @@
 //! `health/mixer`, and the last valid command is published again for that tick.
 
 pub mod allocation;
+pub mod core;
 pub mod node;
 
 pub use node::run;

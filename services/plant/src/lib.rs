@@ -14,6 +14,7 @@
 //! the paper.
 
 pub mod actuator;
+pub mod core;
 pub mod node;
 pub mod sensors;
 

@@ -1,7 +1,6 @@
 //! The plant's iceoryx2 wiring and loop.
 
-use crate::actuator::Actuators as ActuatorModel;
-use crate::sensors::Sensors;
+use crate::core::PlantCore;
 use anyhow::Result;
 use ipc_types::{
     Actuators, Esc, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command,
@@ -9,28 +8,7 @@ use ipc_types::{
 };
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
-use scenario::faults::FaultKind;
 use std::time::Duration;
-use vehicle::Vector3;
-use vehicle::dynamics::RigidBody;
-use vehicle::rotation::{euler_from_quat, quat_to_array};
-use vehicle::rotor::{RotorState, wrench_direct};
-
-fn command_of(a: &Actuators) -> Option<[RotorState; 4]> {
-    let all = a
-        .spin_radps
-        .iter()
-        .chain(a.tilt_eps_rad.iter())
-        .chain(a.tilt_eta_rad.iter());
-    if !all.clone().all(|v| v.is_finite()) || a.spin_radps.iter().any(|w| *w < 0.0 || *w > 1e5) {
-        return None;
-    }
-    Some(std::array::from_fn(|k| RotorState {
-        spin_radps: a.spin_radps[k],
-        eps_rad: a.tilt_eps_rad[k],
-        eta_rad: a.tilt_eta_rad[k],
-    }))
-}
 
 /// Waits (lockstep) for the command computed from the truth of `t_ns`. `None` on stop.
 /// While it waits, the IMU (the vehicle's clock) hands its last tick to any consumer that
@@ -97,18 +75,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         return Ok(());
     }
 
-    let p = sc.vehicle;
-    let dt = TICK_NS as f64 * 1e-9;
-    let end_ns = (sc.time_limit_s * 1e9).round() as u64;
-    let mut body = RigidBody::from_x(&sc.initial);
-    let mut model = ActuatorModel::new(p, sc.plant, sc.actuator_limits);
-    let mut command = model.state;
-    let (mut force, mut torque) = wrench_direct(&p, &model.state);
-    let mut clamp_count = 0u64;
-    let mut late = 0u64;
-    let mut mask = 0u32;
+    let end_ns = sc.time_limit_ns;
+    let mut core = PlantCore::new(&sc);
     let mut t_ns = 0u64;
-    let mut sensors = Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg);
     // Timing runs: the same hop to the estimator over a Unix socket, for comparison. The
     // datagram goes before the estimator's trigger message on even ticks and after it on odd
     // ones, so neither transport is favoured by the order.
@@ -128,25 +97,6 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             b.send(t_ns);
         }
     };
-    // Faults of the plant itself: external perturbations and rotor failures.
-    let perturbations: Vec<_> = sc
-        .faults
-        .iter()
-        .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
-        .cloned()
-        .collect();
-    let rotor_faults: Vec<_> = sc
-        .faults
-        .iter()
-        .filter_map(|f| match f.kind {
-            FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
-            _ => None,
-        })
-        .collect();
-    let mut stuck: [Option<RotorState>; 4] = [None; 4];
-    // The external force over the step that ended at the current tick (body frame): the
-    // accelerometer feels it like the rotors' force.
-    let mut external_b = Vector3::zeros();
     // Lockstep breakpoints: the ticks a kill or a stall is due at. The plant holds before
     // it publishes such a tick, when every other service is done with the tick before, so
     // the fault hits the same state in every run (the launcher says when to go on: after the
@@ -173,29 +123,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let t_out = clock::monotonic_ns();
         // The sensors first, the IMU last of them: an estimator woken by the IMU of this
         // tick finds the tick's motion capture and range already queued.
-        let readings = sensors.tick(t_ns, &body, &(force + external_b));
-        let mut tv = Truth {
-            pos_g_m: body.pos_g.into(),
-            euler_rad: euler_from_quat(&body.quat_gb).into(),
-            vel_g_mps: body.vel_g.into(),
-            omega_b_radps: body.omega_b.into(),
-            quat_gb: quat_to_array(&body.quat_gb),
-            force_b_n: force.into(),
-            torque_b_nm: torque.into(),
-            clamp_count,
-            late_commands: late,
-            clamped_mask: mask,
-            ..Truth::default()
-        };
-        let mut ev = Esc::default();
-        for k in 0..4 {
-            tv.spin_radps[k] = model.state[k].spin_radps;
-            tv.tilt_eps_rad[k] = model.state[k].eps_rad;
-            tv.tilt_eta_rad[k] = model.state[k].eta_rad;
-            ev.spin_radps[k] = model.state[k].spin_radps;
-            ev.tilt_eps_rad[k] = model.state[k].eps_rad;
-            ev.tilt_eta_rad[k] = model.state[k].eta_rad;
-        }
+        let out = core.outputs(t_ns);
+        let (tv, ev, readings) = (out.truth, out.esc, out.readings);
         // The message that starts the chain (the IMU in mode filter, the truth in mode truth)
         // goes last, so consumers that preempt the plant (a chain above it in priority) find
         // everything else of the tick already out; the truth, the tick's own output, goes
@@ -260,45 +189,21 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                     newest = Some(a);
                 }
                 if newest.is_none_or(|a| a.header.source_sim_time_ns != t_ns) {
-                    late += 1;
+                    core.late();
                     health.counters().deadline_misses += 1;
                 }
                 newest
             }
         };
         let t_in = clock::monotonic_ns();
-        if let Some(a) = received {
-            match command_of(&a) {
-                Some(c) => command = c,
-                None => health.counters().rejected_inputs += 1,
-            }
+        if let Some(a) = received
+            && !core.command(&a)
+        {
+            health.counters().rejected_inputs += 1;
         }
-        mask = model.apply(&command, dt);
-        for (k, lost, f) in &rotor_faults {
-            if f.active(t_ns) {
-                if *lost {
-                    model.state[*k].spin_radps = 0.0;
-                } else {
-                    model.state[*k] = *stuck[*k].get_or_insert(model.state[*k]);
-                }
-            }
-        }
-        if mask != 0 {
-            clamp_count += u64::from(mask.count_ones());
+        if core.advance(t_ns) != 0 {
             health.counters().limit_events += 1;
         }
-        (force, torque) = wrench_direct(&p, &model.state);
-        let (mut f_ext_g, mut tau_ext_b) = (Vector3::zeros(), Vector3::zeros());
-        for f in &perturbations {
-            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
-                f_ext_g += Vector3::from(fg);
-                tau_ext_b += Vector3::from(tb);
-            }
-        }
-        // The ground-frame force in body axes, at the attitude of the step's start (the
-        // wrench is held over the step like the rotors').
-        external_b = body.quat_gb.inverse() * f_ext_g;
-        body = body.rk4_step(&p, &(force + external_b), &(torque + tau_ext_b), dt);
         t_ns += TICK_NS;
         // Cost of a tick: the integration and the publish of the next truth; in realtime
         // mode the sleep is not counted.

@@ -163,20 +163,17 @@ impl Sensors {
             match self.fault(SensorKind::Mocap, t_ns) {
                 None => {
                     self.frozen_mocap = Some(s);
-                    self.in_flight
-                        .push_back((t_ns + latency_ns(m.latency_s), s));
+                    self.in_flight.push_back((t_ns + m.latency_ns, s));
                 }
                 // A stuck driver: the last sample again, its sample time too.
                 Some(SensorFaultKind::Freeze) => {
                     let f = *self.frozen_mocap.get_or_insert(s);
-                    self.in_flight
-                        .push_back((t_ns + latency_ns(m.latency_s), f));
+                    self.in_flight.push_back((t_ns + m.latency_ns, f));
                 }
                 Some(SensorFaultKind::Corrupt) => {
                     s.pos = [f64::NAN; 3];
                     s.quat = [f64::NAN; 4];
-                    self.in_flight
-                        .push_back((t_ns + latency_ns(m.latency_s), s));
+                    self.in_flight.push_back((t_ns + m.latency_ns, s));
                 }
                 Some(SensorFaultKind::Dropout) => {}
             }
@@ -220,10 +217,6 @@ impl Sensors {
             range,
         }
     }
-}
-
-fn latency_ns(s: f64) -> u64 {
-    (s * 1e3).round() as u64 * TICK_NS
 }
 
 #[cfg(test)]
@@ -304,8 +297,8 @@ mod tests {
         let fault = SensorFault {
             sensor: SensorKind::Mocap,
             kind: SensorFaultKind::Dropout,
-            at_s: 0.02,
-            duration_s: 0.03,
+            start_ns: 20_000_000,
+            end_ns: Some(50_000_000),
         };
         let mut clean = Sensors::new(cfg, Vec::new(), 7, p.mass_kg);
         let mut faulted = Sensors::new(cfg, vec![fault], 7, p.mass_kg);
@@ -326,8 +319,8 @@ mod tests {
         let corrupt = SensorFault {
             sensor: SensorKind::Range,
             kind: SensorFaultKind::Corrupt,
-            at_s: 0.0,
-            duration_s: 1.0,
+            start_ns: 0,
+            end_ns: Some(1_000_000_000),
         };
         let mut s = Sensors::new(quiet(), vec![corrupt], 7, p.mass_kg);
         let r = s.tick(0, &body, &Vector3::zeros());

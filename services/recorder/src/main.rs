@@ -38,7 +38,9 @@ fn run(a: &Args) -> Result<()> {
     if let Some(path) = &a.scenario {
         let sc = scenario::Scenario::load(path)?;
         guidance = sc.guidance.is_some();
-        vehicle = Some(sc.vehicle);
+        vehicle = Some(match sc.vehicle {
+            scenario::VehicleConfig::TiltQuad(t) => t.params,
+        });
         meta.insert("scenario".to_string(), sc.name.clone());
         meta.insert(
             "mode".to_string(),

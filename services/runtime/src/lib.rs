@@ -182,6 +182,14 @@ impl Bus {
         topic: Topic,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
         let name = self.service_name(topic)?;
+        // SAFETY: `type_name` only returns the type's `#[type_name]` string.
+        let wire = unsafe { <T as ZeroCopySend>::type_name() };
+        anyhow::ensure!(
+            wire == topic.payload_name(),
+            "{} carries {}, not {wire} (ipc_types::visit_topics)",
+            topic.path(),
+            topic.payload_name()
+        );
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
@@ -237,7 +245,6 @@ impl Bus {
             .notifier_builder()
             .create()
             .with_context(|| format!("creating notifier of {}", topic.path()))?;
-        let path = topic.path();
         Ok(Pub {
             publisher,
             notifier,
@@ -246,7 +253,7 @@ impl Bus {
             faults: self
                 .faults
                 .iter()
-                .filter(|f| f.topic() == Some(path.as_str()))
+                .filter(|f| f.topic() == Some(topic))
                 .cloned()
                 .collect(),
             delayed: std::collections::VecDeque::new(),
@@ -509,9 +516,7 @@ impl<T: Message> Pub<T> {
         for f in self.faults.iter().filter(|f| f.active(sim_time_ns)) {
             match f.kind {
                 FaultKind::TopicDrop { .. } => drop = true,
-                FaultKind::TopicDelay { delay_s, .. } => {
-                    delay_ns = (delay_s * 1e9).round() as u64;
-                }
+                FaultKind::TopicDelay { delay_ns: d, .. } => delay_ns = d,
                 FaultKind::TopicCorrupt { nan, .. } => corrupt = Some(nan),
                 _ => {}
             }

@@ -2,29 +2,27 @@
 //! parameters of the consumers' fallback ladders (`[mixer]`, `[controller]`, `[run]`).
 
 use crate::sensors::{SensorFault, SensorFaultKind, SensorKind};
-
-/// The services a process fault (`kill`, `stall`) or a restart policy may name.
-pub const PROCESS_SERVICES: [&str; 6] = [
-    "plant",
-    "estimator",
-    "controller",
-    "mixer",
-    "guidance",
-    "recorder",
-];
+use crate::units::secs;
+use ipc_types::{ServiceId, Topic};
+use serde::Deserialize;
 
 /// The services a restart policy may name: the plant owns simulated time and the true
 /// state (a new plant would be a new world), the recorder owns the file (a new one would
 /// truncate it).
-pub const RESTARTABLE: [&str; 4] = ["estimator", "controller", "mixer", "guidance"];
+pub const RESTARTABLE: [ServiceId; 4] = [
+    ServiceId::Estimator,
+    ServiceId::Controller,
+    ServiceId::Mixer,
+    ServiceId::Guidance,
+];
 
 /// The topics a `topic-drop`, `topic-delay` or `topic-corrupt` fault may act on: the links
 /// between the flight services (the sensors have their own fault kinds).
-pub const FAULT_TOPICS: [&str; 4] = [
-    "estimator/state",
-    "controller/wrench",
-    "mixer/actuators",
-    "guidance/plan",
+pub const FAULT_TOPICS: [Topic; 4] = [
+    Topic::EstimatorState,
+    Topic::ControllerWrench,
+    Topic::MixerActuators,
+    Topic::GuidancePlan,
 ];
 
 /// What a fault does.
@@ -33,7 +31,7 @@ pub enum FaultKind {
     /// SIGKILL to the service's process at `at_s`.
     Kill {
         /// The service.
-        service: String,
+        service: ServiceId,
         /// Lockstep: played when the launcher sees the tick go by, without holding the
         /// plant, so the process may die in the middle of its work (as a real crash would;
         /// the run is then not reproducible). Default: at a breakpoint.
@@ -44,7 +42,7 @@ pub enum FaultKind {
     /// or a stalled mixer in lockstep).
     Stall {
         /// The service.
-        service: String,
+        service: ServiceId,
         /// As for [`FaultKind::Kill`].
         mid_tick: bool,
     },
@@ -59,19 +57,19 @@ pub enum FaultKind {
     /// gap).
     TopicDrop {
         /// The topic, one of [`FAULT_TOPICS`].
-        topic: String,
+        topic: Topic,
     },
     /// The topic's publisher holds each message for `delay_s` of simulated time.
     TopicDelay {
         /// The topic, one of [`FAULT_TOPICS`].
-        topic: String,
-        /// Delay (s), a whole number of ticks.
-        delay_s: f64,
+        topic: Topic,
+        /// Delay (ns), a whole number of ticks.
+        delay_ns: u64,
     },
     /// The topic's publisher spoils each message ([`ipc_types::Corruptible`]).
     TopicCorrupt {
         /// The topic, one of [`FAULT_TOPICS`].
-        topic: String,
+        topic: Topic,
         /// NaN, or a value far out of range.
         nan: bool,
     },
@@ -99,30 +97,29 @@ pub enum FaultKind {
 /// One `[[faults]]` item.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fault {
-    /// Start (s of simulated time).
-    pub at_s: f64,
-    /// Length (s); `None` for a kill, and for rotor faults and stalls that last to the end.
-    pub duration_s: Option<f64>,
+    /// Start (ns of simulated time).
+    pub start_ns: u64,
+    /// Length (ns); `None` for a kill, and for rotor faults and stalls that last to the end.
+    pub duration_ns: Option<u64>,
     /// What it does.
     pub kind: FaultKind,
 }
 
 impl Fault {
-    /// Its start (ns of simulated time).
-    pub fn start_ns(&self) -> u64 {
-        (self.at_s * 1e9).round() as u64
+    /// Its start (s of simulated time).
+    pub fn at_s(&self) -> f64 {
+        secs(self.start_ns)
     }
 
     /// The end of its window (ns), `None` when it lasts.
     pub fn end_ns(&self) -> Option<u64> {
-        self.duration_s
-            .map(|d| ((self.at_s + d) * 1e9).round() as u64)
+        self.duration_ns.map(|d| self.start_ns + d)
     }
 
     /// Whether the fault is on at simulated time `t_ns` (compared in whole nanoseconds, so
     /// a start on a tick is on at that tick).
     pub fn active(&self, t_ns: u64) -> bool {
-        t_ns >= self.start_ns() && self.end_ns().is_none_or(|e| t_ns < e)
+        t_ns >= self.start_ns && self.end_ns().is_none_or(|e| t_ns < e)
     }
 
     /// A fault the launcher plays on a process (a kill, a stall), rather than one the plant
@@ -137,7 +134,7 @@ impl Fault {
     pub fn breakpoint_ns(&self, tick_ns: u64) -> Option<u64> {
         match self.kind {
             FaultKind::Kill { mid_tick, .. } | FaultKind::Stall { mid_tick, .. } if !mid_tick => {
-                Some(self.start_ns().div_ceil(tick_ns) * tick_ns)
+                Some(self.start_ns.div_ceil(tick_ns) * tick_ns)
             }
             _ => None,
         }
@@ -169,16 +166,16 @@ impl Fault {
             FaultKind::Sensor { sensor, kind } => Some(SensorFault {
                 sensor,
                 kind,
-                at_s: self.at_s,
-                duration_s: self.duration_s.unwrap_or(f64::INFINITY),
+                start_ns: self.start_ns,
+                end_ns: self.end_ns(),
             }),
             _ => None,
         }
     }
 
     /// The topic it acts on, for topic faults.
-    pub fn topic(&self) -> Option<&str> {
-        match &self.kind {
+    pub fn topic(&self) -> Option<Topic> {
+        match self.kind {
             FaultKind::TopicDrop { topic }
             | FaultKind::TopicDelay { topic, .. }
             | FaultKind::TopicCorrupt { topic, .. } => Some(topic),
@@ -200,9 +197,9 @@ impl Fault {
         if !self.active(t_ns) {
             return Some(([0.0; 3], [0.0; 3]));
         }
-        let s = match (gust, self.duration_s) {
+        let s = match (gust, self.duration_ns) {
             (true, Some(d)) => {
-                let phase = (t_ns as f64 * 1e-9 - self.at_s) / d;
+                let phase = (t_ns as f64 * 1e-9 - self.at_s()) / secs(d);
                 0.5 * (1.0 - (2.0 * std::f64::consts::PI * phase).cos())
             }
             _ => 1.0,
@@ -211,10 +208,13 @@ impl Fault {
     }
 }
 
-/// What the mixer does once its wrench commands have stopped for the link timeout.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// What the mixer does once its wrench commands have stopped for the link timeout,
+/// `[mixer] failsafe`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum MixerFailsafe {
-    /// Seed 003: every motor off.
+    /// Seed 003: every motor off (the default).
+    #[default]
     MotorsOff,
     /// Level, a constant below-hover collective thrust, zero torque.
     Descend,
@@ -223,22 +223,22 @@ pub enum MixerFailsafe {
 /// The parameters of the consumers' fallback ladders.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FallbackConfig {
-    /// Lockstep only: how long (wall s) a consumer waits for an input of the tick before it
-    /// treats it as missing and serves the tick from its fallback. `[run] lockstep-grace-s`,
-    /// default 1. The mixer waits three times this (the controller may itself be waiting
-    /// out a grace for a plan, then for a state).
-    pub lockstep_grace_s: f64,
-    /// Wrench age (s of simulated time) beyond which the mixer's link is lost.
-    /// `[mixer] link-timeout-s`, default 0.03.
-    pub link_timeout_s: f64,
+    /// Lockstep only: how long (wall time) a consumer waits for an input of the tick before
+    /// it treats it as missing and serves the tick from its fallback. `[run]
+    /// lockstep-grace-s`, default 1 s. The mixer waits three times this (the controller may
+    /// itself be waiting out a grace for a plan, then for a state).
+    pub lockstep_grace: std::time::Duration,
+    /// Wrench age (ns of simulated time) beyond which the mixer's link is lost.
+    /// `[mixer] link-timeout-s`, default 0.03 s.
+    pub link_timeout_ns: u64,
     /// `[mixer] failsafe`, default `"motors-off"`.
     pub mixer_failsafe: MixerFailsafe,
     /// Collective thrust of the mixer's descent, a share of the weight.
     /// `[mixer] descend-thrust-ratio`, default 0.9.
     pub descend_thrust_ratio: f64,
-    /// State-estimate age (s) beyond which the controller dead-reckons and descends.
-    /// `[controller] state-timeout-s`, default 0.02.
-    pub state_timeout_s: f64,
+    /// State-estimate age (ns) beyond which the controller dead-reckons and descends.
+    /// `[controller] state-timeout-s`, default 0.02 s.
+    pub state_timeout_ns: u64,
     /// Descent rate of the controller's fallback (m/s). `[controller] descent-rate-mps`,
     /// default 0.5.
     pub descent_rate_mps: f64,
@@ -247,46 +247,37 @@ pub struct FallbackConfig {
     pub rotor_fault_spin_radps: f64,
     /// ... the tilt disagreement (rad). `[mixer] rotor-fault-tilt-rad`, default 0.05.
     pub rotor_fault_tilt_rad: f64,
-    /// ... how long it must last (s) before the rotor is taken for failed.
-    /// `[mixer] rotor-fault-s`, default 0.02.
-    pub rotor_fault_s: f64,
+    /// ... how long it must last (ns) before the rotor is taken for failed.
+    /// `[mixer] rotor-fault-s`, default 0.02 s.
+    pub rotor_fault_ns: u64,
 }
 
 impl Default for FallbackConfig {
     fn default() -> Self {
         Self {
-            lockstep_grace_s: 1.0,
-            link_timeout_s: 0.03,
+            lockstep_grace: std::time::Duration::from_secs(1),
+            link_timeout_ns: 30_000_000,
             mixer_failsafe: MixerFailsafe::MotorsOff,
             descend_thrust_ratio: 0.9,
-            state_timeout_s: 0.02,
+            state_timeout_ns: 20_000_000,
             descent_rate_mps: 0.5,
             rotor_fault_spin_radps: 30.0,
             rotor_fault_tilt_rad: 0.05,
-            rotor_fault_s: 0.02,
+            rotor_fault_ns: 20_000_000,
         }
     }
 }
 
 impl FallbackConfig {
-    /// The link timeout in ns.
-    pub fn link_timeout_ns(&self) -> u64 {
-        (self.link_timeout_s * 1e9).round() as u64
-    }
-
-    /// The state timeout in ns.
-    pub fn state_timeout_ns(&self) -> u64 {
-        (self.state_timeout_s * 1e9).round() as u64
-    }
-
     /// The lockstep grace of a consumer, `factor` times the run's.
-    pub fn grace(&self, factor: f64) -> std::time::Duration {
-        std::time::Duration::from_secs_f64(self.lockstep_grace_s * factor)
+    pub fn grace(&self, factor: u32) -> std::time::Duration {
+        self.lockstep_grace * factor
     }
 }
 
 /// Which fallback a fault scenario expects to engage, `[expect] fallback`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum ExpectedFallback {
     /// The mixer's failsafe (motors off or descend).
     MixerFailsafe,
@@ -321,22 +312,6 @@ impl ExpectedFallback {
         "restart",
         "rotor-reallocation",
     ];
-
-    /// The fallback of a name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Some(match s {
-            "mixer-failsafe" => Self::MixerFailsafe,
-            "controller-descent" => Self::ControllerDescent,
-            "controller-hold" => Self::ControllerHold,
-            "stale-plan" => Self::StalePlan,
-            "estimator-rejects" => Self::EstimatorRejects,
-            "controller-rejects" => Self::ControllerRejects,
-            "mixer-rejects" => Self::MixerRejects,
-            "restart" => Self::Restart,
-            "rotor-reallocation" => Self::RotorReallocation,
-            _ => return None,
-        })
-    }
 
     /// Its name.
     pub fn name(self) -> &'static str {

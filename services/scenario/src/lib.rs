@@ -1,14 +1,22 @@
-//! Scenario files (`scenarios/*.toml`), read in two stages: [`raw`] is what serde reads
-//! (unknown keys refused, kebab-case, defaults documented with units), [`Scenario`] is the
-//! validated, typed scenario. Every error names the file, the key and the reason.
+//! Scenario files (`scenarios/*.toml`), read in three stages: [`file`] reads the TOML and
+//! resolves `extends`, [`raw`] is what serde reads (unknown keys refused, kebab-case, closed
+//! choices as enums, durations as nanoseconds, defaults documented with units), and
+//! [`validate`] checks every value against its physical range into the typed [`Scenario`].
+//! Every error names the file, the key and the reason.
 //!
 //! The launcher validates a scenario before anything starts; each service loads the same
 //! file and uses only its own table (and the shared `[vehicle]`).
 
+mod check;
 pub mod faults;
+pub mod file;
 pub mod raw;
 pub mod sensors;
+pub mod units;
+pub mod validate;
 
+pub use ipc_types::ServiceId;
+use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use vehicle::{Gains, VehicleParams};
 
@@ -57,11 +65,13 @@ impl ScenarioError {
     }
 }
 
-/// How simulated time advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How simulated time advances, `[run] mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum TimeMode {
     /// The plant advances a tick only once the mixer's command for it has arrived:
     /// deterministic, as fast as the processes allow.
+    #[default]
     Lockstep,
     /// The plant ticks on the wall clock with absolute deadlines; late commands are counted.
     Realtime,
@@ -77,11 +87,75 @@ impl TimeMode {
     }
 }
 
+/// The kinds of vehicle a scenario can fly, `[vehicle] kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VehicleKind {
+    /// The thrust-vectoring quadrotor of seed 000.
+    TiltQuad,
+}
+
+impl VehicleKind {
+    /// The name in scenario files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::TiltQuad => "tilt-quad",
+        }
+    }
+}
+
+/// The thrust-vectoring quadrotor of seed 000: `[vehicle] kind = "tilt-quad"`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TiltQuadConfig {
+    /// Its parameters (seed 000 section 4).
+    pub params: VehicleParams,
+    /// Whether the bounds are enforced (mixer allocates inside them, plant clamps).
+    pub actuator_limits: bool,
+}
+
+/// The vehicle of a scenario, one variant a kind. Each service chooses its part of the
+/// vehicle (airframe, flight law, allocation, prediction model) from it once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum VehicleConfig {
+    /// `kind = "tilt-quad"`.
+    TiltQuad(TiltQuadConfig),
+}
+
+impl VehicleConfig {
+    /// The kind.
+    pub const fn kind(&self) -> VehicleKind {
+        match self {
+            Self::TiltQuad(_) => VehicleKind::TiltQuad,
+        }
+    }
+
+    /// Local gravity g (m/s^2): every kind has one.
+    pub const fn gravity_mps2(&self) -> f64 {
+        match self {
+            Self::TiltQuad(t) => t.params.gravity_mps2,
+        }
+    }
+
+    /// Total mass m (kg).
+    pub const fn mass_kg(&self) -> f64 {
+        match self {
+            Self::TiltQuad(t) => t.params.mass_kg,
+        }
+    }
+
+    /// Whether the actuator bounds are enforced.
+    pub const fn actuator_limits(&self) -> bool {
+        match self {
+            Self::TiltQuad(t) => t.actuator_limits,
+        }
+    }
+}
+
 /// One mission item: the output command y_bar from a simulated time on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MissionItem {
-    /// Simulated time from which it holds (s).
-    pub t_s: f64,
+    /// Simulated time from which it holds (ns).
+    pub t_ns: u64,
     /// Commanded position (m).
     pub position_m: [f64; 3],
     /// Commanded Euler angles 1-2-3 (rad).
@@ -110,40 +184,45 @@ impl Wayset {
     }
 }
 
-/// Plant options.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// `[plant]`: plant options.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct PlantConfig {
-    /// First-order spin time constant (s); `None`: the commanded spin applies at once.
+    /// First-order spin time constant (s); `None` (the default): the commanded spin applies
+    /// at once, as in the paper.
     pub spin_time_constant_s: Option<f64>,
-    /// Largest tilt rate (rad/s); `None`: tilts follow the command at once.
+    /// Largest tilt rate (rad/s); `None` (the default): tilts follow the command at once.
     pub tilt_rate_max_radps: Option<f64>,
-    /// Realtime: the plant sleeps until this long before each tick's deadline and spins the
-    /// rest (us); 0: it sleeps to the deadline.
+    /// Realtime only: sleep until this long before each tick's deadline, then spin to it
+    /// (us, below 1000): the timer's wakeup latency no longer delays the tick, at the cost
+    /// of that much CPU per tick. Default 0 (sleep to the deadline).
     pub deadline_spin_us: u64,
 }
 
 /// `[realtime.<service>]`: where and how a service runs in realtime mode.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RealtimeSetting {
-    /// The service's name.
-    pub service: String,
+    /// The service.
+    pub service: ServiceId,
     /// The core it is pinned to.
     pub cpu: Option<usize>,
     /// Its SCHED_FIFO priority.
     pub priority: Option<i32>,
 }
 
-/// Estimator options.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// `[estimator] mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum EstimatorMode {
     /// The state taken from `plant/truth`.
     Truth,
-    /// The complementary and Kalman filters on the simulated sensors.
+    /// The complementary and Kalman filters on the simulated sensors (the default).
+    #[default]
     Filter,
 }
 
 /// What the run must show for `launcher start` to exit 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Expectations {
     /// Whether the wayset must be reached (and held).
     pub reached_wayset: Option<bool>,
@@ -163,8 +242,8 @@ pub struct Expectations {
     pub estimation_position_max_at_most_m: Option<f64>,
     /// The fallback the faults must engage.
     pub fallback: Option<faults::ExpectedFallback>,
-    /// ... within this time of the first fault (s).
-    pub fallback_within_s: Option<f64>,
+    /// ... within this time of the first fault (ns).
+    pub fallback_within_ns: Option<u64>,
     /// Lower corner of the position envelope (m).
     pub envelope_min_position_m: Option<[f64; 3]>,
     /// Upper corner of the position envelope (m).
@@ -175,42 +254,68 @@ pub struct Expectations {
     pub recording_complete: Option<bool>,
     /// The number of process restarts.
     pub restarts: Option<u32>,
+    /// Whether the faults drop messages (a complete recording may then have sequence gaps).
+    pub gaps_allowed: bool,
 }
 
-/// The NMPC guidance of seed 000 section 3.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GuidanceConfig {
-    /// Sampling time t_s (s), a whole number of ticks.
-    pub sample_time_s: f64,
-    /// Horizon N.
-    pub horizon: usize,
-    /// Effort weight rho of (23).
-    pub rho: f64,
-    /// Wall-clock budget of one solve (ms).
+/// A change of the guidance's solve budget, `[[guidance.budget-changes]]`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct BudgetChange {
+    /// Simulated time of the change (`t-s`, read as ns).
+    #[serde(rename = "t-s", with = "units::seconds")]
+    pub t_ns: u64,
+    /// The new budget (ms).
     pub budget_ms: f64,
-    /// Lockstep delay d (s).
-    pub delay_s: f64,
-    /// RK4 substeps of the model per sample.
+}
+
+/// `[guidance]`: the NMPC guidance of seed 000 section 3, defaults from its section 4.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct GuidanceConfig {
+    /// Sampling time t_s (`sample-time-s`, read as ns), a whole number of ticks. Default
+    /// 0.1 s.
+    #[serde(rename = "sample-time-s", with = "units::seconds")]
+    pub sample_time_ns: u64,
+    /// Horizon N. Default 20.
+    pub horizon: usize,
+    /// Effort weight rho of (23). Default 0.01.
+    pub rho: f64,
+    /// Wall-clock budget of one solve (ms). Default 80 (80% of t_s).
+    pub budget_ms: f64,
+    /// Lockstep delay d from the sample to the plan taking effect (`delay-s`, read as ns),
+    /// a whole number of ticks. Default 0 (the paper).
+    #[serde(rename = "delay-s", with = "units::seconds")]
+    pub delay_ns: u64,
+    /// RK4 substeps of the prediction model per sample. Default 10.
     pub substeps: usize,
-    /// KKT tolerance.
+    /// KKT tolerance. Default 1e-6.
     pub kkt_tol: f64,
-    /// Largest SQP iterations per solve.
+    /// Largest SQP iterations per solve. Default 30.
     pub max_iterations: usize,
-    /// Nominal wall cost of one SQP iteration, for lockstep budgets (ms).
+    /// Lockstep only: the nominal wall cost of one SQP iteration (ms); a lockstep solve may
+    /// take budget-ms / lockstep-iteration-ms iterations. Default 4 (an SQP iteration of
+    /// scenario A costs ~3 ms on 2 cores: `cargo bench -p guidance --bench closed_loop`).
     pub lockstep_iteration_ms: f64,
-    /// `(t_s, budget_ms)`: from simulated time t_s on, the budget is budget_ms.
-    pub budget_changes: Vec<(f64, f64)>,
+    /// Changes of the budget during the run, in time order (for deadline tests).
+    pub budget_changes: Vec<BudgetChange>,
+}
+
+impl Default for GuidanceConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
 }
 
 impl GuidanceConfig {
     /// Seed 000 section 4: t_s = 0.1 s, N = 20, rho = 0.01; budget 80 ms, d = 0.
     pub const fn paper() -> Self {
         Self {
-            sample_time_s: 0.1,
+            sample_time_ns: 100_000_000,
             horizon: 20,
             rho: 0.01,
             budget_ms: 80.0,
-            delay_s: 0.0,
+            delay_ns: 0,
             substeps: 10,
             kkt_tol: 1e-6,
             max_iterations: 30,
@@ -219,13 +324,35 @@ impl GuidanceConfig {
         }
     }
 
-    /// The solve budget in force at simulated time `t_s` (ms).
-    pub fn budget_at(&self, t_s: f64) -> f64 {
+    /// The sampling time t_s (s).
+    pub fn sample_time_s(&self) -> f64 {
+        units::secs(self.sample_time_ns)
+    }
+
+    /// The lockstep delay d (s).
+    pub fn delay_s(&self) -> f64 {
+        units::secs(self.delay_ns)
+    }
+
+    /// The sampling instant after a sample taken at `t_ns`.
+    pub fn next_sample_ns(&self, t_ns: u64) -> u64 {
+        (t_ns / self.sample_time_ns + 1) * self.sample_time_ns
+    }
+
+    /// The sampling instants from `next_ns` (the one due) up to a sample taken at `t_ns`
+    /// that had no solve: deadlines missed, counted the same by the guidance and the
+    /// launcher.
+    pub fn samples_skipped(&self, next_ns: u64, t_ns: u64) -> u64 {
+        t_ns.saturating_sub(next_ns) / self.sample_time_ns
+    }
+
+    /// The solve budget in force at simulated time `t_ns` (ms).
+    pub fn budget_at(&self, t_ns: u64) -> f64 {
         self.budget_changes
             .iter()
             .rev()
-            .find(|(t, _)| *t <= t_s)
-            .map_or(self.budget_ms, |(_, ms)| *ms)
+            .find(|b| b.t_ns <= t_ns)
+            .map_or(self.budget_ms, |b| b.budget_ms)
     }
 }
 
@@ -241,17 +368,15 @@ pub struct Scenario {
     /// Seed of every random generator of the run.
     pub seed: u64,
     /// The vehicle.
-    pub vehicle: VehicleParams,
-    /// Whether the actuator bounds are enforced (mixer allocates inside them, plant clamps).
-    pub actuator_limits: bool,
+    pub vehicle: VehicleConfig,
     /// Initial state x(t_0), eq. (14).
     pub initial: [f64; 12],
     /// The wayset.
     pub wayset: Wayset,
-    /// Time the true state must stay inside the wayset to end the run (s).
-    pub hold_s: f64,
-    /// Largest simulated time of the run (s).
-    pub time_limit_s: f64,
+    /// Time the true state must stay inside the wayset to end the run (ns).
+    pub hold_ns: u64,
+    /// Largest simulated time of the run (ns).
+    pub time_limit_ns: u64,
     /// The mission, sorted by time.
     pub mission: Vec<MissionItem>,
     /// Plant options.
@@ -265,7 +390,7 @@ pub struct Scenario {
     /// Injected faults, in file order.
     pub faults: Vec<faults::Fault>,
     /// Services restarted when their process exits, with their largest number of restarts.
-    pub restart: std::collections::BTreeMap<String, u32>,
+    pub restart: std::collections::BTreeMap<ServiceId, u32>,
     /// The consumers' fallback parameters.
     pub fallbacks: faults::FallbackConfig,
     /// Cores and priorities of services.
@@ -287,8 +412,8 @@ impl Scenario {
             .collect()
     }
 
-    /// The faults on the topic of path `topic` (`controller/wrench`, ...).
-    pub fn topic_faults(&self, topic: &str) -> Vec<faults::Fault> {
+    /// The faults on `topic`.
+    pub fn topic_faults(&self, topic: ipc_types::Topic) -> Vec<faults::Fault> {
         self.faults
             .iter()
             .filter(|f| f.topic() == Some(topic))
@@ -296,20 +421,37 @@ impl Scenario {
             .collect()
     }
 
-    /// Reads and validates a scenario file.
-    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            file: path.into(),
-            source,
-        })?;
-        Self::parse(path, &text)
+    /// The largest simulated time of the run (s).
+    pub fn time_limit_s(&self) -> f64 {
+        units::secs(self.time_limit_ns)
     }
 
-    /// Parses and validates scenario text; `path` names it in errors.
-    pub fn parse(path: &Path, text: &str) -> Result<Self, ScenarioError> {
-        let raw = raw::parse(path, text)?;
-        raw::validate(path, raw)
+    /// Reads and validates a scenario file (its `extends` chain resolved).
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        Self::from_table(path, file::read(path)?)
     }
+
+    /// Parses and validates scenario text; `path` names it in errors and anchors `extends`.
+    pub fn parse(path: &Path, text: &str) -> Result<Self, ScenarioError> {
+        Self::from_table(path, file::resolve(path, text)?)
+    }
+
+    /// Validates a resolved TOML table; `path` names it in errors.
+    pub fn from_table(path: &Path, table: toml::Table) -> Result<Self, ScenarioError> {
+        validate::validate(path, raw::parse(path, table)?)
+    }
+}
+
+/// The scenario of `path` as one TOML text, its `extends` chain resolved: what
+/// `launcher check --print` shows, what a recording stores, and what derived scenarios
+/// (the timing run's, the fault table's clean twin) start from.
+pub fn resolved_text(path: &Path) -> Result<String, ScenarioError> {
+    let table = file::read(path)?;
+    toml::to_string(&table).map_err(|e| ScenarioError::Parse {
+        file: path.into(),
+        key: "(file)".into(),
+        reason: e.to_string(),
+    })
 }
 
 #[cfg(test)]
@@ -405,7 +547,7 @@ mod tests {
             (
                 "[sensors.mocap]\nlatency-s = 0.0105\n",
                 "sensors.mocap.latency-s",
-                "multiple",
+                "whole number of 1 ms ticks",
             ),
             (
                 "[sensors.range]\nmin-m = 5.0\n",
@@ -479,7 +621,7 @@ mod tests {
             (
                 "[[faults]]\nkind = \"kill\"\nservice = \"mixer\"\nat-s = 1.0\nduration-s = 1.0\n",
                 "faults[0].duration-s",
-                "takes no",
+                "unknown field",
             ),
             (
                 "[[faults]]\nkind = \"topic-drop\"\ntopic = \"plant/imu\"\nat-s = 1.0\nduration-s = 1.0\n",
@@ -489,7 +631,7 @@ mod tests {
             (
                 "[[faults]]\nkind = \"topic-drop\"\ntopic = \"controller/wrench\"\nat-s = 1.0\n",
                 "faults[0].duration-s",
-                "needs",
+                "missing field",
             ),
             (
                 "[[faults]]\nkind = \"topic-delay\"\ntopic = \"controller/wrench\"\nat-s = 1.0\nduration-s = 1.0\ndelay-s = 0.01\n",
@@ -519,7 +661,7 @@ mod tests {
             (
                 "[[faults]]\nkind = \"wind-gust\"\nat-s = 1.0\nduration-s = 1.0\nmid-tick = true\n",
                 "faults[0].mid-tick",
-                "takes no",
+                "unknown field",
             ),
             (
                 "[restart.plant]\npolicy = \"on-failure\"\n",
@@ -575,11 +717,11 @@ mod tests {
             ),
         )
         .expect("valid");
-        assert_eq!(s.restart.get("controller"), Some(&3));
+        assert_eq!(s.restart.get(&ServiceId::Controller), Some(&3));
         assert_eq!(s.fallbacks.mixer_failsafe, faults::MixerFailsafe::Descend);
-        assert_eq!(s.fallbacks.link_timeout_s, 0.03);
+        assert_eq!(s.fallbacks.link_timeout_ns, 30_000_000);
         assert_eq!(s.fallbacks.rotor_fault_spin_radps, 30.0);
-        assert_eq!(s.fallbacks.rotor_fault_s, 0.02);
+        assert_eq!(s.fallbacks.rotor_fault_ns, 20_000_000);
     }
 
     /// A kill or stall holds the lockstep plant at the first tick at or after its start,
@@ -605,10 +747,10 @@ mod tests {
         assert_eq!(b, [Some(2_000_000_000), Some(1_000_000), None, None]);
         // On at its start, off at its end, in whole nanoseconds.
         let f = faults::Fault {
-            at_s: 0.3,
-            duration_s: Some(0.1),
+            start_ns: 300_000_000,
+            duration_ns: Some(100_000_000),
             kind: faults::FaultKind::TopicDrop {
-                topic: "controller/wrench".into(),
+                topic: ipc_types::Topic::ControllerWrench,
             },
         };
         assert!(!f.active(299_999_999) && f.active(300_000_000));
@@ -621,8 +763,8 @@ mod tests {
     #[test]
     fn gust_profile_by_hand() {
         let f = |gust| faults::Fault {
-            at_s: 1.0,
-            duration_s: Some(2.0),
+            start_ns: 1_000_000_000,
+            duration_ns: Some(2_000_000_000),
             kind: faults::FaultKind::Perturbation {
                 force_g_n: [0.0, 10.0, 0.0],
                 torque_b_nm: [0.0, 0.0, 1.0],
@@ -654,5 +796,143 @@ mod tests {
         assert!(s.wayset.contains(&x));
         x[0] += 0.002;
         assert!(!s.wayset.contains(&x));
+    }
+
+    /// Every value of every shipped scenario, replaced in turn by NaN, infinities, huge,
+    /// tiny, zero and negative numbers and a value of the wrong type: each mutant is
+    /// refused naming the key (or a key of the same table, or the one it is checked
+    /// against), or it validates into a scenario whose every number is finite.
+    #[test]
+    fn mutated_scenarios_are_refused_by_key_or_stay_finite() {
+        use toml::Value;
+        fn leaves(v: &Value, key: String, out: &mut Vec<(String, Vec<Leaf>)>, path: Vec<Leaf>) {
+            match v {
+                Value::Table(t) => {
+                    for (k, v) in t {
+                        let mut p = path.clone();
+                        p.push(Leaf::Key(k.clone()));
+                        let key = if key.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{key}.{k}")
+                        };
+                        leaves(v, key, out, p);
+                    }
+                }
+                Value::Array(a) if a.iter().all(Value::is_table) => {
+                    for (i, v) in a.iter().enumerate() {
+                        let mut p = path.clone();
+                        p.push(Leaf::Index(i));
+                        leaves(v, format!("{key}[{i}]"), out, p);
+                    }
+                }
+                Value::Array(a) => {
+                    for i in 0..a.len() {
+                        let mut p = path.clone();
+                        p.push(Leaf::Index(i));
+                        out.push((key.clone(), p));
+                    }
+                }
+                _ => out.push((key, path)),
+            }
+        }
+        #[derive(Clone)]
+        enum Leaf {
+            Key(String),
+            Index(usize),
+        }
+        fn at<'a>(v: &'a mut Value, path: &[Leaf]) -> &'a mut Value {
+            path.iter().fold(v, |v, l| match (l, v) {
+                (Leaf::Key(k), Value::Table(t)) => t.get_mut(k).expect("key"),
+                (Leaf::Index(i), Value::Array(a)) => &mut a[*i],
+                _ => panic!("path"),
+            })
+        }
+        // Checks against another table's value.
+        const CROSS: [(&str, &str); 3] = [
+            ("sensors.mocap.rate-hz", "estimator.attitude-gain-per-s"),
+            (
+                "estimator.attitude-gain-per-s",
+                "estimator.attitude-gain-per-s",
+            ),
+            ("guidance.sample-time-s", "guidance.delay-s"),
+        ];
+        let table_of = |k: &str| -> String {
+            match k.rfind('.') {
+                Some(i) => k[..i].to_string(),
+                None => k.to_string(),
+            }
+        };
+        let mut files = Vec::new();
+        for dir in [scenarios_dir(), scenarios_dir().join("faults")] {
+            for e in std::fs::read_dir(&dir).expect("scenarios/") {
+                let p = e.expect("entry").path();
+                if p.extension().is_some_and(|x| x == "toml") {
+                    files.push(p);
+                }
+            }
+        }
+        files.sort();
+        let values = [
+            Value::Float(f64::NAN),
+            Value::Float(f64::INFINITY),
+            Value::Float(f64::NEG_INFINITY),
+            Value::Float(1e308),
+            Value::Float(-1e308),
+            Value::Float(1e-320),
+            Value::Float(0.0),
+            Value::Float(-1.0),
+            Value::Integer(i64::MAX),
+            Value::Integer(-1),
+            Value::String("x".into()),
+            Value::Boolean(true),
+        ];
+        let (mut refused, mut finite) = (0, 0);
+        for path in &files {
+            let base = Value::Table(file::read(path).expect("readable"));
+            let mut found = Vec::new();
+            leaves(&base, String::new(), &mut found, Vec::new());
+            for (key, leaf) in &found {
+                for value in &values {
+                    let mut m = base.clone();
+                    let slot = at(&mut m, leaf);
+                    if std::mem::discriminant(slot) == std::mem::discriminant(value)
+                        && !matches!(value, Value::Float(_) | Value::Integer(_))
+                    {
+                        continue;
+                    }
+                    *slot = value.clone();
+                    let Value::Table(t) = m else { unreachable!() };
+                    let case = format!("{}: {key} = {value}", path.display());
+                    match Scenario::from_table(path, t) {
+                        Err(e) => {
+                            let k = e.key().expect("a key").to_string();
+                            let related = k == *key
+                                || table_of(&k) == table_of(key)
+                                || k.starts_with(&format!("{key}."))
+                                || CROSS.iter().any(|(a, b)| a == key && *b == k);
+                            assert!(related, "{case}: refused on {k}: {e}");
+                            refused += 1;
+                        }
+                        Ok(sc) => {
+                            let text = format!("{sc:?}");
+                            assert!(
+                                !text.contains("NaN") && !text.contains("inf"),
+                                "{case}: accepted with a non-finite value"
+                            );
+                            let extreme = matches!(value, Value::Float(v) if !v.is_finite() || v.abs() > 1e300)
+                                || matches!(value, Value::Integer(i64::MAX));
+                            assert!(!extreme || key == "run.seed", "{case}: accepted");
+                            finite += 1;
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!("{refused} refused, {finite} finite");
+        assert!(
+            refused > 1000 && finite > 100,
+            "{refused} refused, {finite} finite"
+        );
     }
 }

@@ -2,10 +2,14 @@
 //!
 //! Noise figures are standard deviations per sample (white) or per square root of a second
 //! (random walks); every generator is seeded from `[run] seed`, so a lockstep run is
-//! deterministic.
+//! deterministic. Each table reads straight into its typed struct; a key left out takes
+//! the default of [`SensorConfig::default`] (or [`FilterConfig::default`]).
+
+use serde::Deserialize;
 
 /// `[sensors.imu]`: gyro and accelerometer, sampled every tick (1 kHz).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct ImuConfig {
     /// Gyro white noise per sample (rad/s).
     pub gyro_noise_radps: f64,
@@ -22,12 +26,15 @@ pub struct ImuConfig {
 }
 
 /// `[sensors.mocap]`: motion capture of position and attitude.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct MocapConfig {
     /// Samples per second; a divisor of 1000.
     pub rate_hz: u32,
-    /// From the sample to its arrival (s), a multiple of the 1 ms tick.
-    pub latency_s: f64,
+    /// From the sample to its arrival (`latency-s`, read as ns), a multiple of the 1 ms
+    /// tick.
+    #[serde(rename = "latency-s", with = "crate::units::seconds")]
+    pub latency_ns: u64,
     /// Position white noise per axis (m).
     pub position_noise_m: f64,
     /// Attitude white noise per axis, as a small rotation (rad).
@@ -35,7 +42,8 @@ pub struct MocapConfig {
 }
 
 /// `[sensors.range]`: a downward range sensor for altitude (seed 003's ultrasonic sensor).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RangeConfig {
     /// Samples per second; a divisor of 1000.
     pub rate_hz: u32,
@@ -50,7 +58,8 @@ pub struct RangeConfig {
 }
 
 /// All simulated sensors.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct SensorConfig {
     /// The IMU.
     pub imu: ImuConfig,
@@ -58,6 +67,24 @@ pub struct SensorConfig {
     pub mocap: MocapConfig,
     /// The range sensor.
     pub range: RangeConfig,
+}
+
+impl Default for ImuConfig {
+    fn default() -> Self {
+        SensorConfig::default().imu
+    }
+}
+
+impl Default for MocapConfig {
+    fn default() -> Self {
+        SensorConfig::default().mocap
+    }
+}
+
+impl Default for RangeConfig {
+    fn default() -> Self {
+        SensorConfig::default().range
+    }
 }
 
 impl Default for SensorConfig {
@@ -74,7 +101,7 @@ impl Default for SensorConfig {
             },
             mocap: MocapConfig {
                 rate_hz: 100,
-                latency_s: 0.01,
+                latency_ns: 10_000_000,
                 position_noise_m: 0.001,
                 attitude_noise_rad: 0.0035,
             },
@@ -90,7 +117,8 @@ impl Default for SensorConfig {
 }
 
 /// `[estimator]` filter gains of the attitude complementary filter, continuous-time.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct FilterConfig {
     /// Proportional gain k_P of the attitude correction (1/s).
     pub attitude_gain_per_s: f64,
@@ -112,7 +140,8 @@ impl Default for FilterConfig {
 }
 
 /// A sensor a fault can act on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum SensorKind {
     /// `plant/imu`.
     Imu,
@@ -152,16 +181,15 @@ pub struct SensorFault {
     pub sensor: SensorKind,
     /// What happens to it.
     pub kind: SensorFaultKind,
-    /// Start (s of simulated time).
-    pub at_s: f64,
-    /// Length (s).
-    pub duration_s: f64,
+    /// Start (ns of simulated time).
+    pub start_ns: u64,
+    /// End (ns), `None`: to the end of the run.
+    pub end_ns: Option<u64>,
 }
 
 impl SensorFault {
     /// Whether the fault is on at simulated time `t_ns`.
     pub fn active(&self, t_ns: u64) -> bool {
-        let t = t_ns as f64 * 1e-9;
-        t >= self.at_s && t < self.at_s + self.duration_s
+        t_ns >= self.start_ns && self.end_ns.is_none_or(|e| t_ns < e)
     }
 }

@@ -1,0 +1,323 @@
+//! Judging a finished run: the scenario's expectations against the run's summary, a pure
+//! function of the two (unit-tested without processes).
+
+use crate::summary::Summary;
+use scenario::Expectations;
+
+/// What of `e` the run summarised in `s` did not meet, one line each; empty when all held.
+pub fn judge(e: &Expectations, s: &Summary) -> Vec<String> {
+    let mut out = Vec::new();
+    rotors(e, s, &mut out);
+    estimation(e, s, &mut out);
+    fallback(e, s, &mut out);
+    envelope(e, s, &mut out);
+    if let Some(want) = e.reached_wayset
+        && want != s.reached_wayset
+    {
+        out.push(format!(
+            "expected reached_wayset = {want}, got {}",
+            s.reached_wayset
+        ));
+    }
+    if let Some(most) = e.guidance_deadline_misses_at_most {
+        let misses = s.guidance_deadline_misses.unwrap_or(0);
+        if misses > most {
+            out.push(format!(
+                "expected at most {most} guidance deadline misses, got {misses}"
+            ));
+        }
+    }
+    // Judged on the recording; a run with --no-record has none to judge.
+    if e.recording_complete == Some(true) && s.recording.is_some() {
+        let gaps = s.recording_gaps.unwrap_or(0);
+        if s.recording_complete != Some(true) {
+            out.push("expected a complete recording: the recorder did not finish it".into());
+        } else if gaps > 0 && !e.gaps_allowed {
+            out.push(format!(
+                "expected a complete recording: it has {gaps} sequence gaps and no fault drops messages"
+            ));
+        }
+    }
+    if let Some(n) = e.restarts
+        && s.restarts != n
+    {
+        out.push(format!("expected {n} process restarts, got {}", s.restarts));
+    }
+    if s.truth_gaps > 0 {
+        out.push(format!(
+            "plant/truth had {} gaps at the launcher",
+            s.truth_gaps
+        ));
+    }
+    out
+}
+
+fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
+    if let Some(above) = e.max_spin_demand_above_radps
+        && s.max_spin_demand_radps <= above
+    {
+        out.push(format!(
+            "expected a demanded spin above {above} rad/s, got at most {:.3}",
+            s.max_spin_demand_radps
+        ));
+    }
+    if let Some(most) = e.max_tilt_at_most_rad
+        && s.max_tilt_rad > most
+    {
+        out.push(format!(
+            "expected no applied rotor tilt above {most} rad, got {:.6}",
+            s.max_tilt_rad
+        ));
+    }
+    if let Some(most) = e.max_spin_applied_at_most_radps
+        && s.max_spin_applied_radps > most
+    {
+        out.push(format!(
+            "expected no applied spin above {most} rad/s, got {:.6}",
+            s.max_spin_applied_radps
+        ));
+    }
+}
+
+fn estimation(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
+    let est = &s.estimation_rms;
+    for (name, bound, got) in [
+        (
+            "RMS position error",
+            e.estimation_position_rms_at_most_m,
+            est.position_m,
+        ),
+        (
+            "RMS attitude error",
+            e.estimation_attitude_rms_at_most_rad,
+            est.attitude_rad,
+        ),
+        (
+            "largest position error",
+            e.estimation_position_max_at_most_m,
+            est.max_position_m,
+        ),
+    ] {
+        if let Some(most) = bound
+            && got > most
+        {
+            out.push(format!(
+                "expected an estimation {name} of at most {most}, got {got:.6}"
+            ));
+        }
+    }
+}
+
+fn fallback(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
+    let Some(want) = e.fallback else {
+        return;
+    };
+    let Some(r) = &s.fault_response else {
+        out.push(format!(
+            "expected the {} fallback, but the scenario has no faults",
+            want.name()
+        ));
+        return;
+    };
+    match (r.fallback_after_s, e.fallback_within_ns) {
+        (None, _) => out.push(format!(
+            "expected the {} fallback after the first fault (t = {:.3} s): it never engaged",
+            want.name(),
+            r.first_fault_s
+        )),
+        (Some(after), Some(w)) if after > scenario::units::secs(w) => out.push(format!(
+            "expected the {} fallback within {} s of the first fault, it took {after:.3} s",
+            want.name(),
+            scenario::units::secs(w)
+        )),
+        _ => {}
+    }
+}
+
+fn envelope(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
+    let env = &s.envelope;
+    for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
+        if let Some(lo) = e.envelope_min_position_m
+            && env.min_position_m[k] < lo[k]
+        {
+            out.push(format!(
+                "expected the true {axis} to stay above {} m, it reached {:.4} m",
+                lo[k], env.min_position_m[k]
+            ));
+        }
+        if let Some(hi) = e.envelope_max_position_m
+            && env.max_position_m[k] > hi[k]
+        {
+            out.push(format!(
+                "expected the true {axis} to stay below {} m, it reached {:.4} m",
+                hi[k], env.max_position_m[k]
+            ));
+        }
+    }
+    if let Some(most) = e.envelope_max_tilt_rad
+        && env.max_tilt_rad > most
+    {
+        out.push(format!(
+            "expected a tilt of at most {most} rad, got {:.4}",
+            env.max_tilt_rad
+        ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::summary::FaultResponse;
+    use scenario::faults::ExpectedFallback;
+
+    fn flown() -> Summary {
+        Summary {
+            reached_wayset: true,
+            max_spin_demand_radps: 800.0,
+            max_spin_applied_radps: 754.0,
+            max_tilt_rad: 0.4,
+            guidance_deadline_misses: Some(2),
+            recording: Some("r.mcap".into()),
+            recording_complete: Some(true),
+            recording_gaps: Some(0),
+            restarts: 1,
+            ..Summary::default()
+        }
+    }
+
+    #[test]
+    fn nothing_expected_nothing_fails() {
+        assert!(judge(&Expectations::default(), &flown()).is_empty());
+    }
+
+    #[test]
+    fn each_bound_fails_just_past_it_and_holds_on_it() {
+        let s = flown();
+        let cases: [(Expectations, Expectations); 6] = [
+            (
+                Expectations {
+                    max_spin_demand_above_radps: Some(800.0),
+                    ..Default::default()
+                },
+                Expectations {
+                    max_spin_demand_above_radps: Some(799.9),
+                    ..Default::default()
+                },
+            ),
+            (
+                Expectations {
+                    max_spin_applied_at_most_radps: Some(753.9),
+                    ..Default::default()
+                },
+                Expectations {
+                    max_spin_applied_at_most_radps: Some(754.0),
+                    ..Default::default()
+                },
+            ),
+            (
+                Expectations {
+                    max_tilt_at_most_rad: Some(0.39),
+                    ..Default::default()
+                },
+                Expectations {
+                    max_tilt_at_most_rad: Some(0.4),
+                    ..Default::default()
+                },
+            ),
+            (
+                Expectations {
+                    guidance_deadline_misses_at_most: Some(1),
+                    ..Default::default()
+                },
+                Expectations {
+                    guidance_deadline_misses_at_most: Some(2),
+                    ..Default::default()
+                },
+            ),
+            (
+                Expectations {
+                    reached_wayset: Some(false),
+                    ..Default::default()
+                },
+                Expectations {
+                    reached_wayset: Some(true),
+                    ..Default::default()
+                },
+            ),
+            (
+                Expectations {
+                    restarts: Some(0),
+                    ..Default::default()
+                },
+                Expectations {
+                    restarts: Some(1),
+                    ..Default::default()
+                },
+            ),
+        ];
+        for (fails, holds) in cases {
+            assert_eq!(judge(&fails, &s).len(), 1, "{fails:?}");
+            assert!(judge(&holds, &s).is_empty(), "{holds:?}");
+        }
+    }
+
+    #[test]
+    fn a_gap_fails_a_complete_recording_unless_a_fault_drops_messages() {
+        let e = Expectations {
+            recording_complete: Some(true),
+            ..Default::default()
+        };
+        let mut s = flown();
+        s.recording_gaps = Some(3);
+        assert!(judge(&e, &s)[0].contains("3 sequence gaps"));
+        let dropping = Expectations {
+            gaps_allowed: true,
+            ..e
+        };
+        assert!(judge(&dropping, &s).is_empty());
+        s.recording_complete = Some(false);
+        assert!(judge(&dropping, &s)[0].contains("did not finish"));
+        // Without a recording there is nothing to judge.
+        s.recording = None;
+        assert!(judge(&e, &s).is_empty());
+    }
+
+    #[test]
+    fn the_fallback_must_engage_in_time() {
+        let e = Expectations {
+            fallback: Some(ExpectedFallback::MixerFailsafe),
+            fallback_within_ns: Some(100_000_000),
+            ..Default::default()
+        };
+        let mut s = flown();
+        assert!(judge(&e, &s)[0].contains("no faults"));
+        s.fault_response = Some(FaultResponse {
+            first_fault_s: 2.0,
+            ..FaultResponse::default()
+        });
+        assert!(judge(&e, &s)[0].contains("never engaged"));
+        s.fault_response.as_mut().expect("set").fallback_after_s = Some(0.15);
+        assert!(judge(&e, &s)[0].contains("within 0.1 s"));
+        s.fault_response.as_mut().expect("set").fallback_after_s = Some(0.1);
+        assert!(judge(&e, &s).is_empty());
+    }
+
+    #[test]
+    fn the_envelope_is_judged_per_axis_and_truth_gaps_always_fail() {
+        let e = Expectations {
+            envelope_min_position_m: Some([-1.0, -1.0, 0.5]),
+            envelope_max_position_m: Some([2.0, 1.0, 2.0]),
+            envelope_max_tilt_rad: Some(0.5),
+            ..Default::default()
+        };
+        let mut s = flown();
+        s.envelope.min_position_m = [0.0, 0.0, 0.4];
+        s.envelope.max_position_m = [2.1, 0.0, 1.0];
+        s.envelope.max_tilt_rad = 0.6;
+        let f = judge(&e, &s);
+        assert_eq!(f.len(), 3, "{f:?}");
+        assert!(f[0].contains("true x to stay below") && f[1].contains("true z to stay above"));
+        s.truth_gaps = 1;
+        assert!(judge(&Expectations::default(), &s)[0].contains("gaps at the launcher"));
+    }
+}

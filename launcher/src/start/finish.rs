@@ -1,0 +1,177 @@
+//! The end of a run: the processes stopped upstream first, their final health collected,
+//! the summary built.
+
+use super::Observer;
+use super::flight::Flight;
+use super::setup::Run;
+use super::watch::drain;
+use crate::summary::{GuidanceFigures, Percentiles, ServiceFigures, Summary};
+use anyhow::Result;
+use ipc_types::{ServiceId, service_state};
+use scenario::Scenario;
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+/// Stops every process and builds the summary (not yet judged).
+pub fn finish(
+    mut run: Run,
+    flight: Flight,
+    sc: &Scenario,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let (wall0, wall1) = flight.wall_ns;
+    let wall_s = (wall1 - wall0) as f64 * 1e-9;
+    // CPU time of each process over the flight, read before it is stopped and reaped.
+    let cpu: BTreeMap<ServiceId, f64> = run
+        .procs
+        .iter()
+        .filter_map(|p| Some((p.id, p.cpu_seconds()?)))
+        .collect();
+    let mut failures = flight.failures.clone();
+    stop_all(&mut run, &mut failures, &mut *observer)?;
+
+    let watch = &mut run.watch;
+    let mut s = std::mem::take(&mut watch.s);
+    s.reached_wayset = watch.reached;
+    s.time_to_wayset_s = watch
+        .entered_ns
+        .filter(|_| watch.reached)
+        .map(|t| t as f64 * 1e-9);
+    s.sim_time_s = watch.last_t_ns as f64 * 1e-9;
+    s.wall_time_s = wall_s;
+    s.realtime_factor = if s.wall_time_s > 0.0 {
+        s.sim_time_s / s.wall_time_s
+    } else {
+        0.0
+    };
+    s.truth_digest = format!("{:016x}", watch.digest.finish());
+    s.estimation_rms = watch.estimation.figures(sc.estimator);
+    s.realtime_settings = std::mem::take(&mut run.realtime_settings);
+    s.faults = sc
+        .faults
+        .iter()
+        .map(|f| format!("{} at {} s", f.name(), f.at_s()))
+        .collect();
+    s.fault_response = watch.sup.response();
+    s.restarts = watch.sup.restarts;
+    s.envelope = watch.sup.envelope.clone();
+    s.events = std::mem::take(&mut watch.sup.list);
+    s.events_unlisted = watch.sup.unlisted;
+    if sc.guidance.is_some() {
+        s.guidance_deadline_misses = Some(watch.guidance.deadline_misses);
+    }
+    observer.finish(&mut s, &watch.guidance.solve_ms);
+    if sc.guidance.is_some() {
+        s.guidance = Some(guidance_figures(&mut watch.guidance));
+    }
+    for p in &mut run.procs {
+        let id = p.id;
+        let h = run.last_health.get(&id).copied().unwrap_or_default();
+        let exit = match p.poll() {
+            Some(st) if st.success() => "ok".to_string(),
+            Some(st) if flight.gone.contains(&id) || flight.player.killed(id) => {
+                format!("killed by the scenario's fault ({st})")
+            }
+            Some(st) => {
+                // The recorder's end is the recording's: judged there, not a run failure.
+                if id != ServiceId::Recorder {
+                    failures.push(format!("process {} exited with {st}", id.name()));
+                }
+                st.to_string()
+            }
+            None => "running".into(),
+        };
+        let cpu_s = cpu.get(&id).copied().unwrap_or(0.0);
+        s.services.insert(
+            id.name().into(),
+            ServiceFigures {
+                steps: h.steps,
+                mean_step_us: if h.steps > 0 {
+                    h.step_wall_ns_total as f64 / h.steps as f64 * 1e-3
+                } else {
+                    0.0
+                },
+                max_step_us: h.step_wall_ns_max as f64 * 1e-3,
+                rejected_inputs: h.rejected_inputs,
+                deadline_misses: h.deadline_misses,
+                limit_events: h.limit_events,
+                cpu_s,
+                cpu_share: cpu_s / wall_s.max(1e-9),
+                exit,
+            },
+        );
+    }
+    if let Some(path) = &run.recording {
+        let h = run
+            .last_health
+            .get(&ServiceId::Recorder)
+            .copied()
+            .unwrap_or_default();
+        let exited_ok = run
+            .procs
+            .iter_mut()
+            .find(|p| p.id == ServiceId::Recorder)
+            .and_then(|p| p.poll())
+            .is_some_and(|st| st.success());
+        s.recording = Some(path.display().to_string());
+        s.recording_complete = Some(exited_ok && h.state == service_state::STOPPING);
+        s.recording_gaps = Some(h.extra);
+        s.recording_messages = Some(h.steps);
+    }
+    drop(run);
+    failures.sort();
+    failures.dedup();
+    s.run_failed = !failures.is_empty();
+    s.failures = failures;
+    Ok(s)
+}
+
+/// Stops upstream first; keeps draining so no publisher is held on a full queue. A flight
+/// process that does not stop on SIGTERM is a failure of the run.
+fn stop_all(run: &mut Run, failures: &mut Vec<String>, observer: &mut dyn Observer) -> Result<()> {
+    for id in ServiceId::ALL {
+        let Some(p) = run.procs.iter_mut().find(|p| p.id == id) else {
+            continue;
+        };
+        // The run has ended: what still arrives is drained, not evaluated.
+        let mut ignore = true;
+        let (ports, watch, last_health) = (&run.ports, &mut run.watch, &mut run.last_health);
+        let clean = p.stop(Duration::from_secs(3), || {
+            let _ = drain(ports, watch, &mut ignore, last_health, &mut *observer);
+        });
+        if !clean && id != ServiceId::Recorder {
+            failures.push(format!(
+                "process {} did not stop on SIGTERM within 3 s and was killed",
+                id.name()
+            ));
+        }
+    }
+    let mut ignore = true;
+    drain(
+        &run.ports,
+        &mut run.watch,
+        &mut ignore,
+        &mut run.last_health,
+        observer,
+    )
+}
+
+fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
+    g.solve_ms.sort_by(f64::total_cmp);
+    g.iterations.sort_unstable();
+    GuidanceFigures {
+        plans: g.plans,
+        converged: g.converged,
+        degraded: g.degraded,
+        previous_shifted: g.previous_shifted,
+        solve_ms: Percentiles::of(&g.solve_ms),
+        iterations_p50: g
+            .iterations
+            .get(g.iterations.len() / 2)
+            .copied()
+            .unwrap_or(0),
+        iterations_max: g.iterations.last().copied().unwrap_or(0),
+        max_predicted_spin_radps: g.max_predicted_spin,
+        statuses: std::mem::take(&mut g.statuses),
+    }
+}

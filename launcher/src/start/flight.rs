@@ -1,0 +1,280 @@
+//! The flight: the supervision state of a run while simulated time goes on, from START to
+//! the end condition, a failure or an interrupt.
+
+use super::Observer;
+use super::setup::Run;
+use super::watch::drain;
+use crate::supervise::FaultPlayer;
+use anyhow::Result;
+use ipc_types::{ServiceId, event_kind, run_command, service_state};
+use runtime::clock;
+use scenario::Scenario;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// How often the launcher drains its queues and checks its children while a run flies.
+const SUPERVISOR_PERIOD: Duration = Duration::from_millis(2);
+
+/// What the launcher keeps to supervise a flight: the faults it plays, the processes gone
+/// or restarted, the lockstep breakpoints, the failures.
+pub struct Flight<'a> {
+    sc: &'a Scenario,
+    stall_timeout_s: f64,
+    /// The kills and stalls the launcher plays, and the logs of the others.
+    pub player: FaultPlayer,
+    /// Flight processes that exited and were not restarted (killed by a fault): the run
+    /// goes on without them, on the others' fallbacks.
+    pub gone: Vec<ServiceId>,
+    restarts: BTreeMap<ServiceId, u32>,
+    /// A restarted controller's pid: it gets the mission once it is READY (its subscriber
+    /// exists then; the setpoints keep no history).
+    mission_for: Option<u32>,
+    /// Lockstep breakpoints (the plant PAUSED before the tick a kill or stall is due at):
+    /// the one resumed last; the processes killed and not yet reaped; the successors not yet
+    /// READY. The plant goes on once both lists are empty.
+    resumed_ns: Option<u64>,
+    unreaped: Vec<ServiceId>,
+    unready: Vec<(ServiceId, u32)>,
+    recorder_gone: bool,
+    last_progress: (Instant, u64),
+    /// Why the run failed (a process died or stalled, an interrupt).
+    pub failures: Vec<String>,
+    /// Wall clock at START and at the end of the flight (ns).
+    pub wall_ns: (u64, u64),
+}
+
+impl<'a> Flight<'a> {
+    /// Before START.
+    pub fn new(sc: &'a Scenario, stall_timeout_s: f64) -> Self {
+        Self {
+            sc,
+            stall_timeout_s,
+            player: FaultPlayer::new(&sc.faults),
+            gone: Vec::new(),
+            restarts: BTreeMap::new(),
+            mission_for: None,
+            resumed_ns: None,
+            unreaped: Vec::new(),
+            unready: Vec::new(),
+            recorder_gone: false,
+            last_progress: (Instant::now(), 0),
+            failures: Vec::new(),
+            wall_ns: (0, 0),
+        }
+    }
+
+    /// Starts simulated time and supervises until the flight ends.
+    pub fn fly(&mut self, run: &mut Run, observer: &mut dyn Observer) -> Result<()> {
+        self.wall_ns.0 = clock::monotonic_ns();
+        run.control
+            .publish(0, 0, |c| c.command = run_command::START)?;
+        self.last_progress = (Instant::now(), 0);
+        let mut done = false;
+        while !done {
+            run.ports.truth.wait(SUPERVISOR_PERIOD)?;
+            drain(
+                &run.ports,
+                &mut run.watch,
+                &mut done,
+                &mut run.last_health,
+                &mut *observer,
+            )?;
+            if !self.step(run)? {
+                break;
+            }
+        }
+        self.player.resume_all(&run.procs);
+        // What is still queued of the flight, then nothing more: the drains while the
+        // processes stop ignore what comes (its events would miss the recording).
+        drain(
+            &run.ports,
+            &mut run.watch,
+            &mut done,
+            &mut run.last_health,
+            observer,
+        )?;
+        run.watch.ended_at_ns = None;
+        self.wall_ns.1 = clock::monotonic_ns();
+        Ok(())
+    }
+
+    /// One supervision step after a drain; false when the flight must end.
+    fn step(&mut self, run: &mut Run) -> Result<bool> {
+        if let Some(pid) = self.mission_for
+            && run
+                .last_health
+                .get(&ServiceId::Controller)
+                .is_some_and(|h| h.pid == pid && h.state >= service_state::READY)
+        {
+            crate::supervise::publish_mission(&mut run.setpoint, &self.sc.mission)?;
+            self.mission_for = None;
+        }
+        let paused_ns = run
+            .last_health
+            .get(&ServiceId::Plant)
+            .filter(|h| h.state == service_state::PAUSED)
+            .map(|h| h.header.sim_time_ns)
+            .filter(|&t| self.resumed_ns != Some(t));
+        let now_ns = paused_ns.map_or(run.watch.last_t_ns, |t| t.max(run.watch.last_t_ns));
+        let play_ns = match paused_ns {
+            Some(t) if self.guidance_idle(run, t) => t,
+            _ => run.watch.last_t_ns,
+        };
+        // The plant resumes only once what was killed is reaped (a process already gone is
+        // not reaped again).
+        let killed = self.player.tick(play_ns, &run.procs, &mut run.watch.sup);
+        self.unreaped
+            .extend(killed.into_iter().filter(|n| !self.gone.contains(n)));
+        if !self.reap(run, now_ns)? {
+            return Ok(false);
+        }
+        self.unready.retain(|&(id, pid)| {
+            !run.last_health
+                .get(&id)
+                .is_some_and(|h| h.pid == pid && h.state >= service_state::READY)
+        });
+        if let Some(t) = paused_ns
+            && play_ns == t
+            && self.unreaped.is_empty()
+            && self.unready.is_empty()
+            && self.mission_for.is_none()
+        {
+            run.control
+                .publish(t, t, |c| c.command = run_command::RESUME)?;
+            self.resumed_ns = Some(t);
+        }
+        // A killed plant takes simulated time with it: the run ends there (the others have
+        // no clock left to fall back on).
+        if self.gone.contains(&ServiceId::Plant) {
+            eprintln!(
+                "launcher: the plant is gone at t = {:.3} s: the run ends",
+                run.watch.last_t_ns as f64 * 1e-9
+            );
+            return Ok(false);
+        }
+        let alive: Vec<ServiceId> = run
+            .procs
+            .iter()
+            .map(|p| p.id)
+            .filter(|n| !self.gone.contains(n) && *n != ServiceId::Recorder)
+            .collect();
+        run.watch.sup.check_heartbeats(run.watch.last_t_ns, &alive);
+        self.watch_recorder(run, now_ns);
+        if run.watch.s.truth_messages != self.last_progress.1 {
+            self.last_progress = (Instant::now(), run.watch.s.truth_messages);
+        } else if self.last_progress.0.elapsed().as_secs_f64() > self.stall_timeout_s {
+            self.failures.push(format!(
+                "process stall: no plant/truth for {} s at t = {:.3} s",
+                self.stall_timeout_s,
+                run.watch.last_t_ns as f64 * 1e-9
+            ));
+            return Ok(false);
+        }
+        if run.stop.is_set() {
+            self.failures
+                .push("process interrupted: the launcher got SIGINT or SIGTERM".into());
+            return Ok(false);
+        }
+        Ok(true)
+    }
+
+    /// A fault is played at the breakpoint `t` once the guidance, which solves on its own
+    /// between the ticks, has published the plan of the last sample before it: then no
+    /// process is in the middle of anything.
+    fn guidance_idle(&self, run: &Run, t: u64) -> bool {
+        match &self.sc.guidance {
+            Some(g) if !self.gone.contains(&ServiceId::Guidance) && t > 0 => {
+                let s = g.sample_time_ns;
+                run.watch
+                    .guidance
+                    .last_sample_ns
+                    .is_some_and(|l| l >= (t - 1) / s * s)
+            }
+            _ => true,
+        }
+    }
+
+    /// Reaps the flight processes that exited: restarts them by the scenario's policy, lets
+    /// the run go on without a killed one, or fails the run. False when it must end.
+    fn reap(&mut self, run: &mut Run, t_ns: u64) -> Result<bool> {
+        for i in 0..run.procs.len() {
+            let id = run.procs[i].id;
+            if id == ServiceId::Recorder || self.gone.contains(&id) {
+                continue;
+            }
+            let Some(st) = run.procs[i].poll() else {
+                continue;
+            };
+            self.unreaped.retain(|&n| n != id);
+            // Reaped: iceoryx2 sees the node dead; remove its ports so no publisher waits
+            // on its queue, and so a successor starts clean.
+            let cleaned = run.bus.cleanup_dead_nodes();
+            let pid = run.procs[i].pid();
+            let detail = format!("{st} (pid {pid}); {cleaned} dead node(s) cleaned");
+            let sup = &mut run.watch.sup;
+            sup.push(t_ns, event_kind::PROCESS_EXITED, 0, Some(id), &detail);
+            sup.forget(id);
+            eprintln!(
+                "launcher: {} exited at t = {:.3} s: {detail}",
+                id.name(),
+                t_ns as f64 * 1e-9
+            );
+            let allowed = self.sc.restart.get(&id).copied().unwrap_or(0);
+            let made = self.restarts.entry(id).or_insert(0);
+            if *made < allowed {
+                *made += 1;
+                let p = run.spawner.spawn(id, &[])?;
+                let detail = format!("restart {} of {allowed}: pid {}", *made, p.pid());
+                run.procs[i] = p;
+                let sup = &mut run.watch.sup;
+                sup.restarts += 1;
+                sup.push(t_ns, event_kind::PROCESS_RESTARTED, 0, Some(id), &detail);
+                eprintln!("launcher: {} restarted ({detail})", id.name());
+                let pid = run.procs[i].pid();
+                if id == ServiceId::Controller {
+                    self.mission_for = Some(pid);
+                }
+                self.unready.push((id, pid));
+            } else if self.player.killed(id) {
+                self.gone.push(id);
+            } else {
+                self.failures.push(format!(
+                    "process {} (pid {pid}) exited during the run with {st}",
+                    id.name()
+                ));
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    /// A dead recorder must not hold up the flight: once it is reaped, remove its ports so
+    /// no reliable publisher waits on its queue.
+    fn watch_recorder(&mut self, run: &mut Run, now_ns: u64) {
+        if self.recorder_gone {
+            return;
+        }
+        let Some(r) = run.procs.iter_mut().find(|p| p.id == ServiceId::Recorder) else {
+            return;
+        };
+        let Some(st) = r.poll() else {
+            return;
+        };
+        self.recorder_gone = true;
+        self.unreaped.retain(|&n| n != ServiceId::Recorder);
+        let n = run.bus.cleanup_dead_nodes();
+        let detail = format!("{st} (pid {}); {n} dead node(s) cleaned", r.pid());
+        // In the summary; the recording it was for cannot hold it any more.
+        run.watch.sup.push(
+            now_ns,
+            event_kind::PROCESS_EXITED,
+            0,
+            Some(ServiceId::Recorder),
+            &detail,
+        );
+        eprintln!(
+            "launcher: the recorder exited at t = {:.3} s: {detail}; the flight goes on, the recording is incomplete",
+            now_ns as f64 * 1e-9
+        );
+    }
+}

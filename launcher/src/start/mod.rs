@@ -1,0 +1,196 @@
+//! `launcher start`: one run of a scenario, end to end, in four parts.
+//!
+//! 1. [`setup`]: validate the scenario (a bad file is refused before anything starts),
+//!    create every topic of the run in its own namespace from the table of
+//!    `ipc_types::visit_topics`, start the processes downstream first and wait until each
+//!    is READY, publish the mission, start the plant, apply the realtime settings.
+//! 2. [`flight`]: the [`flight::Flight`] supervises until the end condition (inside the
+//!    wayset for the hold time, or the time limit): it plays the faults, reaps, restarts,
+//!    resumes lockstep breakpoints, watches heartbeats and stalls. [`watch`] reads the
+//!    flight's topics.
+//! 3. [`finish`]: stop the processes upstream first, collect their final health, build the
+//!    summary.
+//! 4. [`crate::judge::judge`]: the expectations against the summary; exit 0 only when they
+//!    hold.
+//!
+//! Other commands plug in: `fault-table` calls [`execute`], `timing` calls it with an
+//! [`Observer`] of its own.
+
+mod finish;
+mod flight;
+mod setup;
+mod watch;
+
+use crate::exit;
+use crate::summary::Summary;
+use anyhow::Result;
+use runtime::Bus;
+use scenario::Scenario;
+use std::path::PathBuf;
+
+/// Arguments of `launcher start`.
+#[derive(clap::Args)]
+pub struct StartArgs {
+    /// The scenario file.
+    pub scenario: PathBuf,
+    /// Print the summary as one JSON object on the last line of stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Run id (the run's namespace); default: `<scenario>-<pid>-<time>`.
+    #[arg(long)]
+    pub run_id: Option<String>,
+    /// Directory of the service binaries; default: the launcher's own.
+    #[arg(long)]
+    pub bin_dir: Option<PathBuf>,
+    /// Do not record the run.
+    #[arg(long)]
+    pub no_record: bool,
+    /// Directory of the recording, `<dir>/<run-id>.mcap`.
+    #[arg(long, default_value = "logs")]
+    pub output_dir: PathBuf,
+    /// Override the scenario's time mode.
+    #[arg(long, value_enum)]
+    pub mode: Option<ModeArg>,
+    /// Wall seconds without any progress of the plant after which the run is declared stalled.
+    #[arg(long, default_value_t = 10.0)]
+    pub stall_timeout_s: f64,
+}
+
+/// `--mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModeArg {
+    /// Deterministic, as fast as the processes go.
+    Lockstep,
+    /// On the wall clock.
+    Realtime,
+}
+
+impl From<ModeArg> for scenario::TimeMode {
+    fn from(m: ModeArg) -> Self {
+        match m {
+            ModeArg::Lockstep => Self::Lockstep,
+            ModeArg::Realtime => Self::Realtime,
+        }
+    }
+}
+
+/// Something that watches a run beside the launcher's supervision (the timing
+/// measurement): it subscribes once the topics exist, drains its own ports whenever the
+/// launcher drains, and adds its figures to the summary.
+pub trait Observer {
+    /// Environment variables for the plant and the estimator.
+    fn env(&self) -> Vec<(&'static str, std::ffi::OsString)> {
+        Vec::new()
+    }
+    /// Subscribes to what it watches; the run's topics exist.
+    fn attach(&mut self, bus: &Bus, sc: &Scenario) -> Result<()>;
+    /// Drains its ports.
+    fn drain(&mut self) -> Result<()>;
+    /// The run is over: its figures into the summary (`guidance_solve_ms`: every solve).
+    fn finish(&mut self, summary: &mut Summary, guidance_solve_ms: &[f64]);
+}
+
+/// The observer of a plain run: nothing beside the launcher's own supervision.
+pub struct NoObserver;
+
+impl Observer for NoObserver {
+    fn attach(&mut self, _: &Bus, _: &Scenario) -> Result<()> {
+        Ok(())
+    }
+    fn drain(&mut self) -> Result<()> {
+        Ok(())
+    }
+    fn finish(&mut self, _: &mut Summary, _: &[f64]) {}
+}
+
+/// Runs the scenario; returns the exit code.
+pub fn start(args: &StartArgs) -> u8 {
+    match execute(args, &mut NoObserver) {
+        Ok(summary) => {
+            // A person reads the summary; with --json a script reads the last line.
+            summary.print_human();
+            if args.json {
+                match serde_json::to_string(&summary) {
+                    Ok(j) => println!("{j}"),
+                    Err(e) => eprintln!("launcher: cannot write the JSON summary: {e}"),
+                }
+            }
+            exit_code(&summary)
+        }
+        Err(code) => code,
+    }
+}
+
+/// The exit code of a finished run.
+pub fn exit_code(summary: &Summary) -> u8 {
+    if summary.run_failed {
+        exit::RUN_FAILED
+    } else if summary.expectations_met {
+        exit::OK
+    } else {
+        exit::EXPECTATION_FAILED
+    }
+}
+
+/// Loads the scenario, runs it and cleans up: the summary, or the exit code of a run that
+/// could not be made (the reason already printed).
+pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary, u8> {
+    let mut scenario = match Scenario::load(&args.scenario) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("launcher: invalid scenario: {e}");
+            return Err(exit::BAD_INPUT);
+        }
+    };
+    if let Some(m) = args.mode {
+        scenario.mode = m.into();
+    }
+    let run_id = match &args.run_id {
+        Some(id) => id.clone(),
+        None => {
+            let t = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_millis() % 100_000_000)
+                .unwrap_or(0);
+            format!("{}-{}-{t}", scenario.name, std::process::id())
+        }
+    };
+    if let Err(e) = ipc_types::validate_run_id(&run_id) {
+        eprintln!("launcher: --run-id: {e}");
+        return Err(exit::BAD_INPUT);
+    }
+    // A run whose launcher was killed leaves its shared memory behind: remove it now.
+    for (id, n) in runtime::clean_dead_runs(&run_id) {
+        eprintln!("launcher: removed {n} stale files of dead run {id}");
+    }
+    let result = run(args, &scenario, &run_id, observer);
+    // Every port and process of the run is gone by now, except observers that joined it (an
+    // attached recorder closes its file once the plant is gone): let them leave first, then
+    // remove what the run left in shared memory.
+    let t0 = std::time::Instant::now();
+    while runtime::nodes_alive(&run_id) > 0 && t0.elapsed() < std::time::Duration::from_secs(3) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    runtime::remove_run_resources(&run_id);
+    result.map_err(|e| {
+        eprintln!("launcher: run {run_id} failed: {e:#}");
+        exit::RUN_FAILED
+    })
+}
+
+/// One run: set up, fly, stop, judge.
+fn run(
+    args: &StartArgs,
+    sc: &Scenario,
+    run_id: &str,
+    observer: &mut dyn Observer,
+) -> Result<Summary> {
+    let mut run = setup::Run::start(args, sc, run_id, &mut *observer)?;
+    let mut flight = flight::Flight::new(sc, args.stall_timeout_s);
+    flight.fly(&mut run, &mut *observer)?;
+    let mut s = finish::finish(run, flight, sc, &mut *observer)?;
+    let expectations = crate::judge::judge(&sc.expect, &s);
+    s.expectations_met = expectations.is_empty() && s.failures.is_empty();
+    s.failures.extend(expectations);
+    Ok(s)
+}

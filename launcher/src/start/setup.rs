@@ -1,0 +1,314 @@
+//! Setting a run up: its topics, its processes downstream first, readiness, the mission,
+//! the plant, the realtime settings.
+
+use super::watch::{EstimationWatch, GuidanceWatch, LastHealth, Ports, Watch, drain};
+use super::{Observer, StartArgs};
+use crate::procs::{Proc, bin_dir};
+use crate::summary::Summary;
+use crate::supervise::Supervision;
+use anyhow::{Context, Result, bail};
+use ipc_types::{
+    Event, Health, Payload, RunControl, ServiceId, Setpoint, Topic, TopicVisitor, service_state,
+};
+use runtime::digest::Fnv;
+use runtime::{Bus, Delivery, Pub, StopFlag};
+use scenario::{Scenario, TimeMode};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// How a service's process is started (at the start, and again for a restart).
+pub struct Spawner {
+    bins: PathBuf,
+    run_id: String,
+    scenario: PathBuf,
+    mode: TimeMode,
+    env: Vec<(&'static str, std::ffi::OsString)>,
+}
+
+impl Spawner {
+    /// Starts the process of `id`, with `extra` arguments.
+    pub fn spawn(&self, id: ServiceId, extra: &[&std::ffi::OsStr]) -> Result<Proc> {
+        // The observer's environment (the timing baseline) is for the ends of the hop it
+        // times.
+        let env: Vec<(&str, &std::ffi::OsStr)> = match id {
+            ServiceId::Plant | ServiceId::Estimator => {
+                self.env.iter().map(|(k, v)| (*k, v.as_os_str())).collect()
+            }
+            _ => Vec::new(),
+        };
+        Proc::spawn(
+            &self.bins,
+            id,
+            &self.run_id,
+            &self.scenario,
+            self.mode.name(),
+            extra,
+            &env,
+        )
+    }
+}
+
+/// A run in flight: its ports, its processes, what the launcher has seen of it.
+pub struct Run {
+    pub bus: Bus,
+    pub stop: StopFlag,
+    pub spawner: Spawner,
+    pub ports: Ports,
+    pub watch: Watch,
+    pub last_health: LastHealth,
+    pub procs: Vec<Proc>,
+    pub setpoint: Pub<Setpoint>,
+    pub control: Pub<RunControl>,
+    /// The recording's path, unless `--no-record`.
+    pub recording: Option<PathBuf>,
+    /// What the realtime settings gave, per service.
+    pub realtime_settings: Vec<String>,
+    /// Held open while the run lasts (PM QoS).
+    pub _dma_latency: Option<std::fs::File>,
+}
+
+/// Creates every topic of the table, with the one QoS of the runtime.
+struct Create<'a>(&'a Bus);
+
+impl TopicVisitor for Create<'_> {
+    type Error = anyhow::Error;
+    fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
+        self.0.ensure_topic::<T>(topic)
+    }
+}
+
+impl Run {
+    /// Sets the run up to the moment simulated time can start.
+    pub fn start(
+        args: &StartArgs,
+        sc: &Scenario,
+        run_id: &str,
+        observer: &mut dyn Observer,
+    ) -> Result<Self> {
+        let stop = StopFlag::install()?;
+        let bus = Bus::new(run_id, "launcher")?;
+        // The run's shared memory is its user's alone (iceoryx2 leaves its node counter
+        // open to everyone).
+        runtime::restrict_run_files(run_id);
+        // Every topic exists before any process starts.
+        ipc_types::visit_topics(&mut Create(&bus))?;
+        observer.attach(&bus, sc)?;
+        let ports = Ports::new(&bus, sc)?;
+        let setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
+        let control = bus.publisher::<RunControl>(Topic::LauncherControl, Delivery::Reliable)?;
+        let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
+        let spawner = Spawner {
+            bins: bin_dir(args.bin_dir.as_deref())?,
+            run_id: run_id.into(),
+            scenario: std::fs::canonicalize(&sc.file)
+                .with_context(|| format!("resolving {}", sc.file.display()))?,
+            mode: sc.mode,
+            env: observer.env(),
+        };
+        let watch = Watch {
+            estimation: EstimationWatch::default(),
+            wayset: sc.wayset,
+            hold_ns: sc.hold_ns,
+            end_ns: sc.time_limit_ns,
+            entered_ns: None,
+            reached: false,
+            last_t_ns: 0,
+            ended_at_ns: None,
+            next_seq: 0,
+            digest: Fnv::default(),
+            guidance: GuidanceWatch::default(),
+            guidance_config: sc.guidance.clone(),
+            sup: Supervision::new(events, &sc.faults, sc.expect.fallback),
+            s: Summary {
+                run_id: run_id.into(),
+                scenario: sc.name.clone(),
+                scenario_file: sc.file.display().to_string(),
+                mode: sc.mode.name().into(),
+                ..Summary::default()
+            },
+        };
+        let mut run = Self {
+            bus,
+            stop,
+            spawner,
+            ports,
+            watch,
+            last_health: LastHealth::new(),
+            procs: Vec::new(),
+            setpoint,
+            control,
+            recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
+            realtime_settings: Vec::new(),
+            _dma_latency: None,
+        };
+        run.spawn_all(sc, observer)?;
+        Ok(run)
+    }
+
+    /// The processes, downstream first so each is listening before anything flows; the
+    /// plant last, once the mission is out.
+    fn spawn_all(&mut self, sc: &Scenario, observer: &mut dyn Observer) -> Result<()> {
+        if let Some(path) = self.recording.clone() {
+            let p = self.spawner.spawn(
+                ServiceId::Recorder,
+                &["--output".as_ref(), path.as_os_str()],
+            )?;
+            self.procs.push(p);
+        }
+        let downstream: Vec<ServiceId> = ServiceId::ALL
+            .into_iter()
+            .filter(|&id| {
+                id != ServiceId::Plant
+                    && id != ServiceId::Recorder
+                    && (id != ServiceId::Guidance || sc.guidance.is_some())
+            })
+            .collect();
+        for &id in &downstream {
+            let p = self.spawner.spawn(id, &[])?;
+            self.procs.push(p);
+        }
+        // The recorder too: its subscribers must exist before the mission goes out, since
+        // setpoints keep no history (a recorder that came up late missed the first setpoint).
+        let mut listening = downstream;
+        if self.recording.is_some() {
+            listening.push(ServiceId::Recorder);
+        }
+        self.await_health(&listening, &mut *observer, ready)?;
+        crate::supervise::publish_mission(&mut self.setpoint, &sc.mission)?;
+        let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
+        self.procs.push(plant);
+        self.await_health(&[ServiceId::Plant], &mut *observer, ready)?;
+        self.apply_realtime(sc);
+        // Every publisher of the run exists now; the drains of await_health have connected
+        // the launcher's subscribers to them. The recorder connects on its own: wait until
+        // it says every topic is, so it misses nothing.
+        if self.recording.is_some() {
+            self.await_health(&[ServiceId::Recorder], observer, connected)?;
+        }
+        Ok(())
+    }
+
+    /// Cores and priorities, applied to every thread of each process now that all are
+    /// READY.
+    fn apply_realtime(&mut self, sc: &Scenario) {
+        // A realtime run that asks for realtime settings also keeps the cores out of deep
+        // idle states for its duration (PM QoS: 0 us wakeup latency while the file stays
+        // open): on a virtual machine's halt-polling idle driver, an idle core otherwise
+        // exits to the host and wakes tens of microseconds late.
+        if sc.mode == TimeMode::Realtime && !sc.realtime.is_empty() {
+            match hold_cpu_dma_latency() {
+                Ok(f) => {
+                    self.realtime_settings
+                        .push("cpu_dma_latency: held at 0 us (no deep idle)".into());
+                    self._dma_latency = Some(f);
+                }
+                Err(e) => {
+                    let msg = format!("cpu_dma_latency: refused: {e}");
+                    eprintln!("launcher: {msg}");
+                    self.realtime_settings.push(msg);
+                }
+            }
+        }
+        for rt in &sc.realtime {
+            if sc.mode == TimeMode::Lockstep {
+                // Lockstep waits poll: a SCHED_FIFO poller pinned beside the process it
+                // waits for would starve it (a lockstep run of timing.toml crawled at ~1%
+                // of real time).
+                self.realtime_settings.push(format!(
+                    "{}: not applied in lockstep (its waits poll; realtime settings are for realtime runs)",
+                    rt.service.name()
+                ));
+                continue;
+            }
+            if let Some(p) = self.procs.iter().find(|p| p.id == rt.service) {
+                let outcome = p.apply_realtime(rt.cpu, rt.priority);
+                if outcome.contains("refused") {
+                    eprintln!("launcher: {outcome}");
+                }
+                self.realtime_settings.push(outcome);
+            }
+        }
+    }
+
+    /// Waits until every service of `ids` passes `test` on its health, draining the
+    /// launcher's queues (which connects its subscribers to the new publishers) and watching
+    /// the children. Drains once more after the last one, so the connections to the
+    /// publishers created just before it exist too.
+    fn await_health(
+        &mut self,
+        ids: &[ServiceId],
+        observer: &mut dyn Observer,
+        test: fn(&LastHealth, ServiceId) -> bool,
+    ) -> Result<()> {
+        let t0 = Instant::now();
+        let mut done = false;
+        loop {
+            drain(
+                &self.ports,
+                &mut self.watch,
+                &mut done,
+                &mut self.last_health,
+                &mut *observer,
+            )?;
+            if ids.iter().all(|&id| test(&self.last_health, id)) {
+                return drain(
+                    &self.ports,
+                    &mut self.watch,
+                    &mut done,
+                    &mut self.last_health,
+                    observer,
+                );
+            }
+            check_alive(&mut self.procs)?;
+            if t0.elapsed() > Duration::from_secs(20) {
+                bail!(
+                    "services not ready after 20 s: {:?}",
+                    ids.iter()
+                        .filter(|&&id| !test(&self.last_health, id))
+                        .map(|id| id.name())
+                        .collect::<Vec<_>>()
+                );
+            }
+            if self.stop.is_set() {
+                bail!("interrupted while starting");
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+}
+
+/// READY or beyond.
+fn ready(lh: &LastHealth, id: ServiceId) -> bool {
+    lh.get(&id).is_some_and(|h| h.state >= service_state::READY)
+}
+
+/// Every input connected (the recorder's health counts its topics).
+fn connected(lh: &LastHealth, id: ServiceId) -> bool {
+    lh.get(&id)
+        .is_some_and(|h: &Health| h.inputs_expected > 0 && h.inputs_connected >= h.inputs_expected)
+}
+
+/// Opens `/dev/cpu_dma_latency` and asks for 0 us; the request holds while the file is open.
+fn hold_cpu_dma_latency() -> std::io::Result<std::fs::File> {
+    use std::io::Write;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")?;
+    f.write_all(&0i32.to_ne_bytes())?;
+    Ok(f)
+}
+
+/// Fails when a flight process has exited. The recorder is not one: if it dies the flight
+/// goes on, and the summary says the recording is incomplete.
+fn check_alive(procs: &mut [Proc]) -> Result<()> {
+    for p in procs.iter_mut().filter(|p| p.id != ServiceId::Recorder) {
+        if let Some(st) = p.poll() {
+            bail!(
+                "process {} (pid {}) exited during the run with {st}",
+                p.id.name(),
+                p.pid()
+            );
+        }
+    }
+    Ok(())
+}

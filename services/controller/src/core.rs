@@ -1,0 +1,380 @@
+//! The controller without transport: everything it keeps from tick to tick and every
+//! decision it makes (the copper-rs task shape). [`crate::node`] drains the topics into it,
+//! asks it for the tick's wrench and publishes it.
+//!
+//! The fallback ladder of ARCHITECTURE.md lives here: a fresh plan, the last plan shifted by
+//! time, hold the last commanded position ([`PlanFollower`], mode NOMINAL, STALE_PLAN,
+//! HOLD); without estimates, the last wrench for the state timeout, then dead reckoning on
+//! the IMU from the last estimate, level, descending (mode DESCENT); before any estimate,
+//! the hover thrust, level.
+
+use crate::dead_reckoning::DeadReckoner;
+use crate::mission::{self, Mission};
+use crate::plan::{self, PlanFollower};
+use ipc_types::{EstimatedState, Plan, Setpoint, Wrench, control_mode};
+use scenario::{Scenario, VehicleConfig};
+use std::collections::VecDeque;
+use vehicle::control::OutputCommand;
+use vehicle::{Gains, Vector3, VehicleParams};
+
+/// Largest |theta| accepted (rad): M(alpha) of eq. (16) is singular at pi/2.
+const PITCH_LIMIT: f64 = 1.4;
+
+/// Largest |position| (m), |velocity| (m/s) and |body rate| (rad/s) accepted: far outside
+/// any flight, a corrupted estimate.
+const STATE_LIMITS: [f64; 3] = [1e4, 1e3, 1e3];
+
+/// Whether an estimate can be flown on.
+pub fn valid(s: &EstimatedState) -> bool {
+    let x = &s.x;
+    x.iter().all(|v| v.is_finite())
+        && x[4].abs() < PITCH_LIMIT
+        && x[0..3].iter().all(|v| v.abs() < STATE_LIMITS[0])
+        && x[6..9].iter().all(|v| v.abs() < STATE_LIMITS[1])
+        && x[9..12].iter().all(|v| v.abs() < STATE_LIMITS[2])
+        && s.quat_gb.iter().all(|v| v.is_finite())
+}
+
+/// The vehicle's flight law, chosen once from the scenario's vehicle: u = h(x, y_bar).
+#[derive(Debug, Clone, Copy)]
+pub enum FlightLaw {
+    /// Seed 000's PD law (29)-(30) on the thrust-vectoring quadrotor.
+    TiltQuadPd {
+        /// The vehicle.
+        params: VehicleParams,
+        /// k1..k4.
+        gains: Gains,
+    },
+}
+
+impl FlightLaw {
+    /// The law of the scenario's vehicle.
+    pub fn of(sc: &Scenario) -> Self {
+        match sc.vehicle {
+            VehicleConfig::TiltQuad(t) => Self::TiltQuadPd {
+                params: t.params,
+                gains: sc.gains,
+            },
+        }
+    }
+
+    /// Body force and torque for state `x` and command `y`.
+    pub fn wrench(&self, x: &[f64; 12], y: &OutputCommand) -> (Vector3<f64>, Vector3<f64>) {
+        match self {
+            Self::TiltQuadPd { params, gains } => vehicle::control::pd_control(params, gains, x, y),
+        }
+    }
+
+    /// The body force that holds the vehicle level in hover (N).
+    pub fn hover_force(&self) -> [f64; 3] {
+        match self {
+            Self::TiltQuadPd { params, .. } => [0.0, 0.0, params.weight_n()],
+        }
+    }
+
+    /// g (m/s^2), for the dead reckoning.
+    pub fn gravity_mps2(&self) -> f64 {
+        match self {
+            Self::TiltQuadPd { params, .. } => params.gravity_mps2,
+        }
+    }
+}
+
+/// What a plan did to the follower.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanIn {
+    /// Flown from its start.
+    Accepted,
+    /// Not finite or out of range: counted, and its sample flies on the previous plan.
+    Rejected,
+}
+
+/// The controller's state.
+#[derive(Debug)]
+pub struct ControllerCore {
+    law: FlightLaw,
+    timeout_ns: u64,
+    descent_rate_mps: f64,
+    follower: PlanFollower,
+    mission: Mission,
+    /// Before any setpoint holds: the first estimated position, level.
+    hold: Option<OutputCommand>,
+    /// The newest wrench computed from an estimate.
+    last: Option<Wrench>,
+    /// The newest valid estimate.
+    state: Option<EstimatedState>,
+    /// IMU samples since the last estimate, for the dead reckoning.
+    imu: VecDeque<(u64, [f64; 3], [f64; 3])>,
+    /// The dead reckoning, once estimates have stopped.
+    reckoner: Option<DeadReckoner>,
+}
+
+impl ControllerCore {
+    /// The controller of a scenario, before any input.
+    pub fn new(sc: &Scenario) -> Self {
+        Self {
+            law: FlightLaw::of(sc),
+            timeout_ns: sc.fallbacks.state_timeout_ns,
+            descent_rate_mps: sc.fallbacks.descent_rate_mps,
+            follower: PlanFollower::default(),
+            mission: Mission::default(),
+            hold: None,
+            last: None,
+            state: None,
+            imu: VecDeque::new(),
+            reckoner: None,
+        }
+    }
+
+    /// The state timeout (ns).
+    pub fn timeout_ns(&self) -> u64 {
+        self.timeout_ns
+    }
+
+    /// A setpoint of the mission; false when it is rejected.
+    pub fn setpoint(&mut self, s: Setpoint) -> bool {
+        let ok = mission::valid(&s);
+        if ok {
+            self.mission.insert(s);
+        }
+        ok
+    }
+
+    /// An IMU sample (the vehicle's clock, and the dead reckoning's input).
+    pub fn imu(&mut self, t_ns: u64, gyro: [f64; 3], accel: [f64; 3]) {
+        if self.imu.len() >= 4096 {
+            self.imu.pop_front();
+        }
+        self.imu.push_back((t_ns, gyro, accel));
+    }
+
+    /// An estimate, with the vehicle's clock (the newest IMU tick): accepted unless invalid
+    /// or older than the state timeout at that clock.
+    pub fn estimate(&mut self, s: &EstimatedState, clock_ns: Option<u64>) -> bool {
+        let t = s.header.sim_time_ns;
+        if !valid(s) || clock_ns.is_some_and(|c| c > t + self.timeout_ns) {
+            return false;
+        }
+        self.state = Some(*s);
+        self.reckoner = None;
+        while self.imu.front().is_some_and(|(ti, _, _)| *ti <= t) {
+            self.imu.pop_front();
+        }
+        true
+    }
+
+    /// A plan of the guidance; `due` is the sample the tick waits for (lockstep), whose
+    /// rejected plan means flying on the previous one.
+    pub fn plan(&mut self, p: Plan, due: Option<u64>) -> PlanIn {
+        if plan::valid(&p) {
+            self.follower.insert(p);
+            PlanIn::Accepted
+        } else {
+            if due == Some(p.header.sim_time_ns) {
+                self.follower.skip_sample(p.header.sim_time_ns);
+            }
+            PlanIn::Rejected
+        }
+    }
+
+    /// Whether the plan of sample `t_k_ns` (or a later one) has arrived.
+    pub fn has_sample(&self, t_k_ns: u64) -> bool {
+        self.follower.has_sample(t_k_ns)
+    }
+
+    /// The simulated time of the newest valid estimate.
+    pub fn contact_ns(&self) -> Option<u64> {
+        self.state.map(|s| s.header.sim_time_ns)
+    }
+
+    /// The wrench of an accepted estimate: the plan in force, else the mission's setpoint,
+    /// else hold; and whether a plan or a setpoint was in force (a wrench off NOMINAL then
+    /// flies a fallback of the ladder, counted as a limit event).
+    pub fn step(&mut self, s: &EstimatedState) -> (Wrench, bool) {
+        let t = s.header.sim_time_ns;
+        // Without guidance the follower holds no plan and yields nothing.
+        let active = self
+            .follower
+            .command(t)
+            .map(|(mode, y)| (u32::MAX, mode, y))
+            .or_else(|| {
+                self.mission
+                    .active(t)
+                    .map(|(i, y)| (i, control_mode::NOMINAL, y))
+            });
+        let commanded = active.is_some();
+        let (index, mode, y) = match active {
+            Some(a) => a,
+            None => {
+                let y = *self.hold.get_or_insert(OutputCommand {
+                    pos_g: Vector3::new(s.x[0], s.x[1], s.x[2]),
+                    euler: Vector3::new(0.0, 0.0, s.x[5]),
+                });
+                (u32::MAX, control_mode::HOLD, y)
+            }
+        };
+        let (f, tq) = self.law.wrench(&s.x, &y);
+        let w = Wrench {
+            force_b_n: f.into(),
+            torque_b_nm: tq.into(),
+            setpoint_index: index,
+            mode,
+            ..Wrench::default()
+        };
+        self.last = Some(w);
+        (w, commanded)
+    }
+
+    /// The wrench of a tick at `clock_ns` whose estimate did not come, `age` after the last
+    /// contact: the last wrench while within the timeout, then the descent on dead
+    /// reckoning, or the hover thrust before any estimate.
+    pub fn fallback(&mut self, clock_ns: u64, age: u64) -> Wrench {
+        match (age <= self.timeout_ns, self.last, self.state) {
+            // Late but within the timeout: the last wrench again.
+            (true, Some(w), _) => w,
+            // Lost: dead reckoning from the last estimate, descending.
+            (_, _, Some(s)) => {
+                let g = self.law.gravity_mps2();
+                let r = self
+                    .reckoner
+                    .get_or_insert_with(|| DeadReckoner::new(&s, g));
+                for &(t, g, a) in &self.imu {
+                    if t <= clock_ns {
+                        r.imu(t, g, a);
+                    }
+                }
+                self.imu.retain(|(t, _, _)| *t > clock_ns);
+                let y = r.descent(clock_ns, self.descent_rate_mps);
+                let (f, t) = self.law.wrench(&r.x(), &y);
+                Wrench {
+                    force_b_n: f.into(),
+                    torque_b_nm: t.into(),
+                    setpoint_index: u32::MAX,
+                    mode: control_mode::DESCENT,
+                    ..Wrench::default()
+                }
+            }
+            // Never had an estimate: hover thrust, level, until one comes.
+            (_, _, None) => Wrench {
+                force_b_n: self.law.hover_force(),
+                setpoint_index: u32::MAX,
+                mode: control_mode::HOLD,
+                ..Wrench::default()
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    const TICK: u64 = ipc_types::TICK_NS;
+
+    fn scenario(file: &str) -> Scenario {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        Scenario::load(&dir.join(file)).expect("a shipped scenario")
+    }
+
+    fn estimate(t_ns: u64, x: [f64; 12]) -> EstimatedState {
+        let mut s = EstimatedState {
+            x,
+            quat_gb: [1.0, 0.0, 0.0, 0.0],
+            ..EstimatedState::default()
+        };
+        s.header.sim_time_ns = t_ns;
+        s
+    }
+
+    fn plan(t_k: u64, x: f64) -> Plan {
+        let mut p = Plan {
+            start_ns: t_k,
+            sample_ns: 100_000_000,
+            horizon: 3,
+            ..Plan::default()
+        };
+        p.header.sim_time_ns = t_k;
+        for j in 0..3 {
+            p.y_bar[j] = [x, 0.0, 1.0, 0.0, 0.0, 0.0];
+        }
+        p
+    }
+
+    const HOVER_AT_1M: [f64; 12] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
+    /// The whole ladder on the thrust-vectoring quadrotor of paper-a, driven tick by tick:
+    /// a fresh plan flies NOMINAL, the same plan shifted two samples on flies STALE_PLAN,
+    /// past its horizon the controller holds, and once estimates stop it holds the last
+    /// wrench for the timeout and then descends on dead reckoning.
+    #[test]
+    fn the_ladder_fresh_shifted_hold_dead_reckoning() {
+        let sc = scenario("paper-a.toml");
+        let mut c = ControllerCore::new(&sc);
+        assert_eq!(c.plan(plan(0, 1.0), Some(0)), PlanIn::Accepted);
+        let mode_at = |c: &mut ControllerCore, t: u64| {
+            let s = estimate(t, HOVER_AT_1M);
+            assert!(c.estimate(&s, Some(t)));
+            c.step(&s).0.mode
+        };
+        assert_eq!(mode_at(&mut c, 50 * TICK), control_mode::NOMINAL);
+        assert_eq!(mode_at(&mut c, 250 * TICK), control_mode::STALE_PLAN);
+        assert_eq!(mode_at(&mut c, 350 * TICK), control_mode::HOLD);
+        // The plan of x = 1 pulls forward: positive body x force with a level attitude.
+        let (w, _) = c.step(&estimate(351 * TICK, HOVER_AT_1M));
+        assert!(w.force_b_n[0] > 0.0, "{w:?}");
+        // Estimates stop after 351 ms: within the timeout the last wrench again.
+        let timeout = c.timeout_ns();
+        let held = c.fallback(351 * TICK + timeout, timeout);
+        assert_eq!(held, w);
+        // Past it: dead reckoning, descending, from the last estimate.
+        for k in 352..=400 {
+            c.imu(k * TICK, [0.0; 3], [0.0, 0.0, sc.vehicle.gravity_mps2()]);
+        }
+        let d = c.fallback(400 * TICK, 49 * TICK);
+        assert_eq!(d.mode, control_mode::DESCENT);
+        // Level: the force points up the body z axis, less than the hover weight once the
+        // altitude setpoint is below the reckoned altitude.
+        assert!(
+            d.force_b_n[2] > 0.0 && d.force_b_n[2] < c.law.hover_force()[2],
+            "{d:?}"
+        );
+    }
+
+    #[test]
+    fn before_any_estimate_it_hovers_and_bad_inputs_are_refused() {
+        let sc = scenario("paper-b.toml");
+        let mut c = ControllerCore::new(&sc);
+        let w = c.fallback(5 * TICK, 5 * TICK);
+        assert_eq!(w.mode, control_mode::HOLD);
+        assert_eq!(w.force_b_n[2], c.law.hover_force()[2]);
+        let mut bad = estimate(0, HOVER_AT_1M);
+        bad.x[0] = f64::NAN;
+        assert!(!c.estimate(&bad, None));
+        bad.x[0] = 0.0;
+        bad.x[4] = 1.45; // near the Euler 1-2-3 singularity
+        assert!(!c.estimate(&bad, None));
+        // Older than the timeout at the vehicle's clock.
+        let old = estimate(0, HOVER_AT_1M);
+        assert!(!c.estimate(&old, Some(c.timeout_ns() + 1)));
+        assert!(c.estimate(&old, Some(c.timeout_ns())));
+        let mut nan_plan = plan(0, 1.0);
+        nan_plan.y_bar[0][0] = f64::NAN;
+        assert_eq!(c.plan(nan_plan, Some(0)), PlanIn::Rejected);
+        // The rejected plan of the sample due still counts as arrived.
+        assert!(c.has_sample(0));
+        // Without a plan or a setpoint: hold the first estimated position.
+        let s = estimate(TICK, HOVER_AT_1M);
+        assert!(!c.step(&s).1, "nothing commanded yet");
+        assert_eq!(c.step(&s).0.mode, control_mode::HOLD);
+        let mut sp = Setpoint {
+            pos_g_m: [1.0, 0.0, 1.0],
+            count: 1,
+            ..Setpoint::default()
+        };
+        assert!(c.setpoint(sp));
+        assert_eq!(c.step(&s).0.mode, control_mode::NOMINAL);
+        sp.pos_g_m[0] = f64::INFINITY;
+        assert!(!c.setpoint(sp));
+    }
+}
