@@ -78,46 +78,6 @@ stamped!(
     Esc
 );
 
-/// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
-/// NaN, or to a value far outside any physical bound. Messages no fault may target leave
-/// themselves alone.
-pub trait Corruptible {
-    /// Spoils the payload: NaN when `nan`, else out of range.
-    fn corrupt(&mut self, nan: bool);
-}
-
-/// The value a corrupted field gets.
-pub const fn corrupt_value(nan: bool) -> f64 {
-    if nan { f64::NAN } else { 1e12 }
-}
-
-macro_rules! corruptible {
-    ($($t:ty => |$m:ident| $field:expr),* ; $($none:ty),*) => {
-        $(impl Corruptible for $t {
-            fn corrupt(&mut self, nan: bool) {
-                let $m = self;
-                $field = corrupt_value(nan);
-            }
-        })*
-        $(impl Corruptible for $none {
-            fn corrupt(&mut self, _nan: bool) {}
-        })*
-    };
-}
-corruptible!(
-    Truth => |m| m.pos_g_m[2],
-    Imu => |m| m.gyro_radps[0],
-    Mocap => |m| m.pos_g_m[2],
-    Range => |m| m.distance_m,
-    EstimatedState => |m| m.x[2],
-    Setpoint => |m| m.pos_g_m[2],
-    Wrench => |m| m.force_b_n[2],
-    Actuators => |m| m.spin_radps[0],
-    Plan => |m| m.y_bar[0][2],
-    Esc => |m| m.spin_radps[0];
-    Hops, Health, RunControl, Event
-);
-
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
@@ -879,7 +839,6 @@ pub trait Payload:
     + Default
     + ZeroCopySend
     + Stamped
-    + Corruptible
     + Serialize
     + serde::de::DeserializeOwned
     + 'static
@@ -896,7 +855,6 @@ impl<T> Payload for T where
         + Default
         + ZeroCopySend
         + Stamped
-        + Corruptible
         + Serialize
         + serde::de::DeserializeOwned
         + 'static

@@ -21,7 +21,8 @@ pub fn probe(args: &ProbeArgs) -> u8 {
         Ok(()) => "opened".to_string(),
         Err(e) => format!("refused: {e:#}"),
     };
-    let (node, subscribe, publish) = match Bus::new(&args.run_id, "probe") {
+    let (node, subscribe, publish) = match Bus::new(&args.run_id, "probe", runtime::WaitMode::Poll)
+    {
         Err(e) => {
             let why = format!("refused: {e:#}");
             (why.clone(), why.clone(), why)

@@ -127,14 +127,13 @@ pub fn figures(run: &Run) -> RunFigures {
                 .max(t.tilt_eps_rad[k].abs())
                 .max(t.tilt_eta_rad[k].abs());
             if let Some(sc) = &run.scenario {
-                let scenario::VehicleConfig::TiltQuad(tq) = &sc.vehicle;
-                let v = &tq.params;
-                f.spin_violations += u64::from(t.spin_radps[k] > v.spin_max_radps + 1e-9);
-                let eps_out = t.tilt_eps_rad[k] > v.eps_max_rad + 1e-9
-                    || t.tilt_eps_rad[k] < v.eps_min_rad - 1e-9;
-                let eta_out = t.tilt_eta_rad[k] > v.eta_max_rad + 1e-9
-                    || t.tilt_eta_rad[k] < v.eta_min_rad - 1e-9;
-                f.tilt_violations += u64::from(eps_out || eta_out);
+                let limits = sc.vehicle.rotor_limits();
+                f.spin_violations += u64::from(t.spin_radps[k] > limits.spin_radps.1 + 1e-9);
+                let out = |v: f64, (lo, hi): (f64, f64)| v > hi + 1e-9 || v < lo - 1e-9;
+                if let Some([eps, eta]) = limits.tilts_rad {
+                    let tilted = out(t.tilt_eps_rad[k], eps) || out(t.tilt_eta_rad[k], eta);
+                    f.tilt_violations += u64::from(tilted);
+                }
             }
         }
         if let Some(sc) = &run.scenario {
@@ -232,29 +231,35 @@ fn states_figure(runs: &[Run]) -> String {
 
 /// One value of rotor 2 from a truth message.
 type RotorValue = fn(&Truth) -> f64;
-/// Its bounds from the vehicle.
-type RotorBounds = fn(&vehicle::VehicleParams) -> (f64, f64);
+/// Its bounds from the vehicle's rotor limits (`None`: the vehicle has no such value).
+type RotorBounds = fn(&scenario::RotorLimits) -> Option<(f64, f64)>;
 
+/// The rotor panels: the spin, and the tilts when the first run's vehicle tilts its rotors.
 fn rotor_figure(runs: &[Run]) -> String {
     let specs: [(&str, RotorValue, RotorBounds); 3] = [
         (
             "omega_2 (rad/s)",
             |t| t.spin_radps[1],
-            |v| (v.spin_min_radps, v.spin_max_radps),
+            |l| Some(l.spin_radps),
         ),
         (
             "epsilon_2 (rad)",
             |t| t.tilt_eps_rad[1],
-            |v| (v.eps_min_rad, v.eps_max_rad),
+            |l| l.tilts_rad.map(|t| t[0]),
         ),
         (
             "eta_2 (rad)",
             |t| t.tilt_eta_rad[1],
-            |v| (v.eta_min_rad, v.eta_max_rad),
+            |l| l.tilts_rad.map(|t| t[1]),
         ),
     ];
+    let limits = runs
+        .iter()
+        .find_map(|r| r.scenario.as_ref())
+        .map(|sc| sc.vehicle.rotor_limits());
     let panels: Vec<Panel> = specs
         .iter()
+        .filter(|(_, _, bounds)| limits.is_none_or(|l| bounds(&l).is_some()))
         .map(|(label, get, bounds)| {
             let mut lines: Vec<Line> = runs
                 .iter()
@@ -270,10 +275,8 @@ fn rotor_figure(runs: &[Run]) -> String {
                         .collect(),
                 })
                 .collect();
-            if let Some(sc) = runs.iter().find_map(|r| r.scenario.as_ref()) {
+            if let Some((lo, hi)) = limits.as_ref().and_then(bounds) {
                 let end = end_s(runs);
-                let scenario::VehicleConfig::TiltQuad(tq) = &sc.vehicle;
-                let (lo, hi) = bounds(&tq.params);
                 lines.push(Line {
                     label: "bounds".into(),
                     color: "black",

@@ -86,7 +86,7 @@ impl Run {
         observer: &mut dyn Observer,
     ) -> Result<Self> {
         let stop = StopFlag::install()?;
-        let bus = Bus::new(run_id, "launcher")?;
+        let bus = Bus::new(run_id, "launcher", runtime::WaitMode::Poll)?;
         // The run's shared memory is its user's alone (iceoryx2 leaves its node counter
         // open to everyone).
         runtime::restrict_run_files(run_id);

@@ -14,8 +14,9 @@ use crate::plan::{self, PlanFollower};
 use ipc_types::{EstimatedState, Plan, Setpoint, Wrench, control_mode};
 use scenario::{Scenario, VehicleConfig};
 use std::collections::VecDeque;
-use vehicle::control::OutputCommand;
-use vehicle::{Gains, Vector3, VehicleParams};
+use vehicle::OutputCommand;
+use vehicle::Vector3;
+use vehicle::tilt_quad::{Gains, VehicleParams};
 
 /// Largest |theta| accepted (rad): M(alpha) of eq. (16) is singular at pi/2.
 const PITCH_LIMIT: f64 = 1.4;
@@ -61,7 +62,9 @@ impl FlightLaw {
     /// Body force and torque for state `x` and command `y`.
     pub fn wrench(&self, x: &[f64; 12], y: &OutputCommand) -> (Vector3<f64>, Vector3<f64>) {
         match self {
-            Self::TiltQuadPd { params, gains } => vehicle::control::pd_control(params, gains, x, y),
+            Self::TiltQuadPd { params, gains } => {
+                vehicle::tilt_quad::control::pd_control(params, gains, x, y)
+            }
         }
     }
 

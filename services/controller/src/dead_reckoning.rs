@@ -8,8 +8,8 @@
 
 use ipc_types::EstimatedState;
 use nalgebra::UnitQuaternion;
+use vehicle::OutputCommand;
 use vehicle::Vector3;
-use vehicle::control::OutputCommand;
 use vehicle::rotation::{euler_from_quat, quat_from_array};
 
 /// The dead-reckoned state.

@@ -2,8 +2,8 @@
 //! from which each holds.
 
 use ipc_types::Setpoint;
+use vehicle::OutputCommand;
 use vehicle::Vector3;
-use vehicle::control::OutputCommand;
 
 /// Setpoints received, by mission index.
 #[derive(Debug, Default)]

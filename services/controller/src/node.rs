@@ -22,7 +22,7 @@ use std::time::{Duration, Instant};
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Controller.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Controller.name(), sc.mode.into())?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Controller)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;

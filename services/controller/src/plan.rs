@@ -7,8 +7,8 @@
 //! `start_ns` (t_k + d).
 
 use ipc_types::{Plan, control_mode};
+use vehicle::OutputCommand;
 use vehicle::Vector3;
-use vehicle::control::OutputCommand;
 
 /// The plans received, newest last.
 #[derive(Debug, Default)]

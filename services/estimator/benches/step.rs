@@ -5,13 +5,17 @@
 //! the IMU sample and whatever motion capture and range arrived, and gives its estimate.
 //! Prints the cost of a tick (p50, p99, p99.9, max) and the filter's RMS errors.
 
+/// The test flight the filter's unit tests fly, shared by path (it is not library API).
+#[path = "../src/testbed.rs"]
+mod testbed;
+
 use estimator::filter::Filter;
 use nalgebra::Vector3;
 use plant::sensors::Sensors;
 use scenario::sensors::{FilterConfig, SensorConfig};
 use std::time::Instant;
-use vehicle::VehicleParams;
 use vehicle::dynamics::RigidBody;
+use vehicle::tilt_quad::VehicleParams;
 
 fn main() {
     let p = VehicleParams::paper();
@@ -51,9 +55,9 @@ fn main() {
             ));
             e_att += (q.inverse() * body.quat_gb).angle().powi(2);
         }
-        let (fb, torque) = estimator::testbed::tracking_wrench(&p, t_ns as f64 * 1e-9, &body);
+        let (fb, torque) = testbed::tracking_wrench(&p, t_ns as f64 * 1e-9, &body);
         force = fb;
-        body = body.rk4_step(&p, &force, &torque, 1e-3);
+        body = body.rk4_step(&p.inertial(), &force, &torque, 1e-3);
     }
     let n = (ticks - 5_000) as f64;
     cost.sort_by(f64::total_cmp);

@@ -549,8 +549,8 @@ mod tests_support {
     use nalgebra::Quaternion;
     use plant::sensors::Sensors;
     use scenario::sensors::SensorFault;
-    use vehicle::VehicleParams;
     use vehicle::dynamics::RigidBody;
+    use vehicle::tilt_quad::VehicleParams;
 
     /// The true start of every test flight.
     pub const X0: [f64; 12] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -610,7 +610,7 @@ mod tests_support {
             });
             let (fb, torque) = crate::testbed::tracking_wrench(&p, t_ns as f64 * 1e-9, &body);
             force = fb;
-            body = body.rk4_step(&p, &force, &torque, 1e-3);
+            body = body.rk4_step(&p.inertial(), &force, &torque, 1e-3);
         }
         (out, f, sensors)
     }

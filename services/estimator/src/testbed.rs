@@ -3,9 +3,10 @@
 //! (0, 0, 1) m with a turning heading. Bounded, and rich enough to excite every axis.
 
 use nalgebra::Vector3;
-use vehicle::control::{OutputCommand, pd_control};
+use vehicle::OutputCommand;
 use vehicle::dynamics::RigidBody;
-use vehicle::{Gains, VehicleParams};
+use vehicle::tilt_quad::control::pd_control;
+use vehicle::tilt_quad::{Gains, VehicleParams};
 
 /// The force and torque (body frame) at time `t_s` for the body's true state.
 pub fn tracking_wrench(

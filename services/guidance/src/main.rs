@@ -19,7 +19,7 @@ fn main() -> std::process::ExitCode {
             Ok(true) => std::process::ExitCode::SUCCESS,
             Ok(false) => std::process::ExitCode::from(1),
             Err(e) => {
-                eprintln!("guidance: error: {e:#}");
+                tracing::error!("guidance solve: {e:#}");
                 std::process::ExitCode::from(2)
             }
         };

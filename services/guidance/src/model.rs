@@ -11,8 +11,8 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use vehicle::rotation::{attitude_matrix, euler_rates_matrix, skew, wrap_angle};
-use vehicle::rotor::{Wrench6, gamma};
-use vehicle::{Gains, VehicleParams};
+use vehicle::tilt_quad::rotor::{Wrench6, gamma};
+use vehicle::tilt_quad::{Gains, VehicleParams};
 
 /// State x of eq. (14).
 pub type State = SVector<f64, 12>;
@@ -35,7 +35,7 @@ pub struct ClosedLoop {
     /// RK4 substeps per sample.
     pub substeps: usize,
     /// Gamma of eq. (10).
-    pub gamma: vehicle::rotor::Gamma,
+    pub gamma: vehicle::tilt_quad::rotor::Gamma,
     /// The translation rows (r, v) of d x_{k+1}/d x_k and d x_{k+1}/d y_bar_k: constant, as
     /// the closed loop's translation is linear.
     translation: (StateJacobian, CommandJacobian),
@@ -294,14 +294,14 @@ impl ClosedLoop {
         (s, a, b)
     }
 
-    /// u = h(x, y_bar) of (29)-(30), as `vehicle::control::pd_control` computes it.
+    /// u = h(x, y_bar) of (29)-(30), as `vehicle::tilt_quad::control::pd_control` computes it.
     pub fn control(&self, x: &State, y: &Command) -> Wrench6 {
         let xa: [f64; 12] = std::array::from_fn(|i| x[i]);
-        let cmd = vehicle::control::OutputCommand {
+        let cmd = vehicle::OutputCommand {
             pos_g: Vector3::new(y[0], y[1], y[2]),
             euler: Vector3::new(y[3], y[4], y[5]),
         };
-        let (f, t) = vehicle::control::pd_control(&self.params, &self.gains, &xa, &cmd);
+        let (f, t) = vehicle::tilt_quad::control::pd_control(&self.params, &self.gains, &xa, &cmd);
         Wrench6::from_column_slice(&[f[0], f[1], f[2], t[0], t[1], t[2]])
     }
 
@@ -371,7 +371,7 @@ impl ClosedLoop {
     /// The prediction map of the guidance with the commands eliminated:
     /// x_{k+1} = g^d(x_k, y_bar(x_k, Gamma z_k)), y_bar the command that (26) assigns to the
     /// thrusts z_k at x_k ([`Self::command_for`]).
-    pub fn thrust_step(&self, x: &State, z: &vehicle::rotor::Thrusts12) -> State {
+    pub fn thrust_step(&self, x: &State, z: &vehicle::tilt_quad::rotor::Thrusts12) -> State {
         let y = self.command_for(x, &(self.gamma * z));
         self.step(x, &y)
     }
@@ -381,7 +381,7 @@ impl ClosedLoop {
     pub fn thrust_step_with_jacobians(
         &self,
         x: &State,
-        z: &vehicle::rotor::Thrusts12,
+        z: &vehicle::tilt_quad::rotor::Thrusts12,
     ) -> (State, StateJacobian, SMatrix<f64, 12, 12>) {
         let (y, yx, yu) = self.command_for_with_jacobians(x, &(self.gamma * z));
         let (xn, a, b) = self.step_with_jacobians(x, &y);
@@ -521,7 +521,7 @@ mod tests {
         #[test]
         fn thrust_step_jacobians_match_finite_differences(x in state(), dz in proptest::collection::vec(-3.0f64..3.0, 12)) {
             let m = model();
-            let z = vehicle::rotor::hover_thrusts(&m.params) + vehicle::rotor::Thrusts12::from_column_slice(&dz);
+            let z = vehicle::tilt_quad::rotor::hover_thrusts(&m.params) + vehicle::tilt_quad::rotor::Thrusts12::from_column_slice(&dz);
             let (xn, a, b) = m.thrust_step_with_jacobians(&x, &z);
             prop_assert!((xn - m.thrust_step(&x, &z)).norm() < 1e-12);
             let h = 1e-6;
@@ -530,7 +530,7 @@ mod tests {
                 d[c] = h;
                 let fd = (m.thrust_step(&(x + d), &z) - m.thrust_step(&(x - d), &z)) / (2.0 * h);
                 prop_assert!((fd - a.column(c)).norm() < 1e-5 * (1.0 + fd.norm()), "A col {c}: {fd} vs {}", a.column(c));
-                let mut dz = vehicle::rotor::Thrusts12::zeros();
+                let mut dz = vehicle::tilt_quad::rotor::Thrusts12::zeros();
                 dz[c] = h;
                 let fd = (m.thrust_step(&x, &(z + dz)) - m.thrust_step(&x, &(z - dz))) / (2.0 * h);
                 prop_assert!((fd - b.column(c)).norm() < 1e-5 * (1.0 + fd.norm()), "B col {c}");
@@ -573,7 +573,7 @@ mod tests {
             let xs = State::from_column_slice(&body.to_x());
             let u = m.control(&xs, &y);
             body = body.rk4_step(
-                &m.params,
+                &m.params.inertial(),
                 &Vector3::new(u[0], u[1], u[2]),
                 &Vector3::new(u[3], u[4], u[5]),
                 1e-3,

@@ -103,7 +103,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         .clone()
         .context("the scenario has no [guidance] table")?;
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Guidance.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Guidance.name(), sc.mode.into())?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Guidance)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;

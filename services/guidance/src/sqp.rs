@@ -13,7 +13,7 @@
 //! scenario A's solution, and the subproblem must stay convex); the dynamics are linearised
 //! with the exact Jacobians of [`crate::model`]; the rotor sets (27) are convex and enter
 //! exactly, each as a norm cone
-//! (omega^max) and half-spaces (tilts; `vehicle::rotor::RotorSet`) rather than a polytope:
+//! (omega^max) and half-spaces (tilts; `vehicle::tilt_quad::rotor::RotorSet`) rather than a polytope:
 //! Clarabel solves second-order cones natively, so there is no approximation error to
 //! report (the paper's polytope (20) would cut the half ball by 1 - cos of its facet
 //! spacing). The terminal slacks are penalised linearly (an exact L1 penalty), so a wayset
@@ -33,8 +33,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::SMatrix;
 use std::time::{Duration, Instant};
-use vehicle::rotor::Wrench6;
-use vehicle::rotor::{
+use vehicle::tilt_quad::rotor::Wrench6;
+use vehicle::tilt_quad::rotor::{
     RotorSet, RotorState, Thrusts12, hover_thrusts, rotor_of, rotor_state_from_thrust,
 };
 
@@ -234,7 +234,7 @@ fn dyn_state_nz(i: usize, c: usize) -> bool {
 
 /// Whether thrust column c reaches state row i: translation rows through the force rows of
 /// Gamma, attitude rows through its torque rows.
-fn dyn_thrust_nz(gamma: &vehicle::rotor::Gamma, i: usize, c: usize) -> bool {
+fn dyn_thrust_nz(gamma: &vehicle::tilt_quad::rotor::Gamma, i: usize, c: usize) -> bool {
     let rows = if group_of(i) < 3 { 0..3 } else { 3..6 };
     rows.into_iter().any(|k| gamma[(k, c)] != 0.0)
 }
@@ -840,7 +840,7 @@ fn csc_pattern(entries: &[(usize, usize)], ncols: usize) -> (Vec<usize>, Vec<usi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vehicle::{Gains, VehicleParams};
+    use vehicle::tilt_quad::{Gains, VehicleParams};
 
     pub(crate) fn paper_nlp() -> Nlp {
         let model = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
@@ -918,7 +918,7 @@ mod tests {
             );
             for r in nlp.plan_rotors(it, j) {
                 assert!(
-                    vehicle::rotor::within_bounds(&nlp.model.params, &r, 1e-6),
+                    vehicle::tilt_quad::rotor::within_bounds(&nlp.model.params, &r, 1e-6),
                     "(27) at stage {j}: {r:?}"
                 );
             }

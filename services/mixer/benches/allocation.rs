@@ -6,8 +6,8 @@
 
 use mixer::allocation::Allocator;
 use std::time::Instant;
-use vehicle::VehicleParams;
-use vehicle::rotor::Wrench6;
+use vehicle::tilt_quad::VehicleParams;
+use vehicle::tilt_quad::rotor::Wrench6;
 
 fn measure(name: &str, u: Wrench6, n: usize) {
     let p = VehicleParams::paper();

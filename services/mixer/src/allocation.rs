@@ -7,7 +7,7 @@
 //!    minimiser of |z - z_ref|^2 subject to Gamma z = u; when it lies inside every rotor's
 //!    set it is the answer.
 //! 2. Otherwise one second-order cone program (Clarabel): min |z - z_ref|^2 subject to
-//!    Gamma z = u and z_i in C (the convex set of [`vehicle::rotor::RotorSet`]: a norm
+//!    Gamma z = u and z_i in C (the convex set of [`vehicle::tilt_quad::rotor::RotorSet`]: a norm
 //!    cone for omega^max and half-spaces for the tilts).
 //! 3. When that is infeasible, the priorities of seed 002 section 4.2.4 carried over to this
 //!    vehicle, as a lexicographic cascade of SOCPs. Seed 002 keeps roll and pitch torque
@@ -26,8 +26,8 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use ipc_types::{alloc_method, saturation};
 use nalgebra::{SMatrix, Vector3};
-use vehicle::VehicleParams;
-use vehicle::rotor::{
+use vehicle::tilt_quad::VehicleParams;
+use vehicle::tilt_quad::rotor::{
     Gamma, RotorSet, RotorState, Thrusts12, Wrench6, gamma, hover_thrusts, rotor_of,
     rotor_state_from_thrust, thrust_vector, within_bounds,
 };
@@ -123,7 +123,7 @@ impl Allocator {
             g.fixed_columns_mut::<3>(3 * k).fill(0.0);
         }
         let ggt = g * g.transpose();
-        // Gamma has full row rank for the x-shaped vehicle (tested in `vehicle::rotor`).
+        // Gamma has full row rank for the x-shaped vehicle (tested in `vehicle::tilt_quad::rotor`).
         let inv = ggt.try_inverse().unwrap_or_else(SMatrix::zeros);
         let hover = RotorState {
             spin_radps: params.hover_spin_radps(),
@@ -186,7 +186,7 @@ impl Allocator {
     }
 
     fn wrench_of(&self, rotors: &[RotorState; 4]) -> Wrench6 {
-        let z = vehicle::rotor::stack(&std::array::from_fn(|k| {
+        let z = vehicle::tilt_quad::rotor::stack(&std::array::from_fn(|k| {
             thrust_vector(&self.params, &rotors[k])
         }));
         self.gamma_full * z
@@ -488,7 +488,7 @@ pub fn split(u: &Wrench6) -> (Vector3<f64>, Vector3<f64>) {
 mod tests {
     use super::*;
     use proptest::prelude::*;
-    use vehicle::rotor::stack;
+    use vehicle::tilt_quad::rotor::stack;
 
     fn params() -> VehicleParams {
         VehicleParams::paper()

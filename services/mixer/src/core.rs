@@ -11,7 +11,7 @@ use crate::allocation::{Allocation, Allocator};
 use ipc_types::{Esc, Wrench, failsafe};
 use scenario::faults::MixerFailsafe;
 use scenario::{Scenario, VehicleConfig};
-use vehicle::rotor::{RotorState, Wrench6};
+use vehicle::tilt_quad::rotor::{RotorState, Wrench6};
 
 /// Largest force or torque component accepted from the controller (N, N m): far beyond what
 /// any rotor set makes, small enough to keep the allocation well scaled.
@@ -32,7 +32,7 @@ pub enum Mixing {
         /// The allocator (on three rotors once one has failed).
         allocator: Allocator,
         /// The vehicle.
-        params: vehicle::VehicleParams,
+        params: vehicle::tilt_quad::VehicleParams,
         /// Whether the bounds are enforced.
         limits: bool,
     },
@@ -306,7 +306,7 @@ mod tests {
             eps_rad: 0.1,
             eta_rad: -0.1,
         }; 4];
-        let mut alloc = Allocator::new(vehicle::VehicleParams::paper(), true);
+        let mut alloc = Allocator::new(vehicle::tilt_quad::VehicleParams::paper(), true);
         let cfg = scenario::faults::FallbackConfig {
             rotor_fault_spin_radps: 50.0,
             rotor_fault_ns: 5_000_000,

@@ -38,7 +38,7 @@ fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let scenario = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Mixer.name())?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Mixer.name(), scenario.mode.into())?;
     bus.arm_faults(&scenario.faults);
     let mut health = bus.health(ServiceId::Mixer)?;
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;
@@ -67,7 +67,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         }
         while let Some(m) = esc.try_recv()? {
             if let Some(k) = core.esc(&m) {
-                eprintln!(
+                tracing::warn!(
                     "mixer: rotor {} does not follow its commands (telemetry at t = {:.3} s): reallocating on the other three",
                     k + 1,
                     m.header.sim_time_ns as f64 * 1e-9

@@ -2,8 +2,8 @@
 //! first-order spin dynamics, optional tilt-rate limit.
 
 use scenario::PlantConfig;
-use vehicle::VehicleParams;
-use vehicle::rotor::RotorState;
+use vehicle::tilt_quad::VehicleParams;
+use vehicle::tilt_quad::rotor::RotorState;
 
 /// The actuator state of the four rotors and how it follows commands.
 #[derive(Debug, Clone)]

@@ -8,10 +8,11 @@ use crate::sensors::{Readings, Sensors};
 use ipc_types::{Actuators, Esc, TICK_NS, Truth};
 use scenario::faults::{Fault, FaultKind};
 use scenario::{Scenario, VehicleConfig};
-use vehicle::dynamics::RigidBody;
+use vehicle::Vector3;
+use vehicle::dynamics::{Inertial, RigidBody};
 use vehicle::rotation::{euler_from_quat, quat_to_array};
-use vehicle::rotor::{RotorState, wrench_direct};
-use vehicle::{Vector3, VehicleParams};
+use vehicle::tilt_quad::VehicleParams;
+use vehicle::tilt_quad::rotor::{RotorState, wrench_direct};
 
 /// The vehicle's airframe, chosen once from the scenario's vehicle: what its actuators make
 /// of a command, and the body they move.
@@ -37,10 +38,10 @@ impl Airframe {
         }
     }
 
-    /// The rigid body's parameters (mass, inertia, gravity).
-    pub fn params(&self) -> &VehicleParams {
+    /// The rigid body's mass, inertia and gravity.
+    pub fn inertial(&self) -> Inertial {
         match self {
-            Self::TiltQuad(p) => p,
+            Self::TiltQuad(p) => p.inertial(),
         }
     }
 }
@@ -97,8 +98,8 @@ impl PlantCore {
     /// The plant of a scenario at t = 0.
     pub fn new(sc: &Scenario) -> Self {
         let airframe = Airframe::of(sc);
-        let p = *airframe.params();
-        let model = ActuatorModel::new(p, sc.plant, sc.vehicle.actuator_limits());
+        let VehicleConfig::TiltQuad(tq) = sc.vehicle;
+        let model = ActuatorModel::new(tq.params, sc.plant, tq.actuator_limits);
         let (force, torque) = airframe.wrench(&model.state);
         Self {
             airframe,
@@ -111,7 +112,12 @@ impl PlantCore {
             clamp_count: 0,
             late: 0,
             mask: 0,
-            sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
+            sensors: Sensors::new(
+                sc.sensors,
+                sc.sensor_faults(),
+                sc.seed,
+                sc.vehicle.mass_kg(),
+            ),
             perturbations: sc
                 .faults
                 .iter()
@@ -213,7 +219,7 @@ impl PlantCore {
         // wrench is held over the step like the rotors').
         self.external_b = self.body.quat_gb.inverse() * f_ext_g;
         self.body = self.body.rk4_step(
-            self.airframe.params(),
+            &self.airframe.inertial(),
             &(self.force + self.external_b),
             &(self.torque + tau_ext_b),
             dt,
@@ -234,7 +240,7 @@ mod tests {
     }
 
     fn hover(core: &PlantCore) -> Actuators {
-        let p = core.airframe.params();
+        let Airframe::TiltQuad(p) = &core.airframe;
         Actuators {
             spin_radps: [p.hover_spin_radps(); 4],
             ..Actuators::default()
@@ -277,7 +283,7 @@ mod tests {
         let sc = scenario("paper-b.toml", gust);
         let mut c = PlantCore::new(&sc);
         let t = fly(&mut c, 1200);
-        let m = c.airframe.params().mass_kg;
+        let m = c.airframe.inertial().mass_kg;
         assert!(
             (t.vel_g_mps[1] - 5.0 / m).abs() < 1e-3 * 5.0 / m,
             "{:?}",

@@ -222,7 +222,7 @@ impl Sensors {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vehicle::VehicleParams;
+    use vehicle::tilt_quad::VehicleParams;
 
     fn hover_body() -> RigidBody {
         RigidBody::from_x(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])

@@ -38,9 +38,7 @@ fn run(a: &Args) -> Result<()> {
     if let Some(path) = &a.scenario {
         let sc = scenario::Scenario::load(path)?;
         guidance = sc.guidance.is_some();
-        vehicle = Some(match sc.vehicle {
-            scenario::VehicleConfig::TiltQuad(t) => t.params,
-        });
+        vehicle = Some(sc.vehicle);
         meta.insert("scenario".to_string(), sc.name.clone());
         meta.insert(
             "mode".to_string(),
@@ -105,14 +103,14 @@ fn attach(a: &AttachArgs) -> Result<()> {
         format!("flightstack {}", env!("CARGO_PKG_VERSION")),
     );
     meta.insert("attached".to_string(), "true".to_string());
-    eprintln!(
+    tracing::info!(
         "recorder: attached to run {run}, recording into {}",
         output.display()
     );
     // An attached recorder starts mid-stream: the first sequence number of a topic is no gap.
     let sink = recorder::sink::Sink::create(&output, false, &meta)?;
     recorder::node::record(&run, sink, true, None, recorder::node::Until::RunEnds)?;
-    eprintln!("recorder: {} closed", output.display());
+    tracing::info!("recorder: {} closed", output.display());
     Ok(())
 }
 

@@ -12,7 +12,7 @@ use ipc_types::{
     Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
     Setpoint, Topic, Truth, Wrench, service_state,
 };
-use runtime::{Bus, Message, StopFlag, Sub};
+use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -88,7 +88,7 @@ type Derived<T> = (&'static str, &'static str, serde_json::Value, Derive<T>);
 
 /// The 3D views derived from `plant/truth`: the body pose (`/tf`), and when the vehicle is
 /// known, the rotor thrust vectors (`/rotors`).
-fn truth_views(vehicle: Option<vehicle::VehicleParams>) -> Vec<Derived<Truth>> {
+fn truth_views(vehicle: Option<scenario::VehicleConfig>) -> Vec<Derived<Truth>> {
     let mut v: Vec<Derived<Truth>> = vec![(
         "/tf",
         "foxglove.FrameTransform",
@@ -108,18 +108,18 @@ fn truth_views(vehicle: Option<vehicle::VehicleParams>) -> Vec<Derived<Truth>> {
 
 /// `foxglove.SceneUpdate` with one arrow per rotor in the body frame, at 100 Hz: from the arm
 /// tip along the thrust, 0.3 m long at hover thrust.
-fn rotor_arrows(p: &vehicle::VehicleParams, t: &Truth) -> Option<serde_json::Value> {
-    use vehicle::rotor::{RotorState, arm_vector, rotor_frame, thrust_vector};
+fn rotor_arrows(v: &scenario::VehicleConfig, t: &Truth) -> Option<serde_json::Value> {
     let ns = t.header.sim_time_ns;
     if !ns.is_multiple_of(10_000_000) {
         return None;
     }
-    let hover = p.weight_n() / 4.0;
-    let arrows: Vec<serde_json::Value> = (0..4)
-        .map(|k| {
-            let r = RotorState { spin_radps: t.spin_radps[k], eps_rad: t.tilt_eps_rad[k], eta_rad: t.tilt_eta_rad[k] };
-            let f = rotor_frame(k + 1) * thrust_vector(p, &r);
-            let at = arm_vector(p, k + 1);
+    let hover = v.hover_thrust_per_rotor_n();
+    let arrows: Vec<serde_json::Value> = v
+        .rotor_thrusts(t)
+        .into_iter()
+        .map(|r| {
+            let f = vehicle::Vector3::from(r.force_n);
+            let at = r.at_m;
             let q = nalgebra::UnitQuaternion::rotation_between(&vehicle::Vector3::x(), &f)
                 .unwrap_or_else(|| nalgebra::UnitQuaternion::from_axis_angle(&vehicle::Vector3::z_axis(), std::f64::consts::PI));
             serde_json::json!({
@@ -197,11 +197,11 @@ pub fn record(
     run_id: &str,
     mut sink: Sink,
     guidance: bool,
-    vehicle: Option<vehicle::VehicleParams>,
+    vehicle: Option<scenario::VehicleConfig>,
     until: Until,
 ) -> Result<()> {
     let stop = StopFlag::install()?;
-    let bus = Bus::new(run_id, ServiceId::Recorder.name())?;
+    let bus = Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?;
     let mut sources: Vec<Box<dyn Source>> = vec![
         add::<Truth>(&bus, &mut sink, Topic::PlantTruth, truth_views(vehicle))?,
         add::<Imu>(&bus, &mut sink, Topic::PlantImu, Vec::new())?,
@@ -305,14 +305,18 @@ mod tests {
     /// At hover every arrow starts at its arm tip, points straight up, 0.3 m long.
     #[test]
     fn rotor_arrows_at_hover_point_up() {
-        let p = vehicle::VehicleParams::paper();
+        let p = vehicle::tilt_quad::VehicleParams::paper();
+        let v = scenario::VehicleConfig::TiltQuad(scenario::TiltQuadConfig {
+            params: p,
+            actuator_limits: true,
+        });
         let w = p.hover_spin_radps();
         let t = Truth {
             spin_radps: [w; 4],
             ..Truth::default()
         };
-        let v = rotor_arrows(&p, &t).expect("at a 10 ms instant");
-        let arrows = v["entities"][0]["arrows"].as_array().expect("arrows");
+        let scene = rotor_arrows(&v, &t).expect("at a 10 ms instant");
+        let arrows = scene["entities"][0]["arrows"].as_array().expect("arrows");
         assert_eq!(arrows.len(), 4);
         for (k, a) in arrows.iter().enumerate() {
             let o = &a["pose"]["orientation"];
@@ -327,7 +331,7 @@ mod tests {
                 "arrow {k}"
             );
             assert!((a["shaft_length"].as_f64().unwrap_or(0.0) - 0.3).abs() < 1e-9);
-            let tip = vehicle::rotor::arm_vector(&p, k + 1);
+            let tip = vehicle::tilt_quad::rotor::arm_vector(&p, k + 1);
             assert!((a["pose"]["position"]["x"].as_f64().unwrap_or(9.0) - tip[0]).abs() < 1e-12);
         }
         let off = Truth {
@@ -337,6 +341,6 @@ mod tests {
             },
             ..t
         };
-        assert!(rotor_arrows(&p, &off).is_none(), "100 Hz only");
+        assert!(rotor_arrows(&v, &off).is_none(), "100 Hz only");
     }
 }

@@ -12,6 +12,7 @@
 
 pub mod baseline;
 pub mod clock;
+pub mod corrupt;
 pub mod digest;
 pub mod link;
 pub mod transport;
@@ -41,7 +42,6 @@ impl ServiceArgs {
     }
 
     /// Loads and validates the scenario, with the mode of the command line.
-    /// Also chooses how this process waits ([`Sub::wait`]): blocking in realtime mode.
     pub fn load_scenario(&self) -> Result<scenario::Scenario> {
         let mut s = scenario::Scenario::load(&self.scenario)?;
         match self.mode.as_deref() {
@@ -49,16 +49,31 @@ impl ServiceArgs {
             Some("lockstep") => s.mode = scenario::TimeMode::Lockstep,
             _ => {}
         }
-        BLOCKING_WAITS.store(
-            s.mode == scenario::TimeMode::Realtime,
-            std::sync::atomic::Ordering::Relaxed,
-        );
         Ok(s)
     }
 }
 
-/// Whether [`Sub::wait`] blocks in the kernel (realtime mode) rather than polling.
-static BLOCKING_WAITS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+/// How a [`Sub::wait`] waits for its topic's event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitMode {
+    /// iceoryx2's timed wait, which polls (an adaptive spin, yield and sleep loop on
+    /// sem_trywait): the fastest wakeup, which lockstep wants, at a third of a core per
+    /// waiting process.
+    Poll,
+    /// Blocks in sem_wait until the notification or a signal: realtime, where a poller
+    /// under SCHED_FIFO would starve its core.
+    Block,
+}
+
+impl From<scenario::TimeMode> for WaitMode {
+    /// Blocking in realtime, polling in lockstep.
+    fn from(m: scenario::TimeMode) -> Self {
+        match m {
+            scenario::TimeMode::Lockstep => Self::Poll,
+            scenario::TimeMode::Realtime => Self::Block,
+        }
+    }
+}
 
 /// The delivery of 1 kHz topics in a time mode: reliable in lockstep (nothing is lost,
 /// a slow consumer paces the run), best effort in realtime (nobody waits).
@@ -88,20 +103,21 @@ pub fn main_with(name: &str, run: impl FnOnce() -> Result<()>) -> std::process::
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("{name}: error: {e:#}");
+            tracing::error!("{name}: {e:#}");
             std::process::ExitCode::FAILURE
         }
     }
 }
 
 use anyhow::{Context, Result};
+use corrupt::Corruptible;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
-use ipc_types::{Corruptible, Header, Health, ServiceId, Stamped, Topic};
+use ipc_types::{Header, Health, ServiceId, Stamped, Topic};
 use scenario::faults::{Fault, FaultKind};
 use std::fmt::Debug;
 use std::sync::Arc;
@@ -127,11 +143,12 @@ pub struct Bus {
     run_id: String,
     node: Node<Ipc>,
     faults: Vec<Fault>,
+    waits: WaitMode,
 }
 
 impl Bus {
-    /// Creates the node `name` of run `run_id`.
-    pub fn new(run_id: &str, name: &str) -> Result<Self> {
+    /// Creates the node `name` of run `run_id`, whose subscribers wait as `waits` says.
+    pub fn new(run_id: &str, name: &str, waits: WaitMode) -> Result<Self> {
         ipc_types::validate_run_id(run_id).map_err(anyhow::Error::msg)?;
         let config = run_config(run_id)?;
         let node = NodeBuilder::new()
@@ -145,6 +162,7 @@ impl Bus {
             run_id: run_id.into(),
             node,
             faults: Vec::new(),
+            waits,
         })
     }
 
@@ -177,7 +195,7 @@ impl Bus {
         ServiceName::new(&name).with_context(|| format!("service name '{name}'"))
     }
 
-    fn pubsub<T: Message>(
+    fn pubsub<T: Debug + ZeroCopySend + 'static>(
         &self,
         topic: Topic,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
@@ -221,7 +239,7 @@ impl Bus {
 
     /// Creates (or opens) both services of a topic without ports: the launcher does this for
     /// every topic before it starts the processes.
-    pub fn ensure_topic<T: Message>(&self, topic: Topic) -> Result<()> {
+    pub fn ensure_topic<T: Debug + ZeroCopySend + 'static>(&self, topic: Topic) -> Result<()> {
         self.pubsub::<T>(topic)?;
         self.event(topic)?;
         Ok(())
@@ -294,6 +312,7 @@ impl Bus {
             listener,
             topic,
             service,
+            waits: self.waits,
         })
     }
 
@@ -606,6 +625,7 @@ impl<T: Message> Pub<T> {
 pub struct Sub<T: Message> {
     subscriber: Subscriber<Ipc, T, ()>,
     listener: Option<Listener<Ipc>>,
+    waits: WaitMode,
     topic: Topic,
     service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
 }
@@ -626,10 +646,9 @@ impl<T: Message> Sub<T> {
         // mode the wait blocks in sem_wait instead: woken by the notification or by a signal
         // (SIGTERM interrupts it; the launcher repeats SIGTERM until the process exits, so
         // one that arrives just before the wait is not lost); `timeout` is not used.
-        let result = if BLOCKING_WAITS.load(std::sync::atomic::Ordering::Relaxed) {
-            listener.blocking_wait(|_| {})
-        } else {
-            listener.timed_wait(|_| {}, timeout)
+        let result = match self.waits {
+            WaitMode::Block => listener.blocking_wait(|_| {}),
+            WaitMode::Poll => listener.timed_wait(|_| {}, timeout),
         };
         match result {
             Ok(n) => Ok(n > 0),
@@ -701,7 +720,7 @@ pub fn spawn_watchdog(
         .name(name.clone())
         .spawn(move || {
             let made = (|| -> Result<_> {
-                let bus = Bus::new(&run_id, &name)?;
+                let bus = Bus::new(&run_id, &name, WaitMode::Poll)?;
                 let notifier =
                     bus.event(topic)?
                         .notifier_builder()

@@ -66,7 +66,7 @@ pub enum FaultKind {
         /// Delay (ns), a whole number of ticks.
         delay_ns: u64,
     },
-    /// The topic's publisher spoils each message ([`ipc_types::Corruptible`]).
+    /// The topic's publisher spoils each message (`runtime::corrupt::Corruptible`).
     TopicCorrupt {
         /// The topic, one of [`FAULT_TOPICS`].
         topic: Topic,

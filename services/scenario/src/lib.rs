@@ -18,7 +18,7 @@ pub mod validate;
 pub use ipc_types::ServiceId;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use vehicle::{Gains, VehicleParams};
+use vehicle::tilt_quad::{Gains, VehicleParams};
 
 /// A scenario file that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -147,6 +147,74 @@ impl VehicleConfig {
     pub const fn actuator_limits(&self) -> bool {
         match self {
             Self::TiltQuad(t) => t.actuator_limits,
+        }
+    }
+}
+
+/// What a vehicle's rotors may do: the bounds the report draws and counts violations of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorLimits {
+    /// Spin rate bounds (rad/s).
+    pub spin_radps: (f64, f64),
+    /// Bounds of the two tilt angles (eps, eta) (rad); `None` for rotors that do not tilt.
+    pub tilts_rad: Option<[(f64, f64); 2]>,
+}
+
+/// One rotor's thrust as the 3D view draws it, body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorThrust {
+    /// Where it acts (m).
+    pub at_m: [f64; 3],
+    /// The force (N).
+    pub force_n: [f64; 3],
+}
+
+impl VehicleConfig {
+    /// The rotors' bounds.
+    pub fn rotor_limits(&self) -> RotorLimits {
+        match self {
+            Self::TiltQuad(t) => {
+                let p = &t.params;
+                RotorLimits {
+                    spin_radps: (p.spin_min_radps, p.spin_max_radps),
+                    tilts_rad: Some([
+                        (p.eps_min_rad, p.eps_max_rad),
+                        (p.eta_min_rad, p.eta_max_rad),
+                    ]),
+                }
+            }
+        }
+    }
+
+    /// Each rotor's thrust at the rotor state of a truth message.
+    pub fn rotor_thrusts(&self, t: &ipc_types::Truth) -> Vec<RotorThrust> {
+        match self {
+            Self::TiltQuad(tq) => {
+                use vehicle::tilt_quad::rotor::{
+                    RotorState, arm_vector, rotor_frame, thrust_vector,
+                };
+                (0..4)
+                    .map(|k| {
+                        let r = RotorState {
+                            spin_radps: t.spin_radps[k],
+                            eps_rad: t.tilt_eps_rad[k],
+                            eta_rad: t.tilt_eta_rad[k],
+                        };
+                        let f = rotor_frame(k + 1) * thrust_vector(&tq.params, &r);
+                        RotorThrust {
+                            at_m: arm_vector(&tq.params, k + 1).into(),
+                            force_n: f.into(),
+                        }
+                    })
+                    .collect()
+            }
+        }
+    }
+
+    /// One rotor's share of the weight (N): the thrust of each rotor in a level hover.
+    pub fn hover_thrust_per_rotor_n(&self) -> f64 {
+        match self {
+            Self::TiltQuad(t) => t.params.weight_n() / 4.0,
         }
     }
 }

@@ -14,7 +14,7 @@ use crate::{
 use std::collections::BTreeMap;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::Path;
-use vehicle::{Gains, VehicleParams};
+use vehicle::tilt_quad::{Gains, VehicleParams};
 
 /// Largest distance from the origin of any position (m).
 const FAR_M: f64 = 1e4;
@@ -71,7 +71,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     }
     let (hold_ns, time_limit_ns) = end(&c, &r.end)?;
     Ok(Scenario {
-        guidance: r.guidance.map(|g| guidance(&c, g)).transpose()?,
+        guidance: r.guidance.map(|g| guidance(&c, g, &vehicle)).transpose()?,
         file: path.into(),
         name: r.run.name,
         mode,
@@ -822,7 +822,16 @@ fn expect(
     })
 }
 
-fn guidance(c: &Checker, g: GuidanceConfig) -> Result<GuidanceConfig, ScenarioError> {
+fn guidance(
+    c: &Checker,
+    g: GuidanceConfig,
+    vehicle: &VehicleConfig,
+) -> Result<GuidanceConfig, ScenarioError> {
+    // The guidance predicts with a closed-loop model of the vehicle and its flight law; a
+    // kind it has no model for is refused here, before anything starts.
+    match vehicle {
+        VehicleConfig::TiltQuad(_) => {}
+    }
     let mut last = None;
     for (k, b) in g.budget_changes.iter().enumerate() {
         let key = format!("guidance.budget-changes[{k}]");

@@ -6,9 +6,19 @@
 //! quaternion back to unit norm after each step. The Euler form of (16) is kept for the
 //! guidance model and to check the quaternion form against it.
 
-use crate::params::VehicleParams;
 use crate::rotation::{attitude_matrix, euler_rates_matrix, quat_from_euler};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+/// What the rigid-body dynamics need of a vehicle, whatever its kind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inertial {
+    /// Total mass m (kg).
+    pub mass_kg: f64,
+    /// Principal moments of inertia, J_b = diag(..) (kg m^2).
+    pub inertia_kgm2: [f64; 3],
+    /// Local gravity g (m/s^2).
+    pub gravity_mps2: f64,
+}
 
 /// The rigid-body state the plant integrates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,12 +63,12 @@ impl Raw {
 }
 
 /// Inertia matrix J_b as its diagonal.
-fn inertia(p: &VehicleParams) -> Vector3<f64> {
+fn inertia(p: &Inertial) -> Vector3<f64> {
     Vector3::from(p.inertia_kgm2)
 }
 
 fn derivative(
-    p: &VehicleParams,
+    p: &Inertial,
     s: &Raw,
     force_b: &Vector3<f64>,
     torque_b: &Vector3<f64>,
@@ -111,7 +121,7 @@ impl RigidBody {
     /// One RK4 step of length `h` with the body wrench held constant.
     pub fn rk4_step(
         &self,
-        p: &VehicleParams,
+        p: &Inertial,
         force_b: &Vector3<f64>,
         torque_b: &Vector3<f64>,
         h: f64,
@@ -142,12 +152,12 @@ impl RigidBody {
     }
 
     /// Rotational kinetic energy omega^T J omega / 2 (J).
-    pub fn rotational_energy(&self, p: &VehicleParams) -> f64 {
+    pub fn rotational_energy(&self, p: &Inertial) -> f64 {
         0.5 * self.omega_b.dot(&inertia(p).component_mul(&self.omega_b))
     }
 
     /// Angular momentum in the ground frame, (D^{b/g})^T J omega_b (kg m^2/s).
-    pub fn angular_momentum_g(&self, p: &VehicleParams) -> Vector3<f64> {
+    pub fn angular_momentum_g(&self, p: &Inertial) -> Vector3<f64> {
         self.quat_gb * inertia(p).component_mul(&self.omega_b)
     }
 
@@ -164,7 +174,7 @@ impl RigidBody {
 
 /// x_dot = g(x) + B(x) u of seed 000 eq. (16), in Euler form, with u = (f_b, tau_b).
 pub fn euler_state_derivative(
-    p: &VehicleParams,
+    p: &Inertial,
     x: &[f64; 12],
     force_b: &Vector3<f64>,
     torque_b: &Vector3<f64>,
@@ -196,14 +206,16 @@ pub fn euler_state_derivative(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rotor::{gamma, hover_thrusts};
+    use crate::tilt_quad::VehicleParams;
+    use crate::tilt_quad::rotor::{gamma, hover_thrusts};
 
     const H: f64 = 1e-3;
 
     #[test]
     fn hover_is_an_equilibrium() {
-        let p = VehicleParams::paper();
-        let u = gamma(&p) * hover_thrusts(&p);
+        let v = VehicleParams::paper();
+        let p = v.inertial();
+        let u = gamma(&v) * hover_thrusts(&v);
         let f = Vector3::new(u[0], u[1], u[2]);
         let t = Vector3::new(u[3], u[4], u[5]);
         let x0 = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
@@ -224,7 +236,8 @@ mod tests {
     /// 1 kHz, |omega| ~ 3 rad/s about all three axes) both drift less than 1e-9 relative.
     #[test]
     fn torque_free_body_conserves_energy_and_momentum() {
-        let p = VehicleParams::paper();
+        let v = VehicleParams::paper();
+        let p = v.inertial();
         let mut s =
             RigidBody::from_x(&[0.0, 0.0, 1.0, 0.3, -0.2, 0.5, 0.0, 0.0, 0.0, 2.0, -1.5, 1.0]);
         let e0 = s.rotational_energy(&p);
@@ -247,7 +260,8 @@ mod tests {
     /// The energy and momentum of a hand-worked case: rates (1, 2, 3) rad/s, level.
     #[test]
     fn energy_and_momentum_by_hand() {
-        let p = VehicleParams::paper();
+        let v = VehicleParams::paper();
+        let p = v.inertial();
         let [jx, jy, jz] = p.inertia_kgm2;
         let s = RigidBody::from_x(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0]);
         let e = 0.5 * (jx + 4.0 * jy + 9.0 * jz);
@@ -279,7 +293,8 @@ mod tests {
     /// Free fall: the closed-form z(t) = z0 - g t^2 / 2, which RK4 integrates exactly.
     #[test]
     fn free_fall_matches_the_closed_form() {
-        let p = VehicleParams::paper();
+        let v = VehicleParams::paper();
+        let p = v.inertial();
         let mut s =
             RigidBody::from_x(&[0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         for _ in 0..1000 {
@@ -293,7 +308,8 @@ mod tests {
     /// with a constant wrench: both integrate the same ODE.
     #[test]
     fn quaternion_form_matches_the_euler_form() {
-        let p = VehicleParams::paper();
+        let v = VehicleParams::paper();
+        let p = v.inertial();
         let f = Vector3::new(1.0, -0.5, 22.0);
         let t = Vector3::new(0.02, -0.03, 0.01);
         let x0 = [0.0, 0.0, 1.0, 0.1, -0.1, 0.2, 0.5, 0.0, 0.0, 0.3, 0.2, -0.1];

@@ -1,16 +1,21 @@
-//! The thrust-vectoring quadrotor of seed 000 (`seeds/tilt-quadrotor-nmpc-guidance.txt`).
-//!
-//! Pure math, no transport: the parameters ([`params`]), attitude conversions
-//! ([`rotation`]), the rotor model and control mapping u = Gamma z of Lemma 1 ([`rotor`]),
-//! the rigid-body dynamics (16) integrated on a unit quaternion with RK4 ([`dynamics`]),
-//! and the PD flight control (29)-(30) ([`control`]). The conventions are those of the
-//! `ipc-types` crate documentation.
+//! The vehicles of the stack, as pure math without transport, one module a kind:
+//! [`tilt_quad`], the thrust-vectoring quadrotor of seed 000. What every kind shares: the
+//! attitude conversions ([`rotation`]), the rigid-body dynamics (16) integrated on a unit
+//! quaternion with RK4 ([`dynamics`]) and the output command y_bar a flight law follows
+//! ([`OutputCommand`]). The conventions are those of the `ipc-types` crate documentation.
 
-pub mod control;
 pub mod dynamics;
-pub mod params;
 pub mod rotation;
-pub mod rotor;
+pub mod tilt_quad;
 
 pub use nalgebra::{Matrix3, Vector3};
-pub use params::{Gains, VehicleParams};
+
+/// The output command y_bar = (r_bar, alpha_bar) of seed 000 eq. (18): a position and Euler
+/// angles 1-2-3 to hold.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputCommand {
+    /// Commanded position r_bar (m).
+    pub pos_g: Vector3<f64>,
+    /// Commanded Euler angles 1-2-3 alpha_bar (rad).
+    pub euler: Vector3<f64>,
+}

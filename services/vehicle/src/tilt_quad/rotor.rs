@@ -8,7 +8,7 @@
 //! eta (about the tilted y axis) along it. With the paper's bounds the choice only rotates
 //! each rotor's admissible set about z, which is symmetric, so nothing depends on it.
 
-use crate::params::VehicleParams;
+use super::params::VehicleParams;
 use crate::rotation::skew;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 

@@ -1,17 +1,9 @@
 //! The PD flight control (29)-(30) of seed 000 section 4: u = h(x, y_bar).
 
-use crate::params::{Gains, VehicleParams};
+use super::params::{Gains, VehicleParams};
+use crate::OutputCommand;
 use crate::rotation::{attitude_matrix, wrap_angle};
 use nalgebra::Vector3;
-
-/// The output command y_bar = (r_bar, alpha_bar) of eq. (18).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OutputCommand {
-    /// Commanded position r_bar (m).
-    pub pos_g: Vector3<f64>,
-    /// Commanded Euler angles 1-2-3 alpha_bar (rad).
-    pub euler: Vector3<f64>,
-}
 
 /// u = h(x, y_bar): the body force of (30) rotated into the body frame, and the torque of
 /// (29). The attitude error is wrapped to (-pi, pi] per angle, which equals the paper's plain
@@ -56,7 +48,7 @@ mod tests {
             euler: Vector3::zeros(),
         };
         let (f, t) = pd_control(&p, &k, &x, &y);
-        let d = euler_state_derivative(&p, &x, &f, &t);
+        let d = euler_state_derivative(&p.inertial(), &x, &f, &t);
         for a in 0..3 {
             let acc = k.k3 * (y.pos_g[a] - x[a]) - k.k4 * x[6 + a];
             assert!(
