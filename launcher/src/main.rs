@@ -17,13 +17,13 @@ mod compare;
 mod fault_table;
 mod inspect;
 mod judge;
+mod plot;
 mod probe;
 mod procs;
 mod report;
 mod start;
 mod summary;
 mod supervise;
-mod svg;
 mod timing;
 
 use clap::{Parser, Subcommand};

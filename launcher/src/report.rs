@@ -5,7 +5,7 @@
 //! - Fig. 3: rotor 2's spin rate and tilt angles with their bounds;
 //! - a text table: time to wayset, max spin, max tilt, limit violations.
 
-use crate::svg::{Line, Panel, render};
+use crate::plot::{Line, Panel, lines as render};
 use ipc_types::{Plan, Setpoint, Truth};
 use scenario::Scenario;
 use std::fmt::Write;
@@ -158,7 +158,7 @@ fn end_s(runs: &[Run]) -> f64 {
 
 const COLORS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
 
-fn states_figure(runs: &[Run]) -> String {
+fn states_figure(runs: &[Run]) -> anyhow::Result<String> {
     // (label, x index, command index)
     let specs = [
         ("x (m)", 0usize, Some(0usize)),
@@ -235,7 +235,7 @@ type RotorValue = fn(&Truth) -> f64;
 type RotorBounds = fn(&scenario::RotorLimits) -> Option<(f64, f64)>;
 
 /// The rotor panels: the spin, and the tilts when the first run's vehicle tilts its rotors.
-fn rotor_figure(runs: &[Run]) -> String {
+fn rotor_figure(runs: &[Run]) -> anyhow::Result<String> {
     let specs: [(&str, RotorValue, RotorBounds); 3] = [
         (
             "omega_2 (rad/s)",
@@ -346,9 +346,17 @@ pub fn report(args: &ReportArgs) -> u8 {
         return crate::exit::RUN_FAILED;
     }
     let t = table(&runs);
+    let figures = states_figure(&runs).and_then(|a| Ok((a, rotor_figure(&runs)?)));
+    let (fig2, fig3) = match figures {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("launcher: {e:#}");
+            return crate::exit::RUN_FAILED;
+        }
+    };
     let outputs = [
-        ("fig2-states.svg", states_figure(&runs)),
-        ("fig3-rotor2.svg", rotor_figure(&runs)),
+        ("fig2-states.svg", fig2),
+        ("fig3-rotor2.svg", fig3),
         ("figures.txt", t.clone()),
     ];
     for (name, content) in outputs {

@@ -17,7 +17,6 @@ use anyhow::{Context, Result};
 use ipc_types::{Actuators, EstimatedState, Header, Hops, Imu, Topic, Truth, Wrench};
 use runtime::{Bus, Sub};
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 /// Arguments of `launcher timing`.
@@ -293,84 +292,6 @@ fn derived_scenario(text: &str, duration: f64) -> Result<String> {
     Ok(toml::to_string(&t)?)
 }
 
-/// A histogram plot of the latencies, one panel per sample, log-scale counts.
-fn histogram_svg(title: &str, hists: &[(&str, &[f64])]) -> String {
-    let (w, ph, left, top) = (900.0, 200.0, 70.0, 40.0);
-    let h = top + ph * hists.len() as f64 + 30.0;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<rect width="100%" height="100%" fill="white"/><text x="{left}" y="24" font-size="15">{title}</text>"#
-    );
-    for (k, (name, v)) in hists.iter().enumerate() {
-        let y0 = top + ph * k as f64;
-        let (pw, inner) = (w - left - 30.0, ph - 60.0);
-        let _ = writeln!(
-            s,
-            r#"<text x="{left}" y="{}">{name} ({} samples)</text>"#,
-            y0 + 14.0,
-            v.len()
-        );
-        if v.is_empty() {
-            continue;
-        }
-        let p = Percentiles5::of(v);
-        // Up to the p99.9, so one outlier does not flatten the plot; beyond it in the last bin.
-        let hi = p.p99_9.max(1.0) * 1.05;
-        let bins = 60usize;
-        let mut count = vec![0u64; bins];
-        for &x in v.iter() {
-            let b = ((x.max(0.0) / hi) * bins as f64) as usize;
-            count[b.min(bins - 1)] += 1;
-        }
-        let cmax = (*count.iter().max().unwrap_or(&1) as f64).max(1.0);
-        let base = y0 + 24.0 + inner;
-        for (b, &c) in count.iter().enumerate() {
-            if c == 0 {
-                continue;
-            }
-            let hbar = inner * ((c as f64).ln_1p() / cmax.ln_1p());
-            let x = left + pw * b as f64 / bins as f64;
-            let _ = writeln!(
-                s,
-                r##"<rect x="{x:.1}" y="{:.1}" width="{:.1}" height="{hbar:.1}" fill="#4477aa"/>"##,
-                base - hbar,
-                pw / bins as f64 - 1.0
-            );
-        }
-        let _ = writeln!(
-            s,
-            r#"<line x1="{left}" y1="{base}" x2="{}" y2="{base}" stroke="black"/>"#,
-            left + pw
-        );
-        for i in 0..=5 {
-            let x = left + pw * i as f64 / 5.0;
-            let _ = writeln!(
-                s,
-                r#"<text x="{x:.1}" y="{}" text-anchor="middle">{:.0} us</text>"#,
-                base + 16.0,
-                hi * i as f64 / 5.0
-            );
-        }
-        let _ = writeln!(
-            s,
-            r#"<text x="{}" y="{}" text-anchor="end">p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1} us (counts on a log scale)</text>"#,
-            left + pw,
-            y0 + 14.0,
-            p.p50,
-            p.p99,
-            p.p99_9,
-            p.max
-        );
-    }
-    s.push_str("</svg>\n");
-    s
-}
-
 /// Busy processes competing for the cores.
 struct Load(Vec<std::process::Child>);
 
@@ -548,8 +469,8 @@ fn timing_inner(args: &TimingArgs) -> Result<u8> {
 /// Writes the histogram plot of a finished watch (called by the run, which holds the raw
 /// samples).
 pub fn write_histograms(w: &TimingWatch, path: &std::path::Path, title: &str) -> Result<()> {
-    std::fs::write(path, histogram_svg(title, &w.histograms()))
-        .with_context(|| format!("writing {}", path.display()))
+    let svg = crate::plot::histograms(title, &w.histograms())?;
+    std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

@@ -1,0 +1,238 @@
+//! The plots of `launcher report` (stacked panels of quantities over time) and `launcher
+//! timing` (latency histograms), drawn with `plotters` into SVG. Its SVG backend writes
+//! `<text>` elements that the viewer lays out, so no font file is needed.
+
+use anyhow::{Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// One line of a panel.
+pub struct Line {
+    /// Legend label (empty: no legend entry).
+    pub label: String,
+    /// CSS colour, `#rrggbb` or `black`.
+    pub color: &'static str,
+    /// Dashed (commands, bounds) or solid (states).
+    pub dashed: bool,
+    /// (t, value) points.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// One panel: a quantity over time.
+pub struct Panel {
+    /// Y-axis label.
+    pub ylabel: String,
+    /// The lines.
+    pub lines: Vec<Line>,
+}
+
+/// Width of a plot, and the height of one of its panels (px).
+const WIDTH: u32 = 900;
+const PANEL: u32 = 220;
+
+fn rgb(css: &str) -> RGBColor {
+    let hex = css.strip_prefix('#').unwrap_or("");
+    let byte = |i: usize| u8::from_str_radix(hex.get(i..i + 2).unwrap_or("00"), 16).unwrap_or(0);
+    RGBColor(byte(0), byte(2), byte(4))
+}
+
+fn plotting<E: std::error::Error + Send + Sync + 'static>(
+    e: DrawingAreaErrorKind<E>,
+) -> anyhow::Error {
+    anyhow!("drawing the plot: {e}")
+}
+
+/// The panels stacked vertically on one time axis, `title` on top: an SVG document.
+pub fn lines(title: &str, panels: &[Panel]) -> Result<String> {
+    let tmax = panels
+        .iter()
+        .flat_map(|p| p.lines.iter().flat_map(|l| l.points.iter().map(|p| p.0)))
+        .fold(0.0, f64::max)
+        .max(1e-3);
+    let mut svg = String::new();
+    {
+        let height = 40 + PANEL * panels.len().max(1) as u32;
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(plotting)?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(plotting)?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        for (p, area) in panels.iter().zip(&areas) {
+            panel(area, p, tmax)?;
+        }
+        root.present().map_err(plotting)?;
+    }
+    Ok(svg)
+}
+
+fn panel(area: &DrawingArea<SVGBackend, Shift>, p: &Panel, tmax: f64) -> Result<()> {
+    let (lo, hi) = p
+        .lines
+        .iter()
+        .flat_map(|l| l.points.iter().map(|p| p.1))
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 1.0) };
+    let pad = ((hi - lo) * 0.05).max(1e-6);
+    let mut chart = ChartBuilder::on(area)
+        .margin(8)
+        .x_label_area_size(42)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..tmax, (lo - pad)..(hi + pad))
+        .map_err(plotting)?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc(p.ylabel.as_str())
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(plotting)?;
+    for l in &p.lines {
+        let color = rgb(l.color);
+        let style = color.stroke_width(if l.dashed { 1 } else { 2 });
+        let points = l.points.iter().copied().filter(|p| p.1.is_finite());
+        let drawn = if l.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(points, 6, 4, style))
+                .map_err(plotting)?
+        } else {
+            chart
+                .draw_series(LineSeries::new(points, style))
+                .map_err(plotting)?
+        };
+        if !l.label.is_empty() {
+            drawn.label(l.label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        }
+    }
+    if p.lines.iter().any(|l| !l.label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plotting)?;
+    }
+    Ok(())
+}
+
+/// Histograms of latency samples (us), one panel each, counts on a log scale and the range
+/// cut at 1.05 p99.9 (the rest in the last bin) so one outlier does not flatten the plot.
+pub fn histograms(title: &str, hists: &[(&str, &[f64])]) -> Result<String> {
+    let mut svg = String::new();
+    {
+        let height = 40 + 200 * hists.len().max(1) as u32;
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(plotting)?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(plotting)?;
+        let areas = root.split_evenly((hists.len().max(1), 1));
+        for ((name, v), area) in hists.iter().zip(&areas) {
+            histogram(area, name, v)?;
+        }
+        root.present().map_err(plotting)?;
+    }
+    Ok(svg)
+}
+
+fn histogram(area: &DrawingArea<SVGBackend, Shift>, name: &str, v: &[f64]) -> Result<()> {
+    let p = crate::summary::Percentiles5::of(v);
+    let hi = p.p99_9.max(1.0) * 1.05;
+    const BINS: usize = 60;
+    let mut count = [0u64; BINS];
+    for &x in v {
+        let b = ((x.max(0.0) / hi) * BINS as f64) as usize;
+        count[b.min(BINS - 1)] += 1;
+    }
+    let cmax = count.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let caption = format!(
+        "{name} ({} samples): p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1} us",
+        v.len(),
+        p.p50,
+        p.p99,
+        p.p99_9,
+        p.max
+    );
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", 15))
+        .margin(8)
+        .x_label_area_size(42)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..hi, (0.5..cmax * 2.0).log_scale())
+        .map_err(plotting)?;
+    chart
+        .configure_mesh()
+        .x_desc("us")
+        .y_desc("count (log)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(plotting)?;
+    let w = hi / BINS as f64;
+    chart
+        .draw_series(
+            count
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c > 0)
+                .map(|(b, &c)| {
+                    let x = b as f64 * w;
+                    Rectangle::new([(x, 0.5), (x + 0.9 * w, c as f64)], rgb("#4477aa").filled())
+                }),
+        )
+        .map_err(plotting)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plot_has_every_line_its_labels_and_its_legend() {
+        let p = Panel {
+            ylabel: "x (m)".into(),
+            lines: vec![
+                Line {
+                    label: "run".into(),
+                    color: "#1f77b4",
+                    dashed: false,
+                    points: vec![(0.0, 0.0), (1.0, 1.0), (2.0, f64::NAN), (3.0, 0.5)],
+                },
+                Line {
+                    label: String::new(),
+                    color: "black",
+                    dashed: true,
+                    points: vec![(0.0, 1.0), (3.0, 1.0)],
+                },
+            ],
+        };
+        let svg = lines("Fig. t", &[p]).expect("drawn");
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert!(svg.contains("Fig. t") && svg.contains("x (m)") && svg.contains("\nrun\n"));
+        assert!(
+            svg.contains("#1F77B4") || svg.contains("#1f77b4"),
+            "the line's colour"
+        );
+        assert_eq!(rgb("#1f77b4"), RGBColor(0x1f, 0x77, 0xb4));
+        assert_eq!(rgb("black"), RGBColor(0, 0, 0));
+    }
+
+    #[test]
+    fn a_histogram_counts_every_sample() {
+        let v: Vec<f64> = (0..1000).map(|i| f64::from(i % 100)).collect();
+        let svg = histograms("latency", &[("hop", &v), ("empty", &[])]).expect("drawn");
+        assert!(svg.contains("hop (1000 samples)") && svg.contains("empty (0 samples)"));
+        // 60 bins over 0..1.05 p99.9 (104 us): every bin up to 99 us has samples.
+        assert!(
+            svg.matches("<rect").count() >= 55,
+            "{}",
+            svg.matches("<rect").count()
+        );
+    }
+}
