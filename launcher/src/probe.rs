@@ -17,14 +17,14 @@ pub struct ProbeArgs {
 
 /// Runs the probe; returns the exit code.
 pub fn probe(args: &ProbeArgs) -> u8 {
-    let outcome = |r: anyhow::Result<()>| match r {
+    let outcome = |r: runtime::Result<()>| match r {
         Ok(()) => "opened".to_string(),
-        Err(e) => format!("refused: {e:#}"),
+        Err(e) => format!("refused: {:#}", anyhow::Error::from(e)),
     };
     let (node, subscribe, publish) = match Bus::new(&args.run_id, "probe", runtime::WaitMode::Poll)
     {
         Err(e) => {
-            let why = format!("refused: {e:#}");
+            let why = format!("refused: {:#}", anyhow::Error::from(e));
             (why.clone(), why.clone(), why)
         }
         Ok(bus) => (

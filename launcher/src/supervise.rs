@@ -167,7 +167,10 @@ impl Supervision {
         let service = service.map_or("", ServiceId::name);
         e.set_detail(detail);
         if let Err(err) = self.publisher.publish(t_ns, t_ns, |m| *m = e) {
-            eprintln!("launcher: cannot publish an event: {err:#}");
+            eprintln!(
+                "launcher: cannot publish an event: {:#}",
+                anyhow::Error::from(err)
+            );
         }
         if self.list.len() < SUMMARY_EVENTS {
             self.list.push(EventRecord {

@@ -115,3 +115,53 @@ fn a_missing_file_is_a_clear_error() {
         out.stderr
     );
 }
+
+/// `launcher check --print` shows a variant resolved: its base's tables merged in, its own
+/// values over them, no `extends` left; a base that is missing or extends itself is refused
+/// with the key `extends`.
+#[test]
+fn extends_resolves_and_bad_bases_are_refused() {
+    let path = scenario("faults/kill-controller.toml");
+    let out = launcher(
+        &["check", "--print", path.to_str().expect("utf-8")],
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for want in [
+        "kind = \"tilt-quad\"",
+        "mass-kg = 2.132",
+        "name = \"kill-controller\"",
+        "center-position-m = [1.0, 0.0, 2.0]",
+    ] {
+        assert!(out.stdout.contains(want), "lacks {want:?}:\n{}", out.stdout);
+    }
+    assert!(!out.stdout.contains("extends"), "{}", out.stdout);
+    assert!(
+        out.stdout
+            .lines()
+            .last()
+            .is_some_and(|l| l.starts_with("ok:"))
+    );
+
+    let dir = std::env::temp_dir().join(format!("fs-extends-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    std::fs::write(dir.join("loop.toml"), "extends = \"loop.toml\"\n").expect("write");
+    std::fs::write(dir.join("orphan.toml"), "extends = \"gone.toml\"\n").expect("write");
+    for (file, reason) in [
+        ("loop.toml", "extends itself"),
+        ("orphan.toml", "cannot read"),
+    ] {
+        let p = dir.join(file);
+        let out = launcher(
+            &["check", p.to_str().expect("utf-8")],
+            Duration::from_secs(60),
+        );
+        assert_eq!(out.code, 2, "{file}: {}", out.stderr);
+        assert!(
+            out.stderr.contains("key `extends`") && out.stderr.contains(reason),
+            "{file}: {}",
+            out.stderr
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -73,7 +73,7 @@ struct Create<'a>(&'a Bus);
 impl TopicVisitor for Create<'_> {
     type Error = anyhow::Error;
     fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
-        self.0.ensure_topic::<T>(topic)
+        Ok(self.0.ensure_topic::<T>(topic)?)
     }
 }
 

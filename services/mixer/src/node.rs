@@ -124,12 +124,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
 /// Publishes the health at once when the link state changes (DEGRADED on any fallback; the
 /// launcher reads which one on `mixer/actuators`).
 fn set_link_state(health: &mut HealthReporter, state: u32, sim_ns: u64) -> Result<()> {
-    health.set_state_at(
-        if state == failsafe::NONE {
-            service_state::RUNNING
-        } else {
-            service_state::DEGRADED
-        },
-        sim_ns,
-    )
+    let s = if state == failsafe::NONE {
+        service_state::RUNNING
+    } else {
+        service_state::DEGRADED
+    };
+    Ok(health.set_state_at(s, sim_ns)?)
 }

@@ -2,7 +2,7 @@
 //! it this way). `recorder attach [--run ID] [--output FILE]`: joins a running system, records
 //! from then on, and closes the file on Ctrl-C or when the run ends.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -44,8 +44,8 @@ fn run(a: &Args) -> Result<()> {
             "mode".to_string(),
             a.mode.clone().unwrap_or_else(|| sc.mode.name().to_string()),
         );
-        attachment =
-            Some(std::fs::read(path).with_context(|| format!("reading {}", path.display()))?);
+        // The scenario as it flies, its `extends` chain resolved: the recording stands alone.
+        attachment = Some(scenario::resolved_text(path)?.into_bytes());
     }
     let mut sink = recorder::sink::Sink::create(&a.output, true, &meta)?;
     if let Some(bytes) = attachment {

@@ -8,7 +8,7 @@
 //! wakeup and keeps the difference.
 
 use crate::clock::monotonic_ns;
-use anyhow::{Context, Result};
+use crate::error::{Context, Result};
 use std::os::unix::net::UnixDatagram;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -33,7 +33,8 @@ impl BaselineSender {
         let sock = UnixDatagram::unbound().context("creating the baseline socket")?;
         sock.connect(path)
             .with_context(|| format!("connecting the baseline socket {}", path.display()))?;
-        sock.set_nonblocking(true)?;
+        sock.set_nonblocking(true)
+            .context("making the baseline socket non-blocking")?;
         Ok(Self { sock })
     }
 

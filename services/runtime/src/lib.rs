@@ -14,6 +14,7 @@ pub mod baseline;
 pub mod clock;
 pub mod corrupt;
 pub mod digest;
+pub mod error;
 pub mod link;
 pub mod transport;
 
@@ -98,7 +99,10 @@ pub fn init_logging() {
 }
 
 /// Runs a service's `run`, printing the error chain and exiting non-zero on failure.
-pub fn main_with(name: &str, run: impl FnOnce() -> Result<()>) -> std::process::ExitCode {
+pub fn main_with<E: std::fmt::Display>(
+    name: &str,
+    run: impl FnOnce() -> std::result::Result<(), E>,
+) -> std::process::ExitCode {
     init_logging();
     match run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -109,8 +113,9 @@ pub fn main_with(name: &str, run: impl FnOnce() -> Result<()>) -> std::process::
     }
 }
 
-use anyhow::{Context, Result};
 use corrupt::Corruptible;
+use error::Context;
+pub use error::{Error, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -149,7 +154,7 @@ pub struct Bus {
 impl Bus {
     /// Creates the node `name` of run `run_id`, whose subscribers wait as `waits` says.
     pub fn new(run_id: &str, name: &str, waits: WaitMode) -> Result<Self> {
-        ipc_types::validate_run_id(run_id).map_err(anyhow::Error::msg)?;
+        ipc_types::validate_run_id(run_id).map_err(Error::Invalid)?;
         let config = run_config(run_id)?;
         let node = NodeBuilder::new()
             .name(&NodeName::new(name).with_context(|| format!("node name '{name}'"))?)
@@ -202,12 +207,13 @@ impl Bus {
         let name = self.service_name(topic)?;
         // SAFETY: `type_name` only returns the type's `#[type_name]` string.
         let wire = unsafe { <T as ZeroCopySend>::type_name() };
-        anyhow::ensure!(
-            wire == topic.payload_name(),
-            "{} carries {}, not {wire} (ipc_types::visit_topics)",
-            topic.path(),
-            topic.payload_name()
-        );
+        if wire != topic.payload_name() {
+            return Err(Error::Invalid(format!(
+                "{} carries {}, not {wire} (ipc_types::visit_topics)",
+                topic.path(),
+                topic.payload_name()
+            )));
+        }
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()

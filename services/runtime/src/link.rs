@@ -12,8 +12,8 @@
 //!   waits [`RESYNC_WAIT`] for it, so the run does not race ahead of it. An input of the
 //!   current tick puts the link back in step.
 
+use crate::error::Result;
 use crate::{Message, Sub};
-use anyhow::Result;
 use scenario::TimeMode;
 use std::time::{Duration, Instant};
 

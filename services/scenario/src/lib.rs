@@ -289,40 +289,48 @@ pub enum EstimatorMode {
     Filter,
 }
 
-/// What the run must show for `launcher start` to exit 0.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// `[expect]`: what the run must show for `launcher start` to exit 0; nothing expected when
+/// left out.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
 pub struct Expectations {
-    /// Whether the wayset must be reached (and held).
+    /// The wayset is reached and held.
     pub reached_wayset: Option<bool>,
-    /// The largest demanded spin must exceed this (rad/s).
+    /// The largest demanded spin exceeds this (rad/s).
     pub max_spin_demand_above_radps: Option<f64>,
-    /// The largest applied spin must not exceed this (rad/s).
+    /// The largest applied spin is at most this (rad/s).
     pub max_spin_applied_at_most_radps: Option<f64>,
-    /// The largest applied rotor tilt must not exceed this (rad).
+    /// The largest applied rotor tilt is at most this (rad).
     pub max_tilt_at_most_rad: Option<f64>,
-    /// At most this many guidance solves may miss their budget.
+    /// At most this many guidance solves miss their budget.
     pub guidance_deadline_misses_at_most: Option<u64>,
-    /// Largest RMS position error of the estimate (m).
+    /// The estimate's RMS position error is at most this (m).
     pub estimation_position_rms_at_most_m: Option<f64>,
-    /// Largest RMS attitude error of the estimate (rad).
+    /// The estimate's RMS attitude error is at most this (rad).
     pub estimation_attitude_rms_at_most_rad: Option<f64>,
-    /// Largest position error of the estimate at any tick (m).
+    /// The estimate's largest position error is at most this (m).
     pub estimation_position_max_at_most_m: Option<f64>,
-    /// The fallback the faults must engage.
+    /// The fallback the faults must engage: one of `mixer-failsafe`, `controller-descent`,
+    /// `controller-hold`, `stale-plan`, `estimator-rejects`, `controller-rejects`,
+    /// `mixer-rejects`, `restart`, `rotor-reallocation`.
     pub fallback: Option<faults::ExpectedFallback>,
-    /// ... within this time of the first fault (ns).
+    /// ... within this time of the first fault's start (`fallback-within-s`, read as ns).
+    #[serde(rename = "fallback-within-s", with = "units::opt_seconds")]
     pub fallback_within_ns: Option<u64>,
-    /// Lower corner of the position envelope (m).
+    /// The true position stays above this corner of a box (m).
     pub envelope_min_position_m: Option<[f64; 3]>,
-    /// Upper corner of the position envelope (m).
+    /// ... and below this one (m).
     pub envelope_max_position_m: Option<[f64; 3]>,
-    /// Largest tilt of the true attitude (rad).
+    /// The true tilt (angle between the body z axis and the vertical) stays below this (rad).
     pub envelope_max_tilt_rad: Option<f64>,
-    /// Whether the recording must close complete.
+    /// The recording closes complete, every topic without a sequence gap but those the
+    /// faults made.
     pub recording_complete: Option<bool>,
-    /// The number of process restarts.
+    /// Exactly this many process restarts happen.
     pub restarts: Option<u32>,
-    /// Whether the faults drop messages (a complete recording may then have sequence gaps).
+    /// Not a key: whether the faults drop messages (a complete recording may then have
+    /// sequence gaps), set by validation.
+    #[serde(skip)]
     pub gaps_allowed: bool,
 }
 

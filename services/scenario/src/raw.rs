@@ -5,9 +5,11 @@
 //! `[[faults]]` by theirs, `[restart.<service>]` by its `policy`) are read in two steps by
 //! [`tagged`], so that a key the choice does not take is refused with its own path.
 
-use crate::faults::{ExpectedFallback, MixerFailsafe};
+use crate::faults::MixerFailsafe;
 use crate::sensors::{SensorConfig, SensorKind};
-use crate::{EstimatorMode, GuidanceConfig, PlantConfig, ScenarioError, TimeMode, units};
+use crate::{
+    EstimatorMode, Expectations, GuidanceConfig, PlantConfig, ScenarioError, TimeMode, units,
+};
 use ipc_types::{ServiceId, Topic};
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
@@ -43,7 +45,7 @@ pub struct RawScenario {
     pub controller: RawController,
     /// `[expect]`; nothing expected when left out.
     #[serde(default)]
-    pub expect: RawExpect,
+    pub expect: Expectations,
     /// `[guidance]`; no guidance when left out (the mission goes to the controller).
     pub guidance: Option<GuidanceConfig>,
     /// `[sensors]`; the defaults of [`SensorConfig`] when left out.
@@ -489,46 +491,6 @@ pub struct RawController {
     pub state_timeout_ns: Option<u64>,
     /// Descent rate of that fallback (m/s). Default 0.5.
     pub descent_rate_mps: Option<f64>,
-}
-
-/// `[expect]`.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
-pub struct RawExpect {
-    /// The wayset is reached and held.
-    pub reached_wayset: Option<bool>,
-    /// The largest demanded spin exceeds this (rad/s).
-    pub max_spin_demand_above_radps: Option<f64>,
-    /// The largest applied spin is at most this (rad/s).
-    pub max_spin_applied_at_most_radps: Option<f64>,
-    /// The largest applied rotor tilt is at most this (rad).
-    pub max_tilt_at_most_rad: Option<f64>,
-    /// At most this many guidance solves miss their budget.
-    pub guidance_deadline_misses_at_most: Option<u64>,
-    /// The estimate's RMS position error is at most this (m).
-    pub estimation_position_rms_at_most_m: Option<f64>,
-    /// The estimate's RMS attitude error is at most this (rad).
-    pub estimation_attitude_rms_at_most_rad: Option<f64>,
-    /// The estimate's largest position error is at most this (m).
-    pub estimation_position_max_at_most_m: Option<f64>,
-    /// The fallback the faults must engage: one of `mixer-failsafe`, `controller-descent`,
-    /// `controller-hold`, `stale-plan`, `estimator-rejects`, `controller-rejects`,
-    /// `mixer-rejects`, `restart`, `rotor-reallocation`.
-    pub fallback: Option<ExpectedFallback>,
-    /// ... within this time of the first fault's start (`fallback-within-s`).
-    #[serde(default, rename = "fallback-within-s", with = "units::opt_seconds")]
-    pub fallback_within_ns: Option<u64>,
-    /// The true position stays above this corner of a box (m).
-    pub envelope_min_position_m: Option<[f64; 3]>,
-    /// ... and below this one (m).
-    pub envelope_max_position_m: Option<[f64; 3]>,
-    /// The true tilt (angle between the body z axis and the vertical) stays below this (rad).
-    pub envelope_max_tilt_rad: Option<f64>,
-    /// The recording closes complete, every topic without a sequence gap but those the
-    /// faults made.
-    pub recording_complete: Option<bool>,
-    /// Exactly this many process restarts happen.
-    pub restarts: Option<u32>,
 }
 
 /// A `ScenarioError::Parse` from serde's error at `key`: a missing field is named in the

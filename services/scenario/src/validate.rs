@@ -740,11 +740,7 @@ fn gains(c: &Checker, r: &raw::RawController) -> Result<Gains, ScenarioError> {
     Ok(gains)
 }
 
-fn expect(
-    c: &Checker,
-    e: &raw::RawExpect,
-    faults: &[Fault],
-) -> Result<Expectations, ScenarioError> {
+fn expect(c: &Checker, e: &Expectations, faults: &[Fault]) -> Result<Expectations, ScenarioError> {
     if let Some(w) = e.fallback_within_ns {
         positive_ns(c, "expect.fallback-within-s", w)?;
         if e.fallback.is_none() || faults.is_empty() {
@@ -801,24 +797,10 @@ fn expect(
         c.non_negative("expect.max-spin-demand-above-radps", s, ROTOR_RADPS)?;
     }
     Ok(Expectations {
-        reached_wayset: e.reached_wayset,
-        max_spin_demand_above_radps: e.max_spin_demand_above_radps,
-        max_spin_applied_at_most_radps: e.max_spin_applied_at_most_radps,
-        max_tilt_at_most_rad: e.max_tilt_at_most_rad,
-        guidance_deadline_misses_at_most: e.guidance_deadline_misses_at_most,
-        estimation_position_rms_at_most_m: e.estimation_position_rms_at_most_m,
-        estimation_attitude_rms_at_most_rad: e.estimation_attitude_rms_at_most_rad,
-        estimation_position_max_at_most_m: e.estimation_position_max_at_most_m,
-        fallback: e.fallback,
-        fallback_within_ns: e.fallback_within_ns,
-        envelope_min_position_m: e.envelope_min_position_m,
-        envelope_max_position_m: e.envelope_max_position_m,
-        envelope_max_tilt_rad: e.envelope_max_tilt_rad,
-        recording_complete: e.recording_complete,
-        restarts: e.restarts,
         gaps_allowed: faults
             .iter()
             .any(|f| matches!(f.kind, FaultKind::TopicDrop { .. })),
+        ..*e
     })
 }
 
