@@ -8,10 +8,7 @@
 use crate::sink::Sink;
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
-use ipc_types::{
-    Actuators, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl, ServiceId,
-    Setpoint, Topic, Truth, Wrench, service_state,
-};
+use ipc_types::{Payload, ServiceId, Topic, TopicVisitor, Truth, service_state};
 use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -147,6 +144,33 @@ fn rotor_arrows(v: &scenario::VehicleConfig, t: &Truth) -> Option<serde_json::Va
     }))
 }
 
+/// Adds a source for every topic of the table it does not skip.
+struct Topics<'a, S: Fn(Topic) -> bool> {
+    bus: &'a Bus,
+    sink: &'a mut Sink,
+    /// The views derived from `plant/truth`, taken by its source.
+    truth_views: Option<Vec<Derived<Truth>>>,
+    sources: Vec<Box<dyn Source>>,
+    skip: S,
+}
+
+impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
+    type Error = anyhow::Error;
+
+    fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
+        if (self.skip)(topic) {
+            return Ok(());
+        }
+        // The truth's views, when T is the truth.
+        let views = (&mut self.truth_views as &mut dyn std::any::Any)
+            .downcast_mut::<Option<Vec<Derived<T>>>>()
+            .and_then(Option::take)
+            .unwrap_or_default();
+        self.sources.push(add::<T>(self.bus, self.sink, topic, views)?);
+        Ok(())
+    }
+}
+
 fn add<T: Message + Serialize + ZeroCopySend>(
     bus: &Bus,
     sink: &mut Sink,
@@ -202,38 +226,21 @@ pub fn record(
 ) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?;
-    let mut sources: Vec<Box<dyn Source>> = vec![
-        add::<Truth>(&bus, &mut sink, Topic::PlantTruth, truth_views(vehicle))?,
-        add::<Imu>(&bus, &mut sink, Topic::PlantImu, Vec::new())?,
-        add::<Mocap>(&bus, &mut sink, Topic::PlantMocap, Vec::new())?,
-        add::<Range>(&bus, &mut sink, Topic::PlantRange, Vec::new())?,
-        add::<ipc_types::Esc>(&bus, &mut sink, Topic::PlantEsc, Vec::new())?,
-        add::<Hops>(&bus, &mut sink, Topic::EstimatorHops, Vec::new())?,
-        add::<EstimatedState>(&bus, &mut sink, Topic::EstimatorState, Vec::new())?,
-        add::<Setpoint>(&bus, &mut sink, Topic::CommanderSetpoint, Vec::new())?,
-        add::<Wrench>(&bus, &mut sink, Topic::ControllerWrench, Vec::new())?,
-        add::<Actuators>(&bus, &mut sink, Topic::MixerActuators, Vec::new())?,
-        add::<RunControl>(&bus, &mut sink, Topic::LauncherControl, Vec::new())?,
-        add::<Event>(&bus, &mut sink, Topic::LauncherEvents, Vec::new())?,
-    ];
-    if guidance {
-        sources.push(add::<Plan>(
-            &bus,
-            &mut sink,
-            Topic::GuidancePlan,
-            Vec::new(),
-        )?);
-    }
-    for s in ServiceId::ALL {
-        if s != ServiceId::Recorder && (s != ServiceId::Guidance || guidance) {
-            sources.push(add::<Health>(
-                &bus,
-                &mut sink,
-                Topic::Health(s),
-                Vec::new(),
-            )?);
-        }
-    }
+    // Every topic of the table (plant/truth first), but the guidance's without guidance
+    // and the recorder's own health.
+    let mut topics = Topics {
+        bus: &bus,
+        sink: &mut sink,
+        truth_views: Some(truth_views(vehicle)),
+        sources: Vec::new(),
+        skip: |t: Topic| {
+            t == Topic::Health(ServiceId::Recorder)
+                || (!guidance
+                    && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
+        },
+    };
+    ipc_types::visit_topics(&mut topics)?;
+    let mut sources = topics.sources;
     // An attached recorder is an observer: it reports no health (the run's recorder does).
     let mut health = match until {
         Until::Stopped => Some(bus.health(ServiceId::Recorder)?),

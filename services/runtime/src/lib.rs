@@ -130,8 +130,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// A payload that can travel on the bus.
-pub trait Message: Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static {}
-impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + Corruptible + 'static> Message for T {}
+pub trait Message: Debug + Copy + Default + ZeroCopySend + Stamped + 'static {}
+impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + 'static> Message for T {}
 
 /// What a publisher does when a subscriber's queue is full.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -252,7 +252,11 @@ impl Bus {
     }
 
     /// A publisher of `topic`.
-    pub fn publisher<T: Message>(&self, topic: Topic, delivery: Delivery) -> Result<Pub<T>> {
+    pub fn publisher<T: Message + Corruptible>(
+        &self,
+        topic: Topic,
+        delivery: Delivery,
+    ) -> Result<Pub<T>> {
         let strategy = match delivery {
             Delivery::Reliable => BackpressureStrategy::RetryUntilDelivered,
             Delivery::BestEffort => BackpressureStrategy::DiscardData,
@@ -507,7 +511,7 @@ fn list_prefixed(dir: &std::path::Path, prefix: &str, out: &mut Vec<std::path::P
 }
 
 /// A publisher of one topic with its notifier.
-pub struct Pub<T: Message> {
+pub struct Pub<T: Message + Corruptible> {
     publisher: Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
     seq: u64,
@@ -518,7 +522,7 @@ pub struct Pub<T: Message> {
     delayed: std::collections::VecDeque<(u64, T, u64, u64)>,
 }
 
-impl<T: Message> Pub<T> {
+impl<T: Message + Corruptible> Pub<T> {
     /// Loans a sample, lets `fill` write the payload in place, stamps the header and sends it,
     /// then wakes the listeners. Returns the header sent.
     ///
