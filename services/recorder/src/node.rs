@@ -166,7 +166,8 @@ impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
             .downcast_mut::<Option<Vec<Derived<T>>>>()
             .and_then(Option::take)
             .unwrap_or_default();
-        self.sources.push(add::<T>(self.bus, self.sink, topic, views)?);
+        self.sources
+            .push(add::<T>(self.bus, self.sink, topic, views)?);
         Ok(())
     }
 }

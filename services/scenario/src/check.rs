@@ -22,7 +22,7 @@ impl Checker<'_> {
     /// Every value finite.
     pub fn finite(&self, key: &str, v: &[f64]) -> Result<(), ScenarioError> {
         match v.iter().find(|x| !x.is_finite()) {
-            Some(x) => Err(self.fail(key, format!("must be finite, got {x}"))),
+            Some(x) => Err(self.fail(key, format!("must be finite, got {x:?}"))),
             None => Ok(()),
         }
     }
@@ -31,7 +31,7 @@ impl Checker<'_> {
     pub fn within(&self, key: &str, v: &[f64], lo: f64, hi: f64) -> Result<(), ScenarioError> {
         self.finite(key, v)?;
         match v.iter().find(|x| !(lo..=hi).contains(*x)) {
-            Some(x) => Err(self.fail(key, format!("must lie in [{lo}, {hi}], got {x}"))),
+            Some(x) => Err(self.fail(key, format!("must lie in [{lo}, {hi}], got {x:?}"))),
             None => Ok(()),
         }
     }
@@ -40,7 +40,7 @@ impl Checker<'_> {
     pub fn positive(&self, key: &str, v: &[f64], hi: f64) -> Result<(), ScenarioError> {
         self.finite(key, v)?;
         if let Some(x) = v.iter().find(|x| **x <= 0.0) {
-            return Err(self.fail(key, format!("must be positive, got {x}")));
+            return Err(self.fail(key, format!("must be positive, got {x:?}")));
         }
         self.within(key, v, 0.0, hi)
     }
@@ -49,7 +49,7 @@ impl Checker<'_> {
     pub fn non_negative(&self, key: &str, v: f64, hi: f64) -> Result<(), ScenarioError> {
         self.finite(key, &[v])?;
         if v < 0.0 {
-            return Err(self.fail(key, format!("must not be negative, got {v}")));
+            return Err(self.fail(key, format!("must not be negative, got {v:?}")));
         }
         self.within(key, &[v], 0.0, hi)
     }

@@ -22,12 +22,12 @@ pub fn secs(ns: u64) -> f64 {
 fn checked<E: Error>(s: f64) -> Result<u64, E> {
     if s < 0.0 {
         return Err(E::custom(format!(
-            "a duration must not be negative, got {s} s"
+            "a duration must not be negative, got {s:?} s"
         )));
     }
     if !s.is_finite() || s > LONGEST_S {
         return Err(E::custom(format!(
-            "a duration must be finite and at most {LONGEST_S} s, got {s}"
+            "a duration must be finite and at most {LONGEST_S} s, got {s:?}"
         )));
     }
     Ok(ns(s))

@@ -182,10 +182,10 @@ fn tilt_bounds(c: &Checker, name: &str, lo: f64, hi: f64) -> Result<(), Scenario
     c.finite(&hi_key, &[hi])?;
     let why = "(the non-vectored rotor must be admissible)";
     if !(-half_pi..=0.0).contains(&lo) {
-        return Err(c.fail(&lo_key, format!("must lie in [-pi/2, 0] {why}, got {lo}")));
+        return Err(c.fail(&lo_key, format!("must lie in [-pi/2, 0] {why}, got {lo:?}")));
     }
     if !(0.0..=half_pi).contains(&hi) {
-        return Err(c.fail(&hi_key, format!("must lie in [0, pi/2] {why}, got {hi}")));
+        return Err(c.fail(&hi_key, format!("must lie in [0, pi/2] {why}, got {hi:?}")));
     }
     Ok(())
 }
