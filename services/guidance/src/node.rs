@@ -21,8 +21,13 @@ use std::time::Duration;
 
 /// The NLP of a scenario.
 pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
-    let scenario::VehicleConfig::TiltQuad(tq) = sc.vehicle;
-    let model = ClosedLoop::new(tq.params, sc.gains, g.sample_time_s(), g.substeps);
+    // The prediction model of the vehicle and its flight law; a kind without one is refused
+    // by the scenario's validation.
+    let model = match sc.vehicle {
+        scenario::VehicleConfig::TiltQuad(tq) => {
+            ClosedLoop::new(tq.params, sc.gains, g.sample_time_s(), g.substeps)
+        }
+    };
     let cfg = Config {
         horizon: g.horizon,
         rho: g.rho,

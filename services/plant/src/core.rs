@@ -38,6 +38,13 @@ impl Airframe {
         }
     }
 
+    /// The airframe's actuators (rotor spins and tilts, with the plant's lags and limits).
+    pub fn actuators(&self, sc: &Scenario) -> ActuatorModel {
+        match self {
+            Self::TiltQuad(p) => ActuatorModel::new(*p, sc.plant, sc.vehicle.actuator_limits()),
+        }
+    }
+
     /// The rigid body's mass, inertia and gravity.
     pub fn inertial(&self) -> Inertial {
         match self {
@@ -98,8 +105,7 @@ impl PlantCore {
     /// The plant of a scenario at t = 0.
     pub fn new(sc: &Scenario) -> Self {
         let airframe = Airframe::of(sc);
-        let VehicleConfig::TiltQuad(tq) = sc.vehicle;
-        let model = ActuatorModel::new(tq.params, sc.plant, tq.actuator_limits);
+        let model = airframe.actuators(sc);
         let (force, torque) = airframe.wrench(&model.state);
         Self {
             airframe,
