@@ -28,8 +28,8 @@ const TURN_RAD: f64 = 2.0 * PI;
 const ROTOR_RADPS: f64 = 1e5;
 /// Largest weight of a cost.
 const WEIGHT: f64 = 1e6;
-/// Largest stiffness gain of the PD law (s^-2): a natural frequency of 224 rad/s, a
-/// tenth of what the 1 kHz loop can hold (omega T = 0.22).
+/// Largest stiffness gain of the PD law (s^-2): a natural frequency of 224 rad/s, omega T =
+/// 0.22 at the 1 ms tick, well inside what the sampled loop holds (omega T up to about 2).
 const STIFFNESS: f64 = 5e4;
 /// Largest damping gain of the PD law (s^-1): k T = 0.5 at the 1 ms tick, where the
 /// sampled loop is still well damped (it goes unstable near k T = 2).
