@@ -13,17 +13,14 @@ pub struct CheckArgs {
 }
 
 /// Validates the file; prints what it found.
-pub fn check(args: &CheckArgs) -> u8 {
+pub fn check(args: &CheckArgs) -> crate::Outcome {
     match scenario::Scenario::load(&args.scenario) {
         Ok(s) => {
             if args.print {
-                match scenario::resolved_text(&args.scenario) {
-                    Ok(text) => print!("{text}"),
-                    Err(e) => {
-                        eprintln!("launcher: {e}");
-                        return crate::exit::BAD_INPUT;
-                    }
-                }
+                print!(
+                    "{}",
+                    scenario::resolved_text(&args.scenario).map_err(crate::Failure::bad)?
+                );
             }
             println!(
                 "ok: {}: scenario '{}', vehicle {}, {} mode, {} mission item(s), actuator limits {}, time limit {} s",
@@ -39,11 +36,8 @@ pub fn check(args: &CheckArgs) -> u8 {
                 },
                 s.time_limit_s()
             );
-            crate::exit::OK
+            Ok(crate::exit::OK)
         }
-        Err(e) => {
-            eprintln!("launcher: invalid scenario: {e}");
-            crate::exit::BAD_INPUT
-        }
+        Err(e) => Err(crate::Failure::bad(format!("invalid scenario: {e}"))),
     }
 }

@@ -76,18 +76,16 @@ pub fn deviation(a: &[ipc_types::Truth], b: &[ipc_types::Truth]) -> Deviation {
 }
 
 /// Runs `compare`; returns the exit code.
-pub fn compare(args: &CompareArgs) -> u8 {
+pub fn compare(args: &CompareArgs) -> crate::Outcome {
     let (a, b) = match (load(&args.reference), load(&args.other)) {
         (Ok(a), Ok(b)) => (a, b),
-        (Err(e), _) | (_, Err(e)) => {
-            eprintln!("launcher compare: {e}");
-            return crate::exit::BAD_INPUT;
-        }
+        (Err(e), _) | (_, Err(e)) => return Err(crate::Failure::bad(format!("compare: {e}"))),
     };
     let d = deviation(&a.truth, &b.truth);
     if d.ticks == 0 {
-        eprintln!("launcher compare: the recordings have no tick in common");
-        return crate::exit::BAD_INPUT;
+        return Err(crate::Failure::bad(
+            "compare: the recordings have no tick in common",
+        ));
     }
     println!(
         "{} against {}: {} common ticks; position apart at most {:.4} m (t = {:.3} s), RMS {:.4} m, {:.4} m at the end; attitude apart at most {:.2} deg",
@@ -106,7 +104,7 @@ pub fn compare(args: &CompareArgs) -> u8 {
             Err(e) => eprintln!("launcher compare: {e}"),
         }
     }
-    crate::exit::OK
+    Ok(crate::exit::OK)
 }
 
 #[cfg(test)]

@@ -60,14 +60,8 @@ pub fn clean_scenario(text: &str) -> Result<String> {
 
 /// Runs `fault-table`; returns the exit code: 0 when every run went and every faulted run
 /// met its expectations.
-pub fn fault_table(args: &FaultTableArgs) -> u8 {
-    match table(args) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("launcher fault-table: {e:#}");
-            crate::exit::BAD_INPUT
-        }
-    }
+pub fn fault_table(args: &FaultTableArgs) -> crate::Outcome {
+    table(args).map_err(|e| crate::Failure::BadInput(e.context("fault-table")))
 }
 
 fn table(args: &FaultTableArgs) -> Result<u8> {
@@ -145,7 +139,10 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
         let mcap = args.output_dir.join(format!("{id}.mcap"));
         match execute(&start, &mut crate::start::NoObserver) {
             Ok(s) => (exit_code(&s), Some(s), mcap),
-            Err(code) => (code, None, mcap),
+            Err(f) => {
+                eprintln!("launcher fault-table: {f}");
+                (f.code(), None, mcap)
+            }
         }
     };
     let pid = std::process::id();

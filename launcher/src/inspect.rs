@@ -157,9 +157,10 @@ pub fn report(file: &std::path::Path) -> Result<Report, String> {
 }
 
 /// Prints the report; exit 2 for an unreadable file.
-pub fn inspect(args: &InspectArgs) -> u8 {
-    match report(&args.file) {
-        Ok(r) => {
+pub fn inspect(args: &InspectArgs) -> crate::Outcome {
+    let r = report(&args.file).map_err(crate::Failure::bad)?;
+    {
+        {
             println!(
                 "{}: {:.3} s of simulated time, {} messages, {} gaps, {}",
                 r.file,
@@ -190,11 +191,7 @@ pub fn inspect(args: &InspectArgs) -> u8 {
                     Err(e) => eprintln!("launcher: cannot write JSON: {e}"),
                 }
             }
-            crate::exit::OK
-        }
-        Err(e) => {
-            eprintln!("launcher: {e}");
-            crate::exit::BAD_INPUT
+            Ok(crate::exit::OK)
         }
     }
 }

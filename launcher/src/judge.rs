@@ -61,12 +61,11 @@ fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
             s.max_spin_demand_radps
         ));
     }
-    if let Some(most) = e.max_tilt_at_most_rad
-        && s.max_tilt_rad > most
+    if let (Some(most), Some(tilt)) = (e.max_tilt_at_most_rad, s.max_tilt_rad)
+        && tilt > most
     {
         out.push(format!(
-            "expected no applied rotor tilt above {most} rad, got {:.6}",
-            s.max_tilt_rad
+            "expected no applied rotor tilt above {most} rad, got {tilt:.6}"
         ));
     }
     if let Some(most) = e.max_spin_applied_at_most_radps
@@ -175,7 +174,7 @@ mod tests {
             reached_wayset: true,
             max_spin_demand_radps: 800.0,
             max_spin_applied_radps: 754.0,
-            max_tilt_rad: 0.4,
+            max_tilt_rad: Some(0.4),
             guidance_deadline_misses: Some(2),
             recording: Some("r.mcap".into()),
             recording_complete: Some(true),

@@ -66,6 +66,42 @@ enum Command {
     Probe(probe::ProbeArgs),
 }
 
+/// Why a command could not do its work. `main` is the one place where an error becomes an
+/// exit code and a line on stderr.
+#[derive(Debug, thiserror::Error)]
+pub enum Failure {
+    /// The input is unusable (a scenario, a recording, an argument): exit 2.
+    #[error("{0:#}")]
+    BadInput(anyhow::Error),
+    /// The run, or writing its output, failed: exit 3.
+    #[error("{0:#}")]
+    RunFailed(anyhow::Error),
+}
+
+impl Failure {
+    /// Its exit code.
+    pub const fn code(&self) -> u8 {
+        match self {
+            Self::BadInput(_) => exit::BAD_INPUT,
+            Self::RunFailed(_) => exit::RUN_FAILED,
+        }
+    }
+
+    /// Bad input, with a message.
+    pub fn bad(e: impl std::fmt::Display) -> Self {
+        Self::BadInput(anyhow::anyhow!("{e}"))
+    }
+
+    /// A failed run or output, with a message.
+    pub fn failed(e: impl std::fmt::Display) -> Self {
+        Self::RunFailed(anyhow::anyhow!("{e}"))
+    }
+}
+
+/// What a command returns: its exit code when it did its work (0, or 1 for an expectation
+/// that did not hold), or why it could not.
+pub type Outcome = Result<u8, Failure>;
+
 /// Exit codes of `launcher`.
 pub mod exit {
     /// The run ended and every expectation held (or the file is valid).
@@ -81,7 +117,7 @@ pub mod exit {
 fn main() -> ExitCode {
     runtime::init_logging();
     let cli = Cli::parse();
-    let code = match cli.command {
+    let outcome = match cli.command {
         Command::Start(a) => start::start(&a),
         Command::Check(a) => check::check(&a),
         Command::Inspect(a) => inspect::inspect(&a),
@@ -89,8 +125,14 @@ fn main() -> ExitCode {
         Command::Compare(a) => compare::compare(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::FaultTable(a) => fault_table::fault_table(&a),
-        Command::Busy => timing::busy(),
-        Command::Probe(a) => probe::probe(&a),
+        Command::Busy => Ok(timing::busy()),
+        Command::Probe(a) => Ok(probe::probe(&a)),
     };
-    ExitCode::from(code)
+    ExitCode::from(match outcome {
+        Ok(code) => code,
+        Err(f) => {
+            eprintln!("launcher: {f}");
+            f.code()
+        }
+    })
 }

@@ -330,30 +330,19 @@ pub fn table(runs: &[Run]) -> String {
 }
 
 /// Writes the figures and the table; exit 2 on unreadable input.
-pub fn report(args: &ReportArgs) -> u8 {
-    let mut runs = Vec::new();
-    for f in &args.files {
-        match load(f) {
-            Ok(r) => runs.push(r),
-            Err(e) => {
-                eprintln!("launcher: {e}");
-                return crate::exit::BAD_INPUT;
-            }
-        }
-    }
-    if let Err(e) = std::fs::create_dir_all(&args.output) {
-        eprintln!("launcher: cannot create {}: {e}", args.output.display());
-        return crate::exit::RUN_FAILED;
-    }
+pub fn report(args: &ReportArgs) -> crate::Outcome {
+    use crate::Failure;
+    let runs = args
+        .files
+        .iter()
+        .map(|f| load(f))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(Failure::bad)?;
+    std::fs::create_dir_all(&args.output)
+        .map_err(|e| Failure::failed(format!("cannot create {}: {e}", args.output.display())))?;
     let t = table(&runs);
-    let figures = states_figure(&runs).and_then(|a| Ok((a, rotor_figure(&runs)?)));
-    let (fig2, fig3) = match figures {
-        Ok(f) => f,
-        Err(e) => {
-            eprintln!("launcher: {e:#}");
-            return crate::exit::RUN_FAILED;
-        }
-    };
+    let fig2 = states_figure(&runs).map_err(Failure::RunFailed)?;
+    let fig3 = rotor_figure(&runs).map_err(Failure::RunFailed)?;
     let outputs = [
         ("fig2-states.svg", fig2),
         ("fig3-rotor2.svg", fig3),
@@ -361,12 +350,10 @@ pub fn report(args: &ReportArgs) -> u8 {
     ];
     for (name, content) in outputs {
         let p = args.output.join(name);
-        if let Err(e) = std::fs::write(&p, content) {
-            eprintln!("launcher: cannot write {}: {e}", p.display());
-            return crate::exit::RUN_FAILED;
-        }
+        std::fs::write(&p, content)
+            .map_err(|e| Failure::failed(format!("cannot write {}: {e}", p.display())))?;
         println!("wrote {}", p.display());
     }
     print!("{t}");
-    crate::exit::OK
+    Ok(crate::exit::OK)
 }

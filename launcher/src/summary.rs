@@ -246,10 +246,11 @@ pub struct Summary {
     pub max_spin_demand_radps: f64,
     /// Largest spin rate the plant applied (rad/s).
     pub max_spin_applied_radps: f64,
-    /// Largest rotor tilt |eps| or |eta| the plant applied (rad).
-    pub max_tilt_rad: f64,
-    /// Largest rotor tilt the allocation demanded (rad).
-    pub max_tilt_demand_rad: f64,
+    /// Largest rotor tilt |eps| or |eta| the plant applied (rad); `null` for a vehicle
+    /// whose rotors do not tilt.
+    pub max_tilt_rad: Option<f64>,
+    /// Largest rotor tilt the allocation demanded (rad); `null` likewise.
+    pub max_tilt_demand_rad: Option<f64>,
     /// Largest distance of the true position from the waypoint after entering the wayset (m).
     pub max_position_error_after_entry_m: Option<f64>,
     /// Mixer commands with some saturation (demand outside the bounds).
@@ -328,10 +329,11 @@ impl Summary {
             "  spin rate            max demanded {:.1} rad/s, max applied {:.1} rad/s",
             self.max_spin_demand_radps, self.max_spin_applied_radps
         );
-        println!(
-            "  rotor tilt           max demanded {:.3} rad, max applied {:.3} rad",
-            self.max_tilt_demand_rad, self.max_tilt_rad
-        );
+        if let (Some(demanded), Some(applied)) = (self.max_tilt_demand_rad, self.max_tilt_rad) {
+            println!(
+                "  rotor tilt           max demanded {demanded:.3} rad, max applied {applied:.3} rad"
+            );
+        }
         println!(
             "  limits               {} saturated commands, {} plant clamps, {} late commands",
             self.saturated_commands, self.plant_clamps, self.late_commands

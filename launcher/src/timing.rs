@@ -337,28 +337,31 @@ fn line(name: &str, p: &Percentiles5, unit: &str) {
 }
 
 /// Runs `launcher timing`; returns the exit code.
-pub fn timing(args: &TimingArgs) -> u8 {
-    match timing_inner(args) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("launcher timing: {e:#}");
-            crate::exit::BAD_INPUT
-        }
-    }
-}
-
-fn timing_inner(args: &TimingArgs) -> Result<u8> {
+pub fn timing(args: &TimingArgs) -> crate::Outcome {
+    use crate::Failure;
     if !(args.duration > 0.0 && args.duration <= 3600.0) {
-        anyhow::bail!("--duration: must lie in (0, 3600] s, got {}", args.duration);
+        return Err(Failure::bad(format!(
+            "--duration: must lie in (0, 3600] s, got {}",
+            args.duration
+        )));
     }
     if args.load > 64 {
-        anyhow::bail!("--load: at most 64 busy processes, got {}", args.load);
+        return Err(Failure::bad(format!(
+            "--load: at most 64 busy processes, got {}",
+            args.load
+        )));
     }
     // A bad scenario is refused with its own message before anything is derived from it.
-    if let Err(e) = scenario::Scenario::load(&args.scenario) {
-        eprintln!("launcher: invalid scenario: {e}");
-        return Ok(crate::exit::BAD_INPUT);
-    }
+    scenario::Scenario::load(&args.scenario)
+        .map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
+    measure(args).map_err(|e| match e.downcast::<Failure>() {
+        Ok(f) => f,
+        Err(e) => Failure::RunFailed(e.context("timing")),
+    })
+}
+
+/// The timing run of a valid scenario, and its report.
+fn measure(args: &TimingArgs) -> Result<u8> {
     let text = scenario::resolved_text(&args.scenario)?;
     let run_id = args.run_id.clone().unwrap_or_else(|| {
         let t = std::time::SystemTime::now()
@@ -395,10 +398,7 @@ fn timing_inner(args: &TimingArgs) -> Result<u8> {
     let result = execute(&start, &mut observer);
     drop(load);
     drop(observer);
-    let summary = match result {
-        Ok(s) => s,
-        Err(code) => return Ok(code),
-    };
+    let summary = result?;
     let t = summary.timing.clone().unwrap_or_default();
     println!(
         "timing of {} ({} s realtime, {} competing busy processes, chain from {}), run {}",

@@ -45,6 +45,10 @@ pub fn finish(
         0.0
     };
     s.truth_digest = format!("{:016x}", watch.digest.finish());
+    // The rotor fields the vehicle has (a vehicle without tilts has no tilt figures).
+    let tilts = sc.vehicle.rotor_limits().tilts_rad.is_some();
+    s.max_tilt_rad = tilts.then_some(watch.max_tilt_rad);
+    s.max_tilt_demand_rad = tilts.then_some(watch.max_tilt_demand_rad);
     s.estimation_rms = watch.estimation.figures(sc.estimator);
     s.realtime_settings = std::mem::take(&mut run.realtime_settings);
     s.faults = sc

@@ -21,8 +21,8 @@ mod flight;
 mod setup;
 mod watch;
 
-use crate::exit;
 use crate::summary::Summary;
+use crate::{Failure, exit};
 use anyhow::Result;
 use runtime::Bus;
 use scenario::Scenario;
@@ -103,22 +103,18 @@ impl Observer for NoObserver {
     fn finish(&mut self, _: &mut Summary, _: &[f64]) {}
 }
 
-/// Runs the scenario; returns the exit code.
-pub fn start(args: &StartArgs) -> u8 {
-    match execute(args, &mut NoObserver) {
-        Ok(summary) => {
-            // A person reads the summary; with --json a script reads the last line.
-            summary.print_human();
-            if args.json {
-                match serde_json::to_string(&summary) {
-                    Ok(j) => println!("{j}"),
-                    Err(e) => eprintln!("launcher: cannot write the JSON summary: {e}"),
-                }
-            }
-            exit_code(&summary)
+/// Runs the scenario; its exit code.
+pub fn start(args: &StartArgs) -> crate::Outcome {
+    let summary = execute(args, &mut NoObserver)?;
+    // A person reads the summary; with --json a script reads the last line.
+    summary.print_human();
+    if args.json {
+        match serde_json::to_string(&summary) {
+            Ok(j) => println!("{j}"),
+            Err(e) => eprintln!("launcher: cannot write the JSON summary: {e}"),
         }
-        Err(code) => code,
     }
+    Ok(exit_code(&summary))
 }
 
 /// The exit code of a finished run.
@@ -132,16 +128,10 @@ pub fn exit_code(summary: &Summary) -> u8 {
     }
 }
 
-/// Loads the scenario, runs it and cleans up: the summary, or the exit code of a run that
-/// could not be made (the reason already printed).
-pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary, u8> {
-    let mut scenario = match Scenario::load(&args.scenario) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("launcher: invalid scenario: {e}");
-            return Err(exit::BAD_INPUT);
-        }
-    };
+/// Loads the scenario, runs it and cleans up: the summary, or why no run could be made.
+pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary, Failure> {
+    let mut scenario = Scenario::load(&args.scenario)
+        .map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
     if let Some(m) = args.mode {
         scenario.mode = m.into();
     }
@@ -155,10 +145,7 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
             format!("{}-{}-{t}", scenario.name, std::process::id())
         }
     };
-    if let Err(e) = ipc_types::validate_run_id(&run_id) {
-        eprintln!("launcher: --run-id: {e}");
-        return Err(exit::BAD_INPUT);
-    }
+    ipc_types::validate_run_id(&run_id).map_err(|e| Failure::bad(format!("--run-id: {e}")))?;
     // A run whose launcher was killed leaves its shared memory behind: remove it now.
     for (id, n) in runtime::clean_dead_runs(&run_id) {
         eprintln!("launcher: removed {n} stale files of dead run {id}");
@@ -172,10 +159,7 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     runtime::remove_run_resources(&run_id);
-    result.map_err(|e| {
-        eprintln!("launcher: run {run_id} failed: {e:#}");
-        exit::RUN_FAILED
-    })
+    result.map_err(|e| Failure::RunFailed(e.context(format!("run {run_id} failed"))))
 }
 
 /// One run: set up, fly, stop, judge.

@@ -117,6 +117,8 @@ impl Run {
             next_seq: 0,
             digest: Fnv::default(),
             guidance: GuidanceWatch::default(),
+            max_tilt_rad: 0.0,
+            max_tilt_demand_rad: 0.0,
             guidance_config: sc.guidance.clone(),
             sup: Supervision::new(events, &sc.faults, sc.expect.fallback),
             s: Summary {

@@ -114,6 +114,10 @@ pub struct Watch {
     pub next_seq: u64,
     pub digest: Fnv,
     pub guidance: GuidanceWatch,
+    /// Largest applied and demanded rotor tilts (rad), for a vehicle that tilts its rotors.
+    pub max_tilt_rad: f64,
+    /// See `max_tilt_rad`.
+    pub max_tilt_demand_rad: f64,
     /// The guidance's sampling, when the scenario flies with it.
     pub guidance_config: Option<scenario::GuidanceConfig>,
     pub sup: Supervision,
@@ -135,7 +139,7 @@ impl Watch {
         fold_rotor_maxima(
             (&t.spin_radps, &t.tilt_eps_rad, &t.tilt_eta_rad),
             &mut self.s.max_spin_applied_radps,
-            &mut self.s.max_tilt_rad,
+            &mut self.max_tilt_rad,
         );
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
@@ -235,7 +239,7 @@ impl Watch {
         fold_rotor_maxima(
             (&a.demand_spin_radps, &a.demand_eps_rad, &a.demand_eta_rad),
             &mut self.s.max_spin_demand_radps,
-            &mut self.s.max_tilt_demand_rad,
+            &mut self.max_tilt_demand_rad,
         );
         if a.saturation & !saturation::LIMITS_OFF != 0 {
             self.s.saturated_commands += 1;

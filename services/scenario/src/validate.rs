@@ -52,6 +52,12 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     let sensors = sensors(&c, r.sensors)?;
     let filter = filter(&c, &r.estimator, &sensors)?;
     let expect = expect(&c, &r.expect, &faults)?;
+    if expect.max_tilt_at_most_rad.is_some() && vehicle.rotor_limits().tilts_rad.is_none() {
+        return Err(c.fail(
+            "expect.max-tilt-at-most-rad",
+            format!("a {} has no rotor tilts", vehicle.kind().name()),
+        ));
+    }
     let restart = r
         .restart
         .into_iter()
