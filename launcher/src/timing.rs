@@ -14,7 +14,7 @@
 use crate::start::{ModeArg, Observer, StartArgs, execute, exit_code};
 use crate::summary::{Percentiles5, Summary, TimingFigures};
 use anyhow::{Context, Result};
-use ipc_types::{Actuators, EstimatedState, Header, Hops, Imu, Topic, Truth, Wrench};
+use ipc_types::{Header, Hops, Imu, Topic, Truth};
 use runtime::{Bus, Sub};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -44,34 +44,24 @@ pub struct TimingArgs {
     pub bin_dir: Option<PathBuf>,
 }
 
-/// The timing run's subscriptions: the chain's stages and the baseline hops.
+/// The timing run's own subscriptions: the IMU (the chain's start in mode filter) and the
+/// baseline hops. The other stages come from the launcher's drains.
 struct TimingPorts {
-    truth: Sub<Truth>,
     imu: Sub<Imu>,
     hops: Sub<Hops>,
-    estimates: Sub<EstimatedState>,
-    wrench: Sub<Wrench>,
-    actuators: Sub<Actuators>,
 }
 
 impl TimingPorts {
     /// Subscribes (unwoken: the launcher drains on its own cadence).
     fn new(bus: &Bus) -> Result<Self> {
         Ok(Self {
-            truth: bus.subscriber_unwoken(Topic::PlantTruth)?,
             imu: bus.subscriber_unwoken(Topic::PlantImu)?,
             hops: bus.subscriber_unwoken(Topic::EstimatorHops)?,
-            estimates: bus.subscriber_unwoken(Topic::EstimatorState)?,
-            wrench: bus.subscriber_unwoken(Topic::ControllerWrench)?,
-            actuators: bus.subscriber_unwoken(Topic::MixerActuators)?,
         })
     }
 
-    /// Drains every stage, in the order of the chain.
+    /// Drains the sensor and hop messages.
     fn drain(&self, w: &mut TimingWatch) -> Result<()> {
-        while let Some(t) = self.truth.try_recv()? {
-            w.truth(&t);
-        }
         while let Some(m) = self.imu.try_recv()? {
             if w.trigger_is_imu {
                 w.stage(0, &m.header);
@@ -84,15 +74,6 @@ impl TimingPorts {
             let n = (h.uds_count as usize).min(h.uds_ns.len());
             w.uds
                 .extend(h.uds_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
-        }
-        while let Some(m) = self.estimates.try_recv()? {
-            w.stage(1, &m.header);
-        }
-        while let Some(m) = self.wrench.try_recv()? {
-            w.stage(2, &m.header);
-        }
-        while let Some(m) = self.actuators.try_recv()? {
-            w.stage(3, &m.header);
         }
         Ok(())
     }
@@ -130,6 +111,24 @@ impl Observer for TimingObserver {
         Ok(())
     }
 
+    fn truth(&mut self, t: &Truth) {
+        if let Some(w) = &mut self.watch {
+            w.truth(t);
+        }
+    }
+
+    fn drained(&mut self, topic: Topic, header: &Header) {
+        let stage = match topic {
+            Topic::EstimatorState => 1,
+            Topic::ControllerWrench => 2,
+            Topic::MixerActuators => 3,
+            _ => return,
+        };
+        if let Some(w) = &mut self.watch {
+            w.stage(stage, header);
+        }
+    }
+
     fn drain(&mut self) -> Result<()> {
         match (&self.ports, &mut self.watch) {
             (Some(p), Some(w)) => p.drain(w),
@@ -138,6 +137,8 @@ impl Observer for TimingObserver {
     }
 
     fn finish(&mut self, summary: &mut Summary, guidance_solve_ms: &[f64]) {
+        // The ports go while the run's shared memory is still there (it is removed next).
+        self.ports = None;
         let Some(w) = self.watch.take() else {
             return;
         };

@@ -75,16 +75,22 @@ impl From<ModeArg> for scenario::TimeMode {
 }
 
 /// Something that watches a run beside the launcher's supervision (the timing
-/// measurement): it subscribes once the topics exist, drains its own ports whenever the
-/// launcher drains, and adds its figures to the summary.
+/// measurement). It sees every message of the topics the launcher drains itself (no second
+/// subscriber on a 1 kHz topic), may subscribe to others once the topics exist, drains those
+/// whenever the launcher drains, and adds its figures to the summary.
 pub trait Observer {
     /// Environment variables for the plant and the estimator.
     fn env(&self) -> Vec<(&'static str, std::ffi::OsString)> {
         Vec::new()
     }
-    /// Subscribes to what it watches; the run's topics exist.
+    /// Subscribes to what it watches beyond the launcher's topics; the run's topics exist.
     fn attach(&mut self, bus: &Bus, sc: &Scenario) -> Result<()>;
-    /// Drains its ports.
+    /// A `plant/truth` message the launcher drained, in order.
+    fn truth(&mut self, _t: &ipc_types::Truth) {}
+    /// The header of a message the launcher drained on `topic` (`estimator/state`,
+    /// `controller/wrench`, `mixer/actuators`), in order per topic.
+    fn drained(&mut self, _topic: ipc_types::Topic, _header: &ipc_types::Header) {}
+    /// Drains its own ports (after the truths, before the other topics).
     fn drain(&mut self) -> Result<()>;
     /// The run is over: its figures into the summary (`guidance_solve_ms`: every solve).
     fn finish(&mut self, summary: &mut Summary, guidance_solve_ms: &[f64]);

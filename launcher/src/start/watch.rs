@@ -321,6 +321,7 @@ pub fn drain(
     observer: &mut dyn Observer,
 ) -> Result<()> {
     while let Some(t) = ports.truth.try_recv()? {
+        observer.truth(&t);
         if !*done {
             *done = watch.truth(&t);
             if *done {
@@ -333,16 +334,19 @@ pub fn drain(
         |w: &Watch, done: bool, t_ns: u64| !done || w.ended_at_ns.is_some_and(|e| t_ns <= e);
     observer.drain()?;
     while let Some(e) = ports.estimates.try_recv()? {
+        observer.drained(Topic::EstimatorState, &e.header);
         if of_flight(watch, *done, e.header.sim_time_ns) {
             watch.estimation.estimate(&e);
         }
     }
     while let Some(w) = ports.wrench.try_recv()? {
+        observer.drained(Topic::ControllerWrench, &w.header);
         if of_flight(watch, *done, w.header.sim_time_ns) {
             watch.sup.wrench(&w);
         }
     }
     while let Some(a) = ports.actuators.try_recv()? {
+        observer.drained(Topic::MixerActuators, &a.header);
         if a.header.source_sim_time_ns <= watch.last_t_ns {
             watch.actuators(&a);
         }
