@@ -405,11 +405,6 @@ impl GuidanceConfig {
         units::secs(self.sample_time_ns)
     }
 
-    /// The lockstep delay d (s).
-    pub fn delay_s(&self) -> f64 {
-        units::secs(self.delay_ns)
-    }
-
     /// The sampling instant after a sample taken at `t_ns`.
     pub fn next_sample_ns(&self, t_ns: u64) -> u64 {
         (t_ns / self.sample_time_ns + 1) * self.sample_time_ns
@@ -485,15 +480,6 @@ impl Scenario {
         self.faults
             .iter()
             .filter_map(faults::Fault::as_sensor)
-            .collect()
-    }
-
-    /// The faults on `topic`.
-    pub fn topic_faults(&self, topic: ipc_types::Topic) -> Vec<faults::Fault> {
-        self.faults
-            .iter()
-            .filter(|f| f.topic() == Some(topic))
-            .cloned()
             .collect()
     }
 

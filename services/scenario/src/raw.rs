@@ -8,7 +8,8 @@
 use crate::faults::MixerFailsafe;
 use crate::sensors::{SensorConfig, SensorKind};
 use crate::{
-    EstimatorMode, Expectations, GuidanceConfig, PlantConfig, ScenarioError, TimeMode, units,
+    EstimatorMode, Expectations, GuidanceConfig, PlantConfig, ScenarioError, TimeMode, VehicleKind,
+    units,
 };
 use ipc_types::{ServiceId, Topic};
 use serde::Deserialize;
@@ -121,9 +122,6 @@ pub struct RawTiltQuad {
 fn default_gravity() -> f64 {
     9.81
 }
-
-/// The kind names of `[vehicle] kind`.
-pub use crate::VehicleKind;
 
 /// The kind names of `[[faults]] kind`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
