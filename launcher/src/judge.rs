@@ -19,6 +19,18 @@ pub fn judge(e: &Expectations, s: &Summary) -> Vec<String> {
             s.reached_wayset
         ));
     }
+    if let Some(within) = e.wayset_within_ns {
+        let limit = scenario::units::secs(within);
+        match s.time_to_wayset_s {
+            Some(t) if t <= limit => {}
+            Some(t) => out.push(format!(
+                "expected the wayset within {limit} s, reached at {t:.3} s"
+            )),
+            None => out.push(format!(
+                "expected the wayset within {limit} s, never reached"
+            )),
+        }
+    }
     if let Some(most) = e.guidance_deadline_misses_at_most {
         let misses = s.guidance_deadline_misses.unwrap_or(0);
         if misses > most {
@@ -53,6 +65,22 @@ pub fn judge(e: &Expectations, s: &Summary) -> Vec<String> {
 }
 
 fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
+    if let Some(most) = e.saturated_commands_at_most
+        && s.saturated_commands > most
+    {
+        out.push(format!(
+            "expected at most {most} saturated commands, got {}",
+            s.saturated_commands
+        ));
+    }
+    if let Some(most) = e.plant_clamps_at_most
+        && s.plant_clamps > most
+    {
+        out.push(format!(
+            "expected at most {most} plant clamps, got {}",
+            s.plant_clamps
+        ));
+    }
     if let Some(above) = e.max_spin_demand_above_radps
         && s.max_spin_demand_radps <= above
     {
@@ -258,6 +286,30 @@ mod tests {
             assert_eq!(judge(&fails, &s).len(), 1, "{fails:?}");
             assert!(judge(&holds, &s).is_empty(), "{holds:?}");
         }
+    }
+
+    #[test]
+    fn the_wayset_time_and_the_saturation_counts_are_bounds() {
+        let e = Expectations {
+            wayset_within_ns: Some(5_000_000_000),
+            saturated_commands_at_most: Some(0),
+            plant_clamps_at_most: Some(2),
+            ..Default::default()
+        };
+        let mut s = flown();
+        s.time_to_wayset_s = Some(5.0);
+        s.plant_clamps = 2;
+        assert!(judge(&e, &s).is_empty(), "{:?}", judge(&e, &s));
+        s.time_to_wayset_s = Some(5.001);
+        s.saturated_commands = 1;
+        s.plant_clamps = 3;
+        let f = judge(&e, &s);
+        assert_eq!(f.len(), 3, "{f:?}");
+        assert!(f[0].contains("saturated commands, got 1"), "{f:?}");
+        assert!(f[1].contains("plant clamps, got 3"), "{f:?}");
+        assert!(f[2].contains("reached at 5.001 s"), "{f:?}");
+        s.time_to_wayset_s = None;
+        assert!(judge(&e, &s).iter().any(|m| m.contains("never reached")));
     }
 
     #[test]

@@ -1,17 +1,22 @@
-//! Solve times of the guidance over a closed-loop scenario A, in process.
+//! Solve times of the guidance over closed-loop flights, in process.
 //!
-//! `cargo bench -p guidance --bench closed_loop [-- --runs R]`
+//! `cargo bench -p guidance --bench closed_loop [-- [--runs R] [--lockstep] [SCENARIO...]]`
 //!
-//! The cold solve of `guidance solve` (repeated), then R closed-loop flights of scenario A:
-//! every t_s the NLP is solved warm (the previous plan shifted) to its KKT tolerance from the
-//! state the loop has reached, and the loop flies y_bar_0 for one sample through the
-//! closed loop g^d of the paper (the prediction model, which the 1 kHz plant under the PD law
-//! matches when the allocation is exact; see `model::tests::model_matches_the_plant`). No
-//! budget: every solve runs to convergence, so the figures are the solver's own.
+//! For each scenario (default: scenario A), the cold solve of `guidance solve` (repeated),
+//! then R closed-loop flights: every t_s the NLP is solved warm (the previous plan shifted)
+//! from the state the loop has reached, and the loop flies y_bar_0 for one sample through
+//! the closed loop g^d of the paper (the prediction model, which the 1 kHz plant under the PD
+//! law matches when the allocation is exact; see `model::tests::model_matches_the_plant`).
+//! Without `--lockstep` every solve runs to convergence, so the figures are the solver's own;
+//! with it, each solve gets the lockstep iteration budget of the scenario, as in a run.
+//!
+//! Each flight also gives the suboptimality of its plans: every tenth sample's state is
+//! solved again cold to a KKT residual of 1e-8 without a budget, and the real-time plan's cost
+//! (23) is compared with that one's.
 
-use guidance::node::{nlp_of, solve_sample};
-use guidance::sqp::Budget;
-use std::path::Path;
+use guidance::node::{Guide, nlp_of};
+use guidance::sqp::{Budget, Status};
+use std::path::{Path, PathBuf};
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let k = ((p / 100.0) * (sorted.len() - 1) as f64).round() as usize;
@@ -19,6 +24,10 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 fn line(name: &str, v: &mut [f64], unit: &str) {
+    if v.is_empty() {
+        println!("{name:<26} n    0");
+        return;
+    }
     v.sort_by(f64::total_cmp);
     println!(
         "{name:<26} n {:>4}  p50 {:>7.2}  p90 {:>7.2}  p99 {:>7.2}  max {:>7.2} {unit}",
@@ -30,63 +39,108 @@ fn line(name: &str, v: &mut [f64], unit: &str) {
     );
 }
 
-fn main() {
-    let mut runs = 3usize;
-    let args: Vec<String> = std::env::args().collect();
-    if let Some(i) = args.iter().position(|a| a == "--runs") {
-        runs = args.get(i + 1).and_then(|v| v.parse().ok()).unwrap_or(runs);
-    }
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-a.toml");
-    let sc = scenario::Scenario::load(&path).expect("scenarios/paper-a.toml");
-    let g = sc.guidance.clone().expect("paper-a has a [guidance] table");
+fn bench(path: &Path, runs: usize, lockstep: bool) {
+    let sc = scenario::Scenario::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let g = sc.guidance.clone().expect("the scenario has a [guidance] table");
     let x0 = guidance::model::State::from_column_slice(&sc.initial);
-    // Five seconds, the span of the paper's Figs. 2-3.
-    let samples = (5.0f64.min(sc.time_limit_s()) / g.sample_time_s()).round() as usize;
+    let samples = (sc.time_limit_s() / g.sample_time_s()).round() as usize;
+    let budget = if lockstep {
+        Budget::Iterations((g.budget_ms / g.lockstep_iteration_ms).floor() as usize)
+    } else {
+        Budget::Unlimited
+    };
 
     let mut cold = Vec::new();
     let mut cold_iters = Vec::new();
-    for _ in 0..5 {
-        let mut nlp = nlp_of(&sc, &g);
-        let o = solve_sample(&mut nlp, None, &x0, Budget::Unlimited);
+    for _ in 0..3 {
+        let mut guide = Guide::new(&sc, &g);
+        let o = guide.sample(0, &x0, Budget::Unlimited);
         cold.push(o.solution.solve_time.as_secs_f64() * 1e3);
         cold_iters.push(o.solution.iterations as f64);
     }
 
     let mut warm = Vec::new();
     let mut warm_iters = Vec::new();
-    let mut not_converged = 0usize;
+    let (mut converged, mut degraded, mut shifted) = (0usize, 0usize, 0usize);
     let mut reached = Vec::new();
-    for _ in 0..runs {
-        let mut nlp = nlp_of(&sc, &g);
+    let mut subopt = Vec::new();
+    let mut max_spin = 0.0f64;
+    let mut reference = nlp_of(&sc, &g);
+    reference.cfg.kkt_tol = 1e-8;
+    reference.cfg.max_iterations = 200;
+    for run in 0..runs {
+        let mut guide = Guide::new(&sc, &g);
         let mut x = x0;
-        let mut prev = None;
         let mut at = None;
         for k in 0..samples {
-            let o = solve_sample(&mut nlp, prev.as_ref(), &x, Budget::Unlimited);
+            let t_ns = k as u64 * g.sample_time_ns;
+            let o = guide.sample(t_ns, &x, budget);
             if k > 0 {
                 warm.push(o.solution.solve_time.as_secs_f64() * 1e3);
                 warm_iters.push(o.solution.iterations as f64);
             }
-            if o.solution.status != guidance::sqp::Status::Converged {
-                not_converged += 1;
+            match o.status {
+                ipc_types::plan_status::CONVERGED => converged += 1,
+                ipc_types::plan_status::DEGRADED => degraded += 1,
+                _ => shifted += 1,
+            }
+            let nlp = guide.nlp();
+            for j in 0..nlp.layout.n {
+                for r in nlp.plan_rotors(&o.iterate, j) {
+                    max_spin = max_spin.max(r.spin_radps);
+                }
+            }
+            if run == 0 && k % 10 == 0 {
+                reference.retarget(&nlp.center(), &nlp.half_width());
+                let r = reference.solve(reference.cold_start(&x), Budget::Unlimited);
+                if r.status == Status::Converged && r.cost > 1e-9 {
+                    subopt.push((nlp.objective(&o.iterate) / r.cost - 1.0) * 100.0);
+                }
             }
             let y = nlp.plan_command(&o.iterate, 0);
             x = nlp.model.step(&x, &y);
-            if at.is_none() && sc.wayset.contains(&std::array::from_fn(|i| x[i])) {
+            if at.is_none() && guide.finished() {
                 at = Some((k + 1) as f64 * g.sample_time_s());
+                break;
             }
-            prev = Some(o.iterate);
         }
         reached.push(at);
     }
     println!(
-        "guidance closed loop, scenario A ({} samples x {runs} runs, N = {}, KKT tol {:.0e})",
-        samples, g.horizon, g.kkt_tol
+        "{} ({} samples at most x {runs} runs, N = {}, KKT tol {:.0e}, budget {})",
+        path.display(),
+        samples,
+        g.horizon,
+        g.kkt_tol,
+        if lockstep { "lockstep" } else { "unlimited" }
     );
     line("cold solve (ms)", &mut cold, "ms");
     line("cold SQP iterations", &mut cold_iters, "");
     line("warm solve (ms)", &mut warm, "ms");
     line("warm SQP iterations", &mut warm_iters, "");
-    println!("solves not converged: {not_converged}");
+    line("suboptimality (%)", &mut subopt, "%");
+    println!("plans: {converged} converged, {degraded} degraded, {shifted} previous shifted");
+    println!("max planned spin: {max_spin:.1} rad/s");
     println!("wayset reached at (s): {reached:?}");
+}
+
+fn main() {
+    let mut runs = 3usize;
+    let mut lockstep = false;
+    let mut paths = Vec::new();
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "--runs" => runs = args.next().and_then(|v| v.parse().ok()).unwrap_or(runs),
+            "--lockstep" => lockstep = true,
+            "--bench" => {}
+            p => paths.push(PathBuf::from(p)),
+        }
+    }
+    if paths.is_empty() {
+        paths.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-a.toml"));
+    }
+    for p in &paths {
+        bench(p, runs, lockstep);
+    }
 }

@@ -33,7 +33,8 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         rho: g.rho,
         kkt_tol: g.kkt_tol,
         max_iterations: g.max_iterations,
-        ..Config::paper()
+        terminal_slack_weight: g.terminal_weight,
+        spin_margin: g.spin_margin,
     };
     Nlp::new(model, cfg, sc.wayset.center, sc.wayset.half_width)
 }
@@ -76,6 +77,96 @@ pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: B
     }
 }
 
+/// The guidance of one flight without transport: the NLP, the waysets to fly in order, the
+/// plan of the previous sample.
+pub struct Guide {
+    nlp: Nlp,
+    route: Vec<scenario::Waypoint>,
+    /// The waypoint flown to.
+    index: usize,
+    /// Since when the state has been inside the current waypoint (for its hold time).
+    inside_since_ns: Option<u64>,
+    prev: Option<Iterate>,
+    /// The farthest the NLP's target is put from the vehicle (m).
+    reach_m: f64,
+}
+
+impl Guide {
+    /// The guidance of a scenario, before its first sample.
+    pub fn new(sc: &Scenario, g: &GuidanceConfig) -> Self {
+        Self {
+            nlp: nlp_of(sc, g),
+            route: sc.route(),
+            index: 0,
+            inside_since_ns: None,
+            prev: None,
+            reach_m: g.reach_m,
+        }
+    }
+
+    /// The NLP (its target is the current waypoint).
+    pub fn nlp(&self) -> &Nlp {
+        &self.nlp
+    }
+
+    /// The index of the waypoint flown to.
+    pub fn target(&self) -> usize {
+        self.index
+    }
+
+    /// Whether the last waypoint has been reached.
+    pub fn finished(&self) -> bool {
+        self.index + 1 == self.route.len() && self.inside_since_ns.is_some()
+    }
+
+    /// Moves on along the route from state `x` at `t_ns`: past each waypoint the state is
+    /// inside of (and has held for its hold time), or passes where the item says so.
+    fn advance(&mut self, t_ns: u64, x: &State) {
+        let x: [f64; 12] = (*x).into();
+        while self.index < self.route.len() {
+            let wp = &self.route[self.index];
+            if !wp.reached(&x) {
+                self.inside_since_ns = None;
+                return;
+            }
+            let since = *self.inside_since_ns.get_or_insert(t_ns);
+            if self.index + 1 == self.route.len() || t_ns - since < wp.hold_ns {
+                return;
+            }
+            self.index += 1;
+            self.inside_since_ns = None;
+        }
+    }
+
+    /// The wayset the NLP aims at from `x`: the current waypoint when its centre is within
+    /// `reach` of the position, otherwise the same box moved toward the position until it is
+    /// (an intermediate target on the straight line, which moves with the vehicle).
+    pub fn aim(&self, x: &State) -> ([f64; 12], [f64; 12]) {
+        let w = &self.route[self.index].wayset;
+        let mut c = w.center;
+        let d: [f64; 3] = std::array::from_fn(|k| c[k] - x[k]);
+        let dist = d.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if dist > self.reach_m {
+            for k in 0..3 {
+                c[k] = x[k] + d[k] * self.reach_m / dist;
+            }
+        }
+        (c, w.half_width)
+    }
+
+    /// The plan of the sample at `t_ns` from state `x0`.
+    pub fn sample(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
+        self.advance(t_ns, x0);
+        let (c, hw) = self.aim(x0);
+        if c != self.nlp.center() || hw != self.nlp.half_width() {
+            self.nlp.retarget(&c, &hw);
+        }
+        let o = solve_sample(&mut self.nlp, self.prev.as_ref(), x0, budget);
+        self.prev = Some(o.iterate.clone());
+        o
+    }
+}
+
 /// Writes a plan message.
 pub fn write_plan(nlp: &Nlp, o: &Outcome, start_ns: u64, sample_ns: u64, m: &mut Plan) {
     let n = nlp.layout.n;
@@ -113,11 +204,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut health = bus.health(ServiceId::Guidance)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
     let mut plan = bus.publisher::<Plan>(Topic::GuidancePlan, runtime::delivery_for(sc.mode))?;
-    let mut nlp = nlp_of(&sc, &g);
+    let mut guide = Guide::new(&sc, &g);
     let sample_ns = g.sample_time_ns;
     let delay_ns = g.delay_ns;
     let mut next_ns = 0u64;
-    let mut prev: Option<Iterate> = None;
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
@@ -156,7 +246,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 Budget::Iterations((budget_ms / g.lockstep_iteration_ms).floor() as usize)
             }
         };
-        let outcome = solve_sample(&mut nlp, prev.as_ref(), &x0, budget);
+        let outcome = guide.sample(t_k, &x0, budget);
         let start_ns = match sc.mode {
             TimeMode::Lockstep => t_k + delay_ns,
             // In realtime the plan takes effect when it arrives: its solve time, in ticks.
@@ -165,7 +255,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             }
         };
         plan.publish(t_k, s.header.source_sim_time_ns, |m| {
-            write_plan(&nlp, &outcome, start_ns, sample_ns, m)
+            write_plan(guide.nlp(), &outcome, start_ns, sample_ns, m)
         })?;
         if outcome.deadline_missed {
             health.counters().deadline_misses += 1;
@@ -174,7 +264,6 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             health.counters().limit_events += 1;
         }
         health.counters().extra += outcome.solution.iterations as u64;
-        prev = Some(outcome.iterate);
         next_ns = g.next_sample_ns(t_k);
         health.set_state_at(
             if outcome.status == plan_status::CONVERGED {

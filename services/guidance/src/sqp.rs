@@ -33,6 +33,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::SMatrix;
 use std::time::{Duration, Instant};
+use vehicle::tilt_quad::VehicleParams;
 use vehicle::tilt_quad::rotor::Wrench6;
 use vehicle::tilt_quad::rotor::{
     RotorSet, RotorState, Thrusts12, hover_thrusts, rotor_of, rotor_state_from_thrust,
@@ -51,6 +52,9 @@ pub struct Config {
     pub max_iterations: usize,
     /// L1 penalty of a terminal-set slack (per unit of violation).
     pub terminal_slack_weight: f64,
+    /// The fraction of omega^max the plan leaves free: its rotor sets (27) bound the spin by
+    /// (1 - margin) omega^max, for what the 1 kHz loop demands between samples.
+    pub spin_margin: f64,
 }
 
 impl Config {
@@ -61,7 +65,8 @@ impl Config {
             rho: 0.01,
             kkt_tol: 1e-6,
             max_iterations: 30,
-            terminal_slack_weight: 1e3,
+            terminal_slack_weight: 30.0,
+            spin_margin: 0.05,
         }
     }
 }
@@ -249,7 +254,10 @@ struct Linearisation {
 impl Nlp {
     /// The problem of a model, parameters and wayset (centre and half-widths of x).
     pub fn new(model: ClosedLoop, cfg: Config, center: [f64; 12], half_width: [f64; 12]) -> Self {
-        let set = RotorSet::new(&model.params);
+        let set = RotorSet::new(&VehicleParams {
+            spin_max_radps: model.params.spin_max_radps * (1.0 - cfg.spin_margin),
+            ..model.params
+        });
         let z_ref = hover_thrusts(&model.params);
         let g = model.gamma;
         let gamma_pinv = g.transpose()
@@ -270,6 +278,30 @@ impl Nlp {
         };
         nlp.objective = nlp.objective_data();
         nlp
+    }
+
+    /// Moves the terminal set (28) and the cost's centre (23) to another wayset: the
+    /// subproblem keeps its structure, only q and b change.
+    pub fn retarget(&mut self, center: &[f64; 12], half_width: &[f64; 12]) {
+        self.center = State::from_column_slice(center);
+        self.half_width = State::from_column_slice(half_width);
+        self.objective = self.objective_data();
+        if let Some(qp) = self.qp.as_mut()
+            && qp.solver.update_q(&self.objective.1).is_err()
+        {
+            // A solver that refuses the update is rebuilt at the next solve.
+            self.qp = None;
+        }
+    }
+
+    /// The centre of the terminal set.
+    pub fn center(&self) -> [f64; 12] {
+        self.center.into()
+    }
+
+    /// The half-widths of the terminal set.
+    pub fn half_width(&self) -> [f64; 12] {
+        self.half_width.into()
     }
 
     /// The gradient of the subproblem's objective, P w + q, at `w`.
@@ -840,7 +872,7 @@ fn csc_pattern(entries: &[(usize, usize)], ncols: usize) -> (Vec<usize>, Vec<usi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vehicle::tilt_quad::{Gains, VehicleParams};
+    use vehicle::tilt_quad::Gains;
 
     pub(crate) fn paper_nlp() -> Nlp {
         let model = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
@@ -952,6 +984,45 @@ mod tests {
             again.iterations
         );
         assert!((again.cost - sol.cost).abs() < 1e-6);
+    }
+
+    /// A wayset the horizon cannot reach (2 m: the farthest the guidance aims by default)
+    /// leaves the terminal slacks positive, and the SQP still converges, to the least
+    /// weighted violation, with a plan that makes progress; and the exact penalty's weight
+    /// lies above every terminal multiplier of scenario A, which is then the paper's
+    /// problem: the same optimum with the weight at 30 or at 1000.
+    #[test]
+    fn an_unreachable_terminal_set_converges_to_its_least_violation() {
+        let model = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
+        let hw = [
+            0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+        ];
+        let mut center = [0.0; 12];
+        center[0] = 2.0;
+        center[2] = 1.0;
+        let mut nlp = Nlp::new(model, Config::paper(), center, hw);
+        let sol = nlp.solve(nlp.cold_start(&x0()), Budget::Unlimited);
+        assert_eq!(sol.status, Status::Converged, "{sol:?}");
+        let l = nlp.layout;
+        let slack: f64 = sol.iterate.w[l.st()..l.st() + 12].iter().sum();
+        assert!(slack > 0.1, "the terminal set is out of reach: slack {slack}");
+        let xn = nlp.plan_state(&sol.iterate, l.n);
+        assert!(xn[0] > 0.5 && xn[0] < 2.0, "progress toward the wayset: {}", xn[0]);
+        assert!(nlp.acceptable(&sol.iterate));
+
+        let mut a = paper_nlp();
+        let mut b = paper_nlp();
+        b.cfg.terminal_slack_weight = 1e3;
+        b.objective = b.objective_data();
+        let (sa, sb) = (
+            a.solve(a.cold_start(&x0()), Budget::Unlimited),
+            b.solve(b.cold_start(&x0()), Budget::Unlimited),
+        );
+        assert_eq!((sa.status, sb.status), (Status::Converged, Status::Converged));
+        assert!((sa.cost - sb.cost).abs() < 1e-6, "{} vs {}", sa.cost, sb.cost);
+        let (wa, wb) = (&sa.iterate.w, &sb.iterate.w);
+        let d = wa.iter().zip(wb).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(d < 1e-4, "the plans differ by {d}");
     }
 
     #[test]

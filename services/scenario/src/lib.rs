@@ -170,6 +170,26 @@ pub struct RotorThrust {
 }
 
 impl VehicleConfig {
+    /// Why the vehicle cannot hover at attitude `euler` (rad) within its rotor limits, or
+    /// `None` when it can.
+    pub fn hover_refusal(&self, euler: [f64; 3]) -> Option<String> {
+        match self {
+            Self::TiltQuad(tq) => {
+                vehicle::tilt_quad::rotor::hover_at(&tq.params, euler)
+                    .err()
+                    .map(|(k, r)| {
+                        format!(
+                            "is an attitude the rotor limits cannot hover at: rotor {} would need spin {:.1} rad/s, eps {:.3} rad, eta {:.3} rad",
+                            k + 1,
+                            r.spin_radps,
+                            r.eps_rad,
+                            r.eta_rad
+                        )
+                    })
+            }
+        }
+    }
+
     /// The rotors' bounds.
     pub fn rotor_limits(&self) -> RotorLimits {
         match self {
@@ -296,6 +316,13 @@ pub enum EstimatorMode {
 pub struct Expectations {
     /// The wayset is reached and held.
     pub reached_wayset: Option<bool>,
+    /// ... within this simulated time (`wayset-within-s`, read as ns).
+    #[serde(rename = "wayset-within-s", with = "units::opt_seconds")]
+    pub wayset_within_ns: Option<u64>,
+    /// At most this many actuator commands whose demand left the rotor bounds.
+    pub saturated_commands_at_most: Option<u64>,
+    /// At most this many ticks at which the plant clamped a command to its bounds.
+    pub plant_clamps_at_most: Option<u64>,
     /// The largest demanded spin exceeds this (rad/s).
     pub max_spin_demand_above_radps: Option<f64>,
     /// The largest applied spin is at most this (rad/s).
@@ -375,6 +402,69 @@ pub struct GuidanceConfig {
     pub lockstep_iteration_ms: f64,
     /// Changes of the budget during the run, in time order (for deadline tests).
     pub budget_changes: Vec<BudgetChange>,
+    /// L1 weight of the terminal set's slacks (per unit of violation): the exact penalty of
+    /// (28). Default 30: above every terminal multiplier of a reachable wayset (scenario A's
+    /// largest is 12), so a reachable wayset is the paper's problem exactly; a farther one is
+    /// flown toward with the least weighted violation the horizon allows.
+    pub terminal_weight: f64,
+    /// The fraction of omega^max the plans leave free (`spin-margin`), for the spin the
+    /// 1 kHz loop demands between samples. Default 0.05 (716 rad/s of 754).
+    pub spin_margin: f64,
+    /// The farthest the NLP's target is put from the vehicle (`reach-m`): a wayset farther
+    /// away is aimed at through an intermediate target on the straight line, this far ahead.
+    /// Default 2 m.
+    pub reach_m: f64,
+    /// `[[guidance.waypoints]]`: waysets flown in order before `[wayset]`, which stays the
+    /// end condition.
+    pub waypoints: Vec<WaypointItem>,
+}
+
+/// `[[guidance.waypoints]]`: one wayset of a route. Half-widths left out are `[wayset]`'s.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct WaypointItem {
+    /// Centre position (m).
+    pub center_position_m: [f64; 3],
+    /// Centre attitude (rad). Default level.
+    #[serde(default)]
+    pub center_euler_rad: [f64; 3],
+    /// Half-widths of the position (m).
+    pub half_width_position_m: Option<[f64; 3]>,
+    /// Half-widths of the attitude (rad).
+    pub half_width_euler_rad: Option<[f64; 3]>,
+    /// Half-widths of the velocity (m/s).
+    pub half_width_velocity_mps: Option<[f64; 3]>,
+    /// Half-widths of the body rates (rad/s).
+    pub half_width_body_rates_radps: Option<[f64; 3]>,
+    /// Time to stay inside before the next waypoint (`hold-s`). Default 0.
+    #[serde(default, rename = "hold-s", with = "units::seconds")]
+    pub hold_ns: u64,
+    /// Fly through: reached when the position is inside its half-widths, whatever the
+    /// velocity and attitude. Default false.
+    #[serde(default)]
+    pub pass: bool,
+}
+
+/// One wayset of the route the guidance flies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Waypoint {
+    /// The wayset.
+    pub wayset: Wayset,
+    /// Time to stay inside before the next one.
+    pub hold_ns: u64,
+    /// Reached on its position alone.
+    pub pass: bool,
+}
+
+impl Waypoint {
+    /// Whether state `x` has reached this waypoint.
+    pub fn reached(&self, x: &[f64; 12]) -> bool {
+        if self.pass {
+            (0..3).all(|k| (x[k] - self.wayset.center[k]).abs() <= self.wayset.half_width[k])
+        } else {
+            self.wayset.contains(x)
+        }
+    }
 }
 
 impl Default for GuidanceConfig {
@@ -397,7 +487,35 @@ impl GuidanceConfig {
             max_iterations: 30,
             lockstep_iteration_ms: 4.0,
             budget_changes: Vec::new(),
+            terminal_weight: 30.0,
+            spin_margin: 0.05,
+            reach_m: 2.0,
+            waypoints: Vec::new(),
         }
+    }
+
+    /// The waysets of `[[guidance.waypoints]]`, with `defaults`' half-widths where an item
+    /// leaves them out.
+    pub fn waypoints(&self, defaults: &Wayset) -> Vec<Waypoint> {
+        let hw = |v: Option<[f64; 3]>, k: usize| {
+            v.unwrap_or(std::array::from_fn(|i| defaults.half_width[3 * k + i]))
+        };
+        self.waypoints
+            .iter()
+            .map(|w| Waypoint {
+                wayset: Wayset {
+                    center: validate::cat4(w.center_position_m, w.center_euler_rad, [0.0; 3], [0.0; 3]),
+                    half_width: validate::cat4(
+                        hw(w.half_width_position_m, 0),
+                        hw(w.half_width_euler_rad, 1),
+                        hw(w.half_width_velocity_mps, 2),
+                        hw(w.half_width_body_rates_radps, 3),
+                    ),
+                },
+                hold_ns: w.hold_ns,
+                pass: w.pass,
+            })
+            .collect()
     }
 
     /// The sampling time t_s (s).
@@ -481,6 +599,22 @@ impl Scenario {
             .iter()
             .filter_map(faults::Fault::as_sensor)
             .collect()
+    }
+
+    /// What the guidance flies to, in order: its waypoints, then `[wayset]`, the end
+    /// condition (held for `[end] hold-s`, which the launcher judges).
+    pub fn route(&self) -> Vec<Waypoint> {
+        let mut route = self
+            .guidance
+            .as_ref()
+            .map(|g| g.waypoints(&self.wayset))
+            .unwrap_or_default();
+        route.push(Waypoint {
+            wayset: self.wayset,
+            hold_ns: 0,
+            pass: false,
+        });
+        route
     }
 
     /// The largest simulated time of the run (s).

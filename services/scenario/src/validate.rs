@@ -84,7 +84,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         seed: r.run.seed,
         vehicle,
         initial: initial(&c, &r.initial)?,
-        wayset: wayset(&c, &r.wayset)?,
+        wayset: wayset(&c, &r.wayset, &vehicle)?,
         hold_ns,
         time_limit_ns,
         mission: mission(&c, &r.mission)?,
@@ -223,19 +223,12 @@ fn initial(c: &Checker, i: &raw::RawInitial) -> Result<[f64; 12], ScenarioError>
     ))
 }
 
-fn wayset(c: &Checker, w: &raw::RawWayset) -> Result<Wayset, ScenarioError> {
-    c.within(
-        "wayset.center-position-m",
-        &w.center_position_m,
-        -FAR_M,
-        FAR_M,
-    )?;
-    c.within(
-        "wayset.center-euler-rad",
-        &w.center_euler_rad,
-        -TURN_RAD,
-        TURN_RAD,
-    )?;
+fn wayset(
+    c: &Checker,
+    w: &raw::RawWayset,
+    vehicle: &VehicleConfig,
+) -> Result<Wayset, ScenarioError> {
+    reachable(c, "wayset", w.center_position_m, w.center_euler_rad, vehicle)?;
     c.positive(
         "wayset.half-width-position-m",
         &w.half_width_position_m,
@@ -862,10 +855,57 @@ fn guidance(
         1e4,
     )?;
     c.count("guidance.max-iterations", g.max_iterations as u64, 1, 1000)?;
+    c.positive("guidance.terminal-weight", &[g.terminal_weight], 1e6)?;
+    c.within("guidance.spin-margin", &[g.spin_margin], 0.0, 0.5)?;
+    c.within("guidance.reach-m", &[g.reach_m], 0.1, FAR_M)?;
+    for (k, w) in g.waypoints.iter().enumerate() {
+        let table = format!("guidance.waypoints[{k}]");
+        reachable(c, &table, w.center_position_m, w.center_euler_rad, vehicle)?;
+        let widths = [
+            ("half-width-position-m", w.half_width_position_m, FAR_M),
+            ("half-width-euler-rad", w.half_width_euler_rad, PI),
+            ("half-width-velocity-mps", w.half_width_velocity_mps, FAST_MPS),
+            ("half-width-body-rates-radps", w.half_width_body_rates_radps, SPIN_RADPS),
+        ];
+        for (key, v, hi) in widths {
+            if let Some(v) = v {
+                c.positive(&format!("{table}.{key}"), &v, hi)?;
+            }
+        }
+        c.ticks(&format!("{table}.hold-s"), w.hold_ns, 0, 3_600_000_000_000, "")?;
+    }
     Ok(g)
 }
 
-fn cat4(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> [f64; 12] {
+/// A wayset's centre (of `table`) the vehicle can be at: above the ground plane z = 0, and
+/// at an attitude the rotor limits can hover at.
+fn reachable(
+    c: &Checker,
+    table: &str,
+    position: [f64; 3],
+    euler: [f64; 3],
+    vehicle: &VehicleConfig,
+) -> Result<(), ScenarioError> {
+    let key = format!("{table}.center-position-m");
+    c.within(&key, &position, -FAR_M, FAR_M)?;
+    if position[2] < 0.0 {
+        return Err(c.fail(
+            &key,
+            format!(
+                "is below the ground plane z = 0 (z = {}): the vehicle can never be there",
+                position[2]
+            ),
+        ));
+    }
+    let key = format!("{table}.center-euler-rad");
+    c.within(&key, &euler, -TURN_RAD, TURN_RAD)?;
+    if let Some(why) = vehicle.hover_refusal(euler) {
+        return Err(c.fail(&key, why));
+    }
+    Ok(())
+}
+
+pub(crate) fn cat4(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> [f64; 12] {
     [
         a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2],
     ]

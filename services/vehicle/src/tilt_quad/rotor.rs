@@ -137,6 +137,32 @@ pub fn hover_thrusts(p: &VehicleParams) -> Thrusts12 {
     stack(&[up; 4])
 }
 
+/// The thrusts that hold the vehicle still at attitude `euler` (rad): the hover wrench
+/// (the weight in body axes, no torque) allocated nearest to z_ref,
+/// z = z_ref + Gamma^+ (u - Gamma z_ref), as the mixer's first step does. `None` when that
+/// leaves a rotor's admissible set (the mixer would flag every command of such a hover
+/// saturated), with the rotor (0-based) and its state.
+pub fn hover_at(p: &VehicleParams, euler: [f64; 3]) -> Result<Thrusts12, (usize, RotorState)> {
+    let g = gamma(p);
+    let pinv = g.transpose()
+        * (g * g.transpose())
+            .try_inverse()
+            .expect("Gamma of a quadrotor has full row rank");
+    let z_ref = hover_thrusts(p);
+    let mut u = Wrench6::zeros();
+    let f = crate::rotation::attitude_matrix(&Vector3::from(euler)) * Vector3::new(0.0, 0.0, p.weight_n());
+    u.fixed_rows_mut::<3>(0).copy_from(&f);
+    let z = z_ref + pinv * (u - g * z_ref);
+    let set = RotorSet::new(p);
+    match (0..4).find(|&k| set.violation(&rotor_of(&z, k)) > 1e-9) {
+        None => Ok(z),
+        Some(k) => Err((
+            k,
+            rotor_state_from_thrust(p, &rotor_of(&z, k), &RotorState::default()),
+        )),
+    }
+}
+
 /// A half-space `a . z_i <= b` of a rotor's convex admissible set.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HalfSpace {
