@@ -418,7 +418,7 @@ pub mod service_state {
 /// `health/<service>`, 10 Hz of simulated time and on change.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.health.Health.v1")]
+#[type_name("fs.health.Health.v2")]
 pub struct Health {
     /// Common header; `sim_time_ns` is the time of the last input processed.
     pub header: Header,
@@ -445,10 +445,45 @@ pub struct Health {
     pub inputs_connected: u32,
     /// Inputs the service expects.
     pub inputs_expected: u32,
+    /// Why the service is not doing its job, one of [`health_reason`] (0: nothing wrong).
+    pub reason: u32,
+    /// Zero.
+    pub reserved: u32,
     /// Service name, NUL-padded ASCII.
     pub service: [u8; 16],
 }
-const _: () = assert!(size_of::<Health>() == 120);
+const _: () = assert!(size_of::<Health>() == 128);
+
+/// [`Health::reason`]: why a service is not doing its job.
+pub mod health_reason {
+    /// Nothing wrong.
+    pub const NONE: u32 = 0;
+    /// Guidance: no plan accepted for the stated time, the solves ran out of their budget
+    /// (wall clock or iterations) before an acceptable iterate.
+    pub const NO_PLAN_BUDGET: u32 = 1;
+    /// Guidance: no plan accepted, the line search could not decrease the merit function.
+    pub const NO_PLAN_STALLED: u32 = 2;
+    /// Guidance: no plan accepted, a subproblem could not be solved.
+    pub const NO_PLAN_SUBPROBLEM: u32 = 3;
+    /// Guidance: no plan accepted, the iterates broke the dynamics or the rotor sets by more
+    /// than the acceptance tolerance.
+    pub const NO_PLAN_INFEASIBLE: u32 = 4;
+    /// No input accepted for the stated time: every state received was rejected.
+    pub const REJECTED_STATE: u32 = 5;
+
+    /// A readable name of a reason.
+    pub const fn describe(reason: u32) -> &'static str {
+        match reason {
+            NONE => "ok",
+            NO_PLAN_BUDGET => "no plan accepted: the solves ran out of their budget",
+            NO_PLAN_STALLED => "no plan accepted: the SQP line search stalled",
+            NO_PLAN_SUBPROBLEM => "no plan accepted: a QP subproblem failed",
+            NO_PLAN_INFEASIBLE => "no plan accepted: the iterates violate the dynamics or the rotor sets",
+            REJECTED_STATE => "no input accepted: every state received was rejected",
+            _ => "unknown reason",
+        }
+    }
+}
 
 /// Largest horizon a [`Plan`] carries.
 pub const MAX_HORIZON: usize = 32;
@@ -461,6 +496,10 @@ pub mod plan_status {
     pub const DEGRADED: u32 = 1;
     /// No acceptable iterate in time: the previous plan, shifted by one sample.
     pub const PREVIOUS_SHIFTED: u32 = 2;
+    /// No plan accepted for the stated time: the controller must not fly this one (it goes
+    /// down its ladder: the last plan it flew, shifted by time, then hold). The message
+    /// still carries the previous plan shifted, for inspection.
+    pub const NO_PLAN: u32 = 3;
 }
 
 /// `guidance/plan`, once per sampling instant t_k: the output commands y_bar_0..N-1 of
@@ -468,7 +507,7 @@ pub mod plan_status {
 /// predicted states and rotor states and the solve report.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.guidance.Plan.v1")]
+#[type_name("fs.guidance.Plan.v2")]
 pub struct Plan {
     /// Common header: `sim_time_ns` = `source_sim_time_ns` = t_k, the state it was solved from.
     pub header: Header,
@@ -492,6 +531,10 @@ pub struct Plan {
     pub iterations: u32,
     /// 1 when the solve hit its wall-clock budget.
     pub deadline_missed: u32,
+    /// The waypoint of the route flown to (0-based; the route's last is `[wayset]`).
+    pub target: u32,
+    /// Why no plan has been accepted, one of [`health_reason`] (0 while plans are).
+    pub reason: u32,
     /// y_bar_j = (r_bar, alpha_bar).
     pub y_bar: [[f64; 6]; MAX_HORIZON],
     /// Predicted x_{j+1}.
@@ -503,7 +546,7 @@ pub struct Plan {
     /// Predicted tilts eta of z_j.
     pub eta_rad: [[f64; 4]; MAX_HORIZON],
 }
-const _: () = assert!(size_of::<Plan>() == 7776);
+const _: () = assert!(size_of::<Plan>() == 7784);
 
 /// Commands of [`RunControl::command`].
 pub mod run_command {
@@ -575,6 +618,11 @@ pub mod event_kind {
     pub const ROTOR_FAILED: u32 = 10;
     /// A guidance solve hit its budget (`Event::value` = the plan's [`crate::plan_status`]).
     pub const DEADLINE_MISSED: u32 = 11;
+    /// A service's [`crate::Health::reason`] changed (`Event::value` = the new
+    /// [`crate::health_reason`]).
+    pub const HEALTH_REASON: u32 = 12;
+    /// The guidance's route reached a waypoint (`Event::value` = its index).
+    pub const WAYPOINT_REACHED: u32 = 13;
 }
 
 /// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the

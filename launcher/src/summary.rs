@@ -145,6 +145,8 @@ pub struct GuidanceFigures {
     pub degraded: u64,
     /// Samples that fell back to the previous plan shifted.
     pub previous_shifted: u64,
+    /// Samples past the guidance's no-plan timeout, which the controller did not fly.
+    pub no_plan: u64,
     /// Wall time of a solve (ms).
     pub solve_ms: Percentiles,
     /// Median SQP iterations.
@@ -154,8 +156,17 @@ pub struct GuidanceFigures {
     /// Largest rotor spin any plan predicted (rad/s).
     pub max_predicted_spin_radps: f64,
     /// One letter per sample in time order: C converged, D degraded (stopped early at an
-    /// acceptable iterate), P the previous plan shifted.
+    /// acceptable iterate), P the previous plan shifted, N no plan (past the no-plan timeout).
     pub statuses: String,
+}
+
+/// One waypoint of the route and when it was reached.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct WaypointTime {
+    /// Centre position (m).
+    pub center_position_m: [f64; 3],
+    /// Simulated time the true state reached it (s), its hold not included.
+    pub reached_s: Option<f64>,
 }
 
 /// RMS of the estimate's errors against `plant/truth`, over every tick both exist for.
@@ -236,6 +247,9 @@ pub struct Summary {
     pub reached_wayset: bool,
     /// Simulated time at which the final stay inside the wayset began (s).
     pub time_to_wayset_s: Option<f64>,
+    /// The guidance's `[[guidance.waypoints]]`, in order, each with the simulated time the
+    /// true state reached it (s; `null` when it never did), the end wayset not included.
+    pub waypoints: Vec<WaypointTime>,
     /// Simulated time at the end of the run (s).
     pub sim_time_s: f64,
     /// Wall time from the plant's start to the end (s).
@@ -321,6 +335,25 @@ impl Summary {
             }
             _ => println!("  wayset reached       no"),
         }
+        for (k, w) in self.waypoints.iter().enumerate() {
+            let c = w.center_position_m;
+            match w.reached_s {
+                Some(t) => println!(
+                    "  waypoint {}           [{}, {}, {}] m at t = {t:.3} s",
+                    k + 1,
+                    c[0],
+                    c[1],
+                    c[2]
+                ),
+                None => println!(
+                    "  waypoint {}           [{}, {}, {}] m never reached",
+                    k + 1,
+                    c[0],
+                    c[1],
+                    c[2]
+                ),
+            }
+        }
         println!(
             "  simulated time       {:.3} s in {:.3} s wall: {:.1}x real time",
             self.sim_time_s, self.wall_time_s, self.realtime_factor
@@ -354,11 +387,12 @@ impl Summary {
         );
         if let Some(g) = &self.guidance {
             println!(
-                "  guidance             {} plans ({} converged, {} degraded, {} previous shifted), {} deadline misses",
+                "  guidance             {} plans ({} converged, {} degraded, {} previous shifted, {} no plan), {} deadline misses",
                 g.plans,
                 g.converged,
                 g.degraded,
                 g.previous_shifted,
+                g.no_plan,
                 self.guidance_deadline_misses.unwrap_or(0)
             );
             println!(

@@ -8,7 +8,7 @@ use crate::procs::Proc;
 use crate::summary::{Envelope, EventRecord, FaultResponse};
 use anyhow::Result;
 use ipc_types::{
-    Actuators, Event, Health, ServiceId, Truth, Wrench, control_mode, event_kind, failsafe,
+    Actuators, Event, Health, ServiceId, Truth, Wrench, control_mode, event_kind, health_reason, failsafe,
     saturation, service_state,
 };
 use runtime::Pub;
@@ -37,6 +37,8 @@ fn kind_name(kind: u32) -> &'static str {
         event_kind::MIXER_FAILSAFE => "mixer-failsafe",
         event_kind::ROTOR_FAILED => "rotor-failed",
         event_kind::DEADLINE_MISSED => "deadline-missed",
+        event_kind::HEALTH_REASON => "health-reason",
+        event_kind::WAYPOINT_REACHED => "waypoint-reached",
         _ => "unknown",
     }
 }
@@ -89,6 +91,7 @@ pub struct Supervision {
     /// The newest simulated time seen on `plant/truth`.
     now_ns: u64,
     rejected: BTreeMap<ServiceId, u64>,
+    reasons: BTreeMap<ServiceId, u32>,
     first_fault_ns: Option<u64>,
     expected: Option<ExpectedFallback>,
     /// First sign after the first fault that a service noticed something.
@@ -119,6 +122,7 @@ impl Supervision {
             rotors_failed: 0,
             now_ns: 0,
             rejected: BTreeMap::new(),
+            reasons: BTreeMap::new(),
             first_fault_ns: faults.iter().map(|f| f.start_ns).min(),
             expected,
             detected_ns: None,
@@ -224,6 +228,15 @@ impl Supervision {
                 let detail = format!("{} -> {}", was.map_or("-", state_name), state_name(h.state));
                 self.push(t, event_kind::STATE_CHANGED, h.state, Some(id), &detail);
             }
+        }
+        let was = self.reasons.insert(name, h.reason).unwrap_or(health_reason::NONE);
+        if h.reason != was {
+            let detail = if h.reason == health_reason::NONE {
+                format!("recovered ({} before)", health_reason::describe(was))
+            } else {
+                health_reason::describe(h.reason).to_string()
+            };
+            self.push(t, event_kind::HEALTH_REASON, h.reason, Some(id), &detail);
         }
         let before = self.rejected.insert(name, h.rejected_inputs).unwrap_or(0);
         if h.rejected_inputs > before && self.after_fault(t) {

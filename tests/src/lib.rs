@@ -336,11 +336,12 @@ pub fn wait_flying(id: &str, flown: Duration) {
 /// `restart-mixer` is not here: its kill lands mid-tick, as a real crash would, so it is not
 /// reproducible.
 pub const DIGESTS: &[(&str, &str)] = &[
-    ("guidance-3d-yaw", "baa3cc680272dae0"),
-    ("guidance-far", "b796c15303ca842b"),
-    ("guidance-long", "2611ffbd1941268e"),
+    ("guidance-3d-yaw", "0be3516c81681765"),
+    ("guidance-far", "35ca144daeef7456"),
+    ("guidance-waypoints", "15f0a91cc38eb1eb"),
+    ("guidance-long", "532e40dc5a452851"),
     ("guidance-moving-start", "30154ff190937d92"),
-    ("paper-a-deadline", "98d84e0be1098921"),
+    ("paper-a-deadline", "618db45398f81317"),
     ("paper-a-mocap-dropout", "a7da2ef429bb03a4"),
     ("paper-a-sensors", "44c35a215cbbe7a4"),
     ("paper-a", "eda572e7d0696aca"),

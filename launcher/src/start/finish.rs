@@ -31,6 +31,7 @@ pub fn finish(
     stop_all(&mut run, &mut failures, &mut *observer)?;
 
     let watch = &mut run.watch;
+    watch.waypoints_left();
     let mut s = std::mem::take(&mut watch.s);
     s.reached_wayset = watch.reached;
     s.time_to_wayset_s = watch
@@ -168,6 +169,7 @@ fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
         converged: g.converged,
         degraded: g.degraded,
         previous_shifted: g.previous_shifted,
+        no_plan: g.no_plan,
         solve_ms: Percentiles::of(&g.solve_ms),
         iterations_p50: g
             .iterations

@@ -102,6 +102,12 @@ impl EstimationWatch {
 pub struct Watch {
     pub estimation: EstimationWatch,
     pub wayset: scenario::Wayset,
+    /// The guidance's route: its waypoints, then the wayset (`Scenario::route`).
+    pub route: Vec<scenario::Waypoint>,
+    /// The waypoint of the route the true state is due at next.
+    pub leg: usize,
+    /// Since when the true state has been at that waypoint (for its hold time).
+    pub leg_entered_ns: Option<u64>,
     pub hold_ns: u64,
     pub end_ns: u64,
     pub entered_ns: Option<u64>,
@@ -144,6 +150,11 @@ impl Watch {
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
         let x = t.x();
+        // The waypoints in order, by the guidance's own rule; the wayset counts only after
+        // the last of them.
+        if !self.route_done(h.sim_time_ns, &x) {
+            return h.sim_time_ns >= self.end_ns;
+        }
         if self.wayset.contains(&x) {
             let entered = *self.entered_ns.get_or_insert(h.sim_time_ns);
             let c = &self.wayset.center;
@@ -164,6 +175,57 @@ impl Watch {
             self.s.max_position_error_after_entry_m = None;
         }
         h.sim_time_ns >= self.end_ns
+    }
+
+    /// Moves along the route at `t_ns`; whether only the end wayset is left.
+    fn route_done(&mut self, t_ns: u64, x: &[f64; 12]) -> bool {
+        while self.leg + 1 < self.route.len() {
+            let wp = self.route[self.leg];
+            if !wp.reached(x) {
+                self.leg_entered_ns = None;
+                return false;
+            }
+            let since = *self.leg_entered_ns.get_or_insert(t_ns);
+            if t_ns - since < wp.hold_ns {
+                return false;
+            }
+            let c = wp.wayset.center;
+            self.s.waypoints.push(crate::summary::WaypointTime {
+                center_position_m: [c[0], c[1], c[2]],
+                reached_s: Some(since as f64 * 1e-9),
+            });
+            let detail = format!(
+                "waypoint {} of {} at [{}, {}, {}] m reached at t = {:.3} s",
+                self.leg + 1,
+                self.route.len() - 1,
+                c[0],
+                c[1],
+                c[2],
+                since as f64 * 1e-9
+            );
+            self.sup.push(
+                t_ns,
+                event_kind::WAYPOINT_REACHED,
+                self.leg as u32,
+                Some(ServiceId::Guidance),
+                &detail,
+            );
+            self.leg += 1;
+            self.leg_entered_ns = None;
+        }
+        true
+    }
+
+    /// The waypoints the flight never reached, for the summary.
+    pub fn waypoints_left(&mut self) {
+        let n = self.route.len().saturating_sub(1);
+        for wp in &self.route[self.s.waypoints.len().min(n)..n] {
+            let c = wp.wayset.center;
+            self.s.waypoints.push(crate::summary::WaypointTime {
+                center_position_m: [c[0], c[1], c[2]],
+                reached_s: None,
+            });
+        }
     }
 
     fn plan(&mut self, p: &Plan) {
@@ -203,6 +265,7 @@ impl Watch {
                 match p.status {
                     ipc_types::plan_status::CONVERGED => "converged",
                     ipc_types::plan_status::DEGRADED => "best acceptable iterate published",
+                    ipc_types::plan_status::NO_PLAN => "no plan accepted for the no-plan timeout",
                     _ => "previous plan shifted",
                 }
             );
@@ -222,6 +285,10 @@ impl Watch {
             ipc_types::plan_status::DEGRADED => {
                 g.degraded += 1;
                 g.statuses.push('D');
+            }
+            ipc_types::plan_status::NO_PLAN => {
+                g.no_plan += 1;
+                g.statuses.push('N');
             }
             _ => {
                 g.previous_shifted += 1;
@@ -267,6 +334,7 @@ pub struct GuidanceWatch {
     pub converged: u64,
     pub degraded: u64,
     pub previous_shifted: u64,
+    pub no_plan: u64,
     pub deadline_misses: u64,
     pub solve_ms: Vec<f64>,
     pub iterations: Vec<u64>,

@@ -90,6 +90,9 @@ pub enum PlanIn {
     Accepted,
     /// Not finite or out of range: counted, and its sample flies on the previous plan.
     Rejected,
+    /// Marked `no plan` by the guidance: its sample flies on the previous plan, not counted
+    /// as a bad input.
+    NoPlan,
 }
 
 /// The controller's state.
@@ -176,7 +179,11 @@ impl ControllerCore {
             if due == Some(p.header.sim_time_ns) {
                 self.follower.skip_sample(p.header.sim_time_ns);
             }
-            PlanIn::Rejected
+            if p.status == ipc_types::plan_status::NO_PLAN {
+                PlanIn::NoPlan
+            } else {
+                PlanIn::Rejected
+            }
         }
     }
 

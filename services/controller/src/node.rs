@@ -95,6 +95,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                                 }
                             }
                             PlanIn::Rejected => health.counters().rejected_inputs += 1,
+                            PlanIn::NoPlan => {}
                         }
                     }
                     health.counters().rejected_inputs += bad;

@@ -23,7 +23,9 @@ pub struct PlanFollower {
 /// Whether a plan can be flown.
 pub fn valid(p: &Plan) -> bool {
     let n = p.horizon as usize;
-    (1..=ipc_types::MAX_HORIZON).contains(&n)
+    // A plan the guidance marks `no plan` is not to be flown: the ladder goes on without it.
+    p.status != ipc_types::plan_status::NO_PLAN
+        && (1..=ipc_types::MAX_HORIZON).contains(&n)
         && p.sample_ns > 0
         && p.y_bar[..n]
             .iter()

@@ -14,7 +14,9 @@
 use crate::model::{ClosedLoop, State};
 use crate::sqp::{Budget, Config, Iterate, Nlp, Solution, Status};
 use anyhow::{Context, Result};
-use ipc_types::{EstimatedState, Plan, ServiceId, TICK_NS, Topic, plan_status, service_state};
+use ipc_types::{
+    EstimatedState, Plan, ServiceId, TICK_NS, Topic, health_reason, plan_status, service_state,
+};
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
 use scenario::{GuidanceConfig, Scenario, TimeMode};
 use std::time::Duration;
@@ -41,6 +43,9 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
 
 /// What one sample publishes.
 pub struct Outcome {
+    /// Why no plan has been accepted for the no-plan timeout, one of [`health_reason`]
+    /// (`NONE` otherwise; the status is then [`plan_status::NO_PLAN`]).
+    pub reason: u32,
     /// The plan's iterate.
     pub iterate: Iterate,
     /// One of [`plan_status`].
@@ -74,6 +79,7 @@ pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: B
         status,
         solution,
         deadline_missed,
+        reason: health_reason::NONE,
     }
 }
 
@@ -89,6 +95,24 @@ pub struct Guide {
     prev: Option<Iterate>,
     /// The farthest the NLP's target is put from the vehicle (m).
     reach_m: f64,
+    /// How much farther the target is put per m/s of the vehicle's speed (s).
+    reach_per_speed_s: f64,
+    /// The sample of the last accepted plan (or the first sample).
+    accepted_ns: Option<u64>,
+    no_plan_timeout_ns: u64,
+}
+
+/// Why a solve gave nothing acceptable, as a [`health_reason`].
+fn cause(s: &Solution) -> u32 {
+    match s.status {
+        Status::Deadline | Status::MaxIterations if s.iterations == 0 => health_reason::NO_PLAN_BUDGET,
+        Status::Stalled => health_reason::NO_PLAN_STALLED,
+        Status::SubproblemFailed => health_reason::NO_PLAN_SUBPROBLEM,
+        // Iterations were made, and their iterate failed the acceptance checks.
+        Status::Deadline | Status::MaxIterations | Status::Converged => {
+            health_reason::NO_PLAN_INFEASIBLE
+        }
+    }
 }
 
 impl Guide {
@@ -101,6 +125,9 @@ impl Guide {
             inside_since_ns: None,
             prev: None,
             reach_m: g.reach_m,
+            reach_per_speed_s: g.reach_per_speed_s,
+            accepted_ns: None,
+            no_plan_timeout_ns: g.no_plan_timeout_ns,
         }
     }
 
@@ -139,16 +166,21 @@ impl Guide {
     }
 
     /// The wayset the NLP aims at from `x`: the current waypoint when its centre is within
-    /// `reach` of the position, otherwise the same box moved toward the position until it is
-    /// (an intermediate target on the straight line, which moves with the vehicle).
+    /// reach of the position, otherwise the same box moved toward the position until it is
+    /// (an intermediate target on the straight line, which moves with the vehicle). The
+    /// reach grows with the speed: `reach-m` + `reach-per-speed-s` |v|, so a vehicle at rest
+    /// gets a target its horizon nearly reaches (a well-conditioned first solve) and a
+    /// moving one a target far enough ahead to keep its speed.
     pub fn aim(&self, x: &State) -> ([f64; 12], [f64; 12]) {
         let w = &self.route[self.index].wayset;
         let mut c = w.center;
         let d: [f64; 3] = std::array::from_fn(|k| c[k] - x[k]);
         let dist = d.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if dist > self.reach_m {
+        let speed = (x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt();
+        let reach = self.reach_m + self.reach_per_speed_s * speed;
+        if dist > reach {
             for k in 0..3 {
-                c[k] = x[k] + d[k] * self.reach_m / dist;
+                c[k] = x[k] + d[k] * reach / dist;
             }
         }
         (c, w.half_width)
@@ -161,14 +193,29 @@ impl Guide {
         if c != self.nlp.center() || hw != self.nlp.half_width() {
             self.nlp.retarget(&c, &hw);
         }
-        let o = solve_sample(&mut self.nlp, self.prev.as_ref(), x0, budget);
+        let mut o = solve_sample(&mut self.nlp, self.prev.as_ref(), x0, budget);
         self.prev = Some(o.iterate.clone());
+        let since = *self.accepted_ns.get_or_insert(t_ns);
+        if o.status == plan_status::PREVIOUS_SHIFTED {
+            if t_ns - since >= self.no_plan_timeout_ns {
+                o.status = plan_status::NO_PLAN;
+                o.reason = cause(&o.solution);
+            }
+        } else {
+            self.accepted_ns = Some(t_ns);
+        }
         o
     }
 }
 
 /// Writes a plan message.
-pub fn write_plan(nlp: &Nlp, o: &Outcome, start_ns: u64, sample_ns: u64, m: &mut Plan) {
+pub fn write_plan(
+    nlp: &Nlp,
+    o: &Outcome,
+    target: usize,
+    (start_ns, sample_ns): (u64, u64),
+    m: &mut Plan,
+) {
     let n = nlp.layout.n;
     m.start_ns = start_ns;
     m.sample_ns = sample_ns;
@@ -180,6 +227,8 @@ pub fn write_plan(nlp: &Nlp, o: &Outcome, start_ns: u64, sample_ns: u64, m: &mut
     m.status = o.status;
     m.iterations = o.solution.iterations as u32;
     m.deadline_missed = u32::from(o.deadline_missed);
+    m.target = target as u32;
+    m.reason = o.reason;
     for j in 0..n {
         m.y_bar[j].copy_from_slice(nlp.plan_command(&o.iterate, j).as_slice());
         m.x_pred[j].copy_from_slice(nlp.plan_state(&o.iterate, j + 1).as_slice());
@@ -208,6 +257,8 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let sample_ns = g.sample_time_ns;
     let delay_ns = g.delay_ns;
     let mut next_ns = 0u64;
+    // The newest state accepted.
+    let mut good_ns: Option<u64> = None;
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
@@ -223,8 +274,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         while let Some(s) = state.try_recv()? {
             if !s.x.iter().all(|v| v.is_finite() && v.abs() < 1e4) {
                 health.counters().rejected_inputs += 1;
+                let t = s.header.sim_time_ns;
+                if t.saturating_sub(*good_ns.get_or_insert(t)) >= g.no_plan_timeout_ns {
+                    health.set_reason_at(health_reason::REJECTED_STATE, t)?;
+                }
                 continue;
             }
+            good_ns = Some(s.header.sim_time_ns);
             if s.header.sim_time_ns >= next_ns {
                 sample = Some(s);
                 if sc.mode == TimeMode::Lockstep {
@@ -255,7 +311,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             }
         };
         plan.publish(t_k, s.header.source_sim_time_ns, |m| {
-            write_plan(guide.nlp(), &outcome, start_ns, sample_ns, m)
+            write_plan(guide.nlp(), &outcome, guide.target(), (start_ns, sample_ns), m)
         })?;
         if outcome.deadline_missed {
             health.counters().deadline_misses += 1;
@@ -273,6 +329,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             },
             t_k,
         )?;
+        health.set_reason_at(outcome.reason, t_k)?;
         health.step(t_k, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;

@@ -855,6 +855,17 @@ impl HealthReporter {
         self.set_state(state)
     }
 
+    /// Sets why the service is not doing its job (one of [`ipc_types::health_reason`]) as of
+    /// simulated time `sim_ns`, publishing at once when it changed.
+    pub fn set_reason_at(&mut self, reason: u32, sim_ns: u64) -> Result<()> {
+        if reason != self.health.reason {
+            self.health.reason = reason;
+            self.health.header.sim_time_ns = self.health.header.sim_time_ns.max(sim_ns);
+            self.send()?;
+        }
+        Ok(())
+    }
+
     /// Records one step computed at simulated time `sim_ns`, that took `wall_ns` from input
     /// to output; publishes when the period has passed.
     pub fn step(&mut self, sim_ns: u64, wall_ns: u64) -> Result<()> {

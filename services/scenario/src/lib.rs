@@ -410,10 +410,19 @@ pub struct GuidanceConfig {
     /// The fraction of omega^max the plans leave free (`spin-margin`), for the spin the
     /// 1 kHz loop demands between samples. Default 0.05 (716 rad/s of 754).
     pub spin_margin: f64,
-    /// The farthest the NLP's target is put from the vehicle (`reach-m`): a wayset farther
-    /// away is aimed at through an intermediate target on the straight line, this far ahead.
-    /// Default 2 m.
+    /// The farthest the NLP's target is put from a vehicle at rest (`reach-m`): a wayset
+    /// farther away is aimed at through an intermediate target on the straight line, this
+    /// far ahead plus `reach-per-speed-s` times the speed. Default 1.25 m (scenario A's
+    /// 1 m step is within reach of the 2 s horizon).
     pub reach_m: f64,
+    /// How much farther the intermediate target is put per m/s of speed (s). Default 1 s.
+    pub reach_per_speed_s: f64,
+    /// Time without an accepted plan (converged or degraded) after which the guidance says
+    /// why on its health and marks its plans `no plan`, which the controller does not fly
+    /// (it goes down its ladder: the last plan flown, shifted by time, then hold)
+    /// (`no-plan-timeout-s`, read as ns). Default 1 s.
+    #[serde(rename = "no-plan-timeout-s", with = "units::seconds")]
+    pub no_plan_timeout_ns: u64,
     /// `[[guidance.waypoints]]`: waysets flown in order before `[wayset]`, which stays the
     /// end condition.
     pub waypoints: Vec<WaypointItem>,
@@ -489,7 +498,9 @@ impl GuidanceConfig {
             budget_changes: Vec::new(),
             terminal_weight: 30.0,
             spin_margin: 0.05,
-            reach_m: 2.0,
+            reach_m: 1.25,
+            reach_per_speed_s: 1.0,
+            no_plan_timeout_ns: 1_000_000_000,
             waypoints: Vec::new(),
         }
     }

@@ -858,6 +858,14 @@ fn guidance(
     c.positive("guidance.terminal-weight", &[g.terminal_weight], 1e6)?;
     c.within("guidance.spin-margin", &[g.spin_margin], 0.0, 0.5)?;
     c.within("guidance.reach-m", &[g.reach_m], 0.1, FAR_M)?;
+    c.within("guidance.reach-per-speed-s", &[g.reach_per_speed_s], 0.0, 100.0)?;
+    c.ticks(
+        "guidance.no-plan-timeout-s",
+        g.no_plan_timeout_ns,
+        g.sample_time_ns,
+        3_600_000_000_000,
+        " (at least one sample time)",
+    )?;
     for (k, w) in g.waypoints.iter().enumerate() {
         let table = format!("guidance.waypoints[{k}]");
         reachable(c, &table, w.center_position_m, w.center_euler_rad, vehicle)?;
