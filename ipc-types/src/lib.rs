@@ -523,6 +523,9 @@ pub struct Plan {
     pub kkt: f64,
     /// Largest violation of (25)-(28) by the plan.
     pub violation: f64,
+    /// The largest spin the flight law demands between the plan's samples (rad/s), flown on
+    /// the prediction model (`Nlp::intersample_peak_spin`).
+    pub intersample_spin_radps: f64,
     /// Horizon N (entries used of the arrays below).
     pub horizon: u32,
     /// One of [`plan_status`].
@@ -546,7 +549,7 @@ pub struct Plan {
     /// Predicted tilts eta of z_j.
     pub eta_rad: [[f64; 4]; MAX_HORIZON],
 }
-const _: () = assert!(size_of::<Plan>() == 7784);
+const _: () = assert!(size_of::<Plan>() == 7792);
 
 /// Commands of [`RunControl::command`].
 pub mod run_command {

@@ -155,6 +155,9 @@ pub struct GuidanceFigures {
     pub iterations_max: u64,
     /// Largest rotor spin any plan predicted (rad/s).
     pub max_predicted_spin_radps: f64,
+    /// Largest spin any plan's flight law demanded between its samples, on the prediction
+    /// model (rad/s).
+    pub max_intersample_spin_radps: f64,
     /// One letter per sample in time order: C converged, D degraded (stopped early at an
     /// acceptable iterate), P the previous plan shifted, N no plan (past the no-plan timeout).
     pub statuses: String,
@@ -403,6 +406,10 @@ impl Summary {
                 g.solve_ms.max,
                 g.iterations_p50,
                 g.iterations_max
+            );
+            println!(
+                "  guidance plans       max spin {:.1} rad/s at the samples, {:.1} rad/s between them",
+                g.max_predicted_spin_radps, g.max_intersample_spin_radps
             );
         }
         if let Some(r) = &self.recording {

@@ -340,7 +340,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("guidance-far", "35ca144daeef7456"),
     ("guidance-waypoints", "15f0a91cc38eb1eb"),
     ("guidance-long", "532e40dc5a452851"),
-    ("guidance-moving-start", "30154ff190937d92"),
+    ("guidance-moving-start", "acf55cd6a028faf3"),
     ("paper-a-deadline", "618db45398f81317"),
     ("paper-a-mocap-dropout", "a7da2ef429bb03a4"),
     ("paper-a-sensors", "44c35a215cbbe7a4"),

@@ -70,9 +70,25 @@ fn a_starved_guidance_falls_back_without_stalling_and_recovers() {
         .expect("statuses")
         .to_string();
     // Samples 10..20 (t = 1.0 .. 1.9 s) had a budget of 1 us: each still got a plan, the
-    // previous one shifted.
+    // previous one shifted, until the no-plan timeout (1 s after the last accepted plan,
+    // of t = 0.9 s) marked the plan of 1.9 s `no plan`, said why on the guidance's health,
+    // and the launcher turned that into an event.
     assert!(statuses.len() >= 30, "{statuses}");
-    assert_eq!(&statuses[10..20], "PPPPPPPPPP", "{statuses}");
+    assert_eq!(&statuses[10..20], "PPPPPPPPPN", "{statuses}");
+    assert_eq!(j["guidance"]["no_plan"], 1, "{j}");
+    let reasons: Vec<(f64, &str)> = j["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter(|e| e["kind"] == "health-reason" && e["service"] == "guidance")
+        .map(|e| (num(e, "t_s"), e["detail"].as_str().unwrap_or("")))
+        .collect();
+    assert_eq!(reasons.len(), 2, "the reason, then the recovery: {reasons:?}");
+    assert!(
+        (reasons[0].0 - 1.9).abs() < 1e-9 && reasons[0].1.contains("ran out of their budget"),
+        "{reasons:?}"
+    );
+    assert!(reasons[1].1.starts_with("recovered"), "{reasons:?}");
     assert!(
         j["guidance_deadline_misses"].as_u64().unwrap_or(0) >= 10,
         "{j}"

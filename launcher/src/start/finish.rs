@@ -178,6 +178,7 @@ fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
             .unwrap_or(0),
         iterations_max: g.iterations.last().copied().unwrap_or(0),
         max_predicted_spin_radps: g.max_predicted_spin,
+        max_intersample_spin_radps: g.max_intersample_spin,
         statuses: std::mem::take(&mut g.statuses),
     }
 }

@@ -295,6 +295,7 @@ impl Watch {
                 g.statuses.push('P');
             }
         }
+        g.max_intersample_spin = g.max_intersample_spin.max(p.intersample_spin_radps);
         let n = p.horizon as usize;
         g.max_predicted_spin = p.spin_radps[..n]
             .iter()
@@ -339,6 +340,7 @@ pub struct GuidanceWatch {
     pub solve_ms: Vec<f64>,
     pub iterations: Vec<u64>,
     pub max_predicted_spin: f64,
+    pub max_intersample_spin: f64,
     pub statuses: String,
     /// The sampling instant of the newest plan.
     pub last_sample_ns: Option<u64>,

@@ -223,6 +223,7 @@ pub fn write_plan(
     m.cost = nlp.objective(&o.iterate);
     m.kkt = o.solution.kkt;
     m.violation = nlp.violation(&o.iterate);
+    m.intersample_spin_radps = nlp.intersample_peak_spin(&o.iterate);
     m.horizon = n as u32;
     m.status = o.status;
     m.iterations = o.solution.iterations as u32;

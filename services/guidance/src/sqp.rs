@@ -344,6 +344,32 @@ impl Nlp {
         self.state(it, j)
     }
 
+    /// The largest spin the flight law demands along the plan between its samples: each
+    /// stage flown from x_j under y_bar_j in `substeps` steps of the model (10 ms for
+    /// scenario A), the wrench of (29)-(30) at each allocated as the mixer's first step does
+    /// (nearest z_ref, z = z_ref + Gamma^+ (u - Gamma z_ref)). What the spin margin is for:
+    /// the rotor sets bound z_j at the samples only.
+    pub fn intersample_peak_spin(&self, it: &Iterate) -> f64 {
+        let m = &self.model;
+        let fine = ClosedLoop::new(m.params, m.gains, m.ts / m.substeps as f64, 1);
+        let mut peak = 0.0f64;
+        for j in 0..self.layout.n {
+            let y = self.command(it, j);
+            let mut x = self.state(it, j);
+            // From the stage's start (where the command steps) to the step before its end
+            // (the next stage's start, under the next command).
+            for _ in 0..m.substeps {
+                let u = fine.control(&x, &y);
+                let z = self.z_ref + self.gamma_pinv * (u - m.gamma * self.z_ref);
+                for r in 0..4 {
+                    peak = peak.max((rotor_of(&z, r).norm() / m.params.kf).sqrt());
+                }
+                x = fine.step(&x, &y);
+            }
+        }
+        peak
+    }
+
     /// The rotor states of z_j of an iterate.
     pub fn plan_rotors(&self, it: &Iterate, j: usize) -> [RotorState; 4] {
         let z = self.thrusts(&it.w, j);
@@ -352,17 +378,19 @@ impl Nlp {
         })
     }
 
-    /// A cold start from x_0: hold the current position and heading, level: at each stage
-    /// the thrusts that command gives by (26) (the allocation nearest z_ref; hover thrusts
-    /// where that leaves the rotor sets), states simulated forward; the terminal slacks take
-    /// what the wayset misses.
+    /// A cold start from x_0: a feasible rollout that brakes to a hold of the current
+    /// position and heading, level: at each stage the thrusts that command gives by (26)
+    /// (the allocation nearest z_ref), or where those leave the rotor sets (a start in
+    /// motion, far from the hold), the farthest point from z_ref toward them that stays
+    /// inside (the sets are convex and hold z_ref); states simulated forward; the terminal
+    /// slacks take what the wayset misses. Every stage meets (25) and (27) exactly.
     pub fn cold_start(&self, x0: &State) -> Iterate {
         let l = self.layout;
         let mut w = vec![0.0; l.len()];
         let hold = Command::from_column_slice(&[x0[0], x0[1], x0[2], 0.0, 0.0, x0[5]]);
         let mut x = *x0;
         for j in 0..l.n {
-            let z = self.allocation_nearest_ref(&x, &hold).unwrap_or(self.z_ref);
+            let z = self.toward_inside(&x, &hold);
             w[l.z(j)..l.z(j) + 12].copy_from_slice(z.as_slice());
             x = self.model.thrust_step(&x, &z);
             w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(x.as_slice());
@@ -370,6 +398,29 @@ impl Nlp {
         let mut it = Iterate { x0: *x0, w };
         self.fit_slacks(&mut it);
         it
+    }
+
+    /// The allocation nearest z_ref of command `y` at state `x` when it lies inside the
+    /// rotor sets; otherwise the point z_ref + s (z - z_ref) with the largest s in [0, 1]
+    /// inside them (bisection, to 2^-30).
+    fn toward_inside(&self, x: &State, y: &Command) -> Thrusts12 {
+        let u = self.model.control(x, y);
+        let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
+        let inside =
+            |z: &Thrusts12| (0..4).all(|r| self.set.violation(&rotor_of(z, r)) == 0.0);
+        if inside(&z) || !z.iter().all(|v| v.is_finite()) {
+            return if inside(&z) { z } else { self.z_ref };
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..30 {
+            let mid = 0.5 * (lo + hi);
+            if inside(&(self.z_ref + (z - self.z_ref) * mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        self.z_ref + (z - self.z_ref) * lo
     }
 
     /// The thrusts nearest z_ref that meet (26) for command `y` at state `x`,
@@ -984,6 +1035,49 @@ mod tests {
             again.iterations
         );
         assert!((again.cost - sol.cost).abs() < 1e-6);
+    }
+
+    /// From a start at 3 m/s sideways the cold start is a feasible rollout that brakes:
+    /// (25) and the rotor sets hold exactly at every stage, the first thrusts are not the
+    /// hover's, the speed falls; and the first solve from it converges.
+    #[test]
+    fn a_cold_start_in_motion_is_a_feasible_braking_rollout() {
+        let mut nlp = paper_nlp();
+        let mut x = x0();
+        x[7] = 3.0;
+        let start = nlp.cold_start(&x);
+        assert!(nlp.acceptable(&start));
+        assert!(nlp.equality_violation(&start).1 < 1e-12);
+        assert!((nlp.thrusts(&start.w, 0) - nlp.z_ref).norm() > 1.0);
+        let l = nlp.layout;
+        let v_end = nlp.plan_state(&start, l.n)[7];
+        assert!(v_end.abs() < 1.0, "braked from 3 m/s to {v_end}");
+        let sol = nlp.solve(start, Budget::Unlimited);
+        assert_eq!(sol.status, Status::Converged, "{:?}", sol.status);
+    }
+
+    /// The intersample peak of a hover plan is the hover spin, sqrt(m g / (4 k_f)) =
+    /// 454.43 rad/s for seed 000's vehicle (hand-worked), and of scenario A's plan at least
+    /// the largest spin at its samples.
+    #[test]
+    fn the_intersample_peak_of_a_hover_is_the_hover_spin() {
+        let model = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
+        let mut center = [0.0; 12];
+        center[2] = 1.0;
+        let hw = [0.05; 12];
+        let mut nlp = Nlp::new(model, Config::paper(), center, hw);
+        let sol = nlp.solve(nlp.cold_start(&x0()), Budget::Unlimited);
+        let peak = nlp.intersample_peak_spin(&sol.iterate);
+        assert!((peak - 454.43).abs() < 0.01, "{peak}");
+
+        let mut nlp = paper_nlp();
+        let sol = nlp.solve(nlp.cold_start(&x0()), Budget::Unlimited);
+        let at_samples = (0..nlp.layout.n)
+            .flat_map(|j| nlp.plan_rotors(&sol.iterate, j))
+            .map(|r| r.spin_radps)
+            .fold(0.0, f64::max);
+        let peak = nlp.intersample_peak_spin(&sol.iterate);
+        assert!(peak >= at_samples - 1e-6 && peak < 754.0, "{peak} vs {at_samples}");
     }
 
     /// A wayset the horizon cannot reach (2 m: the farthest the guidance aims by default)

@@ -795,6 +795,23 @@ fn expect(c: &Checker, e: &Expectations, faults: &[Fault]) -> Result<Expectation
     if let Some(s) = e.max_spin_demand_above_radps {
         c.non_negative("expect.max-spin-demand-above-radps", s, ROTOR_RADPS)?;
     }
+    if let Some(w) = e.wayset_within_ns {
+        positive_ns(c, "expect.wayset-within-s", w)?;
+    }
+    // Counts of a run: at most one per tick of the longest run, an hour.
+    let counts = [
+        ("expect.saturated-commands-at-most", e.saturated_commands_at_most),
+        ("expect.plant-clamps-at-most", e.plant_clamps_at_most),
+        (
+            "expect.guidance-deadline-misses-at-most",
+            e.guidance_deadline_misses_at_most,
+        ),
+    ];
+    for (key, v) in counts {
+        if let Some(v) = v {
+            c.count(key, v, 0, 3_600_000)?;
+        }
+    }
     Ok(Expectations {
         gaps_allowed: faults
             .iter()
