@@ -223,7 +223,7 @@ impl<'a> Flight<'a> {
             let made = self.restarts.entry(id).or_insert(0);
             if *made < allowed {
                 *made += 1;
-                let p = run.spawner.spawn(id, &[])?;
+                let p = run.spawner.spawn(id, &["--successor".as_ref()])?;
                 let detail = format!("restart {} of {allowed}: pid {}", *made, p.pid());
                 run.procs[i] = p;
                 let sup = &mut run.watch.sup;

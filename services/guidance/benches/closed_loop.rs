@@ -54,7 +54,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
     let mut cold_iters = Vec::new();
     for _ in 0..3 {
         let mut guide = Guide::new(&sc, &g);
-        let o = guide.sample(0, &x0, Budget::Unlimited);
+        let o = guide.prepare(&x0);
         cold.push(o.solution.solve_time.as_secs_f64() * 1e3);
         cold_iters.push(o.solution.iterations as f64);
     }
@@ -70,6 +70,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
     reference.cfg.max_iterations = 200;
     for run in 0..runs {
         let mut guide = Guide::new(&sc, &g);
+        guide.prepare(&x0);
         let mut x = x0;
         let mut at = None;
         for k in 0..samples {

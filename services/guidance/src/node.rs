@@ -56,11 +56,23 @@ pub struct Outcome {
     pub deadline_missed: bool,
 }
 
-/// Solves one sample: warm from `prev` shifted, or cold.
-pub fn solve_sample(nlp: &mut Nlp, prev: Option<&Iterate>, x0: &State, budget: Budget) -> Outcome {
-    let start = match prev {
-        Some(p) => nlp.shifted(p, x0),
-        None => nlp.cold_start(x0),
+/// Where a sample's solve starts from.
+#[derive(Clone, Copy)]
+pub enum Warm<'a> {
+    /// Nothing: the cold start.
+    Cold,
+    /// The previous sample's plan, shifted by one sample.
+    Previous(&'a Iterate),
+    /// A plan of the same instant (solved before the start), rebased on x_0.
+    Prepared(&'a Iterate),
+}
+
+/// Solves one sample from `warm`.
+pub fn solve_sample(nlp: &mut Nlp, warm: Warm, x0: &State, budget: Budget) -> Outcome {
+    let (start, prev) = match warm {
+        Warm::Previous(p) => (nlp.shifted(p, x0), Some(p)),
+        Warm::Prepared(p) => (nlp.rebased(p, x0), Some(p)),
+        Warm::Cold => (nlp.cold_start(x0), None),
     };
     let solution = nlp.solve(start.clone(), budget);
     let deadline_missed = solution.status == Status::Deadline;
@@ -93,6 +105,8 @@ pub struct Guide {
     /// Since when the state has been inside the current waypoint (for its hold time).
     inside_since_ns: Option<u64>,
     prev: Option<Iterate>,
+    /// Whether `prev` was solved for the coming sample's instant ([`Guide::prepare`]).
+    prepared: bool,
     /// The farthest the NLP's target is put from the vehicle (m).
     reach_m: f64,
     /// How much farther the target is put per m/s of the vehicle's speed (s).
@@ -124,6 +138,7 @@ impl Guide {
             index: 0,
             inside_since_ns: None,
             prev: None,
+            prepared: false,
             reach_m: g.reach_m,
             reach_per_speed_s: g.reach_per_speed_s,
             accepted_ns: None,
@@ -186,15 +201,36 @@ impl Guide {
         (c, w.half_width)
     }
 
-    /// The plan of the sample at `t_ns` from state `x0`.
-    pub fn sample(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
+    /// The plan of the first sample solved before the start, from the scenario's initial
+    /// state, without a budget (no time passes yet): the first sample then starts from it
+    /// (rebased on the state it gets) and needs a few iterations at most, so a start in
+    /// motion or far from the wayset has its first plan within its budget.
+    pub fn prepare(&mut self, x0: &State) -> Outcome {
+        let o = self.solve(0, x0, Budget::Unlimited);
+        self.prev = Some(o.iterate.clone());
+        self.prepared = true;
+        o
+    }
+
+    fn solve(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
         self.advance(t_ns, x0);
         let (c, hw) = self.aim(x0);
         if c != self.nlp.center() || hw != self.nlp.half_width() {
             self.nlp.retarget(&c, &hw);
         }
-        let mut o = solve_sample(&mut self.nlp, self.prev.as_ref(), x0, budget);
+        let warm = match (&self.prev, self.prepared) {
+            (None, _) => Warm::Cold,
+            (Some(p), false) => Warm::Previous(p),
+            (Some(p), true) => Warm::Prepared(p),
+        };
+        solve_sample(&mut self.nlp, warm, x0, budget)
+    }
+
+    /// The plan of the sample at `t_ns` from state `x0`.
+    pub fn sample(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
+        let mut o = self.solve(t_ns, x0, budget);
         self.prev = Some(o.iterate.clone());
+        self.prepared = false;
         let since = *self.accepted_ns.get_or_insert(t_ns);
         if o.status == plan_status::PREVIOUS_SHIFTED {
             if t_ns - since >= self.no_plan_timeout_ns {
@@ -260,10 +296,27 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut next_ns = 0u64;
     // The newest state accepted.
     let mut good_ns: Option<u64> = None;
+    // The first plan, solved from the scenario's initial state before the clock starts. In
+    // realtime it is published now, in force from t = 0, so the controller flies a plan
+    // from the first tick instead of its hold (which, for a start in motion, demands more
+    // than the rotors give); in lockstep, where the first sample waits for its solve, it is
+    // only the warm start of that solve.
+    // A successor (a restart mid-flight) starts cold from the state it gets.
+    if !args.successor {
+        let first = guide.prepare(&State::from_column_slice(&sc.initial));
+        if sc.mode == TimeMode::Realtime {
+            plan.publish(0, 0, |m| {
+                write_plan(guide.nlp(), &first, guide.target(), (0, sample_ns), m)
+            })?;
+        }
+    }
     health.set_state(service_state::READY)?;
 
     while !stop.is_set() {
-        let woken = state.wait(Duration::from_millis(100))?;
+        // Until the first state, often: a controller that subscribes after the first plan
+        // was published gets it (the topic's history) on the next connection update.
+        let wait = if good_ns.is_none() { 10 } else { 100 };
+        let woken = state.wait(Duration::from_millis(wait))?;
         // A controller that joined since (a restarted one) gets the plans kept for it now,
         // not with the next sample's plan.
         plan.update_connections()?;

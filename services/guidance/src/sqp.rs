@@ -455,6 +455,16 @@ impl Nlp {
         it
     }
 
+    /// A plan of the same instant from a new x_0 (a plan solved before the start from the
+    /// scenario's initial state, used at the first sample): the thrusts kept, the states
+    /// rolled out from the new x_0, so (25) holds and the rotor sets are untouched.
+    pub fn rebased(&self, prev: &Iterate, x0: &State) -> Iterate {
+        self.rolled_out(&Iterate {
+            x0: *x0,
+            w: prev.w.clone(),
+        })
+    }
+
     /// The states rolled out from x_0 under the thrusts of `it`: (25) met exactly, the
     /// rotor sets untouched. Used as the second-order correction of a full step, whose move
     /// is of the order of the linearisation error, so a step near a solution keeps its fast

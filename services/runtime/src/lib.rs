@@ -34,6 +34,9 @@ pub struct ServiceArgs {
     /// launcher always passes the mode it runs in.
     #[arg(long, value_parser = ["lockstep", "realtime"])]
     pub mode: Option<String>,
+    /// A restart: the flight is under way (the launcher passes it to a successor).
+    #[arg(long)]
+    pub successor: bool,
 }
 
 impl ServiceArgs {
