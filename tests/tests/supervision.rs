@@ -347,7 +347,11 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
         .collect();
     assert!(plans.len() >= 40, "{}", plans.len());
     let mut missed = 0;
-    for p in &plans {
+    // The first plan was solved before the clock started, from the scenario's initial
+    // state, and is in force from t = 0; the sample of t = 0 is solved again from its state.
+    assert_eq!((sim_ns(&plans[0]), plans[0]["start_ns"].as_u64()), (0, Some(0)));
+    assert_eq!(sim_ns(&plans[1]), 0);
+    for p in &plans[1..] {
         let t_k = sim_ns(p);
         let solve = p["solve_ns"].as_u64().expect("solve_ns");
         let start = p["start_ns"].as_u64().expect("start_ns");
