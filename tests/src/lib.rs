@@ -338,6 +338,7 @@ pub fn wait_flying(id: &str, flown: Duration) {
 pub const DIGESTS: &[(&str, &str)] = &[
     ("guidance-3d-yaw", "ad497c331feb2f62"),
     ("guidance-far", "e828a8d54608e0d6"),
+    ("guidance-tilted", "f16291b6f2c1985c"),
     ("guidance-waypoints", "0d9a420001b1a2e8"),
     ("guidance-long", "55284898b41ee515"),
     ("guidance-moving-start", "ba33330f156603bf"),

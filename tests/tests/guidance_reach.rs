@@ -11,12 +11,13 @@ const WATCHDOG: Duration = Duration::from_secs(300);
 /// solver of the same problem needs (IPOPT, the L1-penalised terminal set, the plant equal
 /// to the model, re-solved every 0.1 s; the figures of the guidance issue), where there is
 /// one.
-const SCENARIOS: [(&str, Option<f64>); 6] = [
+const SCENARIOS: [(&str, Option<f64>); 7] = [
     ("paper-a", Some(4.50)),
     ("guidance-far", Some(5.7)),
     ("guidance-3d-yaw", Some(6.0)),
     ("guidance-long", Some(10.4)),
     ("guidance-moving-start", None),
+    ("guidance-tilted", None),
     ("guidance-waypoints", None),
 ];
 

@@ -180,7 +180,12 @@ pub struct Nlp {
     /// Variable layout.
     pub layout: Layout,
     set: RotorSet,
+    /// Hover with non-vectored rotors: the mixer's reference, nearest which it allocates.
     z_ref: Thrusts12,
+    /// The effort reference of (23): the hover allocation at the wayset's attitude (z_ref
+    /// itself for a level wayset, as in the paper), so that holding the wayset costs no
+    /// effort and the receding horizon does not settle short of a tilted wayset.
+    z_cost: Thrusts12,
     /// Gamma^T (Gamma Gamma^T)^-1: Gamma has full row rank.
     gamma_pinv: SMatrix<f64, 12, 6>,
     center: State,
@@ -259,6 +264,7 @@ impl Nlp {
             ..model.params
         });
         let z_ref = hover_thrusts(&model.params);
+        let params = model.params;
         let g = model.gamma;
         let gamma_pinv = g.transpose()
             * (g * g.transpose())
@@ -271,6 +277,7 @@ impl Nlp {
             cfg,
             set,
             z_ref,
+            z_cost: effort_reference(&params, &center),
             center: State::from_column_slice(&center),
             half_width: State::from_column_slice(&half_width),
             objective: (CscMatrix::zeros((0, 0)), Vec::new()),
@@ -285,6 +292,7 @@ impl Nlp {
     pub fn retarget(&mut self, center: &[f64; 12], half_width: &[f64; 12]) {
         self.center = State::from_column_slice(center);
         self.half_width = State::from_column_slice(half_width);
+        self.z_cost = effort_reference(&self.model.params, center);
         self.objective = self.objective_data();
         if let Some(qp) = self.qp.as_mut()
             && qp.solver.update_q(&self.objective.1).is_err()
@@ -423,12 +431,12 @@ impl Nlp {
         self.z_ref + (z - self.z_ref) * lo
     }
 
-    /// The thrusts nearest z_ref that meet (26) for command `y` at state `x`,
-    /// z = z_ref + Gamma^+ (h(x, y) - Gamma z_ref) (the minimiser of their cost term), when
+    /// The thrusts nearest the effort reference that meet (26) for command `y` at state `x`,
+    /// z = z_cost + Gamma^+ (h(x, y) - Gamma z_cost) (the minimiser of their cost term), when
     /// they lie inside the rotor sets (z carries no slack).
     fn allocation_nearest_ref(&self, x: &State, y: &Command) -> Option<Thrusts12> {
         let u = self.model.control(x, y);
-        let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
+        let z = self.z_cost + self.gamma_pinv * (u - self.model.gamma * self.z_cost);
         (0..4)
             .all(|r| self.set.violation(&rotor_of(&z, r)) == 0.0)
             .then_some(z)
@@ -497,7 +505,7 @@ impl Nlp {
         (0..l.n)
             .map(|j| {
                 (self.state(it, j + 1) - self.center).norm_squared()
-                    + self.cfg.rho * (self.thrusts(&it.w, j) - self.z_ref).norm_squared()
+                    + self.cfg.rho * (self.thrusts(&it.w, j) - self.z_cost).norm_squared()
             })
             .sum()
     }
@@ -684,7 +692,7 @@ impl Nlp {
                 diag[l.x(j + 1) + i] = 2.0;
                 q[l.x(j + 1) + i] = -2.0 * self.center[i];
                 diag[l.z(j) + i] = 2.0 * self.cfg.rho;
-                q[l.z(j) + i] = -2.0 * self.cfg.rho * self.z_ref[i];
+                q[l.z(j) + i] = -2.0 * self.cfg.rho * self.z_cost[i];
             }
         }
         for i in 0..12 {
@@ -909,6 +917,19 @@ impl Nlp {
             iterate: it,
         }
     }
+}
+
+/// The effort reference of a wayset centred on `center`: the hover at its attitude,
+/// allocated nearest the non-vectored hover ([`vehicle::tilt_quad::rotor::hover_at`]), or
+/// the non-vectored hover where the rotor limits forbid that (validation refuses such a
+/// wayset; an intermediate target keeps the wayset's attitude).
+fn effort_reference(p: &VehicleParams, center: &[f64; 12]) -> Thrusts12 {
+    // Level (any heading): the paper's z_ref itself, exactly.
+    if center[3] == 0.0 && center[4] == 0.0 {
+        return hover_thrusts(p);
+    }
+    vehicle::tilt_quad::rotor::hover_at(p, [center[3], center[4], center[5]])
+        .unwrap_or_else(|_| hover_thrusts(p))
 }
 
 /// The CSC pattern of entries given in emission order: for each entry its position in the
