@@ -4,12 +4,17 @@
 //! pass while the guidance solves, it is charged in SQP iterations of a nominal cost
 //! (`lockstep-iteration-ms`), so the same scenario gives the same plans at any machine load.
 //!
-//! At each sampling instant t_k = k t_s it takes the state estimate of t_k, solves from the
-//! previous plan shifted by one sample (a cold start the first time) within the wall-clock
-//! budget, and publishes `guidance/plan` with its solve report. A solve that runs out of
-//! budget publishes its iterate marked degraded when that passes its checks, otherwise the
-//! previous plan shifted. Every sample gets exactly one plan, so a lockstep controller that
-//! waits for it never waits in vain.
+//! Before the clock starts it solves the first plan from the scenario's initial state
+//! ([`Guide::prepare`]; in realtime that plan is published at once, in force from t = 0). At
+//! each sampling instant t_k = k t_s it takes the state estimate of t_k, moves along its
+//! route ([`Guide`]: the waypoints, then the wayset), aims at the current one or at an
+//! intermediate target on the way to it ([`Guide::aim`]), solves from the previous plan
+//! shifted by one sample within the budget, and publishes `guidance/plan` with its solve
+//! report. A solve that runs out of budget publishes its iterate marked degraded when that
+//! passes its checks, otherwise the previous plan shifted; past `no-plan-timeout-s` without
+//! an accepted plan, that plan is marked `no plan` (the controller does not fly it) and the
+//! health says why. Every sample gets exactly one plan, so a lockstep controller that waits
+//! for it never waits in vain.
 
 use crate::model::{ClosedLoop, State};
 use crate::sqp::{Budget, Config, Iterate, Nlp, Solution, Status};

@@ -1117,7 +1117,9 @@ mod tests {
                             let related = k == *key
                                 || table_of(&k) == table_of(key)
                                 || k.starts_with(&format!("{key}."))
-                                || CROSS.iter().any(|(a, b)| a == key && *b == k);
+                                || CROSS.iter().any(|(a, b)| a == key && *b == k)
+                                // The vehicle decides which wayset attitudes it can hover at.
+                                || (key.starts_with("vehicle.") && k.ends_with("center-euler-rad"));
                             assert!(related, "{case}: refused on {k}: {e}");
                             refused += 1;
                         }
