@@ -1,6 +1,7 @@
 //! Solve times of the guidance over closed-loop flights, in process.
 //!
 //! `cargo bench -p guidance --bench closed_loop [-- [--runs R] [--lockstep] [SCENARIO...]]`
+//! (scenario paths relative to the workspace's root)
 //!
 //! For each scenario (default: scenario A), the cold solve of `guidance solve` (repeated),
 //! then R closed-loop flights: every t_s the NLP is solved warm (the previous plan shifted)
@@ -10,9 +11,9 @@
 //! Without `--lockstep` every solve runs to convergence, so the figures are the solver's own;
 //! with it, each solve gets the lockstep iteration budget of the scenario, as in a run.
 //!
-//! Each flight also gives the suboptimality of its plans: every tenth sample's state is
-//! solved again cold to a KKT residual of 1e-8 without a budget, and the real-time plan's cost
-//! (23) is compared with that one's.
+//! Each flight also gives the suboptimality of its plans: the state of every tenth sample,
+//! and of every sample whose plan did not converge, is solved again cold to a KKT residual
+//! of 1e-8 without a budget, and the real-time plan's cost (23) is compared with that one's.
 
 use guidance::node::{Guide, nlp_of};
 use guidance::sqp::{Budget, Status};
@@ -91,7 +92,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
                     max_spin = max_spin.max(r.spin_radps);
                 }
             }
-            if run == 0 && k % 10 == 0 {
+            if run == 0 && (k % 10 == 0 || o.status != ipc_types::plan_status::CONVERGED) {
                 reference.retarget(&nlp.center(), &nlp.half_width());
                 let r = reference.solve(reference.cold_start(&x), Budget::Unlimited);
                 if r.status == Status::Converged && r.cost > 1e-9 {
@@ -125,6 +126,10 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
     println!("wayset reached at (s): {reached:?}");
 }
 
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
 fn main() {
     let mut runs = 3usize;
     let mut lockstep = false;
@@ -135,11 +140,13 @@ fn main() {
             "--runs" => runs = args.next().and_then(|v| v.parse().ok()).unwrap_or(runs),
             "--lockstep" => lockstep = true,
             "--bench" => {}
-            p => paths.push(PathBuf::from(p)),
+            // cargo runs a bench in its package's directory: a relative path is taken from
+            // the workspace's root.
+            p => paths.push(workspace().join(p)),
         }
     }
     if paths.is_empty() {
-        paths.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/paper-a.toml"));
+        paths.push(workspace().join("scenarios/paper-a.toml"));
     }
     for p in &paths {
         bench(p, runs, lockstep);
