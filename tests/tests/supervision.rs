@@ -321,8 +321,9 @@ fn dropped_actuator_commands_are_held_by_the_plant() {
 
 /// The guidance's realtime paths, with a wall budget of 12 ms (a warm solve of scenario A
 /// takes ~10 ms, the cold one ~40 ms): solves that hit the budget publish their best
-/// acceptable iterate (DEGRADED), or the previous plan shifted; each plan takes effect when
-/// it arrives, on the first tick after its solve; every miss is counted.
+/// acceptable iterate (DEGRADED), or the previous plan shifted; each plan is solved for the
+/// sample after the state it comes from and takes effect there (its solve, within 12 ms,
+/// always ends before); every miss is counted.
 #[test]
 fn a_starved_realtime_guidance_publishes_at_its_budget() {
     let _rt = e2e::realtime_lock();
@@ -341,21 +342,27 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
     let j = out.json();
     let mcap = recording(&id);
     let end_ns = (num(&j, "sim_time_s") * 1e9).round() as u64;
+    // The plans of the flight: those solved from its states.
     let plans: Vec<Value> = recorded(&mcap, "/guidance/plan")
         .into_iter()
-        .filter(|p| sim_ns(p) <= end_ns)
+        .filter(|p| p["header"]["source_sim_time_ns"].as_u64() <= Some(end_ns))
         .collect();
     assert!(plans.len() >= 40, "{}", plans.len());
     let mut missed = 0;
     // The first plan was solved before the clock started, from the scenario's initial
-    // state, and is in force from t = 0; the sample of t = 0 is solved again from its state.
+    // state, and is in force from t = 0; the state of t = 0 gives the plan of t = 0.1 s.
     assert_eq!((sim_ns(&plans[0]), plans[0]["start_ns"].as_u64()), (0, Some(0)));
-    assert_eq!(sim_ns(&plans[1]), 0);
     for p in &plans[1..] {
         let t_k = sim_ns(p);
+        let from = p["header"]["source_sim_time_ns"].as_u64().expect("source time");
         let solve = p["solve_ns"].as_u64().expect("solve_ns");
         let start = p["start_ns"].as_u64().expect("start_ns");
-        assert_eq!(start, t_k + solve.div_ceil(1_000_000) * 1_000_000, "{t_k}");
+        assert_eq!(t_k, from + 100_000_000, "solved for the next sample");
+        assert_eq!(
+            start,
+            t_k.max(from + solve.div_ceil(1_000_000) * 1_000_000),
+            "{t_k}"
+        );
         if p["deadline_missed"] == 1 {
             missed += 1;
             // Stopped for the budget (before an iteration that would not fit in it, or at

@@ -426,7 +426,9 @@ pub fn drain(
     }
     if let Some(sub) = &ports.plans {
         while let Some(p) = sub.try_recv()? {
-            if of_flight(watch, *done, p.header.sim_time_ns) {
+            // By the state it was solved from: a realtime plan is on the next sample's time
+            // base.
+            if of_flight(watch, *done, p.header.source_sim_time_ns) {
                 watch.plan(&p);
             }
         }

@@ -119,6 +119,9 @@ pub struct Guide {
     /// The sample of the last accepted plan (or the first sample).
     accepted_ns: Option<u64>,
     no_plan_timeout_ns: u64,
+    /// The time base of `prev` (its y_bar_0 holds from there).
+    prev_base_ns: u64,
+    sample_ns: u64,
 }
 
 /// Why a solve gave nothing acceptable, as a [`health_reason`].
@@ -148,6 +151,8 @@ impl Guide {
             reach_per_speed_s: g.reach_per_speed_s,
             accepted_ns: None,
             no_plan_timeout_ns: g.no_plan_timeout_ns,
+            prev_base_ns: 0,
+            sample_ns: g.sample_time_ns,
         }
     }
 
@@ -213,8 +218,17 @@ impl Guide {
     pub fn prepare(&mut self, x0: &State) -> Outcome {
         let o = self.solve(0, x0, Budget::Unlimited);
         self.prev = Some(o.iterate.clone());
+        self.prev_base_ns = 0;
         self.prepared = true;
         o
+    }
+
+    /// The command the last plan gives at `t_ns` (what the controller flies then, once
+    /// that plan is in force), or `None` before it or past its horizon.
+    pub fn command_at(&self, t_ns: u64) -> Option<crate::model::Command> {
+        let prev = self.prev.as_ref()?;
+        let j = (t_ns.checked_sub(self.prev_base_ns)? / self.sample_ns) as usize;
+        (j < self.nlp.layout.n).then(|| self.nlp.plan_command(prev, j))
     }
 
     fn solve(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
@@ -235,6 +249,7 @@ impl Guide {
     pub fn sample(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
         let mut o = self.solve(t_ns, x0, budget);
         self.prev = Some(o.iterate.clone());
+        self.prev_base_ns = t_ns;
         self.prepared = false;
         let since = *self.accepted_ns.get_or_insert(t_ns);
         if o.status == plan_status::PREVIOUS_SHIFTED {
@@ -361,15 +376,23 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 Budget::Iterations((budget_ms / g.lockstep_iteration_ms).floor() as usize)
             }
         };
-        let outcome = guide.sample(t_k, &x0, budget);
+        // In realtime the solve takes time the vehicle flies on: the plan is solved from the
+        // state one sample ahead, predicted under the command in force until then (the last
+        // plan's), on that sample's time base, and takes effect there (or when it arrives,
+        // if later). So its y_bar_0 meets the state it was planned from, however long the
+        // solve took (delay compensation; in lockstep the plan takes effect at t_k + d).
+        let (t_plan, x_plan) = match (sc.mode, guide.command_at(t_k)) {
+            (TimeMode::Realtime, Some(y)) => (t_k + sample_ns, guide.nlp().model.step(&x0, &y)),
+            _ => (t_k, x0),
+        };
+        let outcome = guide.sample(t_plan, &x_plan, budget);
         let start_ns = match sc.mode {
             TimeMode::Lockstep => t_k + delay_ns,
-            // In realtime the plan takes effect when it arrives: its solve time, in ticks.
-            TimeMode::Realtime => {
-                t_k + (outcome.solution.solve_time.as_nanos() as u64).div_ceil(TICK_NS) * TICK_NS
-            }
+            TimeMode::Realtime => t_plan.max(
+                t_k + (outcome.solution.solve_time.as_nanos() as u64).div_ceil(TICK_NS) * TICK_NS,
+            ),
         };
-        plan.publish(t_k, s.header.source_sim_time_ns, |m| {
+        plan.publish(t_plan, s.header.source_sim_time_ns, |m| {
             write_plan(guide.nlp(), &outcome, guide.target(), (start_ns, sample_ns), m)
         })?;
         if outcome.deadline_missed {
