@@ -117,7 +117,60 @@ fn d_attitude_matrix(e: &Vector3<f64>) -> [Matrix3<f64>; 3] {
     [r3 * r2 * dr1, r3 * dr2 * r1, dr3 * r2 * r1]
 }
 
+/// The second partial derivatives of D^{b/g} = R3(psi) R2(theta) R1(phi): [a][b] is
+/// d^2 D / d alpha_a d alpha_b.
+fn d2_attitude_matrix(e: &Vector3<f64>) -> [[Matrix3<f64>; 3]; 3] {
+    let (sf, cf) = e[0].sin_cos();
+    let (st, ct) = e[1].sin_cos();
+    let (sp, cp) = e[2].sin_cos();
+    let r1 = Matrix3::new(1.0, 0.0, 0.0, 0.0, cf, sf, 0.0, -sf, cf);
+    let r2 = Matrix3::new(ct, 0.0, -st, 0.0, 1.0, 0.0, st, 0.0, ct);
+    let r3 = Matrix3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0);
+    let d1 = Matrix3::new(0.0, 0.0, 0.0, 0.0, -sf, cf, 0.0, -cf, -sf);
+    let d2 = Matrix3::new(-st, 0.0, -ct, 0.0, 0.0, 0.0, ct, 0.0, -st);
+    let d3 = Matrix3::new(-sp, cp, 0.0, -cp, -sp, 0.0, 0.0, 0.0, 0.0);
+    let dd1 = Matrix3::new(0.0, 0.0, 0.0, 0.0, -cf, -sf, 0.0, sf, -cf);
+    let dd2 = Matrix3::new(-ct, 0.0, st, 0.0, 0.0, 0.0, -st, 0.0, -ct);
+    let dd3 = Matrix3::new(-cp, -sp, 0.0, sp, -cp, 0.0, 0.0, 0.0, 0.0);
+    let (m12, m13, m23) = (r3 * d2 * d1, d3 * r2 * d1, d3 * d2 * r1);
+    [
+        [r3 * r2 * dd1, m12, m13],
+        [m12, r3 * dd2 * r1, m23],
+        [m13, m23, dd3 * r2 * r1],
+    ]
+}
+
 impl ClosedLoop {
+    /// The curvature of mu . r_bar, the position command (26) gives for body force `b` at
+    /// attitude alpha (r_bar = r + (D(alpha)^T b / m - g e3 + k4 v) / k3): its second
+    /// derivatives by alpha twice, and by alpha and b. The translation of the closed loop is
+    /// linear in r_bar, so these are the whole curvature of the translation rows of (25)
+    /// weighted by their multipliers (mu = Psi^T lambda).
+    pub fn position_command_curvature(
+        &self,
+        alpha: &Vector3<f64>,
+        b: &Vector3<f64>,
+        mu: &Vector3<f64>,
+    ) -> (Matrix3<f64>, Matrix3<f64>) {
+        let scale = 1.0 / (self.params.mass_kg * self.gains.k3);
+        let d = d_attitude_matrix(alpha);
+        let dd = d2_attitude_matrix(alpha);
+        let mut aa = Matrix3::zeros();
+        let mut ab = Matrix3::zeros();
+        for a in 0..3 {
+            for c in 0..3 {
+                aa[(a, c)] = scale * mu.dot(&(dd[a][c].transpose() * b));
+            }
+            // d/d b of mu . dD/d alpha_a^T b = dD/d alpha_a mu.
+            let row = (d[a] * mu) * scale;
+            for c in 0..3 {
+                ab[(a, c)] = row[c];
+            }
+        }
+        (aa, ab)
+    }
+
+
     /// The model of a vehicle, gains, sampling time and substep count.
     pub fn new(params: VehicleParams, gains: Gains, ts: f64, substeps: usize) -> Self {
         let mut model = Self {
@@ -436,6 +489,54 @@ mod tests {
 
     fn model() -> ClosedLoop {
         ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10)
+    }
+
+    /// The curvature of mu . r_bar against central differences of `command_for`.
+    #[test]
+    fn position_command_curvature_matches_finite_differences() {
+        let m = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
+        let mu = Vector3::new(0.7, -1.3, 0.4);
+        let x0 = State::from_column_slice(&[
+            0.1, -0.2, 1.0, 0.3, -0.2, 0.8, 0.2, 0.1, -0.1, 0.1, 0.2, -0.3,
+        ]);
+        let b0 = Vector3::new(1.5, -2.0, 21.0);
+        let f = |x: &State, b: &Vector3<f64>| {
+            let mut u = Wrench6::zeros();
+            u.fixed_rows_mut::<3>(0).copy_from(b);
+            let y = m.command_for(x, &u);
+            mu.dot(&Vector3::new(y[0], y[1], y[2]))
+        };
+        let (aa, ab) = m.position_command_curvature(
+            &Vector3::new(x0[3], x0[4], x0[5]),
+            &b0,
+            &mu,
+        );
+        let h = 1e-4;
+        for a in 0..3 {
+            for c in 0..3 {
+                let mut xs = [x0; 4];
+                xs[0][3 + a] += h;
+                xs[0][3 + c] += h;
+                xs[1][3 + a] += h;
+                xs[1][3 + c] -= h;
+                xs[2][3 + a] -= h;
+                xs[2][3 + c] += h;
+                xs[3][3 + a] -= h;
+                xs[3][3 + c] -= h;
+                let fd = (f(&xs[0], &b0) - f(&xs[1], &b0) - f(&xs[2], &b0) + f(&xs[3], &b0))
+                    / (4.0 * h * h);
+                assert!((fd - aa[(a, c)]).abs() < 1e-5, "aa[{a},{c}] {fd} vs {}", aa[(a, c)]);
+                let (mut xp, mut xm) = (x0, x0);
+                xp[3 + a] += h;
+                xm[3 + a] -= h;
+                let mut db = Vector3::zeros();
+                db[c] = h;
+                let fd = (f(&xp, &(b0 + db)) - f(&xp, &(b0 - db)) - f(&xm, &(b0 + db))
+                    + f(&xm, &(b0 - db)))
+                    / (4.0 * h * h);
+                assert!((fd - ab[(a, c)]).abs() < 1e-6, "ab[{a},{c}] {fd} vs {}", ab[(a, c)]);
+            }
+        }
     }
 
     fn state() -> impl Strategy<Value = State> {

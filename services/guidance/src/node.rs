@@ -42,6 +42,7 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         max_iterations: g.max_iterations,
         terminal_slack_weight: g.terminal_weight,
         spin_margin: g.spin_margin,
+        exact_curvature: std::env::var_os("GN_ONLY").is_none(),
     };
     Nlp::new(model, cfg, sc.wayset.center, sc.wayset.half_width)
 }
@@ -75,9 +76,15 @@ pub enum Warm<'a> {
 /// Solves one sample from `warm`.
 pub fn solve_sample(nlp: &mut Nlp, warm: Warm, x0: &State, budget: Budget) -> Outcome {
     let (start, prev) = match warm {
-        Warm::Previous(p) => (nlp.shifted(p, x0), Some(p)),
+        Warm::Previous(p) => {
+            nlp.shift_curvature();
+            (nlp.shifted(p, x0), Some(p))
+        }
         Warm::Prepared(p) => (nlp.rebased(p, x0), Some(p)),
-        Warm::Cold => (nlp.cold_start(x0), None),
+        Warm::Cold => {
+            nlp.reset_curvature();
+            (nlp.cold_start(x0), None)
+        }
     };
     let solution = nlp.solve(start.clone(), budget);
     let deadline_missed = solution.status == Status::Deadline;

@@ -8,9 +8,16 @@
 //! The problem is the same; (26) holds by construction, and each subproblem is smaller by
 //! 6 variables and 6 equality rows per stage (its KKT factorisation, the bulk of a solve,
 //! about a third cheaper). The cost (23) is quadratic in the variables, so each SQP
-//! subproblem keeps it exactly (its Hessian is the Gauss-Newton one: the curvature of the
-//! constraints is left out, as it is indefinite, with eigenvalues of +-70 per stage at
-//! scenario A's solution, and the subproblem must stay convex); the dynamics are linearised
+//! subproblem keeps it exactly; its Hessian adds, per stage, the curvature of the
+//! translation rows of (25) weighted by their multipliers (the position command (26) is
+//! bilinear in the attitude and the thrusts: `ClosedLoop::position_command_curvature`),
+//! projected onto eigenvalues of at least 2 rho so the subproblem stays convex (the
+//! curvature is indefinite). The attitude rows' curvature is left out. Against the
+//! Gauss-Newton Hessian alone this halves the SQP iterations of the hard solves (a wayset
+//! 2.7 m away in 3D: at most 11 instead of 20 per sample; scenario A's cold solve 8
+//! instead of 13), whose convergence the multipliers of an out-of-reach terminal set had
+//! made slow and linear. A warm solve starts from the previous solve's curvature, shifted
+//! with the plan. The dynamics are linearised
 //! with the exact Jacobians of [`crate::model`]; the rotor sets (27) are convex and enter
 //! exactly, each as a norm cone
 //! (omega^max) and half-spaces (tilts; `vehicle::tilt_quad::rotor::RotorSet`) rather than a polytope:
@@ -32,7 +39,7 @@
 use crate::model::{ClosedLoop, Command, State};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 use std::time::{Duration, Instant};
 use vehicle::tilt_quad::VehicleParams;
 use vehicle::tilt_quad::rotor::Wrench6;
@@ -56,6 +63,8 @@ pub struct Config {
     /// The fraction of omega^max the plan leaves free: its rotor sets (27) bound the spin by
     /// (1 - margin) omega^max, for what the 1 kHz loop demands between samples.
     pub spin_margin: f64,
+    /// Whether the subproblems add the translation's curvature to the Gauss-Newton Hessian.
+    pub exact_curvature: bool,
 }
 
 impl Config {
@@ -68,6 +77,7 @@ impl Config {
             max_iterations: 30,
             terminal_slack_weight: 30.0,
             spin_margin: 0.05,
+            exact_curvature: true,
         }
     }
 }
@@ -193,6 +203,16 @@ pub struct Nlp {
     half_width: State,
     /// The subproblem's P (diagonal) and q: (23) and the slack penalties, fixed.
     objective: (CscMatrix<f64>, Vec<f64>),
+    /// d (r, v)_{j+1} / d r_bar_j: constant, as the closed loop's translation is linear.
+    psi: SMatrix<f64, 6, 3>,
+    /// Per stage j >= 1, the curvature of the Lagrangian in (alpha_j, z_j) that the
+    /// subproblem's Hessian adds to (23)'s, convexified; zero until a subproblem has given
+    /// multipliers.
+    curvature: Vec<SMatrix<f64, 15, 15>>,
+    /// The pattern of the subproblem's P: (23)'s diagonal and a dense upper triangle per
+    /// stage block (alpha_j, z_j): the position of each emitted entry in the CSC values,
+    /// the column pointers and row indices.
+    p_pattern: (Vec<usize>, Vec<usize>, Vec<usize>),
     qp: Option<Subproblem>,
 }
 
@@ -282,9 +302,23 @@ impl Nlp {
             center: State::from_column_slice(&center),
             half_width: State::from_column_slice(&half_width),
             objective: (CscMatrix::zeros((0, 0)), Vec::new()),
+            psi: SMatrix::zeros(),
+            curvature: vec![SMatrix::zeros(); cfg.horizon],
+            p_pattern: (Vec::new(), Vec::new(), Vec::new()),
             qp: None,
         };
         nlp.objective = nlp.objective_data();
+        let (_, _, dy) = nlp
+            .model
+            .step_with_jacobians(&State::zeros(), &Command::zeros());
+        for (i, &row) in [0, 1, 2, 6, 7, 8].iter().enumerate() {
+            for c in 0..3 {
+                nlp.psi[(i, c)] = dy[(row, c)];
+            }
+        }
+        let mut entries = Vec::new();
+        nlp.emit_p(&mut entries, &mut Vec::new());
+        nlp.p_pattern = csc_pattern(&entries, nlp.layout.len());
         nlp
     }
 
@@ -682,6 +716,112 @@ impl Nlp {
         (row, cones)
     }
 
+    /// The variables of stage block j >= 1: alpha_j, then z_j (in increasing order).
+    fn block(&self, j: usize) -> [usize; 15] {
+        let l = self.layout;
+        std::array::from_fn(|k| if k < 3 { l.x(j) + 3 + k } else { l.z(j) + k - 3 })
+    }
+
+    /// Emits the subproblem's P in one fixed order (its pattern, and its values with the
+    /// current curvature): every diagonal entry, then each stage block's upper triangle.
+    fn emit_p(&self, entries: &mut Vec<(usize, usize)>, values: &mut Vec<f64>) {
+        let n = self.layout.len();
+        let gn = &self.objective.0.nzval;
+        let mut diag = gn.clone();
+        for j in 1..self.layout.n {
+            for (a, &v) in self.block(j).iter().enumerate() {
+                diag[v] += self.curvature[j][(a, a)];
+            }
+        }
+        for (c, d) in diag.iter().enumerate().take(n) {
+            entries.push((c, c));
+            values.push(*d);
+        }
+        for j in 1..self.layout.n {
+            let idx = self.block(j);
+            for a in 0..15 {
+                for b in a + 1..15 {
+                    entries.push((idx[a], idx[b]));
+                    values.push(self.curvature[j][(a, b)]);
+                }
+            }
+        }
+    }
+
+    /// The subproblem's P values (CSC order) and q at iterate `w`: (23) plus
+    /// 1/2 (w - w_k)^T C (w - w_k), C the convexified curvature.
+    fn qp_objective(&self, w: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (perm, _, _) = &self.p_pattern;
+        let mut values = Vec::new();
+        self.emit_p(&mut Vec::new(), &mut values);
+        let mut nzval = vec![0.0; values.len()];
+        for (k, v) in values.iter().enumerate() {
+            nzval[perm[k]] = *v;
+        }
+        let mut q = self.objective.1.clone();
+        for j in 1..self.layout.n {
+            let idx = self.block(j);
+            let wk = SVector::<f64, 15>::from_fn(|a, _| w[idx[a]]);
+            let cw = self.curvature[j] * wk;
+            for a in 0..15 {
+                q[idx[a]] -= cw[a];
+            }
+        }
+        (nzval, q)
+    }
+
+    /// The curvature of the Lagrangian at `it` with the multipliers `duals` of the
+    /// dynamics rows: per stage, minus that of mu . r_bar_j (mu = Psi^T lambda of the
+    /// translation rows; [`ClosedLoop::position_command_curvature`]), added to (23)'s
+    /// Hessian block and projected onto matrices with eigenvalues of at least 2 rho, so the
+    /// subproblem stays strictly convex. The attitude rows' curvature (through M(alpha)) is
+    /// left out.
+    fn update_curvature(&mut self, it: &Iterate, duals: &[f64]) {
+        let f = self.model.gamma.fixed_rows::<3>(0).into_owned();
+        let gn = SVector::<f64, 15>::from_fn(|a, _| if a < 3 { 2.0 } else { 2.0 * self.cfg.rho });
+        let floor = 2.0 * self.cfg.rho;
+        for j in 1..self.layout.n {
+            let lam = SVector::<f64, 6>::from_fn(|i, _| duals[12 * j + [0, 1, 2, 6, 7, 8][i]]);
+            let mu = self.psi.transpose() * lam;
+            let x = self.state(it, j);
+            let alpha = nalgebra::Vector3::new(x[3], x[4], x[5]);
+            let b = f * self.thrusts(&it.w, j);
+            let (aa, ab) = self.model.position_command_curvature(&alpha, &b, &mu);
+            let az = ab * f;
+            let mut m = SMatrix::<f64, 15, 15>::from_diagonal(&gn);
+            for a in 0..3 {
+                for c in 0..3 {
+                    m[(a, c)] -= aa[(a, c)];
+                }
+                for k in 0..12 {
+                    m[(a, 3 + k)] -= az[(a, k)];
+                    m[(3 + k, a)] -= az[(a, k)];
+                }
+            }
+            let mut e = m.symmetric_eigen();
+            e.eigenvalues.apply(|v| *v = v.max(floor));
+            let clipped = e.recompose();
+            self.curvature[j] = clipped - SMatrix::<f64, 15, 15>::from_diagonal(&gn);
+        }
+    }
+
+    /// Forgets the curvature: the next subproblem is Gauss-Newton's (a cold start).
+    pub fn reset_curvature(&mut self) {
+        for c in &mut self.curvature {
+            *c = SMatrix::zeros();
+        }
+    }
+
+    /// Shifts the curvature by one stage with the plan ([`Self::shifted`]): stage j takes
+    /// stage j + 1's, the last keeps its own. The first subproblem of a warm solve then has
+    /// the Hessian the last one of the previous solve had, where the two plans overlap.
+    pub fn shift_curvature(&mut self) {
+        let n = self.layout.n;
+        for j in 1..n.saturating_sub(1) {
+            self.curvature[j] = self.curvature[j + 1];
+        }
+    }
+
     /// P (diagonal) and q of the subproblem: (23) and the slack penalties, exactly.
     fn objective_data(&self) -> (CscMatrix<f64>, Vec<f64>) {
         let l = self.layout;
@@ -742,7 +882,10 @@ impl Nlp {
                 nzval[perm[k]] = *v;
             }
             let a = CscMatrix::new(rows, n, colptr, rowval, nzval.clone());
-            let (p, q) = &self.objective;
+            let (p_values, q) = self.qp_objective(&it.w);
+            let (_, p_colptr, p_rowval) = &self.p_pattern;
+            let p = &CscMatrix::new(n, n, p_colptr.clone(), p_rowval.clone(), p_values);
+            let q = &q;
             // Iterative refinement off: it doubled the cost of each interior-point iteration
             // (a residual product and a second triangular solve per right-hand side) and
             // changed neither the subproblem iterations nor the SQP's convergence, which is
@@ -775,6 +918,10 @@ impl Nlp {
             }
             qp.solver.update_A(&qp.nzval).ok()?;
             qp.solver.update_b(&b).ok()?;
+            let (p_values, q) = self.qp_objective(&it.w);
+            let qp = self.qp.as_mut()?;
+            qp.solver.update_P(&p_values).ok()?;
+            qp.solver.update_q(&q).ok()?;
         }
         let qp = self.qp.as_mut()?;
         debug_assert_eq!(b.len(), qp.rows);
@@ -867,14 +1014,29 @@ impl Nlp {
                 - mu * lin.violation.0;
             let mut alpha = 1.0;
             let mut accepted = None;
-            while alpha >= 1.0 / 256.0 {
+            // A step below rounding (from a KKT point, the subproblem returns it) moves
+            // nothing the merit could judge: taken as it is, the KKT test above decides.
+            let step = it
+                .w
+                .iter()
+                .zip(&w_qp)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / (1.0 + a.abs())));
+            if step <= 1e-9 {
+                accepted = Some(Iterate {
+                    x0: it.x0,
+                    w: w_qp.clone(),
+                });
+            }
+            while accepted.is_none() && alpha >= 1.0 / 256.0 {
                 let w: Vec<f64> =
                     it.w.iter()
                         .zip(&w_qp)
                         .map(|(a, b)| a + alpha * (b - a))
                         .collect();
                 let trial = Iterate { x0: it.x0, w };
-                let sufficient = phi0 + 1e-4 * alpha * slope.min(0.0);
+                // Armijo, with room for the merit's rounding (a step near a solution
+                // changes it by less than its last digits can tell).
+                let sufficient = phi0 + 1e-4 * alpha * slope.min(0.0) + 1e-12 * (1.0 + phi0.abs());
                 if merit(self, &trial) <= sufficient {
                     accepted = Some(trial);
                     break;
@@ -891,11 +1053,17 @@ impl Nlp {
                 }
                 alpha *= 0.5;
             }
-            duals = Some(z);
             slowest = slowest.max(t_iter.elapsed());
             match accepted {
-                Some(trial) => it = trial,
+                Some(trial) => {
+                    it = trial;
+                    if self.cfg.exact_curvature {
+                        self.update_curvature(&it, &z);
+                    }
+                    duals = Some(z);
+                }
                 None => {
+                    duals = Some(z);
                     status = Status::Stalled;
                     break;
                 }
