@@ -42,7 +42,7 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         max_iterations: g.max_iterations,
         terminal_slack_weight: g.terminal_weight,
         spin_margin: g.spin_margin,
-        exact_curvature: std::env::var_os("GN_ONLY").is_none(),
+        exact_curvature: true,
     };
     Nlp::new(model, cfg, sc.wayset.center, sc.wayset.half_width)
 }

@@ -1280,6 +1280,39 @@ mod tests {
         assert!(peak >= at_samples - 1e-6 && peak < 754.0, "{peak} vs {at_samples}");
     }
 
+    /// The translation's curvature in the Hessian: from a hard start (a wayset 2.7 m away
+    /// in 3D, out of the horizon's reach) the SQP converges in fewer iterations than with the
+    /// Gauss-Newton Hessian alone, to the same plan.
+    #[test]
+    fn the_curvature_speeds_up_a_hard_solve_to_the_same_plan() {
+        let solve = |exact: bool| {
+            let model = ClosedLoop::new(VehicleParams::paper(), Gains::paper(), 0.1, 10);
+            let mut center = [0.0; 12];
+            center[0] = 2.0;
+            center[1] = 1.5;
+            center[2] = 2.0;
+            let hw = [
+                0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+            ];
+            let cfg = Config {
+                exact_curvature: exact,
+                max_iterations: 200,
+                ..Config::paper()
+            };
+            let mut nlp = Nlp::new(model, cfg, center, hw);
+            nlp.solve(nlp.cold_start(&x0()), Budget::Unlimited)
+        };
+        let (gn, exact) = (solve(false), solve(true));
+        assert_eq!((gn.status, exact.status), (Status::Converged, Status::Converged));
+        assert!(
+            exact.iterations * 2 <= gn.iterations,
+            "{} iterations with the curvature, {} without",
+            exact.iterations,
+            gn.iterations
+        );
+        assert!((gn.cost - exact.cost).abs() < 1e-4, "{} vs {}", gn.cost, exact.cost);
+    }
+
     /// A wayset the horizon cannot reach (2 m: the farthest the guidance aims by default)
     /// leaves the terminal slacks positive, and the SQP still converges, to the least
     /// weighted violation, with a plan that makes progress; and the exact penalty's weight
