@@ -24,7 +24,7 @@
 //! Clarabel solves second-order cones natively, so there is no approximation error to
 //! report (the paper's polytope (20) would cut the half ball by 1 - cos of its facet
 //! spacing). The terminal slacks are penalised linearly (an exact L1 penalty, of a weight
-//! above every terminal multiplier of a reachable wayset), so a wayset out of reach yields
+//! above scenario A's terminal multipliers, the largest 27.6), so a wayset out of reach yields
 //! the plan of least weighted violation, and the SQP still converges to it. The rotor sets need no slack: they
 //! constrain the decision variables z_j themselves, and for any z_j in them the linearised
 //! (25) fixes x_{j+1}; so they can never make a subproblem infeasible, and every iterate, a

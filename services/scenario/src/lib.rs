@@ -403,9 +403,11 @@ pub struct GuidanceConfig {
     /// Changes of the budget during the run, in time order (for deadline tests).
     pub budget_changes: Vec<BudgetChange>,
     /// L1 weight of the terminal set's slacks (per unit of violation): the exact penalty of
-    /// (28). Default 30: above every terminal multiplier of a reachable wayset (scenario A's
-    /// largest is 12), so a reachable wayset is the paper's problem exactly; a farther one is
-    /// flown toward with the least weighted violation the horizon allows.
+    /// (28). Default 30: above scenario A's terminal multipliers (the largest, of the
+    /// position's lower bound in x, is 27.6), so scenario A is the paper's problem exactly
+    /// (the same plans as at 1000); a wayset whose multipliers exceed it is met with a small
+    /// violation, a farther one flown toward with the least weighted violation the horizon
+    /// allows. A larger weight makes the solves toward far waysets slower to converge.
     pub terminal_weight: f64,
     /// The fraction of omega^max the plans leave free (`spin-margin`), for the spin the
     /// 1 kHz loop demands between samples. Default 0.05 (716 rad/s of 754).
