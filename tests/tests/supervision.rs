@@ -379,10 +379,13 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
         "no degraded iterate kept at the budget"
     );
     assert!(count(&j, "guidance_deadline_misses") >= missed, "{j}");
-    assert_eq!(
-        num(&j["guidance"], "plans") as usize,
-        plans.len(),
-        "every plan counted"
+    // Every plan counted, but the plan of the flight's last state, which may still be in its
+    // solve when the launcher drains for the last time (the recorder, stopped after, has it).
+    let counted = num(&j["guidance"], "plans") as usize;
+    assert!(
+        counted == plans.len() || counted + 1 == plans.len(),
+        "{counted} plans counted, {} recorded",
+        plans.len()
     );
 }
 
