@@ -478,7 +478,9 @@ pub mod health_reason {
             NO_PLAN_BUDGET => "no plan accepted: the solves ran out of their budget",
             NO_PLAN_STALLED => "no plan accepted: the SQP line search stalled",
             NO_PLAN_SUBPROBLEM => "no plan accepted: a QP subproblem failed",
-            NO_PLAN_INFEASIBLE => "no plan accepted: the iterates violate the dynamics or the rotor sets",
+            NO_PLAN_INFEASIBLE => {
+                "no plan accepted: the iterates violate the dynamics or the rotor sets"
+            }
             REJECTED_STATE => "no input accepted: every state received was rejected",
             _ => "unknown reason",
         }

@@ -8,8 +8,8 @@ use crate::procs::Proc;
 use crate::summary::{Envelope, EventRecord, FaultResponse};
 use anyhow::Result;
 use ipc_types::{
-    Actuators, Event, Health, ServiceId, Truth, Wrench, control_mode, event_kind, health_reason, failsafe,
-    saturation, service_state,
+    Actuators, Event, Health, ServiceId, Truth, Wrench, control_mode, event_kind, failsafe,
+    health_reason, saturation, service_state,
 };
 use runtime::Pub;
 use scenario::faults::{ExpectedFallback, Fault, FaultKind};
@@ -229,7 +229,10 @@ impl Supervision {
                 self.push(t, event_kind::STATE_CHANGED, h.state, Some(id), &detail);
             }
         }
-        let was = self.reasons.insert(name, h.reason).unwrap_or(health_reason::NONE);
+        let was = self
+            .reasons
+            .insert(name, h.reason)
+            .unwrap_or(health_reason::NONE);
         if h.reason != was {
             let detail = if h.reason == health_reason::NONE {
                 format!("recovered ({} before)", health_reason::describe(was))

@@ -83,7 +83,11 @@ fn a_starved_guidance_falls_back_without_stalling_and_recovers() {
         .filter(|e| e["kind"] == "health-reason" && e["service"] == "guidance")
         .map(|e| (num(e, "t_s"), e["detail"].as_str().unwrap_or("")))
         .collect();
-    assert_eq!(reasons.len(), 2, "the reason, then the recovery: {reasons:?}");
+    assert_eq!(
+        reasons.len(),
+        2,
+        "the reason, then the recovery: {reasons:?}"
+    );
     assert!(
         (reasons[0].0 - 1.9).abs() < 1e-9 && reasons[0].1.contains("ran out of their budget"),
         "{reasons:?}"

@@ -33,7 +33,10 @@ fn every_guidance_scenario_reaches_its_wayset_inside_the_rotor_limits() {
         assert_eq!(j["reached_wayset"], true, "{name}: {j}");
         let t = num(&j, "time_to_wayset_s");
         if let Some(r) = reference {
-            assert!(t <= 1.25 * r, "{name}: the wayset at {t} s, reference {r} s");
+            assert!(
+                t <= 1.25 * r,
+                "{name}: the wayset at {t} s, reference {r} s"
+            );
         }
         // Between samples too: no command demanded a spin or tilt beyond the bounds.
         assert_eq!(count(&j, "saturated_commands"), 0, "{name}: {j}");
@@ -64,10 +67,7 @@ fn a_route_reaches_its_waypoints_in_order_and_the_events_say_when() {
         .iter()
         .map(|w| w["reached_s"].as_f64().expect("every waypoint reached"))
         .collect();
-    assert!(
-        times.windows(2).all(|w| w[0] < w[1]),
-        "in order: {times:?}"
-    );
+    assert!(times.windows(2).all(|w| w[0] < w[1]), "in order: {times:?}");
     assert!(times[2] < num(&j, "time_to_wayset_s"), "{j}");
     let events: Vec<&serde_json::Value> = j["events"]
         .as_array()
@@ -119,7 +119,10 @@ fn every_plan_to_a_far_wayset_ends_nearer_to_it_until_it_is_reached() {
             break;
         }
     }
-    assert!(checked >= 10 && last <= 0.09, "{checked} plans, last {last}");
+    assert!(
+        checked >= 10 && last <= 0.09,
+        "{checked} plans, last {last}"
+    );
 }
 
 #[test]
@@ -141,7 +144,11 @@ fn a_wayset_the_vehicle_can_never_reach_is_refused_by_key() {
     for (name, from, to, key) in cases {
         let file = variant("paper-a.toml", &format!("unreachable-{name}"), |t| {
             // Rotors that tilt at most 0.3 rad cannot hold a hover rolled by 1.2 rad.
-            let t = e2e::replace(&t, "eps-min-rad = -1.5707963267948966", "eps-min-rad = -0.3");
+            let t = e2e::replace(
+                &t,
+                "eps-min-rad = -1.5707963267948966",
+                "eps-min-rad = -0.3",
+            );
             let t = e2e::replace(&t, "eps-max-rad = 1.5707963267948966", "eps-max-rad = 0.3");
             e2e::replace(&t, from, to)
         });

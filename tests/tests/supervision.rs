@@ -351,10 +351,15 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
     let mut missed = 0;
     // The first plan was solved before the clock started, from the scenario's initial
     // state, and is in force from t = 0; the state of t = 0 gives the plan of t = 0.1 s.
-    assert_eq!((sim_ns(&plans[0]), plans[0]["start_ns"].as_u64()), (0, Some(0)));
+    assert_eq!(
+        (sim_ns(&plans[0]), plans[0]["start_ns"].as_u64()),
+        (0, Some(0))
+    );
     for p in &plans[1..] {
         let t_k = sim_ns(p);
-        let from = p["header"]["source_sim_time_ns"].as_u64().expect("source time");
+        let from = p["header"]["source_sim_time_ns"]
+            .as_u64()
+            .expect("source time");
         let solve = p["solve_ns"].as_u64().expect("solve_ns");
         let start = p["start_ns"].as_u64().expect("start_ns");
         assert_eq!(t_k, from + 100_000_000, "solved for the next sample");

@@ -108,9 +108,7 @@ impl Run {
         let watch = Watch {
             estimation: EstimationWatch::default(),
             wayset: sc.wayset,
-            route: sc.route(),
-            leg: 0,
-            leg_entered_ns: None,
+            route: scenario::RouteProgress::new(sc.route()),
             hold_ns: sc.hold_ns,
             end_ns: sc.time_limit_ns,
             entered_ns: None,

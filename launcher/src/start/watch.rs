@@ -102,12 +102,9 @@ impl EstimationWatch {
 pub struct Watch {
     pub estimation: EstimationWatch,
     pub wayset: scenario::Wayset,
-    /// The guidance's route: its waypoints, then the wayset (`Scenario::route`).
-    pub route: Vec<scenario::Waypoint>,
-    /// The waypoint of the route the true state is due at next.
-    pub leg: usize,
-    /// Since when the true state has been at that waypoint (for its hold time).
-    pub leg_entered_ns: Option<u64>,
+    /// The guidance's route: its waypoints, then the wayset (`Scenario::route`), and the
+    /// true state's progress along it.
+    pub route: scenario::RouteProgress,
     pub hold_ns: u64,
     pub end_ns: u64,
     pub entered_ns: Option<u64>,
@@ -179,25 +176,16 @@ impl Watch {
 
     /// Moves along the route at `t_ns`; whether only the end wayset is left.
     fn route_done(&mut self, t_ns: u64, x: &[f64; 12]) -> bool {
-        while self.leg + 1 < self.route.len() {
-            let wp = self.route[self.leg];
-            if !wp.reached(x) {
-                self.leg_entered_ns = None;
-                return false;
-            }
-            let since = *self.leg_entered_ns.get_or_insert(t_ns);
-            if t_ns - since < wp.hold_ns {
-                return false;
-            }
-            let c = wp.wayset.center;
+        for (k, since) in self.route.advance(t_ns, x) {
+            let c = self.route.waypoints()[k].wayset.center;
             self.s.waypoints.push(crate::summary::WaypointTime {
                 center_position_m: [c[0], c[1], c[2]],
                 reached_s: Some(since as f64 * 1e-9),
             });
             let detail = format!(
                 "waypoint {} of {} at [{}, {}, {}] m reached at t = {:.3} s",
-                self.leg + 1,
-                self.route.len() - 1,
+                k + 1,
+                self.route.waypoints().len() - 1,
                 c[0],
                 c[1],
                 c[2],
@@ -206,20 +194,19 @@ impl Watch {
             self.sup.push(
                 t_ns,
                 event_kind::WAYPOINT_REACHED,
-                self.leg as u32,
+                k as u32,
                 Some(ServiceId::Guidance),
                 &detail,
             );
-            self.leg += 1;
-            self.leg_entered_ns = None;
         }
-        true
+        self.route.at_last()
     }
 
     /// The waypoints the flight never reached, for the summary.
     pub fn waypoints_left(&mut self) {
-        let n = self.route.len().saturating_sub(1);
-        for wp in &self.route[self.s.waypoints.len().min(n)..n] {
+        let route = self.route.waypoints();
+        let n = route.len() - 1;
+        for wp in &route[self.s.waypoints.len().min(n)..n] {
             let c = wp.wayset.center;
             self.s.waypoints.push(crate::summary::WaypointTime {
                 center_position_m: [c[0], c[1], c[2]],

@@ -42,7 +42,10 @@ fn line(name: &str, v: &mut [f64], unit: &str) {
 
 fn bench(path: &Path, runs: usize, lockstep: bool) {
     let sc = scenario::Scenario::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let g = sc.guidance.clone().expect("the scenario has a [guidance] table");
+    let g = sc
+        .guidance
+        .clone()
+        .expect("the scenario has a [guidance] table");
     let x0 = guidance::model::State::from_column_slice(&sc.initial);
     let samples = (sc.time_limit_s() / g.sample_time_s()).round() as usize;
     let budget = if lockstep {

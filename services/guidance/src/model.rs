@@ -103,35 +103,41 @@ fn d_rates_d_euler(e: &Vector3<f64>, w: &Vector3<f64>) -> Matrix3<f64> {
     )
 }
 
-/// The partial derivatives of D^{b/g} = R3(psi) R2(theta) R1(phi) by phi, theta, psi.
-fn d_attitude_matrix(e: &Vector3<f64>) -> [Matrix3<f64>; 3] {
+/// The elementary rotations of D^{b/g} = R3(psi) R2(theta) R1(phi), R1(phi), R2(theta),
+/// R3(psi), with their first and second derivatives by their own angle.
+fn elementary_rotations(e: &Vector3<f64>) -> [[Matrix3<f64>; 3]; 3] {
     let (sf, cf) = e[0].sin_cos();
     let (st, ct) = e[1].sin_cos();
     let (sp, cp) = e[2].sin_cos();
-    let r1 = Matrix3::new(1.0, 0.0, 0.0, 0.0, cf, sf, 0.0, -sf, cf);
-    let r2 = Matrix3::new(ct, 0.0, -st, 0.0, 1.0, 0.0, st, 0.0, ct);
-    let r3 = Matrix3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0);
-    let dr1 = Matrix3::new(0.0, 0.0, 0.0, 0.0, -sf, cf, 0.0, -cf, -sf);
-    let dr2 = Matrix3::new(-st, 0.0, -ct, 0.0, 0.0, 0.0, ct, 0.0, -st);
-    let dr3 = Matrix3::new(-sp, cp, 0.0, -cp, -sp, 0.0, 0.0, 0.0, 0.0);
-    [r3 * r2 * dr1, r3 * dr2 * r1, dr3 * r2 * r1]
+    [
+        [
+            Matrix3::new(1.0, 0.0, 0.0, 0.0, cf, sf, 0.0, -sf, cf),
+            Matrix3::new(ct, 0.0, -st, 0.0, 1.0, 0.0, st, 0.0, ct),
+            Matrix3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0),
+        ],
+        [
+            Matrix3::new(0.0, 0.0, 0.0, 0.0, -sf, cf, 0.0, -cf, -sf),
+            Matrix3::new(-st, 0.0, -ct, 0.0, 0.0, 0.0, ct, 0.0, -st),
+            Matrix3::new(-sp, cp, 0.0, -cp, -sp, 0.0, 0.0, 0.0, 0.0),
+        ],
+        [
+            Matrix3::new(0.0, 0.0, 0.0, 0.0, -cf, -sf, 0.0, sf, -cf),
+            Matrix3::new(-ct, 0.0, st, 0.0, 0.0, 0.0, -st, 0.0, -ct),
+            Matrix3::new(-cp, -sp, 0.0, sp, -cp, 0.0, 0.0, 0.0, 0.0),
+        ],
+    ]
+}
+
+/// The partial derivatives of D^{b/g} = R3(psi) R2(theta) R1(phi) by phi, theta, psi.
+fn d_attitude_matrix(e: &Vector3<f64>) -> [Matrix3<f64>; 3] {
+    let [[r1, r2, r3], [d1, d2, d3], _] = elementary_rotations(e);
+    [r3 * r2 * d1, r3 * d2 * r1, d3 * r2 * r1]
 }
 
 /// The second partial derivatives of D^{b/g} = R3(psi) R2(theta) R1(phi): [a][b] is
 /// d^2 D / d alpha_a d alpha_b.
 fn d2_attitude_matrix(e: &Vector3<f64>) -> [[Matrix3<f64>; 3]; 3] {
-    let (sf, cf) = e[0].sin_cos();
-    let (st, ct) = e[1].sin_cos();
-    let (sp, cp) = e[2].sin_cos();
-    let r1 = Matrix3::new(1.0, 0.0, 0.0, 0.0, cf, sf, 0.0, -sf, cf);
-    let r2 = Matrix3::new(ct, 0.0, -st, 0.0, 1.0, 0.0, st, 0.0, ct);
-    let r3 = Matrix3::new(cp, sp, 0.0, -sp, cp, 0.0, 0.0, 0.0, 1.0);
-    let d1 = Matrix3::new(0.0, 0.0, 0.0, 0.0, -sf, cf, 0.0, -cf, -sf);
-    let d2 = Matrix3::new(-st, 0.0, -ct, 0.0, 0.0, 0.0, ct, 0.0, -st);
-    let d3 = Matrix3::new(-sp, cp, 0.0, -cp, -sp, 0.0, 0.0, 0.0, 0.0);
-    let dd1 = Matrix3::new(0.0, 0.0, 0.0, 0.0, -cf, -sf, 0.0, sf, -cf);
-    let dd2 = Matrix3::new(-ct, 0.0, st, 0.0, 0.0, 0.0, -st, 0.0, -ct);
-    let dd3 = Matrix3::new(-cp, -sp, 0.0, sp, -cp, 0.0, 0.0, 0.0, 0.0);
+    let [[r1, r2, r3], [d1, d2, d3], [dd1, dd2, dd3]] = elementary_rotations(e);
     let (m12, m13, m23) = (r3 * d2 * d1, d3 * r2 * d1, d3 * d2 * r1);
     [
         [r3 * r2 * dd1, m12, m13],
@@ -169,7 +175,6 @@ impl ClosedLoop {
         }
         (aa, ab)
     }
-
 
     /// The model of a vehicle, gains, sampling time and substep count.
     pub fn new(params: VehicleParams, gains: Gains, ts: f64, substeps: usize) -> Self {
@@ -506,11 +511,7 @@ mod tests {
             let y = m.command_for(x, &u);
             mu.dot(&Vector3::new(y[0], y[1], y[2]))
         };
-        let (aa, ab) = m.position_command_curvature(
-            &Vector3::new(x0[3], x0[4], x0[5]),
-            &b0,
-            &mu,
-        );
+        let (aa, ab) = m.position_command_curvature(&Vector3::new(x0[3], x0[4], x0[5]), &b0, &mu);
         let h = 1e-4;
         for a in 0..3 {
             for c in 0..3 {
@@ -525,7 +526,11 @@ mod tests {
                 xs[3][3 + c] -= h;
                 let fd = (f(&xs[0], &b0) - f(&xs[1], &b0) - f(&xs[2], &b0) + f(&xs[3], &b0))
                     / (4.0 * h * h);
-                assert!((fd - aa[(a, c)]).abs() < 1e-5, "aa[{a},{c}] {fd} vs {}", aa[(a, c)]);
+                assert!(
+                    (fd - aa[(a, c)]).abs() < 1e-5,
+                    "aa[{a},{c}] {fd} vs {}",
+                    aa[(a, c)]
+                );
                 let (mut xp, mut xm) = (x0, x0);
                 xp[3 + a] += h;
                 xm[3 + a] -= h;
@@ -534,7 +539,11 @@ mod tests {
                 let fd = (f(&xp, &(b0 + db)) - f(&xp, &(b0 - db)) - f(&xm, &(b0 + db))
                     + f(&xm, &(b0 - db)))
                     / (4.0 * h * h);
-                assert!((fd - ab[(a, c)]).abs() < 1e-6, "ab[{a},{c}] {fd} vs {}", ab[(a, c)]);
+                assert!(
+                    (fd - ab[(a, c)]).abs() < 1e-6,
+                    "ab[{a},{c}] {fd} vs {}",
+                    ab[(a, c)]
+                );
             }
         }
     }

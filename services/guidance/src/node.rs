@@ -111,11 +111,9 @@ pub fn solve_sample(nlp: &mut Nlp, warm: Warm, x0: &State, budget: Budget) -> Ou
 /// plan of the previous sample.
 pub struct Guide {
     nlp: Nlp,
-    route: Vec<scenario::Waypoint>,
-    /// The waypoint flown to.
-    index: usize,
-    /// Since when the state has been inside the current waypoint (for its hold time).
-    inside_since_ns: Option<u64>,
+    route: scenario::RouteProgress,
+    /// Whether the last sample's state was inside the last waypoint.
+    at_end: bool,
     prev: Option<Iterate>,
     /// Whether `prev` was solved for the coming sample's instant ([`Guide::prepare`]).
     prepared: bool,
@@ -134,7 +132,9 @@ pub struct Guide {
 /// Why a solve gave nothing acceptable, as a [`health_reason`].
 fn cause(s: &Solution) -> u32 {
     match s.status {
-        Status::Deadline | Status::MaxIterations if s.iterations == 0 => health_reason::NO_PLAN_BUDGET,
+        Status::Deadline | Status::MaxIterations if s.iterations == 0 => {
+            health_reason::NO_PLAN_BUDGET
+        }
         Status::Stalled => health_reason::NO_PLAN_STALLED,
         Status::SubproblemFailed => health_reason::NO_PLAN_SUBPROBLEM,
         // Iterations were made, and their iterate failed the acceptance checks.
@@ -149,9 +149,8 @@ impl Guide {
     pub fn new(sc: &Scenario, g: &GuidanceConfig) -> Self {
         Self {
             nlp: nlp_of(sc, g),
-            route: sc.route(),
-            index: 0,
-            inside_since_ns: None,
+            route: scenario::RouteProgress::new(sc.route()),
+            at_end: false,
             prev: None,
             prepared: false,
             reach_m: g.reach_m,
@@ -170,31 +169,19 @@ impl Guide {
 
     /// The index of the waypoint flown to.
     pub fn target(&self) -> usize {
-        self.index
+        self.route.index()
     }
 
     /// Whether the last waypoint has been reached.
     pub fn finished(&self) -> bool {
-        self.index + 1 == self.route.len() && self.inside_since_ns.is_some()
+        self.at_end
     }
 
-    /// Moves on along the route from state `x` at `t_ns`: past each waypoint the state is
-    /// inside of (and has held for its hold time), or passes where the item says so.
+    /// Moves on along the route from state `x` at `t_ns` ([`scenario::RouteProgress`]).
     fn advance(&mut self, t_ns: u64, x: &State) {
         let x: [f64; 12] = (*x).into();
-        while self.index < self.route.len() {
-            let wp = &self.route[self.index];
-            if !wp.reached(&x) {
-                self.inside_since_ns = None;
-                return;
-            }
-            let since = *self.inside_since_ns.get_or_insert(t_ns);
-            if self.index + 1 == self.route.len() || t_ns - since < wp.hold_ns {
-                return;
-            }
-            self.index += 1;
-            self.inside_since_ns = None;
-        }
+        self.route.advance(t_ns, &x);
+        self.at_end = self.route.at_last() && self.route.current().reached(&x);
     }
 
     /// The wayset the NLP aims at from `x`: the current waypoint when its centre is within
@@ -204,7 +191,7 @@ impl Guide {
     /// gets a target its horizon nearly reaches (a well-conditioned first solve) and a
     /// moving one a target far enough ahead to keep its speed.
     pub fn aim(&self, x: &State) -> ([f64; 12], [f64; 12]) {
-        let w = &self.route[self.index].wayset;
+        let w = &self.route.current().wayset;
         let mut c = w.center;
         let d: [f64; 3] = std::array::from_fn(|k| c[k] - x[k]);
         let dist = d.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -400,7 +387,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             ),
         };
         plan.publish(t_plan, s.header.source_sim_time_ns, |m| {
-            write_plan(guide.nlp(), &outcome, guide.target(), (start_ns, sample_ns), m)
+            write_plan(
+                guide.nlp(),
+                &outcome,
+                guide.target(),
+                (start_ns, sample_ns),
+                m,
+            )
         })?;
         if outcome.deadline_missed {
             health.counters().deadline_misses += 1;

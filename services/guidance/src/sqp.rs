@@ -286,11 +286,7 @@ impl Nlp {
         });
         let z_ref = hover_thrusts(&model.params);
         let params = model.params;
-        let g = model.gamma;
-        let gamma_pinv = g.transpose()
-            * (g * g.transpose())
-                .try_inverse()
-                .expect("Gamma of a quadrotor has full row rank");
+        let gamma_pinv = vehicle::tilt_quad::rotor::gamma_pinv(&params);
         let mut nlp = Self {
             gamma_pinv,
             layout: Layout { n: cfg.horizon },
@@ -449,8 +445,7 @@ impl Nlp {
     fn toward_inside(&self, x: &State, y: &Command) -> Thrusts12 {
         let u = self.model.control(x, y);
         let z = self.z_ref + self.gamma_pinv * (u - self.model.gamma * self.z_ref);
-        let inside =
-            |z: &Thrusts12| (0..4).all(|r| self.set.violation(&rotor_of(z, r)) == 0.0);
+        let inside = |z: &Thrusts12| (0..4).all(|r| self.set.violation(&rotor_of(z, r)) == 0.0);
         if inside(&z) || !z.iter().all(|v| v.is_finite()) {
             return if inside(&z) { z } else { self.z_ref };
         }
@@ -719,7 +714,13 @@ impl Nlp {
     /// The variables of stage block j >= 1: alpha_j, then z_j (in increasing order).
     fn block(&self, j: usize) -> [usize; 15] {
         let l = self.layout;
-        std::array::from_fn(|k| if k < 3 { l.x(j) + 3 + k } else { l.z(j) + k - 3 })
+        std::array::from_fn(|k| {
+            if k < 3 {
+                l.x(j) + 3 + k
+            } else {
+                l.z(j) + k - 3
+            }
+        })
     }
 
     /// Emits the subproblem's P in one fixed order (its pattern, and its values with the
@@ -1016,11 +1017,10 @@ impl Nlp {
             let mut accepted = None;
             // A step below rounding (from a KKT point, the subproblem returns it) moves
             // nothing the merit could judge: taken as it is, the KKT test above decides.
-            let step = it
-                .w
-                .iter()
-                .zip(&w_qp)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / (1.0 + a.abs())));
+            let step =
+                it.w.iter()
+                    .zip(&w_qp)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs() / (1.0 + a.abs())));
             if step <= 1e-9 {
                 accepted = Some(Iterate {
                     x0: it.x0,
@@ -1277,7 +1277,10 @@ mod tests {
             .map(|r| r.spin_radps)
             .fold(0.0, f64::max);
         let peak = nlp.intersample_peak_spin(&sol.iterate);
-        assert!(peak >= at_samples - 1e-6 && peak < 754.0, "{peak} vs {at_samples}");
+        assert!(
+            peak >= at_samples - 1e-6 && peak < 754.0,
+            "{peak} vs {at_samples}"
+        );
     }
 
     /// The translation's curvature in the Hessian: from a hard start (a wayset 2.7 m away
@@ -1303,14 +1306,22 @@ mod tests {
             nlp.solve(nlp.cold_start(&x0()), Budget::Unlimited)
         };
         let (gn, exact) = (solve(false), solve(true));
-        assert_eq!((gn.status, exact.status), (Status::Converged, Status::Converged));
+        assert_eq!(
+            (gn.status, exact.status),
+            (Status::Converged, Status::Converged)
+        );
         assert!(
             exact.iterations * 2 <= gn.iterations,
             "{} iterations with the curvature, {} without",
             exact.iterations,
             gn.iterations
         );
-        assert!((gn.cost - exact.cost).abs() < 1e-4, "{} vs {}", gn.cost, exact.cost);
+        assert!(
+            (gn.cost - exact.cost).abs() < 1e-4,
+            "{} vs {}",
+            gn.cost,
+            exact.cost
+        );
     }
 
     /// A wayset the horizon cannot reach (2 m: the farthest the guidance aims by default)
@@ -1332,9 +1343,16 @@ mod tests {
         assert_eq!(sol.status, Status::Converged, "{sol:?}");
         let l = nlp.layout;
         let slack: f64 = sol.iterate.w[l.st()..l.st() + 12].iter().sum();
-        assert!(slack > 0.1, "the terminal set is out of reach: slack {slack}");
+        assert!(
+            slack > 0.1,
+            "the terminal set is out of reach: slack {slack}"
+        );
         let xn = nlp.plan_state(&sol.iterate, l.n);
-        assert!(xn[0] > 0.5 && xn[0] < 2.0, "progress toward the wayset: {}", xn[0]);
+        assert!(
+            xn[0] > 0.5 && xn[0] < 2.0,
+            "progress toward the wayset: {}",
+            xn[0]
+        );
         assert!(nlp.acceptable(&sol.iterate));
 
         let mut a = paper_nlp();
@@ -1345,10 +1363,21 @@ mod tests {
             a.solve(a.cold_start(&x0()), Budget::Unlimited),
             b.solve(b.cold_start(&x0()), Budget::Unlimited),
         );
-        assert_eq!((sa.status, sb.status), (Status::Converged, Status::Converged));
-        assert!((sa.cost - sb.cost).abs() < 1e-6, "{} vs {}", sa.cost, sb.cost);
+        assert_eq!(
+            (sa.status, sb.status),
+            (Status::Converged, Status::Converged)
+        );
+        assert!(
+            (sa.cost - sb.cost).abs() < 1e-6,
+            "{} vs {}",
+            sa.cost,
+            sb.cost
+        );
         let (wa, wb) = (&sa.iterate.w, &sb.iterate.w);
-        let d = wa.iter().zip(wb).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        let d = wa
+            .iter()
+            .zip(wb)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
         assert!(d < 1e-4, "the plans differ by {d}");
     }
 

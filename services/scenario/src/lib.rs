@@ -467,6 +467,71 @@ pub struct Waypoint {
     pub pass: bool,
 }
 
+/// Progress along a route of waypoints, by the one rule the guidance (at its samples, on
+/// the estimate) and the launcher (every tick, on the truth) both apply: past each waypoint
+/// but the last once the state has reached it ([`Waypoint::reached`]) and stayed for its
+/// hold time. The last is the end condition, judged apart.
+#[derive(Debug, Clone)]
+pub struct RouteProgress {
+    route: Vec<Waypoint>,
+    index: usize,
+    /// Since when the state has been at the current waypoint.
+    since_ns: Option<u64>,
+}
+
+impl RouteProgress {
+    /// At the start of `route` (at least one waypoint: [`Scenario::route`]).
+    pub fn new(route: Vec<Waypoint>) -> Self {
+        assert!(!route.is_empty(), "a route ends in the wayset");
+        Self {
+            route,
+            index: 0,
+            since_ns: None,
+        }
+    }
+
+    /// The waypoints, in order.
+    pub fn waypoints(&self) -> &[Waypoint] {
+        &self.route
+    }
+
+    /// The index of the waypoint flown to.
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    /// The waypoint flown to.
+    pub fn current(&self) -> &Waypoint {
+        &self.route[self.index]
+    }
+
+    /// Whether only the last waypoint (the end condition) is left.
+    pub fn at_last(&self) -> bool {
+        self.index + 1 == self.route.len()
+    }
+
+    /// Moves on from state `x` at `t_ns`; the waypoints passed, each with the time the state
+    /// reached it.
+    pub fn advance(&mut self, t_ns: u64, x: &[f64; 12]) -> Vec<(usize, u64)> {
+        let mut passed = Vec::new();
+        while !self.at_last() {
+            let wp = &self.route[self.index];
+            if !wp.reached(x) {
+                self.since_ns = None;
+                break;
+            }
+            let since = *self.since_ns.get_or_insert(t_ns);
+            if t_ns - since < wp.hold_ns {
+                break;
+            }
+            passed.push((self.index, since));
+            self.index += 1;
+            self.since_ns = None;
+        }
+        passed
+    }
+}
+
 impl Waypoint {
     /// Whether state `x` has reached this waypoint.
     pub fn reached(&self, x: &[f64; 12]) -> bool {
@@ -517,7 +582,12 @@ impl GuidanceConfig {
             .iter()
             .map(|w| Waypoint {
                 wayset: Wayset {
-                    center: validate::cat4(w.center_position_m, w.center_euler_rad, [0.0; 3], [0.0; 3]),
+                    center: validate::cat4(
+                        w.center_position_m,
+                        w.center_euler_rad,
+                        [0.0; 3],
+                        [0.0; 3],
+                    ),
                     half_width: validate::cat4(
                         hw(w.half_width_position_m, 0),
                         hw(w.half_width_euler_rad, 1),

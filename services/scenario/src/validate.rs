@@ -228,7 +228,13 @@ fn wayset(
     w: &raw::RawWayset,
     vehicle: &VehicleConfig,
 ) -> Result<Wayset, ScenarioError> {
-    reachable(c, "wayset", w.center_position_m, w.center_euler_rad, vehicle)?;
+    reachable(
+        c,
+        "wayset",
+        w.center_position_m,
+        w.center_euler_rad,
+        vehicle,
+    )?;
     c.positive(
         "wayset.half-width-position-m",
         &w.half_width_position_m,
@@ -800,7 +806,10 @@ fn expect(c: &Checker, e: &Expectations, faults: &[Fault]) -> Result<Expectation
     }
     // Counts of a run: at most one per tick of the longest run, an hour.
     let counts = [
-        ("expect.saturated-commands-at-most", e.saturated_commands_at_most),
+        (
+            "expect.saturated-commands-at-most",
+            e.saturated_commands_at_most,
+        ),
         ("expect.plant-clamps-at-most", e.plant_clamps_at_most),
         (
             "expect.guidance-deadline-misses-at-most",
@@ -875,7 +884,12 @@ fn guidance(
     c.positive("guidance.terminal-weight", &[g.terminal_weight], 1e6)?;
     c.within("guidance.spin-margin", &[g.spin_margin], 0.0, 0.5)?;
     c.within("guidance.reach-m", &[g.reach_m], 0.1, FAR_M)?;
-    c.within("guidance.reach-per-speed-s", &[g.reach_per_speed_s], 0.0, 100.0)?;
+    c.within(
+        "guidance.reach-per-speed-s",
+        &[g.reach_per_speed_s],
+        0.0,
+        100.0,
+    )?;
     c.ticks(
         "guidance.no-plan-timeout-s",
         g.no_plan_timeout_ns,
@@ -889,15 +903,29 @@ fn guidance(
         let widths = [
             ("half-width-position-m", w.half_width_position_m, FAR_M),
             ("half-width-euler-rad", w.half_width_euler_rad, PI),
-            ("half-width-velocity-mps", w.half_width_velocity_mps, FAST_MPS),
-            ("half-width-body-rates-radps", w.half_width_body_rates_radps, SPIN_RADPS),
+            (
+                "half-width-velocity-mps",
+                w.half_width_velocity_mps,
+                FAST_MPS,
+            ),
+            (
+                "half-width-body-rates-radps",
+                w.half_width_body_rates_radps,
+                SPIN_RADPS,
+            ),
         ];
         for (key, v, hi) in widths {
             if let Some(v) = v {
                 c.positive(&format!("{table}.{key}"), &v, hi)?;
             }
         }
-        c.ticks(&format!("{table}.hold-s"), w.hold_ns, 0, 3_600_000_000_000, "")?;
+        c.ticks(
+            &format!("{table}.hold-s"),
+            w.hold_ns,
+            0,
+            3_600_000_000_000,
+            "",
+        )?;
     }
     Ok(g)
 }

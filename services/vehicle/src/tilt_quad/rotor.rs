@@ -137,6 +137,15 @@ pub fn hover_thrusts(p: &VehicleParams) -> Thrusts12 {
     stack(&[up; 4])
 }
 
+/// Gamma^+ = Gamma^T (Gamma Gamma^T)^-1 of every rotor: Gamma has full row rank.
+pub fn gamma_pinv(p: &VehicleParams) -> SMatrix<f64, 12, 6> {
+    let g = gamma(p);
+    g.transpose()
+        * (g * g.transpose())
+            .try_inverse()
+            .expect("Gamma of a quadrotor has full row rank")
+}
+
 /// The thrusts that hold the vehicle still at attitude `euler` (rad): the hover wrench
 /// (the weight in body axes, no torque) allocated nearest to z_ref,
 /// z = z_ref + Gamma^+ (u - Gamma z_ref), as the mixer's first step does. `None` when that
@@ -144,13 +153,11 @@ pub fn hover_thrusts(p: &VehicleParams) -> Thrusts12 {
 /// saturated), with the rotor (0-based) and its state.
 pub fn hover_at(p: &VehicleParams, euler: [f64; 3]) -> Result<Thrusts12, (usize, RotorState)> {
     let g = gamma(p);
-    let pinv = g.transpose()
-        * (g * g.transpose())
-            .try_inverse()
-            .expect("Gamma of a quadrotor has full row rank");
+    let pinv = gamma_pinv(p);
     let z_ref = hover_thrusts(p);
     let mut u = Wrench6::zeros();
-    let f = crate::rotation::attitude_matrix(&Vector3::from(euler)) * Vector3::new(0.0, 0.0, p.weight_n());
+    let f = crate::rotation::attitude_matrix(&Vector3::from(euler))
+        * Vector3::new(0.0, 0.0, p.weight_n());
     u.fixed_rows_mut::<3>(0).copy_from(&f);
     let z = z_ref + pinv * (u - g * z_ref);
     let set = RotorSet::new(p);
