@@ -1,0 +1,199 @@
+//! Checks of the quad-x math against independent computations: finite differences of the
+//! reference orientation, an open-loop flight on the plant model, the Riccati residual and
+//! the closed loop's eigenvalues.
+
+use super::control::{RpgGains, lqr_gain, rate_model};
+use super::dynamics::QuadXState;
+use super::flatness::reference_inputs;
+use super::lqr;
+use super::params::QuadXParams;
+use super::rotor::mix_iterative;
+use crate::trajectory::Trajectory;
+use nalgebra::{DMatrix, Matrix3, Rotation3, UnitQuaternion, Vector3};
+
+fn circle() -> Trajectory {
+    Trajectory::circle(Vector3::new(0.0, 0.0, 1.0), 1.8, 4.0, 3.0, 2.0, 0.3)
+}
+
+fn lemniscate_with_yaw() -> Trajectory {
+    // A min-snap path with heading changes exercises (26) and (44) with psi' != 0.
+    let pts = [
+        [0.0, 0.0, 1.0, 0.0],
+        [2.0, 1.0, 1.5, 1.0],
+        [0.0, 2.0, 1.0, -0.5],
+        [-1.0, 0.0, 2.0, 0.5],
+    ];
+    Trajectory::MinSnap(
+        crate::trajectory::MinSnap::new(&pts, &[0.0, 1.2, 2.4, 4.0]).expect("solves"),
+    )
+}
+
+#[test]
+fn reference_rates_and_accelerations_match_finite_differences() {
+    let p = QuadXParams::issue();
+    let d = p.drag.d;
+    let (k_h, g) = (p.drag.k_h, p.gravity_mps2);
+    for tr in [circle(), lemniscate_with_yaw()] {
+        let end = tr.duration_s();
+        let h = 1e-5;
+        for k in 1..100 {
+            let t = end * k as f64 / 100.0 + 1e-3;
+            let at = |t: f64| reference_inputs(&tr.sample(t), d, k_h, g, None);
+            let (a, m, b) = (at(t - h), at(t), at(t + h));
+            assert!(m.singular.is_none());
+            // omega^ = R^T R'.
+            let rdot = (b.rot - a.rot) / (2.0 * h);
+            let w = m.rot.transpose() * rdot;
+            let w_fd = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+            assert!(
+                (w_fd - m.omega).norm() < 1e-6 * (1.0 + m.omega.norm()),
+                "t = {t}: {} vs {w_fd}",
+                m.omega
+            );
+            let wd_fd = (b.omega - a.omega) / (2.0 * h);
+            assert!(
+                (wd_fd - m.omega_dot).norm() < 1e-5 * (1.0 + m.omega_dot.norm()),
+                "t = {t}: {} vs {wd_fd}",
+                m.omega_dot
+            );
+            let cd_fd = (b.thrust - a.thrust) / (2.0 * h);
+            assert!((cd_fd - m.thrust_rate).abs() < 1e-5 * (1.0 + m.thrust_rate.abs()));
+            // The orientation satisfies (14), (15) and the heading.
+            let s = tr.sample(t);
+            let alpha = s.acc + g * Vector3::z() + d[0] * s.vel;
+            let beta = s.acc + g * Vector3::z() + d[1] * s.vel;
+            assert!(m.rot.column(0).dot(&alpha).abs() < 1e-9);
+            assert!(m.rot.column(1).dot(&beta).abs() < 1e-9);
+            let yc = Vector3::new(-s.heading.sin(), s.heading.cos(), 0.0);
+            assert!(m.rot.column(0).dot(&yc).abs() < 1e-12);
+            assert!((m.rot.transpose() * m.rot - Matrix3::identity()).norm() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn reference_inputs_fly_the_plant_model_open_loop() {
+    // The flatness test of the issue: thrust and torques from the reference inputs, fed
+    // to the plant model with drag and motor lag and no feedback, follow a 4 m/s circle to
+    // within 1 cm over 1 s. The rotor targets invert the lag (6): f_t = f + alpha f'.
+    let p = QuadXParams::issue();
+    let tr = circle();
+    let j = Matrix3::from_diagonal(&Vector3::from(p.inertia_kgm2));
+    let rotor_thrusts = |t: f64| {
+        let r = reference_inputs(&tr.sample(t), p.drag.d, p.drag.k_h, p.gravity_mps2, None);
+        let eta = j * r.omega_dot + r.omega.cross(&(j * r.omega));
+        (mix_iterative(&p, &eta, r.thrust_cmd).0, r)
+    };
+    let t0 = 4.0;
+    let (f0, r0) = rotor_thrusts(t0);
+    let s0 = tr.sample(t0);
+    let mut x = QuadXState {
+        body: crate::dynamics::RigidBody {
+            pos_g: s0.pos,
+            vel_g: s0.vel,
+            quat_gb: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                r0.rot,
+            )),
+            omega_b: r0.omega,
+        },
+        thrust_n: f0,
+    };
+    let dt = 1e-3;
+    let mut worst: f64 = 0.0;
+    for k in 0..1000 {
+        let t = t0 + k as f64 * dt;
+        // Held over the step: the target of its midpoint.
+        let tm = t + dt / 2.0;
+        let (fa, _) = rotor_thrusts(tm - 1e-4);
+        let (fb, _) = rotor_thrusts(tm + 1e-4);
+        let (fm, _) = rotor_thrusts(tm);
+        let target: [f64; 4] =
+            std::array::from_fn(|i| fm[i] + p.motor_time_constant_s * (fb[i] - fa[i]) / 2e-4);
+        x = x.rk4_step(&p, &target, dt);
+        worst = worst.max((x.body.pos_g - tr.sample(t + dt).pos).norm());
+    }
+    assert!(worst < 0.01, "open-loop error {worst} m");
+    // Without the drag terms in the reference inputs, the same flight drifts off.
+    let mut y = QuadXState { ..x };
+    y.body = crate::dynamics::RigidBody {
+        pos_g: s0.pos,
+        vel_g: s0.vel,
+        quat_gb: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r0.rot)),
+        omega_b: r0.omega,
+    };
+    y.thrust_n = f0;
+    let mut worst_nodrag: f64 = 0.0;
+    for k in 0..1000 {
+        let t = t0 + k as f64 * dt + dt / 2.0;
+        let r = reference_inputs(&tr.sample(t), [0.0; 3], 0.0, p.gravity_mps2, None);
+        let eta = j * r.omega_dot + r.omega.cross(&(j * r.omega));
+        let (f, _) = mix_iterative(&p, &eta, r.thrust_cmd);
+        y = y.rk4_step(&p, &f, dt);
+        worst_nodrag = worst_nodrag.max((y.body.pos_g - tr.sample(t + dt / 2.0).pos).norm());
+    }
+    eprintln!(
+        "open loop over 1 s: {worst:.2e} m with the drag terms, {worst_nodrag:.2e} m without"
+    );
+    assert!(worst_nodrag > 10.0 * worst, "{worst_nodrag} vs {worst}");
+}
+
+#[test]
+fn lqr_solves_the_riccati_equation_and_stabilises() {
+    let p = QuadXParams::issue();
+    let g = RpgGains::rpg();
+    let (a, b) = rate_model(&p);
+    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&g.lqr_q));
+    let r = DMatrix::<f64>::identity(3, 3);
+    let pm = lqr::care(&a, &b, &q, &r).expect("a stabilising solution");
+    let res = lqr::residual(&a, &b, &q, &r, &pm);
+    assert!(res < 1e-9, "Riccati residual {res}");
+    // P symmetric positive definite.
+    assert!((&pm - pm.transpose()).norm() < 1e-12);
+    assert!(
+        pm.clone()
+            .symmetric_eigen()
+            .eigenvalues
+            .iter()
+            .all(|&e| e > 0.0)
+    );
+    let k = lqr_gain(&p, &g.lqr_q).expect("gain");
+    // The structure of (62): diagonal blocks.
+    for i in 0..3 {
+        for jx in 0..6 {
+            if jx != i && jx != i + 3 {
+                assert!(k[(i, jx)].abs() < 1e-9, "K[{i},{jx}] = {}", k[(i, jx)]);
+            }
+        }
+    }
+    let kd = DMatrix::from_fn(3, 6, |i, j| k[(i, j)]);
+    let acl = &a - &b * kd;
+    let eig = acl.complex_eigenvalues();
+    eprintln!("K_lqr = {k}closed loop {eig}residual {res:.1e}");
+    assert!(eig.iter().all(|e| e.re < -1.0), "closed loop {eig}");
+    // An independent check on one axis: the 2x2 CARE in closed form for
+    // A = [0 1/J; 0 -1/a], B = [0; 1/a], Q = diag(q1, q2), R = 1, written out
+    // component-wise: p12^2 / a^2 = q1, ... solved by the sign method too, so compare K
+    // with a brute-force search of the cost instead: K is the minimum of the LQ cost over
+    // gains near it (the cost of a gain is trace(P_K) with the Lyapunov P_K).
+    let cost = |kx: &DMatrix<f64>| {
+        let acl = &a - &b * kx;
+        let rhs = -(&q + kx.transpose() * kx);
+        let n = 6;
+        let eye = DMatrix::<f64>::identity(n, n);
+        let m = eye.kronecker(&acl.transpose()) + acl.transpose().kronecker(&eye);
+        let v = nalgebra::DVector::from_column_slice(rhs.as_slice());
+        let sol = m.lu().solve(&v).expect("solves");
+        DMatrix::from_column_slice(n, n, sol.as_slice()).trace()
+    };
+    let k0 = DMatrix::from_fn(3, 6, |i, j| k[(i, j)]);
+    let c0 = cost(&k0);
+    for i in 0..3 {
+        for jx in 0..6 {
+            for e in [-1e-3, 1e-3] {
+                let mut kp = k0.clone();
+                kp[(i, jx)] += e;
+                assert!(cost(&kp) > c0, "K is not the minimum along ({i},{jx})");
+            }
+        }
+    }
+}
