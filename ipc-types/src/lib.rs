@@ -75,13 +75,15 @@ stamped!(
     RunControl,
     Plan,
     Event,
-    Esc
+    Esc,
+    Battery,
+    Reference
 );
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.plant.Truth.v1")]
+#[type_name("fs.plant.Truth.v2")]
 pub struct Truth {
     /// Common header; `sim_time_ns` is the time of this state.
     pub header: Header,
@@ -103,7 +105,9 @@ pub struct Truth {
     /// Rotor tilt angles eta (axis 2) applied.
     pub tilt_eta_rad: [f64; 4],
     /// Force of the rotors in the body frame over that step, from the applied actuator
-    /// state (seed 000 eq. 4).
+    /// state (seed 000 eq. 4). For a `quad-x`: every non-gravitational force at the state,
+    /// the rotors' thrust with the k_h term and the rotor drag (seed 002 eq. 8, 13), which is
+    /// what its accelerometer measures.
     pub force_b_n: [f64; 3],
     /// Torque of the rotors in the body frame over that step (seed 000 eq. 5).
     pub torque_b_nm: [f64; 3],
@@ -117,8 +121,11 @@ pub struct Truth {
     pub clamped_mask: u32,
     /// Reserved, zero.
     pub reserved: u32,
+    /// Thrust of each rotor at this state (N): for a `quad-x` its first-order rotor state
+    /// (seed 002 eq. 6); for a `tilt-quad` k^f omega^2.
+    pub rotor_thrust_n: [f64; 4],
 }
-const _: () = assert!(size_of::<Truth>() == 328);
+const _: () = assert!(size_of::<Truth>() == 360);
 
 impl Truth {
     /// The state as x of seed 000 eq. (14): `(r_g, alpha, v_g, omega_b)`, the layout of
@@ -344,13 +351,21 @@ pub mod alloc_method {
     pub const UNCONSTRAINED: u32 = 3;
     /// Solver failure: previous command held.
     pub const HELD: u32 = 4;
+    /// `quad-x`: the iterative mixing (seed 002 section 4.2.3), every rotor in range.
+    pub const MIXED: u32 = 5;
+    /// `quad-x`: Algorithm 1 met the demand's roll and pitch (and perhaps the collective
+    /// thrust) by giving up yaw torque, then collective thrust.
+    pub const SATURATION_PRIORITIES: u32 = 6;
+    /// `quad-x`: rotors clipped to their range (plain clipping, or Algorithm 1's last
+    /// resort).
+    pub const CLIPPED: u32 = 7;
 }
 
 /// `mixer/actuators`, 1 kHz: per rotor spin rate and tilt angles, beside the unsaturated
 /// demand, with saturation flags.
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.mixer.Actuators.v2")]
+#[type_name("fs.mixer.Actuators.v3")]
 pub struct Actuators {
     /// Common header.
     pub header: Header,
@@ -382,8 +397,15 @@ pub struct Actuators {
     pub qp_solves: u32,
     /// One of [`failsafe`]: why this command is not the allocation of a fresh wrench.
     pub failsafe: u32,
+    /// `quad-x`: the motor inputs u_i sent to the speed controllers (seed 002 eq. 3), in the
+    /// vehicle's input range; zero for a `tilt-quad`, whose command is `spin_radps`.
+    pub motor_input: [f64; 4],
+    /// `quad-x`: the rotor thrusts the inputs command, after saturation (N).
+    pub thrust_n: [f64; 4],
+    /// `quad-x`: the rotor thrusts of the unsaturated iterative mixing (N).
+    pub demand_thrust_n: [f64; 4],
 }
-const _: () = assert!(size_of::<Actuators>() == 336);
+const _: () = assert!(size_of::<Actuators>() == 432);
 
 /// The mixer's link states, [`Actuators::failsafe`].
 pub mod failsafe {
@@ -586,7 +608,7 @@ const _: () = assert!(size_of::<RunControl>() == 40);
 /// detection; a real ESC reports its RPM, a servo its angle).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[repr(C)]
-#[type_name("fs.plant.Esc.v1")]
+#[type_name("fs.plant.Esc.v2")]
 pub struct Esc {
     /// Common header.
     pub header: Header,
@@ -596,8 +618,63 @@ pub struct Esc {
     pub tilt_eps_rad: [f64; 4],
     /// Tilt eta per rotor (rad).
     pub tilt_eta_rad: [f64; 4],
+    /// Thrust per rotor (N), as a speed controller that knows its propeller reports it from
+    /// the measured speed.
+    pub thrust_n: [f64; 4],
 }
-const _: () = assert!(size_of::<Esc>() == 128);
+const _: () = assert!(size_of::<Esc>() == 160);
+
+/// `plant/battery`, 100 Hz (vehicles with a battery model): the pack's measured state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.plant.Battery.v1")]
+pub struct Battery {
+    /// Common header; `sim_time_ns` is the sample time.
+    pub header: Header,
+    /// Terminal voltage (V): truth plus noise.
+    pub voltage_v: f64,
+    /// Current drawn (A).
+    pub current_a: f64,
+    /// Charge used since full (A h).
+    pub used_ah: f64,
+    /// Open-circuit voltage at that charge (V), the model's truth.
+    pub open_circuit_v: f64,
+}
+const _: () = assert!(size_of::<Battery>() == 64);
+
+/// `commander/reference`, 1 kHz (trajectory-tracking vehicles): the reference in force at
+/// the tick and the reference inputs the controller computed from it (seed 002 section
+/// 4.1.1, with or without the drag terms as the scenario says).
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.commander.Reference.v1")]
+pub struct Reference {
+    /// Common header; `sim_time_ns` is the tick the reference is for.
+    pub header: Header,
+    /// Position (m).
+    pub pos_g_m: [f64; 3],
+    /// Velocity (m/s).
+    pub vel_g_mps: [f64; 3],
+    /// Acceleration (m/s^2).
+    pub acc_g_mps2: [f64; 3],
+    /// Jerk (m/s^3).
+    pub jerk_g_mps3: [f64; 3],
+    /// Snap (m/s^4).
+    pub snap_g_mps4: [f64; 3],
+    /// Heading psi (rad), its rate (rad/s) and acceleration (rad/s^2).
+    pub heading: [f64; 3],
+    /// Reference orientation, unit quaternion `[w, x, y, z]`, body to ground.
+    pub quat_gb: [f64; 4],
+    /// Reference body rates (rad/s).
+    pub omega_b_radps: [f64; 3],
+    /// Reference angular accelerations (rad/s^2).
+    pub omega_dot_b_radps2: [f64; 3],
+    /// Mass-normalised collective thrust c (m/s^2).
+    pub thrust_mps2: f64,
+    /// The thrust command the controller sent, c_cmd of (54) (m/s^2).
+    pub thrust_cmd_mps2: f64,
+}
+const _: () = assert!(size_of::<Reference>() == 272);
 
 /// Kinds of [`Event`].
 pub mod event_kind {
@@ -735,6 +812,10 @@ pub enum Topic {
     GuidancePlan,
     /// [`Event`] from the launcher.
     LauncherEvents,
+    /// [`Battery`] from the plant (vehicles with a battery).
+    PlantBattery,
+    /// [`Reference`] from the controller (trajectory-tracking vehicles).
+    CommanderReference,
 }
 
 /// The processes of the stack, as named on `health/<service>` and in scenario files.
@@ -794,7 +875,7 @@ impl ServiceId {
 
 impl Topic {
     /// Every topic but the per-service `health/<service>` ones.
-    pub const ALL: [Topic; 13] = [
+    pub const ALL: [Topic; 15] = [
         Self::PlantTruth,
         Self::PlantImu,
         Self::PlantMocap,
@@ -808,6 +889,8 @@ impl Topic {
         Self::LauncherControl,
         Self::GuidancePlan,
         Self::LauncherEvents,
+        Self::PlantBattery,
+        Self::CommanderReference,
     ];
 
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
@@ -827,6 +910,8 @@ impl Topic {
             Self::LauncherControl => "launcher/control".into(),
             Self::GuidancePlan => "guidance/plan".into(),
             Self::LauncherEvents => "launcher/events".into(),
+            Self::PlantBattery => "plant/battery".into(),
+            Self::CommanderReference => "commander/reference".into(),
         }
     }
 
@@ -939,6 +1024,8 @@ pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit::<RunControl>(Topic::LauncherControl)?;
     v.visit::<Plan>(Topic::GuidancePlan)?;
     v.visit::<Event>(Topic::LauncherEvents)?;
+    v.visit::<Battery>(Topic::PlantBattery)?;
+    v.visit::<Reference>(Topic::CommanderReference)?;
     for s in ServiceId::ALL {
         v.visit::<Health>(Topic::Health(s))?;
     }

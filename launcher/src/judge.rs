@@ -55,6 +55,7 @@ pub fn judge(e: &Expectations, s: &Summary) -> Vec<String> {
     {
         out.push(format!("expected {n} process restarts, got {}", s.restarts));
     }
+    tracking(e, s, &mut out);
     if s.truth_gaps > 0 {
         out.push(format!(
             "plant/truth had {} gaps at the launcher",
@@ -62,6 +63,67 @@ pub fn judge(e: &Expectations, s: &Summary) -> Vec<String> {
         ));
     }
     out
+}
+
+fn tracking(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
+    let t = s.tracking.as_ref();
+    let most =
+        |want: Option<f64>, got: Option<f64>, what: &str, unit: &str, out: &mut Vec<String>| {
+            if let Some(w) = want {
+                match got {
+                    Some(g) if g <= w => {}
+                    Some(g) => out.push(format!(
+                        "expected {what} at most {w} {unit}, got {g:.6} {unit}"
+                    )),
+                    None => out.push(format!(
+                        "expected {what} at most {w} {unit}, the run has none"
+                    )),
+                }
+            }
+        };
+    most(
+        e.tracking_rms_at_most_m,
+        t.map(|t| t.position_rms_m),
+        "the tracking RMS",
+        "m",
+        out,
+    );
+    most(
+        e.tracking_max_at_most_m,
+        t.map(|t| t.position_max_m),
+        "the largest tracking error",
+        "m",
+        out,
+    );
+    most(
+        e.end_altitude_error_at_most_m,
+        t.map(|t| t.end_altitude_error_m.abs()),
+        "the altitude error at the window's end",
+        "m",
+        out,
+    );
+    most(
+        e.attitude_error_rms_at_most_rad,
+        s.attitude_error_rms_rad,
+        "the attitude error RMS",
+        "rad",
+        out,
+    );
+    most(
+        e.battery_min_at_most_v,
+        s.battery_min_v,
+        "the lowest battery voltage",
+        "V",
+        out,
+    );
+    if let Some(least) = e.saturated_ticks_at_least {
+        let got = s.saturated_ticks.unwrap_or(0);
+        if got < least {
+            out.push(format!(
+                "expected at least {least} saturated ticks, got {got}"
+            ));
+        }
+    }
 }
 
 fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {

@@ -235,6 +235,21 @@ pub struct FaultResponse {
     pub fallback_after_s: Option<f64>,
 }
 
+/// How a trajectory was tracked.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Tracking {
+    /// The scoring window, [from, to] (s).
+    pub window_s: [f64; 2],
+    /// Ticks scored.
+    pub samples: u64,
+    /// RMS of the 3D position error (m).
+    pub position_rms_m: f64,
+    /// Its largest value (m).
+    pub position_max_m: f64,
+    /// The altitude error at the window's end, true less reference (m).
+    pub end_altitude_error_m: f64,
+}
+
 /// The summary of one run.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Summary {
@@ -272,6 +287,21 @@ pub struct Summary {
     pub max_position_error_after_entry_m: Option<f64>,
     /// Mixer commands with some saturation (demand outside the bounds).
     pub saturated_commands: u64,
+    /// Trajectory tracking (a trajectory-tracking vehicle): the true position against the
+    /// reference over the scoring window.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<Tracking>,
+    /// RMS angle between the true attitude and the reference's (with the vehicle's drag)
+    /// over the scoring window (rad).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub attitude_error_rms_rad: Option<f64>,
+    /// Mixer commands whose unsaturated rotor thrusts left the range (a quad-x: the ticks
+    /// Algorithm 1 or clipping acted on).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub saturated_ticks: Option<u64>,
+    /// The lowest battery voltage measured (V).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub battery_min_v: Option<f64>,
     /// Actuator values the plant clamped.
     pub plant_clamps: u64,
     /// Actuator commands late for their tick (realtime).
@@ -361,6 +391,29 @@ impl Summary {
             "  simulated time       {:.3} s in {:.3} s wall: {:.1}x real time",
             self.sim_time_s, self.wall_time_s, self.realtime_factor
         );
+        if let Some(t) = &self.tracking {
+            println!(
+                "  tracking             position RMS {:.2} mm, max {:.2} mm over t = {:.2}..{:.2} s ({} ticks); altitude error at its end {:+.2} mm",
+                t.position_rms_m * 1e3,
+                t.position_max_m * 1e3,
+                t.window_s[0],
+                t.window_s[1],
+                t.samples,
+                t.end_altitude_error_m * 1e3
+            );
+        }
+        if let Some(a) = self.attitude_error_rms_rad {
+            println!(
+                "  attitude error       RMS {:.4} rad against the reference",
+                a
+            );
+        }
+        if let Some(n) = self.saturated_ticks {
+            println!("  rotor saturation     {n} ticks");
+        }
+        if let Some(v) = self.battery_min_v {
+            println!("  battery              lowest {v:.3} V");
+        }
         println!(
             "  spin rate            max demanded {:.1} rad/s, max applied {:.1} rad/s",
             self.max_spin_demand_radps, self.max_spin_applied_radps

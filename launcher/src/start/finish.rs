@@ -51,6 +51,13 @@ pub fn finish(
     s.max_tilt_rad = tilts.then_some(watch.max_tilt_rad);
     s.max_tilt_demand_rad = tilts.then_some(watch.max_tilt_demand_rad);
     s.estimation_rms = watch.estimation.figures(sc.estimator);
+    if let Some(tr) = &watch.tracking {
+        let (t, att) = tr.figures();
+        s.tracking = Some(t);
+        s.attitude_error_rms_rad = Some(att);
+        s.saturated_ticks = Some(tr.saturated_ticks);
+        s.battery_min_v = tr.battery_min_v;
+    }
     s.realtime_settings = std::mem::take(&mut run.realtime_settings);
     s.faults = sc
         .faults

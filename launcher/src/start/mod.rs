@@ -19,6 +19,7 @@
 mod finish;
 mod flight;
 mod setup;
+mod tracking;
 mod watch;
 
 use crate::summary::Summary;

@@ -122,6 +122,12 @@ impl Run {
             max_tilt_demand_rad: 0.0,
             guidance_config: sc.guidance.clone(),
             sup: Supervision::new(events, &sc.faults, sc.expect.fallback),
+            tracking: match (&sc.vehicle, &sc.trajectory) {
+                (scenario::VehicleConfig::QuadX(q), Some(t)) => {
+                    Some(super::tracking::TrackingWatch::new(t.clone(), q.params))
+                }
+                _ => None,
+            },
             s: Summary {
                 run_id: run_id.into(),
                 scenario: sc.name.clone(),

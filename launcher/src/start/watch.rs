@@ -6,7 +6,7 @@ use crate::summary::Summary;
 use crate::supervise::Supervision;
 use anyhow::Result;
 use ipc_types::{
-    Actuators, EstimatedState, Health, Plan, ServiceId, Topic, Truth, Wrench, event_kind,
+    Actuators, Battery, EstimatedState, Health, Plan, ServiceId, Topic, Truth, Wrench, event_kind,
     saturation,
 };
 use runtime::digest::Fnv;
@@ -125,6 +125,8 @@ pub struct Watch {
     pub guidance_config: Option<scenario::GuidanceConfig>,
     pub sup: Supervision,
     pub s: Summary,
+    /// The trajectory's tracking, for a trajectory-tracking vehicle.
+    pub tracking: Option<super::tracking::TrackingWatch>,
 }
 
 impl Watch {
@@ -147,6 +149,13 @@ impl Watch {
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
         let x = t.x();
+        // A trajectory is scored over its window; the wayset counts only once it has ended.
+        if let Some(tr) = &mut self.tracking {
+            tr.truth(t);
+            if h.sim_time_ns < tr.end_ns() {
+                return h.sim_time_ns >= self.end_ns;
+            }
+        }
         // The waypoints in order, by the guidance's own rule; the wayset counts only after
         // the last of them.
         if !self.route_done(h.sim_time_ns, &x) {
@@ -298,6 +307,9 @@ impl Watch {
         );
         if a.saturation & !saturation::LIMITS_OFF != 0 {
             self.s.saturated_commands += 1;
+            if let Some(tr) = &mut self.tracking {
+                tr.saturated_ticks += 1;
+            }
         }
     }
 }
@@ -340,6 +352,7 @@ pub struct Ports {
     pub estimates: Sub<EstimatedState>,
     pub wrench: Sub<Wrench>,
     pub actuators: Sub<Actuators>,
+    pub battery: Option<Sub<Battery>>,
     pub health: Vec<(ServiceId, Sub<Health>)>,
 }
 
@@ -357,6 +370,10 @@ impl Ports {
             estimates: bus.subscriber_unwoken(Topic::EstimatorState)?,
             wrench: bus.subscriber_unwoken(Topic::ControllerWrench)?,
             actuators: bus.subscriber_unwoken(Topic::MixerActuators)?,
+            battery: match sc.vehicle.has_topic(Topic::PlantBattery) {
+                true => Some(bus.subscriber_unwoken(Topic::PlantBattery)?),
+                false => None,
+            },
             health: ServiceId::ALL
                 .iter()
                 .map(|&s| Ok((s, bus.subscriber_unwoken::<Health>(Topic::Health(s))?)))
@@ -417,6 +434,15 @@ pub fn drain(
             // base.
             if of_flight(watch, *done, p.header.source_sim_time_ns) {
                 watch.plan(&p);
+            }
+        }
+    }
+    if let Some(sub) = &ports.battery {
+        while let Some(b) = sub.try_recv()? {
+            observer.drained(Topic::PlantBattery, &b.header);
+            let keep = of_flight(watch, *done, b.header.sim_time_ns);
+            if keep && let Some(tr) = &mut watch.tracking {
+                tr.battery(b.voltage_v);
             }
         }
     }

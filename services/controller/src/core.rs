@@ -11,12 +11,15 @@
 use crate::dead_reckoning::DeadReckoner;
 use crate::mission::{self, Mission};
 use crate::plan::{self, PlanFollower};
+use crate::rpg::{self, RpgLaw};
 use ipc_types::{EstimatedState, Plan, Setpoint, Wrench, control_mode};
+use scenario::quad_x::TrajectoryConfig;
 use scenario::{Scenario, VehicleConfig};
 use std::collections::VecDeque;
 use vehicle::OutputCommand;
 use vehicle::Vector3;
 use vehicle::tilt_quad::{Gains, VehicleParams};
+use vehicle::trajectory::FlatOutput;
 
 /// Largest |theta| accepted (rad): M(alpha) of eq. (16) is singular at pi/2.
 const PITCH_LIMIT: f64 = 1.4;
@@ -36,8 +39,9 @@ pub fn valid(s: &EstimatedState) -> bool {
         && s.quat_gb.iter().all(|v| v.is_finite())
 }
 
-/// The vehicle's flight law, chosen once from the scenario's vehicle: u = h(x, y_bar).
-#[derive(Debug, Clone, Copy)]
+/// The vehicle's flight law, chosen once from the scenario's vehicle: u = h(x, y_bar), or
+/// the tracking of a reference trajectory.
+#[derive(Debug, Clone)]
 pub enum FlightLaw {
     /// Seed 000's PD law (29)-(30) on the thrust-vectoring quadrotor.
     TiltQuadPd {
@@ -46,6 +50,8 @@ pub enum FlightLaw {
         /// k1..k4.
         gains: Gains,
     },
+    /// Seed 002's cascade on the X quadrotor.
+    Rpg(Box<RpgLaw>),
 }
 
 impl FlightLaw {
@@ -56,14 +62,34 @@ impl FlightLaw {
                 params: t.params,
                 gains: sc.gains,
             },
+            VehicleConfig::QuadX(q) => Self::Rpg(Box::new(
+                RpgLaw::new(q.params, q.control)
+                    .expect("validation refuses a Q without a stabilising Riccati solution"),
+            )),
         }
     }
 
-    /// Body force and torque for state `x` and command `y`.
-    pub fn wrench(&self, x: &[f64; 12], y: &OutputCommand) -> (Vector3<f64>, Vector3<f64>) {
+    /// Body force and torque at `t_ns` for state `x` (attitude `quat`) and command `y`: a
+    /// position and heading to hold (a trajectory-tracking law holds it as a reference at
+    /// rest).
+    pub fn wrench(
+        &mut self,
+        t_ns: u64,
+        x: &[f64; 12],
+        quat: &[f64; 4],
+        y: &OutputCommand,
+    ) -> (Vector3<f64>, Vector3<f64>) {
         match self {
             Self::TiltQuadPd { params, gains } => {
                 vehicle::tilt_quad::control::pd_control(params, gains, x, y)
+            }
+            Self::Rpg(law) => {
+                let r = FlatOutput {
+                    pos: y.pos_g,
+                    heading: y.euler[2],
+                    ..FlatOutput::default()
+                };
+                law.track(t_ns, &rpg::body_state(x, quat), &|_| r)
             }
         }
     }
@@ -72,6 +98,7 @@ impl FlightLaw {
     pub fn hover_force(&self) -> [f64; 3] {
         match self {
             Self::TiltQuadPd { params, .. } => [0.0, 0.0, params.weight_n()],
+            Self::Rpg(law) => [0.0, 0.0, law.params().weight_n()],
         }
     }
 
@@ -79,6 +106,7 @@ impl FlightLaw {
     pub fn gravity_mps2(&self) -> f64 {
         match self {
             Self::TiltQuadPd { params, .. } => params.gravity_mps2,
+            Self::Rpg(law) => law.gravity_mps2(),
         }
     }
 }
@@ -103,6 +131,8 @@ pub struct ControllerCore {
     descent_rate_mps: f64,
     follower: PlanFollower,
     mission: Mission,
+    /// The reference trajectory, for a trajectory-tracking vehicle.
+    trajectory: Option<TrajectoryConfig>,
     /// Before any setpoint holds: the first estimated position, level.
     hold: Option<OutputCommand>,
     /// The newest wrench computed from an estimate.
@@ -124,6 +154,7 @@ impl ControllerCore {
             descent_rate_mps: sc.fallbacks.descent_rate_mps,
             follower: PlanFollower::default(),
             mission: Mission::default(),
+            trajectory: sc.trajectory.clone(),
             hold: None,
             last: None,
             state: None,
@@ -135,6 +166,27 @@ impl ControllerCore {
     /// The state timeout (ns).
     pub fn timeout_ns(&self) -> u64 {
         self.timeout_ns
+    }
+
+    /// The reference the last command of a trajectory-tracking law tracked
+    /// (`commander/reference`).
+    pub fn reference(&self) -> Option<ipc_types::Reference> {
+        match &self.law {
+            FlightLaw::Rpg(law) => law.reference(),
+            FlightLaw::TiltQuadPd { .. } => None,
+        }
+    }
+
+    /// Rotor telemetry (`plant/esc`), for a law whose torque estimate uses it; false when it
+    /// is refused (not finite).
+    pub fn esc(&mut self, e: &ipc_types::Esc) -> bool {
+        if !e.thrust_n.iter().all(|f| f.is_finite() && f.abs() < 1e5) {
+            return false;
+        }
+        if let FlightLaw::Rpg(law) = &mut self.law {
+            law.esc(e.thrust_n);
+        }
+        true
     }
 
     /// A setpoint of the mission; false when it is rejected.
@@ -202,6 +254,18 @@ impl ControllerCore {
     /// flies a fallback of the ladder, counted as a limit event).
     pub fn step(&mut self, s: &EstimatedState) -> (Wrench, bool) {
         let t = s.header.sim_time_ns;
+        if let (Some(tr), FlightLaw::Rpg(law)) = (&self.trajectory, &mut self.law) {
+            let (f, tq) = law.track(t, &rpg::body_state(&s.x, &s.quat_gb), &|t| tr.sample(t));
+            let w = Wrench {
+                force_b_n: f.into(),
+                torque_b_nm: tq.into(),
+                setpoint_index: u32::MAX,
+                mode: control_mode::NOMINAL,
+                ..Wrench::default()
+            };
+            self.last = Some(w);
+            return (w, true);
+        }
         // Without guidance the follower holds no plan and yields nothing.
         let active = self
             .follower
@@ -223,7 +287,7 @@ impl ControllerCore {
                 (u32::MAX, control_mode::HOLD, y)
             }
         };
-        let (f, tq) = self.law.wrench(&s.x, &y);
+        let (f, tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
         let w = Wrench {
             force_b_n: f.into(),
             torque_b_nm: tq.into(),
@@ -255,7 +319,11 @@ impl ControllerCore {
                 }
                 self.imu.retain(|(t, _, _)| *t > clock_ns);
                 let y = r.descent(clock_ns, self.descent_rate_mps);
-                let (f, t) = self.law.wrench(&r.x(), &y);
+                let x = r.x();
+                let q = vehicle::rotation::quat_to_array(&vehicle::rotation::quat_from_euler(
+                    &Vector3::new(x[3], x[4], x[5]),
+                ));
+                let (f, t) = self.law.wrench(clock_ns, &x, &q, &y);
                 Wrench {
                     force_b_n: f.into(),
                     torque_b_nm: t.into(),

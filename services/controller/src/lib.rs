@@ -17,5 +17,6 @@ pub mod dead_reckoning;
 pub mod mission;
 pub mod node;
 pub mod plan;
+pub mod rpg;
 
 pub use node::run;

@@ -3,7 +3,8 @@
 use crate::core::{ControllerCore, PlanIn};
 use anyhow::Result;
 use ipc_types::{
-    EstimatedState, Imu, Plan, ServiceId, Setpoint, Topic, Wrench, control_mode, service_state,
+    Esc, EstimatedState, Imu, Plan, Reference, ServiceId, Setpoint, Topic, Wrench, control_mode,
+    service_state,
 };
 use runtime::link::InputLink;
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
@@ -30,6 +31,20 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let setpoints = bus.subscriber::<Setpoint>(Topic::CommanderSetpoint)?;
     let mut wrench =
         bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
+    let mut reference = match sc.vehicle.has_topic(Topic::CommanderReference) {
+        true => Some(
+            bus.publisher::<Reference>(Topic::CommanderReference, runtime::delivery_for(sc.mode))?,
+        ),
+        false => None,
+    };
+    let esc = match sc.vehicle {
+        scenario::VehicleConfig::QuadX(q)
+            if q.control.torque_estimate == scenario::quad_x::TorqueEstimate::Esc =>
+        {
+            Some(bus.subscriber_unwoken::<Esc>(Topic::PlantEsc)?)
+        }
+        _ => None,
+    };
     let plans = match sc.guidance {
         Some(_) => Some(bus.subscriber::<Plan>(Topic::GuidancePlan)?),
         None => None,
@@ -66,6 +81,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             let t = m.header.sim_time_ns;
             input.clock(t);
             core.imu(t, m.gyro_radps, m.accel_mps2);
+        }
+        if let Some(sub) = &esc {
+            while let Some(m) = sub.try_recv()? {
+                if !core.esc(&m) {
+                    health.counters().rejected_inputs += 1;
+                }
+            }
         }
         let mut rejected = 0;
         while let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? {
@@ -116,6 +138,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 health.counters().limit_events += 1;
             }
             wrench.publish(h.sim_time_ns, h.source_sim_time_ns, |m| *m = w)?;
+            if let (Some(p), Some(r)) = (&mut reference, core.reference()) {
+                p.publish(h.sim_time_ns, h.source_sim_time_ns, |m| *m = r)?;
+            }
             input.served(h.sim_time_ns);
             health.set_state_at(
                 if w.mode == control_mode::NOMINAL {

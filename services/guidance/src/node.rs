@@ -34,6 +34,9 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         scenario::VehicleConfig::TiltQuad(tq) => {
             ClosedLoop::new(tq.params, sc.gains, g.sample_time_s(), g.substeps)
         }
+        scenario::VehicleConfig::QuadX(_) => {
+            unreachable!("validation refuses [guidance] for a quad-x")
+        }
     };
     let cfg = Config {
         horizon: g.horizon,

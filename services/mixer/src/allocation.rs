@@ -53,8 +53,36 @@ pub struct Allocation {
     pub saturation: u32,
     /// One of [`ipc_types::alloc_method`].
     pub method: u32,
-    /// Cone programs solved.
+    /// Cone programs solved (`quad-x`: iterations of the kappa fixed point).
     pub qp_solves: u32,
+    /// `quad-x`: motor inputs (zero for a tilt-quad).
+    pub motor_input: [f64; 4],
+    /// `quad-x`: rotor thrusts commanded, after saturation (N).
+    pub thrust_n: [f64; 4],
+    /// `quad-x`: rotor thrusts of the unsaturated mixing (N).
+    pub demand_thrust_n: [f64; 4],
+}
+
+impl Default for Allocation {
+    /// Every rotor stopped and untilted, nothing achieved.
+    fn default() -> Self {
+        let off = RotorState {
+            spin_radps: 0.0,
+            eps_rad: 0.0,
+            eta_rad: 0.0,
+        };
+        Self {
+            rotors: [off; 4],
+            demand: [off; 4],
+            achieved: Wrench6::zeros(),
+            saturation: 0,
+            method: 0,
+            qp_solves: 0,
+            motor_input: [0.0; 4],
+            thrust_n: [0.0; 4],
+            demand_thrust_n: [0.0; 4],
+        }
+    }
 }
 
 /// The allocator of one vehicle.
@@ -263,6 +291,7 @@ impl Allocator {
             saturation: flags,
             method,
             qp_solves: solves,
+            ..Allocation::default()
         }
     }
 

@@ -36,6 +36,8 @@ pub enum Mixing {
         /// Whether the bounds are enforced.
         limits: bool,
     },
+    /// Seed 002's X quadrotor: iterative mixing, Algorithm 1, battery compensation.
+    QuadX(crate::quad_x::QuadXMixer),
 }
 
 impl Mixing {
@@ -47,6 +49,9 @@ impl Mixing {
                 params: t.params,
                 limits: t.actuator_limits,
             },
+            VehicleConfig::QuadX(q) => {
+                Self::QuadX(crate::quad_x::QuadXMixer::new(q.params, q.mixing))
+            }
         }
     }
 
@@ -54,6 +59,15 @@ impl Mixing {
     pub fn allocate(&mut self, u: &Wrench6) -> Allocation {
         match self {
             Self::TiltQuad { allocator, .. } => allocator.allocate(u),
+            Self::QuadX(m) => m.allocate(u),
+        }
+    }
+
+    /// Every motor off.
+    fn motors_off(&self) -> Allocation {
+        match self {
+            Self::TiltQuad { .. } => Allocation::default(),
+            Self::QuadX(m) => m.motors_off(),
         }
     }
 
@@ -61,6 +75,7 @@ impl Mixing {
     pub fn weight_n(&self) -> f64 {
         match self {
             Self::TiltQuad { params, .. } => params.weight_n(),
+            Self::QuadX(m) => m.weight_n(),
         }
     }
 
@@ -72,12 +87,15 @@ impl Mixing {
                 params,
                 limits,
             } => *allocator = Allocator::with_failed_rotor(*params, *limits, k, measured),
+            Self::QuadX(_) => {}
         }
     }
 
-    fn allocator(&mut self) -> &mut Allocator {
+    /// The tilt-quad's allocator, for its rotor watch; `None` for a kind without one.
+    fn allocator(&mut self) -> Option<&mut Allocator> {
         match self {
-            Self::TiltQuad { allocator, .. } => allocator,
+            Self::TiltQuad { allocator, .. } => Some(allocator),
+            Self::QuadX(_) => None,
         }
     }
 }
@@ -139,8 +157,8 @@ impl MixerCore {
     /// Rotor telemetry: the rotor taken for failed now, when one is, after which the
     /// allocation runs on the other three.
     pub fn esc(&mut self, m: &Esc) -> Option<usize> {
-        let k = self.rotors.telemetry(m, self.mixing.allocator())?;
-        if self.mixing.allocator().failed_rotor().is_some() {
+        let k = self.rotors.telemetry(m, self.mixing.allocator()?)?;
+        if self.mixing.allocator()?.failed_rotor().is_some() {
             return None;
         }
         self.mixing.fail_rotor(k, rotor_state(m, k));
@@ -179,7 +197,7 @@ impl MixerCore {
             }
         } else {
             match self.failsafe {
-                MixerFailsafe::MotorsOff => (motors_off(), failsafe::MOTORS_OFF),
+                MixerFailsafe::MotorsOff => (self.mixing.motors_off(), failsafe::MOTORS_OFF),
                 MixerFailsafe::Descend => (self.mixing.allocate(&self.descend), failsafe::DESCEND),
             }
         }
@@ -189,6 +207,14 @@ impl MixerCore {
     /// of the step after it.
     pub fn sent(&mut self, t_ns: u64, a: &Allocation) {
         self.rotors.sent(t_ns, &a.rotors);
+    }
+
+    /// A battery measurement (`plant/battery`); false when it is refused.
+    pub fn battery(&mut self, v: f64) -> bool {
+        match &mut self.mixing {
+            Mixing::QuadX(m) => m.battery(v),
+            Mixing::TiltQuad { .. } => false,
+        }
     }
 }
 
@@ -259,23 +285,6 @@ fn rotor_state(m: &Esc, k: usize) -> RotorState {
         spin_radps: m.spin_radps[k],
         eps_rad: m.tilt_eps_rad[k],
         eta_rad: m.tilt_eta_rad[k],
-    }
-}
-
-/// Every rotor stopped, untilted.
-fn motors_off() -> Allocation {
-    let off = RotorState {
-        spin_radps: 0.0,
-        eps_rad: 0.0,
-        eta_rad: 0.0,
-    };
-    Allocation {
-        rotors: [off; 4],
-        demand: [off; 4],
-        achieved: Wrench6::zeros(),
-        saturation: 0,
-        method: 0,
-        qp_solves: 0,
     }
 }
 

@@ -11,5 +11,6 @@
 pub mod allocation;
 pub mod core;
 pub mod node;
+pub mod quad_x;
 
 pub use node::run;

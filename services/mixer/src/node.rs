@@ -3,7 +3,7 @@
 use crate::allocation::Allocation;
 use crate::core::MixerCore;
 use anyhow::Result;
-use ipc_types::{Actuators, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
+use ipc_types::{Actuators, Battery, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
 use runtime::link::InputLink;
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
 
@@ -25,6 +25,9 @@ fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3
     out.saturation = a.saturation;
     out.alloc_method = a.method;
     out.qp_solves = a.qp_solves;
+    out.motor_input = a.motor_input;
+    out.thrust_n = a.thrust_n;
+    out.demand_thrust_n = a.demand_thrust_n;
 }
 
 /// Runs the mixer until SIGINT or SIGTERM.
@@ -44,6 +47,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
     let esc = bus.subscriber_unwoken::<Esc>(Topic::PlantEsc)?;
+    let battery = match scenario.vehicle.has_topic(Topic::PlantBattery) {
+        true => Some(bus.subscriber_unwoken::<Battery>(Topic::PlantBattery)?),
+        false => None,
+    };
     let mut actuators =
         bus.publisher::<Actuators>(Topic::MixerActuators, runtime::delivery_for(scenario.mode))?;
     let _watchdog = runtime::link::watchdog(
@@ -64,6 +71,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             let t = m.header.sim_time_ns;
             link.clock(t);
             core.clock(t);
+        }
+        if let Some(sub) = &battery {
+            while let Some(m) = sub.try_recv()? {
+                if !core.battery(m.voltage_v) {
+                    health.counters().rejected_inputs += 1;
+                }
+            }
         }
         while let Some(m) = esc.try_recv()? {
             if let Some(k) = core.esc(&m) {

@@ -4,51 +4,66 @@
 //! tick's command, and calls [`PlantCore::advance`].
 
 use crate::actuator::Actuators as ActuatorModel;
+use crate::quad_x::QuadXPlant;
 use crate::sensors::{Readings, Sensors};
 use ipc_types::{Actuators, Esc, TICK_NS, Truth};
 use scenario::faults::{Fault, FaultKind};
 use scenario::{Scenario, VehicleConfig};
 use vehicle::Vector3;
-use vehicle::dynamics::{Inertial, RigidBody};
+use vehicle::dynamics::RigidBody;
 use vehicle::rotation::{euler_from_quat, quat_to_array};
 use vehicle::tilt_quad::VehicleParams;
 use vehicle::tilt_quad::rotor::{RotorState, wrench_direct};
 
-/// The vehicle's airframe, chosen once from the scenario's vehicle: what its actuators make
-/// of a command, and the body they move.
-#[derive(Debug, Clone, Copy)]
-pub enum Airframe {
-    /// Seed 000's thrust-vectoring quadrotor: the rotor forces and torques (1)-(2) of the
-    /// tilted rotors.
-    TiltQuad(VehicleParams),
+/// The plant of the scenario's vehicle, its airframe chosen once: one variant a kind.
+pub enum PlantCore {
+    /// Seed 000's thrust-vectoring quadrotor.
+    TiltQuad(Box<TiltQuadPlant>),
+    /// Seed 002's X quadrotor.
+    QuadX(Box<QuadXPlant>),
 }
 
-impl Airframe {
-    /// The airframe of the scenario's vehicle.
-    pub fn of(sc: &Scenario) -> Self {
-        match sc.vehicle {
-            VehicleConfig::TiltQuad(t) => Self::TiltQuad(t.params),
+impl PlantCore {
+    /// The plant of a scenario at t = 0.
+    pub fn new(sc: &Scenario) -> Self {
+        match &sc.vehicle {
+            VehicleConfig::TiltQuad(t) => {
+                Self::TiltQuad(Box::new(TiltQuadPlant::new(sc, t.params)))
+            }
+            VehicleConfig::QuadX(q) => Self::QuadX(Box::new(QuadXPlant::new(sc, q))),
         }
     }
 
-    /// The body force and torque of the rotors' state.
-    pub fn wrench(&self, rotors: &[RotorState; 4]) -> (Vector3<f64>, Vector3<f64>) {
+    /// The truth, the rotor telemetry and the sensor samples of tick `t_ns` (the state the
+    /// last [`PlantCore::advance`] reached).
+    pub fn outputs(&mut self, t_ns: u64) -> TickOutputs {
         match self {
-            Self::TiltQuad(p) => wrench_direct(p, rotors),
+            Self::TiltQuad(p) => p.outputs(t_ns),
+            Self::QuadX(p) => p.outputs(t_ns),
         }
     }
 
-    /// The airframe's actuators (rotor spins and tilts, with the plant's lags and limits).
-    pub fn actuators(&self, sc: &Scenario) -> ActuatorModel {
+    /// The tick's command; false when it is refused (the previous one is held).
+    pub fn command(&mut self, a: &Actuators) -> bool {
         match self {
-            Self::TiltQuad(p) => ActuatorModel::new(*p, sc.plant, sc.vehicle.actuator_limits()),
+            Self::TiltQuad(p) => p.command(a),
+            Self::QuadX(p) => p.command(a),
         }
     }
 
-    /// The rigid body's mass, inertia and gravity.
-    pub fn inertial(&self) -> Inertial {
+    /// Realtime: the tick's command was late (the previous one is held).
+    pub fn late(&mut self) {
         match self {
-            Self::TiltQuad(p) => p.inertial(),
+            Self::TiltQuad(p) => p.late(),
+            Self::QuadX(p) => p.late(),
+        }
+    }
+
+    /// Advances from tick `t_ns` to the next; the mask of clamped actuator values.
+    pub fn advance(&mut self, t_ns: u64) -> u32 {
+        match self {
+            Self::TiltQuad(p) => p.advance(t_ns),
+            Self::QuadX(p) => p.advance(t_ns),
         }
     }
 }
@@ -62,6 +77,8 @@ pub struct TickOutputs {
     pub esc: Esc,
     /// The sensors' samples of the tick.
     pub readings: Readings,
+    /// `plant/battery`, on its period, for a vehicle with a battery.
+    pub battery: Option<ipc_types::Battery>,
 }
 
 /// Whether a command can be applied: finite, spins not negative and below 1e5 rad/s.
@@ -81,9 +98,9 @@ pub fn command_of(a: &Actuators) -> Option<[RotorState; 4]> {
     }))
 }
 
-/// The plant's state.
-pub struct PlantCore {
-    airframe: Airframe,
+/// The plant's state for a `tilt-quad`.
+pub struct TiltQuadPlant {
+    params: VehicleParams,
     body: RigidBody,
     model: ActuatorModel,
     command: [RotorState; 4],
@@ -101,14 +118,13 @@ pub struct PlantCore {
     stuck: [Option<RotorState>; 4],
 }
 
-impl PlantCore {
+impl TiltQuadPlant {
     /// The plant of a scenario at t = 0.
-    pub fn new(sc: &Scenario) -> Self {
-        let airframe = Airframe::of(sc);
-        let model = airframe.actuators(sc);
-        let (force, torque) = airframe.wrench(&model.state);
+    pub fn new(sc: &Scenario, params: VehicleParams) -> Self {
+        let model = ActuatorModel::new(params, sc.plant, sc.vehicle.actuator_limits());
+        let (force, torque) = wrench_direct(&params, &model.state);
         Self {
-            airframe,
+            params,
             body: RigidBody::from_x(&sc.initial),
             command: model.state,
             model,
@@ -165,6 +181,8 @@ impl PlantCore {
         let mut esc = Esc::default();
         for k in 0..4 {
             let r = self.model.state[k];
+            truth.rotor_thrust_n[k] = self.params.kf * r.spin_radps * r.spin_radps;
+            esc.thrust_n[k] = truth.rotor_thrust_n[k];
             truth.spin_radps[k] = r.spin_radps;
             truth.tilt_eps_rad[k] = r.eps_rad;
             truth.tilt_eta_rad[k] = r.eta_rad;
@@ -176,6 +194,7 @@ impl PlantCore {
             truth,
             esc,
             readings,
+            battery: None,
         }
     }
 
@@ -213,7 +232,7 @@ impl PlantCore {
         if self.mask != 0 {
             self.clamp_count += u64::from(self.mask.count_ones());
         }
-        (self.force, self.torque) = self.airframe.wrench(&self.model.state);
+        (self.force, self.torque) = wrench_direct(&self.params, &self.model.state);
         let (mut f_ext_g, mut tau_ext_b) = (Vector3::zeros(), Vector3::zeros());
         for f in &self.perturbations {
             if let Some((fg, tb)) = f.perturbation_at(t_ns) {
@@ -225,7 +244,7 @@ impl PlantCore {
         // wrench is held over the step like the rotors').
         self.external_b = self.body.quat_gb.inverse() * f_ext_g;
         self.body = self.body.rk4_step(
-            &self.airframe.inertial(),
+            &self.params.inertial(),
             &(self.force + self.external_b),
             &(self.torque + tau_ext_b),
             dt,
@@ -245,16 +264,23 @@ mod tests {
         Scenario::parse(&path, &format!("{text}\n{extra}")).expect("valid")
     }
 
-    fn hover(core: &PlantCore) -> Actuators {
-        let Airframe::TiltQuad(p) = &core.airframe;
+    fn hover(core: &TiltQuadPlant) -> Actuators {
+        let p = &core.params;
         Actuators {
             spin_radps: [p.hover_spin_radps(); 4],
             ..Actuators::default()
         }
     }
 
+    fn tilt(sc: &Scenario) -> TiltQuadPlant {
+        let VehicleConfig::TiltQuad(t) = sc.vehicle else {
+            panic!("a tilt-quad scenario")
+        };
+        TiltQuadPlant::new(sc, t.params)
+    }
+
     /// Flies `ticks` on the hover command; the truth of the last tick.
-    fn fly(core: &mut PlantCore, ticks: u64) -> Truth {
+    fn fly(core: &mut TiltQuadPlant, ticks: u64) -> Truth {
         let mut last = Truth::default();
         for k in 0..ticks {
             let t = k * TICK_NS;
@@ -270,7 +296,7 @@ mod tests {
     #[test]
     fn hover_holds_and_a_bad_command_is_refused() {
         let sc = scenario("paper-b.toml", "");
-        let mut c = PlantCore::new(&sc);
+        let mut c = tilt(&sc);
         let t = fly(&mut c, 500);
         assert!((t.pos_g_m[2] - 1.0).abs() < 1e-9, "{:?}", t.pos_g_m);
         let mut bad = hover(&c);
@@ -287,9 +313,9 @@ mod tests {
     fn a_gust_gives_its_impulse() {
         let gust = "[[faults]]\nkind = \"wind-gust\"\nat-s = 0.1\nduration-s = 1.0\nforce-n = [0.0, 10.0, 0.0]\n";
         let sc = scenario("paper-b.toml", gust);
-        let mut c = PlantCore::new(&sc);
+        let mut c = tilt(&sc);
         let t = fly(&mut c, 1200);
-        let m = c.airframe.inertial().mass_kg;
+        let m = c.params.mass_kg;
         assert!(
             (t.vel_g_mps[1] - 5.0 / m).abs() < 1e-3 * 5.0 / m,
             "{:?}",
@@ -306,7 +332,7 @@ mod tests {
         let faults = "[[faults]]\nkind = \"rotor-lost\"\nrotor = 2\nat-s = 0.01\n\
                       [[faults]]\nkind = \"rotor-stuck\"\nrotor = 3\nat-s = 0.01\n";
         let sc = scenario("paper-b.toml", faults);
-        let mut c = PlantCore::new(&sc);
+        let mut c = tilt(&sc);
         fly(&mut c, 10);
         let mut cmd = hover(&c);
         cmd.spin_radps = [500.0; 4];

@@ -3,8 +3,8 @@
 use crate::core::PlantCore;
 use anyhow::Result;
 use ipc_types::{
-    Actuators, Esc, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth, run_command,
-    service_state,
+    Actuators, Battery, Esc, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth,
+    run_command, service_state,
 };
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
@@ -66,6 +66,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut mocap = bus.publisher::<Mocap>(Topic::PlantMocap, delivery)?;
     let mut range = bus.publisher::<Range>(Topic::PlantRange, delivery)?;
     let mut esc = bus.publisher::<Esc>(Topic::PlantEsc, delivery)?;
+    let mut battery = match sc.vehicle.has_topic(Topic::PlantBattery) {
+        true => Some(bus.publisher::<Battery>(Topic::PlantBattery, delivery)?),
+        false => None,
+    };
     let actuators = bus.subscriber::<Actuators>(Topic::MixerActuators)?;
     let control = bus.subscriber::<RunControl>(Topic::LauncherControl)?;
     health.set_state(service_state::READY)?;
@@ -125,6 +129,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         // tick finds the tick's motion capture and range already queued.
         let out = core.outputs(t_ns);
         let (tv, ev, readings) = (out.truth, out.esc, out.readings);
+        if let (Some(p), Some(b)) = (&mut battery, out.battery) {
+            p.publish(t_ns, t_ns, |m| *m = b)?;
+        }
         // The message that starts the chain (the IMU in mode filter, the truth in mode truth)
         // goes last, so consumers that preempt the plant (a chain above it in priority) find
         // everything else of the tick already out; the truth, the tick's own output, goes

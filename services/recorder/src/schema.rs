@@ -88,8 +88,8 @@ mod tests {
 
     #[test]
     fn schema_names_every_field_with_its_type_and_length() {
-        let s = schema_of::<ipc_types::Truth>("fs.plant.Truth.v1");
-        assert_eq!(s["title"], "fs.plant.Truth.v1");
+        let s = schema_of::<ipc_types::Truth>("fs.plant.Truth.v2");
+        assert_eq!(s["title"], "fs.plant.Truth.v2");
         let p = &s["properties"];
         assert_eq!(p["pos_g_m"]["type"], "array");
         assert_eq!(p["pos_g_m"]["minItems"], 3);

@@ -3,8 +3,8 @@
 //! contract, no logic).
 
 use ipc_types::{
-    Actuators, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range, RunControl,
-    Setpoint, Truth, Wrench,
+    Actuators, Battery, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range,
+    Reference, RunControl, Setpoint, Truth, Wrench,
 };
 
 /// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
@@ -41,8 +41,24 @@ corruptible!(
     EstimatedState => |m| m.x[2],
     Setpoint => |m| m.pos_g_m[2],
     Wrench => |m| m.force_b_n[2],
-    Actuators => |m| m.spin_radps[0],
     Plan => |m| m.y_bar[0][2],
-    Esc => |m| m.spin_radps[0];
+    Battery => |m| m.voltage_v,
+    Reference => |m| m.pos_g_m[2];
     Hops, Health, RunControl, Event
 );
+
+/// The command of every vehicle kind: the spin (tilt-quad) and the motor input (quad-x).
+impl Corruptible for Actuators {
+    fn corrupt(&mut self, nan: bool) {
+        self.spin_radps[0] = corrupt_value(nan);
+        self.motor_input[0] = corrupt_value(nan);
+    }
+}
+
+/// The telemetry of every vehicle kind: the spin and the thrust.
+impl Corruptible for Esc {
+    fn corrupt(&mut self, nan: bool) {
+        self.spin_radps[0] = corrupt_value(nan);
+        self.thrust_n[0] = corrupt_value(nan);
+    }
+}

@@ -10,6 +10,7 @@
 mod check;
 pub mod faults;
 pub mod file;
+pub mod quad_x;
 pub mod raw;
 pub mod sensors;
 pub mod units;
@@ -93,6 +94,8 @@ impl TimeMode {
 pub enum VehicleKind {
     /// The thrust-vectoring quadrotor of seed 000.
     TiltQuad,
+    /// The conventional X quadrotor of seed 002.
+    QuadX,
 }
 
 impl VehicleKind {
@@ -100,6 +103,7 @@ impl VehicleKind {
     pub const fn name(self) -> &'static str {
         match self {
             Self::TiltQuad => "tilt-quad",
+            Self::QuadX => "quad-x",
         }
     }
 }
@@ -119,6 +123,8 @@ pub struct TiltQuadConfig {
 pub enum VehicleConfig {
     /// `kind = "tilt-quad"`.
     TiltQuad(TiltQuadConfig),
+    /// `kind = "quad-x"`.
+    QuadX(quad_x::QuadXConfig),
 }
 
 impl VehicleConfig {
@@ -126,6 +132,7 @@ impl VehicleConfig {
     pub const fn kind(&self) -> VehicleKind {
         match self {
             Self::TiltQuad(_) => VehicleKind::TiltQuad,
+            Self::QuadX(_) => VehicleKind::QuadX,
         }
     }
 
@@ -133,6 +140,7 @@ impl VehicleConfig {
     pub const fn gravity_mps2(&self) -> f64 {
         match self {
             Self::TiltQuad(t) => t.params.gravity_mps2,
+            Self::QuadX(q) => q.params.gravity_mps2,
         }
     }
 
@@ -140,13 +148,27 @@ impl VehicleConfig {
     pub const fn mass_kg(&self) -> f64 {
         match self {
             Self::TiltQuad(t) => t.params.mass_kg,
+            Self::QuadX(q) => q.params.mass_kg,
         }
     }
 
-    /// Whether the actuator bounds are enforced.
+    /// Whether the actuator bounds are enforced (a `quad-x`'s are physical: always).
     pub const fn actuator_limits(&self) -> bool {
         match self {
             Self::TiltQuad(t) => t.actuator_limits,
+            Self::QuadX(_) => true,
+        }
+    }
+
+    /// Whether a run of this vehicle has topic `t` (the battery and the reference only for
+    /// the vehicles that have them).
+    pub fn has_topic(&self, t: ipc_types::Topic) -> bool {
+        use ipc_types::Topic;
+        match (self, t) {
+            (Self::QuadX(q), Topic::PlantBattery) => q.params.battery.is_some(),
+            (Self::QuadX(_), Topic::CommanderReference) => true,
+            (_, Topic::PlantBattery | Topic::CommanderReference) => false,
+            _ => true,
         }
     }
 }
@@ -158,6 +180,8 @@ pub struct RotorLimits {
     pub spin_radps: (f64, f64),
     /// Bounds of the two tilt angles (eps, eta) (rad); `None` for rotors that do not tilt.
     pub tilts_rad: Option<[(f64, f64); 2]>,
+    /// Thrust bounds of one rotor (N), at the voltage its map was identified at.
+    pub thrust_n: (f64, f64),
 }
 
 /// One rotor's thrust as the 3D view draws it, body frame.
@@ -187,6 +211,12 @@ impl VehicleConfig {
                         )
                     })
             }
+            Self::QuadX(_) => (euler[0].abs() > 1e-9 || euler[1].abs() > 1e-9).then(|| {
+                format!(
+                    "is a tilted attitude (roll {}, pitch {} rad): a quad-x hovers level only",
+                    euler[0], euler[1]
+                )
+            }),
         }
     }
 
@@ -201,6 +231,15 @@ impl VehicleConfig {
                         (p.eps_min_rad, p.eps_max_rad),
                         (p.eta_min_rad, p.eta_max_rad),
                     ]),
+                    thrust_n: (0.0, p.kf * p.spin_max_radps * p.spin_max_radps),
+                }
+            }
+            Self::QuadX(q) => {
+                let [lo, hi] = q.params.thrust_range_n();
+                RotorLimits {
+                    spin_radps: (0.0, 0.0),
+                    tilts_rad: None,
+                    thrust_n: (lo, hi),
                 }
             }
         }
@@ -228,6 +267,18 @@ impl VehicleConfig {
                     })
                     .collect()
             }
+            Self::QuadX(q) => {
+                // Seed 002 Fig. 2: rotors at (+-l/sqrt2, +-l/sqrt2), 1 front left, 2 front
+                // right, 3 rear right, 4 rear left; thrust along body z.
+                let s = q.params.arm_m * std::f64::consts::FRAC_1_SQRT_2;
+                let at = [[s, s, 0.0], [s, -s, 0.0], [-s, -s, 0.0], [-s, s, 0.0]];
+                (0..4)
+                    .map(|k| RotorThrust {
+                        at_m: at[k],
+                        force_n: [0.0, 0.0, t.rotor_thrust_n[k]],
+                    })
+                    .collect()
+            }
         }
     }
 
@@ -235,6 +286,7 @@ impl VehicleConfig {
     pub fn hover_thrust_per_rotor_n(&self) -> f64 {
         match self {
             Self::TiltQuad(t) => t.params.weight_n() / 4.0,
+            Self::QuadX(q) => q.params.weight_n() / 4.0,
         }
     }
 }
@@ -355,6 +407,20 @@ pub struct Expectations {
     pub recording_complete: Option<bool>,
     /// Exactly this many process restarts happen.
     pub restarts: Option<u32>,
+    /// Trajectory tracking: the RMS of the 3D position error over the scoring window is
+    /// at most this (m).
+    pub tracking_rms_at_most_m: Option<f64>,
+    /// ... and its largest value at most this (m).
+    pub tracking_max_at_most_m: Option<f64>,
+    /// The RMS angle between the true attitude and the reference's (with the drag) over
+    /// the scoring window is at most this (rad).
+    pub attitude_error_rms_at_most_rad: Option<f64>,
+    /// At least this many mixer commands saturate (a scenario made to saturate).
+    pub saturated_ticks_at_least: Option<u64>,
+    /// The battery's lowest measured voltage is at most this (V): the pack discharged.
+    pub battery_min_at_most_v: Option<f64>,
+    /// The altitude error at the end of the scoring window is at most this, in magnitude (m).
+    pub end_altitude_error_at_most_m: Option<f64>,
     /// Not a key: whether the faults drop messages (a complete recording may then have
     /// sequence gaps), set by validation.
     #[serde(skip)]
@@ -673,6 +739,8 @@ pub struct Scenario {
     pub expect: Expectations,
     /// The guidance, when the scenario flies with it.
     pub guidance: Option<GuidanceConfig>,
+    /// The reference trajectory, for a trajectory-tracking vehicle (`quad-x`).
+    pub trajectory: Option<quad_x::TrajectoryConfig>,
 }
 
 impl Scenario {

@@ -28,8 +28,10 @@ pub struct RawScenario {
     pub vehicle: Table,
     /// `[initial]`.
     pub initial: RawInitial,
-    /// `[wayset]`.
-    pub wayset: RawWayset,
+    /// `[wayset]`: the end condition. A trajectory flight may leave it out: it is then
+    /// the trajectory's end, at rest and level, within 5 cm, 0.05 rad, 0.1 m/s and 0.1
+    /// rad/s.
+    pub wayset: Option<RawWayset>,
     /// `[[mission]]`: at least one item, unless `[guidance]` flies the vehicle.
     #[serde(default)]
     pub mission: Vec<RawMissionItem>,
@@ -65,6 +67,9 @@ pub struct RawScenario {
     /// `[mixer]`; all defaults when left out.
     #[serde(default)]
     pub mixer: RawMixer,
+    /// `[trajectory]`: what a trajectory-tracking vehicle (`quad-x`) flies; its `kind`
+    /// chooses the rest ([`crate::quad_x::RawTrajectory`]).
+    pub trajectory: Option<Table>,
 }
 
 /// `[realtime.<service>]`, `<service>` one of plant, estimator, controller, mixer, guidance,
@@ -83,6 +88,8 @@ pub struct RawRealtime {
 pub enum RawVehicle {
     /// `kind = "tilt-quad"`.
     TiltQuad(RawTiltQuad),
+    /// `kind = "quad-x"`.
+    QuadX(crate::quad_x::RawQuadX),
 }
 
 /// `[vehicle] kind = "tilt-quad"`: the parameters of seed 000 section 4.
@@ -372,6 +379,12 @@ pub struct RawMixer {
     /// See `rotor-fault-spin-radps` (`rotor-fault-s`).
     #[serde(default, rename = "rotor-fault-s", with = "units::opt_seconds")]
     pub rotor_fault_ns: Option<u64>,
+    /// `quad-x`: `"priorities"` (seed 002 Algorithm 1, default) or `"clip"`.
+    pub saturation: Option<crate::quad_x::SaturationName>,
+    /// `quad-x`: Algorithm 1's assured yaw torque eta_z,assured (N m). Default 0.
+    pub eta_z_assured_nm: Option<f64>,
+    /// `quad-x`: battery-voltage compensation (65). Default true (with a battery).
+    pub battery_compensation: Option<bool>,
 }
 
 /// `[run]`.
@@ -489,6 +502,46 @@ pub struct RawController {
     pub state_timeout_ns: Option<u64>,
     /// Descent rate of that fallback (m/s). Default 0.5.
     pub descent_rate_mps: Option<f64>,
+    /// `quad-x`: diag(K_pos) of seed 002 (48) (1/s^2). Default [10, 10, 15].
+    pub k_pos: Option<[f64; 3]>,
+    /// `quad-x`: diag(K_vel) (1/s). Default [4, 4, 6].
+    pub k_vel: Option<[f64; 3]>,
+    /// `quad-x`: k_rp of (59) (1/s). Default 12.
+    pub k_rp: Option<f64>,
+    /// `quad-x`: k_y of (59) (1/s). Default 5.
+    pub k_y: Option<f64>,
+    /// `quad-x`: diag(Q) of the body-rate LQR (61), R = I. Default
+    /// [0.1, 0.1, 0.1, 0.01, 0.01, 0.01].
+    pub lqr_q: Option<[f64; 6]>,
+    /// `quad-x`: the drag terms in the reference inputs and the law. Default true.
+    pub drag_compensation: Option<bool>,
+    /// `quad-x`: look-ahead of the state predictor over the actuation and computation
+    /// delay (s). Default 0 (no predictor).
+    pub delay_compensation_s: Option<f64>,
+    /// `quad-x`: the torque estimate of (63), `"model"` (default) or `"esc"`.
+    pub torque_estimate: Option<crate::quad_x::TorqueEstimate>,
+}
+
+/// The `[controller]` keys of each vehicle kind, for the refusal of another kind's.
+pub(crate) fn controller_keys(c: &RawController) -> (Vec<&'static str>, Vec<&'static str>) {
+    let tilt = [
+        ("k1", c.k1.is_some()),
+        ("k2", c.k2.is_some()),
+        ("k3", c.k3.is_some()),
+        ("k4", c.k4.is_some()),
+    ];
+    let quad = [
+        ("k-pos", c.k_pos.is_some()),
+        ("k-vel", c.k_vel.is_some()),
+        ("k-rp", c.k_rp.is_some()),
+        ("k-y", c.k_y.is_some()),
+        ("lqr-q", c.lqr_q.is_some()),
+        ("drag-compensation", c.drag_compensation.is_some()),
+        ("delay-compensation-s", c.delay_compensation_s.is_some()),
+        ("torque-estimate", c.torque_estimate.is_some()),
+    ];
+    let given = |v: &[(&'static str, bool)]| v.iter().filter(|k| k.1).map(|k| k.0).collect();
+    (given(&tilt), given(&quad))
 }
 
 /// A `ScenarioError::Parse` from serde's error at `key`: a missing field is named in the
@@ -559,6 +612,7 @@ pub fn vehicle(file: &Path, table: Table) -> Result<RawVehicle, ScenarioError> {
     let (kind, rest) = tagged(file, "vehicle", "kind", table)?;
     Ok(match kind {
         VehicleKind::TiltQuad => RawVehicle::TiltQuad(decode(file, "vehicle", rest)?),
+        VehicleKind::QuadX => RawVehicle::QuadX(decode(file, "vehicle", rest)?),
     })
 }
 

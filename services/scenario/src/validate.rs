@@ -41,7 +41,12 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
     let mode = r.run.mode;
     let fallbacks = fallbacks(&c, &r)?;
     run_name(&c, &r.run.name)?;
-    let vehicle = vehicle(&c, raw::vehicle(path, r.vehicle)?)?;
+    let vehicle = vehicle(
+        &c,
+        raw::vehicle(path, r.vehicle.clone())?,
+        &r.controller,
+        &r.mixer,
+    )?;
     let faults = r
         .faults
         .into_iter()
@@ -69,10 +74,87 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .into_iter()
         .flatten()
         .collect();
-    if r.mission.is_empty() && r.guidance.is_none() {
+    let initial = initial(&c, &r.initial)?;
+    let (_, time_limit_ns) = end(&c, &r.end)?;
+    let trajectory = match (&vehicle, r.trajectory.clone()) {
+        (VehicleConfig::QuadX(q), Some(t)) => Some(crate::quad_x::trajectory(
+            &c,
+            &crate::quad_x::raw(path, t)?,
+            [initial[0], initial[1], initial[2]],
+            q,
+            time_limit_ns,
+        )?),
+        (VehicleConfig::QuadX(_), None) => {
+            return Err(c.fail(
+                "trajectory",
+                "a quad-x tracks a reference trajectory: the scenario needs a [trajectory] table",
+            ));
+        }
+        (v, Some(_)) => {
+            return Err(c.fail(
+                "trajectory",
+                format!(
+                    "a {} flies [[mission]] setpoints or the guidance, not a trajectory",
+                    v.kind().name()
+                ),
+            ));
+        }
+        (_, None) => None,
+    };
+    if let VehicleConfig::QuadX(_) = vehicle {
+        if !r.mission.is_empty() {
+            return Err(c.fail(
+                "mission",
+                "a quad-x flies its [trajectory]; [[mission]] setpoints are for a tilt-quad",
+            ));
+        }
+        if initial[3..5]
+            .iter()
+            .chain(&initial[6..])
+            .any(|v| v.abs() > 0.0)
+        {
+            return Err(c.fail(
+                "initial",
+                "a quad-x starts at rest and level on its trajectory (euler-rad roll and pitch, velocity-mps and body-rates-radps zero)",
+            ));
+        }
+    } else if r.mission.is_empty() && r.guidance.is_none() {
         return Err(c.fail(
             "mission",
             "needs at least one [[mission]] item (or a [guidance] table)",
+        ));
+    }
+    let tracking_keys = [
+        (
+            "tracking-rms-at-most-m",
+            expect.tracking_rms_at_most_m.is_some(),
+        ),
+        (
+            "tracking-max-at-most-m",
+            expect.tracking_max_at_most_m.is_some(),
+        ),
+        (
+            "attitude-error-rms-at-most-rad",
+            expect.attitude_error_rms_at_most_rad.is_some(),
+        ),
+        (
+            "end-altitude-error-at-most-m",
+            expect.end_altitude_error_at_most_m.is_some(),
+        ),
+    ];
+    if trajectory.is_none()
+        && let Some((k, _)) = tracking_keys.iter().find(|k| k.1)
+    {
+        return Err(c.fail(
+            &format!("expect.{k}"),
+            "needs a [trajectory] to score tracking on",
+        ));
+    }
+    if expect.battery_min_at_most_v.is_some() && !vehicle.has_topic(ipc_types::Topic::PlantBattery)
+    {
+        return Err(c.fail(
+            "expect.battery-min-at-most-v",
+            "needs a vehicle with a battery",
         ));
     }
     let (hold_ns, time_limit_ns) = end(&c, &r.end)?;
@@ -83,8 +165,21 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         mode,
         seed: r.run.seed,
         vehicle,
-        initial: initial(&c, &r.initial)?,
-        wayset: wayset(&c, &r.wayset, &vehicle)?,
+        initial,
+        wayset: match (&r.wayset, &trajectory) {
+            (Some(w), _) => wayset(&c, w, &vehicle)?,
+            (None, Some(t)) => {
+                let end = t.trajectory.sample(t.trajectory.duration_s());
+                Wayset {
+                    center: cat4(end.pos.into(), [0.0, 0.0, end.heading], [0.0; 3], [0.0; 3]),
+                    half_width: cat4([0.05; 3], [0.05; 3], [0.1; 3], [0.1; 3]),
+                }
+            }
+            (None, None) => {
+                return Err(c.fail("wayset", "missing: the scenario needs its [wayset]"));
+            }
+        },
+        trajectory,
         hold_ns,
         time_limit_ns,
         mission: mission(&c, &r.mission)?,
@@ -112,9 +207,69 @@ fn run_name(c: &Checker, name: &str) -> Result<(), ScenarioError> {
     Ok(())
 }
 
-fn vehicle(c: &Checker, v: RawVehicle) -> Result<VehicleConfig, ScenarioError> {
+fn vehicle(
+    c: &Checker,
+    v: RawVehicle,
+    ctl: &raw::RawController,
+    mix: &raw::RawMixer,
+) -> Result<VehicleConfig, ScenarioError> {
+    let (tilt_keys, quad_keys) = raw::controller_keys(ctl);
+    let foreign = |keys: &[&str], table: &str, kind: &str| match keys.first() {
+        Some(k) => Err(c.fail(
+            &format!("{table}.{k}"),
+            format!("is not a key of a {kind} (see the kind's keys in the scenario reference)"),
+        )),
+        None => Ok(()),
+    };
     match v {
-        RawVehicle::TiltQuad(v) => Ok(VehicleConfig::TiltQuad(tilt_quad(c, &v)?)),
+        RawVehicle::TiltQuad(v) => {
+            foreign(&quad_keys, "controller", "tilt-quad")?;
+            let mix_keys: Vec<&str> = [
+                ("saturation", mix.saturation.is_some()),
+                ("eta-z-assured-nm", mix.eta_z_assured_nm.is_some()),
+                ("battery-compensation", mix.battery_compensation.is_some()),
+            ]
+            .iter()
+            .filter(|k| k.1)
+            .map(|k| k.0)
+            .collect();
+            foreign(&mix_keys, "mixer", "tilt-quad")?;
+            Ok(VehicleConfig::TiltQuad(tilt_quad(c, &v)?))
+        }
+        RawVehicle::QuadX(v) => {
+            foreign(&tilt_keys, "controller", "quad-x")?;
+            let mix_keys: Vec<&str> = [
+                (
+                    "rotor-fault-spin-radps",
+                    mix.rotor_fault_spin_radps.is_some(),
+                ),
+                ("rotor-fault-tilt-rad", mix.rotor_fault_tilt_rad.is_some()),
+                ("rotor-fault-s", mix.rotor_fault_ns.is_some()),
+            ]
+            .iter()
+            .filter(|k| k.1)
+            .map(|k| k.0)
+            .collect();
+            foreign(&mix_keys, "mixer", "quad-x")?;
+            let ctl = crate::quad_x::RawRpgController {
+                k_pos: ctl.k_pos,
+                k_vel: ctl.k_vel,
+                k_rp: ctl.k_rp,
+                k_y: ctl.k_y,
+                lqr_q: ctl.lqr_q,
+                drag_compensation: ctl.drag_compensation,
+                delay_compensation_s: ctl.delay_compensation_s,
+                torque_estimate: ctl.torque_estimate,
+            };
+            let mix = crate::quad_x::RawQuadXMixer {
+                saturation: mix.saturation,
+                eta_z_assured_nm: mix.eta_z_assured_nm,
+                battery_compensation: mix.battery_compensation,
+            };
+            Ok(VehicleConfig::QuadX(crate::quad_x::validate(
+                c, &v, &ctl, &mix,
+            )?))
+        }
     }
 }
 
@@ -804,6 +959,24 @@ fn expect(c: &Checker, e: &Expectations, faults: &[Fault]) -> Result<Expectation
     if let Some(w) = e.wayset_within_ns {
         positive_ns(c, "expect.wayset-within-s", w)?;
     }
+    for (key, v) in [
+        ("expect.tracking-rms-at-most-m", e.tracking_rms_at_most_m),
+        ("expect.tracking-max-at-most-m", e.tracking_max_at_most_m),
+        (
+            "expect.end-altitude-error-at-most-m",
+            e.end_altitude_error_at_most_m,
+        ),
+    ] {
+        if let Some(v) = v {
+            c.positive(key, &[v], FAR_M)?;
+        }
+    }
+    if let Some(v) = e.attitude_error_rms_at_most_rad {
+        c.positive("expect.attitude-error-rms-at-most-rad", &[v], PI)?;
+    }
+    if let Some(v) = e.battery_min_at_most_v {
+        c.positive("expect.battery-min-at-most-v", &[v], 100.0)?;
+    }
     // Counts of a run: at most one per tick of the longest run, an hour.
     let counts = [
         (
@@ -811,6 +984,10 @@ fn expect(c: &Checker, e: &Expectations, faults: &[Fault]) -> Result<Expectation
             e.saturated_commands_at_most,
         ),
         ("expect.plant-clamps-at-most", e.plant_clamps_at_most),
+        (
+            "expect.saturated-ticks-at-least",
+            e.saturated_ticks_at_least,
+        ),
         (
             "expect.guidance-deadline-misses-at-most",
             e.guidance_deadline_misses_at_most,
@@ -838,6 +1015,12 @@ fn guidance(
     // kind it has no model for is refused here, before anything starts.
     match vehicle {
         VehicleConfig::TiltQuad(_) => {}
+        VehicleConfig::QuadX(_) => {
+            return Err(c.fail(
+                "guidance",
+                "the guidance has no prediction model of a quad-x yet: it flies its [trajectory]",
+            ));
+        }
     }
     let mut last = None;
     for (k, b) in g.budget_changes.iter().enumerate() {

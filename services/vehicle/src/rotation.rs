@@ -135,3 +135,9 @@ mod tests {
         }
     }
 }
+
+/// The unit quaternion `[w, x, y, z]` of a rotation matrix (body to ground).
+pub fn quat_of_matrix(r: &nalgebra::Matrix3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r));
+    quat_to_array(&q)
+}

@@ -76,7 +76,17 @@ fn loads(
     }
 }
 
-fn derivative(p: &QuadXParams, s: &Raw, target: &[f64; 4]) -> Raw {
+/// An external force (ground frame, N) and torque (body frame, N m) on the body: gusts and
+/// pushes of the scenario's perturbations.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct External {
+    /// Force, ground frame (N).
+    pub force_g: Vector3<f64>,
+    /// Torque, body frame (N m).
+    pub torque_b: Vector3<f64>,
+}
+
+fn derivative(p: &QuadXParams, s: &Raw, target: &[f64; 4], ext: &External) -> Raw {
     let rot = UnitQuaternion::from_quaternion(s.quat)
         .to_rotation_matrix()
         .into_inner();
@@ -86,9 +96,10 @@ fn derivative(p: &QuadXParams, s: &Raw, target: &[f64; 4]) -> Raw {
     let alpha = p.motor_time_constant_s;
     Raw {
         pos: s.vel,
-        vel: rot * l.force_b / p.mass_kg - Vector3::new(0.0, 0.0, p.gravity_mps2),
+        vel: (rot * l.force_b + ext.force_g) / p.mass_kg - Vector3::new(0.0, 0.0, p.gravity_mps2),
         quat: s.quat * Quaternion::from_parts(0.0, s.omega) * 0.5,
-        omega: (l.rotor_torque_b + l.aero_torque_b - s.omega.cross(&jw)).component_div(&j),
+        omega: (l.rotor_torque_b + l.aero_torque_b + ext.torque_b - s.omega.cross(&jw))
+            .component_div(&j),
         f: std::array::from_fn(|i| (target[i] - s.f[i]) / alpha),
     }
 }
@@ -109,7 +120,7 @@ impl QuadXState {
 
     /// One RK4 step of `h` with the rotor thrust targets (the thrust each motor's input
     /// produces at the battery's voltage) held.
-    pub fn rk4_step(&self, p: &QuadXParams, target: &[f64; 4], h: f64) -> Self {
+    pub fn rk4_step(&self, p: &QuadXParams, target: &[f64; 4], ext: &External, h: f64) -> Self {
         let s0 = Raw {
             pos: self.body.pos_g,
             vel: self.body.vel_g,
@@ -117,10 +128,10 @@ impl QuadXState {
             omega: self.body.omega_b,
             f: self.thrust_n,
         };
-        let k1 = derivative(p, &s0, target);
-        let k2 = derivative(p, &s0.add(&k1, h / 2.0), target);
-        let k3 = derivative(p, &s0.add(&k2, h / 2.0), target);
-        let k4 = derivative(p, &s0.add(&k3, h), target);
+        let k1 = derivative(p, &s0, target, ext);
+        let k2 = derivative(p, &s0.add(&k1, h / 2.0), target, ext);
+        let k3 = derivative(p, &s0.add(&k2, h / 2.0), target, ext);
+        let k4 = derivative(p, &s0.add(&k3, h), target, ext);
         let mut sum = k1;
         for (k, w) in [(&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
             sum = Raw {

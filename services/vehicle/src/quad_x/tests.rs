@@ -109,7 +109,7 @@ fn reference_inputs_fly_the_plant_model_open_loop() {
         let (fm, _) = rotor_thrusts(tm);
         let target: [f64; 4] =
             std::array::from_fn(|i| fm[i] + p.motor_time_constant_s * (fb[i] - fa[i]) / 2e-4);
-        x = x.rk4_step(&p, &target, dt);
+        x = x.rk4_step(&p, &target, &Default::default(), dt);
         worst = worst.max((x.body.pos_g - tr.sample(t + dt).pos).norm());
     }
     assert!(worst < 0.01, "open-loop error {worst} m");
@@ -128,7 +128,7 @@ fn reference_inputs_fly_the_plant_model_open_loop() {
         let r = reference_inputs(&tr.sample(t), [0.0; 3], 0.0, p.gravity_mps2, None);
         let eta = j * r.omega_dot + r.omega.cross(&(j * r.omega));
         let (f, _) = mix_iterative(&p, &eta, r.thrust_cmd);
-        y = y.rk4_step(&p, &f, dt);
+        y = y.rk4_step(&p, &f, &Default::default(), dt);
         worst_nodrag = worst_nodrag.max((y.body.pos_g - tr.sample(t + dt / 2.0).pos).norm());
     }
     eprintln!(
