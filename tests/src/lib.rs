@@ -365,6 +365,17 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("rotor-lost", "be621de78e3fe097"),
     ("rotor-stuck", "6f3d9f9ac33b6974"),
     ("wind-gust", "7903fee85bc00f16"),
+    ("quadx-hover", "c95ba0f94c035168"),
+    ("quadx-circle", "b7e5070d82279293"),
+    ("quadx-circle-nocomp", "ae1909ed4e917283"),
+    ("quadx-lemniscate", "c4b84f1da1fdf8f5"),
+    ("quadx-lemniscate-nocomp", "ca184817b2342d30"),
+    ("quadx-lemniscate-predictor", "bdf42803f5544201"),
+    ("quadx-saturation", "7b67c7fca426f06d"),
+    ("quadx-saturation-clip", "07f84071488f1ec1"),
+    ("quadx-battery", "13296b8fd645c4de"),
+    ("quadx-battery-nocomp", "a0137b550057eb25"),
+    ("quadx-sensors", "5658e7b92c6f22ca"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

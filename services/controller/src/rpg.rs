@@ -30,6 +30,9 @@ pub struct RpgLaw {
     k_lqr: SMatrix<f64, 3, 6>,
     /// The torque the motors are making (N m): the estimate of (63).
     eta: Vector3<f64>,
+    /// The mass-normalised collective thrust the motors are making (m/s^2), by the same
+    /// first-order response, for the predictor.
+    thrust: f64,
     /// The last torque commanded, and its tick.
     last: Option<(u64, Vector3<f64>, f64)>,
     /// The newest rotor thrusts reported (`plant/esc`).
@@ -47,6 +50,7 @@ impl RpgLaw {
             params,
             control,
             eta: Vector3::zeros(),
+            thrust: params.gravity_mps2,
             last: None,
             esc: None,
             reference: None,
@@ -82,20 +86,21 @@ impl RpgLaw {
             self.eta = torque_of(&self.params, &f);
             return self.eta;
         }
-        if let Some((t0, eta_cmd, _)) = self.last
+        if let Some((t0, eta_cmd, c_cmd)) = self.last
             && t_ns > t0
         {
             let dt = (t_ns - t0) as f64 * 1e-9;
             let k = 1.0 - (-dt / self.params.motor_time_constant_s).exp();
             self.eta += k * (eta_cmd - self.eta);
+            self.thrust += k * (c_cmd - self.thrust);
         }
         self.eta
     }
 
-    /// Predicts state `s` `tau` ahead under the torque estimate relaxing toward the last
-    /// command and the last collective thrust (the state predictor of section 4.3).
+    /// Predicts state `s` `tau` ahead under the torque and thrust estimates relaxing toward
+    /// the last commands through the motors' response (the state predictor of section 4.3).
     fn predict(&self, s: &BodyState, tau: f64) -> BodyState {
-        let Some((_, eta_cmd, c)) = self.last else {
+        let Some((_, eta_cmd, c_cmd)) = self.last else {
             return *s;
         };
         let p = &self.params;
@@ -108,19 +113,28 @@ impl RpgLaw {
         let steps = (tau / 1e-3).ceil().max(1.0) as usize;
         let h = tau / steps as f64;
         let k = 1.0 - (-h / p.motor_time_constant_s).exp();
+        let k_h = if self.control.drag_compensation {
+            p.drag.k_h
+        } else {
+            0.0
+        };
         let mut x = *s;
         let mut eta = self.eta;
+        let mut c = self.thrust;
         for _ in 0..steps {
             let rot = x.quat.to_rotation_matrix().into_inner();
             let v_b = rot.transpose() * x.vel;
-            let acc = rot * (Vector3::new(0.0, 0.0, c) - d.component_mul(&v_b))
-                - Vector3::new(0.0, 0.0, p.gravity_mps2);
+            let vh = v_b[0] + v_b[1];
+            let thrust = Vector3::new(0.0, 0.0, c + k_h * vh * vh);
+            let acc =
+                rot * (thrust - d.component_mul(&v_b)) - Vector3::new(0.0, 0.0, p.gravity_mps2);
             let w_dot = (eta - x.omega.cross(&j.component_mul(&x.omega))).component_div(&j);
             x.pos += x.vel * h + 0.5 * acc * h * h;
             x.vel += acc * h;
             x.quat *= UnitQuaternion::from_scaled_axis(x.omega * h + 0.5 * w_dot * h * h);
             x.omega += w_dot * h;
             eta += k * (eta_cmd - eta);
+            c += k * (c_cmd - c);
         }
         x
     }

@@ -26,6 +26,7 @@ pub fn valid(w: &Wrench) -> bool {
 }
 
 /// The vehicle's control allocation, chosen once from the scenario's vehicle.
+#[allow(clippy::large_enum_variant)] // chosen once per process
 pub enum Mixing {
     /// Seed 000's thrust-vectoring quadrotor: u = Gamma z under the spin and tilt bounds.
     TiltQuad {

@@ -234,10 +234,13 @@ pub fn record(
         sink: &mut sink,
         truth_views: Some(truth_views(vehicle)),
         sources: Vec::new(),
+        // A run's recorder knows its vehicle: the topics its kind does not have (a battery,
+        // a reference) are not waited for; an attached one records whatever it finds.
         skip: |t: Topic| {
             t == Topic::Health(ServiceId::Recorder)
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
+                || vehicle.is_some_and(|v| !v.has_topic(t))
         },
     };
     ipc_types::visit_topics(&mut topics)?;

@@ -120,6 +120,7 @@ pub struct TiltQuadConfig {
 /// The vehicle of a scenario, one variant a kind. Each service chooses its part of the
 /// vehicle (airframe, flight law, allocation, prediction model) from it once.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)] // chosen once per process
 pub enum VehicleConfig {
     /// `kind = "tilt-quad"`.
     TiltQuad(TiltQuadConfig),

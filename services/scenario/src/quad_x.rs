@@ -561,11 +561,11 @@ pub struct TrajectoryConfig {
 }
 
 impl TrajectoryConfig {
-    /// The reference at run time `t_ns` (the trajectory's start before it starts, its end
-    /// after it ends).
+    /// The reference at run time `t_ns` (the trajectory's start at rest before it starts,
+    /// its end at rest after it ends).
     pub fn sample(&self, t_ns: u64) -> vehicle::trajectory::FlatOutput {
         let t = (t_ns as f64 - self.start_ns as f64) * 1e-9;
-        self.trajectory.sample(t.max(0.0))
+        self.trajectory.sample(t)
     }
 
     /// When it ends (ns of the run).

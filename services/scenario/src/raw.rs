@@ -85,6 +85,7 @@ pub struct RawRealtime {
 
 /// `[vehicle]`, by `kind`.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // chosen once per process
 pub enum RawVehicle {
     /// `kind = "tilt-quad"`.
     TiltQuad(RawTiltQuad),

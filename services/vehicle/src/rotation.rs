@@ -79,6 +79,12 @@ pub fn wrap_angle(a: f64) -> f64 {
     w
 }
 
+/// The unit quaternion `[w, x, y, z]` of a rotation matrix (body to ground).
+pub fn quat_of_matrix(r: &nalgebra::Matrix3<f64>) -> [f64; 4] {
+    let q = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r));
+    quat_to_array(&q)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,10 +140,4 @@ mod tests {
             assert!((turns - turns.round()).abs() < 1e-12, "{a} -> {w}");
         }
     }
-}
-
-/// The unit quaternion `[w, x, y, z]` of a rotation matrix (body to ground).
-pub fn quat_of_matrix(r: &nalgebra::Matrix3<f64>) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r));
-    quat_to_array(&q)
 }

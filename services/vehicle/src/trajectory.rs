@@ -245,10 +245,14 @@ impl MinSnap {
         })
     }
 
-    /// Derivatives 0..=4 of axis `axis` at `t` (held at the ends outside the time range).
+    /// Derivatives 0..=4 of axis `axis` at `t`; outside the time range, the end's value
+    /// at rest (the polynomials' snap does not vanish at the ends, a path held there does).
     pub fn axis(&self, axis: usize, t: f64) -> [f64; 5] {
         let end = *self.times.last().unwrap_or(&0.0);
-        let t = t.clamp(0.0, end);
+        if t < 0.0 || t > end {
+            let v = self.axis(axis, t.clamp(0.0, end))[0];
+            return [v, 0.0, 0.0, 0.0, 0.0];
+        }
         let i = self.times[1..]
             .iter()
             .position(|&ti| t <= ti)

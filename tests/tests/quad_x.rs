@@ -1,0 +1,238 @@
+//! The X quadrotor of seed 002 end to end, in lockstep: every quad-x scenario meets its
+//! expectations, and the comparisons of the quad-x issue hold between them (drag
+//! compensation, Algorithm 1 against clipping, battery compensation, the delay predictor);
+//! the recording holds the reference and the battery; a trajectory or a key the vehicle
+//! cannot take is refused before anything starts.
+
+use e2e::{count, launcher, num, recorded, recording, run_id, start_json, variant};
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(300);
+
+const SCENARIOS: [&str; 11] = [
+    "quadx-hover",
+    "quadx-circle",
+    "quadx-circle-nocomp",
+    "quadx-lemniscate",
+    "quadx-lemniscate-nocomp",
+    "quadx-lemniscate-predictor",
+    "quadx-saturation",
+    "quadx-saturation-clip",
+    "quadx-battery",
+    "quadx-battery-nocomp",
+    "quadx-sensors",
+];
+
+fn tracking(j: &serde_json::Value, key: &str) -> f64 {
+    j["tracking"][key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("tracking.{key} missing in {j}"))
+}
+
+#[test]
+fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
+    let mut runs = BTreeMap::new();
+    for name in &SCENARIOS {
+        // `launcher start` exits non-zero when an expectation fails: start_json asserts 0.
+        let j = start_json(
+            &format!("{name}.toml"),
+            &run_id(&format!("qx-{name}")),
+            &["--no-record"],
+            WATCHDOG,
+        );
+        assert_eq!(j["expectations_met"], true, "{name}: {j}");
+        runs.insert(*name, j);
+    }
+    let rms = |n: &str| tracking(&runs[n], "position_rms_m");
+    // Drag compensation: at most a tenth of the error without (the issue's test), on the
+    // circle and the lemniscate.
+    assert!(
+        rms("quadx-circle") <= 0.1 * rms("quadx-circle-nocomp"),
+        "circle: {} vs {}",
+        rms("quadx-circle"),
+        rms("quadx-circle-nocomp")
+    );
+    assert!(rms("quadx-lemniscate") <= 0.1 * rms("quadx-lemniscate-nocomp"));
+    // The uncompensated flights are off by about what the issue's independent simulation
+    // finds (17 cm and 12.5 cm): within 30 %.
+    assert!(
+        (rms("quadx-circle-nocomp") / 0.17 - 1.0).abs() < 0.3,
+        "{}",
+        rms("quadx-circle-nocomp")
+    );
+    assert!((rms("quadx-lemniscate-nocomp") / 0.125 - 1.0).abs() < 0.3);
+    // The predictor removes most of what the 20 ms motor lag leaves.
+    assert!(rms("quadx-lemniscate-predictor") < 0.5 * rms("quadx-lemniscate"));
+    // Algorithm 1 keeps the vehicle where clipping loses it; both saturate.
+    let sat = &runs["quadx-saturation"];
+    let clip = &runs["quadx-saturation-clip"];
+    assert!(count(sat, "saturated_ticks") >= 100 && count(clip, "saturated_ticks") >= 100);
+    assert!(tracking(sat, "position_max_m") < 0.25 * tracking(clip, "position_max_m"));
+    assert!(num(sat, "attitude_error_rms_rad") < num(clip, "attitude_error_rms_rad"));
+    assert_eq!(sat["reached_wayset"], true);
+    // Battery compensation: the altitude at the end of the discharge.
+    let alt = |n: &str| tracking(&runs[n], "end_altitude_error_m").abs();
+    assert!(
+        alt("quadx-battery") < 0.05 * alt("quadx-battery-nocomp"),
+        "{} vs {}",
+        alt("quadx-battery"),
+        alt("quadx-battery-nocomp")
+    );
+    for n in ["quadx-battery", "quadx-battery-nocomp"] {
+        let v = num(&runs[n], "battery_min_v");
+        assert!((10.7..11.0).contains(&v), "{n}: the pack ends at {v} V");
+    }
+    // On the filter: at most 1 cm.
+    assert!(rms("quadx-sensors") <= 0.01);
+    // Lockstep is deterministic: the hover again flies the same truth.
+    let again = start_json(
+        "quadx-hover.toml",
+        &run_id("qx-hover-again"),
+        &["--no-record"],
+        WATCHDOG,
+    );
+    assert_eq!(again["truth_digest"], runs["quadx-hover"]["truth_digest"]);
+}
+
+#[test]
+fn the_recording_holds_the_reference_the_battery_and_the_motor_inputs() {
+    let id = run_id("qx-record");
+    let j = start_json("quadx-circle.toml", &id, &[], WATCHDOG);
+    assert_eq!(j["recording_complete"], true, "{j}");
+    let bytes = recording(&id);
+    let reference = recorded(&bytes, "/commander/reference");
+    let truth = recorded(&bytes, "/plant/truth");
+    assert!(
+        reference.len() + 5 >= truth.len(),
+        "{} references for {} truths",
+        reference.len(),
+        truth.len()
+    );
+    // At cruise the reference is on the circle at 4 m/s.
+    let at = |t_ns: u64| {
+        reference
+            .iter()
+            .find(|m| e2e::sim_ns(m) == t_ns)
+            .unwrap_or_else(|| panic!("no reference at {t_ns}"))
+    };
+    let r = at(10_000_000_000);
+    let p = e2e::floats(r, "pos_g_m");
+    let v = e2e::floats(r, "vel_g_mps");
+    assert!(((p[0] * p[0] + p[1] * p[1]).sqrt() - 1.8).abs() < 1e-9 && (p[2] - 1.0).abs() < 1e-12);
+    assert!(((v[0] * v[0] + v[1] * v[1]).sqrt() - 4.0).abs() < 1e-9);
+    // The battery at 100 Hz, falling.
+    let battery = recorded(&bytes, "/plant/battery");
+    let n = truth.len() as f64 / 10.0;
+    assert!(
+        (battery.len() as f64 - n).abs() <= 2.0,
+        "{} battery samples",
+        battery.len()
+    );
+    let v0 = battery[0]["voltage_v"].as_f64().expect("a voltage");
+    let v1 = battery.last().expect("samples")["voltage_v"]
+        .as_f64()
+        .expect("a voltage");
+    assert!(v0 > 12.2 && v1 < v0, "{v0} -> {v1}");
+    // Motor inputs in range, the rotor thrusts in the truth.
+    for a in recorded(&bytes, "/mixer/actuators").iter().step_by(97) {
+        for u in e2e::floats(a, "motor_input") {
+            assert!((0.0..=1.0).contains(&u), "{a}");
+        }
+    }
+    let f = e2e::floats(&truth[20_000], "rotor_thrust_n");
+    let total: f64 = f.iter().sum();
+    assert!(total > 0.73 * 9.81 && total < 0.73 * 15.0, "{f:?}");
+}
+
+#[test]
+fn a_new_circle_still_tracks() {
+    // A user's change: a wider, faster circle, 5 loops, higher up.
+    let file = variant("quadx-circle.toml", "qx-circle-wide", |t| {
+        let t = e2e::replace(&t, "name = \"quadx-circle\"", "name = \"qx-circle-wide\"");
+        let t = e2e::replace(
+            &t,
+            "position-m = [1.8, 0.0, 1.0]",
+            "position-m = [2.5, 0.0, 2.0]",
+        );
+        let t = e2e::replace(
+            &t,
+            "center-m = [0.0, 0.0, 1.0]",
+            "center-m = [0.0, 0.0, 2.0]",
+        );
+        let t = e2e::replace(&t, "radius-m = 1.8", "radius-m = 2.5");
+        let t = e2e::replace(&t, "speed-mps = 4.0", "speed-mps = 5.0");
+        let t = e2e::replace(&t, "loops = 10.0", "loops = 5.0");
+        e2e::replace(
+            &t,
+            "scoring-loops = [2.0, 10.0]",
+            "scoring-loops = [2.0, 5.0]",
+        )
+    });
+    let j = start_json(&file, &run_id("qx-wide"), &["--no-record"], WATCHDOG);
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    assert!(tracking(&j, "position_rms_m") < 0.003, "{j}");
+}
+
+/// A refused scenario: the launcher exits 2 before starting anything, naming the key.
+fn refused(name: &str, edit: impl FnOnce(String) -> String, key: &str, why: &str) {
+    let file = variant("quadx-circle.toml", name, edit);
+    let out = launcher(&["check", &file], Duration::from_secs(30));
+    assert_ne!(out.code, 0, "{name} was accepted");
+    assert!(
+        out.stderr.contains(key) && out.stderr.contains(why),
+        "{name}: {}",
+        out.stderr
+    );
+}
+
+#[test]
+fn what_a_quadx_cannot_fly_is_refused_with_its_key() {
+    // Section 5.1: a 1 m circle at 9 m/s needs 81 m/s^2 of centripetal acceleration.
+    refused(
+        "qx-too-fast",
+        |t| {
+            e2e::replace(
+                &e2e::replace(&t, "radius-m = 1.8", "radius-m = 1.0"),
+                "speed-mps = 4.0",
+                "speed-mps = 9.0",
+            )
+            .replace(
+                "position-m = [1.8, 0.0, 1.0]",
+                "position-m = [1.0, 0.0, 1.0]",
+            )
+        },
+        "trajectory",
+        "collective thrust",
+    );
+    refused(
+        "qx-speed",
+        |t| format!("{t}\n[vehicle]\nmax-speed-mps = 3.0\n"),
+        "trajectory",
+        "m/s at t = ",
+    );
+    refused(
+        "qx-off-start",
+        |t| {
+            e2e::replace(
+                &t,
+                "position-m = [1.8, 0.0, 1.0]",
+                "position-m = [0.0, 0.0, 1.0]",
+            )
+        },
+        "trajectory.center-m",
+        "initial.position-m",
+    );
+    refused(
+        "qx-guided",
+        |t| format!("{t}\n[guidance]\n"),
+        "guidance",
+        "no prediction model of a quad-x",
+    );
+    refused(
+        "qx-tilt-key",
+        |t| format!("{t}\n[controller]\nk1 = 225.0\n"),
+        "controller.k1",
+        "not a key of a quad-x",
+    );
+}
