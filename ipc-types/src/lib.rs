@@ -1140,11 +1140,18 @@ mod tests {
                 <Health as ZeroCopySend>::type_name(),
                 <RunControl as ZeroCopySend>::type_name(),
                 <Plan as ZeroCopySend>::type_name(),
+                <Event as ZeroCopySend>::type_name(),
+                <Esc as ZeroCopySend>::type_name(),
+                <Battery as ZeroCopySend>::type_name(),
+                <Reference as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {
+            let version = n.rsplit_once(".v").map(|(_, v)| v);
             assert!(
-                n.starts_with("fs.") && (n.ends_with(".v1") || n.ends_with(".v2")),
+                n.starts_with("fs.")
+                    && version
+                        .is_some_and(|v| !v.is_empty() && v.bytes().all(|b| b.is_ascii_digit())),
                 "{n}"
             );
         }

@@ -21,6 +21,7 @@ mod plot;
 mod probe;
 mod procs;
 mod report;
+mod report_quadx;
 mod start;
 mod summary;
 mod supervise;

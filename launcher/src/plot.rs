@@ -121,6 +121,90 @@ fn panel(area: &DrawingArea<SVGBackend, Shift>, p: &Panel, tmax: f64) -> Result<
     Ok(())
 }
 
+/// One panel of y against x (a path seen from above), with the same scale on both axes.
+pub fn xy(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> Result<String> {
+    let pts = || {
+        lines
+            .iter()
+            .flat_map(|l| l.points.iter())
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+    };
+    let (x0, x1, y0, y1) = pts().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), p| (a.min(p.0), b.max(p.0), c.min(p.1), d.max(p.1)),
+    );
+    let (x0, x1, y0, y1) = if x0.is_finite() {
+        (x0, x1, y0, y1)
+    } else {
+        (0.0, 1.0, 0.0, 1.0)
+    };
+    // Equal scales: the larger span on both, centred.
+    let span = (x1 - x0).max(y1 - y0).max(1e-6) * 1.1;
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let mut svg = String::new();
+    {
+        let side = 700;
+        let root = SVGBackend::with_string(&mut svg, (side, side + 40)).into_drawing_area();
+        root.fill(&WHITE).map_err(plotting)?;
+        let root = root.titled(title, ("sans-serif", 18)).map_err(plotting)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(10)
+            .x_label_area_size(42)
+            .y_label_area_size(60)
+            .build_cartesian_2d(
+                (cx - span / 2.0)..(cx + span / 2.0),
+                (cy - span / 2.0)..(cy + span / 2.0),
+            )
+            .map_err(plotting)?;
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc(ylabel)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plotting)?;
+        for l in lines {
+            let color = rgb(l.color);
+            let style = color.stroke_width(if l.dashed { 1 } else { 2 });
+            let points = l
+                .points
+                .iter()
+                .copied()
+                .filter(|p| p.0.is_finite() && p.1.is_finite());
+            let drawn = if l.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(points, 6, 4, style))
+                    .map_err(plotting)?
+            } else {
+                chart
+                    .draw_series(LineSeries::new(points, style))
+                    .map_err(plotting)?
+            };
+            if !l.label.is_empty() {
+                drawn.label(l.label.as_str()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plotting)?;
+        root.present().map_err(plotting)?;
+    }
+    Ok(svg)
+}
+
 /// Histograms of latency samples (us), one panel each, counts on a log scale and the range
 /// cut at 1.05 p99.9 (the rest in the last bin) so one outlier does not flatten the plot.
 pub fn histograms(title: &str, hists: &[(&str, &[f64])]) -> Result<String> {

@@ -3,10 +3,13 @@
 //! - Fig. 2: states over time (x, z, theta, v_x) with the wayset bounds and the commands
 //!   (the guidance's y_bar_0 per sample, or the mission's setpoints);
 //! - Fig. 3: rotor 2's spin rate and tilt angles with their bounds;
-//! - a text table: time to wayset, max spin, max tilt, limit violations.
+//! - a text table: time to wayset, max spin, max tilt, limit violations;
+//! - for trajectory flights (a `quad-x`), instead: the path from above against the reference
+//!   (`quadx-path.svg`), the position error over time, each rotor's thrust with its bounds
+//!   and the battery voltage (`quadx-tracking.svg`), and a table of the tracking figures.
 
 use crate::plot::{Line, Panel, lines as render};
-use ipc_types::{Plan, Setpoint, Truth};
+use ipc_types::{Battery, Plan, Reference, Setpoint, Truth};
 use scenario::Scenario;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -32,6 +35,10 @@ pub struct Run {
     pub truth: Vec<Truth>,
     /// Commands (t, y_bar) from plans or setpoints.
     pub commands: Vec<(f64, [f64; 6])>,
+    /// The reference of a trajectory flight (`commander/reference`).
+    pub reference: Vec<Reference>,
+    /// The battery (`plant/battery`).
+    pub battery: Vec<Battery>,
 }
 
 /// Reads a recording (up to its last readable message).
@@ -45,6 +52,8 @@ pub fn load(path: &Path) -> Result<Run, String> {
         scenario: None,
         truth: Vec::new(),
         commands: Vec::new(),
+        reference: Vec::new(),
+        battery: Vec::new(),
     };
     for m in stream {
         let Ok(m) = m else { break };
@@ -52,6 +61,12 @@ pub fn load(path: &Path) -> Result<Run, String> {
             "/plant/truth" => run
                 .truth
                 .extend(serde_json::from_slice::<Truth>(&m.data).ok()),
+            "/commander/reference" => run
+                .reference
+                .extend(serde_json::from_slice::<Reference>(&m.data).ok()),
+            "/plant/battery" => run
+                .battery
+                .extend(serde_json::from_slice::<Battery>(&m.data).ok()),
             "/guidance/plan" => {
                 if let Ok(p) = serde_json::from_slice::<Plan>(&m.data) {
                     run.commands
@@ -156,7 +171,7 @@ fn end_s(runs: &[Run]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-const COLORS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
+pub(crate) const COLORS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
 
 fn states_figure(runs: &[Run]) -> anyhow::Result<String> {
     // (label, x index, command index)
@@ -340,14 +355,32 @@ pub fn report(args: &ReportArgs) -> crate::Outcome {
         .map_err(Failure::bad)?;
     std::fs::create_dir_all(&args.output)
         .map_err(|e| Failure::failed(format!("cannot create {}: {e}", args.output.display())))?;
-    let t = table(&runs);
-    let fig2 = states_figure(&runs).map_err(Failure::RunFailed)?;
-    let fig3 = rotor_figure(&runs).map_err(Failure::RunFailed)?;
-    let outputs = [
-        ("fig2-states.svg", fig2),
-        ("fig3-rotor2.svg", fig3),
-        ("figures.txt", t.clone()),
-    ];
+    let tracked = !runs.is_empty() && runs.iter().all(|r| !r.reference.is_empty());
+    let (t, outputs) = if tracked {
+        let t = crate::report_quadx::table(&runs);
+        let path = crate::report_quadx::path_figure(&runs).map_err(Failure::RunFailed)?;
+        let tracking = crate::report_quadx::tracking_figure(&runs).map_err(Failure::RunFailed)?;
+        (
+            t.clone(),
+            vec![
+                ("quadx-path.svg", path),
+                ("quadx-tracking.svg", tracking),
+                ("figures.txt", t),
+            ],
+        )
+    } else {
+        let t = table(&runs);
+        let fig2 = states_figure(&runs).map_err(Failure::RunFailed)?;
+        let fig3 = rotor_figure(&runs).map_err(Failure::RunFailed)?;
+        (
+            t.clone(),
+            vec![
+                ("fig2-states.svg", fig2),
+                ("fig3-rotor2.svg", fig3),
+                ("figures.txt", t),
+            ],
+        )
+    };
     for (name, content) in outputs {
         let p = args.output.join(name);
         std::fs::write(&p, content)

@@ -155,6 +155,9 @@ impl RpgLaw {
             (*s, t_ns)
         };
         let reference = r(t_ref);
+        // `commander/reference` carries the reference of this tick, also when the law looks
+        // ahead.
+        let now = if t_ref == t_ns { reference } else { r(t_ns) };
         let p = &self.params;
         let hl = high_level(
             p,
@@ -177,25 +180,30 @@ impl RpgLaw {
         );
         let c = hl.thrust_cmd.max(0.0);
         self.last = Some((t_ns, eta_des, c));
-        let q_ref = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
-            hl.reference.rot,
-        ));
+        let inputs = if t_ref == t_ns {
+            hl.reference
+        } else {
+            let (d, k_h) = match self.control.drag_compensation {
+                true => (p.drag.d, p.drag.k_h),
+                false => ([0.0; 3], 0.0),
+            };
+            let rot = s.quat.to_rotation_matrix().into_inner();
+            vehicle::quad_x::flatness::reference_inputs(&now, d, k_h, p.gravity_mps2, Some(&rot))
+        };
+        let q_ref =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(inputs.rot));
         let qr = q_ref.quaternion();
         self.reference = Some(Reference {
-            pos_g_m: reference.pos.into(),
-            vel_g_mps: reference.vel.into(),
-            acc_g_mps2: reference.acc.into(),
-            jerk_g_mps3: reference.jerk.into(),
-            snap_g_mps4: reference.snap.into(),
-            heading: [
-                reference.heading,
-                reference.heading_rate,
-                reference.heading_acc,
-            ],
+            pos_g_m: now.pos.into(),
+            vel_g_mps: now.vel.into(),
+            acc_g_mps2: now.acc.into(),
+            jerk_g_mps3: now.jerk.into(),
+            snap_g_mps4: now.snap.into(),
+            heading: [now.heading, now.heading_rate, now.heading_acc],
             quat_gb: [qr.w, qr.i, qr.j, qr.k],
-            omega_b_radps: hl.reference.omega.into(),
-            omega_dot_b_radps2: hl.reference.omega_dot.into(),
-            thrust_mps2: hl.reference.thrust,
+            omega_b_radps: inputs.omega.into(),
+            omega_dot_b_radps2: inputs.omega_dot.into(),
+            thrust_mps2: inputs.thrust,
             thrust_cmd_mps2: c,
             ..Reference::default()
         });
