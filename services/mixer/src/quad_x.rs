@@ -203,7 +203,10 @@ mod tests {
         let a = m.allocate(&u);
         assert_eq!(a.method, alloc_method::SATURATION_PRIORITIES);
         assert!(a.saturation & saturation::WRENCH_NOT_ACHIEVED != 0);
-        assert!((a.achieved[2] - 26.0).abs() < 1e-9 && (a.achieved[3] - 0.1).abs() < 1e-9);
+        assert!(
+            (a.achieved[2] - 26.0).abs() < 1e-9 && (a.achieved[3] - 0.1).abs() < 1e-9,
+            "{a:?}"
+        );
         assert!(a.achieved[5] < 0.2);
     }
 }

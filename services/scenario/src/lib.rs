@@ -1260,7 +1260,14 @@ mod tests {
                                 || k.starts_with(&format!("{key}."))
                                 || CROSS.iter().any(|(a, b)| a == key && *b == k)
                                 // The vehicle decides which wayset attitudes it can hover at.
-                                || (key.starts_with("vehicle.") && k.ends_with("center-euler-rad"));
+                                || (key.starts_with("vehicle.") && k.ends_with("center-euler-rad"))
+                                // A quad-x's trajectory is checked against the vehicle (section
+                                // 5.1) and starts at the initial position; its LQR and its hover
+                                // at the empty battery's voltage depend on the vehicle's numbers.
+                                || (key.starts_with("vehicle.")
+                                    && ["trajectory", "vehicle.", "controller."].iter().any(|t| k.starts_with(t)))
+                                || (key.starts_with("initial.") && k.starts_with("trajectory"))
+                                || (key.starts_with("trajectory") && k.starts_with("trajectory"));
                             assert!(related, "{case}: refused on {k}: {e}");
                             refused += 1;
                         }

@@ -48,6 +48,13 @@ pub struct RawQuadX {
     /// diag(B) of (10), (12) (N m s). Default 0.
     #[serde(default)]
     pub drag_torque_b: [f64; 3],
+    /// The propellers' gyroscopic torque tau_g of (10): a rotor's moment of inertia about its
+    /// axis (kg m^2). Default 0 (none).
+    #[serde(default)]
+    pub rotor_inertia_kgm2: f64,
+    /// ... and its speed at the largest thrust (rad/s), needed with a rotor inertia.
+    #[serde(default)]
+    pub rotor_speed_max_radps: f64,
     /// Largest reference speed a trajectory may ask for, (67) (m/s). Default 20.
     #[serde(default = "default_max_speed")]
     pub max_speed_mps: f64,
@@ -246,6 +253,21 @@ pub(crate) fn validate(
     c.within("vehicle.thrust-kh-per-m", &[v.thrust_kh_per_m], 0.0, 1.0)?;
     c.within("vehicle.drag-torque-a", &v.drag_torque_a, -10.0, 10.0)?;
     c.within("vehicle.drag-torque-b", &v.drag_torque_b, 0.0, 10.0)?;
+    c.within(
+        "vehicle.rotor-inertia-kgm2",
+        &[v.rotor_inertia_kgm2],
+        0.0,
+        1.0,
+    )?;
+    c.within(
+        "vehicle.rotor-speed-max-radps",
+        &[v.rotor_speed_max_radps],
+        0.0,
+        1e5,
+    )?;
+    if v.rotor_inertia_kgm2 > 0.0 && v.rotor_speed_max_radps <= 0.0 {
+        return Err(c.fail("vehicle.rotor-speed-max-radps", "a rotor inertia needs the rotor's speed at its largest thrust, for its angular momentum"));
+    }
     c.positive("vehicle.max-speed-mps", &[v.max_speed_mps], 100.0)?;
     c.positive(
         "vehicle.max-roll-pitch-rate-radps",
@@ -267,6 +289,8 @@ pub(crate) fn validate(
             k_h: v.thrust_kh_per_m,
             a_xy: v.drag_torque_a,
             b: v.drag_torque_b,
+            rotor_inertia_kgm2: v.rotor_inertia_kgm2,
+            rotor_speed_max_radps: v.rotor_speed_max_radps,
         },
         battery,
     };
@@ -575,6 +599,8 @@ impl TrajectoryConfig {
 }
 
 const FAR_M: f64 = 1e4;
+/// Largest heading (rad): ten turns either way.
+const TURNS_RAD: f64 = 20.0 * std::f64::consts::PI;
 
 fn window(
     c: &Checker,
@@ -613,7 +639,12 @@ pub(crate) fn trajectory(
         RawTrajectory::Hover(h) => {
             let pos = h.position_m.unwrap_or(initial);
             c.within("trajectory.position-m", &pos, -FAR_M, FAR_M)?;
-            c.within("trajectory.heading-rad", &[h.heading_rad], -10.0, 10.0)?;
+            c.within(
+                "trajectory.heading-rad",
+                &[h.heading_rad],
+                -TURNS_RAD,
+                TURNS_RAD,
+            )?;
             (
                 Trajectory::Hover {
                     pos: Vector3::from(pos),
@@ -625,6 +656,15 @@ pub(crate) fn trajectory(
         }
         RawTrajectory::Move(m) => {
             c.within("trajectory.to-m", &m.to_m, -FAR_M, FAR_M)?;
+            c.within(
+                "trajectory.heading-rad",
+                &[m.heading_rad],
+                -TURNS_RAD,
+                TURNS_RAD,
+            )?;
+            if let Some(h) = m.heading_to_rad {
+                c.within("trajectory.heading-to-rad", &[h], -TURNS_RAD, TURNS_RAD)?;
+            }
             c.within("trajectory.duration-s", &[m.duration_s], 0.1, 3600.0)?;
             let h1 = m.heading_to_rad.unwrap_or(m.heading_rad);
             let pts = [
@@ -638,6 +678,12 @@ pub(crate) fn trajectory(
         RawTrajectory::Circle(k) => {
             c.within("trajectory.center-m", &k.center_m, -FAR_M, FAR_M)?;
             c.within("trajectory.radius-m", &[k.radius_m], 0.05, 1e3)?;
+            c.within(
+                "trajectory.heading-rad",
+                &[k.heading_rad],
+                -TURNS_RAD,
+                TURNS_RAD,
+            )?;
             c.within("trajectory.speed-mps", &[k.speed_mps], 0.01, 100.0)?;
             c.within("trajectory.loops", &[k.loops], 0.0, 1e4)?;
             c.within("trajectory.ramp-s", &[k.ramp_s], 0.1, 60.0)?;
@@ -663,6 +709,12 @@ pub(crate) fn trajectory(
         RawTrajectory::Lemniscate(k) => {
             c.within("trajectory.center-m", &k.center_m, -FAR_M, FAR_M)?;
             c.within("trajectory.size-m", &[k.size_m], 0.05, 1e3)?;
+            c.within(
+                "trajectory.heading-rad",
+                &[k.heading_rad],
+                -TURNS_RAD,
+                TURNS_RAD,
+            )?;
             c.within(
                 "trajectory.peak-speed-mps",
                 &[k.peak_speed_mps],
@@ -697,18 +749,27 @@ pub(crate) fn trajectory(
                     "needs at least one [[trajectory.points]] item",
                 ));
             }
+            c.within(
+                "trajectory.heading-rad",
+                &[w.heading_rad],
+                -TURNS_RAD,
+                TURNS_RAD,
+            )?;
             let mut pts = vec![[initial[0], initial[1], initial[2], w.heading_rad]];
             let mut times = vec![0.0];
             for (i, p) in w.points.iter().enumerate() {
                 let key = format!("trajectory.points[{i}]");
                 c.within(&format!("{key}.position-m"), &p.position_m, -FAR_M, FAR_M)?;
                 c.within(&format!("{key}.t-s"), &[p.t_s], 0.0, 3600.0)?;
-                if p.t_s <= *times.last().unwrap_or(&0.0) {
+                if let Some(h) = p.heading_rad {
+                    c.within(&format!("{key}.heading-rad"), &[h], -TURNS_RAD, TURNS_RAD)?;
+                }
+                let before = *times.last().unwrap_or(&0.0);
+                if p.t_s < before + 0.1 {
                     return Err(c.fail(
                         &format!("{key}.t-s"),
                         format!(
-                            "must be later than the point before ({} s), got {}",
-                            times.last().unwrap_or(&0.0),
+                            "must be at least 0.1 s after the point before ({before} s), got {}",
                             p.t_s
                         ),
                     ));

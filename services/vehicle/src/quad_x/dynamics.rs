@@ -48,8 +48,22 @@ pub struct Loads {
     pub force_b: Vector3<f64>,
     /// The rotors' torque eta of (1) (N m).
     pub rotor_torque_b: Vector3<f64>,
-    /// The aerodynamic torque -A R^T v - B omega (N m).
+    /// The aerodynamic torque -A R^T v - B omega, and the propellers' gyroscopic torque
+    /// -tau_g = -omega x sum h_i (N m).
     pub aero_torque_b: Vector3<f64>,
+}
+
+/// The rotors' angular momentum about body z (N m s): rotor i spins at
+/// omega_max sqrt(f_i / f_max), rotors 1 and 3 clockwise seen from above (their drag torque
+/// on the body is +z, their momentum -z), 2 and 4 the other way.
+pub fn rotor_momentum(p: &QuadXParams, f: &[f64; 4]) -> f64 {
+    let j = p.drag.rotor_inertia_kgm2;
+    if j == 0.0 {
+        return 0.0;
+    }
+    let f_max = p.thrust_range_n()[1];
+    let speed = |fi: f64| p.drag.rotor_speed_max_radps * (fi.max(0.0) / f_max).sqrt();
+    j * (-speed(f[0]) + speed(f[1]) - speed(f[2]) + speed(f[3]))
 }
 
 fn loads(
@@ -68,7 +82,8 @@ fn loads(
     let (eta, _) = p.wrench_of_thrusts(f);
     let [a12, a21] = p.drag.a_xy;
     let av = Vector3::new(a12 * v_b[1], a21 * v_b[0], 0.0);
-    let aero = -av - Vector3::from(p.drag.b).component_mul(omega);
+    let h = Vector3::new(0.0, 0.0, rotor_momentum(p, f));
+    let aero = -av - Vector3::from(p.drag.b).component_mul(omega) - omega.cross(&h);
     Loads {
         force_b,
         rotor_torque_b: eta,

@@ -14,6 +14,12 @@ pub struct Drag {
     pub a_xy: [f64; 2],
     /// The diagonal of B in eq. (10), (12) (N m s): the torque -B omega.
     pub b: [f64; 3],
+    /// The propellers' gyroscopic torque tau_g of (10): each rotor's moment of inertia about
+    /// its axis (kg m^2), 0 for none.
+    pub rotor_inertia_kgm2: f64,
+    /// ... and its speed at the largest thrust (rad/s); the speed at thrust f is this times
+    /// sqrt(f / f_max) (thrust quadratic in speed).
+    pub rotor_speed_max_radps: f64,
 }
 
 impl Drag {
@@ -23,6 +29,8 @@ impl Drag {
         k_h: 0.0,
         a_xy: [0.0; 2],
         b: [0.0; 3],
+        rotor_inertia_kgm2: 0.0,
+        rotor_speed_max_radps: 0.0,
     };
 
     /// The matrix D.
@@ -132,6 +140,8 @@ impl QuadXParams {
                 k_h: 0.009,
                 a_xy: [0.0; 2],
                 b: [0.0; 3],
+                rotor_inertia_kgm2: 0.0,
+                rotor_speed_max_radps: 0.0,
             },
             battery: Some(BatteryParams::default_3s()),
         }

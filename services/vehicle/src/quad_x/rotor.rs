@@ -54,11 +54,13 @@ impl QuadXParams {
     }
 
     /// The drag-torque coefficient kappa(f) = tau(u(f)) / f of eq. (5) (m). At (near) zero
-    /// thrust, its limit: the ratio of the maps' slopes.
+    /// thrust, its limit: the ratio of the maps' slopes; beyond the largest thrust, its
+    /// value there (a demand the rotor cannot make gets the coefficient of the nearest
+    /// thrust it can, not tau(u_max) / f, which would fall as 1 / f).
     pub fn kappa(&self, f: f64) -> f64 {
-        let [lo, _] = self.thrust_range_n();
+        let [lo, hi] = self.thrust_range_n();
         let floor = lo.max(0.0) + 1e-6;
-        let f = f.max(floor);
+        let f = f.clamp(floor, hi.max(floor));
         self.torque_of_input(self.input_of_thrust(f)) / f
     }
 

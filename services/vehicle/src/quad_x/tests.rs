@@ -197,3 +197,54 @@ fn lqr_solves_the_riccati_equation_and_stabilises() {
         }
     }
 }
+
+#[test]
+fn rotor_drag_and_the_thrust_model_by_hand() {
+    // Level, thrust m g, moving along body x at 3 m/s: (8) gives v_x' = -d_x v_x, and (13)
+    // adds k_h v_h^2 with v_h = v^T (x_B + y_B) = 3 m/s along z.
+    let p = QuadXParams::issue();
+    let f = [p.weight_n() / 4.0; 4];
+    let mut x = QuadXState::at_rest(Vector3::new(0.0, 0.0, 1.0), UnitQuaternion::identity(), f);
+    x.body.vel_g = Vector3::new(3.0, 0.0, 0.0);
+    let h = 1e-4;
+    let y = x.rk4_step(&p, &f, &Default::default(), h);
+    let a = (y.body.vel_g - x.body.vel_g) / h;
+    assert!((a[0] + 0.544 * 3.0).abs() < 1e-3, "{a}");
+    assert!((a[2] - 0.009 * 9.0).abs() < 1e-3, "{a}");
+    // The accelerometer's specific force: the thrust and the drag, over m.
+    let l = x.loads(&p);
+    assert!((l.force_b / p.mass_kg - Vector3::new(-0.544 * 3.0, 0.0, 9.81 + 0.081)).norm() < 1e-12);
+}
+
+#[test]
+fn the_propellers_gyroscopic_torque_conserves_angular_momentum() {
+    // No rotor torque at all (kappa zero), rotors at unequal constant thrust, a tumbling
+    // body: the body's angular momentum J omega plus the rotors' h, in the world frame, is
+    // constant, and without the rotor inertia the body's own is.
+    let mut p = QuadXParams::issue();
+    p.torque_map = [0.0, 1e-12, 0.0];
+    p.drag = super::params::Drag::NONE;
+    p.drag.rotor_inertia_kgm2 = 3e-5;
+    p.drag.rotor_speed_max_radps = 2500.0;
+    p.gravity_mps2 = 9.81;
+    // Thrusts chosen for zero roll and pitch torque: f1 + f4 = f2 + f3 and f1 + f2 = f3 + f4.
+    let f = [3.0, 1.0, 3.0, 1.0];
+    let mut x = QuadXState::at_rest(Vector3::zeros(), UnitQuaternion::identity(), f);
+    x.body.omega_b = Vector3::new(2.0, -1.0, 0.5);
+    let j = Matrix3::from_diagonal(&Vector3::from(p.inertia_kgm2));
+    let h = Vector3::new(0.0, 0.0, super::dynamics::rotor_momentum(&p, &f));
+    assert!(h.norm() > 1e-3);
+    let total = |x: &QuadXState| x.body.quat_gb * (j * x.body.omega_b + h);
+    let l0 = total(&x);
+    for _ in 0..2000 {
+        x = x.rk4_step(&p, &f, &Default::default(), 1e-3);
+    }
+    assert!(
+        (total(&x) - l0).norm() < 1e-9 * l0.norm(),
+        "{} vs {l0}",
+        total(&x)
+    );
+    // The gyroscopic term matters here: the body's momentum alone is not conserved.
+    let body = x.body.quat_gb * (j * x.body.omega_b);
+    assert!((body - (l0 - h)).norm() > 1e-4);
+}
