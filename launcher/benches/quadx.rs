@@ -59,7 +59,7 @@ fn main() {
         "quadx-circle-nocomp",
         "quadx-lemniscate",
         "quadx-lemniscate-nocomp",
-        "quadx-lemniscate-predictor",
+        "quadx-lemniscate-pred",
         "quadx-sensors",
     ] {
         let j = run(name);

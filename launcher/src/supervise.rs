@@ -208,8 +208,10 @@ impl Supervision {
         if let Some((_, lost)) = self.heartbeat.get(&name)
             && *lost
         {
+            // Seen again now, on the supervisor's clock like the loss: a process that
+            // resumes from a stall may first send the report of the tick it stopped at.
             self.push(
-                t,
+                t.max(self.now_ns),
                 event_kind::HEARTBEAT_BACK,
                 0,
                 Some(id),

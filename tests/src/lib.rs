@@ -370,7 +370,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quadx-circle-nocomp", "ae1909ed4e917283"),
     ("quadx-lemniscate", "c4b84f1da1fdf8f5"),
     ("quadx-lemniscate-nocomp", "ca184817b2342d30"),
-    ("quadx-lemniscate-predictor", "bdf42803f5544201"),
+    ("quadx-lemniscate-pred", "bdf42803f5544201"),
     ("quadx-saturation", "84dd055f9a671463"),
     ("quadx-saturation-clip", "9be16b93e17ff64f"),
     ("quadx-battery", "13296b8fd645c4de"),

@@ -16,7 +16,7 @@ const SCENARIOS: [&str; 11] = [
     "quadx-circle-nocomp",
     "quadx-lemniscate",
     "quadx-lemniscate-nocomp",
-    "quadx-lemniscate-predictor",
+    "quadx-lemniscate-pred",
     "quadx-saturation",
     "quadx-saturation-clip",
     "quadx-battery",
@@ -63,7 +63,7 @@ fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
     );
     assert!((rms("quadx-lemniscate-nocomp") / 0.125 - 1.0).abs() < 0.3);
     // The predictor removes most of what the 20 ms motor lag leaves.
-    assert!(rms("quadx-lemniscate-predictor") < 0.5 * rms("quadx-lemniscate"));
+    assert!(rms("quadx-lemniscate-pred") < 0.5 * rms("quadx-lemniscate"));
     // Algorithm 1 keeps the vehicle where clipping loses it; both saturate.
     let sat = &runs["quadx-saturation"];
     let clip = &runs["quadx-saturation-clip"];
