@@ -1,11 +1,13 @@
 //! The vehicles of the stack, as pure math without transport, one module a kind:
-//! [`tilt_quad`], the thrust-vectoring quadrotor of seed 000, and [`quad_x`], the X quadrotor
-//! of seed 002 with its reference [`trajectory`] library. What every kind shares: the
+//! [`tilt_quad`], the thrust-vectoring quadrotor of seed 000, [`quad_x`], the X quadrotor
+//! of seed 002 with its reference [`trajectory`] library, and [`quad_plus`], the "+"
+//! quadcopter of seed 003 (its math; the processes do not fly it yet). What every kind shares: the
 //! attitude conversions ([`rotation`]), the rigid-body dynamics (16) integrated on a unit
 //! quaternion with RK4 ([`dynamics`]) and the output command y_bar a flight law follows
 //! ([`OutputCommand`]). The conventions are those of the `ipc-types` crate documentation.
 
 pub mod dynamics;
+pub mod quad_plus;
 pub mod quad_x;
 pub mod rotation;
 pub mod tilt_quad;
