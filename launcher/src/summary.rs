@@ -235,6 +235,27 @@ pub struct FaultResponse {
     pub fallback_after_s: Option<f64>,
 }
 
+/// The step response of an attitude reference (seed 003's roll step).
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct StepResponse {
+    /// `roll`, `pitch` or `yaw`.
+    pub axis: String,
+    /// The reference before the step (rad).
+    pub from_rad: f64,
+    /// ... and after it (rad).
+    pub to_rad: f64,
+    /// When it steps (s).
+    pub at_s: f64,
+    /// From 10 % to 90 % of the step (s); none if it never got there.
+    pub rise_time_s: Option<f64>,
+    /// Beyond the step, in % of it.
+    pub overshoot_pct: f64,
+    /// From the step until it stays within 2 % of it (s); none if it is never outside.
+    pub settling_time_s: Option<f64>,
+    /// The reference less the mean angle over the response's last 0.5 s (rad).
+    pub steady_state_error_rad: f64,
+}
+
 /// How a trajectory was tracked.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Tracking {
@@ -302,6 +323,9 @@ pub struct Summary {
     /// The lowest battery voltage measured (V).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub battery_min_v: Option<f64>,
+    /// The step response of the mission's attitude step (a `quad-plus`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_response: Option<StepResponse>,
     /// Actuator values the plant clamped.
     pub plant_clamps: u64,
     /// Actuator commands late for their tick (realtime).
@@ -413,6 +437,20 @@ impl Summary {
         }
         if let Some(v) = self.battery_min_v {
             println!("  battery              lowest {v:.3} V");
+        }
+        if let Some(r) = &self.step_response {
+            let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3} s"));
+            println!(
+                "  step response        {} {:.4} -> {:.4} rad at {:.2} s: rise {}, overshoot {:.1} %, 2 % settling {}, steady-state error {:+.2e} rad",
+                r.axis,
+                r.from_rad,
+                r.to_rad,
+                r.at_s,
+                opt(r.rise_time_s),
+                r.overshoot_pct,
+                opt(r.settling_time_s),
+                r.steady_state_error_rad
+            );
         }
         println!(
             "  spin rate            max demanded {:.1} rad/s, max applied {:.1} rad/s",

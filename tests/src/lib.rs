@@ -376,6 +376,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quadx-battery", "13296b8fd645c4de"),
     ("quadx-battery-nocomp", "a0137b550057eb25"),
     ("quadx-sensors", "5658e7b92c6f22ca"),
+    ("quad-plus-roll-step", "2a717115ec621156"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -51,6 +51,7 @@ pub fn finish(
     s.max_tilt_rad = tilts.then_some(watch.max_tilt_rad);
     s.max_tilt_demand_rad = tilts.then_some(watch.max_tilt_demand_rad);
     s.estimation_rms = watch.estimation.figures(sc.estimator);
+    s.step_response = watch.step.as_ref().map(|w| w.figures());
     if let Some(tr) = &watch.tracking {
         let (t, att) = tr.figures();
         s.tracking = Some(t);

@@ -19,6 +19,7 @@
 mod finish;
 mod flight;
 mod setup;
+mod step;
 mod tracking;
 mod watch;
 

@@ -122,6 +122,10 @@ impl Run {
             max_tilt_demand_rad: 0.0,
             guidance_config: sc.guidance.clone(),
             sup: Supervision::new(events, &sc.faults, sc.expect.fallback),
+            step: match sc.vehicle {
+                scenario::VehicleConfig::QuadPlus(_) => super::step::StepWatch::of(&sc.mission),
+                _ => None,
+            },
             tracking: match (&sc.vehicle, &sc.trajectory) {
                 (scenario::VehicleConfig::QuadX(q), Some(t)) => {
                     Some(super::tracking::TrackingWatch::new(t.clone(), q.params))

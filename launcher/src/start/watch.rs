@@ -127,6 +127,8 @@ pub struct Watch {
     pub s: Summary,
     /// The trajectory's tracking, for a trajectory-tracking vehicle.
     pub tracking: Option<super::tracking::TrackingWatch>,
+    /// The step response of an attitude step, for a vehicle flown on attitude references.
+    pub step: Option<super::step::StepWatch>,
 }
 
 impl Watch {
@@ -149,6 +151,9 @@ impl Watch {
         self.s.plant_clamps = t.clamp_count;
         self.s.late_commands = t.late_commands;
         let x = t.x();
+        if let Some(s) = &mut self.step {
+            s.truth(h.sim_time_ns, &t.euler_rad);
+        }
         // A trajectory is scored over its window; the wayset counts only once it has ended.
         if let Some(tr) = &mut self.tracking {
             tr.truth(t);

@@ -52,6 +52,8 @@ pub enum FlightLaw {
     },
     /// Seed 002's cascade on the X quadrotor.
     Rpg(Box<RpgLaw>),
+    /// Seed 003's PIDs on the "+" quadcopter.
+    Pid(Box<crate::pid_law::PidLaw>),
 }
 
 impl FlightLaw {
@@ -66,6 +68,7 @@ impl FlightLaw {
                 RpgLaw::new(q.params, q.control)
                     .expect("validation refuses a Q without a stabilising Riccati solution"),
             )),
+            VehicleConfig::QuadPlus(q) => Self::Pid(Box::new(crate::pid_law::PidLaw::new(&q))),
         }
     }
 
@@ -91,6 +94,7 @@ impl FlightLaw {
                 };
                 law.track(t_ns, &rpg::body_state(x, quat), &|_| r)
             }
+            Self::Pid(law) => law.wrench(t_ns, x, y),
         }
     }
 
@@ -99,6 +103,7 @@ impl FlightLaw {
         match self {
             Self::TiltQuadPd { params, .. } => [0.0, 0.0, params.weight_n()],
             Self::Rpg(law) => [0.0, 0.0, law.params().weight_n()],
+            Self::Pid(law) => [0.0, 0.0, law.params().weight_n()],
         }
     }
 
@@ -107,6 +112,7 @@ impl FlightLaw {
         match self {
             Self::TiltQuadPd { params, .. } => params.gravity_mps2,
             Self::Rpg(law) => law.gravity_mps2(),
+            Self::Pid(law) => law.params().gravity_mps2,
         }
     }
 }
@@ -173,7 +179,7 @@ impl ControllerCore {
     pub fn reference(&self) -> Option<ipc_types::Reference> {
         match &self.law {
             FlightLaw::Rpg(law) => law.reference(),
-            FlightLaw::TiltQuadPd { .. } => None,
+            FlightLaw::TiltQuadPd { .. } | FlightLaw::Pid(_) => None,
         }
     }
 

@@ -16,6 +16,7 @@ pub mod core;
 pub mod dead_reckoning;
 pub mod mission;
 pub mod node;
+pub mod pid_law;
 pub mod plan;
 pub mod rpg;
 

@@ -34,8 +34,8 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         scenario::VehicleConfig::TiltQuad(tq) => {
             ClosedLoop::new(tq.params, sc.gains, g.sample_time_s(), g.substeps)
         }
-        scenario::VehicleConfig::QuadX(_) => {
-            unreachable!("validation refuses [guidance] for a quad-x")
+        scenario::VehicleConfig::QuadX(_) | scenario::VehicleConfig::QuadPlus(_) => {
+            unreachable!("validation refuses [guidance] for a kind without a prediction model")
         }
     };
     let cfg = Config {

@@ -68,7 +68,7 @@ pub fn solve(args: &SolveArgs) -> Result<bool> {
         "  max spin         {max_spin:.1} rad/s (bound {})",
         match sc.vehicle {
             scenario::VehicleConfig::TiltQuad(tq) => tq.params.spin_max_radps,
-            scenario::VehicleConfig::QuadX(_) => f64::NAN,
+            scenario::VehicleConfig::QuadX(_) | scenario::VehicleConfig::QuadPlus(_) => f64::NAN,
         }
     );
     println!("  max tilt         {max_tilt:.3} rad");

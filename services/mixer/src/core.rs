@@ -39,6 +39,8 @@ pub enum Mixing {
     },
     /// Seed 002's X quadrotor: iterative mixing, Algorithm 1, battery compensation.
     QuadX(crate::quad_x::QuadXMixer),
+    /// Seed 003's "+" quadcopter: its control mixing.
+    QuadPlus(crate::quad_plus::QuadPlusMixer),
 }
 
 impl Mixing {
@@ -53,6 +55,9 @@ impl Mixing {
             VehicleConfig::QuadX(q) => {
                 Self::QuadX(crate::quad_x::QuadXMixer::new(q.params, q.mixing))
             }
+            VehicleConfig::QuadPlus(q) => {
+                Self::QuadPlus(crate::quad_plus::QuadPlusMixer::new(q.params))
+            }
         }
     }
 
@@ -61,6 +66,7 @@ impl Mixing {
         match self {
             Self::TiltQuad { allocator, .. } => allocator.allocate(u),
             Self::QuadX(m) => m.allocate(u),
+            Self::QuadPlus(m) => m.allocate(u),
         }
     }
 
@@ -69,6 +75,7 @@ impl Mixing {
         match self {
             Self::TiltQuad { .. } => Allocation::default(),
             Self::QuadX(m) => m.motors_off(),
+            Self::QuadPlus(m) => m.motors_off(),
         }
     }
 
@@ -77,6 +84,7 @@ impl Mixing {
         match self {
             Self::TiltQuad { params, .. } => params.weight_n(),
             Self::QuadX(m) => m.weight_n(),
+            Self::QuadPlus(m) => m.weight_n(),
         }
     }
 
@@ -88,7 +96,7 @@ impl Mixing {
                 params,
                 limits,
             } => *allocator = Allocator::with_failed_rotor(*params, *limits, k, measured),
-            Self::QuadX(_) => {}
+            Self::QuadX(_) | Self::QuadPlus(_) => {}
         }
     }
 
@@ -96,7 +104,7 @@ impl Mixing {
     fn allocator(&mut self) -> Option<&mut Allocator> {
         match self {
             Self::TiltQuad { allocator, .. } => Some(allocator),
-            Self::QuadX(_) => None,
+            Self::QuadX(_) | Self::QuadPlus(_) => None,
         }
     }
 }
@@ -214,7 +222,7 @@ impl MixerCore {
     pub fn battery(&mut self, v: f64) -> bool {
         match &mut self.mixing {
             Mixing::QuadX(m) => m.battery(v),
-            Mixing::TiltQuad { .. } => false,
+            Mixing::TiltQuad { .. } | Mixing::QuadPlus(_) => false,
         }
     }
 }

@@ -11,6 +11,7 @@
 pub mod allocation;
 pub mod core;
 pub mod node;
+pub mod quad_plus;
 pub mod quad_x;
 
 pub use node::run;

@@ -21,6 +21,8 @@ pub enum PlantCore {
     TiltQuad(Box<TiltQuadPlant>),
     /// Seed 002's X quadrotor.
     QuadX(Box<QuadXPlant>),
+    /// Seed 003's "+" quadcopter.
+    QuadPlus(Box<crate::quad_plus::QuadPlusPlant>),
 }
 
 impl PlantCore {
@@ -31,6 +33,9 @@ impl PlantCore {
                 Self::TiltQuad(Box::new(TiltQuadPlant::new(sc, t.params)))
             }
             VehicleConfig::QuadX(q) => Self::QuadX(Box::new(QuadXPlant::new(sc, q))),
+            VehicleConfig::QuadPlus(q) => {
+                Self::QuadPlus(Box::new(crate::quad_plus::QuadPlusPlant::new(sc, q)))
+            }
         }
     }
 
@@ -40,6 +45,7 @@ impl PlantCore {
         match self {
             Self::TiltQuad(p) => p.outputs(t_ns),
             Self::QuadX(p) => p.outputs(t_ns),
+            Self::QuadPlus(p) => p.outputs(t_ns),
         }
     }
 
@@ -48,6 +54,7 @@ impl PlantCore {
         match self {
             Self::TiltQuad(p) => p.command(a),
             Self::QuadX(p) => p.command(a),
+            Self::QuadPlus(p) => p.command(a),
         }
     }
 
@@ -56,6 +63,7 @@ impl PlantCore {
         match self {
             Self::TiltQuad(p) => p.late(),
             Self::QuadX(p) => p.late(),
+            Self::QuadPlus(p) => p.late(),
         }
     }
 
@@ -64,6 +72,7 @@ impl PlantCore {
         match self {
             Self::TiltQuad(p) => p.advance(t_ns),
             Self::QuadX(p) => p.advance(t_ns),
+            Self::QuadPlus(p) => p.advance(t_ns),
         }
     }
 }

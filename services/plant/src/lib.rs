@@ -16,6 +16,7 @@
 pub mod actuator;
 pub mod core;
 pub mod node;
+pub mod quad_plus;
 pub mod quad_x;
 pub mod sensors;
 

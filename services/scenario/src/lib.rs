@@ -10,6 +10,7 @@
 mod check;
 pub mod faults;
 pub mod file;
+pub mod quad_plus;
 pub mod quad_x;
 pub mod raw;
 pub mod sensors;
@@ -96,6 +97,8 @@ pub enum VehicleKind {
     TiltQuad,
     /// The conventional X quadrotor of seed 002.
     QuadX,
+    /// The "+" quadcopter of seed 003.
+    QuadPlus,
 }
 
 impl VehicleKind {
@@ -104,6 +107,7 @@ impl VehicleKind {
         match self {
             Self::TiltQuad => "tilt-quad",
             Self::QuadX => "quad-x",
+            Self::QuadPlus => "quad-plus",
         }
     }
 }
@@ -126,6 +130,8 @@ pub enum VehicleConfig {
     TiltQuad(TiltQuadConfig),
     /// `kind = "quad-x"`.
     QuadX(quad_x::QuadXConfig),
+    /// `kind = "quad-plus"`.
+    QuadPlus(quad_plus::QuadPlusConfig),
 }
 
 impl VehicleConfig {
@@ -134,6 +140,7 @@ impl VehicleConfig {
         match self {
             Self::TiltQuad(_) => VehicleKind::TiltQuad,
             Self::QuadX(_) => VehicleKind::QuadX,
+            Self::QuadPlus(_) => VehicleKind::QuadPlus,
         }
     }
 
@@ -142,6 +149,7 @@ impl VehicleConfig {
         match self {
             Self::TiltQuad(t) => t.params.gravity_mps2,
             Self::QuadX(q) => q.params.gravity_mps2,
+            Self::QuadPlus(q) => q.params.gravity_mps2,
         }
     }
 
@@ -150,6 +158,7 @@ impl VehicleConfig {
         match self {
             Self::TiltQuad(t) => t.params.mass_kg,
             Self::QuadX(q) => q.params.mass_kg,
+            Self::QuadPlus(q) => q.params.mass_kg,
         }
     }
 
@@ -157,7 +166,7 @@ impl VehicleConfig {
     pub const fn actuator_limits(&self) -> bool {
         match self {
             Self::TiltQuad(t) => t.actuator_limits,
-            Self::QuadX(_) => true,
+            Self::QuadX(_) | Self::QuadPlus(_) => true,
         }
     }
 
@@ -212,12 +221,16 @@ impl VehicleConfig {
                         )
                     })
             }
-            Self::QuadX(_) => (euler[0].abs() > 1e-9 || euler[1].abs() > 1e-9).then(|| {
-                format!(
-                    "is a tilted attitude (roll {}, pitch {} rad): a quad-x hovers level only",
-                    euler[0], euler[1]
-                )
-            }),
+            Self::QuadX(_) | Self::QuadPlus(_) => {
+                (euler[0].abs() > 1e-9 || euler[1].abs() > 1e-9).then(|| {
+                    format!(
+                        "is a tilted attitude (roll {}, pitch {} rad): a {} hovers level only",
+                        euler[0],
+                        euler[1],
+                        self.kind().name()
+                    )
+                })
+            }
         }
     }
 
@@ -241,6 +254,14 @@ impl VehicleConfig {
                     spin_radps: (0.0, 0.0),
                     tilts_rad: None,
                     thrust_n: (lo, hi),
+                }
+            }
+            Self::QuadPlus(q) => {
+                let w = q.params.speed_max_radps();
+                RotorLimits {
+                    spin_radps: (0.0, w),
+                    tilts_rad: None,
+                    thrust_n: (0.0, q.params.k * w * w),
                 }
             }
         }
@@ -280,6 +301,12 @@ impl VehicleConfig {
                     })
                     .collect()
             }
+            Self::QuadPlus(q) => (0..4)
+                .map(|k| RotorThrust {
+                    at_m: vehicle::quad_plus::model::motor_position(&q.params, k).into(),
+                    force_n: [0.0, 0.0, q.params.k * t.spin_radps[k] * t.spin_radps[k]],
+                })
+                .collect(),
         }
     }
 
@@ -288,6 +315,7 @@ impl VehicleConfig {
         match self {
             Self::TiltQuad(t) => t.params.weight_n() / 4.0,
             Self::QuadX(q) => q.params.weight_n() / 4.0,
+            Self::QuadPlus(q) => q.params.weight_n() / 4.0,
         }
     }
 }

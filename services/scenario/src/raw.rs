@@ -91,6 +91,8 @@ pub enum RawVehicle {
     TiltQuad(RawTiltQuad),
     /// `kind = "quad-x"`.
     QuadX(crate::quad_x::RawQuadX),
+    /// `kind = "quad-plus"`.
+    QuadPlus(crate::quad_plus::RawQuadPlus),
 }
 
 /// `[vehicle] kind = "tilt-quad"`: the parameters of seed 000 section 4.
@@ -521,10 +523,23 @@ pub struct RawController {
     pub delay_compensation_s: Option<f64>,
     /// `quad-x`: the torque estimate of (63), `"model"` (default) or `"esc"`.
     pub torque_estimate: Option<crate::quad_x::TorqueEstimate>,
+    /// `quad-plus`: natural frequency of the roll and pitch loops' placed pair (rad/s).
+    /// Default 6.
+    pub attitude_omega_radps: Option<f64>,
+    /// `quad-plus`: of the yaw and altitude loops (rad/s). Default 3.
+    pub slow_omega_radps: Option<f64>,
+    /// `quad-plus`: damping of every placed pair. Default 0.7.
+    pub damping: Option<f64>,
+    /// `quad-plus`: derivative filter coefficient N (rad/s). Default 100.
+    pub derivative_filter_radps: Option<f64>,
+    /// `quad-plus`: the control rate (Hz), 100 (the paper's Task2, default) or 1000.
+    pub rate_hz: Option<u32>,
 }
 
 /// The `[controller]` keys of each vehicle kind, for the refusal of another kind's.
-pub(crate) fn controller_keys(c: &RawController) -> (Vec<&'static str>, Vec<&'static str>) {
+pub(crate) fn controller_keys(
+    c: &RawController,
+) -> (Vec<&'static str>, Vec<&'static str>, Vec<&'static str>) {
     let tilt = [
         ("k1", c.k1.is_some()),
         ("k2", c.k2.is_some()),
@@ -541,8 +556,18 @@ pub(crate) fn controller_keys(c: &RawController) -> (Vec<&'static str>, Vec<&'st
         ("delay-compensation-s", c.delay_compensation_s.is_some()),
         ("torque-estimate", c.torque_estimate.is_some()),
     ];
+    let plus = [
+        ("attitude-omega-radps", c.attitude_omega_radps.is_some()),
+        ("slow-omega-radps", c.slow_omega_radps.is_some()),
+        ("damping", c.damping.is_some()),
+        (
+            "derivative-filter-radps",
+            c.derivative_filter_radps.is_some(),
+        ),
+        ("rate-hz", c.rate_hz.is_some()),
+    ];
     let given = |v: &[(&'static str, bool)]| v.iter().filter(|k| k.1).map(|k| k.0).collect();
-    (given(&tilt), given(&quad))
+    (given(&tilt), given(&quad), given(&plus))
 }
 
 /// A `ScenarioError::Parse` from serde's error at `key`: a missing field is named in the
@@ -614,6 +639,7 @@ pub fn vehicle(file: &Path, table: Table) -> Result<RawVehicle, ScenarioError> {
     Ok(match kind {
         VehicleKind::TiltQuad => RawVehicle::TiltQuad(decode(file, "vehicle", rest)?),
         VehicleKind::QuadX => RawVehicle::QuadX(decode(file, "vehicle", rest)?),
+        VehicleKind::QuadPlus => RawVehicle::QuadPlus(decode(file, "vehicle", rest)?),
     })
 }
 

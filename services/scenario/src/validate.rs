@@ -213,7 +213,28 @@ fn vehicle(
     ctl: &raw::RawController,
     mix: &raw::RawMixer,
 ) -> Result<VehicleConfig, ScenarioError> {
-    let (tilt_keys, quad_keys) = raw::controller_keys(ctl);
+    let (tilt_keys, quad_keys, plus_keys) = raw::controller_keys(ctl);
+    let mixer_x_keys: Vec<&str> = [
+        ("saturation", mix.saturation.is_some()),
+        ("eta-z-assured-nm", mix.eta_z_assured_nm.is_some()),
+        ("battery-compensation", mix.battery_compensation.is_some()),
+    ]
+    .iter()
+    .filter(|k| k.1)
+    .map(|k| k.0)
+    .collect();
+    let mixer_rotor_keys: Vec<&str> = [
+        (
+            "rotor-fault-spin-radps",
+            mix.rotor_fault_spin_radps.is_some(),
+        ),
+        ("rotor-fault-tilt-rad", mix.rotor_fault_tilt_rad.is_some()),
+        ("rotor-fault-s", mix.rotor_fault_ns.is_some()),
+    ]
+    .iter()
+    .filter(|k| k.1)
+    .map(|k| k.0)
+    .collect();
     let foreign = |keys: &[&str], table: &str, kind: &str| match keys.first() {
         Some(k) => Err(c.fail(
             &format!("{table}.{k}"),
@@ -224,33 +245,14 @@ fn vehicle(
     match v {
         RawVehicle::TiltQuad(v) => {
             foreign(&quad_keys, "controller", "tilt-quad")?;
-            let mix_keys: Vec<&str> = [
-                ("saturation", mix.saturation.is_some()),
-                ("eta-z-assured-nm", mix.eta_z_assured_nm.is_some()),
-                ("battery-compensation", mix.battery_compensation.is_some()),
-            ]
-            .iter()
-            .filter(|k| k.1)
-            .map(|k| k.0)
-            .collect();
-            foreign(&mix_keys, "mixer", "tilt-quad")?;
+            foreign(&plus_keys, "controller", "tilt-quad")?;
+            foreign(&mixer_x_keys, "mixer", "tilt-quad")?;
             Ok(VehicleConfig::TiltQuad(tilt_quad(c, &v)?))
         }
         RawVehicle::QuadX(v) => {
             foreign(&tilt_keys, "controller", "quad-x")?;
-            let mix_keys: Vec<&str> = [
-                (
-                    "rotor-fault-spin-radps",
-                    mix.rotor_fault_spin_radps.is_some(),
-                ),
-                ("rotor-fault-tilt-rad", mix.rotor_fault_tilt_rad.is_some()),
-                ("rotor-fault-s", mix.rotor_fault_ns.is_some()),
-            ]
-            .iter()
-            .filter(|k| k.1)
-            .map(|k| k.0)
-            .collect();
-            foreign(&mix_keys, "mixer", "quad-x")?;
+            foreign(&plus_keys, "controller", "quad-x")?;
+            foreign(&mixer_rotor_keys, "mixer", "quad-x")?;
             let ctl = crate::quad_x::RawRpgController {
                 k_pos: ctl.k_pos,
                 k_vel: ctl.k_vel,
@@ -268,6 +270,22 @@ fn vehicle(
             };
             Ok(VehicleConfig::QuadX(crate::quad_x::validate(
                 c, &v, &ctl, &mix,
+            )?))
+        }
+        RawVehicle::QuadPlus(v) => {
+            foreign(&tilt_keys, "controller", "quad-plus")?;
+            foreign(&quad_keys, "controller", "quad-plus")?;
+            foreign(&mixer_x_keys, "mixer", "quad-plus")?;
+            foreign(&mixer_rotor_keys, "mixer", "quad-plus")?;
+            let ctl = crate::quad_plus::RawPidController {
+                attitude_omega_radps: ctl.attitude_omega_radps,
+                slow_omega_radps: ctl.slow_omega_radps,
+                damping: ctl.damping,
+                derivative_filter_radps: ctl.derivative_filter_radps,
+                rate_hz: ctl.rate_hz,
+            };
+            Ok(VehicleConfig::QuadPlus(crate::quad_plus::validate(
+                c, &v, &ctl,
             )?))
         }
     }
@@ -1019,6 +1037,12 @@ fn guidance(
             return Err(c.fail(
                 "guidance",
                 "the guidance has no prediction model of a quad-x yet: it flies its [trajectory]",
+            ));
+        }
+        VehicleConfig::QuadPlus(_) => {
+            return Err(c.fail(
+                "guidance",
+                "the guidance has no prediction model of a quad-plus: it flies its [[mission]] attitude and altitude references",
             ));
         }
     }

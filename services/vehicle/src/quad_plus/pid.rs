@@ -187,6 +187,76 @@ pub fn closed_loop(j: f64, c: f64, t_m: f64, g: &PidGains) -> Vec<f64> {
     add(&lhs, &num)
 }
 
+/// Step-response figures of samples (t s, y) of a step from `from` to `to` taken at `at`
+/// (s): rise time 10-90 % (s), overshoot (% of the step), 2 % settling time after the step
+/// (s), and the steady-state error (the reference less the mean over the last 0.5 s).
+pub fn step_figures(
+    samples: &[(f64, f64)],
+    from: f64,
+    to: f64,
+    at: f64,
+) -> (Option<f64>, f64, Option<f64>, f64) {
+    let d = to - from;
+    let frac = |y: f64| (y - from) / d;
+    let first = |level: f64| {
+        samples
+            .iter()
+            .find(|(_, y)| frac(*y) >= level)
+            .map(|(t, _)| *t)
+    };
+    let rise = match (first(0.1), first(0.9)) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    let peak = samples
+        .iter()
+        .map(|(_, y)| frac(*y))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let settled = samples
+        .iter()
+        .rev()
+        .find(|(_, y)| (frac(*y) - 1.0).abs() > 0.02)
+        .map(|(t, _)| t - at);
+    let end = samples.last().map_or(0.0, |s| s.0);
+    let tail: Vec<f64> = samples
+        .iter()
+        .filter(|(t, _)| *t + 0.5 >= end)
+        .map(|s| s.1)
+        .collect();
+    let mean = tail.iter().sum::<f64>() / tail.len().max(1) as f64;
+    (rise, 100.0 * (peak - 1.0).max(0.0), settled, to - mean)
+}
+
+/// The linear design's prediction of a step of `step` at t = 0 for `seconds`: the
+/// single-axis model J y'' + c y' = tau, tau lagging the PID's output by T_m, integrated at
+/// 1 kHz, the PID run every `period_s` and held between (the flight law's discrete loop).
+pub fn linear_step(
+    g: &PidGains,
+    j: f64,
+    c: f64,
+    t_m: f64,
+    period_s: f64,
+    step: f64,
+    seconds: f64,
+) -> Vec<(f64, f64)> {
+    let dt = 1e-3;
+    let every = (period_s / dt).round().max(1.0) as usize;
+    let mut pid = Pid::new(*g);
+    let (mut y, mut v, mut tau, mut u) = (0.0, 0.0, 0.0, 0.0);
+    let mut out = Vec::new();
+    for k in 0..(seconds / dt).round() as usize {
+        if k % every == 0 {
+            u = pid.step(step, y, 0.0, period_s);
+        }
+        out.push((k as f64 * dt, y));
+        // Exact over the tick for the lag; semi-implicit Euler for the axis.
+        tau += (u - tau) * (1.0 - (-dt / t_m).exp());
+        v += (tau - c * v) / j * dt;
+        y += v * dt;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,0 +1,70 @@
+//! The `pid` flight law of a `quad-plus` (seed 003, its Simulink loop of Figs. 5-7): roll,
+//! pitch and yaw PIDs whose outputs are the body torques, and an altitude PID whose output,
+//! with the weight as feed-forward and divided by cos(phi) cos(theta), is the collective
+//! thrust; run at the scenario's control rate (100 Hz as the paper's Task2, or 1 kHz),
+//! the output held between runs. The references are the mission item's altitude (its z) and
+//! attitude; its x and y are not flown (the paper has no position loop).
+
+use scenario::quad_plus::QuadPlusConfig;
+use vehicle::OutputCommand;
+use vehicle::Vector3;
+use vehicle::quad_plus::QuadPlusParams;
+use vehicle::quad_plus::pid::Pid;
+use vehicle::rotation::wrap_angle;
+
+/// The law's state.
+#[derive(Debug, Clone)]
+pub struct PidLaw {
+    params: QuadPlusParams,
+    /// Roll, pitch, yaw, altitude.
+    pids: [Pid; 4],
+    period_ns: u64,
+    last: Option<(u64, f64, Vector3<f64>)>,
+}
+
+impl PidLaw {
+    /// The law of a scenario's quad-plus.
+    pub fn new(q: &QuadPlusConfig) -> Self {
+        Self {
+            params: q.params,
+            pids: q.control.axes.map(Pid::new),
+            period_ns: q.control.period_ns,
+            last: None,
+        }
+    }
+
+    /// The vehicle.
+    pub fn params(&self) -> &QuadPlusParams {
+        &self.params
+    }
+
+    /// Collective thrust (along body z) and body torque at `t_ns` for state `x` (seed 000's
+    /// x: position, Euler 1-2-3, velocity, rates) and references `y`.
+    pub fn wrench(
+        &mut self,
+        t_ns: u64,
+        x: &[f64; 12],
+        y: &OutputCommand,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        if let Some((t0, thrust, tau)) = self.last
+            && t_ns >= t0
+            && t_ns - t0 < self.period_ns
+        {
+            return (Vector3::new(0.0, 0.0, thrust), tau);
+        }
+        let dt = self.period_ns as f64 * 1e-9;
+        let p = &self.params;
+        let (phi, theta, psi) = (x[3], x[4], x[5]);
+        let tau = Vector3::new(
+            self.pids[0].step(y.euler[0], phi, 0.0, dt),
+            self.pids[1].step(y.euler[1], theta, 0.0, dt),
+            // The heading's error wrapped to (-pi, pi].
+            self.pids[2].step(psi + wrap_angle(y.euler[2] - psi), psi, 0.0, dt),
+        );
+        let lift = self.pids[3].step(y.pos_g[2], x[2], p.weight_n(), dt);
+        let tilt = (phi.cos() * theta.cos()).max(0.5);
+        let thrust = (lift / tilt).max(0.0);
+        self.last = Some((t_ns, thrust, tau));
+        (Vector3::new(0.0, 0.0, thrust), tau)
+    }
+}

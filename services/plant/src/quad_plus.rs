@@ -1,0 +1,157 @@
+//! The plant of a `quad-plus` (seed 003): the rigid body with linear friction and four
+//! motors whose speed follows the throttle's Throttle2AV map with a first-order lag
+//! ([`vehicle::quad_plus::model`]), the sensors, the rotor faults and the perturbations.
+
+use crate::core::TickOutputs;
+use crate::sensors::Sensors;
+use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
+use scenario::Scenario;
+use scenario::faults::{Fault, FaultKind};
+use scenario::quad_plus::QuadPlusConfig;
+use vehicle::Vector3;
+use vehicle::dynamics::RigidBody;
+use vehicle::quad_plus::QuadPlusParams;
+use vehicle::quad_plus::model::{QuadPlusState, wrench_of_speeds};
+use vehicle::rotation::{euler_from_quat, quat_to_array};
+
+/// The plant's state for a `quad-plus`.
+pub struct QuadPlusPlant {
+    params: QuadPlusParams,
+    state: QuadPlusState,
+    /// Throttles in force (0-100).
+    throttle: [f64; 4],
+    external_b: Vector3<f64>,
+    clamp_count: u64,
+    late: u64,
+    mask: u32,
+    sensors: Sensors,
+    perturbations: Vec<Fault>,
+    rotor_faults: Vec<(usize, bool, Fault)>,
+    stuck: [Option<f64>; 4],
+}
+
+impl QuadPlusPlant {
+    /// At the scenario's initial state, the motors at hover speed.
+    pub fn new(sc: &Scenario, q: &QuadPlusConfig) -> Self {
+        let p = q.params;
+        let w = p.hover_speed_radps();
+        Self {
+            params: p,
+            state: QuadPlusState {
+                body: RigidBody::from_x(&sc.initial),
+                speed_radps: [w; 4],
+            },
+            throttle: [p.throttle_of_speed(w); 4],
+            external_b: Vector3::zeros(),
+            clamp_count: 0,
+            late: 0,
+            mask: 0,
+            sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
+            perturbations: sc
+                .faults
+                .iter()
+                .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
+                .cloned()
+                .collect(),
+            rotor_faults: sc
+                .faults
+                .iter()
+                .filter_map(|f| match f.kind {
+                    FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
+                    _ => None,
+                })
+                .collect(),
+            stuck: [None; 4],
+        }
+    }
+
+    /// The truth, the telemetry and the sensors of tick `t_ns`.
+    pub fn outputs(&mut self, t_ns: u64) -> TickOutputs {
+        let p = &self.params;
+        let b = &self.state.body;
+        let specific = self.state.specific_force_b(p) * p.mass_kg;
+        let readings = self.sensors.tick(t_ns, b, &(specific + self.external_b));
+        let (_, tau) = wrench_of_speeds(p, &self.state.speed_radps);
+        let w = self.state.speed_radps;
+        let thrust = w.map(|x| p.k * x * x);
+        let truth = Truth {
+            pos_g_m: b.pos_g.into(),
+            euler_rad: euler_from_quat(&b.quat_gb).into(),
+            vel_g_mps: b.vel_g.into(),
+            omega_b_radps: b.omega_b.into(),
+            quat_gb: quat_to_array(&b.quat_gb),
+            spin_radps: w,
+            force_b_n: specific.into(),
+            torque_b_nm: tau.into(),
+            clamp_count: self.clamp_count,
+            late_commands: self.late,
+            clamped_mask: self.mask,
+            rotor_thrust_n: thrust,
+            ..Truth::default()
+        };
+        let esc = Esc {
+            spin_radps: w,
+            thrust_n: thrust,
+            ..Esc::default()
+        };
+        TickOutputs {
+            truth,
+            esc,
+            readings,
+            battery: None,
+        }
+    }
+
+    /// The tick's command (throttles in `motor_input`); false when it is not finite.
+    /// Throttles outside 0-100 are clamped, counted.
+    pub fn command(&mut self, a: &Actuators) -> bool {
+        if !a.motor_input.iter().all(|u| u.is_finite()) {
+            return false;
+        }
+        self.mask = 0;
+        for k in 0..4 {
+            let u = a.motor_input[k];
+            if !(0.0..=100.0).contains(&u) {
+                self.mask |= saturation::rotor_bit(k + 1, 0);
+            }
+            self.throttle[k] = u.clamp(0.0, 100.0);
+        }
+        true
+    }
+
+    /// Realtime: the tick's command was late.
+    pub fn late(&mut self) {
+        self.late += 1;
+    }
+
+    /// Advances from tick `t_ns` to the next; the mask of clamped throttles.
+    pub fn advance(&mut self, t_ns: u64) -> u32 {
+        let dt = TICK_NS as f64 * 1e-9;
+        if self.mask != 0 {
+            self.clamp_count += u64::from(self.mask.count_ones());
+        }
+        let mut cmd = self.throttle.map(|u| self.params.speed_of_throttle(u));
+        for (k, lost, f) in &self.rotor_faults {
+            if f.active(t_ns) {
+                if *lost {
+                    cmd[*k] = 0.0;
+                    self.state.speed_radps[*k] = 0.0;
+                } else {
+                    cmd[*k] = *self.stuck[*k].get_or_insert(self.state.speed_radps[*k]);
+                }
+            }
+        }
+        let (mut f_g, mut tau_b) = (Vector3::zeros(), Vector3::zeros());
+        for f in &self.perturbations {
+            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
+                f_g += Vector3::from(fg);
+                tau_b += Vector3::from(tb);
+            }
+        }
+        self.external_b = self.state.body.quat_gb.inverse() * f_g;
+        self.state = self.state.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt);
+        let mask = self.mask;
+        self.mask = 0;
+        mask
+    }
+}

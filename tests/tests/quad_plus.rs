@@ -1,0 +1,51 @@
+//! The "+" quadcopter of seed 003 end to end, in lockstep: the roll step of its Fig. 8 flown
+//! by the PIDs through the real processes meets the step response the linear design
+//! predicts.
+
+use e2e::{run_id, start_json};
+use std::time::Duration;
+use vehicle::quad_plus::pid::{linear_step, step_figures};
+
+#[test]
+fn the_roll_step_meets_the_linear_designs_response() {
+    let sc = scenario::Scenario::load(&e2e::scenario("quad-plus-roll-step.toml")).expect("valid");
+    let scenario::VehicleConfig::QuadPlus(q) = sc.vehicle else {
+        panic!("a quad-plus scenario")
+    };
+    let j = start_json(
+        "quad-plus-roll-step.toml",
+        &run_id("qp-roll"),
+        &["--no-record"],
+        Duration::from_secs(120),
+    );
+    let r = &j["step_response"];
+    assert_eq!(r["axis"], "roll", "{j}");
+    let step = r["to_rad"].as_f64().expect("a step");
+    assert!((step - 10f64.to_radians()).abs() < 1e-12);
+    // The prediction: the single-axis model with the same discrete PID.
+    let p = q.params;
+    let pred = linear_step(
+        &q.control.axes[0],
+        p.inertia_kgm2[0],
+        0.0,
+        p.motor_time_constant_s,
+        q.control.period_ns as f64 * 1e-9,
+        step,
+        4.0,
+    );
+    let (rise, overshoot, settling, _) = step_figures(&pred, 0.0, step, 0.0);
+    let (rise, settling) = (rise.expect("rises"), settling.expect("settles"));
+    let got = |k: &str| r[k].as_f64().unwrap_or_else(|| panic!("{k} in {r}"));
+    eprintln!(
+        "roll step: rise {:.3} s (linear {rise:.3}), overshoot {:.1} % ({overshoot:.1}), settling {:.3} s ({settling:.3})",
+        got("rise_time_s"),
+        got("overshoot_pct"),
+        got("settling_time_s")
+    );
+    // Within 10 % of the rise and settling times, 5 points of overshoot: the flight adds the
+    // coupling to the other axes, the altitude loop and cos(phi), which the model has not.
+    assert!((got("rise_time_s") / rise - 1.0).abs() < 0.1);
+    assert!((got("overshoot_pct") - overshoot).abs() < 5.0);
+    assert!((got("settling_time_s") / settling - 1.0).abs() < 0.1);
+    assert!(got("steady_state_error_rad").abs() < 1e-3);
+}
