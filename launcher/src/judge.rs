@@ -116,6 +116,15 @@ fn tracking(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
         "V",
         out,
     );
+    most(
+        e.step_error_at_most_rad,
+        s.step_response
+            .as_ref()
+            .map(|r| r.steady_state_error_rad.abs()),
+        "the step's steady-state error",
+        "rad",
+        out,
+    );
     if let Some(least) = e.saturated_ticks_at_least {
         let got = s.saturated_ticks.unwrap_or(0);
         if got < least {

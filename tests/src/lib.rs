@@ -377,6 +377,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quadx-battery-nocomp", "a0137b550057eb25"),
     ("quadx-sensors", "5658e7b92c6f22ca"),
     ("quad-plus-roll-step", "2a717115ec621156"),
+    ("quad-plus-roll-step-perturbed", "003989054bb8994b"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -11,7 +11,7 @@ use std::time::Duration;
 fn every_lockstep_scenario_flies_its_pinned_truth() {
     let _rt = e2e::realtime_lock();
     let mut wrong = Vec::new();
-    for (name, pinned) in DIGESTS {
+    for (k, (name, pinned)) in DIGESTS.iter().enumerate() {
         let file = if e2e::scenario(&format!("{name}.toml")).exists() {
             format!("{name}.toml")
         } else {
@@ -19,7 +19,8 @@ fn every_lockstep_scenario_flies_its_pinned_truth() {
         };
         let j = start_json(
             &file,
-            &run_id(&format!("digest-{name}")),
+            // By index: a run id has at most 40 characters, a scenario's name may not fit.
+            &run_id(&format!("digest-{k}")),
             &[],
             Duration::from_secs(180),
         );

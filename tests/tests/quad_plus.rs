@@ -49,3 +49,22 @@ fn the_roll_step_meets_the_linear_designs_response() {
     assert!((got("settling_time_s") / settling - 1.0).abs() < 0.1);
     assert!(got("steady_state_error_rad").abs() < 1e-3);
 }
+
+#[test]
+fn the_perturbed_roll_step_returns_within_half_a_degree() {
+    let j = start_json(
+        "quad-plus-roll-step-perturbed.toml",
+        &run_id("qp-perturbed"),
+        &["--no-record"],
+        Duration::from_secs(120),
+    );
+    assert_eq!(j["expectations_met"], true, "{j}");
+    let r = &j["step_response"];
+    let e = r["steady_state_error_rad"].as_f64().expect("an error");
+    assert!(e.abs() < 0.5f64.to_radians(), "{r}");
+    // The push did throw it: the largest roll is well beyond the clean step's.
+    assert!(
+        r["overshoot_pct"].as_f64().expect("an overshoot") > 60.0,
+        "{r}"
+    );
+}

@@ -450,6 +450,9 @@ pub struct Expectations {
     pub battery_min_at_most_v: Option<f64>,
     /// The altitude error at the end of the scoring window is at most this, in magnitude (m).
     pub end_altitude_error_at_most_m: Option<f64>,
+    /// The attitude step's steady-state error (over the flight's last 0.5 s) is at most
+    /// this, in magnitude (rad).
+    pub step_error_at_most_rad: Option<f64>,
     /// Not a key: whether the faults drop messages (a complete recording may then have
     /// sequence gaps), set by validation.
     #[serde(skip)]

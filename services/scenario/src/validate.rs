@@ -992,6 +992,9 @@ fn expect(c: &Checker, e: &Expectations, faults: &[Fault]) -> Result<Expectation
     if let Some(v) = e.attitude_error_rms_at_most_rad {
         c.positive("expect.attitude-error-rms-at-most-rad", &[v], PI)?;
     }
+    if let Some(v) = e.step_error_at_most_rad {
+        c.positive("expect.step-error-at-most-rad", &[v], PI)?;
+    }
     if let Some(v) = e.battery_min_at_most_v {
         c.positive("expect.battery-min-at-most-v", &[v], 100.0)?;
     }
