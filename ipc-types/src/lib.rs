@@ -237,6 +237,8 @@ pub mod estimator_mode {
     pub const TRUTH: u32 = 0;
     /// Filtered from the simulated sensors.
     pub const FILTER: u32 = 1;
+    /// Seed 003's complementary filter: attitude and altitude only.
+    pub const COMPLEMENTARY: u32 = 2;
 }
 
 /// `estimator/state`, 1 kHz: the state estimate x of seed 000 eq. (14).

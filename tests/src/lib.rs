@@ -378,6 +378,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quadx-sensors", "5658e7b92c6f22ca"),
     ("quad-plus-roll-step", "2a717115ec621156"),
     ("quad-plus-roll-step-perturbed", "003989054bb8994b"),
+    ("quad-plus-hover-complementary", "0ffd32d2786717c3"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -85,6 +85,7 @@ impl EstimationWatch {
             mode: match mode {
                 scenario::EstimatorMode::Truth => "truth",
                 scenario::EstimatorMode::Filter => "filter",
+                scenario::EstimatorMode::Complementary => "complementary",
             }
             .into(),
             samples: self.n,

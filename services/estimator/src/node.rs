@@ -61,6 +61,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     match sc.estimator {
         EstimatorMode::Truth => run_truth(args, &sc),
         EstimatorMode::Filter => run_filter(args, &sc),
+        EstimatorMode::Complementary => run_complementary(args, &sc),
     }
 }
 
@@ -169,6 +170,87 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
             } else {
                 service_state::RUNNING
             })?;
+            health.step(t, clock::monotonic_ns() - t_in)?;
+        }
+    }
+    health.finish()?;
+    Ok(())
+}
+
+/// Mode `complementary`: one estimate per IMU sample, of the attitude and the altitude
+/// ([`crate::complementary`]); the position and velocity across the ground are zero with an
+/// unbounded variance.
+fn run_complementary(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
+    let stop = StopFlag::install()?;
+    let mut bus = Bus::new(&args.run_id, ServiceId::Estimator.name(), sc.mode.into())?;
+    bus.arm_faults(&sc.faults);
+    let mut health = bus.health(ServiceId::Estimator)?;
+    let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
+    let range = bus.subscriber_unwoken::<Range>(Topic::PlantRange)?;
+    let mut state =
+        bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
+    let x0 = &sc.initial;
+    let mut f = crate::complementary::Complementary::new(
+        sc.complementary_tau_s,
+        vehicle::Vector3::new(x0[3], x0[4], x0[5]),
+        x0[2],
+    );
+    let mut last_t: Option<u64> = None;
+    health.set_state(service_state::READY)?;
+    while !stop.is_set() {
+        if !imu.wait(Duration::from_millis(100))? {
+            continue;
+        }
+        while let Some(m) = imu.try_recv()? {
+            let t_in = clock::monotonic_ns();
+            let t = m.header.sim_time_ns;
+            let ok = m
+                .gyro_radps
+                .iter()
+                .chain(&m.accel_mps2)
+                .all(|v| v.is_finite() && v.abs() < 1e3);
+            if !ok {
+                health.counters().rejected_inputs += 1;
+                continue;
+            }
+            let dt = last_t.map_or(0.0, |l| t.saturating_sub(l) as f64 * 1e-9);
+            last_t = Some(t);
+            f.imu(
+                &vehicle::Vector3::from(m.gyro_radps),
+                &vehicle::Vector3::from(m.accel_mps2),
+                dt,
+            );
+            while let Some(s) = range.try_recv()? {
+                if s.distance_m.is_finite() {
+                    f.range(s.header.sim_time_ns, (s.valid == 1).then_some(s.distance_m));
+                }
+            }
+            let e = f.euler;
+            let q = vehicle::rotation::quat_to_array(&vehicle::rotation::quat_from_euler(&e));
+            state.publish(t, t, |out| {
+                out.x = [
+                    0.0, 0.0, f.z, e[0], e[1], e[2], 0.0, 0.0, f.vz, f.rates[0], f.rates[1],
+                    f.rates[2],
+                ];
+                out.quat_gb = q;
+                out.variance = [
+                    f64::MAX,
+                    f64::MAX,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    f64::MAX,
+                    f64::MAX,
+                    0.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                ];
+                out.health = estimate_health::OK;
+                out.mode = ipc_types::estimator_mode::COMPLEMENTARY;
+            })?;
+            health.set_state(service_state::RUNNING)?;
             health.step(t, clock::monotonic_ns() - t_in)?;
         }
     }

@@ -388,6 +388,9 @@ pub enum EstimatorMode {
     /// The complementary and Kalman filters on the simulated sensors (the default).
     #[default]
     Filter,
+    /// Seed 003's complementary filter of gyro and accelerometer for roll and pitch, the gyro
+    /// for yaw, the range sensor for altitude (a vehicle flown on attitude and altitude).
+    Complementary,
 }
 
 /// `[expect]`: what the run must show for `launcher start` to exit 0; nothing expected when
@@ -753,6 +756,8 @@ pub struct Scenario {
     pub plant: PlantConfig,
     /// Estimator mode.
     pub estimator: EstimatorMode,
+    /// Mode `complementary`: the blend's time constant (s).
+    pub complementary_tau_s: f64,
     /// The estimator's filter gains (mode `filter`).
     pub filter: sensors::FilterConfig,
     /// The simulated sensors.

@@ -485,6 +485,9 @@ pub struct RawEstimator {
     pub bias_gain_per_s2: Option<f64>,
     /// Innovation gate (chi-square). Default 16.3.
     pub gate_chi2: Option<f64>,
+    /// Mode `complementary`: the time constant of the gyro-accelerometer blend (s). Default
+    /// 0.5.
+    pub complementary_time_constant_s: Option<f64>,
 }
 
 /// `[controller]`: gains of (29)-(30) and the state-loss descent.

@@ -185,6 +185,27 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         mission: mission(&c, &r.mission)?,
         plant: plant(&c, r.plant)?,
         estimator: r.estimator.mode,
+        complementary_tau_s: {
+            let tau = r.estimator.complementary_time_constant_s.unwrap_or(0.5);
+            c.within(
+                "estimator.complementary-time-constant-s",
+                &[tau],
+                0.01,
+                100.0,
+            )?;
+            if r.estimator.mode == crate::EstimatorMode::Complementary
+                && !matches!(vehicle, VehicleConfig::QuadPlus(_))
+            {
+                return Err(c.fail(
+                    "estimator.mode",
+                    format!(
+                        "\"complementary\" estimates attitude and altitude only, for a vehicle flown on them (a quad-plus), not a {}",
+                        vehicle.kind().name()
+                    ),
+                ));
+            }
+            tau
+        },
         filter,
         sensors,
         faults,
