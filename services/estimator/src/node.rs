@@ -189,6 +189,8 @@ fn run_complementary(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> 
     let range = bus.subscriber_unwoken::<Range>(Topic::PlantRange)?;
     let mut state =
         bus.publisher::<EstimatedState>(Topic::EstimatorState, runtime::delivery_for(sc.mode))?;
+    // Every mode has the timing probe's topic (a recorder waits for each of the run's topics).
+    let mut hops = HopProbe::new(&bus)?;
     let x0 = &sc.initial;
     let mut f = crate::complementary::Complementary::new(
         sc.complementary_tau_s,
@@ -204,6 +206,7 @@ fn run_complementary(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> 
         while let Some(m) = imu.try_recv()? {
             let t_in = clock::monotonic_ns();
             let t = m.header.sim_time_ns;
+            hops.received(t, m.header.wall_publish_ns)?;
             let ok = m
                 .gyro_radps
                 .iter()
