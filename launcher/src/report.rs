@@ -39,6 +39,8 @@ pub struct Run {
     pub reference: Vec<Reference>,
     /// The battery (`plant/battery`).
     pub battery: Vec<Battery>,
+    /// The motor commands (t s, the 0-100 throttles or motor inputs of `mixer/actuators`).
+    pub motor_inputs: Vec<(f64, [f64; 4])>,
 }
 
 /// Reads a recording (up to its last readable message).
@@ -54,6 +56,7 @@ pub fn load(path: &Path) -> Result<Run, String> {
         commands: Vec::new(),
         reference: Vec::new(),
         battery: Vec::new(),
+        motor_inputs: Vec::new(),
     };
     for m in stream {
         let Ok(m) = m else { break };
@@ -67,6 +70,12 @@ pub fn load(path: &Path) -> Result<Run, String> {
             "/plant/battery" => run
                 .battery
                 .extend(serde_json::from_slice::<Battery>(&m.data).ok()),
+            "/mixer/actuators" => {
+                if let Ok(a) = serde_json::from_slice::<ipc_types::Actuators>(&m.data) {
+                    run.motor_inputs
+                        .push((a.header.sim_time_ns as f64 * 1e-9, a.motor_input));
+                }
+            }
             "/guidance/plan" => {
                 if let Ok(p) = serde_json::from_slice::<Plan>(&m.data) {
                     run.commands
@@ -356,7 +365,20 @@ pub fn report(args: &ReportArgs) -> crate::Outcome {
     std::fs::create_dir_all(&args.output)
         .map_err(|e| Failure::failed(format!("cannot create {}: {e}", args.output.display())))?;
     let tracked = !runs.is_empty() && runs.iter().all(|r| !r.reference.is_empty());
-    let (t, outputs) = if tracked {
+    let stepped = !runs.is_empty()
+        && runs.iter().all(|r| {
+            r.scenario
+                .as_ref()
+                .is_some_and(|sc| matches!(sc.vehicle, scenario::VehicleConfig::QuadPlus(_)))
+        });
+    let (t, outputs) = if stepped {
+        let t = crate::report_quadx::step_table(&runs);
+        let fig = crate::report_quadx::step_figure(&runs).map_err(Failure::RunFailed)?;
+        (
+            t.clone(),
+            vec![("step-response.svg", fig), ("figures.txt", t)],
+        )
+    } else if tracked {
         let t = crate::report_quadx::table(&runs);
         let path = crate::report_quadx::path_figure(&runs).map_err(Failure::RunFailed)?;
         let tracking = crate::report_quadx::tracking_figure(&runs).map_err(Failure::RunFailed)?;

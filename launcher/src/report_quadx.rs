@@ -1,6 +1,8 @@
 //! `launcher report` for trajectory flights (a `quad-x`): the path from above against the
 //! reference, the position error over time, each rotor's thrust with its bounds, the battery
-//! voltage, and the tracking figures over each scenario's scoring window; runs overlaid.
+//! voltage, and the tracking figures over each scenario's scoring window; and for flights on
+//! attitude references (a `quad-plus`, seed 003's Figs. 8-9): the roll, pitch and yaw against
+//! their references and the motor commands, with the step-response table; runs overlaid.
 
 use crate::plot::{Line, Panel, lines as render, xy};
 use crate::report::{COLORS, Run};
@@ -202,6 +204,135 @@ pub fn table(runs: &[Run]) -> String {
             } else {
                 "-".into()
             }
+        );
+    }
+    s
+}
+
+/// The mission's attitude references as steps (t s, [roll, pitch, yaw]), held to `end`.
+fn attitude_references(run: &Run, end: f64) -> Vec<(f64, [f64; 3])> {
+    let Some(sc) = &run.scenario else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (k, m) in sc.mission.iter().enumerate() {
+        let next = sc.mission.get(k + 1).map_or(end, |n| secs(n.t_ns));
+        out.push((secs(m.t_ns), m.euler_rad));
+        out.push((next, m.euler_rad));
+    }
+    out
+}
+
+/// Roll, pitch and yaw (degrees) against their references (dashed), and each motor's
+/// command.
+pub fn step_figure(runs: &[Run]) -> anyhow::Result<String> {
+    let end = runs
+        .iter()
+        .filter_map(|r| r.truth.last())
+        .map(|t| secs(t.header.sim_time_ns))
+        .fold(0.0, f64::max);
+    let mut panels = Vec::new();
+    for (axis, name) in ["roll (deg)", "pitch (deg)", "yaw (deg)"]
+        .iter()
+        .enumerate()
+    {
+        let mut lines = Vec::new();
+        for (k, r) in runs.iter().enumerate() {
+            let color = COLORS[k % COLORS.len()];
+            lines.push(Line {
+                label: r.label.clone(),
+                color,
+                dashed: false,
+                points: r
+                    .truth
+                    .iter()
+                    .map(|t| (secs(t.header.sim_time_ns), t.euler_rad[axis].to_degrees()))
+                    .collect(),
+            });
+            lines.push(Line {
+                label: format!("{} reference", r.label),
+                color,
+                dashed: true,
+                points: attitude_references(r, end)
+                    .iter()
+                    .map(|(t, e)| (*t, e[axis].to_degrees()))
+                    .collect(),
+            });
+        }
+        panels.push(Panel {
+            ylabel: (*name).into(),
+            lines,
+        });
+    }
+    for motor in 0..4 {
+        panels.push(Panel {
+            ylabel: format!("motor {} command", motor + 1),
+            lines: runs
+                .iter()
+                .enumerate()
+                .map(|(k, r)| Line {
+                    label: r.label.clone(),
+                    color: COLORS[k % COLORS.len()],
+                    dashed: false,
+                    points: r.motor_inputs.iter().map(|(t, u)| (*t, u[motor])).collect(),
+                })
+                .collect(),
+        });
+    }
+    render(
+        "attitude against its references (dashed) and the motor commands (0-100 throttle)",
+        &panels,
+    )
+}
+
+/// The step-response figures of each run, from the recording.
+pub fn step_table(runs: &[Run]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<28} {:>6} {:>10} {:>12} {:>12} {:>14}",
+        "run", "axis", "rise s", "overshoot %", "settling s", "error rad"
+    );
+    for r in runs {
+        let Some(sc) = &r.scenario else { continue };
+        let mission = &sc.mission;
+        // The largest change of an attitude reference, as the summary's step_response.
+        let mut best: Option<(f64, usize, usize)> = None;
+        for k in 1..mission.len() {
+            for axis in 0..3 {
+                let d = (mission[k].euler_rad[axis] - mission[k - 1].euler_rad[axis]).abs();
+                if d > 1e-9 && best.is_none_or(|b| d > b.0) {
+                    best = Some((d, k, axis));
+                }
+            }
+        }
+        let Some((_, k, axis)) = best else { continue };
+        let (at, until) = (
+            secs(mission[k].t_ns),
+            mission.get(k + 1).map_or(f64::INFINITY, |m| secs(m.t_ns)),
+        );
+        let samples: Vec<(f64, f64)> = r
+            .truth
+            .iter()
+            .map(|t| (secs(t.header.sim_time_ns), t.euler_rad[axis]))
+            .filter(|(t, _)| *t >= at && *t < until)
+            .collect();
+        let (rise, overshoot, settling, sse) = vehicle::quad_plus::pid::step_figures(
+            &samples,
+            mission[k - 1].euler_rad[axis],
+            mission[k].euler_rad[axis],
+            at,
+        );
+        let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+        let _ = writeln!(
+            s,
+            "{:<28} {:>6} {:>10} {:>12.1} {:>12} {:>14.2e}",
+            r.label,
+            ["roll", "pitch", "yaw"][axis],
+            opt(rise),
+            overshoot,
+            opt(settling),
+            sse
         );
     }
     s

@@ -68,3 +68,35 @@ fn the_perturbed_roll_step_returns_within_half_a_degree() {
         "{r}"
     );
 }
+
+#[test]
+fn the_report_plots_the_step_and_its_table_equals_the_summary() {
+    let id = run_id("qp-report");
+    let j = start_json(
+        "quad-plus-roll-step.toml",
+        &id,
+        &[],
+        Duration::from_secs(120),
+    );
+    let mcap = e2e::test_logs().join(format!("{id}.mcap"));
+    let out_dir = e2e::test_logs().join(format!("{id}-report"));
+    let out = e2e::launcher(
+        &[
+            "report",
+            mcap.to_str().expect("utf-8"),
+            "--output",
+            out_dir.to_str().expect("utf-8"),
+        ],
+        Duration::from_secs(60),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let svg = std::fs::read_to_string(out_dir.join("step-response.svg")).expect("the plot");
+    assert!(svg.contains("motor 4 command") && svg.contains("roll (deg)"));
+    let table = std::fs::read_to_string(out_dir.join("figures.txt")).expect("the table");
+    let r = &j["step_response"];
+    let want = format!("{:.1}", r["overshoot_pct"].as_f64().expect("an overshoot"));
+    assert!(
+        table.contains(&want) && table.contains("roll"),
+        "{table}\nvs {r}"
+    );
+}
