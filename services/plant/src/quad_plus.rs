@@ -2,10 +2,11 @@
 //! motors whose speed follows the throttle's Throttle2AV map with a first-order lag
 //! ([`vehicle::quad_plus::model`]), the sensors, the rotor faults and the perturbations.
 
-use crate::core::{PlantFaults, TickOutputs};
+use crate::core::TickOutputs;
 use crate::sensors::Sensors;
 use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
 use scenario::Scenario;
+use scenario::faults::{Fault, FaultKind};
 use scenario::quad_plus::QuadPlusConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
@@ -24,7 +25,8 @@ pub struct QuadPlusPlant {
     late: u64,
     mask: u32,
     sensors: Sensors,
-    faults: PlantFaults,
+    perturbations: Vec<Fault>,
+    rotor_faults: Vec<(usize, bool, Fault)>,
     stuck: [Option<f64>; 4],
 }
 
@@ -45,7 +47,20 @@ impl QuadPlusPlant {
             late: 0,
             mask: 0,
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
-            faults: PlantFaults::of(sc),
+            perturbations: sc
+                .faults
+                .iter()
+                .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
+                .cloned()
+                .collect(),
+            rotor_faults: sc
+                .faults
+                .iter()
+                .filter_map(|f| match f.kind {
+                    FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
+                    _ => None,
+                })
+                .collect(),
             stuck: [None; 4],
         }
     }
@@ -116,15 +131,23 @@ impl QuadPlusPlant {
             self.clamp_count += u64::from(self.mask.count_ones());
         }
         let mut cmd = self.throttle.map(|u| self.params.speed_of_throttle(u));
-        for (k, lost) in self.faults.rotors_at(t_ns) {
-            if lost {
-                cmd[k] = 0.0;
-                self.state.speed_radps[k] = 0.0;
-            } else {
-                cmd[k] = *self.stuck[k].get_or_insert(self.state.speed_radps[k]);
+        for (k, lost, f) in &self.rotor_faults {
+            if f.active(t_ns) {
+                if *lost {
+                    cmd[*k] = 0.0;
+                    self.state.speed_radps[*k] = 0.0;
+                } else {
+                    cmd[*k] = *self.stuck[*k].get_or_insert(self.state.speed_radps[*k]);
+                }
             }
         }
-        let (f_g, tau_b) = self.faults.external_at(t_ns);
+        let (mut f_g, mut tau_b) = (Vector3::zeros(), Vector3::zeros());
+        for f in &self.perturbations {
+            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
+                f_g += Vector3::from(fg);
+                tau_b += Vector3::from(tb);
+            }
+        }
         self.external_b = self.state.body.quat_gb.inverse() * f_g;
         self.state = self.state.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt);
         let mask = self.mask;
