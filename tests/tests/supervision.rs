@@ -320,14 +320,14 @@ fn dropped_actuator_commands_are_held_by_the_plant() {
 }
 
 /// The guidance's realtime paths, with a wall budget of 12 ms (a warm solve of scenario A
-/// takes ~10 ms, the cold one ~40 ms): solves that hit the budget publish their best
+/// takes ~10 ms here, one SQP iteration ~7 ms): solves that hit the budget publish their best
 /// acceptable iterate (DEGRADED), or the previous plan shifted; each plan is solved for the
 /// sample after the state it comes from and takes effect there (its solve, within 12 ms,
 /// always ends before); every miss is counted.
 #[test]
 fn a_starved_realtime_guidance_publishes_at_its_budget() {
     let _rt = e2e::realtime_lock();
-    let file = e2e::variant("paper-a.toml", "paper-a-rt-3ms", |t| {
+    let file = e2e::variant("paper-a.toml", "paper-a-rt-12ms", |t| {
         replace(&t, "budget-ms = 80.0", "budget-ms = 12.0")
     });
     let id = run_id("guidance-rt-budget");
@@ -376,14 +376,10 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
             assert_ne!(p["status"], ipc_types::plan_status::CONVERGED);
         }
     }
-    assert!(missed > 0, "no solve hit a 3 ms budget");
-    assert!(
-        plans
-            .iter()
-            .any(|p| p["deadline_missed"] == 1 && p["status"] == ipc_types::plan_status::DEGRADED),
-        "no degraded iterate kept at the budget"
-    );
-    assert!(count(&j, "guidance_deadline_misses") >= missed, "{j}");
+    // Which of DEGRADED and the shifted plan a missed solve publishes depends on how far
+    // the machine got in 12 ms; that choice is the unit test
+    // `a_solve_stopped_by_its_budget_is_degraded_or_the_shifted_plan` of the guidance.
+    assert!(missed > 0, "no solve hit a 12 ms budget");
     // Every plan counted, but the plan of the flight's last state, which may still be in its
     // solve when the launcher drains for the last time (the recorder, stopped after, has it).
     let counted = num(&j["guidance"], "plans") as usize;
@@ -392,10 +388,18 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
         "{counted} plans counted, {} recorded",
         plans.len()
     );
+    // And every miss of the plans counted.
+    let uncounted = (plans.len() - counted) as u64;
+    assert!(
+        count(&j, "guidance_deadline_misses") + uncounted >= missed,
+        "{missed} missed: {j}"
+    );
 }
 
-/// Samples the guidance cannot take (it is stalled for 0.35 s of a realtime flight) are
-/// counted as deadline misses, and the plans resume after the stall.
+/// Samples the guidance cannot take (it is stalled for 0.345 s of a realtime flight) are
+/// counted as deadline misses, and the plans resume after the stall, each still solved for
+/// the sample after the state it comes from (the first state after the stall is off the
+/// 0.1 s grid).
 #[test]
 fn skipped_guidance_samples_are_counted_as_misses() {
     let _rt = e2e::realtime_lock();
@@ -404,22 +408,29 @@ fn skipped_guidance_samples_are_counted_as_misses() {
             &before_faults(&t),
             "mode = \"lockstep\"",
             "mode = \"realtime\"",
-        ) + "[[faults]]\nkind = \"stall\"\nservice = \"guidance\"\nat-s = 1.05\nduration-s = 0.35\n"
+        ) + "[[faults]]\nkind = \"stall\"\nservice = \"guidance\"\nat-s = 1.05\nduration-s = 0.345\n"
     });
     let id = run_id("guidance-skip");
     let j = start_json(&file, &id, &[], WATCHDOG);
     let mcap = recording(&id);
-    let plans: Vec<u64> = recorded(&mcap, "/guidance/plan")
-        .iter()
-        .map(sim_ns)
-        .collect();
-    // Stalled from 1.05 to 1.40 s: the samples of 1.1, 1.2 and 1.3 s are never solved.
+    let recorded_plans = recorded(&mcap, "/guidance/plan");
+    let plans: Vec<u64> = recorded_plans.iter().map(sim_ns).collect();
+    for p in &recorded_plans[1..] {
+        let from = p["header"]["source_sim_time_ns"].as_u64();
+        assert_eq!(
+            Some(sim_ns(p)),
+            from.map(|f| f + 100_000_000),
+            "solved for the sample after its state: {plans:?}"
+        );
+    }
+    // Stalled from 1.05 to 1.395 s: the states of 1.1 and 1.2 s are never sampled, the one
+    // of 1.3 s is sampled late (at 1.395 s).
     let gap = plans.windows(2).map(|w| w[1] - w[0]).max().expect("plans");
     assert!(
         gap >= 300_000_000,
         "largest gap between plans {gap} ns: {plans:?}"
     );
-    assert!(count(&j, "guidance_deadline_misses") >= 3, "{j}");
+    assert!(count(&j, "guidance_deadline_misses") >= 2, "{j}");
     assert!(
         plans.iter().any(|t| *t >= 1_500_000_000),
         "plans resumed: {plans:?}"

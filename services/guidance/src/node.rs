@@ -405,7 +405,14 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             health.counters().limit_events += 1;
         }
         health.counters().extra += outcome.solution.iterations as u64;
-        next_ns = g.next_sample_ns(t_k);
+        // The next sample is due on the instant after this plan's. In realtime that is one
+        // sample after the plan's own instant: a state taken late (off the grid, after a
+        // stall) starts a plan one sample on from it, and the sample after that must come
+        // from a state the plan covers, or it would be planned unpredicted, before this one.
+        next_ns = match sc.mode {
+            TimeMode::Lockstep => g.next_sample_ns(t_k),
+            TimeMode::Realtime => t_plan.max(g.next_sample_ns(t_k)),
+        };
         health.set_state_at(
             if outcome.status == plan_status::CONVERGED {
                 service_state::RUNNING
@@ -419,4 +426,52 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     }
     health.finish()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sqp::tests::{paper_nlp, x0};
+
+    /// A solve stopped by its budget after an iteration publishes that iterate (DEGRADED)
+    /// when it passes the checks, the previous plan shifted when it does not, and never
+    /// calls itself converged; with no iteration at all it is the previous plan shifted.
+    #[test]
+    fn a_solve_stopped_by_its_budget_is_degraded_or_the_shifted_plan() {
+        let mut nlp = paper_nlp();
+        let first = nlp.cold_start(&x0());
+        let first = nlp.solve(first, Budget::Iterations(100));
+        assert_eq!(first.status, Status::Converged);
+        let prev = first.iterate;
+        let x1 = nlp.model.step(&x0(), &nlp.plan_command(&prev, 0));
+        let none = solve_sample(&mut nlp, Warm::Previous(&prev), &x1, Budget::Iterations(0));
+        assert!(none.deadline_missed);
+        assert_eq!(none.status, plan_status::PREVIOUS_SHIFTED);
+        assert_eq!(none.iterate.w, nlp.shifted(&prev, &x1).w);
+        // Every iteration count short of convergence is a missed deadline, published as
+        // its iterate when that passes the checks; some count short of it does.
+        let mut degraded = 0;
+        for n in 1..=20 {
+            let o = solve_sample(&mut nlp, Warm::Previous(&prev), &x1, Budget::Iterations(n));
+            if o.solution.status == Status::Converged {
+                assert_eq!(o.status, plan_status::CONVERGED);
+                assert!(!o.deadline_missed);
+                break;
+            }
+            assert!(o.deadline_missed, "{n}");
+            assert_eq!(o.solution.iterations, n);
+            if nlp.acceptable(&o.solution.iterate) {
+                assert_eq!(o.status, plan_status::DEGRADED, "{n}");
+                assert_eq!(o.iterate.w, o.solution.iterate.w);
+                degraded += 1;
+            } else {
+                assert_eq!(o.status, plan_status::PREVIOUS_SHIFTED, "{n}");
+                assert_eq!(o.iterate.w, nlp.shifted(&prev, &x1).w);
+            }
+        }
+        assert!(
+            degraded > 0,
+            "no iterate short of convergence was acceptable"
+        );
+    }
 }

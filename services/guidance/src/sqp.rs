@@ -1121,7 +1121,7 @@ fn csc_pattern(entries: &[(usize, usize)], ncols: usize) -> (Vec<usize>, Vec<usi
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use vehicle::tilt_quad::Gains;
 
@@ -1136,7 +1136,7 @@ mod tests {
         Nlp::new(model, Config::paper(), center, hw)
     }
 
-    fn x0() -> State {
+    pub(crate) fn x0() -> State {
         State::from_column_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     }
 
