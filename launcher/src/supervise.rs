@@ -526,6 +526,7 @@ fn describe(f: &Fault) -> (String, Option<ServiceId>) {
         FaultKind::Sensor { sensor, .. } => (format!("{name} on {}", sensor.name()), None),
         FaultKind::TopicDrop { topic }
         | FaultKind::TopicDelay { topic, .. }
+        | FaultKind::TopicPause { topic, .. }
         | FaultKind::TopicCorrupt { topic, .. } => (format!("{name} on {}", topic.path()), None),
         FaultKind::Perturbation {
             force_g_n,

@@ -55,3 +55,43 @@ fn every_lockstep_scenario_flies_its_pinned_truth() {
         }
     }
 }
+
+/// A lockstep flight does not depend on when its processes run. Here the controller, the
+/// mixer and the estimator each pause 3 ms (wall time) right after each output, for one
+/// second of the flight each: the rest of the chain flies the next tick meanwhile, as when
+/// a loaded machine preempts a process just after it publishes, and the paused one takes
+/// its next input late. The flight must be the pinned one. (The mixer and the controller once
+/// took the battery, ESC and IMU samples once per wakeup instead of once per input: a
+/// preempted one flew the next tick on the samples of the tick before, about one flight in
+/// ten of this scenario on a loaded machine, and in every flight with these pauses.)
+#[test]
+fn a_lockstep_flight_does_not_depend_on_when_its_processes_run() {
+    let _rt = e2e::realtime_lock();
+    let name = "quadx-sensors";
+    let pinned = DIGESTS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, d)| *d)
+        .expect("pinned");
+    let file = e2e::variant(&format!("{name}.toml"), "quadx-sensors-paused", |t| {
+        let mut t = t;
+        for (k, topic) in ["mixer/actuators", "controller/wrench", "estimator/state"]
+            .iter()
+            .enumerate()
+        {
+            t += &format!(
+                "\n[[faults]]\nkind = \"topic-pause\"\ntopic = \"{topic}\"\nat-s = {}\nduration-s = 1.0\npause-s = 0.003\n",
+                2 + 2 * k
+            );
+        }
+        t
+    });
+    let j = start_json(
+        &file,
+        &run_id("paused"),
+        &["--no-record"],
+        Duration::from_secs(300),
+    );
+    assert_eq!(j["faults"].as_array().map(Vec::len), Some(3), "{j}");
+    assert_eq!(digest(&j), pinned, "{name} with its processes paused");
+}

@@ -7,7 +7,7 @@ use ipc_types::{
     service_state,
 };
 use runtime::link::InputLink;
-use runtime::{Bus, ServiceArgs, StopFlag, clock};
+use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
 use std::time::{Duration, Instant};
 
@@ -72,25 +72,24 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
 
     while !stop.is_set() {
         input.wait(&state, &imu)?;
-        while let Some(s) = setpoints.try_recv()? {
-            if !core.setpoint(s) {
-                health.counters().rejected_inputs += 1;
-            }
-        }
-        while let Some(m) = imu.try_recv()? {
-            let t = m.header.sim_time_ns;
-            input.clock(t);
-            core.imu(t, m.gyro_radps, m.accel_mps2);
-        }
-        if let Some(sub) = &esc {
-            while let Some(m) = sub.try_recv()? {
-                if !core.esc(&m) {
-                    health.counters().rejected_inputs += 1;
-                }
-            }
-        }
         let mut rejected = 0;
-        while let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? {
+        loop {
+            // The other inputs before each estimate, not once per wakeup: once this loop has
+            // published a wrench, the rest of the chain may fly the next tick before the next
+            // estimate is taken here (this process preempted on a loaded machine), and that
+            // estimate must meet the IMU and ESC samples of its own tick, in lockstep as in
+            // every run of it.
+            side_inputs(
+                &setpoints,
+                &imu,
+                esc.as_ref(),
+                &mut core,
+                &mut input,
+                &mut health,
+            )?;
+            let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? else {
+                break;
+            };
             let h = s.header;
             if !core.estimate(&s, input.clock_ns) {
                 health.counters().rejected_inputs += 1;
@@ -168,5 +167,34 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;
+    Ok(())
+}
+
+/// Takes the setpoints, the IMU samples (the vehicle's clock) and the ESC telemetry queued.
+fn side_inputs(
+    setpoints: &Sub<Setpoint>,
+    imu: &Sub<Imu>,
+    esc: Option<&Sub<Esc>>,
+    core: &mut ControllerCore,
+    input: &mut InputLink,
+    health: &mut HealthReporter,
+) -> Result<()> {
+    while let Some(s) = setpoints.try_recv()? {
+        if !core.setpoint(s) {
+            health.counters().rejected_inputs += 1;
+        }
+    }
+    while let Some(m) = imu.try_recv()? {
+        let t = m.header.sim_time_ns;
+        input.clock(t);
+        core.imu(t, m.gyro_radps, m.accel_mps2);
+    }
+    if let Some(sub) = esc {
+        while let Some(m) = sub.try_recv()? {
+            if !core.esc(&m) {
+                health.counters().rejected_inputs += 1;
+            }
+        }
+    }
     Ok(())
 }

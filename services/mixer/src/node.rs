@@ -5,7 +5,7 @@ use crate::core::MixerCore;
 use anyhow::Result;
 use ipc_types::{Actuators, Battery, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
 use runtime::link::InputLink;
-use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, clock};
+use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, Sub, clock};
 
 fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3], state: u32) {
     for k in 0..4 {
@@ -67,29 +67,23 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
 
     while !stop.is_set() {
         link.wait(&wrench, &imu)?;
-        while let Some(m) = imu.try_recv()? {
-            let t = m.header.sim_time_ns;
-            link.clock(t);
-            core.clock(t);
-        }
-        if let Some(sub) = &battery {
-            while let Some(m) = sub.try_recv()? {
-                if !core.battery(m.voltage_v) {
-                    health.counters().rejected_inputs += 1;
-                }
-            }
-        }
-        while let Some(m) = esc.try_recv()? {
-            if let Some(k) = core.esc(&m) {
-                tracing::warn!(
-                    "mixer: rotor {} does not follow its commands (telemetry at t = {:.3} s): reallocating on the other three",
-                    k + 1,
-                    m.header.sim_time_ns as f64 * 1e-9
-                );
-            }
-        }
         let mut rejected = 0;
-        while let Some(w) = wrench.try_recv_in_order(&mut newest_wrench, &mut rejected)? {
+        loop {
+            // The other inputs before each wrench, not once per wakeup: once this loop has
+            // published, the chain may fly the next tick before the next wrench is taken here
+            // (this process preempted on a loaded machine), and that wrench must meet the
+            // battery and ESC samples of its own tick, in lockstep as in every run of it.
+            side_inputs(
+                &imu,
+                battery.as_ref(),
+                &esc,
+                &mut core,
+                &mut link,
+                &mut health,
+            )?;
+            let Some(w) = wrench.try_recv_in_order(&mut newest_wrench, &mut rejected)? else {
+                break;
+            };
             let t_in = clock::monotonic_ns();
             let h = w.header;
             let Some(a) = core.wrench(&w, link.clock_ns) else {
@@ -132,6 +126,40 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         health.step(clock_ns, clock::monotonic_ns() - t_in)?;
     }
     health.finish()?;
+    Ok(())
+}
+
+/// Takes the IMU samples (the vehicle's clock), the battery measurements and the ESC
+/// telemetry queued.
+fn side_inputs(
+    imu: &Sub<Imu>,
+    battery: Option<&Sub<Battery>>,
+    esc: &Sub<Esc>,
+    core: &mut MixerCore,
+    link: &mut InputLink,
+    health: &mut HealthReporter,
+) -> Result<()> {
+    while let Some(m) = imu.try_recv()? {
+        let t = m.header.sim_time_ns;
+        link.clock(t);
+        core.clock(t);
+    }
+    if let Some(sub) = battery {
+        while let Some(m) = sub.try_recv()? {
+            if !core.battery(m.voltage_v) {
+                health.counters().rejected_inputs += 1;
+            }
+        }
+    }
+    while let Some(m) = esc.try_recv()? {
+        if let Some(k) = core.esc(&m) {
+            tracing::warn!(
+                "mixer: rotor {} does not follow its commands (telemetry at t = {:.3} s): reallocating on the other three",
+                k + 1,
+                m.header.sim_time_ns as f64 * 1e-9
+            );
+        }
+    }
     Ok(())
 }
 

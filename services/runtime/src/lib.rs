@@ -532,7 +532,7 @@ impl<T: Message + Corruptible> Pub<T> {
     /// An armed topic fault acts here: a drop consumes the sequence number and sends nothing
     /// (the consumers see the gap), a delay holds the message until `delay` of simulated
     /// time has passed (sent in order before the first later message), a corruption spoils
-    /// the payload.
+    /// the payload, a pause sleeps after the send.
     pub fn publish(
         &mut self,
         sim_time_ns: u64,
@@ -545,10 +545,12 @@ impl<T: Message + Corruptible> Pub<T> {
         let mut drop = false;
         let mut delay_ns = 0;
         let mut corrupt = None;
+        let mut pause = None;
         for f in self.faults.iter().filter(|f| f.active(sim_time_ns)) {
             match f.kind {
                 FaultKind::TopicDrop { .. } => drop = true,
                 FaultKind::TopicDelay { delay_ns: d, .. } => delay_ns = d,
+                FaultKind::TopicPause { pause: p, .. } => pause = Some(p),
                 FaultKind::TopicCorrupt { nan, .. } => corrupt = Some(nan),
                 _ => {}
             }
@@ -580,6 +582,9 @@ impl<T: Message + Corruptible> Pub<T> {
             }
             self.delayed.pop_front();
             last = Some(self.send(t, src, |m| *m = p)?);
+        }
+        if let Some(p) = pause {
+            std::thread::sleep(p);
         }
         Ok(last.unwrap_or(Header {
             seq: self.seq,

@@ -66,6 +66,15 @@ pub enum FaultKind {
         /// Delay (ns), a whole number of ticks.
         delay_ns: u64,
     },
+    /// The topic's publishing process is descheduled for `pause` of wall time right after
+    /// each send (a process preempted just after it publishes, on a loaded machine): its
+    /// consumers go on meanwhile. The messages are the same; in lockstep so is the flight.
+    TopicPause {
+        /// The topic, one of [`FAULT_TOPICS`].
+        topic: Topic,
+        /// The pause after each send (wall time).
+        pause: std::time::Duration,
+    },
     /// The topic's publisher spoils each message (`runtime::corrupt::Corruptible`).
     TopicCorrupt {
         /// The topic, one of [`FAULT_TOPICS`].
@@ -152,6 +161,7 @@ impl Fault {
             },
             FaultKind::TopicDrop { .. } => "topic-drop",
             FaultKind::TopicDelay { .. } => "topic-delay",
+            FaultKind::TopicPause { .. } => "topic-pause",
             FaultKind::TopicCorrupt { .. } => "topic-corrupt",
             FaultKind::Perturbation { gust: true, .. } => "wind-gust",
             FaultKind::Perturbation { gust: false, .. } => "force-torque",
@@ -178,6 +188,7 @@ impl Fault {
         match self.kind {
             FaultKind::TopicDrop { topic }
             | FaultKind::TopicDelay { topic, .. }
+            | FaultKind::TopicPause { topic, .. }
             | FaultKind::TopicCorrupt { topic, .. } => Some(topic),
             _ => None,
         }

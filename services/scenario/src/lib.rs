@@ -1033,6 +1033,16 @@ mod tests {
                 "out-of-range",
             ),
             (
+                "[[faults]]\nkind = \"topic-pause\"\ntopic = \"mixer/actuators\"\nat-s = 1.0\nduration-s = 1.0\npause-s = 0.5\n",
+                "faults[0].pause-s",
+                "[0, 0.1]",
+            ),
+            (
+                "[[faults]]\nkind = \"topic-pause\"\ntopic = \"plant/truth\"\nat-s = 1.0\nduration-s = 1.0\npause-s = 0.01\n",
+                "faults[0].topic",
+                "sensor-*",
+            ),
+            (
                 "[[faults]]\nkind = \"rotor-lost\"\nrotor = 5\nat-s = 1.0\n",
                 "faults[0].rotor",
                 "1 to 4",

@@ -151,6 +151,8 @@ pub enum FaultName {
     TopicDrop,
     /// A topic's publisher holds each message.
     TopicDelay,
+    /// A topic's publisher pauses after each send.
+    TopicPause,
     /// A topic's publisher spoils each message.
     TopicCorrupt,
     /// A 1 - cos force and torque pulse.
@@ -177,6 +179,8 @@ pub enum RawFault {
     TopicDrop(RawTopicDrop),
     /// `topic-delay`.
     TopicDelay(RawTopicDelay),
+    /// `topic-pause`.
+    TopicPause(RawTopicPause),
     /// `topic-corrupt`.
     TopicCorrupt(RawTopicCorrupt),
     /// `wind-gust`, `force-torque`.
@@ -260,6 +264,22 @@ pub struct RawTopicDelay {
     /// The delay (`delay-s`), a whole number of ticks, at most 1 s.
     #[serde(rename = "delay-s", with = "units::seconds")]
     pub delay_ns: u64,
+}
+
+/// `kind = "topic-pause"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawTopicPause {
+    /// Start (`at-s`).
+    #[serde(rename = "at-s", with = "units::seconds")]
+    pub at_ns: u64,
+    /// Length (`duration-s`).
+    #[serde(rename = "duration-s", with = "units::seconds")]
+    pub duration_ns: u64,
+    /// As for `topic-drop`.
+    pub topic: Topic,
+    /// The pause after each send (`pause-s`, wall time), at most 0.1 s.
+    pub pause_s: f64,
 }
 
 /// What a `topic-corrupt` fault writes.
@@ -659,6 +679,7 @@ pub fn fault(file: &Path, i: usize, table: Table) -> Result<RawFault, ScenarioEr
         }
         FaultName::TopicDrop => RawFault::TopicDrop(decode(file, p, rest)?),
         FaultName::TopicDelay => RawFault::TopicDelay(decode(file, p, rest)?),
+        FaultName::TopicPause => RawFault::TopicPause(decode(file, p, rest)?),
         FaultName::TopicCorrupt => RawFault::TopicCorrupt(decode(file, p, rest)?),
         FaultName::WindGust | FaultName::ForceTorque => {
             RawFault::Perturbation(kind, decode(file, p, rest)?)

@@ -763,6 +763,17 @@ fn fault(c: &Checker, i: usize, f: RawFault) -> Result<Fault, ScenarioError> {
                 },
             )
         }
+        RawFault::TopicPause(t) => {
+            c.positive(&key("pause-s"), &[t.pause_s], 0.1)?;
+            window(
+                t.at_ns,
+                Some(t.duration_ns),
+                FaultKind::TopicPause {
+                    topic: fault_topic(c, i, t.topic)?,
+                    pause: std::time::Duration::from_secs_f64(t.pause_s),
+                },
+            )
+        }
         RawFault::TopicCorrupt(t) => window(
             t.at_ns,
             Some(t.duration_ns),
