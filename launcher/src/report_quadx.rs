@@ -294,34 +294,25 @@ pub fn step_table(runs: &[Run]) -> String {
         "run", "axis", "rise s", "overshoot %", "settling s", "error rad"
     );
     for r in runs {
-        let Some(sc) = &r.scenario else { continue };
-        let mission = &sc.mission;
-        // The largest change of an attitude reference, as the summary's step_response.
-        let mut best: Option<(f64, usize, usize)> = None;
-        for k in 1..mission.len() {
-            for axis in 0..3 {
-                let d = (mission[k].euler_rad[axis] - mission[k - 1].euler_rad[axis]).abs();
-                if d > 1e-9 && best.is_none_or(|b| d > b.0) {
-                    best = Some((d, k, axis));
-                }
-            }
-        }
-        let Some((_, k, axis)) = best else { continue };
-        let (at, until) = (
-            secs(mission[k].t_ns),
-            mission.get(k + 1).map_or(f64::INFINITY, |m| secs(m.t_ns)),
-        );
+        let Some(step) = r
+            .scenario
+            .as_ref()
+            .and_then(|sc| scenario::AttitudeStep::of(&sc.mission))
+        else {
+            continue;
+        };
+        let axis = step.axis;
         let samples: Vec<(f64, f64)> = r
             .truth
             .iter()
+            .filter(|t| t.header.sim_time_ns >= step.at_ns && t.header.sim_time_ns < step.until_ns)
             .map(|t| (secs(t.header.sim_time_ns), t.euler_rad[axis]))
-            .filter(|(t, _)| *t >= at && *t < until)
             .collect();
         let (rise, overshoot, settling, sse) = vehicle::quad_plus::pid::step_figures(
             &samples,
-            mission[k - 1].euler_rad[axis],
-            mission[k].euler_rad[axis],
-            at,
+            step.from_rad,
+            step.to_rad,
+            secs(step.at_ns),
         );
         let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
         let _ = writeln!(

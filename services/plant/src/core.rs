@@ -77,6 +77,56 @@ impl PlantCore {
     }
 }
 
+/// The plant's own faults and the external perturbations of a scenario, whatever the
+/// airframe: the rotor faults (each rotor's state is the airframe's to hold) and the sum of
+/// the perturbations' pushes.
+pub struct PlantFaults {
+    perturbations: Vec<Fault>,
+    rotors: Vec<(usize, bool, Fault)>,
+}
+
+impl PlantFaults {
+    /// The faults of a scenario that act in the plant.
+    pub fn of(sc: &Scenario) -> Self {
+        Self {
+            perturbations: sc
+                .faults
+                .iter()
+                .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
+                .cloned()
+                .collect(),
+            rotors: sc
+                .faults
+                .iter()
+                .filter_map(|f| match f.kind {
+                    FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
+                    _ => None,
+                })
+                .collect(),
+        }
+    }
+
+    /// The rotor faults active at `t_ns`, in file order: (rotor index, lost; else stuck).
+    pub fn rotors_at(&self, t_ns: u64) -> impl Iterator<Item = (usize, bool)> + '_ {
+        self.rotors
+            .iter()
+            .filter(move |(_, _, f)| f.active(t_ns))
+            .map(|(k, lost, _)| (*k, *lost))
+    }
+
+    /// The perturbations' force (ground frame, N) and torque (body frame, N m) at `t_ns`.
+    pub fn external_at(&self, t_ns: u64) -> (Vector3<f64>, Vector3<f64>) {
+        let (mut f_g, mut tau_b) = (Vector3::zeros(), Vector3::zeros());
+        for f in &self.perturbations {
+            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
+                f_g += Vector3::from(fg);
+                tau_b += Vector3::from(tb);
+            }
+        }
+        (f_g, tau_b)
+    }
+}
+
 /// What the plant publishes for one tick.
 #[derive(Debug, Clone)]
 pub struct TickOutputs {
@@ -122,8 +172,7 @@ pub struct TiltQuadPlant {
     late: u64,
     mask: u32,
     sensors: Sensors,
-    perturbations: Vec<Fault>,
-    rotor_faults: Vec<(usize, bool, Fault)>,
+    faults: PlantFaults,
     stuck: [Option<RotorState>; 4],
 }
 
@@ -149,20 +198,7 @@ impl TiltQuadPlant {
                 sc.seed,
                 sc.vehicle.mass_kg(),
             ),
-            perturbations: sc
-                .faults
-                .iter()
-                .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
-                .cloned()
-                .collect(),
-            rotor_faults: sc
-                .faults
-                .iter()
-                .filter_map(|f| match f.kind {
-                    FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
-                    _ => None,
-                })
-                .collect(),
+            faults: PlantFaults::of(sc),
             stuck: [None; 4],
         }
     }
@@ -229,26 +265,18 @@ impl TiltQuadPlant {
     pub fn advance(&mut self, t_ns: u64) -> u32 {
         let dt = TICK_NS as f64 * 1e-9;
         self.mask = self.model.apply(&self.command, dt);
-        for (k, lost, f) in &self.rotor_faults {
-            if f.active(t_ns) {
-                if *lost {
-                    self.model.state[*k].spin_radps = 0.0;
-                } else {
-                    self.model.state[*k] = *self.stuck[*k].get_or_insert(self.model.state[*k]);
-                }
+        for (k, lost) in self.faults.rotors_at(t_ns) {
+            if lost {
+                self.model.state[k].spin_radps = 0.0;
+            } else {
+                self.model.state[k] = *self.stuck[k].get_or_insert(self.model.state[k]);
             }
         }
         if self.mask != 0 {
             self.clamp_count += u64::from(self.mask.count_ones());
         }
         (self.force, self.torque) = wrench_direct(&self.params, &self.model.state);
-        let (mut f_ext_g, mut tau_ext_b) = (Vector3::zeros(), Vector3::zeros());
-        for f in &self.perturbations {
-            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
-                f_ext_g += Vector3::from(fg);
-                tau_ext_b += Vector3::from(tb);
-            }
-        }
+        let (f_ext_g, tau_ext_b) = self.faults.external_at(t_ns);
         // The ground-frame force in body axes, at the attitude of the step's start (the
         // wrench is held over the step like the rotors').
         self.external_b = self.body.quat_gb.inverse() * f_ext_g;

@@ -2,11 +2,10 @@
 //! motors whose speed follows the throttle's Throttle2AV map with a first-order lag
 //! ([`vehicle::quad_plus::model`]), the sensors, the rotor faults and the perturbations.
 
-use crate::core::TickOutputs;
+use crate::core::{PlantFaults, TickOutputs};
 use crate::sensors::Sensors;
 use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
 use scenario::Scenario;
-use scenario::faults::{Fault, FaultKind};
 use scenario::quad_plus::QuadPlusConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
@@ -25,8 +24,7 @@ pub struct QuadPlusPlant {
     late: u64,
     mask: u32,
     sensors: Sensors,
-    perturbations: Vec<Fault>,
-    rotor_faults: Vec<(usize, bool, Fault)>,
+    faults: PlantFaults,
     stuck: [Option<f64>; 4],
 }
 
@@ -47,20 +45,7 @@ impl QuadPlusPlant {
             late: 0,
             mask: 0,
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
-            perturbations: sc
-                .faults
-                .iter()
-                .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
-                .cloned()
-                .collect(),
-            rotor_faults: sc
-                .faults
-                .iter()
-                .filter_map(|f| match f.kind {
-                    FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
-                    _ => None,
-                })
-                .collect(),
+            faults: PlantFaults::of(sc),
             stuck: [None; 4],
         }
     }
@@ -131,23 +116,15 @@ impl QuadPlusPlant {
             self.clamp_count += u64::from(self.mask.count_ones());
         }
         let mut cmd = self.throttle.map(|u| self.params.speed_of_throttle(u));
-        for (k, lost, f) in &self.rotor_faults {
-            if f.active(t_ns) {
-                if *lost {
-                    cmd[*k] = 0.0;
-                    self.state.speed_radps[*k] = 0.0;
-                } else {
-                    cmd[*k] = *self.stuck[*k].get_or_insert(self.state.speed_radps[*k]);
-                }
+        for (k, lost) in self.faults.rotors_at(t_ns) {
+            if lost {
+                cmd[k] = 0.0;
+                self.state.speed_radps[k] = 0.0;
+            } else {
+                cmd[k] = *self.stuck[k].get_or_insert(self.state.speed_radps[k]);
             }
         }
-        let (mut f_g, mut tau_b) = (Vector3::zeros(), Vector3::zeros());
-        for f in &self.perturbations {
-            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
-                f_g += Vector3::from(fg);
-                tau_b += Vector3::from(tb);
-            }
-        }
+        let (f_g, tau_b) = self.faults.external_at(t_ns);
         self.external_b = self.state.body.quat_gb.inverse() * f_g;
         self.state = self.state.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt);
         let mask = self.mask;

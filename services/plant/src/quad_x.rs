@@ -3,14 +3,13 @@
 //! through the thrust map (3) at the battery's voltage (section 4.4), the battery drained by
 //! the rotors' power, the sensors, the rotor faults and the perturbations.
 
-use crate::core::TickOutputs;
+use crate::core::{PlantFaults, TickOutputs};
 use crate::sensors::Sensors;
 use ipc_types::{Actuators, Battery as BatteryMsg, Esc, TICK_NS, Truth, saturation};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use scenario::Scenario;
-use scenario::faults::{Fault, FaultKind};
 use scenario::quad_x::QuadXConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
@@ -36,8 +35,7 @@ pub struct QuadXPlant {
     late: u64,
     mask: u32,
     sensors: Sensors,
-    perturbations: Vec<Fault>,
-    rotor_faults: Vec<(usize, bool, Fault)>,
+    faults: PlantFaults,
     stuck: [Option<f64>; 4],
 }
 
@@ -65,20 +63,7 @@ impl QuadXPlant {
             late: 0,
             mask: 0,
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
-            perturbations: sc
-                .faults
-                .iter()
-                .filter(|f| matches!(f.kind, FaultKind::Perturbation { .. }))
-                .cloned()
-                .collect(),
-            rotor_faults: sc
-                .faults
-                .iter()
-                .filter_map(|f| match f.kind {
-                    FaultKind::Rotor { rotor, lost } => Some((rotor - 1, lost, f.clone())),
-                    _ => None,
-                })
-                .collect(),
+            faults: PlantFaults::of(sc),
             stuck: [None; 4],
         }
     }
@@ -163,23 +148,16 @@ impl QuadXPlant {
             let f = self.params.thrust_of_input(self.input[k]);
             self.battery.as_ref().map_or(f, |b| b.produced(f))
         });
-        for (k, lost, f) in &self.rotor_faults {
-            if f.active(t_ns) {
-                if *lost {
-                    target[*k] = 0.0;
-                    self.state.thrust_n[*k] = 0.0;
-                } else {
-                    target[*k] = *self.stuck[*k].get_or_insert(self.state.thrust_n[*k]);
-                }
+        for (k, lost) in self.faults.rotors_at(t_ns) {
+            if lost {
+                target[k] = 0.0;
+                self.state.thrust_n[k] = 0.0;
+            } else {
+                target[k] = *self.stuck[k].get_or_insert(self.state.thrust_n[k]);
             }
         }
-        let mut ext = External::default();
-        for f in &self.perturbations {
-            if let Some((fg, tb)) = f.perturbation_at(t_ns) {
-                ext.force_g += Vector3::from(fg);
-                ext.torque_b += Vector3::from(tb);
-            }
-        }
+        let (force_g, torque_b) = self.faults.external_at(t_ns);
+        let ext = External { force_g, torque_b };
         self.external_b = self.state.body.quat_gb.inverse() * ext.force_g;
         if let Some(b) = &mut self.battery {
             b.step(b.power_w(&self.state.thrust_n), dt);

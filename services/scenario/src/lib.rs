@@ -331,6 +331,45 @@ pub struct MissionItem {
     pub euler_rad: [f64; 3],
 }
 
+/// The step of a mission's attitude reference: the item whose attitude changes most from the
+/// one before (seed 003's roll-step experiments), on its axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeStep {
+    /// 0 roll, 1 pitch, 2 yaw.
+    pub axis: usize,
+    /// When it steps (ns).
+    pub at_ns: u64,
+    /// When the next item holds (ns), or `u64::MAX`.
+    pub until_ns: u64,
+    /// The reference before (rad).
+    pub from_rad: f64,
+    /// ... and after (rad).
+    pub to_rad: f64,
+}
+
+impl AttitudeStep {
+    /// The step of `mission` (sorted by time), if its attitude reference changes.
+    pub fn of(mission: &[MissionItem]) -> Option<Self> {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for k in 1..mission.len() {
+            for axis in 0..3 {
+                let d = (mission[k].euler_rad[axis] - mission[k - 1].euler_rad[axis]).abs();
+                if d > 1e-9 && best.is_none_or(|b| d > b.0) {
+                    best = Some((d, k, axis));
+                }
+            }
+        }
+        let (_, k, axis) = best?;
+        Some(Self {
+            axis,
+            at_ns: mission[k].t_ns,
+            until_ns: mission.get(k + 1).map_or(u64::MAX, |m| m.t_ns),
+            from_rad: mission[k - 1].euler_rad[axis],
+            to_rad: mission[k].euler_rad[axis],
+        })
+    }
+}
+
 /// The wayset W of seed 000 section 2.3: a box centred on the waypoint w.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Wayset {
