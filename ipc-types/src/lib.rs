@@ -26,6 +26,10 @@ use serde::{Deserialize, Serialize};
 /// Nanoseconds of simulated time per plant tick (1 kHz).
 pub const TICK_NS: u64 = 1_000_000;
 
+/// The commander's connection check, `commander/check`: one every 5 data sets of its 10 ms
+/// telemetry (seed 003: the GUI checks the link every 5 data sets), 50 ms of simulated time.
+pub const CHECK_PERIOD_NS: u64 = 50_000_000;
+
 /// The common header of every message.
 ///
 /// End-to-end latency is `wall_publish_ns` of a consumer's output minus that of the
@@ -77,7 +81,8 @@ stamped!(
     Event,
     Esc,
     Battery,
-    Reference
+    Reference,
+    Check
 );
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
@@ -419,6 +424,9 @@ pub mod failsafe {
     pub const MOTORS_OFF: u32 = 2;
     /// Link lost, the scenario asks for a controlled descent: level, below-hover thrust.
     pub const DESCEND: u32 = 3;
+    /// The commander's connection checks stopped for longer than the mixer's
+    /// `commander-check-timeout-s` (seed 003): every motor at 0, for the rest of the run.
+    pub const COMMANDER_LOST: u32 = 4;
 }
 
 /// Service states, [`Health::state`].
@@ -678,6 +686,20 @@ pub struct Reference {
 }
 const _: () = assert!(size_of::<Reference>() == 272);
 
+/// `commander/check`, every [`CHECK_PERIOD_NS`]: the commander (the launcher, as seed 003's
+/// GUI) is there. A mixer with a `commander-check-timeout-s` commands every motor to 0 once
+/// the newest check is older than that at the vehicle's clock.
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[repr(C)]
+#[type_name("fs.commander.Check.v1")]
+pub struct Check {
+    /// Common header; `sim_time_ns` is the check's instant, k [`CHECK_PERIOD_NS`].
+    pub header: Header,
+    /// Checks sent before this one.
+    pub count: u64,
+}
+const _: () = assert!(size_of::<Check>() == 40);
+
 /// Kinds of [`Event`].
 pub mod event_kind {
     /// A fault of the scenario was injected.
@@ -818,6 +840,8 @@ pub enum Topic {
     PlantBattery,
     /// [`Reference`] from the controller (trajectory-tracking vehicles).
     CommanderReference,
+    /// [`Check`] from the launcher (commander).
+    CommanderCheck,
 }
 
 /// The processes of the stack, as named on `health/<service>` and in scenario files.
@@ -877,7 +901,7 @@ impl ServiceId {
 
 impl Topic {
     /// Every topic but the per-service `health/<service>` ones.
-    pub const ALL: [Topic; 15] = [
+    pub const ALL: [Topic; 16] = [
         Self::PlantTruth,
         Self::PlantImu,
         Self::PlantMocap,
@@ -893,6 +917,7 @@ impl Topic {
         Self::LauncherEvents,
         Self::PlantBattery,
         Self::CommanderReference,
+        Self::CommanderCheck,
     ];
 
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
@@ -914,6 +939,7 @@ impl Topic {
             Self::LauncherEvents => "launcher/events".into(),
             Self::PlantBattery => "plant/battery".into(),
             Self::CommanderReference => "commander/reference".into(),
+            Self::CommanderCheck => "commander/check".into(),
         }
     }
 
@@ -954,6 +980,7 @@ impl Topic {
     pub const fn subscriber_buffer(self) -> usize {
         match self {
             Self::CommanderSetpoint
+            | Self::CommanderCheck
             | Self::LauncherControl
             | Self::GuidancePlan
             | Self::LauncherEvents => 64,
@@ -1028,6 +1055,7 @@ pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit::<Event>(Topic::LauncherEvents)?;
     v.visit::<Battery>(Topic::PlantBattery)?;
     v.visit::<Reference>(Topic::CommanderReference)?;
+    v.visit::<Check>(Topic::CommanderCheck)?;
     for s in ServiceId::ALL {
         v.visit::<Health>(Topic::Health(s))?;
     }
@@ -1146,6 +1174,7 @@ mod tests {
                 <Esc as ZeroCopySend>::type_name(),
                 <Battery as ZeroCopySend>::type_name(),
                 <Reference as ZeroCopySend>::type_name(),
+                <Check as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {

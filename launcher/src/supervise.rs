@@ -72,6 +72,7 @@ fn failsafe_name(m: u32) -> &'static str {
         failsafe::HOLD_LAST => "hold-last",
         failsafe::MOTORS_OFF => "motors-off",
         failsafe::DESCEND => "descend",
+        failsafe::COMMANDER_LOST => "commander-lost: motors off",
         _ => "unknown",
     }
 }
@@ -365,7 +366,10 @@ impl Supervision {
             if a.failsafe != failsafe::NONE {
                 self.detected(t);
             }
-            if matches!(a.failsafe, failsafe::MOTORS_OFF | failsafe::DESCEND) {
+            if matches!(
+                a.failsafe,
+                failsafe::MOTORS_OFF | failsafe::DESCEND | failsafe::COMMANDER_LOST
+            ) {
                 self.engaged(ExpectedFallback::MixerFailsafe, t);
             }
         }
@@ -524,6 +528,7 @@ fn describe(f: &Fault) -> (String, Option<ServiceId>) {
         FaultKind::Kill { service, .. } => (format!("{name}: SIGKILL"), Some(*service)),
         FaultKind::Stall { service, .. } => (format!("{name}: SIGSTOP"), Some(*service)),
         FaultKind::Sensor { sensor, .. } => (format!("{name} on {}", sensor.name()), None),
+        FaultKind::CommanderSilence => (format!("{name}: no connection check"), None),
         FaultKind::TopicDrop { topic }
         | FaultKind::TopicDelay { topic, .. }
         | FaultKind::TopicPause { topic, .. }

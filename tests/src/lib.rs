@@ -379,6 +379,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-roll-step", "2a717115ec621156"),
     ("quad-plus-roll-step-perturbed", "003989054bb8994b"),
     ("quad-plus-hover-complementary", "0ffd32d2786717c3"),
+    ("quad-plus-link-loss", "82a75f0c9056c0fc"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -2,7 +2,7 @@
 //! by the PIDs through the real processes meets the step response the linear design
 //! predicts.
 
-use e2e::{run_id, start_json};
+use e2e::{recorded, recording, run_id, sim_ns, start_json};
 use std::time::Duration;
 use vehicle::quad_plus::pid::{linear_step, step_figures};
 
@@ -99,4 +99,62 @@ fn the_report_plots_the_step_and_its_table_equals_the_summary() {
         table.contains(&want) && table.contains("roll"),
         "{table}\nvs {r}"
     );
+}
+
+/// Seed 003's connection check: the commander checks every 50 ms; silent from t = 2 s, its
+/// newest check is of 1.95 s, so past the 0.5 s timeout, at 2.451 s, every motor is commanded
+/// to 0 and stays there. In lockstep that tick is the same in every run; in realtime the
+/// cut comes within a tick of it.
+#[test]
+fn a_silent_commander_cuts_the_motors_within_its_timeout() {
+    let id = run_id("qp-link-loss");
+    let j = start_json(
+        "quad-plus-link-loss.toml",
+        &id,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert_eq!(j["expectations_met"], true, "{j}");
+    let cut_s = j["fault_response"]["fallback_at_s"]
+        .as_f64()
+        .expect("a cut");
+    assert!((cut_s - 2.451).abs() < 1e-9, "{j}");
+    let mcap = recording(&id);
+    let checks: Vec<u64> = recorded(&mcap, "/commander/check")
+        .iter()
+        .map(sim_ns)
+        .collect();
+    // Every 50 ms up to the silence, none after.
+    let expected: Vec<u64> = (0..40).map(|k| k * ipc_types::CHECK_PERIOD_NS).collect();
+    assert_eq!(checks, expected);
+    let cut_ns = 2_451_000_000;
+    for a in recorded(&mcap, "/mixer/actuators") {
+        let t = sim_ns(&a);
+        let inputs: Vec<f64> = a["motor_input"]
+            .as_array()
+            .expect("motor inputs")
+            .iter()
+            .map(|v| v.as_f64().expect("a number"))
+            .collect();
+        if t < cut_ns {
+            assert_eq!(a["failsafe"], ipc_types::failsafe::NONE, "{t}");
+            assert!(inputs.iter().all(|u| *u > 10.0), "{t}: {inputs:?}");
+        } else {
+            assert_eq!(a["failsafe"], ipc_types::failsafe::COMMANDER_LOST, "{t}");
+            assert!(inputs.iter().all(|u| *u == 0.0), "{t}: {inputs:?}");
+        }
+    }
+    // Realtime: the same cut, within a tick of the check's timeout.
+    let _rt = e2e::realtime_lock();
+    let j = start_json(
+        "quad-plus-link-loss.toml",
+        &run_id("qp-link-loss-rt"),
+        &["--mode", "realtime", "--no-record"],
+        Duration::from_secs(120),
+    );
+    assert_eq!(j["expectations_met"], true, "{j}");
+    let cut_s = j["fault_response"]["fallback_at_s"]
+        .as_f64()
+        .expect("a cut");
+    assert!((2.451..=2.453).contains(&cut_s), "{j}");
 }

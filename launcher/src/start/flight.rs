@@ -9,6 +9,7 @@ use anyhow::Result;
 use ipc_types::{ServiceId, event_kind, run_command, service_state};
 use runtime::clock;
 use scenario::Scenario;
+use scenario::faults::FaultKind;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -36,6 +37,8 @@ pub struct Flight<'a> {
     unreaped: Vec<ServiceId>,
     unready: Vec<(ServiceId, u32)>,
     recorder_gone: bool,
+    /// The instant of the commander's next connection check.
+    next_check_ns: u64,
     last_progress: (Instant, u64),
     /// Why the run failed (a process died or stalled, an interrupt).
     pub failures: Vec<String>,
@@ -57,6 +60,7 @@ impl<'a> Flight<'a> {
             unreaped: Vec::new(),
             unready: Vec::new(),
             recorder_gone: false,
+            next_check_ns: 0,
             last_progress: (Instant::now(), 0),
             failures: Vec::new(),
             wall_ns: (0, 0),
@@ -98,8 +102,28 @@ impl<'a> Flight<'a> {
         Ok(())
     }
 
+    /// The commander's connection checks (seed 003's GUI): one for each check instant the
+    /// flight has reached, unless a `commander-silence` holds then.
+    fn send_checks(&mut self, run: &mut Run) -> Result<()> {
+        while self.next_check_ns <= run.watch.last_t_ns {
+            let t = self.next_check_ns;
+            let silent = self
+                .sc
+                .faults
+                .iter()
+                .any(|f| f.kind == FaultKind::CommanderSilence && f.active(t));
+            if !silent {
+                let count = run.check.sent();
+                run.check.publish(t, t, |c| c.count = count)?;
+            }
+            self.next_check_ns += ipc_types::CHECK_PERIOD_NS;
+        }
+        Ok(())
+    }
+
     /// One supervision step after a drain; false when the flight must end.
     fn step(&mut self, run: &mut Run) -> Result<bool> {
+        self.send_checks(run)?;
         if let Some(pid) = self.mission_for
             && run
                 .last_health

@@ -8,7 +8,8 @@ use crate::summary::Summary;
 use crate::supervise::Supervision;
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Event, Health, Payload, RunControl, ServiceId, Setpoint, Topic, TopicVisitor, service_state,
+    Check, Event, Health, Payload, RunControl, ServiceId, Setpoint, Topic, TopicVisitor,
+    service_state,
 };
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, Pub, StopFlag};
@@ -58,6 +59,8 @@ pub struct Run {
     pub last_health: LastHealth,
     pub procs: Vec<Proc>,
     pub setpoint: Pub<Setpoint>,
+    /// The commander's connection checks (seed 003), every [`ipc_types::CHECK_PERIOD_NS`].
+    pub check: Pub<Check>,
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
@@ -95,6 +98,7 @@ impl Run {
         observer.attach(&bus, sc)?;
         let ports = Ports::new(&bus, sc)?;
         let setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
+        let check = bus.publisher::<Check>(Topic::CommanderCheck, Delivery::Reliable)?;
         let control = bus.publisher::<RunControl>(Topic::LauncherControl, Delivery::Reliable)?;
         let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
         let spawner = Spawner {
@@ -149,6 +153,7 @@ impl Run {
             last_health: LastHealth::new(),
             procs: Vec::new(),
             setpoint,
+            check,
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
             realtime_settings: Vec::new(),

@@ -121,6 +121,11 @@ pub struct MixerCore {
     /// started counts its start as the last contact), and its allocation.
     contact_ns: Option<u64>,
     last: Option<Allocation>,
+    /// Seed 003's connection check: the timeout, the newest check's instant (or the first
+    /// tick this process saw), and the tick the motors were cut at.
+    check_timeout_ns: Option<u64>,
+    check_ns: Option<u64>,
+    commander_lost_ns: Option<u64>,
 }
 
 impl MixerCore {
@@ -145,7 +150,39 @@ impl MixerCore {
             mixing,
             contact_ns: None,
             last: None,
+            check_timeout_ns: fb.commander_check_timeout_ns,
+            check_ns: None,
+            commander_lost_ns: None,
         }
+    }
+
+    /// Whether this mixer watches the commander's connection checks.
+    pub fn checks_commander(&self) -> bool {
+        self.check_timeout_ns.is_some()
+    }
+
+    /// A connection check of the commander (`commander/check`), of instant `t_ns`.
+    pub fn check(&mut self, t_ns: u64) {
+        self.check_ns = Some(self.check_ns.map_or(t_ns, |c| c.max(t_ns)));
+    }
+
+    /// Whether the check due by tick `t_ns` (the newest instant of the check period) is in.
+    pub fn has_check_due(&self, t_ns: u64) -> bool {
+        let due = t_ns / ipc_types::CHECK_PERIOD_NS * ipc_types::CHECK_PERIOD_NS;
+        self.check_ns.is_some_and(|c| c >= due)
+    }
+
+    /// At tick `t_ns`: every motor at 0 when the commander's newest check is older than the
+    /// timeout, from then on for the rest of the run (seed 003: the motors are shut down; a
+    /// check that comes back later does not start them again).
+    pub fn commander_lost(&mut self, t_ns: u64) -> Option<Allocation> {
+        let timeout = self.check_timeout_ns?;
+        if self.commander_lost_ns.is_none()
+            && t_ns.saturating_sub(*self.check_ns.get_or_insert(t_ns)) > timeout
+        {
+            self.commander_lost_ns = Some(t_ns);
+        }
+        self.commander_lost_ns.map(|_| self.mixing.motors_off())
     }
 
     /// The link timeout (ns).

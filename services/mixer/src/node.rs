@@ -3,9 +3,13 @@
 use crate::allocation::Allocation;
 use crate::core::MixerCore;
 use anyhow::Result;
-use ipc_types::{Actuators, Battery, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state};
+use ipc_types::{
+    Actuators, Battery, Check, Esc, Imu, ServiceId, Topic, Wrench, failsafe, service_state,
+};
 use runtime::link::InputLink;
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, Sub, clock};
+use scenario::TimeMode;
+use std::time::{Duration, Instant};
 
 fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3], state: u32) {
     for k in 0..4 {
@@ -60,6 +64,16 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         scenario.mode,
     )?;
     let mut core = MixerCore::new(&scenario);
+    // Seed 003's connection check, when the scenario asks for it. In lockstep each check is
+    // waited for (up to the run's grace) before the first tick it is due by, so the motors
+    // are cut on the same tick in every run; once one is missing past the grace, no more
+    // until checks come again.
+    let checks = match core.checks_commander() {
+        true => Some(bus.subscriber::<Check>(Topic::CommanderCheck)?),
+        false => None,
+    };
+    let check_grace = scenario.fallbacks.grace(1);
+    let mut checks_synced = true;
     let timeout_ns = core.timeout_ns();
     let mut link = InputLink::new(scenario.mode, scenario.fallbacks.grace(3));
     let mut newest_wrench: Option<u64> = None;
@@ -86,6 +100,31 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             };
             let t_in = clock::monotonic_ns();
             let h = w.header;
+            if let Some(sub) = &checks {
+                let wait = scenario.mode == TimeMode::Lockstep && checks_synced;
+                await_check(sub, &mut core, h.sim_time_ns, wait, check_grace, &stop)?;
+                // Silent past the grace: no more waiting until a check comes again.
+                checks_synced = core.has_check_due(h.sim_time_ns);
+                if let Some(off) = core.commander_lost(h.sim_time_ns) {
+                    if !link.input(h.sim_time_ns) {
+                        continue;
+                    }
+                    actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
+                        write(
+                            out,
+                            &off,
+                            &w.force_b_n,
+                            &w.torque_b_nm,
+                            failsafe::COMMANDER_LOST,
+                        )
+                    })?;
+                    core.sent(h.sim_time_ns, &off);
+                    link.served(h.sim_time_ns);
+                    set_link_state(&mut health, failsafe::COMMANDER_LOST, h.sim_time_ns)?;
+                    health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
+                    continue;
+                }
+            }
             let Some(a) = core.wrench(&w, link.clock_ns) else {
                 health.counters().rejected_inputs += 1;
                 link.rejected(h.sim_time_ns);
@@ -115,7 +154,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             continue;
         };
         let t_in = clock::monotonic_ns();
-        let (alloc, state) = core.fallback(age);
+        let (alloc, state) = match core.commander_lost(clock_ns) {
+            Some(off) => (off, failsafe::COMMANDER_LOST),
+            None => core.fallback(age),
+        };
         health.counters().deadline_misses += 1;
         actuators.publish(clock_ns, clock_ns, |out| {
             write(out, &alloc, &[0.0; 3], &[0.0; 3], state)
@@ -127,6 +169,28 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     }
     health.finish()?;
     Ok(())
+}
+
+/// Takes the commander's checks queued; in lockstep (`wait`), first waits up to `grace` for
+/// the one due by tick `t_ns`.
+fn await_check(
+    sub: &Sub<Check>,
+    core: &mut MixerCore,
+    t_ns: u64,
+    wait: bool,
+    grace: Duration,
+    stop: &StopFlag,
+) -> Result<()> {
+    let since = Instant::now();
+    loop {
+        while let Some(c) = sub.try_recv()? {
+            core.check(c.header.sim_time_ns);
+        }
+        if !wait || core.has_check_due(t_ns) || since.elapsed() > grace || stop.is_set() {
+            return Ok(());
+        }
+        sub.wait(Duration::from_millis(1))?;
+    }
 }
 
 /// Takes the IMU samples (the vehicle's clock), the battery measurements and the ESC

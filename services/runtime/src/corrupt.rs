@@ -3,7 +3,7 @@
 //! contract, no logic).
 
 use ipc_types::{
-    Actuators, Battery, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range,
+    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range,
     Reference, RunControl, Setpoint, Truth, Wrench,
 };
 
@@ -44,7 +44,7 @@ corruptible!(
     Plan => |m| m.y_bar[0][2],
     Battery => |m| m.voltage_v,
     Reference => |m| m.pos_g_m[2];
-    Hops, Health, RunControl, Event
+    Hops, Health, RunControl, Event, Check
 );
 
 /// The command of every vehicle kind: the spin (tilt-quad) and the motor input (quad-x).

@@ -75,6 +75,9 @@ pub enum FaultKind {
         /// The pause after each send (wall time).
         pause: std::time::Duration,
     },
+    /// The commander (the launcher) sends no connection check (`commander/check`): seed
+    /// 003's lost link to the GUI.
+    CommanderSilence,
     /// The topic's publisher spoils each message (`runtime::corrupt::Corruptible`).
     TopicCorrupt {
         /// The topic, one of [`FAULT_TOPICS`].
@@ -162,6 +165,7 @@ impl Fault {
             FaultKind::TopicDrop { .. } => "topic-drop",
             FaultKind::TopicDelay { .. } => "topic-delay",
             FaultKind::TopicPause { .. } => "topic-pause",
+            FaultKind::CommanderSilence => "commander-silence",
             FaultKind::TopicCorrupt { .. } => "topic-corrupt",
             FaultKind::Perturbation { gust: true, .. } => "wind-gust",
             FaultKind::Perturbation { gust: false, .. } => "force-torque",
@@ -261,6 +265,10 @@ pub struct FallbackConfig {
     /// ... how long it must last (ns) before the rotor is taken for failed.
     /// `[mixer] rotor-fault-s`, default 0.02 s.
     pub rotor_fault_ns: u64,
+    /// Seed 003's connection check: the age (ns) of the commander's newest check beyond
+    /// which the mixer commands every motor to 0. `[mixer] commander-check-timeout-s`,
+    /// default none (no check).
+    pub commander_check_timeout_ns: Option<u64>,
 }
 
 impl Default for FallbackConfig {
@@ -268,6 +276,7 @@ impl Default for FallbackConfig {
         Self {
             lockstep_grace: std::time::Duration::from_secs(1),
             link_timeout_ns: 30_000_000,
+            commander_check_timeout_ns: None,
             mixer_failsafe: MixerFailsafe::MotorsOff,
             descend_thrust_ratio: 0.9,
             state_timeout_ns: 20_000_000,

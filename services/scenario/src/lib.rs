@@ -1082,6 +1082,16 @@ mod tests {
                 "sensor-*",
             ),
             (
+                "[[faults]]\nkind = \"commander-silence\"\nat-s = 1.0\n",
+                "faults[0].kind",
+                "commander-check-timeout-s",
+            ),
+            (
+                "[mixer]\ncommander-check-timeout-s = 0.05\n",
+                "mixer.commander-check-timeout-s",
+                "two of the commander's check periods",
+            ),
+            (
                 "[[faults]]\nkind = \"rotor-lost\"\nrotor = 5\nat-s = 1.0\n",
                 "faults[0].rotor",
                 "1 to 4",

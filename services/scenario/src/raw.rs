@@ -153,6 +153,8 @@ pub enum FaultName {
     TopicDelay,
     /// A topic's publisher pauses after each send.
     TopicPause,
+    /// The commander's connection checks stop.
+    CommanderSilence,
     /// A topic's publisher spoils each message.
     TopicCorrupt,
     /// A 1 - cos force and torque pulse.
@@ -181,6 +183,8 @@ pub enum RawFault {
     TopicDelay(RawTopicDelay),
     /// `topic-pause`.
     TopicPause(RawTopicPause),
+    /// `commander-silence`.
+    CommanderSilence(RawCommanderSilence),
     /// `topic-corrupt`.
     TopicCorrupt(RawTopicCorrupt),
     /// `wind-gust`, `force-torque`.
@@ -264,6 +268,18 @@ pub struct RawTopicDelay {
     /// The delay (`delay-s`), a whole number of ticks, at most 1 s.
     #[serde(rename = "delay-s", with = "units::seconds")]
     pub delay_ns: u64,
+}
+
+/// `kind = "commander-silence"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawCommanderSilence {
+    /// Start (`at-s`).
+    #[serde(rename = "at-s", with = "units::seconds")]
+    pub at_ns: u64,
+    /// Length (`duration-s`); default: to the end.
+    #[serde(default, rename = "duration-s", with = "units::opt_seconds")]
+    pub duration_ns: Option<u64>,
 }
 
 /// `kind = "topic-pause"`.
@@ -408,6 +424,15 @@ pub struct RawMixer {
     pub eta_z_assured_nm: Option<f64>,
     /// `quad-x`: battery-voltage compensation (65). Default true (with a battery).
     pub battery_compensation: Option<bool>,
+    /// Seed 003's connection check: the age of the commander's newest check
+    /// (`commander/check`) beyond which every motor is commanded to 0 for the rest of the
+    /// run (`commander-check-timeout-s`). Default: no check.
+    #[serde(
+        default,
+        rename = "commander-check-timeout-s",
+        with = "units::opt_seconds"
+    )]
+    pub commander_check_timeout_ns: Option<u64>,
 }
 
 /// `[run]`.
@@ -680,6 +705,7 @@ pub fn fault(file: &Path, i: usize, table: Table) -> Result<RawFault, ScenarioEr
         FaultName::TopicDrop => RawFault::TopicDrop(decode(file, p, rest)?),
         FaultName::TopicDelay => RawFault::TopicDelay(decode(file, p, rest)?),
         FaultName::TopicPause => RawFault::TopicPause(decode(file, p, rest)?),
+        FaultName::CommanderSilence => RawFault::CommanderSilence(decode(file, p, rest)?),
         FaultName::TopicCorrupt => RawFault::TopicCorrupt(decode(file, p, rest)?),
         FaultName::WindGust | FaultName::ForceTorque => {
             RawFault::Perturbation(kind, decode(file, p, rest)?)

@@ -54,6 +54,16 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .map(|(i, t)| fault(&c, i, raw::fault(path, i, t)?))
         .collect::<Result<Vec<_>, _>>()?;
     lockstep_faults(&c, mode, &faults)?;
+    if let Some(i) = faults
+        .iter()
+        .position(|f| f.kind == FaultKind::CommanderSilence)
+        && fallbacks.commander_check_timeout_ns.is_none()
+    {
+        return Err(c.fail(
+            &format!("faults[{i}].kind"),
+            "a \"commander-silence\" needs mixer.commander-check-timeout-s: without it nothing watches the commander's checks",
+        ));
+    }
     let sensors = sensors(&c, r.sensors)?;
     let filter = filter(&c, &r.estimator, &sensors)?;
     let expect = expect(&c, &r.expect, &faults)?;
@@ -774,6 +784,9 @@ fn fault(c: &Checker, i: usize, f: RawFault) -> Result<Fault, ScenarioError> {
                 },
             )
         }
+        RawFault::CommanderSilence(s) => {
+            window(s.at_ns, s.duration_ns, FaultKind::CommanderSilence)
+        }
         RawFault::TopicCorrupt(t) => window(
             t.at_ns,
             Some(t.duration_ns),
@@ -891,7 +904,21 @@ fn fallbacks(c: &Checker, r: &RawScenario) -> Result<FallbackConfig, ScenarioErr
             .rotor_fault_tilt_rad
             .unwrap_or(d.rotor_fault_tilt_rad),
         rotor_fault_ns: r.mixer.rotor_fault_ns.unwrap_or(d.rotor_fault_ns),
+        commander_check_timeout_ns: r.mixer.commander_check_timeout_ns,
     };
+    if let Some(ns) = f.commander_check_timeout_ns
+        && !(2 * ipc_types::CHECK_PERIOD_NS..=10_000_000_000).contains(&ns)
+    {
+        return Err(c.fail(
+            "mixer.commander-check-timeout-s",
+            format!(
+                "must lie in [{}, 10] s (at least two of the commander's check periods of {} s), got {}",
+                secs(2 * ipc_types::CHECK_PERIOD_NS),
+                secs(ipc_types::CHECK_PERIOD_NS),
+                secs(ns)
+            ),
+        ));
+    }
     for (key, ns) in [
         ("mixer.link-timeout-s", f.link_timeout_ns),
         ("controller.state-timeout-s", f.state_timeout_ns),
