@@ -380,6 +380,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-roll-step-perturbed", "003989054bb8994b"),
     ("quad-plus-hover-complementary", "0ffd32d2786717c3"),
     ("quad-plus-link-loss", "82a75f0c9056c0fc"),
+    ("quad-plus-identify", "9b9bbb46f65e5598"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

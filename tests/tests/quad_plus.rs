@@ -158,3 +158,55 @@ fn a_silent_commander_cuts_the_motors_within_its_timeout() {
         .expect("a cut");
     assert!((2.451..=2.453).contains(&cut_s), "{j}");
 }
+
+/// Seed 003's square signal for identification: the roll axis's first-order model fitted
+/// to the recorded commanded roll torque (`controller/wrench`, the PIDs' and the square's)
+/// and roll rate (`plant/truth`) has the plant's inverse inertia as its gain and the motor
+/// lag as its time constant, each within 1 %.
+#[test]
+fn the_square_signal_identifies_the_roll_axis() {
+    let sc = scenario::Scenario::load(&e2e::scenario("quad-plus-identify.toml")).expect("valid");
+    let scenario::VehicleConfig::QuadPlus(q) = sc.vehicle else {
+        panic!("a quad-plus scenario")
+    };
+    let id = run_id("qp-identify");
+    let j = start_json(
+        "quad-plus-identify.toml",
+        &id,
+        &[],
+        Duration::from_secs(120),
+    );
+    assert_eq!(j["expectations_met"], true, "{j}");
+    let mcap = recording(&id);
+    let from_ns = 1_000_000_000;
+    let series = |topic: &str, field: &str| -> std::collections::BTreeMap<u64, f64> {
+        recorded(&mcap, topic)
+            .iter()
+            .filter(|m| sim_ns(m) >= from_ns)
+            .map(|m| (sim_ns(m), m[field][0].as_f64().expect("a number")))
+            .collect()
+    };
+    let torque = series("/controller/wrench", "torque_b_nm");
+    let rate = series("/plant/truth", "omega_b_radps");
+    let ticks: Vec<u64> = rate
+        .keys()
+        .copied()
+        .filter(|t| torque.contains_key(t))
+        .collect();
+    assert!(ticks.len() > 4000, "{}", ticks.len());
+    assert!(ticks.windows(2).all(|w| w[1] - w[0] == ipc_types::TICK_NS));
+    let u: Vec<f64> = ticks.iter().map(|t| torque[t]).collect();
+    let p: Vec<f64> = ticks.iter().map(|t| rate[t]).collect();
+    let fit = vehicle::quad_plus::ident::fit_axis(&u, &p, 1e-3, 0.005, 0.5).expect("a fit");
+    let (gain, tau) = (
+        1.0 / q.params.inertia_kgm2[0],
+        q.params.motor_time_constant_s,
+    );
+    eprintln!(
+        "roll axis: gain {:.3} (1/I_xx {gain:.3}) rad/s^2 per N m, lag {:.5} s (motor {tau:.5} s), residual {:.2e} of {:.2e} rad/s per step",
+        fit.gain, fit.time_constant_s, fit.residual_rms, fit.increment_rms
+    );
+    assert!((fit.gain / gain - 1.0).abs() < 0.01, "{fit:?}");
+    assert!((fit.time_constant_s / tau - 1.0).abs() < 0.01, "{fit:?}");
+    assert!(fit.residual_rms < 0.05 * fit.increment_rms, "{fit:?}");
+}

@@ -137,6 +137,9 @@ pub struct ControllerCore {
     descent_rate_mps: f64,
     follower: PlanFollower,
     mission: Mission,
+    /// The scenario's mission items, for what a setpoint does not carry (seed 003's square
+    /// signal), by the setpoint's index.
+    items: Vec<scenario::MissionItem>,
     /// The reference trajectory, for a trajectory-tracking vehicle.
     trajectory: Option<TrajectoryConfig>,
     /// Before any setpoint holds: the first estimated position, level.
@@ -160,6 +163,7 @@ impl ControllerCore {
             descent_rate_mps: sc.fallbacks.descent_rate_mps,
             follower: PlanFollower::default(),
             mission: Mission::default(),
+            items: sc.mission.clone(),
             trajectory: sc.trajectory.clone(),
             hold: None,
             last: None,
@@ -293,7 +297,13 @@ impl ControllerCore {
                 (u32::MAX, control_mode::HOLD, y)
             }
         };
-        let (f, tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
+        let (f, mut tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
+        // Seed 003's identification mode: the item's square signal on top of the PIDs.
+        if let Some(item) = self.items.get(index as usize)
+            && mode == control_mode::NOMINAL
+        {
+            tq.x += item.identify_torque_nm(t);
+        }
         let w = Wrench {
             force_b_n: f.into(),
             torque_b_nm: tq.into(),

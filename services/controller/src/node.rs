@@ -74,11 +74,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         input.wait(&state, &imu)?;
         let mut rejected = 0;
         loop {
-            // The other inputs before each estimate, not once per wakeup: once this loop has
-            // published a wrench, the rest of the chain may fly the next tick before the next
-            // estimate is taken here (this process preempted on a loaded machine), and that
-            // estimate must meet the IMU and ESC samples of its own tick, in lockstep as in
-            // every run of it.
+            // The other inputs with each estimate, not once per wakeup, and after taking it:
+            // once this loop has published a wrench, the rest of the chain may fly the next
+            // tick before the next estimate is taken here (this process preempted on a
+            // loaded machine), and that estimate must meet the IMU and ESC samples of its own
+            // tick, in lockstep as in every run of it. They are all queued once the estimate
+            // is: the plant sent them before the message that started the tick's chain.
+            let next = state.try_recv_in_order(&mut newest_state, &mut rejected)?;
             side_inputs(
                 &setpoints,
                 &imu,
@@ -87,7 +89,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 &mut input,
                 &mut health,
             )?;
-            let Some(s) = state.try_recv_in_order(&mut newest_state, &mut rejected)? else {
+            let Some(s) = next else {
                 break;
             };
             let h = s.header;

@@ -83,10 +83,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         link.wait(&wrench, &imu)?;
         let mut rejected = 0;
         loop {
-            // The other inputs before each wrench, not once per wakeup: once this loop has
-            // published, the chain may fly the next tick before the next wrench is taken here
-            // (this process preempted on a loaded machine), and that wrench must meet the
-            // battery and ESC samples of its own tick, in lockstep as in every run of it.
+            // The other inputs with each wrench, not once per wakeup, and after taking it:
+            // once this loop has published, the chain may fly the next tick before the next
+            // wrench is taken here (this process preempted on a loaded machine), and that
+            // wrench must meet the battery and ESC samples of its own tick, in lockstep as
+            // in every run of it. They are all queued once the wrench is: the plant sent them
+            // before the message that started the tick's chain.
+            let next = wrench.try_recv_in_order(&mut newest_wrench, &mut rejected)?;
             side_inputs(
                 &imu,
                 battery.as_ref(),
@@ -95,7 +98,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 &mut link,
                 &mut health,
             )?;
-            let Some(w) = wrench.try_recv_in_order(&mut newest_wrench, &mut rejected)? else {
+            let Some(w) = next else {
                 break;
             };
             let t_in = clock::monotonic_ns();

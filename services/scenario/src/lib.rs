@@ -329,6 +329,21 @@ pub struct MissionItem {
     pub position_m: [f64; 3],
     /// Commanded Euler angles 1-2-3 (rad).
     pub euler_rad: [f64; 3],
+    /// Seed 003's square signal for identification (a `quad-plus`): the amplitude (N m) of
+    /// a roll torque of 1 s period added to the controller's, `+` for the first half period
+    /// from the item's time.
+    pub identify_roll_torque_nm: Option<f64>,
+}
+
+impl MissionItem {
+    /// The identification torque about roll at `t_ns` (N m), 0 without one.
+    pub fn identify_torque_nm(&self, t_ns: u64) -> f64 {
+        let Some(a) = self.identify_roll_torque_nm else {
+            return 0.0;
+        };
+        let phase = t_ns.saturating_sub(self.t_ns) % 1_000_000_000;
+        if phase < 500_000_000 { a } else { -a }
+    }
 }
 
 /// The step of a mission's attitude reference: the item whose attitude changes most from the

@@ -500,6 +500,9 @@ pub struct RawMissionItem {
     /// alpha_bar (rad). Default level.
     #[serde(default)]
     pub euler_rad: [f64; 3],
+    /// Seed 003's square signal for identification (a `quad-plus`): a roll torque of
+    /// +- this (N m), 1 s period, added to the controller's from the item's time on.
+    pub identify_roll_torque_nm: Option<f64>,
 }
 
 /// `[end]`.

@@ -203,6 +203,20 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
                 0.01,
                 100.0,
             )?;
+            if let Some(k) = r
+                .mission
+                .iter()
+                .position(|m| m.identify_roll_torque_nm.is_some())
+                && !matches!(vehicle, VehicleConfig::QuadPlus(_))
+            {
+                return Err(c.fail(
+                    &format!("mission[{k}].identify-roll-torque-nm"),
+                    format!(
+                        "the square signal of seed 003 is for a quad-plus's PIDs, not a {}",
+                        vehicle.kind().name()
+                    ),
+                ));
+            }
             if r.estimator.mode == crate::EstimatorMode::Complementary
                 && !matches!(vehicle, VehicleConfig::QuadPlus(_))
             {
@@ -489,10 +503,14 @@ fn mission(c: &Checker, items: &[raw::RawMissionItem]) -> Result<Vec<MissionItem
         last = Some(m.t_ns);
         c.within(&key("position-m"), &m.position_m, -FAR_M, FAR_M)?;
         c.within(&key("euler-rad"), &m.euler_rad, -TURN_RAD, TURN_RAD)?;
+        if let Some(a) = m.identify_roll_torque_nm {
+            c.positive(&key("identify-roll-torque-nm"), &[a], 1.0)?;
+        }
         mission.push(MissionItem {
             t_ns: m.t_ns,
             position_m: m.position_m,
             euler_rad: m.euler_rad,
+            identify_roll_torque_nm: m.identify_roll_torque_nm,
         });
     }
     Ok(mission)
