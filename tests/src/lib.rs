@@ -381,6 +381,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-hover-complementary", "0ffd32d2786717c3"),
     ("quad-plus-link-loss", "82a75f0c9056c0fc"),
     ("quad-plus-identify", "9b9bbb46f65e5598"),
+    ("quad-plus-manual", "e5295c6861034d21"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -210,3 +210,60 @@ fn the_square_signal_identifies_the_roll_axis() {
     assert!((fit.time_constant_s / tau - 1.0).abs() < 0.01, "{fit:?}");
     assert!(fit.residual_rms < 0.05 * fit.increment_rms, "{fit:?}");
 }
+
+/// Seed 003's manual mode: from each manual item's time, every motor is commanded the
+/// item's throttle (through the controller's wrench and the mixer's "+" mixing, to 1e-9),
+/// and the vehicle does what the throttles make it: equal ones above hover climb it without
+/// turning, unequal ones on motors 2 and 4 roll it.
+#[test]
+fn manual_items_command_each_motors_throttle() {
+    let sc = scenario::Scenario::load(&e2e::scenario("quad-plus-manual.toml")).expect("valid");
+    let id = run_id("qp-manual");
+    let j = start_json("quad-plus-manual.toml", &id, &[], Duration::from_secs(120));
+    let mcap = recording(&id);
+    let item_at = |t: u64| {
+        sc.mission
+            .iter()
+            .rev()
+            .find(|m| m.t_ns <= t)
+            .expect("an item")
+    };
+    let mut manual = 0;
+    for a in recorded(&mcap, "/mixer/actuators") {
+        let t = sim_ns(&a);
+        let Some(want) = item_at(t).manual_throttle else {
+            continue;
+        };
+        manual += 1;
+        for (k, u) in a["motor_input"]
+            .as_array()
+            .expect("inputs")
+            .iter()
+            .enumerate()
+        {
+            let u = u.as_f64().expect("a number");
+            assert!(
+                (u - want[k]).abs() < 1e-9,
+                "{t}: motor {} at {u}, not {}",
+                k + 1,
+                want[k]
+            );
+        }
+    }
+    assert!(manual >= 1400, "{manual}");
+    let truth = recorded(&mcap, "/plant/truth");
+    let at = |s: f64| {
+        truth
+            .iter()
+            .find(|m| sim_ns(m) == (s * 1e9).round() as u64)
+            .unwrap_or_else(|| panic!("truth at {s} s"))
+    };
+    let v = |m: &serde_json::Value, f: &str, k: usize| m[f][k].as_f64().expect("a number");
+    // Equal throttles above hover: climbing at 2 s, level.
+    assert!(v(at(2.0), "vel_g_mps", 2) > 0.1, "{}", at(2.0));
+    assert!(v(at(2.0), "euler_rad", 0).abs() < 1e-6, "{}", at(2.0));
+    // Motor 2 above motor 4: a roll, growing.
+    let roll = v(at(2.5), "euler_rad", 0);
+    assert!(roll.abs() > 0.05, "{roll}");
+    assert_eq!(j["saturated_commands"], 0, "{j}");
+}

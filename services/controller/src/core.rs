@@ -297,13 +297,28 @@ impl ControllerCore {
                 (u32::MAX, control_mode::HOLD, y)
             }
         };
-        let (f, mut tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
-        // Seed 003's identification mode: the item's square signal on top of the PIDs.
-        if let Some(item) = self.items.get(index as usize)
-            && mode == control_mode::NOMINAL
-        {
-            tq.x += item.identify_torque_nm(t);
-        }
+        let item = self
+            .items
+            .get(index as usize)
+            .filter(|_| mode == control_mode::NOMINAL);
+        let (f, tq) = match (item.and_then(|i| i.manual_throttle), &self.law) {
+            // Seed 003's manual mode: the wrench the item's throttles make, which the "+"
+            // mixing turns back into those throttles.
+            (Some(u), FlightLaw::Pid(law)) => {
+                let p = law.params();
+                let w = u.map(|x| p.speed_of_throttle(x));
+                let (thrust, tq) = vehicle::quad_plus::model::wrench_of_speeds(p, &w);
+                (Vector3::new(0.0, 0.0, thrust), tq)
+            }
+            _ => {
+                let (f, mut tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
+                // Seed 003's identification mode: the item's square signal on the PIDs'.
+                if let Some(i) = item {
+                    tq.x += i.identify_torque_nm(t);
+                }
+                (f, tq)
+            }
+        };
         let w = Wrench {
             force_b_n: f.into(),
             torque_b_nm: tq.into(),

@@ -333,6 +333,9 @@ pub struct MissionItem {
     /// a roll torque of 1 s period added to the controller's, `+` for the first half period
     /// from the item's time.
     pub identify_roll_torque_nm: Option<f64>,
+    /// Seed 003's manual mode (a `quad-plus`): each motor's 0-100 throttle instead of the
+    /// PIDs.
+    pub manual_throttle: Option<[f64; 4]>,
 }
 
 impl MissionItem {
@@ -1095,6 +1098,21 @@ mod tests {
                 "[[faults]]\nkind = \"topic-pause\"\ntopic = \"plant/truth\"\nat-s = 1.0\nduration-s = 1.0\npause-s = 0.01\n",
                 "faults[0].topic",
                 "sensor-*",
+            ),
+            (
+                "[[mission]]\nt-s = 50.0\nposition-m = [0.0, 0.0, 1.0]\nmanual-throttle = [50.0, 50.0, 50.0, 120.0]\n",
+                "mission[1].manual-throttle",
+                "[0, 100]",
+            ),
+            (
+                "[[mission]]\nt-s = 50.0\nposition-m = [0.0, 0.0, 1.0]\nmanual-throttle = [50.0, 50.0, 50.0, 50.0]\n",
+                "mission[1].manual-throttle",
+                "quad-plus",
+            ),
+            (
+                "[[mission]]\nt-s = 50.0\nposition-m = [0.0, 0.0, 1.0]\nidentify-roll-torque-nm = 0.05\n",
+                "mission[1].identify-roll-torque-nm",
+                "quad-plus",
             ),
             (
                 "[[faults]]\nkind = \"commander-silence\"\nat-s = 1.0\n",

@@ -503,6 +503,9 @@ pub struct RawMissionItem {
     /// Seed 003's square signal for identification (a `quad-plus`): a roll torque of
     /// +- this (N m), 1 s period, added to the controller's from the item's time on.
     pub identify_roll_torque_nm: Option<f64>,
+    /// Seed 003's manual mode (a `quad-plus`): each motor's 0-100 throttle, from the item's
+    /// time on, instead of the PIDs.
+    pub manual_throttle: Option<[f64; 4]>,
 }
 
 /// `[end]`.

@@ -203,19 +203,21 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
                 0.01,
                 100.0,
             )?;
-            if let Some(k) = r
-                .mission
-                .iter()
-                .position(|m| m.identify_roll_torque_nm.is_some())
-                && !matches!(vehicle, VehicleConfig::QuadPlus(_))
-            {
-                return Err(c.fail(
-                    &format!("mission[{k}].identify-roll-torque-nm"),
-                    format!(
-                        "the square signal of seed 003 is for a quad-plus's PIDs, not a {}",
-                        vehicle.kind().name()
-                    ),
-                ));
+            for (k, m) in r.mission.iter().enumerate() {
+                let key = match (m.identify_roll_torque_nm, m.manual_throttle) {
+                    (Some(_), _) => "identify-roll-torque-nm",
+                    (_, Some(_)) => "manual-throttle",
+                    _ => continue,
+                };
+                if !matches!(vehicle, VehicleConfig::QuadPlus(_)) {
+                    return Err(c.fail(
+                        &format!("mission[{k}].{key}"),
+                        format!(
+                            "seed 003's modes are for a quad-plus's motors and PIDs, not a {}",
+                            vehicle.kind().name()
+                        ),
+                    ));
+                }
             }
             if r.estimator.mode == crate::EstimatorMode::Complementary
                 && !matches!(vehicle, VehicleConfig::QuadPlus(_))
@@ -506,11 +508,21 @@ fn mission(c: &Checker, items: &[raw::RawMissionItem]) -> Result<Vec<MissionItem
         if let Some(a) = m.identify_roll_torque_nm {
             c.positive(&key("identify-roll-torque-nm"), &[a], 1.0)?;
         }
+        if let Some(u) = m.manual_throttle {
+            c.within(&key("manual-throttle"), &u, 0.0, 100.0)?;
+            if m.identify_roll_torque_nm.is_some() {
+                return Err(c.fail(
+                    &key("manual-throttle"),
+                    "a manual item has no PIDs for the square signal to add to: give identify-roll-torque-nm on an item without manual-throttle",
+                ));
+            }
+        }
         mission.push(MissionItem {
             t_ns: m.t_ns,
             position_m: m.position_m,
             euler_rad: m.euler_rad,
             identify_roll_torque_nm: m.identify_roll_torque_nm,
+            manual_throttle: m.manual_throttle,
         });
     }
     Ok(mission)
