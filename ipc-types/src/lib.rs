@@ -697,8 +697,15 @@ pub struct Check {
     pub header: Header,
     /// Checks sent before this one.
     pub count: u64,
+    /// 1 for a check; 0, in lockstep only, for the commander's silence at this instant (a
+    /// `commander-silence` fault): a null message that tells a lockstep consumer the instant
+    /// has passed without a check, so it waits for none and counts none. In realtime a
+    /// silent commander sends nothing.
+    pub sent: u32,
+    /// Zero.
+    pub reserved: u32,
 }
-const _: () = assert!(size_of::<Check>() == 40);
+const _: () = assert!(size_of::<Check>() == 48);
 
 /// Kinds of [`Event`].
 pub mod event_kind {

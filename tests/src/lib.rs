@@ -382,6 +382,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-link-loss", "82a75f0c9056c0fc"),
     ("quad-plus-identify", "9b9bbb46f65e5598"),
     ("quad-plus-manual", "e5295c6861034d21"),
+    ("quad-plus-accel-complementary", "83559789ef38ca08"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -122,9 +122,10 @@ fn a_silent_commander_cuts_the_motors_within_its_timeout() {
     let mcap = recording(&id);
     let checks: Vec<u64> = recorded(&mcap, "/commander/check")
         .iter()
+        .filter(|c| c["sent"] == 1)
         .map(sim_ns)
         .collect();
-    // Every 50 ms up to the silence, none after.
+    // Every 50 ms up to the silence, none after (in lockstep, null checks: silence).
     let expected: Vec<u64> = (0..40).map(|k| k * ipc_types::CHECK_PERIOD_NS).collect();
     assert_eq!(checks, expected);
     let cut_ns = 2_451_000_000;
@@ -266,4 +267,39 @@ fn manual_items_command_each_motors_throttle() {
     let roll = v(at(2.5), "euler_rad", 0);
     assert!(roll.abs() > 0.05, "{roll}");
     assert_eq!(j["saturated_commands"], 0, "{j}");
+}
+
+/// The complementary filter's limit flown: under a roll reference that would accelerate the
+/// vehicle sideways at 2 m/s^2, the estimate holds the reference while the true roll runs
+/// away (the accelerometer, measuring the thrust, says "level"): past 40 degrees by 4 s, more
+/// than 25 degrees off the estimate.
+#[test]
+fn the_complementary_filter_in_accelerated_flight_lets_the_roll_run_away() {
+    let id = run_id("qp-accel-compl");
+    start_json(
+        "quad-plus-accel-complementary.toml",
+        &id,
+        &[],
+        Duration::from_secs(120),
+    );
+    let mcap = recording(&id);
+    let at = |topic: &str, field: &str, k: usize| -> f64 {
+        recorded(&mcap, topic)
+            .iter()
+            .find(|m| sim_ns(m) == 4_000_000_000)
+            .map(|m| m[field][k].as_f64().expect("a number"))
+            .unwrap_or_else(|| panic!("{topic} at 4 s"))
+    };
+    let (truth, estimate) = (
+        at("/plant/truth", "euler_rad", 0),
+        at("/estimator/state", "x", 3),
+    );
+    eprintln!(
+        "at 4 s: true roll {:.1} deg, estimated {:.1} deg",
+        truth.to_degrees(),
+        estimate.to_degrees()
+    );
+    assert!((estimate - 0.2013).abs() < 0.01, "{estimate}");
+    assert!(truth > 40f64.to_radians(), "{truth}");
+    assert!(truth - estimate > 25f64.to_radians());
 }

@@ -103,7 +103,8 @@ impl<'a> Flight<'a> {
     }
 
     /// The commander's connection checks (seed 003's GUI): one for each check instant the
-    /// flight has reached, unless a `commander-silence` holds then.
+    /// flight has reached, unless a `commander-silence` holds then (in lockstep a null
+    /// check says so, [`ipc_types::Check::sent`]).
     fn send_checks(&mut self, run: &mut Run) -> Result<()> {
         while self.next_check_ns <= run.watch.last_t_ns {
             let t = self.next_check_ns;
@@ -112,9 +113,12 @@ impl<'a> Flight<'a> {
                 .faults
                 .iter()
                 .any(|f| f.kind == FaultKind::CommanderSilence && f.active(t));
-            if !silent {
+            if !silent || self.sc.mode == scenario::TimeMode::Lockstep {
                 let count = run.check.sent();
-                run.check.publish(t, t, |c| c.count = count)?;
+                run.check.publish(t, t, |c| {
+                    c.count = count;
+                    c.sent = u32::from(!silent);
+                })?;
             }
             self.next_check_ns += ipc_types::CHECK_PERIOD_NS;
         }

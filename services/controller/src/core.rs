@@ -138,7 +138,7 @@ pub struct ControllerCore {
     follower: PlanFollower,
     mission: Mission,
     /// The scenario's mission items, for what a setpoint does not carry (seed 003's square
-    /// signal), by the setpoint's index.
+    /// signal and manual throttles), by the setpoint's index.
     items: Vec<scenario::MissionItem>,
     /// The reference trajectory, for a trajectory-tracking vehicle.
     trajectory: Option<TrajectoryConfig>,

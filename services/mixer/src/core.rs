@@ -122,9 +122,11 @@ pub struct MixerCore {
     contact_ns: Option<u64>,
     last: Option<Allocation>,
     /// Seed 003's connection check: the timeout, the newest check's instant (or the first
-    /// tick this process saw), and the tick the motors were cut at.
+    /// tick this process saw), the newest instant known to have passed (a check or, in
+    /// lockstep, a null one), and the tick the motors were cut at.
     check_timeout_ns: Option<u64>,
     check_ns: Option<u64>,
+    check_known_ns: Option<u64>,
     commander_lost_ns: Option<u64>,
 }
 
@@ -152,6 +154,7 @@ impl MixerCore {
             last: None,
             check_timeout_ns: fb.commander_check_timeout_ns,
             check_ns: None,
+            check_known_ns: None,
             commander_lost_ns: None,
         }
     }
@@ -161,15 +164,21 @@ impl MixerCore {
         self.check_timeout_ns.is_some()
     }
 
-    /// A connection check of the commander (`commander/check`), of instant `t_ns`.
-    pub fn check(&mut self, t_ns: u64) {
-        self.check_ns = Some(self.check_ns.map_or(t_ns, |c| c.max(t_ns)));
+    /// A connection check of the commander (`commander/check`), of instant `t_ns`; `sent`
+    /// false for a null one (lockstep: the commander was silent then).
+    pub fn check(&mut self, t_ns: u64, sent: bool) {
+        let newer = |c: Option<u64>| Some(c.map_or(t_ns, |c| c.max(t_ns)));
+        if sent {
+            self.check_ns = newer(self.check_ns);
+        }
+        self.check_known_ns = newer(self.check_known_ns);
     }
 
-    /// Whether the check due by tick `t_ns` (the newest instant of the check period) is in.
+    /// Whether the check instant due by tick `t_ns` (the newest of the check period) is
+    /// known: its check, or its null check, is in.
     pub fn has_check_due(&self, t_ns: u64) -> bool {
         let due = t_ns / ipc_types::CHECK_PERIOD_NS * ipc_types::CHECK_PERIOD_NS;
-        self.check_ns.is_some_and(|c| c >= due)
+        self.check_known_ns.is_some_and(|c| c >= due)
     }
 
     /// At tick `t_ns`: every motor at 0 when the commander's newest check is older than the

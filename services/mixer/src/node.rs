@@ -64,10 +64,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         scenario.mode,
     )?;
     let mut core = MixerCore::new(&scenario);
-    // Seed 003's connection check, when the scenario asks for it. In lockstep each check is
-    // waited for (up to the run's grace) before the first tick it is due by, so the motors
-    // are cut on the same tick in every run; once one is missing past the grace, no more
-    // until checks come again.
+    // Seed 003's connection check, when the scenario asks for it. In lockstep each check
+    // instant is waited for before the first tick it is due by (its check, or the null check
+    // of a silent commander), so the motors are cut on the same tick in every run; only a
+    // commander gone altogether (nothing past the run's grace) stops the waiting, until
+    // checks come again.
     let checks = match core.checks_commander() {
         true => Some(bus.subscriber::<Check>(Topic::CommanderCheck)?),
         false => None,
@@ -187,7 +188,7 @@ fn await_check(
     let since = Instant::now();
     loop {
         while let Some(c) = sub.try_recv()? {
-            core.check(c.header.sim_time_ns);
+            core.check(c.header.sim_time_ns, c.sent == 1);
         }
         if !wait || core.has_check_due(t_ns) || since.elapsed() > grace || stop.is_set() {
             return Ok(());
