@@ -104,9 +104,15 @@ impl<'a> Flight<'a> {
 
     /// The commander's connection checks (seed 003's GUI): one for each check instant the
     /// flight has reached, unless a `commander-silence` holds then (in lockstep a null
-    /// check says so, [`ipc_types::Check::sent`]).
+    /// check says so, [`ipc_types::Check::sent`]). In lockstep each goes out one check
+    /// period ahead of its instant (its stamp and content are the same), so the mixer, which
+    /// waits for it, does not wait for the launcher to wake.
     fn send_checks(&mut self, run: &mut Run) -> Result<()> {
-        while self.next_check_ns <= run.watch.last_t_ns {
+        let lead = match self.sc.mode {
+            scenario::TimeMode::Lockstep => ipc_types::CHECK_PERIOD_NS,
+            scenario::TimeMode::Realtime => 0,
+        };
+        while self.next_check_ns <= run.watch.last_t_ns + lead {
             let t = self.next_check_ns;
             let silent = self
                 .sc
