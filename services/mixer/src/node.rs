@@ -107,47 +107,35 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             if let Some(sub) = &checks {
                 let wait = scenario.mode == TimeMode::Lockstep && checks_synced;
                 await_check(sub, &mut core, h.sim_time_ns, wait, check_grace, &stop)?;
-                // Silent past the grace: no more waiting until a check comes again.
+                // Nothing of the instant past the grace (the commander gone): no more
+                // waiting until a check comes again.
                 checks_synced = core.has_check_due(h.sim_time_ns);
-                if let Some(off) = core.commander_lost(h.sim_time_ns) {
-                    if !link.input(h.sim_time_ns) {
+            }
+            let (a, state) = match core.commander_lost(h.sim_time_ns) {
+                Some(off) => (off, failsafe::COMMANDER_LOST),
+                None => {
+                    let Some(a) = core.wrench(&w, link.clock_ns) else {
+                        health.counters().rejected_inputs += 1;
+                        link.rejected(h.sim_time_ns);
                         continue;
+                    };
+                    if a.saturation & !ipc_types::saturation::LIMITS_OFF != 0 {
+                        health.counters().limit_events += 1;
                     }
-                    actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
-                        write(
-                            out,
-                            &off,
-                            &w.force_b_n,
-                            &w.torque_b_nm,
-                            failsafe::COMMANDER_LOST,
-                        )
-                    })?;
-                    core.sent(h.sim_time_ns, &off);
-                    link.served(h.sim_time_ns);
-                    set_link_state(&mut health, failsafe::COMMANDER_LOST, h.sim_time_ns)?;
-                    health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
-                    continue;
+                    health.counters().extra += u64::from(a.qp_solves);
+                    (a, failsafe::NONE)
                 }
-            }
-            let Some(a) = core.wrench(&w, link.clock_ns) else {
-                health.counters().rejected_inputs += 1;
-                link.rejected(h.sim_time_ns);
-                continue;
             };
-            if a.saturation & !ipc_types::saturation::LIMITS_OFF != 0 {
-                health.counters().limit_events += 1;
-            }
-            health.counters().extra += u64::from(a.qp_solves);
             if !link.input(h.sim_time_ns) {
                 // Its tick was already served from the fallback; it is held for the next.
                 continue;
             }
             actuators.publish(h.sim_time_ns, h.source_sim_time_ns, |out| {
-                write(out, &a, &w.force_b_n, &w.torque_b_nm, failsafe::NONE)
+                write(out, &a, &w.force_b_n, &w.torque_b_nm, state)
             })?;
             core.sent(h.sim_time_ns, &a);
             link.served(h.sim_time_ns);
-            set_link_state(&mut health, failsafe::NONE, h.sim_time_ns)?;
+            set_link_state(&mut health, state, h.sim_time_ns)?;
             health.step(h.sim_time_ns, clock::monotonic_ns() - t_in)?;
         }
         health.counters().rejected_inputs += rejected;
