@@ -20,6 +20,13 @@
 //! - Units are SI and appear in field names: `_m`, `_mps`, `_rad`, `_radps`, `_n`, `_nm`.
 //! - Times: simulated time in integer nanoseconds (`_ns`), so 1 kHz ticks never drift.
 
+use bytemuck::{Pod, Zeroable};
+
+// The wire types' bytes are their little-endian CDR (`Payload::wire_bytes`).
+#[cfg(not(target_endian = "little"))]
+compile_error!(
+    "the wire types' bytes are their little-endian CDR: a big-endian target needs a byte swap in the recorder"
+);
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
@@ -34,7 +41,9 @@ pub const CHECK_PERIOD_NS: u64 = 50_000_000;
 ///
 /// End-to-end latency is `wall_publish_ns` of a consumer's output minus that of the
 /// sensor sample named by `source_sim_time_ns`.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.Header.v1")]
 pub struct Header {
@@ -86,7 +95,9 @@ stamped!(
 );
 
 /// `plant/truth`, 1 kHz: the true rigid-body state and the actuator state applied.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.plant.Truth.v2")]
 pub struct Truth {
@@ -153,7 +164,9 @@ impl Truth {
 /// The accelerometer measures the specific force, the non-gravitational force per unit
 /// mass in the body frame (seed 002 App. C): at hover it reads +g along body z, in free fall
 /// zero; it never measures gravity.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.plant.Imu.v1")]
 pub struct Imu {
@@ -167,7 +180,9 @@ pub struct Imu {
 const _: () = assert!(size_of::<Imu>() == 80);
 
 /// `plant/mocap`, 100 Hz: motion-capture position and attitude, delayed.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.plant.Mocap.v1")]
 pub struct Mocap {
@@ -182,7 +197,9 @@ pub struct Mocap {
 const _: () = assert!(size_of::<Mocap>() == 88);
 
 /// `plant/range`, 50 Hz: distance to the ground along the body's -z axis.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.plant.Range.v1")]
 pub struct Range {
@@ -204,7 +221,9 @@ pub const HOPS_PER_MESSAGE: usize = 32;
 /// measured over iceoryx2 and, side by side in the same two processes, over a Unix domain
 /// datagram socket (the baseline). Each latency is from the sender's `CLOCK_MONOTONIC`
 /// stamp before sending to the receiver's after waking with the message.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.estimator.Hops.v1")]
 pub struct Hops {
@@ -247,7 +266,9 @@ pub mod estimator_mode {
 }
 
 /// `estimator/state`, 1 kHz: the state estimate x of seed 000 eq. (14).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.estimator.State.v2")]
 pub struct EstimatedState {
@@ -274,7 +295,9 @@ const _: () = assert!(size_of::<EstimatedState>() == 264);
 ///
 /// The launcher publishes the whole mission before the plant starts; the controller applies
 /// each item from `valid_from_ns` on, so a lockstep run is deterministic.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.commander.Setpoint.v1")]
 pub struct Setpoint {
@@ -307,7 +330,9 @@ pub mod control_mode {
 }
 
 /// `controller/wrench`, 1 kHz: u = (f_b, tau_b) of seed 000 eq. (6).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.controller.Wrench.v1")]
 pub struct Wrench {
@@ -370,7 +395,9 @@ pub mod alloc_method {
 
 /// `mixer/actuators`, 1 kHz: per rotor spin rate and tilt angles, beside the unsaturated
 /// demand, with saturation flags.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.mixer.Actuators.v3")]
 pub struct Actuators {
@@ -448,7 +475,9 @@ pub mod service_state {
 }
 
 /// `health/<service>`, 10 Hz of simulated time and on change.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.health.Health.v2")]
 pub struct Health {
@@ -539,7 +568,9 @@ pub mod plan_status {
 /// `guidance/plan`, once per sampling instant t_k: the output commands y_bar_0..N-1 of
 /// seed 000 (23), y_bar_j holding over [start + j t_s, start + (j+1) t_s), with the
 /// predicted states and rotor states and the solve report.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.guidance.Plan.v2")]
 pub struct Plan {
@@ -600,7 +631,9 @@ pub mod run_command {
 /// launcher has connected every subscriber of the run to the plant's publisher, so no
 /// message is sent into a connection nobody has attached yet (iceoryx2 drops what does not
 /// fit there).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.launcher.RunControl.v1")]
 pub struct RunControl {
@@ -616,7 +649,9 @@ const _: () = assert!(size_of::<RunControl>() == 40);
 /// `plant/esc`, 1 kHz: what each rotor's speed controller and tilt servos measure, the
 /// applied state over the step that ended at `sim_time_ns` (for the mixer's rotor fault
 /// detection; a real ESC reports its RPM, a servo its angle).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.plant.Esc.v2")]
 pub struct Esc {
@@ -635,7 +670,9 @@ pub struct Esc {
 const _: () = assert!(size_of::<Esc>() == 160);
 
 /// `plant/battery`, 100 Hz (vehicles with a battery model): the pack's measured state.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.plant.Battery.v1")]
 pub struct Battery {
@@ -655,7 +692,9 @@ const _: () = assert!(size_of::<Battery>() == 64);
 /// `commander/reference`, 1 kHz (trajectory-tracking vehicles): the reference in force at
 /// the tick and the reference inputs the controller computed from it (seed 002 section
 /// 4.1.1, with or without the drag terms as the scenario says).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.commander.Reference.v1")]
 pub struct Reference {
@@ -689,7 +728,9 @@ const _: () = assert!(size_of::<Reference>() == 272);
 /// `commander/check`, every [`CHECK_PERIOD_NS`]: the commander (the launcher, as seed 003's
 /// GUI) is there. A mixer with a `commander-check-timeout-s` commands every motor to 0 once
 /// the newest check is older than that at the vehicle's clock.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
 #[repr(C)]
 #[type_name("fs.commander.Check.v1")]
 pub struct Check {
@@ -740,7 +781,7 @@ pub mod event_kind {
 
 /// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the
 /// data (the summary lists the same events).
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable)]
 #[repr(C)]
 #[type_name("fs.launcher.Event.v1")]
 pub struct Event {
@@ -788,23 +829,53 @@ fn nul_padded(b: &[u8]) -> String {
     String::from_utf8_lossy(&b[..end]).into_owned()
 }
 
-/// Serde of a NUL-padded text field as a string (readable in a recording's JSON).
+/// Serde of a NUL-padded text field: a string for a human-readable format (a recording's
+/// JSON), else its bytes as a fixed array (the layout in memory, and so in CDR).
 mod nul_str {
+    use serde::de::{Error, SeqAccess, Visitor};
+    use serde::ser::SerializeTuple;
     use serde::{Deserialize, Deserializer, Serializer};
 
     pub fn serialize<S: Serializer, const N: usize>(b: &[u8; N], s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(&super::nul_padded(b))
+        if s.is_human_readable() {
+            return s.serialize_str(&super::nul_padded(b));
+        }
+        let mut t = s.serialize_tuple(N)?;
+        for x in b {
+            t.serialize_element(x)?;
+        }
+        t.end()
+    }
+
+    struct Bytes<const N: usize>;
+
+    impl<'de, const N: usize> Visitor<'de> for Bytes<N> {
+        type Value = [u8; N];
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "{N} bytes")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[u8; N], A::Error> {
+            let mut out = [0u8; N];
+            for (k, x) in out.iter_mut().enumerate() {
+                *x = seq
+                    .next_element()?
+                    .ok_or_else(|| A::Error::invalid_length(k, &self))?;
+            }
+            Ok(out)
+        }
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
         d: D,
     ) -> Result<[u8; N], D::Error> {
+        if !d.is_human_readable() {
+            return d.deserialize_tuple(N, Bytes::<N>);
+        }
         let text = String::deserialize(d)?;
         if text.len() > N {
-            return Err(serde::de::Error::invalid_length(
-                text.len(),
-                &"a shorter text",
-            ));
+            return Err(D::Error::invalid_length(text.len(), &"a shorter text"));
         }
         let mut out = [0u8; N];
         out[..text.len()].copy_from_slice(text.as_bytes());
@@ -1009,6 +1080,7 @@ impl<'de> Deserialize<'de> for Topic {
 /// A wire type: what a topic carries (every type of [`visit_topics`]).
 pub trait Payload:
     std::fmt::Debug
+    + Pod
     + Copy
     + Default
     + ZeroCopySend
@@ -1022,9 +1094,29 @@ pub trait Payload:
         // SAFETY: `type_name` only returns the `#[type_name]` string of the type.
         unsafe { <Self as ZeroCopySend>::type_name() }
     }
+
+    /// The message as it lies in shared memory. Every wire type is `#[repr(C)]` with no
+    /// padding (`derive(Pod)` checks at compile time that its fields' sizes add up to its
+    /// size) and every field aligned to its size, so these bytes are also the message's
+    /// little-endian CDR (XCDR1, as ROS 2 writes it) after the 4-byte encapsulation header
+    /// [`CDR_LE_HEADER`].
+    fn wire_bytes(&self) -> &[u8] {
+        bytemuck::bytes_of(self)
+    }
+
+    /// The message of `bytes`, as [`Payload::wire_bytes`] gives them (any alignment); `None`
+    /// when their length is not the type's size.
+    fn from_wire_bytes(bytes: &[u8]) -> Option<Self> {
+        (bytes.len() == size_of::<Self>()).then(|| bytemuck::pod_read_unaligned(bytes))
+    }
 }
+
+/// The encapsulation header of a little-endian plain CDR message (`CDR_LE`, representation
+/// identifier 0x0001, options 0).
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 impl<T> Payload for T where
     T: std::fmt::Debug
+        + Pod
         + Copy
         + Default
         + ZeroCopySend
@@ -1248,6 +1340,66 @@ mod tests {
             ..Truth::default()
         };
         assert_eq!(t.x(), std::array::from_fn(|k| (k + 1) as f64));
+    }
+
+    /// Every wire type's bytes in memory are, after the encapsulation header, what an
+    /// independent CDR implementation (the `cdr` crate, from the serde shape) writes for it,
+    /// and what it reads back from them: recording a message is a header and a copy.
+    #[test]
+    fn every_wire_type_is_its_little_endian_cdr() {
+        struct Check(u64, usize);
+        impl TopicVisitor for Check {
+            type Error = String;
+            fn visit<T: Payload>(&mut self, topic: Topic) -> Result<(), String> {
+                let mut v = T::zeroed();
+                // Every byte set, from a generator: distinct values in every field.
+                for b in bytemuck::bytes_of_mut(&mut v) {
+                    self.0 = self
+                        .0
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    *b = (self.0 >> 56) as u8;
+                }
+                let cdr = cdr::serialize::<_, _, cdr::CdrLe>(&v, cdr::Infinite)
+                    .map_err(|e| format!("{topic:?}: {e}"))?;
+                let mut want = CDR_LE_HEADER.to_vec();
+                want.extend_from_slice(v.wire_bytes());
+                if cdr != want {
+                    let at = cdr.iter().zip(&want).position(|(a, b)| a != b);
+                    return Err(format!(
+                        "{topic:?} ({}): CDR of {} bytes differs from the header and payload of {} at byte {at:?}",
+                        T::wire_name(),
+                        cdr.len(),
+                        want.len()
+                    ));
+                }
+                let back: T = cdr::deserialize(&cdr).map_err(|e| format!("{topic:?}: {e}"))?;
+                if back.wire_bytes() != v.wire_bytes() {
+                    return Err(format!("{topic:?}: CDR read back differs"));
+                }
+                assert_eq!(
+                    T::from_wire_bytes(&want[4..]).map(|t| t.wire_bytes().to_vec()),
+                    Some(v.wire_bytes().to_vec())
+                );
+                assert!(T::from_wire_bytes(&want[3..]).is_none());
+                self.1 += 1;
+                Ok(())
+            }
+        }
+        let mut c = Check(1, 0);
+        visit_topics(&mut c).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.1, Topic::ALL.len() + ServiceId::ALL.len());
+    }
+
+    /// A recording's JSON keeps an event's text readable.
+    #[test]
+    fn event_text_is_a_string_in_json_and_bytes_in_cdr() {
+        let mut e = Event::default();
+        e.set_detail("rotor 2 failed");
+        let j = serde_json::to_value(e).expect("json");
+        assert_eq!(j["detail"], "rotor 2 failed");
+        let back: Event = serde_json::from_value(j).expect("back");
+        assert_eq!(back, e);
     }
 
     #[test]

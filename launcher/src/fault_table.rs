@@ -133,6 +133,7 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
             bin_dir: args.bin_dir.clone(),
             no_record: false,
             output_dir: args.output_dir.clone(),
+            encoding: recorder::node::Encoding::default(),
             mode: None,
             stall_timeout_s: 10.0,
         };

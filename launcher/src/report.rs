@@ -61,29 +61,27 @@ pub fn load(path: &Path) -> Result<Run, String> {
     for m in stream {
         let Ok(m) = m else { break };
         match m.channel.topic.as_str() {
-            "/plant/truth" => run
-                .truth
-                .extend(serde_json::from_slice::<Truth>(&m.data).ok()),
+            "/plant/truth" => run.truth.extend(recorder::read::decode::<Truth>(&m).ok()),
             "/commander/reference" => run
                 .reference
-                .extend(serde_json::from_slice::<Reference>(&m.data).ok()),
+                .extend(recorder::read::decode::<Reference>(&m).ok()),
             "/plant/battery" => run
                 .battery
-                .extend(serde_json::from_slice::<Battery>(&m.data).ok()),
+                .extend(recorder::read::decode::<Battery>(&m).ok()),
             "/mixer/actuators" => {
-                if let Ok(a) = serde_json::from_slice::<ipc_types::Actuators>(&m.data) {
+                if let Ok(a) = recorder::read::decode::<ipc_types::Actuators>(&m) {
                     run.motor_inputs
                         .push((a.header.sim_time_ns as f64 * 1e-9, a.motor_input));
                 }
             }
             "/guidance/plan" => {
-                if let Ok(p) = serde_json::from_slice::<Plan>(&m.data) {
+                if let Ok(p) = recorder::read::decode::<Plan>(&m) {
                     run.commands
                         .push((p.header.sim_time_ns as f64 * 1e-9, p.y_bar[0]));
                 }
             }
             "/commander/setpoint" => {
-                if let Ok(s) = serde_json::from_slice::<Setpoint>(&m.data) {
+                if let Ok(s) = recorder::read::decode::<Setpoint>(&m) {
                     let y = [
                         s.pos_g_m[0],
                         s.pos_g_m[1],

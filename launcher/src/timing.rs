@@ -383,6 +383,7 @@ fn measure(args: &TimingArgs) -> Result<u8> {
         bin_dir: args.bin_dir.clone(),
         no_record: true,
         output_dir: args.output_dir.clone(),
+        encoding: recorder::node::Encoding::default(),
         mode: Some(ModeArg::Realtime),
         stall_timeout_s: 10.0,
     };

@@ -163,14 +163,15 @@ pub fn num(j: &serde_json::Value, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("{key} missing in {j}"))
 }
 
-/// The messages of one topic of a recording, decoded from their JSON, in log-time order.
+/// The messages of one topic of a recording, as JSON whatever the recording's encoding (CDR
+/// decoded into the wire type named by the channel), in log-time order.
 pub fn recorded(bytes: &[u8], topic: &str) -> Vec<serde_json::Value> {
     let mut out: Vec<(u64, serde_json::Value)> = mcap::MessageStream::new(bytes)
         .expect("an MCAP file")
         .map(|m| m.expect("a message"))
         .filter(|m| m.channel.topic == topic)
         .map(|m| {
-            let v = serde_json::from_slice(&m.data).expect("a JSON message");
+            let v = recorder::read::to_json(&m).unwrap_or_else(|e| panic!("{e}"));
             (m.log_time, v)
         })
         .collect();

@@ -81,7 +81,7 @@ fn a_recorded_run_reads_back_exactly() {
         .filter(|m| m.channel.topic == "/plant/truth")
         .take(n)
     {
-        let t: ipc_types::Truth = serde_json::from_slice(&m.data).expect("a Truth");
+        let t: ipc_types::Truth = recorder::read::decode(m).expect("a Truth");
         runtime::digest::feed_truth(&mut d, &t);
     }
     assert_eq!(format!("{:016x}", d.finish()), e2e::digest(&j));

@@ -50,6 +50,10 @@ pub struct StartArgs {
     /// Directory of the recording, `<dir>/<run-id>.mcap`.
     #[arg(long, default_value = "logs")]
     pub output_dir: PathBuf,
+    /// How the recording encodes the messages: `cdr`, each message's shared-memory bytes
+    /// (ROS 2 message definitions), or `json` for readers without CDR.
+    #[arg(long, value_enum, default_value_t)]
+    pub encoding: recorder::node::Encoding,
     /// Override the scenario's time mode.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,

@@ -64,6 +64,8 @@ pub struct Run {
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
+    /// The recording's encoding.
+    pub encoding: recorder::node::Encoding,
     /// What the realtime settings gave, per service.
     pub realtime_settings: Vec<String>,
     /// Held open while the run lasts (PM QoS).
@@ -156,6 +158,7 @@ impl Run {
             check,
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
+            encoding: args.encoding,
             realtime_settings: Vec::new(),
             _dma_latency: None,
         };
@@ -169,7 +172,12 @@ impl Run {
         if let Some(path) = self.recording.clone() {
             let p = self.spawner.spawn(
                 ServiceId::Recorder,
-                &["--output".as_ref(), path.as_os_str()],
+                &[
+                    "--output".as_ref(),
+                    path.as_os_str(),
+                    "--encoding".as_ref(),
+                    self.encoding.name().as_ref(),
+                ],
             )?;
             self.procs.push(p);
         }

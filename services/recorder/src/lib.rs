@@ -1,11 +1,13 @@
 //! The MCAP recorder: every topic of a run into one file that Foxglove opens without plugins
 //! and any MCAP library reads.
 //!
-//! - [`schema`]: JSON Schemas generated from the wire types.
+//! - [`schema`]: ROS 2 message definitions and JSON Schemas generated from the wire types.
 //! - [`sink`]: the MCAP file: channels, gaps against the publishers' sequence numbers,
 //!   attachment and metadata, zstd chunks written as they complete.
 //! - [`node`]: the subscriptions and the drain loop.
+//! - [`read`]: decoding a recording's messages, CDR or JSON.
 
 pub mod node;
+pub mod read;
 pub mod schema;
 pub mod sink;

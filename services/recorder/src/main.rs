@@ -23,11 +23,15 @@ struct Args {
     /// The run's time mode (recorded in the metadata).
     #[arg(long)]
     mode: Option<String>,
+    /// How the wire types' messages are written.
+    #[arg(long, value_enum, default_value_t)]
+    encoding: recorder::node::Encoding,
 }
 
 fn run(a: &Args) -> Result<()> {
     let mut meta = BTreeMap::new();
     meta.insert("run_id".to_string(), a.run_id.clone());
+    meta.insert("encoding".to_string(), a.encoding.name().to_string());
     meta.insert(
         "software".to_string(),
         format!("flightstack {}", env!("CARGO_PKG_VERSION")),
@@ -57,6 +61,7 @@ fn run(a: &Args) -> Result<()> {
         guidance,
         vehicle,
         recorder::node::Until::Stopped,
+        a.encoding,
     )
 }
 
@@ -70,6 +75,9 @@ struct AttachArgs {
     /// The MCAP file; default `logs/<run>-attach-<pid>.mcap`.
     #[arg(long)]
     output: Option<PathBuf>,
+    /// How the wire types' messages are written.
+    #[arg(long, value_enum, default_value_t)]
+    encoding: recorder::node::Encoding,
 }
 
 fn attach(a: &AttachArgs) -> Result<()> {
@@ -103,13 +111,21 @@ fn attach(a: &AttachArgs) -> Result<()> {
         format!("flightstack {}", env!("CARGO_PKG_VERSION")),
     );
     meta.insert("attached".to_string(), "true".to_string());
+    meta.insert("encoding".to_string(), a.encoding.name().to_string());
     tracing::info!(
         "recorder: attached to run {run}, recording into {}",
         output.display()
     );
     // An attached recorder starts mid-stream: the first sequence number of a topic is no gap.
     let sink = recorder::sink::Sink::create(&output, false, &meta)?;
-    recorder::node::record(&run, sink, true, None, recorder::node::Until::RunEnds)?;
+    recorder::node::record(
+        &run,
+        sink,
+        true,
+        None,
+        recorder::node::Until::RunEnds,
+        a.encoding,
+    )?;
     tracing::info!("recorder: {} closed", output.display());
     Ok(())
 }

@@ -5,12 +5,11 @@
 //! it appears, and writes every message into the sink. Its `health/recorder` reports how many
 //! topics are connected, so the launcher starts simulated time only once all are.
 
-use crate::sink::Sink;
+use crate::sink::{Schema, Sink};
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::{Payload, ServiceId, Topic, TopicVisitor, Truth, service_state};
 use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
-use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -27,28 +26,58 @@ trait Source {
 /// A derived channel: another message computed from each recorded one (or `None`).
 type Derive<T> = Box<dyn Fn(&T) -> Option<serde_json::Value>>;
 
+/// How the recorder encodes the wire types' messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Encoding {
+    /// Each message's bytes as they lie in shared memory, after the CDR encapsulation
+    /// header: little-endian CDR, described by ROS 2 message definitions (`ros2msg`).
+    #[default]
+    Cdr,
+    /// JSON text, described by JSON Schemas (readers without CDR).
+    Json,
+}
+
+impl Encoding {
+    /// The MCAP message encoding.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cdr => "cdr",
+            Self::Json => "json",
+        }
+    }
+}
+
 struct Typed<T: Message> {
     sub: Sub<T>,
     channel: usize,
+    encoding: Encoding,
     connected: bool,
     /// For `plant/truth`: `/tf` and `/rotors`, with the functions that derive them.
     derived: Vec<(usize, Derive<T>)>,
 }
 
-impl<T: Message + Serialize> Source for Typed<T> {
+impl<T: Message + Payload> Source for Typed<T> {
     fn drain(&mut self, sink: &mut Sink) -> Result<u64> {
         let publishers = self.sub.publishers() > 0;
         let mut n = 0;
-        while let Some(m) = self.sub.try_recv()? {
+        let (channel, encoding, derived) = (self.channel, self.encoding, &self.derived);
+        // Each message written from where it lies in shared memory.
+        while let Some(r) = self.sub.with_next(|m: &T| -> Result<()> {
             let h = *m.header();
-            sink.write(self.channel, h.seq, h.sim_time_ns, &m)?;
-            n += 1;
-            for (ch, derive) in &self.derived {
-                if let Some(v) = derive(&m) {
+            match encoding {
+                Encoding::Cdr => sink.write_cdr(channel, h.seq, h.sim_time_ns, m.wire_bytes())?,
+                Encoding::Json => sink.write(channel, h.seq, h.sim_time_ns, m)?,
+            }
+            for (ch, derive) in derived {
+                if let Some(v) = derive(m) {
                     let seq = sink.channels[*ch].next_seq.unwrap_or(0);
                     sink.write(*ch, seq, h.sim_time_ns, &v)?;
                 }
             }
+            Ok(())
+        })? {
+            r?;
+            n += 1;
         }
         // Connected from the first receive after a publisher existed.
         self.connected |= publishers;
@@ -152,6 +181,7 @@ struct Topics<'a, S: Fn(Topic) -> bool> {
     truth_views: Option<Vec<Derived<Truth>>>,
     sources: Vec<Box<dyn Source>>,
     skip: S,
+    encoding: Encoding,
 }
 
 impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
@@ -167,16 +197,17 @@ impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
             .and_then(Option::take)
             .unwrap_or_default();
         self.sources
-            .push(add::<T>(self.bus, self.sink, topic, views)?);
+            .push(add::<T>(self.bus, self.sink, topic, views, self.encoding)?);
         Ok(())
     }
 }
 
-fn add<T: Message + Serialize + ZeroCopySend>(
+fn add<T: Message + Payload>(
     bus: &Bus,
     sink: &mut Sink,
     topic: Topic,
     derived: Vec<Derived<T>>,
+    encoding: Encoding,
 ) -> Result<Box<dyn Source>> {
     // SAFETY: type_name only returns the static name of the derive.
     let type_name = unsafe { <T as ZeroCopySend>::type_name() };
@@ -184,17 +215,33 @@ fn add<T: Message + Serialize + ZeroCopySend>(
     meta.insert("iceoryx2.type_name".into(), type_name.to_string());
     meta.insert("iceoryx2.payload_size".into(), size_of::<T>().to_string());
     meta.insert("iceoryx2.service".into(), topic.service_name(bus.run_id()));
-    let channel = sink.add_channel(
-        &format!("/{}", topic.path()),
-        type_name,
-        &crate::schema::schema_of::<T>(type_name),
-        meta,
-    )?;
+    let topic_name = format!("/{}", topic.path());
+    let channel = match encoding {
+        Encoding::Cdr => {
+            let msg = crate::schema::ros2msg_of::<T>().map_err(anyhow::Error::msg)?;
+            sink.add_channel(&topic_name, Schema::Cdr(&msg), meta)?
+        }
+        Encoding::Json => sink.add_channel(
+            &topic_name,
+            Schema::Json {
+                name: type_name,
+                schema: &crate::schema::schema_of::<T>(type_name),
+            },
+            meta,
+        )?,
+    };
     let derived = derived
         .into_iter()
         .map(|(topic, schema_name, schema, f)| {
             Ok((
-                sink.add_channel(topic, schema_name, &schema, BTreeMap::new())?,
+                sink.add_channel(
+                    topic,
+                    Schema::Json {
+                        name: schema_name,
+                        schema: &schema,
+                    },
+                    BTreeMap::new(),
+                )?,
                 f,
             ))
         })
@@ -203,6 +250,7 @@ fn add<T: Message + Serialize + ZeroCopySend>(
     Ok(Box::new(Typed {
         sub: bus.subscriber_unwoken::<T>(topic)?,
         channel,
+        encoding,
         connected: false,
         derived,
     }))
@@ -224,6 +272,7 @@ pub fn record(
     guidance: bool,
     vehicle: Option<scenario::VehicleConfig>,
     until: Until,
+    encoding: Encoding,
 ) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?;
@@ -234,6 +283,7 @@ pub fn record(
         sink: &mut sink,
         truth_views: Some(truth_views(vehicle)),
         sources: Vec::new(),
+        encoding,
         // A run's recorder knows its vehicle: the topics its kind does not have (a battery,
         // a reference) are not waited for; an attached one records whatever it finds.
         skip: |t: Topic| {

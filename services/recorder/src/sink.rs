@@ -1,9 +1,10 @@
-//! The MCAP file of a recording: one channel per topic (JSON messages with their JSON
-//! Schema, the iceoryx2 type name, size and service in the channel metadata), log and publish
-//! time from the message header (simulated time), per-channel counts and sequence gaps, the
-//! scenario attached, and a closing metadata record with the counts.
+//! The MCAP file of a recording: one channel per topic (CDR messages with their ROS 2 message
+//! definition, or JSON with a JSON Schema; the iceoryx2 type name, size and service in the
+//! channel metadata), log and publish time from the message header (simulated time),
+//! per-channel counts and sequence gaps, the scenario attached, and a closing metadata record
+//! with the counts.
 //!
-//! Chunks are zstd-compressed and written to the file as each completes (no user-space
+//! Chunks are zstd-compressed (in the recorder's thread) and written to the file as each completes (no user-space
 //! buffer in between), so after a SIGKILL everything up to the last completed chunk is on disk.
 
 use anyhow::{Context, Result};
@@ -38,10 +39,30 @@ pub struct Sink {
     from_start: bool,
     /// The file.
     pub path: PathBuf,
+    /// One message's bytes, reused.
+    buf: Vec<u8>,
+}
+
+/// A channel's schema and message encoding.
+pub enum Schema<'a> {
+    /// JSON messages described by a JSON Schema.
+    Json {
+        /// Schema name.
+        name: &'a str,
+        /// The JSON Schema.
+        schema: &'a serde_json::Value,
+    },
+    /// CDR messages (little-endian, with the encapsulation header) described by a ROS 2
+    /// message definition.
+    Cdr(&'a crate::schema::Ros2Msg),
 }
 
 /// Size of a chunk before compression: ~0.25 s of a 1 kHz run's topics.
 const CHUNK_BYTES: u64 = 256 * 1024;
+
+/// zstd level 1: on the 1 kHz topics of a flight (`cargo bench -p recorder --bench sink`)
+/// it compresses as well as the default level 3 and costs 15% less time per message.
+const ZSTD_LEVEL: u32 = 1;
 
 impl Sink {
     /// Creates the file. `from_start`: the recording began before any message was sent, so a
@@ -53,6 +74,10 @@ impl Sink {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(ZSTD_LEVEL)
+            // In the recorder's own thread: no worker threads of the compressor competing
+            // with the flight's processes for the cores.
+            .compression_threads(0)
             .chunk_size(Some(CHUNK_BYTES))
             .profile("")
             .library(format!(
@@ -71,6 +96,7 @@ impl Sink {
             channels: Vec::new(),
             from_start,
             path: path.into(),
+            buf: Vec::with_capacity(8192),
         })
     }
 
@@ -87,22 +113,28 @@ impl Sink {
             .context("attaching")
     }
 
-    /// Adds a JSON channel with its schema; returns its index.
+    /// Adds a channel with its schema; returns its index.
     pub fn add_channel(
         &mut self,
         topic: &str,
-        schema_name: &str,
-        schema: &serde_json::Value,
+        schema: Schema,
         metadata: BTreeMap<String, String>,
     ) -> Result<usize> {
-        let data = serde_json::to_vec(schema)?;
+        let json;
+        let (name, encoding, data, message_encoding) = match schema {
+            Schema::Json { name, schema } => {
+                json = serde_json::to_vec(schema)?;
+                (name, "jsonschema", &json[..], "json")
+            }
+            Schema::Cdr(m) => (&m.name[..], "ros2msg", m.text.as_bytes(), "cdr"),
+        };
         let sid = self
             .writer
-            .add_schema(schema_name, "jsonschema", &data)
+            .add_schema(name, encoding, data)
             .context("adding a schema")?;
         let id = self
             .writer
-            .add_channel(sid, topic, "json", &metadata)
+            .add_channel(sid, topic, message_encoding, &metadata)
             .context("adding a channel")?;
         self.channels.push(ChannelStats {
             id,
@@ -112,7 +144,7 @@ impl Sink {
         Ok(self.channels.len() - 1)
     }
 
-    /// Writes one message of channel `ch` with the publisher's sequence number `seq`,
+    /// Writes one message of JSON channel `ch` with the publisher's sequence number `seq`,
     /// stamped with simulated time `time_ns`.
     pub fn write<T: Serialize>(
         &mut self,
@@ -121,7 +153,28 @@ impl Sink {
         time_ns: u64,
         value: &T,
     ) -> Result<()> {
-        let data = serde_json::to_vec(value)?;
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        serde_json::to_writer(&mut buf, value)?;
+        let r = self.write_bytes(ch, seq, time_ns, &buf);
+        self.buf = buf;
+        r
+    }
+
+    /// Writes one message of CDR channel `ch`: the encapsulation header, then `payload`, the
+    /// message's bytes as they lie in shared memory (`Payload::wire_bytes`).
+    pub fn write_cdr(&mut self, ch: usize, seq: u64, time_ns: u64, payload: &[u8]) -> Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        buf.extend_from_slice(&ipc_types::CDR_LE_HEADER);
+        buf.extend_from_slice(payload);
+        let r = self.write_bytes(ch, seq, time_ns, &buf);
+        self.buf = buf;
+        r
+    }
+
+    /// Writes one encoded message.
+    fn write_bytes(&mut self, ch: usize, seq: u64, time_ns: u64, data: &[u8]) -> Result<()> {
         let c = &mut self.channels[ch];
         let expected = c.next_seq.unwrap_or(if self.from_start { 0 } else { seq });
         if seq > expected {
@@ -137,7 +190,7 @@ impl Sink {
             publish_time: time_ns,
         };
         self.writer
-            .write_to_known_channel(&header, &data)
+            .write_to_known_channel(&header, data)
             .with_context(|| format!("writing {}", c.topic))
     }
 
@@ -181,8 +234,16 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("fs-sink-{}", std::process::id()));
         let path = dir.join("t.mcap");
         let mut s = Sink::create(&path, true, &BTreeMap::new()).expect("create");
+        let schema = serde_json::json!({});
         let ch = s
-            .add_channel("/x", "x", &serde_json::json!({}), BTreeMap::new())
+            .add_channel(
+                "/x",
+                Schema::Json {
+                    name: "x",
+                    schema: &schema,
+                },
+                BTreeMap::new(),
+            )
             .expect("channel");
         for seq in [0u64, 1, 2, 5, 6, 9] {
             s.write(ch, seq, seq * 1000, &serde_json::json!({"v": seq}))

@@ -687,6 +687,16 @@ impl<T: Message> Sub<T> {
         }
     }
 
+    /// Calls `f` on the next message in the queue where it lies in shared memory (no copy),
+    /// and returns what `f` returns; `None` when the queue is empty.
+    pub fn with_next<R>(&self, f: impl FnOnce(&T) -> R) -> Result<Option<R>> {
+        let sample = self
+            .subscriber
+            .receive()
+            .with_context(|| format!("receiving on {}", self.topic.path()))?;
+        Ok(sample.map(|s| f(&s)))
+    }
+
     /// The next message that is not older (in simulated time) than `newest`, the newest
     /// accepted so far, which it advances; older ones (out of order, replayed) are dropped
     /// and counted in `rejected`.
