@@ -17,6 +17,7 @@ mod compare;
 mod fault_table;
 mod inspect;
 mod judge;
+mod layout;
 mod plot;
 mod probe;
 mod procs;

@@ -205,9 +205,21 @@ pub fn xy(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> Result<Str
     Ok(svg)
 }
 
+/// One histogram of [`histograms`].
+pub struct Histogram {
+    /// Its caption.
+    pub name: &'static str,
+    /// Its percentiles (us).
+    pub percentiles: crate::summary::Percentiles5,
+    /// Samples.
+    pub samples: u64,
+    /// Each value (us) with its count.
+    pub weighted_us: Vec<(f64, u64)>,
+}
+
 /// Histograms of latency samples (us), one panel each, counts on a log scale and the range
 /// cut at 1.05 p99.9 (the rest in the last bin) so one outlier does not flatten the plot.
-pub fn histograms(title: &str, hists: &[(&str, &[f64])]) -> Result<String> {
+pub fn histograms(title: &str, hists: &[Histogram]) -> Result<String> {
     let mut svg = String::new();
     {
         let height = 40 + 200 * hists.len().max(1) as u32;
@@ -215,31 +227,27 @@ pub fn histograms(title: &str, hists: &[(&str, &[f64])]) -> Result<String> {
         root.fill(&WHITE).map_err(plotting)?;
         let root = root.titled(title, ("sans-serif", 20)).map_err(plotting)?;
         let areas = root.split_evenly((hists.len().max(1), 1));
-        for ((name, v), area) in hists.iter().zip(&areas) {
-            histogram(area, name, v)?;
+        for (h, area) in hists.iter().zip(&areas) {
+            histogram(area, h)?;
         }
         root.present().map_err(plotting)?;
     }
     Ok(svg)
 }
 
-fn histogram(area: &DrawingArea<SVGBackend, Shift>, name: &str, v: &[f64]) -> Result<()> {
-    let p = crate::summary::Percentiles5::of(v);
+fn histogram(area: &DrawingArea<SVGBackend, Shift>, h: &Histogram) -> Result<()> {
+    let (name, p) = (h.name, &h.percentiles);
     let hi = p.p99_9.max(1.0) * 1.05;
     const BINS: usize = 60;
     let mut count = [0u64; BINS];
-    for &x in v {
+    for &(x, n) in &h.weighted_us {
         let b = ((x.max(0.0) / hi) * BINS as f64) as usize;
-        count[b.min(BINS - 1)] += 1;
+        count[b.min(BINS - 1)] += n;
     }
     let cmax = count.iter().copied().max().unwrap_or(1).max(1) as f64;
     let caption = format!(
         "{name} ({} samples): p50 {:.1}  p99 {:.1}  p99.9 {:.1}  max {:.1} us",
-        v.len(),
-        p.p50,
-        p.p99,
-        p.p99_9,
-        p.max
+        h.samples, p.p50, p.p99, p.p99_9, p.max
     );
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 15))
@@ -310,7 +318,13 @@ mod tests {
     #[test]
     fn a_histogram_counts_every_sample() {
         let v: Vec<f64> = (0..1000).map(|i| f64::from(i % 100)).collect();
-        let svg = histograms("latency", &[("hop", &v), ("empty", &[])]).expect("drawn");
+        let of = |name, v: &[f64]| Histogram {
+            name,
+            percentiles: crate::summary::Percentiles5::of(v),
+            samples: v.len() as u64,
+            weighted_us: v.iter().map(|&x| (x, 1)).collect(),
+        };
+        let svg = histograms("latency", &[of("hop", &v), of("empty", &[])]).expect("drawn");
         assert!(svg.contains("hop (1000 samples)") && svg.contains("empty (0 samples)"));
         // 60 bins over 0..1.05 p99.9 (104 us): every bin up to 99 us has samples.
         assert!(

@@ -97,7 +97,13 @@ impl Proc {
             .unwrap_or_else(|_| vec![self.pid() as libc::pid_t]);
         let mut done = Vec::new();
         let mut refused = Vec::new();
-        if let Some(cpu) = cpu {
+        let allowed = crate::layout::allowed_cpus();
+        if let Some(cpu) = cpu.filter(|c| !allowed.contains(c)) {
+            refused.push(format!(
+                "pinning to cpu {cpu} refused: no such core here (the launcher may use cpu {})",
+                crate::layout::cpu_list(&allowed)
+            ));
+        } else if let Some(cpu) = cpu {
             // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
             let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
             unsafe { libc::CPU_SET(cpu, &mut set) };

@@ -69,11 +69,13 @@ impl TimingPorts {
         }
         while let Some(h) = self.hops.try_recv()? {
             let n = (h.iceoryx2_count as usize).min(h.iceoryx2_ns.len());
-            w.iceoryx2
-                .extend(h.iceoryx2_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
+            for &v in &h.iceoryx2_ns[..n] {
+                w.iceoryx2.record_ns(i128::from(v));
+            }
             let n = (h.uds_count as usize).min(h.uds_ns.len());
-            w.uds
-                .extend(h.uds_ns[..n].iter().map(|&v| f64::from(v) * 1e-3));
+            for &v in &h.uds_ns[..n] {
+                w.uds.record_ns(i128::from(v));
+            }
         }
         Ok(())
     }
@@ -155,18 +157,125 @@ impl Drop for TimingObserver {
     }
 }
 
+/// A distribution of durations kept as an HDR histogram of nanoseconds to 3 significant
+/// digits (each value within 0.1 %): its memory is fixed however long the run, where a vector
+/// of every sample grew by 8 bytes a sample (about 60 KB/s over the timing run's seven).
+pub struct Dist {
+    h: hdrhistogram::Histogram<u64>,
+}
+
+impl Default for Dist {
+    fn default() -> Self {
+        Self {
+            // 1 ns to 100 s; `saturating_record` clamps what lies beyond.
+            h: hdrhistogram::Histogram::new_with_bounds(1, 100_000_000_000, 3)
+                .unwrap_or_else(|_| hdrhistogram::Histogram::new(3).expect("3 digits")),
+        }
+    }
+}
+
+impl Dist {
+    /// Records a duration (negative ones count as 0).
+    pub fn record_ns(&mut self, ns: i128) {
+        self.h
+            .saturating_record(ns.clamp(0, i128::from(u64::MAX)) as u64);
+    }
+
+    /// Samples recorded.
+    pub fn len(&self) -> u64 {
+        self.h.len()
+    }
+
+    /// The value at quantile `q` (us), plus `shift_us`; 0 when empty.
+    fn at_us(&self, q: f64, shift_us: f64) -> f64 {
+        if self.h.is_empty() {
+            return 0.0;
+        }
+        self.h.value_at_quantile(q) as f64 * 1e-3 + shift_us
+    }
+
+    /// p50, p90, p99, p99.9 and max (us), each shifted by `shift_us`.
+    fn percentiles_us(&self, shift_us: f64) -> Percentiles5 {
+        if self.h.is_empty() {
+            return Percentiles5::default();
+        }
+        Percentiles5 {
+            p50: self.at_us(0.5, shift_us),
+            p90: self.at_us(0.9, shift_us),
+            p99: self.at_us(0.99, shift_us),
+            p99_9: self.at_us(0.999, shift_us),
+            max: self.h.max() as f64 * 1e-3 + shift_us,
+        }
+    }
+
+    /// Each recorded value (us) with its count, for a histogram plot.
+    fn weighted_us(&self) -> Vec<(f64, u64)> {
+        self.h
+            .iter_recorded()
+            .map(|v| (v.value_iterated_to() as f64 * 1e-3, v.count_at_value()))
+            .collect()
+    }
+}
+
+/// Ticks whose schedule offset is kept before the origin of the tick errors is fixed.
+const ORIGIN_TICKS: usize = 1000;
+
+/// Each tick's lateness against the plant's absolute schedule, whose origin (the smallest
+/// offset of publish time to simulated time) is only known at the end: the first
+/// [`ORIGIN_TICKS`] offsets fix a provisional origin (their smallest), the rest is recorded
+/// from it, and the smallest offset of all shifts the figures at the end.
+#[derive(Default)]
+pub struct TickErrors {
+    first: Vec<i128>,
+    origin: Option<i128>,
+    min: Option<i128>,
+    dist: Dist,
+}
+
+impl TickErrors {
+    /// A tick published `offset_ns` after its simulated time.
+    pub fn offset(&mut self, offset_ns: i128) {
+        self.min = Some(self.min.map_or(offset_ns, |m| m.min(offset_ns)));
+        match self.origin {
+            Some(o) => self.dist.record_ns(offset_ns - o),
+            None => {
+                self.first.push(offset_ns);
+                if self.first.len() == ORIGIN_TICKS {
+                    self.fix_origin();
+                }
+            }
+        }
+    }
+
+    fn fix_origin(&mut self) {
+        let o = self.first.iter().copied().min().unwrap_or(0);
+        self.origin = Some(o);
+        for x in std::mem::take(&mut self.first) {
+            self.dist.record_ns(x - o);
+        }
+    }
+
+    /// The tick errors (us) against the smallest offset of all.
+    fn percentiles_us(mut self) -> Percentiles5 {
+        if self.origin.is_none() {
+            self.fix_origin();
+        }
+        let shift = self.origin.zip(self.min).map_or(0, |(o, m)| o - m);
+        self.dist.percentiles_us(shift as f64 * 1e-3)
+    }
+}
+
 /// The publish stamps of each tick's chain, and what they give.
 pub struct TimingWatch {
     trigger_is_imu: bool,
     /// Per tick: wall publish of sensor, estimate, wrench, actuators (0: not seen yet).
     chains: BTreeMap<u64, [u64; 4]>,
-    e2e: Vec<f64>,
-    hops: [Vec<f64>; 3],
+    e2e: Dist,
+    hops: [Dist; 3],
     incomplete: u64,
-    /// Per truth: wall publish minus simulated time (ns).
-    offsets: Vec<i128>,
-    iceoryx2: Vec<f64>,
-    uds: Vec<f64>,
+    tick_errors: TickErrors,
+    iceoryx2: Dist,
+    uds: Dist,
     last_truth: Option<Truth>,
 }
 
@@ -176,12 +285,12 @@ impl TimingWatch {
         Self {
             trigger_is_imu,
             chains: BTreeMap::new(),
-            e2e: Vec::new(),
-            hops: [Vec::new(), Vec::new(), Vec::new()],
+            e2e: Dist::default(),
+            hops: Default::default(),
             incomplete: 0,
-            offsets: Vec::new(),
-            iceoryx2: Vec::new(),
-            uds: Vec::new(),
+            tick_errors: TickErrors::default(),
+            iceoryx2: Dist::default(),
+            uds: Dist::default(),
             last_truth: None,
         }
     }
@@ -190,8 +299,8 @@ impl TimingWatch {
     pub fn truth(&mut self, t: &Truth) {
         // Tick 0 is published as the plant starts, before its schedule's first deadline.
         if t.header.sim_time_ns > 0 {
-            self.offsets
-                .push(i128::from(t.header.wall_publish_ns) - i128::from(t.header.sim_time_ns));
+            self.tick_errors
+                .offset(i128::from(t.header.wall_publish_ns) - i128::from(t.header.sim_time_ns));
         }
         if !self.trigger_is_imu {
             self.stage(0, &t.header);
@@ -209,10 +318,10 @@ impl TimingWatch {
         if e.iter().all(|&w| w > 0) {
             let e = *e;
             self.chains.remove(&t);
-            let us = |a: u64, b: u64| (b as f64 - a as f64) * 1e-3;
-            self.e2e.push(us(e[0], e[3]));
+            let ns = |a: u64, b: u64| i128::from(b) - i128::from(a);
+            self.e2e.record_ns(ns(e[0], e[3]));
             for k in 0..3 {
-                self.hops[k].push(us(e[k], e[k + 1]));
+                self.hops[k].record_ns(ns(e[k], e[k + 1]));
             }
         }
         // A chain 200 ms older than the newest will not complete.
@@ -227,14 +336,8 @@ impl TimingWatch {
 
     /// The figures, once the run is over.
     pub fn figures(self, load: usize, s: &Summary, guidance_solve_ms: &[f64]) -> TimingFigures {
-        let min = self.offsets.iter().copied().min().unwrap_or(0);
-        let tick_error: Vec<f64> = self
-            .offsets
-            .iter()
-            .map(|&o| (o - min) as f64 * 1e-3)
-            .collect();
-        let iox = Percentiles5::of(&self.iceoryx2);
-        let uds = Percentiles5::of(&self.uds);
+        let iox = self.iceoryx2.percentiles_us(0.0);
+        let uds = self.uds.percentiles_us(0.0);
         let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
         TimingFigures {
             load,
@@ -244,13 +347,13 @@ impl TimingWatch {
                 "plant/truth"
             }
             .into(),
-            samples: self.e2e.len() as u64,
+            samples: self.e2e.len(),
             incomplete_chains: self.incomplete + self.chains.len() as u64,
-            e2e_latency_us: Percentiles5::of(&self.e2e),
-            hop_plant_estimator_us: Percentiles5::of(&self.hops[0]),
-            hop_estimator_controller_us: Percentiles5::of(&self.hops[1]),
-            hop_controller_mixer_us: Percentiles5::of(&self.hops[2]),
-            tick_error_us: Percentiles5::of(&tick_error),
+            e2e_latency_us: self.e2e.percentiles_us(0.0),
+            hop_plant_estimator_us: self.hops[0].percentiles_us(0.0),
+            hop_estimator_controller_us: self.hops[1].percentiles_us(0.0),
+            hop_controller_mixer_us: self.hops[2].percentiles_us(0.0),
+            tick_error_us: self.tick_errors.percentiles_us(),
             late_commands: self.last_truth.map_or(0, |t| t.late_commands),
             ticks: s.truth_messages,
             guidance_deadline_misses: s.guidance_deadline_misses.unwrap_or(0),
@@ -262,13 +365,21 @@ impl TimingWatch {
         }
     }
 
-    /// The samples of the histograms: (name, values in us).
-    fn histograms(&self) -> Vec<(&'static str, &[f64])> {
-        vec![
+    /// The histograms: (name, their percentiles, each value in us with its count).
+    fn histograms(&self) -> Vec<crate::plot::Histogram> {
+        [
             ("end to end (sensor to actuator command)", &self.e2e),
             ("plant -> estimator over iceoryx2", &self.iceoryx2),
             ("plant -> estimator over a Unix socket", &self.uds),
         ]
+        .into_iter()
+        .map(|(name, d)| crate::plot::Histogram {
+            name,
+            percentiles: d.percentiles_us(0.0),
+            samples: d.len(),
+            weighted_us: d.weighted_us(),
+        })
+        .collect()
     }
 }
 
@@ -493,6 +604,49 @@ mod tests {
         assert_eq!(sc.expect.reached_wayset, None);
     }
 
+    /// The histogram's percentiles are the nearest-rank ones of the samples to 0.1 %.
+    #[test]
+    fn distributions_match_the_exact_percentiles() {
+        let mut d = Dist::default();
+        let mut v = Vec::new();
+        let mut x = 12345u64;
+        for _ in 0..100_000 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            // 5 us to ~1.3 ms, heavy-tailed.
+            let ns = 5_000 + ((x >> 40) % 1000).pow(3) / 1000;
+            d.record_ns(i128::from(ns));
+            v.push(ns as f64 * 1e-3);
+        }
+        let exact = Percentiles5::of(&v);
+        let got = d.percentiles_us(0.0);
+        for (a, b) in [
+            (exact.p50, got.p50),
+            (exact.p90, got.p90),
+            (exact.p99, got.p99),
+            (exact.p99_9, got.p99_9),
+            (exact.max, got.max),
+        ] {
+            assert!((a - b).abs() <= 1e-3 * a + 1e-3, "{a} vs {b}");
+        }
+    }
+
+    /// Tick errors against the smallest offset of all, though it came after the first
+    /// thousand ticks: by hand, offsets 100 us + k % 10 us, then one of 95 us.
+    #[test]
+    fn tick_errors_are_against_the_smallest_offset() {
+        let mut t = TickErrors::default();
+        for k in 0..5000 {
+            t.offset(100_000 + (k % 10) * 1000);
+        }
+        t.offset(95_000);
+        let p = t.percentiles_us();
+        // Errors 5..14 us (and one 0): p50 9 or 10, max 14.
+        assert!((p.max - 14.0).abs() < 0.02, "{p:?}");
+        assert!((p.p50 - 9.0).abs() < 1.02, "{p:?}");
+    }
+
     #[test]
     fn chains_give_hops_and_stale_ones_are_dropped() {
         let mut w = TimingWatch::new(true);
@@ -508,8 +662,9 @@ mod tests {
         {
             w.stage(i, &h(0, *wall));
         }
-        assert_eq!(w.e2e, vec![50.0]);
-        assert_eq!(w.hops[2], vec![30.0]);
+        assert_eq!(w.e2e.len(), 1);
+        assert!((w.e2e.percentiles_us(0.0).max - 50.0).abs() < 0.05);
+        assert!((w.hops[2].percentiles_us(0.0).p50 - 30.0).abs() < 0.03);
         w.stage(0, &h(1_000_000, 5));
         w.stage(3, &h(400_000_000, 9));
         assert_eq!(w.incomplete, 1);

@@ -90,7 +90,30 @@ impl Output {
 /// Runs `launcher <args>` to its end; a watchdog kills it (and fails the test) after
 /// `watchdog`. This bounds a hang, it does not measure speed.
 pub fn launcher(args: &[&str], watchdog: Duration) -> Output {
-    let child = Command::new(bin("launcher"))
+    launcher_on(None, args, watchdog)
+}
+
+/// [`launcher`], its process (and so its children) allowed only on the cores `cpus`.
+pub fn launcher_on(cpus: Option<&[usize]>, args: &[&str], watchdog: Duration) -> Output {
+    let mut cmd = Command::new(bin("launcher"));
+    if let Some(cpus) = cpus {
+        // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
+        let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        for &c in cpus {
+            unsafe { libc::CPU_SET(c, &mut set) };
+        }
+        // SAFETY: between fork and exec only sched_setaffinity, async-signal-safe.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            cmd.pre_exec(move || {
+                if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
+    let child = cmd
         .args(args)
         .current_dir(workspace())
         .stdin(Stdio::null())
@@ -349,6 +372,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("paper-a", "2404ad165b81006e"),
     ("paper-b-limited", "57f61502478f3d93"),
     ("paper-b", "f143bfa7d80fbb59"),
+    ("bench-lockstep", "398e7a5ff955ab74"),
     ("timing", "05f64158188249be"),
     ("corrupt-state", "df9efde8f614baa8"),
     ("corrupt-wrench", "55ab51e6202b97d3"),

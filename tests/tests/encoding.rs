@@ -46,7 +46,11 @@ fn by_topic(bytes: &[u8]) -> BTreeMap<String, Vec<mcap::Message<'_>>> {
 fn truth_digest(topics: &BTreeMap<String, Vec<mcap::Message>>, n: usize) -> String {
     let mut d = runtime::digest::Fnv::default();
     let truth = &topics["/plant/truth"];
-    assert!(truth.len() >= n, "{} truth messages recorded, {n} flown", truth.len());
+    assert!(
+        truth.len() >= n,
+        "{} truth messages recorded, {n} flown",
+        truth.len()
+    );
     for m in &truth[..n] {
         let t: ipc_types::Truth = recorder::read::decode(m).expect("a Truth");
         runtime::digest::feed_truth(&mut d, &t);

@@ -24,6 +24,8 @@ pub struct Spawner {
     scenario: PathBuf,
     mode: TimeMode,
     env: Vec<(&'static str, std::ffi::OsString)>,
+    /// The plant's own arguments (the layout's deadline spin), at every start of it.
+    plant_args: Vec<std::ffi::OsString>,
 }
 
 impl Spawner {
@@ -37,13 +39,17 @@ impl Spawner {
             }
             _ => Vec::new(),
         };
+        let mut args: Vec<&std::ffi::OsStr> = extra.to_vec();
+        if id == ServiceId::Plant {
+            args.extend(self.plant_args.iter().map(|a| a.as_os_str()));
+        }
         Proc::spawn(
             &self.bins,
             id,
             &self.run_id,
             &self.scenario,
             self.mode.name(),
-            extra,
+            &args,
             &env,
         )
     }
@@ -66,6 +72,8 @@ pub struct Run {
     pub recording: Option<PathBuf>,
     /// The recording's encoding.
     pub encoding: recorder::node::Encoding,
+    /// Where and how the processes run (realtime).
+    pub layout: crate::layout::Layout,
     /// What the realtime settings gave, per service.
     pub realtime_settings: Vec<String>,
     /// Held open while the run lasts (PM QoS).
@@ -103,7 +111,19 @@ impl Run {
         let check = bus.publisher::<Check>(Topic::CommanderCheck, Delivery::Reliable)?;
         let control = bus.publisher::<RunControl>(Topic::LauncherControl, Delivery::Reliable)?;
         let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
+        let layout = {
+            use crate::layout::{allowed_cpus, choose, fifo_permitted};
+            let fifo = match (sc.mode, sc.realtime.is_empty()) {
+                (TimeMode::Realtime, true) => fifo_permitted(),
+                _ => Ok(()),
+            };
+            choose(sc, &allowed_cpus(), fifo)
+        };
         let spawner = Spawner {
+            plant_args: layout
+                .plant_deadline_spin_us
+                .map(|us| vec!["--deadline-spin-us".into(), us.to_string().into()])
+                .unwrap_or_default(),
             bins: bin_dir(args.bin_dir.as_deref())?,
             run_id: run_id.into(),
             scenario: std::fs::canonicalize(&sc.file)
@@ -159,6 +179,7 @@ impl Run {
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
             encoding: args.encoding,
+            layout,
             realtime_settings: Vec::new(),
             _dma_latency: None,
         };
@@ -214,14 +235,28 @@ impl Run {
         Ok(())
     }
 
-    /// Cores and priorities, applied to every thread of each process now that all are
-    /// READY.
+    /// Cores and priorities of the layout, applied to every thread of each process now that
+    /// all are READY.
     fn apply_realtime(&mut self, sc: &Scenario) {
-        // A realtime run that asks for realtime settings also keeps the cores out of deep
-        // idle states for its duration (PM QoS: 0 us wakeup latency while the file stays
-        // open): on a virtual machine's halt-polling idle driver, an idle core otherwise
-        // exits to the host and wakes tens of microseconds late.
-        if sc.mode == TimeMode::Realtime && !sc.realtime.is_empty() {
+        self.realtime_settings
+            .extend(self.layout.notes.iter().cloned());
+        if sc.mode == TimeMode::Lockstep {
+            for rt in &sc.realtime {
+                // Lockstep waits poll: a SCHED_FIFO poller pinned beside the process it
+                // waits for would starve it (a lockstep run of timing.toml crawled at ~1%
+                // of real time).
+                self.realtime_settings.push(format!(
+                    "{}: not applied in lockstep (its waits poll; realtime settings are for realtime runs)",
+                    rt.service.name()
+                ));
+            }
+            return;
+        }
+        // A realtime run with a layout also keeps the cores out of deep idle states for its
+        // duration (PM QoS: 0 us wakeup latency while the file stays open): on a virtual
+        // machine's halt-polling idle driver, an idle core otherwise exits to the host and
+        // wakes tens of microseconds late.
+        if !self.layout.settings.is_empty() {
             match hold_cpu_dma_latency() {
                 Ok(f) => {
                     self.realtime_settings
@@ -235,17 +270,11 @@ impl Run {
                 }
             }
         }
-        for rt in &sc.realtime {
-            if sc.mode == TimeMode::Lockstep {
-                // Lockstep waits poll: a SCHED_FIFO poller pinned beside the process it
-                // waits for would starve it (a lockstep run of timing.toml crawled at ~1%
-                // of real time).
-                self.realtime_settings.push(format!(
-                    "{}: not applied in lockstep (its waits poll; realtime settings are for realtime runs)",
-                    rt.service.name()
-                ));
-                continue;
-            }
+        if let Some(us) = self.layout.plant_deadline_spin_us {
+            self.realtime_settings
+                .push(format!("plant: deadline spin {us} us"));
+        }
+        for rt in &self.layout.settings {
             if let Some(p) = self.procs.iter().find(|p| p.id == rt.service) {
                 let outcome = p.apply_realtime(rt.cpu, rt.priority);
                 if outcome.contains("refused") {
@@ -253,6 +282,10 @@ impl Run {
                 }
                 self.realtime_settings.push(outcome);
             }
+        }
+        if !self.layout.launcher_cpus.is_empty() {
+            let outcome = crate::layout::pin_self(&self.layout.launcher_cpus);
+            self.realtime_settings.push(outcome);
         }
     }
 

@@ -1,7 +1,7 @@
 //! The recorder's iceoryx2 wiring and loop.
 //!
 //! It subscribes to every topic of the run (without wakeups: it drains all of them every
-//! millisecond, so it adds no wakeup to any publisher's path), connects to each publisher as
+//! [`DRAIN_PERIOD`], so it adds no wakeup to any publisher's path), connects to each publisher as
 //! it appears, and writes every message into the sink. Its `health/recorder` reports how many
 //! topics are connected, so the launcher starts simulated time only once all are.
 
@@ -10,6 +10,7 @@ use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::{Payload, ServiceId, Topic, TopicVisitor, Truth, service_state};
 use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
@@ -23,8 +24,19 @@ trait Source {
     fn publishers(&self) -> usize;
 }
 
-/// A derived channel: another message computed from each recorded one (or `None`).
-type Derive<T> = Box<dyn Fn(&T) -> Option<serde_json::Value>>;
+/// A derived channel: another message computed from each recorded one, written as JSON into
+/// the buffer (false: none for this one).
+type Derive<T> = Box<dyn Fn(&T, &mut Vec<u8>) -> bool>;
+
+/// `derive` as a [`Derive`]: its message, typed, serialized straight into the buffer.
+fn json_view<T, V: Serialize>(derive: impl Fn(&T) -> Option<V> + 'static) -> Derive<T> {
+    Box::new(move |m, buf| {
+        derive(m).is_some_and(|v| {
+            buf.clear();
+            serde_json::to_writer(&mut *buf, &v).is_ok()
+        })
+    })
+}
 
 /// How the recorder encodes the wire types' messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -54,6 +66,8 @@ struct Typed<T: Message> {
     connected: bool,
     /// For `plant/truth`: `/tf` and `/rotors`, with the functions that derive them.
     derived: Vec<(usize, Derive<T>)>,
+    /// A derived message's JSON, reused.
+    view: Vec<u8>,
 }
 
 impl<T: Message + Payload> Source for Typed<T> {
@@ -61,6 +75,7 @@ impl<T: Message + Payload> Source for Typed<T> {
         let publishers = self.sub.publishers() > 0;
         let mut n = 0;
         let (channel, encoding, derived) = (self.channel, self.encoding, &self.derived);
+        let view = &mut self.view;
         // Each message written from where it lies in shared memory.
         while let Some(r) = self.sub.with_next(|m: &T| -> Result<()> {
             let h = *m.header();
@@ -69,9 +84,9 @@ impl<T: Message + Payload> Source for Typed<T> {
                 Encoding::Json => sink.write(channel, h.seq, h.sim_time_ns, m)?,
             }
             for (ch, derive) in derived {
-                if let Some(v) = derive(m) {
+                if derive(m, view) {
                     let seq = sink.channels[*ch].next_seq.unwrap_or(0);
-                    sink.write(*ch, seq, h.sim_time_ns, &v)?;
+                    sink.write_json_bytes(*ch, seq, h.sim_time_ns, view)?;
                 }
             }
             Ok(())
@@ -93,20 +108,70 @@ impl<T: Message + Payload> Source for Typed<T> {
     }
 }
 
+/// Foxglove's `Time`.
+#[derive(Serialize)]
+struct Time {
+    sec: u64,
+    nsec: u64,
+}
+
+impl Time {
+    fn of(ns: u64) -> Self {
+        Self {
+            sec: ns / 1_000_000_000,
+            nsec: ns % 1_000_000_000,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Vector3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+#[derive(Serialize)]
+struct Quaternion {
+    x: f64,
+    y: f64,
+    z: f64,
+    w: f64,
+}
+
+/// Foxglove's `FrameTransform`.
+#[derive(Serialize)]
+struct FrameTransform {
+    timestamp: Time,
+    parent_frame_id: &'static str,
+    child_frame_id: &'static str,
+    translation: Vector3,
+    rotation: Quaternion,
+}
+
 /// `foxglove.FrameTransform` of the body in the world frame, at 100 Hz of simulated time.
-fn frame_transform(t: &Truth) -> Option<serde_json::Value> {
+fn frame_transform(t: &Truth) -> Option<FrameTransform> {
     let ns = t.header.sim_time_ns;
     if !ns.is_multiple_of(10_000_000) {
         return None;
     }
-    let q = t.quat_gb;
-    Some(serde_json::json!({
-        "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
-        "parent_frame_id": "world",
-        "child_frame_id": "base_link",
-        "translation": {"x": t.pos_g_m[0], "y": t.pos_g_m[1], "z": t.pos_g_m[2]},
-        "rotation": {"x": q[1], "y": q[2], "z": q[3], "w": q[0]}
-    }))
+    let (p, q) = (t.pos_g_m, t.quat_gb);
+    Some(FrameTransform {
+        timestamp: Time::of(ns),
+        parent_frame_id: "world",
+        child_frame_id: "base_link",
+        translation: Vector3 {
+            x: p[0],
+            y: p[1],
+            z: p[2],
+        },
+        rotation: Quaternion {
+            x: q[1],
+            y: q[2],
+            z: q[3],
+            w: q[0],
+        },
+    })
 }
 
 /// A derived channel: topic, schema name, schema, function.
@@ -119,58 +184,137 @@ fn truth_views(vehicle: Option<scenario::VehicleConfig>) -> Vec<Derived<Truth>> 
         "/tf",
         "foxglove.FrameTransform",
         crate::schema::frame_transform_schema(),
-        Box::new(frame_transform),
+        json_view(frame_transform),
     )];
     if let Some(p) = vehicle {
         v.push((
             "/rotors",
             "foxglove.SceneUpdate",
             crate::schema::scene_update_schema(),
-            Box::new(move |t: &Truth| rotor_arrows(&p, t)),
+            json_view(move |t: &Truth| rotor_arrows(&p, t)),
         ));
     }
     v
 }
 
+#[derive(Serialize)]
+struct Pose {
+    position: Vector3,
+    orientation: Quaternion,
+}
+
+#[derive(Serialize)]
+struct Color {
+    r: f64,
+    g: f64,
+    b: f64,
+    a: f64,
+}
+
+/// Foxglove's `ArrowPrimitive`.
+#[derive(Serialize)]
+struct Arrow {
+    pose: Pose,
+    shaft_length: f64,
+    shaft_diameter: f64,
+    head_length: f64,
+    head_diameter: f64,
+    color: Color,
+}
+
+/// Foxglove's `SceneEntity`, with arrows only (the other primitive lists empty).
+#[derive(Serialize)]
+struct SceneEntity {
+    timestamp: Time,
+    frame_id: &'static str,
+    id: &'static str,
+    lifetime: Time,
+    frame_locked: bool,
+    metadata: [(); 0],
+    arrows: Vec<Arrow>,
+    cubes: [(); 0],
+    spheres: [(); 0],
+    cylinders: [(); 0],
+    lines: [(); 0],
+    triangles: [(); 0],
+    texts: [(); 0],
+    models: [(); 0],
+}
+
+/// Foxglove's `SceneUpdate`.
+#[derive(Serialize)]
+struct SceneUpdate {
+    deletions: [(); 0],
+    entities: [SceneEntity; 1],
+}
+
 /// `foxglove.SceneUpdate` with one arrow per rotor in the body frame, at 100 Hz: from the arm
 /// tip along the thrust, 0.3 m long at hover thrust.
-fn rotor_arrows(v: &scenario::VehicleConfig, t: &Truth) -> Option<serde_json::Value> {
+fn rotor_arrows(v: &scenario::VehicleConfig, t: &Truth) -> Option<SceneUpdate> {
     let ns = t.header.sim_time_ns;
     if !ns.is_multiple_of(10_000_000) {
         return None;
     }
     let hover = v.hover_thrust_per_rotor_n();
-    let arrows: Vec<serde_json::Value> = v
+    let arrows = v
         .rotor_thrusts(t)
         .into_iter()
         .map(|r| {
             let f = vehicle::Vector3::from(r.force_n);
             let at = r.at_m;
             let q = nalgebra::UnitQuaternion::rotation_between(&vehicle::Vector3::x(), &f)
-                .unwrap_or_else(|| nalgebra::UnitQuaternion::from_axis_angle(&vehicle::Vector3::z_axis(), std::f64::consts::PI));
-            serde_json::json!({
-                "pose": {"position": {"x": at[0], "y": at[1], "z": at[2]}, "orientation": {"x": q.i, "y": q.j, "z": q.k, "w": q.w}},
-                "shaft_length": 0.3 * f.norm() / hover,
-                "shaft_diameter": 0.015,
-                "head_length": 0.04,
-                "head_diameter": 0.035,
-                "color": {"r": 1.0, "g": 0.4, "b": 0.0, "a": 1.0}
-            })
+                .unwrap_or_else(|| {
+                    nalgebra::UnitQuaternion::from_axis_angle(
+                        &vehicle::Vector3::z_axis(),
+                        std::f64::consts::PI,
+                    )
+                });
+            Arrow {
+                pose: Pose {
+                    position: Vector3 {
+                        x: at[0],
+                        y: at[1],
+                        z: at[2],
+                    },
+                    orientation: Quaternion {
+                        x: q.i,
+                        y: q.j,
+                        z: q.k,
+                        w: q.w,
+                    },
+                },
+                shaft_length: 0.3 * f.norm() / hover,
+                shaft_diameter: 0.015,
+                head_length: 0.04,
+                head_diameter: 0.035,
+                color: Color {
+                    r: 1.0,
+                    g: 0.4,
+                    b: 0.0,
+                    a: 1.0,
+                },
+            }
         })
         .collect();
-    Some(serde_json::json!({
-        "deletions": [],
-        "entities": [{
-            "timestamp": {"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000},
-            "frame_id": "base_link",
-            "id": "rotor-thrust",
-            "lifetime": {"sec": 0, "nsec": 0},
-            "frame_locked": true,
-            "metadata": [],
-            "arrows": arrows,
-            "cubes": [], "spheres": [], "cylinders": [], "lines": [], "triangles": [], "texts": [], "models": []
-        }]
-    }))
+    Some(SceneUpdate {
+        deletions: [],
+        entities: [SceneEntity {
+            timestamp: Time::of(ns),
+            frame_id: "base_link",
+            id: "rotor-thrust",
+            lifetime: Time { sec: 0, nsec: 0 },
+            frame_locked: true,
+            metadata: [],
+            arrows,
+            cubes: [],
+            spheres: [],
+            cylinders: [],
+            lines: [],
+            triangles: [],
+            texts: [],
+            models: [],
+        }],
+    })
 }
 
 /// Adds a source for every topic of the table it does not skip.
@@ -253,8 +397,15 @@ fn add<T: Message + Payload>(
         encoding,
         connected: false,
         derived,
+        view: Vec::with_capacity(2048),
     }))
 }
+
+/// Wall time between two drains. Each drain asks every topic's queue once more than it has
+/// messages, so batches of 5 ms cost a fifth of the empty receives of 1 ms ones (the
+/// recorder's share of a core in a realtime run of paper-a-sensors: 4.8-5.2% at 1 ms). The
+/// queues hold 1024 messages of a 1 kHz topic: 5 ms is 250 ticks at 50x real time.
+const DRAIN_PERIOD: Duration = Duration::from_millis(5);
 
 /// How a recording ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -323,7 +474,7 @@ pub fn record(
                 plant_gone_since = None;
             }
         }
-        std::thread::sleep(Duration::from_millis(1));
+        std::thread::sleep(DRAIN_PERIOD);
         let t0 = runtime::clock::monotonic_ns();
         let mut n = 0;
         for s in &mut sources {
@@ -376,7 +527,8 @@ mod tests {
             spin_radps: [w; 4],
             ..Truth::default()
         };
-        let scene = rotor_arrows(&v, &t).expect("at a 10 ms instant");
+        let scene =
+            serde_json::to_value(rotor_arrows(&v, &t).expect("at a 10 ms instant")).expect("JSON");
         let arrows = scene["entities"][0]["arrows"].as_array().expect("arrows");
         assert_eq!(arrows.len(), 4);
         for (k, a) in arrows.iter().enumerate() {

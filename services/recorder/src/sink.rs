@@ -161,6 +161,17 @@ impl Sink {
         r
     }
 
+    /// Writes one message of JSON channel `ch` already serialized.
+    pub fn write_json_bytes(
+        &mut self,
+        ch: usize,
+        seq: u64,
+        time_ns: u64,
+        json: &[u8],
+    ) -> Result<()> {
+        self.write_bytes(ch, seq, time_ns, json)
+    }
+
     /// Writes one message of CDR channel `ch`: the encapsulation header, then `payload`, the
     /// message's bytes as they lie in shared memory (`Payload::wire_bytes`).
     pub fn write_cdr(&mut self, ch: usize, seq: u64, time_ns: u64, payload: &[u8]) -> Result<()> {

@@ -37,6 +37,10 @@ pub struct ServiceArgs {
     /// A restart: the flight is under way (the launcher passes it to a successor).
     #[arg(long)]
     pub successor: bool,
+    /// The plant's deadline spin (us) where the scenario sets none: the launcher's default
+    /// realtime layout passes it.
+    #[arg(long)]
+    pub deadline_spin_us: Option<u64>,
 }
 
 impl ServiceArgs {
@@ -52,6 +56,16 @@ impl ServiceArgs {
             Some("realtime") => s.mode = scenario::TimeMode::Realtime,
             Some("lockstep") => s.mode = scenario::TimeMode::Lockstep,
             _ => {}
+        }
+        if let Some(us) = self.deadline_spin_us
+            && s.plant.deadline_spin_us == 0
+        {
+            if us >= 1000 {
+                return Err(Error::Invalid(format!(
+                    "--deadline-spin-us must be below the 1000 us tick, got {us}"
+                )));
+            }
+            s.plant.deadline_spin_us = us;
         }
         Ok(s)
     }

@@ -1,0 +1,264 @@
+//! Where and how the processes of a realtime run run: the scenario's `[realtime]` table, or,
+//! when it has none, a default layout the launcher applies where the machine allows it.
+//!
+//! The default is the layout `scenarios/timing.toml` was tuned to on a 2-core machine: the
+//! 1 kHz chain (plant, estimator, controller, mixer) on the last core the launcher may use,
+//! under SCHED_FIFO with the consumers (85) above the plant (80), so each hop of a tick is a
+//! same-core preemption; the plant sleeps to 300 us before each tick's deadline and spins the
+//! rest; the guidance, the recorder and the launcher on the other cores, so a 10-40 ms solve
+//! or a chunk's compression never delays a tick. It needs at least two cores and SCHED_FIFO;
+//! without either the run goes on with the kernel's placement, and the summary says why.
+
+use ipc_types::ServiceId;
+use scenario::{RealtimeSetting, Scenario, TimeMode};
+
+/// The plant's deadline spin of the default layout (us).
+pub const DEFAULT_DEADLINE_SPIN_US: u64 = 300;
+
+/// The layout of a run.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Layout {
+    /// Core and priority per service.
+    pub settings: Vec<RealtimeSetting>,
+    /// The plant's deadline spin the launcher passes (the default layout, when the scenario
+    /// sets none).
+    pub plant_deadline_spin_us: Option<u64>,
+    /// Where the launcher itself runs (the default layout: off the chain's core).
+    pub launcher_cpus: Vec<usize>,
+    /// What was chosen and why, for the summary.
+    pub notes: Vec<String>,
+}
+
+/// The cores this process may run on (its affinity mask), in order.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is the empty set; sched_getaffinity fills it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: `set` outlives the call and has the size passed.
+    let rc = unsafe { libc::sched_getaffinity(0, size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc != 0 {
+        return Vec::new();
+    }
+    // SAFETY: CPU_ISSET reads within `set`.
+    (0..libc::CPU_SETSIZE as usize)
+        .filter(|&c| unsafe { libc::CPU_ISSET(c, &set) })
+        .collect()
+}
+
+/// Whether this process may use SCHED_FIFO: tried on the calling thread at priority 1,
+/// then put back to the policy it had.
+pub fn fifo_permitted() -> Result<(), String> {
+    // SAFETY: sched_getscheduler/sched_getparam/sched_setscheduler on the calling thread
+    // (0), with params that outlive the calls.
+    unsafe {
+        let policy = libc::sched_getscheduler(0);
+        let mut old = libc::sched_param { sched_priority: 0 };
+        libc::sched_getparam(0, &mut old);
+        let fifo = libc::sched_param { sched_priority: 1 };
+        if libc::sched_setscheduler(0, libc::SCHED_FIFO, &fifo) != 0 {
+            return Err(format!(
+                "SCHED_FIFO refused: {} (needs CAP_SYS_NICE, or an rtprio limit in /etc/security/limits.conf)",
+                std::io::Error::last_os_error()
+            ));
+        }
+        libc::sched_setscheduler(0, policy.max(0), &old);
+    }
+    Ok(())
+}
+
+/// A readable list of cores, `0-1` or `0, 2, 5`.
+pub fn cpu_list(cpus: &[usize]) -> String {
+    match cpus {
+        [] => "none".into(),
+        [a, .., b] if b - a + 1 == cpus.len() => format!("{a}-{b}"),
+        _ => cpus
+            .iter()
+            .map(usize::to_string)
+            .collect::<Vec<_>>()
+            .join(", "),
+    }
+}
+
+/// The layout of `sc` in its mode, on a machine whose launcher may use `cpus` and may (or
+/// may not, with the reason) use SCHED_FIFO.
+pub fn choose(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout {
+    if sc.mode == TimeMode::Lockstep {
+        return Layout::default();
+    }
+    if !sc.realtime.is_empty() {
+        return Layout {
+            settings: sc.realtime.clone(),
+            notes: vec!["layout: the scenario's [realtime] table".into()],
+            ..Layout::default()
+        };
+    }
+    let refused = |why: String| Layout {
+        notes: vec![format!(
+            "layout: the default realtime layout was not applied ({why}); the kernel places the processes"
+        )],
+        ..Layout::default()
+    };
+    let (Some(&first), Some(&last)) = (cpus.first(), cpus.last()) else {
+        return refused("the launcher's cores are unknown".into());
+    };
+    if cpus.len() < 2 {
+        return refused(format!(
+            "only cpu {} is available to the launcher: it needs one core for the 1 kHz chain and one for the rest",
+            cpu_list(cpus)
+        ));
+    }
+    if let Err(why) = fifo {
+        return refused(why);
+    }
+    let others: Vec<usize> = cpus.iter().copied().filter(|&c| c != last).collect();
+    let chain = |service, priority| RealtimeSetting {
+        service,
+        cpu: Some(last),
+        priority: Some(priority),
+    };
+    let mut settings = vec![
+        chain(ServiceId::Plant, 80),
+        chain(ServiceId::Estimator, 85),
+        chain(ServiceId::Controller, 85),
+        chain(ServiceId::Mixer, 85),
+    ];
+    for service in [ServiceId::Guidance, ServiceId::Recorder] {
+        settings.push(RealtimeSetting {
+            service,
+            cpu: Some(first),
+            priority: None,
+        });
+    }
+    let spin = (sc.plant.deadline_spin_us == 0).then_some(DEFAULT_DEADLINE_SPIN_US);
+    let mut note = format!(
+        "layout: default (the scenario has no [realtime] table): the 1 kHz chain on cpu {last} under SCHED_FIFO (plant 80, estimator, controller and mixer 85), the guidance and the recorder on cpu {first}, the launcher on cpu {}",
+        cpu_list(&others)
+    );
+    match spin {
+        Some(us) => note.push_str(&format!(", the plant's deadline spin {us} us")),
+        None => note.push_str(&format!(
+            ", the plant's deadline spin the scenario's {} us",
+            sc.plant.deadline_spin_us
+        )),
+    }
+    Layout {
+        settings,
+        plant_deadline_spin_us: spin,
+        launcher_cpus: others,
+        notes: vec![note],
+    }
+}
+
+/// Pins the calling process's threads to `cpus`; what was done or why not.
+pub fn pin_self(cpus: &[usize]) -> String {
+    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    for &c in cpus {
+        unsafe { libc::CPU_SET(c, &mut set) };
+    }
+    let tasks: Vec<libc::pid_t> = std::fs::read_dir("/proc/self/task")
+        .map(|d| {
+            d.filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
+                .collect()
+        })
+        .unwrap_or_else(|_| vec![0]);
+    for t in tasks {
+        // SAFETY: sched_setaffinity reads `set`, which outlives the call.
+        if unsafe { libc::sched_setaffinity(t, size_of::<libc::cpu_set_t>(), &set) } != 0 {
+            return format!(
+                "launcher: pinning to cpu {} refused: {}",
+                cpu_list(cpus),
+                std::io::Error::last_os_error()
+            );
+        }
+    }
+    format!("launcher: cpu {}", cpu_list(cpus))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(mode: TimeMode, table: bool) -> Scenario {
+        let mut sc = Scenario::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/paper-a.toml"
+        )))
+        .expect("paper-a");
+        sc.mode = mode;
+        if table {
+            sc.realtime = vec![RealtimeSetting {
+                service: ServiceId::Plant,
+                cpu: Some(0),
+                priority: None,
+            }];
+        }
+        sc
+    }
+
+    #[test]
+    fn the_default_layout_puts_the_chain_on_the_last_core() {
+        let l = choose(&scenario(TimeMode::Realtime, false), &[0, 1], Ok(()));
+        let of = |s| l.settings.iter().find(|r| r.service == s).cloned();
+        assert_eq!(of(ServiceId::Plant).and_then(|r| r.priority), Some(80));
+        for s in [
+            ServiceId::Estimator,
+            ServiceId::Controller,
+            ServiceId::Mixer,
+        ] {
+            assert_eq!(
+                of(s).map(|r| (r.cpu, r.priority)),
+                Some((Some(1), Some(85)))
+            );
+        }
+        for s in [ServiceId::Guidance, ServiceId::Recorder] {
+            assert_eq!(of(s).map(|r| (r.cpu, r.priority)), Some((Some(0), None)));
+        }
+        assert_eq!(l.plant_deadline_spin_us, Some(DEFAULT_DEADLINE_SPIN_US));
+        assert_eq!(l.launcher_cpus, vec![0]);
+        // On cores 2, 5 and 7 of a larger machine: the chain on 7, the rest on 2.
+        let l = choose(&scenario(TimeMode::Realtime, false), &[2, 5, 7], Ok(()));
+        assert!(l.settings.iter().take(4).all(|r| r.cpu == Some(7)));
+        assert_eq!(l.launcher_cpus, vec![2, 5]);
+    }
+
+    #[test]
+    fn the_default_layout_is_refused_with_its_reason() {
+        let one = choose(&scenario(TimeMode::Realtime, false), &[0], Ok(()));
+        assert!(one.settings.is_empty() && one.plant_deadline_spin_us.is_none());
+        assert!(
+            one.notes[0].contains("only cpu 0 is available"),
+            "{:?}",
+            one.notes
+        );
+        let no_fifo = choose(
+            &scenario(TimeMode::Realtime, false),
+            &[0, 1],
+            Err("SCHED_FIFO refused: EPERM".into()),
+        );
+        assert!(no_fifo.settings.is_empty());
+        assert!(
+            no_fifo.notes[0].contains("SCHED_FIFO refused"),
+            "{:?}",
+            no_fifo.notes
+        );
+    }
+
+    #[test]
+    fn a_realtime_table_wins_and_lockstep_has_no_layout() {
+        let l = choose(&scenario(TimeMode::Realtime, true), &[0, 1], Ok(()));
+        assert_eq!(l.settings.len(), 1);
+        assert!(l.plant_deadline_spin_us.is_none() && l.launcher_cpus.is_empty());
+        assert!(
+            choose(&scenario(TimeMode::Lockstep, false), &[0, 1], Ok(()))
+                .settings
+                .is_empty()
+        );
+    }
+
+    #[test]
+    fn cpu_lists_read_as_ranges() {
+        assert_eq!(cpu_list(&[0, 1]), "0-1");
+        assert_eq!(cpu_list(&[3]), "3");
+        assert_eq!(cpu_list(&[0, 2, 5]), "0, 2, 5");
+    }
+}

@@ -1,0 +1,110 @@
+//! The realtime layout: a realtime run of a scenario without a `[realtime]` table gets the
+//! default layout where the machine allows it, says why not where it does not, and a
+//! `[realtime]` table overrides it.
+
+use e2e::{launcher_on, run_id, variant};
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// The summary's `realtime_settings` of a short realtime run of `file`.
+fn settings(cpus: Option<&[usize]>, file: &str, tag: &str) -> Vec<String> {
+    let id = run_id(tag);
+    let out = launcher_on(
+        cpus,
+        &[
+            "start",
+            file,
+            "--mode",
+            "realtime",
+            "--no-record",
+            "--run-id",
+            &id,
+            "--json",
+        ],
+        WATCHDOG,
+    );
+    let j = out.json();
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(j["reached_wayset"], true, "{j}");
+    e2e::assert_no_resources(&id);
+    j["realtime_settings"]
+        .as_array()
+        .expect("realtime_settings")
+        .iter()
+        .map(|s| s.as_str().expect("text").to_string())
+        .collect()
+}
+
+fn has(settings: &[String], text: &str) -> bool {
+    settings.iter().any(|s| s.contains(text))
+}
+
+/// Whether this process may use SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit).
+fn fifo_permitted() -> bool {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes `lim`, which outlives the call; geteuid only reads.
+    unsafe { libc::getrlimit(libc::RLIMIT_RTPRIO, &mut lim) };
+    lim.rlim_cur > 0 || unsafe { libc::geteuid() } == 0
+}
+
+#[test]
+fn a_scenario_without_a_realtime_table_gets_the_default_layout_where_permitted() {
+    let _rt = e2e::realtime_lock();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let s = settings(None, "scenarios/paper-b.toml", "layout-default");
+    if cores >= 2 && fifo_permitted() {
+        assert!(has(&s, "layout: default"), "{s:?}");
+        for service in ["estimator", "controller", "mixer"] {
+            assert!(
+                has(&s, &format!("{service}: cpu ")) && has(&s, "SCHED_FIFO 85"),
+                "{s:?}"
+            );
+        }
+        assert!(has(&s, "plant: deadline spin 300 us"), "{s:?}");
+        assert!(!s.iter().any(|x| x.contains("refused")), "{s:?}");
+    } else {
+        assert!(has(&s, "default realtime layout was not applied"), "{s:?}");
+    }
+}
+
+#[test]
+fn the_default_layout_is_refused_with_its_reason_on_one_core() {
+    let _rt = e2e::realtime_lock();
+    let s = settings(Some(&[0]), "scenarios/paper-b.toml", "layout-one");
+    assert!(
+        has(
+            &s,
+            "default realtime layout was not applied (only cpu 0 is available"
+        ),
+        "{s:?}"
+    );
+    assert!(
+        !has(&s, "SCHED_FIFO 85") && !has(&s, "deadline spin"),
+        "{s:?}"
+    );
+}
+
+#[test]
+fn a_realtime_table_overrides_the_default_and_a_missing_core_is_refused() {
+    let _rt = e2e::realtime_lock();
+    let file = variant("paper-b.toml", "layout-table", |t| {
+        t + "\n[realtime.plant]\ncpu = 0\n\n[realtime.mixer]\ncpu = 97\n"
+    });
+    let s = settings(None, &file, "layout-table");
+    assert!(has(&s, "layout: the scenario's [realtime] table"), "{s:?}");
+    assert!(
+        !has(&s, "layout: default") && !has(&s, "deadline spin"),
+        "{s:?}"
+    );
+    assert!(has(&s, "plant: cpu 0"), "{s:?}");
+    assert!(
+        has(&s, "mixer: pinning to cpu 97 refused: no such core here"),
+        "{s:?}"
+    );
+    // Only the table's services are placed.
+    assert!(!has(&s, "estimator:") && !has(&s, "controller:"), "{s:?}");
+}
