@@ -148,8 +148,29 @@ pub fn choose(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout
     }
 }
 
+/// The launcher pinned off the chain's core for a run; its cores as before when dropped (a
+/// `fault-table` flies its next scenarios from the same process, and its children inherit
+/// its affinity).
+pub struct PinnedSelf(Vec<usize>);
+
+impl PinnedSelf {
+    /// Pins the launcher to `cpus`: the guard, and what was done or why not.
+    pub fn pin(cpus: &[usize]) -> (Self, String) {
+        let before = allowed_cpus();
+        (Self(before), pin_self(cpus))
+    }
+}
+
+impl Drop for PinnedSelf {
+    fn drop(&mut self) {
+        if !self.0.is_empty() {
+            pin_self(&self.0);
+        }
+    }
+}
+
 /// Pins the calling process's threads to `cpus`; what was done or why not.
-pub fn pin_self(cpus: &[usize]) -> String {
+fn pin_self(cpus: &[usize]) -> String {
     // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
     for &c in cpus {

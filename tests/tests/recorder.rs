@@ -105,9 +105,10 @@ fn recorded_bytes(id: &str) -> u64 {
     std::fs::metadata(test_logs().join(format!("{id}.mcap"))).map_or(0, |m| m.len())
 }
 
-/// The recorder is killed once its first chunks are on disk, early in a realtime flight
-/// (the flight has seconds left whatever the machine's speed, so the kill always lands
-/// mid-flight).
+/// The recorder is killed once its first chunks are on disk (1.5 MB: at least two whole
+/// chunks of about 0.6 MB compressed; the chunk being written is on disk too, without its
+/// final length), early in a realtime flight (the flight has seconds left whatever the
+/// machine's speed, so the kill always lands mid-flight).
 #[test]
 fn a_killed_recorder_leaves_a_readable_file_and_the_flight_goes_on() {
     let _rt = e2e::realtime_lock();
@@ -118,7 +119,7 @@ fn a_killed_recorder_leaves_a_readable_file_and_the_flight_goes_on() {
         std::thread::spawn(move || {
             let t0 = Instant::now();
             while t0.elapsed() < Duration::from_secs(60) {
-                if recorded_bytes(&id) > 200_000
+                if recorded_bytes(&id) > 1_500_000
                     && let Some(pid) = e2e::service_pid(&id, "recorder")
                 {
                     // SAFETY: kill(2) of the recorder process found by its command line.

@@ -78,6 +78,8 @@ pub struct Run {
     pub realtime_settings: Vec<String>,
     /// Held open while the run lasts (PM QoS).
     pub _dma_latency: Option<std::fs::File>,
+    /// The launcher off the chain's core while the run lasts.
+    pub _pinned: Option<crate::layout::PinnedSelf>,
 }
 
 /// Creates every topic of the table, with the one QoS of the runtime.
@@ -182,6 +184,7 @@ impl Run {
             layout,
             realtime_settings: Vec::new(),
             _dma_latency: None,
+            _pinned: None,
         };
         run.spawn_all(sc, observer)?;
         Ok(run)
@@ -284,7 +287,8 @@ impl Run {
             }
         }
         if !self.layout.launcher_cpus.is_empty() {
-            let outcome = crate::layout::pin_self(&self.layout.launcher_cpus);
+            let (pinned, outcome) = crate::layout::PinnedSelf::pin(&self.layout.launcher_cpus);
+            self._pinned = Some(pinned);
             self.realtime_settings.push(outcome);
         }
     }

@@ -2,8 +2,8 @@
 //!
 //! Writes the 1 kHz topics of a flight (truth, IMU, estimate, wrench, actuators, ESC: one of
 //! each per tick, their values changing as a flight's do) through the recorder's `Sink`
-//! with zstd chunks, on one core, in each encoding, and prints the wall time per message,
-//! the messages per second and the file's size.
+//! with zstd chunks, on one core, in each encoding, five runs each, and prints the wall time
+//! per message, the messages per second and the file's size of each run, then the medians.
 
 use ipc_types::{Actuators, Esc, EstimatedState, Imu, Payload, Truth, Wrench};
 use recorder::node::Encoding;
@@ -55,7 +55,8 @@ fn stamp<T: Payload>(m: &mut T, tick: u64) {
     h.wall_publish_ns = 1_000_000_000 + tick * 1_000_000 + (tick * 7919) % 50_000;
 }
 
-fn run(encoding: Encoding, ticks: u64) {
+/// One run: 60 s of flight in `encoding`; returns the wall time per message (us).
+fn run(encoding: Encoding, ticks: u64) -> f64 {
     let path = std::env::temp_dir().join(format!(
         "fs-bench-sink-{}-{}.mcap",
         std::process::id(),
@@ -128,11 +129,22 @@ fn run(encoding: Encoding, ticks: u64) {
         bytes as f64 / 1e6 / (ticks as f64 * 1e-3) * 3600.0,
     );
     let _ = std::fs::remove_file(&path);
+    dt * 1e6 / n as f64
 }
 
 fn main() {
-    // 60 s of simulated flight per encoding.
-    for encoding in [Encoding::Cdr, Encoding::Json] {
-        run(encoding, 60_000);
+    // 60 s of simulated flight per run, five runs per encoding, alternated.
+    let mut us: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    for _ in 0..5 {
+        for (k, encoding) in [Encoding::Cdr, Encoding::Json].into_iter().enumerate() {
+            us[k].push(run(encoding, 60_000));
+        }
+    }
+    for (k, name) in ["cdr", "json"].into_iter().enumerate() {
+        us[k].sort_by(f64::total_cmp);
+        println!(
+            "sink {name:>4}: median of 5 runs {:.2} us/message (min {:.2}, max {:.2})",
+            us[k][2], us[k][0], us[k][4]
+        );
     }
 }

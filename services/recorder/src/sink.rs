@@ -57,8 +57,11 @@ pub enum Schema<'a> {
     Cdr(&'a crate::schema::Ros2Msg),
 }
 
-/// Size of a chunk before compression: ~0.25 s of a 1 kHz run's topics.
-const CHUNK_BYTES: u64 = 256 * 1024;
+/// Size of a chunk before compression: ~0.7 s of paper-a-sensors's topics (1.5 MB/s), what
+/// a SIGKILL of the recorder can lose. The writer keeps an index entry of about 1 KB per
+/// chunk until the file is finished (MCAP's summary lists every chunk): 1 MB chunks keep
+/// that growth to about 1.5 KB/s, a quarter of what 256 KB chunks gave.
+const CHUNK_BYTES: u64 = 1024 * 1024;
 
 /// zstd level 1: on the 1 kHz topics of a flight (`cargo bench -p recorder --bench sink`)
 /// it compresses as well as the default level 3 and costs 15% less time per message.
