@@ -1,8 +1,8 @@
 //! The recorder's iceoryx2 wiring and loop.
 //!
 //! It subscribes to every topic of the run (without wakeups: it drains all of them every
-//! [`DRAIN_PERIOD`], so it adds no wakeup to any publisher's path), connects to each publisher as
-//! it appears, and writes every message into the sink. Its `health/recorder` reports how many
+//! [`DRAIN_PERIOD`], so it adds no wakeup to any publisher's path), connects to each
+//! publisher as it appears, and writes every message into the sink. Its `health/recorder` reports how many
 //! topics are connected, so the launcher starts simulated time only once all are.
 
 use crate::sink::{Schema, Sink};
