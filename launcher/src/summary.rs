@@ -26,7 +26,9 @@ pub struct ServiceFigures {
     pub exit: String,
 }
 
-/// The `q` quantile of a sorted sample by nearest rank; zero when empty.
+/// The `q` quantile of a sorted sample by nearest rank; zero when empty (the exact reference
+/// the histograms of [`crate::timing::Dist`] are tested against).
+#[cfg(test)]
 fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
@@ -48,19 +50,6 @@ pub struct Percentiles {
     pub max: f64,
 }
 
-impl Percentiles {
-    /// Of a sorted sample (nearest rank); zeros when empty.
-    pub fn of(sorted: &[f64]) -> Self {
-        let at = |q| nearest_rank(sorted, q);
-        Self {
-            p50: at(0.5),
-            p90: at(0.9),
-            p99: at(0.99),
-            max: at(1.0),
-        }
-    }
-}
-
 /// p50, p90, p99, p99.9 and max of a sample, for timing figures.
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Percentiles5 {
@@ -79,6 +68,7 @@ pub struct Percentiles5 {
 
 impl Percentiles5 {
     /// Of an unsorted sample (nearest rank); zeros when empty.
+    #[cfg(test)]
     pub fn of(sample: &[f64]) -> Self {
         let mut v = sample.to_vec();
         v.sort_by(f64::total_cmp);
@@ -579,8 +569,11 @@ mod tests {
     #[test]
     fn percentiles_by_nearest_rank() {
         let v: Vec<f64> = (1..=100).map(f64::from).collect();
-        let p = Percentiles::of(&v);
-        assert_eq!((p.p50, p.p90, p.p99, p.max), (50.0, 90.0, 99.0, 100.0));
-        assert_eq!(Percentiles::of(&[]).max, 0.0);
+        let p = Percentiles5::of(&v);
+        assert_eq!(
+            (p.p50, p.p90, p.p99, p.p99_9, p.max),
+            (50.0, 90.0, 99.0, 100.0, 100.0)
+        );
+        assert_eq!(Percentiles5::of(&[]).max, 0.0);
     }
 }

@@ -138,7 +138,7 @@ impl Observer for TimingObserver {
         }
     }
 
-    fn finish(&mut self, summary: &mut Summary, guidance_solve_ms: &[f64]) {
+    fn finish(&mut self, summary: &mut Summary, guidance_solve: &Dist) {
         // The ports go while the run's shared memory is still there (it is removed next).
         self.ports = None;
         let Some(w) = self.watch.take() else {
@@ -147,7 +147,7 @@ impl Observer for TimingObserver {
         if let Err(e) = write_histograms(&w, &self.histogram, &self.title) {
             eprintln!("launcher: {e:#}");
         }
-        summary.timing = Some(w.figures(self.load, summary, guidance_solve_ms));
+        summary.timing = Some(w.figures(self.load, summary, guidance_solve));
     }
 }
 
@@ -205,6 +205,29 @@ impl Dist {
             p99: self.at_us(0.99, shift_us),
             p99_9: self.at_us(0.999, shift_us),
             max: self.h.max() as f64 * 1e-3 + shift_us,
+        }
+    }
+
+    /// p50, p90, p99 and max in milliseconds.
+    pub fn percentiles_ms(&self) -> crate::summary::Percentiles {
+        let p = self.percentiles_us(0.0);
+        crate::summary::Percentiles {
+            p50: p.p50 * 1e-3,
+            p90: p.p90 * 1e-3,
+            p99: p.p99 * 1e-3,
+            max: p.max * 1e-3,
+        }
+    }
+
+    /// p50, p90, p99, p99.9 and max in milliseconds.
+    pub fn percentiles5_ms(&self) -> Percentiles5 {
+        let p = self.percentiles_us(0.0);
+        Percentiles5 {
+            p50: p.p50 * 1e-3,
+            p90: p.p90 * 1e-3,
+            p99: p.p99 * 1e-3,
+            p99_9: p.p99_9 * 1e-3,
+            max: p.max * 1e-3,
         }
     }
 
@@ -335,7 +358,7 @@ impl TimingWatch {
     }
 
     /// The figures, once the run is over.
-    pub fn figures(self, load: usize, s: &Summary, guidance_solve_ms: &[f64]) -> TimingFigures {
+    pub fn figures(self, load: usize, s: &Summary, guidance_solve: &Dist) -> TimingFigures {
         let iox = self.iceoryx2.percentiles_us(0.0);
         let uds = self.uds.percentiles_us(0.0);
         let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
@@ -357,7 +380,7 @@ impl TimingWatch {
             late_commands: self.last_truth.map_or(0, |t| t.late_commands),
             ticks: s.truth_messages,
             guidance_deadline_misses: s.guidance_deadline_misses.unwrap_or(0),
-            guidance_solve_ms: Percentiles5::of(guidance_solve_ms),
+            guidance_solve_ms: guidance_solve.percentiles5_ms(),
             uds_over_iceoryx2_p50: ratio(uds.p50, iox.p50),
             uds_over_iceoryx2_p99: ratio(uds.p99, iox.p99),
             iceoryx2_hop_us: iox,

@@ -5,7 +5,7 @@ use super::Observer;
 use super::flight::Flight;
 use super::setup::Run;
 use super::watch::drain;
-use crate::summary::{GuidanceFigures, Percentiles, ServiceFigures, Summary};
+use crate::summary::{GuidanceFigures, ServiceFigures, Summary};
 use anyhow::Result;
 use ipc_types::{ServiceId, service_state};
 use scenario::Scenario;
@@ -73,7 +73,7 @@ pub fn finish(
     if sc.guidance.is_some() {
         s.guidance_deadline_misses = Some(watch.guidance.deadline_misses);
     }
-    observer.finish(&mut s, &watch.guidance.solve_ms);
+    observer.finish(&mut s, &watch.guidance.solve);
     if sc.guidance.is_some() {
         s.guidance = Some(guidance_figures(&mut watch.guidance));
     }
@@ -170,21 +170,26 @@ fn stop_all(run: &mut Run, failures: &mut Vec<String>, observer: &mut dyn Observ
 }
 
 fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
-    g.solve_ms.sort_by(f64::total_cmp);
-    g.iterations.sort_unstable();
+    // The upper median and the largest of the iteration counts.
+    let n: u64 = g.iterations.values().sum();
+    let mut seen = 0;
+    let iterations_p50 = g
+        .iterations
+        .iter()
+        .find(|&(_, &c)| {
+            seen += c;
+            seen > n / 2
+        })
+        .map_or(0, |(&k, _)| u64::from(k));
     GuidanceFigures {
         plans: g.plans,
         converged: g.converged,
         degraded: g.degraded,
         previous_shifted: g.previous_shifted,
         no_plan: g.no_plan,
-        solve_ms: Percentiles::of(&g.solve_ms),
-        iterations_p50: g
-            .iterations
-            .get(g.iterations.len() / 2)
-            .copied()
-            .unwrap_or(0),
-        iterations_max: g.iterations.last().copied().unwrap_or(0),
+        solve_ms: g.solve.percentiles_ms(),
+        iterations_p50,
+        iterations_max: g.iterations.keys().last().map_or(0, |&k| u64::from(k)),
         max_predicted_spin_radps: g.max_predicted_spin,
         max_intersample_spin_radps: g.max_intersample_spin,
         statuses: std::mem::take(&mut g.statuses),

@@ -98,8 +98,8 @@ pub trait Observer {
     fn drained(&mut self, _topic: ipc_types::Topic, _header: &ipc_types::Header) {}
     /// Drains its own ports (after the truths, before the other topics).
     fn drain(&mut self) -> Result<()>;
-    /// The run is over: its figures into the summary (`guidance_solve_ms`: every solve).
-    fn finish(&mut self, summary: &mut Summary, guidance_solve_ms: &[f64]);
+    /// The run is over: its figures into the summary (`guidance_solve`: the solve times).
+    fn finish(&mut self, summary: &mut Summary, guidance_solve: &crate::timing::Dist);
 }
 
 /// The observer of a plain run: nothing beside the launcher's own supervision.
@@ -112,7 +112,7 @@ impl Observer for NoObserver {
     fn drain(&mut self) -> Result<()> {
         Ok(())
     }
-    fn finish(&mut self, _: &mut Summary, _: &[f64]) {}
+    fn finish(&mut self, _: &mut Summary, _: &crate::timing::Dist) {}
 }
 
 /// Runs the scenario; its exit code.

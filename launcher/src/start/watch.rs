@@ -255,8 +255,8 @@ impl Watch {
             }
         }
         g.last_sample_ns = Some(t_k);
-        g.solve_ms.push(p.solve_ns as f64 * 1e-6);
-        g.iterations.push(u64::from(p.iterations));
+        g.solve.record_ns(i128::from(p.solve_ns));
+        *g.iterations.entry(p.iterations).or_insert(0) += 1;
         g.deadline_misses += u64::from(p.deadline_missed);
         if p.deadline_missed != 0 {
             let detail = format!(
@@ -342,8 +342,10 @@ pub struct GuidanceWatch {
     pub previous_shifted: u64,
     pub no_plan: u64,
     pub deadline_misses: u64,
-    pub solve_ms: Vec<f64>,
-    pub iterations: Vec<u64>,
+    /// Solve times, in fixed memory however long the run.
+    pub solve: crate::timing::Dist,
+    /// How many plans took each number of SQP iterations.
+    pub iterations: std::collections::BTreeMap<u32, u64>,
     pub max_predicted_spin: f64,
     pub max_intersample_spin: f64,
     pub statuses: String,
