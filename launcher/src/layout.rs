@@ -171,28 +171,38 @@ impl Drop for PinnedSelf {
 
 /// Pins the calling process's threads to `cpus`; what was done or why not.
 fn pin_self(cpus: &[usize]) -> String {
+    match set_affinity(&threads(None), cpus) {
+        Ok(()) => format!("launcher: cpu {}", cpu_list(cpus)),
+        Err(e) => format!("launcher: pinning to cpu {} refused: {e}", cpu_list(cpus)),
+    }
+}
+
+/// The threads of process `pid` (`None`: this one), from `/proc`; the process alone when
+/// they cannot be read.
+pub fn threads(pid: Option<u32>) -> Vec<libc::pid_t> {
+    let dir = pid.map_or("/proc/self/task".to_string(), |p| format!("/proc/{p}/task"));
+    std::fs::read_dir(dir)
+        .map(|d| {
+            d.filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
+                .collect()
+        })
+        .unwrap_or_else(|_| vec![pid.map_or(0, |p| p as libc::pid_t)])
+}
+
+/// Pins each of `tasks` to the cores `cpus`; the first refusal.
+pub fn set_affinity(tasks: &[libc::pid_t], cpus: &[usize]) -> std::io::Result<()> {
     // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
     for &c in cpus {
         unsafe { libc::CPU_SET(c, &mut set) };
     }
-    let tasks: Vec<libc::pid_t> = std::fs::read_dir("/proc/self/task")
-        .map(|d| {
-            d.filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
-                .collect()
-        })
-        .unwrap_or_else(|_| vec![0]);
-    for t in tasks {
+    for &t in tasks {
         // SAFETY: sched_setaffinity reads `set`, which outlives the call.
         if unsafe { libc::sched_setaffinity(t, size_of::<libc::cpu_set_t>(), &set) } != 0 {
-            return format!(
-                "launcher: pinning to cpu {} refused: {}",
-                cpu_list(cpus),
-                std::io::Error::last_os_error()
-            );
+            return Err(std::io::Error::last_os_error());
         }
     }
-    format!("launcher: cpu {}", cpu_list(cpus))
+    Ok(())
 }
 
 #[cfg(test)]

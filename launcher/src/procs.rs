@@ -89,12 +89,7 @@ impl Proc {
     /// Pins every thread of the process to `cpu` and gives it SCHED_FIFO `priority`, as far
     /// as the system allows: what was applied, or why not, in one line.
     pub fn apply_realtime(&self, cpu: Option<usize>, priority: Option<i32>) -> String {
-        let tasks: Vec<libc::pid_t> = std::fs::read_dir(format!("/proc/{}/task", self.pid()))
-            .map(|d| {
-                d.filter_map(|e| e.ok()?.file_name().to_str()?.parse().ok())
-                    .collect()
-            })
-            .unwrap_or_else(|_| vec![self.pid() as libc::pid_t]);
+        let tasks = crate::layout::threads(Some(self.pid()));
         let mut done = Vec::new();
         let mut refused = Vec::new();
         let allowed = crate::layout::allowed_cpus();
@@ -104,19 +99,9 @@ impl Proc {
                 crate::layout::cpu_list(&allowed)
             ));
         } else if let Some(cpu) = cpu {
-            // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it.
-            let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-            unsafe { libc::CPU_SET(cpu, &mut set) };
-            let failed = tasks.iter().find_map(|&t| {
-                // SAFETY: sched_setaffinity reads `set`, which outlives the call.
-                let rc = unsafe {
-                    libc::sched_setaffinity(t, std::mem::size_of::<libc::cpu_set_t>(), &set)
-                };
-                (rc != 0).then(std::io::Error::last_os_error)
-            });
-            match failed {
-                None => done.push(format!("cpu {cpu}")),
-                Some(e) => refused.push(format!("pinning to cpu {cpu} refused: {e}")),
+            match crate::layout::set_affinity(&tasks, &[cpu]) {
+                Ok(()) => done.push(format!("cpu {cpu}")),
+                Err(e) => refused.push(format!("pinning to cpu {cpu} refused: {e}")),
             }
         }
         if let Some(p) = priority {

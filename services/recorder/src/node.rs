@@ -86,7 +86,7 @@ impl<T: Message + Payload> Source for Typed<T> {
             for (ch, derive) in derived {
                 if derive(m, view) {
                     let seq = sink.channels[*ch].next_seq.unwrap_or(0);
-                    sink.write_json_bytes(*ch, seq, h.sim_time_ns, view)?;
+                    sink.write_bytes(*ch, seq, h.sim_time_ns, view)?;
                 }
             }
             Ok(())

@@ -164,17 +164,6 @@ impl Sink {
         r
     }
 
-    /// Writes one message of JSON channel `ch` already serialized.
-    pub fn write_json_bytes(
-        &mut self,
-        ch: usize,
-        seq: u64,
-        time_ns: u64,
-        json: &[u8],
-    ) -> Result<()> {
-        self.write_bytes(ch, seq, time_ns, json)
-    }
-
     /// Writes one message of CDR channel `ch`: the encapsulation header, then `payload`, the
     /// message's bytes as they lie in shared memory (`Payload::wire_bytes`).
     pub fn write_cdr(&mut self, ch: usize, seq: u64, time_ns: u64, payload: &[u8]) -> Result<()> {
@@ -187,8 +176,9 @@ impl Sink {
         r
     }
 
-    /// Writes one encoded message.
-    fn write_bytes(&mut self, ch: usize, seq: u64, time_ns: u64, data: &[u8]) -> Result<()> {
+    /// Writes one message of channel `ch` already encoded in its message encoding (a
+    /// derived view's JSON).
+    pub fn write_bytes(&mut self, ch: usize, seq: u64, time_ns: u64, data: &[u8]) -> Result<()> {
         let c = &mut self.channels[ch];
         let expected = c.next_seq.unwrap_or(if self.from_start { 0 } else { seq });
         if seq > expected {
