@@ -1,13 +1,18 @@
-//! Where and how the processes of a realtime run run: the scenario's `[realtime]` table, or,
-//! when it has none, a default layout the launcher applies where the machine allows it.
+//! Where and how the processes of a run run: the scenario's `[realtime]` table, or, when it
+//! has none (and always in lockstep), a default layout the launcher applies where the
+//! machine allows it.
 //!
 //! The default is the layout `scenarios/timing.toml` was tuned to on a 2-core machine: the
 //! 1 kHz chain (plant, estimator, controller, mixer) on the last core the launcher may use,
 //! under SCHED_FIFO with the consumers (85) above the plant (80), so each hop of a tick is a
 //! same-core preemption; the plant sleeps to 300 us before each tick's deadline and spins the
 //! rest; the guidance, the recorder and the launcher on the other cores, so a 10-40 ms solve
-//! or a chunk's compression never delays a tick. It needs at least two cores and SCHED_FIFO;
-//! without either the run goes on with the kernel's placement, and the summary says why.
+//! or a chunk's compression never delays a tick. In lockstep the same placement, without the
+//! deadline spin, and the services' waits block: a tick is then four same-core switches
+//! (about 3 us each on this VM) where polling processes on two cores took turns, and the
+//! recorder has the other core to itself. It needs at least two cores and SCHED_FIFO;
+//! without either the run goes on with the kernel's placement (lockstep: polling waits),
+//! and the summary says why.
 
 use ipc_types::ServiceId;
 use scenario::{RealtimeSetting, Scenario, TimeMode};
@@ -27,6 +32,12 @@ pub struct Layout {
     pub launcher_cpus: Vec<usize>,
     /// What was chosen and why, for the summary.
     pub notes: Vec<String>,
+    /// Lockstep waits block (`--lockstep-blocks` to the flight services): the lockstep
+    /// layout, where a poller would starve the chain's core.
+    pub lockstep_blocks: bool,
+    /// The cores the launcher could use when the layout was chosen (before it pinned
+    /// itself): a setting's core is checked against them, a successor's too.
+    pub cpus: Vec<usize>,
 }
 
 /// The cores this process may run on (its affinity mask), in order.
@@ -80,11 +91,19 @@ pub fn cpu_list(cpus: &[usize]) -> String {
 
 /// The layout of `sc` in its mode, on a machine whose launcher may use `cpus` and may (or
 /// may not, with the reason) use SCHED_FIFO.
-pub fn choose(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout {
-    if sc.mode == TimeMode::Lockstep {
-        return Layout::default();
-    }
-    if !sc.realtime.is_empty() {
+///
+/// Lockstep gets the default layout too, with blocking waits (`--lockstep-blocks`): each
+/// hop of a tick is then one same-core switch, and the other core is the recorder's. A
+/// `[realtime]` table is for realtime runs and is not applied in lockstep. Without the
+/// layout, lockstep waits poll and the kernel places the processes.
+pub fn choose(sc: &Scenario, cpus: Vec<usize>, fifo: Result<(), String>) -> Layout {
+    let layout = place(sc, &cpus, fifo);
+    Layout { cpus, ..layout }
+}
+
+fn place(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout {
+    let lockstep = sc.mode == TimeMode::Lockstep;
+    if !lockstep && !sc.realtime.is_empty() {
         return Layout {
             settings: sc.realtime.clone(),
             notes: vec!["layout: the scenario's [realtime] table".into()],
@@ -92,9 +111,14 @@ pub fn choose(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout
         };
     }
     let refused = |why: String| Layout {
-        notes: vec![format!(
-            "layout: the default realtime layout was not applied ({why}); the kernel places the processes"
-        )],
+        notes: vec![match lockstep {
+            false => format!(
+                "layout: the default realtime layout was not applied ({why}); the kernel places the processes"
+            ),
+            true => format!(
+                "layout: the default lockstep layout was not applied ({why}); the waits poll and the kernel places the processes"
+            ),
+        }],
         ..Layout::default()
     };
     let (Some(&first), Some(&last)) = (cpus.first(), cpus.last()) else {
@@ -128,11 +152,25 @@ pub fn choose(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout
             priority: None,
         });
     }
-    let spin = (sc.plant.deadline_spin_us == 0).then_some(DEFAULT_DEADLINE_SPIN_US);
-    let mut note = format!(
-        "layout: default (the scenario has no [realtime] table): the 1 kHz chain on cpu {last} under SCHED_FIFO (plant 80, estimator, controller and mixer 85), the guidance and the recorder on cpu {first}, the launcher on cpu {}",
+    let placement = format!(
+        "the 1 kHz chain on cpu {last} under SCHED_FIFO (plant 80, estimator, controller and mixer 85), the guidance and the recorder on cpu {first}, the launcher on cpu {}",
         cpu_list(&others)
     );
+    if lockstep {
+        let mut note = format!("layout: default lockstep: {placement}, blocking waits");
+        if !sc.realtime.is_empty() {
+            note.push_str(" (the scenario's [realtime] table is for realtime runs)");
+        }
+        return Layout {
+            settings,
+            launcher_cpus: others,
+            notes: vec![note],
+            lockstep_blocks: true,
+            ..Layout::default()
+        };
+    }
+    let spin = (sc.plant.deadline_spin_us == 0).then_some(DEFAULT_DEADLINE_SPIN_US);
+    let mut note = format!("layout: default (the scenario has no [realtime] table): {placement}");
     match spin {
         Some(us) => note.push_str(&format!(", the plant's deadline spin {us} us")),
         None => note.push_str(&format!(
@@ -145,6 +183,7 @@ pub fn choose(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout
         plant_deadline_spin_us: spin,
         launcher_cpus: others,
         notes: vec![note],
+        ..Layout::default()
     }
 }
 
@@ -228,7 +267,7 @@ mod tests {
 
     #[test]
     fn the_default_layout_puts_the_chain_on_the_last_core() {
-        let l = choose(&scenario(TimeMode::Realtime, false), &[0, 1], Ok(()));
+        let l = choose(&scenario(TimeMode::Realtime, false), vec![0, 1], Ok(()));
         let of = |s| l.settings.iter().find(|r| r.service == s).cloned();
         assert_eq!(of(ServiceId::Plant).and_then(|r| r.priority), Some(80));
         for s in [
@@ -247,14 +286,14 @@ mod tests {
         assert_eq!(l.plant_deadline_spin_us, Some(DEFAULT_DEADLINE_SPIN_US));
         assert_eq!(l.launcher_cpus, vec![0]);
         // On cores 2, 5 and 7 of a larger machine: the chain on 7, the rest on 2.
-        let l = choose(&scenario(TimeMode::Realtime, false), &[2, 5, 7], Ok(()));
+        let l = choose(&scenario(TimeMode::Realtime, false), vec![2, 5, 7], Ok(()));
         assert!(l.settings.iter().take(4).all(|r| r.cpu == Some(7)));
         assert_eq!(l.launcher_cpus, vec![2, 5]);
     }
 
     #[test]
     fn the_default_layout_is_refused_with_its_reason() {
-        let one = choose(&scenario(TimeMode::Realtime, false), &[0], Ok(()));
+        let one = choose(&scenario(TimeMode::Realtime, false), vec![0], Ok(()));
         assert!(one.settings.is_empty() && one.plant_deadline_spin_us.is_none());
         assert!(
             one.notes[0].contains("only cpu 0 is available"),
@@ -263,7 +302,7 @@ mod tests {
         );
         let no_fifo = choose(
             &scenario(TimeMode::Realtime, false),
-            &[0, 1],
+            vec![0, 1],
             Err("SCHED_FIFO refused: EPERM".into()),
         );
         assert!(no_fifo.settings.is_empty());
@@ -275,15 +314,36 @@ mod tests {
     }
 
     #[test]
-    fn a_realtime_table_wins_and_lockstep_has_no_layout() {
-        let l = choose(&scenario(TimeMode::Realtime, true), &[0, 1], Ok(()));
+    fn a_realtime_table_wins_in_realtime_and_lockstep_blocks_on_the_default_layout() {
+        let l = choose(&scenario(TimeMode::Realtime, true), vec![0, 1], Ok(()));
         assert_eq!(l.settings.len(), 1);
         assert!(l.plant_deadline_spin_us.is_none() && l.launcher_cpus.is_empty());
-        assert!(
-            choose(&scenario(TimeMode::Lockstep, false), &[0, 1], Ok(()))
-                .settings
-                .is_empty()
+        assert!(!l.lockstep_blocks);
+        // Lockstep: the default placement, table or not, blocking waits, no deadline spin.
+        for table in [false, true] {
+            let l = choose(&scenario(TimeMode::Lockstep, table), vec![0, 1], Ok(()));
+            assert_eq!(l.settings.len(), 6, "{l:?}");
+            assert!(l.settings.iter().take(4).all(|r| r.cpu == Some(1)));
+            assert!(l.lockstep_blocks && l.plant_deadline_spin_us.is_none());
+            assert_eq!(l.launcher_cpus, vec![0]);
+            assert_eq!(l.cpus, vec![0, 1]);
+            assert_eq!(
+                l.notes[0].contains("[realtime] table"),
+                table,
+                "{:?}",
+                l.notes
+            );
+        }
+        // Refused: polling waits, and the reason.
+        let one = choose(&scenario(TimeMode::Lockstep, false), vec![0], Ok(()));
+        assert!(one.settings.is_empty() && !one.lockstep_blocks);
+        assert!(one.notes[0].contains("the waits poll"), "{:?}", one.notes);
+        let no_fifo = choose(
+            &scenario(TimeMode::Lockstep, false),
+            vec![0, 1],
+            Err("SCHED_FIFO refused: EPERM".into()),
         );
+        assert!(no_fifo.settings.is_empty() && !no_fifo.lockstep_blocks);
     }
 
     #[test]

@@ -88,15 +88,19 @@ impl Proc {
 
     /// Pins every thread of the process to `cpu` and gives it SCHED_FIFO `priority`, as far
     /// as the system allows: what was applied, or why not, in one line.
-    pub fn apply_realtime(&self, cpu: Option<usize>, priority: Option<i32>) -> String {
+    pub fn apply_realtime(
+        &self,
+        cpu: Option<usize>,
+        priority: Option<i32>,
+        allowed: &[usize],
+    ) -> String {
         let tasks = crate::layout::threads(Some(self.pid()));
         let mut done = Vec::new();
         let mut refused = Vec::new();
-        let allowed = crate::layout::allowed_cpus();
         if let Some(cpu) = cpu.filter(|c| !allowed.contains(c)) {
             refused.push(format!(
                 "pinning to cpu {cpu} refused: no such core here (the launcher may use cpu {})",
-                crate::layout::cpu_list(&allowed)
+                crate::layout::cpu_list(allowed)
             ));
         } else if let Some(cpu) = cpu {
             match crate::layout::set_affinity(&tasks, &[cpu]) {

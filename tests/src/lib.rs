@@ -355,7 +355,7 @@ pub fn wait_flying(id: &str, flown: Duration) {
 /// The `truth_digest` of every shipped lockstep scenario (`scenarios/<name>.toml`, or
 /// `scenarios/faults/<name>.toml`), pinned from a run of this tree; `tests/tests/digests.rs`
 /// flies each and compares. `timing` flies paper-a-sensors (its `[realtime]` settings are
-/// not applied in lockstep); `kill-recorder` and `restart-controller` fly the clean mission
+/// for realtime runs); `kill-recorder` and `restart-controller` fly the clean mission
 /// flight (a recorder changes nothing, a restart at a breakpoint takes no simulated time).
 /// `restart-mixer` is not here: its kill lands mid-tick, as a real crash would, so it is not
 /// reproducible.

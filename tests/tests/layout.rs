@@ -1,6 +1,8 @@
-//! The realtime layout: a realtime run of a scenario without a `[realtime]` table gets the
-//! default layout where the machine allows it, says why not where it does not, and a
-//! `[realtime]` table overrides it.
+//! The layouts: a realtime run of a scenario without a `[realtime]` table gets the default
+//! layout where the machine allows it, says why not where it does not, and a `[realtime]`
+//! table overrides it; a lockstep run gets the lockstep layout (blocking waits), a restarted
+//! process its predecessor's place, and the flight is the same to the bit as the polling one
+//! of a one-core launcher.
 
 use e2e::{launcher_on, run_id, variant};
 use std::time::Duration;
@@ -107,4 +109,66 @@ fn a_realtime_table_overrides_the_default_and_a_missing_core_is_refused() {
     );
     // Only the table's services are placed.
     assert!(!has(&s, "estimator:") && !has(&s, "controller:"), "{s:?}");
+}
+
+/// A lockstep run of `file` on `cpus`: its summary.
+fn lockstep(cpus: Option<&[usize]>, file: &str, tag: &str) -> serde_json::Value {
+    let id = run_id(tag);
+    let out = launcher_on(
+        cpus,
+        &["start", file, "--no-record", "--run-id", &id, "--json"],
+        WATCHDOG,
+    );
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    e2e::assert_no_resources(&id);
+    out.json()
+}
+
+fn strings(j: &serde_json::Value) -> Vec<String> {
+    j["realtime_settings"]
+        .as_array()
+        .expect("realtime_settings")
+        .iter()
+        .map(|s| s.as_str().expect("text").to_string())
+        .collect()
+}
+
+/// The estimator killed at 2 s and restarted, in lockstep: on the lockstep layout (blocking
+/// waits, the chain under SCHED_FIFO) the successor is put where its predecessor was, and
+/// the flight's digest is the pinned one and the same as on one core, where the waits poll.
+#[test]
+fn lockstep_blocks_on_its_layout_and_flies_the_flight_of_polling_waits() {
+    let _rt = e2e::realtime_lock();
+    let file = "scenarios/faults/restart-estimator.toml";
+    let laid = lockstep(None, file, "layout-lockstep");
+    let s = strings(&laid);
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores >= 2 && fifo_permitted() {
+        assert!(has(&s, "layout: default lockstep"), "{s:?}");
+        assert!(has(&s, "blocking waits"), "{s:?}");
+        assert!(has(&s, "estimator: cpu 1, SCHED_FIFO 85"), "{s:?}");
+        assert!(
+            has(&s, "restarted estimator: cpu 1, SCHED_FIFO 85"),
+            "{s:?}"
+        );
+        assert!(!has(&s, "refused") && !has(&s, "deadline spin"), "{s:?}");
+    } else {
+        assert!(has(&s, "default lockstep layout was not applied"), "{s:?}");
+    }
+    assert_eq!(laid["restarts"], 1, "{laid}");
+    let polled = lockstep(Some(&[0]), file, "layout-lockstep-one");
+    let p = strings(&polled);
+    assert!(
+        has(
+            &p,
+            "default lockstep layout was not applied (only cpu 0 is available"
+        ) && has(&p, "the waits poll"),
+        "{p:?}"
+    );
+    let pinned = e2e::DIGESTS
+        .iter()
+        .find(|(n, _)| *n == "restart-estimator")
+        .map(|(_, d)| *d);
+    assert_eq!(laid["truth_digest"].as_str(), pinned, "{laid}");
+    assert_eq!(polled["truth_digest"], laid["truth_digest"], "{polled}");
 }

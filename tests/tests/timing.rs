@@ -111,7 +111,7 @@ fn a_refused_realtime_setting_is_reported_and_the_run_goes_on() {
         "{settings:?}"
     );
     assert_eq!(j["reached_wayset"], true, "{j}");
-    // In lockstep nothing is applied, and the summary says why.
+    // In lockstep the table is not applied: the default lockstep layout is, or its refusal.
     let j = e2e::start_json(
         file.to_str().expect("utf-8 path"),
         &run_id("rt-lockstep"),
@@ -120,9 +120,12 @@ fn a_refused_realtime_setting_is_reported_and_the_run_goes_on() {
     );
     let settings = j["realtime_settings"].to_string();
     assert!(
-        settings.contains("mixer: not applied in lockstep"),
+        settings.contains("(the scenario's [realtime] table is for realtime runs)")
+            || settings.contains("the default lockstep layout was not applied"),
         "{settings}"
     );
+    assert!(!settings.contains("cpu 1000"), "{settings}");
+    assert_eq!(j["reached_wayset"], true, "{j}");
 }
 
 /// As root, `[realtime.<service>]` is applied to every thread of each process: SCHED_FIFO at

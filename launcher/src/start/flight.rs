@@ -162,11 +162,16 @@ impl<'a> Flight<'a> {
         if !self.reap(run, now_ns)? {
             return Ok(false);
         }
-        self.unready.retain(|&(id, pid)| {
-            !run.last_health
+        // A successor READY now gets its predecessor's core and priority.
+        let (ready, unready): (Vec<_>, Vec<_>) = self.unready.iter().partition(|&&(id, pid)| {
+            run.last_health
                 .get(&id)
                 .is_some_and(|h| h.pid == pid && h.state >= service_state::READY)
         });
+        self.unready = unready;
+        for (id, _) in ready {
+            run.apply_setting(id, "restarted ");
+        }
         if let Some(t) = paused_ns
             && play_ns == t
             && self.unreaped.is_empty()

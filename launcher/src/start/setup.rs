@@ -26,6 +26,8 @@ pub struct Spawner {
     env: Vec<(&'static str, std::ffi::OsString)>,
     /// The plant's own arguments (the layout's deadline spin), at every start of it.
     plant_args: Vec<std::ffi::OsString>,
+    /// The flight services' lockstep waits block (the lockstep layout).
+    lockstep_blocks: bool,
 }
 
 impl Spawner {
@@ -42,6 +44,9 @@ impl Spawner {
         let mut args: Vec<&std::ffi::OsStr> = extra.to_vec();
         if id == ServiceId::Plant {
             args.extend(self.plant_args.iter().map(|a| a.as_os_str()));
+        }
+        if self.lockstep_blocks && id != ServiceId::Recorder {
+            args.push("--lockstep-blocks".as_ref());
         }
         Proc::spawn(
             &self.bins,
@@ -116,16 +121,17 @@ impl Run {
         let layout = {
             use crate::layout::{allowed_cpus, choose, fifo_permitted};
             let fifo = match (sc.mode, sc.realtime.is_empty()) {
-                (TimeMode::Realtime, true) => fifo_permitted(),
-                _ => Ok(()),
+                (TimeMode::Realtime, false) => Ok(()),
+                _ => fifo_permitted(),
             };
-            choose(sc, &allowed_cpus(), fifo)
+            choose(sc, allowed_cpus(), fifo)
         };
         let spawner = Spawner {
             plant_args: layout
                 .plant_deadline_spin_us
                 .map(|us| vec!["--deadline-spin-us".into(), us.to_string().into()])
                 .unwrap_or_default(),
+            lockstep_blocks: layout.lockstep_blocks,
             bins: bin_dir(args.bin_dir.as_deref())?,
             run_id: run_id.into(),
             scenario: std::fs::canonicalize(&sc.file)
@@ -228,7 +234,7 @@ impl Run {
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);
         self.await_health(&[ServiceId::Plant], &mut *observer, ready)?;
-        self.apply_realtime(sc);
+        self.apply_realtime();
         // Every publisher of the run exists now; the drains of await_health have connected
         // the launcher's subscribers to them. The recorder connects on its own: wait until
         // it says every topic is, so it misses nothing.
@@ -240,22 +246,10 @@ impl Run {
 
     /// Cores and priorities of the layout, applied to every thread of each process now that
     /// all are READY.
-    fn apply_realtime(&mut self, sc: &Scenario) {
+    fn apply_realtime(&mut self) {
         self.realtime_settings
             .extend(self.layout.notes.iter().cloned());
-        if sc.mode == TimeMode::Lockstep {
-            for rt in &sc.realtime {
-                // Lockstep waits poll: a SCHED_FIFO poller pinned beside the process it
-                // waits for would starve it (a lockstep run of timing.toml crawled at ~1%
-                // of real time).
-                self.realtime_settings.push(format!(
-                    "{}: not applied in lockstep (its waits poll; realtime settings are for realtime runs)",
-                    rt.service.name()
-                ));
-            }
-            return;
-        }
-        // A realtime run with a layout also keeps the cores out of deep idle states for its
+        // A run with a layout also keeps the cores out of deep idle states for its
         // duration (PM QoS: 0 us wakeup latency while the file stays open): on a virtual
         // machine's halt-polling idle driver, an idle core otherwise exits to the host and
         // wakes tens of microseconds late.
@@ -277,18 +271,36 @@ impl Run {
             self.realtime_settings
                 .push(format!("plant: deadline spin {us} us"));
         }
-        for rt in &self.layout.settings {
-            if let Some(p) = self.procs.iter().find(|p| p.id == rt.service) {
-                let outcome = p.apply_realtime(rt.cpu, rt.priority);
-                if outcome.contains("refused") {
-                    eprintln!("launcher: {outcome}");
-                }
-                self.realtime_settings.push(outcome);
-            }
+        for id in self
+            .layout
+            .settings
+            .iter()
+            .map(|rt| rt.service)
+            .collect::<Vec<_>>()
+        {
+            self.apply_setting(id, "");
         }
         if !self.layout.launcher_cpus.is_empty() {
             let (pinned, outcome) = crate::layout::PinnedSelf::pin(&self.layout.launcher_cpus);
             self._pinned = Some(pinned);
+            self.realtime_settings.push(outcome);
+        }
+    }
+
+    /// The layout's core and priority for the process of `id` (a successor's too, once it is
+    /// READY: `what` says so in the summary).
+    pub fn apply_setting(&mut self, id: ServiceId, what: &str) {
+        let Some(rt) = self.layout.settings.iter().find(|rt| rt.service == id) else {
+            return;
+        };
+        if let Some(p) = self.procs.iter().find(|p| p.id == id) {
+            let outcome = format!(
+                "{what}{}",
+                p.apply_realtime(rt.cpu, rt.priority, &self.layout.cpus)
+            );
+            if outcome.contains("refused") {
+                eprintln!("launcher: {outcome}");
+            }
             self.realtime_settings.push(outcome);
         }
     }

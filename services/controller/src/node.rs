@@ -23,7 +23,11 @@ use std::time::{Duration, Instant};
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Controller.name(), sc.mode.into())?;
+    let mut bus = Bus::new(
+        &args.run_id,
+        ServiceId::Controller.name(),
+        args.waits(sc.mode),
+    )?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Controller)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
@@ -63,8 +67,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut core = ControllerCore::new(&sc);
     let timeout_ns = core.timeout_ns();
     // Lockstep: plans arrive sample by sample; once one is missing past the grace, the
-    // controller stops waiting until a plan of a due sample arrives again.
+    // controller waits at most RESYNC_WAIT per sample until a plan of a due sample arrives
+    // again.
     let mut plans_synced = true;
+    let mut resync_tried: Option<u64> = None;
     let mut newest_plan: Option<u64> = None;
     let mut newest_state: Option<u64> = None;
     let mut input = InputLink::new(sc.mode, grace);
@@ -122,12 +128,24 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                         }
                     }
                     health.counters().rejected_inputs += bad;
-                    if !plans_synced || due.is_none_or(|t| core.has_sample(t)) || stop.is_set() {
+                    if due.is_none_or(|t| core.has_sample(t)) || stop.is_set() {
                         break;
                     }
-                    if since.elapsed() > grace {
-                        plans_synced = false;
-                        health.counters().deadline_misses += 1;
+                    if plans_synced {
+                        if since.elapsed() > grace {
+                            plans_synced = false;
+                            health.counters().deadline_misses += 1;
+                            break;
+                        }
+                    } else if resync_tried == due
+                        || sub.publishers() == 0
+                        || since.elapsed() > runtime::link::RESYNC_WAIT
+                    {
+                        // Out of step, each due sample still waits RESYNC_WAIT once for its
+                        // plan while the guidance publishes: one back from a dropped link or
+                        // a stall catches the run up at the first sample it solves in time,
+                        // instead of chasing a run that no longer waits for it.
+                        resync_tried = due;
                         break;
                     }
                     sub.wait(Duration::from_millis(10))?;

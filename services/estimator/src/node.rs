@@ -68,7 +68,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
 /// Mode `filter`: one estimate per IMU sample.
 fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Estimator.name(), sc.mode.into())?;
+    let mut bus = Bus::new(
+        &args.run_id,
+        ServiceId::Estimator.name(),
+        args.waits(sc.mode),
+    )?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Estimator)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
@@ -182,7 +186,11 @@ fn run_filter(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
 /// unbounded variance.
 fn run_complementary(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Estimator.name(), sc.mode.into())?;
+    let mut bus = Bus::new(
+        &args.run_id,
+        ServiceId::Estimator.name(),
+        args.waits(sc.mode),
+    )?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Estimator)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
@@ -264,7 +272,11 @@ fn run_complementary(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> 
 /// Mode `truth`: the estimate is the truth.
 fn run_truth(args: &ServiceArgs, sc: &scenario::Scenario) -> Result<()> {
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Estimator.name(), sc.mode.into())?;
+    let mut bus = Bus::new(
+        &args.run_id,
+        ServiceId::Estimator.name(),
+        args.waits(sc.mode),
+    )?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Estimator)?;
     let truth = bus.subscriber::<Truth>(Topic::PlantTruth)?;

@@ -302,7 +302,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         .clone()
         .context("the scenario has no [guidance] table")?;
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Guidance.name(), sc.mode.into())?;
+    let mut bus = Bus::new(
+        &args.run_id,
+        ServiceId::Guidance.name(),
+        args.waits(sc.mode),
+    )?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Guidance)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;

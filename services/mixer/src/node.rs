@@ -45,7 +45,11 @@ fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let scenario = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let mut bus = Bus::new(&args.run_id, ServiceId::Mixer.name(), scenario.mode.into())?;
+    let mut bus = Bus::new(
+        &args.run_id,
+        ServiceId::Mixer.name(),
+        args.waits(scenario.mode),
+    )?;
     bus.arm_faults(&scenario.faults);
     let mut health = bus.health(ServiceId::Mixer)?;
     let wrench = bus.subscriber::<Wrench>(Topic::ControllerWrench)?;

@@ -58,7 +58,7 @@ fn await_control(
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let bus = Bus::new(&args.run_id, ServiceId::Plant.name(), sc.mode.into())?;
+    let bus = Bus::new(&args.run_id, ServiceId::Plant.name(), args.waits(sc.mode))?;
     let mut health = bus.health(ServiceId::Plant)?;
     let delivery = runtime::delivery_for(sc.mode);
     let mut truth = bus.publisher::<Truth>(Topic::PlantTruth, delivery)?;

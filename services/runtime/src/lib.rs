@@ -41,6 +41,11 @@ pub struct ServiceArgs {
     /// realtime layout passes it.
     #[arg(long)]
     pub deadline_spin_us: Option<u64>,
+    /// Lockstep waits that block (each timeout kept by the process's [`Waker`]) instead of
+    /// polling: the launcher passes it with the lockstep layout, where the chain shares one
+    /// core under SCHED_FIFO and a poller would starve the process it waits for.
+    #[arg(long)]
+    pub lockstep_blocks: bool,
 }
 
 impl ServiceArgs {
@@ -69,6 +74,16 @@ impl ServiceArgs {
         }
         Ok(s)
     }
+
+    /// How this process waits in the run's time mode `mode`: [`WaitMode::Block`] in
+    /// realtime; in lockstep [`WaitMode::BlockTimed`] when the launcher says so
+    /// (`--lockstep-blocks`), else [`WaitMode::Poll`].
+    pub fn waits(&self, mode: scenario::TimeMode) -> WaitMode {
+        match (mode, self.lockstep_blocks) {
+            (scenario::TimeMode::Lockstep, true) => WaitMode::BlockTimed,
+            (m, _) => m.into(),
+        }
+    }
 }
 
 /// How a [`Sub::wait`] waits for its topic's event.
@@ -79,9 +94,22 @@ pub enum WaitMode {
     /// waiting process.
     Poll,
     /// Blocks in sem_wait until the notification or a signal: realtime, where a poller
-    /// under SCHED_FIFO would starve its core.
+    /// under SCHED_FIFO would starve its core. The timeout is not kept (a consumer that must
+    /// wake without its input has a [`spawn_watchdog`]).
     Block,
+    /// Blocks as [`WaitMode::Block`], and the timeout is kept to within [`WAKE_PERIOD`]: the
+    /// bus's [`Waker`] thread wakes every topic the process waits on each period, with the
+    /// event id [`WAKE_EVENT`], which no message carries. Lockstep on the default layout (the
+    /// chain on one core under SCHED_FIFO, each hop one switch), where the waits for a late
+    /// input, a restarted process or the launcher's command still time out.
+    BlockTimed,
 }
+
+/// How often a [`Waker`] wakes the waits of its process ([`WaitMode::BlockTimed`]).
+pub const WAKE_PERIOD: Duration = Duration::from_millis(5);
+
+/// The event id of a [`Waker`]'s notifications; a message's is 0.
+pub const WAKE_EVENT: usize = 1;
 
 impl From<scenario::TimeMode> for WaitMode {
     /// Blocking in realtime, polling in lockstep.
@@ -166,6 +194,8 @@ pub struct Bus {
     node: Node<Ipc>,
     faults: Vec<Fault>,
     waits: WaitMode,
+    /// The timeouts of a [`WaitMode::BlockTimed`] bus's waits.
+    waker: Option<Waker>,
 }
 
 impl Bus {
@@ -180,11 +210,16 @@ impl Bus {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .with_context(|| format!("creating iceoryx2 node '{name}' of run '{run_id}'"))?;
+        let waker = match waits {
+            WaitMode::BlockTimed => Some(Waker::spawn(run_id, name, *node.id())?),
+            WaitMode::Poll | WaitMode::Block => None,
+        };
         Ok(Self {
             run_id: run_id.into(),
             node,
             faults: Vec::new(),
             waits,
+            waker,
         })
     }
 
@@ -254,8 +289,14 @@ impl Bus {
             .service_builder(&name)
             .event()
             .max_listeners(ipc_types::MAX_LISTENERS)
-            .max_notifiers(4)
+            // A topic's publishers, a realtime watchdog and the waker of each process that
+            // waits on it.
+            .max_notifiers(16)
             .max_nodes(16)
+            // Two event ids, a message's (0) and a waker's (WAKE_EVENT): a listener's drain
+            // swaps one counter per possible id, and iceoryx2's default of 256 ids cost a
+            // microsecond or more on every wakeup, a fifth of a lockstep tick.
+            .event_id_max_value(WAKE_EVENT)
             .open_or_create()
             .with_context(|| format!("opening event service '{name}'"))
     }
@@ -325,12 +366,15 @@ impl Bus {
             .create()
             .with_context(|| format!("creating subscriber of {}", topic.path()))?;
         let listener = if woken {
-            Some(
-                self.event(topic)?
-                    .listener_builder()
-                    .create()
-                    .with_context(|| format!("creating listener of {}", topic.path()))?,
-            )
+            let listener = self
+                .event(topic)?
+                .listener_builder()
+                .create()
+                .with_context(|| format!("creating listener of {}", topic.path()))?;
+            if let Some(w) = &self.waker {
+                w.watch(topic);
+            }
+            Some(listener)
         } else {
             None
         };
@@ -678,14 +722,29 @@ impl<T: Message> Sub<T> {
         // mode the wait blocks in sem_wait instead: woken by the notification or by a signal
         // (SIGTERM interrupts it; the launcher repeats SIGTERM until the process exits, so
         // one that arrives just before the wait is not lost); `timeout` is not used.
-        let result = match self.waits {
-            WaitMode::Block => listener.blocking_wait(|_| {}),
-            WaitMode::Poll => listener.timed_wait(|_| {}, timeout),
-        };
-        match result {
-            Ok(n) => Ok(n > 0),
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(false),
-            Err(e) => Err(e).with_context(|| format!("waiting on {}", self.topic.path())),
+        // BlockTimed blocks too, and returns on a message's event or on the first wake of
+        // the process's Waker after the timeout.
+        let since = std::time::Instant::now();
+        loop {
+            let mut message = false;
+            let mut seen = |e: iceoryx2::port::EventActivation| {
+                message |= e.id.as_value() != WAKE_EVENT;
+            };
+            let result = match self.waits {
+                WaitMode::Block | WaitMode::BlockTimed => listener.blocking_wait(&mut seen),
+                WaitMode::Poll => listener.timed_wait(&mut seen, timeout),
+            };
+            match result {
+                Ok(_) if message || self.waits != WaitMode::BlockTimed => return Ok(message),
+                Ok(_) if since.elapsed() >= timeout => return Ok(false),
+                Ok(_) => {}
+                Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
+                    return Ok(false);
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| format!("waiting on {}", self.topic.path()));
+                }
+            }
         }
     }
 
@@ -796,6 +855,103 @@ pub fn spawn_watchdog(
         stop,
         handle: Some(handle),
     })
+}
+
+/// The thread of a [`WaitMode::BlockTimed`] process that keeps its waits' timeouts: every
+/// [`WAKE_PERIOD`] it notifies each topic the process waits on with [`WAKE_EVENT`], to this
+/// process's listeners only (iceoryx2's per-listener notification), so no other process
+/// wakes for it. It has its own node (iceoryx2 ports stay in their thread); dropping it
+/// stops the thread and removes its node.
+struct Waker {
+    topics: Arc<std::sync::Mutex<Vec<Topic>>>,
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Waker {
+    /// Starts the waker of the process whose node is `owner` (named `{service}-waker`).
+    fn spawn(
+        run_id: &str,
+        service: &str,
+        owner: iceoryx2::identifiers::UniqueNodeId,
+    ) -> Result<Self> {
+        let run_id = run_id.to_string();
+        let name = format!("{service}-waker");
+        let topics = Arc::new(std::sync::Mutex::new(Vec::<Topic>::new()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (tx, rx) = std::sync::mpsc::channel::<Result<()>>();
+        let (topics_thread, stop_thread) = (Arc::clone(&topics), Arc::clone(&stop));
+        let handle = std::thread::Builder::new()
+            .name(name.clone())
+            .spawn(move || {
+                let bus = match Bus::new(&run_id, &name, WaitMode::Poll) {
+                    Ok(b) => {
+                        let _ = tx.send(Ok(()));
+                        b
+                    }
+                    Err(e) => {
+                        let _ = tx.send(Err(e));
+                        return;
+                    }
+                };
+                let wake = iceoryx2::port::EventId::new(WAKE_EVENT);
+                let mut notifiers = Vec::new();
+                while !stop_thread.load(Ordering::Relaxed) {
+                    std::thread::sleep(WAKE_PERIOD);
+                    let watched = topics_thread.lock().map(|t| t.clone()).unwrap_or_default();
+                    for &topic in &watched[notifiers.len()..] {
+                        let made = bus.event(topic).and_then(|e| {
+                            e.notifier_builder().create().with_context(|| {
+                                format!("creating the waker's notifier of {}", topic.path())
+                            })
+                        });
+                        match made {
+                            Ok(n) => notifiers.push(n),
+                            // Its waits then keep no timeout: the process still runs, on its
+                            // messages and signals.
+                            Err(e) => {
+                                tracing::warn!("{e}");
+                                return;
+                            }
+                        }
+                    }
+                    for n in &notifiers {
+                        n.for_each_listener(|listener, details| {
+                            if details.node_id == owner {
+                                let _ = listener.notify_with_custom_event_id(wake);
+                            }
+                            CallbackProgression::Continue
+                        });
+                    }
+                }
+            })
+            .context("spawning the waker thread")?;
+        rx.recv()
+            .context("the waker thread ended before it started")??;
+        Ok(Self {
+            topics,
+            stop,
+            handle: Some(handle),
+        })
+    }
+
+    /// Wakes the waits on `topic` from the next period on.
+    fn watch(&self, topic: Topic) {
+        if let Ok(mut t) = self.topics.lock()
+            && !t.contains(&topic)
+        {
+            t.push(topic);
+        }
+    }
+}
+
+impl Drop for Waker {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
 }
 
 /// The handle of [`spawn_watchdog`]'s thread.
