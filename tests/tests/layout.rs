@@ -30,12 +30,7 @@ fn settings(cpus: Option<&[usize]>, file: &str, tag: &str) -> Vec<String> {
     assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
     assert_eq!(j["reached_wayset"], true, "{j}");
     e2e::assert_no_resources(&id);
-    j["realtime_settings"]
-        .as_array()
-        .expect("realtime_settings")
-        .iter()
-        .map(|s| s.as_str().expect("text").to_string())
-        .collect()
+    strings(&j)
 }
 
 fn has(settings: &[String], text: &str) -> bool {
@@ -124,6 +119,7 @@ fn lockstep(cpus: Option<&[usize]>, file: &str, tag: &str) -> serde_json::Value 
     out.json()
 }
 
+/// The summary's `realtime_settings`.
 fn strings(j: &serde_json::Value) -> Vec<String> {
     j["realtime_settings"]
         .as_array()
