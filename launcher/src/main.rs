@@ -6,6 +6,10 @@
 //! - `launcher check <scenario.toml>`: validates a scenario without running it.
 //! - `launcher inspect <file.mcap> [--json]`: what a recording holds.
 //! - `launcher compare <a.mcap> <b.mcap> [--json]`: how far two recorded flights are apart.
+//! - `launcher diff <a.mcap> <b.mcap> [--topic T]... [--json]`: whether two recordings hold
+//!   the same messages byte for byte, else the first difference.
+//! - `launcher replay <file.mcap> --service <name>[,..] [--set k=v]...`: services fed a
+//!   recording's inputs, their outputs compared with the recorded ones.
 //! - `launcher report <file.mcap>... [--output DIR]`: seed 000's Figs. 2-3 and a table.
 //! - `launcher timing <scenario.toml> [--duration S] [--load N] [--json]`: latency, jitter
 //!   and deadline figures of a realtime run.
@@ -14,6 +18,7 @@
 
 mod check;
 mod compare;
+mod diff;
 mod fault_table;
 mod inspect;
 mod judge;
@@ -21,6 +26,7 @@ mod layout;
 mod plot;
 mod probe;
 mod procs;
+mod replay;
 mod report;
 mod report_quadx;
 mod start;
@@ -51,6 +57,13 @@ enum Command {
     /// How far two recorded flights are apart, tick by tick (a faulted run against the
     /// clean one: the fault's worst deviation from the path).
     Compare(compare::CompareArgs),
+    /// Whether two recordings hold the same messages, byte for byte (the wall-clock fields
+    /// aside), else the first difference and each field's deviation: exit 0 identical, 1
+    /// different.
+    Diff(diff::DiffArgs),
+    /// Replay services against a lockstep recording: their recorded inputs in, tick by tick,
+    /// their outputs compared with the recorded ones (optionally with the scenario changed).
+    Replay(replay::ReplayArgs),
     /// Plot seed 000's Figs. 2 and 3 from recordings, runs overlaid, and a table of figures.
     Report(report::ReportArgs),
     /// Time the stack in realtime: latency per hop and end to end, tick error, late commands,
@@ -125,6 +138,8 @@ fn main() -> ExitCode {
         Command::Inspect(a) => inspect::inspect(&a),
         Command::Report(a) => report::report(&a),
         Command::Compare(a) => compare::compare(&a),
+        Command::Diff(a) => diff::diff(&a),
+        Command::Replay(a) => replay::replay(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::FaultTable(a) => fault_table::fault_table(&a),
         Command::Busy => Ok(timing::busy()),

@@ -33,10 +33,11 @@ pub fn finish(
     let watch = &mut run.watch;
     watch.waypoints_left();
     let mut s = std::mem::take(&mut watch.s);
-    s.reached_wayset = watch.reached;
+    s.reached_wayset = watch.end.reached;
     s.time_to_wayset_s = watch
+        .end
         .entered_ns
-        .filter(|_| watch.reached)
+        .filter(|_| watch.end.reached)
         .map(|t| t as f64 * 1e-9);
     s.sim_time_s = watch.last_t_ns as f64 * 1e-9;
     s.wall_time_s = wall_s;

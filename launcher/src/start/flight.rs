@@ -249,12 +249,19 @@ impl<'a> Flight<'a> {
             // on its queue, and so a successor starts clean.
             let cleaned = run.bus.cleanup_dead_nodes();
             let pid = run.procs[i].pid();
-            let detail = format!("{st} (pid {pid}); {cleaned} dead node(s) cleaned");
+            // The event says what a lockstep run reproduces (no pid, no node count), so
+            // every run of a scenario records the same events; stderr says the rest.
             let sup = &mut run.watch.sup;
-            sup.push(t_ns, event_kind::PROCESS_EXITED, 0, Some(id), &detail);
+            sup.push(
+                t_ns,
+                event_kind::PROCESS_EXITED,
+                0,
+                Some(id),
+                &st.to_string(),
+            );
             sup.forget(id);
             eprintln!(
-                "launcher: {} exited at t = {:.3} s: {detail}",
+                "launcher: {} exited at t = {:.3} s: {st} (pid {pid}); {cleaned} dead node(s) cleaned",
                 id.name(),
                 t_ns as f64 * 1e-9
             );
@@ -263,12 +270,16 @@ impl<'a> Flight<'a> {
             if *made < allowed {
                 *made += 1;
                 let p = run.spawner.spawn(id, &["--successor".as_ref()])?;
-                let detail = format!("restart {} of {allowed}: pid {}", *made, p.pid());
+                let detail = format!("restart {} of {allowed}", *made);
+                eprintln!(
+                    "launcher: {} restarted ({detail}: pid {})",
+                    id.name(),
+                    p.pid()
+                );
                 run.procs[i] = p;
                 let sup = &mut run.watch.sup;
                 sup.restarts += 1;
                 sup.push(t_ns, event_kind::PROCESS_RESTARTED, 0, Some(id), &detail);
-                eprintln!("launcher: {} restarted ({detail})", id.name());
                 let pid = run.procs[i].pid();
                 if id == ServiceId::Controller {
                     self.mission_for = Some(pid);
@@ -309,7 +320,7 @@ impl<'a> Flight<'a> {
             event_kind::PROCESS_EXITED,
             0,
             Some(ServiceId::Recorder),
-            &detail,
+            &st.to_string(),
         );
         eprintln!(
             "launcher: the recorder exited at t = {:.3} s: {detail}; the flight goes on, the recording is incomplete",

@@ -141,12 +141,8 @@ impl Run {
         };
         let watch = Watch {
             estimation: EstimationWatch::default(),
+            end: scenario::EndCondition::new(sc),
             wayset: sc.wayset,
-            route: scenario::RouteProgress::new(sc.route()),
-            hold_ns: sc.hold_ns,
-            end_ns: sc.time_limit_ns,
-            entered_ns: None,
-            reached: false,
             last_t_ns: 0,
             ended_at_ns: None,
             next_seq: 0,

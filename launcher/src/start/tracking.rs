@@ -40,11 +40,6 @@ impl TrackingWatch {
         }
     }
 
-    /// When the trajectory ends (ns): the end condition counts only after it.
-    pub fn end_ns(&self) -> u64 {
-        self.cfg.end_ns()
-    }
-
     /// One tick of the truth.
     pub fn truth(&mut self, t: &Truth) {
         let ns = t.header.sim_time_ns;

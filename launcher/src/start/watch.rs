@@ -102,14 +102,10 @@ impl EstimationWatch {
 /// What the launcher tracks of the flight.
 pub struct Watch {
     pub estimation: EstimationWatch,
+    /// The end condition on the truth, the plant's rule (`scenario::EndCondition`): the
+    /// guidance's route (its waypoints, then the wayset), the hold, the time limit.
+    pub end: scenario::EndCondition,
     pub wayset: scenario::Wayset,
-    /// The guidance's route: its waypoints, then the wayset (`Scenario::route`), and the
-    /// true state's progress along it.
-    pub route: scenario::RouteProgress,
-    pub hold_ns: u64,
-    pub end_ns: u64,
-    pub entered_ns: Option<u64>,
-    pub reached: bool,
     pub last_t_ns: u64,
     /// The tick whose truth ended the flight: what the others sent up to it still belongs
     /// to the flight, though it arrives after that truth (in lockstep a flight can run
@@ -155,20 +151,14 @@ impl Watch {
         if let Some(s) = &mut self.step {
             s.truth(h.sim_time_ns, &t.euler_rad);
         }
-        // A trajectory is scored over its window; the wayset counts only once it has ended.
         if let Some(tr) = &mut self.tracking {
             tr.truth(t);
-            if h.sim_time_ns < tr.end_ns() {
-                return h.sim_time_ns >= self.end_ns;
-            }
         }
-        // The waypoints in order, by the guidance's own rule; the wayset counts only after
-        // the last of them.
-        if !self.route_done(h.sim_time_ns, &x) {
-            return h.sim_time_ns >= self.end_ns;
+        let end = self.end.tick(h.sim_time_ns, &x);
+        for &(k, since) in &end.passed {
+            self.waypoint_passed(h.sim_time_ns, k, since);
         }
-        if self.wayset.contains(&x) {
-            let entered = *self.entered_ns.get_or_insert(h.sim_time_ns);
+        if end.in_wayset == Some(true) {
             let c = &self.wayset.center;
             let err =
                 ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2) + (x[2] - c[2]).powi(2)).sqrt();
@@ -178,48 +168,40 @@ impl Watch {
                     .unwrap_or(0.0)
                     .max(err),
             );
-            if h.sim_time_ns - entered >= self.hold_ns {
-                self.reached = true;
-                return true;
-            }
-        } else {
-            self.entered_ns = None;
+        } else if end.in_wayset == Some(false) {
             self.s.max_position_error_after_entry_m = None;
         }
-        h.sim_time_ns >= self.end_ns
+        end.done
     }
 
-    /// Moves along the route at `t_ns`; whether only the end wayset is left.
-    fn route_done(&mut self, t_ns: u64, x: &[f64; 12]) -> bool {
-        for (k, since) in self.route.advance(t_ns, x) {
-            let c = self.route.waypoints()[k].wayset.center;
-            self.s.waypoints.push(crate::summary::WaypointTime {
-                center_position_m: [c[0], c[1], c[2]],
-                reached_s: Some(since as f64 * 1e-9),
-            });
-            let detail = format!(
-                "waypoint {} of {} at [{}, {}, {}] m reached at t = {:.3} s",
-                k + 1,
-                self.route.waypoints().len() - 1,
-                c[0],
-                c[1],
-                c[2],
-                since as f64 * 1e-9
-            );
-            self.sup.push(
-                t_ns,
-                event_kind::WAYPOINT_REACHED,
-                k as u32,
-                Some(ServiceId::Guidance),
-                &detail,
-            );
-        }
-        self.route.at_last()
+    /// Waypoint `k` of the route passed at `t_ns`, reached at `since`: its time and event.
+    fn waypoint_passed(&mut self, t_ns: u64, k: usize, since: u64) {
+        let c = self.end.route.waypoints()[k].wayset.center;
+        self.s.waypoints.push(crate::summary::WaypointTime {
+            center_position_m: [c[0], c[1], c[2]],
+            reached_s: Some(since as f64 * 1e-9),
+        });
+        let detail = format!(
+            "waypoint {} of {} at [{}, {}, {}] m reached at t = {:.3} s",
+            k + 1,
+            self.end.route.waypoints().len() - 1,
+            c[0],
+            c[1],
+            c[2],
+            since as f64 * 1e-9
+        );
+        self.sup.push(
+            t_ns,
+            event_kind::WAYPOINT_REACHED,
+            k as u32,
+            Some(ServiceId::Guidance),
+            &detail,
+        );
     }
 
     /// The waypoints the flight never reached, for the summary.
     pub fn waypoints_left(&mut self) {
-        let route = self.route.waypoints();
+        let route = self.end.route.waypoints();
         let n = route.len() - 1;
         for wp in &route[self.s.waypoints.len().min(n)..n] {
             let c = wp.wayset.center;

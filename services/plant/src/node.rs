@@ -80,6 +80,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     }
 
     let end_ns = sc.time_limit_ns;
+    // Lockstep: the flight's end condition judged here as the launcher judges it, so the
+    // plant holds after the very tick the flight ends at and every run of the scenario
+    // (and its recording) ends there too.
+    let mut end = (sc.mode == TimeMode::Lockstep).then(|| scenario::EndCondition::new(&sc));
     let mut core = PlantCore::new(&sc);
     let mut t_ns = 0u64;
     // Timing runs: the same hop to the estimator over a Unix socket, for comparison. The
@@ -171,8 +175,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             })?;
         }
         send_baseline(1, t_ns);
-        if t_ns >= end_ns {
-            // The time limit: hold the last state until the launcher stops the run.
+        let ended = end.as_mut().is_some_and(|e| e.tick(t_ns, &tv.x()).done);
+        if t_ns >= end_ns || ended {
+            // The time limit (or, in lockstep, the end condition): hold the last state until
+            // the launcher stops the run.
             while !stop.is_set() {
                 actuators.wait(Duration::from_millis(100))?;
                 while actuators.try_recv()?.is_some() {}

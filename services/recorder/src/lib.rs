@@ -6,7 +6,9 @@
 //!   attachment and metadata, zstd chunks written as they complete.
 //! - [`node`]: the subscriptions and the drain loop.
 //! - [`read`]: decoding a recording's messages, CDR or JSON.
+//! - [`diff`]: two recordings compared message by message.
 
+pub mod diff;
 pub mod node;
 pub mod read;
 pub mod schema;

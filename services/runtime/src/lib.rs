@@ -681,6 +681,25 @@ impl<T: Message + Corruptible> Pub<T> {
         Ok(header)
     }
 
+    /// Sends `m` as it is, its header included, and wakes the listeners: a replay
+    /// re-publishes a recording's messages byte for byte. The next [`Pub::publish`] goes on
+    /// from its sequence number.
+    pub fn republish(&mut self, m: &T) -> Result<()> {
+        let mut sample = self
+            .publisher
+            .loan()
+            .with_context(|| format!("loaning a sample of {}", self.topic.path()))?;
+        *sample.payload_mut() = *m;
+        sample
+            .send()
+            .with_context(|| format!("sending on {}", self.topic.path()))?;
+        self.seq = m.header().seq + 1;
+        self.notifier
+            .notify()
+            .with_context(|| format!("notifying {}", self.topic.path()))?;
+        Ok(())
+    }
+
     /// Messages sent so far (with those a drop fault swallowed: they use up sequence
     /// numbers).
     pub fn sent(&self) -> u64 {

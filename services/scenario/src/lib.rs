@@ -690,6 +690,82 @@ impl RouteProgress {
     }
 }
 
+/// The end of a flight, judged tick by tick on the true state: the route's waypoints in
+/// order ([`RouteProgress`]), then the wayset held for `[end] hold-s` (a quad-x trajectory's
+/// only once its window is over), or the time limit. One rule for the plant, which in lockstep
+/// holds after the tick it is met at, so every run of a scenario ends on the same tick and
+/// its recording with it, and for the launcher, which judges the flight by it.
+#[derive(Debug, Clone)]
+pub struct EndCondition {
+    /// The route, the wayset last.
+    pub route: RouteProgress,
+    wayset: Wayset,
+    hold_ns: u64,
+    time_limit_ns: u64,
+    /// A trajectory is scored over its window: the wayset counts only after it.
+    window_end_ns: u64,
+    /// Since when the state has been in the wayset (the route done), while it is.
+    pub entered_ns: Option<u64>,
+    /// The wayset was held for the hold time.
+    pub reached: bool,
+}
+
+/// What one tick did to an [`EndCondition`].
+#[derive(Debug, Default, PartialEq)]
+pub struct EndTick {
+    /// The waypoints passed at this tick, each with the time the state reached it.
+    pub passed: Vec<(usize, u64)>,
+    /// Once the route is done (and a trajectory's window over): whether the state is in the
+    /// wayset; `None` before.
+    pub in_wayset: Option<bool>,
+    /// The flight ends at this tick: the wayset held, or the time limit.
+    pub done: bool,
+}
+
+impl EndCondition {
+    /// The end condition of `sc`, at the start of the flight.
+    pub fn new(sc: &Scenario) -> Self {
+        Self {
+            route: RouteProgress::new(sc.route()),
+            wayset: sc.wayset,
+            hold_ns: sc.hold_ns,
+            time_limit_ns: sc.time_limit_ns,
+            window_end_ns: match (&sc.vehicle, &sc.trajectory) {
+                (VehicleConfig::QuadX(_), Some(t)) => t.end_ns(),
+                _ => 0,
+            },
+            entered_ns: None,
+            reached: false,
+        }
+    }
+
+    /// The true state `x` at `t_ns`.
+    pub fn tick(&mut self, t_ns: u64, x: &[f64; 12]) -> EndTick {
+        let mut out = EndTick {
+            done: t_ns >= self.time_limit_ns || self.reached,
+            ..EndTick::default()
+        };
+        if self.reached || t_ns < self.window_end_ns {
+            return out;
+        }
+        out.passed = self.route.advance(t_ns, x);
+        if !self.route.at_last() {
+            return out;
+        }
+        out.in_wayset = Some(self.wayset.contains(x));
+        if self.wayset.contains(x) {
+            let entered = *self.entered_ns.get_or_insert(t_ns);
+            if t_ns - entered >= self.hold_ns {
+                self.reached = true;
+                out.done = true;
+            }
+        } else {
+            self.entered_ns = None;
+        }
+        out
+    }
+}
+
 impl Waypoint {
     /// Whether state `x` has reached this waypoint.
     pub fn reached(&self, x: &[f64; 12]) -> bool {
@@ -920,6 +996,40 @@ mod tests {
 
     fn base() -> String {
         std::fs::read_to_string(scenarios_dir().join("paper-b.toml")).expect("paper-b.toml")
+    }
+
+    /// paper-b's end: the wayset (x = 1, z = 1 m, +-5 cm) held 0.5 s, or 10 s. By hand, ticks
+    /// of 1 ms: in at 1.000 s, out at 1.200 s (the hold starts over), in again at 1.300 s,
+    /// held from then: the flight ends at 1.800 s exactly; a flight that never gets there ends
+    /// at the time limit.
+    #[test]
+    fn the_end_condition_is_the_wayset_held_or_the_time_limit() {
+        let sc = Scenario::load(&scenarios_dir().join("paper-b.toml")).expect("paper-b");
+        let (inside, outside) = (
+            [1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [1.2, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        );
+        let mut end = EndCondition::new(&sc);
+        let mut done_at = None;
+        for ms in 0..3000u64 {
+            let x = match ms {
+                1000..1200 | 1300.. => &inside,
+                _ => &outside,
+            };
+            let tick = end.tick(ms * 1_000_000, x);
+            assert_eq!(tick.in_wayset, Some(std::ptr::eq(x, &inside)));
+            if tick.done {
+                done_at = Some(ms);
+                break;
+            }
+        }
+        assert_eq!(done_at, Some(1800));
+        assert!(end.reached);
+        assert_eq!(end.entered_ns, Some(1_300_000_000));
+        let mut never = EndCondition::new(&sc);
+        assert!(!never.tick(9_999_000_000, &outside).done);
+        let last = never.tick(10_000_000_000, &outside);
+        assert!(last.done && !never.reached);
     }
 
     fn err(text: &str) -> ScenarioError {

@@ -1,0 +1,262 @@
+//! `launcher replay` through the real binaries: each service of a lockstep recording, and a
+//! chain of them, fed the recorded inputs replays identical; a changed gain diverges at the
+//! first tick it can matter; a fault recording replays identical (its rejected inputs
+//! rejected again); bad input is refused before anything starts.
+
+use e2e::{launcher, recorded, recording, run_id, start_json, test_logs};
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(180);
+
+/// Flies `file` in lockstep, recorded; the run id (its recording is `<test logs>/<id>.mcap`).
+fn fly(file: &str, tag: &str) -> String {
+    let id = run_id(tag);
+    start_json(file, &id, &[], WATCHDOG);
+    id
+}
+
+fn path_of(id: &str) -> String {
+    test_logs()
+        .join(format!("{id}.mcap"))
+        .to_str()
+        .expect("utf-8 path")
+        .to_string()
+}
+
+/// `launcher replay <id's recording> --service <services> <extra> --json`: exit code and
+/// report.
+fn replay(id: &str, services: &str, extra: &[&str]) -> (i32, serde_json::Value, String) {
+    let file = path_of(id);
+    let logs = test_logs();
+    let mut args = vec![
+        "replay",
+        &file,
+        "--service",
+        services,
+        "--output-dir",
+        logs.to_str().expect("utf-8 path"),
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = launcher(&args, WATCHDOG);
+    let j = match out.code {
+        0 | 1 => out.json(),
+        _ => serde_json::Value::Null,
+    };
+    (out.code, j, format!("{}\n{}", out.stdout, out.stderr))
+}
+
+#[test]
+fn each_service_and_the_chain_of_a_sensor_flight_replay_identical() {
+    let id = fly("paper-a-sensors.toml", "replay-sensors");
+    for (services, topic, at_least) in [
+        ("estimator", "/estimator/state", 4000),
+        ("controller", "/controller/wrench", 4000),
+        ("mixer", "/mixer/actuators", 4000),
+        ("guidance", "/guidance/plan", 40),
+        ("estimator,controller,mixer", "/mixer/actuators", 4000),
+    ] {
+        let (code, j, text) = replay(&id, services, &[]);
+        assert_eq!(code, 0, "{services}: {text}");
+        assert_eq!(j["identical"], true, "{services}: {text}");
+        let t = j["topics"]
+            .as_array()
+            .expect("topics")
+            .iter()
+            .find(|t| t["topic"] == topic)
+            .unwrap_or_else(|| panic!("{services}: {topic} not compared: {j}"));
+        assert!(
+            t["b_messages"].as_u64().unwrap_or(0) >= at_least,
+            "{services}: {t}"
+        );
+        assert_eq!(t["a_messages"], t["b_messages"], "{services}: {t}");
+        // The replay's own recording holds the replayed outputs.
+        let replayed =
+            std::fs::read(j["replay_recording"].as_str().expect("a path")).expect("read");
+        assert_eq!(
+            recorded(&replayed, topic).len() as u64,
+            t["b_messages"].as_u64().expect("a count")
+        );
+    }
+    // A chain's inner inputs come from the chain: the replay of estimator,controller,mixer
+    // compares three topics, and feeds no recorded estimate or wrench.
+    let (_, j, _) = replay(&id, "estimator,controller,mixer", &[]);
+    let compared: Vec<&str> = j["topics"]
+        .as_array()
+        .expect("topics")
+        .iter()
+        .filter_map(|t| t["topic"].as_str())
+        .collect();
+    assert_eq!(
+        compared,
+        ["/controller/wrench", "/estimator/state", "/mixer/actuators"]
+    );
+}
+
+/// paper-a flies on the truth and starts at rest: the velocity is exactly zero at t = 0 and
+/// not a tick later (checked in the recording). The velocity gain k4 can therefore only act
+/// from the second tick on, the position gain k3 (a 1 m step) from the first.
+#[test]
+fn a_changed_gain_diverges_at_the_first_tick_it_can_matter() {
+    let id = fly("paper-a.toml", "replay-gain");
+    let truth = recorded(&recording(&id), "/plant/truth");
+    let speed = |m: &serde_json::Value| {
+        m["vel_g_mps"]
+            .as_array()
+            .expect("velocity")
+            .iter()
+            .map(|v| v.as_f64().expect("a number").abs())
+            .fold(0.0, f64::max)
+    };
+    assert_eq!(speed(&truth[0]), 0.0);
+    assert!(speed(&truth[1]) > 0.0);
+    for (set, index) in [("controller.k4=20.0", 1), ("controller.k3=200.0", 0)] {
+        let (code, j, text) = replay(&id, "controller", &["--set", set]);
+        assert_eq!(code, 1, "{set}: {text}");
+        let d = &j["first"];
+        assert_eq!(d["topic"], "/controller/wrench", "{set}: {d}");
+        assert_eq!(d["index"], index, "{set}: {d}");
+        assert_eq!(d["sim_time_ns"], index * 1_000_000, "{set}: {d}");
+        assert!(
+            d["field"]
+                .as_str()
+                .is_some_and(|f| f.starts_with("force_b_n")),
+            "{set}: {d}"
+        );
+        assert!(text.contains("diverged: /controller/wrench"), "{text}");
+    }
+    // The same value set again changes nothing.
+    let (code, j, text) = replay(&id, "controller", &["--set", "controller.k4=30.0"]);
+    assert_eq!(
+        (code, &j["identical"]),
+        (0, &serde_json::Value::Bool(true)),
+        "{text}"
+    );
+}
+
+/// Corrupted estimates (NaN and out-of-range, `corrupt-state`) are rejected by the
+/// controller in flight; replayed, they are rejected again, and the wrenches are the same.
+#[test]
+fn a_fault_recording_replays_identical() {
+    let id = fly("faults/corrupt-state.toml", "replay-corrupt");
+    let (code, j, text) = replay(&id, "controller,mixer", &[]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(j["identical"], true, "{text}");
+    let replayed = std::fs::read(j["replay_recording"].as_str().expect("a path")).expect("read");
+    let rejected = |bytes: &[u8]| {
+        recorded(bytes, "/health/controller")
+            .iter()
+            .filter_map(|h| h["rejected_inputs"].as_u64())
+            .max()
+            .unwrap_or(0)
+    };
+    let before = rejected(&recording(&id));
+    assert!(before > 0, "the flight rejected nothing");
+    assert_eq!(rejected(&replayed), before);
+}
+
+#[test]
+fn bad_input_is_refused_before_anything_starts() {
+    let id = fly("paper-b.toml", "replay-bad");
+    let file = path_of(&id);
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["replay", &file, "--service", "plant"],
+            "--service plant: not a service a replay runs",
+        ),
+        (
+            &[
+                "replay",
+                &file,
+                "--service",
+                "controller",
+                "--set",
+                "controller.no-such-key=1",
+            ],
+            "no-such-key",
+        ),
+        (
+            &[
+                "replay",
+                &file,
+                "--service",
+                "controller",
+                "--set",
+                "controller.k1",
+            ],
+            "expected <table>.<key>=<value>",
+        ),
+        (
+            &["replay", &file, "--service", "guidance"],
+            "flies without guidance",
+        ),
+        (
+            &["replay", "/nonexistent.mcap", "--service", "mixer"],
+            "/nonexistent.mcap: cannot read",
+        ),
+    ];
+    for (args, says) in cases {
+        let out = launcher(args, WATCHDOG);
+        assert_eq!(out.code, 2, "{args:?}: {}", out.stderr);
+        assert!(out.stderr.contains(says), "{args:?}: {}", out.stderr);
+    }
+    // Without the topic a service needs (a recording made with a topic filter): refused,
+    // naming it.
+    let filtered = test_logs().join("no-wrench.mcap");
+    without_topic(
+        &std::fs::read(&file).expect("read"),
+        "/controller/wrench",
+        &filtered,
+    );
+    let filtered = filtered.to_str().expect("utf-8 path");
+    let out = launcher(&["replay", filtered, "--service", "mixer"], WATCHDOG);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("no /controller/wrench recorded, which the mixer needs"),
+        "{}",
+        out.stderr
+    );
+    // A realtime recording: refused, its inputs cannot be paced tick by tick.
+    let rt = run_id("replay-rt");
+    start_json("paper-b.toml", &rt, &["--mode", "realtime"], WATCHDOG);
+    let rt_file = path_of(&rt);
+    let out = launcher(&["replay", &rt_file, "--service", "mixer"], WATCHDOG);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("recorded in mode realtime"),
+        "{}",
+        out.stderr
+    );
+    // Truncated: refused with the file's name.
+    let bytes = std::fs::read(&file).expect("read");
+    let cut = test_logs().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).expect("write");
+    let cut = cut.to_str().expect("utf-8 path");
+    let out = launcher(&["replay", cut, "--service", "mixer"], WATCHDOG);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(out.stderr.contains(cut), "{}", out.stderr);
+}
+
+/// A copy of recording `src` without the messages of `topic` (its scenario and metadata
+/// kept), at `dst`.
+fn without_topic(src: &[u8], topic: &str, dst: &std::path::Path) {
+    let file = std::fs::File::create(dst).expect("create");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).expect("writer");
+    let summary = mcap::Summary::read(src).expect("summary").expect("present");
+    for idx in &summary.attachment_indexes {
+        w.attach(&mcap::read::attachment(src, idx).expect("attachment"))
+            .expect("attach");
+    }
+    for idx in &summary.metadata_indexes {
+        w.write_metadata(&mcap::read::metadata(src, idx).expect("metadata"))
+            .expect("metadata");
+    }
+    for m in mcap::MessageStream::new(src).expect("messages") {
+        let m = m.expect("a message");
+        if m.channel.topic != topic {
+            w.write(&m).expect("write");
+        }
+    }
+    w.finish().expect("finish");
+}
