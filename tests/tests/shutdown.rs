@@ -108,7 +108,9 @@ fn a_killed_launchers_run_stops_and_the_next_start_removes_it() {
     let _rt = e2e::realtime_lock();
     let id = run_id("killed");
     let mut run = spawn_run(&id);
-    e2e::wait_flying(&id, Duration::from_millis(1500));
+    // 2.5 s after the run's files appear: its setup (spawning, READY, the first plan) took
+    // up to 0.55 s on a loaded CI machine, and a second of flight must be recorded.
+    e2e::wait_flying(&id, Duration::from_millis(2500));
     // SAFETY: kill(2) on our own child.
     unsafe { libc::kill(run.0.id() as libc::pid_t, libc::SIGKILL) };
     let _ = run.0.wait();
