@@ -127,7 +127,9 @@ fn table(args: &FaultTableArgs) -> Result<u8> {
 fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
     let run = |scenario: PathBuf, id: String| {
         let start = StartArgs {
-            scenario,
+            scenario: Some(scenario),
+            from: None,
+            set: Vec::new(),
             json: false,
             run_id: Some(id.clone()),
             bin_dir: args.bin_dir.clone(),

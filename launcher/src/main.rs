@@ -2,7 +2,8 @@
 //!
 //! - `launcher start <scenario.toml> [--json]`: starts the run's processes, plays the
 //!   mission, ends on the scenario's end condition, prints a summary; exit 0 when the
-//!   scenario's expectations hold.
+//!   scenario's expectations hold. `--from <file.mcap> [--set k=v]...` flies a recording's
+//!   scenario again.
 //! - `launcher check <scenario.toml>`: validates a scenario without running it.
 //! - `launcher inspect <file.mcap> [--json]`: what a recording holds.
 //! - `launcher compare <a.mcap> <b.mcap> [--json]`: how far two recorded flights are apart.

@@ -211,7 +211,7 @@ struct Recorded {
 }
 
 /// The `<table>.<key>=<value>` changes applied to the scenario text.
-fn apply_sets(text: &str, sets: &[String]) -> Result<String, String> {
+pub fn apply_sets(text: &str, sets: &[String]) -> Result<String, String> {
     let mut table: toml::Table = text
         .parse()
         .map_err(|e| format!("the recorded scenario: {e}"))?;
@@ -241,13 +241,9 @@ fn apply_sets(text: &str, sets: &[String]) -> Result<String, String> {
     toml::to_string(&table).map_err(|e| format!("--set: {e}"))
 }
 
-/// Reads what the replay of `services` needs from the recording at `path` (`bytes`).
-fn read_recording(
-    path: &Path,
-    bytes: &[u8],
-    services: &[ServiceId],
-    trigger_of: impl Fn(&Scenario) -> Topic,
-) -> Result<(Recorded, Scenario), String> {
+/// The scenario stored in the recording at `path` (`bytes`), its `extends` resolved, and the
+/// mode it was recorded in (the run's metadata).
+pub fn recorded_scenario(path: &Path, bytes: &[u8]) -> Result<(String, Option<String>), String> {
     let name = path.display();
     let summary = mcap::Summary::read(bytes)
         .map_err(|e| format!("{name}: not a readable MCAP recording: {e}"))?
@@ -259,15 +255,26 @@ fn read_recording(
         .ok_or_else(|| format!("{name}: no scenario.toml attached"))?;
     let a =
         mcap::read::attachment(bytes, idx).map_err(|e| format!("{name}: bad attachment: {e}"))?;
-    let scenario_text = String::from_utf8_lossy(&a.data).into_owned();
-    let sc = Scenario::parse(Path::new("scenario.toml"), &scenario_text)
-        .map_err(|e| format!("{name}: the recorded scenario: {e}"))?;
     let mode = summary
         .metadata_indexes
         .iter()
         .find(|m| m.name == "run")
         .and_then(|m| mcap::read::metadata(bytes, m).ok())
         .and_then(|m| m.metadata.get("mode").cloned());
+    Ok((String::from_utf8_lossy(&a.data).into_owned(), mode))
+}
+
+/// Reads what the replay of `services` needs from the recording at `path` (`bytes`).
+fn read_recording(
+    path: &Path,
+    bytes: &[u8],
+    services: &[ServiceId],
+    trigger_of: impl Fn(&Scenario) -> Topic,
+) -> Result<(Recorded, Scenario), String> {
+    let name = path.display();
+    let (scenario_text, mode) = recorded_scenario(path, bytes)?;
+    let sc = Scenario::parse(Path::new("scenario.toml"), &scenario_text)
+        .map_err(|e| format!("{name}: the recorded scenario: {e}"))?;
     if mode.as_deref() != Some("lockstep") {
         return Err(format!(
             "{name}: recorded in mode {}: a replay feeds a lockstep recording tick by tick",

@@ -511,7 +511,9 @@ fn measure(args: &TimingArgs) -> Result<u8> {
     std::fs::write(&derived, derived_scenario(&text, args.duration)?)
         .with_context(|| format!("writing {}", derived.display()))?;
     let start = StartArgs {
-        scenario: derived.clone(),
+        scenario: Some(derived.clone()),
+        from: None,
+        set: Vec::new(),
         json: false,
         run_id: Some(run_id.clone()),
         bin_dir: args.bin_dir.clone(),

@@ -260,3 +260,75 @@ fn without_topic(src: &[u8], topic: &str, dst: &std::path::Path) {
     }
     w.finish().expect("finish");
 }
+
+/// `launcher start --from` flies a recording's scenario again: unchanged, the same flight to
+/// the byte (`launcher diff`); with a changed gain, `launcher compare` gives the deviation.
+#[test]
+fn a_recorded_flight_flies_again_from_its_recording() {
+    let id = fly("paper-a.toml", "from-orig");
+    let file = path_of(&id);
+    let logs = test_logs();
+    let logs = logs.to_str().expect("utf-8 path");
+    let again = run_id("from-again");
+    let out = launcher(
+        &[
+            "start",
+            "--from",
+            &file,
+            "--run-id",
+            &again,
+            "--output-dir",
+            logs,
+            "--json",
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let diff = launcher(&["diff", &file, &path_of(&again)], WATCHDOG);
+    assert_eq!(diff.code, 0, "{}", diff.stdout);
+    let changed = run_id("from-k4");
+    let out = launcher(
+        &[
+            "start",
+            "--from",
+            &file,
+            "--set",
+            "controller.k4=20.0",
+            "--run-id",
+            &changed,
+            "--output-dir",
+            logs,
+            "--json",
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let cmp = launcher(&["compare", &file, &path_of(&changed), "--json"], WATCHDOG);
+    assert_eq!(cmp.code, 0, "{}", cmp.stderr);
+    assert!(
+        e2e::num(&cmp.json(), "max_position_m") > 1e-3,
+        "{}",
+        cmp.stdout
+    );
+    // --set without --from, and a key the scenario does not have: refused.
+    let bad = launcher(
+        &["start", "paper-a.toml", "--set", "controller.k4=1"],
+        WATCHDOG,
+    );
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    assert!(bad.stderr.contains("it needs --from"), "{}", bad.stderr);
+    let bad = launcher(
+        &[
+            "start",
+            "--from",
+            &file,
+            "--set",
+            "controller.k9=1",
+            "--output-dir",
+            logs,
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    assert!(bad.stderr.contains("k9"), "{}", bad.stderr);
+}

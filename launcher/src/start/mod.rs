@@ -33,8 +33,17 @@ use std::path::PathBuf;
 /// Arguments of `launcher start`.
 #[derive(clap::Args)]
 pub struct StartArgs {
-    /// The scenario file.
-    pub scenario: PathBuf,
+    /// The scenario file (or `--from` a recording).
+    #[arg(required_unless_present = "from", conflicts_with = "from")]
+    pub scenario: Option<PathBuf>,
+    /// Fly the scenario stored in this recording again (its recorded mode unless `--mode`
+    /// says otherwise); `launcher compare` or `launcher diff` then say what changed.
+    #[arg(long)]
+    pub from: Option<PathBuf>,
+    /// With `--from`: change the recorded scenario first, `<table>.<key>=<value>` (the value in
+    /// TOML), validated as a scenario file; repeatable.
+    #[arg(long = "set")]
+    pub set: Vec<String>,
     /// Print the summary as one JSON object on the last line of stdout.
     #[arg(long)]
     pub json: bool,
@@ -129,6 +138,31 @@ pub fn start(args: &StartArgs) -> crate::Outcome {
     Ok(exit_code(&summary))
 }
 
+/// The scenario stored in recording `rec`, changed by `sets`, written next to the run's
+/// recording (`<dir>/<stem>-from-<pid>.toml`), and the mode it was recorded in.
+fn from_recording(
+    rec: &std::path::Path,
+    sets: &[String],
+    dir: &std::path::Path,
+) -> Result<(PathBuf, Option<scenario::TimeMode>), Failure> {
+    let bytes = std::fs::read(rec)
+        .map_err(|e| Failure::bad(format!("--from {}: cannot read: {e}", rec.display())))?;
+    let (text, mode) = crate::replay::recorded_scenario(rec, &bytes).map_err(Failure::bad)?;
+    let text = crate::replay::apply_sets(&text, sets).map_err(Failure::bad)?;
+    let stem = rec
+        .file_stem()
+        .map_or("recording".into(), |s| s.to_string_lossy());
+    std::fs::create_dir_all(dir).map_err(|e| Failure::bad(format!("{}: {e}", dir.display())))?;
+    let path = dir.join(format!("{stem}-from-{}.toml", std::process::id()));
+    std::fs::write(&path, text).map_err(|e| Failure::failed(format!("{}: {e}", path.display())))?;
+    let mode = match mode.as_deref() {
+        Some("realtime") => Some(scenario::TimeMode::Realtime),
+        Some("lockstep") => Some(scenario::TimeMode::Lockstep),
+        _ => None,
+    };
+    Ok((path, mode))
+}
+
 /// The exit code of a finished run.
 pub fn exit_code(summary: &Summary) -> u8 {
     if summary.run_failed {
@@ -142,8 +176,21 @@ pub fn exit_code(summary: &Summary) -> u8 {
 
 /// Loads the scenario, runs it and cleans up: the summary, or why no run could be made.
 pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary, Failure> {
-    let mut scenario = Scenario::load(&args.scenario)
-        .map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
+    if !args.set.is_empty() && args.from.is_none() {
+        return Err(Failure::bad(
+            "--set changes a recorded scenario: it needs --from <recording>",
+        ));
+    }
+    let (path, recorded_mode) = match (&args.scenario, &args.from) {
+        (_, Some(rec)) => from_recording(rec, &args.set, &args.output_dir)?,
+        (Some(p), None) => (p.clone(), None),
+        (None, None) => return Err(Failure::bad("a scenario file or --from a recording")),
+    };
+    let mut scenario =
+        Scenario::load(&path).map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
+    if let Some(m) = recorded_mode {
+        scenario.mode = m;
+    }
     if let Some(m) = args.mode {
         scenario.mode = m.into();
     }
