@@ -85,16 +85,7 @@ fn print(r: &recorder::diff::Report, a: &str, b: &str) {
         r.compared
     );
     if let Some(d) = &r.first {
-        println!(
-            "first difference: {} message {} (seq {}, t = {:.3} s), {}: {} in {a}, {} in {b}",
-            d.topic,
-            d.index,
-            d.seq,
-            d.sim_time_ns as f64 * 1e-9,
-            d.field,
-            d.a,
-            d.b
-        );
+        println!("first difference: {}", d.describe((a, b)));
     }
     for t in r.topics.iter().filter(|t| t.first.is_some()) {
         let counts = match t.a_messages == t.b_messages {
@@ -103,10 +94,7 @@ fn print(r: &recorder::diff::Report, a: &str, b: &str) {
         };
         println!("  {}: {counts}, {} differ", t.topic, t.differing);
         for f in t.deviations.iter().take(5) {
-            println!(
-                "    {}: largest {:.6e}, RMS {:.6e}",
-                f.field, f.largest, f.rms
-            );
+            println!("    {f}");
         }
         if t.deviations.len() > 5 {
             println!("    ... {} more fields", t.deviations.len() - 5);

@@ -505,16 +505,7 @@ fn print(v: &recorder::diff::Report, services: &[ServiceId], ticks: u64, wall_s:
         return;
     }
     if let Some(d) = &v.first {
-        println!(
-            "diverged: {} message {} (seq {}, t = {:.3} s), {}: recorded {}, replayed {}",
-            d.topic,
-            d.index,
-            d.seq,
-            d.sim_time_ns as f64 * 1e-9,
-            d.field,
-            d.a,
-            d.b
-        );
+        println!("diverged: {}", d.describe(("recorded", "replayed")));
     }
     for t in v.topics.iter().filter(|t| t.first.is_some()) {
         println!(
@@ -522,10 +513,7 @@ fn print(v: &recorder::diff::Report, services: &[ServiceId], ticks: u64, wall_s:
             t.topic, t.differing, t.a_messages, t.b_messages
         );
         for f in t.deviations.iter().take(5) {
-            println!(
-                "    {}: largest {:.6e}, RMS {:.6e}",
-                f.field, f.largest, f.rms
-            );
+            println!("    {f}");
         }
     }
 }

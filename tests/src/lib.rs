@@ -202,6 +202,28 @@ pub fn recorded(bytes: &[u8], topic: &str) -> Vec<serde_json::Value> {
     out.into_iter().map(|(_, v)| v).collect()
 }
 
+/// The topics a `launcher diff --json` or `launcher replay --json` report compared, in order.
+pub fn compared_topics(report: &serde_json::Value) -> Vec<&str> {
+    report["topics"]
+        .as_array()
+        .expect("a report's topics")
+        .iter()
+        .filter_map(|t| t["topic"].as_str())
+        .collect()
+}
+
+/// The comparison of `topic` in such a report.
+pub fn compared_topic<'a>(
+    report: &'a serde_json::Value,
+    topic: &str,
+) -> Option<&'a serde_json::Value> {
+    report["topics"]
+        .as_array()
+        .expect("a report's topics")
+        .iter()
+        .find(|t| t["topic"] == topic)
+}
+
 /// The main recording of run `id` (in the tests' log directory), read whole.
 pub fn recording(id: &str) -> Vec<u8> {
     let f = test_logs().join(format!("{id}.mcap"));

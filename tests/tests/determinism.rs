@@ -20,12 +20,7 @@ fn fly(file: &str, tag: &str) -> String {
 
 /// The first difference on `topic` of a `launcher diff --json` report (its simulated time).
 fn first_on(j: &serde_json::Value, topic: &str) -> Option<u64> {
-    j["topics"]
-        .as_array()
-        .expect("topics")
-        .iter()
-        .find(|t| t["topic"] == topic)
-        .and_then(|t| t["first"]["sim_time_ns"].as_u64())
+    e2e::compared_topic(j, topic).and_then(|t| t["first"]["sim_time_ns"].as_u64())
 }
 
 /// A run with a kill and a restart records the same events too (no pid in them).
@@ -36,13 +31,7 @@ fn a_restart_flight_records_the_same_events_every_time() {
     let out = launcher(&["diff", &a, &b, "--json"], WATCHDOG);
     assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
     let j = out.json();
-    let events = j["topics"]
-        .as_array()
-        .expect("topics")
-        .iter()
-        .find(|t| t["topic"] == "/launcher/events")
-        .cloned()
-        .expect("the events compared");
+    let events = e2e::compared_topic(&j, "/launcher/events").expect("the events compared");
     assert!(events["a_messages"].as_u64().unwrap_or(0) >= 2, "{events}");
 }
 
@@ -55,12 +44,7 @@ fn two_lockstep_runs_record_the_same_payloads_on_every_topic() {
     let j = out.json();
     assert_eq!(j["identical"], true, "{j}");
     // Every topic of the flight, the health topics among them, and the derived views.
-    let topics: Vec<&str> = j["topics"]
-        .as_array()
-        .expect("topics")
-        .iter()
-        .filter_map(|t| t["topic"].as_str())
-        .collect();
+    let topics = e2e::compared_topics(&j);
     for t in [
         "/plant/truth",
         "/plant/imu",

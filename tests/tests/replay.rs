@@ -59,11 +59,7 @@ fn each_service_and_the_chain_of_a_sensor_flight_replay_identical() {
         let (code, j, text) = replay(&id, services, &[]);
         assert_eq!(code, 0, "{services}: {text}");
         assert_eq!(j["identical"], true, "{services}: {text}");
-        let t = j["topics"]
-            .as_array()
-            .expect("topics")
-            .iter()
-            .find(|t| t["topic"] == topic)
+        let t = e2e::compared_topic(&j, topic)
             .unwrap_or_else(|| panic!("{services}: {topic} not compared: {j}"));
         assert!(
             t["b_messages"].as_u64().unwrap_or(0) >= at_least,
@@ -81,14 +77,8 @@ fn each_service_and_the_chain_of_a_sensor_flight_replay_identical() {
     // A chain's inner inputs come from the chain: the replay of estimator,controller,mixer
     // compares three topics, and feeds no recorded estimate or wrench.
     let (_, j, _) = replay(&id, "estimator,controller,mixer", &[]);
-    let compared: Vec<&str> = j["topics"]
-        .as_array()
-        .expect("topics")
-        .iter()
-        .filter_map(|t| t["topic"].as_str())
-        .collect();
     assert_eq!(
-        compared,
+        e2e::compared_topics(&j),
         ["/controller/wrench", "/estimator/state", "/mixer/actuators"]
     );
 }

@@ -60,6 +60,24 @@ pub struct Divergence {
     pub b: Value,
 }
 
+impl Divergence {
+    /// One line: where, which field, and each file's value (`names` label them).
+    pub fn describe(&self, names: (&str, &str)) -> String {
+        format!(
+            "{} message {} (seq {}, t = {:.3} s), {}: {} ({}), {} ({})",
+            self.topic,
+            self.index,
+            self.seq,
+            self.sim_time_ns as f64 * 1e-9,
+            self.field,
+            self.a,
+            names.0,
+            self.b,
+            names.1
+        )
+    }
+}
+
 /// How far a numeric field is off, from its topic's first difference on.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FieldDeviation {
@@ -69,6 +87,16 @@ pub struct FieldDeviation {
     pub largest: f64,
     /// The RMS difference over the topic's messages from its first difference on.
     pub rms: f64,
+}
+
+impl std::fmt::Display for FieldDeviation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: largest {:.6e}, RMS {:.6e}",
+            self.field, self.largest, self.rms
+        )
+    }
 }
 
 /// One topic's comparison.
