@@ -83,6 +83,19 @@ fn each_service_and_the_chain_of_a_sensor_flight_replay_identical() {
     );
 }
 
+/// A JSON recording replays as a CDR one does: the replayer decodes each input into its wire
+/// type and publishes those bytes.
+#[test]
+fn a_json_recording_replays_identical() {
+    let id = run_id("replay-json");
+    start_json("paper-a.toml", &id, &["--encoding", "json"], WATCHDOG);
+    let (code, j, text) = replay(&id, "controller,mixer", &[]);
+    assert_eq!(code, 0, "{text}");
+    assert_eq!(j["identical"], true, "{text}");
+    let t = e2e::compared_topic(&j, "/mixer/actuators").expect("actuators compared");
+    assert!(t["b_messages"].as_u64().unwrap_or(0) > 4000, "{t}");
+}
+
 /// paper-a flies on the truth and starts at rest: the velocity is exactly zero at t = 0 and
 /// not a tick later (checked in the recording). The velocity gain k4 can therefore only act
 /// from the second tick on, the position gain k3 (a 1 m step) from the first.
