@@ -220,6 +220,23 @@ fn bad_input_is_refused_before_anything_starts() {
         "{}",
         out.stderr
     );
+    // A type this build does not know (another version of the wrench): refused, naming it.
+    let renamed = test_logs().join("wrench-v0.mcap");
+    retyped(
+        &std::fs::read(&file).expect("read"),
+        "/controller/wrench",
+        "fs.controller.Wrench.v0",
+        &renamed,
+    );
+    let renamed = renamed.to_str().expect("utf-8 path");
+    let out = launcher(&["replay", renamed, "--service", "mixer"], WATCHDOG);
+    assert_eq!(out.code, 2, "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("fs.controller.Wrench.v0, which this build does not know"),
+        "{}",
+        out.stderr
+    );
     // A realtime recording: refused, its inputs cannot be paced tick by tick.
     let rt = run_id("replay-rt");
     start_json("paper-b.toml", &rt, &["--mode", "realtime"], WATCHDOG);
@@ -244,6 +261,29 @@ fn bad_input_is_refused_before_anything_starts() {
 /// A copy of recording `src` without the messages of `topic` (its scenario and metadata
 /// kept), at `dst`.
 fn without_topic(src: &[u8], topic: &str, dst: &std::path::Path) {
+    rewrite(src, dst, |m| (m.channel.topic != topic).then_some(m));
+}
+
+/// A copy of recording `src` whose channel `topic` names the wire type `name`, at `dst`.
+fn retyped(src: &[u8], topic: &str, name: &str, dst: &std::path::Path) {
+    rewrite(src, dst, |mut m| {
+        if m.channel.topic == topic {
+            let mut c = (*m.channel).clone();
+            c.metadata
+                .insert("iceoryx2.type_name".into(), name.to_string());
+            m.channel = std::sync::Arc::new(c);
+        }
+        Some(m)
+    });
+}
+
+/// A copy of recording `src` at `dst`, each message as `edit` returns it (`None`: left out),
+/// its scenario and metadata kept.
+fn rewrite<'a>(
+    src: &'a [u8],
+    dst: &std::path::Path,
+    edit: impl Fn(mcap::Message<'a>) -> Option<mcap::Message<'a>>,
+) {
     let file = std::fs::File::create(dst).expect("create");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).expect("writer");
     let summary = mcap::Summary::read(src).expect("summary").expect("present");
@@ -256,8 +296,7 @@ fn without_topic(src: &[u8], topic: &str, dst: &std::path::Path) {
             .expect("metadata");
     }
     for m in mcap::MessageStream::new(src).expect("messages") {
-        let m = m.expect("a message");
-        if m.channel.topic != topic {
+        if let Some(m) = edit(m.expect("a message")) {
             w.write(&m).expect("write");
         }
     }
