@@ -134,6 +134,8 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
             run_id: Some(id.clone()),
             bin_dir: args.bin_dir.clone(),
             no_record: false,
+            live: None,
+            live_clients: 0,
             output_dir: args.output_dir.clone(),
             encoding: recorder::node::Encoding::default(),
             mode: None,

@@ -345,6 +345,9 @@ pub struct Summary {
     pub recording_gaps: Option<u64>,
     /// Messages recorded.
     pub recording_messages: Option<u64>,
+    /// What the live view served each client (`null` without `--live`, or when the recorder
+    /// did not end cleanly).
+    pub live: Option<recorder::live::LiveReport>,
     /// Per service.
     pub services: BTreeMap<String, ServiceFigures>,
     /// The faults of the scenario, by kind, in file order.
@@ -504,6 +507,20 @@ impl Summary {
                     ", INCOMPLETE (the recorder did not finish)"
                 }
             );
+        }
+        if let Some(l) = &self.live {
+            println!(
+                "  live view            ws://{}: {} client(s), {} messages dropped",
+                l.address,
+                l.clients.len(),
+                l.dropped
+            );
+            for c in &l.clients {
+                println!(
+                    "    client {} {}  {} sent, {} dropped, {} unsent at the end, {:.1} s",
+                    c.id, c.address, c.sent, c.dropped, c.unsent, c.connected_s
+                );
+            }
         }
         let e = &self.envelope;
         println!(

@@ -518,6 +518,8 @@ fn measure(args: &TimingArgs) -> Result<u8> {
         run_id: Some(run_id.clone()),
         bin_dir: args.bin_dir.clone(),
         no_record: true,
+        live: None,
+        live_clients: 0,
         output_dir: args.output_dir.clone(),
         encoding: recorder::node::Encoding::default(),
         mode: Some(ModeArg::Realtime),

@@ -470,3 +470,35 @@ pub fn terminate(run: &mut ChildGuard) {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// A Python that imports `modules`: `FS_PYTHON` (`.ci/run` makes a venv with
+/// `tests/python/requirements.txt`), or the `python3` on the path if it has them. `None` when
+/// neither does; a CI run (`CI` set) fails instead, naming what is missing.
+pub fn python_with(modules: &[&str]) -> Option<String> {
+    let candidates = std::env::var("FS_PYTHON")
+        .into_iter()
+        .chain(["python3".to_string()]);
+    let import = format!("import {}", modules.join(", "));
+    for p in candidates {
+        let ok = Command::new(&p)
+            .args(["-c", &import])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if ok {
+            return Some(p);
+        }
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!("CI must provide FS_PYTHON, a Python with {modules:?}");
+    }
+    eprintln!("skipped: no Python with {modules:?} (set FS_PYTHON)");
+    None
+}
+
+/// A TCP port of the loopback that was free a moment ago.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .expect("a free port")
+        .port()
+}

@@ -165,24 +165,6 @@ fn cdr_and_json_recordings_of_one_lockstep_run_hold_the_same_values() {
     );
 }
 
-/// A Python with `mcap` and `mcap-ros2-support`: `FS_PYTHON` (`.ci/run` makes a venv), or
-/// the `python3` on the path if it has them.
-fn python() -> Option<String> {
-    let candidates = std::env::var("FS_PYTHON")
-        .into_iter()
-        .chain(["python3".to_string()]);
-    for p in candidates {
-        let ok = std::process::Command::new(&p)
-            .args(["-c", "import mcap, mcap_ros2.decoder"])
-            .output()
-            .is_ok_and(|o| o.status.success());
-        if ok {
-            return Some(p);
-        }
-    }
-    None
-}
-
 /// Flattens nested arrays (ROS 2 has no arrays of arrays: the definition flattens them).
 fn flat(v: &serde_json::Value) -> serde_json::Value {
     match v {
@@ -205,11 +187,7 @@ fn flat(v: &serde_json::Value) -> serde_json::Value {
 
 #[test]
 fn python_decodes_the_cdr_recording_from_its_schemas_alone() {
-    let Some(py) = python() else {
-        if std::env::var_os("CI").is_some() {
-            panic!("CI must provide FS_PYTHON, a Python with mcap and mcap-ros2-support");
-        }
-        eprintln!("skipped: no Python with mcap and mcap-ros2-support (set FS_PYTHON)");
+    let Some(py) = e2e::python_with(&["mcap", "mcap_ros2.decoder"]) else {
         return;
     };
     let (_, bytes) = recorded_run("py", "cdr");

@@ -132,6 +132,12 @@ pub fn finish(
         s.recording_gaps = Some(h.extra);
         s.recording_messages = Some(h.steps);
     }
+    if let Some((_, report)) = &run.live {
+        // Written by the recorder as it ends; missing when it did not end cleanly.
+        s.live = std::fs::read(report)
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok());
+    }
     drop(run);
     failures.sort();
     failures.dedup();

@@ -56,6 +56,15 @@ pub struct StartArgs {
     /// Do not record the run.
     #[arg(long)]
     pub no_record: bool,
+    /// Serve the run live to Foxglove (its WebSocket protocol) on ADDR, default
+    /// 127.0.0.1:8765: every topic, as the recording has it. The recorder serves it; what each
+    /// client was sent and dropped is in the summary and in `<output-dir>/<run-id>.live.json`.
+    #[arg(long, num_args = 0..=1, default_missing_value = recorder::live::DEFAULT_ADDR, value_name = "ADDR")]
+    pub live: Option<String>,
+    /// With `--live`: start simulated time only once this many clients are connected and
+    /// subscribed (a lockstep run is otherwise over before a viewer connects).
+    #[arg(long, default_value_t = 0, requires = "live", value_name = "N")]
+    pub live_clients: u32,
     /// Directory of the recording, `<dir>/<run-id>.mcap`.
     #[arg(long, default_value = "logs")]
     pub output_dir: PathBuf,

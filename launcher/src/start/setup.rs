@@ -75,6 +75,10 @@ pub struct Run {
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
+    /// The live view's address and the file of its report (`--live`).
+    pub live: Option<(String, PathBuf)>,
+    /// Live clients to wait for before simulated time starts.
+    live_clients: u32,
     /// The recording's encoding.
     pub encoding: recorder::node::Encoding,
     /// Where and how the processes run (realtime).
@@ -86,6 +90,12 @@ pub struct Run {
     /// The launcher off the chain's core while the run lasts.
     pub _pinned: Option<crate::layout::PinnedSelf>,
 }
+
+/// How long the services have to come up.
+const READY_LIMIT: Duration = Duration::from_secs(20);
+
+/// How long `--live-clients` waits for its viewers.
+const LIVE_CLIENTS_LIMIT: Duration = Duration::from_secs(300);
 
 /// Creates every topic of the table, with the one QoS of the runtime.
 struct Create<'a>(&'a Bus);
@@ -182,6 +192,11 @@ impl Run {
             check,
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
+            live: args
+                .live
+                .clone()
+                .map(|addr| (addr, args.output_dir.join(format!("{run_id}.live.json")))),
+            live_clients: args.live_clients,
             encoding: args.encoding,
             layout,
             realtime_settings: Vec::new(),
@@ -192,19 +207,37 @@ impl Run {
         Ok(run)
     }
 
+    /// Whether the run has a recorder: it records, serves the live view, or both.
+    pub fn has_recorder(&self) -> bool {
+        self.recording.is_some() || self.live.is_some()
+    }
+
     /// The processes, downstream first so each is listening before anything flows; the
     /// plant last, once the mission is out.
     fn spawn_all(&mut self, sc: &Scenario, observer: &mut dyn Observer) -> Result<()> {
-        if let Some(path) = self.recording.clone() {
-            let p = self.spawner.spawn(
-                ServiceId::Recorder,
-                &[
-                    "--output".as_ref(),
-                    path.as_os_str(),
-                    "--encoding".as_ref(),
-                    self.encoding.name().as_ref(),
-                ],
-            )?;
+        if self.has_recorder() {
+            let mut args: Vec<&std::ffi::OsStr> =
+                vec!["--encoding".as_ref(), self.encoding.name().as_ref()];
+            if let Some(path) = &self.recording {
+                args.extend(["--output".as_ref(), path.as_os_str()]);
+            }
+            if let Some((addr, report)) = &self.live {
+                if let Some(dir) = report.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("creating {}", dir.display()))?;
+                }
+                args.extend([
+                    "--live".as_ref(),
+                    addr.as_ref(),
+                    "--live-report".as_ref(),
+                    report.as_os_str(),
+                ]);
+            }
+            let clients = self.live_clients.to_string();
+            if self.live_clients > 0 {
+                args.extend::<[&std::ffi::OsStr; 2]>(["--live-clients".as_ref(), clients.as_ref()]);
+            }
+            let p = self.spawner.spawn(ServiceId::Recorder, &args)?;
             self.procs.push(p);
         }
         let downstream: Vec<ServiceId> = ServiceId::ALL
@@ -222,20 +255,29 @@ impl Run {
         // The recorder too: its subscribers must exist before the mission goes out, since
         // setpoints keep no history (a recorder that came up late missed the first setpoint).
         let mut listening = downstream;
-        if self.recording.is_some() {
+        if self.has_recorder() {
             listening.push(ServiceId::Recorder);
         }
-        self.await_health(&listening, &mut *observer, ready)?;
+        self.await_health(&listening, &mut *observer, ready, READY_LIMIT)?;
         crate::supervise::publish_mission(&mut self.setpoint, &sc.mission)?;
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);
-        self.await_health(&[ServiceId::Plant], &mut *observer, ready)?;
+        self.await_health(&[ServiceId::Plant], &mut *observer, ready, READY_LIMIT)?;
         self.apply_realtime();
         // Every publisher of the run exists now; the drains of await_health have connected
         // the launcher's subscribers to them. The recorder connects on its own: wait until
         // it says every topic is, so it misses nothing.
-        if self.recording.is_some() {
-            self.await_health(&[ServiceId::Recorder], observer, connected)?;
+        if self.has_recorder() {
+            let limit = match (&self.live, self.live_clients) {
+                (Some((addr, _)), n) if n > 0 => {
+                    eprintln!(
+                        "launcher: waiting for {n} Foxglove client(s) on ws://{addr} before simulated time starts"
+                    );
+                    LIVE_CLIENTS_LIMIT
+                }
+                _ => READY_LIMIT,
+            };
+            self.await_health(&[ServiceId::Recorder], observer, connected, limit)?;
         }
         Ok(())
     }
@@ -310,6 +352,7 @@ impl Run {
         ids: &[ServiceId],
         observer: &mut dyn Observer,
         test: fn(&LastHealth, ServiceId) -> bool,
+        limit: Duration,
     ) -> Result<()> {
         let t0 = Instant::now();
         let mut done = false;
@@ -331,9 +374,10 @@ impl Run {
                 );
             }
             check_alive(&mut self.procs)?;
-            if t0.elapsed() > Duration::from_secs(20) {
+            if t0.elapsed() > limit {
                 bail!(
-                    "services not ready after 20 s: {:?}",
+                    "services not ready after {} s: {:?}",
+                    limit.as_secs(),
                     ids.iter()
                         .filter(|&&id| !test(&self.last_health, id))
                         .map(|id| id.name())

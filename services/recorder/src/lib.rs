@@ -9,6 +9,7 @@
 //! - [`diff`]: two recordings compared message by message.
 
 pub mod diff;
+pub mod live;
 pub mod node;
 pub mod read;
 pub mod schema;

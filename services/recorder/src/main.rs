@@ -1,6 +1,8 @@
-//! `recorder --run-id ID --output FILE [--scenario FILE]`: records a run (the launcher starts
-//! it this way). `recorder attach [--run ID] [--output FILE]`: joins a running system, records
-//! from then on, and closes the file on Ctrl-C or when the run ends.
+//! `recorder --run-id ID [--output FILE] [--live [ADDR]] [--scenario FILE]`: records a run
+//! and/or serves it live (the launcher starts it this way). `recorder attach [--run ID]
+//! [--output FILE]`: joins a running system, records from then on, and closes the file on
+//! Ctrl-C or when the run ends. `recorder live [--run ID] [ADDR]`: joins a running system
+//! and serves it to Foxglove until Ctrl-C or the run's end.
 
 use anyhow::Result;
 use clap::Parser;
@@ -14,9 +16,19 @@ struct Args {
     /// The run to record.
     #[arg(long)]
     run_id: String,
-    /// The MCAP file to write.
+    /// The MCAP file to write (none: the live view only).
     #[arg(long)]
-    output: PathBuf,
+    output: Option<PathBuf>,
+    /// Serve the run live to Foxglove WebSocket clients, on ADDR (default 127.0.0.1:8765).
+    #[arg(long, num_args = 0..=1, default_missing_value = recorder::live::DEFAULT_ADDR)]
+    live: Option<String>,
+    /// Where to write what the live view served, as JSON, when it ends.
+    #[arg(long)]
+    live_report: Option<PathBuf>,
+    /// Live clients to wait for (each subscribed to something) before saying every input is
+    /// connected: the launcher starts simulated time only then.
+    #[arg(long, default_value_t = 0, requires = "live")]
+    live_clients: u32,
     /// The run's scenario file, attached to the recording.
     #[arg(long)]
     scenario: Option<PathBuf>,
@@ -51,18 +63,55 @@ fn run(a: &Args) -> Result<()> {
         // The scenario as it flies, its `extends` chain resolved: the recording stands alone.
         attachment = Some(scenario::resolved_text(path)?.into_bytes());
     }
-    let mut sink = recorder::sink::Sink::create(&a.output, true, &meta)?;
-    if let Some(bytes) = attachment {
+    let mut file = a
+        .output
+        .as_ref()
+        .map(|path| recorder::sink::Sink::create(path, true, &meta))
+        .transpose()?;
+    if let (Some(sink), Some(bytes)) = (&mut file, attachment) {
         sink.attach("scenario.toml", "application/toml", &bytes)?;
     }
-    recorder::node::record(
+    let live = a
+        .live
+        .as_deref()
+        .map(recorder::live::LiveBuilder::bind)
+        .transpose()?;
+    let report = recorder::node::record(
         &a.run_id,
-        sink,
-        guidance,
-        vehicle,
-        recorder::node::Until::Stopped,
-        a.encoding,
-    )
+        recorder::node::Outputs::new(file, live)?,
+        recorder::node::Options {
+            guidance,
+            vehicle,
+            until: recorder::node::Until::Stopped,
+            encoding: a.encoding,
+            live_clients: a.live_clients,
+        },
+    )?;
+    write_report(report.as_ref(), a.live_report.as_deref())
+}
+
+/// Logs what the live view served, and writes it as JSON to `path`.
+fn write_report(
+    report: Option<&recorder::live::LiveReport>,
+    path: Option<&std::path::Path>,
+) -> Result<()> {
+    let Some(r) = report else { return Ok(()) };
+    for c in &r.clients {
+        tracing::info!(
+            "live view: client {} ({}): {} messages sent, {} dropped, {} unsent at the end",
+            c.id,
+            c.address,
+            c.sent,
+            c.dropped,
+            c.unsent
+        );
+    }
+    if let Some(path) = path {
+        let text = serde_json::to_string_pretty(r)?;
+        std::fs::write(path, text)
+            .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// `recorder attach`: join a running system and record it from now on.
@@ -80,16 +129,53 @@ struct AttachArgs {
     encoding: recorder::node::Encoding,
 }
 
-fn attach(a: &AttachArgs) -> Result<()> {
+/// `recorder live`: join a running system and serve it to Foxglove.
+#[derive(Parser)]
+#[command(name = "recorder live", about)]
+struct LiveArgs {
+    /// The run to serve; needed when several are running.
+    #[arg(long)]
+    run: Option<String>,
+    /// The address to listen on.
+    #[arg(default_value = recorder::live::DEFAULT_ADDR)]
+    addr: String,
+    /// How the wire types' messages are served.
+    #[arg(long, value_enum, default_value_t)]
+    encoding: recorder::node::Encoding,
+    /// Where to write what the live view served, as JSON, when it ends.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+fn live(a: &LiveArgs) -> Result<()> {
+    let run = choose_run(a.run.as_deref())?;
+    let live = recorder::live::LiveBuilder::bind(&a.addr)?;
+    tracing::info!("recorder: serving run {run} live on ws://{}", a.addr);
+    let report = recorder::node::record(
+        &run,
+        recorder::node::Outputs::new(None, Some(live))?,
+        recorder::node::Options {
+            guidance: true,
+            vehicle: None,
+            until: recorder::node::Until::RunEnds,
+            encoding: a.encoding,
+            live_clients: 0,
+        },
+    )?;
+    write_report(report.as_ref(), a.report.as_deref())
+}
+
+/// The running system `wanted`, or the only one.
+fn choose_run(wanted: Option<&str>) -> Result<String> {
     let runs = runtime::runs_present();
-    let run = match &a.run {
+    Ok(match wanted {
         Some(r) => {
             anyhow::ensure!(
-                runs.contains(r),
+                runs.iter().any(|x| x == r),
                 "no running system '{r}' (running: {})",
                 list(&runs)
             );
-            r.clone()
+            r.to_string()
         }
         None => match runs.as_slice() {
             [] => anyhow::bail!("no running system found"),
@@ -99,7 +185,11 @@ fn attach(a: &AttachArgs) -> Result<()> {
                 list(&runs)
             ),
         },
-    };
+    })
+}
+
+fn attach(a: &AttachArgs) -> Result<()> {
+    let run = choose_run(a.run.as_deref())?;
     let output = a
         .output
         .clone()
@@ -120,11 +210,14 @@ fn attach(a: &AttachArgs) -> Result<()> {
     let sink = recorder::sink::Sink::create(&output, false, &meta)?;
     recorder::node::record(
         &run,
-        sink,
-        true,
-        None,
-        recorder::node::Until::RunEnds,
-        a.encoding,
+        recorder::node::Outputs::new(Some(sink), None)?,
+        recorder::node::Options {
+            guidance: true,
+            vehicle: None,
+            until: recorder::node::Until::RunEnds,
+            encoding: a.encoding,
+            live_clients: 0,
+        },
     )?;
     tracing::info!("recorder: {} closed", output.display());
     Ok(())
@@ -139,9 +232,16 @@ fn list(runs: &[String]) -> String {
 }
 
 fn main() -> std::process::ExitCode {
-    if std::env::args().nth(1).as_deref() == Some("attach") {
-        let a = AttachArgs::parse_from(std::env::args().skip(1));
-        return runtime::main_with("recorder", || attach(&a));
+    match std::env::args().nth(1).as_deref() {
+        Some("attach") => {
+            let a = AttachArgs::parse_from(std::env::args().skip(1));
+            return runtime::main_with("recorder", || attach(&a));
+        }
+        Some("live") => {
+            let a = LiveArgs::parse_from(std::env::args().skip(1));
+            return runtime::main_with("recorder", || live(&a));
+        }
+        _ => {}
     }
     let args = Args::parse();
     runtime::main_with("recorder", || run(&args))

@@ -5,6 +5,7 @@
 //! publisher as it appears, and writes every message into the sink. Its `health/recorder` reports how many
 //! topics are connected, so the launcher starts simulated time only once all are.
 
+use crate::live::{Live, LiveBuilder, LiveReport};
 use crate::sink::{Schema, Sink};
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
@@ -17,7 +18,7 @@ use std::time::{Duration, Instant};
 /// One recorded topic.
 trait Source {
     /// Writes what is queued; returns the messages written.
-    fn drain(&mut self, sink: &mut Sink) -> Result<u64>;
+    fn drain(&mut self, out: &mut Outputs) -> Result<u64>;
     /// Whether the subscriber is connected to a publisher.
     fn connected(&self) -> bool;
     /// Publishers the topic has now.
@@ -59,6 +60,133 @@ impl Encoding {
     }
 }
 
+/// Where the recorded messages go: the MCAP file, the live view, or both; every channel has
+/// the same index in each.
+pub struct Outputs {
+    file: Option<Sink>,
+    /// The live view while its channels are added.
+    building: Option<LiveBuilder>,
+    live: Option<Live>,
+    /// Messages written, per channel.
+    written: Vec<u64>,
+    /// The latest simulated time written.
+    time_ns: u64,
+    /// One JSON message's bytes, reused.
+    buf: Vec<u8>,
+}
+
+impl Outputs {
+    /// Into the file, the live view, or both (at least one).
+    pub fn new(file: Option<Sink>, live: Option<LiveBuilder>) -> Result<Self> {
+        anyhow::ensure!(
+            file.is_some() || live.is_some(),
+            "the recorder needs a file to write or a live view to serve"
+        );
+        Ok(Self {
+            file,
+            building: live,
+            live: None,
+            written: Vec::new(),
+            time_ns: 0,
+            buf: Vec::with_capacity(8192),
+        })
+    }
+
+    /// The MCAP file, when there is one.
+    pub fn file(&mut self) -> Option<&mut Sink> {
+        self.file.as_mut()
+    }
+
+    fn add_channel(
+        &mut self,
+        topic: &str,
+        schema: Schema,
+        metadata: BTreeMap<String, String>,
+    ) -> Result<usize> {
+        if let Some(b) = &mut self.building {
+            let (encoding, name, schema_encoding, data) = schema.parts()?;
+            b.add_channel(
+                topic,
+                encoding,
+                (name, schema_encoding, &data),
+                metadata.clone(),
+            )?;
+        }
+        if let Some(f) = &mut self.file {
+            f.add_channel(topic, schema, metadata)?;
+        }
+        self.written.push(0);
+        Ok(self.written.len() - 1)
+    }
+
+    /// Live clients subscribed to something (0 without the live view).
+    fn live_subscribed(&self) -> usize {
+        self.live.as_ref().map_or(0, Live::subscribed)
+    }
+
+    /// Starts the live view, once every channel is added.
+    fn serve(&mut self, run_id: &str) -> Result<()> {
+        if let Some(b) = self.building.take() {
+            self.live = Some(b.serve(run_id)?);
+        }
+        Ok(())
+    }
+
+    fn write_cdr(&mut self, ch: usize, seq: u64, time_ns: u64, payload: &[u8]) -> Result<()> {
+        if let Some(f) = &mut self.file {
+            f.write_cdr(ch, seq, time_ns, payload)?;
+        }
+        if let Some(l) = &self.live {
+            l.log(ch, time_ns, &ipc_types::CDR_LE_HEADER, payload);
+        }
+        self.written[ch] += 1;
+        self.time_ns = self.time_ns.max(time_ns);
+        Ok(())
+    }
+
+    fn write_json<T: Serialize>(&mut self, ch: usize, seq: u64, time_ns: u64, m: &T) -> Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        serde_json::to_writer(&mut buf, m)?;
+        let r = self.write_bytes(ch, seq, time_ns, &buf);
+        self.buf = buf;
+        r
+    }
+
+    fn write_bytes(&mut self, ch: usize, seq: u64, time_ns: u64, data: &[u8]) -> Result<()> {
+        if let Some(f) = &mut self.file {
+            f.write_bytes(ch, seq, time_ns, data)?;
+        }
+        if let Some(l) = &self.live {
+            l.log(ch, time_ns, &[], data);
+        }
+        self.written[ch] += 1;
+        self.time_ns = self.time_ns.max(time_ns);
+        Ok(())
+    }
+
+    /// Tells the live view's clients the simulated time.
+    fn broadcast_time(&mut self) {
+        let t = self.time_ns;
+        if let Some(l) = &mut self.live {
+            l.time(t);
+        }
+    }
+
+    fn gaps(&self) -> u64 {
+        self.file.as_ref().map_or(0, Sink::gaps)
+    }
+
+    /// Finishes the file and closes the live view.
+    fn finish(self) -> Result<Option<LiveReport>> {
+        // The file first: it is complete whatever the clients do.
+        let file = self.file.map(Sink::finish).transpose();
+        let report = self.live.map(Live::finish);
+        file?;
+        Ok(report)
+    }
+}
+
 struct Typed<T: Message> {
     sub: Sub<T>,
     channel: usize,
@@ -71,7 +199,7 @@ struct Typed<T: Message> {
 }
 
 impl<T: Message + Payload> Source for Typed<T> {
-    fn drain(&mut self, sink: &mut Sink) -> Result<u64> {
+    fn drain(&mut self, out: &mut Outputs) -> Result<u64> {
         let publishers = self.sub.publishers() > 0;
         let mut n = 0;
         let (channel, encoding, derived) = (self.channel, self.encoding, &self.derived);
@@ -80,13 +208,13 @@ impl<T: Message + Payload> Source for Typed<T> {
         while let Some(r) = self.sub.with_next(|m: &T| -> Result<()> {
             let h = *m.header();
             match encoding {
-                Encoding::Cdr => sink.write_cdr(channel, h.seq, h.sim_time_ns, m.wire_bytes())?,
-                Encoding::Json => sink.write(channel, h.seq, h.sim_time_ns, m)?,
+                Encoding::Cdr => out.write_cdr(channel, h.seq, h.sim_time_ns, m.wire_bytes())?,
+                Encoding::Json => out.write_json(channel, h.seq, h.sim_time_ns, m)?,
             }
             for (ch, derive) in derived {
                 if derive(m, view) {
-                    let seq = sink.channels[*ch].next_seq.unwrap_or(0);
-                    sink.write_bytes(*ch, seq, h.sim_time_ns, view)?;
+                    let seq = out.written[*ch];
+                    out.write_bytes(*ch, seq, h.sim_time_ns, view)?;
                 }
             }
             Ok(())
@@ -320,7 +448,7 @@ fn rotor_arrows(v: &scenario::VehicleConfig, t: &Truth) -> Option<SceneUpdate> {
 /// Adds a source for every topic of the table it does not skip.
 struct Topics<'a, S: Fn(Topic) -> bool> {
     bus: &'a Bus,
-    sink: &'a mut Sink,
+    out: &'a mut Outputs,
     /// The views derived from `plant/truth`, taken by its source.
     truth_views: Option<Vec<Derived<Truth>>>,
     sources: Vec<Box<dyn Source>>,
@@ -341,14 +469,14 @@ impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
             .and_then(Option::take)
             .unwrap_or_default();
         self.sources
-            .push(add::<T>(self.bus, self.sink, topic, views, self.encoding)?);
+            .push(add::<T>(self.bus, self.out, topic, views, self.encoding)?);
         Ok(())
     }
 }
 
 fn add<T: Message + Payload>(
     bus: &Bus,
-    sink: &mut Sink,
+    sink: &mut Outputs,
     topic: Topic,
     derived: Vec<Derived<T>>,
     encoding: Encoding,
@@ -416,22 +544,39 @@ pub enum Until {
     RunEnds,
 }
 
-/// Records run `run_id` into `sink`.
-pub fn record(
-    run_id: &str,
-    mut sink: Sink,
-    guidance: bool,
-    vehicle: Option<scenario::VehicleConfig>,
-    until: Until,
-    encoding: Encoding,
-) -> Result<()> {
+/// What to record and how.
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    /// The run has a guidance (its topics are waited for).
+    pub guidance: bool,
+    /// The run's vehicle, when known (its topics are waited for, its rotors drawn).
+    pub vehicle: Option<scenario::VehicleConfig>,
+    /// How the recording ends.
+    pub until: Until,
+    /// How the wire types are encoded.
+    pub encoding: Encoding,
+    /// Live clients (subscribed to something) to wait for before the health says every
+    /// input is connected: the launcher starts simulated time only then.
+    pub live_clients: u32,
+}
+
+/// Records run `run_id` into `out` (the file, the live view); returns what the live view
+/// served.
+pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveReport>> {
+    let Options {
+        guidance,
+        vehicle,
+        until,
+        encoding,
+        live_clients,
+    } = o;
     let stop = StopFlag::install()?;
     let bus = Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?;
     // Every topic of the table (plant/truth first), but the guidance's without guidance
     // and the recorder's own health.
     let mut topics = Topics {
         bus: &bus,
-        sink: &mut sink,
+        out: &mut out,
         truth_views: Some(truth_views(vehicle)),
         sources: Vec::new(),
         encoding,
@@ -446,13 +591,14 @@ pub fn record(
     };
     ipc_types::visit_topics(&mut topics)?;
     let mut sources = topics.sources;
+    out.serve(run_id)?;
     // An attached recorder is an observer: it reports no health (the run's recorder does).
     let mut health = match until {
         Until::Stopped => Some(bus.health(ServiceId::Recorder)?),
         Until::RunEnds => None,
     };
     if let Some(h) = &mut health {
-        h.counters().inputs_expected = sources.len() as u32;
+        h.counters().inputs_expected = sources.len() as u32 + live_clients;
         h.set_state(service_state::READY)?;
     }
     let mut last_report = Instant::now();
@@ -478,13 +624,15 @@ pub fn record(
         let t0 = runtime::clock::monotonic_ns();
         let mut n = 0;
         for s in &mut sources {
-            n += s.drain(&mut sink)?;
+            n += s.drain(&mut out)?;
         }
-        let connected = sources.iter().filter(|s| s.connected()).count() as u32;
+        out.broadcast_time();
+        let connected = sources.iter().filter(|s| s.connected()).count() as u32
+            + (out.live_subscribed() as u32).min(live_clients);
         let Some(h) = &mut health else { continue };
         let c = h.counters();
         c.inputs_connected = connected;
-        c.extra = sink.gaps();
+        c.extra = out.gaps();
         if n > 0 {
             c.steps += n;
             let dt = runtime::clock::monotonic_ns() - t0;
@@ -499,15 +647,16 @@ pub fn record(
         }
     }
     for s in &mut sources {
-        s.drain(&mut sink)?;
+        s.drain(&mut out)?;
     }
-    let gaps = sink.gaps();
-    sink.finish()?;
+    out.broadcast_time();
+    let gaps = out.gaps();
+    let live = out.finish()?;
     if let Some(h) = &mut health {
         h.counters().extra = gaps;
         h.finish()?;
     }
-    Ok(())
+    Ok(live)
 }
 
 #[cfg(test)]

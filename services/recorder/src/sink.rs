@@ -57,6 +57,21 @@ pub enum Schema<'a> {
     Cdr(&'a crate::schema::Ros2Msg),
 }
 
+impl Schema<'_> {
+    /// The message encoding, the schema's name, its encoding and its bytes.
+    pub fn parts(&self) -> Result<(&'static str, &str, &'static str, std::borrow::Cow<'_, [u8]>)> {
+        Ok(match self {
+            Schema::Json { name, schema } => (
+                "json",
+                name,
+                "jsonschema",
+                serde_json::to_vec(schema)?.into(),
+            ),
+            Schema::Cdr(m) => ("cdr", &m.name[..], "ros2msg", m.text.as_bytes().into()),
+        })
+    }
+}
+
 /// Size of a chunk before compression: ~0.7 s of paper-a-sensors's topics (1.5 MB/s), what
 /// a SIGKILL of the recorder can lose. The writer keeps an index entry of about 1 KB per
 /// chunk until the file is finished (MCAP's summary lists every chunk): 1 MB chunks keep
@@ -123,17 +138,10 @@ impl Sink {
         schema: Schema,
         metadata: BTreeMap<String, String>,
     ) -> Result<usize> {
-        let json;
-        let (name, encoding, data, message_encoding) = match schema {
-            Schema::Json { name, schema } => {
-                json = serde_json::to_vec(schema)?;
-                (name, "jsonschema", &json[..], "json")
-            }
-            Schema::Cdr(m) => (&m.name[..], "ros2msg", m.text.as_bytes(), "cdr"),
-        };
+        let (message_encoding, name, encoding, data) = schema.parts()?;
         let sid = self
             .writer
-            .add_schema(name, encoding, data)
+            .add_schema(name, encoding, &data)
             .context("adding a schema")?;
         let id = self
             .writer

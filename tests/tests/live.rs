@@ -1,0 +1,221 @@
+//! The live view, through the real binaries and a Foxglove WebSocket client written to the
+//! published protocol (`tests/python/foxglove_client.py`): what a client receives is what the
+//! run records, a client that never reads changes nothing in the flight and has its drops
+//! counted, and `recorder live` serves a running system it attaches to.
+
+use e2e::{ChildGuard, free_port, pinned_digest, run_id, test_logs, workspace};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const WATCHDOG: Duration = Duration::from_secs(240);
+
+fn python() -> Option<String> {
+    e2e::python_with(&["websockets", "mcap", "mcap_ros2.decoder"])
+}
+
+/// `foxglove_client.py` with `args`, its stderr kept in `<log>.err`.
+fn client(py: &str, log: &Path, args: &[&str]) -> ChildGuard {
+    std::fs::create_dir_all(test_logs()).expect("the tests' log directory");
+    let err = std::fs::File::create(log.with_extension("err")).expect("client log");
+    ChildGuard(
+        Command::new(py)
+            .arg(workspace().join("tests/python/foxglove_client.py"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(err)
+            .spawn()
+            .expect("the client starts"),
+    )
+}
+
+/// Waits for a reading client to end (the server closed), and reads its report.
+fn report_of(mut c: ChildGuard, out: &Path) -> serde_json::Value {
+    let t0 = Instant::now();
+    loop {
+        if let Some(st) = c.0.try_wait().expect("wait") {
+            let err = std::fs::read_to_string(out.with_extension("err")).unwrap_or_default();
+            assert!(st.success(), "the client failed: {st}\n{err}");
+            break;
+        }
+        assert!(t0.elapsed() < WATCHDOG, "the client did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let text = std::fs::read_to_string(out).expect("the client's report");
+    serde_json::from_str(&text).expect("JSON")
+}
+
+/// The live view's report of the client subscribed to `n` topics.
+fn served(live: &serde_json::Value, n: usize) -> &serde_json::Value {
+    live["clients"]
+        .as_array()
+        .expect("clients")
+        .iter()
+        .find(|c| c["topics"].as_array().is_some_and(|t| t.len() == n))
+        .unwrap_or_else(|| panic!("no client subscribed to {n} topics: {live}"))
+}
+
+/// `queued = sent + dropped + unsent`, for every client.
+fn accounted(live: &serde_json::Value) {
+    for c in live["clients"].as_array().expect("clients") {
+        let n = |k: &str| c[k].as_u64().unwrap_or_else(|| panic!("{k} in {c}"));
+        assert_eq!(n("queued"), n("sent") + n("dropped") + n("unsent"), "{c}");
+    }
+}
+
+/// Checks a reading client's report against the recording: every message it received has
+/// the recording's bytes and decodes to the recording's values.
+fn same_as_recorded(report: &serde_json::Value, topic: &str) -> u64 {
+    let t = &report["topics"][topic];
+    let received = t["received"].as_u64().expect("received");
+    assert_eq!(t["same_bytes"].as_u64(), Some(received), "{topic}: {t}");
+    assert_eq!(t["same_values"].as_u64(), Some(received), "{topic}: {t}");
+    assert!(t["first_difference"].is_null(), "{topic}: {t}");
+    received
+}
+
+fn path(p: PathBuf) -> String {
+    p.to_str().expect("utf-8 path").to_string()
+}
+
+#[test]
+fn a_live_lockstep_run_serves_what_it_records_and_a_stalled_client_changes_nothing() {
+    let Some(py) = python() else { return };
+    let id = run_id("live-lockstep");
+    let url = format!("ws://127.0.0.1:{}", free_port());
+    let addr = url.trim_start_matches("ws://").to_string();
+    let out = test_logs().join(format!("{id}-client.json"));
+    let rec = path(test_logs().join(format!("{id}.mcap")));
+    let reader = client(
+        &py,
+        &out,
+        &[
+            &url,
+            "--subscribe",
+            "/plant/truth,/tf",
+            "--out",
+            &path(out.clone()),
+            "--recording",
+            &rec,
+        ],
+    );
+    let stalled = test_logs().join(format!("{id}-stalled.json"));
+    let _stalled = client(&py, &stalled, &[&url, "--stall"]);
+    // Simulated time starts once both clients have subscribed.
+    let j = e2e::start_json(
+        "paper-a-sensors.toml",
+        &id,
+        &["--live", &addr, "--live-clients", "2"],
+        WATCHDOG,
+    );
+    // The flight is the one without a viewer, to the bit.
+    assert_eq!(j["truth_digest"], pinned_digest("paper-a-sensors"), "{j}");
+    assert_eq!(j["recording_complete"], true);
+    let live = &j["live"];
+    assert_eq!(live["clients"].as_array().map(Vec::len), Some(2), "{live}");
+    accounted(live);
+    // The stalled client could not take the run: its drops are counted.
+    let s = served(live, live_channels(live));
+    assert!(s["dropped"].as_u64().unwrap_or(0) > 0, "{s}");
+
+    let r = report_of(reader, &out);
+    let truth = same_as_recorded(&r, "/plant/truth");
+    let tf = same_as_recorded(&r, "/tf");
+    assert!(truth >= 1000, "{r}");
+    assert!(tf >= 100, "{r}");
+    // What the server says it sent this client is what the client read (messages and time
+    // messages); what it dropped is what the client is missing from the recording.
+    let c = served(live, 2);
+    let sent = c["sent"].as_u64().expect("sent");
+    let dropped = c["dropped"].as_u64().expect("dropped");
+    let time = r["time_messages"].as_u64().expect("time messages");
+    assert_eq!(sent, truth + tf + time, "{c}\n{r}");
+    let recorded = r["topics"]["/plant/truth"]["recorded"]
+        .as_u64()
+        .unwrap_or(0)
+        + r["topics"]["/tf"]["recorded"].as_u64().unwrap_or(0);
+    assert!(truth + tf + dropped >= recorded, "{c}\n{r}");
+    if dropped == 0 {
+        assert_eq!(truth + tf, recorded, "{r}");
+    }
+    eprintln!(
+        "live lockstep: realtime factor {:.1}, reader {truth} truth + {tf} tf, stalled client dropped {}",
+        j["realtime_factor"].as_f64().unwrap_or(0.0),
+        s["dropped"]
+    );
+}
+
+/// The number of channels the stalled client subscribed to (all of them).
+fn live_channels(live: &serde_json::Value) -> usize {
+    live["clients"]
+        .as_array()
+        .expect("clients")
+        .iter()
+        .filter_map(|c| c["topics"].as_array().map(Vec::len))
+        .max()
+        .unwrap_or(0)
+}
+
+#[test]
+fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
+    let Some(py) = python() else { return };
+    let _rt = e2e::realtime_lock();
+    let id = run_id("live-attach");
+    let mut run = e2e::spawn_start(
+        "paper-a.toml",
+        &[
+            "--run-id",
+            &id,
+            "--mode",
+            "realtime",
+            "--output-dir",
+            &path(test_logs()),
+        ],
+    );
+    e2e::wait_flying(&id, Duration::from_millis(300));
+    let addr = format!("127.0.0.1:{}", free_port());
+    let live_report = test_logs().join(format!("{id}-live.json"));
+    let server = ChildGuard(
+        Command::new(e2e::bin("recorder"))
+            .args(["live", "--run", &id, &addr, "--report"])
+            .arg(&live_report)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("recorder live starts"),
+    );
+    let out = test_logs().join(format!("{id}-client.json"));
+    let reader = client(
+        &py,
+        &out,
+        &[
+            &format!("ws://{addr}"),
+            "--subscribe",
+            "/plant/truth,/estimator/state",
+            "--out",
+            &path(out.clone()),
+            "--recording",
+            &path(test_logs().join(format!("{id}.mcap"))),
+        ],
+    );
+    // The run flies to its end; `recorder live` ends with it, closing its clients.
+    let t0 = Instant::now();
+    while run.0.try_wait().expect("wait").is_none() {
+        assert!(t0.elapsed() < WATCHDOG, "the run did not end");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let r = report_of(reader, &out);
+    let mut server = server;
+    let st = server.0.wait().expect("recorder live ends");
+    assert!(st.success(), "recorder live: {st}");
+    let truth = same_as_recorded(&r, "/plant/truth");
+    let state = same_as_recorded(&r, "/estimator/state");
+    assert!(truth >= 1000 && state >= 1000, "{r}");
+    let live: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&live_report).expect("the live report"))
+            .expect("JSON");
+    accounted(&live);
+    e2e::assert_no_resources(&id);
+}
