@@ -70,7 +70,7 @@ impl Proc {
             .spawn()
             .with_context(|| {
                 format!(
-                    "starting {} (build the workspace first: cargo build --release)",
+                    "starting {} (the services are started from beside the launcher: cargo build --release, or cargo install --path launcher)",
                     bin.display()
                 )
             })?;

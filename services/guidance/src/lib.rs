@@ -10,6 +10,7 @@
 //! - [`node`]: the service loop with its wall-clock budget.
 //! - [`solve`]: `guidance solve`, one cold solve.
 
+pub mod cli;
 pub mod model;
 pub mod node;
 pub mod solve;

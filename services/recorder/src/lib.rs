@@ -8,6 +8,7 @@
 //! - [`read`]: decoding a recording's messages, CDR or JSON.
 //! - [`diff`]: two recordings compared message by message.
 
+pub mod cli;
 pub mod diff;
 pub mod live;
 pub mod node;

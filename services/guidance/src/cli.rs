@@ -1,5 +1,6 @@
-//! `guidance`: the NMPC guidance process (`guidance --run-id ID --scenario FILE`, as the
-//! launcher starts it), or one cold solve (`guidance solve <scenario.toml>`).
+//! The `guidance` command: the NMPC guidance process (`guidance --run-id ID --scenario FILE`,
+//! as the launcher starts it), or one cold solve (`guidance solve <scenario.toml>`). Its
+//! binary lives in the launcher's package, so one `cargo install` installs the stack.
 
 use clap::Parser;
 
@@ -8,14 +9,15 @@ use clap::Parser;
 #[command(name = "guidance", about)]
 enum Cli {
     /// Solve (23)-(28) once, cold, from the scenario's initial state (or --state).
-    Solve(guidance::solve::SolveArgs),
+    Solve(crate::solve::SolveArgs),
 }
 
-fn main() -> std::process::ExitCode {
+/// The `guidance` binary's `main`.
+pub fn main() -> std::process::ExitCode {
     if std::env::args().nth(1).as_deref() == Some("solve") {
         runtime::init_logging();
         let Cli::Solve(a) = Cli::parse();
-        return match guidance::solve::solve(&a) {
+        return match crate::solve::solve(&a) {
             Ok(true) => std::process::ExitCode::SUCCESS,
             Ok(false) => std::process::ExitCode::from(1),
             Err(e) => {
@@ -25,5 +27,5 @@ fn main() -> std::process::ExitCode {
         };
     }
     let args = runtime::ServiceArgs::from_env();
-    runtime::main_with("guidance", || guidance::node::run(&args))
+    runtime::main_with("guidance", || crate::node::run(&args))
 }

@@ -1,4 +1,5 @@
-//! `recorder --run-id ID [--output FILE] [--live [ADDR]] [--scenario FILE]`: records a run
+//! The `recorder` command (its binary lives in the launcher's package, so one `cargo install`
+//! installs the stack). `recorder --run-id ID [--output FILE] [--live [ADDR]] [--scenario FILE]`: records a run
 //! and/or serves it live (the launcher starts it this way). `recorder attach [--run ID]
 //! [--output FILE]`: joins a running system, records from then on, and closes the file on
 //! Ctrl-C or when the run ends. `recorder live [--run ID] [ADDR]`: joins a running system
@@ -20,7 +21,7 @@ struct Args {
     #[arg(long)]
     output: Option<PathBuf>,
     /// Serve the run live to Foxglove WebSocket clients, on ADDR (default 127.0.0.1:8765).
-    #[arg(long, num_args = 0..=1, default_missing_value = recorder::live::DEFAULT_ADDR)]
+    #[arg(long, num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
     live: Option<String>,
     /// Where to write what the live view served, as JSON, when it ends.
     #[arg(long)]
@@ -37,7 +38,7 @@ struct Args {
     mode: Option<String>,
     /// How the wire types' messages are written.
     #[arg(long, value_enum, default_value_t)]
-    encoding: recorder::node::Encoding,
+    encoding: crate::node::Encoding,
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -66,7 +67,7 @@ fn run(a: &Args) -> Result<()> {
     let mut file = a
         .output
         .as_ref()
-        .map(|path| recorder::sink::Sink::create(path, true, &meta))
+        .map(|path| crate::sink::Sink::create(path, true, &meta))
         .transpose()?;
     if let (Some(sink), Some(bytes)) = (&mut file, attachment) {
         sink.attach("scenario.toml", "application/toml", &bytes)?;
@@ -74,15 +75,15 @@ fn run(a: &Args) -> Result<()> {
     let live = a
         .live
         .as_deref()
-        .map(recorder::live::LiveBuilder::bind)
+        .map(crate::live::LiveBuilder::bind)
         .transpose()?;
-    let report = recorder::node::record(
+    let report = crate::node::record(
         &a.run_id,
-        recorder::node::Outputs::new(file, live)?,
-        recorder::node::Options {
+        crate::node::Outputs::new(file, live)?,
+        crate::node::Options {
             guidance,
             vehicle,
-            until: recorder::node::Until::Stopped,
+            until: crate::node::Until::Stopped,
             encoding: a.encoding,
             live_clients: a.live_clients,
         },
@@ -92,7 +93,7 @@ fn run(a: &Args) -> Result<()> {
 
 /// Logs what the live view served, and writes it as JSON to `path`.
 fn write_report(
-    report: Option<&recorder::live::LiveReport>,
+    report: Option<&crate::live::LiveReport>,
     path: Option<&std::path::Path>,
 ) -> Result<()> {
     let Some(r) = report else { return Ok(()) };
@@ -126,7 +127,7 @@ struct AttachArgs {
     output: Option<PathBuf>,
     /// How the wire types' messages are written.
     #[arg(long, value_enum, default_value_t)]
-    encoding: recorder::node::Encoding,
+    encoding: crate::node::Encoding,
 }
 
 /// `recorder live`: join a running system and serve it to Foxglove.
@@ -137,11 +138,11 @@ struct LiveArgs {
     #[arg(long)]
     run: Option<String>,
     /// The address to listen on.
-    #[arg(default_value = recorder::live::DEFAULT_ADDR)]
+    #[arg(default_value = crate::live::DEFAULT_ADDR)]
     addr: String,
     /// How the wire types' messages are served.
     #[arg(long, value_enum, default_value_t)]
-    encoding: recorder::node::Encoding,
+    encoding: crate::node::Encoding,
     /// Where to write what the live view served, as JSON, when it ends.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -149,15 +150,15 @@ struct LiveArgs {
 
 fn live(a: &LiveArgs) -> Result<()> {
     let run = choose_run(a.run.as_deref())?;
-    let live = recorder::live::LiveBuilder::bind(&a.addr)?;
+    let live = crate::live::LiveBuilder::bind(&a.addr)?;
     tracing::info!("recorder: serving run {run} live on ws://{}", a.addr);
-    let report = recorder::node::record(
+    let report = crate::node::record(
         &run,
-        recorder::node::Outputs::new(None, Some(live))?,
-        recorder::node::Options {
+        crate::node::Outputs::new(None, Some(live))?,
+        crate::node::Options {
             guidance: true,
             vehicle: None,
-            until: recorder::node::Until::RunEnds,
+            until: crate::node::Until::RunEnds,
             encoding: a.encoding,
             live_clients: 0,
         },
@@ -207,14 +208,14 @@ fn attach(a: &AttachArgs) -> Result<()> {
         output.display()
     );
     // An attached recorder starts mid-stream: the first sequence number of a topic is no gap.
-    let sink = recorder::sink::Sink::create(&output, false, &meta)?;
-    recorder::node::record(
+    let sink = crate::sink::Sink::create(&output, false, &meta)?;
+    crate::node::record(
         &run,
-        recorder::node::Outputs::new(Some(sink), None)?,
-        recorder::node::Options {
+        crate::node::Outputs::new(Some(sink), None)?,
+        crate::node::Options {
             guidance: true,
             vehicle: None,
-            until: recorder::node::Until::RunEnds,
+            until: crate::node::Until::RunEnds,
             encoding: a.encoding,
             live_clients: 0,
         },
@@ -231,7 +232,8 @@ fn list(runs: &[String]) -> String {
     }
 }
 
-fn main() -> std::process::ExitCode {
+/// The `recorder` binary's `main`.
+pub fn main() -> std::process::ExitCode {
     match std::env::args().nth(1).as_deref() {
         Some("attach") => {
             let a = AttachArgs::parse_from(std::env::args().skip(1));
