@@ -74,6 +74,9 @@ enum Command {
     /// run again without its faults; time to detect, time to the fallback, worst deviation
     /// from the clean flight, messages lost.
     FaultTable(fault_table::FaultTableArgs),
+    /// Print the Python module of the wire types (`python/flightstack/wire.py`): ctypes
+    /// structures generated from `ipc-types`, and the topic table.
+    PythonTypes,
     /// Spin until killed (the competing load of `timing`).
     #[command(hide = true)]
     Busy,
@@ -143,6 +146,13 @@ fn main() -> ExitCode {
         Command::Replay(a) => replay::replay(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::FaultTable(a) => fault_table::fault_table(&a),
+        Command::PythonTypes => match recorder::pytypes::python_module() {
+            Ok(m) => {
+                print!("{m}");
+                Ok(exit::OK)
+            }
+            Err(e) => Err(Failure::failed(e)),
+        },
         Command::Busy => Ok(timing::busy()),
         Command::Probe(a) => Ok(probe::probe(&a)),
     };

@@ -12,6 +12,7 @@ pub mod cli;
 pub mod diff;
 pub mod live;
 pub mod node;
+pub mod pytypes;
 pub mod read;
 pub mod schema;
 pub mod sink;
