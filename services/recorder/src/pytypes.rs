@@ -289,13 +289,12 @@ fn flipped(v: &Value, f: &Format) -> Option<Value> {
     })
 }
 
-/// [`leaf_offsets`] of every wire type of the topic table, by iceoryx2 type name, with its
-/// size.
-pub fn all_leaf_offsets() -> Result<Vec<(&'static str, usize, Vec<(String, usize)>)>, String> {
-    struct V(
-        Vec<(&'static str, usize, Vec<(String, usize)>)>,
-        Option<String>,
-    );
+/// One wire type's layout: its iceoryx2 type name, its size, its scalars' offsets.
+pub type Layout = (&'static str, usize, Vec<(String, usize)>);
+
+/// [`leaf_offsets`] of every wire type of the topic table.
+pub fn all_leaf_offsets() -> Result<Vec<Layout>, String> {
+    struct V(Vec<Layout>, Option<String>);
     impl TopicVisitor for V {
         type Error = String;
         fn visit<T: Payload>(&mut self, _: Topic) -> Result<(), String> {
