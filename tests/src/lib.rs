@@ -502,3 +502,23 @@ pub fn free_port() -> u16 {
         .expect("a free port")
         .port()
 }
+
+/// Flattens nested arrays (ROS 2 has no arrays of arrays: the definition flattens them).
+pub fn ros2_flat(v: &serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => {
+            serde_json::Value::Object(m.iter().map(|(k, v)| (k.clone(), ros2_flat(v))).collect())
+        }
+        serde_json::Value::Array(a) if a.iter().any(serde_json::Value::is_array) => {
+            serde_json::Value::Array(
+                a.iter()
+                    .flat_map(|x| match ros2_flat(x) {
+                        serde_json::Value::Array(inner) => inner,
+                        other => vec![other],
+                    })
+                    .collect(),
+            )
+        }
+        other => other.clone(),
+    }
+}

@@ -165,26 +165,6 @@ fn cdr_and_json_recordings_of_one_lockstep_run_hold_the_same_values() {
     );
 }
 
-/// Flattens nested arrays (ROS 2 has no arrays of arrays: the definition flattens them).
-fn flat(v: &serde_json::Value) -> serde_json::Value {
-    match v {
-        serde_json::Value::Object(m) => {
-            serde_json::Value::Object(m.iter().map(|(k, v)| (k.clone(), flat(v))).collect())
-        }
-        serde_json::Value::Array(a) if a.iter().any(serde_json::Value::is_array) => {
-            serde_json::Value::Array(
-                a.iter()
-                    .flat_map(|x| match flat(x) {
-                        serde_json::Value::Array(inner) => inner,
-                        other => vec![other],
-                    })
-                    .collect(),
-            )
-        }
-        other => other.clone(),
-    }
-}
-
 #[test]
 fn python_decodes_the_cdr_recording_from_its_schemas_alone() {
     let Some(py) = e2e::python_with(&["mcap", "mcap_ros2.decoder"]) else {
@@ -222,7 +202,10 @@ fn python_decodes_the_cdr_recording_from_its_schemas_alone() {
             .push(v["message"].clone());
     }
     for t in topics {
-        let ours: Vec<serde_json::Value> = e2e::recorded(&bytes, t).iter().map(flat).collect();
+        let ours: Vec<serde_json::Value> = e2e::recorded(&bytes, t)
+            .iter()
+            .map(e2e::ros2_flat)
+            .collect();
         let theirs = from_python.get(t).cloned().unwrap_or_default();
         assert!(
             !ours.is_empty() || t == "/commander/setpoint",

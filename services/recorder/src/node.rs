@@ -9,7 +9,7 @@ use crate::live::{Live, LiveBuilder, LiveReport};
 use crate::sink::{Schema, Sink};
 use anyhow::Result;
 use iceoryx2::prelude::ZeroCopySend;
-use ipc_types::{Payload, ServiceId, Topic, TopicVisitor, Truth, service_state};
+use ipc_types::{Payload, Plan, Reference, ServiceId, Topic, TopicVisitor, Truth, service_state};
 use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -302,6 +302,35 @@ fn frame_transform(t: &Truth) -> Option<FrameTransform> {
     })
 }
 
+/// The rotors' spin rates and thrusts with their bounds, for a plot (JSON, 100 Hz).
+#[derive(Serialize)]
+struct RotorSpin {
+    timestamp: Time,
+    spin_radps: [f64; 4],
+    spin_min_radps: f64,
+    spin_max_radps: f64,
+    thrust_n: [f64; 4],
+    thrust_min_n: f64,
+    thrust_max_n: f64,
+}
+
+fn rotor_spin(v: &scenario::VehicleConfig, t: &Truth) -> Option<RotorSpin> {
+    let ns = t.header.sim_time_ns;
+    if !ns.is_multiple_of(10_000_000) {
+        return None;
+    }
+    let l = v.rotor_limits();
+    Some(RotorSpin {
+        timestamp: Time::of(ns),
+        spin_radps: t.spin_radps,
+        spin_min_radps: l.spin_radps.0,
+        spin_max_radps: l.spin_radps.1,
+        thrust_n: t.rotor_thrust_n,
+        thrust_min_n: l.thrust_n.0,
+        thrust_max_n: l.thrust_n.1,
+    })
+}
+
 /// A derived channel: topic, schema name, schema, function.
 type Derived<T> = (&'static str, &'static str, serde_json::Value, Derive<T>);
 
@@ -315,6 +344,12 @@ fn truth_views(vehicle: Option<scenario::VehicleConfig>) -> Vec<Derived<Truth>> 
         json_view(frame_transform),
     )];
     if let Some(p) = vehicle {
+        v.push((
+            "/rotors/spin",
+            "flightstack.RotorSpin",
+            crate::schema::rotor_spin_schema(),
+            json_view(move |t: &Truth| rotor_spin(&p, t)),
+        ));
         v.push((
             "/rotors",
             "foxglove.SceneUpdate",
@@ -363,10 +398,31 @@ struct SceneEntity {
     cubes: [(); 0],
     spheres: [(); 0],
     cylinders: [(); 0],
-    lines: [(); 0],
+    lines: Vec<Line>,
     triangles: [(); 0],
     texts: [(); 0],
     models: [(); 0],
+}
+
+/// Foxglove's `Point3`.
+#[derive(Serialize)]
+struct Point3 {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+/// Foxglove's `LinePrimitive`, a line strip (type 0) with one colour.
+#[derive(Serialize)]
+struct Line {
+    r#type: u32,
+    pose: Pose,
+    thickness: f64,
+    scale_invariant: bool,
+    points: Vec<Point3>,
+    color: Color,
+    colors: [(); 0],
+    indices: [(); 0],
 }
 
 /// Foxglove's `SceneUpdate`.
@@ -437,12 +493,132 @@ fn rotor_arrows(v: &scenario::VehicleConfig, t: &Truth) -> Option<SceneUpdate> {
             cubes: [],
             spheres: [],
             cylinders: [],
-            lines: [],
+            lines: Vec::new(),
             triangles: [],
             texts: [],
             models: [],
         }],
     })
+}
+
+/// One entity of a `foxglove.SceneUpdate` in the world frame: a line strip through
+/// `points`, in `color`.
+fn world_path(ns: u64, id: &'static str, points: Vec<Point3>, color: Color) -> SceneUpdate {
+    let identity = Pose {
+        position: Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+        },
+        orientation: Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        },
+    };
+    SceneUpdate {
+        deletions: [],
+        entities: [SceneEntity {
+            timestamp: Time::of(ns),
+            frame_id: "world",
+            id,
+            lifetime: Time { sec: 0, nsec: 0 },
+            frame_locked: false,
+            metadata: [],
+            arrows: Vec::new(),
+            cubes: [],
+            spheres: [],
+            cylinders: [],
+            lines: vec![Line {
+                r#type: 0,
+                pose: identity,
+                thickness: 0.02,
+                scale_invariant: false,
+                points,
+                color,
+                colors: [],
+                indices: [],
+            }],
+            triangles: [],
+            texts: [],
+            models: [],
+        }],
+    }
+}
+
+/// The plan's predicted positions r_j (x_pred rows 0-2) as a path, at each plan.
+fn plan_path(p: &Plan) -> Option<SceneUpdate> {
+    let n = (p.horizon as usize).min(p.x_pred.len());
+    if n == 0 {
+        return None;
+    }
+    let points = p.x_pred[..n]
+        .iter()
+        .map(|x| Point3 {
+            x: x[0],
+            y: x[1],
+            z: x[2],
+        })
+        .collect();
+    let green = Color {
+        r: 0.1,
+        g: 0.8,
+        b: 0.2,
+        a: 1.0,
+    };
+    Some(world_path(p.header.sim_time_ns, "plan", points, green))
+}
+
+/// The reference position (seed 002's trajectories) as a short path: from where it is to
+/// where its velocity takes it in 0.2 s, at 100 Hz.
+fn reference_path(r: &Reference) -> Option<SceneUpdate> {
+    let ns = r.header.sim_time_ns;
+    if !ns.is_multiple_of(10_000_000) {
+        return None;
+    }
+    let (p, v) = (r.pos_g_m, r.vel_g_mps);
+    let points = [0.0, 0.2]
+        .into_iter()
+        .map(|dt| Point3 {
+            x: p[0] + v[0] * dt,
+            y: p[1] + v[1] * dt,
+            z: p[2] + v[2] * dt,
+        })
+        .collect();
+    let blue = Color {
+        r: 0.2,
+        g: 0.4,
+        b: 1.0,
+        a: 1.0,
+    };
+    Some(world_path(ns, "reference", points, blue))
+}
+
+/// The views derived from the other topics: the plan's path, the reference's.
+struct OtherViews {
+    plan: Option<Vec<Derived<Plan>>>,
+    reference: Option<Vec<Derived<Reference>>>,
+}
+
+impl OtherViews {
+    fn new() -> Self {
+        let scene = || crate::schema::scene_update_schema();
+        Self {
+            plan: Some(vec![(
+                "/plan/path",
+                "foxglove.SceneUpdate",
+                scene(),
+                json_view(plan_path),
+            )]),
+            reference: Some(vec![(
+                "/reference/path",
+                "foxglove.SceneUpdate",
+                scene(),
+                json_view(reference_path),
+            )]),
+        }
+    }
 }
 
 /// Adds a source for every topic of the table it does not skip.
@@ -451,6 +627,8 @@ struct Topics<'a, S: Fn(Topic) -> bool> {
     out: &'a mut Outputs,
     /// The views derived from `plant/truth`, taken by its source.
     truth_views: Option<Vec<Derived<Truth>>>,
+    /// The views of the plan and the reference, taken by theirs.
+    other_views: OtherViews,
     sources: Vec<Box<dyn Source>>,
     skip: S,
     encoding: Encoding,
@@ -464,10 +642,15 @@ impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
             return Ok(());
         }
         // The truth's views, when T is the truth.
-        let views = (&mut self.truth_views as &mut dyn std::any::Any)
-            .downcast_mut::<Option<Vec<Derived<T>>>>()
-            .and_then(Option::take)
-            .unwrap_or_default();
+        let views = [
+            &mut self.truth_views as &mut dyn std::any::Any,
+            &mut self.other_views.plan,
+            &mut self.other_views.reference,
+        ]
+        .into_iter()
+        .find_map(|v| v.downcast_mut::<Option<Vec<Derived<T>>>>())
+        .and_then(Option::take)
+        .unwrap_or_default();
         self.sources
             .push(add::<T>(self.bus, self.out, topic, views, self.encoding)?);
         Ok(())
@@ -578,6 +761,7 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         bus: &bus,
         out: &mut out,
         truth_views: Some(truth_views(vehicle)),
+        other_views: OtherViews::new(),
         sources: Vec::new(),
         encoding,
         // A run's recorder knows its vehicle: the topics its kind does not have (a battery,

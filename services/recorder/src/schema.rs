@@ -181,8 +181,23 @@ pub fn frame_transform_schema() -> Value {
     })
 }
 
+/// The JSON Schema of the `/rotors/spin` view: spin rates and thrusts with their bounds.
+pub fn rotor_spin_schema() -> Value {
+    let num = json!({"type": "number"});
+    let four = json!({"type": "array", "items": num, "minItems": 4, "maxItems": 4});
+    json!({
+        "title": "flightstack.RotorSpin",
+        "type": "object",
+        "properties": {
+            "timestamp": {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}},
+            "spin_radps": four, "spin_min_radps": num, "spin_max_radps": num,
+            "thrust_n": four, "thrust_min_n": num, "thrust_max_n": num
+        }
+    })
+}
+
 /// A JSON Schema of Foxglove's `foxglove.SceneUpdate`, for the parts the recorder writes
-/// (entities with arrows).
+/// (entities with arrows and line strips).
 pub fn scene_update_schema() -> Value {
     let num = json!({"type": "number"});
     let vec3 = json!({"type": "object", "properties": {"x": num, "y": num, "z": num}});
@@ -193,6 +208,14 @@ pub fn scene_update_schema() -> Value {
         "shaft_length": num, "shaft_diameter": num, "head_length": num, "head_diameter": num,
         "color": {"type": "object", "properties": {"r": num, "g": num, "b": num, "a": num}}
     }});
+    let color = json!({"type": "object", "properties": {"r": num, "g": num, "b": num, "a": num}});
+    let line = json!({"type": "object", "properties": {
+        "type": {"type": "integer"},
+        "pose": {"type": "object", "properties": {"position": vec3, "orientation": quat}},
+        "thickness": num, "scale_invariant": {"type": "boolean"},
+        "points": {"type": "array", "items": vec3},
+        "color": color, "colors": {"type": "array"}, "indices": {"type": "array"}
+    }});
     json!({
         "title": "foxglove.SceneUpdate",
         "type": "object",
@@ -201,7 +224,8 @@ pub fn scene_update_schema() -> Value {
             "entities": {"type": "array", "items": {"type": "object", "properties": {
                 "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
                 "lifetime": time, "frame_locked": {"type": "boolean"}, "metadata": {"type": "array"},
-                "arrows": {"type": "array", "items": arrow}
+                "arrows": {"type": "array", "items": arrow},
+                "lines": {"type": "array", "items": line}
             }}}
         }
     })
