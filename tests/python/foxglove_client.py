@@ -28,20 +28,11 @@ from mcap.records import Schema
 from mcap_ros2.decoder import DecoderFactory
 from websockets.sync.client import connect
 
+from decode_ros2 import plain
+
 SUBPROTOCOL = "foxglove.websocket.v1"
 OP_MESSAGE_DATA = 0x01
 OP_TIME = 0x02
-
-
-def plain(v):
-    """A decoded ROS 2 message as dicts, lists and numbers."""
-    if hasattr(v, "__slots__"):
-        return {k: plain(getattr(v, k)) for k in v.__slots__}
-    if isinstance(v, (bytes, bytearray)):
-        return list(v)
-    if isinstance(v, (list, tuple)) or type(v).__name__ == "ndarray":
-        return [plain(x) for x in v]
-    return v
 
 
 def decoder(channel):

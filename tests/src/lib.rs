@@ -522,3 +522,39 @@ pub fn ros2_flat(v: &serde_json::Value) -> serde_json::Value {
         other => other.clone(),
     }
 }
+
+/// Starts `launcher start paper-a.toml --mode realtime` as run `id`, recorded into the tests'
+/// log directory, in the background: a live system for a test to join from outside.
+pub fn spawn_realtime_paper_a(id: &str) -> ChildGuard {
+    let logs = test_logs();
+    spawn_start(
+        "paper-a.toml",
+        &[
+            "--run-id",
+            id,
+            "--mode",
+            "realtime",
+            "--output-dir",
+            logs.to_str().expect("a UTF-8 path"),
+        ],
+    )
+}
+
+/// Waits for `child` to exit, at most `watchdog`.
+pub fn wait_child(
+    child: &mut ChildGuard,
+    watchdog: Duration,
+    what: &str,
+) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(st) = child.0.try_wait().expect("wait") {
+            return st;
+        }
+        assert!(
+            t0.elapsed() < watchdog,
+            "{what} did not end within {watchdog:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

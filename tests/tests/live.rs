@@ -6,7 +6,7 @@
 use e2e::{ChildGuard, free_port, pinned_digest, run_id, test_logs, workspace};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(240);
 
@@ -32,16 +32,9 @@ fn client(py: &str, log: &Path, args: &[&str]) -> ChildGuard {
 
 /// Waits for a reading client to end (the server closed), and reads its report.
 fn report_of(mut c: ChildGuard, out: &Path) -> serde_json::Value {
-    let t0 = Instant::now();
-    loop {
-        if let Some(st) = c.0.try_wait().expect("wait") {
-            let err = std::fs::read_to_string(out.with_extension("err")).unwrap_or_default();
-            assert!(st.success(), "the client failed: {st}\n{err}");
-            break;
-        }
-        assert!(t0.elapsed() < WATCHDOG, "the client did not end");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let st = e2e::wait_child(&mut c, WATCHDOG, "the client");
+    let err = std::fs::read_to_string(out.with_extension("err")).unwrap_or_default();
+    assert!(st.success(), "the client failed: {st}\n{err}");
     let text = std::fs::read_to_string(out).expect("the client's report");
     serde_json::from_str(&text).expect("JSON")
 }
@@ -162,17 +155,7 @@ fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
     let Some(py) = python() else { return };
     let _rt = e2e::realtime_lock();
     let id = run_id("live-attach");
-    let mut run = e2e::spawn_start(
-        "paper-a.toml",
-        &[
-            "--run-id",
-            &id,
-            "--mode",
-            "realtime",
-            "--output-dir",
-            &path(test_logs()),
-        ],
-    );
+    let mut run = e2e::spawn_realtime_paper_a(&id);
     e2e::wait_flying(&id, Duration::from_millis(300));
     let addr = format!("127.0.0.1:{}", free_port());
     let live_report = test_logs().join(format!("{id}-live.json"));
@@ -201,11 +184,7 @@ fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
         ],
     );
     // The run flies to its end; `recorder live` ends with it, closing its clients.
-    let t0 = Instant::now();
-    while run.0.try_wait().expect("wait").is_none() {
-        assert!(t0.elapsed() < WATCHDOG, "the run did not end");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    e2e::wait_child(&mut run, WATCHDOG, "the run");
     let r = report_of(reader, &out);
     let mut server = server;
     let st = server.0.wait().expect("recorder live ends");

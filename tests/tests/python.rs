@@ -5,7 +5,7 @@
 use e2e::{ChildGuard, run_id, test_logs, workspace};
 use std::collections::BTreeMap;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
 
@@ -92,32 +92,11 @@ fn python_attached_to_a_live_run_reads_what_the_run_records() {
             .spawn()
             .expect("python starts"),
     );
-    let logs = test_logs();
-    let mut run = e2e::spawn_start(
-        "paper-a.toml",
-        &[
-            "--run-id",
-            &id,
-            "--mode",
-            "realtime",
-            "--output-dir",
-            logs.to_str().expect("utf-8"),
-        ],
-    );
-    let t0 = Instant::now();
+    let mut run = e2e::spawn_realtime_paper_a(&id);
     let mut reader = reader;
-    let st = loop {
-        if let Some(st) = reader.0.try_wait().expect("wait") {
-            break st;
-        }
-        assert!(t0.elapsed() < WATCHDOG, "the Python reader did not end");
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let st = e2e::wait_child(&mut reader, WATCHDOG, "the Python reader");
     assert!(st.success(), "the Python reader: {st}");
-    while run.0.try_wait().expect("wait").is_none() {
-        assert!(t0.elapsed() < WATCHDOG, "the run did not end");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    e2e::wait_child(&mut run, WATCHDOG, "the run");
     // The recording's truth, by sequence number, as bytes after the CDR header.
     let bytes = e2e::recording(&id);
     let recorded: BTreeMap<u64, Vec<u8>> = mcap::MessageStream::new(&bytes)

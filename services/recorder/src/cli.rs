@@ -155,15 +155,21 @@ fn live(a: &LiveArgs) -> Result<()> {
     let report = crate::node::record(
         &run,
         crate::node::Outputs::new(None, Some(live))?,
-        crate::node::Options {
-            guidance: true,
-            vehicle: None,
-            until: crate::node::Until::RunEnds,
-            encoding: a.encoding,
-            live_clients: 0,
-        },
+        attached(a.encoding),
     )?;
     write_report(report.as_ref(), a.report.as_deref())
+}
+
+/// How a recorder that joins a running system records: whatever it finds, until the run
+/// ends.
+fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
+    crate::node::Options {
+        guidance: true,
+        vehicle: None,
+        until: crate::node::Until::RunEnds,
+        encoding,
+        live_clients: 0,
+    }
 }
 
 /// The running system `wanted`, or the only one.
@@ -212,13 +218,7 @@ fn attach(a: &AttachArgs) -> Result<()> {
     crate::node::record(
         &run,
         crate::node::Outputs::new(Some(sink), None)?,
-        crate::node::Options {
-            guidance: true,
-            vehicle: None,
-            until: crate::node::Until::RunEnds,
-            encoding: a.encoding,
-            live_clients: 0,
-        },
+        attached(a.encoding),
     )?;
     tracing::info!("recorder: {} closed", output.display());
     Ok(())
