@@ -198,3 +198,27 @@ fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
     accounted(&live);
     e2e::assert_no_resources(&id);
 }
+
+#[test]
+fn a_live_address_that_cannot_be_served_is_refused_before_anything_starts() {
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").expect("a port");
+    let taken = taken.local_addr().expect("its address").to_string();
+    for (addr, reason) in [
+        ("127.0.0.1:99999", "not an address"),
+        ("no-such-host.invalid:1", "not an address"),
+        (taken.as_str(), "cannot listen there"),
+    ] {
+        let id = run_id("live-bad");
+        let out = e2e::start_output("paper-a.toml", &id, &["--live", addr], WATCHDOG);
+        assert_eq!(out.code, 2, "{addr}: {}", out.stderr);
+        assert!(
+            out.stderr.contains(&format!("--live {addr}")) && out.stderr.contains(reason),
+            "{addr}: {}",
+            out.stderr
+        );
+        assert!(
+            runtime::run_resources(&id).is_empty(),
+            "{addr}: the run started"
+        );
+    }
+}

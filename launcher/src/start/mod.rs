@@ -183,12 +183,34 @@ pub fn exit_code(summary: &Summary) -> u8 {
     }
 }
 
+/// `--live ADDR`: an address (`host:port`) this machine can listen on now.
+fn check_live_addr(addr: &str) -> Result<(), Failure> {
+    use std::net::ToSocketAddrs;
+    let resolved = addr
+        .to_socket_addrs()
+        .map_err(|e| {
+            Failure::bad(format!(
+                "--live {addr}: not an address to listen on (host:port): {e}"
+            ))
+        })?
+        .next()
+        .ok_or_else(|| Failure::bad(format!("--live {addr}: resolves to no address")))?;
+    // Taken now is taken for the recorder too; free now may still be taken by then (the
+    // recorder then fails, and the run with it).
+    std::net::TcpListener::bind(resolved)
+        .map(drop)
+        .map_err(|e| Failure::bad(format!("--live {addr}: cannot listen there: {e}")))
+}
+
 /// Loads the scenario, runs it and cleans up: the summary, or why no run could be made.
 pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary, Failure> {
     if !args.set.is_empty() && args.from.is_none() {
         return Err(Failure::bad(
             "--set changes a recorded scenario: it needs --from <recording>",
         ));
+    }
+    if let Some(addr) = &args.live {
+        check_live_addr(addr)?;
     }
     let (path, recorded_mode) = match (&args.scenario, &args.from) {
         (_, Some(rec)) => from_recording(rec, &args.set, &args.output_dir)?,

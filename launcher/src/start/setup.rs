@@ -374,6 +374,17 @@ impl Run {
                 );
             }
             check_alive(&mut self.procs)?;
+            // The recorder dying mid-flight leaves the flight going; before it is up, there is
+            // no run to make (a live address taken, a file that cannot be written).
+            if ids.contains(&ServiceId::Recorder)
+                && let Some(st) = self
+                    .procs
+                    .iter_mut()
+                    .find(|p| p.id == ServiceId::Recorder)
+                    .and_then(Proc::poll)
+            {
+                bail!("the recorder exited while starting, with {st} (its error is above)");
+            }
             if t0.elapsed() > limit {
                 bail!(
                     "services not ready after {} s: {:?}",
