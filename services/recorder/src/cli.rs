@@ -86,6 +86,7 @@ fn run(a: &Args) -> Result<()> {
             until: crate::node::Until::Stopped,
             encoding: a.encoding,
             live_clients: a.live_clients,
+            zenoh: None,
         },
     )?;
     write_report(report.as_ref(), a.live_report.as_deref())
@@ -128,6 +129,10 @@ struct AttachArgs {
     /// How the wire types' messages are written.
     #[arg(long, value_enum, default_value_t)]
     encoding: crate::node::Encoding,
+    /// Record a run on another host from Zenoh, through its bridge: the endpoint to connect
+    /// to (`tcp/10.0.0.1:7447`); repeatable.
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh: Vec<String>,
 }
 
 /// `recorder live`: join a running system and serve it to Foxglove.
@@ -162,6 +167,26 @@ fn live(a: &LiveArgs) -> Result<()> {
 
 /// How a recorder that joins a running system records: whatever it finds, until the run
 /// ends.
+/// The run whose truth arrives first on Zenoh (within 10 s).
+fn find_zenoh_run(link: &bridge::Link) -> Result<String> {
+    use zenoh::Wait as _;
+    let session = link.open()?;
+    let sub = session
+        .declare_subscriber("flightstack/*/plant/truth")
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing on zenoh: {e}"))?;
+    let sample = sub
+        .recv_timeout(std::time::Duration::from_secs(10))
+        .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?
+        .ok_or_else(|| anyhow::anyhow!("no run's plant/truth on zenoh within 10 s ({link:?})"))?;
+    let key = sample.key_expr().as_str().to_string();
+    let _ = session.close().wait();
+    key.strip_prefix("flightstack/")
+        .and_then(|k| k.strip_suffix("/plant/truth"))
+        .map(str::to_string)
+        .ok_or_else(|| anyhow::anyhow!("zenoh key {key} is not a flightstack one"))
+}
+
 fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
     crate::node::Options {
         guidance: true,
@@ -169,6 +194,7 @@ fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
         until: crate::node::Until::RunEnds,
         encoding,
         live_clients: 0,
+        zenoh: None,
     }
 }
 
@@ -196,7 +222,15 @@ fn choose_run(wanted: Option<&str>) -> Result<String> {
 }
 
 fn attach(a: &AttachArgs) -> Result<()> {
-    let run = choose_run(a.run.as_deref())?;
+    let link = (!a.zenoh.is_empty()).then(|| bridge::Link {
+        listen: Vec::new(),
+        connect: a.zenoh.clone(),
+    });
+    let run = match (&link, &a.run) {
+        (None, _) => choose_run(a.run.as_deref())?,
+        (Some(_), Some(r)) => r.clone(),
+        (Some(l), None) => find_zenoh_run(l)?,
+    };
     let output = a
         .output
         .clone()
@@ -218,7 +252,10 @@ fn attach(a: &AttachArgs) -> Result<()> {
     crate::node::record(
         &run,
         crate::node::Outputs::new(Some(sink), None)?,
-        attached(a.encoding),
+        crate::node::Options {
+            zenoh: link,
+            ..attached(a.encoding)
+        },
     )?;
     tracing::info!("recorder: {} closed", output.display());
     Ok(())

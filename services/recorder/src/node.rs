@@ -14,6 +14,7 @@ use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
+use zenoh::Wait as _;
 
 /// One recorded topic.
 trait Source {
@@ -187,8 +188,72 @@ impl Outputs {
     }
 }
 
+/// Where a recorded topic's messages come from: the run's shared memory, or Zenoh (a run on
+/// another host, through its bridge).
+trait Feed<T> {
+    /// Calls `f` on the next message, if there is one; returns whether there was.
+    fn next(&mut self, f: &mut dyn FnMut(&T) -> Result<()>) -> Result<bool>;
+    /// Publishers the topic has now (Zenoh: 1 while samples come).
+    fn publishers(&self) -> usize;
+}
+
+impl<T: Message> Feed<T> for Sub<T> {
+    fn next(&mut self, f: &mut dyn FnMut(&T) -> Result<()>) -> Result<bool> {
+        // Each message written from where it lies in shared memory.
+        match self.with_next(|m: &T| f(m))? {
+            Some(r) => r.map(|()| true),
+            None => Ok(false),
+        }
+    }
+
+    fn publishers(&self) -> usize {
+        Sub::publishers(self)
+    }
+}
+
+/// A topic of a run on another host, as its bridge exports it.
+struct ZenohFeed<T> {
+    topic: Topic,
+    sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    /// When the last sample came.
+    last: Option<Instant>,
+    /// Samples refused (another type or size than this build's).
+    refused: u64,
+    _t: std::marker::PhantomData<T>,
+}
+
+/// How long a Zenoh topic counts as published after its last sample.
+const ZENOH_SILENCE: Duration = Duration::from_secs(1);
+
+impl<T: Payload> Feed<T> for ZenohFeed<T> {
+    fn next(&mut self, f: &mut dyn FnMut(&T) -> Result<()>) -> Result<bool> {
+        while let Ok(Some(sample)) = self.sub.try_recv() {
+            let payload = sample.payload().to_bytes();
+            let attachment = sample.attachment().map(|a| a.to_bytes());
+            match bridge::accept::<T>(self.topic, &payload, attachment.as_deref()) {
+                Ok((m, _)) => {
+                    self.last = Some(Instant::now());
+                    f(&m)?;
+                    return Ok(true);
+                }
+                Err(r) => {
+                    if self.refused == 0 {
+                        tracing::warn!("recorder: refused from zenoh: {r}");
+                    }
+                    self.refused += 1;
+                }
+            }
+        }
+        Ok(false)
+    }
+
+    fn publishers(&self) -> usize {
+        usize::from(self.last.is_some_and(|t| t.elapsed() < ZENOH_SILENCE))
+    }
+}
+
 struct Typed<T: Message> {
-    sub: Sub<T>,
+    feed: Box<dyn Feed<T>>,
     channel: usize,
     encoding: Encoding,
     connected: bool,
@@ -200,12 +265,11 @@ struct Typed<T: Message> {
 
 impl<T: Message + Payload> Source for Typed<T> {
     fn drain(&mut self, out: &mut Outputs) -> Result<u64> {
-        let publishers = self.sub.publishers() > 0;
+        let publishers = self.feed.publishers() > 0;
         let mut n = 0;
         let (channel, encoding, derived) = (self.channel, self.encoding, &self.derived);
         let view = &mut self.view;
-        // Each message written from where it lies in shared memory.
-        while let Some(r) = self.sub.with_next(|m: &T| -> Result<()> {
+        while self.feed.next(&mut |m: &T| -> Result<()> {
             let h = *m.header();
             match encoding {
                 Encoding::Cdr => out.write_cdr(channel, h.seq, h.sim_time_ns, m.wire_bytes())?,
@@ -219,7 +283,6 @@ impl<T: Message + Payload> Source for Typed<T> {
             }
             Ok(())
         })? {
-            r?;
             n += 1;
         }
         // Connected from the first receive after a publisher existed.
@@ -232,7 +295,7 @@ impl<T: Message + Payload> Source for Typed<T> {
     }
 
     fn publishers(&self) -> usize {
-        self.sub.publishers()
+        self.feed.publishers()
     }
 }
 
@@ -622,8 +685,16 @@ impl OtherViews {
 }
 
 /// Adds a source for every topic of the table it does not skip.
+/// Where the recorder takes the run's topics from.
+enum Input<'a> {
+    /// The run's shared memory.
+    Shm(&'a Bus),
+    /// Zenoh, from the bridge of run `.1`.
+    Zenoh(&'a zenoh::Session, &'a str),
+}
+
 struct Topics<'a, S: Fn(Topic) -> bool> {
-    bus: &'a Bus,
+    input: Input<'a>,
     out: &'a mut Outputs,
     /// The views derived from `plant/truth`, taken by its source.
     truth_views: Option<Vec<Derived<Truth>>>,
@@ -651,14 +722,19 @@ impl<S: Fn(Topic) -> bool> TopicVisitor for Topics<'_, S> {
         .find_map(|v| v.downcast_mut::<Option<Vec<Derived<T>>>>())
         .and_then(Option::take)
         .unwrap_or_default();
-        self.sources
-            .push(add::<T>(self.bus, self.out, topic, views, self.encoding)?);
+        self.sources.push(add::<T>(
+            &self.input,
+            self.out,
+            topic,
+            views,
+            self.encoding,
+        )?);
         Ok(())
     }
 }
 
 fn add<T: Message + Payload>(
-    bus: &Bus,
+    input: &Input,
     sink: &mut Outputs,
     topic: Topic,
     derived: Vec<Derived<T>>,
@@ -669,7 +745,11 @@ fn add<T: Message + Payload>(
     let mut meta = BTreeMap::new();
     meta.insert("iceoryx2.type_name".into(), type_name.to_string());
     meta.insert("iceoryx2.payload_size".into(), size_of::<T>().to_string());
-    meta.insert("iceoryx2.service".into(), topic.service_name(bus.run_id()));
+    let run_id = match input {
+        Input::Shm(bus) => bus.run_id(),
+        Input::Zenoh(_, run) => run,
+    };
+    meta.insert("iceoryx2.service".into(), topic.service_name(run_id));
     let topic_name = format!("/{}", topic.path());
     let channel = match encoding {
         Encoding::Cdr => {
@@ -702,8 +782,25 @@ fn add<T: Message + Payload>(
         })
         .collect::<Result<Vec<_>>>()?;
 
+    let feed: Box<dyn Feed<T>> = match input {
+        Input::Shm(bus) => Box::new(bus.subscriber_unwoken::<T>(topic)?),
+        Input::Zenoh(session, run) => {
+            let key = bridge::key(run, topic);
+            let sub = session
+                .declare_subscriber(key.clone())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
+            Box::new(ZenohFeed::<T> {
+                topic,
+                sub,
+                last: None,
+                refused: 0,
+                _t: std::marker::PhantomData,
+            })
+        }
+    };
     Ok(Box::new(Typed {
-        sub: bus.subscriber_unwoken::<T>(topic)?,
+        feed,
         channel,
         encoding,
         connected: false,
@@ -728,7 +825,7 @@ pub enum Until {
 }
 
 /// What to record and how.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Options {
     /// The run has a guidance (its topics are waited for).
     pub guidance: bool,
@@ -741,6 +838,8 @@ pub struct Options {
     /// Live clients (subscribed to something) to wait for before the health says every
     /// input is connected: the launcher starts simulated time only then.
     pub live_clients: u32,
+    /// Record from Zenoh (the run's bridge on another host) instead of shared memory.
+    pub zenoh: Option<bridge::Link>,
 }
 
 /// Records run `run_id` into `out` (the file, the live view); returns what the live view
@@ -752,13 +851,35 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         until,
         encoding,
         live_clients,
+        zenoh,
     } = o;
     let stop = StopFlag::install()?;
-    let bus = Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?;
+    let (bus, session) = match &zenoh {
+        None => (
+            Some(Bus::new(
+                run_id,
+                ServiceId::Recorder.name(),
+                WaitMode::Poll,
+            )?),
+            None,
+        ),
+        Some(link) => {
+            anyhow::ensure!(
+                until == Until::RunEnds,
+                "a recorder over zenoh is an attached one"
+            );
+            (None, Some(link.open()?))
+        }
+    };
+    let input = match (&bus, &session) {
+        (Some(b), _) => Input::Shm(b),
+        (None, Some(s)) => Input::Zenoh(s, run_id),
+        (None, None) => anyhow::bail!("no input"),
+    };
     // Every topic of the table (plant/truth first), but the guidance's without guidance
     // and the recorder's own health.
     let mut topics = Topics {
-        bus: &bus,
+        input,
         out: &mut out,
         truth_views: Some(truth_views(vehicle)),
         other_views: OtherViews::new(),
@@ -777,9 +898,9 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
     let mut sources = topics.sources;
     out.serve(run_id)?;
     // An attached recorder is an observer: it reports no health (the run's recorder does).
-    let mut health = match until {
-        Until::Stopped => Some(bus.health(ServiceId::Recorder)?),
-        Until::RunEnds => None,
+    let mut health = match (until, &bus) {
+        (Until::Stopped, Some(bus)) => Some(bus.health(ServiceId::Recorder)?),
+        _ => None,
     };
     if let Some(h) = &mut health {
         h.counters().inputs_expected = sources.len() as u32 + live_clients;
