@@ -305,13 +305,7 @@ impl Live {
             if sub == 0 {
                 continue;
             }
-            let mut frame = Vec::with_capacity(13 + head.len() + body.len());
-            frame.push(MessageData::OPCODE);
-            frame.extend_from_slice(&(sub - 1).to_le_bytes());
-            frame.extend_from_slice(&time_ns.to_le_bytes());
-            frame.extend_from_slice(head);
-            frame.extend_from_slice(body);
-            c.push(frame);
+            c.push(message_data(sub - 1, time_ns, head, body));
         }
     }
 
@@ -367,6 +361,18 @@ impl Drop for Live {
             rt.shutdown_background();
         }
     }
+}
+
+/// The protocol's binary `messageData` (opcode, subscription id, log time, payload), the
+/// payload in two parts so it is copied once.
+fn message_data(sub: u32, time_ns: u64, head: &[u8], body: &[u8]) -> Vec<u8> {
+    let mut frame = Vec::with_capacity(13 + head.len() + body.len());
+    frame.push(MessageData::OPCODE);
+    frame.extend_from_slice(&sub.to_le_bytes());
+    frame.extend_from_slice(&time_ns.to_le_bytes());
+    frame.extend_from_slice(head);
+    frame.extend_from_slice(body);
+    frame
 }
 
 async fn accept(listener: tokio::net::TcpListener, shared: Arc<Shared>, tasks: Arc<AtomicUsize>) {
@@ -536,5 +542,48 @@ fn on_request(client: &Client, text: &str) {
         }
         Ok(_) => {}
         Err(e) => tracing::info!("live view: client {}: {e}", client.id),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The frame is the crate's own encoding of the message.
+    #[test]
+    fn message_data_is_the_protocols() {
+        let (head, body) = ([0u8, 1, 0, 0], [7u8, 8, 9]);
+        let crate_frame =
+            MessageData::new(42, 1_234_567, [&head[..], &body[..]].concat()).to_bytes();
+        assert_eq!(message_data(42, 1_234_567, &head, &body), crate_frame);
+    }
+
+    /// A full queue drops its oldest message, counted; the newest stays.
+    #[test]
+    fn a_full_queue_drops_the_oldest_and_counts() {
+        let c = Client {
+            id: 1,
+            addr: "127.0.0.1:1".parse().expect("an address"),
+            since: Instant::now(),
+            subs: Vec::new(),
+            queue: Mutex::new(VecDeque::new()),
+            wake: Notify::new(),
+            queued: AtomicU64::new(0),
+            sent: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+        };
+        for k in 0..QUEUE_MESSAGES + 5 {
+            c.push(vec![k as u8, (k >> 8) as u8]);
+        }
+        assert_eq!(c.dropped.load(Ordering::Relaxed), 5);
+        let q = c.queue();
+        assert_eq!(q.len(), QUEUE_MESSAGES);
+        assert_eq!(q.front(), Some(&vec![5u8, 0]));
+        let r = {
+            drop(q);
+            c.report(&[])
+        };
+        assert_eq!(r.queued, (QUEUE_MESSAGES + 5) as u64);
+        assert_eq!(r.unsent, QUEUE_MESSAGES as u64);
     }
 }
