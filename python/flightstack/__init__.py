@@ -110,16 +110,31 @@ class Run:
             present.append(topic)
         return present
 
-    def subscribe(self, topic, buffer=1024):
-        """A `Subscriber` of `topic`: `take()` returns every message queued since."""
-        service, payload = self._service(topic)
+    def subscribe(self, topic, buffer=1024, wait_s=5.0):
+        """A `Subscriber` of `topic`: `take()` returns every message queued since. Waits up
+        to `wait_s` for the topic to exist (a run that is still starting)."""
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                service, payload = self._service(topic)
+                break
+            except KeyError:
+                raise
+            except Exception:
+                if time.monotonic() > deadline:
+                    raise LookupError(
+                        f"run {self.id} has no topic {topic} (its service "
+                        f"{self.service_name(topic)} does not exist)"
+                    ) from None
+                time.sleep(0.02)
         sub = service.subscriber_builder().buffer_size(buffer).create()
         return Subscriber(sub, payload)
 
-    def iterate(self, topic, poll_s=0.001, timeout_s=None):
+    def iterate(self, topic, poll_s=0.001, timeout_s=None, wait_s=5.0):
         """Every message of `topic` from now on, each a ctypes structure (a copy), polling
-        every `poll_s`; ends after `timeout_s` without a message (never when None)."""
-        sub = self.subscribe(topic)
+        every `poll_s`; ends after `timeout_s` without a message (never when None). Waits up
+        to `wait_s` for the topic to exist."""
+        sub = self.subscribe(topic, wait_s=wait_s)
         last = time.monotonic()
         while True:
             got = sub.take()
