@@ -414,7 +414,9 @@ pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<Topi
     plan.check()?;
     let stop = StopFlag::install()?;
     let session = plan.link.open()?;
-    let bus = Bus::new(run_id, "bridge", WaitMode::Poll)?;
+    // Blocking waits whose timeouts the process's waker keeps (iceoryx2's own timed wait
+    // spins: 61% of a core for two 1 kHz topics, measured).
+    let bus = Bus::new(run_id, "bridge", WaitMode::BlockTimed)?;
     let mut b = Build {
         bus: &bus,
         session: &session,
@@ -432,8 +434,8 @@ pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<Topi
         plan.import.iter().map(|t| t.path()).collect::<Vec<_>>()
     );
     while !stop.is_set() {
-        // The first topic's event wakes the loop (the 1 kHz topic, listed first); every
-        // topic is then drained.
+        // The first topic's event wakes the loop (the 1 kHz topic, listed first), or the
+        // waker within 5 ms; every topic is then drained.
         carries[0].wait(Duration::from_millis(1))?;
         for c in &mut carries {
             c.pump()?;
