@@ -1,8 +1,9 @@
 //! The `recorder` command (its binary lives in the launcher's package, so one `cargo install`
 //! installs the stack). `recorder --run-id ID [--output FILE] [--live [ADDR]] [--scenario FILE]`: records a run
 //! and/or serves it live (the launcher starts it this way). `recorder attach [--run ID]
-//! [--output FILE]`: joins a running system, records from then on, and closes the file on
-//! Ctrl-C or when the run ends. `recorder live [--run ID] [ADDR]`: joins a running system
+//! [--output FILE] [--zenoh ENDPOINT]`: joins a running system (here, or on another host
+//! through its bridge), records from then on, and closes the file on Ctrl-C or when the run
+//! ends. `recorder live [--run ID] [ADDR]`: joins a running system
 //! and serves it to Foxglove until Ctrl-C or the run's end.
 
 use anyhow::Result;
