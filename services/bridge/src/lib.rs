@@ -20,7 +20,7 @@ use ipc_types::{
 use ipc_types::{Header, Payload, Topic, TopicVisitor};
 use runtime::corrupt::Corruptible;
 use runtime::{Bus, Delivery, Message, Pub, StopFlag, Sub, WaitMode};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 use zenoh::Wait;
 
 /// The key of `topic` of run `run_id` on Zenoh.
@@ -427,7 +427,7 @@ pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<Topi
     let mut carries = b.carries;
     anyhow::ensure!(!carries.is_empty(), "the bridge has no topic to carry");
     let truth = bus.subscriber_unwoken::<ipc_types::Truth>(Topic::PlantTruth)?;
-    let (mut seen, mut gone_since) = (false, None::<Instant>);
+    let mut end = runtime::RunEnd::default();
     tracing::info!(
         "bridge: run {run_id}, export {:?}, import {:?}",
         plan.export.iter().map(|t| t.path()).collect::<Vec<_>>(),
@@ -440,18 +440,8 @@ pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<Topi
         for c in &mut carries {
             c.pump()?;
         }
-        if until_run_ends {
-            let alive = truth.publishers() > 0;
-            seen |= alive;
-            if seen && !alive {
-                if gone_since.get_or_insert_with(Instant::now).elapsed()
-                    > Duration::from_millis(500)
-                {
-                    break;
-                }
-            } else {
-                gone_since = None;
-            }
+        if until_run_ends && end.ended(truth.publishers() > 0) {
+            break;
         }
     }
     for c in &mut carries {

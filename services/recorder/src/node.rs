@@ -908,22 +908,11 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
     }
     let mut last_report = Instant::now();
     let mut last_connected = 0;
-    let mut plant_seen = false;
-    let mut plant_gone_since: Option<Instant> = None;
+    let mut end = runtime::RunEnd::default();
     while !stop.is_set() {
-        if until == Until::RunEnds {
-            // sources[0] is plant/truth.
-            let alive = sources[0].publishers() > 0;
-            plant_seen |= alive;
-            if plant_seen && !alive {
-                if plant_gone_since.get_or_insert_with(Instant::now).elapsed()
-                    > Duration::from_millis(500)
-                {
-                    break;
-                }
-            } else {
-                plant_gone_since = None;
-            }
+        // sources[0] is plant/truth.
+        if until == Until::RunEnds && end.ended(sources[0].publishers() > 0) {
+            break;
         }
         std::thread::sleep(DRAIN_PERIOD);
         let t0 = runtime::clock::monotonic_ns();

@@ -1106,3 +1106,27 @@ impl HealthReporter {
         self.send()
     }
 }
+
+/// The end of a run seen from outside it: its plant's `plant/truth` publisher was seen, then
+/// has been gone for half a second (an attached recorder, a bridge).
+#[derive(Debug, Default)]
+pub struct RunEnd {
+    seen: bool,
+    gone_since: Option<std::time::Instant>,
+}
+
+impl RunEnd {
+    /// Whether the run has ended, given whether its plant publishes now.
+    pub fn ended(&mut self, plant_alive: bool) -> bool {
+        self.seen |= plant_alive;
+        if self.seen && !plant_alive {
+            self.gone_since
+                .get_or_insert_with(std::time::Instant::now)
+                .elapsed()
+                > Duration::from_millis(500)
+        } else {
+            self.gone_since = None;
+            false
+        }
+    }
+}
