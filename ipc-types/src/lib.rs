@@ -531,6 +531,11 @@ pub mod health_reason {
     pub const NO_PLAN_INFEASIBLE: u32 = 4;
     /// No input accepted for the stated time: every state received was rejected.
     pub const REJECTED_STATE: u32 = 5;
+    /// Bridge: its link to the other hosts is cut (a `link-cut` fault): its Zenoh session
+    /// is closed, nothing is carried either way.
+    pub const LINK_CUT: u32 = 6;
+    /// Bridge: the session is open again, and no message has come back over it yet.
+    pub const LINK_RECONNECTING: u32 = 7;
 
     /// A readable name of a reason.
     pub const fn describe(reason: u32) -> &'static str {
@@ -543,6 +548,8 @@ pub mod health_reason {
                 "no plan accepted: the iterates violate the dynamics or the rotor sets"
             }
             REJECTED_STATE => "no input accepted: every state received was rejected",
+            LINK_CUT => "the link to the other hosts is cut",
+            LINK_RECONNECTING => "the link is open again, nothing has come back over it yet",
             _ => "unknown reason",
         }
     }
@@ -936,18 +943,21 @@ pub enum ServiceId {
     Mixer,
     /// The NMPC guidance.
     Guidance,
+    /// The Zenoh bridge: chosen topics to and from other hosts.
+    Bridge,
     /// The MCAP recorder.
     Recorder,
 }
 
 impl ServiceId {
     /// Every service, in the order the launcher stops them (upstream first).
-    pub const ALL: [ServiceId; 6] = [
+    pub const ALL: [ServiceId; 7] = [
         Self::Plant,
         Self::Estimator,
         Self::Guidance,
         Self::Controller,
         Self::Mixer,
+        Self::Bridge,
         Self::Recorder,
     ];
 
@@ -959,6 +969,7 @@ impl ServiceId {
             Self::Controller => "controller",
             Self::Mixer => "mixer",
             Self::Guidance => "guidance",
+            Self::Bridge => "bridge",
             Self::Recorder => "recorder",
         }
     }

@@ -136,6 +136,7 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
             no_record: false,
             live: None,
             live_clients: 0,
+            remote: Vec::new(),
             output_dir: args.output_dir.clone(),
             encoding: recorder::node::Encoding::default(),
             mode: None,

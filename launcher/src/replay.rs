@@ -79,7 +79,7 @@ fn inputs(id: ServiceId) -> &'static [Topic] {
             Topic::ControllerWrench,
         ],
         ServiceId::Guidance => &[Topic::EstimatorState],
-        ServiceId::Plant | ServiceId::Recorder => &[],
+        ServiceId::Plant | ServiceId::Bridge | ServiceId::Recorder => &[],
     }
 }
 
@@ -91,7 +91,7 @@ fn outputs(id: ServiceId) -> &'static [Topic] {
         ServiceId::Controller => &[Topic::ControllerWrench, Topic::CommanderReference],
         ServiceId::Mixer => &[Topic::MixerActuators],
         ServiceId::Guidance => &[Topic::GuidancePlan],
-        ServiceId::Plant | ServiceId::Recorder => &[],
+        ServiceId::Plant | ServiceId::Bridge | ServiceId::Recorder => &[],
     }
 }
 
@@ -532,14 +532,7 @@ fn run(
     let bins = bin_dir(args.bin_dir.as_deref())?;
     let bus = Bus::new(run_id, "replay", runtime::WaitMode::Poll)?;
     runtime::restrict_run_files(run_id);
-    struct Create<'a>(&'a Bus);
-    impl ipc_types::TopicVisitor for Create<'_> {
-        type Error = anyhow::Error;
-        fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
-            Ok(self.0.ensure_topic::<T>(topic)?)
-        }
-    }
-    ipc_types::visit_topics(&mut Create(&bus))?;
+    bus.create_all_topics()?;
     let mut feeds: Vec<Box<dyn Feed>> = rec
         .fed
         .iter()

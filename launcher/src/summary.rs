@@ -348,6 +348,11 @@ pub struct Summary {
     /// What the live view served each client (`null` without `--live`, or when the recorder
     /// did not end cleanly).
     pub live: Option<recorder::live::LiveReport>,
+    /// What the run's bridge carried, its link's cuts and the remote plans' delay (`null`
+    /// without a bridge, or when it did not end cleanly).
+    pub bridge: Option<bridge::service::Report>,
+    /// Services on other hosts, with the endpoint they were reached at.
+    pub remote: BTreeMap<String, String>,
     /// Per service.
     pub services: BTreeMap<String, ServiceFigures>,
     /// The faults of the scenario, by kind, in file order.
@@ -519,6 +524,38 @@ impl Summary {
                 println!(
                     "    client {} {}  {} sent, {} dropped, {} unsent at the end, {:.1} s",
                     c.id, c.address, c.sent, c.dropped, c.unsent, c.connected_s
+                );
+            }
+        }
+        if let Some(b) = &self.bridge {
+            let carried: u64 = b.topics.iter().map(|t| t.carried).sum();
+            let refused: u64 = b.topics.iter().map(|t| t.refused).sum();
+            let lost: u64 = b.topics.iter().map(|t| t.lost_while_cut).sum();
+            println!(
+                "  bridge               {} topics, {carried} messages carried, {refused} refused, {lost} lost while cut; listen {:?}, connect {:?}",
+                b.topics.len(),
+                b.listen,
+                b.connect
+            );
+            for (name, endpoint) in &self.remote {
+                println!("    {name:<18} on {endpoint}");
+            }
+            if let Some(d) = &b.plan_delay_ms {
+                let link = b.plan_link_ms.clone().unwrap_or_default();
+                println!(
+                    "    plan delay         estimate out to plan back: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} plans); without the solve p50 {:.2} ms, p99 {:.2} ms",
+                    d.p50, d.p99, d.max, d.n, link.p50, link.p99
+                );
+            }
+            for c in &b.cuts {
+                let f = |v: Option<f64>| v.map_or("never".into(), |v| format!("t = {v:.3} s"));
+                println!(
+                    "    link cut           at t = {:.3} s, open again {}, first message back {}{}",
+                    c.cut_at_s,
+                    f(c.reopened_at_s),
+                    f(c.back_at_s),
+                    c.back_after_ms
+                        .map_or(String::new(), |ms| format!(" ({ms:.0} ms after reopening)"))
                 );
             }
         }

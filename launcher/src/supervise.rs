@@ -216,7 +216,7 @@ impl Supervision {
                 event_kind::HEARTBEAT_BACK,
                 0,
                 Some(id),
-                "health/ reports again",
+                &format!("health/{} reports again", id.name()),
             );
         }
         // A starting process reports READY at simulated time 0: its heartbeat counts from
@@ -544,6 +544,14 @@ fn describe(f: &Fault) -> (String, Option<ServiceId>) {
         FaultKind::Rotor { rotor, .. } => {
             (format!("{name}: rotor {rotor}"), Some(ServiceId::Plant))
         }
+        FaultKind::LinkCut => (
+            format!("{name}: the bridge's Zenoh session closed"),
+            Some(ServiceId::Bridge),
+        ),
+        FaultKind::LinkDelay { delay } => (
+            format!("{name}: {:.0} ms each way", delay.as_secs_f64() * 1e3),
+            Some(ServiceId::Bridge),
+        ),
     }
 }
 

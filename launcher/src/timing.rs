@@ -520,6 +520,7 @@ fn measure(args: &TimingArgs) -> Result<u8> {
         no_record: true,
         live: None,
         live_clients: 0,
+        remote: Vec::new(),
         output_dir: args.output_dir.clone(),
         encoding: recorder::node::Encoding::default(),
         mode: Some(ModeArg::Realtime),

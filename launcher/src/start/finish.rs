@@ -96,24 +96,8 @@ pub fn finish(
             None => "running".into(),
         };
         let cpu_s = cpu.get(&id).copied().unwrap_or(0.0);
-        s.services.insert(
-            id.name().into(),
-            ServiceFigures {
-                steps: h.steps,
-                mean_step_us: if h.steps > 0 {
-                    h.step_wall_ns_total as f64 / h.steps as f64 * 1e-3
-                } else {
-                    0.0
-                },
-                max_step_us: h.step_wall_ns_max as f64 * 1e-3,
-                rejected_inputs: h.rejected_inputs,
-                deadline_misses: h.deadline_misses,
-                limit_events: h.limit_events,
-                cpu_s,
-                cpu_share: cpu_s / wall_s.max(1e-9),
-                exit,
-            },
-        );
+        s.services
+            .insert(id.name().into(), figures(&h, cpu_s, wall_s, exit));
     }
     if let Some(path) = &run.recording {
         let h = run
@@ -131,6 +115,25 @@ pub fn finish(
         s.recording_complete = Some(exited_ok && h.state == service_state::STOPPING);
         s.recording_gaps = Some(h.extra);
         s.recording_messages = Some(h.steps);
+    }
+    if let Some(b) = &run.bridge {
+        s.bridge = std::fs::read(&b.report)
+            .ok()
+            .and_then(|bytes| serde_json::from_slice(&bytes).ok());
+        if s.bridge.is_none() {
+            failures.push(format!(
+                "the bridge wrote no report ({}): it did not end cleanly",
+                b.report.display()
+            ));
+        }
+    }
+    for (id, endpoint) in &run.remote {
+        s.remote.insert(id.name().into(), endpoint.clone());
+        // Its last health as it came over the link; its CPU is another host's.
+        let h = run.last_health.get(id).copied().unwrap_or_default();
+        let exit = format!("remote, on {endpoint}");
+        s.services
+            .insert(id.name().into(), figures(&h, 0.0, wall_s, exit));
     }
     if let Some((_, report)) = &run.live {
         // Written by the recorder as it ends; missing when it did not end cleanly.
@@ -174,6 +177,25 @@ fn stop_all(run: &mut Run, failures: &mut Vec<String>, observer: &mut dyn Observ
         &mut run.last_health,
         observer,
     )
+}
+
+/// A service's figures from its last health.
+fn figures(h: &ipc_types::Health, cpu_s: f64, wall_s: f64, exit: String) -> ServiceFigures {
+    ServiceFigures {
+        steps: h.steps,
+        mean_step_us: if h.steps > 0 {
+            h.step_wall_ns_total as f64 / h.steps as f64 * 1e-3
+        } else {
+            0.0
+        },
+        max_step_us: h.step_wall_ns_max as f64 * 1e-3,
+        rejected_inputs: h.rejected_inputs,
+        deadline_misses: h.deadline_misses,
+        limit_events: h.limit_events,
+        cpu_s,
+        cpu_share: cpu_s / wall_s.max(1e-9),
+        exit,
+    }
 }
 
 fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {

@@ -196,6 +196,7 @@ impl<'a> Flight<'a> {
             .iter()
             .map(|p| p.id)
             .filter(|n| !self.gone.contains(n) && *n != ServiceId::Recorder)
+            .chain(run.remote.iter().map(|r| r.0))
             .collect();
         run.watch.sup.check_heartbeats(run.watch.last_t_ns, &alive);
         self.watch_recorder(run, now_ns);

@@ -65,6 +65,12 @@ pub struct StartArgs {
     /// subscribed (a lockstep run is otherwise over before a viewer connects).
     #[arg(long, default_value_t = 0, requires = "live", value_name = "N")]
     pub live_clients: u32,
+    /// Run a service on another host instead of here, `SERVICE=ENDPOINT`: the run's bridge
+    /// connects to ENDPOINT, where `guidance --zenoh ENDPOINT` serves runs, offers it the run
+    /// (its id, mode and scenario), and carries `estimator/state` there and `guidance/plan`
+    /// and `health/guidance` back. Only `guidance` runs offboard.
+    #[arg(long = "remote", value_name = "SERVICE=ENDPOINT")]
+    pub remote: Vec<String>,
     /// Directory of the recording, `<dir>/<run-id>.mcap`.
     #[arg(long, default_value = "logs")]
     pub output_dir: PathBuf,
@@ -225,6 +231,13 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
     if let Some(m) = args.mode {
         scenario.mode = m.into();
     }
+    let remote = remote_services(&args.remote, &scenario)?;
+    if sc_needs_bridge(&scenario) && scenario.bridge.is_none() && remote.is_empty() {
+        return Err(Failure::bad(format!(
+            "invalid scenario: {}: a link fault acts on the run's bridge, and this run has none: add a [bridge] table or --remote",
+            scenario.file.display()
+        )));
+    }
     let run_id = match &args.run_id {
         Some(id) => id.clone(),
         None => {
@@ -240,7 +253,7 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
     for (id, n) in runtime::clean_dead_runs(&run_id) {
         eprintln!("launcher: removed {n} stale files of dead run {id}");
     }
-    let result = run(args, &scenario, &run_id, observer);
+    let result = run(args, &scenario, &run_id, &remote, observer);
     // Every port and process of the run is gone by now, except observers that joined it (an
     // attached recorder closes its file once the plant is gone): let them leave first, then
     // remove what the run left in shared memory.
@@ -252,14 +265,73 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
     result.map_err(|e| Failure::RunFailed(e.context(format!("run {run_id} failed"))))
 }
 
+/// Whether the scenario has faults of the bridge's link.
+fn sc_needs_bridge(sc: &Scenario) -> bool {
+    sc.faults.iter().any(|f| {
+        matches!(
+            f.kind,
+            scenario::faults::FaultKind::LinkCut | scenario::faults::FaultKind::LinkDelay { .. }
+        )
+    })
+}
+
+/// `--remote SERVICE=ENDPOINT`: the services run on other hosts.
+fn remote_services(
+    list: &[String],
+    sc: &Scenario,
+) -> Result<Vec<(ipc_types::ServiceId, String)>, Failure> {
+    let mut out = Vec::new();
+    for item in list {
+        let Some((name, endpoint)) = item.split_once('=') else {
+            return Err(Failure::bad(format!(
+                "--remote {item}: expected SERVICE=ENDPOINT (guidance=tcp/10.0.0.2:7447)"
+            )));
+        };
+        if name != "guidance" {
+            return Err(Failure::bad(format!(
+                "--remote {item}: only the guidance runs on another host ('{name}' runs here)"
+            )));
+        }
+        if sc.guidance.is_none() {
+            return Err(Failure::bad(format!(
+                "--remote {item}: the scenario has no [guidance] table"
+            )));
+        }
+        if !endpoint
+            .split_once('/')
+            .is_some_and(|(p, a)| !p.is_empty() && !a.is_empty())
+        {
+            return Err(Failure::bad(format!(
+                "--remote {item}: '{endpoint}' is not a Zenoh endpoint (<protocol>/<address>, tcp/10.0.0.2:7447)"
+            )));
+        }
+        if sc.restart.contains_key(&ipc_types::ServiceId::Guidance)
+            || sc.faults.iter().any(|f| {
+                matches!(
+                    f.kind,
+                    scenario::faults::FaultKind::Kill { service: ipc_types::ServiceId::Guidance, .. }
+                        | scenario::faults::FaultKind::Stall { service: ipc_types::ServiceId::Guidance, .. }
+                )
+            })
+        {
+            return Err(Failure::bad(format!(
+                "--remote {item}: the scenario kills, stalls or restarts the guidance, and the launcher has no hand on a process of another host"
+            )));
+        }
+        out.push((ipc_types::ServiceId::Guidance, endpoint.to_string()));
+    }
+    Ok(out)
+}
+
 /// One run: set up, fly, stop, judge.
 fn run(
     args: &StartArgs,
     sc: &Scenario,
     run_id: &str,
+    remote: &[(ipc_types::ServiceId, String)],
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
-    let mut run = setup::Run::start(args, sc, run_id, &mut *observer)?;
+    let mut run = setup::Run::start(args, sc, run_id, remote, &mut *observer)?;
     let mut flight = flight::Flight::new(sc, args.stall_timeout_s);
     flight.fly(&mut run, &mut *observer)?;
     let mut s = finish::finish(run, flight, sc, &mut *observer)?;

@@ -8,7 +8,7 @@ use crate::summary::Summary;
 use crate::supervise::Supervision;
 use anyhow::{Context, Result, bail};
 use ipc_types::{
-    Check, Event, Health, Payload, RunControl, ServiceId, Setpoint, Topic, TopicVisitor,
+    Check, Event, Health, RunControl, ServiceId, Setpoint, Topic,
     service_state,
 };
 use runtime::digest::Fnv;
@@ -89,6 +89,84 @@ pub struct Run {
     pub _dma_latency: Option<std::fs::File>,
     /// The launcher off the chain's core while the run lasts.
     pub _pinned: Option<crate::layout::PinnedSelf>,
+    /// Services on other hosts, with the endpoint the bridge reaches them at.
+    pub remote: Vec<(ServiceId, String)>,
+    /// The run's bridge, when it has one.
+    pub bridge: Option<BridgePlan>,
+}
+
+/// What the run's bridge carries, and where it reports.
+pub struct BridgePlan {
+    /// Its arguments (routes, offer).
+    pub args: Vec<std::ffi::OsString>,
+    /// Simulated time waits until every exported topic has a subscriber on Zenoh.
+    pub waits: bool,
+    /// Its report, `<output-dir>/<run-id>.bridge.json`.
+    pub report: PathBuf,
+}
+
+impl BridgePlan {
+    /// The scenario's `[bridge]` and what the remote services add (the guidance: the
+    /// estimates there, its plans and health back, the run offered to it); `None` without
+    /// either.
+    pub fn of(
+        sc: &Scenario,
+        remote: &[(ServiceId, String)],
+        report: PathBuf,
+    ) -> Option<Self> {
+        let mut b = sc.bridge.clone().unwrap_or_default();
+        if sc.bridge.is_none() && remote.is_empty() {
+            return None;
+        }
+        let mut offer = None;
+        for (id, endpoint) in remote {
+            if *id == ServiceId::Guidance {
+                for t in [Topic::EstimatorState] {
+                    if !b.export.contains(&t) {
+                        b.export.push(t);
+                    }
+                }
+                b.import.retain(|t| *t != Topic::EstimatorState);
+                b.export
+                    .retain(|t| !matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)));
+                for t in [Topic::GuidancePlan, Topic::Health(ServiceId::Guidance)] {
+                    if !b.import.contains(&t) {
+                        b.import.push(t);
+                    }
+                }
+                offer = Some("guidance");
+            }
+            if !b.connect.contains(endpoint) {
+                b.connect.push(endpoint.clone());
+            }
+        }
+        let list = |v: &[Topic]| v.iter().map(|t| t.path()).collect::<Vec<_>>().join(",");
+        let mut args: Vec<std::ffi::OsString> = vec![
+            "--export".into(),
+            list(&b.export).into(),
+            "--import".into(),
+            list(&b.import).into(),
+            "--report".into(),
+            report.clone().into(),
+        ];
+        for l in &b.listen {
+            args.extend(["--listen".into(), l.into()]);
+        }
+        for c in &b.connect {
+            args.extend(["--connect".into(), c.into()]);
+        }
+        if let Some(o) = offer {
+            args.extend(["--offer".into(), o.into()]);
+        }
+        if b.wait_for_subscribers {
+            args.push("--wait-for-subscribers".into());
+        }
+        Some(Self {
+            args,
+            waits: b.wait_for_subscribers,
+            report,
+        })
+    }
 }
 
 /// How long the services have to come up.
@@ -97,22 +175,13 @@ const READY_LIMIT: Duration = Duration::from_secs(20);
 /// How long `--live-clients` waits for its viewers.
 const LIVE_CLIENTS_LIMIT: Duration = Duration::from_secs(300);
 
-/// Creates every topic of the table, with the one QoS of the runtime.
-struct Create<'a>(&'a Bus);
-
-impl TopicVisitor for Create<'_> {
-    type Error = anyhow::Error;
-    fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
-        Ok(self.0.ensure_topic::<T>(topic)?)
-    }
-}
-
 impl Run {
     /// Sets the run up to the moment simulated time can start.
     pub fn start(
         args: &StartArgs,
         sc: &Scenario,
         run_id: &str,
+        remote: &[(ServiceId, String)],
         observer: &mut dyn Observer,
     ) -> Result<Self> {
         let stop = StopFlag::install()?;
@@ -121,7 +190,7 @@ impl Run {
         // open to everyone).
         runtime::restrict_run_files(run_id);
         // Every topic exists before any process starts.
-        ipc_types::visit_topics(&mut Create(&bus))?;
+        bus.create_all_topics()?;
         observer.attach(&bus, sc)?;
         let ports = Ports::new(&bus, sc)?;
         let setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
@@ -202,7 +271,18 @@ impl Run {
             realtime_settings: Vec::new(),
             _dma_latency: None,
             _pinned: None,
+            remote: remote.to_vec(),
+            bridge: BridgePlan::of(
+                sc,
+                remote,
+                args.output_dir.join(format!("{run_id}.bridge.json")),
+            ),
         };
+        if let Some(b) = &run.bridge {
+            std::fs::create_dir_all(&args.output_dir)
+                .with_context(|| format!("creating {}", args.output_dir.display()))?;
+            let _ = std::fs::remove_file(&b.report);
+        }
         run.spawn_all(sc, observer)?;
         Ok(run)
     }
@@ -218,6 +298,9 @@ impl Run {
         if self.has_recorder() {
             let mut args: Vec<&std::ffi::OsStr> =
                 vec!["--encoding".as_ref(), self.encoding.name().as_ref()];
+            if self.bridge.is_some() {
+                args.push("--bridge".as_ref());
+            }
             if let Some(path) = &self.recording {
                 args.extend(["--output".as_ref(), path.as_os_str()]);
             }
@@ -240,12 +323,19 @@ impl Run {
             let p = self.spawner.spawn(ServiceId::Recorder, &args)?;
             self.procs.push(p);
         }
+        // The bridge first: a remote service's health reaches this host through it.
+        if let Some(b) = &self.bridge {
+            let args: Vec<&std::ffi::OsStr> = b.args.iter().map(|a| a.as_os_str()).collect();
+            let p = self.spawner.spawn(ServiceId::Bridge, &args)?;
+            self.procs.push(p);
+        }
+        let remote: Vec<ServiceId> = self.remote.iter().map(|r| r.0).collect();
         let downstream: Vec<ServiceId> = ServiceId::ALL
             .into_iter()
             .filter(|&id| {
-                id != ServiceId::Plant
-                    && id != ServiceId::Recorder
+                !matches!(id, ServiceId::Plant | ServiceId::Recorder | ServiceId::Bridge)
                     && (id != ServiceId::Guidance || sc.guidance.is_some())
+                    && !remote.contains(&id)
             })
             .collect();
         for &id in &downstream {
@@ -254,7 +344,12 @@ impl Run {
         }
         // The recorder too: its subscribers must exist before the mission goes out, since
         // setpoints keep no history (a recorder that came up late missed the first setpoint).
+        // The remote services and the bridge as well: READY over the link.
         let mut listening = downstream;
+        listening.extend(remote);
+        if self.bridge.is_some() {
+            listening.push(ServiceId::Bridge);
+        }
         if self.has_recorder() {
             listening.push(ServiceId::Recorder);
         }
@@ -278,6 +373,17 @@ impl Run {
                 _ => READY_LIMIT,
             };
             self.await_health(&[ServiceId::Recorder], observer, connected, limit)?;
+        }
+        if self.bridge.as_ref().is_some_and(|b| b.waits) {
+            eprintln!(
+                "launcher: waiting for a subscriber on Zenoh of every exported topic before simulated time starts"
+            );
+            self.await_health(
+                &[ServiceId::Bridge],
+                observer,
+                connected,
+                LIVE_CLIENTS_LIMIT,
+            )?;
         }
         Ok(())
     }

@@ -23,6 +23,8 @@ use runtime::{Bus, Delivery, Message, Pub, StopFlag, Sub, WaitMode};
 use std::time::Duration;
 use zenoh::Wait;
 
+pub mod service;
+
 /// The key of `topic` of run `run_id` on Zenoh.
 pub fn key(run_id: &str, topic: Topic) -> String {
     format!("flightstack/{run_id}/{}", topic.path())
@@ -200,35 +202,142 @@ pub struct TopicCount {
     pub refused: u64,
     /// The first refusal, said.
     pub first_refusal: Option<String>,
+    /// Messages lost while the link was cut (export: taken from the run and not sent).
+    #[serde(default)]
+    pub lost_while_cut: u64,
+}
+
+/// The key of the end notice of run `run_id`: the run's own bridge puts it as it stops, so
+/// a service serving the run on another host ends too.
+pub fn end_key(run_id: &str) -> String {
+    format!("flightstack-control/{run_id}/end")
+}
+
+/// The key a host serving `service` for runs of other hosts answers offers on.
+pub fn offer_key(service: &str) -> String {
+    format!("flightstack-control/offer/{service}")
+}
+
+/// A run offered to a service on another host: what it needs to serve it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Offer {
+    /// The run's id: its keys on Zenoh.
+    pub run_id: String,
+    /// `lockstep` or `realtime`.
+    pub mode: String,
+    /// The scenario as the run flies it (its `extends` chain resolved).
+    pub scenario: String,
+}
+
+/// The simulated time of the run as the bridge sees it, the link's state, and the plan
+/// delays: what the topics share.
+#[derive(Default)]
+struct Shared {
+    /// The newest simulated time carried (ns).
+    clock_ns: u64,
+    /// The link's extra delay (a `link-delay` fault).
+    delay: Duration,
+    /// Wall publish time of each exported estimate, by its source time: a plan imported for
+    /// it tells how long the estimate took to come back as a plan.
+    estimate_wall_ns: std::collections::BTreeMap<u64, u64>,
+    /// Per imported plan: (estimate published to plan back here, the solve's own share),
+    /// wall ns.
+    plan_delays: Vec<(u64, u64)>,
+    /// Samples imported since the link last opened.
+    imported_since_open: u64,
 }
 
 /// One topic the bridge carries.
 trait Carry {
-    /// Moves what is queued; returns the messages moved.
-    fn pump(&mut self) -> Result<u64>;
+    /// Declares its Zenoh side on `session`.
+    fn attach(&mut self, session: &zenoh::Session, zenoh_run: &str) -> Result<()>;
+    /// Drops its Zenoh side (the link is cut).
+    fn detach(&mut self);
+    /// Moves what is queued (and what a delay has held long enough); returns the messages
+    /// moved.
+    fn pump(&mut self, shared: &mut Shared) -> Result<u64>;
     /// Waits for the topic's event (export), at most `timeout`.
     fn wait(&self, timeout: Duration) -> Result<bool>;
+    /// Whether a subscriber on Zenoh matches (export).
+    fn matched(&self) -> bool;
     fn count(&self) -> TopicCount;
 }
 
+/// A sample held by a link delay: when it goes, its payload, its attachment.
+type Held = std::collections::VecDeque<(u64, Vec<u8>, Vec<u8>)>;
+
 struct Export<T: Message + Payload> {
+    topic: Topic,
     sub: Sub<T>,
-    publisher: zenoh::pubsub::Publisher<'static>,
+    publisher: Option<zenoh::pubsub::Publisher<'static>>,
+    held: Held,
     count: TopicCount,
 }
 
-impl<T: Message + Payload> Carry for Export<T> {
-    fn pump(&mut self) -> Result<u64> {
-        let mut n = 0;
-        while let Some(r) = self.sub.with_next(|m: &T| {
-            self.publisher
-                .put(m.wire_bytes().to_vec())
-                .attachment(Attachment::of(m).encode())
+impl<T: Message + Payload> Export<T> {
+    fn put(&self, payload: Vec<u8>, attachment: Vec<u8>) -> Result<()> {
+        if let Some(p) = &self.publisher {
+            p.put(payload)
+                .attachment(attachment)
                 .wait()
-                .map_err(|e| anyhow::anyhow!("zenoh put: {e}"))
-        })? {
-            r?;
-            n += 1;
+                .map_err(|e| anyhow::anyhow!("zenoh put on {}: {e}", self.topic.path()))?;
+        }
+        Ok(())
+    }
+}
+
+impl<T: Message + Payload> Carry for Export<T> {
+    fn attach(&mut self, session: &zenoh::Session, zenoh_run: &str) -> Result<()> {
+        let k = key(zenoh_run, self.topic);
+        self.publisher = Some(
+            session
+                .declare_publisher(k.clone())
+                .congestion_control(zenoh::qos::CongestionControl::Block)
+                .wait()
+                .map_err(|e| anyhow::anyhow!("declaring {k}: {e}"))?,
+        );
+        Ok(())
+    }
+
+    fn detach(&mut self) {
+        self.count.lost_while_cut += self.held.len() as u64;
+        self.held.clear();
+        self.publisher = None;
+    }
+
+    fn pump(&mut self, shared: &mut Shared) -> Result<u64> {
+        let mut n = 0;
+        let now = runtime::clock::monotonic_ns();
+        while let Some(m) = self.sub.try_recv()? {
+            let h = *m.header();
+            shared.clock_ns = shared.clock_ns.max(h.sim_time_ns);
+            if self.publisher.is_none() {
+                self.count.lost_while_cut += 1;
+                continue;
+            }
+            if self.topic == Topic::EstimatorState {
+                shared
+                    .estimate_wall_ns
+                    .insert(h.source_sim_time_ns, h.wall_publish_ns);
+                // Two seconds of estimates are plenty to meet their plans.
+                while shared.estimate_wall_ns.len() > 2000 {
+                    shared.estimate_wall_ns.pop_first();
+                }
+            }
+            let (payload, attachment) = (m.wire_bytes().to_vec(), Attachment::of(&m).encode());
+            if shared.delay.is_zero() && self.held.is_empty() {
+                self.put(payload, attachment)?;
+                n += 1;
+            } else {
+                self.held
+                    .push_back((now + shared.delay.as_nanos() as u64, payload, attachment));
+            }
+        }
+        while self.held.front().is_some_and(|(t, _, _)| *t <= now) {
+            if let Some((_, payload, attachment)) = self.held.pop_front() {
+                self.put(payload, attachment)?;
+                n += 1;
+            }
         }
         self.count.carried += n;
         Ok(n)
@@ -238,29 +347,87 @@ impl<T: Message + Payload> Carry for Export<T> {
         Ok(self.sub.wait(timeout)?)
     }
 
+    fn matched(&self) -> bool {
+        self.publisher
+            .as_ref()
+            .and_then(|p| p.matching_status().wait().ok())
+            .is_some_and(|m| m.matching())
+    }
+
     fn count(&self) -> TopicCount {
         self.count.clone()
     }
 }
 
+type ZenohSub =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
 struct Import<T: Message + Payload + Corruptible> {
     topic: Topic,
-    sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    sub: Option<ZenohSub>,
+    /// A sample [`Carry::wait`] took off the channel.
+    waited: std::cell::Cell<Option<zenoh::sample::Sample>>,
     publisher: Pub<T>,
+    held: std::collections::VecDeque<(u64, T)>,
     count: TopicCount,
 }
 
+impl<T: Message + Payload + Corruptible> Import<T> {
+    fn publish(&mut self, m: &T, shared: &mut Shared) -> Result<()> {
+        let h = m.header();
+        shared.clock_ns = shared.clock_ns.max(h.sim_time_ns);
+        shared.imported_since_open += 1;
+        if self.topic == Topic::GuidancePlan
+            && let Some(w) = shared.estimate_wall_ns.get(&h.source_sim_time_ns)
+            && m.wire_bytes().len() == size_of::<ipc_types::Plan>()
+        {
+            let plan: ipc_types::Plan = bytemuck::pod_read_unaligned(m.wire_bytes());
+            shared.plan_delays.push((
+                runtime::clock::monotonic_ns().saturating_sub(*w),
+                plan.solve_ns,
+            ));
+        }
+        self.publisher.republish(m)?;
+        self.count.carried += 1;
+        Ok(())
+    }
+}
+
 impl<T: Message + Payload + Corruptible> Carry for Import<T> {
-    fn pump(&mut self) -> Result<u64> {
-        let mut n = 0;
-        while let Ok(Some(sample)) = self.sub.try_recv() {
+    fn attach(&mut self, session: &zenoh::Session, zenoh_run: &str) -> Result<()> {
+        let k = key(zenoh_run, self.topic);
+        self.sub = Some(
+            session
+                .declare_subscriber(k.clone())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("subscribing to {k}: {e}"))?,
+        );
+        Ok(())
+    }
+
+    fn detach(&mut self) {
+        self.sub = None;
+        self.waited.set(None);
+        self.held.clear();
+    }
+
+    fn pump(&mut self, shared: &mut Shared) -> Result<u64> {
+        let before = self.count.carried;
+        let now = runtime::clock::monotonic_ns();
+        while let Some(sample) = self
+            .waited
+            .take()
+            .or_else(|| self.sub.as_ref().and_then(|s| s.try_recv().ok().flatten()))
+        {
             let payload = sample.payload().to_bytes();
             let attachment = sample.attachment().map(|a| a.to_bytes());
             match accept::<T>(self.topic, &payload, attachment.as_deref()) {
-                Ok((m, _)) => {
-                    self.publisher.republish(&m)?;
-                    n += 1;
+                Ok((m, _)) if shared.delay.is_zero() && self.held.is_empty() => {
+                    self.publish(&m, shared)?;
                 }
+                Ok((m, _)) => self
+                    .held
+                    .push_back((now + shared.delay.as_nanos() as u64, m)),
                 Err(r) => {
                     if self.count.refused == 0 {
                         tracing::warn!("bridge: refused on {}: {r}", self.topic.path());
@@ -272,13 +439,29 @@ impl<T: Message + Payload + Corruptible> Carry for Import<T> {
                 }
             }
         }
-        self.count.carried += n;
-        Ok(n)
+        while self.held.front().is_some_and(|(t, _)| *t <= now) {
+            if let Some((_, m)) = self.held.pop_front() {
+                self.publish(&m, shared)?;
+            }
+        }
+        Ok(self.count.carried - before)
     }
 
     fn wait(&self, timeout: Duration) -> Result<bool> {
-        std::thread::sleep(timeout);
-        Ok(false)
+        let Some(sub) = &self.sub else {
+            std::thread::sleep(timeout);
+            return Ok(false);
+        };
+        let got = sub
+            .recv_timeout(timeout)
+            .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
+        let woken = got.is_some();
+        self.waited.set(got);
+        Ok(woken)
+    }
+
+    fn matched(&self) -> bool {
+        true
     }
 
     fn count(&self) -> TopicCount {
@@ -298,11 +481,15 @@ pub struct Routes {
 }
 
 impl Routes {
-    /// Refuses a topic both exported and imported.
+    /// Refuses a topic both exported and imported, and a bridge with nothing to carry.
     pub fn check(&self) -> Result<()> {
         if let Some(t) = self.export.iter().find(|t| self.import.contains(t)) {
             anyhow::bail!("{} is both exported and imported", t.path());
         }
+        anyhow::ensure!(
+            !self.export.is_empty() || !self.import.is_empty(),
+            "the bridge has no topic to carry"
+        );
         Ok(())
     }
 }
@@ -329,8 +516,8 @@ pub fn parse_topics(list: &str) -> Result<Vec<Topic>> {
 
 struct Build<'a> {
     bus: &'a Bus,
-    session: &'a zenoh::Session,
     plan: &'a Routes,
+    delivery: Delivery,
     carries: Vec<Box<dyn Carry>>,
 }
 
@@ -338,17 +525,12 @@ impl TopicVisitor for Build<'_> {
     type Error = anyhow::Error;
 
     fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
-        let run = self.bus.run_id().to_string();
         if self.plan.export.contains(&topic) {
-            let publisher = self
-                .session
-                .declare_publisher(key(&run, topic))
-                .congestion_control(zenoh::qos::CongestionControl::Block)
-                .wait()
-                .map_err(|e| anyhow::anyhow!("declaring {}: {e}", key(&run, topic)))?;
             self.carries.push(Box::new(Export::<T> {
+                topic,
                 sub: self.bus.subscriber::<T>(topic)?,
-                publisher,
+                publisher: None,
+                held: Held::new(),
                 count: TopicCount {
                     topic: topic.path(),
                     direction: "export".into(),
@@ -357,7 +539,7 @@ impl TopicVisitor for Build<'_> {
             }));
         }
         if self.plan.import.contains(&topic) {
-            self.carries.push(import(self.bus, self.session, topic)?);
+            self.carries.push(import(self.bus, topic, self.delivery)?);
         }
         Ok(())
     }
@@ -365,21 +547,18 @@ impl TopicVisitor for Build<'_> {
 
 /// The importer of `topic`: its publisher needs the wire type's fault injection
 /// (`Corruptible`), which the topic table's visitor does not carry, hence the match.
-fn import(bus: &Bus, session: &zenoh::Session, topic: Topic) -> Result<Box<dyn Carry>> {
+fn import(bus: &Bus, topic: Topic, delivery: Delivery) -> Result<Box<dyn Carry>> {
     fn make<T: Message + Payload + Corruptible>(
         bus: &Bus,
-        session: &zenoh::Session,
         topic: Topic,
+        delivery: Delivery,
     ) -> Result<Box<dyn Carry>> {
-        let k = key(bus.run_id(), topic);
-        let sub = session
-            .declare_subscriber(k.clone())
-            .wait()
-            .map_err(|e| anyhow::anyhow!("subscribing to {k}: {e}"))?;
         Ok(Box::new(Import::<T> {
             topic,
-            sub,
-            publisher: bus.publisher::<T>(topic, Delivery::Reliable)?,
+            sub: None,
+            waited: std::cell::Cell::new(None),
+            publisher: bus.publisher::<T>(topic, delivery)?,
+            held: std::collections::VecDeque::new(),
             count: TopicCount {
                 topic: topic.path(),
                 direction: "import".into(),
@@ -387,45 +566,179 @@ fn import(bus: &Bus, session: &zenoh::Session, topic: Topic) -> Result<Box<dyn C
             },
         }))
     }
+    let d = delivery;
     match topic {
-        Topic::PlantTruth => make::<Truth>(bus, session, topic),
-        Topic::PlantImu => make::<Imu>(bus, session, topic),
-        Topic::PlantMocap => make::<Mocap>(bus, session, topic),
-        Topic::PlantRange => make::<Range>(bus, session, topic),
-        Topic::PlantEsc => make::<Esc>(bus, session, topic),
-        Topic::PlantBattery => make::<Battery>(bus, session, topic),
-        Topic::EstimatorHops => make::<Hops>(bus, session, topic),
-        Topic::EstimatorState => make::<EstimatedState>(bus, session, topic),
-        Topic::CommanderSetpoint => make::<Setpoint>(bus, session, topic),
-        Topic::CommanderReference => make::<Reference>(bus, session, topic),
-        Topic::CommanderCheck => make::<Check>(bus, session, topic),
-        Topic::ControllerWrench => make::<Wrench>(bus, session, topic),
-        Topic::MixerActuators => make::<Actuators>(bus, session, topic),
-        Topic::LauncherControl => make::<RunControl>(bus, session, topic),
-        Topic::GuidancePlan => make::<ipc_types::Plan>(bus, session, topic),
-        Topic::LauncherEvents => make::<Event>(bus, session, topic),
-        Topic::Health(_) => make::<Health>(bus, session, topic),
+        Topic::PlantTruth => make::<Truth>(bus, topic, d),
+        Topic::PlantImu => make::<Imu>(bus, topic, d),
+        Topic::PlantMocap => make::<Mocap>(bus, topic, d),
+        Topic::PlantRange => make::<Range>(bus, topic, d),
+        Topic::PlantEsc => make::<Esc>(bus, topic, d),
+        Topic::PlantBattery => make::<Battery>(bus, topic, d),
+        Topic::EstimatorHops => make::<Hops>(bus, topic, d),
+        Topic::EstimatorState => make::<EstimatedState>(bus, topic, d),
+        Topic::CommanderSetpoint => make::<Setpoint>(bus, topic, d),
+        Topic::CommanderReference => make::<Reference>(bus, topic, d),
+        Topic::CommanderCheck => make::<Check>(bus, topic, d),
+        Topic::ControllerWrench => make::<Wrench>(bus, topic, d),
+        Topic::MixerActuators => make::<Actuators>(bus, topic, d),
+        Topic::LauncherControl => make::<RunControl>(bus, topic, d),
+        Topic::GuidancePlan => make::<ipc_types::Plan>(bus, topic, d),
+        Topic::LauncherEvents => make::<Event>(bus, topic, d),
+        Topic::Health(_) => make::<Health>(bus, topic, d),
+    }
+}
+
+/// A bridge: the topics of `routes` between the run on `bus` and Zenoh, where the run's keys
+/// are `flightstack/<zenoh_run>/...` (the same id as the bus's, except for a host serving
+/// another's run, whose shared memory has a name of its own).
+pub struct Bridge {
+    zenoh_run: String,
+    link: Link,
+    carries: Vec<Box<dyn Carry>>,
+    session: Option<zenoh::Session>,
+    /// The session is the bridge's own (opened on its link), closed with it.
+    owned: bool,
+    shared: Shared,
+}
+
+impl Bridge {
+    /// Subscribes and creates the publishers on `bus`; the Zenoh side opens with
+    /// [`Bridge::open`] (or [`Bridge::attach`], on a session of the caller's).
+    pub fn new(bus: &Bus, zenoh_run: &str, routes: &Routes, delivery: Delivery) -> Result<Self> {
+        routes.check()?;
+        let mut b = Build {
+            bus,
+            plan: routes,
+            delivery,
+            carries: Vec::new(),
+        };
+        ipc_types::visit_topics(&mut b)?;
+        Ok(Self {
+            zenoh_run: zenoh_run.into(),
+            link: routes.link.clone(),
+            carries: b.carries,
+            session: None,
+            owned: false,
+            shared: Shared::default(),
+        })
+    }
+
+    /// Opens a session on the routes' link and declares every topic's Zenoh side.
+    pub fn open(&mut self) -> Result<()> {
+        let session = self.link.open()?;
+        self.attach(session)?;
+        self.owned = true;
+        Ok(())
+    }
+
+    /// Declares every topic's Zenoh side on `session`, a session of the caller's (left open
+    /// when the bridge closes).
+    pub fn attach(&mut self, session: zenoh::Session) -> Result<()> {
+        self.owned = false;
+        for c in &mut self.carries {
+            c.attach(&session, &self.zenoh_run)?;
+        }
+        self.session = Some(session);
+        self.shared.imported_since_open = 0;
+        Ok(())
+    }
+
+    /// The session, while the link is open.
+    pub fn session(&self) -> Option<&zenoh::Session> {
+        self.session.as_ref()
+    }
+
+    /// Cuts the link: every topic's Zenoh side dropped, the session closed (when it is the
+    /// bridge's own).
+    pub fn cut(&mut self) -> Result<()> {
+        for c in &mut self.carries {
+            c.detach();
+        }
+        if let Some(s) = self.session.take()
+            && self.owned
+        {
+            s.close()
+                .wait()
+                .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
+        }
+        Ok(())
+    }
+
+    /// Sets the link's extra delay, each way.
+    pub fn set_delay(&mut self, d: Duration) {
+        self.shared.delay = d;
+    }
+
+    /// Waits for the first topic's message at most `timeout` (its iceoryx2 event, or its
+    /// Zenoh sample), then moves what every topic has queued; returns the messages moved.
+    pub fn step(&mut self, timeout: Duration) -> Result<u64> {
+        self.carries[0].wait(timeout)?;
+        self.pump()
+    }
+
+    /// Moves what every topic has queued.
+    pub fn pump(&mut self) -> Result<u64> {
+        let mut n = 0;
+        for c in &mut self.carries {
+            n += c.pump(&mut self.shared)?;
+        }
+        Ok(n)
+    }
+
+    /// The newest simulated time the bridge has carried (ns).
+    pub fn clock_ns(&self) -> u64 {
+        self.shared.clock_ns
+    }
+
+    /// Samples imported since the link last opened.
+    pub fn imported_since_open(&self) -> u64 {
+        self.shared.imported_since_open
+    }
+
+    /// Exported topics with a subscriber on Zenoh, and exported topics.
+    pub fn matched(&self) -> (u32, u32) {
+        let mut n = (0, 0);
+        for c in &self.carries {
+            if c.count().direction == "export" {
+                n.1 += 1;
+                n.0 += u32::from(c.matched());
+            }
+        }
+        n
+    }
+
+    /// What each topic carried so far.
+    pub fn counts(&self) -> Vec<TopicCount> {
+        self.carries.iter().map(|c| c.count()).collect()
+    }
+
+    /// Per imported plan: (its estimate's publication to the plan back here, the solve's
+    /// share), wall ns.
+    pub fn plan_delays(&self) -> &[(u64, u64)] {
+        &self.shared.plan_delays
+    }
+
+    /// Moves what is left, says the run is over (`end`), and closes the session.
+    pub fn close(mut self, end: bool) -> Result<Vec<TopicCount>> {
+        self.pump()?;
+        if let (true, Some(s)) = (end, &self.session) {
+            let _ = s.put(end_key(&self.zenoh_run), "end").wait();
+        }
+        let counts = self.counts();
+        self.cut()?;
+        Ok(counts)
     }
 }
 
 /// Runs a bridge for run `run_id` until SIGINT or SIGTERM, or (`until_run_ends`) until the
 /// run's plant has been gone for half a second; returns what it carried.
 pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<TopicCount>> {
-    plan.check()?;
     let stop = StopFlag::install()?;
-    let session = plan.link.open()?;
     // Blocking waits whose timeouts the process's waker keeps (iceoryx2's own timed wait
     // spins: 61% of a core for two 1 kHz topics, measured).
     let bus = Bus::new(run_id, "bridge", WaitMode::BlockTimed)?;
-    let mut b = Build {
-        bus: &bus,
-        session: &session,
-        plan,
-        carries: Vec::new(),
-    };
-    ipc_types::visit_topics(&mut b)?;
-    let mut carries = b.carries;
-    anyhow::ensure!(!carries.is_empty(), "the bridge has no topic to carry");
+    let mut bridge = Bridge::new(&bus, run_id, plan, Delivery::Reliable)?;
+    bridge.open()?;
     let truth = bus.subscriber_unwoken::<ipc_types::Truth>(Topic::PlantTruth)?;
     let mut end = runtime::RunEnd::default();
     tracing::info!(
@@ -436,24 +749,12 @@ pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<Topi
     while !stop.is_set() {
         // The first topic's event wakes the loop (the 1 kHz topic, listed first), or the
         // waker within 5 ms; every topic is then drained.
-        carries[0].wait(Duration::from_millis(1))?;
-        for c in &mut carries {
-            c.pump()?;
-        }
+        bridge.step(Duration::from_millis(1))?;
         if until_run_ends && end.ended(truth.publishers() > 0) {
             break;
         }
     }
-    for c in &mut carries {
-        c.pump()?;
-    }
-    let counts = carries.iter().map(|c| c.count()).collect();
-    drop(carries);
-    session
-        .close()
-        .wait()
-        .map_err(|e| anyhow::anyhow!("closing the zenoh session: {e}"))?;
-    Ok(counts)
+    bridge.close(false)
 }
 
 #[cfg(test)]

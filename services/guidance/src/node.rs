@@ -296,12 +296,16 @@ pub fn write_plan(
 
 /// Runs the guidance until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
+    run_until(args, &StopFlag::install()?)
+}
+
+/// Runs the guidance until `stop` is set.
+pub fn run_until(args: &ServiceArgs, stop: &StopFlag) -> Result<()> {
     let sc = args.load_scenario()?;
     let g = sc
         .guidance
         .clone()
         .context("the scenario has no [guidance] table")?;
-    let stop = StopFlag::install()?;
     let mut bus = Bus::new(
         &args.run_id,
         ServiceId::Guidance.name(),

@@ -40,6 +40,9 @@ struct Args {
     /// How the wire types' messages are written.
     #[arg(long, value_enum, default_value_t)]
     encoding: crate::node::Encoding,
+    /// The run has a bridge: its health is recorded (and waited for) too.
+    #[arg(long)]
+    bridge: bool,
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -83,6 +86,7 @@ fn run(a: &Args) -> Result<()> {
         crate::node::Outputs::new(file, live)?,
         crate::node::Options {
             guidance,
+            bridge: a.bridge,
             vehicle,
             until: crate::node::Until::Stopped,
             encoding: a.encoding,
@@ -191,6 +195,7 @@ fn find_zenoh_run(link: &bridge::Link) -> Result<String> {
 fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
     crate::node::Options {
         guidance: true,
+        bridge: true,
         vehicle: None,
         until: crate::node::Until::RunEnds,
         encoding,

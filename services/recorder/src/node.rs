@@ -833,6 +833,8 @@ pub struct Options {
     pub vehicle: Option<scenario::VehicleConfig>,
     /// How the recording ends.
     pub until: Until,
+    /// The run has a bridge (`health/bridge`).
+    pub bridge: bool,
     /// How the wire types are encoded.
     pub encoding: Encoding,
     /// Live clients (subscribed to something) to wait for before the health says every
@@ -847,6 +849,7 @@ pub struct Options {
 pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveReport>> {
     let Options {
         guidance,
+        bridge,
         vehicle,
         until,
         encoding,
@@ -889,6 +892,7 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         // a reference) are not waited for; an attached one records whatever it finds.
         skip: |t: Topic| {
             t == Topic::Health(ServiceId::Recorder)
+                || (!bridge && t == Topic::Health(ServiceId::Bridge))
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
                 || vehicle.is_some_and(|v| !v.has_topic(t))

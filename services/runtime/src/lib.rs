@@ -309,6 +309,18 @@ impl Bus {
         Ok(())
     }
 
+    /// Creates (or opens) every topic of the table ([`ipc_types::visit_topics`]).
+    pub fn create_all_topics(&self) -> Result<()> {
+        struct Create<'a>(&'a Bus);
+        impl ipc_types::TopicVisitor for Create<'_> {
+            type Error = Error;
+            fn visit<T: ipc_types::Payload>(&mut self, topic: Topic) -> Result<()> {
+                self.0.ensure_topic::<T>(topic)
+            }
+        }
+        ipc_types::visit_topics(&mut Create(self))
+    }
+
     /// A publisher of `topic`.
     pub fn publisher<T: Message + Corruptible>(
         &self,

@@ -96,6 +96,15 @@ pub enum FaultKind {
         /// The 1 - cos profile instead of a step.
         gust: bool,
     },
+    /// The bridge's link to the other hosts is cut: the bridge closes its Zenoh session and
+    /// carries nothing either way until the window ends, then opens it again.
+    LinkCut,
+    /// The bridge holds every message it carries, either way, for `delay` of wall time (a
+    /// slow network).
+    LinkDelay {
+        /// The delay (wall time).
+        delay: std::time::Duration,
+    },
     /// Rotor `rotor` (1 to 4) is stuck at its spin and tilts of `at_s`, or lost (no thrust,
     /// no drag torque).
     Rotor {
@@ -171,6 +180,8 @@ impl Fault {
             FaultKind::Perturbation { gust: false, .. } => "force-torque",
             FaultKind::Rotor { lost: false, .. } => "rotor-stuck",
             FaultKind::Rotor { lost: true, .. } => "rotor-lost",
+            FaultKind::LinkCut => "link-cut",
+            FaultKind::LinkDelay { .. } => "link-delay",
         }
     }
 

@@ -911,6 +911,23 @@ pub struct Scenario {
     pub guidance: Option<GuidanceConfig>,
     /// The reference trajectory, for a trajectory-tracking vehicle (`quad-x`).
     pub trajectory: Option<quad_x::TrajectoryConfig>,
+    /// The Zenoh bridge, when the run carries topics to or from other hosts.
+    pub bridge: Option<BridgeConfig>,
+}
+
+/// `[bridge]`: what the run's bridge carries between its shared memory and Zenoh.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BridgeConfig {
+    /// Topics to Zenoh.
+    pub export: Vec<ipc_types::Topic>,
+    /// Topics from Zenoh.
+    pub import: Vec<ipc_types::Topic>,
+    /// Endpoints to listen on.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to.
+    pub connect: Vec<String>,
+    /// Simulated time starts once every exported topic has a subscriber on Zenoh.
+    pub wait_for_subscribers: bool,
 }
 
 impl Scenario {

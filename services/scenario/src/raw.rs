@@ -70,6 +70,32 @@ pub struct RawScenario {
     /// `[trajectory]`: what a trajectory-tracking vehicle (`quad-x`) flies; its `kind`
     /// chooses the rest ([`crate::quad_x::RawTrajectory`]).
     pub trajectory: Option<Table>,
+    /// `[bridge]`: topics carried to and from other hosts over Zenoh; no bridge when left
+    /// out.
+    pub bridge: Option<RawBridge>,
+}
+
+/// `[bridge]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawBridge {
+    /// Topics from the run to Zenoh (`["plant/truth", "estimator/state"]`), or `["all"]`.
+    #[serde(default)]
+    pub export: Vec<String>,
+    /// Topics from Zenoh into the run.
+    #[serde(default)]
+    pub import: Vec<String>,
+    /// Zenoh endpoints to listen on (`"tcp/0.0.0.0:7447"`).
+    #[serde(default)]
+    pub listen: Vec<String>,
+    /// Zenoh endpoints to connect to.
+    #[serde(default)]
+    pub connect: Vec<String>,
+    /// Start simulated time only once every exported topic has a subscriber on Zenoh (a
+    /// remote recorder, a ground station), so a lockstep run is carried from its first
+    /// message. Default false.
+    #[serde(default)]
+    pub wait_for_subscribers: bool,
 }
 
 /// `[realtime.<service>]`, `<service>` one of plant, estimator, controller, mixer, guidance,
@@ -161,6 +187,10 @@ pub enum FaultName {
     WindGust,
     /// A force and torque step.
     ForceTorque,
+    /// The bridge's link to other hosts cut.
+    LinkCut,
+    /// The bridge's link delays every message.
+    LinkDelay,
     /// A rotor stuck at its state.
     RotorStuck,
     /// A rotor without thrust.
@@ -191,6 +221,36 @@ pub enum RawFault {
     Perturbation(FaultName, RawPerturbation),
     /// `rotor-stuck`, `rotor-lost`.
     Rotor(FaultName, RawRotorFault),
+    /// `link-cut`.
+    LinkCut(RawLinkCut),
+    /// `link-delay`.
+    LinkDelay(RawLinkDelay),
+}
+
+/// `kind = "link-cut"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawLinkCut {
+    /// Start (`at-s`).
+    #[serde(rename = "at-s", with = "units::seconds")]
+    pub at_ns: u64,
+    /// Length (`duration-s`).
+    #[serde(rename = "duration-s", with = "units::seconds")]
+    pub duration_ns: u64,
+}
+
+/// `kind = "link-delay"`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawLinkDelay {
+    /// Start (`at-s`).
+    #[serde(rename = "at-s", with = "units::seconds")]
+    pub at_ns: u64,
+    /// Length (`duration-s`).
+    #[serde(rename = "duration-s", with = "units::seconds")]
+    pub duration_ns: u64,
+    /// What each message is held, each way (`delay-s`, wall time), at most 1 s.
+    pub delay_s: f64,
 }
 
 /// `kind = "kill"`.
@@ -719,6 +779,8 @@ pub fn fault(file: &Path, i: usize, table: Table) -> Result<RawFault, ScenarioEr
         FaultName::RotorStuck | FaultName::RotorLost => {
             RawFault::Rotor(kind, decode(file, p, rest)?)
         }
+        FaultName::LinkCut => RawFault::LinkCut(decode(file, p, rest)?),
+        FaultName::LinkDelay => RawFault::LinkDelay(decode(file, p, rest)?),
     })
 }
 

@@ -168,7 +168,12 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         ));
     }
     let (hold_ns, time_limit_ns) = end(&c, &r.end)?;
+    let bridge = r
+        .bridge
+        .map(|b| bridge(&c, b, &vehicle, r.guidance.is_some()))
+        .transpose()?;
     Ok(Scenario {
+        bridge,
         guidance: r.guidance.map(|g| guidance(&c, g, &vehicle)).transpose()?,
         file: path.into(),
         name: r.run.name,
@@ -838,6 +843,17 @@ fn fault(c: &Checker, i: usize, f: RawFault) -> Result<Fault, ScenarioError> {
                 },
             )
         }
+        RawFault::LinkCut(l) => window(l.at_ns, Some(l.duration_ns), FaultKind::LinkCut),
+        RawFault::LinkDelay(l) => {
+            c.positive(&key("delay-s"), &[l.delay_s], 1.0)?;
+            window(
+                l.at_ns,
+                Some(l.duration_ns),
+                FaultKind::LinkDelay {
+                    delay: std::time::Duration::from_secs_f64(l.delay_s),
+                },
+            )
+        }
         RawFault::Rotor(name, r) => {
             if !(1..=4).contains(&r.rotor) {
                 return Err(c.fail(&key("rotor"), format!("must be 1 to 4, got {}", r.rotor)));
@@ -854,6 +870,108 @@ fn fault(c: &Checker, i: usize, f: RawFault) -> Result<Fault, ScenarioError> {
     }
 }
 
+/// `[bridge]`: topics of the table (`all`: every topic the run has, but the recorder's and
+/// the bridge's own health), each carried one way, on endpoints of Zenoh's
+/// `<protocol>/<address>` form.
+fn bridge(
+    c: &Checker,
+    b: raw::RawBridge,
+    vehicle: &VehicleConfig,
+    guidance: bool,
+) -> Result<crate::BridgeConfig, ScenarioError> {
+    use ipc_types::Topic;
+    let topics = |key: &str, list: &[String]| -> Result<Vec<Topic>, ScenarioError> {
+        let mut out = Vec::new();
+        for (i, name) in list.iter().enumerate() {
+            if name == "all" {
+                out.extend(
+                    Topic::ALL
+                        .into_iter()
+                        .chain(ServiceId::ALL.map(Topic::Health))
+                        .filter(|&t| {
+                            vehicle.has_topic(t)
+                                && (guidance
+                                    || !matches!(
+                                        t,
+                                        Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)
+                                    ))
+                                && !matches!(
+                                    t,
+                                    Topic::Health(ServiceId::Recorder | ServiceId::Bridge)
+                                )
+                        }),
+                );
+                continue;
+            }
+            let t = Topic::from_path(name).ok_or_else(|| {
+                c.fail(
+                    &format!("bridge.{key}[{i}]"),
+                    format!(
+                        "'{name}' is no topic of the stack (\"all\", or one of: {})",
+                        Topic::ALL
+                            .iter()
+                            .map(|t| t.path())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })?;
+            if !vehicle.has_topic(t) {
+                return Err(c.fail(
+                    &format!("bridge.{key}[{i}]"),
+                    format!("a {} has no {name}", vehicle.kind().name()),
+                ));
+            }
+            out.push(t);
+        }
+        let mut once = Vec::new();
+        for t in out {
+            if !once.contains(&t) {
+                once.push(t);
+            }
+        }
+        Ok(once)
+    };
+    // `export = ["all"]` leaves out what is imported; a topic named in both is refused.
+    let import = topics("import", &b.import)?;
+    let export: Vec<Topic> = topics("export", &b.export)?
+        .into_iter()
+        .filter(|t| !import.contains(t))
+        .collect();
+    if let Some(t) = import.iter().find(|t| b.export.contains(&t.path())) {
+        return Err(c.fail(
+            "bridge.import",
+            format!("{} is exported too: a topic goes one way", t.path()),
+        ));
+    }
+    for (key, list) in [("listen", &b.listen), ("connect", &b.connect)] {
+        for (i, ep) in list.iter().enumerate() {
+            let ok = ep
+                .split_once('/')
+                .is_some_and(|(proto, addr)| !proto.is_empty() && !addr.is_empty());
+            if !ok {
+                return Err(c.fail(
+                    &format!("bridge.{key}[{i}]"),
+                    format!("'{ep}' is not a Zenoh endpoint (<protocol>/<address>, \"tcp/192.168.1.2:7447\")"),
+                ));
+            }
+        }
+    }
+    if b.wait_for_subscribers && export.is_empty() {
+        return Err(c.fail(
+            "bridge.wait-for-subscribers",
+            "waits for subscribers of exported topics, and the bridge exports none",
+        ));
+    }
+    Ok(crate::BridgeConfig {
+        export,
+        import,
+        listen: b.listen,
+        connect: b.connect,
+        wait_for_subscribers: b.wait_for_subscribers,
+    })
+}
+
 /// Faults whose outcome in lockstep would depend on process speed, or stop time.
 fn lockstep_faults(c: &Checker, mode: TimeMode, faults: &[Fault]) -> Result<(), ScenarioError> {
     if mode != TimeMode::Lockstep {
@@ -866,6 +984,15 @@ fn lockstep_faults(c: &Checker, mode: TimeMode, faults: &[Fault]) -> Result<(), 
         return Err(c.fail(
             &format!("faults[{i}].kind"),
             "a \"topic-delay\" needs run.mode = \"realtime\": in lockstep the consumer waits out its wall-clock grace for the held message, then serves the ticks on the clock while the delayed producer falls behind, so the outcome depends on process speed",
+        ));
+    }
+    if let Some(i) = faults
+        .iter()
+        .position(|f| matches!(f.kind, FaultKind::LinkCut | FaultKind::LinkDelay { .. }))
+    {
+        return Err(c.fail(
+            &format!("faults[{i}].kind"),
+            format!("a \"{}\" needs run.mode = \"realtime\": a link's outage and delay are wall time, and in lockstep the consumers wait out their wall-clock grace for what it holds, so the outcome would depend on process speed", faults[i].name()),
         ));
     }
     if let Some(i) = faults.iter().position(|f| {
