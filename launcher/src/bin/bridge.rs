@@ -42,6 +42,9 @@ struct Args {
     /// The launcher's: READY once every exported topic has a subscriber on Zenoh.
     #[arg(long, requires = "run_id")]
     wait_for_subscribers: bool,
+    /// Send TOPIC only once per PERIOD_NS of simulated time, `TOPIC=PERIOD_NS`.
+    #[arg(long, value_name = "TOPIC=PERIOD_NS")]
+    every: Vec<String>,
     /// The launcher's: where to write the report.
     #[arg(long, requires = "run_id")]
     report: Option<std::path::PathBuf>,
@@ -55,6 +58,22 @@ fn routes(a: &Args) -> anyhow::Result<bridge::Routes> {
             listen: a.listen.clone(),
             connect: a.connect.clone(),
         },
+        every: a
+            .every
+            .iter()
+            .map(|e| {
+                let (t, p) = e
+                    .split_once('=')
+                    .ok_or_else(|| anyhow::anyhow!("--every {e}: expected TOPIC=PERIOD_NS"))?;
+                let topic = bridge::parse_topics(t)?
+                    .pop()
+                    .ok_or_else(|| anyhow::anyhow!("--every {e}: no topic"))?;
+                let ns: u64 = p
+                    .parse()
+                    .map_err(|_| anyhow::anyhow!("--every {e}: '{p}' is no whole number of ns"))?;
+                Ok((topic, ns))
+            })
+            .collect::<anyhow::Result<_>>()?,
     })
 }
 

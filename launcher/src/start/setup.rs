@@ -119,6 +119,7 @@ impl BridgePlan {
             return None;
         }
         let mut offer = None;
+        let mut every = None;
         for (id, endpoint) in remote {
             if *id == ServiceId::Guidance {
                 for t in [Topic::EstimatorState] {
@@ -135,6 +136,8 @@ impl BridgePlan {
                     }
                 }
                 offer = Some("guidance");
+                // One state per sampling instant is what the guidance takes.
+                every = sc.guidance.as_ref().map(|g| g.sample_time_ns);
             }
             if !b.connect.contains(endpoint) {
                 b.connect.push(endpoint.clone());
@@ -157,6 +160,9 @@ impl BridgePlan {
         }
         if let Some(o) = offer {
             args.extend(["--offer".into(), o.into()]);
+        }
+        if let Some(ns) = every {
+            args.extend(["--every".into(), format!("estimator/state={ns}").into()]);
         }
         if b.wait_for_subscribers {
             args.push("--wait-for-subscribers".into());

@@ -269,6 +269,9 @@ type Held = std::collections::VecDeque<(u64, Vec<u8>, Vec<u8>)>;
 struct Export<T: Message + Payload> {
     topic: Topic,
     sub: Sub<T>,
+    /// Sent once per this period of simulated time (ns), from `next_ns` on.
+    every: Option<u64>,
+    next_ns: u64,
     publisher: Option<zenoh::pubsub::Publisher<'static>>,
     held: Held,
     count: TopicCount,
@@ -311,6 +314,12 @@ impl<T: Message + Payload> Carry for Export<T> {
         while let Some(m) = self.sub.try_recv()? {
             let h = *m.header();
             shared.clock_ns = shared.clock_ns.max(h.sim_time_ns);
+            if let Some(p) = self.every {
+                if h.sim_time_ns < self.next_ns {
+                    continue;
+                }
+                self.next_ns = (h.sim_time_ns / p + 1) * p;
+            }
             if self.publisher.is_none() {
                 self.count.lost_while_cut += 1;
                 continue;
@@ -478,6 +487,10 @@ pub struct Routes {
     pub import: Vec<Topic>,
     /// The Zenoh side.
     pub link: Link,
+    /// Exported topics sent only once per period (ns) of simulated time: the first message
+    /// at or after each multiple of it (`estimator/state` to an offboard guidance, which
+    /// takes one state per sampling instant: a hundredth of the 1 kHz stream).
+    pub every: Vec<(Topic, u64)>,
 }
 
 impl Routes {
@@ -529,6 +542,13 @@ impl TopicVisitor for Build<'_> {
             self.carries.push(Box::new(Export::<T> {
                 topic,
                 sub: self.bus.subscriber::<T>(topic)?,
+                every: self
+                    .plan
+                    .every
+                    .iter()
+                    .find(|e| e.0 == topic)
+                    .map(|e| e.1.max(1)),
+                next_ns: 0,
                 publisher: None,
                 held: Held::new(),
                 count: TopicCount {

@@ -26,6 +26,27 @@ pub struct RemoteArgs {
     /// Serve this many runs, then exit (0: until Ctrl-C).
     #[arg(long, default_value_t = 0)]
     pub runs: u32,
+    /// Run on this core only (every thread: the solver's, Zenoh's, the bridge's), as the
+    /// launcher's layout keeps the guidance off the 1 kHz chain's core on one machine.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+}
+
+/// Pins the whole process (the threads made from now on inherit it) to `cpu`.
+fn pin(cpu: usize) -> Result<()> {
+    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it (checked
+    // against its size); sched_setaffinity reads it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if cpu >= 8 * size_of::<libc::cpu_set_t>() {
+            bail!("--cpu {cpu}: no such core");
+        }
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
+            bail!("--cpu {cpu}: {}", std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
 }
 
 /// How long a run may send nothing before its host counts as gone.
@@ -33,6 +54,9 @@ pub const SILENCE_LIMIT: Duration = Duration::from_secs(30);
 
 /// Serves runs until Ctrl-C (or `--runs` of them).
 pub fn serve(a: &RemoteArgs) -> Result<()> {
+    if let Some(cpu) = a.cpu {
+        pin(cpu)?;
+    }
     let outer = StopFlag::install()?;
     let session = bridge::Link {
         listen: a.listen.clone(),
@@ -123,6 +147,7 @@ fn serve_run(session: &zenoh::Session, query: zenoh::query::Query, run: &Accepte
         export: vec![Topic::GuidancePlan, Topic::Health(ServiceId::Guidance)],
         import: vec![Topic::EstimatorState],
         link: bridge::Link::default(),
+        every: Vec::new(),
     };
     let mut bridge = Bridge::new(&bus, &run.offer.run_id, &routes, runtime::delivery_for(mode))?;
     bridge.attach(session.clone())?;
