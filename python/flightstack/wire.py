@@ -384,5 +384,6 @@ TOPICS = {
     "health/guidance": "fs.health.Health.v2",
     "health/controller": "fs.health.Health.v2",
     "health/mixer": "fs.health.Health.v2",
+    "health/bridge": "fs.health.Health.v2",
     "health/recorder": "fs.health.Health.v2",
 }

@@ -1,7 +1,8 @@
 //! The Zenoh bridge, through the real binaries on the loopback: a recorder attached over
 //! Zenoh records what the run's own recorder records (the same bytes, in sequence, without a
 //! gap), and a sample with a type name or size the bridge does not know is refused and
-//! counted, never published. (Hosts in network namespaces: the next step.)
+//! counted, never published. A lockstep run whose `[bridge]` waits for its subscribers is
+//! recorded over Zenoh complete: the same messages, topic by topic, as its own recording.
 
 use e2e::{ChildGuard, free_port, recording, run_id, test_logs, wait_child};
 use ipc_types::{Payload, Topic};
@@ -126,6 +127,60 @@ fn a_recorder_over_zenoh_records_what_the_run_records() {
             .all(|c| c["refused"] == 0),
         "{carried}"
     );
+    e2e::assert_no_resources(&id);
+}
+
+#[test]
+fn a_lockstep_run_recorded_over_zenoh_equals_its_own_recording() {
+    // Not beside the realtime runs of this file: they would lose messages to its load.
+    let _rt = e2e::realtime_lock();
+    let id = run_id("zenoh-lockstep");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let file = e2e::variant("paper-a.toml", &format!("{id}-bridge"), |t| {
+        format!(
+            "{t}\n[bridge]\nexport = [\"all\"]\nlisten = [\"{endpoint}\"]\nwait-for-subscribers = true\n"
+        )
+    });
+    let logs = test_logs();
+    let mut run = ChildGuard(
+        Command::new(e2e::bin("launcher"))
+            .args(["start", &file, "--json", "--run-id", &id, "--output-dir"])
+            .arg(&logs)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the launcher starts"),
+    );
+    let remote = logs.join(format!("{id}-remote.mcap"));
+    // The run holds simulated time until this recorder has subscribed to every topic.
+    std::thread::sleep(Duration::from_millis(500));
+    let mut rec = ChildGuard(
+        Command::new(e2e::bin("recorder"))
+            .args(["attach", "--zenoh", &endpoint, "--run", &id, "--output"])
+            .arg(&remote)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("recorder attach starts"),
+    );
+    let st = wait_child(&mut run, WATCHDOG, "the run");
+    assert!(st.success(), "the run: {st}");
+    let st = wait_child(&mut rec, WATCHDOG, "the remote recorder");
+    assert!(st.success(), "recorder attach --zenoh: {st}");
+    let mut local = by_seq(&recording(&id));
+    // The bridge's own health is not exported.
+    local.remove("/health/bridge");
+    let far = by_seq(&std::fs::read(&remote).expect("the remote recording"));
+    assert!(local["/plant/truth"].len() > 4000);
+    let names =
+        |m: &BTreeMap<String, BTreeMap<u32, Vec<u8>>>| m.keys().cloned().collect::<Vec<_>>();
+    assert_eq!(names(&far), names(&local));
+    for (topic, msgs) in &local {
+        assert_eq!(far[topic].len(), msgs.len(), "{topic}: the counts");
+        assert!(&far[topic] == msgs, "{topic}: not the same messages");
+    }
     e2e::assert_no_resources(&id);
 }
 

@@ -65,8 +65,12 @@ fn signal_stops_the_run_in_order(sig: libc::c_int, name: &str) {
         "the recording was not closed"
     );
     let mut stops: Vec<(u64, String)> = Vec::new();
+    // Every service of the run (it has no bridge).
     for svc in ipc_types::ServiceId::ALL {
-        if svc == ipc_types::ServiceId::Recorder {
+        if matches!(
+            svc,
+            ipc_types::ServiceId::Recorder | ipc_types::ServiceId::Bridge
+        ) {
             continue;
         }
         let health = e2e::recorded(&bytes, &format!("/health/{}", svc.name()));
@@ -87,7 +91,7 @@ fn signal_stops_the_run_in_order(sig: libc::c_int, name: &str) {
     let want: Vec<&str> = ipc_types::ServiceId::ALL
         .iter()
         .map(|s| s.name())
-        .filter(|n| *n != "recorder")
+        .filter(|n| !matches!(*n, "recorder" | "bridge"))
         .collect();
     assert_eq!(order, want, "the stop order");
     let _ = std::fs::remove_file(&file);

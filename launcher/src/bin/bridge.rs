@@ -74,6 +74,7 @@ fn routes(a: &Args) -> anyhow::Result<bridge::Routes> {
                 Ok((topic, ns))
             })
             .collect::<anyhow::Result<_>>()?,
+        hold_until_matched: a.wait_for_subscribers,
     })
 }
 

@@ -309,8 +309,13 @@ fn remote_services(
             || sc.faults.iter().any(|f| {
                 matches!(
                     f.kind,
-                    scenario::faults::FaultKind::Kill { service: ipc_types::ServiceId::Guidance, .. }
-                        | scenario::faults::FaultKind::Stall { service: ipc_types::ServiceId::Guidance, .. }
+                    scenario::faults::FaultKind::Kill {
+                        service: ipc_types::ServiceId::Guidance,
+                        ..
+                    } | scenario::faults::FaultKind::Stall {
+                        service: ipc_types::ServiceId::Guidance,
+                        ..
+                    }
                 )
             })
         {

@@ -7,10 +7,7 @@ use crate::procs::{Proc, bin_dir};
 use crate::summary::Summary;
 use crate::supervise::Supervision;
 use anyhow::{Context, Result, bail};
-use ipc_types::{
-    Check, Event, Health, RunControl, ServiceId, Setpoint, Topic,
-    service_state,
-};
+use ipc_types::{Check, Event, Health, RunControl, ServiceId, Setpoint, Topic, service_state};
 use runtime::digest::Fnv;
 use runtime::{Bus, Delivery, Pub, StopFlag};
 use scenario::{Scenario, TimeMode};
@@ -109,11 +106,7 @@ impl BridgePlan {
     /// The scenario's `[bridge]` and what the remote services add (the guidance: the
     /// estimates there, its plans and health back, the run offered to it); `None` without
     /// either.
-    pub fn of(
-        sc: &Scenario,
-        remote: &[(ServiceId, String)],
-        report: PathBuf,
-    ) -> Option<Self> {
+    pub fn of(sc: &Scenario, remote: &[(ServiceId, String)], report: PathBuf) -> Option<Self> {
         let mut b = sc.bridge.clone().unwrap_or_default();
         if sc.bridge.is_none() && remote.is_empty() {
             return None;
@@ -128,8 +121,9 @@ impl BridgePlan {
                     }
                 }
                 b.import.retain(|t| *t != Topic::EstimatorState);
-                b.export
-                    .retain(|t| !matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)));
+                b.export.retain(|t| {
+                    !matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance))
+                });
                 for t in [Topic::GuidancePlan, Topic::Health(ServiceId::Guidance)] {
                     if !b.import.contains(&t) {
                         b.import.push(t);
@@ -339,8 +333,10 @@ impl Run {
         let downstream: Vec<ServiceId> = ServiceId::ALL
             .into_iter()
             .filter(|&id| {
-                !matches!(id, ServiceId::Plant | ServiceId::Recorder | ServiceId::Bridge)
-                    && (id != ServiceId::Guidance || sc.guidance.is_some())
+                !matches!(
+                    id,
+                    ServiceId::Plant | ServiceId::Recorder | ServiceId::Bridge
+                ) && (id != ServiceId::Guidance || sc.guidance.is_some())
                     && !remote.contains(&id)
             })
             .collect();

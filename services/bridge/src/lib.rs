@@ -207,8 +207,8 @@ pub struct TopicCount {
     pub lost_while_cut: u64,
 }
 
-/// The key of the end notice of run `run_id`: the run's own bridge puts it as it stops, so
-/// a service serving the run on another host ends too.
+/// The key of the end notice of run `run_id`: the run's own bridge asks it as it stops, so a
+/// service serving the run on another host (which answers) ends too.
 pub fn end_key(run_id: &str) -> String {
     format!("flightstack-control/{run_id}/end")
 }
@@ -272,6 +272,9 @@ struct Export<T: Message + Payload> {
     /// Sent once per this period of simulated time (ns), from `next_ns` on.
     every: Option<u64>,
     next_ns: u64,
+    /// Held until a subscriber on Zenoh matches (a run that waits for its subscribers: what
+    /// its services publish before simulated time starts, READY, reaches them too).
+    hold: bool,
     publisher: Option<zenoh::pubsub::Publisher<'static>>,
     held: Held,
     count: TopicCount,
@@ -334,7 +337,9 @@ impl<T: Message + Payload> Carry for Export<T> {
                 }
             }
             let (payload, attachment) = (m.wire_bytes().to_vec(), Attachment::of(&m).encode());
-            if shared.delay.is_zero() && self.held.is_empty() {
+            if self.hold {
+                self.held.push_back((0, payload, attachment));
+            } else if shared.delay.is_zero() && self.held.is_empty() {
                 self.put(payload, attachment)?;
                 n += 1;
             } else {
@@ -342,7 +347,10 @@ impl<T: Message + Payload> Carry for Export<T> {
                     .push_back((now + shared.delay.as_nanos() as u64, payload, attachment));
             }
         }
-        while self.held.front().is_some_and(|(t, _, _)| *t <= now) {
+        if self.hold && self.matched() {
+            self.hold = false;
+        }
+        while !self.hold && self.held.front().is_some_and(|(t, _, _)| *t <= now) {
             if let Some((_, payload, attachment)) = self.held.pop_front() {
                 self.put(payload, attachment)?;
                 n += 1;
@@ -491,6 +499,8 @@ pub struct Routes {
     /// at or after each multiple of it (`estimator/state` to an offboard guidance, which
     /// takes one state per sampling instant: a hundredth of the 1 kHz stream).
     pub every: Vec<(Topic, u64)>,
+    /// Exported messages wait for a subscriber on Zenoh (`wait-for-subscribers`).
+    pub hold_until_matched: bool,
 }
 
 impl Routes {
@@ -549,6 +559,7 @@ impl TopicVisitor for Build<'_> {
                     .find(|e| e.0 == topic)
                     .map(|e| e.1.max(1)),
                 next_ns: 0,
+                hold: self.plan.hold_until_matched,
                 publisher: None,
                 held: Held::new(),
                 count: TopicCount {
@@ -738,11 +749,25 @@ impl Bridge {
         &self.shared.plan_delays
     }
 
-    /// Moves what is left, says the run is over (`end`), and closes the session.
+    /// Moves what is left, tells the services serving the run on other hosts that it is
+    /// over (`end`: a query they answer, so the notice is known to have arrived before the
+    /// session closes), and closes the session.
     pub fn close(mut self, end: bool) -> Result<Vec<TopicCount>> {
         self.pump()?;
         if let (true, Some(s)) = (end, &self.session) {
-            let _ = s.put(end_key(&self.zenoh_run), "end").wait();
+            match s
+                .get(end_key(&self.zenoh_run))
+                .timeout(Duration::from_secs(2))
+                .wait()
+            {
+                Ok(replies) => {
+                    let answered = std::iter::from_fn(|| replies.recv().ok()).count();
+                    if answered == 0 {
+                        tracing::warn!("bridge: no remote service answered the run's end");
+                    }
+                }
+                Err(e) => tracing::warn!("bridge: telling the run's end: {e}"),
+            }
         }
         let counts = self.counts();
         self.cut()?;

@@ -103,11 +103,7 @@ pub struct Report {
 pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
     let sc = args.load_scenario()?;
     let stop = StopFlag::install()?;
-    let bus = Bus::new(
-        &args.run_id,
-        ServiceId::Bridge.name(),
-        WaitMode::BlockTimed,
-    )?;
+    let bus = Bus::new(&args.run_id, ServiceId::Bridge.name(), WaitMode::BlockTimed)?;
     let mut health = bus.health(ServiceId::Bridge)?;
     let mut bridge = Bridge::new(
         &bus,
@@ -222,7 +218,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
         }
     }
     let delays: Vec<(u64, u64)> = bridge.plan_delays().to_vec();
-    let topics = bridge.close(true)?;
+    let topics = bridge.close(o.offer.is_some())?;
     let c = health.counters();
     c.steps = topics.iter().map(|c| c.carried).sum();
     c.rejected_inputs = topics.iter().map(|c| c.refused).sum();
@@ -276,7 +272,8 @@ fn offer(
             .timeout(Duration::from_secs(1))
             .wait()
             .map_err(|e| anyhow::anyhow!("offering the run to {service}: {e}"))?;
-        while let Ok(reply) = replies.recv() {
+        // The first answer decides (one guidance answers an offer).
+        if let Ok(reply) = replies.recv() {
             match reply.into_result() {
                 Ok(_) => {
                     tracing::info!("bridge: {service} at {:?} serves the run", link.connect);

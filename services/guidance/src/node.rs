@@ -296,11 +296,17 @@ pub fn write_plan(
 
 /// Runs the guidance until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
-    run_until(args, &StopFlag::install()?)
+    run_until(args, &StopFlag::install()?, None)
 }
 
-/// Runs the guidance until `stop` is set.
-pub fn run_until(args: &ServiceArgs, stop: &StopFlag) -> Result<()> {
+/// Runs the guidance until `stop` is set, waiting as `waits` says (default: as the mode
+/// says; a stop set from inside the process, with no signal to end a blocking wait, needs
+/// [`runtime::WaitMode::BlockTimed`]).
+pub fn run_until(
+    args: &ServiceArgs,
+    stop: &StopFlag,
+    waits: Option<runtime::WaitMode>,
+) -> Result<()> {
     let sc = args.load_scenario()?;
     let g = sc
         .guidance
@@ -309,7 +315,7 @@ pub fn run_until(args: &ServiceArgs, stop: &StopFlag) -> Result<()> {
     let mut bus = Bus::new(
         &args.run_id,
         ServiceId::Guidance.name(),
-        args.waits(sc.mode),
+        waits.unwrap_or(args.waits(sc.mode)),
     )?;
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Guidance)?;

@@ -6,7 +6,7 @@
 //! (`remote-<pid>-<n>`: two hosts that share one machine's `/dev/shm` stay apart), carries
 //! `estimator/state` in and `guidance/plan` and `health/guidance` out with a bridge on the
 //! same Zenoh session, and runs the guidance service on them, unchanged. The run ends when
-//! the run's bridge says so as it stops, or when nothing has come from the run for
+//! the run's bridge says so as it stops (a query this side answers), or when nothing has come from the run for
 //! [`SILENCE_LIMIT`] (its host is gone); then the next offer is served.
 
 use anyhow::{Context, Result, bail};
@@ -27,12 +27,12 @@ pub struct RemoteArgs {
     #[arg(long, default_value_t = 0)]
     pub runs: u32,
     /// Run on this core only (every thread: the solver's, Zenoh's, the bridge's), as the
-    /// launcher's layout keeps the guidance off the 1 kHz chain's core on one machine.
+    /// launcher's layout keeps a local guidance off the 1 kHz chain's core.
     #[arg(long)]
     pub cpu: Option<usize>,
 }
 
-/// Pins the whole process (the threads made from now on inherit it) to `cpu`.
+/// Pins the process (the calling thread, before it makes any other) to `cpu`.
 fn pin(cpu: usize) -> Result<()> {
     // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it (checked
     // against its size); sched_setaffinity reads it.
@@ -42,6 +42,7 @@ fn pin(cpu: usize) -> Result<()> {
             bail!("--cpu {cpu}: no such core");
         }
         libc::CPU_SET(cpu, &mut set);
+        // pid 0: the calling thread.
         if libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set) != 0 {
             bail!("--cpu {cpu}: {}", std::io::Error::last_os_error());
         }
@@ -148,11 +149,17 @@ fn serve_run(session: &zenoh::Session, query: zenoh::query::Query, run: &Accepte
         import: vec![Topic::EstimatorState],
         link: bridge::Link::default(),
         every: Vec::new(),
+        hold_until_matched: false,
     };
-    let mut bridge = Bridge::new(&bus, &run.offer.run_id, &routes, runtime::delivery_for(mode))?;
+    let mut bridge = Bridge::new(
+        &bus,
+        &run.offer.run_id,
+        &routes,
+        runtime::delivery_for(mode),
+    )?;
     bridge.attach(session.clone())?;
     let end = session
-        .declare_subscriber(bridge::end_key(&run.offer.run_id))
+        .declare_queryable(bridge::end_key(&run.offer.run_id))
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing to the run's end: {e}"))?;
     query
@@ -173,7 +180,7 @@ fn serve_run(session: &zenoh::Session, query: zenoh::query::Query, run: &Accepte
         let stop = stop.clone();
         std::thread::Builder::new()
             .name("guidance".into())
-            .spawn(move || crate::node::run_until(&args, &stop))
+            .spawn(move || crate::node::run_until(&args, &stop, Some(WaitMode::BlockTimed)))
             .context("starting the guidance thread")?
     };
     let mut last_in = Instant::now();
@@ -185,7 +192,8 @@ fn serve_run(session: &zenoh::Session, query: zenoh::query::Query, run: &Accepte
             imported = now_in;
             last_in = Instant::now();
         }
-        if matches!(end.try_recv(), Ok(Some(_))) {
+        if let Ok(Some(q)) = end.try_recv() {
+            let _ = q.reply(bridge::end_key(&run.offer.run_id), "over").wait();
             stop.set();
         } else if last_in.elapsed() > SILENCE_LIMIT && !stop.is_set() {
             tracing::warn!(

@@ -1054,6 +1054,65 @@ mod tests {
     }
 
     #[test]
+    fn the_bridge_table_is_checked_and_all_expands_to_the_run_s_topics() {
+        use ipc_types::Topic;
+        let with = |table: &str| format!("{}\n[bridge]\n{table}\n", base());
+        let sc = Scenario::parse(
+            Path::new("test.toml"),
+            &with("export = [\"all\"]\nimport = [\"guidance/plan\"]\nlisten = [\"tcp/127.0.0.1:7447\"]"),
+        )
+        .expect("valid");
+        let b = sc.bridge.expect("a bridge");
+        assert_eq!(b.import, vec![Topic::GuidancePlan]);
+        // Every topic of a tilt-quad with guidance, but what is imported, its own health and
+        // the recorder's, and what a tilt-quad has not (a battery, a reference).
+        assert_eq!(b.export[0], Topic::PlantTruth);
+        assert!(!b.export.contains(&Topic::GuidancePlan));
+        assert!(!b.export.contains(&Topic::PlantBattery));
+        assert!(!b.export.contains(&Topic::Health(ServiceId::Bridge)));
+        assert!(b.export.contains(&Topic::Health(ServiceId::Guidance)));
+        for (table, key, says) in [
+            (
+                "export = [\"plant/lidar\"]",
+                "bridge.export[0]",
+                "no topic of the stack",
+            ),
+            (
+                "import = [\"plant/battery\"]",
+                "bridge.import[0]",
+                "has no plant/battery",
+            ),
+            (
+                "export = [\"plant/truth\"]\nimport = [\"plant/truth\"]",
+                "bridge.import",
+                "one way",
+            ),
+            (
+                "connect = [\"10.0.0.2:7447\"]",
+                "bridge.connect[0]",
+                "not a Zenoh endpoint",
+            ),
+            (
+                "wait-for-subscribers = true",
+                "bridge.wait-for-subscribers",
+                "exports none",
+            ),
+            ("exports = []", "bridge.exports", "unknown field"),
+        ] {
+            let e = err(&with(table));
+            assert_eq!(e.key(), Some(key), "{table}: {e}");
+            assert!(e.to_string().contains(says), "{table}: {e}");
+        }
+        // Link faults are wall time: realtime only.
+        let e = err(&format!(
+            "{}\n[[faults]]\nkind = \"link-cut\"\nat-s = 1.0\nduration-s = 1.0\n",
+            base()
+        ));
+        assert_eq!(e.key(), Some("faults[0].kind"), "{e}");
+        assert!(e.to_string().contains("realtime"), "{e}");
+    }
+
+    #[test]
     fn unknown_key_is_refused_with_its_path() {
         let e = err(&base().replace("[vehicle]", "[vehicle]\nwingspan-m = 3.0"));
         assert_eq!(e.key(), Some("vehicle.wingspan-m"), "{e}");
