@@ -1,10 +1,14 @@
-//! The Zenoh bridge's figures on this machine's loopback (the veth figures need the
-//! namespace hosts, still to come), from real runs of the release binaries (build them
-//! first: `cargo build --release`): a realtime `scenarios/paper-a-sensors.toml` run, its
-//! `plant/truth` and `estimator/state` exported by `bridge`; this process subscribes to the
-//! truth twice, over Zenoh and over the run's shared memory (a woken subscriber), and takes
-//! each message's delay from its publication (`wall_publish_ns`, CLOCK_MONOTONIC); and the
-//! bridge's share of a core.
+//! The Zenoh bridge's figures, from real runs of the release binaries (build them first:
+//! `cargo build --release`): a realtime `scenarios/paper-a-sensors.toml` run, every topic of
+//! its flight exported by `bridge`; this process subscribes to the truth twice, over Zenoh
+//! and over the run's shared memory (a woken subscriber), and takes each message's delay
+//! from its publication (`wall_publish_ns`, CLOCK_MONOTONIC: one kernel); it counts what
+//! arrives over Zenoh per topic and the sequence gaps; and the bridge's share of a core.
+//!
+//! As root (with `ip`), the run and its bridge are on another "host": a network namespace
+//! joined to this one by a veth pair, so the Zenoh hop crosses it (the run's shared memory
+//! stays this machine's, for the local hop of the same run). Otherwise, or with
+//! `FS_BENCH_LOOPBACK=1`, the loopback.
 //!
 //! `cargo bench -p launcher --bench bridge`
 
@@ -51,10 +55,78 @@ fn cpu_s(pid: u32) -> Option<f64> {
     Some(ticks / 100.0)
 }
 
+/// A network namespace joined to this one by a veth pair: `10.77.<k>.1` inside, `.2` here.
+struct Veth {
+    ns: String,
+}
+
+impl Veth {
+    fn new() -> Option<Self> {
+        // SAFETY: geteuid has no preconditions.
+        if unsafe { libc::geteuid() } != 0 || std::env::var_os("FS_BENCH_LOOPBACK").is_some() {
+            return None;
+        }
+        let pid = std::process::id();
+        let k = pid % 200 + 20;
+        let ns = format!("fsbench-{pid}");
+        let (a, b) = (format!("fsba{pid}"), format!("fsbb{pid}"));
+        let ip = |args: &[&str]| {
+            Command::new("ip")
+                .args(args)
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        let inside = |args: &[&str]| {
+            let mut v = vec!["netns", "exec", ns.as_str(), "ip"];
+            v.extend_from_slice(args);
+            ip(&v)
+        };
+        let ok = ip(&["netns", "add", &ns])
+            && ip(&["link", "add", &a, "type", "veth", "peer", "name", &b])
+            && ip(&["link", "set", &a, "netns", &ns])
+            && inside(&["addr", "add", &format!("10.77.{k}.1/30"), "dev", &a])
+            && inside(&["link", "set", &a, "up"])
+            && inside(&["link", "set", "lo", "up"])
+            && ip(&["addr", "add", &format!("10.77.{k}.2/30"), "dev", &b])
+            && ip(&["link", "set", &b, "up"]);
+        let v = Self { ns };
+        if !ok {
+            eprintln!("no veth pair here: the loopback instead");
+            return None;
+        }
+        Some(v)
+    }
+
+    fn address(&self) -> String {
+        format!("10.77.{}.1", std::process::id() % 200 + 20)
+    }
+
+    /// `cmd` inside the namespace.
+    fn command(&self, program: PathBuf) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.ns]).arg(program);
+        c
+    }
+}
+
+impl Drop for Veth {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "del", &self.ns]).status();
+    }
+}
+
 fn main() {
     let root = workspace();
     let id = format!("bench-bridge-{}", std::process::id());
-    let mut run = Command::new(root.join("target/release/launcher"))
+    let veth = Veth::new();
+    let program = |name: &str| {
+        let p = root.join("target/release").join(name);
+        match &veth {
+            Some(v) => v.command(p),
+            None => Command::new(p),
+        }
+    };
+    let mut run = program("launcher")
         .arg("start")
         .arg(root.join("scenarios/paper-a-sensors.toml"))
         .args(["--mode", "realtime", "--no-record", "--run-id", &id])
@@ -71,20 +143,27 @@ fn main() {
         std::thread::sleep(Duration::from_millis(10));
     }
     std::thread::sleep(Duration::from_millis(300));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let mut bridge = Command::new(root.join("target/release/bridge"))
-        .args(["--run", &id, "--export", "plant/truth,estimator/state"])
+    let host = veth.as_ref().map_or("127.0.0.1".into(), Veth::address);
+    let endpoint = format!("tcp/{host}:{}", free_port());
+    let flight: Vec<String> = Topic::ALL
+        .iter()
+        .filter(|t| !matches!(t, Topic::PlantBattery | Topic::CommanderReference))
+        .map(|t| t.path())
+        .collect();
+    let mut bridge = program("bridge")
+        .args(["--run", &id, "--export", &flight.join(",")])
         .args(["--listen", &endpoint])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .expect("the bridge");
+    // `ip netns exec` execs the bridge in place: the child's pid is the bridge's.
     let bridge_pid = bridge.id();
     let started = Instant::now();
 
     let link = bridge::Link {
         listen: Vec::new(),
-        connect: vec![endpoint],
+        connect: vec![endpoint.clone()],
     };
     let session = link.open().expect("a zenoh session");
     let remote = Arc::new(Mutex::new(Vec::new()));
@@ -100,6 +179,33 @@ fn main() {
                 let d = now.saturating_sub(m.header.wall_publish_ns) as f64 / 1e3;
                 r.lock().unwrap_or_else(|p| p.into_inner()).push(d);
             }
+        })
+        .wait()
+        .expect("a subscriber");
+    // Every topic: messages and sequence gaps.
+    let counts = Arc::new(Mutex::new(std::collections::BTreeMap::<
+        String,
+        (u64, u64, u64),
+    >::new()));
+    let c = counts.clone();
+    let _all = session
+        .declare_subscriber(bridge::run_keys(&id))
+        .callback(move |s| {
+            let Some(a) = s
+                .attachment()
+                .and_then(|a| bridge::Attachment::decode(&a.to_bytes()).ok())
+            else {
+                return;
+            };
+            let mut m = c.lock().unwrap_or_else(|p| p.into_inner());
+            let e = m
+                .entry(s.key_expr().to_string())
+                .or_insert((0, 0, u64::MAX));
+            e.0 += 1;
+            if e.2 != u64::MAX && a.header.seq > e.2 + 1 {
+                e.1 += a.header.seq - e.2 - 1;
+            }
+            e.2 = a.header.seq;
         })
         .wait()
         .expect("a subscriber");
@@ -131,22 +237,36 @@ fn main() {
         std::thread::sleep(Duration::from_millis(50));
     }
     let _ = bridge.wait();
+    let wall = started.elapsed().as_secs_f64();
     let local = std::mem::take(&mut *local.lock().unwrap_or_else(|p| p.into_inner()));
     drop(_sub);
+    drop(_all);
     let _ = session.close().wait();
     let remote = std::mem::take(&mut *remote.lock().unwrap_or_else(|p| p.into_inner()));
+    let path = match &veth {
+        Some(_) => format!("TCP over a veth pair to another network namespace, {endpoint}"),
+        None => format!("loopback TCP, {endpoint}"),
+    };
     println!("realtime paper-a-sensors, plant/truth publish to this process:");
     println!(
         "  over shared memory (woken subscriber): {}",
         quantiles(local)
     );
     println!(
-        "  over the bridge and Zenoh (loopback TCP): {}",
+        "  over the bridge and Zenoh ({path}): {}",
         quantiles(remote)
+    );
+    let counts = counts.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    let (n, gaps): (u64, u64) = counts.values().fold((0, 0), |a, c| (a.0 + c.0, a.1 + c.1));
+    println!(
+        "  carried over Zenoh: {n} messages of {} topics in {wall:.1} s ({:.0} msgs/s), {gaps} lost (sequence gaps)",
+        counts.len(),
+        n as f64 / wall
     );
     if let Some((cpu, wall)) = last_cpu {
         println!(
-            "  bridge (2 topics, 1 kHz each): {:.1}% of a core ({cpu:.2} s over {:.1} s)",
+            "  bridge ({} topics): {:.1}% of a core ({cpu:.2} s over {:.1} s)",
+            flight.len(),
             100.0 * cpu / wall.as_secs_f64(),
             wall.as_secs_f64()
         );

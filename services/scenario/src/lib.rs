@@ -1064,13 +1064,16 @@ mod tests {
         .expect("valid");
         let b = sc.bridge.expect("a bridge");
         assert_eq!(b.import, vec![Topic::GuidancePlan]);
-        // Every topic of a tilt-quad with guidance, but what is imported, its own health and
-        // the recorder's, and what a tilt-quad has not (a battery, a reference).
+        // Every topic of paper-b's run (a tilt-quad without guidance), but what is imported,
+        // the bridge's own health and the recorder's, the guidance's and what a tilt-quad has
+        // not (a battery, a reference).
         assert_eq!(b.export[0], Topic::PlantTruth);
         assert!(!b.export.contains(&Topic::GuidancePlan));
         assert!(!b.export.contains(&Topic::PlantBattery));
         assert!(!b.export.contains(&Topic::Health(ServiceId::Bridge)));
-        assert!(b.export.contains(&Topic::Health(ServiceId::Guidance)));
+        assert!(!b.export.contains(&Topic::Health(ServiceId::Guidance)));
+        assert!(b.export.contains(&Topic::Health(ServiceId::Mixer)));
+        assert_eq!(b.export.len(), 13 + 4, "{:?}", b.export);
         for (table, key, says) in [
             (
                 "export = [\"plant/lidar\"]",
