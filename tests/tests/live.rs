@@ -1,7 +1,8 @@
 //! The live view, through the real binaries and a Foxglove WebSocket client written to the
 //! published protocol (`tests/python/foxglove_client.py`): what a client receives is what the
 //! run records, a client that never reads changes nothing in the flight and has its drops
-//! counted, and `recorder live` serves a running system it attaches to.
+//! counted, and `recorder live` serves a running system it attaches to, here or over Zenoh
+//! (a ground station).
 
 use e2e::{ChildGuard, free_port, pinned_digest, run_id, test_logs, workspace};
 use std::path::{Path, PathBuf};
@@ -196,6 +197,62 @@ fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
         serde_json::from_slice(&std::fs::read(&live_report).expect("the live report"))
             .expect("JSON");
     accounted(&live);
+    e2e::assert_no_resources(&id);
+}
+
+#[test]
+fn a_ground_station_serves_live_what_comes_over_zenoh() {
+    let Some(py) = python() else { return };
+    let _rt = e2e::realtime_lock();
+    let id = run_id("live-zenoh");
+    let mut run = e2e::spawn_realtime_paper_a(&id);
+    e2e::wait_flying(&id, Duration::from_millis(300));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let mut bridge = ChildGuard(
+        Command::new(e2e::bin("bridge"))
+            .args(["--run", &id, "--export", "plant/truth,estimator/state"])
+            .args(["--listen", &endpoint])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the bridge starts"),
+    );
+    let addr = format!("127.0.0.1:{}", free_port());
+    let server = ChildGuard(
+        Command::new(e2e::bin("recorder"))
+            .args(["live", "--zenoh", &endpoint, "--run", &id, &addr])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("recorder live --zenoh starts"),
+    );
+    let out = test_logs().join(format!("{id}-client.json"));
+    let reader = client(
+        &py,
+        &out,
+        &[
+            &format!("ws://{addr}"),
+            "--subscribe",
+            "/plant/truth,/estimator/state",
+            "--out",
+            &path(out.clone()),
+            "--recording",
+            &path(test_logs().join(format!("{id}.mcap"))),
+        ],
+    );
+    e2e::wait_child(&mut run, WATCHDOG, "the run");
+    let r = report_of(reader, &out);
+    let mut server = server;
+    let st = server.0.wait().expect("recorder live ends");
+    assert!(st.success(), "recorder live --zenoh: {st}");
+    let st = e2e::wait_child(&mut bridge, WATCHDOG, "the bridge");
+    assert!(st.success(), "the bridge: {st}");
+    // What the station served is the run's own bytes, as its recorder wrote them.
+    let truth = same_as_recorded(&r, "/plant/truth");
+    let state = same_as_recorded(&r, "/estimator/state");
+    assert!(truth >= 1000 && state >= 1000, "{r}");
     e2e::assert_no_resources(&id);
 }
 

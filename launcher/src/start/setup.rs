@@ -130,8 +130,15 @@ impl BridgePlan {
                     }
                 }
                 offer = Some("guidance");
-                // One state per sampling instant is what the guidance takes.
-                every = sc.guidance.as_ref().map(|g| g.sample_time_ns);
+                // One state per sampling instant is what the guidance takes (unless the
+                // scenario exports every state, to a recorder).
+                let exported = sc
+                    .bridge
+                    .as_ref()
+                    .is_some_and(|b| b.export.contains(&Topic::EstimatorState));
+                if !exported {
+                    every = sc.guidance.as_ref().map(|g| g.sample_time_ns);
+                }
             }
             if !b.connect.contains(endpoint) {
                 b.connect.push(endpoint.clone());

@@ -156,22 +156,42 @@ struct LiveArgs {
     /// Where to write what the live view served, as JSON, when it ends.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Serve a run of another host, from Zenoh through its bridge (a ground station): the
+    /// endpoint to connect to (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh: Vec<String>,
 }
 
 fn live(a: &LiveArgs) -> Result<()> {
-    let run = choose_run(a.run.as_deref())?;
+    let (run, link) = run_and_link(a.run.as_deref(), &a.zenoh)?;
     let live = crate::live::LiveBuilder::bind(&a.addr)?;
     tracing::info!("recorder: serving run {run} live on ws://{}", a.addr);
     let report = crate::node::record(
         &run,
         crate::node::Outputs::new(None, Some(live))?,
-        attached(a.encoding),
+        crate::node::Options {
+            zenoh: link,
+            ..attached(a.encoding)
+        },
     )?;
     write_report(report.as_ref(), a.report.as_deref())
 }
 
-/// How a recorder that joins a running system records: whatever it finds, until the run
-/// ends.
+/// The run to join and, for `--zenoh`, the link to it: a run here by its id (or the only
+/// one), or over Zenoh (the first whose truth arrives, without `--run`).
+fn run_and_link(run: Option<&str>, zenoh: &[String]) -> Result<(String, Option<bridge::Link>)> {
+    let link = (!zenoh.is_empty()).then(|| bridge::Link {
+        listen: Vec::new(),
+        connect: zenoh.to_vec(),
+    });
+    let run = match (&link, run) {
+        (None, _) => choose_run(run)?,
+        (Some(_), Some(r)) => r.to_string(),
+        (Some(l), None) => find_zenoh_run(l)?,
+    };
+    Ok((run, link))
+}
+
 /// The run whose truth arrives first on Zenoh (within 10 s).
 fn find_zenoh_run(link: &bridge::Link) -> Result<String> {
     use zenoh::Wait as _;
@@ -192,6 +212,8 @@ fn find_zenoh_run(link: &bridge::Link) -> Result<String> {
         .ok_or_else(|| anyhow::anyhow!("zenoh key {key} is not a flightstack one"))
 }
 
+/// How a recorder that joins a running system records: whatever it finds, until the run
+/// ends.
 fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
     crate::node::Options {
         guidance: true,
@@ -228,15 +250,7 @@ fn choose_run(wanted: Option<&str>) -> Result<String> {
 }
 
 fn attach(a: &AttachArgs) -> Result<()> {
-    let link = (!a.zenoh.is_empty()).then(|| bridge::Link {
-        listen: Vec::new(),
-        connect: a.zenoh.clone(),
-    });
-    let run = match (&link, &a.run) {
-        (None, _) => choose_run(a.run.as_deref())?,
-        (Some(_), Some(r)) => r.clone(),
-        (Some(l), None) => find_zenoh_run(l)?,
-    };
+    let (run, link) = run_and_link(a.run.as_deref(), &a.zenoh)?;
     let output = a
         .output
         .clone()
