@@ -151,6 +151,26 @@ fn live_channels(live: &serde_json::Value) -> usize {
         .unwrap_or(0)
 }
 
+/// A client of `ws://addr` subscribed to the truth and the estimate, checking them against
+/// run `id`'s recording once it ends; and the file of its report.
+fn truth_and_state_client(py: &str, id: &str, addr: &str) -> (ChildGuard, PathBuf) {
+    let out = test_logs().join(format!("{id}-client.json"));
+    let reader = client(
+        py,
+        &out,
+        &[
+            &format!("ws://{addr}"),
+            "--subscribe",
+            "/plant/truth,/estimator/state",
+            "--out",
+            &path(out.clone()),
+            "--recording",
+            &path(test_logs().join(format!("{id}.mcap"))),
+        ],
+    );
+    (reader, out)
+}
+
 #[test]
 fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
     let Some(py) = python() else { return };
@@ -170,20 +190,7 @@ fn recorder_live_attaches_to_a_running_system_and_serves_what_it_records() {
             .spawn()
             .expect("recorder live starts"),
     );
-    let out = test_logs().join(format!("{id}-client.json"));
-    let reader = client(
-        &py,
-        &out,
-        &[
-            &format!("ws://{addr}"),
-            "--subscribe",
-            "/plant/truth,/estimator/state",
-            "--out",
-            &path(out.clone()),
-            "--recording",
-            &path(test_logs().join(format!("{id}.mcap"))),
-        ],
-    );
+    let (reader, out) = truth_and_state_client(&py, &id, &addr);
     // The run flies to its end; `recorder live` ends with it, closing its clients.
     e2e::wait_child(&mut run, WATCHDOG, "the run");
     let r = report_of(reader, &out);
@@ -228,20 +235,7 @@ fn a_ground_station_serves_live_what_comes_over_zenoh() {
             .spawn()
             .expect("recorder live --zenoh starts"),
     );
-    let out = test_logs().join(format!("{id}-client.json"));
-    let reader = client(
-        &py,
-        &out,
-        &[
-            &format!("ws://{addr}"),
-            "--subscribe",
-            "/plant/truth,/estimator/state",
-            "--out",
-            &path(out.clone()),
-            "--recording",
-            &path(test_logs().join(format!("{id}.mcap"))),
-        ],
-    );
+    let (reader, out) = truth_and_state_client(&py, &id, &addr);
     e2e::wait_child(&mut run, WATCHDOG, "the run");
     let r = report_of(reader, &out);
     let mut server = server;
