@@ -140,7 +140,8 @@ fn a_link_cut_for_1_s_goes_down_the_ladder_and_back() {
     let restored = at("fault-cleared", "link-cut");
     let nominal = at("control-mode", "hold -> nominal");
     // The ladder in order, within its timeouts: the plan timeout (0.2 s), then the 0.8 s
-    // horizon of the last plan; back to nominal soon after the link is.
+    // horizon of the last plan; back to nominal after the link is (30 ms here on an idle
+    // machine, 0.53 s seen in CI: a new session, its declarations, then a solve).
     assert!((cut - 1.0).abs() < 0.01, "cut at {cut}");
     assert!(stale > cut && stale <= cut + 0.25, "stale plan at {stale}");
     assert!(hold > stale && hold <= cut + 0.95, "hold at {hold}");
@@ -149,13 +150,13 @@ fn a_link_cut_for_1_s_goes_down_the_ladder_and_back() {
         "restored at {restored}"
     );
     assert!(
-        nominal > restored && nominal < restored + 0.5,
+        nominal > restored && nominal < restored + 1.5,
         "nominal at {nominal}"
     );
     let c = &j["bridge"]["cuts"][0];
     assert!((e2e::num(c, "cut_at_s") - 1.0).abs() < 0.01, "{c}");
     let back = e2e::num(c, "back_at_s");
-    assert!(back >= e2e::num(c, "reopened_at_s") && back < 2.5, "{c}");
+    assert!(back >= e2e::num(c, "reopened_at_s") && back < 3.5, "{c}");
     assert_eq!(j["bridge"]["cuts"].as_array().map(Vec::len), Some(1));
 }
 

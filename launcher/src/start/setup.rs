@@ -115,10 +115,8 @@ impl BridgePlan {
         let mut every = None;
         for (id, endpoint) in remote {
             if *id == ServiceId::Guidance {
-                for t in [Topic::EstimatorState] {
-                    if !b.export.contains(&t) {
-                        b.export.push(t);
-                    }
+                if !b.export.contains(&Topic::EstimatorState) {
+                    b.export.push(Topic::EstimatorState);
                 }
                 b.import.retain(|t| *t != Topic::EstimatorState);
                 b.export.retain(|t| {
