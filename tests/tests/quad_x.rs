@@ -174,6 +174,72 @@ fn a_new_circle_still_tracks() {
     assert!(tracking(&j, "position_rms_m") < 0.003, "{j}");
 }
 
+/// The torque estimate of (63) from the speed controllers' telemetry (`plant/esc`)
+/// instead of the model of (6) and (11): the controller takes it (the flight is not the
+/// model's to the bit) and it flies the circle to the same 2 mm.
+#[test]
+fn the_torque_estimate_from_esc_telemetry_flies_the_circle() {
+    let model = start_json(
+        "quadx-circle.toml",
+        &run_id("qx-torque-model"),
+        &["--no-record"],
+        WATCHDOG,
+    );
+    let file = variant("quadx-circle.toml", "qx-circle-esc", |t| {
+        let t = e2e::replace(&t, "name = \"quadx-circle\"", "name = \"qx-circle-esc\"");
+        format!("{t}\n[controller]\ntorque-estimate = \"esc\"\n")
+    });
+    let esc = start_json(&file, &run_id("qx-torque-esc"), &["--no-record"], WATCHDOG);
+    assert_eq!(esc["expectations_met"], true, "{esc}");
+    assert_ne!(
+        e2e::digest(&esc),
+        e2e::digest(&model),
+        "the telemetry was not used"
+    );
+    let (a, b) = (
+        tracking(&model, "position_rms_m"),
+        tracking(&esc, "position_rms_m"),
+    );
+    assert!(b <= 0.002 && (b / a - 1.0).abs() < 0.05, "{b} vs {a}");
+}
+
+/// The circle on the filter in real time (3 loops): the plant on the wall clock, every
+/// process in its own shared memory as in lockstep, the reference, the battery (100 Hz) and
+/// the ESC telemetry (1 kHz) recorded at their rates, and the vehicle within the filter's 1 cm.
+#[test]
+fn the_circle_on_the_filter_flies_in_real_time() {
+    let file = variant("quadx-sensors.toml", "qx-sensors-rt", |t| {
+        let t = e2e::replace(&t, "name = \"quadx-sensors\"", "name = \"qx-sensors-rt\"");
+        format!(
+            "{t}\n[trajectory]\nloops = 3.0\nscoring-loops = [2.0, 3.0]\n\n[end]\ntime-limit-s = 16.0\n"
+        )
+    });
+    let _rt = e2e::realtime_lock();
+    let id = run_id("qx-sensors-rt");
+    let j = start_json(&file, &id, &["--mode", "realtime"], WATCHDOG);
+    assert_eq!(j["mode"], "realtime");
+    assert_eq!(j["expectations_met"], true, "{j}");
+    assert_eq!(j["recording_complete"], true, "{j}");
+    assert!(tracking(&j, "position_rms_m") <= 0.01, "{j}");
+    assert!(num(&j, "realtime_factor") <= 1.002, "{j}");
+    let bytes = recording(&id);
+    let truth = recorded(&bytes, "/plant/truth").len();
+    let reference = recorded(&bytes, "/commander/reference").len();
+    let battery = recorded(&bytes, "/plant/battery").len();
+    let esc = recorded(&bytes, "/plant/esc").len();
+    assert!(truth > 12_000, "{truth} truths");
+    // The controller runs on every estimate: a reference a tick, but for a few at the ends.
+    assert!(
+        reference + 20 >= truth,
+        "{reference} references for {truth} truths"
+    );
+    assert!(
+        (battery as f64 - truth as f64 / 10.0).abs() <= 3.0,
+        "{battery} battery samples for {truth} truths"
+    );
+    assert!(esc + 20 >= truth, "{esc} ESC samples for {truth} truths");
+}
+
 /// A refused scenario: the launcher exits 2 before starting anything, naming the key.
 fn refused(name: &str, edit: impl FnOnce(String) -> String, key: &str, why: &str) {
     let file = variant("quadx-circle.toml", name, edit);

@@ -25,6 +25,15 @@
 //! p; the range sensor measures p_z / cos(tilt). The three axes decouple exactly, so the
 //! filter is three 3-state filters (a 1 kHz step costs about a microsecond).
 //!
+//! # Rotor drag (quad-x)
+//!
+//! A drag-affected vehicle's accelerometer measures the drag with the thrust (seed 002
+//! App. C): the specific force is everything but gravity. The filter is driven by that
+//! measurement, so the drag of (8) and (13) is measured, not modelled: no drag
+//! coefficient enters the filter, and a wrong one cannot bias it. At the circle's 4 m/s the
+//! drag is 2.2 m/s^2, so a filter that took the specific force for the thrust alone would
+//! fail at once (`drag::the_drag_is_measured_not_modelled`).
+//!
 //! # Delay
 //!
 //! A motion-capture sample taken at t_s arrives at t_s + latency. The filter keeps 64 ms of
@@ -658,6 +667,57 @@ mod tests {
             "gyro bias {} vs {}",
             f.gyro_bias(),
             b
+        );
+    }
+}
+
+#[cfg(test)]
+mod drag {
+    use super::*;
+    use vehicle::quad_x::QuadXParams;
+    use vehicle::quad_x::dynamics::QuadXState;
+
+    /// A quad-x's accelerometer measures the rotor drag with the thrust (seed 002 App. C,
+    /// eq. 8 and 13), and the filter integrates what it measures: with no drag model it
+    /// follows a vehicle that coasts level at 4 m/s, braked by 2.2 m/s^2 of drag and lifted
+    /// by k_h v_h^2, on the IMU alone for 1 s. A filter that took the specific force for
+    /// the thrust alone would be 1.7 m/s and 0.9 m off by then.
+    #[test]
+    fn the_drag_is_measured_not_modelled() {
+        let p = QuadXParams::issue();
+        let f = [p.weight_n() / 4.0; 4];
+        let mut x = QuadXState::at_rest(Vector3::new(0.0, 0.0, 1.0), UnitQuaternion::identity(), f);
+        x.body.vel_g = Vector3::new(4.0, 0.0, 0.0);
+        let prior = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let sensors = SensorConfig::default();
+        let mut filter = Filter::new(FilterConfig::default(), sensors, p.gravity_mps2, &prior, 0);
+        for k in 0..=1000u64 {
+            let specific = x.loads(&p).force_b / p.mass_kg;
+            assert!(filter.imu(k * TICK_NS, x.body.omega_b.into(), specific.into()));
+            if k < 1000 {
+                x = x.rk4_step(&p, &f, &Default::default(), DT);
+            }
+        }
+        let e = filter.estimate();
+        let (pos, vel) = (
+            Vector3::new(e.x[0], e.x[1], e.x[2]),
+            Vector3::new(e.x[6], e.x[7], e.x[8]),
+        );
+        // The drag did act: the vehicle lost 1.7 m/s.
+        assert!(
+            (x.body.vel_g[0] - 4.0 * (-0.544f64).exp()).abs() < 1e-3,
+            "{}",
+            x.body.vel_g
+        );
+        assert!(
+            (vel - x.body.vel_g).norm() < 1e-3,
+            "{vel} vs {}",
+            x.body.vel_g
+        );
+        assert!(
+            (pos - x.body.pos_g).norm() < 1e-3,
+            "{pos} vs {}",
+            x.body.pos_g
         );
     }
 }
