@@ -1040,6 +1040,14 @@ impl Topic {
             .find(|t| t.path() == path)
     }
 
+    /// The paths [`Topic::from_path`] takes, for an error naming them:
+    /// `plant/truth, ..., health/<service>`.
+    pub fn paths_list() -> String {
+        let mut paths: Vec<String> = Self::ALL.iter().map(|t| t.path()).collect();
+        paths.push("health/<service>".into());
+        paths.join(", ")
+    }
+
     /// The iceoryx2 service name of this topic in run `run_id`. The publish-subscribe
     /// service and its event service share the name (iceoryx2 tells them apart by
     /// messaging pattern).

@@ -1,4 +1,4 @@
-//! `launcher fault-table [SCENARIO...] [--json] [--output-dir DIR]`: the figures of the
+//! `launcher fault-table [SCENARIO...] [--json] [--output-dir DIR] [--remote S=EP]`: the figures of the
 //! fault table. Each fault scenario is run, recorded, then run again without its faults,
 //! restart policies and expectations; [`crate::compare::deviation`] of the two recordings
 //! is the fault's worst deviation from the path. By default every file of
@@ -26,6 +26,11 @@ pub struct FaultTableArgs {
     /// Directory of the service binaries; default: the launcher's own.
     #[arg(long)]
     pub bin_dir: Option<PathBuf>,
+    /// `SERVICE=ENDPOINT` as `launcher start --remote` takes it, for the scenarios with a
+    /// link fault (`link-cut`, `link-delay`: they need a link), both their runs; without
+    /// it those scenarios are skipped, said so. The other scenarios fly as usual.
+    #[arg(long, value_name = "SERVICE=ENDPOINT")]
+    pub remote: Vec<String>,
 }
 
 /// One row: a fault scenario against its clean twin.
@@ -84,9 +89,10 @@ fn table(args: &FaultTableArgs) -> Result<u8> {
     };
     // Every file is checked before anything runs: a typo in the tenth is not found after
     // nine runs.
-    for f in &files {
-        scenario::Scenario::load(f).map_err(|e| anyhow::anyhow!("invalid scenario: {e}"))?;
-    }
+    let loaded = files
+        .iter()
+        .map(|f| scenario::Scenario::load(f).map_err(|e| anyhow::anyhow!("invalid scenario: {e}")))
+        .collect::<Result<Vec<_>>>()?;
     std::fs::create_dir_all(&args.output_dir)
         .with_context(|| format!("creating {}", args.output_dir.display()))?;
     println!(
@@ -94,12 +100,30 @@ fn table(args: &FaultTableArgs) -> Result<u8> {
         "scenario", "mode", "noticed", "fallback", "after", "worst dev", "gaps", "exit"
     );
     let mut code = crate::exit::OK;
-    for f in &files {
+    for (f, sc) in files.iter().zip(&loaded) {
         let stem = f
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let row = row(args, f, &stem)?;
+        let linked = sc.faults.iter().any(|x| {
+            matches!(
+                x.kind,
+                scenario::faults::FaultKind::LinkCut
+                    | scenario::faults::FaultKind::LinkDelay { .. }
+            )
+        });
+        if linked && args.remote.is_empty() {
+            println!(
+                "{stem:<26} skipped: a link fault needs a link (--remote guidance=<endpoint>)"
+            );
+            continue;
+        }
+        let remote = if linked {
+            args.remote.clone()
+        } else {
+            Vec::new()
+        };
+        let row = row(args, f, &stem, remote)?;
         let ms = |v: Option<f64>| v.map_or("-".to_string(), |s| format!("{:.1} ms", s * 1e3));
         let fr = row.fault_response.as_ref();
         println!(
@@ -124,7 +148,7 @@ fn table(args: &FaultTableArgs) -> Result<u8> {
     Ok(code)
 }
 
-fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
+fn row(args: &FaultTableArgs, file: &Path, stem: &str, remote: Vec<String>) -> Result<Row> {
     let run = |scenario: PathBuf, id: String| {
         let start = StartArgs {
             scenario: Some(scenario),
@@ -136,7 +160,7 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str) -> Result<Row> {
             no_record: false,
             live: None,
             live_clients: 0,
-            remote: Vec::new(),
+            remote: remote.clone(),
             output_dir: args.output_dir.clone(),
             encoding: recorder::node::Encoding::default(),
             mode: None,

@@ -3,7 +3,7 @@
 //! In lockstep the flight is the local one to the bit; in realtime it reaches the wayset
 //! without a deadline miss and the summary says how long a plan took to come back; a cut of
 //! the link for 1 s takes the controller down its ladder (shifted plan, then hold) and back,
-//! and every process exits 0. (Hosts in network namespaces: `tests/tests/hosts.rs`.)
+//! and every process exits 0; a slower link for 1 s delays that second's plans only. (Hosts in network namespaces: `tests/tests/hosts.rs`.)
 
 use e2e::{ChildGuard, free_port, run_id, wait_child};
 use std::process::{Command, Stdio};
@@ -11,12 +11,12 @@ use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
 
-/// `guidance --zenoh tcp/127.0.0.1:<port> --runs 1` (on the first core the launcher may use,
-/// where its layout puts a local guidance), and its endpoint.
-fn remote_guidance() -> (ChildGuard, String) {
+/// `guidance --zenoh tcp/127.0.0.1:<port> --runs <runs>` (on the first core the launcher may
+/// use, where its layout puts a local guidance), and its endpoint.
+fn remote_guidance(runs: u32) -> (ChildGuard, String) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let mut cmd = Command::new(e2e::bin("guidance"));
-    cmd.args(["--zenoh", &endpoint, "--runs", "1"]);
+    cmd.args(["--zenoh", &endpoint, "--runs", &runs.to_string()]);
     if let Some(cpu) = first_cpu() {
         cmd.args(["--cpu", &cpu.to_string()]);
     }
@@ -42,7 +42,7 @@ fn first_cpu() -> Option<usize> {
 }
 
 fn flown_remotely(file: &str, name: &str, extra: &[&str]) -> serde_json::Value {
-    let (mut g, endpoint) = remote_guidance();
+    let (mut g, endpoint) = remote_guidance(1);
     let remote = format!("guidance={endpoint}");
     let mut args = vec!["--remote", remote.as_str()];
     args.extend_from_slice(extra);
@@ -158,6 +158,72 @@ fn a_link_cut_for_1_s_goes_down_the_ladder_and_back() {
     let back = e2e::num(c, "back_at_s");
     assert!(back >= e2e::num(c, "reopened_at_s") && back < 3.5, "{c}");
     assert_eq!(j["bridge"]["cuts"].as_array().map(Vec::len), Some(1));
+}
+
+/// `scenarios/faults/link-delay.toml`: 60 ms more each way for 1 s of the flight. The plans
+/// of that second come back 120 ms later than the others (what the link adds to a plan,
+/// without its solve), the rest as fast as ever; no plan is ever older than the
+/// controller's 0.2 s timeout, so the flight stays nominal and reaches the wayset when it
+/// would have.
+#[test]
+fn a_slow_link_delays_the_plans_of_its_window_and_no_others() {
+    let _rt = e2e::realtime_lock();
+    let j = flown_remotely("faults/link-delay.toml", "offboard-delay", &[]);
+    assert_eq!(j["expectations_met"], true, "{}", j["failures"]);
+    let events = j["events"].as_array().expect("events");
+    assert!(
+        events.iter().all(|e| e["kind"] != "control-mode"),
+        "the controller left nominal: {events:?}"
+    );
+    let t = e2e::num(&j, "time_to_wayset_s");
+    assert!((t - 4.48).abs() < 0.1, "wayset at {t} s");
+    let link = &j["bridge"]["plan_link_ms"];
+    let (p50, max) = (e2e::num(link, "p50"), e2e::num(link, "max"));
+    // About one plan in five was in the window: the median is a plan outside it.
+    assert!(p50 < 30.0, "{link}");
+    assert!((120.0..250.0).contains(&max), "{link}");
+}
+
+/// `launcher fault-table` flies a link fault's scenario and its clean twin over the link
+/// `--remote` names; without one it says it skips them (and exits 0: nothing failed).
+#[test]
+fn the_fault_table_flies_link_faults_over_a_link_or_says_it_skips_them() {
+    let _rt = e2e::realtime_lock();
+    let out_dir = e2e::test_logs().join("fault-table-link");
+    let out_dir = out_dir.to_str().expect("utf-8");
+    let table = |extra: &[&str]| {
+        let mut args = vec![
+            "fault-table",
+            "scenarios/faults/link-cut.toml",
+            "--json",
+            "--output-dir",
+            out_dir,
+        ];
+        args.extend_from_slice(extra);
+        let out = e2e::launcher(&args, WATCHDOG);
+        assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+        out
+    };
+    let out = table(&[]);
+    assert!(
+        out.stdout.contains("link-cut") && out.stdout.contains("skipped: a link fault needs"),
+        "{}",
+        out.stdout
+    );
+    let (mut g, endpoint) = remote_guidance(2);
+    let remote = format!("guidance={endpoint}");
+    let out = table(&["--remote", &remote]);
+    let st = wait_child(&mut g, Duration::from_secs(30), "guidance --zenoh");
+    assert!(st.success(), "guidance --zenoh: {st}");
+    let row: serde_json::Value =
+        serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
+    assert_eq!(row["exit_faulted"], 0, "{row}");
+    assert_eq!(row["exit_clean"], 0, "{row}");
+    assert_eq!(row["fault_response"]["fallback"], "stale-plan", "{row}");
+    assert!(
+        e2e::num(&row["deviation"], "max_position_m") > 0.01,
+        "{row}"
+    );
 }
 
 #[test]

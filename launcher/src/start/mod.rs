@@ -297,10 +297,7 @@ fn remote_services(
                 "--remote {item}: the scenario has no [guidance] table"
             )));
         }
-        if !endpoint
-            .split_once('/')
-            .is_some_and(|(p, a)| !p.is_empty() && !a.is_empty())
-        {
+        if !scenario::validate::is_zenoh_endpoint(endpoint) {
             return Err(Failure::bad(format!(
                 "--remote {item}: '{endpoint}' is not a Zenoh endpoint (<protocol>/<address>, tcp/10.0.0.2:7447)"
             )));

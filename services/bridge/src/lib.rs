@@ -526,11 +526,7 @@ pub fn parse_topics(list: &str) -> Result<Vec<Topic>> {
             Topic::from_path(s).with_context(|| {
                 format!(
                     "'{s}' is no topic of the stack (topics: {})",
-                    Topic::ALL
-                        .iter()
-                        .map(|t| t.path())
-                        .collect::<Vec<_>>()
-                        .join(", ")
+                    Topic::paths_list()
                 )
             })
         })

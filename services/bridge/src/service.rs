@@ -200,12 +200,9 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
         // (simulated time stands still before the start, and when the plant stalls).
         if t >= last_sent_ns + HEALTH_PERIOD_NS || last_report.elapsed() >= HEALTH_PERIOD {
             last_sent_ns = t;
-            let counts = bridge.counts();
             let c = health.counters();
             c.header.sim_time_ns = t;
-            c.steps = counts.iter().map(|c| c.carried).sum();
-            c.rejected_inputs = counts.iter().map(|c| c.refused).sum();
-            c.deadline_misses = counts.iter().map(|c| c.lost_while_cut).sum();
+            count_into(c, &bridge.counts());
             if waits {
                 c.inputs_connected = bridge.matched().0;
             }
@@ -219,10 +216,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
     }
     let delays: Vec<(u64, u64)> = bridge.plan_delays().to_vec();
     let topics = bridge.close(o.offer.is_some())?;
-    let c = health.counters();
-    c.steps = topics.iter().map(|c| c.carried).sum();
-    c.rejected_inputs = topics.iter().map(|c| c.refused).sum();
-    c.deadline_misses = topics.iter().map(|c| c.lost_while_cut).sum();
+    count_into(health.counters(), &topics);
     health.finish()?;
     let report = Report {
         listen: o.routes.link.listen.clone(),
@@ -238,6 +232,14 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The bridge's health counters from its topics' counts: `steps` what it carried,
+/// `rejected_inputs` what it refused, `deadline_misses` what was lost while the link was cut.
+fn count_into(c: &mut ipc_types::Health, topics: &[TopicCount]) {
+    c.steps = topics.iter().map(|c| c.carried).sum();
+    c.rejected_inputs = topics.iter().map(|c| c.refused).sum();
+    c.deadline_misses = topics.iter().map(|c| c.lost_while_cut).sum();
 }
 
 /// How often the bridge reports its health, in simulated time.

@@ -870,6 +870,13 @@ fn fault(c: &Checker, i: usize, f: RawFault) -> Result<Fault, ScenarioError> {
     }
 }
 
+/// Whether `ep` has the form of a Zenoh endpoint, `<protocol>/<address>`
+/// (`tcp/192.168.1.2:7447`). Zenoh itself says whether it can open it.
+pub fn is_zenoh_endpoint(ep: &str) -> bool {
+    ep.split_once('/')
+        .is_some_and(|(proto, addr)| !proto.is_empty() && !addr.is_empty())
+}
+
 /// `[bridge]`: topics of the table (`all`: every topic the run has, but the recorder's and
 /// the bridge's own health), each carried one way, on endpoints of Zenoh's
 /// `<protocol>/<address>` form.
@@ -908,11 +915,7 @@ fn bridge(
                     &format!("bridge.{key}[{i}]"),
                     format!(
                         "'{name}' is no topic of the stack (\"all\", or one of: {})",
-                        Topic::ALL
-                            .iter()
-                            .map(|t| t.path())
-                            .collect::<Vec<_>>()
-                            .join(", ")
+                        Topic::paths_list()
                     ),
                 )
             })?;
@@ -946,10 +949,7 @@ fn bridge(
     }
     for (key, list) in [("listen", &b.listen), ("connect", &b.connect)] {
         for (i, ep) in list.iter().enumerate() {
-            let ok = ep
-                .split_once('/')
-                .is_some_and(|(proto, addr)| !proto.is_empty() && !addr.is_empty());
-            if !ok {
+            if !is_zenoh_endpoint(ep) {
                 return Err(c.fail(
                     &format!("bridge.{key}[{i}]"),
                     format!("'{ep}' is not a Zenoh endpoint (<protocol>/<address>, \"tcp/192.168.1.2:7447\")"),
