@@ -277,6 +277,25 @@ fn what_a_quadx_cannot_fly_is_refused_with_its_key() {
         "trajectory",
         "m/s at t = ",
     );
+    // (84): at 4 m/s on 1.8 m the thrust turns at |j| / c = 19.75 / 13.24 = 1.492 rad/s.
+    // With a 10 s ramp (whose own jerk adds less) that is the flight's largest: a limit of
+    // 1.48 refuses it, one of 1.50 takes it.
+    let rate_limit = |limit: f64| {
+        move |t: String| {
+            let t = e2e::replace(&t, "ramp-s = 2.0", "ramp-s = 10.0");
+            let t = e2e::replace(&t, "time-limit-s = 40.0", "time-limit-s = 60.0");
+            format!("{t}\n[vehicle]\nmax-roll-pitch-rate-radps = {limit}\n")
+        }
+    };
+    refused(
+        "qx-rate",
+        rate_limit(1.48),
+        "trajectory",
+        "roll-pitch rate of 1.48 rad/s",
+    );
+    let file = variant("quadx-circle.toml", "qx-rate-ok", rate_limit(1.50));
+    let out = launcher(&["check", &file], Duration::from_secs(30));
+    assert_eq!(out.code, 0, "{}", out.stderr);
     refused(
         "qx-off-start",
         |t| {
