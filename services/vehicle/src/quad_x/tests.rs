@@ -248,3 +248,56 @@ fn the_propellers_gyroscopic_torque_conserves_angular_momentum() {
     let body = x.body.quat_gb * (j * x.body.omega_b);
     assert!((body - (l0 - h)).norm() > 1e-4);
 }
+
+#[test]
+fn the_battery_by_hand_and_its_energy_balance() {
+    use super::dynamics::Battery;
+    use super::params::BatteryParams;
+    let p = QuadXParams::issue();
+    let mut b = Battery::new(BatteryParams::default_3s());
+    assert_eq!(b.voltage_v, 12.6);
+    // Hover: 1.790 N a rotor; momentum theory's induced power f^1.5 / sqrt(2 rho A) is
+    // 2.3955 / 0.21140 = 11.33 W a rotor, 45.3 W for four, 90.6 W at an efficiency of 0.5.
+    let f = [p.weight_n() / 4.0; 4];
+    let w = b.power_w(&f);
+    assert!((w - 90.64).abs() < 0.05, "{w} W");
+    // The terminal voltage: v = v_oc - R i with i = w / v, 12.6 - 0.03 * 7.32 = 12.38 V.
+    b.step(w, 1e-3);
+    assert!((b.voltage_v - (12.6 - 0.03 * b.current_a)).abs() < 1e-12);
+    assert!((b.current_a * b.voltage_v - w).abs() < 1e-9);
+    assert!((b.voltage_v - 12.380).abs() < 1e-3, "{} V", b.voltage_v);
+    // Down to empty at hover power: the cells give what the rotors take plus the loss in
+    // the resistance, the charge used is the current's integral, and the open-circuit
+    // voltage is then the empty pack's. About 1.3 A h / 7.8 A = 10 min.
+    let (mut cells_j, mut taken_j, mut loss_j, mut ah) = (0.0, 0.0, 0.0, b.used_ah);
+    let h = 0.01;
+    while b.used_ah < 1.3 {
+        let voc = b.open_circuit_v();
+        b.step(w, h);
+        cells_j += voc * b.current_a * h;
+        taken_j += w * h;
+        loss_j += 0.03 * b.current_a * b.current_a * h;
+        ah += b.current_a * h / 3600.0;
+    }
+    assert!(
+        (cells_j - taken_j - loss_j).abs() < 1e-9 * cells_j,
+        "{cells_j} {taken_j} {loss_j}"
+    );
+    assert!((ah - b.used_ah).abs() < 1e-12);
+    assert!(
+        (b.open_circuit_v() - 10.8).abs() < 1e-3,
+        "{}",
+        b.open_circuit_v()
+    );
+    assert!((540.0..660.0).contains(&(taken_j / w)), "{} s", taken_j / w);
+    // And the thrust a fixed command produces falls with the voltage, by eq. (65)'s ratio:
+    // 1.0 at 12.35 V.
+    let v1 = (3.105 - 1.0) / 0.1704;
+    b.voltage_v = v1;
+    assert!((b.produced(2.0) - 2.0).abs() < 1e-12);
+    // 2 N commanded: 2 / 0.9580 = 2.088 N full, 2 / 1.2647 = 1.581 N empty.
+    b.voltage_v = 12.6;
+    assert!((b.produced(2.0) - 2.0877).abs() < 1e-3, "{}", b.produced(2.0));
+    b.voltage_v = 10.8;
+    assert!((b.produced(2.0) - 1.5814).abs() < 1e-3, "{}", b.produced(2.0));
+}
