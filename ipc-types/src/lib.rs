@@ -240,6 +240,8 @@ pub struct Hops {
 }
 const _: () = assert!(size_of::<Hops>() == 296);
 
+pub mod corrupt;
+
 /// Health of an estimate, bit flags of [`EstimatedState::health`].
 pub mod estimate_health {
     /// Every input fresh and valid.
@@ -1099,6 +1101,7 @@ impl<'de> Deserialize<'de> for Topic {
 /// A wire type: what a topic carries (every type of [`visit_topics`]).
 pub trait Payload:
     std::fmt::Debug
+    + corrupt::Corruptible
     + Pod
     + Copy
     + Default
@@ -1135,6 +1138,7 @@ pub trait Payload:
 pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 impl<T> Payload for T where
     T: std::fmt::Debug
+        + corrupt::Corruptible
         + Pod
         + Copy
         + Default

@@ -20,11 +20,8 @@
 
 use crate::procs::{Proc, bin_dir};
 use anyhow::{Context, Result, anyhow};
-use ipc_types::{
-    Battery, Check, Esc, EstimatedState, Health, Imu, Mocap, Payload, Plan, Range, ServiceId,
-    Setpoint, Topic, Truth, Wrench, service_state,
-};
-use runtime::{Bus, Delivery, Message, Pub, Sub, corrupt::Corruptible};
+use ipc_types::{Health, Payload, ServiceId, Topic, service_state};
+use runtime::{Bus, Delivery, Message, Pub, Sub};
 use scenario::{EstimatorMode, Scenario};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -121,9 +118,9 @@ trait Feed {
     fn connect(&self) -> Result<()>;
 }
 
-struct Typed<T: Message + Corruptible + Payload>(Pub<T>, Topic);
+struct Typed<T: Payload>(Pub<T>, Topic);
 
-impl<T: Message + Corruptible + Payload> Feed for Typed<T> {
+impl<T: Payload> Feed for Typed<T> {
     fn send(&mut self, encoding: &str, data: &[u8]) -> Result<()> {
         let m: T = recorder::read::decode_data(&format!("/{}", self.1.path()), encoding, data)?;
         Ok(self.0.republish(&m)?)
@@ -133,28 +130,42 @@ impl<T: Message + Corruptible + Payload> Feed for Typed<T> {
     }
 }
 
-/// The replayer's publisher of `topic`.
+/// The topics a replay feeds a service from the recording: the inputs of some service.
+const INPUTS: [Topic; 11] = [
+    Topic::PlantImu,
+    Topic::PlantMocap,
+    Topic::PlantRange,
+    Topic::PlantTruth,
+    Topic::PlantEsc,
+    Topic::PlantBattery,
+    Topic::EstimatorState,
+    Topic::GuidancePlan,
+    Topic::ControllerWrench,
+    Topic::CommanderSetpoint,
+    Topic::CommanderCheck,
+];
+
+/// The replayer's publisher of `topic`, of its payload type from the topic table.
 fn feed(bus: &Bus, topic: Topic) -> Result<Box<dyn Feed>> {
-    fn make<T: Message + Corruptible + Payload>(bus: &Bus, t: Topic) -> Result<Box<dyn Feed>> {
-        Ok(Box::new(Typed(
-            bus.publisher::<T>(t, Delivery::Reliable)?,
-            t,
-        )))
+    struct Make<'a>(&'a Bus, Topic, Option<Box<dyn Feed>>);
+    impl ipc_types::TopicVisitor for Make<'_> {
+        type Error = anyhow::Error;
+        fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
+            if topic == self.1 {
+                self.2 = Some(Box::new(Typed(
+                    self.0.publisher::<T>(topic, Delivery::Reliable)?,
+                    topic,
+                )));
+            }
+            Ok(())
+        }
     }
-    match topic {
-        Topic::PlantImu => make::<Imu>(bus, topic),
-        Topic::PlantMocap => make::<Mocap>(bus, topic),
-        Topic::PlantRange => make::<Range>(bus, topic),
-        Topic::PlantTruth => make::<Truth>(bus, topic),
-        Topic::PlantEsc => make::<Esc>(bus, topic),
-        Topic::PlantBattery => make::<Battery>(bus, topic),
-        Topic::EstimatorState => make::<EstimatedState>(bus, topic),
-        Topic::GuidancePlan => make::<Plan>(bus, topic),
-        Topic::ControllerWrench => make::<Wrench>(bus, topic),
-        Topic::CommanderSetpoint => make::<Setpoint>(bus, topic),
-        Topic::CommanderCheck => make::<Check>(bus, topic),
-        other => Err(anyhow!("{} is no input a replay feeds", other.path())),
+    if !INPUTS.contains(&topic) {
+        return Err(anyhow!("{} is no input a replay feeds", topic.path()));
     }
+    let mut m = Make(bus, topic, None);
+    ipc_types::visit_topics(&mut m)?;
+    m.2.ok_or_else(|| anyhow!("{} is not a topic of the table", topic.path()))
 }
 
 /// Counts what a replayed service publishes on one topic.

@@ -13,12 +13,7 @@
 //! bridge (they drop to a full queue), and the losses show as sequence gaps downstream.
 
 use anyhow::{Context, Result};
-use ipc_types::{
-    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Range,
-    Reference, RunControl, Setpoint, Truth, Wrench,
-};
 use ipc_types::{Header, Payload, Topic, TopicVisitor};
-use runtime::corrupt::Corruptible;
 use runtime::{Bus, Delivery, Message, Pub, StopFlag, Sub, WaitMode};
 use std::time::Duration;
 use zenoh::Wait;
@@ -379,7 +374,7 @@ impl<T: Message + Payload> Carry for Export<T> {
 type ZenohSub =
     zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
-struct Import<T: Message + Payload + Corruptible> {
+struct Import<T: Payload> {
     topic: Topic,
     sub: Option<ZenohSub>,
     /// A sample [`Carry::wait`] took off the channel.
@@ -389,7 +384,7 @@ struct Import<T: Message + Payload + Corruptible> {
     count: TopicCount,
 }
 
-impl<T: Message + Payload + Corruptible> Import<T> {
+impl<T: Payload> Import<T> {
     fn publish(&mut self, m: &T, shared: &mut Shared) -> Result<()> {
         let h = m.header();
         shared.clock_ns = shared.clock_ns.max(h.sim_time_ns);
@@ -410,7 +405,7 @@ impl<T: Message + Payload + Corruptible> Import<T> {
     }
 }
 
-impl<T: Message + Payload + Corruptible> Carry for Import<T> {
+impl<T: Payload> Carry for Import<T> {
     fn attach(&mut self, session: &zenoh::Session, zenoh_run: &str) -> Result<()> {
         let k = key(zenoh_run, self.topic);
         self.sub = Some(
@@ -572,47 +567,43 @@ impl TopicVisitor for Build<'_> {
     }
 }
 
-/// The importer of `topic`: its publisher needs the wire type's fault injection
-/// (`Corruptible`), which the topic table's visitor does not carry, hence the match.
+/// The importer of `topic`, of its payload type from the topic table.
 fn import(bus: &Bus, topic: Topic, delivery: Delivery) -> Result<Box<dyn Carry>> {
-    fn make<T: Message + Payload + Corruptible>(
-        bus: &Bus,
+    struct Make<'a> {
+        bus: &'a Bus,
         topic: Topic,
         delivery: Delivery,
-    ) -> Result<Box<dyn Carry>> {
-        Ok(Box::new(Import::<T> {
-            topic,
-            sub: None,
-            waited: std::cell::Cell::new(None),
-            publisher: bus.publisher::<T>(topic, delivery)?,
-            held: std::collections::VecDeque::new(),
-            count: TopicCount {
-                topic: topic.path(),
-                direction: "import".into(),
-                ..TopicCount::default()
-            },
-        }))
+        made: Option<Box<dyn Carry>>,
     }
-    let d = delivery;
-    match topic {
-        Topic::PlantTruth => make::<Truth>(bus, topic, d),
-        Topic::PlantImu => make::<Imu>(bus, topic, d),
-        Topic::PlantMocap => make::<Mocap>(bus, topic, d),
-        Topic::PlantRange => make::<Range>(bus, topic, d),
-        Topic::PlantEsc => make::<Esc>(bus, topic, d),
-        Topic::PlantBattery => make::<Battery>(bus, topic, d),
-        Topic::EstimatorHops => make::<Hops>(bus, topic, d),
-        Topic::EstimatorState => make::<EstimatedState>(bus, topic, d),
-        Topic::CommanderSetpoint => make::<Setpoint>(bus, topic, d),
-        Topic::CommanderReference => make::<Reference>(bus, topic, d),
-        Topic::CommanderCheck => make::<Check>(bus, topic, d),
-        Topic::ControllerWrench => make::<Wrench>(bus, topic, d),
-        Topic::MixerActuators => make::<Actuators>(bus, topic, d),
-        Topic::LauncherControl => make::<RunControl>(bus, topic, d),
-        Topic::GuidancePlan => make::<ipc_types::Plan>(bus, topic, d),
-        Topic::LauncherEvents => make::<Event>(bus, topic, d),
-        Topic::Health(_) => make::<Health>(bus, topic, d),
+    impl ipc_types::TopicVisitor for Make<'_> {
+        type Error = anyhow::Error;
+        fn visit<T: Payload>(&mut self, topic: Topic) -> Result<()> {
+            if topic == self.topic {
+                self.made = Some(Box::new(Import::<T> {
+                    topic,
+                    sub: None,
+                    waited: std::cell::Cell::new(None),
+                    publisher: self.bus.publisher::<T>(topic, self.delivery)?,
+                    held: std::collections::VecDeque::new(),
+                    count: TopicCount {
+                        topic: topic.path(),
+                        direction: "import".into(),
+                        ..TopicCount::default()
+                    },
+                }));
+            }
+            Ok(())
+        }
     }
+    let mut m = Make {
+        bus,
+        topic,
+        delivery,
+        made: None,
+    };
+    ipc_types::visit_topics(&mut m)?;
+    m.made
+        .with_context(|| format!("{} is not a topic of the table", topic.path()))
 }
 
 /// A bridge: the topics of `routes` between the run on `bus` and Zenoh, where the run's keys

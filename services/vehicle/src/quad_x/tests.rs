@@ -297,7 +297,15 @@ fn the_battery_by_hand_and_its_energy_balance() {
     assert!((b.produced(2.0) - 2.0).abs() < 1e-12);
     // 2 N commanded: 2 / 0.9580 = 2.088 N full, 2 / 1.2647 = 1.581 N empty.
     b.voltage_v = 12.6;
-    assert!((b.produced(2.0) - 2.0877).abs() < 1e-3, "{}", b.produced(2.0));
+    assert!(
+        (b.produced(2.0) - 2.0877).abs() < 1e-3,
+        "{}",
+        b.produced(2.0)
+    );
     b.voltage_v = 10.8;
-    assert!((b.produced(2.0) - 1.5814).abs() < 1e-3, "{}", b.produced(2.0));
+    assert!(
+        (b.produced(2.0) - 1.5814).abs() < 1e-3,
+        "{}",
+        b.produced(2.0)
+    );
 }
