@@ -4,6 +4,7 @@
 
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 /// One line of a panel.
@@ -90,10 +91,26 @@ fn panel(area: &DrawingArea<SVGBackend, Shift>, p: &Panel, tmax: f64) -> Result<
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(plotting)?;
-    for l in &p.lines {
+    draw_lines(&mut chart, &p.lines, SeriesLabelPosition::MiddleRight)
+}
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws `lines` on `chart` (dashed ones dashed, in the legend too), and the legend of
+/// those with a label at `legend`.
+fn draw_lines<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    lines: &[Line],
+    legend: SeriesLabelPosition,
+) -> Result<()> {
+    for l in lines {
         let color = rgb(l.color);
         let style = color.stroke_width(if l.dashed { 1 } else { 2 });
-        let points = l.points.iter().copied().filter(|p| p.1.is_finite());
+        let points = l
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite());
         let drawn = if l.dashed {
             chart
                 .draw_series(DashedLineSeries::new(points, 6, 4, style))
@@ -104,14 +121,18 @@ fn panel(area: &DrawingArea<SVGBackend, Shift>, p: &Panel, tmax: f64) -> Result<
                 .map_err(plotting)?
         };
         if !l.label.is_empty() {
+            let dashed = l.dashed;
             drawn.label(l.label.as_str()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                let part = |a: i32, b: i32| PathElement::new(vec![(x + a, y), (x + b, y)], style);
+                let gap = if dashed { 4 } else { 0 };
+                EmptyElement::at((0, 0)) + part(0, 8 - gap) + part(8, 16 - gap) + part(16, 24)
             });
         }
     }
-    if p.lines.iter().any(|l| !l.label.is_empty()) {
+    if lines.iter().any(|l| !l.label.is_empty()) {
         chart
             .configure_series_labels()
+            .position(legend)
             .label_font(("sans-serif", 14))
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
@@ -146,19 +167,25 @@ pub fn xy(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> Result<Str
     // Equal scales: the larger span on both, centred.
     let span = (x1 - x0).max(y1 - y0).max(1e-6) * 1.1;
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    // Below the path, room for the legend (a row a labelled line), on the same scale.
+    let (width, margin, x_labels, y_labels, title_px) = (700u32, 10u32, 42u32, 60u32, 40u32);
+    let plot_px = width - 2 * margin - y_labels;
+    let rows = lines.iter().filter(|l| !l.label.is_empty()).count() as u32;
+    let room_px = if rows > 0 { 24 + 19 * rows } else { 0 };
+    let room = span * f64::from(room_px) / f64::from(plot_px);
+    let height = title_px + 2 * margin + x_labels + plot_px + room_px;
     let mut svg = String::new();
     {
-        let side = 700;
-        let root = SVGBackend::with_string(&mut svg, (side, side + 40)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(plotting)?;
         let root = root.titled(title, ("sans-serif", 18)).map_err(plotting)?;
         let mut chart = ChartBuilder::on(&root)
-            .margin(10)
-            .x_label_area_size(42)
-            .y_label_area_size(60)
+            .margin(margin)
+            .x_label_area_size(x_labels)
+            .y_label_area_size(y_labels)
             .build_cartesian_2d(
                 (cx - span / 2.0)..(cx + span / 2.0),
-                (cy - span / 2.0)..(cy + span / 2.0),
+                (cy - span / 2.0 - room)..(cy + span / 2.0),
             )
             .map_err(plotting)?;
         chart
@@ -170,36 +197,7 @@ pub fn xy(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> Result<Str
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(plotting)?;
-        for l in lines {
-            let color = rgb(l.color);
-            let style = color.stroke_width(if l.dashed { 1 } else { 2 });
-            let points = l
-                .points
-                .iter()
-                .copied()
-                .filter(|p| p.0.is_finite() && p.1.is_finite());
-            let drawn = if l.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(points, 6, 4, style))
-                    .map_err(plotting)?
-            } else {
-                chart
-                    .draw_series(LineSeries::new(points, style))
-                    .map_err(plotting)?
-            };
-            if !l.label.is_empty() {
-                drawn.label(l.label.as_str()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            }
-        }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plotting)?;
+        draw_lines(&mut chart, lines, SeriesLabelPosition::LowerMiddle)?;
         root.present().map_err(plotting)?;
     }
     Ok(svg)
