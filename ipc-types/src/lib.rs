@@ -135,8 +135,11 @@ pub struct Truth {
     /// Bit `3 (i-1) + k` set when, on that step, value `k` (0 spin, 1 eps, 2 eta) of rotor `i`
     /// was clamped.
     pub clamped_mask: u32,
-    /// Reserved, zero.
-    pub reserved: u32,
+    /// 1 when the body is on the ground plane z = 0 at this state (held there by it), else
+    /// 0. (It was `reserved`, always 0, before the plant had a ground: a JSON recording of
+    /// then has no `ground_contact`, read as 0.)
+    #[serde(default)]
+    pub ground_contact: u32,
     /// Thrust of each rotor at this state (N): for a `quad-x` its first-order rotor state
     /// (seed 002 eq. 6); for a `tilt-quad` k^f omega^2.
     pub rotor_thrust_n: [f64; 4],
@@ -786,6 +789,9 @@ pub mod event_kind {
     pub const HEALTH_REASON: u32 = 12;
     /// The guidance's route reached a waypoint (`Event::value` = its index).
     pub const WAYPOINT_REACHED: u32 = 13;
+    /// The vehicle came down on the ground plane z = 0 (`Event::value` = the speed it hit
+    /// it with, mm/s).
+    pub const GROUND_CONTACT: u32 = 14;
 }
 
 /// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the

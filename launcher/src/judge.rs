@@ -252,6 +252,16 @@ fn envelope(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
             ));
         }
     }
+    if let Some(most) = e.ground_contacts_at_most
+        && env.ground_contacts > most
+    {
+        out.push(format!(
+            "expected at most {most} ground contacts, got {} (the first at {:.3} s, hit at up to {:.2} m/s)",
+            env.ground_contacts,
+            env.first_ground_contact_s.unwrap_or(0.0),
+            env.max_impact_speed_mps
+        ));
+    }
     if let Some(most) = e.envelope_max_tilt_rad
         && env.max_tilt_rad > most
     {

@@ -205,6 +205,13 @@ pub struct Envelope {
     pub max_position_m: [f64; 3],
     /// Largest tilt of the body z axis from the vertical (rad).
     pub max_tilt_rad: f64,
+    /// Times the vehicle came down on the ground plane z = 0.
+    pub ground_contacts: u32,
+    /// The first of them (s).
+    pub first_ground_contact_s: Option<f64>,
+    /// The largest speed it hit the ground with (m/s): the speed of the last state before
+    /// each contact.
+    pub max_impact_speed_mps: f64,
 }
 
 /// How the stack answered the scenario's faults, from the first fault's start.
@@ -570,6 +577,12 @@ impl Summary {
             e.max_position_m[2],
             e.max_tilt_rad.to_degrees()
         );
+        if let Some(first) = e.first_ground_contact_s {
+            println!(
+                "  ground               {} contact(s), the first at {first:.3} s, hit at up to {:.2} m/s",
+                e.ground_contacts, e.max_impact_speed_mps
+            );
+        }
         if let Some(r) = &self.fault_response {
             let t = |v: Option<f64>| v.map_or("never".to_string(), |v| format!("{:.3} s", v));
             println!(

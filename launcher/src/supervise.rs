@@ -39,6 +39,7 @@ fn kind_name(kind: u32) -> &'static str {
         event_kind::DEADLINE_MISSED => "deadline-missed",
         event_kind::HEALTH_REASON => "health-reason",
         event_kind::WAYPOINT_REACHED => "waypoint-reached",
+        event_kind::GROUND_CONTACT => "ground-contact",
         _ => "unknown",
     }
 }
@@ -103,6 +104,8 @@ pub struct Supervision {
     pub restarts: u32,
     /// The true envelope.
     pub envelope: Envelope,
+    /// The speed of the last truth off the ground (`None` on the ground, or before any).
+    airborne_speed_mps: Option<f64>,
 }
 
 impl Supervision {
@@ -132,8 +135,9 @@ impl Supervision {
             envelope: Envelope {
                 min_position_m: [f64::INFINITY; 3],
                 max_position_m: [f64::NEG_INFINITY; 3],
-                max_tilt_rad: 0.0,
+                ..Envelope::default()
             },
+            airborne_speed_mps: None,
         }
     }
 
@@ -387,6 +391,24 @@ impl Supervision {
         let q = t.quat_gb;
         let up = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]);
         e.max_tilt_rad = e.max_tilt_rad.max(up.clamp(-1.0, 1.0).acos());
+        let v = t.vel_g_mps;
+        let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if t.ground_contact == 0 {
+            self.airborne_speed_mps = Some(speed);
+        } else if let Some(hit) = self.airborne_speed_mps.take() {
+            let t_ns = t.header.sim_time_ns;
+            let e = &mut self.envelope;
+            e.ground_contacts += 1;
+            e.first_ground_contact_s.get_or_insert(t_ns as f64 * 1e-9);
+            e.max_impact_speed_mps = e.max_impact_speed_mps.max(hit);
+            let p = t.pos_g_m;
+            let detail = format!(
+                "on the ground at [{:.3}, {:.3}] m, hit at {hit:.2} m/s",
+                p[0], p[1]
+            );
+            let mm_s = (hit * 1e3).round().min(f64::from(u32::MAX)) as u32;
+            self.push(t_ns, event_kind::GROUND_CONTACT, mm_s, None, &detail);
+        }
     }
 
     /// The fault response for the summary, when the scenario has faults.

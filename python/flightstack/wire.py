@@ -35,7 +35,7 @@ class Truth(ctypes.Structure):
         ("clamp_count", ctypes.c_uint64),
         ("late_commands", ctypes.c_uint64),
         ("clamped_mask", ctypes.c_uint32),
-        ("reserved", ctypes.c_uint32),
+        ("ground_contact", ctypes.c_uint32),
         ("rotor_thrust_n", (ctypes.c_double) * 4),
     ]
 

@@ -433,6 +433,52 @@ fn lost_rotor_is_flown_around() {
     assert!(floats(&r.j["envelope"], "min_position_m")[2] > 1.9);
 }
 
+/// Motors cut 2 m up: the vehicle falls onto the ground plane and lies there. The contact
+/// comes when free fall from the height at the cut says, at the speed it says; from then on
+/// the truth is at rest on z = 0, flagged on the ground; every other process runs to the
+/// run's end and stops cleanly (the estimator, held back by a guidance that nobody waits
+/// for, used to die of the stop signal in its blocked send).
+#[test]
+fn a_vehicle_with_its_motors_cut_falls_to_the_ground_and_lies_there() {
+    let r = run("kill-controller-fall", Some("controller"));
+    let env = &r.j["envelope"];
+    assert_eq!(env["ground_contacts"], 1, "{env}");
+    let truth = r.topic("/plant/truth");
+    // The motors are off from the failsafe's tick on: free fall from there.
+    let cut_s = num(&r.j["fault_response"], "fallback_at_s");
+    let at_cut = truth
+        .iter()
+        .find(|m| sim_ns(m) as f64 * 1e-9 >= cut_s)
+        .expect("the cut's truth");
+    let (z0, vz0) = (floats(at_cut, "pos_g_m")[2], floats(at_cut, "vel_g_mps")[2]);
+    let g = 9.81;
+    // z0 + vz0 t - g t^2 / 2 = 0.
+    let fall_s = (vz0 + (vz0 * vz0 + 2.0 * g * z0).sqrt()) / g;
+    let first = num(env, "first_ground_contact_s");
+    assert!(
+        (first - (cut_s + fall_s)).abs() <= 0.0015,
+        "contact at {first} s, free fall says {}",
+        cut_s + fall_s
+    );
+    let v_down = (vz0 * vz0 + 2.0 * g * z0).sqrt();
+    let speed = num(env, "max_impact_speed_mps");
+    let v_h = floats(at_cut, "vel_g_mps")[0];
+    let expect = (v_down * v_down + v_h * v_h).sqrt();
+    assert!(
+        (speed - expect).abs() < 0.05,
+        "hit at {speed} m/s, expected {expect}"
+    );
+    for m in truth
+        .iter()
+        .filter(|m| sim_ns(m) as f64 * 1e-9 > first + 0.002)
+    {
+        assert_eq!(m["ground_contact"], 1, "{m}");
+        assert_eq!(floats(m, "pos_g_m")[2], 0.0);
+        assert!(floats(m, "vel_g_mps").iter().all(|v| *v == 0.0), "{m}");
+    }
+    assert!(num(&r.j, "sim_time_s") >= 4.0);
+}
+
 /// The row `launcher fault-table --json` gives `scenarios/faults/<name>.toml` (it exits 0:
 /// both runs went and the faulted one met its expectations).
 fn fault_table_row(name: &str) -> Value {

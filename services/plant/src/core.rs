@@ -77,6 +77,42 @@ impl PlantCore {
     }
 }
 
+/// The ground plane z = 0 under a plant's body, whatever the airframe
+/// ([`RigidBody::ground_contact`]): whether the body lies on it, and what its accelerometer
+/// feels then.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Ground {
+    on: bool,
+}
+
+impl Ground {
+    /// After a step: puts a body that went below the plane back on it, held.
+    pub fn after_step(&mut self, body: &mut RigidBody) {
+        self.on = body.ground_contact().is_some();
+    }
+
+    /// The force (body frame, N) the accelerometer feels: `force_b` in the air; on the
+    /// ground the reaction balances everything, so m g, up.
+    pub fn felt(
+        &self,
+        body: &RigidBody,
+        force_b: Vector3<f64>,
+        mass_kg: f64,
+        g: f64,
+    ) -> Vector3<f64> {
+        if self.on {
+            mass_kg * body.specific_force_at_rest_b(g)
+        } else {
+            force_b
+        }
+    }
+
+    /// [`Truth::ground_contact`].
+    pub fn flag(&self) -> u32 {
+        u32::from(self.on)
+    }
+}
+
 /// The plant's own faults and the external perturbations of a scenario, whatever the
 /// airframe: the rotor faults (each rotor's state is the airframe's to hold) and the sum of
 /// the perturbations' pushes.
@@ -174,6 +210,7 @@ pub struct TiltQuadPlant {
     sensors: Sensors,
     faults: PlantFaults,
     stuck: [Option<RotorState>; 4],
+    ground: Ground,
 }
 
 impl TiltQuadPlant {
@@ -200,15 +237,20 @@ impl TiltQuadPlant {
             ),
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
+            ground: Ground::default(),
         }
     }
 
     /// The truth, the rotor telemetry and the sensor samples of tick `t_ns` (the state the
     /// last [`PlantCore::advance`] reached).
     pub fn outputs(&mut self, t_ns: u64) -> TickOutputs {
-        let readings = self
-            .sensors
-            .tick(t_ns, &self.body, &(self.force + self.external_b));
+        let felt = self.ground.felt(
+            &self.body,
+            self.force + self.external_b,
+            self.params.mass_kg,
+            self.params.gravity_mps2,
+        );
+        let readings = self.sensors.tick(t_ns, &self.body, &felt);
         let b = &self.body;
         let mut truth = Truth {
             pos_g_m: b.pos_g.into(),
@@ -221,6 +263,7 @@ impl TiltQuadPlant {
             clamp_count: self.clamp_count,
             late_commands: self.late,
             clamped_mask: self.mask,
+            ground_contact: self.ground.flag(),
             ..Truth::default()
         };
         let mut esc = Esc::default();
@@ -286,6 +329,7 @@ impl TiltQuadPlant {
             &(self.torque + tau_ext_b),
             dt,
         );
+        self.ground.after_step(&mut self.body);
         self.mask
     }
 }

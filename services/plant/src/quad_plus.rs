@@ -2,7 +2,7 @@
 //! motors whose speed follows the throttle's Throttle2AV map with a first-order lag
 //! ([`vehicle::quad_plus::model`]), the sensors, the rotor faults and the perturbations.
 
-use crate::core::{PlantFaults, TickOutputs};
+use crate::core::{Ground, PlantFaults, TickOutputs};
 use crate::sensors::Sensors;
 use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
 use scenario::Scenario;
@@ -26,6 +26,7 @@ pub struct QuadPlusPlant {
     sensors: Sensors,
     faults: PlantFaults,
     stuck: [Option<f64>; 4],
+    ground: Ground,
 }
 
 impl QuadPlusPlant {
@@ -47,6 +48,7 @@ impl QuadPlusPlant {
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
+            ground: Ground::default(),
         }
     }
 
@@ -55,7 +57,10 @@ impl QuadPlusPlant {
         let p = &self.params;
         let b = &self.state.body;
         let specific = self.state.specific_force_b(p) * p.mass_kg;
-        let readings = self.sensors.tick(t_ns, b, &(specific + self.external_b));
+        let felt = self
+            .ground
+            .felt(b, specific + self.external_b, p.mass_kg, p.gravity_mps2);
+        let readings = self.sensors.tick(t_ns, b, &felt);
         let (_, tau) = wrench_of_speeds(p, &self.state.speed_radps);
         let w = self.state.speed_radps;
         let thrust = w.map(|x| p.k * x * x);
@@ -71,6 +76,7 @@ impl QuadPlusPlant {
             clamp_count: self.clamp_count,
             late_commands: self.late,
             clamped_mask: self.mask,
+            ground_contact: self.ground.flag(),
             rotor_thrust_n: thrust,
             ..Truth::default()
         };
@@ -127,6 +133,7 @@ impl QuadPlusPlant {
         let (f_g, tau_b) = self.faults.external_at(t_ns);
         self.external_b = self.state.body.quat_gb.inverse() * f_g;
         self.state = self.state.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt);
+        self.ground.after_step(&mut self.state.body);
         let mask = self.mask;
         self.mask = 0;
         mask

@@ -3,7 +3,7 @@
 //! through the thrust map (3) at the battery's voltage (section 4.4), the battery drained by
 //! the rotors' power, the sensors, the rotor faults and the perturbations.
 
-use crate::core::{PlantFaults, TickOutputs};
+use crate::core::{Ground, PlantFaults, TickOutputs};
 use crate::sensors::Sensors;
 use ipc_types::{Actuators, Battery as BatteryMsg, Esc, TICK_NS, Truth, saturation};
 use rand::SeedableRng;
@@ -37,6 +37,7 @@ pub struct QuadXPlant {
     sensors: Sensors,
     faults: PlantFaults,
     stuck: [Option<f64>; 4],
+    ground: Ground,
 }
 
 impl QuadXPlant {
@@ -65,6 +66,7 @@ impl QuadXPlant {
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
+            ground: Ground::default(),
         }
     }
 
@@ -72,9 +74,13 @@ impl QuadXPlant {
     pub fn outputs(&mut self, t_ns: u64) -> TickOutputs {
         let loads = self.state.loads(&self.params);
         let b = &self.state.body;
-        let readings = self
-            .sensors
-            .tick(t_ns, b, &(loads.force_b + self.external_b));
+        let felt = self.ground.felt(
+            b,
+            loads.force_b + self.external_b,
+            self.params.mass_kg,
+            self.params.gravity_mps2,
+        );
+        let readings = self.sensors.tick(t_ns, b, &felt);
         let truth = Truth {
             pos_g_m: b.pos_g.into(),
             euler_rad: euler_from_quat(&b.quat_gb).into(),
@@ -86,6 +92,7 @@ impl QuadXPlant {
             clamp_count: self.clamp_count,
             late_commands: self.late,
             clamped_mask: self.mask,
+            ground_contact: self.ground.flag(),
             rotor_thrust_n: self.state.thrust_n,
             ..Truth::default()
         };
@@ -163,6 +170,7 @@ impl QuadXPlant {
             b.step(b.power_w(&self.state.thrust_n), dt);
         }
         self.state = self.state.rk4_step(&self.params, &target, &ext, dt);
+        self.ground.after_step(&mut self.state.body);
         let mask = self.mask;
         self.mask = 0;
         mask

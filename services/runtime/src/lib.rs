@@ -683,9 +683,17 @@ impl<T: Message + Corruptible> Pub<T> {
             wall_publish_ns: clock::monotonic_ns(),
         };
         *payload.header_mut() = header;
-        sample
-            .send()
-            .with_context(|| format!("sending on {}", self.topic.path()))?;
+        match sample.send() {
+            // A reliable send blocked on a full queue (a subscriber behind) and the stop
+            // signal interrupted it (iceoryx2 reports the interrupted wait as an internal
+            // error): the process is stopping, and the message goes no further.
+            Err(iceoryx2::port::SendError::InternalError) if stop_requested() => {
+                return Ok(header);
+            }
+            sent => {
+                sent.with_context(|| format!("sending on {}", self.topic.path()))?;
+            }
+        }
         self.seq += 1;
         self.notifier
             .notify()
@@ -1004,10 +1012,21 @@ impl Drop for Watchdog {
 #[derive(Clone)]
 pub struct StopFlag(Arc<AtomicBool>);
 
+/// The process's [`StopFlag`], once installed: what a blocked send checks when a signal
+/// interrupts it.
+static PROCESS_STOP: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+
+/// Whether SIGINT or SIGTERM asked this process to stop (a [`StopFlag`] is installed and set).
+pub fn stop_requested() -> bool {
+    PROCESS_STOP
+        .get()
+        .is_some_and(|f| f.load(Ordering::Relaxed))
+}
+
 impl StopFlag {
     /// Registers the handlers.
     pub fn install() -> Result<Self> {
-        let flag = Arc::new(AtomicBool::new(false));
+        let flag = Arc::clone(PROCESS_STOP.get_or_init(|| Arc::new(AtomicBool::new(false))));
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&flag))
                 .context("installing a signal handler")?;

@@ -491,6 +491,9 @@ pub struct Expectations {
     pub envelope_max_position_m: Option<[f64; 3]>,
     /// The true tilt (angle between the body z axis and the vertical) stays below this (rad).
     pub envelope_max_tilt_rad: Option<f64>,
+    /// The vehicle comes down on the ground plane z = 0 at most this many times (0: the
+    /// flight never touches it).
+    pub ground_contacts_at_most: Option<u32>,
     /// The recording closes complete, every topic without a sequence gap but those the
     /// faults made.
     pub recording_complete: Option<bool>,

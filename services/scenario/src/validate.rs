@@ -431,6 +431,15 @@ fn initial(c: &Checker, i: &raw::RawInitial) -> Result<[f64; 12], ScenarioError>
         -SPIN_RADPS,
         SPIN_RADPS,
     )?;
+    if i.position_m[2] < 0.0 {
+        return Err(c.fail(
+            "initial.position-m",
+            format!(
+                "is below the ground plane z = 0 (z = {}): the vehicle starts on or above it",
+                i.position_m[2]
+            ),
+        ));
+    }
     if i.euler_rad[1].abs() >= 1.5 {
         return Err(c.fail(
             "initial.euler-rad",

@@ -161,6 +161,30 @@ impl RigidBody {
         self.quat_gb * inertia(p).component_mul(&self.omega_b)
     }
 
+    /// The ground plane z = 0 under the body, after a step: a unilateral contact, perfectly
+    /// inelastic, with friction enough to hold the body. A body whose centre of mass went
+    /// below the plane is put back on it and held there (velocity and body rates zero: it
+    /// lies where it came down, at the attitude it came down at); the speed it was moving
+    /// down with is returned. A body above the plane is left alone, so rotors that lift it
+    /// take it off again. `None`: not on the ground.
+    pub fn ground_contact(&mut self) -> Option<f64> {
+        if self.pos_g.z >= 0.0 {
+            return None;
+        }
+        let down = (-self.vel_g.z).max(0.0);
+        self.pos_g.z = 0.0;
+        self.vel_g = Vector3::zeros();
+        self.omega_b = Vector3::zeros();
+        Some(down)
+    }
+
+    /// The specific force an accelerometer on a body held by the ground measures (body
+    /// frame, m/s^2): the ground's reaction balances everything else, so the body is at rest
+    /// and the reading is g, up.
+    pub fn specific_force_at_rest_b(&self, gravity: f64) -> Vector3<f64> {
+        self.quat_gb.inverse() * Vector3::new(0.0, 0.0, gravity)
+    }
+
     /// Whether every component is finite.
     pub fn is_finite(&self) -> bool {
         self.pos_g
@@ -210,6 +234,52 @@ mod tests {
     use crate::tilt_quad::rotor::{gamma, hover_thrusts};
 
     const H: f64 = 1e-3;
+
+    /// Dropped from 2 m with no thrust, the body meets the ground at sqrt(2 g h) = 6.264 m/s
+    /// after sqrt(2 h / g) = 0.6386 s, then lies there; a thrust above its weight lifts it off.
+    #[test]
+    fn a_dropped_body_lands_at_the_free_fall_speed_and_a_thrust_lifts_it_off() {
+        let v = VehicleParams::paper();
+        let p = v.inertial();
+        let g = p.gravity_mps2;
+        let mut s =
+            RigidBody::from_x(&[0.0, 0.0, 2.0, 0.1, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 1.0]);
+        let none = Vector3::zeros();
+        let mut landed = None;
+        for k in 1..=1000 {
+            s = s.rk4_step(&p, &none, &none, H);
+            if let Some(v) = s.ground_contact() {
+                landed = Some((k as f64 * H, v));
+                break;
+            }
+        }
+        let (t, speed) = landed.expect("it lands");
+        // The step that crosses the plane ends up to 1 ms after the crossing.
+        assert!((t - (2.0 * 2.0 / g).sqrt()).abs() <= H, "landed at {t} s");
+        assert!(
+            (speed - (2.0 * g * 2.0).sqrt()).abs() <= g * H,
+            "at {speed} m/s"
+        );
+        assert_eq!(s.pos_g.z, 0.0);
+        assert_eq!((s.vel_g, s.omega_b), (Vector3::zeros(), Vector3::zeros()));
+        // It lies there, at the attitude it came down at, and its accelerometer reads g up.
+        let roll = s.to_x()[3];
+        for _ in 0..100 {
+            s = s.rk4_step(&p, &none, &none, H);
+            let v = s.ground_contact().expect("still on the ground");
+            assert!(v <= g * H + 1e-12);
+        }
+        assert!((s.to_x()[3] - roll).abs() < 1e-12);
+        let f = s.specific_force_at_rest_b(g);
+        assert!((s.quat_gb * f - Vector3::new(0.0, 0.0, g)).norm() < 1e-12);
+        // Thrust along the body z axis, 1.5 weights: it leaves the ground.
+        let lift = Vector3::new(0.0, 0.0, 1.5 * p.mass_kg * g / roll.cos());
+        for _ in 0..10 {
+            s = s.rk4_step(&p, &lift, &none, H);
+            assert_eq!(s.ground_contact(), None);
+        }
+        assert!(s.pos_g.z > 0.0 && s.vel_g.z > 0.0);
+    }
 
     #[test]
     fn hover_is_an_equilibrium() {
