@@ -1012,13 +1012,14 @@ impl Drop for Watchdog {
 #[derive(Clone)]
 pub struct StopFlag(Arc<AtomicBool>);
 
-/// The process's [`StopFlag`], once installed: what a blocked send checks when a signal
-/// interrupts it.
-static PROCESS_STOP: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+/// Set by SIGINT or SIGTERM once a [`StopFlag`] is installed, and only by them (a flag's
+/// [`StopFlag::set`] stops its own loop, not the process): what a blocked send checks when a
+/// signal interrupts it.
+static SIGNALLED: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
 
-/// Whether SIGINT or SIGTERM asked this process to stop (a [`StopFlag`] is installed and set).
+/// Whether SIGINT or SIGTERM asked this process to stop.
 pub fn stop_requested() -> bool {
-    PROCESS_STOP
+    SIGNALLED
         .get()
         .is_some_and(|f| f.load(Ordering::Relaxed))
 }
@@ -1026,9 +1027,12 @@ pub fn stop_requested() -> bool {
 impl StopFlag {
     /// Registers the handlers.
     pub fn install() -> Result<Self> {
-        let flag = Arc::clone(PROCESS_STOP.get_or_init(|| Arc::new(AtomicBool::new(false))));
+        let flag = Arc::new(AtomicBool::new(false));
+        let signalled = SIGNALLED.get_or_init(|| Arc::new(AtomicBool::new(false)));
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             signal_hook::flag::register(sig, Arc::clone(&flag))
+                .context("installing a signal handler")?;
+            signal_hook::flag::register(sig, Arc::clone(signalled))
                 .context("installing a signal handler")?;
             // Without SA_RESTART, so the signal interrupts a blocking wait (a futex the kernel
             // would otherwise restart) and the loop sees the flag.
