@@ -100,11 +100,16 @@ fn a_recorder_over_zenoh_records_what_the_run_records() {
             (Some(a), Some(b)) => (*a, *b),
             _ => continue,
         };
-        // From the first message it got to the run's end: every one, byte for byte.
-        assert_eq!(
-            msgs.len() as u32,
-            last - first + 1,
-            "{topic}: a gap between {first} and {last}"
+        // From the first message it got to the run's end, byte for byte. In realtime a
+        // subscriber that falls behind loses messages rather than delay the run (the
+        // bridge's too, its queues a second deep): once in CI, one IMU sample in 3966 on a
+        // loaded machine. So at most one in a thousand may be missing here; the lockstep
+        // test below holds every one.
+        let span = last - first + 1;
+        let missing = span - msgs.len() as u32;
+        assert!(
+            missing <= span / 1000,
+            "{topic}: {missing} of {span} missing between {first} and {last}"
         );
         for (seq, payload) in msgs {
             assert_eq!(

@@ -1019,9 +1019,7 @@ static SIGNALLED: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::ne
 
 /// Whether SIGINT or SIGTERM asked this process to stop.
 pub fn stop_requested() -> bool {
-    SIGNALLED
-        .get()
-        .is_some_and(|f| f.load(Ordering::Relaxed))
+    SIGNALLED.get().is_some_and(|f| f.load(Ordering::Relaxed))
 }
 
 impl StopFlag {
