@@ -347,7 +347,14 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
         .into_iter()
         .filter(|p| p["header"]["source_sim_time_ns"].as_u64() <= Some(end_ns))
         .collect();
-    assert!(plans.len() >= 40, "{}", plans.len());
+    // Starved, the flight is not paper-a's: it may reach the wayset at 2.6 s or never (15
+    // s); either way a plan for nearly every sampling instant it had.
+    let samples = (num(&j, "sim_time_s") / 0.1).floor() as usize;
+    assert!(
+        plans.len() >= 20 && plans.len() + samples / 10 >= samples,
+        "{} plans over {samples} samples",
+        plans.len()
+    );
     let mut missed = 0;
     // The first plan was solved before the clock started, from the scenario's initial
     // state, and is in force from t = 0; the state of t = 0 gives the plan of t = 0.1 s.
