@@ -105,13 +105,7 @@ fn table(args: &FaultTableArgs) -> Result<u8> {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let linked = sc.faults.iter().any(|x| {
-            matches!(
-                x.kind,
-                scenario::faults::FaultKind::LinkCut
-                    | scenario::faults::FaultKind::LinkDelay { .. }
-            )
-        });
+        let linked = crate::start::sc_needs_bridge(sc);
         if linked && args.remote.is_empty() {
             println!(
                 "{stem:<26} skipped: a link fault needs a link (--remote guidance=<endpoint>)"

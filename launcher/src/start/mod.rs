@@ -266,7 +266,7 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
 }
 
 /// Whether the scenario has faults of the bridge's link.
-fn sc_needs_bridge(sc: &Scenario) -> bool {
+pub(crate) fn sc_needs_bridge(sc: &Scenario) -> bool {
     sc.faults.iter().any(|f| {
         matches!(
             f.kind,
