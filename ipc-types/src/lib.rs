@@ -792,6 +792,27 @@ pub mod event_kind {
     /// The vehicle came down on the ground plane z = 0 (`Event::value` = the speed it hit
     /// it with, mm/s).
     pub const GROUND_CONTACT: u32 = 14;
+
+    /// The name of a kind, as the summary lists it ("unknown" for a number of no kind).
+    pub fn name(kind: u32) -> &'static str {
+        match kind {
+            FAULT_INJECTED => "fault-injected",
+            FAULT_CLEARED => "fault-cleared",
+            PROCESS_EXITED => "process-exited",
+            PROCESS_RESTARTED => "process-restarted",
+            HEARTBEAT_LOST => "heartbeat-lost",
+            HEARTBEAT_BACK => "heartbeat-back",
+            STATE_CHANGED => "state-changed",
+            CONTROL_MODE => "control-mode",
+            MIXER_FAILSAFE => "mixer-failsafe",
+            ROTOR_FAILED => "rotor-failed",
+            DEADLINE_MISSED => "deadline-missed",
+            HEALTH_REASON => "health-reason",
+            WAYPOINT_REACHED => "waypoint-reached",
+            GROUND_CONTACT => "ground-contact",
+            _ => "unknown",
+        }
+    }
 }
 
 /// `launcher/events`: what the supervisor saw or did, so the recording holds it beside the

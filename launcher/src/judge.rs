@@ -135,6 +135,18 @@ fn tracking(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
     }
 }
 
+/// Whether `got` breaks an upper bound `most`: a NaN does (a comparison with NaN is false, so
+/// a plain `got > most` would let a run whose figure is NaN pass). A lower bound `least` is
+/// `over(least, got)`.
+fn over(got: f64, most: f64) -> bool {
+    got.is_nan() || most.is_nan() || got > most
+}
+
+/// Whether `got` is strictly above `above`, as a lower bound asks; a NaN is not.
+fn exceeds(got: f64, above: f64) -> bool {
+    got > above
+}
+
 fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
     if let Some(most) = e.saturated_commands_at_most
         && s.saturated_commands > most
@@ -153,7 +165,7 @@ fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
         ));
     }
     if let Some(above) = e.max_spin_demand_above_radps
-        && s.max_spin_demand_radps <= above
+        && !exceeds(s.max_spin_demand_radps, above)
     {
         out.push(format!(
             "expected a demanded spin above {above} rad/s, got at most {:.3}",
@@ -161,14 +173,14 @@ fn rotors(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
         ));
     }
     if let (Some(most), Some(tilt)) = (e.max_tilt_at_most_rad, s.max_tilt_rad)
-        && tilt > most
+        && over(tilt, most)
     {
         out.push(format!(
             "expected no applied rotor tilt above {most} rad, got {tilt:.6}"
         ));
     }
     if let Some(most) = e.max_spin_applied_at_most_radps
-        && s.max_spin_applied_radps > most
+        && over(s.max_spin_applied_radps, most)
     {
         out.push(format!(
             "expected no applied spin above {most} rad/s, got {:.6}",
@@ -197,7 +209,7 @@ fn estimation(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
         ),
     ] {
         if let Some(most) = bound
-            && got > most
+            && over(got, most)
         {
             out.push(format!(
                 "expected an estimation {name} of at most {most}, got {got:.6}"
@@ -236,7 +248,7 @@ fn envelope(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
     let env = &s.envelope;
     for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
         if let Some(lo) = e.envelope_min_position_m
-            && env.min_position_m[k] < lo[k]
+            && over(lo[k], env.min_position_m[k])
         {
             out.push(format!(
                 "expected the true {axis} to stay above {} m, it reached {:.4} m",
@@ -244,7 +256,7 @@ fn envelope(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
             ));
         }
         if let Some(hi) = e.envelope_max_position_m
-            && env.max_position_m[k] > hi[k]
+            && over(env.max_position_m[k], hi[k])
         {
             out.push(format!(
                 "expected the true {axis} to stay below {} m, it reached {:.4} m",
@@ -263,7 +275,7 @@ fn envelope(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
         ));
     }
     if let Some(most) = e.envelope_max_tilt_rad
-        && env.max_tilt_rad > most
+        && over(env.max_tilt_rad, most)
     {
         out.push(format!(
             "expected a tilt of at most {most} rad, got {:.4}",
@@ -275,7 +287,7 @@ fn envelope(e: &Expectations, s: &Summary, out: &mut Vec<String>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::summary::FaultResponse;
+    use crate::summary::{EstimationRms, FaultResponse, StepResponse, Tracking};
     use scenario::faults::ExpectedFallback;
 
     fn flown() -> Summary {
@@ -367,6 +379,110 @@ mod tests {
             assert_eq!(judge(&fails, &s).len(), 1, "{fails:?}");
             assert!(judge(&holds, &s).is_empty(), "{holds:?}");
         }
+    }
+
+    /// A summary with a figure for every key of the tracking, estimation and envelope
+    /// checks.
+    fn tracked() -> Summary {
+        let mut s = flown();
+        s.tracking = Some(Tracking {
+            position_rms_m: 0.002,
+            position_max_m: 0.004,
+            end_altitude_error_m: -0.01,
+            ..Tracking::default()
+        });
+        s.attitude_error_rms_rad = Some(0.05);
+        s.battery_min_v = Some(11.0);
+        s.step_response = Some(StepResponse {
+            steady_state_error_rad: -0.02,
+            ..StepResponse::default()
+        });
+        s.saturated_ticks = Some(40);
+        s.estimation_rms = EstimationRms {
+            position_m: 0.001,
+            attitude_rad: 0.002,
+            max_position_m: 0.003,
+            ..EstimationRms::default()
+        };
+        s.envelope.ground_contacts = 2;
+        s
+    }
+
+    #[test]
+    fn the_tracking_estimation_and_contact_keys_fail_just_past_them_and_hold_on_them() {
+        let s = tracked();
+        type Set = fn(&mut Expectations, f64);
+        // (the key, its figure in `tracked`, a step past it in the failing direction)
+        let cases: [(&str, Set, f64, f64); 11] = [
+            ("tracking-rms", |e, v| e.tracking_rms_at_most_m = Some(v), 0.002, -1e-6),
+            ("tracking-max", |e, v| e.tracking_max_at_most_m = Some(v), 0.004, -1e-6),
+            // The size of the error, whatever its sign.
+            ("end-altitude", |e, v| e.end_altitude_error_at_most_m = Some(v), 0.01, -1e-6),
+            ("attitude-rms", |e, v| e.attitude_error_rms_at_most_rad = Some(v), 0.05, -1e-6),
+            ("battery-min", |e, v| e.battery_min_at_most_v = Some(v), 11.0, -1e-3),
+            ("step-error", |e, v| e.step_error_at_most_rad = Some(v), 0.02, -1e-6),
+            ("est-position", |e, v| e.estimation_position_rms_at_most_m = Some(v), 0.001, -1e-6),
+            ("est-attitude", |e, v| e.estimation_attitude_rms_at_most_rad = Some(v), 0.002, -1e-6),
+            ("est-max", |e, v| e.estimation_position_max_at_most_m = Some(v), 0.003, -1e-6),
+            ("saturated-ticks", |e, v| e.saturated_ticks_at_least = Some(v as u64), 40.0, 1.0),
+            ("ground-contacts", |e, v| e.ground_contacts_at_most = Some(v as u32), 2.0, -1.0),
+        ];
+        for (key, set, on, past) in cases {
+            let mut holds = Expectations::default();
+            set(&mut holds, on);
+            assert!(judge(&holds, &s).is_empty(), "{key}: {:?}", judge(&holds, &s));
+            let mut fails = Expectations::default();
+            set(&mut fails, on + past);
+            let f = judge(&fails, &s);
+            assert_eq!(f.len(), 1, "{key}: {f:?}");
+        }
+        // A run without the figure fails a bound on it.
+        let e = Expectations {
+            tracking_rms_at_most_m: Some(1.0),
+            step_error_at_most_rad: Some(1.0),
+            ..Default::default()
+        };
+        let f = judge(&e, &flown());
+        assert_eq!(f.len(), 2, "{f:?}");
+        assert!(f.iter().all(|m| m.contains("the run has none")), "{f:?}");
+    }
+
+    #[test]
+    fn a_nan_figure_fails_every_bound_on_it() {
+        let e = Expectations {
+            max_spin_demand_above_radps: Some(100.0),
+            max_spin_applied_at_most_radps: Some(1e9),
+            max_tilt_at_most_rad: Some(1e9),
+            estimation_position_rms_at_most_m: Some(1e9),
+            estimation_attitude_rms_at_most_rad: Some(1e9),
+            estimation_position_max_at_most_m: Some(1e9),
+            envelope_min_position_m: Some([-1e9; 3]),
+            envelope_max_position_m: Some([1e9; 3]),
+            envelope_max_tilt_rad: Some(1e9),
+            tracking_rms_at_most_m: Some(1e9),
+            attitude_error_rms_at_most_rad: Some(1e9),
+            battery_min_at_most_v: Some(1e9),
+            step_error_at_most_rad: Some(1e9),
+            ..Default::default()
+        };
+        let mut s = tracked();
+        assert!(judge(&e, &s).is_empty(), "{:?}", judge(&e, &s));
+        let nan = f64::NAN;
+        s.max_spin_demand_radps = nan;
+        s.max_spin_applied_radps = nan;
+        s.max_tilt_rad = Some(nan);
+        s.estimation_rms.position_m = nan;
+        s.estimation_rms.attitude_rad = nan;
+        s.estimation_rms.max_position_m = nan;
+        s.envelope.min_position_m = [nan, 0.0, 0.0];
+        s.envelope.max_position_m = [0.0, nan, 0.0];
+        s.envelope.max_tilt_rad = nan;
+        s.tracking.as_mut().expect("set").position_rms_m = nan;
+        s.attitude_error_rms_rad = Some(nan);
+        s.battery_min_v = Some(nan);
+        s.step_response.as_mut().expect("set").steady_state_error_rad = nan;
+        let f = judge(&e, &s);
+        assert_eq!(f.len(), 13, "{f:#?}");
     }
 
     #[test]

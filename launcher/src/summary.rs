@@ -357,7 +357,7 @@ pub struct Summary {
     pub live: Option<recorder::live::LiveReport>,
     /// What the run's bridge carried, its link's cuts and the remote plans' delay (`null`
     /// without a bridge, or when it did not end cleanly).
-    pub bridge: Option<bridge::service::Report>,
+    pub bridge: Option<bridge::report::Report>,
     /// Services on other hosts, with the endpoint they were reached at.
     pub remote: BTreeMap<String, String>,
     /// Per service.

@@ -24,26 +24,6 @@ const SUMMARY_EVENTS: usize = 400;
 /// its sampling rate).
 pub const HEARTBEAT_TIMEOUT_NS: u64 = 500_000_000;
 
-fn kind_name(kind: u32) -> &'static str {
-    match kind {
-        event_kind::FAULT_INJECTED => "fault-injected",
-        event_kind::FAULT_CLEARED => "fault-cleared",
-        event_kind::PROCESS_EXITED => "process-exited",
-        event_kind::PROCESS_RESTARTED => "process-restarted",
-        event_kind::HEARTBEAT_LOST => "heartbeat-lost",
-        event_kind::HEARTBEAT_BACK => "heartbeat-back",
-        event_kind::STATE_CHANGED => "state-changed",
-        event_kind::CONTROL_MODE => "control-mode",
-        event_kind::MIXER_FAILSAFE => "mixer-failsafe",
-        event_kind::ROTOR_FAILED => "rotor-failed",
-        event_kind::DEADLINE_MISSED => "deadline-missed",
-        event_kind::HEALTH_REASON => "health-reason",
-        event_kind::WAYPOINT_REACHED => "waypoint-reached",
-        event_kind::GROUND_CONTACT => "ground-contact",
-        _ => "unknown",
-    }
-}
-
 /// Names of [`service_state`] values.
 pub fn state_name(s: u32) -> &'static str {
     match s {
@@ -184,7 +164,7 @@ impl Supervision {
         if self.list.len() < SUMMARY_EVENTS {
             self.list.push(EventRecord {
                 t_s: t_ns as f64 * 1e-9,
-                kind: kind_name(kind).into(),
+                kind: event_kind::name(kind).into(),
                 service: service.into(),
                 detail: detail.into(),
             });

@@ -269,12 +269,26 @@ pub fn count(j: &serde_json::Value, key: &str) -> u64 {
 
 /// Holds the machine-wide lock of the realtime end-to-end tests (and of anything that must
 /// not run beside one): realtime runs are judged on a simulated time that follows the wall
-/// clock, and two at once on two cores starve each other. A file lock, so it holds across
-/// the test binaries too (`cargo nextest` runs them in parallel); released on drop.
+/// clock, and two at once on two cores starve each other, as does a lockstep flight beside
+/// one. A file lock, so it holds across the test binaries too (`cargo nextest` runs them in
+/// parallel): a realtime run takes it alone ([`realtime_lock`]), lockstep flights take it
+/// shared (every [`start_output`] and [`flight`] that is not realtime), so they may fly
+/// beside each other but never beside a realtime run. Released on drop.
 pub struct RealtimeLock(#[allow(dead_code)] std::fs::File);
 
-/// Takes [`RealtimeLock`], waiting for it.
-pub fn realtime_lock() -> RealtimeLock {
+thread_local! {
+    /// How many of the run locks this thread holds: a test holding the realtime lock flies
+    /// its runs under it (a second flock of the same file would wait for itself).
+    static HELD: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+impl Drop for RealtimeLock {
+    fn drop(&mut self) {
+        HELD.with(|h| h.set(h.get() - 1));
+    }
+}
+
+fn run_lock(exclusive: bool) -> RealtimeLock {
     use std::os::fd::AsRawFd;
     let path = std::env::temp_dir().join("flightstack-e2e-realtime.lock");
     let f = std::fs::OpenOptions::new()
@@ -283,10 +297,36 @@ pub fn realtime_lock() -> RealtimeLock {
         .write(true)
         .open(&path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let how = if exclusive { libc::LOCK_EX } else { libc::LOCK_SH };
     // SAFETY: flock(2) on a descriptor this function owns.
-    let rc = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX) };
+    let rc = unsafe { libc::flock(f.as_raw_fd(), how) };
     assert_eq!(rc, 0, "flock {}", path.display());
+    HELD.with(|h| h.set(h.get() + 1));
     RealtimeLock(f)
+}
+
+/// Takes [`RealtimeLock`] alone, waiting for it.
+pub fn realtime_lock() -> RealtimeLock {
+    assert_eq!(
+        HELD.with(std::cell::Cell::get),
+        0,
+        "the realtime lock is taken before any run of the test"
+    );
+    run_lock(true)
+}
+
+/// The lock a run of `file` with `extra` flies under: none when this thread holds one
+/// already, alone for a realtime run, shared for a lockstep one.
+fn lock_for(file: &Path, extra: &[&str]) -> Option<RealtimeLock> {
+    if HELD.with(std::cell::Cell::get) > 0 {
+        return None;
+    }
+    let text = std::fs::read_to_string(file).unwrap_or_default();
+    let realtime = match extra.windows(2).find(|w| w[0] == "--mode") {
+        Some(w) => w[1] == "realtime",
+        None => text.contains("mode = \"realtime\""),
+    };
+    Some(run_lock(realtime))
 }
 
 /// A scenario derived from a shipped one: `edit` gets its text and returns the new text,
@@ -318,8 +358,8 @@ pub fn replace(text: &str, from: &str, to: &str) -> String {
 /// Runs `launcher start <file> --json --run-id <id> --output-dir <test logs> <extra>` to its
 /// end, checks that it left no shared memory, and returns its output (whatever its exit).
 pub fn start_output(file: &str, id: &str, extra: &[&str], watchdog: Duration) -> Output {
-    let path = scenario(file);
-    let path = path.to_str().expect("utf-8 path");
+    let path_buf = scenario(file);
+    let path = path_buf.to_str().expect("utf-8 path");
     let logs = test_logs();
     let logs = logs.to_str().expect("utf-8 path");
     let mut args = vec![
@@ -332,6 +372,7 @@ pub fn start_output(file: &str, id: &str, extra: &[&str], watchdog: Duration) ->
         logs,
     ];
     args.extend_from_slice(extra);
+    let _lock = lock_for(&path_buf, extra);
     let out = launcher(&args, watchdog);
     assert_no_resources(id);
     out
@@ -558,4 +599,199 @@ pub fn wait_child(
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+}
+
+/// The binaries a run starts: what a flight's result depends on besides its scenario.
+const STACK: [&str; 8] = [
+    "launcher",
+    "plant",
+    "estimator",
+    "controller",
+    "mixer",
+    "guidance",
+    "recorder",
+    "bridge",
+];
+
+/// The test session this process belongs to: its parent (the `cargo test` or `cargo
+/// nextest` that runs every test binary of one invocation) by pid and start time, so two
+/// invocations never share flights, even when a pid is reused.
+fn session() -> String {
+    // SAFETY: getppid(2) has no preconditions.
+    let ppid = unsafe { libc::getppid() };
+    format!("{ppid}-{}", start_time(ppid).unwrap_or(0))
+}
+
+/// A process's start time in clock ticks since boot (field 22 of /proc/<pid>/stat).
+fn start_time(pid: i32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces: count after it.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    rest.split(' ').nth(19)?.parse().ok()
+}
+
+/// Where the flights of this test session are kept; the directories of sessions whose
+/// parent is gone are removed on the way.
+fn flights_dir() -> PathBuf {
+    let root = std::env::temp_dir().join("fs-e2e-flights");
+    let me = session();
+    if let Ok(entries) = std::fs::read_dir(&root) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let alive = name.split_once('-').is_some_and(|(pid, t)| {
+                pid.parse::<i32>()
+                    .ok()
+                    .and_then(start_time)
+                    .is_some_and(|st| st.to_string() == t)
+            });
+            if name != me && !alive {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+    root.join(me)
+}
+
+/// FNV-1a, 64 bits: a key that is the same in every test binary (std's hasher promises no
+/// stable output).
+fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// What a flight of `file` with `extra` depends on: the scenario's text and every shipped
+/// scenario's (it may extend them), the arguments, and the binaries (by size and time).
+fn flight_key(file: &Path, extra: &[&str]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325;
+    let text = std::fs::read(file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+    h = fnv1a(&text, h);
+    for a in extra {
+        h = fnv1a(a.as_bytes(), fnv1a(&[0], h));
+    }
+    let mut shipped = Vec::new();
+    for dir in ["scenarios", "scenarios/faults"] {
+        for e in std::fs::read_dir(workspace().join(dir)).expect(dir).flatten() {
+            if e.path().extension().is_some_and(|x| x == "toml") {
+                shipped.push(e.path());
+            }
+        }
+    }
+    shipped.sort();
+    for p in shipped {
+        h = fnv1a(&std::fs::read(&p).unwrap_or_default(), h);
+    }
+    for b in STACK {
+        let m = std::fs::metadata(bin(b)).expect("a binary");
+        let t = m
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos());
+        h = fnv1a(&t.to_le_bytes(), fnv1a(&m.len().to_le_bytes(), h));
+    }
+    h
+}
+
+/// One flight of a scenario, flown once per test session whoever asks first: every test of
+/// any binary that asks for the same scenario (same text, same arguments, same binaries)
+/// gets the same result instead of flying it again. For the figures of a deterministic
+/// flight (lockstep) only: a test that must see its own run (a realtime one, one it
+/// disturbs from outside) starts it itself.
+pub struct Flight {
+    /// The launcher's exit code, stdout and stderr.
+    pub out: Output,
+    /// The run's id.
+    pub id: String,
+    /// Its recording, where it was recorded.
+    pub recording: Option<PathBuf>,
+}
+
+impl Flight {
+    /// The JSON summary, which the flight must have ended with exit 0.
+    pub fn json(&self) -> serde_json::Value {
+        assert_eq!(
+            self.out.code, 0,
+            "launcher failed:\nstdout:\n{}\nstderr:\n{}",
+            self.out.stdout, self.out.stderr
+        );
+        self.out.json()
+    }
+
+    /// The recording, read whole.
+    pub fn mcap(&self) -> Vec<u8> {
+        let f = self.recording.as_ref().expect("the flight was recorded");
+        std::fs::read(f).unwrap_or_else(|e| panic!("the recording {}: {e}", f.display()))
+    }
+}
+
+/// [`Flight`] of `file` (shipped, or a [`variant`]'s absolute path) with `extra` arguments
+/// after `launcher start <file> --json --run-id <id> --output-dir <dir>`, whatever its exit.
+/// The first caller flies it (holding a lock on it, so the others wait) and checks that it
+/// left no shared memory.
+pub fn flight(file: &str, extra: &[&str]) -> Flight {
+    use std::os::fd::AsRawFd;
+    let path = scenario(file);
+    let key = flight_key(&path, extra);
+    let dir = flights_dir().join(format!("{key:016x}"));
+    let done = dir.join("flight.json");
+    if let Some(f) = stored_flight(&done) {
+        return f;
+    }
+    // The run lock before the flight's own: a test that holds the realtime lock and asks for
+    // a flight another test is flying waits for nothing that waits for it.
+    let run_lock = lock_for(&path, extra);
+    std::fs::create_dir_all(&dir).expect("the flights' directory");
+    let lock = std::fs::File::create(dir.join("lock")).expect("a lock file");
+    // SAFETY: flock(2) on a descriptor this function owns; released when `lock` drops.
+    let rc = unsafe { libc::flock(lock.as_raw_fd(), libc::LOCK_EX) };
+    assert_eq!(rc, 0, "flock {}", dir.display());
+    if let Some(f) = stored_flight(&done) {
+        return f;
+    }
+    // At most 40 characters, unique to the flight and the session.
+    let id = format!("f-{key:016x}-{}", std::process::id() % 100_000);
+    let p = path.to_str().expect("utf-8 path");
+    let d = dir.to_str().expect("utf-8 path");
+    let mut args = vec!["start", p, "--json", "--run-id", &id, "--output-dir", d];
+    args.extend_from_slice(extra);
+    let out = launcher(&args, Duration::from_secs(300));
+    drop(run_lock);
+    assert_no_resources(&id);
+    let rec = dir.join(format!("{id}.mcap"));
+    let recording = rec.exists().then_some(rec);
+    let stored = serde_json::json!({
+        "code": out.code,
+        "stdout": out.stdout,
+        "stderr": out.stderr,
+        "id": id,
+        "recording": recording.as_ref().map(|r| r.to_string_lossy().into_owned()),
+    });
+    // Whole or not at all: a reader that finds the file finds all of it.
+    let part = dir.join("flight.json.part");
+    std::fs::write(&part, stored.to_string()).expect("storing the flight");
+    std::fs::rename(&part, &done).expect("storing the flight");
+    Flight { out, id, recording }
+}
+
+fn stored_flight(done: &Path) -> Option<Flight> {
+    let text = std::fs::read_to_string(done).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).expect("a stored flight");
+    let s = |k: &str| v[k].as_str().unwrap_or_default().to_string();
+    Some(Flight {
+        out: Output {
+            code: v["code"].as_i64().unwrap_or(-1) as i32,
+            stdout: s("stdout"),
+            stderr: s("stderr"),
+        },
+        id: s("id"),
+        recording: v["recording"].as_str().map(PathBuf::from),
+    })
+}
+
+/// The summary of [`flight`] `file` flown with `extra`, which must have exited 0.
+pub fn flown(file: &str, extra: &[&str]) -> serde_json::Value {
+    flight(file, extra).json()
 }

@@ -92,6 +92,14 @@ fn a_recorder_over_zenoh_records_what_the_run_records() {
     let far = by_seq(&std::fs::read(&remote).expect("the remote recording"));
     let truth = &far["/plant/truth"];
     assert!(truth.len() >= 1000, "{} truth messages", truth.len());
+    // Every topic the run kept sending is carried: each with ten messages or more in the
+    // run's own recording is in the remote one (a rare one, such as the events, may have
+    // sent all it had before the bridge joined).
+    for (topic, msgs) in &local {
+        if msgs.len() >= 10 && topic != "/health/recorder" {
+            assert!(far.contains_key(topic), "{topic}: never carried ({} sent)", msgs.len());
+        }
+    }
     for (topic, msgs) in &far {
         let Some(here) = local.get(topic) else {
             panic!("{topic}: not in the run's own recording");
@@ -207,8 +215,12 @@ fn a_sample_of_an_unknown_type_or_size_is_refused_and_counted() {
         .declare_publisher(key.clone())
         .wait()
         .expect("a publisher");
-    // Give the two sessions time to meet and the bridge's subscription to reach this one.
-    std::thread::sleep(Duration::from_millis(1500));
+    // Until the two sessions have met and the bridge's subscription has reached this one.
+    let t0 = std::time::Instant::now();
+    while !publisher.matching_status().wait().is_ok_and(|m| m.matching()) {
+        assert!(t0.elapsed() < Duration::from_secs(20), "the bridge never subscribed");
+        std::thread::sleep(Duration::from_millis(10));
+    }
     let hops = ipc_types::Hops::default();
     let good = bridge::Attachment::of(&hops);
     let put = |payload: Vec<u8>, attachment: Option<Vec<u8>>| {

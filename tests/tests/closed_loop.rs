@@ -16,7 +16,7 @@ const PAPER_B_MAX_SPIN_RADPS: f64 = 2177.0;
 
 #[test]
 fn paper_b_reaches_the_wayset_demanding_the_papers_spin() {
-    let j = start("paper-b.toml", &run_id("paper-b"), &["--no-record"]);
+    let j = e2e::flown("paper-b.toml", &[]);
     assert_eq!(j["reached_wayset"], true, "{j}");
     let demand = num(&j, "max_spin_demand_radps");
     assert!(
@@ -51,8 +51,8 @@ fn paper_b_reaches_the_wayset_demanding_the_papers_spin() {
 /// would clamp them), so the plant has nothing to clamp.
 #[test]
 fn paper_b_limited_commands_stay_inside_the_bounds() {
-    let id = run_id("paper-b-limited");
-    let j = start("paper-b-limited.toml", &id, &[]);
+    let f = e2e::flight("paper-b-limited.toml", &[]);
+    let j = f.json();
     assert_eq!(j["reached_wayset"], true, "{j}");
     assert_eq!(count(&j, "plant_clamps"), 0, "{j}");
     assert!(
@@ -60,8 +60,7 @@ fn paper_b_limited_commands_stay_inside_the_bounds() {
         "the step saturates: {j}"
     );
     assert!(count(&j, "saturated_commands") > 0, "{j}");
-    let mcap = e2e::recording(&id);
-    let acts = recorded(&mcap, "/mixer/actuators");
+    let acts = recorded(&f.mcap(), "/mixer/actuators");
     assert!(acts.len() as u64 >= count(&j, "truth_messages") - 1);
     let (mut spin, mut tilt, mut demand) = (0.0f64, 0.0f64, 0.0f64);
     for a in &acts {
@@ -79,12 +78,11 @@ fn paper_b_limited_commands_stay_inside_the_bounds() {
     assert!(spin <= 754.0 + 1e-9, "the mixer commanded {spin} rad/s");
     assert!(tilt <= std::f64::consts::FRAC_PI_2 + 1e-9, "tilt {tilt}");
     assert!(demand > 754.0, "its demand was above the bound: {demand}");
-    let _ = std::fs::remove_file(test_logs().join(format!("{id}.mcap")));
 }
 
 #[test]
 fn two_lockstep_runs_give_identical_truth() {
-    let a = start("paper-b-limited.toml", &run_id("det-a"), &["--no-record"]);
+    let a = e2e::flown("paper-b-limited.toml", &[]);
     let b = start("paper-b-limited.toml", &run_id("det-b"), &["--no-record"]);
     assert!(count(&a, "truth_messages") > 500);
     assert_eq!(a["truth_messages"], b["truth_messages"]);
@@ -97,11 +95,7 @@ fn two_lockstep_runs_give_identical_truth() {
 /// takes a core, give the same truth to the bit.
 #[test]
 fn lockstep_on_the_filter_is_deterministic_under_load() {
-    let a = start(
-        "paper-a-sensors.toml",
-        &run_id("det-filter-a"),
-        &["--no-record"],
-    );
+    let a = e2e::flown("paper-a-sensors.toml", &[]);
     assert_eq!(a["estimation_rms"]["mode"], "filter");
     let busy = e2e::ChildGuard(
         std::process::Command::new(e2e::bin("launcher"))
@@ -126,18 +120,16 @@ fn lockstep_on_the_filter_is_deterministic_under_load() {
     // estimates before the stop can differ by a tick.)
 }
 
-/// In realtime the plant ticks on the wall clock: the flight takes at least its simulated
-/// time in wall time, and the launcher's own figure says about one simulated second per
-/// wall second.
+/// In realtime the plant ticks on the wall clock: no tick is published before its
+/// deadline (the truth's publish clock, from the recording), the flight takes at least its
+/// simulated time in wall time, and no more than a tenth longer: a plant falling behind the
+/// clock fails (the launcher's own figure says the same).
 #[test]
 fn realtime_mode_flies_on_the_wall_clock() {
     let _rt = e2e::realtime_lock();
+    let id = run_id("realtime");
     let t0 = Instant::now();
-    let j = start(
-        "paper-b.toml",
-        &run_id("realtime"),
-        &["--mode", "realtime", "--no-record"],
-    );
+    let j = start("paper-b.toml", &id, &["--mode", "realtime"]);
     let wall = t0.elapsed().as_secs_f64();
     assert_eq!(j["mode"], "realtime");
     assert_eq!(j["reached_wayset"], true, "{j}");
@@ -145,7 +137,22 @@ fn realtime_mode_flies_on_the_wall_clock() {
     assert!(wall >= sim, "{sim} s simulated in {wall} s of wall time");
     assert!(num(&j, "wall_time_s") >= sim - 2e-3, "{j}");
     let rtf = num(&j, "realtime_factor");
-    assert!(rtf <= 1.002, "realtime factor {rtf}");
-    // Each late command is a tick the plant held the previous command for: at most all.
-    assert!(count(&j, "late_commands") <= count(&j, "truth_messages"));
+    assert!((0.9..=1.002).contains(&rtf), "realtime factor {rtf}");
+    let truth = recorded(&e2e::recording(&id), "/plant/truth");
+    let wall_ns = |m: &serde_json::Value| m["header"]["wall_publish_ns"].as_u64().expect("wall");
+    let start_ns = wall_ns(&truth[0]);
+    for m in &truth {
+        let due = e2e::sim_ns(m);
+        let at = wall_ns(m) - start_ns;
+        // Tick 0's own step (tens of microseconds) is all the first stamp can be late by.
+        assert!(at + 200_000 >= due, "tick {due} ns published at {at} ns");
+    }
+    let last = truth.last().expect("ticks");
+    let span = (wall_ns(last) - start_ns) as f64 * 1e-9;
+    assert!(span <= 1.1 * e2e::sim_ns(last) as f64 * 1e-9 + 0.05, "{span} s of wall time");
+    // A late command is a tick the plant held the previous one for: rare on a machine
+    // that runs nothing else.
+    let late = count(&j, "late_commands");
+    assert!(late * 20 <= count(&j, "truth_messages"), "{late} late commands");
+    let _ = std::fs::remove_file(test_logs().join(format!("{id}.mcap")));
 }

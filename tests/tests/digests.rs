@@ -4,26 +4,20 @@
 //! guidance, a fault's timing) changes a digest; a change meant to alter a flight updates
 //! the table in the same commit, and says why.
 
-use e2e::{DIGESTS, digest, run_id, start_json};
+use e2e::{DIGESTS, digest, recorded, recording, run_id, sim_ns, start_json};
 use std::time::Duration;
 
 #[test]
 fn every_lockstep_scenario_flies_its_pinned_truth() {
-    let _rt = e2e::realtime_lock();
     let mut wrong = Vec::new();
-    for (k, (name, pinned)) in DIGESTS.iter().enumerate() {
+    for (name, pinned) in DIGESTS {
         let file = if e2e::scenario(&format!("{name}.toml")).exists() {
             format!("{name}.toml")
         } else {
             format!("faults/{name}.toml")
         };
-        let j = start_json(
-            &file,
-            // By index: a run id has at most 40 characters, a scenario's name may not fit.
-            &run_id(&format!("digest-{k}")),
-            &[],
-            Duration::from_secs(180),
-        );
+        // Flown once for the whole suite: the tests that check its figures share the run.
+        let j = e2e::flown(&file, &[]);
         assert_eq!(j["mode"], "lockstep", "{name}");
         let d = digest(&j);
         if d != *pinned {
@@ -56,7 +50,7 @@ fn every_lockstep_scenario_flies_its_pinned_truth() {
     }
 }
 
-/// A lockstep flight does not depend on when its processes run. Here the controller, the
+/// A lockstep flight does not depend on when its processes run. Here the mixer, the
 /// mixer and the estimator each pause 3 ms (wall time) right after each output, for one
 /// second of the flight each: the rest of the chain flies the next tick meanwhile, as when
 /// a loaded machine preempts a process just after it publishes, and the paused one takes
@@ -86,12 +80,34 @@ fn a_lockstep_flight_does_not_depend_on_when_its_processes_run() {
         }
         t
     });
-    let j = start_json(
-        &file,
-        &run_id("paused"),
-        &["--no-record"],
-        Duration::from_secs(300),
-    );
-    assert_eq!(j["faults"].as_array().map(Vec::len), Some(3), "{j}");
+    let id = run_id("paused");
+    let j = start_json(&file, &id, &[], Duration::from_secs(300));
     assert_eq!(digest(&j), pinned, "{name} with its processes paused");
+    // The pauses happened: inside its second, each paused topic was sent at most once per
+    // 3 ms of wall time (the header's publish clock), and outside it far faster.
+    let mcap = recording(&id);
+    for (k, topic) in ["/mixer/actuators", "/controller/wrench", "/estimator/state"]
+        .iter()
+        .enumerate()
+    {
+        let from = (2 + 2 * k) as u64 * 1_000_000_000;
+        let msgs = recorded(&mcap, topic);
+        let (mut inside, mut outside) = (Vec::new(), Vec::new());
+        for w in msgs.windows(2) {
+            let wall = |m: &serde_json::Value| m["header"]["wall_publish_ns"].as_u64().expect("wall");
+            let gap = wall(&w[1]).saturating_sub(wall(&w[0]));
+            let t = sim_ns(&w[0]);
+            if (from..from + 999_000_000).contains(&t) {
+                inside.push(gap);
+            } else if t < 1_000_000_000 {
+                outside.push(gap);
+            }
+        }
+        inside.sort_unstable();
+        outside.sort_unstable();
+        assert!(inside.len() >= 990, "{topic}: {} messages in its second", inside.len());
+        assert!(inside[0] >= 3_000_000, "{topic}: a gap of {} ns in its pause", inside[0]);
+        let median = outside[outside.len() / 2];
+        assert!(median < 3_000_000, "{topic}: median gap {median} ns unpaused");
+    }
 }

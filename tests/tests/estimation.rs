@@ -2,11 +2,8 @@
 //! errors and their consistency with the published covariance read back from the
 //! recording, and a motion-capture dropout.
 
-use e2e::{floats, recorded, run_id, start_json};
+use e2e::{floats, recorded};
 use std::collections::BTreeMap;
-use std::time::Duration;
-
-const WATCHDOG: Duration = Duration::from_secs(300);
 
 /// Per tick (sim time ns): the estimate and the truth of a recording.
 struct Pairs {
@@ -65,7 +62,7 @@ fn errors(
 /// independent ones, which the filter's own 60 s test checks).
 #[test]
 fn paper_a_flies_on_the_estimate_with_consistent_errors() {
-    let j = start_json("paper-a-sensors.toml", &run_id("est"), &[], WATCHDOG);
+    let j = e2e::flown("paper-a-sensors.toml", &[]);
     assert_eq!(j["reached_wayset"], true, "{j}");
     assert_eq!(j["expectations_met"], true, "{j}");
     let e = &j["estimation_rms"];
@@ -103,8 +100,8 @@ fn paper_a_flies_on_the_estimate_with_consistent_errors() {
 /// (5 cm) of the clean run's; after the return the filter is back within millimetres.
 #[test]
 fn a_mocap_dropout_degrades_health_and_the_flight_holds_its_path() {
-    let clean = start_json("paper-a-sensors.toml", &run_id("clean"), &[], WATCHDOG);
-    let faulted = start_json("paper-a-mocap-dropout.toml", &run_id("drop"), &[], WATCHDOG);
+    let clean = e2e::flown("paper-a-sensors.toml", &[]);
+    let faulted = e2e::flown("paper-a-mocap-dropout.toml", &[]);
     assert_eq!(faulted["reached_wayset"], true, "{faulted}");
     let a = pairs(clean["recording"].as_str().expect("recording"));
     let b = pairs(faulted["recording"].as_str().expect("recording"));

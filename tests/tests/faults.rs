@@ -4,9 +4,9 @@
 //! fallback again from the recording itself, that the other processes ran to the end and
 //! stopped cleanly, and that the recording holds every message up to the end.
 //!
-//! The runs go one at a time, under the lock of every realtime end-to-end test
-//! (`e2e::realtime_lock`): the realtime ones are judged on simulated time that follows the
-//! wall clock, and two runs at once on two cores would starve each other.
+//! Each scenario is flown once for the suite (`e2e::flight`: the digests test checks the
+//! same lockstep flights); a realtime one flies alone (`e2e::realtime_lock`), judged on a
+//! simulated time that follows the wall clock.
 
 use e2e::{floats, num, recorded, run_id, sim_ns, start_json, test_logs};
 use serde_json::Value;
@@ -32,17 +32,12 @@ impl Run {
     }
 }
 
-/// Runs `scenarios/faults/<name>.toml`; `killed` names the process the fault kills (and
-/// that is not restarted), every other one must have run to the end and stopped cleanly.
+/// Flies `scenarios/faults/<name>.toml` (once for the suite: the digests test shares the
+/// lockstep ones); `killed` names the process the fault kills (and that is not restarted),
+/// every other one must have run to the end and stopped cleanly.
 fn run(name: &str, killed: Option<&str>) -> Run {
-    let _serial = e2e::realtime_lock();
-    let id = run_id(&format!("fault-{name}"));
-    let j = start_json(
-        &format!("faults/{name}.toml"),
-        &id,
-        &[],
-        Duration::from_secs(180),
-    );
+    let f = e2e::flight(&format!("faults/{name}.toml"), &[]);
+    let j = f.json();
     assert_eq!(j["expectations_met"], true, "{name}: {:#}", j["failures"]);
     for (svc, f) in j["services"].as_object().expect("services") {
         let exit = f["exit"].as_str().unwrap_or("");
@@ -55,8 +50,7 @@ fn run(name: &str, killed: Option<&str>) -> Run {
             );
         }
     }
-    let mcap = e2e::recording(&id);
-    let r = Run { j, mcap };
+    let r = Run { j, mcap: f.mcap() };
     // The recording is complete and holds every tick up to the end.
     assert_eq!(r.j["recording_complete"], true, "{name}");
     let truth = r.topic("/plant/truth");
@@ -65,14 +59,25 @@ fn run(name: &str, killed: Option<&str>) -> Run {
     for (k, t) in truth.iter().enumerate() {
         assert_eq!(sim_ns(t), k as u64 * 1_000_000, "{name}: tick {k}");
     }
-    // Every event of the summary is in the recording, the fault's injection among them.
+    // Every event of the summary is in the recording (its kind, service and simulated time,
+    // its detail as far as the wire's 96 bytes hold it), the fault's injection among them.
     let events = r.topic("/launcher/events");
-    let listed = r.j["events"].as_array().expect("events").len();
-    assert!(
-        events.len() >= listed && listed > 0,
-        "{name}: {} events recorded, {listed} listed",
-        events.len()
-    );
+    let listed = r.j["events"].as_array().expect("events");
+    assert!(!listed.is_empty(), "{name}: no events");
+    for e in listed {
+        let t_ns = (num(e, "t_s") * 1e9).round() as u64;
+        let detail = e["detail"].as_str().unwrap_or_default();
+        let found = events.iter().any(|m| {
+            let kind = u32::try_from(m["kind"].as_u64().unwrap_or(0)).unwrap_or(0);
+            let d = m["detail"].as_str().unwrap_or_default();
+            ipc_types::event_kind::name(kind) == e["kind"]
+                && m["service"] == e["service"]
+                && sim_ns(m).abs_diff(t_ns) <= 1_000
+                && !d.is_empty() == !detail.is_empty()
+                && detail.starts_with(d)
+        });
+        assert!(found, "{name}: the summary's event {e} is not in the recording");
+    }
     assert!(
         events
             .iter()
@@ -110,16 +115,19 @@ fn lockstep_process_faults_are_reproducible() {
         ("restart-controller", None, 2.0),
         ("kill-guidance", Some("guidance"), 1.0),
     ] {
-        let a = run(name, killed);
-        let b = run(name, killed);
-        assert_eq!(e2e::digest(&a.j), e2e::digest(&b.j), "{name}");
-        assert_eq!(e2e::digest(&a.j), e2e::pinned_digest(name), "{name}");
-        for r in [&a, &b] {
-            assert!(
-                (r.response("first_fault_s") - at_s).abs() < 1e-9,
-                "{name}: played at {}",
-                r.response("first_fault_s")
-            );
+        // The suite's flight (checked by `run`), and one of this test's own.
+        let a = run(name, killed).j;
+        let b = start_json(
+            &format!("faults/{name}.toml"),
+            &run_id(&format!("again-{name}")),
+            &["--no-record"],
+            Duration::from_secs(180),
+        );
+        assert_eq!(e2e::digest(&a), e2e::digest(&b), "{name}");
+        assert_eq!(e2e::digest(&a), e2e::pinned_digest(name), "{name}");
+        for j in [&a, &b] {
+            let first = num(&j["fault_response"], "first_fault_s");
+            assert!((first - at_s).abs() < 1e-9, "{name}: played at {first}");
         }
     }
 }

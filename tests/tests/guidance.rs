@@ -7,9 +7,6 @@ use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(300);
 
-fn start(file: &str, id: &str) -> serde_json::Value {
-    e2e::start_json(file, id, &[], WATCHDOG)
-}
 
 /// Seed 000's scenario A as this stack flies it, checked against an independent solver of
 /// the same problem (the figures of the guidance issue): the wayset at 4.48 s, a largest
@@ -19,7 +16,7 @@ const PAPER_A_MAX_SPIN_RADPS: f64 = 581.6;
 
 #[test]
 fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
-    let j = start("paper-a.toml", &run_id("paper-a"));
+    let j = e2e::flown("paper-a.toml", &[]);
     assert_eq!(j["reached_wayset"], true, "{j}");
     let t = num(&j, "time_to_wayset_s");
     assert!(
@@ -64,7 +61,7 @@ fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
 
 #[test]
 fn a_starved_guidance_falls_back_without_stalling_and_recovers() {
-    let j = start("paper-a-deadline.toml", &run_id("deadline"));
+    let j = e2e::flown("paper-a-deadline.toml", &[]);
     let statuses = j["guidance"]["statuses"]
         .as_str()
         .expect("statuses")

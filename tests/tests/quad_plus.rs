@@ -2,7 +2,7 @@
 //! by the PIDs through the real processes meets the step response the linear design
 //! predicts.
 
-use e2e::{recorded, recording, run_id, sim_ns, start_json};
+use e2e::{recorded, run_id, sim_ns, start_json};
 use std::time::Duration;
 use vehicle::quad_plus::pid::{linear_step, step_figures};
 
@@ -12,12 +12,7 @@ fn the_roll_step_meets_the_linear_designs_response() {
     let scenario::VehicleConfig::QuadPlus(q) = sc.vehicle else {
         panic!("a quad-plus scenario")
     };
-    let j = start_json(
-        "quad-plus-roll-step.toml",
-        &run_id("qp-roll"),
-        &["--no-record"],
-        Duration::from_secs(120),
-    );
+    let j = e2e::flown("quad-plus-roll-step.toml", &[]);
     let r = &j["step_response"];
     assert_eq!(r["axis"], "roll", "{j}");
     let step = r["to_rad"].as_f64().expect("a step");
@@ -52,12 +47,7 @@ fn the_roll_step_meets_the_linear_designs_response() {
 
 #[test]
 fn the_perturbed_roll_step_returns_within_half_a_degree() {
-    let j = start_json(
-        "quad-plus-roll-step-perturbed.toml",
-        &run_id("qp-perturbed"),
-        &["--no-record"],
-        Duration::from_secs(120),
-    );
+    let j = e2e::flown("quad-plus-roll-step-perturbed.toml", &[]);
     assert_eq!(j["expectations_met"], true, "{j}");
     let r = &j["step_response"];
     let e = r["steady_state_error_rad"].as_f64().expect("an error");
@@ -71,14 +61,10 @@ fn the_perturbed_roll_step_returns_within_half_a_degree() {
 
 #[test]
 fn the_report_plots_the_step_and_its_table_equals_the_summary() {
+    let f = e2e::flight("quad-plus-roll-step.toml", &[]);
+    let j = f.json();
     let id = run_id("qp-report");
-    let j = start_json(
-        "quad-plus-roll-step.toml",
-        &id,
-        &[],
-        Duration::from_secs(120),
-    );
-    let mcap = e2e::test_logs().join(format!("{id}.mcap"));
+    let mcap = f.recording.expect("recorded");
     let out_dir = e2e::test_logs().join(format!("{id}-report"));
     let out = e2e::launcher(
         &[
@@ -107,19 +93,14 @@ fn the_report_plots_the_step_and_its_table_equals_the_summary() {
 /// cut comes within a tick of it.
 #[test]
 fn a_silent_commander_cuts_the_motors_within_its_timeout() {
-    let id = run_id("qp-link-loss");
-    let j = start_json(
-        "quad-plus-link-loss.toml",
-        &id,
-        &[],
-        Duration::from_secs(120),
-    );
+    let f = e2e::flight("quad-plus-link-loss.toml", &[]);
+    let j = f.json();
     assert_eq!(j["expectations_met"], true, "{j}");
     let cut_s = j["fault_response"]["fallback_at_s"]
         .as_f64()
         .expect("a cut");
     assert!((cut_s - 2.451).abs() < 1e-9, "{j}");
-    let mcap = recording(&id);
+    let mcap = f.mcap();
     let checks: Vec<u64> = recorded(&mcap, "/commander/check")
         .iter()
         .filter(|c| c["sent"] == 1)
@@ -170,15 +151,10 @@ fn the_square_signal_identifies_the_roll_axis() {
     let scenario::VehicleConfig::QuadPlus(q) = sc.vehicle else {
         panic!("a quad-plus scenario")
     };
-    let id = run_id("qp-identify");
-    let j = start_json(
-        "quad-plus-identify.toml",
-        &id,
-        &[],
-        Duration::from_secs(120),
-    );
+    let f = e2e::flight("quad-plus-identify.toml", &[]);
+    let j = f.json();
     assert_eq!(j["expectations_met"], true, "{j}");
-    let mcap = recording(&id);
+    let mcap = f.mcap();
     let from_ns = 1_000_000_000;
     let series = |topic: &str, field: &str| -> std::collections::BTreeMap<u64, f64> {
         recorded(&mcap, topic)
@@ -219,9 +195,9 @@ fn the_square_signal_identifies_the_roll_axis() {
 #[test]
 fn manual_items_command_each_motors_throttle() {
     let sc = scenario::Scenario::load(&e2e::scenario("quad-plus-manual.toml")).expect("valid");
-    let id = run_id("qp-manual");
-    let j = start_json("quad-plus-manual.toml", &id, &[], Duration::from_secs(120));
-    let mcap = recording(&id);
+    let f = e2e::flight("quad-plus-manual.toml", &[]);
+    let j = f.json();
+    let mcap = f.mcap();
     let item_at = |t: u64| {
         sc.mission
             .iter()
@@ -275,14 +251,7 @@ fn manual_items_command_each_motors_throttle() {
 /// than 25 degrees off the estimate.
 #[test]
 fn the_complementary_filter_in_accelerated_flight_lets_the_roll_run_away() {
-    let id = run_id("qp-accel-compl");
-    start_json(
-        "quad-plus-accel-complementary.toml",
-        &id,
-        &[],
-        Duration::from_secs(120),
-    );
-    let mcap = recording(&id);
+    let mcap = e2e::flight("quad-plus-accel-complementary.toml", &[]).mcap();
     let at = |topic: &str, field: &str, k: usize| -> f64 {
         recorded(&mcap, topic)
             .iter()

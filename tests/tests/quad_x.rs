@@ -34,17 +34,50 @@ fn tracking(j: &serde_json::Value, key: &str) -> f64 {
 fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
     let mut runs = BTreeMap::new();
     for name in &SCENARIOS {
-        // `launcher start` exits non-zero when an expectation fails: start_json asserts 0.
-        let j = start_json(
-            &format!("{name}.toml"),
-            &run_id(&format!("qx-{name}")),
-            &["--no-record"],
-            WATCHDOG,
-        );
+        // `launcher start` exits non-zero when an expectation fails: `flown` asserts 0.
+        let j = e2e::flown(&format!("{name}.toml"), &[]);
         assert_eq!(j["expectations_met"], true, "{name}: {j}");
         runs.insert(*name, j);
     }
     let rms = |n: &str| tracking(&runs[n], "position_rms_m");
+    // The README's table, to the figures it prints (deterministic flights: only a change
+    // of behaviour moves them, and it moves the digests too): RMS and largest position
+    // error (mm), attitude error RMS (rad).
+    let table: [(&str, f64, f64, f64); 8] = [
+        ("quadx-circle", 0.64, 1.07, 0.0015),
+        ("quadx-circle-nocomp", 172.0, 199.0, 0.0784),
+        ("quadx-lemniscate", 5.18, 8.35, 0.0048),
+        ("quadx-lemniscate-nocomp", 120.0, 166.1, 0.0539),
+        ("quadx-lemniscate-pred", 0.51, 0.77, 0.0007),
+        ("quadx-sensors", 6.82, 10.81, 0.0034),
+        ("quadx-saturation", 11.4, 17.0, 0.770),
+        ("quadx-saturation-clip", 1310.2, 3711.8, 0.877),
+    ];
+    // Half a unit of the last digit printed, and 1 % besides.
+    let near = |got: f64, printed: f64| {
+        let digits = format!("{printed}");
+        let decimals = digits.split_once('.').map_or(0, |(_, d)| d.len());
+        let half = 0.5 * 10f64.powi(-(decimals as i32));
+        (got - printed).abs() <= half + 0.01 * printed
+    };
+    for (n, rms_mm, max_mm, att) in table {
+        let j = &runs[n];
+        let got = [
+            1e3 * tracking(j, "position_rms_m"),
+            1e3 * tracking(j, "position_max_m"),
+            num(j, "attitude_error_rms_rad"),
+        ];
+        for (g, want) in got.iter().zip([rms_mm, max_mm, att]) {
+            assert!(near(*g, want), "{n}: {got:?}, the README says {rms_mm} mm, {max_mm} mm, {att} rad");
+        }
+    }
+    // The battery table: the altitude error at the end (mm) and the lowest voltage.
+    for (n, alt_mm, low_v) in [("quadx-battery", 0.19, 10.831), ("quadx-battery-nocomp", -150.9, 10.814)] {
+        let j = &runs[n];
+        let got = 1e3 * tracking(j, "end_altitude_error_m");
+        assert!(near(got.abs(), f64::abs(alt_mm)) && got * alt_mm > 0.0, "{n}: {got} mm");
+        assert!(near(num(j, "battery_min_v"), low_v), "{n}: {}", num(j, "battery_min_v"));
+    }
     // Drag compensation: at most a tenth of the error without (the issue's test), on the
     // circle and the lemniscate.
     assert!(
@@ -97,10 +130,10 @@ fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
 
 #[test]
 fn the_recording_holds_the_reference_the_battery_and_the_motor_inputs() {
-    let id = run_id("qx-record");
-    let j = start_json("quadx-circle.toml", &id, &[], WATCHDOG);
+    let f = e2e::flight("quadx-circle.toml", &[]);
+    let j = f.json();
     assert_eq!(j["recording_complete"], true, "{j}");
-    let bytes = recording(&id);
+    let bytes = f.mcap();
     let reference = recorded(&bytes, "/commander/reference");
     let truth = recorded(&bytes, "/plant/truth");
     assert!(
@@ -179,12 +212,7 @@ fn a_new_circle_still_tracks() {
 /// model's to the bit) and it flies the circle to the same 2 mm.
 #[test]
 fn the_torque_estimate_from_esc_telemetry_flies_the_circle() {
-    let model = start_json(
-        "quadx-circle.toml",
-        &run_id("qx-torque-model"),
-        &["--no-record"],
-        WATCHDOG,
-    );
+    let model = e2e::flown("quadx-circle.toml", &[]);
     let file = variant("quadx-circle.toml", "qx-circle-esc", |t| {
         let t = e2e::replace(&t, "name = \"quadx-circle\"", "name = \"qx-circle-esc\"");
         format!("{t}\n[controller]\ntorque-estimate = \"esc\"\n")

@@ -238,6 +238,18 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
             scenario.file.display()
         )));
     }
+    if scenario.bridge.is_some() || !remote.is_empty() {
+        let bins = crate::procs::bin_dir(args.bin_dir.as_deref()).map_err(Failure::RunFailed)?;
+        if !bins.join(ipc_types::ServiceId::Bridge.name()).exists() {
+            return Err(Failure::bad(format!(
+                "{}: the run needs the bridge (a [bridge] table or --remote), and {} has none: \
+                 this stack was built without its `zenoh` feature (build or install it with \
+                 the default features)",
+                scenario.file.display(),
+                bins.display()
+            )));
+        }
+    }
     let run_id = match &args.run_id {
         Some(id) => id.clone(),
         None => {

@@ -1,7 +1,8 @@
 //! The `guidance` command: the NMPC guidance process (`guidance --run-id ID --scenario FILE`,
-//! as the launcher starts it), the guidance of runs on other hosts (`guidance --zenoh
-//! ENDPOINT`), or one cold solve (`guidance solve <scenario.toml>`). Its
-//! binary lives in the launcher's package, so one `cargo install` installs the stack.
+//! as the launcher starts it) or one cold solve (`guidance solve <scenario.toml>`). Its
+//! binary lives in the launcher's package, so one `cargo install` installs the stack; the
+//! binary also serves runs of other hosts (`guidance --zenoh ENDPOINT`, the `offboard`
+//! crate).
 
 use clap::Parser;
 
@@ -26,10 +27,6 @@ pub fn main() -> std::process::ExitCode {
                 std::process::ExitCode::from(2)
             }
         };
-    }
-    if std::env::args().any(|a| a == "--zenoh" || a.starts_with("--zenoh=")) {
-        let a = <crate::remote::RemoteArgs as clap::Parser>::parse();
-        return runtime::main_with("guidance", || crate::remote::serve(&a));
     }
     let args = runtime::ServiceArgs::from_env();
     runtime::main_with("guidance", || crate::node::run(&args))

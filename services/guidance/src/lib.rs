@@ -9,12 +9,12 @@
 //! - [`sqp`]: the NLP (23)-(28) in multiple-shooting form and its SQP solver.
 //! - [`node`]: the service loop with its wall-clock budget.
 //! - [`solve`]: `guidance solve`, one cold solve.
-//! - [`remote`]: `guidance --zenoh`, the guidance on another host, serving runs offered
-//!   over Zenoh.
+//!
+//! The guidance on another host (`guidance --zenoh`) is the `offboard` crate's: this one
+//! knows no network.
 
 pub mod cli;
 pub mod model;
 pub mod node;
-pub mod remote;
 pub mod solve;
 pub mod sqp;

@@ -91,7 +91,7 @@ fn run(a: &Args) -> Result<()> {
             until: crate::node::Until::Stopped,
             encoding: a.encoding,
             live_clients: a.live_clients,
-            zenoh: None,
+            zenoh: Vec::new(),
         },
     )?;
     write_report(report.as_ref(), a.live_report.as_deref())
@@ -163,53 +163,31 @@ struct LiveArgs {
 }
 
 fn live(a: &LiveArgs) -> Result<()> {
-    let (run, link) = run_and_link(a.run.as_deref(), &a.zenoh)?;
+    let run = run_of(a.run.as_deref(), &a.zenoh)?;
     let live = crate::live::LiveBuilder::bind(&a.addr)?;
     tracing::info!("recorder: serving run {run} live on ws://{}", a.addr);
     let report = crate::node::record(
         &run,
         crate::node::Outputs::new(None, Some(live))?,
         crate::node::Options {
-            zenoh: link,
+            zenoh: a.zenoh.clone(),
             ..attached(a.encoding)
         },
     )?;
     write_report(report.as_ref(), a.report.as_deref())
 }
 
-/// The run to join and, for `--zenoh`, the link to it: a run here by its id (or the only
-/// one), or over Zenoh (the first whose truth arrives, without `--run`).
-fn run_and_link(run: Option<&str>, zenoh: &[String]) -> Result<(String, Option<bridge::Link>)> {
-    let link = (!zenoh.is_empty()).then(|| bridge::Link {
-        listen: Vec::new(),
-        connect: zenoh.to_vec(),
-    });
-    let run = match (&link, run) {
-        (None, _) => choose_run(run)?,
-        (Some(_), Some(r)) => r.to_string(),
-        (Some(l), None) => find_zenoh_run(l)?,
-    };
-    Ok((run, link))
-}
-
-/// The run whose truth arrives first on Zenoh (within 10 s).
-fn find_zenoh_run(link: &bridge::Link) -> Result<String> {
-    use zenoh::Wait as _;
-    let session = link.open()?;
-    let sub = session
-        .declare_subscriber("flightstack/*/plant/truth")
-        .wait()
-        .map_err(|e| anyhow::anyhow!("subscribing on zenoh: {e}"))?;
-    let sample = sub
-        .recv_timeout(std::time::Duration::from_secs(10))
-        .map_err(|e| anyhow::anyhow!("zenoh: {e}"))?
-        .ok_or_else(|| anyhow::anyhow!("no run's plant/truth on zenoh within 10 s ({link:?})"))?;
-    let key = sample.key_expr().as_str().to_string();
-    let _ = session.close().wait();
-    key.strip_prefix("flightstack/")
-        .and_then(|k| k.strip_suffix("/plant/truth"))
-        .map(str::to_string)
-        .ok_or_else(|| anyhow::anyhow!("zenoh key {key} is not a flightstack one"))
+/// The run to join: a run here by its id (or the only one), or, with `--zenoh`
+/// endpoints, one over Zenoh (the first whose truth arrives, without `--run`).
+fn run_of(run: Option<&str>, zenoh: &[String]) -> Result<String> {
+    match (zenoh.is_empty(), run) {
+        (true, _) => choose_run(run),
+        (false, Some(r)) => Ok(r.to_string()),
+        #[cfg(feature = "zenoh")]
+        (false, None) => crate::zenoh_feed::find_run(zenoh),
+        #[cfg(not(feature = "zenoh"))]
+        (false, None) => anyhow::bail!("{}", crate::NO_ZENOH),
+    }
 }
 
 /// How a recorder that joins a running system records: whatever it finds, until the run
@@ -222,7 +200,7 @@ fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
         until: crate::node::Until::RunEnds,
         encoding,
         live_clients: 0,
-        zenoh: None,
+        zenoh: Vec::new(),
     }
 }
 
@@ -250,7 +228,7 @@ fn choose_run(wanted: Option<&str>) -> Result<String> {
 }
 
 fn attach(a: &AttachArgs) -> Result<()> {
-    let (run, link) = run_and_link(a.run.as_deref(), &a.zenoh)?;
+    let run = run_of(a.run.as_deref(), &a.zenoh)?;
     let output = a
         .output
         .clone()
@@ -273,7 +251,7 @@ fn attach(a: &AttachArgs) -> Result<()> {
         &run,
         crate::node::Outputs::new(Some(sink), None)?,
         crate::node::Options {
-            zenoh: link,
+            zenoh: a.zenoh.clone(),
             ..attached(a.encoding)
         },
     )?;

@@ -16,3 +16,10 @@ pub mod pytypes;
 pub mod read;
 pub mod schema;
 pub mod sink;
+#[cfg(feature = "zenoh")]
+mod zenoh_feed;
+
+/// Said when a build without the `zenoh` feature is asked for a run over Zenoh.
+#[cfg(not(feature = "zenoh"))]
+pub(crate) const NO_ZENOH: &str = "this recorder was built without Zenoh (--zenoh): build or install \
+     the stack with its default features (`cargo install --path launcher`)";

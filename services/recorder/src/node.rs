@@ -14,7 +14,6 @@ use runtime::{Bus, Message, StopFlag, Sub, WaitMode};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-use zenoh::Wait as _;
 
 /// One recorded topic.
 trait Source {
@@ -190,7 +189,7 @@ impl Outputs {
 
 /// Where a recorded topic's messages come from: the run's shared memory, or Zenoh (a run on
 /// another host, through its bridge).
-trait Feed<T> {
+pub(crate) trait Feed<T> {
     /// Calls `f` on the next message, if there is one; returns whether there was.
     fn next(&mut self, f: &mut dyn FnMut(&T) -> Result<()>) -> Result<bool>;
     /// Publishers the topic has now (Zenoh: 1 while samples come).
@@ -208,47 +207,6 @@ impl<T: Message> Feed<T> for Sub<T> {
 
     fn publishers(&self) -> usize {
         Sub::publishers(self)
-    }
-}
-
-/// A topic of a run on another host, as its bridge exports it.
-struct ZenohFeed<T> {
-    topic: Topic,
-    sub: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
-    /// When the last sample came.
-    last: Option<Instant>,
-    /// Samples refused (another type or size than this build's).
-    refused: u64,
-    _t: std::marker::PhantomData<T>,
-}
-
-/// How long a Zenoh topic counts as published after its last sample.
-const ZENOH_SILENCE: Duration = Duration::from_secs(1);
-
-impl<T: Payload> Feed<T> for ZenohFeed<T> {
-    fn next(&mut self, f: &mut dyn FnMut(&T) -> Result<()>) -> Result<bool> {
-        while let Ok(Some(sample)) = self.sub.try_recv() {
-            let payload = sample.payload().to_bytes();
-            let attachment = sample.attachment().map(|a| a.to_bytes());
-            match bridge::accept::<T>(self.topic, &payload, attachment.as_deref()) {
-                Ok((m, _)) => {
-                    self.last = Some(Instant::now());
-                    f(&m)?;
-                    return Ok(true);
-                }
-                Err(r) => {
-                    if self.refused == 0 {
-                        tracing::warn!("recorder: refused from zenoh: {r}");
-                    }
-                    self.refused += 1;
-                }
-            }
-        }
-        Ok(false)
-    }
-
-    fn publishers(&self) -> usize {
-        usize::from(self.last.is_some_and(|t| t.elapsed() < ZENOH_SILENCE))
     }
 }
 
@@ -690,6 +648,7 @@ enum Input<'a> {
     /// The run's shared memory.
     Shm(&'a Bus),
     /// Zenoh, from the bridge of run `.1`.
+    #[cfg(feature = "zenoh")]
     Zenoh(&'a zenoh::Session, &'a str),
 }
 
@@ -747,6 +706,7 @@ fn add<T: Message + Payload>(
     meta.insert("iceoryx2.payload_size".into(), size_of::<T>().to_string());
     let run_id = match input {
         Input::Shm(bus) => bus.run_id(),
+        #[cfg(feature = "zenoh")]
         Input::Zenoh(_, run) => run,
     };
     meta.insert("iceoryx2.service".into(), topic.service_name(run_id));
@@ -784,20 +744,8 @@ fn add<T: Message + Payload>(
 
     let feed: Box<dyn Feed<T>> = match input {
         Input::Shm(bus) => Box::new(bus.subscriber_unwoken::<T>(topic)?),
-        Input::Zenoh(session, run) => {
-            let key = bridge::key(run, topic);
-            let sub = session
-                .declare_subscriber(key.clone())
-                .wait()
-                .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
-            Box::new(ZenohFeed::<T> {
-                topic,
-                sub,
-                last: None,
-                refused: 0,
-                _t: std::marker::PhantomData,
-            })
-        }
+        #[cfg(feature = "zenoh")]
+        Input::Zenoh(session, run) => crate::zenoh_feed::subscribe::<T>(session, run, topic)?,
     };
     Ok(Box::new(Typed {
         feed,
@@ -840,8 +788,9 @@ pub struct Options {
     /// Live clients (subscribed to something) to wait for before the health says every
     /// input is connected: the launcher starts simulated time only then.
     pub live_clients: u32,
-    /// Record from Zenoh (the run's bridge on another host) instead of shared memory.
-    pub zenoh: Option<bridge::Link>,
+    /// Record from Zenoh (the run's bridge on another host) instead of shared memory: the
+    /// endpoints to connect to (empty: shared memory).
+    pub zenoh: Vec<String>,
 }
 
 /// Records run `run_id` into `out` (the file, the live view); returns what the live view
@@ -857,27 +806,31 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         zenoh,
     } = o;
     let stop = StopFlag::install()?;
-    let (bus, session) = match &zenoh {
-        None => (
-            Some(Bus::new(
-                run_id,
-                ServiceId::Recorder.name(),
-                WaitMode::Poll,
-            )?),
-            None,
-        ),
-        Some(link) => {
-            anyhow::ensure!(
-                until == Until::RunEnds,
-                "a recorder over zenoh is an attached one"
-            );
-            (None, Some(link.open()?))
-        }
+    if !zenoh.is_empty() {
+        anyhow::ensure!(
+            until == Until::RunEnds,
+            "a recorder over zenoh is an attached one"
+        );
+    }
+    #[cfg(feature = "zenoh")]
+    let session = if zenoh.is_empty() {
+        None
+    } else {
+        Some(crate::zenoh_feed::open(&zenoh)?)
     };
-    let input = match (&bus, &session) {
-        (Some(b), _) => Input::Shm(b),
-        (None, Some(s)) => Input::Zenoh(s, run_id),
-        (None, None) => anyhow::bail!("no input"),
+    #[cfg(not(feature = "zenoh"))]
+    anyhow::ensure!(zenoh.is_empty(), "{}", crate::NO_ZENOH);
+    let bus = if zenoh.is_empty() {
+        Some(Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?)
+    } else {
+        None
+    };
+    let input = match &bus {
+        Some(b) => Input::Shm(b),
+        #[cfg(feature = "zenoh")]
+        None => Input::Zenoh(session.as_ref().expect("opened above"), run_id),
+        #[cfg(not(feature = "zenoh"))]
+        None => unreachable!("refused above"),
     };
     // Every topic of the table (plant/truth first), but the guidance's without guidance
     // and the recorder's own health.

@@ -264,6 +264,34 @@ mod tests {
     const J: f64 = 0.0201;
     const TM: f64 = 0.05;
 
+    /// A response worked by hand, 0.1 s apart: 10 % first reached at 0.2 s, 90 % at 0.4 s
+    /// (rise 0.2 s), a peak of 1.15 (15 %), the last sample off by more than 2 % at 0.6 s,
+    /// and 0.99 over the last 0.5 s (an error of 0.01). The same mirrored about 0 and
+    /// stretched by 2 (from 1 to -1) gives the same figures, its error -0.02; a step taken at
+    /// 0.1 s settles 0.1 s sooner after it.
+    #[test]
+    fn step_figures_of_a_hand_worked_response() {
+        let y = [
+            0.0, 0.05, 0.3, 0.6, 0.95, 1.15, 1.05, 1.01, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.99,
+            0.99, 0.99, 0.99, 0.99, 0.99,
+        ];
+        let up: Vec<(f64, f64)> = y.iter().enumerate().map(|(k, v)| (k as f64 * 0.1, *v)).collect();
+        let (rise, overshoot, settling, error) = step_figures(&up, 0.0, 1.0, 0.0);
+        assert!((rise.expect("rises") - 0.2).abs() < 1e-12, "{rise:?}");
+        assert!((overshoot - 15.0).abs() < 1e-9, "{overshoot}");
+        assert!((settling.expect("settles") - 0.6).abs() < 1e-12, "{settling:?}");
+        assert!((error - 0.01).abs() < 1e-12, "{error}");
+        let down: Vec<(f64, f64)> = up.iter().map(|(t, v)| (*t, 1.0 - 2.0 * v)).collect();
+        let (rise, overshoot, settling, error) = step_figures(&down, 1.0, -1.0, 0.1);
+        assert!((rise.expect("rises") - 0.2).abs() < 1e-12, "{rise:?}");
+        assert!((overshoot - 15.0).abs() < 1e-9, "{overshoot}");
+        assert!((settling.expect("settles") - 0.5).abs() < 1e-12, "{settling:?}");
+        assert!((error + 0.02).abs() < 1e-12, "{error}");
+        // One that never gets to 90 %: no rise time.
+        let short: Vec<(f64, f64)> = up.iter().map(|(t, v)| (*t, 0.5 * v)).collect();
+        assert_eq!(step_figures(&short, 0.0, 1.0, 0.0).0, None);
+    }
+
     fn gains() -> PidGains {
         let g = place(
             J,

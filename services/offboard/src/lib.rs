@@ -180,7 +180,7 @@ fn serve_run(session: &zenoh::Session, query: zenoh::query::Query, run: &Accepte
         let stop = stop.clone();
         std::thread::Builder::new()
             .name("guidance".into())
-            .spawn(move || crate::node::run_until(&args, &stop, Some(WaitMode::BlockTimed)))
+            .spawn(move || guidance::node::run_until(&args, &stop, Some(WaitMode::BlockTimed)))
             .context("starting the guidance thread")?
     };
     let mut last_in = Instant::now();
