@@ -315,6 +315,27 @@ pub fn realtime_lock() -> RealtimeLock {
     run_lock(true)
 }
 
+/// Marks the calling thread, one that a test holding the realtime lock has spawned, as under
+/// that lock while the mark lives: a run it starts takes no lock of its own (which would
+/// wait for the test's).
+pub struct UnderLock(());
+
+impl UnderLock {
+    /// The mark; `_lock` is the test's, borrowed as proof that it is held.
+    pub fn of(_lock: &RealtimeLock) -> impl FnOnce() -> UnderLock + Send + 'static {
+        || {
+            HELD.with(|h| h.set(h.get() + 1));
+            UnderLock(())
+        }
+    }
+}
+
+impl Drop for UnderLock {
+    fn drop(&mut self) {
+        HELD.with(|h| h.set(h.get() - 1));
+    }
+}
+
 /// The lock a run of `file` with `extra` flies under: none when this thread holds one
 /// already, alone for a realtime run, shared for a lockstep one.
 fn lock_for(file: &Path, extra: &[&str]) -> Option<RealtimeLock> {
@@ -530,11 +551,19 @@ pub fn python_with(modules: &[&str]) -> Option<String> {
             return Some(p);
         }
     }
-    if std::env::var_os("CI").is_some() {
-        panic!("CI must provide FS_PYTHON, a Python with {modules:?}");
-    }
-    eprintln!("skipped: no Python with {modules:?} (set FS_PYTHON)");
+    skip(&format!("no Python with {modules:?} (set FS_PYTHON)"));
     None
+}
+
+/// Says that a test skips what this machine cannot do (`why`); under CI (`CI` set), which
+/// runs as root with every tool installed, a skip is a failure instead: nothing the suite
+/// checks may go unchecked there.
+pub fn skip(why: &str) {
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "CI skips nothing, and this test would: {why}"
+    );
+    eprintln!("skipped: {why}");
 }
 
 /// A TCP port of the loopback that was free a moment ago.

@@ -121,7 +121,11 @@ impl TopicVisitor for Compare<'_> {
 
 #[test]
 fn cdr_and_json_recordings_of_one_lockstep_run_hold_the_same_values() {
-    let (jc, cdr_bytes) = recorded_run("cdr", "cdr");
+    // CDR is the default encoding: the suite's flight.
+    let cdr_flight = e2e::flight("paper-a-sensors.toml", &[]);
+    let jc = cdr_flight.json();
+    assert_eq!(jc["recording_complete"], true, "{jc}");
+    let cdr_bytes = cdr_flight.mcap();
     let (jj, json_bytes) = recorded_run("json", "json");
     assert_eq!(e2e::digest(&jc), e2e::digest(&jj), "lockstep: one flight");
     let (cdr, json) = (by_topic(&cdr_bytes), by_topic(&json_bytes));
@@ -170,50 +174,48 @@ fn python_decodes_the_cdr_recording_from_its_schemas_alone() {
     let Some(py) = e2e::python_with(&["mcap", "mcap_ros2.decoder"]) else {
         return;
     };
-    let (_, bytes) = recorded_run("py", "cdr");
-    let file = std::env::temp_dir().join(format!("fs-py-{}.mcap", std::process::id()));
-    std::fs::write(&file, &bytes).expect("write");
-    let topics = [
-        "/plant/truth",
-        "/estimator/state",
-        "/mixer/actuators",
-        "/guidance/plan",
-        "/commander/setpoint",
-    ];
-    let script = e2e::workspace().join("tests/python/decode_ros2.py");
-    let out = std::process::Command::new(&py)
-        .arg(&script)
-        .arg(&file)
-        .args(topics)
-        .output()
-        .expect("python runs");
-    let _ = std::fs::remove_file(&file);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let mut from_python: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
-        let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
-        from_python
-            .entry(v["topic"].as_str().expect("topic").to_string())
-            .or_default()
-            .push(v["message"].clone());
-    }
-    for t in topics {
-        let ours: Vec<serde_json::Value> = e2e::recorded(&bytes, t)
-            .iter()
-            .map(e2e::ros2_flat)
-            .collect();
-        let theirs = from_python.get(t).cloned().unwrap_or_default();
+    // The guided flight's topics, and the commander's setpoints of a flight that has them
+    // (the guided one has none): each with messages, every one decoded the same.
+    for (file, topics) in [
+        (
+            "paper-a-sensors.toml",
+            &["/plant/truth", "/estimator/state", "/mixer/actuators", "/guidance/plan"][..],
+        ),
+        ("quad-plus-roll-step.toml", &["/commander/setpoint", "/commander/check"][..]),
+    ] {
+        let f = e2e::flight(file, &[]);
+        let bytes = f.mcap();
+        let script = e2e::workspace().join("tests/python/decode_ros2.py");
+        let out = std::process::Command::new(&py)
+            .arg(&script)
+            .arg(f.recording.as_ref().expect("recorded"))
+            .args(topics)
+            .output()
+            .expect("python runs");
         assert!(
-            !ours.is_empty() || t == "/commander/setpoint",
-            "{t}: nothing recorded"
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
         );
-        assert_eq!(theirs.len(), ours.len(), "{t}");
-        for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
-            assert_eq!(a, b, "{t} #{k}");
+        let mut from_python: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+        for line in String::from_utf8_lossy(&out.stdout).lines() {
+            let v: serde_json::Value = serde_json::from_str(line).expect("a JSON line");
+            from_python
+                .entry(v["topic"].as_str().expect("topic").to_string())
+                .or_default()
+                .push(v["message"].clone());
+        }
+        for t in topics {
+            let ours: Vec<serde_json::Value> = e2e::recorded(&bytes, t)
+                .iter()
+                .map(e2e::ros2_flat)
+                .collect();
+            let theirs = from_python.get(*t).cloned().unwrap_or_default();
+            assert!(!ours.is_empty(), "{file}: {t}: nothing recorded");
+            assert_eq!(theirs.len(), ours.len(), "{file}: {t}");
+            for (k, (a, b)) in ours.iter().zip(&theirs).enumerate() {
+                assert_eq!(a, b, "{file}: {t} #{k}");
+            }
         }
     }
 }

@@ -54,8 +54,8 @@ fn errors(
     )
 }
 
-/// Scenario A on the filter: reaches the wayset; RMS errors within the bounds stated in the
-/// scenario (5 mm, 5 mrad) and below; and the errors consistent with the published
+/// Scenario A on the filter: reaches the wayset; RMS errors within the README's figures
+/// (0.8 mm, 1.7 mrad: below 1 mm and 2 mrad); and the errors consistent with the published
 /// variances: the mean NEES of position, velocity and attitude over samples 250 ms apart
 /// (after the first second) within a band of a factor 2 around 3, the number of degrees of
 /// freedom (the samples of one 5 s flight are too few and too correlated for the 99% band of
@@ -67,8 +67,10 @@ fn paper_a_flies_on_the_estimate_with_consistent_errors() {
     assert_eq!(j["expectations_met"], true, "{j}");
     let e = &j["estimation_rms"];
     assert_eq!(e["mode"], "filter");
-    assert!(e["position_m"].as_f64().expect("rms") < 0.005, "{e}");
-    assert!(e["attitude_rad"].as_f64().expect("rms") < 0.005, "{e}");
+    // The README's figures (0.8 mm, 0.1 deg) of this deterministic flight: within 1 mm and
+    // 2 mrad.
+    assert!(e["position_m"].as_f64().expect("rms") < 0.001, "{e}");
+    assert!(e["attitude_rad"].as_f64().expect("rms") < 0.002, "{e}");
     let p = pairs(j["recording"].as_str().expect("recording"));
     assert!(p.est.len() > 4000, "{}", p.est.len());
     let mut nees = [0.0f64; 3];
@@ -105,6 +107,16 @@ fn a_mocap_dropout_degrades_health_and_the_flight_holds_its_path() {
     assert_eq!(faulted["reached_wayset"], true, "{faulted}");
     let a = pairs(clean["recording"].as_str().expect("recording"));
     let b = pairs(faulted["recording"].as_str().expect("recording"));
+    // The clean flight's largest estimate error in the same window, for comparison.
+    let clean_worst = a
+        .est
+        .iter()
+        .filter(|(t, _)| (1_500_000_000..2_600_000_000).contains(*t))
+        .map(|(t, est)| {
+            let (dp, ..) = errors(est, &a.truth[t]);
+            dp.iter().map(|v| v * v).sum::<f64>().sqrt()
+        })
+        .fold(0.0f64, f64::max);
     let mut worst_path = 0.0f64;
     let mut worst_est = 0.0f64;
     let mut first_stale = None;
@@ -147,6 +159,35 @@ fn a_mocap_dropout_degrades_health_and_the_flight_holds_its_path() {
     assert_eq!(stale_after_return, 0);
     assert!(worst_path < 0.05, "path deviation {worst_path}");
     assert!(err_after < 0.005, "error after {err_after}");
+    // Without the motion capture the estimate drifts on the IMU: further off than the clean
+    // flight's at any time of the same window, and still within the wayset's 5 cm.
+    eprintln!("clean worst {clean_worst:.5} m");
+    assert!(
+        worst_est > 2.0 * clean_worst && worst_est < 0.05,
+        "worst estimate error {worst_est} m (clean {clean_worst} m)"
+    );
+    // The estimator says it degraded (its health, from the recording) while the motion
+    // capture was stale, and runs again once it is back; the summary counts the ticks.
+    let health = recorded(
+        &std::fs::read(faulted["recording"].as_str().expect("recording")).expect("read"),
+        "/health/estimator",
+    );
+    let state_at = |t: u64| {
+        health
+            .iter()
+            .rfind(|h| h["header"]["sim_time_ns"].as_u64().is_some_and(|s| s <= t))
+            .map(|h| h["state"].as_u64().expect("a state"))
+    };
+    let degraded = u64::from(ipc_types::service_state::DEGRADED);
+    let running = u64::from(ipc_types::service_state::RUNNING);
+    assert_eq!(state_at(1_400_000_000), Some(running));
+    assert_eq!(state_at(2_000_000_000), Some(degraded));
+    assert_eq!(state_at(3_500_000_000), Some(running));
+    let ticks = faulted["estimation_rms"]["degraded_ticks"].as_u64().expect("a count");
+    assert!((900..=1100).contains(&ticks), "{ticks} degraded ticks");
+    // The clean flight: a few samples gated out (its rejected inputs), nothing more.
+    let clean_ticks = clean["estimation_rms"]["degraded_ticks"].as_u64().expect("a count");
+    assert!(clean_ticks <= 10, "{clean_ticks} degraded ticks without the dropout");
     let est = &faulted["services"]["estimator"];
     assert_eq!(est["exit"], "ok", "{faulted}");
 }

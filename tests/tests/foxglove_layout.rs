@@ -4,10 +4,9 @@
 //! resolves to a number in that channel's messages, as Foxglove decodes them (ROS 2
 //! flattens arrays of arrays).
 
-use e2e::{recording, run_id, start_json, workspace};
+use e2e::workspace;
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::time::Duration;
 
 /// Each channel's first message, decoded as Foxglove sees it (null: none in the flight).
 fn first_messages(bytes: &[u8], into: &mut BTreeMap<String, Value>) {
@@ -50,13 +49,13 @@ fn every_path_of_the_shipped_layout_resolves_in_a_recording() {
         .expect("foxglove/flightstack.json");
     let layout: Value = serde_json::from_str(&text).expect("the layout is JSON");
     let mut first = BTreeMap::new();
-    for (file, tag) in [
-        ("paper-a-sensors.toml", "layout-tilt"),
-        ("quadx-hover.toml", "layout-quadx"),
+    // A tilt-quad on its sensors, a quad-x, and a flight with events (a fault's).
+    for file in [
+        "paper-a-sensors.toml",
+        "quadx-hover.toml",
+        "faults/kill-guidance.toml",
     ] {
-        let id = run_id(tag);
-        start_json(file, &id, &[], Duration::from_secs(180));
-        first_messages(&recording(&id), &mut first);
+        first_messages(&e2e::flight(file, &[]).mcap(), &mut first);
     }
     let config = layout["configById"].as_object().expect("configById");
     // The scenes of the 3D view and the events table: channels.
@@ -67,10 +66,17 @@ fn every_path_of_the_shipped_layout_resolves_in_a_recording() {
     topics.push(config["Table!events"]["topicPath"].as_str().expect("table"));
     for t in topics {
         assert!(
-            first.contains_key(t),
-            "{t} is no channel: {:?}",
+            first.get(t).is_some_and(|m| !m.is_null()),
+            "{t} is no channel with a message: {:?}",
             first.keys()
         );
+    }
+    // The derived paths are drawn: each scene's first update has a line of points.
+    for t in ["/plan/path", "/reference/path"] {
+        let points = first[t]["entities"][0]["lines"][0]["points"]
+            .as_array()
+            .map_or(0, Vec::len);
+        assert!(points >= 2, "{t}: {} has no line to draw", first[t]);
     }
     // Every message path of the plots and state transitions: a number.
     let mut n = 0;

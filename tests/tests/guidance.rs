@@ -55,7 +55,11 @@ fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
     let (p50, p90, p99, max) = (num(s, "p50"), num(s, "p90"), num(s, "p99"), num(s, "max"));
     assert!(0.0 < p50 && p50 <= p90 && p90 <= p99 && p99 <= max, "{s}");
     assert!(count(g, "iterations_p50") <= count(g, "iterations_max"));
-    assert!(num(g, "max_predicted_spin_radps") <= 754.0, "{g}");
+    // The plans' rotor sets leave `spin-margin` (5 %) of omega_max free: 716.3 rad/s.
+    assert!(
+        num(g, "max_predicted_spin_radps") <= 0.95 * 754.0 * (1.0 + 1e-6),
+        "{g}"
+    );
     assert_eq!(j["services"]["guidance"]["exit"], "ok", "{j}");
 }
 
@@ -184,4 +188,44 @@ fn a_lockstep_delay_shifts_every_plan_by_d() {
         e2e::pinned_digest("paper-a"),
         "the delay changed nothing"
     );
+}
+
+/// Starved for longer (from 0.5 s to 3.5 s, early enough that no stale plan carries the
+/// vehicle into the wayset), the controller goes down its ladder, read from the recording's
+/// own wrenches, as the README says: the plans shifted from the last solved one (of 0.4 s),
+/// then, 0.2 s after the last of them (1.3 s: from 1.4 s the plans are `no plan`), that plan
+/// shifted by time (stale), then, once its 2 s horizon from 0.4 s has run out, hold; and
+/// nominal again on the first plan after the budget is back.
+#[test]
+fn a_guidance_starved_past_the_horizon_takes_the_controller_down_to_hold_and_back() {
+    let file = e2e::variant("paper-a-deadline.toml", "paper-a-starved", |t| {
+        let t = e2e::replace(&t, "name = \"paper-a-deadline\"", "name = \"paper-a-starved\"");
+        let t = e2e::replace(&t, "t-s = 1.0\nbudget-ms = 0.001", "t-s = 0.5\nbudget-ms = 0.001");
+        e2e::replace(&t, "t-s = 2.0\nbudget-ms = 80.0", "t-s = 3.5\nbudget-ms = 80.0")
+    });
+    let f = e2e::flight(&file, &[]);
+    let j = f.json();
+    let statuses = j["guidance"]["statuses"].as_str().expect("statuses");
+    assert_eq!(&statuses[..5], "CCCCC", "{statuses}");
+    assert_eq!(&statuses[5..14], "PPPPPPPPP", "{statuses}");
+    assert_eq!(&statuses[14..35], &"N".repeat(21), "{statuses}");
+    let mut modes: Vec<(u64, u64)> = Vec::new();
+    for w in e2e::recorded(&f.mcap(), "/controller/wrench") {
+        let m = w["mode"].as_u64().expect("a mode");
+        if modes.last().is_none_or(|(_, last)| *last != m) {
+            modes.push((e2e::sim_ns(&w), m));
+        }
+    }
+    use ipc_types::control_mode::{HOLD, NOMINAL, STALE_PLAN};
+    let seq: Vec<u64> = modes.iter().map(|(_, m)| *m).collect();
+    assert_eq!(
+        seq,
+        [NOMINAL, STALE_PLAN, HOLD, NOMINAL].map(u64::from),
+        "{modes:?}"
+    );
+    let (stale, hold, back) = (modes[1].0, modes[2].0, modes[3].0);
+    assert!((1_450_000_000..=1_550_000_000).contains(&stale), "{modes:?}");
+    assert!((2_350_000_000..=2_450_000_000).contains(&hold), "{modes:?}");
+    assert!((3_500_000_000..=3_600_000_000).contains(&back), "{modes:?}");
+    assert_eq!(j["reached_wayset"], true, "{j}");
 }

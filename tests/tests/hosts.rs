@@ -88,7 +88,7 @@ fn offboard_guidance_on_another_host_flies_the_local_flight_to_the_bit() {
     let hosts = match Hosts::new() {
         Ok(h) => h,
         Err(why) => {
-            eprintln!("skipped: {why}");
+            e2e::skip(&why);
             return;
         }
     };

@@ -39,7 +39,7 @@ fn another_user_cannot_open_or_publish_into_a_run() {
     let _rt = e2e::realtime_lock();
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: running a process as another user needs root");
+        e2e::skip("running a process as another user needs root");
         return;
     }
     let id = run_id("isolation");

@@ -64,6 +64,7 @@ fn a_scenario_without_a_realtime_table_gets_the_default_layout_where_permitted()
         assert!(has(&s, "plant: deadline spin 300 us"), "{s:?}");
         assert!(!s.iter().any(|x| x.contains("refused")), "{s:?}");
     } else {
+        e2e::skip("the default layout needs two cores and SCHED_FIFO");
         assert!(has(&s, "default realtime layout was not applied"), "{s:?}");
     }
 }
@@ -149,6 +150,7 @@ fn lockstep_blocks_on_its_layout_and_flies_the_flight_of_polling_waits() {
         );
         assert!(!has(&s, "refused") && !has(&s, "deadline spin"), "{s:?}");
     } else {
+        e2e::skip("the default lockstep layout needs two cores and SCHED_FIFO");
         assert!(has(&s, "default lockstep layout was not applied"), "{s:?}");
     }
     assert_eq!(laid["restarts"], 1, "{laid}");

@@ -140,8 +140,9 @@ fn a_link_cut_for_1_s_goes_down_the_ladder_and_back() {
     let restored = at("fault-cleared", "link-cut");
     let nominal = at("control-mode", "hold -> nominal");
     // The ladder in order, within its timeouts: the plan timeout (0.2 s), then the 0.8 s
-    // horizon of the last plan; back to nominal after the link is (30 ms here on an idle
-    // machine, 0.53 s seen in CI: a new session, its declarations, then a solve).
+    // horizon of the last plan; back to nominal within a second of the link's return (30 ms
+    // here on an idle machine, 0.53 s seen in CI on a loaded one: a new session, its
+    // declarations, then a solve).
     assert!((cut - 1.0).abs() < 0.01, "cut at {cut}");
     assert!(stale > cut && stale <= cut + 0.25, "stale plan at {stale}");
     assert!(hold > stale && hold <= cut + 0.95, "hold at {hold}");
@@ -150,7 +151,7 @@ fn a_link_cut_for_1_s_goes_down_the_ladder_and_back() {
         "restored at {restored}"
     );
     assert!(
-        nominal > restored && nominal < restored + 1.5,
+        nominal > restored && nominal < restored + 1.0,
         "nominal at {nominal}"
     );
     let c = &j["bridge"]["cuts"][0];
@@ -210,20 +211,31 @@ fn the_fault_table_flies_link_faults_over_a_link_or_says_it_skips_them() {
         "{}",
         out.stdout
     );
-    let (mut g, endpoint) = remote_guidance(2);
+    // Both link faults, each with its clean twin: four runs of the remote guidance.
+    let (mut g, endpoint) = remote_guidance(4);
     let remote = format!("guidance={endpoint}");
-    let out = table(&["--remote", &remote]);
+    let out = table(&["scenarios/faults/link-delay.toml", "--remote", &remote]);
     let st = wait_child(&mut g, Duration::from_secs(30), "guidance --zenoh");
     assert!(st.success(), "guidance --zenoh: {st}");
-    let row: serde_json::Value =
-        serde_json::from_str(out.stdout.lines().last().expect("a row")).expect("JSON");
-    assert_eq!(row["exit_faulted"], 0, "{row}");
-    assert_eq!(row["exit_clean"], 0, "{row}");
-    assert_eq!(row["fault_response"]["fallback"], "stale-plan", "{row}");
-    assert!(
-        e2e::num(&row["deviation"], "max_position_m") > 0.01,
-        "{row}"
-    );
+    let rows: Vec<serde_json::Value> = out
+        .stdout
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    assert_eq!(rows.len(), 2, "{}", out.stdout);
+    for row in &rows {
+        assert_eq!(row["exit_faulted"], 0, "{row}");
+        assert_eq!(row["exit_clean"], 0, "{row}");
+    }
+    // The cut sends the controller down its ladder and the flight off its twin's path...
+    let cut = &rows[0];
+    assert_eq!(cut["fault_response"]["fallback"], "stale-plan", "{cut}");
+    assert!(e2e::num(&cut["deviation"], "max_position_m") > 0.01, "{cut}");
+    // ... the slower link does neither: the README's 0.3 mm from the clean twin (a realtime
+    // pair, so within a millimetre).
+    let delay = &rows[1];
+    assert!(delay["fault_response"]["fallback"].is_null(), "{delay}");
+    assert!(e2e::num(&delay["deviation"], "max_position_m") < 1e-3, "{delay}");
 }
 
 #[test]

@@ -203,11 +203,13 @@ fn a_truncated_recording_is_a_clear_error() {
 /// agree with each other.
 #[test]
 fn attached_recorders_record_from_then_on_and_agree() {
-    let _rt = e2e::realtime_lock();
+    let rt = e2e::realtime_lock();
     let id = run_id("attach");
     let flight = {
         let id = id.clone();
+        let mark = e2e::UnderLock::of(&rt);
         std::thread::spawn(move || {
+            let _under = mark();
             start_json("paper-a.toml", &id, &["--mode", "realtime"], WATCHDOG)
         })
     };
@@ -317,5 +319,19 @@ fn attached_recorders_record_from_then_on_and_agree() {
             truth[0][k], truth[1][k],
             "truth {k} differs between the two recordings"
         );
+    }
+    // And each is the run's own recording from where it joined: the same bytes for every
+    // message it has.
+    let own_bytes = e2e::recording(&id);
+    let own: std::collections::BTreeMap<u32, Vec<u8>> = messages(&own_bytes)
+        .into_iter()
+        .filter(|m| m.channel.topic == "/plant/truth")
+        .map(|m| (m.sequence, m.data.into_owned()))
+        .collect();
+    assert_eq!(own.len() as u32, truth_sent, "the run's own recording");
+    for t in &truth {
+        for (k, bytes) in t {
+            assert_eq!(own.get(k), Some(bytes), "truth {k}: not the run's own bytes");
+        }
     }
 }

@@ -8,11 +8,15 @@ use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
 
-/// Flies `file` in lockstep, recorded; the run id (its recording is `<test logs>/<id>.mcap`).
-fn fly(file: &str, tag: &str) -> String {
-    let id = run_id(tag);
-    start_json(file, &id, &[], WATCHDOG);
-    id
+/// The suite's lockstep flight of `file`, recorded: its recording's path.
+fn fly(file: &str) -> String {
+    let f = e2e::flight(file, &[]);
+    assert_eq!(f.out.code, 0, "{}", f.out.stderr);
+    f.recording
+        .expect("recorded")
+        .to_str()
+        .expect("utf-8 path")
+        .to_string()
 }
 
 fn path_of(id: &str) -> String {
@@ -23,14 +27,13 @@ fn path_of(id: &str) -> String {
         .to_string()
 }
 
-/// `launcher replay <id's recording> --service <services> <extra> --json`: exit code and
+/// `launcher replay <recording> --service <services> <extra> --json`: exit code and
 /// report.
-fn replay(id: &str, services: &str, extra: &[&str]) -> (i32, serde_json::Value, String) {
-    let file = path_of(id);
+fn replay(file: &str, services: &str, extra: &[&str]) -> (i32, serde_json::Value, String) {
     let logs = test_logs();
     let mut args = vec![
         "replay",
-        &file,
+        file,
         "--service",
         services,
         "--output-dir",
@@ -48,7 +51,7 @@ fn replay(id: &str, services: &str, extra: &[&str]) -> (i32, serde_json::Value, 
 
 #[test]
 fn each_service_and_the_chain_of_a_sensor_flight_replay_identical() {
-    let id = fly("paper-a-sensors.toml", "replay-sensors");
+    let id = fly("paper-a-sensors.toml");
     for (services, topic, at_least) in [
         ("estimator", "/estimator/state", 4000),
         ("controller", "/controller/wrench", 4000),
@@ -89,7 +92,7 @@ fn each_service_and_the_chain_of_a_sensor_flight_replay_identical() {
 fn a_json_recording_replays_identical() {
     let id = run_id("replay-json");
     start_json("paper-a.toml", &id, &["--encoding", "json"], WATCHDOG);
-    let (code, j, text) = replay(&id, "controller,mixer", &[]);
+    let (code, j, text) = replay(&path_of(&id), "controller,mixer", &[]);
     assert_eq!(code, 0, "{text}");
     assert_eq!(j["identical"], true, "{text}");
     let t = e2e::compared_topic(&j, "/mixer/actuators").expect("actuators compared");
@@ -101,7 +104,7 @@ fn a_json_recording_replays_identical() {
 /// from the second tick on, the position gain k3 (a 1 m step) from the first.
 #[test]
 fn a_changed_gain_diverges_at_the_first_tick_it_can_matter() {
-    let id = fly("paper-a.toml", "replay-gain");
+    let id = fly("paper-a.toml");
     let truth = recorded(&recording(&id), "/plant/truth");
     let speed = |m: &serde_json::Value| {
         m["vel_g_mps"]
@@ -141,7 +144,7 @@ fn a_changed_gain_diverges_at_the_first_tick_it_can_matter() {
 /// controller in flight; replayed, they are rejected again, and the wrenches are the same.
 #[test]
 fn a_fault_recording_replays_identical() {
-    let id = fly("faults/corrupt-state.toml", "replay-corrupt");
+    let id = fly("faults/corrupt-state.toml");
     let (code, j, text) = replay(&id, "controller,mixer", &[]);
     assert_eq!(code, 0, "{text}");
     assert_eq!(j["identical"], true, "{text}");
@@ -160,8 +163,7 @@ fn a_fault_recording_replays_identical() {
 
 #[test]
 fn bad_input_is_refused_before_anything_starts() {
-    let id = fly("paper-b.toml", "replay-bad");
-    let file = path_of(&id);
+    let file = fly("paper-b.toml");
     let cases: [(&[&str], &str); 5] = [
         (
             &["replay", &file, "--service", "plant"],
@@ -307,8 +309,7 @@ fn rewrite<'a>(
 /// the byte (`launcher diff`); with a changed gain, `launcher compare` gives the deviation.
 #[test]
 fn a_recorded_flight_flies_again_from_its_recording() {
-    let id = fly("paper-a.toml", "from-orig");
-    let file = path_of(&id);
+    let file = fly("paper-a.toml");
     let logs = test_logs();
     let logs = logs.to_str().expect("utf-8 path");
     let again = run_id("from-again");

@@ -1,14 +1,15 @@
 //! `launcher report`: its table of figures, read from the recording alone, equals what the
 //! launcher's summary measured over shared memory during the run; the figures are written.
 
-use e2e::{num, run_id, start_json, test_logs};
+use e2e::{num, run_id, test_logs};
 use std::time::Duration;
 
 #[test]
 fn report_figures_equal_the_summary() {
+    let f = e2e::flight("paper-a.toml", &[]);
+    let j = f.json();
     let id = run_id("report");
-    let j = start_json("paper-a.toml", &id, &[], Duration::from_secs(180));
-    let mcap = test_logs().join(format!("{id}.mcap"));
+    let mcap = f.recording.expect("recorded");
     let out_dir = test_logs().join(format!("{id}-report"));
     let out = e2e::launcher(
         &[
@@ -50,5 +51,4 @@ fn report_figures_equal_the_summary() {
         assert!(curves >= 4, "{f}: {curves} curves");
     }
     let _ = std::fs::remove_dir_all(&out_dir);
-    let _ = std::fs::remove_file(&mcap);
 }

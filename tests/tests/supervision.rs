@@ -327,8 +327,12 @@ fn dropped_actuator_commands_are_held_by_the_plant() {
 #[test]
 fn a_starved_realtime_guidance_publishes_at_its_budget() {
     let _rt = e2e::realtime_lock();
+    // And for three samples a budget of 1 us, which no machine meets: misses whatever the
+    // machine's speed (12 ms is met by every solve on a fast enough one).
     let file = e2e::variant("paper-a.toml", "paper-a-rt-12ms", |t| {
         replace(&t, "budget-ms = 80.0", "budget-ms = 12.0")
+            + "\n[[guidance.budget-changes]]\nt-s = 1.0\nbudget-ms = 0.001\n\n\
+               [[guidance.budget-changes]]\nt-s = 1.3\nbudget-ms = 12.0\n"
     });
     let id = run_id("guidance-rt-budget");
     let out = start_output(&file, &id, &["--mode", "realtime"], WATCHDOG);
@@ -356,6 +360,7 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
         plans.len()
     );
     let mut missed = 0;
+    let mut starved = 0;
     // The first plan was solved before the clock started, from the scenario's initial
     // state, and is in force from t = 0; the state of t = 0 gives the plan of t = 0.1 s.
     assert_eq!(
@@ -375,6 +380,10 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
             t_k.max(from + solve.div_ceil(1_000_000) * 1_000_000),
             "{t_k}"
         );
+        if (1_000_000_000..1_300_000_000).contains(&from) {
+            assert_eq!(p["deadline_missed"], 1, "{t_k}: solved within 1 us");
+            starved += 1;
+        }
         if p["deadline_missed"] == 1 {
             missed += 1;
             // Stopped for the budget (before an iteration that would not fit in it, or at
@@ -386,7 +395,8 @@ fn a_starved_realtime_guidance_publishes_at_its_budget() {
     // Which of DEGRADED and the shifted plan a missed solve publishes depends on how far
     // the machine got in 12 ms; that choice is the unit test
     // `a_solve_stopped_by_its_budget_is_degraded_or_the_shifted_plan` of the guidance.
-    assert!(missed > 0, "no solve hit a 12 ms budget");
+    assert_eq!(starved, 3, "the starved samples");
+    assert!(missed >= starved);
     // Every plan counted, but the plan of the flight's last state, which may still be in its
     // solve when the launcher drains for the last time (the recorder, stopped after, has it).
     let counted = num(&j["guidance"], "plans") as usize;

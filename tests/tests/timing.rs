@@ -47,24 +47,37 @@ fn launcher_timing_runs_and_reports() {
             assert!(q[0] > 0.0, "{key}: {q:?}");
         }
     }
-    // The end-to-end latency is the sum of its hops, sample by sample, so its median is at
-    // least the largest hop's median.
-    let hop_p50 = [
+    // The end-to-end latency is the sum of its hops, sample by sample (the same complete
+    // chains), so each of its quantiles is at least each hop's and at most their sum's
+    // largest: within the histograms' 0.1 % of resolution.
+    let hops = [
         "hop_plant_estimator_us",
         "hop_estimator_controller_us",
         "hop_controller_mixer_us",
-    ]
-    .map(|k| e2e::num(&t[k], "p50"));
-    assert!(e2e::num(&t["e2e_latency_us"], "max") >= hop_p50.iter().cloned().fold(0.0, f64::max));
+    ];
+    for p in ["p50", "p90", "p99"] {
+        let e = e2e::num(&t["e2e_latency_us"], p);
+        for k in hops {
+            let h = e2e::num(&t[k], p);
+            assert!(e >= h * (1.0 - 2e-3), "{p}: end to end {e} us, {k} {h} us");
+        }
+        let max_sum: f64 = hops.iter().map(|k| e2e::num(&t[k], "max")).sum();
+        assert!(e <= max_sum * (1.0 + 2e-3), "{p}: end to end {e} us above {max_sum}");
+    }
     let ticks = e2e::count(t, "ticks");
     let samples = e2e::count(t, "samples");
-    // One second of ticks, each chain complete or counted as incomplete.
+    let incomplete = e2e::count(t, "incomplete_chains");
+    // One second of ticks; every tick's chain complete or counted as incomplete (the
+    // observer may join a tick or two late).
     assert!((1000..=1002).contains(&ticks), "{ticks} ticks in 1 s");
     assert!(
-        samples > 100 && samples + e2e::count(t, "incomplete_chains") <= ticks,
-        "{t}"
+        samples + incomplete <= ticks && samples + incomplete + 5 >= ticks,
+        "{samples} complete and {incomplete} incomplete chains of {ticks} ticks"
     );
-    assert!(e2e::count(t, "late_commands") <= ticks, "{t}");
+    assert!(samples > 900, "{t}");
+    // The chain is on its own core under SCHED_FIFO: a late command is rare.
+    let late = e2e::count(t, "late_commands");
+    assert!(late * 20 <= ticks, "{late} late commands of {ticks}");
     assert_eq!(
         e2e::count(&j, "late_commands"),
         e2e::count(t, "late_commands")
@@ -134,7 +147,7 @@ fn a_refused_realtime_setting_is_reported_and_the_run_goes_on() {
 fn realtime_settings_are_applied_to_every_thread() {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: SCHED_FIFO needs root");
+        e2e::skip("SCHED_FIFO needs root");
         return;
     }
     let _rt = e2e::realtime_lock();
@@ -143,45 +156,66 @@ fn realtime_settings_are_applied_to_every_thread() {
         "timing.toml",
         &["--no-record", "--mode", "realtime", "--run-id", &id],
     );
-    e2e::wait_flying(&id, std::time::Duration::from_millis(2000));
-    for (svc, cpu, priority) in [
-        ("plant", 1, Some(80)),
-        ("estimator", 1, Some(85)),
-        ("controller", 1, Some(85)),
-        ("mixer", 1, Some(85)),
-        ("guidance", 0, None),
-    ] {
-        let pid = e2e::service_pid(&id, svc).unwrap_or_else(|| panic!("{svc} is not running"));
-        let tasks: Vec<i32> = std::fs::read_dir(format!("/proc/{pid}/task"))
-            .expect("its threads")
-            .flatten()
-            .filter_map(|e| e.file_name().to_string_lossy().parse().ok())
-            .collect();
-        assert!(!tasks.is_empty());
-        for t in tasks {
-            // SAFETY: sched_getscheduler, sched_getparam and sched_getaffinity write only
-            // into the values given, which outlive the calls.
-            let (policy, param, set) = unsafe {
-                let mut param = libc::sched_param { sched_priority: 0 };
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                let policy = libc::sched_getscheduler(t);
-                assert_eq!(libc::sched_getparam(t, &mut param), 0);
-                assert_eq!(
-                    libc::sched_getaffinity(t, std::mem::size_of::<libc::cpu_set_t>(), &mut set),
-                    0
-                );
-                (policy, param.sched_priority, set)
-            };
-            match priority {
-                Some(p) => assert_eq!((policy, param), (libc::SCHED_FIFO, p), "{svc} thread {t}"),
-                None => assert_eq!(policy, libc::SCHED_OTHER, "{svc} thread {t}"),
+    // Until every thread of every service has its settings (the launcher applies them once
+    // a process is READY), read back from the kernel; what is wrong when the time is up
+    // fails the test.
+    let check = || -> Result<(), String> {
+        for (svc, cpu, priority) in [
+            ("plant", 1, Some(80)),
+            ("estimator", 1, Some(85)),
+            ("controller", 1, Some(85)),
+            ("mixer", 1, Some(85)),
+            ("guidance", 0, None),
+        ] {
+            let pid = e2e::service_pid(&id, svc).ok_or(format!("{svc} is not running"))?;
+            let tasks: Vec<i32> = std::fs::read_dir(format!("/proc/{pid}/task"))
+                .map_err(|e| format!("{svc}: {e}"))?
+                .flatten()
+                .filter_map(|e| e.file_name().to_string_lossy().parse().ok())
+                .collect();
+            if tasks.is_empty() {
+                return Err(format!("{svc}: no threads"));
             }
-            for c in 0..2 {
-                // SAFETY: CPU_ISSET reads the set.
-                let on = unsafe { libc::CPU_ISSET(c, &set) };
-                assert_eq!(on, c == cpu, "{svc} thread {t}: cpu {c}");
+            for t in tasks {
+                // SAFETY: sched_getscheduler, sched_getparam and sched_getaffinity write
+                // only into the values given, which outlive the calls.
+                let (policy, param, set) = unsafe {
+                    let mut param = libc::sched_param { sched_priority: 0 };
+                    let mut set: libc::cpu_set_t = std::mem::zeroed();
+                    let policy = libc::sched_getscheduler(t);
+                    let ok = libc::sched_getparam(t, &mut param) == 0
+                        && libc::sched_getaffinity(
+                            t,
+                            std::mem::size_of::<libc::cpu_set_t>(),
+                            &mut set,
+                        ) == 0;
+                    if !ok {
+                        return Err(format!("{svc} thread {t}: gone"));
+                    }
+                    (policy, param.sched_priority, set)
+                };
+                let want = match priority {
+                    Some(p) => (libc::SCHED_FIFO, p),
+                    None => (libc::SCHED_OTHER, 0),
+                };
+                if (policy, param) != want {
+                    return Err(format!("{svc} thread {t}: policy {policy} priority {param}, not {want:?}"));
+                }
+                for c in 0..2 {
+                    // SAFETY: CPU_ISSET reads the set.
+                    let on = unsafe { libc::CPU_ISSET(c, &set) };
+                    if on != (c == cpu) {
+                        return Err(format!("{svc} thread {t}: cpu {c} {on}"));
+                    }
+                }
             }
         }
+        Ok(())
+    };
+    let t0 = std::time::Instant::now();
+    while let Err(e) = check() {
+        assert!(t0.elapsed() < std::time::Duration::from_secs(20), "{e}");
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
     e2e::terminate(&mut run);
     e2e::assert_no_resources(&id);

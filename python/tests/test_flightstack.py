@@ -1,0 +1,126 @@
+"""The flightstack package's own tests, against real runs of the stack's release binaries
+(`cargo build --release` first; `FS_BIN_DIR` names another directory of them).
+
+    python -m pytest python/tests
+"""
+
+import os
+import pathlib
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+import flightstack
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+BIN = pathlib.Path(os.environ.get("FS_BIN_DIR", ROOT / "target" / "release"))
+
+
+def launcher(*args, timeout=120):
+    """`launcher ARGS` run to its end; its completed process."""
+    exe = BIN / "launcher"
+    if not exe.exists():
+        pytest.fail(f"{exe} is missing: build the stack first (cargo build --release)")
+    return subprocess.run(
+        [str(exe), *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
+
+
+def fly(tmp_path, scenario, run_id, *extra):
+    """A lockstep flight of `scenario`, recorded into `tmp_path`; its recording's path."""
+    out = launcher(
+        "start", f"scenarios/{scenario}", "--run-id", run_id, "--output-dir", str(tmp_path), *extra
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+    return tmp_path / f"{run_id}.mcap"
+
+
+def test_attach_without_a_run_names_what_is_missing():
+    with pytest.raises(LookupError, match="no running system 'py-none-"):
+        flightstack.attach(f"py-none-{os.getpid()}")
+    if not flightstack.runs():
+        with pytest.raises(LookupError, match="no running system found"):
+            flightstack.attach()
+
+
+def test_a_bad_topic_is_a_key_error_naming_the_topics():
+    run = flightstack.Run(f"py-none-{os.getpid()}")
+    with pytest.raises(KeyError, match="plant/truth"):
+        run.subscribe("no/such/topic")
+
+
+def test_read_gives_the_cdr_and_the_json_recording_of_one_flight_alike(tmp_path):
+    """One lockstep flight recorded in CDR and in JSON: the same topics, the same number of
+    messages each, and the same values (CDR: structured arrays; JSON: decoded objects)."""
+    pid = os.getpid()
+    cdr = flightstack.read(fly(tmp_path, "quad-plus-roll-step.toml", f"py-cdr-{pid}"))
+    js = flightstack.read(
+        fly(tmp_path, "quad-plus-roll-step.toml", f"py-json-{pid}", "--encoding", "json")
+    )
+    assert set(cdr) == set(js)
+    truth = cdr["plant/truth"]
+    assert truth.dtype.names is not None and "pos_g_m" in truth.dtype.names
+    assert truth["pos_g_m"].shape == (len(truth), 3)
+    assert list(truth["header"]["seq"][:3]) == [0, 1, 2]
+    # JSON channels: arrays of decoded objects, the derived views too.
+    assert js["plant/truth"].dtype == object
+    assert cdr["tf"].dtype == object and len(cdr["tf"]) > 0
+    for topic in ("plant/truth", "controller/wrench", "mixer/actuators", "commander/setpoint"):
+        assert len(cdr[topic]) == len(js[topic]) > 0, topic
+    # The values agree, to the bit (JSON keeps every digit of a double).
+    for k in (0, len(truth) // 2, len(truth) - 1):
+        got = np.array(js["plant/truth"][k]["pos_g_m"], dtype=float)
+        assert np.array_equal(got, truth["pos_g_m"][k]), k
+    # `topics` limits what is read.
+    only = flightstack.read(
+        tmp_path / f"py-cdr-{pid}.mcap", topics=["plant/truth", "/mixer/actuators"]
+    )
+    assert set(only) == {"plant/truth", "mixer/actuators"}
+
+
+def test_a_live_run_is_found_without_its_id_and_lists_its_topics():
+    run_id = f"py-live-{os.getpid()}"
+    proc = subprocess.Popen(
+        [
+            str(BIN / "launcher"),
+            "start",
+            "scenarios/paper-a.toml",
+            "--mode",
+            "realtime",
+            "--no-record",
+            "--run-id",
+            run_id,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        t0 = time.monotonic()
+        while run_id not in flightstack.runs():
+            assert proc.poll() is None, "the run ended before it appeared"
+            assert time.monotonic() - t0 < 30, "the run never appeared"
+            time.sleep(0.01)
+        # The only one running: attach() finds it without its id.
+        run = flightstack.attach()
+        assert run.id == run_id
+        t0 = time.monotonic()
+        topics = []
+        while "guidance/plan" not in topics and time.monotonic() - t0 < 10:
+            topics = run.topics()
+            time.sleep(0.01)
+        for t in ("plant/truth", "estimator/state", "controller/wrench", "mixer/actuators",
+                  "guidance/plan"):
+            assert t in topics, topics
+        seqs = []
+        for truth in run.iterate("plant/truth", timeout_s=10):
+            seqs.append(truth.header.seq)
+            if len(seqs) == 200:
+                break
+        assert len(seqs) == 200
+        assert seqs == list(range(seqs[0], seqs[0] + 200)), "a gap in the live truth"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
