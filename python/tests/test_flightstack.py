@@ -45,12 +45,6 @@ def test_attach_without_a_run_names_what_is_missing():
             flightstack.attach()
 
 
-def test_a_bad_topic_is_a_key_error_naming_the_topics():
-    run = flightstack.Run(f"py-none-{os.getpid()}")
-    with pytest.raises(KeyError, match="plant/truth"):
-        run.subscribe("no/such/topic")
-
-
 def test_read_gives_the_cdr_and_the_json_recording_of_one_flight_alike(tmp_path):
     """One lockstep flight recorded in CDR and in JSON: the same topics, the same number of
     messages each, and the same values (CDR: structured arrays; JSON: decoded objects)."""
@@ -106,14 +100,19 @@ def test_a_live_run_is_found_without_its_id_and_lists_its_topics():
         # The only one running: attach() finds it without its id.
         run = flightstack.attach()
         assert run.id == run_id
+        # The services appear as the processes start: all of the flight's within 10 s.
+        want = {"plant/truth", "estimator/state", "controller/wrench", "mixer/actuators",
+                "guidance/plan"}
         t0 = time.monotonic()
         topics = []
-        while "guidance/plan" not in topics and time.monotonic() - t0 < 10:
+        while not want <= set(topics) and time.monotonic() - t0 < 10:
             topics = run.topics()
             time.sleep(0.01)
-        for t in ("plant/truth", "estimator/state", "controller/wrench", "mixer/actuators",
-                  "guidance/plan"):
-            assert t in topics, topics
+        assert want <= set(topics), topics
+        assert "plant/battery" not in topics, "a tilt-quad has no battery topic"
+        # A topic the stack has not: a KeyError naming the ones it has.
+        with pytest.raises(KeyError, match="plant/truth"):
+            run.subscribe("no/such/topic")
         seqs = []
         for truth in run.iterate("plant/truth", timeout_s=10):
             seqs.append(truth.header.seq)

@@ -163,10 +163,29 @@ fn kill_controller_engages_motors_off_within_50_ms() {
 fn kill_controller_with_descend_failsafe_descends_upright() {
     let r = run("kill-controller-descend", Some("controller"));
     assert!(r.response("fallback_after_s") <= 0.05);
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let v = floats(&last, "vel_g_mps");
-    // 90% of the weight: about -0.98 m/s^2, for ~1 s.
-    assert!(v[2] < -0.5 && v[2] > -2.0, "{v:?}");
+    // From the failsafe on, the rotors give 90 % of the weight along the body's z axis: the
+    // vertical acceleration is g (0.9 cos(roll) cos(pitch) - 1), integrated here over the
+    // recorded attitude (1 ms steps), against the recorded change of vertical speed.
+    let from_ns = (r.response("fallback_at_s") * 1e9).round() as u64;
+    let truth: Vec<Value> = r
+        .topic("/plant/truth")
+        .into_iter()
+        .filter(|t| sim_ns(t) >= from_ns)
+        .collect();
+    let g = 9.81;
+    let predicted: f64 = truth[..truth.len() - 1]
+        .iter()
+        .map(|t| {
+            let e = floats(t, "euler_rad");
+            g * (0.9 * e[0].cos() * e[1].cos() - 1.0) * 1e-3
+        })
+        .sum();
+    let vz = |t: &Value| floats(t, "vel_g_mps")[2];
+    let flown = vz(truth.last().expect("truth")) - vz(&truth[0]);
+    assert!(
+        (flown / predicted - 1.0).abs() < 0.02 && flown < -0.9,
+        "vertical speed changed by {flown} m/s, the thrust gives {predicted} m/s"
+    );
     assert!(num(&r.j["envelope"], "max_tilt_rad") < 0.35);
 }
 
@@ -239,10 +258,13 @@ fn restarted_guidance_plans_again() {
 fn kill_estimator_dead_reckons_a_controlled_descent() {
     let r = run("kill-estimator", Some("estimator"));
     assert!(r.response("fallback_after_s") <= 0.03);
-    // Descending at about the commanded 0.5 m/s, level, the mixer never in failsafe.
-    let last = r.topic("/plant/truth").pop().expect("truth");
-    let v = floats(&last, "vel_g_mps");
-    assert!((v[2] + 0.5).abs() < 0.25, "descent rate {v:?}");
+    // Descending at about the commanded 0.5 m/s from half a second after the kill to the
+    // end, on every tick (dead reckoning on the IMU drifts: 0.54 m/s at 2.5 s, 0.67 m/s at
+    // 4 s), level, the mixer never in failsafe.
+    for t in r.topic("/plant/truth").iter().filter(|t| sim_ns(t) >= 2_500_000_000) {
+        let v = floats(t, "vel_g_mps");
+        assert!((v[2] + 0.5).abs() < 0.2, "{}: descent rate {v:?}", sim_ns(t));
+    }
     assert!(num(&r.j["envelope"], "max_tilt_rad") < 0.35);
     assert!(
         r.topic("/mixer/actuators")
@@ -298,15 +320,23 @@ fn stalled_controller_is_noticed_and_recovers() {
 fn dropped_wrench_topic_engages_the_failsafe_and_recovers() {
     let r = run("drop-wrench", None);
     assert!(r.response("fallback_after_s") <= 0.05);
+    // The drop ends at 2.2 s: the next wrench clears the failsafe within a few ticks, and
+    // it never engages again.
+    let back = first_with(
+        &r,
+        "/mixer/actuators",
+        "failsafe",
+        ipc_types::failsafe::NONE,
+        2_200_000_000,
+    )
+    .expect("the link comes back");
+    assert!(back <= 2_210_000_000, "back at {back} ns");
     assert!(
-        first_with(
-            &r,
-            "/mixer/actuators",
-            "failsafe",
-            ipc_types::failsafe::NONE,
-            2_200_000_000
-        )
-        .is_some()
+        r.topic("/mixer/actuators")
+            .iter()
+            .filter(|a| sim_ns(a) >= back)
+            .all(|a| a["failsafe"] == ipc_types::failsafe::NONE),
+        "the failsafe engaged again"
     );
     assert!(
         r.j["recording_gaps"].as_u64().unwrap_or(0) > 0,

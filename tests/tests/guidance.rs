@@ -190,18 +190,22 @@ fn a_lockstep_delay_shifts_every_plan_by_d() {
     );
 }
 
-/// Starved for longer (from 0.5 s to 3.5 s, early enough that no stale plan carries the
-/// vehicle into the wayset), the controller goes down its ladder, read from the recording's
+/// Starved for longer (from 0.5 s to 3.5 s) on the way to a wayset beyond the horizon's
+/// reach (guidance-far: every plan ends at an intermediate target, so no plan flown to its
+/// end lands in the wayset), the controller goes down its ladder, read from the recording's
 /// own wrenches, as the README says: the plans shifted from the last solved one (of 0.4 s),
 /// then, 0.2 s after the last of them (1.3 s: from 1.4 s the plans are `no plan`), that plan
-/// shifted by time (stale), then, once its 2 s horizon from 0.4 s has run out, hold; and
-/// nominal again on the first plan after the budget is back.
+/// shifted by time (stale), then, once its 2 s horizon has run out (3.3 s: a shifted plan
+/// keeps its N samples), hold; and nominal again on the first plan after the budget is back
+/// (3.5 s).
 #[test]
 fn a_guidance_starved_past_the_horizon_takes_the_controller_down_to_hold_and_back() {
-    let file = e2e::variant("paper-a-deadline.toml", "paper-a-starved", |t| {
-        let t = e2e::replace(&t, "name = \"paper-a-deadline\"", "name = \"paper-a-starved\"");
-        let t = e2e::replace(&t, "t-s = 1.0\nbudget-ms = 0.001", "t-s = 0.5\nbudget-ms = 0.001");
-        e2e::replace(&t, "t-s = 2.0\nbudget-ms = 80.0", "t-s = 3.5\nbudget-ms = 80.0")
+    let file = e2e::variant("guidance-far.toml", "guidance-far-starved", |t| {
+        let t = e2e::replace(&t, "name = \"guidance-far\"", "name = \"guidance-far-starved\"");
+        // Three seconds lost: later than the fed flight's bound.
+        e2e::replace(&t, "wayset-within-s = 7.1", "wayset-within-s = 12.0")
+            + "\n[[guidance.budget-changes]]\nt-s = 0.5\nbudget-ms = 0.001\n\n\
+               [[guidance.budget-changes]]\nt-s = 3.5\nbudget-ms = 80.0\n"
     });
     let f = e2e::flight(&file, &[]);
     let j = f.json();
@@ -225,7 +229,7 @@ fn a_guidance_starved_past_the_horizon_takes_the_controller_down_to_hold_and_bac
     );
     let (stale, hold, back) = (modes[1].0, modes[2].0, modes[3].0);
     assert!((1_450_000_000..=1_550_000_000).contains(&stale), "{modes:?}");
-    assert!((2_350_000_000..=2_450_000_000).contains(&hold), "{modes:?}");
+    assert!((3_250_000_000..=3_350_000_000).contains(&hold), "{modes:?}");
     assert!((3_500_000_000..=3_600_000_000).contains(&back), "{modes:?}");
     assert_eq!(j["reached_wayset"], true, "{j}");
 }

@@ -328,7 +328,8 @@ fn attached_recorders_record_from_then_on_and_agree() {
         .filter(|m| m.channel.topic == "/plant/truth")
         .map(|m| (m.sequence, m.data.into_owned()))
         .collect();
-    assert_eq!(own.len() as u32, truth_sent, "the run's own recording");
+    // (It goes on for the few ticks the plant ran while the run stopped.)
+    assert!(own.len() as u32 >= truth_sent, "the run's own recording");
     for t in &truth {
         for (k, bytes) in t {
             assert_eq!(own.get(k), Some(bytes), "truth {k}: not the run's own bytes");

@@ -3,7 +3,7 @@
 //! first tick it can matter; a fault recording replays identical (its rejected inputs
 //! rejected again); bad input is refused before anything starts.
 
-use e2e::{launcher, recorded, recording, run_id, start_json, test_logs};
+use e2e::{launcher, recorded, run_id, start_json, test_logs};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
@@ -105,7 +105,7 @@ fn a_json_recording_replays_identical() {
 #[test]
 fn a_changed_gain_diverges_at_the_first_tick_it_can_matter() {
     let id = fly("paper-a.toml");
-    let truth = recorded(&recording(&id), "/plant/truth");
+    let truth = recorded(&std::fs::read(&id).expect("the recording"), "/plant/truth");
     let speed = |m: &serde_json::Value| {
         m["vel_g_mps"]
             .as_array()
@@ -156,7 +156,7 @@ fn a_fault_recording_replays_identical() {
             .max()
             .unwrap_or(0)
     };
-    let before = rejected(&recording(&id));
+    let before = rejected(&std::fs::read(&id).expect("the recording"));
     assert!(before > 0, "the flight rejected nothing");
     assert_eq!(rejected(&replayed), before);
 }

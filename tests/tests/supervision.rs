@@ -70,6 +70,30 @@ fn a_violated_expectation_exits_1_and_says_which() {
     }
 }
 
+/// A stalled process (the scenario's `stall` of the controller at 1 s, for longer than the
+/// launcher waits) stalls a lockstep run, whose plant waits for its commands: after
+/// `--stall-timeout-s` without a tick the launcher ends the run, exit 3, the stall named;
+/// the stopped process is resumed and stopped with the others, nothing is left in shared
+/// memory. (The launcher's watch is the plant's progress, whoever stopped the process.)
+#[test]
+fn a_stalled_process_exits_3_and_says_so() {
+    let _rt = e2e::realtime_lock();
+    let id = run_id("verdict-stall");
+    let file = e2e::variant("paper-a.toml", "paper-a-stalled", |t| {
+        t + "\n[[faults]]\nkind = \"stall\"\nservice = \"controller\"\nat-s = 1.0\n\
+             duration-s = 30.0\n"
+    });
+    let t0 = std::time::Instant::now();
+    let out = start_output(&file, &id, &["--no-record", "--stall-timeout-s", "1"], WATCHDOG);
+    assert_eq!(out.code, 3, "{}\n{}", out.stdout, out.stderr);
+    // Ended by the watch, not by the stall's own end 30 s later.
+    assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());
+    let j = out.json();
+    let failures = j["failures"].to_string();
+    assert!(failures.contains("process stall: no plant/truth for 1 s"), "{failures}");
+    assert!((num(&j, "sim_time_s") - 1.0).abs() < 0.01, "{j}");
+}
+
 /// A process that dies outside the scenario (no fault, no restart policy) fails the run:
 /// exit 3, the process named with its signal, the others stopped cleanly, nothing left in
 /// shared memory, the recording closed.

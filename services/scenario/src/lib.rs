@@ -995,6 +995,51 @@ pub fn resolved_text(path: &Path) -> Result<String, ScenarioError> {
 mod tests {
     use super::*;
 
+    /// A route worked by hand: a waypoint held for 0.2 s, one flown through (`pass`), then
+    /// the wayset. State x = (position, attitude, velocity, body rates).
+    #[test]
+    fn a_route_holds_where_it_must_and_flies_through_where_it_may() {
+        let at = |p: [f64; 3], v: f64| {
+            let mut x = [0.0; 12];
+            x[..3].copy_from_slice(&p);
+            x[6] = v;
+            x
+        };
+        let box_at = |p: [f64; 3]| Wayset {
+            center: at(p, 0.0),
+            half_width: [0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1],
+        };
+        let ms = 1_000_000u64;
+        let mut r = RouteProgress::new(vec![
+            Waypoint { wayset: box_at([1.0, 0.0, 1.0]), hold_ns: 200 * ms, pass: false },
+            Waypoint { wayset: box_at([2.0, 0.0, 1.0]), hold_ns: 0, pass: true },
+            Waypoint { wayset: box_at([3.0, 0.0, 1.0]), hold_ns: 0, pass: false },
+        ]);
+        // At the first waypoint's position, too fast for its velocity half-width: not there.
+        assert!(r.advance(0, &at([1.0, 0.0, 1.0], 0.5)).is_empty());
+        // Inside from 1 s: held until 1.2 s, then passed, reached at 1 s.
+        assert!(r.advance(1000 * ms, &at([1.0, 0.0, 1.0], 0.0)).is_empty());
+        assert!(r.advance(1150 * ms, &at([1.02, 0.0, 1.0], 0.0)).is_empty());
+        // Out for a tick: the hold starts again.
+        assert!(r.advance(1160 * ms, &at([1.2, 0.0, 1.0], 0.0)).is_empty());
+        assert!(r.advance(1170 * ms, &at([1.0, 0.0, 1.0], 0.0)).is_empty());
+        assert!(r.advance(1369 * ms, &at([1.0, 0.0, 1.0], 0.0)).is_empty());
+        assert_eq!(r.advance(1370 * ms, &at([1.0, 0.0, 1.0], 0.0)), vec![(0, 1170 * ms)]);
+        assert_eq!(r.index(), 1);
+        // The second is flown through: its position at 2 m/s reaches it, without a hold.
+        assert_eq!(r.advance(2000 * ms, &at([2.0, 0.0, 1.0], 2.0)), vec![(1, 2000 * ms)]);
+        // The wayset is the end condition's: the route stops before it.
+        assert!(r.at_last());
+        assert!(r.advance(3000 * ms, &at([3.0, 0.0, 1.0], 0.0)).is_empty());
+        assert_eq!(r.index(), 2);
+        // Without `pass`, the same fly-through does not reach the second.
+        let mut strict = RouteProgress::new(vec![
+            Waypoint { wayset: box_at([2.0, 0.0, 1.0]), hold_ns: 0, pass: false },
+            Waypoint { wayset: box_at([3.0, 0.0, 1.0]), hold_ns: 0, pass: false },
+        ]);
+        assert!(strict.advance(0, &at([2.0, 0.0, 1.0], 2.0)).is_empty());
+    }
+
     fn scenarios_dir() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
     }
