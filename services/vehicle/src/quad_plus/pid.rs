@@ -265,14 +265,15 @@ mod tests {
     const TM: f64 = 0.05;
 
     /// A response worked by hand, 0.1 s apart: 10 % first reached at 0.2 s, 90 % at 0.4 s
-    /// (rise 0.2 s), a peak of 1.15 (15 %), the last sample off by more than 2 % at 0.6 s,
+    /// (rise 0.2 s), a peak of 1.15 (15 %), the last sample off by more than 2 % at 0.6 s
+    /// (3 % off: a band of 5 % would settle at 0.5 s),
     /// and 0.99 over the last 0.5 s (an error of 0.01). The same mirrored about 0 and
     /// stretched by 2 (from 1 to -1) gives the same figures, its error -0.02; a step taken at
     /// 0.1 s settles 0.1 s sooner after it.
     #[test]
     fn step_figures_of_a_hand_worked_response() {
         let y = [
-            0.0, 0.05, 0.3, 0.6, 0.95, 1.15, 1.05, 1.01, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.99,
+            0.0, 0.05, 0.3, 0.6, 0.95, 1.15, 1.03, 1.01, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.99,
             0.99, 0.99, 0.99, 0.99, 0.99,
         ];
         let up: Vec<(f64, f64)> = y.iter().enumerate().map(|(k, v)| (k as f64 * 0.1, *v)).collect();
