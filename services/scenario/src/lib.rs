@@ -1652,8 +1652,10 @@ mod tests {
             }
         }
         eprintln!("{refused} refused, {finite} finite");
+        // Today's shipped files and values give 38,306 refusals and 4,822 finite values: far
+        // fewer means keys or files went untried.
         assert!(
-            refused > 1000 && finite > 100,
+            refused > 30_000 && finite > 4_000,
             "{refused} refused, {finite} finite"
         );
     }
