@@ -412,6 +412,42 @@ mod tests {
 
     const HOVER_AT_1M: [f64; 12] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
+    /// The limits of a flyable estimate are open: a pitch of exactly the limit, or a
+    /// position, speed or rate of exactly its bound, is refused; just inside, taken. (Found
+    /// by `cargo mutants`: `<` and `<=` flew alike.)
+    #[test]
+    fn an_estimate_on_a_limit_is_refused_and_one_just_inside_is_taken() {
+        let on = |k: usize, v: f64| {
+            let mut x = HOVER_AT_1M;
+            x[k] = v;
+            valid(&estimate(0, x))
+        };
+        for (k, limit) in [
+            (4, PITCH_LIMIT),
+            (0, STATE_LIMITS[0]),
+            (6, STATE_LIMITS[1]),
+            (9, STATE_LIMITS[2]),
+        ] {
+            assert!(!on(k, limit) && !on(k, -limit), "x[{k}] = {limit}");
+            assert!(on(k, limit * (1.0 - 1e-9)), "x[{k}] just inside {limit}");
+        }
+    }
+
+    /// Rotor telemetry is taken when finite and below 1e5 N, refused otherwise. (Found by
+    /// `cargo mutants`: nothing read `esc`'s answer.)
+    #[test]
+    fn esc_telemetry_is_refused_when_not_finite_or_absurd() {
+        let mut c = ControllerCore::new(&scenario("quadx-circle.toml"));
+        let esc = |f: f64| ipc_types::Esc {
+            thrust_n: [1.8, 1.8, 1.8, f],
+            ..ipc_types::Esc::default()
+        };
+        assert!(c.esc(&esc(1.8)));
+        assert!(c.esc(&esc(-1.8)));
+        assert!(!c.esc(&esc(f64::NAN)));
+        assert!(!c.esc(&esc(2e5)));
+    }
+
     /// The whole ladder on the thrust-vectoring quadrotor of paper-a, driven tick by tick:
     /// a fresh plan flies NOMINAL, the same plan shifted two samples on flies STALE_PLAN,
     /// past its horizon the controller holds, and once estimates stop it holds the last
