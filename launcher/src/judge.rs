@@ -414,23 +414,82 @@ mod tests {
         type Set = fn(&mut Expectations, f64);
         // (the key, its figure in `tracked`, a step past it in the failing direction)
         let cases: [(&str, Set, f64, f64); 11] = [
-            ("tracking-rms", |e, v| e.tracking_rms_at_most_m = Some(v), 0.002, -1e-6),
-            ("tracking-max", |e, v| e.tracking_max_at_most_m = Some(v), 0.004, -1e-6),
+            (
+                "tracking-rms",
+                |e, v| e.tracking_rms_at_most_m = Some(v),
+                0.002,
+                -1e-6,
+            ),
+            (
+                "tracking-max",
+                |e, v| e.tracking_max_at_most_m = Some(v),
+                0.004,
+                -1e-6,
+            ),
             // The size of the error, whatever its sign.
-            ("end-altitude", |e, v| e.end_altitude_error_at_most_m = Some(v), 0.01, -1e-6),
-            ("attitude-rms", |e, v| e.attitude_error_rms_at_most_rad = Some(v), 0.05, -1e-6),
-            ("battery-min", |e, v| e.battery_min_at_most_v = Some(v), 11.0, -1e-3),
-            ("step-error", |e, v| e.step_error_at_most_rad = Some(v), 0.02, -1e-6),
-            ("est-position", |e, v| e.estimation_position_rms_at_most_m = Some(v), 0.001, -1e-6),
-            ("est-attitude", |e, v| e.estimation_attitude_rms_at_most_rad = Some(v), 0.002, -1e-6),
-            ("est-max", |e, v| e.estimation_position_max_at_most_m = Some(v), 0.003, -1e-6),
-            ("saturated-ticks", |e, v| e.saturated_ticks_at_least = Some(v as u64), 40.0, 1.0),
-            ("ground-contacts", |e, v| e.ground_contacts_at_most = Some(v as u32), 2.0, -1.0),
+            (
+                "end-altitude",
+                |e, v| e.end_altitude_error_at_most_m = Some(v),
+                0.01,
+                -1e-6,
+            ),
+            (
+                "attitude-rms",
+                |e, v| e.attitude_error_rms_at_most_rad = Some(v),
+                0.05,
+                -1e-6,
+            ),
+            (
+                "battery-min",
+                |e, v| e.battery_min_at_most_v = Some(v),
+                11.0,
+                -1e-3,
+            ),
+            (
+                "step-error",
+                |e, v| e.step_error_at_most_rad = Some(v),
+                0.02,
+                -1e-6,
+            ),
+            (
+                "est-position",
+                |e, v| e.estimation_position_rms_at_most_m = Some(v),
+                0.001,
+                -1e-6,
+            ),
+            (
+                "est-attitude",
+                |e, v| e.estimation_attitude_rms_at_most_rad = Some(v),
+                0.002,
+                -1e-6,
+            ),
+            (
+                "est-max",
+                |e, v| e.estimation_position_max_at_most_m = Some(v),
+                0.003,
+                -1e-6,
+            ),
+            (
+                "saturated-ticks",
+                |e, v| e.saturated_ticks_at_least = Some(v as u64),
+                40.0,
+                1.0,
+            ),
+            (
+                "ground-contacts",
+                |e, v| e.ground_contacts_at_most = Some(v as u32),
+                2.0,
+                -1.0,
+            ),
         ];
         for (key, set, on, past) in cases {
             let mut holds = Expectations::default();
             set(&mut holds, on);
-            assert!(judge(&holds, &s).is_empty(), "{key}: {:?}", judge(&holds, &s));
+            assert!(
+                judge(&holds, &s).is_empty(),
+                "{key}: {:?}",
+                judge(&holds, &s)
+            );
             let mut fails = Expectations::default();
             set(&mut fails, on + past);
             let f = judge(&fails, &s);
@@ -480,7 +539,10 @@ mod tests {
         s.tracking.as_mut().expect("set").position_rms_m = nan;
         s.attitude_error_rms_rad = Some(nan);
         s.battery_min_v = Some(nan);
-        s.step_response.as_mut().expect("set").steady_state_error_rad = nan;
+        s.step_response
+            .as_mut()
+            .expect("set")
+            .steady_state_error_rad = nan;
         let f = judge(&e, &s);
         assert_eq!(f.len(), 13, "{f:#?}");
     }

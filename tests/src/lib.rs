@@ -297,7 +297,11 @@ fn run_lock(exclusive: bool) -> RealtimeLock {
         .write(true)
         .open(&path)
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let how = if exclusive { libc::LOCK_EX } else { libc::LOCK_SH };
+    let how = if exclusive {
+        libc::LOCK_EX
+    } else {
+        libc::LOCK_SH
+    };
     // SAFETY: flock(2) on a descriptor this function owns.
     let rc = unsafe { libc::flock(f.as_raw_fd(), how) };
     assert_eq!(rc, 0, "flock {}", path.display());
@@ -702,7 +706,10 @@ fn flight_key(file: &Path, extra: &[&str]) -> u64 {
     }
     let mut shipped = Vec::new();
     for dir in ["scenarios", "scenarios/faults"] {
-        for e in std::fs::read_dir(workspace().join(dir)).expect(dir).flatten() {
+        for e in std::fs::read_dir(workspace().join(dir))
+            .expect(dir)
+            .flatten()
+        {
             if e.path().extension().is_some_and(|x| x == "toml") {
                 shipped.push(e.path());
             }

@@ -97,7 +97,11 @@ fn a_recorder_over_zenoh_records_what_the_run_records() {
     // sent all it had before the bridge joined).
     for (topic, msgs) in &local {
         if msgs.len() >= 10 && topic != "/health/recorder" {
-            assert!(far.contains_key(topic), "{topic}: never carried ({} sent)", msgs.len());
+            assert!(
+                far.contains_key(topic),
+                "{topic}: never carried ({} sent)",
+                msgs.len()
+            );
         }
     }
     for (topic, msgs) in &far {
@@ -217,8 +221,15 @@ fn a_sample_of_an_unknown_type_or_size_is_refused_and_counted() {
         .expect("a publisher");
     // Until the two sessions have met and the bridge's subscription has reached this one.
     let t0 = std::time::Instant::now();
-    while !publisher.matching_status().wait().is_ok_and(|m| m.matching()) {
-        assert!(t0.elapsed() < Duration::from_secs(20), "the bridge never subscribed");
+    while !publisher
+        .matching_status()
+        .wait()
+        .is_ok_and(|m| m.matching())
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the bridge never subscribed"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     let hops = ipc_types::Hops::default();

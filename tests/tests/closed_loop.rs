@@ -149,10 +149,16 @@ fn realtime_mode_flies_on_the_wall_clock() {
     }
     let last = truth.last().expect("ticks");
     let span = (wall_ns(last) - start_ns) as f64 * 1e-9;
-    assert!(span <= 1.1 * e2e::sim_ns(last) as f64 * 1e-9 + 0.05, "{span} s of wall time");
+    assert!(
+        span <= 1.1 * e2e::sim_ns(last) as f64 * 1e-9 + 0.05,
+        "{span} s of wall time"
+    );
     // A late command is a tick the plant held the previous one for: rare on a machine
     // that runs nothing else.
     let late = count(&j, "late_commands");
-    assert!(late * 20 <= count(&j, "truth_messages"), "{late} late commands");
+    assert!(
+        late * 20 <= count(&j, "truth_messages"),
+        "{late} late commands"
+    );
     let _ = std::fs::remove_file(test_logs().join(format!("{id}.mcap")));
 }

@@ -94,7 +94,8 @@ fn a_lockstep_flight_does_not_depend_on_when_its_processes_run() {
         let msgs = recorded(&mcap, topic);
         let (mut inside, mut outside) = (Vec::new(), Vec::new());
         for w in msgs.windows(2) {
-            let wall = |m: &serde_json::Value| m["header"]["wall_publish_ns"].as_u64().expect("wall");
+            let wall =
+                |m: &serde_json::Value| m["header"]["wall_publish_ns"].as_u64().expect("wall");
             let gap = wall(&w[1]).saturating_sub(wall(&w[0]));
             let t = sim_ns(&w[0]);
             if (from..from + 999_000_000).contains(&t) {
@@ -105,9 +106,20 @@ fn a_lockstep_flight_does_not_depend_on_when_its_processes_run() {
         }
         inside.sort_unstable();
         outside.sort_unstable();
-        assert!(inside.len() >= 990, "{topic}: {} messages in its second", inside.len());
-        assert!(inside[0] >= 3_000_000, "{topic}: a gap of {} ns in its pause", inside[0]);
+        assert!(
+            inside.len() >= 990,
+            "{topic}: {} messages in its second",
+            inside.len()
+        );
+        assert!(
+            inside[0] >= 3_000_000,
+            "{topic}: a gap of {} ns in its pause",
+            inside[0]
+        );
         let median = outside[outside.len() / 2];
-        assert!(median < 3_000_000, "{topic}: median gap {median} ns unpaused");
+        assert!(
+            median < 3_000_000,
+            "{topic}: median gap {median} ns unpaused"
+        );
     }
 }

@@ -179,9 +179,17 @@ fn python_decodes_the_cdr_recording_from_its_schemas_alone() {
     for (file, topics) in [
         (
             "paper-a-sensors.toml",
-            &["/plant/truth", "/estimator/state", "/mixer/actuators", "/guidance/plan"][..],
+            &[
+                "/plant/truth",
+                "/estimator/state",
+                "/mixer/actuators",
+                "/guidance/plan",
+            ][..],
         ),
-        ("quad-plus-roll-step.toml", &["/commander/setpoint", "/commander/check"][..]),
+        (
+            "quad-plus-roll-step.toml",
+            &["/commander/setpoint", "/commander/check"][..],
+        ),
     ] {
         let f = e2e::flight(file, &[]);
         let bytes = f.mcap();

@@ -183,11 +183,18 @@ fn a_mocap_dropout_degrades_health_and_the_flight_holds_its_path() {
     assert_eq!(state_at(1_400_000_000), Some(running));
     assert_eq!(state_at(2_000_000_000), Some(degraded));
     assert_eq!(state_at(3_500_000_000), Some(running));
-    let ticks = faulted["estimation_rms"]["degraded_ticks"].as_u64().expect("a count");
+    let ticks = faulted["estimation_rms"]["degraded_ticks"]
+        .as_u64()
+        .expect("a count");
     assert!((900..=1100).contains(&ticks), "{ticks} degraded ticks");
     // The clean flight: a few samples gated out (its rejected inputs), nothing more.
-    let clean_ticks = clean["estimation_rms"]["degraded_ticks"].as_u64().expect("a count");
-    assert!(clean_ticks <= 10, "{clean_ticks} degraded ticks without the dropout");
+    let clean_ticks = clean["estimation_rms"]["degraded_ticks"]
+        .as_u64()
+        .expect("a count");
+    assert!(
+        clean_ticks <= 10,
+        "{clean_ticks} degraded ticks without the dropout"
+    );
     let est = &faulted["services"]["estimator"];
     assert_eq!(est["exit"], "ok", "{faulted}");
 }

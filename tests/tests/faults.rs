@@ -76,7 +76,10 @@ fn run(name: &str, killed: Option<&str>) -> Run {
                 && !d.is_empty() == !detail.is_empty()
                 && detail.starts_with(d)
         });
-        assert!(found, "{name}: the summary's event {e} is not in the recording");
+        assert!(
+            found,
+            "{name}: the summary's event {e} is not in the recording"
+        );
     }
     assert!(
         events
@@ -261,9 +264,17 @@ fn kill_estimator_dead_reckons_a_controlled_descent() {
     // Descending at about the commanded 0.5 m/s from half a second after the kill to the
     // end, on every tick (dead reckoning on the IMU drifts: 0.54 m/s at 2.5 s, 0.67 m/s at
     // 4 s), level, the mixer never in failsafe.
-    for t in r.topic("/plant/truth").iter().filter(|t| sim_ns(t) >= 2_500_000_000) {
+    for t in r
+        .topic("/plant/truth")
+        .iter()
+        .filter(|t| sim_ns(t) >= 2_500_000_000)
+    {
         let v = floats(t, "vel_g_mps");
-        assert!((v[2] + 0.5).abs() < 0.2, "{}: descent rate {v:?}", sim_ns(t));
+        assert!(
+            (v[2] + 0.5).abs() < 0.2,
+            "{}: descent rate {v:?}",
+            sim_ns(t)
+        );
     }
     assert!(num(&r.j["envelope"], "max_tilt_rad") < 0.35);
     assert!(

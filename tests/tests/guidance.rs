@@ -7,7 +7,6 @@ use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(300);
 
-
 /// Seed 000's scenario A as this stack flies it, checked against an independent solver of
 /// the same problem (the figures of the guidance issue): the wayset at 4.48 s, a largest
 /// spin of 581.6 rad/s. Each within 2 %.
@@ -201,7 +200,11 @@ fn a_lockstep_delay_shifts_every_plan_by_d() {
 #[test]
 fn a_guidance_starved_past_the_horizon_takes_the_controller_down_to_hold_and_back() {
     let file = e2e::variant("guidance-far.toml", "guidance-far-starved", |t| {
-        let t = e2e::replace(&t, "name = \"guidance-far\"", "name = \"guidance-far-starved\"");
+        let t = e2e::replace(
+            &t,
+            "name = \"guidance-far\"",
+            "name = \"guidance-far-starved\"",
+        );
         // Three seconds lost: later than the fed flight's bound.
         e2e::replace(&t, "wayset-within-s = 7.1", "wayset-within-s = 12.0")
             + "\n[[guidance.budget-changes]]\nt-s = 0.5\nbudget-ms = 0.001\n\n\
@@ -228,7 +231,10 @@ fn a_guidance_starved_past_the_horizon_takes_the_controller_down_to_hold_and_bac
         "{modes:?}"
     );
     let (stale, hold, back) = (modes[1].0, modes[2].0, modes[3].0);
-    assert!((1_450_000_000..=1_550_000_000).contains(&stale), "{modes:?}");
+    assert!(
+        (1_450_000_000..=1_550_000_000).contains(&stale),
+        "{modes:?}"
+    );
     assert!((3_250_000_000..=3_350_000_000).contains(&hold), "{modes:?}");
     assert!((3_500_000_000..=3_600_000_000).contains(&back), "{modes:?}");
     assert_eq!(j["reached_wayset"], true, "{j}");

@@ -230,12 +230,18 @@ fn the_fault_table_flies_link_faults_over_a_link_or_says_it_skips_them() {
     // The cut sends the controller down its ladder and the flight off its twin's path...
     let cut = &rows[0];
     assert_eq!(cut["fault_response"]["fallback"], "stale-plan", "{cut}");
-    assert!(e2e::num(&cut["deviation"], "max_position_m") > 0.01, "{cut}");
+    assert!(
+        e2e::num(&cut["deviation"], "max_position_m") > 0.01,
+        "{cut}"
+    );
     // ... the slower link does neither: the README's 0.3 mm from the clean twin (a realtime
     // pair, so within a millimetre).
     let delay = &rows[1];
     assert!(delay["fault_response"]["fallback"].is_null(), "{delay}");
-    assert!(e2e::num(&delay["deviation"], "max_position_m") < 1e-3, "{delay}");
+    assert!(
+        e2e::num(&delay["deviation"], "max_position_m") < 1e-3,
+        "{delay}"
+    );
 }
 
 #[test]

@@ -68,15 +68,28 @@ fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
             num(j, "attitude_error_rms_rad"),
         ];
         for (g, want) in got.iter().zip([rms_mm, max_mm, att]) {
-            assert!(near(*g, want), "{n}: {got:?}, the README says {rms_mm} mm, {max_mm} mm, {att} rad");
+            assert!(
+                near(*g, want),
+                "{n}: {got:?}, the README says {rms_mm} mm, {max_mm} mm, {att} rad"
+            );
         }
     }
     // The battery table: the altitude error at the end (mm) and the lowest voltage.
-    for (n, alt_mm, low_v) in [("quadx-battery", 0.19, 10.831), ("quadx-battery-nocomp", -150.9, 10.814)] {
+    for (n, alt_mm, low_v) in [
+        ("quadx-battery", 0.19, 10.831),
+        ("quadx-battery-nocomp", -150.9, 10.814),
+    ] {
         let j = &runs[n];
         let got = 1e3 * tracking(j, "end_altitude_error_m");
-        assert!(near(got.abs(), f64::abs(alt_mm)) && got * alt_mm > 0.0, "{n}: {got} mm");
-        assert!(near(num(j, "battery_min_v"), low_v), "{n}: {}", num(j, "battery_min_v"));
+        assert!(
+            near(got.abs(), f64::abs(alt_mm)) && got * alt_mm > 0.0,
+            "{n}: {got} mm"
+        );
+        assert!(
+            near(num(j, "battery_min_v"), low_v),
+            "{n}: {}",
+            num(j, "battery_min_v")
+        );
     }
     // Drag compensation: at most a tenth of the error without (the issue's test), on the
     // circle and the lemniscate.

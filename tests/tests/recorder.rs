@@ -332,7 +332,11 @@ fn attached_recorders_record_from_then_on_and_agree() {
     assert!(own.len() as u32 >= truth_sent, "the run's own recording");
     for t in &truth {
         for (k, bytes) in t {
-            assert_eq!(own.get(k), Some(bytes), "truth {k}: not the run's own bytes");
+            assert_eq!(
+                own.get(k),
+                Some(bytes),
+                "truth {k}: not the run's own bytes"
+            );
         }
     }
 }

@@ -84,13 +84,21 @@ fn a_stalled_process_exits_3_and_says_so() {
              duration-s = 30.0\n"
     });
     let t0 = std::time::Instant::now();
-    let out = start_output(&file, &id, &["--no-record", "--stall-timeout-s", "1"], WATCHDOG);
+    let out = start_output(
+        &file,
+        &id,
+        &["--no-record", "--stall-timeout-s", "1"],
+        WATCHDOG,
+    );
     assert_eq!(out.code, 3, "{}\n{}", out.stdout, out.stderr);
     // Ended by the watch, not by the stall's own end 30 s later.
     assert!(t0.elapsed() < Duration::from_secs(20), "{:?}", t0.elapsed());
     let j = out.json();
     let failures = j["failures"].to_string();
-    assert!(failures.contains("process stall: no plant/truth for 1 s"), "{failures}");
+    assert!(
+        failures.contains("process stall: no plant/truth for 1 s"),
+        "{failures}"
+    );
     assert!((num(&j, "sim_time_s") - 1.0).abs() < 0.01, "{j}");
 }
 

@@ -62,7 +62,10 @@ fn launcher_timing_runs_and_reports() {
             assert!(e >= h * (1.0 - 2e-3), "{p}: end to end {e} us, {k} {h} us");
         }
         let max_sum: f64 = hops.iter().map(|k| e2e::num(&t[k], "max")).sum();
-        assert!(e <= max_sum * (1.0 + 2e-3), "{p}: end to end {e} us above {max_sum}");
+        assert!(
+            e <= max_sum * (1.0 + 2e-3),
+            "{p}: end to end {e} us above {max_sum}"
+        );
     }
     let ticks = e2e::count(t, "ticks");
     let samples = e2e::count(t, "samples");
@@ -199,7 +202,9 @@ fn realtime_settings_are_applied_to_every_thread() {
                     None => (libc::SCHED_OTHER, 0),
                 };
                 if (policy, param) != want {
-                    return Err(format!("{svc} thread {t}: policy {policy} priority {param}, not {want:?}"));
+                    return Err(format!(
+                        "{svc} thread {t}: policy {policy} priority {param}, not {want:?}"
+                    ));
                 }
                 for c in 0..2 {
                     // SAFETY: CPU_ISSET reads the set.

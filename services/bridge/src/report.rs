@@ -83,4 +83,3 @@ pub struct Report {
     /// The same without the solve's own time: what the link and the bridges add (ms).
     pub plan_link_ms: Option<DelayMs>,
 }
-

@@ -11,8 +11,8 @@
 //! [`health_reason::LINK_CUT`] during a cut and [`health_reason::LINK_RECONNECTING`] from the
 //! session's reopening to the first message back.
 
-use crate::{Bridge, Link, Offer, Routes, TopicCount, offer_key};
 pub use crate::report::{Cut, DelayMs, Report};
+use crate::{Bridge, Link, Offer, Routes, TopicCount, offer_key};
 use anyhow::{Context, Result, bail};
 use ipc_types::{ServiceId, Topic, health_reason, service_state};
 use runtime::{Bus, ServiceArgs, StopFlag, WaitMode};

@@ -821,7 +821,11 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
     #[cfg(not(feature = "zenoh"))]
     anyhow::ensure!(zenoh.is_empty(), "{}", crate::NO_ZENOH);
     let bus = if zenoh.is_empty() {
-        Some(Bus::new(run_id, ServiceId::Recorder.name(), WaitMode::Poll)?)
+        Some(Bus::new(
+            run_id,
+            ServiceId::Recorder.name(),
+            WaitMode::Poll,
+        )?)
     } else {
         None
     };

@@ -1007,13 +1007,27 @@ mod tests {
         };
         let box_at = |p: [f64; 3]| Wayset {
             center: at(p, 0.0),
-            half_width: [0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1],
+            half_width: [
+                0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1,
+            ],
         };
         let ms = 1_000_000u64;
         let mut r = RouteProgress::new(vec![
-            Waypoint { wayset: box_at([1.0, 0.0, 1.0]), hold_ns: 200 * ms, pass: false },
-            Waypoint { wayset: box_at([2.0, 0.0, 1.0]), hold_ns: 0, pass: true },
-            Waypoint { wayset: box_at([3.0, 0.0, 1.0]), hold_ns: 0, pass: false },
+            Waypoint {
+                wayset: box_at([1.0, 0.0, 1.0]),
+                hold_ns: 200 * ms,
+                pass: false,
+            },
+            Waypoint {
+                wayset: box_at([2.0, 0.0, 1.0]),
+                hold_ns: 0,
+                pass: true,
+            },
+            Waypoint {
+                wayset: box_at([3.0, 0.0, 1.0]),
+                hold_ns: 0,
+                pass: false,
+            },
         ]);
         // At the first waypoint's position, too fast for its velocity half-width: not there.
         assert!(r.advance(0, &at([1.0, 0.0, 1.0], 0.5)).is_empty());
@@ -1024,18 +1038,32 @@ mod tests {
         assert!(r.advance(1160 * ms, &at([1.2, 0.0, 1.0], 0.0)).is_empty());
         assert!(r.advance(1170 * ms, &at([1.0, 0.0, 1.0], 0.0)).is_empty());
         assert!(r.advance(1369 * ms, &at([1.0, 0.0, 1.0], 0.0)).is_empty());
-        assert_eq!(r.advance(1370 * ms, &at([1.0, 0.0, 1.0], 0.0)), vec![(0, 1170 * ms)]);
+        assert_eq!(
+            r.advance(1370 * ms, &at([1.0, 0.0, 1.0], 0.0)),
+            vec![(0, 1170 * ms)]
+        );
         assert_eq!(r.index(), 1);
         // The second is flown through: its position at 2 m/s reaches it, without a hold.
-        assert_eq!(r.advance(2000 * ms, &at([2.0, 0.0, 1.0], 2.0)), vec![(1, 2000 * ms)]);
+        assert_eq!(
+            r.advance(2000 * ms, &at([2.0, 0.0, 1.0], 2.0)),
+            vec![(1, 2000 * ms)]
+        );
         // The wayset is the end condition's: the route stops before it.
         assert!(r.at_last());
         assert!(r.advance(3000 * ms, &at([3.0, 0.0, 1.0], 0.0)).is_empty());
         assert_eq!(r.index(), 2);
         // Without `pass`, the same fly-through does not reach the second.
         let mut strict = RouteProgress::new(vec![
-            Waypoint { wayset: box_at([2.0, 0.0, 1.0]), hold_ns: 0, pass: false },
-            Waypoint { wayset: box_at([3.0, 0.0, 1.0]), hold_ns: 0, pass: false },
+            Waypoint {
+                wayset: box_at([2.0, 0.0, 1.0]),
+                hold_ns: 0,
+                pass: false,
+            },
+            Waypoint {
+                wayset: box_at([3.0, 0.0, 1.0]),
+                hold_ns: 0,
+                pass: false,
+            },
         ]);
         assert!(strict.advance(0, &at([2.0, 0.0, 1.0], 2.0)).is_empty());
     }

@@ -276,17 +276,27 @@ mod tests {
             0.0, 0.05, 0.3, 0.6, 0.95, 1.15, 1.03, 1.01, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.99,
             0.99, 0.99, 0.99, 0.99, 0.99,
         ];
-        let up: Vec<(f64, f64)> = y.iter().enumerate().map(|(k, v)| (k as f64 * 0.1, *v)).collect();
+        let up: Vec<(f64, f64)> = y
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k as f64 * 0.1, *v))
+            .collect();
         let (rise, overshoot, settling, error) = step_figures(&up, 0.0, 1.0, 0.0);
         assert!((rise.expect("rises") - 0.2).abs() < 1e-12, "{rise:?}");
         assert!((overshoot - 15.0).abs() < 1e-9, "{overshoot}");
-        assert!((settling.expect("settles") - 0.6).abs() < 1e-12, "{settling:?}");
+        assert!(
+            (settling.expect("settles") - 0.6).abs() < 1e-12,
+            "{settling:?}"
+        );
         assert!((error - 0.01).abs() < 1e-12, "{error}");
         let down: Vec<(f64, f64)> = up.iter().map(|(t, v)| (*t, 1.0 - 2.0 * v)).collect();
         let (rise, overshoot, settling, error) = step_figures(&down, 1.0, -1.0, 0.1);
         assert!((rise.expect("rises") - 0.2).abs() < 1e-12, "{rise:?}");
         assert!((overshoot - 15.0).abs() < 1e-9, "{overshoot}");
-        assert!((settling.expect("settles") - 0.5).abs() < 1e-12, "{settling:?}");
+        assert!(
+            (settling.expect("settles") - 0.5).abs() < 1e-12,
+            "{settling:?}"
+        );
         assert!((error + 0.02).abs() < 1e-12, "{error}");
         // One that never gets to 90 %: no rise time.
         let short: Vec<(f64, f64)> = up.iter().map(|(t, v)| (*t, 0.5 * v)).collect();
