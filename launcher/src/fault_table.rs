@@ -162,7 +162,14 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str, remote: Vec<String>) -> R
         };
         let mcap = args.output_dir.join(format!("{id}.mcap"));
         match execute(&start, &mut crate::start::NoObserver) {
-            Ok(s) => (exit_code(&s), Some(s), mcap),
+            Ok(s) => {
+                // The table's row says only the exit code: what made a run fail goes to
+                // stderr, so a failed row can be read without flying it again.
+                for f in &s.failures {
+                    eprintln!("launcher fault-table: {id}: {f}");
+                }
+                (exit_code(&s), Some(s), mcap)
+            }
             Err(f) => {
                 eprintln!("launcher fault-table: {f}");
                 (f.code(), None, mcap)
@@ -179,8 +186,8 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str, remote: Vec<String>) -> R
         .with_context(|| format!("writing {}", clean.display()))?;
     let (exit_clean, _, clean_mcap) = run(clean, format!("table-{stem}-clean-{pid}"));
     let d = match (
-        crate::report::load(&clean_mcap),
-        crate::report::load(&faulted_mcap),
+        crate::recorded::load(&clean_mcap),
+        crate::recorded::load(&faulted_mcap),
     ) {
         (Ok(a), Ok(b)) => deviation(&a.truth, &b.truth),
         (Err(e), _) | (_, Err(e)) => {

@@ -73,7 +73,7 @@ fn run(name: &str, killed: Option<&str>) -> Run {
             ipc_types::event_kind::name(kind) == e["kind"]
                 && m["service"] == e["service"]
                 && sim_ns(m).abs_diff(t_ns) <= 1_000
-                && !d.is_empty() == !detail.is_empty()
+                && d.is_empty() == detail.is_empty()
                 && detail.starts_with(d)
         });
         assert!(
