@@ -11,11 +11,13 @@
 //!   downstream keeps its pace.
 
 pub mod complementary;
+pub mod core;
 pub mod filter;
 pub mod node;
 #[cfg(test)]
 mod testbed;
 
+pub use crate::core::{EstimatorCore, Output, Trigger};
 pub use node::run;
 
 use ipc_types::{EstimatedState, Truth, estimate_health, estimator_mode};
