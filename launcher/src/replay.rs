@@ -37,8 +37,8 @@ pub struct ReplayArgs {
     /// (`controller,mixer`).
     #[arg(long, value_delimiter = ',', required = true)]
     pub service: Vec<String>,
-    /// Change the recorded scenario before the services start: `<table>.<key>=<value>`, the
-    /// value in TOML (`controller.k1=200.0`); repeatable.
+    /// Change the recorded scenario before the services start: `KEY=VALUE`, the key a path
+    /// (`controller.k1`, `faults[0].at-s`), the value in TOML; repeatable.
     #[arg(long = "set")]
     pub set: Vec<String>,
     /// Directory of the replay's recording, `<dir>/<run-id>.mcap`.
@@ -221,37 +221,6 @@ struct Recorded {
     counts: BTreeMap<String, u64>,
 }
 
-/// The `<table>.<key>=<value>` changes applied to the scenario text.
-pub fn apply_sets(text: &str, sets: &[String]) -> Result<String, String> {
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e| format!("the recorded scenario: {e}"))?;
-    for s in sets {
-        let (key, value) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--set {s}: expected <table>.<key>=<value>"))?;
-        let path: Vec<&str> = key.trim().split('.').collect();
-        if path.len() < 2 || path.iter().any(|p| p.is_empty()) {
-            return Err(format!("--set {s}: expected <table>.<key>=<value>"));
-        }
-        let value: toml::Value = format!("v = {}", value.trim())
-            .parse::<toml::Table>()
-            .map_err(|e| format!("--set {s}: the value is not TOML: {e}"))?
-            .remove("v")
-            .ok_or_else(|| format!("--set {s}: no value"))?;
-        let mut t = &mut table;
-        for part in &path[..path.len() - 1] {
-            t = t
-                .entry(part.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                .as_table_mut()
-                .ok_or_else(|| format!("--set {s}: {part} is not a table"))?;
-        }
-        t.insert(path[path.len() - 1].to_string(), value);
-    }
-    toml::to_string(&table).map_err(|e| format!("--set: {e}"))
-}
-
 /// The scenario stored in the recording at `path` (`bytes`), its `extends` resolved, and the
 /// mode it was recorded in (the run's metadata).
 pub fn recorded_scenario(path: &Path, bytes: &[u8]) -> Result<(String, Option<String>), String> {
@@ -430,7 +399,7 @@ pub fn replay(args: &ReplayArgs) -> crate::Outcome {
             "{name}: the recorded scenario flies without guidance"
         )));
     }
-    let text = apply_sets(&rec.scenario_text, &args.set).map_err(bad)?;
+    let text = scenario::set::apply_to_text(&rec.scenario_text, &args.set).map_err(bad)?;
     let sc = Scenario::parse(Path::new("scenario.toml"), &text)
         .map_err(|e| bad(format!("--set: the changed scenario: {e}")))?;
     if trigger_of(&sc) != trigger_of(&recorded_sc) {

@@ -189,7 +189,7 @@ fn bad_input_is_refused_before_anything_starts() {
                 "--set",
                 "controller.k1",
             ],
-            "expected <table>.<key>=<value>",
+            "--set controller.k1: expected KEY=VALUE",
         ),
         (
             &["replay", &file, "--service", "guidance"],
@@ -286,6 +286,9 @@ fn rewrite<'a>(
     dst: &std::path::Path,
     edit: impl Fn(mcap::Message<'a>) -> Option<mcap::Message<'a>>,
 ) {
+    if let Some(dir) = dst.parent() {
+        std::fs::create_dir_all(dir).expect("the copy's directory");
+    }
     let file = std::fs::File::create(dst).expect("create");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).expect("writer");
     let summary = mcap::Summary::read(src).expect("summary").expect("present");
@@ -353,13 +356,7 @@ fn a_recorded_flight_flies_again_from_its_recording() {
         "{}",
         cmp.stdout
     );
-    // --set without --from, and a key the scenario does not have: refused.
-    let bad = launcher(
-        &["start", "paper-a.toml", "--set", "controller.k4=1"],
-        WATCHDOG,
-    );
-    assert_eq!(bad.code, 2, "{}", bad.stderr);
-    assert!(bad.stderr.contains("it needs --from"), "{}", bad.stderr);
+    // A key the scenario does not have: refused.
     let bad = launcher(
         &[
             "start",
@@ -374,4 +371,89 @@ fn a_recorded_flight_flies_again_from_its_recording() {
     );
     assert_eq!(bad.code, 2, "{}", bad.stderr);
     assert!(bad.stderr.contains("k9"), "{}", bad.stderr);
+}
+
+/// `launcher start <file> --set KEY=VALUE` on a scenario file: the key a path into the
+/// resolved scenario (`extends` followed), array elements included. The run flies the changed
+/// scenario, written next to its recording; what cannot be set is refused before anything
+/// starts, naming the `--set`.
+#[test]
+fn start_flies_a_scenario_file_changed_by_set_and_refuses_what_it_cannot_set() {
+    let j = e2e::flown(
+        "paper-a.toml",
+        &["--set", "wayset.center-position-m=[1.2, 0, 1]"],
+    );
+    assert_eq!(j["expectations_met"], true, "{}", j["failures"]);
+    // The paper's wayset is at x = 1 m: this flight goes 20 cm further, and no further.
+    let reach = j["envelope"]["max_position_m"][0].as_f64().expect("x");
+    assert!((1.15..1.3).contains(&reach), "x reached {reach}");
+    let file = j["scenario_file"].as_str().expect("scenario_file");
+    assert!(file.contains("paper-a-set-"), "{file}");
+    let flown = std::fs::read_to_string(file).expect("the changed scenario, written");
+    assert!(flown.contains("center-position-m = [1.2, 0, 1]"), "{flown}");
+    // `extends` resolved: the file stands alone.
+    assert!(
+        !flown.contains("extends") && flown.contains("[vehicle]"),
+        "{flown}"
+    );
+
+    // An element of an array of tables, in a scenario that extends another.
+    let j = e2e::flown("faults/wind-gust.toml", &["--set", "faults[0].at-s=1.5"]);
+    assert_eq!(e2e::num(&j["fault_response"], "first_fault_s"), 1.5);
+    let gust = j["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .find(|e| e["kind"] == "fault-injected")
+        .unwrap_or_else(|| panic!("no fault event: {}", j["events"]));
+    assert!((e2e::num(gust, "t_s") - 1.5).abs() < 1e-9, "{gust}");
+
+    let logs = test_logs();
+    let logs = logs.to_str().expect("utf-8");
+    for (file, set, says) in [
+        (
+            "paper-a.toml",
+            "wayset.centre-position-m=[1.2, 0, 1]",
+            "centre-position-m",
+        ),
+        (
+            "paper-a.toml",
+            "faults[0].at-s=1.5",
+            "faults does not exist",
+        ),
+        (
+            "faults/wind-gust.toml",
+            "faults[1].at-s=1.5",
+            "faults has no element 1: it has 1",
+        ),
+        (
+            "paper-a.toml",
+            "wayset.center-position-m=1.2",
+            "center-position-m",
+        ),
+        (
+            "paper-a.toml",
+            "wayset.center-position-m",
+            "expected KEY=VALUE",
+        ),
+    ] {
+        let path = e2e::scenario(file);
+        let out = launcher(
+            &[
+                "start",
+                path.to_str().expect("utf-8"),
+                "--set",
+                set,
+                "--output-dir",
+                logs,
+            ],
+            WATCHDOG,
+        );
+        assert_eq!(out.code, 2, "{set}: {}", out.stderr);
+        assert!(
+            out.stderr.contains(says) && out.stderr.contains(set.split('=').next().unwrap_or(set)),
+            "{set}: {}",
+            out.stderr
+        );
+    }
 }

@@ -40,8 +40,9 @@ pub struct StartArgs {
     /// says otherwise); `launcher compare` or `launcher diff` then say what changed.
     #[arg(long)]
     pub from: Option<PathBuf>,
-    /// With `--from`: change the recorded scenario first, `<table>.<key>=<value>` (the value in
-    /// TOML), validated as a scenario file; repeatable.
+    /// Change the scenario (the file's, or the recording's with `--from`) first: `KEY=VALUE`,
+    /// the key a path (`wayset.center-position-m`, `faults[0].at-s`), the value in TOML;
+    /// validated as a scenario file; repeatable.
     #[arg(long = "set")]
     pub set: Vec<String>,
     /// Print the summary as one JSON object on the last line of stdout.
@@ -123,7 +124,7 @@ pub trait Observer {
     /// Drains its own ports (after the truths, before the other topics).
     fn drain(&mut self) -> Result<()>;
     /// The run is over: its figures into the summary (`guidance_solve`: the solve times).
-    fn finish(&mut self, summary: &mut Summary, guidance_solve: &crate::timing::Dist);
+    fn finish(&mut self, summary: &mut Summary, guidance_solve: &crate::dist::Dist);
 }
 
 /// The observer of a plain run: nothing beside the launcher's own supervision.
@@ -136,7 +137,7 @@ impl Observer for NoObserver {
     fn drain(&mut self) -> Result<()> {
         Ok(())
     }
-    fn finish(&mut self, _: &mut Summary, _: &crate::timing::Dist) {}
+    fn finish(&mut self, _: &mut Summary, _: &crate::dist::Dist) {}
 }
 
 /// Runs the scenario; its exit code.
@@ -153,6 +154,26 @@ pub fn start(args: &StartArgs) -> crate::Outcome {
     Ok(exit_code(&summary))
 }
 
+/// The scenario file `file` (its `extends` resolved) changed by `sets`, written next to the
+/// run's recording (`<dir>/<stem>-set-<pid>.toml`): the services read it, and the recording
+/// holds what was flown.
+fn with_sets(
+    file: &std::path::Path,
+    sets: &[String],
+    dir: &std::path::Path,
+) -> Result<PathBuf, Failure> {
+    let text = scenario::resolved_text(file)
+        .map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
+    let text = scenario::set::apply_to_text(&text, sets).map_err(Failure::bad)?;
+    let stem = file
+        .file_stem()
+        .map_or("scenario".into(), |s| s.to_string_lossy());
+    std::fs::create_dir_all(dir).map_err(|e| Failure::bad(format!("{}: {e}", dir.display())))?;
+    let path = dir.join(format!("{stem}-set-{}.toml", std::process::id()));
+    std::fs::write(&path, text).map_err(|e| Failure::failed(format!("{}: {e}", path.display())))?;
+    Ok(path)
+}
+
 /// The scenario stored in recording `rec`, changed by `sets`, written next to the run's
 /// recording (`<dir>/<stem>-from-<pid>.toml`), and the mode it was recorded in.
 fn from_recording(
@@ -163,7 +184,7 @@ fn from_recording(
     let bytes = std::fs::read(rec)
         .map_err(|e| Failure::bad(format!("--from {}: cannot read: {e}", rec.display())))?;
     let (text, mode) = crate::replay::recorded_scenario(rec, &bytes).map_err(Failure::bad)?;
-    let text = crate::replay::apply_sets(&text, sets).map_err(Failure::bad)?;
+    let text = scenario::set::apply_to_text(&text, sets).map_err(Failure::bad)?;
     let stem = rec
         .file_stem()
         .map_or("recording".into(), |s| s.to_string_lossy());
@@ -210,21 +231,23 @@ fn check_live_addr(addr: &str) -> Result<(), Failure> {
 
 /// Loads the scenario, runs it and cleans up: the summary, or why no run could be made.
 pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary, Failure> {
-    if !args.set.is_empty() && args.from.is_none() {
-        return Err(Failure::bad(
-            "--set changes a recorded scenario: it needs --from <recording>",
-        ));
-    }
     if let Some(addr) = &args.live {
         check_live_addr(addr)?;
     }
     let (path, recorded_mode) = match (&args.scenario, &args.from) {
         (_, Some(rec)) => from_recording(rec, &args.set, &args.output_dir)?,
-        (Some(p), None) => (p.clone(), None),
+        (Some(p), None) if args.set.is_empty() => (p.clone(), None),
+        (Some(p), None) => (with_sets(p, &args.set, &args.output_dir)?, None),
         (None, None) => return Err(Failure::bad("a scenario file or --from a recording")),
     };
-    let mut scenario =
-        Scenario::load(&path).map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
+    let mut scenario = Scenario::load(&path).map_err(|e| {
+        let changed = if args.set.is_empty() {
+            String::new()
+        } else {
+            format!(" (changed by --set {})", args.set.join(" --set "))
+        };
+        Failure::bad(format!("invalid scenario{changed}: {e}"))
+    })?;
     if let Some(m) = recorded_mode {
         scenario.mode = m;
     }

@@ -8,12 +8,14 @@
 //! file and uses only its own table (and the shared `[vehicle]`).
 
 mod check;
+mod decode;
 pub mod faults;
 pub mod file;
 pub mod quad_plus;
 pub mod quad_x;
 pub mod raw;
 pub mod sensors;
+pub mod set;
 pub mod units;
 pub mod validate;
 
