@@ -4,7 +4,7 @@
 //! between them. A faulted run against the same scenario without its faults gives the
 //! fault's worst deviation from the path.
 
-use crate::report::load;
+use crate::recorded::load;
 use serde::Serialize;
 use std::path::PathBuf;
 

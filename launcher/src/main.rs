@@ -20,6 +20,7 @@
 mod check;
 mod compare;
 mod diff;
+mod dist;
 mod fault_table;
 mod inspect;
 mod judge;
@@ -27,6 +28,7 @@ mod layout;
 mod plot;
 mod probe;
 mod procs;
+mod recorded;
 mod replay;
 mod report;
 mod report_quadx;

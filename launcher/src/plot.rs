@@ -7,6 +7,9 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+/// The colours of overlaid runs, in order.
+pub const COLORS: [&str; 4] = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd"];
+
 /// One line of a panel.
 pub struct Line {
     /// Legend label (empty: no legend entry).

@@ -4,8 +4,8 @@
 //! attitude references (a `quad-plus`, seed 003's Figs. 8-9): the roll, pitch and yaw against
 //! their references and the motor commands, with the step-response table; runs overlaid.
 
-use crate::plot::{Line, Panel, lines as render, xy};
-use crate::report::{COLORS, Run};
+use crate::plot::{COLORS, Line, Panel, lines as render, xy};
+use crate::recorded::Run;
 use std::collections::HashMap;
 use std::fmt::Write;
 

@@ -27,7 +27,7 @@ pub struct ServiceFigures {
 }
 
 /// The `q` quantile of a sorted sample by nearest rank; zero when empty (the exact reference
-/// the histograms of [`crate::timing::Dist`] are tested against).
+/// the histograms of [`crate::dist::Dist`] are tested against).
 #[cfg(test)]
 fn nearest_rank(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {

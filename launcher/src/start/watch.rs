@@ -325,7 +325,7 @@ pub struct GuidanceWatch {
     pub no_plan: u64,
     pub deadline_misses: u64,
     /// Solve times, in fixed memory however long the run.
-    pub solve: crate::timing::Dist,
+    pub solve: crate::dist::Dist,
     /// How many plans took each number of SQP iterations.
     pub iterations: std::collections::BTreeMap<u32, u64>,
     pub max_predicted_spin: f64,

@@ -19,5 +19,7 @@ pub mod node;
 pub mod quad_plus;
 pub mod quad_x;
 pub mod sensors;
+pub mod tilt_quad;
+pub mod world;
 
 pub use node::run;

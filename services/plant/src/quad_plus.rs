@@ -2,8 +2,8 @@
 //! motors whose speed follows the throttle's Throttle2AV map with a first-order lag
 //! ([`vehicle::quad_plus::model`]), the sensors, the rotor faults and the perturbations.
 
-use crate::core::{Ground, PlantFaults, TickOutputs};
 use crate::sensors::Sensors;
+use crate::world::{Ground, PlantFaults, TickOutputs};
 use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
 use scenario::Scenario;
 use scenario::quad_plus::QuadPlusConfig;

@@ -3,8 +3,8 @@
 //! through the thrust map (3) at the battery's voltage (section 4.4), the battery drained by
 //! the rotors' power, the sensors, the rotor faults and the perturbations.
 
-use crate::core::{Ground, PlantFaults, TickOutputs};
 use crate::sensors::Sensors;
+use crate::world::{Ground, PlantFaults, TickOutputs};
 use ipc_types::{Actuators, Battery as BatteryMsg, Esc, TICK_NS, Truth, saturation};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};

@@ -561,8 +561,8 @@ fn two() -> f64 {
 /// `[trajectory]` by its kind.
 pub fn raw(file: &Path, table: Table) -> Result<RawTrajectory, ScenarioError> {
     let (kind, rest): (TrajectoryKind, Value) =
-        crate::raw::tagged(file, "trajectory", "kind", table)?;
-    use crate::raw::decode;
+        crate::decode::tagged(file, "trajectory", "kind", table)?;
+    use crate::decode::decode;
     let p = "trajectory";
     Ok(match kind {
         TrajectoryKind::Hover => RawTrajectory::Hover(decode(file, p, rest)?),
