@@ -1,7 +1,7 @@
 //! The recorder's input from Zenoh: a run on another host, as its bridge exports it
 //! (`recorder attach --zenoh`, `recorder live --zenoh`). Built with the `zenoh` feature.
 
-use crate::node::Feed;
+use crate::feed::Feed;
 use anyhow::Result;
 use ipc_types::{Payload, Topic};
 use std::time::{Duration, Instant};
