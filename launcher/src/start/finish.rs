@@ -1,8 +1,8 @@
 //! The end of a run: the processes stopped upstream first, their final health collected,
 //! the summary built.
 
-use super::Observer;
 use super::flight::Flight;
+use super::observer::Observer;
 use super::setup::Run;
 use super::watch::drain;
 use crate::summary::{GuidanceFigures, ServiceFigures, Summary};

@@ -1,7 +1,7 @@
 //! The flight: the supervision state of a run while simulated time goes on, from START to
 //! the end condition, a failure or an interrupt.
 
-use super::Observer;
+use super::observer::Observer;
 use super::setup::Run;
 use super::watch::drain;
 use crate::supervise::FaultPlayer;

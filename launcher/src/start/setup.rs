@@ -1,8 +1,9 @@
 //! Setting a run up: its topics, its processes downstream first, readiness, the mission,
 //! the plant, the realtime settings.
 
+use super::args::StartArgs;
+use super::observer::Observer;
 use super::watch::{EstimationWatch, GuidanceWatch, LastHealth, Ports, Watch, drain};
-use super::{Observer, StartArgs};
 use crate::procs::{Proc, bin_dir};
 use crate::summary::Summary;
 use crate::supervise::Supervision;

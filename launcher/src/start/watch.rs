@@ -1,7 +1,7 @@
 //! What the launcher reads of a flight: the end condition, the estimation errors, the
 //! guidance's plans, the rotor extremes and the supervision's events.
 
-use super::Observer;
+use super::observer::Observer;
 use crate::summary::Summary;
 use crate::supervise::Supervision;
 use anyhow::Result;
