@@ -226,7 +226,7 @@ impl Run {
         };
         let watch = Watch {
             estimation: EstimationWatch::default(),
-            end: scenario::EndCondition::new(sc),
+            end: sc.end_condition(),
             wayset: sc.wayset,
             last_t_ns: 0,
             ended_at_ns: None,

@@ -83,7 +83,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     // Lockstep: the flight's end condition judged here as the launcher judges it, so the
     // plant holds after the very tick the flight ends at and every run of the scenario
     // (and its recording) ends there too.
-    let mut end = (sc.mode == TimeMode::Lockstep).then(|| scenario::EndCondition::new(&sc));
+    let mut end = (sc.mode == TimeMode::Lockstep).then(|| sc.end_condition());
     let mut core = PlantCore::new(&sc);
     let mut t_ns = 0u64;
     // Timing runs: the same hop to the estimator over a Unix socket, for comparison. The

@@ -5,30 +5,17 @@
 use crate::corrupt::Corruptible;
 use crate::error::Context;
 use crate::error::{Error, Result};
-use crate::{HealthReporter, Ipc, Pub, Sub, WAKE_EVENT, WaitMode, run_config, waker::Waker};
+use crate::node::RunNode;
+use crate::waker::Waker;
+use crate::{Delivery, HealthReporter, Ipc, Message, Pub, Sub, WaitMode};
 use iceoryx2::prelude::*;
-use ipc_types::{Health, ServiceId, Stamped, Topic};
+use ipc_types::{Health, ServiceId, Topic};
 use scenario::faults::Fault;
 use std::fmt::Debug;
 
-/// A payload that can travel on the bus.
-pub trait Message: Debug + Copy + Default + ZeroCopySend + Stamped + 'static {}
-impl<T: Debug + Copy + Default + ZeroCopySend + Stamped + 'static> Message for T {}
-
-/// What a publisher does when a subscriber's queue is full.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Delivery {
-    /// Wait until there is room: nothing is lost (lockstep).
-    Reliable,
-    /// Drop the message for that subscriber: a slow consumer never delays the publisher
-    /// (realtime).
-    BestEffort,
-}
-
 /// One iceoryx2 node in a run's namespace.
 pub struct Bus {
-    run_id: String,
-    node: Node<Ipc>,
+    node: RunNode,
     faults: Vec<Fault>,
     waits: WaitMode,
     /// The timeouts of a [`WaitMode::BlockTimed`] bus's waits.
@@ -38,21 +25,12 @@ pub struct Bus {
 impl Bus {
     /// Creates the node `name` of run `run_id`, whose subscribers wait as `waits` says.
     pub fn new(run_id: &str, name: &str, waits: WaitMode) -> Result<Self> {
-        ipc_types::validate_run_id(run_id).map_err(Error::Invalid)?;
-        let config = run_config(run_id)?;
-        let node = NodeBuilder::new()
-            .name(&NodeName::new(name).with_context(|| format!("node name '{name}'"))?)
-            .config(&config)
-            // Signals are ours: a StopFlag that every loop polls between timed waits.
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
-            .with_context(|| format!("creating iceoryx2 node '{name}' of run '{run_id}'"))?;
+        let node = RunNode::new(run_id, name)?;
         let waker = match waits {
-            WaitMode::BlockTimed => Some(Waker::spawn(run_id, name, *node.id())?),
+            WaitMode::BlockTimed => Some(Waker::spawn(run_id, name, node.id())?),
             WaitMode::Poll | WaitMode::Block => None,
         };
         Ok(Self {
-            run_id: run_id.into(),
             node,
             faults: Vec::new(),
             waits,
@@ -75,67 +53,27 @@ impl Bus {
     /// reaped): their ports go, so no publisher keeps waiting on a dead subscriber's full
     /// queue. Returns how many nodes were cleaned.
     pub fn cleanup_dead_nodes(&self) -> usize {
-        let state = self.node.try_cleanup_dead_nodes();
+        let state = self.node.node.try_cleanup_dead_nodes();
         state.cleanups as usize
     }
 
     /// The run id.
     pub fn run_id(&self) -> &str {
-        &self.run_id
-    }
-
-    fn service_name(&self, topic: Topic) -> Result<ServiceName> {
-        let name = topic.service_name(&self.run_id);
-        ServiceName::new(&name).with_context(|| format!("service name '{name}'"))
+        &self.node.run_id
     }
 
     fn pubsub<T: Debug + ZeroCopySend + 'static>(
         &self,
         topic: Topic,
     ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
-        let name = self.service_name(topic)?;
-        // SAFETY: `type_name` only returns the type's `#[type_name]` string.
-        let wire = unsafe { <T as ZeroCopySend>::type_name() };
-        if wire != topic.payload_name() {
-            return Err(Error::Invalid(format!(
-                "{} carries {}, not {wire} (ipc_types::visit_topics)",
-                topic.path(),
-                topic.payload_name()
-            )));
-        }
-        self.node
-            .service_builder(&name)
-            .publish_subscribe::<T>()
-            .max_publishers(2)
-            .max_subscribers(ipc_types::MAX_SUBSCRIBERS)
-            .max_nodes(16)
-            .subscriber_max_buffer_size(1024)
-            .history_size(topic.history())
-            // A full queue is never overwritten: the publisher's Delivery decides.
-            .enable_safe_overflow(false)
-            .open_or_create()
-            .with_context(|| format!("opening publish-subscribe service '{name}'"))
+        self.node.pubsub(topic)
     }
 
     pub(crate) fn event(
         &self,
         topic: Topic,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
-        let name = self.service_name(topic)?;
-        self.node
-            .service_builder(&name)
-            .event()
-            .max_listeners(ipc_types::MAX_LISTENERS)
-            // A topic's publishers, a realtime watchdog and the waker of each process that
-            // waits on it.
-            .max_notifiers(16)
-            .max_nodes(16)
-            // Two event ids, a message's (0) and a waker's (WAKE_EVENT): a listener's drain
-            // swaps one counter per possible id, and iceoryx2's default of 256 ids cost a
-            // microsecond or more on every wakeup, a fifth of a lockstep tick.
-            .event_id_max_value(WAKE_EVENT)
-            .open_or_create()
-            .with_context(|| format!("opening event service '{name}'"))
+        self.node.event(topic)
     }
 
     /// Creates (or opens) both services of a topic without ports: the launcher does this for

@@ -3,7 +3,8 @@
 //! process).
 
 use crate::error::{Context, Result};
-use crate::{Bus, WAKE_EVENT, WAKE_PERIOD, WaitMode};
+use crate::node::RunNode;
+use crate::{WAKE_EVENT, WAKE_PERIOD};
 use iceoryx2::prelude::*;
 use ipc_types::Topic;
 use std::sync::Arc;
@@ -29,7 +30,7 @@ pub fn spawn_watchdog(
         .name(name.clone())
         .spawn(move || {
             let made = (|| -> Result<_> {
-                let bus = Bus::new(&run_id, &name, WaitMode::Poll)?;
+                let bus = RunNode::new(&run_id, &name)?;
                 let notifier =
                     bus.event(topic)?
                         .notifier_builder()
@@ -92,7 +93,7 @@ impl Waker {
         let handle = std::thread::Builder::new()
             .name(name.clone())
             .spawn(move || {
-                let bus = match Bus::new(&run_id, &name, WaitMode::Poll) {
+                let bus = match RunNode::new(&run_id, &name) {
                     Ok(b) => {
                         let _ = tx.send(Ok(()));
                         b

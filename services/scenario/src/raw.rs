@@ -3,7 +3,7 @@
 //! Every table refuses unknown keys. Defaults, where a key may be left out, are stated on
 //! the field. Tables whose shape depends on a choice (`[vehicle]` by its `kind`,
 //! `[[faults]]` by theirs, `[restart.<service>]` by its `policy`) are read in two steps by
-//! [`crate::decode::tagged`], so that a key the choice does not take is refused with its own path.
+//! `decode::tagged`, so that a key the choice does not take is refused with its own path.
 
 use crate::faults::MixerFailsafe;
 use crate::sensors::{SensorConfig, SensorKind};

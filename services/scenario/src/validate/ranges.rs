@@ -31,13 +31,6 @@ pub(crate) const STIFFNESS: f64 = 5e4;
 /// sampled loop is still well damped (it goes unstable near k T = 2).
 pub(crate) const DAMPING: f64 = 500.0;
 
-/// The 12-vector of four 3-vectors (position, attitude, velocity, body rates).
-pub(crate) fn cat4(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> [f64; 12] {
-    [
-        a[0], a[1], a[2], b[0], b[1], b[2], c[0], c[1], c[2], d[0], d[1], d[2],
-    ]
-}
-
 /// A duration that must be longer than zero.
 pub(crate) fn positive_ns(c: &Checker, key: &str, ns: u64) -> Result<u64, ScenarioError> {
     if ns == 0 {

@@ -4,6 +4,7 @@
 use super::ranges::*;
 use crate::check::Checker;
 use crate::raw::{self};
+use crate::route::cat4;
 use crate::units::secs;
 use crate::{MissionItem, ScenarioError, VehicleConfig, Wayset};
 use std::f64::consts::PI;

@@ -1,0 +1,82 @@
+//! The run's own tables: its time mode, `[plant]`, `[realtime.<service>]`, the estimator's
+//! mode, `[bridge]`.
+
+use crate::ServiceId;
+use serde::Deserialize;
+
+/// How simulated time advances, `[run] mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeMode {
+    /// The plant advances a tick only once the mixer's command for it has arrived:
+    /// deterministic, as fast as the processes allow.
+    #[default]
+    Lockstep,
+    /// The plant ticks on the wall clock with absolute deadlines; late commands are counted.
+    Realtime,
+}
+
+impl TimeMode {
+    /// The name used in scenario files and on the command line.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Realtime => "realtime",
+        }
+    }
+}
+
+/// `[plant]`: plant options.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct PlantConfig {
+    /// First-order spin time constant (s); `None` (the default): the commanded spin applies
+    /// at once, as in the paper.
+    pub spin_time_constant_s: Option<f64>,
+    /// Largest tilt rate (rad/s); `None` (the default): tilts follow the command at once.
+    pub tilt_rate_max_radps: Option<f64>,
+    /// Realtime only: sleep until this long before each tick's deadline, then spin to it
+    /// (us, below 1000): the timer's wakeup latency no longer delays the tick, at the cost
+    /// of that much CPU per tick. Default 0 (sleep to the deadline).
+    pub deadline_spin_us: u64,
+}
+
+/// `[realtime.<service>]`: where and how a service runs in realtime mode.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RealtimeSetting {
+    /// The service.
+    pub service: ServiceId,
+    /// The core it is pinned to.
+    pub cpu: Option<usize>,
+    /// Its SCHED_FIFO priority.
+    pub priority: Option<i32>,
+}
+
+/// `[estimator] mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EstimatorMode {
+    /// The state taken from `plant/truth`.
+    Truth,
+    /// The complementary and Kalman filters on the simulated sensors (the default).
+    #[default]
+    Filter,
+    /// Seed 003's complementary filter of gyro and accelerometer for roll and pitch, the gyro
+    /// for yaw, the range sensor for altitude (a vehicle flown on attitude and altitude).
+    Complementary,
+}
+
+/// `[bridge]`: what the run's bridge carries between its shared memory and Zenoh.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BridgeConfig {
+    /// Topics to Zenoh.
+    pub export: Vec<ipc_types::Topic>,
+    /// Topics from Zenoh.
+    pub import: Vec<ipc_types::Topic>,
+    /// Endpoints to listen on.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to.
+    pub connect: Vec<String>,
+    /// Simulated time starts once every exported topic has a subscriber on Zenoh.
+    pub wait_for_subscribers: bool,
+}
