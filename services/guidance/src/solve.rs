@@ -8,7 +8,7 @@ use std::path::PathBuf;
 /// Arguments of `guidance solve`.
 #[derive(Debug, clap::Args)]
 pub struct SolveArgs {
-    /// The scenario file (its [vehicle], [controller], [wayset] and [guidance] tables).
+    /// The scenario file (its `[vehicle]`, `[controller]`, `[wayset]` and `[guidance]` tables).
     pub scenario: PathBuf,
     /// Initial state x of eq. (14) as a JSON array of 12 numbers; default the scenario's.
     #[arg(long)]
