@@ -16,6 +16,7 @@ use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 use toml::{Table, Value};
+use vehicle::tilt_quad::VehicleParams;
 
 /// The whole file.
 #[derive(Debug, Deserialize)]
@@ -120,42 +121,15 @@ pub enum RawVehicle {
     QuadPlus(crate::quad_plus::RawQuadPlus),
 }
 
-/// `[vehicle] kind = "tilt-quad"`: the parameters of seed 000 section 4.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+/// `kind = "tilt-quad"`: seed 000's parameters, read straight into [`VehicleParams`] (its
+/// keys are the table's), and whether the bounds are enforced.
+#[derive(Debug)]
 pub struct RawTiltQuad {
-    /// m (kg).
-    pub mass_kg: f64,
-    /// diag(J_b) (kg m^2).
-    pub inertia_kgm2: [f64; 3],
-    /// l (m).
-    pub arm_length_m: f64,
-    /// k^f (kg m).
-    pub kf: f64,
-    /// k^tau (kg m^2).
-    pub ktau: f64,
-    /// g (m/s^2). Default 9.81.
-    #[serde(default = "default_gravity")]
-    pub gravity_mps2: f64,
-    /// omega^min (rad/s).
-    pub spin_min_radps: f64,
-    /// omega^max (rad/s).
-    pub spin_max_radps: f64,
-    /// epsilon^min (rad).
-    pub eps_min_rad: f64,
-    /// epsilon^max (rad).
-    pub eps_max_rad: f64,
-    /// eta^min (rad).
-    pub eta_min_rad: f64,
-    /// eta^max (rad).
-    pub eta_max_rad: f64,
+    /// m, J_b, l, k^f, k^tau, g, and the bounds of (3), (12), (13).
+    pub params: VehicleParams,
     /// Whether the bounds are enforced: the mixer allocates inside them and the plant clamps
     /// to them. `false` reproduces the paper's scenario B, which applies the demand.
     pub actuator_limits: bool,
-}
-
-fn default_gravity() -> f64 {
-    9.81
 }
 
 /// The kind names of `[[faults]] kind`.
@@ -694,7 +668,23 @@ pub fn parse(path: &Path, table: Table) -> Result<RawScenario, ScenarioError> {
 pub fn vehicle(file: &Path, table: Table) -> Result<RawVehicle, ScenarioError> {
     let (kind, rest) = tagged(file, "vehicle", "kind", table)?;
     Ok(match kind {
-        VehicleKind::TiltQuad => RawVehicle::TiltQuad(decode(file, "vehicle", rest)?),
+        VehicleKind::TiltQuad => {
+            let mut table = match rest {
+                Value::Table(t) => t,
+                _ => Table::new(),
+            };
+            let limits = table
+                .remove("actuator-limits")
+                .ok_or_else(|| ScenarioError::Parse {
+                    file: file.into(),
+                    key: "vehicle.actuator-limits".into(),
+                    reason: "missing field `actuator-limits`".into(),
+                })?;
+            RawVehicle::TiltQuad(RawTiltQuad {
+                params: decode(file, "vehicle", Value::Table(table))?,
+                actuator_limits: decode(file, "vehicle.actuator-limits", limits)?,
+            })
+        }
         VehicleKind::QuadX => RawVehicle::QuadX(decode(file, "vehicle", rest)?),
         VehicleKind::QuadPlus => RawVehicle::QuadPlus(decode(file, "vehicle", rest)?),
     })

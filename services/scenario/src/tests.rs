@@ -212,6 +212,26 @@ fn unknown_key_is_refused_with_its_path() {
     );
 }
 
+/// `[vehicle]` of a tilt-quad is read straight into `VehicleParams`: its keys, gravity's
+/// default, and `actuator-limits` apart, each error with its key.
+#[test]
+fn the_tilt_quad_table_is_read_into_its_parameters() {
+    let sc = Scenario::parse(Path::new("test.toml"), &base()).expect("paper-b");
+    let VehicleConfig::TiltQuad(t) = sc.vehicle else {
+        panic!("a tilt-quad")
+    };
+    assert_eq!(t.params, vehicle::tilt_quad::VehicleParams::paper());
+    assert!(!t.actuator_limits, "paper-b applies the demand");
+    let e = err(&base().replace("actuator-limits = false", ""));
+    assert_eq!(e.key(), Some("vehicle.actuator-limits"), "{e}");
+    let e = err(&base().replace("actuator-limits = false", "actuator-limits = 1"));
+    assert_eq!(e.key(), Some("vehicle.actuator-limits"), "{e}");
+    let e = err(&base().replace("arm-length-m = 0.36", ""));
+    assert_eq!(e.key(), Some("vehicle.arm-length-m"), "{e}");
+    let e = err(&base().replace("arm-length-m = 0.36", "arm-m = 0.36"));
+    assert_eq!(e.key(), Some("vehicle.arm-m"), "{e}");
+}
+
 #[test]
 fn wrong_type_is_refused_with_its_path() {
     let e = err(&base().replace("mass-kg = 2.132", "mass-kg = \"heavy\""));

@@ -4,7 +4,6 @@ use super::ranges::*;
 use crate::check::Checker;
 use crate::raw::{self, RawVehicle};
 use crate::{ScenarioError, TiltQuadConfig, VehicleConfig};
-use ::vehicle::tilt_quad::VehicleParams;
 use std::f64::consts::FRAC_PI_2;
 
 pub(super) fn vehicle(
@@ -95,45 +94,33 @@ pub(super) fn tilt_quad(
     c: &Checker,
     v: &raw::RawTiltQuad,
 ) -> Result<TiltQuadConfig, ScenarioError> {
+    let p = &v.params;
     // From a 1 g insect-scale vehicle to a tonne; g from 1 (below the Moon's 1.62) to 50
     // (twice Jupiter's).
-    c.positive("vehicle.mass-kg", &[v.mass_kg], 1e3)?;
-    c.within("vehicle.mass-kg", &[v.mass_kg], 1e-3, 1e3)?;
-    c.positive("vehicle.inertia-kgm2", &v.inertia_kgm2, 1e3)?;
-    c.within("vehicle.inertia-kgm2", &v.inertia_kgm2, 1e-7, 1e3)?;
-    c.positive("vehicle.arm-length-m", &[v.arm_length_m], 10.0)?;
-    c.within("vehicle.arm-length-m", &[v.arm_length_m], 1e-3, 10.0)?;
-    c.positive("vehicle.kf", &[v.kf], 1.0)?;
-    c.non_negative("vehicle.ktau", v.ktau, 1.0)?;
-    c.positive("vehicle.gravity-mps2", &[v.gravity_mps2], 50.0)?;
-    c.within("vehicle.gravity-mps2", &[v.gravity_mps2], 1.0, 50.0)?;
-    c.non_negative("vehicle.spin-min-radps", v.spin_min_radps, ROTOR_RADPS)?;
-    c.positive("vehicle.spin-max-radps", &[v.spin_max_radps], ROTOR_RADPS)?;
-    if v.spin_min_radps >= v.spin_max_radps {
+    c.positive("vehicle.mass-kg", &[p.mass_kg], 1e3)?;
+    c.within("vehicle.mass-kg", &[p.mass_kg], 1e-3, 1e3)?;
+    c.positive("vehicle.inertia-kgm2", &p.inertia_kgm2, 1e3)?;
+    c.within("vehicle.inertia-kgm2", &p.inertia_kgm2, 1e-7, 1e3)?;
+    c.positive("vehicle.arm-length-m", &[p.arm_m], 10.0)?;
+    c.within("vehicle.arm-length-m", &[p.arm_m], 1e-3, 10.0)?;
+    c.positive("vehicle.kf", &[p.kf], 1.0)?;
+    c.non_negative("vehicle.ktau", p.ktau, 1.0)?;
+    c.positive("vehicle.gravity-mps2", &[p.gravity_mps2], 50.0)?;
+    c.within("vehicle.gravity-mps2", &[p.gravity_mps2], 1.0, 50.0)?;
+    c.non_negative("vehicle.spin-min-radps", p.spin_min_radps, ROTOR_RADPS)?;
+    c.positive("vehicle.spin-max-radps", &[p.spin_max_radps], ROTOR_RADPS)?;
+    if p.spin_min_radps >= p.spin_max_radps {
         return Err(c.fail(
             "vehicle.spin-min-radps",
             format!(
                 "must be below spin-max-radps ({}), got {}",
-                v.spin_max_radps, v.spin_min_radps
+                p.spin_max_radps, p.spin_min_radps
             ),
         ));
     }
-    tilt_bounds(c, "eps", v.eps_min_rad, v.eps_max_rad)?;
-    tilt_bounds(c, "eta", v.eta_min_rad, v.eta_max_rad)?;
-    let params = VehicleParams {
-        mass_kg: v.mass_kg,
-        inertia_kgm2: v.inertia_kgm2,
-        arm_m: v.arm_length_m,
-        kf: v.kf,
-        ktau: v.ktau,
-        gravity_mps2: v.gravity_mps2,
-        spin_min_radps: v.spin_min_radps,
-        spin_max_radps: v.spin_max_radps,
-        eps_min_rad: v.eps_min_rad,
-        eps_max_rad: v.eps_max_rad,
-        eta_min_rad: v.eta_min_rad,
-        eta_max_rad: v.eta_max_rad,
-    };
+    tilt_bounds(c, "eps", p.eps_min_rad, p.eps_max_rad)?;
+    tilt_bounds(c, "eta", p.eta_min_rad, p.eta_max_rad)?;
+    let params = *p;
     let hover = params.hover_spin_radps();
     if hover > params.spin_max_radps {
         return Err(c.fail(

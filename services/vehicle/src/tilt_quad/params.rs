@@ -2,20 +2,25 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-/// Physical parameters of the thrust-vectoring quadrotor.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Physical parameters of the thrust-vectoring quadrotor. A scenario's `[vehicle]` table of
+/// `kind = "tilt-quad"` is read straight into it: its keys are the fields in kebab-case
+/// (`arm-length-m` for `arm_m`), gravity 9.81 m/s^2 when left out, any other key refused.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct VehicleParams {
     /// Total mass m (kg).
     pub mass_kg: f64,
     /// Principal moments of inertia, J_b = diag(..) (kg m^2).
     pub inertia_kgm2: [f64; 3],
     /// Arm length l from the centre of mass to each articulation point R_i (m).
+    #[serde(rename = "arm-length-m")]
     pub arm_m: f64,
     /// Thrust coefficient k^f of eq. (1) (N s^2 = kg m).
     pub kf: f64,
     /// Reaction-torque coefficient k^tau of eq. (2) (N m s^2 = kg m^2).
     pub ktau: f64,
     /// Local gravity g (m/s^2).
+    #[serde(default = "standard_gravity")]
     pub gravity_mps2: f64,
     /// Spin bounds of eq. (3) (rad/s).
     pub spin_min_radps: f64,
@@ -130,4 +135,9 @@ mod tests {
         // k^f (754)^2 = 14.395 N per rotor.
         assert!((p.thrust_max_n() - 14.3947).abs() < 1e-3);
     }
+}
+
+/// Gravity when a scenario does not say (m/s^2).
+fn standard_gravity() -> f64 {
+    9.81
 }
