@@ -101,6 +101,11 @@ impl Gains {
     }
 }
 
+/// Gravity when a scenario does not say (m/s^2).
+fn standard_gravity() -> f64 {
+    9.81
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -135,9 +140,4 @@ mod tests {
         // k^f (754)^2 = 14.395 N per rotor.
         assert!((p.thrust_max_n() - 14.3947).abs() < 1e-3);
     }
-}
-
-/// Gravity when a scenario does not say (m/s^2).
-fn standard_gravity() -> f64 {
-    9.81
 }
