@@ -140,7 +140,30 @@ fn a_link_cut_for_1_s_goes_down_the_ladder_and_back() {
     let stale = at("control-mode", "-> stale-plan");
     let hold = at("control-mode", "stale-plan -> hold");
     let restored = at("fault-cleared", "link-cut");
-    let nominal = at("control-mode", "hold -> nominal");
+    // Back to nominal after the hold: at once when the first plan back is fresh, or through
+    // the shifted-plan rung when it is older than the plan timeout (on a loaded machine the
+    // first plan back can be one solved from an estimate sent just before the cut came back).
+    let nominal = events
+        .iter()
+        .filter(|e| e["kind"] == "control-mode")
+        .filter(|e| {
+            e["detail"]
+                .as_str()
+                .is_some_and(|d| d.ends_with("-> nominal"))
+        })
+        .filter_map(|e| e["t_s"].as_f64())
+        .find(|&t| t > hold)
+        .unwrap_or_else(|| panic!("never nominal again after the hold: {events:?}"));
+    let between: Vec<&str> = events
+        .iter()
+        .filter(|e| e["kind"] == "control-mode")
+        .filter(|e| e["t_s"].as_f64().is_some_and(|t| t > hold && t < nominal))
+        .filter_map(|e| e["detail"].as_str())
+        .collect();
+    assert!(
+        between.is_empty() || between == ["hold -> stale-plan"],
+        "{between:?}"
+    );
     // The ladder in order, within its timeouts: the plan timeout (0.2 s), then the 0.8 s
     // horizon of the last plan; back to nominal within a second of the link's return (30 ms
     // here on an idle machine, 0.53 s seen in CI on a loaded one: a new session, its
