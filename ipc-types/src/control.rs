@@ -14,7 +14,7 @@ pub mod control_mode {
     /// Plans stopped coming: following the last one, shifted by time.
     pub const STALE_PLAN: u32 = 2;
     /// No fresh state estimate: dead reckoning from the last one on the IMU, level attitude,
-    /// descending at the scenario's rate (ARCHITECTURE.md's estimator fallback).
+    /// descending at the scenario's rate (the estimator fallback of docs/faults.md).
     pub const DESCENT: u32 = 3;
 }
 

@@ -1,4 +1,4 @@
-//! The lockstep benchmark of the speed issue, from real runs of the release binaries (build
+//! The lockstep benchmark, from real runs of the release binaries (build
 //! them first: `cargo build --release`): `scenarios/bench-lockstep.toml` (20 s of paper-b's
 //! step and hover) recorded and with `--no-record`, N runs each (default 5, alternated so a
 //! slow spell of the machine hits both), and the median real-time factor of each, their

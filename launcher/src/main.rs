@@ -40,7 +40,8 @@ mod timing;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
-/// Runs scenarios of the thrust-vectoring quadrotor flight stack.
+/// Runs scenarios of flightstack, the quadrotor flight stack: starts a scenario's processes,
+/// supervises them and ends the run with a summary; records, inspects, replays and times runs.
 #[derive(Parser)]
 #[command(version, about)]
 struct Cli {

@@ -8,7 +8,7 @@ use std::time::Duration;
 const WATCHDOG: Duration = Duration::from_secs(300);
 
 /// Seed 000's scenario A as this stack flies it, checked against an independent solver of
-/// the same problem (the figures of the guidance issue): the wayset at 4.48 s, a largest
+/// the same problem (IPOPT, the L1-penalised terminal set): the wayset at 4.48 s, a largest
 /// spin of 581.6 rad/s. Each within 2 %.
 const PAPER_A_TIME_TO_WAYSET_S: f64 = 4.48;
 const PAPER_A_MAX_SPIN_RADPS: f64 = 581.6;

@@ -9,7 +9,7 @@ const WATCHDOG: Duration = Duration::from_secs(300);
 
 /// The shipped guidance scenarios, each with the time to its wayset that an independent
 /// solver of the same problem needs (IPOPT, the L1-penalised terminal set, the plant equal
-/// to the model, re-solved every 0.1 s; the figures of the guidance issue), where there is
+/// to the model, re-solved every 0.1 s), where there is
 /// one.
 const SCENARIOS: [(&str, Option<f64>); 7] = [
     ("paper-a", Some(4.50)),

@@ -1,5 +1,5 @@
 //! The X quadrotor of seed 002 end to end, in lockstep: every quad-x scenario meets its
-//! expectations, and the comparisons of the quad-x issue hold between them (drag
+//! expectations, and the comparisons of docs/vehicles.md hold between them (drag
 //! compensation, Algorithm 1 against clipping, battery compensation, the delay predictor);
 //! the recording holds the reference and the battery; a trajectory or a key the vehicle
 //! cannot take is refused before anything starts.
@@ -31,7 +31,7 @@ fn tracking(j: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
+fn quadx_scenarios_meet_their_expectations_and_compare_as_documented() {
     let mut runs = BTreeMap::new();
     for name in &SCENARIOS {
         // `launcher start` exits non-zero when an expectation fails: `flown` asserts 0.
@@ -91,7 +91,7 @@ fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
             num(j, "battery_min_v")
         );
     }
-    // Drag compensation: at most a tenth of the error without (the issue's test), on the
+    // Drag compensation: at most a tenth of the error without, on the
     // circle and the lemniscate.
     assert!(
         rms("quadx-circle") <= 0.1 * rms("quadx-circle-nocomp"),
@@ -100,7 +100,7 @@ fn quadx_scenarios_meet_their_expectations_and_compare_as_the_issue_says() {
         rms("quadx-circle-nocomp")
     );
     assert!(rms("quadx-lemniscate") <= 0.1 * rms("quadx-lemniscate-nocomp"));
-    // The uncompensated flights are off by about what the issue's independent simulation
+    // The uncompensated flights are off by about what an independent simulation
     // finds (17 cm and 12.5 cm): within 30 %.
     assert!(
         (rms("quadx-circle-nocomp") / 0.17 - 1.0).abs() < 0.3,

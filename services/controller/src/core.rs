@@ -2,7 +2,7 @@
 //! decision it makes (the copper-rs task shape). [`crate::node`] drains the topics into it,
 //! asks it for the tick's wrench and publishes it.
 //!
-//! The fallback ladder of ARCHITECTURE.md lives here: a fresh plan, the last plan shifted by
+//! The fallback ladder (docs/faults.md) lives here: a fresh plan, the last plan shifted by
 //! time, hold the last commanded position ([`PlanFollower`], mode NOMINAL, STALE_PLAN,
 //! HOLD); without estimates, the last wrench for the state timeout, then dead reckoning on
 //! the IMU from the last estimate, level, descending (mode DESCENT); before any estimate,

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 
 /// Runs the controller until SIGINT or SIGTERM.
 ///
-/// Fallback ladder (ARCHITECTURE.md): plans late or gone -> the last plan shifted by time
+/// Fallback ladder (docs/faults.md): plans late or gone -> the last plan shifted by time
 /// -> hold the last commanded position ([`PlanFollower`]); estimates late (older than the
 /// state timeout at the vehicle's clock, `plant/imu`) -> the last wrench held for the
 /// timeout, then dead reckoning on the IMU from the last estimate, level, descending

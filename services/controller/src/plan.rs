@@ -1,4 +1,4 @@
-//! Following `guidance/plan` by time, with the fallback ladder of ARCHITECTURE.md:
+//! Following `guidance/plan` by time, with the fallback ladder (docs/faults.md):
 //! fresh plan -> the last plan, shifted by time, until its horizon runs out -> hold the last
 //! commanded position, level.
 //!

@@ -5,7 +5,7 @@
 //! follows the commanded torques through the motors' first-order response (6) and (11), or
 //! comes from the rotor thrusts the speed controllers report, through (1).
 //!
-//! Delay compensation (the notes' section 4.3, a TODO there): a state predictor looks
+//! Delay compensation (seed 002's section 4.3, a TODO there): a state predictor looks
 //! `delay-compensation-s` ahead. It moves the estimate over the delay with the model of
 //! (7)-(11) under the torque already commanded and still to come out of the motors (the
 //! torque estimate relaxing toward the last command) and the collective thrust in force,

@@ -684,7 +684,7 @@ mod drag {
     /// the thrust alone would be 1.7 m/s and 0.9 m off by then.
     #[test]
     fn the_drag_is_measured_not_modelled() {
-        let p = QuadXParams::issue();
+        let p = QuadXParams::reference();
         let f = [p.weight_n() / 4.0; 4];
         let mut x = QuadXState::at_rest(Vector3::new(0.0, 0.0, 1.0), UnitQuaternion::identity(), f);
         x.body.vel_g = Vector3::new(4.0, 0.0, 0.0);

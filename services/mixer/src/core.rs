@@ -2,7 +2,7 @@
 //! watch, the link-loss failsafe (the copper-rs task shape). [`crate::node`] drains the
 //! topics into it and publishes what it returns.
 //!
-//! The fallback ladder of ARCHITECTURE.md: a fresh wrench is allocated; a late one (older
+//! The fallback ladder (docs/faults.md): a fresh wrench is allocated; a late one (older
 //! than the current tick of `plant/imu`, the vehicle's clock) is held while younger than the
 //! link timeout; past it the link is lost and the scenario's failsafe runs (seed 003: motors
 //! off; or a level descent).

@@ -36,7 +36,7 @@ fn write(out: &mut Actuators, a: &Allocation, force: &[f64; 3], torque: &[f64; 3
 
 /// Runs the mixer until SIGINT or SIGTERM.
 ///
-/// The fallback ladder of ARCHITECTURE.md: a fresh wrench is allocated; a late one (older
+/// The fallback ladder (docs/faults.md): a fresh wrench is allocated; a late one (older
 /// than the current tick of `plant/imu`, the vehicle's clock) is held while younger than
 /// the link timeout; past it the link is lost and the scenario's failsafe runs (seed 003:
 /// motors off; or a level descent). In lockstep the mixer waits for each tick's wrench up

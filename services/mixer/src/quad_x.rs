@@ -4,7 +4,7 @@
 //!
 //! The compensation scales each rotor's thrust command by the ratio k1v v + k0v before the
 //! map is inverted: for the collective thrust this is (65) exactly, and the torques are
-//! compensated with it (the notes scale c_cmd alone, their torques then come out off by the
+//! compensated with it (seed 002 scales c_cmd alone, its torques then come out off by the
 //! same ratio). The thrust range Algorithm 1 works in is the one the rotors produce at the
 //! measured voltage.
 
@@ -134,13 +134,13 @@ mod tests {
     use super::*;
     use vehicle::quad_x::dynamics::Battery;
 
-    /// The battery-compensation test of the issue: at any voltage of the pack's range, the
+    /// The battery compensation: at any voltage of the pack's range, the
     /// thrust the plant's rotors produce for the hover command equals the demand within 1 %
     /// (the voltage measured with the plant's 5 mV noise at its worst, 3 sigma).
     #[test]
     fn battery_compensation_holds_the_hover_thrust() {
-        let p = QuadXParams::issue();
-        let b = p.battery.expect("the issue's vehicle has a battery");
+        let p = QuadXParams::reference();
+        let b = p.battery.expect("the reference vehicle has a battery");
         let options = QuadXMixing {
             saturation: Saturation::Priorities,
             eta_z_assured_nm: 0.0,
@@ -187,7 +187,7 @@ mod tests {
 
     #[test]
     fn mixing_meets_the_demand_in_range_and_flags_saturation() {
-        let p = QuadXParams::issue();
+        let p = QuadXParams::reference();
         let options = QuadXMixing {
             saturation: Saturation::Priorities,
             eta_z_assured_nm: 0.0,

@@ -22,9 +22,9 @@ pub struct RpgGains {
 }
 
 impl RpgGains {
-    /// The notes' repository defaults: K_pos = diag(10, 10, 15), K_vel = diag(4, 4, 6),
-    /// k_rp = 12, k_y = 5. Q is this stack's choice for the vehicle (the notes give
-    /// none): Q = diag(0.1, 0.1, 0.1, 0.01, 0.01, 0.01) puts the roll and pitch poles at
+    /// The defaults of seed 002's authors' repository: K_pos = diag(10, 10, 15), K_vel = diag(4, 4, 6),
+    /// k_rp = 12, k_y = 5. Q is this stack's choice for the reference vehicle (seed 002
+    /// gives none): Q = diag(0.1, 0.1, 0.1, 0.01, 0.01, 0.01) puts the roll and pitch poles at
     /// -42 +- 22i rad/s (damping 0.88) and yaw at -36 +- 5i, against the motors' -50.
     pub const fn rpg() -> Self {
         Self {

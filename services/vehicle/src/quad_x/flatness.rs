@@ -1,12 +1,12 @@
 //! Reference inputs from a flat-output reference, with rotor drag: seed 002 eq. (14)-(46)
 //! and the singularity treatment of its Appendix A.
 //!
-//! Derived again before coding (the notes are a text extraction). With
+//! Derived again before coding (seed 002 is a text extraction). With
 //! G = d/dt (R D R^T v) = R (w^ D - D w^) R^T v + R D R^T a, the dynamics (8) give
 //! j + G = c z_B' + c' z_B; projecting on x_B, y_B, z_B gives (24), (25), (45), and the
 //! heading constraint x_B^T y_C = 0 differentiated gives (26). One more derivative gives
-//! (39)-(44) with xi = G' less its terms in w', which is (46). In (26) and (37) the notes
-//! write ||y_C x z_B||; that equals y_B^T y_C whenever y_B^T y_C >= 0 (x_B is orthogonal to
+//! (39)-(44) with xi = G' less its terms in w', which is (46). In (26) and (37) seed 002
+//! writes ||y_C x z_B||; that equals y_B^T y_C whenever y_B^T y_C >= 0 (x_B is orthogonal to
 //! y_C, so y_C lies in the span of y_B and z_B); the signed form is used here, which stays
 //! right in inverted flight.
 

@@ -1,6 +1,7 @@
-//! Parameters of the conventional X quadrotor of seed 002, defaulting to the vehicle of its
-//! issue (the size the notes' group flies in simulation; the thrust and torque maps, motor
-//! constant and drag coefficients identified for the flights of the paper the notes cite).
+//! Parameters of the conventional X quadrotor of seed 002, defaulting to the reference vehicle
+//! of `scenarios/common/quad-x.toml` (the size seed 002's authors fly in simulation; the
+//! thrust and torque maps, motor constant and drag coefficients identified for the flights of
+//! the paper seed 002 cites).
 
 /// Rotor drag and aerodynamic terms of seed 002 eq. (8), (10), (13).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,8 +71,8 @@ pub struct BatteryParams {
 
 impl BatteryParams {
     /// A 3S pack, 12.6 V full and 10.8 V empty, of 1.3 A h (a common 3S 1300 mAh racing
-    /// pack), 30 mOhm; a 6-inch rotor (the notes' Fig. 3 propellers) at sea level with an
-    /// overall efficiency of 0.5; the thrust ratio of the issue (k1v = -0.1704 1/V,
+    /// pack), 30 mOhm; a 6-inch rotor (seed 002's Fig. 3 propellers) at sea level with an
+    /// overall efficiency of 0.5; the thrust ratio (k1v = -0.1704 1/V,
     /// k0v = 3.105, seed 002 Fig. 7).
     pub const fn default_3s() -> Self {
         Self {
@@ -120,12 +121,12 @@ pub struct QuadXParams {
 }
 
 impl QuadXParams {
-    /// The vehicle of the quad-x issue: m = 0.73 kg, J = diag(0.007, 0.007, 0.012) kg m^2,
+    /// The reference vehicle (`scenarios/common/quad-x.toml`): m = 0.73 kg, J = diag(0.007, 0.007, 0.012) kg m^2,
     /// l = 0.17 m; f(u) = 5.5 u^2 + 1.7 u N, tau(u) = 0.11 u^2 + 0.012 u N m on u in [0, 1];
     /// alpha_mot = 0.02 s; D = diag(0.544, 0.386, 0) 1/s, k_h = 0.009 (the coefficients
     /// identified for the circle flights of Faessler et al., RA-L 2018); A = B = 0; the
     /// default 3S battery.
-    pub const fn issue() -> Self {
+    pub const fn reference() -> Self {
         Self {
             mass_kg: 0.73,
             inertia_kgm2: [0.007, 0.007, 0.012],

@@ -2,7 +2,7 @@
 //! drag-torque coefficient kappa(f) (5), the mixing (1)-(2), the iterative thrust mixing of
 //! section 4.2.3 and the saturation with input priorities of Algorithm 1.
 //!
-//! Rotor numbering and spin of the notes' Fig. 2 and eq. (1): rotor 1 front left (+x, +y),
+//! Rotor numbering and spin of seed 002's Fig. 2 and eq. (1): rotor 1 front left (+x, +y),
 //! 2 front right (+x, -y), 3 rear right (-x, -y), 4 rear left (-x, +y), each at l / sqrt(2)
 //! from both body axes; rotors 1 and 3 turn so that their drag torque on the body is +z
 //! (clockwise seen from above), 2 and 4 the other way. Arrays over rotors are indexed i - 1.
@@ -255,7 +255,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn p() -> QuadXParams {
-        QuadXParams::issue()
+        QuadXParams::reference()
     }
 
     #[test]

@@ -30,7 +30,7 @@ fn lemniscate_with_yaw() -> Trajectory {
 
 #[test]
 fn reference_rates_and_accelerations_match_finite_differences() {
-    let p = QuadXParams::issue();
+    let p = QuadXParams::reference();
     let d = p.drag.d;
     let (k_h, g) = (p.drag.k_h, p.gravity_mps2);
     for tr in [circle(), lemniscate_with_yaw()] {
@@ -73,10 +73,10 @@ fn reference_rates_and_accelerations_match_finite_differences() {
 
 #[test]
 fn reference_inputs_fly_the_plant_model_open_loop() {
-    // The flatness test of the issue: thrust and torques from the reference inputs, fed
+    // Flatness: thrust and torques from the reference inputs, fed
     // to the plant model with drag and motor lag and no feedback, follow a 4 m/s circle to
     // within 1 cm over 1 s. The rotor targets invert the lag (6): f_t = f + alpha f'.
-    let p = QuadXParams::issue();
+    let p = QuadXParams::reference();
     let tr = circle();
     let j = Matrix3::from_diagonal(&Vector3::from(p.inertia_kgm2));
     let rotor_thrusts = |t: f64| {
@@ -139,7 +139,7 @@ fn reference_inputs_fly_the_plant_model_open_loop() {
 
 #[test]
 fn lqr_solves_the_riccati_equation_and_stabilises() {
-    let p = QuadXParams::issue();
+    let p = QuadXParams::reference();
     let g = RpgGains::rpg();
     let (a, b) = rate_model(&p);
     let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&g.lqr_q));
@@ -202,7 +202,7 @@ fn lqr_solves_the_riccati_equation_and_stabilises() {
 fn rotor_drag_and_the_thrust_model_by_hand() {
     // Level, thrust m g, moving along body x at 3 m/s: (8) gives v_x' = -d_x v_x, and (13)
     // adds k_h v_h^2 with v_h = v^T (x_B + y_B) = 3 m/s along z.
-    let p = QuadXParams::issue();
+    let p = QuadXParams::reference();
     let f = [p.weight_n() / 4.0; 4];
     let mut x = QuadXState::at_rest(Vector3::new(0.0, 0.0, 1.0), UnitQuaternion::identity(), f);
     x.body.vel_g = Vector3::new(3.0, 0.0, 0.0);
@@ -221,7 +221,7 @@ fn the_propellers_gyroscopic_torque_conserves_angular_momentum() {
     // No rotor torque at all (kappa zero), rotors at unequal constant thrust, a tumbling
     // body: the body's angular momentum J omega plus the rotors' h, in the world frame, is
     // constant, and without the rotor inertia the body's own is.
-    let mut p = QuadXParams::issue();
+    let mut p = QuadXParams::reference();
     p.torque_map = [0.0, 1e-12, 0.0];
     p.drag = super::params::Drag::NONE;
     p.drag.rotor_inertia_kgm2 = 3e-5;
@@ -253,7 +253,7 @@ fn the_propellers_gyroscopic_torque_conserves_angular_momentum() {
 fn the_battery_by_hand_and_its_energy_balance() {
     use super::dynamics::Battery;
     use super::params::BatteryParams;
-    let p = QuadXParams::issue();
+    let p = QuadXParams::reference();
     let mut b = Battery::new(BatteryParams::default_3s());
     assert_eq!(b.voltage_v, 12.6);
     // Hover: 1.790 N a rotor; momentum theory's induced power f^1.5 / sqrt(2 rho A) is
