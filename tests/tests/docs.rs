@@ -245,3 +245,15 @@ fn paths_are_found_where_a_reader_sees_them() {
     .collect();
     assert_eq!(found, want);
 }
+
+/// The README's sample summary is of the flight the suite pins: its digest is paper-a's
+/// pinned one (a digest fixes every figure of the flight beside it).
+#[test]
+fn the_readme_s_sample_summary_is_the_pinned_flight() {
+    let readme = std::fs::read_to_string(e2e::workspace().join("README.md")).expect("README");
+    let pinned = e2e::pinned_digest("paper-a");
+    assert!(
+        readme.contains(&format!("digest {pinned}")),
+        "the README's sample is not paper-a's pinned flight ({pinned})"
+    );
+}

@@ -455,5 +455,14 @@ fn start_flies_a_scenario_file_changed_by_set_and_refuses_what_it_cannot_set() {
             "{set}: {}",
             out.stderr
         );
+        // Refused before the changed scenario is written: the error names the user's file
+        // when it is the scenario that refuses, and no changed file names it.
+        if says.ends_with("-position-m") {
+            assert!(
+                out.stderr.contains(path.to_str().expect("utf-8")) && !out.stderr.contains("-set-"),
+                "{set}: {}",
+                out.stderr
+            );
+        }
     }
 }

@@ -59,6 +59,13 @@ fn with_sets(
     let text = scenario::resolved_text(file)
         .map_err(|e| Failure::bad(format!("invalid scenario: {e}")))?;
     let text = scenario::set::apply_to_text(&text, sets).map_err(Failure::bad)?;
+    // Refused before it is written: the error names the file the user gave.
+    Scenario::parse(file, &text).map_err(|e| {
+        Failure::bad(format!(
+            "invalid scenario (changed by --set {}): {e}",
+            sets.join(" --set ")
+        ))
+    })?;
     let stem = file
         .file_stem()
         .map_or("scenario".into(), |s| s.to_string_lossy());
