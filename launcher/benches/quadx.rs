@@ -1,4 +1,4 @@
-//! The quad-x figures of docs/vehicles.md, from real runs of the release binaries (build them
+//! The quad-x figures of docs/quad-x.md, from real runs of the release binaries (build them
 //! first: `cargo build --release`): the tracking table (circle and lemniscate, drag
 //! compensation on and off, RMS and max of the 3D position error over the scoring window,
 //! truth mode), the delay predictor's effect, Algorithm 1 against clipping, battery

@@ -1,5 +1,5 @@
 //! The X quadrotor of seed 002 end to end, in lockstep: every quad-x scenario meets its
-//! expectations, and the comparisons of docs/vehicles.md hold between them (drag
+//! expectations, and the comparisons of docs/quad-x.md hold between them (drag
 //! compensation, Algorithm 1 against clipping, battery compensation, the delay predictor);
 //! the recording holds the reference and the battery; a trajectory or a key the vehicle
 //! cannot take is refused before anything starts.
