@@ -522,4 +522,127 @@ mod tests {
         sp.pos_g_m[0] = f64::INFINITY;
         assert!(!c.setpoint(sp));
     }
+
+    /// The wrench names the mission item it flies; a trajectory's names none. (Found by
+    /// `cargo mutants`: the index could be left out.)
+    #[test]
+    fn the_wrench_names_the_setpoint_it_flies() {
+        let mut c = ControllerCore::new(&scenario("paper-b.toml"));
+        let s = estimate(TICK, HOVER_AT_1M);
+        assert!(c.estimate(&s, None));
+        let sp = |index: u32, from: u64| Setpoint {
+            pos_g_m: [0.5 * f64::from(index), 0.0, 1.0],
+            index,
+            count: 3,
+            valid_from_ns: from,
+            ..Setpoint::default()
+        };
+        assert!(c.setpoint(sp(0, 0)) && c.setpoint(sp(2, 5 * TICK)));
+        assert_eq!(c.step(&s).0.setpoint_index, 0);
+        assert_eq!(c.step(&estimate(6 * TICK, HOVER_AT_1M)).0.setpoint_index, 2);
+        let mut x = ControllerCore::new(&scenario("quadx-circle.toml"));
+        let s = estimate(TICK, HOVER_AT_1M);
+        assert!(x.estimate(&s, None));
+        assert_eq!(x.step(&s).0.setpoint_index, u32::MAX);
+    }
+
+    /// Seed 003's identification signal is added to the roll torque of the PIDs: the same
+    /// estimates with and without it differ, tick by tick, by exactly the square signal
+    /// (+A for half a second, then -A). (Found by `cargo mutants`: `+=` and `-=` flew alike.)
+    #[test]
+    fn the_identification_signal_adds_to_the_roll_torque() {
+        let with = scenario("quad-plus-identify.toml");
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/quad-plus-identify.toml"),
+        )
+        .expect("the scenario");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let without = Scenario::parse(
+            &dir.join("quad-plus-identify.toml"),
+            &text.replace("identify-roll-torque-nm = 0.05", ""),
+        )
+        .expect("without the signal");
+        let (mut a, mut b) = (ControllerCore::new(&with), ControllerCore::new(&without));
+        let mut seen = [false; 2];
+        for k in 0..2000u64 {
+            let t = k * TICK;
+            let mut x = HOVER_AT_1M;
+            x[3] = 0.01 * (k as f64 * 0.01).sin();
+            let s = estimate(t, x);
+            for (c, sc) in [(&mut a, &with), (&mut b, &without)] {
+                assert!(c.estimate(&s, None));
+                for (j, m) in sc.mission.iter().enumerate() {
+                    let _ = c.setpoint(Setpoint {
+                        pos_g_m: m.position_m,
+                        euler_rad: m.euler_rad,
+                        index: j as u32,
+                        count: sc.mission.len() as u32,
+                        valid_from_ns: m.t_ns,
+                        ..Setpoint::default()
+                    });
+                }
+            }
+            let d = a.step(&s).0.torque_b_nm[0] - b.step(&s).0.torque_b_nm[0];
+            let want = match t {
+                t if t < 1_000_000_000 => 0.0,
+                t if (t - 1_000_000_000) % 1_000_000_000 < 500_000_000 => 0.05,
+                _ => -0.05,
+            };
+            assert!((d - want).abs() < 1e-12, "t = {t}: {d} against {want}");
+            seen[usize::from(want < 0.0)] |= want != 0.0;
+        }
+        assert_eq!(seen, [true, true], "both halves of the square");
+    }
+
+    /// Seed 002's law flies the heading it is given. A quad-x always tracks its trajectory,
+    /// so its law meets a setpoint only in the descent on dead reckoning, which keeps the
+    /// last estimate's heading: a vehicle turned by 0.3 rad descends without a yaw torque.
+    /// (Found by `cargo mutants`: the heading could be left at its default, 0, which would
+    /// turn it back.)
+    #[test]
+    fn the_rate_law_descends_on_the_last_heading() {
+        let sc = scenario("quadx-hover.toml");
+        let descent_yaw_torque = |psi: f64| {
+            let mut c = ControllerCore::new(&sc);
+            let mut x = HOVER_AT_1M;
+            x[5] = psi;
+            let mut s = estimate(TICK, x);
+            s.quat_gb = vehicle::rotation::quat_to_array(&vehicle::rotation::quat_from_euler(
+                &vehicle::Vector3::new(0.0, 0.0, psi),
+            ));
+            assert!(c.estimate(&s, Some(TICK)));
+            let d = c.fallback(TICK + 2 * c.timeout_ns(), 2 * c.timeout_ns());
+            assert_eq!(d.mode, control_mode::DESCENT);
+            d.torque_b_nm[2]
+        };
+        // The law is the same about any heading: turned by 0.3 rad, the descent's yaw torque
+        // is the unturned one's.
+        let (level, turned) = (descent_yaw_torque(0.0), descent_yaw_torque(0.3));
+        assert!((turned - level).abs() < 1e-9, "{turned} against {level}");
+    }
+
+    /// The descent reckons on the IMU: a vehicle whose accelerometer says it climbs is
+    /// reckoned higher, so it is commanded less thrust than one whose IMU says it holds.
+    /// (Found by `cargo mutants`: `imu` could drop its samples.)
+    #[test]
+    fn the_descent_reckons_on_the_imu() {
+        let sc = scenario("paper-a.toml");
+        let g = sc.vehicle.gravity_mps2();
+        let descend = |climb: f64| {
+            let mut c = ControllerCore::new(&sc);
+            let s = estimate(TICK, HOVER_AT_1M);
+            assert!(c.estimate(&s, Some(TICK)));
+            let _ = c.step(&s);
+            for k in 2..=400u64 {
+                c.imu(k * TICK, [0.0; 3], [0.0, 0.0, g + climb]);
+            }
+            c.fallback(400 * TICK, 399 * TICK)
+        };
+        let (held, climbing) = (descend(0.0), descend(2.0));
+        assert_eq!(held.mode, control_mode::DESCENT);
+        assert!(
+            climbing.force_b_n[2] < held.force_b_n[2] - 1e-6,
+            "{climbing:?} against {held:?}"
+        );
+    }
 }
