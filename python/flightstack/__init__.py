@@ -74,6 +74,13 @@ class Run:
     """One running system, reached over its shared memory."""
 
     def __init__(self, run_id):
+        # A node is files in the run's namespace: made for a run that is not there, it would
+        # make `runs()` list one.
+        present = runs()
+        if run_id not in present:
+            raise LookupError(
+                f"no running system '{run_id}' (running: {', '.join(present) or 'none'})"
+            )
         import iceoryx2 as iox2
 
         self._iox2 = iox2

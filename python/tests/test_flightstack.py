@@ -40,6 +40,10 @@ def fly(tmp_path, scenario, run_id, *extra):
 def test_attach_without_a_run_names_what_is_missing():
     with pytest.raises(LookupError, match="no running system 'py-none-"):
         flightstack.attach(f"py-none-{os.getpid()}")
+    # Nor does a Run of a missing system make one appear.
+    with pytest.raises(LookupError, match="no running system 'py-ghost-"):
+        flightstack.Run(f"py-ghost-{os.getpid()}")
+    assert f"py-ghost-{os.getpid()}" not in flightstack.runs()
     if not flightstack.runs():
         with pytest.raises(LookupError, match="no running system found"):
             flightstack.attach()
