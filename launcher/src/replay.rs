@@ -22,7 +22,7 @@ use crate::procs::{Proc, bin_dir};
 use anyhow::{Context, Result, anyhow};
 use ipc_types::{Health, Payload, ServiceId, Topic, service_state};
 use runtime::{Bus, Delivery, Message, Pub, Sub};
-use scenario::{EstimatorMode, Scenario};
+use scenario::Scenario;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -388,10 +388,7 @@ pub fn replay(args: &ReplayArgs) -> crate::Outcome {
     let name = args.recording.display().to_string();
     let bytes =
         std::fs::read(&args.recording).map_err(|e| bad(format!("{name}: cannot read: {e}")))?;
-    let trigger_of = |sc: &Scenario| match sc.estimator {
-        EstimatorMode::Truth => Topic::PlantTruth,
-        _ => Topic::PlantImu,
-    };
+    let trigger_of = |sc: &Scenario| estimator::Trigger::of(sc.estimator).topic();
     let (rec, recorded_sc) =
         read_recording(&args.recording, &bytes, &services, trigger_of).map_err(bad)?;
     if services.contains(&ServiceId::Guidance) && recorded_sc.guidance.is_none() {

@@ -66,11 +66,23 @@ fn with_sets(
             sets.join(" --set ")
         ))
     })?;
-    let stem = file
+    write_beside(dir, file, "scenario", "set", &text)
+}
+
+/// Writes a changed scenario `text` into the run's output directory `dir`, as
+/// `<stem of from>-<tag>-<pid>.toml`; its path.
+fn write_beside(
+    dir: &std::path::Path,
+    from: &std::path::Path,
+    default_stem: &str,
+    tag: &str,
+    text: &str,
+) -> Result<PathBuf, Failure> {
+    let stem = from
         .file_stem()
-        .map_or("scenario".into(), |s| s.to_string_lossy());
+        .map_or(default_stem.into(), |s| s.to_string_lossy());
     std::fs::create_dir_all(dir).map_err(|e| Failure::bad(format!("{}: {e}", dir.display())))?;
-    let path = dir.join(format!("{stem}-set-{}.toml", std::process::id()));
+    let path = dir.join(format!("{stem}-{tag}-{}.toml", std::process::id()));
     std::fs::write(&path, text).map_err(|e| Failure::failed(format!("{}: {e}", path.display())))?;
     Ok(path)
 }
@@ -86,12 +98,7 @@ fn from_recording(
         .map_err(|e| Failure::bad(format!("--from {}: cannot read: {e}", rec.display())))?;
     let (text, mode) = crate::replay::recorded_scenario(rec, &bytes).map_err(Failure::bad)?;
     let text = scenario::set::apply_to_text(&text, sets).map_err(Failure::bad)?;
-    let stem = rec
-        .file_stem()
-        .map_or("recording".into(), |s| s.to_string_lossy());
-    std::fs::create_dir_all(dir).map_err(|e| Failure::bad(format!("{}: {e}", dir.display())))?;
-    let path = dir.join(format!("{stem}-from-{}.toml", std::process::id()));
-    std::fs::write(&path, text).map_err(|e| Failure::failed(format!("{}: {e}", path.display())))?;
+    let path = write_beside(dir, rec, "recording", "from", &text)?;
     let mode = match mode.as_deref() {
         Some("realtime") => Some(scenario::TimeMode::Realtime),
         Some("lockstep") => Some(scenario::TimeMode::Lockstep),

@@ -27,6 +27,24 @@ pub enum Trigger {
     Truth,
 }
 
+impl Trigger {
+    /// What triggers the estimates of `mode` (what a replay of the estimator feeds it).
+    pub fn of(mode: EstimatorMode) -> Self {
+        match mode {
+            EstimatorMode::Truth => Self::Truth,
+            EstimatorMode::Filter | EstimatorMode::Complementary => Self::Imu,
+        }
+    }
+
+    /// Its topic.
+    pub fn topic(self) -> ipc_types::Topic {
+        match self {
+            Self::Imu => ipc_types::Topic::PlantImu,
+            Self::Truth => ipc_types::Topic::PlantTruth,
+        }
+    }
+}
+
 /// One estimate, as the node publishes it on `estimator/state`.
 #[derive(Debug, Clone, Copy)]
 pub struct Output {
@@ -191,14 +209,6 @@ impl EstimatorCore {
         match &self.kind {
             Kind::Filter(k) => k.f.counters.mocap_fused,
             _ => 0,
-        }
-    }
-
-    /// The filter's own counters, for a `filter` core.
-    pub fn filter_counters(&self) -> Option<crate::filter::Counters> {
-        match &self.kind {
-            Kind::Filter(k) => Some(k.f.counters),
-            _ => None,
         }
     }
 }
@@ -406,6 +416,17 @@ mod tests {
             (comp.trigger(), comp.uses_mocap(), comp.uses_range()),
             (Trigger::Imu, false, true)
         );
+        // What a replay feeds each mode is what its core is triggered by.
+        for file in [
+            "paper-a.toml",
+            "paper-a-sensors.toml",
+            "quad-plus-hover-complementary.toml",
+        ] {
+            let (core, sc) = core_of(file);
+            assert_eq!(Trigger::of(sc.estimator), core.trigger(), "{file}");
+        }
+        assert_eq!(Trigger::Imu.topic(), ipc_types::Topic::PlantImu);
+        assert_eq!(Trigger::Truth.topic(), ipc_types::Topic::PlantTruth);
     }
 
     #[test]
