@@ -223,8 +223,8 @@ fn attitude_references(run: &Run, end: f64) -> Vec<(f64, [f64; 3])> {
     out
 }
 
-/// Roll, pitch and yaw (degrees) against their references (dashed), and each motor's
-/// command.
+/// Roll, pitch and yaw (degrees, the paper's Z-Y-X) against their references (dashed), and
+/// each motor's command.
 pub fn step_figure(runs: &[Run]) -> anyhow::Result<String> {
     let end = runs
         .iter()
@@ -246,7 +246,10 @@ pub fn step_figure(runs: &[Run]) -> anyhow::Result<String> {
                 points: r
                     .truth
                     .iter()
-                    .map(|t| (secs(t.header.sim_time_ns), t.euler_rad[axis].to_degrees()))
+                    .map(|t| {
+                        let e = vehicle::quad_plus::paper_angles(&t.quat_gb);
+                        (secs(t.header.sim_time_ns), e[axis].to_degrees())
+                    })
                     .collect(),
             });
             lines.push(Line {
@@ -306,7 +309,10 @@ pub fn step_table(runs: &[Run]) -> String {
             .truth
             .iter()
             .filter(|t| t.header.sim_time_ns >= step.at_ns && t.header.sim_time_ns < step.until_ns)
-            .map(|t| (secs(t.header.sim_time_ns), t.euler_rad[axis]))
+            .map(|t| {
+                let e = vehicle::quad_plus::paper_angles(&t.quat_gb);
+                (secs(t.header.sim_time_ns), e[axis])
+            })
             .collect();
         let (rise, overshoot, settling, sse) = vehicle::quad_plus::pid::step_figures(
             &samples,

@@ -12,6 +12,7 @@ use ipc_types::{
     health_reason, saturation, service_state,
 };
 use runtime::Pub;
+use scenario::Scenario;
 use scenario::faults::{ExpectedFallback, Fault, FaultKind};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -557,17 +558,17 @@ fn describe(f: &Fault) -> (String, Option<ServiceId>) {
     }
 }
 
-/// Republishes the whole mission (a restarted controller has none).
-pub fn publish_mission(
-    setpoint: &mut Pub<ipc_types::Setpoint>,
-    mission: &[scenario::MissionItem],
-) -> Result<()> {
+/// Republishes the whole mission (a restarted controller has none), its attitudes as the
+/// wire's 1-2-3 angles.
+pub fn publish_mission(setpoint: &mut Pub<ipc_types::Setpoint>, sc: &Scenario) -> Result<()> {
+    let mission = &sc.mission;
     let count = mission.len() as u32;
     for (i, m) in mission.iter().enumerate() {
+        let euler = sc.vehicle.wire_euler(m.euler_rad);
         setpoint.publish(0, 0, |s| {
             s.valid_from_ns = m.t_ns;
             s.pos_g_m = m.position_m;
-            s.euler_rad = m.euler_rad;
+            s.euler_rad = euler;
             s.index = i as u32;
             s.count = count;
         })?;

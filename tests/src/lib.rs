@@ -490,13 +490,15 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quadx-battery", "13296b8fd645c4de"),
     ("quadx-battery-nocomp", "a0137b550057eb25"),
     ("quadx-sensors", "5658e7b92c6f22ca"),
-    ("quad-plus-roll-step", "2a717115ec621156"),
-    ("quad-plus-roll-step-perturbed", "003989054bb8994b"),
-    ("quad-plus-hover-complementary", "0ffd32d2786717c3"),
+    ("quad-plus-roll-step", "59d9717d1b56d397"),
+    ("quad-plus-pitch-step", "7071a28987893a50"),
+    ("quad-plus-yaw-step", "0388962c3047c158"),
+    ("quad-plus-roll-step-perturbed", "87b01c3d5db9a434"),
+    ("quad-plus-hover-complementary", "2ccc6a51d9b89727"),
     ("quad-plus-link-loss", "1d1b8c1b03bb2290"),
-    ("quad-plus-identify", "9b9bbb46f65e5598"),
+    ("quad-plus-identify", "45a22240aaf5d497"),
     ("quad-plus-manual", "e5295c6861034d21"),
-    ("quad-plus-accel-complementary", "83559789ef38ca08"),
+    ("quad-plus-accel-complementary", "d3a41fcc7cf963b1"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

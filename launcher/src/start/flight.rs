@@ -140,7 +140,7 @@ impl<'a> Flight<'a> {
                 .get(&ServiceId::Controller)
                 .is_some_and(|h| h.pid == pid && h.state >= service_state::READY)
         {
-            crate::supervise::publish_mission(&mut run.setpoint, &self.sc.mission)?;
+            crate::supervise::publish_mission(&mut run.setpoint, self.sc)?;
             self.mission_for = None;
         }
         let paused_ns = run

@@ -238,7 +238,9 @@ impl Run {
             guidance_config: sc.guidance.clone(),
             sup: Supervision::new(events, &sc.faults, sc.expect.fallback),
             step: match sc.vehicle {
-                scenario::VehicleConfig::QuadPlus(_) => super::step::StepWatch::of(&sc.mission),
+                scenario::VehicleConfig::QuadPlus(q) => {
+                    super::step::StepWatch::of(&sc.mission, &q.control)
+                }
                 _ => None,
             },
             tracking: match (&sc.vehicle, &sc.trajectory) {
@@ -362,7 +364,7 @@ impl Run {
             listening.push(ServiceId::Recorder);
         }
         self.await_health(&listening, &mut *observer, ready, READY_LIMIT)?;
-        crate::supervise::publish_mission(&mut self.setpoint, &sc.mission)?;
+        crate::supervise::publish_mission(&mut self.setpoint, sc)?;
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);
         self.await_health(&[ServiceId::Plant], &mut *observer, ready, READY_LIMIT)?;

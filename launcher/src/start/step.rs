@@ -1,30 +1,47 @@
 //! The step response of an attitude reference (seed 003's roll-step experiments): the
 //! mission's [`AttitudeStep`]; the true angle about its axis, from the step to the next item
 //! or the end of the flight, gives the rise time (10 to 90 %), the overshoot, the 2 %
-//! settling time and the steady-state error (over the window's last 0.5 s).
+//! settling time and the steady-state error (over the window's last 0.5 s). The angles are
+//! the paper's Z-Y-X, as the mission's references of a quad-plus are.
 
-use crate::summary::StepResponse;
+use crate::summary::{LoopMargins, StepResponse};
+use scenario::quad_plus::{PidControl, PidDesign};
 use scenario::{AttitudeStep, MissionItem};
 
 /// The samples of the response.
 pub struct StepWatch {
     step: AttitudeStep,
+    design: LoopMargins,
     samples: Vec<(u64, f64)>,
 }
 
 impl StepWatch {
-    /// The step of a mission, if its attitude reference changes.
-    pub fn of(mission: &[MissionItem]) -> Option<Self> {
+    /// The step of a mission, if its attitude reference changes, flown by `control`.
+    pub fn of(mission: &[MissionItem], control: &PidControl) -> Option<Self> {
+        let step = AttitudeStep::of(mission)?;
+        let m = control.margins[step.axis];
+        let finite = |v: f64| v.is_finite().then_some(v);
         Some(Self {
-            step: AttitudeStep::of(mission)?,
+            step,
+            design: LoopMargins {
+                method: match control.design {
+                    PidDesign::Tune => "tune",
+                    PidDesign::Poles => "poles",
+                },
+                crossover_radps: m.crossover_radps,
+                phase_margin_deg: m.phase_margin_deg,
+                gain_margin_db: finite(m.gain_margin_db),
+                lower_gain_margin_db: finite(m.lower_gain_margin_db),
+            },
             samples: Vec::new(),
         })
     }
 
-    /// One tick of the truth: its Euler angles.
-    pub fn truth(&mut self, t_ns: u64, euler: &[f64; 3]) {
+    /// One tick of the truth: its attitude, on the paper's Z-Y-X angles.
+    pub fn truth(&mut self, t_ns: u64, quat_gb: &[f64; 4]) {
         if t_ns >= self.step.at_ns && t_ns < self.step.until_ns {
-            self.samples.push((t_ns, euler[self.step.axis]));
+            let e = vehicle::quad_plus::paper_angles(quat_gb);
+            self.samples.push((t_ns, e[self.step.axis]));
         }
     }
 
@@ -44,6 +61,7 @@ impl StepWatch {
             overshoot_pct: overshoot,
             settling_time_s: settling,
             steady_state_error_rad: sse,
+            design: self.design,
         }
     }
 }

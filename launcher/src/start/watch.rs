@@ -149,7 +149,7 @@ impl Watch {
         self.s.late_commands = t.late_commands;
         let x = t.x();
         if let Some(s) = &mut self.step {
-            s.truth(h.sim_time_ns, &t.euler_rad);
+            s.truth(h.sim_time_ns, &t.quat_gb);
         }
         if let Some(tr) = &mut self.tracking {
             tr.truth(t);

@@ -251,6 +251,26 @@ pub struct StepResponse {
     pub settling_time_s: Option<f64>,
     /// The reference less the mean angle over the response's last 0.5 s (rad).
     pub steady_state_error_rad: f64,
+    /// The stepped axis's loop as designed, from its discrete frequency response
+    /// (`vehicle::quad_plus::tune::margins`).
+    pub design: LoopMargins,
+}
+
+/// A loop's crossover and margins.
+#[derive(Debug, Clone, Copy, Serialize, Default, PartialEq)]
+pub struct LoopMargins {
+    /// `tune` or `poles`.
+    pub method: &'static str,
+    /// Where |L| falls through 1 (rad/s).
+    pub crossover_radps: f64,
+    /// 180 + arg L there (degrees).
+    pub phase_margin_deg: f64,
+    /// 1 / |L| where the phase falls through -180 above the crossover (dB); null when it
+    /// does not below the Nyquist frequency.
+    pub gain_margin_db: Option<f64>,
+    /// |L| (dB) where the phase rises through -180 below the crossover (the gain reduction
+    /// margin of a loop with three integrators); null when it does not.
+    pub lower_gain_margin_db: Option<f64>,
 }
 
 /// How a trajectory was tracked.

@@ -94,6 +94,17 @@ impl Summary {
                 opt(r.settling_time_s),
                 r.steady_state_error_rad
             );
+            let d = &r.design;
+            let db = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} dB"));
+            println!(
+                "  {} loop          {} design: crossover {:.2} rad/s, phase margin {:.1} deg, gain margin {} (lower {})",
+                r.axis,
+                d.method,
+                d.crossover_radps,
+                d.phase_margin_deg,
+                db(d.gain_margin_db),
+                db(d.lower_gain_margin_db)
+            );
         }
     }
 

@@ -3,14 +3,16 @@
 //! with the weight as feed-forward and divided by cos(phi) cos(theta), is the collective
 //! thrust; run at the scenario's control rate (100 Hz as the paper's Task2, or 1 kHz),
 //! the output held between runs. The references are the mission item's altitude (its z) and
-//! attitude; its x and y are not flown (the paper has no position loop).
+//! attitude; its x and y are not flown (the paper has no position loop). The angles are the
+//! paper's Z-Y-X (its (1)): the estimate's and the setpoint's 1-2-3 (the wire's) are
+//! converted here.
 
 use scenario::quad_plus::QuadPlusConfig;
 use vehicle::OutputCommand;
 use vehicle::Vector3;
 use vehicle::quad_plus::QuadPlusParams;
 use vehicle::quad_plus::pid::Pid;
-use vehicle::rotation::wrap_angle;
+use vehicle::rotation::{wrap_angle, zyx_of_123};
 
 /// The law's state.
 #[derive(Debug, Clone)]
@@ -54,12 +56,14 @@ impl PidLaw {
         }
         let dt = self.period_ns as f64 * 1e-9;
         let p = &self.params;
-        let (phi, theta, psi) = (x[3], x[4], x[5]);
+        let e = zyx_of_123(&Vector3::new(x[3], x[4], x[5]));
+        let r = zyx_of_123(&y.euler);
+        let (phi, theta, psi) = (e[0], e[1], e[2]);
         let tau = Vector3::new(
-            self.pids[0].step(y.euler[0], phi, 0.0, dt),
-            self.pids[1].step(y.euler[1], theta, 0.0, dt),
+            self.pids[0].step(r[0], phi, 0.0, dt),
+            self.pids[1].step(r[1], theta, 0.0, dt),
             // The heading's error wrapped to (-pi, pi].
-            self.pids[2].step(psi + wrap_angle(y.euler[2] - psi), psi, 0.0, dt),
+            self.pids[2].step(psi + wrap_angle(r[2] - psi), psi, 0.0, dt),
         );
         let lift = self.pids[3].step(y.pos_g[2], x[2], p.weight_n(), dt);
         let tilt = (phi.cos() * theta.cos()).max(0.5);

@@ -5,24 +5,25 @@
 //! velocity across the ground are not estimated (zero, with an unbounded variance): the
 //! paper's vehicle has no position loop.
 //!
-//! The accelerometer angles assume that the specific force is the reaction to gravity alone.
-//! In the stack's Euler 1-2-3 (D^{b/g} = R3(psi) R2(theta) R1(phi)), at rest the specific
-//! force is g D e3 = g R3(psi) (-sin theta cos phi, sin phi, cos theta cos phi): with the
-//! yaw estimate undone, theta = atan2(-f_x, f_z), phi = atan2(f_y, sqrt(f_x^2 + f_z^2)).
+//! The angles are the paper's Z-Y-X (its (1), R = R_z(psi) R_y(theta) R_x(phi)), their rates
+//! W^-1 omega (its (14)); the estimate's wire angles are the stack's 1-2-3 of the same
+//! rotation. The accelerometer angles assume that the specific force is the reaction to
+//! gravity alone: at rest it is g R^T e3 = g (-sin theta, cos theta sin phi, cos theta cos phi),
+//! whatever the yaw, so phi = atan2(f_y, f_z), theta = atan2(-f_x, sqrt(f_y^2 + f_z^2)).
 //! Its known limit: under a sustained horizontal acceleration a the specific force of a
 //! vehicle that makes it by tilting is along its body z, so the accelerometer angle is level
 //! while the vehicle is tilted by atan(a / g), and the estimate drifts to that error (11.5
 //! degrees at 2 m/s^2).
 
 use nalgebra::Vector3;
-use vehicle::rotation::euler_rates_matrix;
+use vehicle::rotation::euler_zyx_rates_matrix;
 
 /// The filter's state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Complementary {
     /// Time constant of the blend (s): below it the accelerometer, above it the gyro.
     pub tau_s: f64,
-    /// Roll, pitch, yaw (rad).
+    /// Roll, pitch, yaw (rad), Z-Y-X.
     pub euler: Vector3<f64>,
     /// Body rates of the last sample (rad/s).
     pub rates: Vector3<f64>,
@@ -34,7 +35,7 @@ pub struct Complementary {
 }
 
 impl Complementary {
-    /// A filter at attitude `euler`, altitude `z`, blend time constant `tau_s`.
+    /// A filter at attitude `euler` (Z-Y-X), altitude `z`, blend time constant `tau_s`.
     pub fn new(tau_s: f64, euler: Vector3<f64>, z: f64) -> Self {
         Self {
             tau_s,
@@ -49,16 +50,12 @@ impl Complementary {
     /// An IMU sample over `dt`.
     pub fn imu(&mut self, gyro: &Vector3<f64>, accel: &Vector3<f64>, dt: f64) {
         self.rates = *gyro;
-        let predicted = self.euler + euler_rates_matrix(&self.euler) * gyro * dt;
-        let (s, c) = self.euler[2].sin_cos();
-        // Undo the yaw: R3(psi)^T (f_x, f_y).
-        let fx = c * accel[0] - s * accel[1];
-        let fy = s * accel[0] + c * accel[1];
-        let fz = accel[2];
+        let predicted = self.euler + euler_zyx_rates_matrix(&self.euler) * gyro * dt;
+        let (fx, fy, fz) = (accel[0], accel[1], accel[2]);
         let a = self.tau_s / (self.tau_s + dt);
         if accel.norm() > 1e-3 {
-            let theta = (-fx).atan2(fz);
-            let phi = fy.atan2((fx * fx + fz * fz).sqrt());
+            let phi = fy.atan2(fz);
+            let theta = (-fx).atan2((fy * fy + fz * fz).sqrt());
             self.euler[0] = a * predicted[0] + (1.0 - a) * phi;
             self.euler[1] = a * predicted[1] + (1.0 - a) * theta;
         } else {
@@ -88,16 +85,17 @@ impl Complementary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use vehicle::rotation::attitude_matrix;
+    use vehicle::rotation::zyx_matrix;
 
-    /// The specific force of a vehicle at attitude `e` whose thrust makes acceleration
-    /// `acc_g` (ground frame): D (acc + g e3).
+    /// The specific force of a vehicle at attitude `e` (Z-Y-X) whose thrust makes
+    /// acceleration `acc_g` (ground frame): R^T (acc + g e3).
     fn specific(e: &Vector3<f64>, acc_g: &Vector3<f64>) -> Vector3<f64> {
-        attitude_matrix(e) * (acc_g + Vector3::new(0.0, 0.0, 9.81))
+        zyx_matrix(e).transpose() * (acc_g + Vector3::new(0.0, 0.0, 9.81))
     }
 
     #[test]
     fn at_rest_it_finds_the_tilt_and_holds_it() {
+        // Two angles and a yaw: the Z-Y-X angles themselves (1-2-3 would differ here).
         let truth = Vector3::new(0.12, -0.08, 0.4);
         let mut f = Complementary::new(0.5, Vector3::zeros(), 1.0);
         let fb = specific(&truth, &Vector3::zeros());

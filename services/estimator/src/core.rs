@@ -124,7 +124,7 @@ impl EstimatorCore {
                 Kind::Complementary(ComplementaryKind {
                     f: crate::complementary::Complementary::new(
                         sc.complementary_tau_s,
-                        vehicle::Vector3::new(x0[3], x0[4], x0[5]),
+                        vehicle::rotation::zyx_of_123(&vehicle::Vector3::new(x0[3], x0[4], x0[5])),
                         x0[2],
                     ),
                     last_t: None,
@@ -321,7 +321,9 @@ impl ComplementaryKind {
                 f.range(r.header.sim_time_ns, (r.valid == 1).then_some(r.distance_m));
             }
         }
-        let e = f.euler;
+        // The filter's Z-Y-X angles as the wire's rotation and 1-2-3 angles.
+        let q = vehicle::rotation::quat_from_euler_zyx(&f.euler);
+        let e = vehicle::rotation::euler_from_quat(&q);
         let free = f64::MAX;
         Some(Output {
             state: EstimatedState {
@@ -329,7 +331,7 @@ impl ComplementaryKind {
                     0.0, 0.0, f.z, e[0], e[1], e[2], 0.0, 0.0, f.vz, f.rates[0], f.rates[1],
                     f.rates[2],
                 ],
-                quat_gb: vehicle::rotation::quat_to_array(&vehicle::rotation::quat_from_euler(&e)),
+                quat_gb: vehicle::rotation::quat_to_array(&q),
                 variance: [
                     free, free, 0.0, 0.0, 0.0, 0.0, free, free, 0.0, 0.0, 0.0, 0.0,
                 ],

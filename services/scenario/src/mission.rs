@@ -8,7 +8,9 @@ pub struct MissionItem {
     pub t_ns: u64,
     /// Commanded position (m).
     pub position_m: [f64; 3],
-    /// Commanded Euler angles 1-2-3 (rad).
+    /// Commanded attitude (rad): the stack's Euler 1-2-3, or a quad-plus's Z-Y-X (seed 003's
+    /// (1): the roll, pitch and yaw its PIDs take), as the file writes them;
+    /// [`crate::VehicleConfig::wire_euler`] gives the wire's 1-2-3.
     pub euler_rad: [f64; 3],
     /// Seed 003's square signal for identification (a `quad-plus`): the amplitude (N m) of
     /// a roll torque of 1 s period added to the controller's, `+` for the first half period

@@ -6,6 +6,7 @@ use crate::check::Checker;
 use serde::Deserialize;
 use vehicle::quad_plus::QuadPlusParams;
 use vehicle::quad_plus::pid::{Design, PidGains, place};
+use vehicle::quad_plus::tune::{Axis, Margins, margins, tune};
 
 /// `[vehicle] kind = "quad-plus"`: the "+" quadcopter of seed 003.
 #[derive(Debug, Deserialize)]
@@ -43,6 +44,10 @@ pub struct PidControl {
     pub axes: [PidGains; 4],
     /// The control period (ns): 10 ms (the paper's Task2) or 1 ms.
     pub period_ns: u64,
+    /// How the gains were found.
+    pub design: PidDesign,
+    /// Each loop's margins (roll, pitch, yaw, altitude), whatever the design.
+    pub margins: [Margins; 4],
 }
 
 /// The validated `quad-plus`.
@@ -54,9 +59,26 @@ pub struct QuadPlusConfig {
     pub control: PidControl,
 }
 
+/// How the PIDs' gains are found: `[controller] design`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PidDesign {
+    /// Seed 003's Tune function: a loop-shaping design for a target phase margin on each
+    /// axis's linear model with the motor lag, the sampling and the derivative filter
+    /// (`vehicle::quad_plus::tune`).
+    Tune,
+    /// Pole placement of a pair (`attitude-omega-radps`, `slow-omega-radps`, `damping`)
+    /// and the real poles the lag and the filter fix (`vehicle::quad_plus::pid::place`).
+    Poles,
+}
+
 /// The quad-plus keys of `[controller]`.
 #[derive(Debug, Default)]
 pub struct RawPidController {
+    /// See [`PidDesign`]. Default `tune`.
+    pub design: Option<PidDesign>,
+    /// The tune's target phase margin (degrees). Default 60.
+    pub phase_margin_deg: Option<f64>,
     /// Natural frequency of the attitude loops' dominant pair (rad/s). Default 6.
     pub attitude_omega_radps: Option<f64>,
     /// Natural frequency of the yaw and altitude loops' pair (rad/s). Default 3.
@@ -114,6 +136,43 @@ pub(crate) fn validate(
     if hover >= params.speed_max_radps() {
         return Err(c.fail("vehicle.thrust-constant", format!("the hover speed sqrt(m g / 4 k) = {hover:.1} rad/s is not below the full-throttle speed {:.1} rad/s: the vehicle cannot hover", params.speed_max_radps())));
     }
+    let design = ctl.design.unwrap_or(PidDesign::Tune);
+    let pm = ctl.phase_margin_deg.unwrap_or(60.0);
+    c.within("controller.phase-margin-deg", &[pm], 20.0, 80.0)?;
+    let foreign: Vec<&str> = match design {
+        PidDesign::Tune => [
+            ("attitude-omega-radps", ctl.attitude_omega_radps.is_some()),
+            ("slow-omega-radps", ctl.slow_omega_radps.is_some()),
+            ("damping", ctl.damping.is_some()),
+        ]
+        .iter()
+        .filter(|k| k.1)
+        .map(|k| k.0)
+        .collect(),
+        PidDesign::Poles => [("phase-margin-deg", ctl.phase_margin_deg.is_some())]
+            .iter()
+            .filter(|k| k.1)
+            .map(|k| k.0)
+            .collect(),
+    };
+    if let Some(k) = foreign.first() {
+        return Err(c.fail(
+            &format!("controller.{k}"),
+            format!(
+                "is a key of design = \"{}\", not of this design = \"{}\"",
+                if design == PidDesign::Tune {
+                    "poles"
+                } else {
+                    "tune"
+                },
+                if design == PidDesign::Tune {
+                    "tune"
+                } else {
+                    "poles"
+                }
+            ),
+        ));
+    }
     let w_att = ctl.attitude_omega_radps.unwrap_or(6.0);
     let w_slow = ctl.slow_omega_radps.unwrap_or(3.0);
     let zeta = ctl.damping.unwrap_or(0.7);
@@ -135,22 +194,40 @@ pub(crate) fn validate(
     let tau_rp = p.arm_m * (f_max - p.weight_n() / 4.0);
     let tau_y = 2.0 * p.b / p.k * (f_max - p.weight_n() / 4.0);
     let t = p.motor_time_constant_s;
+    let period_s = 1.0 / f64::from(rate);
     let axis = |key: &str,
                 j: f64,
                 cc: f64,
                 w: f64,
                 lim: [f64; 2]|
      -> Result<PidGains, ScenarioError> {
-        let d = Design { omega: w, zeta };
-        let g = place(j, cc, t, n, &d).ok_or_else(|| c.fail(key, format!("no PID places a pair at {w} rad/s (damping {zeta}) on this axis with a {t} s motor lag and N = {n}: ask for a slower one")))?;
+        let (kp, ki, kd, b) = match design {
+            PidDesign::Poles => {
+                let d = Design { omega: w, zeta };
+                let g = place(j, cc, t, n, &d).ok_or_else(|| c.fail(key, format!("no PID places a pair at {w} rad/s (damping {zeta}) on this axis with a {t} s motor lag and N = {n}: ask for a slower one")))?;
+                (g.kp, g.ki, g.kd, 1.0)
+            }
+            PidDesign::Tune => {
+                let a = Axis {
+                    j,
+                    c: cc,
+                    t_m: t,
+                    period_s,
+                    n,
+                };
+                let g = tune(&a, pm).ok_or_else(|| c.fail("controller.phase-margin-deg", format!("no PID gives a {pm} degree phase margin with a settling step on this axis (J = {j}, a {t} s motor lag, N = {n}, {rate} Hz): ask for a smaller one")))?;
+                (g.kp, g.ki, g.kd, g.b)
+            }
+        };
         // Anti-windup tracking time sqrt(T_i T_d) = sqrt(kd / ki) (Astrom and Hagglund).
         Ok(PidGains {
-            kp: g.kp,
-            ki: g.ki,
-            kd: g.kd,
+            kp,
+            ki,
+            kd,
+            b,
             n,
             limits: lim,
-            kt: (g.ki / g.kd.max(1e-12)).sqrt(),
+            kt: (ki / kd.max(1e-12)).sqrt(),
         })
     };
     let axes = [
@@ -183,11 +260,29 @@ pub(crate) fn validate(
             [-p.weight_n(), 4.0 * f_max - p.weight_n()],
         )?,
     ];
+    let models = [
+        (p.inertia_kgm2[0], 0.0),
+        (p.inertia_kgm2[1], 0.0),
+        (p.inertia_kgm2[2], 0.0),
+        (p.mass_kg, p.k_d),
+    ];
+    let margins = std::array::from_fn(|k| {
+        let a = Axis {
+            j: models[k].0,
+            c: models[k].1,
+            t_m: t,
+            period_s,
+            n,
+        };
+        margins(&a, &axes[k])
+    });
     Ok(QuadPlusConfig {
         params,
         control: PidControl {
             axes,
             period_ns: 1_000_000_000 / u64::from(rate),
+            design,
+            margins,
         },
     })
 }

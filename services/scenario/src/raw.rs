@@ -610,8 +610,14 @@ pub struct RawController {
     pub delay_compensation_s: Option<f64>,
     /// `quad-x`: the torque estimate of (63), `"model"` (default) or `"esc"`.
     pub torque_estimate: Option<crate::quad_x::TorqueEstimate>,
-    /// `quad-plus`: natural frequency of the roll and pitch loops' placed pair (rad/s).
-    /// Default 6.
+    /// `quad-plus`: how the PIDs' gains are found: `"tune"` (default; seed 003's Tune
+    /// function: a loop-shaping design for a phase margin) or `"poles"` (pole placement).
+    pub design: Option<crate::quad_plus::PidDesign>,
+    /// `quad-plus`, design `"tune"`: the target phase margin of every loop (degrees).
+    /// Default 60 (the Tune function's).
+    pub phase_margin_deg: Option<f64>,
+    /// `quad-plus`, design `"poles"`: natural frequency of the roll and pitch loops' placed
+    /// pair (rad/s). Default 6.
     pub attitude_omega_radps: Option<f64>,
     /// `quad-plus`: of the yaw and altitude loops (rad/s). Default 3.
     pub slow_omega_radps: Option<f64>,
@@ -644,6 +650,8 @@ pub(crate) fn controller_keys(
         ("torque-estimate", c.torque_estimate.is_some()),
     ];
     let plus = [
+        ("design", c.design.is_some()),
+        ("phase-margin-deg", c.phase_margin_deg.is_some()),
         ("attitude-omega-radps", c.attitude_omega_radps.is_some()),
         ("slow-omega-radps", c.slow_omega_radps.is_some()),
         ("damping", c.damping.is_some()),

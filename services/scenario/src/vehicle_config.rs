@@ -51,6 +51,18 @@ pub enum VehicleConfig {
 }
 
 impl VehicleConfig {
+    /// The wire's Euler 1-2-3 of a mission item's attitude: a quad-plus's items are on seed
+    /// 003's Z-Y-X angles (its (1)), every other kind's on the stack's 1-2-3.
+    pub fn wire_euler(&self, euler: [f64; 3]) -> [f64; 3] {
+        match self {
+            Self::QuadPlus(_) => {
+                let e = vehicle::rotation::euler_123_of_zyx(&vehicle::Vector3::from(euler));
+                [e[0], e[1], e[2]]
+            }
+            _ => euler,
+        }
+    }
+
     /// The kind.
     pub const fn kind(&self) -> VehicleKind {
         match self {

@@ -77,6 +77,8 @@ pub(super) fn vehicle(
             foreign(&mixer_x_keys, "mixer", "quad-plus")?;
             foreign(&mixer_rotor_keys, "mixer", "quad-plus")?;
             let ctl = crate::quad_plus::RawPidController {
+                design: ctl.design,
+                phase_margin_deg: ctl.phase_margin_deg,
                 attitude_omega_radps: ctl.attitude_omega_radps,
                 slow_omega_radps: ctl.slow_omega_radps,
                 damping: ctl.damping,

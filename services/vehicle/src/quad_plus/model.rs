@@ -14,9 +14,13 @@
 //!   push the body about -z, of 2 and 4 about +z. (5)'s (-1)^(i+1) gives the opposite signs
 //!   for the same motors; (6) is used.
 //! - The rotation matrix (1) is garbled (its (1,3), (2,2), (2,3) entries): the body-to-ground
-//!   matrix of roll, pitch, yaw about x, y, z is R = R_z(psi) R_y(theta) R_x(phi), the
-//!   transpose of the stack's D^{b/g} (ipc-types conventions); (14), the Euler rates, is the
-//!   stack's `euler_rates_matrix`. The plant integrates the quaternion instead.
+//!   matrix of roll, pitch, yaw about x, y, z is R = R_z(psi) R_y(theta) R_x(phi), Z-Y-X
+//!   (`rotation::zyx_matrix`). That is not the stack's 1-2-3 (whose R = (D^{b/g})^T =
+//!   R_x(phi) R_y(theta) R_z(psi)): the two differ whenever two angles are non-zero, so the
+//!   "+" quad's references, PIDs, complementary filter and step figures are on the Z-Y-X
+//!   angles ([`super::paper_angles`]), converted at its edges from the wire's 1-2-3. (14),
+//!   the Z-Y-X rates, is `rotation::euler_zyx_rates_matrix`. The plant integrates the
+//!   quaternion.
 //! - Linear friction (4) acts in the ground frame, F_D = -k_d v.
 
 use super::params::QuadPlusParams;

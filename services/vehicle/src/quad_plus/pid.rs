@@ -14,6 +14,9 @@ pub struct PidGains {
     pub ki: f64,
     /// Derivative gain (s).
     pub kd: f64,
+    /// Setpoint weight b of the proportional term (a 2-DOF PID): kp (b r - y). 1 is the
+    /// classic PID; the loop's margins do not depend on it.
+    pub b: f64,
     /// Derivative filter coefficient N (rad/s): D(s) = kd N s / (s + N).
     pub n: f64,
     /// Output limits [min, max].
@@ -49,13 +52,20 @@ impl Pid {
     pub fn step(&mut self, r: f64, y: f64, ff: f64, dt: f64) -> f64 {
         let g = &self.gains;
         let e = r - y;
+        // The first step starts as if the loop had long held its first reference: the
+        // integral carries the proportional term's setpoint share kp (1 - b) r that it would
+        // have built (without it a weight b < 1 would sag an altitude loop held at 1 m by
+        // kp (1 - b) 1 m until the integral caught up).
+        if self.last_y.is_none() {
+            self.integral += g.kp * (1.0 - g.b) * r;
+        }
         // Derivative of -y, filtered (backward Euler): no kick on a reference step.
         if let Some(last) = self.last_y {
             let tf = 1.0 / g.n;
             self.derivative = (tf * self.derivative - g.kd * (y - last)) / (tf + dt);
         }
         self.last_y = Some(y);
-        let v = g.kp * e + self.integral + self.derivative + ff;
+        let v = g.kp * (g.b * r - y) + self.integral + self.derivative + ff;
         let u = v.clamp(g.limits[0], g.limits[1]);
         self.integral += (g.ki * e + g.kt * (u - v)) * dt;
         u
@@ -64,7 +74,7 @@ impl Pid {
     /// Bumpless hand-over: the integral set so that, at reference `r` and measurement `y`,
     /// the output is `u` (the output of the mode handing over).
     pub fn handover(&mut self, u: f64, r: f64, y: f64, ff: f64) {
-        self.integral = u - self.gains.kp * (r - y) - self.derivative - ff;
+        self.integral = u - self.gains.kp * (self.gains.b * r - y) - self.derivative - ff;
         self.last_y = Some(y);
     }
 
@@ -242,6 +252,8 @@ pub fn linear_step(
     let dt = 1e-3;
     let every = (period_s / dt).round().max(1.0) as usize;
     let mut pid = Pid::new(*g);
+    // The loop at rest on a zero reference before the step.
+    pid.step(0.0, 0.0, 0.0, period_s);
     let (mut y, mut v, mut tau, mut u) = (0.0, 0.0, 0.0, 0.0);
     let mut out = Vec::new();
     for k in 0..(seconds / dt).round() as usize {
@@ -319,6 +331,7 @@ mod tests {
             kp: g.kp,
             ki: g.ki,
             kd: g.kd,
+            b: 1.0,
             n: 100.0,
             limits: [-2.0, 2.0],
             kt: 20.0,
@@ -339,6 +352,7 @@ mod tests {
                 kp: pl.kp,
                 ki: pl.ki,
                 kd: pl.kd,
+                b: 1.0,
                 n: 100.0,
                 limits: [-1e9, 1e9],
                 kt: 0.0,
@@ -442,6 +456,25 @@ mod tests {
         // integral throws it far beyond.
         assert!(with < 0.1745 * 1.25, "with anti-windup: {with}");
         assert!(without > 0.1745 * 1.5, "without: {without}");
+    }
+
+    /// A setpoint weight b shapes a reference's change, not where the loop starts: at its
+    /// first step on r = y the output is the feed-forward (an altitude loop held at 1 m does
+    /// not sag), and a step of the reference then moves the output by kp b, not kp.
+    #[test]
+    fn a_weighted_loop_starts_at_its_operating_point() {
+        let mut pid = Pid::new(PidGains {
+            b: 0.5,
+            limits: [-1e3, 1e3],
+            ..gains()
+        });
+        let u0 = pid.step(1.0, 1.0, 13.7, 0.01);
+        assert!((u0 - 13.7).abs() < 1e-12, "{u0}");
+        let u1 = pid.step(1.0, 1.0, 13.7, 0.01);
+        let u2 = pid.step(2.0, 1.0, 13.7, 0.01);
+        assert!((u1 - 13.7).abs() < 1e-12, "{u1}");
+        let g = gains();
+        assert!((u2 - u1 - 0.5 * g.kp).abs() < 1e-12, "{u1} -> {u2}");
     }
 
     #[test]
