@@ -457,7 +457,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("paper-a-deadline", "9e2c4bc5e38a8c59"),
     ("paper-a-mocap-dropout", "33aaebf539cfa5fd"),
     ("paper-a-sensors", "05f64158188249be"),
-    ("paper-a", "2404ad165b81006e"),
+    ("paper-a", "6d62a94c849ac07f"),
     ("paper-b-limited", "57f61502478f3d93"),
     ("paper-b", "f143bfa7d80fbb59"),
     ("bench-lockstep", "398e7a5ff955ab74"),

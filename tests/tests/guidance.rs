@@ -54,12 +54,62 @@ fn paper_a_reaches_the_wayset_inside_the_actuator_limits() {
     let (p50, p90, p99, max) = (num(s, "p50"), num(s, "p90"), num(s, "p99"), num(s, "max"));
     assert!(0.0 < p50 && p50 <= p90 && p90 <= p99 && p99 <= max, "{s}");
     assert!(count(g, "iterations_p50") <= count(g, "iterations_max"));
-    // The plans' rotor sets leave `spin-margin` (5 %) of omega_max free: 716.3 rad/s.
+    // The paper's (27) exactly (`spin-margin = 0`): the plans' rotor sets stay within
+    // omega_max, the bound inactive (the peak 582 rad/s).
     assert!(
-        num(g, "max_predicted_spin_radps") <= 0.95 * 754.0 * (1.0 + 1e-6),
+        num(g, "max_predicted_spin_radps") <= 754.0 * (1.0 + 1e-6),
         "{g}"
     );
     assert_eq!(j["services"]["guidance"]["exit"], "ok", "{j}");
+}
+
+/// Seed 000 integrates with Euler at 1 ms; the plant's RK4 is kept and `[plant] integrator =
+/// "euler"` reproduces the paper's numerics: scenario A flown so is another flight (another
+/// digest) that reaches the wayset 6 ms sooner (4.478 s against 4.484 s), its truth within
+/// a millimetre of RK4's at every common tick.
+#[test]
+fn scenario_a_on_euler_is_within_a_millimetre_of_rk4() {
+    let rk4 = e2e::flight("paper-a.toml", &[]);
+    let euler = e2e::flight("paper-a.toml", &["--set", "plant.integrator=\"euler\""]);
+    let (a, b) = (rk4.json(), euler.json());
+    assert_eq!(b["expectations_met"], true, "{b}");
+    assert_ne!(e2e::digest(&a), e2e::digest(&b));
+    let (ta, tb) = (num(&a, "time_to_wayset_s"), num(&b, "time_to_wayset_s"));
+    assert!((ta - tb).abs() < 0.02, "RK4 {ta} s, Euler {tb} s");
+    let pos = |f: &e2e::Flight| -> Vec<[f64; 3]> {
+        e2e::recorded(&f.mcap(), "/plant/truth")
+            .iter()
+            .map(|m| std::array::from_fn(|k| m["pos_g_m"][k].as_f64().expect("a number")))
+            .collect()
+    };
+    let (pa, pb) = (pos(&rk4), pos(&euler));
+    let worst = pa
+        .iter()
+        .zip(&pb)
+        .map(|(x, y)| (0..3).map(|k| (x[k] - y[k]).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "scenario A: wayset RK4 {ta:.3} s, Euler {tb:.3} s; largest position difference {:.3} mm",
+        worst * 1e3
+    );
+    assert!(worst > 0.0 && worst < 1e-3, "{worst}");
+}
+
+/// The paper's finding: without the guidance (scenario B, the step to the wayset flown by
+/// the PD law alone, its demands unconstrained) the wayset is reached much faster than with
+/// it (scenario A, which keeps the allocation feasible): 0.464 s against 4.484 s here, B in
+/// less than a fifth of A's time.
+#[test]
+fn scenario_b_reaches_the_wayset_much_faster_than_a() {
+    let (a, b) = (
+        e2e::flown("paper-a.toml", &[]),
+        e2e::flown("paper-b.toml", &[]),
+    );
+    let (ta, tb) = (num(&a, "time_to_wayset_s"), num(&b, "time_to_wayset_s"));
+    eprintln!("wayset: A at {ta:.3} s, B at {tb:.3} s");
+    assert!(tb > 0.0 && tb < ta / 5.0, "A {ta} s, B {tb} s");
+    // And B's speed is what the rotors cannot give: its demand is almost 3 omega_max.
+    assert!(num(&b, "max_spin_demand_radps") > 2.5 * 754.0, "{b}");
 }
 
 #[test]

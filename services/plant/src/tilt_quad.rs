@@ -47,6 +47,7 @@ pub struct TiltQuadPlant {
     faults: PlantFaults,
     stuck: [Option<RotorState>; 4],
     ground: Ground,
+    integrator: scenario::Integrator,
 }
 
 impl TiltQuadPlant {
@@ -73,6 +74,7 @@ impl TiltQuadPlant {
             ),
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
+            integrator: sc.plant.integrator,
             ground: Ground::default(),
         }
     }
@@ -139,8 +141,8 @@ impl TiltQuadPlant {
     }
 
     /// Advances from tick `t_ns` to the next: the actuators follow the command (clamped to
-    /// their bounds when enforced), the rotor faults act, the perturbations push, RK4 moves
-    /// the body. Returns the mask of clamped actuator values.
+    /// their bounds when enforced), the rotor faults act, the perturbations push, RK4 (or
+    /// `[plant] integrator = "euler"`) moves the body. Returns the mask of clamped actuator values.
     pub fn advance(&mut self, t_ns: u64) -> u32 {
         let dt = TICK_NS as f64 * 1e-9;
         self.mask = self.model.apply(&self.command, dt);
@@ -159,12 +161,17 @@ impl TiltQuadPlant {
         // The ground-frame force in body axes, at the attitude of the step's start (the
         // wrench is held over the step like the rotors').
         self.external_b = self.body.quat_gb.inverse() * f_ext_g;
-        self.body = self.body.rk4_step(
-            &self.params.inertial(),
-            &(self.force + self.external_b),
-            &(self.torque + tau_ext_b),
-            dt,
-        );
+        let (force, torque) = (self.force + self.external_b, self.torque + tau_ext_b);
+        self.body = match self.integrator {
+            scenario::Integrator::Rk4 => {
+                self.body
+                    .rk4_step(&self.params.inertial(), &force, &torque, dt)
+            }
+            scenario::Integrator::Euler => {
+                self.body
+                    .euler_step(&self.params.inertial(), &force, &torque, dt)
+            }
+        };
         self.ground.after_step(&mut self.body);
         self.mask
     }

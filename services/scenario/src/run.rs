@@ -39,6 +39,20 @@ pub struct PlantConfig {
     /// (us, below 1000): the timer's wakeup latency no longer delays the tick, at the cost
     /// of that much CPU per tick. Default 0 (sleep to the deadline).
     pub deadline_spin_us: u64,
+    /// How the rigid body is integrated over each 1 ms tick. Default RK4.
+    pub integrator: Integrator,
+}
+
+/// `[plant] integrator`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Classic fourth-order Runge-Kutta (the default).
+    #[default]
+    Rk4,
+    /// Explicit (forward) Euler: seed 000's own numerics ("integrated with Euler at 1 ms"),
+    /// to reproduce them; a tilt-quad only.
+    Euler,
 }
 
 /// `[realtime.<service>]`: where and how a service runs in realtime mode.

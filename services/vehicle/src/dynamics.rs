@@ -151,6 +151,30 @@ impl RigidBody {
         }
     }
 
+    /// One explicit (forward) Euler step of length `h` with the body wrench held constant:
+    /// x + h f(x), the quaternion then normalised. First order; seed 000's own numerics.
+    pub fn euler_step(
+        &self,
+        p: &Inertial,
+        force_b: &Vector3<f64>,
+        torque_b: &Vector3<f64>,
+        h: f64,
+    ) -> Self {
+        let s0 = Raw {
+            pos: self.pos_g,
+            vel: self.vel_g,
+            quat: *self.quat_gb.quaternion(),
+            omega: self.omega_b,
+        };
+        let s1 = s0.add(&derivative(p, &s0, force_b, torque_b), h);
+        Self {
+            pos_g: s1.pos,
+            vel_g: s1.vel,
+            quat_gb: UnitQuaternion::from_quaternion(s1.quat),
+            omega_b: s1.omega,
+        }
+    }
+
     /// Rotational kinetic energy omega^T J omega / 2 (J).
     pub fn rotational_energy(&self, p: &Inertial) -> f64 {
         0.5 * self.omega_b.dot(&inertia(p).component_mul(&self.omega_b))
@@ -361,6 +385,52 @@ mod tests {
     }
 
     /// Free fall: the closed-form z(t) = z0 - g t^2 / 2, which RK4 integrates exactly.
+    /// Forward Euler by hand: from rest under a constant acceleration a, after N steps of h
+    /// the speed is N h a (exact) and the position h^2 a N (N - 1) / 2 (the sum of the
+    /// speeds at the steps' starts), a t h / 2 short of the exact a t^2 / 2. On a tumbling
+    /// body its error is first order: halving h halves it (RK4 as the reference).
+    #[test]
+    fn the_euler_step_is_forward_euler() {
+        let v = VehicleParams::paper();
+        let p = v.inertial();
+        let up = Vector3::new(0.0, 0.0, 30.0);
+        let a = up[2] / p.mass_kg - p.gravity_mps2;
+        let mut s =
+            RigidBody::from_x(&[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let n = 500;
+        for _ in 0..n {
+            s = s.euler_step(&p, &up, &Vector3::zeros(), H);
+        }
+        let nf = f64::from(n);
+        assert!((s.vel_g[2] - nf * H * a).abs() < 1e-12, "{}", s.vel_g);
+        let want = 1.0 + H * H * a * nf * (nf - 1.0) / 2.0;
+        assert!(
+            (s.pos_g[2] - want).abs() < 1e-12,
+            "{} vs {want}",
+            s.pos_g[2]
+        );
+        let tumble = |h: f64, euler: bool| {
+            let mut s =
+                RigidBody::from_x(&[0.0, 0.0, 1.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 1.0, -2.0, 3.0]);
+            let t = Vector3::new(0.01, 0.02, -0.01);
+            for _ in 0..(0.5 / h).round() as usize {
+                s = if euler {
+                    s.euler_step(&p, &up, &t, h)
+                } else {
+                    s.rk4_step(&p, &up, &t, h)
+                };
+            }
+            s
+        };
+        let exact = tumble(1e-4, false);
+        let err = |h: f64| {
+            let s = tumble(h, true);
+            (s.omega_b - exact.omega_b).norm() + (s.pos_g - exact.pos_g).norm()
+        };
+        let ratio = err(2e-3) / err(1e-3);
+        assert!((ratio - 2.0).abs() < 0.1, "error ratio {ratio}");
+    }
+
     #[test]
     fn free_fall_matches_the_closed_form() {
         let v = VehicleParams::paper();

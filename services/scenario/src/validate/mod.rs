@@ -197,7 +197,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         hold_ns,
         time_limit_ns,
         mission: mission(&c, &r.mission)?,
-        plant: plant(&c, r.plant)?,
+        plant: plant(&c, r.plant, vehicle.kind())?,
         estimator: r.estimator.mode,
         complementary_tau_s: {
             let tau = r.estimator.complementary_time_constant_s.unwrap_or(0.5);

@@ -8,7 +8,11 @@ use crate::{PlantConfig, RealtimeSetting, ScenarioError, ServiceId};
 use ::vehicle::tilt_quad::Gains;
 use std::collections::BTreeMap;
 
-pub(super) fn plant(c: &Checker, p: PlantConfig) -> Result<PlantConfig, ScenarioError> {
+pub(super) fn plant(
+    c: &Checker,
+    p: PlantConfig,
+    kind: crate::VehicleKind,
+) -> Result<PlantConfig, ScenarioError> {
     if let Some(t) = p.spin_time_constant_s {
         c.positive("plant.spin-time-constant-s", &[t], 10.0)?;
     }
@@ -20,6 +24,15 @@ pub(super) fn plant(c: &Checker, p: PlantConfig) -> Result<PlantConfig, Scenario
     }
     if let Some(t) = p.tilt_rate_max_radps {
         c.positive("plant.tilt-rate-max-radps", &[t], 1e4)?;
+    }
+    if p.integrator == crate::Integrator::Euler && kind != crate::VehicleKind::TiltQuad {
+        return Err(c.fail(
+            "plant.integrator",
+            format!(
+                "\"euler\" reproduces seed 000's numerics and is for a tilt-quad; a {} integrates with \"rk4\"",
+                kind.name()
+            ),
+        ));
     }
     Ok(p)
 }
