@@ -493,6 +493,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-roll-step", "59d9717d1b56d397"),
     ("quad-plus-pitch-step", "7071a28987893a50"),
     ("quad-plus-yaw-step", "0388962c3047c158"),
+    ("quad-plus-combined", "15fc150a9731ebd2"),
     ("quad-plus-roll-step-perturbed", "87b01c3d5db9a434"),
     ("quad-plus-hover-complementary", "2ccc6a51d9b89727"),
     ("quad-plus-link-loss", "1d1b8c1b03bb2290"),

@@ -89,25 +89,10 @@ fn each_axis_is_tuned_for_a_sixty_degree_phase_margin() {
 #[test]
 fn a_combined_reference_is_flown_on_the_papers_angles() {
     let want = [0.2, 0.15, 0.5];
-    let mcap = e2e::flight(
-        "quad-plus-roll-step.toml",
-        &[
-            "--set",
-            "mission[1].euler-rad=[0.2, 0.15, 0.5]",
-            "--set",
-            "end.time-limit-s=9.0",
-        ],
-    )
-    .mcap();
+    let mcap = e2e::flight("quad-plus-combined.toml", &[]).mcap();
     let truth = recorded(&mcap, "/plant/truth");
     let last = truth.last().expect("a truth");
-    let q: Vec<f64> = last["quat_gb"]
-        .as_array()
-        .expect("a quaternion")
-        .iter()
-        .map(|v| v.as_f64().expect("a number"))
-        .collect();
-    let zyx = vehicle::quad_plus::paper_angles(&[q[0], q[1], q[2], q[3]]);
+    let zyx = vehicle::quad_plus::paper_angles(&quat(last));
     let e123: Vec<f64> = (0..3)
         .map(|k| last["euler_rad"][k].as_f64().expect("a number"))
         .collect();
@@ -119,6 +104,51 @@ fn a_combined_reference_is_flown_on_the_papers_angles() {
         .map(|k| (e123[k] - want[k]).abs())
         .fold(0.0, f64::max);
     assert!(apart > 0.05, "{e123:?}");
+}
+
+fn quat(m: &serde_json::Value) -> [f64; 4] {
+    std::array::from_fn(|k| m["quat_gb"][k].as_f64().expect("a number"))
+}
+
+/// Seed 003's two models, flown: the roll step and the combined manoeuvre on the
+/// Newton-Euler plant (a quaternion) and on the Euler-Lagrange one (the Z-Y-X angles, M =
+/// W^T I W, C of its Christoffel symbols) are the same flight to the integrators'
+/// tolerance: at every tick the positions within 1e-9 m and the attitudes within 1e-9 rad
+/// (7.6e-14 m and 4.3e-15 rad on the roll step, 7.2e-13 m and 1.5e-14 rad on the combined
+/// one), though not bit for bit (other digests).
+#[test]
+fn both_models_fly_the_same_steps() {
+    for file in ["quad-plus-roll-step.toml", "quad-plus-combined.toml"] {
+        let ne = e2e::flight(file, &[]);
+        let el = e2e::flight(file, &["--set", "vehicle.model=\"euler-lagrange\""]);
+        assert_eq!(el.json()["expectations_met"], true, "{}", el.json());
+        assert_ne!(e2e::digest(&ne.json()), e2e::digest(&el.json()), "{file}");
+        let (a, b) = (
+            recorded(&ne.mcap(), "/plant/truth"),
+            recorded(&el.mcap(), "/plant/truth"),
+        );
+        assert_eq!(a.len(), b.len(), "{file}");
+        let (mut pos, mut att) = (0.0f64, 0.0f64);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(sim_ns(x), sim_ns(y));
+            let d: f64 = (0..3)
+                .map(|k| {
+                    let f = |m: &serde_json::Value| m["pos_g_m"][k].as_f64().expect("a number");
+                    (f(x) - f(y)).powi(2)
+                })
+                .sum();
+            pos = pos.max(d.sqrt());
+            let (qa, qb) = (
+                vehicle::rotation::quat_from_array(quat(x)),
+                vehicle::rotation::quat_from_array(quat(y)),
+            );
+            att = att.max(qa.angle_to(&qb));
+        }
+        eprintln!(
+            "{file}: Newton-Euler against Euler-Lagrange: largest position difference {pos:.3e} m, attitude {att:.3e} rad"
+        );
+        assert!(pos < 1e-9 && att < 1e-9, "{file}: {pos} m, {att} rad");
+    }
 }
 
 #[test]

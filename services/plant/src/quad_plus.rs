@@ -6,10 +6,12 @@ use crate::sensors::Sensors;
 use crate::world::{Ground, PlantFaults, TickOutputs};
 use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
 use scenario::Scenario;
+use scenario::quad_plus::PlantModel;
 use scenario::quad_plus::QuadPlusConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
 use vehicle::quad_plus::QuadPlusParams;
+use vehicle::quad_plus::lagrange::LagrangeState;
 use vehicle::quad_plus::model::{QuadPlusState, wrench_of_speeds};
 use vehicle::rotation::{euler_from_quat, quat_to_array};
 
@@ -27,6 +29,9 @@ pub struct QuadPlusPlant {
     faults: PlantFaults,
     stuck: [Option<f64>; 4],
     ground: Ground,
+    /// `[vehicle] model = "euler-lagrange"`: the state in those coordinates, which `state`
+    /// mirrors after each step.
+    lagrange: Option<LagrangeState>,
 }
 
 impl QuadPlusPlant {
@@ -34,7 +39,10 @@ impl QuadPlusPlant {
     pub fn new(sc: &Scenario, q: &QuadPlusConfig) -> Self {
         let p = q.params;
         let w = p.hover_speed_radps();
+        let body = RigidBody::from_x(&sc.initial);
         Self {
+            lagrange: (q.model == PlantModel::EulerLagrange)
+                .then(|| LagrangeState::of(&body, [w; 4])),
             params: p,
             state: QuadPlusState {
                 body: RigidBody::from_x(&sc.initial),
@@ -132,8 +140,35 @@ impl QuadPlusPlant {
         }
         let (f_g, tau_b) = self.faults.external_at(t_ns);
         self.external_b = self.state.body.quat_gb.inverse() * f_g;
-        self.state = self.state.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt);
+        match self.lagrange {
+            None => self.state = self.state.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt),
+            Some(mut el) => {
+                // A lost rotor's speed was zeroed on `state` above.
+                el.speed_radps = self.state.speed_radps;
+                let Some(next) = el.rk4_step(&self.params, &cmd, &f_g, &tau_b, dt) else {
+                    // The Z-Y-X angles' gimbal lock: M = W^T I W cannot be inverted.
+                    eprintln!(
+                        "plant: the euler-lagrange model reached theta = {:.4} rad at t = {:.3} s, within {} of cos theta = 0, where its mass matrix W^T I W is singular; fly [vehicle] model = \"newton-euler\" through such attitudes",
+                        el.eta[1],
+                        t_ns as f64 * 1e-9,
+                        vehicle::quad_plus::lagrange::SINGULAR_COS
+                    );
+                    std::process::exit(3);
+                };
+                self.lagrange = Some(next);
+                self.state = QuadPlusState {
+                    body: next.body(),
+                    speed_radps: next.speed_radps,
+                };
+            }
+        }
         self.ground.after_step(&mut self.state.body);
+        if self.ground.flag() != 0
+            && let Some(el) = &mut self.lagrange
+        {
+            // The ground moved the body: the angles' state follows it.
+            *el = LagrangeState::of(&self.state.body, self.state.speed_radps);
+        }
         let mask = self.mask;
         self.mask = 0;
         mask

@@ -31,6 +31,21 @@ pub struct RawQuadPlus {
     pub throttle_map_radps: [f64; 3],
     /// Motor lag (s).
     pub motor_time_constant_s: f64,
+    /// The plant's model of the body. Default `newton-euler`.
+    #[serde(default)]
+    pub model: PlantModel,
+}
+
+/// `[vehicle] model`: which of seed 003's two models the plant flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantModel {
+    /// (1)-(14), (24): Newton-Euler on a quaternion (`vehicle::quad_plus::model`).
+    #[default]
+    NewtonEuler,
+    /// (15)-(23) derived again: Euler-Lagrange on the Z-Y-X angles
+    /// (`vehicle::quad_plus::lagrange`), singular at theta = +-90 degrees.
+    EulerLagrange,
 }
 
 fn default_gravity() -> f64 {
@@ -55,6 +70,8 @@ pub struct PidControl {
 pub struct QuadPlusConfig {
     /// Its parameters.
     pub params: QuadPlusParams,
+    /// The plant's model.
+    pub model: PlantModel,
     /// The controller's options.
     pub control: PidControl,
 }
@@ -278,6 +295,7 @@ pub(crate) fn validate(
     });
     Ok(QuadPlusConfig {
         params,
+        model: v.model,
         control: PidControl {
             axes,
             period_ns: 1_000_000_000 / u64::from(rate),

@@ -3,6 +3,7 @@
 //! (2)-(13), (24) ([`model`]), and the PID control with its pole-placement design ([`pid`]).
 
 pub mod ident;
+pub mod lagrange;
 pub mod model;
 pub mod params;
 pub mod pid;
