@@ -494,12 +494,13 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-pitch-step", "7071a28987893a50"),
     ("quad-plus-yaw-step", "0388962c3047c158"),
     ("quad-plus-combined", "15fc150a9731ebd2"),
+    ("quad-plus-hover-calibrated", "d5faa25b66665dee"),
     ("quad-plus-roll-step-perturbed", "87b01c3d5db9a434"),
-    ("quad-plus-hover-complementary", "2ccc6a51d9b89727"),
+    ("quad-plus-hover-complementary", "a30bda4343afbc75"),
     ("quad-plus-link-loss", "1d1b8c1b03bb2290"),
     ("quad-plus-identify", "45a22240aaf5d497"),
     ("quad-plus-manual", "e5295c6861034d21"),
-    ("quad-plus-accel-complementary", "d3a41fcc7cf963b1"),
+    ("quad-plus-accel-complementary", "f0a83e80679c561c"),
 ];
 
 /// The pinned digest of a shipped lockstep scenario ([`DIGESTS`]).

@@ -381,3 +381,73 @@ fn the_complementary_filter_in_accelerated_flight_lets_the_roll_run_away() {
         "{truth} against {estimate}"
     );
 }
+
+/// Seed 003's calibration on a ground start: on the ground with its motors stopped until the
+/// take-off at 3 s (the truth at z = 0, every throttle 0), the IMU averaged for 2 s; then a
+/// hover 1 m up for 10 s on the complementary filter. Calibrated, it drifts 0.31 m with an
+/// attitude error of 0.28 degree RMS; the same flight without the calibration drifts 7.5 m
+/// with 2.7 degrees (the offsets tilt the estimate, and the vehicle without a position loop
+/// flies the tilt).
+#[test]
+fn a_calibrated_ground_start_hovers_without_the_offsets_drift() {
+    let drift = |j: &serde_json::Value| {
+        let e = &j["envelope"];
+        (0..2)
+            .map(|k| {
+                let f = |s: &str| e[s][k].as_f64().expect("a number").abs();
+                f("min_position_m").max(f("max_position_m"))
+            })
+            .fold(0.0, f64::max)
+    };
+    let rms = |j: &serde_json::Value| {
+        j["estimation_rms"]["attitude_rad"]
+            .as_f64()
+            .expect("an RMS")
+    };
+    let f = e2e::flight("quad-plus-hover-calibrated.toml", &[]);
+    let with = f.json();
+    assert_eq!(with["expectations_met"], true, "{with}");
+    // Without it the file's expectations fail (exit 1): that is the point.
+    let out = e2e::start_output(
+        "quad-plus-hover-calibrated.toml",
+        &run_id("qp-uncalibrated"),
+        &["--set", "estimator.calibration-s=0.0", "--no-record"],
+        Duration::from_secs(120),
+    );
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    let without = out.json();
+    eprintln!(
+        "calibrated: drift {:.2} m, attitude RMS {:.3} deg; not: {:.2} m, {:.3} deg",
+        drift(&with),
+        rms(&with).to_degrees(),
+        drift(&without),
+        rms(&without).to_degrees()
+    );
+    assert!(
+        drift(&with) < 1.0 && rms(&with) < 0.5f64.to_radians(),
+        "{with}"
+    );
+    assert!(
+        drift(&without) > 5.0 && rms(&without) > 2f64.to_radians(),
+        "{without}"
+    );
+    // On the ground, motors stopped, until the take-off.
+    let mcap = f.mcap();
+    for m in recorded(&mcap, "/plant/truth") {
+        if sim_ns(&m) < 3_000_000_000 {
+            assert_eq!(m["pos_g_m"][2].as_f64(), Some(0.0), "{m}");
+        }
+    }
+    for a in recorded(&mcap, "/mixer/actuators") {
+        if sim_ns(&a) < 3_000_000_000 {
+            assert!(
+                a["motor_input"]
+                    .as_array()
+                    .expect("inputs")
+                    .iter()
+                    .all(|u| u.as_f64() == Some(0.0)),
+                "{a}"
+            );
+        }
+    }
+}

@@ -6,7 +6,8 @@
 //! time, hold the last commanded position ([`PlanFollower`], mode NOMINAL, STALE_PLAN,
 //! HOLD); without estimates, the last wrench for the state timeout, then dead reckoning on
 //! the IMU from the last estimate, level, descending (mode DESCENT); before any estimate,
-//! the hover thrust, level.
+//! the hover thrust, level (none on a ground start). A mission item `idle` commands no
+//! thrust: the vehicle on the ground before its take-off.
 
 use crate::dead_reckoning::DeadReckoner;
 use crate::mission::{self, Mission};
@@ -152,6 +153,8 @@ pub struct ControllerCore {
     imu: VecDeque<(u64, [f64; 3], [f64; 3])>,
     /// The dead reckoning, once estimates have stopped.
     reckoner: Option<DeadReckoner>,
+    /// A ground start: no thrust before the first estimate.
+    on_ground: bool,
 }
 
 impl ControllerCore {
@@ -170,6 +173,7 @@ impl ControllerCore {
             state: None,
             imu: VecDeque::new(),
             reckoner: None,
+            on_ground: sc.on_ground,
         }
     }
 
@@ -302,6 +306,9 @@ impl ControllerCore {
             .get(index as usize)
             .filter(|_| mode == control_mode::NOMINAL);
         let (f, tq) = match (item.and_then(|i| i.manual_throttle), &self.law) {
+            // Idle on the ground before the take-off: no thrust, the flight law at rest
+            // (its PIDs start at the take-off item).
+            _ if item.is_some_and(|i| i.idle) => (Vector3::zeros(), Vector3::zeros()),
             // Seed 003's manual mode: the wrench the item's throttles make, which the "+"
             // mixing turns back into those throttles.
             (Some(u), FlightLaw::Pid(law)) => {
@@ -363,9 +370,14 @@ impl ControllerCore {
                     ..Wrench::default()
                 }
             }
-            // Never had an estimate: hover thrust, level, until one comes.
+            // Never had an estimate: hover thrust, level, until one comes (none on the
+            // ground: a ground start's motors stay stopped).
             (_, _, None) => Wrench {
-                force_b_n: self.law.hover_force(),
+                force_b_n: if self.on_ground {
+                    [0.0; 3]
+                } else {
+                    self.law.hover_force()
+                },
                 setpoint_index: u32::MAX,
                 mode: control_mode::HOLD,
                 ..Wrench::default()

@@ -27,6 +27,8 @@ pub struct Complementary {
     pub euler: Vector3<f64>,
     /// Body rates of the last sample (rad/s).
     pub rates: Vector3<f64>,
+    /// The yaw it started at (rad): a calibration at rest restarts from it.
+    pub start_yaw: f64,
     /// Altitude (m) and its rate (m/s).
     pub z: f64,
     /// See `z`.
@@ -40,6 +42,7 @@ impl Complementary {
         Self {
             tau_s,
             euler,
+            start_yaw: euler[2],
             rates: Vector3::zeros(),
             z,
             vz: 0.0,

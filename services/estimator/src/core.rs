@@ -89,6 +89,7 @@ struct ComplementaryKind {
     /// Range samples taken after the next IMU sample's step.
     range_due: Vec<Range>,
     rejected: u64,
+    calibration: crate::calibration::Calibration,
 }
 
 struct TruthKind {
@@ -130,6 +131,10 @@ impl EstimatorCore {
                     last_t: None,
                     range_due: Vec::new(),
                     rejected: 0,
+                    calibration: crate::calibration::Calibration::new(
+                        sc.calibration_ns,
+                        sc.vehicle.gravity_mps2(),
+                    ),
                 })
             }
             EstimatorMode::Truth => Kind::Truth(TruthKind {
@@ -310,12 +315,25 @@ impl ComplementaryKind {
             .last_t
             .map_or(0.0, |l| t.saturating_sub(l) as f64 * 1e-9);
         self.last_t = Some(t);
-        let f = &mut self.f;
-        f.imu(
-            &vehicle::Vector3::from(m.gyro_radps),
-            &vehicle::Vector3::from(m.accel_mps2),
-            dt,
+        let (gyro, accel) = (
+            vehicle::Vector3::from(m.gyro_radps),
+            vehicle::Vector3::from(m.accel_mps2),
         );
+        let f = &mut self.f;
+        let (gyro, accel) = match self.calibration.sample(t, &gyro, &accel) {
+            crate::calibration::Step::Averaging => (gyro, accel),
+            crate::calibration::Step::Done => {
+                // The offsets are known: the attitude integrated on the raw gyro so far is
+                // dropped for the accelerometer's (level at rest) and the yaw it started at.
+                let (g, a) = self.calibration.correct(&gyro, &accel);
+                f.euler[0] = 0.0;
+                f.euler[1] = 0.0;
+                f.euler[2] = f.start_yaw;
+                (g, a)
+            }
+            crate::calibration::Step::Calibrated => self.calibration.correct(&gyro, &accel),
+        };
+        f.imu(&gyro, &accel, dt);
         for r in self.range_due.drain(..) {
             if r.distance_m.is_finite() {
                 f.range(r.header.sim_time_ns, (r.valid == 1).then_some(r.distance_m));

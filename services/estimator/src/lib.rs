@@ -10,6 +10,7 @@
 //!   estimate is published again for that tick, flagged `INPUT_REJECTED`, so the loop
 //!   downstream keeps its pace.
 
+pub mod calibration;
 pub mod complementary;
 pub mod core;
 pub mod filter;

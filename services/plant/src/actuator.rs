@@ -101,6 +101,7 @@ mod tests {
             spin_time_constant_s: None,
             tilt_rate_max_radps: None,
             deadline_spin_us: 0,
+            ..PlantConfig::default()
         };
         let mut a = Actuators::new(p, cfg, true);
         let mask = a.apply(&cmd(900.0, 0.1), 1e-3);
@@ -118,6 +119,7 @@ mod tests {
             spin_time_constant_s: Some(0.02),
             tilt_rate_max_radps: Some(2.0),
             deadline_spin_us: 0,
+            ..PlantConfig::default()
         };
         let mut a = Actuators::new(p, cfg, true);
         let w0 = a.state[0].spin_radps;

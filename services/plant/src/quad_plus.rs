@@ -35,10 +35,15 @@ pub struct QuadPlusPlant {
 }
 
 impl QuadPlusPlant {
-    /// At the scenario's initial state, the motors at hover speed.
+    /// At the scenario's initial state, the motors at hover speed (stopped on a ground
+    /// start).
     pub fn new(sc: &Scenario, q: &QuadPlusConfig) -> Self {
         let p = q.params;
-        let w = p.hover_speed_radps();
+        let w = if sc.on_ground {
+            0.0
+        } else {
+            p.hover_speed_radps()
+        };
         let body = RigidBody::from_x(&sc.initial);
         Self {
             lagrange: (q.model == PlantModel::EulerLagrange)
@@ -56,7 +61,7 @@ impl QuadPlusPlant {
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
-            ground: Ground::default(),
+            ground: Ground::at_start(sc),
         }
     }
 

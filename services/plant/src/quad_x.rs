@@ -66,7 +66,7 @@ impl QuadXPlant {
             sensors: Sensors::new(sc.sensors, sc.sensor_faults(), sc.seed, p.mass_kg),
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
-            ground: Ground::default(),
+            ground: Ground::at_start(sc),
         }
     }
 

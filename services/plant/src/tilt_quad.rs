@@ -53,7 +53,13 @@ pub struct TiltQuadPlant {
 impl TiltQuadPlant {
     /// The plant of a scenario at t = 0.
     pub fn new(sc: &Scenario, params: VehicleParams) -> Self {
-        let model = ActuatorModel::new(params, sc.plant, sc.vehicle.actuator_limits());
+        let mut model = ActuatorModel::new(params, sc.plant, sc.vehicle.actuator_limits());
+        if sc.on_ground {
+            // Motors stopped, the rotors upright.
+            for r in &mut model.state {
+                r.spin_radps = 0.0;
+            }
+        }
         let (force, torque) = wrench_direct(&params, &model.state);
         Self {
             params,
@@ -75,7 +81,7 @@ impl TiltQuadPlant {
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
             integrator: sc.plant.integrator,
-            ground: Ground::default(),
+            ground: Ground::at_start(sc),
         }
     }
 

@@ -17,6 +17,11 @@ pub struct Ground {
 }
 
 impl Ground {
+    /// The ground at the start: the body lies on it from t = 0 on a ground start.
+    pub fn at_start(sc: &Scenario) -> Self {
+        Self { on: sc.on_ground }
+    }
+
     /// After a step: puts a body that went below the plane back on it, held.
     pub fn after_step(&mut self, body: &mut RigidBody) {
         self.on = body.ground_contact().is_some();

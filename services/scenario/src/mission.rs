@@ -19,6 +19,9 @@ pub struct MissionItem {
     /// Seed 003's manual mode (a `quad-plus`): each motor's 0-100 throttle instead of the
     /// PIDs.
     pub manual_throttle: Option<[f64; 4]>,
+    /// Motors idle (no thrust, the flight law at rest) from the item's time on: on the
+    /// ground before a take-off.
+    pub idle: bool,
 }
 
 impl MissionItem {

@@ -500,6 +500,10 @@ pub struct RawInitial {
     /// omega_b (rad/s). Default at rest.
     #[serde(default)]
     pub body_rates_radps: [f64; 3],
+    /// A ground start: the vehicle at rest on the ground (z = 0, level, still) with its
+    /// motors stopped, the mission beginning with `idle` items. Default false (in the air).
+    #[serde(default)]
+    pub on_ground: bool,
 }
 
 /// `[wayset]`: the box W centred on w. The centre's velocity and body rates are zero.
@@ -539,6 +543,10 @@ pub struct RawMissionItem {
     /// Seed 003's manual mode (a `quad-plus`): each motor's 0-100 throttle, from the item's
     /// time on, instead of the PIDs.
     pub manual_throttle: Option<[f64; 4]>,
+    /// Motors idle from the item's time on (no thrust, the flight law at rest): a vehicle on
+    /// the ground before its take-off, the next item. Default false.
+    #[serde(default)]
+    pub idle: bool,
 }
 
 /// `[end]`.
@@ -572,6 +580,10 @@ pub struct RawEstimator {
     /// Mode `complementary`: the time constant of the gyro-accelerometer blend (s). Default
     /// 0.5.
     pub complementary_time_constant_s: Option<f64>,
+    /// Mode `complementary`, a ground start: seed 003's calibration before the flight, the
+    /// IMU averaged at rest over this long (s) for the gyro's and the accelerometer's
+    /// offsets. Default 0 (none).
+    pub calibration_s: Option<f64>,
 }
 
 /// `[controller]`: gains of (29)-(30) and the state-loss descent.

@@ -23,6 +23,8 @@ pub struct Scenario {
     pub vehicle: VehicleConfig,
     /// Initial state x(t_0), eq. (14).
     pub initial: [f64; 12],
+    /// A ground start (`[initial] on-ground`): at rest on the ground, motors stopped.
+    pub on_ground: bool,
     /// The wayset.
     pub wayset: Wayset,
     /// Time the true state must stay inside the wayset to end the run (ns).
@@ -37,6 +39,8 @@ pub struct Scenario {
     pub estimator: EstimatorMode,
     /// Mode `complementary`: the blend's time constant (s).
     pub complementary_tau_s: f64,
+    /// Mode `complementary`: the IMU calibration at rest before the flight (ns), 0 for none.
+    pub calibration_ns: u64,
     /// The estimator's filter gains (mode `filter`).
     pub filter: sensors::FilterConfig,
     /// The simulated sensors.

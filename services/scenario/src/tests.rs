@@ -718,3 +718,48 @@ fn mutated_scenarios_are_refused_by_key_or_stay_finite() {
         "{refused} refused, {finite} finite"
     );
 }
+
+/// A ground start and its calibration, refused by key: idle items without a ground start, a
+/// ground start in the air or without an idle start, a calibration longer than the time on
+/// the ground or for another estimator.
+#[test]
+fn ground_start_errors_name_their_key() {
+    let path = scenarios_dir().join("quad-plus-hover-calibrated.toml");
+    let text = std::fs::read_to_string(&path).expect("the scenario");
+    let ok = Scenario::parse(&path, &text).expect("valid");
+    assert!(ok.on_ground && ok.mission[0].idle && !ok.mission[1].idle);
+    assert_eq!(ok.calibration_ns, 2_000_000_000);
+    let cases = [
+        ("on-ground = true", "", "mission[0].idle", "on the ground"),
+        (
+            "position-m = [0.0, 0.0, 0.0]\non-ground",
+            "position-m = [0.0, 0.0, 0.5]\non-ground",
+            "initial.on-ground",
+            "z = 0",
+        ),
+        (
+            "idle = true",
+            "idle = false",
+            "mission[0].idle",
+            "take-off after it",
+        ),
+        (
+            "calibration-s = 2.0",
+            "calibration-s = 4.0",
+            "estimator.calibration-s",
+            "at least 4 s",
+        ),
+        (
+            "mode = \"complementary\"",
+            "mode = \"truth\"",
+            "estimator.calibration-s",
+            "complementary",
+        ),
+    ];
+    for (from, to, key, reason) in cases {
+        assert!(text.contains(from), "{from}");
+        let e = Scenario::parse(&path, &text.replacen(from, to, 1)).expect_err(from);
+        assert_eq!(e.key(), Some(key), "{e}");
+        assert!(e.to_string().contains(reason), "{e}");
+    }
+}

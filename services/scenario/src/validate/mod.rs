@@ -84,6 +84,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .flatten()
         .collect();
     let initial = initial(&c, &r.initial)?;
+    let on_ground = ground_start(&c, &r.initial, &r.mission, r.guidance.is_some(), &vehicle)?;
+    let calibration_ns = calibration(&c, &r.estimator, &r.initial, &r.mission)?;
     let (_, time_limit_ns) = end(&c, &r.end)?;
     let trajectory = match (&vehicle, r.trajectory.clone()) {
         (VehicleConfig::QuadX(q), Some(t)) => Some(crate::quad_x::trajectory(
@@ -197,6 +199,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         hold_ns,
         time_limit_ns,
         mission: mission(&c, &r.mission)?,
+        on_ground,
+        calibration_ns,
         plant: plant(&c, r.plant, vehicle.kind())?,
         estimator: r.estimator.mode,
         complementary_tau_s: {
@@ -292,6 +296,92 @@ fn initial(c: &Checker, i: &raw::RawInitial) -> Result<[f64; 12], ScenarioError>
         i.velocity_mps,
         i.body_rates_radps,
     ))
+}
+
+/// A ground start: on the plane, level, still; its mission begins idle, and only vehicles
+/// flown on [[mission]] items (not a quad-x's trajectory) have one.
+fn ground_start(
+    c: &Checker,
+    i: &raw::RawInitial,
+    mission: &[raw::RawMissionItem],
+    guided: bool,
+    vehicle: &VehicleConfig,
+) -> Result<bool, ScenarioError> {
+    let idle_at = mission.iter().position(|m| m.idle);
+    if !i.on_ground {
+        if let Some(k) = idle_at {
+            return Err(c.fail(
+                &format!("mission[{k}].idle"),
+                "idle motors are for a vehicle on the ground: set [initial] on-ground = true",
+            ));
+        }
+        return Ok(false);
+    }
+    if let VehicleConfig::QuadX(_) = vehicle {
+        return Err(c.fail(
+            "initial.on-ground",
+            "a quad-x flies its [trajectory] from t = 0 in the air; a ground start is for the kinds flown on [[mission]] items",
+        ));
+    }
+    let still = i.euler_rad[..2]
+        .iter()
+        .chain(&i.velocity_mps)
+        .chain(&i.body_rates_radps)
+        .all(|v| *v == 0.0);
+    if i.position_m[2] != 0.0 || !still {
+        return Err(c.fail(
+            "initial.on-ground",
+            "a ground start is at rest on the ground: position-m z = 0, euler-rad roll and pitch 0, velocity-mps and body-rates-radps 0",
+        ));
+    }
+    match mission.first() {
+        Some(m) if m.idle && m.t_ns == 0 => {}
+        _ => {
+            return Err(c.fail(
+                "mission[0].idle",
+                "a ground start begins with its motors idle: the first [[mission]] item at t-s = 0 with idle = true, the take-off after it",
+            ));
+        }
+    }
+    if guided {
+        return Err(c.fail(
+            "initial.on-ground",
+            "the guidance plans from a vehicle in the air; a ground start flies [[mission]] items (idle, then the take-off) without [guidance]",
+        ));
+    }
+    Ok(true)
+}
+
+/// Seed 003's calibration: the complementary filter's, on a ground start, inside the idle
+/// time before the take-off.
+fn calibration(
+    c: &Checker,
+    e: &raw::RawEstimator,
+    initial: &raw::RawInitial,
+    mission: &[raw::RawMissionItem],
+) -> Result<u64, ScenarioError> {
+    let Some(s) = e.calibration_s else {
+        return Ok(0);
+    };
+    c.within("estimator.calibration-s", &[s], 0.0, 60.0)?;
+    if s == 0.0 {
+        return Ok(0);
+    }
+    if e.mode != crate::EstimatorMode::Complementary {
+        return Err(c.fail(
+            "estimator.calibration-s",
+            "is the complementary filter's (seed 003's); the filter estimates its gyro bias as it flies",
+        ));
+    }
+    let ns = (s * 1e9).round() as u64;
+    let takeoff = mission.iter().find(|m| !m.idle).map(|m| m.t_ns);
+    if !initial.on_ground || takeoff.is_some_and(|t| t < ns) {
+        return Err(c.fail(
+            "estimator.calibration-s",
+            format!("the IMU is averaged at rest: it needs a ground start ([initial] on-ground) whose idle items last at least {s} s"),
+        ));
+    }
+    Ok(ns)
 }
 
 fn end(c: &Checker, e: &raw::RawEnd) -> Result<(u64, u64), ScenarioError> {

@@ -92,6 +92,7 @@ pub(super) fn mission(
             euler_rad: m.euler_rad,
             identify_roll_torque_nm: m.identify_roll_torque_nm,
             manual_throttle: m.manual_throttle,
+            idle: m.idle,
         });
     }
     Ok(mission)

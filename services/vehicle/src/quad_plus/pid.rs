@@ -52,12 +52,13 @@ impl Pid {
     pub fn step(&mut self, r: f64, y: f64, ff: f64, dt: f64) -> f64 {
         let g = &self.gains;
         let e = r - y;
-        // The first step starts as if the loop had long held its first reference: the
-        // integral carries the proportional term's setpoint share kp (1 - b) r that it would
-        // have built (without it a weight b < 1 would sag an altitude loop held at 1 m by
-        // kp (1 - b) 1 m until the integral caught up).
+        // The first step starts as if the loop had long held the measurement as its
+        // reference: the integral carries the proportional term's setpoint share
+        // kp (1 - b) y that it would have built (without it a weight b < 1 would sag an
+        // altitude loop started at 1 m by kp (1 - b) 1 m until the integral caught up; a
+        // take-off from y = 0 starts from nothing and steps as designed).
         if self.last_y.is_none() {
-            self.integral += g.kp * (1.0 - g.b) * r;
+            self.integral += g.kp * (1.0 - g.b) * y;
         }
         // Derivative of -y, filtered (backward Euler): no kick on a reference step.
         if let Some(last) = self.last_y {
@@ -460,7 +461,8 @@ mod tests {
 
     /// A setpoint weight b shapes a reference's change, not where the loop starts: at its
     /// first step on r = y the output is the feed-forward (an altitude loop held at 1 m does
-    /// not sag), and a step of the reference then moves the output by kp b, not kp.
+    /// not sag), and a step of the reference then moves the output by kp b, not kp; started
+    /// at y = 0 on r = 1 (a take-off) it steps by kp b at once.
     #[test]
     fn a_weighted_loop_starts_at_its_operating_point() {
         let mut pid = Pid::new(PidGains {
@@ -475,6 +477,13 @@ mod tests {
         assert!((u1 - 13.7).abs() < 1e-12, "{u1}");
         let g = gains();
         assert!((u2 - u1 - 0.5 * g.kp).abs() < 1e-12, "{u1} -> {u2}");
+        let mut takeoff = Pid::new(PidGains {
+            b: 0.5,
+            limits: [-1e3, 1e3],
+            ..gains()
+        });
+        let u = takeoff.step(1.0, 0.0, 13.7, 0.01);
+        assert!((u - 13.7 - 0.5 * g.kp).abs() < 1e-12, "{u}");
     }
 
     #[test]
