@@ -16,6 +16,9 @@ pub mod control_mode {
     /// No fresh state estimate: dead reckoning from the last one on the IMU, level attitude,
     /// descending at the scenario's rate (the estimator fallback of docs/faults.md).
     pub const DESCENT: u32 = 3;
+    /// No fresh state estimate, and `[controller] state-loss = "motors-off"`: no thrust, every
+    /// motor to 0 (seed 003's safety check for sensors that stop transmitting).
+    pub const MOTORS_OFF: u32 = 4;
 }
 
 /// `controller/wrench`, 1 kHz: u = (f_b, tau_b) of seed 000 eq. (6).

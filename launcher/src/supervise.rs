@@ -44,6 +44,7 @@ fn mode_name(m: u32) -> &'static str {
         control_mode::HOLD => "hold",
         control_mode::STALE_PLAN => "stale-plan",
         control_mode::DESCENT => "descent",
+        control_mode::MOTORS_OFF => "motors-off",
         _ => "unknown",
     }
 }
@@ -301,6 +302,7 @@ impl Supervision {
             }
             match w.mode {
                 control_mode::DESCENT => self.engaged(ExpectedFallback::ControllerDescent, t),
+                control_mode::MOTORS_OFF => self.engaged(ExpectedFallback::ControllerMotorsOff, t),
                 control_mode::HOLD => self.engaged(ExpectedFallback::ControllerHold, t),
                 control_mode::STALE_PLAN => self.engaged(ExpectedFallback::StalePlan, t),
                 _ => {}

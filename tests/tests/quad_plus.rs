@@ -451,3 +451,26 @@ fn a_calibrated_ground_start_hovers_without_the_offsets_drift() {
         }
     }
 }
+
+/// Seed 003's safety check for sensors that stop: the estimator killed at 2 s, the
+/// controller's state timeout 0.1 s and `state-loss = "motors-off"`: from 2.100 s (the first
+/// tick past the timeout, the same in every lockstep run) every motor is commanded to 0, to
+/// the end; before, none is.
+#[test]
+fn stopped_estimates_turn_the_motors_off_within_the_state_timeout() {
+    let f = e2e::flight("quad-plus-sensors-stop.toml", &[]);
+    let j = f.json();
+    assert_eq!(j["expectations_met"], true, "{j}");
+    let at = j["fault_response"]["fallback_at_s"]
+        .as_f64()
+        .expect("a fallback");
+    assert!((at - 2.1).abs() < 1e-9, "{j}");
+    for a in recorded(&f.mcap(), "/mixer/actuators") {
+        let off = a["motor_input"]
+            .as_array()
+            .expect("motor inputs")
+            .iter()
+            .all(|u| u.as_f64() == Some(0.0));
+        assert_eq!(off, sim_ns(&a) >= 2_100_000_000, "{a}");
+    }
+}

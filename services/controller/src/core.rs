@@ -155,6 +155,8 @@ pub struct ControllerCore {
     reckoner: Option<DeadReckoner>,
     /// A ground start: no thrust before the first estimate.
     on_ground: bool,
+    /// What to do past the state timeout.
+    state_loss: scenario::faults::StateLoss,
 }
 
 impl ControllerCore {
@@ -174,6 +176,7 @@ impl ControllerCore {
             imu: VecDeque::new(),
             reckoner: None,
             on_ground: sc.on_ground,
+            state_loss: sc.fallbacks.state_loss,
         }
     }
 
@@ -344,6 +347,14 @@ impl ControllerCore {
         match (age <= self.timeout_ns, self.last, self.state) {
             // Late but within the timeout: the last wrench again.
             (true, Some(w), _) => w,
+            // Lost, and seed 003's safety check asked for: every motor off.
+            (false, _, Some(_)) if self.state_loss == scenario::faults::StateLoss::MotorsOff => {
+                Wrench {
+                    setpoint_index: u32::MAX,
+                    mode: control_mode::MOTORS_OFF,
+                    ..Wrench::default()
+                }
+            }
             // Lost: dead reckoning from the last estimate, descending.
             (_, _, Some(s)) => {
                 let g = self.law.gravity_mps2();

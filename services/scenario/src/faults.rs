@@ -246,6 +246,19 @@ pub enum MixerFailsafe {
     Descend,
 }
 
+/// What the controller does once its state estimates have stopped for the state timeout,
+/// `[controller] state-loss`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StateLoss {
+    /// Dead reckoning on the IMU from the last estimate, level, descending (the default).
+    #[default]
+    Descend,
+    /// Every motor to 0: seed 003's safety check ("if sensors stop transmitting", the
+    /// motors stop), for a vehicle that has no better landing.
+    MotorsOff,
+}
+
 /// The parameters of the consumers' fallback ladders.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FallbackConfig {
@@ -268,6 +281,9 @@ pub struct FallbackConfig {
     /// Descent rate of the controller's fallback (m/s). `[controller] descent-rate-mps`,
     /// default 0.5.
     pub descent_rate_mps: f64,
+    /// What the controller does once its estimates are older than the state timeout:
+    /// `[controller] state-loss`, default `"descend"`.
+    pub state_loss: StateLoss,
     /// Rotor fault detection: the spin disagreement (rad/s) between a rotor's telemetry and
     /// its command that counts. `[mixer] rotor-fault-spin-radps`, default 30.
     pub rotor_fault_spin_radps: f64,
@@ -292,6 +308,7 @@ impl Default for FallbackConfig {
             descend_thrust_ratio: 0.9,
             state_timeout_ns: 20_000_000,
             descent_rate_mps: 0.5,
+            state_loss: StateLoss::Descend,
             rotor_fault_spin_radps: 30.0,
             rotor_fault_tilt_rad: 0.05,
             rotor_fault_ns: 20_000_000,
@@ -328,11 +345,14 @@ pub enum ExpectedFallback {
     Restart,
     /// The mixer takes a rotor for failed and allocates on the other three.
     RotorReallocation,
+    /// The controller, its estimates stopped, turns every motor off (`[controller]
+    /// state-loss = "motors-off"`).
+    ControllerMotorsOff,
 }
 
 impl ExpectedFallback {
     /// Names in scenario files.
-    pub const NAMES: [&'static str; 9] = [
+    pub const NAMES: [&'static str; 10] = [
         "mixer-failsafe",
         "controller-descent",
         "controller-hold",
@@ -342,6 +362,7 @@ impl ExpectedFallback {
         "mixer-rejects",
         "restart",
         "rotor-reallocation",
+        "controller-motors-off",
     ];
 
     /// Its name.

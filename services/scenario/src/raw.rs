@@ -604,6 +604,9 @@ pub struct RawController {
     pub state_timeout_ns: Option<u64>,
     /// Descent rate of that fallback (m/s). Default 0.5.
     pub descent_rate_mps: Option<f64>,
+    /// What the controller does past the state timeout: `"descend"` (default) or
+    /// `"motors-off"` (seed 003's).
+    pub state_loss: Option<crate::faults::StateLoss>,
     /// `quad-x`: diag(K_pos) of seed 002 (48) (1/s^2). Default [10, 10, 15].
     pub k_pos: Option<[f64; 3]>,
     /// `quad-x`: diag(K_vel) (1/s). Default [4, 4, 6].

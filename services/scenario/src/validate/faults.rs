@@ -242,6 +242,7 @@ pub(super) fn fallbacks(c: &Checker, r: &RawScenario) -> Result<FallbackConfig, 
             .unwrap_or(d.descend_thrust_ratio),
         state_timeout_ns: r.controller.state_timeout_ns.unwrap_or(d.state_timeout_ns),
         descent_rate_mps: r.controller.descent_rate_mps.unwrap_or(d.descent_rate_mps),
+        state_loss: r.controller.state_loss.unwrap_or(d.state_loss),
         rotor_fault_spin_radps: r
             .mixer
             .rotor_fault_spin_radps
