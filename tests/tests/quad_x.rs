@@ -50,8 +50,8 @@ fn quadx_scenarios_meet_their_expectations_and_compare_as_documented() {
         ("quadx-lemniscate-nocomp", 120.0, 166.1, 0.0539),
         ("quadx-lemniscate-pred", 0.51, 0.77, 0.0007),
         ("quadx-sensors", 6.82, 10.81, 0.0034),
-        ("quadx-saturation", 11.4, 17.0, 0.770),
-        ("quadx-saturation-clip", 1310.2, 3711.8, 0.877),
+        ("quadx-saturation", 11.5, 17.2, 0.792),
+        ("quadx-saturation-clip", 1176.9, 3389.3, 0.846),
     ];
     // Half a unit of the last digit printed, and 1 % besides.
     let near = |got: f64, printed: f64| {
@@ -183,7 +183,7 @@ fn the_recording_holds_the_reference_the_battery_and_the_motor_inputs() {
     // Motor inputs in range, the rotor thrusts in the truth.
     for a in recorded(&bytes, "/mixer/actuators").iter().step_by(97) {
         for u in e2e::floats(a, "motor_input") {
-            assert!((0.0..=1.0).contains(&u), "{a}");
+            assert!((-1.0..=1.0).contains(&u), "{a}");
         }
     }
     let f = e2e::floats(&truth[20_000], "rotor_thrust_n");

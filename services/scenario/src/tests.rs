@@ -691,6 +691,12 @@ fn mutated_scenarios_are_refused_by_key_or_stay_finite() {
                             || (key.starts_with("vehicle.")
                                 && ["trajectory", "vehicle.", "controller."].iter().any(|t| k.starts_with(t)))
                             || (key.starts_with("initial.") && k.starts_with("trajectory"))
+                            // A ground start ties the initial state, the mission's idle
+                            // items and the calibration inside them together.
+                            || (["initial.", "mission", "estimator."].iter().any(|t| key.starts_with(t))
+                                && (k == "estimator.calibration-s"
+                                    || k == "initial.on-ground"
+                                    || k.starts_with("mission")))
                             || (key.starts_with("trajectory") && k.starts_with("trajectory"));
                         assert!(related, "{case}: refused on {k}: {e}");
                         refused += 1;

@@ -122,7 +122,10 @@ pub struct QuadXParams {
 
 impl QuadXParams {
     /// The reference vehicle (`scenarios/common/quad-x.toml`): m = 0.73 kg, J = diag(0.007, 0.007, 0.012) kg m^2,
-    /// l = 0.17 m; f(u) = 5.5 u^2 + 1.7 u N, tau(u) = 0.11 u^2 + 0.012 u N m on u in [0, 1];
+    /// l = 0.17 m; on the ESC command u in [-1, 1] (seed 002's range; u = -1 stops the
+    /// motor), f(u) = 1.375 u^2 + 3.6 u + 2.225 N (0 to 7.2 N) and tau(u) = 0.0239 u^2 +
+    /// 0.06085 u + 0.03695 N m, so that kappa of (5) rises by 10 % over the range (0.01536 m
+    /// at f -> 0, 0.01690 m at full thrust; Fig. 4's "about 10 %");
     /// alpha_mot = 0.02 s; D = diag(0.544, 0.386, 0) 1/s, k_h = 0.009 (the coefficients
     /// identified for the circle flights of Faessler et al., RA-L 2018); A = B = 0; the
     /// default 3S battery.
@@ -132,9 +135,9 @@ impl QuadXParams {
             inertia_kgm2: [0.007, 0.007, 0.012],
             arm_m: 0.17,
             gravity_mps2: 9.81,
-            thrust_map: [5.5, 1.7, 0.0],
-            torque_map: [0.11, 0.012, 0.0],
-            input_range: [0.0, 1.0],
+            thrust_map: [1.375, 3.6, 2.225],
+            torque_map: [0.0239, 0.06085, 0.03695],
+            input_range: [-1.0, 1.0],
             motor_time_constant_s: 0.02,
             drag: Drag {
                 d: [0.544, 0.386, 0.0],

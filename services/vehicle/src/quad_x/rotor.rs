@@ -261,16 +261,24 @@ mod tests {
     #[test]
     fn the_maps_invert_and_kappa_is_their_ratio() {
         let p = p();
-        for u in [0.05, 0.2, 0.44, 0.8, 1.0] {
+        for u in [-0.9, -0.5, 0.0, 0.2, 0.44, 0.8, 1.0] {
             let f = p.thrust_of_input(u);
             assert!((p.input_of_thrust(f) - u).abs() < 1e-12);
             assert!((p.kappa(f) * f - p.torque_of_input(u)).abs() < 1e-14);
         }
-        // The limit at zero thrust: k1_tau / k1_f.
-        assert!((p.kappa(0.0) - 0.012 / 1.7).abs() < 1e-5);
-        // Over the flying range (u from 0.2 to 1) kappa grows by about 40 %.
-        let (k_lo, k_hi) = (p.kappa(p.thrust_of_input(0.2)), p.kappa(7.2));
-        assert!((k_hi / k_lo - 1.0 - 0.395).abs() < 0.01, "{k_lo} {k_hi}");
+        // u = -1 stops the motor: no thrust, no torque.
+        assert!(p.thrust_of_input(-1.0).abs() < 1e-15 && p.torque_of_input(-1.0).abs() < 1e-15);
+        // The limit at zero thrust: the maps' slopes' ratio at u = -1, tau'(-1) / f'(-1) =
+        // (0.06085 - 2 0.0239) / (3.6 - 2 1.375) = 0.015353 m.
+        assert!(
+            (p.kappa(0.0) - 0.01305 / 0.85).abs() < 1e-5,
+            "{}",
+            p.kappa(0.0)
+        );
+        // Over the whole range kappa grows by 10 % (seed 002's Fig. 4: "about 10 %").
+        let (k_lo, k_hi) = (p.kappa(0.0), p.kappa(7.2));
+        assert!((k_hi / k_lo - 1.10).abs() < 0.005, "{k_lo} {k_hi}");
+        assert!((p.thrust_range_n()[1] - 7.2).abs() < 1e-12);
     }
 
     #[test]

@@ -309,3 +309,122 @@ fn the_battery_by_hand_and_its_energy_balance() {
         b.produced(2.0)
     );
 }
+
+/// The attitude law (57)-(59) by hand. From level to a roll of 0.2 rad: q_e = q^-1 q_des =
+/// (cos 0.1, sin 0.1, 0, 0), so omega_fb = 2 k_rp sin 0.1 about x (2.3960 rad/s at k_rp = 12);
+/// to a yaw of 0.4 rad: 2 k_y sin 0.2 about z (1.9867 at k_y = 5). The error is the body's:
+/// the same roll asked from a vehicle turned by 0.5 rad in yaw gives the same rates. The
+/// quaternion's double cover: q_des as -q_des gives the same (the sign of q_e's w).
+#[test]
+fn the_attitude_law_by_hand() {
+    use super::control::attitude_feedback;
+    let g = RpgGains::rpg();
+    let level = UnitQuaternion::identity();
+    let roll = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.2);
+    let w = attitude_feedback(&g, &level, &roll);
+    let want = Vector3::new(2.0 * 12.0 * 0.1f64.sin(), 0.0, 0.0);
+    assert!((w - want).norm() < 1e-12, "{w}");
+    assert!((want[0] - 2.3960).abs() < 1e-4);
+    let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.4);
+    let w = attitude_feedback(&g, &level, &yaw);
+    assert!(
+        (w - Vector3::new(0.0, 0.0, 10.0 * 0.2f64.sin())).norm() < 1e-12,
+        "{w}"
+    );
+    let turned = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.5);
+    let w = attitude_feedback(&g, &turned, &(turned * roll));
+    assert!((w - want).norm() < 1e-12, "{w}");
+    let flipped = UnitQuaternion::new_unchecked(-roll.into_inner());
+    assert!((attitude_feedback(&g, &level, &flipped) - want).norm() < 1e-12);
+}
+
+/// Appendix A's singular cases, each built by hand (D = diag(0.544, 0.386, 0.1), heading 0,
+/// so y_C = (0, 1, 0)):
+/// - (195): alpha = a + g z_W along y_C (a sideways acceleration of 5 m/s^2 in free fall):
+///   y_C x alpha = 0, x_B comes from the estimate's x axis (here turned by 0.3 rad in yaw)
+///   made normal to y_C: (1, 0, 0);
+/// - (196): climbing at 1 m/s with a = -(g + d_y) z_W: beta = 0 while alpha = (d_x - d_y) z_W
+///   is not, so x_B = (1, 0, 0) and y_B comes from the estimate's z axis: z_W x x_B = y_W;
+/// - ballistic (free fall at rest, a = -g z_W): the collective thrust is 0.
+///
+/// In each the body-rate equations (24)-(26) are singular as well, by construction: A_2 = c +
+/// (d_y - d_z) z_B . v is z_B . beta, 0 when beta is along x_B; with z_B along y_C, y_C . y_B
+/// = 0 and the heading row (26) has no solution. The rates and their rates are then set to 0
+/// (the case reported is `Rates`), the orientation kept from (195)-(196).
+#[test]
+fn appendix_a_singular_cases_by_hand() {
+    use super::flatness::Singularity;
+    use crate::trajectory::FlatOutput;
+    let (d, g) = ([0.544, 0.386, 0.1], 9.81);
+    let est = Rotation3::from_axis_angle(&Vector3::z_axis(), 0.3).into_inner();
+    let r = FlatOutput {
+        acc: Vector3::new(0.0, 5.0, -g),
+        ..FlatOutput::default()
+    };
+    let m = reference_inputs(&r, d, 0.0, g, Some(&est));
+    let xb = m.rot.column(0).into_owned();
+    assert!((xb - Vector3::x()).norm() < 1e-12, "{xb}");
+    assert_eq!(
+        m.rot.column(2).into_owned(),
+        Vector3::y(),
+        "thrust along y_C"
+    );
+    assert_eq!(m.singular, Some(Singularity::Rates));
+    let r = FlatOutput {
+        vel: Vector3::new(0.0, 0.0, 1.0),
+        acc: Vector3::new(0.0, 0.0, -(g + 0.386)),
+        ..FlatOutput::default()
+    };
+    let m = reference_inputs(&r, d, 0.0, g, Some(&Matrix3::identity()));
+    assert!((m.rot - Matrix3::identity()).norm() < 1e-12, "{}", m.rot);
+    assert_eq!(m.singular, Some(Singularity::Rates));
+    // Without the estimate (196) falls back on z_W: the same here.
+    let m = reference_inputs(&r, d, 0.0, g, None);
+    assert!((m.rot - Matrix3::identity()).norm() < 1e-12, "{}", m.rot);
+    let r = FlatOutput {
+        acc: Vector3::new(0.0, 0.0, -g),
+        ..FlatOutput::default()
+    };
+    let m = reference_inputs(&r, d, 0.0, g, None);
+    assert_eq!(m.singular, Some(Singularity::Rates));
+    assert_eq!(m.thrust, 0.0);
+    assert_eq!((m.omega, m.omega_dot), (Vector3::zeros(), Vector3::zeros()));
+    // Away from them, none is reported (a hover).
+    let hover = FlatOutput::default();
+    assert_eq!(reference_inputs(&hover, d, 0.0, g, None).singular, None);
+}
+
+/// A and B of (10), (12) non-zero, by hand: level, at equal thrusts (no rotor torque), moving
+/// at v = (3, 1, 0) m/s and turning at omega = (0.5, -0.3, 0.2) rad/s, the aerodynamic torque
+/// is -A R^T v - B omega = -(A_12 v_y, A_21 v_x, 0) - (b_x p, b_y q, b_z r); and the body
+/// rates then change by J^-1 (that - omega x J omega) (a step of 1e-5 s against it).
+#[test]
+fn the_drag_torques_a_and_b_by_hand() {
+    let mut p = QuadXParams::reference();
+    p.drag.a_xy = [0.02, -0.03];
+    p.drag.b = [0.001, 0.002, 0.003];
+    p.drag.rotor_inertia_kgm2 = 0.0;
+    let f = [p.weight_n() / 4.0; 4];
+    let mut x = QuadXState::at_rest(Vector3::new(0.0, 0.0, 1.0), UnitQuaternion::identity(), f);
+    x.body.vel_g = Vector3::new(3.0, 1.0, 0.0);
+    x.body.omega_b = Vector3::new(0.5, -0.3, 0.2);
+    let l = x.loads(&p);
+    let want = -Vector3::new(0.02 * 1.0, -0.03 * 3.0, 0.0)
+        - Vector3::new(0.001 * 0.5, 0.002 * -0.3, 0.003 * 0.2);
+    assert!(
+        (l.aero_torque_b - want).norm() < 1e-15,
+        "{} vs {want}",
+        l.aero_torque_b
+    );
+    assert!(l.rotor_torque_b.norm() < 1e-12, "{}", l.rotor_torque_b);
+    let h = 1e-5;
+    let y = x.rk4_step(&p, &f, &Default::default(), h);
+    let j = Vector3::from(p.inertia_kgm2);
+    let w = x.body.omega_b;
+    let expect = (want - w.cross(&j.component_mul(&w))).component_div(&j);
+    let got = (y.body.omega_b - w) / h;
+    assert!(
+        (got - expect).norm() < 1e-3 * expect.norm(),
+        "{got} vs {expect}"
+    );
+}
