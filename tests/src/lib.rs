@@ -496,6 +496,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quad-plus-combined", "15fc150a9731ebd2"),
     ("quad-plus-hover-calibrated", "d5faa25b66665dee"),
     ("quad-plus-sensors-stop", "2ba2a241a7c30d0e"),
+    ("quadx-takeoff", "4f39bf91e62b7b3d"),
     ("quad-plus-roll-step-perturbed", "87b01c3d5db9a434"),
     ("quad-plus-hover-complementary", "a30bda4343afbc75"),
     ("quad-plus-link-loss", "1d1b8c1b03bb2290"),

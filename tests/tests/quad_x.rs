@@ -362,3 +362,24 @@ fn what_a_quadx_cannot_fly_is_refused_with_its_key() {
         "not a key of a quad-x",
     );
 }
+
+/// A quad-x's ground start: on the ground (z = 0) with every motor at its lowest input
+/// (u = -1, no thrust) until its trajectory starts at 1 s; the trajectory takes it off and
+/// it reaches the wayset 1 m up, tracking the climb within 7 mm.
+#[test]
+fn a_quadx_takes_off_from_the_ground_on_its_trajectory() {
+    let f = e2e::flight("quadx-takeoff.toml", &[]);
+    let j = f.json();
+    assert_eq!(j["expectations_met"], true, "{j}");
+    assert!(tracking(&j, "position_max_m") < 0.007, "{j}");
+    let mcap = f.mcap();
+    for m in recorded(&mcap, "/plant/truth") {
+        if e2e::sim_ns(&m) < 1_000_000_000 {
+            assert_eq!(m["pos_g_m"][2].as_f64(), Some(0.0), "{m}");
+        }
+    }
+    for a in recorded(&mcap, "/mixer/actuators") {
+        let idle = e2e::floats(&a, "motor_input").iter().all(|u| *u == -1.0);
+        assert_eq!(idle, e2e::sim_ns(&a) < 1_000_000_000, "{a}");
+    }
+}

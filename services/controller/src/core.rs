@@ -272,7 +272,12 @@ impl ControllerCore {
     pub fn step(&mut self, s: &EstimatedState) -> (Wrench, bool) {
         let t = s.header.sim_time_ns;
         if let (Some(tr), FlightLaw::Rpg(law)) = (&self.trajectory, &mut self.law) {
-            let (f, tq) = law.track(t, &rpg::body_state(&s.x, &s.quat_gb), &|t| tr.sample(t));
+            // A ground start idles until the trajectory starts (its take-off).
+            let (f, tq) = if self.on_ground && t < tr.start_ns {
+                (Vector3::zeros(), Vector3::zeros())
+            } else {
+                law.track(t, &rpg::body_state(&s.x, &s.quat_gb), &|t| tr.sample(t))
+            };
             let w = Wrench {
                 force_b_n: f.into(),
                 torque_b_nm: tq.into(),

@@ -42,14 +42,23 @@ pub struct QuadXPlant {
 
 impl QuadXPlant {
     /// At the scenario's initial position, level, at rest, the rotors at hover thrust and
-    /// the motor inputs that hold it.
+    /// the motor inputs that hold it (stopped, on a ground start).
     pub fn new(sc: &Scenario, q: &QuadXConfig) -> Self {
         let p = q.params;
         let body = RigidBody::from_x(&sc.initial);
         let battery = p.battery.map(Battery::new);
-        let hover = p.weight_n() / 4.0;
+        // On a ground start, the motors stopped: the lowest input, no thrust.
+        let hover = if sc.on_ground {
+            0.0
+        } else {
+            p.weight_n() / 4.0
+        };
         let ratio = battery.map_or(1.0, |b| b.params.thrust_ratio(b.voltage_v));
-        let u = p.input_of_thrust(hover * ratio);
+        let u = if sc.on_ground {
+            p.input_range[0]
+        } else {
+            p.input_of_thrust(hover * ratio)
+        };
         Self {
             params: p,
             state: QuadXState {

@@ -156,38 +156,28 @@ pub(crate) fn validate(
     let design = ctl.design.unwrap_or(PidDesign::Tune);
     let pm = ctl.phase_margin_deg.unwrap_or(60.0);
     c.within("controller.phase-margin-deg", &[pm], 20.0, 80.0)?;
-    let foreign: Vec<&str> = match design {
-        PidDesign::Tune => [
-            ("attitude-omega-radps", ctl.attitude_omega_radps.is_some()),
-            ("slow-omega-radps", ctl.slow_omega_radps.is_some()),
-            ("damping", ctl.damping.is_some()),
-        ]
-        .iter()
-        .filter(|k| k.1)
-        .map(|k| k.0)
-        .collect(),
-        PidDesign::Poles => [("phase-margin-deg", ctl.phase_margin_deg.is_some())]
-            .iter()
-            .filter(|k| k.1)
-            .map(|k| k.0)
-            .collect(),
+    // Each design's own keys; the other's are refused by name.
+    let (this, other, foreign) = match design {
+        PidDesign::Tune => (
+            "tune",
+            "poles",
+            [
+                ("attitude-omega-radps", ctl.attitude_omega_radps.is_some()),
+                ("slow-omega-radps", ctl.slow_omega_radps.is_some()),
+                ("damping", ctl.damping.is_some()),
+            ]
+            .to_vec(),
+        ),
+        PidDesign::Poles => (
+            "poles",
+            "tune",
+            vec![("phase-margin-deg", ctl.phase_margin_deg.is_some())],
+        ),
     };
-    if let Some(k) = foreign.first() {
+    if let Some((k, _)) = foreign.iter().find(|k| k.1) {
         return Err(c.fail(
             &format!("controller.{k}"),
-            format!(
-                "is a key of design = \"{}\", not of this design = \"{}\"",
-                if design == PidDesign::Tune {
-                    "poles"
-                } else {
-                    "tune"
-                },
-                if design == PidDesign::Tune {
-                    "tune"
-                } else {
-                    "poles"
-                }
-            ),
+            format!("is a key of design = \"{other}\", not of this design = \"{this}\""),
         ));
     }
     let w_att = ctl.attitude_omega_radps.unwrap_or(6.0);

@@ -769,3 +769,32 @@ fn ground_start_errors_name_their_key() {
         assert!(e.to_string().contains(reason), "{e}");
     }
 }
+
+/// The quad-plus's two designs: the tune's margin and the pole placement's pair are each
+/// refused under the other design, by key; both designs give loops whose margins are
+/// computed, the tune's at its target.
+#[test]
+fn each_pid_design_takes_its_own_keys() {
+    let path = scenarios_dir().join("quad-plus-roll-step.toml");
+    let text = std::fs::read_to_string(&path).expect("the scenario");
+    let with = |extra: &str| Scenario::parse(&path, &format!("{text}\n[controller]\n{extra}\n"));
+    let VehicleConfig::QuadPlus(tuned) = with("phase-margin-deg = 50.0").expect("valid").vehicle
+    else {
+        panic!("a quad-plus")
+    };
+    assert!((tuned.control.margins[0].phase_margin_deg - 50.0).abs() < 0.5);
+    let VehicleConfig::QuadPlus(placed) = with("design = \"poles\"\nattitude-omega-radps = 5.0")
+        .expect("valid")
+        .vehicle
+    else {
+        panic!("a quad-plus")
+    };
+    assert_eq!(placed.control.design, crate::quad_plus::PidDesign::Poles);
+    assert!(placed.control.margins[0].phase_margin_deg.is_finite());
+    let e = with("attitude-omega-radps = 5.0").expect_err("a poles key under tune");
+    assert_eq!(e.key(), Some("controller.attitude-omega-radps"), "{e}");
+    assert!(e.to_string().contains("design = \"poles\""), "{e}");
+    let e =
+        with("design = \"poles\"\nphase-margin-deg = 50.0").expect_err("a tune key under poles");
+    assert_eq!(e.key(), Some("controller.phase-margin-deg"), "{e}");
+}

@@ -298,8 +298,8 @@ fn initial(c: &Checker, i: &raw::RawInitial) -> Result<[f64; 12], ScenarioError>
     ))
 }
 
-/// A ground start: on the plane, level, still; its mission begins idle, and only vehicles
-/// flown on [[mission]] items (not a quad-x's trajectory) have one.
+/// A ground start: on the plane, level, still; its mission begins idle (a quad-x's idle
+/// time is before its trajectory starts); not with the guidance.
 fn ground_start(
     c: &Checker,
     i: &raw::RawInitial,
@@ -317,12 +317,6 @@ fn ground_start(
         }
         return Ok(false);
     }
-    if let VehicleConfig::QuadX(_) = vehicle {
-        return Err(c.fail(
-            "initial.on-ground",
-            "a quad-x flies its [trajectory] from t = 0 in the air; a ground start is for the kinds flown on [[mission]] items",
-        ));
-    }
     let still = i.euler_rad[..2]
         .iter()
         .chain(&i.velocity_mps)
@@ -336,6 +330,8 @@ fn ground_start(
     }
     match mission.first() {
         Some(m) if m.idle && m.t_ns == 0 => {}
+        // A quad-x idles until its trajectory starts: its take-off.
+        None if matches!(vehicle, VehicleConfig::QuadX(_)) => {}
         _ => {
             return Err(c.fail(
                 "mission[0].idle",
