@@ -322,5 +322,8 @@ impl Topic {
 
 /// Largest number of subscribers of one topic (consumers, launcher, recorders, tests).
 pub const MAX_SUBSCRIBERS: usize = 8;
+/// Largest number of samples one subscriber holds at once (a Python view of a sample in
+/// shared memory, while its `with` block lasts).
+pub const MAX_HELD_SAMPLES: usize = 4;
 /// Largest number of listeners of one topic's event service.
 pub const MAX_LISTENERS: usize = 8;

@@ -40,8 +40,61 @@ impl Proc {
         env: &[(&str, &std::ffi::OsStr)],
     ) -> Result<Self> {
         let bin = bin_dir.join(id.name());
+        let how = format!(
+            "starting {} (the services are started from beside the launcher: cargo build --release, or cargo install --path launcher)",
+            bin.display()
+        );
+        Self::start(
+            &[bin.into_os_string()],
+            &how,
+            id,
+            run_id,
+            scenario,
+            mode,
+            extra,
+            env,
+        )
+    }
+
+    /// Starts the program that plays `id` (`[external.<service>] command`), with the
+    /// command line of a service after its own arguments.
+    #[allow(clippy::too_many_arguments)] // the command line of every service, and its program
+    pub fn spawn_external(
+        command: &[String],
+        id: ServiceId,
+        run_id: &str,
+        scenario: &Path,
+        mode: &str,
+        extra: &[&std::ffi::OsStr],
+        env: &[(&str, &std::ffi::OsStr)],
+    ) -> Result<Self> {
+        let how = format!(
+            "starting {} for the {} ([external.{}] command {command:?}; the program is looked up on PATH)",
+            command.first().map_or("", String::as_str),
+            id.name(),
+            id.name()
+        );
+        let program: Vec<std::ffi::OsString> = command.iter().map(Into::into).collect();
+        Self::start(&program, &how, id, run_id, scenario, mode, extra, env)
+    }
+
+    #[allow(clippy::too_many_arguments)] // spawn's and spawn_external's, passed on
+    fn start(
+        program: &[std::ffi::OsString],
+        how: &str,
+        id: ServiceId,
+        run_id: &str,
+        scenario: &Path,
+        mode: &str,
+        extra: &[&std::ffi::OsStr],
+        env: &[(&str, &std::ffi::OsStr)],
+    ) -> Result<Self> {
         let parent = std::process::id() as libc::pid_t;
-        let mut cmd = Command::new(&bin);
+        let Some((bin, own)) = program.split_first() else {
+            anyhow::bail!("{how}: no program");
+        };
+        let mut cmd = Command::new(bin);
+        cmd.args(own);
         // SAFETY: between fork and exec only async-signal-safe calls: prctl, getppid, _exit.
         // The child gets SIGTERM when the launcher dies (even by SIGKILL), so it stops and
         // cleans up its own ports; if the launcher died before prctl, the child exits.
@@ -68,12 +121,7 @@ impl Proc {
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
             .spawn()
-            .with_context(|| {
-                format!(
-                    "starting {} (the services are started from beside the launcher: cargo build --release, or cargo install --path launcher)",
-                    bin.display()
-                )
-            })?;
+            .with_context(|| how.to_string())?;
         Ok(Self {
             id,
             child,

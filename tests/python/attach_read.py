@@ -20,7 +20,7 @@ def main():
     run = flightstack.attach(run_id)
     got = []
     for m in run.iterate(topic, timeout_s=5.0):
-        got.append(f"{m.header.seq} {bytes(m).hex()}")
+        got.append(f"{m.header.seq} {m.tobytes().hex()}")
         if len(got) == n:
             break
     with open(out, "w") as f:

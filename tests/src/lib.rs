@@ -113,6 +113,17 @@ pub fn launcher_on(cpus: Option<&[usize]>, args: &[&str], watchdog: Duration) ->
             });
         }
     }
+    // A service a scenario plays in Python (`[external.<service>]`, "python3") runs in
+    // FS_PYTHON's environment: its directory first on PATH, as an activated venv.
+    if let Some(dir) = std::env::var_os("FS_PYTHON")
+        .map(PathBuf::from)
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+    {
+        let path = std::env::var_os("PATH").unwrap_or_default();
+        let mut dirs = vec![dir];
+        dirs.extend(std::env::split_paths(&path));
+        cmd.env("PATH", std::env::join_paths(dirs).expect("PATH"));
+    }
     let child = cmd
         .args(args)
         .current_dir(workspace())
@@ -460,6 +471,10 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("paper-a", "6d62a94c849ac07f"),
     ("paper-b-limited", "57f61502478f3d93"),
     ("paper-b", "f143bfa7d80fbb59"),
+    // Played by a Python controller (python/examples/pd_controller.py): the Rust
+    // controller's flights, to the bit.
+    ("paper-b-python", "f143bfa7d80fbb59"),
+    ("paper-a-python", "6d62a94c849ac07f"),
     ("bench-lockstep", "398e7a5ff955ab74"),
     ("timing", "05f64158188249be"),
     ("corrupt-state", "df9efde8f614baa8"),
@@ -760,6 +775,11 @@ impl Flight {
             self.out.stdout, self.out.stderr
         );
         self.out.json()
+    }
+
+    /// The recording's path.
+    pub fn mcap_path(&self) -> PathBuf {
+        self.recording.clone().expect("the flight was recorded")
     }
 
     /// The recording, read whole.

@@ -26,6 +26,8 @@ pub struct Spawner {
     plant_args: Vec<std::ffi::OsString>,
     /// The flight services' lockstep waits block (the lockstep layout).
     lockstep_blocks: bool,
+    /// Services played by other programs (`[external.<service>]`).
+    external: std::collections::BTreeMap<ServiceId, Vec<String>>,
 }
 
 impl Spawner {
@@ -46,15 +48,26 @@ impl Spawner {
         if self.lockstep_blocks && id != ServiceId::Recorder {
             args.push("--lockstep-blocks".as_ref());
         }
-        Proc::spawn(
-            &self.bins,
-            id,
-            &self.run_id,
-            &self.scenario,
-            self.mode.name(),
-            &args,
-            &env,
-        )
+        match self.external.get(&id) {
+            Some(command) => Proc::spawn_external(
+                command,
+                id,
+                &self.run_id,
+                &self.scenario,
+                self.mode.name(),
+                &args,
+                &env,
+            ),
+            None => Proc::spawn(
+                &self.bins,
+                id,
+                &self.run_id,
+                &self.scenario,
+                self.mode.name(),
+                &args,
+                &env,
+            ),
+        }
     }
 }
 
@@ -223,6 +236,7 @@ impl Run {
                 .with_context(|| format!("resolving {}", sc.file.display()))?,
             mode: sc.mode,
             env: observer.env(),
+            external: sc.external.clone(),
         };
         let watch = Watch {
             estimation: EstimationWatch::default(),

@@ -64,6 +64,7 @@ impl RunNode {
             .max_subscribers(ipc_types::MAX_SUBSCRIBERS)
             .max_nodes(16)
             .subscriber_max_buffer_size(1024)
+            .subscriber_max_borrowed_samples(ipc_types::MAX_HELD_SAMPLES)
             .history_size(topic.history())
             // A full queue is never overwritten: the publisher's Delivery decides.
             .enable_safe_overflow(false)

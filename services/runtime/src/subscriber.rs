@@ -1,6 +1,6 @@
 //! [`Sub`]: waits on its topic's event and drains it; takes the messages in order.
 
-use crate::error::{Context, Result};
+use crate::error::{Context, Error, Result};
 use crate::{Ipc, Message, WAKE_EVENT, WaitMode};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
@@ -79,6 +79,21 @@ impl<T: Message> Sub<T> {
             .receive()
             .with_context(|| format!("receiving on {}", self.topic.path()))?;
         Ok(sample.map(|s| f(&s)))
+    }
+
+    /// The next message held where it lies in shared memory, until the returned sample is
+    /// dropped; `None` when the queue is empty. A subscriber holds at most
+    /// [`ipc_types::MAX_HELD_SAMPLES`] at once: one more is refused (an error naming the
+    /// limit), never waited for.
+    pub fn hold(&self) -> Result<Option<iceoryx2::sample::Sample<Ipc, T, ()>>> {
+        match self.subscriber.receive() {
+            Err(iceoryx2::port::ReceiveError::ExceedsMaxBorrows) => Err(Error::Invalid(format!(
+                "{}: {} samples are held already (ipc_types::MAX_HELD_SAMPLES): give one back (end its with-block, drop its view) before holding another",
+                self.topic.path(),
+                ipc_types::MAX_HELD_SAMPLES
+            ))),
+            received => received.with_context(|| format!("receiving on {}", self.topic.path())),
+        }
     }
 
     /// The next message that is not older (in simulated time) than `newest`, the newest

@@ -35,10 +35,34 @@ pub fn read(path: &Path) -> Result<Table, ScenarioError> {
     resolve(path, &text)
 }
 
+/// `[external.<service>] command`: an argument that starts with `./` or `../` is a path
+/// relative to the file that says it, as `extends` is; it is made absolute here, so the
+/// command means the same from every directory and in every copy of the resolved text.
+fn anchor_commands(path: &Path, table: &mut Table) {
+    let Some(Value::Table(external)) = table.get_mut("external") else {
+        return;
+    };
+    let dir = std::path::absolute(path.parent().unwrap_or(Path::new(".")))
+        .unwrap_or_else(|_| path.parent().unwrap_or(Path::new(".")).into());
+    for (_, service) in external.iter_mut() {
+        let Some(Value::Array(command)) = service.get_mut("command") else {
+            continue;
+        };
+        for arg in command.iter_mut() {
+            if let Value::String(a) = arg
+                && (a.starts_with("./") || a.starts_with("../"))
+            {
+                *a = dir.join(&*a).to_string_lossy().into_owned();
+            }
+        }
+    }
+}
+
 fn resolve_chain(path: &Path, text: &str, seen: &mut Vec<PathBuf>) -> Result<Table, ScenarioError> {
     let mut table: Table = text
         .parse()
         .map_err(|e: toml::de::Error| parse_error(path, "(file)", e.message().trim()))?;
+    anchor_commands(path, &mut table);
     let Some(base) = table.remove("extends") else {
         return Ok(table);
     };

@@ -61,6 +61,9 @@ pub struct RawScenario {
     /// `[realtime.<service>]`: core and SCHED_FIFO priority of a service.
     #[serde(default)]
     pub realtime: BTreeMap<String, RawRealtime>,
+    /// `[external.<service>]`: a service played by another program ([`RawExternal`]).
+    #[serde(default)]
+    pub external: BTreeMap<String, RawExternal>,
     /// `[restart.<service>]`: restart policies ([`RawRestart`]); never restart when left out.
     #[serde(default)]
     pub restart: BTreeMap<String, Table>,
@@ -96,6 +99,20 @@ pub struct RawBridge {
     /// message. Default false.
     #[serde(default)]
     pub wait_for_subscribers: bool,
+}
+
+/// `[external.<service>]`, `<service>` one of estimator, controller, guidance, mixer: the
+/// program that plays the service in place of the stack's own (a `flightstack.Service` in
+/// Python). The launcher starts it with the command line every service takes (`--run-id`,
+/// `--scenario`, `--mode`, ...) after these arguments, and supervises, restarts and stops
+/// it like the service it replaces.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawExternal {
+    /// The program and its arguments: `["python3", "../python/examples/pd_controller.py"]`.
+    /// An argument that starts with `./` or `../` is relative to the scenario file; the
+    /// program is looked up on `PATH`.
+    pub command: Vec<String>,
 }
 
 /// `[realtime.<service>]`, `<service>` one of plant, estimator, controller, mixer, guidance,

@@ -47,6 +47,8 @@ pub struct Scenario {
     pub sensors: sensors::SensorConfig,
     /// Injected faults, in file order.
     pub faults: Vec<faults::Fault>,
+    /// Services played by other programs (`[external.<service>]`): the command of each.
+    pub external: std::collections::BTreeMap<ServiceId, Vec<String>>,
     /// Services restarted when their process exits, with their largest number of restarts.
     pub restart: std::collections::BTreeMap<ServiceId, u32>,
     /// The consumers' fallback parameters.

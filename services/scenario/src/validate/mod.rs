@@ -85,6 +85,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .collect();
     let initial = initial(&c, &r.initial)?;
     let on_ground = ground_start(&c, &r.initial, &r.mission, r.guidance.is_some(), &vehicle)?;
+    let guidance_present = r.guidance.is_some();
     let calibration_ns = calibration(&c, &r.estimator, &r.initial, &r.mission)?;
     let (_, time_limit_ns) = end(&c, &r.end)?;
     let trajectory = match (&vehicle, r.trajectory.clone()) {
@@ -246,6 +247,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         restart,
         fallbacks,
         realtime: realtime(&c, &r.realtime)?,
+        external: external(&c, &r.external, guidance_present)?,
         gains: gains(&c, &r.controller)?,
         expect,
     })

@@ -55,6 +55,42 @@ pub(super) fn service(
     }
 }
 
+/// `[external.<service>]`: the services another program may play, each with a command.
+pub(super) fn external(
+    c: &Checker,
+    e: &BTreeMap<String, raw::RawExternal>,
+    guidance: bool,
+) -> Result<BTreeMap<ServiceId, Vec<String>>, ScenarioError> {
+    let allowed = [
+        ServiceId::Estimator,
+        ServiceId::Controller,
+        ServiceId::Guidance,
+        ServiceId::Mixer,
+    ];
+    let mut out = BTreeMap::new();
+    for (name, x) in e {
+        let key = format!("external.{name}");
+        let service = service(c, &key, name, &allowed)?;
+        if service == ServiceId::Guidance && !guidance {
+            return Err(c.fail(
+                &key,
+                "an external guidance needs the scenario's [guidance] (it flies without one)",
+            ));
+        }
+        if x.command.is_empty() || x.command.iter().any(|a| a.is_empty()) {
+            return Err(c.fail(
+                &format!("{key}.command"),
+                format!(
+                    "must be the program and its arguments, none empty (e.g. [\"python3\", \"../python/examples/pd_controller.py\"]), got {:?}",
+                    x.command
+                ),
+            ));
+        }
+        out.insert(service, x.command.clone());
+    }
+    Ok(out)
+}
+
 pub(super) fn realtime(
     c: &Checker,
     r: &BTreeMap<String, raw::RawRealtime>,
