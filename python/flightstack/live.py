@@ -144,9 +144,11 @@ class Subscriber:
 
     def view(self):
         """The next message where it lies in shared memory, or None: a `Held`, to use in a
-        `with` block, whose record is read-only. The sample goes back to the publisher when
-        the block ends (once no array of it is left). At most `MAX_HELD_SAMPLES` held at
-        once; one more raises."""
+        `with` block, whose record is read-only (no copy). The sample goes back to the
+        publisher when the block ends and nothing refers to its record any more (the
+        block's `as` name does until it is rebound, as in a loop, or deleted), or when the
+        `Held` is dropped. A subscriber holds at most `MAX_HELD_SAMPLES` (4) at once; one
+        more raises RuntimeError naming the limit, it never waits."""
         v = self._sub.view()
         if v is None:
             return None

@@ -127,3 +127,120 @@ def test_a_live_run_is_found_without_its_id_and_lists_its_topics():
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+@pytest.fixture
+def live_run():
+    """A realtime paper-a run, unrecorded, until the test ends; its `Run`."""
+    run_id = f"py-nat-{os.getpid()}"
+    proc = subprocess.Popen(
+        [str(BIN / "launcher"), "start", "scenarios/paper-a.toml", "--mode", "realtime",
+         "--no-record", "--run-id", run_id],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        t0 = time.monotonic()
+        while run_id not in flightstack.runs():
+            assert proc.poll() is None, "the run ended before it appeared"
+            assert time.monotonic() - t0 < 30, "the run never appeared"
+            time.sleep(0.01)
+        run = flightstack.Run(run_id)
+        yield run
+        run.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def test_a_wait_is_woken_by_the_topic_s_event_and_takes_every_message(live_run):
+    sub = live_run.subscribe("plant/truth")
+    assert sub.wait(10.0), "no plant/truth within 10 s"
+    seqs, cpu0, t0 = [], time.process_time(), time.monotonic()
+    while len(seqs) < 500:
+        assert sub.wait(1.0) or sub.take() is not None
+        seqs.extend(int(m.header.seq) for m in sub.take_all())
+    cpu = time.process_time() - cpu0
+    wall = time.monotonic() - t0
+    # Every message, in order, and copies that can be changed.
+    assert seqs[:500] == list(range(seqs[0], seqs[0] + 500)), "a gap"
+    assert sub.gaps == 0
+    # Blocked in the kernel between messages: far less CPU than wall time.
+    assert cpu < 0.5 * wall, (cpu, wall)
+
+
+def test_a_view_is_read_only_and_its_sample_goes_back_when_the_block_ends(live_run):
+    sub = live_run.subscribe("plant/truth")
+    held = 0
+    t0 = time.monotonic()
+    # Far more views than the publisher has samples: each goes back at the end of its block.
+    while held < 3000:
+        assert time.monotonic() - t0 < 30, f"only {held} views in 30 s"
+        v = sub.view()
+        if v is None:
+            sub.wait(1.0)
+            continue
+        with v as m:
+            assert m.header.sim_time_ns >= 0
+            with pytest.raises(ValueError, match="read-only"):
+                m.pos_g_m[0] = 1.0
+        # The block's name still refers to the record: the sample waits for it.
+        assert v.held
+        del m
+        assert not v.held
+        held += 1
+    assert sub.gaps == 0
+    # Holding: at most MAX_HELD_SAMPLES at once; one more is an error naming the limit.
+    views = []
+    while len(views) < flightstack.MAX_HELD_SAMPLES:
+        v = sub.view()
+        if v is None:
+            sub.wait(1.0)
+            continue
+        views.append(v)
+    sub.wait(1.0)
+    with pytest.raises(RuntimeError, match="MAX_HELD_SAMPLES"):
+        sub.view()
+    # An array of a released view keeps its sample until the array goes.
+    kept = views[0].message
+    views[0].release()
+    assert views[0].held, "a live array of it holds the sample"
+    del kept
+    assert not views[0].held
+    for v in views[1:]:
+        v.release()
+
+
+def test_a_publisher_stamps_the_header_and_wakes_its_subscribers(live_run):
+    # A topic nobody else publishes on a tilt-quad run.
+    pub = live_run.publisher("commander/reference", reliable=False)
+    sub = live_run.subscribe("commander/reference")
+    m = pub.message()
+    m.pos_g_m = [1.0, 2.0, 3.0]
+    m.header.seq = 999  # stamped over
+    assert pub.send(m, 5_000_000, 4_000_000) == 0
+    assert pub.send(m, 6_000_000) == 1
+    assert sub.wait(5.0)
+    got = sub.take_all()
+    assert [int(g.header.seq) for g in got] == [0, 1]
+    assert [int(g.header.sim_time_ns) for g in got] == [5_000_000, 6_000_000]
+    assert [int(g.header.source_sim_time_ns) for g in got] == [4_000_000, 6_000_000]
+    assert all(int(g.header.wall_publish_ns) > 0 for g in got)
+    assert list(got[0].pos_g_m) == [1.0, 2.0, 3.0]
+    with pytest.raises(ValueError, match="88 bytes"):
+        live_run.publisher("controller/wrench", reliable=False).send(b"short", 0)
+
+
+def test_the_native_module_names_what_is_wrong():
+    from flightstack import _native
+
+    with pytest.raises(KeyError, match="no topic 'no/such'"):
+        flightstack.dtype("no/such")
+    with pytest.raises(ValueError, match="waits must be"):
+        _native.Node("py-x", "n", "spin")
+    with pytest.raises(ValueError, match="mode must be"):
+        _native.scenario_json(str(ROOT / "scenarios/paper-b.toml"), "fast")
+    with pytest.raises(ValueError, match="paper-zz"):
+        _native.scenario_json(str(ROOT / "scenarios/paper-zz.toml"))
+    sc = __import__("json").loads(_native.scenario_json(str(ROOT / "scenarios/paper-b.toml")))
+    assert sc["gains"]["k1"] == 225.0 and sc["vehicle"]["mass_kg"] == 2.132
+    assert [t for t, _, _ in _native.topics()][:2] == ["plant/truth", "plant/imu"]
