@@ -19,7 +19,17 @@ generated from the Rust types (`flightstack.wire`, by `launcher python-types`).
 """
 
 from . import wire
-from .live import MAX_HELD_SAMPLES, Held, Publisher, Run, Subscriber, attach, dtype, message, runs
+from .live import (
+    MAX_HELD_SAMPLES,
+    Held,
+    Publisher,
+    Run,
+    Subscriber,
+    attach,
+    dtype,
+    message,
+    runs,
+)
 from .recording import read
 from .service import Service
 

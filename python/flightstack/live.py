@@ -61,7 +61,7 @@ class Run:
         self.id = run_id
         self._node = _native.Node(run_id, name or f"python-{_pid()}", waits)
 
-    def topics(self, wait_s=0.0):
+    def topics(self):
         """The topics this run has: those with a publisher now."""
         present = []
         for topic, _, _ in _native.topics():
@@ -82,22 +82,9 @@ class Run:
     def iterate(self, topic, timeout_s=None):
         """Every message of `topic` from now on, each a numpy record (a copy), as its event
         wakes this process; ends after `timeout_s` without a message (never when None).
-
-        Nothing is lost while the loop keeps up: each subscriber queues 1024 messages (a
-        second of a 1 kHz topic) and the publisher of a realtime run drops what does not
-        fit (counted: `Subscriber.gaps`); in lockstep it waits for room."""
-        sub = self.subscribe(topic)
-        last = time.monotonic()
-        while True:
-            got = sub.take_all()
-            if got:
-                last = time.monotonic()
-                yield from got
-                continue
-            left = None if timeout_s is None else timeout_s - (time.monotonic() - last)
-            if left is not None and left <= 0:
-                return
-            sub.wait(0.1 if left is None else min(left, 0.1))
+        `Subscriber.iterate` is the same on a subscriber of one's own, whose `gaps` then
+        counts what was missed."""
+        return self.subscribe(topic).iterate(timeout_s)
 
     def close(self):
         """Removes this node from the run (its subscribers and publishers stay usable)."""
@@ -141,6 +128,26 @@ class Subscriber:
             if m is None:
                 return out
             out.append(m)
+
+    def iterate(self, timeout_s=None):
+        """Every message from now on, each a numpy record (a copy), as the topic's event
+        wakes this process; ends after `timeout_s` without a message (never when None).
+
+        Nothing is lost while the loop keeps up: the subscriber queues 1,024 messages (a
+        second of a 1 kHz topic). Past that a realtime publisher drops what does not fit
+        and `gaps` counts the messages missed (the gaps in the sequence numbers); in
+        lockstep the publisher waits for room."""
+        last = time.monotonic()
+        while True:
+            got = self.take_all()
+            if got:
+                last = time.monotonic()
+                yield from got
+                continue
+            left = None if timeout_s is None else timeout_s - (time.monotonic() - last)
+            if left is not None and left <= 0:
+                return
+            self.wait(0.1 if left is None else min(left, 0.1))
 
     def view(self):
         """The next message where it lies in shared memory, or None: a `Held`, to use in a

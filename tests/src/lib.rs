@@ -475,6 +475,10 @@ pub const DIGESTS: &[(&str, &str)] = &[
     // controller's flights, to the bit.
     ("paper-b-python", "f143bfa7d80fbb59"),
     ("paper-a-python", "6d62a94c849ac07f"),
+    // Its estimator played in Python (python/examples/complementary.py): within 1e-12 m of
+    // quad-plus-hover-complementary's flight, not to the bit (libm against nalgebra's
+    // rotations).
+    ("quad-plus-complementary-python", "bcafae59f420d237"),
     ("bench-lockstep", "398e7a5ff955ab74"),
     ("timing", "05f64158188249be"),
     ("corrupt-state", "df9efde8f614baa8"),

@@ -70,6 +70,24 @@ fn the_python_pd_controller_flies_the_guidance_s_plans_of_paper_a() {
     assert!(num(&c, "max_position_m") <= 1e-9, "{c}");
 }
 
+#[test]
+fn the_python_complementary_filter_flies_the_plus_quad_as_the_rust_estimator() {
+    if python().is_none() {
+        return;
+    }
+    let rust = e2e::flight("quad-plus-hover-complementary.toml", &[]);
+    let py = e2e::flight("quad-plus-complementary-python.toml", &[]);
+    let jp = py.json();
+    assert_eq!(jp["expectations_met"], true, "{:#}", jp["failures"]);
+    assert_eq!(jp["services"]["estimator"]["exit"], "ok", "{jp}");
+    assert_eq!(jp["estimation_rms"]["mode"], "complementary", "{jp}");
+    let c = compare(&rust.mcap_path(), &py.mcap_path());
+    assert_eq!(c["ticks"], rust.json()["truth_messages"], "{c}");
+    assert!(num(&c, "max_position_m") <= 1e-9, "{c}");
+    // The attitude to within the comparison's own resolution (an angle from a cosine).
+    assert!(num(&c, "max_attitude_rad") <= 1e-7, "{c}");
+}
+
 /// A variant of `faults/<base>.toml` whose controller is `tests/python/faulty_controller.py`
 /// with the bug `kind` from `at_s` on, its own faults and fallback expectations taken out
 /// (the bug is the fault), edited further by `edit`.
@@ -131,6 +149,13 @@ fn a_python_controller_that_raises_is_restarted_and_its_successor_flies() {
     // interpreter, numpy), which is that much flight; the mixer descends meanwhile.
     let file = faulty("restart-controller", "py-raise", "raise", 2.0, |t| {
         let t = e2e::replace(&t, "mode = \"lockstep\"", "mode = \"realtime\"");
+        // Its envelope was for a Rust successor, up in milliseconds; how far the vehicle
+        // descends meanwhile depends on the machine's load here.
+        let t: String = t
+            .lines()
+            .filter(|l| !l.starts_with("envelope-"))
+            .map(|l| format!("{l}\n"))
+            .collect();
         t + "\n[mixer]\nfailsafe = \"descend\"\n"
     });
     let id = run_id("py-raise");
@@ -154,18 +179,38 @@ fn a_python_controller_that_raises_is_restarted_and_its_successor_flies() {
         ev.iter()
             .any(|(k, s, _)| k == "process-restarted" && s == "controller")
     );
-    // The successor flew: the mixer's failsafe ended, and it stopped cleanly at the end.
+    // The successor flew: the mixer's failsafe ended, the wrenches came again, the vehicle
+    // reached the mission's waypoint, and the successor stopped cleanly at the end.
+    let failsafe: Vec<(f64, String)> = j["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter(|e| e["kind"] == "mixer-failsafe")
+        .map(|e| {
+            let t = e["t_s"].as_f64().unwrap_or(-1.0);
+            (t, e["detail"].as_str().unwrap_or("").to_string())
+        })
+        .collect();
+    let ended = failsafe
+        .last()
+        .filter(|(t, d)| *t > exited.2 && d.ends_with("-> none"))
+        .unwrap_or_else(|| panic!("the failsafe did not end: {failsafe:?}"));
+    let back = [exited.2, ended.0];
+    let mcap = e2e::recording(&id);
+    let after = e2e::recorded(&mcap, "/controller/wrench")
+        .iter()
+        .filter(|w| e2e::sim_ns(w) as f64 * 1e-9 > back[1])
+        .count();
+    assert!(after > 1000, "{after} wrenches after the failsafe ended");
+    let truth = e2e::recorded(&mcap, "/plant/truth");
+    let end = &truth.last().expect("truth")["pos_g_m"];
+    let p: Vec<f64> = (0..3).map(|k| end[k].as_f64().expect("a number")).collect();
+    let off = ((p[0] - 1.0).powi(2) + p[1].powi(2) + (p[2] - 2.0).powi(2)).sqrt();
     assert!(
-        ev.iter()
-            .any(|(k, s, t)| k == "mixer-failsafe" && s == "mixer" && *t > exited.2),
-        "{ev:?}"
+        off < 0.1,
+        "the successor flew the mission to [1, 0, 2]: at {p:?}"
     );
     assert_eq!(j["services"]["controller"]["exit"], "ok", "{j}");
-    let min_z = j["envelope"]["min_position_m"][2].as_f64().expect("z");
-    assert!(
-        min_z > 1.5,
-        "the successor caught the vehicle: min z {min_z}"
-    );
 }
 
 #[test]
