@@ -73,7 +73,7 @@ fn the_generated_structures_have_every_wire_types_size_and_field_offsets() {
 }
 
 fn package_python() -> Option<String> {
-    e2e::python_with(&["flightstack", "iceoryx2", "numpy", "mcap"])
+    e2e::python_with(&["flightstack._native", "numpy", "mcap"])
 }
 
 #[test]
