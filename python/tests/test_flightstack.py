@@ -131,11 +131,13 @@ def test_a_live_run_is_found_without_its_id_and_lists_its_topics():
 
 @pytest.fixture
 def live_run():
-    """A realtime paper-a run, unrecorded, until the test ends; its `Run`."""
+    """A realtime paper-a run held at its wayset for a minute, unrecorded, until the test ends;
+    its `Run`."""
     run_id = f"py-nat-{os.getpid()}"
     proc = subprocess.Popen(
         [str(BIN / "launcher"), "start", "scenarios/paper-a.toml", "--mode", "realtime",
-         "--no-record", "--run-id", run_id],
+         "--no-record", "--run-id", run_id, "--set", "end.hold-s=60",
+         "--set", "end.time-limit-s=70"],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )
     try:
@@ -197,7 +199,8 @@ def test_a_view_is_read_only_and_its_sample_goes_back_when_the_block_ends(live_r
             sub.wait(1.0)
             continue
         views.append(v)
-    sub.wait(1.0)
+    # A message queued, which the subscriber may not hold.
+    assert sub.wait(5.0)
     with pytest.raises(RuntimeError, match="MAX_HELD_SAMPLES"):
         sub.view()
     # An array of a released view keeps its sample until the array goes.
