@@ -30,8 +30,9 @@ def native(run_id, topic, duration):
         if m is None:
             sub.wait(0.1)
             continue
-        delays.append(time.monotonic_ns() - int(m.header.wall_publish_ns))
-        seqs.append(int(m.header.seq))
+        h = m["header"]
+        delays.append(time.monotonic_ns() - int(h["wall_publish_ns"]))
+        seqs.append(int(h["seq"]))
     return delays, seqs, clock
 
 

@@ -33,7 +33,7 @@ ranges = svc.subscribe("plant/range")
 state = svc.publisher("estimator/state")
 # The timing probe's topic: every estimator has it (a recorder waits for each of a run's
 # topics); this one sends nothing on it.
-svc.publisher("estimator/hops")
+hops = svc.publisher("estimator/hops")
 
 
 def matrix_123(phi, theta, psi):

@@ -28,6 +28,7 @@ mass, g = v["mass_kg"], v["gravity_mps2"]
 J = np.array(v["inertia_kgm2"])
 k1, k2, k3, k4 = (sc["gains"][k] for k in ("k1", "k2", "k3", "k4"))
 guidance = sc["guidance"]
+G = np.array([0.0, 0.0, g])
 
 state = svc.subscribe("estimator/state")
 setpoints = svc.subscribe("commander/setpoint")
@@ -63,10 +64,16 @@ def attitude_matrix(phi, theta, psi):
 def pd(x, pos_bar, euler_bar):
     """(29)-(30): body force and torque."""
     r, e, vel, w = x[0:3], x[3:6], x[6:9], x[9:12]
-    att_err = np.array([wrap(a) for a in euler_bar - e])
-    torque = (att_err * k1 - w * k2) * J + np.cross(w, J * w)
-    f_g = ((pos_bar - r) * k3 - vel * k4 + np.array([0.0, 0.0, g])) * mass
-    d = attitude_matrix(*e)
+    d_e = euler_bar - e
+    att_err = np.array([wrap(d_e[0]), wrap(d_e[1]), wrap(d_e[2])])
+    jw = J * w
+    # omega x (J omega), written out (np.cross costs 20 us on 3-vectors).
+    gyro = np.array(
+        [w[1] * jw[2] - w[2] * jw[1], w[2] * jw[0] - w[0] * jw[2], w[0] * jw[1] - w[1] * jw[0]]
+    )
+    torque = (att_err * k1 - w * k2) * J + gyro
+    f_g = ((pos_bar - r) * k3 - vel * k4 + G) * mass
+    d = attitude_matrix(e[0], e[1], e[2])
     f_b = d[:, 0] * f_g[0] + d[:, 1] * f_g[1] + d[:, 2] * f_g[2]
     return f_b, torque
 
@@ -115,11 +122,17 @@ def plan_command(t):
     return flightstack._native.MODE_HOLD, plan_hold[0], plan_hold[1]
 
 
+# The hot path reads and writes fields by key (m["x"]): a record's attribute (m.x) is
+# slower by microseconds, which a 1 kHz loop in Python feels.
 for s in svc.each(state):
-    t = int(s.header.sim_time_ns)
-    x = np.array(s.x)
+    t = state.sim_time_ns
+    x = np.array(s["x"])
     for sp in setpoints.take_all():
-        mission[int(sp.index)] = (int(sp.valid_from_ns), np.array(sp.pos_g_m), np.array(sp.euler_rad))
+        mission[int(sp["index"])] = (
+            int(sp["valid_from_ns"]),
+            np.array(sp["pos_g_m"]),
+            np.array(sp["euler_rad"]),
+        )
     if not (np.all(np.isfinite(x)) and abs(x[4]) < 1.4):
         svc.rejected()
         continue
@@ -150,8 +163,8 @@ for s in svc.each(state):
     mode, pos_bar, euler_bar = command
     f_b, torque = pd(x, pos_bar, euler_bar)
     w = wrench.message()
-    w.force_b_n = f_b
-    w.torque_b_nm = torque
-    w.setpoint_index = index
-    w.mode = mode
-    wrench.send(w, t, int(s.header.source_sim_time_ns))
+    w["force_b_n"] = f_b
+    w["torque_b_nm"] = torque
+    w["setpoint_index"] = index
+    w["mode"] = mode
+    wrench.send(w, t, int(s["header"]["source_sim_time_ns"]))

@@ -5,6 +5,7 @@ holds it where it lies in shared memory (a read-only view, inside a `with` block
 publisher stamps the header as a Rust one does and wakes the subscribers.
 """
 
+import struct
 import time
 
 import numpy as np
@@ -101,6 +102,8 @@ class Subscriber:
         # Messages missed: gaps in the publisher's sequence numbers.
         self.gaps = 0
         self._next_seq = None
+        # The simulated time of the message taken last (ns).
+        self.sim_time_ns = None
 
     def wait(self, timeout_s=1.0):
         """Blocks until a message is published or `timeout_s` passes; whether one came."""
@@ -116,9 +119,11 @@ class Subscriber:
         b = self._sub.take()
         if b is None:
             return None
-        m = np.frombuffer(bytearray(b), dtype=self.dtype)[0]
-        self._count(int(m.header.seq))
-        return m
+        # The header's sequence number and simulated time from the bytes (a record's nested
+        # attribute costs microseconds): `Header` is seq, sim_time_ns, ... (u64 each).
+        seq, self.sim_time_ns = _SEQ_SIM.unpack_from(b, 0)
+        self._count(seq)
+        return np.frombuffer(bytearray(b), dtype=self.dtype)[0]
 
     def take_all(self):
         """Every message queued, oldest first."""
@@ -167,6 +172,7 @@ class Subscriber:
 
 
 MAX_HELD_SAMPLES = _native.MAX_HELD_SAMPLES
+_SEQ_SIM = struct.Struct("<QQ")
 
 
 class Held:
@@ -175,8 +181,10 @@ class Held:
 
     def __init__(self, native, dt, sub):
         self._view = native
+        with memoryview(native) as raw:
+            seq, sub.sim_time_ns = _SEQ_SIM.unpack_from(raw, 0)
+        sub._count(seq)
         self.message = np.frombuffer(native, dtype=dt)[0]
-        sub._count(int(self.message.header.seq))
 
     def __enter__(self):
         return self.message

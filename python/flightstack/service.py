@@ -67,7 +67,7 @@ class Service:
         self._node.arm_faults(a.scenario)
         self._health = self._node.health(role)
         self._ready = False
-        self._running = False
+        self._state = None
 
     def subscribe(self, topic):
         """A `Subscriber` of `topic`, woken by its event (make them all before `ready`)."""
@@ -100,8 +100,8 @@ class Service:
                     sub.wait(timeout_s)
                     continue
                 t_in = time.monotonic_ns()
+                t = sub.sim_time_ns
                 yield m
-                t = int(m.header.sim_time_ns)
                 self.step(t, time.monotonic_ns() - t_in)
         finally:
             self.finish()
@@ -109,7 +109,9 @@ class Service:
     def step(self, sim_ns, wall_ns=0, degraded=False):
         """Reports one step computed at simulated time `sim_ns` that took `wall_ns`."""
         state = _native.DEGRADED if degraded else _native.RUNNING
-        self._health.set_state(state, int(sim_ns))
+        if state != self._state:
+            self._health.set_state(state, int(sim_ns))
+            self._state = state
         self._health.step(int(sim_ns), int(wall_ns))
 
     def rejected(self, n=1):
