@@ -118,6 +118,26 @@ impl RigidBody {
         ]
     }
 
+    /// The state as the integrators step it (the quaternion unnormalised).
+    fn raw(&self) -> Raw {
+        Raw {
+            pos: self.pos_g,
+            vel: self.vel_g,
+            quat: *self.quat_gb.quaternion(),
+            omega: self.omega_b,
+        }
+    }
+
+    /// The state of an integrator's step, its quaternion normalised.
+    fn from_raw(s: Raw) -> Self {
+        Self {
+            pos_g: s.pos,
+            vel_g: s.vel,
+            quat_gb: UnitQuaternion::from_quaternion(s.quat),
+            omega_b: s.omega,
+        }
+    }
+
     /// One RK4 step of length `h` with the body wrench held constant.
     pub fn rk4_step(
         &self,
@@ -126,12 +146,7 @@ impl RigidBody {
         torque_b: &Vector3<f64>,
         h: f64,
     ) -> Self {
-        let s0 = Raw {
-            pos: self.pos_g,
-            vel: self.vel_g,
-            quat: *self.quat_gb.quaternion(),
-            omega: self.omega_b,
-        };
+        let s0 = self.raw();
         let k1 = derivative(p, &s0, force_b, torque_b);
         let k2 = derivative(p, &s0.add(&k1, h / 2.0), force_b, torque_b);
         let k3 = derivative(p, &s0.add(&k2, h / 2.0), force_b, torque_b);
@@ -142,13 +157,7 @@ impl RigidBody {
             quat: k1.quat + (k2.quat + k3.quat) * 2.0 + k4.quat,
             omega: k1.omega + (k2.omega + k3.omega) * 2.0 + k4.omega,
         };
-        let s1 = s0.add(&sum, h / 6.0);
-        Self {
-            pos_g: s1.pos,
-            vel_g: s1.vel,
-            quat_gb: UnitQuaternion::from_quaternion(s1.quat),
-            omega_b: s1.omega,
-        }
+        Self::from_raw(s0.add(&sum, h / 6.0))
     }
 
     /// One explicit (forward) Euler step of length `h` with the body wrench held constant:
@@ -160,19 +169,8 @@ impl RigidBody {
         torque_b: &Vector3<f64>,
         h: f64,
     ) -> Self {
-        let s0 = Raw {
-            pos: self.pos_g,
-            vel: self.vel_g,
-            quat: *self.quat_gb.quaternion(),
-            omega: self.omega_b,
-        };
-        let s1 = s0.add(&derivative(p, &s0, force_b, torque_b), h);
-        Self {
-            pos_g: s1.pos,
-            vel_g: s1.vel,
-            quat_gb: UnitQuaternion::from_quaternion(s1.quat),
-            omega_b: s1.omega,
-        }
+        let s0 = self.raw();
+        Self::from_raw(s0.add(&derivative(p, &s0, force_b, torque_b), h))
     }
 
     /// Rotational kinetic energy omega^T J omega / 2 (J).
