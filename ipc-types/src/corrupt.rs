@@ -5,7 +5,7 @@
 
 use crate::{
     Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range,
-    Reference, RunControl, Setpoint, Truth, Wrench,
+    Reference, RunControl, Setpoint, Truth, Wrench, MavlinkFrame,
 };
 
 /// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
@@ -45,7 +45,7 @@ corruptible!(
     Plan => |m| m.y_bar[0][2],
     Battery => |m| m.voltage_v,
     Reference => |m| m.pos_g_m[2];
-    Hops, Health, RunControl, Event, Check
+    Hops, Health, RunControl, Event, Check, MavlinkFrame
 );
 
 /// The command of every vehicle kind: the spin (tilt-quad) and the motor input (quad-x).

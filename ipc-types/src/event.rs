@@ -94,6 +94,16 @@ impl Default for Event {
 }
 
 impl Event {
+    /// The description, as text.
+    pub fn detail_text(&self) -> String {
+        nul_padded(&self.detail)
+    }
+
+    /// The service concerned, as text (empty: the run).
+    pub fn service_text(&self) -> String {
+        nul_padded(&self.service)
+    }
+
     /// Writes `text` into `detail`, cut at a character boundary to fit.
     pub fn set_detail(&mut self, text: &str) {
         self.detail = [0; 96];
@@ -113,46 +123,21 @@ fn nul_padded(b: &[u8]) -> String {
 /// Serde of a NUL-padded text field: a string for a human-readable format (a recording's
 /// JSON), else its bytes as a fixed array (the layout in memory, and so in CDR).
 mod nul_str {
-    use serde::de::{Error, SeqAccess, Visitor};
-    use serde::ser::SerializeTuple;
+    use serde::de::Error;
     use serde::{Deserialize, Deserializer, Serializer};
 
     pub fn serialize<S: Serializer, const N: usize>(b: &[u8; N], s: S) -> Result<S::Ok, S::Error> {
         if s.is_human_readable() {
             return s.serialize_str(&super::nul_padded(b));
         }
-        let mut t = s.serialize_tuple(N)?;
-        for x in b {
-            t.serialize_element(x)?;
-        }
-        t.end()
-    }
-
-    struct Bytes<const N: usize>;
-
-    impl<'de, const N: usize> Visitor<'de> for Bytes<N> {
-        type Value = [u8; N];
-
-        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-            write!(f, "{N} bytes")
-        }
-
-        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[u8; N], A::Error> {
-            let mut out = [0u8; N];
-            for (k, x) in out.iter_mut().enumerate() {
-                *x = seq
-                    .next_element()?
-                    .ok_or_else(|| A::Error::invalid_length(k, &self))?;
-            }
-            Ok(out)
-        }
+        crate::byte_array::serialize(b, s)
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
         d: D,
     ) -> Result<[u8; N], D::Error> {
         if !d.is_human_readable() {
-            return d.deserialize_tuple(N, Bytes::<N>);
+            return crate::byte_array::deserialize(d);
         }
         let text = String::deserialize(d)?;
         if text.len() > N {

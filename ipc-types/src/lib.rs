@@ -27,9 +27,9 @@
 //! [`Battery`], [`Hops`]), `estimate.rs` ([`EstimatedState`]), `commander.rs` ([`Setpoint`],
 //! [`Reference`], [`Check`]), `control.rs` ([`Wrench`]), `actuators.rs` ([`Actuators`]),
 //! `plan.rs` ([`Plan`]), `health.rs` ([`Health`]), `run_control.rs` ([`RunControl`]),
-//! `event.rs` ([`Event`]), `topic.rs` ([`Topic`], [`ServiceId`], [`Payload`], the table of
+//! `event.rs` ([`Event`]), `mavlink.rs` ([`MavlinkFrame`]), `topic.rs` ([`Topic`], [`ServiceId`], [`Payload`], the table of
 //! [`visit_topics`]), `run_id.rs` (run ids and config prefixes), [`corrupt`] (the bytes a
-//! corruption fault writes).
+//! corruption fault writes), `byte_array.rs` (the serde of long byte arrays).
 
 // The wire types' bytes are their little-endian CDR (`Payload::wire_bytes`).
 #[cfg(not(target_endian = "little"))]
@@ -45,6 +45,7 @@ pub const TICK_NS: u64 = 1_000_000;
 pub const CHECK_PERIOD_NS: u64 = 50_000_000;
 
 mod actuators;
+mod byte_array;
 mod commander;
 mod control;
 pub mod corrupt;
@@ -52,6 +53,7 @@ mod estimate;
 mod event;
 mod header;
 mod health;
+mod mavlink;
 mod plan;
 mod plant;
 mod run_control;
@@ -65,6 +67,7 @@ pub use estimate::*;
 pub use event::*;
 pub use header::*;
 pub use health::*;
+pub use mavlink::*;
 pub use plan::*;
 pub use plant::*;
 pub use run_control::*;
@@ -104,7 +107,8 @@ stamped!(
     Esc,
     Battery,
     Reference,
-    Check
+    Check,
+    MavlinkFrame
 );
 
 #[cfg(test)]

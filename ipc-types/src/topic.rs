@@ -2,8 +2,8 @@
 //! the [`Payload`] trait every wire type has.
 
 use crate::{
-    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range,
-    Reference, RunControl, Setpoint, Stamped, Truth, Wrench, corrupt,
+    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
+    Plan, Range, Reference, RunControl, Setpoint, Stamped, Truth, Wrench, corrupt,
 };
 use bytemuck::Pod;
 use iceoryx2::prelude::ZeroCopySend;
@@ -46,6 +46,8 @@ pub enum Topic {
     CommanderReference,
     /// [`Check`] from the launcher (commander).
     CommanderCheck,
+    /// [`MavlinkFrame`] from the ground link (`mavlink`).
+    MavlinkFrames,
 }
 
 /// The processes of the stack, as named on `health/<service>` and in scenario files.
@@ -66,16 +68,19 @@ pub enum ServiceId {
     Bridge,
     /// The MCAP recorder.
     Recorder,
+    /// The MAVLink endpoint: telemetry to ground stations, their commands in.
+    Mavlink,
 }
 
 impl ServiceId {
     /// Every service, in the order the launcher stops them (upstream first).
-    pub const ALL: [ServiceId; 7] = [
+    pub const ALL: [ServiceId; 8] = [
         Self::Plant,
         Self::Estimator,
         Self::Guidance,
         Self::Controller,
         Self::Mixer,
+        Self::Mavlink,
         Self::Bridge,
         Self::Recorder,
     ];
@@ -90,6 +95,7 @@ impl ServiceId {
             Self::Guidance => "guidance",
             Self::Bridge => "bridge",
             Self::Recorder => "recorder",
+            Self::Mavlink => "mavlink",
         }
     }
 
@@ -109,7 +115,7 @@ impl ServiceId {
 
 impl Topic {
     /// Every topic but the per-service `health/<service>` ones.
-    pub const ALL: [Topic; 16] = [
+    pub const ALL: [Topic; 17] = [
         Self::PlantTruth,
         Self::PlantImu,
         Self::PlantMocap,
@@ -126,6 +132,7 @@ impl Topic {
         Self::PlantBattery,
         Self::CommanderReference,
         Self::CommanderCheck,
+        Self::MavlinkFrames,
     ];
 
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
@@ -148,6 +155,7 @@ impl Topic {
             Self::PlantBattery => "plant/battery".into(),
             Self::CommanderReference => "commander/reference".into(),
             Self::CommanderCheck => "commander/check".into(),
+            Self::MavlinkFrames => "mavlink/frames".into(),
         }
     }
 
@@ -187,6 +195,10 @@ impl Topic {
             // the one before it (with a delay, the plan in force may not be the newest). The
             // guidance hands them over when it next wakes.
             Self::GuidancePlan => 2,
+            // The ground link talks from its start, before the recorder has connected (the
+            // launcher starts simulated time once it has): the frames sent before then reach
+            // the recorder as history.
+            Self::MavlinkFrames => 64,
             _ => 0,
         }
     }
@@ -295,6 +307,7 @@ pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit::<Battery>(Topic::PlantBattery)?;
     v.visit::<Reference>(Topic::CommanderReference)?;
     v.visit::<Check>(Topic::CommanderCheck)?;
+    v.visit::<MavlinkFrame>(Topic::MavlinkFrames)?;
     for s in ServiceId::ALL {
         v.visit::<Health>(Topic::Health(s))?;
     }

@@ -155,6 +155,7 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str, remote: Vec<String>) -> R
             live: None,
             live_clients: 0,
             remote: remote.clone(),
+            mavlink: None,
             output_dir: args.output_dir.clone(),
             encoding: recorder::node::Encoding::default(),
             mode: None,

@@ -76,7 +76,7 @@ fn inputs(id: ServiceId) -> &'static [Topic] {
             Topic::ControllerWrench,
         ],
         ServiceId::Guidance => &[Topic::EstimatorState],
-        ServiceId::Plant | ServiceId::Bridge | ServiceId::Recorder => &[],
+        ServiceId::Plant | ServiceId::Bridge | ServiceId::Recorder | ServiceId::Mavlink => &[],
     }
 }
 
@@ -88,7 +88,7 @@ fn outputs(id: ServiceId) -> &'static [Topic] {
         ServiceId::Controller => &[Topic::ControllerWrench, Topic::CommanderReference],
         ServiceId::Mixer => &[Topic::MixerActuators],
         ServiceId::Guidance => &[Topic::GuidancePlan],
-        ServiceId::Plant | ServiceId::Bridge | ServiceId::Recorder => &[],
+        ServiceId::Plant | ServiceId::Bridge | ServiceId::Recorder | ServiceId::Mavlink => &[],
     }
 }
 

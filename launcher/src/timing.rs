@@ -439,6 +439,7 @@ fn measure(args: &TimingArgs) -> Result<u8> {
         live: None,
         live_clients: 0,
         remote: Vec::new(),
+        mavlink: None,
         output_dir: args.output_dir.clone(),
         encoding: recorder::node::Encoding::default(),
         mode: Some(ModeArg::Realtime),

@@ -44,6 +44,11 @@ pub struct StartArgs {
     /// and `health/guidance` back. Only `guidance` runs offboard.
     #[arg(long = "remote", value_name = "SERVICE=ENDPOINT")]
     pub remote: Vec<String>,
+    /// Run a MAVLink endpoint (the `mavlink` service) sending telemetry to the ground
+    /// station at ADDR (UDP, `127.0.0.1:14550`), as the scenario's `[mavlink]` says or its
+    /// defaults: ADDR takes the place of its `gcs`.
+    #[arg(long, value_name = "ADDR")]
+    pub mavlink: Option<std::net::SocketAddr>,
     /// Directory of the recording, `<dir>/<run-id>.mcap`.
     #[arg(long, default_value = "logs")]
     pub output_dir: PathBuf,

@@ -127,6 +127,17 @@ pub fn finish(
             ));
         }
     }
+    if let Some(report) = &run.mavlink {
+        s.mavlink = std::fs::read(report)
+            .ok()
+            .and_then(|bytes| serde_json::from_slice(&bytes).ok());
+        if s.mavlink.is_none() {
+            failures.push(format!(
+                "the MAVLink endpoint wrote no report ({}): it did not end cleanly",
+                report.display()
+            ));
+        }
+    }
     for (id, endpoint) in &run.remote {
         s.remote.insert(id.name().into(), endpoint.clone());
         // Its last health as it came over the link; its CPU is another host's.

@@ -162,6 +162,11 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
     if let Some(m) = args.mode {
         scenario.mode = m.into();
     }
+    if let Some(addr) = args.mavlink {
+        let mut m = scenario.mavlink.take().unwrap_or_default();
+        m.gcs = vec![addr];
+        scenario.mavlink = Some(m);
+    }
     let remote = remote_services(&args.remote, &scenario)?;
     if sc_needs_bridge(&scenario) && scenario.bridge.is_none() && remote.is_empty() {
         return Err(Failure::bad(format!(

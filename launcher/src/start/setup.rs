@@ -104,6 +104,9 @@ pub struct Run {
     pub remote: Vec<(ServiceId, String)>,
     /// The run's bridge, when it has one.
     pub bridge: Option<BridgePlan>,
+    /// The report of the run's MAVLink endpoint, `<output-dir>/<run-id>.mavlink.json`, when
+    /// it has one.
+    pub mavlink: Option<PathBuf>,
 }
 
 /// What the run's bridge carries, and where it reports.
@@ -299,7 +302,16 @@ impl Run {
                 remote,
                 args.output_dir.join(format!("{run_id}.bridge.json")),
             ),
+            mavlink: sc
+                .mavlink
+                .as_ref()
+                .map(|_| args.output_dir.join(format!("{run_id}.mavlink.json"))),
         };
+        if let Some(report) = &run.mavlink {
+            std::fs::create_dir_all(&args.output_dir)
+                .with_context(|| format!("creating {}", args.output_dir.display()))?;
+            let _ = std::fs::remove_file(report);
+        }
         if let Some(b) = &run.bridge {
             std::fs::create_dir_all(&args.output_dir)
                 .with_context(|| format!("creating {}", args.output_dir.display()))?;
@@ -322,6 +334,9 @@ impl Run {
                 vec!["--encoding".as_ref(), self.encoding.name().as_ref()];
             if self.bridge.is_some() {
                 args.push("--bridge".as_ref());
+            }
+            if self.mavlink.is_some() {
+                args.push("--mavlink".as_ref());
             }
             if let Some(path) = &self.recording {
                 args.extend(["--output".as_ref(), path.as_os_str()]);
@@ -351,13 +366,23 @@ impl Run {
             let p = self.spawner.spawn(ServiceId::Bridge, &args)?;
             self.procs.push(p);
         }
+        // The ground link: it sends what it records from the first instant on.
+        if let (Some(report), Some(m)) = (&self.mavlink, &sc.mavlink) {
+            let mut args: Vec<std::ffi::OsString> = vec!["--report".into(), report.into()];
+            for g in &m.gcs {
+                args.extend(["--gcs".into(), g.to_string().into()]);
+            }
+            let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+            let p = self.spawner.spawn(ServiceId::Mavlink, &args)?;
+            self.procs.push(p);
+        }
         let remote: Vec<ServiceId> = self.remote.iter().map(|r| r.0).collect();
         let downstream: Vec<ServiceId> = ServiceId::ALL
             .into_iter()
             .filter(|&id| {
                 !matches!(
                     id,
-                    ServiceId::Plant | ServiceId::Recorder | ServiceId::Bridge
+                    ServiceId::Plant | ServiceId::Recorder | ServiceId::Bridge | ServiceId::Mavlink
                 ) && (id != ServiceId::Guidance || sc.guidance.is_some())
                     && !remote.contains(&id)
             })
@@ -373,6 +398,9 @@ impl Run {
         listening.extend(remote);
         if self.bridge.is_some() {
             listening.push(ServiceId::Bridge);
+        }
+        if self.mavlink.is_some() {
+            listening.push(ServiceId::Mavlink);
         }
         if self.has_recorder() {
             listening.push(ServiceId::Recorder);

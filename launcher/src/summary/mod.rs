@@ -378,6 +378,9 @@ pub struct Summary {
     /// What the run's bridge carried, its link's cuts and the remote plans' delay (`null`
     /// without a bridge, or when it did not end cleanly).
     pub bridge: Option<bridge::report::Report>,
+    /// What the run's MAVLink endpoint received (by outcome) and sent (`null` without one,
+    /// or when it did not end cleanly).
+    pub mavlink: Option<mavlink_endpoint::Report>,
     /// Services on other hosts, with the endpoint they were reached at.
     pub remote: BTreeMap<String, String>,
     /// Per service.

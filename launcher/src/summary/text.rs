@@ -13,6 +13,7 @@ impl Summary {
         self.print_guidance();
         self.print_outputs();
         self.print_bridge();
+        self.print_mavlink();
         self.print_envelope();
         self.print_events();
         self.print_services();
@@ -198,6 +199,22 @@ impl Summary {
                     c.id, c.address, c.sent, c.dropped, c.unsent, c.connected_s
                 );
             }
+        }
+    }
+
+    /// The MAVLink endpoint: what it received, by outcome, and sent.
+    fn print_mavlink(&self) {
+        if let Some(m) = &self.mavlink {
+            let by: Vec<String> = m.frames_in.iter().map(|(k, n)| format!("{n} {k}")).collect();
+            println!(
+                "  mavlink              udp {}: {} datagrams in ({}), {} frames out to {} peer(s), {} GCS heartbeats",
+                m.bind,
+                m.datagrams_in,
+                if by.is_empty() { "none".to_string() } else { by.join(", ") },
+                m.frames_out,
+                m.gcs.len() + m.peers.len(),
+                m.gcs_heartbeats
+            );
         }
     }
 

@@ -43,6 +43,9 @@ struct Args {
     /// The run has a bridge: its health is recorded (and waited for) too.
     #[arg(long)]
     bridge: bool,
+    /// The run has a MAVLink endpoint: its frames and health are recorded (and waited for).
+    #[arg(long)]
+    mavlink: bool,
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -87,6 +90,7 @@ fn run(a: &Args) -> Result<()> {
         crate::node::Options {
             guidance,
             bridge: a.bridge,
+            mavlink: a.mavlink,
             vehicle,
             until: crate::node::Until::Stopped,
             encoding: a.encoding,
@@ -196,6 +200,7 @@ fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
     crate::node::Options {
         guidance: true,
         bridge: true,
+        mavlink: true,
         vehicle: None,
         until: crate::node::Until::RunEnds,
         encoding,

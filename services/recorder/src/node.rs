@@ -363,6 +363,8 @@ pub struct Options {
     pub until: Until,
     /// The run has a bridge (`health/bridge`).
     pub bridge: bool,
+    /// The run has a MAVLink endpoint (`mavlink/frames`, `health/mavlink`).
+    pub mavlink: bool,
     /// How the wire types are encoded.
     pub encoding: Encoding,
     /// Live clients (subscribed to something) to wait for before the health says every
@@ -379,6 +381,7 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
     let Options {
         guidance,
         bridge,
+        mavlink,
         vehicle,
         until,
         encoding,
@@ -430,6 +433,8 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         skip: |t: Topic| {
             t == Topic::Health(ServiceId::Recorder)
                 || (!bridge && t == Topic::Health(ServiceId::Bridge))
+                || (!mavlink
+                    && matches!(t, Topic::MavlinkFrames | Topic::Health(ServiceId::Mavlink)))
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
                 || vehicle.is_some_and(|v| !v.has_topic(t))

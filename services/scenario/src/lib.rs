@@ -13,12 +13,13 @@
 //! `mission.rs` ([`MissionItem`]), `guidance.rs` ([`GuidanceConfig`]), `expect.rs`
 //! ([`Expectations`]), `run.rs` ([`TimeMode`], [`PlantConfig`], [`RealtimeSetting`],
 //! [`EstimatorMode`], [`BridgeConfig`]), [`sensors`], [`faults`], `error.rs`
-//! ([`ScenarioError`]); [`set`]: `--set KEY=VALUE`; [`units`]: durations and angles.
+//! ([`ScenarioError`]); [`mavlink`] (`[mavlink]`, the ground link); [`set`]: `--set KEY=VALUE`; [`units`]: durations and angles.
 
 mod check;
 mod decode;
 pub mod faults;
 pub mod file;
+pub mod mavlink;
 pub mod quad_plus;
 pub mod quad_x;
 pub mod raw;

@@ -76,6 +76,9 @@ pub struct RawScenario {
     /// `[bridge]`: topics carried to and from other hosts over Zenoh; no bridge when left
     /// out.
     pub bridge: Option<RawBridge>,
+    /// `[mavlink]`: the run's MAVLink endpoint ([`crate::mavlink::RawMavlink`]); none when
+    /// left out (unless `launcher start --mavlink`).
+    pub mavlink: Option<crate::mavlink::RawMavlink>,
 }
 
 /// `[bridge]`.

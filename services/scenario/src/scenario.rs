@@ -65,6 +65,8 @@ pub struct Scenario {
     pub trajectory: Option<quad_x::TrajectoryConfig>,
     /// The Zenoh bridge, when the run carries topics to or from other hosts.
     pub bridge: Option<BridgeConfig>,
+    /// The MAVLink endpoint, when the run has one.
+    pub mavlink: Option<crate::mavlink::MavlinkConfig>,
 }
 
 impl Scenario {

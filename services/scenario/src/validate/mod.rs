@@ -174,8 +174,13 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .bridge
         .map(|b| bridge(&c, b, &vehicle, r.guidance.is_some()))
         .transpose()?;
+    let mavlink = r
+        .mavlink
+        .map(|m| crate::mavlink::validate(&c, m))
+        .transpose()?;
     Ok(Scenario {
         bridge,
+        mavlink,
         guidance: r.guidance.map(|g| guidance(&c, g, &vehicle)).transpose()?,
         file: path.into(),
         name: r.run.name,

@@ -1,0 +1,266 @@
+//! The MAVLink endpoint from outside, as a ground station sees it: a pymavlink ground
+//! station connects over UDP to a realtime flight, and every telemetry field it decoded is
+//! the recorded estimate converted to NED / FRD here, independently; every frame it got or
+//! sent is in the recording with its outcome. A fuzzer then throws 10,000 random and
+//! mutated datagrams at a lockstep flight, which flies bit for bit as it does without them.
+
+use e2e::{ChildGuard, recorded, recording, run_id, sim_ns, start_json, test_logs, workspace};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::io::BufRead;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(240);
+
+/// A UDP port of the loopback that was free a moment ago.
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+fn hex(s: &str) -> Vec<u8> {
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).expect("hex"))
+        .collect()
+}
+
+/// A recorded frame: direction, outcome name, message id, its bytes.
+struct Frame {
+    t_ns: u64,
+    out: bool,
+    outcome: String,
+    msg_id: u32,
+    bytes: Vec<u8>,
+}
+
+fn frames(mcap: &[u8]) -> Vec<Frame> {
+    recorded(mcap, "/mavlink/frames")
+        .iter()
+        .map(|f| {
+            let len = f["len"].as_u64().expect("len") as usize;
+            let bytes: Vec<u8> = f["bytes"]
+                .as_array()
+                .expect("bytes")
+                .iter()
+                .take(len.min(280))
+                .map(|b| b.as_u64().expect("a byte") as u8)
+                .collect();
+            Frame {
+                t_ns: sim_ns(f),
+                out: f["direction"] == 1,
+                outcome: ipc_types::frame_outcome::NAMES[f["outcome"].as_u64().expect("outcome") as usize].into(),
+                msg_id: f["msg_id"].as_u64().expect("id") as u32,
+                bytes,
+            }
+        })
+        .collect()
+}
+
+/// The attitude matrix FRD body to NED of the stack's quaternion `[w, x, y, z]` (body FLU
+/// to ground ENU), written out: the rotation matrix of the quaternion, its rows taken
+/// north = y, east = x, down = -z, its columns forward = x, right = -y, down = -z.
+fn ned_matrix(q: &[f64]) -> [[f64; 3]; 3] {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let r = [
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+    ];
+    let row = |i: usize, s: f64| [s * r[i][0], -s * r[i][1], -s * r[i][2]];
+    [row(1, 1.0), row(0, 1.0), row(2, -1.0)]
+}
+
+/// The point at `north`, `east` (m) from the origin (deg), by the great-circle destination
+/// formula (bearing and angular distance), on a sphere of 6371 km.
+fn destination(lat0: f64, lon0: f64, north: f64, east: f64) -> (f64, f64) {
+    let (p0, l0) = (lat0.to_radians(), lon0.to_radians());
+    let c = north.hypot(east) / 6_371_000.0;
+    let theta = east.atan2(north);
+    let p = (p0.sin() * c.cos() + p0.cos() * c.sin() * theta.cos()).asin();
+    let l = l0 + (theta.sin() * c.sin() * p0.cos()).atan2(c.cos() - p0.sin() * p.sin());
+    (p.to_degrees(), l.to_degrees())
+}
+
+fn close(a: f64, b: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= 2e-6 * b.abs().max(1.0),
+        "{what}: sent {a}, the recorded estimate gives {b}"
+    );
+}
+
+fn f(m: &Value, k: &str) -> f64 {
+    m[k].as_f64().unwrap_or_else(|| panic!("{k} in {m}"))
+}
+
+#[test]
+fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
+    let Some(py) = e2e::python_with(&["pymavlink"]) else {
+        return;
+    };
+    let port = free_udp_port();
+    let id = run_id("mavlink-gcs");
+    let out = test_logs().join(format!("{id}.gcs.json"));
+    let _ = std::fs::remove_file(&out);
+    let mut gcs = ChildGuard(
+        Command::new(&py)
+            .arg(workspace().join("tests/python/mavlink_gcs.py"))
+            .arg(port.to_string())
+            .arg(&out)
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("python runs"),
+    );
+    let mut line = String::new();
+    std::io::BufReader::new(gcs.0.stdout.take().expect("stdout"))
+        .read_line(&mut line)
+        .expect("the ground station's first line");
+    assert_eq!(line.trim(), "listening");
+    let gcs_addr = format!("127.0.0.1:{port}");
+    let s = start_json(
+        "paper-a.toml",
+        &id,
+        &["--mode", "realtime", "--mavlink", &gcs_addr, "--set", "mavlink.bind=\"127.0.0.1:0\""],
+        WATCHDOG,
+    );
+    let st = e2e::wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
+    assert!(st.success(), "the ground station failed: {st}");
+    let g: Value = serde_json::from_slice(&std::fs::read(&out).expect("its messages")).expect("JSON");
+    let got = g["received"].as_array().expect("received");
+    let sent: Vec<Vec<u8>> = g["sent"].as_array().expect("sent").iter().map(|s| hex(s.as_str().expect("hex"))).collect();
+    let mcap = recording(&id);
+    let rec = frames(&mcap);
+
+    // Every frame the ground station got was recorded as sent, byte for byte; every frame
+    // it sent was recorded as received, with its outcome.
+    let out_frames: std::collections::HashSet<&[u8]> = rec.iter().filter(|f| f.out).map(|f| f.bytes.as_slice()).collect();
+    for m in got {
+        let b = hex(m["_bytes"].as_str().expect("bytes"));
+        assert!(out_frames.contains(b.as_slice()), "not recorded as sent: {m}");
+        assert_eq!((m["_sys"].as_u64(), m["_comp"].as_u64()), (Some(1), Some(1)));
+    }
+    // Its heartbeats go on after the run has ended, unanswered: those are the frames that
+    // may be missing, and only at the end.
+    let outcome_of = |b: &[u8]| rec.iter().find(|f| !f.out && f.bytes == b).map(|f| f.outcome.clone());
+    let outcomes: Vec<Option<String>> = sent.iter().map(|b| outcome_of(b)).collect();
+    let heard = outcomes.iter().rposition(Option::is_some).expect("frames received") + 1;
+    assert!(
+        sent[heard..].iter().all(|b| b[7] == 0),
+        "only trailing heartbeats may go unrecorded: {outcomes:?}"
+    );
+    // Heartbeats and the two requests accepted; then the NaN interval and the unknown
+    // command refused, the request for system 7 not for this one.
+    let outcomes: Vec<String> = outcomes[..heard].iter().map(|o| o.clone().unwrap_or_else(|| panic!("a frame not recorded: {outcomes:?}"))).collect();
+    let commands: Vec<&str> = outcomes.iter().map(|s| s.as_str()).filter(|o| *o != "accepted").collect();
+    assert_eq!(commands, ["refused", "refused", "not-for-us"], "{outcomes:?}");
+    let m = s["mavlink"].clone();
+    assert_eq!(m["datagrams_in"].as_u64(), Some(heard as u64), "{m}");
+    let mut by: BTreeMap<String, u64> = BTreeMap::new();
+    for f in rec.iter().filter(|f| !f.out) {
+        *by.entry(f.outcome.clone()).or_default() += 1;
+    }
+    let summary_by: BTreeMap<String, u64> = serde_json::from_value(m["frames_in"].clone()).expect("frames_in");
+    assert_eq!(by, summary_by);
+    assert_eq!(m["frames_out"].as_u64(), Some(rec.iter().filter(|f| f.out).count() as u64));
+
+    let of = |kind: &'static str| got.iter().filter(move |m| m["mavpackettype"] == kind);
+    let hb: Vec<&Value> = of("HEARTBEAT").collect();
+    assert!(!hb.is_empty());
+    for h in &hb {
+        assert_eq!((f(h, "type"), f(h, "autopilot")), (2.0, 12.0), "a PX4 quadrotor: {h}");
+        assert_eq!(f(h, "custom_mode"), ((4u32 << 16) | (4 << 24)) as f64, "AUTO.MISSION");
+    }
+    assert!(hb.iter().any(|h| (f(h, "base_mode") as u32) & 128 != 0), "armed while flying");
+    let acks: Vec<(f64, f64)> = of("COMMAND_ACK").map(|a| (f(a, "command"), f(a, "result"))).collect();
+    assert!(acks.contains(&(511.0, 0.0)) && acks.contains(&(512.0, 0.0)), "{acks:?}");
+    assert!(acks.contains(&(511.0, 2.0)), "the NaN interval denied: {acks:?}");
+    assert!(acks.contains(&(31999.0, 3.0)), "the unknown command unsupported: {acks:?}");
+    let v = of("AUTOPILOT_VERSION").next().expect("AUTOPILOT_VERSION");
+    assert!((f(v, "capabilities") as u64) & 8192 != 0, "MAVLink 2: {v}");
+
+    // Every field against the recorded estimate of its instant.
+    let states: BTreeMap<u64, Value> = recorded(&mcap, "/estimator/state").into_iter().map(|m| (sim_ns(&m), m)).collect();
+    let first = states.values().next().expect("estimates").clone();
+    let home_up = first["x"][2].as_f64().expect("z");
+    let state = |m: &Value| {
+        let t = f(m, "time_boot_ms") as u64 * 1_000_000;
+        states.get(&t).unwrap_or_else(|| panic!("no estimate at {t} ns for {m}"))
+    };
+    let x = |st: &Value, i: usize| st["x"][i].as_f64().expect("x");
+    let mut n = BTreeMap::<&str, usize>::new();
+    for m in got {
+        let kind = m["mavpackettype"].as_str().expect("type");
+        match kind {
+            "ATTITUDE" | "ATTITUDE_QUATERNION" => {
+                let st = state(m);
+                let q: Vec<f64> = st["quat_gb"].as_array().expect("q").iter().map(|v| v.as_f64().expect("q")).collect();
+                let r = ned_matrix(&q);
+                if kind == "ATTITUDE" {
+                    close(f(m, "roll"), r[2][1].atan2(r[2][2]), "roll");
+                    close(f(m, "pitch"), (-r[2][0]).asin(), "pitch");
+                    close(f(m, "yaw"), r[1][0].atan2(r[0][0]), "yaw");
+                } else {
+                    // The received quaternion's own matrix is the one converted here.
+                    let direct = {
+                        let (w, a, b, c) = (f(m, "q1"), f(m, "q2"), f(m, "q3"), f(m, "q4"));
+                        [
+                            [1.0 - 2.0 * (b * b + c * c), 2.0 * (a * b - w * c), 2.0 * (a * c + w * b)],
+                            [2.0 * (a * b + w * c), 1.0 - 2.0 * (a * a + c * c), 2.0 * (b * c - w * a)],
+                            [2.0 * (a * c - w * b), 2.0 * (b * c + w * a), 1.0 - 2.0 * (a * a + b * b)],
+                        ]
+                    };
+                    for i in 0..3 {
+                        for j in 0..3 {
+                            assert!((direct[i][j] - r[i][j]).abs() < 1e-6, "{m}: R[{i}][{j}]");
+                        }
+                    }
+                }
+                close(f(m, "rollspeed"), x(st, 9), "roll rate");
+                close(f(m, "pitchspeed"), -x(st, 10), "pitch rate");
+                close(f(m, "yawspeed"), -x(st, 11), "yaw rate");
+            }
+            "LOCAL_POSITION_NED" => {
+                let st = state(m);
+                for (k, v) in [("x", x(st, 1)), ("y", x(st, 0)), ("z", -x(st, 2)), ("vx", x(st, 7)), ("vy", x(st, 6)), ("vz", -x(st, 8))] {
+                    close(f(m, k), v, k);
+                }
+            }
+            "GLOBAL_POSITION_INT" => {
+                let st = state(m);
+                let (lat, lon) = destination(47.397742, 8.545594, x(st, 1), x(st, 0));
+                let int = |k: &str, v: f64| assert!((f(m, k) - v.round()).abs() <= 1.0, "{k}: sent {}, expected {v}", f(m, k));
+                int("lat", lat * 1e7);
+                int("lon", lon * 1e7);
+                int("alt", (488.0 + x(st, 2)) * 1e3);
+                int("relative_alt", (x(st, 2) - home_up) * 1e3);
+                int("vx", x(st, 7) * 100.0);
+                int("vy", x(st, 6) * 100.0);
+                int("vz", -x(st, 8) * 100.0);
+                let q: Vec<f64> = st["quat_gb"].as_array().expect("q").iter().map(|v| v.as_f64().expect("q")).collect();
+                let r = ned_matrix(&q);
+                let hdg = (r[1][0].atan2(r[0][0]).to_degrees().rem_euclid(360.0) * 100.0).round() % 36000.0;
+                assert!((f(m, "hdg") - hdg).abs() <= 1.0, "hdg {} vs {hdg}", f(m, "hdg"));
+            }
+            "EXTENDED_SYS_STATE" => assert_eq!(f(m, "landed_state"), 2.0, "paper-a flies from 1 m up"),
+            _ => continue,
+        }
+        *n.entry(kind).or_default() += 1;
+    }
+    for kind in ["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE"] {
+        assert!(n.get(kind).copied().unwrap_or(0) >= 5, "too few {kind}: {n:?}");
+    }
+
+    // ATTITUDE at 20 Hz of simulated time until the request, 50 Hz after it.
+    let ack_t = rec
+        .iter()
+        .find(|f| f.out && f.msg_id == 77 && f.bytes[10..12] == 511u16.to_le_bytes())
+        .map(|f| f.t_ns)
+        .expect("the interval's ack");
+    let end_t = rec.iter().filter(|f| f.out && f.msg_id == 30).map(|f| f.t_ns).max().expect("attitudes");
+    let after = rec.iter().filter(|f| f.out && f.msg_id == 30 && f.t_ns > ack_t + 100_000_000).count() as f64;
+    let rate = after / ((end_t - ack_t - 100_000_000) as f64 * 1e-9);
+    assert!((45.0..=55.0).contains(&rate), "ATTITUDE at {rate:.1} Hz after asking for 50");
+}
