@@ -312,6 +312,23 @@ class Check(ctypes.Structure):
         """The iceoryx2 type name, as every process of the stack gives it."""
         return "fs.commander.Check.v1"
 
+class MavlinkFrame(ctypes.Structure):
+    """`fs.mavlink.Frame.v1`, 328 bytes."""
+
+    _fields_ = [
+        ("header", Header),
+        ("direction", ctypes.c_uint32),
+        ("outcome", ctypes.c_uint32),
+        ("msg_id", ctypes.c_uint32),
+        ("len", ctypes.c_uint32),
+        ("bytes", (ctypes.c_uint8) * 280),
+    ]
+
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name, as every process of the stack gives it."""
+        return "fs.mavlink.Frame.v1"
+
 class Health(ctypes.Structure):
     """`fs.health.Health.v2`, 128 bytes."""
 
@@ -357,6 +374,7 @@ TYPES = {
     "fs.plant.Battery.v1": (Battery, 64),
     "fs.commander.Reference.v1": (Reference, 272),
     "fs.commander.Check.v1": (Check, 48),
+    "fs.mavlink.Frame.v1": (MavlinkFrame, 328),
     "fs.health.Health.v2": (Health, 128),
 }
 
@@ -379,11 +397,13 @@ TOPICS = {
     "plant/battery": "fs.plant.Battery.v1",
     "commander/reference": "fs.commander.Reference.v1",
     "commander/check": "fs.commander.Check.v1",
+    "mavlink/frames": "fs.mavlink.Frame.v1",
     "health/plant": "fs.health.Health.v2",
     "health/estimator": "fs.health.Health.v2",
     "health/guidance": "fs.health.Health.v2",
     "health/controller": "fs.health.Health.v2",
     "health/mixer": "fs.health.Health.v2",
+    "health/mavlink": "fs.health.Health.v2",
     "health/bridge": "fs.health.Health.v2",
     "health/recorder": "fs.health.Health.v2",
 }

@@ -13,11 +13,16 @@ use zenoh::Wait;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
 
-/// Every topic a flight publishes (not the recorder's own health).
+/// Every topic a flight publishes (not the recorder's own health; not the MAVLink
+/// endpoint's, which these runs do not have).
 fn all_topics() -> String {
-    let mut v: Vec<String> = Topic::ALL.iter().map(|t| t.path()).collect();
+    let mut v: Vec<String> = Topic::ALL
+        .iter()
+        .filter(|&&t| t != Topic::MavlinkFrames)
+        .map(|t| t.path())
+        .collect();
     for s in ipc_types::ServiceId::ALL {
-        if s != ipc_types::ServiceId::Recorder {
+        if !matches!(s, ipc_types::ServiceId::Recorder | ipc_types::ServiceId::Mavlink) {
             v.push(Topic::Health(s).path());
         }
     }

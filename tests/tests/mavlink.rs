@@ -264,3 +264,241 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
     let rate = after / ((end_t - ack_t - 100_000_000) as f64 * 1e-9);
     assert!((45.0..=55.0).contains(&rate), "ATTITUDE at {rate:.1} Hz after asking for 50");
 }
+
+/// A generator of the fuzzer's choices (xorshift64*), seeded: the same frames every run.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// MAVLink's checksum (CRC-16/MCRF4XX, X.25) of `bytes` and the message's extra byte.
+fn crc(bytes: &[u8], extra: u8) -> u16 {
+    let mut c: u16 = 0xFFFF;
+    for &b in bytes.iter().chain([extra].iter()) {
+        let mut t = b ^ (c & 0xFF) as u8;
+        t ^= t << 4;
+        c = (c >> 8) ^ ((t as u16) << 8) ^ ((t as u16) << 3) ^ ((t as u16) >> 4);
+    }
+    c
+}
+
+/// A well-formed MAVLink 2 COMMAND_LONG (id 76, extra CRC 152) from system 255.
+fn command_long(seq: u8, command: u16, params: [f32; 7]) -> Vec<u8> {
+    let mut p = Vec::with_capacity(33);
+    for x in params {
+        p.extend_from_slice(&x.to_le_bytes());
+    }
+    p.extend_from_slice(&command.to_le_bytes());
+    p.extend_from_slice(&[1, 1, 0]);
+    let mut f = vec![0xFD, p.len() as u8, 0, 0, seq, 255, 190, 76, 0, 0];
+    f.extend_from_slice(&p);
+    let c = crc(&f[1..], 152);
+    f.extend_from_slice(&c.to_le_bytes());
+    f
+}
+
+/// The fuzzer's datagram number `k`: random bytes, a frame of the vehicle's own mutated (a
+/// byte flipped, cut short, another id, glued to garbage and a second frame), or a
+/// well-formed command that must be refused (a non-finite or out-of-range interval, a
+/// command no dialect has).
+fn fuzzed(k: usize, r: &mut Rng, templates: &[Vec<u8>]) -> Vec<u8> {
+    let t = &templates[r.below(templates.len())];
+    match k % 7 {
+        0 => (0..r.below(300)).map(|_| r.next() as u8).collect(),
+        1 => {
+            let mut f = t.clone();
+            let i = 1 + r.below(f.len() - 1);
+            f[i] ^= 1 + (r.next() % 255) as u8;
+            f
+        }
+        2 => t[..r.below(t.len())].to_vec(),
+        3 => {
+            let mut f = t.clone();
+            f[7] = r.next() as u8;
+            f[8] = r.next() as u8;
+            f
+        }
+        4 => {
+            let bad = [f32::NAN, f32::INFINITY, -5.0, 3.5, 1e12][r.below(5)];
+            command_long(k as u8, 511, [30.0, bad, 0.0, 0.0, 0.0, 0.0, 0.0])
+        }
+        5 => {
+            let p = [f32::NAN, 1.0, -1.0, 1e30, 0.0][r.below(5)];
+            command_long(k as u8, 50_000 + r.below(15_000) as u16, [p; 7])
+        }
+        _ => {
+            let mut f = t.clone();
+            f.extend((0..r.below(20)).map(|_| r.next() as u8 & 0x7F));
+            f.extend_from_slice(&templates[r.below(templates.len())]);
+            f
+        }
+    }
+}
+
+const FUZZED: usize = 10_000;
+
+/// Flies paper-a in lockstep with an endpoint, held 4 s at its wayset so the flight
+/// outlasts the fuzzing; with `fuzz`, 10,000 datagrams go to the endpoint once simulated
+/// time has started. Returns the summary.
+fn fly_fuzzed(name: &str, fuzz: bool) -> Value {
+    let gcs = std::net::UdpSocket::bind("127.0.0.1:0").expect("a socket");
+    gcs.set_read_timeout(Some(Duration::from_secs(60))).expect("timeout");
+    let addr = gcs.local_addr().expect("its address").to_string();
+    let id = run_id(name);
+    let run = {
+        let id = id.clone();
+        std::thread::spawn(move || {
+            start_json(
+                "paper-a.toml",
+                &id,
+                &["--mavlink", &addr, "--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", "end.hold-s=4.0"],
+                WATCHDOG,
+            )
+        })
+    };
+    if fuzz {
+        // The vehicle's frames are the templates; its address is theirs. Simulated time has
+        // started once an ATTITUDE comes (its time_boot_ms past 0).
+        let mut templates: Vec<Vec<u8>> = Vec::new();
+        let mut buf = [0u8; 2048];
+        let vehicle = loop {
+            let (n, from) = gcs.recv_from(&mut buf).expect("the vehicle's telemetry");
+            let f = buf[..n].to_vec();
+            let flying = f[7] == 30 && u32::from_le_bytes([f[10], f[11], f[12], f[13]]) > 0;
+            if !templates.contains(&f) {
+                templates.push(f);
+            }
+            if flying && templates.len() >= 8 {
+                break from;
+            }
+        };
+        let mut r = Rng(0x9E37_79B9_7F4A_7C15);
+        for k in 0..FUZZED {
+            gcs.send_to(&fuzzed(k, &mut r, &templates), vehicle).expect("sent");
+            // Paced below what the endpoint drains, so the socket's queue never overflows.
+            if k % 50 == 49 {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
+    run.join().expect("the run")
+}
+
+#[test]
+fn ten_thousand_bad_frames_are_each_counted_and_never_change_the_flight() {
+    let calm = fly_fuzzed("mavlink-calm", false);
+    let s = fly_fuzzed("mavlink-fuzz", true);
+    assert_eq!(s["failures"], serde_json::json!([]), "{}", s["failures"]);
+    assert_eq!(s["services"]["mavlink"]["exit"], "ok", "{}", s["services"]["mavlink"]);
+    assert_eq!(
+        e2e::digest(&s),
+        e2e::digest(&calm),
+        "the fuzzed flight differs from the calm one"
+    );
+    let m = &s["mavlink"];
+    assert_eq!(m["datagrams_in"].as_u64(), Some(FUZZED as u64), "every datagram received: {m}");
+    let by: BTreeMap<String, u64> = serde_json::from_value(m["frames_in"].clone()).expect("frames_in");
+    eprintln!("the fuzzed datagrams' spans by outcome: {by:?}");
+    for outcome in ["accepted", "not-a-frame", "truncated", "bad-crc", "unknown-id", "refused", "ignored"] {
+        assert!(by.get(outcome).copied().unwrap_or(0) > 0, "no {outcome} among {by:?}");
+    }
+    // Every span of every datagram is in the recording with its outcome.
+    let rec = frames(&recording(s["run_id"].as_str().expect("run id")));
+    let mut recorded_by: BTreeMap<String, u64> = BTreeMap::new();
+    for f in rec.iter().filter(|f| !f.out) {
+        *recorded_by.entry(f.outcome.clone()).or_default() += 1;
+    }
+    assert_eq!(recorded_by, by);
+    // A refused command was answered: the ACKs of the bad intervals say DENIED (2), of the
+    // unknown commands UNSUPPORTED (3).
+    let acks = &m["commands"];
+    assert!(acks["511"]["MAV_RESULT_DENIED"].as_u64().unwrap_or(0) > 0, "{acks}");
+    assert!(acks.as_object().expect("commands").keys().any(|k| k.parse::<u32>().is_ok_and(|c| c >= 50_000)), "{acks}");
+}
+
+#[test]
+fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
+    let Some(py) = e2e::python_with(&["mavsdk"]) else {
+        return;
+    };
+    let port = free_udp_port();
+    let id = run_id("mavlink-mavsdk");
+    let mut gcs = ChildGuard(
+        Command::new(&py)
+            .arg(workspace().join("tests/python/mavsdk_telemetry.py"))
+            .arg(port.to_string())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("python runs"),
+    );
+    let mut out = std::io::BufReader::new(gcs.0.stdout.take().expect("stdout"));
+    let mut line = String::new();
+    out.read_line(&mut line).expect("MAVSDK's first line");
+    assert_eq!(line.trim(), "listening");
+    let gcs_addr = format!("127.0.0.1:{port}");
+    let s = start_json(
+        "paper-a.toml",
+        &id,
+        &[
+            "--mode",
+            "realtime",
+            "--mavlink",
+            &gcs_addr,
+            "--set",
+            "mavlink.bind=\"127.0.0.1:0\"",
+            "--set",
+            "end.hold-s=3.0",
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(s["failures"], serde_json::json!([]), "{}", s["failures"]);
+    let mut report = String::new();
+    out.read_line(&mut report).expect("MAVSDK's report");
+    let st = e2e::wait_child(&mut gcs, Duration::from_secs(30), "the MAVSDK script");
+    assert!(st.success(), "the MAVSDK script failed: {st}");
+    let g: Value = serde_json::from_str(&report).unwrap_or_else(|e| panic!("{e}: {report}"));
+    // MAVSDK's Autopilot.PX4 = 1, Vehicle.MULTICOPTER = 3, LandedState.IN_AIR = 2,
+    // FlightMode.MISSION = 4.
+    assert_eq!((g["system_id"].as_u64(), g["autopilot"].as_u64(), g["vehicle"].as_u64()), (Some(1), Some(1), Some(3)), "{g}");
+    assert_eq!((g["landed"].as_u64(), g["armed"].as_bool(), g["flight_mode"].as_u64()), (Some(2), Some(true), Some(4)), "{g}");
+    let mcap = recording(&id);
+    let states: BTreeMap<u64, Value> = recorded(&mcap, "/estimator/state").into_iter().map(|m| (sim_ns(&m), m)).collect();
+    let x = |st: &Value, i: usize| st["x"][i].as_f64().expect("x");
+    let first = states.values().next().expect("estimates");
+    let (lat0, lon0) = destination(47.397742, 8.545594, x(first, 1), x(first, 0));
+    let home = &g["home"];
+    assert!((home[0].as_f64().unwrap() - lat0).abs() < 2e-7 && (home[1].as_f64().unwrap() - lon0).abs() < 2e-7, "{home}");
+    assert!((home[2].as_f64().unwrap() - (488.0 + x(first, 2))).abs() < 2e-3, "{home}");
+    // Every position lies on the recorded path; every attitude is the recorded estimate's
+    // of its instant, in degrees.
+    let (mut lat_range, mut lon_range) = ((f64::MAX, f64::MIN), (f64::MAX, f64::MIN));
+    for st in states.values() {
+        let (la, lo) = destination(47.397742, 8.545594, x(st, 1), x(st, 0));
+        lat_range = (lat_range.0.min(la), lat_range.1.max(la));
+        lon_range = (lon_range.0.min(lo), lon_range.1.max(lo));
+    }
+    let ps = g["positions"].as_array().expect("positions");
+    assert_eq!(ps.len(), 5);
+    for p in ps {
+        let (la, lo) = (f(p, "lat"), f(p, "lon"));
+        assert!(la >= lat_range.0 - 2e-7 && la <= lat_range.1 + 2e-7, "{p} off the path {lat_range:?}");
+        assert!(lo >= lon_range.0 - 2e-7 && lo <= lon_range.1 + 2e-7, "{p} off the path {lon_range:?}");
+        let st = states.get(&(f(p, "t_us") as u64 * 1000)).unwrap_or_else(|| panic!("no estimate at {p}"));
+        let q: Vec<f64> = st["quat_gb"].as_array().expect("q").iter().map(|v| v.as_f64().expect("q")).collect();
+        let r = ned_matrix(&q);
+        let deg = |a: f64, b: f64, what: &str| assert!((a - b.to_degrees()).abs() < 1e-4, "{what}: {a} deg vs {} deg", b.to_degrees());
+        deg(f(p, "roll"), r[2][1].atan2(r[2][2]), "roll");
+        deg(f(p, "pitch"), (-r[2][0]).asin(), "pitch");
+        deg(f(p, "yaw"), r[1][0].atan2(r[0][0]), "yaw");
+    }
+}

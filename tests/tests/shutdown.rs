@@ -65,11 +65,13 @@ fn signal_stops_the_run_in_order(sig: libc::c_int, name: &str) {
         "the recording was not closed"
     );
     let mut stops: Vec<(u64, String)> = Vec::new();
-    // Every service of the run (it has no bridge).
+    // Every service of the run (it has no bridge and no MAVLink endpoint).
     for svc in ipc_types::ServiceId::ALL {
         if matches!(
             svc,
-            ipc_types::ServiceId::Recorder | ipc_types::ServiceId::Bridge
+            ipc_types::ServiceId::Recorder
+                | ipc_types::ServiceId::Bridge
+                | ipc_types::ServiceId::Mavlink
         ) {
             continue;
         }
@@ -91,7 +93,7 @@ fn signal_stops_the_run_in_order(sig: libc::c_int, name: &str) {
     let want: Vec<&str> = ipc_types::ServiceId::ALL
         .iter()
         .map(|s| s.name())
-        .filter(|n| !matches!(*n, "recorder" | "bridge"))
+        .filter(|n| !matches!(*n, "recorder" | "bridge" | "mavlink"))
         .collect();
     assert_eq!(order, want, "the stop order");
     let _ = std::fs::remove_file(&file);

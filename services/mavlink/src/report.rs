@@ -30,8 +30,6 @@ pub struct Report {
     pub gcs_heartbeats: u64,
     /// Datagrams the socket refused to send (no one listening at an address, ...).
     pub send_errors: u64,
-    /// Frames the recording missed (the recorder's queue full in realtime).
-    pub unrecorded: u64,
 }
 
 impl Report {

@@ -55,6 +55,9 @@ struct Endpoint {
     report: Report,
     /// STATUSTEXT ids of chunked texts.
     text_id: u16,
+    /// The answers to the frame being handled, sent once it is recorded (so the recording
+    /// has each request before its answers).
+    answers: Option<Vec<(Vec<u8>, u32, &'static str)>>,
 }
 
 /// Runs the endpoint of a run until SIGTERM (the launcher stops it after the flight).
@@ -109,6 +112,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
             ..Report::default()
         },
         text_id: 0,
+        answers: None,
         socket,
     };
     if !config.is_loopback() {
@@ -220,7 +224,11 @@ impl Endpoint {
         self.send_bytes(&bytes, mavlink::Message::message_id(m), mavlink::Message::message_name(m))
     }
 
-    fn send_bytes(&mut self, bytes: &[u8], id: u32, name: &str) -> Result<()> {
+    fn send_bytes(&mut self, bytes: &[u8], id: u32, name: &'static str) -> Result<()> {
+        if let Some(a) = &mut self.answers {
+            a.push((bytes.to_vec(), id, name));
+            return Ok(());
+        }
         for d in &self.dest {
             if self.socket.send_to(bytes, d).is_err() {
                 self.report.send_errors += 1;
@@ -247,7 +255,10 @@ impl Endpoint {
             self.report.peers.push(peer.to_string());
         }
         for span in frames::split(d) {
-            let outcome = self.handle(&span)?;
+            self.answers = Some(Vec::new());
+            let handled = self.handle(&span);
+            let answers = self.answers.take().unwrap_or_default();
+            let outcome = handled?;
             self.view.refused += (outcome != frame_outcome::ACCEPTED) as u64;
             *self
                 .report
@@ -255,6 +266,9 @@ impl Endpoint {
                 .entry(frame_outcome::NAMES[outcome as usize].to_string())
                 .or_default() += 1;
             self.record(frame_direction::IN, outcome, span.msg_id, span.bytes)?;
+            for (bytes, id, name) in answers {
+                self.send_bytes(&bytes, id, name)?;
+            }
         }
         Ok(())
     }

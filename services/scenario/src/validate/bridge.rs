@@ -11,8 +11,8 @@ pub fn is_zenoh_endpoint(ep: &str) -> bool {
         .is_some_and(|(proto, addr)| !proto.is_empty() && !addr.is_empty())
 }
 
-/// `[bridge]`: topics of the table (`all`: every topic the run has, but the recorder's and
-/// the bridge's own health), each carried one way, on endpoints of Zenoh's
+/// `[bridge]`: topics of the table (`all`: every topic the run has, but the recorder's,
+/// the bridge's and the MAVLink endpoint's own), each carried one way, on endpoints of Zenoh's
 /// `<protocol>/<address>` form.
 pub(super) fn bridge(
     c: &Checker,
@@ -38,7 +38,9 @@ pub(super) fn bridge(
                                     ))
                                 && !matches!(
                                     t,
-                                    Topic::Health(ServiceId::Recorder | ServiceId::Bridge)
+                                    Topic::Health(
+                                        ServiceId::Recorder | ServiceId::Bridge | ServiceId::Mavlink
+                                    ) | Topic::MavlinkFrames
                                 )
                         }),
                 );
