@@ -4,8 +4,8 @@
 //! hand it to a publisher; the runtime's publishers apply it.
 
 use crate::{
-    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, Mocap, Plan, Range,
-    Reference, RunControl, Setpoint, Truth, Wrench, MavlinkFrame,
+    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
+    Plan, Range, Reference, RunControl, Setpoint, Truth, Wrench,
 };
 
 /// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to

@@ -31,11 +31,19 @@ fn monotonic_ns() -> u64 {
 /// One run: the delays (us) of its ATTITUDE messages.
 fn run(k: usize, dir: &std::path::Path) -> Vec<f64> {
     let gcs = std::net::UdpSocket::bind("127.0.0.1:0").expect("a socket");
-    gcs.set_read_timeout(Some(Duration::from_millis(200))).expect("timeout");
+    gcs.set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("timeout");
     let addr = gcs.local_addr().expect("address").to_string();
     let id = format!("bench-mavlink-{}-{k}", std::process::id());
     let mut child = Command::new(workspace().join("target/release/launcher"))
-        .args(["start", "scenarios/paper-a.toml", "--mode", "realtime", "--run-id", &id])
+        .args([
+            "start",
+            "scenarios/paper-a.toml",
+            "--mode",
+            "realtime",
+            "--run-id",
+            &id,
+        ])
         .args(["--mavlink", &addr, "--set", "mavlink.bind=\"127.0.0.1:0\""])
         .args(["--set", "mavlink.rates-hz.ATTITUDE=200.0", "--output-dir"])
         .arg(dir)

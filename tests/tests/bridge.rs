@@ -22,7 +22,10 @@ fn all_topics() -> String {
         .map(|t| t.path())
         .collect();
     for s in ipc_types::ServiceId::ALL {
-        if !matches!(s, ipc_types::ServiceId::Recorder | ipc_types::ServiceId::Mavlink) {
+        if !matches!(
+            s,
+            ipc_types::ServiceId::Recorder | ipc_types::ServiceId::Mavlink
+        ) {
             v.push(Topic::Health(s).path());
         }
     }

@@ -52,7 +52,9 @@ fn frames(mcap: &[u8]) -> Vec<Frame> {
             Frame {
                 t_ns: sim_ns(f),
                 out: f["direction"] == 1,
-                outcome: ipc_types::frame_outcome::NAMES[f["outcome"].as_u64().expect("outcome") as usize].into(),
+                outcome: ipc_types::frame_outcome::NAMES
+                    [f["outcome"].as_u64().expect("outcome") as usize]
+                    .into(),
                 msg_id: f["msg_id"].as_u64().expect("id") as u32,
                 bytes,
             }
@@ -66,9 +68,21 @@ fn frames(mcap: &[u8]) -> Vec<Frame> {
 fn ned_matrix(q: &[f64]) -> [[f64; 3]; 3] {
     let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
     let r = [
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
-        [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
-        [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
     ];
     let row = |i: usize, s: f64| [s * r[i][0], -s * r[i][1], -s * r[i][2]];
     [row(1, 1.0), row(0, 1.0), row(2, -1.0)]
@@ -123,71 +137,147 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
     let s = start_json(
         "paper-a.toml",
         &id,
-        &["--mode", "realtime", "--mavlink", &gcs_addr, "--set", "mavlink.bind=\"127.0.0.1:0\""],
+        &[
+            "--mode",
+            "realtime",
+            "--mavlink",
+            &gcs_addr,
+            "--set",
+            "mavlink.bind=\"127.0.0.1:0\"",
+        ],
         WATCHDOG,
     );
     let st = e2e::wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
     assert!(st.success(), "the ground station failed: {st}");
-    let g: Value = serde_json::from_slice(&std::fs::read(&out).expect("its messages")).expect("JSON");
+    let g: Value =
+        serde_json::from_slice(&std::fs::read(&out).expect("its messages")).expect("JSON");
     let got = g["received"].as_array().expect("received");
-    let sent: Vec<Vec<u8>> = g["sent"].as_array().expect("sent").iter().map(|s| hex(s.as_str().expect("hex"))).collect();
+    let sent: Vec<Vec<u8>> = g["sent"]
+        .as_array()
+        .expect("sent")
+        .iter()
+        .map(|s| hex(s.as_str().expect("hex")))
+        .collect();
     let mcap = recording(&id);
     let rec = frames(&mcap);
 
     // Every frame the ground station got was recorded as sent, byte for byte; every frame
     // it sent was recorded as received, with its outcome.
-    let out_frames: std::collections::HashSet<&[u8]> = rec.iter().filter(|f| f.out).map(|f| f.bytes.as_slice()).collect();
+    let out_frames: std::collections::HashSet<&[u8]> = rec
+        .iter()
+        .filter(|f| f.out)
+        .map(|f| f.bytes.as_slice())
+        .collect();
     for m in got {
         let b = hex(m["_bytes"].as_str().expect("bytes"));
-        assert!(out_frames.contains(b.as_slice()), "not recorded as sent: {m}");
-        assert_eq!((m["_sys"].as_u64(), m["_comp"].as_u64()), (Some(1), Some(1)));
+        assert!(
+            out_frames.contains(b.as_slice()),
+            "not recorded as sent: {m}"
+        );
+        assert_eq!(
+            (m["_sys"].as_u64(), m["_comp"].as_u64()),
+            (Some(1), Some(1))
+        );
     }
     // Its heartbeats go on after the run has ended, unanswered: those are the frames that
     // may be missing, and only at the end.
-    let outcome_of = |b: &[u8]| rec.iter().find(|f| !f.out && f.bytes == b).map(|f| f.outcome.clone());
+    let outcome_of = |b: &[u8]| {
+        rec.iter()
+            .find(|f| !f.out && f.bytes == b)
+            .map(|f| f.outcome.clone())
+    };
     let outcomes: Vec<Option<String>> = sent.iter().map(|b| outcome_of(b)).collect();
-    let heard = outcomes.iter().rposition(Option::is_some).expect("frames received") + 1;
+    let heard = outcomes
+        .iter()
+        .rposition(Option::is_some)
+        .expect("frames received")
+        + 1;
     assert!(
         sent[heard..].iter().all(|b| b[7] == 0),
         "only trailing heartbeats may go unrecorded: {outcomes:?}"
     );
     // Heartbeats and the two requests accepted; then the NaN interval and the unknown
     // command refused, the request for system 7 not for this one.
-    let outcomes: Vec<String> = outcomes[..heard].iter().map(|o| o.clone().unwrap_or_else(|| panic!("a frame not recorded: {outcomes:?}"))).collect();
-    let commands: Vec<&str> = outcomes.iter().map(|s| s.as_str()).filter(|o| *o != "accepted").collect();
-    assert_eq!(commands, ["refused", "refused", "not-for-us"], "{outcomes:?}");
+    let outcomes: Vec<String> = outcomes[..heard]
+        .iter()
+        .map(|o| {
+            o.clone()
+                .unwrap_or_else(|| panic!("a frame not recorded: {outcomes:?}"))
+        })
+        .collect();
+    let commands: Vec<&str> = outcomes
+        .iter()
+        .map(|s| s.as_str())
+        .filter(|o| *o != "accepted")
+        .collect();
+    assert_eq!(
+        commands,
+        ["refused", "refused", "not-for-us"],
+        "{outcomes:?}"
+    );
     let m = s["mavlink"].clone();
     assert_eq!(m["datagrams_in"].as_u64(), Some(heard as u64), "{m}");
     let mut by: BTreeMap<String, u64> = BTreeMap::new();
     for f in rec.iter().filter(|f| !f.out) {
         *by.entry(f.outcome.clone()).or_default() += 1;
     }
-    let summary_by: BTreeMap<String, u64> = serde_json::from_value(m["frames_in"].clone()).expect("frames_in");
+    let summary_by: BTreeMap<String, u64> =
+        serde_json::from_value(m["frames_in"].clone()).expect("frames_in");
     assert_eq!(by, summary_by);
-    assert_eq!(m["frames_out"].as_u64(), Some(rec.iter().filter(|f| f.out).count() as u64));
+    assert_eq!(
+        m["frames_out"].as_u64(),
+        Some(rec.iter().filter(|f| f.out).count() as u64)
+    );
 
     let of = |kind: &'static str| got.iter().filter(move |m| m["mavpackettype"] == kind);
     let hb: Vec<&Value> = of("HEARTBEAT").collect();
     assert!(!hb.is_empty());
     for h in &hb {
-        assert_eq!((f(h, "type"), f(h, "autopilot")), (2.0, 12.0), "a PX4 quadrotor: {h}");
-        assert_eq!(f(h, "custom_mode"), ((4u32 << 16) | (4 << 24)) as f64, "AUTO.MISSION");
+        assert_eq!(
+            (f(h, "type"), f(h, "autopilot")),
+            (2.0, 12.0),
+            "a PX4 quadrotor: {h}"
+        );
+        assert_eq!(
+            f(h, "custom_mode"),
+            ((4u32 << 16) | (4 << 24)) as f64,
+            "AUTO.MISSION"
+        );
     }
-    assert!(hb.iter().any(|h| (f(h, "base_mode") as u32) & 128 != 0), "armed while flying");
-    let acks: Vec<(f64, f64)> = of("COMMAND_ACK").map(|a| (f(a, "command"), f(a, "result"))).collect();
-    assert!(acks.contains(&(511.0, 0.0)) && acks.contains(&(512.0, 0.0)), "{acks:?}");
-    assert!(acks.contains(&(511.0, 2.0)), "the NaN interval denied: {acks:?}");
-    assert!(acks.contains(&(31999.0, 3.0)), "the unknown command unsupported: {acks:?}");
+    assert!(
+        hb.iter().any(|h| (f(h, "base_mode") as u32) & 128 != 0),
+        "armed while flying"
+    );
+    let acks: Vec<(f64, f64)> = of("COMMAND_ACK")
+        .map(|a| (f(a, "command"), f(a, "result")))
+        .collect();
+    assert!(
+        acks.contains(&(511.0, 0.0)) && acks.contains(&(512.0, 0.0)),
+        "{acks:?}"
+    );
+    assert!(
+        acks.contains(&(511.0, 2.0)),
+        "the NaN interval denied: {acks:?}"
+    );
+    assert!(
+        acks.contains(&(31999.0, 3.0)),
+        "the unknown command unsupported: {acks:?}"
+    );
     let v = of("AUTOPILOT_VERSION").next().expect("AUTOPILOT_VERSION");
     assert!((f(v, "capabilities") as u64) & 8192 != 0, "MAVLink 2: {v}");
 
     // Every field against the recorded estimate of its instant.
-    let states: BTreeMap<u64, Value> = recorded(&mcap, "/estimator/state").into_iter().map(|m| (sim_ns(&m), m)).collect();
+    let states: BTreeMap<u64, Value> = recorded(&mcap, "/estimator/state")
+        .into_iter()
+        .map(|m| (sim_ns(&m), m))
+        .collect();
     let first = states.values().next().expect("estimates").clone();
     let home_up = first["x"][2].as_f64().expect("z");
     let state = |m: &Value| {
         let t = f(m, "time_boot_ms") as u64 * 1_000_000;
-        states.get(&t).unwrap_or_else(|| panic!("no estimate at {t} ns for {m}"))
+        states
+            .get(&t)
+            .unwrap_or_else(|| panic!("no estimate at {t} ns for {m}"))
     };
     let x = |st: &Value, i: usize| st["x"][i].as_f64().expect("x");
     let mut n = BTreeMap::<&str, usize>::new();
@@ -196,7 +286,12 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
         match kind {
             "ATTITUDE" | "ATTITUDE_QUATERNION" => {
                 let st = state(m);
-                let q: Vec<f64> = st["quat_gb"].as_array().expect("q").iter().map(|v| v.as_f64().expect("q")).collect();
+                let q: Vec<f64> = st["quat_gb"]
+                    .as_array()
+                    .expect("q")
+                    .iter()
+                    .map(|v| v.as_f64().expect("q"))
+                    .collect();
                 let r = ned_matrix(&q);
                 if kind == "ATTITUDE" {
                     close(f(m, "roll"), r[2][1].atan2(r[2][2]), "roll");
@@ -207,9 +302,21 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
                     let direct = {
                         let (w, a, b, c) = (f(m, "q1"), f(m, "q2"), f(m, "q3"), f(m, "q4"));
                         [
-                            [1.0 - 2.0 * (b * b + c * c), 2.0 * (a * b - w * c), 2.0 * (a * c + w * b)],
-                            [2.0 * (a * b + w * c), 1.0 - 2.0 * (a * a + c * c), 2.0 * (b * c - w * a)],
-                            [2.0 * (a * c - w * b), 2.0 * (b * c + w * a), 1.0 - 2.0 * (a * a + b * b)],
+                            [
+                                1.0 - 2.0 * (b * b + c * c),
+                                2.0 * (a * b - w * c),
+                                2.0 * (a * c + w * b),
+                            ],
+                            [
+                                2.0 * (a * b + w * c),
+                                1.0 - 2.0 * (a * a + c * c),
+                                2.0 * (b * c - w * a),
+                            ],
+                            [
+                                2.0 * (a * c - w * b),
+                                2.0 * (b * c + w * a),
+                                1.0 - 2.0 * (a * a + b * b),
+                            ],
                         ]
                     };
                     for i in 0..3 {
@@ -224,14 +331,27 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
             }
             "LOCAL_POSITION_NED" => {
                 let st = state(m);
-                for (k, v) in [("x", x(st, 1)), ("y", x(st, 0)), ("z", -x(st, 2)), ("vx", x(st, 7)), ("vy", x(st, 6)), ("vz", -x(st, 8))] {
+                for (k, v) in [
+                    ("x", x(st, 1)),
+                    ("y", x(st, 0)),
+                    ("z", -x(st, 2)),
+                    ("vx", x(st, 7)),
+                    ("vy", x(st, 6)),
+                    ("vz", -x(st, 8)),
+                ] {
                     close(f(m, k), v, k);
                 }
             }
             "GLOBAL_POSITION_INT" => {
                 let st = state(m);
                 let (lat, lon) = destination(47.397742, 8.545594, x(st, 1), x(st, 0));
-                let int = |k: &str, v: f64| assert!((f(m, k) - v.round()).abs() <= 1.0, "{k}: sent {}, expected {v}", f(m, k));
+                let int = |k: &str, v: f64| {
+                    assert!(
+                        (f(m, k) - v.round()).abs() <= 1.0,
+                        "{k}: sent {}, expected {v}",
+                        f(m, k)
+                    )
+                };
                 int("lat", lat * 1e7);
                 int("lon", lon * 1e7);
                 int("alt", (488.0 + x(st, 2)) * 1e3);
@@ -239,18 +359,39 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
                 int("vx", x(st, 7) * 100.0);
                 int("vy", x(st, 6) * 100.0);
                 int("vz", -x(st, 8) * 100.0);
-                let q: Vec<f64> = st["quat_gb"].as_array().expect("q").iter().map(|v| v.as_f64().expect("q")).collect();
+                let q: Vec<f64> = st["quat_gb"]
+                    .as_array()
+                    .expect("q")
+                    .iter()
+                    .map(|v| v.as_f64().expect("q"))
+                    .collect();
                 let r = ned_matrix(&q);
-                let hdg = (r[1][0].atan2(r[0][0]).to_degrees().rem_euclid(360.0) * 100.0).round() % 36000.0;
-                assert!((f(m, "hdg") - hdg).abs() <= 1.0, "hdg {} vs {hdg}", f(m, "hdg"));
+                let hdg = (r[1][0].atan2(r[0][0]).to_degrees().rem_euclid(360.0) * 100.0).round()
+                    % 36000.0;
+                assert!(
+                    (f(m, "hdg") - hdg).abs() <= 1.0,
+                    "hdg {} vs {hdg}",
+                    f(m, "hdg")
+                );
             }
-            "EXTENDED_SYS_STATE" => assert_eq!(f(m, "landed_state"), 2.0, "paper-a flies from 1 m up"),
+            "EXTENDED_SYS_STATE" => {
+                assert_eq!(f(m, "landed_state"), 2.0, "paper-a flies from 1 m up")
+            }
             _ => continue,
         }
         *n.entry(kind).or_default() += 1;
     }
-    for kind in ["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "EXTENDED_SYS_STATE"] {
-        assert!(n.get(kind).copied().unwrap_or(0) >= 5, "too few {kind}: {n:?}");
+    for kind in [
+        "ATTITUDE",
+        "ATTITUDE_QUATERNION",
+        "LOCAL_POSITION_NED",
+        "GLOBAL_POSITION_INT",
+        "EXTENDED_SYS_STATE",
+    ] {
+        assert!(
+            n.get(kind).copied().unwrap_or(0) >= 5,
+            "too few {kind}: {n:?}"
+        );
     }
 
     // ATTITUDE at 20 Hz of simulated time until the request, 50 Hz after it.
@@ -259,10 +400,21 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
         .find(|f| f.out && f.msg_id == 77 && f.bytes[10..12] == 511u16.to_le_bytes())
         .map(|f| f.t_ns)
         .expect("the interval's ack");
-    let end_t = rec.iter().filter(|f| f.out && f.msg_id == 30).map(|f| f.t_ns).max().expect("attitudes");
-    let after = rec.iter().filter(|f| f.out && f.msg_id == 30 && f.t_ns > ack_t + 100_000_000).count() as f64;
+    let end_t = rec
+        .iter()
+        .filter(|f| f.out && f.msg_id == 30)
+        .map(|f| f.t_ns)
+        .max()
+        .expect("attitudes");
+    let after = rec
+        .iter()
+        .filter(|f| f.out && f.msg_id == 30 && f.t_ns > ack_t + 100_000_000)
+        .count() as f64;
     let rate = after / ((end_t - ack_t - 100_000_000) as f64 * 1e-9);
-    assert!((45.0..=55.0).contains(&rate), "ATTITUDE at {rate:.1} Hz after asking for 50");
+    assert!(
+        (45.0..=55.0).contains(&rate),
+        "ATTITUDE at {rate:.1} Hz after asking for 50"
+    );
 }
 
 /// A generator of the fuzzer's choices (xorshift64*), seeded: the same frames every run.
@@ -351,7 +503,8 @@ const FUZZED: usize = 10_000;
 /// time has started. Returns the summary.
 fn fly_fuzzed(name: &str, fuzz: bool) -> Value {
     let gcs = std::net::UdpSocket::bind("127.0.0.1:0").expect("a socket");
-    gcs.set_read_timeout(Some(Duration::from_secs(60))).expect("timeout");
+    gcs.set_read_timeout(Some(Duration::from_secs(60)))
+        .expect("timeout");
     let addr = gcs.local_addr().expect("its address").to_string();
     let id = run_id(name);
     let run = {
@@ -360,7 +513,14 @@ fn fly_fuzzed(name: &str, fuzz: bool) -> Value {
             start_json(
                 "paper-a.toml",
                 &id,
-                &["--mavlink", &addr, "--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", "end.hold-s=4.0"],
+                &[
+                    "--mavlink",
+                    &addr,
+                    "--set",
+                    "mavlink.bind=\"127.0.0.1:0\"",
+                    "--set",
+                    "end.hold-s=4.0",
+                ],
                 WATCHDOG,
             )
         })
@@ -383,7 +543,8 @@ fn fly_fuzzed(name: &str, fuzz: bool) -> Value {
         };
         let mut r = Rng(0x9E37_79B9_7F4A_7C15);
         for k in 0..FUZZED {
-            gcs.send_to(&fuzzed(k, &mut r, &templates), vehicle).expect("sent");
+            gcs.send_to(&fuzzed(k, &mut r, &templates), vehicle)
+                .expect("sent");
             // Paced below what the endpoint drains, so the socket's queue never overflows.
             if k % 50 == 49 {
                 std::thread::sleep(Duration::from_millis(1));
@@ -398,18 +559,38 @@ fn ten_thousand_bad_frames_are_each_counted_and_never_change_the_flight() {
     let calm = fly_fuzzed("mavlink-calm", false);
     let s = fly_fuzzed("mavlink-fuzz", true);
     assert_eq!(s["failures"], serde_json::json!([]), "{}", s["failures"]);
-    assert_eq!(s["services"]["mavlink"]["exit"], "ok", "{}", s["services"]["mavlink"]);
+    assert_eq!(
+        s["services"]["mavlink"]["exit"], "ok",
+        "{}",
+        s["services"]["mavlink"]
+    );
     assert_eq!(
         e2e::digest(&s),
         e2e::digest(&calm),
         "the fuzzed flight differs from the calm one"
     );
     let m = &s["mavlink"];
-    assert_eq!(m["datagrams_in"].as_u64(), Some(FUZZED as u64), "every datagram received: {m}");
-    let by: BTreeMap<String, u64> = serde_json::from_value(m["frames_in"].clone()).expect("frames_in");
+    assert_eq!(
+        m["datagrams_in"].as_u64(),
+        Some(FUZZED as u64),
+        "every datagram received: {m}"
+    );
+    let by: BTreeMap<String, u64> =
+        serde_json::from_value(m["frames_in"].clone()).expect("frames_in");
     eprintln!("the fuzzed datagrams' spans by outcome: {by:?}");
-    for outcome in ["accepted", "not-a-frame", "truncated", "bad-crc", "unknown-id", "refused", "ignored"] {
-        assert!(by.get(outcome).copied().unwrap_or(0) > 0, "no {outcome} among {by:?}");
+    for outcome in [
+        "accepted",
+        "not-a-frame",
+        "truncated",
+        "bad-crc",
+        "unknown-id",
+        "refused",
+        "ignored",
+    ] {
+        assert!(
+            by.get(outcome).copied().unwrap_or(0) > 0,
+            "no {outcome} among {by:?}"
+        );
     }
     // Every span of every datagram is in the recording with its outcome.
     let rec = frames(&recording(s["run_id"].as_str().expect("run id")));
@@ -421,8 +602,17 @@ fn ten_thousand_bad_frames_are_each_counted_and_never_change_the_flight() {
     // A refused command was answered: the ACKs of the bad intervals say DENIED (2), of the
     // unknown commands UNSUPPORTED (3).
     let acks = &m["commands"];
-    assert!(acks["511"]["MAV_RESULT_DENIED"].as_u64().unwrap_or(0) > 0, "{acks}");
-    assert!(acks.as_object().expect("commands").keys().any(|k| k.parse::<u32>().is_ok_and(|c| c >= 50_000)), "{acks}");
+    assert!(
+        acks["511"]["MAV_RESULT_DENIED"].as_u64().unwrap_or(0) > 0,
+        "{acks}"
+    );
+    assert!(
+        acks.as_object()
+            .expect("commands")
+            .keys()
+            .any(|k| k.parse::<u32>().is_ok_and(|c| c >= 50_000)),
+        "{acks}"
+    );
 }
 
 #[test]
@@ -469,16 +659,39 @@ fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
     let g: Value = serde_json::from_str(&report).unwrap_or_else(|e| panic!("{e}: {report}"));
     // MAVSDK's Autopilot.PX4 = 1, Vehicle.MULTICOPTER = 3, LandedState.IN_AIR = 2,
     // FlightMode.MISSION = 4.
-    assert_eq!((g["system_id"].as_u64(), g["autopilot"].as_u64(), g["vehicle"].as_u64()), (Some(1), Some(1), Some(3)), "{g}");
-    assert_eq!((g["landed"].as_u64(), g["armed"].as_bool(), g["flight_mode"].as_u64()), (Some(2), Some(true), Some(4)), "{g}");
+    assert_eq!(
+        (
+            g["system_id"].as_u64(),
+            g["autopilot"].as_u64(),
+            g["vehicle"].as_u64()
+        ),
+        (Some(1), Some(1), Some(3)),
+        "{g}"
+    );
+    assert_eq!(
+        (
+            g["landed"].as_u64(),
+            g["armed"].as_bool(),
+            g["flight_mode"].as_u64()
+        ),
+        (Some(2), Some(true), Some(4)),
+        "{g}"
+    );
     let mcap = recording(&id);
-    let states: BTreeMap<u64, Value> = recorded(&mcap, "/estimator/state").into_iter().map(|m| (sim_ns(&m), m)).collect();
+    let states: BTreeMap<u64, Value> = recorded(&mcap, "/estimator/state")
+        .into_iter()
+        .map(|m| (sim_ns(&m), m))
+        .collect();
     let x = |st: &Value, i: usize| st["x"][i].as_f64().expect("x");
     let first = states.values().next().expect("estimates");
     let (lat0, lon0) = destination(47.397742, 8.545594, x(first, 1), x(first, 0));
     let home = &g["home"];
-    assert!((home[0].as_f64().unwrap() - lat0).abs() < 2e-7 && (home[1].as_f64().unwrap() - lon0).abs() < 2e-7, "{home}");
-    assert!((home[2].as_f64().unwrap() - (488.0 + x(first, 2))).abs() < 2e-3, "{home}");
+    let h = |i: usize| home[i].as_f64().expect("a number");
+    assert!(
+        (h(0) - lat0).abs() < 2e-7 && (h(1) - lon0).abs() < 2e-7,
+        "{home}"
+    );
+    assert!((h(2) - (488.0 + x(first, 2))).abs() < 2e-3, "{home}");
     // Every position lies on the recorded path; every attitude is the recorded estimate's
     // of its instant, in degrees.
     let (mut lat_range, mut lon_range) = ((f64::MAX, f64::MIN), (f64::MAX, f64::MIN));
@@ -491,12 +704,31 @@ fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
     assert_eq!(ps.len(), 5);
     for p in ps {
         let (la, lo) = (f(p, "lat"), f(p, "lon"));
-        assert!(la >= lat_range.0 - 2e-7 && la <= lat_range.1 + 2e-7, "{p} off the path {lat_range:?}");
-        assert!(lo >= lon_range.0 - 2e-7 && lo <= lon_range.1 + 2e-7, "{p} off the path {lon_range:?}");
-        let st = states.get(&(f(p, "t_us") as u64 * 1000)).unwrap_or_else(|| panic!("no estimate at {p}"));
-        let q: Vec<f64> = st["quat_gb"].as_array().expect("q").iter().map(|v| v.as_f64().expect("q")).collect();
+        assert!(
+            la >= lat_range.0 - 2e-7 && la <= lat_range.1 + 2e-7,
+            "{p} off the path {lat_range:?}"
+        );
+        assert!(
+            lo >= lon_range.0 - 2e-7 && lo <= lon_range.1 + 2e-7,
+            "{p} off the path {lon_range:?}"
+        );
+        let st = states
+            .get(&(f(p, "t_us") as u64 * 1000))
+            .unwrap_or_else(|| panic!("no estimate at {p}"));
+        let q: Vec<f64> = st["quat_gb"]
+            .as_array()
+            .expect("q")
+            .iter()
+            .map(|v| v.as_f64().expect("q"))
+            .collect();
         let r = ned_matrix(&q);
-        let deg = |a: f64, b: f64, what: &str| assert!((a - b.to_degrees()).abs() < 1e-4, "{what}: {a} deg vs {} deg", b.to_degrees());
+        let deg = |a: f64, b: f64, what: &str| {
+            assert!(
+                (a - b.to_degrees()).abs() < 1e-4,
+                "{what}: {a} deg vs {} deg",
+                b.to_degrees()
+            )
+        };
         deg(f(p, "roll"), r[2][1].atan2(r[2][2]), "roll");
         deg(f(p, "pitch"), (-r[2][0]).asin(), "pitch");
         deg(f(p, "yaw"), r[1][0].atan2(r[0][0]), "yaw");

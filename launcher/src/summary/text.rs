@@ -205,12 +205,20 @@ impl Summary {
     /// The MAVLink endpoint: what it received, by outcome, and sent.
     fn print_mavlink(&self) {
         if let Some(m) = &self.mavlink {
-            let by: Vec<String> = m.frames_in.iter().map(|(k, n)| format!("{n} {k}")).collect();
+            let by: Vec<String> = m
+                .frames_in
+                .iter()
+                .map(|(k, n)| format!("{n} {k}"))
+                .collect();
             println!(
                 "  mavlink              udp {}: {} datagrams in ({}), {} frames out to {} peer(s), {} GCS heartbeats",
                 m.bind,
                 m.datagrams_in,
-                if by.is_empty() { "none".to_string() } else { by.join(", ") },
+                if by.is_empty() {
+                    "none".to_string()
+                } else {
+                    by.join(", ")
+                },
                 m.frames_out,
                 m.gcs.len() + m.peers.len(),
                 m.gcs_heartbeats

@@ -179,7 +179,7 @@ mod tests {
         assert_eq!(s.len(), 1);
         assert_eq!(s[0].outcome, outcome::ACCEPTED);
         assert_eq!(s[0].msg_id, 30);
-        let (h, m) = s[0].message.as_ref().unwrap();
+        let (h, m) = s[0].message.as_ref().expect("parsed");
         assert_eq!((h.system_id, h.component_id, h.sequence), (255, 190, 7));
         match m {
             MavMessage::ATTITUDE(a) => assert_eq!((a.time_boot_ms, a.yaw), (1234, 1.5)),
@@ -222,10 +222,7 @@ mod tests {
     #[test]
     fn a_mavlink_1_frame_and_a_short_header_are_told_apart() {
         let mut raw = mavlink::MAVLinkV1MessageRaw::new();
-        raw.serialize_message(
-            header(),
-            &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()),
-        );
+        raw.serialize_message(header(), &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
         let s = split(raw.raw_bytes());
         assert_eq!(s[0].outcome, outcome::ACCEPTED);
         assert!(matches!(s[0].message, Some((_, MavMessage::HEARTBEAT(_)))));

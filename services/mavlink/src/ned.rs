@@ -97,9 +97,10 @@ mod tests {
 
     /// The attitude through matrices, independently: R_ned_frd = P_g R_gb P_b.
     fn matrix_way(q_gb: [f64; 4]) -> Matrix3<f64> {
-        let r_gb = UnitQuaternion::from_quaternion(Quaternion::new(q_gb[0], q_gb[1], q_gb[2], q_gb[3]))
-            .to_rotation_matrix()
-            .into_inner();
+        let r_gb =
+            UnitQuaternion::from_quaternion(Quaternion::new(q_gb[0], q_gb[1], q_gb[2], q_gb[3]))
+                .to_rotation_matrix()
+                .into_inner();
         let p_g = Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0);
         let p_b = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0));
         p_g * r_gb * p_b
@@ -109,7 +110,11 @@ mod tests {
         let mut out = vec![[1.0, 0.0, 0.0, 0.0]];
         for k in 0..40 {
             let a = 0.37 * k as f64;
-            let u = UnitQuaternion::from_euler_angles(0.3 * a.sin(), -0.7 * (1.3 * a).cos(), 2.9 * (0.7 * a).sin());
+            let u = UnitQuaternion::from_euler_angles(
+                0.3 * a.sin(),
+                -0.7 * (1.3 * a).cos(),
+                2.9 * (0.7 * a).sin(),
+            );
             let q = u.into_inner();
             out.push([q.w, q.i, q.j, q.k]);
         }
@@ -177,10 +182,18 @@ mod tests {
 
     #[test]
     fn projection_and_reprojection_are_inverse() {
-        for &(n, e) in &[(0.0, 0.0), (3.2, -1.5), (-250.0, 1200.0), (10_000.0, 7_000.0)] {
+        for &(n, e) in &[
+            (0.0, 0.0),
+            (3.2, -1.5),
+            (-250.0, 1200.0),
+            (10_000.0, 7_000.0),
+        ] {
             let (lat, lon) = reproject(47.397742, 8.545594, n, e);
             let (n2, e2) = project(47.397742, 8.545594, lat, lon);
-            assert!((n - n2).abs() < 1e-6 && (e - e2).abs() < 1e-6, "{n} {e}: {n2} {e2}");
+            assert!(
+                (n - n2).abs() < 1e-6 && (e - e2).abs() < 1e-6,
+                "{n} {e}: {n2} {e2}"
+            );
         }
     }
 }

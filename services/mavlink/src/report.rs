@@ -31,10 +31,3 @@ pub struct Report {
     /// Datagrams the socket refused to send (no one listening at an address, ...).
     pub send_errors: u64,
 }
-
-impl Report {
-    /// Received spans of every outcome.
-    pub fn frames_in_total(&self) -> u64 {
-        self.frames_in.values().sum()
-    }
-}

@@ -2,7 +2,8 @@
 //! answers to what ground stations send, and every frame recorded on `mavlink/frames`.
 //!
 //! Health: `steps` counts the frames received and accepted, `rejected_inputs` the spans
-//! refused (every outcome but accepted), `extra` the frames sent.
+//! refused (every outcome but accepted, ignored and not-for-us: those are well-formed),
+//! `extra` the frames sent.
 
 use crate::frames::{self, Span};
 use crate::report::Report;
@@ -68,7 +69,11 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         config.gcs = o.gcs.clone();
     }
     let stop = StopFlag::install()?;
-    let bus = Bus::new(&args.run_id, ServiceId::Mavlink.name(), WaitMode::BlockTimed)?;
+    let bus = Bus::new(
+        &args.run_id,
+        ServiceId::Mavlink.name(),
+        WaitMode::BlockTimed,
+    )?;
     let mut health = bus.health(ServiceId::Mavlink)?;
     let socket = UdpSocket::bind(config.bind)
         .with_context(|| format!("mavlink: binding UDP {}", config.bind))?;
@@ -81,7 +86,8 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         false => None,
     };
     let events: Sub<Event> = bus.subscriber_unwoken(Topic::LauncherEvents)?;
-    let frames = bus.publisher::<MavlinkFrame>(Topic::MavlinkFrames, runtime::delivery_for(sc.mode))?;
+    let frames =
+        bus.publisher::<MavlinkFrame>(Topic::MavlinkFrames, runtime::delivery_for(sc.mode))?;
     let battery_model = match &sc.vehicle {
         scenario::VehicleConfig::QuadX(q) => q.params.battery.map(|b| BatteryModel {
             capacity_ah: b.capacity_ah,
@@ -116,7 +122,11 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         socket,
     };
     if !config.is_loopback() {
-        tracing::warn!("mavlink: an address off this host: {} -> {:?}", bound, config.gcs);
+        tracing::warn!(
+            "mavlink: an address off this host: {} -> {:?}",
+            bound,
+            config.gcs
+        );
     }
     tracing::info!(
         "mavlink: system {} component {}, listening on udp {bound}, telemetry to {:?}",
@@ -185,6 +195,15 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     Ok(())
 }
 
+/// Whether a span of this outcome was refused: everything but a frame accepted, ignored (of
+/// a message not handled) or addressed to another system, which are well-formed.
+fn rejected(outcome: u32) -> bool {
+    !matches!(
+        outcome,
+        frame_outcome::ACCEPTED | frame_outcome::IGNORED | frame_outcome::NOT_FOR_US
+    )
+}
+
 /// Waits up to `ms` for the socket to have a datagram.
 fn wait_readable(socket: &UdpSocket, ms: i32) {
     let mut p = libc::pollfd {
@@ -221,7 +240,11 @@ impl Endpoint {
     fn send(&mut self, m: &MavMessage) -> Result<()> {
         let h = self.header();
         let bytes = frames::encode(h, m);
-        self.send_bytes(&bytes, mavlink::Message::message_id(m), mavlink::Message::message_name(m))
+        self.send_bytes(
+            &bytes,
+            mavlink::Message::message_id(m),
+            mavlink::Message::message_name(m),
+        )
     }
 
     fn send_bytes(&mut self, bytes: &[u8], id: u32, name: &'static str) -> Result<()> {
@@ -235,7 +258,11 @@ impl Endpoint {
             }
         }
         self.report.frames_out += 1;
-        *self.report.messages_out.entry(name.to_string()).or_default() += 1;
+        *self
+            .report
+            .messages_out
+            .entry(name.to_string())
+            .or_default() += 1;
         self.record(frame_direction::OUT, frame_outcome::ACCEPTED, id, bytes)
     }
 
@@ -250,7 +277,9 @@ impl Endpoint {
     fn datagram(&mut self, d: &[u8], peer: SocketAddr) -> Result<()> {
         self.report.datagrams_in += 1;
         self.report.bytes_in += d.len() as u64;
-        if !self.dest.contains(&peer) && self.dest.len() < self.telemetry.config.gcs.len() + MAX_PEERS {
+        if !self.dest.contains(&peer)
+            && self.dest.len() < self.telemetry.config.gcs.len() + MAX_PEERS
+        {
             self.dest.push(peer);
             self.report.peers.push(peer.to_string());
         }
@@ -259,7 +288,7 @@ impl Endpoint {
             let handled = self.handle(&span);
             let answers = self.answers.take().unwrap_or_default();
             let outcome = handled?;
-            self.view.refused += (outcome != frame_outcome::ACCEPTED) as u64;
+            self.view.refused += rejected(outcome) as u64;
             *self
                 .report
                 .frames_in
@@ -297,8 +326,10 @@ impl Endpoint {
             MavMessage::COMMAND_LONG(c) => self.command(
                 Command {
                     command: c.command as u16,
-                    params: [c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7]
-                        .map(f64::from),
+                    params: [
+                        c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                    ]
+                    .map(f64::from),
                     target: (c.target_system, c.target_component),
                 },
                 from,
@@ -340,11 +371,15 @@ impl Endpoint {
         const GET_MESSAGE_INTERVAL: u16 = 510;
         const REQUEST_MESSAGE: u16 = MavCmd::MAV_CMD_REQUEST_MESSAGE as u16;
         const REQUEST_CAPABILITIES: u16 = 520;
-        let id_param = |x: f64| (x.is_finite() && x >= 0.0 && x <= 16_777_215.0 && x.fract() == 0.0).then_some(x as u32);
+        let id_param =
+            |x: f64| ((0.0..=16_777_215.0).contains(&x) && x.fract() == 0.0).then_some(x as u32);
         match c.command {
             SET_MESSAGE_INTERVAL => {
                 let result = match id_param(c.params[0]) {
-                    None => Err(format!("SET_MESSAGE_INTERVAL: message id {} is no message id", c.params[0])),
+                    None => Err(format!(
+                        "SET_MESSAGE_INTERVAL: message id {} is no message id",
+                        c.params[0]
+                    )),
                     Some(id) => self
                         .streams
                         .set(id, c.params[1])
@@ -354,7 +389,14 @@ impl Endpoint {
             }
             GET_MESSAGE_INTERVAL => {
                 let Some(id) = id_param(c.params[0]) else {
-                    return self.answer(c.command, Err(format!("GET_MESSAGE_INTERVAL: message id {} is no message id", c.params[0])), from);
+                    return self.answer(
+                        c.command,
+                        Err(format!(
+                            "GET_MESSAGE_INTERVAL: message id {} is no message id",
+                            c.params[0]
+                        )),
+                        from,
+                    );
                 };
                 self.ack(c.command, MavResult::MAV_RESULT_ACCEPTED, from)?;
                 self.send(&MavMessage::MESSAGE_INTERVAL(MESSAGE_INTERVAL_DATA {
@@ -398,7 +440,10 @@ impl Endpoint {
             }
             Err(reason) => {
                 self.ack(command, MavResult::MAV_RESULT_DENIED, from)?;
-                self.text(MavSeverity::MAV_SEVERITY_WARNING, &format!("refused: {reason}"))?;
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("refused: {reason}"),
+                )?;
                 Ok(frame_outcome::REFUSED)
             }
         }
@@ -428,7 +473,10 @@ impl Endpoint {
         // written in, the checksum again over the changed bytes.
         bytes[10..12].copy_from_slice(&command.to_le_bytes());
         let end = 10 + bytes[1] as usize;
-        let crc = mavlink::calculate_crc(&bytes[1..end], <MavMessage as mavlink::Message>::extra_crc(77));
+        let crc = mavlink::calculate_crc(
+            &bytes[1..end],
+            <MavMessage as mavlink::Message>::extra_crc(77),
+        );
         bytes[end..end + 2].copy_from_slice(&crc.to_le_bytes());
         self.send_bytes(&bytes, 77, "COMMAND_ACK")
     }
@@ -451,9 +499,9 @@ impl Endpoint {
                 self.view.failsafe = true;
                 S::MAV_SEVERITY_CRITICAL
             }
-            event_kind::PROCESS_EXITED | event_kind::DEADLINE_MISSED | event_kind::HEARTBEAT_LOST => {
-                S::MAV_SEVERITY_ERROR
-            }
+            event_kind::PROCESS_EXITED
+            | event_kind::DEADLINE_MISSED
+            | event_kind::HEARTBEAT_LOST => S::MAV_SEVERITY_ERROR,
             event_kind::FAULT_INJECTED => S::MAV_SEVERITY_WARNING,
             _ => S::MAV_SEVERITY_INFO,
         };
@@ -466,9 +514,15 @@ impl Endpoint {
     }
 
     fn count_into(&self, h: &mut ipc_types::Health) {
-        let accepted = self.report.frames_in.get("accepted").copied().unwrap_or(0);
-        h.steps = accepted;
-        h.rejected_inputs = self.report.frames_in_total() - accepted;
+        let n = |o: u32| {
+            let name = frame_outcome::NAMES[o as usize];
+            self.report.frames_in.get(name).copied().unwrap_or(0)
+        };
+        h.steps = n(frame_outcome::ACCEPTED);
+        h.rejected_inputs = (0..frame_outcome::COUNT as u32)
+            .filter(|&o| rejected(o))
+            .map(n)
+            .sum();
         h.extra = self.report.frames_out;
     }
 }

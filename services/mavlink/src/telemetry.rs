@@ -174,7 +174,11 @@ impl Telemetry {
 
     /// GLOBAL_POSITION_INT: the estimate about the configured origin; `relative_alt` above
     /// the home position, as PX4 gives it.
-    pub fn global_position(&self, e: &EstimatedState, home_g: [f64; 3]) -> GLOBAL_POSITION_INT_DATA {
+    pub fn global_position(
+        &self,
+        e: &EstimatedState,
+        home_g: [f64; 3],
+    ) -> GLOBAL_POSITION_INT_DATA {
         let [lat0, lon0, alt0] = self.config.origin;
         let [n, ea, d] = ned::ned([e.x[0], e.x[1], e.x[2]]);
         let (lat, lon) = ned::reproject(lat0, lon0, n, ea);
@@ -241,7 +245,9 @@ pub fn heading_cdeg(yaw: f64) -> u16 {
 fn battery_figures(v: &VehicleView) -> (u16, i16, i8) {
     match (&v.battery, &v.battery_model) {
         (Some(b), Some(m)) => (
-            (b.voltage_v * 1e3).round().clamp(0.0, (u16::MAX - 1) as f64) as u16,
+            (b.voltage_v * 1e3)
+                .round()
+                .clamp(0.0, (u16::MAX - 1) as f64) as u16,
             sat_i16(b.current_a * 100.0),
             remaining_pct(b, m),
         ),
@@ -251,7 +257,9 @@ fn battery_figures(v: &VehicleView) -> (u16, i16, i8) {
 
 /// The charge left, percent of the capacity.
 fn remaining_pct(b: &Battery, m: &BatteryModel) -> i8 {
-    (100.0 * (1.0 - b.used_ah / m.capacity_ah)).round().clamp(0.0, 100.0) as i8
+    (100.0 * (1.0 - b.used_ah / m.capacity_ah))
+        .round()
+        .clamp(0.0, 100.0) as i8
 }
 
 /// BATTERY_STATUS: the quad-X's pack (its total voltage in cell 0, as the message says for
@@ -271,7 +279,9 @@ fn battery_status(v: &VehicleView) -> BATTERY_STATUS_DATA {
         ..Default::default()
     };
     if let (Some(b), Some(m)) = (&v.battery, &v.battery_model) {
-        voltages[0] = (b.voltage_v * 1e3).round().clamp(0.0, (u16::MAX - 1) as f64) as u16;
+        voltages[0] = (b.voltage_v * 1e3)
+            .round()
+            .clamp(0.0, (u16::MAX - 1) as f64) as u16;
         out.current_battery = sat_i16(b.current_a * 100.0);
         out.current_consumed = sat_i32(b.used_ah * 1e3);
         out.battery_remaining = remaining_pct(b, m);
@@ -362,8 +372,15 @@ pub enum IntervalRefusal {
 impl std::fmt::Display for IntervalRefusal {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         match self {
-            Self::NotStreamed(id) => write!(f, "message {id} is not streamed (streams: {})", STREAMS.map(|s| s.0).join(", ")),
-            Self::OutOfRange(us) => write!(f, "interval {us} us is out of range (-1, 0, or 1000 us to 100 s)"),
+            Self::NotStreamed(id) => write!(
+                f,
+                "message {id} is not streamed (streams: {})",
+                STREAMS.map(|s| s.0).join(", ")
+            ),
+            Self::OutOfRange(us) => write!(
+                f,
+                "interval {us} us is out of range (-1, 0, or 1000 us to 100 s)"
+            ),
         }
     }
 }
@@ -406,8 +423,8 @@ impl Streams {
     pub fn set(&mut self, id: u32, interval_us: f64) -> Result<(), IntervalRefusal> {
         let i = stream_of(id).ok_or(IntervalRefusal::NotStreamed(id))?;
         self.interval_ns[i] = match interval_us {
-            x if x == -1.0 => None,
-            x if x == 0.0 => self.default_ns[i],
+            -1.0 => None,
+            0.0 => self.default_ns[i],
             x if (1000.0..=1e8).contains(&x) && x.fract() == 0.0 => Some(x as u64 * 1000),
             x => return Err(IntervalRefusal::OutOfRange(x)),
         };
@@ -464,7 +481,7 @@ mod tests {
             n += s.due(t, 0).iter().filter(|&&id| id == 30).count();
         }
         assert_eq!(n, 20);
-        s.set(30, 10_000.0).unwrap();
+        s.set(30, 10_000.0).expect("a valid interval");
         let mut n = 0;
         for t in (1_000_000_000..2_000_000_000u64).step_by(1_000_000) {
             n += s.due(t, 0).len();
@@ -474,9 +491,9 @@ mod tests {
         assert!(s.set(30, f64::NAN).is_err());
         assert!(s.set(30, 10.0).is_err());
         assert_eq!(s.set(999, 1e4), Err(IntervalRefusal::NotStreamed(999)));
-        s.set(30, -1.0).unwrap();
+        s.set(30, -1.0).expect("stop");
         assert_eq!(s.interval_us(30), -1);
-        s.set(30, 0.0).unwrap();
+        s.set(30, 0.0).expect("the default");
         assert_eq!(s.interval_us(30), 50_000);
     }
 

@@ -105,7 +105,10 @@ pub(crate) fn validate(c: &Checker, r: RawMavlink) -> Result<MavlinkConfig, Scen
             .map(|(i, a)| address(c, &format!("mavlink.gcs[{i}]"), a))
             .collect::<Result<_, _>>()?;
         if let Some(i) = m.gcs.iter().position(|a| a.port() == 0) {
-            return Err(c.fail(&format!("mavlink.gcs[{i}]"), "port 0 is no address to send to"));
+            return Err(c.fail(
+                &format!("mavlink.gcs[{i}]"),
+                "port 0 is no address to send to",
+            ));
         }
     }
     if let Some(id) = r.system_id {

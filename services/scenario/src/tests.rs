@@ -809,19 +809,47 @@ fn the_mavlink_table_is_checked_key_by_key() {
     .expect("valid");
     let m = sc.mavlink.expect("an endpoint");
     assert_eq!((m.bind.port(), m.system_id, m.component_id), (0, 7, 1));
-    let at = |name: &str| crate::mavlink::STREAMS.iter().position(|s| s.0 == name).unwrap();
-    assert_eq!((m.rates_hz[at("ATTITUDE")], m.rates_hz[at("HOME_POSITION")]), (50.0, 0.0));
+    let at = |name: &str| {
+        crate::mavlink::STREAMS
+            .iter()
+            .position(|s| s.0 == name)
+            .expect("a stream")
+    };
+    assert_eq!(
+        (m.rates_hz[at("ATTITUDE")], m.rates_hz[at("HOME_POSITION")]),
+        (50.0, 0.0)
+    );
     assert_eq!(m.rates_hz[at("HEARTBEAT")], 1.0);
     assert!(m.is_loopback());
     for (table, key, why) in [
-        ("bind = \"localhost:14580\"", "mavlink.bind", "no UDP address"),
+        (
+            "bind = \"localhost:14580\"",
+            "mavlink.bind",
+            "no UDP address",
+        ),
         ("gcs = [\"127.0.0.1:0\"]", "mavlink.gcs[0]", "port 0"),
         ("system-id = 0", "mavlink.system-id", "1 to 255"),
         ("component-id = 256", "mavlink.component-id", "1 to 255"),
-        ("origin = [95.0, 8.0, 400.0]", "mavlink.origin[0]", "[-90, 90]"),
-        ("rates-hz = { ATTITUDES = 5.0 }", "mavlink.rates-hz.ATTITUDES", "no stream"),
-        ("rates-hz = { ATTITUDE = -5.0 }", "mavlink.rates-hz.ATTITUDE", "negative"),
-        ("rates-hz = { ATTITUDE = 5000.0 }", "mavlink.rates-hz.ATTITUDE", "[0, 1000]"),
+        (
+            "origin = [95.0, 8.0, 400.0]",
+            "mavlink.origin[0]",
+            "[-90, 90]",
+        ),
+        (
+            "rates-hz = { ATTITUDES = 5.0 }",
+            "mavlink.rates-hz.ATTITUDES",
+            "no stream",
+        ),
+        (
+            "rates-hz = { ATTITUDE = -5.0 }",
+            "mavlink.rates-hz.ATTITUDE",
+            "negative",
+        ),
+        (
+            "rates-hz = { ATTITUDE = 5000.0 }",
+            "mavlink.rates-hz.ATTITUDE",
+            "[0, 1000]",
+        ),
     ] {
         let e = err(&with(table)).to_string();
         assert!(e.contains(key) && e.contains(why), "{table}: {e}");

@@ -39,7 +39,9 @@ pub(super) fn bridge(
                                 && !matches!(
                                     t,
                                     Topic::Health(
-                                        ServiceId::Recorder | ServiceId::Bridge | ServiceId::Mavlink
+                                        ServiceId::Recorder
+                                            | ServiceId::Bridge
+                                            | ServiceId::Mavlink
                                     ) | Topic::MavlinkFrames
                                 )
                         }),
