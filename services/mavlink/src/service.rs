@@ -150,10 +150,6 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
                 Err(_) => break,
             }
         }
-        while let Some(e) = estimate.try_recv()? {
-            ep.clock_ns = ep.clock_ns.max(e.header.sim_time_ns);
-            ep.view.take_estimate(e);
-        }
         while let Some(t) = truth.try_recv()? {
             ep.clock_ns = ep.clock_ns.max(t.header.sim_time_ns);
             ep.view.on_ground = t.ground_contact != 0;
@@ -167,11 +163,19 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         while let Some(ev) = events.try_recv()? {
             ep.event(&ev)?;
         }
+        // The streams of simulated time are due at an estimate's instant and carry that
+        // estimate: what is streamed is a function of the estimates, however late the
+        // endpoint reads them.
         let wall_ns = t0.elapsed().as_nanos() as u64;
-        for id in ep.streams.due(ep.clock_ns, wall_ns) {
-            if let Some(m) = ep.telemetry.message(id, &ep.view) {
-                ep.send(&m)?;
-            }
+        let mut estimated = false;
+        while let Some(e) = estimate.try_recv()? {
+            ep.clock_ns = ep.clock_ns.max(e.header.sim_time_ns);
+            ep.view.take_estimate(e);
+            ep.stream(e.header.sim_time_ns, wall_ns)?;
+            estimated = true;
+        }
+        if !estimated {
+            ep.stream(ep.clock_ns, wall_ns)?;
         }
         let t = ep.clock_ns;
         if t >= last_sent_ns + HEALTH_PERIOD_NS || last_report.elapsed() >= HEALTH_PERIOD {
@@ -225,6 +229,16 @@ struct Command {
 }
 
 impl Endpoint {
+    /// Sends the streams due at `sim_ns` (HEARTBEAT at `wall_ns`).
+    fn stream(&mut self, sim_ns: u64, wall_ns: u64) -> Result<()> {
+        for id in self.streams.due(sim_ns, wall_ns) {
+            if let Some(m) = self.telemetry.message(id, &self.view) {
+                self.send(&m)?;
+            }
+        }
+        Ok(())
+    }
+
     /// The header of the next frame sent.
     fn header(&mut self) -> MavHeader {
         let h = MavHeader {

@@ -344,7 +344,8 @@ pub fn local_position(e: &EstimatedState) -> LOCAL_POSITION_NED_DATA {
 
 /// When each stream of [`STREAMS`] is next due. HEARTBEAT keeps wall time (the link's
 /// liveness, before simulated time starts and after it ends); the others keep simulated
-/// time, so a lockstep run streams the same frames at the same instants every time.
+/// time: the service asks at each estimate's instant, so what is streamed is a function of
+/// the estimates.
 #[derive(Debug, Clone)]
 pub struct Streams {
     /// Each stream's interval (ns); `None` when stopped.
