@@ -90,3 +90,214 @@ pub struct Check {
     pub reserved: u32,
 }
 const _: () = assert!(size_of::<Check>() == 48);
+
+/// Who sends a [`Request`] and may hold command ([`Decision::holder`]).
+pub mod command_source {
+    /// The scenario's mission, flown by the launcher.
+    pub const MISSION: u32 = 0;
+    /// A ground station over MAVLink (the `mavlink` service).
+    pub const MAVLINK: u32 = 1;
+    /// A ROS 2 peer (issue 26).
+    pub const ROS2: u32 = 2;
+    /// The commander itself: a failsafe it flies.
+    pub const COMMANDER: u32 = 3;
+    /// Names, by value.
+    pub const NAMES: [&str; 4] = ["mission", "mavlink", "ros2", "commander"];
+}
+
+/// What a [`Request`] asks of the commander.
+pub mod request_kind {
+    /// The source is there (a ground station's heartbeat): keeps the connection check
+    /// alive while the source holds command. Not answered.
+    pub const LINK_ALIVE: u32 = 0;
+    /// Arm: the motors may spin (pre-arm checks: the estimator healthy, on the ground).
+    pub const ARM: u32 = 1;
+    /// Disarm: every motor stopped (on the ground only, unless `params[0]` is 21196, as
+    /// MAVLink's forced disarm).
+    pub const DISARM: u32 = 2;
+    /// Take off to `params[0]` m above the ground (NaN: the scenario's take-off altitude).
+    pub const TAKEOFF: u32 = 3;
+    /// Land where the vehicle is.
+    pub const LAND: u32 = 4;
+    /// Return to the launch position at the current altitude, then land.
+    pub const RETURN: u32 = 5;
+    /// Hold the current position.
+    pub const HOLD: u32 = 6;
+    /// Fly to the position `params[0..3]` (ground frame, m) with the heading `params[3]`
+    /// (rad; NaN keeps the current one).
+    pub const GOTO: u32 = 7;
+    /// Names, by value.
+    pub const NAMES: [&str; 8] = [
+        "link-alive",
+        "arm",
+        "disarm",
+        "takeoff",
+        "land",
+        "return",
+        "hold",
+        "goto",
+    ];
+}
+
+/// Why a [`Decision`] refused its request.
+pub mod refusal {
+    /// Not refused.
+    pub const NONE: u32 = 0;
+    /// Another source holds command.
+    pub const HELD_BY_OTHER: u32 = 1;
+    /// This source may not command this run (the scenario's `[commander] accept`).
+    pub const SOURCE_NOT_ACCEPTED: u32 = 2;
+    /// Pre-arm check: the estimator is not healthy.
+    pub const ESTIMATOR_UNHEALTHY: u32 = 3;
+    /// Pre-arm check, or a disarm: the vehicle is not on the ground.
+    pub const NOT_ON_GROUND: u32 = 4;
+    /// The vehicle is not armed.
+    pub const NOT_ARMED: u32 = 5;
+    /// The vehicle is armed already.
+    pub const ALREADY_ARMED: u32 = 6;
+    /// A parameter is not finite or out of range.
+    pub const BAD_PARAMETER: u32 = 7;
+    /// The target is outside the geofence.
+    pub const OUTSIDE_GEOFENCE: u32 = 8;
+    /// The vehicle has no position loop (the "+" quad flies altitude and attitude).
+    pub const NO_POSITION_LOOP: u32 = 9;
+    /// The scenario's guidance or trajectory drives this vehicle: no run-time target.
+    pub const DRIVEN_BY_SCENARIO: u32 = 10;
+    /// No estimate yet.
+    pub const NO_ESTIMATE: u32 = 11;
+    /// Not a request this commander knows.
+    pub const UNKNOWN_REQUEST: u32 = 12;
+    /// In the air: take off only from the ground.
+    pub const IN_THE_AIR: u32 = 13;
+    /// What each refusal says, by value.
+    pub const TEXTS: [&str; 14] = [
+        "accepted",
+        "another source holds command",
+        "this source may not command the run",
+        "pre-arm check: the estimator is not healthy",
+        "the vehicle is not on the ground",
+        "the vehicle is not armed",
+        "the vehicle is armed already",
+        "a parameter is not finite or out of range",
+        "the target is outside the geofence",
+        "the vehicle has no position loop",
+        "the scenario's guidance or trajectory drives the vehicle",
+        "no estimate yet",
+        "not a request the commander knows",
+        "the vehicle is in the air",
+    ];
+}
+
+/// The commander's flight mode ([`Decision::mode`]).
+pub mod command_mode {
+    /// The scenario's mission (or, on the ground, disarmed).
+    pub const MISSION: u32 = 0;
+    /// Disarmed on the ground.
+    pub const DISARMED: u32 = 1;
+    /// Armed on the ground, waiting for a take-off.
+    pub const ARMED: u32 = 2;
+    /// Climbing to the take-off altitude.
+    pub const TAKEOFF: u32 = 3;
+    /// Holding a position.
+    pub const HOLD: u32 = 4;
+    /// Flying to a commanded position.
+    pub const GOTO: u32 = 5;
+    /// Descending to the ground.
+    pub const LAND: u32 = 6;
+    /// Returning to the launch position.
+    pub const RETURN: u32 = 7;
+    /// Names, by value.
+    pub const NAMES: [&str; 8] = [
+        "mission", "disarmed", "armed", "takeoff", "hold", "goto", "land", "return",
+    ];
+}
+
+/// `commander/request`, on demand: a source (a ground station, a ROS 2 peer) asks the
+/// commander for something; each but [`request_kind::LINK_ALIVE`] gets a [`Decision`].
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
+#[repr(C)]
+#[type_name("fs.commander.Request.v1")]
+pub struct Request {
+    /// Common header; `sim_time_ns` is the newest simulated time the source had seen.
+    pub header: Header,
+    /// The source, [`command_source`].
+    pub source: u32,
+    /// The source's number of this request (its decision carries it back).
+    pub seq: u32,
+    /// What is asked, [`request_kind`].
+    pub kind: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// The request's parameters (see each [`request_kind`]).
+    pub params: [f64; 7],
+}
+const _: () = assert!(size_of::<Request>() == 104);
+
+/// `commander/decision`, one for each request and each change the commander makes on its
+/// own (a failsafe, a landing detected): what was decided and the commander's state after.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
+#[repr(C)]
+#[type_name("fs.commander.Decision.v1")]
+pub struct Decision {
+    /// Common header; `sim_time_ns` is the simulated time of the decision.
+    pub header: Header,
+    /// The request's source ([`command_source::COMMANDER`] for the commander's own).
+    pub source: u32,
+    /// The request's `seq`.
+    pub seq: u32,
+    /// The request's kind.
+    pub kind: u32,
+    /// [`refusal::NONE`] when accepted, else why not.
+    pub refusal: u32,
+    /// The tick from which an accepted request's target holds (0 for none).
+    pub valid_from_ns: u64,
+    /// The source holding command after the decision.
+    pub holder: u32,
+    /// 1 when armed after the decision.
+    pub armed: u32,
+    /// The mode after the decision, [`command_mode`].
+    pub mode: u32,
+    /// The [`Target::seq`] the decision published (0 for none).
+    pub target_seq: u32,
+}
+const _: () = assert!(size_of::<Decision>() == 72);
+
+/// What a [`Target`] commands.
+pub mod target_kind {
+    /// Every motor stopped (disarmed, or armed on the ground before a take-off).
+    pub const IDLE: u32 = 0;
+    /// Hold `pos_g_m` and `yaw_rad`, reached at `speed_mps` at most along the straight
+    /// line from the position commanded when the target took effect.
+    pub const POSITION: u32 = 1;
+}
+
+/// `commander/target`, on change: a run-time target from the commander, which from
+/// `valid_from_ns` on supersedes the scenario's mission and every earlier target. Recorded
+/// like every input; a re-flight (`launcher start --from`) publishes the recorded ones
+/// before its start.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
+#[repr(C)]
+#[type_name("fs.commander.Target.v1")]
+pub struct Target {
+    /// Common header; `sim_time_ns` is the decision's simulated time.
+    pub header: Header,
+    /// The tick from which the target holds.
+    pub valid_from_ns: u64,
+    /// The position to reach (ground frame, m).
+    pub pos_g_m: [f64; 3],
+    /// The heading (rad).
+    pub yaw_rad: f64,
+    /// The largest speed toward the position (m/s); 0 steps to it.
+    pub speed_mps: f64,
+    /// [`target_kind`].
+    pub kind: u32,
+    /// The target's number, from 1.
+    pub seq: u32,
+}
+const _: () = assert!(size_of::<Target>() == 88);

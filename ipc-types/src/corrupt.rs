@@ -7,6 +7,7 @@ use crate::{
     Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
     Plan, Range, Reference, RunControl, Setpoint, Truth, Wrench,
 };
+use crate::{Decision, Request, Target};
 
 /// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
 /// NaN, or to a value far outside any physical bound. Messages no fault may target leave
@@ -44,8 +45,10 @@ corruptible!(
     Wrench => |m| m.force_b_n[2],
     Plan => |m| m.y_bar[0][2],
     Battery => |m| m.voltage_v,
-    Reference => |m| m.pos_g_m[2];
-    Hops, Health, RunControl, Event, Check, MavlinkFrame
+    Reference => |m| m.pos_g_m[2],
+    Target => |m| m.pos_g_m[2],
+    Request => |m| m.params[0];
+    Hops, Health, RunControl, Event, Check, Decision, MavlinkFrame
 );
 
 /// The command of every vehicle kind: the spin (tilt-quad) and the motor input (quad-x).

@@ -37,6 +37,10 @@ pub mod event_kind {
     /// The vehicle came down on the ground plane z = 0 (`Event::value` = the speed it hit
     /// it with, mm/s).
     pub const GROUND_CONTACT: u32 = 14;
+    /// The commander moved on its own: a take-off reached, a landing over, a return
+    /// arrived, a failsafe for a lost link (`Event::value` = the new
+    /// [`crate::command_mode`]).
+    pub const COMMANDER: u32 = 15;
 
     /// The name of a kind, as the summary lists it ("unknown" for a number of no kind).
     pub fn name(kind: u32) -> &'static str {
@@ -55,6 +59,7 @@ pub mod event_kind {
             HEALTH_REASON => "health-reason",
             WAYPOINT_REACHED => "waypoint-reached",
             GROUND_CONTACT => "ground-contact",
+            COMMANDER => "commander",
             _ => "unknown",
         }
     }

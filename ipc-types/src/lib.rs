@@ -25,7 +25,7 @@
 //! Every name is at the crate's root; each file holds one topic's types or one idea:
 //! `header.rs` ([`Header`]), `plant.rs` ([`Truth`], [`Imu`], [`Mocap`], [`Range`], [`Esc`],
 //! [`Battery`], [`Hops`]), `estimate.rs` ([`EstimatedState`]), `commander.rs` ([`Setpoint`],
-//! [`Reference`], [`Check`]), `control.rs` ([`Wrench`]), `actuators.rs` ([`Actuators`]),
+//! [`Reference`], [`Check`], [`Request`], [`Decision`], [`Target`]), `control.rs` ([`Wrench`]), `actuators.rs` ([`Actuators`]),
 //! `plan.rs` ([`Plan`]), `health.rs` ([`Health`]), `run_control.rs` ([`RunControl`]),
 //! `event.rs` ([`Event`]), `mavlink.rs` ([`MavlinkFrame`]), `topic.rs` ([`Topic`], [`ServiceId`], [`Payload`], the table of
 //! [`visit_topics`]), `run_id.rs` (run ids and config prefixes), [`corrupt`] (the bytes a
@@ -108,6 +108,9 @@ stamped!(
     Battery,
     Reference,
     Check,
+    Request,
+    Decision,
+    Target,
     MavlinkFrame
 );
 
@@ -172,6 +175,9 @@ mod tests {
                 <Battery as ZeroCopySend>::type_name(),
                 <Reference as ZeroCopySend>::type_name(),
                 <Check as ZeroCopySend>::type_name(),
+                <Request as ZeroCopySend>::type_name(),
+                <Decision as ZeroCopySend>::type_name(),
+                <Target as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {

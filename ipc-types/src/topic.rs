@@ -5,6 +5,7 @@ use crate::{
     Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
     Plan, Range, Reference, RunControl, Setpoint, Stamped, Truth, Wrench, corrupt,
 };
+use crate::{Decision, Request, Target};
 use bytemuck::Pod;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
@@ -48,6 +49,12 @@ pub enum Topic {
     CommanderCheck,
     /// [`MavlinkFrame`] from the ground link (`mavlink`).
     MavlinkFrames,
+    /// [`Request`] from a commanding source (the ground link).
+    CommanderRequest,
+    /// [`Decision`] from the launcher (commander).
+    CommanderDecision,
+    /// [`Target`] from the launcher (commander): the run-time targets.
+    CommanderTarget,
 }
 
 /// The processes of the stack, as named on `health/<service>` and in scenario files.
@@ -115,7 +122,7 @@ impl ServiceId {
 
 impl Topic {
     /// Every topic but the per-service `health/<service>` ones.
-    pub const ALL: [Topic; 17] = [
+    pub const ALL: [Topic; 20] = [
         Self::PlantTruth,
         Self::PlantImu,
         Self::PlantMocap,
@@ -133,6 +140,9 @@ impl Topic {
         Self::CommanderReference,
         Self::CommanderCheck,
         Self::MavlinkFrames,
+        Self::CommanderRequest,
+        Self::CommanderDecision,
+        Self::CommanderTarget,
     ];
 
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
@@ -156,7 +166,24 @@ impl Topic {
             Self::CommanderReference => "commander/reference".into(),
             Self::CommanderCheck => "commander/check".into(),
             Self::MavlinkFrames => "mavlink/frames".into(),
+            Self::CommanderRequest => "commander/request".into(),
+            Self::CommanderDecision => "commander/decision".into(),
+            Self::CommanderTarget => "commander/target".into(),
         }
+    }
+
+    /// The topics of a run with a ground link only (the `mavlink` service, the commander's
+    /// requests, decisions and run-time targets): not recorded without one, not in a
+    /// bridge's `"all"`.
+    pub const fn is_ground_link(self) -> bool {
+        matches!(
+            self,
+            Self::MavlinkFrames
+                | Self::Health(ServiceId::Mavlink)
+                | Self::CommanderRequest
+                | Self::CommanderDecision
+                | Self::CommanderTarget
+        )
     }
 
     /// The topic of a path (`plant/truth`, `health/mixer`, ...).
@@ -199,6 +226,9 @@ impl Topic {
             // launcher starts simulated time once it has): the frames sent before then reach
             // the recorder as history.
             Self::MavlinkFrames => 64,
+            // The commander's state reaches a source that connects late (its first
+            // decision is published before simulated time starts).
+            Self::CommanderDecision => 16,
             _ => 0,
         }
     }
@@ -211,7 +241,10 @@ impl Topic {
             | Self::CommanderCheck
             | Self::LauncherControl
             | Self::GuidancePlan
-            | Self::LauncherEvents => 64,
+            | Self::LauncherEvents
+            | Self::CommanderRequest
+            | Self::CommanderDecision
+            | Self::CommanderTarget => 64,
             Self::Health(_) => 64,
             _ => 1024,
         }
@@ -308,6 +341,9 @@ pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit::<Reference>(Topic::CommanderReference)?;
     v.visit::<Check>(Topic::CommanderCheck)?;
     v.visit::<MavlinkFrame>(Topic::MavlinkFrames)?;
+    v.visit::<Request>(Topic::CommanderRequest)?;
+    v.visit::<Decision>(Topic::CommanderDecision)?;
+    v.visit::<Target>(Topic::CommanderTarget)?;
     for s in ServiceId::ALL {
         v.visit::<Health>(Topic::Health(s))?;
     }

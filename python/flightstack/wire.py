@@ -329,6 +329,62 @@ class MavlinkFrame(ctypes.Structure):
         """The iceoryx2 type name, as every process of the stack gives it."""
         return "fs.mavlink.Frame.v1"
 
+class Request(ctypes.Structure):
+    """`fs.commander.Request.v1`, 104 bytes."""
+
+    _fields_ = [
+        ("header", Header),
+        ("source", ctypes.c_uint32),
+        ("seq", ctypes.c_uint32),
+        ("kind", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
+        ("params", (ctypes.c_double) * 7),
+    ]
+
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name, as every process of the stack gives it."""
+        return "fs.commander.Request.v1"
+
+class Decision(ctypes.Structure):
+    """`fs.commander.Decision.v1`, 72 bytes."""
+
+    _fields_ = [
+        ("header", Header),
+        ("source", ctypes.c_uint32),
+        ("seq", ctypes.c_uint32),
+        ("kind", ctypes.c_uint32),
+        ("refusal", ctypes.c_uint32),
+        ("valid_from_ns", ctypes.c_uint64),
+        ("holder", ctypes.c_uint32),
+        ("armed", ctypes.c_uint32),
+        ("mode", ctypes.c_uint32),
+        ("target_seq", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name, as every process of the stack gives it."""
+        return "fs.commander.Decision.v1"
+
+class Target(ctypes.Structure):
+    """`fs.commander.Target.v1`, 88 bytes."""
+
+    _fields_ = [
+        ("header", Header),
+        ("valid_from_ns", ctypes.c_uint64),
+        ("pos_g_m", (ctypes.c_double) * 3),
+        ("yaw_rad", ctypes.c_double),
+        ("speed_mps", ctypes.c_double),
+        ("kind", ctypes.c_uint32),
+        ("seq", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name, as every process of the stack gives it."""
+        return "fs.commander.Target.v1"
+
 class Health(ctypes.Structure):
     """`fs.health.Health.v2`, 128 bytes."""
 
@@ -375,6 +431,9 @@ TYPES = {
     "fs.commander.Reference.v1": (Reference, 272),
     "fs.commander.Check.v1": (Check, 48),
     "fs.mavlink.Frame.v1": (MavlinkFrame, 328),
+    "fs.commander.Request.v1": (Request, 104),
+    "fs.commander.Decision.v1": (Decision, 72),
+    "fs.commander.Target.v1": (Target, 88),
     "fs.health.Health.v2": (Health, 128),
 }
 
@@ -398,6 +457,9 @@ TOPICS = {
     "commander/reference": "fs.commander.Reference.v1",
     "commander/check": "fs.commander.Check.v1",
     "mavlink/frames": "fs.mavlink.Frame.v1",
+    "commander/request": "fs.commander.Request.v1",
+    "commander/decision": "fs.commander.Decision.v1",
+    "commander/target": "fs.commander.Target.v1",
     "health/plant": "fs.health.Health.v2",
     "health/estimator": "fs.health.Health.v2",
     "health/guidance": "fs.health.Health.v2",

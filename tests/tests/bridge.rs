@@ -13,12 +13,12 @@ use zenoh::Wait;
 
 const WATCHDOG: Duration = Duration::from_secs(120);
 
-/// Every topic a flight publishes (not the recorder's own health; not the MAVLink
-/// endpoint's, which these runs do not have).
+/// Every topic a flight publishes (not the recorder's own health; not the ground link's,
+/// which these runs do not have).
 fn all_topics() -> String {
     let mut v: Vec<String> = Topic::ALL
         .iter()
-        .filter(|&&t| t != Topic::MavlinkFrames)
+        .filter(|t| !t.is_ground_link())
         .map(|t| t.path())
         .collect();
     for s in ipc_types::ServiceId::ALL {

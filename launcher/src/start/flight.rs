@@ -119,6 +119,9 @@ impl<'a> Flight<'a> {
                 .faults
                 .iter()
                 .any(|f| f.kind == FaultKind::CommanderSilence && f.active(t));
+            // With a source in command, its link keeps the check alive (seed 003's check
+            // is the ground station's).
+            let silent = silent || !run.commander.checks_alive(t);
             if !silent || self.sc.mode == scenario::TimeMode::Lockstep {
                 let count = run.check.sent();
                 run.check.publish(t, t, |c| {
@@ -133,6 +136,7 @@ impl<'a> Flight<'a> {
 
     /// One supervision step after a drain; false when the flight must end.
     fn step(&mut self, run: &mut Run) -> Result<bool> {
+        self.command(run)?;
         self.send_checks(run)?;
         if let Some(pid) = self.mission_for
             && run
@@ -216,6 +220,56 @@ impl<'a> Flight<'a> {
             return Ok(false);
         }
         Ok(true)
+    }
+
+    /// The commander: the sources' requests decided at the newest estimate, its own moves,
+    /// what it decided published (the targets first, so a source that reads a decision
+    /// finds its target sent).
+    fn command(&mut self, run: &mut Run) -> Result<()> {
+        let e = run.watch.last_estimate;
+        // The pre-arm check of the estimate: the estimator running (a degraded one too: a
+        // range finder on the ground reads below its minimum range), its position source
+        // and IMU fresh.
+        let healthy =
+            run.last_health.get(&ServiceId::Estimator).is_some_and(|h| {
+                matches!(h.state, service_state::RUNNING | service_state::DEGRADED)
+            }) && e.is_some_and(|e| {
+                use ipc_types::estimate_health as H;
+                e.health & (H::MOCAP_STALE | H::IMU_GAP) == 0
+            });
+        while let Some(r) = run.requests.try_recv()? {
+            run.commander.request(&r, e.as_ref(), healthy);
+        }
+        if let Some(e) = &e {
+            run.commander.tick(e);
+        }
+        for t in std::mem::take(&mut run.commander.targets) {
+            let at = t.header.sim_time_ns;
+            run.targets.publish(at, at, |m| *m = t)?;
+        }
+        for d in std::mem::take(&mut run.commander.decisions) {
+            let at = d.header.sim_time_ns;
+            if d.source == ipc_types::command_source::COMMANDER {
+                let what = ipc_types::request_kind::NAMES
+                    .get(d.kind as usize)
+                    .copied()
+                    .unwrap_or("?");
+                let why = if run.commander.link_lost() {
+                    "link lost"
+                } else {
+                    "commander"
+                };
+                run.watch.sup.push(
+                    at,
+                    ipc_types::event_kind::COMMANDER,
+                    d.mode,
+                    None,
+                    &format!("{why}: {what}"),
+                );
+            }
+            run.decisions.publish(at, at, |m| *m = d)?;
+        }
+        Ok(())
     }
 
     /// A fault is played at the breakpoint `t` once the guidance, which solves on its own

@@ -17,6 +17,7 @@
 //! [`Observer`] of its own.
 
 mod args;
+mod commander;
 mod finish;
 mod flight;
 mod observer;
@@ -166,6 +167,11 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
         let mut m = scenario.mavlink.take().unwrap_or_default();
         m.gcs = vec![addr];
         scenario.mavlink = Some(m);
+        // A ground station given on the command line may command the run.
+        let accept = &mut scenario.commander.accept;
+        if !accept.contains(&scenario::commander::CommandSource::Mavlink) {
+            accept.push(scenario::commander::CommandSource::Mavlink);
+        }
     }
     let remote = remote_services(&args.remote, &scenario)?;
     if sc_needs_bridge(&scenario) && scenario.bridge.is_none() && remote.is_empty() {

@@ -83,6 +83,11 @@ pub struct Run {
     pub setpoint: Pub<Setpoint>,
     /// The commander's connection checks (seed 003), every [`ipc_types::CHECK_PERIOD_NS`].
     pub check: Pub<Check>,
+    /// The commander, its sources' requests, its decisions and run-time targets.
+    pub commander: super::commander::Commander,
+    pub requests: runtime::Sub<ipc_types::Request>,
+    pub decisions: Pub<ipc_types::Decision>,
+    pub targets: Pub<ipc_types::Target>,
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
@@ -218,6 +223,11 @@ impl Run {
         let setpoint = bus.publisher::<Setpoint>(Topic::CommanderSetpoint, Delivery::Reliable)?;
         let check = bus.publisher::<Check>(Topic::CommanderCheck, Delivery::Reliable)?;
         let control = bus.publisher::<RunControl>(Topic::LauncherControl, Delivery::Reliable)?;
+        let requests = bus.subscriber_unwoken::<ipc_types::Request>(Topic::CommanderRequest)?;
+        let decisions =
+            bus.publisher::<ipc_types::Decision>(Topic::CommanderDecision, Delivery::Reliable)?;
+        let targets =
+            bus.publisher::<ipc_types::Target>(Topic::CommanderTarget, Delivery::Reliable)?;
         let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
         let layout = {
             use crate::layout::{allowed_cpus, choose, fifo_permitted};
@@ -247,6 +257,7 @@ impl Run {
             wayset: sc.wayset,
             last_t_ns: 0,
             ended_at_ns: None,
+            last_estimate: None,
             next_seq: 0,
             digest: Fnv::default(),
             guidance: GuidanceWatch::default(),
@@ -284,6 +295,10 @@ impl Run {
             procs: Vec::new(),
             setpoint,
             check,
+            commander: super::commander::Commander::new(sc),
+            requests,
+            decisions,
+            targets,
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
             live: args
@@ -407,6 +422,11 @@ impl Run {
         }
         self.await_health(&listening, &mut *observer, ready, READY_LIMIT)?;
         crate::supervise::publish_mission(&mut self.setpoint, sc)?;
+        if self.commander.open() {
+            // Its state, for a source that connects (the topic keeps it as history).
+            let d = self.commander.state(0);
+            self.decisions.publish(0, 0, |m| *m = d)?;
+        }
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);
         self.await_health(&[ServiceId::Plant], &mut *observer, ready, READY_LIMIT)?;

@@ -111,6 +111,8 @@ pub struct Watch {
     /// to the flight, though it arrives after that truth (in lockstep a flight can run
     /// hundreds of ticks between two drains, the truth topic drained first).
     pub ended_at_ns: Option<u64>,
+    /// The newest estimate (the commander decides on it).
+    pub last_estimate: Option<ipc_types::EstimatedState>,
     pub next_seq: u64,
     pub digest: Fnv,
     pub guidance: GuidanceWatch,
@@ -402,6 +404,7 @@ pub fn drain(
         if of_flight(watch, *done, e.header.sim_time_ns) {
             watch.estimation.estimate(&e);
         }
+        watch.last_estimate = Some(e);
     }
     while let Some(w) = ports.wrench.try_recv()? {
         observer.drained(Topic::ControllerWrench, &w.header);

@@ -13,7 +13,8 @@ use crate::dead_reckoning::DeadReckoner;
 use crate::mission::{self, Mission};
 use crate::plan::{self, PlanFollower};
 use crate::rpg::{self, RpgLaw};
-use ipc_types::{EstimatedState, Plan, Setpoint, Wrench, control_mode};
+use crate::target::{self as run_target, Targets};
+use ipc_types::{EstimatedState, Plan, Setpoint, Target, Wrench, control_mode};
 use scenario::quad_x::TrajectoryConfig;
 use scenario::{Scenario, VehicleConfig};
 use std::collections::VecDeque;
@@ -138,6 +139,10 @@ pub struct ControllerCore {
     descent_rate_mps: f64,
     follower: PlanFollower,
     mission: Mission,
+    /// The commander's run-time targets, which supersede the mission.
+    targets: Targets,
+    /// The position commanded at the last tick (where a new target's ramp starts).
+    commanded: Option<Vector3<f64>>,
     /// The scenario's mission items, for what a setpoint does not carry (seed 003's square
     /// signal and manual throttles), by the setpoint's index.
     items: Vec<scenario::MissionItem>,
@@ -168,6 +173,8 @@ impl ControllerCore {
             descent_rate_mps: sc.fallbacks.descent_rate_mps,
             follower: PlanFollower::default(),
             mission: Mission::default(),
+            targets: Targets::default(),
+            commanded: None,
             items: sc.mission.clone(),
             trajectory: sc.trajectory.clone(),
             hold: None,
@@ -213,6 +220,11 @@ impl ControllerCore {
             self.mission.insert(s);
         }
         ok
+    }
+
+    /// A run-time target of the commander; false when it is rejected.
+    pub fn target(&mut self, t: Target) -> bool {
+        self.targets.insert(t)
     }
 
     /// An IMU sample (the vehicle's clock, and the dead reckoning's input).
@@ -288,11 +300,36 @@ impl ControllerCore {
             self.last = Some(w);
             return (w, true);
         }
-        // Without guidance the follower holds no plan and yields nothing.
+        // Without guidance the follower holds no plan and yields nothing. A run-time target
+        // supersedes the mission from its tick on.
+        let here = Vector3::new(s.x[0], s.x[1], s.x[2]);
+        let commanded = self.commanded.unwrap_or(here);
+        let target = match self.follower.command(t) {
+            Some(_) => None,
+            None => self.targets.command(t, commanded),
+        };
+        if let Some((seq, run_target::Command::Idle)) = target {
+            // Every motor stopped: the vehicle disarmed, or armed before its take-off. A ramp
+            // after it starts where the vehicle is.
+            self.commanded = None;
+            let w = Wrench {
+                setpoint_index: run_target::TARGET_INDEX + seq,
+                mode: control_mode::NOMINAL,
+                ..Wrench::default()
+            };
+            self.last = Some(w);
+            return (w, true);
+        }
         let active = self
             .follower
             .command(t)
             .map(|(mode, y)| (u32::MAX, mode, y))
+            .or_else(|| match target {
+                Some((seq, run_target::Command::Position(y))) => {
+                    Some((run_target::TARGET_INDEX + seq, control_mode::NOMINAL, y))
+                }
+                _ => None,
+            })
             .or_else(|| {
                 self.mission
                     .active(t)
@@ -309,6 +346,7 @@ impl ControllerCore {
                 (u32::MAX, control_mode::HOLD, y)
             }
         };
+        self.commanded = Some(y.pos_g);
         let item = self
             .items
             .get(index as usize)

@@ -19,5 +19,6 @@ pub mod node;
 pub mod pid_law;
 pub mod plan;
 pub mod rpg;
+pub mod target;
 
 pub use node::run;

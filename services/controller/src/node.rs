@@ -3,8 +3,8 @@
 use crate::core::{ControllerCore, PlanIn};
 use anyhow::Result;
 use ipc_types::{
-    Esc, EstimatedState, Imu, Plan, Reference, ServiceId, Setpoint, Topic, Wrench, control_mode,
-    service_state,
+    Esc, EstimatedState, Imu, Plan, Reference, ServiceId, Setpoint, Target, Topic, Wrench,
+    control_mode, service_state,
 };
 use runtime::link::InputLink;
 use runtime::{Bus, HealthReporter, ServiceArgs, StopFlag, Sub, clock};
@@ -33,6 +33,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
     let setpoints = bus.subscriber::<Setpoint>(Topic::CommanderSetpoint)?;
+    let targets = bus.subscriber_unwoken::<Target>(Topic::CommanderTarget)?;
     let mut wrench =
         bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
     let mut reference = match sc.vehicle.has_topic(Topic::CommanderReference) {
@@ -89,6 +90,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             let next = state.try_recv_in_order(&mut newest_state, &mut rejected)?;
             side_inputs(
                 &setpoints,
+                &targets,
                 &imu,
                 esc.as_ref(),
                 &mut core,
@@ -190,9 +192,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     Ok(())
 }
 
-/// Takes the setpoints, the IMU samples (the vehicle's clock) and the ESC telemetry queued.
+/// Takes the setpoints, the run-time targets, the IMU samples (the vehicle's clock) and the ESC telemetry queued.
 fn side_inputs(
     setpoints: &Sub<Setpoint>,
+    targets: &Sub<Target>,
     imu: &Sub<Imu>,
     esc: Option<&Sub<Esc>>,
     core: &mut ControllerCore,
@@ -201,6 +204,11 @@ fn side_inputs(
 ) -> Result<()> {
     while let Some(s) = setpoints.try_recv()? {
         if !core.setpoint(s) {
+            health.counters().rejected_inputs += 1;
+        }
+    }
+    while let Some(t) = targets.try_recv()? {
+        if !core.target(t) {
             health.counters().rejected_inputs += 1;
         }
     }

@@ -6,9 +6,11 @@
 //!
 //! `frames.rs` splits a datagram into frames and says what each is; `ned.rs` converts the
 //! stack's frames to MAVLink's and local positions to latitude and longitude;
-//! `telemetry.rs` builds each streamed message and keeps the streams' rates; `service.rs`
+//! `telemetry.rs` builds each streamed message and keeps the streams' rates; `command.rs`
+//! turns commands and setpoints into the commander's requests; `service.rs`
 //! is the process; `report.rs` what it did, for the run's summary.
 
+pub mod command;
 pub mod frames;
 pub mod ned;
 pub mod report;

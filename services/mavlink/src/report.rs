@@ -30,4 +30,7 @@ pub struct Report {
     pub gcs_heartbeats: u64,
     /// Datagrams the socket refused to send (no one listening at an address, ...).
     pub send_errors: u64,
+    /// Offboard setpoints refused (not local NED, not positions, not finite).
+    #[serde(default)]
+    pub setpoints_refused: u64,
 }

@@ -5,13 +5,15 @@
 //! refused (every outcome but accepted, ignored and not-for-us: those are well-formed),
 //! `extra` the frames sent.
 
+use crate::command::{self, Ask};
 use crate::frames::{self, Span};
 use crate::report::Report;
 use crate::telemetry::{BatteryModel, Streams, Telemetry, VehicleView, status_texts};
 use anyhow::{Context, Result};
 use ipc_types::{
-    Battery, EstimatedState, Event, MavlinkFrame, ServiceId, Topic, Truth, event_kind,
-    frame_direction, frame_outcome, service_state,
+    Battery, Decision, EstimatedState, Event, MavlinkFrame, Request, ServiceId, Topic, Truth,
+    command_source, event_kind, frame_direction, frame_outcome, refusal, request_kind,
+    service_state,
 };
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
@@ -41,6 +43,22 @@ const HEALTH_PERIOD: Duration = Duration::from_millis(100);
 /// And in simulated time (the supervisor's heartbeat clock).
 const HEALTH_PERIOD_NS: u64 = 100_000_000;
 
+/// How long a command waits for the commander's decision (wall time) before its ACK says
+/// FAILED.
+const DECISION_WAIT: Duration = Duration::from_secs(2);
+/// PX4's rule: offboard needs a setpoint this fresh (simulated time, ns).
+const OFFBOARD_FRESH_NS: u64 = 500_000_000;
+
+/// A command sent to the commander, waiting for its decision.
+struct Pending {
+    seq: u32,
+    command: u16,
+    from: (u8, u8),
+    since: Instant,
+    /// Offboard asked: accepted, the endpoint streams its setpoints to the commander.
+    offboard: bool,
+}
+
 /// The endpoint's state.
 struct Endpoint {
     socket: UdpSocket,
@@ -59,6 +77,16 @@ struct Endpoint {
     /// The answers to the frame being handled, sent once it is recorded (so the recording
     /// has each request before its answers).
     answers: Option<Vec<(Vec<u8>, u32, &'static str)>>,
+    requests: Pub<Request>,
+    request_seq: u32,
+    pending: Vec<Pending>,
+    /// The newest offboard position setpoint (ENU position, heading) and when it came
+    /// (simulated ns).
+    setpoint: Option<([f64; 4], u64)>,
+    /// In offboard: each new setpoint goes to the commander.
+    offboard: bool,
+    /// The setpoint sent to the commander last.
+    sent_setpoint: Option<[f64; 4]>,
 }
 
 /// Runs the endpoint of a run until SIGTERM (the launcher stops it after the flight).
@@ -88,6 +116,9 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     let events: Sub<Event> = bus.subscriber_unwoken(Topic::LauncherEvents)?;
     let frames =
         bus.publisher::<MavlinkFrame>(Topic::MavlinkFrames, runtime::delivery_for(sc.mode))?;
+    let requests =
+        bus.publisher::<Request>(Topic::CommanderRequest, runtime::Delivery::Reliable)?;
+    let decisions: Sub<Decision> = bus.subscriber_unwoken(Topic::CommanderDecision)?;
     let battery_model = match &sc.vehicle {
         scenario::VehicleConfig::QuadX(q) => q.params.battery.map(|b| BatteryModel {
             capacity_ah: b.capacity_ah,
@@ -119,6 +150,12 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         },
         text_id: 0,
         answers: None,
+        requests,
+        request_seq: 0,
+        pending: Vec::new(),
+        setpoint: None,
+        offboard: false,
+        sent_setpoint: None,
         socket,
     };
     if !config.is_loopback() {
@@ -163,6 +200,10 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         while let Some(ev) = events.try_recv()? {
             ep.event(&ev)?;
         }
+        while let Some(d) = decisions.try_recv()? {
+            ep.decision(&d)?;
+        }
+        ep.expire()?;
         // The streams of simulated time are due at an estimate's instant and carry that
         // estimate: what is streamed is a function of the estimates, however late the
         // endpoint reads them.
@@ -197,6 +238,11 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// A GOTO request's parameters of an ENU setpoint `[x, y, z, heading]`.
+fn goto_params(p: [f64; 4]) -> [f64; 7] {
+    [p[0], p[1], p[2], p[3], f64::NAN, f64::NAN, f64::NAN]
 }
 
 /// Whether a span of this outcome was refused: everything but a frame accepted, ignored (of
@@ -334,8 +380,38 @@ impl Endpoint {
             MavMessage::HEARTBEAT(hb) => {
                 if hb.mavtype == MavType::MAV_TYPE_GCS {
                     self.report.gcs_heartbeats += 1;
+                    // The ground station is there: the commander's connection check.
+                    self.ask(request_kind::LINK_ALIVE, [f64::NAN; 7])?;
                 }
                 Ok(frame_outcome::ACCEPTED)
+            }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                if !self.for_us((sp.target_system, sp.target_component)) {
+                    return Ok(frame_outcome::NOT_FOR_US);
+                }
+                match command::setpoint_enu(
+                    sp.coordinate_frame as u32,
+                    sp.type_mask.bits(),
+                    [sp.x, sp.y, sp.z],
+                    sp.yaw,
+                ) {
+                    Ok(p) => {
+                        self.setpoint = Some((p, self.clock_ns));
+                        self.stream_setpoint()?;
+                        Ok(frame_outcome::ACCEPTED)
+                    }
+                    Err(reason) => {
+                        self.report.setpoints_refused += 1;
+                        // Said once per burst, not at the setpoints' rate.
+                        if self.report.setpoints_refused.is_power_of_two() {
+                            self.text(
+                                MavSeverity::MAV_SEVERITY_WARNING,
+                                &format!("refused: {reason}"),
+                            )?;
+                        }
+                        Ok(frame_outcome::REFUSED)
+                    }
+                }
             }
             MavMessage::COMMAND_LONG(c) => self.command(
                 Command {
@@ -437,11 +513,134 @@ impl Endpoint {
                     }
                 }
             }
+            c2 if command::flies(c2) => {
+                let home_amsl =
+                    self.telemetry.config.origin[2] + self.view.home_g.map_or(0.0, |h| h[2]);
+                match command::ask(c2, c.params, home_amsl) {
+                    Err(reason) => self.answer(c2, Err(reason), from),
+                    Ok(Ask::Offboard) => {
+                        let fresh = self
+                            .setpoint
+                            .is_some_and(|(_, t)| self.clock_ns <= t + OFFBOARD_FRESH_NS);
+                        let Some((p, _)) = self.setpoint.filter(|_| fresh) else {
+                            return self.answer(
+                                c2,
+                                Err("OFFBOARD: no position setpoint in the last 0.5 s (stream SET_POSITION_TARGET_LOCAL_NED first)".into()),
+                                from,
+                            );
+                        };
+                        let seq = self.ask(request_kind::GOTO, goto_params(p))?;
+                        self.sent_setpoint = Some(p);
+                        self.wait_for(seq, c2, from, true);
+                        Ok(frame_outcome::ACCEPTED)
+                    }
+                    Ok(Ask::Request(kind, params)) => {
+                        let seq = self.ask(kind, params)?;
+                        self.wait_for(seq, c2, from, false);
+                        Ok(frame_outcome::ACCEPTED)
+                    }
+                }
+            }
             other => {
                 self.ack(other, MavResult::MAV_RESULT_UNSUPPORTED, from)?;
                 Ok(frame_outcome::REFUSED)
             }
         }
+    }
+
+    /// Sends the commander a request; its seq.
+    fn ask(&mut self, kind: u32, params: [f64; 7]) -> Result<u32> {
+        self.request_seq += 1;
+        let seq = self.request_seq;
+        let t = self.clock_ns;
+        self.requests.publish(t, t, |r| {
+            r.source = command_source::MAVLINK;
+            r.seq = seq;
+            r.kind = kind;
+            r.params = params;
+        })?;
+        Ok(seq)
+    }
+
+    fn wait_for(&mut self, seq: u32, command: u16, from: (u8, u8), offboard: bool) {
+        self.pending.push(Pending {
+            seq,
+            command,
+            from,
+            since: Instant::now(),
+            offboard,
+        });
+    }
+
+    /// In offboard, a setpoint that differs from the one sent goes to the commander.
+    fn stream_setpoint(&mut self) -> Result<()> {
+        let Some((p, _)) = self.setpoint else {
+            return Ok(());
+        };
+        let same = self.sent_setpoint.is_some_and(|s| {
+            s.iter()
+                .zip(&p)
+                .all(|(a, b)| a == b || (a.is_nan() && b.is_nan()))
+        });
+        if self.offboard && !same {
+            self.ask(request_kind::GOTO, goto_params(p))?;
+            self.sent_setpoint = Some(p);
+        }
+        Ok(())
+    }
+
+    /// A decision of the commander: the state it reports, and the ACK of the command that
+    /// asked for it (a refusal with its reason in a STATUSTEXT).
+    fn decision(&mut self, d: &Decision) -> Result<()> {
+        self.view.commander = Some(*d);
+        if d.mode != ipc_types::command_mode::GOTO {
+            self.offboard = false;
+        }
+        if d.source != command_source::MAVLINK {
+            return Ok(());
+        }
+        let Some(i) = self.pending.iter().position(|p| p.seq == d.seq) else {
+            // A setpoint's (no ACK), or a command's whose ACK went out as FAILED.
+            if d.refusal != refusal::NONE && d.kind == request_kind::GOTO {
+                self.offboard = false;
+            }
+            return Ok(());
+        };
+        let p = self.pending.remove(i);
+        let why = refusal::TEXTS
+            .get(d.refusal as usize)
+            .copied()
+            .unwrap_or("refused");
+        if d.refusal == refusal::NONE {
+            self.offboard |= p.offboard;
+            self.ack(p.command, MavResult::MAV_RESULT_ACCEPTED, p.from)
+        } else {
+            self.ack(p.command, MavResult::MAV_RESULT_DENIED, p.from)?;
+            let what = request_kind::NAMES
+                .get(d.kind as usize)
+                .copied()
+                .unwrap_or("?");
+            self.text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("refused: {what}: {why}"),
+            )
+        }
+    }
+
+    /// Commands the commander has not answered in time: FAILED.
+    fn expire(&mut self) -> Result<()> {
+        let (late, keep): (Vec<Pending>, Vec<Pending>) = std::mem::take(&mut self.pending)
+            .into_iter()
+            .partition(|p| p.since.elapsed() > DECISION_WAIT);
+        self.pending = keep;
+        for p in late {
+            self.ack(p.command, MavResult::MAV_RESULT_FAILED, p.from)?;
+            self.text(
+                MavSeverity::MAV_SEVERITY_ERROR,
+                "failed: the commander did not answer",
+            )?;
+        }
+        Ok(())
     }
 
     /// The ACK of a command that did what it asked or was refused for a reason, which a
@@ -527,15 +726,20 @@ impl Endpoint {
         self.text(severity, &text)
     }
 
+    /// The spans received with outcome `o`.
+    fn spans(&self, o: u32) -> u64 {
+        self.report
+            .frames_in
+            .get(frame_outcome::NAMES[o as usize])
+            .copied()
+            .unwrap_or(0)
+    }
+
     fn count_into(&self, h: &mut ipc_types::Health) {
-        let n = |o: u32| {
-            let name = frame_outcome::NAMES[o as usize];
-            self.report.frames_in.get(name).copied().unwrap_or(0)
-        };
-        h.steps = n(frame_outcome::ACCEPTED);
+        h.steps = self.spans(frame_outcome::ACCEPTED);
         h.rejected_inputs = (0..frame_outcome::COUNT as u32)
             .filter(|&o| rejected(o))
-            .map(n)
+            .map(|o| self.spans(o))
             .sum();
         h.extra = self.report.frames_out;
     }

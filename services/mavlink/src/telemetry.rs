@@ -37,6 +37,16 @@ pub struct VehicleView {
     pub failsafe: bool,
     /// Frames refused since the start, for SYS_STATUS's `errors_comm`.
     pub refused: u64,
+    /// The commander's newest state (`commander/decision`), when it has said one: the
+    /// armed state and mode HEARTBEAT reports.
+    pub commander: Option<ipc_types::Decision>,
+}
+
+impl VehicleView {
+    /// Armed: as the commander says, else while a rotor turns.
+    pub fn is_armed(&self) -> bool {
+        self.commander.map_or(self.armed, |d| d.armed != 0)
+    }
 }
 
 impl VehicleView {
@@ -87,9 +97,15 @@ impl Telemetry {
             242 => MavMessage::HOME_POSITION(self.home_position(e?, v.home_g?)),
             245 => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
                 vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-                landed_state: match v.on_ground {
-                    true => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
-                    false => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+                landed_state: match (v.on_ground, v.commander.map(|d| d.mode)) {
+                    (true, _) => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                    (false, Some(ipc_types::command_mode::TAKEOFF)) => {
+                        MavLandedState::MAV_LANDED_STATE_TAKEOFF
+                    }
+                    (false, Some(ipc_types::command_mode::LAND)) => {
+                        MavLandedState::MAV_LANDED_STATE_LANDING
+                    }
+                    (false, _) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
                 },
             }),
             148 => MavMessage::AUTOPILOT_VERSION(self.autopilot_version()),
@@ -105,15 +121,18 @@ impl Telemetry {
             | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
             | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
             | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED;
-        if v.armed {
+        let armed = v.is_armed();
+        if armed {
             mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
         }
         HEARTBEAT_DATA {
-            custom_mode: PX4_AUTO_MISSION,
+            custom_mode: v
+                .commander
+                .map_or(PX4_AUTO_MISSION, |d| crate::command::custom_mode(d.mode)),
             mavtype: MavType::MAV_TYPE_QUADROTOR,
             autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
             base_mode: mode,
-            system_status: match (v.failsafe, v.armed) {
+            system_status: match (v.failsafe, armed) {
                 (true, _) => MavState::MAV_STATE_CRITICAL,
                 (false, true) => MavState::MAV_STATE_ACTIVE,
                 (false, false) => MavState::MAV_STATE_STANDBY,
@@ -140,7 +159,18 @@ impl Telemetry {
         if v.battery_model.is_some() {
             present |= S::MAV_SYS_STATUS_SENSOR_BATTERY;
         }
+        if v.commander.is_some() {
+            // Commanded from here: the pre-arm checks (MAVSDK's `is_armable`) pass on the
+            // ground with a healthy estimate, as the commander's do.
+            present |= S::MAV_SYS_STATUS_PREARM_CHECK;
+        }
         let mut health = present;
+        let fresh = |e: &EstimatedState| {
+            e.health & (estimate_health::MOCAP_STALE | estimate_health::IMU_GAP) == 0
+        };
+        if !(v.on_ground && v.estimate.is_some_and(|e| fresh(&e))) {
+            health.remove(S::MAV_SYS_STATUS_PREARM_CHECK);
+        }
         if let Some(e) = &v.estimate {
             if e.health & estimate_health::MOCAP_STALE != 0 {
                 health.remove(S::MAV_SYS_STATUS_SENSOR_VISION_POSITION);

@@ -433,8 +433,7 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         skip: |t: Topic| {
             t == Topic::Health(ServiceId::Recorder)
                 || (!bridge && t == Topic::Health(ServiceId::Bridge))
-                || (!mavlink
-                    && matches!(t, Topic::MavlinkFrames | Topic::Health(ServiceId::Mavlink)))
+                || (!mavlink && t.is_ground_link())
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
                 || vehicle.is_some_and(|v| !v.has_topic(t))

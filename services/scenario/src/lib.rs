@@ -13,9 +13,10 @@
 //! `mission.rs` ([`MissionItem`]), `guidance.rs` ([`GuidanceConfig`]), `expect.rs`
 //! ([`Expectations`]), `run.rs` ([`TimeMode`], [`PlantConfig`], [`RealtimeSetting`],
 //! [`EstimatorMode`], [`BridgeConfig`]), [`sensors`], [`faults`], `error.rs`
-//! ([`ScenarioError`]); [`mavlink`] (`[mavlink]`, the ground link); [`set`]: `--set KEY=VALUE`; [`units`]: durations and angles.
+//! ([`ScenarioError`]); [`mavlink`] (`[mavlink]`, the ground link); [`commander`] (`[commander]`, who commands); [`set`]: `--set KEY=VALUE`; [`units`]: durations and angles.
 
 mod check;
+pub mod commander;
 mod decode;
 pub mod faults;
 pub mod file;

@@ -79,6 +79,9 @@ pub struct RawScenario {
     /// `[mavlink]`: the run's MAVLink endpoint ([`crate::mavlink::RawMavlink`]); none when
     /// left out (unless `launcher start --mavlink`).
     pub mavlink: Option<crate::mavlink::RawMavlink>,
+    /// `[commander]`: who may command the run besides its mission
+    /// ([`crate::commander::RawCommander`]).
+    pub commander: Option<crate::commander::RawCommander>,
 }
 
 /// `[bridge]`.

@@ -67,6 +67,9 @@ pub struct Scenario {
     pub bridge: Option<BridgeConfig>,
     /// The MAVLink endpoint, when the run has one.
     pub mavlink: Option<crate::mavlink::MavlinkConfig>,
+    /// Who may command the run besides its mission, and how the commander flies their
+    /// requests (`[commander]`; its defaults without one).
+    pub commander: crate::commander::CommanderConfig,
 }
 
 impl Scenario {

@@ -36,13 +36,10 @@ pub(super) fn bridge(
                                         t,
                                         Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)
                                     ))
+                                && !t.is_ground_link()
                                 && !matches!(
                                     t,
-                                    Topic::Health(
-                                        ServiceId::Recorder
-                                            | ServiceId::Bridge
-                                            | ServiceId::Mavlink
-                                    ) | Topic::MavlinkFrames
+                                    Topic::Health(ServiceId::Recorder | ServiceId::Bridge)
                                 )
                         }),
                 );

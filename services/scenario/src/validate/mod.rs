@@ -178,9 +178,12 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .mavlink
         .map(|m| crate::mavlink::validate(&c, m))
         .transpose()?;
+    let commander =
+        crate::commander::validate(&c, r.commander.unwrap_or_default(), mavlink.is_some())?;
     Ok(Scenario {
         bridge,
         mavlink,
+        commander,
         guidance: r.guidance.map(|g| guidance(&c, g, &vehicle)).transpose()?,
         file: path.into(),
         name: r.run.name,

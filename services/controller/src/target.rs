@@ -1,0 +1,178 @@
+//! The commander's run-time targets as the controller knows them (`commander/target`): each
+//! supersedes the mission and every earlier target from its tick on, and moves the commanded
+//! position toward its own at its speed at most, from where the command was when it took
+//! effect.
+
+use ipc_types::{Target, target_kind};
+use vehicle::OutputCommand;
+use vehicle::Vector3;
+
+/// A wrench's `setpoint_index` while target `seq` is in force: `TARGET_INDEX + seq`
+/// (mission items are numbered below it).
+pub const TARGET_INDEX: u32 = 1 << 31;
+
+/// Largest |position| (m) and speed (m/s) of a target.
+const LIMITS: [f64; 2] = [1e4, 100.0];
+
+/// Whether a target can be flown.
+pub fn valid(t: &Target) -> bool {
+    t.pos_g_m
+        .iter()
+        .all(|v| v.is_finite() && v.abs() < LIMITS[0])
+        && t.yaw_rad.is_finite()
+        && t.yaw_rad.abs() < 1e3
+        && t.speed_mps.is_finite()
+        && (0.0..LIMITS[1]).contains(&t.speed_mps)
+        && matches!(t.kind, target_kind::IDLE | target_kind::POSITION)
+        && t.seq > 0
+        && t.seq < TARGET_INDEX
+}
+
+/// What a target commands at a tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// No thrust.
+    Idle,
+    /// A position and heading to hold.
+    Position(OutputCommand),
+}
+
+/// The target in force and where its ramp started.
+#[derive(Debug, Clone, Copy)]
+struct Active {
+    target: Target,
+    from: Vector3<f64>,
+}
+
+/// The targets received, and the one in force.
+#[derive(Debug, Default)]
+pub struct Targets {
+    items: Vec<Target>,
+    active: Option<Active>,
+}
+
+impl Targets {
+    /// Adds a target (one of the same `seq` replaces it); false when it is refused.
+    pub fn insert(&mut self, t: Target) -> bool {
+        if !valid(&t) {
+            return false;
+        }
+        match self.items.iter_mut().find(|i| i.seq == t.seq) {
+            Some(slot) => *slot = t,
+            None => self.items.push(t),
+        }
+        self.items.sort_by_key(|i| (i.valid_from_ns, i.seq));
+        true
+    }
+
+    /// The command at `t_ns` and the `seq` of its target, or `None` before the first
+    /// target's tick. `commanded` is the position commanded at the tick before (where a new
+    /// target's ramp starts).
+    pub fn command(&mut self, t_ns: u64, commanded: Vector3<f64>) -> Option<(u32, Command)> {
+        let due = *self.items.iter().rev().find(|i| i.valid_from_ns <= t_ns)?;
+        let a = match self.active {
+            Some(a) if a.target.seq == due.seq => a,
+            _ => {
+                let a = Active {
+                    target: due,
+                    from: commanded,
+                };
+                self.active = Some(a);
+                a
+            }
+        };
+        let t = a.target;
+        if t.kind == target_kind::IDLE {
+            return Some((t.seq, Command::Idle));
+        }
+        let to = Vector3::from(t.pos_g_m);
+        let d = to - a.from;
+        let pos = match (t.speed_mps, d.norm()) {
+            (v, n) if v > 0.0 && n > 0.0 => {
+                let s = (v * (t_ns.saturating_sub(t.valid_from_ns)) as f64 * 1e-9).min(n);
+                a.from + d * (s / n)
+            }
+            _ => to,
+        };
+        Some((
+            t.seq,
+            Command::Position(OutputCommand {
+                pos_g: pos,
+                euler: Vector3::new(0.0, 0.0, t.yaw_rad),
+            }),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(seq: u32, t_ns: u64, pos: [f64; 3], speed: f64) -> Target {
+        Target {
+            valid_from_ns: t_ns,
+            pos_g_m: pos,
+            speed_mps: speed,
+            kind: target_kind::POSITION,
+            seq,
+            ..Target::default()
+        }
+    }
+
+    fn pos(c: Option<(u32, Command)>) -> [f64; 3] {
+        match c {
+            Some((_, Command::Position(y))) => y.pos_g.into(),
+            other => panic!("no position: {other:?}"),
+        }
+    }
+
+    /// A climb of 1 m at 0.5 m/s from the ground: 0.25 m after 0.5 s, 1 m from 2 s on,
+    /// exactly (hand-worked), and a later target starts its own ramp from where the first
+    /// one's command stood.
+    #[test]
+    fn a_target_ramps_at_its_speed_from_the_command_in_force() {
+        let mut ts = Targets::default();
+        assert!(ts.insert(target(1, 1_000_000_000, [0.0, 0.0, 1.0], 0.5)));
+        let ground = Vector3::zeros();
+        assert!(ts.command(999_999_999, ground).is_none());
+        assert_eq!(pos(ts.command(1_000_000_000, ground)), [0.0, 0.0, 0.0]);
+        assert_eq!(pos(ts.command(1_500_000_000, ground)), [0.0, 0.0, 0.25]);
+        assert_eq!(pos(ts.command(3_000_000_000, ground)), [0.0, 0.0, 1.0]);
+        assert_eq!(pos(ts.command(9_000_000_000, ground)), [0.0, 0.0, 1.0]);
+        // 3-4-5: 2.5 m along (0.6, 0.8) after 2.5 s at 1 m/s.
+        assert!(ts.insert(target(2, 10_000_000_000, [3.0, 4.0, 1.0], 1.0)));
+        let at = Vector3::new(0.0, 0.0, 1.0);
+        assert_eq!(ts.command(10_000_000_000, at).map(|c| c.0), Some(2));
+        let p = pos(ts.command(12_500_000_000, at));
+        for (got, want) in p.iter().zip([1.5, 2.0, 1.0]) {
+            assert!((got - want).abs() < 1e-12, "{p:?}");
+        }
+        // A speed of 0 steps.
+        assert!(ts.insert(target(3, 20_000_000_000, [-1.0, 0.0, 2.0], 0.0)));
+        assert_eq!(pos(ts.command(20_000_000_000, at)), [-1.0, 0.0, 2.0]);
+    }
+
+    #[test]
+    fn bad_targets_are_refused_and_idle_stops_the_motors() {
+        let mut ts = Targets::default();
+        for bad in [
+            target(1, 0, [f64::NAN, 0.0, 1.0], 0.5),
+            target(1, 0, [0.0, 0.0, 1e5], 0.5),
+            target(1, 0, [0.0, 0.0, 1.0], -1.0),
+            target(1, 0, [0.0, 0.0, 1.0], f64::INFINITY),
+            target(0, 0, [0.0, 0.0, 1.0], 0.5),
+            Target {
+                kind: 7,
+                ..target(1, 0, [0.0; 3], 0.0)
+            },
+        ] {
+            assert!(!ts.insert(bad), "{bad:?}");
+        }
+        assert!(ts.command(0, Vector3::zeros()).is_none());
+        assert!(ts.insert(Target {
+            kind: target_kind::IDLE,
+            ..target(4, 0, [0.0; 3], 0.0)
+        }));
+        assert_eq!(ts.command(5, Vector3::zeros()), Some((4, Command::Idle)));
+    }
+}

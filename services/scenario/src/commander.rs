@@ -1,0 +1,186 @@
+//! `[commander]`: who may command a run besides its mission, and what the commander does
+//! with their requests (take-off altitude, speeds, the link-lost failsafe).
+
+use crate::ScenarioError;
+use crate::check::Checker;
+use serde::Deserialize;
+
+/// `[commander]` as written.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawCommander {
+    /// The sources that may take command from the mission: `["mavlink"]`. Default: the
+    /// ground link when the run has one (`[mavlink]` or `launcher start --mavlink`).
+    pub accept: Option<Vec<String>>,
+    /// The altitude a take-off without one climbs to (m above the start). Default 1.0.
+    pub takeoff_altitude_m: Option<f64>,
+    /// The climb speed of a take-off (m/s). Default 0.5.
+    pub climb_speed_mps: Option<f64>,
+    /// The descent speed of a landing (m/s). Default 0.3.
+    pub descent_speed_mps: Option<f64>,
+    /// The largest speed to a commanded position and of a return (m/s). Default 1.0.
+    pub speed_mps: Option<f64>,
+    /// The commanding source's link is lost once its newest heartbeat is older than this
+    /// (s, simulated time). Default 3.0 (seed 003 checks every 5 data sets; MAVLink
+    /// ground stations beat at 1 Hz).
+    pub link_timeout_s: Option<f64>,
+    /// What the vehicle does when the link is lost in the air: `"land"` (default),
+    /// `"hold"`, `"return"` or `"motors-off"` (seed 003's failsafe).
+    pub link_lost: Option<String>,
+}
+
+/// A failsafe's action.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailsafeAction {
+    /// Land where the vehicle is.
+    Land,
+    /// Hold the position.
+    Hold,
+    /// Return to the launch position, then land.
+    Return,
+    /// Every motor off at once.
+    MotorsOff,
+}
+
+impl FailsafeAction {
+    /// Every action, with its name in scenario files.
+    pub const ALL: [(&str, Self); 4] = [
+        ("land", Self::Land),
+        ("hold", Self::Hold),
+        ("return", Self::Return),
+        ("motors-off", Self::MotorsOff),
+    ];
+
+    /// The name in scenario files.
+    pub fn name(self) -> &'static str {
+        Self::ALL
+            .iter()
+            .find(|(_, a)| *a == self)
+            .map_or("", |(n, _)| n)
+    }
+}
+
+/// A source other than the mission that may command a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandSource {
+    /// The ground link (the `mavlink` service).
+    Mavlink,
+}
+
+impl CommandSource {
+    /// Every source, with its name.
+    pub const ALL: [(&str, Self); 1] = [("mavlink", Self::Mavlink)];
+
+    /// Its number on the wire, `ipc_types::command_source`.
+    pub fn wire(self) -> u32 {
+        match self {
+            Self::Mavlink => ipc_types::command_source::MAVLINK,
+        }
+    }
+}
+
+/// `[commander]` checked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CommanderConfig {
+    /// The sources that may take command.
+    pub accept: Vec<CommandSource>,
+    /// Take-off altitude (m).
+    pub takeoff_altitude_m: f64,
+    /// Climb speed (m/s).
+    pub climb_speed_mps: f64,
+    /// Descent speed (m/s).
+    pub descent_speed_mps: f64,
+    /// Speed to a position (m/s).
+    pub speed_mps: f64,
+    /// Link timeout (ns).
+    pub link_timeout_ns: u64,
+    /// The link-lost failsafe.
+    pub link_lost: FailsafeAction,
+}
+
+impl Default for CommanderConfig {
+    fn default() -> Self {
+        Self {
+            accept: Vec::new(),
+            takeoff_altitude_m: 1.0,
+            climb_speed_mps: 0.5,
+            descent_speed_mps: 0.3,
+            speed_mps: 1.0,
+            link_timeout_ns: 3_000_000_000,
+            link_lost: FailsafeAction::Land,
+        }
+    }
+}
+
+/// Checks `[commander]`; `ground_link` is whether the run has a MAVLink endpoint (the
+/// default `accept`).
+pub(crate) fn validate(
+    c: &Checker,
+    r: RawCommander,
+    ground_link: bool,
+) -> Result<CommanderConfig, ScenarioError> {
+    let mut m = CommanderConfig::default();
+    match &r.accept {
+        None if ground_link => m.accept = vec![CommandSource::Mavlink],
+        None => {}
+        Some(names) => {
+            for (i, n) in names.iter().enumerate() {
+                let key = format!("commander.accept[{i}]");
+                let Some((_, s)) = CommandSource::ALL.iter().find(|(name, _)| name == n) else {
+                    return Err(c.fail(
+                        &key,
+                        format!(
+                            "'{n}' is no command source (one of: {})",
+                            CommandSource::ALL.map(|s| s.0).join(", ")
+                        ),
+                    ));
+                };
+                if *s == CommandSource::Mavlink && !ground_link {
+                    return Err(c.fail(
+                        &key,
+                        "the run has no MAVLink endpoint ([mavlink] or launcher start --mavlink)",
+                    ));
+                }
+                if !m.accept.contains(s) {
+                    m.accept.push(*s);
+                }
+            }
+        }
+    }
+    if let Some(v) = r.takeoff_altitude_m {
+        c.positive("commander.takeoff-altitude-m", &[v], 100.0)?;
+        m.takeoff_altitude_m = v;
+    }
+    if let Some(v) = r.climb_speed_mps {
+        c.positive("commander.climb-speed-mps", &[v], 20.0)?;
+        m.climb_speed_mps = v;
+    }
+    if let Some(v) = r.descent_speed_mps {
+        c.positive("commander.descent-speed-mps", &[v], 20.0)?;
+        m.descent_speed_mps = v;
+    }
+    if let Some(v) = r.speed_mps {
+        c.positive("commander.speed-mps", &[v], 50.0)?;
+        m.speed_mps = v;
+    }
+    if let Some(v) = r.link_timeout_s {
+        c.positive("commander.link-timeout-s", &[v], 3600.0)?;
+        m.link_timeout_ns = (v * 1e9).round() as u64;
+    }
+    if let Some(a) = &r.link_lost {
+        m.link_lost = FailsafeAction::ALL
+            .iter()
+            .find(|(n, _)| n == a)
+            .map(|(_, a)| *a)
+            .ok_or_else(|| {
+                c.fail(
+                    "commander.link-lost",
+                    format!(
+                        "'{a}' is no failsafe action (one of: {})",
+                        FailsafeAction::ALL.map(|s| s.0).join(", ")
+                    ),
+                )
+            })?;
+    }
+    Ok(m)
+}

@@ -1,0 +1,140 @@
+"""A ground station written with pymavlink that flies the vehicle, as a user would: it
+beats at 2 Hz, asks for a take-off before arming (refused), arms, takes off to 1 m, flies an
+offboard square of 1 m sides by SET_POSITION_TARGET_LOCAL_NED, lands, and waits for the
+vehicle to disarm itself on the ground. It prints one JSON line: each step's ACK, the
+refusal's STATUSTEXT, and the time each step took.
+
+    python mavlink_fly.py PORT [--stop-beating-after-takeoff]
+"""
+
+import json
+import math
+import os
+import sys
+import threading
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+port = int(sys.argv[1])
+stop_beating = "--stop-beating-after-takeoff" in sys.argv
+conn = mavutil.mavlink_connection(
+    f"udpin:127.0.0.1:{port}", dialect="common", source_system=255, source_component=190
+)
+mav = conn.mav
+print("listening", file=sys.stderr, flush=True)
+hb = conn.wait_heartbeat(timeout=60)
+assert hb is not None, "no heartbeat from the vehicle"
+conn.target_system, conn.target_component = hb.get_srcSystem(), hb.get_srcComponent()
+out = {"steps": {}, "texts": []}
+state = {"pos": None, "armed": False, "landed": None, "home_alt": None}
+lock = threading.Lock()
+beating = threading.Event()
+beating.set()
+done = threading.Event()
+acks = {}
+
+
+def beat():
+    while not done.is_set():
+        if beating.is_set():
+            with lock:
+                mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        time.sleep(0.5)
+
+
+def read():
+    while not done.is_set():
+        m = conn.recv_match(blocking=True, timeout=0.2)
+        if m is None:
+            continue
+        t = m.get_type()
+        if t == "LOCAL_POSITION_NED":
+            state["pos"] = (m.x, m.y, m.z)
+        elif t == "HEARTBEAT" and m.get_srcSystem() == conn.target_system:
+            state["armed"] = bool(m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            state["custom_mode"] = m.custom_mode
+        elif t == "EXTENDED_SYS_STATE":
+            state["landed"] = m.landed_state
+        elif t == "HOME_POSITION":
+            state["home_alt"] = m.altitude / 1e3
+        elif t == "COMMAND_ACK":
+            acks.setdefault(m.command, []).append(m.result)
+        elif t == "STATUSTEXT":
+            out["texts"].append(m.text)
+
+
+threading.Thread(target=beat, daemon=True).start()
+threading.Thread(target=read, daemon=True).start()
+
+
+def command(cmd, *params):
+    p = list(params) + [0.0] * (7 - len(params))
+    n = len(acks.get(cmd, []))
+    with lock:
+        mav.command_long_send(conn.target_system, conn.target_component, cmd, 0, *p)
+    t0 = time.time()
+    while time.time() - t0 < 5:
+        if len(acks.get(cmd, [])) > n:
+            return acks[cmd][n]
+        time.sleep(0.01)
+    return None
+
+
+def until(cond, timeout, what):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if cond():
+            return round(time.time() - t0, 3)
+        time.sleep(0.02)
+    raise SystemExit(f"timed out: {what}: {state} {out} {acks}")
+
+
+def near(n, e, d, tol=0.1):
+    p = state["pos"]
+    return p is not None and math.dist(p, (n, e, d)) < tol
+
+
+until(lambda: state["pos"] is not None and state["home_alt"] is not None, 30, "position")
+C = mavutil.mavlink
+out["steps"]["takeoff_unarmed"] = command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, state["home_alt"] + 1.0)
+out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+until(lambda: state["armed"], 5, "armed")
+out["steps"]["arm_again"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+out["steps"]["takeoff"] = command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, state["home_alt"] + 1.0)
+out["takeoff_s"] = until(lambda: near(0, 0, -1.0), 15, "at 1 m")
+if stop_beating:
+    beating.clear()
+    out["lost_at"] = time.time()
+    out["landed_s"] = until(lambda: not state["armed"], 30, "disarmed by the failsafe")
+    done.set()
+    print(json.dumps(out), flush=True)
+    sys.exit(0)
+out["steps"]["disarm_in_air"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+
+corners = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.0, 0.0)]
+target = {"ne": corners[0]}
+MASK = 0b0000_1111_1111_1000  # positions only, yaw and yaw rate ignored
+
+
+def stream():
+    while not done.is_set():
+        n, e = target["ne"]
+        with lock:
+            mav.set_position_target_local_ned_send(0, conn.target_system, conn.target_component, C.MAV_FRAME_LOCAL_NED, MASK, n, e, -1.0, 0, 0, 0, 0, 0, 0, 0, 0)
+        time.sleep(0.1)
+
+
+threading.Thread(target=stream, daemon=True).start()
+time.sleep(0.5)
+out["steps"]["offboard"] = command(C.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+out["corners_s"] = []
+for c in corners[1:]:
+    target["ne"] = c
+    out["corners_s"].append(until(lambda: near(c[0], c[1], -1.0), 15, f"corner {c}"))
+out["steps"]["land"] = command(C.MAV_CMD_NAV_LAND)
+out["landed_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 30, "landed and disarmed")
+out["steps"]["takeoff_disarmed"] = command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+done.set()
+print(json.dumps(out), flush=True)
