@@ -161,7 +161,7 @@ pub mod refusal {
     pub const OUTSIDE_GEOFENCE: u32 = 8;
     /// The vehicle has no position loop (the "+" quad flies altitude and attitude).
     pub const NO_POSITION_LOOP: u32 = 9;
-    /// The scenario's guidance or trajectory drives this vehicle: no run-time target.
+    /// The scenario's guidance drives this vehicle: no run-time target.
     pub const DRIVEN_BY_SCENARIO: u32 = 10;
     /// No estimate yet.
     pub const NO_ESTIMATE: u32 = 11;
@@ -181,7 +181,7 @@ pub mod refusal {
         "a parameter is not finite or out of range",
         "the target is outside the geofence",
         "the vehicle has no position loop",
-        "the scenario's guidance or trajectory drives the vehicle",
+        "the scenario's guidance drives the vehicle",
         "no estimate yet",
         "not a request the commander knows",
         "the vehicle is in the air",

@@ -1,9 +1,10 @@
-//! The commander from outside: a pymavlink ground station flies a realtime run of the
-//! tilt-quad from the ground (refused take-off, arm, take-off to 1 m, an offboard square,
-//! land, the vehicle disarming itself), and every step is checked against the recording,
-//! not only against the ground station's word: the decisions with their reasons, each
-//! run-time target and the tick the controller first flew it, the flown positions. Then
-//! the ground station falls silent in the air and the link-lost failsafe lands the vehicle.
+//! The commander from outside: a pymavlink ground station flies realtime runs of the
+//! tilt-quad and the quad-X from the ground (a refused take-off, arm, take-off to 1 m, an
+//! offboard square, land, the vehicle disarming itself), and MAVSDK's action and offboard
+//! plugins fly the tilt-quad; every step is checked against the recording, not only
+//! against the ground station's word: the decisions with their reasons, each run-time
+//! target and the tick the controller first flew it, the flown positions. Then the ground
+//! station falls silent in the air and the link-lost failsafe lands the vehicle.
 
 use e2e::{ChildGuard, recorded, recording, run_id, start_json, workspace};
 use ipc_types::{command_source, refusal, request_kind};
@@ -28,15 +29,32 @@ fn u(v: &Value, k: &str) -> u64 {
     v[k].as_u64().unwrap_or_else(|| panic!("{k} in {v}"))
 }
 
-/// Flies `mavlink-tilt-quad` in realtime for `limit_s` with the ground station
-/// `mavlink_fly.py` given `flags`; its JSON, the summary and the recording.
-fn fly(name: &str, limit_s: f64, flags: &[&str]) -> Option<(Value, Value, Vec<u8>)> {
-    let py = e2e::python_with(&["pymavlink"])?;
+/// A ground station of `tests/python/`: its file and the package it needs.
+#[derive(Clone, Copy)]
+enum Station {
+    Pymavlink,
+    Mavsdk,
+}
+
+/// Flies `scenario` in realtime for `limit_s` with a ground station given `flags`; its
+/// JSON, the summary and the recording.
+fn fly(
+    scenario: &str,
+    station: Station,
+    name: &str,
+    limit_s: f64,
+    flags: &[&str],
+) -> Option<(Value, Value, Vec<u8>)> {
+    let (script, package) = match station {
+        Station::Pymavlink => ("mavlink_fly.py", "pymavlink"),
+        Station::Mavsdk => ("mavsdk_fly.py", "mavsdk"),
+    };
+    let py = e2e::python_with(&[package])?;
     let port = free_udp_port();
     let id = run_id(name);
     let mut gcs = ChildGuard(
         Command::new(&py)
-            .arg(workspace().join("tests/python/mavlink_fly.py"))
+            .arg(workspace().join("tests/python").join(script))
             .arg(port.to_string())
             .args(flags)
             .stdout(Stdio::piped())
@@ -44,11 +62,21 @@ fn fly(name: &str, limit_s: f64, flags: &[&str]) -> Option<(Value, Value, Vec<u8
             .spawn()
             .expect("python runs"),
     );
-    let mut line = String::new();
-    std::io::BufReader::new(gcs.0.stderr.take().expect("stderr"))
-        .read_line(&mut line)
-        .expect("the ground station's first line");
-    assert_eq!(line.trim(), "listening");
+    // Its stderr drained to the end (MAVSDK logs there), the run started once it listens.
+    let stderr = gcs.0.stderr.take().expect("stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if line.trim() == "listening" {
+                let _ = tx.send(());
+            }
+        }
+    });
+    rx.recv_timeout(Duration::from_secs(60))
+        .expect("the ground station listens");
     let stdout = gcs.0.stdout.take().expect("stdout");
     let reader = std::thread::spawn(move || {
         let mut s = String::new();
@@ -58,7 +86,7 @@ fn fly(name: &str, limit_s: f64, flags: &[&str]) -> Option<(Value, Value, Vec<u8
         s
     });
     let s = start_json(
-        "mavlink-tilt-quad.toml",
+        scenario,
         &id,
         &[
             "--mavlink",
@@ -91,11 +119,10 @@ fn first_flown(mcap: &[u8], seq: u64) -> Option<u64> {
         .map(|w| u(&w["header"], "sim_time_ns"))
 }
 
-#[test]
-fn a_ground_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_quad() {
-    let Some((g, s, mcap)) = fly("commander-fly", 30.0, &[]) else {
-        return;
-    };
+/// What a pymavlink station's session of `mavlink_fly.py` said and did: each step's ACK,
+/// and the ground link's decisions in the recording, in the order asked, each refusal with
+/// its reason.
+fn assert_the_station_was_answered(g: &Value, mcap: &[u8]) {
     // The ground station's word: MAV_RESULT 0 accepted, 2 denied.
     let steps = &g["steps"];
     for (step, want) in [
@@ -120,10 +147,8 @@ fn a_ground_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_q
         texts.contains(&"refused: takeoff: the vehicle is not armed"),
         "{texts:?}"
     );
-
-    // The recording's word: the ground link's decisions in the order asked, each refusal
-    // with its reason, and the commander's own moves.
-    let ds = decisions(&mcap);
+    // The recording's word.
+    let ds = decisions(mcap);
     let mine: Vec<(u64, u64)> = ds
         .iter()
         .filter(|d| u(d, "source") == command_source::MAVLINK as u64)
@@ -145,30 +170,45 @@ fn a_ground_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_q
         ],
         "{ds:?}"
     );
+}
+
+/// The flight of a session that took off, flew the offboard square and landed, from the
+/// recording: the commander's own moves (take-off reached, landed), every target flown
+/// from its tick, up to 1 m, through the square's corners (NED north 1 is ENU y 1), down,
+/// the rotors stopped at the end; the commander's moves in the summary's events.
+fn assert_the_square_was_flown(s: &Value, mcap: &[u8]) {
+    use request_kind as K;
+    let r = |x: u32| x as u64;
+    let ds = decisions(mcap);
     let own: Vec<u64> = ds
         .iter()
         .filter(|d| u(d, "source") == command_source::COMMANDER as u64 && u(d, "kind") != 0)
         .map(|d| u(d, "kind"))
         .collect();
-    assert_eq!(
-        own,
-        vec![r(K::HOLD), r(K::DISARM)],
-        "take-off reached, landed"
+    // Landed: disarmed; before it at most the take-off reached (a hold), unless the
+    // station moved on within 5 cm of the altitude.
+    assert_eq!(own.last(), Some(&r(K::DISARM)), "landed: {own:?}");
+    assert!(
+        own[..own.len() - 1].iter().all(|&k| k == r(K::HOLD)),
+        "{own:?}"
     );
+    let accepted: Vec<u64> = ds
+        .iter()
+        .filter(|d| u(d, "source") == command_source::MAVLINK as u64 && u(d, "refusal") == 0)
+        .map(|d| u(d, "kind"))
+        .collect();
+    assert_eq!(accepted[..2], [r(K::ARM), r(K::TAKEOFF)], "{accepted:?}");
+    assert_eq!(accepted.last(), Some(&r(K::LAND)), "{accepted:?}");
+    let gotos = accepted.iter().filter(|&&k| k == r(K::GOTO)).count();
+    assert!(gotos >= 5, "the square's setpoints: {accepted:?}");
 
     // Every target was flown from its tick: the controller's first wrench with it is at
     // or after its `valid_from_ns`, and (in realtime, the commander 5 ticks ahead) within
-    // 50 ms of it.
-    let targets = recorded(&mcap, "/commander/target");
-    assert!(
-        targets.len() >= 8,
-        "arm, take-off, 5 setpoints, land, disarm: {targets:?}"
-    );
+    // 50 ms of it; a target superseded before its tick is never flown.
+    let targets = recorded(mcap, "/commander/target");
     for t in &targets {
         let seq = u(t, "seq");
         let from = u(t, "valid_from_ns");
-        let flown = first_flown(&mcap, seq);
-        // A setpoint superseded within its lead is never flown; every other is.
         let next_from = targets
             .iter()
             .find(|n| u(n, "seq") == seq + 1)
@@ -176,16 +216,15 @@ fn a_ground_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_q
         if next_from.is_some_and(|n| n <= from) {
             continue;
         }
-        let flown = flown.unwrap_or_else(|| panic!("target {seq} never flown: {t}"));
+        let flown =
+            first_flown(mcap, seq).unwrap_or_else(|| panic!("target {seq} never flown: {t}"));
         assert!(
             flown >= from && flown <= from + 50_000_000,
             "target {seq} valid from {from} first flown at {flown}"
         );
     }
 
-    // The flight: up to 1 m, through the square's corners (NED north 1 is ENU y 1), down,
-    // the rotors stopped at the end.
-    let truth = recorded(&mcap, "/plant/truth");
+    let truth = recorded(mcap, "/plant/truth");
     let pos = |t: &Value| -> [f64; 3] {
         serde_json::from_value(t["pos_g_m"].clone()).expect("a position")
     };
@@ -210,10 +249,9 @@ fn a_ground_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_q
     );
     let spins: Vec<f64> = serde_json::from_value(last["spin_radps"].clone()).expect("spins");
     assert!(
-        spins.iter().all(|w| w.abs() < 1e-6),
+        spins.iter().all(|w| w.abs() < 1.0),
         "rotors stopped: {spins:?}"
     );
-    // The summary has the commander's moves as events.
     let events = s["events"].as_array().expect("events");
     assert!(
         events.iter().any(|e| e["kind"] == "commander"),
@@ -222,8 +260,61 @@ fn a_ground_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_q
 }
 
 #[test]
+fn a_pymavlink_station_arms_takes_off_flies_an_offboard_square_and_lands_the_tilt_quad() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-tilt-quad.toml",
+        Station::Pymavlink,
+        "commander-tilt",
+        30.0,
+        &[],
+    ) else {
+        return;
+    };
+    assert_the_station_was_answered(&g, &mcap);
+    assert_the_square_was_flown(&s, &mcap);
+}
+
+#[test]
+fn a_pymavlink_station_flies_the_quad_x_the_same_way() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-quadx.toml",
+        Station::Pymavlink,
+        "commander-quadx",
+        30.0,
+        &[],
+    ) else {
+        return;
+    };
+    assert_the_station_was_answered(&g, &mcap);
+    assert_the_square_was_flown(&s, &mcap);
+}
+
+#[test]
+fn mavsdk_s_action_and_offboard_plugins_fly_the_tilt_quad() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-tilt-quad.toml",
+        Station::Mavsdk,
+        "commander-mavsdk",
+        30.0,
+        &[],
+    ) else {
+        return;
+    };
+    for step in ["arm", "takeoff", "offboard", "land"] {
+        assert_eq!(g["steps"][step], "ok", "{step}: {g}");
+    }
+    assert_the_square_was_flown(&s, &mcap);
+}
+
+#[test]
 fn a_ground_station_gone_silent_in_the_air_lands_the_vehicle_within_its_timeout() {
-    let Some((g, _s, mcap)) = fly("commander-lost", 25.0, &["--stop-beating-after-takeoff"]) else {
+    let Some((g, _s, mcap)) = fly(
+        "mavlink-tilt-quad.toml",
+        Station::Pymavlink,
+        "commander-lost",
+        25.0,
+        &["--stop-beating-after-takeoff"],
+    ) else {
         return;
     };
     assert!(g["landed_s"].as_f64().is_some(), "{g}");

@@ -40,7 +40,7 @@ pub const FORCE_DISARM: f64 = 21196.0;
 struct Vehicle {
     /// A horizontal position loop (not the "+" quad).
     position_loop: bool,
-    /// The scenario's guidance or trajectory drives it.
+    /// The scenario's guidance drives it (its wayset is not retargeted yet).
     driven: bool,
 }
 
@@ -75,7 +75,7 @@ impl Commander {
             cfg: sc.commander.clone(),
             vehicle: Vehicle {
                 position_loop: !matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
-                driven: sc.guidance.is_some() || sc.trajectory.is_some(),
+                driven: sc.guidance.is_some(),
             },
             holder: command_source::MISSION,
             armed: !sc.on_ground,

@@ -283,7 +283,14 @@ impl ControllerCore {
     /// flies a fallback of the ladder, counted as a limit event).
     pub fn step(&mut self, s: &EstimatedState) -> (Wrench, bool) {
         let t = s.header.sim_time_ns;
-        if let (Some(tr), FlightLaw::Rpg(law)) = (&self.trajectory, &mut self.law) {
+        let here = Vector3::new(s.x[0], s.x[1], s.x[2]);
+        let commanded = self.commanded.unwrap_or(here);
+        // A run-time target supersedes the trajectory too, from its tick on.
+        let target = match self.follower.command(t) {
+            Some(_) => None,
+            None => self.targets.command(t, commanded),
+        };
+        if let (Some(tr), FlightLaw::Rpg(law), None) = (&self.trajectory, &mut self.law, target) {
             // A ground start idles until the trajectory starts (its take-off).
             let (f, tq) = if self.on_ground && t < tr.start_ns {
                 (Vector3::zeros(), Vector3::zeros())
@@ -302,12 +309,6 @@ impl ControllerCore {
         }
         // Without guidance the follower holds no plan and yields nothing. A run-time target
         // supersedes the mission from its tick on.
-        let here = Vector3::new(s.x[0], s.x[1], s.x[2]);
-        let commanded = self.commanded.unwrap_or(here);
-        let target = match self.follower.command(t) {
-            Some(_) => None,
-            None => self.targets.command(t, commanded),
-        };
         if let Some((seq, run_target::Command::Idle)) = target {
             // Every motor stopped: the vehicle disarmed, or armed before its take-off. A ramp
             // after it starts where the vehicle is.

@@ -1,0 +1,84 @@
+"""MAVSDK (the `mavsdk` package) flies the vehicle as a user's script would: its action
+plugin arms it and takes it off to the default altitude, its offboard plugin flies a square
+of 1 m sides by NED positions, the action plugin lands it, and the telemetry plugin watches
+it disarm on the ground. JSON on stdout: each step's outcome and how long it took.
+
+    python mavsdk_fly.py PORT
+"""
+
+import asyncio
+import json
+import math
+import sys
+import time
+
+from mavsdk import ComponentType, Configuration
+from mavsdk.asyncio import Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+
+async def first(gen, timeout=10.0):
+    return await asyncio.wait_for(anext(gen), timeout)
+
+
+async def until(what, cond, timeout):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if await cond():
+            return round(time.time() - t0, 3)
+        await asyncio.sleep(0.05)
+    raise SystemExit(f"timed out: {what}")
+
+
+async def main(port):
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(cfg) as m:
+        await m.add_any_connection(f"udpin://127.0.0.1:{port}")
+        print("listening", file=sys.stderr, flush=True)
+        s = await m.first_autopilot(timeout_s=60.0)
+        if s is None:
+            raise SystemExit("no autopilot")
+        t, a, o = TelemetryAsync(s), ActionAsync(s), OffboardAsync(s)
+        out = {"steps": {}}
+
+        async def ned():
+            return (await first(t.subscribe_position_velocity_ned())).position
+
+        async def near(n, e, d, tol=0.1):
+            p = await ned()
+            return math.dist((p.north_m, p.east_m, p.down_m), (n, e, d)) < tol
+
+        async def step(name, coro):
+            try:
+                await coro
+                out["steps"][name] = "ok"
+            except Exception as e:  # the plugin's error, named in the JSON
+                out["steps"][name] = type(e).__name__ + ": " + str(e)
+
+        await until("armable", lambda: first_health(t), 30)
+        await step("arm", a.arm())
+        out["armed_s"] = await until("armed", lambda: first(t.subscribe_armed()), 5)
+        await step("takeoff", a.takeoff())
+        out["takeoff_s"] = await until("at 1 m", lambda: near(0, 0, -1.0), 15)
+        await o.set_position_ned(PositionNedYaw(0.0, 0.0, -1.0, 0.0))
+        await step("offboard", o.start())
+        out["corners_s"] = []
+        for n, e in [(1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.0, 0.0)]:
+            await o.set_position_ned(PositionNedYaw(n, e, -1.0, 0.0))
+            out["corners_s"].append(await until(f"corner {n, e}", lambda: near(n, e, -1.0), 15))
+        await step("land", a.land())
+
+        async def disarmed():
+            return not await first(t.subscribe_armed())
+
+        out["landed_s"] = await until("disarmed", disarmed, 30)
+        print(json.dumps(out), flush=True)
+
+
+async def first_health(t):
+    return (await first(t.subscribe_health())).is_armable
+
+
+asyncio.run(main(int(sys.argv[1])))
