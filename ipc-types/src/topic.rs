@@ -243,8 +243,9 @@ impl Topic {
             | Self::GuidancePlan
             | Self::LauncherEvents
             | Self::CommanderRequest
-            | Self::CommanderDecision
-            | Self::CommanderTarget => 64,
+            | Self::CommanderDecision => 64,
+            // A re-flight sends every recorded target before its start.
+            Self::CommanderTarget => 1024,
             Self::Health(_) => 64,
             _ => 1024,
         }

@@ -96,3 +96,22 @@ pub fn load(path: &Path) -> Result<Run, String> {
     run.commands.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(run)
 }
+
+/// The run-time targets a recording holds (`commander/target`), in the order sent: what a
+/// re-flight (`launcher start --from`) applies at their ticks.
+pub fn targets(path: &Path) -> Result<Vec<ipc_types::Target>, String> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
+    let stream =
+        mcap::MessageStream::new(&bytes).map_err(|e| format!("{name}: not an MCAP file: {e}"))?;
+    let mut out = Vec::new();
+    for m in stream {
+        let Ok(m) = m else { break };
+        if m.channel.topic == "/commander/target" {
+            let t = recorder::read::decode::<ipc_types::Target>(&m)
+                .map_err(|e| format!("{name}: a commander/target it holds: {e}"))?;
+            out.push(t);
+        }
+    }
+    Ok(out)
+}

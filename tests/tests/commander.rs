@@ -272,6 +272,74 @@ fn a_pymavlink_station_arms_takes_off_flies_an_offboard_square_and_lands_the_til
     };
     assert_the_station_was_answered(&g, &mcap);
     assert_the_square_was_flown(&s, &mcap);
+    assert_it_flies_again_without_the_station(&s, &mcap);
+}
+
+/// `launcher start --from` a ground station's session, in lockstep and without the
+/// station: twice the same flight to the bit, each recorded target sent again and first
+/// flown exactly at its tick, the square flown again.
+fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
+    let rec = e2e::test_logs().join(format!("{}.mcap", s["run_id"].as_str().expect("id")));
+    let rec = rec.to_str().expect("utf-8 path");
+    let logs = e2e::test_logs();
+    let logs = logs.to_str().expect("utf-8 path");
+    let original = recorded(mcap, "/commander/target");
+    let mut digests = Vec::new();
+    for k in 0..2 {
+        let id = run_id(&format!("commander-again-{k}"));
+        let out = e2e::launcher(
+            &[
+                "start",
+                "--from",
+                rec,
+                "--mode",
+                "lockstep",
+                "--run-id",
+                &id,
+                "--output-dir",
+                logs,
+                "--json",
+            ],
+            WATCHDOG,
+        );
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        let j = out.json();
+        assert!(
+            j["mavlink"].is_null(),
+            "no endpoint in a re-flight: {}",
+            j["mavlink"]
+        );
+        digests.push(e2e::digest(&j));
+        let again = recording(&id);
+        let targets = recorded(&again, "/commander/target");
+        let key = |t: &Value| (u(t, "seq"), u(t, "valid_from_ns"), t["pos_g_m"].to_string());
+        assert_eq!(
+            targets.iter().map(key).collect::<Vec<_>>(),
+            original.iter().map(key).collect::<Vec<_>>(),
+            "the re-flight's targets"
+        );
+        for t in &targets {
+            let seq = u(t, "seq");
+            let next = targets.iter().find(|n| u(n, "seq") == seq + 1);
+            if next.is_some_and(|n| u(n, "valid_from_ns") <= u(t, "valid_from_ns")) {
+                continue;
+            }
+            assert_eq!(
+                first_flown(&again, seq),
+                Some(u(t, "valid_from_ns")),
+                "target {seq} lands on its tick"
+            );
+        }
+        let truth = recorded(&again, "/plant/truth");
+        let top = truth
+            .iter()
+            .map(|t| t["pos_g_m"][2].as_f64().expect("z"))
+            .fold(f64::MIN, f64::max);
+        assert!((0.95..1.1).contains(&top), "highest {top} m");
+        let last = truth.last().expect("truth");
+        assert_eq!(u(last, "ground_contact"), 1, "landed again: {last}");
+    }
+    assert_eq!(digests[0], digests[1], "two re-flights differ");
 }
 
 #[test]

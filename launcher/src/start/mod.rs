@@ -173,6 +173,29 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
             accept.push(scenario::commander::CommandSource::Mavlink);
         }
     }
+    // A re-flight of a commanded session: its recorded targets at their ticks, without the
+    // ground station (no endpoint unless --mavlink asks for one, no source accepted).
+    let replayed = match &args.from {
+        Some(rec) => crate::recorded::targets(rec).map_err(Failure::bad)?,
+        None => Vec::new(),
+    };
+    if !replayed.is_empty() {
+        if replayed.len() > ipc_types::Topic::CommanderTarget.subscriber_buffer() {
+            return Err(Failure::bad(format!(
+                "--from {}: {} run-time targets, more than a re-flight sends before its start ({})",
+                args.from
+                    .as_ref()
+                    .map(|p| p.display().to_string())
+                    .unwrap_or_default(),
+                replayed.len(),
+                ipc_types::Topic::CommanderTarget.subscriber_buffer()
+            )));
+        }
+        if args.mavlink.is_none() {
+            scenario.mavlink = None;
+        }
+        scenario.commander.accept.clear();
+    }
     let remote = remote_services(&args.remote, &scenario)?;
     if sc_needs_bridge(&scenario) && scenario.bridge.is_none() && remote.is_empty() {
         return Err(Failure::bad(format!(
@@ -207,7 +230,7 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
     for (id, n) in runtime::clean_dead_runs(&run_id) {
         eprintln!("launcher: removed {n} stale files of dead run {id}");
     }
-    let result = run(args, &scenario, &run_id, &remote, observer);
+    let result = run(args, &scenario, &run_id, &remote, replayed, observer);
     // Every port and process of the run is gone by now, except observers that joined it (an
     // attached recorder closes its file once the plant is gone): let them leave first, then
     // remove what the run left in shared memory.
@@ -285,9 +308,10 @@ fn run(
     sc: &Scenario,
     run_id: &str,
     remote: &[(ipc_types::ServiceId, String)],
+    replayed: Vec<ipc_types::Target>,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
-    let mut run = setup::Run::start(args, sc, run_id, remote, &mut *observer)?;
+    let mut run = setup::Run::start(args, sc, run_id, remote, replayed, &mut *observer)?;
     let mut flight = flight::Flight::new(sc, args.stall_timeout_s);
     flight.fly(&mut run, &mut *observer)?;
     let mut s = finish::finish(run, flight, sc, &mut *observer)?;

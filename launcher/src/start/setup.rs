@@ -88,6 +88,8 @@ pub struct Run {
     pub requests: runtime::Sub<ipc_types::Request>,
     pub decisions: Pub<ipc_types::Decision>,
     pub targets: Pub<ipc_types::Target>,
+    /// A re-flight's recorded targets, sent before the start.
+    pub replayed: Vec<ipc_types::Target>,
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
@@ -209,6 +211,7 @@ impl Run {
         sc: &Scenario,
         run_id: &str,
         remote: &[(ServiceId, String)],
+        replayed: Vec<ipc_types::Target>,
         observer: &mut dyn Observer,
     ) -> Result<Self> {
         let stop = StopFlag::install()?;
@@ -299,6 +302,7 @@ impl Run {
             requests,
             decisions,
             targets,
+            replayed,
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
             live: args
@@ -352,6 +356,9 @@ impl Run {
             }
             if self.mavlink.is_some() {
                 args.push("--mavlink".as_ref());
+            }
+            if self.commander.open() || !self.replayed.is_empty() {
+                args.push("--commander".as_ref());
             }
             if let Some(path) = &self.recording {
                 args.extend(["--output".as_ref(), path.as_os_str()]);
@@ -426,6 +433,12 @@ impl Run {
             // Its state, for a source that connects (the topic keeps it as history).
             let d = self.commander.state(0);
             self.decisions.publish(0, 0, |m| *m = d)?;
+        }
+        // A re-flight's targets, each applied by the controller at its recorded tick as the
+        // mission's setpoints are.
+        for t in &self.replayed {
+            let at = t.header.sim_time_ns;
+            self.targets.publish(at, at, |m| *m = *t)?;
         }
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);

@@ -46,6 +46,10 @@ struct Args {
     /// The run has a MAVLink endpoint: its frames and health are recorded (and waited for).
     #[arg(long)]
     mavlink: bool,
+    /// The run's commander takes requests or replays recorded targets: its decisions and
+    /// targets are recorded (and waited for).
+    #[arg(long)]
+    commander: bool,
 }
 
 fn run(a: &Args) -> Result<()> {
@@ -91,6 +95,7 @@ fn run(a: &Args) -> Result<()> {
             guidance,
             bridge: a.bridge,
             mavlink: a.mavlink,
+            commander: a.commander,
             vehicle,
             until: crate::node::Until::Stopped,
             encoding: a.encoding,
@@ -201,6 +206,7 @@ fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
         guidance: true,
         bridge: true,
         mavlink: true,
+        commander: true,
         vehicle: None,
         until: crate::node::Until::RunEnds,
         encoding,

@@ -363,8 +363,12 @@ pub struct Options {
     pub until: Until,
     /// The run has a bridge (`health/bridge`).
     pub bridge: bool,
-    /// The run has a MAVLink endpoint (`mavlink/frames`, `health/mavlink`).
+    /// The run has a MAVLink endpoint (`mavlink/frames`, `health/mavlink`, and the
+    /// requests it sends on `commander/request`).
     pub mavlink: bool,
+    /// The run's commander takes requests or replays targets (`commander/decision`,
+    /// `commander/target`).
+    pub commander: bool,
     /// How the wire types are encoded.
     pub encoding: Encoding,
     /// Live clients (subscribed to something) to wait for before the health says every
@@ -382,6 +386,7 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         guidance,
         bridge,
         mavlink,
+        commander,
         vehicle,
         until,
         encoding,
@@ -433,7 +438,14 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         skip: |t: Topic| {
             t == Topic::Health(ServiceId::Recorder)
                 || (!bridge && t == Topic::Health(ServiceId::Bridge))
-                || (!mavlink && t.is_ground_link())
+                || (!mavlink
+                    && matches!(
+                        t,
+                        Topic::MavlinkFrames
+                            | Topic::Health(ServiceId::Mavlink)
+                            | Topic::CommanderRequest
+                    ))
+                || (!commander && matches!(t, Topic::CommanderDecision | Topic::CommanderTarget))
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
                 || vehicle.is_some_and(|v| !v.has_topic(t))
