@@ -60,6 +60,10 @@ pub struct Commander {
     alive_ns: [Option<u64>; 4],
     /// The holder's link is lost (its failsafe flown).
     lost: bool,
+    /// Outside the geofence (its failsafe flown).
+    fenced: bool,
+    /// Why the newest own move was made.
+    cause: &'static str,
     /// On the ground since (sim ns), while landing.
     grounded_since: Option<u64>,
     /// Decisions and targets to publish.
@@ -88,6 +92,8 @@ impl Commander {
             target: None,
             alive_ns: [None; 4],
             lost: false,
+            fenced: false,
+            cause: "commander",
             grounded_since: None,
             decisions: Vec::new(),
             targets: Vec::new(),
@@ -149,6 +155,13 @@ impl Commander {
             .copied()
             .flatten()
             .is_some_and(|a| t_ns <= a + self.cfg.link_timeout_ns)
+    }
+
+    /// Whether `p` lies inside the geofence (or there is none).
+    fn inside(&self, p: [f64; 3]) -> bool {
+        self.cfg
+            .geofence
+            .is_none_or(|(lo, hi, _)| (0..3).all(|i| (lo[i]..=hi[i]).contains(&p[i])))
     }
 
     /// A target from `t_ns + LEAD_NS` on.
@@ -262,6 +275,9 @@ impl Commander {
                     a if a.is_finite() && a > 0.0 && a <= 100.0 => a,
                     _ => return Err(refusal::BAD_PARAMETER),
                 };
+                if !self.inside([here[0], here[1], alt]) {
+                    return Err(refusal::OUTSIDE_GEOFENCE);
+                }
                 self.mode = command_mode::TAKEOFF;
                 let yaw = e.x[5];
                 let speed = self.cfg.climb_speed_mps;
@@ -305,6 +321,9 @@ impl Commander {
                     || !(p[3].is_nan() || p[3].is_finite())
                 {
                     return Err(refusal::BAD_PARAMETER);
+                }
+                if !self.inside(pos) {
+                    return Err(refusal::OUTSIDE_GEOFENCE);
                 }
                 let yaw = if p[3].is_nan() { self.yaw(e) } else { p[3] };
                 self.mode = command_mode::GOTO;
@@ -354,6 +373,7 @@ impl Commander {
         let own = |c: &Self, kind: u32, v: u64| {
             c.decision(t_ns, command_source::COMMANDER, 0, kind, refusal::NONE, v)
         };
+        self.cause = "commander";
         match self.mode {
             command_mode::TAKEOFF if arrived => {
                 self.mode = command_mode::HOLD;
@@ -378,47 +398,65 @@ impl Commander {
         }
         if self.armed && !self.lost && !self.link_alive(self.holder, t_ns) {
             self.lost = true;
-            let (kind, v) = match self.cfg.link_lost {
-                _ if on_ground(e) && self.mode != command_mode::LAND => {
-                    (request_kind::DISARM, self.disarm(t_ns, here))
-                }
-                FailsafeAction::Land => (request_kind::LAND, self.land(t_ns, e)),
-                FailsafeAction::Hold => {
-                    self.mode = command_mode::HOLD;
-                    let yaw = self.yaw(e);
-                    (
-                        request_kind::HOLD,
-                        self.send(t_ns, target_kind::POSITION, here, yaw, 0.0),
-                    )
-                }
-                FailsafeAction::Return if self.vehicle.position_loop => {
-                    let home = self.launch.unwrap_or([0.0; 3]);
-                    self.mode = command_mode::RETURN;
-                    let yaw = self.yaw(e);
-                    let speed = self.cfg.speed_mps;
-                    (
-                        request_kind::RETURN,
-                        self.send(
-                            t_ns,
-                            target_kind::POSITION,
-                            [home[0], home[1], here[2]],
-                            yaw,
-                            speed,
-                        ),
-                    )
-                }
-                FailsafeAction::Return => (request_kind::LAND, self.land(t_ns, e)),
-                FailsafeAction::MotorsOff => (request_kind::DISARM, self.disarm(t_ns, here)),
-            };
-            let mut d = own(self, kind, v);
-            d.refusal = refusal::NONE;
-            self.decisions.push(d);
+            self.cause = "link lost";
+            let action = self.cfg.link_lost;
+            self.fail_safe(action, e);
+        }
+        if let Some((lo, hi, action)) = self.cfg.geofence {
+            let outside = (0..3).any(|i| here[i] < lo[i] || here[i] > hi[i]);
+            if outside && self.armed && !self.fenced && !on_ground(e) {
+                self.fenced = true;
+                self.cause = "geofence";
+                self.fail_safe(action, e);
+            }
+            self.fenced &= outside;
         }
     }
 
-    /// Whether the holder's link is lost (its failsafe flown).
-    pub fn link_lost(&self) -> bool {
-        self.lost
+    /// A failsafe's `action` at estimate `e`, as the commander's own decision (on the ground
+    /// every action disarms).
+    fn fail_safe(&mut self, action: FailsafeAction, e: &EstimatedState) {
+        let t_ns = e.header.sim_time_ns;
+        let here = [e.x[0], e.x[1], e.x[2]];
+        let (kind, v) = match action {
+            _ if on_ground(e) && self.mode != command_mode::LAND => {
+                (request_kind::DISARM, self.disarm(t_ns, here))
+            }
+            FailsafeAction::Land => (request_kind::LAND, self.land(t_ns, e)),
+            FailsafeAction::Hold => {
+                self.mode = command_mode::HOLD;
+                let yaw = self.yaw(e);
+                (
+                    request_kind::HOLD,
+                    self.send(t_ns, target_kind::POSITION, here, yaw, 0.0),
+                )
+            }
+            FailsafeAction::Return if self.vehicle.position_loop => {
+                let home = self.launch.unwrap_or([0.0; 3]);
+                self.mode = command_mode::RETURN;
+                let yaw = self.yaw(e);
+                let speed = self.cfg.speed_mps;
+                (
+                    request_kind::RETURN,
+                    self.send(
+                        t_ns,
+                        target_kind::POSITION,
+                        [home[0], home[1], here[2]],
+                        yaw,
+                        speed,
+                    ),
+                )
+            }
+            FailsafeAction::Return => (request_kind::LAND, self.land(t_ns, e)),
+            FailsafeAction::MotorsOff => (request_kind::DISARM, self.disarm(t_ns, here)),
+        };
+        let d = self.decision(t_ns, command_source::COMMANDER, 0, kind, refusal::NONE, v);
+        self.decisions.push(d);
+    }
+
+    /// Why the commander made its newest own move: "link lost", "geofence", "commander".
+    pub fn cause(&self) -> &'static str {
+        self.cause
     }
 }
 
@@ -426,4 +464,217 @@ impl Commander {
 pub fn on_ground(e: &EstimatedState) -> bool {
     let v = (e.x[6].powi(2) + e.x[7].powi(2) + e.x[8].powi(2)).sqrt();
     e.x[2] < GROUND_HEIGHT_M && v < GROUND_SPEED_MPS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::Request;
+    use std::path::Path;
+
+    fn scenario() -> Scenario {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        Scenario::load(&dir.join("mavlink-tilt-quad.toml")).expect("a shipped scenario")
+    }
+
+    fn estimate(t_s: f64, pos: [f64; 3]) -> EstimatedState {
+        let mut e = EstimatedState::default();
+        e.header.sim_time_ns = (t_s * 1e9).round() as u64;
+        e.x[..3].copy_from_slice(&pos);
+        e
+    }
+
+    fn ask(c: &mut Commander, seq: u32, kind: u32, p0: [f64; 4], e: &EstimatedState) -> u32 {
+        let mut params = [f64::NAN; 7];
+        params[..4].copy_from_slice(&p0);
+        let r = Request {
+            source: command_source::MAVLINK,
+            seq,
+            kind,
+            params,
+            ..Request::default()
+        };
+        c.request(&r, Some(e), true);
+        let d = c.decisions.pop().expect("a decision");
+        assert_eq!((d.seq, d.kind), (seq, kind));
+        d.refusal
+    }
+
+    fn beat(c: &mut Commander, e: &EstimatedState) {
+        let r = Request {
+            source: command_source::MAVLINK,
+            kind: request_kind::LINK_ALIVE,
+            ..Request::default()
+        };
+        c.request(&r, Some(e), true);
+    }
+
+    const NAN4: [f64; 4] = [f64::NAN; 4];
+
+    /// Arm on the ground only, once; take off only armed and from the ground; disarm only
+    /// on the ground unless forced; a refused request changes nothing.
+    #[test]
+    fn requests_are_refused_in_the_wrong_state_with_their_reason() {
+        let mut c = Commander::new(&scenario());
+        let ground = estimate(1.0, [0.0; 3]);
+        let air = estimate(5.0, [0.0, 0.0, 1.0]);
+        beat(&mut c, &ground);
+        assert_eq!(
+            ask(&mut c, 1, request_kind::TAKEOFF, NAN4, &ground),
+            refusal::NOT_ARMED
+        );
+        assert_eq!(
+            ask(&mut c, 2, request_kind::ARM, NAN4, &air),
+            refusal::NOT_ON_GROUND
+        );
+        let r = Request {
+            source: command_source::MAVLINK,
+            seq: 3,
+            kind: request_kind::ARM,
+            ..Request::default()
+        };
+        c.request(&r, Some(&ground), false);
+        assert_eq!(
+            c.decisions.pop().map(|d| d.refusal),
+            Some(refusal::ESTIMATOR_UNHEALTHY)
+        );
+        assert!(c.targets.is_empty(), "nothing sent for refusals");
+        assert_eq!(
+            ask(&mut c, 4, request_kind::ARM, NAN4, &ground),
+            refusal::NONE
+        );
+        assert_eq!(
+            ask(&mut c, 5, request_kind::ARM, NAN4, &ground),
+            refusal::ALREADY_ARMED
+        );
+        let bad = [0.0, f64::NAN, f64::NAN, f64::NAN];
+        assert_eq!(
+            ask(&mut c, 6, request_kind::TAKEOFF, bad, &ground),
+            refusal::BAD_PARAMETER
+        );
+        assert_eq!(
+            ask(&mut c, 7, request_kind::TAKEOFF, NAN4, &ground),
+            refusal::NONE
+        );
+        let t = c.targets.last().expect("the take-off's target");
+        // The scenario's 1 m at 0.5 m/s, from the tick 5 ms after the estimate.
+        assert_eq!((t.pos_g_m[2], t.speed_mps), (1.0, 0.5));
+        assert_eq!(t.valid_from_ns, 1_000_000_000 + LEAD_NS);
+        assert_eq!(
+            ask(&mut c, 8, request_kind::TAKEOFF, NAN4, &air),
+            refusal::IN_THE_AIR
+        );
+        assert_eq!(
+            ask(&mut c, 9, request_kind::DISARM, NAN4, &air),
+            refusal::NOT_ON_GROUND
+        );
+        let force = [FORCE_DISARM, f64::NAN, f64::NAN, f64::NAN];
+        assert_eq!(
+            ask(&mut c, 10, request_kind::DISARM, force, &air),
+            refusal::NONE
+        );
+        assert_eq!(c.targets.last().map(|t| t.kind), Some(target_kind::IDLE));
+        // A source the scenario does not accept.
+        let mut closed = Commander::new(&Scenario {
+            commander: CommanderConfig::default(),
+            ..scenario()
+        });
+        assert_eq!(
+            ask(&mut closed, 1, request_kind::ARM, NAN4, &ground),
+            refusal::SOURCE_NOT_ACCEPTED
+        );
+    }
+
+    /// The take-off reached becomes a hold; a landing on the ground for 1 s disarms.
+    #[test]
+    fn the_commander_holds_after_the_take_off_and_disarms_after_the_landing() {
+        let mut c = Commander::new(&scenario());
+        let mut t = 1.0;
+        let mut tick = |c: &mut Commander, pos: [f64; 3]| {
+            let e = estimate(t, pos);
+            beat(c, &e);
+            c.tick(&e);
+            t += 0.1;
+            e
+        };
+        let e = tick(&mut c, [0.0; 3]);
+        ask(&mut c, 1, request_kind::ARM, NAN4, &e);
+        ask(&mut c, 2, request_kind::TAKEOFF, NAN4, &e);
+        tick(&mut c, [0.0, 0.0, 0.5]);
+        assert_eq!(c.mode, command_mode::TAKEOFF);
+        tick(&mut c, [0.0, 0.0, 0.97]);
+        assert_eq!(c.mode, command_mode::HOLD);
+        let e = tick(&mut c, [0.0, 0.0, 1.0]);
+        assert_eq!(ask(&mut c, 3, request_kind::LAND, NAN4, &e), refusal::NONE);
+        for _ in 0..10 {
+            tick(&mut c, [0.0, 0.0, 0.01]);
+        }
+        assert!(c.armed, "on the ground 0.9 s: still armed");
+        tick(&mut c, [0.0, 0.0, 0.01]);
+        tick(&mut c, [0.0, 0.0, 0.01]);
+        assert!(!c.armed, "disarmed after 1 s on the ground");
+        assert_eq!(c.mode, command_mode::DISARMED);
+        assert_eq!(c.targets.last().map(|t| t.kind), Some(target_kind::IDLE));
+    }
+
+    /// The link lost for longer than its timeout (3 s) in the air: the scenario's action
+    /// (land) once, not before; the connection check stops with it.
+    #[test]
+    fn a_lost_link_lands_the_vehicle_after_its_timeout() {
+        let mut c = Commander::new(&scenario());
+        let ground = estimate(1.0, [0.0; 3]);
+        beat(&mut c, &ground);
+        ask(&mut c, 1, request_kind::ARM, NAN4, &ground);
+        ask(&mut c, 2, request_kind::TAKEOFF, NAN4, &ground);
+        assert!(c.checks_alive(1_000_000_000));
+        c.tick(&estimate(4.0, [0.0, 0.0, 0.5]));
+        assert_eq!(
+            c.mode,
+            command_mode::TAKEOFF,
+            "3 s after the last beat: not yet"
+        );
+        c.tick(&estimate(4.001, [0.0, 0.0, 0.5]));
+        assert_eq!(c.mode, command_mode::LAND);
+        assert!(!c.checks_alive(4_001_000_000));
+        let d = c.decisions.last().expect("the failsafe's decision");
+        assert_eq!(
+            (d.source, d.kind),
+            (command_source::COMMANDER, request_kind::LAND)
+        );
+        assert_eq!(c.cause(), "link lost");
+        let n = c.decisions.len();
+        c.tick(&estimate(4.1, [0.0, 0.0, 0.9]));
+        assert_eq!(c.decisions.len(), n, "once");
+    }
+
+    /// A target outside the geofence is refused; leaving the box flies its action once.
+    #[test]
+    fn the_geofence_refuses_targets_outside_it_and_holds_a_vehicle_that_leaves_it() {
+        let mut sc = scenario();
+        sc.commander.geofence = Some(([-1.0, -1.0, -1.0], [1.0, 1.0, 2.0], FailsafeAction::Hold));
+        let mut c = Commander::new(&sc);
+        let ground = estimate(1.0, [0.0; 3]);
+        beat(&mut c, &ground);
+        ask(&mut c, 1, request_kind::ARM, NAN4, &ground);
+        ask(&mut c, 2, request_kind::TAKEOFF, NAN4, &ground);
+        let air = estimate(2.0, [0.0, 0.0, 1.0]);
+        beat(&mut c, &air);
+        let out = [3.0, 0.0, 1.0, f64::NAN];
+        assert_eq!(
+            ask(&mut c, 3, request_kind::GOTO, out, &air),
+            refusal::OUTSIDE_GEOFENCE
+        );
+        assert_eq!(
+            ask(&mut c, 4, request_kind::GOTO, [0.9, 0.0, 1.0, 0.0], &air),
+            refusal::NONE
+        );
+        c.tick(&estimate(2.5, [1.05, 0.0, 1.0]));
+        assert_eq!(c.mode, command_mode::HOLD);
+        assert_eq!(c.cause(), "geofence");
+        let hold = c.targets.last().expect("the hold");
+        assert_eq!(hold.pos_g_m, [1.05, 0.0, 1.0]);
+        let n = c.decisions.len();
+        c.tick(&estimate(2.6, [1.06, 0.0, 1.0]));
+        assert_eq!(c.decisions.len(), n, "once while outside");
+    }
 }

@@ -254,11 +254,7 @@ impl<'a> Flight<'a> {
                     .get(d.kind as usize)
                     .copied()
                     .unwrap_or("?");
-                let why = if run.commander.link_lost() {
-                    "link lost"
-                } else {
-                    "commander"
-                };
+                let why = run.commander.cause();
                 run.watch.sup.push(
                     at,
                     ipc_types::event_kind::COMMANDER,

@@ -27,6 +27,14 @@ pub struct RawCommander {
     /// What the vehicle does when the link is lost in the air: `"land"` (default),
     /// `"hold"`, `"return"` or `"motors-off"` (seed 003's failsafe).
     pub link_lost: Option<String>,
+    /// The geofence, a box of the ground frame: its lowest corner (m). With
+    /// `geofence-max-m`; none when left out.
+    pub geofence_min_m: Option<[f64; 3]>,
+    /// Its highest corner (m).
+    pub geofence_max_m: Option<[f64; 3]>,
+    /// What the vehicle does when it leaves the box: `"hold"` (default), `"land"`,
+    /// `"return"` or `"motors-off"`. Targets outside it are refused.
+    pub geofence_action: Option<String>,
 }
 
 /// A failsafe's action.
@@ -96,6 +104,8 @@ pub struct CommanderConfig {
     pub link_timeout_ns: u64,
     /// The link-lost failsafe.
     pub link_lost: FailsafeAction,
+    /// The geofence (lowest and highest corner, m) and its action.
+    pub geofence: Option<([f64; 3], [f64; 3], FailsafeAction)>,
 }
 
 impl Default for CommanderConfig {
@@ -108,6 +118,7 @@ impl Default for CommanderConfig {
             speed_mps: 1.0,
             link_timeout_ns: 3_000_000_000,
             link_lost: FailsafeAction::Land,
+            geofence: None,
         }
     }
 }
@@ -167,20 +178,60 @@ pub(crate) fn validate(
         c.positive("commander.link-timeout-s", &[v], 3600.0)?;
         m.link_timeout_ns = (v * 1e9).round() as u64;
     }
-    if let Some(a) = &r.link_lost {
-        m.link_lost = FailsafeAction::ALL
+    let action = |key: &str, a: &str| {
+        FailsafeAction::ALL
             .iter()
-            .find(|(n, _)| n == a)
+            .find(|(n, _)| *n == a)
             .map(|(_, a)| *a)
             .ok_or_else(|| {
                 c.fail(
-                    "commander.link-lost",
+                    key,
                     format!(
                         "'{a}' is no failsafe action (one of: {})",
                         FailsafeAction::ALL.map(|s| s.0).join(", ")
                     ),
                 )
-            })?;
+            })
+    };
+    if let Some(a) = &r.link_lost {
+        m.link_lost = action("commander.link-lost", a)?;
+    }
+    match (r.geofence_min_m, r.geofence_max_m) {
+        (None, None) => {
+            if r.geofence_action.is_some() {
+                return Err(c.fail(
+                    "commander.geofence-action",
+                    "no geofence: give geofence-min-m and geofence-max-m",
+                ));
+            }
+        }
+        (Some(lo), Some(hi)) => {
+            c.within("commander.geofence-min-m", &lo, -1e4, 1e4)?;
+            c.within("commander.geofence-max-m", &hi, -1e4, 1e4)?;
+            if let Some(i) = (0..3).find(|&i| lo[i] >= hi[i]) {
+                return Err(c.fail(
+                    &format!("commander.geofence-max-m[{i}]"),
+                    format!("{} is not above geofence-min-m[{i}] = {}", hi[i], lo[i]),
+                ));
+            }
+            let a = match &r.geofence_action {
+                Some(a) => action("commander.geofence-action", a)?,
+                None => FailsafeAction::Hold,
+            };
+            m.geofence = Some((lo, hi, a));
+        }
+        (Some(_), None) => {
+            return Err(c.fail(
+                "commander.geofence-max-m",
+                "missing: the box needs both corners",
+            ));
+        }
+        (None, Some(_)) => {
+            return Err(c.fail(
+                "commander.geofence-min-m",
+                "missing: the box needs both corners",
+            ));
+        }
     }
     Ok(m)
 }

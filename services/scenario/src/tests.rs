@@ -855,3 +855,74 @@ fn the_mavlink_table_is_checked_key_by_key() {
         assert!(e.contains(key) && e.contains(why), "{table}: {e}");
     }
 }
+
+#[test]
+fn the_commander_table_is_checked_key_by_key() {
+    use crate::commander::{CommandSource, FailsafeAction};
+    let with = |table: &str| format!("{}\n[mavlink]\n[commander]\n{table}\n", base());
+    let sc = Scenario::parse(
+        Path::new("test.toml"),
+        &with("link-lost = \"return\"\ngeofence-min-m = [-5.0, -5.0, -1.0]\ngeofence-max-m = [5.0, 5.0, 3.0]"),
+    )
+    .expect("valid");
+    let c = &sc.commander;
+    assert_eq!(
+        c.accept,
+        vec![CommandSource::Mavlink],
+        "the ground link by default"
+    );
+    assert_eq!(c.link_lost, FailsafeAction::Return);
+    assert_eq!(
+        c.geofence,
+        Some(([-5.0, -5.0, -1.0], [5.0, 5.0, 3.0], FailsafeAction::Hold))
+    );
+    // Without a ground link nobody commands.
+    let alone = Scenario::parse(Path::new("test.toml"), &base()).expect("valid");
+    assert!(alone.commander.accept.is_empty());
+    for (table, key, why) in [
+        (
+            "accept = [\"ros3\"]",
+            "commander.accept[0]",
+            "no command source",
+        ),
+        (
+            "takeoff-altitude-m = 0.0",
+            "commander.takeoff-altitude-m",
+            "",
+        ),
+        ("climb-speed-mps = -1.0", "commander.climb-speed-mps", ""),
+        ("link-timeout-s = 0.0", "commander.link-timeout-s", ""),
+        (
+            "link-lost = \"panic\"",
+            "commander.link-lost",
+            "no failsafe action",
+        ),
+        (
+            "geofence-min-m = [0.0, 0.0, 0.0]",
+            "commander.geofence-max-m",
+            "both corners",
+        ),
+        (
+            "geofence-min-m = [0.0, 0.0, 0.0]\ngeofence-max-m = [1.0, 0.0, 1.0]",
+            "commander.geofence-max-m[1]",
+            "not above",
+        ),
+        (
+            "geofence-action = \"hold\"",
+            "commander.geofence-action",
+            "no geofence",
+        ),
+    ] {
+        let e = err(&with(table)).to_string();
+        assert!(e.contains(key) && e.contains(why), "{table}: {e}");
+    }
+    let e = err(&format!(
+        "{}\n[commander]\naccept = [\"mavlink\"]\n",
+        base()
+    ))
+    .to_string();
+    assert!(
+        e.contains("commander.accept[0]") && e.contains("no MAVLink endpoint"),
+        "{e}"
+    );
+}
