@@ -126,8 +126,11 @@ pub mod request_kind {
     /// Fly to the position `params[0..3]` (ground frame, m) with the heading `params[3]`
     /// (rad; NaN keeps the current one).
     pub const GOTO: u32 = 7;
+    /// Set the commander's parameter number `params[0]` (of `scenario::commander::PARAMS`)
+    /// to `params[1]`.
+    pub const SET_PARAM: u32 = 8;
     /// Names, by value.
-    pub const NAMES: [&str; 8] = [
+    pub const NAMES: [&str; 9] = [
         "link-alive",
         "arm",
         "disarm",
@@ -136,6 +139,7 @@ pub mod request_kind {
         "return",
         "hold",
         "goto",
+        "set-param",
     ];
 }
 

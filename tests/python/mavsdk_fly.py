@@ -1,7 +1,9 @@
-"""MAVSDK (the `mavsdk` package) flies the vehicle as a user's script would: its action
-plugin arms it and takes it off to the default altitude, its offboard plugin flies a square
-of 1 m sides by NED positions, the action plugin lands it, and the telemetry plugin watches
-it disarm on the ground. JSON on stdout: each step's outcome and how long it took.
+"""MAVSDK (the `mavsdk` package) flies the vehicle as a user's script would: its param
+plugin lists the parameters and sets the link-lost action, its action plugin sets the
+take-off altitude to 1.2 m (a parameter), arms the vehicle and takes it off, its offboard
+plugin flies a square of 1 m sides at 1 m by NED positions, the action plugin lands it, and
+the telemetry plugin watches it disarm on the ground. JSON on stdout: each step's outcome,
+the parameters read, how long each step took.
 
     python mavsdk_fly.py PORT
 """
@@ -16,6 +18,7 @@ from mavsdk import ComponentType, Configuration
 from mavsdk.asyncio import Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
+from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 
@@ -58,10 +61,22 @@ async def main(port):
                 out["steps"][name] = type(e).__name__ + ": " + str(e)
 
         await until("armable", lambda: first_health(t), 30)
+        p = ParamAsync(s)
+        every = await p.get_all_params()
+        out["params"] = {x.name: x.value for x in every.float_params + every.int_params}
+        await step("set_link_lost", p.set_param_int("NAV_DLL_ACT", 1))
+        out["link_lost"] = await p.get_param_int("NAV_DLL_ACT")
+        try:
+            await p.set_param_float("MPC_LAND_SPEED", -1.0)
+            out["steps"]["bad_param"] = "ok"
+        except Exception as e:
+            out["steps"]["bad_param"] = type(e).__name__
+        await step("set_takeoff_altitude", a.set_takeoff_altitude(1.2))
+        out["takeoff_altitude"] = await a.get_takeoff_altitude()
         await step("arm", a.arm())
         out["armed_s"] = await until("armed", lambda: first(t.subscribe_armed()), 5)
         await step("takeoff", a.takeoff())
-        out["takeoff_s"] = await until("at 1 m", lambda: near(0, 0, -1.0), 15)
+        out["takeoff_s"] = await until("at 1.2 m", lambda: near(0, 0, -1.2), 15)
         await o.set_position_ned(PositionNedYaw(0.0, 0.0, -1.0, 0.0))
         await step("offboard", o.start())
         out["corners_s"] = []

@@ -176,7 +176,7 @@ fn assert_the_station_was_answered(g: &Value, mcap: &[u8]) {
 /// recording: the commander's own moves (take-off reached, landed), every target flown
 /// from its tick, up to 1 m, through the square's corners (NED north 1 is ENU y 1), down,
 /// the rotors stopped at the end; the commander's moves in the summary's events.
-fn assert_the_square_was_flown(s: &Value, mcap: &[u8]) {
+fn assert_the_square_was_flown(s: &Value, mcap: &[u8], top_m: f64) {
     use request_kind as K;
     let r = |x: u32| x as u64;
     let ds = decisions(mcap);
@@ -196,6 +196,7 @@ fn assert_the_square_was_flown(s: &Value, mcap: &[u8]) {
         .iter()
         .filter(|d| u(d, "source") == command_source::MAVLINK as u64 && u(d, "refusal") == 0)
         .map(|d| u(d, "kind"))
+        .filter(|&k| k != r(K::SET_PARAM))
         .collect();
     assert_eq!(accepted[..2], [r(K::ARM), r(K::TAKEOFF)], "{accepted:?}");
     assert_eq!(accepted.last(), Some(&r(K::LAND)), "{accepted:?}");
@@ -229,7 +230,7 @@ fn assert_the_square_was_flown(s: &Value, mcap: &[u8]) {
         serde_json::from_value(t["pos_g_m"].clone()).expect("a position")
     };
     let top = truth.iter().map(|t| pos(t)[2]).fold(f64::MIN, f64::max);
-    assert!((0.95..1.1).contains(&top), "highest {top} m");
+    assert!((top - top_m).abs() < 0.07, "highest {top} m, not {top_m}");
     for corner in [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0]] {
         let nearest = truth
             .iter()
@@ -271,7 +272,7 @@ fn a_pymavlink_station_arms_takes_off_flies_an_offboard_square_and_lands_the_til
         return;
     };
     assert_the_station_was_answered(&g, &mcap);
-    assert_the_square_was_flown(&s, &mcap);
+    assert_the_square_was_flown(&s, &mcap, 1.0);
     assert_it_flies_again_without_the_station(&s, &mcap);
 }
 
@@ -354,7 +355,7 @@ fn a_pymavlink_station_flies_the_quad_x_the_same_way() {
         return;
     };
     assert_the_station_was_answered(&g, &mcap);
-    assert_the_square_was_flown(&s, &mcap);
+    assert_the_square_was_flown(&s, &mcap, 1.0);
 }
 
 #[test]
@@ -368,10 +369,55 @@ fn mavsdk_s_action_and_offboard_plugins_fly_the_tilt_quad() {
     ) else {
         return;
     };
-    for step in ["arm", "takeoff", "offboard", "land"] {
+    for step in [
+        "set_link_lost",
+        "set_takeoff_altitude",
+        "arm",
+        "takeoff",
+        "offboard",
+        "land",
+    ] {
         assert_eq!(g["steps"][step], "ok", "{step}: {g}");
     }
-    assert_the_square_was_flown(&s, &mcap);
+    assert_ne!(
+        g["steps"]["bad_param"], "ok",
+        "a negative landing speed: {g}"
+    );
+    // The parameter list: every parameter under its PX4 name, with the scenario's values.
+    let params = &g["params"];
+    for (name, value) in [
+        ("MIS_TAKEOFF_ALT", 1.0),
+        ("MPC_Z_VEL_MAX_UP", 0.5),
+        ("MPC_LAND_SPEED", 0.3),
+        ("MPC_XY_CRUISE", 1.0),
+        ("COM_DL_LOSS_T", 3.0),
+        ("NAV_DLL_ACT", 3.0),
+        ("GF_ACTION", 0.0),
+    ] {
+        let got = params[name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{name} in {params}"));
+        assert!((got - value).abs() < 1e-6, "{name} = {got}, not {value}");
+    }
+    assert_eq!(g["link_lost"].as_f64(), Some(1.0), "NAV_DLL_ACT read back");
+    assert!((g["takeoff_altitude"].as_f64().expect("altitude") - 1.2).abs() < 1e-6);
+    // The sets are in the recording as decided requests, the refused one refused.
+    let sets: Vec<u64> = decisions(&mcap)
+        .iter()
+        .filter(|d| u(d, "kind") == request_kind::SET_PARAM as u64)
+        .map(|d| u(d, "refusal"))
+        .collect();
+    // MAVSDK sends a refused set again until it gives up.
+    let refused = refusal::BAD_PARAMETER as u64;
+    assert!(
+        sets.len() >= 3
+            && sets[0] == 0
+            && sets[sets.len() - 1] == 0
+            && sets[1..sets.len() - 1].iter().all(|&r| r == refused),
+        "the sets: {sets:?}"
+    );
+    // The take-off flew the altitude set in flight.
+    assert_the_square_was_flown(&s, &mcap, 1.2);
 }
 
 #[test]

@@ -232,6 +232,17 @@ impl Commander {
         {
             return Err(refusal::HELD_BY_OTHER);
         }
+        if r.kind == K::SET_PARAM {
+            // A parameter: no estimate needed, command not taken.
+            let i = r.params[0];
+            if !(i.is_finite() && i >= 0.0 && i.fract() == 0.0) {
+                return Err(refusal::BAD_PARAMETER);
+            }
+            return match self.cfg.set_param(i as usize, r.params[1]) {
+                Ok(()) => Ok(0),
+                Err(_) => Err(refusal::BAD_PARAMETER),
+            };
+        }
         if !(K::ARM..=K::GOTO).contains(&r.kind) {
             return Err(refusal::UNKNOWN_REQUEST);
         }
@@ -645,6 +656,27 @@ mod tests {
         let n = c.decisions.len();
         c.tick(&estimate(4.1, [0.0, 0.0, 0.9]));
         assert_eq!(c.decisions.len(), n, "once");
+    }
+
+    /// A parameter set takes effect on the next request that uses it: a take-off after
+    /// MIS_TAKEOFF_ALT = 1.5 climbs to 1.5 m; a value out of range is refused.
+    #[test]
+    fn a_parameter_set_takes_effect_on_the_next_take_off() {
+        let mut c = Commander::new(&scenario());
+        let ground = estimate(1.0, [0.0; 3]);
+        beat(&mut c, &ground);
+        let set = |v: f64| [0.0, v, f64::NAN, f64::NAN];
+        assert_eq!(
+            ask(&mut c, 1, request_kind::SET_PARAM, set(1.5), &ground),
+            refusal::NONE
+        );
+        assert_eq!(
+            ask(&mut c, 2, request_kind::SET_PARAM, set(-1.0), &ground),
+            refusal::BAD_PARAMETER
+        );
+        ask(&mut c, 3, request_kind::ARM, NAN4, &ground);
+        ask(&mut c, 4, request_kind::TAKEOFF, NAN4, &ground);
+        assert_eq!(c.targets.last().map(|t| t.pos_g_m[2]), Some(1.5));
     }
 
     /// A target outside the geofence is refused; leaving the box flies its action once.

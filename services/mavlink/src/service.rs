@@ -18,6 +18,7 @@ use ipc_types::{
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
 use runtime::{Bus, Pub, ServiceArgs, StopFlag, Sub, WaitMode};
+use scenario::commander::{PARAMS, ParamType};
 use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsRawFd;
 use std::path::PathBuf;
@@ -57,6 +58,8 @@ struct Pending {
     since: Instant,
     /// Offboard asked: accepted, the endpoint streams its setpoints to the commander.
     offboard: bool,
+    /// A PARAM_SET of this parameter to this value (answered by PARAM_VALUE, not an ACK).
+    param: Option<(usize, f64)>,
 }
 
 /// The endpoint's state.
@@ -87,6 +90,8 @@ struct Endpoint {
     offboard: bool,
     /// The setpoint sent to the commander last.
     sent_setpoint: Option<[f64; 4]>,
+    /// The commander's parameters as this endpoint last heard them set.
+    params: scenario::commander::CommanderConfig,
 }
 
 /// Runs the endpoint of a run until SIGTERM (the launcher stops it after the flight).
@@ -156,6 +161,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         setpoint: None,
         offboard: false,
         sent_setpoint: None,
+        params: sc.commander.clone(),
         socket,
     };
     if !config.is_loopback() {
@@ -238,6 +244,25 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
             .with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The index in [`PARAMS`] of a PARAM_* message's `param_id`.
+fn param_of(id: &mavlink::types::CharArray<16>) -> Option<usize> {
+    let name = id.to_str().ok()?.trim_end_matches('\0');
+    PARAMS.iter().position(|p| p.0 == name)
+}
+
+/// A PARAM_SET's value: an integer parameter's sent bytewise (PX4, MAVSDK) or as a number
+/// (pymavlink scripts, ArduPilot's habit): a float that is not a small whole number is read
+/// bytewise.
+fn param_in(kind: ParamType, v: f32) -> f64 {
+    match kind {
+        ParamType::Real32 => v as f64,
+        ParamType::Int32 if v.fract() == 0.0 && v.abs() < 1e6 && (v == 0.0 || v.abs() >= 1.0) => {
+            v as f64
+        }
+        ParamType::Int32 => v.to_bits() as i32 as f64,
+    }
 }
 
 /// A GOTO request's parameters of an ENU setpoint `[x, y, z, heading]`.
@@ -383,6 +408,66 @@ impl Endpoint {
                     // The ground station is there: the commander's connection check.
                     self.ask(request_kind::LINK_ALIVE, [f64::NAN; 7])?;
                 }
+                Ok(frame_outcome::ACCEPTED)
+            }
+            MavMessage::PARAM_REQUEST_LIST(p) => {
+                if !self.for_us((p.target_system, p.target_component)) {
+                    return Ok(frame_outcome::NOT_FOR_US);
+                }
+                for i in 0..PARAMS.len() {
+                    self.param_value(i)?;
+                }
+                Ok(frame_outcome::ACCEPTED)
+            }
+            MavMessage::PARAM_REQUEST_READ(p) => {
+                if !self.for_us((p.target_system, p.target_component)) {
+                    return Ok(frame_outcome::NOT_FOR_US);
+                }
+                let i = match p.param_index {
+                    -1 => param_of(&p.param_id),
+                    i => usize::try_from(i).ok().filter(|&i| i < PARAMS.len()),
+                };
+                match i {
+                    Some(i) => {
+                        self.param_value(i)?;
+                        Ok(frame_outcome::ACCEPTED)
+                    }
+                    None => Ok(frame_outcome::REFUSED),
+                }
+            }
+            MavMessage::PARAM_SET(p) => {
+                if !self.for_us((p.target_system, p.target_component)) {
+                    return Ok(frame_outcome::NOT_FOR_US);
+                }
+                let Some(i) = param_of(&p.param_id) else {
+                    let name = p.param_id.to_str().unwrap_or("?").to_string();
+                    self.text(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("refused: PARAM_SET: no parameter {name}"),
+                    )?;
+                    return Ok(frame_outcome::REFUSED);
+                };
+                let v = param_in(PARAMS[i].1, p.param_value);
+                let seq = self.ask(
+                    request_kind::SET_PARAM,
+                    [
+                        i as f64,
+                        v,
+                        f64::NAN,
+                        f64::NAN,
+                        f64::NAN,
+                        f64::NAN,
+                        f64::NAN,
+                    ],
+                )?;
+                self.pending.push(Pending {
+                    seq,
+                    command: 0,
+                    from,
+                    since: Instant::now(),
+                    offboard: false,
+                    param: Some((i, v)),
+                });
                 Ok(frame_outcome::ACCEPTED)
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
@@ -569,7 +654,28 @@ impl Endpoint {
             from,
             since: Instant::now(),
             offboard,
+            param: None,
         });
+    }
+
+    /// PARAM_VALUE of parameter `i` (an integer bytewise in the float, as PX4 sends it).
+    fn param_value(&mut self, i: usize) -> Result<()> {
+        let (name, kind) = PARAMS[i];
+        let v = self.params.param(i).unwrap_or(f64::NAN);
+        let (param_value, param_type) = match kind {
+            ParamType::Real32 => (v as f32, MavParamType::MAV_PARAM_TYPE_REAL32),
+            ParamType::Int32 => (
+                f32::from_bits(v as i32 as u32),
+                MavParamType::MAV_PARAM_TYPE_INT32,
+            ),
+        };
+        self.send(&MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+            param_value,
+            param_count: PARAMS.len() as u16,
+            param_index: i as u16,
+            param_id: name.into(),
+            param_type,
+        }))
     }
 
     /// In offboard, a setpoint that differs from the one sent goes to the commander.
@@ -607,6 +713,20 @@ impl Endpoint {
             return Ok(());
         };
         let p = self.pending.remove(i);
+        if let Some((k, v)) = p.param {
+            // PARAM_SET is answered with the parameter's value: the new one, or the one it
+            // kept.
+            if d.refusal == refusal::NONE {
+                // The commander took it: the same check passes here.
+                let _ = self.params.set_param(k, v);
+            } else {
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("refused: PARAM_SET {}: out of range", PARAMS[k].0),
+                )?;
+            }
+            return self.param_value(k);
+        }
         let why = refusal::TEXTS
             .get(d.refusal as usize)
             .copied()
@@ -634,7 +754,9 @@ impl Endpoint {
             .partition(|p| p.since.elapsed() > DECISION_WAIT);
         self.pending = keep;
         for p in late {
-            self.ack(p.command, MavResult::MAV_RESULT_FAILED, p.from)?;
+            if p.param.is_none() {
+                self.ack(p.command, MavResult::MAV_RESULT_FAILED, p.from)?;
+            }
             self.text(
                 MavSeverity::MAV_SEVERITY_ERROR,
                 "failed: the commander did not answer",

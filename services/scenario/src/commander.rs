@@ -235,3 +235,137 @@ pub(crate) fn validate(
     }
     Ok(m)
 }
+
+/// A parameter's type on the wire: PX4 sends integers bytewise in PARAM_VALUE's float.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamType {
+    /// A 32-bit float.
+    Real32,
+    /// A 32-bit integer (an enumeration).
+    Int32,
+}
+
+/// The commander's parameters as a ground station lists, reads and sets them, under PX4's
+/// names (so QGroundControl and MAVSDK find theirs, `MIS_TAKEOFF_ALT` for MAVSDK's
+/// `set_takeoff_altitude`), in this order.
+pub const PARAMS: [(&str, ParamType); 7] = [
+    ("MIS_TAKEOFF_ALT", ParamType::Real32),
+    ("MPC_Z_VEL_MAX_UP", ParamType::Real32),
+    ("MPC_LAND_SPEED", ParamType::Real32),
+    ("MPC_XY_CRUISE", ParamType::Real32),
+    ("COM_DL_LOSS_T", ParamType::Real32),
+    ("NAV_DLL_ACT", ParamType::Int32),
+    ("GF_ACTION", ParamType::Int32),
+];
+
+/// PX4's numbers of the link-lost actions (`NAV_DLL_ACT`) and of the geofence's
+/// (`GF_ACTION`).
+const NAV_DLL_ACT: [(i32, FailsafeAction); 4] = [
+    (1, FailsafeAction::Hold),
+    (2, FailsafeAction::Return),
+    (3, FailsafeAction::Land),
+    (5, FailsafeAction::MotorsOff),
+];
+const GF_ACTION: [(i32, FailsafeAction); 4] = [
+    (2, FailsafeAction::Hold),
+    (3, FailsafeAction::Return),
+    (4, FailsafeAction::MotorsOff),
+    (5, FailsafeAction::Land),
+];
+
+fn number_of(table: &[(i32, FailsafeAction)], a: FailsafeAction) -> f64 {
+    table
+        .iter()
+        .find(|(_, x)| *x == a)
+        .map_or(0.0, |(n, _)| *n as f64)
+}
+
+fn action_of(table: &[(i32, FailsafeAction)], v: f64) -> Option<FailsafeAction> {
+    table.iter().find(|(n, _)| *n as f64 == v).map(|(_, a)| *a)
+}
+
+impl CommanderConfig {
+    /// Parameter `i` of [`PARAMS`] (an integer's as its number), or `None` past the table.
+    pub fn param(&self, i: usize) -> Option<f64> {
+        Some(match i {
+            0 => self.takeoff_altitude_m,
+            1 => self.climb_speed_mps,
+            2 => self.descent_speed_mps,
+            3 => self.speed_mps,
+            4 => self.link_timeout_ns as f64 * 1e-9,
+            5 => number_of(&NAV_DLL_ACT, self.link_lost),
+            6 => self.geofence.map_or(0.0, |g| number_of(&GF_ACTION, g.2)),
+            _ => return None,
+        })
+    }
+
+    /// Sets parameter `i` of [`PARAMS`] to `v`, in the ranges a scenario file allows; Err
+    /// says why not.
+    pub fn set_param(&mut self, i: usize, v: f64) -> Result<(), String> {
+        let name = PARAMS.get(i).map_or("?", |p| p.0);
+        let positive = |hi: f64| {
+            (v.is_finite() && v > 0.0 && v <= hi)
+                .then_some(v)
+                .ok_or_else(|| format!("{name} = {v}: not in (0, {hi}]"))
+        };
+        let choice = |table: &[(i32, FailsafeAction)]| {
+            action_of(table, v).ok_or_else(|| {
+                format!(
+                    "{name} = {v}: not one of {:?}",
+                    table.iter().map(|(n, _)| *n).collect::<Vec<_>>()
+                )
+            })
+        };
+        match i {
+            0 => self.takeoff_altitude_m = positive(100.0)?,
+            1 => self.climb_speed_mps = positive(20.0)?,
+            2 => self.descent_speed_mps = positive(20.0)?,
+            3 => self.speed_mps = positive(50.0)?,
+            4 => self.link_timeout_ns = (positive(3600.0)? * 1e9).round() as u64,
+            5 => self.link_lost = choice(&NAV_DLL_ACT)?,
+            6 => {
+                let a = choice(&GF_ACTION)?;
+                match &mut self.geofence {
+                    Some(g) => g.2 = a,
+                    None => return Err(format!("{name}: the run has no geofence")),
+                }
+            }
+            _ => return Err(format!("no parameter {i}")),
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every parameter reads back what was set; out of range or not a choice, refused and
+    /// unchanged.
+    #[test]
+    fn parameters_read_back_what_was_set() {
+        let mut c = CommanderConfig::default();
+        for (i, v) in [(0, 1.5), (1, 0.8), (2, 0.2), (3, 2.0), (4, 5.0), (5, 2.0)] {
+            c.set_param(i, v).expect("in range");
+            assert_eq!(c.param(i), Some(v), "{}", PARAMS[i].0);
+        }
+        assert_eq!(c.link_lost, FailsafeAction::Return);
+        assert_eq!(c.link_timeout_ns, 5_000_000_000);
+        for (i, v) in [
+            (0, 0.0),
+            (0, f64::NAN),
+            (1, 21.0),
+            (5, 4.0),
+            (6, 2.0),
+            (7, 1.0),
+        ] {
+            let before = c.param(i);
+            assert!(c.set_param(i, v).is_err(), "{i} = {v}");
+            assert_eq!(c.param(i), before);
+        }
+        c.geofence = Some(([0.0; 3], [1.0; 3], FailsafeAction::Hold));
+        c.set_param(6, 5.0).expect("land");
+        assert_eq!(c.geofence.map(|g| g.2), Some(FailsafeAction::Land));
+        assert_eq!(c.param(PARAMS.len()), None);
+    }
+}
