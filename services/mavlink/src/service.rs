@@ -121,8 +121,11 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     let events: Sub<Event> = bus.subscriber_unwoken(Topic::LauncherEvents)?;
     let frames =
         bus.publisher::<MavlinkFrame>(Topic::MavlinkFrames, runtime::delivery_for(sc.mode))?;
+    // Best effort: a ground station beats before simulated time starts and after it ends,
+    // when the commander does not drain its requests; a full queue drops one (its command
+    // then answered FAILED) instead of stopping the endpoint.
     let requests =
-        bus.publisher::<Request>(Topic::CommanderRequest, runtime::Delivery::Reliable)?;
+        bus.publisher::<Request>(Topic::CommanderRequest, runtime::Delivery::BestEffort)?;
     let decisions: Sub<Decision> = bus.subscriber_unwoken(Topic::CommanderDecision)?;
     let battery_model = match &sc.vehicle {
         scenario::VehicleConfig::QuadX(q) => q.params.battery.map(|b| BatteryModel {
