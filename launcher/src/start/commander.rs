@@ -305,23 +305,9 @@ impl Commander {
                 if !self.vehicle.position_loop {
                     return Err(refusal::NO_POSITION_LOOP);
                 }
-                let home = self.launch.unwrap_or([0.0; 3]);
-                self.mode = command_mode::RETURN;
-                let yaw = self.yaw(e);
-                let speed = self.cfg.speed_mps;
-                self.send(
-                    t_ns,
-                    target_kind::POSITION,
-                    [home[0], home[1], here[2]],
-                    yaw,
-                    speed,
-                )
+                self.return_home(e)
             }
-            K::HOLD => {
-                self.mode = command_mode::HOLD;
-                let yaw = self.yaw(e);
-                self.send(t_ns, target_kind::POSITION, here, yaw, 0.0)
-            }
+            K::HOLD => self.hold(e),
             _ => {
                 // GOTO.
                 if !self.vehicle.position_loop {
@@ -352,6 +338,25 @@ impl Commander {
         self.armed = false;
         self.mode = command_mode::DISARMED;
         self.send(t_ns, target_kind::IDLE, here, 0.0, 0.0)
+    }
+
+    /// Holds where the estimate `e` is, at the heading commanded.
+    fn hold(&mut self, e: &EstimatedState) -> u64 {
+        self.mode = command_mode::HOLD;
+        let yaw = self.yaw(e);
+        let here = [e.x[0], e.x[1], e.x[2]];
+        self.send(e.header.sim_time_ns, target_kind::POSITION, here, yaw, 0.0)
+    }
+
+    /// Flies back over the launch position at the current altitude (a landing follows on
+    /// arrival, [`Commander::tick`]).
+    fn return_home(&mut self, e: &EstimatedState) -> u64 {
+        let home = self.launch.unwrap_or([0.0; 3]);
+        self.mode = command_mode::RETURN;
+        let yaw = self.yaw(e);
+        let speed = self.cfg.speed_mps;
+        let to = [home[0], home[1], e.x[2]];
+        self.send(e.header.sim_time_ns, target_kind::POSITION, to, yaw, speed)
     }
 
     fn land(&mut self, t_ns: u64, e: &EstimatedState) -> u64 {
@@ -434,29 +439,9 @@ impl Commander {
                 (request_kind::DISARM, self.disarm(t_ns, here))
             }
             FailsafeAction::Land => (request_kind::LAND, self.land(t_ns, e)),
-            FailsafeAction::Hold => {
-                self.mode = command_mode::HOLD;
-                let yaw = self.yaw(e);
-                (
-                    request_kind::HOLD,
-                    self.send(t_ns, target_kind::POSITION, here, yaw, 0.0),
-                )
-            }
+            FailsafeAction::Hold => (request_kind::HOLD, self.hold(e)),
             FailsafeAction::Return if self.vehicle.position_loop => {
-                let home = self.launch.unwrap_or([0.0; 3]);
-                self.mode = command_mode::RETURN;
-                let yaw = self.yaw(e);
-                let speed = self.cfg.speed_mps;
-                (
-                    request_kind::RETURN,
-                    self.send(
-                        t_ns,
-                        target_kind::POSITION,
-                        [home[0], home[1], here[2]],
-                        yaw,
-                        speed,
-                    ),
-                )
+                (request_kind::RETURN, self.return_home(e))
             }
             FailsafeAction::Return => (request_kind::LAND, self.land(t_ns, e)),
             FailsafeAction::MotorsOff => (request_kind::DISARM, self.disarm(t_ns, here)),
