@@ -497,6 +497,10 @@ fn fuzzed(k: usize, r: &mut Rng, templates: &[Vec<u8>]) -> Vec<u8> {
 }
 
 const FUZZED: usize = 10_000;
+/// The fuzzer waits for the endpoint after every so many datagrams (see `fly_fuzzed`).
+const SYNC_EVERY: usize = 50;
+/// The datagrams the fuzzed flight receives: the fuzzer's and its syncs.
+const DATAGRAMS: usize = FUZZED + FUZZED / SYNC_EVERY;
 
 /// Flies paper-a in lockstep with an endpoint, held 4 s at its wayset so the flight
 /// outlasts the fuzzing; with `fuzz`, 10,000 datagrams go to the endpoint once simulated
@@ -545,9 +549,23 @@ fn fly_fuzzed(name: &str, fuzz: bool) -> Value {
         for k in 0..FUZZED {
             gcs.send_to(&fuzzed(k, &mut r, &templates), vehicle)
                 .expect("sent");
-            // Paced below what the endpoint drains, so the socket's queue never overflows.
-            if k % 50 == 49 {
-                std::thread::sleep(Duration::from_millis(1));
+            // Every SYNC_EVERY datagrams a REQUEST_MESSAGE, and nothing more is sent until
+            // its ACK is back: a datagram on the loopback is never lost but to a full queue,
+            // and this one is never more than SYNC_EVERY deep, however late the endpoint is
+            // scheduled on a loaded machine (a sleep between bursts was not enough in CI).
+            if k % SYNC_EVERY == SYNC_EVERY - 1 {
+                gcs.send_to(
+                    &command_long(0, 512, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                    vehicle,
+                )
+                .expect("sent");
+                loop {
+                    let (n, _) = gcs.recv_from(&mut buf).expect("the sync's ack");
+                    if n >= 12 && buf[7] == 77 && buf[8] == 0 && buf[10..12] == 512u16.to_le_bytes()
+                    {
+                        break;
+                    }
+                }
             }
         }
     }
@@ -572,7 +590,7 @@ fn ten_thousand_bad_frames_are_each_counted_and_never_change_the_flight() {
     let m = &s["mavlink"];
     assert_eq!(
         m["datagrams_in"].as_u64(),
-        Some(FUZZED as u64),
+        Some(DATAGRAMS as u64),
         "every datagram received: {m}"
     );
     let by: BTreeMap<String, u64> =
