@@ -129,8 +129,19 @@ pub mod request_kind {
     /// Set the commander's parameter number `params[0]` (of `scenario::commander::PARAMS`)
     /// to `params[1]`.
     pub const SET_PARAM: u32 = 8;
+    /// Clear the uploaded mission (not the scenario's). Command is not taken.
+    pub const MISSION_CLEAR: u32 = 9;
+    /// Append item number `params[0]` (the mission's length so far) to the uploaded
+    /// mission: [`super::mission_action`] `params[1]`, the position `params[2..5]`
+    /// (ground frame, m; NaN where the action needs none or takes the vehicle's), the
+    /// heading `params[5]` (rad; NaN keeps the one commanded), the speed `params[6]`
+    /// (m/s, of [`super::mission_action::SPEED`]). Command is not taken.
+    pub const MISSION_ITEM: u32 = 10;
+    /// Make item `params[0]` the current one and, when `params[1]` is 1 or the uploaded
+    /// mission is being flown, fly the mission from it.
+    pub const MISSION_START: u32 = 11;
     /// Names, by value.
-    pub const NAMES: [&str; 9] = [
+    pub const NAMES: [&str; 12] = [
         "link-alive",
         "arm",
         "disarm",
@@ -140,6 +151,9 @@ pub mod request_kind {
         "hold",
         "goto",
         "set-param",
+        "mission-clear",
+        "mission-item",
+        "mission-start",
     ];
 }
 
@@ -173,8 +187,10 @@ pub mod refusal {
     pub const UNKNOWN_REQUEST: u32 = 12;
     /// In the air: take off only from the ground.
     pub const IN_THE_AIR: u32 = 13;
+    /// No uploaded mission, or no such item in it.
+    pub const NO_MISSION_ITEM: u32 = 14;
     /// What each refusal says, by value.
-    pub const TEXTS: [&str; 14] = [
+    pub const TEXTS: [&str; 15] = [
         "accepted",
         "another source holds command",
         "this source may not command the run",
@@ -189,6 +205,7 @@ pub mod refusal {
         "no estimate yet",
         "not a request the commander knows",
         "the vehicle is in the air",
+        "no such item in the uploaded mission",
     ];
 }
 
@@ -210,10 +227,31 @@ pub mod command_mode {
     pub const LAND: u32 = 6;
     /// Returning to the launch position.
     pub const RETURN: u32 = 7;
+    /// Flying the uploaded mission ([`super::request_kind::MISSION_ITEM`]).
+    pub const AUTO: u32 = 8;
     /// Names, by value.
-    pub const NAMES: [&str; 8] = [
-        "mission", "disarmed", "armed", "takeoff", "hold", "goto", "land", "return",
+    pub const NAMES: [&str; 9] = [
+        "mission", "disarmed", "armed", "takeoff", "hold", "goto", "land", "return", "auto",
     ];
+}
+
+/// What an item of the uploaded mission does ([`super::request_kind::MISSION_ITEM`]).
+pub mod mission_action {
+    /// Fly to the item's position (from the ground: climb to its height first), reached
+    /// within the acceptance radius.
+    pub const WAYPOINT: u32 = 0;
+    /// Take off to the item's height over where the vehicle is (in the air: a waypoint
+    /// over where the vehicle is).
+    pub const TAKEOFF: u32 = 1;
+    /// Fly over the item's position (NaN: where the vehicle is) and land there; reached
+    /// once landed and disarmed.
+    pub const LAND: u32 = 2;
+    /// Return to the launch position and land; reached once landed and disarmed.
+    pub const RETURN: u32 = 3;
+    /// Fly the items after this one at the item's speed; reached at once.
+    pub const SPEED: u32 = 4;
+    /// Names, by value.
+    pub const NAMES: [&str; 5] = ["waypoint", "takeoff", "land", "return", "speed"];
 }
 
 /// `commander/request`, on demand: a source (a ground station, a ROS 2 peer) asks the
@@ -245,7 +283,7 @@ const _: () = assert!(size_of::<Request>() == 104);
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
 )]
 #[repr(C)]
-#[type_name("fs.commander.Decision.v1")]
+#[type_name("fs.commander.Decision.v2")]
 pub struct Decision {
     /// Common header; `sim_time_ns` is the simulated time of the decision.
     pub header: Header,
@@ -267,8 +305,18 @@ pub struct Decision {
     pub mode: u32,
     /// The [`Target::seq`] the decision published (0 for none).
     pub target_seq: u32,
+    /// The uploaded mission's length.
+    pub mission_count: u32,
+    /// Its current item (flown in [`command_mode::AUTO`], else the one it will start
+    /// from).
+    pub mission_current: u32,
+    /// Its items reached since it was uploaded or started, the newest last: the newest is
+    /// `mission_reached - 1` (0: none).
+    pub mission_reached: u32,
+    /// Zero.
+    pub reserved: u32,
 }
-const _: () = assert!(size_of::<Decision>() == 72);
+const _: () = assert!(size_of::<Decision>() == 88);
 
 /// What a [`Target`] commands.
 pub mod target_kind {

@@ -347,7 +347,7 @@ class Request(ctypes.Structure):
         return "fs.commander.Request.v1"
 
 class Decision(ctypes.Structure):
-    """`fs.commander.Decision.v1`, 72 bytes."""
+    """`fs.commander.Decision.v2`, 88 bytes."""
 
     _fields_ = [
         ("header", Header),
@@ -360,12 +360,16 @@ class Decision(ctypes.Structure):
         ("armed", ctypes.c_uint32),
         ("mode", ctypes.c_uint32),
         ("target_seq", ctypes.c_uint32),
+        ("mission_count", ctypes.c_uint32),
+        ("mission_current", ctypes.c_uint32),
+        ("mission_reached", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
     ]
 
     @staticmethod
     def type_name():
         """The iceoryx2 type name, as every process of the stack gives it."""
-        return "fs.commander.Decision.v1"
+        return "fs.commander.Decision.v2"
 
 class Target(ctypes.Structure):
     """`fs.commander.Target.v1`, 88 bytes."""
@@ -432,7 +436,7 @@ TYPES = {
     "fs.commander.Check.v1": (Check, 48),
     "fs.mavlink.Frame.v1": (MavlinkFrame, 328),
     "fs.commander.Request.v1": (Request, 104),
-    "fs.commander.Decision.v1": (Decision, 72),
+    "fs.commander.Decision.v2": (Decision, 88),
     "fs.commander.Target.v1": (Target, 88),
     "fs.health.Health.v2": (Health, 128),
 }
@@ -458,7 +462,7 @@ TOPICS = {
     "commander/check": "fs.commander.Check.v1",
     "mavlink/frames": "fs.mavlink.Frame.v1",
     "commander/request": "fs.commander.Request.v1",
-    "commander/decision": "fs.commander.Decision.v1",
+    "commander/decision": "fs.commander.Decision.v2",
     "commander/target": "fs.commander.Target.v1",
     "health/plant": "fs.health.Health.v2",
     "health/estimator": "fs.health.Health.v2",

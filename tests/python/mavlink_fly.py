@@ -4,7 +4,12 @@ offboard square of 1 m sides by SET_POSITION_TARGET_LOCAL_NED, lands, and waits 
 vehicle to disarm itself on the ground. It prints one JSON line: each step's ACK, the
 refusal's STATUSTEXT, and the time each step took.
 
-    python mavlink_fly.py PORT [--stop-beating-after-takeoff]
+With `--mission` it flies a mission instead, by MAVLink's mission protocol: an upload with
+an item the vehicle does not fly (refused), then a take-off, a waypoint 1 m north, a speed,
+a waypoint at north 1 m east 1 m (local NED), and a landing 1 m east; the mission downloaded
+again, armed, started, each item's MISSION_ITEM_REACHED and the landing awaited.
+
+    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission]
 """
 
 import json
@@ -19,6 +24,7 @@ from pymavlink import mavutil  # noqa: E402
 
 port = int(sys.argv[1])
 stop_beating = "--stop-beating-after-takeoff" in sys.argv
+fly_mission = "--mission" in sys.argv
 conn = mavutil.mavlink_connection(
     f"udpin:127.0.0.1:{port}", dialect="common", source_system=255, source_component=190
 )
@@ -28,7 +34,10 @@ hb = conn.wait_heartbeat(timeout=60)
 assert hb is not None, "no heartbeat from the vehicle"
 conn.target_system, conn.target_component = hb.get_srcSystem(), hb.get_srcComponent()
 out = {"steps": {}, "texts": []}
-state = {"pos": None, "armed": False, "landed": None, "home_alt": None}
+state = {"pos": None, "armed": False, "landed": None, "home_alt": None, "home": None}
+# The mission protocol: the items an upload sends, what a download got, the answers.
+upload = []
+mission = {"acks": [], "count": None, "items": {}, "reached": [], "current": []}
 lock = threading.Lock()
 beating = threading.Event()
 beating.set()
@@ -59,6 +68,22 @@ def read():
             state["landed"] = m.landed_state
         elif t == "HOME_POSITION":
             state["home_alt"] = m.altitude / 1e3
+            state["home"] = (m.latitude, m.longitude)
+        elif t in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            if m.seq < len(upload):
+                with lock:
+                    mav.send(upload[m.seq](m.seq))
+        elif t == "MISSION_ACK":
+            mission["acks"].append(m.type)
+        elif t == "MISSION_COUNT":
+            mission["count"] = m.count
+        elif t == "MISSION_ITEM_INT":
+            mission["items"][m.seq] = [m.command, m.frame, m.x, m.y, round(m.z, 3)]
+        elif t == "MISSION_ITEM_REACHED":
+            mission["reached"].append(m.seq)
+        elif t == "MISSION_CURRENT":
+            if not mission["current"] or mission["current"][-1] != m.seq:
+                mission["current"].append(m.seq)
         elif t == "COMMAND_ACK":
             acks.setdefault(m.command, []).append(m.result)
         elif t == "STATUSTEXT":
@@ -98,6 +123,63 @@ def near(n, e, d, tol=0.1):
 
 until(lambda: state["pos"] is not None and state["home_alt"] is not None, 30, "position")
 C = mavutil.mavlink
+
+
+def item(cmd, frame, x, y, z, p1=0.0, p2=0.0, p3=0.0, p4=math.nan):
+    def msg(seq):
+        return mav.mission_item_int_encode(
+            conn.target_system, conn.target_component, seq, frame, cmd, 0, 1, p1, p2, p3, p4, x, y, z
+        )
+
+    return msg
+
+
+def upload_mission(items, acks_before):
+    upload[:] = items
+    with lock:
+        mav.mission_count_send(conn.target_system, conn.target_component, len(items))
+    until(lambda: len(mission["acks"]) > acks_before, 15, "the upload's MISSION_ACK")
+    return mission["acks"][acks_before]
+
+
+if fly_mission:
+    # 1 m north and east of home as latitude and longitude (deg * 1e7; a sphere of 6371 km).
+    lat0, lon0 = state["home"]
+    north = round(math.degrees(1.0 / 6371000.0) * 1e7)
+    east = round(math.degrees(1.0 / (6371000.0 * math.cos(math.radians(lat0 / 1e7)))) * 1e7)
+    REL = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    bad = [item(C.MAV_CMD_NAV_TAKEOFF, REL, 0, 0, 1.0), item(C.MAV_CMD_DO_SET_CAM_TRIGG_DIST, C.MAV_FRAME_MISSION, 0, 0, 0.0, p1=1.0)]
+    out["bad_upload"] = upload_mission(bad, 0)
+    items = [
+        item(C.MAV_CMD_NAV_TAKEOFF, REL, 0, 0, 1.0),
+        item(C.MAV_CMD_NAV_WAYPOINT, REL, lat0 + north, lon0, 1.0),
+        item(C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, 0, 0, 0.0, p1=1.0, p2=0.5, p3=-1.0),
+        item(C.MAV_CMD_NAV_WAYPOINT, C.MAV_FRAME_LOCAL_NED, 10000, 10000, -1.0),
+        item(C.MAV_CMD_NAV_LAND, REL, lat0, lon0 + east, 0.0),
+    ]
+    out["upload"] = upload_mission(items, len(mission["acks"]))
+    out["uploaded"] = [[m.command, m.frame, m.x, m.y, round(m.z, 3)] for m in (f(i) for i, f in enumerate(items))]
+    # Downloaded again: the count, then each item asked for.
+    with lock:
+        mav.mission_request_list_send(conn.target_system, conn.target_component)
+    until(lambda: mission["count"] is not None, 10, "the download's MISSION_COUNT")
+    for i in range(mission["count"]):
+        with lock:
+            mav.mission_request_int_send(conn.target_system, conn.target_component, i)
+        until(lambda: i in mission["items"], 5, f"downloaded item {i}")
+    with lock:
+        mav.mission_ack_send(conn.target_system, conn.target_component, C.MAV_MISSION_ACCEPTED)
+    out["downloaded"] = [mission["items"][i] for i in range(mission["count"])]
+    out["steps"]["start_unarmed"] = command(C.MAV_CMD_MISSION_START, 0, 0)
+    out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    until(lambda: state["armed"], 5, "armed")
+    out["steps"]["start"] = command(C.MAV_CMD_MISSION_START, 0, 0)
+    out["mission_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 40, "the mission flown and landed")
+    until(lambda: len(mission["reached"]) >= len(items), 2, "the landing reached")
+    out["mission"] = mission
+    done.set()
+    print(json.dumps(out), flush=True)
+    sys.exit(0)
 out["steps"]["takeoff_unarmed"] = command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, state["home_alt"] + 1.0)
 out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 until(lambda: state["armed"], 5, "armed")

@@ -5,7 +5,12 @@ plugin flies a square of 1 m sides at 1 m by NED positions, the action plugin la
 the telemetry plugin watches it disarm on the ground. JSON on stdout: each step's outcome,
 the parameters read, how long each step took.
 
-    python mavsdk_fly.py PORT
+With `--mission` its mission plugin flies a mission instead: three items about home (1 m
+north at 1 m and 1 m/s, 1 m north-east at 0.5 m/s, a landing 1 m east) uploaded,
+downloaded again, armed, started, and the mission's progress watched until it is finished
+and the vehicle disarmed on the ground.
+
+    python mavsdk_fly.py PORT [--mission]
 """
 
 import asyncio
@@ -17,6 +22,8 @@ import time
 from mavsdk import ComponentType, Configuration
 from mavsdk.asyncio import Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mission import MissionAsync
+from mavsdk.plugins.mission.mission import MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
@@ -61,6 +68,10 @@ async def main(port):
                 out["steps"][name] = type(e).__name__ + ": " + str(e)
 
         await until("armable", lambda: first_health(t), 30)
+        if "--mission" in sys.argv:
+            await fly_mission(s, t, a, step, out)
+            print(json.dumps(out), flush=True)
+            return
         p = ParamAsync(s)
         every = await p.get_all_params()
         out["params"] = {x.name: x.value for x in every.float_params + every.int_params}
@@ -90,6 +101,53 @@ async def main(port):
 
         out["landed_s"] = await until("disarmed", disarmed, 30)
         print(json.dumps(out), flush=True)
+
+
+async def fly_mission(s, t, a, step, out):
+    home = await first(t.subscribe_home())
+    # 1 m north and east as degrees (a sphere of 6371 km).
+    north = math.degrees(1.0 / 6371000.0)
+    east = north / math.cos(math.radians(home.latitude_deg))
+    A = MissionItem.VehicleAction
+
+    def item(dn, de, speed, action):
+        return MissionItem(
+            latitude_deg=home.latitude_deg + dn * north,
+            longitude_deg=home.longitude_deg + de * east,
+            relative_altitude_m=1.0,
+            speed_m_s=speed,
+            is_fly_through=True,
+            camera_action=MissionItem.CameraAction.NONE,
+            vehicle_action=action,
+        )
+
+    plan = [item(1, 0, 1.0, A.NONE), item(1, 1, 0.5, A.NONE), item(0, 1, 0.5, A.LAND)]
+    m = MissionAsync(s)
+    await step("upload", m.upload_mission(MissionPlan(plan)))
+    got = (await m.download_mission()).mission_items
+    out["downloaded"] = [
+        [round((x.latitude_deg - home.latitude_deg) / north, 3), round((x.longitude_deg - home.longitude_deg) / east, 3), round(x.relative_altitude_m, 3), round(x.speed_m_s, 3)]
+        for x in got
+    ]
+    out["progress"] = []
+
+    async def watch():
+        async for p in m.subscribe_mission_progress():
+            if not out["progress"] or out["progress"][-1] != [p.current, p.total]:
+                out["progress"].append([p.current, p.total])
+
+    watcher = asyncio.ensure_future(watch())
+    await step("arm", a.arm())
+    await until("armed", lambda: first(t.subscribe_armed()), 5)
+    await step("start", m.start_mission())
+    out["mission_s"] = await until("the mission finished", m.is_mission_finished, 40)
+
+    async def disarmed():
+        return not await first(t.subscribe_armed())
+
+    out["landed_s"] = await until("disarmed", disarmed, 30)
+    await asyncio.sleep(1.5)
+    watcher.cancel()
 
 
 async def first_health(t):

@@ -4,7 +4,8 @@
 //! plugins fly the tilt-quad; every step is checked against the recording, not only
 //! against the ground station's word: the decisions with their reasons, each run-time
 //! target and the tick the controller first flew it, the flown positions. Then the ground
-//! station falls silent in the air and the link-lost failsafe lands the vehicle.
+//! station falls silent in the air and the link-lost failsafe lands the vehicle; and a mission
+//! is uploaded, downloaded and flown on both vehicles by the mission protocol.
 
 use e2e::{ChildGuard, recorded, recording, run_id, start_json, workspace};
 use ipc_types::{command_source, refusal, request_kind};
@@ -471,4 +472,171 @@ fn a_ground_station_gone_silent_in_the_air_lands_the_vehicle_within_its_timeout(
         !checks.iter().any(|&c| c > at + 100_000_000),
         "checks went on after the link was lost"
     );
+}
+
+/// A mission session of `mavlink_fly.py --mission` on `scenario`: the station's word (an
+/// upload with an item not flown refused, the good one accepted and downloaded the same, a
+/// start refused unarmed and accepted armed, every item reached in turn) and the recording's
+/// (each item decided, the targets where the items say in the ground frame, the vehicle
+/// through the waypoints and landed 1 m east, disarmed by the commander).
+fn assert_the_mission_was_flown(scenario: &str, name: &str) {
+    use request_kind as K;
+    let Some((g, s, mcap)) = fly(scenario, Station::Pymavlink, name, 40.0, &["--mission"]) else {
+        return;
+    };
+    // MAV_MISSION_RESULT: 3 unsupported, 0 accepted; MAV_RESULT: 2 denied, 0 accepted.
+    assert_eq!(g["bad_upload"], 3, "{g}");
+    assert_eq!(g["upload"], 0, "{g}");
+    assert_eq!(g["downloaded"], g["uploaded"], "the download is the upload");
+    for (step, want) in [("start_unarmed", 2), ("arm", 0), ("start", 0)] {
+        assert_eq!(g["steps"][step], want, "{step}: {g}");
+    }
+    assert!(
+        g["texts"]
+            .as_array()
+            .expect("texts")
+            .iter()
+            .any(|t| t.as_str().is_some_and(|t| t.contains("mission item 1"))),
+        "the refusal's STATUSTEXT: {g}"
+    );
+    assert_eq!(
+        g["mission"]["reached"],
+        serde_json::json!([0, 1, 2, 3, 4]),
+        "{g}"
+    );
+    let current: Vec<u64> = serde_json::from_value(g["mission"]["current"].clone()).expect("seqs");
+    assert!(
+        current.windows(2).all(|w| w[0] < w[1]) && current.last() == Some(&4),
+        "MISSION_CURRENT: {current:?}"
+    );
+
+    // The recording: the refused upload never reached the commander; the good one did as
+    // a clear and five items, each accepted.
+    let ds = decisions(&mcap);
+    let ground: Vec<(u64, u64)> = ds
+        .iter()
+        .filter(|d| u(d, "source") == command_source::MAVLINK as u64)
+        .map(|d| (u(d, "kind"), u(d, "refusal")))
+        .filter(|&(k, _)| k != K::LINK_ALIVE as u64)
+        .collect();
+    let r = |x: u32| x as u64;
+    let mut want = vec![(r(K::MISSION_CLEAR), 0)];
+    want.extend([(r(K::MISSION_ITEM), 0); 5]);
+    want.extend([
+        (r(K::MISSION_START), r(refusal::NOT_ARMED)),
+        (r(K::ARM), 0),
+        (r(K::MISSION_START), 0),
+    ]);
+    assert_eq!(ground, want, "the ground link's decisions");
+    assert_the_mission_s_flight(&s, &mcap, 5, Some(0.5));
+}
+
+/// The recording of a mission flown from the ground: a climb to 1 m, 1 m north, north-east
+/// (at `speed`), over 1 m east and down there; the commander's own decisions through it,
+/// the last its disarm with all `items` reached.
+fn assert_the_mission_s_flight(s: &Value, mcap: &[u8], items: u64, speed: Option<f64>) {
+    let ds = decisions(mcap);
+    let last = ds.last().expect("decisions");
+    assert_eq!(
+        (
+            u(last, "kind"),
+            u(last, "mission_count"),
+            u(last, "mission_reached")
+        ),
+        (request_kind::DISARM as u64, items, items),
+        "landed, every item reached: {last}"
+    );
+    // The targets (ENU: north is y): the climb, 1 m north, then north-east.
+    let targets = recorded(mcap, "/commander/target");
+    let at = |p: [f64; 3], speed: Option<f64>| {
+        targets.iter().any(|t| {
+            let q: [f64; 3] = serde_json::from_value(t["pos_g_m"].clone()).expect("pos");
+            (0..3).all(|i| (q[i] - p[i]).abs() < 2e-3)
+                && speed.is_none_or(|v| (t["speed_mps"].as_f64().expect("speed") - v).abs() < 1e-9)
+        })
+    };
+    assert!(at([0.0, 0.0, 1.0], None), "the take-off: {targets:?}");
+    assert!(at([0.0, 1.0, 1.0], None), "1 m north: {targets:?}");
+    assert!(at([1.0, 1.0, 1.0], speed), "north-east: {targets:?}");
+    assert!(at([1.0, 0.0, 1.0], speed), "over the landing: {targets:?}");
+    let truth = recorded(mcap, "/plant/truth");
+    let pos = |t: &Value| -> [f64; 3] {
+        serde_json::from_value(t["pos_g_m"].clone()).expect("a position")
+    };
+    for p in [[0.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 1.0]] {
+        let nearest = truth
+            .iter()
+            .map(|t| {
+                let q = pos(t);
+                (0..3).map(|i| (q[i] - p[i]).powi(2)).sum::<f64>().sqrt()
+            })
+            .fold(f64::MAX, f64::min);
+        assert!(nearest < 0.15, "{p:?}: nearest {nearest} m");
+    }
+    let end = truth.last().expect("truth");
+    let q = pos(end);
+    assert!(
+        u(end, "ground_contact") == 1 && (q[0] - 1.0).abs() < 0.1 && q[1].abs() < 0.1,
+        "landed 1 m east: {end}"
+    );
+    let events = s["events"].as_array().expect("events");
+    assert!(
+        events.iter().any(|e| e["detail"]
+            .as_str()
+            .is_some_and(|t| t.starts_with("mission: item "))),
+        "{events:?}"
+    );
+}
+
+#[test]
+fn a_pymavlink_station_uploads_downloads_and_flies_a_mission_on_the_tilt_quad() {
+    assert_the_mission_was_flown("mavlink-tilt-quad.toml", "mission-tilt");
+}
+
+#[test]
+fn a_pymavlink_station_flies_the_same_mission_on_the_quad_x() {
+    assert_the_mission_was_flown("mavlink-quadx.toml", "mission-quadx");
+}
+
+#[test]
+fn mavsdk_s_mission_plugin_uploads_downloads_and_flies_a_mission_on_the_tilt_quad() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-tilt-quad.toml",
+        Station::Mavsdk,
+        "mission-mavsdk",
+        40.0,
+        &["--mission"],
+    ) else {
+        return;
+    };
+    for step in ["upload", "arm", "start"] {
+        assert_eq!(g["steps"][step], "ok", "{step}: {g}");
+    }
+    // Downloaded as uploaded: north and east (m), altitude, speed.
+    let got: Vec<[f64; 4]> = serde_json::from_value(g["downloaded"].clone()).expect("items");
+    let want = [
+        [1.0, 0.0, 1.0, 1.0],
+        [1.0, 1.0, 1.0, 0.5],
+        [0.0, 1.0, 1.0, 0.5],
+    ];
+    assert_eq!(got.len(), want.len(), "{g}");
+    for (a, b) in got.iter().zip(&want) {
+        assert!(
+            (0..4).all(|i| (a[i] - b[i]).abs() < 0.01),
+            "downloaded {a:?}, uploaded {b:?}"
+        );
+    }
+    // MAVSDK's progress, in its own items: ends at all three done.
+    let progress = g["progress"].as_array().expect("progress");
+    assert_eq!(
+        progress.last(),
+        Some(&serde_json::json!([3, 3])),
+        "{progress:?}"
+    );
+    let count = decisions(&mcap)
+        .last()
+        .map(|d| u(d, "mission_count"))
+        .expect("decisions");
+    assert!(count >= 3, "MAVSDK's items and its speed items: {count}");
+    assert_the_mission_s_flight(&s, &mcap, count, None);
 }

@@ -14,8 +14,8 @@
 //! height under 5 cm at under 0.15 m/s.
 
 use ipc_types::{
-    Decision, EstimatedState, Request, Target, command_mode, command_source, refusal, request_kind,
-    target_kind,
+    Decision, EstimatedState, Request, Target, command_mode, command_source, mission_action,
+    refusal, request_kind, target_kind,
 };
 use scenario::commander::{CommanderConfig, FailsafeAction};
 use scenario::{Scenario, VehicleConfig};
@@ -34,6 +34,33 @@ const LANDED_NS: u64 = 1_000_000_000;
 const ARRIVED_M: f64 = 0.05;
 /// MAVLink's magic number of a forced disarm (MAV_CMD_COMPONENT_ARM_DISARM param 2).
 pub const FORCE_DISARM: f64 = 21196.0;
+
+/// The most items an uploaded mission holds.
+pub const MAX_MISSION_ITEMS: usize = 1000;
+
+/// An item of the uploaded mission.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Item {
+    /// [`mission_action`].
+    action: u32,
+    /// Where (ground frame, m; NaN where not given).
+    pos: [f64; 3],
+    /// Heading (rad; NaN: the one commanded).
+    yaw: f64,
+    /// A SPEED item's speed (m/s).
+    speed: f64,
+}
+
+/// Where the flight of the current item is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Leg {
+    /// Flying to the item's target.
+    Fly,
+    /// A waypoint from the ground: climbing to its height first.
+    Climb,
+    /// A landing item: flying over its position first.
+    Over,
+}
 
 /// What the vehicle lets a commander do.
 #[derive(Debug, Clone, Copy)]
@@ -66,6 +93,18 @@ pub struct Commander {
     cause: &'static str,
     /// On the ground since (sim ns), while landing.
     grounded_since: Option<u64>,
+    /// The uploaded mission.
+    route: Vec<Item>,
+    /// Its current item.
+    current: u32,
+    /// Its items reached since its start (the newest is `reached - 1`).
+    reached: u32,
+    /// The current item's leg, in [`command_mode::AUTO`].
+    leg: Leg,
+    /// The landing or return item whose landing is being flown.
+    landing_item: Option<u32>,
+    /// The speed of the mission's waypoints (m/s; a SPEED item changes it).
+    route_speed: f64,
     /// Decisions and targets to publish.
     pub decisions: Vec<Decision>,
     /// Targets to publish.
@@ -95,6 +134,12 @@ impl Commander {
             fenced: false,
             cause: "commander",
             grounded_since: None,
+            route: Vec::new(),
+            current: 0,
+            reached: 0,
+            leg: Leg::Fly,
+            landing_item: None,
+            route_speed: sc.commander.speed_mps,
             decisions: Vec::new(),
             targets: Vec::new(),
         }
@@ -134,6 +179,9 @@ impl Commander {
                 refusal::NONE if valid_from_ns > 0 => self.target.map_or(0, |t| t.seq),
                 _ => 0,
             },
+            mission_count: self.route.len() as u32,
+            mission_current: self.current,
+            mission_reached: self.reached,
             ..Decision::default()
         };
         d.header.sim_time_ns = t_ns;
@@ -243,8 +291,28 @@ impl Commander {
                 Err(_) => Err(refusal::BAD_PARAMETER),
             };
         }
-        if !(K::ARM..=K::GOTO).contains(&r.kind) {
-            return Err(refusal::UNKNOWN_REQUEST);
+        match r.kind {
+            K::MISSION_CLEAR => {
+                self.route.clear();
+                self.current = 0;
+                self.reached = 0;
+                if let (command_mode::AUTO, Some(e)) = (self.mode, e) {
+                    return Ok(self.hold(e));
+                }
+                return Ok(0);
+            }
+            K::MISSION_ITEM => return self.append(r.params).map(|()| 0),
+            K::MISSION_START if r.params[1] != 1.0 && self.mode != command_mode::AUTO => {
+                // Only the current item set.
+                let i = r.params[0];
+                if !(i >= 0.0 && i.fract() == 0.0 && (i as usize) < self.route.len()) {
+                    return Err(refusal::NO_MISSION_ITEM);
+                }
+                self.current = i as u32;
+                return Ok(0);
+            }
+            K::ARM..=K::GOTO | K::MISSION_START => {}
+            _ => return Err(refusal::UNKNOWN_REQUEST),
         }
         let e = e.ok_or(refusal::NO_ESTIMATE)?;
         let here = [e.x[0], e.x[1], e.x[2]];
@@ -308,6 +376,26 @@ impl Commander {
                 self.return_home(e)
             }
             K::HOLD => self.hold(e),
+            K::MISSION_START => {
+                let i = r.params[0];
+                if !(i >= 0.0 && i.fract() == 0.0 && (i as usize) < self.route.len()) {
+                    return Err(refusal::NO_MISSION_ITEM);
+                }
+                if !self.vehicle.position_loop {
+                    return Err(refusal::NO_POSITION_LOOP);
+                }
+                self.current = i as u32;
+                self.reached = 0;
+                self.route_speed = self.cfg.speed_mps;
+                // The speed items before the start hold from it.
+                for it in &self.route[..self.current as usize] {
+                    if it.action == mission_action::SPEED {
+                        self.route_speed = it.speed;
+                    }
+                }
+                self.landing_item = None;
+                self.fly_item(e)
+            }
             _ => {
                 // GOTO.
                 if !self.vehicle.position_loop {
@@ -331,7 +419,197 @@ impl Commander {
         self.holder = r.source;
         self.lost = false;
         self.grounded_since = None;
+        if r.kind != K::MISSION_START {
+            self.landing_item = None;
+        }
         Ok(v)
+    }
+
+    /// Appends an item to the uploaded mission (MISSION_ITEM's parameters), checked.
+    fn append(&mut self, p: [f64; 7]) -> Result<(), u32> {
+        use mission_action as A;
+        let bad = Err(refusal::BAD_PARAMETER);
+        if p[0] != self.route.len() as f64 || self.route.len() >= MAX_MISSION_ITEMS {
+            return bad;
+        }
+        let action = p[1];
+        if !(action >= 0.0 && (action as usize) < A::NAMES.len() && action.fract() == 0.0) {
+            return bad;
+        }
+        let action = action as u32;
+        let pos = [p[2], p[3], p[4]];
+        let finite = |v: f64| v.is_finite() && v.abs() < 1e4;
+        let nan_or_finite = |v: f64| v.is_nan() || finite(v);
+        if !nan_or_finite(p[5]) {
+            return bad;
+        }
+        let needs_position = match action {
+            A::WAYPOINT => {
+                if !pos.iter().all(|&v| finite(v)) {
+                    return bad;
+                }
+                true
+            }
+            A::TAKEOFF => {
+                if !(p[4].is_finite() && p[4] > 0.0 && p[4] <= 100.0) {
+                    return bad;
+                }
+                false
+            }
+            A::LAND => {
+                if !(nan_or_finite(p[2]) && nan_or_finite(p[3]) && p[2].is_nan() == p[3].is_nan()) {
+                    return bad;
+                }
+                !p[2].is_nan()
+            }
+            A::RETURN => true,
+            _ => {
+                if !(p[6].is_finite() && p[6] > 0.0 && p[6] <= 50.0) {
+                    return bad;
+                }
+                false
+            }
+        };
+        if needs_position && !self.vehicle.position_loop {
+            return Err(refusal::NO_POSITION_LOOP);
+        }
+        let fenced = match action {
+            A::WAYPOINT => !self.inside(pos),
+            A::TAKEOFF => self
+                .cfg
+                .geofence
+                .is_some_and(|(lo, hi, _)| !(lo[2]..=hi[2]).contains(&p[4])),
+            A::LAND if !p[2].is_nan() => self
+                .cfg
+                .geofence
+                .is_some_and(|(lo, hi, _)| !(0..2).all(|i| (lo[i]..=hi[i]).contains(&pos[i]))),
+            _ => false,
+        };
+        if fenced {
+            return Err(refusal::OUTSIDE_GEOFENCE);
+        }
+        self.route.push(Item {
+            action,
+            pos,
+            yaw: p[5],
+            speed: p[6],
+        });
+        Ok(())
+    }
+
+    /// Flies the current item of the uploaded mission from the estimate `e` (speed items
+    /// passed at once; past the last item, a hold); the tick its target holds from.
+    fn fly_item(&mut self, e: &EstimatedState) -> u64 {
+        use mission_action as A;
+        let t_ns = e.header.sim_time_ns;
+        let here = [e.x[0], e.x[1], e.x[2]];
+        while let Some(it) = self.route.get(self.current as usize) {
+            if it.action != A::SPEED {
+                break;
+            }
+            self.route_speed = it.speed;
+            self.reached = self.current + 1;
+            self.current += 1;
+        }
+        let Some(&it) = self.route.get(self.current as usize) else {
+            // Past the end (a speed item last): hold at the last item.
+            self.current = self.route.len().saturating_sub(1) as u32;
+            return self.hold(e);
+        };
+        let yaw = if it.yaw.is_nan() { self.yaw(e) } else { it.yaw };
+        self.mode = command_mode::AUTO;
+        self.leg = Leg::Fly;
+        match it.action {
+            A::WAYPOINT if !on_ground(e) => {
+                let speed = self.route_speed;
+                self.send(t_ns, target_kind::POSITION, it.pos, yaw, speed)
+            }
+            A::WAYPOINT | A::TAKEOFF => {
+                // A take-off, or a waypoint from the ground: a climb where the vehicle is
+                // first.
+                if it.action == A::WAYPOINT {
+                    self.leg = Leg::Climb;
+                }
+                let speed = self.cfg.climb_speed_mps;
+                self.send(
+                    t_ns,
+                    target_kind::POSITION,
+                    [here[0], here[1], it.pos[2]],
+                    yaw,
+                    speed,
+                )
+            }
+            A::LAND if !it.pos[0].is_nan() => {
+                self.leg = Leg::Over;
+                let speed = self.route_speed;
+                self.send(
+                    t_ns,
+                    target_kind::POSITION,
+                    [it.pos[0], it.pos[1], here[2]],
+                    yaw,
+                    speed,
+                )
+            }
+            A::LAND => {
+                self.landing_item = Some(self.current);
+                self.land(t_ns, e)
+            }
+            _ => {
+                // RETURN.
+                self.landing_item = Some(self.current);
+                self.return_home(e)
+            }
+        }
+    }
+
+    /// In [`command_mode::AUTO`]: the current item's leg arrived, the next one flown; the
+    /// own decision to publish, if any.
+    fn advance(&mut self, e: &EstimatedState) -> Option<(u32, u64)> {
+        let here = [e.x[0], e.x[1], e.x[2]];
+        let target = self.target?;
+        let d: f64 = (0..3).map(|i| (target.pos_g_m[i] - here[i]).powi(2)).sum();
+        if d.sqrt() >= self.cfg.acceptance_radius_m {
+            return None;
+        }
+        match self.leg {
+            Leg::Climb => {
+                let it = self.route[self.current as usize];
+                self.leg = Leg::Fly;
+                let yaw = self.yaw(e);
+                let speed = self.route_speed;
+                let v = self.send(
+                    e.header.sim_time_ns,
+                    target_kind::POSITION,
+                    it.pos,
+                    yaw,
+                    speed,
+                );
+                Some((request_kind::MISSION_START, v))
+            }
+            Leg::Over => {
+                self.landing_item = Some(self.current);
+                let it = self.route[self.current as usize];
+                let v = self.land_at(e.header.sim_time_ns, e, [it.pos[0], it.pos[1]]);
+                Some((request_kind::LAND, v))
+            }
+            Leg::Fly => {
+                self.reached = self.current + 1;
+                if (self.current as usize) + 1 < self.route.len() {
+                    self.current += 1;
+                    let v = self.fly_item(e);
+                    let kind = match self.mode {
+                        command_mode::AUTO => request_kind::MISSION_START,
+                        command_mode::LAND => request_kind::LAND,
+                        command_mode::RETURN => request_kind::RETURN,
+                        _ => request_kind::HOLD,
+                    };
+                    Some((kind, v))
+                } else {
+                    // The last item reached: hold there.
+                    Some((request_kind::HOLD, self.hold(e)))
+                }
+            }
+        }
     }
 
     fn disarm(&mut self, t_ns: u64, here: [f64; 3]) -> u64 {
@@ -360,6 +638,11 @@ impl Commander {
     }
 
     fn land(&mut self, t_ns: u64, e: &EstimatedState) -> u64 {
+        self.land_at(t_ns, e, [e.x[0], e.x[1]])
+    }
+
+    /// A landing at `xy` (ground frame, m), straight down from about there.
+    fn land_at(&mut self, t_ns: u64, e: &EstimatedState, xy: [f64; 2]) -> u64 {
         self.mode = command_mode::LAND;
         self.grounded_since = None;
         let yaw = self.yaw(e);
@@ -368,7 +651,7 @@ impl Commander {
         self.send(
             t_ns,
             target_kind::POSITION,
-            [e.x[0], e.x[1], -0.2],
+            [xy[0], xy[1], -0.2],
             yaw,
             speed,
         )
@@ -399,10 +682,18 @@ impl Commander {
                 let v = self.land(t_ns, e);
                 self.decisions.push(own(self, request_kind::LAND, v));
             }
+            command_mode::AUTO => {
+                if let Some((kind, v)) = self.advance(e) {
+                    self.decisions.push(own(self, kind, v));
+                }
+            }
             command_mode::LAND => {
                 if on_ground(e) {
                     let since = *self.grounded_since.get_or_insert(t_ns);
                     if t_ns >= since + LANDED_NS {
+                        if let Some(i) = self.landing_item.take() {
+                            self.reached = i + 1;
+                        }
                         let v = self.disarm(t_ns, here);
                         self.decisions.push(own(self, request_kind::DISARM, v));
                     }
@@ -433,6 +724,7 @@ impl Commander {
     /// every action disarms).
     fn fail_safe(&mut self, action: FailsafeAction, e: &EstimatedState) {
         let t_ns = e.header.sim_time_ns;
+        self.landing_item = None;
         let here = [e.x[0], e.x[1], e.x[2]];
         let (kind, v) = match action {
             _ if on_ground(e) && self.mode != command_mode::LAND => {
@@ -693,5 +985,170 @@ mod tests {
         let n = c.decisions.len();
         c.tick(&estimate(2.6, [1.06, 0.0, 1.0]));
         assert_eq!(c.decisions.len(), n, "once while outside");
+    }
+
+    fn item(c: &mut Commander, seq: u32, p: [f64; 7], e: &EstimatedState) -> u32 {
+        let r = Request {
+            source: command_source::MAVLINK,
+            seq,
+            kind: request_kind::MISSION_ITEM,
+            params: p,
+            ..Request::default()
+        };
+        c.request(&r, Some(e), true);
+        c.decisions.pop().expect("a decision").refusal
+    }
+
+    const N: f64 = f64::NAN;
+
+    /// An uploaded mission flown from the ground: a take-off, a speed, two waypoints, a
+    /// landing elsewhere; each item reached in turn (the speed at once), the landing
+    /// reached once disarmed, and each target where its item says.
+    #[test]
+    fn an_uploaded_mission_flies_its_items_in_turn_and_lands() {
+        use mission_action as A;
+        let mut c = Commander::new(&scenario());
+        let ground = estimate(1.0, [0.0; 3]);
+        beat(&mut c, &ground);
+        let items = [
+            [0.0, A::TAKEOFF as f64, N, N, 1.0, N, N],
+            [1.0, A::SPEED as f64, N, N, N, N, 0.5],
+            [2.0, A::WAYPOINT as f64, 1.0, 0.0, 1.0, N, N],
+            [3.0, A::WAYPOINT as f64, 1.0, 1.0, 1.5, 0.3, N],
+            [4.0, A::LAND as f64, 0.0, 1.0, N, N, N],
+        ];
+        assert_eq!(
+            ask(&mut c, 1, request_kind::MISSION_CLEAR, NAN4, &ground),
+            refusal::NONE
+        );
+        for (i, p) in items.iter().enumerate() {
+            assert_eq!(
+                item(&mut c, 2 + i as u32, *p, &ground),
+                refusal::NONE,
+                "item {i}"
+            );
+        }
+        assert_eq!(
+            c.holder,
+            command_source::MISSION,
+            "an upload takes no command"
+        );
+        let start = [0.0, 1.0, N, N];
+        assert_eq!(
+            ask(&mut c, 10, request_kind::MISSION_START, start, &ground),
+            refusal::NOT_ARMED
+        );
+        ask(&mut c, 11, request_kind::ARM, NAN4, &ground);
+        assert_eq!(
+            ask(&mut c, 12, request_kind::MISSION_START, start, &ground),
+            refusal::NONE
+        );
+        assert_eq!(c.mode, command_mode::AUTO);
+        let target = |c: &Commander| {
+            let t = c.targets.last().expect("a target");
+            (t.pos_g_m, t.speed_mps)
+        };
+        assert_eq!(target(&c), ([0.0, 0.0, 1.0], 0.5), "the climb");
+        // The vehicle sits where the newest target is, each tick.
+        let mut t = 2.0;
+        let mut fly = |c: &mut Commander, pos: [f64; 3]| {
+            let e = estimate(t, pos);
+            beat(c, &e);
+            c.tick(&e);
+            t += 0.1;
+            c.decisions.last().copied()
+        };
+        fly(&mut c, [0.0, 0.0, 0.5]);
+        assert_eq!((c.current, c.reached), (0, 0));
+        let d = fly(&mut c, [0.0, 0.0, 0.9]).expect("the take-off reached");
+        // Reached within 0.15 m; the speed item passed at once.
+        assert_eq!(
+            (d.mission_current, d.mission_reached, d.mission_count),
+            (2, 2, 5)
+        );
+        assert_eq!(target(&c), ([1.0, 0.0, 1.0], 0.5));
+        fly(&mut c, [0.5, 0.0, 1.0]);
+        assert_eq!(c.current, 2);
+        fly(&mut c, [0.9, 0.0, 1.0]);
+        assert_eq!((c.current, c.reached), (3, 3));
+        assert_eq!(target(&c), ([1.0, 1.0, 1.5], 0.5));
+        assert_eq!(c.targets.last().map(|t| t.yaw_rad), Some(0.3));
+        fly(&mut c, [1.0, 1.0, 1.5]);
+        // Over the landing's position at the height flown, then down.
+        assert_eq!((c.current, c.reached), (4, 4));
+        assert_eq!(target(&c), ([0.0, 1.0, 1.5], 0.5));
+        fly(&mut c, [0.1, 1.0, 1.5]);
+        assert_eq!(c.mode, command_mode::LAND);
+        assert_eq!(
+            target(&c).0,
+            [0.0, 1.0, -0.2],
+            "down onto the item's position, not where it arrived"
+        );
+        assert_eq!(c.reached, 4, "a landing is reached once landed");
+        for _ in 0..12 {
+            fly(&mut c, [0.0, 1.0, 0.0]);
+        }
+        assert!(!c.armed);
+        assert_eq!((c.current, c.reached), (4, 5));
+        assert_eq!(c.decisions.last().map(|d| d.mission_reached), Some(5));
+    }
+
+    /// Items out of order, not finite, outside the geofence, or with a position for a
+    /// vehicle without a position loop are refused; a start past the end too; a waypoint
+    /// first from the ground climbs first; the last waypoint reached holds there.
+    #[test]
+    fn bad_mission_items_are_refused_and_the_last_waypoint_holds() {
+        use mission_action as A;
+        let mut sc = scenario();
+        sc.commander.geofence = Some(([-5.0; 3], [5.0; 3], FailsafeAction::Hold));
+        let mut c = Commander::new(&sc);
+        let g = estimate(1.0, [0.0; 3]);
+        beat(&mut c, &g);
+        let wp = |i: f64, x: f64| [i, A::WAYPOINT as f64, x, 0.0, 1.0, N, N];
+        assert_eq!(item(&mut c, 1, wp(1.0, 1.0), &g), refusal::BAD_PARAMETER);
+        assert_eq!(item(&mut c, 2, wp(0.0, N), &g), refusal::BAD_PARAMETER);
+        assert_eq!(item(&mut c, 3, wp(0.0, 6.0), &g), refusal::OUTSIDE_GEOFENCE);
+        assert_eq!(
+            item(&mut c, 4, [0.0, 9.0, N, N, N, N, N], &g),
+            refusal::BAD_PARAMETER
+        );
+        assert_eq!(
+            item(&mut c, 5, [0.0, A::SPEED as f64, N, N, N, N, 0.0], &g),
+            refusal::BAD_PARAMETER
+        );
+        assert_eq!(item(&mut c, 6, wp(0.0, 2.0), &g), refusal::NONE);
+        ask(&mut c, 7, request_kind::ARM, NAN4, &g);
+        assert_eq!(
+            ask(&mut c, 8, request_kind::MISSION_START, [1.0, 1.0, N, N], &g),
+            refusal::NO_MISSION_ITEM
+        );
+        assert_eq!(
+            ask(&mut c, 9, request_kind::MISSION_START, [0.0, 1.0, N, N], &g),
+            refusal::NONE
+        );
+        assert_eq!(
+            c.targets.last().map(|t| t.pos_g_m),
+            Some([0.0, 0.0, 1.0]),
+            "up first"
+        );
+        c.tick(&estimate(2.0, [0.0, 0.0, 0.95]));
+        assert_eq!(
+            c.targets.last().map(|t| t.pos_g_m),
+            Some([2.0, 0.0, 1.0]),
+            "then across"
+        );
+        c.tick(&estimate(3.0, [1.95, 0.0, 1.0]));
+        assert_eq!((c.mode, c.reached), (command_mode::HOLD, 1));
+        assert_eq!(c.targets.last().map(|t| t.pos_g_m), Some([1.95, 0.0, 1.0]));
+        // The "+" quad: no waypoints.
+        let plus = Scenario::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/quad-plus-roll-step.toml"),
+        )
+        .expect("a shipped scenario");
+        let mut p = Commander::new(&Scenario {
+            commander: sc.commander.clone(),
+            ..plus
+        });
+        assert_eq!(item(&mut p, 1, wp(0.0, 1.0), &g), refusal::NO_POSITION_LOOP);
     }
 }

@@ -255,13 +255,20 @@ impl<'a> Flight<'a> {
                     .copied()
                     .unwrap_or("?");
                 let why = run.commander.cause();
-                run.watch.sup.push(
-                    at,
-                    ipc_types::event_kind::COMMANDER,
-                    d.mode,
-                    None,
-                    &format!("{why}: {what}"),
-                );
+                let text = match d.kind {
+                    ipc_types::request_kind::MISSION_START if d.mission_reached == 0 => {
+                        format!("mission: flying item {}", d.mission_current)
+                    }
+                    ipc_types::request_kind::MISSION_START => format!(
+                        "mission: item {} reached, item {} next",
+                        d.mission_reached - 1,
+                        d.mission_current
+                    ),
+                    _ => format!("{why}: {what}"),
+                };
+                run.watch
+                    .sup
+                    .push(at, ipc_types::event_kind::COMMANDER, d.mode, None, &text);
             }
             run.decisions.publish(at, at, |m| *m = d)?;
         }

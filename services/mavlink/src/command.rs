@@ -36,7 +36,7 @@ pub fn custom_mode(mode: u32) -> u32 {
         command_mode::LAND => custom(AUTO, LAND),
         command_mode::RETURN => custom(AUTO, RTL),
         command_mode::GOTO => custom(OFFBOARD, 0),
-        command_mode::MISSION => custom(AUTO, MISSION),
+        command_mode::MISSION | command_mode::AUTO => custom(AUTO, MISSION),
         // Disarmed, armed on the ground, holding: PX4's hold.
         _ => custom(AUTO, LOITER),
     }
@@ -50,6 +50,8 @@ pub enum Ask {
     /// Offboard mode: the newest position setpoint flown (PX4's rule: setpoints stream
     /// before and during offboard).
     Offboard,
+    /// AUTO.MISSION: the uploaded mission flown from its current item.
+    Mission,
 }
 
 /// MAV_CMD numbers the endpoint flies.
@@ -64,15 +66,21 @@ pub mod cmd {
     pub const TAKEOFF: u16 = 22;
     /// MAV_CMD_DO_SET_MODE.
     pub const DO_SET_MODE: u16 = 176;
+    /// MAV_CMD_DO_SET_MISSION_CURRENT.
+    pub const DO_SET_MISSION_CURRENT: u16 = 224;
+    /// MAV_CMD_MISSION_START.
+    pub const MISSION_START: u16 = 300;
     /// MAV_CMD_COMPONENT_ARM_DISARM.
     pub const ARM_DISARM: u16 = 400;
     /// Every one, for [`super::flies`].
-    pub const ALL: [u16; 6] = [
+    pub const ALL: [u16; 8] = [
         LOITER_UNLIM,
         RETURN_TO_LAUNCH,
         LAND,
         TAKEOFF,
         DO_SET_MODE,
+        DO_SET_MISSION_CURRENT,
+        MISSION_START,
         ARM_DISARM,
     ];
 }
@@ -111,6 +119,17 @@ pub fn ask(c: u16, p: [f64; 7], home_amsl_m: f64) -> Result<Ask, String> {
         cmd::LAND => Ask::Request(K::LAND, none),
         cmd::RETURN_TO_LAUNCH => Ask::Request(K::RETURN, none),
         cmd::LOITER_UNLIM => Ask::Request(K::HOLD, none),
+        cmd::MISSION_START | cmd::DO_SET_MISSION_CURRENT => {
+            let i = p[0];
+            if !(i >= 0.0 && i.fract() == 0.0 && i < 65536.0) {
+                return Err(format!("command {c}: item {i} is no item number"));
+            }
+            let mut q = with(i);
+            // MISSION_START flies; DO_SET_MISSION_CURRENT moves the current item (and the
+            // flight to it, in a mission).
+            q[1] = f64::from(c == cmd::MISSION_START);
+            Ask::Request(K::MISSION_START, q)
+        }
         cmd::DO_SET_MODE => {
             if (p[0] as u32) & 1 == 0 {
                 return Err("DO_SET_MODE: only PX4's custom modes (base mode bit 0)".into());
@@ -121,9 +140,10 @@ pub fn ask(c: u16, p: [f64; 7], home_amsl_m: f64) -> Result<Ask, String> {
                 (px4::AUTO, px4::RTL) => Ask::Request(K::RETURN, none),
                 (px4::AUTO, px4::LAND) => Ask::Request(K::LAND, none),
                 (px4::AUTO, px4::TAKEOFF) => Ask::Request(K::TAKEOFF, none),
+                (px4::AUTO, px4::MISSION) => Ask::Mission,
                 (main, sub) => {
                     return Err(format!(
-                        "DO_SET_MODE: PX4 mode {main}.{sub} is not flown (AUTO.LOITER, AUTO.RTL, AUTO.LAND, AUTO.TAKEOFF, OFFBOARD are)"
+                        "DO_SET_MODE: PX4 mode {main}.{sub} is not flown (AUTO.LOITER, AUTO.RTL, AUTO.LAND, AUTO.TAKEOFF, AUTO.MISSION, OFFBOARD are)"
                     ));
                 }
             }
@@ -202,7 +222,7 @@ mod tests {
         assert_eq!(
             ask(cmd::ARM_DISARM, p(1.0, 0.0, 0.0), 0.0).map(|a| match a {
                 Ask::Request(k, _) => k,
-                Ask::Offboard => 99,
+                Ask::Offboard | Ask::Mission => 99,
             }),
             Ok(request_kind::ARM)
         );

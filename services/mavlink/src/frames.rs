@@ -146,6 +146,21 @@ pub fn command_of_payload(msg_id: u32, frame: &[u8]) -> Option<u16> {
     Some(u16::from_le_bytes([b(at), b(at + 1)]))
 }
 
+/// The item number and MAV_CMD of a MISSION_ITEM (39) or MISSION_ITEM_INT (73) whose
+/// payload did not parse (a command the dialect does not know), read from its bytes.
+pub fn mission_item_of_payload(msg_id: u32, frame: &[u8]) -> Option<(u16, u16)> {
+    if frame.first() != Some(&STX_V2) || frame.len() < 12 || !matches!(msg_id, 39 | 73) {
+        return None;
+    }
+    // Both put their u16 seq and command after 28 bytes of wider fields.
+    let payload = &frame[10..(10 + frame[1] as usize).min(frame.len())];
+    let b = |k: usize| payload.get(k).copied().unwrap_or(0);
+    Some((
+        u16::from_le_bytes([b(28), b(29)]),
+        u16::from_le_bytes([b(30), b(31)]),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -241,5 +256,22 @@ mod tests {
             }),
         );
         assert_eq!(command_of_payload(76, &f), Some(512));
+    }
+
+    /// A mission item's number and command read from its bytes, as the dialect wrote them
+    /// (with its trailing zero bytes cut, as MAVLink 2 does).
+    #[test]
+    fn a_mission_item_s_number_and_command_are_read_from_its_payload() {
+        use mavlink::dialects::common::{MISSION_ITEM_INT_DATA, MavCmd};
+        let f = encode(
+            header(),
+            &MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                seq: 513,
+                command: MavCmd::MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+                ..Default::default()
+            }),
+        );
+        assert_eq!(mission_item_of_payload(73, &f), Some((513, 206)));
+        assert_eq!(mission_item_of_payload(76, &f), None);
     }
 }

@@ -7,11 +7,13 @@
 //! `frames.rs` splits a datagram into frames and says what each is; `ned.rs` converts the
 //! stack's frames to MAVLink's and local positions to latitude and longitude;
 //! `telemetry.rs` builds each streamed message and keeps the streams' rates; `command.rs`
-//! turns commands and setpoints into the commander's requests; `service.rs`
+//! turns commands and setpoints into the commander's requests; `mission.rs` turns a
+//! mission's items into the commander's; `service.rs`
 //! is the process; `report.rs` what it did, for the run's summary.
 
 pub mod command;
 pub mod frames;
+pub mod mission;
 pub mod ned;
 pub mod report;
 pub mod service;

@@ -33,4 +33,7 @@ pub struct Report {
     /// Offboard setpoints refused (not local NED, not positions, not finite).
     #[serde(default)]
     pub setpoints_refused: u64,
+    /// MISSION_ACKs sent, by MAV_MISSION_RESULT: each upload's and clear's outcome.
+    #[serde(default)]
+    pub mission_acks: BTreeMap<String, u64>,
 }

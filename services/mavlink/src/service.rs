@@ -7,6 +7,7 @@
 
 use crate::command::{self, Ask};
 use crate::frames::{self, Span};
+use crate::mission::{self, Place, RawItem};
 use crate::report::Report;
 use crate::telemetry::{BatteryModel, Streams, Telemetry, VehicleView, status_texts};
 use anyhow::{Context, Result};
@@ -17,6 +18,7 @@ use ipc_types::{
 };
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
+use num_traits::FromPrimitive;
 use runtime::{Bus, Pub, ServiceArgs, StopFlag, Sub, WaitMode};
 use scenario::commander::{PARAMS, ParamType};
 use std::net::{SocketAddr, UdpSocket};
@@ -50,17 +52,51 @@ const DECISION_WAIT: Duration = Duration::from_secs(2);
 /// PX4's rule: offboard needs a setpoint this fresh (simulated time, ns).
 const OFFBOARD_FRESH_NS: u64 = 500_000_000;
 
-/// A command sent to the commander, waiting for its decision.
+/// How a request sent to the commander is answered once decided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Answer {
+    /// A COMMAND_ACK of this command.
+    Ack(u16),
+    /// A PARAM_SET of this parameter to this value: PARAM_VALUE.
+    Param(usize, f64),
+    /// A MISSION_CLEAR_ALL: MISSION_ACK.
+    Cleared,
+    /// A MISSION_SET_CURRENT: MISSION_CURRENT (sent on the change), a STATUSTEXT if
+    /// refused.
+    SetCurrent,
+    /// Item `i` of an uploaded mission handed to the commander (`None`: the clear before
+    /// them): the next one sent, MISSION_ACK after the last.
+    Commit(Option<usize>),
+}
+
+/// A request sent to the commander, waiting for its decision.
 struct Pending {
     seq: u32,
-    command: u16,
+    answer: Answer,
     from: (u8, u8),
     since: Instant,
     /// Offboard asked: accepted, the endpoint streams its setpoints to the commander.
     offboard: bool,
-    /// A PARAM_SET of this parameter to this value (answered by PARAM_VALUE, not an ACK).
-    param: Option<(usize, f64)>,
 }
+
+/// A mission upload from a ground station (MAVLink's mission protocol): the items come one
+/// at a time, each asked for by its number.
+struct Upload {
+    count: u16,
+    /// The items so far, as received and as the commander's.
+    items: Vec<(RawItem, [f64; 7])>,
+    from: (u8, u8),
+    /// When the newest item was asked for, and how often it has been.
+    asked: Instant,
+    tries: u32,
+}
+
+/// The most items a mission holds (the commander's limit).
+const MAX_ITEMS: usize = 1000;
+
+/// How long an upload waits for an item before asking again, and how often.
+const ITEM_WAIT: Duration = Duration::from_millis(250);
+const ITEM_TRIES: u32 = 5;
 
 /// The endpoint's state.
 struct Endpoint {
@@ -92,6 +128,16 @@ struct Endpoint {
     sent_setpoint: Option<[f64; 4]>,
     /// The commander's parameters as this endpoint last heard them set.
     params: scenario::commander::CommanderConfig,
+    /// The uploaded mission as it came (what a download returns), once the commander took
+    /// it.
+    mission: Vec<RawItem>,
+    /// An upload in progress.
+    upload: Option<Upload>,
+    /// An upload being handed to the commander, item by item.
+    commit: Option<Vec<(RawItem, [f64; 7])>>,
+    /// The commander's mission state last told (MISSION_CURRENT on a change, one
+    /// MISSION_ITEM_REACHED for each item reached).
+    told: (u32, u32, u32, bool),
 }
 
 /// Runs the endpoint of a run until SIGTERM (the launcher stops it after the flight).
@@ -165,6 +211,10 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         offboard: false,
         sent_setpoint: None,
         params: sc.commander.clone(),
+        mission: Vec::new(),
+        upload: None,
+        commit: None,
+        told: (0, 0, 0, false),
         socket,
     };
     if !config.is_loopback() {
@@ -401,9 +451,30 @@ impl Endpoint {
                 self.ack(cmd, MavResult::MAV_RESULT_UNSUPPORTED, to)?;
                 return Ok(frame_outcome::REFUSED);
             }
+            // An upload's item of a command the dialect does not know: the upload refused.
+            if span.outcome == frame_outcome::BAD_PAYLOAD
+                && let Some((seq, cmd)) = frames::mission_item_of_payload(span.msg_id, span.bytes)
+                && let Some(up) = &self.upload
+                && up.from == (span.bytes[5], span.bytes[6])
+            {
+                let from = up.from;
+                self.upload = None;
+                let (result, why) = mission::not_flown(cmd);
+                self.mission_ack(result, MavMissionType::MAV_MISSION_TYPE_MISSION, from)?;
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("refused: mission item {seq}: {why}"),
+                )?;
+                return Ok(frame_outcome::REFUSED);
+            }
             return Ok(span.outcome);
         };
         let from = (h.system_id as u8, h.component_id);
+        if let Some(to) = mission_target(m)
+            && !self.for_us(to)
+        {
+            return Ok(frame_outcome::NOT_FOR_US);
+        }
         match m {
             MavMessage::HEARTBEAT(hb) => {
                 if hb.mavtype == MavType::MAV_TYPE_GCS {
@@ -463,14 +534,7 @@ impl Endpoint {
                         f64::NAN,
                     ],
                 )?;
-                self.pending.push(Pending {
-                    seq,
-                    command: 0,
-                    from,
-                    since: Instant::now(),
-                    offboard: false,
-                    param: Some((i, v)),
-                });
+                self.wait_for(seq, Answer::Param(i, v), from, false);
                 Ok(frame_outcome::ACCEPTED)
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
@@ -528,8 +592,253 @@ impl Endpoint {
                 },
                 from,
             ),
+            MavMessage::MISSION_COUNT(m) => self.mission_count(m.count, m.mission_type, from),
+            MavMessage::MISSION_ITEM_INT(m) => {
+                let it = RawItem {
+                    command: m.command as u16,
+                    frame: m.frame as u32,
+                    params: [m.param1, m.param2, m.param3, m.param4],
+                    x: m.x,
+                    y: m.y,
+                    z: m.z,
+                };
+                self.mission_item(m.seq, it, m.mission_type, from)
+            }
+            MavMessage::MISSION_REQUEST_LIST(m) => {
+                let count = match m.mission_type {
+                    MavMissionType::MAV_MISSION_TYPE_MISSION => self.mission.len() as u16,
+                    _ => 0,
+                };
+                self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                    count,
+                    target_system: from.0,
+                    target_component: from.1,
+                    mission_type: m.mission_type,
+                    opaque_id: 0,
+                }))?;
+                Ok(frame_outcome::ACCEPTED)
+            }
+            MavMessage::MISSION_REQUEST_INT(m) => self.send_item(m.seq, m.mission_type, from),
+            MavMessage::MISSION_ACK(m) => {
+                // The end of a download (or a ground station cancelling an upload).
+                if m.mavtype != MavMissionResult::MAV_MISSION_ACCEPTED {
+                    self.upload = None;
+                }
+                Ok(frame_outcome::ACCEPTED)
+            }
+            MavMessage::MISSION_CLEAR_ALL(m) => {
+                match m.mission_type {
+                    MavMissionType::MAV_MISSION_TYPE_MISSION
+                    | MavMissionType::MAV_MISSION_TYPE_ALL => {
+                        let seq = self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
+                        self.wait_for(seq, Answer::Cleared, from, false);
+                    }
+                    // No fence or rally points are kept: nothing to clear.
+                    t => self.mission_ack(mission::result::ACCEPTED, t, from)?,
+                }
+                Ok(frame_outcome::ACCEPTED)
+            }
+            other => self.legacy(other, from),
+        }
+    }
+
+    /// The mission protocol's messages MAVLink has deprecated that ground stations still
+    /// send (MISSION_ITEM with float coordinates, MISSION_REQUEST, MISSION_SET_CURRENT),
+    /// answered as their successors are.
+    #[allow(deprecated)]
+    fn legacy(&mut self, m: &MavMessage, from: (u8, u8)) -> Result<u32> {
+        match m {
+            MavMessage::MISSION_ITEM(m) => {
+                let global = matches!(
+                    m.frame as u32,
+                    mission::frame::GLOBAL
+                        | mission::frame::GLOBAL_INT
+                        | mission::frame::GLOBAL_RELATIVE_ALT
+                        | mission::frame::GLOBAL_RELATIVE_ALT_INT
+                );
+                let scale = if global { 1e7 } else { 1e4 };
+                let int = |v: f32| {
+                    (v as f64 * scale)
+                        .round()
+                        .clamp(i32::MIN as f64, i32::MAX as f64) as i32
+                };
+                let it = RawItem {
+                    command: m.command as u16,
+                    frame: m.frame as u32,
+                    params: [m.param1, m.param2, m.param3, m.param4],
+                    x: int(m.x),
+                    y: int(m.y),
+                    z: m.z,
+                };
+                self.mission_item(m.seq, it, m.mission_type, from)
+            }
+            MavMessage::MISSION_REQUEST(m) => self.send_item(m.seq, m.mission_type, from),
+            MavMessage::MISSION_SET_CURRENT(m) => {
+                let mut q = [f64::NAN; 7];
+                q[0] = m.seq as f64;
+                q[1] = 0.0;
+                let seq = self.ask(request_kind::MISSION_START, q)?;
+                self.wait_for(seq, Answer::SetCurrent, from, false);
+                Ok(frame_outcome::ACCEPTED)
+            }
             _ => Ok(frame_outcome::IGNORED),
         }
+    }
+
+    /// MISSION_COUNT: an upload begins (of the mission; no fence or rally points are kept,
+    /// so an empty one of those is accepted and any other refused).
+    fn mission_count(&mut self, count: u16, ty: MavMissionType, from: (u8, u8)) -> Result<u32> {
+        use mission::result as R;
+        if ty != MavMissionType::MAV_MISSION_TYPE_MISSION {
+            let r = if count == 0 {
+                R::ACCEPTED
+            } else {
+                R::UNSUPPORTED
+            };
+            self.mission_ack(r, ty, from)?;
+            return Ok(if count == 0 {
+                frame_outcome::ACCEPTED
+            } else {
+                frame_outcome::REFUSED
+            });
+        }
+        if count as usize > MAX_ITEMS {
+            self.mission_ack(R::NO_SPACE, ty, from)?;
+            self.text(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("refused: a mission of {count} items (at most {MAX_ITEMS})"),
+            )?;
+            return Ok(frame_outcome::REFUSED);
+        }
+        self.upload = Some(Upload {
+            count,
+            items: Vec::new(),
+            from,
+            asked: Instant::now(),
+            tries: 1,
+        });
+        if count == 0 {
+            // An empty mission: the commander's cleared.
+            self.upload = None;
+            self.commit = Some(Vec::new());
+            let seq = self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
+            self.wait_for(seq, Answer::Commit(None), from, false);
+            return Ok(frame_outcome::ACCEPTED);
+        }
+        self.request_item(0, from)?;
+        Ok(frame_outcome::ACCEPTED)
+    }
+
+    /// A mission item of an upload: checked and converted, the next asked for; after the
+    /// last, the mission handed to the commander.
+    fn mission_item(
+        &mut self,
+        seq: u16,
+        it: RawItem,
+        ty: MavMissionType,
+        from: (u8, u8),
+    ) -> Result<u32> {
+        let Some(up) = &mut self.upload else {
+            // No upload: a late repeat of the last item, or a stray one.
+            return Ok(frame_outcome::IGNORED);
+        };
+        let next = up.items.len() as u16;
+        if ty != MavMissionType::MAV_MISSION_TYPE_MISSION || seq > next {
+            self.upload = None;
+            self.mission_ack(mission::result::INVALID_SEQUENCE, ty, from)?;
+            return Ok(frame_outcome::REFUSED);
+        }
+        if seq < next {
+            // A repeat (the ground station missed the request): ask again for the next.
+            self.request_item(next, from)?;
+            return Ok(frame_outcome::ACCEPTED);
+        }
+        let place = Place {
+            origin: self.telemetry.config.origin,
+            home_g: self.view.home_g.unwrap_or([0.0; 3]),
+        };
+        match mission::commander_item(seq, &it, &place, self.params.speed_mps) {
+            Err((result, why)) => {
+                self.upload = None;
+                self.mission_ack(result, ty, from)?;
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("refused: mission item {seq}: {why}"),
+                )?;
+                Ok(frame_outcome::REFUSED)
+            }
+            Ok(c) => {
+                up.items.push((it, c));
+                up.tries = 1;
+                up.asked = Instant::now();
+                if up.items.len() < up.count as usize {
+                    let n = up.items.len() as u16;
+                    self.request_item(n, from)?;
+                } else {
+                    let items = self.upload.take().map(|u| u.items).unwrap_or_default();
+                    self.commit = Some(items);
+                    let seq = self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
+                    self.wait_for(seq, Answer::Commit(None), from, false);
+                }
+                Ok(frame_outcome::ACCEPTED)
+            }
+        }
+    }
+
+    fn request_item(&mut self, seq: u16, to: (u8, u8)) -> Result<()> {
+        self.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: to.0,
+            target_component: to.1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }))
+    }
+
+    fn mission_ack(&mut self, result: u32, ty: MavMissionType, to: (u8, u8)) -> Result<()> {
+        let mavtype = <MavMissionResult as FromPrimitive>::from_u32(result)
+            .unwrap_or(MavMissionResult::MAV_MISSION_ERROR);
+        *self
+            .report
+            .mission_acks
+            .entry(format!("{mavtype:?}"))
+            .or_default() += 1;
+        self.send(&MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: to.0,
+            target_component: to.1,
+            mavtype,
+            mission_type: ty,
+            opaque_id: 0,
+        }))
+    }
+
+    /// A download's item `seq`, as it was uploaded.
+    fn send_item(&mut self, seq: u16, ty: MavMissionType, to: (u8, u8)) -> Result<u32> {
+        let item = self.mission.get(seq as usize).copied();
+        let (Some(it), MavMissionType::MAV_MISSION_TYPE_MISSION) = (item, ty) else {
+            self.mission_ack(mission::result::INVALID_SEQUENCE, ty, to)?;
+            return Ok(frame_outcome::REFUSED);
+        };
+        let current = self.view.commander.map_or(0, |d| d.mission_current);
+        self.send(&MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+            param1: it.params[0],
+            param2: it.params[1],
+            param3: it.params[2],
+            param4: it.params[3],
+            x: it.x,
+            y: it.y,
+            z: it.z,
+            seq,
+            command: <MavCmd as FromPrimitive>::from_u16(it.command)
+                .unwrap_or(MavCmd::MAV_CMD_NAV_WAYPOINT),
+            target_system: to.0,
+            target_component: to.1,
+            frame: <MavFrame as FromPrimitive>::from_u32(it.frame)
+                .unwrap_or(MavFrame::MAV_FRAME_GLOBAL),
+            current: u8::from(seq as u32 == current),
+            autocontinue: 1,
+            mission_type: ty,
+        }))?;
+        Ok(frame_outcome::ACCEPTED)
     }
 
     /// Whether a message addressed to `(system, component)` is for this endpoint (0 is
@@ -619,12 +928,21 @@ impl Endpoint {
                         };
                         let seq = self.ask(request_kind::GOTO, goto_params(p))?;
                         self.sent_setpoint = Some(p);
-                        self.wait_for(seq, c2, from, true);
+                        self.wait_for(seq, Answer::Ack(c2), from, true);
+                        Ok(frame_outcome::ACCEPTED)
+                    }
+                    Ok(Ask::Mission) => {
+                        // AUTO.MISSION: the uploaded mission flown from its current item.
+                        let mut q = [f64::NAN; 7];
+                        q[0] = self.view.commander.map_or(0, |d| d.mission_current) as f64;
+                        q[1] = 1.0;
+                        let seq = self.ask(request_kind::MISSION_START, q)?;
+                        self.wait_for(seq, Answer::Ack(c2), from, false);
                         Ok(frame_outcome::ACCEPTED)
                     }
                     Ok(Ask::Request(kind, params)) => {
                         let seq = self.ask(kind, params)?;
-                        self.wait_for(seq, c2, from, false);
+                        self.wait_for(seq, Answer::Ack(c2), from, false);
                         Ok(frame_outcome::ACCEPTED)
                     }
                 }
@@ -650,14 +968,13 @@ impl Endpoint {
         Ok(seq)
     }
 
-    fn wait_for(&mut self, seq: u32, command: u16, from: (u8, u8), offboard: bool) {
+    fn wait_for(&mut self, seq: u32, answer: Answer, from: (u8, u8), offboard: bool) {
         self.pending.push(Pending {
             seq,
-            command,
+            answer,
             from,
             since: Instant::now(),
             offboard,
-            param: None,
         });
     }
 
@@ -698,13 +1015,14 @@ impl Endpoint {
         Ok(())
     }
 
-    /// A decision of the commander: the state it reports, and the ACK of the command that
-    /// asked for it (a refusal with its reason in a STATUSTEXT).
+    /// A decision of the commander: the state it reports, the mission's progress, and the
+    /// answer to what asked for it (a refusal with its reason in a STATUSTEXT).
     fn decision(&mut self, d: &Decision) -> Result<()> {
         self.view.commander = Some(*d);
         if d.mode != ipc_types::command_mode::GOTO {
             self.offboard = false;
         }
+        self.mission_progress(d)?;
         if d.source != command_source::MAVLINK {
             return Ok(());
         }
@@ -716,54 +1034,157 @@ impl Endpoint {
             return Ok(());
         };
         let p = self.pending.remove(i);
-        if let Some((k, v)) = p.param {
-            // PARAM_SET is answered with the parameter's value: the new one, or the one it
-            // kept.
-            if d.refusal == refusal::NONE {
-                // The commander took it: the same check passes here.
-                let _ = self.params.set_param(k, v);
-            } else {
-                self.text(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("refused: PARAM_SET {}: out of range", PARAMS[k].0),
-                )?;
-            }
-            return self.param_value(k);
-        }
+        let accepted = d.refusal == refusal::NONE;
         let why = refusal::TEXTS
             .get(d.refusal as usize)
             .copied()
             .unwrap_or("refused");
-        if d.refusal == refusal::NONE {
-            self.offboard |= p.offboard;
-            self.ack(p.command, MavResult::MAV_RESULT_ACCEPTED, p.from)
-        } else {
-            self.ack(p.command, MavResult::MAV_RESULT_DENIED, p.from)?;
-            let what = request_kind::NAMES
-                .get(d.kind as usize)
-                .copied()
-                .unwrap_or("?");
-            self.text(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("refused: {what}: {why}"),
-            )
+        let what = request_kind::NAMES
+            .get(d.kind as usize)
+            .copied()
+            .unwrap_or("?");
+        let warn = MavSeverity::MAV_SEVERITY_WARNING;
+        let ty = MavMissionType::MAV_MISSION_TYPE_MISSION;
+        match p.answer {
+            Answer::Param(k, v) => {
+                // PARAM_SET is answered with the parameter's value: the new one, or the one
+                // it kept.
+                if accepted {
+                    // The commander took it: the same check passes here.
+                    let _ = self.params.set_param(k, v);
+                } else {
+                    self.text(
+                        warn,
+                        &format!("refused: PARAM_SET {}: out of range", PARAMS[k].0),
+                    )?;
+                }
+                self.param_value(k)
+            }
+            Answer::Ack(command) if accepted => {
+                self.offboard |= p.offboard;
+                self.ack(command, MavResult::MAV_RESULT_ACCEPTED, p.from)
+            }
+            Answer::Ack(command) => {
+                self.ack(command, MavResult::MAV_RESULT_DENIED, p.from)?;
+                self.text(warn, &format!("refused: {what}: {why}"))
+            }
+            Answer::Cleared => {
+                if accepted {
+                    self.mission.clear();
+                }
+                let r = match accepted {
+                    true => mission::result::ACCEPTED,
+                    false => mission::result::DENIED,
+                };
+                self.mission_ack(r, ty, p.from)
+            }
+            Answer::SetCurrent if accepted => Ok(()),
+            Answer::SetCurrent => self.text(warn, &format!("refused: {what}: {why}")),
+            Answer::Commit(i) if accepted => {
+                let n = i.map_or(0, |i| i + 1);
+                let items = self.commit.as_ref().map_or(0, |c| c.len());
+                if n < items {
+                    let params = self.commit.as_ref().map(|c| c[n].1).unwrap_or_default();
+                    let seq = self.ask(request_kind::MISSION_ITEM, params)?;
+                    self.wait_for(seq, Answer::Commit(Some(n)), p.from, false);
+                    return Ok(());
+                }
+                self.mission = self
+                    .commit
+                    .take()
+                    .unwrap_or_default()
+                    .into_iter()
+                    .map(|(it, _)| it)
+                    .collect();
+                self.mission_ack(mission::result::ACCEPTED, ty, p.from)
+            }
+            Answer::Commit(i) => {
+                // The commander refused an item (a geofence, no position loop): the upload
+                // fails and the commander's part of it is cleared.
+                self.commit = None;
+                self.mission.clear();
+                self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
+                let r = match d.refusal {
+                    refusal::OUTSIDE_GEOFENCE | refusal::NO_POSITION_LOOP => {
+                        mission::result::DENIED
+                    }
+                    _ => mission::result::INVALID_X,
+                };
+                self.mission_ack(r, ty, p.from)?;
+                let item = i.map_or("the mission".to_string(), |i| format!("mission item {i}"));
+                self.text(warn, &format!("refused: {item}: {why}"))
+            }
         }
     }
 
-    /// Commands the commander has not answered in time: FAILED.
+    /// The commander's mission state told: MISSION_CURRENT when it changed, a
+    /// MISSION_ITEM_REACHED for each item reached since the last told.
+    fn mission_progress(&mut self, d: &Decision) -> Result<()> {
+        let auto = d.mode == ipc_types::command_mode::AUTO;
+        let now = (d.mission_count, d.mission_current, d.mission_reached, auto);
+        let (_, _, reached_told, _) = self.told;
+        if now == self.told {
+            return Ok(());
+        }
+        if d.mission_reached < reached_told {
+            // A new start, or a new mission: counted again from none.
+            self.told.2 = 0;
+        }
+        for r in self.told.2..d.mission_reached {
+            self.send(&MavMessage::MISSION_ITEM_REACHED(
+                MISSION_ITEM_REACHED_DATA { seq: r as u16 },
+            ))?;
+        }
+        self.told = now;
+        if let Some(m) = self.telemetry.message(42, &self.view) {
+            self.send(&m)?;
+        }
+        Ok(())
+    }
+
+    /// Requests the commander has not answered in time: FAILED (an upload's MISSION_ACK an
+    /// error); an upload's item not come: asked again, or the upload given up.
     fn expire(&mut self) -> Result<()> {
         let (late, keep): (Vec<Pending>, Vec<Pending>) = std::mem::take(&mut self.pending)
             .into_iter()
             .partition(|p| p.since.elapsed() > DECISION_WAIT);
         self.pending = keep;
         for p in late {
-            if p.param.is_none() {
-                self.ack(p.command, MavResult::MAV_RESULT_FAILED, p.from)?;
+            let ty = MavMissionType::MAV_MISSION_TYPE_MISSION;
+            match p.answer {
+                Answer::Ack(command) => self.ack(command, MavResult::MAV_RESULT_FAILED, p.from)?,
+                Answer::Commit(_) => {
+                    self.commit = None;
+                    self.mission_ack(mission::result::CANCELLED, ty, p.from)?;
+                }
+                Answer::Cleared => self.mission_ack(mission::result::CANCELLED, ty, p.from)?,
+                Answer::Param(..) | Answer::SetCurrent => {}
             }
             self.text(
                 MavSeverity::MAV_SEVERITY_ERROR,
                 "failed: the commander did not answer",
             )?;
+        }
+        if let Some(up) = &mut self.upload
+            && up.asked.elapsed() > ITEM_WAIT
+        {
+            let (next, from) = (up.items.len() as u16, up.from);
+            if up.tries >= ITEM_TRIES {
+                self.upload = None;
+                self.mission_ack(
+                    mission::result::CANCELLED,
+                    MavMissionType::MAV_MISSION_TYPE_MISSION,
+                    from,
+                )?;
+                self.text(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("failed: mission upload: item {next} never came"),
+                )?;
+            } else {
+                up.tries += 1;
+                up.asked = Instant::now();
+                self.request_item(next, from)?;
+            }
         }
         Ok(())
     }
@@ -868,4 +1289,21 @@ impl Endpoint {
             .sum();
         h.extra = self.report.frames_out;
     }
+}
+
+/// Whom a message of the mission protocol is for.
+#[allow(deprecated)]
+fn mission_target(m: &MavMessage) -> Option<(u8, u8)> {
+    Some(match m {
+        MavMessage::MISSION_COUNT(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_ITEM_INT(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_ITEM(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_REQUEST_LIST(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_REQUEST_INT(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_REQUEST(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_ACK(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_CLEAR_ALL(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_SET_CURRENT(m) => (m.target_system, m.target_component),
+        _ => return None,
+    })
 }

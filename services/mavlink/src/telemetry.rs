@@ -109,6 +109,7 @@ impl Telemetry {
                 },
             }),
             148 => MavMessage::AUTOPILOT_VERSION(self.autopilot_version()),
+            42 => MavMessage::MISSION_CURRENT(mission_current(v.commander.as_ref()?)),
             _ => return None,
         })
     }
@@ -256,7 +257,8 @@ impl Telemetry {
         let part = |k: usize| v.get(k).copied().unwrap_or(0).min(255);
         AUTOPILOT_VERSION_DATA {
             capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT,
             // (major) (minor) (patch) (type: 0 development).
             flight_sw_version: (part(0) << 24) | (part(1) << 16) | (part(2) << 8),
             uid: self.uid,
@@ -354,6 +356,30 @@ pub fn attitude_quaternion(e: &EstimatedState) -> ATTITUDE_QUATERNION_DATA {
         pitchspeed: qr as f32,
         yawspeed: r as f32,
         repr_offset_q: [0.0; 4],
+    }
+}
+
+/// MISSION_CURRENT of the commander's state: the uploaded mission's current item, its
+/// length (`u16::MAX` for none, as MAVLink says) and state.
+pub fn mission_current(d: &ipc_types::Decision) -> MISSION_CURRENT_DATA {
+    let auto = d.mode == ipc_types::command_mode::AUTO;
+    let count = d.mission_count;
+    MISSION_CURRENT_DATA {
+        seq: d.mission_current.min(u16::MAX as u32) as u16,
+        total: if count == 0 {
+            u16::MAX
+        } else {
+            count.min(u16::MAX as u32 - 1) as u16
+        },
+        mission_state: match () {
+            _ if count == 0 => MissionState::MISSION_STATE_NO_MISSION,
+            _ if d.mission_reached >= count => MissionState::MISSION_STATE_COMPLETE,
+            _ if auto => MissionState::MISSION_STATE_ACTIVE,
+            _ if d.mission_reached > 0 => MissionState::MISSION_STATE_PAUSED,
+            _ => MissionState::MISSION_STATE_NOT_STARTED,
+        },
+        mission_mode: if auto { 1 } else { 2 },
+        ..MISSION_CURRENT_DATA::default()
     }
 }
 

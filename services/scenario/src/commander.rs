@@ -35,6 +35,8 @@ pub struct RawCommander {
     /// What the vehicle does when it leaves the box: `"hold"` (default), `"land"`,
     /// `"return"` or `"motors-off"`. Targets outside it are refused.
     pub geofence_action: Option<String>,
+    /// An uploaded mission's waypoint is reached within this distance (m). Default 0.15.
+    pub acceptance_radius_m: Option<f64>,
 }
 
 /// A failsafe's action.
@@ -106,6 +108,8 @@ pub struct CommanderConfig {
     pub link_lost: FailsafeAction,
     /// The geofence (lowest and highest corner, m) and its action.
     pub geofence: Option<([f64; 3], [f64; 3], FailsafeAction)>,
+    /// A waypoint's acceptance radius (m).
+    pub acceptance_radius_m: f64,
 }
 
 impl Default for CommanderConfig {
@@ -119,6 +123,7 @@ impl Default for CommanderConfig {
             link_timeout_ns: 3_000_000_000,
             link_lost: FailsafeAction::Land,
             geofence: None,
+            acceptance_radius_m: 0.15,
         }
     }
 }
@@ -173,6 +178,10 @@ pub(crate) fn validate(
     if let Some(v) = r.speed_mps {
         c.positive("commander.speed-mps", &[v], 50.0)?;
         m.speed_mps = v;
+    }
+    if let Some(v) = r.acceptance_radius_m {
+        c.positive("commander.acceptance-radius-m", &[v], 100.0)?;
+        m.acceptance_radius_m = v;
     }
     if let Some(v) = r.link_timeout_s {
         c.positive("commander.link-timeout-s", &[v], 3600.0)?;
@@ -248,7 +257,7 @@ pub enum ParamType {
 /// The commander's parameters as a ground station lists, reads and sets them, under PX4's
 /// names (so QGroundControl and MAVSDK find theirs, `MIS_TAKEOFF_ALT` for MAVSDK's
 /// `set_takeoff_altitude`), in this order.
-pub const PARAMS: [(&str, ParamType); 7] = [
+pub const PARAMS: [(&str, ParamType); 8] = [
     ("MIS_TAKEOFF_ALT", ParamType::Real32),
     ("MPC_Z_VEL_MAX_UP", ParamType::Real32),
     ("MPC_LAND_SPEED", ParamType::Real32),
@@ -256,6 +265,7 @@ pub const PARAMS: [(&str, ParamType); 7] = [
     ("COM_DL_LOSS_T", ParamType::Real32),
     ("NAV_DLL_ACT", ParamType::Int32),
     ("GF_ACTION", ParamType::Int32),
+    ("NAV_ACC_RAD", ParamType::Real32),
 ];
 
 /// PX4's numbers of the link-lost actions (`NAV_DLL_ACT`) and of the geofence's
@@ -295,6 +305,7 @@ impl CommanderConfig {
             4 => self.link_timeout_ns as f64 * 1e-9,
             5 => number_of(&NAV_DLL_ACT, self.link_lost),
             6 => self.geofence.map_or(0.0, |g| number_of(&GF_ACTION, g.2)),
+            7 => self.acceptance_radius_m,
             _ => return None,
         })
     }
@@ -330,6 +341,7 @@ impl CommanderConfig {
                     None => return Err(format!("{name}: the run has no geofence")),
                 }
             }
+            7 => self.acceptance_radius_m = positive(100.0)?,
             _ => return Err(format!("no parameter {i}")),
         }
         Ok(())
@@ -345,7 +357,15 @@ mod tests {
     #[test]
     fn parameters_read_back_what_was_set() {
         let mut c = CommanderConfig::default();
-        for (i, v) in [(0, 1.5), (1, 0.8), (2, 0.2), (3, 2.0), (4, 5.0), (5, 2.0)] {
+        for (i, v) in [
+            (0, 1.5),
+            (1, 0.8),
+            (2, 0.2),
+            (3, 2.0),
+            (4, 5.0),
+            (5, 2.0),
+            (7, 0.3),
+        ] {
             c.set_param(i, v).expect("in range");
             assert_eq!(c.param(i), Some(v), "{}", PARAMS[i].0);
         }
@@ -357,7 +377,8 @@ mod tests {
             (1, 21.0),
             (5, 4.0),
             (6, 2.0),
-            (7, 1.0),
+            (7, -1.0),
+            (8, 1.0),
         ] {
             let before = c.param(i);
             assert!(c.set_param(i, v).is_err(), "{i} = {v}");

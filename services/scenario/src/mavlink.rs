@@ -13,7 +13,7 @@ use std::net::SocketAddr;
 /// with `[mavlink.rates-hz]`. The rates are those a ground station expects of an autopilot
 /// on a UDP link (PX4's `normal` mode streams attitude and position at 10-50 Hz, status at
 /// 1 Hz, the home position at 0.5 Hz).
-pub const STREAMS: [(&str, u32, f64); 9] = [
+pub const STREAMS: [(&str, u32, f64); 10] = [
     ("HEARTBEAT", 0, 1.0),
     ("SYS_STATUS", 1, 1.0),
     ("BATTERY_STATUS", 147, 1.0),
@@ -23,6 +23,7 @@ pub const STREAMS: [(&str, u32, f64); 9] = [
     ("GLOBAL_POSITION_INT", 33, 20.0),
     ("HOME_POSITION", 242, 0.5),
     ("EXTENDED_SYS_STATE", 245, 2.0),
+    ("MISSION_CURRENT", 42, 1.0),
 ];
 
 /// `[mavlink]` as written.
