@@ -140,8 +140,15 @@ pub mod request_kind {
     /// Make item `params[0]` the current one and, when `params[1]` is 1 or the uploaded
     /// mission is being flown, fly the mission from it.
     pub const MISSION_START: u32 = 11;
+    /// Seed 003's manual modes, flown by a ground station's sticks (MAVLink's
+    /// MANUAL_CONTROL, each -1000 to 1000): `params[0]` 0 for its manual throttles (the
+    /// thrust stick `params[3]` the collective 0-100 %, pitch `params[1]`, roll `params[2]`
+    /// and yaw `params[4]` a motor's share about it) or 1 for its attitude references with
+    /// the altitude held (the single-axis mode: pitch and roll the angles, thrust the climb
+    /// rate, yaw the heading). Only on a vehicle with the modes (the "+" quad).
+    pub const MANUAL: u32 = 12;
     /// Names, by value.
-    pub const NAMES: [&str; 12] = [
+    pub const NAMES: [&str; 13] = [
         "link-alive",
         "arm",
         "disarm",
@@ -154,6 +161,7 @@ pub mod request_kind {
         "mission-clear",
         "mission-item",
         "mission-start",
+        "manual",
     ];
 }
 
@@ -189,8 +197,10 @@ pub mod refusal {
     pub const IN_THE_AIR: u32 = 13;
     /// No uploaded mission, or no such item in it.
     pub const NO_MISSION_ITEM: u32 = 14;
+    /// The vehicle has no manual modes (only the "+" quad, seed 003's, has).
+    pub const NO_MANUAL: u32 = 15;
     /// What each refusal says, by value.
-    pub const TEXTS: [&str; 15] = [
+    pub const TEXTS: [&str; 16] = [
         "accepted",
         "another source holds command",
         "this source may not command the run",
@@ -206,6 +216,7 @@ pub mod refusal {
         "not a request the commander knows",
         "the vehicle is in the air",
         "no such item in the uploaded mission",
+        "the vehicle has no manual mode",
     ];
 }
 
@@ -229,9 +240,14 @@ pub mod command_mode {
     pub const RETURN: u32 = 7;
     /// Flying the uploaded mission ([`super::request_kind::MISSION_ITEM`]).
     pub const AUTO: u32 = 8;
+    /// Seed 003's manual mode: each motor's throttle from the sticks.
+    pub const MANUAL: u32 = 9;
+    /// Seed 003's single-axis mode: attitude references from the sticks, the altitude held.
+    pub const ATTITUDE: u32 = 10;
     /// Names, by value.
-    pub const NAMES: [&str; 9] = [
+    pub const NAMES: [&str; 11] = [
         "mission", "disarmed", "armed", "takeoff", "hold", "goto", "land", "return", "auto",
+        "manual", "attitude",
     ];
 }
 
@@ -325,6 +341,11 @@ pub mod target_kind {
     /// Hold `pos_g_m` and `yaw_rad`, reached at `speed_mps` at most along the straight
     /// line from the position commanded when the target took effect.
     pub const POSITION: u32 = 1;
+    /// Hold the altitude `pos_g_m[2]` (reached as a position is) and the attitude
+    /// `roll_rad`, `pitch_rad`, `yaw_rad`: seed 003's single-axis references.
+    pub const ATTITUDE: u32 = 2;
+    /// Each motor's throttle `throttle_pct`: seed 003's manual mode.
+    pub const MANUAL: u32 = 3;
 }
 
 /// `commander/target`, on change: a run-time target from the commander, which from
@@ -335,7 +356,7 @@ pub mod target_kind {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
 )]
 #[repr(C)]
-#[type_name("fs.commander.Target.v1")]
+#[type_name("fs.commander.Target.v2")]
 pub struct Target {
     /// Common header; `sim_time_ns` is the decision's simulated time.
     pub header: Header,
@@ -343,7 +364,7 @@ pub struct Target {
     pub valid_from_ns: u64,
     /// The position to reach (ground frame, m).
     pub pos_g_m: [f64; 3],
-    /// The heading (rad).
+    /// The heading (rad): the Z-Y-X yaw.
     pub yaw_rad: f64,
     /// The largest speed toward the position (m/s); 0 steps to it.
     pub speed_mps: f64,
@@ -351,5 +372,12 @@ pub struct Target {
     pub kind: u32,
     /// The target's number, from 1.
     pub seq: u32,
+    /// An attitude target's roll and pitch (rad): Z-Y-X angles with `yaw_rad`, seed 003's
+    /// (1); 0 for the others.
+    pub roll_rad: f64,
+    /// See `roll_rad`.
+    pub pitch_rad: f64,
+    /// A manual target's throttle of each motor (0-100 %, the "+" quad's numbering).
+    pub throttle_pct: [f64; 4],
 }
-const _: () = assert!(size_of::<Target>() == 88);
+const _: () = assert!(size_of::<Target>() == 136);

@@ -372,7 +372,7 @@ class Decision(ctypes.Structure):
         return "fs.commander.Decision.v2"
 
 class Target(ctypes.Structure):
-    """`fs.commander.Target.v1`, 88 bytes."""
+    """`fs.commander.Target.v2`, 136 bytes."""
 
     _fields_ = [
         ("header", Header),
@@ -382,12 +382,15 @@ class Target(ctypes.Structure):
         ("speed_mps", ctypes.c_double),
         ("kind", ctypes.c_uint32),
         ("seq", ctypes.c_uint32),
+        ("roll_rad", ctypes.c_double),
+        ("pitch_rad", ctypes.c_double),
+        ("throttle_pct", (ctypes.c_double) * 4),
     ]
 
     @staticmethod
     def type_name():
         """The iceoryx2 type name, as every process of the stack gives it."""
-        return "fs.commander.Target.v1"
+        return "fs.commander.Target.v2"
 
 class Health(ctypes.Structure):
     """`fs.health.Health.v2`, 128 bytes."""
@@ -437,7 +440,7 @@ TYPES = {
     "fs.mavlink.Frame.v1": (MavlinkFrame, 328),
     "fs.commander.Request.v1": (Request, 104),
     "fs.commander.Decision.v2": (Decision, 88),
-    "fs.commander.Target.v1": (Target, 88),
+    "fs.commander.Target.v2": (Target, 136),
     "fs.health.Health.v2": (Health, 128),
 }
 
@@ -463,7 +466,7 @@ TOPICS = {
     "mavlink/frames": "fs.mavlink.Frame.v1",
     "commander/request": "fs.commander.Request.v1",
     "commander/decision": "fs.commander.Decision.v2",
-    "commander/target": "fs.commander.Target.v1",
+    "commander/target": "fs.commander.Target.v2",
     "health/plant": "fs.health.Health.v2",
     "health/estimator": "fs.health.Health.v2",
     "health/guidance": "fs.health.Health.v2",

@@ -9,7 +9,13 @@ an item the vehicle does not fly (refused), then a take-off, a waypoint 1 m nort
 a waypoint at north 1 m east 1 m (local NED), and a landing 1 m east; the mission downloaded
 again, armed, started, each item's MISSION_ITEM_REACHED and the landing awaited.
 
-    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission]
+With `--manual` it flies seed 003's "+" quad as the paper's GUI did, by MANUAL_CONTROL
+sticks streamed at 20 Hz: MANUAL refused before any sticks, armed, MANUAL at 40 % throttle
+(it stays on the ground), at 47 % (it climbs), ALTCTL at the middle of the thrust stick
+(the altitude held), a half roll stick (a 10 degree roll reference, the seed's Fig. 8), the
+stick back, and a landing.
+
+    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission | --manual]
 """
 
 import json
@@ -25,6 +31,7 @@ from pymavlink import mavutil  # noqa: E402
 port = int(sys.argv[1])
 stop_beating = "--stop-beating-after-takeoff" in sys.argv
 fly_mission = "--mission" in sys.argv
+fly_manual = "--manual" in sys.argv
 conn = mavutil.mavlink_connection(
     f"udpin:127.0.0.1:{port}", dialect="common", source_system=255, source_component=190
 )
@@ -61,6 +68,8 @@ def read():
         t = m.get_type()
         if t == "LOCAL_POSITION_NED":
             state["pos"] = (m.x, m.y, m.z)
+        elif t == "ATTITUDE":
+            state["roll"] = m.roll
         elif t == "HEARTBEAT" and m.get_srcSystem() == conn.target_system:
             state["armed"] = bool(m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             state["custom_mode"] = m.custom_mode
@@ -141,6 +150,48 @@ def upload_mission(items, acks_before):
     until(lambda: len(mission["acks"]) > acks_before, 15, "the upload's MISSION_ACK")
     return mission["acks"][acks_before]
 
+
+if fly_manual:
+    # MAVLink's sticks: pitch, roll, thrust (0-1000), yaw; streamed from when they are set.
+    sticks = {"xyzr": None}
+
+    def stream_sticks():
+        while not done.is_set():
+            if sticks["xyzr"] is not None:
+                x, y, z, r = sticks["xyzr"]
+                with lock:
+                    mav.manual_control_send(conn.target_system, x, y, z, r, 0)
+            time.sleep(0.05)
+
+    def mode(main):
+        return command(C.MAV_CMD_DO_SET_MODE, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, 0)
+
+    threading.Thread(target=stream_sticks, daemon=True).start()
+    out["steps"]["manual_no_sticks"] = mode(1)
+    out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    until(lambda: state["armed"], 5, "armed")
+    sticks["xyzr"] = (0, 0, 400, 0)
+    time.sleep(0.3)
+    out["steps"]["manual"] = mode(1)
+    time.sleep(1.5)
+    out["ground_40"] = state["pos"][2]
+    sticks["xyzr"] = (0, 0, 470, 0)
+    out["climb_s"] = until(lambda: state["pos"][2] < -0.4, 15, "climbing at 47 %")
+    sticks["xyzr"] = (0, 0, 500, 0)
+    time.sleep(0.2)
+    out["steps"]["altctl"] = mode(2)
+    time.sleep(3.0)
+    out["held_at"] = state["pos"][2]
+    sticks["xyzr"] = (0, 500, 500, 0)
+    time.sleep(3.0)
+    out["rolled"] = state["roll"]
+    sticks["xyzr"] = (0, 0, 500, 0)
+    time.sleep(1.5)
+    out["steps"]["land"] = command(C.MAV_CMD_NAV_LAND)
+    out["landed_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 30, "landed and disarmed")
+    done.set()
+    print(json.dumps(out), flush=True)
+    sys.exit(0)
 
 if fly_mission:
     # 1 m north and east of home as latitude and longitude (deg * 1e7; a sphere of 6371 km).

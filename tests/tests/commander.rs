@@ -8,7 +8,7 @@
 //! is uploaded, downloaded and flown on both vehicles by the mission protocol.
 
 use e2e::{ChildGuard, recorded, recording, run_id, start_json, workspace};
-use ipc_types::{command_source, refusal, request_kind};
+use ipc_types::{command_source, refusal, request_kind, target_kind};
 use serde_json::Value;
 use std::io::BufRead;
 use std::process::{Command, Stdio};
@@ -51,6 +51,9 @@ fn fly(
         Station::Mavsdk => ("mavsdk_fly.py", "mavsdk"),
     };
     let py = e2e::python_with(&[package])?;
+    // The realtime lock before the station starts: it waits for the vehicle's heartbeat
+    // only so long, and a run queued behind another's would keep it waiting.
+    let _lock = e2e::realtime_lock();
     let port = free_udp_port();
     let id = run_id(name);
     let mut gcs = ChildGuard(
@@ -66,6 +69,8 @@ fn fly(
     // Its stderr drained to the end (MAVSDK logs there), the run started once it listens.
     let stderr = gcs.0.stderr.take().expect("stderr");
     let (tx, rx) = std::sync::mpsc::channel();
+    let said = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let lines = said.clone();
     std::thread::spawn(move || {
         for line in std::io::BufReader::new(stderr)
             .lines()
@@ -74,6 +79,7 @@ fn fly(
             if line.trim() == "listening" {
                 let _ = tx.send(());
             }
+            lines.lock().expect("lines").push(line);
         }
     });
     rx.recv_timeout(Duration::from_secs(60))
@@ -101,7 +107,13 @@ fn fly(
     );
     let st = e2e::wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
     let answer = reader.join().expect("read");
-    assert!(st.success(), "the ground station failed: {st}: {answer}");
+    if !st.success() {
+        // Its last words (a Python traceback, a timeout) name what went wrong.
+        std::thread::sleep(Duration::from_millis(200));
+        let said = said.lock().expect("lines");
+        let tail = said[said.len().saturating_sub(15)..].join("\n");
+        panic!("the ground station failed: {st}: {answer}\n{tail}");
+    }
     let g: Value = serde_json::from_str(&answer).expect("its JSON");
     assert_eq!(s["failures"], serde_json::json!([]), "{}", s["failures"]);
     Some((g, s, recording(&id)))
@@ -639,4 +651,146 @@ fn mavsdk_s_mission_plugin_uploads_downloads_and_flies_a_mission_on_the_tilt_qua
         .expect("decisions");
     assert!(count >= 3, "MAVSDK's items and its speed items: {count}");
     assert_the_mission_s_flight(&s, &mcap, count, None);
+}
+
+/// The roll of a body-to-ground quaternion `[w, x, y, z]` as seed 003's Z-Y-X angle (rad).
+fn zyx_roll(q: &Value) -> f64 {
+    let q: [f64; 4] = serde_json::from_value(q.clone()).expect("a quaternion");
+    let [w, x, y, z] = q;
+    (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y))
+}
+
+/// Seed 003's "+" quad flown by pymavlink's MANUAL_CONTROL sticks, as the paper's GUI flew
+/// it: MANUAL refused before any sticks; in MANUAL each motor at the throttle of the sticks
+/// (40 % keeps it on the ground, 47 % climbs), in ALTCTL the altitude held and a half roll
+/// stick a 10 degree roll reference, then a landing; each checked against the recording's
+/// targets, rotor speeds and attitude.
+#[test]
+fn a_pymavlink_station_flies_the_plus_quad_in_its_manual_and_single_axis_modes() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-quad-plus.toml",
+        Station::Pymavlink,
+        "commander-plus",
+        40.0,
+        &["--manual"],
+    ) else {
+        return;
+    };
+    for (step, want) in [
+        ("manual_no_sticks", 2),
+        ("arm", 0),
+        ("manual", 0),
+        ("altctl", 0),
+        ("land", 0),
+    ] {
+        assert_eq!(g["steps"][step], want, "{step}: {g}");
+    }
+    assert_eq!(
+        g["ground_40"].as_f64(),
+        Some(0.0),
+        "40 % is below the hover: {g}"
+    );
+    let targets = recorded(&mcap, "/commander/target");
+    let kind = |t: &Value| u(t, "kind") as u32;
+    let throttles = |t: &Value| -> [f64; 4] {
+        serde_json::from_value(t["throttle_pct"].clone()).expect("throttles")
+    };
+    // The window of simulated time each target was in force.
+    let window = |i: usize| {
+        let from = u(&targets[i], "valid_from_ns");
+        let to = targets
+            .get(i + 1)
+            .map_or(u64::MAX, |n| u(n, "valid_from_ns"));
+        (from, to)
+    };
+    let find = |f: &dyn Fn(&Value) -> bool| {
+        targets
+            .iter()
+            .position(f)
+            .unwrap_or_else(|| panic!("no such target in {targets:?}"))
+    };
+    let at40 = find(&|t| kind(t) == target_kind::MANUAL && throttles(t) == [40.0; 4]);
+    let at47 = find(&|t| kind(t) == target_kind::MANUAL && throttles(t) == [47.0; 4]);
+    let held = find(&|t| kind(t) == target_kind::ATTITUDE && t["roll_rad"] == 0.0);
+    let rolled = find(&|t| {
+        kind(t) == target_kind::ATTITUDE && t["roll_rad"].as_f64().is_some_and(|r| r > 0.0)
+    });
+    let ten = 10f64.to_radians();
+    assert!(
+        (targets[rolled]["roll_rad"].as_f64().expect("roll") - ten).abs() < 1e-12,
+        "a half stick is 10 deg: {}",
+        targets[rolled]
+    );
+    let truth = recorded(&mcap, "/plant/truth");
+    let during = |(from, to): (u64, u64)| -> Vec<&Value> {
+        truth
+            .iter()
+            .filter(|t| (from..to).contains(&u(&t["header"], "sim_time_ns")))
+            .collect()
+    };
+    let z = |t: &Value| t["pos_g_m"][2].as_f64().expect("z");
+    // Each motor at the speed of its throttle once the motors' lag (50 ms) has passed:
+    // the throttle map of the scenario, omega(u) = -0.03 u^2 + 10.95 u.
+    let omega = |u: f64| -0.03 * u * u + 10.95 * u;
+    for (i, pct) in [(at40, 40.0), (at47, 47.0)] {
+        let (from, to) = window(i);
+        let settled = during((from + 300_000_000, to));
+        assert!(!settled.is_empty(), "target {i} held too briefly");
+        for t in &settled {
+            let spins: Vec<f64> = serde_json::from_value(t["spin_radps"].clone()).expect("spins");
+            assert!(
+                spins
+                    .iter()
+                    .all(|w| (w.abs() - omega(pct)).abs() < 0.01 * omega(pct)),
+                "{pct} %: {spins:?}, not {}",
+                omega(pct)
+            );
+        }
+    }
+    assert!(
+        during(window(at40)).iter().all(|t| z(t) == 0.0),
+        "40 % stays on the ground"
+    );
+    assert!(
+        during(window(at47)).iter().any(|t| z(t) > 0.3),
+        "47 % climbs"
+    );
+    // The altitude held: the vehicle settles near the target's altitude, barely moving.
+    let hold_alt = targets[held]["pos_g_m"][2].as_f64().expect("z");
+    let end_of_hold = *during(window(held)).last().expect("truth");
+    assert!(
+        (z(end_of_hold) - hold_alt).abs() < 0.15
+            && end_of_hold["vel_g_mps"][2].as_f64().expect("vz").abs() < 0.05,
+        "held at {hold_alt} m: {end_of_hold}"
+    );
+    // The roll reference flown: a right roll (+x, FLU) to about 10 deg, never beyond it
+    // by more than 1 deg; the vehicle drifts to its right (-y) with no position loop.
+    let roll_window = during(window(rolled));
+    let most = roll_window
+        .iter()
+        .map(|t| zyx_roll(&t["quat_gb"]))
+        .fold(f64::MIN, f64::max);
+    assert!(
+        most > 0.7 * ten && most < ten + 1f64.to_radians(),
+        "the roll reached {} deg",
+        most.to_degrees()
+    );
+    assert!(
+        (g["rolled"].as_f64().expect("roll") - most).abs() < 2f64.to_radians(),
+        "the station saw the roll: {g}"
+    );
+    let last = truth.last().expect("truth");
+    assert!(
+        last["pos_g_m"][1].as_f64().expect("y") < -0.5,
+        "drifted right: {last}"
+    );
+    assert_eq!(u(last, "ground_contact"), 1, "landed: {last}");
+    let ds = decisions(&mcap);
+    let end = ds.last().expect("decisions");
+    assert_eq!(
+        u(end, "kind"),
+        request_kind::DISARM as u64,
+        "disarmed by the commander: {end}"
+    );
+    assert!(s["failures"].as_array().is_some_and(|f| f.is_empty()));
 }

@@ -115,6 +115,9 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
     let Some(py) = e2e::python_with(&["pymavlink"]) else {
         return;
     };
+    // The realtime lock before the station starts, which waits for the vehicle only so
+    // long.
+    let _lock = e2e::realtime_lock();
     let port = free_udp_port();
     let id = run_id("mavlink-gcs");
     let out = test_logs().join(format!("{id}.gcs.json"));
@@ -638,6 +641,9 @@ fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
     let Some(py) = e2e::python_with(&["mavsdk"]) else {
         return;
     };
+    // The realtime lock before the station starts, which waits for the vehicle only so
+    // long.
+    let _lock = e2e::realtime_lock();
     let port = free_udp_port();
     let id = run_id("mavlink-mavsdk");
     let mut gcs = ChildGuard(

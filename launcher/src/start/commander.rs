@@ -69,6 +69,41 @@ struct Vehicle {
     position_loop: bool,
     /// The scenario's guidance drives it (its wayset is not retargeted yet).
     driven: bool,
+    /// Seed 003's manual and single-axis modes (the "+" quad's PIDs and throttles).
+    manual: bool,
+}
+
+/// A full stick's share of a motor's throttle in seed 003's manual mode (%): roll, pitch and
+/// yaw sticks move the motors about the collective the thrust stick sets.
+pub const MANUAL_SHARE_PCT: f64 = 5.0;
+
+/// A full stick's roll or pitch reference in the single-axis mode (rad; 20 deg).
+pub const MAX_TILT_RAD: f64 = 20.0 * std::f64::consts::PI / 180.0;
+
+/// A full yaw stick's turn from the heading held in the single-axis mode (rad; 90 deg).
+pub const MAX_TURN_RAD: f64 = std::f64::consts::FRAC_PI_2;
+
+/// The thrust stick's dead band about its middle (500) in the single-axis mode: the
+/// altitude held.
+const THRUST_DEAD_BAND: f64 = 50.0;
+
+/// Seed 003's manual throttles (0-100 %, the "+" quad's motors 1 front, 2 left, 3 back, 4
+/// right) of a ground station's sticks `[pitch, roll, thrust, yaw]` (MANUAL_CONTROL's x, y,
+/// z, r: -1000 to 1000, thrust 0 to 1000): the thrust stick is the collective; a roll to the
+/// right raises motor 2 and lowers motor 4, a pitch forward (nose down) raises motor 3 and
+/// lowers motor 1, a yaw clockwise raises motors 1 and 3 (their drag turns the body
+/// clockwise) and lowers 2 and 4.
+pub fn manual_throttles(sticks: [f64; 4]) -> [f64; 4] {
+    let [x, y, z, r] = sticks;
+    let t = z.max(0.0) / 10.0;
+    let d = |s: f64| s / 1000.0 * MANUAL_SHARE_PCT;
+    [
+        t - d(x) + d(r),
+        t + d(y) - d(r),
+        t + d(x) + d(r),
+        t - d(y) - d(r),
+    ]
+    .map(|u| u.clamp(0.0, 100.0))
 }
 
 /// The commander's state and what it decided since it was last drained.
@@ -105,6 +140,8 @@ pub struct Commander {
     landing_item: Option<u32>,
     /// The speed of the mission's waypoints (m/s; a SPEED item changes it).
     route_speed: f64,
+    /// The heading held in the single-axis mode: the one on entering it (rad, Z-Y-X).
+    held_heading: f64,
     /// Decisions and targets to publish.
     pub decisions: Vec<Decision>,
     /// Targets to publish.
@@ -119,6 +156,7 @@ impl Commander {
             vehicle: Vehicle {
                 position_loop: !matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
                 driven: sc.guidance.is_some(),
+                manual: matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
             },
             holder: command_source::MISSION,
             armed: !sc.on_ground,
@@ -140,6 +178,7 @@ impl Commander {
             leg: Leg::Fly,
             landing_item: None,
             route_speed: sc.commander.speed_mps,
+            held_heading: 0.0,
             decisions: Vec::new(),
             targets: Vec::new(),
         }
@@ -214,16 +253,20 @@ impl Commander {
 
     /// A target from `t_ns + LEAD_NS` on.
     fn send(&mut self, t_ns: u64, kind: u32, pos: [f64; 3], yaw: f64, speed: f64) -> u64 {
-        let seq = self.target.map_or(1, |t| t.seq + 1);
-        let mut t = Target {
-            valid_from_ns: t_ns + LEAD_NS,
+        let t = Target {
             pos_g_m: pos,
             yaw_rad: yaw,
             speed_mps: speed,
             kind,
-            seq,
             ..Target::default()
         };
+        self.send_target(t_ns, t)
+    }
+
+    /// Target `t` numbered and sent, from `t_ns + LEAD_NS` on.
+    fn send_target(&mut self, t_ns: u64, mut t: Target) -> u64 {
+        t.seq = self.target.map_or(1, |t| t.seq + 1);
+        t.valid_from_ns = t_ns + LEAD_NS;
         t.header.sim_time_ns = t_ns;
         self.target = Some(t);
         self.targets.push(t);
@@ -311,7 +354,8 @@ impl Commander {
                 self.current = i as u32;
                 return Ok(0);
             }
-            K::ARM..=K::GOTO | K::MISSION_START => {}
+            K::MANUAL if !self.vehicle.manual => return Err(refusal::NO_MANUAL),
+            K::ARM..=K::GOTO | K::MISSION_START | K::MANUAL => {}
             _ => return Err(refusal::UNKNOWN_REQUEST),
         }
         let e = e.ok_or(refusal::NO_ESTIMATE)?;
@@ -369,6 +413,7 @@ impl Commander {
                 )
             }
             K::LAND => self.land(t_ns, e),
+            K::MANUAL => self.manual(t_ns, e, p)?,
             K::RETURN => {
                 if !self.vehicle.position_loop {
                     return Err(refusal::NO_POSITION_LOOP);
@@ -423,6 +468,61 @@ impl Commander {
             self.landing_item = None;
         }
         Ok(v)
+    }
+
+    /// Seed 003's manual (`p[0]` 0) or single-axis (1) mode at the sticks `p[1..5]`
+    /// ([`request_kind::MANUAL`]); the tick its target holds from.
+    fn manual(&mut self, t_ns: u64, e: &EstimatedState, p: [f64; 7]) -> Result<u64, u32> {
+        let sticks = [p[1], p[2], p[3], p[4]];
+        let in_range = |v: f64| (-1000.0..=1000.0).contains(&v);
+        if !(matches!(p[0], 0.0 | 1.0) && sticks.iter().all(|&v| in_range(v))) {
+            return Err(refusal::BAD_PARAMETER);
+        }
+        let here = [e.x[0], e.x[1], e.x[2]];
+        let [x, y, z, r] = sticks;
+        if p[0] == 0.0 {
+            self.mode = command_mode::MANUAL;
+            let t = Target {
+                pos_g_m: here,
+                yaw_rad: e.x[5],
+                kind: target_kind::MANUAL,
+                throttle_pct: manual_throttles(sticks),
+                ..Target::default()
+            };
+            return Ok(self.send_target(t_ns, t));
+        }
+        // The single-axis mode. The heading held is the one on entering it.
+        let previous = self
+            .target
+            .filter(|t| t.kind == target_kind::ATTITUDE && self.mode == command_mode::ATTITUDE);
+        if previous.is_none() {
+            let euler = vehicle::Vector3::new(e.x[3], e.x[4], e.x[5]);
+            self.held_heading = vehicle::rotation::zyx_of_123(&euler)[2];
+        }
+        let climb = ((z - 500.0).abs() - THRUST_DEAD_BAND) / (500.0 - THRUST_DEAD_BAND);
+        let (alt, speed) = match z - 500.0 {
+            d if d > THRUST_DEAD_BAND => {
+                let top = self.cfg.geofence.map_or(100.0, |(_, hi, _)| hi[2]);
+                (top, self.cfg.climb_speed_mps * climb.min(1.0))
+            }
+            d if d < -THRUST_DEAD_BAND => (-0.2, self.cfg.descent_speed_mps * climb.min(1.0)),
+            // In the dead band the altitude held: the one held already, else where it is.
+            _ => match previous {
+                Some(t) if t.speed_mps == 0.0 => (t.pos_g_m[2], 0.0),
+                _ => (here[2], 0.0),
+            },
+        };
+        self.mode = command_mode::ATTITUDE;
+        let t = Target {
+            pos_g_m: [here[0], here[1], alt],
+            roll_rad: y / 1000.0 * MAX_TILT_RAD,
+            pitch_rad: x / 1000.0 * MAX_TILT_RAD,
+            yaw_rad: self.held_heading - r / 1000.0 * MAX_TURN_RAD,
+            speed_mps: speed,
+            kind: target_kind::ATTITUDE,
+            ..Target::default()
+        };
+        Ok(self.send_target(t_ns, t))
     }
 
     /// Appends an item to the uploaded mission (MISSION_ITEM's parameters), checked.
@@ -1150,5 +1250,126 @@ mod tests {
             ..plus
         });
         assert_eq!(item(&mut p, 1, wp(0.0, 1.0), &g), refusal::NO_POSITION_LOOP);
+    }
+
+    /// Seed 003's manual throttles from the sticks, checked on the "+" model's wrench (an
+    /// independent computation): the thrust stick the collective, each other stick a torque
+    /// about its own axis, of the sign MAVLink's sticks mean (FLU: a roll to the right
+    /// is about +x, a nose down about +y, a clockwise yaw about -z).
+    #[test]
+    fn manual_sticks_make_the_torques_they_mean_on_the_plus_model() {
+        use vehicle::quad_plus::model::wrench_of_speeds;
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let sc = Scenario::load(&dir.join("mavlink-quad-plus.toml")).expect("a shipped scenario");
+        let VehicleConfig::QuadPlus(q) = &sc.vehicle else {
+            panic!("a quad-plus")
+        };
+        let p = &q.params;
+        let wrench =
+            |sticks| wrench_of_speeds(p, &manual_throttles(sticks).map(|u| p.speed_of_throttle(u)));
+        assert_eq!(manual_throttles([0.0, 0.0, 442.0, 0.0]), [44.2; 4]);
+        assert_eq!(
+            manual_throttles([0.0, 1000.0, 460.0, 0.0]),
+            [46.0, 51.0, 46.0, 41.0]
+        );
+        let (t0, tau0) = wrench([0.0, 0.0, 460.0, 0.0]);
+        assert!(tau0.norm() < 1e-12 && t0 > 0.0);
+        for (sticks, axis, sign) in [
+            ([0.0, 500.0, 460.0, 0.0], 0, 1.0),
+            ([500.0, 0.0, 460.0, 0.0], 1, 1.0),
+            ([0.0, 0.0, 460.0, 500.0], 2, -1.0),
+        ] {
+            let (_, tau) = wrench(sticks);
+            // The throttle map and the square are not linear: a pair's change leaves a
+            // drag torque of under 1 % of the torque meant (the seed's raw throttles).
+            assert!(tau[axis] * sign > 0.01, "{sticks:?}: {tau}");
+            for k in (0..3).filter(|&k| k != axis) {
+                assert!(tau[k].abs() < 0.01 * tau[axis].abs(), "{sticks:?}: {tau}");
+            }
+        }
+        assert_eq!(
+            manual_throttles([-1000.0, 0.0, 20.0, -1000.0]),
+            [2.0 + 5.0 - 5.0, 7.0, 0.0, 7.0]
+        );
+    }
+
+    fn manual(c: &mut Commander, seq: u32, mode: f64, sticks: [f64; 4], e: &EstimatedState) -> u32 {
+        let mut params = [f64::NAN; 7];
+        params[0] = mode;
+        params[1..5].copy_from_slice(&sticks);
+        let r = Request {
+            source: command_source::MAVLINK,
+            seq,
+            kind: request_kind::MANUAL,
+            params,
+            ..Request::default()
+        };
+        c.request(&r, Some(e), true);
+        c.decisions.pop().expect("a decision").refusal
+    }
+
+    /// The manual modes: refused on a vehicle without them and disarmed; on the "+" quad a
+    /// manual target of the sticks' throttles, then the single-axis mode's attitude
+    /// references (a half roll stick is 10 deg, seed 003's Fig. 8 step), its altitude held
+    /// in the dead band, climbing at the climb speed at full thrust stick.
+    #[test]
+    fn the_manual_modes_fly_the_sticks_on_the_plus_quad_only() {
+        let mut tilt = Commander::new(&scenario());
+        let g = estimate(1.0, [0.0; 3]);
+        beat(&mut tilt, &g);
+        ask(&mut tilt, 1, request_kind::ARM, NAN4, &g);
+        assert_eq!(
+            manual(&mut tilt, 2, 0.0, [0.0, 0.0, 500.0, 0.0], &g),
+            refusal::NO_MANUAL
+        );
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let sc = Scenario::load(&dir.join("mavlink-quad-plus.toml")).expect("a shipped scenario");
+        let mut c = Commander::new(&sc);
+        beat(&mut c, &g);
+        assert_eq!(
+            manual(&mut c, 1, 0.0, [0.0, 0.0, 500.0, 0.0], &g),
+            refusal::NOT_ARMED
+        );
+        ask(&mut c, 2, request_kind::ARM, NAN4, &g);
+        assert_eq!(
+            manual(&mut c, 3, 0.0, [0.0, 0.0, 1001.0, 0.0], &g),
+            refusal::BAD_PARAMETER
+        );
+        assert_eq!(manual(&mut c, 4, 2.0, [0.0; 4], &g), refusal::BAD_PARAMETER);
+        assert_eq!(
+            manual(&mut c, 5, 0.0, [0.0, 200.0, 460.0, 0.0], &g),
+            refusal::NONE
+        );
+        assert_eq!(c.mode, command_mode::MANUAL);
+        let t = *c.targets.last().expect("a target");
+        assert_eq!(
+            (t.kind, t.throttle_pct),
+            (target_kind::MANUAL, [46.0, 47.0, 46.0, 45.0])
+        );
+        let air = estimate(3.0, [0.0, 0.0, 0.8]);
+        beat(&mut c, &air);
+        assert_eq!(
+            manual(&mut c, 6, 1.0, [0.0, 500.0, 500.0, 0.0], &air),
+            refusal::NONE
+        );
+        assert_eq!(c.mode, command_mode::ATTITUDE);
+        let t = *c.targets.last().expect("a target");
+        assert_eq!(t.kind, target_kind::ATTITUDE);
+        assert!((t.roll_rad - 10f64.to_radians()).abs() < 1e-12, "{t:?}");
+        assert_eq!((t.pitch_rad, t.pos_g_m[2], t.speed_mps), (0.0, 0.8, 0.0));
+        // The altitude held stays where it was held, wherever the vehicle drifts.
+        let lower = estimate(3.5, [0.0, 0.0, 0.7]);
+        beat(&mut c, &lower);
+        manual(&mut c, 7, 1.0, [0.0, 0.0, 520.0, 0.0], &lower);
+        assert_eq!(
+            c.targets.last().map(|t| (t.pos_g_m[2], t.roll_rad)),
+            Some((0.8, 0.0))
+        );
+        manual(&mut c, 8, 1.0, [0.0, 0.0, 1000.0, -1000.0], &lower);
+        let t = *c.targets.last().expect("a target");
+        assert_eq!(
+            (t.speed_mps, t.yaw_rad),
+            (sc.commander.climb_speed_mps, std::f64::consts::FRAC_PI_2)
+        );
     }
 }

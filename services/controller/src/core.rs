@@ -321,6 +321,23 @@ impl ControllerCore {
             self.last = Some(w);
             return (w, true);
         }
+        if let (Some((seq, run_target::Command::Manual(u))), FlightLaw::Pid(law)) =
+            (target, &self.law)
+        {
+            // Seed 003's manual mode from a ground station's sticks. An attitude target
+            // after it ramps from where the vehicle is.
+            self.commanded = Some(here);
+            let (f, tq) = manual_wrench(law, &u);
+            let w = Wrench {
+                force_b_n: f.into(),
+                torque_b_nm: tq.into(),
+                setpoint_index: run_target::TARGET_INDEX + seq,
+                mode: control_mode::NOMINAL,
+                ..Wrench::default()
+            };
+            self.last = Some(w);
+            return (w, true);
+        }
         let active = self
             .follower
             .command(t)
@@ -358,12 +375,7 @@ impl ControllerCore {
             _ if item.is_some_and(|i| i.idle) => (Vector3::zeros(), Vector3::zeros()),
             // Seed 003's manual mode: the wrench the item's throttles make, which the "+"
             // mixing turns back into those throttles.
-            (Some(u), FlightLaw::Pid(law)) => {
-                let p = law.params();
-                let w = u.map(|x| p.speed_of_throttle(x));
-                let (thrust, tq) = vehicle::quad_plus::model::wrench_of_speeds(p, &w);
-                (Vector3::new(0.0, 0.0, thrust), tq)
-            }
+            (Some(u), FlightLaw::Pid(law)) => manual_wrench(law, &u),
             _ => {
                 let (f, mut tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
                 // Seed 003's identification mode: the item's square signal on the PIDs'.
@@ -439,6 +451,15 @@ impl ControllerCore {
             },
         }
     }
+}
+
+/// The wrench that seed 003's manual throttles `u` (0-100 % each) make, which the "+"
+/// mixing turns back into those throttles.
+fn manual_wrench(law: &crate::pid_law::PidLaw, u: &[f64; 4]) -> (Vector3<f64>, Vector3<f64>) {
+    let p = law.params();
+    let w = u.map(|x| p.speed_of_throttle(x));
+    let (thrust, tq) = vehicle::quad_plus::model::wrench_of_speeds(p, &w);
+    (Vector3::new(0.0, 0.0, thrust), tq)
 }
 
 #[cfg(test)]

@@ -4,8 +4,10 @@
 //! effect.
 
 use ipc_types::{Target, target_kind};
+use std::f64::consts::FRAC_PI_2;
 use vehicle::OutputCommand;
 use vehicle::Vector3;
+use vehicle::rotation::euler_123_of_zyx;
 
 /// A wrench's `setpoint_index` while target `seq` is in force: `TARGET_INDEX + seq`
 /// (mission items are numbered below it).
@@ -23,7 +25,14 @@ pub fn valid(t: &Target) -> bool {
         && t.yaw_rad.abs() < 1e3
         && t.speed_mps.is_finite()
         && (0.0..LIMITS[1]).contains(&t.speed_mps)
-        && matches!(t.kind, target_kind::IDLE | target_kind::POSITION)
+        && [t.roll_rad, t.pitch_rad]
+            .iter()
+            .all(|a| a.is_finite() && a.abs() < FRAC_PI_2)
+        && t.throttle_pct.iter().all(|u| (0.0..=100.0).contains(u))
+        && matches!(
+            t.kind,
+            target_kind::IDLE | target_kind::POSITION | target_kind::ATTITUDE | target_kind::MANUAL
+        )
         && t.seq > 0
         && t.seq < TARGET_INDEX
 }
@@ -33,8 +42,10 @@ pub fn valid(t: &Target) -> bool {
 pub enum Command {
     /// No thrust.
     Idle,
-    /// A position and heading to hold.
+    /// A position and attitude to hold (a position target's level, at its heading).
     Position(OutputCommand),
+    /// Each motor's throttle (0-100 %): seed 003's manual mode.
+    Manual([f64; 4]),
 }
 
 /// The target in force and where its ramp started.
@@ -82,8 +93,10 @@ impl Targets {
             }
         };
         let t = a.target;
-        if t.kind == target_kind::IDLE {
-            return Some((t.seq, Command::Idle));
+        match t.kind {
+            target_kind::IDLE => return Some((t.seq, Command::Idle)),
+            target_kind::MANUAL => return Some((t.seq, Command::Manual(t.throttle_pct))),
+            _ => {}
         }
         let to = Vector3::from(t.pos_g_m);
         let d = to - a.from;
@@ -98,7 +111,8 @@ impl Targets {
             t.seq,
             Command::Position(OutputCommand {
                 pos_g: pos,
-                euler: Vector3::new(0.0, 0.0, t.yaw_rad),
+                // The wire's Euler angles are 1-2-3; the target's, Z-Y-X.
+                euler: euler_123_of_zyx(&Vector3::new(t.roll_rad, t.pitch_rad, t.yaw_rad)),
             }),
         ))
     }
@@ -165,6 +179,16 @@ mod tests {
                 kind: 7,
                 ..target(1, 0, [0.0; 3], 0.0)
             },
+            Target {
+                kind: target_kind::ATTITUDE,
+                roll_rad: 1.6,
+                ..target(1, 0, [0.0; 3], 0.0)
+            },
+            Target {
+                kind: target_kind::MANUAL,
+                throttle_pct: [50.0, 50.0, 100.1, 50.0],
+                ..target(1, 0, [0.0; 3], 0.0)
+            },
         ] {
             assert!(!ts.insert(bad), "{bad:?}");
         }
@@ -174,5 +198,41 @@ mod tests {
             ..target(4, 0, [0.0; 3], 0.0)
         }));
         assert_eq!(ts.command(5, Vector3::zeros()), Some((4, Command::Idle)));
+        let u = [46.0, 47.0, 46.0, 45.0];
+        assert!(ts.insert(Target {
+            kind: target_kind::MANUAL,
+            throttle_pct: u,
+            ..target(5, 10, [0.0; 3], 0.0)
+        }));
+        assert_eq!(
+            ts.command(10, Vector3::zeros()),
+            Some((5, Command::Manual(u)))
+        );
+    }
+
+    /// An attitude target's Z-Y-X angles become the wire's 1-2-3 ones: the same rotation
+    /// (checked on the matrices, independently of the conversion), with its altitude ramped
+    /// as a position's.
+    #[test]
+    fn an_attitude_target_holds_its_zyx_angles_as_the_same_rotation() {
+        use vehicle::rotation::{attitude_matrix, zyx_matrix};
+        let mut ts = Targets::default();
+        let (roll, pitch, yaw) = (0.17, -0.1, 0.8);
+        assert!(ts.insert(Target {
+            kind: target_kind::ATTITUDE,
+            roll_rad: roll,
+            pitch_rad: pitch,
+            yaw_rad: yaw,
+            ..target(1, 0, [0.0, 0.0, 2.0], 1.0)
+        }));
+        let Some((1, Command::Position(y))) = ts.command(500_000_000, Vector3::new(0.0, 0.0, 1.0))
+        else {
+            panic!("an attitude")
+        };
+        assert!((y.pos_g.z - 1.5).abs() < 1e-12, "{}", y.pos_g);
+        let want = zyx_matrix(&Vector3::new(roll, pitch, yaw));
+        // attitude_matrix is ground to body: its transpose is body to ground.
+        let got = attitude_matrix(&y.euler).transpose();
+        assert!((want - got).norm() < 1e-12, "{want} {got}");
     }
 }

@@ -7,6 +7,10 @@ use std::f64::consts::FRAC_PI_2;
 /// PX4's main modes (bits 16-23 of HEARTBEAT's `custom_mode`) and AUTO's sub modes (bits
 /// 24-31), as PX4's `px4_custom_mode.h` numbers them.
 pub mod px4 {
+    /// Main mode MANUAL: seed 003's manual throttles.
+    pub const MANUAL: u32 = 1;
+    /// Main mode ALTCTL: seed 003's single-axis references, the altitude held.
+    pub const ALTCTL: u32 = 2;
     /// Main mode AUTO.
     pub const AUTO: u32 = 4;
     /// Main mode OFFBOARD.
@@ -37,6 +41,8 @@ pub fn custom_mode(mode: u32) -> u32 {
         command_mode::RETURN => custom(AUTO, RTL),
         command_mode::GOTO => custom(OFFBOARD, 0),
         command_mode::MISSION | command_mode::AUTO => custom(AUTO, MISSION),
+        command_mode::MANUAL => custom(MANUAL, 0),
+        command_mode::ATTITUDE => custom(ALTCTL, 0),
         // Disarmed, armed on the ground, holding: PX4's hold.
         _ => custom(AUTO, LOITER),
     }
@@ -52,6 +58,9 @@ pub enum Ask {
     Offboard,
     /// AUTO.MISSION: the uploaded mission flown from its current item.
     Mission,
+    /// MANUAL (0) or ALTCTL (1): seed 003's manual modes flown by the newest sticks (PX4's
+    /// rule: MANUAL_CONTROL streams before and during them).
+    Manual(f64),
 }
 
 /// MAV_CMD numbers the endpoint flies.
@@ -141,9 +150,11 @@ pub fn ask(c: u16, p: [f64; 7], home_amsl_m: f64) -> Result<Ask, String> {
                 (px4::AUTO, px4::LAND) => Ask::Request(K::LAND, none),
                 (px4::AUTO, px4::TAKEOFF) => Ask::Request(K::TAKEOFF, none),
                 (px4::AUTO, px4::MISSION) => Ask::Mission,
+                (px4::MANUAL, _) => Ask::Manual(0.0),
+                (px4::ALTCTL, _) => Ask::Manual(1.0),
                 (main, sub) => {
                     return Err(format!(
-                        "DO_SET_MODE: PX4 mode {main}.{sub} is not flown (AUTO.LOITER, AUTO.RTL, AUTO.LAND, AUTO.TAKEOFF, AUTO.MISSION, OFFBOARD are)"
+                        "DO_SET_MODE: PX4 mode {main}.{sub} is not flown (AUTO.LOITER, AUTO.RTL, AUTO.LAND, AUTO.TAKEOFF, AUTO.MISSION, OFFBOARD, MANUAL, ALTCTL are)"
                     ));
                 }
             }
@@ -222,7 +233,7 @@ mod tests {
         assert_eq!(
             ask(cmd::ARM_DISARM, p(1.0, 0.0, 0.0), 0.0).map(|a| match a {
                 Ask::Request(k, _) => k,
-                Ask::Offboard | Ask::Mission => 99,
+                Ask::Offboard | Ask::Mission | Ask::Manual(_) => 99,
             }),
             Ok(request_kind::ARM)
         );

@@ -49,8 +49,9 @@ const HEALTH_PERIOD_NS: u64 = 100_000_000;
 /// How long a command waits for the commander's decision (wall time) before its ACK says
 /// FAILED.
 const DECISION_WAIT: Duration = Duration::from_secs(2);
-/// PX4's rule: offboard needs a setpoint this fresh (simulated time, ns).
-const OFFBOARD_FRESH_NS: u64 = 500_000_000;
+/// PX4's rule: offboard needs a setpoint this fresh, a manual mode sticks (simulated time,
+/// ns).
+const FRESH_NS: u64 = 500_000_000;
 
 /// How a request sent to the commander is answered once decided.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -75,8 +76,19 @@ struct Pending {
     answer: Answer,
     from: (u8, u8),
     since: Instant,
-    /// Offboard asked: accepted, the endpoint streams its setpoints to the commander.
-    offboard: bool,
+    /// What an acceptance lets the endpoint stream to the commander.
+    grant: Grant,
+}
+
+/// What a command's acceptance lets the endpoint stream to the commander.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Grant {
+    /// Nothing.
+    None,
+    /// Offboard: each new position setpoint.
+    Offboard,
+    /// A manual mode (0 manual, 1 single-axis): each new MANUAL_CONTROL.
+    Manual(f64),
 }
 
 /// A mission upload from a ground station (MAVLink's mission protocol): the items come one
@@ -124,6 +136,14 @@ struct Endpoint {
     setpoint: Option<([f64; 4], u64)>,
     /// In offboard: each new setpoint goes to the commander.
     offboard: bool,
+    /// The newest MANUAL_CONTROL sticks (pitch, roll, thrust, yaw) and when they came
+    /// (simulated time, ns).
+    sticks: Option<([f64; 4], u64)>,
+    /// In a manual mode (0 manual, 1 single-axis): each change of the sticks goes to the
+    /// commander.
+    manual: Option<f64>,
+    /// The sticks last sent to the commander.
+    sent_sticks: Option<[f64; 4]>,
     /// The setpoint sent to the commander last.
     sent_setpoint: Option<[f64; 4]>,
     /// The commander's parameters as this endpoint last heard them set.
@@ -209,6 +229,9 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         pending: Vec::new(),
         setpoint: None,
         offboard: false,
+        sticks: None,
+        manual: None,
+        sent_sticks: None,
         sent_setpoint: None,
         params: sc.commander.clone(),
         mission: Vec::new(),
@@ -534,7 +557,7 @@ impl Endpoint {
                         f64::NAN,
                     ],
                 )?;
-                self.wait_for(seq, Answer::Param(i, v), from, false);
+                self.wait_for(seq, Answer::Param(i, v), from, Grant::None);
                 Ok(frame_outcome::ACCEPTED)
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
@@ -564,6 +587,25 @@ impl Endpoint {
                         Ok(frame_outcome::REFUSED)
                     }
                 }
+            }
+            MavMessage::MANUAL_CONTROL(m) => {
+                if !self.for_us((m.target, 0)) {
+                    return Ok(frame_outcome::NOT_FOR_US);
+                }
+                let sticks = [m.x, m.y, m.z, m.r].map(f64::from);
+                if !sticks.iter().all(|v| (-1000.0..=1000.0).contains(v)) {
+                    self.report.setpoints_refused += 1;
+                    if self.report.setpoints_refused.is_power_of_two() {
+                        self.text(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            "refused: MANUAL_CONTROL: an axis outside -1000 to 1000 (or invalid)",
+                        )?;
+                    }
+                    return Ok(frame_outcome::REFUSED);
+                }
+                self.sticks = Some((sticks, self.clock_ns));
+                self.stream_sticks()?;
+                Ok(frame_outcome::ACCEPTED)
             }
             MavMessage::COMMAND_LONG(c) => self.command(
                 Command {
@@ -631,7 +673,7 @@ impl Endpoint {
                     MavMissionType::MAV_MISSION_TYPE_MISSION
                     | MavMissionType::MAV_MISSION_TYPE_ALL => {
                         let seq = self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
-                        self.wait_for(seq, Answer::Cleared, from, false);
+                        self.wait_for(seq, Answer::Cleared, from, Grant::None);
                     }
                     // No fence or rally points are kept: nothing to clear.
                     t => self.mission_ack(mission::result::ACCEPTED, t, from)?,
@@ -678,7 +720,7 @@ impl Endpoint {
                 q[0] = m.seq as f64;
                 q[1] = 0.0;
                 let seq = self.ask(request_kind::MISSION_START, q)?;
-                self.wait_for(seq, Answer::SetCurrent, from, false);
+                self.wait_for(seq, Answer::SetCurrent, from, Grant::None);
                 Ok(frame_outcome::ACCEPTED)
             }
             _ => Ok(frame_outcome::IGNORED),
@@ -722,7 +764,7 @@ impl Endpoint {
             self.upload = None;
             self.commit = Some(Vec::new());
             let seq = self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
-            self.wait_for(seq, Answer::Commit(None), from, false);
+            self.wait_for(seq, Answer::Commit(None), from, Grant::None);
             return Ok(frame_outcome::ACCEPTED);
         }
         self.request_item(0, from)?;
@@ -778,7 +820,7 @@ impl Endpoint {
                     let items = self.upload.take().map(|u| u.items).unwrap_or_default();
                     self.commit = Some(items);
                     let seq = self.ask(request_kind::MISSION_CLEAR, [f64::NAN; 7])?;
-                    self.wait_for(seq, Answer::Commit(None), from, false);
+                    self.wait_for(seq, Answer::Commit(None), from, Grant::None);
                 }
                 Ok(frame_outcome::ACCEPTED)
             }
@@ -916,10 +958,7 @@ impl Endpoint {
                 match command::ask(c2, c.params, home_amsl) {
                     Err(reason) => self.answer(c2, Err(reason), from),
                     Ok(Ask::Offboard) => {
-                        let fresh = self
-                            .setpoint
-                            .is_some_and(|(_, t)| self.clock_ns <= t + OFFBOARD_FRESH_NS);
-                        let Some((p, _)) = self.setpoint.filter(|_| fresh) else {
+                        let Some(p) = self.fresh(self.setpoint) else {
                             return self.answer(
                                 c2,
                                 Err("OFFBOARD: no position setpoint in the last 0.5 s (stream SET_POSITION_TARGET_LOCAL_NED first)".into()),
@@ -928,7 +967,21 @@ impl Endpoint {
                         };
                         let seq = self.ask(request_kind::GOTO, goto_params(p))?;
                         self.sent_setpoint = Some(p);
-                        self.wait_for(seq, Answer::Ack(c2), from, true);
+                        self.wait_for(seq, Answer::Ack(c2), from, Grant::Offboard);
+                        Ok(frame_outcome::ACCEPTED)
+                    }
+                    Ok(Ask::Manual(m)) => {
+                        // PX4's rule: a manual mode needs the sticks first.
+                        let Some(sticks) = self.fresh(self.sticks) else {
+                            return self.answer(
+                                c2,
+                                Err("MANUAL: no MANUAL_CONTROL in the last 0.5 s (send the sticks first)".into()),
+                                from,
+                            );
+                        };
+                        let seq = self.ask(request_kind::MANUAL, manual_params(m, sticks))?;
+                        self.sent_sticks = Some(sticks);
+                        self.wait_for(seq, Answer::Ack(c2), from, Grant::Manual(m));
                         Ok(frame_outcome::ACCEPTED)
                     }
                     Ok(Ask::Mission) => {
@@ -937,12 +990,12 @@ impl Endpoint {
                         q[0] = self.view.commander.map_or(0, |d| d.mission_current) as f64;
                         q[1] = 1.0;
                         let seq = self.ask(request_kind::MISSION_START, q)?;
-                        self.wait_for(seq, Answer::Ack(c2), from, false);
+                        self.wait_for(seq, Answer::Ack(c2), from, Grant::None);
                         Ok(frame_outcome::ACCEPTED)
                     }
                     Ok(Ask::Request(kind, params)) => {
                         let seq = self.ask(kind, params)?;
-                        self.wait_for(seq, Answer::Ack(c2), from, false);
+                        self.wait_for(seq, Answer::Ack(c2), from, Grant::None);
                         Ok(frame_outcome::ACCEPTED)
                     }
                 }
@@ -968,13 +1021,13 @@ impl Endpoint {
         Ok(seq)
     }
 
-    fn wait_for(&mut self, seq: u32, answer: Answer, from: (u8, u8), offboard: bool) {
+    fn wait_for(&mut self, seq: u32, answer: Answer, from: (u8, u8), grant: Grant) {
         self.pending.push(Pending {
             seq,
             answer,
             from,
             since: Instant::now(),
-            offboard,
+            grant,
         });
     }
 
@@ -996,6 +1049,24 @@ impl Endpoint {
             param_id: name.into(),
             param_type,
         }))
+    }
+
+    /// A streamed input (a setpoint, the sticks) if it came within [`FRESH_NS`].
+    fn fresh<T>(&self, v: Option<(T, u64)>) -> Option<T> {
+        v.filter(|(_, t)| self.clock_ns <= t + FRESH_NS)
+            .map(|(x, _)| x)
+    }
+
+    /// In a manual mode, sticks that differ from the ones sent go to the commander.
+    fn stream_sticks(&mut self) -> Result<()> {
+        let (Some(m), Some((sticks, _))) = (self.manual, self.sticks) else {
+            return Ok(());
+        };
+        if self.sent_sticks != Some(sticks) {
+            self.ask(request_kind::MANUAL, manual_params(m, sticks))?;
+            self.sent_sticks = Some(sticks);
+        }
+        Ok(())
     }
 
     /// In offboard, a setpoint that differs from the one sent goes to the commander.
@@ -1022,6 +1093,12 @@ impl Endpoint {
         if d.mode != ipc_types::command_mode::GOTO {
             self.offboard = false;
         }
+        if !matches!(
+            d.mode,
+            ipc_types::command_mode::MANUAL | ipc_types::command_mode::ATTITUDE
+        ) {
+            self.manual = None;
+        }
         self.mission_progress(d)?;
         if d.source != command_source::MAVLINK {
             return Ok(());
@@ -1030,6 +1107,9 @@ impl Endpoint {
             // A setpoint's (no ACK), or a command's whose ACK went out as FAILED.
             if d.refusal != refusal::NONE && d.kind == request_kind::GOTO {
                 self.offboard = false;
+            }
+            if d.refusal != refusal::NONE && d.kind == request_kind::MANUAL {
+                self.manual = None;
             }
             return Ok(());
         };
@@ -1061,7 +1141,11 @@ impl Endpoint {
                 self.param_value(k)
             }
             Answer::Ack(command) if accepted => {
-                self.offboard |= p.offboard;
+                match p.grant {
+                    Grant::Offboard => self.offboard = true,
+                    Grant::Manual(m) => self.manual = Some(m),
+                    Grant::None => {}
+                }
                 self.ack(command, MavResult::MAV_RESULT_ACCEPTED, p.from)
             }
             Answer::Ack(command) => {
@@ -1086,7 +1170,7 @@ impl Endpoint {
                 if n < items {
                     let params = self.commit.as_ref().map(|c| c[n].1).unwrap_or_default();
                     let seq = self.ask(request_kind::MISSION_ITEM, params)?;
-                    self.wait_for(seq, Answer::Commit(Some(n)), p.from, false);
+                    self.wait_for(seq, Answer::Commit(Some(n)), p.from, Grant::None);
                     return Ok(());
                 }
                 self.mission = self
@@ -1289,6 +1373,14 @@ impl Endpoint {
             .sum();
         h.extra = self.report.frames_out;
     }
+}
+
+/// The commander's MANUAL parameters of mode `m` and the sticks.
+fn manual_params(m: f64, sticks: [f64; 4]) -> [f64; 7] {
+    let mut q = [f64::NAN; 7];
+    q[0] = m;
+    q[1..5].copy_from_slice(&sticks);
+    q
 }
 
 /// Whom a message of the mission protocol is for.
