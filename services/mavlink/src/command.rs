@@ -249,7 +249,24 @@ mod tests {
             ask(cmd::DO_SET_MODE, p(1.0, 6.0, 0.0), 0.0),
             Ok(Ask::Offboard)
         );
-        assert!(ask(cmd::DO_SET_MODE, p(1.0, 1.0, 0.0), 0.0).is_err());
+        // MANUAL and ALTCTL: seed 003's manual and single-axis modes; POSCTL is not flown.
+        assert_eq!(
+            ask(cmd::DO_SET_MODE, p(1.0, 1.0, 0.0), 0.0),
+            Ok(Ask::Manual(0.0))
+        );
+        assert_eq!(
+            ask(cmd::DO_SET_MODE, p(1.0, 2.0, 0.0), 0.0),
+            Ok(Ask::Manual(1.0))
+        );
+        assert_eq!(
+            custom_mode(command_mode::MANUAL),
+            px4::custom(px4::MANUAL, 0)
+        );
+        assert_eq!(
+            custom_mode(command_mode::ATTITUDE),
+            px4::custom(px4::ALTCTL, 0)
+        );
+        assert!(ask(cmd::DO_SET_MODE, p(1.0, 3.0, 0.0), 0.0).is_err());
         assert!(ask(cmd::DO_SET_MODE, p(0.0, 4.0, 3.0), 0.0).is_err());
         // The mode each request's mode presents as asks that request again.
         for (mode, kind) in [
