@@ -42,8 +42,13 @@ pub mod frame_outcome {
     pub const REFUSED: u32 = 8;
     /// Well-formed, of a message this endpoint does not handle: counted and ignored.
     pub const IGNORED: u32 = 9;
+    /// Not signed, on a link that signs (`[mavlink] signing-key-file`): refused.
+    pub const UNSIGNED: u32 = 10;
+    /// Signed with another key, or replayed (its timestamp not newer than its stream's
+    /// newest): refused.
+    pub const BAD_SIGNATURE: u32 = 11;
     /// The number of outcomes.
-    pub const COUNT: usize = 10;
+    pub const COUNT: usize = 12;
     /// The outcomes' names, by value, as the summary and the report print them.
     pub const NAMES: [&str; COUNT] = [
         "accepted",
@@ -56,6 +61,8 @@ pub mod frame_outcome {
         "not-for-us",
         "refused",
         "ignored",
+        "unsigned",
+        "bad-signature",
     ];
 }
 

@@ -758,3 +758,117 @@ fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
         deg(f(p, "yaw"), r[1][0].atan2(r[0][0]), "yaw");
     }
 }
+
+/// MAVLink 2 signing, against pymavlink's implementation: a key from a file; a station with
+/// it sees the vehicle's signed heartbeat (it takes no other) and arms and disarms it; a
+/// station without signing, one with another key, and a replay of the keyed station's arm
+/// frame are each refused, counted by their outcome, answered nothing and never arm it;
+/// every frame the vehicle sent is signed.
+#[test]
+fn a_signing_link_takes_only_frames_signed_with_its_key() {
+    let Some(py) = e2e::python_with(&["pymavlink"]) else {
+        return;
+    };
+    let _lock = e2e::realtime_lock();
+    let port = free_udp_port();
+    let id = run_id("mavlink-signed");
+    let key = "4f1c4d6bd0a7f43a8c3e2b9e6f2a1d0c9b8a7f6e5d4c3b2a1908f7e6d5c4b3a2";
+    let key_file = test_logs().join(format!("{id}.key"));
+    std::fs::create_dir_all(test_logs()).expect("the log directory");
+    std::fs::write(&key_file, format!("{key}\n")).expect("the key file");
+    let mut gcs = ChildGuard(
+        Command::new(&py)
+            .arg(workspace().join("tests/python/mavlink_signed.py"))
+            .arg(port.to_string())
+            .arg(key)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("python runs"),
+    );
+    let mut line = String::new();
+    let mut err = std::io::BufReader::new(gcs.0.stderr.take().expect("stderr"));
+    err.read_line(&mut line).expect("its first line");
+    assert_eq!(line.trim(), "listening");
+    let stdout = gcs.0.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::BufReader::new(stdout)
+            .read_line(&mut s)
+            .expect("its answer");
+        s
+    });
+    let s = start_json(
+        "mavlink-tilt-quad.toml",
+        &id,
+        &[
+            "--mavlink",
+            &format!("127.0.0.1:{port}"),
+            "--set",
+            "mavlink.bind=\"127.0.0.1:0\"",
+            "--set",
+            &format!(
+                "mavlink.signing-key-file={:?}",
+                key_file.to_str().expect("utf-8")
+            ),
+            "--set",
+            "end.time-limit-s=25.0",
+        ],
+        WATCHDOG,
+    );
+    let st = e2e::wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
+    let answer = reader.join().expect("read");
+    let mut rest = String::new();
+    let _ = std::io::Read::read_to_string(&mut err, &mut rest);
+    assert!(
+        st.success(),
+        "the ground station failed: {st}: {answer}\n{rest}"
+    );
+    let g: Value = serde_json::from_str(&answer).expect("its JSON");
+    assert_eq!(g["signed_heartbeat"], true, "{g}");
+    // Armed and disarmed by the keyed station only (MAV_RESULT 0), at no other time.
+    assert_eq!(
+        g["acks"]["keyed"],
+        serde_json::json!([[400, 0], [400, 0]]),
+        "{g}"
+    );
+    assert_eq!(g["armed_by"], serde_json::json!(["keyed"]), "{g}");
+    for intruder in ["unsigned", "wrong-key"] {
+        assert_eq!(
+            g["acks"][intruder],
+            serde_json::json!([]),
+            "{intruder}: {g}"
+        );
+    }
+    assert_eq!(g["replay_signed"], true, "{g}");
+    // Counted by outcome: three unsigned, three with the other key and the replay.
+    let by = &s["mavlink"]["frames_in"];
+    assert_eq!(by["unsigned"].as_u64(), Some(3), "{by}");
+    assert_eq!(by["bad-signature"].as_u64(), Some(4), "{by}");
+    let mcap = recording(&id);
+    let rec = frames(&mcap);
+    let out: Vec<&Frame> = rec.iter().filter(|f| f.out).collect();
+    assert!(!out.is_empty());
+    assert!(
+        out.iter()
+            .all(|f| f.bytes[2] & 1 == 1 && f.bytes.len() >= 12 + 13),
+        "every frame sent is signed"
+    );
+    // The commander decided the keyed arm and disarm, and nothing else of the link.
+    let asked: Vec<u64> = recorded(&mcap, "/commander/decision")
+        .iter()
+        .filter(|d| {
+            d["source"] == ipc_types::command_source::MAVLINK as u64
+                && d["kind"] != ipc_types::request_kind::LINK_ALIVE as u64
+        })
+        .map(|d| d["kind"].as_u64().expect("kind"))
+        .collect();
+    assert_eq!(
+        asked,
+        [
+            ipc_types::request_kind::ARM as u64,
+            ipc_types::request_kind::DISARM as u64
+        ],
+        "the link's decisions"
+    );
+}

@@ -123,9 +123,60 @@ fn frame(d: &[u8]) -> (Span<'_>, usize) {
 
 /// The bytes of a MAVLink 2 frame of `m` from `header`.
 pub fn encode(header: MavHeader, m: &MavMessage) -> Vec<u8> {
+    encode_with(header, m, &[], None)
+}
+
+/// The bytes of a MAVLink 2 frame of `m` from `header`, the payload's first bytes replaced
+/// by `patch` (a value the dialect cannot hold, its checksum computed again), signed when
+/// `signing` is given.
+pub fn encode_with(
+    header: MavHeader,
+    m: &MavMessage,
+    patch: &[u8],
+    signing: Option<&Signing>,
+) -> Vec<u8> {
     let mut raw = mavlink::MAVLinkV2MessageRaw::new();
-    raw.serialize_message(header, m);
+    match signing {
+        Some(_) => raw.serialize_message_for_signing(header, m),
+        None => raw.serialize_message(header, m),
+    }
+    if !patch.is_empty() {
+        let b = raw.as_mut_slice();
+        let end = 10 + b[1] as usize;
+        b[10..10 + patch.len()].copy_from_slice(patch);
+        let crc = mavlink::calculate_crc(&b[1..end], MavMessage::extra_crc(m.message_id()));
+        b[end..end + 2].copy_from_slice(&crc.to_le_bytes());
+    }
+    if let Some(s) = signing {
+        s.0.sign_message(&mut raw);
+    }
     raw.raw_bytes().to_vec()
+}
+
+/// MAVLink 2 message signing of a link (<https://mavlink.io/en/guide/message_signing.html>):
+/// frames out signed with the secret key, frames in checked against it, each stream's
+/// timestamps only forward (a replayed frame fails).
+pub struct Signing(mavlink::SigningData);
+
+impl Signing {
+    /// Signing with `key`: every frame sent signed (link id 0), no unsigned frame taken.
+    pub fn new(key: [u8; 32]) -> Self {
+        Self(mavlink::SigningData::from_config(
+            mavlink::SigningConfig::new(key, 0, true, false),
+        ))
+    }
+
+    /// Whether `frame` (a whole MAVLink 2 frame) is signed with the key, newer than the
+    /// newest of its stream.
+    pub fn verify(&self, frame: &[u8]) -> bool {
+        let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+        let buf = raw.as_mut_slice();
+        if frame.first() != Some(&STX_V2) || frame.len() > buf.len() {
+            return false;
+        }
+        buf[..frame.len()].copy_from_slice(frame);
+        self.0.verify_signature(&raw)
+    }
 }
 
 /// The command id of a COMMAND_LONG (76) or COMMAND_INT (75) payload that the dialect could

@@ -144,6 +144,8 @@ struct Endpoint {
     manual: Option<f64>,
     /// The sticks last sent to the commander.
     sent_sticks: Option<[f64; 4]>,
+    /// MAVLink 2 signing, when the scenario gives a key.
+    signing: Option<frames::Signing>,
     /// The setpoint sent to the commander last.
     sent_setpoint: Option<[f64; 4]>,
     /// The commander's parameters as this endpoint last heard them set.
@@ -167,6 +169,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     if !o.gcs.is_empty() {
         config.gcs = o.gcs.clone();
     }
+    let signing = config.signing_key.map(frames::Signing::new);
     let stop = StopFlag::install()?;
     let bus = Bus::new(
         &args.run_id,
@@ -232,6 +235,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         sticks: None,
         manual: None,
         sent_sticks: None,
+        signing,
         sent_setpoint: None,
         params: sc.commander.clone(),
         mission: Vec::new(),
@@ -400,7 +404,7 @@ impl Endpoint {
     /// Sends `m` to every destination and records it.
     fn send(&mut self, m: &MavMessage) -> Result<()> {
         let h = self.header();
-        let bytes = frames::encode(h, m);
+        let bytes = frames::encode_with(h, m, &[], self.signing.as_ref());
         self.send_bytes(
             &bytes,
             mavlink::Message::message_id(m),
@@ -446,7 +450,22 @@ impl Endpoint {
         }
         for span in frames::split(d) {
             self.answers = Some(Vec::new());
-            let handled = self.handle(&span);
+            // On a signing link only a frame signed with the key, and newer than its
+            // stream's newest, is read.
+            let verdict = match (&self.signing, span.outcome) {
+                (Some(s), frame_outcome::ACCEPTED | frame_outcome::BAD_PAYLOAD) => {
+                    match (span.signed, span.signed && s.verify(span.bytes)) {
+                        (false, _) => Some(frame_outcome::UNSIGNED),
+                        (true, false) => Some(frame_outcome::BAD_SIGNATURE),
+                        (true, true) => None,
+                    }
+                }
+                _ => None,
+            };
+            let handled = match verdict {
+                Some(o) => Ok(o),
+                None => self.handle(&span),
+            };
             let answers = self.answers.take().unwrap_or_default();
             let outcome = handled?;
             self.view.refused += rejected(outcome) as u64;
@@ -1311,16 +1330,8 @@ impl Endpoint {
             target_component: to.1,
         });
         let h = self.header();
-        let mut bytes = frames::encode(h, &m);
-        // The payload's first two bytes are the command (MAVLink orders fields by size):
-        // written in, the checksum again over the changed bytes.
-        bytes[10..12].copy_from_slice(&command.to_le_bytes());
-        let end = 10 + bytes[1] as usize;
-        let crc = mavlink::calculate_crc(
-            &bytes[1..end],
-            <MavMessage as mavlink::Message>::extra_crc(77),
-        );
-        bytes[end..end + 2].copy_from_slice(&crc.to_le_bytes());
+        // The payload's first two bytes are the command (MAVLink orders fields by size).
+        let bytes = frames::encode_with(h, &m, &command.to_le_bytes(), self.signing.as_ref());
         self.send_bytes(&bytes, 77, "COMMAND_ACK")
     }
 

@@ -35,6 +35,25 @@ pub fn read(path: &Path) -> Result<Table, ScenarioError> {
     resolve(path, &text)
 }
 
+/// The directory of the file at `path`, absolute.
+fn dir_of(path: &Path) -> PathBuf {
+    let parent = path.parent().unwrap_or(Path::new("."));
+    std::path::absolute(parent).unwrap_or_else(|_| parent.into())
+}
+
+/// `[mavlink] signing-key-file`: a relative path is relative to the file that says it, made
+/// absolute here as a command's arguments are.
+fn anchor_key_file(path: &Path, table: &mut Table) {
+    let Some(Value::Table(m)) = table.get_mut("mavlink") else {
+        return;
+    };
+    if let Some(Value::String(f)) = m.get_mut("signing-key-file")
+        && Path::new(&*f).is_relative()
+    {
+        *f = dir_of(path).join(&*f).to_string_lossy().into_owned();
+    }
+}
+
 /// `[external.<service>] command`: an argument that starts with `./` or `../` is a path
 /// relative to the file that says it, as `extends` is; it is made absolute here, so the
 /// command means the same from every directory and in every copy of the resolved text.
@@ -42,8 +61,7 @@ fn anchor_commands(path: &Path, table: &mut Table) {
     let Some(Value::Table(external)) = table.get_mut("external") else {
         return;
     };
-    let dir = std::path::absolute(path.parent().unwrap_or(Path::new(".")))
-        .unwrap_or_else(|_| path.parent().unwrap_or(Path::new(".")).into());
+    let dir = dir_of(path);
     for (_, service) in external.iter_mut() {
         let Some(Value::Array(command)) = service.get_mut("command") else {
             continue;
@@ -63,6 +81,7 @@ fn resolve_chain(path: &Path, text: &str, seen: &mut Vec<PathBuf>) -> Result<Tab
         .parse()
         .map_err(|e: toml::de::Error| parse_error(path, "(file)", e.message().trim()))?;
     anchor_commands(path, &mut table);
+    anchor_key_file(path, &mut table);
     let Some(base) = table.remove("extends") else {
         return Ok(table);
     };

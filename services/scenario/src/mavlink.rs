@@ -47,6 +47,10 @@ pub struct RawMavlink {
     /// Telemetry rates (Hz) by message name (`ATTITUDE = 50.0`); 0 stops a stream.
     #[serde(default)]
     pub rates_hz: BTreeMap<String, f64>,
+    /// MAVLink 2 signing: a file holding the 32-byte secret key as 64 hexadecimal digits
+    /// (relative to the scenario file). With it every frame sent is signed and a frame not
+    /// signed with the key is refused.
+    pub signing_key_file: Option<String>,
 }
 
 /// `[mavlink]` checked.
@@ -65,6 +69,8 @@ pub struct MavlinkConfig {
     pub origin: [f64; 3],
     /// The rate of each stream of [`STREAMS`] (Hz), in its order.
     pub rates_hz: [f64; STREAMS.len()],
+    /// The signing key, when the link signs.
+    pub signing_key: Option<[u8; 32]>,
 }
 
 impl Default for MavlinkConfig {
@@ -76,6 +82,7 @@ impl Default for MavlinkConfig {
             component_id: 1,
             origin: [47.397742, 8.545594, 488.0],
             rates_hz: STREAMS.map(|s| s.2),
+            signing_key: None,
         }
     }
 }
@@ -91,6 +98,29 @@ fn address(c: &Checker, key: &str, text: &str) -> Result<SocketAddr, ScenarioErr
             format!("'{text}' is no UDP address (\"127.0.0.1:14550\", \"[::1]:14550\")"),
         )
     })
+}
+
+/// The secret key in the file at `path`: 64 hexadecimal digits (surrounding whitespace
+/// ignored).
+fn signing_key(c: &Checker, path: &str) -> Result<[u8; 32], ScenarioError> {
+    let key = "mavlink.signing-key-file";
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| c.fail(key, format!("'{path}' cannot be read: {e}")))?;
+    let hex = text.trim();
+    let bad = || {
+        c.fail(
+            key,
+            format!("'{path}' holds no key: 64 hexadecimal digits (32 bytes) are one"),
+        )
+    };
+    if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(bad());
+    }
+    let mut k = [0u8; 32];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+    }
+    Ok(k)
 }
 
 /// Checks `[mavlink]`.
@@ -125,6 +155,9 @@ pub(crate) fn validate(c: &Checker, r: RawMavlink) -> Result<MavlinkConfig, Scen
         c.within("mavlink.origin[1]", &o[1..2], -180.0, 180.0)?;
         c.within("mavlink.origin[2]", &o[2..], -500.0, 9000.0)?;
         m.origin = o;
+    }
+    if let Some(path) = &r.signing_key_file {
+        m.signing_key = Some(signing_key(c, path)?);
     }
     for (name, hz) in &r.rates_hz {
         let key = format!("mavlink.rates-hz.{name}");

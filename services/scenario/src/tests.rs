@@ -856,6 +856,49 @@ fn the_mavlink_table_is_checked_key_by_key() {
     }
 }
 
+/// `[mavlink] signing-key-file`: 64 hexadecimal digits (any case, whitespace around),
+/// relative to the scenario file; a file that is not there or holds no key is refused,
+/// naming the key and the file.
+#[test]
+fn the_signing_key_is_read_from_its_file_next_to_the_scenario() {
+    let dir = std::env::temp_dir().join(format!("fs-signing-key-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a directory");
+    let hex = "00112233445566778899AABBCCDDEEFF00112233445566778899aabbccddeeff";
+    std::fs::write(dir.join("link.key"), format!("  {hex}\n")).expect("written");
+    std::fs::write(dir.join("short.key"), "0011").expect("written");
+    let file = dir.join("s.toml");
+    let text = base().replace(
+        "extends = \"",
+        &format!("extends = \"{}/", scenarios_dir().display()),
+    );
+    std::fs::write(
+        &file,
+        format!("{text}\n[mavlink]\nsigning-key-file = \"link.key\"\n"),
+    )
+    .expect("written");
+    let sc = Scenario::load(&file).expect("valid");
+    let key = sc.mavlink.and_then(|m| m.signing_key).expect("a key");
+    let want: Vec<u8> = (0..2).flat_map(|_| (0..16u8).map(|i| i * 0x11)).collect();
+    assert_eq!(key.to_vec(), want);
+    let with = |table: &str| format!("{}\n[mavlink]\n{table}\n", base());
+    for (f, why) in [
+        ("short.key", "holds no key"),
+        ("none.key", "cannot be read"),
+    ] {
+        let path = dir.join(f);
+        let e = err(&with(&format!(
+            "signing-key-file = {:?}",
+            path.to_str().expect("utf-8")
+        )))
+        .to_string();
+        assert!(
+            e.contains("mavlink.signing-key-file") && e.contains(why) && e.contains(f),
+            "{f}: {e}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn the_commander_table_is_checked_key_by_key() {
     use crate::commander::{CommandSource, FailsafeAction};
