@@ -153,12 +153,17 @@ def upload_mission(items, acks_before):
 
 if fly_manual:
     # MAVLink's sticks: pitch, roll, thrust (0-1000), yaw; streamed from when they are set.
-    sticks = {"xyzr": None}
+    sticks = {"xyzr": None, "jitter": False}
 
     def stream_sticks():
+        k = 0
         while not done.is_set():
             if sticks["xyzr"] is not None:
                 x, y, z, r = sticks["xyzr"]
+                # A hand on the sticks: the yaw stick off by one every other message, so
+                # every message is a change (the mode switch must not lose to one).
+                k += 1
+                r += k % 2 if sticks["jitter"] else 0
                 with lock:
                     mav.manual_control_send(conn.target_system, x, y, z, r, 0)
             time.sleep(0.05)
@@ -178,9 +183,18 @@ if fly_manual:
     sticks["xyzr"] = (0, 0, 470, 0)
     out["climb_s"] = until(lambda: state["pos"][2] < -0.4, 15, "climbing at 47 %")
     sticks["xyzr"] = (0, 0, 500, 0)
+    sticks["jitter"] = True
     time.sleep(0.2)
-    out["steps"]["altctl"] = mode(2)
-    time.sleep(3.0)
+    # ALTCTL with a stick change right behind it, before the commander can decide.
+    n = len(acks.get(C.MAV_CMD_DO_SET_MODE, []))
+    with lock:
+        mav.command_long_send(conn.target_system, conn.target_component, C.MAV_CMD_DO_SET_MODE, 0, C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2, 0, 0, 0, 0, 0)
+        mav.manual_control_send(conn.target_system, 0, 0, 500, 7, 0)
+    until(lambda: len(acks.get(C.MAV_CMD_DO_SET_MODE, [])) > n, 5, "ALTCTL's ACK")
+    out["steps"]["altctl"] = acks[C.MAV_CMD_DO_SET_MODE][n]
+    time.sleep(1.0)
+    sticks["jitter"] = False
+    time.sleep(2.0)
     out["held_at"] = state["pos"][2]
     sticks["xyzr"] = (0, 500, 500, 0)
     time.sleep(3.0)

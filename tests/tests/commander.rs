@@ -711,10 +711,17 @@ fn a_pymavlink_station_flies_the_plus_quad_in_its_manual_and_single_axis_modes()
     };
     let at40 = find(&|t| kind(t) == target_kind::MANUAL && throttles(t) == [40.0; 4]);
     let at47 = find(&|t| kind(t) == target_kind::MANUAL && throttles(t) == [47.0; 4]);
-    let held = find(&|t| kind(t) == target_kind::ATTITUDE && t["roll_rad"] == 0.0);
     let rolled = find(&|t| {
         kind(t) == target_kind::ATTITUDE && t["roll_rad"].as_f64().is_some_and(|r| r > 0.0)
     });
+    // The altitude held: the single-axis mode's last level target before the roll (each
+    // stick change is a target, the altitude the same).
+    let held = rolled - 1;
+    assert!(
+        kind(&targets[held]) == target_kind::ATTITUDE && targets[held]["roll_rad"] == 0.0,
+        "{}",
+        targets[held]
+    );
     let ten = 10f64.to_radians();
     assert!(
         (targets[rolled]["roll_rad"].as_f64().expect("roll") - ten).abs() < 1e-12,
@@ -791,6 +798,28 @@ fn a_pymavlink_station_flies_the_plus_quad_in_its_manual_and_single_axis_modes()
         u(end, "kind"),
         request_kind::DISARM as u64,
         "disarmed by the commander: {end}"
+    );
+    // The switch to ALTCTL while the sticks kept changing (every message): once in the
+    // single-axis mode, no stick change put it back in MANUAL.
+    let modes: Vec<u64> = ds
+        .iter()
+        .filter(|d| u(d, "kind") == request_kind::MANUAL as u64)
+        .map(|d| u(d, "mode"))
+        .collect();
+    let manual = ipc_types::command_mode::MANUAL as u64;
+    let attitude = ipc_types::command_mode::ATTITUDE as u64;
+    let first = modes
+        .iter()
+        .position(|&m| m == attitude)
+        .expect("the single-axis mode");
+    assert!(
+        modes[..first].iter().all(|&m| m == manual)
+            && modes[first..].iter().all(|&m| m == attitude),
+        "the manual decisions' modes: {modes:?}"
+    );
+    assert!(
+        modes.len() > first + 10,
+        "the sticks' changes decided: {modes:?}"
     );
     assert!(s["failures"].as_array().is_some_and(|f| f.is_empty()));
 }

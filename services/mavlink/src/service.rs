@@ -1000,6 +1000,10 @@ impl Endpoint {
                         };
                         let seq = self.ask(request_kind::MANUAL, manual_params(m, sticks))?;
                         self.sent_sticks = Some(sticks);
+                        // The new mode's sticks from now on: one that changes before the
+                        // decision must not ask for the mode being left. Granted again on
+                        // the acceptance (a decision between may have ended the stream).
+                        self.manual = Some(m);
                         self.wait_for(seq, Answer::Ack(c2), from, Grant::Manual(m));
                         Ok(frame_outcome::ACCEPTED)
                     }
@@ -1168,6 +1172,9 @@ impl Endpoint {
                 self.ack(command, MavResult::MAV_RESULT_ACCEPTED, p.from)
             }
             Answer::Ack(command) => {
+                if matches!(p.grant, Grant::Manual(_)) {
+                    self.manual = None;
+                }
                 self.ack(command, MavResult::MAV_RESULT_DENIED, p.from)?;
                 self.text(warn, &format!("refused: {what}: {why}"))
             }
