@@ -251,6 +251,10 @@ pub mod command_mode {
     ];
 }
 
+/// The most items an uploaded mission holds (the commander's limit, and the MAVLink
+/// endpoint's: a larger MISSION_COUNT is refused before its upload).
+pub const MAX_MISSION_ITEMS: usize = 1000;
+
 /// What an item of the uploaded mission does ([`super::request_kind::MISSION_ITEM`]).
 pub mod mission_action {
     /// Fly to the item's position (from the ground: climb to its height first), reached

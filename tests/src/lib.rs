@@ -861,3 +861,98 @@ fn stored_flight(done: &Path) -> Option<Flight> {
 pub fn flown(file: &str, extra: &[&str]) -> serde_json::Value {
     flight(file, extra).json()
 }
+
+/// A UDP port of the loopback that was free a moment ago.
+pub fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .expect("a free port")
+        .port()
+}
+
+/// What a ground-station flight gave: the station's JSON answer, the run's summary and its
+/// recording.
+pub struct StationFlight {
+    /// The station's one line of JSON.
+    pub answer: serde_json::Value,
+    /// The run's summary.
+    pub summary: serde_json::Value,
+    /// The run's recording.
+    pub mcap: Vec<u8>,
+}
+
+/// Flies `scenario` in realtime with the ground station `tests/python/<script>` (run with a
+/// Python that has `package`, given its UDP port then `script_args`), the run started with
+/// `--mavlink` at that port once the station prints `listening` on its stderr, `start_args`
+/// after it. `None` (skipped) without such a Python. A station that fails panics with its
+/// last words.
+pub fn fly_station(
+    script: &str,
+    package: &str,
+    script_args: &[&str],
+    scenario: &str,
+    id: &str,
+    start_args: &[&str],
+    watchdog: Duration,
+) -> Option<StationFlight> {
+    use std::io::BufRead;
+    let py = python_with(&[package])?;
+    // The realtime lock before the station starts: it waits for the vehicle's heartbeat
+    // only so long, and a run queued behind another's would keep it waiting.
+    let _lock = realtime_lock();
+    let port = free_udp_port();
+    let mut gcs = ChildGuard(
+        Command::new(&py)
+            .arg(workspace().join("tests/python").join(script))
+            .arg(port.to_string())
+            .args(script_args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("python runs"),
+    );
+    // Its stderr drained to the end (MAVSDK logs there), the run started once it listens.
+    let stderr = gcs.0.stderr.take().expect("stderr");
+    let (tx, rx) = std::sync::mpsc::channel();
+    let said = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let lines = said.clone();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if line.trim() == "listening" {
+                let _ = tx.send(());
+            }
+            lines.lock().expect("lines").push(line);
+        }
+    });
+    rx.recv_timeout(Duration::from_secs(60))
+        .expect("the ground station listens");
+    let stdout = gcs.0.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut s = String::new();
+        std::io::BufReader::new(stdout)
+            .read_line(&mut s)
+            .expect("its answer");
+        s
+    });
+    let mavlink = format!("127.0.0.1:{port}");
+    let mut args = vec!["--mavlink", &mavlink];
+    args.extend_from_slice(start_args);
+    let summary = start_json(scenario, id, &args, watchdog);
+    let st = wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
+    let answer = reader.join().expect("read");
+    if !st.success() {
+        // Its last words (a Python traceback, a timeout) name what went wrong.
+        std::thread::sleep(Duration::from_millis(200));
+        let said = said.lock().expect("lines");
+        let tail = said[said.len().saturating_sub(15)..].join("\n");
+        panic!("the ground station failed: {st}: {answer}\n{tail}");
+    }
+    Some(StationFlight {
+        answer: serde_json::from_str(&answer).expect("its JSON"),
+        summary,
+        mcap: recording(id),
+    })
+}

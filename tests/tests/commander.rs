@@ -7,24 +7,15 @@
 //! station falls silent in the air and the link-lost failsafe lands the vehicle; and a mission
 //! is uploaded, downloaded and flown on both vehicles by the mission protocol.
 
-use e2e::{ChildGuard, recorded, recording, run_id, start_json, workspace};
+use e2e::{recorded, recording, run_id};
 use ipc_types::{command_source, refusal, request_kind, target_kind};
 use serde_json::Value;
-use std::io::BufRead;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(240);
 
 /// `controller/wrench`'s `setpoint_index` while target `seq` is in force.
 const TARGET_INDEX: u64 = 1 << 31;
-
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .expect("a free port")
-        .port()
-}
 
 fn u(v: &Value, k: &str) -> u64 {
     v[k].as_u64().unwrap_or_else(|| panic!("{k} in {v}"))
@@ -50,73 +41,19 @@ fn fly(
         Station::Pymavlink => ("mavlink_fly.py", "pymavlink"),
         Station::Mavsdk => ("mavsdk_fly.py", "mavsdk"),
     };
-    let py = e2e::python_with(&[package])?;
-    // The realtime lock before the station starts: it waits for the vehicle's heartbeat
-    // only so long, and a run queued behind another's would keep it waiting.
-    let _lock = e2e::realtime_lock();
-    let port = free_udp_port();
-    let id = run_id(name);
-    let mut gcs = ChildGuard(
-        Command::new(&py)
-            .arg(workspace().join("tests/python").join(script))
-            .arg(port.to_string())
-            .args(flags)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("python runs"),
-    );
-    // Its stderr drained to the end (MAVSDK logs there), the run started once it listens.
-    let stderr = gcs.0.stderr.take().expect("stderr");
-    let (tx, rx) = std::sync::mpsc::channel();
-    let said = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let lines = said.clone();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if line.trim() == "listening" {
-                let _ = tx.send(());
-            }
-            lines.lock().expect("lines").push(line);
-        }
-    });
-    rx.recv_timeout(Duration::from_secs(60))
-        .expect("the ground station listens");
-    let stdout = gcs.0.stdout.take().expect("stdout");
-    let reader = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::BufReader::new(stdout)
-            .read_line(&mut s)
-            .expect("its answer");
-        s
-    });
-    let s = start_json(
+    let limit = format!("end.time-limit-s={limit_s}");
+    let f = e2e::fly_station(
+        script,
+        package,
+        flags,
         scenario,
-        &id,
-        &[
-            "--mavlink",
-            &format!("127.0.0.1:{port}"),
-            "--set",
-            "mavlink.bind=\"127.0.0.1:0\"",
-            "--set",
-            &format!("end.time-limit-s={limit_s}"),
-        ],
+        &run_id(name),
+        &["--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", &limit],
         WATCHDOG,
-    );
-    let st = e2e::wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
-    let answer = reader.join().expect("read");
-    if !st.success() {
-        // Its last words (a Python traceback, a timeout) name what went wrong.
-        std::thread::sleep(Duration::from_millis(200));
-        let said = said.lock().expect("lines");
-        let tail = said[said.len().saturating_sub(15)..].join("\n");
-        panic!("the ground station failed: {st}: {answer}\n{tail}");
-    }
-    let g: Value = serde_json::from_str(&answer).expect("its JSON");
+    )?;
+    let s = f.summary;
     assert_eq!(s["failures"], serde_json::json!([]), "{}", s["failures"]);
-    Some((g, s, recording(&id)))
+    Some((f.answer, s, f.mcap))
 }
 
 /// The decisions of the ground link's requests and the commander's own, in order.

@@ -13,14 +13,6 @@ use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(240);
 
-/// A UDP port of the loopback that was free a moment ago.
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .expect("a free port")
-        .port()
-}
-
 fn hex(s: &str) -> Vec<u8> {
     (0..s.len())
         .step_by(2)
@@ -118,7 +110,7 @@ fn a_pymavlink_ground_station_reads_the_recorded_flight_in_ned() {
     // The realtime lock before the station starts, which waits for the vehicle only so
     // long.
     let _lock = e2e::realtime_lock();
-    let port = free_udp_port();
+    let port = e2e::free_udp_port();
     let id = run_id("mavlink-gcs");
     let out = test_logs().join(format!("{id}.gcs.json"));
     let _ = std::fs::remove_file(&out);
@@ -644,7 +636,7 @@ fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
     // The realtime lock before the station starts, which waits for the vehicle only so
     // long.
     let _lock = e2e::realtime_lock();
-    let port = free_udp_port();
+    let port = e2e::free_udp_port();
     let id = run_id("mavlink-mavsdk");
     let mut gcs = ChildGuard(
         Command::new(&py)
@@ -766,65 +758,34 @@ fn mavsdk_finds_a_px4_multicopter_and_reads_its_recorded_telemetry() {
 /// every frame the vehicle sent is signed.
 #[test]
 fn a_signing_link_takes_only_frames_signed_with_its_key() {
-    let Some(py) = e2e::python_with(&["pymavlink"]) else {
-        return;
-    };
-    let _lock = e2e::realtime_lock();
-    let port = free_udp_port();
     let id = run_id("mavlink-signed");
     let key = "4f1c4d6bd0a7f43a8c3e2b9e6f2a1d0c9b8a7f6e5d4c3b2a1908f7e6d5c4b3a2";
     let key_file = test_logs().join(format!("{id}.key"));
     std::fs::create_dir_all(test_logs()).expect("the log directory");
     std::fs::write(&key_file, format!("{key}\n")).expect("the key file");
-    let mut gcs = ChildGuard(
-        Command::new(&py)
-            .arg(workspace().join("tests/python/mavlink_signed.py"))
-            .arg(port.to_string())
-            .arg(key)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("python runs"),
+    let key_set = format!(
+        "mavlink.signing-key-file={:?}",
+        key_file.to_str().expect("utf-8")
     );
-    let mut line = String::new();
-    let mut err = std::io::BufReader::new(gcs.0.stderr.take().expect("stderr"));
-    err.read_line(&mut line).expect("its first line");
-    assert_eq!(line.trim(), "listening");
-    let stdout = gcs.0.stdout.take().expect("stdout");
-    let reader = std::thread::spawn(move || {
-        let mut s = String::new();
-        std::io::BufReader::new(stdout)
-            .read_line(&mut s)
-            .expect("its answer");
-        s
-    });
-    let s = start_json(
+    let Some(f) = e2e::fly_station(
+        "mavlink_signed.py",
+        "pymavlink",
+        &[key],
         "mavlink-tilt-quad.toml",
         &id,
         &[
-            "--mavlink",
-            &format!("127.0.0.1:{port}"),
             "--set",
             "mavlink.bind=\"127.0.0.1:0\"",
             "--set",
-            &format!(
-                "mavlink.signing-key-file={:?}",
-                key_file.to_str().expect("utf-8")
-            ),
+            &key_set,
             "--set",
             "end.time-limit-s=25.0",
         ],
         WATCHDOG,
-    );
-    let st = e2e::wait_child(&mut gcs, Duration::from_secs(60), "the ground station");
-    let answer = reader.join().expect("read");
-    let mut rest = String::new();
-    let _ = std::io::Read::read_to_string(&mut err, &mut rest);
-    assert!(
-        st.success(),
-        "the ground station failed: {st}: {answer}\n{rest}"
-    );
-    let g: Value = serde_json::from_str(&answer).expect("its JSON");
+    ) else {
+        return;
+    };
+    let (g, s, mcap) = (f.answer, f.summary, f.mcap);
     assert_eq!(g["signed_heartbeat"], true, "{g}");
     // Armed and disarmed by the keyed station only (MAV_RESULT 0), at no other time.
     assert_eq!(
@@ -845,7 +806,6 @@ fn a_signing_link_takes_only_frames_signed_with_its_key() {
     let by = &s["mavlink"]["frames_in"];
     assert_eq!(by["unsigned"].as_u64(), Some(3), "{by}");
     assert_eq!(by["bad-signature"].as_u64(), Some(4), "{by}");
-    let mcap = recording(&id);
     let rec = frames(&mcap);
     let out: Vec<&Frame> = rec.iter().filter(|f| f.out).collect();
     assert!(!out.is_empty());

@@ -14,8 +14,8 @@
 //! height under 5 cm at under 0.15 m/s.
 
 use ipc_types::{
-    Decision, EstimatedState, Request, Target, command_mode, command_source, mission_action,
-    refusal, request_kind, target_kind,
+    Decision, EstimatedState, MAX_MISSION_ITEMS, Request, Target, command_mode, command_source,
+    mission_action, refusal, request_kind, target_kind,
 };
 use scenario::commander::{CommanderConfig, FailsafeAction};
 use scenario::{Scenario, VehicleConfig};
@@ -34,9 +34,6 @@ const LANDED_NS: u64 = 1_000_000_000;
 const ARRIVED_M: f64 = 0.05;
 /// MAVLink's magic number of a forced disarm (MAV_CMD_COMPONENT_ARM_DISARM param 2).
 pub const FORCE_DISARM: f64 = 21196.0;
-
-/// The most items an uploaded mission holds.
-pub const MAX_MISSION_ITEMS: usize = 1000;
 
 /// An item of the uploaded mission.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -347,11 +344,7 @@ impl Commander {
             K::MISSION_ITEM => return self.append(r.params).map(|()| 0),
             K::MISSION_START if r.params[1] != 1.0 && self.mode != command_mode::AUTO => {
                 // Only the current item set.
-                let i = r.params[0];
-                if !(i >= 0.0 && i.fract() == 0.0 && (i as usize) < self.route.len()) {
-                    return Err(refusal::NO_MISSION_ITEM);
-                }
-                self.current = i as u32;
+                self.current = self.item_index(r.params[0])?;
                 return Ok(0);
             }
             K::MANUAL if !self.vehicle.manual => return Err(refusal::NO_MANUAL),
@@ -422,14 +415,11 @@ impl Commander {
             }
             K::HOLD => self.hold(e),
             K::MISSION_START => {
-                let i = r.params[0];
-                if !(i >= 0.0 && i.fract() == 0.0 && (i as usize) < self.route.len()) {
-                    return Err(refusal::NO_MISSION_ITEM);
-                }
+                let i = self.item_index(p[0])?;
                 if !self.vehicle.position_loop {
                     return Err(refusal::NO_POSITION_LOOP);
                 }
-                self.current = i as u32;
+                self.current = i;
                 self.reached = 0;
                 self.route_speed = self.cfg.speed_mps;
                 // The speed items before the start hold from it.
@@ -526,6 +516,15 @@ impl Commander {
     }
 
     /// Appends an item to the uploaded mission (MISSION_ITEM's parameters), checked.
+    /// The uploaded mission's item number `i` (a request's parameter), or its refusal.
+    fn item_index(&self, i: f64) -> Result<u32, u32> {
+        if i >= 0.0 && i.fract() == 0.0 && (i as usize) < self.route.len() {
+            Ok(i as u32)
+        } else {
+            Err(refusal::NO_MISSION_ITEM)
+        }
+    }
+
     fn append(&mut self, p: [f64; 7]) -> Result<(), u32> {
         use mission_action as A;
         let bad = Err(refusal::BAD_PARAMETER);
@@ -872,9 +871,14 @@ mod tests {
         e
     }
 
-    fn ask(c: &mut Commander, seq: u32, kind: u32, p0: [f64; 4], e: &EstimatedState) -> u32 {
-        let mut params = [f64::NAN; 7];
-        params[..4].copy_from_slice(&p0);
+    /// Request `kind` of the ground link with `params`, decided at `e`: its refusal.
+    fn request(
+        c: &mut Commander,
+        seq: u32,
+        kind: u32,
+        params: [f64; 7],
+        e: &EstimatedState,
+    ) -> u32 {
         let r = Request {
             source: command_source::MAVLINK,
             seq,
@@ -886,6 +890,13 @@ mod tests {
         let d = c.decisions.pop().expect("a decision");
         assert_eq!((d.seq, d.kind), (seq, kind));
         d.refusal
+    }
+
+    /// A request whose first four parameters are `p0` (the rest NaN).
+    fn ask(c: &mut Commander, seq: u32, kind: u32, p0: [f64; 4], e: &EstimatedState) -> u32 {
+        let mut params = [f64::NAN; 7];
+        params[..4].copy_from_slice(&p0);
+        request(c, seq, kind, params, e)
     }
 
     fn beat(c: &mut Commander, e: &EstimatedState) {
@@ -1088,15 +1099,7 @@ mod tests {
     }
 
     fn item(c: &mut Commander, seq: u32, p: [f64; 7], e: &EstimatedState) -> u32 {
-        let r = Request {
-            source: command_source::MAVLINK,
-            seq,
-            kind: request_kind::MISSION_ITEM,
-            params: p,
-            ..Request::default()
-        };
-        c.request(&r, Some(e), true);
-        c.decisions.pop().expect("a decision").refusal
+        request(c, seq, request_kind::MISSION_ITEM, p, e)
     }
 
     const N: f64 = f64::NAN;
@@ -1297,15 +1300,7 @@ mod tests {
         let mut params = [f64::NAN; 7];
         params[0] = mode;
         params[1..5].copy_from_slice(&sticks);
-        let r = Request {
-            source: command_source::MAVLINK,
-            seq,
-            kind: request_kind::MANUAL,
-            params,
-            ..Request::default()
-        };
-        c.request(&r, Some(e), true);
-        c.decisions.pop().expect("a decision").refusal
+        request(c, seq, request_kind::MANUAL, params, e)
     }
 
     /// The manual modes: refused on a vehicle without them and disarmed; on the "+" quad a

@@ -103,9 +103,6 @@ struct Upload {
     tries: u32,
 }
 
-/// The most items a mission holds (the commander's limit).
-const MAX_ITEMS: usize = 1000;
-
 /// How long an upload waits for an item before asking again, and how often.
 const ITEM_WAIT: Duration = Duration::from_millis(250);
 const ITEM_TRIES: u32 = 5;
@@ -763,11 +760,12 @@ impl Endpoint {
                 frame_outcome::REFUSED
             });
         }
-        if count as usize > MAX_ITEMS {
+        let most = ipc_types::MAX_MISSION_ITEMS;
+        if count as usize > most {
             self.mission_ack(R::NO_SPACE, ty, from)?;
             self.text(
                 MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("refused: a mission of {count} items (at most {MAX_ITEMS})"),
+                &format!("refused: a mission of {count} items (at most {most})"),
             )?;
             return Ok(frame_outcome::REFUSED);
         }
