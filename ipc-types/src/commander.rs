@@ -187,7 +187,8 @@ pub mod refusal {
     pub const OUTSIDE_GEOFENCE: u32 = 8;
     /// The vehicle has no position loop (the "+" quad flies altitude and attitude).
     pub const NO_POSITION_LOOP: u32 = 9;
-    /// The scenario's guidance drives this vehicle: no run-time target.
+    /// The scenario's guidance drives this vehicle: no run-time target. No longer given
+    /// (the guidance flies run-time targets); its number stays, so older recordings read.
     pub const DRIVEN_BY_SCENARIO: u32 = 10;
     /// No estimate yet.
     pub const NO_ESTIMATE: u32 = 11;
@@ -385,3 +386,35 @@ pub struct Target {
     pub throttle_pct: [f64; 4],
 }
 const _: () = assert!(size_of::<Target>() == 136);
+
+impl Target {
+    /// Largest |position| (m) and speed (m/s) of a target.
+    pub const LIMITS: [f64; 2] = [1e4, 100.0];
+    /// Targets are numbered below this (a wrench's `setpoint_index` numbers them above it).
+    pub const SEQ_LIMIT: u32 = 1 << 31;
+
+    /// Whether a target can be flown: finite and in range, of a known kind, numbered. What
+    /// the controller and the guidance both check, so they never disagree on a target.
+    pub fn valid(&self) -> bool {
+        self.pos_g_m
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < Self::LIMITS[0])
+            && self.yaw_rad.is_finite()
+            && self.yaw_rad.abs() < 1e3
+            && self.speed_mps.is_finite()
+            && (0.0..Self::LIMITS[1]).contains(&self.speed_mps)
+            && [self.roll_rad, self.pitch_rad]
+                .iter()
+                .all(|a| a.is_finite() && a.abs() < std::f64::consts::FRAC_PI_2)
+            && self.throttle_pct.iter().all(|u| (0.0..=100.0).contains(u))
+            && matches!(
+                self.kind,
+                target_kind::IDLE
+                    | target_kind::POSITION
+                    | target_kind::ATTITUDE
+                    | target_kind::MANUAL
+            )
+            && self.seq > 0
+            && self.seq < Self::SEQ_LIMIT
+    }
+}

@@ -228,7 +228,8 @@ fn a_pymavlink_station_arms_takes_off_flies_an_offboard_square_and_lands_the_til
 
 /// `launcher start --from` a ground station's session, in lockstep and without the
 /// station: twice the same flight to the bit, each recorded target sent again and first
-/// flown exactly at its tick, the square flown again.
+/// flown exactly at its tick (under guidance, which plans toward position targets instead,
+/// the idle ones), the square flown again.
 fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
     let rec = e2e::test_logs().join(format!("{}.mcap", s["run_id"].as_str().expect("id")));
     let rec = rec.to_str().expect("utf-8 path");
@@ -273,6 +274,9 @@ fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
             let seq = u(t, "seq");
             let next = targets.iter().find(|n| u(n, "seq") == seq + 1);
             if next.is_some_and(|n| u(n, "valid_from_ns") <= u(t, "valid_from_ns")) {
+                continue;
+            }
+            if s["guidance"].is_object() && u(t, "kind") == target_kind::POSITION as u64 {
                 continue;
             }
             assert_eq!(
@@ -427,12 +431,11 @@ fn a_ground_station_gone_silent_in_the_air_lands_the_vehicle_within_its_timeout(
 /// upload with an item not flown refused, the good one accepted and downloaded the same, a
 /// start refused unarmed and accepted armed, every item reached in turn) and the recording's
 /// (each item decided, the targets where the items say in the ground frame, the vehicle
-/// through the waypoints and landed 1 m east, disarmed by the commander).
-fn assert_the_mission_was_flown(scenario: &str, name: &str) {
+/// through the waypoints and landed 1 m east, disarmed by the commander). The summary and
+/// the recording, for more checks.
+fn assert_the_mission_was_flown(scenario: &str, name: &str) -> Option<(Value, Vec<u8>)> {
     use request_kind as K;
-    let Some((g, s, mcap)) = fly(scenario, Station::Pymavlink, name, 40.0, &["--mission"]) else {
-        return;
-    };
+    let (g, s, mcap) = fly(scenario, Station::Pymavlink, name, 40.0, &["--mission"])?;
     // MAV_MISSION_RESULT: 3 unsupported, 0 accepted; MAV_RESULT: 2 denied, 0 accepted.
     assert_eq!(g["bad_upload"], 3, "{g}");
     assert_eq!(g["upload"], 0, "{g}");
@@ -478,6 +481,7 @@ fn assert_the_mission_was_flown(scenario: &str, name: &str) {
     ]);
     assert_eq!(ground, want, "the ground link's decisions");
     assert_the_mission_s_flight(&s, &mcap, 5, Some(0.5));
+    Some((s, mcap))
 }
 
 /// The recording of a mission flown from the ground: a climb to 1 m, 1 m north, north-east
@@ -497,10 +501,13 @@ fn assert_the_mission_s_flight(s: &Value, mcap: &[u8], items: u64, speed: Option
     );
     // The targets (ENU: north is y): the climb, 1 m north, then north-east.
     let targets = recorded(mcap, "/commander/target");
+    // Each where its item says; the one over the landing at the height flown there (within
+    // the acceptance radius).
     let at = |p: [f64; 3], speed: Option<f64>| {
         targets.iter().any(|t| {
             let q: [f64; 3] = serde_json::from_value(t["pos_g_m"].clone()).expect("pos");
-            (0..3).all(|i| (q[i] - p[i]).abs() < 2e-3)
+            (0..2).all(|i| (q[i] - p[i]).abs() < 2e-3)
+                && (q[2] - p[2]).abs() < 0.15
                 && speed.is_none_or(|v| (t["speed_mps"].as_f64().expect("speed") - v).abs() < 1e-9)
         })
     };
@@ -545,6 +552,66 @@ fn a_pymavlink_station_uploads_downloads_and_flies_a_mission_on_the_tilt_quad() 
 #[test]
 fn a_pymavlink_station_flies_the_same_mission_on_the_quad_x() {
     assert_the_mission_was_flown("mavlink-quadx.toml", "mission-quadx");
+}
+
+/// The same mission on the tilt-quad under its NMPC guidance: the guidance plans toward each
+/// run-time target (the take-off, the waypoints, the landing), and the controller flies its
+/// plans, not the targets' ramps, from the take-off to the landing; the motors stay stopped
+/// while disarmed on the ground, before and after; every plan keeps the rotor spins within
+/// omega_max.
+#[test]
+fn a_pymavlink_station_flies_the_mission_through_the_tilt_quad_s_guidance() {
+    let Some((s, mcap)) = assert_the_mission_was_flown("mavlink-guided.toml", "mission-guided")
+    else {
+        return;
+    };
+    let targets = recorded(&mcap, "/commander/target");
+    let from = |k: u32| {
+        targets
+            .iter()
+            .filter(|t| u(t, "kind") == k as u64)
+            .map(|t| u(t, "valid_from_ns"))
+            .collect::<Vec<_>>()
+    };
+    // Idle from the arm, and again from the disarm after the landing.
+    let idle = from(target_kind::IDLE);
+    let flying = from(target_kind::POSITION);
+    let (up, down) = (flying[0], *idle.last().expect("the disarm"));
+    assert!(idle[0] < up && up < down, "{targets:?}");
+    let wrenches = recorded(&mcap, "/controller/wrench");
+    let mut planned = 0;
+    for w in &wrenches {
+        let t = e2e::sim_ns(w);
+        let force: Vec<f64> = serde_json::from_value(w["force_b_n"].clone()).expect("force");
+        let index = u(w, "setpoint_index");
+        if t < up || t >= down {
+            assert!(
+                force.iter().all(|f| *f == 0.0),
+                "motors stopped on the ground: {w}"
+            );
+        } else if t >= up + 200_000_000 {
+            // The plan's wrench (index u32::MAX) from the first plan after the take-off on.
+            assert_eq!(index, u32::MAX as u64, "a plan flown: {w}");
+            planned += 1;
+        }
+    }
+    assert!(
+        planned > 5000,
+        "{planned} ticks flown by the guidance's plans"
+    );
+    let plans = recorded(&mcap, "/guidance/plan");
+    assert!(plans.len() > 100, "{} plans", plans.len());
+    for p in &plans {
+        let spins: Vec<Vec<f64>> = serde_json::from_value(p["spin_radps"].clone()).expect("spins");
+        let top = spins.iter().flatten().fold(0.0f64, |a, b| a.max(*b));
+        assert!(
+            top <= 754.0 + 1e-6,
+            "a plan's spin {top} rad/s: {}",
+            p["start_ns"]
+        );
+    }
+    assert_eq!(s["guidance"]["no_plan"], 0, "{}", s["guidance"]);
+    assert_it_flies_again_without_the_station(&s, &mcap);
 }
 
 #[test]

@@ -64,8 +64,6 @@ enum Leg {
 struct Vehicle {
     /// A horizontal position loop (not the "+" quad).
     position_loop: bool,
-    /// The scenario's guidance drives it (its wayset is not retargeted yet).
-    driven: bool,
     /// Seed 003's manual and single-axis modes (the "+" quad's PIDs and throttles).
     manual: bool,
 }
@@ -152,7 +150,6 @@ impl Commander {
             cfg: sc.commander.clone(),
             vehicle: Vehicle {
                 position_loop: !matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
-                driven: sc.guidance.is_some(),
                 manual: matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
             },
             holder: command_source::MISSION,
@@ -381,7 +378,6 @@ impl Commander {
                 self.disarm(t_ns, here)
             }
             _ if !self.armed => return Err(refusal::NOT_ARMED),
-            _ if self.vehicle.driven => return Err(refusal::DRIVEN_BY_SCENARIO),
             K::TAKEOFF => {
                 if !grounded {
                     return Err(refusal::IN_THE_AIR);

@@ -285,10 +285,16 @@ impl ControllerCore {
         let t = s.header.sim_time_ns;
         let here = Vector3::new(s.x[0], s.x[1], s.x[2]);
         let commanded = self.commanded.unwrap_or(here);
-        // A run-time target supersedes the trajectory too, from its tick on.
-        let target = match self.follower.command(t) {
-            Some(_) => None,
-            None => self.targets.command(t, commanded),
+        // A run-time target supersedes the trajectory too, from its tick on. The guidance
+        // flies a position target itself (it plans toward it): its plan, when there is one,
+        // is flown instead of the target's ramp. Idle and manual targets are never planned.
+        let target = self.targets.command(t, commanded);
+        let targeted = target.is_some();
+        let target = match target {
+            Some((_, run_target::Command::Position(_))) if self.follower.command(t).is_some() => {
+                None
+            }
+            other => other,
         };
         if let (Some(tr), FlightLaw::Rpg(law), None) = (&self.trajectory, &mut self.law, target) {
             // A ground start idles until the trajectory starts (its take-off).
@@ -338,9 +344,17 @@ impl ControllerCore {
             self.last = Some(w);
             return (w, true);
         }
-        let active = self
-            .follower
-            .command(t)
+        // The mission's idle item (on the ground, before any target) stops the motors
+        // whatever the guidance plans.
+        let idle_item = !targeted
+            && self
+                .mission
+                .active(t)
+                .and_then(|(i, _)| self.items.get(i as usize))
+                .is_some_and(|i| i.idle);
+        let active = (!idle_item)
+            .then(|| self.follower.command(t))
+            .flatten()
             .map(|(mode, y)| (u32::MAX, mode, y))
             .or_else(|| match target {
                 Some((seq, run_target::Command::Position(y))) => {
@@ -572,6 +586,73 @@ mod tests {
             d.force_b_n[2] > 0.0 && d.force_b_n[2] < c.law.hover_force()[2],
             "{d:?}"
         );
+    }
+
+    /// Under guidance on a ground start (mavlink-guided): the mission's idle item, then an
+    /// idle target (armed on the ground), stop the motors whatever the guidance plans; a
+    /// position target yields to the plan (the guidance plans toward it), and is flown as
+    /// its ramp only while no plan is in force.
+    #[test]
+    fn idle_beats_the_plan_and_the_plan_beats_a_position_target() {
+        let sc = scenario("mavlink-guided.toml");
+        let mut c = ControllerCore::new(&sc);
+        let m = &sc.mission[0];
+        assert!(m.idle);
+        let _ = c.setpoint(Setpoint {
+            pos_g_m: m.position_m,
+            euler_rad: m.euler_rad,
+            index: 0,
+            count: 1,
+            valid_from_ns: 0,
+            ..Setpoint::default()
+        });
+        let ground = [0.0; 12];
+        let step = |c: &mut ControllerCore, k: u64| {
+            let s = estimate(k * TICK, ground);
+            assert!(c.estimate(&s, Some(k * TICK)));
+            c.step(&s).0
+        };
+        assert_eq!(c.plan(plan(0, 1.0), Some(0)), PlanIn::Accepted);
+        let w = step(&mut c, 10);
+        assert_eq!(
+            (w.force_b_n, w.setpoint_index),
+            ([0.0; 3], 0),
+            "the mission's idle"
+        );
+        let target = |seq: u32, kind: u32, from: u64| Target {
+            seq,
+            kind,
+            valid_from_ns: from * TICK,
+            pos_g_m: [0.0, 0.0, 1.0],
+            speed_mps: 0.5,
+            ..Target::default()
+        };
+        assert!(c.target(target(1, ipc_types::target_kind::IDLE, 20)));
+        let w = step(&mut c, 20);
+        assert_eq!(w.force_b_n, [0.0; 3]);
+        assert_eq!(
+            w.setpoint_index,
+            run_target::TARGET_INDEX + 1,
+            "the idle target"
+        );
+        assert!(c.target(target(2, ipc_types::target_kind::POSITION, 30)));
+        let w = step(&mut c, 30);
+        assert_eq!(
+            w.setpoint_index,
+            u32::MAX,
+            "the plan, not the target: {w:?}"
+        );
+        assert!(w.force_b_n[0] > 0.0, "the plan's pull toward x = 1: {w:?}");
+        assert!(c.target(target(3, ipc_types::target_kind::IDLE, 200)));
+        assert_eq!(c.plan(plan(200, 1.0), Some(200)), PlanIn::Accepted);
+        let w = step(&mut c, 210);
+        assert_eq!(w.force_b_n, [0.0; 3], "disarmed again: {w:?}");
+        // Without any plan, the position target's ramp: up from the ground at 0.5 m/s.
+        let mut c = ControllerCore::new(&sc);
+        assert!(c.target(target(1, ipc_types::target_kind::POSITION, 0)));
+        let w = step(&mut c, 100);
+        assert_eq!(w.setpoint_index, run_target::TARGET_INDEX + 1, "{w:?}");
+        assert!(w.force_b_n[2] > 0.0, "{w:?}");
     }
 
     #[test]

@@ -4,38 +4,13 @@
 //! effect.
 
 use ipc_types::{Target, target_kind};
-use std::f64::consts::FRAC_PI_2;
 use vehicle::OutputCommand;
 use vehicle::Vector3;
 use vehicle::rotation::euler_123_of_zyx;
 
 /// A wrench's `setpoint_index` while target `seq` is in force: `TARGET_INDEX + seq`
 /// (mission items are numbered below it).
-pub const TARGET_INDEX: u32 = 1 << 31;
-
-/// Largest |position| (m) and speed (m/s) of a target.
-const LIMITS: [f64; 2] = [1e4, 100.0];
-
-/// Whether a target can be flown.
-pub fn valid(t: &Target) -> bool {
-    t.pos_g_m
-        .iter()
-        .all(|v| v.is_finite() && v.abs() < LIMITS[0])
-        && t.yaw_rad.is_finite()
-        && t.yaw_rad.abs() < 1e3
-        && t.speed_mps.is_finite()
-        && (0.0..LIMITS[1]).contains(&t.speed_mps)
-        && [t.roll_rad, t.pitch_rad]
-            .iter()
-            .all(|a| a.is_finite() && a.abs() < FRAC_PI_2)
-        && t.throttle_pct.iter().all(|u| (0.0..=100.0).contains(u))
-        && matches!(
-            t.kind,
-            target_kind::IDLE | target_kind::POSITION | target_kind::ATTITUDE | target_kind::MANUAL
-        )
-        && t.seq > 0
-        && t.seq < TARGET_INDEX
-}
+pub const TARGET_INDEX: u32 = Target::SEQ_LIMIT;
 
 /// What a target commands at a tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,7 +40,7 @@ pub struct Targets {
 impl Targets {
     /// Adds a target (one of the same `seq` replaces it); false when it is refused.
     pub fn insert(&mut self, t: Target) -> bool {
-        if !valid(&t) {
+        if !t.valid() {
             return false;
         }
         match self.items.iter_mut().find(|i| i.seq == t.seq) {
@@ -76,11 +51,16 @@ impl Targets {
         true
     }
 
+    /// The target in force at `t_ns`, if any.
+    pub fn due(&self, t_ns: u64) -> Option<&Target> {
+        self.items.iter().rev().find(|i| i.valid_from_ns <= t_ns)
+    }
+
     /// The command at `t_ns` and the `seq` of its target, or `None` before the first
     /// target's tick. `commanded` is the position commanded at the tick before (where a new
     /// target's ramp starts).
     pub fn command(&mut self, t_ns: u64, commanded: Vector3<f64>) -> Option<(u32, Command)> {
-        let due = *self.items.iter().rev().find(|i| i.valid_from_ns <= t_ns)?;
+        let due = *self.due(t_ns)?;
         let a = match self.active {
             Some(a) if a.target.seq == due.seq => a,
             _ => {

@@ -15,12 +15,22 @@
 //! an accepted plan, that plan is marked `no plan` (the controller does not fly it) and the
 //! health says why. Every sample gets exactly one plan, so a lockstep controller that waits
 //! for it never waits in vain.
+//!
+//! The commander's run-time targets (`commander/target`, a ground station's take-off,
+//! waypoints, mission items, landing) supersede the route from their tick on, as they do
+//! for the controller ([`controller::target::Targets`]): a position target is aimed at
+//! where its ramp is (moving toward it at the target's speed), so the plan flies the
+//! commander's moves at their speeds and its mission items in turn. While the vehicle is
+//! to idle (an idle target, or the mission's idle item before any target: on the ground,
+//! disarmed), the plans hold it where it is, and the controller stops the motors.
 
 use crate::model::{ClosedLoop, State};
 use crate::sqp::{Budget, Config, Iterate, Nlp, Solution, Status};
 use anyhow::{Context, Result};
+use controller::target::{Command, Targets};
 use ipc_types::{
-    EstimatedState, Plan, ServiceId, TICK_NS, Topic, health_reason, plan_status, service_state,
+    EstimatedState, Plan, ServiceId, TICK_NS, Target, Topic, health_reason, plan_status,
+    service_state, target_kind,
 };
 use runtime::{Bus, ServiceArgs, StopFlag, clock};
 use scenario::{GuidanceConfig, Scenario, TimeMode};
@@ -130,6 +140,14 @@ pub struct Guide {
     /// The time base of `prev` (its y_bar_0 holds from there).
     prev_base_ns: u64,
     sample_ns: u64,
+    /// The commander's run-time targets.
+    targets: Targets,
+    /// Where the last position target's ramp was (a new one's ramp starts there).
+    ramp: Option<nalgebra::Vector3<f64>>,
+    /// The mission's idle items: (from when, idle), in time order.
+    idle_items: Vec<(u64, bool)>,
+    /// The box a run-time target is reached within (the scenario's wayset's).
+    target_half_width: [f64; 12],
 }
 
 /// Why a solve gave nothing acceptable, as a [`health_reason`].
@@ -162,6 +180,53 @@ impl Guide {
             no_plan_timeout_ns: g.no_plan_timeout_ns,
             prev_base_ns: 0,
             sample_ns: g.sample_time_ns,
+            targets: Targets::default(),
+            ramp: None,
+            idle_items: sc.mission.iter().map(|m| (m.t_ns, m.idle)).collect(),
+            target_half_width: sc.wayset.half_width,
+        }
+    }
+
+    /// A run-time target of the commander; false when it is refused (as the controller
+    /// refuses it).
+    pub fn target_received(&mut self, t: Target) -> bool {
+        self.targets.insert(t)
+    }
+
+    /// Whether the vehicle idles at `t_ns` (motors stopped: an idle target in force, or the
+    /// mission's idle item before any target), so no plan is flown.
+    pub fn idles(&self, t_ns: u64) -> bool {
+        match self.targets.due(t_ns) {
+            Some(t) => t.kind != target_kind::POSITION,
+            None => self
+                .idle_items
+                .iter()
+                .rev()
+                .find(|(from, _)| *from <= t_ns)
+                .is_some_and(|(_, idle)| *idle),
+        }
+    }
+
+    /// The wayset a run-time target or the mission's idle gives at `t_ns` from `x`: the
+    /// target's ramp point (level, at its heading) for a position target, where the vehicle
+    /// is for an idle one or the mission's idle item; `None` when the route is flown.
+    fn commanded(&mut self, t_ns: u64, x: &State) -> Option<[f64; 12]> {
+        let here = nalgebra::Vector3::new(x[0], x[1], x[2]);
+        let mut c = [0.0; 12];
+        c[..3].copy_from_slice(here.as_slice());
+        c[5] = x[5];
+        match self.targets.command(t_ns, self.ramp.unwrap_or(here)) {
+            Some((_, Command::Position(y))) => {
+                self.ramp = Some(y.pos_g);
+                c[..3].copy_from_slice(y.pos_g.as_slice());
+                c[3..6].copy_from_slice(y.euler.as_slice());
+                Some(c)
+            }
+            Some(_) => {
+                self.ramp = None;
+                Some(c)
+            }
+            None => self.idles(t_ns).then_some(c),
         }
     }
 
@@ -195,7 +260,17 @@ impl Guide {
     /// moving one a target far enough ahead to keep its speed.
     pub fn aim(&self, x: &State) -> ([f64; 12], [f64; 12]) {
         let w = &self.route.current().wayset;
-        let mut c = w.center;
+        self.aim_at(w.center, w.half_width, x)
+    }
+
+    /// [`Guide::aim`] at the wayset of `center` and `half_width`.
+    fn aim_at(
+        &self,
+        center: [f64; 12],
+        half_width: [f64; 12],
+        x: &State,
+    ) -> ([f64; 12], [f64; 12]) {
+        let mut c = center;
         let d: [f64; 3] = std::array::from_fn(|k| c[k] - x[k]);
         let dist = d.iter().map(|v| v * v).sum::<f64>().sqrt();
         let speed = (x[6] * x[6] + x[7] * x[7] + x[8] * x[8]).sqrt();
@@ -205,7 +280,7 @@ impl Guide {
                 c[k] = x[k] + d[k] * reach / dist;
             }
         }
-        (c, w.half_width)
+        (c, half_width)
     }
 
     /// The plan of the first sample solved before the start, from the scenario's initial
@@ -230,7 +305,10 @@ impl Guide {
 
     fn solve(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
         self.advance(t_ns, x0);
-        let (c, hw) = self.aim(x0);
+        let (c, hw) = match self.commanded(t_ns, x0) {
+            Some(c) => self.aim_at(c, self.target_half_width, x0),
+            None => self.aim(x0),
+        };
         if c != self.nlp.center() || hw != self.nlp.half_width() {
             self.nlp.retarget(&c, &hw);
         }
@@ -320,6 +398,7 @@ pub fn run_until(
     bus.arm_faults(&sc.faults);
     let mut health = bus.health(ServiceId::Guidance)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
+    let targets = bus.subscriber_unwoken::<Target>(Topic::CommanderTarget)?;
     let mut plan = bus.publisher::<Plan>(Topic::GuidancePlan, runtime::delivery_for(sc.mode))?;
     let mut guide = Guide::new(&sc, &g);
     let sample_ns = g.sample_time_ns;
@@ -374,6 +453,13 @@ pub fn run_until(
             }
         }
         let Some(s) = sample else { continue };
+        // The run-time targets sent since: in lockstep each is published before the tick
+        // it takes effect at, so before the estimate of any sample it is due at.
+        while let Some(t) = targets.try_recv()? {
+            if !guide.target_received(t) {
+                health.counters().rejected_inputs += 1;
+            }
+        }
         let t_k = s.header.sim_time_ns;
         // Realtime and behind: the instants in between had no plan.
         health.counters().deadline_misses += g.samples_skipped(next_ns, t_k);
@@ -392,7 +478,9 @@ pub fn run_until(
         // plan's), on that sample's time base, and takes effect there (or when it arrives,
         // if later). So its y_bar_0 meets the state it was planned from, however long the
         // solve took (delay compensation; in lockstep the plan takes effect at t_k + d).
+        // An idle vehicle flies no plan: its state one sample ahead is the one it has.
         let (t_plan, x_plan) = match (sc.mode, guide.command_at(t_k)) {
+            (TimeMode::Realtime, _) if guide.idles(t_k) => (t_k + sample_ns, x0),
             (TimeMode::Realtime, Some(y)) => (t_k + sample_ns, guide.nlp().model.step(&x0, &y)),
             _ => (t_k, x0),
         };
@@ -446,6 +534,64 @@ pub fn run_until(
 mod tests {
     use super::*;
     use crate::sqp::tests::{paper_nlp, x0};
+
+    /// The run-time targets as the guidance aims at them (mavlink-guided): the mission's
+    /// idle item, then an idle target, hold the vehicle where it is; a position target is
+    /// aimed at its ramp, from where the vehicle was toward the target at the target's
+    /// speed, level at its heading, in the scenario's wayset box.
+    #[test]
+    fn run_time_targets_are_aimed_at_their_ramps_and_idle_holds_where_it_is() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let sc = Scenario::load(&dir.join("mavlink-guided.toml")).expect("the scenario");
+        let mut guide = Guide::new(&sc, sc.guidance.as_ref().expect("[guidance]"));
+        let mut x = State::zeros();
+        x[0] = 0.3;
+        x[5] = 0.2;
+        let here = |x: &State| {
+            let mut c = [0.0; 12];
+            c[0] = x[0];
+            c[5] = x[5];
+            c
+        };
+        assert!(guide.idles(0));
+        assert_eq!(guide.commanded(0, &x), Some(here(&x)));
+        let second = 1_000_000_000;
+        let target = |seq: u32, kind: u32, from: u64| Target {
+            seq,
+            kind,
+            valid_from_ns: from,
+            pos_g_m: [0.3, 0.0, 1.0],
+            yaw_rad: 0.2,
+            speed_mps: 0.5,
+            ..Target::default()
+        };
+        assert!(guide.target_received(target(1, target_kind::IDLE, second)));
+        assert!(!guide.target_received(Target {
+            seq: 0,
+            ..target(9, target_kind::POSITION, 0)
+        }));
+        assert!(guide.idles(second));
+        assert_eq!(guide.commanded(second, &x), Some(here(&x)));
+        assert!(guide.target_received(target(2, target_kind::POSITION, 2 * second)));
+        assert!(!guide.idles(2 * second));
+        // First seen 0.4 s into the climb at 0.5 m/s: 0.2 m above where the vehicle is
+        // then (the ramp starts there).
+        let mut moved = x;
+        moved[2] = 0.05;
+        let c = guide
+            .commanded(2 * second + 400_000_000, &moved)
+            .expect("aimed");
+        let want = [0.3, 0.0, 0.25, 0.0, 0.0, 0.2];
+        for k in 0..6 {
+            assert!((c[k] - want[k]).abs() < 1e-12, "{k}: {c:?}");
+        }
+        assert!(c[6..].iter().all(|v| *v == 0.0), "at rest: {c:?}");
+        let (_, hw) = guide.aim_at(c, guide.target_half_width, &moved);
+        assert_eq!(hw, sc.wayset.half_width);
+        // The whole way up, then held there.
+        let c = guide.commanded(5 * second, &moved).expect("aimed");
+        assert!((c[2] - 1.0).abs() < 1e-12, "{c:?}");
+    }
 
     /// A solve stopped by its budget after an iteration publishes that iterate (DEGRADED)
     /// when it passes the checks, the previous plan shifted when it does not, and never

@@ -84,7 +84,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .flatten()
         .collect();
     let initial = initial(&c, &r.initial)?;
-    let on_ground = ground_start(&c, &r.initial, &r.mission, r.guidance.is_some(), &vehicle)?;
+    let on_ground = ground_start(&c, &r.initial, &r.mission, &vehicle)?;
     let guidance_present = r.guidance.is_some();
     let calibration_ns = calibration(&c, &r.estimator, &r.initial, &r.mission)?;
     let (_, time_limit_ns) = end(&c, &r.end)?;
@@ -309,12 +309,12 @@ fn initial(c: &Checker, i: &raw::RawInitial) -> Result<[f64; 12], ScenarioError>
 }
 
 /// A ground start: on the plane, level, still; its mission begins idle (a quad-x's idle
-/// time is before its trajectory starts); not with the guidance.
+/// time is before its trajectory starts). With the guidance, its plans hold the vehicle
+/// where it is while the motors idle.
 fn ground_start(
     c: &Checker,
     i: &raw::RawInitial,
     mission: &[raw::RawMissionItem],
-    guided: bool,
     vehicle: &VehicleConfig,
 ) -> Result<bool, ScenarioError> {
     let idle_at = mission.iter().position(|m| m.idle);
@@ -348,12 +348,6 @@ fn ground_start(
                 "a ground start begins with its motors idle: the first [[mission]] item at t-s = 0 with idle = true, the take-off after it",
             ));
         }
-    }
-    if guided {
-        return Err(c.fail(
-            "initial.on-ground",
-            "the guidance plans from a vehicle in the air; a ground start flies [[mission]] items (idle, then the take-off) without [guidance]",
-        ));
     }
     Ok(true)
 }
