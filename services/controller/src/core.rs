@@ -173,7 +173,10 @@ impl ControllerCore {
             descent_rate_mps: sc.fallbacks.descent_rate_mps,
             follower: PlanFollower::default(),
             mission: Mission::default(),
-            targets: Targets::default(),
+            targets: match sc.vehicle {
+                VehicleConfig::QuadX(_) => Targets::with_legs(),
+                _ => Targets::default(),
+            },
             commanded: None,
             items: sc.mission.clone(),
             trajectory: sc.trajectory.clone(),
@@ -390,6 +393,18 @@ impl ControllerCore {
             // Seed 003's manual mode: the wrench the item's throttles make, which the "+"
             // mixing turns back into those throttles.
             (Some(u), FlightLaw::Pid(law)) => manual_wrench(law, &u),
+            // A position target's minimum-snap leg, for the trajectory-tracking law.
+            (_, FlightLaw::Rpg(_)) if index >= run_target::TARGET_INDEX => {
+                let FlightLaw::Rpg(law) = &mut self.law else {
+                    unreachable!()
+                };
+                match self.targets.leg() {
+                    Some((t0, leg)) => law.track(t, &rpg::body_state(&s.x, &s.quat_gb), &|t| {
+                        leg.sample(t.saturating_sub(t0) as f64 * 1e-9)
+                    }),
+                    None => self.law.wrench(t, &s.x, &s.quat_gb, &y),
+                }
+            }
             _ => {
                 let (f, mut tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
                 // Seed 003's identification mode: the item's square signal on the PIDs'.

@@ -1,12 +1,17 @@
 //! The commander's run-time targets as the controller knows them (`commander/target`): each
 //! supersedes the mission and every earlier target from its tick on, and moves the commanded
 //! position toward its own at its speed at most, from where the command was when it took
-//! effect.
+//! effect. For a trajectory-tracking law (the quad-X's) a position target is a
+//! minimum-snap leg instead ([`vehicle::trajectory::Leg`]): from the reference in force (its
+//! position, velocity, acceleration and jerk: a leg before it goes on smoothly) to rest on
+//! the target, peaking at the target's speed, so the law gets the velocity, acceleration,
+//! jerk and snap it feeds forward instead of a point moving at a constant speed.
 
 use ipc_types::{Target, target_kind};
 use vehicle::OutputCommand;
 use vehicle::Vector3;
 use vehicle::rotation::euler_123_of_zyx;
+use vehicle::trajectory::{FlatOutput, Leg};
 
 /// A wrench's `setpoint_index` while target `seq` is in force: `TARGET_INDEX + seq`
 /// (mission items are numbered below it).
@@ -23,11 +28,12 @@ pub enum Command {
     Manual([f64; 4]),
 }
 
-/// The target in force and where its ramp started.
+/// The target in force and where its ramp started (or its leg, and when).
 #[derive(Debug, Clone, Copy)]
 struct Active {
     target: Target,
     from: Vector3<f64>,
+    leg: Option<(u64, Leg)>,
 }
 
 /// The targets received, and the one in force.
@@ -35,9 +41,26 @@ struct Active {
 pub struct Targets {
     items: Vec<Target>,
     active: Option<Active>,
+    /// Position targets are flown as legs (a trajectory-tracking law).
+    legs: bool,
 }
 
 impl Targets {
+    /// The targets of a trajectory-tracking law: position targets flown as legs.
+    pub fn with_legs() -> Self {
+        Self {
+            legs: true,
+            ..Self::default()
+        }
+    }
+
+    /// The leg in force (for a trajectory-tracking law), and the tick it started at.
+    pub fn leg(&self) -> Option<(u64, &Leg)> {
+        self.active
+            .as_ref()
+            .and_then(|a| a.leg.as_ref().map(|(t0, l)| (*t0, l)))
+    }
+
     /// Adds a target (one of the same `seq` replaces it); false when it is refused.
     pub fn insert(&mut self, t: Target) -> bool {
         if !t.valid() {
@@ -63,10 +86,26 @@ impl Targets {
         let due = *self.due(t_ns)?;
         let a = match self.active {
             Some(a) if a.target.seq == due.seq => a,
-            _ => {
+            previous => {
+                let leg = (self.legs && due.kind == target_kind::POSITION).then(|| {
+                    // From the leg in force, else at rest where the command was.
+                    let start = match previous.and_then(|p| p.leg) {
+                        Some((t0, l)) => l.sample((t_ns - t0) as f64 * 1e-9),
+                        None => FlatOutput {
+                            pos: commanded,
+                            ..FlatOutput::default()
+                        },
+                    };
+                    let to = Vector3::from(due.pos_g_m);
+                    let d = (to - start.pos).norm();
+                    let leg =
+                        Leg::new(&start, to, due.yaw_rad, Leg::duration_for(d, due.speed_mps));
+                    (t_ns, leg)
+                });
                 let a = Active {
                     target: due,
                     from: commanded,
+                    leg,
                 };
                 self.active = Some(a);
                 a
@@ -81,6 +120,10 @@ impl Targets {
         let to = Vector3::from(t.pos_g_m);
         let d = to - a.from;
         let pos = match (t.speed_mps, d.norm()) {
+            _ if a.leg.is_some() => {
+                let (t0, l) = a.leg.expect("a leg");
+                l.sample((t_ns - t0) as f64 * 1e-9).pos
+            }
             (v, n) if v > 0.0 && n > 0.0 => {
                 let s = (v * (t_ns.saturating_sub(t.valid_from_ns)) as f64 * 1e-9).min(n);
                 a.from + d * (s / n)
@@ -144,6 +187,42 @@ mod tests {
         // A speed of 0 steps.
         assert!(ts.insert(target(3, 20_000_000_000, [-1.0, 0.0, 2.0], 0.0)));
         assert_eq!(pos(ts.command(20_000_000_000, at)), [-1.0, 0.0, 2.0]);
+    }
+
+    /// With legs (the quad-X): a climb of 1 m at 0.5 m/s takes 35/16 / 0.5 = 4.375 s, is
+    /// half way at half time (the smooth step's symmetry) at its peak speed 0.5 m/s, and
+    /// ends at rest on the target; a target mid-leg starts its leg on the first one's
+    /// reference (position and velocity continuous), not at rest.
+    #[test]
+    fn with_legs_a_target_is_a_minimum_snap_leg_from_the_reference_in_force() {
+        let mut ts = Targets::with_legs();
+        let s = 1_000_000_000u64;
+        assert!(ts.insert(target(1, s, [0.0, 0.0, 1.0], 0.5)));
+        let ground = Vector3::zeros();
+        assert_eq!(pos(ts.command(s, ground)), [0.0, 0.0, 0.0]);
+        let (t0, leg) = ts.leg().map(|(t0, l)| (t0, *l)).expect("a leg");
+        assert_eq!(t0, s);
+        assert!((leg.duration_s() - 4.375).abs() < 1e-12);
+        let half = s + 2_187_500_000;
+        assert!((pos(ts.command(half, ground))[2] - 0.5).abs() < 1e-12);
+        assert!((leg.sample(2.1875).vel[2] - 0.5).abs() < 1e-12);
+        let end = pos(ts.command(s + 4_375_000_000, ground));
+        assert!((end[2] - 1.0).abs() < 1e-12, "{end:?}");
+        // A second target 1 s into a new climb.
+        let mut ts = Targets::with_legs();
+        assert!(ts.insert(target(1, s, [0.0, 0.0, 1.0], 0.5)));
+        assert!(ts.insert(target(2, 2 * s, [1.0, 0.0, 1.0], 0.5)));
+        let _ = ts.command(s, ground);
+        let first = *ts.leg().expect("a leg").1;
+        let before = first.sample(1.0);
+        let _ = ts.command(2 * s, ground);
+        let (t0, second) = ts.leg().map(|(t0, l)| (t0, *l)).expect("a leg");
+        assert_eq!(t0, 2 * s);
+        let after = second.sample(0.0);
+        assert!((after.pos - before.pos).norm() < 1e-12);
+        assert!((after.vel - before.vel).norm() < 1e-12 && before.vel.norm() > 0.1);
+        let end = second.sample(second.duration_s());
+        assert!((end.pos - Vector3::new(1.0, 0.0, 1.0)).norm() < 1e-9);
     }
 
     #[test]

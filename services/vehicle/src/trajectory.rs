@@ -1,7 +1,8 @@
 //! Reference trajectories of flat outputs (position with four derivatives, heading with
 //! two), for the vehicles that track one (seed 002 section 4.1): hover, a minimum-snap move
-//! from point to point, a horizontal circle, a lemniscate, and minimum-snap polynomials
-//! through timed waypoints.
+//! from point to point, a horizontal circle, a lemniscate, minimum-snap polynomials
+//! through timed waypoints, and legs from a moving reference to rest on a target (a
+//! run-time target's, [`Leg`]).
 //!
 //! The circle and the lemniscate are curves p(theta) flown with a phase theta(t) whose rate
 //! ramps up from rest and back down with a 7th-order smooth step (continuous snap); the
@@ -291,6 +292,112 @@ impl MinSnap {
     }
 }
 
+/// A leg to a position at rest, from the reference in force: a minimum-snap step (per axis
+/// the polynomial of degree 7 from rest at the start's position to rest at the end, the
+/// smooth step) plus a blend that takes the start's velocity, acceleration and jerk to
+/// zero within [`Leg::BLEND_S`] (the polynomial of degree 7 from (0, v, a, j) to rest at
+/// 0: the least squared snap under those conditions). The sum starts on the reference (its
+/// position and three derivatives), ends at rest on the target, and never swings far past
+/// it however long the step (a single polynomial from a moving start over a long leg
+/// would, by about the start's speed times the leg's time). The heading is the leg's from
+/// the start. How a trajectory-tracking law flies a run-time target instead of a ramp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leg {
+    /// step[axis][k]: the coefficient of t^k of the step, t (s) from the leg's start.
+    step: [[f64; 8]; 3],
+    /// The same of the blend.
+    blend: [[f64; 8]; 3],
+    duration_s: f64,
+    heading: f64,
+}
+
+/// Per axis, the polynomial of degree 7 over [0, `t`] from `head` (position, velocity,
+/// acceleration, jerk) to `end` at rest.
+fn rest_polynomial(head: [f64; 4], end: f64, t: f64) -> [f64; 8] {
+    let c = [head[0], head[1], head[2] / 2.0, head[3] / 6.0];
+    let m = nalgebra::Matrix4::from_fn(|r, j| dpow(j + 4, r, t));
+    let goal = [end, 0.0, 0.0, 0.0];
+    let b = nalgebra::Vector4::from_fn(|r, _| {
+        goal[r] - (0..4).map(|k| c[k] * dpow(k, r, t)).sum::<f64>()
+    });
+    // Invertible for t > 0 (the Hermite interpolation problem).
+    let tail = m.lu().solve(&b).unwrap_or_else(nalgebra::Vector4::zeros);
+    std::array::from_fn(|k| if k < 4 { c[k] } else { tail[k - 4] })
+}
+
+impl Leg {
+    /// The shortest step (s): a target a few millimetres off is not a jolt.
+    pub const MIN_DURATION_S: f64 = 0.5;
+    /// The time within which the start's motion is blended out (s).
+    pub const BLEND_S: f64 = 1.0;
+
+    /// The duration of a step of `distance_m` whose peak speed is `speed_mps`: the smooth
+    /// step's peak rate is 35/16 (at half way), so 35/16 d / v, and at least
+    /// [`Leg::MIN_DURATION_S`] (a speed of 0 steps to it as fast as that).
+    pub fn duration_for(distance_m: f64, speed_mps: f64) -> f64 {
+        let t = if speed_mps > 0.0 {
+            35.0 / 16.0 * distance_m / speed_mps
+        } else {
+            0.0
+        };
+        t.max(Self::MIN_DURATION_S)
+    }
+
+    /// From `start` (its position and three derivatives) to rest at `to`, the step taking
+    /// `duration_s` (> 0), at `heading` (rad).
+    pub fn new(start: &FlatOutput, to: Vector3<f64>, heading: f64, duration_s: f64) -> Self {
+        Self {
+            step: std::array::from_fn(|a| {
+                rest_polynomial([start.pos[a], 0.0, 0.0, 0.0], to[a], duration_s)
+            }),
+            blend: std::array::from_fn(|a| {
+                rest_polynomial(
+                    [0.0, start.vel[a], start.acc[a], start.jerk[a]],
+                    0.0,
+                    Self::BLEND_S,
+                )
+            }),
+            duration_s,
+            heading,
+        }
+    }
+
+    /// The duration (s): the step's, or the blend's if longer.
+    pub fn duration_s(&self) -> f64 {
+        self.duration_s.max(Self::BLEND_S)
+    }
+
+    /// The reference `t_s` into the leg; before it, its start, after it at rest at its end.
+    pub fn sample(&self, t_s: f64) -> FlatOutput {
+        let t_s = t_s.max(0.0);
+        let eval = |c: &[[f64; 8]; 3], t: f64, r: usize| {
+            Vector3::from_fn(|axis, _| (0..8).map(|k| c[axis][k] * dpow(k, r, t)).sum::<f64>())
+        };
+        let d = |r: usize| {
+            let step = match t_s < self.duration_s {
+                true => eval(&self.step, t_s, r),
+                false if r == 0 => eval(&self.step, self.duration_s, 0),
+                false => Vector3::zeros(),
+            };
+            let blend = match t_s < Self::BLEND_S {
+                true => eval(&self.blend, t_s, r),
+                // Ends at 0 with its three derivatives.
+                false => Vector3::zeros(),
+            };
+            step + blend
+        };
+        FlatOutput {
+            pos: d(0),
+            vel: d(1),
+            acc: d(2),
+            jerk: d(3),
+            snap: d(4),
+            heading: self.heading,
+            ..FlatOutput::default()
+        }
+    }
+}
+
 /// A reference trajectory, in time from its start.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trajectory {
@@ -476,6 +583,129 @@ impl Trajectory {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A leg from rest is the smooth step (the single-segment minimum-snap path, which
+    /// `MinSnap` computes independently): its position and derivatives agree, its peak
+    /// speed is 35/16 d / T at half way, and `duration_for` gives the asked peak speed.
+    #[test]
+    fn a_leg_from_rest_is_the_minimum_snap_step() {
+        let from = Vector3::new(0.5, -1.0, 0.2);
+        let to = Vector3::new(1.5, 1.0, 1.2);
+        let d = (to - from).norm();
+        let t_leg = Leg::duration_for(d, 0.8);
+        let leg = Leg::new(
+            &FlatOutput {
+                pos: from,
+                ..FlatOutput::default()
+            },
+            to,
+            0.3,
+            t_leg,
+        );
+        let path =
+            MinSnap::new(&[[0.5, -1.0, 0.2], [1.5, 1.0, 1.2]], &[0.0, t_leg]).expect("a path");
+        for k in 0..=20 {
+            let t = t_leg * k as f64 / 20.0;
+            let s = leg.sample(t);
+            for axis in 0..3 {
+                let want = path.axis(axis, t);
+                let got = [
+                    s.pos[axis],
+                    s.vel[axis],
+                    s.acc[axis],
+                    s.jerk[axis],
+                    s.snap[axis],
+                ];
+                for r in 0..5 {
+                    // The end sample is held at rest (its snap zeroed).
+                    if k == 20 && r == 4 {
+                        continue;
+                    }
+                    assert!(
+                        (got[r] - want[r]).abs() < 1e-9 * (1.0 + want[r].abs()),
+                        "t {t}, axis {axis}, derivative {r}: {} vs {}",
+                        got[r],
+                        want[r]
+                    );
+                }
+            }
+            assert_eq!(s.heading, 0.3);
+        }
+        let peak = leg.sample(t_leg / 2.0).vel.norm();
+        assert!((peak - 0.8).abs() < 1e-9, "peak {peak}");
+        assert!((peak - 35.0 / 16.0 * d / t_leg).abs() < 1e-9);
+        assert_eq!(Leg::duration_for(0.001, 1.0), Leg::MIN_DURATION_S);
+        assert_eq!(Leg::duration_for(1.0, 0.0), Leg::MIN_DURATION_S);
+    }
+
+    /// The landing that a single polynomial flew 0.45 m off course (a quad-X mission's last
+    /// item, reached at 0.36 m/s across and then 1.2 m down at 0.3 m/s, 8.75 s): the blend
+    /// takes the crossing speed out within its second, so the path stays within 0.1 m of
+    /// the straight line's span across.
+    #[test]
+    fn a_long_leg_from_motion_does_not_swing_past_its_target() {
+        let start = FlatOutput {
+            pos: Vector3::new(1.0, 0.147, 1.0),
+            vel: Vector3::new(0.02, -0.36, 0.0),
+            ..FlatOutput::default()
+        };
+        let to = Vector3::new(1.0, 0.0, -0.2);
+        let t = Leg::duration_for((to - start.pos).norm(), 0.3);
+        let leg = Leg::new(&start, to, 0.0, t);
+        let (lo, hi) = (0..=1000)
+            .map(|k| leg.sample(t * k as f64 / 1000.0).pos[1])
+            .fold((f64::MAX, f64::MIN), |(a, b), y| (a.min(y), b.max(y)));
+        assert!(lo > -0.1 && hi < 0.147 + 1e-9, "across: {lo} to {hi}");
+    }
+
+    /// A leg from a moving reference starts on it (position, velocity, acceleration, jerk),
+    /// ends at rest on the target, holds there after, and its derivatives are each other's
+    /// (central differences).
+    #[test]
+    fn a_leg_from_motion_starts_on_the_reference_and_ends_at_rest() {
+        let start = FlatOutput {
+            pos: Vector3::new(1.0, 2.0, 1.0),
+            vel: Vector3::new(0.7, -0.2, 0.1),
+            acc: Vector3::new(-0.5, 0.3, 0.0),
+            jerk: Vector3::new(0.2, 0.0, -0.4),
+            ..FlatOutput::default()
+        };
+        let to = Vector3::new(0.0, 2.5, 1.5);
+        let leg = Leg::new(&start, to, -1.0, 2.0);
+        let s0 = leg.sample(0.0);
+        for (a, b) in [
+            (s0.pos, start.pos),
+            (s0.vel, start.vel),
+            (s0.acc, start.acc),
+            (s0.jerk, start.jerk),
+        ] {
+            assert!((a - b).norm() < 1e-12, "{a} vs {b}");
+        }
+        assert_eq!(leg.duration_s(), 2.0);
+        let end = leg.sample(2.0 - 1e-12);
+        assert!((end.pos - to).norm() < 1e-9);
+        assert!(end.vel.norm() < 1e-9 && end.acc.norm() < 1e-9 && end.jerk.norm() < 1e-9);
+        let after = leg.sample(3.0);
+        assert!((after.pos - to).norm() < 1e-9);
+        assert_eq!(after.vel, Vector3::zeros());
+        let h = 1e-5;
+        for k in 0..20 {
+            let t = 0.05 + 0.1 * k as f64;
+            let (a, b, s) = (leg.sample(t - h), leg.sample(t + h), leg.sample(t));
+            for (lo, hi, mid) in [
+                (a.pos, b.pos, s.vel),
+                (a.vel, b.vel, s.acc),
+                (a.acc, b.acc, s.jerk),
+                (a.jerk, b.jerk, s.snap),
+            ] {
+                let fd = (hi - lo) / (2.0 * h);
+                assert!(
+                    (fd - mid).norm() < 1e-5 * (1.0 + mid.norm()),
+                    "t {t}: {fd} vs {mid}"
+                );
+            }
+        }
+    }
 
     /// Central differences of `f` at `t`: how each derivative compares with the next one's
     /// value.
