@@ -546,7 +546,67 @@ fn assert_the_mission_s_flight(s: &Value, mcap: &[u8], items: u64, speed: Option
 
 #[test]
 fn a_pymavlink_station_uploads_downloads_and_flies_a_mission_on_the_tilt_quad() {
-    assert_the_mission_was_flown("mavlink-tilt-quad.toml", "mission-tilt");
+    let Some((s, _)) = assert_the_mission_was_flown("mavlink-tilt-quad.toml", "mission-tilt")
+    else {
+        return;
+    };
+    assert_a_restarted_controller_flies_on(&s);
+}
+
+/// A restarted controller gets the run-time target in force again (the launcher sends it
+/// and those after it once the successor is READY): the mission session re-flown in
+/// lockstep with the controller killed mid-mission (12 s) and restarted flies on through
+/// the rest of the mission to the landing 1 m east; from the restart on every wrench flies
+/// a target (none the scenario's idle mission item, which is all a successor knew before).
+fn assert_a_restarted_controller_flies_on(s: &Value) {
+    let rec = e2e::test_logs().join(format!("{}.mcap", s["run_id"].as_str().expect("id")));
+    let logs = e2e::test_logs();
+    let id = run_id("mission-restart");
+    let out = e2e::launcher(
+        &[
+            "start",
+            "--from",
+            rec.to_str().expect("utf-8 path"),
+            "--mode",
+            "lockstep",
+            "--run-id",
+            &id,
+            "--output-dir",
+            logs.to_str().expect("utf-8 path"),
+            "--json",
+            "--set",
+            "restart.controller={policy=\"on-failure\",max-restarts=1}",
+            "--set",
+            "faults=[{kind=\"kill\",service=\"controller\",at-s=12.0}]",
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let j = out.json();
+    assert_eq!(j["restarts"], 1, "{}", j["restarts"]);
+    let mcap = recording(&id);
+    let after: Vec<u64> = recorded(&mcap, "/controller/wrench")
+        .iter()
+        .filter(|w| e2e::sim_ns(w) > 12_000_000_000)
+        .map(|w| u(w, "setpoint_index"))
+        .collect();
+    assert!(
+        after.len() > 10_000,
+        "{} wrenches after the kill",
+        after.len()
+    );
+    assert!(
+        after.iter().all(|&i| i > TARGET_INDEX),
+        "a wrench of the mission after the restart: {:?}",
+        after.iter().find(|&&i| i <= TARGET_INDEX)
+    );
+    let truth = recorded(&mcap, "/plant/truth");
+    let end = truth.last().expect("truth");
+    let q: [f64; 3] = serde_json::from_value(end["pos_g_m"].clone()).expect("pos");
+    assert!(
+        u(end, "ground_contact") == 1 && (q[0] - 1.0).abs() < 0.1 && q[1].abs() < 0.1,
+        "landed 1 m east after the restart: {end}"
+    );
 }
 
 #[test]

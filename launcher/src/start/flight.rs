@@ -175,6 +175,9 @@ impl<'a> Flight<'a> {
         self.unready = unready;
         for (id, _) in ready {
             run.apply_setting(id, "restarted ");
+            if matches!(id, ServiceId::Controller | ServiceId::Guidance) {
+                resend_targets(run, now_ns)?;
+            }
         }
         if let Some(t) = paused_ns
             && play_ns == t
@@ -246,6 +249,7 @@ impl<'a> Flight<'a> {
         for t in std::mem::take(&mut run.commander.targets) {
             let at = t.header.sim_time_ns;
             run.targets.publish(at, at, |m| *m = t)?;
+            run.sent_targets.push(t);
         }
         for d in std::mem::take(&mut run.commander.decisions) {
             let at = d.header.sim_time_ns;
@@ -385,4 +389,20 @@ impl<'a> Flight<'a> {
             now_ns as f64 * 1e-9
         );
     }
+}
+
+/// The run-time targets again for a successor (a restarted controller or guidance, READY
+/// now, whose subscriber missed them): the one in force at `now_ns` and every one after it,
+/// in the order sent (one already held is replaced by itself).
+fn resend_targets(run: &mut Run, now_ns: u64) -> Result<()> {
+    let sent = &run.sent_targets;
+    let from = sent
+        .iter()
+        .rposition(|t| t.valid_from_ns <= now_ns)
+        .unwrap_or(0);
+    for t in &sent[from..] {
+        let at = t.header.sim_time_ns;
+        run.targets.publish(at, at, |m| *m = *t)?;
+    }
+    Ok(())
 }

@@ -90,6 +90,9 @@ pub struct Run {
     pub targets: Pub<ipc_types::Target>,
     /// A re-flight's recorded targets, sent before the start.
     pub replayed: Vec<ipc_types::Target>,
+    /// Every target sent, in order: a restarted controller or guidance gets the one in
+    /// force and those after it again (the topic keeps no history).
+    pub sent_targets: Vec<ipc_types::Target>,
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
@@ -303,6 +306,7 @@ impl Run {
             decisions,
             targets,
             replayed,
+            sent_targets: Vec::new(),
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
             live: args
@@ -440,6 +444,7 @@ impl Run {
             let at = t.header.sim_time_ns;
             self.targets.publish(at, at, |m| *m = *t)?;
         }
+        self.sent_targets.extend_from_slice(&self.replayed);
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);
         self.await_health(&[ServiceId::Plant], &mut *observer, ready, READY_LIMIT)?;

@@ -331,12 +331,13 @@ impl ControllerCore {
             return (w, true);
         }
         if let (Some((seq, run_target::Command::Manual(u))), FlightLaw::Pid(law)) =
-            (target, &self.law)
+            (target, &mut self.law)
         {
             // Seed 003's manual mode from a ground station's sticks. An attitude target
-            // after it ramps from where the vehicle is.
+            // after it ramps from where the vehicle is, its PIDs taking over from the sticks.
             self.commanded = Some(here);
             let (f, tq) = manual_wrench(law, &u);
+            law.flown_manually(f.z, tq);
             let w = Wrench {
                 force_b_n: f.into(),
                 torque_b_nm: tq.into(),
@@ -386,24 +387,25 @@ impl ControllerCore {
             .items
             .get(index as usize)
             .filter(|_| mode == control_mode::NOMINAL);
-        let (f, tq) = match (item.and_then(|i| i.manual_throttle), &self.law) {
+        let (f, tq) = match (item.and_then(|i| i.manual_throttle), &mut self.law) {
             // Idle on the ground before the take-off: no thrust, the flight law at rest
             // (its PIDs start at the take-off item).
             _ if item.is_some_and(|i| i.idle) => (Vector3::zeros(), Vector3::zeros()),
             // Seed 003's manual mode: the wrench the item's throttles make, which the "+"
             // mixing turns back into those throttles.
-            (Some(u), FlightLaw::Pid(law)) => manual_wrench(law, &u),
+            (Some(u), FlightLaw::Pid(law)) => {
+                let (f, tq) = manual_wrench(law, &u);
+                law.flown_manually(f.z, tq);
+                (f, tq)
+            }
             // A position target's minimum-snap leg, for the trajectory-tracking law.
-            (_, FlightLaw::Rpg(_)) if index >= run_target::TARGET_INDEX => {
-                let FlightLaw::Rpg(law) = &mut self.law else {
-                    unreachable!()
-                };
-                match self.targets.leg() {
-                    Some((t0, leg)) => law.track(t, &rpg::body_state(&s.x, &s.quat_gb), &|t| {
-                        leg.sample(t.saturating_sub(t0) as f64 * 1e-9)
-                    }),
-                    None => self.law.wrench(t, &s.x, &s.quat_gb, &y),
-                }
+            (_, FlightLaw::Rpg(law))
+                if index >= run_target::TARGET_INDEX && self.targets.leg().is_some() =>
+            {
+                let (t0, leg) = self.targets.leg().expect("a leg");
+                law.track(t, &rpg::body_state(&s.x, &s.quat_gb), &|t| {
+                    leg.sample(t.saturating_sub(t0) as f64 * 1e-9)
+                })
             }
             _ => {
                 let (f, mut tq) = self.law.wrench(t, &s.x, &s.quat_gb, &y);
@@ -668,6 +670,68 @@ mod tests {
         let w = step(&mut c, 100);
         assert_eq!(w.setpoint_index, run_target::TARGET_INDEX + 1, "{w:?}");
         assert!(w.force_b_n[2] > 0.0, "{w:?}");
+    }
+
+    /// Seed 003's manual mode handed back to the PIDs (the "+" quad, a ground station's
+    /// MANUAL then ALTCTL): the first wrench of the attitude target is the last one of the
+    /// sticks, thrust and torque (bumpless), whatever the integrals held before; the PIDs
+    /// go on from there.
+    #[test]
+    fn the_pids_take_over_from_the_manual_sticks_without_a_bump() {
+        let sc = scenario("mavlink-quad-plus.toml");
+        let mut c = ControllerCore::new(&sc);
+        let mut x = HOVER_AT_1M;
+        x[3] = 0.02;
+        let step = |c: &mut ControllerCore, k: u64, x: [f64; 12]| {
+            let s = estimate(k * TICK, x);
+            assert!(c.estimate(&s, Some(k * TICK)));
+            c.step(&s).0
+        };
+        let target = |seq: u32, kind: u32, from: u64| Target {
+            seq,
+            kind,
+            valid_from_ns: from * TICK,
+            pos_g_m: [0.0, 0.0, 1.0],
+            ..Target::default()
+        };
+        // The PIDs fly an attitude first (their integrals build), then the sticks.
+        assert!(c.target(Target {
+            roll_rad: 0.1,
+            ..target(1, ipc_types::target_kind::ATTITUDE, 0)
+        }));
+        for k in 0..500 {
+            step(&mut c, k, x);
+        }
+        assert!(c.target(Target {
+            throttle_pct: [48.0, 46.0, 47.0, 46.5],
+            ..target(2, ipc_types::target_kind::MANUAL, 500)
+        }));
+        let mut manual = step(&mut c, 500, x);
+        for k in 501..600 {
+            manual = step(&mut c, k, x);
+        }
+        assert_eq!(manual.setpoint_index, run_target::TARGET_INDEX + 2);
+        assert!(c.target(target(3, ipc_types::target_kind::ATTITUDE, 600)));
+        let w = step(&mut c, 600, x);
+        assert_eq!(w.setpoint_index, run_target::TARGET_INDEX + 3);
+        for k in 0..3 {
+            let (a, b) = (w.force_b_n[k], manual.force_b_n[k]);
+            assert!(
+                (a - b).abs() < 1e-9 * (1.0 + b.abs()),
+                "force {k}: {a} after {b}"
+            );
+            let (a, b) = (w.torque_b_nm[k], manual.torque_b_nm[k]);
+            assert!(
+                (a - b).abs() < 1e-9 * (1.0 + b.abs()),
+                "torque {k}: {a} after {b}"
+            );
+        }
+        // And the PIDs act after: a roll of 0.02 rad against a level reference.
+        let later = step(&mut c, 700, x);
+        assert!(
+            later.torque_b_nm[0] < w.torque_b_nm[0],
+            "{later:?} after {w:?}"
+        );
     }
 
     #[test]

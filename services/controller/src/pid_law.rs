@@ -22,6 +22,9 @@ pub struct PidLaw {
     pids: [Pid; 4],
     period_ns: u64,
     last: Option<(u64, f64, Vector3<f64>)>,
+    /// The wrench seed 003's manual mode flew last (its collective thrust and torque), until
+    /// the PIDs take over from it.
+    manual: Option<(f64, Vector3<f64>)>,
 }
 
 impl PidLaw {
@@ -32,12 +35,22 @@ impl PidLaw {
             pids: q.control.axes.map(Pid::new),
             period_ns: q.control.period_ns,
             last: None,
+            manual: None,
         }
     }
 
     /// The vehicle.
     pub fn params(&self) -> &QuadPlusParams {
         &self.params
+    }
+
+    /// The manual mode flew `thrust` (N, along body z) and `torque` (N m) instead of the
+    /// PIDs: when references come again, the PIDs take over without a bump (each integral
+    /// set so that its first output is what the manual throttles gave, as a flight stack
+    /// hands over from manual), not from integrals left from before the manual flight.
+    pub fn flown_manually(&mut self, thrust: f64, torque: Vector3<f64>) {
+        self.manual = Some((thrust, torque));
+        self.last = None;
     }
 
     /// Collective thrust (along body z) and body torque at `t_ns` for state `x` (seed 000's
@@ -59,14 +72,21 @@ impl PidLaw {
         let e = zyx_of_123(&Vector3::new(x[3], x[4], x[5]));
         let r = zyx_of_123(&y.euler);
         let (phi, theta, psi) = (e[0], e[1], e[2]);
+        let tilt = (phi.cos() * theta.cos()).max(0.5);
+        // The heading's reference unwrapped about the heading: its error in (-pi, pi].
+        let psi_r = psi + wrap_angle(r[2] - psi);
+        if let Some((thrust, tau)) = self.manual.take() {
+            self.pids[0].handover(tau[0], r[0], phi, 0.0);
+            self.pids[1].handover(tau[1], r[1], theta, 0.0);
+            self.pids[2].handover(tau[2], psi_r, psi, 0.0);
+            self.pids[3].handover(thrust * tilt, y.pos_g[2], x[2], p.weight_n());
+        }
         let tau = Vector3::new(
             self.pids[0].step(r[0], phi, 0.0, dt),
             self.pids[1].step(r[1], theta, 0.0, dt),
-            // The heading's error wrapped to (-pi, pi].
-            self.pids[2].step(psi + wrap_angle(r[2] - psi), psi, 0.0, dt),
+            self.pids[2].step(psi_r, psi, 0.0, dt),
         );
         let lift = self.pids[3].step(y.pos_g[2], x[2], p.weight_n(), dt);
-        let tilt = (phi.cos() * theta.cos()).max(0.5);
         let thrust = (lift / tilt).max(0.0);
         self.last = Some((t_ns, thrust, tau));
         (Vector3::new(0.0, 0.0, thrust), tau)
