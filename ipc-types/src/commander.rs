@@ -135,7 +135,8 @@ pub mod request_kind {
     /// mission: [`super::mission_action`] `params[1]`, the position `params[2..5]`
     /// (ground frame, m; NaN where the action needs none or takes the vehicle's), the
     /// heading `params[5]` (rad; NaN keeps the one commanded), the speed `params[6]`
-    /// (m/s, of [`super::mission_action::SPEED`]). Command is not taken.
+    /// (m/s, of [`super::mission_action::SPEED`]) or a waypoint's hold time there (s, NaN
+    /// none). Command is not taken.
     pub const MISSION_ITEM: u32 = 10;
     /// Make item `params[0]` the current one and, when `params[1]` is 1 or the uploaded
     /// mission is being flown, fly the mission from it.

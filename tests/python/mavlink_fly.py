@@ -5,7 +5,8 @@ vehicle to disarm itself on the ground. It prints one JSON line: each step's ACK
 refusal's STATUSTEXT, and the time each step took.
 
 With `--mission` it flies a mission instead, by MAVLink's mission protocol: an upload with
-an item the vehicle does not fly (refused), then a take-off, a waypoint 1 m north, a speed,
+an item the vehicle does not fly (refused), then a take-off, a waypoint 1 m north held for
+1.5 s, a speed,
 a waypoint at north 1 m east 1 m (local NED), and a landing 1 m east; the mission downloaded
 again, armed, started, each item's MISSION_ITEM_REACHED and the landing awaited.
 
@@ -217,7 +218,7 @@ if fly_mission:
     out["bad_upload"] = upload_mission(bad, 0)
     items = [
         item(C.MAV_CMD_NAV_TAKEOFF, REL, 0, 0, 1.0),
-        item(C.MAV_CMD_NAV_WAYPOINT, REL, lat0 + north, lon0, 1.0),
+        item(C.MAV_CMD_NAV_WAYPOINT, REL, lat0 + north, lon0, 1.0, p1=1.5),
         item(C.MAV_CMD_DO_CHANGE_SPEED, C.MAV_FRAME_MISSION, 0, 0, 0.0, p1=1.0, p2=0.5, p3=-1.0),
         item(C.MAV_CMD_NAV_WAYPOINT, C.MAV_FRAME_LOCAL_NED, 10000, 10000, -1.0),
         item(C.MAV_CMD_NAV_LAND, REL, lat0, lon0 + east, 0.0),

@@ -481,7 +481,51 @@ fn assert_the_mission_was_flown(scenario: &str, name: &str) -> Option<(Value, Ve
     ]);
     assert_eq!(ground, want, "the ground link's decisions");
     assert_the_mission_s_flight(&s, &mcap, 5, Some(0.5));
+    assert_held_at_the_waypoint_north(&s, &mcap);
     Some((s, mcap))
+}
+
+/// The waypoint north of `mavlink_fly.py --mission` is held 1.5 s (its param 1) once
+/// reached: the next target comes no sooner, and the commander says it holds.
+fn assert_held_at_the_waypoint_north(s: &Value, mcap: &[u8]) {
+    let targets = recorded(mcap, "/commander/target");
+    let truth = recorded(mcap, "/plant/truth");
+    let pos = |t: &Value| -> [f64; 3] {
+        serde_json::from_value(t["pos_g_m"].clone()).expect("a position")
+    };
+    let near = |p: [f64; 3], r: f64| {
+        truth
+            .iter()
+            .find(|t| {
+                let q = pos(t);
+                (0..3).map(|i| (q[i] - p[i]).powi(2)).sum::<f64>().sqrt() < r
+            })
+            .map(e2e::sim_ns)
+    };
+    // Reached within NAV_ACC_RAD (0.15 m; the commander's estimate is within millimetres
+    // of the truth).
+    let north_ns = near([0.0, 1.0, 1.0], 0.15).expect("at the waypoint north");
+    let next_ns = targets
+        .iter()
+        .find(|t| {
+            t["pos_g_m"][0]
+                .as_f64()
+                .is_some_and(|x| (x - 1.0).abs() < 2e-3)
+        })
+        .map(e2e::sim_ns)
+        .expect("the target north-east");
+    let held_s = (next_ns as f64 - north_ns as f64) * 1e-9;
+    assert!(
+        (1.45..1.6).contains(&held_s),
+        "held {held_s:.3} s at the waypoint north"
+    );
+    let events = s["events"].as_array().expect("events");
+    assert!(
+        events.iter().any(|e| e["detail"]
+            .as_str()
+            .is_some_and(|t| t == "mission: item 1 reached, holding")),
+        "{events:?}"
+    );
 }
 
 /// The recording of a mission flown from the ground: a climb to 1 m, 1 m north, north-east
@@ -511,14 +555,14 @@ fn assert_the_mission_s_flight(s: &Value, mcap: &[u8], items: u64, speed: Option
                 && speed.is_none_or(|v| (t["speed_mps"].as_f64().expect("speed") - v).abs() < 1e-9)
         })
     };
-    assert!(at([0.0, 0.0, 1.0], None), "the take-off: {targets:?}");
-    assert!(at([0.0, 1.0, 1.0], None), "1 m north: {targets:?}");
-    assert!(at([1.0, 1.0, 1.0], speed), "north-east: {targets:?}");
-    assert!(at([1.0, 0.0, 1.0], speed), "over the landing: {targets:?}");
     let truth = recorded(mcap, "/plant/truth");
     let pos = |t: &Value| -> [f64; 3] {
         serde_json::from_value(t["pos_g_m"].clone()).expect("a position")
     };
+    assert!(at([0.0, 0.0, 1.0], None), "the take-off: {targets:?}");
+    assert!(at([0.0, 1.0, 1.0], None), "1 m north: {targets:?}");
+    assert!(at([1.0, 1.0, 1.0], speed), "north-east: {targets:?}");
+    assert!(at([1.0, 0.0, 1.0], speed), "over the landing: {targets:?}");
     for p in [[0.0, 1.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 1.0]] {
         let nearest = truth
             .iter()

@@ -46,6 +46,8 @@ struct Item {
     yaw: f64,
     /// A SPEED item's speed (m/s).
     speed: f64,
+    /// How long a waypoint is held once reached, before the next item (ns).
+    hold_ns: u64,
 }
 
 /// Where the flight of the current item is.
@@ -133,6 +135,8 @@ pub struct Commander {
     leg: Leg,
     /// The landing or return item whose landing is being flown.
     landing_item: Option<u32>,
+    /// Since when the current waypoint has been held (its hold time).
+    held_since: Option<u64>,
     /// The speed of the mission's waypoints (m/s; a SPEED item changes it).
     route_speed: f64,
     /// The heading held in the single-axis mode: the one on entering it (rad, Z-Y-X).
@@ -171,6 +175,7 @@ impl Commander {
             reached: 0,
             leg: Leg::Fly,
             landing_item: None,
+            held_since: None,
             route_speed: sc.commander.speed_mps,
             held_heading: 0.0,
             decisions: Vec::new(),
@@ -540,7 +545,8 @@ impl Commander {
         }
         let needs_position = match action {
             A::WAYPOINT => {
-                if !pos.iter().all(|&v| finite(v)) {
+                let hold = p[6].is_nan() || (0.0..=3600.0).contains(&p[6]);
+                if !(pos.iter().all(|&v| finite(v)) && hold) {
                     return bad;
                 }
                 true
@@ -588,6 +594,10 @@ impl Commander {
             pos,
             yaw: p[5],
             speed: p[6],
+            hold_ns: match action {
+                A::WAYPOINT if p[6] > 0.0 => (p[6] * 1e9).round() as u64,
+                _ => 0,
+            },
         });
         Ok(())
     }
@@ -595,6 +605,7 @@ impl Commander {
     /// Flies the current item of the uploaded mission from the estimate `e` (speed items
     /// passed at once; past the last item, a hold); the tick its target holds from.
     fn fly_item(&mut self, e: &EstimatedState) -> u64 {
+        self.held_since = None;
         use mission_action as A;
         let t_ns = e.header.sim_time_ns;
         let here = [e.x[0], e.x[1], e.x[2]];
@@ -688,7 +699,21 @@ impl Commander {
                 Some((request_kind::LAND, v))
             }
             Leg::Fly => {
+                // Reached; a waypoint's hold time from then before the next item.
+                let t_ns = e.header.sim_time_ns;
+                let hold_ns = self.route[self.current as usize].hold_ns;
+                let newly = self.reached <= self.current;
                 self.reached = self.current + 1;
+                if hold_ns > 0 {
+                    let since = *self.held_since.get_or_insert(t_ns);
+                    if newly {
+                        return Some((request_kind::MISSION_START, 0));
+                    }
+                    if t_ns - since < hold_ns {
+                        return None;
+                    }
+                }
+                self.held_since = None;
                 if (self.current as usize) + 1 < self.route.len() {
                     self.current += 1;
                     let v = self.fly_item(e);
@@ -1195,6 +1220,58 @@ mod tests {
     /// Items out of order, not finite, outside the geofence, or with a position for a
     /// vehicle without a position loop are refused; a start past the end too; a waypoint
     /// first from the ground climbs first; the last waypoint reached holds there.
+    /// A waypoint with a hold time (MAVLink's param 1): reached, it says so (a decision
+    /// with the item counted and still current, its target kept) and holds there for its
+    /// time, then flies on; a bad hold time is refused.
+    #[test]
+    fn a_waypoint_is_held_for_its_hold_time_before_the_next_item() {
+        use mission_action as A;
+        let mut c = Commander::new(&scenario());
+        let ground = estimate(1.0, [0.0; 3]);
+        beat(&mut c, &ground);
+        ask(&mut c, 1, request_kind::MISSION_CLEAR, NAN4, &ground);
+        let bad = [0.0, A::WAYPOINT as f64, 1.0, 0.0, 1.0, N, -1.0];
+        assert_eq!(item(&mut c, 2, bad, &ground), refusal::BAD_PARAMETER);
+        let items = [
+            [0.0, A::WAYPOINT as f64, 1.0, 0.0, 1.0, N, 1.0],
+            [1.0, A::WAYPOINT as f64, 1.0, 1.0, 1.0, N, N],
+        ];
+        for (i, p) in items.iter().enumerate() {
+            assert_eq!(item(&mut c, 3 + i as u32, *p, &ground), refusal::NONE);
+        }
+        ask(&mut c, 5, request_kind::ARM, NAN4, &ground);
+        let start = [0.0, 1.0, N, N];
+        assert_eq!(
+            ask(&mut c, 6, request_kind::MISSION_START, start, &ground),
+            refusal::NONE
+        );
+        let mut t = 2.0;
+        let mut fly = |c: &mut Commander, pos: [f64; 3]| {
+            let e = estimate(t, pos);
+            beat(c, &e);
+            c.tick(&e);
+            t += 0.1;
+        };
+        // The climb from the ground, then the waypoint.
+        fly(&mut c, [0.0, 0.0, 1.0]);
+        assert_eq!(c.targets.last().map(|t| t.pos_g_m), Some([1.0, 0.0, 1.0]));
+        let n = c.decisions.len();
+        fly(&mut c, [1.0, 0.0, 1.0]);
+        let d = c.decisions.last().copied().expect("a decision");
+        assert_eq!(c.decisions.len(), n + 1, "reached, once");
+        assert_eq!((d.mission_current, d.mission_reached), (0, 1), "{d:?}");
+        assert_eq!(c.targets.last().map(|t| t.pos_g_m), Some([1.0, 0.0, 1.0]));
+        // Held for 1 s (0.1 s a tick): nine more ticks there, then the next item.
+        for _ in 0..9 {
+            fly(&mut c, [1.0, 0.0, 1.0]);
+            assert_eq!(c.current, 0);
+        }
+        assert_eq!(c.decisions.len(), n + 1, "nothing while held");
+        fly(&mut c, [1.0, 0.0, 1.0]);
+        assert_eq!(c.current, 1, "flying on after the hold");
+        assert_eq!(c.targets.last().map(|t| t.pos_g_m), Some([1.0, 1.0, 1.0]));
+    }
+
     #[test]
     fn bad_mission_items_are_refused_and_the_last_waypoint_holds() {
         use mission_action as A;

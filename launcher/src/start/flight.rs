@@ -263,6 +263,11 @@ impl<'a> Flight<'a> {
                     ipc_types::request_kind::MISSION_START if d.mission_reached == 0 => {
                         format!("mission: flying item {}", d.mission_current)
                     }
+                    ipc_types::request_kind::MISSION_START
+                        if d.mission_reached > d.mission_current =>
+                    {
+                        format!("mission: item {} reached, holding", d.mission_current)
+                    }
                     ipc_types::request_kind::MISSION_START => format!(
                         "mission: item {} reached, item {} next",
                         d.mission_reached - 1,

@@ -80,6 +80,8 @@ pub mod result {
     pub const UNSUPPORTED: u32 = 3;
     /// MAV_MISSION_NO_SPACE.
     pub const NO_SPACE: u32 = 4;
+    /// MAV_MISSION_INVALID_PARAM1.
+    pub const INVALID_PARAM1: u32 = 6;
     /// MAV_MISSION_INVALID_PARAM2.
     pub const INVALID_PARAM2: u32 = 7;
     /// MAV_MISSION_INVALID_PARAM4.
@@ -150,8 +152,8 @@ pub fn not_flown(c: u16) -> Refused {
 }
 
 /// The commander's MISSION_ITEM parameters of item `index`: `[index, action, x, y, z, yaw,
-/// speed]` (ground frame, NaN where none); `cruise_mps` is a DO_CHANGE_SPEED's "no change"
-/// (-1).
+/// speed or hold]` (ground frame, NaN where none; a waypoint's hold time, param 1, in s);
+/// `cruise_mps` is a DO_CHANGE_SPEED's "no change" (-1).
 pub fn commander_item(
     index: u16,
     it: &RawItem,
@@ -201,7 +203,19 @@ pub fn commander_item(
         }
         A::TAKEOFF => [index as f64, action as f64, n, n, z, yaw, n],
         A::LAND => [index as f64, action as f64, x, y, n, yaw, n],
-        _ => [index as f64, action as f64, x, y, z, yaw, n],
+        _ => {
+            // The hold time at the waypoint (s), at most an hour.
+            let hold = match p[0] {
+                h if h.is_finite() && (0.0..=3600.0).contains(&h) => h,
+                h => {
+                    return Err((
+                        result::INVALID_PARAM1,
+                        format!("hold time {h} s is not in [0, 3600]"),
+                    ));
+                }
+            };
+            [index as f64, action as f64, x, y, z, yaw, hold]
+        }
     })
 }
 
@@ -309,6 +323,19 @@ mod tests {
             commander_item(2, &s, &PLACE, 1.0).map_err(|e| e.0),
             Err(result::INVALID_PARAM2)
         );
+        // A waypoint's hold time (param 1, s): to the commander as its last parameter.
+        let mut w = item(item_cmd::WAYPOINT, frame::LOCAL_NED, 0, 0, -1.0, 0.0);
+        assert_eq!(commander_item(3, &w, &PLACE, 1.0).expect("valid")[6], 0.0);
+        w.params[0] = 2.5;
+        assert_eq!(commander_item(3, &w, &PLACE, 1.0).expect("valid")[6], 2.5);
+        for bad in [-1.0, f32::NAN, 4000.0] {
+            w.params[0] = bad;
+            assert_eq!(
+                commander_item(3, &w, &PLACE, 1.0).map_err(|e| e.0),
+                Err(result::INVALID_PARAM1),
+                "{bad}"
+            );
+        }
         let cam = item(2000, frame::MISSION, 0, 0, 0.0, 0.0);
         assert_eq!(
             commander_item(0, &cam, &PLACE, 1.0).map_err(|e| e.0),
