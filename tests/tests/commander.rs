@@ -42,13 +42,21 @@ fn fly(
         Station::Mavsdk => ("mavsdk_fly.py", "mavsdk"),
     };
     let limit = format!("end.time-limit-s={limit_s}");
+    let mut args = vec!["--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", &limit];
+    if matches!(station, Station::Mavsdk) {
+        // Not a link-loss test: on a loaded CI machine the commander once saw 3.9 s
+        // between two of MAVSDK's heartbeats (while its param client retried a refused
+        // PARAM_SET) and flew the link-lost hold mid-square. Not understood yet (see the
+        // note of stop 45); the link-lost failsafe has its own test.
+        args.extend(["--set", "commander.link-timeout-s=10.0"]);
+    }
     let f = e2e::fly_station(
         script,
         package,
         flags,
         scenario,
         &run_id(name),
-        &["--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", &limit],
+        &args,
         WATCHDOG,
     )?;
     let s = f.summary;
@@ -339,12 +347,13 @@ fn mavsdk_s_action_and_offboard_plugins_fly_the_tilt_quad() {
     );
     // The parameter list: every parameter under its PX4 name, with the scenario's values.
     let params = &g["params"];
+    // The scenario's values (the link timeout as `fly` sets it for MAVSDK).
     for (name, value) in [
         ("MIS_TAKEOFF_ALT", 1.0),
         ("MPC_Z_VEL_MAX_UP", 0.5),
         ("MPC_LAND_SPEED", 0.3),
         ("MPC_XY_CRUISE", 1.0),
-        ("COM_DL_LOSS_T", 3.0),
+        ("COM_DL_LOSS_T", 10.0),
         ("NAV_DLL_ACT", 3.0),
         ("GF_ACTION", 0.0),
     ] {

@@ -334,10 +334,10 @@ impl ControllerCore {
             (target, &mut self.law)
         {
             // Seed 003's manual mode from a ground station's sticks. An attitude target
-            // after it ramps from where the vehicle is, its PIDs taking over from the sticks.
+            // after it ramps from where the vehicle is, its PIDs started afresh.
             self.commanded = Some(here);
             let (f, tq) = manual_wrench(law, &u);
-            law.flown_manually(f.z, tq);
+            law.flown_manually();
             let w = Wrench {
                 force_b_n: f.into(),
                 torque_b_nm: tq.into(),
@@ -395,7 +395,7 @@ impl ControllerCore {
             // mixing turns back into those throttles.
             (Some(u), FlightLaw::Pid(law)) => {
                 let (f, tq) = manual_wrench(law, &u);
-                law.flown_manually(f.z, tq);
+                law.flown_manually();
                 (f, tq)
             }
             // A position target's minimum-snap leg, for the trajectory-tracking law.
@@ -673,16 +673,15 @@ mod tests {
     }
 
     /// Seed 003's manual mode handed back to the PIDs (the "+" quad, a ground station's
-    /// MANUAL then ALTCTL): the first wrench of the attitude target is the last one of the
-    /// sticks, thrust and torque (bumpless), whatever the integrals held before; the PIDs
-    /// go on from there.
+    /// MANUAL then ALTCTL): they start afresh, so the first wrench of the attitude target
+    /// is the same whatever they flew before the manual flight (here a roll of 0.1 rad held
+    /// for 0.5 s, against nothing), and differs from the sticks' own.
     #[test]
-    fn the_pids_take_over_from_the_manual_sticks_without_a_bump() {
+    fn the_pids_start_afresh_after_the_manual_sticks() {
         let sc = scenario("mavlink-quad-plus.toml");
-        let mut c = ControllerCore::new(&sc);
         let mut x = HOVER_AT_1M;
         x[3] = 0.02;
-        let step = |c: &mut ControllerCore, k: u64, x: [f64; 12]| {
+        let step = |c: &mut ControllerCore, k: u64| {
             let s = estimate(k * TICK, x);
             assert!(c.estimate(&s, Some(k * TICK)));
             c.step(&s).0
@@ -694,43 +693,39 @@ mod tests {
             pos_g_m: [0.0, 0.0, 1.0],
             ..Target::default()
         };
-        // The PIDs fly an attitude first (their integrals build), then the sticks.
-        assert!(c.target(Target {
-            roll_rad: 0.1,
-            ..target(1, ipc_types::target_kind::ATTITUDE, 0)
-        }));
-        for k in 0..500 {
-            step(&mut c, k, x);
-        }
-        assert!(c.target(Target {
+        let manual = Target {
             throttle_pct: [48.0, 46.0, 47.0, 46.5],
             ..target(2, ipc_types::target_kind::MANUAL, 500)
-        }));
-        let mut manual = step(&mut c, 500, x);
-        for k in 501..600 {
-            manual = step(&mut c, k, x);
-        }
-        assert_eq!(manual.setpoint_index, run_target::TARGET_INDEX + 2);
-        assert!(c.target(target(3, ipc_types::target_kind::ATTITUDE, 600)));
-        let w = step(&mut c, 600, x);
-        assert_eq!(w.setpoint_index, run_target::TARGET_INDEX + 3);
-        for k in 0..3 {
-            let (a, b) = (w.force_b_n[k], manual.force_b_n[k]);
-            assert!(
-                (a - b).abs() < 1e-9 * (1.0 + b.abs()),
-                "force {k}: {a} after {b}"
-            );
-            let (a, b) = (w.torque_b_nm[k], manual.torque_b_nm[k]);
-            assert!(
-                (a - b).abs() < 1e-9 * (1.0 + b.abs()),
-                "torque {k}: {a} after {b}"
-            );
-        }
-        // And the PIDs act after: a roll of 0.02 rad against a level reference.
-        let later = step(&mut c, 700, x);
-        assert!(
-            later.torque_b_nm[0] < w.torque_b_nm[0],
-            "{later:?} after {w:?}"
+        };
+        let flown = |before: bool| {
+            let mut c = ControllerCore::new(&sc);
+            if before {
+                // The PIDs fly a roll first (their integrals build).
+                assert!(c.target(Target {
+                    roll_rad: 0.1,
+                    ..target(1, ipc_types::target_kind::ATTITUDE, 0)
+                }));
+                for k in 0..500 {
+                    step(&mut c, k);
+                }
+            }
+            assert!(c.target(manual));
+            let mut m = step(&mut c, 500);
+            for k in 501..600 {
+                m = step(&mut c, k);
+            }
+            assert_eq!(m.setpoint_index, run_target::TARGET_INDEX + 2);
+            assert!(c.target(target(3, ipc_types::target_kind::ATTITUDE, 600)));
+            let w = step(&mut c, 600);
+            assert_eq!(w.setpoint_index, run_target::TARGET_INDEX + 3);
+            (m, w)
+        };
+        let ((m, after), (_, fresh)) = (flown(true), flown(false));
+        assert_eq!(after.force_b_n, fresh.force_b_n);
+        assert_eq!(after.torque_b_nm, fresh.torque_b_nm);
+        assert_ne!(
+            after.torque_b_nm, m.torque_b_nm,
+            "the PIDs', not the sticks'"
         );
     }
 

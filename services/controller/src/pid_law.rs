@@ -22,9 +22,9 @@ pub struct PidLaw {
     pids: [Pid; 4],
     period_ns: u64,
     last: Option<(u64, f64, Vector3<f64>)>,
-    /// The wrench seed 003's manual mode flew last (its collective thrust and torque), until
-    /// the PIDs take over from it.
-    manual: Option<(f64, Vector3<f64>)>,
+    /// Seed 003's manual mode flew instead of the PIDs since they last ran: they start
+    /// afresh when references come again.
+    manual: bool,
 }
 
 impl PidLaw {
@@ -35,7 +35,7 @@ impl PidLaw {
             pids: q.control.axes.map(Pid::new),
             period_ns: q.control.period_ns,
             last: None,
-            manual: None,
+            manual: false,
         }
     }
 
@@ -44,12 +44,14 @@ impl PidLaw {
         &self.params
     }
 
-    /// The manual mode flew `thrust` (N, along body z) and `torque` (N m) instead of the
-    /// PIDs: when references come again, the PIDs take over without a bump (each integral
-    /// set so that its first output is what the manual throttles gave, as a flight stack
-    /// hands over from manual), not from integrals left from before the manual flight.
-    pub fn flown_manually(&mut self, thrust: f64, torque: Vector3<f64>) {
-        self.manual = Some((thrust, torque));
+    /// The manual mode flew instead of the PIDs: when references come again the PIDs start
+    /// afresh, as at a take-off (integrals and derivative filters empty, the first step's
+    /// measurement their starting point), not from what they held before the manual
+    /// flight. Not a bumpless hand-over of the sticks' thrust and torque: that leaves a
+    /// climbing throttle's excess in the altitude integral and a held stick's torque in the
+    /// roll one, both to unwind (an ALTCTL entered while climbing overshot by 0.6 m).
+    pub fn flown_manually(&mut self) {
+        self.manual = true;
         self.last = None;
     }
 
@@ -75,11 +77,8 @@ impl PidLaw {
         let tilt = (phi.cos() * theta.cos()).max(0.5);
         // The heading's reference unwrapped about the heading: its error in (-pi, pi].
         let psi_r = psi + wrap_angle(r[2] - psi);
-        if let Some((thrust, tau)) = self.manual.take() {
-            self.pids[0].handover(tau[0], r[0], phi, 0.0);
-            self.pids[1].handover(tau[1], r[1], theta, 0.0);
-            self.pids[2].handover(tau[2], psi_r, psi, 0.0);
-            self.pids[3].handover(thrust * tilt, y.pos_g[2], x[2], p.weight_n());
+        if std::mem::take(&mut self.manual) {
+            self.pids = self.pids.map(|p| Pid::new(p.gains));
         }
         let tau = Vector3::new(
             self.pids[0].step(r[0], phi, 0.0, dt),
