@@ -1217,9 +1217,6 @@ mod tests {
         assert_eq!(c.decisions.last().map(|d| d.mission_reached), Some(5));
     }
 
-    /// Items out of order, not finite, outside the geofence, or with a position for a
-    /// vehicle without a position loop are refused; a start past the end too; a waypoint
-    /// first from the ground climbs first; the last waypoint reached holds there.
     /// A waypoint with a hold time (MAVLink's param 1): reached, it says so (a decision
     /// with the item counted and still current, its target kept) and holds there for its
     /// time, then flies on; a bad hold time is refused.
@@ -1272,6 +1269,9 @@ mod tests {
         assert_eq!(c.targets.last().map(|t| t.pos_g_m), Some([1.0, 1.0, 1.0]));
     }
 
+    /// Items out of order, not finite, outside the geofence, or with a position for a
+    /// vehicle without a position loop are refused; a start past the end too; a waypoint
+    /// first from the ground climbs first; the last waypoint reached holds there.
     #[test]
     fn bad_mission_items_are_refused_and_the_last_waypoint_holds() {
         use mission_action as A;
