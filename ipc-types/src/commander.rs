@@ -419,3 +419,27 @@ impl Target {
             && self.seq < Self::SEQ_LIMIT
     }
 }
+
+/// `commander/param`, on change: a flight-law gain a source set (a ground station's
+/// PARAM_SET), which the controller flies from `valid_from_ns` on. Recorded like every
+/// input; a re-flight publishes the recorded ones before its start, a restarted controller
+/// gets them again.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
+#[repr(C)]
+#[type_name("fs.commander.Param.v1")]
+pub struct Param {
+    /// Common header; `sim_time_ns` is the decision's simulated time.
+    pub header: Header,
+    /// The tick from which the gain holds.
+    pub valid_from_ns: u64,
+    /// The gain's new value.
+    pub value: f64,
+    /// The gain's number in its vehicle's flight law (`scenario::params`' table of the
+    /// kind, after the commander's own parameters).
+    pub gain: u32,
+    /// The change's number, from 1.
+    pub seq: u32,
+}
+const _: () = assert!(size_of::<Param>() == 56);

@@ -7,7 +7,7 @@ use crate::{
     Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
     Plan, Range, Reference, RunControl, Setpoint, Truth, Wrench,
 };
-use crate::{Decision, Request, Target};
+use crate::{Decision, Param, Request, Target};
 
 /// A message a `topic-corrupt` fault can spoil in flight: its first physical value is set to
 /// NaN, or to a value far outside any physical bound. Messages no fault may target leave
@@ -47,6 +47,7 @@ corruptible!(
     Battery => |m| m.voltage_v,
     Reference => |m| m.pos_g_m[2],
     Target => |m| m.pos_g_m[2],
+    Param => |m| m.value,
     Request => |m| m.params[0];
     Hops, Health, RunControl, Event, Check, Decision, MavlinkFrame
 );

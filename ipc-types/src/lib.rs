@@ -25,7 +25,7 @@
 //! Every name is at the crate's root; each file holds one topic's types or one idea:
 //! `header.rs` ([`Header`]), `plant.rs` ([`Truth`], [`Imu`], [`Mocap`], [`Range`], [`Esc`],
 //! [`Battery`], [`Hops`]), `estimate.rs` ([`EstimatedState`]), `commander.rs` ([`Setpoint`],
-//! [`Reference`], [`Check`], [`Request`], [`Decision`], [`Target`]), `control.rs` ([`Wrench`]), `actuators.rs` ([`Actuators`]),
+//! [`Reference`], [`Check`], [`Request`], [`Decision`], [`Target`], [`Param`]), `control.rs` ([`Wrench`]), `actuators.rs` ([`Actuators`]),
 //! `plan.rs` ([`Plan`]), `health.rs` ([`Health`]), `run_control.rs` ([`RunControl`]),
 //! `event.rs` ([`Event`]), `mavlink.rs` ([`MavlinkFrame`]), `topic.rs` ([`Topic`], [`ServiceId`], [`Payload`], the table of
 //! [`visit_topics`]), `run_id.rs` (run ids and config prefixes), [`corrupt`] (the bytes a
@@ -111,6 +111,7 @@ stamped!(
     Request,
     Decision,
     Target,
+    Param,
     MavlinkFrame
 );
 
@@ -178,6 +179,7 @@ mod tests {
                 <Request as ZeroCopySend>::type_name(),
                 <Decision as ZeroCopySend>::type_name(),
                 <Target as ZeroCopySend>::type_name(),
+                <Param as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {

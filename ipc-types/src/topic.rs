@@ -5,7 +5,7 @@ use crate::{
     Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
     Plan, Range, Reference, RunControl, Setpoint, Stamped, Truth, Wrench, corrupt,
 };
-use crate::{Decision, Request, Target};
+use crate::{Decision, Param, Request, Target};
 use bytemuck::Pod;
 use iceoryx2::prelude::ZeroCopySend;
 use serde::{Deserialize, Serialize};
@@ -55,6 +55,8 @@ pub enum Topic {
     CommanderDecision,
     /// [`Target`] from the launcher (commander): the run-time targets.
     CommanderTarget,
+    /// [`Param`] from the launcher (commander): flight-law gains set in flight.
+    CommanderParam,
 }
 
 /// The processes of the stack, as named on `health/<service>` and in scenario files.
@@ -122,7 +124,7 @@ impl ServiceId {
 
 impl Topic {
     /// Every topic but the per-service `health/<service>` ones.
-    pub const ALL: [Topic; 20] = [
+    pub const ALL: [Topic; 21] = [
         Self::PlantTruth,
         Self::PlantImu,
         Self::PlantMocap,
@@ -143,6 +145,7 @@ impl Topic {
         Self::CommanderRequest,
         Self::CommanderDecision,
         Self::CommanderTarget,
+        Self::CommanderParam,
     ];
 
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
@@ -169,11 +172,12 @@ impl Topic {
             Self::CommanderRequest => "commander/request".into(),
             Self::CommanderDecision => "commander/decision".into(),
             Self::CommanderTarget => "commander/target".into(),
+            Self::CommanderParam => "commander/param".into(),
         }
     }
 
     /// The topics of a run with a ground link only (the `mavlink` service, the commander's
-    /// requests, decisions and run-time targets): not recorded without one, not in a
+    /// requests, decisions, run-time targets and gains): not recorded without one, not in a
     /// bridge's `"all"`.
     pub const fn is_ground_link(self) -> bool {
         matches!(
@@ -183,6 +187,7 @@ impl Topic {
                 | Self::CommanderRequest
                 | Self::CommanderDecision
                 | Self::CommanderTarget
+                | Self::CommanderParam
         )
     }
 
@@ -245,7 +250,7 @@ impl Topic {
             | Self::CommanderRequest
             | Self::CommanderDecision => 64,
             // A re-flight sends every recorded target before its start.
-            Self::CommanderTarget => 1024,
+            Self::CommanderTarget | Self::CommanderParam => 1024,
             Self::Health(_) => 64,
             _ => 1024,
         }
@@ -345,6 +350,7 @@ pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit::<Request>(Topic::CommanderRequest)?;
     v.visit::<Decision>(Topic::CommanderDecision)?;
     v.visit::<Target>(Topic::CommanderTarget)?;
+    v.visit::<Param>(Topic::CommanderParam)?;
     for s in ServiceId::ALL {
         v.visit::<Health>(Topic::Health(s))?;
     }

@@ -97,20 +97,42 @@ pub fn load(path: &Path) -> Result<Run, String> {
     Ok(run)
 }
 
-/// The run-time targets a recording holds (`commander/target`), in the order sent: what a
-/// re-flight (`launcher start --from`) applies at their ticks.
-pub fn targets(path: &Path) -> Result<Vec<ipc_types::Target>, String> {
+/// What a commanded session's recording holds of its commands' effects, in the order sent:
+/// what a re-flight (`launcher start --from`) applies at their ticks.
+#[derive(Debug, Default)]
+pub struct Commanded {
+    /// The run-time targets (`commander/target`).
+    pub targets: Vec<ipc_types::Target>,
+    /// The flight-law gains set in flight (`commander/param`).
+    pub gains: Vec<ipc_types::Param>,
+}
+
+impl Commanded {
+    /// Whether the session commanded nothing.
+    pub fn is_empty(&self) -> bool {
+        self.targets.is_empty() && self.gains.is_empty()
+    }
+}
+
+/// The targets and gains a recording holds.
+pub fn commanded(path: &Path) -> Result<Commanded, String> {
     let name = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| format!("{name}: cannot read: {e}"))?;
     let stream =
         mcap::MessageStream::new(&bytes).map_err(|e| format!("{name}: not an MCAP file: {e}"))?;
-    let mut out = Vec::new();
+    let mut out = Commanded::default();
     for m in stream {
         let Ok(m) = m else { break };
-        if m.channel.topic == "/commander/target" {
-            let t = recorder::read::decode::<ipc_types::Target>(&m)
-                .map_err(|e| format!("{name}: a commander/target it holds: {e}"))?;
-            out.push(t);
+        match m.channel.topic.as_str() {
+            "/commander/target" => out.targets.push(
+                recorder::read::decode::<ipc_types::Target>(&m)
+                    .map_err(|e| format!("{name}: a commander/target it holds: {e}"))?,
+            ),
+            "/commander/param" => out.gains.push(
+                recorder::read::decode::<ipc_types::Param>(&m)
+                    .map_err(|e| format!("{name}: a commander/param it holds: {e}"))?,
+            ),
+            _ => {}
         }
     }
     Ok(out)

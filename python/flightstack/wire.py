@@ -392,6 +392,22 @@ class Target(ctypes.Structure):
         """The iceoryx2 type name, as every process of the stack gives it."""
         return "fs.commander.Target.v2"
 
+class Param(ctypes.Structure):
+    """`fs.commander.Param.v1`, 56 bytes."""
+
+    _fields_ = [
+        ("header", Header),
+        ("valid_from_ns", ctypes.c_uint64),
+        ("value", ctypes.c_double),
+        ("gain", ctypes.c_uint32),
+        ("seq", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name, as every process of the stack gives it."""
+        return "fs.commander.Param.v1"
+
 class Health(ctypes.Structure):
     """`fs.health.Health.v2`, 128 bytes."""
 
@@ -441,6 +457,7 @@ TYPES = {
     "fs.commander.Request.v1": (Request, 104),
     "fs.commander.Decision.v2": (Decision, 88),
     "fs.commander.Target.v2": (Target, 136),
+    "fs.commander.Param.v1": (Param, 56),
     "fs.health.Health.v2": (Health, 128),
 }
 
@@ -467,6 +484,7 @@ TOPICS = {
     "commander/request": "fs.commander.Request.v1",
     "commander/decision": "fs.commander.Decision.v2",
     "commander/target": "fs.commander.Target.v2",
+    "commander/param": "fs.commander.Param.v1",
     "health/plant": "fs.health.Health.v2",
     "health/estimator": "fs.health.Health.v2",
     "health/guidance": "fs.health.Health.v2",

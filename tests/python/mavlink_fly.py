@@ -10,13 +10,18 @@ an item the vehicle does not fly (refused), then a take-off, a waypoint 1 m nort
 a waypoint at north 1 m east 1 m (local NED), and a landing 1 m east; the mission downloaded
 again, armed, started, each item's MISSION_ITEM_REACHED and the landing awaited.
 
+With `--gains` it retunes seed 000's PD law in flight by the parameter protocol: taken off
+to 1 m, the list read (every gain under its name), the cruise speed raised so a setpoint is
+a step, PD_K3 = PD_K4 = 4 set (a critically damped 2 rad/s position loop), an offboard step
+0.5 m north held 4 s, the paper's gains set back, the step back, a landing.
+
 With `--manual` it flies seed 003's "+" quad as the paper's GUI did, by MANUAL_CONTROL
 sticks streamed at 20 Hz: MANUAL refused before any sticks, armed, MANUAL at 40 % throttle
 (it stays on the ground), at 47 % (it climbs), ALTCTL at the middle of the thrust stick
 (the altitude held), a half roll stick (a 10 degree roll reference, the seed's Fig. 8), the
 stick back, and a landing.
 
-    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission | --manual]
+    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission | --gains | --manual]
 """
 
 import json
@@ -33,6 +38,7 @@ port = int(sys.argv[1])
 stop_beating = "--stop-beating-after-takeoff" in sys.argv
 fly_mission = "--mission" in sys.argv
 fly_manual = "--manual" in sys.argv
+fly_gains = "--gains" in sys.argv
 conn = mavutil.mavlink_connection(
     f"udpin:127.0.0.1:{port}", dialect="common", source_system=255, source_component=190
 )
@@ -51,6 +57,7 @@ beating = threading.Event()
 beating.set()
 done = threading.Event()
 acks = {}
+params = {}
 
 
 def beat():
@@ -98,6 +105,8 @@ def read():
             acks.setdefault(m.command, []).append(m.result)
         elif t == "STATUSTEXT":
             out["texts"].append(m.text)
+        elif t == "PARAM_VALUE":
+            params[m.param_id] = m.param_value
 
 
 threading.Thread(target=beat, daemon=True).start()
@@ -260,6 +269,48 @@ if stop_beating:
     print(json.dumps(out), flush=True)
     sys.exit(0)
 out["steps"]["disarm_in_air"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+
+
+def set_param(name, value):
+    """PARAM_SET, answered by PARAM_VALUE: the value the vehicle holds after it."""
+    params.pop(name, None)
+    with lock:
+        mav.param_set_send(conn.target_system, conn.target_component, name.encode(), value, C.MAV_PARAM_TYPE_REAL32)
+    until(lambda: name in params, 5, f"PARAM_VALUE of {name}")
+    return params[name]
+
+if fly_gains:
+    with lock:
+        mav.param_request_list_send(conn.target_system, conn.target_component)
+    until(lambda: "PD_K4" in params, 5, "the parameter list")
+    out["listed"] = dict(params)
+    out["set"] = {"cruise": set_param("MPC_XY_CRUISE", 50.0), "bad": set_param("PD_K3", -1.0)}
+    out["set"]["k3"] = set_param("PD_K3", 4.0)
+    out["set"]["k4"] = set_param("PD_K4", 4.0)
+    target = {"ne": (0.0, 0.0)}
+
+    def stream_step():
+        while not done.is_set():
+            n, e = target["ne"]
+            with lock:
+                mav.set_position_target_local_ned_send(0, conn.target_system, conn.target_component, C.MAV_FRAME_LOCAL_NED, 0b0000_1111_1111_1000, n, e, -1.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.1)
+
+    threading.Thread(target=stream_step, daemon=True).start()
+    time.sleep(1.0)
+    out["steps"]["offboard"] = command(C.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+    target["ne"] = (0.5, 0.0)
+    time.sleep(4.0)
+    out["set"]["k3_back"] = set_param("PD_K3", 225.0)
+    out["set"]["k4_back"] = set_param("PD_K4", 30.0)
+    time.sleep(0.5)
+    target["ne"] = (0.0, 0.0)
+    time.sleep(2.0)
+    out["steps"]["land"] = command(C.MAV_CMD_NAV_LAND)
+    out["landed_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 30, "landed and disarmed")
+    done.set()
+    print(json.dumps(out), flush=True)
+    sys.exit(0)
 
 corners = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0), (0.0, 0.0)]
 target = {"ne": corners[0]}

@@ -278,6 +278,18 @@ fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
             original.iter().map(key).collect::<Vec<_>>(),
             "the re-flight's targets"
         );
+        let gain = |p: &Value| (u(p, "seq"), u(p, "valid_from_ns"), p["value"].to_string());
+        assert_eq!(
+            recorded(&again, "/commander/param")
+                .iter()
+                .map(gain)
+                .collect::<Vec<_>>(),
+            recorded(mcap, "/commander/param")
+                .iter()
+                .map(gain)
+                .collect::<Vec<_>>(),
+            "the re-flight's gains"
+        );
         for t in &targets {
             let seq = u(t, "seq");
             let next = targets.iter().find(|n| u(n, "seq") == seq + 1);
@@ -303,6 +315,114 @@ fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
         assert_eq!(u(last, "ground_contact"), 1, "landed again: {last}");
     }
     assert_eq!(digests[0], digests[1], "two re-flights differ");
+}
+
+/// The tilt-quad retuned in flight by the parameter protocol: the list names seed 000's
+/// gains at the scenario's values; a negative k3 is refused (its PARAM_VALUE the value
+/// kept); k3 = k4 = 4 are sent to the controller from a tick the decision names; and the
+/// flown step of 0.5 m north under them has the rise of the critically damped loop
+/// r'' = k3 (r_bar - r) - k4 r' (its half-way time solved here, against the paper
+/// gains' seven times faster one on the step back). Re-flown from the recording without
+/// the station, the gains land on their ticks again.
+#[test]
+fn a_gain_set_in_flight_retunes_the_tilt_quad_s_position_loop() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-tilt-quad.toml",
+        Station::Pymavlink,
+        "commander-gains",
+        40.0,
+        &["--gains"],
+    ) else {
+        return;
+    };
+    let f = |v: &Value| v.as_f64().unwrap_or_else(|| panic!("a number: {v}"));
+    for (name, want) in [
+        ("PD_K1", 225.0),
+        ("PD_K2", 30.0),
+        ("PD_K3", 225.0),
+        ("PD_K4", 30.0),
+    ] {
+        assert_eq!(f(&g["listed"][name]), want, "{name} listed: {g}");
+    }
+    let set = &g["set"];
+    for (k, want) in [
+        ("cruise", 50.0),
+        ("bad", 225.0),
+        ("k3", 4.0),
+        ("k4", 4.0),
+        ("k3_back", 225.0),
+        ("k4_back", 30.0),
+    ] {
+        assert_eq!(f(&set[k]), want, "{k}: {set}");
+    }
+    // Each accepted gain sent once, numbered, from the tick its decision names.
+    let gains = recorded(&mcap, "/commander/param");
+    let sent: Vec<(u64, u64, f64)> = gains
+        .iter()
+        .map(|p| (u(p, "seq"), u(p, "gain"), f(&p["value"])))
+        .collect();
+    assert_eq!(
+        sent,
+        [(1, 2, 4.0), (2, 3, 4.0), (3, 2, 225.0), (4, 3, 30.0)],
+        "the gains sent"
+    );
+    let granted: Vec<u64> = decisions(&mcap)
+        .iter()
+        .filter(|d| u(d, "kind") == request_kind::SET_PARAM as u64 && u(d, "refusal") == 0)
+        .map(|d| u(d, "valid_from_ns"))
+        .filter(|&t| t > 0)
+        .collect();
+    let ticks: Vec<u64> = gains.iter().map(|p| u(p, "valid_from_ns")).collect();
+    assert_eq!(granted, ticks, "each gain's tick is its decision's");
+    // The two steps: the position targets 0.5 m north (the ground frame's y) and back.
+    let targets = recorded(&mcap, "/commander/target");
+    let step_at = |north: f64, after: u64| {
+        targets
+            .iter()
+            .find(|t| {
+                u(t, "kind") == target_kind::POSITION as u64
+                    && (f(&t["pos_g_m"][1]) - north).abs() < 1e-6
+                    && u(t, "valid_from_ns") > after
+            })
+            .map(|t| u(t, "valid_from_ns"))
+            .unwrap_or_else(|| panic!("no step to {north} m north after {after}"))
+    };
+    let out = step_at(0.5, ticks[1]);
+    let back = step_at(0.0, ticks[3]);
+    let truth = recorded(&mcap, "/plant/truth");
+    // The time from a step's tick until the flown position is half-way.
+    let half_way = |from: u64, start: f64, end: f64| {
+        let t = truth
+            .iter()
+            .map(|m| (u(&m["header"], "sim_time_ns"), f(&m["pos_g_m"][1])))
+            .find(|&(t, y)| t >= from && (y - start) / (end - start) >= 0.5)
+            .unwrap_or_else(|| panic!("never half-way from {start} to {end}"))
+            .0;
+        (t - from) as f64 * 1e-9
+    };
+    // (1 + w t) exp(-w t) = 1/2 for the critically damped pair at w = sqrt(k3) = 2 rad/s.
+    let (mut lo, mut hi) = (0.0_f64, 10.0_f64);
+    for _ in 0..100 {
+        let x = 0.5 * (lo + hi);
+        if (1.0 + x) * (-x).exp() > 0.5 {
+            lo = x
+        } else {
+            hi = x
+        }
+    }
+    let slow = lo / 2.0;
+    let flown = half_way(out, 0.0, 0.5);
+    assert!(
+        (flown - slow).abs() < 0.1 * slow,
+        "half-way in {flown:.3} s under k3 = k4 = 4, against {slow:.3} s"
+    );
+    let fast = half_way(back, 0.5, 0.0);
+    assert!(
+        fast < slow / 4.0,
+        "half-way back in {fast:.3} s under the paper's gains ({:.3} s designed)",
+        lo / 15.0
+    );
+    assert_it_flies_again_without_the_station(&s, &mcap);
 }
 
 #[test]

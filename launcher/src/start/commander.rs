@@ -14,10 +14,11 @@
 //! height under 5 cm at under 0.15 m/s.
 
 use ipc_types::{
-    Decision, EstimatedState, MAX_MISSION_ITEMS, Request, Target, command_mode, command_source,
-    mission_action, refusal, request_kind, target_kind,
+    Decision, EstimatedState, MAX_MISSION_ITEMS, Param, Request, Target, command_mode,
+    command_source, mission_action, refusal, request_kind, target_kind,
 };
-use scenario::commander::{CommanderConfig, FailsafeAction};
+use scenario::commander::FailsafeAction;
+use scenario::params::{Owner, Params};
 use scenario::{Scenario, VehicleConfig};
 
 /// How far ahead of the newest estimate a target takes effect (ns): the controller has it
@@ -106,7 +107,10 @@ pub fn manual_throttles(sticks: [f64; 4]) -> [f64; 4] {
 /// The commander's state and what it decided since it was last drained.
 #[derive(Debug)]
 pub struct Commander {
-    cfg: CommanderConfig,
+    /// The parameters: the commander's own and the flight law's gains.
+    params: Params,
+    /// The newest gain change sent.
+    param_seq: u32,
     vehicle: Vehicle,
     holder: u32,
     armed: bool,
@@ -145,13 +149,16 @@ pub struct Commander {
     pub decisions: Vec<Decision>,
     /// Targets to publish.
     pub targets: Vec<Target>,
+    /// Gain changes to publish.
+    pub gains: Vec<Param>,
 }
 
 impl Commander {
     /// The commander of a run: the mission in command, armed unless on the ground.
     pub fn new(sc: &Scenario) -> Self {
         Self {
-            cfg: sc.commander.clone(),
+            params: Params::of(sc),
+            param_seq: 0,
             vehicle: Vehicle {
                 position_loop: !matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
                 manual: matches!(sc.vehicle, VehicleConfig::QuadPlus(_)),
@@ -180,13 +187,14 @@ impl Commander {
             held_heading: 0.0,
             decisions: Vec::new(),
             targets: Vec::new(),
+            gains: Vec::new(),
         }
     }
 
     /// Whether any source may command the run (otherwise the commander is the mission's
     /// player only, as before it existed).
     pub fn open(&self) -> bool {
-        !self.cfg.accept.is_empty()
+        !self.params.commander.accept.is_empty()
     }
 
     /// The state as a decision of nobody's request (published before the start, so a
@@ -214,7 +222,10 @@ impl Commander {
             armed: u32::from(self.armed),
             mode: self.mode,
             target_seq: match why {
-                refusal::NONE if valid_from_ns > 0 => self.target.map_or(0, |t| t.seq),
+                // A gain's tick is not a target's.
+                refusal::NONE if valid_from_ns > 0 && kind != request_kind::SET_PARAM => {
+                    self.target.map_or(0, |t| t.seq)
+                }
                 _ => 0,
             },
             mission_count: self.route.len() as u32,
@@ -240,12 +251,13 @@ impl Commander {
             .get(source as usize)
             .copied()
             .flatten()
-            .is_some_and(|a| t_ns <= a + self.cfg.link_timeout_ns)
+            .is_some_and(|a| t_ns <= a + self.params.commander.link_timeout_ns)
     }
 
     /// Whether `p` lies inside the geofence (or there is none).
     fn inside(&self, p: [f64; 3]) -> bool {
-        self.cfg
+        self.params
+            .commander
             .geofence
             .is_none_or(|(lo, hi, _)| (0..3).all(|i| (lo[i]..=hi[i]).contains(&p[i])))
     }
@@ -270,6 +282,21 @@ impl Commander {
         self.target = Some(t);
         self.targets.push(t);
         t.valid_from_ns
+    }
+
+    /// Gain `j` of the flight law set to `value` from `t_ns + LEAD_NS` on.
+    fn send_gain(&mut self, t_ns: u64, j: usize, value: f64) -> u64 {
+        self.param_seq += 1;
+        let mut g = Param {
+            valid_from_ns: t_ns + LEAD_NS,
+            value,
+            gain: j as u32,
+            seq: self.param_seq,
+            ..Param::default()
+        };
+        g.header.sim_time_ns = t_ns;
+        self.gains.push(g);
+        g.valid_from_ns
     }
 
     /// The heading commanded now: the newest target's, else the estimate's.
@@ -310,7 +337,12 @@ impl Commander {
         t_ns: u64,
     ) -> Result<u64, u32> {
         use request_kind as K;
-        let accepted = self.cfg.accept.iter().any(|s| s.wire() == r.source);
+        let accepted = self
+            .params
+            .commander
+            .accept
+            .iter()
+            .any(|s| s.wire() == r.source);
         if !accepted {
             return Err(refusal::SOURCE_NOT_ACCEPTED);
         }
@@ -323,13 +355,15 @@ impl Commander {
             return Err(refusal::HELD_BY_OTHER);
         }
         if r.kind == K::SET_PARAM {
-            // A parameter: no estimate needed, command not taken.
+            // A parameter: no estimate needed, command not taken. A flight-law gain is
+            // flown from a tick on, as a target is.
             let i = r.params[0];
             if !(i.is_finite() && i >= 0.0 && i.fract() == 0.0) {
                 return Err(refusal::BAD_PARAMETER);
             }
-            return match self.cfg.set_param(i as usize, r.params[1]) {
-                Ok(()) => Ok(0),
+            return match self.params.set(i as usize, r.params[1]) {
+                Ok(Owner::Commander(_)) => Ok(0),
+                Ok(Owner::Law(j)) => Ok(self.send_gain(t_ns, j, r.params[1])),
                 Err(_) => Err(refusal::BAD_PARAMETER),
             };
         }
@@ -388,7 +422,7 @@ impl Commander {
                     return Err(refusal::IN_THE_AIR);
                 }
                 let alt = match p[0] {
-                    a if a.is_nan() => self.cfg.takeoff_altitude_m,
+                    a if a.is_nan() => self.params.commander.takeoff_altitude_m,
                     a if a.is_finite() && a > 0.0 && a <= 100.0 => a,
                     _ => return Err(refusal::BAD_PARAMETER),
                 };
@@ -397,7 +431,7 @@ impl Commander {
                 }
                 self.mode = command_mode::TAKEOFF;
                 let yaw = e.x[5];
-                let speed = self.cfg.climb_speed_mps;
+                let speed = self.params.commander.climb_speed_mps;
                 self.send(
                     t_ns,
                     target_kind::POSITION,
@@ -422,7 +456,7 @@ impl Commander {
                 }
                 self.current = i;
                 self.reached = 0;
-                self.route_speed = self.cfg.speed_mps;
+                self.route_speed = self.params.commander.speed_mps;
                 // The speed items before the start hold from it.
                 for it in &self.route[..self.current as usize] {
                     if it.action == mission_action::SPEED {
@@ -448,7 +482,7 @@ impl Commander {
                 }
                 let yaw = if p[3].is_nan() { self.yaw(e) } else { p[3] };
                 self.mode = command_mode::GOTO;
-                let speed = self.cfg.speed_mps;
+                let speed = self.params.commander.speed_mps;
                 self.send(t_ns, target_kind::POSITION, pos, yaw, speed)
             }
         };
@@ -493,10 +527,17 @@ impl Commander {
         let climb = ((z - 500.0).abs() - THRUST_DEAD_BAND) / (500.0 - THRUST_DEAD_BAND);
         let (alt, speed) = match z - 500.0 {
             d if d > THRUST_DEAD_BAND => {
-                let top = self.cfg.geofence.map_or(100.0, |(_, hi, _)| hi[2]);
-                (top, self.cfg.climb_speed_mps * climb.min(1.0))
+                let top = self
+                    .params
+                    .commander
+                    .geofence
+                    .map_or(100.0, |(_, hi, _)| hi[2]);
+                (top, self.params.commander.climb_speed_mps * climb.min(1.0))
             }
-            d if d < -THRUST_DEAD_BAND => (-0.2, self.cfg.descent_speed_mps * climb.min(1.0)),
+            d if d < -THRUST_DEAD_BAND => (
+                -0.2,
+                self.params.commander.descent_speed_mps * climb.min(1.0),
+            ),
             // In the dead band the altitude held: the one held already, else where it is.
             _ => match previous {
                 Some(t) if t.speed_mps == 0.0 => (t.pos_g_m[2], 0.0),
@@ -577,11 +618,13 @@ impl Commander {
         let fenced = match action {
             A::WAYPOINT => !self.inside(pos),
             A::TAKEOFF => self
-                .cfg
+                .params
+                .commander
                 .geofence
                 .is_some_and(|(lo, hi, _)| !(lo[2]..=hi[2]).contains(&p[4])),
             A::LAND if !p[2].is_nan() => self
-                .cfg
+                .params
+                .commander
                 .geofence
                 .is_some_and(|(lo, hi, _)| !(0..2).all(|i| (lo[i]..=hi[i]).contains(&pos[i]))),
             _ => false,
@@ -636,7 +679,7 @@ impl Commander {
                 if it.action == A::WAYPOINT {
                     self.leg = Leg::Climb;
                 }
-                let speed = self.cfg.climb_speed_mps;
+                let speed = self.params.commander.climb_speed_mps;
                 self.send(
                     t_ns,
                     target_kind::POSITION,
@@ -674,7 +717,7 @@ impl Commander {
         let here = [e.x[0], e.x[1], e.x[2]];
         let target = self.target?;
         let d: f64 = (0..3).map(|i| (target.pos_g_m[i] - here[i]).powi(2)).sum();
-        if d.sqrt() >= self.cfg.acceptance_radius_m {
+        if d.sqrt() >= self.params.commander.acceptance_radius_m {
             return None;
         }
         match self.leg {
@@ -752,7 +795,7 @@ impl Commander {
         let home = self.launch.unwrap_or([0.0; 3]);
         self.mode = command_mode::RETURN;
         let yaw = self.yaw(e);
-        let speed = self.cfg.speed_mps;
+        let speed = self.params.commander.speed_mps;
         let to = [home[0], home[1], e.x[2]];
         self.send(e.header.sim_time_ns, target_kind::POSITION, to, yaw, speed)
     }
@@ -766,7 +809,7 @@ impl Commander {
         self.mode = command_mode::LAND;
         self.grounded_since = None;
         let yaw = self.yaw(e);
-        let speed = self.cfg.descent_speed_mps;
+        let speed = self.params.commander.descent_speed_mps;
         // Below the ground: the descent goes on at its speed until the vehicle sits on it.
         self.send(
             t_ns,
@@ -826,10 +869,10 @@ impl Commander {
         if self.armed && !self.lost && !self.link_alive(self.holder, t_ns) {
             self.lost = true;
             self.cause = "link lost";
-            let action = self.cfg.link_lost;
+            let action = self.params.commander.link_lost;
             self.fail_safe(action, e);
         }
-        if let Some((lo, hi, action)) = self.cfg.geofence {
+        if let Some((lo, hi, action)) = self.params.commander.geofence {
             let outside = (0..3).any(|i| here[i] < lo[i] || here[i] > hi[i]);
             if outside && self.armed && !self.fenced && !on_ground(e) {
                 self.fenced = true;
@@ -996,7 +1039,7 @@ mod tests {
         assert_eq!(c.targets.last().map(|t| t.kind), Some(target_kind::IDLE));
         // A source the scenario does not accept.
         let mut closed = Commander::new(&Scenario {
-            commander: CommanderConfig::default(),
+            commander: scenario::commander::CommanderConfig::default(),
             ..scenario()
         });
         assert_eq!(
@@ -1086,6 +1129,51 @@ mod tests {
         ask(&mut c, 3, request_kind::ARM, NAN4, &ground);
         ask(&mut c, 4, request_kind::TAKEOFF, NAN4, &ground);
         assert_eq!(c.targets.last().map(|t| t.pos_g_m[2]), Some(1.5));
+    }
+
+    /// A flight-law gain (the tilt-quad's k3, after the commander's parameters) is sent to
+    /// the controller from its tick, numbered, and the decision carries that tick and no
+    /// target; out of range it is refused and nothing is sent.
+    #[test]
+    fn a_gain_set_is_sent_from_its_tick() {
+        let mut c = Commander::new(&scenario());
+        let e = estimate(2.0, [0.0; 3]);
+        beat(&mut c, &e);
+        let k3 = (scenario::commander::PARAMS.len() + 2) as f64;
+        let set = |v: f64| [k3, v, f64::NAN, f64::NAN];
+        assert_eq!(
+            ask(&mut c, 1, request_kind::SET_PARAM, set(-4.0), &e),
+            refusal::BAD_PARAMETER
+        );
+        assert!(c.gains.is_empty());
+        let r = Request {
+            source: command_source::MAVLINK,
+            seq: 2,
+            kind: request_kind::SET_PARAM,
+            params: [k3, 4.0, f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN],
+            ..Request::default()
+        };
+        c.request(&r, Some(&e), true);
+        let d = c.decisions.pop().expect("decided");
+        assert_eq!(
+            ask(
+                &mut c,
+                3,
+                request_kind::SET_PARAM,
+                [k3 + 2.0, 1.0, f64::NAN, f64::NAN],
+                &e
+            ),
+            refusal::BAD_PARAMETER,
+            "no fifth gain"
+        );
+        let g = c.gains[0];
+        assert_eq!((g.gain, g.value, g.seq, c.gains.len()), (2, 4.0, 1, 1));
+        assert_eq!(g.valid_from_ns, 2_000_000_000 + LEAD_NS);
+        assert_eq!(
+            (d.refusal, d.valid_from_ns, d.target_seq),
+            (0, g.valid_from_ns, 0)
+        );
+        assert!(c.targets.is_empty());
     }
 
     /// A target outside the geofence is refused; leaving the box flies its action once.

@@ -178,6 +178,13 @@ impl<'a> Flight<'a> {
             if matches!(id, ServiceId::Controller | ServiceId::Guidance) {
                 resend_targets(run, now_ns)?;
             }
+            if id == ServiceId::Controller {
+                // Every gain set, in order: the newest of each is the one flown.
+                for g in &run.sent_gains {
+                    let at = g.header.sim_time_ns;
+                    run.gains.publish(at, at, |m| *m = *g)?;
+                }
+            }
         }
         if let Some(t) = paused_ns
             && play_ns == t
@@ -250,6 +257,11 @@ impl<'a> Flight<'a> {
             let at = t.header.sim_time_ns;
             run.targets.publish(at, at, |m| *m = t)?;
             run.sent_targets.push(t);
+        }
+        for g in std::mem::take(&mut run.commander.gains) {
+            let at = g.header.sim_time_ns;
+            run.gains.publish(at, at, |m| *m = g)?;
+            run.sent_gains.push(g);
         }
         for d in std::mem::take(&mut run.commander.decisions) {
             let at = d.header.sim_time_ns;

@@ -176,20 +176,26 @@ pub fn execute(args: &StartArgs, observer: &mut dyn Observer) -> Result<Summary,
     // A re-flight of a commanded session: its recorded targets at their ticks, without the
     // ground station (no endpoint unless --mavlink asks for one, no source accepted).
     let replayed = match &args.from {
-        Some(rec) => crate::recorded::targets(rec).map_err(Failure::bad)?,
-        None => Vec::new(),
+        Some(rec) => crate::recorded::commanded(rec).map_err(Failure::bad)?,
+        None => crate::recorded::Commanded::default(),
     };
     if !replayed.is_empty() {
-        if replayed.len() > ipc_types::Topic::CommanderTarget.subscriber_buffer() {
-            return Err(Failure::bad(format!(
-                "--from {}: {} run-time targets, more than a re-flight sends before its start ({})",
-                args.from
-                    .as_ref()
-                    .map(|p| p.display().to_string())
-                    .unwrap_or_default(),
-                replayed.len(),
-                ipc_types::Topic::CommanderTarget.subscriber_buffer()
-            )));
+        let from = args
+            .from
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
+        for (n, topic) in [
+            (replayed.targets.len(), ipc_types::Topic::CommanderTarget),
+            (replayed.gains.len(), ipc_types::Topic::CommanderParam),
+        ] {
+            if n > topic.subscriber_buffer() {
+                return Err(Failure::bad(format!(
+                    "--from {from}: {n} messages of {}, more than a re-flight sends before its start ({})",
+                    topic.path(),
+                    topic.subscriber_buffer()
+                )));
+            }
         }
         if args.mavlink.is_none() {
             scenario.mavlink = None;
@@ -308,7 +314,7 @@ fn run(
     sc: &Scenario,
     run_id: &str,
     remote: &[(ipc_types::ServiceId, String)],
-    replayed: Vec<ipc_types::Target>,
+    replayed: crate::recorded::Commanded,
     observer: &mut dyn Observer,
 ) -> Result<Summary> {
     let mut run = setup::Run::start(args, sc, run_id, remote, replayed, &mut *observer)?;

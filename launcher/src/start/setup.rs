@@ -88,11 +88,14 @@ pub struct Run {
     pub requests: runtime::Sub<ipc_types::Request>,
     pub decisions: Pub<ipc_types::Decision>,
     pub targets: Pub<ipc_types::Target>,
-    /// A re-flight's recorded targets, sent before the start.
-    pub replayed: Vec<ipc_types::Target>,
+    pub gains: Pub<ipc_types::Param>,
+    /// A re-flight's recorded targets and gains, sent before the start.
+    pub replayed: crate::recorded::Commanded,
     /// Every target sent, in order: a restarted controller or guidance gets the one in
     /// force and those after it again (the topic keeps no history).
     pub sent_targets: Vec<ipc_types::Target>,
+    /// Every gain sent, in order: a restarted controller gets them all again.
+    pub sent_gains: Vec<ipc_types::Param>,
     pub control: Pub<RunControl>,
     /// The recording's path, unless `--no-record`.
     pub recording: Option<PathBuf>,
@@ -214,7 +217,7 @@ impl Run {
         sc: &Scenario,
         run_id: &str,
         remote: &[(ServiceId, String)],
-        replayed: Vec<ipc_types::Target>,
+        replayed: crate::recorded::Commanded,
         observer: &mut dyn Observer,
     ) -> Result<Self> {
         let stop = StopFlag::install()?;
@@ -234,6 +237,7 @@ impl Run {
             bus.publisher::<ipc_types::Decision>(Topic::CommanderDecision, Delivery::Reliable)?;
         let targets =
             bus.publisher::<ipc_types::Target>(Topic::CommanderTarget, Delivery::Reliable)?;
+        let gains = bus.publisher::<ipc_types::Param>(Topic::CommanderParam, Delivery::Reliable)?;
         let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
         let layout = {
             use crate::layout::{allowed_cpus, choose, fifo_permitted};
@@ -305,8 +309,10 @@ impl Run {
             requests,
             decisions,
             targets,
+            gains,
             replayed,
             sent_targets: Vec::new(),
+            sent_gains: Vec::new(),
             control,
             recording: (!args.no_record).then(|| args.output_dir.join(format!("{run_id}.mcap"))),
             live: args
@@ -440,11 +446,16 @@ impl Run {
         }
         // A re-flight's targets, each applied by the controller at its recorded tick as the
         // mission's setpoints are.
-        for t in &self.replayed {
+        for t in &self.replayed.targets {
             let at = t.header.sim_time_ns;
             self.targets.publish(at, at, |m| *m = *t)?;
         }
-        self.sent_targets.extend_from_slice(&self.replayed);
+        for g in &self.replayed.gains {
+            let at = g.header.sim_time_ns;
+            self.gains.publish(at, at, |m| *m = *g)?;
+        }
+        self.sent_targets.extend_from_slice(&self.replayed.targets);
+        self.sent_gains.extend_from_slice(&self.replayed.gains);
         let plant = self.spawner.spawn(ServiceId::Plant, &[])?;
         self.procs.push(plant);
         self.await_health(&[ServiceId::Plant], &mut *observer, ready, READY_LIMIT)?;

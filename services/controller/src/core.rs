@@ -14,7 +14,8 @@ use crate::mission::{self, Mission};
 use crate::plan::{self, PlanFollower};
 use crate::rpg::{self, RpgLaw};
 use crate::target::{self as run_target, Targets};
-use ipc_types::{EstimatedState, Plan, Setpoint, Target, Wrench, control_mode};
+use ipc_types::{EstimatedState, Param, Plan, Setpoint, Target, Wrench, control_mode};
+use scenario::params::LawGains;
 use scenario::quad_x::TrajectoryConfig;
 use scenario::{Scenario, VehicleConfig};
 use std::collections::VecDeque;
@@ -100,6 +101,31 @@ impl FlightLaw {
         }
     }
 
+    /// The law's gains, as a ground station sets them.
+    pub fn gains(&self) -> LawGains {
+        match self {
+            Self::TiltQuadPd { gains, .. } => LawGains::TiltQuad(*gains),
+            Self::Rpg(law) => LawGains::QuadX(*law.gains()),
+            Self::Pid(law) => LawGains::QuadPlus(law.gains()),
+        }
+    }
+
+    /// Gain `j` set to `v`, inside its range; false when refused (out of range, or a gain
+    /// of another kind's law).
+    pub fn set_gain(&mut self, j: usize, v: f64) -> bool {
+        let mut g = self.gains();
+        if g.set(j, v).is_err() {
+            return false;
+        }
+        match (self, g) {
+            (Self::TiltQuadPd { gains, .. }, LawGains::TiltQuad(k)) => *gains = k,
+            (Self::Rpg(law), LawGains::QuadX(k)) => *law.gains_mut() = k,
+            (Self::Pid(law), LawGains::QuadPlus(k)) => law.set_gains(k),
+            _ => return false,
+        }
+        true
+    }
+
     /// The body force that holds the vehicle level in hover (N).
     pub fn hover_force(&self) -> [f64; 3] {
         match self {
@@ -141,6 +167,10 @@ pub struct ControllerCore {
     mission: Mission,
     /// The commander's run-time targets, which supersede the mission.
     targets: Targets,
+    /// Gains set in flight, not yet in force, by their tick (in the order sent).
+    gains: Vec<Param>,
+    /// The newest change put in force.
+    gains_flown: u32,
     /// The position commanded at the last tick (where a new target's ramp starts).
     commanded: Option<Vector3<f64>>,
     /// The scenario's mission items, for what a setpoint does not carry (seed 003's square
@@ -177,6 +207,8 @@ impl ControllerCore {
                 VehicleConfig::QuadX(_) => Targets::with_legs(),
                 _ => Targets::default(),
             },
+            gains: Vec::new(),
+            gains_flown: 0,
             commanded: None,
             items: sc.mission.clone(),
             trajectory: sc.trajectory.clone(),
@@ -228,6 +260,33 @@ impl ControllerCore {
     /// A run-time target of the commander; false when it is rejected.
     pub fn target(&mut self, t: Target) -> bool {
         self.targets.insert(t)
+    }
+
+    /// A gain set in flight, flown from its tick on; false when it is rejected (not
+    /// finite, out of its range, not a gain of this law).
+    pub fn gain(&mut self, g: Param) -> bool {
+        let ok = self.gains.len() < 4096
+            && self.law.gains().set(g.gain as usize, g.value).is_ok()
+            && g.seq > 0;
+        if ok {
+            // A change already had (sent again) is not made twice.
+            if g.seq > self.gains_flown && !self.gains.iter().any(|p| p.seq == g.seq) {
+                let at = self
+                    .gains
+                    .partition_point(|p| (p.valid_from_ns, p.seq) <= (g.valid_from_ns, g.seq));
+                self.gains.insert(at, g);
+            }
+        }
+        ok
+    }
+
+    /// The gains due at `t_ns` put in force, in their order.
+    fn gains_due(&mut self, t_ns: u64) {
+        let n = self.gains.partition_point(|p| p.valid_from_ns <= t_ns);
+        for p in self.gains.drain(..n) {
+            self.law.set_gain(p.gain as usize, p.value);
+            self.gains_flown = self.gains_flown.max(p.seq);
+        }
     }
 
     /// An IMU sample (the vehicle's clock, and the dead reckoning's input).
@@ -286,6 +345,7 @@ impl ControllerCore {
     /// flies a fallback of the ladder, counted as a limit event).
     pub fn step(&mut self, s: &EstimatedState) -> (Wrench, bool) {
         let t = s.header.sim_time_ns;
+        self.gains_due(t);
         let here = Vector3::new(s.x[0], s.x[1], s.x[2]);
         let commanded = self.commanded.unwrap_or(here);
         // A run-time target supersedes the trajectory too, from its tick on. The guidance
@@ -787,6 +847,51 @@ mod tests {
         let s = estimate(TICK, HOVER_AT_1M);
         assert!(x.estimate(&s, None));
         assert_eq!(x.step(&s).0.setpoint_index, u32::MAX);
+    }
+
+    /// A gain set in flight is flown from its tick, not before: seed 000's PD law on a
+    /// position error, its force checked against (30) computed by hand with the old k3 and
+    /// then the new one. Out of range, of no gain of the law, or unnumbered, refused.
+    #[test]
+    fn a_gain_set_in_flight_is_flown_from_its_tick() {
+        let sc = scenario("paper-b.toml");
+        let mut c = ControllerCore::new(&sc);
+        let sp = Setpoint {
+            pos_g_m: [0.2, 0.0, 1.0],
+            count: 1,
+            ..Setpoint::default()
+        };
+        assert!(c.setpoint(sp));
+        let gain = |j: u32, value: f64, seq: u32| {
+            let mut g = Param {
+                valid_from_ns: 5 * TICK,
+                value,
+                gain: j,
+                seq,
+                ..Param::default()
+            };
+            g.header.sim_time_ns = TICK;
+            g
+        };
+        assert!(!c.gain(gain(2, -1.0, 1)), "a negative k3");
+        assert!(!c.gain(gain(4, 1.0, 1)), "the PD law has 4 gains");
+        assert!(!c.gain(gain(2, 4.0, 0)), "unnumbered");
+        assert!(c.gain(gain(2, 4.0, 1)));
+        // At rest 0.2 m short of the setpoint, level: (30)'s force along x is m k3 0.2.
+        let p = match &c.law {
+            FlightLaw::TiltQuadPd { params, .. } => *params,
+            _ => panic!("a tilt-quad"),
+        };
+        for (t, k3) in [(4 * TICK, sc.gains.k3), (5 * TICK, 4.0), (6 * TICK, 4.0)] {
+            let s = estimate(t, HOVER_AT_1M);
+            assert!(c.estimate(&s, None));
+            let f = c.step(&s).0.force_b_n[0];
+            let want = p.mass_kg * k3 * 0.2;
+            assert!((f - want).abs() < 1e-9, "t = {t}: {f} against {want}");
+        }
+        // The same change sent again (to a restarted controller) changes nothing.
+        assert!(c.gain(gain(2, 4.0, 1)));
+        assert!(c.gains.is_empty());
     }
 
     /// Seed 003's identification signal is added to the roll torque of the PIDs: the same

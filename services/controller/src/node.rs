@@ -3,7 +3,7 @@
 use crate::core::{ControllerCore, PlanIn};
 use anyhow::Result;
 use ipc_types::{
-    Esc, EstimatedState, Imu, Plan, Reference, ServiceId, Setpoint, Target, Topic, Wrench,
+    Esc, EstimatedState, Imu, Param, Plan, Reference, ServiceId, Setpoint, Target, Topic, Wrench,
     control_mode, service_state,
 };
 use runtime::link::InputLink;
@@ -32,8 +32,11 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     let mut health = bus.health(ServiceId::Controller)?;
     let state = bus.subscriber::<EstimatedState>(Topic::EstimatorState)?;
     let imu = bus.subscriber::<Imu>(Topic::PlantImu)?;
-    let setpoints = bus.subscriber::<Setpoint>(Topic::CommanderSetpoint)?;
-    let targets = bus.subscriber_unwoken::<Target>(Topic::CommanderTarget)?;
+    let commands = Commands {
+        setpoints: bus.subscriber::<Setpoint>(Topic::CommanderSetpoint)?,
+        targets: bus.subscriber_unwoken::<Target>(Topic::CommanderTarget)?,
+        gains: bus.subscriber_unwoken::<Param>(Topic::CommanderParam)?,
+    };
     let mut wrench =
         bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
     let mut reference = match sc.vehicle.has_topic(Topic::CommanderReference) {
@@ -89,8 +92,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             // is: the plant sent them before the message that started the tick's chain.
             let next = state.try_recv_in_order(&mut newest_state, &mut rejected)?;
             side_inputs(
-                &setpoints,
-                &targets,
+                &commands,
                 &imu,
                 esc.as_ref(),
                 &mut core,
@@ -192,23 +194,36 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     Ok(())
 }
 
-/// Takes the setpoints, the run-time targets, the IMU samples (the vehicle's clock) and the ESC telemetry queued.
+/// What the commander sends: the mission's setpoints, the run-time targets, the gains set
+/// in flight.
+struct Commands {
+    setpoints: Sub<Setpoint>,
+    targets: Sub<Target>,
+    gains: Sub<Param>,
+}
+
+/// Takes the commander's inputs, the IMU samples (the vehicle's clock) and the ESC telemetry
+/// queued.
 fn side_inputs(
-    setpoints: &Sub<Setpoint>,
-    targets: &Sub<Target>,
+    commands: &Commands,
     imu: &Sub<Imu>,
     esc: Option<&Sub<Esc>>,
     core: &mut ControllerCore,
     input: &mut InputLink,
     health: &mut HealthReporter,
 ) -> Result<()> {
-    while let Some(s) = setpoints.try_recv()? {
+    while let Some(s) = commands.setpoints.try_recv()? {
         if !core.setpoint(s) {
             health.counters().rejected_inputs += 1;
         }
     }
-    while let Some(t) = targets.try_recv()? {
+    while let Some(t) = commands.targets.try_recv()? {
         if !core.target(t) {
+            health.counters().rejected_inputs += 1;
+        }
+    }
+    while let Some(g) = commands.gains.try_recv()? {
+        if !core.gain(g) {
             health.counters().rejected_inputs += 1;
         }
     }

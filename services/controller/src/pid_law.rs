@@ -11,7 +11,7 @@ use scenario::quad_plus::QuadPlusConfig;
 use vehicle::OutputCommand;
 use vehicle::Vector3;
 use vehicle::quad_plus::QuadPlusParams;
-use vehicle::quad_plus::pid::Pid;
+use vehicle::quad_plus::pid::{Pid, PidGains};
 use vehicle::rotation::{wrap_angle, zyx_of_123};
 
 /// The law's state.
@@ -36,6 +36,18 @@ impl PidLaw {
             period_ns: q.control.period_ns,
             last: None,
             manual: false,
+        }
+    }
+
+    /// Each PID's gains (roll, pitch, yaw, altitude).
+    pub fn gains(&self) -> [PidGains; 4] {
+        self.pids.map(|p| p.gains)
+    }
+
+    /// Sets each PID's gains, its state kept (a gain changed in flight).
+    pub fn set_gains(&mut self, gains: [PidGains; 4]) {
+        for (p, g) in self.pids.iter_mut().zip(gains) {
+            p.gains = g;
         }
     }
 

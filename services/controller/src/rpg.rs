@@ -42,6 +42,17 @@ pub struct RpgLaw {
 }
 
 impl RpgLaw {
+    /// The cascade's gains, to set in flight (the LQR's Q is not read again: its gain is
+    /// solved once).
+    pub fn gains_mut(&mut self) -> &mut vehicle::quad_x::control::RpgGains {
+        &mut self.control.gains
+    }
+
+    /// The cascade's gains.
+    pub fn gains(&self) -> &vehicle::quad_x::control::RpgGains {
+        &self.control.gains
+    }
+
     /// The law of a vehicle with the scenario's options; `None` when the Riccati equation
     /// has no stabilising solution (validation refuses such a Q).
     pub fn new(params: QuadXParams, control: RpgControl) -> Option<Self> {

@@ -20,7 +20,8 @@ use mavlink::MavHeader;
 use mavlink::dialects::common::*;
 use num_traits::FromPrimitive;
 use runtime::{Bus, Pub, ServiceArgs, StopFlag, Sub, WaitMode};
-use scenario::commander::{PARAMS, ParamType};
+use scenario::commander::ParamType;
+use scenario::params::Params;
 use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsRawFd;
 use std::path::PathBuf;
@@ -146,7 +147,7 @@ struct Endpoint {
     /// The setpoint sent to the commander last.
     sent_setpoint: Option<[f64; 4]>,
     /// The commander's parameters as this endpoint last heard them set.
-    params: scenario::commander::CommanderConfig,
+    params: Params,
     /// The uploaded mission as it came (what a download returns), once the commander took
     /// it.
     mission: Vec<RawItem>,
@@ -234,7 +235,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
         sent_sticks: None,
         signing,
         sent_setpoint: None,
-        params: sc.commander.clone(),
+        params: Params::of(&sc),
         mission: Vec::new(),
         upload: None,
         commit: None,
@@ -323,10 +324,9 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     Ok(())
 }
 
-/// The index in [`PARAMS`] of a PARAM_* message's `param_id`.
-fn param_of(id: &mavlink::types::CharArray<16>) -> Option<usize> {
-    let name = id.to_str().ok()?.trim_end_matches('\0');
-    PARAMS.iter().position(|p| p.0 == name)
+/// The name of a PARAM_* message's `param_id`.
+fn param_name(id: &mavlink::types::CharArray<16>) -> Option<&str> {
+    Some(id.to_str().ok()?.trim_end_matches('\0'))
 }
 
 /// A PARAM_SET's value: an integer parameter's sent bytewise (PX4, MAVSDK) or as a number
@@ -527,7 +527,7 @@ impl Endpoint {
                 if !self.for_us((p.target_system, p.target_component)) {
                     return Ok(frame_outcome::NOT_FOR_US);
                 }
-                for i in 0..PARAMS.len() {
+                for i in 0..self.params.len() {
                     self.param_value(i)?;
                 }
                 Ok(frame_outcome::ACCEPTED)
@@ -537,8 +537,8 @@ impl Endpoint {
                     return Ok(frame_outcome::NOT_FOR_US);
                 }
                 let i = match p.param_index {
-                    -1 => param_of(&p.param_id),
-                    i => usize::try_from(i).ok().filter(|&i| i < PARAMS.len()),
+                    -1 => param_name(&p.param_id).and_then(|n| self.params.index(n)),
+                    i => usize::try_from(i).ok().filter(|&i| i < self.params.len()),
                 };
                 match i {
                     Some(i) => {
@@ -552,7 +552,7 @@ impl Endpoint {
                 if !self.for_us((p.target_system, p.target_component)) {
                     return Ok(frame_outcome::NOT_FOR_US);
                 }
-                let Some(i) = param_of(&p.param_id) else {
+                let Some(i) = param_name(&p.param_id).and_then(|n| self.params.index(n)) else {
                     let name = p.param_id.to_str().unwrap_or("?").to_string();
                     self.text(
                         MavSeverity::MAV_SEVERITY_WARNING,
@@ -560,7 +560,8 @@ impl Endpoint {
                     )?;
                     return Ok(frame_outcome::REFUSED);
                 };
-                let v = param_in(PARAMS[i].1, p.param_value);
+                let kind = self.params.def(i).map_or(ParamType::Real32, |d| d.1);
+                let v = param_in(kind, p.param_value);
                 let seq = self.ask(
                     request_kind::SET_PARAM,
                     [
@@ -816,7 +817,7 @@ impl Endpoint {
             origin: self.telemetry.config.origin,
             home_g: self.view.home_g.unwrap_or([0.0; 3]),
         };
-        match mission::commander_item(seq, &it, &place, self.params.speed_mps) {
+        match mission::commander_item(seq, &it, &place, self.params.commander.speed_mps) {
             Err((result, why)) => {
                 self.upload = None;
                 self.mission_ack(result, ty, from)?;
@@ -1054,8 +1055,10 @@ impl Endpoint {
 
     /// PARAM_VALUE of parameter `i` (an integer bytewise in the float, as PX4 sends it).
     fn param_value(&mut self, i: usize) -> Result<()> {
-        let (name, kind) = PARAMS[i];
-        let v = self.params.param(i).unwrap_or(f64::NAN);
+        let Some((name, kind)) = self.params.def(i) else {
+            return Ok(());
+        };
+        let v = self.params.get(i).unwrap_or(f64::NAN);
         let (param_value, param_type) = match kind {
             ParamType::Real32 => (v as f32, MavParamType::MAV_PARAM_TYPE_REAL32),
             ParamType::Int32 => (
@@ -1065,7 +1068,7 @@ impl Endpoint {
         };
         self.send(&MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
             param_value,
-            param_count: PARAMS.len() as u16,
+            param_count: self.params.len() as u16,
             param_index: i as u16,
             param_id: name.into(),
             param_type,
@@ -1152,11 +1155,14 @@ impl Endpoint {
                 // it kept.
                 if accepted {
                     // The commander took it: the same check passes here.
-                    let _ = self.params.set_param(k, v);
+                    let _ = self.params.set(k, v);
                 } else {
                     self.text(
                         warn,
-                        &format!("refused: PARAM_SET {}: out of range", PARAMS[k].0),
+                        &format!(
+                            "refused: PARAM_SET {}: out of range",
+                            self.params.def(k).map_or("?", |d| d.0)
+                        ),
                     )?;
                 }
                 self.param_value(k)

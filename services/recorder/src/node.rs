@@ -367,7 +367,7 @@ pub struct Options {
     /// requests it sends on `commander/request`).
     pub mavlink: bool,
     /// The run's commander takes requests or replays targets (`commander/decision`,
-    /// `commander/target`).
+    /// `commander/target`, `commander/param`).
     pub commander: bool,
     /// How the wire types are encoded.
     pub encoding: Encoding,
@@ -445,7 +445,11 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
                             | Topic::Health(ServiceId::Mavlink)
                             | Topic::CommanderRequest
                     ))
-                || (!commander && matches!(t, Topic::CommanderDecision | Topic::CommanderTarget))
+                || (!commander
+                    && matches!(
+                        t,
+                        Topic::CommanderDecision | Topic::CommanderTarget | Topic::CommanderParam
+                    ))
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
                 || vehicle.is_some_and(|v| !v.has_topic(t))

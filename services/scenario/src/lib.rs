@@ -21,6 +21,7 @@ mod decode;
 pub mod faults;
 pub mod file;
 pub mod mavlink;
+pub mod params;
 pub mod quad_plus;
 pub mod quad_x;
 pub mod raw;

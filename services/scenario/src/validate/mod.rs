@@ -24,7 +24,7 @@ mod services;
 use airframe::*;
 pub use bridge::is_zenoh_endpoint;
 use bridge::*;
-mod ranges;
+pub(crate) mod ranges;
 use crate::route::cat4;
 use expect::*;
 use faults::*;
