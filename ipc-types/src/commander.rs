@@ -260,7 +260,8 @@ pub const MAX_MISSION_ITEMS: usize = 1000;
 /// What an item of the uploaded mission does ([`super::request_kind::MISSION_ITEM`]).
 pub mod mission_action {
     /// Fly to the item's position (from the ground: climb to its height first), reached
-    /// within the acceptance radius.
+    /// within the acceptance radius; NaN x and y: its height where the vehicle is (an
+    /// altitude item, reached by height alone on a vehicle without a position loop).
     pub const WAYPOINT: u32 = 0;
     /// Take off to the item's height over where the vehicle is (in the air: a waypoint
     /// over where the vehicle is).

@@ -10,6 +10,11 @@ an item the vehicle does not fly (refused), then a take-off, a waypoint 1 m nort
 a waypoint at north 1 m east 1 m (local NED), and a landing 1 m east; the mission downloaded
 again, armed, started, each item's MISSION_ITEM_REACHED and the landing awaited.
 
+With `--altitudes` it flies seed 003's "+" quad (no position loop) through a mission of
+altitude items: a take-off to 0.6 m, a loiter (NAV_LOITER_TIME at latitude and longitude 0:
+where the vehicle is) at 1.0 m for 2 s, one at 0.5 m for 1 s, a landing; a waypoint with a
+position refused.
+
 With `--gains` it retunes seed 000's PD law in flight by the parameter protocol: taken off
 to 1 m, the list read (every gain under its name), the cruise speed raised so a setpoint is
 a step, PD_K3 = PD_K4 = 4 set (a critically damped 2 rad/s position loop), an offboard step
@@ -21,7 +26,7 @@ sticks streamed at 20 Hz: MANUAL refused before any sticks, armed, MANUAL at 40 
 (the altitude held), a half roll stick (a 10 degree roll reference, the seed's Fig. 8), the
 stick back, and a landing.
 
-    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission | --gains | --manual]
+    python mavlink_fly.py PORT [--stop-beating-after-takeoff | --mission | --altitudes | --gains | --manual]
 """
 
 import json
@@ -39,6 +44,7 @@ stop_beating = "--stop-beating-after-takeoff" in sys.argv
 fly_mission = "--mission" in sys.argv
 fly_manual = "--manual" in sys.argv
 fly_gains = "--gains" in sys.argv
+fly_altitudes = "--altitudes" in sys.argv
 conn = mavutil.mavlink_connection(
     f"udpin:127.0.0.1:{port}", dialect="common", source_system=255, source_component=190
 )
@@ -213,6 +219,27 @@ if fly_manual:
     time.sleep(1.5)
     out["steps"]["land"] = command(C.MAV_CMD_NAV_LAND)
     out["landed_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 30, "landed and disarmed")
+    done.set()
+    print(json.dumps(out), flush=True)
+    sys.exit(0)
+
+if fly_altitudes:
+    REL = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    lat0, lon0 = state["home"]
+    out["bad_upload"] = upload_mission([item(C.MAV_CMD_NAV_WAYPOINT, REL, lat0, lon0, 1.0)], 0)
+    items = [
+        item(C.MAV_CMD_NAV_TAKEOFF, REL, 0, 0, 0.6),
+        item(C.MAV_CMD_NAV_LOITER_TIME, REL, 0, 0, 1.0, p1=2.0, p4=0.0),
+        item(C.MAV_CMD_NAV_LOITER_TIME, REL, 0, 0, 0.5, p1=1.0, p4=0.0),
+        item(C.MAV_CMD_NAV_LAND, REL, 0, 0, 0.0),
+    ]
+    out["upload"] = upload_mission(items, len(mission["acks"]))
+    out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    until(lambda: state["armed"], 5, "armed")
+    out["steps"]["start"] = command(C.MAV_CMD_MISSION_START, 0, 0)
+    out["mission_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 40, "the mission flown and landed")
+    until(lambda: len(mission["reached"]) >= len(items), 2, "the landing reached")
+    out["mission"] = mission
     done.set()
     print(json.dumps(out), flush=True)
     sys.exit(0)

@@ -847,6 +847,91 @@ fn a_pymavlink_station_flies_the_mission_through_the_tilt_quad_s_guidance() {
     assert_it_flies_again_without_the_station(&s, &mcap);
 }
 
+/// Seed 003's "+" quad, which has no position loop, through a mission of altitude items: a
+/// waypoint with a position is refused; a take-off to 0.6 m, loiters where it is at 1.0 m
+/// for 2 s and at 0.5 m for 1 s, a landing. Every item reached (by its height, the
+/// horizontal drift of the vehicle not counted), each loiter held its time in the
+/// recording, and the motors stopped once landed.
+#[test]
+fn a_pymavlink_station_flies_the_plus_quad_through_altitude_items() {
+    let Some((g, s, mcap)) = fly(
+        "mavlink-quad-plus.toml",
+        Station::Pymavlink,
+        "mission-plus",
+        40.0,
+        &["--altitudes"],
+    ) else {
+        return;
+    };
+    // MAV_MISSION_ACCEPTED is 0.
+    assert_ne!(g["bad_upload"].as_u64(), Some(0), "a position refused: {g}");
+    assert_eq!(g["upload"].as_u64(), Some(0), "{g}");
+    for step in ["arm", "start"] {
+        assert_eq!(g["steps"][step].as_u64(), Some(0), "{step}: {g}");
+    }
+    let reached: Vec<u64> =
+        serde_json::from_value(g["mission"]["reached"].clone()).expect("reached");
+    assert_eq!(reached, [0, 1, 2, 3], "{g}");
+    let f = |v: &Value| v.as_f64().unwrap_or_else(|| panic!("a number: {v}"));
+    let heights: Vec<(u64, f64)> = recorded(&mcap, "/commander/target")
+        .iter()
+        .filter(|t| u(t, "kind") == target_kind::POSITION as u64)
+        .map(|t| (u(t, "valid_from_ns"), f(&t["pos_g_m"][2])))
+        .collect();
+    let at = |z: f64| {
+        heights
+            .iter()
+            .find(|h| (h.1 - z).abs() < 1e-6)
+            .unwrap_or_else(|| panic!("no target at {z} m: {heights:?}"))
+            .0
+    };
+    let (up, high, low) = (at(0.6), at(1.0), at(0.5));
+    assert!(up < high && high < low, "{heights:?}");
+    let truth: Vec<(u64, f64)> = recorded(&mcap, "/plant/truth")
+        .iter()
+        .map(|m| (u(&m["header"], "sim_time_ns"), f(&m["pos_g_m"][2])))
+        .collect();
+    // Each loiter: reached within the acceptance radius (0.15 m), then held that long
+    // before the next item's target.
+    let radius = 0.15;
+    for (z, from, next, hold_s) in [(1.0, high, low, 2.0), (0.5, low, u64::MAX, 1.0)] {
+        let arrived = truth
+            .iter()
+            .find(|&&(t, h)| t >= from && (h - z).abs() < radius)
+            .unwrap_or_else(|| panic!("never at {z} m"))
+            .0;
+        let next = match next {
+            u64::MAX => heights
+                .iter()
+                .map(|h| h.0)
+                .chain(
+                    recorded(&mcap, "/commander/decision")
+                        .iter()
+                        .filter(|d| u(d, "kind") == request_kind::LAND as u64)
+                        .map(|d| u(d, "valid_from_ns")),
+                )
+                .filter(|&t| t > arrived)
+                .min()
+                .expect("a landing after the last loiter"),
+            n => n,
+        };
+        let held = (next - arrived) as f64 * 1e-9;
+        assert!(
+            held >= hold_s - 0.05 && held < hold_s + 1.0,
+            "{z} m held {held:.3} s before the next item"
+        );
+        let off = truth
+            .iter()
+            .filter(|&&(t, _)| t >= arrived && t < next)
+            .map(|&(_, h)| (h - z).abs())
+            .fold(0.0, f64::max);
+        assert!(off < radius, "{z} m: {off:.3} m off while held");
+    }
+    let last = recorded(&mcap, "/plant/truth").pop().expect("truth");
+    assert_eq!(u(&last, "ground_contact"), 1, "landed: {last}");
+    assert_eq!(s["failures"], serde_json::json!([]));
+}
+
 #[test]
 fn mavsdk_s_mission_plugin_uploads_downloads_and_flies_a_mission_on_the_tilt_quad() {
     let Some((g, s, mcap)) = fly(

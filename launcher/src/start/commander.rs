@@ -104,6 +104,14 @@ pub fn manual_throttles(sticks: [f64; 4]) -> [f64; 4] {
     .map(|u| u.clamp(0.0, 100.0))
 }
 
+/// An item's position `pos`, over `here` where it has no horizontal one (NaN).
+fn over(pos: [f64; 3], here: [f64; 3]) -> [f64; 3] {
+    match pos[0].is_nan() {
+        true => [here[0], here[1], pos[2]],
+        false => pos,
+    }
+}
+
 /// The commander's state and what it decided since it was last drained.
 #[derive(Debug)]
 pub struct Commander {
@@ -450,10 +458,8 @@ impl Commander {
             }
             K::HOLD => self.hold(e),
             K::MISSION_START => {
+                // (Every item was checked flyable by this vehicle as it came.)
                 let i = self.item_index(p[0])?;
-                if !self.vehicle.position_loop {
-                    return Err(refusal::NO_POSITION_LOOP);
-                }
                 self.current = i;
                 self.reached = 0;
                 self.route_speed = self.params.commander.speed_mps;
@@ -586,11 +592,14 @@ impl Commander {
         }
         let needs_position = match action {
             A::WAYPOINT => {
+                // A waypoint without a horizontal position: its height where the vehicle
+                // is (an altitude item, what a vehicle without a position loop flies).
+                let here = p[2].is_nan() && p[3].is_nan();
                 let hold = p[6].is_nan() || (0.0..=3600.0).contains(&p[6]);
-                if !(pos.iter().all(|&v| finite(v)) && hold) {
+                if !((here || (finite(p[2]) && finite(p[3]))) && finite(p[4]) && hold) {
                     return bad;
                 }
-                true
+                !here
             }
             A::TAKEOFF => {
                 if !(p[4].is_finite() && p[4] > 0.0 && p[4] <= 100.0) {
@@ -616,6 +625,11 @@ impl Commander {
             return Err(refusal::NO_POSITION_LOOP);
         }
         let fenced = match action {
+            A::WAYPOINT if pos[0].is_nan() => self
+                .params
+                .commander
+                .geofence
+                .is_some_and(|(lo, hi, _)| !(lo[2]..=hi[2]).contains(&pos[2])),
             A::WAYPOINT => !self.inside(pos),
             A::TAKEOFF => self
                 .params
@@ -671,7 +685,8 @@ impl Commander {
         match it.action {
             A::WAYPOINT if !on_ground(e) => {
                 let speed = self.route_speed;
-                self.send(t_ns, target_kind::POSITION, it.pos, yaw, speed)
+                let pos = over(it.pos, here);
+                self.send(t_ns, target_kind::POSITION, pos, yaw, speed)
             }
             A::WAYPOINT | A::TAKEOFF => {
                 // A take-off, or a waypoint from the ground: a climb where the vehicle is
@@ -716,8 +731,7 @@ impl Commander {
     fn advance(&mut self, e: &EstimatedState) -> Option<(u32, u64)> {
         let here = [e.x[0], e.x[1], e.x[2]];
         let target = self.target?;
-        let d: f64 = (0..3).map(|i| (target.pos_g_m[i] - here[i]).powi(2)).sum();
-        if d.sqrt() >= self.params.commander.acceptance_radius_m {
+        if self.off(target.pos_g_m, here) >= self.params.commander.acceptance_radius_m {
             return None;
         }
         match self.leg {
@@ -726,13 +740,9 @@ impl Commander {
                 self.leg = Leg::Fly;
                 let yaw = self.yaw(e);
                 let speed = self.route_speed;
-                let v = self.send(
-                    e.header.sim_time_ns,
-                    target_kind::POSITION,
-                    it.pos,
-                    yaw,
-                    speed,
-                );
+                // An altitude item over where the climb began.
+                let pos = over(it.pos, target.pos_g_m);
+                let v = self.send(e.header.sim_time_ns, target_kind::POSITION, pos, yaw, speed);
                 Some((request_kind::MISSION_START, v))
             }
             Leg::Over => {
@@ -772,6 +782,19 @@ impl Commander {
                     Some((request_kind::HOLD, self.hold(e)))
                 }
             }
+        }
+    }
+
+    /// How far `here` is from target position `to` (m): the distance, or for a vehicle
+    /// without a horizontal position loop (the "+" quad, which drifts) the height apart.
+    fn off(&self, to: [f64; 3], here: [f64; 3]) -> f64 {
+        if self.vehicle.position_loop {
+            (0..3)
+                .map(|i| (to[i] - here[i]).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        } else {
+            (to[2] - here[2]).abs()
         }
     }
 
@@ -828,10 +851,9 @@ impl Commander {
             return;
         }
         let here = [e.x[0], e.x[1], e.x[2]];
-        let arrived = self.target.is_some_and(|t| {
-            let d: f64 = (0..3).map(|i| (t.pos_g_m[i] - here[i]).powi(2)).sum();
-            d.sqrt() < ARRIVED_M
-        });
+        let arrived = self
+            .target
+            .is_some_and(|t| self.off(t.pos_g_m, here) < ARRIVED_M);
         let own = |c: &Self, kind: u32, v: u64| {
             c.decision(t_ns, command_source::COMMANDER, 0, kind, refusal::NONE, v)
         };
@@ -1414,6 +1436,26 @@ mod tests {
             ..plus
         });
         assert_eq!(item(&mut p, 1, wp(0.0, 1.0), &g), refusal::NO_POSITION_LOOP);
+        // An altitude item it takes (no horizontal position), and flies where it is,
+        // reached by its height alone however far it drifted.
+        let up = [0.0, 0.0, f64::NAN, f64::NAN, 1.0, f64::NAN, 0.0];
+        assert_eq!(item(&mut p, 1, up, &g), refusal::NONE);
+        // (Armed: this scenario starts in the air.)
+        let air = estimate(2.0, [0.3, -0.2, 0.5]);
+        beat(&mut p, &air);
+        assert_eq!(
+            ask(
+                &mut p,
+                3,
+                request_kind::MISSION_START,
+                [0.0, 1.0, f64::NAN, f64::NAN],
+                &air
+            ),
+            refusal::NONE
+        );
+        assert_eq!(p.targets.last().map(|t| t.pos_g_m), Some([0.3, -0.2, 1.0]));
+        p.tick(&estimate(3.0, [0.9, 0.4, 0.95]));
+        assert_eq!(p.reached, 1, "reached by its height");
     }
 
     /// Seed 003's manual throttles from the sticks, checked on the "+" model's wrench (an

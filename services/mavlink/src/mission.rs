@@ -29,6 +29,8 @@ pub mod frame {
 pub mod item_cmd {
     /// MAV_CMD_NAV_WAYPOINT.
     pub const WAYPOINT: u16 = 16;
+    /// MAV_CMD_NAV_LOITER_TIME.
+    pub const LOITER_TIME: u16 = 19;
     /// MAV_CMD_NAV_RETURN_TO_LAUNCH.
     pub const RETURN_TO_LAUNCH: u16 = 20;
     /// MAV_CMD_NAV_LAND.
@@ -146,7 +148,7 @@ pub fn not_flown(c: u16) -> Refused {
     (
         result::UNSUPPORTED,
         format!(
-            "command {c} is not flown (NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED are)"
+            "command {c} is not flown (NAV_WAYPOINT, NAV_LOITER_TIME, NAV_TAKEOFF, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED are)"
         ),
     )
 }
@@ -164,7 +166,7 @@ pub fn commander_item(
     let n = f64::NAN;
     let p = it.params.map(f64::from);
     let action = match it.command {
-        item_cmd::WAYPOINT => A::WAYPOINT,
+        item_cmd::WAYPOINT | item_cmd::LOITER_TIME => A::WAYPOINT,
         item_cmd::TAKEOFF => A::TAKEOFF,
         item_cmd::LAND => A::LAND,
         item_cmd::RETURN_TO_LAUNCH => A::RETURN,
@@ -184,7 +186,9 @@ pub fn commander_item(
         c => return Err(not_flown(c)),
     };
     // The heading: MAVLink's yaw (deg, clockwise from north; NaN keeps the one flown).
+    // (A loiter's param 4 is its cross-track rule, no heading.)
     let yaw = match (action, p[3]) {
+        _ if it.command == item_cmd::LOITER_TIME => n,
         (A::WAYPOINT | A::TAKEOFF | A::LAND, y) if y.is_finite() => FRAC_PI_2 - y.to_radians(),
         (_, y) if y.is_nan() || action == A::RETURN => n,
         (_, y) => return Err((result::INVALID_PARAM4, format!("yaw {y} is not finite"))),
@@ -195,7 +199,9 @@ pub fn commander_item(
     let ([x, y], z) = position(it, at)?;
     let (x, y) = (x.unwrap_or(n), y.unwrap_or(n));
     Ok(match action {
-        A::WAYPOINT if x.is_nan() => {
+        // A loiter at latitude and longitude 0 holds its altitude where the vehicle is: an
+        // altitude item (the "+" quad's, which has no position loop).
+        A::WAYPOINT if x.is_nan() && it.command == item_cmd::WAYPOINT => {
             return Err((
                 result::INVALID_X,
                 "a waypoint at latitude and longitude 0".into(),
@@ -356,5 +362,34 @@ mod tests {
             commander_item(0, &zero, &PLACE, 1.0).map_err(|e| e.0),
             Err(result::INVALID_X)
         );
+        // A loiter at lat/lon 0: an altitude item held param 1 s where the vehicle is; at
+        // a place, a waypoint held as long.
+        let mut here = item(
+            item_cmd::LOITER_TIME,
+            frame::GLOBAL_RELATIVE_ALT_INT,
+            0,
+            0,
+            0.8,
+            f32::NAN,
+        );
+        here.params[0] = 2.0;
+        let a = commander_item(4, &here, &PLACE, 1.0).expect("valid");
+        assert_eq!(
+            (a[1], a[4], a[6]),
+            (mission_action::WAYPOINT as f64, 0.75, 2.0)
+        );
+        assert!(a[2].is_nan() && a[3].is_nan() && a[5].is_nan(), "{a:?}");
+        let mut there = item(
+            item_cmd::LOITER_TIME,
+            frame::LOCAL_NED,
+            10_000,
+            0,
+            -1.0,
+            1.0,
+        );
+        there.params[0] = 1.0;
+        let b = commander_item(5, &there, &PLACE, 1.0).expect("valid");
+        assert_eq!([b[2], b[3], b[4], b[6]], [0.0, 1.0, 1.0, 1.0]);
+        assert!(b[5].is_nan(), "param 4 is no heading: {}", b[5]);
     }
 }
