@@ -49,7 +49,7 @@ pub struct Health {
     /// Largest wall time of one step.
     pub step_wall_ns_max: u64,
     /// Service-specific counter (mixer: QPs solved; guidance: SQP iterations; recorder:
-    /// sequence gaps).
+    /// sequence gaps; plant: the wall time its realtime schedule slipped, ns).
     pub extra: u64,
     /// Inputs connected to at least one publisher (the recorder: topics it records).
     pub inputs_connected: u32,

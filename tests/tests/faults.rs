@@ -647,3 +647,49 @@ fn killed_recorder_is_reaped_and_the_flight_goes_on() {
     let p = floats(&j["envelope"], "max_position_m");
     assert!((p[0] - 1.0).abs() < 0.05, "{p:?}");
 }
+
+/// A realtime plant stopped for half a second (SIGSTOP) goes on from where its clock is when
+/// it resumes: its schedule slips by the stall, counted in the summary, instead of flying
+/// the 500 missed ticks back to back, so simulated time keeps the wall clock's pace for
+/// what lives on it (a ground station's heartbeats). Read from the recording: the truth's
+/// publish times advance one tick of wall time per tick after the stall, not in a burst.
+#[test]
+fn a_stalled_realtime_plant_slips_its_clock_instead_of_catching_up() {
+    let id = run_id("plant-slip");
+    let j = start_json(
+        "paper-a.toml",
+        &id,
+        &[
+            "--mode",
+            "realtime",
+            "--set",
+            "faults=[{kind=\"stall\",service=\"plant\",at-s=1.0,duration-s=0.5}]",
+            "--set",
+            "end.time-limit-s=3.0",
+            "--set",
+            "end.hold-s=100.0",
+            "--set",
+            "expect={}",
+        ],
+        Duration::from_secs(120),
+    );
+    let slip = num(&j, "clock_slip_s");
+    assert!((0.45..0.7).contains(&slip), "slipped {slip} s");
+    let truth = recorded(&e2e::recording(&id), "/plant/truth");
+    let wall = |m: &Value| m["header"]["wall_publish_ns"].as_u64().expect("wall") as f64 * 1e-9;
+    let k = truth
+        .windows(2)
+        .position(|w| wall(&w[1]) - wall(&w[0]) > 0.4)
+        .expect("the stall's gap in the truth's publish times");
+    assert!(
+        (sim_ns(&truth[k]) as f64 * 1e-9 - 1.0).abs() < 0.05,
+        "the gap at t = {} s",
+        sim_ns(&truth[k]) as f64 * 1e-9
+    );
+    // The 200 ticks after it take 200 ms of wall time (a catch-up would fly them in a few).
+    let after = wall(&truth[k + 201]) - wall(&truth[k + 1]);
+    assert!(
+        (0.18..0.3).contains(&after),
+        "200 ticks in {after:.3} s of wall time"
+    );
+}

@@ -78,6 +78,10 @@ pub fn finish(
     if sc.guidance.is_some() {
         s.guidance = Some(guidance_figures(&mut watch.guidance));
     }
+    if sc.mode == scenario::TimeMode::Realtime {
+        let plant = run.last_health.get(&ServiceId::Plant);
+        s.clock_slip_s = Some(plant.map_or(0.0, |h| h.extra as f64 * 1e-9));
+    }
     for p in &mut run.procs {
         let id = p.id;
         let h = run.last_health.get(&id).copied().unwrap_or_default();

@@ -358,6 +358,10 @@ pub struct Summary {
     pub estimation_rms: EstimationRms,
     /// Cores and priorities applied (or refused), per service of `[realtime]`.
     pub realtime_settings: Vec<String>,
+    /// Realtime: the wall time (s) by which the plant's schedule slipped, having fallen
+    /// more than 20 ms behind it (a stall), instead of flying the missed ticks back to
+    /// back; `null` in lockstep.
+    pub clock_slip_s: Option<f64>,
     /// The timing figures (`launcher timing` only).
     pub timing: Option<TimingFigures>,
     /// Guidance solves that hit their wall-clock budget (`null` without guidance).

@@ -55,6 +55,12 @@ impl Summary {
             "  simulated time       {:.3} s in {:.3} s wall: {:.1}x real time",
             self.sim_time_s, self.wall_time_s, self.realtime_factor
         );
+        if let Some(slip) = self.clock_slip_s.filter(|&s| s > 0.0) {
+            println!(
+                "  clock slipped        {:.3} s: the plant fell behind its schedule and went on from then",
+                slip
+            );
+        }
     }
 
     /// A trajectory's tracking, the attitude reference's error, saturation, the battery, a step.

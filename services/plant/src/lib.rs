@@ -6,7 +6,8 @@
 //!
 //! - lockstep: tick k advances only once the command computed from truth k has arrived.
 //! - realtime: ticks fall on absolute wall-clock deadlines; a command not in by the next
-//!   tick is counted late and the previous one is held.
+//!   tick is counted late and the previous one is held; more than [`node::SLIP_NS`] behind
+//!   (a stall), the deadlines slip by the stall (counted in `health/plant`'s `extra`).
 //!
 //! Where the scenario enforces the actuator limits, values outside them are clamped and
 //! counted (`clamp_count` on the truth, `limit_events` on `health/plant`). Optional

@@ -54,6 +54,10 @@ fn await_control(
     }
 }
 
+/// How far behind its wall-clock schedule a realtime plant may fall and still catch up
+/// (ns): 20 ticks.
+pub const SLIP_NS: u64 = 20 * TICK_NS;
+
 /// Runs the plant until SIGINT or SIGTERM.
 pub fn run(args: &ServiceArgs) -> Result<()> {
     let sc = args.load_scenario()?;
@@ -117,7 +121,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
             .collect(),
         TimeMode::Realtime => Default::default(),
     };
-    let wall_start = clock::monotonic_ns() + TICK_NS;
+    let mut wall_start = clock::monotonic_ns() + TICK_NS;
     health.set_state(service_state::RUNNING)?;
 
     while !stop.is_set() {
@@ -191,7 +195,20 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
                 None => break,
             },
             TimeMode::Realtime => {
-                let deadline = wall_start + t_ns + TICK_NS;
+                let mut deadline = wall_start + t_ns + TICK_NS;
+                // Fallen further behind than SLIP_NS (this process or the machine stalled):
+                // the schedule slips rather than flying the missed ticks back to back, so
+                // simulated time keeps the pace of the wall clock that ground stations and
+                // other hosts live on (a 2.9 s stall once put 3.9 s of simulated time
+                // between two heartbeats a ground station sent 1 s apart). The slipped wall
+                // time is counted (the summary's `clock_slip_s`).
+                let now = clock::monotonic_ns();
+                if now > deadline + SLIP_NS {
+                    let slip = now - deadline;
+                    wall_start += slip;
+                    deadline += slip;
+                    health.counters().extra += slip;
+                }
                 let spin_ns = sc.plant.deadline_spin_us * 1000;
                 clock::sleep_until_ns(deadline.saturating_sub(spin_ns));
                 while spin_ns > 0 && clock::monotonic_ns() < deadline {
