@@ -42,14 +42,10 @@ fn fly(
         Station::Mavsdk => ("mavsdk_fly.py", "mavsdk"),
     };
     let limit = format!("end.time-limit-s={limit_s}");
-    let mut args = vec!["--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", &limit];
-    if matches!(station, Station::Mavsdk) {
-        // Not a link-loss test: on a loaded CI machine the commander once saw 3.9 s
-        // between two of MAVSDK's heartbeats (while its param client retried a refused
-        // PARAM_SET) and flew the link-lost hold mid-square. Not understood yet (see the
-        // note of stop 45); the link-lost failsafe has its own test.
-        args.extend(["--set", "commander.link-timeout-s=10.0"]);
-    }
+    // (MAVSDK's flights once saw 3.9 s of simulated time between two heartbeats sent 1 s
+    // apart: the realtime plant, stalled 2.9 s, flew the missed ticks back to back. It
+    // slips its schedule now, `a_stalled_realtime_plant_slips_its_clock_instead_of_catching_up`.)
+    let args = vec!["--set", "mavlink.bind=\"127.0.0.1:0\"", "--set", &limit];
     let f = e2e::fly_station(
         script,
         package,
@@ -467,13 +463,12 @@ fn mavsdk_s_action_and_offboard_plugins_fly_the_tilt_quad() {
     );
     // The parameter list: every parameter under its PX4 name, with the scenario's values.
     let params = &g["params"];
-    // The scenario's values (the link timeout as `fly` sets it for MAVSDK).
     for (name, value) in [
         ("MIS_TAKEOFF_ALT", 1.0),
         ("MPC_Z_VEL_MAX_UP", 0.5),
         ("MPC_LAND_SPEED", 0.3),
         ("MPC_XY_CRUISE", 1.0),
-        ("COM_DL_LOSS_T", 10.0),
+        ("COM_DL_LOSS_T", 3.0),
         ("NAV_DLL_ACT", 3.0),
         ("GF_ACTION", 0.0),
     ] {
