@@ -369,7 +369,7 @@ mod tests {
             frame::GLOBAL_RELATIVE_ALT_INT,
             0,
             0,
-            0.8,
+            0.75,
             f32::NAN,
         );
         here.params[0] = 2.0;
