@@ -801,11 +801,13 @@ fn a_pymavlink_station_flies_the_mission_through_the_tilt_quad_s_guidance() {
             .map(|t| u(t, "valid_from_ns"))
             .collect::<Vec<_>>()
     };
-    // Idle from the arm, and again from the disarm after the landing.
+    // Idle from the arm, and again from the disarm after the landing. The take-off may
+    // hold from the arm's own tick: the two requests can come within one estimate (once in
+    // CI, the realtime plant stalled 1.5 s over them).
     let idle = from(target_kind::IDLE);
     let flying = from(target_kind::POSITION);
     let (up, down) = (flying[0], *idle.last().expect("the disarm"));
-    assert!(idle[0] < up && up < down, "{targets:?}");
+    assert!(idle[0] <= up && up < down, "{targets:?}");
     let wrenches = recorded(&mcap, "/controller/wrench");
     let mut planned = 0;
     for w in &wrenches {
