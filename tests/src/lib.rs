@@ -351,6 +351,15 @@ impl Drop for UnderLock {
     }
 }
 
+/// The shared side of [`RealtimeLock`], for a lockstep run a test starts itself with
+/// [`launcher`] (a re-flight `--from` a recording), so it never flies beside a realtime run
+/// (its chain under SCHED_FIFO on the last core would freeze that run's: the commander
+/// tests' re-flights once stalled the next test's realtime plant for 1.3-2.4 s); none when
+/// this thread holds a lock already.
+pub fn lockstep_lock() -> Option<RealtimeLock> {
+    (HELD.with(std::cell::Cell::get) == 0).then(|| run_lock(false))
+}
+
 /// The lock a run of `file` with `extra` flies under: none when this thread holds one
 /// already, alone for a realtime run, shared for a lockstep one.
 fn lock_for(file: &Path, extra: &[&str]) -> Option<RealtimeLock> {

@@ -243,6 +243,7 @@ fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
     let mut digests = Vec::new();
     for k in 0..2 {
         let id = run_id(&format!("commander-again-{k}"));
+        let lock = e2e::lockstep_lock();
         let out = e2e::launcher(
             &[
                 "start",
@@ -258,6 +259,7 @@ fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
             ],
             WATCHDOG,
         );
+        drop(lock);
         assert_eq!(out.code, 0, "{}", out.stderr);
         let j = out.json();
         assert!(
@@ -730,6 +732,7 @@ fn assert_a_restarted_controller_flies_on(s: &Value) {
     let rec = e2e::test_logs().join(format!("{}.mcap", s["run_id"].as_str().expect("id")));
     let logs = e2e::test_logs();
     let id = run_id("mission-restart");
+    let _lock = e2e::lockstep_lock();
     let out = e2e::launcher(
         &[
             "start",
