@@ -223,6 +223,20 @@ if fly_manual:
     print(json.dumps(out), flush=True)
     sys.exit(0)
 
+def fly_uploaded(count):
+    """Arms, starts the uploaded mission of `count` items, waits for every item reached and
+    the vehicle landed and disarmed, and prints the answer."""
+    out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    until(lambda: state["armed"], 5, "armed")
+    out["steps"]["start"] = command(C.MAV_CMD_MISSION_START, 0, 0)
+    out["mission_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 40, "the mission flown and landed")
+    until(lambda: len(mission["reached"]) >= count, 2, "the landing reached")
+    out["mission"] = mission
+    done.set()
+    print(json.dumps(out), flush=True)
+    sys.exit(0)
+
+
 if fly_altitudes:
     REL = C.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
     lat0, lon0 = state["home"]
@@ -234,15 +248,7 @@ if fly_altitudes:
         item(C.MAV_CMD_NAV_LAND, REL, 0, 0, 0.0),
     ]
     out["upload"] = upload_mission(items, len(mission["acks"]))
-    out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    until(lambda: state["armed"], 5, "armed")
-    out["steps"]["start"] = command(C.MAV_CMD_MISSION_START, 0, 0)
-    out["mission_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 40, "the mission flown and landed")
-    until(lambda: len(mission["reached"]) >= len(items), 2, "the landing reached")
-    out["mission"] = mission
-    done.set()
-    print(json.dumps(out), flush=True)
-    sys.exit(0)
+    fly_uploaded(len(items))
 
 if fly_mission:
     # 1 m north and east of home as latitude and longitude (deg * 1e7; a sphere of 6371 km).
@@ -273,15 +279,7 @@ if fly_mission:
         mav.mission_ack_send(conn.target_system, conn.target_component, C.MAV_MISSION_ACCEPTED)
     out["downloaded"] = [mission["items"][i] for i in range(mission["count"])]
     out["steps"]["start_unarmed"] = command(C.MAV_CMD_MISSION_START, 0, 0)
-    out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    until(lambda: state["armed"], 5, "armed")
-    out["steps"]["start"] = command(C.MAV_CMD_MISSION_START, 0, 0)
-    out["mission_s"] = until(lambda: not state["armed"] and state["landed"] == 1, 40, "the mission flown and landed")
-    until(lambda: len(mission["reached"]) >= len(items), 2, "the landing reached")
-    out["mission"] = mission
-    done.set()
-    print(json.dumps(out), flush=True)
-    sys.exit(0)
+    fly_uploaded(len(items))
 out["steps"]["takeoff_unarmed"] = command(C.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, state["home_alt"] + 1.0)
 out["steps"]["arm"] = command(C.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 until(lambda: state["armed"], 5, "armed")
