@@ -969,3 +969,22 @@ fn the_commander_table_is_checked_key_by_key() {
         "{e}"
     );
 }
+
+/// A fault that loses messages on their way (a dropped topic, a cut link: what was on the
+/// wire when it was cut never arrives) lets the recording have gaps; one that only delays
+/// them (a slow link) or none does not.
+#[test]
+fn only_faults_that_lose_messages_allow_recording_gaps() {
+    let dir = scenarios_dir().join("faults");
+    let allowed = |name: &str| {
+        Scenario::load(&dir.join(name))
+            .unwrap_or_else(|e| panic!("{e}"))
+            .expect
+            .gaps_allowed
+    };
+    assert!(allowed("drop-wrench.toml"));
+    assert!(allowed("link-cut.toml"));
+    assert!(!allowed("link-delay.toml"));
+    assert!(!allowed("delay-wrench.toml"));
+    assert!(!allowed("kill-controller.toml"));
+}

@@ -113,9 +113,11 @@ pub(super) fn expect(
         }
     }
     Ok(Expectations {
+        // A dropped topic loses messages, and so does a cut link: a plan or an estimate on
+        // the wire when it is cut never arrives (the imported topic's sequence then skips).
         gaps_allowed: faults
             .iter()
-            .any(|f| matches!(f.kind, FaultKind::TopicDrop { .. })),
+            .any(|f| matches!(f.kind, FaultKind::TopicDrop { .. } | FaultKind::LinkCut)),
         ..*e
     })
 }
