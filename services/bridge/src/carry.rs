@@ -471,13 +471,20 @@ pub struct Routes {
 impl Routes {
     /// Refuses a topic both exported and imported, and a bridge with nothing to carry.
     pub fn check(&self) -> Result<()> {
+        anyhow::ensure!(self.carries_any(), "the bridge has no topic to carry");
+        self.check_ways()
+    }
+
+    /// Whether a topic is exported or imported.
+    pub fn carries_any(&self) -> bool {
+        !self.export.is_empty() || !self.import.is_empty()
+    }
+
+    /// Refuses a topic both exported and imported.
+    pub fn check_ways(&self) -> Result<()> {
         if let Some(t) = self.export.iter().find(|t| self.import.contains(t)) {
             anyhow::bail!("{} is both exported and imported", t.path());
         }
-        anyhow::ensure!(
-            !self.export.is_empty() || !self.import.is_empty(),
-            "the bridge has no topic to carry"
-        );
         Ok(())
     }
 }
@@ -592,8 +599,10 @@ pub struct Bridge {
 impl Bridge {
     /// Subscribes and creates the publishers on `bus`; the Zenoh side opens with
     /// [`Bridge::open`] (or [`Bridge::attach`], on a session of the caller's).
+    /// No topic to carry is a bridge that carries none (a run's bridge that is on ROS 2
+    /// alone); [`Routes::check`] refuses it where that is an error.
     pub fn new(bus: &Bus, zenoh_run: &str, routes: &Routes, delivery: Delivery) -> Result<Self> {
-        routes.check()?;
+        routes.check_ways()?;
         let mut b = Build {
             bus,
             plan: routes,
@@ -660,8 +669,15 @@ impl Bridge {
     /// Waits for the first topic's message at most `timeout` (its iceoryx2 event, or its
     /// Zenoh sample), then moves what every topic has queued; returns the messages moved.
     pub fn step(&mut self, timeout: Duration) -> Result<u64> {
-        self.carries[0].wait(timeout)?;
+        if let Some(c) = self.carries.first() {
+            c.wait(timeout)?;
+        }
         self.pump()
+    }
+
+    /// Whether the bridge carries a topic.
+    pub fn carries_any(&self) -> bool {
+        !self.carries.is_empty()
     }
 
     /// Moves what every topic has queued.
@@ -735,6 +751,7 @@ impl Bridge {
 /// Runs a bridge for run `run_id` until SIGINT or SIGTERM, or (`until_run_ends`) until the
 /// run's plant has been gone for half a second; returns what it carried.
 pub fn run(run_id: &str, plan: &Routes, until_run_ends: bool) -> Result<Vec<TopicCount>> {
+    plan.check()?;
     let stop = StopFlag::install()?;
     // Blocking waits whose timeouts the process's waker keeps (iceoryx2's own timed wait
     // spins: 61% of a core for two 1 kHz topics, measured).

@@ -23,4 +23,6 @@ mod carry;
 #[cfg(feature = "zenoh")]
 pub use carry::*;
 #[cfg(feature = "zenoh")]
+pub mod ros2;
+#[cfg(feature = "zenoh")]
 pub mod service;

@@ -82,4 +82,54 @@ pub struct Report {
     pub plan_delay_ms: Option<DelayMs>,
     /// The same without the solve's own time: what the link and the bridges add (ms).
     pub plan_link_ms: Option<DelayMs>,
+    /// The ROS 2 side, when the run has one (`[bridge.ros2]`).
+    #[serde(default)]
+    pub ros2: Option<Ros2Report>,
+}
+
+/// What the bridge's ROS 2 side did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Ros2Report {
+    /// The ROS domain.
+    pub domain: u32,
+    /// The run's namespace.
+    pub namespace: String,
+    /// The endpoints it listened on as the graph's router.
+    pub listen: Vec<String>,
+    /// The router it joined.
+    pub connect: Vec<String>,
+    /// Per ROS 2 topic: its name, type, type hash and the messages published.
+    pub topics: Vec<Ros2Topic>,
+    /// Goals (a pose, or a path's poses) passed to the commander.
+    pub goals_passed: u64,
+    /// Goals refused before the commander, each with its reason.
+    pub goals_refused: Vec<GoalRefusal>,
+    /// The commander's decisions on the requests of ROS 2, refusals said.
+    pub decisions: Vec<GoalRefusal>,
+}
+
+/// One ROS 2 topic of the run.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Ros2Topic {
+    /// Its full name (`/fs_run/odom`).
+    pub name: String,
+    /// Its type (`nav_msgs/msg/Odometry`).
+    pub ros_type: String,
+    /// Its RIHS01 hash.
+    pub type_hash: String,
+    /// `publish` or `subscribe`.
+    pub direction: String,
+    /// Messages published (or taken).
+    pub count: u64,
+}
+
+/// A goal refused, or a decision on one.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GoalRefusal {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// The topic it came on.
+    pub topic: String,
+    /// Why (or `accepted`).
+    pub reason: String,
 }

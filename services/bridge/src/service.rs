@@ -41,6 +41,10 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
     let stop = StopFlag::install()?;
     let bus = Bus::new(&args.run_id, ServiceId::Bridge.name(), WaitMode::BlockTimed)?;
     let mut health = bus.health(ServiceId::Bridge)?;
+    let ros2_cfg = sc.bridge.as_ref().and_then(|b| b.ros2.clone());
+    if ros2_cfg.is_none() {
+        o.routes.check()?;
+    }
     let mut bridge = Bridge::new(
         &bus,
         &args.run_id,
@@ -48,6 +52,16 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
         runtime::delivery_for(sc.mode),
     )?;
     bridge.open()?;
+    let mut ros2 = match &ros2_cfg {
+        Some(cfg) => Some(crate::ros2::Ros2Node::open(
+            &bus,
+            &args.run_id,
+            cfg,
+            sc.vehicle.has_topic(Topic::PlantBattery),
+            sc.guidance.is_some(),
+        )?),
+        None => None,
+    };
     if let Some(service) = &o.offer {
         offer(&bridge, service, &o.routes.link, args, &sc, &stop)?;
     }
@@ -80,7 +94,18 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
     let mut last_sent_ns = 0u64;
     let mut running = false;
     while !stop.is_set() {
-        bridge.step(Duration::from_millis(1))?;
+        match (&mut ros2, bridge.carries_any()) {
+            (Some(r), false) => {
+                r.wait(Duration::from_millis(1))?;
+            }
+            _ => {
+                bridge.step(Duration::from_millis(1))?;
+            }
+        }
+        if let Some(r) = &mut ros2 {
+            r.pump()?;
+            clock_ns = clock_ns.max(r.clock_ns());
+        }
         if let Some(t) = &truth {
             while let Some(m) = t.try_recv()? {
                 clock_ns = clock_ns.max(m.header.sim_time_ns);
@@ -151,6 +176,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
         }
     }
     let delays: Vec<(u64, u64)> = bridge.plan_delays().to_vec();
+    let ros2 = ros2.map(crate::ros2::Ros2Node::close).transpose()?;
     let topics = bridge.close(o.offer.is_some())?;
     count_into(health.counters(), &topics);
     health.finish()?;
@@ -162,6 +188,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
         cuts,
         plan_delay_ms: DelayMs::of(delays.iter().map(|d| d.0).collect()),
         plan_link_ms: DelayMs::of(delays.iter().map(|d| d.0.saturating_sub(d.1)).collect()),
+        ros2,
     };
     if let Some(path) = &o.report {
         std::fs::write(path, serde_json::to_string_pretty(&report)?)

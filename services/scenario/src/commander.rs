@@ -75,16 +75,19 @@ impl FailsafeAction {
 pub enum CommandSource {
     /// The ground link (the `mavlink` service).
     Mavlink,
+    /// A ROS 2 peer's goals (`[bridge.ros2]`).
+    Ros2,
 }
 
 impl CommandSource {
     /// Every source, with its name.
-    pub const ALL: [(&str, Self); 1] = [("mavlink", Self::Mavlink)];
+    pub const ALL: [(&str, Self); 2] = [("mavlink", Self::Mavlink), ("ros2", Self::Ros2)];
 
     /// Its number on the wire, `ipc_types::command_source`.
     pub fn wire(self) -> u32 {
         match self {
             Self::Mavlink => ipc_types::command_source::MAVLINK,
+            Self::Ros2 => ipc_types::command_source::ROS2,
         }
     }
 }
@@ -128,17 +131,25 @@ impl Default for CommanderConfig {
     }
 }
 
-/// Checks `[commander]`; `ground_link` is whether the run has a MAVLink endpoint (the
-/// default `accept`).
+/// Checks `[commander]`; `ground_link` is whether the run has a MAVLink endpoint and
+/// `ros2` whether it takes goals from ROS 2 (`[bridge.ros2]`): the default `accept` is
+/// each of those.
 pub(crate) fn validate(
     c: &Checker,
     r: RawCommander,
     ground_link: bool,
+    ros2: bool,
 ) -> Result<CommanderConfig, ScenarioError> {
     let mut m = CommanderConfig::default();
     match &r.accept {
-        None if ground_link => m.accept = vec![CommandSource::Mavlink],
-        None => {}
+        None => {
+            if ground_link {
+                m.accept.push(CommandSource::Mavlink);
+            }
+            if ros2 {
+                m.accept.push(CommandSource::Ros2);
+            }
+        }
         Some(names) => {
             for (i, n) in names.iter().enumerate() {
                 let key = format!("commander.accept[{i}]");
@@ -155,6 +166,12 @@ pub(crate) fn validate(
                     return Err(c.fail(
                         &key,
                         "the run has no MAVLink endpoint ([mavlink] or launcher start --mavlink)",
+                    ));
+                }
+                if *s == CommandSource::Ros2 && !ros2 {
+                    return Err(c.fail(
+                        &key,
+                        "the run takes no goals from ROS 2 ([bridge.ros2] with goals = true)",
                     ));
                 }
                 if !m.accept.contains(s) {

@@ -105,6 +105,27 @@ pub struct RawBridge {
     /// message. Default false.
     #[serde(default)]
     pub wait_for_subscribers: bool,
+    /// `[bridge.ros2]`: the run seen and commanded from ROS 2 over rmw_zenoh.
+    pub ros2: Option<RawRos2>,
+}
+
+/// `[bridge.ros2]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawRos2 {
+    /// The ROS domain id, 0 to 232 (`ROS_DOMAIN_ID`). Default 0.
+    pub domain: Option<u32>,
+    /// The namespace of the run's topics and node (`"/quad1"`). Default: `/fs_` and the
+    /// run's id, each character that a ROS name cannot hold made `_`.
+    pub namespace: Option<String>,
+    /// Endpoints the bridge listens on as the Zenoh router of the ROS 2 graph (rmw_zenohd's
+    /// role). Default `["tcp/127.0.0.1:7447"]`, rmw_zenoh's own, unless `connect` is given.
+    pub listen: Option<Vec<String>>,
+    /// A router to join instead (a running `rmw_zenohd`): the bridge is then a peer there.
+    #[serde(default)]
+    pub connect: Vec<String>,
+    /// Take goals (`goal_pose`, `waypoints`) from ROS 2. Default true.
+    pub goals: Option<bool>,
 }
 
 /// `[external.<service>]`, `<service>` one of estimator, controller, guidance, mixer: the

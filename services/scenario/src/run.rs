@@ -93,4 +93,59 @@ pub struct BridgeConfig {
     pub connect: Vec<String>,
     /// Simulated time starts once every exported topic has a subscriber on Zenoh.
     pub wait_for_subscribers: bool,
+    /// `[bridge.ros2]`, when the run is on ROS 2 too.
+    pub ros2: Option<Ros2Config>,
+}
+
+/// `[bridge.ros2]`: the run on a ROS 2 graph of rmw_zenoh.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Ros2Config {
+    /// The ROS domain id.
+    pub domain: u32,
+    /// The namespace; `None`: the run id's ([`Ros2Config::namespace_of`]).
+    pub namespace: Option<String>,
+    /// Endpoints to listen on as the graph's router (empty when `connect` is given).
+    pub listen: Vec<String>,
+    /// A router to join as a peer.
+    pub connect: Vec<String>,
+    /// Goals from ROS 2 are taken.
+    pub goals: bool,
+}
+
+impl Ros2Config {
+    /// The namespace of run `run_id`: the configured one, else `/fs_<run id>` with every
+    /// character other than a letter, a digit or `_` made `_` (a ROS name holds no `-`).
+    pub fn namespace_of(&self, run_id: &str) -> String {
+        match &self.namespace {
+            Some(ns) => ns.clone(),
+            None => {
+                let id: String = run_id
+                    .chars()
+                    .map(|c| {
+                        if c.is_ascii_alphanumeric() || c == '_' {
+                            c
+                        } else {
+                            '_'
+                        }
+                    })
+                    .collect();
+                format!("/fs_{id}")
+            }
+        }
+    }
+}
+
+/// Whether `ns` is a ROS 2 namespace: `/`, or `/` and tokens of letters, digits and `_`
+/// (none starting with a digit) joined by `/`, with no `/` at the end.
+pub fn is_ros2_namespace(ns: &str) -> bool {
+    let Some(rest) = ns.strip_prefix('/') else {
+        return false;
+    };
+    rest.is_empty()
+        || rest.split('/').all(|t| {
+            t.chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        })
 }

@@ -98,11 +98,66 @@ pub(super) fn bridge(
             "waits for subscribers of exported topics, and the bridge exports none",
         ));
     }
+    let ros2 = b.ros2.map(|r| ros2(c, r)).transpose()?;
     Ok(crate::BridgeConfig {
         export,
         import,
         listen: b.listen,
         connect: b.connect,
         wait_for_subscribers: b.wait_for_subscribers,
+        ros2,
+    })
+}
+
+/// `[bridge.ros2]`: a domain of ROS 2's range, a ROS namespace, Zenoh endpoints.
+fn ros2(c: &Checker, r: raw::RawRos2) -> Result<crate::Ros2Config, ScenarioError> {
+    let domain = r.domain.unwrap_or(0);
+    if domain > 232 {
+        return Err(c.fail(
+            "bridge.ros2.domain",
+            format!("{domain} is no ROS domain id (0 to 232)"),
+        ));
+    }
+    if let Some(ns) = &r.namespace
+        && !crate::run::is_ros2_namespace(ns)
+    {
+        return Err(c.fail(
+            "bridge.ros2.namespace",
+            format!("'{ns}' is no ROS namespace (\"/\" and names of letters, digits and _, as \"/quad1\")"),
+        ));
+    }
+    if r.listen.is_some() && !r.connect.is_empty() {
+        return Err(c.fail(
+            "bridge.ros2.connect",
+            "the bridge is the graph's router (listen) or a peer of one (connect), not both",
+        ));
+    }
+    let listen = match (&r.listen, r.connect.is_empty()) {
+        (Some(l), _) => l.clone(),
+        (None, true) => vec!["tcp/127.0.0.1:7447".to_string()],
+        (None, false) => Vec::new(),
+    };
+    for (key, list) in [("listen", &listen), ("connect", &r.connect)] {
+        for (i, ep) in list.iter().enumerate() {
+            if !is_zenoh_endpoint(ep) {
+                return Err(c.fail(
+                    &format!("bridge.ros2.{key}[{i}]"),
+                    format!("'{ep}' is not a Zenoh endpoint (<protocol>/<address>, \"tcp/127.0.0.1:7447\")"),
+                ));
+            }
+        }
+    }
+    if listen.is_empty() && r.connect.is_empty() {
+        return Err(c.fail(
+            "bridge.ros2.listen",
+            "no endpoint to listen on or connect to",
+        ));
+    }
+    Ok(crate::Ros2Config {
+        domain,
+        namespace: r.namespace,
+        listen,
+        connect: r.connect,
+        goals: r.goals.unwrap_or(true),
     })
 }

@@ -178,8 +178,16 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         .mavlink
         .map(|m| crate::mavlink::validate(&c, m))
         .transpose()?;
-    let commander =
-        crate::commander::validate(&c, r.commander.unwrap_or_default(), mavlink.is_some())?;
+    let ros2_goals = bridge
+        .as_ref()
+        .and_then(|b| b.ros2.as_ref())
+        .is_some_and(|r| r.goals);
+    let commander = crate::commander::validate(
+        &c,
+        r.commander.unwrap_or_default(),
+        mavlink.is_some(),
+        ros2_goals,
+    )?;
     Ok(Scenario {
         bridge,
         mavlink,

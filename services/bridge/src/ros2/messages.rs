@@ -1,0 +1,295 @@
+//! The stack's messages in ROS 2's standard types, and the goals ROS 2 sends in them.
+//!
+//! Frames (REP-103, REP-105): the ground frame is ENU-like with z up, as the stack's
+//! (the IMU reads +g along body z at hover); the body frame is x forward, z up. Poses are of
+//! the body in `map`; an odometry's twist is in its child frame (the body), as nav_msgs
+//! says; quaternions are written x, y, z, w (the stack's are w, x, y, z).
+
+use super::cdr::{Reader, Writer};
+use anyhow::{Result, bail};
+
+/// The time of a header: `sim_ns` as seconds and nanoseconds.
+pub fn time(w: &mut Writer, sim_ns: u64) {
+    w.i32((sim_ns / 1_000_000_000) as i32);
+    w.u32((sim_ns % 1_000_000_000) as u32);
+}
+
+/// A std_msgs/Header.
+pub fn header(w: &mut Writer, sim_ns: u64, frame: &str) {
+    time(w, sim_ns);
+    w.string(frame);
+}
+
+/// A Pose (or a Transform: a Vector3 and a Quaternion have the same layout as Point and
+/// Quaternion): position, then the stack's `[w, x, y, z]` as x, y, z, w.
+pub fn pose(w: &mut Writer, pos: [f64; 3], quat_wxyz: [f64; 4]) {
+    for v in pos {
+        w.f64(v);
+    }
+    for i in [1, 2, 3, 0] {
+        w.f64(quat_wxyz[i]);
+    }
+}
+
+/// Three float64s (a Vector3).
+pub fn vector3(w: &mut Writer, v: [f64; 3]) {
+    for x in v {
+        w.f64(x);
+    }
+}
+
+/// A covariance of `n` x `n` with `diag` on its diagonal.
+pub fn covariance(w: &mut Writer, n: usize, diag: &[f64]) {
+    for i in 0..n {
+        for j in 0..n {
+            w.f64(if i == j { diag[i] } else { 0.0 });
+        }
+    }
+}
+
+/// `v` (ground frame) in the body frame of the body-to-ground rotation `q` (`[w, x, y, z]`):
+/// `R(q)^T v`.
+pub fn to_body(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    // Rows of R(q); R^T v is v against its columns.
+    let r = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - w * z),
+            2.0 * (x * z + w * y),
+        ],
+        [
+            2.0 * (x * y + w * z),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - w * x),
+        ],
+        [
+            2.0 * (x * z - w * y),
+            2.0 * (y * z + w * x),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
+    ];
+    [0, 1, 2].map(|j| r[0][j] * v[0] + r[1][j] * v[1] + r[2][j] * v[2])
+}
+
+/// What an odometry holds.
+pub struct Odometry {
+    /// Simulated time (ns).
+    pub sim_ns: u64,
+    /// Position, ground frame (m).
+    pub pos: [f64; 3],
+    /// Body to ground, `[w, x, y, z]`.
+    pub quat: [f64; 4],
+    /// Velocity, ground frame (m/s).
+    pub vel_g: [f64; 3],
+    /// Body rates (rad/s).
+    pub omega_b: [f64; 3],
+    /// The pose's variances (x, y, z, roll, pitch, yaw) and the twist's.
+    pub pose_var: [f64; 6],
+    /// The twist's variances.
+    pub twist_var: [f64; 6],
+}
+
+/// nav_msgs/Odometry of the body `child` in `frame`.
+pub fn odometry(o: &Odometry, frame: &str, child: &str) -> Vec<u8> {
+    let mut w = Writer::new();
+    header(&mut w, o.sim_ns, frame);
+    w.string(child);
+    pose(&mut w, o.pos, o.quat);
+    covariance(&mut w, 6, &o.pose_var);
+    vector3(&mut w, to_body(o.quat, o.vel_g));
+    vector3(&mut w, o.omega_b);
+    covariance(&mut w, 6, &o.twist_var);
+    w.finish()
+}
+
+/// geometry_msgs/PoseStamped.
+pub fn pose_stamped(sim_ns: u64, frame: &str, pos: [f64; 3], quat: [f64; 4]) -> Vec<u8> {
+    let mut w = Writer::new();
+    header(&mut w, sim_ns, frame);
+    pose(&mut w, pos, quat);
+    w.finish()
+}
+
+/// tf2_msgs/TFMessage of one transform, `child` in `frame`.
+pub fn tf(sim_ns: u64, frame: &str, child: &str, pos: [f64; 3], quat: [f64; 4]) -> Vec<u8> {
+    let mut w = Writer::new();
+    w.u32(1);
+    header(&mut w, sim_ns, frame);
+    w.string(child);
+    pose(&mut w, pos, quat);
+    w.finish()
+}
+
+/// sensor_msgs/Imu of rates and specific force, with no orientation (its covariance's
+/// first element -1, as the message says for "no estimate").
+pub fn imu(sim_ns: u64, frame: &str, gyro: [f64; 3], accel: [f64; 3]) -> Vec<u8> {
+    let mut w = Writer::new();
+    header(&mut w, sim_ns, frame);
+    pose_quat_identity(&mut w);
+    let mut none = [0.0; 3];
+    none[0] = -1.0;
+    covariance(&mut w, 3, &none);
+    vector3(&mut w, gyro);
+    covariance(&mut w, 3, &[0.0; 3]);
+    vector3(&mut w, accel);
+    covariance(&mut w, 3, &[0.0; 3]);
+    w.finish()
+}
+
+fn pose_quat_identity(w: &mut Writer) {
+    for v in [0.0, 0.0, 0.0, 1.0] {
+        w.f64(v);
+    }
+}
+
+/// sensor_msgs/BatteryState: voltage and current (negative while discharging), what is
+/// not measured NaN, a LiPo discharging.
+pub fn battery(sim_ns: u64, frame: &str, voltage_v: f64, current_a: f64) -> Vec<u8> {
+    let mut w = Writer::new();
+    header(&mut w, sim_ns, frame);
+    w.f32(voltage_v as f32);
+    w.f32(f32::NAN); // temperature
+    w.f32(-current_a as f32);
+    for _ in 0..4 {
+        w.f32(f32::NAN); // charge, capacity, design capacity, percentage
+    }
+    w.u8(2); // POWER_SUPPLY_STATUS_DISCHARGING
+    w.u8(0); // POWER_SUPPLY_HEALTH_UNKNOWN
+    w.u8(3); // POWER_SUPPLY_TECHNOLOGY_LIPO
+    w.u8(1); // present
+    w.u32(0); // cell_voltage
+    w.u32(0); // cell_temperature
+    w.string("");
+    w.string("");
+    w.finish()
+}
+
+/// nav_msgs/Path of `poses` (time, position, attitude `[w, x, y, z]`).
+pub fn path(sim_ns: u64, frame: &str, poses: &[(u64, [f64; 3], [f64; 4])]) -> Vec<u8> {
+    let mut w = Writer::new();
+    header(&mut w, sim_ns, frame);
+    w.u32(poses.len() as u32);
+    for (t, p, q) in poses {
+        header(&mut w, *t, frame);
+        pose(&mut w, *p, *q);
+    }
+    w.finish()
+}
+
+/// rosgraph_msgs/Clock.
+pub fn clock(sim_ns: u64) -> Vec<u8> {
+    let mut w = Writer::new();
+    time(&mut w, sim_ns);
+    w.finish()
+}
+
+/// A goal as it came: a pose in a frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Goal {
+    /// The header's frame.
+    pub frame: String,
+    /// Position (m).
+    pub pos: [f64; 3],
+    /// Orientation `[w, x, y, z]` (as the stack writes it).
+    pub quat: [f64; 4],
+}
+
+/// The longest frame name taken.
+const FRAME_MOST: usize = 256;
+/// The most poses of a path taken.
+pub const PATH_MOST: usize = ipc_types::MAX_MISSION_ITEMS;
+
+fn read_pose_stamped(r: &mut Reader) -> Result<Goal> {
+    r.i32()?;
+    r.u32()?;
+    let frame = r.string(FRAME_MOST)?;
+    let pos = [r.f64()?, r.f64()?, r.f64()?];
+    let [x, y, z, w] = [r.f64()?, r.f64()?, r.f64()?, r.f64()?];
+    Ok(Goal {
+        frame,
+        pos,
+        quat: [w, x, y, z],
+    })
+}
+
+/// A geometry_msgs/PoseStamped.
+pub fn read_goal(b: &[u8]) -> Result<Goal> {
+    let mut r = Reader::new(b)?;
+    let g = read_pose_stamped(&mut r)?;
+    if !r.at_end() {
+        bail!("{} bytes more than a PoseStamped", b.len());
+    }
+    Ok(g)
+}
+
+/// A nav_msgs/Path: its frame and poses.
+pub fn read_path(b: &[u8]) -> Result<(String, Vec<Goal>)> {
+    let mut r = Reader::new(b)?;
+    r.i32()?;
+    r.u32()?;
+    let frame = r.string(FRAME_MOST)?;
+    let n = r.u32()? as usize;
+    if n > PATH_MOST {
+        bail!("a path of {n} poses (at most {PATH_MOST})");
+    }
+    let poses = (0..n)
+        .map(|_| read_pose_stamped(&mut r))
+        .collect::<Result<Vec<_>>>()?;
+    Ok((frame, poses))
+}
+
+/// The heading (yaw about z, rad) of `[w, x, y, z]`, Z-Y-X.
+pub fn heading(q: [f64; 4]) -> f64 {
+    let [w, x, y, z] = q;
+    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pose_stamped_round_trips_and_its_layout_is_cdr_s() {
+        let q = [0.5f64.sqrt(), 0.0, 0.0, 0.5f64.sqrt()];
+        let b = pose_stamped(1_500_000_000, "map", [1.0, 2.0, 3.0], q);
+        // Header (4), sec (4), nanosec (4), "map\0" with its length (8), then the
+        // float64s from offset 16 of the body (20 of the buffer): 7 of them.
+        assert_eq!(b.len(), 4 + 16 + 7 * 8);
+        assert_eq!(&b[4..8], &1i32.to_le_bytes());
+        assert_eq!(&b[8..12], &500_000_000u32.to_le_bytes());
+        assert_eq!(&b[12..16], &4u32.to_le_bytes());
+        assert_eq!(&b[16..20], b"map\0");
+        let g = read_goal(&b).expect("read");
+        assert_eq!(g.frame, "map");
+        assert_eq!(g.pos, [1.0, 2.0, 3.0]);
+        assert_eq!(g.quat, q);
+        assert!((heading(q) - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        assert!(read_goal(&b[..30]).is_err());
+        let mut big = b.clone();
+        big[1] = 0x00;
+        assert!(read_goal(&big).is_err(), "big-endian");
+    }
+
+    #[test]
+    fn a_path_round_trips() {
+        let poses = [
+            (0, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0]),
+            (1, [1.0, 0.5, 1.0], [1.0, 0.0, 0.0, 0.0]),
+        ];
+        let b = path(7, "map", &poses);
+        let (frame, got) = read_path(&b).expect("read");
+        assert_eq!(frame, "map");
+        assert_eq!(got.len(), 2);
+        assert_eq!(got[1].pos, [1.0, 0.5, 1.0]);
+    }
+
+    /// The body-frame velocity by hand: a body yawed +90 deg flying +x of the ground moves
+    /// along its own -y.
+    #[test]
+    fn a_ground_velocity_in_the_body_frame_by_hand() {
+        let q = [0.5f64.sqrt(), 0.0, 0.0, 0.5f64.sqrt()];
+        let v = to_body(q, [1.0, 0.0, 0.0]);
+        assert!((v[0]).abs() < 1e-12 && (v[1] + 1.0).abs() < 1e-12 && v[2].abs() < 1e-12);
+    }
+}

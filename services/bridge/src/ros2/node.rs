@@ -1,0 +1,662 @@
+//! The run as a ROS 2 node (`flightstack`, in the run's namespace) on a graph of rmw_zenoh:
+//! its topics published in ROS 2's standard types, goals taken from ROS 2 and passed to the
+//! commander as the requests of source `ros2`.
+
+use super::graph::{self, Node};
+use super::messages::{self as m, Goal};
+use super::msg::{STANDARD, dds_name, type_hash};
+use crate::report::{GoalRefusal, Ros2Report, Ros2Topic};
+use anyhow::{Context, Result};
+use ipc_types::{
+    Battery, Decision, EstimatedState, Imu, Plan, Request, Topic, Truth, command_source,
+    mission_action, refusal, request_kind,
+};
+use runtime::{Bus, Delivery, Pub, Sub};
+use std::time::{Duration, Instant};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::sample::{Sample, SampleKind};
+
+/// The node's name.
+pub const NODE: &str = "flightstack";
+/// The ground frame's id.
+pub const MAP: &str = "map";
+/// How often the link to ROS 2 is said alive to the commander while a ROS 2 node is there.
+const ALIVE_PERIOD: Duration = Duration::from_millis(100);
+/// The farthest a goal may be from the origin on any axis (m): the scenario's range of a
+/// position.
+const FAR_M: f64 = 1e4;
+
+/// One ROS 2 topic the node publishes.
+struct Out {
+    name: String,
+    ros_type: &'static str,
+    hash: String,
+    publisher: Publisher<'static>,
+    gid: [u8; 16],
+    seq: i64,
+}
+
+impl Out {
+    fn put(&mut self, bytes: Vec<u8>) -> Result<()> {
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as i64);
+        self.seq += 1;
+        self.publisher
+            .put(bytes)
+            .attachment(graph::attachment(self.seq, now, &self.gid))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("publishing {}: {e}", self.name))
+    }
+}
+
+/// The topics an inbound sample may come on.
+#[derive(Clone, Copy, PartialEq)]
+enum Inbound {
+    Goal,
+    Waypoints,
+}
+
+/// The ROS 2 node of a run.
+pub struct Ros2Node {
+    session: zenoh::Session,
+    report: Ros2Report,
+    frame_body: String,
+    outs: Vec<Out>,
+    /// Indices in `outs`.
+    odom: usize,
+    truth_odom: usize,
+    pose: usize,
+    imu_out: usize,
+    tf: usize,
+    clock: usize,
+    rosout: usize,
+    battery_out: Option<usize>,
+    plan_out: Option<usize>,
+    _tokens: Vec<LivelinessToken>,
+    truth: Sub<Truth>,
+    estimate: Sub<EstimatedState>,
+    imu: Sub<Imu>,
+    battery: Option<Sub<Battery>>,
+    plan: Option<Sub<Plan>>,
+    decisions: Sub<Decision>,
+    inbound: Vec<(
+        Inbound,
+        String,
+        String,
+        Subscriber<FifoChannelHandler<Sample>>,
+    )>,
+    graph: Subscriber<FifoChannelHandler<Sample>>,
+    /// Other ROS 2 nodes alive on the domain (their tokens).
+    nodes: std::collections::BTreeSet<String>,
+    requests: Pub<Request>,
+    request_seq: u32,
+    last_alive: Option<Instant>,
+    /// The newest simulated time seen (ns).
+    clock_ns: u64,
+    newest: Option<EstimatedState>,
+    /// The session's id (its own node tokens are not another node).
+    zid: String,
+}
+
+impl Ros2Node {
+    /// The node of run `run_id` on `bus`, as `cfg` says; `battery` and `plan`: whether the
+    /// run has those topics.
+    pub fn open(
+        bus: &Bus,
+        run_id: &str,
+        cfg: &scenario::Ros2Config,
+        battery: bool,
+        plan: bool,
+    ) -> Result<Self> {
+        let ns = cfg.namespace_of(run_id);
+        let session = open_session(cfg)?;
+        let zid = session.zid().to_string();
+        let node = Node {
+            domain: cfg.domain,
+            zid: &zid,
+            id: 0,
+            ns: &ns,
+            name: NODE,
+        };
+        let liveliness = session.liveliness();
+        let mut tokens = vec![
+            liveliness
+                .declare_token(node.token())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("declaring the node's token: {e}"))?,
+        ];
+        let mut report = Ros2Report {
+            domain: cfg.domain,
+            namespace: ns.clone(),
+            listen: cfg.listen.clone(),
+            connect: cfg.connect.clone(),
+            ..Ros2Report::default()
+        };
+        let mut outs: Vec<Out> = Vec::new();
+        let mut entity = 0u32;
+        let mut add = |name: String, ros_type: &'static str| -> Result<usize> {
+            entity += 1;
+            let hash = type_hash(STANDARD, ros_type)?;
+            let dds = dds_name(ros_type);
+            tokens.push(
+                liveliness
+                    .declare_token(node.endpoint_token(entity, true, &name, &dds, &hash))
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("declaring {name}'s token: {e}"))?,
+            );
+            let publisher = session
+                .declare_publisher(graph::topic_key(cfg.domain, &name, &dds, &hash))
+                .wait()
+                .map_err(|e| anyhow::anyhow!("declaring {name}: {e}"))?;
+            let mut gid = [0u8; 16];
+            let z = zid.as_bytes();
+            for (i, g) in gid.iter_mut().enumerate() {
+                *g = z.get(i).copied().unwrap_or(0) ^ (entity as u8).wrapping_mul(31);
+            }
+            outs.push(Out {
+                name,
+                ros_type,
+                hash,
+                publisher,
+                gid,
+                seq: 0,
+            });
+            Ok(outs.len() - 1)
+        };
+        let odom = add(format!("{ns}/odom"), "nav_msgs/msg/Odometry")?;
+        let truth_odom = add(format!("{ns}/truth/odom"), "nav_msgs/msg/Odometry")?;
+        let pose = add(format!("{ns}/pose"), "geometry_msgs/msg/PoseStamped")?;
+        let imu_out = add(format!("{ns}/imu"), "sensor_msgs/msg/Imu")?;
+        let tf = add("/tf".into(), "tf2_msgs/msg/TFMessage")?;
+        let clock = add("/clock".into(), "rosgraph_msgs/msg/Clock")?;
+        let rosout = add("/rosout".into(), "rcl_interfaces/msg/Log")?;
+        let battery_out = battery
+            .then(|| add(format!("{ns}/battery"), "sensor_msgs/msg/BatteryState"))
+            .transpose()?;
+        let plan_out = plan
+            .then(|| add(format!("{ns}/plan"), "nav_msgs/msg/Path"))
+            .transpose()?;
+        let mut inbound = Vec::new();
+        if cfg.goals {
+            for (kind, name, ros_type) in [
+                (
+                    Inbound::Goal,
+                    format!("{ns}/goal_pose"),
+                    "geometry_msgs/msg/PoseStamped",
+                ),
+                (
+                    Inbound::Waypoints,
+                    format!("{ns}/waypoints"),
+                    "nav_msgs/msg/Path",
+                ),
+            ] {
+                entity += 1;
+                let hash = type_hash(STANDARD, ros_type)?;
+                let dds = dds_name(ros_type);
+                tokens.push(
+                    liveliness
+                        .declare_token(node.endpoint_token(entity, false, &name, &dds, &hash))
+                        .wait()
+                        .map_err(|e| anyhow::anyhow!("declaring {name}'s token: {e}"))?,
+                );
+                // Every type on the topic's name: another type is refused, and said.
+                let sub = session
+                    .declare_subscriber(format!(
+                        "{}/{}/*/*",
+                        cfg.domain,
+                        name.trim_start_matches('/')
+                    ))
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("subscribing to {name}: {e}"))?;
+                report.topics.push(Ros2Topic {
+                    name: name.clone(),
+                    ros_type: ros_type.into(),
+                    type_hash: hash.clone(),
+                    direction: "subscribe".into(),
+                    count: 0,
+                });
+                inbound.push((kind, format!("{dds}/{hash}"), name, sub));
+            }
+        }
+        let graph = liveliness
+            .declare_subscriber(format!("{}/{}/**", graph::ADMIN, cfg.domain))
+            .history(true)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("watching the ROS 2 graph: {e}"))?;
+        Ok(Self {
+            session,
+            report,
+            frame_body: format!("{}/base_link", ns.trim_start_matches('/')),
+            outs,
+            odom,
+            truth_odom,
+            pose,
+            imu_out,
+            tf,
+            clock,
+            rosout,
+            battery_out,
+            plan_out,
+            _tokens: tokens,
+            truth: bus.subscriber(Topic::PlantTruth)?,
+            estimate: bus.subscriber_unwoken(Topic::EstimatorState)?,
+            imu: bus.subscriber_unwoken(Topic::PlantImu)?,
+            battery: battery
+                .then(|| bus.subscriber_unwoken(Topic::PlantBattery))
+                .transpose()?,
+            plan: plan
+                .then(|| bus.subscriber_unwoken(Topic::GuidancePlan))
+                .transpose()?,
+            decisions: bus.subscriber_unwoken(Topic::CommanderDecision)?,
+            inbound,
+            graph,
+            nodes: Default::default(),
+            requests: bus.publisher(Topic::CommanderRequest, Delivery::BestEffort)?,
+            request_seq: 0,
+            last_alive: None,
+            clock_ns: 0,
+            newest: None,
+            zid,
+        })
+    }
+
+    /// Waits for the plant's next tick, at most `timeout`.
+    pub fn wait(&self, timeout: Duration) -> Result<bool> {
+        Ok(self.truth.wait(timeout)?)
+    }
+
+    /// The newest simulated time seen (ns).
+    pub fn clock_ns(&self) -> u64 {
+        self.clock_ns
+    }
+
+    /// Publishes what the run published since the last call, takes what ROS 2 sent.
+    pub fn pump(&mut self) -> Result<()> {
+        self.watch_graph();
+        while let Some(t) = self.truth.try_recv()? {
+            let ns = t.header.sim_time_ns;
+            self.clock_ns = self.clock_ns.max(ns);
+            let o = m::Odometry {
+                sim_ns: ns,
+                pos: t.pos_g_m,
+                quat: t.quat_gb,
+                vel_g: t.vel_g_mps,
+                omega_b: t.omega_b_radps,
+                pose_var: [0.0; 6],
+                twist_var: [0.0; 6],
+            };
+            let body = self.frame_body.clone();
+            self.outs[self.truth_odom].put(m::odometry(&o, MAP, &body))?;
+            self.outs[self.clock].put(m::clock(ns))?;
+        }
+        while let Some(e) = self.estimate.try_recv()? {
+            let ns = e.header.sim_time_ns;
+            let pos = [e.x[0], e.x[1], e.x[2]];
+            let v = e.variance;
+            let o = m::Odometry {
+                sim_ns: ns,
+                pos,
+                quat: e.quat_gb,
+                vel_g: [e.x[6], e.x[7], e.x[8]],
+                omega_b: [e.x[9], e.x[10], e.x[11]],
+                pose_var: [v[0], v[1], v[2], v[3], v[4], v[5]],
+                twist_var: [v[6], v[7], v[8], v[9], v[10], v[11]],
+            };
+            let body = self.frame_body.clone();
+            self.outs[self.odom].put(m::odometry(&o, MAP, &body))?;
+            self.outs[self.pose].put(m::pose_stamped(ns, MAP, pos, e.quat_gb))?;
+            self.outs[self.tf].put(m::tf(ns, MAP, &body, pos, e.quat_gb))?;
+            self.newest = Some(e);
+        }
+        while let Some(i) = self.imu.try_recv()? {
+            let body = self.frame_body.clone();
+            let b = m::imu(i.header.sim_time_ns, &body, i.gyro_radps, i.accel_mps2);
+            self.outs[self.imu_out].put(b)?;
+        }
+        if let (Some(sub), Some(k)) = (&self.battery, self.battery_out) {
+            while let Some(b) = sub.try_recv()? {
+                let body = self.frame_body.clone();
+                let bytes = m::battery(b.header.sim_time_ns, &body, b.voltage_v, b.current_a);
+                self.outs[k].put(bytes)?;
+            }
+        }
+        if let (Some(sub), Some(k)) = (&self.plan, self.plan_out) {
+            while let Some(p) = sub.try_recv()? {
+                let n = (p.horizon as usize).min(p.x_pred.len());
+                let poses: Vec<_> = (0..n)
+                    .map(|j| {
+                        let x = p.x_pred[j];
+                        let t = p.start_ns + (j as u64 + 1) * p.sample_ns;
+                        (t, [x[0], x[1], x[2]], quat_of_euler123([x[3], x[4], x[5]]))
+                    })
+                    .collect();
+                self.outs[k].put(m::path(p.header.sim_time_ns, MAP, &poses))?;
+            }
+        }
+        while let Some(d) = self.decisions.try_recv()? {
+            if d.source != command_source::ROS2 {
+                continue;
+            }
+            let reason = refusal::TEXTS
+                .get(d.refusal as usize)
+                .copied()
+                .unwrap_or("refused");
+            let kind = request_kind::NAMES
+                .get(d.kind as usize)
+                .copied()
+                .unwrap_or("?");
+            let (level, text) = match d.refusal {
+                refusal::NONE => (LOG_INFO, format!("{kind} accepted")),
+                _ => (LOG_WARN, format!("{kind} refused: {reason}")),
+            };
+            self.log(level, &text)?;
+            self.report.decisions.push(GoalRefusal {
+                t_s: d.header.sim_time_ns as f64 * 1e-9,
+                topic: kind.into(),
+                reason: reason.into(),
+            });
+        }
+        let mut samples = Vec::new();
+        for (kind, want, name, sub) in &self.inbound {
+            while let Ok(Some(s)) = sub.try_recv() {
+                samples.push((*kind, want.clone(), name.clone(), s));
+            }
+        }
+        for (kind, want, name, s) in samples {
+            self.take(kind, &want, &name, &s)?;
+        }
+        if !self.nodes.is_empty() && self.last_alive.is_none_or(|t| t.elapsed() >= ALIVE_PERIOD) {
+            self.ask(request_kind::LINK_ALIVE, [0.0; 7])?;
+            self.last_alive = Some(Instant::now());
+        }
+        Ok(())
+    }
+
+    /// The other ROS 2 nodes of the domain, from the graph's tokens.
+    fn watch_graph(&mut self) {
+        while let Ok(Some(s)) = self.graph.try_recv() {
+            let key = s.key_expr().as_str().to_string();
+            let Some((kind, zid, _)) = graph::parse_token(&key) else {
+                continue;
+            };
+            if kind != "NN" || zid == self.zid {
+                continue;
+            }
+            match s.kind() {
+                SampleKind::Put => {
+                    self.nodes.insert(key);
+                }
+                SampleKind::Delete => {
+                    self.nodes.remove(&key);
+                }
+            }
+        }
+    }
+
+    /// A sample of an inbound topic: checked, then passed to the commander.
+    fn take(&mut self, kind: Inbound, want: &str, name: &str, s: &Sample) -> Result<()> {
+        let key = s.key_expr().as_str();
+        let prefix_len = key.len()
+            - key
+                .rsplitn(3, '/')
+                .take(2)
+                .map(|p| p.len() + 1)
+                .sum::<usize>();
+        let got = &key[(prefix_len + 1).min(key.len())..];
+        let bytes = s.payload().to_bytes();
+        let goals = if got != want {
+            Err(format!("another type, {got} (it takes {want})"))
+        } else {
+            match kind {
+                Inbound::Goal => m::read_goal(&bytes)
+                    .map(|g| vec![g])
+                    .map_err(|e| format!("not a PoseStamped: {e}")),
+                Inbound::Waypoints => match m::read_path(&bytes) {
+                    Ok((_, poses)) if poses.is_empty() => Err("a path of no pose".into()),
+                    Ok((frame, _)) if frame != MAP && !frame.is_empty() => Err(format!(
+                        "the path is in frame '{frame}': goals are in '{MAP}'"
+                    )),
+                    Ok((_, poses)) => Ok(poses),
+                    Err(e) => Err(format!("not a Path: {e}")),
+                },
+            }
+        };
+        let checked = goals.and_then(|g| {
+            g.iter()
+                .map(|g| check(g).map(|yaw| (g.pos, yaw)))
+                .collect::<Result<Vec<_>, String>>()
+        });
+        match checked {
+            Err(reason) => {
+                tracing::warn!("bridge: ROS 2 goal on {name} refused: {reason}");
+                self.log(LOG_WARN, &format!("goal on {name} refused: {reason}"))?;
+                self.report.goals_refused.push(GoalRefusal {
+                    t_s: self.clock_ns as f64 * 1e-9,
+                    topic: name.into(),
+                    reason,
+                });
+            }
+            Ok(goals) => {
+                if let Some(t) = self.report.topics.iter_mut().find(|t| t.name == name) {
+                    t.count += 1;
+                }
+                self.report.goals_passed += goals.len() as u64;
+                match kind {
+                    Inbound::Goal => {
+                        let (p, yaw) = goals[0];
+                        let nan = f64::NAN;
+                        self.ask(request_kind::GOTO, [p[0], p[1], p[2], yaw, nan, nan, nan])?;
+                    }
+                    Inbound::Waypoints => {
+                        self.ask(request_kind::MISSION_CLEAR, [0.0; 7])?;
+                        for (i, (p, yaw)) in goals.iter().enumerate() {
+                            let item = [
+                                i as f64,
+                                f64::from(mission_action::WAYPOINT),
+                                p[0],
+                                p[1],
+                                p[2],
+                                *yaw,
+                                f64::NAN,
+                            ];
+                            self.ask(request_kind::MISSION_ITEM, item)?;
+                        }
+                        self.ask(
+                            request_kind::MISSION_START,
+                            [0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                        )?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends the commander a request of source `ros2`.
+    fn ask(&mut self, kind: u32, params: [f64; 7]) -> Result<()> {
+        self.request_seq += 1;
+        let seq = self.request_seq;
+        let t = self.clock_ns;
+        self.requests.publish(t, t, |r| {
+            r.source = command_source::ROS2;
+            r.seq = seq;
+            r.kind = kind;
+            r.params = params;
+        })?;
+        Ok(())
+    }
+
+    /// A line on `/rosout` (rcl_interfaces/Log) from the node.
+    fn log(&mut self, level: u8, text: &str) -> Result<()> {
+        let mut w = super::cdr::Writer::new();
+        m::time(&mut w, self.clock_ns);
+        w.u8(level);
+        w.string(&format!(
+            "{}.{NODE}",
+            self.report.namespace.trim_start_matches('/')
+        ));
+        w.string(text);
+        w.string(file!());
+        w.string("take");
+        w.u32(line!());
+        self.outs[self.rosout].put(w.finish())
+    }
+
+    /// What the node did; the session closed.
+    pub fn close(mut self) -> Result<Ros2Report> {
+        self.pump()?;
+        let mut r = self.report;
+        for o in &self.outs {
+            r.topics.push(Ros2Topic {
+                name: o.name.clone(),
+                ros_type: o.ros_type.into(),
+                type_hash: o.hash.clone(),
+                direction: "publish".into(),
+                count: o.seq as u64,
+            });
+        }
+        drop(self._tokens);
+        self.session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("closing the ROS 2 session: {e}"))?;
+        Ok(r)
+    }
+}
+
+/// rcl_interfaces/Log levels.
+const LOG_INFO: u8 = 20;
+const LOG_WARN: u8 = 30;
+
+/// A goal's heading (NaN for a zero quaternion: the heading kept), or why it is refused.
+fn check(g: &Goal) -> Result<f64, String> {
+    if g.frame != MAP && !g.frame.is_empty() {
+        return Err(format!(
+            "frame '{}' is unknown: goals are in '{MAP}'",
+            g.frame
+        ));
+    }
+    if !g.pos.iter().chain(&g.quat).all(|v| v.is_finite()) {
+        return Err(format!("not finite: {:?} {:?}", g.pos, g.quat));
+    }
+    if g.pos.iter().any(|v| v.abs() > FAR_M) || g.pos[2] < 0.0 {
+        return Err(format!(
+            "{:?} is outside the physical range (|x|, |y|, |z| <= {FAR_M} m, z >= 0: above the ground)",
+            g.pos
+        ));
+    }
+    let n = g.quat.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if n == 0.0 {
+        return Ok(f64::NAN);
+    }
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(format!(
+            "the orientation {:?} is not a unit quaternion",
+            g.quat
+        ));
+    }
+    Ok(m::heading(g.quat))
+}
+
+/// The quaternion `[w, x, y, z]` of Euler angles 1-2-3 (seed 000: R = Rx(phi) Ry(theta)
+/// Rz(psi)).
+fn quat_of_euler123(a: [f64; 3]) -> [f64; 4] {
+    let h = |v: f64| ((v / 2.0).cos(), (v / 2.0).sin());
+    let (c1, s1) = h(a[0]);
+    let (c2, s2) = h(a[1]);
+    let (c3, s3) = h(a[2]);
+    // q = qx(phi) * qy(theta) * qz(psi)
+    let qx = [c1, s1, 0.0, 0.0];
+    let qy = [c2, 0.0, s2, 0.0];
+    let qz = [c3, 0.0, 0.0, s3];
+    mul(mul(qx, qy), qz)
+}
+
+fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// The session on the ROS 2 graph: its router (listening where rmw_zenoh's nodes look for
+/// one), or a peer of a router already there. Multicast scouting off, as rmw_zenoh's.
+fn open_session(cfg: &scenario::Ros2Config) -> Result<zenoh::Session> {
+    let mut c = zenoh::Config::default();
+    let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v)
+            .map_err(|e| anyhow::anyhow!("zenoh config {k} = {v}: {e}"))
+    };
+    let router = cfg.connect.is_empty();
+    set(
+        &mut c,
+        "mode",
+        if router { "\"router\"" } else { "\"peer\"" },
+    )?;
+    set(&mut c, "listen/endpoints", &json(&cfg.listen))?;
+    set(&mut c, "connect/endpoints", &json(&cfg.connect))?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    zenoh::open(c)
+        .wait()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "opening the ROS 2 session ({:?} {:?}): {e}",
+                cfg.listen,
+                cfg.connect
+            )
+        })
+        .context("the bridge's ROS 2 side")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn goal(frame: &str, pos: [f64; 3], quat: [f64; 4]) -> Goal {
+        Goal {
+            frame: frame.into(),
+            pos,
+            quat,
+        }
+    }
+
+    #[test]
+    fn goals_are_checked_before_the_commander() {
+        let q = [1.0, 0.0, 0.0, 0.0];
+        assert_eq!(check(&goal("map", [1.0, 2.0, 1.0], q)), Ok(0.0));
+        assert!(
+            check(&goal("map", [1.0, 2.0, 1.0], [0.0; 4]))
+                .expect("ok")
+                .is_nan()
+        );
+        for (g, says) in [
+            (goal("odom", [1.0, 0.0, 1.0], q), "frame 'odom'"),
+            (goal("map", [f64::NAN, 0.0, 1.0], q), "not finite"),
+            (goal("map", [2e4, 0.0, 1.0], q), "physical range"),
+            (goal("map", [0.0, 0.0, -0.5], q), "above the ground"),
+            (
+                goal("map", [0.0, 0.0, 1.0], [2.0, 0.0, 0.0, 0.0]),
+                "unit quaternion",
+            ),
+        ] {
+            let e = check(&g).expect_err("refused");
+            assert!(e.contains(says), "{e}");
+        }
+    }
+
+    /// Euler 1-2-3 by hand: a yaw alone is a rotation about z by it.
+    #[test]
+    fn a_plan_s_attitude_as_a_quaternion() {
+        let q = quat_of_euler123([0.0, 0.0, 0.8]);
+        assert!((m::heading(q) - 0.8).abs() < 1e-12);
+        let r = quat_of_euler123([0.3, 0.0, 0.0]);
+        assert!((r[0] - 0.15f64.cos()).abs() < 1e-12 && (r[1] - 0.15f64.sin()).abs() < 1e-12);
+    }
+}
