@@ -1,0 +1,200 @@
+//! The run on a ROS 2 graph of rmw_zenoh (`[bridge.ros2]`), seen and commanded by an
+//! independent ROS 2 peer from the package registry: zenoh-ros2-sdk (rmw_zenoh's protocol in
+//! pure Python, no ROS install), a client of the bridge's router. Its discovery lists the
+//! run's topics with their ROS 2 types; what it decodes of odometry, IMU, /tf and /clock
+//! equals the recording; its bad goals are refused, each with its reason, and its good one
+//! is flown there.
+
+use e2e::{recorded, run_id};
+use serde_json::Value;
+use std::collections::HashMap;
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("a number: {v}"))
+}
+
+/// The recording's messages of `topic` by their simulated time.
+fn by_time(mcap: &[u8], topic: &str) -> HashMap<u64, Value> {
+    recorded(mcap, topic)
+        .into_iter()
+        .map(|m| (m["header"]["sim_time_ns"].as_u64().expect("a time"), m))
+        .collect()
+}
+
+#[test]
+fn a_ros2_peer_sees_the_run_in_standard_types_and_flies_it_to_a_goal() {
+    let Some(py) = e2e::python_with(&["zenoh_ros2_sdk", "rosbags"]) else {
+        return;
+    };
+    let lock = e2e::realtime_lock();
+    let id = run_id("ros2");
+    let ns = format!("/fs_{}", id.replace('-', "_"));
+    let port = e2e::free_port();
+    let listen = format!("bridge.ros2.listen=[\"tcp/127.0.0.1:{port}\"]");
+    let run = {
+        let (id, listen) = (id.clone(), listen.clone());
+        let mark = e2e::UnderLock::of(&lock);
+        std::thread::spawn(move || {
+            let _m = mark();
+            e2e::start_json(
+                "ros2-tilt-quad.toml",
+                &id,
+                &["--set", &listen, "--set", "end.time-limit-s=22"],
+                WATCHDOG,
+            )
+        })
+    };
+    e2e::wait_flying(&id, Duration::from_secs(2));
+    let goal = [1.0, 0.5, 1.2];
+    let out = std::process::Command::new(&py)
+        .arg(e2e::workspace().join("tests/python/ros2_peer.py"))
+        .args([port.to_string(), ns.clone(), "2".into(), "8".into()])
+        .args(goal.map(|g| g.to_string()))
+        .output()
+        .expect("python runs");
+    let summary = run.join().expect("the run");
+    assert!(
+        out.status.success(),
+        "the ROS 2 peer failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let peer: Value = serde_json::from_slice(&out.stdout).expect("its JSON");
+    assert_eq!(summary["failures"], serde_json::json!([]), "{summary}");
+    // The graph, as `ros2 topic list -t` shows it.
+    let topics = &peer["topics"];
+    for (name, ty) in [
+        (format!("{ns}/odom"), "nav_msgs/msg/Odometry"),
+        (format!("{ns}/truth/odom"), "nav_msgs/msg/Odometry"),
+        (format!("{ns}/pose"), "geometry_msgs/msg/PoseStamped"),
+        (format!("{ns}/imu"), "sensor_msgs/msg/Imu"),
+        (format!("{ns}/goal_pose"), "geometry_msgs/msg/PoseStamped"),
+        (format!("{ns}/waypoints"), "nav_msgs/msg/Path"),
+        ("/tf".into(), "tf2_msgs/msg/TFMessage"),
+        ("/clock".into(), "rosgraph_msgs/msg/Clock"),
+        ("/rosout".into(), "rcl_interfaces/msg/Log"),
+    ] {
+        assert_eq!(topics[&name], serde_json::json!([ty]), "{name}: {topics}");
+    }
+    // What it decoded equals the recording, message by message (by the header's stamp, the
+    // simulated time).
+    let mcap = e2e::recording(&id);
+    let truth = by_time(&mcap, "/plant/truth");
+    let est = by_time(&mcap, "/estimator/state");
+    let imu = by_time(&mcap, "/plant/imu");
+    let body = format!("{}/base_link", ns.trim_start_matches('/'));
+    let check_odom = |key: &str, rec: &HashMap<u64, Value>, pos: &str| {
+        let rows = peer[key].as_array().expect("rows");
+        assert!(rows.len() > 1000, "{key}: {} messages in 2 s", rows.len());
+        for r in rows {
+            let m = &rec[&r[0].as_u64().expect("stamp")];
+            assert_eq!(
+                (r[1].as_str(), r[2].as_str()),
+                (Some("map"), Some(body.as_str()))
+            );
+            for i in 0..3 {
+                assert_eq!(f(&r[3 + i]), f(&m[pos][i]), "{key} position: {r} vs {m}");
+            }
+            // x, y, z, w against the stack's w, x, y, z.
+            for (i, j) in [(6, 1), (7, 2), (8, 3), (9, 0)] {
+                assert_eq!(f(&r[i]), f(&m["quat_gb"][j]), "{key} orientation: {r}");
+            }
+        }
+    };
+    check_odom("truth_odom", &truth, "pos_g_m");
+    let est_pos: HashMap<u64, Value> = est
+        .iter()
+        .map(|(t, m)| {
+            let mut m = m.clone();
+            m["pos"] = serde_json::json!([m["x"][0], m["x"][1], m["x"][2]]);
+            (*t, m)
+        })
+        .collect();
+    check_odom("odom", &est_pos, "pos");
+    let rows = peer["imu"].as_array().expect("imu");
+    assert!(rows.len() > 1000, "{} IMU messages", rows.len());
+    for r in rows {
+        let m = &imu[&r[0].as_u64().expect("stamp")];
+        for i in 0..3 {
+            assert_eq!(f(&r[1 + i]), f(&m["gyro_radps"][i]), "{r} vs {m}");
+            assert_eq!(f(&r[4 + i]), f(&m["accel_mps2"][i]), "{r} vs {m}");
+        }
+        assert_eq!(f(&r[7]), -1.0, "no orientation: its covariance[0] is -1");
+    }
+    for r in peer["tf"].as_array().expect("tf") {
+        let m = &est_pos[&r[0].as_u64().expect("stamp")];
+        assert_eq!(
+            (r[1].as_str(), r[2].as_str()),
+            (Some("map"), Some(body.as_str()))
+        );
+        for i in 0..3 {
+            assert_eq!(f(&r[3 + i]), f(&m["pos"][i]), "{r}");
+        }
+    }
+    // /clock: the plant's ticks, in order (in realtime a subscriber that cannot keep up
+    // loses some: Zenoh drops a put to a congested link rather than hold the bridge).
+    let clock: Vec<u64> = peer["clock"]
+        .as_array()
+        .expect("clock")
+        .iter()
+        .map(|c| c.as_u64().expect("ns"))
+        .collect();
+    assert!(clock.len() > 1000, "{} clock messages", clock.len());
+    assert!(clock.windows(2).all(|w| w[1] > w[0]), "{clock:?}");
+    assert!(clock.iter().all(|t| t % 1_000_000 == 0), "whole ticks");
+    assert!(clock.iter().all(|t| truth.contains_key(t)));
+    // The bad goals refused before the commander, each with its reason; the good one
+    // passed, accepted, and flown: the vehicle ends there.
+    let r = &summary["bridge"]["ros2"];
+    let reasons: Vec<&str> = r["goals_refused"]
+        .as_array()
+        .expect("refusals")
+        .iter()
+        .filter_map(|g| g["reason"].as_str())
+        .collect();
+    assert_eq!(reasons.len(), 4, "{reasons:?}");
+    for (i, says) in [
+        "not finite",
+        "above the ground",
+        "frame 'odom' is unknown",
+        "another type, std_msgs::msg::dds_::String_",
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert!(reasons[i].contains(says), "{i}: {reasons:?}");
+    }
+    assert_eq!(r["goals_passed"], 1, "{r}");
+    let decisions: Vec<Value> = recorded(&mcap, "/commander/decision")
+        .into_iter()
+        .filter(|d| d["source"] == ipc_types::command_source::ROS2)
+        .collect();
+    assert_eq!(decisions.len(), 1, "{decisions:?}");
+    assert_eq!(decisions[0]["kind"], ipc_types::request_kind::GOTO);
+    assert_eq!(decisions[0]["refusal"], ipc_types::refusal::NONE);
+    let last = recorded(&mcap, "/plant/truth").pop().expect("truth");
+    for i in 0..3 {
+        let p = f(&last["pos_g_m"][i]);
+        assert!(
+            (p - goal[i]).abs() < 0.05,
+            "ended at {last} (goal {goal:?})"
+        );
+    }
+    // The graph's topics in the report, with what each published.
+    let published: HashMap<String, u64> = r["topics"]
+        .as_array()
+        .expect("topics")
+        .iter()
+        .map(|t| {
+            (
+                t["name"].as_str().unwrap_or("").to_string(),
+                t["count"].as_u64().unwrap_or(0),
+            )
+        })
+        .collect();
+    assert_eq!(published["/clock"], truth.len() as u64);
+    assert_eq!(published[&format!("{ns}/odom")], est.len() as u64);
+    drop(lock);
+}
