@@ -40,9 +40,9 @@ pub fn vector3(w: &mut Writer, v: [f64; 3]) {
 
 /// A covariance of `n` x `n` with `diag` on its diagonal.
 pub fn covariance(w: &mut Writer, n: usize, diag: &[f64]) {
-    for i in 0..n {
+    for (i, d) in diag.iter().enumerate().take(n) {
         for j in 0..n {
-            w.f64(if i == j { diag[i] } else { 0.0 });
+            w.f64(if i == j { *d } else { 0.0 });
         }
     }
 }
