@@ -12,8 +12,9 @@
 //! nothing is lost on the way; in realtime the flight's publishers do not wait for the
 //! bridge (they drop to a full queue), and the losses show as sequence gaps downstream.
 //!
-//! Without its `zenoh` feature the crate is [`report`] alone: what the launcher reads of a
-//! bridge's run, for a stack built without the network.
+//! Without its `zenoh` feature the crate is [`report`] and the ROS 2 messages of [`ros2`]
+//! alone: what the launcher reads of a bridge's run and writes to a ROS 2 bag, for a stack
+//! built without the network.
 
 pub mod report;
 pub use report::TopicCount;
@@ -22,7 +23,6 @@ pub use report::TopicCount;
 mod carry;
 #[cfg(feature = "zenoh")]
 pub use carry::*;
-#[cfg(feature = "zenoh")]
 pub mod ros2;
 #[cfg(feature = "zenoh")]
 pub mod service;

@@ -6,5 +6,7 @@ pub mod cdr;
 pub mod graph;
 pub mod messages;
 pub mod msg;
+#[cfg(feature = "zenoh")]
 pub mod node;
+#[cfg(feature = "zenoh")]
 pub use node::Ros2Node;
