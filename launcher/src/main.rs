@@ -21,6 +21,7 @@ mod check;
 mod compare;
 mod diff;
 mod dist;
+mod export;
 mod fault_table;
 mod inspect;
 mod judge;
@@ -68,6 +69,9 @@ enum Command {
     /// Replay services against a lockstep recording: their recorded inputs in, tick by tick,
     /// their outputs compared with the recorded ones (optionally with the scenario changed).
     Replay(replay::ReplayArgs),
+    /// Export a recording as a ROS 2 bag (rosbag2, MCAP storage): its CDR channels, and the
+    /// views in ROS 2's standard types (odometry, IMU, /tf, /clock, the plan as a path).
+    Export(export::ExportArgs),
     /// Plot seed 000's Figs. 2 and 3 from recordings, runs overlaid, and a table of figures.
     Report(report::ReportArgs),
     /// Time the stack in realtime: latency per hop and end to end, tick error, late commands,
@@ -144,6 +148,7 @@ fn main() -> ExitCode {
         Command::Check(a) => check::check(&a),
         Command::Inspect(a) => inspect::inspect(&a),
         Command::Report(a) => report::report(&a),
+        Command::Export(a) => export::export(&a),
         Command::Compare(a) => compare::compare(&a),
         Command::Diff(a) => diff::diff(&a),
         Command::Replay(a) => replay::replay(&a),

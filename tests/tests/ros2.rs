@@ -198,3 +198,111 @@ fn a_ros2_peer_sees_the_run_in_standard_types_and_flies_it_to_a_goal() {
     assert_eq!(published[&format!("{ns}/odom")], est.len() as u64);
     drop(lock);
 }
+
+/// `launcher export --rosbag2`: a lockstep flight as a ROS 2 bag that the `rosbags` package
+/// reads whole: every message of every topic decoded, each recorded topic's count equal to
+/// `launcher inspect`'s, each standard view's equal to its source's, every type's hash as
+/// rosbags computes it from the bag's definitions equal to the one the bag names, and the
+/// views' values the recording's.
+#[test]
+fn an_exported_bag_is_read_whole_by_rosbags() {
+    let Some(py) = e2e::python_with(&["rosbags"]) else {
+        return;
+    };
+    let f = e2e::flight("paper-a.toml", &[]);
+    let mcap = f.recording.expect("recorded");
+    let rec = mcap.to_str().expect("utf-8");
+    let bag = e2e::test_logs().join(format!("{}-bag", run_id("export")));
+    let _ = std::fs::remove_dir_all(&bag);
+    let out = e2e::launcher(
+        &[
+            "export",
+            rec,
+            "--rosbag2",
+            bag.to_str().expect("utf-8"),
+            "--namespace",
+            "/quad1",
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    let again = e2e::launcher(
+        &["export", rec, "--rosbag2", bag.to_str().expect("utf-8")],
+        WATCHDOG,
+    );
+    assert_eq!(
+        again.code, 2,
+        "an existing directory is refused: {}",
+        again.stderr
+    );
+    let inspect = e2e::launcher(&["inspect", rec, "--json"], WATCHDOG).json();
+    let read = std::process::Command::new(&py)
+        .arg(e2e::workspace().join("tests/python/rosbag2_read.py"))
+        .arg(&bag)
+        .output()
+        .expect("python runs");
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    let r: Value = serde_json::from_slice(&read.stdout).expect("its JSON");
+    let count = |t: &str| r["counts"][t].as_u64().unwrap_or(0);
+    // Every topic's messages all decoded, as many as the metadata lists.
+    for (topic, n) in r["listed"].as_object().expect("listed") {
+        assert_eq!(Some(count(topic)), n.as_u64(), "{topic}");
+    }
+    // The recording's CDR topics, as many as inspect counts.
+    let mut cdr = 0;
+    for t in inspect["topics"].as_array().expect("topics") {
+        let topic = t["topic"].as_str().expect("topic");
+        if !t["schema"]
+            .as_str()
+            .is_some_and(|s| s.starts_with("flightstack/msg/"))
+        {
+            continue;
+        }
+        cdr += 1;
+        assert_eq!(Some(count(topic)), t["messages"].as_u64(), "{topic}");
+    }
+    assert!(cdr > 15, "{cdr} CDR topics");
+    // The views, one per message of their source.
+    let n = |topic: &str| {
+        inspect["topics"]
+            .as_array()
+            .expect("topics")
+            .iter()
+            .find(|t| t["topic"] == topic)
+            .and_then(|t| t["messages"].as_u64())
+            .unwrap_or_else(|| panic!("{topic} in {inspect}"))
+    };
+    for (view, source, ty) in [
+        ("/quad1/odom", "/estimator/state", "nav_msgs/msg/Odometry"),
+        ("/quad1/truth/odom", "/plant/truth", "nav_msgs/msg/Odometry"),
+        (
+            "/quad1/pose",
+            "/estimator/state",
+            "geometry_msgs/msg/PoseStamped",
+        ),
+        ("/quad1/imu", "/plant/imu", "sensor_msgs/msg/Imu"),
+        ("/tf", "/estimator/state", "tf2_msgs/msg/TFMessage"),
+        ("/clock", "/plant/truth", "rosgraph_msgs/msg/Clock"),
+        ("/quad1/plan", "/guidance/plan", "nav_msgs/msg/Path"),
+    ] {
+        assert_eq!(count(view), n(source), "{view}");
+        assert_eq!(r["types"][view], ty, "{view}");
+    }
+    for (topic, h) in r["hashes"].as_object().expect("hashes") {
+        assert_eq!(h[0], h[1], "{topic}: rosbags' hash, the bag's");
+        assert!(
+            h[0].as_str().is_some_and(|s| s.starts_with("RIHS01_")),
+            "{topic}: {h}"
+        );
+    }
+    // The values: the last tick's.
+    let bytes = std::fs::read(&mcap).expect("the recording");
+    let truth = recorded(&bytes, "/plant/truth");
+    let last = truth.last().expect("truth");
+    assert_eq!(r["last"]["/clock"], last["header"]["sim_time_ns"]);
+    assert_eq!(r["last"]["/quad1/truth/odom"], last["pos_g_m"]);
+}

@@ -8,6 +8,9 @@
 use super::cdr::{Reader, Writer};
 use anyhow::{Result, bail};
 
+/// The ground frame's id.
+pub const MAP: &str = "map";
+
 /// The time of a header: `sim_ns` as seconds and nanoseconds.
 pub fn time(w: &mut Writer, sim_ns: u64) {
     w.i32((sim_ns / 1_000_000_000) as i32);
@@ -245,6 +248,42 @@ pub fn heading(q: [f64; 4]) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
+/// The predicted poses of a guidance plan: x_{j+1} at t_k + d + (j + 1) t_s, its attitude
+/// from Euler 1-2-3.
+pub fn plan_poses(p: &ipc_types::Plan) -> Vec<(u64, [f64; 3], [f64; 4])> {
+    let n = (p.horizon as usize).min(p.x_pred.len());
+    (0..n)
+        .map(|j| {
+            let x = p.x_pred[j];
+            let t = p.start_ns + (j as u64 + 1) * p.sample_ns;
+            (t, [x[0], x[1], x[2]], quat_of_euler123([x[3], x[4], x[5]]))
+        })
+        .collect()
+}
+
+/// The quaternion `[w, x, y, z]` of Euler angles 1-2-3 (seed 000: R = Rx(phi) Ry(theta)
+/// Rz(psi)).
+fn quat_of_euler123(a: [f64; 3]) -> [f64; 4] {
+    let h = |v: f64| ((v / 2.0).cos(), (v / 2.0).sin());
+    let (c1, s1) = h(a[0]);
+    let (c2, s2) = h(a[1]);
+    let (c3, s3) = h(a[2]);
+    // q = qx(phi) * qy(theta) * qz(psi)
+    let qx = [c1, s1, 0.0, 0.0];
+    let qy = [c2, 0.0, s2, 0.0];
+    let qz = [c3, 0.0, 0.0, s3];
+    mul(mul(qx, qy), qz)
+}
+
+fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -282,6 +321,15 @@ mod tests {
         assert_eq!(frame, "map");
         assert_eq!(got.len(), 2);
         assert_eq!(got[1].pos, [1.0, 0.5, 1.0]);
+    }
+
+    /// Euler 1-2-3 by hand: a yaw alone is a rotation about z by it; a roll alone about x.
+    #[test]
+    fn a_plan_s_attitude_as_a_quaternion() {
+        let q = quat_of_euler123([0.0, 0.0, 0.8]);
+        assert!((heading(q) - 0.8).abs() < 1e-12);
+        let r = quat_of_euler123([0.3, 0.0, 0.0]);
+        assert!((r[0] - 0.15f64.cos()).abs() < 1e-12 && (r[1] - 0.15f64.sin()).abs() < 1e-12);
     }
 
     /// The body-frame velocity by hand: a body yawed +90 deg flying +x of the ground moves

@@ -9,16 +9,18 @@
 use anyhow::{Result, bail};
 use sha2::{Digest, Sha256};
 
-/// A message: its full name (`nav_msgs/msg/Odometry`) and fields, one `<type> <name>` a line.
-pub struct MsgDef {
+/// A message: its full name (`nav_msgs/msg/Odometry`) and fields, one `<type> <name>` a line
+/// (a line starting with `#` is a comment).
+#[derive(Debug, Clone, Copy)]
+pub struct MsgDef<'a> {
     /// `package/msg/Name`.
-    pub name: &'static str,
+    pub name: &'a str,
     /// The fields.
-    pub fields: &'static str,
+    pub fields: &'a str,
 }
 
 /// The standard messages of ROS 2 the bridge publishes and takes, and what they refer to.
-pub const STANDARD: &[MsgDef] = &[
+pub const STANDARD: &[MsgDef<'static>] = &[
     MsgDef {
         name: "builtin_interfaces/msg/Time",
         fields: "int32 sec\nuint32 nanosec",
@@ -150,7 +152,7 @@ struct Field {
 fn fields(def: &MsgDef) -> Result<Vec<Field>> {
     let pkg = def.name.split('/').next().unwrap_or_default();
     let mut out = Vec::new();
-    for line in def.fields.lines().map(str::trim).filter(|l| !l.is_empty()) {
+    for line in lines(def) {
         let Some((ty, name)) = line.split_once(' ') else {
             bail!("{}: '{line}' is not '<type> <name>'", def.name);
         };
@@ -161,9 +163,9 @@ fn fields(def: &MsgDef) -> Result<Vec<Field>> {
         let (mut type_id, nested) = match PRIMITIVES.iter().find(|p| p.0 == base) {
             Some(p) => (p.1, String::new()),
             None => {
-                let full = match base.split_once('/') {
-                    Some((p, n)) => format!("{p}/msg/{n}"),
-                    None => format!("{pkg}/msg/{base}"),
+                let full = match base.split('/').collect::<Vec<_>>()[..] {
+                    [p, "msg", n] | [p, n] => format!("{p}/msg/{n}"),
+                    _ => format!("{pkg}/msg/{base}"),
                 };
                 (NESTED, full)
             }
@@ -190,11 +192,97 @@ fn fields(def: &MsgDef) -> Result<Vec<Field>> {
     Ok(out)
 }
 
-/// The definition named `name` among `defs`.
-fn find<'a>(defs: &'a [MsgDef], name: &str) -> Result<&'a MsgDef> {
-    defs.iter()
-        .find(|d| d.name == name)
-        .ok_or_else(|| anyhow::anyhow!("no definition of {name}"))
+/// The field lines of `def`: comments and blank lines left out.
+fn lines<'a>(def: &MsgDef<'a>) -> impl Iterator<Item = &'a str> {
+    def.fields
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+}
+
+/// The definitions of a `ros2msg` schema (the root's fields, then each nested type's after
+/// a line of `=` and `MSG: <package>/<Type>`), the root named `name`.
+pub fn defs_of_ros2msg<'a>(name: &'a str, text: &'a str) -> Vec<MsgDef<'a>> {
+    let mut out = Vec::new();
+    let mut rest = text;
+    let mut current = name;
+    loop {
+        let (section, next) = match rest.find("\n===") {
+            Some(i) => (&rest[..i], Some(&rest[i + 1..])),
+            None => (rest, None),
+        };
+        out.push(MsgDef {
+            name: current,
+            fields: section,
+        });
+        let Some(next) = next else { break };
+        // The separator line, then `MSG: pkg/Type`, then the fields.
+        let after_sep = next.find('\n').map_or("", |i| &next[i + 1..]);
+        let (header, fields) = after_sep.split_once('\n').unwrap_or((after_sep, ""));
+        current = header.trim().strip_prefix("MSG: ").unwrap_or(header.trim());
+        rest = fields;
+    }
+    out
+}
+
+/// The `ros2msg` text of `name` among `defs`, as ROS 2 bags and MCAP store it: its fields,
+/// then each type it refers to after a line of `=` and `MSG: <package>/<Type>`; nested types
+/// named with their package.
+pub fn ros2msg(defs: &[MsgDef], name: &str) -> Result<String> {
+    let mut text = render(find(defs, name)?)?;
+    for r in referenced(defs, name)? {
+        let short = r.replacen("/msg/", "/", 1);
+        text.push_str(&format!("{}\nMSG: {short}\n", "=".repeat(80)));
+        text.push_str(&render(find(defs, &r)?)?);
+    }
+    Ok(text)
+}
+
+/// The fields of `def`, each nested type with its package (`std_msgs/Header header`).
+fn render(def: &MsgDef) -> Result<String> {
+    let pkg = def.name.split('/').next().unwrap_or_default();
+    let mut out = String::new();
+    for line in lines(def) {
+        let (ty, name) = line
+            .split_once(' ')
+            .ok_or_else(|| anyhow::anyhow!("{}: '{line}' is not '<type> <name>'", def.name))?;
+        let base = ty.split('[').next().unwrap_or(ty);
+        let primitive = PRIMITIVES.iter().any(|p| p.0 == base);
+        match (primitive, base.contains('/')) {
+            (false, false) => out.push_str(&format!("{pkg}/{ty} {}\n", name.trim())),
+            _ => out.push_str(&format!("{ty} {}\n", name.trim())),
+        }
+    }
+    Ok(out)
+}
+
+/// The types `name` refers to, directly or not, sorted.
+fn referenced(defs: &[MsgDef], name: &str) -> Result<Vec<String>> {
+    let top = fields(find(defs, name)?)?;
+    let mut refs: Vec<String> = Vec::new();
+    let mut queue: Vec<String> = top.iter().map(|f| f.nested.clone()).collect();
+    while let Some(n) = queue.pop() {
+        if n.is_empty() || refs.contains(&n) {
+            continue;
+        }
+        queue.extend(fields(find(defs, &n)?)?.into_iter().map(|f| f.nested));
+        refs.push(n);
+    }
+    refs.sort();
+    Ok(refs)
+}
+
+/// The definition named `name` among `defs` (`pkg/msg/Type`, or `pkg/Type`).
+fn find<'a, 'b>(defs: &'b [MsgDef<'a>], name: &str) -> Result<&'b MsgDef<'a>> {
+    let full = |n: &str| match n.split('/').count() {
+        2 => n.replacen('/', "/msg/", 1),
+        _ => n.to_string(),
+    };
+    let want = full(name);
+    match defs.iter().find(|d| full(d.name) == want) {
+        Some(d) => Ok(d),
+        None => bail!("no definition of {name}"),
+    }
 }
 
 /// The JSON of one type description, rosidl's layout.
@@ -218,16 +306,7 @@ fn description_json(name: &str, fields: &[Field]) -> String {
 /// it refers to, directly or not, sorted by name.
 pub fn hashable_json(defs: &[MsgDef], name: &str) -> Result<String> {
     let top = fields(find(defs, name)?)?;
-    let mut refs: Vec<String> = Vec::new();
-    let mut queue: Vec<String> = top.iter().map(|f| f.nested.clone()).collect();
-    while let Some(n) = queue.pop() {
-        if n.is_empty() || refs.contains(&n) {
-            continue;
-        }
-        queue.extend(fields(find(defs, &n)?)?.into_iter().map(|f| f.nested));
-        refs.push(n);
-    }
-    refs.sort();
+    let refs = referenced(defs, name)?;
     let referenced: Vec<String> = refs
         .iter()
         .map(|r| Ok(description_json(r, &fields(find(defs, r)?)?)))
@@ -318,6 +397,30 @@ mod tests {
         ] {
             assert_eq!(type_hash(STANDARD, name).expect("hash"), want, "{name}");
         }
+    }
+
+    /// A schema's text read back into definitions hashes as the definitions do.
+    #[test]
+    fn a_ros2msg_text_reads_back_to_the_same_hash() {
+        for name in [
+            "nav_msgs/msg/Odometry",
+            "tf2_msgs/msg/TFMessage",
+            "sensor_msgs/msg/BatteryState",
+        ] {
+            let text = ros2msg(STANDARD, name).expect("text");
+            let defs = defs_of_ros2msg(name, &text);
+            assert_eq!(
+                type_hash(&defs, name).expect("hash"),
+                type_hash(STANDARD, name).expect("hash"),
+                "{name}:\n{text}"
+            );
+        }
+        let t = ros2msg(STANDARD, "geometry_msgs/msg/PoseStamped").expect("text");
+        assert!(
+            t.starts_with("std_msgs/Header header\ngeometry_msgs/Pose pose\n"),
+            "{t}"
+        );
+        assert!(t.contains("\nMSG: geometry_msgs/Point\nfloat64 x\n"), "{t}");
     }
 
     #[test]

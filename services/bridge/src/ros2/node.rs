@@ -21,8 +21,7 @@ use zenoh::sample::{Sample, SampleKind};
 
 /// The node's name.
 pub const NODE: &str = "flightstack";
-/// The ground frame's id.
-pub const MAP: &str = "map";
+pub use super::messages::MAP;
 /// How often the link to ROS 2 is said alive to the commander while a ROS 2 node is there.
 const ALIVE_PERIOD: Duration = Duration::from_millis(100);
 /// The farthest a goal may be from the origin on any axis (m): the scenario's range of a
@@ -326,14 +325,7 @@ impl Ros2Node {
         }
         if let (Some(sub), Some(k)) = (&self.plan, self.plan_out) {
             while let Some(p) = sub.try_recv()? {
-                let n = (p.horizon as usize).min(p.x_pred.len());
-                let poses: Vec<_> = (0..n)
-                    .map(|j| {
-                        let x = p.x_pred[j];
-                        let t = p.start_ns + (j as u64 + 1) * p.sample_ns;
-                        (t, [x[0], x[1], x[2]], quat_of_euler123([x[3], x[4], x[5]]))
-                    })
-                    .collect();
+                let poses = m::plan_poses(&p);
                 self.outs[k].put(m::path(p.header.sim_time_ns, MAP, &poses))?;
             }
         }
@@ -562,29 +554,6 @@ fn check(g: &Goal) -> Result<f64, String> {
     Ok(m::heading(g.quat))
 }
 
-/// The quaternion `[w, x, y, z]` of Euler angles 1-2-3 (seed 000: R = Rx(phi) Ry(theta)
-/// Rz(psi)).
-fn quat_of_euler123(a: [f64; 3]) -> [f64; 4] {
-    let h = |v: f64| ((v / 2.0).cos(), (v / 2.0).sin());
-    let (c1, s1) = h(a[0]);
-    let (c2, s2) = h(a[1]);
-    let (c3, s3) = h(a[2]);
-    // q = qx(phi) * qy(theta) * qz(psi)
-    let qx = [c1, s1, 0.0, 0.0];
-    let qy = [c2, 0.0, s2, 0.0];
-    let qz = [c3, 0.0, 0.0, s3];
-    mul(mul(qx, qy), qz)
-}
-
-fn mul(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    [
-        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
-        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
-        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
-        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
-    ]
-}
-
 /// The session on the ROS 2 graph: its router (listening where rmw_zenoh's nodes look for
 /// one), or a peer of a router already there. Multicast scouting off, as rmw_zenoh's.
 fn open_session(cfg: &scenario::Ros2Config) -> Result<zenoh::Session> {
@@ -649,14 +618,5 @@ mod tests {
             let e = check(&g).expect_err("refused");
             assert!(e.contains(says), "{e}");
         }
-    }
-
-    /// Euler 1-2-3 by hand: a yaw alone is a rotation about z by it.
-    #[test]
-    fn a_plan_s_attitude_as_a_quaternion() {
-        let q = quat_of_euler123([0.0, 0.0, 0.8]);
-        assert!((m::heading(q) - 0.8).abs() < 1e-12);
-        let r = quat_of_euler123([0.3, 0.0, 0.0]);
-        assert!((r[0] - 0.15f64.cos()).abs() < 1e-12 && (r[1] - 0.15f64.sin()).abs() < 1e-12);
     }
 }

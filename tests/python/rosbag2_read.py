@@ -1,0 +1,49 @@
+"""Reads a ROS 2 bag with the rosbags package (pure Python, an implementation of its own of
+rosbag2, CDR and RIHS01): every message of every topic decoded, each topic's count, each
+type's hash as rosbags computes it from the bag's own definitions beside the one the bag's
+metadata names, and the last /clock and odometry. Prints one JSON line.
+
+    python rosbag2_read.py BAG_DIR
+"""
+
+import json
+import sys
+from collections import Counter
+from pathlib import Path
+
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+SEP = "\n" + "=" * 80 + "\n"
+
+
+def hash_of(conn):
+    """The RIHS01 hash rosbags computes from the definition the bag stores."""
+    store = get_typestore(Stores.EMPTY)
+    first, *rest = conn.msgdef.data.split(SEP)
+    types = get_types_from_msg(first, conn.msgtype)
+    for section in rest:
+        head, _, body = section.partition("\n")
+        pkg, name = head.removeprefix("MSG: ").split("/")
+        types.update(get_types_from_msg(body, f"{pkg}/msg/{name}"))
+    store.register(types)
+    return store.hash_rihs01(conn.msgtype)
+
+
+out = {"counts": {}, "listed": {}, "types": {}, "hashes": {}, "last": {}}
+counts = Counter()
+with AnyReader([Path(sys.argv[1])], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
+    for c in r.connections:
+        out["listed"][c.topic] = c.msgcount
+        out["types"][c.topic] = c.msgtype
+        out["hashes"][c.topic] = [hash_of(c), c.digest]
+    for c, _, raw in r.messages():
+        m = r.deserialize(raw, c.msgtype)
+        counts[c.topic] += 1
+        if c.msgtype == "rosgraph_msgs/msg/Clock":
+            out["last"][c.topic] = m.clock.sec * 1_000_000_000 + m.clock.nanosec
+        elif c.msgtype == "nav_msgs/msg/Odometry":
+            p = m.pose.pose.position
+            out["last"][c.topic] = [p.x, p.y, p.z]
+out["counts"] = dict(counts)
+print(json.dumps(out))
