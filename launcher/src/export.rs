@@ -60,6 +60,7 @@ pub fn export(a: &ExportArgs) -> crate::Outcome {
             listen: Vec::new(),
             connect: Vec::new(),
             goals: false,
+            wait_for_subscribers: false,
         }
         .namespace_of(&id),
     };

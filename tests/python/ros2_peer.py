@@ -26,44 +26,12 @@ goal = [float(v) for v in sys.argv[5:8]]
 # A client of the bridge's router (rmw_zenoh's nodes are peers of theirs).
 os.environ["ZENOH_CONFIG_OVERRIDE"] = 'mode="client"'
 
-from rosbags.interfaces import Nodetype  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(__file__))
+from ros2_peer_msgs import write_msgs  # noqa: E402
+
 store = get_typestore(Stores.ROS2_JAZZY)
-
-
-def spec(s):
-    kind, rest = s
-    if kind == Nodetype.BASE:
-        return rest[0]
-    if kind == Nodetype.NAME:
-        pkg, _, name = rest.split("/")
-        return f"{pkg}/{name}"
-    inner, n = rest
-    return f"{spec(inner)}[{n if kind == Nodetype.ARRAY else ''}]"
-
-
-def write_msgs(root, name, done):
-    if name in done:
-        return
-    done.add(name)
-    consts, fields = store.fielddefs[name]
-    path = os.path.join(root, *name.split("/")) + ".msg"
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    with open(path, "w") as f:
-        for fname, fspec in fields:
-            f.write(f"{spec(fspec)} {fname}\n")
-
-    def refs(s):
-        kind, rest = s
-        if kind == Nodetype.NAME:
-            yield rest
-        elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
-            yield from refs(rest[0])
-
-    for _, fspec in fields:
-        for r in refs(fspec):
-            write_msgs(root, r, done)
 
 
 msgs = tempfile.mkdtemp(prefix="ros2-msgs-")
@@ -76,7 +44,7 @@ for t in [
     "geometry_msgs/msg/PoseStamped",
     "std_msgs/msg/String",
 ]:
-    write_msgs(msgs, t, done)
+    write_msgs(store, msgs, t, done)
 
 import zenoh_ros2_sdk as sdk  # noqa: E402
 

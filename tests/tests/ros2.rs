@@ -306,3 +306,72 @@ fn an_exported_bag_is_read_whole_by_rosbags() {
     assert_eq!(r["last"]["/clock"], last["header"]["sim_time_ns"]);
     assert_eq!(r["last"]["/quad1/truth/odom"], last["pos_g_m"]);
 }
+
+/// In lockstep, `/clock` advances with the plant's tick, and a ROS 2 node that follows
+/// simulated time sees every tick, each once, in order: simulated time starts once `/clock`
+/// has a subscriber (`wait-for-subscribers`), and a put waits for a slow one (the Python
+/// node decodes every message) rather than drop it.
+#[test]
+fn in_lockstep_a_node_that_follows_sim_time_sees_every_tick_in_order() {
+    let Some(py) = e2e::python_with(&["zenoh_ros2_sdk", "rosbags"]) else {
+        return;
+    };
+    let id = run_id("ros2-lockstep");
+    let ns = format!("/fs_{}", id.replace('-', "_"));
+    let port = e2e::free_port();
+    let file = e2e::variant("paper-a.toml", &format!("{id}-scenario"), |t| {
+        format!(
+            "{t}\n[bridge.ros2]\nlisten = [\"tcp/127.0.0.1:{port}\"]\nwait-for-subscribers = true\n"
+        )
+    });
+    // The run (it waits for the node), then the node (it waits for the run's router).
+    let run = {
+        let (file, id) = (file.clone(), id.clone());
+        std::thread::spawn(move || e2e::start_json(&file, &id, &[], WATCHDOG))
+    };
+    let mut node = e2e::ChildGuard(
+        std::process::Command::new(&py)
+            .arg(e2e::workspace().join("tests/python/ros2_follow.py"))
+            .args([port.to_string(), ns])
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .expect("python runs"),
+    );
+    // Its answer read as it comes (more than a pipe holds).
+    let mut stdout = node.0.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut stdout, &mut text).expect("its output");
+        text
+    });
+    let st = e2e::wait_child(&mut node, Duration::from_secs(90), "the ROS 2 node");
+    let summary = run.join().expect("the run");
+    let text = reader.join().expect("read");
+    assert!(st.success(), "the ROS 2 node failed: {st}");
+    assert_eq!(summary["failures"], serde_json::json!([]), "{summary}");
+    let got: Value = serde_json::from_str(&text).expect("its JSON");
+    let mcap = e2e::recording(&id);
+    let ticks: Vec<u64> = recorded(&mcap, "/plant/truth")
+        .iter()
+        .map(|m| m["header"]["sim_time_ns"].as_u64().expect("a time"))
+        .collect();
+    let stamps = |k: &str| -> Vec<u64> {
+        got[k]
+            .as_array()
+            .expect("a list")
+            .iter()
+            .map(|v| v.as_u64().expect("ns"))
+            .collect()
+    };
+    assert!(ticks.len() > 3000, "{} ticks", ticks.len());
+    assert_eq!(
+        stamps("clock"),
+        ticks,
+        "/clock: every tick of the plant, once, in order"
+    );
+    assert_eq!(
+        stamps("odom"),
+        ticks,
+        "the truth's odometry: every tick, in order"
+    );
+}

@@ -196,9 +196,10 @@ impl BridgePlan {
         if b.wait_for_subscribers {
             args.push("--wait-for-subscribers".into());
         }
+        let ros2_waits = b.ros2.as_ref().is_some_and(|r| r.wait_for_subscribers);
         Some(Self {
             args,
-            waits: b.wait_for_subscribers,
+            waits: b.wait_for_subscribers || ros2_waits,
             report,
         })
     }
@@ -477,7 +478,7 @@ impl Run {
         }
         if self.bridge.as_ref().is_some_and(|b| b.waits) {
             eprintln!(
-                "launcher: waiting for a subscriber on Zenoh of every exported topic before simulated time starts"
+                "launcher: waiting for a subscriber on Zenoh of every exported topic (and on ROS 2 of /clock) before simulated time starts"
             );
             self.await_health(
                 &[ServiceId::Bridge],

@@ -59,6 +59,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
             cfg,
             sc.vehicle.has_topic(Topic::PlantBattery),
             sc.guidance.is_some(),
+            sc.mode == scenario::TimeMode::Lockstep,
         )?),
         None => None,
     };
@@ -78,7 +79,9 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
     };
     let exports = bridge.matched().1;
     let waits = o.wait_for_subscribers && exports > 0;
-    health.counters().inputs_expected = if waits { exports } else { 0 };
+    // A ROS 2 side that waits: its /clock is one more input to be connected.
+    let ros2_waits = ros2_cfg.as_ref().is_some_and(|r| r.wait_for_subscribers);
+    health.counters().inputs_expected = if waits { exports } else { 0 } + u32::from(ros2_waits);
     health.set_state(service_state::READY)?;
     tracing::info!(
         "bridge: run {}, export {:?}, import {:?}, link {:?}",
@@ -164,8 +167,9 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
             let c = health.counters();
             c.header.sim_time_ns = t;
             count_into(c, &bridge.counts());
-            if waits {
-                c.inputs_connected = bridge.matched().0;
+            if waits || ros2_waits {
+                c.inputs_connected = if waits { bridge.matched().0 } else { 0 }
+                    + u32::from(ros2.as_ref().is_some_and(|r| r.clock_matched()));
             }
             if !running && t > 0 {
                 running = true;

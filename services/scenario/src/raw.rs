@@ -126,6 +126,11 @@ pub struct RawRos2 {
     pub connect: Vec<String>,
     /// Take goals (`goal_pose`, `waypoints`) from ROS 2. Default true.
     pub goals: Option<bool>,
+    /// Start simulated time only once `/clock` has a subscriber on the graph (a node that
+    /// follows simulated time), so a lockstep run reaches it from its first tick. Default
+    /// false.
+    #[serde(default)]
+    pub wait_for_subscribers: bool,
 }
 
 /// `[external.<service>]`, `<service>` one of estimator, controller, guidance, mixer: the

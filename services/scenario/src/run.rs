@@ -110,6 +110,8 @@ pub struct Ros2Config {
     pub connect: Vec<String>,
     /// Goals from ROS 2 are taken.
     pub goals: bool,
+    /// Simulated time starts once `/clock` has a subscriber on the graph.
+    pub wait_for_subscribers: bool,
 }
 
 impl Ros2Config {

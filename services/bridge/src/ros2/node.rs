@@ -103,14 +103,21 @@ pub struct Ros2Node {
 
 impl Ros2Node {
     /// The node of run `run_id` on `bus`, as `cfg` says; `battery` and `plan`: whether the
-    /// run has those topics.
+    /// run has those topics. In `lockstep` a put waits for a slow subscriber (congestion
+    /// control `Block`: nothing is lost, and simulated time follows the slowest, as the
+    /// flightstack link's exports do); in realtime it is dropped rather than hold the run.
     pub fn open(
         bus: &Bus,
         run_id: &str,
         cfg: &scenario::Ros2Config,
         battery: bool,
         plan: bool,
+        lockstep: bool,
     ) -> Result<Self> {
+        let congestion = match lockstep {
+            true => zenoh::qos::CongestionControl::Block,
+            false => zenoh::qos::CongestionControl::Drop,
+        };
         let ns = cfg.namespace_of(run_id);
         let session = open_session(cfg)?;
         let zid = session.zid().to_string();
@@ -149,6 +156,7 @@ impl Ros2Node {
             );
             let publisher = session
                 .declare_publisher(graph::topic_key(cfg.domain, &name, &dds, &hash))
+                .congestion_control(congestion)
                 .wait()
                 .map_err(|e| anyhow::anyhow!("declaring {name}: {e}"))?;
             let mut gid = [0u8; 16];
@@ -266,6 +274,15 @@ impl Ros2Node {
     /// Waits for the plant's next tick, at most `timeout`.
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
         Ok(self.truth.wait(timeout)?)
+    }
+
+    /// Whether `/clock` has a subscriber on the graph.
+    pub fn clock_matched(&self) -> bool {
+        self.outs[self.clock]
+            .publisher
+            .matching_status()
+            .wait()
+            .is_ok_and(|m| m.matching())
     }
 
     /// The newest simulated time seen (ns).

@@ -159,5 +159,6 @@ fn ros2(c: &Checker, r: raw::RawRos2) -> Result<crate::Ros2Config, ScenarioError
         listen,
         connect: r.connect,
         goals: r.goals.unwrap_or(true),
+        wait_for_subscribers: r.wait_for_subscribers,
     })
 }
