@@ -101,8 +101,10 @@ pub mod command_source {
     pub const ROS2: u32 = 2;
     /// The commander itself: a failsafe it flies.
     pub const COMMANDER: u32 = 3;
+    /// A Foxglove client of the live view (a pose published from its 3D panel).
+    pub const FOXGLOVE: u32 = 4;
     /// Names, by value.
-    pub const NAMES: [&str; 4] = ["mission", "mavlink", "ros2", "commander"];
+    pub const NAMES: [&str; 5] = ["mission", "mavlink", "ros2", "commander", "foxglove"];
 }
 
 /// What a [`Request`] asks of the commander.

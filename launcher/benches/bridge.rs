@@ -10,6 +10,12 @@
 //! stays this machine's, for the local hop of the same run). Otherwise, or with
 //! `FS_BENCH_LOOPBACK=1`, the loopback.
 //!
+//! Then the ROS 2 side beside it: a realtime `scenarios/ros2-tilt-quad.toml` run on the
+//! loopback (its bridge the ROS 2 graph's router), this process a Zenoh client subscribed to
+//! the truth's odometry on its rmw_zenoh key; each message's delay from the truth's
+//! publication (matched by its stamp, the simulated time, with the truth over shared memory),
+//! and the bridge's share of a core publishing every ROS 2 topic.
+//!
 //! `cargo bench -p launcher --bench bridge`
 
 use ipc_types::{Topic, Truth};
@@ -271,6 +277,136 @@ fn main() {
             wall.as_secs_f64()
         );
     }
-    // The shared-memory thread is still blocked in its wait; the process ends it.
+    drop(veth);
+    ros2_side(&root);
+    // The shared-memory threads are still blocked in their waits; the process ends them.
     std::process::exit(0);
+}
+
+/// The pid of run `id`'s bridge.
+fn bridge_of(id: &str) -> Option<u32> {
+    std::fs::read_dir("/proc").ok()?.find_map(|e| {
+        let e = e.ok()?;
+        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+        let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        let is_bridge = args.first().is_some_and(|a| a.ends_with(b"/bridge"));
+        let of_run = args
+            .windows(2)
+            .any(|w| w[0] == b"--run-id" && w[1] == id.as_bytes());
+        (is_bridge && of_run).then_some(pid)
+    })
+}
+
+/// The ROS 2 side's figures: the truth's odometry to a ROS 2 subscriber on the loopback.
+fn ros2_side(root: &std::path::Path) {
+    use bridge::ros2::{graph, msg};
+    let id = format!("bench-ros2-{}", std::process::id());
+    let port = free_port();
+    let listen = format!("bridge.ros2.listen=[\"tcp/127.0.0.1:{port}\"]");
+    let mut run = Command::new(root.join("target/release/launcher"))
+        .arg("start")
+        .arg(root.join("scenarios/ros2-tilt-quad.toml"))
+        .args(["--no-record", "--run-id", &id, "--set", &listen])
+        .args(["--set", "end.time-limit-s=20"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("the launcher");
+    let t0 = Instant::now();
+    let bridge_pid = loop {
+        if let Some(p) = bridge_of(&id).filter(|_| runtime::runs_present().contains(&id)) {
+            break p;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "the run's bridge never appeared"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    // The truth over shared memory: each tick's publication.
+    let published = Arc::new(Mutex::new(std::collections::HashMap::<u64, u64>::new()));
+    let p = published.clone();
+    let local_id = id.clone();
+    std::thread::spawn(move || {
+        let bus = runtime::Bus::new(&local_id, "bench-ros2", runtime::WaitMode::Block)
+            .expect("a node in the run");
+        let sub = bus
+            .subscriber::<Truth>(Topic::PlantTruth)
+            .expect("a subscriber");
+        loop {
+            let _ = sub.wait(Duration::from_millis(100));
+            while let Ok(Some(m)) = sub.try_recv() {
+                let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+                p.insert(m.header.sim_time_ns, m.header.wall_publish_ns);
+            }
+        }
+    });
+    // A ROS 2 subscriber of the truth's odometry: its key, as an rmw_zenoh node's.
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"client\"").expect("mode");
+    c.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .expect("endpoints");
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .expect("scouting");
+    let session = zenoh::open(c).wait().expect("a zenoh client");
+    let ty = "nav_msgs/msg/Odometry";
+    let ns = format!("/fs_{}", id.replace('-', "_"));
+    let key = graph::topic_key(
+        0,
+        &format!("{ns}/truth/odom"),
+        &msg::dds_name(ty),
+        &msg::type_hash(msg::STANDARD, ty).expect("a hash"),
+    );
+    let arrived = Arc::new(Mutex::new(Vec::<(u64, u64)>::new()));
+    let a = arrived.clone();
+    let _sub = session
+        .declare_subscriber(key)
+        .callback(move |s| {
+            let now = runtime::clock::monotonic_ns();
+            let b = s.payload().to_bytes();
+            // The header's stamp: sec (i32) and nanosec (u32) after the encapsulation.
+            if b.len() >= 12 {
+                let sec = i32::from_le_bytes([b[4], b[5], b[6], b[7]]) as u64;
+                let nsec = u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as u64;
+                a.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((sec * 1_000_000_000 + nsec, now));
+            }
+        })
+        .wait()
+        .expect("a subscriber");
+    let started = Instant::now();
+    let cpu0 = cpu_s(bridge_pid);
+    let mut last_cpu = None;
+    while run.try_wait().ok().flatten().is_none() {
+        if let (Some(c0), Some(c)) = (cpu0, cpu_s(bridge_pid)) {
+            last_cpu = Some((c - c0, started.elapsed()));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    drop(_sub);
+    let _ = session.close().wait();
+    let published = published.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    let arrived = std::mem::take(&mut *arrived.lock().unwrap_or_else(|e| e.into_inner()));
+    let delays: Vec<f64> = arrived
+        .iter()
+        .filter_map(|(t, now)| {
+            published
+                .get(t)
+                .map(|w| now.saturating_sub(*w) as f64 / 1e3)
+        })
+        .collect();
+    println!(
+        "realtime ros2-tilt-quad, plant/truth publish to a ROS 2 subscriber (nav_msgs/Odometry on rmw_zenoh's key, loopback TCP, the bridge the router):"
+    );
+    println!("  {}", quantiles(delays));
+    if let Some((cpu, wall)) = last_cpu {
+        println!(
+            "  bridge (9 ROS 2 topics, 6 of them at 1 kHz): {:.1}% of a core ({cpu:.2} s over {:.1} s)",
+            100.0 * cpu / wall.as_secs_f64(),
+            wall.as_secs_f64()
+        );
+    }
 }

@@ -81,6 +81,13 @@ enum Command {
     /// run again without its faults; time to detect, time to the fallback, worst deviation
     /// from the clean flight, messages lost.
     FaultTable(fault_table::FaultTableArgs),
+    /// Write the ROS 2 message package of the wire types (`ros2/flightstack/`: msg files,
+    /// package.xml, CMakeLists.txt) into DIR.
+    Ros2Package {
+        /// The package's directory (its `msg/` is replaced).
+        #[arg(default_value = "ros2/flightstack")]
+        dir: std::path::PathBuf,
+    },
     /// Print the Python module of the wire types (`python/flightstack/wire.py`): ctypes
     /// structures generated from `ipc-types`, and the topic table.
     PythonTypes,
@@ -154,6 +161,7 @@ fn main() -> ExitCode {
         Command::Replay(a) => replay::replay(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::FaultTable(a) => fault_table::fault_table(&a),
+        Command::Ros2Package { dir } => ros2_package(&dir),
         Command::PythonTypes => match recorder::pytypes::python_module() {
             Ok(m) => {
                 print!("{m}");
@@ -171,4 +179,24 @@ fn main() -> ExitCode {
             f.code()
         }
     })
+}
+
+/// `launcher ros2-package DIR`: the package's files written, its `msg/` made anew.
+fn ros2_package(dir: &std::path::Path) -> Outcome {
+    let files = recorder::ros2pkg::files()
+        .map_err(|e| Failure::RunFailed(anyhow::anyhow!("generating the package: {e}")))?;
+    let write = || -> anyhow::Result<()> {
+        let msg = dir.join("msg");
+        if msg.exists() {
+            std::fs::remove_dir_all(&msg)?;
+        }
+        std::fs::create_dir_all(&msg)?;
+        for (path, text) in &files {
+            std::fs::write(dir.join(path), text)?;
+        }
+        Ok(())
+    };
+    write().map_err(|e| Failure::RunFailed(anyhow::anyhow!("writing {}: {e}", dir.display())))?;
+    println!("{}: {} files", dir.display(), files.len());
+    Ok(exit::OK)
 }

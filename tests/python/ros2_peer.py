@@ -4,12 +4,13 @@ client of the run's bridge, the ROS 2 graph's router. It lists the graph's topic
 /clock for a while, then sends goals on the run's goal_pose: three it must refuse (a NaN, one
 below the ground, one in a frame it does not know), one of another type (a
 std_msgs/String), and one it flies, and stays on the graph for a while so the vehicle gets
-there under ROS 2's command. It prints one JSON line of what it saw.
+there under ROS 2's command; then a path of two waypoints on the run's waypoints (flown as a
+mission), and it stays again. It prints one JSON line of what it saw.
 
 The message definitions it needs are written from rosbags' typestore of Jazzy (no network,
 no ROS install): the SDK computes each type's hash from them on its own.
 
-    python ros2_peer.py PORT NAMESPACE LISTEN_S STAY_S GOAL_X GOAL_Y GOAL_Z
+    python ros2_peer.py PORT NAMESPACE LISTEN_S STAY_S GOAL_X GOAL_Y GOAL_Z [WX WY WZ]...
 """
 
 import json
@@ -23,6 +24,8 @@ import time
 port, ns = int(sys.argv[1]), sys.argv[2]
 listen_s, stay_s = float(sys.argv[3]), float(sys.argv[4])
 goal = [float(v) for v in sys.argv[5:8]]
+rest = [float(v) for v in sys.argv[8:]]
+waypoints = [rest[i : i + 3] for i in range(0, len(rest) - 2, 3)]
 # A client of the bridge's router (rmw_zenoh's nodes are peers of theirs).
 os.environ["ZENOH_CONFIG_OVERRIDE"] = 'mode="client"'
 
@@ -42,6 +45,7 @@ for t in [
     "tf2_msgs/msg/TFMessage",
     "rosgraph_msgs/msg/Clock",
     "geometry_msgs/msg/PoseStamped",
+    "nav_msgs/msg/Path",
     "std_msgs/msg/String",
 ]:
     write_msgs(store, msgs, t, done)
@@ -115,16 +119,22 @@ T = store.types
 time.sleep(1.0)  # the routes of the new publishers reach the router
 
 
-def send(frame, x, y, z, yaw=0.0):
+def header(frame):
     now = time.time()
-    header = T["std_msgs/msg/Header"](
+    return T["std_msgs/msg/Header"](
         stamp=T["builtin_interfaces/msg/Time"](sec=int(now), nanosec=int((now % 1) * 1e9)), frame_id=frame
     )
-    pose = T["geometry_msgs/msg/Pose"](
+
+
+def pose(x, y, z, yaw=0.0):
+    return T["geometry_msgs/msg/Pose"](
         position=T["geometry_msgs/msg/Point"](x=x, y=y, z=z),
         orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)),
     )
-    pub.publish(header=header, pose=pose)
+
+
+def send(frame, x, y, z, yaw=0.0):
+    pub.publish(header=header(frame), pose=pose(x, y, z, yaw))
     time.sleep(0.3)
 
 
@@ -136,6 +146,14 @@ time.sleep(0.3)
 send("map", *goal)
 out["goal_sent_wall"] = time.time()
 time.sleep(stay_s)
+if waypoints:
+    path = sdk.ROS2Publisher(f"{ns}/waypoints", "nav_msgs/msg/Path", router_port=port)
+    time.sleep(1.0)
+    poses = [T["geometry_msgs/msg/PoseStamped"](header=header("map"), pose=pose(*w)) for w in waypoints]
+    path.publish(header=header("map"), poses=poses)
+    out["path_sent_wall"] = time.time()
+    time.sleep(stay_s)
+    path.close()
 pub.close()
 wrong.close()
 print(json.dumps(out), flush=True)

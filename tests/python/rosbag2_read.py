@@ -3,7 +3,11 @@ rosbag2, CDR and RIHS01): every message of every topic decoded, each topic's cou
 type's hash as rosbags computes it from the bag's own definitions beside the one the bag's
 metadata names, and the last /clock and odometry. Prints one JSON line.
 
-    python rosbag2_read.py BAG_DIR
+With the message package's directory (`ros2/flightstack`) too, each of its msg files is
+read as a ROS 2 build would, and the hash of every `flightstack/msg/*` type computed from
+them (`package`).
+
+    python rosbag2_read.py BAG_DIR [PACKAGE_DIR]
 """
 
 import json
@@ -30,7 +34,15 @@ def hash_of(conn):
     return store.hash_rihs01(conn.msgtype)
 
 
-out = {"counts": {}, "listed": {}, "types": {}, "hashes": {}, "last": {}}
+out = {"counts": {}, "listed": {}, "types": {}, "hashes": {}, "last": {}, "package": {}}
+if len(sys.argv) > 2:
+    pkg = get_typestore(Stores.EMPTY)
+    types = {}
+    for f in sorted(Path(sys.argv[2], "msg").glob("*.msg")):
+        types.update(get_types_from_msg(f.read_text(), f"flightstack/msg/{f.stem}"))
+    pkg.register(types)
+    for name in types:
+        out["package"][name] = pkg.hash_rihs01(name)
 counts = Counter()
 with AnyReader([Path(sys.argv[1])], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as r:
     for c in r.connections:

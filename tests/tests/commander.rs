@@ -235,14 +235,17 @@ fn a_pymavlink_station_arms_takes_off_flies_an_offboard_square_and_lands_the_til
 /// flown exactly at its tick (under guidance, which plans toward position targets instead,
 /// the idle ones), the square flown again.
 fn assert_it_flies_again_without_the_station(s: &Value, mcap: &[u8]) {
-    let rec = e2e::test_logs().join(format!("{}.mcap", s["run_id"].as_str().expect("id")));
+    let source = s["run_id"].as_str().expect("id");
+    let rec = e2e::test_logs().join(format!("{source}.mcap"));
     let rec = rec.to_str().expect("utf-8 path");
     let logs = e2e::test_logs();
     let logs = logs.to_str().expect("utf-8 path");
     let original = recorded(mcap, "/commander/target");
     let mut digests = Vec::new();
     for k in 0..2 {
-        let id = run_id(&format!("commander-again-{k}"));
+        // Named after the flight it re-flies: two tests re-fly at once (the lockstep lock is
+        // shared), and one id for both had one run remove the other's (CI, 2026-12-24).
+        let id = format!("{source}-again-{k}");
         let lock = e2e::lockstep_lock();
         let out = e2e::launcher(
             &[
@@ -729,7 +732,8 @@ fn a_pymavlink_station_uploads_downloads_and_flies_a_mission_on_the_tilt_quad() 
 /// the rest of the mission to the landing 1 m east; from the restart on every wrench flies
 /// a target (none the scenario's idle mission item, which is all a successor knew before).
 fn assert_a_restarted_controller_flies_on(s: &Value) {
-    let rec = e2e::test_logs().join(format!("{}.mcap", s["run_id"].as_str().expect("id")));
+    let source = s["run_id"].as_str().expect("id");
+    let rec = e2e::test_logs().join(format!("{source}.mcap"));
     let logs = e2e::test_logs();
     let id = run_id("mission-restart");
     let _lock = e2e::lockstep_lock();

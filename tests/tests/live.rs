@@ -273,3 +273,103 @@ fn a_live_address_that_cannot_be_served_is_refused_before_anything_starts() {
         );
     }
 }
+
+/// The official Foxglove client (`@foxglove/ws-protocol`, npm, `tests/node/`) publishes goals
+/// as Foxglove's 3D panel does: the live view of a run whose commander accepts `foxglove`
+/// offers client publish, refuses a goal in an unknown frame and one of another type, each
+/// with its reason, and the commander flies the good one (its decision recorded, the
+/// vehicle there at the end).
+#[test]
+fn a_foxglove_client_publishes_a_goal_the_vehicle_flies() {
+    let modules = workspace().join("tests/node/node_modules/@foxglove/ws-protocol");
+    let node_runs = Command::new("node")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !node_runs || !modules.exists() {
+        e2e::skip("no node with tests/node's modules (npm install --prefix tests/node)");
+        return;
+    }
+    let lock = e2e::realtime_lock();
+    let id = run_id("live-goal");
+    let file = e2e::variant("ros2-tilt-quad.toml", &format!("{id}-scenario"), |t| {
+        let t = e2e::replace(&t, "[bridge.ros2]\nlisten = [\"tcp/127.0.0.1:7447\"]\n", "");
+        e2e::replace(
+            &t,
+            "[commander]\n",
+            "[commander]\naccept = [\"foxglove\"]\n",
+        )
+    });
+    let port = free_port();
+    let addr = format!("127.0.0.1:{port}");
+    let run = {
+        let (id, addr, file) = (id.clone(), addr.clone(), file.clone());
+        let mark = e2e::UnderLock::of(&lock);
+        std::thread::spawn(move || {
+            let _m = mark();
+            e2e::start_json(
+                &file,
+                &id,
+                &["--live", &addr, "--set", "end.time-limit-s=16"],
+                WATCHDOG,
+            )
+        })
+    };
+    let goal = [1.0, -0.5, 1.3];
+    let out = Command::new("node")
+        .arg(workspace().join("tests/node/foxglove_goal.mjs"))
+        .arg(port.to_string())
+        .args(goal.map(|g| g.to_string()))
+        .arg("8")
+        .output()
+        .expect("node runs");
+    let summary = run.join().expect("the run");
+    assert!(
+        out.status.success(),
+        "the Foxglove client failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(summary["failures"], serde_json::json!([]), "{summary}");
+    let said: serde_json::Value = serde_json::from_slice(&out.stdout).expect("its JSON");
+    let caps: Vec<&str> = said["capabilities"]
+        .as_array()
+        .expect("capabilities")
+        .iter()
+        .filter_map(|c| c.as_str())
+        .collect();
+    assert!(caps.contains(&"clientPublish"), "{said}");
+    let goals = &summary["live"]["goals"];
+    assert_eq!(goals["passed"], 1, "{goals}");
+    let reasons: Vec<&str> = goals["refused"]
+        .as_array()
+        .expect("refused")
+        .iter()
+        .filter_map(|r| r["reason"].as_str())
+        .collect();
+    assert_eq!(reasons.len(), 2, "{reasons:?}");
+    assert!(
+        reasons[0].contains("frame 'odom' is unknown"),
+        "{reasons:?}"
+    );
+    assert!(
+        reasons[1].contains("another type, std_msgs/msg/String"),
+        "{reasons:?}"
+    );
+    let mcap = e2e::recording(&id);
+    let decisions: Vec<serde_json::Value> = e2e::recorded(&mcap, "/commander/decision")
+        .into_iter()
+        .filter(|d| d["source"] == ipc_types::command_source::FOXGLOVE)
+        .collect();
+    assert_eq!(decisions.len(), 1, "{decisions:?}");
+    assert_eq!(decisions[0]["kind"], ipc_types::request_kind::GOTO);
+    assert_eq!(decisions[0]["refusal"], ipc_types::refusal::NONE);
+    let last = e2e::recorded(&mcap, "/plant/truth").pop().expect("truth");
+    for i in 0..3 {
+        let p = last["pos_g_m"][i].as_f64().expect("a position");
+        assert!(
+            (p - goal[i]).abs() < 0.05,
+            "ended at {last} (goal {goal:?})"
+        );
+    }
+    drop(lock);
+}

@@ -42,17 +42,19 @@ fn a_ros2_peer_sees_the_run_in_standard_types_and_flies_it_to_a_goal() {
             e2e::start_json(
                 "ros2-tilt-quad.toml",
                 &id,
-                &["--set", &listen, "--set", "end.time-limit-s=22"],
+                &["--set", &listen, "--set", "end.time-limit-s=32"],
                 WATCHDOG,
             )
         })
     };
     e2e::wait_flying(&id, Duration::from_secs(2));
     let goal = [1.0, 0.5, 1.2];
+    let route = [[0.5, 0.0, 1.3], [0.0, -0.5, 1.0]];
     let out = std::process::Command::new(&py)
         .arg(e2e::workspace().join("tests/python/ros2_peer.py"))
         .args([port.to_string(), ns.clone(), "2".into(), "8".into()])
         .args(goal.map(|g| g.to_string()))
+        .args(route.iter().flatten().map(|g| g.to_string()))
         .output()
         .expect("python runs");
     let summary = run.join().expect("the run");
@@ -145,8 +147,8 @@ fn a_ros2_peer_sees_the_run_in_standard_types_and_flies_it_to_a_goal() {
     assert!(clock.windows(2).all(|w| w[1] > w[0]), "{clock:?}");
     assert!(clock.iter().all(|t| t % 1_000_000 == 0), "whole ticks");
     assert!(clock.iter().all(|t| truth.contains_key(t)));
-    // The bad goals refused before the commander, each with its reason; the good one
-    // passed, accepted, and flown: the vehicle ends there.
+    // The bad goals refused before the commander, each with its reason; the good one and
+    // the path passed and accepted.
     let r = &summary["bridge"]["ros2"];
     let reasons: Vec<&str> = r["goals_refused"]
         .as_array()
@@ -166,22 +168,60 @@ fn a_ros2_peer_sees_the_run_in_standard_types_and_flies_it_to_a_goal() {
     {
         assert!(reasons[i].contains(says), "{i}: {reasons:?}");
     }
-    assert_eq!(r["goals_passed"], 1, "{r}");
-    let decisions: Vec<Value> = recorded(&mcap, "/commander/decision")
+    assert_eq!(r["goals_passed"], 1 + route.len() as u64, "{r}");
+    let decisions: Vec<(u64, u64)> = recorded(&mcap, "/commander/decision")
         .into_iter()
         .filter(|d| d["source"] == ipc_types::command_source::ROS2)
+        .map(|d| {
+            (
+                d["kind"].as_u64().expect("kind"),
+                d["refusal"].as_u64().expect("refusal"),
+            )
+        })
         .collect();
-    assert_eq!(decisions.len(), 1, "{decisions:?}");
-    assert_eq!(decisions[0]["kind"], ipc_types::request_kind::GOTO);
-    assert_eq!(decisions[0]["refusal"], ipc_types::refusal::NONE);
-    let last = recorded(&mcap, "/plant/truth").pop().expect("truth");
-    for i in 0..3 {
-        let p = f(&last["pos_g_m"][i]);
-        assert!(
-            (p - goal[i]).abs() < 0.05,
-            "ended at {last} (goal {goal:?})"
-        );
-    }
+    use ipc_types::request_kind as K;
+    let ok = |k: u32| (k as u64, ipc_types::refusal::NONE as u64);
+    assert_eq!(
+        decisions,
+        vec![
+            ok(K::GOTO),
+            ok(K::MISSION_CLEAR),
+            ok(K::MISSION_ITEM),
+            ok(K::MISSION_ITEM),
+            ok(K::MISSION_START)
+        ],
+        "the goal, then the path uploaded and started"
+    );
+    // The goal reached (held there before the path came), then the path flown: the vehicle
+    // passes its first waypoint and ends on its last.
+    let flown = recorded(&mcap, "/plant/truth");
+    let near = |p: &[f64; 3], within: f64| {
+        flown.iter().any(|m| {
+            (0..3).all(|i| (m["pos_g_m"][i].as_f64().expect("a position") - p[i]).abs() < within)
+        })
+    };
+    assert!(near(&goal, 0.05), "never at the goal {goal:?}");
+    assert!(near(&route[0], 0.15), "never by the path's first waypoint");
+    // Both items reached (the commander's word), the vehicle holding where it reached the
+    // last, within the acceptance radius (0.15 m) of it.
+    let reached = recorded(&mcap, "/commander/decision")
+        .last()
+        .map(|d| d["mission_reached"].as_u64().unwrap_or(0));
+    assert_eq!(
+        reached,
+        Some(route.len() as u64),
+        "the path's items reached"
+    );
+    let last = flown.last().expect("truth");
+    let off: f64 = (0..3)
+        .map(|i| (f(&last["pos_g_m"][i]) - route[1][i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        off < 0.16,
+        "ended {off} m from the path's end {:?}: {last}",
+        route[1]
+    );
     // The graph's topics in the report, with what each published.
     let published: HashMap<String, u64> = r["topics"]
         .as_array()
@@ -239,6 +279,7 @@ fn an_exported_bag_is_read_whole_by_rosbags() {
     let read = std::process::Command::new(&py)
         .arg(e2e::workspace().join("tests/python/rosbag2_read.py"))
         .arg(&bag)
+        .arg(e2e::workspace().join("ros2/flightstack"))
         .output()
         .expect("python runs");
     assert!(
@@ -373,5 +414,52 @@ fn in_lockstep_a_node_that_follows_sim_time_sees_every_tick_in_order() {
         stamps("odom"),
         ticks,
         "the truth's odometry: every tick, in order"
+    );
+}
+
+/// `ros2/flightstack/` is what `launcher ros2-package` generates from `ipc-types`: every file
+/// the same, no other message file.
+#[test]
+fn the_checked_in_ros2_package_is_the_generated_one() {
+    let files = recorder::ros2pkg::files().expect("the package");
+    let dir = e2e::workspace().join("ros2/flightstack");
+    let stale = "out of date: ./target/release/launcher ros2-package";
+    for (path, text) in &files {
+        let on_disk = std::fs::read_to_string(dir.join(path)).unwrap_or_default();
+        assert!(on_disk == *text, "ros2/flightstack/{path} is {stale}");
+    }
+    let mut there: Vec<String> = std::fs::read_dir(dir.join("msg"))
+        .expect("ros2/flightstack/msg")
+        .filter_map(|e| e.ok())
+        .map(|e| format!("msg/{}", e.file_name().to_string_lossy()))
+        .collect();
+    there.sort();
+    let mut want: Vec<String> = files
+        .iter()
+        .map(|f| f.0.clone())
+        .filter(|p| p.starts_with("msg/"))
+        .collect();
+    want.sort();
+    assert_eq!(there, want, "ros2/flightstack/msg is {stale}");
+}
+
+/// The stack's own types' hashes, computed from their definitions, do not change from one
+/// build to the next (a change of a wire type changes them, and its version with them).
+#[test]
+fn own_types_hashes_are_stable() {
+    let hash = |m: recorder::schema::Ros2Msg| {
+        let defs = bridge::ros2::msg::defs_of_ros2msg(&m.name, &m.text);
+        bridge::ros2::msg::type_hash(&defs, &m.name).expect("a hash")
+    };
+    let truth = hash(recorder::schema::ros2msg_of::<ipc_types::Truth>().expect("Truth"));
+    let header = hash(recorder::schema::ros2msg_of::<ipc_types::Header>().expect("Header"));
+    // Pinned from this tree (rosbags computes the same from ros2/flightstack/msg).
+    assert_eq!(
+        truth,
+        "RIHS01_125613af68934446e653f7454be6ca03e659abe017f0a146c24fe5322707837d"
+    );
+    assert_eq!(
+        header,
+        "RIHS01_4d54f5ce985af5e63e757e99df4710949e17e32167e0f730c0b308c318a54003"
     );
 }

@@ -128,7 +128,7 @@ pub struct Commander {
     /// The newest target sent: its seq and position.
     target: Option<Target>,
     /// The newest heartbeat of each source (sim ns).
-    alive_ns: [Option<u64>; 4],
+    alive_ns: [Option<u64>; 5],
     /// The holder's link is lost (its failsafe flown).
     lost: bool,
     /// Outside the geofence (its failsafe flown).
@@ -180,7 +180,7 @@ impl Commander {
             },
             launch: None,
             target: None,
-            alive_ns: [None; 4],
+            alive_ns: [None; 5],
             lost: false,
             fenced: false,
             cause: "commander",

@@ -53,7 +53,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
     )?;
     bridge.open()?;
     let mut ros2 = match &ros2_cfg {
-        Some(cfg) => Some(crate::ros2::Ros2Node::open(
+        Some(cfg) => Some(crate::ros2::node::Ros2Node::open(
             &bus,
             &args.run_id,
             cfg,
@@ -180,7 +180,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
         }
     }
     let delays: Vec<(u64, u64)> = bridge.plan_delays().to_vec();
-    let ros2 = ros2.map(crate::ros2::Ros2Node::close).transpose()?;
+    let ros2 = ros2.map(crate::ros2::node::Ros2Node::close).transpose()?;
     let topics = bridge.close(o.offer.is_some())?;
     count_into(health.counters(), &topics);
     health.finish()?;

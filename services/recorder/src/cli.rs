@@ -61,11 +61,18 @@ fn run(a: &Args) -> Result<()> {
         format!("flightstack {}", env!("CARGO_PKG_VERSION")),
     );
     let mut guidance = false;
+    let mut goals = false;
+    let mut requests = false;
     let mut vehicle = None;
     let mut attachment = None;
     if let Some(path) = &a.scenario {
         let sc = scenario::Scenario::load(path)?;
         guidance = sc.guidance.is_some();
+        goals = sc
+            .commander
+            .accept
+            .contains(&scenario::commander::CommandSource::Foxglove);
+        requests = !sc.commander.accept.is_empty();
         vehicle = Some(sc.vehicle);
         meta.insert("scenario".to_string(), sc.name.clone());
         meta.insert(
@@ -87,7 +94,8 @@ fn run(a: &Args) -> Result<()> {
         .live
         .as_deref()
         .map(crate::live::LiveBuilder::bind)
-        .transpose()?;
+        .transpose()?
+        .map(|l| if goals { l.with_client_publish() } else { l });
     let report = crate::node::record(
         &a.run_id,
         crate::node::Outputs::new(file, live)?,
@@ -101,6 +109,8 @@ fn run(a: &Args) -> Result<()> {
             encoding: a.encoding,
             live_clients: a.live_clients,
             zenoh: Vec::new(),
+            goals,
+            requests,
         },
     )?;
     write_report(report.as_ref(), a.live_report.as_deref())
@@ -212,6 +222,8 @@ fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
         encoding,
         live_clients: 0,
         zenoh: Vec::new(),
+        goals: false,
+        requests: true,
     }
 }
 

@@ -16,10 +16,12 @@
 pub mod cli;
 pub mod diff;
 mod feed;
+pub mod goals;
 pub mod live;
 pub mod node;
 pub mod pytypes;
 pub mod read;
+pub mod ros2pkg;
 pub mod schema;
 pub mod sink;
 mod views;

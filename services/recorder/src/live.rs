@@ -67,6 +67,23 @@ struct Client {
     sent: AtomicU64,
     /// Messages dropped from a full queue (the oldest first).
     dropped: AtomicU64,
+    /// The channels it advertised (client publish): id, topic, encoding, schema name.
+    advertised: Mutex<Vec<(u32, String, String, String)>>,
+}
+
+/// A message a client published on a channel it advertised (a goal from Foxglove's 3D panel).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Published {
+    /// The client.
+    pub client: u32,
+    /// The channel's topic.
+    pub topic: String,
+    /// Its encoding (`json`, `cdr`).
+    pub encoding: String,
+    /// Its schema name (`geometry_msgs/msg/PoseStamped`).
+    pub schema: String,
+    /// The message.
+    pub data: Vec<u8>,
 }
 
 impl Client {
@@ -140,6 +157,26 @@ pub struct ClientReport {
     pub unsent: u64,
 }
 
+/// A goal refused, with its reason.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Refused {
+    /// Simulated time (s).
+    pub t_s: f64,
+    /// The client.
+    pub client: u32,
+    /// Why.
+    pub reason: String,
+}
+
+/// What the live view's goals came to.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GoalsReport {
+    /// Goals passed to the commander.
+    pub passed: u64,
+    /// Goals refused before it.
+    pub refused: Vec<Refused>,
+}
+
 /// What the live view served, over its life.
 #[derive(Debug, Clone, Serialize, serde::Deserialize, PartialEq, Default)]
 pub struct LiveReport {
@@ -149,6 +186,9 @@ pub struct LiveReport {
     pub clients: Vec<ClientReport>,
     /// Messages dropped over every client.
     pub dropped: u64,
+    /// The goals clients published (client publish only).
+    #[serde(default)]
+    pub goals: Option<GoalsReport>,
 }
 
 struct Shared {
@@ -163,6 +203,9 @@ struct Shared {
     /// Wakes the accept loop to stop.
     stop: Notify,
     info: String,
+    /// Clients may publish; what they published, not yet taken.
+    publish: bool,
+    published: Mutex<Vec<Published>>,
 }
 
 impl Shared {
@@ -175,6 +218,8 @@ impl Shared {
 pub struct LiveBuilder {
     listener: std::net::TcpListener,
     channels: Vec<ChannelDesc>,
+    /// Clients may publish.
+    publish: bool,
 }
 
 impl LiveBuilder {
@@ -186,7 +231,15 @@ impl LiveBuilder {
         Ok(Self {
             listener,
             channels: Vec::new(),
+            publish: false,
         })
+    }
+
+    /// Lets clients publish (Foxglove's client-publish capability, JSON or CDR): what they
+    /// publish is taken with [`Live::take_published`].
+    pub fn with_client_publish(mut self) -> Self {
+        self.publish = true;
+        self
     }
 
     /// Adds a channel: its topic, message encoding (`cdr`, `json`), schema name, schema
@@ -220,11 +273,17 @@ impl LiveBuilder {
     /// Starts serving; `run_id` names the session.
     pub fn serve(self, run_id: &str) -> Result<Live> {
         let addr = self.listener.local_addr()?;
+        use foxglove::websocket::ws_protocol::server::server_info::Capability;
+        let capabilities = match self.publish {
+            true => vec![Capability::Time, Capability::ClientPublish],
+            false => vec![Capability::Time],
+        };
         let mut info = ServerInfo::new(format!("flightstack {}", env!("CARGO_PKG_VERSION")))
-            .with_capabilities([
-                foxglove::websocket::ws_protocol::server::server_info::Capability::Time,
-            ])
+            .with_capabilities(capabilities)
             .with_session_id(run_id.to_string());
+        if self.publish {
+            info = info.with_supported_encodings(["json", "cdr"]);
+        }
         info.metadata.insert("run_id".into(), run_id.into());
         let shared = Arc::new(Shared {
             channels: self.channels,
@@ -235,6 +294,8 @@ impl LiveBuilder {
             closing: AtomicBool::new(false),
             stop: Notify::new(),
             info: info.to_string(),
+            publish: self.publish,
+            published: Mutex::new(Vec::new()),
         });
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(1)
@@ -272,6 +333,32 @@ pub struct Live {
 }
 
 impl Live {
+    /// What clients published since the last call (client publish only).
+    pub fn take_published(&self) -> Vec<Published> {
+        std::mem::take(
+            &mut *self
+                .shared
+                .published
+                .lock()
+                .unwrap_or_else(|p| p.into_inner()),
+        )
+    }
+
+    /// Clients connected now that advertise a channel on `topic` (a ground station there).
+    pub fn publishers_of(&self, topic: &str) -> usize {
+        self.shared
+            .clients()
+            .iter()
+            .filter(|c| {
+                c.advertised
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .iter()
+                    .any(|a| a.1 == topic)
+            })
+            .count()
+    }
+
     /// The address it listens on.
     pub fn addr(&self) -> SocketAddr {
         self.addr
@@ -332,6 +419,7 @@ impl Live {
             address: self.addr.to_string(),
             dropped: clients.iter().map(|c| c.dropped).sum(),
             clients,
+            goals: None,
         }
     }
 
@@ -453,6 +541,7 @@ async fn serve_client(
         queued: AtomicU64::new(0),
         sent: AtomicU64::new(0),
         dropped: AtomicU64::new(0),
+        advertised: Mutex::new(Vec::new()),
     });
     shared.clients().push(client.clone());
     shared
@@ -490,11 +579,12 @@ async fn serve_client(
         }
     };
     let reader = {
-        let client = client.clone();
+        let (client, shared) = (client.clone(), shared.clone());
         async move {
             while let Some(msg) = rx.next().await {
                 match msg? {
-                    Message::Text(text) => on_request(&client, text.as_str()),
+                    Message::Text(text) => on_request(&client, &shared, text.as_str()),
+                    Message::Binary(b) => on_binary(&client, &shared, &b),
                     Message::Close(_) => break,
                     _ => {}
                 }
@@ -513,9 +603,75 @@ async fn serve_client(
     r
 }
 
-/// A client's subscribe or unsubscribe; anything else is not offered and ignored.
-fn on_request(client: &Client, text: &str) {
+/// A client's message on a channel it advertised, kept for the recorder to take (client
+/// publish only; a channel it did not advertise is said and dropped).
+fn on_binary(client: &Client, shared: &Shared, b: &[u8]) {
+    if !shared.publish {
+        return;
+    }
+    match ClientMessage::parse_binary(b) {
+        Ok(ClientMessage::MessageData(m)) => {
+            let channel = client
+                .advertised
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .iter()
+                .find(|a| a.0 == m.channel_id)
+                .cloned();
+            match channel {
+                Some((_, topic, encoding, schema)) => shared
+                    .published
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .push(Published {
+                        client: client.id,
+                        topic,
+                        encoding,
+                        schema,
+                        data: m.data.to_vec(),
+                    }),
+                None => tracing::info!(
+                    "live view: client {} published on channel {} it did not advertise",
+                    client.id,
+                    m.channel_id
+                ),
+            }
+        }
+        Ok(_) => {}
+        Err(e) => tracing::info!("live view: client {}: {e}", client.id),
+    }
+}
+
+/// A client's subscribe or unsubscribe, and (client publish) its advertise and
+/// unadvertise; anything else is not offered and ignored.
+fn on_request(client: &Client, shared: &Shared, text: &str) {
     match ClientMessage::parse_json(text) {
+        Ok(ClientMessage::Advertise(a)) if shared.publish => {
+            let mut adv = client.advertised.lock().unwrap_or_else(|p| p.into_inner());
+            for c in a.channels {
+                tracing::info!(
+                    "live view: client {} advertises {} ({}, {})",
+                    client.id,
+                    c.topic,
+                    c.encoding,
+                    c.schema_name
+                );
+                adv.retain(|x| x.0 != c.id);
+                adv.push((
+                    c.id,
+                    c.topic.to_string(),
+                    c.encoding.to_string(),
+                    c.schema_name.to_string(),
+                ));
+            }
+        }
+        Ok(ClientMessage::Unadvertise(u)) => {
+            client
+                .advertised
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .retain(|x| !u.channel_ids.contains(&x.0));
+        }
         Ok(ClientMessage::Subscribe(s)) => {
             for sub in s.subscriptions {
                 match client.subs.get(sub.channel_id as usize) {
@@ -571,6 +727,7 @@ mod tests {
             queued: AtomicU64::new(0),
             sent: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
+            advertised: Mutex::new(Vec::new()),
         };
         for k in 0..QUEUE_MESSAGES + 5 {
             c.push(vec![k as u8, (k >> 8) as u8]);

@@ -107,6 +107,11 @@ impl Outputs {
         Ok(self.written.len() - 1)
     }
 
+    /// The live view, serving.
+    fn live(&self) -> Option<&Live> {
+        self.live.as_ref()
+    }
+
     /// Live clients subscribed to something (0 without the live view).
     fn live_subscribed(&self) -> usize {
         self.live.as_ref().map_or(0, Live::subscribed)
@@ -377,6 +382,11 @@ pub struct Options {
     /// Record from Zenoh (the run's bridge on another host) instead of shared memory: the
     /// endpoints to connect to (empty: shared memory).
     pub zenoh: Vec<String>,
+    /// The live view's clients may publish goals (the commander accepts `foxglove`).
+    pub goals: bool,
+    /// Sources other than the MAVLink endpoint send `commander/request` (ROS 2, the live
+    /// view): it is recorded (and waited for) too.
+    pub requests: bool,
 }
 
 /// Records run `run_id` into `out` (the file, the live view); returns what the live view
@@ -392,6 +402,8 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         encoding,
         live_clients,
         zenoh,
+        goals,
+        requests,
     } = o;
     let stop = StopFlag::install()?;
     if !zenoh.is_empty() {
@@ -439,12 +451,8 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
             t == Topic::Health(ServiceId::Recorder)
                 || (!bridge && t == Topic::Health(ServiceId::Bridge))
                 || (!mavlink
-                    && matches!(
-                        t,
-                        Topic::MavlinkFrames
-                            | Topic::Health(ServiceId::Mavlink)
-                            | Topic::CommanderRequest
-                    ))
+                    && matches!(t, Topic::MavlinkFrames | Topic::Health(ServiceId::Mavlink)))
+                || (!mavlink && !requests && t == Topic::CommanderRequest)
                 || (!commander
                     && matches!(
                         t,
@@ -467,6 +475,10 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         h.counters().inputs_expected = sources.len() as u32 + live_clients;
         h.set_state(service_state::READY)?;
     }
+    let mut goals = match (goals, &bus, out.live().is_some()) {
+        (true, Some(bus), true) => Some(crate::goals::Goals::new(bus)?),
+        _ => None,
+    };
     let mut last_report = Instant::now();
     let mut last_connected = 0;
     let mut end = runtime::RunEnd::default();
@@ -482,6 +494,9 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
             n += s.drain(&mut out)?;
         }
         out.broadcast_time();
+        if let (Some(g), Some(live)) = (&mut goals, out.live()) {
+            g.step(live, out.time_ns)?;
+        }
         let connected = sources.iter().filter(|s| s.connected()).count() as u32
             + (out.live_subscribed() as u32).min(live_clients);
         let Some(h) = &mut health else { continue };
@@ -506,7 +521,10 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
     }
     out.broadcast_time();
     let gaps = out.gaps();
-    let live = out.finish()?;
+    let mut live = out.finish()?;
+    if let (Some(l), Some(g)) = (&mut live, goals) {
+        l.goals = Some(g.report);
+    }
     if let Some(h) = &mut health {
         h.counters().extra = gaps;
         h.finish()?;

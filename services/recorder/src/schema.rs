@@ -25,12 +25,10 @@ pub struct Ros2Msg {
     pub text: String,
 }
 
-/// The ROS 2 message definition of `T`, from its serde shape.
-///
-/// A field `[f64; 3]` is `float64[3] name` (a fixed array: no length in CDR); an array of
-/// arrays, which ROS 2 has not, is flattened row-major (`[[f64; 6]; 32]` is `float64[192]`,
-/// the same bytes) with a comment giving its shape; a nested struct is `flightstack/<Type>`.
-pub fn ros2msg_of<T: serde::de::DeserializeOwned>() -> Result<Ros2Msg, String> {
+/// The ROS 2 message definitions of `T` and of every type nested in it, one a type (its
+/// name in the package, its fields), `T` first: `T`'s name and the list.
+pub fn ros2msg_types<T: serde::de::DeserializeOwned>()
+-> Result<(String, Vec<(String, String)>), String> {
     let mut tracer = Tracer::new(TracerConfig::default());
     let (format, _) = tracer
         .trace_simple_type::<T>()
@@ -54,11 +52,9 @@ pub fn ros2msg_of<T: serde::de::DeserializeOwned>() -> Result<Ros2Msg, String> {
         }
         k += 1;
     }
-    let mut text = String::new();
-    for (k, name) in order.iter().enumerate() {
-        if k > 0 {
-            let _ = write!(text, "{}\nMSG: {ROS2_PACKAGE}/{name}\n", "=".repeat(80));
-        }
+    let mut types = Vec::new();
+    for name in &order {
+        let mut text = String::new();
         for f in fields(&registry, name)? {
             let (shape, base) = leaf(&f.value);
             let base = match base {
@@ -83,6 +79,24 @@ pub fn ros2msg_of<T: serde::de::DeserializeOwned>() -> Result<Ros2Msg, String> {
                 }
             }
         }
+        types.push((name.clone(), text));
+    }
+    Ok((root, types))
+}
+
+/// The ROS 2 message definition of `T`, from its serde shape.
+///
+/// A field `[f64; 3]` is `float64[3] name` (a fixed array: no length in CDR); an array of
+/// arrays, which ROS 2 has not, is flattened row-major (`[[f64; 6]; 32]` is `float64[192]`,
+/// the same bytes) with a comment giving its shape; a nested struct is `flightstack/<Type>`.
+pub fn ros2msg_of<T: serde::de::DeserializeOwned>() -> Result<Ros2Msg, String> {
+    let (root, types) = ros2msg_types::<T>()?;
+    let mut text = String::new();
+    for (k, (name, fields)) in types.iter().enumerate() {
+        if k > 0 {
+            let _ = write!(text, "{}\nMSG: {ROS2_PACKAGE}/{name}\n", "=".repeat(80));
+        }
+        text.push_str(fields);
     }
     Ok(Ros2Msg {
         name: format!("{ROS2_PACKAGE}/msg/{root}"),

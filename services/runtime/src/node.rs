@@ -60,7 +60,9 @@ impl RunNode {
         self.node
             .service_builder(&name)
             .publish_subscribe::<T>()
-            .max_publishers(2)
+            // commander/request has three: the MAVLink endpoint, the bridge's ROS 2 side and
+            // the live view's Foxglove goals.
+            .max_publishers(3)
             .max_subscribers(ipc_types::MAX_SUBSCRIBERS)
             .max_nodes(16)
             .subscriber_max_buffer_size(1024)

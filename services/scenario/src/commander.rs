@@ -77,17 +77,25 @@ pub enum CommandSource {
     Mavlink,
     /// A ROS 2 peer's goals (`[bridge.ros2]`).
     Ros2,
+    /// A Foxglove client of the live view (`launcher start --live`): the poses its 3D panel
+    /// publishes. Never a default: a scenario names it.
+    Foxglove,
 }
 
 impl CommandSource {
     /// Every source, with its name.
-    pub const ALL: [(&str, Self); 2] = [("mavlink", Self::Mavlink), ("ros2", Self::Ros2)];
+    pub const ALL: [(&str, Self); 3] = [
+        ("mavlink", Self::Mavlink),
+        ("ros2", Self::Ros2),
+        ("foxglove", Self::Foxglove),
+    ];
 
     /// Its number on the wire, `ipc_types::command_source`.
     pub fn wire(self) -> u32 {
         match self {
             Self::Mavlink => ipc_types::command_source::MAVLINK,
             Self::Ros2 => ipc_types::command_source::ROS2,
+            Self::Foxglove => ipc_types::command_source::FOXGLOVE,
         }
     }
 }

@@ -242,6 +242,40 @@ pub fn read_path(b: &[u8]) -> Result<(String, Vec<Goal>)> {
     Ok((frame, poses))
 }
 
+/// The farthest a goal may be from the origin on any axis (m): the scenario's range of a
+/// position.
+const FAR_M: f64 = 1e4;
+
+/// A goal's heading (NaN for a zero quaternion: the heading kept), or why it is refused.
+pub fn check_goal(g: &Goal) -> Result<f64, String> {
+    if g.frame != MAP && !g.frame.is_empty() {
+        return Err(format!(
+            "frame '{}' is unknown: goals are in '{MAP}'",
+            g.frame
+        ));
+    }
+    if !g.pos.iter().chain(&g.quat).all(|v| v.is_finite()) {
+        return Err(format!("not finite: {:?} {:?}", g.pos, g.quat));
+    }
+    if g.pos.iter().any(|v| v.abs() > FAR_M) || g.pos[2] < 0.0 {
+        return Err(format!(
+            "{:?} is outside the physical range (|x|, |y|, |z| <= {FAR_M} m, z >= 0: above the ground)",
+            g.pos
+        ));
+    }
+    let n = g.quat.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if n == 0.0 {
+        return Ok(f64::NAN);
+    }
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(format!(
+            "the orientation {:?} is not a unit quaternion",
+            g.quat
+        ));
+    }
+    Ok(heading(g.quat))
+}
+
 /// The heading (yaw about z, rad) of `[w, x, y, z]`, Z-Y-X.
 pub fn heading(q: [f64; 4]) -> f64 {
     let [w, x, y, z] = q;
@@ -321,6 +355,38 @@ mod tests {
         assert_eq!(frame, "map");
         assert_eq!(got.len(), 2);
         assert_eq!(got[1].pos, [1.0, 0.5, 1.0]);
+    }
+
+    fn goal(frame: &str, pos: [f64; 3], quat: [f64; 4]) -> Goal {
+        Goal {
+            frame: frame.into(),
+            pos,
+            quat,
+        }
+    }
+
+    #[test]
+    fn goals_are_checked_before_the_commander() {
+        let q = [1.0, 0.0, 0.0, 0.0];
+        assert_eq!(check_goal(&goal("map", [1.0, 2.0, 1.0], q)), Ok(0.0));
+        assert!(
+            check_goal(&goal("map", [1.0, 2.0, 1.0], [0.0; 4]))
+                .expect("ok")
+                .is_nan()
+        );
+        for (g, says) in [
+            (goal("odom", [1.0, 0.0, 1.0], q), "frame 'odom'"),
+            (goal("map", [f64::NAN, 0.0, 1.0], q), "not finite"),
+            (goal("map", [2e4, 0.0, 1.0], q), "physical range"),
+            (goal("map", [0.0, 0.0, -0.5], q), "above the ground"),
+            (
+                goal("map", [0.0, 0.0, 1.0], [2.0, 0.0, 0.0, 0.0]),
+                "unit quaternion",
+            ),
+        ] {
+            let e = check_goal(&g).expect_err("refused");
+            assert!(e.contains(says), "{e}");
+        }
     }
 
     /// Euler 1-2-3 by hand: a yaw alone is a rotation about z by it; a roll alone about x.

@@ -8,5 +8,3 @@ pub mod messages;
 pub mod msg;
 #[cfg(feature = "zenoh")]
 pub mod node;
-#[cfg(feature = "zenoh")]
-pub use node::Ros2Node;

@@ -3,7 +3,7 @@
 //! commander as the requests of source `ros2`.
 
 use super::graph::{self, Node};
-use super::messages::{self as m, Goal};
+use super::messages as m;
 use super::msg::{STANDARD, dds_name, type_hash};
 use crate::report::{GoalRefusal, Ros2Report, Ros2Topic};
 use anyhow::{Context, Result};
@@ -24,9 +24,6 @@ pub const NODE: &str = "flightstack";
 pub use super::messages::MAP;
 /// How often the link to ROS 2 is said alive to the commander while a ROS 2 node is there.
 const ALIVE_PERIOD: Duration = Duration::from_millis(100);
-/// The farthest a goal may be from the origin on any axis (m): the scenario's range of a
-/// position.
-const FAR_M: f64 = 1e4;
 
 /// One ROS 2 topic the node publishes.
 struct Out {
@@ -408,14 +405,10 @@ impl Ros2Node {
 
     /// A sample of an inbound topic: checked, then passed to the commander.
     fn take(&mut self, kind: Inbound, want: &str, name: &str, s: &Sample) -> Result<()> {
-        let key = s.key_expr().as_str();
-        let prefix_len = key.len()
-            - key
-                .rsplitn(3, '/')
-                .take(2)
-                .map(|p| p.len() + 1)
-                .sum::<usize>();
-        let got = &key[(prefix_len + 1).min(key.len())..];
+        // `<domain>/<topic>/<DDS type>/<hash>`: the type and hash are the last two parts.
+        let mut parts = s.key_expr().as_str().rsplitn(3, '/');
+        let (hash, dds) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
+        let got = format!("{dds}/{hash}");
         let bytes = s.payload().to_bytes();
         let goals = if got != want {
             Err(format!("another type, {got} (it takes {want})"))
@@ -434,9 +427,20 @@ impl Ros2Node {
                 },
             }
         };
+        // A goal on a panel's ground plane (z = 0: RViz's "2D Goal Pose") is flown at the
+        // altitude of the moment.
+        let now_z = self.newest.map(|e| e.x[2]);
         let checked = goals.and_then(|g| {
             g.iter()
-                .map(|g| check(g).map(|yaw| (g.pos, yaw)))
+                .map(|g| {
+                    m::check_goal(g).map(|yaw| {
+                        let z = match g.pos[2] {
+                            0.0 => now_z.unwrap_or(0.0),
+                            z => z,
+                        };
+                        ([g.pos[0], g.pos[1], z], yaw)
+                    })
+                })
                 .collect::<Result<Vec<_>, String>>()
         });
         match checked {
@@ -541,36 +545,6 @@ impl Ros2Node {
 const LOG_INFO: u8 = 20;
 const LOG_WARN: u8 = 30;
 
-/// A goal's heading (NaN for a zero quaternion: the heading kept), or why it is refused.
-fn check(g: &Goal) -> Result<f64, String> {
-    if g.frame != MAP && !g.frame.is_empty() {
-        return Err(format!(
-            "frame '{}' is unknown: goals are in '{MAP}'",
-            g.frame
-        ));
-    }
-    if !g.pos.iter().chain(&g.quat).all(|v| v.is_finite()) {
-        return Err(format!("not finite: {:?} {:?}", g.pos, g.quat));
-    }
-    if g.pos.iter().any(|v| v.abs() > FAR_M) || g.pos[2] < 0.0 {
-        return Err(format!(
-            "{:?} is outside the physical range (|x|, |y|, |z| <= {FAR_M} m, z >= 0: above the ground)",
-            g.pos
-        ));
-    }
-    let n = g.quat.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if n == 0.0 {
-        return Ok(f64::NAN);
-    }
-    if (n - 1.0).abs() > 1e-3 {
-        return Err(format!(
-            "the orientation {:?} is not a unit quaternion",
-            g.quat
-        ));
-    }
-    Ok(m::heading(g.quat))
-}
-
 /// The session on the ROS 2 graph: its router (listening where rmw_zenoh's nodes look for
 /// one), or a peer of a router already there. Multicast scouting off, as rmw_zenoh's.
 fn open_session(cfg: &scenario::Ros2Config) -> Result<zenoh::Session> {
@@ -599,41 +573,4 @@ fn open_session(cfg: &scenario::Ros2Config) -> Result<zenoh::Session> {
             )
         })
         .context("the bridge's ROS 2 side")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn goal(frame: &str, pos: [f64; 3], quat: [f64; 4]) -> Goal {
-        Goal {
-            frame: frame.into(),
-            pos,
-            quat,
-        }
-    }
-
-    #[test]
-    fn goals_are_checked_before_the_commander() {
-        let q = [1.0, 0.0, 0.0, 0.0];
-        assert_eq!(check(&goal("map", [1.0, 2.0, 1.0], q)), Ok(0.0));
-        assert!(
-            check(&goal("map", [1.0, 2.0, 1.0], [0.0; 4]))
-                .expect("ok")
-                .is_nan()
-        );
-        for (g, says) in [
-            (goal("odom", [1.0, 0.0, 1.0], q), "frame 'odom'"),
-            (goal("map", [f64::NAN, 0.0, 1.0], q), "not finite"),
-            (goal("map", [2e4, 0.0, 1.0], q), "physical range"),
-            (goal("map", [0.0, 0.0, -0.5], q), "above the ground"),
-            (
-                goal("map", [0.0, 0.0, 1.0], [2.0, 0.0, 0.0, 0.0]),
-                "unit quaternion",
-            ),
-        ] {
-            let e = check(&g).expect_err("refused");
-            assert!(e.contains(says), "{e}");
-        }
-    }
 }
