@@ -68,11 +68,13 @@ fn run(a: &Args) -> Result<()> {
     if let Some(path) = &a.scenario {
         let sc = scenario::Scenario::load(path)?;
         guidance = sc.guidance.is_some();
-        goals = sc
-            .commander
-            .accept
-            .contains(&scenario::commander::CommandSource::Foxglove);
-        requests = !sc.commander.accept.is_empty();
+        use scenario::commander::CommandSource;
+        // Goals from the live view, when it serves; `commander/request` recorded when a
+        // source other than the MAVLink endpoint (`--mavlink`) will publish there: the
+        // bridge's ROS 2 side, or this recorder's live view (a topic nobody publishes would
+        // be waited for in vain).
+        goals = a.live.is_some() && sc.commander.accept.contains(&CommandSource::Foxglove);
+        requests = goals || sc.commander.accept.contains(&CommandSource::Ros2);
         vehicle = Some(sc.vehicle);
         meta.insert("scenario".to_string(), sc.name.clone());
         meta.insert(

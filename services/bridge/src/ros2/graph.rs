@@ -2,8 +2,8 @@
 //! endpoints in the ROS 2 graph, the QoS string of those tokens, and the attachment of each
 //! sample.
 //!
-//! As rmw_zenoh's design document gives them for its releases of Jazzy (0.2), Kilted (0.6)
-//! and Rolling:
+//! As rmw_zenoh's design document gives them for its releases of Jazzy, Kilted and Rolling
+//! (zenoh-ros2-sdk and ros-z follow the same):
 //! - data: `<domain>/<topic without its leading />/<DDS type>/<RIHS01 hash>`;
 //! - a node's token: `@ros2_lv/<domain>/<zid>/<node id>/<node id>/NN/<enclave>/<namespace>/<node>`;
 //! - an endpoint's: `@ros2_lv/<domain>/<zid>/<node id>/<entity id>/<MP|MS>/<enclave>/<namespace>/<node>/<topic>/<DDS type>/<hash>/<qos>`,
