@@ -19,7 +19,7 @@ pub struct Sub<T: Message> {
 
 impl<T: Message> Sub<T> {
     /// Blocks until the topic's event fires or `timeout` passes, then drains the listener.
-    /// Returns whether an event came. Interrupted waits (a signal) return `false`. An unwoken
+    /// Returns whether a message's event came. Interrupted waits (a signal) return `false`. An unwoken
     /// subscriber sleeps for `timeout` and returns `true`.
     pub fn wait(&self, timeout: Duration) -> Result<bool> {
         let Some(listener) = &self.listener else {
@@ -35,6 +35,12 @@ impl<T: Message> Sub<T> {
         // one that arrives just before the wait is not lost); `timeout` is not used.
         // BlockTimed blocks too, and returns on a message's event or on the first wake of
         // the process's Waker after the timeout.
+        //
+        // A wake without a message is not an answer in any mode: besides the waker's, the
+        // listener wakes with nothing to drain when a notifier's datagram trails the bit it
+        // set and an earlier drain took that bit already (iceoryx2's notify sets the bit,
+        // then sends). Returning `false` there told a caller "no message" while the next was
+        // a millisecond away (a Python wait(1.0) of a 1 kHz topic failed so in CI).
         let since = std::time::Instant::now();
         loop {
             let mut message = false;
@@ -43,11 +49,15 @@ impl<T: Message> Sub<T> {
             };
             let result = match self.waits {
                 WaitMode::Block | WaitMode::BlockTimed => listener.blocking_wait(&mut seen),
-                WaitMode::Poll => listener.timed_wait(&mut seen, timeout),
+                WaitMode::Poll => {
+                    listener.timed_wait(&mut seen, timeout.saturating_sub(since.elapsed()))
+                }
             };
             match result {
-                Ok(_) if message || self.waits != WaitMode::BlockTimed => return Ok(message),
-                Ok(_) if since.elapsed() >= timeout => return Ok(false),
+                Ok(_) if message => return Ok(true),
+                Ok(_) if self.waits != WaitMode::Block && since.elapsed() >= timeout => {
+                    return Ok(false);
+                }
                 Ok(_) => {}
                 Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {
                     return Ok(false);
@@ -125,5 +135,77 @@ impl<T: Message> Sub<T> {
     /// `try_recv` after the publisher appeared.
     pub fn publishers(&self) -> usize {
         self.service.dynamic_config().number_of_publishers()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{Bus, Delivery, WaitMode};
+    use ipc_types::{Topic, Truth};
+    use std::time::Duration;
+
+    /// A blocking wait answers `true` for every wake it returns from while a publisher in
+    /// another thread sends as fast as it can: a wake with nothing to drain (a datagram
+    /// trailing a bit an earlier drain took) is waited through, never reported as "no
+    /// message" (a caller reads `false` as a timeout or a signal).
+    #[test]
+    fn a_blocking_wait_never_reports_a_wake_without_a_message() {
+        let run_id = format!("t-unit-wait-{}", std::process::id());
+        const N: u64 = 20_000;
+        let result = std::panic::catch_unwind(|| {
+            let bus = Bus::new(&run_id, "sub", WaitMode::Block).unwrap();
+            let sub = bus.subscriber::<Truth>(Topic::PlantTruth).unwrap();
+            let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+            let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+            let id = run_id.clone();
+            let publisher = std::thread::spawn(move || {
+                let bus = Bus::new(&id, "pub", WaitMode::Block).unwrap();
+                let mut p = bus
+                    .publisher::<Truth>(Topic::PlantTruth, Delivery::Reliable)
+                    .unwrap();
+                ready_tx.send(()).unwrap();
+                go_rx.recv().unwrap();
+                for k in 0..N {
+                    p.publish(k, k, |_| {}).unwrap();
+                    // A few hundred nanoseconds apart: the listener often drains while a
+                    // notification is under way.
+                    for _ in 0..(k % 64) * 8 {
+                        std::hint::spin_loop();
+                    }
+                }
+            });
+            ready_rx.recv().unwrap();
+            // The subscriber connects to the publisher on a receive after it appeared.
+            assert!(sub.try_recv().unwrap().is_none());
+            go_tx.send(()).unwrap();
+            let (mut got, mut waits) = (0u64, 0u64);
+            while got < N {
+                assert!(
+                    sub.wait(Duration::from_secs(10)).unwrap(),
+                    "wait {waits} returned false with {got} of {N} messages taken"
+                );
+                waits += 1;
+                while let Some(m) = sub.try_recv().unwrap() {
+                    assert_eq!(m.header.seq, got, "a gap");
+                    got += 1;
+                }
+            }
+            publisher.join().unwrap();
+        });
+        for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+            if let Ok(entries) = std::fs::read_dir(dir) {
+                for e in entries.flatten() {
+                    if e.file_name()
+                        .to_string_lossy()
+                        .starts_with(&format!("fs_{run_id}_"))
+                    {
+                        let _ = std::fs::remove_file(e.path());
+                    }
+                }
+            }
+        }
+        if let Err(e) = result {
+            std::panic::resume_unwind(e);
+        }
     }
 }
