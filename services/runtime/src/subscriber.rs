@@ -153,20 +153,22 @@ mod tests {
         let run_id = format!("t-unit-wait-{}", std::process::id());
         const N: u64 = 20_000;
         let result = std::panic::catch_unwind(|| {
-            let bus = Bus::new(&run_id, "sub", WaitMode::Block).unwrap();
-            let sub = bus.subscriber::<Truth>(Topic::PlantTruth).unwrap();
+            let bus = Bus::new(&run_id, "sub", WaitMode::Block).expect("sub bus");
+            let sub = bus
+                .subscriber::<Truth>(Topic::PlantTruth)
+                .expect("subscriber");
             let (ready_tx, ready_rx) = std::sync::mpsc::channel();
             let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
             let id = run_id.clone();
             let publisher = std::thread::spawn(move || {
-                let bus = Bus::new(&id, "pub", WaitMode::Block).unwrap();
+                let bus = Bus::new(&id, "pub", WaitMode::Block).expect("pub bus");
                 let mut p = bus
                     .publisher::<Truth>(Topic::PlantTruth, Delivery::Reliable)
-                    .unwrap();
-                ready_tx.send(()).unwrap();
-                go_rx.recv().unwrap();
+                    .expect("publisher");
+                ready_tx.send(()).expect("ready");
+                go_rx.recv().expect("go");
                 for k in 0..N {
-                    p.publish(k, k, |_| {}).unwrap();
+                    p.publish(k, k, |_| {}).expect("publish");
                     // A few hundred nanoseconds apart: the listener often drains while a
                     // notification is under way.
                     for _ in 0..(k % 64) * 8 {
@@ -174,23 +176,23 @@ mod tests {
                     }
                 }
             });
-            ready_rx.recv().unwrap();
+            ready_rx.recv().expect("publisher ready");
             // The subscriber connects to the publisher on a receive after it appeared.
-            assert!(sub.try_recv().unwrap().is_none());
-            go_tx.send(()).unwrap();
+            assert!(sub.try_recv().expect("receive").is_none());
+            go_tx.send(()).expect("go");
             let (mut got, mut waits) = (0u64, 0u64);
             while got < N {
                 assert!(
-                    sub.wait(Duration::from_secs(10)).unwrap(),
+                    sub.wait(Duration::from_secs(10)).expect("wait"),
                     "wait {waits} returned false with {got} of {N} messages taken"
                 );
                 waits += 1;
-                while let Some(m) = sub.try_recv().unwrap() {
+                while let Some(m) = sub.try_recv().expect("receive") {
                     assert_eq!(m.header.seq, got, "a gap");
                     got += 1;
                 }
             }
-            publisher.join().unwrap();
+            publisher.join().expect("the publisher thread");
         });
         for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
             if let Ok(entries) = std::fs::read_dir(dir) {
