@@ -2,16 +2,17 @@
 //! MCAP storage): every CDR channel as it is (the stack's own types, `flightstack/msg/*`),
 //! and the views a ROS 2 user expects in ROS 2's standard types, made from them as the
 //! bridge's ROS 2 side publishes them live: odometry of the estimate and of the truth, the
-//! pose, the IMU, `/tf`, `/clock`, the battery, the guidance's plan as a path.
+//! pose, the IMU, `/tf`, `/clock`, the battery, the guidance's plan and the quad-X's
+//! reference as paths (`bridge::ros2::views`: the same bytes as live).
 //!
 //! The JSON channels of the live view's (Foxglove's scene, its own `/tf`) are left out:
 //! rosbag2 holds CDR alone, and the standard views replace them. `metadata.yaml` is
 //! rosbag2's version 9 (Jazzy's), each topic with its RIHS01 type hash.
 
 use anyhow::{Context, Result, bail};
-use bridge::ros2::messages as m;
 use bridge::ros2::msg::{self, STANDARD};
-use ipc_types::{Battery, EstimatedState, Imu, Plan, Truth};
+use bridge::ros2::views::{View, Views};
+use ipc_types::{Battery, EstimatedState, Imu, Plan, Topic, Truth};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -78,12 +79,6 @@ pub fn export(a: &ExportArgs) -> crate::Outcome {
     Ok(crate::exit::OK)
 }
 
-/// A standard view's channel: its topic and type.
-struct View {
-    topic: String,
-    ros_type: &'static str,
-}
-
 /// The bag of `bytes` (a recording) in `dir`, the standard views under `ns`.
 pub fn write_bag(bytes: &[u8], dir: &Path, ns: &str, name: &str) -> Result<Exported> {
     let summary = mcap::Summary::read(bytes)
@@ -112,55 +107,33 @@ pub fn write_bag(bytes: &[u8], dir: &Path, ns: &str, name: &str) -> Result<Expor
         channels.insert(*id, ch);
         meta.push((ch, c.topic.clone(), s.name.clone(), hash));
     }
-    let body = format!("{}/base_link", ns.trim_start_matches('/'));
-    let views = [
-        ("odom", format!("{ns}/odom"), "nav_msgs/msg/Odometry"),
-        (
-            "truth_odom",
-            format!("{ns}/truth/odom"),
-            "nav_msgs/msg/Odometry",
-        ),
-        (
-            "pose",
-            format!("{ns}/pose"),
-            "geometry_msgs/msg/PoseStamped",
-        ),
-        ("imu", format!("{ns}/imu"), "sensor_msgs/msg/Imu"),
-        ("tf", "/tf".into(), "tf2_msgs/msg/TFMessage"),
-        ("clock", "/clock".into(), "rosgraph_msgs/msg/Clock"),
-        (
-            "battery",
-            format!("{ns}/battery"),
-            "sensor_msgs/msg/BatteryState",
-        ),
-        ("plan", format!("{ns}/plan"), "nav_msgs/msg/Path"),
-    ];
-    let mut view_ch: BTreeMap<&str, u16> = BTreeMap::new();
-    let has = |topic: &str| summary.channels.values().any(|c| c.topic == topic);
-    for (key, topic, ros_type) in &views {
-        let source = match *key {
-            "odom" | "pose" | "tf" => "/estimator/state",
-            "truth_odom" | "clock" => "/plant/truth",
-            "imu" => "/plant/imu",
-            "battery" => "/plant/battery",
-            _ => "/guidance/plan",
-        };
-        if !has(source) {
+    // The recorded scenario's reference, when it has one (a recording without its scenario
+    // still has every other view).
+    let trajectory = crate::replay::recorded_scenario(Path::new(name), bytes)
+        .ok()
+        .and_then(|(text, _)| scenario::Scenario::parse(Path::new("scenario.toml"), &text).ok())
+        .and_then(|sc| sc.trajectory);
+    let mut views = Views::new(ns, trajectory.as_ref());
+    let mut view_ch: BTreeMap<View, u16> = BTreeMap::new();
+    let has = |t: Topic| {
+        summary
+            .channels
+            .values()
+            .any(|c| c.topic == format!("/{}", t.path()))
+    };
+    for v in View::ALL {
+        if !views.has(v, has) {
             continue;
         }
-        let v = View {
-            topic: topic.clone(),
-            ros_type,
-        };
-        let text = msg::ros2msg(STANDARD, v.ros_type)?;
-        let schema = w.add_schema(v.ros_type, "ros2msg", text.as_bytes())?;
-        let ch = w.add_channel(schema, &v.topic, "cdr", &no_meta)?;
-        view_ch.insert(key, ch);
+        let text = msg::ros2msg(STANDARD, v.ros_type())?;
+        let schema = w.add_schema(v.ros_type(), "ros2msg", text.as_bytes())?;
+        let ch = w.add_channel(schema, &v.topic(ns), "cdr", &no_meta)?;
+        view_ch.insert(v, ch);
         meta.push((
             ch,
-            v.topic,
-            v.ros_type.into(),
-            msg::type_hash(STANDARD, v.ros_type)?,
+            v.topic(ns),
+            v.ros_type().into(),
+            msg::type_hash(STANDARD, v.ros_type())?,
         ));
     }
     let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
@@ -190,103 +163,23 @@ pub fn write_bag(bytes: &[u8], dir: &Path, ns: &str, name: &str) -> Result<Expor
         let (log, publish) = (message.log_time, message.publish_time);
         put(&mut w, ch, log, publish, &message.data)?;
         let data = &message.data;
-        let view = |k: &str| view_ch.get(k).copied();
+        let mut made: Vec<(View, Vec<u8>)> = Vec::new();
         match message.channel.topic.as_str() {
-            "/plant/truth" => {
-                let t: Truth = pod(data)?;
-                let ns_t = t.header.sim_time_ns;
-                let o = m::Odometry {
-                    sim_ns: ns_t,
-                    pos: t.pos_g_m,
-                    quat: t.quat_gb,
-                    vel_g: t.vel_g_mps,
-                    omega_b: t.omega_b_radps,
-                    pose_var: [0.0; 6],
-                    twist_var: [0.0; 6],
-                };
-                if let Some(c) = view("truth_odom") {
-                    put(
-                        &mut w,
-                        c,
-                        log,
-                        publish,
-                        &m::odometry(&o, bridge_map(), &body),
-                    )?;
-                }
-                if let Some(c) = view("clock") {
-                    put(&mut w, c, log, publish, &m::clock(ns_t))?;
-                }
-            }
+            "/plant/truth" => views.of_truth(&pod::<Truth>(data)?, &mut |v, b| made.push((v, b))),
             "/estimator/state" => {
-                let e: EstimatedState = pod(data)?;
-                let t = e.header.sim_time_ns;
-                let pos = [e.x[0], e.x[1], e.x[2]];
-                let v = e.variance;
-                let o = m::Odometry {
-                    sim_ns: t,
-                    pos,
-                    quat: e.quat_gb,
-                    vel_g: [e.x[6], e.x[7], e.x[8]],
-                    omega_b: [e.x[9], e.x[10], e.x[11]],
-                    pose_var: [v[0], v[1], v[2], v[3], v[4], v[5]],
-                    twist_var: [v[6], v[7], v[8], v[9], v[10], v[11]],
-                };
-                if let Some(c) = view("odom") {
-                    put(
-                        &mut w,
-                        c,
-                        log,
-                        publish,
-                        &m::odometry(&o, bridge_map(), &body),
-                    )?;
-                }
-                if let Some(c) = view("pose") {
-                    put(
-                        &mut w,
-                        c,
-                        log,
-                        publish,
-                        &m::pose_stamped(t, bridge_map(), pos, e.quat_gb),
-                    )?;
-                }
-                if let Some(c) = view("tf") {
-                    put(
-                        &mut w,
-                        c,
-                        log,
-                        publish,
-                        &m::tf(t, bridge_map(), &body, pos, e.quat_gb),
-                    )?;
-                }
+                views.of_estimate(&pod::<EstimatedState>(data)?, &mut |v, b| made.push((v, b)))
             }
-            "/plant/imu" => {
-                let i: Imu = pod(data)?;
-                if let Some(c) = view("imu") {
-                    let b = m::imu(i.header.sim_time_ns, &body, i.gyro_radps, i.accel_mps2);
-                    put(&mut w, c, log, publish, &b)?;
-                }
-            }
+            "/plant/imu" => made.push((View::Imu, views.of_imu(&pod::<Imu>(data)?))),
             "/plant/battery" => {
-                let b: Battery = pod(data)?;
-                if let Some(c) = view("battery") {
-                    let bytes = m::battery(b.header.sim_time_ns, &body, b.voltage_v, b.current_a);
-                    put(&mut w, c, log, publish, &bytes)?;
-                }
+                made.push((View::Battery, views.of_battery(&pod::<Battery>(data)?)))
             }
-            "/guidance/plan" => {
-                let p: Plan = pod(data)?;
-                if let Some(c) = view("plan") {
-                    let poses = m::plan_poses(&p);
-                    put(
-                        &mut w,
-                        c,
-                        log,
-                        publish,
-                        &m::path(p.header.sim_time_ns, bridge_map(), &poses),
-                    )?;
-                }
-            }
+            "/guidance/plan" => made.push((View::Plan, views.of_plan(&pod::<Plan>(data)?))),
             _ => {}
+        }
+        for (v, b) in made {
+            if let Some(&c) = view_ch.get(&v) {
+                put(&mut w, c, log, publish, &b)?;
+            }
         }
     }
     w.finish()?;
@@ -349,11 +242,6 @@ pub fn write_bag(bytes: &[u8], dir: &Path, ns: &str, name: &str) -> Result<Expor
             .map(|(ch, t, ty, _)| (t.clone(), ty.clone(), counts.get(ch).copied().unwrap_or(0)))
             .collect(),
     })
-}
-
-/// The ground frame of the standard views.
-fn bridge_map() -> &'static str {
-    m::MAP
 }
 
 /// A wire type from its CDR bytes (the encapsulation header, then the struct's bytes).

@@ -16,6 +16,7 @@
 //!   and deadline figures of a realtime run.
 //! - `launcher fault-table [scenario.toml...] [--json]`: each fault scenario against its
 //!   clean twin: detection, fallback, worst deviation, messages lost.
+//! - `launcher sweep <campaign.toml> [--jobs N]`: a campaign of runs, their figures in a table.
 
 mod check;
 mod compare;
@@ -36,6 +37,7 @@ mod report_quadx;
 mod start;
 mod summary;
 mod supervise;
+mod sweep;
 mod timing;
 
 use clap::{Parser, Subcommand};
@@ -81,6 +83,10 @@ enum Command {
     /// run again without its faults; time to detect, time to the fallback, worst deviation
     /// from the clean flight, messages lost.
     FaultTable(fault_table::FaultTableArgs),
+    /// A campaign: a scenario flown over a grid and random draws of its keys, runs in
+    /// parallel, their figures in one table (`runs.csv`) and a report; resumable; `--plan`
+    /// for a scheduler, `--collect` to merge.
+    Sweep(sweep::SweepArgs),
     /// Write the ROS 2 message package of the wire types (`ros2/flightstack/`: msg files,
     /// package.xml, CMakeLists.txt) into DIR.
     Ros2Package {
@@ -161,6 +167,7 @@ fn main() -> ExitCode {
         Command::Replay(a) => replay::replay(&a),
         Command::Timing(a) => timing::timing(&a),
         Command::FaultTable(a) => fault_table::fault_table(&a),
+        Command::Sweep(a) => sweep::sweep(&a),
         Command::Ros2Package { dir } => ros2_package(&dir),
         Command::PythonTypes => match recorder::pytypes::python_module() {
             Ok(m) => {

@@ -1,7 +1,7 @@
 """Reads a ROS 2 bag with the rosbags package (pure Python, an implementation of its own of
 rosbag2, CDR and RIHS01): every message of every topic decoded, each topic's count, each
 type's hash as rosbags computes it from the bag's own definitions beside the one the bag's
-metadata names, and the last /clock and odometry. Prints one JSON line.
+metadata names, and the last /clock, odometry and path (its poses and its ends). Prints one JSON line.
 
 With the message package's directory (`ros2/flightstack`) too, each of its msg files is
 read as a ROS 2 build would, and the hash of every `flightstack/msg/*` type computed from
@@ -57,5 +57,8 @@ with AnyReader([Path(sys.argv[1])], default_typestore=get_typestore(Stores.ROS2_
         elif c.msgtype == "nav_msgs/msg/Odometry":
             p = m.pose.pose.position
             out["last"][c.topic] = [p.x, p.y, p.z]
+        elif c.msgtype == "nav_msgs/msg/Path" and m.poses:
+            ends = [m.poses[0].pose.position, m.poses[-1].pose.position]
+            out["last"][c.topic] = [len(m.poses), [[p.x, p.y, p.z] for p in ends]]
 out["counts"] = dict(counts)
 print(json.dumps(out))

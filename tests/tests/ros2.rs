@@ -239,6 +239,32 @@ fn a_ros2_peer_sees_the_run_in_standard_types_and_flies_it_to_a_goal() {
     drop(lock);
 }
 
+/// `rec` exported as a bag into `bag` (its views under `/quad1`), read by rosbags
+/// (`tests/python/rosbag2_read.py`, with the message package's types when `package`): what
+/// it read.
+fn export_and_read(py: &str, rec: &std::path::Path, bag: &std::path::Path, package: bool) -> Value {
+    let _ = std::fs::remove_dir_all(bag);
+    let (rec, dir) = (rec.to_str().expect("utf-8"), bag.to_str().expect("utf-8"));
+    let out = e2e::launcher(
+        &["export", rec, "--rosbag2", dir, "--namespace", "/quad1"],
+        WATCHDOG,
+    );
+    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    let mut cmd = std::process::Command::new(py);
+    cmd.arg(e2e::workspace().join("tests/python/rosbag2_read.py"))
+        .arg(bag);
+    if package {
+        cmd.arg(e2e::workspace().join("ros2/flightstack"));
+    }
+    let read = cmd.output().expect("python runs");
+    assert!(
+        read.status.success(),
+        "{}",
+        String::from_utf8_lossy(&read.stderr)
+    );
+    serde_json::from_slice(&read.stdout).expect("its JSON")
+}
+
 /// `launcher export --rosbag2`: a lockstep flight as a ROS 2 bag that the `rosbags` package
 /// reads whole: every message of every topic decoded, each recorded topic's count equal to
 /// `launcher inspect`'s, each standard view's equal to its source's, every type's hash as
@@ -253,19 +279,7 @@ fn an_exported_bag_is_read_whole_by_rosbags() {
     let mcap = f.recording.expect("recorded");
     let rec = mcap.to_str().expect("utf-8");
     let bag = e2e::test_logs().join(format!("{}-bag", run_id("export")));
-    let _ = std::fs::remove_dir_all(&bag);
-    let out = e2e::launcher(
-        &[
-            "export",
-            rec,
-            "--rosbag2",
-            bag.to_str().expect("utf-8"),
-            "--namespace",
-            "/quad1",
-        ],
-        WATCHDOG,
-    );
-    assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
+    let r = export_and_read(&py, &mcap, &bag, true);
     let again = e2e::launcher(
         &["export", rec, "--rosbag2", bag.to_str().expect("utf-8")],
         WATCHDOG,
@@ -276,18 +290,6 @@ fn an_exported_bag_is_read_whole_by_rosbags() {
         again.stderr
     );
     let inspect = e2e::launcher(&["inspect", rec, "--json"], WATCHDOG).json();
-    let read = std::process::Command::new(&py)
-        .arg(e2e::workspace().join("tests/python/rosbag2_read.py"))
-        .arg(&bag)
-        .arg(e2e::workspace().join("ros2/flightstack"))
-        .output()
-        .expect("python runs");
-    assert!(
-        read.status.success(),
-        "{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let r: Value = serde_json::from_slice(&read.stdout).expect("its JSON");
     let count = |t: &str| r["counts"][t].as_u64().unwrap_or(0);
     // Every topic's messages all decoded, as many as the metadata lists.
     for (topic, n) in r["listed"].as_object().expect("listed") {
@@ -346,6 +348,47 @@ fn an_exported_bag_is_read_whole_by_rosbags() {
     let last = truth.last().expect("truth");
     assert_eq!(r["last"]["/clock"], last["header"]["sim_time_ns"]);
     assert_eq!(r["last"]["/quad1/truth/odom"], last["pos_g_m"]);
+    assert!(
+        r["counts"].get("/quad1/reference").is_none(),
+        "paper-a flies no reference"
+    );
+
+    // The quad-X's reference as a path: out on the first tick and once a second of
+    // simulated time after, each the scenario's whole circle (centre-m = [0, 0, 1],
+    // radius-m = 1.8 in quadx-circle.toml), its poses 50 ms apart.
+    let q = e2e::flight("quadx-circle.toml", &[]);
+    let qmcap = q.recording.expect("recorded");
+    let qbag = e2e::test_logs().join(format!("{}-bag", run_id("export-quadx")));
+    let r = export_and_read(&py, &qmcap, &qbag, false);
+    let qbytes = std::fs::read(&qmcap).expect("the recording");
+    let ticks = recorded(&qbytes, "/plant/truth");
+    let end_ns = ticks.last().expect("truth")["header"]["sim_time_ns"]
+        .as_u64()
+        .expect("ns");
+    assert_eq!(r["types"]["/quad1/reference"], "nav_msgs/msg/Path");
+    assert_eq!(
+        r["counts"]["/quad1/reference"].as_u64(),
+        Some(end_ns / 1_000_000_000 + 1),
+        "once a second to {end_ns} ns"
+    );
+    let path = &r["last"]["/quad1/reference"];
+    // start-s = 1 before the circle, 10 loops at 4 m/s of a 1.8 m circle, two 2 s ramps.
+    let duration_s = 1.0 + 10.0 * std::f64::consts::TAU * 1.8 / 4.0 + 2.0 * 2.0;
+    let poses = path[0].as_u64().expect("poses");
+    assert_eq!(poses, (duration_s / 0.05).ceil() as u64 + 1, "{path}");
+    for end in path[1].as_array().expect("its ends") {
+        let p: Vec<f64> = end
+            .as_array()
+            .expect("xyz")
+            .iter()
+            .map(|v| v.as_f64().expect("a number"))
+            .collect();
+        assert!(
+            (p[0].hypot(p[1]) - 1.8).abs() < 1e-9 && (p[2] - 1.0).abs() < 1e-12,
+            "{p:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&qbag);
 }
 
 /// In lockstep, `/clock` advances with the plant's tick, and a ROS 2 node that follows

@@ -412,9 +412,104 @@ pub struct Summary {
 
 mod text;
 
+/// The figure at `path` (names joined by dots, `tracking.position_rms_m`) of a summary as
+/// JSON: a number, or a boolean as 0 or 1; `None` where the run has none (`null`, absent).
+pub fn figure(summary: &serde_json::Value, path: &str) -> Option<f64> {
+    let mut v = summary;
+    for name in path.split('.') {
+        v = v.get(name)?;
+    }
+    match v {
+        serde_json::Value::Number(n) => n.as_f64(),
+        serde_json::Value::Bool(b) => Some(f64::from(u8::from(*b))),
+        _ => None,
+    }
+}
+
+/// Every figure a summary can have (its numbers and booleans, under every table a run of
+/// some kind fills, per service): what a campaign may collect.
+pub fn figure_paths() -> std::collections::BTreeSet<String> {
+    let mut s = Summary {
+        time_to_wayset_s: Some(0.0),
+        max_tilt_rad: Some(0.0),
+        max_tilt_demand_rad: Some(0.0),
+        max_position_error_after_entry_m: Some(0.0),
+        tracking: Some(Tracking::default()),
+        attitude_error_rms_rad: Some(0.0),
+        saturated_ticks: Some(0),
+        battery_min_v: Some(0.0),
+        step_response: Some(StepResponse::default()),
+        clock_slip_s: Some(0.0),
+        timing: Some(TimingFigures::default()),
+        guidance_deadline_misses: Some(0),
+        guidance: Some(GuidanceFigures::default()),
+        recording_complete: Some(false),
+        recording_gaps: Some(0),
+        recording_messages: Some(0),
+        live: Some(Default::default()),
+        bridge: Some(Default::default()),
+        mavlink: Some(Default::default()),
+        fault_response: Some(FaultResponse::default()),
+        ..Summary::default()
+    };
+    for id in ipc_types::ServiceId::ALL {
+        s.services
+            .insert(id.name().to_string(), ServiceFigures::default());
+    }
+    fn walk(v: &serde_json::Value, at: &str, out: &mut std::collections::BTreeSet<String>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    let p = if at.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{at}.{k}")
+                    };
+                    walk(x, &p, out);
+                }
+            }
+            serde_json::Value::Number(_) | serde_json::Value::Bool(_) | serde_json::Value::Null => {
+                out.insert(at.to_string());
+            }
+            _ => {}
+        }
+    }
+    let mut out = std::collections::BTreeSet::new();
+    if let Ok(v) = serde_json::to_value(&s) {
+        walk(&v, "", &mut out);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The figures a campaign may name: those of a real summary's kind among them, a
+    /// figure read from JSON by its path, a boolean as 0/1, a missing one `None`.
+    #[test]
+    fn figures_by_their_path() {
+        let paths = figure_paths();
+        for p in [
+            "tracking.position_rms_m",
+            "time_to_wayset_s",
+            "expectations_met",
+            "services.controller.cpu_share",
+            "guidance_deadline_misses",
+            "estimation_rms.position_m",
+            "envelope.max_tilt_rad",
+        ] {
+            assert!(paths.contains(p), "{p}");
+        }
+        assert!(!paths.contains("tracking"), "a table is no figure");
+        assert!(!paths.contains("run_id"), "nor a string");
+        let s = serde_json::json!({"a": {"b": 2.5}, "ok": true, "none": null, "t": "x"});
+        assert_eq!(figure(&s, "a.b"), Some(2.5));
+        assert_eq!(figure(&s, "ok"), Some(1.0));
+        assert_eq!(figure(&s, "none"), None);
+        assert_eq!(figure(&s, "t"), None);
+        assert_eq!(figure(&s, "a.c"), None);
+    }
 
     #[test]
     fn percentiles_by_nearest_rank() {

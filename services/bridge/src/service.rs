@@ -57,9 +57,7 @@ pub fn serve(args: &ServiceArgs, o: &ServiceOptions) -> Result<()> {
             &bus,
             &args.run_id,
             cfg,
-            sc.vehicle.has_topic(Topic::PlantBattery),
-            sc.guidance.is_some(),
-            sc.mode == scenario::TimeMode::Lockstep,
+            &sc,
         )?),
         None => None,
     };

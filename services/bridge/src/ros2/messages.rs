@@ -168,8 +168,11 @@ pub fn battery(sim_ns: u64, frame: &str, voltage_v: f64, current_a: f64) -> Vec<
     w.finish()
 }
 
-/// nav_msgs/Path of `poses` (time, position, attitude `[w, x, y, z]`).
-pub fn path(sim_ns: u64, frame: &str, poses: &[(u64, [f64; 3], [f64; 4])]) -> Vec<u8> {
+/// A pose at a time: simulated time (ns), position, attitude `[w, x, y, z]`.
+pub type StampedPose = (u64, [f64; 3], [f64; 4]);
+
+/// nav_msgs/Path of `poses`.
+pub fn path(sim_ns: u64, frame: &str, poses: &[StampedPose]) -> Vec<u8> {
     let mut w = Writer::new();
     header(&mut w, sim_ns, frame);
     w.u32(poses.len() as u32);
@@ -284,7 +287,7 @@ pub fn heading(q: [f64; 4]) -> f64 {
 
 /// The predicted poses of a guidance plan: x_{j+1} at t_k + d + (j + 1) t_s, its attitude
 /// from Euler 1-2-3.
-pub fn plan_poses(p: &ipc_types::Plan) -> Vec<(u64, [f64; 3], [f64; 4])> {
+pub fn plan_poses(p: &ipc_types::Plan) -> Vec<StampedPose> {
     let n = (p.horizon as usize).min(p.x_pred.len());
     (0..n)
         .map(|j| {

@@ -5,6 +5,7 @@
 use super::graph::{self, Node};
 use super::messages as m;
 use super::msg::{STANDARD, dds_name, type_hash};
+use super::views::{View, Views};
 use crate::report::{GoalRefusal, Ros2Report, Ros2Topic};
 use anyhow::{Context, Result};
 use ipc_types::{
@@ -60,18 +61,12 @@ enum Inbound {
 pub struct Ros2Node {
     session: zenoh::Session,
     report: Ros2Report,
-    frame_body: String,
+    views: Views,
     outs: Vec<Out>,
-    /// Indices in `outs`.
-    odom: usize,
-    truth_odom: usize,
-    pose: usize,
-    imu_out: usize,
-    tf: usize,
+    /// The index in `outs` of each view the run has, and of `/rosout`.
+    view_out: std::collections::BTreeMap<View, usize>,
     clock: usize,
     rosout: usize,
-    battery_out: Option<usize>,
-    plan_out: Option<usize>,
     _tokens: Vec<LivelinessToken>,
     truth: Sub<Truth>,
     estimate: Sub<EstimatedState>,
@@ -99,23 +94,29 @@ pub struct Ros2Node {
 }
 
 impl Ros2Node {
-    /// The node of run `run_id` on `bus`, as `cfg` says; `battery` and `plan`: whether the
-    /// run has those topics. In `lockstep` a put waits for a slow subscriber (congestion
-    /// control `Block`: nothing is lost, and simulated time follows the slowest, as the
-    /// flightstack link's exports do); in realtime it is dropped rather than hold the run.
+    /// The node of run `run_id` of scenario `sc` on `bus`, as `cfg` says. In lockstep a put
+    /// waits for a slow subscriber (congestion control `Block`: nothing is lost, and
+    /// simulated time follows the slowest, as the flightstack link's exports do); in
+    /// realtime it is dropped rather than hold the run.
     pub fn open(
         bus: &Bus,
         run_id: &str,
         cfg: &scenario::Ros2Config,
-        battery: bool,
-        plan: bool,
-        lockstep: bool,
+        sc: &scenario::Scenario,
     ) -> Result<Self> {
-        let congestion = match lockstep {
-            true => zenoh::qos::CongestionControl::Block,
-            false => zenoh::qos::CongestionControl::Drop,
+        let congestion = match sc.mode {
+            scenario::TimeMode::Lockstep => zenoh::qos::CongestionControl::Block,
+            scenario::TimeMode::Realtime => zenoh::qos::CongestionControl::Drop,
+        };
+        let battery = sc.vehicle.has_topic(Topic::PlantBattery);
+        let plan = sc.guidance.is_some();
+        let has = |t: Topic| match t {
+            Topic::PlantBattery => battery,
+            Topic::GuidancePlan => plan,
+            _ => true,
         };
         let ns = cfg.namespace_of(run_id);
+        let views = Views::new(&ns, sc.trajectory.as_ref());
         let session = open_session(cfg)?;
         let zid = session.zid().to_string();
         let node = Node {
@@ -171,19 +172,14 @@ impl Ros2Node {
             });
             Ok(outs.len() - 1)
         };
-        let odom = add(format!("{ns}/odom"), "nav_msgs/msg/Odometry")?;
-        let truth_odom = add(format!("{ns}/truth/odom"), "nav_msgs/msg/Odometry")?;
-        let pose = add(format!("{ns}/pose"), "geometry_msgs/msg/PoseStamped")?;
-        let imu_out = add(format!("{ns}/imu"), "sensor_msgs/msg/Imu")?;
-        let tf = add("/tf".into(), "tf2_msgs/msg/TFMessage")?;
-        let clock = add("/clock".into(), "rosgraph_msgs/msg/Clock")?;
+        let mut view_out = std::collections::BTreeMap::new();
+        for v in View::ALL {
+            if views.has(v, has) {
+                view_out.insert(v, add(v.topic(&ns), v.ros_type())?);
+            }
+        }
+        let clock = view_out[&View::Clock];
         let rosout = add("/rosout".into(), "rcl_interfaces/msg/Log")?;
-        let battery_out = battery
-            .then(|| add(format!("{ns}/battery"), "sensor_msgs/msg/BatteryState"))
-            .transpose()?;
-        let plan_out = plan
-            .then(|| add(format!("{ns}/plan"), "nav_msgs/msg/Path"))
-            .transpose()?;
         let mut inbound = Vec::new();
         if cfg.goals {
             for (kind, name, ros_type) in [
@@ -234,17 +230,11 @@ impl Ros2Node {
         Ok(Self {
             session,
             report,
-            frame_body: format!("{}/base_link", ns.trim_start_matches('/')),
+            views,
             outs,
-            odom,
-            truth_odom,
-            pose,
-            imu_out,
-            tf,
+            view_out,
             clock,
             rosout,
-            battery_out,
-            plan_out,
             _tokens: tokens,
             truth: bus.subscriber(Topic::PlantTruth)?,
             estimate: bus.subscriber_unwoken(Topic::EstimatorState)?,
@@ -290,59 +280,33 @@ impl Ros2Node {
     /// Publishes what the run published since the last call, takes what ROS 2 sent.
     pub fn pump(&mut self) -> Result<()> {
         self.watch_graph();
+        // Each view's bytes, put on its topic (a view the run lacks is never made).
+        let mut made: Vec<(View, Vec<u8>)> = Vec::new();
         while let Some(t) = self.truth.try_recv()? {
-            let ns = t.header.sim_time_ns;
-            self.clock_ns = self.clock_ns.max(ns);
-            let o = m::Odometry {
-                sim_ns: ns,
-                pos: t.pos_g_m,
-                quat: t.quat_gb,
-                vel_g: t.vel_g_mps,
-                omega_b: t.omega_b_radps,
-                pose_var: [0.0; 6],
-                twist_var: [0.0; 6],
-            };
-            let body = self.frame_body.clone();
-            self.outs[self.truth_odom].put(m::odometry(&o, MAP, &body))?;
-            self.outs[self.clock].put(m::clock(ns))?;
+            self.clock_ns = self.clock_ns.max(t.header.sim_time_ns);
+            self.views.of_truth(&t, &mut |v, b| made.push((v, b)));
+            self.put_views(&mut made)?;
         }
         while let Some(e) = self.estimate.try_recv()? {
-            let ns = e.header.sim_time_ns;
-            let pos = [e.x[0], e.x[1], e.x[2]];
-            let v = e.variance;
-            let o = m::Odometry {
-                sim_ns: ns,
-                pos,
-                quat: e.quat_gb,
-                vel_g: [e.x[6], e.x[7], e.x[8]],
-                omega_b: [e.x[9], e.x[10], e.x[11]],
-                pose_var: [v[0], v[1], v[2], v[3], v[4], v[5]],
-                twist_var: [v[6], v[7], v[8], v[9], v[10], v[11]],
-            };
-            let body = self.frame_body.clone();
-            self.outs[self.odom].put(m::odometry(&o, MAP, &body))?;
-            self.outs[self.pose].put(m::pose_stamped(ns, MAP, pos, e.quat_gb))?;
-            self.outs[self.tf].put(m::tf(ns, MAP, &body, pos, e.quat_gb))?;
+            self.views.of_estimate(&e, &mut |v, b| made.push((v, b)));
+            self.put_views(&mut made)?;
             self.newest = Some(e);
         }
         while let Some(i) = self.imu.try_recv()? {
-            let body = self.frame_body.clone();
-            let b = m::imu(i.header.sim_time_ns, &body, i.gyro_radps, i.accel_mps2);
-            self.outs[self.imu_out].put(b)?;
+            made.push((View::Imu, self.views.of_imu(&i)));
+            self.put_views(&mut made)?;
         }
-        if let (Some(sub), Some(k)) = (&self.battery, self.battery_out) {
+        if let Some(sub) = &self.battery {
             while let Some(b) = sub.try_recv()? {
-                let body = self.frame_body.clone();
-                let bytes = m::battery(b.header.sim_time_ns, &body, b.voltage_v, b.current_a);
-                self.outs[k].put(bytes)?;
+                made.push((View::Battery, self.views.of_battery(&b)));
             }
         }
-        if let (Some(sub), Some(k)) = (&self.plan, self.plan_out) {
+        if let Some(sub) = &self.plan {
             while let Some(p) = sub.try_recv()? {
-                let poses = m::plan_poses(&p);
-                self.outs[k].put(m::path(p.header.sim_time_ns, MAP, &poses))?;
+                made.push((View::Plan, self.views.of_plan(&p)));
             }
         }
+        self.put_views(&mut made)?;
         while let Some(d) = self.decisions.try_recv()? {
             if d.source != command_source::ROS2 {
                 continue;
@@ -378,6 +342,16 @@ impl Ros2Node {
         if !self.nodes.is_empty() && self.last_alive.is_none_or(|t| t.elapsed() >= ALIVE_PERIOD) {
             self.ask(request_kind::LINK_ALIVE, [0.0; 7])?;
             self.last_alive = Some(Instant::now());
+        }
+        Ok(())
+    }
+
+    /// Puts each view of `made` on its topic, in order, and empties it.
+    fn put_views(&mut self, made: &mut Vec<(View, Vec<u8>)>) -> Result<()> {
+        for (v, bytes) in made.drain(..) {
+            if let Some(&k) = self.view_out.get(&v) {
+                self.outs[k].put(bytes)?;
+            }
         }
         Ok(())
     }
