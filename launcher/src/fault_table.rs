@@ -160,6 +160,7 @@ fn row(args: &FaultTableArgs, file: &Path, stem: &str, remote: Vec<String>) -> R
             encoding: recorder::node::Encoding::default(),
             mode: None,
             stall_timeout_s: 10.0,
+            one_core: None,
         };
         let mcap = args.output_dir.join(format!("{id}.mcap"));
         match execute(&start, &mut crate::start::NoObserver) {

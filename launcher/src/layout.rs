@@ -101,6 +101,44 @@ pub fn choose(sc: &Scenario, cpus: Vec<usize>, fifo: Result<(), String>) -> Layo
     Layout { cpus, ..layout }
 }
 
+/// `launcher start --one-core N`, lockstep: every process of the run on core `core`, the
+/// waits blocking, no SCHED_FIFO (a FIFO chain sharing its core would starve the launcher
+/// and the guidance): a tick is the kernel's same-core wakeups, and a campaign's parallel
+/// runs, each on a core of its own, never meet. A core the launcher may not use, or a
+/// realtime run, gets [`choose`]'s layout, and its note says why.
+pub fn one_core(sc: &Scenario, core: usize, cpus: Vec<usize>, fifo: Result<(), String>) -> Layout {
+    let refused = |why: String| {
+        let mut l = choose(sc, cpus.clone(), fifo.clone());
+        l.notes
+            .insert(0, format!("layout: --one-core {core} not applied ({why})"));
+        l
+    };
+    if sc.mode != TimeMode::Lockstep {
+        return refused("it is for lockstep runs".into());
+    }
+    if !cpus.contains(&core) {
+        return refused(format!("the launcher may use cpu {} only", cpu_list(&cpus)));
+    }
+    let settings = ServiceId::ALL
+        .into_iter()
+        .map(|service| RealtimeSetting {
+            service,
+            cpu: Some(core),
+            priority: None,
+        })
+        .collect();
+    Layout {
+        settings,
+        launcher_cpus: vec![core],
+        notes: vec![format!(
+            "layout: one-core lockstep: every process on cpu {core}, blocking waits"
+        )],
+        lockstep_blocks: true,
+        cpus,
+        ..Layout::default()
+    }
+}
+
 fn place(sc: &Scenario, cpus: &[usize], fifo: Result<(), String>) -> Layout {
     let lockstep = sc.mode == TimeMode::Lockstep;
     if !lockstep && !sc.realtime.is_empty() {
@@ -344,6 +382,32 @@ mod tests {
             Err("SCHED_FIFO refused: EPERM".into()),
         );
         assert!(no_fifo.settings.is_empty() && !no_fifo.lockstep_blocks);
+    }
+
+    #[test]
+    fn one_core_puts_every_process_on_its_core_in_lockstep_only() {
+        let l = one_core(&scenario(TimeMode::Lockstep, false), 1, vec![0, 1], Ok(()));
+        assert!(l.lockstep_blocks && l.launcher_cpus == [1]);
+        assert_eq!(l.settings.len(), ServiceId::ALL.len());
+        assert!(
+            l.settings
+                .iter()
+                .all(|s| s.cpu == Some(1) && s.priority.is_none())
+        );
+        let far = one_core(&scenario(TimeMode::Lockstep, false), 7, vec![0, 1], Ok(()));
+        assert!(
+            far.notes[0].contains("--one-core 7 not applied (the launcher may use cpu 0-1 only)"),
+            "{:?}",
+            far.notes
+        );
+        assert!(far.notes[1].contains("default lockstep"), "{:?}", far.notes);
+        let rt = one_core(&scenario(TimeMode::Realtime, false), 1, vec![0, 1], Ok(()));
+        assert!(
+            rt.notes[0].contains("it is for lockstep runs"),
+            "{:?}",
+            rt.notes
+        );
+        assert_ne!(rt.settings, l.settings);
     }
 
     #[test]

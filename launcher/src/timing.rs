@@ -444,6 +444,7 @@ fn measure(args: &TimingArgs) -> Result<u8> {
         encoding: recorder::node::Encoding::default(),
         mode: Some(ModeArg::Realtime),
         stall_timeout_s: 10.0,
+        one_core: None,
     };
     let svg = args.output_dir.join(format!("{run_id}.svg"));
     let mut observer = TimingObserver {

@@ -107,14 +107,12 @@ fn a_realtime_table_overrides_the_default_and_a_missing_core_is_refused() {
     assert!(!has(&s, "estimator:") && !has(&s, "controller:"), "{s:?}");
 }
 
-/// A lockstep run of `file` on `cpus`: its summary.
-fn lockstep(cpus: Option<&[usize]>, file: &str, tag: &str) -> serde_json::Value {
+/// A lockstep run of `file` on `cpus`, with `extra` arguments: its summary.
+fn lockstep(cpus: Option<&[usize]>, file: &str, tag: &str, extra: &[&str]) -> serde_json::Value {
     let id = run_id(tag);
-    let out = launcher_on(
-        cpus,
-        &["start", file, "--no-record", "--run-id", &id, "--json"],
-        WATCHDOG,
-    );
+    let mut args = vec!["start", file, "--no-record", "--run-id", &id, "--json"];
+    args.extend_from_slice(extra);
+    let out = launcher_on(cpus, &args, WATCHDOG);
     assert_eq!(out.code, 0, "{}\n{}", out.stdout, out.stderr);
     e2e::assert_no_resources(&id);
     out.json()
@@ -137,7 +135,7 @@ fn strings(j: &serde_json::Value) -> Vec<String> {
 fn lockstep_blocks_on_its_layout_and_flies_the_flight_of_polling_waits() {
     let _rt = e2e::realtime_lock();
     let file = "scenarios/faults/restart-estimator.toml";
-    let laid = lockstep(None, file, "layout-lockstep");
+    let laid = lockstep(None, file, "layout-lockstep", &[]);
     let s = strings(&laid);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     if cores >= 2 && fifo_permitted() {
@@ -154,7 +152,7 @@ fn lockstep_blocks_on_its_layout_and_flies_the_flight_of_polling_waits() {
         assert!(has(&s, "default lockstep layout was not applied"), "{s:?}");
     }
     assert_eq!(laid["restarts"], 1, "{laid}");
-    let polled = lockstep(Some(&[0]), file, "layout-lockstep-one");
+    let polled = lockstep(Some(&[0]), file, "layout-lockstep-one", &[]);
     let p = strings(&polled);
     assert!(
         has(
@@ -169,4 +167,17 @@ fn lockstep_blocks_on_its_layout_and_flies_the_flight_of_polling_waits() {
         .map(|(_, d)| *d);
     assert_eq!(laid["truth_digest"].as_str(), pinned, "{laid}");
     assert_eq!(polled["truth_digest"], laid["truth_digest"], "{polled}");
+    // `--one-core`: every process on one core, blocking waits, the restarted successor
+    // there too; the same flight.
+    let one = lockstep(None, file, "layout-one-core", &["--one-core", "0"]);
+    let o = strings(&one);
+    assert!(
+        has(
+            &o,
+            "layout: one-core lockstep: every process on cpu 0, blocking waits"
+        ) && has(&o, "restarted estimator: cpu 0")
+            && !has(&o, "SCHED_FIFO"),
+        "{o:?}"
+    );
+    assert_eq!(one["truth_digest"], laid["truth_digest"], "{one}");
 }

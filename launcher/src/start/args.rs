@@ -59,6 +59,11 @@ pub struct StartArgs {
     /// Override the scenario's time mode.
     #[arg(long, value_enum)]
     pub mode: Option<ModeArg>,
+    /// Lockstep: fly every process of the run on core N alone, the waits blocking (the
+    /// default layout takes two cores); `launcher sweep --jobs 2` or more gives each run a core
+    /// so.
+    #[arg(long, value_name = "N")]
+    pub one_core: Option<usize>,
     /// Wall seconds without any progress of the plant after which the run is declared stalled.
     #[arg(long, default_value_t = 10.0)]
     pub stall_timeout_s: f64,

@@ -241,12 +241,15 @@ impl Run {
         let gains = bus.publisher::<ipc_types::Param>(Topic::CommanderParam, Delivery::Reliable)?;
         let events = bus.publisher::<Event>(Topic::LauncherEvents, Delivery::Reliable)?;
         let layout = {
-            use crate::layout::{allowed_cpus, choose, fifo_permitted};
+            use crate::layout::{allowed_cpus, choose, fifo_permitted, one_core};
             let fifo = match (sc.mode, sc.realtime.is_empty()) {
                 (TimeMode::Realtime, false) => Ok(()),
                 _ => fifo_permitted(),
             };
-            choose(sc, allowed_cpus(), fifo)
+            match args.one_core {
+                Some(core) => one_core(sc, core, allowed_cpus(), fifo),
+                None => choose(sc, allowed_cpus(), fifo),
+            }
         };
         let spawner = Spawner {
             plant_args: layout

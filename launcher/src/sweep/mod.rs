@@ -112,9 +112,18 @@ pub fn sweep(a: &SweepArgs) -> Outcome {
     let children: Arc<Mutex<Vec<u32>>> = Arc::default();
     let failure: Mutex<Option<Failure>> = Mutex::new(None);
     let workers = std::sync::atomic::AtomicUsize::new(jobs.min(todo.len()));
+    // Two runs or more at once: each worker's runs on a core of their own (`--one-core`),
+    // so parallel runs never share the default layout's chain core; one at a time, the
+    // default layout's two cores.
+    let cpus = crate::layout::allowed_cpus();
+    let core_of = |w: usize| (jobs > 1 && !cpus.is_empty()).then(|| cpus[w % cpus.len()]);
     std::thread::scope(|s| {
-        for _ in 0..jobs.min(todo.len()) {
-            s.spawn(|| {
+        for w in 0..jobs.min(todo.len()) {
+            let (workers, next, progress, children, failure, stop, todo, c, out) = (
+                &workers, &next, &progress, &children, &failure, &stop, &todo, &c, &out,
+            );
+            let core = core_of(w);
+            s.spawn(move || {
                 let _done = Leave(&workers);
                 loop {
                     if stop.is_set() {
@@ -123,7 +132,7 @@ pub fn sweep(a: &SweepArgs) -> Outcome {
                     let i = next.fetch_add(1, Ordering::Relaxed) as usize;
                     let Some(run) = todo.get(i) else { return };
                     let t0 = Instant::now();
-                    match fly_watched(&c, &out, run, a.record, &children, &stop) {
+                    match fly_watched(c, out, run, a.record, core, children, stop) {
                         Ok(Some(outcome)) => {
                             if let Ok(mut p) = progress.lock() {
                                 p.done(run.index, &outcome, t0.elapsed().as_secs_f64());
@@ -271,17 +280,18 @@ impl Outcome1 {
 /// Flies `run` and waits for it.
 fn fly(c: &Campaign, out: &Path, run: &Run, record: Record) -> Result<Outcome1, Failure> {
     let stop = runtime::StopFlag::install().map_err(Failure::failed)?;
-    fly_watched(c, out, run, record, &Arc::default(), &stop)?
+    fly_watched(c, out, run, record, None, &Arc::default(), &stop)?
         .ok_or_else(|| Failure::failed(format!("run {} stopped before its end", run.index)))
 }
 
-/// Flies `run` (its pid in `children` while it flies); its outcome, `None` when `stop` came
-/// before its end (no summary written).
+/// Flies `run` (on core `core` alone when given; its pid in `children` while it flies); its
+/// outcome, `None` when `stop` came before its end (no summary written).
 fn fly_watched(
     c: &Campaign,
     out: &Path,
     run: &Run,
     record: Record,
+    core: Option<usize>,
     children: &Mutex<Vec<u32>>,
     stop: &runtime::StopFlag,
 ) -> Result<Option<Outcome1>, Failure> {
@@ -306,6 +316,9 @@ fn fly_watched(
     let stderr = std::fs::File::create(&log)
         .map_err(|e| Failure::failed(format!("{}: {e}", log.display())))?;
     cmd.stdout(std::process::Stdio::piped()).stderr(stderr);
+    if let Some(core) = core {
+        cmd.args(["--one-core", &core.to_string()]);
+    }
     let child = cmd
         .spawn()
         .map_err(|e| Failure::failed(format!("starting run {}: {e}", run.index)))?;
