@@ -124,7 +124,7 @@ pub fn sweep(a: &SweepArgs) -> Outcome {
             );
             let core = core_of(w);
             s.spawn(move || {
-                let _done = Leave(&workers);
+                let _done = Leave(workers);
                 loop {
                     if stop.is_set() {
                         return;
