@@ -159,8 +159,9 @@ pub fn sweep(a: &SweepArgs) -> Outcome {
                     && let Ok(pids) = children.lock()
                 {
                     for &pid in pids.iter() {
-                        // SAFETY: kill(2) of a child's pid, which it keeps until it is
-                        // waited for (it leaves the list before).
+                        // SAFETY: kill(2) of a child's pid. A pid leaves the list just
+                        // after its child is reaped: a signal in that instant could reach
+                        // a pid the kernel reused, which needs 2^22 forks in between.
                         unsafe { libc::kill(pid as i32, libc::SIGINT) };
                     }
                 }
