@@ -161,7 +161,7 @@ pub fn sweep(a: &SweepArgs) -> Outcome {
                     for &pid in pids.iter() {
                         // SAFETY: kill(2) of a child's pid. A pid leaves the list just
                         // after its child is reaped: a signal in that instant could reach
-                        // a pid the kernel reused, which needs 2^22 forks in between.
+                        // a pid the kernel reused, had it gone round its whole pid space.
                         unsafe { libc::kill(pid as i32, libc::SIGINT) };
                     }
                 }
