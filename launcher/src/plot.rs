@@ -282,9 +282,125 @@ fn histogram(area: &DrawingArea<SVGBackend, Shift>, h: &Histogram) -> Result<()>
     Ok(())
 }
 
+/// The range of `v`'s finite values, widened where it is a point.
+fn span(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(lo.abs() * 1e-3).max(1e-12);
+    (lo - pad, hi + pad)
+}
+
+/// A campaign figure's distribution: a histogram of `values` (linear counts, 30 bins over
+/// their range), its caption `name`.
+pub fn spread(name: &str, values: &[f64]) -> Result<String> {
+    let (lo, hi) = span(values.iter().copied());
+    const BINS: usize = 30;
+    let w = (hi - lo) / BINS as f64;
+    let mut count = [0u64; BINS];
+    for x in values.iter().filter(|x| x.is_finite()) {
+        count[(((x - lo) / w) as usize).min(BINS - 1)] += 1;
+    }
+    let cmax = count.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, 320)).into_drawing_area();
+        root.fill(&WHITE).map_err(plotting)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("{name} ({} runs)", values.len()),
+                ("sans-serif", 16),
+            )
+            .margin(10)
+            .x_label_area_size(42)
+            .y_label_area_size(60)
+            .build_cartesian_2d(lo..hi, 0.0..cmax * 1.1)
+            .map_err(plotting)?;
+        chart
+            .configure_mesh()
+            .x_desc(name)
+            .y_desc("runs")
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plotting)?;
+        chart
+            .draw_series(
+                count
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c > 0)
+                    .map(|(b, &c)| {
+                        let x = lo + b as f64 * w;
+                        Rectangle::new([(x, 0.0), (x + 0.9 * w, c as f64)], rgb("#4477aa").filled())
+                    }),
+            )
+            .map_err(plotting)?;
+        root.present().map_err(plotting)?;
+    }
+    Ok(svg)
+}
+
+/// A campaign figure against a varied key: a point a run.
+pub fn scatter(xlabel: &str, ylabel: &str, points: &[(f64, f64)]) -> Result<String> {
+    let (x0, x1) = span(points.iter().map(|p| p.0));
+    let (y0, y1) = span(points.iter().map(|p| p.1));
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, 420)).into_drawing_area();
+        root.fill(&WHITE).map_err(plotting)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{ylabel} against {xlabel}"), ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(42)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plotting)?;
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc(ylabel)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plotting)?;
+        chart
+            .draw_series(
+                points
+                    .iter()
+                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                    .map(|&p| Circle::new(p, 3, rgb("#d62728").filled())),
+            )
+            .map_err(plotting)?;
+        root.present().map_err(plotting)?;
+    }
+    Ok(svg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_campaign_s_plots_draw_every_run() {
+        let v = [1.0, 1.5, 1.5, 2.0, 7.0];
+        let svg = spread("tracking.position_rms_m", &v).expect("a histogram");
+        assert!(svg.contains("tracking.position_rms_m (5 runs)"));
+        // One bar a filled bin: 1.0, 1.5 (twice), 2.0 and 7.0 fall in four bins.
+        assert_eq!(svg.matches("<rect").count() - 1, 4, "{svg}");
+        let pts = [(0.0, 1.0), (1.0, 2.0), (2.0, f64::NAN)];
+        let svg = scatter("run.seed", "rms", &pts).expect("a scatter");
+        assert_eq!(svg.matches("<circle").count(), 2, "the finite points");
+        // One value alone still has a range to draw in.
+        assert!(spread("one", &[3.0]).is_ok());
+    }
 
     #[test]
     fn a_plot_has_every_line_its_labels_and_its_legend() {

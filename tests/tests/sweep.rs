@@ -106,6 +106,19 @@ fn a_campaign_flies_its_runs_in_parallel_and_gives_the_same_table_twice() {
         "{report}"
     );
     assert!(report.contains("launcher start ") && report.contains("--set 'run.seed="));
+    // A histogram a figure, and each figure against each numeric varied key, linked.
+    for plot in [
+        "plots/time_to_wayset_s.svg",
+        "plots/time_to_wayset_s-vs-trajectory.duration-s.svg",
+        "plots/estimation_rms.position_m-vs-run.seed.svg",
+    ] {
+        let svg = std::fs::read_to_string(a.join(plot)).unwrap_or_else(|e| panic!("{plot}: {e}"));
+        assert!(svg.starts_with("<svg"), "{plot}");
+        assert!(report.contains(&format!("]({plot})")), "{report}");
+    }
+    let scatter = std::fs::read_to_string(a.join("plots/time_to_wayset_s-vs-run.seed.svg"))
+        .expect("a scatter");
+    assert_eq!(scatter.matches("<circle").count(), 4, "a point a run");
     // Each run's summary kept whole.
     let one: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.join("runs/000003.json")).expect("run 3"))

@@ -13,6 +13,9 @@ use scenario::faults::FaultKind;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+/// How long a lockstep flight's end waits for its end tick's estimate (wall time).
+const END_ESTIMATE_WAIT: Duration = Duration::from_millis(500);
+
 /// How often the launcher drains its queues and checks its children while a run flies.
 const SUPERVISOR_PERIOD: Duration = Duration::from_millis(2);
 
@@ -85,6 +88,28 @@ impl<'a> Flight<'a> {
             )?;
             if !self.step(run)? {
                 break;
+            }
+        }
+        // Lockstep: the end tick's estimate is of the flight, and it comes after the tick's
+        // truth, which ended it: wait for it (a short while: an estimator a fault killed
+        // sends none), or the estimation figures would count it in one run and not in the
+        // next (a campaign's table differed so, the flight the same to the bit).
+        if let (scenario::TimeMode::Lockstep, Some(end)) = (self.sc.mode, run.watch.ended_at_ns) {
+            let t0 = Instant::now();
+            while run
+                .watch
+                .last_estimate
+                .is_none_or(|e| e.header.sim_time_ns < end)
+                && t0.elapsed() < END_ESTIMATE_WAIT
+            {
+                std::thread::sleep(Duration::from_micros(200));
+                drain(
+                    &run.ports,
+                    &mut run.watch,
+                    &mut done,
+                    &mut run.last_health,
+                    &mut *observer,
+                )?;
             }
         }
         self.player.resume_all(&run.procs);

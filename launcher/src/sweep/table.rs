@@ -135,11 +135,69 @@ impl Table {
         };
         put("runs.csv", &csv)?;
         put("wall.csv", &wall)?;
-        put("report.md", &self.report(c))
+        let plots = self.plots(c, out)?;
+        put("report.md", &self.report(c, &plots))
+    }
+
+    /// `plots/`: each figure's histogram, and each figure against each varied key whose
+    /// values are numbers; the files, relative to `out`.
+    fn plots(&self, c: &Campaign, out: &Path) -> Result<Vec<String>, String> {
+        let dir = out.join("plots");
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let slug = |s: &str| -> String {
+            s.chars()
+                .map(|ch| {
+                    if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
+                        ch
+                    } else {
+                        '.'
+                    }
+                })
+                .collect()
+        };
+        let mut files = Vec::new();
+        let mut put = |name: String, svg: anyhow::Result<String>| -> Result<(), String> {
+            let svg = svg.map_err(|e| format!("{name}: {e}"))?;
+            super::files::write_whole(&dir.join(&name), &svg).map_err(|e| e.to_string())?;
+            files.push(format!("plots/{name}"));
+            Ok(())
+        };
+        for (i, f) in self.figures.iter().enumerate() {
+            let ys: Vec<Option<f64>> = self
+                .rows
+                .iter()
+                .map(|r| r.figures[i].parse::<f64>().ok())
+                .collect();
+            let values: Vec<f64> = ys.iter().flatten().copied().collect();
+            if values.is_empty() {
+                continue;
+            }
+            put(format!("{}.svg", slug(f)), crate::plot::spread(f, &values))?;
+            for (k, (key, _)) in c.vary.iter().enumerate() {
+                let xs: Vec<Option<f64>> = self
+                    .rows
+                    .iter()
+                    .map(|r| r.values[k].parse::<f64>().ok())
+                    .collect();
+                if xs.iter().any(Option::is_none) {
+                    continue;
+                }
+                let points: Vec<(f64, f64)> = xs
+                    .iter()
+                    .zip(&ys)
+                    .filter_map(|(x, y)| Some(((*x)?, (*y)?)))
+                    .collect();
+                put(
+                    format!("{}-vs-{}.svg", slug(f), slug(key)),
+                    crate::plot::scatter(key, f, &points),
+                )?;
+            }
+        }
+        Ok(files)
     }
 
     /// The report: the success rate, each figure's spread, the worst runs.
-    fn report(&self, c: &Campaign) -> String {
+    fn report(&self, c: &Campaign, plots: &[String]) -> String {
         let mut md = format!(
             "# Campaign {}\n\n{}\n\n",
             c.name,
@@ -193,6 +251,12 @@ impl Table {
             };
             bad(b).cmp(&bad(a)).then(first(b).total_cmp(&first(a)))
         });
+        if !plots.is_empty() {
+            md.push_str("\n## Plots\n\n");
+            for p in plots {
+                writeln!(md, "- [{p}]({p})").ok();
+            }
+        }
         md.push_str("\n## The worst runs\n\n");
         for r in worst.iter().take(5) {
             let mut cmd = format!("launcher start {}", c.scenario.display());
