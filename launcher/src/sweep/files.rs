@@ -11,7 +11,8 @@ pub fn summary_path(out: &Path, k: u64) -> PathBuf {
 /// Writes `text` to `path` whole or not at all (a temporary file renamed): a campaign
 /// killed mid-write leaves no half summary for a resume to trust.
 pub fn write_whole(path: &Path, text: &str) -> Result<(), Failure> {
-    let tmp = path.with_extension("tmp");
+    // This process's own: jobs of a scheduler may write one file at once.
+    let tmp = path.with_extension(format!("{}.tmp", std::process::id()));
     std::fs::write(&tmp, text)
         .and_then(|()| std::fs::rename(&tmp, path))
         .map_err(|e| Failure::failed(format!("{}: {e}", path.display())))

@@ -251,8 +251,8 @@ fn claim(c: &Campaign, out: &Path) -> Result<(), Failure> {
             out.display()
         ))),
         Ok(_) => Ok(()),
-        Err(_) => std::fs::write(&mine, &text)
-            .map_err(|e| Failure::failed(format!("{}: {e}", mine.display()))),
+        // Whole or not at all: a scheduler's jobs may claim a new directory at once.
+        Err(_) => write_whole(&mine, &text),
     }
 }
 
