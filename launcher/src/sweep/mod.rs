@@ -344,30 +344,14 @@ fn fly_watched(
         .and_then(|l| serde_json::from_str(l).ok());
     let outcome = match (&summary, code) {
         (Some(s), Some(0 | 1)) => {
-            let mut unmet: Vec<String> = s["failures"]
-                .as_array()
-                .map(|f| {
-                    f.iter()
-                        .filter_map(|x| x.as_str().map(String::from))
-                        .collect()
-                })
-                .unwrap_or_default();
+            let mut unmet = table::strings(&s["failures"]);
             unmet.extend(bounds(c, s));
             match unmet.is_empty() {
                 true => Outcome1::Success,
                 false => Outcome1::Unmet(unmet),
             }
         }
-        (Some(s), _) => Outcome1::Failed(
-            s["failures"]
-                .as_array()
-                .map(|f| {
-                    f.iter()
-                        .filter_map(|x| x.as_str().map(String::from))
-                        .collect()
-                })
-                .unwrap_or_default(),
-        ),
+        (Some(s), _) => Outcome1::Failed(table::strings(&s["failures"])),
         (None, Some(2)) => {
             // Bad input: the campaign's checks should have caught it; nothing else will fly
             // better.

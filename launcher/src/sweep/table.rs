@@ -63,14 +63,7 @@ impl Table {
                 values: r.values.clone(),
                 sets: r.sets.clone(),
                 outcome: kept["outcome"].as_str().unwrap_or("failed").to_string(),
-                why: kept["why"]
-                    .as_array()
-                    .map(|w| {
-                        w.iter()
-                            .filter_map(|x| x.as_str().map(String::from))
-                            .collect()
-                    })
-                    .unwrap_or_default(),
+                why: strings(&kept["why"]),
                 figures: figures.iter().map(|f| fig(f)).collect(),
                 wall: WALL.iter().map(|f| fig(f)).collect(),
             });
@@ -277,6 +270,18 @@ impl Table {
         }
         md
     }
+}
+
+/// The strings of a JSON array (a summary's `failures`, a kept run's `why`); none when it
+/// is no array.
+pub fn strings(v: &Value) -> Vec<String> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| x.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default()
 }
 
 /// A CSV field: quoted when it holds a comma or a quote.
