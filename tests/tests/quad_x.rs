@@ -220,6 +220,40 @@ fn a_new_circle_still_tracks() {
     assert!(tracking(&j, "position_rms_m") < 0.003, "{j}");
 }
 
+/// `[model]` apart from `[vehicle]`: a hover whose services believe the vehicle 0.8 kg where
+/// the plant's is 0.73 kg. The controller, with no integral term, then holds its altitude
+/// where the thrust it commands for 0.8 kg balances 0.73 kg's weight: by hand, the offset
+/// e of the law's z axis, (m_model / m) (g - k_z e) = g, so e = g (1 - m / m_model) / k_z
+/// = 9.81 (1 - 0.73 / 0.8) / 15 = +57.2 mm. The same mass in `[vehicle]` alone (plant and
+/// model one) holds the hover to a fraction of a millimetre.
+#[test]
+fn the_services_fly_the_model_and_the_plant_the_truth() {
+    let with = |sets: &[&str]| {
+        let mut args = vec!["--no-record"];
+        args.extend(sets);
+        start_json("quadx-hover.toml", &run_id("qx-model"), &args, WATCHDOG)
+    };
+    // Expected to miss its 1 mm wayset: a run that meets its expectations exits 0.
+    let wrong = with(&[
+        "--set",
+        "model.mass-kg=0.8",
+        "--set",
+        "expect.reached-wayset=false",
+        "--set",
+        "expect.tracking-max-at-most-m=1.0",
+    ]);
+    assert_eq!(wrong["model_keys"], serde_json::json!(["mass-kg"]), "{wrong}");
+    let by_hand = 9.81 * (1.0 - 0.73 / 0.8) / 15.0;
+    let got = tracking(&wrong, "end_altitude_error_m");
+    assert!(
+        (got - by_hand).abs() < 0.01 * by_hand,
+        "end altitude error {got} m, by hand {by_hand} m"
+    );
+    let one = with(&["--set", "vehicle.mass-kg=0.8"]);
+    assert!(one.get("model_keys").is_none(), "{one}");
+    assert!(tracking(&one, "position_max_m") < 1e-3, "{one}");
+}
+
 /// The torque estimate of (63) from the speed controllers' telemetry (`plant/esc`)
 /// instead of the model of (6) and (11): the controller takes it (the flight is not the
 /// model's to the bit) and it flies the circle to the same 2 mm.

@@ -296,6 +296,7 @@ impl Run {
                 scenario: sc.name.clone(),
                 scenario_file: sc.file.display().to_string(),
                 mode: sc.mode.name().into(),
+                model_keys: sc.model_keys.clone(),
                 ..Summary::default()
             },
         };

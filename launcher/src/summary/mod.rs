@@ -299,6 +299,10 @@ pub struct Summary {
     pub scenario_file: String,
     /// `lockstep` or `realtime`.
     pub mode: String,
+    /// The keys of `[vehicle]` the services' model sets apart from the plant's truth
+    /// (`[model]`); left out when the two are one.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub model_keys: Vec<String>,
     /// Whether the true state entered the wayset and stayed for the hold time.
     pub reached_wayset: bool,
     /// Simulated time at which the final stay inside the wayset began (s).

@@ -26,6 +26,12 @@ impl Summary {
             "run {} — scenario '{}' ({}), {}",
             self.run_id, self.scenario, self.scenario_file, self.mode
         );
+        if !self.model_keys.is_empty() {
+            println!(
+                "  model                the services fly on [model] ({}), the plant on [vehicle]",
+                self.model_keys.join(", ")
+            );
+        }
         match self.time_to_wayset_s {
             Some(t) if self.reached_wayset => {
                 println!("  wayset reached       yes, at t = {t:.3} s (held)")

@@ -22,8 +22,10 @@ pub fn json(path: &Path, mode: Option<&str>) -> Result<String, String> {
     Ok(of(&sc).to_string())
 }
 
+/// The scenario as JSON; `vehicle` is the model the services fly on (`[vehicle]` with
+/// `[model]` laid over it), `model_keys` the keys the model sets.
 fn of(sc: &Scenario) -> Value {
-    let vehicle = match &sc.vehicle {
+    let vehicle = match &sc.model {
         VehicleConfig::TiltQuad(t) => {
             let p = &t.params;
             json!({
@@ -63,6 +65,7 @@ fn of(sc: &Scenario) -> Value {
         "seed": sc.seed,
         "tick_ns": ipc_types::TICK_NS,
         "vehicle": vehicle,
+        "model_keys": sc.model_keys,
         "initial": sc.initial,
         "on_ground": sc.on_ground,
         "mission": mission,

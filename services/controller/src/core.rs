@@ -62,7 +62,7 @@ pub enum FlightLaw {
 impl FlightLaw {
     /// The law of the scenario's vehicle.
     pub fn of(sc: &Scenario) -> Self {
-        match sc.vehicle {
+        match sc.model {
             VehicleConfig::TiltQuad(t) => Self::TiltQuadPd {
                 params: t.params,
                 gains: sc.gains,
@@ -203,7 +203,7 @@ impl ControllerCore {
             descent_rate_mps: sc.fallbacks.descent_rate_mps,
             follower: PlanFollower::default(),
             mission: Mission::default(),
-            targets: match sc.vehicle {
+            targets: match sc.model {
                 VehicleConfig::QuadX(_) => Targets::with_legs(),
                 _ => Targets::default(),
             },
@@ -653,7 +653,7 @@ mod tests {
         assert_eq!(held, w);
         // Past it: dead reckoning, descending, from the last estimate.
         for k in 352..=400 {
-            c.imu(k * TICK, [0.0; 3], [0.0, 0.0, sc.vehicle.gravity_mps2()]);
+            c.imu(k * TICK, [0.0; 3], [0.0, 0.0, sc.model.gravity_mps2()]);
         }
         let d = c.fallback(400 * TICK, 49 * TICK);
         assert_eq!(d.mode, control_mode::DESCENT);
@@ -975,7 +975,7 @@ mod tests {
     #[test]
     fn the_descent_reckons_on_the_imu() {
         let sc = scenario("paper-a.toml");
-        let g = sc.vehicle.gravity_mps2();
+        let g = sc.model.gravity_mps2();
         let descend = |climb: f64| {
             let mut c = ControllerCore::new(&sc);
             let s = estimate(TICK, HOVER_AT_1M);

@@ -39,13 +39,13 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
     };
     let mut wrench =
         bus.publisher::<Wrench>(Topic::ControllerWrench, runtime::delivery_for(sc.mode))?;
-    let mut reference = match sc.vehicle.has_topic(Topic::CommanderReference) {
+    let mut reference = match sc.model.has_topic(Topic::CommanderReference) {
         true => Some(
             bus.publisher::<Reference>(Topic::CommanderReference, runtime::delivery_for(sc.mode))?,
         ),
         false => None,
     };
-    let esc = match sc.vehicle {
+    let esc = match sc.model {
         scenario::VehicleConfig::QuadX(q)
             if q.control.torque_estimate == scenario::quad_x::TorqueEstimate::Esc =>
         {

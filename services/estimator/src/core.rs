@@ -110,7 +110,7 @@ impl EstimatorCore {
                 let params = FilterParams {
                     config: sc.filter,
                     sensors: sc.sensors,
-                    gravity_mps2: sc.vehicle.gravity_mps2(),
+                    gravity_mps2: sc.model.gravity_mps2(),
                 };
                 Kind::Filter(Box::new(FilterKind {
                     f: params.filter(&sc.initial, 0),
@@ -133,7 +133,7 @@ impl EstimatorCore {
                     rejected: 0,
                     calibration: crate::calibration::Calibration::new(
                         sc.calibration_ns,
-                        sc.vehicle.gravity_mps2(),
+                        sc.model.gravity_mps2(),
                     ),
                 })
             }
@@ -484,7 +484,7 @@ mod tests {
     #[test]
     fn the_complementary_core_refuses_a_bad_imu_sample_and_reads_the_range_after_the_step() {
         let (mut core, sc) = core_of("quad-plus-hover-complementary.toml");
-        let g = sc.vehicle.gravity_mps2();
+        let g = sc.model.gravity_mps2();
         let z0 = sc.initial[2];
         let mut bad = at_rest(0, g);
         bad.gyro_radps[1] = f64::INFINITY;
@@ -509,7 +509,7 @@ mod tests {
     #[test]
     fn a_filter_that_joins_late_waits_for_a_fix_and_starts_there() {
         let (mut core, sc) = core_of("paper-a-sensors.toml");
-        let g = sc.vehicle.gravity_mps2();
+        let g = sc.model.gravity_mps2();
         let t = 2_000_000_000;
         assert!(core.imu(&at_rest(t, g)).is_none(), "no fix yet");
         let fix = |t_ns: u64, x: f64| Mocap {
@@ -535,7 +535,7 @@ mod tests {
     #[test]
     fn a_filter_from_the_first_tick_estimates_at_once_and_degrades_without_motion_capture() {
         let (mut core, sc) = core_of("paper-a-sensors.toml");
-        let g = sc.vehicle.gravity_mps2();
+        let g = sc.model.gravity_mps2();
         let first = core.imu(&at_rest(0, g)).expect("an estimate at t = 0");
         assert!(!first.degraded);
         let mut last = first;

@@ -40,7 +40,7 @@ use std::time::Duration;
 pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
     // The prediction model of the vehicle and its flight law; a kind without one is refused
     // by the scenario's validation.
-    let model = match sc.vehicle {
+    let model = match sc.model {
         scenario::VehicleConfig::TiltQuad(tq) => {
             ClosedLoop::new(tq.params, sc.gains, g.sample_time_s(), g.substeps)
         }

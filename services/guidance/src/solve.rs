@@ -66,7 +66,7 @@ pub fn solve(args: &SolveArgs) -> Result<bool> {
     println!("  violation        {:.3e}", sol.violation);
     println!(
         "  max spin         {max_spin:.1} rad/s (bound {})",
-        match sc.vehicle {
+        match sc.model {
             scenario::VehicleConfig::TiltQuad(tq) => tq.params.spin_max_radps,
             scenario::VehicleConfig::QuadX(_) | scenario::VehicleConfig::QuadPlus(_) => f64::NAN,
         }

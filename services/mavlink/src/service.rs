@@ -181,7 +181,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     let bound = socket.local_addr()?;
     let estimate: Sub<EstimatedState> = bus.subscriber_unwoken(Topic::EstimatorState)?;
     let truth: Sub<Truth> = bus.subscriber_unwoken(Topic::PlantTruth)?;
-    let battery: Option<Sub<Battery>> = match sc.vehicle.has_topic(Topic::PlantBattery) {
+    let battery: Option<Sub<Battery>> = match sc.model.has_topic(Topic::PlantBattery) {
         true => Some(bus.subscriber_unwoken(Topic::PlantBattery)?),
         false => None,
     };
@@ -194,7 +194,7 @@ pub fn serve(args: &ServiceArgs, o: &Options) -> Result<()> {
     let requests =
         bus.publisher::<Request>(Topic::CommanderRequest, runtime::Delivery::BestEffort)?;
     let decisions: Sub<Decision> = bus.subscriber_unwoken(Topic::CommanderDecision)?;
-    let battery_model = match &sc.vehicle {
+    let battery_model = match &sc.model {
         scenario::VehicleConfig::QuadX(q) => q.params.battery.map(|b| BatteryModel {
             capacity_ah: b.capacity_ah,
         }),

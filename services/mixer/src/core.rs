@@ -46,7 +46,7 @@ pub enum Mixing {
 impl Mixing {
     /// The allocation of the scenario's vehicle.
     pub fn of(sc: &Scenario) -> Self {
-        match sc.vehicle {
+        match sc.model {
             VehicleConfig::TiltQuad(t) => Self::TiltQuad {
                 allocator: Allocator::new(t.params, t.actuator_limits),
                 params: t.params,

@@ -66,7 +66,7 @@ pub enum LawGains {
 impl LawGains {
     /// The gains a scenario flies with.
     pub fn of(sc: &Scenario) -> Self {
-        match &sc.vehicle {
+        match &sc.model {
             VehicleConfig::TiltQuad(_) => Self::TiltQuad(sc.gains),
             VehicleConfig::QuadX(q) => Self::QuadX(q.control.gains),
             VehicleConfig::QuadPlus(q) => Self::QuadPlus(q.control.axes),

@@ -26,6 +26,9 @@ pub struct RawScenario {
     pub run: RawRun,
     /// `[vehicle]`: its `kind` chooses the rest ([`RawVehicle`]).
     pub vehicle: Table,
+    /// `[model]`: the vehicle the services fly on, as keys of `[vehicle]`'s kind laid over
+    /// it; the plant keeps `[vehicle]` (validate/model.rs).
+    pub model: Option<Table>,
     /// `[initial]`.
     pub initial: RawInitial,
     /// `[wayset]`: the end condition. A trajectory flight may leave it out: it is then

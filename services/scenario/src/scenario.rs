@@ -19,8 +19,14 @@ pub struct Scenario {
     pub mode: TimeMode,
     /// Seed of every random generator of the run.
     pub seed: u64,
-    /// The vehicle.
+    /// The vehicle: the airframe the plant flies (`[vehicle]`, the truth).
     pub vehicle: VehicleConfig,
+    /// The vehicle as the services believe it: the controller, the mixer, the guidance, the
+    /// estimator and the ground-station endpoints fly on it. `[vehicle]` with `[model]`'s keys
+    /// laid over it; the vehicle itself without a `[model]`.
+    pub model: VehicleConfig,
+    /// The dotted keys `[model]` sets (`mass-kg`, `battery.k1v`), none without one.
+    pub model_keys: Vec<String>,
     /// Initial state x(t_0), eq. (14).
     pub initial: [f64; 12],
     /// A ground start (`[initial] on-ground`): at rest on the ground, motors stopped.

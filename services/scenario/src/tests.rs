@@ -988,3 +988,51 @@ fn only_faults_that_lose_messages_allow_recording_gaps() {
     assert!(!allowed("delay-wrench.toml"));
     assert!(!allowed("kill-controller.toml"));
 }
+
+/// `[model]` over `[vehicle]`: the services' vehicle takes the model's keys (a sub-table's
+/// key by key), the plant's keeps the file's; bad model keys are refused as `model.<key>`.
+#[test]
+fn the_model_lays_its_keys_over_the_vehicle_and_leaves_the_plant_s_alone() {
+    let path = scenarios_dir().join("quadx-circle.toml");
+    let text = std::fs::read_to_string(&path).expect("the scenario");
+    let with = |extra: &str| Scenario::parse(&path, &format!("{text}\n{extra}\n"));
+    let plain = with("").expect("valid");
+    assert_eq!(plain.model, plain.vehicle);
+    assert!(plain.model_keys.is_empty());
+    let sc = with("[model]\nmass-kg = 0.8\nrotor-drag-per-s = [0.0, 0.0, 0.0]\n[model.battery]\nk1v = -0.2")
+        .expect("valid");
+    let (VehicleConfig::QuadX(truth), VehicleConfig::QuadX(model)) = (&sc.vehicle, &sc.model)
+    else {
+        panic!("a quad-x")
+    };
+    assert_eq!(truth.params.mass_kg, 0.73);
+    assert_eq!(model.params.mass_kg, 0.8);
+    assert_eq!(truth.params.drag.d, [0.544, 0.386, 0.0]);
+    assert_eq!(model.params.drag.d, [0.0; 3]);
+    let (tb, mb) = (
+        truth.params.battery.expect("a battery"),
+        model.params.battery.expect("a battery"),
+    );
+    assert_eq!((tb.k1v, mb.k1v), (-0.1704, -0.2));
+    // The battery's other keys are the vehicle's.
+    assert_eq!((tb.k0v, tb.capacity_ah), (mb.k0v, mb.capacity_ah));
+    // Only the model's numbers differ: the same thrust map, the same control.
+    assert_eq!(truth.params.thrust_map, model.params.thrust_map);
+    assert_eq!(truth.control, model.control);
+    assert_eq!(sc.model_keys, ["battery.k1v", "mass-kg", "rotor-drag-per-s"]);
+    for (extra, key) in [
+        ("[model]\nkind = \"tilt-quad\"", "model.kind"),
+        ("[model]\nmass-kg = -0.8", "model.mass-kg"),
+        ("[model]\nwingspan-m = 1.0", "model.wingspan-m"),
+        ("[model]\nmass-kg = \"heavy\"", "model.mass-kg"),
+    ] {
+        let e = with(extra).expect_err(extra);
+        assert_eq!(e.key(), Some(key), "{extra}: {e}");
+    }
+    // A tilt-quad's model: its mass the model's, the plant's the file's.
+    let path = scenarios_dir().join("paper-a.toml");
+    let text = std::fs::read_to_string(&path).expect("paper-a");
+    let sc = Scenario::parse(&path, &format!("{text}\n[model]\nmass-kg = 2.0\n")).expect("valid");
+    assert_eq!(sc.model.mass_kg(), 2.0);
+    assert_ne!(sc.vehicle.mass_kg(), 2.0);
+}

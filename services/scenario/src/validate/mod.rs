@@ -17,6 +17,7 @@ mod bridge;
 mod expect;
 mod faults;
 mod guidance;
+mod model;
 mod route;
 mod sensors;
 mod services;
@@ -46,6 +47,7 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         &r.controller,
         &r.mixer,
     )?;
+    let (model, model_keys) = model::model(&c, &r, &vehicle)?;
     let faults = r
         .faults
         .into_iter()
@@ -198,6 +200,8 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         mode,
         seed: r.run.seed,
         vehicle,
+        model,
+        model_keys,
         initial,
         wayset: match (&r.wayset, &trajectory) {
             (Some(w), _) => wayset(&c, w, &vehicle)?,
