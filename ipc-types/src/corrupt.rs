@@ -4,8 +4,8 @@
 //! hand it to a publisher; the runtime's publishers apply it.
 
 use crate::{
-    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
-    Plan, Range, Reference, RunControl, Setpoint, Truth, Wrench,
+    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, LoadCell,
+    MavlinkFrame, Mocap, Plan, Range, Reference, RunControl, Setpoint, Truth, Wrench,
 };
 use crate::{Decision, Param, Request, Target};
 
@@ -45,6 +45,7 @@ corruptible!(
     Wrench => |m| m.force_b_n[2],
     Plan => |m| m.y_bar[0][2],
     Battery => |m| m.voltage_v,
+    LoadCell => |m| m.force_n[2],
     Reference => |m| m.pos_g_m[2],
     Target => |m| m.pos_g_m[2],
     Param => |m| m.value,

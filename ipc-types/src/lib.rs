@@ -112,7 +112,8 @@ stamped!(
     Decision,
     Target,
     Param,
-    MavlinkFrame
+    MavlinkFrame,
+    LoadCell
 );
 
 #[cfg(test)]
@@ -180,6 +181,7 @@ mod tests {
                 <Decision as ZeroCopySend>::type_name(),
                 <Target as ZeroCopySend>::type_name(),
                 <Param as ZeroCopySend>::type_name(),
+                <LoadCell as ZeroCopySend>::type_name(),
             ]
         };
         for n in names {

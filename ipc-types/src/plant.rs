@@ -198,3 +198,29 @@ pub struct Battery {
     pub open_circuit_v: f64,
 }
 const _: () = assert!(size_of::<Battery>() == 64);
+
+/// `plant/load-cell`, 1 kHz (a `[load-cell]` experiment): the six-axis load cell under one
+/// rotor of a vehicle held on the test stand, and the supply's voltage. Rotor frame (the
+/// body's axes at the rotor's hub): `force_n[2]` is the rotor's thrust, `torque_nm[2]` its
+/// drag torque on the stand (+z for rotors 1 and 3, -z for 2 and 4); each axis carries the
+/// cell's noise and bias.
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
+)]
+#[repr(C)]
+#[type_name("fs.plant.LoadCell.v1")]
+pub struct LoadCell {
+    /// Common header; `sim_time_ns` is the sample time.
+    pub header: Header,
+    /// Force on the cell (N).
+    pub force_n: [f64; 3],
+    /// Torque on the cell (N m).
+    pub torque_nm: [f64; 3],
+    /// The supply's voltage (V), as the power supply unit reports it.
+    pub supply_v: f64,
+    /// The rotor on the cell, 1 to 4.
+    pub rotor: u32,
+    /// Padding (zero).
+    pub _pad: u32,
+}
+const _: () = assert!(size_of::<LoadCell>() == 96);

@@ -2,8 +2,9 @@
 //! the [`Payload`] trait every wire type has.
 
 use crate::{
-    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, MavlinkFrame, Mocap,
-    Plan, Range, Reference, RunControl, Setpoint, Stamped, Truth, Wrench, corrupt,
+    Actuators, Battery, Check, Esc, EstimatedState, Event, Health, Hops, Imu, LoadCell,
+    MavlinkFrame, Mocap, Plan, Range, Reference, RunControl, Setpoint, Stamped, Truth, Wrench,
+    corrupt,
 };
 use crate::{Decision, Param, Request, Target};
 use bytemuck::Pod;
@@ -43,6 +44,8 @@ pub enum Topic {
     LauncherEvents,
     /// [`Battery`] from the plant (vehicles with a battery).
     PlantBattery,
+    /// [`LoadCell`] from the plant (a `[load-cell]` experiment).
+    PlantLoadCell,
     /// [`Reference`] from the controller (trajectory-tracking vehicles).
     CommanderReference,
     /// [`Check`] from the launcher (commander).
@@ -124,7 +127,7 @@ impl ServiceId {
 
 impl Topic {
     /// Every topic but the per-service `health/<service>` ones.
-    pub const ALL: [Topic; 21] = [
+    pub const ALL: [Topic; 22] = [
         Self::PlantTruth,
         Self::PlantImu,
         Self::PlantMocap,
@@ -146,6 +149,7 @@ impl Topic {
         Self::CommanderDecision,
         Self::CommanderTarget,
         Self::CommanderParam,
+        Self::PlantLoadCell,
     ];
 
     /// The topic's path under the run's namespace, e.g. `plant/truth`.
@@ -173,6 +177,7 @@ impl Topic {
             Self::CommanderDecision => "commander/decision".into(),
             Self::CommanderTarget => "commander/target".into(),
             Self::CommanderParam => "commander/param".into(),
+            Self::PlantLoadCell => "plant/load-cell".into(),
         }
     }
 
@@ -351,6 +356,7 @@ pub fn visit_topics<V: TopicVisitor>(v: &mut V) -> Result<(), V::Error> {
     v.visit::<Decision>(Topic::CommanderDecision)?;
     v.visit::<Target>(Topic::CommanderTarget)?;
     v.visit::<Param>(Topic::CommanderParam)?;
+    v.visit::<LoadCell>(Topic::PlantLoadCell)?;
     for s in ServiceId::ALL {
         v.visit::<Health>(Topic::Health(s))?;
     }

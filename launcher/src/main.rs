@@ -17,6 +17,8 @@
 //! - `launcher fault-table [scenario.toml...] [--json]`: each fault scenario against its
 //!   clean twin: detection, fallback, worst deviation, messages lost.
 //! - `launcher sweep <campaign.toml> [--jobs N]`: a campaign of runs, their figures in a table.
+//! - `launcher identify <file.mcap> [--json]`: a vehicle identified from an experiment's
+//!   recording (a load-cell sweep), its `[model]` file and the seed's figures.
 
 mod check;
 mod compare;
@@ -24,6 +26,7 @@ mod diff;
 mod dist;
 mod export;
 mod fault_table;
+mod identify;
 mod inspect;
 mod judge;
 mod layout;
@@ -87,6 +90,9 @@ enum Command {
     /// parallel, their figures in one table (`runs.csv`) and a report; resumable; `--plan`
     /// for a scheduler, `--collect` to merge.
     Sweep(sweep::SweepArgs),
+    /// Identify a vehicle from an experiment's recording (a load-cell sweep): each
+    /// parameter with its 95 % interval, the seed's figures, and a `[model]` file to fly on.
+    Identify(identify::IdentifyArgs),
     /// Write the ROS 2 message package of the wire types (`ros2/flightstack/`: msg files,
     /// package.xml, CMakeLists.txt) into DIR.
     Ros2Package {
@@ -168,6 +174,7 @@ fn main() -> ExitCode {
         Command::Timing(a) => timing::timing(&a),
         Command::FaultTable(a) => fault_table::fault_table(&a),
         Command::Sweep(a) => sweep::sweep(&a),
+        Command::Identify(a) => identify::identify(&a),
         Command::Ros2Package { dir } => ros2_package(&dir),
         Command::PythonTypes => match recorder::pytypes::python_module() {
             Ok(m) => {

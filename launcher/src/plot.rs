@@ -384,6 +384,59 @@ pub fn scatter(xlabel: &str, ylabel: &str, points: &[(f64, f64)]) -> Result<Stri
     Ok(svg)
 }
 
+/// Measured points (circles, `color`) and curves fitted to them (`lines`) on one chart: the
+/// figures of `launcher identify`.
+pub fn measured(
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    marks: &[(&'static str, Vec<(f64, f64)>)],
+    lines: &[Line],
+) -> Result<String> {
+    let all = || {
+        marks
+            .iter()
+            .flat_map(|m| m.1.iter())
+            .chain(lines.iter().flat_map(|l| l.points.iter()))
+    };
+    let (x0, x1) = span(all().map(|p| p.0));
+    let (y0, y1) = span(all().map(|p| p.1));
+    let pad = 0.05 * (y1 - y0);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (WIDTH, 460)).into_drawing_area();
+        root.fill(&WHITE).map_err(plotting)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(42)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
+            .map_err(plotting)?;
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc(ylabel)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(plotting)?;
+        for (color, pts) in marks {
+            chart
+                .draw_series(
+                    pts.iter()
+                        .filter(|p| p.0.is_finite() && p.1.is_finite())
+                        .map(|&p| Circle::new(p, 3, rgb(color).filled())),
+                )
+                .map_err(plotting)?;
+        }
+        draw_lines(&mut chart, lines, SeriesLabelPosition::UpperLeft)?;
+        root.present().map_err(plotting)?;
+    }
+    Ok(svg)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -77,16 +77,7 @@ pub fn load(path: &Path) -> Result<Run, String> {
             _ => {}
         }
     }
-    if let Ok(Some(summary)) = mcap::Summary::read(&bytes) {
-        for idx in &summary.attachment_indexes {
-            if idx.name == "scenario.toml"
-                && let Ok(a) = mcap::read::attachment(&bytes, idx)
-            {
-                let text = String::from_utf8_lossy(&a.data);
-                run.scenario = Scenario::parse(Path::new("scenario.toml"), &text).ok();
-            }
-        }
-    }
+    run.scenario = stored_scenario(&bytes).and_then(Result::ok);
     if let Some(sc) = &run.scenario {
         run.label = sc.name.clone();
     }
@@ -95,6 +86,19 @@ pub fn load(path: &Path) -> Result<Run, String> {
     }
     run.commands.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(run)
+}
+
+/// The scenario a recording stores (its `scenario.toml` attachment): `None` without one,
+/// Err when it does not read as a scenario.
+pub fn stored_scenario(bytes: &[u8]) -> Option<Result<Scenario, String>> {
+    let summary = mcap::Summary::read(bytes).ok()??;
+    let idx = summary
+        .attachment_indexes
+        .iter()
+        .find(|i| i.name == "scenario.toml")?;
+    let a = mcap::read::attachment(bytes, idx).ok()?;
+    let text = String::from_utf8_lossy(&a.data);
+    Some(Scenario::parse(Path::new("scenario.toml"), &text).map_err(|e| e.to_string()))
 }
 
 /// What a commanded session's recording holds of its commands' effects, in the order sent:

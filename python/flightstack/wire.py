@@ -408,6 +408,23 @@ class Param(ctypes.Structure):
         """The iceoryx2 type name, as every process of the stack gives it."""
         return "fs.commander.Param.v1"
 
+class LoadCell(ctypes.Structure):
+    """`fs.plant.LoadCell.v1`, 96 bytes."""
+
+    _fields_ = [
+        ("header", Header),
+        ("force_n", (ctypes.c_double) * 3),
+        ("torque_nm", (ctypes.c_double) * 3),
+        ("supply_v", ctypes.c_double),
+        ("rotor", ctypes.c_uint32),
+        ("_pad", ctypes.c_uint32),
+    ]
+
+    @staticmethod
+    def type_name():
+        """The iceoryx2 type name, as every process of the stack gives it."""
+        return "fs.plant.LoadCell.v1"
+
 class Health(ctypes.Structure):
     """`fs.health.Health.v2`, 128 bytes."""
 
@@ -458,6 +475,7 @@ TYPES = {
     "fs.commander.Decision.v2": (Decision, 88),
     "fs.commander.Target.v2": (Target, 136),
     "fs.commander.Param.v1": (Param, 56),
+    "fs.plant.LoadCell.v1": (LoadCell, 96),
     "fs.health.Health.v2": (Health, 128),
 }
 
@@ -485,6 +503,7 @@ TOPICS = {
     "commander/decision": "fs.commander.Decision.v2",
     "commander/target": "fs.commander.Target.v2",
     "commander/param": "fs.commander.Param.v1",
+    "plant/load-cell": "fs.plant.LoadCell.v1",
     "health/plant": "fs.health.Health.v2",
     "health/estimator": "fs.health.Health.v2",
     "health/guidance": "fs.health.Health.v2",

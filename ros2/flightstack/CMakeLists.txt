@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Health.msg"
   "msg/Hops.msg"
   "msg/Imu.msg"
+  "msg/LoadCell.msg"
   "msg/MavlinkFrame.msg"
   "msg/Mocap.msg"
   "msg/Param.msg"

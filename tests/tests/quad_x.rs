@@ -242,7 +242,11 @@ fn the_services_fly_the_model_and_the_plant_the_truth() {
         "--set",
         "expect.tracking-max-at-most-m=1.0",
     ]);
-    assert_eq!(wrong["model_keys"], serde_json::json!(["mass-kg"]), "{wrong}");
+    assert_eq!(
+        wrong["model_keys"],
+        serde_json::json!(["mass-kg"]),
+        "{wrong}"
+    );
     let by_hand = 9.81 * (1.0 - 0.73 / 0.8) / 15.0;
     let got = tracking(&wrong, "end_altitude_error_m");
     assert!(

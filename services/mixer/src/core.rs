@@ -128,6 +128,9 @@ pub struct MixerCore {
     check_ns: Option<u64>,
     check_known_ns: Option<u64>,
     commander_lost_ns: Option<u64>,
+    /// A load-cell experiment: the stand's schedule, which the rotor on the cell is
+    /// commanded from in place of the controller's wrench.
+    stand: Option<scenario::load_cell::LoadCellConfig>,
 }
 
 impl MixerCore {
@@ -156,7 +159,18 @@ impl MixerCore {
             check_ns: None,
             check_known_ns: None,
             commander_lost_ns: None,
+            stand: sc.load_cell.clone(),
         }
+    }
+
+    /// On the stand (a load-cell experiment), the command of tick `t_ns`: every motor at its
+    /// lowest input but the rotor on the cell, at the schedule's. `None` in a flight.
+    fn on_stand(&self, t_ns: u64) -> Option<Allocation> {
+        let s = self.stand.as_ref()?;
+        let mut a = self.mixing.motors_off();
+        let lowest = a.motor_input[s.rotor];
+        a.motor_input[s.rotor] = s.at(t_ns, lowest).input;
+        Some(a)
     }
 
     /// Whether this mixer watches the commander's connection checks.
@@ -235,16 +249,19 @@ impl MixerCore {
             w.torque_b_nm[1],
             w.torque_b_nm[2],
         ]);
-        let a = self.mixing.allocate(&u);
+        let a = self.on_stand(t).unwrap_or_else(|| self.mixing.allocate(&u));
         self.contact_ns = Some(t);
         self.last = Some(a);
         Some(a)
     }
 
-    /// The command of a tick without its wrench, `age` after the last contact, and the
+    /// The command of tick `t_ns` without its wrench, `age` after the last contact, and the
     /// failsafe state it is in: the last allocation (or hover) while within the timeout,
-    /// then the scenario's failsafe.
-    pub fn fallback(&mut self, age: u64) -> (Allocation, u32) {
+    /// then the scenario's failsafe; on the stand, the stand's command.
+    pub fn fallback(&mut self, t_ns: u64, age: u64) -> (Allocation, u32) {
+        if let Some(a) = self.on_stand(t_ns) {
+            return (a, failsafe::HOLD_LAST);
+        }
         if age <= self.timeout_ns {
             match self.last {
                 Some(a) => (a, failsafe::HOLD_LAST),
@@ -432,9 +449,9 @@ mod tests {
         let mut nan = hover_wrench(&m, 1_000_000);
         nan.force_b_n[2] = f64::NAN;
         assert!(m.wrench(&nan, None).is_none());
-        let (held, state) = m.fallback(timeout);
+        let (held, state) = m.fallback(0, timeout);
         assert_eq!((held.rotors, state), (a.rotors, failsafe::HOLD_LAST));
-        let (off, state) = m.fallback(timeout + 1);
+        let (off, state) = m.fallback(0, timeout + 1);
         assert_eq!(state, failsafe::MOTORS_OFF);
         assert!(off.rotors.iter().all(|r| r.spin_radps == 0.0));
 
@@ -443,9 +460,9 @@ mod tests {
         });
         let mut m = MixerCore::new(&sc);
         // Before any wrench the hold is the hover.
-        let (hover, state) = m.fallback(0);
+        let (hover, state) = m.fallback(0, 0);
         assert_eq!(state, failsafe::HOLD_LAST);
-        let (down, state) = m.fallback(m.timeout_ns() + 1);
+        let (down, state) = m.fallback(0, m.timeout_ns() + 1);
         assert_eq!(state, failsafe::DESCEND);
         let thrust = |a: &Allocation| a.achieved[2];
         assert!((thrust(&down) - 0.9 * thrust(&hover)).abs() < 1e-6 * thrust(&hover));

@@ -152,7 +152,7 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let t_in = clock::monotonic_ns();
         let (alloc, state) = match core.commander_lost(clock_ns) {
             Some(off) => (off, failsafe::COMMANDER_LOST),
-            None => core.fallback(age),
+            None => core.fallback(clock_ns, age),
         };
         health.counters().deadline_misses += 1;
         actuators.publish(clock_ns, clock_ns, |out| {

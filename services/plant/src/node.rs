@@ -3,8 +3,8 @@
 use crate::core::PlantCore;
 use anyhow::Result;
 use ipc_types::{
-    Actuators, Battery, Esc, Imu, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic, Truth,
-    run_command, service_state,
+    Actuators, Battery, Esc, Imu, LoadCell, Mocap, Range, RunControl, ServiceId, TICK_NS, Topic,
+    Truth, run_command, service_state,
 };
 use runtime::{Bus, ServiceArgs, StopFlag, Sub, clock};
 use scenario::TimeMode;
@@ -74,6 +74,10 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         true => Some(bus.publisher::<Battery>(Topic::PlantBattery, delivery)?),
         false => None,
     };
+    let mut load_cell = match sc.has_topic(Topic::PlantLoadCell) {
+        true => Some(bus.publisher::<LoadCell>(Topic::PlantLoadCell, delivery)?),
+        false => None,
+    };
     let actuators = bus.subscriber::<Actuators>(Topic::MixerActuators)?;
     let control = bus.subscriber::<RunControl>(Topic::LauncherControl)?;
     health.set_state(service_state::READY)?;
@@ -139,6 +143,9 @@ pub fn run(args: &ServiceArgs) -> Result<()> {
         let (tv, ev, readings) = (out.truth, out.esc, out.readings);
         if let (Some(p), Some(b)) = (&mut battery, out.battery) {
             p.publish(t_ns, t_ns, |m| *m = b)?;
+        }
+        if let (Some(p), Some(c)) = (&mut load_cell, out.load_cell) {
+            p.publish(t_ns, t_ns, |m| *m = c)?;
         }
         // The message that starts the chain (the IMU in mode filter, the truth in mode truth)
         // goes last, so consumers that preempt the plant (a chain above it in priority) find

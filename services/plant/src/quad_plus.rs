@@ -103,6 +103,7 @@ impl QuadPlusPlant {
             esc,
             readings,
             battery: None,
+            load_cell: None,
         }
     }
 

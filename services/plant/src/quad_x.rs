@@ -5,11 +5,12 @@
 
 use crate::sensors::Sensors;
 use crate::world::{Ground, PlantFaults, TickOutputs};
-use ipc_types::{Actuators, Battery as BatteryMsg, Esc, TICK_NS, Truth, saturation};
+use ipc_types::{Actuators, Battery as BatteryMsg, Esc, LoadCell, TICK_NS, Truth, saturation};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use scenario::Scenario;
+use scenario::load_cell::LoadCellConfig;
 use scenario::quad_x::QuadXConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
@@ -38,6 +39,16 @@ pub struct QuadXPlant {
     faults: PlantFaults,
     stuck: [Option<f64>; 4],
     ground: Ground,
+    /// The load-cell experiment: the stand, the cell's noise and the held body.
+    stand: Option<Stand>,
+}
+
+/// The test stand of a `[load-cell]` experiment: the body held where it starts, one rotor
+/// on the cell, the supply at the schedule's voltage.
+struct Stand {
+    cfg: LoadCellConfig,
+    held: RigidBody,
+    rng: Xoshiro256PlusPlus,
 }
 
 impl QuadXPlant {
@@ -76,7 +87,55 @@ impl QuadXPlant {
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
             ground: Ground::at_start(sc),
+            stand: sc.load_cell.clone().map(|cfg| Stand {
+                cfg,
+                held: body,
+                rng: Xoshiro256PlusPlus::seed_from_u64(sc.seed ^ 0x10ad_ce11),
+            }),
         }
+        .on_stand()
+    }
+
+    /// On the stand: every rotor stopped at the start, the supply's voltage on the pack.
+    fn on_stand(mut self) -> Self {
+        if let Some(s) = &self.stand {
+            let lowest = self.params.input_range[0];
+            self.state.thrust_n = [0.0; 4];
+            self.input = [lowest; 4];
+            if let Some(b) = &mut self.battery {
+                b.voltage_v = s.cfg.at(0, lowest).supply_v;
+            }
+        }
+        self
+    }
+
+    /// The cell's sample of tick `t_ns`: the rotor's thrust and drag torque, noise and
+    /// bias on each axis, and the supply's voltage.
+    fn load_cell(&mut self, t_ns: u64) -> Option<LoadCell> {
+        let s = self.stand.as_mut()?;
+        let k = s.cfg.rotor;
+        let f = self.state.thrust_n[k];
+        // Rotors 1 and 3 turn so that their drag torque on the body is +z (rotor.rs).
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let tau = sign * self.params.rotor_torque(f);
+        let mut noise = |sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(&mut s.rng));
+        let (fb, tb) = (s.cfg.force_bias_n, s.cfg.torque_bias_nm);
+        let (fs, ts) = (s.cfg.force_noise_n, s.cfg.torque_noise_nm);
+        let force_n = [fb[0] + noise(fs), fb[1] + noise(fs), f + fb[2] + noise(fs)];
+        let torque_nm = [
+            tb[0] + noise(ts),
+            tb[1] + noise(ts),
+            tau + tb[2] + noise(ts),
+        ];
+        // A cell reads at most its range.
+        let (fr, tr) = (s.cfg.force_range_n, s.cfg.torque_range_nm);
+        Some(LoadCell {
+            force_n: force_n.map(|v| v.clamp(-fr, fr)),
+            torque_nm: torque_nm.map(|v| v.clamp(-tr, tr)),
+            supply_v: s.cfg.at(t_ns, self.params.input_range[0]).supply_v,
+            rotor: k as u32 + 1,
+            ..LoadCell::default()
+        })
     }
 
     /// The truth, the rotor telemetry, the sensors and the battery of tick `t_ns`.
@@ -128,6 +187,7 @@ impl QuadXPlant {
             esc,
             readings,
             battery,
+            load_cell: self.load_cell(t_ns),
         }
     }
 
@@ -171,6 +231,33 @@ impl QuadXPlant {
             } else {
                 target[k] = *self.stuck[k].get_or_insert(self.state.thrust_n[k]);
             }
+        }
+        if let Some(s) = &self.stand {
+            // The supply: the voltage the schedule sets, no sag. The rotor on the cell
+            // makes thrust only while powered (nothing in the tare); the others stay off.
+            let at = s.cfg.at(t_ns, self.params.input_range[0]);
+            let produced = |f: f64, b: &Option<Battery>| match b {
+                Some(b) => f / b.params.thrust_ratio(at.supply_v),
+                None => f,
+            };
+            target = [0.0; 4];
+            if at.powered {
+                target[s.cfg.rotor] = produced(
+                    self.params.thrust_of_input(self.input[s.cfg.rotor]),
+                    &self.battery,
+                );
+            }
+            if let Some(b) = &mut self.battery {
+                b.voltage_v = at.supply_v;
+            }
+            self.state = self
+                .state
+                .rk4_step(&self.params, &target, &External::default(), dt);
+            // Held: the rotors' thrust evolves (6), the body does not move.
+            self.state.body = s.held;
+            let mask = self.mask;
+            self.mask = 0;
+            return mask;
         }
         let (force_g, torque_b) = self.faults.external_at(t_ns);
         let ext = External { force_g, torque_b };

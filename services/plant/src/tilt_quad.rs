@@ -127,6 +127,7 @@ impl TiltQuadPlant {
             esc,
             readings,
             battery: None,
+            load_cell: None,
         }
     }
 

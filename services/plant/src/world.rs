@@ -110,4 +110,6 @@ pub struct TickOutputs {
     pub readings: Readings,
     /// `plant/battery`, on its period, for a vehicle with a battery.
     pub battery: Option<ipc_types::Battery>,
+    /// `plant/load-cell`, every tick of a load-cell experiment.
+    pub load_cell: Option<ipc_types::LoadCell>,
 }

@@ -64,6 +64,7 @@ fn run(a: &Args) -> Result<()> {
     let mut goals = false;
     let mut requests = false;
     let mut vehicle = None;
+    let mut load_cell = false;
     let mut attachment = None;
     if let Some(path) = &a.scenario {
         let sc = scenario::Scenario::load(path)?;
@@ -76,6 +77,7 @@ fn run(a: &Args) -> Result<()> {
         goals = a.live.is_some() && sc.commander.accept.contains(&CommandSource::Foxglove);
         requests = goals || sc.commander.accept.contains(&CommandSource::Ros2);
         vehicle = Some(sc.vehicle);
+        load_cell = sc.load_cell.is_some();
         meta.insert("scenario".to_string(), sc.name.clone());
         meta.insert(
             "mode".to_string(),
@@ -107,6 +109,7 @@ fn run(a: &Args) -> Result<()> {
             mavlink: a.mavlink,
             commander: a.commander,
             vehicle,
+            load_cell,
             until: crate::node::Until::Stopped,
             encoding: a.encoding,
             live_clients: a.live_clients,
@@ -220,6 +223,7 @@ fn attached(encoding: crate::node::Encoding) -> crate::node::Options {
         mavlink: true,
         commander: true,
         vehicle: None,
+        load_cell: true,
         until: crate::node::Until::RunEnds,
         encoding,
         live_clients: 0,

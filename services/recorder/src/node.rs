@@ -364,6 +364,9 @@ pub struct Options {
     pub guidance: bool,
     /// The run's vehicle, when known (its topics are waited for, its rotors drawn).
     pub vehicle: Option<scenario::VehicleConfig>,
+    /// The run is a load-cell experiment (`plant/load-cell` is waited for); with a known
+    /// vehicle only.
+    pub load_cell: bool,
     /// How the recording ends.
     pub until: Until,
     /// The run has a bridge (`health/bridge`).
@@ -398,6 +401,7 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
         mavlink,
         commander,
         vehicle,
+        load_cell,
         until,
         encoding,
         live_clients,
@@ -460,7 +464,8 @@ pub fn record(run_id: &str, mut out: Outputs, o: Options) -> Result<Option<LiveR
                     ))
                 || (!guidance
                     && matches!(t, Topic::GuidancePlan | Topic::Health(ServiceId::Guidance)))
-                || vehicle.is_some_and(|v| !v.has_topic(t))
+                || (vehicle.is_some_and(|v| !v.has_topic(t))
+                    && !(load_cell && t == Topic::PlantLoadCell))
         },
     };
     ipc_types::visit_topics(&mut topics)?;

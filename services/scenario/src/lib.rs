@@ -20,6 +20,7 @@ pub mod commander;
 mod decode;
 pub mod faults;
 pub mod file;
+pub mod load_cell;
 pub mod mavlink;
 pub mod params;
 pub mod quad_plus;

@@ -85,6 +85,9 @@ pub struct RawScenario {
     /// `[commander]`: who may command the run besides its mission
     /// ([`crate::commander::RawCommander`]).
     pub commander: Option<crate::commander::RawCommander>,
+    /// `[load-cell]`: a quad-x's rotor on the test stand ([`crate::load_cell::RawLoadCell`]);
+    /// a flight when left out.
+    pub load_cell: Option<crate::load_cell::RawLoadCell>,
 }
 
 /// `[bridge]`.

@@ -76,9 +76,20 @@ pub struct Scenario {
     /// Who may command the run besides its mission, and how the commander flies their
     /// requests (`[commander]`; its defaults without one).
     pub commander: crate::commander::CommanderConfig,
+    /// The load-cell experiment (`[load-cell]`): the body held, one rotor on the cell.
+    pub load_cell: Option<crate::load_cell::LoadCellConfig>,
 }
 
 impl Scenario {
+    /// Whether the run publishes topic `t`: the vehicle's ([`VehicleConfig::has_topic`]),
+    /// and `plant/load-cell` in a load-cell experiment.
+    pub fn has_topic(&self, t: ipc_types::Topic) -> bool {
+        match t {
+            ipc_types::Topic::PlantLoadCell => self.load_cell.is_some(),
+            t => self.vehicle.has_topic(t),
+        }
+    }
+
     /// The sensor faults, for the plant's sensor models.
     pub fn sensor_faults(&self) -> Vec<sensors::SensorFault> {
         self.faults

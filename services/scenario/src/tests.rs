@@ -999,8 +999,10 @@ fn the_model_lays_its_keys_over_the_vehicle_and_leaves_the_plant_s_alone() {
     let plain = with("").expect("valid");
     assert_eq!(plain.model, plain.vehicle);
     assert!(plain.model_keys.is_empty());
-    let sc = with("[model]\nmass-kg = 0.8\nrotor-drag-per-s = [0.0, 0.0, 0.0]\n[model.battery]\nk1v = -0.2")
-        .expect("valid");
+    let sc = with(
+        "[model]\nmass-kg = 0.8\nrotor-drag-per-s = [0.0, 0.0, 0.0]\n[model.battery]\nk1v = -0.2",
+    )
+    .expect("valid");
     let (VehicleConfig::QuadX(truth), VehicleConfig::QuadX(model)) = (&sc.vehicle, &sc.model)
     else {
         panic!("a quad-x")
@@ -1019,7 +1021,10 @@ fn the_model_lays_its_keys_over_the_vehicle_and_leaves_the_plant_s_alone() {
     // Only the model's numbers differ: the same thrust map, the same control.
     assert_eq!(truth.params.thrust_map, model.params.thrust_map);
     assert_eq!(truth.control, model.control);
-    assert_eq!(sc.model_keys, ["battery.k1v", "mass-kg", "rotor-drag-per-s"]);
+    assert_eq!(
+        sc.model_keys,
+        ["battery.k1v", "mass-kg", "rotor-drag-per-s"]
+    );
     for (extra, key) in [
         ("[model]\nkind = \"tilt-quad\"", "model.kind"),
         ("[model]\nmass-kg = -0.8", "model.mass-kg"),

@@ -106,6 +106,8 @@ impl VehicleConfig {
             (Self::QuadX(q), Topic::PlantBattery) => q.params.battery.is_some(),
             (Self::QuadX(_), Topic::CommanderReference) => true,
             (_, Topic::PlantBattery | Topic::CommanderReference) => false,
+            // A stand's, not a vehicle's: `Scenario::has_topic`.
+            (_, Topic::PlantLoadCell) => false,
             _ => true,
         }
     }

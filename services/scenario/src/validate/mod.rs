@@ -190,7 +190,26 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
         mavlink.is_some(),
         ros2_goals,
     )?;
+    let load_cell = match (r.load_cell, &vehicle) {
+        (None, _) => None,
+        (Some(l), VehicleConfig::QuadX(q)) => Some(crate::load_cell::validate(
+            &c,
+            l,
+            q.params.input_range,
+            time_limit_ns,
+        )?),
+        (Some(_), v) => {
+            return Err(c.fail(
+                "load-cell",
+                format!(
+                    "a {} has no load-cell experiment (a quad-x's rotor goes on the stand)",
+                    v.kind().name()
+                ),
+            ));
+        }
+    };
     Ok(Scenario {
+        load_cell,
         bridge,
         mavlink,
         commander,

@@ -55,7 +55,11 @@ pub(super) fn model(
 /// the dotted key of every value laid.
 fn lay_over(base: &mut Table, over: &Table, at: &str, keys: &mut Vec<String>) {
     for (k, v) in over {
-        let key = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+        let key = if at.is_empty() {
+            k.clone()
+        } else {
+            format!("{at}.{k}")
+        };
         match (base.get_mut(k), v) {
             (Some(Value::Table(b)), Value::Table(o)) => lay_over(b, o, &key, keys),
             _ => {
