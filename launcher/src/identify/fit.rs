@@ -28,27 +28,21 @@ impl Estimate {
             hi: value + half,
         }
     }
-
-    /// Whether `x` lies inside the 95 % interval.
-    pub fn covers(&self, x: f64) -> bool {
-        (self.lo..=self.hi).contains(&x)
-    }
-
-    /// The 95 % interval's half width.
-    pub fn half_width(&self) -> f64 {
-        0.5 * (self.hi - self.lo)
-    }
 }
 
 /// The two-sided 95 % quantile of Student's t with `dof` degrees of freedom (the normal's
-/// 1.959964 for many): exact for 1 and 2, the Cornish-Fisher expansion in 1/dof beyond
-/// (within 2e-4 of the tables from 3 on).
+/// 1.959964 for many): the tables' for 1 to 6, the Cornish-Fisher expansion in 1/dof beyond
+/// (within 5e-5 of the tables from 7 on).
 pub fn t95(dof: usize) -> f64 {
     let z = 1.959_963_984_540_054_f64;
     match dof {
         0 => f64::INFINITY,
         1 => 12.706_204_736_174_7,
         2 => 4.302_652_729_749_464,
+        3 => 3.182_446_305_284_263,
+        4 => 2.776_445_105_197_799,
+        5 => 2.570_581_835_636_314,
+        6 => 2.446_911_851_144_969,
         n => {
             let v = n as f64;
             let (z3, z5, z7, z9) = (z.powi(3), z.powi(5), z.powi(7), z.powi(9));
@@ -115,8 +109,6 @@ pub struct FirstOrder {
     pub g: Estimate,
     /// Each step's final level L, with its standard error.
     pub levels: Vec<Estimate>,
-    /// Each step's initial level P.
-    pub starts: Vec<f64>,
     /// RMS of the residuals.
     pub rms: f64,
 }
@@ -241,7 +233,6 @@ pub fn first_order(steps: &[Step]) -> Option<FirstOrder> {
         levels: (0..m)
             .map(|j| Estimate::new(l[j], se(1 + 2 * j), dof))
             .collect(),
-        starts: p,
         rms: (rss / n as f64).sqrt(),
     })
 }
@@ -258,11 +249,13 @@ mod tests {
             (2, 4.3027),
             (3, 3.1824),
             (5, 2.5706),
+            (7, 2.3646),
             (8, 2.3060),
+            (10, 2.2281),
             (30, 2.0423),
             (1000, 1.9623),
         ] {
-            assert!((t95(dof) - table).abs() < 2e-4, "dof {dof}: {}", t95(dof));
+            assert!((t95(dof) - table).abs() < 1e-4, "dof {dof}: {}", t95(dof));
         }
     }
 
@@ -282,7 +275,10 @@ mod tests {
         assert!((f.coef[0].se - (s2 * 14.0 / 20.0_f64).sqrt()).abs() < 1e-12);
         assert!((f.coef[1].se - (s2 * 4.0 / 20.0_f64).sqrt()).abs() < 1e-12);
         assert_eq!(f.dof, 2);
-        assert!((f.coef[1].half_width() - 4.302_652_729_749_464 * f.coef[1].se).abs() < 1e-12);
+        assert!(
+            (0.5 * (f.coef[1].hi - f.coef[1].lo) - 4.302_652_729_749_464 * f.coef[1].se).abs()
+                < 1e-12
+        );
     }
 
     /// Noise-free exponential steps give g and the levels back to rounding.

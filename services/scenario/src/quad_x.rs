@@ -227,10 +227,16 @@ pub(crate) fn validate(
     if slope(u0) <= 0.0 || slope(u1) <= 0.0 {
         return Err(c.fail("vehicle.thrust-map-n", format!("must rise over the input range (df/du = {:.3} N at u = {u0}, {:.3} N at u = {u1}): the mixer inverts it", slope(u0), slope(u1))));
     }
-    if f(u0) < 0.0 {
+    // A map fitted to measurements (`launcher identify`) crosses zero at the stopped motor
+    // by the measurement's noise: a thousandth of the largest thrust is let pass.
+    if f(u0) < -1e-3 * f(u1).abs() {
         return Err(c.fail(
             "vehicle.thrust-map-n",
-            format!("gives a negative thrust {:.3} N at u = {u0}", f(u0)),
+            format!(
+                "gives a negative thrust {:.3e} N at u = {u0} (at most a thousandth of the largest, {:.3e} N, below zero)",
+                f(u0),
+                f(u1)
+            ),
         ));
     }
     let tq = |u: f64| (v.torque_map_nm[0] * u + v.torque_map_nm[1]) * u + v.torque_map_nm[2];

@@ -1,0 +1,250 @@
+//! Identification end to end (seed 002's load-cell experiments, docs/identification.md): the
+//! stand flown in real processes and recorded, `launcher identify` fitting the recording.
+//! Noise-free sweeps give the plant's parameters back to 1e-6 as the seed defines them; with
+//! the cell's default noise every true value lies inside its 95 % interval, and a longer
+//! experiment narrows every interval; a recording the fit cannot use is refused, naming why.
+
+use e2e::{flight, launcher};
+use serde_json::Value;
+use std::time::Duration;
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+/// The plant's truth (scenarios/common/quad-x.toml).
+const THRUST: [f64; 3] = [1.375, 3.6, 2.225];
+const TORQUE: [f64; 3] = [0.0239, 0.06085, 0.03695];
+const ALPHA: f64 = 0.02;
+const K1V: f64 = -0.1704;
+const K0V: f64 = 3.105;
+
+/// The thrust ratio r(v) = k1v v + k0v of section 4.4: commanded over produced thrust.
+fn ratio(v: f64) -> f64 {
+    K1V * v + K0V
+}
+
+/// The fits of the experiment flown with `sets`.
+fn identified(sets: &[&str]) -> Value {
+    identified_from("quadx-loadcell.toml", sets)
+}
+
+/// The fits of experiment `file` flown with `sets`.
+fn identified_from(file: &str, sets: &[&str]) -> Value {
+    let mut args = vec![];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let f = flight(file, &args);
+    assert_eq!(f.out.code, 0, "{}\n{}", f.out.stdout, f.out.stderr);
+    let rec = f.recording.expect("a recording");
+    let out = rec.with_extension("identify");
+    let o = launcher(
+        &[
+            "identify",
+            rec.to_str().expect("utf-8"),
+            "--json",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(o.code, 0, "{}\n{}", o.stdout, o.stderr);
+    o.json()
+}
+
+fn value(e: &Value) -> f64 {
+    e["value"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no value in {e}"))
+}
+
+fn near(got: f64, want: f64, what: &str) {
+    assert!(
+        (got - want).abs() <= 1e-6 * want.abs().max(1e-3),
+        "{what}: identified {got:e}, the plant's {want:e}"
+    );
+}
+
+fn map(j: &Value) -> [f64; 3] {
+    std::array::from_fn(|i| value(&j[i]))
+}
+
+/// Noise-free sweeps. Where r(v) = 1 (v* = (1 - k0v) / k1v = 12.3533 V) the maps are the
+/// plant's own; at 12 V the thrust map is the plant's over r(12) = 1.0602; over four voltages
+/// each map is the 12 V map times s_v = r(12) / r(v), and the ratio's line relative to the
+/// 12 V map is (k1v, k0v) / r(12). alpha_mot is the plant's at every voltage.
+#[test]
+fn noise_free_sweeps_give_the_plant_s_parameters_back() {
+    let quiet = [
+        "load-cell.force-noise-n=0.0",
+        "load-cell.torque-noise-nm=0.0",
+    ];
+    let v_star = (1.0 - K0V) / K1V;
+    let at_star = format!("load-cell.supply-v=[{v_star:?}]");
+    let j = identified(&[quiet[0], quiet[1], &at_star]);
+    let a = &j["voltages"][0];
+    for (i, (got, want)) in map(&a["thrust_map_n"]).iter().zip(THRUST).enumerate() {
+        near(*got, want, &format!("thrust k{} at r = 1", 2 - i));
+    }
+    for (i, (got, want)) in map(&a["torque_map_nm"]).iter().zip(TORQUE).enumerate() {
+        near(*got, want, &format!("torque k{} at r = 1", 2 - i));
+    }
+    near(value(&j["motor_time_constant_s"]), ALPHA, "alpha_mot");
+    // At 12 V: the plant's map over 1.0602.
+    let j = identified(&[quiet[0], quiet[1]]);
+    let a = &j["voltages"][0];
+    assert!((ratio(12.0) - 1.0602).abs() < 1e-12);
+    for (i, (got, want)) in map(&a["thrust_map_n"]).iter().zip(THRUST).enumerate() {
+        near(
+            *got,
+            want / ratio(12.0),
+            &format!("thrust k{} at 12 V", 2 - i),
+        );
+    }
+    // The pure quadratic misses the map by far more than the three coefficients (Fig. 3).
+    let (three, pure) = (
+        a["thrust_rms_n"].as_f64().expect("rms"),
+        a["pure_quadratic_rms_n"].as_f64().expect("rms"),
+    );
+    assert!(three < 1e-9 && pure > 0.1, "{three} {pure}");
+    // Four voltages (Fig. 6).
+    let j = identified(&[
+        quiet[0],
+        quiet[1],
+        "load-cell.supply-v=[10.8, 11.4, 12.0, 12.6]",
+        "end.time-limit-s=23.0",
+    ]);
+    assert_eq!(j["reference_v"], 12.0);
+    for a in j["voltages"].as_array().expect("voltages") {
+        let v = a["supply_v"].as_f64().expect("v");
+        near(
+            value(&a["factor"]),
+            ratio(12.0) / ratio(v),
+            &format!("s_v at {v} V"),
+        );
+    }
+    near(
+        value(&j["ratio"]["k1v"]),
+        K1V / ratio(12.0),
+        "k1v relative to the 12 V map",
+    );
+    near(
+        value(&j["ratio"]["k0v"]),
+        K0V / ratio(12.0),
+        "k0v relative to the 12 V map",
+    );
+    near(
+        value(&j["motor_time_constant_s"]),
+        ALPHA,
+        "alpha_mot over four voltages",
+    );
+}
+
+/// The cell's default noise (10 mN, 0.25 mN m, one sigma) and bias, at r = 1: the true maps
+/// and alpha_mot inside their 95 % intervals; the sweep twice over (22 steps, twice the
+/// data) narrows every interval.
+#[test]
+fn with_noise_the_truth_lies_inside_intervals_that_shrink_with_the_experiment() {
+    let v_star = (1.0 - K0V) / K1V;
+    let at_star = format!("load-cell.supply-v=[{v_star:?}]");
+    let inside = |e: &Value, truth: f64, what: &str| {
+        let (lo, hi) = (e["lo"].as_f64().expect("lo"), e["hi"].as_f64().expect("hi"));
+        assert!(
+            lo <= truth && truth <= hi,
+            "{what}: {truth} outside [{lo}, {hi}]"
+        );
+        hi - lo
+    };
+    let widths = |j: &Value| -> Vec<f64> {
+        let a = &j["voltages"][0];
+        let mut w = Vec::new();
+        for i in 0..3 {
+            w.push(inside(
+                &a["thrust_map_n"][i],
+                THRUST[i],
+                &format!("thrust k{}", 2 - i),
+            ));
+            w.push(inside(
+                &a["torque_map_nm"][i],
+                TORQUE[i],
+                &format!("torque k{}", 2 - i),
+            ));
+        }
+        w.push(inside(&j["motor_time_constant_s"], ALPHA, "alpha_mot"));
+        w
+    };
+    let short = widths(&identified(&[&at_star]));
+    let long = widths(&identified(&[
+        &at_star,
+        "load-cell.inputs=[-1.0, 1.0, -0.6, 0.6, -0.2, 0.2, -0.8, 0.8, -0.4, 0.4, 0.0, -1.0, 1.0, -0.6, 0.6, -0.2, 0.2, -0.8, 0.8, -0.4, 0.4, 0.0]",
+        "end.time-limit-s=12.0",
+    ]));
+    for (k, (s, l)) in short.iter().zip(&long).enumerate() {
+        assert!(
+            l < s,
+            "interval {k}: {l} with twice the sweep, {s} with one"
+        );
+    }
+}
+
+/// What the fit cannot use is refused (exit 2) with the reason: a recording of another
+/// scenario, one cut before its first sweep ends (the plant killed at 3 s), and a cell that
+/// saturates (its range set below the rotor's 7 N).
+#[test]
+fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
+    let refused = |rec: &std::path::Path, why: &str| {
+        let o = launcher(&["identify", rec.to_str().expect("utf-8")], WATCHDOG);
+        assert_eq!(o.code, 2, "{}\n{}", o.stdout, o.stderr);
+        assert!(o.stderr.contains(why), "expected '{why}' in: {}", o.stderr);
+    };
+    let hover = flight("quadx-hover.toml", &[]);
+    refused(
+        &hover.recording.expect("a recording"),
+        "is no identification experiment",
+    );
+    let cut = flight(
+        "quadx-loadcell.toml",
+        &[
+            "--set",
+            "faults=[{ kind = \"kill\", service = \"plant\", at-s = 3.0 }]",
+        ],
+    );
+    refused(&cut.recording.expect("a recording"), "too short");
+    let saturated = flight(
+        "quadx-loadcell.toml",
+        &["--set", "load-cell.force-range-n=5.0"],
+    );
+    refused(&saturated.recording.expect("a recording"), "saturated");
+}
+
+/// Flying what was identified: the shipped scenarios/quadx-circle-identified.toml holds, to
+/// the bit, the `[model]` that `launcher identify` writes for the four-voltage sweep (its
+/// default noise), and the circle flown on it tracks within 20 % of the circle flown on the
+/// truth.
+#[test]
+fn the_circle_flies_on_what_the_load_cell_identified() {
+    let j = identified_from("quadx-loadcell-voltages.toml", &[]);
+    let written =
+        std::fs::read_to_string(j["model_file"].as_str().expect("model_file")).expect("model.toml");
+    let written: toml::Table = written.parse().expect("TOML");
+    let shipped: toml::Table =
+        std::fs::read_to_string(e2e::scenario("quadx-circle-identified.toml"))
+            .expect("the scenario")
+            .parse()
+            .expect("TOML");
+    assert_eq!(
+        written["model"], shipped["model"],
+        "refit and copy the model"
+    );
+    let rms = |file: &str| {
+        let j = e2e::flown(file, &["--no-record"]);
+        j["tracking"]["position_rms_m"].as_f64().expect("tracking")
+    };
+    let (truth, identified) = (
+        rms("quadx-circle.toml"),
+        rms("quadx-circle-identified.toml"),
+    );
+    assert!(
+        (identified - truth).abs() <= 0.2 * truth,
+        "identified {identified} m against the truth's {truth} m"
+    );
+}
