@@ -248,3 +248,95 @@ fn the_circle_flies_on_what_the_load_cell_identified() {
         "identified {identified} m against the truth's {truth} m"
     );
 }
+
+/// The drag fit of the recording of `flight("quadx-circle.toml", sets)`.
+fn drag_of(sets: &[&str]) -> Value {
+    let mut args = vec![];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let f = flight("quadx-circle.toml", &args);
+    let rec = f.recording.expect("a recording");
+    let out = rec.with_extension("identify");
+    let o = launcher(
+        &[
+            "identify",
+            rec.to_str().expect("utf-8"),
+            "--json",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ],
+        WATCHDOG,
+    );
+    assert_eq!(o.code, 0, "{}\n{}", o.stdout, o.stderr);
+    let j = o.json();
+    assert_eq!(j["experiment"], "drag", "{j}");
+    j
+}
+
+/// The rotor drag from the circle (eqs. (8), (13)). With a noise-free accelerometer, D and
+/// k_h of the plant to 1e-6. With the default IMU noise and bias, flown on a model that
+/// knows no drag (D = 0, k_h = 0: 172 mm RMS), the fit's intervals hold the plant's D and
+/// k_h, and the circle flown on the fitted drag tracks within 20 % of the circle on the truth
+/// (0.64 mm).
+#[test]
+fn the_rotor_drag_from_a_flight_and_the_circle_flown_on_it() {
+    const D: [f64; 3] = [0.544, 0.386, 0.0];
+    const KH: f64 = 0.009;
+    let j = drag_of(&[
+        "sensors.imu.accel-noise-mps2=0.0",
+        "sensors.imu.accel-bias-mps2=[0.0, 0.0, 0.0]",
+        "sensors.imu.accel-bias-walk=0.0",
+    ]);
+    for (i, d) in D.iter().enumerate() {
+        near(value(&j["rotor_drag_per_s"][i]), *d, &format!("D[{i}]"));
+    }
+    near(value(&j["thrust_kh_per_m"]), KH, "k_h");
+    let wrong = [
+        "model.rotor-drag-per-s=[0.0, 0.0, 0.0]",
+        "model.thrust-kh-per-m=0.0",
+        "expect={ saturated-commands-at-most = 0 }",
+    ];
+    let j = drag_of(&wrong);
+    let inside = |e: &Value, truth: f64, what: &str| {
+        let (lo, hi) = (e["lo"].as_f64().expect("lo"), e["hi"].as_f64().expect("hi"));
+        assert!(
+            lo <= truth && truth <= hi,
+            "{what}: {truth} outside [{lo}, {hi}]"
+        );
+    };
+    for (i, d) in D.iter().enumerate() {
+        inside(&j["rotor_drag_per_s"][i], *d, &format!("D[{i}]"));
+    }
+    inside(&j["thrust_kh_per_m"], KH, "k_h");
+    let rms = |sets: &[String]| {
+        let mut args = vec!["--no-record".to_string()];
+        for s in sets {
+            args.extend(["--set".to_string(), s.clone()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let j = e2e::flown("quadx-circle.toml", &args);
+        j["tracking"]["position_rms_m"].as_f64().expect("tracking")
+    };
+    let d: Vec<f64> = (0..3)
+        .map(|i| value(&j["rotor_drag_per_s"][i]).max(0.0))
+        .collect();
+    let fitted = [
+        format!(
+            "model.rotor-drag-per-s=[{:?}, {:?}, {:?}]",
+            d[0], d[1], d[2]
+        ),
+        format!(
+            "model.thrust-kh-per-m={:?}",
+            value(&j["thrust_kh_per_m"]).max(0.0)
+        ),
+    ];
+    let no_drag = rms(&wrong.map(String::from));
+    let (truth, identified) = (rms(&[]), rms(&fitted));
+    eprintln!("circle RMS: no drag model {no_drag} m, identified {identified} m, truth {truth} m");
+    assert!(no_drag > 0.1, "{no_drag}");
+    assert!(
+        (identified - truth).abs() <= 0.2 * truth,
+        "identified {identified} m against the truth's {truth} m"
+    );
+}

@@ -4,10 +4,12 @@
 //! figures, and a `[model]` file a scenario extends to fly on what was identified (the
 //! plant keeps `[vehicle]`, the truth).
 //!
-//! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]). A recording of
+//! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]), and the rotor drag
+//! from a quad-x trajectory flight ([`drag`]). A recording of
 //! anything else, too short, saturated or without the topics the fit needs is refused,
 //! naming why (exit 2).
 
+mod drag;
 mod fit;
 pub mod load_cell;
 mod plots;
@@ -43,19 +45,6 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
             )));
         }
     };
-    let Some(cfg) = &sc.load_cell else {
-        return Err(Failure::bad(format!(
-            "{name}: scenario '{}' is no identification experiment (a [load-cell] sweep: scenarios/quadx-loadcell.toml)",
-            sc.name
-        )));
-    };
-    let samples = cell_samples(&bytes, &name)?;
-    if samples.is_empty() {
-        return Err(Failure::bad(format!(
-            "{name}: no plant/load-cell messages: the fit needs the cell's samples"
-        )));
-    }
-    let f = load_cell::fit(cfg, &samples).map_err(|e| Failure::bad(format!("{name}: {e}")))?;
     let out = a.out.clone().unwrap_or_else(|| {
         let stem = a
             .recording
@@ -63,6 +52,22 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
             .map_or("run".into(), |s| s.to_string_lossy().to_string());
         PathBuf::from("logs/identify").join(stem)
     });
+    let Some(cfg) = &sc.load_cell else {
+        if matches!(sc.vehicle, scenario::VehicleConfig::QuadX(_)) && sc.trajectory.is_some() {
+            return drag(a, &name, &bytes, &sc, &out);
+        }
+        return Err(Failure::bad(format!(
+            "{name}: scenario '{}' is no identification experiment (a [load-cell] sweep, scenarios/quadx-loadcell.toml; or a quad-x trajectory flight for the rotor drag, scenarios/quadx-circle.toml)",
+            sc.name
+        )));
+    };
+    let samples = topic::<LoadCell>(&bytes, &name, "/plant/load-cell")?;
+    if samples.is_empty() {
+        return Err(Failure::bad(format!(
+            "{name}: no plant/load-cell messages: the fit needs the cell's samples"
+        )));
+    }
+    let f = load_cell::fit(cfg, &samples).map_err(|e| Failure::bad(format!("{name}: {e}")))?;
     std::fs::create_dir_all(&out)
         .map_err(|e| Failure::failed(format!("{}: {e}", out.display())))?;
     let write = |file: &str, text: &str| -> Result<PathBuf, Failure> {
@@ -86,17 +91,21 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
     Ok(exit::OK)
 }
 
-/// The recording's `plant/load-cell` samples, sorted by time.
-fn cell_samples(bytes: &[u8], name: &str) -> Result<Vec<LoadCell>, Failure> {
+/// The recording's messages of `topic`, sorted by time, one a tick.
+fn topic<T: ipc_types::Stamped + ipc_types::Payload>(
+    bytes: &[u8],
+    name: &str,
+    topic: &str,
+) -> Result<Vec<T>, Failure> {
     let stream = mcap::MessageStream::new(bytes)
         .map_err(|e| Failure::bad(format!("{name}: not an MCAP file: {e}")))?;
-    let mut out: Vec<LoadCell> = stream
+    let mut out: Vec<T> = stream
         .map_while(Result::ok)
-        .filter(|m| m.channel.topic == "/plant/load-cell")
-        .filter_map(|m| recorder::read::decode::<LoadCell>(&m).ok())
+        .filter(|m| m.channel.topic == topic)
+        .filter_map(|m| recorder::read::decode::<T>(&m).ok())
         .collect();
-    out.sort_by_key(|s| s.header.sim_time_ns);
-    out.dedup_by_key(|s| s.header.sim_time_ns);
+    out.sort_by_key(|s| s.header().sim_time_ns);
+    out.dedup_by_key(|s| s.header().sim_time_ns);
     Ok(out)
 }
 
@@ -164,4 +173,60 @@ fn print_load_cell(name: &str, f: &load_cell::LoadCellFit, model: &Path, plots: 
     for p in plots {
         println!("  plot                 {}", p.display());
     }
+}
+
+/// The rotor drag from a trajectory flight.
+fn drag(
+    a: &IdentifyArgs,
+    name: &str,
+    bytes: &[u8],
+    sc: &scenario::Scenario,
+    out: &Path,
+) -> Outcome {
+    use ipc_types::{Esc, EstimatedState, Imu};
+    let imu = topic::<Imu>(bytes, name, "/plant/imu")?;
+    let esc = topic::<Esc>(bytes, name, "/plant/esc")?;
+    let state = topic::<EstimatedState>(bytes, name, "/estimator/state")?;
+    for (t, n) in [
+        ("plant/imu", imu.len()),
+        ("plant/esc", esc.len()),
+        ("estimator/state", state.len()),
+    ] {
+        if n == 0 {
+            return Err(Failure::bad(format!(
+                "{name}: no {t} messages: the drag fit needs the IMU, the speed controllers' thrusts and the estimate"
+            )));
+        }
+    }
+    let f = drag::fit(&imu, &esc, &state, sc.model.mass_kg())
+        .map_err(|e| Failure::bad(format!("{name}: {e}")))?;
+    std::fs::create_dir_all(out).map_err(|e| Failure::failed(format!("{}: {e}", out.display())))?;
+    let model = out.join("model.toml");
+    std::fs::write(&model, f.model_toml(name))
+        .map_err(|e| Failure::failed(format!("{}: {e}", model.display())))?;
+    println!(
+        "identify {name}: the rotor drag from a flight ({} ticks, up to {:.2} m/s)",
+        f.ticks, f.max_speed_mps
+    );
+    for (k, e) in ["d_x", "d_y", "d_z"].iter().zip(&f.rotor_drag_per_s) {
+        println!("  {k}                  {} 1/s", est(e));
+    }
+    println!("  k_h                  {} 1/m", est(&f.thrust_kh_per_m));
+    println!(
+        "  accelerometer bias   [{:.4}, {:.4}, {:.4}] m/s^2; residual RMS [{:.2e}, {:.2e}, {:.2e}] m/s^2",
+        f.accel_bias_mps2[0],
+        f.accel_bias_mps2[1],
+        f.accel_bias_mps2[2],
+        f.rms_mps2[0],
+        f.rms_mps2[1],
+        f.rms_mps2[2]
+    );
+    println!("  model                {}", model.display());
+    if a.json {
+        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
+        j["experiment"] = "drag".into();
+        j["model_file"] = model.display().to_string().into();
+        println!("{j}");
+    }
+    Ok(exit::OK)
 }

@@ -237,8 +237,6 @@ mod tests {
     /// The schedule by hand: a 1 s tare, two voltages of three inputs, 0.5 s each.
     #[test]
     fn the_stand_steps_through_every_input_at_every_voltage() {
-        c.positive(&key("force-range-n"), &[r.force_range_n], 1e4)?;
-        c.positive(&key("torque-range-nm"), &[r.torque_range_nm], 1e3)?;
         let cfg = LoadCellConfig {
             rotor: 0,
             supply_v: vec![11.0, 12.0],
