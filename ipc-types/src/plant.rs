@@ -220,7 +220,7 @@ pub struct LoadCell {
     pub supply_v: f64,
     /// The rotor on the cell, 1 to 4.
     pub rotor: u32,
-    /// Padding (zero).
-    pub _pad: u32,
+    /// Reserved (zero).
+    pub reserved: u32,
 }
 const _: () = assert!(size_of::<LoadCell>() == 96);

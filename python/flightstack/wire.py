@@ -417,7 +417,7 @@ class LoadCell(ctypes.Structure):
         ("torque_nm", (ctypes.c_double) * 3),
         ("supply_v", ctypes.c_double),
         ("rotor", ctypes.c_uint32),
-        ("_pad", ctypes.c_uint32),
+        ("reserved", ctypes.c_uint32),
     ]
 
     @staticmethod

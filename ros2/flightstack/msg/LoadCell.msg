@@ -5,4 +5,4 @@ float64[3] force_n
 float64[3] torque_nm
 float64 supply_v
 uint32 rotor
-uint32 _pad
+uint32 reserved

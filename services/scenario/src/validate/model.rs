@@ -21,7 +21,7 @@ pub(super) fn model(
     truth: &VehicleConfig,
 ) -> Result<(VehicleConfig, Vec<String>), ScenarioError> {
     let Some(over) = &r.model else {
-        return Ok((truth.clone(), Vec::new()));
+        return Ok((*truth, Vec::new()));
     };
     if over.contains_key("kind") {
         return Err(c.fail(
