@@ -187,8 +187,9 @@ fn with_noise_the_truth_lies_inside_intervals_that_shrink_with_the_experiment() 
 }
 
 /// What the fit cannot use is refused (exit 2) with the reason: a recording of another
-/// scenario, one cut before its first sweep ends (the plant killed at 3 s), and a cell that
-/// saturates (its range set below the rotor's 7 N).
+/// scenario (a tilt-quad's), a hover for the drag, a sweep cut before its first sweep ends
+/// (the plant killed at 3 s), and a cell that saturates (its range set below the rotor's
+/// 7 N).
 #[test]
 fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
     let refused = |rec: &std::path::Path, why: &str| {
@@ -196,10 +197,16 @@ fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
         assert_eq!(o.code, 2, "{}\n{}", o.stdout, o.stderr);
         assert!(o.stderr.contains(why), "expected '{why}' in: {}", o.stderr);
     };
+    let tilt = flight("paper-a.toml", &[]);
+    refused(
+        &tilt.recording.expect("a recording"),
+        "is no identification experiment",
+    );
+    // A quad-x trajectory that does not move: no drag to see.
     let hover = flight("quadx-hover.toml", &[]);
     refused(
         &hover.recording.expect("a recording"),
-        "is no identification experiment",
+        "does not excite the rotor drag",
     );
     let cut = flight(
         "quadx-loadcell.toml",
