@@ -601,3 +601,27 @@ fn duration(s: f64) -> String {
         _ => format!("{} h {} min", s / 3600, s % 3600 / 60),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every shipped campaign loads, names figures of the summary, and each of its runs is a
+    /// valid scenario (what `launcher sweep` checks before it flies any).
+    #[test]
+    fn every_shipped_campaign_is_valid_before_any_run() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../campaigns");
+        let mut n = 0;
+        for e in std::fs::read_dir(&dir).expect("campaigns/").flatten() {
+            let p = e.path();
+            if p.extension().is_some_and(|x| x == "toml") {
+                let c = Campaign::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+                if let Err(e) = check(&c) {
+                    panic!("{}: {e}", p.display());
+                }
+                n += 1;
+            }
+        }
+        assert!(n >= 4, "{n} campaigns");
+    }
+}
