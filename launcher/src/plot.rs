@@ -85,19 +85,24 @@ fn panel(area: &DrawingArea<SVGBackend, Shift>, p: &Panel, tmax: f64) -> Result<
         .y_label_area_size(70)
         .build_cartesian_2d(0.0..tmax, (lo - pad)..(hi + pad))
         .map_err(plotting)?;
-    chart
-        .configure_mesh()
-        .x_desc("t (s)")
-        .y_desc(p.ylabel.as_str())
-        .label_style(("sans-serif", 14))
-        .axis_desc_style(("sans-serif", 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(plotting)?;
+    mesh(&mut chart, "t (s)", p.ylabel.as_str())?;
     draw_lines(&mut chart, &p.lines, SeriesLabelPosition::MiddleRight)
 }
 
 type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The grid, the tick labels and the axis captions of `chart`, as every plot draws them.
+fn mesh(chart: &mut Chart<'_, '_>, xlabel: &str, ylabel: &str) -> Result<()> {
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(plotting)
+}
 
 /// Draws `lines` on `chart` (dashed ones dashed, in the legend too), and the legend of
 /// those with a label at `legend`.
@@ -191,15 +196,7 @@ pub fn xy(title: &str, xlabel: &str, ylabel: &str, lines: &[Line]) -> Result<Str
                 (cy - span / 2.0 - room)..(cy + span / 2.0),
             )
             .map_err(plotting)?;
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plotting)?;
+        mesh(&mut chart, xlabel, ylabel)?;
         draw_lines(&mut chart, lines, SeriesLabelPosition::LowerMiddle)?;
         root.present().map_err(plotting)?;
     }
@@ -321,15 +318,7 @@ pub fn spread(name: &str, values: &[f64]) -> Result<String> {
             .y_label_area_size(60)
             .build_cartesian_2d(lo..hi, 0.0..cmax * 1.1)
             .map_err(plotting)?;
-        chart
-            .configure_mesh()
-            .x_desc(name)
-            .y_desc("runs")
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plotting)?;
+        mesh(&mut chart, name, "runs")?;
         chart
             .draw_series(
                 count
@@ -362,15 +351,7 @@ pub fn scatter(xlabel: &str, ylabel: &str, points: &[(f64, f64)]) -> Result<Stri
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(plotting)?;
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plotting)?;
+        mesh(&mut chart, xlabel, ylabel)?;
         chart
             .draw_series(
                 points
@@ -413,15 +394,7 @@ pub fn measured(
             .y_label_area_size(70)
             .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))
             .map_err(plotting)?;
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(plotting)?;
+        mesh(&mut chart, xlabel, ylabel)?;
         for (color, pts) in marks {
             chart
                 .draw_series(

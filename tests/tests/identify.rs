@@ -33,7 +33,12 @@ fn identified_from(file: &str, sets: &[&str]) -> Value {
     for s in sets {
         args.extend(["--set", s]);
     }
-    let f = flight(file, &args);
+    fit_of(file, &args)
+}
+
+/// `launcher identify --json` on the recording of `flight(file, args)`: its fits.
+fn fit_of(file: &str, args: &[&str]) -> Value {
+    let f = flight(file, args);
     assert_eq!(f.out.code, 0, "{}\n{}", f.out.stdout, f.out.stderr);
     let rec = f.recording.expect("a recording");
     let out = rec.with_extension("identify");
@@ -258,25 +263,7 @@ fn the_circle_flies_on_what_the_load_cell_identified() {
 
 /// The drag fit of the recording of `flight("quadx-circle.toml", sets)`.
 fn drag_of(sets: &[&str]) -> Value {
-    let mut args = vec![];
-    for s in sets {
-        args.extend(["--set", s]);
-    }
-    let f = flight("quadx-circle.toml", &args);
-    let rec = f.recording.expect("a recording");
-    let out = rec.with_extension("identify");
-    let o = launcher(
-        &[
-            "identify",
-            rec.to_str().expect("utf-8"),
-            "--json",
-            "--out",
-            out.to_str().expect("utf-8"),
-        ],
-        WATCHDOG,
-    );
-    assert_eq!(o.code, 0, "{}\n{}", o.stdout, o.stderr);
-    let j = o.json();
+    let j = identified_from("quadx-circle.toml", sets);
     assert_eq!(j["experiment"], "drag", "{j}");
     j
 }

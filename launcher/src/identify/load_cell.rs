@@ -186,18 +186,13 @@ pub fn fit(cfg: &LoadCellConfig, samples: &[LoadCell]) -> Result<LoadCellFit, St
             per as f64 * tick_s
         ));
     }
-    let tare_var = {
-        let m = tare_force_n[2];
-        tare.iter().map(|s| (s.force_n[2] - m).powi(2)).sum::<f64>()
-            / (tare.len() as f64 * (tare.len() as f64 - 1.0))
+    // The variance of the tare's mean of `f` (whose mean is `m`).
+    let var_of_mean = |f: &dyn Fn(&LoadCell) -> f64, m: f64| {
+        let n = tare.len() as f64;
+        tare.iter().map(|s| (f(s) - m).powi(2)).sum::<f64>() / (n * (n - 1.0))
     };
-    let tare_torque_var = {
-        let m = tare_torque_nm[2];
-        tare.iter()
-            .map(|s| (s.torque_nm[2] - m).powi(2))
-            .sum::<f64>()
-            / (tare.len() as f64 * (tare.len() as f64 - 1.0))
-    };
+    let tare_var = var_of_mean(&|s| s.force_n[2], tare_force_n[2]);
+    let tare_torque_var = var_of_mean(&|s| s.torque_nm[2], tare_torque_nm[2]);
     let quad = |fit: &LinearFit, tare_var: f64| -> [Estimate; 3] {
         let c = &fit.coef;
         // The tare's error shifts every level alike: k0's alone.

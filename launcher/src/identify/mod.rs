@@ -68,17 +68,10 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
         )));
     }
     let f = load_cell::fit(cfg, &samples).map_err(|e| Failure::bad(format!("{name}: {e}")))?;
-    std::fs::create_dir_all(&out)
-        .map_err(|e| Failure::failed(format!("{}: {e}", out.display())))?;
-    let write = |file: &str, text: &str| -> Result<PathBuf, Failure> {
-        let p = out.join(file);
-        std::fs::write(&p, text).map_err(|e| Failure::failed(format!("{}: {e}", p.display())))?;
-        Ok(p)
-    };
-    let model = write("model.toml", &f.model_toml(&name))?;
+    let model = write_out(&out, "model.toml", &f.model_toml(&name))?;
     let mut figures = Vec::new();
     for (file, svg) in plots::load_cell(&f).map_err(Failure::failed)? {
-        figures.push(write(&file, &svg)?);
+        figures.push(write_out(&out, &file, &svg)?);
     }
     print_load_cell(&name, &f, &model, &figures);
     if a.json {
@@ -89,6 +82,14 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
         println!("{j}");
     }
     Ok(exit::OK)
+}
+
+/// Writes `text` to `out/file` (the directory made first): the file's path.
+fn write_out(out: &Path, file: &str, text: &str) -> Result<PathBuf, Failure> {
+    std::fs::create_dir_all(out).map_err(|e| Failure::failed(format!("{}: {e}", out.display())))?;
+    let p = out.join(file);
+    std::fs::write(&p, text).map_err(|e| Failure::failed(format!("{}: {e}", p.display())))?;
+    Ok(p)
 }
 
 /// The recording's messages of `topic`, sorted by time, one a tick.
@@ -200,10 +201,7 @@ fn drag(
     }
     let f = drag::fit(&imu, &esc, &state, sc.model.mass_kg())
         .map_err(|e| Failure::bad(format!("{name}: {e}")))?;
-    std::fs::create_dir_all(out).map_err(|e| Failure::failed(format!("{}: {e}", out.display())))?;
-    let model = out.join("model.toml");
-    std::fs::write(&model, f.model_toml(name))
-        .map_err(|e| Failure::failed(format!("{}: {e}", model.display())))?;
+    let model = write_out(out, "model.toml", &f.model_toml(name))?;
     println!(
         "identify {name}: the rotor drag from a flight ({} ticks, up to {:.2} m/s)",
         f.ticks, f.max_speed_mps
