@@ -1,5 +1,5 @@
-//! Identification end to end (seed 002's load-cell experiments, docs/identification.md): the
-//! stand flown in real processes and recorded, `launcher identify` fitting the recording.
+//! Identification end to end (seed 002's load-cell and hover-discharge experiments,
+//! docs/identification.md): flown in real processes and recorded, `launcher identify` fitting the recording.
 //! Noise-free sweeps give the plant's parameters back to 1e-6 as the seed defines them; with
 //! the cell's default noise every true value lies inside its 95 % interval, and a longer
 //! experiment narrows every interval; a recording the fit cannot use is refused, naming why.
@@ -207,10 +207,16 @@ fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
         &tilt.recording.expect("a recording"),
         "is no identification experiment",
     );
-    // A quad-x trajectory that does not move: no drag to see.
+    // A 5 s hover is taken for a discharge, and refused: the pack hardly drains.
     let hover = flight("quadx-hover.toml", &[]);
     refused(
         &hover.recording.expect("a recording"),
+        "the battery discharges by",
+    );
+    // A quad-x trajectory that hardly moves sideways: no drag to see.
+    let takeoff = flight("quadx-takeoff.toml", &[]);
+    refused(
+        &takeoff.recording.expect("a recording"),
         "does not excite the rotor drag",
     );
     let cut = flight(
@@ -226,6 +232,63 @@ fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
         &["--set", "load-cell.force-range-n=5.0"],
     );
     refused(&saturated.recording.expect("a recording"), "saturated");
+}
+
+/// Seed 002's hover through a discharge (Fig. 7), on a map exactly the plant's over r(12):
+/// noise-free, the factor's line is (k1v, k0v) / r(12) to 1e-6; with the voltage sensor's
+/// default noise both lie inside their 95 % intervals, which a hover of half the length
+/// widens.
+#[test]
+fn a_hover_through_a_discharge_gives_the_thrust_ratio_back() {
+    let r12 = ratio(12.0);
+    let at_12 = format!(
+        "model.thrust-map-n=[{:?}, {:?}, {:?}]",
+        THRUST[0] / r12,
+        THRUST[1] / r12,
+        THRUST[2] / r12
+    );
+    let alpha = format!("model.motor-time-constant-s={ALPHA:?}");
+    let quiet = identified_from(
+        "quadx-hover-discharge.toml",
+        &[&at_12, &alpha, "sensors.battery.noise-v=0.0"],
+    );
+    assert_eq!(quiet["experiment"], "discharge");
+    near(
+        value(&quiet["k1v"]),
+        K1V / r12,
+        "k1v relative to the 12 V map",
+    );
+    near(
+        value(&quiet["k0v"]),
+        K0V / r12,
+        "k0v relative to the 12 V map",
+    );
+    assert_eq!(quiet["saturated"], 0);
+    let span = |j: &Value| -> f64 {
+        let v = &j["voltage_v"];
+        v[1].as_f64().expect("v") - v[0].as_f64().expect("v")
+    };
+    assert!(span(&quiet) > 1.5, "a whole charge: {}", quiet["voltage_v"]);
+    let noisy = identified_from("quadx-hover-discharge.toml", &[&at_12, &alpha]);
+    let short = identified_from(
+        "quadx-hover-discharge.toml",
+        &[
+            &at_12,
+            &alpha,
+            "end.time-limit-s=30.0",
+            "expect.battery-min-at-most-v=12.6",
+        ],
+    );
+    for (key, truth) in [("k1v", K1V / r12), ("k0v", K0V / r12)] {
+        let (e, s) = (&noisy[key], &short[key]);
+        let lo = e["lo"].as_f64().expect("lo");
+        let hi = e["hi"].as_f64().expect("hi");
+        assert!(lo <= truth && truth <= hi, "{key}: {truth} outside {e}");
+        assert!(
+            s["hi"].as_f64().expect("hi") - s["lo"].as_f64().expect("lo") > hi - lo,
+            "{key}: half the hover should widen the interval: {s} against {e}"
+        );
+    }
 }
 
 /// Flying what was identified: the shipped scenarios/quadx-circle-identified.toml holds, to

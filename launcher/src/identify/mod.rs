@@ -4,11 +4,13 @@
 //! figures, and a `[model]` file a scenario extends to fly on what was identified (the
 //! plant keeps `[vehicle]`, the truth).
 //!
-//! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]), and the rotor drag
-//! from a quad-x trajectory flight ([`drag`]). A recording of
+//! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]), a quad-x hover through
+//! a battery's discharge for the thrust ratio ([`discharge`]), and the rotor drag from a
+//! quad-x trajectory flight ([`drag`]). A recording of
 //! anything else, too short, saturated or without the topics the fit needs is refused,
 //! naming why (exit 2).
 
+mod discharge;
 mod drag;
 mod fit;
 pub mod load_cell;
@@ -53,11 +55,17 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
         PathBuf::from("logs/identify").join(stem)
     });
     let Some(cfg) = &sc.load_cell else {
-        if matches!(sc.vehicle, scenario::VehicleConfig::QuadX(_)) && sc.trajectory.is_some() {
+        if let (scenario::VehicleConfig::QuadX(q), Some(tr)) = (&sc.model, &sc.trajectory) {
+            // A hover of a vehicle with a battery is a discharge; any other trajectory
+            // excites the rotor drag.
+            let hover = matches!(tr.trajectory, vehicle::trajectory::Trajectory::Hover { .. });
+            if hover && q.params.battery.is_some() {
+                return discharge(a, &name, &bytes, &q.params, &out);
+            }
             return drag(a, &name, &bytes, &sc, &out);
         }
         return Err(Failure::bad(format!(
-            "{name}: scenario '{}' is no identification experiment (a [load-cell] sweep, scenarios/quadx-loadcell.toml; or a quad-x trajectory flight for the rotor drag, scenarios/quadx-circle.toml)",
+            "{name}: scenario '{}' is no identification experiment (a [load-cell] sweep, scenarios/quadx-loadcell.toml; a quad-x hover through a discharge, scenarios/quadx-hover-discharge.toml; or a quad-x trajectory flight for the rotor drag, scenarios/quadx-circle.toml)",
             sc.name
         )));
     };
@@ -174,6 +182,65 @@ fn print_load_cell(name: &str, f: &load_cell::LoadCellFit, model: &Path, plots: 
     for p in plots {
         println!("  plot                 {}", p.display());
     }
+}
+
+/// The thrust ratio from a hover through a discharge.
+fn discharge(
+    a: &IdentifyArgs,
+    name: &str,
+    bytes: &[u8],
+    model: &vehicle::quad_x::QuadXParams,
+    out: &Path,
+) -> Outcome {
+    use ipc_types::{Actuators, Battery, Esc};
+    let battery = topic::<Battery>(bytes, name, "/plant/battery")?;
+    let actuators = topic::<Actuators>(bytes, name, "/mixer/actuators")?;
+    let esc = topic::<Esc>(bytes, name, "/plant/esc")?;
+    for (t, n) in [
+        ("plant/battery", battery.len()),
+        ("mixer/actuators", actuators.len()),
+        ("plant/esc", esc.len()),
+    ] {
+        if n == 0 {
+            return Err(Failure::bad(format!(
+                "{name}: no {t} messages: the discharge fit needs the battery's voltage, the motor inputs and the speed controllers' thrusts"
+            )));
+        }
+    }
+    let f = discharge::fit(
+        &battery,
+        &actuators,
+        &esc,
+        model.thrust_map,
+        model.motor_time_constant_s,
+    )
+    .map_err(|e| Failure::bad(format!("{name}: {e}")))?;
+    let model_file = write_out(out, "model.toml", &f.model_toml(name))?;
+    let figure = write_out(
+        out,
+        "thrust-ratio.svg",
+        &plots::discharge(&f).map_err(Failure::failed)?,
+    )?;
+    println!(
+        "identify {name}: a hover through a discharge ({} battery samples, {:.2} to {:.2} V, {} saturated left out)",
+        f.samples, f.voltage_v[0], f.voltage_v[1], f.saturated
+    );
+    println!("  k1v                  {} 1/V", est(&f.k1v));
+    println!("  k0v                  {}", est(&f.k0v));
+    println!(
+        "  relative to the map  [{:.6}, {:.6}, {:.6}] N (the model's, flown); residual RMS {:.2e}",
+        f.thrust_map_n[0], f.thrust_map_n[1], f.thrust_map_n[2], f.rms
+    );
+    println!("  model                {}", model_file.display());
+    println!("  plot                 {}", figure.display());
+    if a.json {
+        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
+        j["experiment"] = "discharge".into();
+        j["model_file"] = model_file.display().to_string().into();
+        j["plots"] = vec![figure.display().to_string()].into();
+        println!("{j}");
+    }
+    Ok(exit::OK)
 }
 
 /// The rotor drag from a trajectory flight.

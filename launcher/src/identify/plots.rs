@@ -1,8 +1,9 @@
 //! The figures of an identification, as seed 002 draws them: the thrust map's points with
 //! the three-coefficient and the pure quadratic fits (Fig. 3), at every voltage (Fig. 6);
 //! kappa over the input (Fig. 4); a step up and a step down with their first-order fits
-//! (Fig. 5).
+//! (Fig. 5); the thrust correction factor over a discharge (Fig. 7).
 
+use super::discharge::DischargeFit;
 use super::fit::poly;
 use super::load_cell::LoadCellFit;
 use crate::plot::{self, COLORS, Line};
@@ -180,4 +181,26 @@ pub fn load_cell(f: &LoadCellFit) -> anyhow::Result<Vec<(String, String)>> {
         )?,
     ));
     Ok(out)
+}
+
+/// Fig. 7: the factor of commanded to produced thrust over the battery's voltage, every
+/// tenth sample, with the fitted line.
+pub fn discharge(f: &DischargeFit) -> anyhow::Result<String> {
+    let [lo, hi] = f.voltage_v;
+    let (k1, k0) = (f.k1v.value, f.k0v.value);
+    plot::measured(
+        "thrust correction factor over a hover's discharge",
+        "battery voltage v (V)",
+        "commanded / produced thrust",
+        &[("#1f77b4", f.points.iter().step_by(10).copied().collect())],
+        &[Line {
+            label: format!(
+                "k1v v + k0v: k1v {k1:.5} 1/V, k0v {k0:.4} (RMS {:.1e})",
+                f.rms
+            ),
+            color: "#d62728",
+            dashed: false,
+            points: curve(lo, hi, |v| k1 * v + k0),
+        }],
+    )
 }

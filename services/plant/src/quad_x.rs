@@ -18,9 +18,8 @@ use vehicle::quad_x::QuadXParams;
 use vehicle::quad_x::dynamics::{Battery, External, QuadXState};
 use vehicle::rotation::{euler_from_quat, quat_to_array};
 
-/// The battery sensor's period (100 Hz) and noise (V, one sigma).
+/// The battery sensor's period (100 Hz).
 const BATTERY_PERIOD_NS: u64 = 10_000_000;
-const BATTERY_NOISE_V: f64 = 0.005;
 
 /// The plant's state for a `quad-x`.
 pub struct QuadXPlant {
@@ -28,6 +27,8 @@ pub struct QuadXPlant {
     state: QuadXState,
     battery: Option<Battery>,
     battery_rng: Xoshiro256PlusPlus,
+    /// The voltage sensor's noise (V, one sigma: `[sensors.battery] noise-v`).
+    battery_noise_v: f64,
     /// Motor inputs in force.
     input: [f64; 4],
     /// The external force over the step that ended at the current tick, body frame.
@@ -78,6 +79,7 @@ impl QuadXPlant {
             },
             battery,
             battery_rng: Xoshiro256PlusPlus::seed_from_u64(sc.seed ^ 0xba77_e12e),
+            battery_noise_v: sc.sensors.battery.noise_v,
             input: [u; 4],
             external_b: Vector3::zeros(),
             clamp_count: 0,
@@ -170,7 +172,7 @@ impl QuadXPlant {
         };
         let battery = match &self.battery {
             Some(bat) if t_ns.is_multiple_of(BATTERY_PERIOD_NS) => {
-                let noise = Normal::new(0.0, BATTERY_NOISE_V)
+                let noise = Normal::new(0.0, self.battery_noise_v)
                     .map_or(0.0, |n| n.sample(&mut self.battery_rng));
                 Some(BatteryMsg {
                     voltage_v: bat.voltage_v + noise,

@@ -57,6 +57,14 @@ pub struct RangeConfig {
     pub dropout_probability: f64,
 }
 
+/// `[sensors.battery]`: the pack's voltage, sampled at 100 Hz (`plant/battery`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
+pub struct BatterySensorConfig {
+    /// Voltage white noise per sample (V).
+    pub noise_v: f64,
+}
+
 /// All simulated sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields, rename_all = "kebab-case")]
@@ -67,6 +75,8 @@ pub struct SensorConfig {
     pub mocap: MocapConfig,
     /// The range sensor.
     pub range: RangeConfig,
+    /// The battery's voltage sensor.
+    pub battery: BatterySensorConfig,
 }
 
 impl Default for ImuConfig {
@@ -78,6 +88,12 @@ impl Default for ImuConfig {
 impl Default for MocapConfig {
     fn default() -> Self {
         SensorConfig::default().mocap
+    }
+}
+
+impl Default for BatterySensorConfig {
+    fn default() -> Self {
+        SensorConfig::default().battery
     }
 }
 
@@ -112,6 +128,7 @@ impl Default for SensorConfig {
                 max_m: 4.0,
                 dropout_probability: 0.02,
             },
+            battery: BatterySensorConfig { noise_v: 0.005 },
         }
     }
 }

@@ -84,6 +84,7 @@ pub(super) fn sensors(c: &Checker, s: SensorConfig) -> Result<SensorConfig, Scen
         mocap.attitude_noise_rad,
         PI,
     )?;
+    c.non_negative("sensors.battery.noise-v", s.battery.noise_v, 10.0)?;
     rate(c, "sensors.range.rate-hz", range.rate_hz)?;
     c.non_negative("sensors.range.noise-m", range.noise_m, 10.0)?;
     c.non_negative("sensors.range.min-m", range.min_m, 100.0)?;
