@@ -522,6 +522,7 @@ pub const DIGESTS: &[(&str, &str)] = &[
     ("quadx-loadcell", "b8205f9721076f92"),
     ("quadx-loadcell-voltages", "6d417a1cb68002b6"),
     ("quadx-hover-discharge", "5588e76af294154f"),
+    ("quad-plus-throttle-map", "3d0f13877c36c7ab"),
     ("quad-plus-roll-step", "59d9717d1b56d397"),
     ("quad-plus-pitch-step", "7071a28987893a50"),
     ("quad-plus-yaw-step", "0388962c3047c158"),

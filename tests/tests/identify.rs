@@ -397,3 +397,109 @@ fn the_rotor_drag_from_a_flight_and_the_circle_flown_on_it() {
         "identified {identified} m against the truth's {truth} m"
     );
 }
+
+/// Seed 003's throttle-to-thrust measurements on the "+" quad (scenarios/common/quad-plus.toml):
+/// noise-free, k of (2), b of (5), Throttle2AV, the lag and the seed's polynomial T(u) (the
+/// coefficients of k omega(u)^2) are the plant's to 1e-6; with the cell's default noise the
+/// cell's figures lie inside their 95 % intervals, which the sweep twice over narrows.
+#[test]
+fn the_plus_quad_s_throttle_map_gives_its_parameters_back() {
+    const K: f64 = 1.9e-5;
+    const B: f64 = 3.0e-7;
+    const MAP: [f64; 3] = [-0.03, 10.95, 0.0];
+    const LAG: f64 = 0.05;
+    let [c2, c1, c0] = MAP;
+    let quartic = [
+        K * c2 * c2,
+        2.0 * K * c1 * c2,
+        K * (c1 * c1 + 2.0 * c0 * c2),
+        2.0 * K * c0 * c1,
+        K * c0 * c0,
+    ];
+    let file = "quad-plus-throttle-map.toml";
+    let quiet = identified_from(
+        file,
+        &[
+            "load-cell.force-noise-n=0.0",
+            "load-cell.torque-noise-nm=0.0",
+        ],
+    );
+    assert_eq!(quiet["experiment"], "throttle-map");
+    assert_eq!(quiet["points"].as_array().expect("points").len(), 11);
+    near(value(&quiet["thrust_constant"]), K, "k of (2)");
+    near(value(&quiet["yaw_constant"]), B, "b of (5)");
+    for (i, (got, want)) in map(&quiet["throttle_map_radps"])
+        .iter()
+        .zip(MAP)
+        .enumerate()
+    {
+        near(*got, want, &format!("Throttle2AV c{}", 2 - i));
+    }
+    near(value(&quiet["motor_time_constant_s"]), LAG, "the lag");
+    for (i, want) in quartic.iter().enumerate() {
+        let got = value(&quiet["thrust_polynomial_n"][i]);
+        // p1 and p0 are zero: within 1e-6 of the thrust at full throttle.
+        let tol = 1e-6
+            * if *want == 0.0 {
+                K * 795f64.powi(2)
+            } else {
+                want.abs()
+            };
+        assert!(
+            (got - want).abs() <= tol,
+            "T(u) p{}: {got:e} against {want:e}",
+            4 - i
+        );
+    }
+    // The model file holds what was fitted, for a scenario to extend.
+    let model = std::fs::read_to_string(quiet["model_file"].as_str().expect("a path"))
+        .expect("the model file");
+    let table: toml::Table = model.parse().expect("TOML");
+    let m = &table["model"];
+    assert_eq!(
+        m["thrust-constant"].as_float(),
+        quiet["thrust_constant"]["value"].as_f64()
+    );
+    assert_eq!(
+        m["throttle-map-radps"][0].as_float(),
+        quiet["throttle_map_radps"][0]["value"].as_f64()
+    );
+    // With noise: the cell's k, b and the polynomial's leading three inside their intervals.
+    let inside = |j: &Value, key: &str, truth: f64| {
+        let e = &j[key];
+        let (lo, hi) = (e["lo"].as_f64().expect("lo"), e["hi"].as_f64().expect("hi"));
+        assert!(lo <= truth && truth <= hi, "{key}: {truth} outside {e}");
+        hi - lo
+    };
+    let widths = |j: &Value| -> Vec<f64> {
+        let mut w = vec![
+            inside(j, "thrust_constant", K),
+            inside(j, "yaw_constant", B),
+        ];
+        for (i, truth) in quartic.iter().take(3).enumerate() {
+            let e = &j["thrust_polynomial_n"][i];
+            let (lo, hi) = (e["lo"].as_f64().expect("lo"), e["hi"].as_f64().expect("hi"));
+            assert!(
+                lo <= *truth && *truth <= hi,
+                "T(u) p{}: {truth} outside {e}",
+                4 - i
+            );
+            w.push(hi - lo);
+        }
+        w
+    };
+    let short = widths(&identified_from(file, &[]));
+    let long = widths(&identified_from(
+        file,
+        &[
+            "load-cell.inputs=[100.0, 0.0, 80.0, 20.0, 60.0, 40.0, 90.0, 10.0, 70.0, 30.0, 50.0, 100.0, 0.0, 80.0, 20.0, 60.0, 40.0, 90.0, 10.0, 70.0, 30.0, 50.0]",
+            "end.time-limit-s=34.0",
+        ],
+    ));
+    for (k, (s, l)) in short.iter().zip(&long).enumerate() {
+        assert!(
+            l < s,
+            "interval {k}: {l} with twice the sweep, {s} with one"
+        );
+    }
+}

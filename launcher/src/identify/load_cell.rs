@@ -97,18 +97,42 @@ pub struct LoadCellFit {
     pub tick_s: f64,
 }
 
-/// Fits the experiment `cfg` to its recorded cell samples (sorted by time); Err names why
-/// the recording cannot be fitted.
-pub fn fit(cfg: &LoadCellConfig, samples: &[LoadCell]) -> Result<LoadCellFit, String> {
+/// A sweep's samples: the tare, and every complete step of whole voltages.
+pub struct Sweep<'a> {
+    /// The tare's samples.
+    pub tare: Vec<&'a LoadCell>,
+    /// The cell's mean force (N) and torque (N m) over the tare.
+    pub tare_force_n: [f64; 3],
+    /// ... and torque (N m).
+    pub tare_torque_nm: [f64; 3],
+    /// The rotor on the cell, 1 to 4.
+    pub rotor: u32,
+    /// Samples a step.
+    pub per: usize,
+    /// The voltages swept whole.
+    pub voltages: usize,
+    /// Each step's samples, a tick apart from the step's start.
+    pub cells: Vec<Vec<&'a LoadCell>>,
+}
+
+impl Sweep<'_> {
+    /// The variance of the tare's mean of `f` (whose mean is `m`).
+    pub fn tare_var(&self, f: &dyn Fn(&LoadCell) -> f64, m: f64) -> f64 {
+        let n = self.tare.len() as f64;
+        self.tare.iter().map(|s| (f(s) - m).powi(2)).sum::<f64>() / (n * (n - 1.0))
+    }
+}
+
+/// The tare and the steps of experiment `cfg` in its recorded cell samples (sorted by
+/// time); Err names why the recording cannot be fitted (too short, saturated).
+pub fn sweep<'a>(cfg: &LoadCellConfig, samples: &'a [LoadCell]) -> Result<Sweep<'a>, String> {
     let tick = ipc_types::TICK_NS;
-    let tick_s = tick as f64 * 1e-9;
     let at = |ns: u64| -> Option<&LoadCell> {
         let i = samples
             .binary_search_by_key(&ns, |s| s.header.sim_time_ns)
             .ok()?;
         samples.get(i)
     };
-    // The tare.
     let tare: Vec<&LoadCell> = (0..cfg.tare_ns / tick)
         .filter_map(|k| at(k * tick))
         .collect();
@@ -123,7 +147,6 @@ pub fn fit(cfg: &LoadCellConfig, samples: &[LoadCell]) -> Result<LoadCellFit, St
     let tare_force_n: [f64; 3] = std::array::from_fn(|i| mean(&|s| s.force_n[i]));
     let tare_torque_nm: [f64; 3] = std::array::from_fn(|i| mean(&|s| s.torque_nm[i]));
     let rotor = tare[0].rotor;
-    let sign = if rotor % 2 == 1 { 1.0 } else { -1.0 };
     // Complete steps only, whole voltages only.
     let per = (cfg.step_ns / tick) as usize;
     let step_samples = |j: usize| -> Option<Vec<&LoadCell>> {
@@ -164,6 +187,33 @@ pub fn fit(cfg: &LoadCellConfig, samples: &[LoadCell]) -> Result<LoadCellFit, St
             ));
         }
     }
+    Ok(Sweep {
+        tare,
+        tare_force_n,
+        tare_torque_nm,
+        rotor,
+        per,
+        voltages,
+        cells,
+    })
+}
+
+/// Fits the experiment `cfg` to its recorded cell samples (sorted by time); Err names why
+/// the recording cannot be fitted.
+pub fn fit(cfg: &LoadCellConfig, samples: &[LoadCell]) -> Result<LoadCellFit, String> {
+    let tick_s = ipc_types::TICK_NS as f64 * 1e-9;
+    let sw = sweep(cfg, samples)?;
+    let Sweep {
+        tare_force_n,
+        tare_torque_nm,
+        rotor,
+        per,
+        voltages,
+        ..
+    } = sw;
+    let cells = &sw.cells;
+    let n_in = cfg.inputs.len();
+    let sign = if rotor % 2 == 1 { 1.0 } else { -1.0 };
     // alpha_mot and the settled thrusts, every step at once.
     let thrust: Vec<Vec<f64>> = cells
         .iter()
@@ -186,13 +236,8 @@ pub fn fit(cfg: &LoadCellConfig, samples: &[LoadCell]) -> Result<LoadCellFit, St
             per as f64 * tick_s
         ));
     }
-    // The variance of the tare's mean of `f` (whose mean is `m`).
-    let var_of_mean = |f: &dyn Fn(&LoadCell) -> f64, m: f64| {
-        let n = tare.len() as f64;
-        tare.iter().map(|s| (f(s) - m).powi(2)).sum::<f64>() / (n * (n - 1.0))
-    };
-    let tare_var = var_of_mean(&|s| s.force_n[2], tare_force_n[2]);
-    let tare_torque_var = var_of_mean(&|s| s.torque_nm[2], tare_torque_nm[2]);
+    let tare_var = sw.tare_var(&|s| s.force_n[2], tare_force_n[2]);
+    let tare_torque_var = sw.tare_var(&|s| s.torque_nm[2], tare_torque_nm[2]);
     let quad = |fit: &LinearFit, tare_var: f64| -> [Estimate; 3] {
         let c = &fit.coef;
         // The tare's error shifts every level alike: k0's alone.

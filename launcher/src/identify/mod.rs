@@ -4,7 +4,8 @@
 //! figures, and a `[model]` file a scenario extends to fly on what was identified (the
 //! plant keeps `[vehicle]`, the truth).
 //!
-//! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]), a quad-x hover through
+//! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]; a quad-plus's is seed
+//! 003's throttle-to-thrust measurement, [`throttle`]), a quad-x hover through
 //! a battery's discharge for the thrust ratio ([`discharge`]), and the rotor drag from a
 //! quad-x trajectory flight ([`drag`]). A recording of
 //! anything else, too short, saturated or without the topics the fit needs is refused,
@@ -15,6 +16,7 @@ mod drag;
 mod fit;
 pub mod load_cell;
 mod plots;
+mod throttle;
 
 use crate::{Failure, Outcome, exit};
 use ipc_types::LoadCell;
@@ -74,6 +76,9 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
         return Err(Failure::bad(format!(
             "{name}: no plant/load-cell messages: the fit needs the cell's samples"
         )));
+    }
+    if let scenario::VehicleConfig::QuadPlus(_) = &sc.model {
+        return throttle(a, &name, &bytes, cfg, &samples, &out);
     }
     let f = load_cell::fit(cfg, &samples).map_err(|e| Failure::bad(format!("{name}: {e}")))?;
     let model = write_out(&out, "model.toml", &f.model_toml(&name))?;
@@ -182,6 +187,77 @@ fn print_load_cell(name: &str, f: &load_cell::LoadCellFit, model: &Path, plots: 
     for p in plots {
         println!("  plot                 {}", p.display());
     }
+}
+
+/// Seed 003's throttle-to-thrust measurements.
+fn throttle(
+    a: &IdentifyArgs,
+    name: &str,
+    bytes: &[u8],
+    cfg: &scenario::load_cell::LoadCellConfig,
+    cells: &[LoadCell],
+    out: &Path,
+) -> Outcome {
+    let esc = topic::<ipc_types::Esc>(bytes, name, "/plant/esc")?;
+    if esc.is_empty() {
+        return Err(Failure::bad(format!(
+            "{name}: no plant/esc messages: the lag and Throttle2AV need the rotor's speed"
+        )));
+    }
+    let f = throttle::fit(cfg, cells, &esc).map_err(|e| Failure::bad(format!("{name}: {e}")))?;
+    let model = write_out(out, "model.toml", &f.model_toml(name))?;
+    let mut figures = Vec::new();
+    for (file, svg) in plots::throttle(&f).map_err(Failure::failed)? {
+        figures.push(write_out(out, &file, &svg)?);
+    }
+    println!(
+        "identify {name}: seed 003's throttle-to-thrust measurements, rotor {} ({} throttles at {} V)",
+        f.rotor,
+        f.points.len(),
+        f.supply_v
+    );
+    println!(
+        "  tare                 force z {:.4} N, torque z {:.5} N m",
+        f.tare_force_n[2], f.tare_torque_nm[2]
+    );
+    println!(
+        "  motor lag            {} s (the speed's RMS residual {:.2e} rad/s)",
+        est(&f.motor_time_constant_s),
+        f.speed_rms_radps
+    );
+    println!(
+        "  k of (2)             {} N s^2 (RMS {:.2e} N)",
+        est(&f.thrust_constant),
+        f.thrust_rms_n
+    );
+    println!(
+        "  b of (5)             {} N m s^2 (RMS {:.2e} N m)",
+        est(&f.yaw_constant),
+        f.torque_rms_nm
+    );
+    for (c, e) in ["c2", "c1", "c0"].iter().zip(&f.throttle_map_radps) {
+        println!("  Throttle2AV {c}       {} rad/s", est(e));
+    }
+    println!(
+        "    residual           RMS {:.2e} rad/s",
+        f.throttle_rms_radps
+    );
+    for (i, e) in f.thrust_polynomial_n.iter().enumerate() {
+        println!("  T(u) p{}              {} N", 4 - i, est(e));
+    }
+    println!("    residual           RMS {:.2e} N", f.polynomial_rms_n);
+    println!("  model                {}", model.display());
+    for p in &figures {
+        println!("  plot                 {}", p.display());
+    }
+    if a.json {
+        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
+        j["experiment"] = "throttle-map".into();
+        j["model_file"] = model.display().to_string().into();
+        j["plots"] = figures.iter().map(|p| p.display().to_string()).collect();
+        println!("{j}");
+    }
+    Ok(exit::OK)
 }
 
 /// The thrust ratio from a hover through a discharge.

@@ -3,8 +3,8 @@
 //! ([`vehicle::quad_plus::model`]), the sensors, the rotor faults and the perturbations.
 
 use crate::sensors::Sensors;
-use crate::world::{Ground, PlantFaults, TickOutputs};
-use ipc_types::{Actuators, Esc, TICK_NS, Truth, saturation};
+use crate::world::{Ground, PlantFaults, Stand, TickOutputs};
+use ipc_types::{Actuators, Esc, LoadCell, TICK_NS, Truth, saturation};
 use scenario::Scenario;
 use scenario::quad_plus::PlantModel;
 use scenario::quad_plus::QuadPlusConfig;
@@ -12,7 +12,7 @@ use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
 use vehicle::quad_plus::QuadPlusParams;
 use vehicle::quad_plus::lagrange::LagrangeState;
-use vehicle::quad_plus::model::{QuadPlusState, wrench_of_speeds};
+use vehicle::quad_plus::model::{QuadPlusState, YAW_SIGN, wrench_of_speeds};
 use vehicle::rotation::{euler_from_quat, quat_to_array};
 
 /// The plant's state for a `quad-plus`.
@@ -32,14 +32,16 @@ pub struct QuadPlusPlant {
     /// `[vehicle] model = "euler-lagrange"`: the state in those coordinates, which `state`
     /// mirrors after each step.
     lagrange: Option<LagrangeState>,
+    /// The load-cell experiment (seed 003's throttle-to-thrust measurements): the stand.
+    stand: Option<Stand>,
 }
 
 impl QuadPlusPlant {
     /// At the scenario's initial state, the motors at hover speed (stopped on a ground
-    /// start).
+    /// start, or on the stand).
     pub fn new(sc: &Scenario, q: &QuadPlusConfig) -> Self {
         let p = q.params;
-        let w = if sc.on_ground {
+        let w = if sc.on_ground || sc.load_cell.is_some() {
             0.0
         } else {
             p.hover_speed_radps()
@@ -62,7 +64,18 @@ impl QuadPlusPlant {
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
             ground: Ground::at_start(sc),
+            stand: Stand::of(sc, body),
         }
+    }
+
+    /// The cell's sample of tick `t_ns`: the rotor's thrust k w^2 of (2) and drag torque
+    /// b w^2 of (5), with the sign (6) gives it on the body.
+    fn load_cell(&mut self, t_ns: u64) -> Option<LoadCell> {
+        let s = self.stand.as_mut()?;
+        let k = s.cfg.rotor;
+        let w = self.state.speed_radps[k];
+        let (f, tau) = (self.params.k * w * w, YAW_SIGN[k] * self.params.b * w * w);
+        Some(s.sample(t_ns, f, tau, 0.0))
     }
 
     /// The truth, the telemetry and the sensors of tick `t_ns`.
@@ -103,7 +116,7 @@ impl QuadPlusPlant {
             esc,
             readings,
             battery: None,
-            load_cell: None,
+            load_cell: self.load_cell(t_ns),
         }
     }
 
@@ -143,6 +156,23 @@ impl QuadPlusPlant {
             } else {
                 cmd[k] = *self.stuck[k].get_or_insert(self.state.speed_radps[k]);
             }
+        }
+        if let Some(s) = &self.stand {
+            // The rotor on the cell turns while powered (nothing in the tare); the others
+            // stay off. The body is held: the motors' lag (the speed's first order) runs.
+            let at = s.cfg.at(t_ns, 0.0);
+            let mut on = [0.0; 4];
+            if at.powered {
+                on[s.cfg.rotor] = cmd[s.cfg.rotor];
+            }
+            let held = s.held;
+            self.state =
+                self.state
+                    .rk4_step(&self.params, &on, &Vector3::zeros(), &Vector3::zeros(), dt);
+            self.state.body = held;
+            let mask = self.mask;
+            self.mask = 0;
+            return mask;
         }
         let (f_g, tau_b) = self.faults.external_at(t_ns);
         self.external_b = self.state.body.quat_gb.inverse() * f_g;

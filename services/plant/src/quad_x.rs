@@ -4,13 +4,12 @@
 //! the rotors' power, the sensors, the rotor faults and the perturbations.
 
 use crate::sensors::Sensors;
-use crate::world::{Ground, PlantFaults, TickOutputs};
+use crate::world::{Ground, PlantFaults, Stand, TickOutputs};
 use ipc_types::{Actuators, Battery as BatteryMsg, Esc, LoadCell, TICK_NS, Truth, saturation};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use scenario::Scenario;
-use scenario::load_cell::LoadCellConfig;
 use scenario::quad_x::QuadXConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
@@ -42,14 +41,6 @@ pub struct QuadXPlant {
     ground: Ground,
     /// The load-cell experiment: the stand, the cell's noise and the held body.
     stand: Option<Stand>,
-}
-
-/// The test stand of a `[load-cell]` experiment: the body held where it starts, one rotor
-/// on the cell, the supply at the schedule's voltage.
-struct Stand {
-    cfg: LoadCellConfig,
-    held: RigidBody,
-    rng: Xoshiro256PlusPlus,
 }
 
 impl QuadXPlant {
@@ -89,11 +80,7 @@ impl QuadXPlant {
             faults: PlantFaults::of(sc),
             stuck: [None; 4],
             ground: Ground::at_start(sc),
-            stand: sc.load_cell.clone().map(|cfg| Stand {
-                cfg,
-                held: body,
-                rng: Xoshiro256PlusPlus::seed_from_u64(sc.seed ^ 0x10ad_ce11),
-            }),
+            stand: Stand::of(sc, body),
         }
         .on_stand()
     }
@@ -111,8 +98,7 @@ impl QuadXPlant {
         self
     }
 
-    /// The cell's sample of tick `t_ns`: the rotor's thrust and drag torque, noise and
-    /// bias on each axis, and the supply's voltage.
+    /// The cell's sample of tick `t_ns`: the rotor's thrust and drag torque.
     fn load_cell(&mut self, t_ns: u64) -> Option<LoadCell> {
         let s = self.stand.as_mut()?;
         let k = s.cfg.rotor;
@@ -120,24 +106,7 @@ impl QuadXPlant {
         // Rotors 1 and 3 turn so that their drag torque on the body is +z (rotor.rs).
         let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
         let tau = sign * self.params.rotor_torque(f);
-        let mut noise = |sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(&mut s.rng));
-        let (fb, tb) = (s.cfg.force_bias_n, s.cfg.torque_bias_nm);
-        let (fs, ts) = (s.cfg.force_noise_n, s.cfg.torque_noise_nm);
-        let force_n = [fb[0] + noise(fs), fb[1] + noise(fs), f + fb[2] + noise(fs)];
-        let torque_nm = [
-            tb[0] + noise(ts),
-            tb[1] + noise(ts),
-            tau + tb[2] + noise(ts),
-        ];
-        // A cell reads at most its range.
-        let (fr, tr) = (s.cfg.force_range_n, s.cfg.torque_range_nm);
-        Some(LoadCell {
-            force_n: force_n.map(|v| v.clamp(-fr, fr)),
-            torque_nm: torque_nm.map(|v| v.clamp(-tr, tr)),
-            supply_v: s.cfg.at(t_ns, self.params.input_range[0]).supply_v,
-            rotor: k as u32 + 1,
-            ..LoadCell::default()
-        })
+        Some(s.sample(t_ns, f, tau, self.params.input_range[0]))
     }
 
     /// The truth, the rotor telemetry, the sensors and the battery of tick `t_ns`.

@@ -2,9 +2,13 @@
 //! own faults (rotors stuck or lost) and the external perturbations, and what a tick gives.
 
 use crate::sensors::Readings;
-use ipc_types::{Esc, Truth};
+use ipc_types::{Esc, LoadCell, Truth};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use scenario::Scenario;
 use scenario::faults::{Fault, FaultKind};
+use scenario::load_cell::LoadCellConfig;
 use vehicle::Vector3;
 use vehicle::dynamics::RigidBody;
 
@@ -112,4 +116,50 @@ pub struct TickOutputs {
     pub battery: Option<ipc_types::Battery>,
     /// `plant/load-cell`, every tick of a load-cell experiment.
     pub load_cell: Option<ipc_types::LoadCell>,
+}
+
+/// The test stand of a `[load-cell]` experiment: the body held where it starts, one rotor
+/// on the cell, the supply at the schedule's voltage.
+pub struct Stand {
+    /// The experiment.
+    pub cfg: LoadCellConfig,
+    /// The body, held.
+    pub held: RigidBody,
+    rng: Xoshiro256PlusPlus,
+}
+
+impl Stand {
+    /// The stand of the scenario's `[load-cell]`, the body held at `body`; none without one.
+    pub fn of(sc: &Scenario, body: RigidBody) -> Option<Self> {
+        sc.load_cell.clone().map(|cfg| Self {
+            cfg,
+            held: body,
+            rng: Xoshiro256PlusPlus::seed_from_u64(sc.seed ^ 0x10ad_ce11),
+        })
+    }
+
+    /// The cell's sample of tick `t_ns` for the rotor's thrust `f` (N, along the cell's z)
+    /// and drag torque `tau` (N m, about it): its noise and bias on each axis, read at most
+    /// its range, and the supply's voltage (`lowest`: the vehicle's lowest input).
+    pub fn sample(&mut self, t_ns: u64, f: f64, tau: f64, lowest: f64) -> LoadCell {
+        let rng = &mut self.rng;
+        let mut noise = |sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
+        let c = &self.cfg;
+        let (fb, tb) = (c.force_bias_n, c.torque_bias_nm);
+        let (fs, ts) = (c.force_noise_n, c.torque_noise_nm);
+        let force_n = [fb[0] + noise(fs), fb[1] + noise(fs), f + fb[2] + noise(fs)];
+        let torque_nm = [
+            tb[0] + noise(ts),
+            tb[1] + noise(ts),
+            tau + tb[2] + noise(ts),
+        ];
+        let (fr, tr) = (c.force_range_n, c.torque_range_nm);
+        LoadCell {
+            force_n: force_n.map(|v| v.clamp(-fr, fr)),
+            torque_nm: torque_nm.map(|v| v.clamp(-tr, tr)),
+            supply_v: c.at(t_ns, lowest).supply_v,
+            rotor: c.rotor as u32 + 1,
+            ..LoadCell::default()
+        }
+    }
 }

@@ -1,8 +1,9 @@
-//! `[load-cell]`: seed 002's load-cell experiments (its section 4 and Figs. 3-6). One rotor
-//! of a quad-x on a six-axis load cell, the body held on the stand, powered by a supply at
-//! set voltages (the seed's power supply unit: no sag). After a tare with the motor
-//! unpowered, the mixer steps that rotor's input through `inputs` at each voltage of
-//! `supply-v` in turn, `step-s` each; the plant publishes the cell (`plant/load-cell`) at
+//! `[load-cell]`: seed 002's load-cell experiments (its section 4 and Figs. 3-6), and seed
+//! 003's throttle-to-thrust measurements. One rotor of a quad-x (or a quad-plus) on a
+//! six-axis load cell, the body held on the stand, powered by a supply at set voltages (the
+//! seed's power supply unit: no sag). After a tare with the motor unpowered, the mixer steps
+//! that rotor's input (a quad-plus's: its 0-100 throttle) through `inputs` at each voltage
+//! of `supply-v` in turn, `step-s` each; the plant publishes the cell (`plant/load-cell`) at
 //! 1 kHz with its noise and bias. `launcher identify` fits the recording.
 
 use crate::ScenarioError;
@@ -17,7 +18,9 @@ pub struct RawLoadCell {
     /// The rotor on the cell, 1 to 4 (seed 002's numbering). Default 1.
     #[serde(default = "one")]
     pub rotor: u32,
-    /// The supply's voltages (V), each in turn with the whole sweep.
+    /// The supply's voltages (V), each in turn with the whole sweep. A quad-plus's motor
+    /// model has no voltage: one value at most, recorded (default 11.1, its 3S pack's).
+    #[serde(default)]
     pub supply_v: Vec<f64>,
     /// The motor inputs of the sweep, in order, inside the vehicle's input range.
     pub inputs: Vec<f64>,
@@ -47,6 +50,9 @@ pub struct RawLoadCell {
     #[serde(default = "torque_range")]
     pub torque_range_nm: f64,
 }
+
+/// A quad-plus's supply when `supply-v` is left out: seed 003's 3S pack, nominal.
+const QUAD_PLUS_SUPPLY_V: f64 = 11.1;
 
 fn force_range() -> f64 {
     40.0
@@ -165,12 +171,27 @@ impl LoadCellConfig {
 /// `time_limit_ns`.
 pub(crate) fn validate(
     c: &Checker,
-    r: RawLoadCell,
+    mut r: RawLoadCell,
     range: [f64; 2],
+    voltages: bool,
     time_limit_ns: u64,
 ) -> Result<LoadCellConfig, ScenarioError> {
     let key = |k: &str| format!("load-cell.{k}");
     c.count(&key("rotor"), r.rotor, 1, 4)?;
+    if !voltages {
+        if r.supply_v.len() > 1 {
+            return Err(c.fail(
+                &key("supply-v"),
+                format!(
+                    "a quad-plus's motor model has no voltage (seed 003's Throttle2AV holds at one): give one value at most, got {}",
+                    r.supply_v.len()
+                ),
+            ));
+        }
+        if r.supply_v.is_empty() {
+            r.supply_v.push(QUAD_PLUS_SUPPLY_V);
+        }
+    }
     if r.supply_v.is_empty() {
         return Err(c.fail(&key("supply-v"), "needs at least one voltage"));
     }

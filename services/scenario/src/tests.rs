@@ -1041,3 +1041,29 @@ fn the_model_lays_its_keys_over_the_vehicle_and_leaves_the_plant_s_alone() {
     assert_eq!(sc.model.mass_kg(), 2.0);
     assert_ne!(sc.vehicle.mass_kg(), 2.0);
 }
+
+/// A quad-plus's stand: its motor model has no voltage, so the supply is one value (seed
+/// 003's 3S pack's 11.1 V when left out) and a second is refused by name; its inputs are
+/// the 0-100 throttle.
+#[test]
+fn a_quad_plus_stand_has_one_supply_and_the_throttle_s_range() {
+    let path = scenarios_dir().join("quad-plus-throttle-map.toml");
+    let text = std::fs::read_to_string(&path).expect("the scenario");
+    let with = |sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::parse(&path, &set::apply_to_text(&text, &sets).expect("sets"))
+    };
+    let sc = with(&[]).expect("valid");
+    let cfg = sc.load_cell.expect("a stand");
+    assert_eq!((cfg.rotor, cfg.supply_v.clone()), (0, vec![11.1]));
+    assert_eq!(cfg.inputs.len(), 11);
+    let sc = with(&["load-cell.supply-v=[12.0]"]).expect("one voltage");
+    assert_eq!(sc.load_cell.expect("a stand").supply_v, vec![12.0]);
+    for (set, says) in [
+        ("load-cell.supply-v=[11.1, 12.0]", "no voltage"),
+        ("load-cell.inputs=[0.0, 101.0]", "load-cell.inputs"),
+    ] {
+        let e = with(&[set]).expect_err(set);
+        assert!(e.to_string().contains(says), "{set}: {e}");
+    }
+}

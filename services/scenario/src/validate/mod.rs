@@ -196,13 +196,21 @@ pub fn validate(path: &Path, r: RawScenario) -> Result<Scenario, ScenarioError> 
             &c,
             l,
             q.params.input_range,
+            true,
+            time_limit_ns,
+        )?),
+        (Some(l), VehicleConfig::QuadPlus(_)) => Some(crate::load_cell::validate(
+            &c,
+            l,
+            [0.0, 100.0],
+            false,
             time_limit_ns,
         )?),
         (Some(_), v) => {
             return Err(c.fail(
                 "load-cell",
                 format!(
-                    "a {} has no load-cell experiment (a quad-x's rotor goes on the stand)",
+                    "a {} has no load-cell experiment (a quad-x's or a quad-plus's rotor goes on the stand)",
                     v.kind().name()
                 ),
             ));
