@@ -970,3 +970,38 @@ pub fn fly_station(
         mcap: recording(id),
     })
 }
+
+/// A copy of recording `src` at `dst`, each message as `edit` returns it (`None`: left out),
+/// its scenario and metadata kept.
+pub fn rewrite<'a>(
+    src: &'a [u8],
+    dst: &std::path::Path,
+    edit: impl Fn(mcap::Message<'a>) -> Option<mcap::Message<'a>>,
+) {
+    if let Some(dir) = dst.parent() {
+        std::fs::create_dir_all(dir).expect("the copy's directory");
+    }
+    let file = std::fs::File::create(dst).expect("create");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).expect("writer");
+    let summary = mcap::Summary::read(src).expect("summary").expect("present");
+    for idx in &summary.attachment_indexes {
+        w.attach(&mcap::read::attachment(src, idx).expect("attachment"))
+            .expect("attach");
+    }
+    for idx in &summary.metadata_indexes {
+        w.write_metadata(&mcap::read::metadata(src, idx).expect("metadata"))
+            .expect("metadata");
+    }
+    for m in mcap::MessageStream::new(src).expect("messages") {
+        if let Some(m) = edit(m.expect("a message")) {
+            w.write(&m).expect("write");
+        }
+    }
+    w.finish().expect("finish");
+}
+
+/// A copy of recording `src` without the messages of `topic` (its scenario and metadata
+/// kept), at `dst`.
+pub fn without_topic(src: &[u8], topic: &str, dst: &std::path::Path) {
+    rewrite(src, dst, |m| (m.channel.topic != topic).then_some(m));
+}

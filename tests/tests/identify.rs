@@ -192,9 +192,10 @@ fn with_noise_the_truth_lies_inside_intervals_that_shrink_with_the_experiment() 
 }
 
 /// What the fit cannot use is refused (exit 2) with the reason: a recording of another
-/// scenario (a tilt-quad's), a hover for the drag, a sweep cut before its first sweep ends
-/// (the plant killed at 3 s), and a cell that saturates (its range set below the rotor's
-/// 7 N).
+/// scenario (a tilt-quad's), a hover too short for a discharge, a takeoff for the drag, a
+/// sweep cut before its first sweep ends (the plant killed at 3 s), a cell that saturates
+/// (its range set below the rotor's 7 N), and each experiment's recording without a topic
+/// its fit needs.
 #[test]
 fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
     let refused = |rec: &std::path::Path, why: &str| {
@@ -210,13 +211,13 @@ fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
     // A 5 s hover is taken for a discharge, and refused: the pack hardly drains.
     let hover = flight("quadx-hover.toml", &[]);
     refused(
-        &hover.recording.expect("a recording"),
+        hover.recording.as_ref().expect("a recording"),
         "the battery discharges by",
     );
     // A quad-x trajectory that hardly moves sideways: no drag to see.
     let takeoff = flight("quadx-takeoff.toml", &[]);
     refused(
-        &takeoff.recording.expect("a recording"),
+        takeoff.recording.as_ref().expect("a recording"),
         "does not excite the rotor drag",
     );
     let cut = flight(
@@ -231,7 +232,23 @@ fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
         "quadx-loadcell.toml",
         &["--set", "load-cell.force-range-n=5.0"],
     );
-    refused(&saturated.recording.expect("a recording"), "saturated");
+    let saturated = saturated.recording.expect("a recording");
+    refused(&saturated, "saturated");
+    // Each experiment's recording without a topic its fit needs.
+    let throttle = flight("quad-plus-throttle-map.toml", &[])
+        .recording
+        .expect("a recording");
+    for (rec, topic) in [
+        (&saturated, "plant/load-cell"),
+        (&throttle, "plant/esc"),
+        (&hover.recording.expect("a recording"), "plant/battery"),
+        (&takeoff.recording.expect("a recording"), "plant/imu"),
+    ] {
+        let bytes = std::fs::read(rec).expect("the recording");
+        let copy = rec.with_extension(format!("without-{}.mcap", topic.replace('/', "-")));
+        e2e::without_topic(&bytes, &format!("/{topic}"), &copy);
+        refused(&copy, &format!("no {topic} messages"));
+    }
 }
 
 /// Seed 002's hover through a discharge (Fig. 7), on a map exactly the plant's over r(12):

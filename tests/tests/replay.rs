@@ -3,7 +3,7 @@
 //! first tick it can matter; a fault recording replays identical (its rejected inputs
 //! rejected again); bad input is refused before anything starts.
 
-use e2e::{launcher, recorded, run_id, start_json, test_logs};
+use e2e::{launcher, recorded, rewrite, run_id, start_json, test_logs, without_topic};
 use std::time::Duration;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
@@ -260,12 +260,6 @@ fn bad_input_is_refused_before_anything_starts() {
     assert!(out.stderr.contains(cut), "{}", out.stderr);
 }
 
-/// A copy of recording `src` without the messages of `topic` (its scenario and metadata
-/// kept), at `dst`.
-fn without_topic(src: &[u8], topic: &str, dst: &std::path::Path) {
-    rewrite(src, dst, |m| (m.channel.topic != topic).then_some(m));
-}
-
 /// A copy of recording `src` whose channel `topic` names the wire type `name`, at `dst`.
 fn retyped(src: &[u8], topic: &str, name: &str, dst: &std::path::Path) {
     rewrite(src, dst, |mut m| {
@@ -277,35 +271,6 @@ fn retyped(src: &[u8], topic: &str, name: &str, dst: &std::path::Path) {
         }
         Some(m)
     });
-}
-
-/// A copy of recording `src` at `dst`, each message as `edit` returns it (`None`: left out),
-/// its scenario and metadata kept.
-fn rewrite<'a>(
-    src: &'a [u8],
-    dst: &std::path::Path,
-    edit: impl Fn(mcap::Message<'a>) -> Option<mcap::Message<'a>>,
-) {
-    if let Some(dir) = dst.parent() {
-        std::fs::create_dir_all(dir).expect("the copy's directory");
-    }
-    let file = std::fs::File::create(dst).expect("create");
-    let mut w = mcap::Writer::new(std::io::BufWriter::new(file)).expect("writer");
-    let summary = mcap::Summary::read(src).expect("summary").expect("present");
-    for idx in &summary.attachment_indexes {
-        w.attach(&mcap::read::attachment(src, idx).expect("attachment"))
-            .expect("attach");
-    }
-    for idx in &summary.metadata_indexes {
-        w.write_metadata(&mcap::read::metadata(src, idx).expect("metadata"))
-            .expect("metadata");
-    }
-    for m in mcap::MessageStream::new(src).expect("messages") {
-        if let Some(m) = edit(m.expect("a message")) {
-            w.write(&m).expect("write");
-        }
-    }
-    w.finish().expect("finish");
 }
 
 /// `launcher start --from` flies a recording's scenario again: unchanged, the same flight to
