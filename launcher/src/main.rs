@@ -90,8 +90,9 @@ enum Command {
     /// parallel, their figures in one table (`runs.csv`) and a report; resumable; `--plan`
     /// for a scheduler, `--collect` to merge.
     Sweep(sweep::SweepArgs),
-    /// Identify a vehicle from an experiment's recording (a load-cell sweep): each
-    /// parameter with its 95 % interval, the seed's figures, and a `[model]` file to fly on.
+    /// Identify a vehicle from an experiment's recording (a load-cell sweep, a hover through a
+    /// discharge, a flight for the rotor drag, a "+" quad's throttle map or square signal):
+    /// each parameter with its 95 % interval, the seed's figures, and a `[model]` file to fly on.
     Identify(identify::IdentifyArgs),
     /// Write the ROS 2 message package of the wire types (`ros2/flightstack/`: msg files,
     /// package.xml, CMakeLists.txt) into DIR.

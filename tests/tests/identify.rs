@@ -1,5 +1,6 @@
-//! Identification end to end (seed 002's load-cell and hover-discharge experiments,
-//! docs/identification.md): flown in real processes and recorded, `launcher identify` fitting the recording.
+//! Identification end to end (docs/identification.md): seed 002's load-cell, hover-discharge
+//! and drag experiments and seed 003's throttle map (its square signal in quad_plus.rs),
+//! flown in real processes and recorded, `launcher identify` fitting the recording.
 //! Noise-free sweeps give the plant's parameters back to 1e-6 as the seed defines them; with
 //! the cell's default noise every true value lies inside its 95 % interval, and a longer
 //! experiment narrows every interval; a recording the fit cannot use is refused, naming why.
@@ -238,8 +239,12 @@ fn a_recording_the_fit_cannot_use_is_refused_with_the_reason() {
     let throttle = flight("quad-plus-throttle-map.toml", &[])
         .recording
         .expect("a recording");
+    let square = flight("quad-plus-identify.toml", &[])
+        .recording
+        .expect("a recording");
     for (rec, topic) in [
         (&saturated, "plant/load-cell"),
+        (&square, "controller/wrench"),
         (&throttle, "plant/esc"),
         (&hover.recording.expect("a recording"), "plant/battery"),
         (&takeoff.recording.expect("a recording"), "plant/imu"),

@@ -287,11 +287,43 @@ fn the_square_signal_identifies_the_roll_axis() {
     );
     eprintln!(
         "roll axis: gain {:.3} (1/I_xx {gain:.3}) rad/s^2 per N m, lag {:.5} s (motor {tau:.5} s), residual {:.2e} of {:.2e} rad/s per step",
-        fit.gain, fit.time_constant_s, fit.residual_rms, fit.increment_rms
+        fit.gain, fit.time_constant_s, fit.residual_rms, fit.rate_rms
     );
     assert!((fit.gain / gain - 1.0).abs() < 0.01, "{fit:?}");
     assert!((fit.time_constant_s / tau - 1.0).abs() < 0.01, "{fit:?}");
-    assert!(fit.residual_rms < 0.05 * fit.increment_rms, "{fit:?}");
+    assert!(fit.residual_rms < 0.05 * fit.rate_rms, "{fit:?}");
+    // `launcher identify` on the same recording, from the gyro (its 5 mrad/s of noise): the
+    // inertia and the lag within 0.1 % of the plant's (the linear model's own error at this
+    // amplitude, 0.04 % and 0.08 %, docs/identification.md), its 95 % half-widths under
+    // 0.2 %, and a model file with both.
+    let rec = f.recording.as_ref().expect("a recording");
+    let out = rec.with_extension("identify");
+    let o = e2e::launcher(
+        &[
+            "identify",
+            rec.to_str().expect("utf-8"),
+            "--json",
+            "--out",
+            out.to_str().expect("utf-8"),
+        ],
+        Duration::from_secs(120),
+    );
+    assert_eq!(o.code, 0, "{}\n{}", o.stdout, o.stderr);
+    let j = o.json();
+    assert_eq!(j["experiment"], "roll-axis");
+    let (ixx, lag) = (&j["inertia_xx_kgm2"], &j["time_constant_s"]);
+    for (e, truth) in [(ixx, q.params.inertia_kgm2[0]), (lag, tau)] {
+        let v = e["value"].as_f64().expect("a value");
+        let half = e["hi"].as_f64().expect("hi") - v;
+        assert!((v / truth - 1.0).abs() < 1e-3, "{e} against {truth}");
+        assert!(half > 0.0 && half < 2e-3 * truth, "{e}");
+    }
+    let model =
+        std::fs::read_to_string(j["model_file"].as_str().expect("a path")).expect("the model");
+    assert!(
+        model.contains("inertia-kgm2") && model.contains("motor-time-constant-s"),
+        "{model}"
+    );
 }
 
 /// Seed 003's manual mode: from each manual item's time, every motor is commanded the

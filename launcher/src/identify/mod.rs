@@ -7,7 +7,8 @@
 //! The experiments: a load-cell sweep (`[load-cell]`, [`load_cell`]; a quad-plus's is seed
 //! 003's throttle-to-thrust measurement, [`throttle`]), a quad-x hover through
 //! a battery's discharge for the thrust ratio ([`discharge`]), and the rotor drag from a
-//! quad-x trajectory flight ([`drag`]). A recording of
+//! quad-x trajectory flight ([`drag`]), and a quad-plus's roll axis from seed 003's square
+//! signal ([`roll`]). A recording of
 //! anything else, too short, saturated or without the topics the fit needs is refused,
 //! naming why (exit 2).
 
@@ -16,6 +17,7 @@ mod drag;
 mod fit;
 pub mod load_cell;
 mod plots;
+mod roll;
 mod throttle;
 
 use crate::{Failure, Outcome, exit};
@@ -57,6 +59,13 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
         PathBuf::from("logs/identify").join(stem)
     });
     let Some(cfg) = &sc.load_cell else {
+        let square = sc
+            .mission
+            .iter()
+            .find_map(|m| Some((m.identify_roll_torque_nm?, m.t_ns)));
+        if let (scenario::VehicleConfig::QuadPlus(q), Some(square)) = (&sc.model, square) {
+            return roll(a, &name, &bytes, square, q.params.inertia_kgm2[2], &out);
+        }
         if let (scenario::VehicleConfig::QuadX(q), Some(tr)) = (&sc.model, &sc.trajectory) {
             // A hover of a vehicle with a battery is a discharge; any other trajectory
             // excites the rotor drag.
@@ -67,7 +76,7 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
             return drag(a, &name, &bytes, &sc, &out);
         }
         return Err(Failure::bad(format!(
-            "{name}: scenario '{}' is no identification experiment (a [load-cell] sweep, scenarios/quadx-loadcell.toml; a quad-x hover through a discharge, scenarios/quadx-hover-discharge.toml; or a quad-x trajectory flight for the rotor drag, scenarios/quadx-circle.toml)",
+            "{name}: scenario '{}' is no identification experiment (a [load-cell] sweep, scenarios/quadx-loadcell.toml or scenarios/quad-plus-throttle-map.toml; a quad-x hover through a discharge, scenarios/quadx-hover-discharge.toml; a quad-x trajectory flight for the rotor drag, scenarios/quadx-circle.toml; or a quad-plus square signal, scenarios/quad-plus-identify.toml)",
             sc.name
         )));
     };
@@ -187,6 +196,51 @@ fn print_load_cell(name: &str, f: &load_cell::LoadCellFit, model: &Path, plots: 
     for p in plots {
         println!("  plot                 {}", p.display());
     }
+}
+
+/// Seed 003's square signal on roll: the axis's inertia and lag.
+fn roll(
+    a: &IdentifyArgs,
+    name: &str,
+    bytes: &[u8],
+    (amplitude, from_ns): (f64, u64),
+    izz: f64,
+    out: &Path,
+) -> Outcome {
+    let wrench = topic::<ipc_types::Wrench>(bytes, name, "/controller/wrench")?;
+    let imu = topic::<ipc_types::Imu>(bytes, name, "/plant/imu")?;
+    for (t, n) in [
+        ("controller/wrench", wrench.len()),
+        ("plant/imu", imu.len()),
+    ] {
+        if n == 0 {
+            return Err(Failure::bad(format!(
+                "{name}: no {t} messages: the roll fit needs the commanded torque and the gyro"
+            )));
+        }
+    }
+    let f = roll::fit(amplitude, from_ns, &wrench, &imu)
+        .map_err(|e| Failure::bad(format!("{name}: {e}")))?;
+    let model = write_out(out, "model.toml", &f.model_toml(name, izz))?;
+    println!(
+        "identify {name}: seed 003's square signal on roll ({} N m from {:.2} s, {} ticks)",
+        f.amplitude_nm, f.from_s, f.samples
+    );
+    println!("  G = 1 / I_xx         {} rad/s^2 per N m", est(&f.gain));
+    println!("  I_xx                 {} kg m^2", est(&f.inertia_xx_kgm2));
+    println!("  lag                  {} s", est(&f.time_constant_s));
+    println!(
+        "  residual             RMS {:.2e} rad/s of the rates' {:.2e} rad/s",
+        f.residual_rms_radps, f.rate_rms_radps
+    );
+    println!("  model                {}", model.display());
+    if a.json {
+        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
+        j["experiment"] = "roll-axis".into();
+        j["model_file"] = model.display().to_string().into();
+        println!("{j}");
+    }
+    Ok(exit::OK)
 }
 
 /// Seed 003's throttle-to-thrust measurements.

@@ -9,42 +9,68 @@
 //! command by the motor time constant tau), p the body rate, G = 1 / I the inverse inertia.
 //! Sampled at dt with the command held over each step, as the plant flies it, exactly (zero-
 //! order hold): with e = exp(-dt / tau),
-//! `p[k+1] - p[k] = G (dt u[k] - tau (1 - e) (u[k] - v[k]))` (the integral of v over the
-//! step) and `v[k+1] = u[k] + e (v[k] - u[k])`. For each tau the gain G is linear least
-//! squares; tau is the one of least residual (a grid, then a golden-section search in the
-//! best cell).
+//! `p[k+1] - p[k] = G x[k]`, `x[k] = dt u[k] - tau (1 - e) (u[k] - v[k])` (the integral of v
+//! over the step) and `v[k+1] = u[k] + e (v[k] - u[k])`. The rates are fitted as levels,
+//! `p[k] = p0 + G X[k]` with `X[k] = x[0] + ... + x[k-1]`: a rate sensor's noise is white
+//! on the levels, where on the increments it would be differenced (correlated, and the
+//! increments' least-squares errors would be wrong by orders of magnitude). For each tau,
+//! p0 and G are linear least squares; tau is the one of least residual (a grid, then a
+//! golden-section search in the best cell). Their standard errors: G's of the linear fit
+//! at the best tau, tau's from the residual's curvature there (the profile's Gauss-Newton
+//! approximation, var(tau) = 2 s^2 / rss''(tau), s^2 = rss / (n - 3)).
 
 /// A fitted first-order axis model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisFit {
     /// G (rad/s^2 per N m): the inverse of the axis's inertia.
     pub gain: f64,
+    /// G's standard error.
+    pub gain_se: f64,
     /// tau (s): the lag from command to torque.
     pub time_constant_s: f64,
-    /// RMS of the rate increments the model leaves unexplained (rad/s per step).
+    /// tau's standard error.
+    pub time_constant_se: f64,
+    /// Degrees of freedom of the residual (the rates less the three parameters).
+    pub dof: usize,
+    /// RMS of the rates the model leaves unexplained (rad/s).
     pub residual_rms: f64,
-    /// RMS of the rate increments themselves, for scale.
-    pub increment_rms: f64,
+    /// RMS of the rates about their mean, for scale (rad/s).
+    pub rate_rms: f64,
 }
 
-/// The gain of least squares for lag `tau`, and the residual sum of squares.
-fn gain_for(u: &[f64], p: &[f64], dt: f64, tau: f64) -> (f64, f64) {
+/// For lag `tau`: the gain of least squares, the residual sum of squares, the regressor's
+/// centred sum of squares, and the rates' centred sum of squares.
+fn gain_for(u: &[f64], p: &[f64], dt: f64, tau: f64) -> (f64, f64, f64, f64) {
     let e = (-dt / tau).exp();
+    let n = u.len().min(p.len());
     let mut v = 0.0;
+    let mut x_sum = 0.0;
+    let mut xs = Vec::with_capacity(n);
+    for &uk in &u[..n] {
+        xs.push(x_sum);
+        x_sum += dt * uk - tau * (1.0 - e) * (uk - v);
+        v = uk + e * (v - uk);
+    }
+    let nf = n as f64;
+    let (xm, pm) = (xs.iter().sum::<f64>() / nf, p[..n].iter().sum::<f64>() / nf);
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for k in 0..u.len().min(p.len()).saturating_sub(1) {
-        let x = dt * u[k] - tau * (1.0 - e) * (u[k] - v);
-        v = u[k] + e * (v - u[k]);
-        let y = p[k + 1] - p[k];
-        sxx += x * x;
-        sxy += x * y;
-        syy += y * y;
+    for (x, y) in xs.iter().zip(&p[..n]) {
+        let (dx, dy) = (x - xm, y - pm);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
     }
     if sxx <= 0.0 {
-        return (0.0, syy);
+        return (0.0, syy, 0.0, syy);
     }
     let g = sxy / sxx;
-    (g, (syy - g * sxy).max(0.0))
+    // The residual summed again, not as syy - g sxy (which cancels to rounding).
+    let rss = xs
+        .iter()
+        .zip(&p[..n])
+        .map(|(x, y)| (y - pm - g * (x - xm)).powi(2))
+        .sum();
+    (g, rss, sxx, syy)
 }
 
 /// Fits the axis model to commands `u` (N m) and rates `p` (rad/s), both sampled every `dt`
@@ -83,14 +109,24 @@ pub fn fit_axis(u: &[f64], p: &[f64], dt: f64, tau_lo: f64, tau_hi: f64) -> Opti
         }
     }
     let tau = 0.5 * (lo + hi);
-    let (gain, rss) = gain_for(u, p, dt, tau);
-    let steps = (n - 1) as f64;
-    let inc = (1..n).map(|k| (p[k] - p[k - 1]).powi(2)).sum::<f64>();
+    let (gain, rss, sxx, syy) = gain_for(u, p, dt, tau);
+    let dof = n.saturating_sub(3);
+    let s2 = rss / dof.max(1) as f64;
+    let h = 1e-3 * tau;
+    let curvature = (cost(tau + h) - 2.0 * rss + cost(tau - h)) / (h * h);
+    let time_constant_se = if curvature > 0.0 {
+        (2.0 * s2 / curvature).sqrt()
+    } else {
+        f64::INFINITY
+    };
     Some(AxisFit {
         gain,
+        gain_se: (s2 / sxx).sqrt(),
         time_constant_s: tau,
-        residual_rms: (rss / steps).sqrt(),
-        increment_rms: (inc / steps).sqrt(),
+        time_constant_se,
+        dof,
+        residual_rms: (rss / n as f64).sqrt(),
+        rate_rms: (syy / n as f64).sqrt(),
     })
 }
 
@@ -121,7 +157,7 @@ mod tests {
         let f = fit_axis(&us, &ps, dt, 0.005, 0.5).expect("a fit");
         assert!((f.gain / gain - 1.0).abs() < 1e-6, "{f:?}");
         assert!((f.time_constant_s / tau - 1.0).abs() < 1e-4, "{f:?}");
-        assert!(f.residual_rms < 1e-9 * f.increment_rms.max(1.0), "{f:?}");
+        assert!(f.residual_rms < 1e-9 * f.rate_rms.max(1.0), "{f:?}");
     }
 
     /// Records from the continuous model, integrated by Euler steps 1000 times finer than
@@ -145,6 +181,67 @@ mod tests {
         let f = fit_axis(&us, &ps, dt, 0.005, 0.5).expect("a fit");
         assert!((f.gain / gain - 1.0).abs() < 1e-3, "{f:?}");
         assert!((f.time_constant_s / tau - 1.0).abs() < 1e-3, "{f:?}");
+    }
+
+    /// Rates with white noise (a gyro's 5 mrad/s): G and tau inside two standard errors of
+    /// the truth, the errors from the noise (checked against the spread of 40 fits).
+    #[test]
+    fn the_standard_errors_are_the_noise_s_spread() {
+        let (dt, gain, tau): (f64, f64, f64) = (1e-3, 1.0 / 0.0201, 0.05);
+        let e = (-dt / tau).exp();
+        let mut seed = 7u64;
+        let mut normal = || {
+            // Box-Muller on a 64-bit LCG.
+            let mut uni = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((seed >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+            };
+            let (a, b) = (uni(), uni());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let mut fits = Vec::new();
+        for _ in 0..40 {
+            let (mut v, mut p) = (0.0, 0.0);
+            let mut us = Vec::new();
+            let mut ps = vec![0.0];
+            for k in 0..5000 {
+                let u = square(k as f64 * dt, 0.05) - 0.3 * p;
+                p += gain * (dt * u - tau * (1.0 - e) * (u - v));
+                v = u + e * (v - u);
+                us.push(u);
+                ps.push(p + 0.005 * normal());
+            }
+            fits.push(fit_axis(&us, &ps, dt, 0.005, 0.5).expect("a fit"));
+        }
+        let spread = |x: &dyn Fn(&AxisFit) -> f64| {
+            let m = fits.iter().map(x).sum::<f64>() / fits.len() as f64;
+            let var = fits.iter().map(|f| (x(f) - m).powi(2)).sum::<f64>();
+            (m, (var / (fits.len() - 1) as f64).sqrt())
+        };
+        let (g_mean, g_sd) = spread(&|f| f.gain);
+        let (t_mean, t_sd) = spread(&|f| f.time_constant_s);
+        let g_se = fits.iter().map(|f| f.gain_se).sum::<f64>() / fits.len() as f64;
+        let t_se = fits.iter().map(|f| f.time_constant_se).sum::<f64>() / fits.len() as f64;
+        eprintln!("G: se {g_se:.4e}, spread {g_sd:.4e}; tau: se {t_se:.4e}, spread {t_sd:.4e}");
+        // Unbiased, and the reported errors within 40 % of the spread (40 fits).
+        assert!(
+            (g_mean - gain).abs() < 3.0 * g_sd / 40f64.sqrt(),
+            "{g_mean} {g_sd}"
+        );
+        assert!(
+            (t_mean - tau).abs() < 3.0 * t_sd / 40f64.sqrt(),
+            "{t_mean} {t_sd}"
+        );
+        assert!(
+            (g_se / g_sd - 1.0).abs() < 0.4,
+            "G: se {g_se}, spread {g_sd}"
+        );
+        assert!(
+            (t_se / t_sd - 1.0).abs() < 0.4,
+            "tau: se {t_se}, spread {t_sd}"
+        );
     }
 
     #[test]
