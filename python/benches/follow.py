@@ -43,6 +43,8 @@ def polling(run_id, topic, duration):
 
     config = iox2.config.default()
     config.global_cfg.prefix = iox2.FileName.new(f"fs_{run_id}_")
+    # The stack's root path (ipc_types::IOX_ROOT), not iceoryx2's default /tmp/iceoryx2/.
+    config.global_cfg.root_path = iox2.Path.new("/dev/shm/flightstack/")
     node = iox2.NodeBuilder.new().config(config).create(iox2.ServiceType.Ipc)
     payload = wire.TYPES[wire.TOPICS[topic]][0]
     name = iox2.ServiceName.new(f"flightstack/{run_id}/{topic}")

@@ -61,14 +61,12 @@ impl Hosts {
         Ok(h)
     }
 
-    /// `program args` on host `ns`, with its own `/dev/shm` and iceoryx2 directory.
+    /// `program args` on host `ns`, with its own `/dev/shm` (which holds the iceoryx2 root,
+    /// `ipc_types::IOX_ROOT`, too).
     fn on(ns: &str, program: &str, args: &[&str]) -> Command {
         let mut c = Command::new("ip");
         c.args(["netns", "exec", ns, "sh", "-c"])
-            .arg(
-                "mount -t tmpfs fs-shm /dev/shm && mkdir -p /tmp/iceoryx2 && \
-                 mount -t tmpfs fs-iox /tmp/iceoryx2 && exec \"$0\" \"$@\"",
-            )
+            .arg("mount -t tmpfs fs-shm /dev/shm && exec \"$0\" \"$@\"")
             .arg(e2e::bin(program))
             .args(args);
         c

@@ -7,25 +7,25 @@ use iceoryx2::prelude::*;
 use std::fmt::Debug;
 use std::time::Duration;
 
-/// The iceoryx2 config of a run: the default one with the run's file prefix.
+/// The iceoryx2 config of a run: the default one with the run's file prefix, under the
+/// stack's root path ([`ipc_types::IOX_ROOT`]).
 pub fn run_config(run_id: &str) -> Result<Config> {
     let mut config = Config::default();
     let prefix = ipc_types::config_prefix(run_id);
     config.global.prefix =
         FileName::new(prefix.as_bytes()).with_context(|| format!("config prefix '{prefix}'"))?;
+    config
+        .global
+        .set_root_path(&Path::new(ipc_types::IOX_ROOT.as_bytes()).context("root path")?);
     Ok(config)
 }
 
 /// Removes every shared-memory and iceoryx2 file of a run (`/dev/shm/<prefix>*` and the
-/// run's files under iceoryx2's root path). Returns how many were removed. Call it only when
+/// run's files under the root path, which is under `/dev/shm`). Returns how many were removed. Call it only when
 /// no process of the run is alive.
 pub fn remove_run_resources(run_id: &str) -> usize {
     let prefix = ipc_types::config_prefix(run_id);
-    let mut removed = 0;
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        removed += remove_prefixed(std::path::Path::new(dir), &prefix);
-    }
-    removed
+    remove_prefixed(std::path::Path::new("/dev/shm"), &prefix)
 }
 
 fn remove_prefixed(dir: &std::path::Path, prefix: &str) -> usize {
@@ -118,7 +118,8 @@ pub fn nodes_alive(run_id: &str) -> usize {
 /// The runs that have iceoryx2 resources on this machine, by id, sorted.
 pub fn runs_present() -> Vec<String> {
     let mut ids = std::collections::BTreeSet::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2/services"] {
+    let services = format!("{}services", ipc_types::IOX_ROOT);
+    for dir in ["/dev/shm", services.as_str()] {
         if let Ok(entries) = std::fs::read_dir(dir) {
             for e in entries.flatten() {
                 if let Some(id) = ipc_types::run_id_of_file(&e.file_name().to_string_lossy()) {
@@ -155,9 +156,7 @@ pub fn restrict_run_files(run_id: &str) -> usize {
 pub fn run_resources(run_id: &str) -> Vec<std::path::PathBuf> {
     let prefix = ipc_types::config_prefix(run_id);
     let mut out = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        list_prefixed(std::path::Path::new(dir), &prefix, &mut out);
-    }
+    list_prefixed(std::path::Path::new("/dev/shm"), &prefix, &mut out);
     out
 }
 

@@ -194,18 +194,7 @@ mod tests {
             }
             publisher.join().expect("the publisher thread");
         });
-        for dir in ["/dev/shm", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
-            if let Ok(entries) = std::fs::read_dir(dir) {
-                for e in entries.flatten() {
-                    if e.file_name()
-                        .to_string_lossy()
-                        .starts_with(&format!("fs_{run_id}_"))
-                    {
-                        let _ = std::fs::remove_file(e.path());
-                    }
-                }
-            }
-        }
+        crate::remove_run_resources(&run_id);
         if let Err(e) = result {
             std::panic::resume_unwind(e);
         }
