@@ -80,12 +80,12 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
             sc.name
         )));
     };
-    let samples = topic::<LoadCell>(&bytes, &name, "/plant/load-cell")?;
-    if samples.is_empty() {
-        return Err(Failure::bad(format!(
-            "{name}: no plant/load-cell messages: the fit needs the cell's samples"
-        )));
-    }
+    let samples = topic::<LoadCell>(
+        &bytes,
+        &name,
+        "plant/load-cell",
+        "the fit needs the cell's samples",
+    )?;
     if let scenario::VehicleConfig::QuadPlus(_) = &sc.model {
         return throttle(a, &name, &bytes, cfg, &samples, &out);
     }
@@ -96,13 +96,7 @@ pub fn identify(a: &IdentifyArgs) -> Outcome {
         figures.push(write_out(&out, &file, &svg)?);
     }
     print_load_cell(&name, &f, &model, &figures);
-    if a.json {
-        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
-        j["experiment"] = "load-cell".into();
-        j["model_file"] = model.display().to_string().into();
-        j["plots"] = figures.iter().map(|p| p.display().to_string()).collect();
-        println!("{j}");
-    }
+    print_json(a, &f, "load-cell", &model, &figures)?;
     Ok(exit::OK)
 }
 
@@ -114,22 +108,51 @@ fn write_out(out: &Path, file: &str, text: &str) -> Result<PathBuf, Failure> {
     Ok(p)
 }
 
-/// The recording's messages of `topic`, sorted by time, one a tick.
+/// The recording's messages of `topic` (`plant/esc`), sorted by time, one a tick; refused
+/// when it has none, naming what the fit `needs` them for.
 fn topic<T: ipc_types::Stamped + ipc_types::Payload>(
     bytes: &[u8],
     name: &str,
     topic: &str,
+    needs: &str,
 ) -> Result<Vec<T>, Failure> {
     let stream = mcap::MessageStream::new(bytes)
         .map_err(|e| Failure::bad(format!("{name}: not an MCAP file: {e}")))?;
+    let channel = format!("/{topic}");
     let mut out: Vec<T> = stream
         .map_while(Result::ok)
-        .filter(|m| m.channel.topic == topic)
+        .filter(|m| m.channel.topic == channel)
         .filter_map(|m| recorder::read::decode::<T>(&m).ok())
         .collect();
+    if out.is_empty() {
+        return Err(Failure::bad(format!(
+            "{name}: no {topic} messages: {needs}"
+        )));
+    }
     out.sort_by_key(|s| s.header().sim_time_ns);
     out.dedup_by_key(|s| s.header().sim_time_ns);
     Ok(out)
+}
+
+/// With `--json`: the fit `f` as one JSON object on the last line of stdout, with its
+/// experiment, its model file and its plots (when it draws any).
+fn print_json(
+    a: &IdentifyArgs,
+    f: &impl serde::Serialize,
+    experiment: &str,
+    model: &Path,
+    plots: &[PathBuf],
+) -> Result<(), Failure> {
+    if a.json {
+        let mut j = serde_json::to_value(f).map_err(Failure::failed)?;
+        j["experiment"] = experiment.into();
+        j["model_file"] = model.display().to_string().into();
+        if !plots.is_empty() {
+            j["plots"] = plots.iter().map(|p| p.display().to_string()).collect();
+        }
+        println!("{j}");
+    }
+    Ok(())
 }
 
 fn est(e: &fit::Estimate) -> String {
@@ -207,18 +230,9 @@ fn roll(
     izz: f64,
     out: &Path,
 ) -> Outcome {
-    let wrench = topic::<ipc_types::Wrench>(bytes, name, "/controller/wrench")?;
-    let imu = topic::<ipc_types::Imu>(bytes, name, "/plant/imu")?;
-    for (t, n) in [
-        ("controller/wrench", wrench.len()),
-        ("plant/imu", imu.len()),
-    ] {
-        if n == 0 {
-            return Err(Failure::bad(format!(
-                "{name}: no {t} messages: the roll fit needs the commanded torque and the gyro"
-            )));
-        }
-    }
+    let needs = "the roll fit needs the commanded torque and the gyro";
+    let wrench = topic::<ipc_types::Wrench>(bytes, name, "controller/wrench", needs)?;
+    let imu = topic::<ipc_types::Imu>(bytes, name, "plant/imu", needs)?;
     let f = roll::fit(amplitude, from_ns, &wrench, &imu)
         .map_err(|e| Failure::bad(format!("{name}: {e}")))?;
     let model = write_out(out, "model.toml", &f.model_toml(name, izz))?;
@@ -234,12 +248,7 @@ fn roll(
         f.residual_rms_radps, f.rate_rms_radps
     );
     println!("  model                {}", model.display());
-    if a.json {
-        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
-        j["experiment"] = "roll-axis".into();
-        j["model_file"] = model.display().to_string().into();
-        println!("{j}");
-    }
+    print_json(a, &f, "roll-axis", &model, &[])?;
     Ok(exit::OK)
 }
 
@@ -252,12 +261,12 @@ fn throttle(
     cells: &[LoadCell],
     out: &Path,
 ) -> Outcome {
-    let esc = topic::<ipc_types::Esc>(bytes, name, "/plant/esc")?;
-    if esc.is_empty() {
-        return Err(Failure::bad(format!(
-            "{name}: no plant/esc messages: the lag and Throttle2AV need the rotor's speed"
-        )));
-    }
+    let esc = topic::<ipc_types::Esc>(
+        bytes,
+        name,
+        "plant/esc",
+        "the lag and Throttle2AV need the rotor's speed",
+    )?;
     let f = throttle::fit(cfg, cells, &esc).map_err(|e| Failure::bad(format!("{name}: {e}")))?;
     let model = write_out(out, "model.toml", &f.model_toml(name))?;
     let mut figures = Vec::new();
@@ -304,13 +313,7 @@ fn throttle(
     for p in &figures {
         println!("  plot                 {}", p.display());
     }
-    if a.json {
-        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
-        j["experiment"] = "throttle-map".into();
-        j["model_file"] = model.display().to_string().into();
-        j["plots"] = figures.iter().map(|p| p.display().to_string()).collect();
-        println!("{j}");
-    }
+    print_json(a, &f, "throttle-map", &model, &figures)?;
     Ok(exit::OK)
 }
 
@@ -323,20 +326,10 @@ fn discharge(
     out: &Path,
 ) -> Outcome {
     use ipc_types::{Actuators, Battery, Esc};
-    let battery = topic::<Battery>(bytes, name, "/plant/battery")?;
-    let actuators = topic::<Actuators>(bytes, name, "/mixer/actuators")?;
-    let esc = topic::<Esc>(bytes, name, "/plant/esc")?;
-    for (t, n) in [
-        ("plant/battery", battery.len()),
-        ("mixer/actuators", actuators.len()),
-        ("plant/esc", esc.len()),
-    ] {
-        if n == 0 {
-            return Err(Failure::bad(format!(
-                "{name}: no {t} messages: the discharge fit needs the battery's voltage, the motor inputs and the speed controllers' thrusts"
-            )));
-        }
-    }
+    let needs = "the discharge fit needs the battery's voltage, the motor inputs and the speed controllers' thrusts";
+    let battery = topic::<Battery>(bytes, name, "plant/battery", needs)?;
+    let actuators = topic::<Actuators>(bytes, name, "mixer/actuators", needs)?;
+    let esc = topic::<Esc>(bytes, name, "plant/esc", needs)?;
     let f = discharge::fit(
         &battery,
         &actuators,
@@ -363,13 +356,7 @@ fn discharge(
     );
     println!("  model                {}", model_file.display());
     println!("  plot                 {}", figure.display());
-    if a.json {
-        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
-        j["experiment"] = "discharge".into();
-        j["model_file"] = model_file.display().to_string().into();
-        j["plots"] = vec![figure.display().to_string()].into();
-        println!("{j}");
-    }
+    print_json(a, &f, "discharge", &model_file, &[figure])?;
     Ok(exit::OK)
 }
 
@@ -382,20 +369,10 @@ fn drag(
     out: &Path,
 ) -> Outcome {
     use ipc_types::{Esc, EstimatedState, Imu};
-    let imu = topic::<Imu>(bytes, name, "/plant/imu")?;
-    let esc = topic::<Esc>(bytes, name, "/plant/esc")?;
-    let state = topic::<EstimatedState>(bytes, name, "/estimator/state")?;
-    for (t, n) in [
-        ("plant/imu", imu.len()),
-        ("plant/esc", esc.len()),
-        ("estimator/state", state.len()),
-    ] {
-        if n == 0 {
-            return Err(Failure::bad(format!(
-                "{name}: no {t} messages: the drag fit needs the IMU, the speed controllers' thrusts and the estimate"
-            )));
-        }
-    }
+    let needs = "the drag fit needs the IMU, the speed controllers' thrusts and the estimate";
+    let imu = topic::<Imu>(bytes, name, "plant/imu", needs)?;
+    let esc = topic::<Esc>(bytes, name, "plant/esc", needs)?;
+    let state = topic::<EstimatedState>(bytes, name, "estimator/state", needs)?;
     let f = drag::fit(&imu, &esc, &state, sc.model.mass_kg())
         .map_err(|e| Failure::bad(format!("{name}: {e}")))?;
     let model = write_out(out, "model.toml", &f.model_toml(name))?;
@@ -417,11 +394,6 @@ fn drag(
         f.rms_mps2[2]
     );
     println!("  model                {}", model.display());
-    if a.json {
-        let mut j = serde_json::to_value(&f).map_err(Failure::failed)?;
-        j["experiment"] = "drag".into();
-        j["model_file"] = model.display().to_string().into();
-        println!("{j}");
-    }
+    print_json(a, &f, "drag", &model, &[])?;
     Ok(exit::OK)
 }
