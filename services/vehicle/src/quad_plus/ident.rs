@@ -139,21 +139,29 @@ mod tests {
         if t.rem_euclid(1.0) < 0.5 { a } else { -a }
     }
 
-    /// Records from the sampled model itself: the fit finds its gain and lag exactly.
-    #[test]
-    fn the_fit_recovers_the_sampled_model() {
+    /// `n` ticks of the sampled model itself (G = 1 / 0.0201, tau = 0.05, dt = 1 ms) under
+    /// the square and a rate feedback: the commands and the rates, each rate plus `noise()`.
+    fn sampled(n: usize, mut noise: impl FnMut() -> f64) -> (Vec<f64>, Vec<f64>) {
         let (dt, gain, tau): (f64, f64, f64) = (1e-3, 1.0 / 0.0201, 0.05);
         let e = (-dt / tau).exp();
         let (mut v, mut p) = (0.0, 0.0);
         let mut us = Vec::new();
         let mut ps = vec![0.0];
-        for k in 0..4000 {
+        for k in 0..n {
             let u = square(k as f64 * dt, 0.05) - 0.3 * p;
             p += gain * (dt * u - tau * (1.0 - e) * (u - v));
             v = u + e * (v - u);
             us.push(u);
-            ps.push(p);
+            ps.push(p + noise());
         }
+        (us, ps)
+    }
+
+    /// Records from the sampled model itself: the fit finds its gain and lag exactly.
+    #[test]
+    fn the_fit_recovers_the_sampled_model() {
+        let (dt, gain, tau): (f64, f64, f64) = (1e-3, 1.0 / 0.0201, 0.05);
+        let (us, ps) = sampled(4000, || 0.0);
         let f = fit_axis(&us, &ps, dt, 0.005, 0.5).expect("a fit");
         assert!((f.gain / gain - 1.0).abs() < 1e-6, "{f:?}");
         assert!((f.time_constant_s / tau - 1.0).abs() < 1e-4, "{f:?}");
@@ -183,38 +191,22 @@ mod tests {
         assert!((f.time_constant_s / tau - 1.0).abs() < 1e-3, "{f:?}");
     }
 
-    /// Rates with white noise (a gyro's 5 mrad/s): G and tau inside two standard errors of
-    /// the truth, the errors from the noise (checked against the spread of 40 fits).
+    /// Rates with white noise (a gyro's 5 mrad/s) over 40 records: the mean fit within three
+    /// standard errors of the mean of the truth, and the standard errors each fit reports
+    /// within 40 % of the fits' spread.
     #[test]
     fn the_standard_errors_are_the_noise_s_spread() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
         let (dt, gain, tau): (f64, f64, f64) = (1e-3, 1.0 / 0.0201, 0.05);
-        let e = (-dt / tau).exp();
-        let mut seed = 7u64;
-        let mut normal = || {
-            // Box-Muller on a 64-bit LCG.
-            let mut uni = || {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                ((seed >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-            };
-            let (a, b) = (uni(), uni());
-            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-        };
-        let mut fits = Vec::new();
-        for _ in 0..40 {
-            let (mut v, mut p) = (0.0, 0.0);
-            let mut us = Vec::new();
-            let mut ps = vec![0.0];
-            for k in 0..5000 {
-                let u = square(k as f64 * dt, 0.05) - 0.3 * p;
-                p += gain * (dt * u - tau * (1.0 - e) * (u - v));
-                v = u + e * (v - u);
-                us.push(u);
-                ps.push(p + 0.005 * normal());
-            }
-            fits.push(fit_axis(&us, &ps, dt, 0.005, 0.5).expect("a fit"));
-        }
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let gyro = Normal::new(0.0, 0.005).expect("a normal");
+        let fits: Vec<AxisFit> = (0..40)
+            .map(|_| {
+                let (us, ps) = sampled(5000, || gyro.sample(&mut rng));
+                fit_axis(&us, &ps, dt, 0.005, 0.5).expect("a fit")
+            })
+            .collect();
         let spread = |x: &dyn Fn(&AxisFit) -> f64| {
             let m = fits.iter().map(x).sum::<f64>() / fits.len() as f64;
             let var = fits.iter().map(|f| (x(f) - m).powi(2)).sum::<f64>();
@@ -225,7 +217,6 @@ mod tests {
         let g_se = fits.iter().map(|f| f.gain_se).sum::<f64>() / fits.len() as f64;
         let t_se = fits.iter().map(|f| f.time_constant_se).sum::<f64>() / fits.len() as f64;
         eprintln!("G: se {g_se:.4e}, spread {g_sd:.4e}; tau: se {t_se:.4e}, spread {t_sd:.4e}");
-        // Unbiased, and the reported errors within 40 % of the spread (40 fits).
         assert!(
             (g_mean - gain).abs() < 3.0 * g_sd / 40f64.sqrt(),
             "{g_mean} {g_sd}"
