@@ -3,7 +3,8 @@
 //! `cargo bench -p guidance --bench closed_loop [-- [--runs R] [--lockstep] [SCENARIO...]]`
 //! (scenario paths relative to the workspace's root)
 //!
-//! For each scenario (default: scenario A), the cold solve of `guidance solve` (repeated),
+//! For each scenario (default: scenario A) and each QP solver of the SQP's subproblems
+//! (Clarabel, then the Riccati interior point), the cold solve of `guidance solve` (repeated),
 //! then R closed-loop flights: every t_s the NLP is solved warm (the previous plan shifted)
 //! from the state the loop has reached, and the loop flies y_bar_0 for one sample through
 //! the closed loop g^d of the paper (the prediction model, which the 1 kHz plant under the PD
@@ -40,12 +41,13 @@ fn line(name: &str, v: &mut [f64], unit: &str) {
     );
 }
 
-fn bench(path: &Path, runs: usize, lockstep: bool) {
+fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
     let sc = scenario::Scenario::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let g = sc
+    let mut g = sc
         .guidance
         .clone()
         .expect("the scenario has a [guidance] table");
+    g.qp_solver = qp;
     let x0 = guidance::model::State::from_column_slice(&sc.initial);
     let samples = (sc.time_limit_s() / g.sample_time_s()).round() as usize;
     let budget = if lockstep {
@@ -56,15 +58,19 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
 
     let mut cold = Vec::new();
     let mut cold_iters = Vec::new();
+    let mut cold_qp = Vec::new();
     for _ in 0..3 {
         let mut guide = Guide::new(&sc, &g);
         let o = guide.prepare(&x0);
         cold.push(o.solution.solve_time.as_secs_f64() * 1e3);
         cold_iters.push(o.solution.iterations as f64);
+        cold_qp.push(o.solution.qp_iterations as f64);
     }
 
     let mut warm = Vec::new();
     let mut warm_iters = Vec::new();
+    let mut per_qp = Vec::new();
+    let mut warm_qp = Vec::new();
     let (mut converged, mut degraded, mut shifted) = (0usize, 0usize, 0usize);
     let mut reached = Vec::new();
     let mut subopt = Vec::new();
@@ -83,6 +89,12 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
             if k > 0 {
                 warm.push(o.solution.solve_time.as_secs_f64() * 1e3);
                 warm_iters.push(o.solution.iterations as f64);
+                warm_qp.push(o.solution.qp_iterations as f64);
+                if o.solution.iterations > 0 {
+                    per_qp.push(
+                        o.solution.solve_time.as_secs_f64() * 1e3 / o.solution.iterations as f64,
+                    );
+                }
             }
             match o.status {
                 ipc_types::plan_status::CONVERGED => converged += 1,
@@ -112,7 +124,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
         reached.push(at);
     }
     println!(
-        "{} ({} samples at most x {runs} runs, N = {}, KKT tol {:.0e}, budget {})",
+        "{} with {qp:?} ({} samples at most x {runs} runs, N = {}, KKT tol {:.0e}, budget {})",
         path.display(),
         samples,
         g.horizon,
@@ -121,8 +133,11 @@ fn bench(path: &Path, runs: usize, lockstep: bool) {
     );
     line("cold solve (ms)", &mut cold, "ms");
     line("cold SQP iterations", &mut cold_iters, "");
+    line("cold QP iterations", &mut cold_qp, "");
     line("warm solve (ms)", &mut warm, "ms");
     line("warm SQP iterations", &mut warm_iters, "");
+    line("warm QP iterations", &mut warm_qp, "");
+    line("warm ms per SQP iteration", &mut per_qp, "ms");
     line("suboptimality (%)", &mut subopt, "%");
     println!("plans: {converged} converged, {degraded} degraded, {shifted} previous shifted");
     println!("max planned spin: {max_spin:.1} rad/s");
@@ -152,6 +167,11 @@ fn main() {
         paths.push(workspace().join("scenarios/paper-a.toml"));
     }
     for p in &paths {
-        bench(p, runs, lockstep);
+        for qp in [
+            scenario::QpSolverKind::Clarabel,
+            scenario::QpSolverKind::Riccati,
+        ] {
+            bench(p, runs, lockstep, qp);
+        }
     }
 }

@@ -56,6 +56,10 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         terminal_slack_weight: g.terminal_weight,
         spin_margin: g.spin_margin,
         exact_curvature: true,
+        qp_solver: match g.qp_solver {
+            scenario::QpSolverKind::Clarabel => crate::sqp::QpSolver::Clarabel,
+            scenario::QpSolverKind::Riccati => crate::sqp::QpSolver::Riccati,
+        },
     };
     Nlp::new(model, cfg, sc.wayset.center, sc.wayset.half_width)
 }

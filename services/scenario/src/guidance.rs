@@ -71,6 +71,20 @@ pub struct GuidanceConfig {
     /// `[[guidance.waypoints]]`: waysets flown in order before `[wayset]`, which stays the
     /// end condition.
     pub waypoints: Vec<WaypointItem>,
+    /// What solves the SQP's subproblems (`qp-solver`). Default `clarabel`.
+    pub qp_solver: QpSolverKind,
+}
+
+/// `[guidance] qp-solver`: the SQP subproblem's solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolverKind {
+    /// Clarabel's general sparse interior point.
+    Clarabel,
+    /// The guidance's own interior point in the subproblem's stage structure, its Newton
+    /// systems solved by a Riccati recursion: the same subproblem's solution, about 3x
+    /// faster (`cargo bench -p guidance --bench closed_loop`).
+    Riccati,
 }
 
 impl GuidanceConfig {
@@ -93,6 +107,7 @@ impl GuidanceConfig {
             reach_per_speed_s: 1.0,
             no_plan_timeout_ns: 1_000_000_000,
             waypoints: Vec::new(),
+            qp_solver: QpSolverKind::Clarabel,
         }
     }
 

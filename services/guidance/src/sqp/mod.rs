@@ -44,6 +44,7 @@
 mod curvature;
 mod merit;
 mod problem;
+mod riccati;
 mod socp;
 mod solve;
 mod start;
@@ -51,4 +52,4 @@ mod subproblem;
 #[cfg(test)]
 pub(crate) mod tests;
 
-pub use problem::{Budget, Config, Iterate, Layout, Nlp, Solution, Status};
+pub use problem::{Budget, Config, Iterate, Layout, Nlp, QpSolver, Solution, Status};

@@ -29,6 +29,17 @@ pub struct Config {
     pub spin_margin: f64,
     /// Whether the subproblems add the translation's curvature to the Gauss-Newton Hessian.
     pub exact_curvature: bool,
+    /// What solves the subproblems.
+    pub qp_solver: QpSolver,
+}
+
+/// The subproblem's solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpSolver {
+    /// The interior point of `riccati.rs`, in the subproblem's stage structure.
+    Riccati,
+    /// Clarabel's general sparse interior point.
+    Clarabel,
 }
 
 impl Config {
@@ -42,6 +53,7 @@ impl Config {
             terminal_slack_weight: 30.0,
             spin_margin: 0.05,
             exact_curvature: true,
+            qp_solver: QpSolver::Clarabel,
         }
     }
 }
@@ -142,6 +154,8 @@ pub struct Solution {
     pub cost: f64,
     /// Wall time of the solve.
     pub solve_time: Duration,
+    /// Interior-point iterations of its subproblems, in all.
+    pub qp_iterations: usize,
     /// The iterate returned.
     pub iterate: Iterate,
 }
@@ -178,6 +192,8 @@ pub struct Nlp {
     /// the column pointers and row indices.
     pub(super) p_pattern: (Vec<usize>, Vec<usize>, Vec<usize>),
     pub(super) qp: Option<Subproblem>,
+    /// Interior-point iterations of the subproblems since the count was last taken.
+    pub(super) qp_iterations: usize,
 }
 
 impl Nlp {
@@ -205,6 +221,7 @@ impl Nlp {
             curvature: vec![SMatrix::zeros(); cfg.horizon],
             p_pattern: (Vec::new(), Vec::new(), Vec::new()),
             qp: None,
+            qp_iterations: 0,
         };
         nlp.objective = nlp.objective_data();
         let (_, _, dy) = nlp
@@ -228,8 +245,8 @@ impl Nlp {
         self.half_width = State::from_column_slice(half_width);
         self.z_cost = effort_reference(&self.model.params, center);
         self.objective = self.objective_data();
-        if let Some(qp) = self.qp.as_mut()
-            && qp.solver.update_q(&self.objective.1).is_err()
+        if let Some(solver) = self.qp.as_mut().and_then(|q| q.solver.as_mut())
+            && solver.update_q(&self.objective.1).is_err()
         {
             // A solver that refuses the update is rebuilt at the next solve.
             self.qp = None;

@@ -7,7 +7,8 @@ use clarabel::solver::DefaultSolver;
 use nalgebra::SMatrix;
 
 pub(super) struct Subproblem {
-    pub(super) solver: DefaultSolver<f64>,
+    /// Clarabel's solver, when it is the QP solver.
+    pub(super) solver: Option<DefaultSolver<f64>>,
     /// (row, column) of each emitted A entry, in emission order.
     pub(super) entries: Vec<(usize, usize)>,
 

@@ -8,6 +8,7 @@ impl Nlp {
     /// Solves from `start` within `budget`.
     pub fn solve(&mut self, start: Iterate, budget: Budget) -> Solution {
         let t0 = Instant::now();
+        self.qp_iterations = 0;
         let mut it = start;
         let mut duals: Option<Vec<f64>> = None;
         let mut mu = 10.0f64;
@@ -129,6 +130,7 @@ impl Nlp {
             violation: self.violation(&it),
             cost: self.objective(&it),
             solve_time: t0.elapsed(),
+            qp_iterations: self.qp_iterations,
             iterate: it,
         }
     }

@@ -2,10 +2,14 @@
 //! sparse SOCP once (its pattern fixed) and refilled in place every iteration, then solved.
 
 use super::problem::*;
+use super::riccati::{Point, StageQp, Tolerances};
 use super::socp::*;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
+
+type M12 = SMatrix<f64, 12, 12>;
+type V12 = SVector<f64, 12>;
 
 /// Structural non-zeros of the Jacobians of x_{j+1} = g^d(x_j, y_bar(x_j, Gamma z_j)): the
 /// closed loop's translation is linear and decoupled per axis, and y_bar's position part
@@ -232,8 +236,9 @@ impl Nlp {
         (values, b)
     }
 
-    /// Builds (first call) or updates the subproblem at `it` and solves it: the new point
-    /// and the multipliers. `data` is [`Self::subproblem_data`] at `it`.
+    /// Builds (first call) or updates the subproblem at `it` and solves it with the
+    /// configured QP solver: the new point and the multipliers (Clarabel's order). `data` is
+    /// [`Self::subproblem_data`] at `it`.
     pub(super) fn solve_subproblem(
         &mut self,
         it: &Iterate,
@@ -242,74 +247,164 @@ impl Nlp {
     ) -> Option<(Vec<f64>, Vec<f64>)> {
         let (values, b) = data;
         if self.qp.is_none() {
-            let mut entries = Vec::new();
-            let mut values = Vec::new();
-            let mut b = Vec::new();
-            let (rows, cones) = {
-                let mut e = Emitter {
-                    entries: Some(&mut entries),
-                    values: &mut values,
+            self.qp = Some(self.build_subproblem(it, lin)?);
+        }
+        let (x, z, qp_iterations) = match self.cfg.qp_solver {
+            QpSolver::Riccati => {
+                let o = self.stage_qp(it, lin, &b).solve_ipm(Tolerances::tight());
+                if !o.solved {
+                    self.qp_iterations += o.iterations;
+                    return None;
+                }
+                let (x, z) = self.unstage(&o.point);
+                (x, z, o.iterations)
+            }
+            QpSolver::Clarabel => {
+                let qp = self.qp.as_mut()?;
+                for (k, v) in values.iter().enumerate() {
+                    qp.nzval[qp.perm[k]] = *v;
+                }
+                let (p_values, q) = self.qp_objective(&it.w);
+                let qp = self.qp.as_mut()?;
+                let solver = qp.solver.as_mut()?;
+                solver.update_A(&qp.nzval).ok()?;
+                solver.update_b(&b).ok()?;
+                solver.update_P(&p_values).ok()?;
+                solver.update_q(&q).ok()?;
+                debug_assert_eq!(b.len(), qp.rows);
+                solver.solve();
+                let k = solver.info.iterations as usize;
+                match solver.solution.status {
+                    SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                        (solver.solution.x.clone(), solver.solution.z.clone(), k)
+                    }
+                    _ => {
+                        self.qp_iterations += k;
+                        return None;
+                    }
+                }
+            }
+        };
+        self.qp_iterations += qp_iterations;
+        (x.iter().chain(z.iter()).all(|v| v.is_finite())).then_some((x, z))
+    }
+
+    /// A's pattern, and Clarabel's solver when it is the QP solver (its settings fixed).
+    fn build_subproblem(&self, it: &Iterate, lin: &Linearisation) -> Option<Subproblem> {
+        let mut entries = Vec::new();
+        let mut values = Vec::new();
+        let mut b = Vec::new();
+        let (rows, cones) = {
+            let mut e = Emitter {
+                entries: Some(&mut entries),
+                values: &mut values,
+            };
+            self.emit(it, lin, &mut e, &mut b)
+        };
+        let n = self.layout.len();
+        let (perm, colptr, rowval) = csc_pattern(&entries, n);
+        let mut nzval = vec![0.0; values.len()];
+        for (k, v) in values.iter().enumerate() {
+            nzval[perm[k]] = *v;
+        }
+        let eq_rows = match cones[0] {
+            SupportedConeT::ZeroConeT(m) => m,
+            _ => 0,
+        };
+        let solver = match self.cfg.qp_solver {
+            QpSolver::Riccati => None,
+            QpSolver::Clarabel => {
+                let a = CscMatrix::new(rows, n, colptr, rowval, nzval.clone());
+                let (p_values, q) = self.qp_objective(&it.w);
+                let (_, p_colptr, p_rowval) = &self.p_pattern;
+                let p = &CscMatrix::new(n, n, p_colptr.clone(), p_rowval.clone(), p_values);
+                // Iterative refinement off: it doubled the cost of each interior-point
+                // iteration (a residual product and a second triangular solve per right-hand
+                // side) and changed neither the subproblem iterations nor the SQP's
+                // convergence, which is judged on the NLP's own KKT residual, computed apart
+                // from the subproblem.
+                let settings = DefaultSettings::<f64> {
+                    verbose: false,
+                    max_iter: 100,
+                    presolve_enable: false,
+                    input_sparse_dropzeros: false,
+                    iterative_refinement_enable: false,
+                    ..DefaultSettings::default()
                 };
-                self.emit(it, lin, &mut e, &mut b)
-            };
-            let n = self.layout.len();
-            let (perm, colptr, rowval) = csc_pattern(&entries, n);
-            let mut nzval = vec![0.0; values.len()];
-            for (k, v) in values.iter().enumerate() {
-                nzval[perm[k]] = *v;
+                Some(DefaultSolver::new(p, &q, &a, &b, &cones, settings).ok()?)
             }
-            let a = CscMatrix::new(rows, n, colptr, rowval, nzval.clone());
-            let (p_values, q) = self.qp_objective(&it.w);
-            let (_, p_colptr, p_rowval) = &self.p_pattern;
-            let p = &CscMatrix::new(n, n, p_colptr.clone(), p_rowval.clone(), p_values);
-            let q = &q;
-            // Iterative refinement off: it doubled the cost of each interior-point iteration
-            // (a residual product and a second triangular solve per right-hand side) and
-            // changed neither the subproblem iterations nor the SQP's convergence, which is
-            // judged on the NLP's own KKT residual, computed apart from the subproblem.
-            let settings = DefaultSettings::<f64> {
-                verbose: false,
-                max_iter: 100,
-                presolve_enable: false,
-                input_sparse_dropzeros: false,
-                iterative_refinement_enable: false,
-                ..DefaultSettings::default()
-            };
-            let eq_rows = match cones[0] {
-                SupportedConeT::ZeroConeT(m) => m,
-                _ => 0,
-            };
-            let solver = DefaultSolver::new(p, q, &a, &b, &cones, settings).ok()?;
-            self.qp = Some(Subproblem {
-                solver,
-                entries,
-                perm,
-                nzval,
-                rows,
-                eq_rows,
-            });
-        } else {
-            let qp = self.qp.as_mut()?;
-            for (k, v) in values.iter().enumerate() {
-                qp.nzval[qp.perm[k]] = *v;
+        };
+        Some(Subproblem {
+            solver,
+            entries,
+            perm,
+            nzval,
+            rows,
+            eq_rows,
+        })
+    }
+
+    /// The subproblem at `it` in stage form, for the Riccati interior point; `b` is A w + s
+    /// = b's right-hand side ([`Self::subproblem_data`]), whose dynamics rows give c_j.
+    pub(super) fn stage_qp(&self, it: &Iterate, lin: &Linearisation, b: &[f64]) -> StageQp {
+        let l = self.layout;
+        let n = l.n;
+        let two = M12::identity() * 2.0;
+        let (_, q) = self.qp_objective(&it.w);
+        let v12 = |from: usize| V12::from_column_slice(&q[from..from + 12]);
+        let mut qh = vec![two; n + 1];
+        let mut sh = vec![M12::zeros(); n + 1];
+        let mut rh = vec![M12::identity() * (2.0 * self.cfg.rho); n];
+        for j in 1..n {
+            let c = &self.curvature[j];
+            for a in 0..3 {
+                for d in 0..3 {
+                    qh[j][(3 + a, 3 + d)] += c[(a, d)];
+                }
+                for k in 0..12 {
+                    sh[j][(k, 3 + a)] = c[(3 + k, a)];
+                }
             }
-            qp.solver.update_A(&qp.nzval).ok()?;
-            qp.solver.update_b(&b).ok()?;
-            let (p_values, q) = self.qp_objective(&it.w);
-            let qp = self.qp.as_mut()?;
-            qp.solver.update_P(&p_values).ok()?;
-            qp.solver.update_q(&q).ok()?;
+            let mut r = rh[j].fixed_view_mut::<12, 12>(0, 0);
+            r += c.fixed_view::<12, 12>(3, 3);
         }
-        let qp = self.qp.as_mut()?;
-        debug_assert_eq!(b.len(), qp.rows);
-        qp.solver.solve();
-        match qp.solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                let x = qp.solver.solution.x.clone();
-                let z = qp.solver.solution.z.clone();
-                (x.iter().chain(z.iter()).all(|v| v.is_finite())).then_some((x, z))
-            }
-            _ => None,
+        let mut qx = vec![V12::zeros(); n + 1];
+        for (j, v) in qx.iter_mut().enumerate().skip(1) {
+            *v = v12(l.x(j));
         }
+        StageQp {
+            n,
+            a: lin.dyn_.iter().map(|d| d.1).collect(),
+            b: lin.dyn_.iter().map(|d| d.2).collect(),
+            c: (0..n)
+                .map(|j| V12::from_column_slice(&b[12 * j..12 * j + 12]))
+                .collect(),
+            qh,
+            sh,
+            rh,
+            qx,
+            rz: (0..n).map(|j| v12(l.z(j))).collect(),
+            qt: v12(l.st()),
+            half: self.set.half_spaces.iter().map(|h| (h.a, h.b)).collect(),
+            f_max: self.set.thrust_max_n,
+            center: self.center,
+            half_width: self.half_width,
+        }
+    }
+
+    /// A point of the stage form as the decision vector and Clarabel's duals.
+    pub(super) fn unstage(&self, p: &Point) -> (Vec<f64>, Vec<f64>) {
+        let l = self.layout;
+        let mut w = vec![0.0; l.len()];
+        for j in 0..l.n {
+            w[l.z(j)..l.z(j) + 12].copy_from_slice(p.z[j].as_slice());
+            w[l.x(j + 1)..l.x(j + 1) + 12].copy_from_slice(p.x[j + 1].as_slice());
+        }
+        w[l.st()..l.st() + 12].copy_from_slice(p.t.as_slice());
+        let mut z: Vec<f64> = p.nu.iter().flat_map(|v| v.iter().copied()).collect();
+        z.extend_from_slice(&p.y_half);
+        z.extend(p.y_term.iter().flatten());
+        z.extend(p.y_soc.iter().flat_map(|v| v.iter().copied()));
+        (w, z)
     }
 }

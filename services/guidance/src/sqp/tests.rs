@@ -276,3 +276,81 @@ fn an_iteration_budget_of_zero_returns_the_start() {
     let sol = nlp.solve(start, Budget::Wall(Duration::ZERO));
     assert_eq!(sol.status, Status::Deadline);
 }
+
+/// The Riccati interior point against Clarabel on the same subproblems: scenario A's cold
+/// subproblem, and those of a warm solve from a shifted plan with curvature; the same
+/// point, the same multipliers (every row: dynamics, half-spaces, terminal rows, cones),
+/// and the SQPs over a closed loop of 30 samples with the same iterations and costs.
+#[test]
+fn the_riccati_interior_point_solves_the_subproblem_clarabel_solves() {
+    let mut a = paper_nlp();
+    let mut b = paper_nlp();
+    b.cfg.qp_solver = QpSolver::Riccati;
+    let compare = |a: &mut Nlp, b: &mut Nlp, it: &Iterate, what: &str| {
+        let lin = a.linearise(it);
+        let da = a.subproblem_data(it, &lin);
+        let db = b.subproblem_data(it, &lin);
+        let (wa, za) = a
+            .solve_subproblem(it, &lin, da)
+            .expect("Clarabel solves it");
+        let (wb, zb) = b
+            .solve_subproblem(it, &lin, db)
+            .expect("the interior point solves it");
+        let dw = wa
+            .iter()
+            .zip(&wb)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        let scale = za.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        let dz = za
+            .iter()
+            .zip(&zb)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert_eq!(za.len(), zb.len(), "{what}");
+        assert!(dw < 1e-5, "{what}: primal differs by {dw:e}");
+        assert!(
+            dz < 1e-4 * scale,
+            "{what}: duals differ by {dz:e} (largest {scale})"
+        );
+    };
+    let cold = a.cold_start(&x0());
+    compare(&mut a, &mut b, &cold, "cold");
+    let first = a.solve(cold.clone(), Budget::Unlimited);
+    let first_b = b.solve(cold, Budget::Unlimited);
+    assert_eq!(first.status, Status::Converged);
+    assert_eq!(first_b.status, Status::Converged);
+    assert_eq!(first.iterations, first_b.iterations);
+    assert!(
+        (first.cost - first_b.cost).abs() < 1e-7,
+        "{} {}",
+        first.cost,
+        first_b.cost
+    );
+    // Warm, with the curvature of the last solve (the same in both after the same steps).
+    let (mut pa, mut pb) = (first.iterate, first_b.iterate);
+    let mut x = x0();
+    for k in 0..30 {
+        x = a.model.step(&x, &a.plan_command(&pa, 0));
+        a.shift_curvature();
+        b.shift_curvature();
+        let (sa, sb) = (a.shifted(&pa, &x), b.shifted(&pb, &x));
+        if k == 0 {
+            b.curvature = a.curvature.clone();
+            compare(&mut a, &mut b, &sa, "warm");
+        }
+        let ra = a.solve(sa, Budget::Unlimited);
+        let rb = b.solve(sb, Budget::Unlimited);
+        assert_eq!(ra.status, Status::Converged, "{k}");
+        assert_eq!(ra.iterations, rb.iterations, "{k}");
+        assert_eq!(rb.status, Status::Converged, "{k}");
+        assert!(
+            (ra.cost - rb.cost).abs() < 1e-5 * (1.0 + ra.cost),
+            "{k}: {} {}",
+            ra.cost,
+            rb.cost
+        );
+        assert!(rb.qp_iterations > 0);
+        (pa, pb) = (ra.iterate, rb.iterate);
+    }
+    let (xa, xb) = (a.plan_state(&pa, 1), b.plan_state(&pb, 1));
+    assert!((xa - xb).amax() < 1e-4, "{xa} {xb}");
+}
