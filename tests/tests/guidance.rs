@@ -289,3 +289,45 @@ fn a_guidance_starved_past_the_horizon_takes_the_controller_down_to_hold_and_bac
     assert!((3_500_000_000..=3_600_000_000).contains(&back), "{modes:?}");
     assert_eq!(j["reached_wayset"], true, "{j}");
 }
+
+/// The real-time iteration (`[guidance] method = "rti"`: one QP a sample from the plan
+/// prepared between samples) against the converged SQP, both in lockstep, on scenario A and
+/// every `guidance-*` scenario: the wayset reached within 2 % of the SQP's time or one
+/// sample (0.1 s), whichever is larger, the largest spin within 1 %, no saturated command and
+/// no plant clamp, every plan accepted; and one SQP iteration a plan (a waypoint's switch,
+/// where the terminal set jumps, is the SQP's sample).
+#[test]
+fn the_real_time_iteration_flies_as_the_converged_sqp() {
+    let mut files = vec!["paper-a.toml".to_string()];
+    let mut more: Vec<String> = std::fs::read_dir(workspace().join("scenarios"))
+        .expect("scenarios/")
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("guidance-") && n.ends_with(".toml"))
+        .collect();
+    more.sort();
+    assert!(more.len() >= 6, "{more:?}");
+    files.extend(more);
+    for f in &files {
+        let sqp = e2e::flown(f, &[]);
+        let rti = e2e::flown(f, &["--set", "guidance.method=\"rti\""]);
+        assert_eq!(rti["reached_wayset"], true, "{f}: {rti}");
+        let (ts, tr) = (num(&sqp, "time_to_wayset_s"), num(&rti, "time_to_wayset_s"));
+        assert!(
+            (tr - ts).abs() <= (0.02 * ts).max(0.1),
+            "{f}: the wayset at {tr} s with RTI, {ts} s with the SQP"
+        );
+        let (ss, sr) = (
+            num(&sqp, "max_spin_demand_radps"),
+            num(&rti, "max_spin_demand_radps"),
+        );
+        assert!(
+            (sr / ss - 1.0).abs() <= 0.01,
+            "{f}: largest spin {sr} rad/s with RTI, {ss} with the SQP"
+        );
+        assert_eq!(rti["saturated_commands"], 0, "{f}: {rti}");
+        assert_eq!(rti["plant_clamps"], 0, "{f}: {rti}");
+        let g = &rti["guidance"];
+        assert_eq!(count(g, "plans"), count(g, "converged"), "{f}: {g}");
+        assert_eq!(count(g, "iterations_p50"), 1, "{f}: {g}");
+    }
+}

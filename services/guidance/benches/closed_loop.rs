@@ -41,13 +41,19 @@ fn line(name: &str, v: &mut [f64], unit: &str) {
     );
 }
 
-fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
+fn bench(
+    path: &Path,
+    runs: usize,
+    lockstep: bool,
+    (method, qp): (scenario::MethodKind, scenario::QpSolverKind),
+) {
     let sc = scenario::Scenario::load(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut g = sc
         .guidance
         .clone()
         .expect("the scenario has a [guidance] table");
-    g.qp_solver = qp;
+    g.qp_solver = Some(qp);
+    g.method = method;
     let x0 = guidance::model::State::from_column_slice(&sc.initial);
     let samples = (sc.time_limit_s() / g.sample_time_s()).round() as usize;
     let budget = if lockstep {
@@ -71,6 +77,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
     let mut warm_iters = Vec::new();
     let mut per_qp = Vec::new();
     let mut warm_qp = Vec::new();
+    let (mut prepare, mut step) = (Vec::new(), Vec::new());
     let (mut converged, mut degraded, mut shifted) = (0usize, 0usize, 0usize);
     let mut reached = Vec::new();
     let mut subopt = Vec::new();
@@ -90,6 +97,9 @@ fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
                 warm.push(o.solution.solve_time.as_secs_f64() * 1e3);
                 warm_iters.push(o.solution.iterations as f64);
                 warm_qp.push(o.solution.qp_iterations as f64);
+                let p = o.prepare_time.as_secs_f64() * 1e3;
+                prepare.push(p);
+                step.push(p + o.solution.solve_time.as_secs_f64() * 1e3);
                 if o.solution.iterations > 0 {
                     per_qp.push(
                         o.solution.solve_time.as_secs_f64() * 1e3 / o.solution.iterations as f64,
@@ -116,6 +126,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
             }
             let y = nlp.plan_command(&o.iterate, 0);
             x = nlp.model.step(&x, &y);
+            guide.prepare_next();
             if at.is_none() && guide.finished() {
                 at = Some((k + 1) as f64 * g.sample_time_s());
                 break;
@@ -124,7 +135,7 @@ fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
         reached.push(at);
     }
     println!(
-        "{} with {qp:?} ({} samples at most x {runs} runs, N = {}, KKT tol {:.0e}, budget {})",
+        "{} with {method:?} over {qp:?} ({} samples at most x {runs} runs, N = {}, KKT tol {:.0e}, budget {})",
         path.display(),
         samples,
         g.horizon,
@@ -135,6 +146,10 @@ fn bench(path: &Path, runs: usize, lockstep: bool, qp: scenario::QpSolverKind) {
     line("cold SQP iterations", &mut cold_iters, "");
     line("cold QP iterations", &mut cold_qp, "");
     line("warm solve (ms)", &mut warm, "ms");
+    if method == scenario::MethodKind::Rti {
+        line("  of it: preparation (ms)", &mut prepare, "ms");
+        line("  whole step (ms)", &mut step, "ms");
+    }
     line("warm SQP iterations", &mut warm_iters, "");
     line("warm QP iterations", &mut warm_qp, "");
     line("warm ms per SQP iteration", &mut per_qp, "ms");
@@ -167,11 +182,13 @@ fn main() {
         paths.push(workspace().join("scenarios/paper-a.toml"));
     }
     for p in &paths {
-        for qp in [
-            scenario::QpSolverKind::Clarabel,
-            scenario::QpSolverKind::Riccati,
+        use scenario::{MethodKind, QpSolverKind};
+        for m in [
+            (MethodKind::Sqp, QpSolverKind::Clarabel),
+            (MethodKind::Sqp, QpSolverKind::Riccati),
+            (MethodKind::Rti, QpSolverKind::Riccati),
         ] {
-            bench(p, runs, lockstep, qp);
+            bench(p, runs, lockstep, m);
         }
     }
 }

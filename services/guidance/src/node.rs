@@ -25,7 +25,7 @@
 //! disarmed), the plans hold it where it is, and the controller stops the motors.
 
 use crate::model::{ClosedLoop, State};
-use crate::sqp::{Budget, Config, Iterate, Nlp, Solution, Status};
+use crate::sqp::{Budget, Config, Iterate, Nlp, Prepared, Solution, Status};
 use anyhow::{Context, Result};
 use controller::target::{Command, Targets};
 use ipc_types::{
@@ -56,7 +56,7 @@ pub fn nlp_of(sc: &Scenario, g: &GuidanceConfig) -> Nlp {
         terminal_slack_weight: g.terminal_weight,
         spin_margin: g.spin_margin,
         exact_curvature: true,
-        qp_solver: match g.qp_solver {
+        qp_solver: match g.qp_solver() {
             scenario::QpSolverKind::Clarabel => crate::sqp::QpSolver::Clarabel,
             scenario::QpSolverKind::Riccati => crate::sqp::QpSolver::Riccati,
         },
@@ -77,6 +77,8 @@ pub struct Outcome {
     pub solution: Solution,
     /// Whether the budget was hit.
     pub deadline_missed: bool,
+    /// The preparation phase of a real-time iteration (zero for the SQP).
+    pub prepare_time: Duration,
 }
 
 /// Where a sample's solve starts from.
@@ -104,12 +106,19 @@ pub fn solve_sample(nlp: &mut Nlp, warm: Warm, x0: &State, budget: Budget) -> Ou
         }
     };
     let solution = nlp.solve(start.clone(), budget);
+    outcome_of(nlp, solution, start, prev.is_some())
+}
+
+/// What a solve from `start` publishes: its iterate when converged, or when stopped early
+/// at an iterate that passes the checks (degraded); otherwise `start` (the previous plan
+/// shifted, or the cold start of a first sample).
+fn outcome_of(nlp: &Nlp, solution: Solution, start: Iterate, had_prev: bool) -> Outcome {
     let deadline_missed = solution.status == Status::Deadline;
     let (iterate, status) = if solution.status == Status::Converged {
         (solution.iterate.clone(), plan_status::CONVERGED)
     } else if solution.iterations > 0 && nlp.acceptable(&solution.iterate) {
         (solution.iterate.clone(), plan_status::DEGRADED)
-    } else if prev.is_some() {
+    } else if had_prev {
         (start, plan_status::PREVIOUS_SHIFTED)
     } else {
         // The first sample, with nothing acceptable: the cold start holds position.
@@ -121,6 +130,55 @@ pub fn solve_sample(nlp: &mut Nlp, warm: Warm, x0: &State, budget: Budget) -> Ou
         solution,
         deadline_missed,
         reason: health_reason::NONE,
+        prepare_time: Duration::ZERO,
+    }
+}
+
+/// The feedback phase of a real-time iteration prepared after `prev`, from `x0`: its plan
+/// when the QP was solved and the iterate passes the checks (published as converged: the
+/// method's step is complete), otherwise the previous plan shifted. A lockstep budget of
+/// no iteration (a starved guidance) takes no step; a realtime one is missed when the
+/// feedback took longer.
+pub fn rti_sample(
+    nlp: &mut Nlp,
+    prepared: &Prepared,
+    prev: &Iterate,
+    x0: &State,
+    budget: Budget,
+) -> Outcome {
+    let solution = if budget == Budget::Iterations(0) {
+        let iterate = nlp.shifted(prev, x0);
+        Solution {
+            status: Status::Deadline,
+            iterations: 0,
+            kkt: f64::NAN,
+            violation: nlp.violation(&iterate),
+            cost: nlp.objective(&iterate),
+            solve_time: Duration::ZERO,
+            qp_iterations: 0,
+            iterate,
+        }
+    } else {
+        nlp.rti_feedback(prepared, x0)
+    };
+    let deadline_missed = match budget {
+        Budget::Iterations(0) => true,
+        Budget::Wall(b) => solution.solve_time > b,
+        Budget::Iterations(_) | Budget::Unlimited => false,
+    };
+    let (iterate, status) =
+        if solution.status == Status::Iterated && nlp.acceptable(&solution.iterate) {
+            (solution.iterate.clone(), plan_status::CONVERGED)
+        } else {
+            (nlp.shifted(prev, x0), plan_status::PREVIOUS_SHIFTED)
+        };
+    Outcome {
+        iterate,
+        status,
+        solution,
+        deadline_missed,
+        reason: health_reason::NONE,
+        prepare_time: prepared.time,
     }
 }
 
@@ -152,6 +210,10 @@ pub struct Guide {
     idle_items: Vec<(u64, bool)>,
     /// The box a run-time target is reached within (the scenario's wayset's).
     target_half_width: [f64; 12],
+    /// How each sample is solved.
+    method: scenario::MethodKind,
+    /// The real-time iteration prepared for the next sample.
+    next: Option<Prepared>,
 }
 
 /// Why a solve gave nothing acceptable, as a [`health_reason`].
@@ -163,7 +225,7 @@ fn cause(s: &Solution) -> u32 {
         Status::Stalled => health_reason::NO_PLAN_STALLED,
         Status::SubproblemFailed => health_reason::NO_PLAN_SUBPROBLEM,
         // Iterations were made, and their iterate failed the acceptance checks.
-        Status::Deadline | Status::MaxIterations | Status::Converged => {
+        Status::Deadline | Status::MaxIterations | Status::Converged | Status::Iterated => {
             health_reason::NO_PLAN_INFEASIBLE
         }
     }
@@ -188,6 +250,20 @@ impl Guide {
             ramp: None,
             idle_items: sc.mission.iter().map(|m| (m.t_ns, m.idle)).collect(),
             target_half_width: sc.wayset.half_width,
+            method: g.method,
+            next: None,
+        }
+    }
+
+    /// The preparation phase of the next sample's real-time iteration (`method = "rti"`),
+    /// between samples: the last plan shifted and linearised. Nothing for the SQP, or before
+    /// the first sample (which the plan solved before the start serves).
+    pub fn prepare_next(&mut self) {
+        if self.method != scenario::MethodKind::Rti || self.prepared {
+            return;
+        }
+        if let Some(prev) = &self.prev {
+            self.next = Some(self.nlp.rti_prepare(prev));
         }
     }
 
@@ -308,13 +384,35 @@ impl Guide {
     }
 
     fn solve(&mut self, t_ns: u64, x0: &State, budget: Budget) -> Outcome {
+        let leg = self.route.index();
         self.advance(t_ns, x0);
+        // The route moved on to its next waypoint: the terminal set jumps (a quarter turn
+        // of heading, say), farther than one Newton step from the last plan can follow.
+        let jumped = self.route.index() != leg;
         let (c, hw) = match self.commanded(t_ns, x0) {
             Some(c) => self.aim_at(c, self.target_half_width, x0),
             None => self.aim(x0),
         };
         if c != self.nlp.center() || hw != self.nlp.half_width() {
             self.nlp.retarget(&c, &hw);
+        }
+        if let (scenario::MethodKind::Rti, Some(p), false) =
+            (self.method, &self.prev, self.prepared)
+        {
+            let prepared = match self.next.take() {
+                Some(n) => n,
+                None => self.nlp.rti_prepare(p),
+            };
+            if !jumped {
+                return rti_sample(&mut self.nlp, &prepared, p, x0, budget);
+            }
+            // At a jump the sample is the SQP's, within the budget, from the prepared
+            // point (the curvature is shifted already).
+            let start = self.nlp.shifted(p, x0);
+            let solution = self.nlp.solve(start.clone(), budget);
+            let mut o = outcome_of(&self.nlp, solution, start, true);
+            o.prepare_time = prepared.time;
+            return o;
         }
         let warm = match (&self.prev, self.prepared) {
             (None, _) => Warm::Cold,
@@ -529,6 +627,8 @@ pub fn run_until(
         )?;
         health.set_reason_at(outcome.reason, t_k)?;
         health.step(t_k, clock::monotonic_ns() - t_in)?;
+        // A real-time iteration's preparation, before the next state arrives.
+        guide.prepare_next();
     }
     health.finish()?;
     Ok(())

@@ -71,8 +71,25 @@ pub struct GuidanceConfig {
     /// `[[guidance.waypoints]]`: waysets flown in order before `[wayset]`, which stays the
     /// end condition.
     pub waypoints: Vec<WaypointItem>,
-    /// What solves the SQP's subproblems (`qp-solver`). Default `clarabel`.
-    pub qp_solver: QpSolverKind,
+    /// What solves the subproblems (`qp-solver`). Default by the method: `clarabel` for
+    /// the SQP (the reference: the Riccati interior point leaves about one subproblem in
+    /// twenty of a hard flight a little short of Clarabel's accuracy, and the SQP's line
+    /// search then stalls on some hard cold solves), `riccati` for the real-time iteration
+    /// (its one QP a sample, 1.8 ms against Clarabel's 5).
+    pub qp_solver: Option<QpSolverKind>,
+    /// How each sample is solved (`method`). Default `sqp`.
+    pub method: MethodKind,
+}
+
+/// `[guidance] method`: how a sample's plan is solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodKind {
+    /// The SQP to its KKT tolerance, within the budget, from the previous plan shifted.
+    Sqp,
+    /// One real-time iteration: a preparation between samples (the shifted plan
+    /// linearised), then at the sample one QP from the state.
+    Rti,
 }
 
 /// `[guidance] qp-solver`: the SQP subproblem's solver.
@@ -88,6 +105,15 @@ pub enum QpSolverKind {
 }
 
 impl GuidanceConfig {
+    /// The subproblems' solver: `qp-solver`, or the method's default.
+    pub fn qp_solver(&self) -> QpSolverKind {
+        match (self.qp_solver, self.method) {
+            (Some(k), _) => k,
+            (None, MethodKind::Sqp) => QpSolverKind::Clarabel,
+            (None, MethodKind::Rti) => QpSolverKind::Riccati,
+        }
+    }
+
     /// Seed 000 section 4: t_s = 0.1 s, N = 20, rho = 0.01; budget 80 ms, d = 0.
     pub const fn paper() -> Self {
         Self {
@@ -107,7 +133,8 @@ impl GuidanceConfig {
             reach_per_speed_s: 1.0,
             no_plan_timeout_ns: 1_000_000_000,
             waypoints: Vec::new(),
-            qp_solver: QpSolverKind::Clarabel,
+            qp_solver: None,
+            method: MethodKind::Sqp,
         }
     }
 

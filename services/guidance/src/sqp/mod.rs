@@ -45,6 +45,7 @@ mod curvature;
 mod merit;
 mod problem;
 mod riccati;
+mod rti;
 mod socp;
 mod solve;
 mod start;
@@ -53,3 +54,4 @@ mod subproblem;
 pub(crate) mod tests;
 
 pub use problem::{Budget, Config, Iterate, Layout, Nlp, QpSolver, Solution, Status};
+pub use rti::Prepared;

@@ -71,6 +71,8 @@ pub enum Status {
     Stalled,
     /// A subproblem could not be solved.
     SubproblemFailed,
+    /// One real-time iteration taken (its QP solved; the KKT residual not evaluated).
+    Iterated,
 }
 
 impl Status {
@@ -82,6 +84,7 @@ impl Status {
             Self::Deadline => "deadline",
             Self::Stalled => "stalled",
             Self::SubproblemFailed => "subproblem-failed",
+            Self::Iterated => "iterated",
         }
     }
 }
@@ -194,6 +197,9 @@ pub struct Nlp {
     pub(super) qp: Option<Subproblem>,
     /// Interior-point iterations of the subproblems since the count was last taken.
     pub(super) qp_iterations: usize,
+    /// The multipliers of the last real-time iteration's QP, for the next preparation's
+    /// curvature.
+    pub(super) rti_duals: Option<Vec<f64>>,
 }
 
 impl Nlp {
@@ -222,6 +228,7 @@ impl Nlp {
             p_pattern: (Vec::new(), Vec::new(), Vec::new()),
             qp: None,
             qp_iterations: 0,
+            rti_duals: None,
         };
         nlp.objective = nlp.objective_data();
         let (_, _, dy) = nlp

@@ -63,11 +63,13 @@ pub(super) struct Tolerances {
 }
 
 impl Tolerances {
-    /// Clarabel's defaults, so the SQP converges as it did with Clarabel.
+    /// Clarabel's defaults for the residuals; the gap to 1e-7 (relative to the objective):
+    /// at 1e-8 about one subproblem in twenty of guidance-waypoints' stalled near 1e-4
+    /// of gap (on objectives of 1e3) and ran to its iteration limit.
     pub const fn tight() -> Self {
         Self {
             feas: 1e-8,
-            gap: 1e-8,
+            gap: 1e-7,
             max_iter: 60,
         }
     }
@@ -301,12 +303,13 @@ struct Factor {
 /// interior-point iteration.
 fn spd_inverse(m: &M12) -> Option<M12> {
     let mut l = M12::zeros();
+    let scale = (0..12).fold(0.0f64, |a, c| a.max(m[(c, c)].abs()));
     for c in 0..12 {
         let mut d = m[(c, c)];
         for k in 0..c {
             d -= l[(c, k)] * l[(c, k)];
         }
-        if d.is_nan() || d <= 0.0 {
+        if d.is_nan() || d <= 1e-14 * scale {
             return None;
         }
         let d = d.sqrt();
@@ -1005,7 +1008,7 @@ mod tests {
         let want = m.try_inverse().expect("invertible");
         assert!((inv - want).amax() < 1e-9 * want.amax());
         let mut bad = m;
-        bad[(5, 5)] = -1.0;
+        bad[(5, 5)] = -10.0;
         assert!(spd_inverse(&bad).is_none());
     }
 

@@ -246,7 +246,10 @@ impl Nlp {
         data: (Vec<f64>, Vec<f64>),
     ) -> Option<(Vec<f64>, Vec<f64>)> {
         let (values, b) = data;
-        if self.qp.is_none() {
+        // Clarabel's solver is built with the data of this first subproblem (updating it
+        // again with the same values would change its rounding, and the lockstep truths).
+        let fresh = self.qp.is_none();
+        if fresh {
             self.qp = Some(self.build_subproblem(it, lin)?);
         }
         let (x, z, qp_iterations) = match self.cfg.qp_solver {
@@ -260,17 +263,21 @@ impl Nlp {
                 (x, z, o.iterations)
             }
             QpSolver::Clarabel => {
-                let qp = self.qp.as_mut()?;
-                for (k, v) in values.iter().enumerate() {
-                    qp.nzval[qp.perm[k]] = *v;
+                if !fresh {
+                    let qp = self.qp.as_mut()?;
+                    for (k, v) in values.iter().enumerate() {
+                        qp.nzval[qp.perm[k]] = *v;
+                    }
+                    let (p_values, q) = self.qp_objective(&it.w);
+                    let qp = self.qp.as_mut()?;
+                    let solver = qp.solver.as_mut()?;
+                    solver.update_A(&qp.nzval).ok()?;
+                    solver.update_b(&b).ok()?;
+                    solver.update_P(&p_values).ok()?;
+                    solver.update_q(&q).ok()?;
                 }
-                let (p_values, q) = self.qp_objective(&it.w);
                 let qp = self.qp.as_mut()?;
                 let solver = qp.solver.as_mut()?;
-                solver.update_A(&qp.nzval).ok()?;
-                solver.update_b(&b).ok()?;
-                solver.update_P(&p_values).ok()?;
-                solver.update_q(&q).ok()?;
                 debug_assert_eq!(b.len(), qp.rows);
                 solver.solve();
                 let k = solver.info.iterations as usize;

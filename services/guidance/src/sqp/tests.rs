@@ -285,6 +285,7 @@ fn an_iteration_budget_of_zero_returns_the_start() {
 fn the_riccati_interior_point_solves_the_subproblem_clarabel_solves() {
     let mut a = paper_nlp();
     let mut b = paper_nlp();
+    a.cfg.qp_solver = QpSolver::Clarabel;
     b.cfg.qp_solver = QpSolver::Riccati;
     let compare = |a: &mut Nlp, b: &mut Nlp, it: &Iterate, what: &str| {
         let lin = a.linearise(it);
