@@ -29,7 +29,7 @@ pub mod plan_status {
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize, Pod, Zeroable,
 )]
 #[repr(C)]
-#[type_name("fs.guidance.Plan.v2")]
+#[type_name("fs.guidance.Plan.v3")]
 pub struct Plan {
     /// Common header: `sim_time_ns` = `source_sim_time_ns` = t_k, the state it was solved from.
     pub header: Header,
@@ -37,8 +37,12 @@ pub struct Plan {
     pub start_ns: u64,
     /// Sampling time t_s.
     pub sample_ns: u64,
-    /// Wall time of the solve.
+    /// Wall time of the solve: for a real-time iteration its feedback phase (the state in,
+    /// the QP solved).
     pub solve_ns: u64,
+    /// Wall time of a real-time iteration's preparation phase, done before the state
+    /// arrived (0 for the SQP).
+    pub prepare_ns: u64,
     /// The objective (23) as written, SI units, radians.
     pub cost: f64,
     /// KKT residual (max-norm) at the returned iterate.
@@ -52,8 +56,12 @@ pub struct Plan {
     pub horizon: u32,
     /// One of [`plan_status`].
     pub status: u32,
-    /// SQP iterations.
+    /// SQP iterations (1 for a real-time iteration).
     pub iterations: u32,
+    /// Interior-point iterations of the solve's QP subproblems, in all.
+    pub qp_iterations: u32,
+    /// How the plan was solved: 0 the SQP, 1 a real-time iteration (`[guidance] method`).
+    pub method: u32,
     /// 1 when the solve hit its wall-clock budget.
     pub deadline_missed: u32,
     /// The waypoint of the route flown to (0-based; the route's last is `[wayset]`).
@@ -71,4 +79,4 @@ pub struct Plan {
     /// Predicted tilts eta of z_j.
     pub eta_rad: [[f64; 4]; MAX_HORIZON],
 }
-const _: () = assert!(size_of::<Plan>() == 7792);
+const _: () = assert!(size_of::<Plan>() == 7808);

@@ -213,13 +213,14 @@ class RunControl(ctypes.Structure):
         return "fs.launcher.RunControl.v1"
 
 class Plan(ctypes.Structure):
-    """`fs.guidance.Plan.v2`, 7792 bytes."""
+    """`fs.guidance.Plan.v3`, 7808 bytes."""
 
     _fields_ = [
         ("header", Header),
         ("start_ns", ctypes.c_uint64),
         ("sample_ns", ctypes.c_uint64),
         ("solve_ns", ctypes.c_uint64),
+        ("prepare_ns", ctypes.c_uint64),
         ("cost", ctypes.c_double),
         ("kkt", ctypes.c_double),
         ("violation", ctypes.c_double),
@@ -227,6 +228,8 @@ class Plan(ctypes.Structure):
         ("horizon", ctypes.c_uint32),
         ("status", ctypes.c_uint32),
         ("iterations", ctypes.c_uint32),
+        ("qp_iterations", ctypes.c_uint32),
+        ("method", ctypes.c_uint32),
         ("deadline_missed", ctypes.c_uint32),
         ("target", ctypes.c_uint32),
         ("reason", ctypes.c_uint32),
@@ -240,7 +243,7 @@ class Plan(ctypes.Structure):
     @staticmethod
     def type_name():
         """The iceoryx2 type name, as every process of the stack gives it."""
-        return "fs.guidance.Plan.v2"
+        return "fs.guidance.Plan.v3"
 
 class Event(ctypes.Structure):
     """`fs.launcher.Event.v1`, 152 bytes."""
@@ -465,7 +468,7 @@ TYPES = {
     "fs.controller.Wrench.v1": (Wrench, 88),
     "fs.mixer.Actuators.v3": (Actuators, 432),
     "fs.launcher.RunControl.v1": (RunControl, 40),
-    "fs.guidance.Plan.v2": (Plan, 7792),
+    "fs.guidance.Plan.v3": (Plan, 7808),
     "fs.launcher.Event.v1": (Event, 152),
     "fs.plant.Battery.v1": (Battery, 64),
     "fs.commander.Reference.v1": (Reference, 272),
@@ -493,7 +496,7 @@ TOPICS = {
     "controller/wrench": "fs.controller.Wrench.v1",
     "mixer/actuators": "fs.mixer.Actuators.v3",
     "launcher/control": "fs.launcher.RunControl.v1",
-    "guidance/plan": "fs.guidance.Plan.v2",
+    "guidance/plan": "fs.guidance.Plan.v3",
     "launcher/events": "fs.launcher.Event.v1",
     "plant/battery": "fs.plant.Battery.v1",
     "commander/reference": "fs.commander.Reference.v1",

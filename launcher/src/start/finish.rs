@@ -213,18 +213,24 @@ fn figures(h: &ipc_types::Health, cpu_s: f64, wall_s: f64, exit: String) -> Serv
     }
 }
 
-fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
-    // The upper median and the largest of the iteration counts.
-    let n: u64 = g.iterations.values().sum();
+/// The upper median and the largest of a histogram of counts.
+fn median_max(h: &std::collections::BTreeMap<u32, u64>) -> (u64, u64) {
+    let n: u64 = h.values().sum();
     let mut seen = 0;
-    let iterations_p50 = g
-        .iterations
+    let p50 = h
         .iter()
         .find(|&(_, &c)| {
             seen += c;
             seen > n / 2
         })
         .map_or(0, |(&k, _)| u64::from(k));
+    (p50, h.keys().last().map_or(0, |&k| u64::from(k)))
+}
+
+fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
+    let (iterations_p50, iterations_max) = median_max(&g.iterations);
+    let (qp_iterations_p50, qp_iterations_max) = median_max(&g.qp_iterations);
+    let rti = g.prepare.len() > 0;
     GuidanceFigures {
         plans: g.plans,
         converged: g.converged,
@@ -233,7 +239,11 @@ fn guidance_figures(g: &mut super::watch::GuidanceWatch) -> GuidanceFigures {
         no_plan: g.no_plan,
         solve_ms: g.solve.percentiles_ms(),
         iterations_p50,
-        iterations_max: g.iterations.keys().last().map_or(0, |&k| u64::from(k)),
+        iterations_max,
+        qp_iterations_p50,
+        qp_iterations_max,
+        prepare_ms: rti.then(|| g.prepare.percentiles_ms()),
+        step_ms: rti.then(|| g.step.percentiles_ms()),
         max_predicted_spin_radps: g.max_predicted_spin,
         max_intersample_spin_radps: g.max_intersample_spin,
         statuses: std::mem::take(&mut g.statuses),

@@ -240,6 +240,11 @@ impl Watch {
         }
         g.last_sample_ns = Some(t_k);
         g.solve.record_ns(i128::from(p.solve_ns));
+        if p.method == 1 {
+            g.prepare.record_ns(i128::from(p.prepare_ns));
+            g.step.record_ns(i128::from(p.prepare_ns + p.solve_ns));
+        }
+        *g.qp_iterations.entry(p.qp_iterations).or_insert(0) += 1;
         *g.iterations.entry(p.iterations).or_insert(0) += 1;
         g.deadline_misses += u64::from(p.deadline_missed);
         if p.deadline_missed != 0 {
@@ -330,6 +335,12 @@ pub struct GuidanceWatch {
     pub solve: crate::dist::Dist,
     /// How many plans took each number of SQP iterations.
     pub iterations: std::collections::BTreeMap<u32, u64>,
+    /// Real-time iterations: their preparation phases, and whole steps (preparation and
+    /// feedback).
+    pub prepare: crate::dist::Dist,
+    pub step: crate::dist::Dist,
+    /// How many plans took each number of QP (interior-point) iterations.
+    pub qp_iterations: std::collections::BTreeMap<u32, u64>,
     pub max_predicted_spin: f64,
     pub max_intersample_spin: f64,
     pub statuses: String,

@@ -143,6 +143,15 @@ pub struct GuidanceFigures {
     pub iterations_p50: u64,
     /// Most SQP iterations.
     pub iterations_max: u64,
+    /// Median and most interior-point iterations of a plan's QPs, in all.
+    pub qp_iterations_p50: u64,
+    pub qp_iterations_max: u64,
+    /// The real-time iterations' preparation phases and whole steps (preparation and
+    /// feedback; the feedback is `solve_ms`) (ms); absent for the SQP.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub prepare_ms: Option<Percentiles>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_ms: Option<Percentiles>,
     /// Largest rotor spin any plan predicted (rad/s).
     pub max_predicted_spin_radps: f64,
     /// Largest spin any plan's flight law demanded between its samples, on the prediction

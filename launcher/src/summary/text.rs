@@ -177,6 +177,16 @@ impl Summary {
                 g.iterations_p50,
                 g.iterations_max
             );
+            if let (Some(p), Some(s)) = (&g.prepare_ms, &g.step_ms) {
+                println!(
+                    "  real-time iteration  preparation p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; whole step p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                    p.p50, p.p99, p.max, s.p50, s.p99, s.max
+                );
+            }
+            println!(
+                "  guidance QPs         {} interior-point iterations a plan median, {} max",
+                g.qp_iterations_p50, g.qp_iterations_max
+            );
             println!(
                 "  guidance plans       max spin {:.1} rad/s at the samples, {:.1} rad/s between them",
                 g.max_predicted_spin_radps, g.max_intersample_spin_radps

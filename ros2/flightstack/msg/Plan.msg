@@ -4,6 +4,7 @@ flightstack/Header header
 uint64 start_ns
 uint64 sample_ns
 uint64 solve_ns
+uint64 prepare_ns
 float64 cost
 float64 kkt
 float64 violation
@@ -11,6 +12,8 @@ float64 intersample_spin_radps
 uint32 horizon
 uint32 status
 uint32 iterations
+uint32 qp_iterations
+uint32 method
 uint32 deadline_missed
 uint32 target
 uint32 reason

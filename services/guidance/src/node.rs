@@ -460,6 +460,9 @@ pub fn write_plan(
     m.horizon = n as u32;
     m.status = o.status;
     m.iterations = o.solution.iterations as u32;
+    m.prepare_ns = o.prepare_time.as_nanos() as u64;
+    m.qp_iterations = o.solution.qp_iterations as u32;
+    m.method = u32::from(o.prepare_time > Duration::ZERO);
     m.deadline_missed = u32::from(o.deadline_missed);
     m.target = target as u32;
     m.reason = o.reason;
