@@ -9,6 +9,9 @@ impl Nlp {
     pub fn solve(&mut self, start: Iterate, budget: Budget) -> Solution {
         let t0 = Instant::now();
         self.qp_iterations = 0;
+        // A converged solve sets its own curvature: a real-time iteration's multipliers from
+        // before it (a waypoint's switch in the middle of real-time iterations) are stale.
+        self.rti_duals = None;
         let mut it = start;
         let mut duals: Option<Vec<f64>> = None;
         let mut mu = 10.0f64;
