@@ -1,5 +1,6 @@
 //! The asynchronous NMPC guidance of seed 000 section 3: the receding-horizon problem
-//! (23)-(28) solved by SQP over Clarabel, beside the 1 kHz loop as its own process.
+//! (23)-(28) solved by SQP over Clarabel (or, `method = "rti"`, one real-time iteration a
+//! sample over its own Riccati interior point), beside the 1 kHz loop as its own process.
 //!
 //! Subscribes to `estimator/state`; publishes `guidance/plan` once per sampling instant
 //! (t_s = 0.1 s): y_bar_0..N-1 with the predicted states and rotor states and the solve

@@ -30,7 +30,7 @@
 //! (25) fixes x_{j+1}; so they can never make a subproblem infeasible, and every iterate, a
 //! convex combination of points inside them, stays inside.
 //!
-//! Each iteration solves one sparse SOCP with Clarabel. Its structure is fixed (the pattern
+//! Each iteration solves one sparse SOCP (with Clarabel, or the interior point of `riccati.rs`). Its structure is fixed (the pattern
 //! of A, the cones, P and q never change), so the solver is built once and every iteration
 //! and every sample only updates A's values and b in place. Steps are globalised by a
 //! backtracking line search on the L1 merit function; convergence is declared on the KKT
@@ -39,7 +39,9 @@
 //! The files: `problem.rs` (the NLP and its parameters), `start.rs` (cold, shifted and
 //! rebased starts), `subproblem.rs` (the linearised SOCP, assembled; its data in `socp.rs`), `curvature.rs` (the Hessian's
 //! curvature), `merit.rs` (objective, merit, violations, KKT residual), `solve.rs` (the SQP
-//! loop and its line search).
+//! loop and its line search), `riccati.rs` (the subproblem's own interior point, over a
+//! Riccati recursion: `qp-solver = "riccati"`), `rti.rs` (the real-time iteration's
+//! preparation and feedback phases: `method = "rti"`).
 
 mod curvature;
 mod merit;
