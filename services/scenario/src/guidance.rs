@@ -72,10 +72,10 @@ pub struct GuidanceConfig {
     /// end condition.
     pub waypoints: Vec<WaypointItem>,
     /// What solves the subproblems (`qp-solver`). Default by the method: `clarabel` for
-    /// the SQP (the reference: the Riccati interior point leaves about one subproblem in
-    /// twenty of a hard flight a little short of Clarabel's accuracy, and the SQP's line
-    /// search then stalls on some hard cold solves), `riccati` for the real-time iteration
-    /// (its one QP a sample, 1.8 ms against Clarabel's 5).
+    /// the SQP (the reference: over the Riccati interior point it ends 1 of
+    /// guidance-waypoints' 217 plans degraded, Clarabel none, and a hard cold solve stalls
+    /// in its line search), `riccati` for the real-time iteration (its one QP a sample,
+    /// 1.3 ms against Clarabel's 5).
     pub qp_solver: Option<QpSolverKind>,
     /// How each sample is solved (`method`). Default `sqp`.
     pub method: MethodKind,

@@ -64,8 +64,9 @@ pub(super) struct Tolerances {
 
 impl Tolerances {
     /// Clarabel's defaults for the residuals; the gap to 1e-7 (relative to the objective):
-    /// at 1e-8 about one subproblem in twenty of guidance-waypoints' stalled near 1e-4
-    /// of gap (on objectives of 1e3) and ran to its iteration limit.
+    /// at 1e-8 some of guidance-waypoints' subproblems stalled near 1e-4 of gap (on
+    /// objectives of 1e3) until the iteration limit, and the SQP over them ended 16 of its
+    /// 217 plans degraded (1 at 1e-7).
     pub const fn tight() -> Self {
         Self {
             feas: 1e-8,
